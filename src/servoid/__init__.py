@@ -1,0 +1,24 @@
+"""servoid: on-line closed-loop identification of second-order nonlinear systems.
+
+The method of R. Miranda-Colorado, "A New Parameter Identification Algorithm for a
+Class of Second Order Nonlinear Systems: An On-line Closed-loop Approach",
+Int. J. Control, Automation and Systems 16(3), 2018, with its baselines.
+
+Quick use::
+
+    import servoid
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    log = servoid.simulate(cfg)
+    result = servoid.identify(log, cfg)
+    print(result.table())
+"""
+
+__version__ = "0.1.0"
+
+from .api import example_path, examples, identify, load_config, simulate  # noqa: E402
+from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402
+
+__all__ = [
+    "__version__", "load_config", "simulate", "identify", "example_path", "examples",
+    "ServoidError", "ConfigError", "LogError", "TermError",
+]

@@ -1,0 +1,132 @@
+"""The ``servoid`` command line.
+
+    servoid demo [--example NAME] [--out DIR]
+    servoid simulate CONFIG -o LOG.csv [--force]
+    servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
+    servoid examples
+
+CONFIG may be a path or the name of a shipped example (``servoid examples``).
+Errors in the input are reported as one line naming the field, the value and the fix,
+with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .api import example_path, examples, identify, load_config, simulate
+from .errors import ServoidError
+from .io.atomic import atomic_write_text
+from .io.config import METHODS
+from .io.log import read_log_csv
+
+__all__ = ["main"]
+
+
+def _config(arg: str):
+    p = Path(arg)
+    if not p.exists() and not arg.endswith(".toml") and arg in examples():
+        p = example_path(arg)
+    return load_config(p)
+
+
+def _check_new(path: str | None, force: bool) -> None:
+    if path and Path(path).exists() and not force:
+        raise ServoidError(f"output {path!r} exists; pass --force to overwrite it or choose another name")
+
+
+def _cmd_simulate(args) -> int:
+    cfg = _config(args.config)
+    _check_new(args.output, args.force)
+    log = simulate(cfg)
+    log.to_csv(args.output)
+    print(f"wrote {args.output}: {len(log)} samples, sample time {log.sample_time:g} s")
+    return 0
+
+
+def _report(result, json_path=None, plot_path=None) -> None:
+    print(result.table())
+    if json_path:
+        atomic_write_text(json_path, json.dumps(result.to_dict(), indent=2) + "\n")
+        print(f"wrote {json_path}")
+    if plot_path:
+        result.plot(plot_path)
+        print(f"wrote {plot_path}")
+
+
+def _cmd_identify(args) -> int:
+    cfg = _config(args.config)
+    for p in (args.json, args.plot):
+        _check_new(p, args.force)
+    log = read_log_csv(args.log, cfg.log_columns)
+    result = identify(log, cfg, args.method)
+    _report(result, args.json, args.plot)
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    cfg = _config(args.example)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    log = simulate(cfg)
+    t1 = time.perf_counter()
+    result = identify(log, cfg)
+    t2 = time.perf_counter()
+    print(f"{args.example}: simulated {len(log)} samples in {t1 - t0:.2f} s, identified in {t2 - t1:.2f} s")
+    _report(result, out / f"{args.example}.json", out / f"{args.example}.png")
+    return 0
+
+
+def _cmd_examples(args) -> int:
+    for name in examples():
+        print(f"{name:<24}{example_path(name)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="servoid", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--version", action="version", version=f"servoid {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("demo", help="simulate a shipped example and identify it")
+    p.add_argument("--example", default="servo-benchmark", help="example name (default: servo-benchmark)")
+    p.add_argument("--out", default="servoid-out", help="output folder (default: servoid-out)")
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("simulate", help="simulate a configuration and write its log as CSV")
+    p.add_argument("config")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("identify", help="identify a plant from a log")
+    p.add_argument("log")
+    p.add_argument("-c", "--config", required=True)
+    p.add_argument("--method", choices=METHODS, default=None)
+    p.add_argument("--json", default=None, help="write the result as JSON")
+    p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("examples", help="list the shipped example configurations")
+    p.set_defaults(func=_cmd_examples)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ServoidError as exc:
+        print(f"servoid: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""The PD law (28)/(29) of the paper, sampled, with optional saturation.
+
+``u = kp (r - x) + kd (r' - x')`` (28), or without reference velocity
+``u = kp (r - x) - kd x'``; the estimation system uses the same law on its own
+states (29).  The velocity the law reads is either the exact state (the paper's
+idealisation) or a backward difference of the measured position, as real drives do.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+
+__all__ = ["PDConfig", "PDController", "VELOCITY_SOURCES"]
+
+#: How the controller obtains the velocity it feeds back.
+#: ``state``: the exact velocity state; ``difference``: (x_k - x_{k-1}) / dt of the
+#: measured position; ``difference2``: (x_k - x_{k-2}) / (2 dt), the backward difference
+#: of the two-sample average used by the EMPS drive.
+VELOCITY_SOURCES = ("state", "difference", "difference2")
+
+
+@dataclass(frozen=True)
+class PDConfig:
+    """Gains and options of the PD law.
+
+    Parameters
+    ----------
+    kp, kd : float
+        Proportional and derivative gains (the paper's k1, k2), both >= 0, kp > 0.
+    reference_velocity : bool
+        True for (28) ``kd (r' - x')``; False for ``-kd x'``.
+    saturation : float or None
+        Symmetric actuator limit ``|u| <= saturation``; None for none.
+    velocity_source : str
+        One of :data:`VELOCITY_SOURCES`.
+    """
+
+    kp: float
+    kd: float
+    reference_velocity: bool = True
+    saturation: float | None = None
+    velocity_source: str = "state"
+
+    def __post_init__(self):
+        for key in ("kp", "kd"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"controller.{key}", v, "give a finite number")
+            object.__setattr__(self, key, float(v))
+        if self.kp <= 0:
+            raise ConfigError("controller.kp", self.kp, "the proportional gain must be > 0 for a stabilising PD")
+        if self.kd < 0:
+            raise ConfigError("controller.kd", self.kd, "the derivative gain must be >= 0")
+        if not isinstance(self.reference_velocity, bool):
+            raise ConfigError("controller.reference_velocity", self.reference_velocity, "give true or false")
+        if self.saturation is not None:
+            s = self.saturation
+            if isinstance(s, bool) or not isinstance(s, (int, float)) or not (s > 0 and math.isfinite(s)):
+                raise ConfigError("controller.saturation", s, "give a limit > 0, or leave the key out for none")
+            object.__setattr__(self, "saturation", float(s))
+        if self.velocity_source not in VELOCITY_SOURCES:
+            raise ConfigError("controller.velocity_source", self.velocity_source, f"use one of {list(VELOCITY_SOURCES)}")
+
+
+class PDController:
+    """Sampled PD law with memory for the difference velocity.
+
+    ``output(x, v, r, rv)`` is called once per sample; ``v`` is used only when
+    ``velocity_source == "state"``.
+    """
+
+    def __init__(self, config: PDConfig, sample_time: float):
+        self.config = config
+        self.dt = float(sample_time)
+        self.reset()
+
+    def reset(self) -> None:
+        self._x1 = math.nan  # x_{k-1}
+        self._x2 = math.nan  # x_{k-2}
+
+    def velocity(self, x: float, v: float) -> float:
+        src = self.config.velocity_source
+        if src == "state":
+            return v
+        if src == "difference":
+            vel = 0.0 if math.isnan(self._x1) else (x - self._x1) / self.dt
+        else:
+            prev = self._x2 if not math.isnan(self._x2) else self._x1
+            steps = 2.0 if not math.isnan(self._x2) else 1.0
+            vel = 0.0 if math.isnan(prev) else (x - prev) / (steps * self.dt)
+        self._x2, self._x1 = self._x1, x
+        return vel
+
+    def output(self, x: float, v: float, r: float, rv: float) -> float:
+        """(28)/(29): ``u = kp (r - x) + kd (r' - x')`` (or ``- kd x'``), then saturation."""
+        c = self.config
+        vel = self.velocity(x, v)
+        u = c.kp * (r - x) + c.kd * ((rv if c.reference_velocity else 0.0) - vel)
+        if c.saturation is not None:
+            u = min(max(u, -c.saturation), c.saturation)
+        return u

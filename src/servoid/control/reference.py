@@ -1,0 +1,98 @@
+"""Reference signals ``x_d(t)`` and their derivatives.
+
+The paper's references (57): ``x_d0 = 1`` rad and ``x_di = sum_{j<=i} m_j sin(w_j t)``
+with ``m = (1.2, 2, 0.5, 0.5)`` and ``w = (1, 2, 2.5, 3)`` rad/s, available as presets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["Reference", "ConstantReference", "SinesReference", "paper_reference", "PAPER_AMPLITUDES", "PAPER_FREQUENCIES"]
+
+#: (57): amplitudes m_j (rad) and frequencies w_j (rad/s).
+PAPER_AMPLITUDES = (1.2, 2.0, 0.5, 0.5)
+PAPER_FREQUENCIES = (1.0, 2.0, 2.5, 3.0)
+
+
+class Reference:
+    """A reference: ``value(t)`` and ``velocity(t)`` work on scalars and arrays."""
+
+    def value(self, t):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def velocity(self, t):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    @property
+    def sines(self) -> int:
+        return 0
+
+
+@dataclass(frozen=True)
+class ConstantReference(Reference):
+    """``x_d(t) = value``."""
+
+    value_: float
+
+    def value(self, t):
+        return self.value_ + 0.0 * np.asarray(t, dtype=float)
+
+    def velocity(self, t):
+        return 0.0 * np.asarray(t, dtype=float)
+
+
+@dataclass(frozen=True)
+class SinesReference(Reference):
+    """``x_d(t) = offset + sum_j m_j sin(w_j t)``."""
+
+    amplitudes: tuple[float, ...]
+    frequencies: tuple[float, ...]
+    offset: float = 0.0
+
+    def __post_init__(self):
+        a, w = tuple(map(float, self.amplitudes)), tuple(map(float, self.frequencies))
+        if len(a) != len(w) or not a:
+            raise ConfigError(
+                "reference.amplitudes", list(a),
+                f"give as many amplitudes as frequencies (got {len(a)} and {len(w)}), at least one",
+            )
+        if not all(math.isfinite(v) for v in a + w + (float(self.offset),)):
+            raise ConfigError("reference", {"amplitudes": a, "frequencies": w}, "all values must be finite")
+        if any(f < 0 for f in w):
+            raise ConfigError("reference.frequencies", list(w), "frequencies are in rad/s and must be >= 0")
+        object.__setattr__(self, "amplitudes", a)
+        object.__setattr__(self, "frequencies", w)
+        object.__setattr__(self, "offset", float(self.offset))
+
+    def value(self, t):
+        t = np.asarray(t, dtype=float)
+        out = self.offset + 0.0 * t
+        for m, w in zip(self.amplitudes, self.frequencies):
+            out = out + m * np.sin(w * t)
+        return out
+
+    def velocity(self, t):
+        t = np.asarray(t, dtype=float)
+        out = 0.0 * t
+        for m, w in zip(self.amplitudes, self.frequencies):
+            out = out + m * w * np.cos(w * t)
+        return out
+
+    @property
+    def sines(self) -> int:
+        return sum(1 for m, w in zip(self.amplitudes, self.frequencies) if m != 0 and w > 0)
+
+
+def paper_reference(i: int) -> Reference:
+    """The paper's reference ``x_di`` of (57), ``i = 0..4``."""
+    if i not in range(5):
+        raise ConfigError("reference.preset", f"xd{i}", "use one of xd0, xd1, xd2, xd3, xd4")
+    if i == 0:
+        return ConstantReference(1.0)
+    return SinesReference(PAPER_AMPLITUDES[:i], PAPER_FREQUENCIES[:i])

@@ -1,0 +1,95 @@
+"""Common interface of the on-line differentiators.
+
+A differentiator receives the sampled position one sample at a time and
+returns estimates of the velocity and the acceleration *at the newest
+sample*. Subclasses implement only the per-sample mathematics
+(:meth:`Differentiator.reset` and :meth:`Differentiator.update`); the batch
+helper :meth:`Differentiator.run` is defined once, here, as a plain loop of
+:meth:`~Differentiator.update` after :meth:`~Differentiator.reset`, so an
+off-line run and an on-line run give bitwise identical results.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+__all__ = ["Differentiator"]
+
+
+class Differentiator(ABC):
+    """Abstract on-line estimator of velocity and acceleration from position.
+
+    Notes
+    -----
+    The contract of every subclass:
+
+    * :meth:`reset` returns the object to the state it had right after
+      construction (no sample seen).
+    * :meth:`update` consumes one position sample and returns
+      ``(velocity, acceleration)`` for that sample, or ``(nan, nan)`` while
+      the estimate is not valid yet (the first :attr:`valid_after` samples).
+    * :attr:`delay` is the time (seconds) by which the estimate lags the
+      newest sample; ``0.0`` means the estimate refers to the newest sample.
+    """
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget every sample seen so far."""
+
+    @abstractmethod
+    def update(self, position: float) -> tuple[float, float]:
+        """Consume one position sample.
+
+        Parameters
+        ----------
+        position : float
+            Position at the newest sample instant.
+
+        Returns
+        -------
+        velocity, acceleration : float
+            Estimates at the newest sample instant (minus :attr:`delay`);
+            ``nan`` while not valid yet.
+        """
+
+    @property
+    @abstractmethod
+    def delay(self) -> float:
+        """Lag of the estimate behind the newest sample, in seconds."""
+
+    @property
+    @abstractmethod
+    def valid_after(self) -> int:
+        """Number of samples returned as NaN before the first valid estimate."""
+
+    def run(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Differentiate a whole record, sample by sample.
+
+        Exactly ``reset()`` followed by ``update(p)`` for every sample ``p``,
+        so the result equals an on-line run bit for bit.
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,)
+            Uniformly sampled positions.
+
+        Returns
+        -------
+        velocity, acceleration : ndarray, shape (n,)
+            Estimates for every sample; NaN for the first :attr:`valid_after`.
+        """
+        x = np.asarray(positions, dtype=float)
+        if x.ndim != 1:
+            raise ValueError(
+                f"positions: expected a 1-D array, got shape {x.shape}; "
+                "pass one position signal (use np.ravel or a column of the log)"
+            )
+        self.reset()
+        n = x.shape[0]
+        velocity = np.empty(n)
+        acceleration = np.empty(n)
+        for i in range(n):
+            velocity[i], acceleration[i] = self.update(float(x[i]))
+        return velocity, acceleration

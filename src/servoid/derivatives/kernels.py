@@ -1,0 +1,173 @@
+"""Compiled per-sample kernels of the resetting algebraic differentiator (53)-(56).
+
+Plain functions of arrays and scalars, compiled lazily by numba (``cache=True``).
+See :mod:`servoid.derivatives.algebraic` for the derivation; the numpy twin the tests
+compare against is ``tests/naive.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: Number of samples of the causal interpolation stencil (degree 5 + 1).
+STENCIL = 6
+#: Number of running moments per resetting estimator (j = 0..4).
+_N_MOMENTS = 5
+#: Index of the sample at which the first estimator is first reset.
+_FIRST_RESET = STENCIL - 1
+#: Boundary coefficient of x(t) in (53).
+BOUNDARY_V = 30.0
+#: Boundary coefficient of x(t) in (54).
+BOUNDARY_A_X = -300.0
+#: Boundary coefficient of v(t) in (54).
+BOUNDARY_A_V = 24.0
+
+
+
+@njit(cache=True)
+def _push_sample(buf, x):
+    """Shift the stencil buffer so that ``buf[i] = x_{k-i}`` with ``x_k = x``."""
+    for i in range(STENCIL - 1, 0, -1):
+        buf[i] = buf[i - 1]
+    buf[0] = x
+
+
+@njit(cache=True)
+def _moments_step(moments, q, buf, x_r, n, weights, binomial):
+    r"""Add the newest interval to the running moments of one estimator.
+
+    Adds :math:`\int_{n-1}^{n} s^j\,(p(s) - x_r)\,ds` to ``moments[j]``
+    (sample units), where :math:`p` is the degree-5 causal interpolant of
+    the six samples in ``buf``.
+
+    Parameters
+    ----------
+    moments : ndarray, shape (5,)
+        Running moments :math:`M_j`, updated in place.
+    q : ndarray, shape (5,)
+        Scratch space for :math:`q_m`.
+    buf : ndarray, shape (6,)
+        ``buf[i] = x_{k-i}``.
+    x_r : float
+        Position at the estimator's reset instant.
+    n : int
+        Age of the estimator after this sample (``n >= 1``): the interval is
+        :math:`s \in [n-1, n]`.
+    weights, binomial : ndarray
+        :data:`INTERPOLATION_WEIGHTS` and the binomial table.
+    """
+    for m in range(_N_MOMENTS):
+        acc = 0.0
+        for i in range(STENCIL):
+            # q_m = sum_i W[m, i] (x_{k-i} - x_r)   (exact integral of u'^m p)
+            acc += weights[m, i] * (buf[i] - x_r)
+        q[m] = acc
+    s0 = float(n - 1)
+    for j in range(_N_MOMENTS):
+        inc = 0.0
+        power = 1.0
+        for m in range(j, -1, -1):
+            # Delta M_j = sum_m C(j, m) s_{k-1}^{j-m} q_m   (binomial expansion)
+            inc += binomial[j, m] * power * q[m]
+            power *= s0
+        moments[j] += inc
+
+
+@njit(cache=True)
+def _estimate(moments, x_tilde, n, kernel_v, kernel_a):
+    r"""Velocity and acceleration of one resetting estimator, in sample units.
+
+    Parameters
+    ----------
+    moments : ndarray, shape (5,)
+        Moments :math:`M_j = \int_0^n s^j (x - x_r) ds` (sample units).
+    x_tilde : float
+        :math:`x(t) - x_r`.
+    n : int
+        Age :math:`\tau` in samples (``n >= 1``).
+    kernel_v, kernel_a : ndarray, shape (5,)
+        :data:`KERNEL_V` and :data:`KERNEL_A`.
+
+    Returns
+    -------
+    v, a : float
+        Estimates per sample and per sample squared; multiply by ``1/dt`` and
+        ``1/dt**2`` for physical units.
+    """
+    tau = float(n)
+    sv = 0.0
+    sa = 0.0
+    scale = tau
+    for j in range(_N_MOMENTS):
+        # mu_j = M_j / tau^(j+1)
+        mu = moments[j] / scale
+        scale *= tau
+        # (53) kernel part: sum_j k_j mu_j
+        sv += kernel_v[j] * mu
+        # (54) kernel part: sum_j l_j mu_j
+        sa += kernel_a[j] * mu
+    # (53): v = [sum_j k_j mu_j + 30 x(t)] / tau
+    v = (sv + BOUNDARY_V * x_tilde) / tau
+    # (54): a = [sum_j l_j mu_j - 300 x(t) + 24 tau v] / tau^2
+    a = (sa + BOUNDARY_A_X * x_tilde + BOUNDARY_A_V * tau * v) / (tau * tau)
+    return v, a
+
+
+@njit(cache=True)
+def _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial):
+    """Advance estimator ``idx`` by one sample (``age[idx] >= 0``, no reset)."""
+    age[idx] += 1
+    _moments_step(moments[idx], q, buf, state_xr[idx], age[idx], weights, binomial)
+
+
+@njit(cache=True)
+def _reset_estimator(moments, state_xr, age, idx, x):
+    """Reset estimator ``idx`` at the newest sample ``x`` (eq. (55) reset)."""
+    for j in range(_N_MOMENTS):
+        moments[idx, j] = 0.0
+    state_xr[idx] = x
+    age[idx] = 0
+
+
+@njit(cache=True)
+def _switched_step(x, k, h, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a):
+    """One sample of the switched pair of resetting estimators, eqs. (55)-(56).
+
+    Parameters
+    ----------
+    x : float
+        Newest position sample (index ``k``).
+    k : int
+        Index of the newest sample since :meth:`reset` (0-based).
+    h : int
+        Half window in samples.
+    buf, moments, q, state_xr, age : ndarray
+        State, updated in place (``age[i] == -1``: estimator not started).
+
+    Returns
+    -------
+    v, a : float
+        Estimates in sample units, ``nan`` before sample ``5 + h``.
+    """
+    _push_sample(buf, x)
+    v = math.nan
+    a = math.nan
+    if k < _FIRST_RESET:
+        return v, a
+    for idx in range(2):
+        start = _FIRST_RESET + idx * h
+        if age[idx] < 0:
+            if k == start:
+                _reset_estimator(moments, state_xr, age, idx, x)
+        elif age[idx] + 1 == 2 * h:
+            # (55): reset every window = 2h samples
+            _reset_estimator(moments, state_xr, age, idx, x)
+        else:
+            _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial)
+    for idx in range(2):
+        # (56): output from the estimator whose age is in [h, 2h)
+        if age[idx] >= h:
+            v, a = _estimate(moments[idx], x - state_xr[idx], age[idx], kernel_v, kernel_a)
+    return v, a

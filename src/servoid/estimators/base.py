@@ -1,0 +1,139 @@
+"""The interface every on-line estimator shares.
+
+An on-line estimator consumes one sample at a time with :meth:`OnlineEstimator.update`
+and keeps O(1) state; :meth:`OnlineEstimator.run` processes a whole record and is
+exactly ``reset()`` followed by a loop of ``update``.  Subclasses write only their maths:
+``_reset`` and ``_step``.
+
+A sample is ``(position, velocity, acceleration, input, reference, reference_velocity)``.
+``velocity`` and ``acceleration`` come from a derivative source (an algebraic
+differentiator, or exact values in a simulation); NaN means "not available yet", in
+which case the estimator holds its estimates.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["OnlineEstimator", "EstimatorHistory"]
+
+
+@dataclass
+class EstimatorHistory:
+    """What :meth:`OnlineEstimator.run` records, one row per sample.
+
+    Attributes
+    ----------
+    theta : (N, p) estimates after each sample's update.
+    error : (N,) the estimator's output error at each sample (NaN when inactive).
+    active : (N,) True where the estimator updated.
+    info_min : (N,) smallest eigenvalue of the information matrix P^-1 (NaN if not recorded).
+    info_cond : (N,) condition number of P^-1 (NaN if not recorded).
+    R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
+    extras : dict of further per-sample arrays a method records.
+    """
+
+    theta: np.ndarray
+    error: np.ndarray
+    active: np.ndarray
+    info_min: np.ndarray
+    info_cond: np.ndarray
+    R_min: np.ndarray
+    extras: dict = field(default_factory=dict)
+
+
+class OnlineEstimator(ABC):
+    """Base of every on-line estimator.
+
+    Attributes
+    ----------
+    theta : (p,) current estimates (a live view: copy it to keep it).
+    P : (p, p) current covariance (``None`` for gradient methods).
+    error : output error of the last update (NaN when it did not update).
+    """
+
+    #: Name used on the command line and in tables.
+    method: str = ""
+    #: Label used in tables and plots.
+    label: str = ""
+
+    def __init__(self, theta0):
+        self.theta0 = np.array(theta0, dtype=float)
+        if self.theta0.ndim != 1 or not np.all(np.isfinite(self.theta0)):
+            raise ValueError(f"theta0 = {theta0!r}: give one finite initial estimate per parameter")
+        self.p = self.theta0.size
+        self.theta = self.theta0.copy()
+        self.P = None
+        self.error = math.nan
+        self.phi = np.zeros(self.p)
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to the initial state."""
+        self.theta[:] = self.theta0
+        self.error = math.nan
+        self.phi[:] = 0.0
+        self._reset()
+
+    @abstractmethod
+    def _reset(self) -> None:
+        """Reset the method's own state."""
+
+    @abstractmethod
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        """Consume one sample; update ``self.theta`` (and ``self.P``); return True if it updated."""
+
+    def update(self, position, velocity, acceleration, input, reference, reference_velocity) -> np.ndarray:
+        """Consume one sample and return the current estimates (a live view)."""
+        if not self._step(position, velocity, acceleration, input, reference, reference_velocity):
+            self.error = math.nan
+        return self.theta
+
+    # -- diagnostics --------------------------------------------------------------
+    @property
+    def forgetting_rate(self) -> float:
+        """``-ln(lambda) / T`` (0 without forgetting)."""
+        return 0.0
+
+    def info_eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of the information matrix ``P^-1`` (ascending)."""
+        if self.P is None:
+            return np.full(self.p, np.nan)
+        return 1.0 / np.linalg.eigvalsh(self.P)[::-1]
+
+    def R_min(self) -> float:
+        """``lambda_min(R)``, ``R = phi phi^T - (2 ln lambda / T) P^-1`` (46)."""
+        if self.P is None:
+            return math.nan
+        R = np.outer(self.phi, self.phi) + 2.0 * self.forgetting_rate * np.linalg.inv(self.P)
+        return float(np.linalg.eigvalsh(0.5 * (R + R.T))[0])
+
+    def run(self, position, velocity, acceleration, input, reference, reference_velocity,
+            *, diagnostics: bool = False) -> EstimatorHistory:
+        """Process a whole record: exactly ``reset()`` then ``update`` per sample."""
+        cols = [np.asarray(a, dtype=float) for a in
+                (position, velocity, acceleration, input, reference, reference_velocity)]
+        n = cols[0].shape[0]
+        for name, c in zip(("position", "velocity", "acceleration", "input", "reference", "reference_velocity"), cols):
+            if c.shape != (n,):
+                raise ValueError(f"run: {name} has shape {c.shape}, expected ({n},) like position")
+        self.reset()
+        theta = np.empty((n, self.p))
+        error = np.empty(n)
+        active = np.zeros(n, dtype=bool)
+        nan = np.full(n, np.nan)
+        info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
+        x, v, a, u, r, rv = cols
+        for k in range(n):
+            theta[k] = self.update(x[k], v[k], a[k], u[k], r[k], rv[k])
+            error[k] = self.error
+            active[k] = not math.isnan(self.error)
+            if diagnostics and self.P is not None:
+                ev = self.info_eigenvalues()
+                info_min[k], info_cond[k] = ev[0], ev[-1] / ev[0]
+                r_min[k] = self.R_min()
+        return EstimatorHistory(theta, error, active, info_min, info_cond, r_min)

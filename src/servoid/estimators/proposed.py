@@ -1,0 +1,239 @@
+"""The paper's on-line closed-loop identifier (Sections 4-5) and its estimation system.
+
+An estimation system (6) with the current estimates runs beside the plant under its
+own copy of the plant's PD controller (29), driven by the same reference.  At each
+sample, with ``eps = plant - estimation system`` (9),
+
+    u_e       = kp (r - w1) + kd (r' - w2)                       (29)
+    phi2      = phi(w1, w2, u_e)                                 (50)
+    w2'       = theta_hat . phi2                                 (6)
+    e         = mu1 eps1 + mu2 eps2 + mu3 (xi2' - w2')           (49)
+    P^-1'     = phi2 phi2^T + (ln lambda / T) P^-1               (51)/(21)
+    theta_hat'= (1/mu3) P phi2 e                                 (48)
+
+(48) with (51) is the minimiser (22) of the forgetting cost (11); it is integrated
+exactly under a zero-order hold of ``phi2`` and ``e`` by
+:func:`servoid.estimators.information.information_step` with target
+``y = phi2 . theta_hat + e / mu3``.  Then the estimation system is advanced over the
+sample with RK4 (input held, the new estimates).  The plant's velocity ``xi2`` and
+acceleration ``xi2'`` come from the derivative source; identification starts at the
+first sample where both are available.
+
+Also here, as a documented *reconstruction* of ref. [25] of the paper (not available
+to us): :class:`RMCReconstruction`, the same estimation-model error with the plant's
+measured regressor ``phi1 = phi(xi1, xi2, u)`` (53)-(56) instead of ``phi2``, no
+forgetting and ``P0 = lambda I`` with the paper's ``lambda = 1e7`` read as the initial
+covariance scale.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.pd import PDConfig, PDController
+from ..errors import ConfigError
+from ..models.kernels import acceleration as _acceleration
+from ..models.kernels import rk4_hold
+from ..models.terms import Regressor, evaluate_regressor
+from .base import OnlineEstimator
+from .information import forgetting_constants, information_step
+
+__all__ = ["ProposedConfig", "ProposedIdentifier", "RMCConfig", "RMCReconstruction", "covariance0"]
+
+
+def _positive(section: str, key: str, value, *, allow_zero=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{section}.{key}", value, "give a finite number")
+    if value < 0 or (value == 0 and not allow_zero):
+        raise ConfigError(f"{section}.{key}", value, "must be > 0" if not allow_zero else "must be >= 0")
+    return float(value)
+
+
+def covariance0(P0, p: int, key: str = "identifier.P0") -> np.ndarray:
+    """``P0`` as a (p, p) SPD matrix from a scalar (``P0 I``), a diagonal list or a full matrix."""
+    arr = np.array(P0, dtype=float) if not isinstance(P0, np.ndarray) else P0.astype(float)
+    if arr.ndim == 0:
+        M = float(arr) * np.eye(p)
+    elif arr.ndim == 1:
+        if arr.size != p:
+            raise ConfigError(key, P0, f"give a scalar, {p} diagonal values or a {p}x{p} matrix")
+        M = np.diag(arr)
+    elif arr.shape == (p, p):
+        M = 0.5 * (arr + arr.T)
+    else:
+        raise ConfigError(key, P0, f"give a scalar, {p} diagonal values or a {p}x{p} matrix")
+    if not np.all(np.isfinite(M)) or np.linalg.eigvalsh(M)[0] <= 0:
+        raise ConfigError(key, P0, "the initial covariance must be finite and positive definite")
+    return M
+
+
+@dataclass(frozen=True)
+class ProposedConfig:
+    """Gains of the proposed identifier (the paper's symbols).
+
+    Parameters
+    ----------
+    mu1, mu2, mu3 : float
+        Output-error weights of (49); ``1/mu3`` is the adaptation gain.
+    lam : float
+        Forgetting factor, ``0 < lam <= 1`` (the paper uses 0.9999).
+    T : float
+        Forgetting time unit of (11), seconds.
+    P0 : float or sequence
+        Initial covariance: scalar (``P0 I``), diagonal, or full matrix.
+    substeps : int
+        RK4 steps per sample for the estimation system.
+    """
+
+    mu1: float = 3.4
+    mu2: float = 1.3
+    mu3: float = 0.02
+    lam: float = 0.9999
+    T: float = 0.1
+    P0: object = 100.0
+    substeps: int = 4
+
+    def __post_init__(self):
+        sec = "identifier.proposed"
+        for k in ("mu1", "mu2"):
+            object.__setattr__(self, k, _positive(sec, k, getattr(self, k), allow_zero=True))
+        object.__setattr__(self, "mu3", _positive(sec, "mu3", self.mu3))
+        lam = _positive(sec, "lam", self.lam)
+        if lam > 1:
+            raise ConfigError(f"{sec}.lam", lam, "the forgetting factor must satisfy 0 < lam <= 1")
+        object.__setattr__(self, "lam", lam)
+        object.__setattr__(self, "T", _positive(sec, "T", self.T))
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"{sec}.substeps", self.substeps, "give a whole number >= 1")
+        if isinstance(self.P0, (list, np.ndarray)):
+            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
+
+
+class ProposedIdentifier(OnlineEstimator):
+    """The proposed on-line identifier (Sections 4-5): (6), (29), (48)-(51).
+
+    Parameters
+    ----------
+    regressor : Regressor
+        The plant's terms ``phi``.
+    controller : PDConfig
+        The plant's controller; the estimation system gets its own copy (29).
+    sample_time : float
+        Sampling period ``h`` in seconds.
+    config : ProposedConfig
+    theta0 : sequence of float
+        Initial estimates.
+    initial_state : (float, float) or None
+        ``(w1(0), w2(0))``; None starts at the first measured position at rest.
+    """
+
+    method = "proposed"
+    label = "Proposed"
+    _use_plant_regressor = False
+
+    def __init__(self, regressor: Regressor, controller: PDConfig, sample_time: float, config: ProposedConfig,
+                 theta0, *, initial_state=None):
+        self.regressor = regressor
+        self.codes, self.params = regressor.codes, regressor.params
+        self.config = config
+        self.h = float(sample_time)
+        if len(theta0) != regressor.size:
+            raise ConfigError("identifier.theta0", list(theta0), f"give {regressor.size} initial estimates")
+        self.controller = PDController(controller, self.h)
+        self.initial_state = initial_state
+        self.d, self.c = forgetting_constants(config.lam, config.T, self.h)
+        self._P0 = covariance0(config.P0, regressor.size)
+        self._g = np.empty(regressor.size)
+        self._work = np.empty(regressor.size)
+        self._phi1 = np.empty(regressor.size)
+        super().__init__(theta0)
+
+    @property
+    def forgetting_rate(self) -> float:
+        return -math.log(self.config.lam) / self.config.T
+
+    def _reset(self) -> None:
+        self.P = self._P0.copy()
+        self.controller.reset()
+        self.w1 = self.w2 = math.nan
+        if self.initial_state is not None:
+            self.w1, self.w2 = map(float, self.initial_state)
+        self.u_e = math.nan
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        cfg = self.config
+        if math.isnan(self.w1):
+            self.w1, self.w2 = float(position), 0.0
+        w1, w2 = self.w1, self.w2
+        # (29): the estimation system's own PD controller
+        u_e = self.controller.output(w1, w2, reference, reference_velocity)
+        self.u_e = u_e
+        # (50): phi2 from estimation-system signals only
+        evaluate_regressor(self.codes, self.params, w1, w2, u_e, self.phi)
+        # (6): w2' = theta_hat . phi2
+        w2dot = float(self.theta @ self.phi)
+        updated = not (math.isnan(velocity) or math.isnan(acceleration))
+        if updated:
+            # (9) and (49): e = mu1 eps1 + mu2 eps2 + mu3 eps2'
+            e = cfg.mu1 * (position - w1) + cfg.mu2 * (velocity - w2) + cfg.mu3 * (acceleration - w2dot)
+            self.error = e
+            phi = self.phi
+            if self._use_plant_regressor:
+                evaluate_regressor(self.codes, self.params, position, velocity, input, self._phi1)
+                phi = self._phi1
+            # (48)/(21): exact hold step with target y = w2' + e / mu3 = (mu1 eps1 + mu2 eps2) / mu3 + xi2'
+            y = w2dot + e / cfg.mu3
+            information_step(self.P, self.theta, phi, y, self.d, self.c, self._g)
+        # (6): advance the estimation system over the sample, u_e held
+        self.w1, self.w2 = rk4_hold(self.theta, self.codes, self.params, w1, w2, u_e, self.h, cfg.substeps, self._work)
+        return updated
+
+
+@dataclass(frozen=True)
+class RMCConfig:
+    """Gains of the RMC reconstruction (ref. [25] of the paper; a reconstruction).
+
+    ``lam`` is read as the initial covariance scale ``P0 = lam I`` (the paper prints
+    ``lambda = 1e7`` for RMC, which cannot be a forgetting factor).
+    """
+
+    mu1: float = 0.35
+    mu2: float = 0.5
+    mu3: float = 0.06
+    lam: float = 1e7
+    substeps: int = 4
+
+    def __post_init__(self):
+        sec = "identifier.rmc"
+        for k in ("mu1", "mu2"):
+            object.__setattr__(self, k, _positive(sec, k, getattr(self, k), allow_zero=True))
+        object.__setattr__(self, "mu3", _positive(sec, "mu3", self.mu3))
+        object.__setattr__(self, "lam", _positive(sec, "lam", self.lam))
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"{sec}.substeps", self.substeps, "give a whole number >= 1")
+
+
+class RMCReconstruction(ProposedIdentifier):
+    """RMC (reconstruction) of ref. [25]: estimation-model error, plant regressor, no forgetting.
+
+    The paper describes [25] as on-line, estimation-model based and "similar" to the
+    proposed method, differing in the output error and in using the plant's signals in
+    the regressor.  This class implements that reading and nothing more:
+
+        y      = (mu1 eps1 + mu2 eps2) / mu3 + xi2'
+        phi1   = phi(xi1, xi2, u)                 (plant signals, (53)-(56) estimates)
+        theta  = argmin int (y - phi1 . theta)^2  (no forgetting), P0 = lam I.
+    """
+
+    method = "rmc"
+    label = "RMC (reconstruction)"
+    _use_plant_regressor = True
+
+    def __init__(self, regressor, controller, sample_time, config: RMCConfig, theta0, *, initial_state=None):
+        inner = ProposedConfig(mu1=config.mu1, mu2=config.mu2, mu3=config.mu3, lam=1.0, T=1.0,
+                               P0=config.lam, substeps=config.substeps)
+        super().__init__(regressor, controller, sample_time, inner, theta0, initial_state=initial_state)
+        self.rmc_config = config

@@ -1,0 +1,183 @@
+"""The identification pipeline: a log and a configuration in, an :class:`Identification` out.
+
+``identify(log, config)`` picks the derivative source (the algebraic differentiator
+(53)-(56), or exact derivatives from a simulated log), builds the configured on-line
+estimator and runs it over the record.  :class:`OnlineIdentifier` is the same thing
+one sample at a time, for use beside a running machine; both give identical results.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from .derivatives import AlgebraicDifferentiator
+from .errors import ConfigError, ServoidError
+from .estimators import EstimatorHistory, OnlineEstimator, ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstruction
+from .io.config import METHODS, Config
+from .io.log import Log
+
+__all__ = ["identify", "build_estimator", "derivatives_for", "Identification", "OnlineIdentifier", "METHODS"]
+
+_ONLINE = {
+    "proposed": (ProposedIdentifier, ProposedConfig),
+    "rmc": (RMCReconstruction, RMCConfig),
+}
+
+
+def _gains(config: Config, method: str, cls):
+    sec = config.identifier.gains.get(method, {})
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    bad = sorted(set(sec) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
+    return cls(**sec)
+
+
+def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
+    """The configured on-line estimator for a record sampled every ``sample_time`` s."""
+    method = method or config.identifier.method
+    if method not in _ONLINE:
+        raise ConfigError("identifier.method", method, f"use one of {list(_ONLINE)}")
+    est_cls, cfg_cls = _ONLINE[method]
+    return est_cls(config.plant.phi, config.controller, sample_time, _gains(config, method, cfg_cls),
+                   config.theta0(), initial_state=config.identifier.initial_state)
+
+
+def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of the plant as the identifier sees them."""
+    d = config.identifier.differentiator
+    if d.kind == "exact":
+        if log.true_velocity is None or log.true_acceleration is None:
+            raise ConfigError(
+                "identifier.differentiator.kind", "exact",
+                "exact derivatives need the log's true_velocity and true_acceleration columns (simulated logs); "
+                "use kind = 'algebraic' for a measured log",
+            )
+        return log.true_velocity, log.true_acceleration
+    return AlgebraicDifferentiator(window=d.window, sample_time=log.sample_time).run(log.position)
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`.
+
+    Attributes
+    ----------
+    method, label : str
+    parameters : tuple of parameter names
+    theta : final estimates
+    theta0 : initial estimates
+    truth : true values when the config has them, else None
+    t : time axis of the record
+    history : per-sample estimates and diagnostics
+    """
+
+    method: str
+    label: str
+    parameters: tuple
+    theta: np.ndarray
+    theta0: np.ndarray
+    truth: np.ndarray | None
+    t: np.ndarray
+    history: EstimatorHistory
+    settings: dict
+
+    @property
+    def errors_percent(self) -> np.ndarray | None:
+        if self.truth is None:
+            return None
+        return 100.0 * (self.theta - self.truth) / np.where(self.truth == 0, np.nan, self.truth)
+
+    def table(self) -> str:
+        """Final estimates (and true values and errors when known) as text."""
+        head = f"{'parameter':<12}{'estimate':>14}"
+        if self.truth is not None:
+            head += f"{'true':>14}{'error %':>11}"
+        lines = [f"method: {self.label}", head]
+        err = self.errors_percent
+        for i, name in enumerate(self.parameters):
+            row = f"{name:<12}{self.theta[i]:>14.6g}"
+            if self.truth is not None:
+                row += f"{self.truth[i]:>14.6g}{err[i]:>11.3f}"
+            lines.append(row)
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        out = {
+            "method": self.method,
+            "label": self.label,
+            "parameters": {n: float(v) for n, v in zip(self.parameters, self.theta)},
+            "theta0": {n: float(v) for n, v in zip(self.parameters, self.theta0)},
+            "servoid_version": __version__,
+            "settings": self.settings,
+        }
+        if self.truth is not None:
+            out["true"] = {n: float(v) for n, v in zip(self.parameters, self.truth)}
+            out["error_percent"] = {n: float(v) for n, v in zip(self.parameters, self.errors_percent)}
+        return out
+
+    def plot(self, path=None):
+        """Estimate trajectories (true values dashed); delegates to :mod:`servoid.plotting`."""
+        from .plotting import plot_identification
+
+        return plot_identification(self, path)
+
+
+def identify(log: Log, config: Config, method: str | None = None, *, diagnostics: bool = False) -> Identification:
+    """Identify the configured plant from ``log`` with ``method`` (default: the config's)."""
+    method = method or config.identifier.method
+    if method not in METHODS:
+        raise ServoidError(f"method {method!r} is unknown; use one of {list(METHODS)}")
+    est = build_estimator(config, log.sample_time, method)
+    vel, acc = derivatives_for(log, config)
+    hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity, diagnostics=diagnostics)
+    if not hist.active.any():
+        raise ServoidError(
+            f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
+            f"warm-up; use a longer record or a shorter identifier.differentiator.window"
+        )
+    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
+    gains = config.identifier.gains.get(method, {})
+    settings = {
+        "config": config.source,
+        "differentiator": dataclasses.asdict(config.identifier.differentiator),
+        "gains": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
+                  dataclasses.asdict(_gains(config, method, _ONLINE[method][1])).items()},
+        "sample_time": log.sample_time,
+        "samples": len(log),
+        "user_gains": gains,
+    }
+    return Identification(method, est.label, config.plant.parameters, hist.theta[-1].copy(), est.theta0.copy(),
+                          truth, log.t, hist, settings)
+
+
+class OnlineIdentifier:
+    """Differentiator plus estimator, one sample at a time (O(1) memory).
+
+    ``update(position, input, reference, reference_velocity)`` returns the current
+    estimates; over a record it gives exactly what :func:`identify` gives.
+    """
+
+    def __init__(self, config: Config, sample_time: float, method: str | None = None):
+        d = config.identifier.differentiator
+        if d.kind != "algebraic":
+            raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs the algebraic differentiator")
+        self.differentiator = AlgebraicDifferentiator(window=d.window, sample_time=sample_time)
+        self.estimator = build_estimator(config, sample_time, method)
+
+    def reset(self) -> None:
+        self.differentiator.reset()
+        self.estimator.reset()
+
+    def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
+        v, a = self.differentiator.update(position)
+        return self.estimator.update(position, v, a, input, reference, reference_velocity)
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.estimator.theta

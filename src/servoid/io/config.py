@@ -1,0 +1,229 @@
+"""The TOML configuration: one file describes plant, controller, reference, sensor,
+simulation, identifier and log columns.  See ``docs/configuration.md`` for every key.
+
+Every section is checked against the keys it allows; an unknown key, a missing
+required key or a value that cannot be right raises :class:`~servoid.errors.ConfigError`
+naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from ..control.pd import PDConfig
+from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
+from ..errors import ConfigError, ServoidError
+from ..models.plant import Plant
+from ..sensing.encoder import SensorConfig
+from ..simulation.closed_loop import SimulationConfig
+from .log import LOG_COLUMNS
+
+__all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
+
+#: Identification methods known to the configuration (``[identifier] method``).
+METHODS = ("proposed", "rmc")
+
+_SECTIONS = {
+    "plant": {"parameters", "regressor", "theta", "initial_state"},
+    "controller": {"kp", "kd", "reference_velocity", "saturation", "velocity_source"},
+    "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
+    "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
+    "simulation": {"duration", "sample_time", "substeps"},
+    "identifier": {"method", "theta0", "initial_state", "differentiator"} | set(METHODS),
+    "log": set(LOG_COLUMNS),
+}
+
+
+@dataclass(frozen=True)
+class DifferentiatorConfig:
+    """Where the identifier gets the plant's velocity and acceleration.
+
+    ``kind = "algebraic"``: the resetting algebraic estimators (53)-(56) with ``window``
+    (kappa, seconds); ``kind = "exact"``: the log's ``true_velocity`` and
+    ``true_acceleration`` columns (simulated logs only).
+    """
+
+    kind: str = "algebraic"
+    window: float = 0.4
+
+    def __post_init__(self):
+        if self.kind not in ("algebraic", "exact"):
+            raise ConfigError("identifier.differentiator.kind", self.kind, "use 'algebraic' or 'exact'")
+        w = self.window
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
+            raise ConfigError("identifier.differentiator.window", w, "give the estimator window kappa in seconds (> 0)")
+        object.__setattr__(self, "window", float(w))
+
+
+@dataclass(frozen=True)
+class IdentifierConfig:
+    """``[identifier]``: method, initial estimates, derivative source and per-method gains."""
+
+    method: str = "proposed"
+    theta0: tuple | None = None
+    initial_state: tuple | None = None
+    differentiator: DifferentiatorConfig = field(default_factory=DifferentiatorConfig)
+    gains: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole configuration.  ``raw`` is the parsed TOML (for provenance in outputs)."""
+
+    plant: Plant
+    controller: PDConfig
+    reference: Reference | None
+    sensor: SensorConfig
+    simulation: SimulationConfig
+    identifier: IdentifierConfig
+    log_columns: dict
+    raw: dict
+    source: str = "<memory>"
+
+    def theta0(self) -> tuple:
+        """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
+        if self.identifier.theta0 is not None:
+            return self.identifier.theta0
+        if self.plant.theta is not None:
+            return tuple(0.5 * v for v in self.plant.theta)
+        raise ConfigError("identifier.theta0", None, "give initial estimates theta0 = [...] (no true values to start from)")
+
+
+def _section(raw: dict, name: str) -> dict:
+    sec = raw.get(name, {})
+    if not isinstance(sec, dict):
+        raise ConfigError(name, sec, f"[{name}] must be a table")
+    unknown = sorted(set(sec) - _SECTIONS[name])
+    if unknown:
+        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]], f"unknown key; [{name}] allows {sorted(_SECTIONS[name])}")
+    return sec
+
+
+def _number_list(key: str, value, *, length: int | None = None) -> tuple:
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(key, value, "give a list of numbers")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError(key, value, f"every entry must be a finite number (bad entry {v!r})")
+        out.append(float(v))
+    if length is not None and len(out) != length:
+        raise ConfigError(key, value, f"give {length} values")
+    return tuple(out)
+
+
+def _reference(sec: dict) -> Reference | None:
+    if not sec:
+        return None
+    kind = sec.get("kind")
+    if kind == "constant":
+        extra = sorted(set(sec) - {"kind", "value"})
+        if extra:
+            raise ConfigError(f"reference.{extra[0]}", sec[extra[0]], "a constant reference takes only 'value'")
+        if "value" not in sec:
+            raise ConfigError("reference.value", None, "a constant reference needs value = <position>")
+        v = sec["value"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError("reference.value", v, "give a finite number")
+        return ConstantReference(float(v))
+    if kind == "sines":
+        extra = sorted(set(sec) - {"kind", "amplitudes", "frequencies", "offset"})
+        if extra:
+            raise ConfigError(f"reference.{extra[0]}", sec[extra[0]], "a sines reference takes amplitudes, frequencies, offset")
+        for k in ("amplitudes", "frequencies"):
+            if k not in sec:
+                raise ConfigError(f"reference.{k}", None, "a sines reference needs amplitudes and frequencies (rad/s)")
+        a = _number_list("reference.amplitudes", sec["amplitudes"])
+        w = _number_list("reference.frequencies", sec["frequencies"], length=len(a))
+        off = sec.get("offset", 0.0)
+        if isinstance(off, bool) or not isinstance(off, (int, float)) or not math.isfinite(off):
+            raise ConfigError("reference.offset", off, "give a finite number")
+        return SinesReference(a, w, float(off))
+    if kind == "preset":
+        name = sec.get("name")
+        if name not in {f"xd{i}" for i in range(5)}:
+            raise ConfigError("reference.name", name, "use one of the paper's references xd0, xd1, xd2, xd3, xd4 (57)")
+        return paper_reference(int(name[2]))
+    raise ConfigError("reference.kind", kind, "use 'constant' (with value), 'sines' (amplitudes, frequencies, offset) or 'preset' (name = 'xd0'..'xd4')")
+
+
+def _build(cls, key: str, sec: dict, **extra):
+    try:
+        return cls(**sec, **extra)
+    except TypeError as exc:
+        raise ConfigError(key, sec, f"malformed section: {exc}") from None
+
+
+def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
+    """Build a :class:`Config` from a parsed TOML table."""
+    if not isinstance(raw, dict):
+        raise ConfigError("<root>", raw, "the configuration must be a TOML table")
+    unknown = sorted(set(raw) - set(_SECTIONS))
+    if unknown:
+        raise ConfigError(unknown[0], raw[unknown[0]], f"unknown section; allowed sections: {sorted(_SECTIONS)}")
+
+    p = _section(raw, "plant")
+    for k in ("parameters", "regressor"):
+        if k not in p:
+            raise ConfigError(f"plant.{k}", None, "required: the parameter names and one regressor term per parameter")
+    if not isinstance(p["parameters"], list) or not isinstance(p["regressor"], list):
+        raise ConfigError("plant.parameters", p["parameters"], "parameters and regressor must be lists of strings")
+    theta = _number_list("plant.theta", p["theta"], length=len(p["parameters"])) if "theta" in p else None
+    x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2)
+    plant = Plant(tuple(p["parameters"]), tuple(p["regressor"]), theta, x0)
+
+    c = _section(raw, "controller")
+    for k in ("kp", "kd"):
+        if k not in c:
+            raise ConfigError(f"controller.{k}", None, "required: the PD gains kp and kd")
+    controller = _build(PDConfig, "controller", c)
+    reference = _reference(_section(raw, "reference"))
+    sensor = _build(SensorConfig, "sensor", _section(raw, "sensor"))
+    simulation = _build(SimulationConfig, "simulation", _section(raw, "simulation"))
+
+    i = dict(_section(raw, "identifier"))
+    method = i.pop("method", "proposed")
+    if method not in METHODS:
+        raise ConfigError("identifier.method", method, f"use one of {list(METHODS)}")
+    theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size) if "theta0" in i else None
+    w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
+    d = i.pop("differentiator", {})
+    if not isinstance(d, dict):
+        raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
+    bad = sorted(set(d) - {"kind", "window"})
+    if bad:
+        raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], "allowed keys: kind, window")
+    diff = _build(DifferentiatorConfig, "identifier.differentiator", d)
+    gains = {}
+    for name, sec in i.items():
+        if not isinstance(sec, dict):
+            raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
+        gains[name] = dict(sec)
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains)
+
+    log_columns = dict(_section(raw, "log"))
+    for k, v in log_columns.items():
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"log.{k}", v, "give the name of the column in the log file")
+
+    return Config(plant, controller, reference, sensor, simulation, identifier, log_columns, raw, source)
+
+
+def load_config(path) -> Config:
+    """Read and validate a TOML configuration file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ServoidError(f"config file {str(path)!r} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), "<file>", f"not valid TOML: {exc}") from None
+    return parse_config(raw, source=str(path))

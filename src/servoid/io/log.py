@@ -1,0 +1,177 @@
+"""The closed-loop log: what a simulation writes and what identification reads.
+
+Columns: ``t`` (s), ``position`` (measured), ``reference``, ``reference_velocity``,
+``input``, and, from a simulation, ``true_position``, ``true_velocity``,
+``true_acceleration``.  Reading checks every column for what a real log gets wrong
+(missing or duplicated columns, non-numeric or NaN values, time not increasing,
+irregular sampling) and names the column, the first bad row and the fix.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LogError
+from .atomic import atomic_write_text
+
+__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "read_log_csv", "check_time"]
+
+REQUIRED_COLUMNS = ("t", "position", "reference", "reference_velocity", "input")
+TRUE_COLUMNS = ("true_position", "true_velocity", "true_acceleration")
+LOG_COLUMNS = REQUIRED_COLUMNS + TRUE_COLUMNS
+
+#: Relative tolerance on the spread of sample intervals before a log is called irregular.
+DEFAULT_TIME_TOLERANCE = 1e-3
+
+
+def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE) -> float:
+    """Check a time axis and return its sample time.
+
+    Raises :class:`LogError` naming the first bad row when ``t`` is not finite, not
+    strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 3:
+        raise LogError(f"column '{column}': need at least 3 samples, got {t.size}")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise LogError(f"column '{column}', row {bad[0]}: value {t[bad[0]]} is not finite; remove or repair the row")
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        i = bad[0] + 1
+        raise LogError(
+            f"column '{column}', row {i}: time {t[i]!r} does not increase (previous {t[i - 1]!r}); "
+            "sort the log by time and remove duplicated rows"
+        )
+    h = float(np.median(dt))
+    dev = np.abs(dt - h) / h
+    bad = np.flatnonzero(dev > tolerance)
+    if bad.size:
+        i = bad[0] + 1
+        raise LogError(
+            f"column '{column}', row {i}: sample interval {dt[bad[0]]:.6g} s differs from the median "
+            f"{h:.6g} s by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); samples are missing or "
+            "the clock jitters: resample the log to a uniform grid"
+        )
+    return float((t[-1] - t[0]) / (t.size - 1))
+
+
+@dataclass
+class Log:
+    """A sampled closed-loop record (all arrays of equal length N).
+
+    ``true_*`` columns are present only for simulated logs.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    reference: np.ndarray
+    reference_velocity: np.ndarray
+    input: np.ndarray
+    true_position: np.ndarray | None = None
+    true_velocity: np.ndarray | None = None
+    true_acceleration: np.ndarray | None = None
+
+    def __post_init__(self):
+        n = None
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                if f.name in REQUIRED_COLUMNS:
+                    raise LogError(f"column '{f.name}' is missing; the log needs {list(REQUIRED_COLUMNS)}")
+                continue
+            a = np.asarray(v, dtype=float)
+            if a.ndim != 1:
+                raise LogError(f"column '{f.name}' has shape {a.shape}; give a one-dimensional array")
+            if n is None:
+                n = a.size
+            elif a.size != n:
+                raise LogError(f"column '{f.name}' has {a.size} samples but 't' has {n}; all columns need the same length")
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise LogError(
+                    f"column '{f.name}', row {bad[0]}: value {a[bad[0]]} is not finite ({bad.size} such rows); "
+                    "repair or drop those samples (dropping needs a uniform time grid afterwards)"
+                )
+            setattr(self, f.name, a)
+        self.sample_time = check_time(self.t)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    @property
+    def has_truth(self) -> bool:
+        return self.true_position is not None and self.true_velocity is not None
+
+    @property
+    def columns(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+    def to_csv(self, path, *, overwrite: bool = True) -> Path:
+        """Write the log as CSV (atomically: a temporary file renamed into place)."""
+        cols = self.columns
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(cols.keys())
+        data = np.column_stack(list(cols.values()))
+        for row in data:
+            w.writerow([repr(float(x)) for x in row])
+        return atomic_write_text(path, buf.getvalue(), overwrite=overwrite)
+
+
+def read_log_csv(path, columns: dict | None = None) -> Log:
+    """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+
+    Raises :class:`LogError` for a missing file, a missing or duplicated column, a
+    non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"log file {str(path)!r} does not exist")
+    mapping = {k: k for k in LOG_COLUMNS}
+    if columns:
+        unknown = sorted(set(columns) - set(LOG_COLUMNS))
+        if unknown:
+            raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
+        mapping.update(columns)
+    with path.open(newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise LogError(f"log file {str(path)!r} is empty; it needs a header row with {list(REQUIRED_COLUMNS)}") from None
+        rows = list(reader)
+    dups = sorted({h for h in header if header.count(h) > 1})
+    if dups:
+        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; rename or remove the copies")
+    for field in REQUIRED_COLUMNS:
+        if mapping[field] not in header:
+            raise LogError(
+                f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has {header}. "
+                f"Rename the column or map it in the config's [log] section, e.g. {field} = \"<your column>\""
+            )
+    data = {}
+    for field in LOG_COLUMNS:
+        name = mapping[field]
+        if name not in header:
+            continue
+        j = header.index(name)
+        vals = np.empty(len(rows))
+        for i, row in enumerate(rows):
+            if len(row) != len(header):
+                raise LogError(f"log {str(path)!r}, row {i + 1}: {len(row)} fields, header has {len(header)}; the row is truncated or has extra cells")
+            try:
+                vals[i] = float(row[j])
+            except ValueError:
+                raise LogError(f"log {str(path)!r}, column '{name}', row {i + 1}: {row[j]!r} is not a number") from None
+        data[field] = vals
+    if not rows:
+        raise LogError(f"log {str(path)!r} has a header but no data rows")
+    return Log(**data)

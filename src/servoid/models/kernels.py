@@ -1,0 +1,80 @@
+"""Compiled kernels of the plant model: regressor evaluation and RK4 with held input.
+
+Plain functions of arrays and scalars, compiled lazily by numba on first call
+(``cache=True``: later processes load them from disk).  The regressor codes are those
+of :class:`servoid.models.terms.Regressor`: ``codes[i] = (signal, power, func)`` with
+signal -1 for the constant term, func 0 for none and ``1 + index`` into
+``("sin", "cos", "tanh", "sign", "abs", "atan")``; ``params[i] = (scale, coef)``.
+Both the plant and the estimation system (6) are advanced with :func:`rk4_hold`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["evaluate_regressor", "acceleration", "rk4_hold"]
+
+
+@njit(cache=True)
+def evaluate_regressor(codes, params, position, velocity, input, out):
+    """Write ``phi(position, velocity, input)`` into ``out`` (length p).
+
+    A plain function of arrays and scalars (see the module docstring for the codes).
+    """
+    sig = (position, velocity, input)
+    for i in range(codes.shape[0]):
+        s, power, func = codes[i, 0], codes[i, 1], codes[i, 2]
+        scale, coef = params[i, 0], params[i, 1]
+        if s < 0:
+            out[i] = coef
+            continue
+        z = sig[s]
+        if func == 0:
+            out[i] = coef * z**power
+            continue
+        z = scale * z
+        if func == 1:
+            f = math.sin(z)
+        elif func == 2:
+            f = math.cos(z)
+        elif func == 3:
+            f = math.tanh(z)
+        elif func == 4:
+            f = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+        elif func == 5:
+            f = abs(z)
+        else:
+            f = math.atan(z)
+        out[i] = coef * f
+    return out
+
+
+@njit(cache=True)
+def acceleration(theta, codes, params, x, v, u, work):
+    """``theta . phi(x, v, u)``; ``work`` is scratch of length p."""
+    evaluate_regressor(codes, params, x, v, u, work)
+    acc = 0.0
+    for i in range(theta.shape[0]):
+        acc += theta[i] * work[i]
+    return acc
+
+
+@njit(cache=True)
+def rk4_hold(theta, codes, params, x, v, u, h, substeps, work):
+    """Advance ``(x, v)`` by ``h`` with ``u`` held, ``substeps`` RK4 steps -> ``(x, v)``."""
+    dt = h / substeps
+    for _ in range(substeps):
+        k1x, k1v = v, acceleration(theta, codes, params, x, v, u, work)
+        x2, v2 = x + 0.5 * dt * k1x, v + 0.5 * dt * k1v
+        k2x, k2v = v2, acceleration(theta, codes, params, x2, v2, u, work)
+        x3, v3 = x + 0.5 * dt * k2x, v + 0.5 * dt * k2v
+        k3x, k3v = v3, acceleration(theta, codes, params, x3, v3, u, work)
+        x4, v4 = x + dt * k3x, v + dt * k3v
+        k4x, k4v = v4, acceleration(theta, codes, params, x4, v4, u, work)
+        x = x + dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        v = v + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    return x, v
+
+

@@ -1,0 +1,5 @@
+"""Sensors: encoder quantization and measurement noise."""
+
+from .encoder import Sensor, SensorConfig, quantize
+
+__all__ = ["Sensor", "SensorConfig", "quantize"]

@@ -1,0 +1,83 @@
+"""Position sensing: encoder quantization and additive Gaussian noise.
+
+``y = q(x) + n`` with ``q(x) = step * round(x / step)`` (``step = 0`` is ideal) and
+``n ~ N(0, noise_std^2)`` drawn from an explicit :class:`numpy.random.Generator`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["SensorConfig", "Sensor", "quantize"]
+
+
+def quantize(x, step: float):
+    """Round ``x`` to the nearest multiple of ``step`` (identity for ``step == 0``)."""
+    if step == 0.0:
+        return x
+    return step * np.round(np.asarray(x, dtype=float) / step)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Encoder and noise settings.
+
+    Parameters
+    ----------
+    resolution : float
+        Quantization step in position units; 0 = ideal.
+    encoder_ppr : int
+        Pulses per revolution, a step of ``2 pi / ppr`` rad; 0 = not given.
+        Give at most one of ``resolution`` and ``encoder_ppr``.
+    noise_std : float
+        Standard deviation of additive Gaussian noise (position units).
+    seed : int
+        Seed of the noise generator.
+    """
+
+    resolution: float = 0.0
+    encoder_ppr: int = 0
+    noise_std: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        r, ppr, s = self.resolution, self.encoder_ppr, self.noise_std
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (math.isfinite(r) and r >= 0):
+            raise ConfigError("sensor.resolution", r, "give the quantization step (>= 0, 0 = ideal)")
+        if isinstance(ppr, bool) or not isinstance(ppr, int) or ppr < 0:
+            raise ConfigError("sensor.encoder_ppr", ppr, "give a whole number of pulses per revolution (>= 0, 0 = ideal)")
+        if r > 0 and ppr > 0:
+            raise ConfigError("sensor", {"resolution": r, "encoder_ppr": ppr}, "give either resolution or encoder_ppr, not both")
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not (math.isfinite(s) and s >= 0):
+            raise ConfigError("sensor.noise_std", s, "give a standard deviation >= 0")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError("sensor.seed", self.seed, "give a non-negative integer seed")
+        object.__setattr__(self, "resolution", float(r))
+        object.__setattr__(self, "noise_std", float(s))
+
+    @property
+    def step(self) -> float:
+        """Quantization step actually applied."""
+        if self.encoder_ppr:
+            return 2.0 * math.pi / self.encoder_ppr
+        return self.resolution
+
+
+class Sensor:
+    """Measures one sample at a time: ``measure(x) -> q(x) + n``."""
+
+    def __init__(self, config: SensorConfig, rng: np.random.Generator | None = None):
+        self.config = config
+        self.step = config.step
+        self.rng = rng if rng is not None else np.random.default_rng(config.seed)
+
+    def measure(self, x: float) -> float:
+        y = x if self.step == 0.0 else self.step * round(x / self.step)
+        if self.config.noise_std > 0.0:
+            y += self.config.noise_std * self.rng.standard_normal()
+        return float(y)
