@@ -17,15 +17,34 @@ import numpy as np
 from . import __version__
 from .derivatives import AlgebraicDifferentiator
 from .errors import ConfigError, ServoidError
-from .estimators import EstimatorHistory, OnlineEstimator, ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstruction
+from .estimators import (
+    RLS,
+    BatchLSConfig,
+    batch_least_squares,
+    EstimatorHistory,
+    Gradient,
+    GradientConfig,
+    NormalizedGradient,
+    NormalizedGradientConfig,
+    OnlineEstimator,
+    ProposedConfig,
+    ProposedIdentifier,
+    RLSConfig,
+    RMCConfig,
+    RMCReconstruction,
+)
 from .io.config import METHODS, Config
 from .io.log import Log
 
 __all__ = ["identify", "build_estimator", "derivatives_for", "Identification", "OnlineIdentifier", "METHODS"]
 
-_ONLINE = {
+#: On-line methods: name -> (estimator class, its gains' dataclass).
+_ONLINE: dict = {
     "proposed": (ProposedIdentifier, ProposedConfig),
     "rmc": (RMCReconstruction, RMCConfig),
+    "rls": (RLS, RLSConfig),
+    "gradient": (Gradient, GradientConfig),
+    "normalized-gradient": (NormalizedGradient, NormalizedGradientConfig),
 }
 
 
@@ -44,8 +63,8 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     if method not in _ONLINE:
         raise ConfigError("identifier.method", method, f"use one of {list(_ONLINE)}")
     est_cls, cfg_cls = _ONLINE[method]
-    return est_cls(config.plant.phi, config.controller, sample_time, _gains(config, method, cfg_cls),
-                   config.theta0(), initial_state=config.identifier.initial_state)
+    return est_cls(config.plant.phi, sample_time, _gains(config, method, cfg_cls), config.theta0(),
+                   controller=config.controller, initial_state=config.identifier.initial_state)
 
 
 def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -74,7 +93,9 @@ class Identification:
     theta0 : initial estimates
     truth : true values when the config has them, else None
     t : time axis of the record
-    history : per-sample estimates and diagnostics
+    history : per-sample estimates and diagnostics (constant for the off-line batch LS)
+    std : standard deviations of the estimates, when the method gives them
+    warnings : what the user must know about this result (divergence, poor excitation)
     """
 
     method: str
@@ -86,6 +107,8 @@ class Identification:
     t: np.ndarray
     history: EstimatorHistory
     settings: dict
+    std: np.ndarray | None = None
+    warnings: list = dataclasses.field(default_factory=list)
 
     @property
     def errors_percent(self) -> np.ndarray | None:
@@ -105,6 +128,7 @@ class Identification:
             if self.truth is not None:
                 row += f"{self.truth[i]:>14.6g}{err[i]:>11.3f}"
             lines.append(row)
+        lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -116,6 +140,9 @@ class Identification:
             "servoid_version": __version__,
             "settings": self.settings,
         }
+        if self.std is not None:
+            out["std"] = {n: float(v) for n, v in zip(self.parameters, self.std)}
+        out["warnings"] = list(self.warnings)
         if self.truth is not None:
             out["true"] = {n: float(v) for n, v in zip(self.parameters, self.truth)}
             out["error_percent"] = {n: float(v) for n, v in zip(self.parameters, self.errors_percent)}
@@ -133,6 +160,9 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     method = method or config.identifier.method
     if method not in METHODS:
         raise ServoidError(f"method {method!r} is unknown; use one of {list(METHODS)}")
+    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
+    if method == "batch-ls":
+        return _identify_batch(log, config, truth)
     est = build_estimator(config, log.sample_time, method)
     vel, acc = derivatives_for(log, config)
     hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity, diagnostics=diagnostics)
@@ -141,7 +171,6 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
             f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
             f"warm-up; use a longer record or a shorter identifier.differentiator.window"
         )
-    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
     gains = config.identifier.gains.get(method, {})
     settings = {
         "config": config.source,
@@ -152,8 +181,25 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "samples": len(log),
         "user_gains": gains,
     }
+    warnings = [hist.diverged] if hist.diverged else []
     return Identification(method, est.label, config.plant.parameters, hist.theta[-1].copy(), est.theta0.copy(),
-                          truth, log.t, hist, settings)
+                          truth, log.t, hist, settings, warnings=warnings)
+
+
+def _identify_batch(log: Log, config: Config, truth) -> Identification:
+    """The off-line batch LS baseline over the whole record (its history is constant)."""
+    cfg = _gains(config, "batch-ls", BatchLSConfig)
+    res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
+    n, p = len(log), config.plant.size
+    theta = np.asarray(res.theta, dtype=float)
+    nan = np.full(n, np.nan)
+    hist = EstimatorHistory(np.tile(theta, (n, 1)), nan, np.ones(n, dtype=bool), nan, nan, nan)
+    settings = {"config": config.source, "gains": dataclasses.asdict(cfg), "sample_time": log.sample_time,
+                "samples": len(log), "condition_number": float(res.condition_number),
+                "relative_error_percent": float(res.relative_error_percent), "rows": int(res.samples)}
+    return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
+                          np.array(config.theta0(), dtype=float), truth, log.t, hist, settings,
+                          std=np.asarray(res.std, dtype=float).copy())
 
 
 class OnlineIdentifier:

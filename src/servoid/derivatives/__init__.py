@@ -1,12 +1,18 @@
-"""On-line differentiators: velocity and acceleration from sampled position.
+"""Differentiators: velocity and acceleration from sampled position.
 
-:class:`Differentiator` is the common interface; :class:`AlgebraicDifferentiator`
-implements the switched resetting algebraic estimators of Miranda-Colorado
-(2018), eqs. (53)-(56), discretised so that they stay exact on polynomials of
-degree <= 5.
+On-line: :class:`Differentiator` is the common interface;
+:class:`AlgebraicDifferentiator` implements the switched resetting algebraic
+estimators of Miranda-Colorado (2018), eqs. (53)-(56), discretised so that they stay
+exact on polynomials of degree <= 5.  Off-line (:mod:`.offline`): zero-phase filters
+and decimation that reproduce MATLAB's ``filtfilt`` and ``decimate``, and central
+differences.
 """
 
-from servoid.derivatives.algebraic import AlgebraicDifferentiator
-from servoid.derivatives.base import Differentiator
+from .algebraic import AlgebraicDifferentiator
+from .base import Differentiator
+from .offline import central_difference, decimate_matlab, filtfilt_matlab, sosfiltfilt_matlab, zero_phase_lowpass
 
-__all__ = ["Differentiator", "AlgebraicDifferentiator"]
+__all__ = [
+    "Differentiator", "AlgebraicDifferentiator",
+    "filtfilt_matlab", "sosfiltfilt_matlab", "decimate_matlab", "central_difference", "zero_phase_lowpass",
+]

@@ -34,6 +34,7 @@ class EstimatorHistory:
     info_min : (N,) smallest eigenvalue of the information matrix P^-1 (NaN if not recorded).
     info_cond : (N,) condition number of P^-1 (NaN if not recorded).
     R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
+    diverged : the reason the estimator stopped, or "".
     extras : dict of further per-sample arrays a method records.
     """
 
@@ -43,6 +44,7 @@ class EstimatorHistory:
     info_min: np.ndarray
     info_cond: np.ndarray
     R_min: np.ndarray
+    diverged: str = ""
     extras: dict = field(default_factory=dict)
 
 
@@ -52,7 +54,9 @@ class OnlineEstimator(ABC):
     Attributes
     ----------
     theta : (p,) current estimates (a live view: copy it to keep it).
-    P : (p, p) current covariance (``None`` for gradient methods).
+    info : :class:`~servoid.estimators.information.InformationForm` of the
+        least-squares-type methods (``None`` for gradient methods); ``info.X`` is the
+        information matrix ``P^-1`` (19)/(51).
     error : output error of the last update (NaN when it did not update).
     """
 
@@ -67,16 +71,20 @@ class OnlineEstimator(ABC):
             raise ValueError(f"theta0 = {theta0!r}: give one finite initial estimate per parameter")
         self.p = self.theta0.size
         self.theta = self.theta0.copy()
-        self.P = None
+        self.info = getattr(self, "info", None)
         self.error = math.nan
         self.phi = np.zeros(self.p)
         self.reset()
+
+    #: Non-empty when the estimator stopped because it diverged (the reason).
+    diverged: str = ""
 
     def reset(self) -> None:
         """Return to the initial state."""
         self.theta[:] = self.theta0
         self.error = math.nan
         self.phi[:] = 0.0
+        self.diverged = ""
         self._reset()
 
     @abstractmethod
@@ -85,7 +93,7 @@ class OnlineEstimator(ABC):
 
     @abstractmethod
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
-        """Consume one sample; update ``self.theta`` (and ``self.P``); return True if it updated."""
+        """Consume one sample; update ``self.theta`` (and ``self.info``); return True if it updated."""
 
     def update(self, position, velocity, acceleration, input, reference, reference_velocity) -> np.ndarray:
         """Consume one sample and return the current estimates (a live view)."""
@@ -95,22 +103,22 @@ class OnlineEstimator(ABC):
 
     # -- diagnostics --------------------------------------------------------------
     @property
-    def forgetting_rate(self) -> float:
-        """``-ln(lambda) / T`` (0 without forgetting)."""
-        return 0.0
+    def P(self) -> np.ndarray | None:
+        """Covariance ``P = (P^-1)^-1`` (``None`` for methods without one)."""
+        return None if self.info is None else self.info.P
 
     def info_eigenvalues(self) -> np.ndarray:
         """Eigenvalues of the information matrix ``P^-1`` (ascending)."""
-        if self.P is None:
+        if self.info is None:
             return np.full(self.p, np.nan)
-        return 1.0 / np.linalg.eigvalsh(self.P)[::-1]
+        return np.linalg.eigvalsh(self.info.X)
 
     def R_min(self) -> float:
         """``lambda_min(R)``, ``R = phi phi^T - (2 ln lambda / T) P^-1`` (46)."""
-        if self.P is None:
+        if self.info is None:
             return math.nan
-        R = np.outer(self.phi, self.phi) + 2.0 * self.forgetting_rate * np.linalg.inv(self.P)
-        return float(np.linalg.eigvalsh(0.5 * (R + R.T))[0])
+        R = np.outer(self.phi, self.phi) + 2.0 * self.info.rate * self.info.X
+        return float(np.linalg.eigvalsh(R)[0])
 
     def run(self, position, velocity, acceleration, input, reference, reference_velocity,
             *, diagnostics: bool = False) -> EstimatorHistory:
@@ -132,8 +140,8 @@ class OnlineEstimator(ABC):
             theta[k] = self.update(x[k], v[k], a[k], u[k], r[k], rv[k])
             error[k] = self.error
             active[k] = not math.isnan(self.error)
-            if diagnostics and self.P is not None:
+            if diagnostics and self.info is not None:
                 ev = self.info_eigenvalues()
                 info_min[k], info_cond[k] = ev[0], ev[-1] / ev[0]
                 r_min[k] = self.R_min()
-        return EstimatorHistory(theta, error, active, info_min, info_cond, r_min)
+        return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged)

@@ -9,24 +9,32 @@ information matrix (19)/(51) and the right-hand side of (22) then obey
 whose exact solution over one step ``h`` is, with ``d = exp(-gamma h)`` and
 ``c = (1 - d) / gamma`` (``c = h`` when ``lambda = 1``)::
 
-    P^-1(+) = d P^-1 + c phi phi^T
-    g       = P phi
-    rho     = d / c
-    P(+)    = (P - g g^T / (rho + phi^T g)) / d          (21), rank one, Sherman-Morrison
-    theta(+)= theta + g (y - phi^T theta) / (rho + phi^T g)   (24)/(48)
+    X(+)     = d X + c phi phi^T           X = P^-1, (19)/(51)
+    F(+)     = d F + c phi y               (22)
+    theta(+) = X(+)^-1 F(+)                (22), by Cholesky
 
-This is (21) and (24) integrated exactly under the hold, so ``P`` stays symmetric
-positive definite for every step size (explicit Euler on (21) does not).  ``P`` is
-updated on its upper triangle and mirrored, so it is exactly symmetric.
+Eliminating ``X`` and ``F`` gives the familiar recursive form
+``theta(+) = theta + g (y - phi^T theta) / (d/c + phi^T g)``, ``g = P phi``, and
+``P(+) = (P - g g^T / (d/c + phi^T g)) / d``: (21) and (24)/(48) integrated exactly
+under the hold.  The information form is kept instead because it is a sum of
+positive semidefinite terms: ``X`` stays exactly symmetric and positive definite for
+every step size (explicit Euler on (21) does not), ``theta`` is re-solved from the
+normal equations at every sample, so rounding does not accumulate (the covariance
+form loses about ``log10(P0 lambda_min(X))`` digits per update when ``P0`` is large),
+and a loss of definiteness (a condition number beyond 1e16, from forgetting without
+excitation) is detected by the Cholesky factorisation instead of going unnoticed.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["forgetting_constants", "information_step"]
+import numpy as np
 
-from .kernels import information_step  # noqa: E402  (re-exported)
+from ..errors import ServoidError
+from .kernels import information_step
+
+__all__ = ["forgetting_constants", "information_step", "InformationForm"]
 
 
 def forgetting_constants(lam: float, T: float, h: float) -> tuple[float, float]:
@@ -36,3 +44,48 @@ def forgetting_constants(lam: float, T: float, h: float) -> tuple[float, float]:
         return 1.0, h
     d = math.exp(-gamma * h)
     return d, -math.expm1(-gamma * h) / gamma
+
+
+
+class InformationForm:
+    """State ``(X, F)`` of the exact hold step, shared by the least-squares-type estimators.
+
+    Parameters
+    ----------
+    P0 : (p, p) initial covariance (SPD).
+    lam, T : forgetting factor per ``T`` seconds.
+    h : sample time.
+    """
+
+    def __init__(self, P0: np.ndarray, lam: float, T: float, h: float, *, method: str):
+        self.X0 = np.linalg.inv(P0)
+        self.X0 = 0.5 * (self.X0 + self.X0.T)
+        self.d, self.c = forgetting_constants(lam, T, h)
+        self.rate = -math.log(lam) / T
+        p = P0.shape[0]
+        self.X, self.F = np.empty((p, p)), np.empty(p)
+        self.S, self.L = np.zeros((p, p)), np.zeros((p, p))
+        self.method = method
+
+    def reset(self, theta0: np.ndarray) -> None:
+        self.X[:] = self.X0
+        self.F[:] = self.X0 @ theta0
+
+    def step(self, theta: np.ndarray, phi: np.ndarray, y: float) -> float:
+        """Advance one sample; returns the residual ``y - phi . theta`` before the step."""
+        r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.L)
+        if math.isnan(r):
+            if not (math.isfinite(y) and np.all(np.isfinite(phi))):
+                raise ServoidError(f"{self.method}: non-finite data reached the update (y = {y}, phi = {phi}); "
+                                   "check the log for NaN or overflowing values")
+            raise ServoidError(
+                f"{self.method}: the information matrix P^-1 would lose positive definiteness "
+                f"(condition number beyond 1e16): the data do not excite every parameter while the forgetting "
+                f"factor discards information; use lam closer to 1, a richer reference, or fewer parameters"
+            )
+        return r
+
+    @property
+    def P(self) -> np.ndarray:
+        """The covariance ``P = X^-1``."""
+        return np.linalg.inv(self.X)

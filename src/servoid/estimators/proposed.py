@@ -14,7 +14,7 @@ sample, with ``eps = plant - estimation system`` (9),
 (48) with (51) is the minimiser (22) of the forgetting cost (11); it is integrated
 exactly under a zero-order hold of ``phi2`` and ``e`` by
 :func:`servoid.estimators.information.information_step` with target
-``y = phi2 . theta_hat + e / mu3``.  Then the estimation system is advanced over the
+``y = w2' + e / mu3``.  Then the estimation system is advanced over the
 sample with RK4 (input held, the new estimates).  The plant's velocity ``xi2`` and
 acceleration ``xi2'`` come from the derivative source; identification starts at the
 first sample where both are available.
@@ -39,7 +39,10 @@ from ..models.kernels import acceleration as _acceleration
 from ..models.kernels import rk4_hold
 from ..models.terms import Regressor, evaluate_regressor
 from .base import OnlineEstimator
-from .information import forgetting_constants, information_step
+from .information import InformationForm
+
+#: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
+_DIVERGED = 1e3
 
 __all__ = ["ProposedConfig", "ProposedIdentifier", "RMCConfig", "RMCReconstruction", "covariance0"]
 
@@ -119,13 +122,13 @@ class ProposedIdentifier(OnlineEstimator):
     ----------
     regressor : Regressor
         The plant's terms ``phi``.
-    controller : PDConfig
-        The plant's controller; the estimation system gets its own copy (29).
     sample_time : float
         Sampling period ``h`` in seconds.
     config : ProposedConfig
     theta0 : sequence of float
         Initial estimates.
+    controller : PDConfig
+        The plant's controller; the estimation system gets its own copy (29).
     initial_state : (float, float) or None
         ``(w1(0), w2(0))``; None starts at the first measured position at rest.
     """
@@ -134,8 +137,8 @@ class ProposedIdentifier(OnlineEstimator):
     label = "Proposed"
     _use_plant_regressor = False
 
-    def __init__(self, regressor: Regressor, controller: PDConfig, sample_time: float, config: ProposedConfig,
-                 theta0, *, initial_state=None):
+    def __init__(self, regressor: Regressor, sample_time: float, config: ProposedConfig, theta0, *,
+                 controller: PDConfig, initial_state=None):
         self.regressor = regressor
         self.codes, self.params = regressor.codes, regressor.params
         self.config = config
@@ -144,20 +147,16 @@ class ProposedIdentifier(OnlineEstimator):
             raise ConfigError("identifier.theta0", list(theta0), f"give {regressor.size} initial estimates")
         self.controller = PDController(controller, self.h)
         self.initial_state = initial_state
-        self.d, self.c = forgetting_constants(config.lam, config.T, self.h)
-        self._P0 = covariance0(config.P0, regressor.size)
-        self._g = np.empty(regressor.size)
+        self.info = InformationForm(covariance0(config.P0, regressor.size), config.lam, config.T, self.h,
+                                    method=self.method)
         self._work = np.empty(regressor.size)
         self._phi1 = np.empty(regressor.size)
         super().__init__(theta0)
 
-    @property
-    def forgetting_rate(self) -> float:
-        return -math.log(self.config.lam) / self.config.T
-
     def _reset(self) -> None:
-        self.P = self._P0.copy()
+        self.info.reset(self.theta0)
         self.controller.reset()
+        self.diverged = ""
         self.w1 = self.w2 = math.nan
         if self.initial_state is not None:
             self.w1, self.w2 = map(float, self.initial_state)
@@ -165,6 +164,8 @@ class ProposedIdentifier(OnlineEstimator):
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         cfg = self.config
+        if self.diverged:
+            return False
         if math.isnan(self.w1):
             self.w1, self.w2 = float(position), 0.0
         w1, w2 = self.w1, self.w2
@@ -186,9 +187,13 @@ class ProposedIdentifier(OnlineEstimator):
                 phi = self._phi1
             # (48)/(21): exact hold step with target y = w2' + e / mu3 = (mu1 eps1 + mu2 eps2) / mu3 + xi2'
             y = w2dot + e / cfg.mu3
-            information_step(self.P, self.theta, phi, y, self.d, self.c, self._g)
+            self.info.step(self.theta, phi, y)
         # (6): advance the estimation system over the sample, u_e held
         self.w1, self.w2 = rk4_hold(self.theta, self.codes, self.params, w1, w2, u_e, self.h, cfg.substeps, self._work)
+        if not (abs(self.w1 - position) <= _DIVERGED * (1.0 + abs(position)) and math.isfinite(self.w2)):
+            # the estimation system left any plausible range: stop, hold the last estimates, say why
+            self.diverged = (f"the estimation system diverged (w1 = {self.w1:.3g} while the plant is at "
+                             f"{position:.3g}); the estimates were held from then on")
         return updated
 
 
@@ -232,8 +237,8 @@ class RMCReconstruction(ProposedIdentifier):
     label = "RMC (reconstruction)"
     _use_plant_regressor = True
 
-    def __init__(self, regressor, controller, sample_time, config: RMCConfig, theta0, *, initial_state=None):
+    def __init__(self, regressor, sample_time, config: RMCConfig, theta0, *, controller, initial_state=None):
         inner = ProposedConfig(mu1=config.mu1, mu2=config.mu2, mu3=config.mu3, lam=1.0, T=1.0,
                                P0=config.lam, substeps=config.substeps)
-        super().__init__(regressor, controller, sample_time, inner, theta0, initial_state=initial_state)
+        super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state)
         self.rmc_config = config

@@ -29,7 +29,7 @@ from .log import LOG_COLUMNS
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
 #: Identification methods known to the configuration (``[identifier] method``).
-METHODS = ("proposed", "rmc")
+METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient")
 
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},

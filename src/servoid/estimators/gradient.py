@@ -1,0 +1,139 @@
+"""Gradient and normalised-gradient estimators (cheap on-line alternatives).
+
+Both fit the plant regression ``y = theta . phi1`` (see :mod:`.regression`):
+
+* gradient:            ``theta' = Gamma phi1 (y - phi1 . theta)``, ``Gamma = diag(gamma)``,
+  explicit step ``theta += h Gamma phi1 e``; stable only while
+  ``h phi1^T Gamma phi1 < 2``, and as slow as the smallest eigenvalue of
+  ``Gamma E[phi1 phi1^T]``: the user must scale ``gamma`` to the signals.
+* normalised gradient: ``theta += gamma D phi1 e / (rho + phi1^T D phi1)`` with
+  ``D = diag(1 / m_i)``, ``m_i`` a running mean square of ``phi1_i`` (time constant
+  ``tau`` seconds, floored at ``1e-3 max_j m_j``).  Scale-free: it is NLMS in coordinates where every regressor
+  component has unit power, stable for ``0 < gamma < 2``.
+
+They keep no covariance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..models.terms import Regressor
+from .base import OnlineEstimator
+from .kernels import gradient_step
+from .proposed import _positive
+from .regression import FilterConfig
+from .rls import make_stage
+
+__all__ = ["GradientConfig", "Gradient", "NormalizedGradientConfig", "NormalizedGradient"]
+
+
+def _stage_fields(sec, cfg):
+    if cfg.filter not in ("svf", "none"):
+        raise ConfigError(f"{sec}.filter", cfg.filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+    FilterConfig(cfg.r1, cfg.r2)
+
+
+@dataclass(frozen=True)
+class GradientConfig:
+    """``gamma``: adaptation gain, scalar or one per parameter (1/(unit of phi_i)^2 per second)."""
+
+    gamma: object = 1.0
+    filter: str = "svf"
+    r1: float = 20.0
+    r2: float = 400.0
+
+    def __post_init__(self):
+        g = self.gamma
+        if isinstance(g, (list, tuple, np.ndarray)):
+            object.__setattr__(self, "gamma", tuple(_positive("identifier.gradient", "gamma", float(v)) for v in g))
+        else:
+            object.__setattr__(self, "gamma", _positive("identifier.gradient", "gamma", g))
+        _stage_fields("identifier.gradient", self)
+
+
+@dataclass(frozen=True)
+class NormalizedGradientConfig:
+    """``gamma`` in (0, 2) per sample, ``rho`` > 0 regularises the normalisation,
+    ``tau`` (s) the time constant of the running mean squares."""
+
+    gamma: float = 0.01
+    rho: float = 1.0
+    tau: float = 20.0
+    filter: str = "svf"
+    r1: float = 20.0
+    r2: float = 400.0
+
+    def __post_init__(self):
+        sec = "identifier.normalized-gradient"
+        g = _positive(sec, "gamma", self.gamma)
+        if g >= 2:
+            raise ConfigError(f"{sec}.gamma", g, "the normalised step must satisfy 0 < gamma < 2")
+        object.__setattr__(self, "gamma", g)
+        object.__setattr__(self, "rho", _positive(sec, "rho", self.rho))
+        object.__setattr__(self, "tau", _positive(sec, "tau", self.tau))
+        _stage_fields(sec, self)
+
+
+class _GradientBase(OnlineEstimator):
+    def __init__(self, regressor: Regressor, sample_time: float, config, theta0, *, controller=None, initial_state=None):
+        self.config = config
+        self.h = float(sample_time)
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2)
+        super().__init__(theta0)
+
+    def _reset(self) -> None:
+        self.stage.reset()
+        self._reset_gain()
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        y = self.stage(position, velocity, acceleration, input, self.phi)
+        if math.isnan(y):
+            return False
+        self._update_gain()
+        self.error = gradient_step(self.theta, self.phi, y, self._gain, self._rho, self._step_size)
+        return True
+
+
+class Gradient(_GradientBase):
+    """Plain gradient: ``theta += h diag(gamma) phi1 e``."""
+
+    method = "gradient"
+    label = "Gradient"
+
+    def _reset_gain(self) -> None:
+        self._gain = np.broadcast_to(np.asarray(self.config.gamma, dtype=float) * self.h, (self.p,)).copy()
+        self._rho = -1.0
+        self._step_size = 1.0
+
+    def _update_gain(self) -> None:
+        pass
+
+
+class NormalizedGradient(_GradientBase):
+    """Normalised gradient: ``theta += gamma D phi1 e / (rho + phi1^T D phi1)``, ``D = diag(1/m)``."""
+
+    method = "normalized-gradient"
+    label = "Normalised gradient"
+
+    def _reset_gain(self) -> None:
+        self._ms = np.zeros(self.p)
+        self._n = 0
+        self._gain = np.zeros(self.p)
+        self._rho = self.config.rho
+        self._step_size = self.config.gamma
+        self._alpha = -math.expm1(-self.h / self.config.tau)
+
+    def _update_gain(self) -> None:
+        # running mean square of each component (exact mean while fewer samples than tau)
+        self._n += 1
+        a = max(self._alpha, 1.0 / self._n)
+        self._ms += a * (self.phi * self.phi - self._ms)
+        # D = diag(1 / m), m floored at 1e-3 max(m) so that a component that has not been
+        # excited yet cannot take a huge step: the step is gamma D phi e / (rho + phi^T D phi)
+        floor = max(1e-3 * float(self._ms.max()), 1e-300)
+        self._gain[:] = 1.0 / np.maximum(self._ms, floor)

@@ -1,0 +1,134 @@
+"""Data stages of the plant-regressor (equation-error) methods: ``y = theta . phi1``.
+
+RLS and the gradient methods fit ``x'' = theta . phi(x, x', u)`` directly on the
+plant's signals.  A stage turns one sample into a target ``y`` and a regressor
+``phi1``:
+
+* :class:`DirectStage`: ``y = x''`` and ``phi1 = phi(x, x', u)`` from the derivative
+  source (algebraic differentiator or exact values).
+* :class:`FilterStage`: the state-variable filter ``H(s) = r2 / (s^2 + r1 s + r2)``
+  applied to both sides of the model, so that no differentiator is needed:
+  ``y = s^2 H[x]``, and each term filtered, ``H[phi_i]``.  Linear terms in position or
+  velocity are exact filter outputs (``H[x]``, ``s H[x]``); other terms are filtered
+  from their sampled values, velocity terms being evaluated at the filter's velocity
+  ``s H[x]``.  The filter is discretised exactly for inputs held over each sample.
+
+This reading of the paper's RLS settings ``delta = 0.5, r1 = 20, r2 = 400`` (a
+second-order filter with natural frequency 20 rad/s and damping 0.5) is an
+*interpretation*: ref. [25], where they are defined, is not available.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ConfigError
+from ..models.terms import CONSTANT, Regressor
+from .kernels import filter_stage_step
+from ..models.kernels import evaluate_regressor
+
+__all__ = ["FilterConfig", "DirectStage", "FilterStage"]
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """State-variable filter ``r2 / (s^2 + r1 s + r2)`` (paper's RLS notation, an interpretation)."""
+
+    r1: float = 20.0
+    r2: float = 400.0
+
+    def __post_init__(self):
+        for k in ("r1", "r2"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"identifier.filter.{k}", v, "give a positive filter coefficient (a stable filter)")
+            object.__setattr__(self, k, float(v))
+
+    @property
+    def damping(self) -> float:
+        """``delta = r1 / (2 sqrt(r2))`` (0.5 for the paper's values)."""
+        return self.r1 / (2.0 * math.sqrt(self.r2))
+
+
+class DirectStage:
+    """``y = x''``, ``phi1 = phi(x, x', u)`` from the derivative source."""
+
+    delay = 0.0
+
+    def __init__(self, regressor: Regressor, sample_time: float):
+        self.codes, self.params = regressor.codes, regressor.params
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, position, velocity, acceleration, input, phi) -> float:
+        if math.isnan(velocity) or math.isnan(acceleration):
+            return math.nan
+        evaluate_regressor(self.codes, self.params, position, velocity, input, phi)
+        return acceleration
+
+
+class FilterStage:
+    """Both sides of the model through ``H(s) = r2 / (s^2 + r1 s + r2)``.
+
+    Filter states per channel ``(z, z')``; ``z'' = r2 (in - z) - r1 z'``; exact discretisation
+    ``[z, z'](k+1) = Ad [z, z'](k) + Bd in(k)`` for held inputs.  The target is
+    ``s^2 H[x] = r2 (x - z_x) - r1 z_x'`` at the sample.
+    """
+
+    def __init__(self, regressor: Regressor, sample_time: float, config: FilterConfig, *, warmup: float | None = None):
+        self.regressor = regressor
+        self.codes, self.params = regressor.codes, regressor.params
+        self.config = config
+        A = np.array([[0.0, 1.0], [-config.r2, -config.r1]])
+        B = np.array([[0.0], [config.r2]])
+        M = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 3))]]) * sample_time)
+        self.Ad, self.Bd = M[:2, :2].copy(), M[:2, 2].copy()
+        p = regressor.size
+        # channel 0 filters the position; channel 1 + i filters term i (when needed)
+        # mode[i]: 0 = H[position] (linear position term), 1 = s H[position] (linear velocity term),
+        #          2 = filtered sampled value of the term
+        mode = np.full(p, 2, dtype=np.int64)
+        for i, t in enumerate(regressor.terms):
+            if t.func == 0 and t.power == 1 and t.signal == 0:
+                mode[i] = 0
+            elif t.func == 0 and t.power == 1 and t.signal == 1:
+                mode[i] = 1
+        self.mode = mode
+        self.coef = np.array([t.coef for t in regressor.terms])
+        self.state = np.zeros((p + 1, 2))
+        self.last = np.zeros(1)
+        self.raw = np.empty(p)
+        # filter transients: the stage outputs NaN until ~5 time constants have passed
+        wn = math.sqrt(config.r2)
+        settle = 5.0 / (config.damping * wn) if warmup is None else warmup
+        self.warmup = int(math.ceil(settle / sample_time))
+        self.reset()
+
+    @property
+    def delay(self) -> float:
+        """Group delay of ``H`` at low frequency, ``r1 / r2`` seconds."""
+        return self.config.r1 / self.config.r2
+
+    def reset(self) -> None:
+        self.state[:] = 0.0
+        self.k = 0
+        self.started = False
+
+    def __call__(self, position, velocity, acceleration, input, phi) -> float:
+        if not self.started:
+            # start every channel at rest at its first value, so the filter transient is small
+            self.state[:, 1] = 0.0
+            self.state[0, 0] = position
+            self.last[0] = position
+            evaluate_regressor(self.codes, self.params, position, 0.0, input, self.raw)
+            self.state[1:, 0] = self.raw
+            self.started = True
+        y = filter_stage_step(self.state, self.last, self.Ad, self.Bd, self.codes, self.params, self.mode, self.coef,
+                              position, input, self.raw, phi, self.config.r1, self.config.r2)
+        self.k += 1
+        return y if self.k > self.warmup else math.nan

@@ -1,0 +1,99 @@
+"""Recursive least squares with a forgetting factor (on-line baseline of Section 6).
+
+Fits the plant's own regression ``y = theta . phi1`` (see :mod:`.regression`) with
+the same exact hold step as the proposed method (:mod:`.information`):
+
+    P^-1'  = phi1 phi1^T - gamma P^-1,   gamma = -ln(lam) / T
+    theta' = P phi1 (y - phi1 . theta)
+
+With ``lam = 1`` and no filter it is batch least squares on the same regressors,
+recursively (regularised by ``P0^-1``).  The paper's settings for this baseline,
+``delta = 0.5, r1 = 20, r2 = 400, P0 = diag(150, 200, 50, 50)``, are read as the
+state-variable filter ``r2 / (s^2 + r1 s + r2)`` (an *interpretation*, see
+:mod:`.regression`); the forgetting factor is not printed: the project uses the
+proposed method's ``lam = 0.9999`` per ``T = 0.1`` s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..models.terms import Regressor
+from .base import OnlineEstimator
+from .information import InformationForm
+from .proposed import _positive, covariance0
+from .regression import DirectStage, FilterConfig, FilterStage
+
+__all__ = ["RLSConfig", "RLS", "make_stage"]
+
+
+def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float):
+    """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
+    if filter == "svf":
+        return FilterStage(regressor, sample_time, FilterConfig(r1, r2))
+    if filter == "none":
+        return DirectStage(regressor, sample_time)
+    raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+
+
+@dataclass(frozen=True)
+class RLSConfig:
+    """RLS settings: forgetting ``lam`` per ``T`` seconds, ``P0``, data stage.
+
+    ``filter = "svf"`` uses the state-variable filter ``r2 / (s^2 + r1 s + r2)``;
+    ``filter = "none"`` uses the derivative source (algebraic differentiator).
+    """
+
+    lam: float = 0.9999
+    T: float = 0.1
+    P0: object = (150.0, 200.0, 50.0, 50.0)
+    filter: str = "svf"
+    r1: float = 20.0
+    r2: float = 400.0
+
+    def __post_init__(self):
+        sec = "identifier.rls"
+        lam = _positive(sec, "lam", self.lam)
+        if lam > 1:
+            raise ConfigError(f"{sec}.lam", lam, "the forgetting factor must satisfy 0 < lam <= 1")
+        object.__setattr__(self, "lam", lam)
+        object.__setattr__(self, "T", _positive(sec, "T", self.T))
+        if self.filter not in ("svf", "none"):
+            raise ConfigError(f"{sec}.filter", self.filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+        FilterConfig(self.r1, self.r2)
+        if isinstance(self.P0, (list, np.ndarray)):
+            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
+
+
+class RLS(OnlineEstimator):
+    """RLS with forgetting on the plant regression ``y = theta . phi1``."""
+
+    method = "rls"
+    label = "RLS"
+
+    def __init__(self, regressor: Regressor, sample_time: float, config: RLSConfig, theta0, *, controller=None,
+                 initial_state=None):
+        self.config = config
+        self.h = float(sample_time)
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2)
+        self.info = InformationForm(covariance0(config.P0, regressor.size, "identifier.rls.P0"), config.lam,
+                                    config.T, self.h, method=self.method)
+        if config.filter == "svf":
+            self.label = "RLS (state-variable filter, interpretation)"
+        super().__init__(theta0)
+
+    def _reset(self) -> None:
+        self.info.reset(self.theta0)
+        self.stage.reset()
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        y = self.stage(position, velocity, acceleration, input, self.phi)
+        if math.isnan(y):
+            return False
+        # equation error and exact hold step of (21)/(24) on the plant regressor
+        self.error = self.info.step(self.theta, self.phi, y)
+        return True

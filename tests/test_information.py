@@ -1,0 +1,118 @@
+"""The exact hold step of the information form: twins, LS equivalence, SPD for any step."""
+
+import numpy as np
+import pytest
+from naive import covariance_step
+from naive import information_step as naive_step
+
+from servoid.errors import ServoidError
+from servoid.estimators.information import InformationForm, forgetting_constants, information_step
+
+
+def _spd(rng, p, scale=1.0):
+    A = rng.normal(size=(p, p))
+    return scale * (A @ A.T + p * np.eye(p))
+
+
+def _form(P0, lam=1.0, T=1.0, h=1e-3, theta0=None):
+    f = InformationForm(P0, lam, T, h, method="test")
+    theta = np.zeros(P0.shape[0]) if theta0 is None else np.array(theta0, dtype=float)
+    f.reset(theta)
+    return f, theta
+
+
+@pytest.mark.parametrize("lam, T, h", [(1.0, 1.0, 1e-3), (0.9999, 0.1, 1e-3), (0.95, 0.1, 1e-2), (0.5, 1.0, 1e-1)])
+def test_kernel_matches_numpy_twin_and_the_covariance_form(rng, lam, T, h):
+    p = 5
+    P0 = _spd(rng, p)
+    f, theta = _form(P0, lam, T, h, rng.normal(size=p))
+    P, th_cov = P0.copy(), theta.copy()
+    for _ in range(30):
+        phi, y = rng.normal(size=p), rng.normal()
+        X_ref, F_ref, th_ref = naive_step(f.X.copy(), f.F.copy(), phi, y, f.d, f.c)
+        P, th_cov = covariance_step(P, th_cov, phi, y, f.d, f.c)
+        f.step(theta, phi, y)
+        np.testing.assert_allclose(f.X, X_ref, rtol=1e-12)
+        np.testing.assert_allclose(f.F, F_ref, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(theta, th_ref, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(theta, th_cov, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(f.P, P, rtol=1e-8, atol=1e-12)
+
+
+def test_forgetting_constants_solve_the_ode():
+    lam, T, h = 0.9, 0.1, 0.05
+    gamma = -np.log(lam) / T
+    d, c = forgetting_constants(lam, T, h)
+    assert d == pytest.approx(np.exp(-gamma * h), rel=1e-15)
+    assert c == pytest.approx((1 - np.exp(-gamma * h)) / gamma, rel=1e-14)
+    assert forgetting_constants(1.0, 1.0, h) == (1.0, h)
+
+
+def test_lambda_one_equals_regularised_batch_least_squares(rng):
+    """With lam = 1 the recursion is exactly LS with prior P0^-1 and weight h per sample."""
+    p, n, h = 4, 500, 1e-3
+    Phi = rng.normal(size=(n, p))
+    Y = Phi @ np.array([0.35, 87.0, 13.2, 0.5]) + 0.01 * rng.normal(size=n)
+    P0, theta0 = 1e2 * np.eye(p), np.ones(p)
+    f, theta = _form(P0, theta0=theta0)
+    for k in range(n):
+        f.step(theta, Phi[k], Y[k])
+    X = np.linalg.inv(P0) + h * Phi.T @ Phi
+    batch = np.linalg.solve(X, np.linalg.inv(P0) @ theta0 + h * Phi.T @ Y)
+    np.testing.assert_allclose(theta, batch, rtol=1e-12)
+    np.testing.assert_allclose(f.X, X, rtol=1e-12)
+
+
+@pytest.mark.parametrize("P0", [1e6, 1e12, 1e16])
+def test_lambda_one_with_a_vague_prior_equals_ordinary_least_squares(rng, P0):
+    p, n, h = 4, 500, 1e-3
+    Phi = rng.normal(size=(n, p))
+    Y = Phi @ np.array([0.35, 87.0, 13.2, 0.5]) + 0.01 * rng.normal(size=n)
+    f, theta = _form(P0 * np.eye(p))
+    for k in range(n):
+        f.step(theta, Phi[k], Y[k])
+    ols = np.linalg.lstsq(Phi, Y, rcond=None)[0]
+    prior_bias = 1.0 / (P0 * h * np.linalg.eigvalsh(Phi.T @ Phi)[0])
+    np.testing.assert_allclose(theta, ols, rtol=max(1e-12, 10 * prior_bias))
+
+
+@pytest.mark.parametrize("h, lam", [(h, lam) for h in (1e-5, 1e-3, 1e-1, 1.0, 10.0) for lam in (0.9999, 1.0)]
+                         + [(h, 0.5) for h in (1e-5, 1e-3, 1e-2, 1e-1)])
+def test_information_matrix_stays_symmetric_positive_definite_for_any_step(rng, h, lam):
+    """(With lam = 0.5 per T = 0.1 s and h >= 1 s, d = lam^(h/T) < 1e-3 per step: the information is
+    then essentially the last phi phi^T, rank one, singular for any method, and detected as such.)"""
+    p = 5
+    f, theta = _form(100.0 * np.eye(p), lam, 0.1, h)
+    for k in range(2000):
+        phi = rng.normal(size=p) * (10.0 if k % 2 else 0.1)
+        f.step(theta, phi, rng.normal())
+        assert np.array_equal(f.X, f.X.T)
+    assert np.linalg.eigvalsh(f.X)[0] > 0 and np.linalg.eigvalsh(f.P)[0] > 0
+    assert np.all(np.isfinite(theta))
+
+
+def test_explicit_euler_on_21_diverges_where_the_exact_step_does_not():
+    """The pitfall the exact step avoids: Euler on P' = -P phi phi^T P, P0 = 100 I, 1 ms."""
+    p, h = 4, 1e-3
+    phi = np.array([-3.0, 1.0, -0.9, 1.0]) * 10
+    P_euler = 100.0 * np.eye(p)
+    f, theta = _form(100.0 * np.eye(p), 1.0, 1.0, h)
+    with np.errstate(all="ignore"):
+        for _ in range(50):
+            P_euler = P_euler - h * P_euler @ np.outer(phi, phi) @ P_euler
+            f.step(theta, phi, 1.0)
+    assert not (np.all(np.isfinite(P_euler)) and np.linalg.eigvalsh(P_euler)[0] > 0)
+    assert np.linalg.eigvalsh(f.X)[0] > 0
+
+
+def test_loss_of_definiteness_is_detected_not_hidden():
+    """Forgetting without excitation in one direction drives cond(X) past 1e16: a clear error."""
+    p = 2
+    f, theta = _form(np.eye(p), lam=0.5, T=0.01, h=0.01)
+    with pytest.raises(ServoidError, match="positive definite"):
+        for _ in range(10_000):
+            f.step(theta, np.array([1.0, 0.0]), 1.0)
+    X_before = f.X.copy()
+    with pytest.raises(ServoidError, match="non-finite"):
+        f.step(theta, np.array([np.nan, 0.0]), 1.0)
+    np.testing.assert_array_equal(f.X, X_before)

@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+
+import servoid
+from servoid.errors import LogError
+from servoid.io.log import Log, read_log_csv
+
+HEADER = "t,position,reference,reference_velocity,input"
+
+
+def _csv(tmp_path, rows, header=HEADER):
+    p = tmp_path / "log.csv"
+    p.write_text(header + "\n" + "\n".join(",".join(map(str, r)) for r in rows) + "\n")
+    return p
+
+
+def _rows(n=20, dt=1e-3):
+    return [[k * dt, 0.1 * k, 0.0, 0.0, 0.5] for k in range(n)]
+
+
+def test_roundtrip(tmp_path):
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    raw = dict(cfg.raw, simulation={"duration": 0.2, "sample_time": 1e-3})
+    log = servoid.simulate(servoid.io.config.parse_config(raw))
+    log.to_csv(tmp_path / "a.csv")
+    back = read_log_csv(tmp_path / "a.csv")
+    for name, col in log.columns.items():
+        np.testing.assert_array_equal(col, back.columns[name])
+    assert back.sample_time == pytest.approx(1e-3, rel=1e-12)
+
+
+def test_column_mapping(tmp_path):
+    p = _csv(tmp_path, _rows(), header="time,qm,qg,qgd,vir")
+    log = read_log_csv(p, {"t": "time", "position": "qm", "reference": "qg", "reference_velocity": "qgd", "input": "vir"})
+    assert len(log) == 20
+
+
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda r: r[7].__setitem__(1, "nan"), r"column 'position', row 7"),
+        (lambda r: r[4].__setitem__(4, "abc"), r"column 'input', row 5: 'abc' is not a number"),
+        (lambda r: r[9].__setitem__(0, 0.0075), r"column 't', row 9: time .* does not increase"),
+        (lambda r: r[9].__setitem__(0, r[8][0]), r"column 't', row 9: .*does not increase"),
+        (lambda r: r.__delitem__(10), r"column 't', row 10: sample interval"),
+        (lambda r: r[12].__setitem__(0, r[12][0] + 3e-4), r"column 't', row 12: sample interval"),
+        (lambda r: r[3].pop(), r"row 4: 4 fields"),
+        (lambda r: r[6].__setitem__(2, "inf"), r"column 'reference', row 6"),
+    ],
+)
+def test_malformed_logs(tmp_path, mutate, match):
+    rows = _rows()
+    mutate(rows)
+    with pytest.raises(LogError, match=match):
+        read_log_csv(_csv(tmp_path, rows))
+
+
+def test_missing_and_duplicated_columns(tmp_path):
+    rows = [r[:4] for r in _rows()]
+    with pytest.raises(LogError, match=r"column 'input' .*missing.*\[log\]"):
+        read_log_csv(_csv(tmp_path, rows, header="t,position,reference,reference_velocity"))
+    rows = [r + [0.1] for r in _rows()]
+    with pytest.raises(LogError, match=r"\['position'\] appear more than once"):
+        read_log_csv(_csv(tmp_path, rows, header=HEADER + ",position"))
+
+
+def test_empty_and_missing_files(tmp_path):
+    p = tmp_path / "empty.csv"
+    p.write_text("")
+    with pytest.raises(LogError, match="empty"):
+        read_log_csv(p)
+    p.write_text(HEADER + "\n")
+    with pytest.raises(LogError, match="no data rows"):
+        read_log_csv(p)
+    with pytest.raises(LogError, match="does not exist"):
+        read_log_csv(tmp_path / "nope.csv")
+
+
+def test_wrong_lengths_and_shapes():
+    t = np.arange(10) * 1e-3
+    z = np.zeros(10)
+    with pytest.raises(LogError, match="column 'input' has 9 samples"):
+        Log(t, z, z, z, z[:9])
+    with pytest.raises(LogError, match="shape"):
+        Log(t, z, z, z, np.zeros((10, 2)))
+    with pytest.raises(LogError, match="at least 3"):
+        Log(t[:2], z[:2], z[:2], z[:2], z[:2])
+
+
+def test_unknown_mapping_field(tmp_path):
+    with pytest.raises(LogError, match="unknown fields"):
+        read_log_csv(_csv(tmp_path, _rows()), {"speed": "v"})

@@ -1,0 +1,114 @@
+"""The proposed identifier: streaming == batch, recovery on noise-free data, SPD covariance."""
+
+import numpy as np
+import pytest
+from conftest import config_from
+
+import servoid
+from servoid.control import PDConfig
+from servoid.estimators import ProposedConfig, ProposedIdentifier
+from servoid.identification import OnlineIdentifier, build_estimator, derivatives_for
+from servoid.models import Regressor
+
+EXACT = {"kind": "exact"}
+IDEAL = {"encoder_ppr": 0, "resolution": 0.0}
+
+
+def _short(name, duration=2.0):
+    return config_from(name, simulation={"duration": duration})
+
+
+def test_run_is_exactly_a_loop_of_update():
+    cfg = _short("servo-benchmark")
+    log = servoid.simulate(cfg)
+    vel, acc = derivatives_for(log, cfg)
+    est = build_estimator(cfg, log.sample_time)
+    hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity)
+    est.reset()
+    rows = [est.update(log.position[k], vel[k], acc[k], log.input[k], log.reference[k],
+                       log.reference_velocity[k]).copy() for k in range(len(log))]
+    np.testing.assert_array_equal(hist.theta, np.array(rows))
+
+
+def test_streaming_identifier_equals_identify():
+    cfg = _short("servo-benchmark")
+    log = servoid.simulate(cfg)
+    batch = servoid.identify(log, cfg)
+    online = OnlineIdentifier(cfg, log.sample_time)
+    for k in range(len(log)):
+        online.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(online.theta, batch.theta)
+
+
+def test_identification_starts_when_the_differentiator_is_valid():
+    cfg = _short("servo-benchmark")
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg)
+    h = int(round(cfg.identifier.differentiator.window / (2 * log.sample_time)))
+    first = int(np.argmax(res.history.active))
+    assert first == 5 + h
+    np.testing.assert_array_equal(res.history.theta[:first], np.tile(res.theta0, (first, 1)))
+
+
+@pytest.mark.parametrize("name", ["servo-benchmark", "mass-spring-coulomb", "duffing"])
+def test_recovery_within_one_percent_with_exact_derivatives(name):
+    """Issue 2: exact measurements, estimates starting 50 % off, every parameter within 1 % in 20 s."""
+    cfg = config_from(name, sensor=IDEAL, **{"identifier.differentiator": EXACT})
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    assert np.all(np.abs(res.theta0 / res.truth - 0.5) < 1e-12)
+    assert np.max(np.abs(res.errors_percent)) < 1.0, res.table()
+
+
+@pytest.mark.parametrize("name, bound", [("servo-benchmark", 1.0), ("duffing", 1.0), ("mass-spring-coulomb", 2.0)])
+def test_recovery_with_the_algebraic_differentiator_on_unquantized_data(name, bound):
+    """The differentiator is exact on polynomials only: Coulomb friction makes the acceleration
+    jump at every velocity reversal, which costs the mass-spring example about 1.3 %."""
+    cfg = config_from(name, sensor=IDEAL)
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    assert np.max(np.abs(res.errors_percent)) < bound, res.table()
+
+
+def test_servo_benchmark_with_a_2000_pulse_encoder_is_within_3_percent():
+    """Issue 2's target for the documented benchmark configuration (window 0.7 s)."""
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    assert np.max(np.abs(res.errors_percent)) < 3.0, res.table()
+
+
+def _synthetic_stream(n, rng):
+    t = np.arange(n) * 1e-3
+    x = 1.2 * np.sin(t) + 2 * np.sin(2 * t)
+    v = 1.2 * np.cos(t) + 4 * np.cos(2 * t)
+    a = -1.2 * np.sin(t) - 8 * np.sin(2 * t) + 0.1 * rng.standard_normal(n)
+    return x, v, a
+
+
+def _covariance_soak(n, rng):
+    reg = Regressor.parse(["-velocity", "input", "-sin(position)", "1"])
+    est = ProposedIdentifier(reg, 1e-3, ProposedConfig(P0=1e4), [0.175, 43.5, 6.6, 0.25], controller=PDConfig(kp=5.0, kd=0.2))
+    x, v, a = _synthetic_stream(n, rng)
+    u = 5.0 * (x - x) + 0.0 * v
+    for k in range(n):
+        est.update(x[k], v[k], a[k], u[k], x[k], v[k])
+        if k % 10000 == 0:
+            assert np.array_equal(est.info.X, est.info.X.T)
+    assert np.array_equal(est.info.X, est.info.X.T)
+    assert np.linalg.eigvalsh(est.info.X)[0] > 0 and np.linalg.eigvalsh(est.P)[0] > 0
+    assert np.all(np.isfinite(est.theta)) and np.all(np.isfinite(est.P))
+
+
+def test_covariance_spd_soak_reduced(rng):
+    _covariance_soak(100_000, rng)
+
+
+@pytest.mark.slow
+def test_covariance_spd_soak_one_million_samples(rng):
+    """Issue 2: P symmetric positive definite, no NaN, over 10^6 samples from P0 = 1e4 I."""
+    _covariance_soak(1_000_000, rng)
+
+
+def test_json_result_is_keyed_by_parameter_names():
+    cfg = _short("duffing")
+    d = servoid.identify(servoid.simulate(cfg), cfg).to_dict()
+    assert d["method"] == "proposed" and list(d["parameters"]) == ["d", "k", "k3", "g"]
+    assert set(d["true"]) == set(d["parameters"])
