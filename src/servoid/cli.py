@@ -1,5 +1,6 @@
 """The ``servoid`` command line.
 
+    servoid reproduce [--out DIR] [--quick] [--cores K] [--update-readme README.md]
     servoid demo [--example NAME] [--out DIR]
     servoid simulate CONFIG -o LOG.csv [--force]
     servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
@@ -83,6 +84,13 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .experiments.report import reproduce
+
+    reproduce(args.out, quick=args.quick, cores=args.cores, readme=args.update_readme)
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -93,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="servoid", description=__doc__.split("\n\n")[0])
     ap.add_argument("--version", action="version", version=f"servoid {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("reproduce", help="regenerate the paper's tables, figures and claims (report.md/html)")
+    p.add_argument("--out", default="servoid-report", help="output folder (default: servoid-report)")
+    p.add_argument("--quick", action="store_true", help="shorter runs (8 s instead of 20 s), under a minute")
+    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's generated tables")
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("demo", help="simulate a shipped example and identify it")
     p.add_argument("--example", default="servo-benchmark", help="example name (default: servo-benchmark)")

@@ -35,7 +35,8 @@ class EstimatorHistory:
     info_cond : (N,) condition number of P^-1 (NaN if not recorded).
     R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
     diverged : the reason the estimator stopped, or "".
-    extras : dict of further per-sample arrays a method records.
+    extras : dict of further per-sample arrays: ``phi`` (the regressor of the update;
+        NaN where inactive) and, with ``diagnostics=True``, the method's ``diagnostic_fields``.
     """
 
     theta: np.ndarray
@@ -78,6 +79,8 @@ class OnlineEstimator(ABC):
 
     #: Non-empty when the estimator stopped because it diverged (the reason).
     diverged: str = ""
+    #: Scalar attributes recorded per sample by ``run(..., diagnostics=True)`` (into ``extras``).
+    diagnostic_fields: tuple = ()
 
     def reset(self) -> None:
         """Return to the initial state."""
@@ -135,13 +138,21 @@ class OnlineEstimator(ABC):
         active = np.zeros(n, dtype=bool)
         nan = np.full(n, np.nan)
         info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
+        extras = {"phi": np.full((n, self.p), np.nan)}
+        if diagnostics:
+            extras.update({name: nan.copy() for name in self.diagnostic_fields})
         x, v, a, u, r, rv = cols
         for k in range(n):
             theta[k] = self.update(x[k], v[k], a[k], u[k], r[k], rv[k])
             error[k] = self.error
             active[k] = not math.isnan(self.error)
-            if diagnostics and self.info is not None:
-                ev = self.info_eigenvalues()
-                info_min[k], info_cond[k] = ev[0], ev[-1] / ev[0]
-                r_min[k] = self.R_min()
-        return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged)
+            if active[k]:
+                extras["phi"][k] = self.phi
+            if diagnostics:
+                for name in self.diagnostic_fields:
+                    extras[name][k] = getattr(self, name)
+                if self.info is not None:
+                    ev = self.info_eigenvalues()
+                    info_min[k], info_cond[k] = ev[0], ev[-1] / ev[0]
+                    r_min[k] = self.R_min()
+        return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged, extras)

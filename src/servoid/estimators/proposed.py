@@ -136,6 +136,7 @@ class ProposedIdentifier(OnlineEstimator):
     method = "proposed"
     label = "Proposed"
     _use_plant_regressor = False
+    diagnostic_fields = ("eps1", "eps2", "u_e")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: ProposedConfig, theta0, *,
                  controller: PDConfig, initial_state=None):
@@ -177,9 +178,12 @@ class ProposedIdentifier(OnlineEstimator):
         # (6): w2' = theta_hat . phi2
         w2dot = float(self.theta @ self.phi)
         updated = not (math.isnan(velocity) or math.isnan(acceleration))
+        self.eps1 = self.eps2 = math.nan
         if updated:
-            # (9) and (49): e = mu1 eps1 + mu2 eps2 + mu3 eps2'
-            e = cfg.mu1 * (position - w1) + cfg.mu2 * (velocity - w2) + cfg.mu3 * (acceleration - w2dot)
+            # (9): eps = plant - estimation system
+            self.eps1, self.eps2 = position - w1, velocity - w2
+            # (49): e = mu1 eps1 + mu2 eps2 + mu3 eps2'
+            e = cfg.mu1 * self.eps1 + cfg.mu2 * self.eps2 + cfg.mu3 * (acceleration - w2dot)
             self.error = e
             phi = self.phi
             if self._use_plant_regressor:

@@ -1,0 +1,158 @@
+"""Convergence diagnostics of the paper's Theorem 2, for any on-line run.
+
+* **lambda-PE** (27): the regressor must excite every parameter over every window of
+  length ``delta1``.  :func:`excitation` computes, over consecutive windows, the
+  smallest eigenvalue of the forgetting-weighted Gram matrix
+  ``G = int lambda^((t - tau)/T) phi phi^T d tau``, normalised by the whole run's
+  per-parameter power (``G_ij / sqrt(m_i m_j)``, ``m_i`` the mean of ``phi_i^2``), so the
+  test is scale-free: 1 means orthogonal, equally strong columns, 0 a direction
+  never excited.  A run passes when every window's normalised ``lambda_min`` exceeds
+  ``threshold``; the eigenvector of the worst window names the weak parameters.
+* ``lambda_min(P^-1)``, its condition number and ``lambda_min(R)`` (46) are recorded
+  per sample by ``run(..., diagnostics=True)``.
+* :func:`lyapunov_margin`: ``s1 = lambda_min(Q) - 1.5 beta1 beta2`` (46) with ``P1``
+  from the Lyapunov equation (36) ``(A^T P1 + P1 A) / 2 = -Q``,
+  ``A = [[0, 1], [-b k1, -(a + b k2)]]``, ``beta1 = max(|p12|, |p22|)`` (41) and
+  ``beta2 = max_i L_i |c_i|`` (42) over the nonlinear terms (``L_i`` their Lipschitz
+  constants).  The project's choice: ``Q = I``, ``alpha1 = alpha2 = 1`` (the paper
+  does not print them).
+* :func:`omega1`: ``|theta_tilde^T phi2|`` against
+  ``S(t) = 4 (alpha1 beta1 + mu3 beta2 + alpha2 beta3)(|eps1| + |eps2|) / alpha2`` (62),
+  ``beta3 = max(mu3 b k1 - mu1, mu3 (a + b k2) - mu2)`` (45), when the truth is known.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .models.terms import CONSTANT, FUNCTIONS, Regressor
+
+__all__ = ["Excitation", "excitation", "LyapunovMargin", "lyapunov_margin", "omega1", "lipschitz_constant"]
+
+#: Normalised lambda_min below which a window counts as not persistently exciting.
+PE_THRESHOLD = 1e-3
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """Result of :func:`excitation`.
+
+    Attributes
+    ----------
+    window_min : normalised lambda_min of each window's Gram matrix.
+    worst : the smallest of them.
+    passed : ``worst > threshold``.
+    weak : parameter names dominating the worst window's weakest direction.
+    """
+
+    window_min: np.ndarray
+    worst: float
+    threshold: float
+    passed: bool
+    weak: tuple
+
+    def message(self) -> str:
+        if self.passed:
+            return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
+        return (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
+                f"(threshold {self.threshold:g}); the data do not identify {', '.join(self.weak)}. Use a richer "
+                "reference (more sines, as in the paper's x_d3, x_d4) or fix those parameters")
+
+
+def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *, window: float = 5.0,
+               lam: float = 1.0, T: float = 1.0, threshold: float = PE_THRESHOLD) -> Excitation:
+    """The lambda-PE test (27) over consecutive windows of ``window`` seconds of the active samples."""
+    phi = np.asarray(phi, dtype=float)[np.asarray(active, dtype=bool)]
+    p = phi.shape[1]
+    n = phi.shape[0]
+    if n == 0:
+        return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names))
+    m = np.mean(phi * phi, axis=0)
+    scale = 1.0 / np.sqrt(np.where(m > 0, m, np.inf))
+    z = phi * scale
+    L = max(int(round(window / sample_time)), p)
+    decay = lam ** (sample_time / T)
+    mins, worst_vec = [], None
+    for start in range(0, max(n - L + 1, 1), L):
+        seg = z[start:start + L]
+        w = decay ** np.arange(seg.shape[0] - 1, -1, -1)
+        G = (seg * w[:, None]).T @ seg / w.sum()
+        ev, vec = np.linalg.eigh(G)
+        mins.append(ev[0])
+        if ev[0] <= min(mins):
+            worst_vec = vec[:, 0]
+    mins = np.array(mins)
+    worst = float(mins.min())
+    weak = tuple(nm for nm, c in zip(names, worst_vec) if abs(c) >= 0.4) or (names[int(np.argmax(np.abs(worst_vec)))],)
+    return Excitation(mins, worst, threshold, worst > threshold, weak)
+
+
+def lipschitz_constant(term, position_range: float = 1.0) -> float:
+    """Lipschitz constant of a nonlinear term's function (``inf`` for ``sign``).
+
+    Powers ``x^n`` are only locally Lipschitz: ``n max|x|^(n-1)`` over ``|x| <= position_range``.
+    """
+    if term.signal == CONSTANT:
+        return 0.0
+    if term.func == 0:
+        return 0.0 if term.power == 1 else term.power * position_range ** (term.power - 1)
+    name = FUNCTIONS[term.func - 1]
+    if name == "sign":
+        return math.inf
+    return abs(term.scale)
+
+
+@dataclass(frozen=True)
+class LyapunovMargin:
+    """``P1`` of (36), ``beta1`` (41), ``beta2`` (42), ``beta3`` (45) and ``s1`` (46)."""
+
+    P1: np.ndarray
+    beta1: float
+    beta2: float
+    beta3: float
+    s1: float
+
+
+def lyapunov_margin(regressor: Regressor, theta, *, kp: float, kd: float, mu, signal_range: float = 1.0,
+                    input_term: int | None = None, damping_term: int | None = None, Q=None) -> LyapunovMargin:
+    """Theorem 2's ``s1`` for the plant ``theta`` (true or estimated) under the PD gains.
+
+    ``a`` is the coefficient of the linear ``-velocity`` term and ``b`` that of ``input``
+    (found in the regressor unless given).  Linear position terms are part of the linear
+    error dynamics; only the remaining terms enter ``beta2``.
+    """
+    theta = np.asarray(theta, dtype=float)
+    terms = regressor.terms
+    if input_term is None:
+        input_term = next((i for i, t in enumerate(terms) if t.signal == 2 and t.func == 0 and t.power == 1), None)
+    if damping_term is None:
+        damping_term = next((i for i, t in enumerate(terms) if t.signal == 1 and t.func == 0 and t.power == 1), None)
+    b = theta[input_term] * terms[input_term].coef if input_term is not None else 0.0
+    a = -theta[damping_term] * terms[damping_term].coef if damping_term is not None else 0.0
+    k = sum(-theta[i] * t.coef for i, t in enumerate(terms) if t.signal == 0 and t.func == 0 and t.power == 1)
+    A = np.array([[0.0, 1.0], [-(b * kp + k), -(a + b * kd)]])
+    Q = np.eye(2) if Q is None else np.asarray(Q, dtype=float)
+    # (36): (A^T P1 + P1 A) / 2 = -Q  <=>  A^T P1 + P1 A = -2 Q
+    P1 = scipy.linalg.solve_continuous_lyapunov(A.T, -2.0 * Q)
+    beta1 = max(abs(P1[0, 1]), abs(P1[1, 1]))
+    lin = {input_term, damping_term} | {i for i, t in enumerate(terms) if t.signal == 0 and t.func == 0 and t.power == 1}
+    beta2 = max([lipschitz_constant(t, signal_range) * abs(theta[i] * t.coef)
+                 for i, t in enumerate(terms) if i not in lin and t.signal != CONSTANT] or [0.0])
+    mu1, mu2, mu3 = mu
+    beta3 = max(mu3 * b * kp - mu1, mu3 * (a + b * kd) - mu2)
+    s1 = float(np.linalg.eigvalsh(Q)[0] - 1.5 * beta1 * beta2)
+    return LyapunovMargin(P1, beta1, beta2, beta3, s1)
+
+
+def omega1(history, truth, margin: LyapunovMargin, mu3: float, *, alpha1: float = 1.0, alpha2: float = 1.0):
+    """``(|theta_tilde^T phi2|, S(t))`` per sample (62); NaN where the identifier was inactive."""
+    phi = history.extras["phi"]
+    tt = np.asarray(truth, dtype=float) - history.theta
+    lhs = np.abs(np.einsum("ij,ij->i", tt, phi))
+    e = np.abs(history.extras["eps1"]) + np.abs(history.extras["eps2"])
+    S = 4.0 * (alpha1 * margin.beta1 + mu3 * margin.beta2 + alpha2 * margin.beta3) * e / alpha2
+    return lhs, S

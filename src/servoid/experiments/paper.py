@@ -1,0 +1,120 @@
+"""The paper's studies: Table 1 (persistency of excitation), Section 6 (Tables 2-3,
+Figs 2-4) and the answers to its four claims, computed from our runs.
+
+Every configuration comes from ``examples/``: the literal paper set-ups
+(``paper-table1``, ``paper-section6``) and the project's documented working ones
+(``benchmark-table1``, ``servo-benchmark``).  ``quick`` shortens every run.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..api import example_path, load_config
+from .runner import Job, JobResult, run_jobs
+
+__all__ = ["PaperStudy", "run_paper_study", "SECTION6_METHODS", "EXTRA_METHODS", "CLAIMS"]
+
+#: Section 6 compares these four, in the paper's order.
+SECTION6_METHODS = ("batch-ls", "rls", "rmc", "proposed")
+#: Also run on the same data: the cheap on-line alternatives.
+EXTRA_METHODS = ("gradient", "normalized-gradient")
+
+CLAIMS = (
+    ("faster", "converges faster than the on-line methods (RLS, RMC)"),
+    ("offline", "accuracy similar to the off-line LS"),
+    ("quantization", "robust to the quantization of a 2000-pulse encoder"),
+    ("sines", "two to three sinusoids in the reference suffice"),
+)
+
+
+def _raw(name: str, duration: float | None, **updates) -> dict:
+    raw = copy.deepcopy(load_config(example_path(name)).raw)
+    if duration is not None:
+        raw.setdefault("simulation", {})["duration"] = duration
+    for sec, vals in updates.items():
+        raw.setdefault(sec, {}).update(vals)
+    return raw
+
+
+@dataclass
+class PaperStudy:
+    """All results of :func:`run_paper_study`."""
+
+    quick: bool
+    duration: float
+    table1: dict = field(default_factory=dict)        # variant -> [JobResult per reference]
+    section6: dict = field(default_factory=dict)      # variant -> JobResult
+    ideal: dict = field(default_factory=dict)         # variant -> JobResult (no quantization)
+    claims: dict = field(default_factory=dict)        # variant -> {claim: (verdict, evidence)}
+
+
+VARIANTS_T1 = {"paper": "paper-table1", "benchmark": "benchmark-table1"}
+VARIANTS_S6 = {"paper": "paper-section6", "benchmark": "servo-benchmark"}
+
+
+def run_paper_study(*, quick: bool = False, cores: int | None = None) -> PaperStudy:
+    duration = 8.0 if quick else 20.0
+    jobs = []
+    for variant, ex in VARIANTS_T1.items():
+        for i in range(5):
+            jobs.append(Job(f"table1/{variant}/xd{i}", _raw(ex, duration, reference={"kind": "preset", "name": f"xd{i}"}),
+                            ("proposed",)))
+    for variant, ex in VARIANTS_S6.items():
+        jobs.append(Job(f"section6/{variant}", _raw(ex, duration), SECTION6_METHODS + EXTRA_METHODS, diagnostics=True))
+        jobs.append(Job(f"ideal/{variant}", _raw(ex, duration, sensor={"encoder_ppr": 0}), ("proposed",)))
+    results = {r.name: r for r in run_jobs(jobs, cores=cores)}
+    study = PaperStudy(quick, duration)
+    for variant in VARIANTS_T1:
+        study.table1[variant] = [results[f"table1/{variant}/xd{i}"] for i in range(5)]
+    for variant in VARIANTS_S6:
+        study.section6[variant] = results[f"section6/{variant}"]
+        study.ideal[variant] = results[f"ideal/{variant}"]
+        study.claims[variant] = judge_claims(study.section6[variant], study.ideal[variant], study.table1[variant])
+    return study
+
+
+def _maxabs(v) -> float:
+    return float(np.max(np.abs(v)))
+
+
+def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
+    """Yes / partly / no for each claim, with the numbers behind it (definitions in the text)."""
+    m = s6.methods
+    prop = m["proposed"]
+    out = {}
+    # faster: lower RMS error (60) and earlier entry into the 2 % band than RLS and RMC, per parameter
+    online = [m[k] for k in ("rls", "rmc") if k in m]
+    p = len(s6.parameters)
+    rms_wins = [bool(all(prop.rms[i] < o.rms[i] for o in online)) for i in range(p)]
+
+    def band(r, i):
+        return np.inf if np.isnan(r.time_to_band[i]) else r.time_to_band[i]
+
+    band_wins = [bool(np.isfinite(band(prop, i)) and all(band(prop, i) < band(o, i) for o in online)) for i in range(p)]
+    score = sum(rms_wins) + sum(band_wins)
+    verdict = "yes" if score == 2 * p else ("partly" if score else "no")
+    ev = "; ".join(f"{name}: RMS {prop.rms[i]:.3g} vs " + ", ".join(f"{o.method} {o.rms[i]:.3g}" for o in online)
+                   + f", 2 % band at {band(prop, i):.3g} s vs " + ", ".join(f"{o.method} {band(o, i):.3g} s" for o in online)
+                   for i, name in enumerate(s6.parameters))
+    out["faster"] = (verdict, f"lowest RMS error (60) for {sum(rms_wins)}/{p} parameters and first into the 2 % band "
+                              f"for {sum(band_wins)}/{p} ({ev}); 'yes' means both for every parameter")
+    # offline: largest final error within 1 percentage point of the batch LS's
+    ls, pe = _maxabs(m["batch-ls"].error_percent), _maxabs(prop.error_percent)
+    out["offline"] = ("yes" if pe <= ls + 1.0 else "no",
+                      f"largest final error {pe:.2f} % (proposed) vs {ls:.2f} % (off-line LS); 'yes' means within 1 point")
+    # quantization: largest final error with the encoder below 3 %
+    pq, pi = pe, _maxabs(ideal.methods["proposed"].error_percent)
+    out["quantization"] = ("yes" if pq < 3.0 else "no",
+                           f"largest final error {pq:.2f} % with the 2000-pulse encoder vs {pi:.2f} % with an ideal "
+                           "sensor; 'yes' means below 3 %")
+    # sines: x_d2 or x_d3 brings every parameter within 3 %, and x_d4 does not improve much
+    errs = [_maxabs(r.methods["proposed"].error_percent) for r in t1]
+    good = min(errs[2], errs[3]) < 3.0
+    out["sines"] = ("yes" if good else "no",
+                    "largest final error per reference: " + ", ".join(f"x_d{i} {e:.2f} %" for i, e in enumerate(errs))
+                    + "; 'yes' means x_d2 or x_d3 is within 3 %")
+    return out

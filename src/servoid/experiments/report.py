@@ -1,0 +1,207 @@
+"""``servoid reproduce``: tables, figures and conclusions of the paper's studies.
+
+Writes into ``out``: ``report.md``, a self-contained ``report.html`` (figures
+embedded), the PNG figures and every table as CSV and JSON.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..io.atomic import atomic_write_text
+from ..plotting.paper import figure_eigenvalues, figure_estimates, figure_omega1
+from .paper import CLAIMS, EXTRA_METHODS, SECTION6_METHODS, VARIANTS_S6, VARIANTS_T1, PaperStudy, run_paper_study
+from .tables import Table, fmt
+
+__all__ = ["paper_tables", "write_report", "reproduce", "README_BEGIN", "README_END", "update_readme"]
+
+README_BEGIN = "<!-- reproduce:begin -->"
+README_END = "<!-- reproduce:end -->"
+
+_VARIANT_TITLE = {"paper": "literal paper configuration", "benchmark": "project benchmark configuration"}
+
+
+def paper_tables(study: PaperStudy) -> list[Table]:
+    tables = []
+    for variant, jobs in study.table1.items():
+        names = jobs[0].parameters
+        rows = [["nominal", *jobs[0].truth, "", "", ""]]
+        for i, job in enumerate(jobs):
+            r = job.methods["proposed"]
+            rows.append([f"x_d{i}", *r.theta, float(np.max(np.abs(r.error_percent))), r.pe_passed, r.pe_worst])
+        tables.append(Table(f"table1-{variant}", f"Table 1 ({_VARIANT_TITLE[variant]}, {VARIANTS_T1[variant]}): "
+                            f"final estimates after {study.duration:g} s, proposed method",
+                            ["reference", *names, "max |error| %", "lambda-PE passed", "PE lambda_min (normalised)"],
+                            rows, note="lambda-PE test (27): normalised smallest eigenvalue of the information over "
+                                       "every 5 s window above 1e-3 (servoid.diagnostics.excitation)."))
+    for variant, job in study.section6.items():
+        names = job.parameters
+        methods = [m for m in SECTION6_METHODS + EXTRA_METHODS if m in job.methods]
+        rows = [["nominal", *job.truth, ""]]
+        for m in methods:
+            r = job.methods[m]
+            rows.append([r.label, *r.theta, float(np.max(np.abs(r.error_percent)))])
+        tables.append(Table(f"table2-{variant}", f"Table 2 ({_VARIANT_TITLE[variant]}, {VARIANTS_S6[variant]}): "
+                            f"final estimates after {study.duration:g} s", ["method", *names, "max |error| %"], rows,
+                            note="RMC is a reconstruction of ref. [25] (not available); the RLS state-variable filter "
+                                 "is an interpretation of the paper's settings."))
+        rows = []
+        for m in methods:
+            r = job.methods[m]
+            rows.append([r.label, *r.rms, *r.time_to_band])
+        tables.append(Table(f"table3-{variant}", f"Table 3 ({_VARIANT_TITLE[variant]}): RMS parameter error (60) "
+                            "over the run and time to stay within 2 % (s)",
+                            ["method", *[f"RMS {n}" for n in names], *[f"t2% {n}" for n in names]], rows,
+                            note="RMS over every sample of the run, the initial estimates included, as (60); "
+                                 "'-' = not within 2 % at the end. The off-line LS has one estimate for the whole "
+                                 "record, so its RMS is its final error."))
+    rows = []
+    for variant, claims in study.claims.items():
+        for key, text in CLAIMS:
+            verdict, evidence = claims[key]
+            rows.append([_VARIANT_TITLE[variant], text, verdict, evidence])
+    tables.append(Table("claims", "The paper's claims, answered from these runs", ["configuration", "claim", "holds?",
+                        "evidence"], rows))
+    return tables
+
+
+def _figures(study: PaperStudy, out: Path) -> list[tuple[str, str]]:
+    figs = []
+    for variant, job in study.section6.items():
+        title = _VARIANT_TITLE[variant]
+        f2, f3, f4 = (out / f"fig{i}-{variant}.png" for i in (2, 3, 4))
+        figure_estimates(job, SECTION6_METHODS, f2, f"Fig. 2, {title}: estimates")
+        figure_omega1(job, f3, f"Fig. 3, {title}: region Omega1 (62)")
+        figure_eigenvalues(job, f4, f"Fig. 4, {title}: lambda_min(P^-1), lambda_min(R)")
+        figs += [(f2.name, f"Fig. 2 ({title}): estimates of LS, RLS, RMC (reconstruction) and the proposed method; "
+                           "nominal dashed"),
+                 (f3.name, f"Fig. 3 ({title}): |theta_tilde^T phi2| against S(t)"),
+                 (f4.name, f"Fig. 4 ({title}): smallest eigenvalues of P^-1 and R")]
+    return figs
+
+
+def _conclusions(study: PaperStudy) -> str:
+    lines = ["## Conclusions (generated from the numbers above)", ""]
+    for variant, claims in study.claims.items():
+        lines.append(f"*{_VARIANT_TITLE[variant]}*")
+        lines.append("")
+        for key, text in CLAIMS:
+            verdict, evidence = claims[key]
+            lines.append(f"- **{text}: {verdict}.** {evidence}.")
+        lines.append("")
+    for variant, job in study.section6.items():
+        s = job.methods["proposed"].series
+        lines.append(f"- Theorem 2 margins ({_VARIANT_TITLE[variant]}, true parameters, Q = I, alpha1 = alpha2 = 1): "
+                     f"s1 = {s['s1']:.4g} (needs > 0), beta1 = {s['beta1']:.3g}, beta2 = {s['beta2']:.3g}, "
+                     f"beta3 = {s['beta3']:.3g}; |theta_tilde^T phi2| > S(t) on "
+                     f"{100 * np.nanmean(s['theta_tilde_phi2'] > s['S']):.1f} % of the active samples.")
+        for m, r in job.methods.items():
+            for w in r.warnings:
+                lines.append(f"- {r.label}, {_VARIANT_TITLE[variant]}: {w}.")
+    return "\n".join(lines)
+
+
+def write_report(study: PaperStudy, out, *, elapsed: float | None = None) -> list[Table]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tables = paper_tables(study)
+    for t in tables:
+        atomic_write_text(out / f"{t.key}.csv", t.to_csv())
+        atomic_write_text(out / f"{t.key}.json", t.to_json())
+    figs = _figures(study, out)
+    head = [f"# servoid reproduction of Miranda-Colorado (2018)", "",
+            f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
+            + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
+            "Configurations: `examples/paper-table1.toml`, `examples/benchmark-table1.toml`, "
+            "`examples/paper-section6.toml`, `examples/servo-benchmark.toml`. RMC is a *reconstruction* of the "
+            "paper's ref. [25]; the RLS filter reading is an *interpretation*.", ""]
+    body = []
+    for t in tables:
+        body += [t.to_markdown(), ""]
+    md = "\n".join(head + body + [_conclusions(study), ""] + [f"![{c}]({f})\n\n*{c}*\n" for f, c in figs])
+    atomic_write_text(out / "report.md", md)
+    atomic_write_text(out / "report.html", _html(md, out))
+    return tables
+
+
+def _html(md: str, out: Path) -> str:
+    """A small, dependency-free Markdown subset to HTML, images embedded as base64."""
+    parts, table = [], []
+
+    def inline(s):
+        s = html.escape(s)
+        s = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", s)
+        s = re.sub(r"`(.+?)`", r"<code>\1</code>", s)
+        return re.sub(r"\*(.+?)\*", r"<i>\1</i>", s)
+
+    def flush():
+        if table:
+            rows = [r for r in table if not re.fullmatch(r"\|(-+\|)+", r)]
+            cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
+            h = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
+            b = "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in cells[1:])
+            parts.append(f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>")
+            table.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        m = re.match(r"!\[(.*)\]\((.*)\)", line)
+        if m:
+            data = base64.b64encode((out / m.group(2)).read_bytes()).decode()
+            parts.append(f'<img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}">')
+        elif line.startswith("## "):
+            parts.append(f"<h2>{inline(line[3:])}</h2>")
+        elif line.startswith("# "):
+            parts.append(f"<h1>{inline(line[2:])}</h1>")
+        elif line.startswith("- "):
+            parts.append(f"<li>{inline(line[2:])}</li>")
+        elif line.strip():
+            parts.append(f"<p>{inline(line)}</p>")
+    flush()
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}td,th{border:1px solid #bbb;"
+             "padding:3px 6px;text-align:right}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>servoid reproduction</title>"
+            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def update_readme(readme, tables: list[Table]) -> None:
+    """Replace the README's generated section (between the reproduce markers) with ``tables``."""
+    path = Path(readme)
+    text = path.read_text(encoding="utf-8")
+    if README_BEGIN not in text or README_END not in text:
+        raise ValueError(f"{path}: markers {README_BEGIN} ... {README_END} not found")
+    body = "\n\n".join(t.to_markdown() for t in tables)
+    new = text.split(README_BEGIN)[0] + README_BEGIN + "\n" + body + "\n" + README_END + text.split(README_END)[1]
+    atomic_write_text(path, new)
+
+
+def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None, echo=print) -> PaperStudy:
+    t0 = time.perf_counter()
+    study = run_paper_study(quick=quick, cores=cores)
+    tables = write_report(study, out, elapsed=time.perf_counter() - t0)
+    for t in tables:
+        if t.key != "claims":
+            echo(t.to_text())
+            echo("")
+    for variant, claims in study.claims.items():
+        echo(f"Claims ({_VARIANT_TITLE[variant]}):")
+        for key, text in CLAIMS:
+            echo(f"  {text}: {claims[key][0]}")
+    if readme is not None:
+        update_readme(readme, tables)
+        echo(f"updated {readme}")
+    echo(f"wrote {Path(out) / 'report.md'} and report.html, figures, tables as CSV and JSON "
+         f"({time.perf_counter() - t0:.1f} s)")
+    return study

@@ -1,0 +1,70 @@
+"""Figures of the paper's Section 6 study (Figs 2-4) and of Table 1."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .figures import pyplot, save_figure
+
+__all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues"]
+
+_STYLE = {"batch-ls": ("LS (off-line)", "tab:gray"), "rls": ("RLS", "tab:orange"),
+          "rmc": ("RMC (reconstruction)", "tab:green"), "proposed": ("Proposed", "tab:blue"),
+          "gradient": ("Gradient", "tab:purple"), "normalized-gradient": ("Normalised gradient", "tab:brown")}
+
+
+def figure_estimates(job, methods, path, title: str):
+    """Fig. 2: estimate trajectories of each method, nominal values dashed."""
+    plt = pyplot()
+    p = len(job.parameters)
+    fig, axes = plt.subplots((p + 1) // 2, 2, figsize=(10.5, 2.6 * ((p + 1) // 2)), squeeze=False, sharex=True)
+    for i, name in enumerate(job.parameters):
+        ax = axes.flat[i]
+        lo, hi = job.truth[i] - abs(job.truth[i]), job.truth[i] + abs(job.truth[i])
+        for m in methods:
+            r = job.methods[m]
+            label, colour = _STYLE.get(m, (m, None))
+            ax.plot(r.t, np.clip(r.trajectory[:, i], lo - abs(job.truth[i]), hi + abs(job.truth[i])), lw=1.1,
+                    label=label, color=colour)
+        ax.axhline(job.truth[i], color="k", ls="--", lw=0.9, label="nominal")
+        ax.set_ylim(lo, hi)
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[p:]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title + " (axes clipped to 0..2x nominal)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def figure_omega1(job, path, title: str):
+    """Fig. 3: |theta_tilde^T phi2| against the region bound S(t) (62)."""
+    plt = pyplot()
+    r = job.methods["proposed"]
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.semilogy(r.t, r.series["S"], color="tab:blue", lw=1.0, label="S(t) (62)")
+    ax.semilogy(r.t, r.series["theta_tilde_phi2"], "--", color="tab:red", lw=1.0, label="|theta_tilde^T phi2|")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def figure_eigenvalues(job, path, title: str):
+    """Fig. 4: lambda_min(P^-1) and lambda_min(R) over time."""
+    plt = pyplot()
+    r = job.methods["proposed"]
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.semilogy(r.t, r.series["info_min"], lw=1.1, label="lambda_min(P^-1)")
+    ax.semilogy(r.t, np.where(r.series["R_min"] > 0, r.series["R_min"], np.nan), lw=1.1, label="lambda_min(R) (where > 0)")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    save_figure(fig, path)
