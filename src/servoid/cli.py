@@ -4,6 +4,8 @@
     servoid demo [--example NAME] [--out DIR]
     servoid simulate CONFIG -o LOG.csv [--force]
     servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
+    servoid identify --example emps [--method batch-ls]
+    servoid validate LOG -c CONFIG --parameters RESULT.json [--plot OUT.png]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (``servoid examples``).
@@ -24,7 +26,8 @@ from .api import example_path, examples, identify, load_config, simulate
 from .errors import ServoidError
 from .io.atomic import atomic_write_text
 from .io.config import METHODS
-from .io.log import read_log_csv
+from .export import to_json_dict
+from .io.readers import read_log
 
 __all__ = ["main"]
 
@@ -50,23 +53,58 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
-def _report(result, json_path=None, plot_path=None) -> None:
+def _report(result, json_path=None, plot_path=None, config=None) -> None:
     print(result.table())
     if json_path:
-        atomic_write_text(json_path, json.dumps(result.to_dict(), indent=2) + "\n")
+        data = to_json_dict(result, config) if config is not None else result.to_dict()
+        atomic_write_text(json_path, json.dumps(data, indent=2) + "\n")
         print(f"wrote {json_path}")
     if plot_path:
         result.plot(plot_path)
         print(f"wrote {plot_path}")
 
 
+def _log_path(args, cfg) -> str:
+    if args.log:
+        return args.log
+    if cfg.log.path:
+        return cfg.log.path
+    raise ServoidError("no log given: name the log file (servoid identify LOG -c CONFIG) or set [log] path in the config")
+
+
 def _cmd_identify(args) -> int:
-    cfg = _config(args.config)
+    cfg = _config(args.config or args.example)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
-    log = read_log_csv(args.log, cfg.log_columns)
+    log = read_log(_log_path(args, cfg), cfg.log)
     result = identify(log, cfg, args.method)
-    _report(result, args.json, args.plot)
+    _report(result, args.json, args.plot, cfg)
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from .validation import validate
+
+    cfg = _config(args.config or args.example)
+    for p in (args.json, args.plot):
+        _check_new(p, args.force)
+    log = read_log(_log_path(args, cfg), cfg.log)
+    try:
+        params = json.loads(Path(args.parameters).read_text())
+    except FileNotFoundError:
+        raise ServoidError(f"--parameters {args.parameters!r} does not exist; give the JSON written by servoid identify --json") from None
+    except json.JSONDecodeError as exc:
+        raise ServoidError(f"--parameters {args.parameters!r} is not valid JSON: {exc}") from None
+    if not isinstance(params, dict) or not isinstance(params.get("parameters", params), dict):
+        raise ServoidError(f"--parameters {args.parameters!r}: expected {{\"parameters\": {{name: value}}}}")
+    res = validate(log, cfg, params.get("parameters", params))
+    print(res.table())
+    if args.json:
+        atomic_write_text(args.json, json.dumps(res.to_dict(), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.plot:
+        res.plot(args.plot)
+        print(f"wrote {args.plot}")
     return 0
 
 
@@ -80,7 +118,7 @@ def _cmd_demo(args) -> int:
     result = identify(log, cfg)
     t2 = time.perf_counter()
     print(f"{args.example}: simulated {len(log)} samples in {t1 - t0:.2f} s, identified in {t2 - t1:.2f} s")
-    _report(result, out / f"{args.example}.json", out / f"{args.example}.png")
+    _report(result, out / f"{args.example}.json", out / f"{args.example}.png", cfg)
     return 0
 
 
@@ -121,13 +159,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("identify", help="identify a plant from a log")
-    p.add_argument("log")
-    p.add_argument("-c", "--config", required=True)
+    p.add_argument("log", nargs="?", default=None, help="the log (default: the config's [log] path)")
+    cfg_group = p.add_mutually_exclusive_group(required=True)
+    cfg_group.add_argument("-c", "--config", help="config file or example name")
+    cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
     p.add_argument("--method", choices=METHODS, default=None)
     p.add_argument("--json", default=None, help="write the result as JSON")
     p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("validate", help="re-simulate identified parameters in the known loop, driven by a log")
+    p.add_argument("log", nargs="?", default=None, help="the log (default: the config's [log] path)")
+    cfg_group = p.add_mutually_exclusive_group(required=True)
+    cfg_group.add_argument("-c", "--config", help="config file or example name")
+    cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
+    p.add_argument("--parameters", required=True, help="JSON with {\"parameters\": {name: value}} (servoid identify --json)")
+    p.add_argument("--json", default=None)
+    p.add_argument("--plot", default=None)
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

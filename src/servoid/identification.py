@@ -16,11 +16,13 @@ import numpy as np
 
 from . import __version__
 from .derivatives import AlgebraicDifferentiator
+from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
     RLS,
     BatchLSConfig,
     batch_least_squares,
+    inverse_dynamics_least_squares,
     EstimatorHistory,
     Gradient,
     GradientConfig,
@@ -109,6 +111,8 @@ class Identification:
     settings: dict
     std: np.ndarray | None = None
     warnings: list = dataclasses.field(default_factory=list)
+    physical: dict | None = None
+    physical_std: dict | None = None
 
     @property
     def errors_percent(self) -> np.ndarray | None:
@@ -128,6 +132,14 @@ class Identification:
             if self.truth is not None:
                 row += f"{self.truth[i]:>14.6g}{err[i]:>11.3f}"
             lines.append(row)
+        if "condition_number" in self.settings:
+            lines.append(f"condition number {self.settings['condition_number']:.6g}, relative residual "
+                         f"{self.settings['relative_error_percent']:.5g} %, {self.settings['rows']} rows")
+        if self.physical:
+            lines.append("physical parameters:")
+            for name, v in self.physical.items():
+                sd = f"  (std {self.physical_std[name]:.4g})" if self.physical_std else ""
+                lines.append(f"  {name:<10}{v:>14.6g}{sd}")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
@@ -143,6 +155,10 @@ class Identification:
         if self.std is not None:
             out["std"] = {n: float(v) for n, v in zip(self.parameters, self.std)}
         out["warnings"] = list(self.warnings)
+        if self.physical:
+            out["physical"] = dict(self.physical)
+            if self.physical_std:
+                out["physical_std"] = dict(self.physical_std)
         if self.truth is not None:
             out["true"] = {n: float(v) for n, v in zip(self.parameters, self.truth)}
             out["error_percent"] = {n: float(v) for n, v in zip(self.parameters, self.errors_percent)}
@@ -165,7 +181,8 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         return _identify_batch(log, config, truth)
     est = build_estimator(config, log.sample_time, method)
     vel, acc = derivatives_for(log, config)
-    hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity, diagnostics=diagnostics)
+    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
+    hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
         raise ServoidError(
             f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
@@ -182,24 +199,49 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "user_gains": gains,
     }
     warnings = [hist.diverged] if hist.diverged else []
-    return Identification(method, est.label, config.plant.parameters, hist.theta[-1].copy(), est.theta0.copy(),
-                          truth, log.t, hist, settings, warnings=warnings)
+    ex = excitation(hist.extras["phi"], hist.active, log.sample_time, config.plant.parameters)
+    settings["excitation_lambda_min"] = ex.worst
+    if not ex.passed:
+        warnings.append(ex.message())
+    theta = hist.theta[-1].copy()
+    physical = (config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
+                if config.physical else None)
+    return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
+                          truth, log.t, hist, settings, warnings=warnings, physical=physical)
 
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
     """The off-line batch LS baseline over the whole record (its history is constant)."""
     cfg = _gains(config, "batch-ls", BatchLSConfig)
-    res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
-    n, p = len(log), config.plant.size
-    theta = np.asarray(res.theta, dtype=float)
+    physical = physical_std = None
+    if cfg.form == "force":
+        pm = config.physical
+        if pm is None:
+            raise ConfigError("identifier.batch-ls.form", "force", "the force form (IDIM-LS) needs a [physical] section "
+                                                                  "with the drive gain")
+        names = pm.physical_names(config.plant.parameters, config.plant.phi)
+        res = inverse_dynamics_least_squares(log.position, log.input, log.sample_time, config.plant.phi,
+                                             gain=pm.gain, input_term=pm.input_index(config.plant.phi), names=names,
+                                             **cfg.kwargs())
+        physical = {n: float(v) for n, v in zip(names, res.theta)}
+        physical_std = {n: float(v) for n, v in zip(names, res.std)}
+        theta = pm.to_model(np.asarray(res.theta, dtype=float), config.plant.phi)
+        std = None
+    else:
+        res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
+        theta = np.asarray(res.theta, dtype=float)
+        std = np.asarray(res.std, dtype=float).copy()
+        if config.physical:
+            physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
+    n = len(log)
     nan = np.full(n, np.nan)
     hist = EstimatorHistory(np.tile(theta, (n, 1)), nan, np.ones(n, dtype=bool), nan, nan, nan)
     settings = {"config": config.source, "gains": dataclasses.asdict(cfg), "sample_time": log.sample_time,
                 "samples": len(log), "condition_number": float(res.condition_number),
                 "relative_error_percent": float(res.relative_error_percent), "rows": int(res.samples)}
     return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
-                          np.array(config.theta0(), dtype=float), truth, log.t, hist, settings,
-                          std=np.asarray(res.std, dtype=float).copy())
+                          np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
+                          physical=physical, physical_std=physical_std)
 
 
 class OnlineIdentifier:

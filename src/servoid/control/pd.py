@@ -94,11 +94,14 @@ class PDController:
         self._x2, self._x1 = self._x1, x
         return vel
 
-    def output(self, x: float, v: float, r: float, rv: float) -> float:
-        """(28)/(29): ``u = kp (r - x) + kd (r' - x')`` (or ``- kd x'``), then saturation."""
+    def output(self, x: float, v: float, r: float, rv: float, extra: float = 0.0) -> float:
+        """(28)/(29): ``u = kp (r - x) + kd (r' - x') + extra`` (or ``- kd x'``), then saturation.
+
+        ``extra`` is an additive command (e.g. a recorded dither or feed-forward).
+        """
         c = self.config
         vel = self.velocity(x, v)
-        u = c.kp * (r - x) + c.kd * ((rv if c.reference_velocity else 0.0) - vel)
+        u = c.kp * (r - x) + c.kd * ((rv if c.reference_velocity else 0.0) - vel) + extra
         if c.saturation is not None:
             u = min(max(u, -c.saturation), c.saturation)
         return u

@@ -13,7 +13,8 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["Reference", "ConstantReference", "SinesReference", "paper_reference", "PAPER_AMPLITUDES", "PAPER_FREQUENCIES"]
+__all__ = ["Reference", "ConstantReference", "SinesReference", "SampledReference", "paper_reference", "PAPER_AMPLITUDES",
+           "PAPER_FREQUENCIES"]
 
 #: (57): amplitudes m_j (rad) and frequencies w_j (rad/s).
 PAPER_AMPLITUDES = (1.2, 2.0, 0.5, 0.5)
@@ -96,3 +97,24 @@ def paper_reference(i: int) -> Reference:
     if i == 0:
         return ConstantReference(1.0)
     return SinesReference(PAPER_AMPLITUDES[:i], PAPER_FREQUENCIES[:i])
+
+
+class SampledReference(Reference):
+    """A recorded reference, linearly interpolated between its samples (exact at them).
+
+    ``velocity`` is the recorded reference velocity when given, else zero (for controllers
+    that do not feed it forward).
+    """
+
+    def __init__(self, t, values, velocities=None):
+        self.t = np.asarray(t, dtype=float)
+        self.values = np.asarray(values, dtype=float)
+        self.velocities = None if velocities is None else np.asarray(velocities, dtype=float)
+
+    def value(self, t):
+        return np.interp(np.asarray(t, dtype=float), self.t, self.values)
+
+    def velocity(self, t):
+        if self.velocities is None:
+            return 0.0 * np.asarray(t, dtype=float)
+        return np.interp(np.asarray(t, dtype=float), self.t, self.velocities)

@@ -1,7 +1,16 @@
 """On-line estimators (one interface: reset / update / run) and off-line methods."""
 
 from .base import EstimatorHistory, OnlineEstimator
-from .batch import BatchLSConfig, BatchResult, align_held_input, batch_least_squares, emps_to_paper, idim_ls_emps, least_squares
+from .batch import (
+    BatchLSConfig,
+    BatchResult,
+    align_held_input,
+    batch_least_squares,
+    emps_to_paper,
+    idim_ls_emps,
+    inverse_dynamics_least_squares,
+    least_squares,
+)
 from .information import InformationForm, forgetting_constants, information_step
 from .gradient import Gradient, GradientConfig, NormalizedGradient, NormalizedGradientConfig
 from .proposed import ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstruction
@@ -14,5 +23,5 @@ __all__ = [
     "RLS", "RLSConfig", "Gradient", "GradientConfig", "NormalizedGradient", "NormalizedGradientConfig",
     "DirectStage", "FilterStage", "FilterConfig",
     "BatchLSConfig", "BatchResult", "least_squares", "batch_least_squares", "align_held_input", "idim_ls_emps",
-    "emps_to_paper",
+    "emps_to_paper", "inverse_dynamics_least_squares",
 ]

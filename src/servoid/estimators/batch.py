@@ -65,6 +65,7 @@ __all__ = [
     "align_held_input",
     "idim_ls_emps",
     "emps_to_paper",
+    "inverse_dynamics_least_squares",
     "EMPS_PARAMETERS",
     "EMPS_ASYMMETRIC_PARAMETERS",
     "INPUT_HOLDS",
@@ -541,6 +542,8 @@ class BatchLSConfig:
     skip_start: int = 50
     skip_end: int = 50
     input_hold: str = "zoh"
+    form: str = "acceleration"
+    sigma_dof: str = "n-p"
 
     def __post_init__(self):
         sec = "identifier.batch-ls"
@@ -556,9 +559,42 @@ class BatchLSConfig:
             raise ConfigError(f"{sec}.decimate", self.decimate, "give a whole decimation factor >= 1")
         if self.input_hold not in INPUT_HOLDS:
             raise ConfigError(f"{sec}.input_hold", self.input_hold, f"use one of {list(INPUT_HOLDS)}")
+        if self.form not in ("acceleration", "force"):
+            raise ConfigError(f"{sec}.form", self.form, "use 'acceleration' (x'' as the target) or 'force' (IDIM-LS: "
+                                                        "gain * u as the target; needs a [physical] section)")
+        if self.sigma_dof not in SIGMA_DOFS:
+            raise ConfigError(f"{sec}.sigma_dof", self.sigma_dof, f"use one of {list(SIGMA_DOFS)}")
 
     def kwargs(self) -> dict:
-        d = {f: getattr(self, f) for f in ("lowpass_hz", "order", "decimate", "skip_start", "skip_end", "input_hold")}
+        d = {f: getattr(self, f) for f in ("lowpass_hz", "order", "decimate", "skip_start", "skip_end", "input_hold",
+                                           "sigma_dof")}
         if d["decimate"] == 1:
             d["decimate"] = None
         return d
+
+
+def inverse_dynamics_least_squares(position, input, sample_time: float, regressor: Regressor, *, gain: float,
+                                   input_term: int, names=None, lowpass_hz: float | None = None, order: int = 4,
+                                   decimate: int | None = None, skip_start: int = 0, skip_end: int = 0,
+                                   input_hold: str = "sample", sigma_dof: str = "n-p") -> BatchResult:
+    r"""IDIM-LS: force as the target, ``gain u = M x'' + sum_i P_i psi_i(x_f, v)``.
+
+    ``psi_i`` are the non-input terms with their coefficients stripped, so the unknowns are
+    the physical parameters ``(M, P_i)`` (see :mod:`servoid.models.physical`).  The
+    preprocessing is that of :func:`batch_least_squares`; with the EMPS benchmark's
+    settings (100 Hz, order 4, ``skip_start = 49``, ``decimate = 10``, ``sigma_dof = "n-1"``)
+    it is exactly :func:`idim_ls_emps`.
+    """
+    x = _vector(position, "position", min_size=3)
+    u = _vector(input, "input", min_size=3)
+    if u.size != x.size:
+        raise ServoidError(f"input: has {u.size} samples but position has {x.size}; pass records of equal length")
+    h = _positive(sample_time, "sample_time", "give the sample time in seconds (> 0)")
+    xf = zero_phase_lowpass(x, lowpass_hz, 1.0 / h, order) if lowpass_hz is not None else x
+    v = central_difference(xf, h)
+    acc = central_difference(v, h)
+    ub = align_held_input(u, input_hold)
+    bare = Regressor(tuple(replace(t, coef=1.0) for i, t in enumerate(regressor.terms) if i != input_term))
+    X = np.column_stack([acc, bare(xf, v, ub)]) if bare.size else acc[:, None]
+    X, y, rows = _select_rows(X, gain * ub, skip_start, skip_end, decimate)
+    return _with_rows(least_squares(X, y, names=names, sigma_dof=sigma_dof), rows)

@@ -21,10 +21,12 @@ else:  # pragma: no cover
 from ..control.pd import PDConfig
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..models.physical import PhysicalMap
 from ..models.plant import Plant
 from ..sensing.encoder import SensorConfig
 from ..simulation.closed_loop import SimulationConfig
 from .log import LOG_COLUMNS
+from .readers import LOG_OPTION_KEYS, LogOptions
 
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
@@ -38,7 +40,8 @@ _SECTIONS = {
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps"},
     "identifier": {"method", "theta0", "initial_state", "differentiator"} | set(METHODS),
-    "log": set(LOG_COLUMNS),
+    "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
+    "physical": {"gain", "inertia", "names"},
 }
 
 
@@ -84,9 +87,10 @@ class Config:
     sensor: SensorConfig
     simulation: SimulationConfig
     identifier: IdentifierConfig
-    log_columns: dict
+    log: LogOptions
     raw: dict
     source: str = "<memory>"
+    physical: PhysicalMap | None = None
 
     def theta0(self) -> tuple:
         """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
@@ -209,12 +213,21 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         gains[name] = dict(sec)
     identifier = IdentifierConfig(method, theta0, w0, diff, gains)
 
-    log_columns = dict(_section(raw, "log"))
-    for k, v in log_columns.items():
-        if not isinstance(v, str) or not v:
-            raise ConfigError(f"log.{k}", v, "give the name of the column in the log file")
+    base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
+    log = LogOptions.from_section(_section(raw, "log"), base)
+    phys = _section(raw, "physical")
+    physical = None
+    if phys:
+        if "gain" not in phys:
+            raise ConfigError("physical.gain", None, "required: the drive gain (force or torque per unit input)")
+        physical = _build(PhysicalMap, "physical", phys)
+        bad = sorted(set(physical.names) - set(plant.parameters))
+        if bad:
+            raise ConfigError(f"physical.names.{bad[0]}", physical.names[bad[0]],
+                              f"not a plant parameter; parameters are {list(plant.parameters)}")
+        physical.input_index(plant.phi)
 
-    return Config(plant, controller, reference, sensor, simulation, identifier, log_columns, raw, source)
+    return Config(plant, controller, reference, sensor, simulation, identifier, log, raw, source, physical)
 
 
 def load_config(path) -> Config:

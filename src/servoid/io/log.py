@@ -1,8 +1,10 @@
 """The closed-loop log: what a simulation writes and what identification reads.
 
-Columns: ``t`` (s), ``position`` (measured), ``reference``, ``reference_velocity``,
-``input``, and, from a simulation, ``true_position``, ``true_velocity``,
-``true_acceleration``.  Reading checks every column for what a real log gets wrong
+Columns: ``t`` (s), ``position`` (measured), ``reference``, ``input``, optionally
+``reference_velocity`` (needed only when the controller feeds it forward),
+``additive_input`` (a recorded command added to the controller output, e.g. a dither;
+used when the log is re-simulated), and, from a simulation, ``true_position``,
+``true_velocity``, ``true_acceleration``.  Reading checks every column for what a real log gets wrong
 (missing or duplicated columns, non-numeric or NaN values, time not increasing,
 irregular sampling) and names the column, the first bad row and the fix.
 """
@@ -20,11 +22,11 @@ import numpy as np
 from ..errors import LogError
 from .atomic import atomic_write_text
 
-__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "read_log_csv", "check_time"]
+__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE"]
 
-REQUIRED_COLUMNS = ("t", "position", "reference", "reference_velocity", "input")
-TRUE_COLUMNS = ("true_position", "true_velocity", "true_acceleration")
-LOG_COLUMNS = REQUIRED_COLUMNS + TRUE_COLUMNS
+REQUIRED_COLUMNS = ("t", "position", "reference", "input")
+OPTIONAL_COLUMNS = ("reference_velocity", "true_position", "true_velocity", "true_acceleration", "additive_input")
+LOG_COLUMNS = ("t", "position", "reference", "reference_velocity", "input") + OPTIONAL_COLUMNS[1:]
 
 #: Relative tolerance on the spread of sample intervals before a log is called irregular.
 DEFAULT_TIME_TOLERANCE = 1e-3
@@ -73,15 +75,20 @@ class Log:
     t: np.ndarray
     position: np.ndarray
     reference: np.ndarray
-    reference_velocity: np.ndarray
+    reference_velocity: np.ndarray | None
     input: np.ndarray
     true_position: np.ndarray | None = None
     true_velocity: np.ndarray | None = None
     true_acceleration: np.ndarray | None = None
+    additive_input: np.ndarray | None = None
+
+    time_tolerance: float = DEFAULT_TIME_TOLERANCE
 
     def __post_init__(self):
         n = None
         for f in fields(self):
+            if f.name == "time_tolerance":
+                continue
             v = getattr(self, f.name)
             if v is None:
                 if f.name in REQUIRED_COLUMNS:
@@ -101,7 +108,7 @@ class Log:
                     "repair or drop those samples (dropping needs a uniform time grid afterwards)"
                 )
             setattr(self, f.name, a)
-        self.sample_time = check_time(self.t)
+        self.sample_time = check_time(self.t, tolerance=self.time_tolerance)
 
     def __len__(self) -> int:
         return self.t.size
@@ -112,7 +119,20 @@ class Log:
 
     @property
     def columns(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name != "time_tolerance" and getattr(self, f.name) is not None}
+
+    def reference_velocity_or_zeros(self, needed: bool) -> np.ndarray:
+        """The ``reference_velocity`` column; zeros when it is absent and not ``needed``."""
+        if self.reference_velocity is not None:
+            return self.reference_velocity
+        if needed:
+            raise LogError(
+                "column 'reference_velocity' is missing but the controller feeds the reference velocity forward "
+                "(controller.reference_velocity = true): add the column, map it in [log], or set "
+                "controller.reference_velocity = false if the machine's controller does not use it"
+            )
+        return np.zeros_like(self.t)
 
     def to_csv(self, path, *, overwrite: bool = True) -> Path:
         """Write the log as CSV (atomically: a temporary file renamed into place)."""
@@ -126,7 +146,7 @@ class Log:
         return atomic_write_text(path, buf.getvalue(), overwrite=overwrite)
 
 
-def read_log_csv(path, columns: dict | None = None) -> Log:
+def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
 
     Raises :class:`LogError` for a missing file, a missing or duplicated column, a
@@ -174,4 +194,5 @@ def read_log_csv(path, columns: dict | None = None) -> Log:
         data[field] = vals
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
-    return Log(**data)
+    data.setdefault("reference_velocity", None)
+    return Log(**data, time_tolerance=time_tolerance)

@@ -52,7 +52,7 @@ class SimulationConfig:
 
 def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Reference, sensor: SensorConfig,
                          simulation: SimulationConfig, *, rng: np.random.Generator | None = None,
-                         theta=None) -> Log:
+                         theta=None, initial_state=None, t0: float = 0.0, additive_input=None) -> Log:
     """Simulate the loop and return its :class:`~servoid.io.log.Log`.
 
     Parameters
@@ -61,22 +61,31 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
         True parameters (default: ``plant.theta``).
     rng : numpy.random.Generator, optional
         Noise generator (default: seeded from ``sensor.seed``).
+    initial_state : (x0, v0), optional
+        Default ``plant.initial_state``.
+    t0 : float
+        Time of the first sample (the reference is evaluated at ``t0 + k h``).
+    additive_input : array, optional
+        A command added to the controller output before saturation, one value per sample.
     """
     theta = plant.theta_array() if theta is None else np.asarray(theta, dtype=float)
     codes, params = plant.phi.codes, plant.phi.params
     h, n = simulation.sample_time, simulation.samples
-    t = np.arange(n) * h
+    t = t0 + np.arange(n) * h
+    extra = np.zeros(n) if additive_input is None else np.asarray(additive_input, dtype=float)
+    if extra.shape != (n,):
+        raise ConfigError("additive_input", extra.shape, f"give one value per sample ({n})")
     r, rv = np.asarray(reference.value(t), float), np.asarray(reference.velocity(t), float)
     meas = Sensor(sensor, rng)
     ctrl = PDController(controller, h)
     y, u = np.empty(n), np.empty(n)
     xs, vs, acc = np.empty(n), np.empty(n), np.empty(n)
     work = np.empty(plant.size)
-    x, v = plant.initial_state
+    x, v = plant.initial_state if initial_state is None else map(float, initial_state)
     for k in range(n):
         xs[k], vs[k] = x, v
         y[k] = meas.measure(x)
-        u[k] = ctrl.output(y[k], v, r[k], rv[k])
+        u[k] = ctrl.output(y[k], v, r[k], rv[k], extra[k])
         acc[k] = acceleration(theta, codes, params, x, v, u[k], work)
         x, v = rk4_hold(theta, codes, params, x, v, u[k], h, simulation.substeps, work)
         if not (math.isfinite(x) and math.isfinite(v)):

@@ -1,0 +1,53 @@
+"""Exporting an identified model: JSON (always) and a python-control system (optional).
+
+``to_json_dict`` carries the parameters, their standard deviations when the method gives
+them, the physical parameters, the configuration the model came from and servoid's
+version.  ``to_control`` builds a ``control.NonlinearIOSystem`` with state
+``(x, x')``, input ``u`` and output ``x`` when python-control is installed
+(``pip install 'servoid[control]'``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import __version__
+from .errors import ServoidError
+from .models.kernels import acceleration
+
+__all__ = ["to_json_dict", "to_control"]
+
+
+def to_json_dict(result, config) -> dict:
+    """The identification result plus its provenance (the config table it came from)."""
+    out = result.to_dict()
+    out["model"] = {"parameters": list(config.plant.parameters), "regressor": list(config.plant.regressor),
+                    "equation": "x'' = theta . phi(x, x', u)"}
+    out["config"] = config.raw
+    out["servoid_version"] = __version__
+    return out
+
+
+def to_control(parameters: dict, config, *, name: str = "servoid_plant"):
+    """``control.NonlinearIOSystem`` of ``x'' = theta . phi(x, x', u)`` with the given parameters."""
+    try:
+        import control
+    except ImportError:
+        raise ServoidError("python-control is not installed: pip install 'servoid[control]' (or pip install control)") from None
+    names = config.plant.parameters
+    missing = [n for n in names if n not in parameters]
+    if missing:
+        raise ServoidError(f"parameters: {missing} missing; the plant has {list(names)}")
+    theta = np.array([float(parameters[n]) for n in names])
+    codes, params = config.plant.phi.codes, config.plant.phi.params
+    work = np.empty(len(names))
+
+    def updfcn(t, x, u, p):
+        uu = float(np.atleast_1d(u)[0])
+        return np.array([x[1], acceleration(theta, codes, params, float(x[0]), float(x[1]), uu, work)])
+
+    def outfcn(t, x, u, p):
+        return np.array([x[0]])
+
+    return control.NonlinearIOSystem(updfcn, outfcn, states=["position", "velocity"], inputs=["u"],
+                                     outputs=["position"], name=name)

@@ -1,0 +1,166 @@
+"""Reading recorded logs: CSV, Parquet (with pyarrow) and MATLAB ``.mat``, one mapping.
+
+``read_log(path, LogOptions(...))`` picks the reader by the file's suffix, maps the
+file's column (or variable) names to the log fields, applies the explicit unit scales,
+and checks the time axis (and, when ``sample_time`` is given, that the file's sample
+time agrees with it: a clock in milliseconds is caught here, not guessed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, LogError
+from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, read_log_csv
+
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS"]
+
+#: Keys of ``[log]`` that are options rather than column names.
+LOG_OPTION_KEYS = ("path", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
+
+
+@dataclass(frozen=True)
+class LogOptions:
+    """``[log]``: column mapping and explicit unit handling.
+
+    Parameters
+    ----------
+    columns : {log field: column or variable name in the file}
+    path : the log file itself, relative to the config file (used when no log is named).
+    sample_time : expected sample time in s (checked against the time column), or None.
+    time_tolerance : allowed relative spread of the sample intervals (default 1e-3).
+    time_scale, position_scale, input_scale : factors applied on reading (e.g. ``time_scale = 1e-3``
+        for a clock in ms, ``position_scale`` for encoder counts to rad or m).
+    """
+
+    columns: dict = field(default_factory=dict)
+    path: str | None = None
+    sample_time: float | None = None
+    time_tolerance: float = DEFAULT_TIME_TOLERANCE
+    time_scale: float = 1.0
+    position_scale: float = 1.0
+    input_scale: float = 1.0
+
+    @classmethod
+    def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
+        cols, opts = {}, {}
+        for k, v in sec.items():
+            if k == "path":
+                if not isinstance(v, str) or not v:
+                    raise ConfigError("log.path", v, "give the log file's path (relative to the config file)")
+                opts["path"] = str((base / v) if base is not None and not Path(v).is_absolute() else Path(v))
+            elif k in LOG_OPTION_KEYS:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                    raise ConfigError(f"log.{k}", v, "give a positive number")
+                opts[k] = float(v)
+            elif k in LOG_COLUMNS:
+                if not isinstance(v, str) or not v:
+                    raise ConfigError(f"log.{k}", v, "give the name of the column in the log file")
+                cols[k] = v
+            else:
+                raise ConfigError(f"log.{k}", v, f"unknown key; [log] maps {list(LOG_COLUMNS)} and takes {list(LOG_OPTION_KEYS)}")
+        return cls(cols, **opts)
+
+
+def _scaled(log: Log, opts: LogOptions) -> Log:
+    cols = dict(log.columns)
+    cols.setdefault("reference_velocity", None)
+    if opts.time_scale != 1.0:
+        cols["t"] = cols["t"] * opts.time_scale
+        if cols["reference_velocity"] is not None:
+            cols["reference_velocity"] = cols["reference_velocity"] / opts.time_scale
+    if opts.position_scale != 1.0:
+        for k in ("position", "reference", "reference_velocity", "true_position", "true_velocity", "true_acceleration"):
+            if cols.get(k) is not None:
+                cols[k] = cols[k] * opts.position_scale
+    if opts.input_scale != 1.0:
+        cols["input"] = cols["input"] * opts.input_scale
+    return Log(**cols, time_tolerance=opts.time_tolerance)
+
+
+def _read_mat(path: Path, opts: LogOptions) -> Log:
+    import scipy.io
+
+    try:
+        mat = scipy.io.loadmat(str(path), squeeze_me=True)
+    except Exception as exc:  # scipy raises several types for unreadable files
+        raise LogError(f"log {str(path)!r} is not a readable MATLAB file: {exc}") from None
+    names = sorted(k for k in mat if not k.startswith("__"))
+    mapping = {k: k for k in LOG_COLUMNS}
+    mapping.update(opts.columns)
+    data = {}
+    for fld in LOG_COLUMNS:
+        var = mapping[fld]
+        if var not in mat:
+            if fld in REQUIRED_COLUMNS:
+                raise LogError(f"log {str(path)!r}: variable '{var}' (for '{fld}') is missing; the file has {names}. "
+                               f"Map it in the config's [log] section, e.g. {fld} = \"<variable>\"")
+            continue
+        a = np.asarray(mat[var], dtype=float)
+        if a.ndim != 1:
+            raise LogError(f"log {str(path)!r}: variable '{var}' has shape {a.shape}; give a vector")
+        data[fld] = a
+    data.setdefault("reference_velocity", None)
+    return Log(**data, time_tolerance=opts.time_tolerance)
+
+
+def _read_parquet(path: Path, opts: LogOptions) -> Log:
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise LogError(f"log {str(path)!r} is Parquet: install pyarrow (pip install 'servoid[parquet]') or convert it "
+                       "to CSV") from None
+    table = pq.read_table(str(path))
+    names = table.column_names
+    dups = sorted({n for n in names if names.count(n) > 1})
+    if dups:
+        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once")
+    mapping = {k: k for k in LOG_COLUMNS}
+    mapping.update(opts.columns)
+    data = {}
+    for fld in LOG_COLUMNS:
+        col = mapping[fld]
+        if col not in names:
+            if fld in REQUIRED_COLUMNS:
+                raise LogError(f"log {str(path)!r}: column '{col}' (for '{fld}') is missing; the file has {names}. "
+                               f"Map it in the config's [log] section, e.g. {fld} = \"<column>\"")
+            continue
+        arr = table.column(col).to_numpy(zero_copy_only=False)
+        try:
+            data[fld] = np.asarray(arr, dtype=float)
+        except (TypeError, ValueError):
+            raise LogError(f"log {str(path)!r}: column '{col}' is not numeric") from None
+    data.setdefault("reference_velocity", None)
+    return Log(**data, time_tolerance=opts.time_tolerance)
+
+
+def read_log(path, options: LogOptions | None = None) -> Log:
+    """Read a log (``.csv``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options."""
+    opts = options or LogOptions()
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"log file {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    if suffix == ".mat":
+        log = _read_mat(path, opts)
+    elif suffix in (".parquet", ".pq"):
+        log = _read_parquet(path, opts)
+    elif suffix in (".csv", ".txt", ""):
+        log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance)
+    else:
+        raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
+    if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
+        log = _scaled(log, opts)
+    if opts.sample_time is not None:
+        ratio = log.sample_time / opts.sample_time
+        if abs(ratio - 1.0) > 10 * opts.time_tolerance:
+            hint = ""
+            if abs(ratio / 1000.0 - 1.0) < 0.01:
+                hint = "; the time column looks like milliseconds: set [log] time_scale = 0.001"
+            raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
+                           f"{opts.sample_time:g} s{hint}")
+    return log

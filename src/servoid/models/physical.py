@@ -1,0 +1,75 @@
+"""Physical parameters of a drive from the model parameters, and back.
+
+A drive with force (or torque) ``gain * u`` and inertia ``M`` obeys the inverse dynamic
+model ``gain u = M x'' + sum_i P_i psi_i(x, x')`` with ``psi_i`` the bare functions of the
+non-input terms (their coefficients stripped).  Dividing by ``M`` gives the model
+``x'' = theta . phi`` with
+
+    theta_input = gain / (M coef_input),      theta_i = -P_i / (M coef_i),
+
+i.e. ``M = gain / (theta_input coef_input)`` and ``P_i = -theta_i M coef_i``.  For EMPS
+(``phi = [-velocity, input, -sign(velocity), 1]``): ``M = gtau / b``, ``Fv = a M``,
+``Fc = c2 M``, ``offset = -beta M``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError
+from .terms import Regressor
+
+__all__ = ["PhysicalMap"]
+
+
+@dataclass(frozen=True)
+class PhysicalMap:
+    """``[physical]``: drive ``gain``, the inertia's name and a name per other parameter."""
+
+    gain: float
+    inertia: str = "M"
+    names: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        g = self.gain
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not (math.isfinite(g) and g > 0):
+            raise ConfigError("physical.gain", g, "give the drive gain (force or torque per unit input) > 0")
+        if not isinstance(self.names, dict) or not all(isinstance(v, str) for v in self.names.values()):
+            raise ConfigError("physical.names", self.names, "give a table {parameter = \"physical name\"}")
+
+    def input_index(self, regressor: Regressor) -> int:
+        idx = [i for i, t in enumerate(regressor.terms) if t.signal == 2 and t.func == 0 and t.power == 1]
+        if len(idx) != 1:
+            raise ConfigError("physical", self.gain, "the physical map needs exactly one linear 'input' term in the regressor")
+        return idx[0]
+
+    def physical_names(self, parameters, regressor: Regressor) -> list[str]:
+        b = self.input_index(regressor)
+        return [self.inertia] + [self.names.get(p, f"{p}*{self.inertia}") for i, p in enumerate(parameters) if i != b]
+
+    def to_physical(self, theta, parameters, regressor: Regressor) -> dict:
+        """``{M: ..., P_i: ...}`` from the model parameters."""
+        theta = np.asarray(theta, dtype=float)
+        b = self.input_index(regressor)
+        M = self.gain / (theta[b] * regressor.terms[b].coef)
+        out = {self.inertia: float(M)}
+        for i, p in enumerate(parameters):
+            if i != b:
+                out[self.names.get(p, f"{p}*{self.inertia}")] = float(-theta[i] * M * regressor.terms[i].coef)
+        return out
+
+    def to_model(self, physical: np.ndarray, regressor: Regressor) -> np.ndarray:
+        """Model parameters from ``(M, P_i ...)`` in :meth:`physical_names` order."""
+        b = self.input_index(regressor)
+        M = float(physical[0])
+        theta = np.empty(regressor.size)
+        theta[b] = self.gain / (M * regressor.terms[b].coef)
+        j = 1
+        for i, t in enumerate(regressor.terms):
+            if i != b:
+                theta[i] = -physical[j] / (M * t.coef)
+                j += 1
+        return theta

@@ -1,0 +1,25 @@
+"""Figure of a validation by re-simulation."""
+
+from __future__ import annotations
+
+from .figures import pyplot, save_figure
+
+__all__ = ["plot_validation"]
+
+
+def plot_validation(result, path=None):
+    plt = pyplot()
+    keys = list(result.measured)
+    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 2.2 * len(keys)), sharex=True)
+    for ax, k in zip(axes, keys):
+        ax.plot(result.t, result.measured[k], lw=0.8, label="log")
+        ax.plot(result.t, result.simulated[k], lw=0.8, ls="--", label="re-simulation")
+        ax.set_ylabel(f"{k}\n({result.errors_percent[k]:.3g} %)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("Validation by re-simulation in the known loop")
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig

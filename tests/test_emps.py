@@ -1,0 +1,87 @@
+"""The EMPS example end to end: log reading, IDIM-LS replication, validation, export."""
+
+import json
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.cli import main
+from servoid.export import to_control, to_json_dict
+from servoid.io.readers import read_log
+from servoid.validation import validate
+
+PUBLISHED = {"M": (95.1089, 0.1085), "Fv": (203.5034, 1.1460), "Fc": (20.3935, 0.1012), "offset": (-3.1648, 0.0444)}
+
+
+@pytest.fixture(scope="module")
+def emps():
+    cfg = servoid.load_config(servoid.example_path("emps"))
+    return cfg, read_log(cfg.log.path, cfg.log)
+
+
+@pytest.fixture(scope="module")
+def idim(emps):
+    cfg, log = emps
+    return servoid.identify(log, cfg, "batch-ls")
+
+
+def test_emps_log_is_read_with_its_mapping(emps):
+    cfg, log = emps
+    assert len(log) == 24841 and log.sample_time == pytest.approx(1e-3, rel=1e-9)
+    assert log.reference_velocity is None and np.max(np.abs(log.input)) <= 10.0
+
+
+def test_idim_ls_through_the_generic_pipeline_matches_every_printed_digit(idim):
+    for name, (value, std) in PUBLISHED.items():
+        assert round(idim.physical[name], 4) == value, name
+        assert round(idim.physical_std[name], 4) == std, name
+    assert round(idim.settings["relative_error_percent"], 4) == 4.0834
+    assert round(idim.settings["condition_number"], 2) == 25.99
+
+
+def test_model_and_physical_parameters_agree(idim, emps):
+    cfg, _ = emps
+    a, b, c2, beta = idim.theta
+    M = cfg.physical.gain / b
+    assert M == pytest.approx(idim.physical["M"], rel=1e-12)
+    assert a * M == pytest.approx(idim.physical["Fv"], rel=1e-12)
+    assert c2 * M == pytest.approx(idim.physical["Fc"], rel=1e-12)
+    assert -beta * M == pytest.approx(idim.physical["offset"], rel=1e-12)
+
+
+def test_validation_by_resimulation_of_the_idim_parameters(emps, idim):
+    """Published: about 0.014 % / 0.23 % / 8.6 % / 5.8 % (position, velocity, acceleration, force)."""
+    cfg, log = emps
+    v = validate(log, cfg, dict(zip(cfg.plant.parameters, idim.theta)))
+    e = v.errors_percent
+    assert e["position"] < 0.014 and e["velocity"] < 0.23 and e["acceleration"] < 8.6 and e["force"] < 5.8
+
+
+def test_validate_rejects_bad_parameters(emps):
+    cfg, log = emps
+    with pytest.raises(servoid.ServoidError, match="missing"):
+        validate(log, cfg, {"a": 1.0})
+    with pytest.raises(servoid.ServoidError, match="finite"):
+        validate(log, cfg, [np.nan, 1.0, 1.0, 1.0])
+
+
+def test_cli_identify_and_validate_the_example(tmp_path, capsys):
+    out = tmp_path / "ls.json"
+    assert main(["identify", "--example", "emps", "--method", "batch-ls", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert round(data["physical"]["M"], 4) == 95.1089 and data["config"]["physical"]["gain"] > 35
+    assert "servoid_version" in data and round(data["physical_std"]["M"], 4) == 0.1085
+    assert main(["validate", "--example", "emps", "--parameters", str(out)]) == 0
+    assert "position" in capsys.readouterr().out
+
+
+def test_export_to_python_control(idim, emps):
+    control = pytest.importorskip("control")
+    cfg, _ = emps
+    sys = to_control(dict(zip(cfg.plant.parameters, idim.theta)), cfg)
+    assert isinstance(sys, control.NonlinearIOSystem) and sys.nstates == 2
+    dx = sys._rhs(0.0, np.array([0.0, 0.1]), np.array([1.0]))
+    a, b, c2, beta = idim.theta
+    assert dx[1] == pytest.approx(-a * 0.1 - c2 + beta + b, rel=1e-12)
+    assert to_json_dict(idim, cfg)["model"]["regressor"][1] == "input"

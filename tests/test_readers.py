@@ -1,0 +1,83 @@
+"""Log formats and explicit unit options: .mat, Parquet, CSV; scales; a millisecond clock."""
+
+import numpy as np
+import pytest
+import scipy.io
+
+from servoid.errors import ConfigError, LogError
+from servoid.io.readers import LogOptions, read_log
+
+
+def _data(n=50, dt=1e-3):
+    t = np.arange(n) * dt
+    return {"time": t, "q": np.sin(t), "qd": np.cos(t), "u": 0.1 * t}
+
+
+def test_mat_log_with_mapping(tmp_path):
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    log = read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))
+    np.testing.assert_array_equal(log.position, d["q"])
+    with pytest.raises(LogError, match=r"variable 'vir' \(for 'input'\) is missing; the file has"):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "vir"}))
+
+
+def test_mat_log_with_nan_names_the_row(tmp_path):
+    d = _data()
+    d["q"][17] = np.nan
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    with pytest.raises(LogError, match=r"column 'position', row 17"):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))
+
+
+def test_parquet_log(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    d = _data()
+    pq.write_table(pa.table({"t": d["time"], "position": d["q"], "reference": d["qd"], "input": d["u"]}),
+                   tmp_path / "log.parquet")
+    log = read_log(tmp_path / "log.parquet")
+    np.testing.assert_array_equal(log.input, d["u"])
+
+
+def test_millisecond_clock_is_caught_and_scaled_on_request(tmp_path):
+    d = _data()
+    p = tmp_path / "log.csv"
+    rows = ["t,position,reference,input"] + [f"{1000 * t:.17g},{q:.17g},{r:.17g},{u:.17g}" for t, q, r, u in
+                                             zip(d["time"], d["q"], d["qd"], d["u"])]
+    p.write_text("\n".join(rows) + "\n")
+    with pytest.raises(LogError, match="looks like milliseconds: set \\[log\\] time_scale = 0.001"):
+        read_log(p, LogOptions(sample_time=1e-3))
+    log = read_log(p, LogOptions(sample_time=1e-3, time_scale=1e-3))
+    assert log.sample_time == pytest.approx(1e-3)
+
+
+def test_position_scale_converts_counts(tmp_path):
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,input\n" + "\n".join(f"{k * 1e-3},{k},{k},0.0" for k in range(20)) + "\n")
+    log = read_log(p, LogOptions(position_scale=5e-8))
+    assert log.position[-1] == pytest.approx(19 * 5e-8)
+
+
+def test_unknown_format_and_bad_options(tmp_path):
+    p = tmp_path / "log.xlsx"
+    p.write_text("x")
+    with pytest.raises(LogError, match="unknown format"):
+        read_log(p)
+    with pytest.raises(ConfigError, match="log.time_scale"):
+        LogOptions.from_section({"time_scale": -1.0})
+    with pytest.raises(ConfigError, match="log.colour"):
+        LogOptions.from_section({"colour": "red"})
+
+
+def test_missing_reference_velocity_needed_by_the_controller(tmp_path):
+    from conftest import config_from
+
+    import servoid
+
+    cfg = config_from("duffing", simulation={"duration": 0.5})
+    log = servoid.simulate(cfg)
+    log.reference_velocity = None
+    with pytest.raises(LogError, match="reference_velocity"):
+        servoid.identify(log, cfg)
