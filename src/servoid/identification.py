@@ -35,6 +35,7 @@ from .estimators import (
     RMCConfig,
     RMCReconstruction,
 )
+from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
 from .io.log import Log
 
@@ -47,6 +48,7 @@ _ONLINE: dict = {
     "rls": (RLS, RLSConfig),
     "gradient": (Gradient, GradientConfig),
     "normalized-gradient": (NormalizedGradient, NormalizedGradientConfig),
+    "matched": (MatchedWeightIdentifier, MatchedWeightConfig),
 }
 
 

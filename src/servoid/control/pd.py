@@ -11,7 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ConfigError
+from .kernels import pd_output
 
 __all__ = ["PDConfig", "PDController", "VELOCITY_SOURCES"]
 
@@ -64,44 +67,31 @@ class PDConfig:
         if self.velocity_source not in VELOCITY_SOURCES:
             raise ConfigError("controller.velocity_source", self.velocity_source, f"use one of {list(VELOCITY_SOURCES)}")
 
+    def kernel_array(self) -> np.ndarray:
+        """``(kp, kd, reference_velocity, saturation or 0, velocity_source index)`` for the kernels."""
+        return np.array([self.kp, self.kd, float(self.reference_velocity), self.saturation or 0.0,
+                         float(VELOCITY_SOURCES.index(self.velocity_source))])
+
 
 class PDController:
     """Sampled PD law with memory for the difference velocity.
 
     ``output(x, v, r, rv)`` is called once per sample; ``v`` is used only when
-    ``velocity_source == "state"``.
+    ``velocity_source == "state"``.  The maths is :func:`servoid.control.kernels.pd_output`.
     """
 
     def __init__(self, config: PDConfig, sample_time: float):
         self.config = config
         self.dt = float(sample_time)
-        self.reset()
+        self.cfg = config.kernel_array()
+        self.mem = np.full(2, np.nan)
 
     def reset(self) -> None:
-        self._x1 = math.nan  # x_{k-1}
-        self._x2 = math.nan  # x_{k-2}
-
-    def velocity(self, x: float, v: float) -> float:
-        src = self.config.velocity_source
-        if src == "state":
-            return v
-        if src == "difference":
-            vel = 0.0 if math.isnan(self._x1) else (x - self._x1) / self.dt
-        else:
-            prev = self._x2 if not math.isnan(self._x2) else self._x1
-            steps = 2.0 if not math.isnan(self._x2) else 1.0
-            vel = 0.0 if math.isnan(prev) else (x - prev) / (steps * self.dt)
-        self._x2, self._x1 = self._x1, x
-        return vel
+        self.mem[:] = np.nan
 
     def output(self, x: float, v: float, r: float, rv: float, extra: float = 0.0) -> float:
         """(28)/(29): ``u = kp (r - x) + kd (r' - x') + extra`` (or ``- kd x'``), then saturation.
 
         ``extra`` is an additive command (e.g. a recorded dither or feed-forward).
         """
-        c = self.config
-        vel = self.velocity(x, v)
-        u = c.kp * (r - x) + c.kd * ((rv if c.reference_velocity else 0.0) - vel) + extra
-        if c.saturation is not None:
-            u = min(max(u, -c.saturation), c.saturation)
-        return u
+        return pd_output(self.cfg, self.mem, x, v, r, rv, extra, self.dt)

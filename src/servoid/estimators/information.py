@@ -75,15 +75,19 @@ class InformationForm:
         """Advance one sample; returns the residual ``y - phi . theta`` before the step."""
         r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.L)
         if math.isnan(r):
-            if not (math.isfinite(y) and np.all(np.isfinite(phi))):
-                raise ServoidError(f"{self.method}: non-finite data reached the update (y = {y}, phi = {phi}); "
-                                   "check the log for NaN or overflowing values")
-            raise ServoidError(
+            self.fail(phi, y)
+        return r
+
+    def fail(self, phi, y: float = 0.0):
+        """Raise the error for a step that the kernel refused (non-finite data or lost definiteness)."""
+        if not (math.isfinite(y) and np.all(np.isfinite(phi))):
+            raise ServoidError(f"{self.method}: non-finite data reached the update (y = {y}, phi = {phi}); "
+                               "check the log for NaN or overflowing values")
+        raise ServoidError(
                 f"{self.method}: the information matrix P^-1 would lose positive definiteness "
                 f"(condition number beyond 1e16): the data do not excite every parameter while the forgetting "
                 f"factor discards information; use lam closer to 1, a richer reference, or fewer parameters"
             )
-        return r
 
     @property
     def P(self) -> np.ndarray:

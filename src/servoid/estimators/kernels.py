@@ -10,9 +10,10 @@ import math
 
 from numba import njit
 
-from ..models.kernels import evaluate_regressor
+from ..control.kernels import pd_output
+from ..models.kernels import evaluate_regressor, rk4_hold
 
-__all__ = ["information_step", "filter_stage_step", "gradient_step"]
+__all__ = ["information_step", "filter_stage_step", "gradient_step", "proposed_step"]
 
 
 @njit(cache=True)
@@ -37,19 +38,20 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             v = d * X[i, j] + c * phi[i] * phi[j]
             S[i, j] = v
             S[j, i] = v
-    # Cholesky S = L L^T
+    # Cholesky S = L L^T (L's diagonal holds the reciprocals 1 / L_jj)
     for j in range(p):
         s = S[j, j]
         for m in range(j):
             s -= L[j, m] * L[j, m]
         if not s > 0.0:
             return math.nan
-        L[j, j] = math.sqrt(s)
+        inv = 1.0 / math.sqrt(s)
+        L[j, j] = inv
         for i in range(j + 1, p):
             s = S[i, j]
             for m in range(j):
                 s -= L[i, m] * L[j, m]
-            L[i, j] = s / L[j, j]
+            L[i, j] = s * inv
     # accept the step: X = S, and (22): F = d F + c phi y
     for i in range(p):
         F[i] = d * F[i] + c * phi[i] * y
@@ -60,12 +62,12 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
         s = F[i]
         for m in range(i):
             s -= L[i, m] * theta[m]
-        theta[i] = s / L[i, i]
+        theta[i] = s * L[i, i]
     for i in range(p - 1, -1, -1):
         s = theta[i]
         for m in range(i + 1, p):
             s -= L[m, i] * theta[m]
-        theta[i] = s / L[i, i]
+        theta[i] = s * L[i, i]
     return resid
 
 
@@ -124,3 +126,65 @@ def gradient_step(theta, phi, y, gain, rho, step):
     for i in range(theta.shape[0]):
         theta[i] += scale * gain[i] * e * phi[i]
     return e
+
+
+#: Status codes of :func:`proposed_step`.
+SKIPPED, UPDATED, INFO_FAILED, DIVERGED = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg,
+                  position, velocity, acceleration, input, reference, reference_velocity):
+    """One sample of the proposed identifier (6), (29), (48)-(51); returns ``(status, e)``.
+
+    ``ws = (w1, w2, u_e, eps1, eps2, diverged)``, ``cmem`` the estimation system's
+    controller memory, ``pcfg = (mu1, mu2, mu3, d, c, h, substeps, plant_regressor,
+    diverge_limit)``, ``ccfg`` the controller (see ``servoid.control.kernels``).  With
+    ``plant_regressor = 1`` the update uses ``phi1 = phi(x, xi2, u)`` (the RMC reconstruction).
+    """
+    if ws[5] != 0.0:
+        return SKIPPED, math.nan
+    if math.isnan(ws[0]):
+        ws[0] = position
+        ws[1] = 0.0
+    w1, w2 = ws[0], ws[1]
+    h = pcfg[5]
+    # (29): the estimation system's own PD controller
+    u_e = pd_output(ccfg, cmem, w1, w2, reference, reference_velocity, 0.0, h)
+    ws[2] = u_e
+    # (50): phi2 from estimation-system signals only
+    evaluate_regressor(codes, params, w1, w2, u_e, phi)
+    # (6): w2' = theta_hat . phi2
+    w2dot = 0.0
+    for i in range(theta.shape[0]):
+        w2dot += theta[i] * phi[i]
+    status = SKIPPED
+    e = math.nan
+    ws[3] = math.nan
+    ws[4] = math.nan
+    if not (math.isnan(velocity) or math.isnan(acceleration)):
+        mu1, mu2, mu3 = pcfg[0], pcfg[1], pcfg[2]
+        # (9): eps = plant - estimation system
+        eps1 = position - w1
+        eps2 = velocity - w2
+        ws[3] = eps1
+        ws[4] = eps2
+        # (49): e = mu1 eps1 + mu2 eps2 + mu3 (xi2' - w2')
+        e = mu1 * eps1 + mu2 * eps2 + mu3 * (acceleration - w2dot)
+        # (48)/(21): exact hold step, target y = w2' + e / mu3
+        y = w2dot + e / mu3
+        if pcfg[7] != 0.0:
+            evaluate_regressor(codes, params, position, velocity, input, phi1)
+            r = information_step(X, F, theta, phi1, y, pcfg[3], pcfg[4], S, L)
+        else:
+            r = information_step(X, F, theta, phi, y, pcfg[3], pcfg[4], S, L)
+        status = INFO_FAILED if math.isnan(r) else UPDATED
+    # (6): advance the estimation system over the sample, u_e held
+    w1n, w2n = rk4_hold(theta, codes, params, w1, w2, u_e, h, int(pcfg[6]), work)
+    ws[0] = w1n
+    ws[1] = w2n
+    if not (abs(w1n - position) <= pcfg[8] * (1.0 + abs(position)) and math.isfinite(w2n)):
+        ws[5] = 1.0
+        if status != INFO_FAILED:
+            status = DIVERGED
+    return status, e

@@ -33,13 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.pd import PDConfig, PDController
+from ..control.pd import PDConfig
 from ..errors import ConfigError
-from ..models.kernels import acceleration as _acceleration
-from ..models.kernels import rk4_hold
-from ..models.terms import Regressor, evaluate_regressor
+from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .information import InformationForm
+from .kernels import DIVERGED, INFO_FAILED, UPDATED, proposed_step
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
@@ -146,59 +145,43 @@ class ProposedIdentifier(OnlineEstimator):
         self.h = float(sample_time)
         if len(theta0) != regressor.size:
             raise ConfigError("identifier.theta0", list(theta0), f"give {regressor.size} initial estimates")
-        self.controller = PDController(controller, self.h)
+        self.controller = controller
+        self._ccfg = controller.kernel_array()
         self.initial_state = initial_state
         self.info = InformationForm(covariance0(config.P0, regressor.size), config.lam, config.T, self.h,
                                     method=self.method)
         self._work = np.empty(regressor.size)
         self._phi1 = np.empty(regressor.size)
+        self._pcfg = np.array([config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
+                               float(config.substeps), float(self._use_plant_regressor), _DIVERGED])
         super().__init__(theta0)
 
     def _reset(self) -> None:
         self.info.reset(self.theta0)
-        self.controller.reset()
-        self.diverged = ""
-        self.w1 = self.w2 = math.nan
+        self.cmem = np.full(2, np.nan)
+        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0])
         if self.initial_state is not None:
-            self.w1, self.w2 = map(float, self.initial_state)
-        self.u_e = math.nan
+            self.ws[0], self.ws[1] = map(float, self.initial_state)
+
+    # the estimation system's state and signals, for inspection and diagnostics
+    w1 = property(lambda self: float(self.ws[0]))
+    w2 = property(lambda self: float(self.ws[1]))
+    u_e = property(lambda self: float(self.ws[2]))
+    eps1 = property(lambda self: float(self.ws[3]))
+    eps2 = property(lambda self: float(self.ws[4]))
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
-        cfg = self.config
-        if self.diverged:
-            return False
-        if math.isnan(self.w1):
-            self.w1, self.w2 = float(position), 0.0
-        w1, w2 = self.w1, self.w2
-        # (29): the estimation system's own PD controller
-        u_e = self.controller.output(w1, w2, reference, reference_velocity)
-        self.u_e = u_e
-        # (50): phi2 from estimation-system signals only
-        evaluate_regressor(self.codes, self.params, w1, w2, u_e, self.phi)
-        # (6): w2' = theta_hat . phi2
-        w2dot = float(self.theta @ self.phi)
-        updated = not (math.isnan(velocity) or math.isnan(acceleration))
-        self.eps1 = self.eps2 = math.nan
-        if updated:
-            # (9): eps = plant - estimation system
-            self.eps1, self.eps2 = position - w1, velocity - w2
-            # (49): e = mu1 eps1 + mu2 eps2 + mu3 eps2'
-            e = cfg.mu1 * self.eps1 + cfg.mu2 * self.eps2 + cfg.mu3 * (acceleration - w2dot)
-            self.error = e
-            phi = self.phi
-            if self._use_plant_regressor:
-                evaluate_regressor(self.codes, self.params, position, velocity, input, self._phi1)
-                phi = self._phi1
-            # (48)/(21): exact hold step with target y = w2' + e / mu3 = (mu1 eps1 + mu2 eps2) / mu3 + xi2'
-            y = w2dot + e / cfg.mu3
-            self.info.step(self.theta, phi, y)
-        # (6): advance the estimation system over the sample, u_e held
-        self.w1, self.w2 = rk4_hold(self.theta, self.codes, self.params, w1, w2, u_e, self.h, cfg.substeps, self._work)
-        if not (abs(self.w1 - position) <= _DIVERGED * (1.0 + abs(position)) and math.isfinite(self.w2)):
-            # the estimation system left any plausible range: stop, hold the last estimates, say why
-            self.diverged = (f"the estimation system diverged (w1 = {self.w1:.3g} while the plant is at "
+        info = self.info
+        status, e = proposed_step(self.ws, self.cmem, info.X, info.F, self.theta, self.phi, self._phi1, info.S, info.L,
+                                  self._work, self.codes, self.params, self._pcfg, self._ccfg, position, velocity,
+                                  acceleration, input, reference, reference_velocity)
+        if status == INFO_FAILED:
+            info.fail(self.phi)
+        if status == DIVERGED:
+            self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
-        return updated
+        self.error = e
+        return status in (UPDATED, DIVERGED) and not math.isnan(e)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,8 @@ import numpy as np
 
 from .. import __version__
 from ..io.atomic import atomic_write_text
-from ..plotting.paper import figure_eigenvalues, figure_estimates, figure_omega1
+from ..plotting.paper import figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
+from .emps import emps_tables, run_emps_study
 from .paper import CLAIMS, EXTRA_METHODS, SECTION6_METHODS, VARIANTS_S6, VARIANTS_T1, PaperStudy, run_paper_study
 from .tables import Table, fmt
 
@@ -109,20 +110,25 @@ def _conclusions(study: PaperStudy) -> str:
     return "\n".join(lines)
 
 
-def write_report(study: PaperStudy, out, *, elapsed: float | None = None) -> list[Table]:
+def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None) -> list[Table]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tables = paper_tables(study)
+    tables = paper_tables(study) + (emps_tables(emps) if emps is not None else [])
     for t in tables:
         atomic_write_text(out / f"{t.key}.csv", t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
     figs = _figures(study, out)
+    if emps is not None:
+        figure_emps(emps, out / "fig-emps.png")
+        figs.append(("fig-emps.png", "EMPS: deviation of the on-line estimates from IDIM-LS over the record"))
     head = [f"# servoid reproduction of Miranda-Colorado (2018)", "",
             f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
             + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
             "Configurations: `examples/paper-table1.toml`, `examples/benchmark-table1.toml`, "
             "`examples/paper-section6.toml`, `examples/servo-benchmark.toml`. RMC is a *reconstruction* of the "
-            "paper's ref. [25]; the RLS filter reading is an *interpretation*.", ""]
+            "paper's ref. [25]; the RLS filter reading is an *interpretation*. The EMPS tables use the real record "
+            "of A. Janot, M. Gautier and M. Brunot, \"Data Set and Reference Models of EMPS\", 2019 Workshop on "
+            "Nonlinear System Identification Benchmarks (`examples/emps.toml`).", ""]
     body = []
     for t in tables:
         body += [t.to_markdown(), ""]
@@ -190,7 +196,8 @@ def update_readme(readme, tables: list[Table]) -> None:
 def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None, echo=print) -> PaperStudy:
     t0 = time.perf_counter()
     study = run_paper_study(quick=quick, cores=cores)
-    tables = write_report(study, out, elapsed=time.perf_counter() - t0)
+    emps = run_emps_study()
+    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps)
     for t in tables:
         if t.key != "claims":
             echo(t.to_text())

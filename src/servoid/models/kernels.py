@@ -23,18 +23,29 @@ def evaluate_regressor(codes, params, position, velocity, input, out):
 
     A plain function of arrays and scalars (see the module docstring for the codes).
     """
-    sig = (position, velocity, input)
     for i in range(codes.shape[0]):
-        s, power, func = codes[i, 0], codes[i, 1], codes[i, 2]
-        scale, coef = params[i, 0], params[i, 1]
+        s = codes[i, 0]
+        coef = params[i, 1]
         if s < 0:
             out[i] = coef
             continue
-        z = sig[s]
+        # the term's signal
+        if s == 0:
+            z = position
+        elif s == 1:
+            z = velocity
+        else:
+            z = input
+        func = codes[i, 2]
         if func == 0:
-            out[i] = coef * z**power
+            # coef * z^power by repeated multiplication (power 1..9)
+            f = z
+            for _ in range(codes[i, 1] - 1):
+                f *= z
+            out[i] = coef * f
             continue
-        z = scale * z
+        # coef * func(scale * z)
+        z = params[i, 0] * z
         if func == 1:
             f = math.sin(z)
         elif func == 2:

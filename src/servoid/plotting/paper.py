@@ -6,7 +6,7 @@ import numpy as np
 
 from .figures import pyplot, save_figure
 
-__all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues"]
+__all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues", "figure_emps"]
 
 _STYLE = {"batch-ls": ("LS (off-line)", "tab:gray"), "rls": ("RLS", "tab:orange"),
           "rmc": ("RMC (reconstruction)", "tab:green"), "proposed": ("Proposed", "tab:blue"),
@@ -66,5 +66,26 @@ def figure_eigenvalues(job, path, title: str):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title(title)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def figure_emps(study, path):
+    """Convergence of the physical parameters on EMPS: deviation from IDIM-LS (%)."""
+    plt = pyplot()
+    ref = np.array([study.reference[n] for n in study.names])
+    fig, axes = plt.subplots(2, 2, figsize=(10.5, 5.4), sharex=True)
+    for i, (ax, name) in enumerate(zip(axes.flat, study.names)):
+        for m, (t, phys) in study.physical_history.items():
+            dev = 100.0 * np.abs(phys[:, i] - ref[i]) / abs(ref[i])
+            ax.semilogy(t, np.maximum(dev, 1e-3), lw=1.0, label=study.results[m].label)
+        ax.axhline(1.0, color="k", ls=":", lw=0.8)
+        ax.set_ylim(1e-2, 1e3)
+        ax.set_ylabel(f"|{name} - IDIM-LS| (%)")
+        ax.grid(alpha=0.3, which="both")
+    axes.flat[0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("EMPS: on-line estimates against the IDIM-LS reference (1 % dotted)")
     fig.tight_layout()
     save_figure(fig, path)

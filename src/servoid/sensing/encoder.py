@@ -12,15 +12,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .kernels import measure
 
 __all__ = ["SensorConfig", "Sensor", "quantize"]
 
 
 def quantize(x, step: float):
-    """Round ``x`` to the nearest multiple of ``step`` (identity for ``step == 0``)."""
+    """Round ``x`` to the nearest multiple of ``step`` (half to even; identity for ``step == 0``)."""
     if step == 0.0:
         return x
-    return step * np.round(np.asarray(x, dtype=float) / step)
+    return step * np.rint(np.asarray(x, dtype=float) / step)
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,4 @@ class Sensor:
         self.rng = rng if rng is not None else np.random.default_rng(config.seed)
 
     def measure(self, x: float) -> float:
-        y = x if self.step == 0.0 else self.step * round(x / self.step)
-        if self.config.noise_std > 0.0:
-            y += self.config.noise_std * self.rng.standard_normal()
-        return float(y)
+        return float(measure(x, self.step, self.config.noise_std, self.rng))

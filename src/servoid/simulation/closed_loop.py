@@ -5,7 +5,8 @@ computes ``u_k`` from the measurement (and the velocity its ``velocity_source``
 names), optional on-line estimators consume the sample, and the plant is
 integrated over ``[t_k, t_k + h]`` with ``u_k`` held (RK4, ``substeps`` per sample).
 The run is deterministic: the only randomness is the sensor noise, drawn from a
-generator seeded by ``[sensor] seed`` (or passed in).
+generator seeded by ``[sensor] seed`` (or passed in).  The loop itself is the compiled
+:func:`servoid.simulation.kernels.closed_loop`.
 """
 
 from __future__ import annotations
@@ -15,15 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.pd import PDConfig, PDController
-from ..control.reference import Reference
+from ..control.pd import PDConfig
+from ..control.reference import ConstantReference, Reference, SinesReference
 from ..errors import ConfigError
 from ..io.log import Log
-from ..models.kernels import acceleration, rk4_hold
 from ..models.plant import Plant
-from ..sensing.encoder import Sensor, SensorConfig
+from ..sensing.encoder import SensorConfig
+from .kernels import closed_loop
 
-__all__ = ["SimulationConfig", "simulate_closed_loop"]
+__all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables"]
 
 
 @dataclass(frozen=True)
@@ -69,30 +70,33 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
         A command added to the controller output before saturation, one value per sample.
     """
     theta = plant.theta_array() if theta is None else np.asarray(theta, dtype=float)
-    codes, params = plant.phi.codes, plant.phi.params
     h, n = simulation.sample_time, simulation.samples
-    t = t0 + np.arange(n) * h
     extra = np.zeros(n) if additive_input is None else np.asarray(additive_input, dtype=float)
     if extra.shape != (n,):
         raise ConfigError("additive_input", extra.shape, f"give one value per sample ({n})")
-    r, rv = np.asarray(reference.value(t), float), np.asarray(reference.velocity(t), float)
-    meas = Sensor(sensor, rng)
-    ctrl = PDController(controller, h)
-    y, u = np.empty(n), np.empty(n)
-    xs, vs, acc = np.empty(n), np.empty(n), np.empty(n)
-    work = np.empty(plant.size)
-    x, v = plant.initial_state if initial_state is None else map(float, initial_state)
-    for k in range(n):
-        xs[k], vs[k] = x, v
-        y[k] = meas.measure(x)
-        u[k] = ctrl.output(y[k], v, r[k], rv[k], extra[k])
-        acc[k] = acceleration(theta, codes, params, x, v, u[k], work)
-        x, v = rk4_hold(theta, codes, params, x, v, u[k], h, simulation.substeps, work)
-        if not (math.isfinite(x) and math.isfinite(v)):
-            raise ConfigError(
-                "controller", {"kp": controller.kp, "kd": controller.kd},
-                f"the closed loop diverged at t = {t[k]:.4g} s (position {x}); use gains that stabilise this plant "
-                "or a smaller sample time",
-            )
-    return Log(t=t, position=y, reference=r, reference_velocity=rv, input=u,
-               true_position=xs, true_velocity=vs, true_acceleration=acc)
+    kind, amp, freq, offset, rtab, rvtab = reference_tables(reference, t0 + np.arange(n) * h)
+    rng = rng if rng is not None else np.random.default_rng(sensor.seed)
+    x0, v0 = plant.initial_state if initial_state is None else map(float, initial_state)
+    out = np.empty((n, 8))
+    bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h,
+                      simulation.substeps, controller.kernel_array(), sensor.step, sensor.noise_std, rng,
+                      kind, amp, freq, offset, rtab, rvtab, extra, out)
+    if bad >= 0:
+        raise ConfigError(
+            "controller", {"kp": controller.kp, "kd": controller.kd},
+            f"the closed loop diverged at t = {out[bad, 0]:.4g} s (position {out[bad, 5]:.4g}); use gains that "
+            "stabilise this plant or a smaller sample time",
+        )
+    return Log(t=out[:, 0].copy(), position=out[:, 1].copy(), reference=out[:, 2].copy(),
+               reference_velocity=out[:, 3].copy(), input=out[:, 4].copy(), true_position=out[:, 5].copy(),
+               true_velocity=out[:, 6].copy(), true_acceleration=out[:, 7].copy())
+
+
+def reference_tables(reference: Reference, t: np.ndarray):
+    """The kernel's view of a reference: sines evaluated in the loop, anything else as tables."""
+    empty = np.zeros(1)
+    if isinstance(reference, SinesReference):
+        return 0, np.array(reference.amplitudes), np.array(reference.frequencies), reference.offset, empty, empty
+    if isinstance(reference, ConstantReference):
+        return 0, np.zeros(0), np.zeros(0), float(reference.value_), empty, empty
+    return 1, np.zeros(0), np.zeros(0), 0.0, np.asarray(reference.value(t), float), np.asarray(reference.velocity(t), float)

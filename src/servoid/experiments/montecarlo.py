@@ -1,0 +1,248 @@
+"""Batch engine: N independent simulate-and-identify trials on all cores (or Dask).
+
+Each trial ``i`` draws everything random from its own generator, spawned from one
+:class:`numpy.random.SeedSequence` (``seed``) as child ``i``: the true parameters
+(perturbed by ``perturb`` relative standard deviation), then the sensor noise inside the
+loop.  So a trial's result depends only on ``(seed, i)`` and the grid cell, never on how
+trials are chunked or where they run: the local and the Dask runs give identical numbers.
+
+The proposed method runs in the fused compiled kernel
+(:func:`servoid.simulation.kernels.trial`), O(1) memory per trial; other methods
+run through the Python pipeline (``simulate`` then ``identify``).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..derivatives.algebraic import INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V, _BINOMIAL, _half_window_samples
+from ..errors import ConfigError, ServoidError
+from ..estimators.proposed import _DIVERGED, ProposedConfig, covariance0
+from ..estimators.information import forgetting_constants
+from ..io.config import Config, parse_config
+from ..simulation.kernels import trial as trial_kernel
+from .metrics import time_to_band
+from .tables import Table
+
+__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results"]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A grid of cells (noise x encoder step) with ``trials`` trials each.
+
+    ``noise_std`` and ``encoder_ppr`` are lists (``None``: the config's value);
+    ``perturb`` is the relative standard deviation of the true parameters around the
+    config's; ``every`` keeps one estimate per ``every`` samples for the time to the 2 % band.
+    """
+
+    raw: dict
+    trials: int = 100
+    seed: int = 0
+    noise_std: tuple = (None,)
+    encoder_ppr: tuple = (None,)
+    perturb: float = 0.0
+    method: str = "proposed"
+    every: int = 10
+
+    def cells(self) -> list[dict]:
+        return [{"noise_std": n, "encoder_ppr": p} for n, p in itertools.product(self.noise_std, self.encoder_ppr)]
+
+    def cell_config(self, cell: dict) -> Config:
+        raw = copy.deepcopy(self.raw)
+        sensor = raw.setdefault("sensor", {})
+        if cell["noise_std"] is not None:
+            sensor["noise_std"] = float(cell["noise_std"])
+        if cell["encoder_ppr"] is not None:
+            sensor.pop("resolution", None)
+            sensor["encoder_ppr"] = int(cell["encoder_ppr"])
+        return parse_config(raw)
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    cell: int
+    index: int
+    theta_true: np.ndarray
+    theta: np.ndarray
+    time_to_band: np.ndarray
+    status: int
+
+
+def _prepared(cfg: Config):
+    """Everything the fused kernel needs for one cell (read once per chunk)."""
+    g = cfg.identifier.gains.get("proposed", {})
+    pc = ProposedConfig(**g)
+    h = cfg.simulation.sample_time
+    d, c = forgetting_constants(pc.lam, pc.T, h)
+    half = _half_window_samples(cfg.identifier.differentiator.window, h)
+    X0 = np.linalg.inv(covariance0(pc.P0, cfg.plant.size))
+    X0 = 0.5 * (X0 + X0.T)
+    ref = cfg.reference
+    if ref is None or not hasattr(ref, "amplitudes") and not hasattr(ref, "value_"):
+        raise ConfigError("reference", None, "Monte Carlo needs a constant or sines reference")
+    amp = np.array(getattr(ref, "amplitudes", ()), dtype=float)
+    freq = np.array(getattr(ref, "frequencies", ()), dtype=float)
+    offset = float(getattr(ref, "offset", getattr(ref, "value_", 0.0)))
+    ccfg = cfg.controller.kernel_array()
+    pcfg = np.array([pc.mu1, pc.mu2, pc.mu3, d, c, h, float(pc.substeps), 0.0, _DIVERGED])
+    return dict(codes=cfg.plant.phi.codes, params=cfg.plant.phi.params, x0=cfg.plant.initial_state[0],
+                v0=cfg.plant.initial_state[1], h=h, n=cfg.simulation.samples, substeps=cfg.simulation.substeps,
+                ccfg=ccfg, step=cfg.sensor.step, noise_std=cfg.sensor.noise_std, amp=amp, freq=freq, offset=offset,
+                half=half, pcfg=pcfg, theta0=np.array(cfg.theta0(), dtype=float), X0=X0)
+
+
+def _run_chunk(args) -> list[TrialResult]:
+    spec, cell_index, indices = args
+    cfg = spec.cell_config(spec.cells()[cell_index])
+    theta_nom = np.array(cfg.plant.theta, dtype=float)
+    children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
+    out = []
+    if spec.method == "proposed":
+        k = _prepared(cfg)
+        rows = (k["n"] + spec.every - 1) // spec.every
+        hist = np.empty((rows, theta_nom.size))
+        t_hist = np.arange(rows) * spec.every * k["h"]
+    for i in indices:
+        rng = np.random.Generator(np.random.PCG64(children[i]))
+        truth = theta_nom * (1.0 + spec.perturb * rng.standard_normal(theta_nom.size)) if spec.perturb else theta_nom
+        if spec.method == "proposed":
+            th, status = trial_kernel(truth, k["codes"], k["params"], k["x0"], k["v0"], k["h"], k["n"], k["substeps"],
+                                      k["ccfg"], k["step"], k["noise_std"], rng, k["amp"], k["freq"], k["offset"],
+                                      k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["pcfg"],
+                                      k["theta0"], k["X0"], spec.every, hist)
+            band = time_to_band(t_hist, hist, truth)
+            out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status)))
+        else:
+            from ..identification import identify
+            from ..simulation.closed_loop import simulate_closed_loop
+
+            log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                                       rng=rng, theta=truth)
+            res = identify(log, cfg, spec.method)
+            band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], truth)
+            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, 3 if res.history.diverged else 0))
+    return out
+
+
+def _chunks(spec: SweepSpec, chunk: int):
+    for c in range(len(spec.cells())):
+        for s in range(0, spec.trials, chunk):
+            yield (spec, c, list(range(s, min(s + chunk, spec.trials))))
+
+
+def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
+    if stream is None:
+        return
+    frac = done / total
+    bar = "#" * int(30 * frac)
+    stream.write(f"\r[{bar:<30}] {done}/{total} trials, {time.perf_counter() - t0:6.1f} s")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+@dataclass
+class SweepResult:
+    spec: SweepSpec
+    parameters: tuple
+    trials: list
+    seconds: float
+    backend: str
+
+    def table(self) -> Table:
+        return summarize(self)
+
+
+def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = None, chunk: int | None = None,
+              progress=sys.stderr) -> SweepResult:
+    """Run every trial of ``spec`` on ``cores`` local processes, or on Dask (an address or ``"local"``)."""
+    cfg = spec.cell_config(spec.cells()[0])
+    if cfg.plant.theta is None:
+        raise ConfigError("plant.theta", None, "a sweep simulates: give the true parameters")
+    if spec.trials < 1:
+        raise ServoidError(f"--trials {spec.trials}: give at least one trial")
+    cores = cores or os.cpu_count() or 1
+    total = spec.trials * len(spec.cells())
+    chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
+    jobs = list(_chunks(spec, chunk))
+    t0 = time.perf_counter()
+    results, done = [], 0
+    if dask is not None:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None) \
+            if dask == "local" else None
+        client = Client(cluster if cluster is not None else dask)
+        try:
+            futures = client.map(_run_chunk, jobs, pure=False)
+            for fut in as_completed(futures):
+                part = fut.result()
+                results += part
+                done += len(part)
+                _progress(done, total, t0, progress)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        backend = f"dask ({dask})"
+    elif cores == 1:
+        for j in jobs:
+            part = _run_chunk(j)
+            results += part
+            done += len(part)
+            _progress(done, total, t0, progress)
+        backend = "1 process"
+    else:
+        with ProcessPoolExecutor(max_workers=cores) as pool:
+            for part in pool.map(_run_chunk, jobs):
+                results += part
+                done += len(part)
+                _progress(done, total, t0, progress)
+        backend = f"{cores} processes"
+    results.sort(key=lambda r: (r.cell, r.index))
+    return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend)
+
+
+def trial_results(result: SweepResult) -> Table:
+    """Every trial's final estimates, one row per trial."""
+    names = result.parameters
+    rows = [[r.cell, r.index, r.status, *r.theta_true, *r.theta] for r in result.trials]
+    return Table("trials", "Monte Carlo trials", ["cell", "trial", "status", *[f"true {n}" for n in names],
+                 *[f"est {n}" for n in names]], rows)
+
+
+def summarize(result: SweepResult) -> Table:
+    """Per cell and parameter: bias, std, RMS and max final error (%), median time to the 2 % band."""
+    rows = []
+    cells = result.spec.cells()
+    for c, cell in enumerate(cells):
+        tr = [r for r in result.trials if r.cell == c]
+        if not tr:
+            continue
+        err = np.array([100.0 * (r.theta - r.theta_true) / r.theta_true for r in tr])
+        band = np.array([r.time_to_band for r in tr])
+        failed = sum(r.status != 0 for r in tr)
+        for i, name in enumerate(result.parameters):
+            inside = np.isfinite(band[:, i])
+            rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
+                         f"ppr {cell['encoder_ppr'] if cell['encoder_ppr'] is not None else 'cfg'}", name, len(tr),
+                         failed, float(np.mean(err[:, i])), float(np.std(err[:, i])),
+                         float(np.sqrt(np.mean(err[:, i] ** 2))), float(np.max(np.abs(err[:, i]))),
+                         float(np.median(band[inside, i])) if inside.any() else float("nan"),
+                         float(100.0 * inside.mean())])
+    return Table("sweep", f"Monte Carlo, method {result.spec.method}: final errors over trials (%)",
+                 ["cell", "parameter", "trials", "failed", "bias %", "std %", "RMS %", "max |error| %",
+                  "median t2% (s)", "in 2 % band at end (%)"], rows,
+                 note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}; seed "
+                      f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std).")

@@ -1,0 +1,17 @@
+"""Compiled kernel of the position sensor: ``y = step * rint(x / step) + noise_std * n``."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["measure"]
+
+
+@njit(cache=True)
+def measure(x, step, noise_std, rng):
+    """Quantize (round half to even) and add Gaussian noise drawn from ``rng`` (a numpy Generator)."""
+    y = x if step == 0.0 else step * np.rint(x / step)
+    if noise_std > 0.0:
+        y += noise_std * rng.standard_normal()
+    return y
