@@ -6,6 +6,8 @@
     servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
     servoid identify --example emps [--method batch-ls]
     servoid validate LOG -c CONFIG --parameters RESULT.json [--plot OUT.png]
+    servoid bench [--trials N] [--cores K]
+    servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (``servoid examples``).
@@ -129,6 +131,46 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .experiments.bench import run_bench
+
+    run_bench(trials=args.trials, cores=args.cores, json_path=args.json)
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .experiments.montecarlo import SweepSpec, run_sweep, summarize, trial_results
+
+    cfg = _config(args.config)
+
+    def floats(text, name):
+        if text is None:
+            return (None,)
+        try:
+            return tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise ServoidError(f"--{name} {text!r}: give comma-separated numbers, e.g. 0,1e-4") from None
+
+    ppr = tuple(int(v) if v is not None else None for v in floats(args.encoder_ppr, "encoder-ppr"))
+    spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
+                     encoder_ppr=ppr, perturb=args.perturb, method=args.method)
+    res = run_sweep(spec, cores=args.cores, dask=args.dask)
+    table = summarize(res)
+    print(table.to_text())
+    print(table.note)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "sweep.csv", table.to_csv())
+        atomic_write_text(out / "sweep.json", table.to_json())
+        atomic_write_text(out / "trials.csv", trial_results(res).to_csv())
+        from .plotting.sweep import plot_sweep
+
+        plot_sweep(res, out / "sweep.png")
+        print(f"wrote {out}/sweep.csv, sweep.json, trials.csv, sweep.png")
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -179,6 +221,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None)
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("bench", help="measure speed on this machine (ns per sample, Monte Carlo throughput)")
+    p.add_argument("--trials", type=int, default=40, help="Monte Carlo trials per measurement (default 40)")
+    p.add_argument("--cores", type=int, default=None)
+    p.add_argument("--json", default=None, help="also write the numbers as JSON")
+    p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("sweep", help="Monte Carlo: N trials of simulate-and-identify, locally or on Dask")
+    p.add_argument("config", help="config file or example name")
+    p.add_argument("--trials", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
+    p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions (default: the config's)")
+    p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0)")
+    p.add_argument("--method", default="proposed", choices=METHODS)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
+    where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
+    p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

@@ -142,13 +142,15 @@ def _chunks(spec: SweepSpec, chunk: int):
 
 
 def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
+    """A progress bar on a terminal; on a pipe or file, one line per tenth."""
     if stream is None:
         return
     frac = done / total
-    bar = "#" * int(30 * frac)
-    stream.write(f"\r[{bar:<30}] {done}/{total} trials, {time.perf_counter() - t0:6.1f} s")
-    if done == total:
-        stream.write("\n")
+    line = f"[{'#' * int(30 * frac):<30}] {done}/{total} trials, {time.perf_counter() - t0:6.1f} s"
+    if getattr(stream, "isatty", lambda: False)():
+        stream.write("\r" + line + ("\n" if done == total else ""))
+    elif done == total or int(10 * frac) != int(10 * (done - 1) / total):
+        stream.write(line + "\n")
     stream.flush()
 
 

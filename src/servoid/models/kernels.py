@@ -10,8 +10,7 @@ Both the plant and the estimation system (6) are advanced with :func:`rk4_hold`.
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from numba import njit
 
 __all__ = ["evaluate_regressor", "acceleration", "rk4_hold"]
@@ -46,18 +45,19 @@ def evaluate_regressor(codes, params, position, velocity, input, out):
             continue
         # coef * func(scale * z)
         z = params[i, 0] * z
+        # numpy's scalar functions: NaN (not an exception) for inf, compiled or not
         if func == 1:
-            f = math.sin(z)
+            f = np.sin(z)
         elif func == 2:
-            f = math.cos(z)
+            f = np.cos(z)
         elif func == 3:
-            f = math.tanh(z)
+            f = np.tanh(z)
         elif func == 4:
             f = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
         elif func == 5:
             f = abs(z)
         else:
-            f = math.atan(z)
+            f = np.arctan(z)
         out[i] = coef * f
     return out
 

@@ -1,0 +1,193 @@
+"""``servoid bench``: speed measured side by side on this machine, printed with ratios.
+
+1. ns per sample of each on-line update alone (compiled loops over one record), the cost
+   of one ``update()`` call from Python, and the same RLS work in a plain numpy loop and,
+   when installed (``pip install 'servoid[bench]'``), padasip's ``FilterRLS`` and filterpy's
+   ``KalmanFilter``;
+2. ns per sample of the full closed loop with identification (plant, controller, sensor,
+   differentiator, estimation system, update: the fused kernel), and the same in the
+   Python pipeline;
+3. Monte Carlo throughput (samples per second) on 1 core and on all cores, and peak memory
+   of the workers for two numbers of trials (flat in the number of trials);
+4. cold and warm start (first run compiling the kernels into a fresh cache, then loading it).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from ..api import example_path, load_config, simulate
+from ..estimators.information import forgetting_constants
+from ..identification import build_estimator, derivatives_for
+from ..io.config import parse_config
+from .bench_kernels import loop_gradient, loop_information, loop_proposed
+from .montecarlo import SweepSpec, run_sweep
+
+__all__ = ["run_bench"]
+
+
+def _best(fn, repeat=5) -> float:
+    fn()
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def _numpy_rls(Phi, Y, P0, lam):
+    """RLS with forgetting in plain numpy, one sample at a time (the reference loop)."""
+    P, theta = P0.copy(), np.zeros(Phi.shape[1])
+    for k in range(Y.shape[0]):
+        phi = Phi[k]
+        g = P @ phi
+        den = lam + phi @ g
+        theta = theta + g * (Y[k] - phi @ theta) / den
+        P = (P - np.outer(g, g) / den) / lam
+    return theta
+
+
+def _startup(cfg_path: str, cache: str) -> float:
+    code = ("import time; t = time.perf_counter(); import servoid; from servoid.experiments.montecarlo import "
+            "SweepSpec, run_sweep; raw = servoid.load_config(%r).raw; raw['simulation']['duration'] = 1.0; "
+            "run_sweep(SweepSpec(raw, trials=1), cores=1, progress=None); print(time.perf_counter() - t)") % cfg_path
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None) -> dict:
+    cores = cores or os.cpu_count() or 1
+    cfg = load_config(example_path("servo-benchmark"))
+    log = simulate(cfg)
+    n = len(log)
+    vel, acc = derivatives_for(log, cfg)
+    ok = np.isfinite(vel)
+    Phi = np.ascontiguousarray(cfg.plant.phi(log.position[ok], vel[ok], log.input[ok]))
+    Y = np.ascontiguousarray(acc[ok])
+    m, p = Y.shape[0], Phi.shape[1]
+    h = log.sample_time
+    d, c = forgetting_constants(0.9999, 0.1, h)
+    res: dict = {"samples": n, "parameters": p, "machine": {"cores": os.cpu_count()}}
+    echo(f"servoid bench: servo benchmark, {p} parameters, {n} samples per run, {os.cpu_count()} cores\n")
+
+    # 1. the update alone
+    X0 = np.eye(p) * 1e-4
+    t_info = _best(lambda: loop_information(Phi, Y, X0.copy(), np.zeros(p), np.zeros(p), d, c)) / m
+    t_grad = _best(lambda: loop_gradient(Phi, Y, np.zeros(p), np.full(p, 1e-3), -1.0, 1.0)) / m
+    est = build_estimator(cfg, h, "proposed")
+    rv = log.reference_velocity
+    t_prop = _best(lambda: loop_proposed(log.position, vel, acc, log.input, log.reference, rv, est.codes, est.params,
+                                         est._pcfg, est._ccfg, est.theta0.copy(), est.info.X0.copy(),
+                                         est.info.X0 @ est.theta0)) / n
+    short = min(m, 4000)
+    t_np = _best(lambda: _numpy_rls(Phi[:short], Y[:short], 1e4 * np.eye(p), 0.9999 ** (h / 0.1)), repeat=2) / short
+    rows = [("exact hold step (RLS / proposed update)", t_info), ("gradient step", t_grad),
+            ("proposed identifier per sample (estimation system + update)", t_prop),
+            ("numpy reference RLS loop", t_np)]
+    try:
+        import padasip
+
+        f = padasip.filters.FilterRLS(n=p, mu=0.9999 ** (h / 0.1), eps=1e-4)
+        t_pa = _best(lambda: [f.adapt(Y[k], Phi[k]) for k in range(short)], repeat=2) / short
+        rows.append(("padasip FilterRLS.adapt", t_pa))
+    except ImportError:
+        t_pa = None
+    try:
+        from filterpy.kalman import KalmanFilter
+
+        kf = KalmanFilter(dim_x=p, dim_z=1)
+        kf.P *= 1e4
+        kf.R = np.array([[1.0]])
+
+        def run_kf():
+            for k in range(short):
+                kf.predict()
+                kf.update(Y[k], H=Phi[k][None, :])
+        t_kf = _best(run_kf, repeat=2) / short
+        rows.append(("filterpy KalmanFilter predict+update", t_kf))
+    except ImportError:
+        t_kf = None
+    xs, vs, as_, us, rs, rvs = (col.tolist() for col in (log.position, vel, acc, log.input, log.reference, rv))
+    est.reset()
+    t = time.perf_counter()
+    for k in range(n):
+        est.update(xs[k], vs[k], as_[k], us[k], rs[k], rvs[k])
+    t_call = (time.perf_counter() - t) / n
+    rows.append(("ProposedIdentifier.update() called from Python", t_call))
+    echo("1. on-line update alone (ns per sample)")
+    for name, v in rows:
+        echo(f"   {name:<62}{v * 1e9:>12.0f}")
+    echo(f"   ratio numpy RLS / compiled exact step: {t_np / t_info:.0f}x")
+    if t_pa:
+        echo(f"   ratio padasip FilterRLS / compiled exact step: {t_pa / t_info:.0f}x")
+    if t_kf:
+        echo(f"   ratio filterpy KalmanFilter / compiled exact step: {t_kf / t_info:.0f}x")
+    res["update_ns"] = {k: v * 1e9 for k, v in rows}
+
+    # 2. full closed loop
+    echo("\n2. full closed loop with identification (ns per sample)")
+    loop = {}
+    for sub in (4, 1):
+        raw = copy.deepcopy(cfg.raw)
+        raw["simulation"]["substeps"] = sub
+        raw["identifier"]["proposed"]["substeps"] = sub
+        spec = SweepSpec(raw, trials=4, seed=0)
+        run_sweep(spec, cores=1, progress=None)
+        tt = _best(lambda: run_sweep(spec, cores=1, progress=None), repeat=2) / (4 * n)
+        loop[f"fused kernel, RK4 {sub} substep(s)"] = tt
+    pcfg = parse_config(copy.deepcopy(cfg.raw))
+    t = time.perf_counter()
+    from ..identification import identify
+
+    identify(simulate(pcfg), pcfg)
+    loop["Python pipeline (simulate, then identify)"] = (time.perf_counter() - t) / n
+    for name, v in loop.items():
+        echo(f"   {name:<62}{v * 1e9:>12.0f}")
+    base = loop["fused kernel, RK4 4 substep(s)"]
+    echo(f"   ratio Python pipeline / fused kernel: {loop['Python pipeline (simulate, then identify)'] / base:.1f}x")
+    res["closed_loop_ns"] = {k: v * 1e9 for k, v in loop.items()}
+
+    # 3. Monte Carlo throughput and memory
+    echo(f"\n3. Monte Carlo, {trials} trials x {n} samples")
+    mc = {}
+    for k in sorted({1, cores}):
+        spec = SweepSpec(copy.deepcopy(cfg.raw), trials=trials, seed=0)
+        r = run_sweep(spec, cores=k, progress=None)
+        mc[k] = trials * n / r.seconds
+        echo(f"   {k} core(s): {mc[k] / 1e6:8.2f} M samples/s ({r.seconds:.2f} s)")
+    rss = {}
+    for ntr in (trials // 4 or 1, trials):
+        code = ("import resource, servoid; from servoid.experiments.montecarlo import SweepSpec, run_sweep; "
+                f"run_sweep(SweepSpec(servoid.load_config({str(example_path('servo-benchmark'))!r}).raw, "
+                f"trials={ntr}), cores=1, progress=None); "
+                "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        rss[ntr] = int(out.stdout.strip().splitlines()[-1]) / 1024
+        echo(f"   peak memory, {ntr:>4} trials in one process: {rss[ntr]:7.1f} MiB")
+    res["monte_carlo_samples_per_s"] = mc
+    res["peak_rss_mib"] = rss
+    echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[max(mc)]:.1f} s on {max(mc)} core(s)")
+
+    # 4. cold and warm start
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _startup(str(example_path("servo-benchmark")), cache)
+        warm = _startup(str(example_path("servo-benchmark")), cache)
+    echo(f"\n4. start-up (import + one 1 s trial): cold {cold:.2f} s (compiling into a fresh cache), warm {warm:.2f} s")
+    res["startup_s"] = {"cold": cold, "warm": warm}
+    echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
+    if json_path:
+        from ..io.atomic import atomic_write_text
+
+        atomic_write_text(json_path, json.dumps(res, indent=2) + "\n")
+    return res

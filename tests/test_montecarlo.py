@@ -1,0 +1,97 @@
+"""Batch engine and sweeps: the fused kernel equals the Python pipeline, seeds are explicit,
+local and Dask runs agree, and the compiled closed loop matches its numpy twin."""
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import example_raw
+from naive import regressor as naive_regressor
+from naive import rk4_hold as naive_rk4
+
+import servoid
+from servoid.cli import main
+from servoid.experiments.montecarlo import SweepSpec, run_sweep, summarize
+from servoid.io.config import parse_config
+
+
+def _raw(duration=2.0, **sensor):
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = duration
+    raw["sensor"].update(sensor)
+    return raw
+
+
+def test_fused_trial_equals_simulate_then_identify():
+    raw = _raw(noise_std=1e-4)
+    r = run_sweep(SweepSpec(raw, trials=1, seed=3), cores=1, progress=None).trials[0]
+    # the same trial through the Python pipeline: child 0 of SeedSequence([3, 0]) drives the noise
+    cfg = parse_config(copy.deepcopy(raw))
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([3, 0]).spawn(1)[0]))
+    res = servoid.identify(servoid.simulate(cfg, rng=rng), cfg)
+    np.testing.assert_array_equal(r.theta, res.theta)
+
+
+def test_trials_depend_only_on_seed_and_index_not_on_chunking():
+    spec = SweepSpec(_raw(1.0, noise_std=1e-4), trials=6, seed=11, perturb=0.05)
+    a = run_sweep(spec, cores=1, chunk=1, progress=None)
+    b = run_sweep(spec, cores=2, chunk=4, progress=None)
+    for x, y in zip(a.trials, b.trials):
+        np.testing.assert_array_equal(x.theta, y.theta)
+        np.testing.assert_array_equal(x.theta_true, y.theta_true)
+    assert len({tuple(t.theta_true) for t in a.trials}) == 6
+
+
+def test_sweep_on_a_local_dask_cluster_gives_the_same_numbers():
+    pytest.importorskip("dask.distributed")
+    spec = SweepSpec(_raw(1.0, noise_std=1e-4), trials=4, seed=5)
+    local = run_sweep(spec, cores=1, progress=None)
+    dask = run_sweep(spec, cores=2, dask="local", progress=None)
+    assert dask.backend.startswith("dask")
+    for x, y in zip(local.trials, dask.trials):
+        np.testing.assert_array_equal(x.theta, y.theta)
+
+
+def test_summary_statistics(rng):
+    spec = SweepSpec(_raw(1.0), trials=3, seed=1, noise_std=(0.0, 1e-4))
+    res = run_sweep(spec, cores=1, progress=None)
+    t = summarize(res)
+    assert len(t.rows) == 2 * 4
+    first = res.trials[0]
+    err = 100 * (first.theta - first.theta_true) / first.theta_true
+    assert t.rows[0][4] == pytest.approx(err[0])      # bias of a, cell 0 (identical trials without noise)
+    assert t.rows[0][5] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_sweep_cli_writes_outputs(tmp_path, capsys):
+    assert main(["sweep", "servo-benchmark", "--trials", "2", "--cores", "1", "--out", str(tmp_path),
+                 "--noise-std", "0,1e-4"]) == 0
+    for name in ("sweep.csv", "sweep.json", "trials.csv", "sweep.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert main(["sweep", "servo-benchmark", "--trials", "2", "--noise-std", "a,b"]) == 2
+    assert "--noise-std" in capsys.readouterr().err
+
+
+def _naive_closed_loop(theta, codes, params, x0, v0, h, n, substeps, kp, kd, amp, freq, step):
+    """The sampled loop with numpy: PD on the quantized position, RK4 with the input held."""
+    x, v, rows = x0, v0, []
+    for k in range(n):
+        t = k * h
+        r = float(sum(m * np.sin(w * t) for m, w in zip(amp, freq)))
+        rv = float(sum(m * w * np.cos(w * t) for m, w in zip(amp, freq)))
+        y = step * np.rint(x / step)
+        u = kp * (r - y) + kd * (rv - v)
+        rows.append((y, u, x, v, theta @ naive_regressor(codes, params, x, v, u)))
+        x, v = naive_rk4(theta, codes, params, x, v, u, h, substeps)
+    return np.array(rows)
+
+
+def test_compiled_closed_loop_matches_its_numpy_twin():
+    cfg = parse_config(_raw(0.5))
+    log = servoid.simulate(cfg)
+    twin = _naive_closed_loop(np.array(cfg.plant.theta), cfg.plant.phi.codes, cfg.plant.phi.params, 0.0, 0.0,
+                              1e-3, len(log), 4, 1.0, 0.1, cfg.reference.amplitudes, cfg.reference.frequencies,
+                              cfg.sensor.step)
+    np.testing.assert_allclose(log.true_position, twin[:, 2], rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(log.input, twin[:, 1], rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(log.true_acceleration, twin[:, 4], rtol=1e-11, atol=1e-12)
