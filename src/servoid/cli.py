@@ -134,7 +134,7 @@ def _cmd_reproduce(args) -> int:
 def _cmd_bench(args) -> int:
     from .experiments.bench import run_bench
 
-    run_bench(trials=args.trials, cores=args.cores, json_path=args.json)
+    run_bench(trials=args.trials, cores=args.cores, json_path=args.json, readme=args.update_readme)
     return 0
 
 
@@ -226,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=40, help="Monte Carlo trials per measurement (default 40)")
     p.add_argument("--cores", type=int, default=None)
     p.add_argument("--json", default=None, help="also write the numbers as JSON")
+    p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's speed table")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("sweep", help="Monte Carlo: N trials of simulate-and-identify, locally or on Dask")

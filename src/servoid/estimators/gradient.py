@@ -25,7 +25,7 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .kernels import gradient_step
-from .proposed import _positive
+from ._validate import number as _positive
 from .regression import FilterConfig
 from .rls import make_stage
 

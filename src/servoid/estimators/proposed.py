@@ -36,6 +36,7 @@ import numpy as np
 from ..control.pd import PDConfig
 from ..errors import ConfigError
 from ..models.terms import Regressor
+from ._validate import check_gains
 from .base import OnlineEstimator
 from .information import InformationForm
 from .kernels import DIVERGED, INFO_FAILED, UPDATED, proposed_step
@@ -44,14 +45,6 @@ from .kernels import DIVERGED, INFO_FAILED, UPDATED, proposed_step
 _DIVERGED = 1e3
 
 __all__ = ["ProposedConfig", "ProposedIdentifier", "RMCConfig", "RMCReconstruction", "covariance0"]
-
-
-def _positive(section: str, key: str, value, *, allow_zero=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{section}.{key}", value, "give a finite number")
-    if value < 0 or (value == 0 and not allow_zero):
-        raise ConfigError(f"{section}.{key}", value, "must be > 0" if not allow_zero else "must be >= 0")
-    return float(value)
 
 
 def covariance0(P0, p: int, key: str = "identifier.P0") -> np.ndarray:
@@ -99,19 +92,7 @@ class ProposedConfig:
     substeps: int = 4
 
     def __post_init__(self):
-        sec = "identifier.proposed"
-        for k in ("mu1", "mu2"):
-            object.__setattr__(self, k, _positive(sec, k, getattr(self, k), allow_zero=True))
-        object.__setattr__(self, "mu3", _positive(sec, "mu3", self.mu3))
-        lam = _positive(sec, "lam", self.lam)
-        if lam > 1:
-            raise ConfigError(f"{sec}.lam", lam, "the forgetting factor must satisfy 0 < lam <= 1")
-        object.__setattr__(self, "lam", lam)
-        object.__setattr__(self, "T", _positive(sec, "T", self.T))
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"{sec}.substeps", self.substeps, "give a whole number >= 1")
-        if isinstance(self.P0, (list, np.ndarray)):
-            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
+        check_gains(self, "identifier.proposed", nonnegative=("mu1", "mu2"), positive=("mu3",), forgetting=True)
 
 
 class ProposedIdentifier(OnlineEstimator):
@@ -199,13 +180,7 @@ class RMCConfig:
     substeps: int = 4
 
     def __post_init__(self):
-        sec = "identifier.rmc"
-        for k in ("mu1", "mu2"):
-            object.__setattr__(self, k, _positive(sec, k, getattr(self, k), allow_zero=True))
-        object.__setattr__(self, "mu3", _positive(sec, "mu3", self.mu3))
-        object.__setattr__(self, "lam", _positive(sec, "lam", self.lam))
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"{sec}.substeps", self.substeps, "give a whole number >= 1")
+        check_gains(self, "identifier.rmc", nonnegative=("mu1", "mu2"), positive=("mu3", "lam"), covariance=())
 
 
 class RMCReconstruction(ProposedIdentifier):

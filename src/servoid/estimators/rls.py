@@ -25,7 +25,8 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .information import InformationForm
-from .proposed import _positive, covariance0
+from ._validate import check_gains
+from .proposed import covariance0
 from .regression import DirectStage, FilterConfig, FilterStage
 
 __all__ = ["RLSConfig", "RLS", "make_stage"]
@@ -56,17 +57,11 @@ class RLSConfig:
     r2: float = 400.0
 
     def __post_init__(self):
-        sec = "identifier.rls"
-        lam = _positive(sec, "lam", self.lam)
-        if lam > 1:
-            raise ConfigError(f"{sec}.lam", lam, "the forgetting factor must satisfy 0 < lam <= 1")
-        object.__setattr__(self, "lam", lam)
-        object.__setattr__(self, "T", _positive(sec, "T", self.T))
+        check_gains(self, "identifier.rls", forgetting=True, whole=())
         if self.filter not in ("svf", "none"):
-            raise ConfigError(f"{sec}.filter", self.filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+            raise ConfigError("identifier.rls.filter", self.filter,
+                              "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
         FilterConfig(self.r1, self.r2)
-        if isinstance(self.P0, (list, np.ndarray)):
-            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
 
 
 class RLS(OnlineEstimator):

@@ -48,7 +48,8 @@ import numpy as np
 from ..control.pd import PDConfig
 from ..errors import ConfigError
 from ..models.terms import Regressor
-from .proposed import ProposedConfig, ProposedIdentifier, _positive
+from ._validate import check_gains
+from .proposed import ProposedConfig, ProposedIdentifier
 
 __all__ = ["MatchedWeightConfig", "MatchedWeightIdentifier"]
 
@@ -80,18 +81,7 @@ class MatchedWeightConfig:
     substeps: int = 4
 
     def __post_init__(self):
-        sec = "identifier.matched"
-        for k in ("kappa1", "kappa2"):
-            object.__setattr__(self, k, _positive(sec, k, getattr(self, k), allow_zero=True))
-        lam = _positive(sec, "lam", self.lam)
-        if lam > 1:
-            raise ConfigError(f"{sec}.lam", lam, "the forgetting factor must satisfy 0 < lam <= 1")
-        object.__setattr__(self, "lam", lam)
-        object.__setattr__(self, "T", _positive(sec, "T", self.T))
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"{sec}.substeps", self.substeps, "give a whole number >= 1")
-        if isinstance(self.P0, (list, np.ndarray)):
-            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
+        check_gains(self, "identifier.matched", nonnegative=("kappa1", "kappa2"), forgetting=True)
 
 
 def _linear_term_weights(regressor: Regressor, signal: int) -> np.ndarray:

@@ -31,8 +31,9 @@ from ..identification import build_estimator, derivatives_for
 from ..io.config import parse_config
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
 from .montecarlo import SweepSpec, run_sweep
+from .tables import Table
 
-__all__ = ["run_bench"]
+__all__ = ["run_bench", "bench_table"]
 
 
 def _best(fn, repeat=5) -> float:
@@ -66,7 +67,18 @@ def _startup(cfg_path: str, cache: str) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None) -> dict:
+def bench_table(res: dict) -> Table:
+    """The README's summary of one ``servoid bench`` run."""
+    rows = [[k, v] for k, v in res["update_ns"].items()]
+    rows += [[k, v] for k, v in res["closed_loop_ns"].items()]
+    rows += [[f"Monte Carlo on {k} core(s), samples per second", v] for k, v in res["monte_carlo_samples_per_s"].items()]
+    rows += [[f"peak memory, {k} trials (MiB)", v] for k, v in res["peak_rss_mib"].items()]
+    rows += [["start-up, cold (s)", res["startup_s"]["cold"]], ["start-up, warm (s)", res["startup_s"]["warm"]]]
+    return Table("bench", f"servoid bench on this machine ({res['machine']['cores']} cores; ns per sample unless "
+                 "stated)", ["workload", "value"], rows)
+
+
+def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None, readme=None) -> dict:
     cores = cores or os.cpu_count() or 1
     cfg = load_config(example_path("servo-benchmark"))
     log = simulate(cfg)
@@ -190,4 +202,9 @@ def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_pa
         from ..io.atomic import atomic_write_text
 
         atomic_write_text(json_path, json.dumps(res, indent=2) + "\n")
+    if readme:
+        from .report import update_readme
+
+        update_readme(readme, [bench_table(res)], "<!-- bench:begin -->", "<!-- bench:end -->")
+        echo(f"updated {readme}")
     return res

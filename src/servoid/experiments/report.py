@@ -182,14 +182,16 @@ def _html(md: str, out: Path) -> str:
             f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
 
 
-def update_readme(readme, tables: list[Table]) -> None:
-    """Replace the README's generated section (between the reproduce markers) with ``tables``."""
+def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: str = README_END) -> None:
+    """Replace the README's generated section (between ``begin`` and ``end``) with ``tables``."""
+    from ..errors import ServoidError
+
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
-    if README_BEGIN not in text or README_END not in text:
-        raise ValueError(f"{path}: markers {README_BEGIN} ... {README_END} not found")
+    if begin not in text or end not in text:
+        raise ServoidError(f"{path}: markers {begin} ... {end} not found; add them where the tables belong")
     body = "\n\n".join(t.to_markdown() for t in tables)
-    new = text.split(README_BEGIN)[0] + README_BEGIN + "\n" + body + "\n" + README_END + text.split(README_END)[1]
+    new = text.split(begin)[0] + begin + "\n" + body + "\n" + end + text.split(end)[1]
     atomic_write_text(path, new)
 
 

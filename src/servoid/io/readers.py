@@ -82,6 +82,29 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
     return Log(**cols, time_tolerance=opts.time_tolerance)
 
 
+def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Log:
+    """Map the file's columns (``available`` names, ``get(name) -> array``) to a :class:`Log`."""
+    mapping = {k: k for k in LOG_COLUMNS}
+    mapping.update(opts.columns)
+    data = {}
+    for fld in LOG_COLUMNS:
+        name = mapping[fld]
+        if name not in available:
+            if fld in REQUIRED_COLUMNS:
+                raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') is missing; the file has "
+                               f"{sorted(available)}. Map it in the config's [log] section, e.g. {fld} = \"<{kind}>\"")
+            continue
+        try:
+            a = np.asarray(get(name), dtype=float)
+        except (TypeError, ValueError):
+            raise LogError(f"log {str(path)!r}: {kind} '{name}' is not numeric") from None
+        if a.ndim != 1:
+            raise LogError(f"log {str(path)!r}: {kind} '{name}' has shape {a.shape}; give a vector")
+        data[fld] = a
+    data.setdefault("reference_velocity", None)
+    return Log(**data, time_tolerance=opts.time_tolerance)
+
+
 def _read_mat(path: Path, opts: LogOptions) -> Log:
     import scipy.io
 
@@ -89,23 +112,8 @@ def _read_mat(path: Path, opts: LogOptions) -> Log:
         mat = scipy.io.loadmat(str(path), squeeze_me=True)
     except Exception as exc:  # scipy raises several types for unreadable files
         raise LogError(f"log {str(path)!r} is not a readable MATLAB file: {exc}") from None
-    names = sorted(k for k in mat if not k.startswith("__"))
-    mapping = {k: k for k in LOG_COLUMNS}
-    mapping.update(opts.columns)
-    data = {}
-    for fld in LOG_COLUMNS:
-        var = mapping[fld]
-        if var not in mat:
-            if fld in REQUIRED_COLUMNS:
-                raise LogError(f"log {str(path)!r}: variable '{var}' (for '{fld}') is missing; the file has {names}. "
-                               f"Map it in the config's [log] section, e.g. {fld} = \"<variable>\"")
-            continue
-        a = np.asarray(mat[var], dtype=float)
-        if a.ndim != 1:
-            raise LogError(f"log {str(path)!r}: variable '{var}' has shape {a.shape}; give a vector")
-        data[fld] = a
-    data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=opts.time_tolerance)
+    names = [k for k in mat if not k.startswith("__")]
+    return _from_columns(path, opts, names, mat.__getitem__, "variable")
 
 
 def _read_parquet(path: Path, opts: LogOptions) -> Log:
@@ -119,23 +127,7 @@ def _read_parquet(path: Path, opts: LogOptions) -> Log:
     dups = sorted({n for n in names if names.count(n) > 1})
     if dups:
         raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once")
-    mapping = {k: k for k in LOG_COLUMNS}
-    mapping.update(opts.columns)
-    data = {}
-    for fld in LOG_COLUMNS:
-        col = mapping[fld]
-        if col not in names:
-            if fld in REQUIRED_COLUMNS:
-                raise LogError(f"log {str(path)!r}: column '{col}' (for '{fld}') is missing; the file has {names}. "
-                               f"Map it in the config's [log] section, e.g. {fld} = \"<column>\"")
-            continue
-        arr = table.column(col).to_numpy(zero_copy_only=False)
-        try:
-            data[fld] = np.asarray(arr, dtype=float)
-        except (TypeError, ValueError):
-            raise LogError(f"log {str(path)!r}: column '{col}' is not numeric") from None
-    data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=opts.time_tolerance)
+    return _from_columns(path, opts, names, lambda n: table.column(n).to_numpy(zero_copy_only=False), "column")
 
 
 def read_log(path, options: LogOptions | None = None) -> Log:
