@@ -79,7 +79,15 @@ def _cmd_identify(args) -> int:
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
-    result = identify(log, cfg, args.method)
+    if args.checkpoint or args.resume:
+        from .identification import identify_streaming
+
+        result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
+                                    checkpoint_every=args.checkpoint_every, resume=args.resume)
+        if args.checkpoint:
+            print(f"checkpoint {args.checkpoint} at sample {len(log)}")
+    else:
+        result = identify(log, cfg, args.method)
     _report(result, args.json, args.plot, cfg)
     return 0
 
@@ -209,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default=None, help="write the result as JSON")
     p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--checkpoint", default=None, metavar="FILE.npz", help="write the identifier's state here")
+    p.add_argument("--checkpoint-every", type=int, default=0, metavar="N", help="... every N samples (and at the end)")
+    p.add_argument("--resume", default=None, metavar="FILE.npz", help="continue from a checkpoint of the same config")
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("validate", help="re-simulate identified parameters in the known loop, driven by a log")

@@ -39,7 +39,8 @@ from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
 from .io.log import Log
 
-__all__ = ["identify", "build_estimator", "derivatives_for", "Identification", "OnlineIdentifier", "METHODS"]
+__all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "Identification", "OnlineIdentifier",
+           "METHODS"]
 
 #: On-line methods: name -> (estimator class, its gains' dataclass).
 _ONLINE: dict = {
@@ -271,3 +272,45 @@ class OnlineIdentifier:
     @property
     def theta(self) -> np.ndarray:
         return self.estimator.theta
+
+
+def identify_streaming(log: Log, config: Config, method: str | None = None, *, checkpoint=None,
+                       checkpoint_every: int = 0, resume=None) -> Identification:
+    """:func:`identify`, one sample at a time, with periodic checkpoints and resumption.
+
+    Bit-identical to :func:`identify`; ``checkpoint`` is written every ``checkpoint_every``
+    samples (and at the end), atomically; ``resume`` continues from a checkpoint of the same
+    configuration and method.
+    """
+    from .checkpoint import load_checkpoint, save_checkpoint
+
+    method = method or config.identifier.method
+    if method == "batch-ls":
+        raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
+    online = OnlineIdentifier(config, log.sample_time, method)
+    n = len(log)
+    start = 0
+    if resume is not None:
+        start = load_checkpoint(resume, online, config=config, method=method)
+        if not 0 <= start <= n:
+            raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, beyond this log's {n} samples")
+    est = online.estimator
+    p = est.p
+    theta = np.full((n, p), np.nan)
+    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
+    x, u, r = log.position, log.input, log.reference
+    for k in range(start, n):
+        theta[k] = online.update(x[k], u[k], r[k], rv[k])
+        if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
+            save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
+    if checkpoint:
+        save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
+    nan = np.full(n, np.nan)
+    hist = EstimatorHistory(theta, nan.copy(), np.zeros(n, dtype=bool), nan, nan, nan, est.diverged)
+    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
+    final = est.theta.copy()
+    physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
+                if config.physical else None)
+    settings = {"config": config.source, "samples": n, "resumed_at": start, "streaming": True}
+    return Identification(method, est.label, config.plant.parameters, final, est.theta0.copy(), truth, log.t, hist,
+                          settings, warnings=[est.diverged] if est.diverged else [], physical=physical)

@@ -161,13 +161,20 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         if unknown:
             raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
         mapping.update(columns)
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise LogError(f"log file {str(path)!r} is empty; it needs a header row with {list(REQUIRED_COLUMNS)}") from None
-        rows = list(reader)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise LogError(f"log file {str(path)!r} is empty; it needs a header row with "
+                               f"{list(REQUIRED_COLUMNS)}") from None
+            rows = list(reader)
+    except UnicodeDecodeError as exc:
+        raise LogError(f"log file {str(path)!r} is not UTF-8 text (byte {exc.start}); is it a binary file? "
+                       "Use .mat or .parquet for binary logs") from None
+    except csv.Error as exc:
+        raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
     dups = sorted({h for h in header if header.count(h) > 1})
     if dups:
         raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; rename or remove the copies")

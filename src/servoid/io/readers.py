@@ -122,7 +122,10 @@ def _read_parquet(path: Path, opts: LogOptions) -> Log:
     except ImportError:
         raise LogError(f"log {str(path)!r} is Parquet: install pyarrow (pip install 'servoid[parquet]') or convert it "
                        "to CSV") from None
-    table = pq.read_table(str(path))
+    try:
+        table = pq.read_table(str(path))
+    except Exception as exc:  # pyarrow raises several types for unreadable files
+        raise LogError(f"log {str(path)!r} is not a readable Parquet file: {exc}") from None
     names = table.column_names
     dups = sorted({n for n in names if names.count(n) > 1})
     if dups:

@@ -1,0 +1,106 @@
+"""Resumable state: an on-line identifier's full state to a file and back.
+
+:func:`capture_state` walks an object (an estimator, a differentiator, an
+:class:`~servoid.identification.OnlineIdentifier`) and its servoid sub-objects and
+collects every array and scalar attribute under a dotted name; :func:`restore_state`
+writes them back in place.  Configuration objects are not state: they are rebuilt from the
+configuration, and a checkpoint records a fingerprint of it so that resuming with another
+configuration is refused.  Files are ``.npz``, written atomically.  Resuming a record from a
+checkpoint gives results bit-identical to the uninterrupted run (``tests/test_checkpoint.py``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import ServoidError
+from .io.atomic import atomic_write_bytes
+
+__all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "config_fingerprint"]
+
+_SCALARS = (bool, int, float, str, np.integer, np.floating, np.bool_)
+
+
+def _children(obj):
+    for name, value in vars(obj).items():
+        mod = type(value).__module__ or ""
+        if mod.startswith("servoid.") and hasattr(value, "__dict__") and not _is_config(value):
+            yield name, value
+
+
+def _is_config(value) -> bool:
+    import dataclasses
+
+    return dataclasses.is_dataclass(value)
+
+
+def capture_state(obj, prefix: str = "") -> dict:
+    """Every ndarray and scalar attribute of ``obj`` and of its servoid sub-objects."""
+    out = {}
+    for name, value in vars(obj).items():
+        key = f"{prefix}{name}"
+        if isinstance(value, np.ndarray):
+            out[key] = value.copy()
+        elif isinstance(value, _SCALARS) and not isinstance(value, type):
+            out[key] = np.asarray(value)
+    for name, child in _children(obj):
+        out.update(capture_state(child, f"{prefix}{name}."))
+    return out
+
+
+def restore_state(obj, state: dict, prefix: str = "") -> None:
+    """Write ``state`` (from :func:`capture_state`) back into ``obj`` in place."""
+    for name, value in list(vars(obj).items()):
+        key = f"{prefix}{name}"
+        if key not in state:
+            continue
+        saved = state[key]
+        if isinstance(value, np.ndarray):
+            if value.shape != saved.shape:
+                raise ServoidError(f"checkpoint: {key} has shape {saved.shape}, expected {value.shape}; the "
+                                   "checkpoint belongs to another model")
+            value[...] = saved
+        else:
+            setattr(obj, name, type(value)(saved.item()) if not isinstance(value, str) else str(saved))
+    for name, child in _children(obj):
+        restore_state(child, state, f"{prefix}{name}.")
+
+
+def config_fingerprint(config) -> str:
+    return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") -> None:
+    """Write ``obj``'s state, the next sample index and the config fingerprint, atomically."""
+    state = capture_state(obj)
+    meta = {"sample": int(sample), "servoid_version": __version__, "method": method,
+            "config": config_fingerprint(config) if config is not None else ""}
+    buf = io.BytesIO()
+    np.savez(buf, __meta__=np.asarray(json.dumps(meta)), **{f"s:{k}": v for k, v in state.items()})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
+    """Restore ``obj`` from ``path``; returns the index of the next sample to process."""
+    p = Path(path)
+    if not p.is_file():
+        raise ServoidError(f"checkpoint {str(p)!r} does not exist")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            meta = json.loads(str(z["__meta__"]))
+            state = {k[2:]: z[k] for k in z.files if k.startswith("s:")}
+    except (ValueError, KeyError, OSError) as exc:
+        raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {exc}") from None
+    if config is not None and meta.get("config") != config_fingerprint(config):
+        raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration; resume with the same "
+                           "config file (and method) or start afresh")
+    if method and meta.get("method") and meta["method"] != method:
+        raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
+    restore_state(obj, state)
+    return int(meta["sample"])

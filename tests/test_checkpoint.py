@@ -1,0 +1,76 @@
+"""Resumable identification: a checkpoint mid-record resumes bit-identically."""
+
+import numpy as np
+import pytest
+from conftest import config_from
+
+import servoid
+from servoid.checkpoint import load_checkpoint, save_checkpoint
+from servoid.cli import main
+from servoid.identification import OnlineIdentifier, identify_streaming
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls", "normalized-gradient", "matched"])
+def test_resume_from_a_checkpoint_is_bit_identical(tmp_path, method):
+    cfg = config_from("servo-benchmark", simulation={"duration": 3.0})
+    log = servoid.simulate(cfg)
+    whole = OnlineIdentifier(cfg, log.sample_time, method)
+    for k in range(len(log)):
+        whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    first = OnlineIdentifier(cfg, log.sample_time, method)
+    half = len(log) // 2 + 17
+    for k in range(half):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "ck.npz", first, sample=half, config=cfg, method=method)
+    second = OnlineIdentifier(cfg, log.sample_time, method)
+    start = load_checkpoint(tmp_path / "ck.npz", second, config=cfg, method=method)
+    assert start == half
+    for k in range(start, len(log)):
+        second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(second.theta, whole.theta)
+    if whole.estimator.info is not None:
+        np.testing.assert_array_equal(second.estimator.info.X, whole.estimator.info.X)
+
+
+def test_streaming_identify_equals_identify_and_resumes(tmp_path):
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
+    log = servoid.simulate(cfg)
+    batch = servoid.identify(log, cfg)
+    ck = tmp_path / "ck.npz"
+    res = identify_streaming(log, cfg, checkpoint=ck, checkpoint_every=500)
+    np.testing.assert_array_equal(res.theta, batch.theta)
+    # an interrupted run: resume from the checkpoint written at sample 1000
+    part = OnlineIdentifier(cfg, log.sample_time)
+    for k in range(1000):
+        part.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(ck, part, sample=1000, config=cfg, method="proposed")
+    resumed = identify_streaming(log, cfg, resume=ck)
+    np.testing.assert_array_equal(resumed.theta, batch.theta)
+    assert resumed.settings["resumed_at"] == 1000
+
+
+def test_checkpoint_of_another_configuration_is_refused(tmp_path):
+    cfg = config_from("servo-benchmark", simulation={"duration": 0.5})
+    other = config_from("servo-benchmark", simulation={"duration": 0.5}, controller={"kp": 2.0})
+    online = OnlineIdentifier(cfg, 1e-3)
+    save_checkpoint(tmp_path / "ck.npz", online, sample=0, config=cfg, method="proposed")
+    with pytest.raises(servoid.ServoidError, match="another configuration"):
+        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(other, 1e-3), config=other)
+    (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
+    with pytest.raises(servoid.ServoidError, match="not a servoid checkpoint"):
+        load_checkpoint(tmp_path / "bad.npz", online)
+
+
+def test_cli_checkpoint_and_resume(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    assert main(["simulate", "duffing", "-o", str(log)]) == 0
+    ck = tmp_path / "ck.npz"
+    assert main(["identify", str(log), "-c", "duffing", "--checkpoint", str(ck), "--checkpoint-every", "5000",
+                 "--json", str(tmp_path / "a.json")]) == 0
+    assert ck.exists() and not list(tmp_path.glob(".*.tmp"))
+    assert main(["identify", str(log), "-c", "duffing", "--json", str(tmp_path / "b.json")]) == 0
+    import json
+
+    a = json.loads((tmp_path / "a.json").read_text())["parameters"]
+    b = json.loads((tmp_path / "b.json").read_text())["parameters"]
+    assert a == b
