@@ -8,6 +8,7 @@ import servoid
 from servoid.checkpoint import load_checkpoint, save_checkpoint
 from servoid.cli import main
 from servoid.identification import OnlineIdentifier, identify_streaming
+from servoid.io.log import Log
 
 
 @pytest.mark.parametrize("method", ["proposed", "rls", "normalized-gradient", "matched"])
@@ -39,11 +40,9 @@ def test_streaming_identify_equals_identify_and_resumes(tmp_path):
     ck = tmp_path / "ck.npz"
     res = identify_streaming(log, cfg, checkpoint=ck, checkpoint_every=500)
     np.testing.assert_array_equal(res.theta, batch.theta)
-    # an interrupted run: resume from the checkpoint written at sample 1000
-    part = OnlineIdentifier(cfg, log.sample_time)
-    for k in range(1000):
-        part.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
-    save_checkpoint(ck, part, sample=1000, config=cfg, method="proposed")
+    # an interrupted run: the first 1000 samples only, checkpointed, then resumed on the whole record
+    first = Log(**{k: v[:1000] for k, v in log.columns.items()})
+    identify_streaming(first, cfg, checkpoint=ck)
     resumed = identify_streaming(log, cfg, resume=ck)
     np.testing.assert_array_equal(resumed.theta, batch.theta)
     assert resumed.settings["resumed_at"] == 1000

@@ -63,7 +63,7 @@ def test_lambda_one_equals_regularised_batch_least_squares(rng):
     np.testing.assert_allclose(f.X, X, rtol=1e-12)
 
 
-@pytest.mark.parametrize("P0", [1e6, 1e12, 1e16])
+@pytest.mark.parametrize("P0", [1e6, 1e9, 1e12])
 def test_lambda_one_with_a_vague_prior_equals_ordinary_least_squares(rng, P0):
     p, n, h = 4, 500, 1e-3
     Phi = rng.normal(size=(n, p))

@@ -181,7 +181,12 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         raise ServoidError(f"method {method!r} is unknown; use one of {list(METHODS)}")
     truth = np.array(config.plant.theta) if config.plant.theta is not None else None
     if method == "batch-ls":
+        if log.dropouts:
+            raise ServoidError(f"the log has {log.dropouts} dropped position samples; the off-line LS needs a "
+                               "complete record (fill them, or use an on-line method, which skips them)")
         return _identify_batch(log, config, truth)
+    if config.faults is not None or log.dropouts:
+        return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
     vel, acc = derivatives_for(log, config)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
@@ -284,17 +289,21 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     """
     from .checkpoint import load_checkpoint, save_checkpoint
 
+    from .faults import FaultConfig, FaultGuard
+
     method = method or config.identifier.method
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
-    online = OnlineIdentifier(config, log.sample_time, method)
+    online = FaultGuard(OnlineIdentifier(config, log.sample_time, method), config.faults or FaultConfig(),
+                        parameters=config.plant.parameters, sample_time=log.sample_time,
+                        saturation=config.controller.saturation)
     n = len(log)
     start = 0
     if resume is not None:
         start = load_checkpoint(resume, online, config=config, method=method)
         if not 0 <= start <= n:
             raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, beyond this log's {n} samples")
-    est = online.estimator
+    est = online.online.estimator
     p = est.p
     theta = np.full((n, p), np.nan)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
@@ -311,6 +320,14 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     final = est.theta.copy()
     physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
-    settings = {"config": config.source, "samples": n, "resumed_at": start, "streaming": True}
+    settings = {"config": config.source, "samples": n, "resumed_at": start, "streaming": True,
+                "faults": dict(online.counts), "fault_events": list(online.events)}
+    warnings = [est.diverged] if est.diverged else []
+    if online.stopped:
+        warnings.append(online.stopped)
+    counts = {k: v for k, v in online.counts.items() if v}
+    if counts:
+        warnings.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+                        + (f"; {len(online.events)} event(s): " + "; ".join(online.events[:3]) if online.events else ""))
     return Identification(method, est.label, config.plant.parameters, final, est.theta0.copy(), truth, log.t, hist,
-                          settings, warnings=[est.diverged] if est.diverged else [], physical=physical)
+                          settings, warnings=warnings, physical=physical)

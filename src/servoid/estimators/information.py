@@ -21,7 +21,7 @@ positive semidefinite terms: ``X`` stays exactly symmetric and positive definite
 every step size (explicit Euler on (21) does not), ``theta`` is re-solved from the
 normal equations at every sample, so rounding does not accumulate (the covariance
 form loses about ``log10(P0 lambda_min(X))`` digits per update when ``P0`` is large),
-and a loss of definiteness (a condition number beyond 1e16, from forgetting without
+and a loss of definiteness (a condition number beyond about 1e13, from forgetting without
 excitation) is detected by the Cholesky factorisation instead of going unnoticed.
 """
 
@@ -85,7 +85,7 @@ class InformationForm:
                                "check the log for NaN or overflowing values")
         raise ServoidError(
                 f"{self.method}: the information matrix P^-1 would lose positive definiteness "
-                f"(condition number beyond 1e16): the data do not excite every parameter while the forgetting "
+                f"(condition number beyond about 1e13): the data do not excite every parameter while the forgetting "
                 f"factor discards information; use lam closer to 1, a richer reference, or fewer parameters"
             )
 

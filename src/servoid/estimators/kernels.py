@@ -43,7 +43,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
         s = S[j, j]
         for m in range(j):
             s -= L[j, m] * L[j, m]
-        if not s > 0.0:
+        # a pivot below 1e-13 of its diagonal means cond(S) beyond ~1e13: not numerically definite
+        if not s > 1e-13 * S[j, j]:
             return math.nan
         inv = 1.0 / math.sqrt(s)
         L[j, j] = inv

@@ -21,6 +21,7 @@ else:  # pragma: no cover
 from ..control.pd import PDConfig
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..faults import FaultConfig
 from ..models.physical import PhysicalMap
 from ..models.plant import Plant
 from ..sensing.encoder import SensorConfig
@@ -38,10 +39,12 @@ _SECTIONS = {
     "controller": {"kp", "kd", "reference_velocity", "saturation", "velocity_source"},
     "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
-    "simulation": {"duration", "sample_time", "substeps"},
+    "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     "identifier": {"method", "theta0", "initial_state", "differentiator"} | set(METHODS),
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
+    "faults": {"spike", "frozen_time", "frozen_input", "change_ratio", "change_time", "change_memory", "bounds",
+               "diverge"},
 }
 
 
@@ -91,6 +94,7 @@ class Config:
     raw: dict
     source: str = "<memory>"
     physical: PhysicalMap | None = None
+    faults: "FaultConfig | None" = None
 
     def theta0(self) -> tuple:
         """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
@@ -191,7 +195,10 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     controller = _build(PDConfig, "controller", c)
     reference = _reference(_section(raw, "reference"))
     sensor = _build(SensorConfig, "sensor", _section(raw, "sensor"))
-    simulation = _build(SimulationConfig, "simulation", _section(raw, "simulation"))
+    sim = dict(_section(raw, "simulation"))
+    if "change_theta" in sim:
+        sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size)
+    simulation = _build(SimulationConfig, "simulation", sim)
 
     i = dict(_section(raw, "identifier"))
     method = i.pop("method", "proposed")
@@ -227,7 +234,10 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
                               f"not a plant parameter; parameters are {list(plant.parameters)}")
         physical.input_index(plant.phi)
 
-    return Config(plant, controller, reference, sensor, simulation, identifier, log, raw, source, physical)
+    f = _section(raw, "faults")
+    faults = _build(FaultConfig, "faults", f) if f else None
+
+    return Config(plant, controller, reference, sensor, simulation, identifier, log, raw, source, physical, faults)
 
 
 def load_config(path) -> Config:

@@ -83,11 +83,13 @@ class Log:
     additive_input: np.ndarray | None = None
 
     time_tolerance: float = DEFAULT_TIME_TOLERANCE
+    #: columns in which NaN marks a dropped sample (``[log] on_nan = "skip"``); others must be finite
+    nan_columns: tuple = ()
 
     def __post_init__(self):
         n = None
         for f in fields(self):
-            if f.name == "time_tolerance":
+            if f.name in ("time_tolerance", "nan_columns"):
                 continue
             v = getattr(self, f.name)
             if v is None:
@@ -101,7 +103,7 @@ class Log:
                 n = a.size
             elif a.size != n:
                 raise LogError(f"column '{f.name}' has {a.size} samples but 't' has {n}; all columns need the same length")
-            bad = np.flatnonzero(~np.isfinite(a))
+            bad = np.flatnonzero(~np.isfinite(a) if f.name not in self.nan_columns else np.isinf(a))
             if bad.size:
                 raise LogError(
                     f"column '{f.name}', row {bad[0]}: value {a[bad[0]]} is not finite ({bad.size} such rows); "
@@ -120,7 +122,12 @@ class Log:
     @property
     def columns(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name != "time_tolerance" and getattr(self, f.name) is not None}
+                if f.name not in ("time_tolerance", "nan_columns") and getattr(self, f.name) is not None}
+
+    @property
+    def dropouts(self) -> int:
+        """Number of NaN (dropped) position samples."""
+        return int(np.count_nonzero(np.isnan(self.position)))
 
     def reference_velocity_or_zeros(self, needed: bool) -> np.ndarray:
         """The ``reference_velocity`` column; zeros when it is absent and not ``needed``."""
@@ -146,7 +153,8 @@ class Log:
         return atomic_write_text(path, buf.getvalue(), overwrite=overwrite)
 
 
-def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE) -> Log:
+def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
+                 nan_columns: tuple = ()) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
 
     Raises :class:`LogError` for a missing file, a missing or duplicated column, a
@@ -195,11 +203,11 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
             if len(row) != len(header):
                 raise LogError(f"log {str(path)!r}, row {i + 1}: {len(row)} fields, header has {len(header)}; the row is truncated or has extra cells")
             try:
-                vals[i] = float(row[j])
+                vals[i] = float(row[j]) if row[j].strip() else math.nan
             except ValueError:
                 raise LogError(f"log {str(path)!r}, column '{name}', row {i + 1}: {row[j]!r} is not a number") from None
         data[field] = vals
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
     data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=time_tolerance)
+    return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns)

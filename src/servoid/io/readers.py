@@ -20,7 +20,7 @@ from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, rea
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS"]
 
 #: Keys of ``[log]`` that are options rather than column names.
-LOG_OPTION_KEYS = ("path", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
+LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,8 @@ class LogOptions:
     ----------
     columns : {log field: column or variable name in the file}
     path : the log file itself, relative to the config file (used when no log is named).
+    on_nan : ``"error"`` (default): a NaN anywhere is rejected; ``"skip"``: NaN (or an empty cell) in
+        the position marks a dropped sample, handled as documented in :mod:`servoid.faults`.
     sample_time : expected sample time in s (checked against the time column), or None.
     time_tolerance : allowed relative spread of the sample intervals (default 1e-3).
     time_scale, position_scale, input_scale : factors applied on reading (e.g. ``time_scale = 1e-3``
@@ -39,6 +41,7 @@ class LogOptions:
 
     columns: dict = field(default_factory=dict)
     path: str | None = None
+    on_nan: str = "error"
     sample_time: float | None = None
     time_tolerance: float = DEFAULT_TIME_TOLERANCE
     time_scale: float = 1.0
@@ -49,7 +52,12 @@ class LogOptions:
     def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
         cols, opts = {}, {}
         for k, v in sec.items():
-            if k == "path":
+            if k == "on_nan":
+                if v not in ("error", "skip"):
+                    raise ConfigError("log.on_nan", v, "use 'error' (reject NaN) or 'skip' (position dropouts are "
+                                                       "held and the identifier skips them, counted)")
+                opts["on_nan"] = v
+            elif k == "path":
                 if not isinstance(v, str) or not v:
                     raise ConfigError("log.path", v, "give the log file's path (relative to the config file)")
                 opts["path"] = str((base / v) if base is not None and not Path(v).is_absolute() else Path(v))
@@ -66,6 +74,10 @@ class LogOptions:
         return cls(cols, **opts)
 
 
+def _nan_columns(opts: "LogOptions") -> tuple:
+    return ("position",) if opts.on_nan == "skip" else ()
+
+
 def _scaled(log: Log, opts: LogOptions) -> Log:
     cols = dict(log.columns)
     cols.setdefault("reference_velocity", None)
@@ -79,7 +91,7 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
                 cols[k] = cols[k] * opts.position_scale
     if opts.input_scale != 1.0:
         cols["input"] = cols["input"] * opts.input_scale
-    return Log(**cols, time_tolerance=opts.time_tolerance)
+    return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
 
 
 def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Log:
@@ -102,7 +114,7 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Lo
             raise LogError(f"log {str(path)!r}: {kind} '{name}' has shape {a.shape}; give a vector")
         data[fld] = a
     data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=opts.time_tolerance)
+    return Log(**data, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
 
 
 def _read_mat(path: Path, opts: LogOptions) -> Log:
@@ -145,7 +157,7 @@ def read_log(path, options: LogOptions | None = None) -> Log:
     elif suffix in (".parquet", ".pq"):
         log = _read_parquet(path, opts)
     elif suffix in (".csv", ".txt", ""):
-        log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance)
+        log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
     else:
         raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
     if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):

@@ -29,11 +29,14 @@ __all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables"]
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Duration (s), sample time (s) and RK4 substeps per sample."""
+    """Duration (s), sample time (s), RK4 substeps per sample, and an optional sudden change of the
+    true parameters to ``change_theta`` at ``change_time`` (s), e.g. a load whose inertia doubles."""
 
     duration: float = 20.0
     sample_time: float = 1e-3
     substeps: int = 4
+    change_time: float | None = None
+    change_theta: tuple | None = None
 
     def __post_init__(self):
         for key in ("duration", "sample_time"):
@@ -45,6 +48,11 @@ class SimulationConfig:
             raise ConfigError("simulation.duration", self.duration, "must cover at least 3 samples")
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
             raise ConfigError("simulation.substeps", self.substeps, "give a whole number >= 1")
+        if (self.change_time is None) != (self.change_theta is None):
+            raise ConfigError("simulation.change_time", self.change_time,
+                              "a parameter change needs both change_time (s) and change_theta (the new true values)")
+        if self.change_time is not None and not (0 < self.change_time < self.duration):
+            raise ConfigError("simulation.change_time", self.change_time, "must lie inside the run")
 
     @property
     def samples(self) -> int:
@@ -78,9 +86,24 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     rng = rng if rng is not None else np.random.default_rng(sensor.seed)
     x0, v0 = plant.initial_state if initial_state is None else map(float, initial_state)
     out = np.empty((n, 8))
+    ccfg = controller.kernel_array()
+    split = n if simulation.change_time is None else int(round(simulation.change_time / h))
     bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h,
-                      simulation.substeps, controller.kernel_array(), sensor.step, sensor.noise_std, rng,
-                      kind, amp, freq, offset, rtab, rvtab, extra, out)
+                      simulation.substeps, ccfg, sensor.step, sensor.noise_std, rng,
+                      kind, amp, freq, offset, rtab, rvtab, extra, out[:split])
+    if bad < 0 and split < n:
+        # the same loop continues from the state reached, with the new true parameters
+        from ..models.kernels import rk4_hold
+
+        work = np.empty(plant.size)
+        xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, out[split - 1, 5], out[split - 1, 6],
+                          out[split - 1, 4], h, simulation.substeps, work)
+        theta2 = np.asarray(simulation.change_theta, dtype=float)
+        tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h,
+                           simulation.substeps, ccfg, sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
+                           rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab, extra[split:],
+                           out[split:])
+        bad = -1 if tail < 0 else split + tail
     if bad >= 0:
         raise ConfigError(
             "controller", {"kp": controller.kp, "kd": controller.kd},

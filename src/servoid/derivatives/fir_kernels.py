@@ -1,0 +1,118 @@
+r"""Compiled per-sample kernels of the FIR (Jacobi) and dirty-derivative differentiators.
+
+Plain functions of arrays and scalars, compiled lazily by numba (``cache=True``);
+with ``NUMBA_DISABLE_JIT=1`` they run as ordinary Python. See
+:mod:`servoid.derivatives.jacobi` and :mod:`servoid.derivatives.simple` for the
+derivations; the numpy twins the tests compare against are in
+``tests/test_differentiators.py``.
+
+Both kernels work in *sample units* (time counted in samples, ``dt = 1``); the
+callers rescale velocities by ``1/dt`` and accelerations by ``1/dt**2``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["fir_step", "dirty_step"]
+
+
+@njit(cache=True)
+def fir_step(buf, state, x, coef_v, coef_a):
+    r"""One sample of a pair of causal FIR filters sharing a ring buffer.
+
+    .. math::
+
+        \hat v_k = \sum_{j=0}^{L-1} c^{(1)}_j\,(x_{k-j} - x_k), \qquad
+        \hat a_k = \sum_{j=0}^{L-1} c^{(2)}_j\,(x_{k-j} - x_k).
+
+    Because the weights of a differentiator annihilate constants
+    (:math:`\sum_j c_j = 0`), subtracting the newest sample changes nothing
+    mathematically, but it removes the cancellation of a large position offset
+    and makes a constant input give exactly zero.
+
+    Parameters
+    ----------
+    buf : ndarray, shape (L,)
+        Ring buffer of the last ``L`` samples, updated in place.
+    state : ndarray of int64, shape (2,)
+        ``state[0]``: slot of ``buf`` the next sample is written to;
+        ``state[1]``: number of samples seen since the reset. Updated in place.
+    x : float
+        Newest sample :math:`x_k`.
+    coef_v, coef_a : ndarray, shape (L,)
+        Weights :math:`c^{(1)}_j`, :math:`c^{(2)}_j` of sample :math:`x_{k-j}`
+        (``j = 0`` is the newest), in sample units.
+
+    Returns
+    -------
+    v, a : float
+        The two filter outputs, ``nan`` until ``L`` samples have been seen.
+    """
+    n_taps = buf.shape[0]
+    pos = state[0]
+    buf[pos] = x
+    state[0] = pos + 1 if pos + 1 < n_taps else 0
+    state[1] += 1
+    if state[1] < n_taps:
+        return math.nan, math.nan
+    sv = 0.0
+    sa = 0.0
+    idx = pos
+    for j in range(n_taps):
+        # x_{k-j} - x_k  (the weights annihilate constants)
+        d = buf[idx] - x
+        # v_k = sum_j c1_j (x_{k-j} - x_k)
+        sv += coef_v[j] * d
+        # a_k = sum_j c2_j (x_{k-j} - x_k)
+        sa += coef_a[j] * d
+        idx = idx - 1 if idx > 0 else n_taps - 1
+    return sv, sa
+
+
+@njit(cache=True)
+def dirty_step(state, x, pole, gain):
+    r"""One sample of the Tustin-discretised dirty derivative, velocity and acceleration.
+
+    .. math::
+
+        v_k = c\,v_{k-1} + g\,(x_k - x_{k-1}), \qquad
+        a_k = c\,a_{k-1} + g\,(v_k - v_{k-1}),
+
+    with :math:`c = (2\tau - 1)/(2\tau + 1)` and :math:`g = 2/(2\tau + 1)`
+    (:math:`\tau` in samples): the bilinear transform of
+    :math:`s/(\tau s + 1)` applied twice.
+
+    Parameters
+    ----------
+    state : ndarray, shape (4,)
+        ``[x_{k-1}, v_{k-1}, a_{k-1}, started]``, updated in place;
+        ``started == 0`` means no sample seen since the reset.
+    x : float
+        Newest sample :math:`x_k`.
+    pole, gain : float
+        :math:`c` and :math:`g`.
+
+    Returns
+    -------
+    v, a : float
+        Per sample and per sample squared; ``nan`` at the first sample, which
+        only initialises the state (at rest: :math:`x_{-1} = x_0`,
+        :math:`v = a = 0`).
+    """
+    if state[3] == 0.0:
+        state[0] = x
+        state[1] = 0.0
+        state[2] = 0.0
+        state[3] = 1.0
+        return math.nan, math.nan
+    # v_k = c v_{k-1} + g (x_k - x_{k-1})     (Tustin of s / (tau s + 1))
+    v = pole * state[1] + gain * (x - state[0])
+    # a_k = c a_{k-1} + g (v_k - v_{k-1})     (Tustin of s / (tau s + 1), again)
+    a = pole * state[2] + gain * (v - state[1])
+    state[0] = x
+    state[1] = v
+    state[2] = a
+    return v, a

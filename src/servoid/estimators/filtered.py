@@ -1,0 +1,255 @@
+"""A derivative-free variant of the proposed identifier (not the published method).
+
+The published identifier (:class:`~servoid.estimators.proposed.ProposedIdentifier`)
+needs the plant's velocity ``xi2`` and acceleration ``xi2'`` in the output error (49),
+
+    e = mu1 eps1 + mu2 eps2 + mu3 eps2' = (mu3 s^2 + mu2 s + mu1) eps1,      eps1 = x - w1,
+
+and gets them from the algebraic differentiator (53)-(56).  Since ``e`` is a polynomial in
+``s`` acting on the *position* error alone, a stable filter ``H(s) = r2 / (s^2 + r1 s + r2)``
+makes it computable from positions (``docs/derivative-free.md`` derives all of this):
+
+    e_f   = H[e] = mu1 H[eps1] + mu2 s H[eps1] + mu3 s^2 H[eps1]                  (F1)
+    phi_f = H[phi2],   phi2 = phi(w1, w2, u_e)  (the estimation system's (50))       (F3)
+
+where ``(H[v], s H[v])`` are the two states of a filter channel driven by ``v`` and
+``s^2 H[v] = r2 (v - H[v]) - r1 s H[v]``.  By (15)/(31),
+``e_f = mu3 H[theta_tilde . phi2] + H[state and model terms]``; with slowly varying
+``theta_tilde`` (the swapping lemma) ``H[theta_tilde . phi2] ~ theta_tilde . phi_f``, and the
+update is least squares with forgetting (the published exact hold step of (48)/(51)) with
+
+    form = "error":       y_f = theta_hat . phi_f + e_f / mu3                       (F4)
+                          i.e.  theta_hat' = (1/mu3) P phi_f e_f,  P^-1' = phi_f phi_f^T + (ln lam / T) P^-1
+
+The approximation is the *swapping term*
+``H[theta_hat . phi2] - theta_hat . phi_f``, which is zero when the estimates are constant
+and is recorded per sample (``swap``).  The option ``form = "regression"`` filters the
+published least-squares target of (22) instead, ``y_f = H[(mu1 eps1 + mu2 eps2) / mu3 + xi2']
+= s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3`` (F6): an exact linear regression
+``y_f = theta . phi_f + H[...]`` with no swapping term (the two targets differ by exactly
+``swap``).
+
+The estimation system (6) with its PD copy (29) runs exactly as in the published method.
+The signals between samples: the plant's position and the estimation system's position
+are smooth, so ``eps1`` and ``x`` are taken linear between samples and ``phi2`` linear
+from its value at ``t_k`` to its value at ``t_{k+1}`` with ``u_e`` held (exact for the
+held input term); each channel is discretised *exactly* for such inputs (F5).  The
+velocity and acceleration arguments of :meth:`update` are ignored (they may be NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..control.pd import PDConfig
+from ..errors import ConfigError
+from ..models.terms import Regressor
+from ._validate import check_gains
+from .base import OnlineEstimator
+from .filtered_kernels import DIVERGED, FORM_ERROR, FORM_REGRESSION, INFO_FAILED, UPDATED, filtered_step
+from .information import InformationForm
+from .proposed import covariance0
+
+__all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "FORMS"]
+
+#: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
+_DIVERGED = 1e3
+#: The update's target: "error" (F4), the filtered (48); "regression" (F6), the filtered (22).
+FORMS = {"error": FORM_ERROR, "regression": FORM_REGRESSION}
+_SECTION = "identifier.proposed-filtered"
+
+
+@dataclass(frozen=True)
+class FilteredConfig:
+    """Gains of :class:`FilteredProposedIdentifier`.
+
+    Parameters
+    ----------
+    mu1, mu2, mu3 : float
+        Output-error weights of (49) (``mu1, mu2 >= 0``, ``mu3 > 0``); ``1/mu3`` is the
+        adaptation gain: only ``mu1/mu3`` and ``mu2/mu3`` matter.
+    lam : float
+        Forgetting factor per ``T``, ``0 < lam <= 1``.
+    T : float
+        Forgetting time unit of (11), seconds.
+    P0 : float or sequence
+        Initial covariance: scalar (``P0 I``), diagonal, or full matrix.
+    r1, r2 : float
+        The filter ``H(s) = r2 / (s^2 + r1 s + r2)``, both > 0: natural frequency
+        ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``.
+    substeps : int
+        RK4 steps per sample for the estimation system.
+    warmup : float
+        Seconds during which the filters run but the estimates are held (0: identify from
+        the first sample).  A few time constants ``2 / r1`` remove the filters' start-up
+        transient when the plant is not at rest at the start of the record.
+    form : str
+        ``"error"`` (default): the filtered output error (F4), ``theta_hat' = P phi_f e_f / mu3``;
+        ``"regression"``: the filtered target of (22) (F6), without the swapping term.
+    """
+
+    mu1: float = 3.4
+    mu2: float = 1.3
+    mu3: float = 0.02
+    lam: float = 0.9999
+    T: float = 0.1
+    P0: object = 1.0e4
+    r1: float = 20.0
+    r2: float = 400.0
+    substeps: int = 4
+    warmup: float = 0.0
+    form: str = "error"
+
+    def __post_init__(self):
+        check_gains(self, _SECTION, nonnegative=("mu1", "mu2", "warmup"), positive=("mu3", "r1", "r2"),
+                    forgetting=True)
+        if self.form not in FORMS:
+            raise ConfigError(f"{_SECTION}.form", self.form, f"use one of {list(FORMS)}")
+
+    @property
+    def natural_frequency(self) -> float:
+        """``sqrt(r2)``, rad/s."""
+        return math.sqrt(self.r2)
+
+    @property
+    def damping(self) -> float:
+        """``r1 / (2 sqrt(r2))``."""
+        return self.r1 / (2.0 * math.sqrt(self.r2))
+
+
+def foh_matrices(r1: float, r2: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact first-order-hold discretisation of ``H(s) = r2 / (s^2 + r1 s + r2)``.
+
+    With ``z = (H[v], s H[v])``, ``z' = A z + B v``, ``A = [[0, 1], [-r2, -r1]]``,
+    ``B = (0, r2)``, and ``v`` linear from ``v(k)`` to ``v(k+1)`` over ``[t_k, t_k + h]``::
+
+        z(k+1) = Ad z(k) + B0 v(k) + B1 v(k+1)                                  (F5)
+        Ad = e^{A h},   G0 = int_0^h e^{A s} ds B,   G1 = int_0^h e^{A (h - s)} B s ds,
+        B0 = G0 - G1 / h,   B1 = G1 / h
+
+    from the exponential of the augmented generator of ``(z, v, v')``.
+
+    Returns
+    -------
+    Ad : (2, 2)
+    Bd : (2, 2), columns ``B0`` and ``B1``.
+    """
+    G = np.zeros((4, 4))
+    G[:2, :2] = [[0.0, 1.0], [-r2, -r1]]
+    G[1, 2] = r2
+    G[2, 3] = 1.0
+    M = scipy.linalg.expm(G * h)
+    Ad = M[:2, :2].copy()
+    g0, g1 = M[:2, 2], M[:2, 3]
+    Bd = np.column_stack([g0 - g1 / h, g1 / h])
+    return Ad, Bd
+
+
+class FilteredProposedIdentifier(OnlineEstimator):
+    """Derivative-free variant of the proposed identifier: (6), (29), (49) filtered, (48)/(51).
+
+    Per sample ``t_k``, with the estimation system (6) under its PD copy (29):
+
+        eps1  = x - w1                                              (9)
+        e_f   = mu1 H[eps1] + mu2 s H[eps1] + mu3 s^2 H[eps1]       (F1) = H[(49)]
+        phi_f = H[phi(w1, w2, u_e)]                                 (F3)
+        y_f   = theta_hat . phi_f + e_f / mu3                       (F4)  (form "error")
+        X <- d X + c phi_f phi_f^T,  F <- d F + c phi_f y_f,  theta_hat = X^-1 F   (51)/(22)
+
+    then (6) is advanced over the sample (RK4, ``u_e`` held, the new estimates).  Only the
+    measured position, the reference and the estimation system are used: the
+    ``velocity`` and ``acceleration`` arguments are ignored and may be NaN.
+
+    Parameters
+    ----------
+    regressor : Regressor
+        The plant's terms ``phi``.
+    sample_time : float
+        Sampling period ``h`` in seconds.
+    config : FilteredConfig
+    theta0 : sequence of float
+        Initial estimates.
+    controller : PDConfig
+        The plant's controller; the estimation system gets its own copy (29).
+    initial_state : (float, float) or None
+        ``(w1(0), w2(0))``; None starts at the first measured position at rest.
+
+    Raises
+    ------
+    ConfigError
+        For a config of the wrong type, a wrong number of initial estimates, a bad ``P0``
+        or a filter too fast for the sample time (``sqrt(r2) h > 0.5``).
+    """
+
+    method = "proposed-filtered"
+    label = "Proposed, derivative-free (variant)"
+    config_class = FilteredConfig
+    diagnostic_fields = ("eps1", "u_e", "e_f", "swap")
+
+    def __init__(self, regressor: Regressor, sample_time: float, config: FilteredConfig, theta0, *,
+                 controller: PDConfig, initial_state=None):
+        if not isinstance(config, FilteredConfig):
+            raise ConfigError(_SECTION, config, "give a FilteredConfig")
+        self.regressor = regressor
+        self.codes, self.params = regressor.codes, regressor.params
+        self.config = config
+        self.h = float(sample_time)
+        if len(theta0) != regressor.size:
+            raise ConfigError("identifier.theta0", list(theta0), f"give {regressor.size} initial estimates")
+        if math.sqrt(config.r2) * self.h > 0.5:
+            raise ConfigError(f"{_SECTION}.r2", config.r2,
+                              f"the filter's natural frequency sqrt(r2) must be well below the sampling rate: "
+                              f"sqrt(r2) * h <= 0.5 (h = {self.h:g} s)")
+        self.controller = controller
+        self._ccfg = controller.kernel_array()
+        self.initial_state = initial_state
+        p = regressor.size
+        self.info = InformationForm(covariance0(config.P0, p, key=f"{_SECTION}.P0"), config.lam, config.T, self.h,
+                                    method=self.method)
+        self.Ad, self.Bd = foh_matrices(config.r1, config.r2, self.h)
+        #: first sample index at which the estimates are updated
+        self.warmup_samples = int(math.ceil(config.warmup / self.h - 1e-9))
+        self._pcfg = np.array([config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
+                               float(config.substeps), _DIVERGED, config.r1, config.r2,
+                               float(self.warmup_samples), FORMS[config.form]])
+        self._work = np.empty(p)
+        self._ph = np.empty((2, p))
+        self.fz = np.zeros((p + 2, 2))
+        self.fin = np.zeros(2)
+        super().__init__(theta0)
+
+    def _reset(self) -> None:
+        self.info.reset(self.theta0)
+        self.cmem = np.full(2, np.nan)
+        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
+        self.fz[:] = 0.0
+        self.fin[:] = 0.0
+        if self.initial_state is not None:
+            self.ws[0], self.ws[1] = map(float, self.initial_state)
+
+    # the estimation system's state and the filtered signals, for inspection and diagnostics
+    w1 = property(lambda self: float(self.ws[0]))
+    w2 = property(lambda self: float(self.ws[1]))
+    u_e = property(lambda self: float(self.ws[2]))
+    eps1 = property(lambda self: float(self.ws[3]))
+    #: the filtered output error (F1)
+    e_f = property(lambda self: float(self.ws[4]))
+    #: the swapping term (F7), ``H[theta_hat . phi2] - theta_hat . phi_f`` (as sampled)
+    swap = property(lambda self: float(self.ws[5]))
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        info = self.info
+        status, e = filtered_step(self.ws, self.cmem, self.fz, self.fin, info.X, info.F, self.theta, self.phi,
+                                  self._ph, info.S, info.L, self._work, self.codes, self.params, self._pcfg,
+                                  self._ccfg, self.Ad, self.Bd, position, reference, reference_velocity)
+        if status == INFO_FAILED:
+            info.fail(self.phi, self.ws[4])
+        if self.ws[6] != 0.0 and not self.diverged:
+            self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
+                             f"{position:.3g}); the estimates were held from then on")
+        self.error = e
+        return status in (UPDATED, DIVERGED) and not math.isnan(e)

@@ -1,0 +1,186 @@
+"""Faults in the data and safeguards of the on-line identifiers.
+
+Every behaviour is explicit, configured in ``[faults]`` and counted in the result:
+
+==================  ======================================================  ==============
+fault               what happens                                            diagnostics
+==================  ======================================================  ==============
+dropout (NaN)       the last valid position is held for the differentiator;  ``dropouts``
+                    updates are skipped until the differentiator's window
+                    no longer contains a held sample ("skip and count")
+spike               a jump ``|y_k - y_{k-1}| > spike`` (position units) is   ``spikes``
+                    treated as a dropout (held, skipped)
+frozen encoder      the position unchanged for ``frozen_time`` s while       ``frozen``
+                    ``|u| > frozen_input``: flagged, updates skipped
+saturated actuator  ``|u|`` at the controller's saturation: flagged          ``saturated``
+                    (plant and estimation system saturate alike)
+parameter change    the short-term mean square of the update's residual      ``resets``
+                    exceeds ``change_ratio`` times its long-term mean for
+                    ``change_time`` s: the information matrix is reset to
+                    ``P0^-1`` with the current estimates kept (covariance
+                    reset), so the identifier re-converges
+==================  ======================================================  ==============
+
+Safeguards: ``bounds`` projects the estimates into ``[lo, hi]`` per parameter after each
+update (the information vector is re-aligned, ``F = X theta``); estimates beyond
+``diverge`` times ``1 + |theta0|`` stop the identifier with a reason (as does an
+estimation system that leaves the plant's range, or a lost positive definiteness).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["FaultConfig", "FaultGuard"]
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """``[faults]``; every threshold is off (0 or empty) unless given, except dropouts."""
+
+    spike: float = 0.0
+    frozen_time: float = 0.0
+    frozen_input: float = 0.0
+    change_ratio: float = 0.0
+    change_time: float = 0.5
+    change_memory: float = 5.0
+    bounds: dict = field(default_factory=dict)
+    diverge: float = 1e6
+
+    def __post_init__(self):
+        for k in ("spike", "frozen_time", "frozen_input", "change_ratio"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"faults.{k}", v, "give a number >= 0 (0 = off)")
+        for k in ("change_time", "change_memory", "diverge"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"faults.{k}", v, "give a number > 0")
+        if self.change_ratio and self.change_ratio <= 1:
+            raise ConfigError("faults.change_ratio", self.change_ratio, "give a ratio > 1 (e.g. 10), or 0 for off")
+        if not isinstance(self.bounds, dict):
+            raise ConfigError("faults.bounds", self.bounds, "give a table {parameter = [lo, hi]}")
+        for name, b in self.bounds.items():
+            if (not isinstance(b, (list, tuple)) or len(b) != 2 or not all(isinstance(v, (int, float)) for v in b)
+                    or not b[0] < b[1]):
+                raise ConfigError(f"faults.bounds.{name}", b, "give [lo, hi] with lo < hi")
+
+
+class FaultGuard:
+    """Differentiator plus estimator with the fault handling of :class:`FaultConfig`.
+
+    Same ``update(position, input, reference, reference_velocity)`` as
+    :class:`~servoid.identification.OnlineIdentifier`; ``position`` may be NaN.
+    """
+
+    def __init__(self, online, config: FaultConfig, *, parameters, sample_time: float, saturation=None):
+        self.online = online
+        self.config = config
+        self.h = float(sample_time)
+        est = online.estimator
+        self.lo = np.full(est.p, -np.inf)
+        self.hi = np.full(est.p, np.inf)
+        for name, (lo, hi) in config.bounds.items():
+            if name not in parameters:
+                raise ConfigError(f"faults.bounds.{name}", [lo, hi], f"not a parameter; parameters are {list(parameters)}")
+            i = list(parameters).index(name)
+            self.lo[i], self.hi[i] = lo, hi
+        self.window = int(online.differentiator.valid_after)
+        self.saturation = saturation
+        self.frozen_n = int(round(config.frozen_time / self.h)) if config.frozen_time else 0
+        self.change_n = max(int(round(config.change_time / self.h)), 1)
+        self.a_short = 1.0 / self.change_n
+        self.a_long = self.h / config.change_memory
+        self.reset()
+
+    def reset(self) -> None:
+        self.online.reset()
+        self.last = math.nan
+        self.hold = 0
+        self.same = 0
+        self.ms_short = self.ms_long = math.nan
+        self.above = 0
+        self.k = 0
+        self.counts = {"dropouts": 0, "spikes": 0, "frozen": 0, "saturated": 0, "skipped": 0, "resets": 0,
+                       "projected": 0}
+        self.events = []
+        self.stopped = ""
+
+    @property
+    def theta(self):
+        return self.online.estimator.theta
+
+    def update(self, position, input, reference, reference_velocity):
+        cfg, est, diff = self.config, self.online.estimator, self.online.differentiator
+        t = self.k * self.h
+        self.k += 1
+        bad = not math.isfinite(position)
+        if bad:
+            self.counts["dropouts"] += 1
+        elif cfg.spike and math.isfinite(self.last) and abs(position - self.last) > cfg.spike:
+            self.counts["spikes"] += 1
+            bad = True
+        if bad:
+            if math.isnan(self.last):
+                return est.theta  # nothing measured yet
+            position = self.last
+            self.hold = self.window
+        if self.frozen_n:
+            self.same = self.same + 1 if position == self.last and abs(input) > cfg.frozen_input else 0
+        self.last = position
+        if self.saturation and abs(input) >= self.saturation * (1 - 1e-12):
+            self.counts["saturated"] += 1
+        v, a = diff.update(position)
+        skip = self.hold > 0 or (self.frozen_n and self.same >= self.frozen_n) or bool(self.stopped)
+        if self.frozen_n and self.same >= self.frozen_n:
+            self.counts["frozen"] += 1
+        if self.hold > 0:
+            self.hold -= 1
+        if skip:
+            self.counts["skipped"] += 1
+            v = a = math.nan
+        est.update(position, v, a, input, reference, reference_velocity)
+        if math.isnan(est.error):
+            return est.theta
+        self._after_update(est, t)
+        return est.theta
+
+    def _after_update(self, est, t):
+        cfg = self.config
+        # projection into the bounds, information vector re-aligned
+        th = est.theta
+        if np.any((th < self.lo) | (th > self.hi)):
+            np.clip(th, self.lo, self.hi, out=th)
+            if est.info is not None:
+                est.info.F[:] = est.info.X @ th
+            self.counts["projected"] += 1
+        # divergence of the estimates
+        if np.any(np.abs(th) > cfg.diverge * (1.0 + np.abs(est.theta0))) or not np.all(np.isfinite(th)):
+            self.stopped = f"estimates diverged at t = {t:.3f} s ({th}); identification stopped"
+            self.events.append(self.stopped)
+            return
+        # parameter change: short- against long-term mean square of the residual
+        if cfg.change_ratio and est.info is not None:
+            e2 = est.error * est.error
+            if math.isnan(self.ms_short):
+                self.ms_short = self.ms_long = e2
+            self.ms_short += self.a_short * (e2 - self.ms_short)
+            self.ms_long += self.a_long * (e2 - self.ms_long)
+            self.above = self.above + 1 if self.ms_short > cfg.change_ratio * self.ms_long else 0
+            if self.above >= self.change_n:
+                est.info.X[:] = est.info.X0
+                est.info.F[:] = est.info.X0 @ th
+                self.counts["resets"] += 1
+                self.events.append(f"covariance reset at t = {t:.3f} s (residual {math.sqrt(self.ms_short):.3g} "
+                                   f"against {math.sqrt(self.ms_long):.3g} before)")
+                self.ms_long = self.ms_short
+                self.above = 0
+
+    def summary(self) -> list[str]:
+        out = [f"{k}: {v}" for k, v in self.counts.items() if v]
+        return out + self.events
