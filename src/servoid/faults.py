@@ -5,20 +5,29 @@ Every behaviour is explicit, configured in ``[faults]`` and counted in the resul
 ==================  ======================================================  ==============
 fault               what happens                                            diagnostics
 ==================  ======================================================  ==============
-dropout (NaN)       the last valid position is held for the differentiator;  ``dropouts``
-                    updates are skipped until the differentiator's window
-                    no longer contains a held sample ("skip and count")
+dropout (NaN)       a gap of up to ``max_gap`` samples is bridged by linear  ``dropouts``
+                    extrapolation of the last two valid positions (an error
+                    of order a h^2, far below a quantization step); in a
+                    longer gap the position is held and updates are skipped
+                    until the differentiator's window no longer contains a
+                    held sample ("skip and count")
 spike               a jump ``|y_k - y_{k-1}| > spike`` (position units) is   ``spikes``
                     treated as a dropout (held, skipped)
-frozen encoder      the position unchanged for ``frozen_time`` s while       ``frozen``
-                    ``|u| > frozen_input``: flagged, updates skipped
+frozen encoder      the position unchanged for ``frozen_time`` s while the    ``frozen``
+                    reference moved by more than ``frozen_motion``: flagged;
+                    the estimates and information learnt since the position
+                    last changed are rolled back, and updates are skipped
+                    while frozen and for one differentiator memory after
 saturated actuator  ``|u|`` at the controller's saturation: flagged          ``saturated``
                     (plant and estimation system saturate alike)
 parameter change    the short-term mean square of the update's residual      ``resets``
-                    exceeds ``change_ratio`` times its long-term mean for
-                    ``change_time`` s: the information matrix is reset to
-                    ``P0^-1`` with the current estimates kept (covariance
-                    reset), so the identifier re-converges
+                    exceeds ``change_ratio`` times its long-term mean (time
+                    constant ``change_memory`` s, started ``change_memory``
+                    s after the identifier or the last reset, held while the
+                    short-term mean is above twice it) for
+                    ``change_time`` s: the information matrix is scaled by
+                    ``reset_factor`` with the current estimates kept
+                    (covariance reset), so the identifier re-converges
 ==================  ======================================================  ==============
 
 Safeguards: ``bounds`` projects the estimates into ``[lo, hi]`` per parameter after each
@@ -44,23 +53,27 @@ class FaultConfig:
     """``[faults]``; every threshold is off (0 or empty) unless given, except dropouts."""
 
     spike: float = 0.0
+    max_gap: int = 10
     frozen_time: float = 0.0
-    frozen_input: float = 0.0
+    frozen_motion: float = 0.0
     change_ratio: float = 0.0
     change_time: float = 0.5
     change_memory: float = 5.0
+    reset_factor: float = 1e-3
     bounds: dict = field(default_factory=dict)
     diverge: float = 1e6
 
     def __post_init__(self):
-        for k in ("spike", "frozen_time", "frozen_input", "change_ratio"):
+        for k in ("spike", "frozen_time", "frozen_motion", "change_ratio"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"faults.{k}", v, "give a number >= 0 (0 = off)")
-        for k in ("change_time", "change_memory", "diverge"):
+        for k in ("change_time", "change_memory", "diverge", "reset_factor"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"faults.{k}", v, "give a number > 0")
+        if isinstance(self.max_gap, bool) or not isinstance(self.max_gap, int) or self.max_gap < 0:
+            raise ConfigError("faults.max_gap", self.max_gap, "give a whole number of samples >= 0")
         if self.change_ratio and self.change_ratio <= 1:
             raise ConfigError("faults.change_ratio", self.change_ratio, "give a ratio > 1 (e.g. 10), or 0 for off")
         if not isinstance(self.bounds, dict):
@@ -90,7 +103,7 @@ class FaultGuard:
                 raise ConfigError(f"faults.bounds.{name}", [lo, hi], f"not a parameter; parameters are {list(parameters)}")
             i = list(parameters).index(name)
             self.lo[i], self.hi[i] = lo, hi
-        self.window = int(online.differentiator.valid_after)
+        self.window = int(online.differentiator.memory)
         self.saturation = saturation
         self.frozen_n = int(round(config.frozen_time / self.h)) if config.frozen_time else 0
         self.change_n = max(int(round(config.change_time / self.h)), 1)
@@ -101,10 +114,15 @@ class FaultGuard:
     def reset(self) -> None:
         self.online.reset()
         self.last = math.nan
+        self.prev = math.nan
+        self.ref_at_change = math.nan
+        self.snapshot = None
+        self.gap = 0
         self.hold = 0
         self.same = 0
         self.ms_short = self.ms_long = math.nan
         self.above = 0
+        self.active = 0
         self.k = 0
         self.counts = {"dropouts": 0, "spikes": 0, "frozen": 0, "saturated": 0, "skipped": 0, "resets": 0,
                        "projected": 0}
@@ -128,11 +146,35 @@ class FaultGuard:
         if bad:
             if math.isnan(self.last):
                 return est.theta  # nothing measured yet
-            position = self.last
-            self.hold = self.window
+            self.gap += 1
+            if self.gap <= cfg.max_gap and not math.isnan(self.prev):
+                # bridge a short gap: linear extrapolation of the last two positions
+                position = 2.0 * self.last - self.prev
+            else:
+                position = self.last
+                self.hold = self.window
+        else:
+            self.gap = 0
+        was_frozen = self.frozen_n and self.same >= self.frozen_n
         if self.frozen_n:
-            self.same = self.same + 1 if position == self.last and abs(input) > cfg.frozen_input else 0
-        self.last = position
+            if position != self.last or math.isnan(self.ref_at_change):
+                self.same = 0
+                self.ref_at_change = reference
+                # what the estimator knew when the position last moved, to roll back to
+                self.snapshot = (est.theta.copy(), None if est.info is None else est.info.X.copy(),
+                                 None if est.info is None else est.info.F.copy())
+            elif abs(reference - self.ref_at_change) > cfg.frozen_motion:
+                self.same += 1
+            if self.same == self.frozen_n:
+                th, X, F = self.snapshot
+                est.theta[:] = th
+                if X is not None:
+                    est.info.X[:], est.info.F[:] = X, F
+                self.events.append(f"frozen encoder at t = {t:.3f} s: estimates rolled back to the last movement")
+            if self.same == self.frozen_n or (was_frozen and self.same == 0):
+                # frozen data fill the differentiator's memory: skip it out, at the start and the end
+                self.hold = self.window
+        self.prev, self.last = self.last, position
         if self.saturation and abs(input) >= self.saturation * (1 - 1e-12):
             self.counts["saturated"] += 1
         v, a = diff.update(position)
@@ -167,18 +209,27 @@ class FaultGuard:
         # parameter change: short- against long-term mean square of the residual
         if cfg.change_ratio and est.info is not None:
             e2 = est.error * est.error
+            self.active += 1
             if math.isnan(self.ms_short):
-                self.ms_short = self.ms_long = e2
+                self.ms_short = e2
             self.ms_short += self.a_short * (e2 - self.ms_short)
-            self.ms_long += self.a_long * (e2 - self.ms_long)
+            if self.active * self.h < cfg.change_memory:
+                return  # the start-up transient is not the reference level
+            if math.isnan(self.ms_long):
+                self.ms_long = self.ms_short
+            if self.ms_short <= 2.0 * self.ms_long:
+                # the reference level follows the residual only while nothing unusual happens
+                self.ms_long += self.a_long * (e2 - self.ms_long)
             self.above = self.above + 1 if self.ms_short > cfg.change_ratio * self.ms_long else 0
             if self.above >= self.change_n:
-                est.info.X[:] = est.info.X0
-                est.info.F[:] = est.info.X0 @ th
+                # covariance reset: keep the estimates, discard all but reset_factor of the information
+                est.info.X *= cfg.reset_factor
+                est.info.F[:] = est.info.X @ th
                 self.counts["resets"] += 1
                 self.events.append(f"covariance reset at t = {t:.3f} s (residual {math.sqrt(self.ms_short):.3g} "
                                    f"against {math.sqrt(self.ms_long):.3g} before)")
-                self.ms_long = self.ms_short
+                self.ms_long = math.nan
+                self.active = 0
                 self.above = 0
 
     def summary(self) -> list[str]:

@@ -366,6 +366,11 @@ class AlgebraicDifferentiator(Differentiator):
         """``5 + h``: samples returned as NaN before the first valid estimate."""
         return _FIRST_RESET + self._h
 
+    @property
+    def memory(self) -> int:
+        """``2 h + 5``: the output estimator integrates from its reset, up to a window back."""
+        return 2 * self._h + _FIRST_RESET
+
     def reset(self) -> None:
         """Forget every sample seen so far."""
         self._buf[:] = 0.0

@@ -64,6 +64,14 @@ class Differentiator(ABC):
     def valid_after(self) -> int:
         """Number of samples returned as NaN before the first valid estimate."""
 
+    @property
+    def memory(self) -> int:
+        """How many past samples one estimate can depend on (a corrupted sample's reach).
+
+        Defaults to :attr:`valid_after`; estimators with longer memory override it.
+        """
+        return self.valid_after
+
     def run(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Differentiate a whole record, sample by sample.
 

@@ -164,7 +164,7 @@ def _window_samples(window, sample_time, minimum):
         raise ServoidError(
             f"window = {window!r}: window / sample_time = {m_float!r} must be an integer number of "
             f"sample intervals (sample_time = {sample_time!r}); nearest valid windows are "
-            f"{lo * sample_time!r} s and {hi * sample_time!r} s"
+            f"{lo * sample_time:.12g} s and {hi * sample_time:.12g} s"
         )
     if m < minimum:
         raise ServoidError(

@@ -15,26 +15,30 @@ makes it computable from positions (``docs/derivative-free.md`` derives all of t
 where ``(H[v], s H[v])`` are the two states of a filter channel driven by ``v`` and
 ``s^2 H[v] = r2 (v - H[v]) - r1 s H[v]``.  By (15)/(31),
 ``e_f = mu3 H[theta_tilde . phi2] + H[state and model terms]``; with slowly varying
-``theta_tilde`` (the swapping lemma) ``H[theta_tilde . phi2] ~ theta_tilde . phi_f``, and the
-update is least squares with forgetting (the published exact hold step of (48)/(51)) with
+``theta_tilde`` (the swapping lemma) ``H[theta_tilde . phi2] ~ theta_tilde . phi_f``.  The
+update is least squares with forgetting, the published exact hold step of (48)/(51), with
+one of two targets:
 
-    form = "error":       y_f = theta_hat . phi_f + e_f / mu3                       (F4)
-                          i.e.  theta_hat' = (1/mu3) P phi_f e_f,  P^-1' = phi_f phi_f^T + (ln lam / T) P^-1
+    form = "error":      y_f = theta_hat . phi_f + e_f / mu3                        (F4)
+                         i.e. theta_hat' = (1/mu3) P phi_f e_f   (the filtered (48))
+    form = "augmented":  y_f = H[(mu1 eps1 + mu2 eps2) / mu3 + xi2']
+                             = s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3       (F6)
+                         i.e. theta_hat' = P phi_f (e_f / mu3 + swap)  (the filtered (22))
 
-The approximation is the *swapping term*
-``H[theta_hat . phi2] - theta_hat . phi_f``, which is zero when the estimates are constant
-and is recorded per sample (``swap``).  The option ``form = "regression"`` filters the
-published least-squares target of (22) instead, ``y_f = H[(mu1 eps1 + mu2 eps2) / mu3 + xi2']
-= s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3`` (F6): an exact linear regression
-``y_f = theta . phi_f + H[...]`` with no swapping term (the two targets differ by exactly
-``swap``).
+They differ by the *swapping term* ``swap = H[theta_hat . phi2] - theta_hat . phi_f`` (F7),
+which "error" neglects (it is zero only while the estimates are constant) and "augmented"
+adds back exactly (Monopoli's augmented error; ``H[theta_hat . phi2] = s^2 H[w1]`` is known
+because ``w1'' = theta_hat . phi2`` in the estimation system).  "augmented" is an exact
+linear regression ``y_f = theta . phi_f + H[state and model terms]``, the filtered form of
+the published (22); it is the default because "error" is measured to fail on the shipped
+examples with their gains (``docs/derivative-free.md``).  ``swap`` is recorded per sample.
 
 The estimation system (6) with its PD copy (29) runs exactly as in the published method.
-The signals between samples: the plant's position and the estimation system's position
-are smooth, so ``eps1`` and ``x`` are taken linear between samples and ``phi2`` linear
-from its value at ``t_k`` to its value at ``t_{k+1}`` with ``u_e`` held (exact for the
-held input term); each channel is discretised *exactly* for such inputs (F5).  The
-velocity and acceleration arguments of :meth:`update` are ignored (they may be NaN).
+Between samples the plant's and the estimation system's positions are smooth, so ``eps1``
+and ``x`` are taken linear between samples and ``phi2`` linear from its value at ``t_k`` to
+its value at ``t_{k+1}`` with ``u_e`` held (exact for the held input term); each channel is
+discretised *exactly* for such inputs (F5).  The velocity and acceleration arguments of
+:meth:`~servoid.estimators.base.OnlineEstimator.update` are ignored (they may be NaN).
 """
 
 from __future__ import annotations
@@ -48,9 +52,9 @@ import scipy.linalg
 from ..control.pd import PDConfig
 from ..errors import ConfigError
 from ..models.terms import Regressor
-from ._validate import check_gains
+from ._validate import check_gains, number
 from .base import OnlineEstimator
-from .filtered_kernels import DIVERGED, FORM_ERROR, FORM_REGRESSION, INFO_FAILED, UPDATED, filtered_step
+from .filtered_kernels import DIVERGED, FORM_ERROR, FORM_AUGMENTED, INFO_FAILED, UPDATED, filtered_step
 from .information import InformationForm
 from .proposed import covariance0
 
@@ -58,8 +62,8 @@ __all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "FORM
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
-#: The update's target: "error" (F4), the filtered (48); "regression" (F6), the filtered (22).
-FORMS = {"error": FORM_ERROR, "regression": FORM_REGRESSION}
+#: The update's target: "augmented" (F6), the filtered (22); "error" (F4), the filtered (48).
+FORMS = {"augmented": FORM_AUGMENTED, "error": FORM_ERROR}
 _SECTION = "identifier.proposed-filtered"
 
 
@@ -80,7 +84,9 @@ class FilteredConfig:
         Initial covariance: scalar (``P0 I``), diagonal, or full matrix.
     r1, r2 : float
         The filter ``H(s) = r2 / (s^2 + r1 s + r2)``, both > 0: natural frequency
-        ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``.
+        ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``.  The default is 80 rad/s,
+        damping 0.7; measured rule: ``sqrt(r2)`` about 4 ``sqrt(mu1 / mu3)`` or faster
+        (and ``sqrt(r2) h <= 0.5``).
     substeps : int
         RK4 steps per sample for the estimation system.
     warmup : float
@@ -88,8 +94,9 @@ class FilteredConfig:
         the first sample).  A few time constants ``2 / r1`` remove the filters' start-up
         transient when the plant is not at rest at the start of the record.
     form : str
-        ``"error"`` (default): the filtered output error (F4), ``theta_hat' = P phi_f e_f / mu3``;
-        ``"regression"``: the filtered target of (22) (F6), without the swapping term.
+        ``"augmented"`` (default): the filtered target of (22) (F6), exact, no swapping
+        approximation; ``"error"``: the filtered output error (F4),
+        ``theta_hat' = P phi_f e_f / mu3``, which neglects the swapping term.
     """
 
     mu1: float = 3.4
@@ -98,17 +105,20 @@ class FilteredConfig:
     lam: float = 0.9999
     T: float = 0.1
     P0: object = 1.0e4
-    r1: float = 20.0
-    r2: float = 400.0
+    r1: float = 112.0
+    r2: float = 6400.0
     substeps: int = 4
     warmup: float = 0.0
-    form: str = "error"
+    form: str = "augmented"
 
     def __post_init__(self):
         check_gains(self, _SECTION, nonnegative=("mu1", "mu2", "warmup"), positive=("mu3", "r1", "r2"),
                     forgetting=True)
-        if self.form not in FORMS:
+        if not isinstance(self.form, str) or self.form not in FORMS:
             raise ConfigError(f"{_SECTION}.form", self.form, f"use one of {list(FORMS)}")
+        if np.ndim(self.P0) == 0:
+            number(_SECTION, "P0", self.P0)
+            object.__setattr__(self, "P0", float(self.P0))
 
     @property
     def natural_frequency(self) -> float:
@@ -157,6 +167,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
         eps1  = x - w1                                              (9)
         e_f   = mu1 H[eps1] + mu2 s H[eps1] + mu3 s^2 H[eps1]       (F1) = H[(49)]
         phi_f = H[phi(w1, w2, u_e)]                                 (F3)
+        y_f   = s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3     (F6)  (form "augmented")
         y_f   = theta_hat . phi_f + e_f / mu3                       (F4)  (form "error")
         X <- d X + c phi_f phi_f^T,  F <- d F + c phi_f y_f,  theta_hat = X^-1 F   (51)/(22)
 

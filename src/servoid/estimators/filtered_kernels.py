@@ -28,12 +28,13 @@ from ..models.kernels import evaluate_regressor, rk4_hold
 from .kernels import DIVERGED, INFO_FAILED, SKIPPED, UPDATED, information_step
 
 __all__ = ["foh_advance", "filtered_step", "SKIPPED", "UPDATED", "INFO_FAILED", "DIVERGED",
-           "FORM_ERROR", "FORM_REGRESSION"]
+           "FORM_ERROR", "FORM_AUGMENTED"]
 
 #: ``pcfg[11]``: the update's target.  ``FORM_ERROR``: ``y_f = theta_hat . phi_f + e_f / mu3``
-#: (filtered (48), with the swapping approximation); ``FORM_REGRESSION``: ``y_f = H[y]``, the
-#: filtered target of (22) (an exact linear regression in the true parameters).
-FORM_ERROR, FORM_REGRESSION = 0.0, 1.0
+#: (the filtered (48), with the swapping approximation); ``FORM_AUGMENTED``: ``y_f = H[y]``, the
+#: filtered target of (22), i.e. (48) driven by the augmented error ``e_f / mu3 + swap``
+#: (an exact linear regression in the true parameters).
+FORM_ERROR, FORM_AUGMENTED = 0.0, 1.0
 
 
 @njit(cache=True)
@@ -62,8 +63,8 @@ def filtered_step(ws, cmem, fz, fin, X, F, theta, phi, ph, S, L, work, codes, pa
         phi_f = H[phi2]                                                      (F3)
         s^2 H[v] = r2 (v - H[v]) - r1 s H[v]        (the filter's own ODE)
         e_f   = mu1 H[eps1] + mu2 s H[eps1] + mu3 s^2 H[eps1] = H[e]          (49), (F1)
-        y_f   = theta_hat . phi_f + e_f / mu3          (form 0, (F4))
-              = s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3   (form 1, (F6))
+        y_f   = theta_hat . phi_f + e_f / mu3                      (form 0, "error", (F4))
+        y_f   = s^2 H[x] + (mu1 H[eps1] + mu2 s H[eps1]) / mu3     (form 1, "augmented", (F6))
         X <- d X + c phi_f phi_f^T,  F <- d F + c phi_f y_f,  theta_hat = X^-1 F   (51)/(22)
 
     then the estimation system (6) is advanced over the sample by RK4 with ``u_e`` held and
@@ -74,7 +75,7 @@ def filtered_step(ws, cmem, fz, fin, X, F, theta, phi, ph, S, L, work, codes, pa
     Parameters
     ----------
     ws : (8,) ``(w1, w2, u_e, eps1, e_f, swap, diverged, samples seen)``; ``swap`` is the
-        measured swapping term ``y_f(form 1) - y_f(form 0)`` (F7).
+        swapping term ``y_f(form 1) - y_f(form 0) = H[theta_hat . phi2] - theta_hat . phi_f`` (F7).
     cmem : (2,) the estimation system's controller memory.
     fz : (p + 2, 2) filter channel states; ``fin`` : (2,) the previous ``eps1`` and ``x``.
     X, F, theta, S, L : the information form, see
@@ -139,7 +140,7 @@ def filtered_step(ws, cmem, fz, fin, X, F, theta, phi, ph, S, L, work, codes, pa
     ws[5] = y_reg - y_err
     status = SKIPPED
     if k >= pcfg[10]:
-        y = y_reg if pcfg[11] == FORM_REGRESSION else y_err
+        y = y_reg if pcfg[11] == FORM_AUGMENTED else y_err
         # (51)/(22): the exact hold step with phi_f and y_f held over the sample
         r = information_step(X, F, theta, phi, y, pcfg[3], pcfg[4], S, L)
         status = INFO_FAILED if math.isnan(r) else UPDATED

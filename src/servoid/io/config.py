@@ -43,8 +43,8 @@ _SECTIONS = {
     "identifier": {"method", "theta0", "initial_state", "differentiator"} | set(METHODS),
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
-    "faults": {"spike", "frozen_time", "frozen_input", "change_ratio", "change_time", "change_memory", "bounds",
-               "diverge"},
+    "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
+               "bounds", "diverge"},
 }
 
 
@@ -234,8 +234,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
                               f"not a plant parameter; parameters are {list(plant.parameters)}")
         physical.input_index(plant.phi)
 
-    f = _section(raw, "faults")
-    faults = _build(FaultConfig, "faults", f) if f else None
+    faults = _build(FaultConfig, "faults", _section(raw, "faults")) if "faults" in raw else None
 
     return Config(plant, controller, reference, sensor, simulation, identifier, log, raw, source, physical, faults)
 

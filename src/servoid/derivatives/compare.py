@@ -1,0 +1,208 @@
+r"""Measurement: the errors of every differentiator on the same signals.
+
+:func:`compare_differentiators` runs each differentiator of a list of specs on
+the measured position of a simulated log and compares its velocity and
+acceleration with the true ones,
+
+* at the **same instant**: :math:`e_k = \hat v_k - v(t_k)`, the error a user
+  sees when treating the estimate as current;
+* at the **delayed instant**: :math:`e_k = \hat v_k - v(t_k - \delta)`, with
+  :math:`\delta` the differentiator's stated delay (for the dirty derivative
+  :math:`\tau` for the velocity and :math:`2\tau` for the acceleration), the
+  true signal being interpolated by a cubic spline. This isolates noise and
+  model error from the lag.
+
+Both are given as RMS and maximum of :math:`|e_k|`, in percent of the RMS of
+the true signal, over the samples where every differentiator is valid, after
+a settling time and before an end margin (both common to all rows).
+
+:func:`run_benchmark` is the study of ``docs/differentiators.md``: the servo
+benchmark (``servo-benchmark`` example, 2000-pulse encoder) with
+:data:`BENCHMARK_SPECS`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from servoid.derivatives.algebraic import AlgebraicDifferentiator
+from servoid.derivatives.base import Differentiator
+from servoid.derivatives.jacobi import JacobiDifferentiator
+from servoid.derivatives.simple import CentralDifference, DirtyDerivative
+from servoid.errors import ServoidError
+from servoid.experiments.tables import Table
+
+__all__ = [
+    "compare_differentiators",
+    "make_differentiator",
+    "spec_label",
+    "run_benchmark",
+    "BENCHMARK_SPECS",
+    "KINDS",
+]
+
+#: Spec kinds and the constructor parameters each accepts (besides ``sample_time``).
+KINDS = {
+    "algebraic": ("window",),
+    "jacobi": ("window", "alpha", "beta", "N", "delay", "interpolation_degree"),
+    "dirty": ("tau",),
+    "central": ("lowpass_hz", "lowpass_order"),
+}
+
+_CLASSES = {
+    "algebraic": AlgebraicDifferentiator,
+    "jacobi": JacobiDifferentiator,
+    "dirty": DirtyDerivative,
+    "central": CentralDifference,
+}
+
+#: The specs of the study in ``docs/differentiators.md``.
+BENCHMARK_SPECS = (
+    [{"kind": "algebraic", "window": w} for w in (0.2, 0.4, 0.7)]
+    + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 0} for w in (0.05, 0.1, 0.2, 0.3)]
+    + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 1} for w in (0.05, 0.1, 0.2, 0.3)]
+    + [{"kind": "jacobi", "window": w, "alpha": 4, "beta": 4, "N": 1} for w in (0.1, 0.2, 0.3)]
+    + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 1, "delay": "zero"} for w in (0.1, 0.2)]
+    + [{"kind": "dirty", "tau": tau} for tau in (0.005, 0.01, 0.02, 0.05)]
+    + [{"kind": "central", "lowpass_hz": f} for f in (None, 10.0, 30.0)]
+)
+
+
+def _spec_dict(spec):
+    if not isinstance(spec, dict):
+        raise ServoidError(f"spec = {spec!r}: must be a dict with 'kind' ({', '.join(KINDS)}) and its parameters, "
+                           "e.g. {'kind': 'jacobi', 'window': 0.1}")
+    kind = spec.get("kind")
+    if kind not in KINDS:
+        raise ServoidError(f"spec kind = {kind!r}: choose one of {', '.join(map(repr, KINDS))}")
+    params = {k: v for k, v in spec.items() if k not in ("kind", "label")}
+    bad = sorted(set(params) - set(KINDS[kind]))
+    if bad:
+        raise ServoidError(f"spec {spec!r}: unknown parameter {bad[0]!r} for kind {kind!r}; "
+                           f"allowed: {', '.join(KINDS[kind])}")
+    return kind, params
+
+
+def make_differentiator(spec, sample_time) -> Differentiator:
+    """Build the differentiator a spec describes, e.g. ``{"kind": "dirty", "tau": 0.01}``."""
+    kind, params = _spec_dict(spec)
+    return _CLASSES[kind](sample_time=sample_time, **params)
+
+
+def spec_label(spec) -> str:
+    """A short row label: ``spec["label"]`` if given, else the kind and its parameters."""
+    kind, params = _spec_dict(spec)
+    if "label" in spec:
+        return str(spec["label"])
+    if kind == "jacobi":
+        a, b = params.get("alpha", 2), params.get("beta", 2)
+        ab = f"a=b={a:g}" if a == b else f"a={a:g} b={b:g}"
+        d = params.get("delay", "minimal")
+        dtxt = "" if d == "minimal" else (" zero-delay" if d == "zero" else f" delay={d:g}")
+        return f"jacobi T={params['window']:g} {ab} N={params.get('N', 0)}{dtxt}"
+    if kind == "algebraic":
+        return f"algebraic (paper) T={params['window']:g}"
+    if kind == "dirty":
+        return f"dirty tau={params['tau']:g}"
+    f = params.get("lowpass_hz")
+    return "central (off-line)" if f is None else f"central (off-line) lowpass {f:g} Hz"
+
+
+def _rel(e, scale):
+    return 100.0 * math.sqrt(float(np.mean(e * e))) / scale, 100.0 * float(np.max(np.abs(e))) / scale
+
+
+def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: float = 0.0,
+                            key: str = "differentiators", title: str | None = None) -> Table:
+    """Errors of every differentiator in ``specs`` on the same log.
+
+    Parameters
+    ----------
+    log : servoid.io.log.Log or similar
+        Needs ``position``, ``true_velocity``, ``true_acceleration`` and
+        ``sample_time`` (``t`` is used when present, else ``k * sample_time``).
+    specs : sequence of dict
+        Each ``{"kind": ..., **params}`` with kind in :data:`KINDS`;
+        optional ``"label"``.
+    settle : float
+        Seconds skipped at the start (after which every estimate must be valid).
+    end_margin : float
+        Seconds skipped at the end (edge effects of the off-line filters).
+    key, title : str
+        Of the returned :class:`~servoid.experiments.tables.Table`.
+
+    Returns
+    -------
+    Table
+        One row per spec: label, delays of v and a (ms), then for v and a the
+        RMS and max error at the same instant and at the delayed instant,
+        in percent of the RMS of the true signal.
+    """
+    missing = [n for n in ("position", "true_velocity", "true_acceleration", "sample_time")
+               if getattr(log, n, None) is None]
+    if missing:
+        raise ServoidError(f"log: has no {missing[0]}; compare_differentiators needs a simulated log "
+                           "(servoid.simulate(cfg)) with the true velocity and acceleration")
+    h = float(log.sample_time)
+    x = np.asarray(log.position, dtype=float)
+    v_true = np.asarray(log.true_velocity, dtype=float)
+    a_true = np.asarray(log.true_acceleration, dtype=float)
+    n = x.shape[0]
+    t = np.asarray(log.t, dtype=float) if getattr(log, "t", None) is not None else np.arange(n) * h
+    if isinstance(settle, bool) or not isinstance(settle, (int, float)) or not settle >= 0:
+        raise ServoidError(f"settle = {settle!r}: give the seconds to skip at the start (>= 0)")
+    if isinstance(end_margin, bool) or not isinstance(end_margin, (int, float)) or not end_margin >= 0:
+        raise ServoidError(f"end_margin = {end_margin!r}: give the seconds to skip at the end (>= 0)")
+    if len(specs) == 0:
+        raise ServoidError("specs: is empty; give at least one differentiator spec")
+
+    runs = []
+    for spec in specs:
+        d = make_differentiator(spec, h)
+        v, a = d.run(x)
+        runs.append((spec_label(spec), d.delay, getattr(d, "acceleration_delay", d.delay), v, a))
+
+    mask = (t >= t[0] + settle) & (t <= t[-1] - end_margin)
+    max_delay = max(max(r[1], r[2]) for r in runs)
+    mask &= t - max_delay >= t[0]
+    for _, _, _, v, a in runs:
+        mask &= np.isfinite(v) & np.isfinite(a)
+    if not np.any(mask):
+        raise ServoidError(f"settle = {settle!r}, end_margin = {end_margin!r}: no sample left where every "
+                           "differentiator is valid; use a longer record or a shorter settling time")
+    spline_v = CubicSpline(t, v_true)
+    spline_a = CubicSpline(t, a_true)
+    tm = t[mask]
+    rms_v = math.sqrt(float(np.mean(v_true[mask] ** 2)))
+    rms_a = math.sqrt(float(np.mean(a_true[mask] ** 2)))
+    rows = []
+    for label, dv, da, v, a in runs:
+        ev_now = v[mask] - v_true[mask]
+        ea_now = a[mask] - a_true[mask]
+        ev_del = v[mask] - spline_v(tm - dv)
+        ea_del = a[mask] - spline_a(tm - da)
+        rows.append([label, 1e3 * dv, 1e3 * da,
+                     *_rel(ev_now, rms_v), *_rel(ev_del, rms_v),
+                     *_rel(ea_now, rms_a), *_rel(ea_del, rms_a)])
+    columns = ["differentiator", "delay v [ms]", "delay a [ms]",
+               "v rms %", "v max %", "v rms % (delayed)", "v max % (delayed)",
+               "a rms %", "a max %", "a rms % (delayed)", "a max % (delayed)"]
+    note = (f"Errors in percent of the RMS of the true signal (v: {rms_v:.4g}, a: {rms_a:.4g}) over "
+            f"{int(mask.sum())} samples (t in [{tm[0]:g}, {tm[-1]:g}] s, every estimate valid). "
+            "'delayed': against the true signal at t - delay (cubic-spline interpolation).")
+    return Table(key, title or "Differentiator errors against the true velocity and acceleration",
+                 columns, rows, note)
+
+
+def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5) -> Table:
+    """The study of ``docs/differentiators.md`` on the ``servo-benchmark`` example (20 s, 1 kHz, 2000 ppr)."""
+    import servoid
+
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    log = servoid.simulate(cfg)
+    return compare_differentiators(
+        log, specs, settle=settle, end_margin=end_margin, key="differentiators-servo-benchmark",
+        title="Differentiators on the servo benchmark (1 kHz, 2000-pulse encoder)")

@@ -1,0 +1,291 @@
+r"""Simple differentiators: the dirty derivative (on-line) and central differences (off-line).
+
+Dirty derivative
+----------------
+The point of comparison of the paper: a first-order low-pass in series with a
+differentiation, applied once for the velocity and once more for the
+acceleration,
+
+.. math::
+
+    V(s) = \frac{s}{\tau s + 1} X(s), \qquad
+    A(s) = \frac{s}{\tau s + 1} V(s) = \frac{s^2}{(\tau s + 1)^2} X(s).      \quad (1)
+
+**Discretisation (Tustin).** With :math:`s \to \frac{2}{h}\frac{1 - z^{-1}}{1 + z^{-1}}`
+(:math:`h` the sample time) each factor becomes
+
+.. math::
+
+    v_k = c\,v_{k-1} + g\,(x_k - x_{k-1}), \qquad
+    c = \frac{2\tau - h}{2\tau + h}, \quad g = \frac{2}{2\tau + h},          \quad (2)
+
+and the acceleration is (2) applied to :math:`v`. The bilinear map is
+frequency-warped but phase-exact at low frequency: the Taylor expansions of
+the discrete responses in :math:`j\omega` agree with those of (1) up to the
+orders that matter below, so:
+
+* the velocity is exact for a *quadratic* position at the delayed instant
+  :math:`t - \tau`: :math:`\hat v = \dot x - \tau \ddot x = \dot x(t - \tau)`;
+* the acceleration is exact for a *cubic* position at :math:`t - 2\tau`:
+  :math:`\hat a = \ddot x - 2\tau \dddot x = \ddot x(t - 2\tau)`;
+
+both in steady state, once the start transient (which decays like
+:math:`c^k \approx e^{-t/\tau}`) has died out. The low-frequency group delays
+are therefore exactly :math:`\tau` for :math:`\hat v` and :math:`2\tau` for
+:math:`\hat a`: :attr:`DirtyDerivative.delay` is the *velocity's* delay
+:math:`\tau`, :attr:`DirtyDerivative.acceleration_delay` is :math:`2\tau`.
+
+(The ramp-invariant discretisation, exact for the piecewise-linear interpolant
+of the samples, is not used: its velocity delay is
+:math:`\tfrac{h}{2}\coth\tfrac{h}{2\tau} = \tau + h^2/(12\tau) + \dots` and its
+acceleration has a DC gain :math:`(h/2\tau)^2/\sinh^2(h/2\tau) \ne 1`.)
+
+The first sample only initialises the filter, at rest (:math:`x_{-1} = x_0`,
+:math:`v = a = 0`); it is returned as NaN (``valid_after = 1``).
+
+Central differences
+-------------------
+An off-line (non-causal) reference: optionally a zero-phase Butterworth
+low-pass of the whole record (:func:`~servoid.derivatives.offline.zero_phase_lowpass`),
+then :math:`\hat v_k = (x_{k+1} - x_{k-1})/(2h)` and
+:math:`\hat a_k = (\hat v_{k+1} - \hat v_{k-1})/(2h) = (x_{k+2} - 2x_k + x_{k-2})/(4h^2)`
+(:func:`~servoid.derivatives.offline.central_difference`, applied twice). No
+delay; exact for quadratics (velocity) and cubics (acceleration) without the
+low-pass. The samples that need one-sided differences (1 at each end for
+:math:`\hat v`, 2 for :math:`\hat a`) are returned as NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from servoid.derivatives.base import Differentiator
+from servoid.derivatives.fir_kernels import dirty_step
+from servoid.derivatives.jacobi import _positive_seconds
+from servoid.derivatives.offline import central_difference, zero_phase_lowpass
+from servoid.errors import ServoidError
+
+__all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients"]
+
+
+def dirty_coefficients(tau_samples):
+    r"""Pole :math:`c` and gain :math:`g` of (2) for :math:`\tau` in samples (``h = 1``)."""
+    t2 = 2.0 * float(tau_samples)
+    # (2): c = (2 tau - h) / (2 tau + h), g = 2 / (2 tau + h)
+    return (t2 - 1.0) / (t2 + 1.0), 2.0 / (t2 + 1.0)
+
+
+class DirtyDerivative(Differentiator):
+    r"""Dirty derivative :math:`s/(\tau s + 1)`, applied once (velocity) and twice (acceleration).
+
+    Parameters
+    ----------
+    tau : float
+        Filter time constant in seconds (> 0). Cut-off :math:`1/(2\pi\tau)` Hz.
+    sample_time : float
+        Sample period in seconds.
+
+    Notes
+    -----
+    Tustin discretisation, eq. (2) of the module notes. :attr:`delay` is the
+    velocity's low-frequency group delay :math:`\tau`; the acceleration lags
+    by :attr:`acceleration_delay` :math:`= 2\tau`. White position noise of
+    standard deviation :math:`\sigma` gives estimates of standard deviation
+    ``sigma * noise_gain``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d = DirtyDerivative(tau=0.01, sample_time=1e-3)
+    >>> t = np.arange(1000) * 1e-3
+    >>> v, a = d.run(t**2 / 2)
+    >>> bool(abs(v[-1] - (t[-1] - 0.01)) < 1e-9 and abs(a[-1] - 1.0) < 1e-9)
+    True
+    """
+
+    def __init__(self, *, tau: float, sample_time: float):
+        self._sample_time = _positive_seconds("sample_time", sample_time)
+        self._tau = _positive_seconds("tau", tau)
+        self._pole, self._gain = dirty_coefficients(self._tau / self._sample_time)
+        self._inv_dt = 1.0 / self._sample_time
+        self._inv_dt2 = self._inv_dt * self._inv_dt
+        self._state = np.zeros(4)
+        self._k = 0
+        self.reset()
+
+    def __repr__(self):
+        return f"DirtyDerivative(tau={self._tau!r}, sample_time={self._sample_time!r})"
+
+    @property
+    def tau(self) -> float:
+        """Time constant (seconds)."""
+        return self._tau
+
+    @property
+    def sample_time(self) -> float:
+        """Sample period (seconds)."""
+        return self._sample_time
+
+    @property
+    def coefficients(self) -> tuple[float, float]:
+        """``(c, g)`` of (2), sample units."""
+        return self._pole, self._gain
+
+    @property
+    def delay(self) -> float:
+        r"""Velocity delay :math:`\tau` (seconds); see :attr:`acceleration_delay`."""
+        return self._tau
+
+    @property
+    def acceleration_delay(self) -> float:
+        r"""Acceleration delay :math:`2\tau` (seconds)."""
+        return 2.0 * self._tau
+
+    @property
+    def valid_after(self) -> int:
+        """1: the first sample only initialises the filter."""
+        return 1
+
+    @property
+    def noise_gain(self) -> tuple[float, float]:
+        """Standard deviation of (v, a) per unit standard deviation of white position noise."""
+        c, g = self._pole, self._gain
+        # impulse response of (2): h_0 = g, h_k = g (c - 1) c^(k-1): sum h^2 = 2 g^2 / (1 + c)
+        gv = math.sqrt(2.0 * g * g / (1.0 + c))
+        n = int(math.ceil(40.0 / max(-math.log(abs(c)), 1e-12))) + 2 if c != 0.0 else 4
+        k = np.arange(n)
+        hv = np.where(k == 0, g, g * (c - 1.0) * np.power(c, np.maximum(k - 1, 0)))
+        ha = np.convolve(hv, hv)[:n]
+        return gv * self._inv_dt, float(np.linalg.norm(ha)) * self._inv_dt2
+
+    def reset(self) -> None:
+        """Forget every sample seen so far."""
+        self._state[:] = 0.0
+        self._k = 0
+
+    def update(self, position: float) -> tuple[float, float]:
+        """Consume one position sample; return (velocity at ``t - tau``, acceleration at ``t - 2 tau``).
+
+        Raises
+        ------
+        ServoidError
+            If ``position`` is not finite (a NaN would poison the filter state forever).
+        """
+        x = float(position)
+        if not math.isfinite(x):
+            raise ServoidError(
+                f"position = {position!r} at sample {self._k}: must be finite; "
+                "remove or interpolate invalid samples before differentiating"
+            )
+        v, a = dirty_step(self._state, x, self._pole, self._gain)
+        self._k += 1
+        return v * self._inv_dt, a * self._inv_dt2
+
+
+class CentralDifference(Differentiator):
+    r"""Off-line central differences of the (optionally zero-phase low-passed) position.
+
+    Parameters
+    ----------
+    sample_time : float
+        Sample period in seconds.
+    lowpass_hz : float or None, optional
+        Cut-off (Hz) of a zero-phase Butterworth low-pass applied to the whole
+        record first; ``None`` (default): no filtering.
+    lowpass_order : int, optional
+        Butterworth order (default 4; applied forward and backward).
+
+    Notes
+    -----
+    Non-causal: only :meth:`run` works (it needs the whole record), and
+    :meth:`update` raises. :attr:`delay` is 0. The first and last sample of
+    :math:`\hat v` and the first and last two of :math:`\hat a` are NaN.
+    """
+
+    def __init__(self, *, sample_time: float, lowpass_hz: float | None = None, lowpass_order: int = 4):
+        self._sample_time = _positive_seconds("sample_time", sample_time)
+        nyquist = 0.5 / self._sample_time
+        if lowpass_hz is not None:
+            if (isinstance(lowpass_hz, bool) or not isinstance(lowpass_hz, (int, float))
+                    or not math.isfinite(lowpass_hz) or not 0.0 < lowpass_hz < nyquist):
+                raise ServoidError(f"lowpass_hz = {lowpass_hz!r}: give a cut-off in Hz between 0 and the "
+                                   f"Nyquist frequency {nyquist:g} Hz, or None for no filtering")
+            lowpass_hz = float(lowpass_hz)
+        if isinstance(lowpass_order, bool) or not isinstance(lowpass_order, int) or lowpass_order < 1:
+            raise ServoidError(f"lowpass_order = {lowpass_order!r}: give the Butterworth order as a whole "
+                               "number >= 1 (e.g. 4)")
+        self._lowpass_hz = lowpass_hz
+        self._order = int(lowpass_order)
+
+    def __repr__(self):
+        return (f"CentralDifference(sample_time={self._sample_time!r}, lowpass_hz={self._lowpass_hz!r}, "
+                f"lowpass_order={self._order!r})")
+
+    @property
+    def sample_time(self) -> float:
+        return self._sample_time
+
+    @property
+    def lowpass_hz(self) -> float | None:
+        return self._lowpass_hz
+
+    @property
+    def delay(self) -> float:
+        """0.0: zero-phase and centred."""
+        return 0.0
+
+    @property
+    def valid_after(self) -> int:
+        """2: the first two accelerations (one velocity) need one-sided differences and are NaN."""
+        return 2
+
+    def reset(self) -> None:
+        """Nothing to forget: the differentiator has no state."""
+
+    def update(self, position: float) -> tuple[float, float]:
+        """Not available: central differences need future samples.
+
+        Raises
+        ------
+        ServoidError
+            Always.
+        """
+        raise ServoidError(
+            "CentralDifference.update: central differences are off-line (non-causal, they need the "
+            "next samples and, with lowpass_hz, the whole record); call run(positions) on the whole "
+            "record, or use an on-line differentiator (JacobiDifferentiator, DirtyDerivative, "
+            "AlgebraicDifferentiator)"
+        )
+
+    def run(self, positions) -> tuple[np.ndarray, np.ndarray]:
+        """Differentiate a whole record (off-line).
+
+        Parameters
+        ----------
+        positions : array_like, shape (n,), n >= 5
+            Uniformly sampled positions.
+
+        Returns
+        -------
+        velocity, acceleration : ndarray, shape (n,)
+            NaN where one-sided differences would be needed.
+        """
+        try:
+            x = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ServoidError("positions: cannot be read as an array of numbers; pass a 1-D array") from None
+        if x.ndim != 1 or x.shape[0] < 5:
+            raise ServoidError(f"positions: has shape {x.shape}; pass a 1-D array of at least 5 samples")
+        if not np.all(np.isfinite(x)):
+            i = int(np.flatnonzero(~np.isfinite(x))[0])
+            raise ServoidError(f"positions: sample {i} is {x[i]!r}; remove or interpolate invalid samples "
+                               "before differentiating")
+        if self._lowpass_hz is not None:
+            x = zero_phase_lowpass(x, self._lowpass_hz, 1.0 / self._sample_time, self._order, form="sos")
+        v = central_difference(x, self._sample_time)
+        a = central_difference(v, self._sample_time)
+        v[[0, -1]] = np.nan
+        a[[0, 1, -2, -1]] = np.nan
+        return v, a

@@ -1,0 +1,148 @@
+"""Faults in the data (dropouts, spikes, frozen encoder, saturation, a parameter change),
+safeguards (bounds, divergence) and long runs: documented behaviour, counted in the result."""
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import example_raw
+
+import servoid
+from servoid.experiments.metrics import time_to_band
+from servoid.experiments.montecarlo import SweepSpec, run_sweep
+from servoid.io.config import parse_config
+from servoid.io.log import Log
+
+
+def _cfg(**sections):
+    raw = example_raw("servo-benchmark")
+    for k, v in sections.items():
+        raw.setdefault(k, {}).update(v)
+    return parse_config(raw)
+
+
+def _with_position(log, position):
+    cols = dict(log.columns)
+    cols["position"] = position
+    return Log(**cols, nan_columns=("position",))
+
+
+@pytest.fixture(scope="module")
+def clean():
+    cfg = _cfg()
+    log = servoid.simulate(cfg)
+    return cfg, log, servoid.identify(log, cfg)
+
+
+def test_dropouts_are_held_skipped_and_counted(clean):
+    cfg, log, ref = clean
+    rng = np.random.default_rng(7)
+    x = log.position.copy()
+    x[rng.choice(np.arange(1000, len(x)), 200, replace=False)] = np.nan
+    x[9000:9050] = np.nan                                  # a 50 ms burst
+    res = servoid.identify(_with_position(log, x), cfg)
+    f = res.settings["faults"]
+    assert f["dropouts"] == int(np.isnan(x).sum()) and f["skipped"] > 50   # the burst's window is skipped
+    assert np.all(np.isfinite(res.theta)) and np.max(np.abs(res.errors_percent)) < 3.0
+    assert any("dropouts" in w for w in res.warnings)
+
+
+def test_spikes_are_detected_and_treated_as_dropouts(clean):
+    cfg, log, ref = clean
+    x = log.position.copy()
+    x[[3000, 7000, 12000, 15000]] += 0.5
+    spiky = _with_position(log, x)
+    naive = servoid.identify(spiky, cfg)
+    guarded = servoid.identify(spiky, _cfg(faults={"spike": 0.05}))
+    assert guarded.settings["faults"]["spikes"] == 4
+    assert np.max(np.abs(guarded.errors_percent)) < np.max(np.abs(naive.errors_percent))
+    assert np.max(np.abs(guarded.errors_percent)) < 3.0
+
+
+def test_frozen_encoder_is_flagged_and_not_learnt_from(clean):
+    cfg, log, ref = clean
+    x = log.position.copy()
+    x[8000:10000] = x[8000]
+    res = servoid.identify(_with_position(log, x), _cfg(faults={"frozen_time": 0.05, "frozen_motion": 0.05}))
+    assert res.settings["faults"]["frozen"] > 1500
+    assert "rolled back" in res.settings["fault_events"][0]
+    assert np.max(np.abs(res.errors_percent)) < 3.0
+    clean_cfg = _cfg(faults={"frozen_time": 0.05, "frozen_motion": 0.05})
+    assert servoid.identify(log, clean_cfg).settings["faults"]["frozen"] == 0   # no false alarm
+
+
+def test_saturated_actuator_is_counted():
+    cfg = _cfg(controller={"saturation": 0.3}, faults={})
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg)
+    assert res.settings["faults"]["saturated"] == int(np.sum(np.abs(log.input) >= 0.3 * (1 - 1e-12))) > 0
+
+
+def test_inertia_doubling_mid_run_reconverges_after_a_covariance_reset():
+    """b halves at 20 s (the load's inertia doubles).  RLS's long memory never re-converges in 20 s
+    without the reset; with the residual monitor it resets once and re-converges within a few seconds."""
+    new = np.array([0.35, 43.5, 13.2, 0.5])
+    sim = {"duration": 40.0, "change_time": 20.0, "change_theta": list(new)}
+    log = servoid.simulate(_cfg(simulation=sim))
+    plain = servoid.identify(log, _cfg(simulation=sim), "rls")
+    reset = servoid.identify(log, _cfg(simulation=sim, faults={"change_ratio": 10.0}), "rls")
+    k = 20000
+    t_plain = time_to_band(plain.t[k:], plain.history.theta[k:], new) - 20.0
+    t_reset = time_to_band(reset.t[k:], reset.history.theta[k:], new) - 20.0
+    assert reset.settings["faults"]["resets"] == 1
+    assert "covariance reset at t = 20." in reset.settings["fault_events"][0]
+    assert np.all(np.isnan(t_plain) | (t_plain > 15.0))
+    assert np.all(t_reset < 5.0), t_reset
+
+
+def test_no_false_reset_without_a_change():
+    cfg = _cfg(simulation={"duration": 30.0}, faults={"change_ratio": 10.0})
+    res = servoid.identify(servoid.simulate(cfg), cfg, "rls")
+    assert res.settings["faults"]["resets"] == 0
+
+
+def test_bounds_project_the_estimates():
+    cfg = _cfg(simulation={"duration": 5.0}, faults={"bounds": {"a": [0.2, 0.5], "beta": [0.0, 1.0]}})
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    th = res.history.theta[400:]                    # after the differentiator's warm-up (355 samples)
+    assert th[:, 0].min() >= 0.2 and th[:, 0].max() <= 0.5 and th[:, 3].min() >= 0.0
+    assert res.settings["faults"]["projected"] > 0
+
+
+def test_diverging_estimates_stop_with_a_reason():
+    cfg = _cfg(simulation={"duration": 3.0}, faults={"diverge": 0.5})
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    assert any("diverged" in w for w in res.warnings)
+
+
+def test_on_nan_option_reads_dropouts_from_a_csv(tmp_path, clean):
+    cfg, log, _ = clean
+    p = tmp_path / "log.csv"
+    x = log.position.copy()
+    x[5000] = np.nan
+    _with_position(log, x).to_csv(p)
+    with pytest.raises(servoid.LogError, match="row 5000"):
+        servoid.io.read_log(p)
+    got = servoid.io.read_log(p, servoid.io.LogOptions(on_nan="skip"))
+    assert got.dropouts == 1
+
+
+def _soak(duration):
+    raw = copy.deepcopy(example_raw("servo-benchmark"))
+    raw["simulation"]["duration"] = duration
+    spec = SweepSpec(raw, trials=1, seed=0, noise_std=(1e-4,), every=100000)
+    r = run_sweep(spec, cores=1, progress=None).trials[0]
+    assert r.status == 0 and np.all(np.isfinite(r.theta))
+    return r
+
+
+def test_soak_reduced():
+    """10^6 samples of closed-loop identification (the fused kernel): no NaN, no failure."""
+    r = _soak(1000.0)
+    assert np.max(np.abs(r.theta / r.theta_true - 1)) < 0.05
+
+
+@pytest.mark.slow
+def test_soak_ten_million_samples():
+    r = _soak(10000.0)
+    assert np.max(np.abs(r.theta / r.theta_true - 1)) < 0.05

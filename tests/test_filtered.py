@@ -1,0 +1,217 @@
+"""The derivative-free variant of the proposed identifier (servoid.estimators.filtered)."""
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.errors import ConfigError
+from servoid.estimators.filtered import FilteredConfig, FilteredProposedIdentifier, foh_matrices
+from servoid.estimators.information import forgetting_constants
+from servoid.io.config import parse_config
+
+
+def _ideal(name, duration=None):
+    """An example with an ideal sensor (raw["sensor"] = {"seed": 1}), optionally shortened."""
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path(name)).raw)
+    raw["sensor"] = {"seed": 1}
+    if duration is not None:
+        raw["simulation"]["duration"] = duration
+    return parse_config(raw), raw
+
+
+def _gains(raw, **over):
+    """The example's published-method weights and covariance, with the variant's defaults otherwise."""
+    g = {k: raw["identifier"]["proposed"][k] for k in ("mu1", "mu2", "mu3", "lam", "T", "P0")}
+    g.update(over)
+    return FilteredConfig(**g)
+
+
+def _estimator(cfg, h, fcfg):
+    return FilteredProposedIdentifier(cfg.plant.phi, h, fcfg, cfg.theta0(), controller=cfg.controller)
+
+
+def _run(est, log, **kw):
+    nan = np.full(len(log), np.nan)
+    return est.run(log.position, nan, nan, log.input, log.reference, log.reference_velocity, **kw)
+
+
+@pytest.mark.parametrize("name", ["servo-benchmark", "mass-spring-coulomb", "duffing"])
+def test_noise_free_recovery_within_one_percent(name):
+    """Ideal sensor, estimates 50 % off, the example's weights, no derivatives at all: < 1 % at 20 s."""
+    cfg, raw = _ideal(name)
+    log = servoid.simulate(cfg)
+    hist = _run(_estimator(cfg, log.sample_time, _gains(raw)), log)
+    truth = np.array(cfg.plant.theta)
+    err = 100 * (hist.theta[-1] - truth) / truth
+    assert not hist.diverged
+    assert hist.active[0], "identification starts at the first sample (no differentiator warm-up)"
+    assert np.max(np.abs(err)) < 1.0, err
+
+
+def test_run_is_exactly_a_loop_of_update_and_ignores_derivatives():
+    cfg, raw = _ideal("servo-benchmark", duration=2.0)
+    log = servoid.simulate(cfg)
+    est = _estimator(cfg, log.sample_time, _gains(raw))
+    hist = _run(est, log)
+    est.reset()
+    rows = [est.update(log.position[k], math.nan, math.nan, log.input[k], log.reference[k],
+                       log.reference_velocity[k]).copy() for k in range(len(log))]
+    np.testing.assert_array_equal(hist.theta, np.array(rows))
+    # the plant's velocity and acceleration, when given, change nothing
+    other = est.run(log.position, log.true_velocity, log.true_acceleration, log.input, log.reference,
+                    log.reference_velocity)
+    np.testing.assert_array_equal(other.theta, hist.theta)
+
+
+def test_warmup_holds_the_estimates():
+    cfg, raw = _ideal("servo-benchmark", duration=1.0)
+    log = servoid.simulate(cfg)
+    hist = _run(_estimator(cfg, log.sample_time, _gains(raw, warmup=0.25)), log)
+    first = int(np.argmax(hist.active))
+    assert first == 250
+    np.testing.assert_array_equal(hist.theta[:first], np.tile(cfg.theta0(), (first, 1)))
+
+
+# -- a readable numpy twin of the kernel, for the servo benchmark's regressor ------------------------
+
+def _twin_phi(x, v, u):
+    # phi = [-velocity, input, -sin(position), 1]
+    return np.array([-v, u, -np.sin(x), 1.0])
+
+
+def _twin_foh(r1, r2, h):
+    """Closed forms of (F5): Ad = e^{Ah}, G0 = A^-1 (Ad - I) B, G1 = h G0 - (h A^-1 Ad - A^-2 (Ad - I)) B."""
+    A = np.array([[0.0, 1.0], [-r2, -r1]])
+    B = np.array([0.0, r2])
+    lam, V = np.linalg.eig(A)
+    Ad = np.real(V @ np.diag(np.exp(lam * h)) @ np.linalg.inv(V))
+    Ai = np.linalg.inv(A)
+    G0 = Ai @ (Ad - np.eye(2)) @ B
+    G1 = h * G0 - (h * Ai @ Ad - Ai @ Ai @ (Ad - np.eye(2))) @ B
+    return Ad, G0 - G1 / h, G1 / h
+
+
+def _twin(log, fc, theta0, kp, kd, h, substeps=4):
+    """The derivative-free identifier, written out with numpy (F1)-(F6), (6), (29), (51)/(22)."""
+    Ad, B0, B1 = _twin_foh(fc.r1, fc.r2, h)
+    d, c = forgetting_constants(fc.lam, fc.T, h)
+    p = len(theta0)
+    X = np.eye(p) / fc.P0
+    theta = np.array(theta0, float)
+    F = X @ theta
+    w1, w2 = log.position[0], 0.0
+    z_e = np.array([0.0, 0.0])                   # (H[eps1], s H[eps1]), eps1(0) = 0
+    z_x = np.array([log.position[0], 0.0])       # (H[x], s H[x]) at rest at x(0)
+    z_p = np.zeros((p, 2))                       # (H[phi2_i], s H[phi2_i]) from zero
+    eps_prev, x_prev = 0.0, log.position[0]
+    out = []
+    for k in range(len(log)):
+        x, r, rv = log.position[k], log.reference[k], log.reference_velocity[k]
+        eps1 = x - w1
+        if k > 0:
+            z_e = Ad @ z_e + B0 * eps_prev + B1 * eps1
+            z_x = Ad @ z_x + B0 * x_prev + B1 * x
+        eps_prev, x_prev = eps1, x
+        u_e = kp * (r - w1) + kd * (rv - w2)
+        phi_left = _twin_phi(w1, w2, u_e)
+        phi_f = z_p[:, 0].copy()
+        s2e = fc.r2 * (eps1 - z_e[0]) - fc.r1 * z_e[1]
+        e_f = fc.mu1 * z_e[0] + fc.mu2 * z_e[1] + fc.mu3 * s2e
+        if fc.form == "augmented":
+            y = fc.r2 * (x - z_x[0]) - fc.r1 * z_x[1] + (fc.mu1 * z_e[0] + fc.mu2 * z_e[1]) / fc.mu3
+        else:
+            y = theta @ phi_f + e_f / fc.mu3
+        X = d * X + c * np.outer(phi_f, phi_f)
+        F = d * F + c * phi_f * y
+        theta = np.linalg.solve(X, F)
+        dt = h / substeps
+
+        def f(s):
+            return np.array([s[1], theta @ _twin_phi(s[0], s[1], u_e)])
+
+        s = np.array([w1, w2])
+        for _ in range(substeps):
+            k1 = f(s)
+            k2 = f(s + 0.5 * dt * k1)
+            k3 = f(s + 0.5 * dt * k2)
+            k4 = f(s + dt * k3)
+            s = s + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        w1, w2 = s
+        phi_right = _twin_phi(w1, w2, u_e)
+        z_p = z_p @ Ad.T + np.outer(phi_left, B0) + np.outer(phi_right, B1)
+        out.append(theta.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("form", ["augmented", "error"])
+def test_kernel_matches_a_numpy_twin(form):
+    cfg, raw = _ideal("servo-benchmark", duration=0.5)
+    log = servoid.simulate(cfg)
+    fc = _gains(raw, form=form)
+    hist = _run(_estimator(cfg, log.sample_time, fc), log)
+    ref = _twin(log, fc, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, log.sample_time)
+    rel = np.max(np.abs(hist.theta - ref) / np.abs(ref))
+    assert rel < 1e-12, rel
+
+
+def test_foh_matrices_match_the_closed_forms():
+    Ad, Bd = foh_matrices(112.0, 6400.0, 1e-3)
+    Ad2, B0, B1 = _twin_foh(112.0, 6400.0, 1e-3)
+    np.testing.assert_allclose(Ad, Ad2, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Bd, np.column_stack([B0, B1]), rtol=1e-10, atol=1e-14)
+    # a constant input held: B0 + B1 is the zero-order-hold column; the DC gain of H is 1
+    np.testing.assert_allclose(np.linalg.solve(np.eye(2) - Ad, Bd.sum(axis=1)), [1.0, 0.0], atol=1e-12)
+
+
+def test_the_filtered_regression_is_exact_at_the_true_parameters():
+    """(F6): with theta_hat = theta (held) the augmented target equals theta . phi_f up to the
+    first-order-hold interpolation of the positions (a few 1e-4 of the target)."""
+    cfg, raw = _ideal("servo-benchmark", duration=5.0)
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    fc = FilteredConfig(mu1=0.02 * 87.0, mu2=0.02 * 9.05, mu3=0.02, lam=1.0, P0=1e-14, r1=28.0, r2=400.0)
+    est = FilteredProposedIdentifier(cfg.plant.phi, log.sample_time, fc, truth, controller=cfg.controller)
+    hist = _run(est, log, diagnostics=True)
+    theta_before = np.vstack([truth, hist.theta[:-1]])
+    phi_f = hist.extras["phi"]
+    y_aug = np.sum(theta_before * phi_f, axis=1) + hist.extras["e_f"] / fc.mu3 + hist.extras["swap"]
+    resid = y_aug - phi_f @ truth
+    assert np.max(np.abs(hist.extras["eps1"])) < 1e-10
+    assert np.max(np.abs(resid)) < 1e-3 * np.sqrt(np.mean(y_aug ** 2))
+
+
+def test_information_matrix_stays_positive_definite():
+    cfg, raw = _ideal("servo-benchmark", duration=5.0)
+    log = servoid.simulate(cfg)
+    est = _estimator(cfg, log.sample_time, _gains(raw))
+    hist = _run(est, log, diagnostics=True)
+    assert np.all(hist.info_min[hist.active] > 0)
+    np.testing.assert_array_equal(est.info.X, est.info.X.T)
+    np.linalg.cholesky(est.info.X)
+
+
+@pytest.mark.parametrize("bad, key", [
+    ({"mu1": -1.0}, "mu1"), ({"mu2": float("nan")}, "mu2"), ({"mu3": 0.0}, "mu3"), ({"lam": 1.5}, "lam"),
+    ({"T": 0.0}, "T"), ({"P0": -1.0}, "P0"), ({"r1": 0.0}, "r1"), ({"r2": -400.0}, "r2"),
+    ({"substeps": 0}, "substeps"), ({"warmup": -0.1}, "warmup"), ({"form": "exact"}, "form"),
+    ({"mu3": "x"}, "mu3"),
+])
+def test_bad_gains_raise_config_error(bad, key):
+    with pytest.raises(ConfigError) as info:
+        FilteredConfig(**bad)
+    assert info.value.key == f"identifier.proposed-filtered.{key}"
+
+
+def test_bad_estimator_arguments_raise_config_error():
+    cfg, _ = _ideal("servo-benchmark", duration=0.1)
+    with pytest.raises(ConfigError, match="proposed-filtered.r2"):
+        _estimator(cfg, 1e-2, FilteredConfig(r2=6400.0))            # sqrt(r2) h = 0.8
+    with pytest.raises(ConfigError, match="proposed-filtered.P0"):
+        _estimator(cfg, 1e-3, FilteredConfig(P0=[1.0, 2.0]))        # 4 parameters
+    with pytest.raises(ConfigError, match="theta0"):
+        FilteredProposedIdentifier(cfg.plant.phi, 1e-3, FilteredConfig(), [1.0], controller=cfg.controller)
+    with pytest.raises(ConfigError):
+        FilteredProposedIdentifier(cfg.plant.phi, 1e-3, {"mu1": 1.0}, cfg.theta0(), controller=cfg.controller)
