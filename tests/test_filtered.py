@@ -83,14 +83,19 @@ def _twin_phi(x, v, u):
 
 
 def _twin_foh(r1, r2, h):
-    """Closed forms of (F5): Ad = e^{Ah}, G0 = A^-1 (Ad - I) B, G1 = h G0 - (h A^-1 Ad - A^-2 (Ad - I)) B."""
+    """(F5) on the eigenvalues of A: Ad = e^{Ah}, G0 = int_0^h e^{As} ds B, G1 = int_0^h e^{A(h-s)} B s ds."""
     A = np.array([[0.0, 1.0], [-r2, -r1]])
     B = np.array([0.0, r2])
-    lam, V = np.linalg.eig(A)
-    Ad = np.real(V @ np.diag(np.exp(lam * h)) @ np.linalg.inv(V))
-    Ai = np.linalg.inv(A)
-    G0 = Ai @ (Ad - np.eye(2)) @ B
-    G1 = h * G0 - (h * Ai @ Ad - Ai @ Ai @ (Ad - np.eye(2))) @ B
+    lam, V = np.linalg.eig(A.astype(complex))
+    Vi = np.linalg.inv(V)
+    e1 = np.expm1(lam * h)
+
+    def on(f):
+        return np.real(V @ np.diag(f) @ Vi)
+
+    Ad = on(e1 + 1.0)
+    G0 = on(e1 / lam) @ B
+    G1 = on((e1 - lam * h) / lam ** 2) @ B
     return Ad, G0 - G1 / h, G1 / h
 
 
@@ -148,12 +153,14 @@ def _twin(log, fc, theta0, kp, kd, h, substeps=4):
 
 @pytest.mark.parametrize("form", ["augmented", "error"])
 def test_kernel_matches_a_numpy_twin(form):
-    cfg, raw = _ideal("servo-benchmark", duration=0.5)
+    """200 samples: the estimates move by orders of magnitude there, the worst case for rounding."""
+    cfg, raw = _ideal("servo-benchmark", duration=0.2)
     log = servoid.simulate(cfg)
     fc = _gains(raw, form=form)
     hist = _run(_estimator(cfg, log.sample_time, fc), log)
     ref = _twin(log, fc, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, log.sample_time)
-    rel = np.max(np.abs(hist.theta - ref) / np.abs(ref))
+    # normwise per sample (a component crossing zero has no relative error of its own)
+    rel = np.max(np.max(np.abs(hist.theta - ref), axis=1) / np.max(np.abs(ref), axis=1))
     assert rel < 1e-12, rel
 
 

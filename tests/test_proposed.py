@@ -112,3 +112,23 @@ def test_json_result_is_keyed_by_parameter_names():
     d = servoid.identify(servoid.simulate(cfg), cfg).to_dict()
     assert d["method"] == "proposed" and list(d["parameters"]) == ["d", "k", "k3", "g"]
     assert set(d["true"]) == set(d["parameters"])
+
+
+def test_delay_consistent_comparison_removes_the_bias_of_a_delayed_derivative_source():
+    """Feed derivatives that refer to t - D h: comparing at that instant (delay lines) recovers
+    theta as well as the undelayed source; comparing at t (the published form) is biased.
+    (Measured: D = 1, 5, 20, 50 ms give 0.00, 0.02, 0.93, 98 % with the delay lines against 0.98, 4.7,
+    17, 35 % without: beyond about 20 ms the adaptation loop itself, closed through the
+    estimation system's state errors, is delayed too much.)"""
+    cfg = config_from("servo-benchmark", sensor=IDEAL, **{"identifier.differentiator": EXACT})
+    log = servoid.simulate(cfg)
+    D = 5                                                     # 5 ms
+    v = np.r_[np.full(D, np.nan), log.true_velocity[:-D]]
+    a = np.r_[np.full(D, np.nan), log.true_acceleration[:-D]]
+    errs = {}
+    for delay in (0, D):
+        est = ProposedIdentifier(cfg.plant.phi, log.sample_time, ProposedConfig(**cfg.identifier.gains["proposed"]),
+                                 cfg.theta0(), controller=cfg.controller, delay_samples=delay)
+        hist = est.run(log.position, v, a, log.input, log.reference, log.reference_velocity)
+        errs[delay] = np.max(np.abs(100 * (hist.theta[-1] / np.array(cfg.plant.theta) - 1)))
+    assert errs[D] < 0.1 and errs[0] > 2.0, errs

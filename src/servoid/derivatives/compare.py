@@ -64,8 +64,12 @@ BENCHMARK_SPECS = (
     [{"kind": "algebraic", "window": w} for w in (0.2, 0.4, 0.7)]
     + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 0} for w in (0.05, 0.1, 0.2, 0.3)]
     + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 1} for w in (0.05, 0.1, 0.2, 0.3)]
-    + [{"kind": "jacobi", "window": w, "alpha": 4, "beta": 4, "N": 1} for w in (0.1, 0.2, 0.3)]
+    + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 2} for w in (0.2, 0.4)]
+    + [{"kind": "jacobi", "window": w, "alpha": 4, "beta": 4, "N": 1} for w in (0.2, 0.3)]
     + [{"kind": "jacobi", "window": w, "alpha": 2, "beta": 2, "N": 1, "delay": "zero"} for w in (0.1, 0.2)]
+    + [{"kind": "jacobi", "window": 0.25, "alpha": 1.5, "beta": 1.5, "N": 2, "delay": "zero"},
+       {"kind": "jacobi", "window": 0.4, "alpha": 2, "beta": 4, "N": 2, "delay": "zero"},
+       {"kind": "jacobi", "window": 0.4, "alpha": 1.5, "beta": 1.5, "N": 3, "delay": "zero"}]
     + [{"kind": "dirty", "tau": tau} for tau in (0.005, 0.01, 0.02, 0.05)]
     + [{"kind": "central", "lowpass_hz": f} for f in (None, 10.0, 30.0)]
 )

@@ -134,14 +134,20 @@ SKIPPED, UPDATED, INFO_FAILED, DIVERGED = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg,
+def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg, dbuf,
                   position, velocity, acceleration, input, reference, reference_velocity):
     """One sample of the proposed identifier (6), (29), (48)-(51); returns ``(status, e)``.
 
-    ``ws = (w1, w2, u_e, eps1, eps2, diverged)``, ``cmem`` the estimation system's
+    ``ws = (w1, w2, u_e, eps1, eps2, diverged, k)``, ``cmem`` the estimation system's
     controller memory, ``pcfg = (mu1, mu2, mu3, d, c, h, substeps, plant_regressor,
-    diverge_limit)``, ``ccfg`` the controller (see ``servoid.control.kernels``).  With
+    diverge_limit, D)``, ``ccfg`` the controller (see ``servoid.control.kernels``).  With
     ``plant_regressor = 1`` the update uses ``phi1 = phi(x, xi2, u)`` (the RMC reconstruction).
+
+    Delay-consistent comparison: when the derivative source refers to ``t - D h`` (a
+    delayed differentiator), the plant's position and input and the estimation system's
+    ``w1, w2, w2', phi2`` pass through the delay line ``dbuf`` (``D + 1`` rows of
+    ``(x, u, w1, w2, w2', phi2)``) and are compared at that same instant; ``D = 0`` is the
+    published, undelayed comparison.
     """
     if ws[5] != 0.0:
         return SKIPPED, math.nan
@@ -150,6 +156,7 @@ def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, p
         ws[1] = 0.0
     w1, w2 = ws[0], ws[1]
     h = pcfg[5]
+    p = theta.shape[0]
     # (29): the estimation system's own PD controller
     u_e = pd_output(ccfg, cmem, w1, w2, reference, reference_velocity, 0.0, h)
     ws[2] = u_e
@@ -157,28 +164,41 @@ def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, p
     evaluate_regressor(codes, params, w1, w2, u_e, phi)
     # (6): w2' = theta_hat . phi2
     w2dot = 0.0
-    for i in range(theta.shape[0]):
+    for i in range(p):
         w2dot += theta[i] * phi[i]
+    # delay line: the comparison happens at t - D h
+    D = int(pcfg[9])
+    k = int(ws[6])
+    ws[6] = k + 1
+    slot = k % (D + 1)
+    dbuf[slot, 0], dbuf[slot, 1], dbuf[slot, 2], dbuf[slot, 3], dbuf[slot, 4] = position, input, w1, w2, w2dot
+    for i in range(p):
+        dbuf[slot, 5 + i] = phi[i]
+    old = (k - D) % (D + 1)
     status = SKIPPED
     e = math.nan
     ws[3] = math.nan
     ws[4] = math.nan
-    if not (math.isnan(velocity) or math.isnan(acceleration)):
+    if k >= D and not (math.isnan(velocity) or math.isnan(acceleration)):
         mu1, mu2, mu3 = pcfg[0], pcfg[1], pcfg[2]
-        # (9): eps = plant - estimation system
-        eps1 = position - w1
-        eps2 = velocity - w2
+        xd, ud, w1d, w2d, w2dotd = dbuf[old, 0], dbuf[old, 1], dbuf[old, 2], dbuf[old, 3], dbuf[old, 4]
+        for i in range(p):
+            S[0, i] = dbuf[old, 5 + i]
+        # (9): eps = plant - estimation system (at the derivative source's instant)
+        eps1 = xd - w1d
+        eps2 = velocity - w2d
         ws[3] = eps1
         ws[4] = eps2
         # (49): e = mu1 eps1 + mu2 eps2 + mu3 (xi2' - w2')
-        e = mu1 * eps1 + mu2 * eps2 + mu3 * (acceleration - w2dot)
+        e = mu1 * eps1 + mu2 * eps2 + mu3 * (acceleration - w2dotd)
         # (48)/(21): exact hold step, target y = w2' + e / mu3
-        y = w2dot + e / mu3
+        y = w2dotd + e / mu3
         if pcfg[7] != 0.0:
-            evaluate_regressor(codes, params, position, velocity, input, phi1)
-            r = information_step(X, F, theta, phi1, y, pcfg[3], pcfg[4], S, L)
+            evaluate_regressor(codes, params, xd, velocity, ud, phi1)
         else:
-            r = information_step(X, F, theta, phi, y, pcfg[3], pcfg[4], S, L)
+            for i in range(p):
+                phi1[i] = S[0, i]
+        r = information_step(X, F, theta, phi1, y, pcfg[3], pcfg[4], S, L)
         status = INFO_FAILED if math.isnan(r) else UPDATED
     # (6): advance the estimation system over the sample, u_e held
     w1n, w2n = rk4_hold(theta, codes, params, w1, w2, u_e, h, int(pcfg[6]), work)

@@ -109,6 +109,10 @@ class ProposedIdentifier(OnlineEstimator):
         Initial estimates.
     controller : PDConfig
         The plant's controller; the estimation system gets its own copy (29).
+    delay_samples : int
+        Delay of the derivative source in samples: the plant and the estimation system are
+        compared at ``t - delay_samples h`` (delay lines), so a smoother, delayed
+        differentiator costs latency but no bias.  0 (default) is the published form.
     initial_state : (float, float) or None
         ``(w1(0), w2(0))``; None starts at the first measured position at rest.
     """
@@ -119,7 +123,7 @@ class ProposedIdentifier(OnlineEstimator):
     diagnostic_fields = ("eps1", "eps2", "u_e")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: ProposedConfig, theta0, *,
-                 controller: PDConfig, initial_state=None):
+                 controller: PDConfig, initial_state=None, delay_samples: int = 0):
         self.regressor = regressor
         self.codes, self.params = regressor.codes, regressor.params
         self.config = config
@@ -127,6 +131,10 @@ class ProposedIdentifier(OnlineEstimator):
         if len(theta0) != regressor.size:
             raise ConfigError("identifier.theta0", list(theta0), f"give {regressor.size} initial estimates")
         self.controller = controller
+        if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) or delay_samples < 0:
+            raise ConfigError("identifier.differentiator", delay_samples, "the derivative delay must be a whole number "
+                                                                          "of samples >= 0")
+        self.delay_samples = int(delay_samples)
         self._ccfg = controller.kernel_array()
         self.initial_state = initial_state
         self.info = InformationForm(covariance0(config.P0, regressor.size), config.lam, config.T, self.h,
@@ -134,13 +142,15 @@ class ProposedIdentifier(OnlineEstimator):
         self._work = np.empty(regressor.size)
         self._phi1 = np.empty(regressor.size)
         self._pcfg = np.array([config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
-                               float(config.substeps), float(self._use_plant_regressor), _DIVERGED])
+                               float(config.substeps), float(self._use_plant_regressor), _DIVERGED,
+                               float(delay_samples)])
         super().__init__(theta0)
 
     def _reset(self) -> None:
         self.info.reset(self.theta0)
         self.cmem = np.full(2, np.nan)
-        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0])
+        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
+        self.dbuf = np.zeros((self.delay_samples + 1, 5 + self.p))
         if self.initial_state is not None:
             self.ws[0], self.ws[1] = map(float, self.initial_state)
 
@@ -154,8 +164,8 @@ class ProposedIdentifier(OnlineEstimator):
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
         status, e = proposed_step(self.ws, self.cmem, info.X, info.F, self.theta, self.phi, self._phi1, info.S, info.L,
-                                  self._work, self.codes, self.params, self._pcfg, self._ccfg, position, velocity,
-                                  acceleration, input, reference, reference_velocity)
+                                  self._work, self.codes, self.params, self._pcfg, self._ccfg, self.dbuf, position,
+                                  velocity, acceleration, input, reference, reference_velocity)
         if status == INFO_FAILED:
             info.fail(self.phi)
         if status == DIVERGED:
@@ -199,8 +209,10 @@ class RMCReconstruction(ProposedIdentifier):
     label = "RMC (reconstruction)"
     _use_plant_regressor = True
 
-    def __init__(self, regressor, sample_time, config: RMCConfig, theta0, *, controller, initial_state=None):
+    def __init__(self, regressor, sample_time, config: RMCConfig, theta0, *, controller, initial_state=None,
+                 delay_samples: int = 0):
         inner = ProposedConfig(mu1=config.mu1, mu2=config.mu2, mu3=config.mu3, lam=1.0, T=1.0,
                                P0=config.lam, substeps=config.substeps)
-        super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state)
+        super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state,
+                         delay_samples=delay_samples)
         self.rmc_config = config

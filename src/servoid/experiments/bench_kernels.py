@@ -32,7 +32,8 @@ def loop_gradient(Phi, Y, theta, gain, rho, step):
 def loop_proposed(x, v, a, u, r, rv, codes, params, pcfg, ccfg, theta, X, F):
     """The whole proposed identifier (estimation system, its PD, update) over a record."""
     p = theta.shape[0]
-    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0])
+    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
+    dbuf = np.zeros((int(pcfg[9]) + 1, 5 + p))
     cmem = np.full(2, np.nan)
     phi = np.zeros(p)
     phi1 = np.zeros(p)
@@ -40,6 +41,6 @@ def loop_proposed(x, v, a, u, r, rv, codes, params, pcfg, ccfg, theta, X, F):
     L = np.zeros((p, p))
     work = np.empty(p)
     for k in range(x.shape[0]):
-        proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg,
+        proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg, dbuf,
                       x[k], v[k], a[k], u[k], r[k], rv[k])
     return theta

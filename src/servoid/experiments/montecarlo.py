@@ -95,7 +95,7 @@ def _prepared(cfg: Config):
     freq = np.array(getattr(ref, "frequencies", ()), dtype=float)
     offset = float(getattr(ref, "offset", getattr(ref, "value_", 0.0)))
     ccfg = cfg.controller.kernel_array()
-    pcfg = np.array([pc.mu1, pc.mu2, pc.mu3, d, c, h, float(pc.substeps), 0.0, _DIVERGED])
+    pcfg = np.array([pc.mu1, pc.mu2, pc.mu3, d, c, h, float(pc.substeps), 0.0, _DIVERGED, 0.0])
     return dict(codes=cfg.plant.phi.codes, params=cfg.plant.phi.params, x0=cfg.plant.initial_state[0],
                 v0=cfg.plant.initial_state[1], h=h, n=cfg.simulation.samples, substeps=cfg.simulation.substeps,
                 ccfg=ccfg, step=cfg.sensor.step, noise_std=cfg.sensor.noise_std, amp=amp, freq=freq, offset=offset,

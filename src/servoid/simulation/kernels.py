@@ -87,7 +87,8 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
     age = np.full(2, -1, dtype=np.int64)
     inv_dt, inv_dt2 = 1.0 / h, 1.0 / (h * h)
     # identifier state
-    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0])
+    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
+    dbuf = np.zeros((int(pcfg[9]) + 1, 5 + p))
     cmem = np.full(2, np.nan)
     th = theta0.copy()
     X = X0.copy()
@@ -108,7 +109,7 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
         # (53)-(56): velocity and acceleration from the measured position
         vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
-        st, e = proposed_step(ws, cmem, X, F, th, phi, phi1, S, L, work_e, codes, params, pcfg, ccfg,
+        st, e = proposed_step(ws, cmem, X, F, th, phi, phi1, S, L, work_e, codes, params, pcfg, ccfg, dbuf,
                               y, vs * inv_dt, acs * inv_dt2, u, r, rv)
         if st == INFO_FAILED:
             status = 2
