@@ -8,6 +8,7 @@
     servoid validate LOG -c CONFIG --parameters RESULT.json [--plot OUT.png]
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
+    servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (``servoid examples``).
@@ -18,6 +19,7 @@ with exit status 2.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 import time
@@ -179,6 +181,30 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_tune(args) -> int:
+    import tomli_w
+
+    from .experiments.tuning import tune
+
+    cfg = _config(args.config or args.example)
+    _check_new(args.output, args.force)
+    log = read_log(_log_path(args, cfg), cfg.log)
+    res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores)
+    print(res.table.to_text())
+    print(res.table.note)
+    b = res.best
+    print(f"best: window {b['window']:g} s, m1 = {b['m1']:g}, m2 = {b['m2']:g}, P0 = {b['P0']:g} "
+          f"(worst error on twins {b['score']:.3g} %)")
+    if args.output:
+        raw = copy.deepcopy(res.raw)
+        if cfg.log.path:
+            raw.setdefault("log", {})["path"] = str(Path(cfg.log.path).resolve())
+        text = "# written by servoid tune from " + str(cfg.source) + "\n" + tomli_w.dumps(raw)
+        atomic_write_text(args.output, text)
+        print(f"wrote {args.output}")
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -253,6 +279,19 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
     p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("tune", help="choose the differentiator window and the gains on simulated twins of a log")
+    p.add_argument("log", nargs="?", default=None, help="the log (default: the config's [log] path)")
+    cfg_group = p.add_mutually_exclusive_group(required=True)
+    cfg_group.add_argument("-c", "--config", help="config file or example name")
+    cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
+    p.add_argument("--budget", type=int, default=24, help="number of candidates (default 24)")
+    p.add_argument("--twins", type=int, default=2, help="twins per candidate (sensor noise seeds, default 2)")
+    p.add_argument("--method", default="proposed", choices=("proposed", "matched"))
+    p.add_argument("--cores", type=int, default=None)
+    p.add_argument("-o", "--output", default=None, help="write the tuned config (TOML)")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

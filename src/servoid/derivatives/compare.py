@@ -33,7 +33,6 @@ from servoid.derivatives.base import Differentiator
 from servoid.derivatives.jacobi import JacobiDifferentiator
 from servoid.derivatives.simple import CentralDifference, DirtyDerivative
 from servoid.errors import ServoidError
-from servoid.experiments.tables import Table
 
 __all__ = [
     "compare_differentiators",
@@ -120,7 +119,7 @@ def _rel(e, scale):
 
 
 def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: float = 0.0,
-                            key: str = "differentiators", title: str | None = None) -> Table:
+                            key: str = "differentiators", title: str | None = None):
     """Errors of every differentiator in ``specs`` on the same log.
 
     Parameters
@@ -140,11 +139,14 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
 
     Returns
     -------
-    Table
+    servoid.experiments.tables.Table
         One row per spec: label, delays of v and a (ms), then for v and a the
         RMS and max error at the same instant and at the delayed instant,
         in percent of the RMS of the true signal.
     """
+    # imported here: servoid.experiments imports the identification, which imports servoid.derivatives
+    from servoid.experiments.tables import Table
+
     missing = [n for n in ("position", "true_velocity", "true_acceleration", "sample_time")
                if getattr(log, n, None) is None]
     if missing:
@@ -201,7 +203,7 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
                  columns, rows, note)
 
 
-def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5) -> Table:
+def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5):
     """The study of ``docs/differentiators.md`` on the ``servo-benchmark`` example (20 s, 1 kHz, 2000 ppr)."""
     import servoid
 

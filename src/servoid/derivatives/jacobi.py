@@ -389,9 +389,11 @@ class JacobiDifferentiator(Differentiator):
     >>> import numpy as np
     >>> d = JacobiDifferentiator(window=0.05, sample_time=1e-3, alpha=2, beta=2, N=1)
     >>> t = np.arange(200) * 1e-3
-    >>> v, a = d.run(t**4)
+    >>> d.exactness                 # v exact for cubics, a for quartics, at t - delay
+    (3, 4)
+    >>> v, a = d.run(t**3)
     >>> tk = t[-1] - d.delay
-    >>> bool(abs(v[-1] - 4 * tk**3) < 1e-9 and abs(a[-1] - 12 * tk**2) < 1e-6)
+    >>> bool(abs(v[-1] - 3 * tk**2) < 1e-9 and abs(a[-1] - 6 * tk) < 1e-9)
     True
     """
 

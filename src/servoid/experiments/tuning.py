@@ -1,0 +1,150 @@
+"""``servoid tune``: choose the differentiator window and the identifier's gains on twins.
+
+1. A first estimate from the log: the off-line batch LS (``[identifier.batch-ls]``).
+2. Twins: the first estimate simulated in the configured loop (controller, saturation,
+   velocity source, sensor resolution and noise), driven by the log's own reference (and
+   its additive command), from the log's first position.  Their truth is known.
+3. Candidates (``budget`` of them, a deterministic grid): differentiator window, output-error
+   weights ``mu1/mu3 = m1 b0 kp``, ``mu2/mu3 = m2 (a0 + b0 kd)`` from ``theta0`` (the rule of
+   ``docs/tuning.md``), and ``P0``; each identifies every twin from ``theta0``, in parallel on
+   all cores.
+4. The score of a candidate: the largest final error (%) over parameters and twins (twins
+   differ in the sensor noise seed); the best candidate is written as a config.
+
+What the twins cannot know is the real plant's deviation from the model (on EMPS the
+friction is asymmetric): a candidate that is best on twins is a well-founded start, not a
+guarantee, and the report says so.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..api import identify
+from ..control.reference import SampledReference
+from ..errors import ServoidError
+from ..io.config import Config, parse_config
+from ..io.log import Log
+from ..simulation.closed_loop import SimulationConfig, simulate_closed_loop
+from .tables import Table
+
+__all__ = ["TuneResult", "tune", "candidate_grid"]
+
+
+@dataclass
+class TuneResult:
+    first: np.ndarray
+    best: dict
+    table: Table
+    raw: dict
+
+
+def _linear_index(config: Config, signal: int):
+    for i, t in enumerate(config.plant.phi.terms):
+        if t.signal == signal and t.func == 0 and t.power == 1:
+            return i, t.coef
+    return None, 0.0
+
+
+def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
+    """A deterministic grid of (window, m1, m2, P0), trimmed to ``budget`` spread-out entries.
+
+    For ``matched`` the multipliers are the variant's ``kappa1, kappa2``.
+    """
+    windows = [w for w in (0.02, 0.03, 0.05, 0.1, 0.2, 0.4, 0.7) if round(w / (2 * sample_time)) >= 6]
+    mults = ([(1.0, 1.0), (2.0, 2.0), (3.0, 3.0), (9.0, 5.0)] if method == "proposed"
+             else [(1.0, 1.0), (1.25, 1.25), (1.5, 1.5), (2.0, 2.0)])
+    p0s = [1e4]
+    grid = list(itertools.product(windows, mults, p0s))
+    if budget >= len(grid):
+        return grid
+    idx = np.unique(np.linspace(0, len(grid) - 1, budget).round().astype(int))
+    return [grid[i] for i in idx]
+
+
+def _snap(window: float, h: float) -> float:
+    return 2 * h * max(6, round(window / (2 * h)))
+
+
+def _twins(log: Log, config: Config, theta: np.ndarray, n: int) -> list[Log]:
+    h = log.sample_time
+    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
+    ref = SampledReference(log.t, log.reference, log.reference_velocity)
+    out = []
+    for seed in range(n):
+        rng = np.random.default_rng([config.sensor.seed, seed])
+        out.append(simulate_closed_loop(config.plant, config.controller, ref, config.sensor, sim, theta=theta,
+                                        rng=rng, initial_state=(float(log.position[0]), 0.0), t0=float(log.t[0]),
+                                        additive_input=log.additive_input))
+    return out
+
+
+def _score(args):
+    raw, twins, truth, method = args
+    cfg = parse_config(copy.deepcopy(raw))
+    worst = 0.0
+    for tw in twins:
+        try:
+            res = identify(tw, cfg, method)
+        except ServoidError:
+            return math.inf
+        err = np.max(np.abs(100.0 * (res.theta - truth) / truth))
+        if res.warnings and any("diverged" in w for w in res.warnings) or not np.isfinite(err):
+            return math.inf
+        worst = max(worst, float(err))
+    return worst
+
+
+def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: str = "proposed",
+         cores: int | None = None) -> TuneResult:
+    if method not in ("proposed", "matched"):
+        raise ServoidError(f"--method {method!r}: tune chooses the gains of 'proposed' or 'matched'")
+    h = log.sample_time
+    first = identify(log, config, "batch-ls").theta
+    if not np.all(np.isfinite(first)):
+        raise ServoidError("tune: the first estimate (batch LS) is not finite; check the log and the model")
+    theta0 = np.array(config.theta0(), dtype=float)
+    ib, cb = _linear_index(config, 2)
+    ia, ca = _linear_index(config, 1)
+    if ib is None:
+        raise ServoidError("tune: the regressor needs a term linear in 'input' for the weight rule")
+    b0 = theta0[ib] * cb
+    a0 = -theta0[ia] * ca if ia is not None else 0.0
+    kp, kd = config.controller.kp, config.controller.kd
+    tw = _twins(log, config, first, twins)
+    cands, jobs = [], []
+    for window, (m1, m2), p0 in candidate_grid(budget, h, method):
+        raw = copy.deepcopy(config.raw)
+        raw.setdefault("identifier", {})["method"] = method
+        raw["identifier"].setdefault("differentiator", {}).update(kind="algebraic", window=_snap(window, h))
+        if method == "proposed":
+            raw["identifier"]["proposed"] = {"mu1": m1 * b0 * kp, "mu2": m2 * (a0 + b0 * kd), "mu3": 1.0,
+                                             "lam": 0.9999, "T": 0.1, "P0": p0}
+        else:
+            raw["identifier"]["matched"] = {"kappa1": m1, "kappa2": m2, "lam": 0.9999, "T": 0.1, "P0": p0}
+        raw.pop("faults", None)
+        cands.append({"window": _snap(window, h), "m1": m1, "m2": m2, "P0": p0, "raw": raw})
+        jobs.append((raw, tw, first, method))
+    cores = cores or os.cpu_count() or 1
+    if cores > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=cores) as pool:
+            scores = list(pool.map(_score, jobs))
+    else:
+        scores = [_score(j) for j in jobs]
+    order = np.argsort(scores)
+    rows = [[c["window"], c["m1"], c["m2"], c["P0"], scores[i]] for i, c in ((i, cands[i]) for i in order)]
+    best = dict(cands[int(order[0])], score=scores[int(order[0])])
+    table = Table("tune", f"servoid tune: {len(cands)} candidates on {twins} twin(s), method {method}",
+                  ["window (s)", "m1", "m2", "P0", "worst final error on twins (%)"], rows,
+                  note="mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0; twins: the batch-LS estimate "
+                       f"{ {k: round(float(v), 6) for k, v in zip(config.plant.parameters, first)} } in the configured "
+                       "loop driven by "
+                       "the log's reference. Twins do not contain the real plant's model error.")
+    return TuneResult(first, best, table, best["raw"])

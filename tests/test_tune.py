@@ -1,0 +1,35 @@
+"""servoid tune: candidates scored on twins of a log; the best is written as a config."""
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.cli import main
+from servoid.experiments.tuning import candidate_grid, tune
+
+
+def test_candidate_grid_is_deterministic_and_respects_the_budget():
+    g = candidate_grid(10, 1e-3)
+    assert len(g) == 10 and g == candidate_grid(10, 1e-3)
+    assert all(w >= 12e-3 for w, _, _ in g)
+
+
+def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp_path):
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    raw = dict(cfg.raw, simulation={"duration": 10.0, "sample_time": 1e-3})
+    cfg = servoid.io.config.parse_config(raw)
+    log = servoid.simulate(cfg)
+    res = tune(log, cfg, budget=6, twins=1, cores=1)
+    assert np.isfinite(res.best["score"]) and res.best["score"] == min(r[-1] for r in res.table.rows)
+    assert res.raw["identifier"]["differentiator"]["window"] == res.best["window"]
+
+
+def test_tune_cli_writes_a_loadable_config(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    assert main(["simulate", "duffing", "-o", str(log)]) == 0
+    out = tmp_path / "tuned.toml"
+    assert main(["tune", str(log), "-c", "duffing", "--budget", "4", "--twins", "1", "--cores", "1",
+                 "-o", str(out)]) == 0
+    tuned = servoid.load_config(out)
+    assert tuned.identifier.method == "proposed" and "best:" in capsys.readouterr().out
+    assert main(["tune", str(log), "-c", "duffing", "--budget", "4", "-o", str(out)]) == 2   # exists, no --force
