@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
-from .derivatives import AlgebraicDifferentiator
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
@@ -69,7 +68,21 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         raise ConfigError("identifier.method", method, f"use one of {list(_ONLINE)}")
     est_cls, cfg_cls = _ONLINE[method]
     return est_cls(config.plant.phi, sample_time, _gains(config, method, cfg_cls), config.theta0(),
-                   controller=config.controller, initial_state=config.identifier.initial_state)
+                   controller=config.controller, initial_state=config.identifier.initial_state,
+                   delay_samples=delay_samples(config, sample_time))
+
+
+def delay_samples(config: Config, sample_time: float) -> int:
+    """The derivative source's delay in whole samples (the estimation-model methods compare at ``t - d``)."""
+    diff = config.identifier.differentiator.build(sample_time)
+    if diff is None:
+        return 0
+    d = diff.delay / sample_time
+    if abs(d - round(d)) > 1e-6 * max(1.0, d):
+        raise ConfigError("identifier.differentiator.delay", diff.delay,
+                          f"the delay must be a whole number of samples for a delay-consistent comparison; use e.g. "
+                          f"delay = {round(d) * sample_time:g} (s) or delay = 'zero'")
+    return int(round(d))
 
 
 def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +96,7 @@ def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
                 "use kind = 'algebraic' for a measured log",
             )
         return log.true_velocity, log.true_acceleration
-    return AlgebraicDifferentiator(window=d.window, sample_time=log.sample_time).run(log.position)
+    return d.build(log.sample_time).run(log.position)
 
 
 @dataclass
@@ -261,9 +274,10 @@ class OnlineIdentifier:
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None):
         d = config.identifier.differentiator
-        if d.kind != "algebraic":
-            raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs the algebraic differentiator")
-        self.differentiator = AlgebraicDifferentiator(window=d.window, sample_time=sample_time)
+        if d.kind == "exact":
+            raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs an on-line differentiator "
+                                                                        "(algebraic, jacobi or dirty)")
+        self.differentiator = d.build(sample_time)
         self.estimator = build_estimator(config, sample_time, method)
 
     def reset(self) -> None:

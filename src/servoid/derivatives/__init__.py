@@ -16,3 +16,9 @@ __all__ = [
     "Differentiator", "AlgebraicDifferentiator",
     "filtfilt_matlab", "sosfiltfilt_matlab", "decimate_matlab", "central_difference", "zero_phase_lowpass",
 ]
+
+from .compare import compare_differentiators  # noqa: E402
+from .jacobi import JacobiDifferentiator  # noqa: E402
+from .simple import CentralDifference, DirtyDerivative  # noqa: E402
+
+__all__ += ["JacobiDifferentiator", "DirtyDerivative", "CentralDifference", "compare_differentiators"]

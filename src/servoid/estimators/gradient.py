@@ -80,10 +80,11 @@ class NormalizedGradientConfig:
 
 
 class _GradientBase(OnlineEstimator):
-    def __init__(self, regressor: Regressor, sample_time: float, config, theta0, *, controller=None, initial_state=None):
+    def __init__(self, regressor: Regressor, sample_time: float, config, theta0, *, controller=None, initial_state=None,
+                 delay_samples: int = 0):
         self.config = config
         self.h = float(sample_time)
-        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2)
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
         super().__init__(theta0)
 
     def _reset(self) -> None:

@@ -55,20 +55,31 @@ class FilterConfig:
 
 
 class DirectStage:
-    """``y = x''``, ``phi1 = phi(x, x', u)`` from the derivative source."""
+    """``y = x''``, ``phi1 = phi(x, x', u)`` from the derivative source.
 
-    delay = 0.0
+    With a derivative source delayed by ``delay_samples``, the position and the input pass
+    through a delay line so that ``phi1`` is evaluated at the instant the derivatives refer to.
+    """
 
-    def __init__(self, regressor: Regressor, sample_time: float):
+    def __init__(self, regressor: Regressor, sample_time: float, delay_samples: int = 0):
         self.codes, self.params = regressor.codes, regressor.params
+        self.D = int(delay_samples)
+        self.delay = self.D * float(sample_time)
+        self.line = np.zeros((self.D + 1, 2))
+        self.reset()
 
     def reset(self) -> None:
-        pass
+        self.line[:] = 0.0
+        self.k = 0
 
     def __call__(self, position, velocity, acceleration, input, phi) -> float:
-        if math.isnan(velocity) or math.isnan(acceleration):
+        slot = self.k % (self.D + 1)
+        self.line[slot, 0], self.line[slot, 1] = position, input
+        self.k += 1
+        if self.k <= self.D or math.isnan(velocity) or math.isnan(acceleration):
             return math.nan
-        evaluate_regressor(self.codes, self.params, position, velocity, input, phi)
+        old = (self.k - 1 - self.D) % (self.D + 1)
+        evaluate_regressor(self.codes, self.params, self.line[old, 0], velocity, self.line[old, 1], phi)
         return acceleration
 
 

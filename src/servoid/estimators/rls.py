@@ -32,12 +32,12 @@ from .regression import DirectStage, FilterConfig, FilterStage
 __all__ = ["RLSConfig", "RLS", "make_stage"]
 
 
-def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float):
+def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0):
     """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
     if filter == "svf":
         return FilterStage(regressor, sample_time, FilterConfig(r1, r2))
     if filter == "none":
-        return DirectStage(regressor, sample_time)
+        return DirectStage(regressor, sample_time, delay_samples)
     raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
 
 
@@ -71,10 +71,10 @@ class RLS(OnlineEstimator):
     label = "RLS"
 
     def __init__(self, regressor: Regressor, sample_time: float, config: RLSConfig, theta0, *, controller=None,
-                 initial_state=None):
+                 initial_state=None, delay_samples: int = 0):
         self.config = config
         self.h = float(sample_time)
-        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2)
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
         self.info = InformationForm(covariance0(config.P0, regressor.size, "identifier.rls.P0"), config.lam,
                                     config.T, self.h, method=self.method)
         if config.filter == "svf":

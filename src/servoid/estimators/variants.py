@@ -120,7 +120,7 @@ class MatchedWeightIdentifier(ProposedIdentifier):
     diagnostic_fields = ("eps1", "eps2", "u_e", "stiffness", "damping")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: MatchedWeightConfig, theta0, *,
-                 controller: PDConfig, initial_state=None):
+                 controller: PDConfig, initial_state=None, delay_samples: int = 0):
         if not isinstance(config, MatchedWeightConfig):
             raise ConfigError("identifier.matched", config, "give a MatchedWeightConfig")
         self._du = _linear_term_weights(regressor, 2)
@@ -130,7 +130,8 @@ class MatchedWeightIdentifier(ProposedIdentifier):
                               "the matched-weight variant needs a term linear in 'input'")
         inner = ProposedConfig(mu1=0.0, mu2=0.0, mu3=1.0, lam=config.lam, T=config.T, P0=config.P0,
                                substeps=config.substeps)
-        super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state)
+        super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state,
+                         delay_samples=delay_samples)
         if self._pcfg[2] != 1.0:  # the published kernel's gain vector is (mu1, mu2, mu3, ...)
             raise RuntimeError("MatchedWeightIdentifier: unexpected layout of ProposedIdentifier._pcfg")
         self.config = config

@@ -52,21 +52,46 @@ _SECTIONS = {
 class DifferentiatorConfig:
     """Where the identifier gets the plant's velocity and acceleration.
 
-    ``kind = "algebraic"``: the resetting algebraic estimators (53)-(56) with ``window``
-    (kappa, seconds); ``kind = "exact"``: the log's ``true_velocity`` and
-    ``true_acceleration`` columns (simulated logs only).
+    ``kind``: ``"algebraic"`` (the paper's resetting estimators (53)-(56), ``window`` = kappa),
+    ``"jacobi"`` (sliding-window Jacobi differentiator: ``window``, ``alpha``, ``beta``, ``N``,
+    ``delay`` = ``"minimal"``, ``"zero"`` or seconds), ``"dirty"`` (``tau``), or ``"exact"``
+    (the log's ``true_velocity`` and ``true_acceleration``, simulated logs only).  A delayed
+    source is compared delay-consistently (its delay must be a whole number of samples).
     """
 
     kind: str = "algebraic"
     window: float = 0.4
+    alpha: float = 2.0
+    beta: float = 2.0
+    N: int = 0
+    delay: object = "zero"
+    tau: float = 0.02
 
     def __post_init__(self):
-        if self.kind not in ("algebraic", "exact"):
-            raise ConfigError("identifier.differentiator.kind", self.kind, "use 'algebraic' or 'exact'")
-        w = self.window
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
-            raise ConfigError("identifier.differentiator.window", w, "give the estimator window kappa in seconds (> 0)")
-        object.__setattr__(self, "window", float(w))
+        if self.kind not in DIFFERENTIATORS:
+            raise ConfigError("identifier.differentiator.kind", self.kind, f"use one of {list(DIFFERENTIATORS)}")
+        for k in ("window", "tau"):
+            w = getattr(self, k)
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
+                raise ConfigError(f"identifier.differentiator.{k}", w, "give a time in seconds (> 0)")
+            object.__setattr__(self, k, float(w))
+
+    def build(self, sample_time: float):
+        """The on-line differentiator (None for ``exact``)."""
+        from ..derivatives import AlgebraicDifferentiator, DirtyDerivative, JacobiDifferentiator
+
+        if self.kind == "algebraic":
+            return AlgebraicDifferentiator(window=self.window, sample_time=sample_time)
+        if self.kind == "jacobi":
+            return JacobiDifferentiator(window=self.window, sample_time=sample_time, alpha=self.alpha,
+                                        beta=self.beta, N=self.N, delay=self.delay)
+        if self.kind == "dirty":
+            return DirtyDerivative(tau=self.tau, sample_time=sample_time)
+        return None
+
+
+#: Derivative sources known to ``[identifier.differentiator] kind``.
+DIFFERENTIATORS = ("algebraic", "jacobi", "dirty", "exact")
 
 
 @dataclass(frozen=True)
@@ -209,9 +234,10 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     d = i.pop("differentiator", {})
     if not isinstance(d, dict):
         raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
-    bad = sorted(set(d) - {"kind", "window"})
+    allowed = {"kind", "window", "alpha", "beta", "N", "delay", "tau"}
+    bad = sorted(set(d) - allowed)
     if bad:
-        raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], "allowed keys: kind, window")
+        raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], f"allowed keys: {sorted(allowed)}")
     diff = _build(DifferentiatorConfig, "identifier.differentiator", d)
     gains = {}
     for name, sec in i.items():
