@@ -17,7 +17,8 @@ import numpy as np
 
 from .. import __version__
 from ..io.atomic import atomic_write_text
-from ..plotting.paper import figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
+from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
+from .accuracy import accuracy_tables, run_accuracy_study
 from .emps import emps_tables, run_emps_study
 from .paper import CLAIMS, EXTRA_METHODS, SECTION6_METHODS, VARIANTS_S6, VARIANTS_T1, PaperStudy, run_paper_study
 from .tables import Table, fmt
@@ -110,10 +111,11 @@ def _conclusions(study: PaperStudy) -> str:
     return "\n".join(lines)
 
 
-def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None) -> list[Table]:
+def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None, accuracy=None) -> list[Table]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tables = paper_tables(study) + (emps_tables(emps) if emps is not None else [])
+    tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
+              + (accuracy_tables(accuracy) if accuracy is not None else []))
     for t in tables:
         atomic_write_text(out / f"{t.key}.csv", t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
@@ -121,6 +123,9 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
     if emps is not None:
         figure_emps(emps, out / "fig-emps.png")
         figs.append(("fig-emps.png", "EMPS: deviation of the on-line estimates from IDIM-LS over the record"))
+    if accuracy is not None:
+        figure_accuracy(accuracy, out / "fig-accuracy.png")
+        figs.append(("fig-accuracy.png", "Accuracy study: worst final error against encoder resolution"))
     head = [f"# servoid reproduction of Miranda-Colorado (2018)", "",
             f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
             + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
@@ -199,7 +204,8 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
     t0 = time.perf_counter()
     study = run_paper_study(quick=quick, cores=cores)
     emps = run_emps_study()
-    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps)
+    accuracy = run_accuracy_study(quick=quick, cores=cores)
+    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy)
     for t in tables:
         if t.key != "claims":
             echo(t.to_text())

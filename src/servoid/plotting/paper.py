@@ -6,7 +6,7 @@ import numpy as np
 
 from .figures import pyplot, save_figure
 
-__all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues", "figure_emps"]
+__all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues", "figure_emps", "figure_accuracy"]
 
 _STYLE = {"batch-ls": ("LS (off-line)", "tab:gray"), "rls": ("RLS", "tab:orange"),
           "rmc": ("RMC (reconstruction)", "tab:green"), "proposed": ("Proposed", "tab:blue"),
@@ -87,5 +87,28 @@ def figure_emps(study, path):
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("EMPS: on-line estimates against the IDIM-LS reference (1 % dotted)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def figure_accuracy(rows, path):
+    """Worst final error against encoder resolution, one line per method and differentiator."""
+    plt = pyplot()
+    lines = {}
+    for ppr, label, dlabel, final, rms, band in rows:
+        lines.setdefault((label, dlabel), {}).setdefault(ppr, []).append(float(np.max(np.abs(final))))
+    order = [0, 10000, 2000, 500]
+    fig, ax = plt.subplots(figsize=(8.5, 4.0))
+    for (label, dlabel), byppr in lines.items():
+        xs = [i for i, p in enumerate(order) if p in byppr]
+        ys = [np.mean(byppr[order[i]]) for i in xs]
+        ax.semilogy(xs, ys, marker="o", lw=1.0, label=label if dlabel == "-" else f"{label} / {dlabel}")
+    ax.set_xticks(range(len(order)), ["ideal", "10000", "2000", "500"])
+    ax.set_xlabel("encoder pulses per revolution")
+    ax.set_ylabel("worst |final error| (%)")
+    ax.axhline(0.5, color="k", ls=":", lw=0.8)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=6.5)
+    ax.set_title("Accuracy study (servo benchmark, 50 % off; 0.5 % dotted)")
     fig.tight_layout()
     save_figure(fig, path)
