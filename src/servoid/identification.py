@@ -53,12 +53,36 @@ _ONLINE: dict = {
 
 
 def _gains(config: Config, method: str, cls):
-    sec = config.identifier.gains.get(method, {})
+    sec = dict(config.identifier.gains.get(method, {}))
     allowed = {f.name for f in dataclasses.fields(cls)}
     bad = sorted(set(sec) - allowed)
     if bad:
         raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
+    if method == "proposed" and not ({"mu1", "mu2", "mu3"} & set(sec)):
+        sec.update(scale_free_weights(config))
+        sec.setdefault("P0", 1e4)
     return cls(**sec)
+
+
+def scale_free_weights(config: Config) -> dict:
+    """Default output-error weights from ``theta0`` and the PD gains (``docs/tuning.md``).
+
+    ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)``: dimensionless multipliers of the
+    loop's own stiffness and damping as the initial estimates see them, so the same rule serves
+    plants of any scale.  Without a linear input term the paper's (3.4, 1.3, 0.02) are used.
+    """
+    th0 = np.array(config.theta0(), dtype=float)
+    ib = next((i for i, t in enumerate(config.plant.phi.terms) if t.signal == 2 and t.func == 0 and t.power == 1), None)
+    ia = next((i for i, t in enumerate(config.plant.phi.terms) if t.signal == 1 and t.func == 0 and t.power == 1), None)
+    if ib is None:
+        return {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
+    b0 = th0[ib] * config.plant.phi.terms[ib].coef
+    a0 = -th0[ia] * config.plant.phi.terms[ia].coef if ia is not None else 0.0
+    kp, kd = config.controller.kp, config.controller.kd
+    mu1, mu2 = 9.0 * b0 * kp, 5.0 * (a0 + b0 * kd)
+    if not (mu1 > 0 and mu2 >= 0):
+        return {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
+    return {"mu1": float(mu1), "mu2": float(mu2), "mu3": 1.0}
 
 
 def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
