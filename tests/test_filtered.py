@@ -66,6 +66,15 @@ def test_run_is_exactly_a_loop_of_update_and_ignores_derivatives():
     np.testing.assert_array_equal(other.theta, hist.theta)
 
 
+def test_a_derivative_delay_does_not_apply():
+    cfg, raw = _ideal("servo-benchmark", duration=0.5)
+    log = servoid.simulate(cfg)
+    a = _run(_estimator(cfg, log.sample_time, _gains(raw)), log)
+    est = FilteredProposedIdentifier(cfg.plant.phi, log.sample_time, _gains(raw), cfg.theta0(),
+                                     controller=cfg.controller, delay_samples=7)
+    np.testing.assert_array_equal(_run(est, log).theta, a.theta)
+
+
 def test_warmup_holds_the_estimates():
     cfg, raw = _ideal("servo-benchmark", duration=1.0)
     log = servoid.simulate(cfg)
@@ -208,8 +217,22 @@ def test_information_matrix_stays_positive_definite():
 ])
 def test_bad_gains_raise_config_error(bad, key):
     with pytest.raises(ConfigError) as info:
-        FilteredConfig(**bad)
+        FilteredConfig(**{"mu1": 7.83, "mu2": 0.4525, "mu3": 0.02, **bad})
     assert info.value.key == f"identifier.proposed-filtered.{key}"
+
+
+def test_weights_are_all_given_or_all_from_the_scale_free_rule():
+    with pytest.raises(ConfigError) as info:
+        FilteredConfig(mu1=7.83)
+    assert info.value.key == "identifier.proposed-filtered.mu2"
+    cfg, raw = _ideal("servo-benchmark")
+    log = servoid.simulate(cfg)
+    est = _estimator(cfg, log.sample_time, FilteredConfig())
+    # mu1 = 9 b0 kp, mu2 = 5 (a0 + b0 kd), mu3 = 1: the example's weights divided by its mu3
+    np.testing.assert_allclose(est.weights, (391.5, 22.625, 1.0), rtol=1e-12)
+    hist = _run(est, log)
+    err = 100 * (hist.theta[-1] - np.array(cfg.plant.theta)) / np.array(cfg.plant.theta)
+    assert np.max(np.abs(err)) < 1.0, err
 
 
 def test_bad_estimator_arguments_raise_config_error():

@@ -20,6 +20,10 @@ class ConfigError(ServoidError):
         self.key, self.value, self.fix = key, value, fix
         super().__init__(f"config: {key} = {value!r}: {fix}")
 
+    def __reduce__(self):
+        # picklable, so that an error raised in a worker process reaches the caller
+        return (type(self), (self.key, self.value, self.fix))
+
 
 class TermError(ServoidError):
     """A regressor term does not follow the term grammar."""

@@ -34,6 +34,7 @@ from .estimators import (
     RMCConfig,
     RMCReconstruction,
 )
+from .estimators.filtered import FilteredConfig, FilteredProposedIdentifier
 from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
 from .io.log import Log
@@ -49,6 +50,7 @@ _ONLINE: dict = {
     "gradient": (Gradient, GradientConfig),
     "normalized-gradient": (NormalizedGradient, NormalizedGradientConfig),
     "matched": (MatchedWeightIdentifier, MatchedWeightConfig),
+    "proposed-filtered": (FilteredProposedIdentifier, FilteredConfig),
 }
 
 
@@ -225,7 +227,10 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     if config.faults is not None or log.dropouts:
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
-    vel, acc = derivatives_for(log, config)
+    if getattr(est, "needs_derivatives", True):
+        vel, acc = derivatives_for(log, config)
+    else:
+        vel = acc = np.full(len(log), np.nan)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
     hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():

@@ -58,7 +58,7 @@ from .filtered_kernels import DIVERGED, FORM_ERROR, FORM_AUGMENTED, INFO_FAILED,
 from .information import InformationForm
 from .proposed import covariance0
 
-__all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "FORMS"]
+__all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "scale_free_weights", "FORMS"]
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
@@ -73,9 +73,12 @@ class FilteredConfig:
 
     Parameters
     ----------
-    mu1, mu2, mu3 : float
+    mu1, mu2, mu3 : float or None
         Output-error weights of (49) (``mu1, mu2 >= 0``, ``mu3 > 0``); ``1/mu3`` is the
-        adaptation gain: only ``mu1/mu3`` and ``mu2/mu3`` matter.
+        adaptation gain: only ``mu1/mu3`` and ``mu2/mu3`` matter.  All three None (default):
+        the project's scale-free rule from ``theta0`` and the PD gains (``docs/tuning.md``),
+        ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)``, or the paper's
+        ``(3.4, 1.3, 0.02)`` when the regressor has no linear input term.
     lam : float
         Forgetting factor per ``T``, ``0 < lam <= 1``.
     T : float
@@ -84,9 +87,10 @@ class FilteredConfig:
         Initial covariance: scalar (``P0 I``), diagonal, or full matrix.
     r1, r2 : float
         The filter ``H(s) = r2 / (s^2 + r1 s + r2)``, both > 0: natural frequency
-        ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``.  The default is 80 rad/s,
-        damping 0.7; measured rule: ``sqrt(r2)`` about 4 ``sqrt(mu1 / mu3)`` or faster
-        (and ``sqrt(r2) h <= 0.5``).
+        ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``; ``sqrt(r2) h <= 0.5`` is
+        required.  The default is 80 rad/s, damping 0.7; measured at 1 kHz with the examples'
+        weights: 60-160 rad/s on the servo benchmark, >= 60 rad/s on EMPS
+        (``docs/derivative-free.md``).
     substeps : int
         RK4 steps per sample for the estimation system.
     warmup : float
@@ -99,9 +103,9 @@ class FilteredConfig:
         ``theta_hat' = P phi_f e_f / mu3``, which neglects the swapping term.
     """
 
-    mu1: float = 3.4
-    mu2: float = 1.3
-    mu3: float = 0.02
+    mu1: float | None = None
+    mu2: float | None = None
+    mu3: float | None = None
     lam: float = 0.9999
     T: float = 0.1
     P0: object = 1.0e4
@@ -112,7 +116,13 @@ class FilteredConfig:
     form: str = "augmented"
 
     def __post_init__(self):
-        check_gains(self, _SECTION, nonnegative=("mu1", "mu2", "warmup"), positive=("mu3", "r1", "r2"),
+        given = [k for k in ("mu1", "mu2", "mu3") if getattr(self, k) is not None]
+        if given and len(given) < 3:
+            missing = sorted({"mu1", "mu2", "mu3"} - set(given))
+            raise ConfigError(f"{_SECTION}.{missing[0]}", None,
+                              "give all three weights mu1, mu2, mu3, or none for the scale-free rule")
+        weights = ("mu1", "mu2", "mu3") if given else ()
+        check_gains(self, _SECTION, nonnegative=("warmup",) + weights[:2], positive=weights[2:] + ("r1", "r2"),
                     forgetting=True)
         if not isinstance(self.form, str) or self.form not in FORMS:
             raise ConfigError(f"{_SECTION}.form", self.form, f"use one of {list(FORMS)}")
@@ -159,6 +169,24 @@ def foh_matrices(r1: float, r2: float, h: float) -> tuple[np.ndarray, np.ndarray
     return Ad, Bd
 
 
+def scale_free_weights(regressor: Regressor, theta0, controller: PDConfig) -> tuple[float, float, float]:
+    """``(mu1, mu2, mu3) = (9 b0 kp, 5 (a0 + b0 kd), 1)`` from the linear input and velocity terms.
+
+    The project's rule (``docs/tuning.md``; ``servoid.identification.scale_free_weights`` for
+    the published method): multipliers of the loop's stiffness ``b0 kp`` and damping
+    ``a0 + b0 kd`` as the initial estimates see them.  The paper's ``(3.4, 1.3, 0.02)``
+    without a linear input term or when the rule gives no positive stiffness.
+    """
+    th0 = np.asarray(theta0, dtype=float)
+    b0 = sum(th0[i] * t.coef for i, t in enumerate(regressor.terms) if t.signal == 2 and t.func == 0 and t.power == 1)
+    a0 = -sum(th0[i] * t.coef for i, t in enumerate(regressor.terms) if t.signal == 1 and t.func == 0 and t.power == 1)
+    has_input = any(t.signal == 2 and t.func == 0 and t.power == 1 for t in regressor.terms)
+    mu1, mu2 = 9.0 * b0 * controller.kp, 5.0 * (a0 + b0 * controller.kd)
+    if not (has_input and mu1 > 0 and mu2 >= 0):
+        return 3.4, 1.3, 0.02
+    return float(mu1), float(mu2), 1.0
+
+
 class FilteredProposedIdentifier(OnlineEstimator):
     """Derivative-free variant of the proposed identifier: (6), (29), (49) filtered, (48)/(51).
 
@@ -188,6 +216,9 @@ class FilteredProposedIdentifier(OnlineEstimator):
         The plant's controller; the estimation system gets its own copy (29).
     initial_state : (float, float) or None
         ``(w1(0), w2(0))``; None starts at the first measured position at rest.
+    delay_samples : int
+        Accepted for the common constructor interface (the delay of a derivative source);
+        the variant uses no derivative source, so it does not apply and is ignored.
 
     Raises
     ------
@@ -198,13 +229,18 @@ class FilteredProposedIdentifier(OnlineEstimator):
 
     method = "proposed-filtered"
     label = "Proposed, derivative-free (variant)"
+    #: uses neither the plant's velocity nor its acceleration
+    needs_derivatives = False
     config_class = FilteredConfig
     diagnostic_fields = ("eps1", "u_e", "e_f", "swap")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: FilteredConfig, theta0, *,
-                 controller: PDConfig, initial_state=None):
+                 controller: PDConfig, initial_state=None, delay_samples: int = 0):
         if not isinstance(config, FilteredConfig):
             raise ConfigError(_SECTION, config, "give a FilteredConfig")
+        if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) or delay_samples < 0:
+            raise ConfigError("identifier.differentiator", delay_samples, "the derivative delay must be a whole number "
+                                                                          "of samples >= 0")
         self.regressor = regressor
         self.codes, self.params = regressor.codes, regressor.params
         self.config = config
@@ -224,7 +260,12 @@ class FilteredProposedIdentifier(OnlineEstimator):
         self.Ad, self.Bd = foh_matrices(config.r1, config.r2, self.h)
         #: first sample index at which the estimates are updated
         self.warmup_samples = int(math.ceil(config.warmup / self.h - 1e-9))
-        self._pcfg = np.array([config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
+        if config.mu1 is None:
+            self.weights = scale_free_weights(regressor, theta0, controller)
+        else:
+            self.weights = (config.mu1, config.mu2, config.mu3)
+        mu1, mu2, mu3 = self.weights
+        self._pcfg = np.array([mu1, mu2, mu3, self.info.d, self.info.c, self.h,
                                float(config.substeps), _DIVERGED, config.r1, config.r2,
                                float(self.warmup_samples), FORMS[config.form]])
         self._work = np.empty(p)

@@ -3,7 +3,7 @@
 Plain functions of arrays and scalars, compiled lazily by numba and cached.  The maths is
 derived in ``docs/derivative-free.md`` and summarised in
 :mod:`servoid.estimators.filtered`; equation numbers are those of Miranda-Colorado (2018),
-``(F1)``-``(F6)`` those of the document.
+``(F1)``-``(F7)`` those of the document.
 
 Every filter channel is ``H(s) = r2 / (s^2 + r1 s + r2)`` in the state form
 ``z' = A z + B v``, ``z = (H[v], s H[v])``, ``A = [[0, 1], [-r2, -r1]]``, ``B = (0, r2)``,

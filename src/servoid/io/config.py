@@ -32,7 +32,7 @@ from .readers import LOG_OPTION_KEYS, LogOptions
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
 #: Identification methods known to the configuration (``[identifier] method``).
-METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched")
+METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched", "proposed-filtered")
 
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
