@@ -46,6 +46,7 @@ def test_rls_is_regularised_least_squares_exactly():
     "method, gains, sections",
     [
         ("rls", {"lam": 1.0, "P0": 1e6}, {}),
+        ("batch-ls", {}, {}),
         ("rls", {"filter": "none", "P0": 1e6}, {"identifier.differentiator": EXACT}),
         ("rmc", {}, {"identifier.differentiator": EXACT}),
         ("gradient", {"gamma": [0.11, 1250.0, 2.1, 1.0], "filter": "none"},

@@ -95,3 +95,17 @@ def test_compiled_closed_loop_matches_its_numpy_twin():
     np.testing.assert_allclose(log.true_position, twin[:, 2], rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(log.input, twin[:, 1], rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(log.true_acceleration, twin[:, 4], rtol=1e-11, atol=1e-12)
+
+
+def test_decimated_histories_on_request(tmp_path):
+    spec = SweepSpec(_raw(1.0), trials=2, seed=0, every=100, keep_history=True)
+    res = run_sweep(spec, cores=1, progress=None)
+    assert res.trials[0].history.shape == (11, 4)
+    np.testing.assert_array_equal(res.trials[0].history[-1], res.trials[0].theta)   # row k = 1000, the last
+    assert SweepSpec(_raw(1.0), trials=1).every == 10 and run_sweep(SweepSpec(_raw(1.0), trials=1), cores=1,
+                                                                      progress=None).trials[0].history is None
+    out = tmp_path / "h.npz"
+    assert main(["sweep", "servo-benchmark", "--trials", "2", "--cores", "1", "--every", "1000",
+                 "--history", str(out)]) == 0
+    with np.load(out) as z:
+        assert z["history"].shape == (2, 21, 4) and int(z["every"]) == 1000

@@ -163,7 +163,8 @@ def _cmd_sweep(args) -> int:
 
     ppr = tuple(int(v) if v is not None else None for v in floats(args.encoder_ppr, "encoder-ppr"))
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
-                     encoder_ppr=ppr, perturb=args.perturb, method=args.method)
+                     encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
+                     keep_history=bool(args.history))
     res = run_sweep(spec, cores=args.cores, dask=args.dask)
     table = summarize(res)
     print(table.to_text())
@@ -178,6 +179,19 @@ def _cmd_sweep(args) -> int:
 
         plot_sweep(res, out / "sweep.png")
         print(f"wrote {out}/sweep.csv, sweep.json, trials.csv, sweep.png")
+    if args.history:
+        import io
+
+        import numpy as np
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, history=np.array([r.history for r in res.trials]),
+                            theta_true=np.array([r.theta_true for r in res.trials]),
+                            cell=np.array([r.cell for r in res.trials]), every=spec.every)
+        from .io.atomic import atomic_write_bytes
+
+        atomic_write_bytes(args.history, buf.getvalue())
+        print(f"wrote {args.history}: estimates every {spec.every} samples for {len(res.trials)} trials")
     return 0
 
 
@@ -278,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
     p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
+    p.add_argument("--every", type=int, default=10, help="keep one estimate per N samples (default 10)")
+    p.add_argument("--history", default=None, metavar="FILE.npz", help="write the decimated estimate histories")
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("tune", help="choose the differentiator window and the gains on simulated twins of a log")

@@ -532,11 +532,13 @@ class BatchLSConfig:
 
     The paper applies "a low-pass non-causal zero-phase digital filter" and central
     differences with the settings of its ref. [25], which are not available; the
-    defaults here are the project's: 10 Hz Butterworth (4th order), decimation by 10,
-    50 samples dropped at each end (filter edge effects).
+    defaults here are the project's: 30 Hz Butterworth (4th order), decimation by 10,
+    50 samples dropped at each end (filter edge effects).  Only the position is filtered
+    before differentiation, so the cut-off must lie well above the closed loop's bandwidth
+    (on the servo benchmark, noise-free: 10 Hz biases beta by 4.8 %, 30 Hz by 0.04 %).
     """
 
-    lowpass_hz: float | None = 10.0
+    lowpass_hz: float | None = 30.0
     order: int = 4
     decimate: int | None = 10
     skip_start: int = 50

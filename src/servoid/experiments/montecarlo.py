@@ -43,7 +43,8 @@ class SweepSpec:
 
     ``noise_std`` and ``encoder_ppr`` are lists (``None``: the config's value);
     ``perturb`` is the relative standard deviation of the true parameters around the
-    config's; ``every`` keeps one estimate per ``every`` samples for the time to the 2 % band.
+    config's; ``every`` keeps one estimate per ``every`` samples for the time to the 2 % band
+    (and in :attr:`TrialResult.history` with ``keep_history``).
     """
 
     raw: dict
@@ -54,6 +55,7 @@ class SweepSpec:
     perturb: float = 0.0
     method: str = "proposed"
     every: int = 10
+    keep_history: bool = False
 
     def cells(self) -> list[dict]:
         return [{"noise_std": n, "encoder_ppr": p} for n, p in itertools.product(self.noise_std, self.encoder_ppr)]
@@ -77,6 +79,7 @@ class TrialResult:
     theta: np.ndarray
     time_to_band: np.ndarray
     status: int
+    history: np.ndarray | None = None
 
 
 def _prepared(cfg: Config):
@@ -122,7 +125,8 @@ def _run_chunk(args) -> list[TrialResult]:
                                       k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["pcfg"],
                                       k["theta0"], k["X0"], spec.every, hist)
             band = time_to_band(t_hist, hist, truth)
-            out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status)))
+            out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status),
+                                   hist.copy() if spec.keep_history else None))
         else:
             from ..identification import identify
             from ..simulation.closed_loop import simulate_closed_loop
@@ -131,7 +135,8 @@ def _run_chunk(args) -> list[TrialResult]:
                                        rng=rng, theta=truth)
             res = identify(log, cfg, spec.method)
             band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], truth)
-            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, 3 if res.history.diverged else 0))
+            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, 3 if res.history.diverged else 0,
+                                   res.history.theta[:: spec.every].copy() if spec.keep_history else None))
     return out
 
 

@@ -111,11 +111,12 @@ def _conclusions(study: PaperStudy) -> str:
     return "\n".join(lines)
 
 
-def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None, accuracy=None) -> list[Table]:
+def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None, accuracy=None,
+                 extra=()) -> list[Table]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
-              + (accuracy_tables(accuracy) if accuracy is not None else []))
+              + (accuracy_tables(accuracy) if accuracy is not None else []) + list(extra))
     for t in tables:
         atomic_write_text(out / f"{t.key}.csv", t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
@@ -205,7 +206,11 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
     study = run_paper_study(quick=quick, cores=cores)
     emps = run_emps_study()
     accuracy = run_accuracy_study(quick=quick, cores=cores)
-    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy)
+    from ..derivatives.compare import run_benchmark
+
+    differentiators = run_benchmark()
+    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy,
+                          extra=[differentiators])
     for t in tables:
         if t.key != "claims":
             echo(t.to_text())
