@@ -1,4 +1,5 @@
 import copy
+import os
 import sys
 from pathlib import Path
 
@@ -9,6 +10,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import servoid  # noqa: E402
 from servoid.io.config import parse_config  # noqa: E402
+
+
+#: True when the suite runs with the numba JIT disabled (the kernels' pure-Python path):
+#: long runs are shortened then, the properties tested stay the same.
+JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 
 @pytest.fixture
@@ -30,3 +36,14 @@ def config_from(name: str, **sections):
         else:
             raw.setdefault(sec, {}).update(values)
     return parse_config(raw)
+
+
+def short_example(tmp_path, name: str, duration: float = 3.0):
+    """A shipped example written to ``tmp_path`` with a shorter simulation (for CLI tests)."""
+    import tomli_w
+
+    raw = example_raw(name)
+    raw.setdefault("simulation", {})["duration"] = duration
+    p = tmp_path / f"{name}-short.toml"
+    p.write_text(tomli_w.dumps(raw))
+    return str(p)

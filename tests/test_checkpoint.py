@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import config_from
+from conftest import config_from, short_example
 
 import servoid
 from servoid.checkpoint import load_checkpoint, save_checkpoint
@@ -61,13 +61,14 @@ def test_checkpoint_of_another_configuration_is_refused(tmp_path):
 
 
 def test_cli_checkpoint_and_resume(tmp_path, capsys):
+    cfg = short_example(tmp_path, "duffing", 4.0)
     log = tmp_path / "log.csv"
-    assert main(["simulate", "duffing", "-o", str(log)]) == 0
+    assert main(["simulate", cfg, "-o", str(log)]) == 0
     ck = tmp_path / "ck.npz"
-    assert main(["identify", str(log), "-c", "duffing", "--checkpoint", str(ck), "--checkpoint-every", "5000",
+    assert main(["identify", str(log), "-c", cfg, "--checkpoint", str(ck), "--checkpoint-every", "1000",
                  "--json", str(tmp_path / "a.json")]) == 0
     assert ck.exists() and not list(tmp_path.glob(".*.tmp"))
-    assert main(["identify", str(log), "-c", "duffing", "--json", str(tmp_path / "b.json")]) == 0
+    assert main(["identify", str(log), "-c", cfg, "--json", str(tmp_path / "b.json")]) == 0
     import json
 
     a = json.loads((tmp_path / "a.json").read_text())["parameters"]

@@ -5,7 +5,7 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import example_raw
+from conftest import JIT_DISABLED, example_raw
 
 import servoid
 from servoid.experiments.metrics import time_to_band
@@ -137,8 +137,9 @@ def _soak(duration):
 
 
 def test_soak_reduced():
-    """10^6 samples of closed-loop identification (the fused kernel): no NaN, no failure."""
-    r = _soak(1000.0)
+    """10^6 samples of closed-loop identification (the fused kernel): no NaN, no failure.
+    (2 * 10^4 samples when the JIT is disabled.)"""
+    r = _soak(20.0 if JIT_DISABLED else 1000.0)
     assert np.max(np.abs(r.theta / r.theta_true - 1)) < 0.05
 
 

@@ -5,7 +5,7 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import example_raw
+from conftest import example_raw, short_example
 from naive import regressor as naive_regressor
 from naive import rk4_hold as naive_rk4
 
@@ -64,11 +64,12 @@ def test_summary_statistics(rng):
 
 
 def test_sweep_cli_writes_outputs(tmp_path, capsys):
-    assert main(["sweep", "servo-benchmark", "--trials", "2", "--cores", "1", "--out", str(tmp_path),
+    cfg = short_example(tmp_path, "servo-benchmark")
+    assert main(["sweep", cfg, "--trials", "2", "--cores", "1", "--out", str(tmp_path),
                  "--noise-std", "0,1e-4"]) == 0
     for name in ("sweep.csv", "sweep.json", "trials.csv", "sweep.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert main(["sweep", "servo-benchmark", "--trials", "2", "--noise-std", "a,b"]) == 2
+    assert main(["sweep", cfg, "--trials", "2", "--noise-std", "a,b"]) == 2
     assert "--noise-std" in capsys.readouterr().err
 
 
@@ -105,7 +106,7 @@ def test_decimated_histories_on_request(tmp_path):
     assert SweepSpec(_raw(1.0), trials=1).every == 10 and run_sweep(SweepSpec(_raw(1.0), trials=1), cores=1,
                                                                       progress=None).trials[0].history is None
     out = tmp_path / "h.npz"
-    assert main(["sweep", "servo-benchmark", "--trials", "2", "--cores", "1", "--every", "1000",
-                 "--history", str(out)]) == 0
+    assert main(["sweep", short_example(tmp_path, "servo-benchmark"), "--trials", "2", "--cores", "1", "--every",
+                 "1000", "--history", str(out)]) == 0
     with np.load(out) as z:
-        assert z["history"].shape == (2, 21, 4) and int(z["every"]) == 1000
+        assert z["history"].shape == (2, 4, 4) and int(z["every"]) == 1000

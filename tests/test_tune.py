@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import servoid
+from conftest import short_example
 from servoid.cli import main
 from servoid.experiments.tuning import candidate_grid, tune
 
@@ -25,11 +26,12 @@ def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp
 
 
 def test_tune_cli_writes_a_loadable_config(tmp_path, capsys):
+    cfg = short_example(tmp_path, "duffing", 5.0)
     log = tmp_path / "log.csv"
-    assert main(["simulate", "duffing", "-o", str(log)]) == 0
+    assert main(["simulate", cfg, "-o", str(log)]) == 0
     out = tmp_path / "tuned.toml"
-    assert main(["tune", str(log), "-c", "duffing", "--budget", "4", "--twins", "1", "--cores", "1",
+    assert main(["tune", str(log), "-c", cfg, "--budget", "4", "--twins", "1", "--cores", "1",
                  "-o", str(out)]) == 0
     tuned = servoid.load_config(out)
     assert tuned.identifier.method == "proposed" and "best:" in capsys.readouterr().out
-    assert main(["tune", str(log), "-c", "duffing", "--budget", "4", "-o", str(out)]) == 2   # exists, no --force
+    assert main(["tune", str(log), "-c", cfg, "--budget", "4", "-o", str(out)]) == 2   # exists, no --force
