@@ -74,3 +74,21 @@ def test_cli_checkpoint_and_resume(tmp_path, capsys):
     a = json.loads((tmp_path / "a.json").read_text())["parameters"]
     b = json.loads((tmp_path / "b.json").read_text())["parameters"]
     assert a == b
+
+
+def test_fault_guard_state_survives_a_checkpoint(tmp_path):
+    """Counts, events and the frozen-encoder snapshot are part of the checkpoint."""
+    raw_cfg = config_from("servo-benchmark", simulation={"duration": 6.0},
+                          faults={"frozen_time": 0.05, "frozen_motion": 0.05})
+    log = servoid.simulate(raw_cfg)
+    x = log.position.copy()
+    x[2900:3300] = x[2900]                                    # frozen across the checkpoint at 3000
+    cols = dict(log.columns, position=x)
+    frozen = Log(**cols)
+    whole = identify_streaming(frozen, raw_cfg)
+    ck = tmp_path / "ck.npz"
+    identify_streaming(Log(**{k: v[:3000] for k, v in cols.items()}), raw_cfg, checkpoint=ck)
+    resumed = identify_streaming(frozen, raw_cfg, resume=ck)
+    np.testing.assert_array_equal(resumed.theta, whole.theta)
+    assert resumed.settings["faults"] == whole.settings["faults"]
+    assert resumed.settings["fault_events"] == whole.settings["fault_events"]

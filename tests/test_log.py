@@ -39,12 +39,12 @@ def test_column_mapping(tmp_path):
     "mutate, match",
     [
         (lambda r: r[7].__setitem__(1, "nan"), r"column 'position', row 7"),
-        (lambda r: r[4].__setitem__(4, "abc"), r"column 'input', row 5: 'abc' is not a number"),
+        (lambda r: r[4].__setitem__(4, "abc"), r"column 'input', row 4: 'abc' is not a number"),
         (lambda r: r[9].__setitem__(0, 0.0075), r"column 't', row 9: time .* does not increase"),
         (lambda r: r[9].__setitem__(0, r[8][0]), r"column 't', row 9: .*does not increase"),
         (lambda r: r.__delitem__(10), r"column 't', row 10: sample interval"),
         (lambda r: r[12].__setitem__(0, r[12][0] + 3e-4), r"column 't', row 12: sample interval"),
-        (lambda r: r[3].pop(), r"row 4: 4 fields"),
+        (lambda r: r[3].pop(), r"row 3: 4 fields"),
         (lambda r: r[6].__setitem__(2, "inf"), r"column 'reference', row 6"),
     ],
 )

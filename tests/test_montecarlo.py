@@ -110,3 +110,10 @@ def test_decimated_histories_on_request(tmp_path):
                  "1000", "--history", str(out)]) == 0
     with np.load(out) as z:
         assert z["history"].shape == (2, 4, 4) and int(z["every"]) == 1000
+
+
+@pytest.mark.parametrize("kw, flag", [({"every": 0}, "--every"), ({"seed": -1}, "--seed"), ({"trials": 0}, "--trials"),
+                                      ({"encoder_ppr": (1.5,)}, "--encoder-ppr"), ({"perturb": -0.1}, "--perturb")])
+def test_sweep_arguments_are_validated(kw, flag):
+    with pytest.raises(servoid.ServoidError, match=flag):
+        SweepSpec(_raw(1.0), **kw)

@@ -35,3 +35,11 @@ def test_tune_cli_writes_a_loadable_config(tmp_path, capsys):
     tuned = servoid.load_config(out)
     assert tuned.identifier.method == "proposed" and "best:" in capsys.readouterr().out
     assert main(["tune", str(log), "-c", cfg, "--budget", "4", "-o", str(out)]) == 2   # exists, no --force
+
+
+@pytest.mark.parametrize("kw, flag", [({"budget": 0}, "--budget"), ({"twins": 0}, "--twins")])
+def test_tune_arguments_are_validated(kw, flag):
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    log = servoid.simulate(servoid.io.config.parse_config(dict(cfg.raw, simulation={"duration": 1.0})))
+    with pytest.raises(servoid.ServoidError, match=flag):
+        tune(log, cfg, **kw)

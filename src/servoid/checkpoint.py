@@ -49,6 +49,11 @@ def capture_state(obj, prefix: str = "") -> dict:
             out[key] = value.copy()
         elif isinstance(value, _SCALARS) and not isinstance(value, type):
             out[key] = np.asarray(value)
+        elif isinstance(value, dict) and all(isinstance(v, (int, float)) for v in value.values()):
+            for k, v in value.items():
+                out[f"{key}{{}}{k}"] = np.asarray(v)
+        elif isinstance(value, list) and all(isinstance(v, str) for v in value):
+            out[f"{key}[]"] = np.array(value, dtype=str)
     for name, child in _children(obj):
         out.update(capture_state(child, f"{prefix}{name}."))
     return out
@@ -58,6 +63,15 @@ def restore_state(obj, state: dict, prefix: str = "") -> None:
     """Write ``state`` (from :func:`capture_state`) back into ``obj`` in place."""
     for name, value in list(vars(obj).items()):
         key = f"{prefix}{name}"
+        if isinstance(value, dict):
+            marks = {k[len(key) + 2:]: v for k, v in state.items() if k.startswith(key + "{}")}
+            for k, v in marks.items():
+                value[k] = type(value.get(k, v.item()))(v.item())
+            continue
+        if isinstance(value, list):
+            if key + "[]" in state:
+                value[:] = [str(v) for v in state[key + "[]"]]
+            continue
         if key not in state:
             continue
         saved = state[key]
@@ -91,11 +105,14 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
     p = Path(path)
     if not p.is_file():
         raise ServoidError(f"checkpoint {str(p)!r} does not exist")
+    import zipfile
+
     try:
         with np.load(p, allow_pickle=False) as z:
             meta = json.loads(str(z["__meta__"]))
             state = {k[2:]: z[k] for k in z.files if k.startswith("s:")}
-    except (ValueError, KeyError, OSError) as exc:
+        int(meta["sample"])
+    except (ValueError, KeyError, OSError, TypeError, zipfile.BadZipFile) as exc:
         raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {exc}") from None
     if config is not None and meta.get("config") != config_fingerprint(config):
         raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration; resume with the same "

@@ -81,6 +81,8 @@ def _cmd_identify(args) -> int:
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
+    if args.checkpoint and args.checkpoint != args.resume:
+        _check_new(args.checkpoint, args.force)
     if args.checkpoint or args.resume:
         from .identification import identify_streaming
 
@@ -102,9 +104,11 @@ def _cmd_validate(args) -> int:
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
     try:
-        params = json.loads(Path(args.parameters).read_text())
+        params = json.loads(Path(args.parameters).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ServoidError(f"--parameters {args.parameters!r} does not exist; give the JSON written by servoid identify --json") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ServoidError(f"--parameters {args.parameters!r} cannot be read: {exc}") from None
     except json.JSONDecodeError as exc:
         raise ServoidError(f"--parameters {args.parameters!r} is not valid JSON: {exc}") from None
     if not isinstance(params, dict) or not isinstance(params.get("parameters", params), dict):
@@ -161,7 +165,11 @@ def _cmd_sweep(args) -> int:
         except ValueError:
             raise ServoidError(f"--{name} {text!r}: give comma-separated numbers, e.g. 0,1e-4") from None
 
-    ppr = tuple(int(v) if v is not None else None for v in floats(args.encoder_ppr, "encoder-ppr"))
+    ppr = floats(args.encoder_ppr, "encoder-ppr")
+    outs = [args.history] + ([str(Path(args.out) / n) for n in ("sweep.csv", "sweep.json", "trials.csv", "sweep.png")]
+                             if args.out else [])
+    for p in outs:
+        _check_new(p, args.force)
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
                      encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
                      keep_history=bool(args.history))
@@ -294,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
     p.add_argument("--every", type=int, default=10, help="keep one estimate per N samples (default 10)")
     p.add_argument("--history", default=None, metavar="FILE.npz", help="write the decimated estimate histories")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("tune", help="choose the differentiator window and the gains on simulated twins of a log")
@@ -320,6 +329,10 @@ def main(argv=None) -> int:
         return args.func(args)
     except ServoidError as exc:
         print(f"servoid: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"servoid: error: {exc.strerror or exc} ({exc.filename or 'output'}); check the path and its "
+              "permissions, and the free disk space", file=sys.stderr)
         return 2
 
 

@@ -91,10 +91,12 @@ class FaultGuard:
     :class:`~servoid.identification.OnlineIdentifier`; ``position`` may be NaN.
     """
 
-    def __init__(self, online, config: FaultConfig, *, parameters, sample_time: float, saturation=None):
+    def __init__(self, online, config: FaultConfig, *, parameters, sample_time: float, saturation=None,
+                 t0: float = 0.0):
         self.online = online
         self.config = config
         self.h = float(sample_time)
+        self.t0 = float(t0)
         est = online.estimator
         self.lo = np.full(est.p, -np.inf)
         self.hi = np.full(est.p, np.inf)
@@ -116,7 +118,11 @@ class FaultGuard:
         self.last = math.nan
         self.prev = math.nan
         self.ref_at_change = math.nan
-        self.snapshot = None
+        est = self.online.estimator
+        # what the estimator knew when the position last moved (for the frozen-encoder rollback)
+        self.snap_theta = est.theta.copy()
+        self.snap_X = np.zeros((est.p, est.p)) if est.info is None else est.info.X.copy()
+        self.snap_F = np.zeros(est.p)
         self.gap = 0
         self.hold = 0
         self.same = 0
@@ -135,7 +141,7 @@ class FaultGuard:
 
     def update(self, position, input, reference, reference_velocity):
         cfg, est, diff = self.config, self.online.estimator, self.online.differentiator
-        t = self.k * self.h
+        t = self.t0 + self.k * self.h
         self.k += 1
         bad = not math.isfinite(position)
         if bad:
@@ -161,15 +167,15 @@ class FaultGuard:
                 self.same = 0
                 self.ref_at_change = reference
                 # what the estimator knew when the position last moved, to roll back to
-                self.snapshot = (est.theta.copy(), None if est.info is None else est.info.X.copy(),
-                                 None if est.info is None else est.info.F.copy())
+                self.snap_theta[:] = est.theta
+                if est.info is not None:
+                    self.snap_X[:], self.snap_F[:] = est.info.X, est.info.F
             elif abs(reference - self.ref_at_change) > cfg.frozen_motion:
                 self.same += 1
             if self.same == self.frozen_n:
-                th, X, F = self.snapshot
-                est.theta[:] = th
-                if X is not None:
-                    est.info.X[:], est.info.F[:] = X, F
+                est.theta[:] = self.snap_theta
+                if est.info is not None:
+                    est.info.X[:], est.info.F[:] = self.snap_X, self.snap_F
                 self.events.append(f"frozen encoder at t = {t:.3f} s: estimates rolled back to the last movement")
             if self.same == self.frozen_n or (was_frozen and self.same == 0):
                 # frozen data fill the differentiator's memory: skip it out, at the start and the end

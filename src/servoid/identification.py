@@ -66,6 +66,18 @@ def _gains(config: Config, method: str, cls):
     return cls(**sec)
 
 
+def loop_scales(config: Config):
+    """``(b0, a0)``: the input gain and the velocity damping as the initial estimates see them
+    (from the regressor's linear ``input`` and ``velocity`` terms), or None without an input term."""
+    th0 = np.array(config.theta0(), dtype=float)
+    terms = config.plant.phi.terms
+    ib = next((i for i, t in enumerate(terms) if t.signal == 2 and t.func == 0 and t.power == 1), None)
+    ia = next((i for i, t in enumerate(terms) if t.signal == 1 and t.func == 0 and t.power == 1), None)
+    if ib is None:
+        return None
+    return th0[ib] * terms[ib].coef, (-th0[ia] * terms[ia].coef if ia is not None else 0.0)
+
+
 def scale_free_weights(config: Config) -> dict:
     """Default output-error weights from ``theta0`` and the PD gains (``docs/tuning.md``).
 
@@ -73,13 +85,10 @@ def scale_free_weights(config: Config) -> dict:
     loop's own stiffness and damping as the initial estimates see them, so the same rule serves
     plants of any scale.  Without a linear input term the paper's (3.4, 1.3, 0.02) are used.
     """
-    th0 = np.array(config.theta0(), dtype=float)
-    ib = next((i for i, t in enumerate(config.plant.phi.terms) if t.signal == 2 and t.func == 0 and t.power == 1), None)
-    ia = next((i for i, t in enumerate(config.plant.phi.terms) if t.signal == 1 and t.func == 0 and t.power == 1), None)
-    if ib is None:
+    scales = loop_scales(config)
+    if scales is None:
         return {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
-    b0 = th0[ib] * config.plant.phi.terms[ib].coef
-    a0 = -th0[ia] * config.plant.phi.terms[ia].coef if ia is not None else 0.0
+    b0, a0 = scales
     kp, kd = config.controller.kp, config.controller.kd
     mu1, mu2 = 9.0 * b0 * kp, 5.0 * (a0 + b0 * kd)
     if not (mu1 > 0 and mu2 >= 0):
@@ -100,12 +109,18 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
 
 def delay_samples(config: Config, sample_time: float) -> int:
     """The derivative source's delay in whole samples (the estimation-model methods compare at ``t - d``)."""
-    diff = config.identifier.differentiator.build(sample_time)
+    dcfg = config.identifier.differentiator
+    diff = dcfg.build(sample_time)
     if diff is None:
         return 0
+    key = "identifier.differentiator." + ("tau" if dcfg.kind == "dirty" else "delay")
+    if getattr(diff, "acceleration_delay", diff.delay) != diff.delay:
+        raise ConfigError(key, diff.delay, f"this source's acceleration lags by {diff.acceleration_delay:g} s, its "
+                                           f"velocity by {diff.delay:g} s: one delay line cannot compare both; use "
+                                           "the algebraic or a Jacobi differentiator for identification")
     d = diff.delay / sample_time
     if abs(d - round(d)) > 1e-6 * max(1.0, d):
-        raise ConfigError("identifier.differentiator.delay", diff.delay,
+        raise ConfigError(key, diff.delay,
                           f"the delay must be a whole number of samples for a delay-consistent comparison; use e.g. "
                           f"delay = {round(d) * sample_time:g} (s) or delay = 'zero'")
     return int(round(d))
@@ -331,7 +346,6 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     configuration and method.
     """
     from .checkpoint import load_checkpoint, save_checkpoint
-
     from .faults import FaultConfig, FaultGuard
 
     method = method or config.identifier.method
@@ -339,7 +353,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
     online = FaultGuard(OnlineIdentifier(config, log.sample_time, method), config.faults or FaultConfig(),
                         parameters=config.plant.parameters, sample_time=log.sample_time,
-                        saturation=config.controller.saturation)
+                        saturation=config.controller.saturation, t0=float(log.t[0]))
     n = len(log)
     start = 0
     if resume is not None:
@@ -349,23 +363,38 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     est = online.online.estimator
     p = est.p
     theta = np.full((n, p), np.nan)
+    phi = np.full((n, p), np.nan)
+    active = np.zeros(n, dtype=bool)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
     x, u, r = log.position, log.input, log.reference
     for k in range(start, n):
         theta[k] = online.update(x[k], u[k], r[k], rv[k])
+        if not math.isnan(est.error):
+            active[k] = True
+            phi[k] = est.phi
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
     if checkpoint:
         save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
     nan = np.full(n, np.nan)
-    hist = EstimatorHistory(theta, nan.copy(), np.zeros(n, dtype=bool), nan, nan, nan, est.diverged)
+    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi})
+    if start == 0 and not active.any():
+        raise ServoidError(
+            f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
+            "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
     truth = np.array(config.plant.theta) if config.plant.theta is not None else None
     final = est.theta.copy()
     physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
-    settings = {"config": config.source, "samples": n, "resumed_at": start, "streaming": True,
+    settings = {"config": config.source, "differentiator": dataclasses.asdict(config.identifier.differentiator),
+                "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged] if est.diverged else []
+    if active.any():
+        ex = excitation(phi, active, log.sample_time, config.plant.parameters)
+        settings["excitation_lambda_min"] = ex.worst
+        if not ex.passed:
+            warnings.append(ex.message())
     if online.stopped:
         warnings.append(online.stopped)
     counts = {k: v for k, v in online.counts.items() if v}

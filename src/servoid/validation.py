@@ -54,7 +54,8 @@ class Validation:
 
 
 def _rel(y, ys) -> float:
-    return float(100.0 * np.linalg.norm(y - ys) / np.linalg.norm(y))
+    ref = np.linalg.norm(y)
+    return float(100.0 * np.linalg.norm(y - ys) / ref) if ref > 0 else float("nan")
 
 
 def validate(log: Log, config: Config, parameters) -> Validation:
@@ -64,11 +65,19 @@ def validate(log: Log, config: Config, parameters) -> Validation:
         missing = [n for n in names if n not in parameters]
         if missing:
             raise ServoidError(f"parameters: {missing} missing; the config's plant has {list(names)}")
-        theta = np.array([float(parameters[n]) for n in names])
+        theta = np.empty(len(names))
+        for i, n in enumerate(names):
+            try:
+                theta[i] = float(parameters[n])
+            except (TypeError, ValueError):
+                raise ServoidError(f"parameters: {n} = {parameters[n]!r} is not a number") from None
     else:
         theta = np.asarray(parameters, dtype=float)
         if theta.shape != (len(names),):
             raise ServoidError(f"parameters: give {len(names)} values {list(names)}, got {theta.shape}")
+    if log.dropouts:
+        raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
+                           "fill them, or validate on a complete record")
     if not np.all(np.isfinite(theta)):
         raise ServoidError(f"parameters: {dict(zip(names, theta))} are not all finite")
     h = log.sample_time

@@ -49,7 +49,10 @@ __all__ = ["ProposedConfig", "ProposedIdentifier", "RMCConfig", "RMCReconstructi
 
 def covariance0(P0, p: int, key: str = "identifier.P0") -> np.ndarray:
     """``P0`` as a (p, p) SPD matrix from a scalar (``P0 I``), a diagonal list or a full matrix."""
-    arr = np.array(P0, dtype=float) if not isinstance(P0, np.ndarray) else P0.astype(float)
+    try:
+        arr = np.array(P0, dtype=float) if not isinstance(P0, np.ndarray) else P0.astype(float)
+    except (TypeError, ValueError):
+        raise ConfigError(key, P0, f"give a number, {p} diagonal values or a {p}x{p} matrix") from None
     if arr.ndim == 0:
         M = float(arr) * np.eye(p)
     elif arr.ndim == 1:

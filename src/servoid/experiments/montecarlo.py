@@ -1,14 +1,15 @@
 """Batch engine: N independent simulate-and-identify trials on all cores (or Dask).
 
-Each trial ``i`` draws everything random from its own generator, spawned from one
-:class:`numpy.random.SeedSequence` (``seed``) as child ``i``: the true parameters
+Each trial ``i`` of cell ``c`` draws everything random from its own generator, child ``i``
+of :class:`numpy.random.SeedSequence` ``([seed, c])``: the true parameters
 (perturbed by ``perturb`` relative standard deviation), then the sensor noise inside the
 loop.  So a trial's result depends only on ``(seed, i)`` and the grid cell, never on how
 trials are chunked or where they run: the local and the Dask runs give identical numbers.
 
-The proposed method runs in the fused compiled kernel
-(:func:`servoid.simulation.kernels.trial`), O(1) memory per trial; other methods
-run through the Python pipeline (``simulate`` then ``identify``).
+The proposed method with the paper's differentiator runs in the fused compiled kernel
+(:func:`servoid.simulation.kernels.trial`), O(1) memory per trial; other methods and
+derivative sources, parameter changes and fault handling run through the Python pipeline
+(``simulate`` then ``identify``), with the same seeds.
 """
 
 from __future__ import annotations
@@ -57,6 +58,19 @@ class SweepSpec:
     every: int = 10
     keep_history: bool = False
 
+    def __post_init__(self):
+        for key, v, lo in (("trials", self.trials, 1), ("seed", self.seed, 0), ("every", self.every, 1)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ServoidError(f"--{key} {v!r}: give a whole number >= {lo}")
+        if not (isinstance(self.perturb, (int, float)) and math.isfinite(self.perturb) and self.perturb >= 0):
+            raise ServoidError(f"--perturb {self.perturb!r}: give a relative standard deviation >= 0")
+        for p in self.encoder_ppr:
+            if p is not None and (not float(p).is_integer() or p < 0):
+                raise ServoidError(f"--encoder-ppr {p!r}: give whole numbers of pulses per revolution >= 0")
+        for n in self.noise_std:
+            if n is not None and not (math.isfinite(n) and n >= 0):
+                raise ServoidError(f"--noise-std {n!r}: give standard deviations >= 0")
+
     def cells(self) -> list[dict]:
         return [{"noise_std": n, "encoder_ppr": p} for n, p in itertools.product(self.noise_std, self.encoder_ppr)]
 
@@ -84,8 +98,9 @@ class TrialResult:
 
 def _prepared(cfg: Config):
     """Everything the fused kernel needs for one cell (read once per chunk)."""
-    g = cfg.identifier.gains.get("proposed", {})
-    pc = ProposedConfig(**g)
+    from ..identification import _gains
+
+    pc = _gains(cfg, "proposed", ProposedConfig)
     h = cfg.simulation.sample_time
     d, c = forgetting_constants(pc.lam, pc.T, h)
     half = _half_window_samples(cfg.identifier.differentiator.window, h)
@@ -105,13 +120,21 @@ def _prepared(cfg: Config):
                 half=half, pcfg=pcfg, theta0=np.array(cfg.theta0(), dtype=float), X0=X0)
 
 
+def _fused(spec: SweepSpec, cfg: Config) -> bool:
+    """The fused kernel covers the proposed method with the paper's differentiator, undelayed, from rest."""
+    return (spec.method == "proposed" and cfg.identifier.differentiator.kind == "algebraic"
+            and cfg.identifier.initial_state is None and cfg.simulation.change_time is None
+            and cfg.faults is None)
+
+
 def _run_chunk(args) -> list[TrialResult]:
     spec, cell_index, indices = args
     cfg = spec.cell_config(spec.cells()[cell_index])
+    fused = _fused(spec, cfg)
     theta_nom = np.array(cfg.plant.theta, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
-    if spec.method == "proposed":
+    if fused:
         k = _prepared(cfg)
         rows = (k["n"] + spec.every - 1) // spec.every
         hist = np.empty((rows, theta_nom.size))
@@ -119,7 +142,7 @@ def _run_chunk(args) -> list[TrialResult]:
     for i in indices:
         rng = np.random.Generator(np.random.PCG64(children[i]))
         truth = theta_nom * (1.0 + spec.perturb * rng.standard_normal(theta_nom.size)) if spec.perturb else theta_nom
-        if spec.method == "proposed":
+        if fused:
             th, status = trial_kernel(truth, k["codes"], k["params"], k["x0"], k["v0"], k["h"], k["n"], k["substeps"],
                                       k["ccfg"], k["step"], k["noise_std"], rng, k["amp"], k["freq"], k["offset"],
                                       k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["pcfg"],
@@ -180,6 +203,8 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     if spec.trials < 1:
         raise ServoidError(f"--trials {spec.trials}: give at least one trial")
     cores = cores or os.cpu_count() or 1
+    if cores < 1:
+        raise ServoidError(f"--cores {cores}: give at least 1")
     total = spec.trials * len(spec.cells())
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
     jobs = list(_chunks(spec, chunk))

@@ -46,13 +46,6 @@ class TuneResult:
     raw: dict
 
 
-def _linear_index(config: Config, signal: int):
-    for i, t in enumerate(config.plant.phi.terms):
-        if t.signal == signal and t.func == 0 and t.power == 1:
-            return i, t.coef
-    return None, 0.0
-
-
 def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
     """A deterministic grid of (window, m1, m2, P0), trimmed to ``budget`` spread-out entries.
 
@@ -104,19 +97,21 @@ def _score(args):
 
 def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: str = "proposed",
          cores: int | None = None) -> TuneResult:
+    from ..identification import loop_scales
+
     if method not in ("proposed", "matched"):
         raise ServoidError(f"--method {method!r}: tune chooses the gains of 'proposed' or 'matched'")
+    for name, v in (("budget", budget), ("twins", twins)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ServoidError(f"--{name} {v!r}: give a whole number >= 1")
     h = log.sample_time
     first = identify(log, config, "batch-ls").theta
     if not np.all(np.isfinite(first)):
         raise ServoidError("tune: the first estimate (batch LS) is not finite; check the log and the model")
-    theta0 = np.array(config.theta0(), dtype=float)
-    ib, cb = _linear_index(config, 2)
-    ia, ca = _linear_index(config, 1)
-    if ib is None:
+    scales = loop_scales(config)
+    if scales is None:
         raise ServoidError("tune: the regressor needs a term linear in 'input' for the weight rule")
-    b0 = theta0[ib] * cb
-    a0 = -theta0[ia] * ca if ia is not None else 0.0
+    b0, a0 = scales
     kp, kd = config.controller.kp, config.controller.kd
     tw = _twins(log, config, first, twins)
     cands, jobs = [], []
@@ -132,12 +127,18 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
         raw.pop("faults", None)
         cands.append({"window": _snap(window, h), "m1": m1, "m2": m2, "P0": p0, "raw": raw})
         jobs.append((raw, tw, first, method))
+    if not jobs:
+        raise ServoidError(f"tune: no candidate window fits the sample time {h:g} s (half a window must span 6 "
+                           f"samples: windows from {12 * h:g} s)")
     cores = cores or os.cpu_count() or 1
     if cores > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=cores) as pool:
             scores = list(pool.map(_score, jobs))
     else:
         scores = [_score(j) for j in jobs]
+    if not np.isfinite(min(scores)):
+        raise ServoidError("tune: every candidate diverged or failed on the twins; check the first estimate "
+                           f"{first} and the controller, or give theta0 closer to it")
     order = np.argsort(scores)
     rows = [[c["window"], c["m1"], c["m2"], c["P0"], scores[i]] for i, c in ((i, cands[i]) for i in order)]
     best = dict(cands[int(order[0])], score=scores[int(order[0])])

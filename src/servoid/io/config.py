@@ -182,7 +182,7 @@ def _reference(sec: dict) -> Reference | None:
         return SinesReference(a, w, float(off))
     if kind == "preset":
         name = sec.get("name")
-        if name not in {f"xd{i}" for i in range(5)}:
+        if not isinstance(name, str) or name not in {f"xd{i}" for i in range(5)}:
             raise ConfigError("reference.name", name, "use one of the paper's references xd0, xd1, xd2, xd3, xd4 (57)")
         return paper_reference(int(name[2]))
     raise ConfigError("reference.kind", kind, "use 'constant' (with value), 'sines' (amplitudes, frequencies, offset) or 'preset' (name = 'xd0'..'xd4')")

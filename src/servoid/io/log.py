@@ -1,5 +1,7 @@
 """The closed-loop log: what a simulation writes and what identification reads.
 
+Rows are counted as data rows from 0 (the header excluded) in every message.
+
 Columns: ``t`` (s), ``position`` (measured), ``reference``, ``input``, optionally
 ``reference_velocity`` (needed only when the controller feeds it forward),
 ``additive_input`` (a recorded command added to the controller output, e.g. a dither;
@@ -201,11 +203,11 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         vals = np.empty(len(rows))
         for i, row in enumerate(rows):
             if len(row) != len(header):
-                raise LogError(f"log {str(path)!r}, row {i + 1}: {len(row)} fields, header has {len(header)}; the row is truncated or has extra cells")
+                raise LogError(f"log {str(path)!r}, row {i}: {len(row)} fields, header has {len(header)}; the row is truncated or has extra cells")
             try:
                 vals[i] = float(row[j]) if row[j].strip() else math.nan
             except ValueError:
-                raise LogError(f"log {str(path)!r}, column '{name}', row {i + 1}: {row[j]!r} is not a number") from None
+                raise LogError(f"log {str(path)!r}, column '{name}', row {i}: {row[j]!r} is not a number") from None
         data[field] = vals
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")

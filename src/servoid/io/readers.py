@@ -83,14 +83,17 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
     cols.setdefault("reference_velocity", None)
     if opts.time_scale != 1.0:
         cols["t"] = cols["t"] * opts.time_scale
-        if cols["reference_velocity"] is not None:
-            cols["reference_velocity"] = cols["reference_velocity"] / opts.time_scale
+        for k, power in (("reference_velocity", 1), ("true_velocity", 1), ("true_acceleration", 2)):
+            if cols.get(k) is not None:
+                cols[k] = cols[k] / opts.time_scale ** power
     if opts.position_scale != 1.0:
         for k in ("position", "reference", "reference_velocity", "true_position", "true_velocity", "true_acceleration"):
             if cols.get(k) is not None:
                 cols[k] = cols[k] * opts.position_scale
     if opts.input_scale != 1.0:
-        cols["input"] = cols["input"] * opts.input_scale
+        for k in ("input", "additive_input"):
+            if cols.get(k) is not None:
+                cols[k] = cols[k] * opts.input_scale
     return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
 
 
