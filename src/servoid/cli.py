@@ -9,6 +9,7 @@
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
+    servoid zoo [--plants N] [--seed S] [--methods M,M] [--cores K | --dask ADDRESS] [--out DIR]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (``servoid examples``).
@@ -227,6 +228,42 @@ def _cmd_tune(args) -> int:
     return 0
 
 
+def _cmd_zoo(args) -> int:
+    from .experiments.zoo import DEFAULT_METHODS, FAMILIES, ZOO_FILES, run_zoo, write_zoo
+
+    methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
+    families = tuple(f.strip() for f in args.families.split(",")) if args.families else None
+    if args.plants < 1:
+        raise ServoidError(f"--plants {args.plants}: give at least 1 plant")
+    try:
+        lo, hi = (float(v) for v in args.duration.split(","))
+    except ValueError:
+        raise ServoidError(f"--duration {args.duration!r}: give 'lo,hi' in seconds, e.g. 20,30") from None
+    if not 0 < lo <= hi:
+        raise ServoidError(f"--duration {args.duration!r}: give 0 < lo <= hi seconds")
+    if args.out:
+        for f in ZOO_FILES:
+            _check_new(str(Path(args.out) / f), args.force)
+    done = [0]
+
+    def tick():
+        done[0] += 1
+        if not args.quiet:
+            print(f"zoo: {done[0]}/{args.plants} plants", file=sys.stderr, flush=True)
+
+    res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
+                  families=families or tuple(FAMILIES), duration=(lo, hi), progress=tick)
+    print(res.summary().to_text())
+    print(res.summary().note)
+    print()
+    print(res.family_table().to_text())
+    print(f"{args.plants} plants, {len(methods)} methods and 2 oracles in {res.seconds:.1f} s")
+    if args.out:
+        write_zoo(res, args.out)
+        print(f"wrote {args.out}/" + ", ".join(ZOO_FILES))
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -317,6 +354,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="write the tuned config (TOML)")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser("zoo", help="randomized plants no example holds: every method with its defaults, two oracles")
+    p.add_argument("--plants", type=int, default=48, help="number of plants (default 48)")
+    p.add_argument("--seed", type=int, default=2, help="seed of the draw (default 2, the report's test seed)")
+    p.add_argument("--methods", default=None, help=f"comma-separated methods (default: all of {', '.join(METHODS)})")
+    p.add_argument("--families", default=None, help="comma-separated plant families (default: all; docs/zoo.md)")
+    p.add_argument("--duration", default="20,30", help="range of record lengths in seconds, 'lo,hi' (default 20,30)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
+    where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
+    p.add_argument("--out", default=None, help="folder for summary.md/csv, zoo.csv/json, plants.json, zoo.png")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.set_defaults(func=_cmd_zoo)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

@@ -21,6 +21,7 @@ from .estimators import (
     RLS,
     BatchLSConfig,
     batch_least_squares,
+    least_squares,
     inverse_dynamics_least_squares,
     EstimatorHistory,
     Gradient,
@@ -34,6 +35,7 @@ from .estimators import (
     RMCConfig,
     RMCReconstruction,
 )
+from .estimators.defaults import loop_frequency, relative_covariance
 from .estimators.filtered import FilteredConfig, FilteredProposedIdentifier
 from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
@@ -54,7 +56,7 @@ _ONLINE: dict = {
 }
 
 
-def _gains(config: Config, method: str, cls):
+def _gains(config: Config, method: str, cls, sample_time: float | None = None):
     sec = dict(config.identifier.gains.get(method, {}))
     allowed = {f.name for f in dataclasses.fields(cls)}
     bad = sorted(set(sec) - allowed)
@@ -62,8 +64,34 @@ def _gains(config: Config, method: str, cls):
         raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
     if method == "proposed" and not ({"mu1", "mu2", "mu3"} & set(sec)):
         sec.update(scale_free_weights(config))
-        sec.setdefault("P0", 1e4)
+    sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items() if k in allowed and k not in sec})
     return cls(**sec)
+
+
+def derived_defaults(config: Config, method: str, sample_time: float | None = None) -> dict:
+    """The gains a method gets when the configuration does not set them (``docs/zoo.md``).
+
+    Derived from what the identifier knows before the run (``servoid.estimators.defaults``):
+    a relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type
+    method (any number of parameters), and for the off-line LS a low-pass cut-off of
+    ``8 w_max / (2 pi)``, with ``w_max`` the larger of the loop's natural frequency (from
+    theta0 and the PD gains) and the reference's highest frequency, clipped to
+    [1 Hz, 0.4 x Nyquist].
+    """
+    out = {}
+    th0 = config.theta0()
+    if method in ("proposed", "rls", "matched", "proposed-filtered"):
+        out["P0"] = relative_covariance(th0)
+    if method == "batch-ls":
+        w = loop_frequency(config.plant.phi, th0, config.controller.kp, config.controller.kd)
+        wmax = w[0] if w else 0.0
+        ref = config.reference
+        if ref is not None and getattr(ref, "frequencies", None):
+            wmax = max(wmax, max(ref.frequencies))
+        if wmax > 0:
+            nyq = 0.5 / (sample_time or config.simulation.sample_time)
+            out["lowpass_hz"] = float(min(max(8.0 * wmax / (2.0 * math.pi), 1.0), 0.4 * nyq))
+    return out
 
 
 def loop_scales(config: Config):
@@ -102,7 +130,7 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     if method not in _ONLINE:
         raise ConfigError("identifier.method", method, f"use one of {list(_ONLINE)}")
     est_cls, cfg_cls = _ONLINE[method]
-    return est_cls(config.plant.phi, sample_time, _gains(config, method, cfg_cls), config.theta0(),
+    return est_cls(config.plant.phi, sample_time, _gains(config, method, cfg_cls, sample_time), config.theta0(),
                    controller=config.controller, initial_state=config.identifier.initial_state,
                    delay_samples=delay_samples(config, sample_time))
 
@@ -258,7 +286,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "config": config.source,
         "differentiator": dataclasses.asdict(config.identifier.differentiator),
         "gains": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
-                  dataclasses.asdict(_gains(config, method, _ONLINE[method][1])).items()},
+                  dataclasses.asdict(_gains(config, method, _ONLINE[method][1], log.sample_time)).items()},
         "sample_time": log.sample_time,
         "samples": len(log),
         "user_gains": gains,
@@ -277,7 +305,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
     """The off-line batch LS baseline over the whole record (its history is constant)."""
-    cfg = _gains(config, "batch-ls", BatchLSConfig)
+    cfg = _gains(config, "batch-ls", BatchLSConfig, log.sample_time)
     physical = physical_std = None
     if cfg.form == "force":
         pm = config.physical
@@ -292,6 +320,10 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         physical_std = {n: float(v) for n, v in zip(names, res.std)}
         theta = pm.to_model(np.asarray(res.theta, dtype=float), config.plant.phi)
         std = None
+    elif cfg.derivatives == "source":
+        res = _batch_on_source(log, config, cfg)
+        theta = np.asarray(res.theta, dtype=float)
+        std = np.asarray(res.std, dtype=float).copy()
     else:
         res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
         theta = np.asarray(res.theta, dtype=float)
@@ -307,6 +339,24 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           physical=physical, physical_std=physical_std)
+
+
+def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):
+    """Off-line LS of the derivative source's acceleration on ``phi(x, v, u)`` at the instant it refers to."""
+    vel, acc = derivatives_for(log, config)
+    d = 0 if config.identifier.differentiator.kind == "exact" else delay_samples(config, log.sample_time)
+    n = len(log)
+    x, u = log.position[:n - d], log.input[:n - d]
+    v, a = vel[d:], acc[d:]
+    if config.identifier.differentiator.kind == "exact" and log.true_position is not None:
+        x = log.true_position
+    rows = np.flatnonzero(np.isfinite(v) & np.isfinite(a))
+    rows = rows[(rows >= cfg.skip_start) & (rows < len(v) - cfg.skip_end)]
+    if rows.size <= config.plant.size:
+        raise ServoidError(f"batch-ls with derivatives = 'source': only {rows.size} samples have derivatives; use a "
+                           "longer record or a shorter identifier.differentiator.window")
+    X = config.plant.phi(x[rows], v[rows], u[rows])
+    return least_squares(X, a[rows], names=config.plant.phi.texts, sigma_dof=cfg.sigma_dof)
 
 
 class OnlineIdentifier:

@@ -526,6 +526,10 @@ def emps_to_paper(M: float, Fv: float, Fc: float, offset: float, *, gtau: float)
     return {"a": float(Fv) / M, "b": float(gtau) / M, "c2": float(Fc) / M, "beta": -float(offset) / M}
 
 
+#: Where the off-line LS takes velocity and acceleration from (``[identifier.batch-ls] derivatives``).
+BATCH_DERIVATIVES = ("lowpass", "source")
+
+
 @dataclass(frozen=True)
 class BatchLSConfig:
     """``[identifier.batch-ls]``: preprocessing of the off-line LS baseline.
@@ -546,9 +550,14 @@ class BatchLSConfig:
     input_hold: str = "zoh"
     form: str = "acceleration"
     sigma_dof: str = "n-p"
+    derivatives: str = "lowpass"
 
     def __post_init__(self):
         sec = "identifier.batch-ls"
+        if self.derivatives not in BATCH_DERIVATIVES:
+            raise ConfigError(f"{sec}.derivatives", self.derivatives,
+                              "use 'lowpass' (zero-phase low-pass and central differences) or 'source' (the "
+                              "configured [identifier.differentiator], e.g. kind = 'exact' on a simulated log)")
         if self.lowpass_hz is not None and (isinstance(self.lowpass_hz, bool) or not isinstance(self.lowpass_hz, (int, float))
                                             or not (math.isfinite(self.lowpass_hz) and self.lowpass_hz > 0)):
             raise ConfigError(f"{sec}.lowpass_hz", self.lowpass_hz, "give a cutoff in Hz > 0 (below half the sample rate)")

@@ -288,7 +288,8 @@ def run_plant(args) -> list[ZooRow]:
                          raised=f"{type(exc).__name__}: {exc}"))
     t0 = time.perf_counter()
     theta, std = ls_exact(log, cfg)
-    rows.append(_row(plant, ORACLE_LS, truth, theta, std, [], time.perf_counter() - t0))
+    # no std: on a noise-free record it is round-off, and its coverage would mean nothing
+    rows.append(_row(plant, ORACLE_LS, truth, theta, None, [], time.perf_counter() - t0))
     return rows
 
 
@@ -411,3 +412,43 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
                      {"plants": plants, "duration": list(duration), "families": list(families or FAMILIES)})
+
+
+#: Files a zoo run writes into its output folder.
+ZOO_FILES = ("summary.md", "summary.csv", "zoo.csv", "zoo.json", "plants.json", "zoo.png")
+
+
+def write_zoo(result: ZooResult, out) -> list:
+    """Write the summary (Markdown, CSV), every (plant, method) row (CSV, JSON), the plants'
+    configurations and the error-distribution figure into ``out``, each file atomically."""
+    import csv
+    import io
+    import json
+    from pathlib import Path
+
+    from ..io.atomic import atomic_write_text
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary, fams = result.summary(), result.family_table()
+    atomic_write_text(out / "summary.md", summary.to_markdown() + "\n\n" + fams.to_markdown() + "\n")
+    atomic_write_text(out / "summary.csv", summary.to_csv())
+    recs = result.to_records()
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["plant", "family", "method", "worst_percent", "success", "warned", "silent_failure", "raised",
+                "warnings", "error_percent", "std"])
+    for r in recs:
+        w.writerow([r["plant"], r["family"], r["method"], r["worst_percent"], r["success"], r["warned"],
+                    r["silent_failure"], r["raised"], " | ".join(r["warnings"]),
+                    " ".join(f"{e:.6g}" for e in r["error_percent"]),
+                    "" if r["std"] is None else " ".join(f"{s:.6g}" for s in r["std"])])
+    atomic_write_text(out / "zoo.csv", buf.getvalue())
+    atomic_write_text(out / "zoo.json", json.dumps({"seed": result.seed, "settings": result.settings,
+                                                    "seconds": result.seconds, "rows": recs},
+                                                   indent=1, default=float))
+    atomic_write_text(out / "plants.json", json.dumps([{"name": p.name, "family": p.family, "wn": p.wn,
+                                                        "zeta": p.zeta, "config": p.raw} for p in result.plants],
+                                                      indent=1))
+    result.plot(out / "zoo.png")
+    return [out / f for f in ZOO_FILES]

@@ -1,0 +1,91 @@
+"""The plant zoo: reproducible draws, stable loops, every method runs on every plant."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from servoid.api import simulate
+from servoid.cli import main
+from servoid.io.config import parse_config
+from servoid.experiments.zoo import (FAMILIES, ORACLE_EXACT, ORACLE_LS, SUCCESS_PERCENT, draw_plants, run_zoo)
+
+NO_JIT = os.environ.get("NUMBA_DISABLE_JIT") == "1"
+
+
+def test_draw_is_reproducible_and_prefix_stable():
+    a = draw_plants(9, 7)
+    b = draw_plants(9, 7)
+    c = draw_plants(4, 7)
+    assert [p.raw for p in a] == [p.raw for p in b]
+    assert [p.raw for p in a[:4]] == [p.raw for p in c]          # plant i does not depend on n
+    assert [p.raw for p in draw_plants(9, 8)] != [p.raw for p in a]
+    assert {p.family for p in a} == set(FAMILIES) | {a[7].family, a[8].family}
+
+
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_every_family_draws_a_valid_stable_loop(family):
+    plant = draw_plants(1, 3, families=[family], duration=(2.0, 2.0))[0]
+    raw = plant.raw
+    fam = FAMILIES[family]
+    assert raw["plant"]["regressor"] == list(fam.regressor)
+    assert raw["controller"]["kp"] > 0 and raw["controller"]["kd"] >= 0
+    assert 2 <= len(raw["reference"]["frequencies"]) <= 4
+    assert max(raw["reference"]["frequencies"]) <= 0.5 * plant.wn + 1e-12
+    theta, theta0 = np.array(raw["plant"]["theta"]), np.array(raw["identifier"]["theta0"])
+    off = np.abs(theta0 / theta - 1.0)
+    assert np.all(off <= 0.5 + 1e-12) and np.all(off >= 0.1 - 1e-12)
+    log = simulate(parse_config(raw))
+    amp = sum(raw["reference"]["amplitudes"])
+    assert np.all(np.isfinite(log.position)) and np.max(np.abs(log.true_position)) < 3 * amp + 2.0
+
+
+def test_gravity_offset_angle_is_drawn_as_sin_and_cos():
+    for p in draw_plants(4, 11, families=["unbalanced-joint"]):
+        th = dict(zip(p.raw["plant"]["parameters"], p.raw["plant"]["theta"]))
+        c, phi0 = math.hypot(th["c1"], th["c2"]), math.atan2(th["c2"], th["c1"])
+        assert 2.0 <= c <= 30.0 and 0.2 <= abs(phi0) <= 1.2
+
+
+def test_small_zoo_runs_every_method_and_the_oracles():
+    n, dur = (2, 3.0) if NO_JIT else (8, 10.0)
+    res = run_zoo(plants=n, seed=5, duration=(dur, dur), cores=1)
+    by = res.by_method()
+    assert set(by) == set(res.methods) | {ORACLE_EXACT, ORACLE_LS}
+    for method, rows in by.items():
+        assert len(rows) == n
+        assert not [r.raised for r in rows if r.raised], method     # no method raises on a zoo plant
+    # the record holds the parameters: LS on the exact (noise-free) signals recovers them
+    assert all(r.worst_percent < 1e-6 for r in by[ORACLE_LS])
+    table = res.summary()
+    assert [row[0] for row in table.rows] == list(by)
+    for row in table.rows:
+        rows = by[row[0]]
+        assert row[2] == pytest.approx(100.0 * sum(r.worst_percent <= SUCCESS_PERCENT for r in rows) / n)
+        assert row[5] == pytest.approx(100.0 * sum(r.silent_failure for r in rows) / n)
+
+
+def test_zoo_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "zoo"
+    argv = ["zoo", "--plants", "2", "--duration", "2,2", "--methods", "proposed,batch-ls", "--cores", "1",
+            "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "success on attainable" in text
+    rows = json.loads((out / "zoo.json").read_text())["rows"]
+    assert {r["method"] for r in rows} == {"proposed", "batch-ls", ORACLE_EXACT, ORACLE_LS}
+    assert (out / "zoo.png").stat().st_size > 1000
+    assert main(argv) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["zoo", "--methods", "nope", "--plants", "1"]) == 2
+
+
+@pytest.mark.slow
+def test_full_zoo_on_the_test_seed():
+    res = run_zoo(plants=48, seed=2)
+    assert not [r for r in res.rows if r.raised]
+    assert all(r.worst_percent < 1e-6 for r in res.by_method()[ORACLE_LS])
