@@ -74,7 +74,7 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     Derived from what the identifier knows before the run (``servoid.estimators.defaults``):
     a relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type
     method (any number of parameters), and for the off-line LS a low-pass cut-off of
-    ``8 w_max / (2 pi)``, with ``w_max`` the larger of the loop's natural frequency (from
+    ``32 w_max / (2 pi)``, with ``w_max`` the larger of the loop's natural frequency (from
     theta0 and the PD gains) and the reference's highest frequency, clipped to
     [1 Hz, 0.4 x Nyquist].
     """
@@ -90,7 +90,7 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
             wmax = max(wmax, max(ref.frequencies))
         if wmax > 0:
             nyq = 0.5 / (sample_time or config.simulation.sample_time)
-            out["lowpass_hz"] = float(min(max(8.0 * wmax / (2.0 * math.pi), 1.0), 0.4 * nyq))
+            out["lowpass_hz"] = float(min(max(32.0 * wmax / (2.0 * math.pi), 1.0), 0.4 * nyq))
     return out
 
 
