@@ -140,6 +140,20 @@ def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
     return d.build(log.sample_time).run(log.position)
 
 
+def _column(value, width: int, spec: str) -> str:
+    """``value`` right-aligned in ``width`` characters, always after at least one space.
+
+    A value too long for ``spec`` (e.g. a diverged estimate in ``.3f``) falls back to fewer
+    significant digits, so it never runs into the neighbouring column.
+    """
+    text = format(value, spec)
+    for fallback in (".6g", ".4g", ".2g"):
+        if len(text) < width:
+            break
+        text = format(value, fallback)
+    return " " + text.rjust(width - 1)
+
+
 @dataclass
 class Identification:
     """Result of :func:`identify`.
@@ -185,9 +199,9 @@ class Identification:
         lines = [f"method: {self.label}", head]
         err = self.errors_percent
         for i, name in enumerate(self.parameters):
-            row = f"{name:<12}{self.theta[i]:>14.6g}"
+            row = f"{name:<12}" + _column(self.theta[i], 14, ".6g")
             if self.truth is not None:
-                row += f"{self.truth[i]:>14.6g}{err[i]:>11.3f}"
+                row += _column(self.truth[i], 14, ".6g") + _column(err[i], 11, ".3f")
             lines.append(row)
         if "condition_number" in self.settings:
             lines.append(f"condition number {self.settings['condition_number']:.6g}, relative residual "
@@ -371,7 +385,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         theta[k] = online.update(x[k], u[k], r[k], rv[k])
         if not math.isnan(est.error):
             active[k] = True
-            phi[k] = est.phi
+            phi[k] = est.update_regressor
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
     if checkpoint:

@@ -8,7 +8,7 @@ import json
 import math
 from dataclasses import dataclass
 
-__all__ = ["Table", "fmt"]
+__all__ = ["Table", "fmt", "md_cell"]
 
 
 def fmt(v, digits: int = 4) -> str:
@@ -24,6 +24,11 @@ def fmt(v, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
 
+def md_cell(text) -> str:
+    """One Markdown table cell: ``|`` escaped as ``\\|`` and line breaks folded, so the cell stays one cell."""
+    return str(text).replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+
+
 @dataclass
 class Table:
     key: str
@@ -36,9 +41,9 @@ class Table:
         return [[fmt(c) for c in r] for r in self.rows]
 
     def to_markdown(self) -> str:
-        head = "| " + " | ".join(self.columns) + " |"
+        head = "| " + " | ".join(md_cell(c) for c in self.columns) + " |"
         sep = "|" + "|".join("---" for _ in self.columns) + "|"
-        body = ["| " + " | ".join(r) + " |" for r in self._cells()]
+        body = ["| " + " | ".join(md_cell(c) for c in r) + " |" for r in self._cells()]
         text = [f"**{self.title}**", "", head, sep, *body]
         if self.note:
             text += ["", self.note]
