@@ -1,6 +1,7 @@
 """Atomic output: write to a temporary file beside the target, then rename it into place.
 
-An interrupted command therefore never leaves a truncated output behind.
+An interrupted command therefore never leaves a truncated output behind.  The output's
+mode follows the umask, as for a file written with ``open`` (0644 under umask 022).
 """
 
 from __future__ import annotations
@@ -12,6 +13,13 @@ from pathlib import Path
 from ..errors import ServoidError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path"]
+
+
+def _umask() -> int:
+    """The process's umask (read by setting and restoring it; there is no read-only call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 class atomic_path:
@@ -27,6 +35,8 @@ class atomic_path:
     def __enter__(self) -> Path:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent or ".")
         os.close(fd)
+        # mkstemp creates the file 0600; an output gets the mode a plain open() would give it
+        os.chmod(tmp, 0o666 & ~_umask())
         self.tmp = Path(tmp)
         return self.tmp
 
