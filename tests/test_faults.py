@@ -121,7 +121,7 @@ def test_on_nan_option_reads_dropouts_from_a_csv(tmp_path, clean):
     x = log.position.copy()
     x[5000] = np.nan
     _with_position(log, x).to_csv(p)
-    with pytest.raises(servoid.LogError, match="row 5000"):
+    with pytest.raises(servoid.LogError, match="data row 5000, file line 5002"):
         servoid.io.read_log(p)
     got = servoid.io.read_log(p, servoid.io.LogOptions(on_nan="skip"))
     assert got.dropouts == 1

@@ -38,14 +38,14 @@ def test_column_mapping(tmp_path):
 @pytest.mark.parametrize(
     "mutate, match",
     [
-        (lambda r: r[7].__setitem__(1, "nan"), r"column 'position', row 7"),
-        (lambda r: r[4].__setitem__(4, "abc"), r"column 'input', row 4: 'abc' is not a number"),
-        (lambda r: r[9].__setitem__(0, 0.0075), r"column 't', row 9: time .* does not increase"),
-        (lambda r: r[9].__setitem__(0, r[8][0]), r"column 't', row 9: .*does not increase"),
-        (lambda r: r.__delitem__(10), r"column 't', row 10: sample interval"),
-        (lambda r: r[12].__setitem__(0, r[12][0] + 3e-4), r"column 't', row 12: sample interval"),
-        (lambda r: r[3].pop(), r"row 3: 4 fields"),
-        (lambda r: r[6].__setitem__(2, "inf"), r"column 'reference', row 6"),
+        (lambda r: r[7].__setitem__(1, "nan"), r"column 'position', data row 7, file line 9: value nan .*on_nan = \"skip\""),
+        (lambda r: r[4].__setitem__(4, "abc"), r"column 'input', data row 4, file line 6: 'abc' is not a number"),
+        (lambda r: r[9].__setitem__(0, 0.0075), r"column 't', data row 9, file line 11: time 0.0075 does not increase \(previous 0.008\)"),
+        (lambda r: r[9].__setitem__(0, r[8][0]), r"column 't', data row 9, file line 11: .*does not increase"),
+        (lambda r: r.__delitem__(10), r"column 't', data row 10, file line 12: sample interval"),
+        (lambda r: r[12].__setitem__(0, r[12][0] + 3e-4), r"column 't', data row 12, file line 14: sample interval"),
+        (lambda r: r[3].pop(), r"data row 3, file line 5: 4 fields"),
+        (lambda r: r[6].__setitem__(2, "inf"), r"column 'reference', data row 6, file line 8: value inf"),
     ],
 )
 def test_malformed_logs(tmp_path, mutate, match):

@@ -26,7 +26,7 @@ def test_mat_log_with_nan_names_the_row(tmp_path):
     d = _data()
     d["q"][17] = np.nan
     scipy.io.savemat(tmp_path / "log.mat", d)
-    with pytest.raises(LogError, match=r"column 'position', row 17"):
+    with pytest.raises(LogError, match=r"column 'position', data row 17: value nan"):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))
 
 

@@ -30,10 +30,9 @@ def to_json_dict(result, config) -> dict:
 
 def to_control(parameters: dict, config, *, name: str = "servoid_plant"):
     """``control.NonlinearIOSystem`` of ``x'' = theta . phi(x, x', u)`` with the given parameters."""
-    try:
-        import control
-    except ImportError:
-        raise ServoidError("python-control is not installed: pip install 'servoid[control]' (or pip install control)") from None
+    from .extras import require
+
+    control = require("control", "control", "to_control")
     names = config.plant.parameters
     missing = [n for n in names if n not in parameters]
     if missing:

@@ -1,6 +1,9 @@
 """The closed-loop log: what a simulation writes and what identification reads.
 
-Rows are counted as data rows from 0 (the header excluded) in every message.
+Rows are named in every message both ways: ``data row i`` counts data rows from 0 (the
+header excluded), ``file line n`` is the line an editor shows (``n = i + header lines + 1``,
+so ``i + 2`` for a CSV with its one header line).  Arrays and ``.mat``/Parquet columns have
+no file lines; their messages name the data row only.
 
 Columns: ``t`` (s), ``position`` (measured), ``reference``, ``input``, optionally
 ``reference_velocity`` (needed only when the controller feeds it forward),
@@ -24,7 +27,8 @@ import numpy as np
 from ..errors import LogError
 from .atomic import atomic_write_text
 
-__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE"]
+__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
+           "row_label"]
 
 REQUIRED_COLUMNS = ("t", "position", "reference", "input")
 OPTIONAL_COLUMNS = ("reference_velocity", "true_position", "true_velocity", "true_acceleration", "additive_input")
@@ -34,24 +38,39 @@ LOG_COLUMNS = ("t", "position", "reference", "reference_velocity", "input") + OP
 DEFAULT_TIME_TOLERANCE = 1e-3
 
 
-def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE) -> float:
+#: Fields of :class:`Log` that are reading options, not columns.
+_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines")
+
+
+def row_label(i: int, header_lines: int | None = None) -> str:
+    """``"data row i, file line n"`` (``n = i + header_lines + 1``), or ``"data row i"`` without a text file."""
+    i = int(i)
+    if header_lines is None:
+        return f"data row {i}"
+    return f"data row {i}, file line {i + int(header_lines) + 1}"
+
+
+def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE,
+               header_lines: int | None = None) -> float:
     """Check a time axis and return its sample time.
 
-    Raises :class:`LogError` naming the first bad row when ``t`` is not finite, not
-    strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
+    Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
+    finite, not strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 3:
         raise LogError(f"column '{column}': need at least 3 samples, got {t.size}")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise LogError(f"column '{column}', row {bad[0]}: value {t[bad[0]]} is not finite; remove or repair the row")
+        raise LogError(f"column '{column}', {row_label(bad[0], header_lines)}: value {float(t[bad[0]])} is not finite; "
+                       "remove or repair the row")
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         i = bad[0] + 1
         raise LogError(
-            f"column '{column}', row {i}: time {t[i]!r} does not increase (previous {t[i - 1]!r}); "
+            f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
+            f"(previous {float(t[i - 1]):.10g}); "
             "sort the log by time and remove duplicated rows"
         )
     h = float(np.median(dt))
@@ -60,7 +79,7 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
     if bad.size:
         i = bad[0] + 1
         raise LogError(
-            f"column '{column}', row {i}: sample interval {dt[bad[0]]:.6g} s differs from the median "
+            f"column '{column}', {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
             f"{h:.6g} s by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); samples are missing or "
             "the clock jitters: resample the log to a uniform grid"
         )
@@ -87,11 +106,13 @@ class Log:
     time_tolerance: float = DEFAULT_TIME_TOLERANCE
     #: columns in which NaN marks a dropped sample (``[log] on_nan = "skip"``); others must be finite
     nan_columns: tuple = ()
+    #: header lines of the text file the log was read from (for "file line" in messages); None: no file
+    header_lines: int | None = None
 
     def __post_init__(self):
         n = None
         for f in fields(self):
-            if f.name in ("time_tolerance", "nan_columns"):
+            if f.name in _OPTION_FIELDS:
                 continue
             v = getattr(self, f.name)
             if v is None:
@@ -107,12 +128,16 @@ class Log:
                 raise LogError(f"column '{f.name}' has {a.size} samples but 't' has {n}; all columns need the same length")
             bad = np.flatnonzero(~np.isfinite(a) if f.name not in self.nan_columns else np.isinf(a))
             if bad.size:
+                fix = "repair or drop those samples (dropping needs a uniform time grid afterwards)"
+                if f.name == "position" and math.isnan(a[bad[0]]):
+                    fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are held and skipped, "
+                           "counted; docs/hardening.md), or " + fix)
                 raise LogError(
-                    f"column '{f.name}', row {bad[0]}: value {a[bad[0]]} is not finite ({bad.size} such rows); "
-                    "repair or drop those samples (dropping needs a uniform time grid afterwards)"
+                    f"column '{f.name}', {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
+                    f"finite ({bad.size} such rows); {fix}"
                 )
             setattr(self, f.name, a)
-        self.sample_time = check_time(self.t, tolerance=self.time_tolerance)
+        self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines)
 
     def __len__(self) -> int:
         return self.t.size
@@ -124,7 +149,7 @@ class Log:
     @property
     def columns(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name not in ("time_tolerance", "nan_columns") and getattr(self, f.name) is not None}
+                if f.name not in _OPTION_FIELDS and getattr(self, f.name) is not None}
 
     @property
     def dropouts(self) -> int:
@@ -203,13 +228,14 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         vals = np.empty(len(rows))
         for i, row in enumerate(rows):
             if len(row) != len(header):
-                raise LogError(f"log {str(path)!r}, row {i}: {len(row)} fields, header has {len(header)}; the row is truncated or has extra cells")
+                raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: {len(row)} fields, header has {len(header)}; "
+                               "the row is truncated or has extra cells")
             try:
                 vals[i] = float(row[j]) if row[j].strip() else math.nan
             except ValueError:
-                raise LogError(f"log {str(path)!r}, column '{name}', row {i}: {row[j]!r} is not a number") from None
+                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, 1)}: {row[j]!r} is not a number") from None
         data[field] = vals
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
     data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns)
+    return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)

@@ -2,8 +2,9 @@
 
 ``read_log(path, LogOptions(...))`` picks the reader by the file's suffix, maps the
 file's column (or variable) names to the log fields, applies the explicit unit scales,
-and checks the time axis (and, when ``sample_time`` is given, that the file's sample
-time agrees with it: a clock in milliseconds is caught here, not guessed).
+and checks the time axis: a clock in milliseconds (whole-number times 0, 1, 2, ...) is
+rejected with the fix (``time_scale = 0.001``), and, when ``sample_time`` is given, the
+file's sample time must agree with it.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from ..errors import ConfigError, LogError
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, read_log_csv
 
-__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS"]
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "looks_like_milliseconds"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
@@ -94,7 +95,7 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
         for k in ("input", "additive_input"):
             if cols.get(k) is not None:
                 cols[k] = cols[k] * opts.input_scale
-    return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+    return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts), header_lines=log.header_lines)
 
 
 def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Log:
@@ -132,11 +133,9 @@ def _read_mat(path: Path, opts: LogOptions) -> Log:
 
 
 def _read_parquet(path: Path, opts: LogOptions) -> Log:
-    try:
-        import pyarrow.parquet as pq
-    except ImportError:
-        raise LogError(f"log {str(path)!r} is Parquet: install pyarrow (pip install 'servoid[parquet]') or convert it "
-                       "to CSV") from None
+    from ..extras import require
+
+    pq = require("pyarrow.parquet", "parquet", f"log {str(path)!r} (Parquet; or convert it to CSV)")
     try:
         table = pq.read_table(str(path))
     except Exception as exc:  # pyarrow raises several types for unreadable files
@@ -146,6 +145,20 @@ def _read_parquet(path: Path, opts: LogOptions) -> Log:
     if dups:
         raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once")
     return _from_columns(path, opts, names, lambda n: table.column(n).to_numpy(zero_copy_only=False), "column")
+
+
+def looks_like_milliseconds(t) -> bool:
+    """True for a time axis that reads as a millisecond clock: whole-number times ``0, 1, 2, ...``
+    (median step between 0.5 and 2, every time an integer).
+
+    Servo logs are sampled at 0.1-10 kHz; a step of about one "second" with integer stamps is a
+    counter in ms, and read as seconds it would make every window and cut-off 1000 times too long.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return False
+    h = float(np.median(np.diff(t)))
+    return 0.5 <= h <= 2.0 and bool(np.all(t == np.round(t)))
 
 
 def read_log(path, options: LogOptions | None = None) -> Log:
@@ -165,6 +178,10 @@ def read_log(path, options: LogOptions | None = None) -> Log:
         raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
     if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
         log = _scaled(log, opts)
+    if opts.sample_time is None and opts.time_scale == 1.0 and looks_like_milliseconds(log.t):
+        raise LogError(f"column 't': sample time {log.sample_time:g} s with whole-number times looks like "
+                       "milliseconds: set time_scale = 0.001 in [log] (or sample_time = "
+                       f"{log.sample_time:g} in [log] if the clock really is in seconds)")
     if opts.sample_time is not None:
         ratio = log.sample_time / opts.sample_time
         if abs(ratio - 1.0) > 10 * opts.time_tolerance:
