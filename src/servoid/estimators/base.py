@@ -116,11 +116,17 @@ class OnlineEstimator(ABC):
             return np.full(self.p, np.nan)
         return np.linalg.eigvalsh(self.info.X)
 
+    @property
+    def update_regressor(self) -> np.ndarray:
+        """The regressor the last update used (``phi``; methods that update on another one override this)."""
+        return self.phi
+
     def R_min(self) -> float:
-        """``lambda_min(R)``, ``R = phi phi^T - (2 ln lambda / T) P^-1`` (46)."""
+        """``lambda_min(R)``, ``R = phi phi^T - (2 ln lambda / T) P^-1`` (46), ``phi`` the update's regressor."""
         if self.info is None:
             return math.nan
-        R = np.outer(self.phi, self.phi) + 2.0 * self.info.rate * self.info.X
+        phi = self.update_regressor
+        R = np.outer(phi, phi) + 2.0 * self.info.rate * self.info.X
         return float(np.linalg.eigvalsh(R)[0])
 
     def run(self, position, velocity, acceleration, input, reference, reference_velocity,
@@ -147,7 +153,7 @@ class OnlineEstimator(ABC):
             error[k] = self.error
             active[k] = not math.isnan(self.error)
             if active[k]:
-                extras["phi"][k] = self.phi
+                extras["phi"][k] = self.update_regressor
             if diagnostics:
                 for name in self.diagnostic_fields:
                     extras[name][k] = getattr(self, name)

@@ -149,7 +149,14 @@ class ProposedIdentifier(OnlineEstimator):
                                float(delay_samples)])
         super().__init__(theta0)
 
+    @property
+    def update_regressor(self) -> np.ndarray:
+        """The regressor of the last update: ``phi2`` at the compared instant (proposed, matched) or the
+        plant's ``phi1 = phi(xi1, xi2, u)`` (RMC).  ``phi`` itself is always this sample's ``phi2``."""
+        return self._phi1
+
     def _reset(self) -> None:
+        self._phi1[:] = 0.0
         self.info.reset(self.theta0)
         self.cmem = np.full(2, np.nan)
         self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
@@ -170,7 +177,7 @@ class ProposedIdentifier(OnlineEstimator):
                                   self._work, self.codes, self.params, self._pcfg, self._ccfg, self.dbuf, position,
                                   velocity, acceleration, input, reference, reference_velocity)
         if status == INFO_FAILED:
-            info.fail(self.phi)
+            info.fail(self._phi1)
         if status == DIVERGED:
             self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
