@@ -1,7 +1,7 @@
-"""The ``servoid`` command line.
+"""The servoid command line.
 
-    servoid reproduce [--out DIR] [--quick] [--cores K] [--update-readme README.md]
-    servoid demo [--example NAME] [--out DIR]
+    servoid reproduce [--out DIR] [--quick] [--cores K] [--update-readme README.md] [--force] [--quiet]
+    servoid demo [--example NAME] [--out DIR] [--force]
     servoid simulate CONFIG -o LOG.csv [--force]
     servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
     servoid identify --example emps [--method batch-ls]
@@ -11,7 +11,7 @@
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
     servoid examples
 
-CONFIG may be a path or the name of a shipped example (``servoid examples``).
+CONFIG may be a path or the name of a shipped example (servoid examples).
 Errors in the input are reported as one line naming the field, the value and the fix,
 with exit status 2.
 """
@@ -29,7 +29,7 @@ from . import __version__
 from .api import example_path, examples, identify, load_config, simulate
 from .errors import ServoidError
 from .io.atomic import atomic_write_text
-from .io.config import METHODS
+from .io.config import METHOD_DESCRIPTIONS, METHODS
 from .export import to_json_dict
 from .io.readers import read_log
 
@@ -41,6 +41,19 @@ def _config(arg: str):
     if not p.exists() and not arg.endswith(".toml") and arg in examples():
         p = example_path(arg)
     return load_config(p)
+
+
+#: The program's description in ``servoid --help`` (plain text, no markup).
+DESCRIPTION = ("servoid: on-line closed-loop parameter identification of second-order nonlinear systems "
+               "(Miranda-Colorado 2018), with baselines, diagnostics and the paper's studies.")
+
+#: ``--method`` choices with one line each, shown under the commands that take ``--method``.
+METHODS_EPILOG = "methods:\n" + "\n".join(f"  {m:<21}{METHOD_DESCRIPTIONS[m]}" for m in METHODS)
+
+
+def _stderr(args):
+    """Where progress goes: stderr, or nowhere with ``--quiet``."""
+    return None if getattr(args, "quiet", False) else sys.stderr
 
 
 def _check_new(path: str | None, force: bool) -> None:
@@ -127,6 +140,8 @@ def _cmd_validate(args) -> int:
 def _cmd_demo(args) -> int:
     cfg = _config(args.example)
     out = Path(args.out)
+    for p in (out / f"{args.example}.json", out / f"{args.example}.png"):
+        _check_new(str(p), args.force)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     log = simulate(cfg)
@@ -141,14 +156,17 @@ def _cmd_demo(args) -> int:
 def _cmd_reproduce(args) -> int:
     from .experiments.report import reproduce
 
-    reproduce(args.out, quick=args.quick, cores=args.cores, readme=args.update_readme)
+    reproduce(args.out, quick=args.quick, cores=args.cores, readme=args.update_readme, force=args.force,
+              progress=_stderr(args))
     return 0
 
 
 def _cmd_bench(args) -> int:
     from .experiments.bench import run_bench
 
-    run_bench(trials=args.trials, cores=args.cores, json_path=args.json, readme=args.update_readme)
+    _check_new(args.json, args.force)
+    run_bench(trials=args.trials, cores=args.cores, json_path=args.json, readme=args.update_readme,
+              progress=_stderr(args))
     return 0
 
 
@@ -173,7 +191,7 @@ def _cmd_sweep(args) -> int:
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
                      encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
                      keep_history=bool(args.history))
-    res = run_sweep(spec, cores=args.cores, dask=args.dask)
+    res = run_sweep(spec, cores=args.cores, dask=args.dask, progress=_stderr(args))
     table = summarize(res)
     print(table.to_text())
     print(table.note)
@@ -211,7 +229,8 @@ def _cmd_tune(args) -> int:
     cfg = _config(args.config or args.example)
     _check_new(args.output, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
-    res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores)
+    res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,
+               progress=_stderr(args))
     print(res.table.to_text())
     print(res.table.note)
     b = res.best
@@ -234,7 +253,7 @@ def _cmd_examples(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="servoid", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="servoid", description=DESCRIPTION)
     ap.add_argument("--version", action="version", version=f"servoid {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -243,25 +262,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shorter runs (8 s instead of 20 s), under a minute")
     p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's generated tables")
+    p.add_argument("--force", action="store_true", help="overwrite an existing report in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("demo", help="simulate a shipped example and identify it")
     p.add_argument("--example", default="servo-benchmark", help="example name (default: servo-benchmark)")
     p.add_argument("--out", default="servoid-out", help="output folder (default: servoid-out)")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("simulate", help="simulate a configuration and write its log as CSV")
-    p.add_argument("config")
-    p.add_argument("-o", "--output", required=True)
+    p.add_argument("config", help="config file or example name")
+    p.add_argument("-o", "--output", required=True, help="the log to write (CSV)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("identify", help="identify a plant from a log")
+    p = sub.add_parser("identify", help="identify a plant from a log", epilog=METHODS_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", nargs="?", default=None, help="the log (default: the config's [log] path)")
     cfg_group = p.add_mutually_exclusive_group(required=True)
     cfg_group.add_argument("-c", "--config", help="config file or example name")
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
-    p.add_argument("--method", choices=METHODS, default=None)
+    p.add_argument("--method", choices=METHODS, default=None, metavar="METHOD",
+                   help="identification method (default: the config's [identifier] method, else proposed); "
+                        "one of the methods listed below")
     p.add_argument("--json", default=None, help="write the result as JSON")
     p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -276,26 +301,30 @@ def build_parser() -> argparse.ArgumentParser:
     cfg_group.add_argument("-c", "--config", help="config file or example name")
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
     p.add_argument("--parameters", required=True, help="JSON with {\"parameters\": {name: value}} (servoid identify --json)")
-    p.add_argument("--json", default=None)
-    p.add_argument("--plot", default=None)
-    p.add_argument("--force", action="store_true")
+    p.add_argument("--json", default=None, help="write the validation errors as JSON")
+    p.add_argument("--plot", default=None, help="write the log against the re-simulation as PNG")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("bench", help="measure speed on this machine (ns per sample, Monte Carlo throughput)")
     p.add_argument("--trials", type=int, default=40, help="Monte Carlo trials per measurement (default 40)")
-    p.add_argument("--cores", type=int, default=None)
+    p.add_argument("--cores", type=int, default=None, help="largest number of worker processes (default: all cores)")
     p.add_argument("--json", default=None, help="also write the numbers as JSON")
     p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's speed table")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --json")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("sweep", help="Monte Carlo: N trials of simulate-and-identify, locally or on Dask")
+    p = sub.add_parser("sweep", help="Monte Carlo: N trials of simulate-and-identify, locally or on Dask",
+                       epilog=METHODS_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="config file or example name")
-    p.add_argument("--trials", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--trials", type=int, default=100, help="trials per cell of the grid (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every trial's random generator (default 0)")
     p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
     p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions (default: the config's)")
     p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0)")
-    p.add_argument("--method", default="proposed", choices=METHODS)
+    p.add_argument("--method", default="proposed", choices=METHODS, metavar="METHOD",
+                   help="identification method (default proposed); one of the methods listed below")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
@@ -303,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=10, help="keep one estimate per N samples (default 10)")
     p.add_argument("--history", default=None, metavar="FILE.npz", help="write the decimated estimate histories")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("tune", help="choose the differentiator window and the gains on simulated twins of a log")
@@ -312,10 +342,12 @@ def build_parser() -> argparse.ArgumentParser:
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
     p.add_argument("--budget", type=int, default=24, help="number of candidates (default 24)")
     p.add_argument("--twins", type=int, default=2, help="twins per candidate (sensor noise seeds, default 2)")
-    p.add_argument("--method", default="proposed", choices=("proposed", "matched"))
-    p.add_argument("--cores", type=int, default=None)
+    p.add_argument("--method", default="proposed", choices=("proposed", "matched"),
+                   help="whose gains to tune: proposed (default) or matched (the matched-weight variant)")
+    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("-o", "--output", default=None, help="write the tuned config (TOML)")
-    p.add_argument("--force", action="store_true")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --output")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")

@@ -65,8 +65,13 @@ def _trial(args):
     return out
 
 
+def accuracy_trials(quick: bool = False, seeds: int | None = None) -> int:
+    """Number of trials (encoder x seed) of :func:`run_accuracy_study`, for progress reports."""
+    return len(ENCODERS) * (seeds or (2 if quick else 5))
+
+
 def run_accuracy_study(*, quick: bool = False, cores: int | None = None, seeds: int | None = None,
-                       methods=None) -> list:
+                       methods=None, progress=None) -> list:
     from ..identification import _ONLINE
 
     methods = [m for m in (methods or METHODS) if m[1] in _ONLINE]
@@ -74,11 +79,18 @@ def run_accuracy_study(*, quick: bool = False, cores: int | None = None, seeds: 
     duration = 8.0 if quick else 20.0
     jobs = [(ppr, s, duration, 1e-5, methods) for ppr in ENCODERS for s in range(seeds)]
     cores = cores or os.cpu_count() or 1
+    parts = []
     if cores > 1:
         with ProcessPoolExecutor(max_workers=cores) as pool:
-            parts = list(pool.map(_trial, jobs))
+            for part in pool.map(_trial, jobs):
+                parts.append(part)
+                if progress is not None:
+                    progress.advance()
     else:
-        parts = [_trial(j) for j in jobs]
+        for j in jobs:
+            parts.append(_trial(j))
+            if progress is not None:
+                progress.advance()
     return [row for part in parts for row in part]
 
 

@@ -78,8 +78,21 @@ def bench_table(res: dict) -> Table:
                  "stated)", ["workload", "value"], rows)
 
 
-def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None, readme=None) -> dict:
+def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None, readme=None,
+              progress=None) -> dict:
+    """Measure and print every speed; ``progress`` is a stream for progress lines (e.g. ``sys.stderr``) or None."""
+    from ..progress import Progress
+
+    bar = Progress(4, "bench", unit="parts", stream=progress)
+    try:
+        return _run_bench(trials, cores, echo, json_path, readme, bar)
+    finally:
+        bar.close()
+
+
+def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     cores = cores or os.cpu_count() or 1
+    bar.stage("1/4 on-line update alone")
     cfg = load_config(example_path("servo-benchmark"))
     log = simulate(cfg)
     n = len(log)
@@ -146,6 +159,8 @@ def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_pa
     if t_kf:
         echo(f"   ratio filterpy KalmanFilter / compiled exact step: {t_kf / t_info:.0f}x")
     res["update_ns"] = {k: v * 1e9 for k, v in rows}
+    bar.advance()
+    bar.stage("2/4 closed loop")
 
     # 2. full closed loop
     echo("\n2. full closed loop with identification (ns per sample)")
@@ -169,6 +184,8 @@ def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_pa
     base = loop["fused kernel, RK4 4 substep(s)"]
     echo(f"   ratio Python pipeline / fused kernel: {loop['Python pipeline (simulate, then identify)'] / base:.1f}x")
     res["closed_loop_ns"] = {k: v * 1e9 for k, v in loop.items()}
+    bar.advance()
+    bar.stage("3/4 Monte Carlo throughput and memory")
 
     # 3. Monte Carlo throughput and memory
     echo(f"\n3. Monte Carlo, {trials} trials x {n} samples")
@@ -191,12 +208,15 @@ def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_pa
     res["peak_rss_mib"] = rss
     echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[max(mc)]:.1f} s on {max(mc)} core(s)")
 
+    bar.advance()
+    bar.stage("4/4 start-up, cold and warm")
     # 4. cold and warm start
     with tempfile.TemporaryDirectory() as cache:
         cold = _startup(str(example_path("servo-benchmark")), cache)
         warm = _startup(str(example_path("servo-benchmark")), cache)
     echo(f"\n4. start-up (import + one 1 s trial): cold {cold:.2f} s (compiling into a fresh cache), warm {warm:.2f} s")
     res["startup_s"] = {"cold": cold, "warm": warm}
+    bar.advance()
     echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
     if json_path:
         from ..io.atomic import atomic_write_text

@@ -31,6 +31,7 @@ from ..errors import ConfigError, ServoidError
 from ..estimators.proposed import _DIVERGED, ProposedConfig, covariance0
 from ..estimators.information import forgetting_constants
 from ..io.config import Config, parse_config
+from ..progress import Progress
 from ..simulation.kernels import trial as trial_kernel
 from .metrics import time_to_band
 from .tables import Table
@@ -169,19 +170,6 @@ def _chunks(spec: SweepSpec, chunk: int):
             yield (spec, c, list(range(s, min(s + chunk, spec.trials))))
 
 
-def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
-    """A progress bar on a terminal; on a pipe or file, one line per tenth."""
-    if stream is None:
-        return
-    frac = done / total
-    line = f"[{'#' * int(30 * frac):<30}] {done}/{total} trials, {time.perf_counter() - t0:6.1f} s"
-    if getattr(stream, "isatty", lambda: False)():
-        stream.write("\r" + line + ("\n" if done == total else ""))
-    elif done == total or int(10 * frac) != int(10 * (done - 1) / total):
-        stream.write(line + "\n")
-    stream.flush()
-
-
 @dataclass
 class SweepResult:
     spec: SweepSpec
@@ -209,10 +197,14 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
     jobs = list(_chunks(spec, chunk))
     t0 = time.perf_counter()
-    results, done = [], 0
+    results = []
     if dask is not None:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from ..extras import require
 
+        distributed = require("dask.distributed", "dask", "sweep --dask")
+        Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
+    bar = Progress(total, "sweep", unit="trials", stream=progress)
+    if dask is not None:
         cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None) \
             if dask == "local" else None
         client = Client(cluster if cluster is not None else dask)
@@ -221,9 +213,9 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
             for fut in as_completed(futures):
                 part = fut.result()
                 results += part
-                done += len(part)
-                _progress(done, total, t0, progress)
+                bar.advance(len(part))
         finally:
+            bar.close()
             client.close()
             if cluster is not None:
                 cluster.close()
@@ -232,15 +224,15 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         for j in jobs:
             part = _run_chunk(j)
             results += part
-            done += len(part)
-            _progress(done, total, t0, progress)
+            bar.advance(len(part))
+        bar.close()
         backend = "1 process"
     else:
         with ProcessPoolExecutor(max_workers=cores) as pool:
             for part in pool.map(_run_chunk, jobs):
                 results += part
-                done += len(part)
-                _progress(done, total, t0, progress)
+                bar.advance(len(part))
+        bar.close()
         backend = f"{cores} processes"
     results.sort(key=lambda r: (r.cell, r.index))
     return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend)

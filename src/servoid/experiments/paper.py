@@ -56,7 +56,11 @@ VARIANTS_T1 = {"paper": "paper-table1", "benchmark": "benchmark-table1"}
 VARIANTS_S6 = {"paper": "paper-section6", "benchmark": "servo-benchmark"}
 
 
-def run_paper_study(*, quick: bool = False, cores: int | None = None) -> PaperStudy:
+#: Number of simulate-and-identify runs of :func:`run_paper_study` (for progress reports).
+PAPER_RUNS = 5 * len(VARIANTS_T1) + 2 * len(VARIANTS_S6)
+
+
+def run_paper_study(*, quick: bool = False, cores: int | None = None, progress=None) -> PaperStudy:
     duration = 8.0 if quick else 20.0
     jobs = []
     for variant, ex in VARIANTS_T1.items():
@@ -66,7 +70,7 @@ def run_paper_study(*, quick: bool = False, cores: int | None = None) -> PaperSt
     for variant, ex in VARIANTS_S6.items():
         jobs.append(Job(f"section6/{variant}", _raw(ex, duration), SECTION6_METHODS + EXTRA_METHODS, diagnostics=True))
         jobs.append(Job(f"ideal/{variant}", _raw(ex, duration, sensor={"encoder_ppr": 0}), ("proposed",)))
-    results = {r.name: r for r in run_jobs(jobs, cores=cores)}
+    results = {r.name: r for r in run_jobs(jobs, cores=cores, progress=progress)}
     study = PaperStudy(quick, duration)
     for variant in VARIANTS_T1:
         study.table1[variant] = [results[f"table1/{variant}/xd{i}"] for i in range(5)]

@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import re
 import time
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from .emps import emps_tables, run_emps_study
 from .paper import CLAIMS, EXTRA_METHODS, SECTION6_METHODS, VARIANTS_S6, VARIANTS_T1, PaperStudy, run_paper_study
 from .tables import Table, fmt
 
-__all__ = ["paper_tables", "write_report", "reproduce", "README_BEGIN", "README_END", "update_readme"]
+__all__ = ["paper_tables", "write_report", "reproduce", "report_outputs", "README_BEGIN", "README_END", "update_readme"]
 
 README_BEGIN = "<!-- reproduce:begin -->"
 README_END = "<!-- reproduce:end -->"
@@ -144,48 +143,47 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
     return tables
 
 
-def _html(md: str, out: Path) -> str:
-    """A small, dependency-free Markdown subset to HTML, images embedded as base64."""
-    parts, table = [], []
+_HTML_TEMPLATE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{title}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; line-height: 1.4; }}
+table {{ border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }}
+td, th {{ border: 1px solid #bbb; padding: 3px 6px; text-align: right; }}
+th {{ background: #f3f3f3; }}
+td:first-child, th:first-child {{ text-align: left; }}
+img {{ max-width: 100%; }}
+code {{ background: #f3f3f3; padding: 0 2px; }}
+</style>
+</head>
+<body>
+{body}
+</body>
+</html>
+"""
 
-    def inline(s):
-        s = html.escape(s)
-        s = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", s)
-        s = re.sub(r"`(.+?)`", r"<code>\1</code>", s)
-        return re.sub(r"\*(.+?)\*", r"<i>\1</i>", s)
 
-    def flush():
-        if table:
-            rows = [r for r in table if not re.fullmatch(r"\|(-+\|)+", r)]
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
-            h = "".join(f"<th>{inline(c)}</th>" for c in cells[0])
-            b = "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in cells[1:])
-            parts.append(f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>")
-            table.clear()
+def _html(md: str, out: Path, title: str = "servoid reproduction") -> str:
+    """``report.md`` as one self-contained HTML page: markdown-it-py (CommonMark with tables), figures
+    embedded as base64 data URIs, no outside assets."""
+    from markdown_it import MarkdownIt
 
-    for line in md.splitlines():
-        if line.startswith("|"):
-            table.append(line)
-            continue
-        flush()
-        m = re.match(r"!\[(.*)\]\((.*)\)", line)
-        if m:
-            data = base64.b64encode((out / m.group(2)).read_bytes()).decode()
-            parts.append(f'<img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}">')
-        elif line.startswith("## "):
-            parts.append(f"<h2>{inline(line[3:])}</h2>")
-        elif line.startswith("# "):
-            parts.append(f"<h1>{inline(line[2:])}</h1>")
-        elif line.startswith("- "):
-            parts.append(f"<li>{inline(line[2:])}</li>")
-        elif line.strip():
-            parts.append(f"<p>{inline(line)}</p>")
-    flush()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-             "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}td,th{border:1px solid #bbb;"
-             "padding:3px 6px;text-align:right}img{max-width:100%}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>servoid reproduction</title>"
-            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+    parser = MarkdownIt("commonmark", {"html": False}).enable("table")
+    default_image = parser.renderer.rules["image"]
+
+    def image(tokens, idx, options, env):
+        token = tokens[idx]
+        src = token.attrGet("src") or ""
+        local = out / src
+        if src and "://" not in src and local.is_file():
+            mime = "image/svg+xml" if local.suffix.lower() == ".svg" else f"image/{local.suffix.lower().lstrip('.')}"
+            token.attrSet("src", f"data:{mime};base64," + base64.b64encode(local.read_bytes()).decode("ascii"))
+        return default_image(tokens, idx, options, env)
+
+    parser.renderer.rules["image"] = image
+    return _HTML_TEMPLATE.format(title=html.escape(title), body=parser.render(md))
 
 
 def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: str = README_END) -> None:
@@ -201,16 +199,58 @@ def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: s
     atomic_write_text(path, new)
 
 
-def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None, echo=print) -> PaperStudy:
-    t0 = time.perf_counter()
-    study = run_paper_study(quick=quick, cores=cores)
-    emps = run_emps_study()
-    accuracy = run_accuracy_study(quick=quick, cores=cores)
-    from ..derivatives.compare import run_benchmark
+#: Files of ``reproduce`` besides one CSV and one JSON per table (see :func:`report_outputs`).
+_REPORT_FILES = ("report.md", "report.html", "fig-emps.png", "fig-accuracy.png")
+_TABLE_KEYS = (*(f"table{i}-{v}" for i in (1, 2, 3) for v in ("paper", "benchmark")), "claims", "emps-identification",
+               "emps-validation", "accuracy", "differentiators-servo-benchmark")
 
-    differentiators = run_benchmark()
-    tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy,
-                          extra=[differentiators])
+
+def report_outputs(out) -> list[Path]:
+    """Every file :func:`reproduce` writes into ``out`` (report, figures, tables as CSV and JSON)."""
+    out = Path(out)
+    names = list(_REPORT_FILES) + [f"fig{i}-{v}.png" for i in (2, 3, 4) for v in ("paper", "benchmark")]
+    names += [f"{k}.{ext}" for k in _TABLE_KEYS for ext in ("csv", "json")]
+    return [out / n for n in names]
+
+
+def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None, echo=print, force: bool = True,
+              progress=None) -> PaperStudy:
+    """Run every study and write the report into ``out``.
+
+    ``force=False`` refuses (before any work) when ``out`` already holds one of the report's files;
+    ``progress`` is a stream (e.g. ``sys.stderr``) for progress lines, or None.
+    """
+    from ..errors import ServoidError
+    from ..progress import Progress
+    from .accuracy import accuracy_trials
+    from .paper import PAPER_RUNS
+
+    if not force:
+        for p in report_outputs(out):
+            if p.exists():
+                raise ServoidError(f"output {str(p)!r} exists; pass --force to overwrite the report in {str(out)!r} "
+                                   "or choose another --out")
+    t0 = time.perf_counter()
+    bar = Progress(PAPER_RUNS + 1 + accuracy_trials(quick) + 2, "reproduce", unit="steps", stream=progress)
+    try:
+        bar.stage(f"paper studies ({PAPER_RUNS} runs, {'8' if quick else '20'} s each)")
+        study = run_paper_study(quick=quick, cores=cores, progress=bar)
+        bar.stage("EMPS real record")
+        emps = run_emps_study()
+        bar.advance()
+        bar.stage(f"accuracy study ({accuracy_trials(quick)} trials)")
+        accuracy = run_accuracy_study(quick=quick, cores=cores, progress=bar)
+        from ..derivatives.compare import run_benchmark
+
+        bar.stage("differentiators")
+        differentiators = run_benchmark()
+        bar.advance()
+        bar.stage("writing the report")
+        tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy,
+                              extra=[differentiators])
+        bar.advance()
+    finally:
+        bar.close()
     for t in tables:
         if t.key != "claims":
             echo(t.to_text())

@@ -90,10 +90,22 @@ def run_job(job: Job) -> JobResult:
     return JobResult(job.name, cfg.plant.parameters, truth, out)
 
 
-def run_jobs(jobs, *, cores: int | None = None) -> list[JobResult]:
-    """Run ``jobs`` on ``cores`` processes (default: all) and return results in order."""
+def run_jobs(jobs, *, cores: int | None = None, progress=None) -> list[JobResult]:
+    """Run ``jobs`` on ``cores`` processes (default: all) and return results in order.
+
+    ``progress`` (a :class:`servoid.progress.Progress` or None) advances by one per finished job.
+    """
     cores = cores or os.cpu_count() or 1
+    out = []
     if cores == 1 or len(jobs) == 1:
-        return [run_job(j) for j in jobs]
+        for j in jobs:
+            out.append(run_job(j))
+            if progress is not None:
+                progress.advance()
+        return out
     with ProcessPoolExecutor(max_workers=min(cores, len(jobs))) as pool:
-        return list(pool.map(run_job, jobs))
+        for r in pool.map(run_job, jobs):
+            out.append(r)
+            if progress is not None:
+                progress.advance()
+    return out

@@ -96,8 +96,11 @@ def _score(args):
 
 
 def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: str = "proposed",
-         cores: int | None = None) -> TuneResult:
+         cores: int | None = None, progress=None) -> TuneResult:
+    """Score ``budget`` candidates on ``twins`` simulated twins of ``log``; ``progress`` is a stream
+    (e.g. ``sys.stderr``) for progress lines, or None."""
     from ..identification import loop_scales
+    from ..progress import Progress
 
     if method not in ("proposed", "matched"):
         raise ServoidError(f"--method {method!r}: tune chooses the gains of 'proposed' or 'matched'")
@@ -131,11 +134,17 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
         raise ServoidError(f"tune: no candidate window fits the sample time {h:g} s (half a window must span 6 "
                            f"samples: windows from {12 * h:g} s)")
     cores = cores or os.cpu_count() or 1
-    if cores > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=cores) as pool:
-            scores = list(pool.map(_score, jobs))
-    else:
-        scores = [_score(j) for j in jobs]
+    scores = []
+    with Progress(len(jobs), "tune", unit="candidates", stream=progress) as bar:
+        if cores > 1 and len(jobs) > 1:
+            with ProcessPoolExecutor(max_workers=cores) as pool:
+                for s in pool.map(_score, jobs):
+                    scores.append(s)
+                    bar.advance()
+        else:
+            for j in jobs:
+                scores.append(_score(j))
+                bar.advance()
     if not np.isfinite(min(scores)):
         raise ServoidError("tune: every candidate diverged or failed on the twins; check the first estimate "
                            f"{first} and the controller, or give theta0 closer to it")

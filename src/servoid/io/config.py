@@ -34,6 +34,18 @@ __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", 
 #: Identification methods known to the configuration (``[identifier] method``).
 METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched", "proposed-filtered")
 
+#: One line per method, for ``--help`` and messages.
+METHOD_DESCRIPTIONS = {
+    "proposed": "the paper's on-line closed-loop identifier (estimation system, forgetting LS)",
+    "rls": "on-line RLS with forgetting (state-variable filter: an interpretation of the paper)",
+    "batch-ls": "off-line batch least squares over the whole record (or IDIM-LS with form = force)",
+    "rmc": "RMC, a reconstruction of the paper's ref. [25] (plant regressor, no forgetting)",
+    "gradient": "on-line gradient estimator on the plant regression",
+    "normalized-gradient": "on-line normalised-gradient estimator on the plant regression",
+    "matched": "variant of proposed: output-error weights matched to the estimated loop",
+    "proposed-filtered": "variant of proposed without velocity or acceleration estimates (derivative-free)",
+}
+
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
     "controller": {"kp", "kd", "reference_velocity", "saturation", "velocity_source"},

@@ -1,0 +1,88 @@
+"""Progress of long commands (``reproduce``, ``sweep``, ``tune``, ``bench``) on stderr.
+
+One implementation for every command: a `tqdm <https://tqdm.github.io/>`_ bar when the
+stream is a terminal, plain lines (one per stage and one per tenth of the work, each with
+the elapsed time) when it is a pipe or a file, nothing when the stream is ``None``
+(``--quiet``).  The first line is written when the work starts, not when the first
+step ends.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+__all__ = ["Progress"]
+
+
+class Progress:
+    """Progress of ``total`` steps of work, written to ``stream``.
+
+    Parameters
+    ----------
+    total : int
+        Number of steps.
+    desc : str
+        What is being done (the bar's label, the plain lines' prefix).
+    unit : str
+        Name of one step (``"trials"``, ``"runs"``, ...).
+    stream : text stream or None
+        Where to write (default ``sys.stderr``); ``None`` writes nothing.
+    """
+
+    def __init__(self, total: int, desc: str, *, unit: str = "steps", stream=sys.stderr):
+        self.total = max(int(total), 1)
+        self.desc = desc
+        self.unit = unit
+        self.stream = stream
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self._bar = None
+        self._stage = ""
+        if stream is None:
+            return
+        if getattr(stream, "isatty", lambda: False)():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.total, desc=desc, unit=f" {unit}", file=stream, dynamic_ncols=True,
+                             leave=True, mininterval=0.2)
+        else:
+            self._line(f"started, {self.total} {unit}")
+
+    def _line(self, text: str) -> None:
+        self.stream.write(f"{self.desc}: {text} ({time.perf_counter() - self.t0:.1f} s)\n")
+        self.stream.flush()
+
+    def stage(self, text: str) -> None:
+        """Name the part of the work that starts now."""
+        self._stage = text
+        if self.stream is None:
+            return
+        if self._bar is not None:
+            self._bar.set_description(f"{self.desc}: {text}")
+        else:
+            self._line(f"{text} [{self.done}/{self.total} {self.unit}]")
+
+    def advance(self, n: int = 1) -> None:
+        """``n`` more steps are done."""
+        before = self.done
+        self.done = min(self.done + n, self.total)
+        if self.stream is None:
+            return
+        if self._bar is not None:
+            self._bar.update(self.done - before)
+        elif self.done == self.total or 10 * self.done // self.total != 10 * before // self.total:
+            self._line(f"{self.done}/{self.total} {self.unit}" + (f" ({self._stage})" if self._stage else ""))
+
+    def close(self) -> None:
+        """Finish the bar (idempotent)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
