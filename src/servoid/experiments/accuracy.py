@@ -4,7 +4,8 @@ Servo benchmark (``examples/servo-benchmark.toml``), estimates starting 50 % off
 (8 s with ``quick``).  Each trial adds Gaussian position noise (``noise_std``) from its own
 seed on top of the encoder, so the seeds differ; every (method, differentiator) pair sees
 the same trial logs.  Reported per cell and parameter: the mean final error, the mean RMS
-error over the run (60) relative to the true value, and the median time to stay within 2 %.
+error over the run (60) relative to the true value, the median time to stay within 2 % over
+the seeds that reached it, and how many seeds did.
 """
 
 from __future__ import annotations
@@ -105,14 +106,19 @@ def accuracy_tables(rows, parameters=("a", "b", "c", "beta")) -> list[Table]:
         rms = np.array([t[1] for t in trials])
         band = np.array([t[2] for t in trials])
         worst = float(np.max(np.abs(final)))
-        med_band = [float(np.median(band[:, i][np.isfinite(band[:, i])])) if np.isfinite(band[:, i]).any()
+        reached = np.isfinite(band)
+        med_band = [float(np.median(band[:, i][reached[:, i]])) if reached[:, i].any()
                     else float("nan") for i in range(len(parameters))]
         body.append([ppr or "ideal", label, dlabel, len(trials), *np.mean(np.abs(final), axis=0), worst,
-                     *np.mean(rms, axis=0), *med_band])
+                     *np.mean(rms, axis=0), *med_band,
+                     "/".join(str(int(k)) for k in reached.sum(axis=0)) + f" of {len(trials)}"])
     out.append(Table("accuracy", "Accuracy study: servo benchmark, 50 % off, |final error| (%) mean over seeds, "
-                     "RMS error over the run (% of the true value) and median time to the 2 % band (s)",
+                     "RMS error over the run (% of the true value), median time to the 2 % band (s) over the seeds that "
+                     "reached it, and how many did",
                      ["encoder ppr", "method", "differentiator", "seeds", *[f"|err| {p}" for p in parameters],
-                      "worst |err|", *[f"RMS {p}" for p in parameters], *[f"t2% {p}" for p in parameters]], body,
+                      "worst |err|", *[f"RMS {p}" for p in parameters], *[f"t2% {p}" for p in parameters],
+                      f"seeds in 2 % band ({'/'.join(parameters)})"], body,
                      note="Position noise 1e-5 rad (its own seed per trial) on top of the encoder; gains of "
-                          "examples/servo-benchmark.toml for every cell. '-' = not within 2 % at the end."))
+                          "examples/servo-benchmark.toml for every cell. t2%: median over the seeds that reached the "
+                          "2 % band (counted in the last column); '-' = no seed within 2 % at the end."))
     return out

@@ -81,6 +81,13 @@ def run_paper_study(*, quick: bool = False, cores: int | None = None, progress=N
     return study
 
 
+#: Thresholds of :func:`judge_claims` (percent and percentage points of the largest final error).
+CONVERGED_PERCENT = 3.0
+OFFLINE_POINTS = 1.0
+QUANTIZATION_POINTS = 1.0
+SINES_POINTS = 1.0
+
+
 def _maxabs(v) -> float:
     return float(np.max(np.abs(v)))
 
@@ -108,17 +115,30 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
                               f"for {sum(band_wins)}/{p} ({ev}); 'yes' means both for every parameter")
     # offline: largest final error within 1 percentage point of the batch LS's
     ls, pe = _maxabs(m["batch-ls"].error_percent), _maxabs(prop.error_percent)
-    out["offline"] = ("yes" if pe <= ls + 1.0 else "no",
-                      f"largest final error {pe:.2f} % (proposed) vs {ls:.2f} % (off-line LS); 'yes' means within 1 point")
-    # quantization: largest final error with the encoder below 3 %
+    out["offline"] = ("yes" if pe <= ls + OFFLINE_POINTS else "no",
+                      f"largest final error {pe:.2f} % (proposed) vs {ls:.2f} % (off-line LS); 'yes' means within "
+                      f"{OFFLINE_POINTS:g} point")
+    # quantization: what the encoder costs, i.e. the encoder run against the same run with an ideal sensor
     pq, pi = pe, _maxabs(ideal.methods["proposed"].error_percent)
-    out["quantization"] = ("yes" if pq < 3.0 else "no",
+    cost = pq - pi
+    if cost <= QUANTIZATION_POINTS:
+        verdict = "yes" if pi < CONVERGED_PERCENT else "partly"
+    else:
+        verdict = "no"
+    out["quantization"] = (verdict,
                            f"largest final error {pq:.2f} % with the 2000-pulse encoder vs {pi:.2f} % with an ideal "
-                           "sensor; 'yes' means below 3 %")
-    # sines: x_d2 or x_d3 brings every parameter within 3 %, and x_d4 does not improve much
+                           f"sensor: quantization costs {cost:+.2f} points; 'yes' means at most "
+                           f"{QUANTIZATION_POINTS:g} point with an ideal-sensor run within {CONVERGED_PERCENT:g} %, "
+                           "'partly' means the encoder costs nothing but the ideal-sensor run is itself off")
+    # sines: x_d2 (two sines) or x_d3 (three) brings every parameter within 3 %, and x_d4 (four) does not
+    # improve on the better of them by more than 1 point
     errs = [_maxabs(r.methods["proposed"].error_percent) for r in t1]
-    good = min(errs[2], errs[3]) < 3.0
-    out["sines"] = ("yes" if good else "no",
+    best = min(errs[2], errs[3])
+    enough = best < CONVERGED_PERCENT
+    four_no_better = errs[4] >= best - SINES_POINTS
+    verdict = "yes" if enough and four_no_better else ("partly" if enough else "no")
+    out["sines"] = (verdict,
                     "largest final error per reference: " + ", ".join(f"x_d{i} {e:.2f} %" for i, e in enumerate(errs))
-                    + "; 'yes' means x_d2 or x_d3 is within 3 %")
+                    + f"; 'yes' means x_d2 or x_d3 is within {CONVERGED_PERCENT:g} % and x_d4 (four sines) is not "
+                      f"better than both by more than {SINES_POINTS:g} point; 'partly' means x_d4 is")
     return out

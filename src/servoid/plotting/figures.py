@@ -8,7 +8,10 @@ import numpy as np
 
 from ..io.atomic import atomic_write_bytes
 
-__all__ = ["plot_identification", "save_figure", "pyplot"]
+__all__ = ["plot_identification", "save_figure", "pyplot", "converged_limits"]
+
+#: Fraction of the run, at its end, whose estimates set an estimate plot's y-limits.
+CONVERGED_TAIL = 0.5
 
 
 def pyplot():
@@ -29,18 +32,49 @@ def save_figure(fig, path, *, dpi: int = 110) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def converged_limits(values, truth=None, *, tail: float = CONVERGED_TAIL, pad: float = 0.5):
+    """y-limits ``(lo, hi)`` from the converged part of an estimate trajectory.
+
+    The range of the last ``tail`` of ``values`` (and ``truth``, when given), widened by ``pad``
+    times that range on each side (at least 5 % of the values' magnitude), so start-up spikes
+    do not flatten the converged part.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[int(v.size * (1.0 - tail)):]
+    v = v[np.isfinite(v)]
+    if truth is not None and np.isfinite(truth):
+        v = np.append(v, float(truth))
+    if v.size == 0:
+        return None
+    lo, hi = float(v.min()), float(v.max())
+    span = max(hi - lo, 0.05 * max(abs(lo), abs(hi)), 1e-12)
+    return lo - pad * span, hi + pad * span
+
+
 def plot_identification(result, path=None):
-    """One panel per parameter: estimate over time, true value dashed."""
+    """One panel per parameter: estimate over time, true value dashed.
+
+    y-limits come from the last half of the run (:func:`converged_limits`); when start-up
+    transients fall outside them the title says so.
+    """
     plt = pyplot()
     p = len(result.parameters)
     cols = 2 if p > 1 else 1
     rows = int(np.ceil(p / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 2.4 * rows), squeeze=False, sharex=True)
+    clipped = False
     for i, name in enumerate(result.parameters):
         ax = axes.flat[i]
-        ax.plot(result.t, result.history.theta[:, i], lw=1.2, label=result.label)
-        if result.truth is not None:
-            ax.axhline(result.truth[i], color="k", ls="--", lw=0.9, label="true")
+        est = result.history.theta[:, i]
+        ax.plot(result.t, est, lw=1.2, label=result.label)
+        truth = result.truth[i] if result.truth is not None else None
+        if truth is not None:
+            ax.axhline(truth, color="k", ls="--", lw=0.9, label="true")
+        lim = converged_limits(est, truth)
+        if lim is not None:
+            ax.set_ylim(*lim)
+            finite = est[np.isfinite(est)]
+            clipped |= bool(finite.size and (finite.min() < lim[0] or finite.max() > lim[1]))
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     for ax in axes.flat[p:]:
@@ -48,7 +82,9 @@ def plot_identification(result, path=None):
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes.flat[0].legend(loc="best", fontsize=8)
-    fig.suptitle(f"{result.label}: parameter estimates")
+    note = (f"\ny-limits from the last {100 * CONVERGED_TAIL:g} % of the run: start-up transients clipped"
+            if clipped else "")
+    fig.suptitle(f"{result.label}: parameter estimates{note}")
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)
