@@ -132,3 +132,37 @@ def test_delay_consistent_comparison_removes_the_bias_of_a_delayed_derivative_so
         hist = est.run(log.position, v, a, log.input, log.reference, log.reference_velocity)
         errs[delay] = np.max(np.abs(100 * (hist.theta[-1] / np.array(cfg.plant.theta) - 1)))
     assert errs[D] < 0.1 and errs[0] > 2.0, errs
+
+
+def test_rmc_diagnoses_the_regressor_its_update_used():
+    """RMC updates on the plant's phi1 = phi(x, xi2, u); its excitation check and R_min must see phi1, not phi2."""
+    from conftest import config_from
+    from servoid.identification import build_estimator, derivatives_for
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
+    log = servoid.simulate(cfg)
+    vel, acc = derivatives_for(log, cfg)
+    est = build_estimator(cfg, log.sample_time, "rmc")
+    hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity, diagnostics=True)
+    act = hist.active
+    phi1 = cfg.plant.phi(log.position, vel, log.input)
+    np.testing.assert_allclose(hist.extras["phi"][act], phi1[act], rtol=1e-12, atol=1e-12)
+    # phi2 (the estimation system's regressor) differs: the diagnostics would otherwise have used it
+    assert not np.allclose(est.phi, est.update_regressor)
+    R = np.outer(est.update_regressor, est.update_regressor) + 2.0 * est.info.rate * est.info.X
+    assert hist.R_min[-1] == pytest.approx(float(np.linalg.eigvalsh(R)[0]), rel=1e-9, abs=1e-12)
+    res = servoid.identify(log, cfg, "rmc")
+    np.testing.assert_allclose(res.history.extras["phi"][act], phi1[act], rtol=1e-12, atol=1e-12)
+
+
+def test_proposed_diagnoses_phi2():
+    from conftest import config_from
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 1.0})
+    log = servoid.simulate(cfg)
+    from servoid.identification import build_estimator, derivatives_for
+
+    vel, acc = derivatives_for(log, cfg)
+    est = build_estimator(cfg, log.sample_time, "proposed")
+    est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity)
+    np.testing.assert_array_equal(est.phi, est.update_regressor)       # undelayed: phi2 of this sample

@@ -1,6 +1,7 @@
 """servoid reproduce: regression test of the paper studies at reduced length (full length: slow)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from servoid.cli import main
 from servoid.diagnostics import excitation, lyapunov_margin
 from servoid.experiments.paper import run_paper_study
-from servoid.experiments.report import paper_tables, write_report
+from servoid.experiments.report import README_BEGIN, README_END, paper_tables, report_outputs, update_readme, write_report
 
 
 @pytest.fixture(scope="module")
@@ -36,14 +37,120 @@ def test_tables_have_every_method_and_parameter(quick_study):
     assert len(claims.rows) == 8 and all(r[2] in ("yes", "partly", "no") for r in claims.rows)
 
 
-def test_benchmark_regression_values(quick_study):
-    """Reduced-length (8 s) regression values of the documented benchmark; they change only with the method."""
-    job = quick_study.section6["benchmark"]
-    prop = job.methods["proposed"]
-    assert np.max(np.abs(prop.error_percent)) < 10.0
-    assert np.max(np.abs(job.methods["rls"].error_percent)) < 2.0
-    # off-line LS on 8 s of quantized data
-    assert np.max(np.abs(job.methods["batch-ls"].error_percent)) < 30.0
+#: Reduced-length (8 s) values of the documented benchmark and the literal paper set-up, pinned: final
+#: errors (%) to 2 % of their value or 0.01 point, RMS errors to 2 %, times to the 2 % band to 10 ms
+#: (NaN: not in the band at the end).  Identical with and without the JIT (to ~1e-10); a change in the
+#: method, the simulation or the differentiator moves them.
+PINNED = {
+    ("benchmark", "batch-ls"): dict(err=[-0.144785, -0.183597, -0.099959, -0.813926]),
+    ("benchmark", "rls"): dict(err=[-0.801034, -0.249299, -0.15375, -0.226753],
+                               rms=[0.382434, 15.569068, 2.385372, 0.878016], band=[1.762, 1.824, 1.919, 2.512]),
+    ("benchmark", "rmc"): dict(err=[11.577014, 0.819354, 2.297888, -15.579149],
+                               band=[np.nan, 4.626, np.nan, np.nan]),
+    ("benchmark", "proposed"): dict(err=[2.286484, 0.456496, 0.598298, 5.453673],
+                                    rms=[3.561024, 63.159255, 21.571632, 9.905447],
+                                    band=[np.nan, 7.054, 5.384, np.nan]),
+    ("paper", "batch-ls"): dict(err=[-0.134971, -0.022536, -0.025911, -2.926837]),
+    ("paper", "proposed"): dict(err=[667.240831, 66.128763, 57.643956, -635.616381],
+                                rms=[3.235819, 38.269398, 5.602911, 8.122843]),
+}
+
+
+@pytest.mark.parametrize("variant, method", sorted(PINNED))
+def test_regression_values(quick_study, variant, method):
+    r = quick_study.section6[variant].methods[method]
+    want = PINNED[(variant, method)]
+    assert list(r.error_percent) == pytest.approx(want["err"], rel=0.02, abs=0.01)
+    if "rms" in want:
+        assert list(r.rms) == pytest.approx(want["rms"], rel=0.02)
+    if "band" in want:
+        assert list(r.time_to_band) == pytest.approx(want["band"], abs=0.01, nan_ok=True)
+
+
+def test_regression_values_ideal_sensor_and_table1(quick_study):
+    ideal = quick_study.ideal["benchmark"].methods["proposed"].error_percent
+    assert list(ideal) == pytest.approx([2.484528, 0.394506, 0.514581, 6.002114], rel=0.02, abs=0.01)
+    t1 = [float(np.max(np.abs(j.methods["proposed"].error_percent))) for j in quick_study.table1["benchmark"]]
+    assert t1 == pytest.approx([4239.19, 71.732, 19.545, 56.024, 192.333], rel=0.02)
+    verdicts = {v: {k: c[0] for k, c in quick_study.claims[v].items()} for v in quick_study.claims}
+    assert verdicts == {"benchmark": {"faster": "no", "offline": "no", "quantization": "partly", "sines": "no"},
+                        "paper": {"faster": "no", "offline": "no", "quantization": "no", "sines": "no"}}
+
+
+def _pipes(line: str) -> int:
+    return len(re.findall(r"(?<!\\)\|", line))
+
+
+def markdown_tables(text: str) -> list[list[str]]:
+    """Every Markdown table of ``text`` (runs of lines starting with '|')."""
+    tables, cur = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            cur.append(line)
+        elif cur:
+            tables.append(cur)
+            cur = []
+    return tables
+
+
+def assert_tables_well_formed(text: str, where: str, expect: int) -> None:
+    tables = markdown_tables(text)
+    assert len(tables) >= expect, where
+    for tab in tables:
+        assert len(tab) >= 2 and re.fullmatch(r"\|(---\|)+", tab[1]), (where, tab[:2])
+        counts = {_pipes(line) for line in tab}
+        assert len(counts) == 1, (where, tab[0], [(_pipes(x), x[:60]) for x in tab if _pipes(x) != _pipes(tab[0])][:3])
+
+
+def test_generated_markdown_tables_have_one_cell_count(tmp_path, quick_study):
+    tables = paper_tables(quick_study)
+    assert any("|" in c for t in tables for c in t.columns)     # 'max |error| %': the case that broke
+    write_report(quick_study, tmp_path)
+    assert_tables_well_formed((tmp_path / "report.md").read_text(), "report.md", len(tables))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{README_BEGIN}\nold\n{README_END}\n\ntail\n")
+    update_readme(readme, tables)
+    assert_tables_well_formed(readme.read_text(), "README (generated)", len(tables))
+
+
+def test_shipped_readme_tables_are_well_formed():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    assert_tables_well_formed(text, "README.md", 2)
+
+
+def test_report_html_is_rendered_markdown_and_self_contained(tmp_path, quick_study):
+    write_report(quick_study, tmp_path)
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("<table>") == len(markdown_tables((tmp_path / "report.md").read_text()))
+    assert "<ul>" in page and re.search(r"<ul>\s*<li>", page) and "<li>" in page
+    assert not re.search(r"<li>(?:(?!</li>).)*$", page.split("<ul>")[0], re.S)   # no list item outside a list
+    assert "<th>max |error| %</th>" in page                     # the escaped pipe renders as a pipe, in one cell
+    assert not re.search(r"""(?:src|href)\s*=\s*["']?(?:https?:)?//""", page)    # no outside assets
+    imgs = re.findall(r"<img [^>]*src=\"([^\"]+)\"", page)
+    assert imgs and all(s.startswith("data:image/png;base64,") for s in imgs)
+
+
+def test_report_outputs_lists_every_file_written(tmp_path, quick_study):
+    from servoid.experiments.emps import run_emps_study  # noqa: F401  (the list covers the full report)
+
+    write_report(quick_study, tmp_path)
+    written = {p.name for p in tmp_path.iterdir()}
+    listed = {p.name for p in report_outputs(tmp_path)}
+    assert written <= listed
+
+
+def test_reproduce_and_demo_refuse_to_overwrite(tmp_path, capsys):
+    (tmp_path / "report.md").write_text("edited by hand")
+    assert main(["reproduce", "--out", str(tmp_path), "--quick", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "report.md" in err and "--force" in err
+    assert (tmp_path / "report.md").read_text() == "edited by hand"
+    (tmp_path / "servo-benchmark.png").write_text("old")
+    assert main(["demo", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "servo-benchmark" in err and "--force" in err and (tmp_path / "servo-benchmark.png").read_text() == "old"
 
 
 def test_report_files(tmp_path, quick_study):
