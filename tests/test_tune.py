@@ -1,5 +1,7 @@
 """servoid tune: candidates scored on twins of a log; the best is written as a config."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -21,8 +23,32 @@ def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp
     cfg = servoid.io.config.parse_config(raw)
     log = servoid.simulate(cfg)
     res = tune(log, cfg, budget=6, twins=1, cores=1)
-    assert np.isfinite(res.best["score"]) and res.best["score"] == min(r[-1] for r in res.table.rows)
     assert res.raw["identifier"]["differentiator"]["window"] == res.best["window"]
+    # re-identify an independently simulated twin (same recipe: the first estimate in the configured loop)
+    # with every candidate's gains: the chosen one must identify it better than every other candidate
+    from servoid.experiments.tuning import _twins
+    from servoid.identification import loop_scales
+
+    (twin,) = _twins(log, cfg, res.first, 1)
+    b0, a0 = loop_scales(cfg)
+    kp, kd = cfg.controller.kp, cfg.controller.kd
+
+    def worst_error(window, m1, m2, p0):
+        raw = copy.deepcopy(res.raw)
+        raw["identifier"]["differentiator"]["window"] = window
+        raw["identifier"]["proposed"] = {"mu1": m1 * b0 * kp, "mu2": m2 * (a0 + b0 * kd), "mu3": 1.0,
+                                         "lam": 0.9999, "T": 0.1, "P0": p0}
+        r = servoid.identify(twin, servoid.io.config.parse_config(raw), "proposed")
+        err = np.max(np.abs(100.0 * (r.theta - res.first) / res.first))
+        return err if np.isfinite(err) and not any("diverged" in w for w in r.warnings) else np.inf
+
+    key = (res.best["window"], res.best["m1"], res.best["m2"], res.best["P0"])
+    chosen = worst_error(*key)
+    others = [worst_error(*row[:4]) for row in res.table.rows if tuple(row[:4]) != key]
+    assert len(others) == len(res.table.rows) - 1 >= 4
+    assert np.isfinite(chosen) and chosen == pytest.approx(res.best["score"], rel=1e-9)
+    assert all(chosen < e for e in others), (chosen, others)
+    assert max(others) > 2 * chosen                              # the choice matters on this log
 
 
 def test_tune_cli_writes_a_loadable_config(tmp_path, capsys):
