@@ -39,11 +39,12 @@ SHORTEN = {
     "sweep": {"--trials": "2"},
     "tune": {"--budget": "2", "--twins": "1"},
     "bench": {"--trials": "2"},
+    "zoo": {"--plants": "2", "--duration": "2,2"},
 }
 #: commands (or a command with one of these options) that take more than a few seconds even when short
-SLOW = {"reproduce": (), "bench": (), "tune": (), "sweep": ("--dask",)}
+SLOW = {"reproduce": (), "bench": (), "tune": (), "sweep": ("--dask",), "zoo": ("--dask",)}
 #: without the JIT the pure-Python kernels make these slow as well
-SLOW_WITHOUT_JIT = {"validate": (), "demo": (), "sweep": (), "python": ()}
+SLOW_WITHOUT_JIT = {"validate": (), "demo": (), "sweep": (), "python": (), "zoo": ()}
 
 
 def readme_commands(text: str) -> list[list[str]]:

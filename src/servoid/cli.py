@@ -263,15 +263,14 @@ def _cmd_zoo(args) -> int:
     if args.out:
         for f in ZOO_FILES:
             _check_new(str(Path(args.out) / f), args.force)
-    done = [0]
+    from .progress import Progress
 
-    def tick():
-        done[0] += 1
-        if not args.quiet:
-            print(f"zoo: {done[0]}/{args.plants} plants", file=sys.stderr, flush=True)
-
-    res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
-                  families=families or tuple(FAMILIES), duration=(lo, hi), progress=tick)
+    bar = Progress(args.plants, "zoo", unit="plants", stream=_stderr(args))
+    try:
+        res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
+                      families=families or tuple(FAMILIES), duration=(lo, hi), progress=bar.advance)
+    finally:
+        bar.close()
     print(res.summary().to_text())
     print(res.summary().note)
     print()
@@ -397,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
     p.add_argument("--out", default=None, help="folder for summary.md/csv, zoo.csv/json, plants.json, zoo.png")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_zoo)
 

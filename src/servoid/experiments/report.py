@@ -111,11 +111,12 @@ def _conclusions(study: PaperStudy) -> str:
 
 
 def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None, accuracy=None,
-                 extra=()) -> list[Table]:
+                 extra=(), zoo=None) -> list[Table]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
-              + (accuracy_tables(accuracy) if accuracy is not None else []) + list(extra))
+              + (accuracy_tables(accuracy) if accuracy is not None else []) + list(extra)
+              + ([zoo.summary(), zoo.family_table()] if zoo is not None else []))
     for t in tables:
         atomic_write_text(out / f"{t.key}.csv", t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
@@ -126,6 +127,10 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
     if accuracy is not None:
         figure_accuracy(accuracy, out / "fig-accuracy.png")
         figs.append(("fig-accuracy.png", "Accuracy study: worst final error against encoder resolution"))
+    if zoo is not None:
+        zoo.plot(out / "fig-zoo.png")
+        figs.append(("fig-zoo.png", f"Plant zoo (seed {zoo.seed}, docs/zoo.md): worst final error per plant and "
+                                    "method, every method with its defaults; crosses warned"))
     head = [f"# servoid reproduction of Miranda-Colorado (2018)", "",
             f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
             + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
@@ -200,9 +205,10 @@ def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: s
 
 
 #: Files of ``reproduce`` besides one CSV and one JSON per table (see :func:`report_outputs`).
-_REPORT_FILES = ("report.md", "report.html", "fig-emps.png", "fig-accuracy.png")
+_REPORT_FILES = ("report.md", "report.html", "fig-emps.png", "fig-accuracy.png", "fig-zoo.png")
 _TABLE_KEYS = (*(f"table{i}-{v}" for i in (1, 2, 3) for v in ("paper", "benchmark")), "claims", "emps-identification",
-               "emps-validation", "accuracy", "differentiators-servo-benchmark")
+               "emps-validation", "accuracy", "differentiators-servo-benchmark", "zoo",
+               "zoo-families")
 
 
 def report_outputs(out) -> list[Path]:
@@ -231,7 +237,7 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
                 raise ServoidError(f"output {str(p)!r} exists; pass --force to overwrite the report in {str(out)!r} "
                                    "or choose another --out")
     t0 = time.perf_counter()
-    bar = Progress(PAPER_RUNS + 1 + accuracy_trials(quick) + 2, "reproduce", unit="steps", stream=progress)
+    bar = Progress(PAPER_RUNS + 1 + accuracy_trials(quick) + 3, "reproduce", unit="steps", stream=progress)
     try:
         bar.stage(f"paper studies ({PAPER_RUNS} runs, {'8' if quick else '20'} s each)")
         study = run_paper_study(quick=quick, cores=cores, progress=bar)
@@ -245,9 +251,15 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
         bar.stage("differentiators")
         differentiators = run_benchmark()
         bar.advance()
+        from .zoo import run_zoo
+
+        plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
+        bar.stage(f"plant zoo ({plants} plants, seed 2)")
+        zoo = run_zoo(plants=plants, seed=2, duration=span, cores=cores)
+        bar.advance()
         bar.stage("writing the report")
         tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy,
-                              extra=[differentiators])
+                              extra=[differentiators], zoo=zoo)
         bar.advance()
     finally:
         bar.close()
