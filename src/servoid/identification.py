@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from .assessment import assess
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
@@ -271,8 +272,10 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     theta = hist.theta[-1].copy()
     physical = (config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
+    a = assess(hist, log, config, method, rate=est.info.rate if est.info is not None else 0.0)
+    settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
-                          truth, log.t, hist, settings, warnings=warnings, physical=physical)
+                          truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
 
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
@@ -304,9 +307,16 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     settings = {"config": config.source, "gains": dataclasses.asdict(cfg), "sample_time": log.sample_time,
                 "samples": len(log), "condition_number": float(res.condition_number),
                 "relative_error_percent": float(res.relative_error_percent), "rows": int(res.samples)}
+    warnings = []
+    if cfg.form != "force":
+        # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
+        hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
+        hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
+        a = assess(hist, log, config, "batch-ls")
+        std, warnings, settings["assessment"] = a.std, a.warnings, a.details
     return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
-                          physical=physical, physical_std=physical_std)
+                          warnings=warnings, physical=physical, physical_std=physical_std)
 
 
 class OnlineIdentifier:
@@ -364,6 +374,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     p = est.p
     theta = np.full((n, p), np.nan)
     phi = np.full((n, p), np.nan)
+    target = np.full(n, np.nan)
     active = np.zeros(n, dtype=bool)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
     x, u, r = log.position, log.input, log.reference
@@ -371,13 +382,14 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         theta[k] = online.update(x[k], u[k], r[k], rv[k])
         if not math.isnan(est.error):
             active[k] = True
-            phi[k] = est.phi
+            phi[k] = est.regressor_used
+            target[k] = est.target
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
     if checkpoint:
         save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
     nan = np.full(n, np.nan)
-    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi})
+    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
     if start == 0 and not active.any():
         raise ServoidError(
             f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
@@ -401,5 +413,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     if counts:
         warnings.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in counts.items())
                         + (f"; {len(online.events)} event(s): " + "; ".join(online.events[:3]) if online.events else ""))
+    a = assess(hist, log, config, method, theta=final, rate=est.info.rate if est.info is not None else 0.0)
+    settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, final, est.theta0.copy(), truth, log.t, hist,
-                          settings, warnings=warnings, physical=physical)
+                          settings, std=a.std, warnings=warnings + a.warnings, physical=physical)

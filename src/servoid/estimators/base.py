@@ -36,7 +36,9 @@ class EstimatorHistory:
     R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
     diverged : the reason the estimator stopped, or "".
     extras : dict of further per-sample arrays: ``phi`` (the regressor of the update;
-        NaN where inactive) and, with ``diagnostics=True``, the method's ``diagnostic_fields``.
+        NaN where inactive), ``target`` (the target ``y`` the update regressed on ``phi``:
+        least squares fits ``y ~ phi . theta``; NaN where inactive) and, with
+        ``diagnostics=True``, the method's ``diagnostic_fields``.
     """
 
     theta: np.ndarray
@@ -59,6 +61,8 @@ class OnlineEstimator(ABC):
         least-squares-type methods (``None`` for gradient methods); ``info.X`` is the
         information matrix ``P^-1`` (19)/(51).
     error : output error of the last update (NaN when it did not update).
+    target : the regression target ``y`` of the last update (NaN when it did not update):
+        every method fits ``y ~ regressor_used . theta`` (``servoid.assessment`` uses it).
     """
 
     #: Name used on the command line and in tables.
@@ -74,6 +78,7 @@ class OnlineEstimator(ABC):
         self.theta = self.theta0.copy()
         self.info = getattr(self, "info", None)
         self.error = math.nan
+        self.target = math.nan
         self.phi = np.zeros(self.p)
         self.reset()
 
@@ -86,6 +91,7 @@ class OnlineEstimator(ABC):
         """Return to the initial state."""
         self.theta[:] = self.theta0
         self.error = math.nan
+        self.target = math.nan
         self.phi[:] = 0.0
         self.diverged = ""
         self._reset()
@@ -102,7 +108,13 @@ class OnlineEstimator(ABC):
         """Consume one sample and return the current estimates (a live view)."""
         if not self._step(position, velocity, acceleration, input, reference, reference_velocity):
             self.error = math.nan
+            self.target = math.nan
         return self.theta
+
+    @property
+    def regressor_used(self) -> np.ndarray:
+        """The regressor of the last update (``phi``, unless a method regresses on another vector)."""
+        return self.phi
 
     # -- diagnostics --------------------------------------------------------------
     @property
@@ -138,7 +150,7 @@ class OnlineEstimator(ABC):
         active = np.zeros(n, dtype=bool)
         nan = np.full(n, np.nan)
         info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
-        extras = {"phi": np.full((n, self.p), np.nan)}
+        extras = {"phi": np.full((n, self.p), np.nan), "target": nan.copy()}
         if diagnostics:
             extras.update({name: nan.copy() for name in self.diagnostic_fields})
         x, v, a, u, r, rv = cols
@@ -147,7 +159,8 @@ class OnlineEstimator(ABC):
             error[k] = self.error
             active[k] = not math.isnan(self.error)
             if active[k]:
-                extras["phi"][k] = self.phi
+                extras["phi"][k] = self.regressor_used
+                extras["target"][k] = self.target
             if diagnostics:
                 for name in self.diagnostic_fields:
                     extras[name][k] = getattr(self, name)

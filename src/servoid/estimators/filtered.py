@@ -269,6 +269,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
                                float(config.substeps), _DIVERGED, config.r1, config.r2,
                                float(self.warmup_samples), FORMS[config.form]])
         self._work = np.empty(p)
+        self._prev = np.empty(p)
         self._ph = np.empty((2, p))
         self.fz = np.zeros((p + 2, 2))
         self.fin = np.zeros(2)
@@ -295,6 +296,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
+        self._prev[:] = self.theta
         status, e = filtered_step(self.ws, self.cmem, self.fz, self.fin, info.X, info.F, self.theta, self.phi,
                                   self._ph, info.S, info.L, self._work, self.codes, self.params, self._pcfg,
                                   self._ccfg, self.Ad, self.Bd, position, reference, reference_velocity)
@@ -304,4 +306,8 @@ class FilteredProposedIdentifier(OnlineEstimator):
             self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
         self.error = e
+        if status in (UPDATED, DIVERGED) and not math.isnan(e):
+            # the target of the step: (F4) theta_hat . phi_f + e_f / mu3, plus the swapping term for (F6)
+            y = float(self._prev @ self.phi) + e / self.weights[2]
+            self.target = y + float(self.ws[5]) if self.config.form == "augmented" else y
         return status in (UPDATED, DIVERGED) and not math.isnan(e)

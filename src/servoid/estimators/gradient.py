@@ -97,6 +97,7 @@ class _GradientBase(OnlineEstimator):
             return False
         self._update_gain()
         self.error = gradient_step(self.theta, self.phi, y, self._gain, self._rho, self._step_size)
+        self.target = y
         return True
 
 

@@ -175,7 +175,16 @@ class ProposedIdentifier(OnlineEstimator):
             self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
         self.error = e
+        if status in (UPDATED, DIVERGED) and not math.isnan(e):
+            # the target of the step, y = w2'(t - D h) + e / mu3 (the delay line's row of this comparison)
+            D = self.delay_samples
+            self.target = float(self.dbuf[(int(self.ws[6]) - 1 - D) % (D + 1), 4] + e / self._pcfg[2])
         return status in (UPDATED, DIVERGED) and not math.isnan(e)
+
+    @property
+    def regressor_used(self) -> np.ndarray:
+        """``phi2`` at the comparison instant (``phi1`` for the RMC reconstruction)."""
+        return self._phi1
 
 
 @dataclass(frozen=True)

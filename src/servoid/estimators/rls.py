@@ -91,4 +91,5 @@ class RLS(OnlineEstimator):
             return False
         # equation error and exact hold step of (21)/(24) on the plant regressor
         self.error = self.info.step(self.theta, self.phi, y)
+        self.target = y
         return True

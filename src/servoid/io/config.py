@@ -40,7 +40,7 @@ _SECTIONS = {
     "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
-    "identifier": {"method", "theta0", "initial_state", "differentiator"} | set(METHODS),
+    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance"} | set(METHODS),
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -103,6 +103,8 @@ class IdentifierConfig:
     initial_state: tuple | None = None
     differentiator: DifferentiatorConfig = field(default_factory=DifferentiatorConfig)
     gains: dict = field(default_factory=dict)
+    #: Accuracy the user needs, percent of each value: a wider 95 % interval is a warning.
+    tolerance: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -231,6 +233,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         raise ConfigError("identifier.method", method, f"use one of {list(METHODS)}")
     theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size) if "theta0" in i else None
     w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
+    tol = i.pop("tolerance", 1.0)
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol > 0):
+        raise ConfigError("identifier.tolerance", tol, "give the accuracy you need in percent of each value (> 0)")
     d = i.pop("differentiator", {})
     if not isinstance(d, dict):
         raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
@@ -244,7 +249,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if not isinstance(sec, dict):
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
-    identifier = IdentifierConfig(method, theta0, w0, diff, gains)
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol))
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)

@@ -1,0 +1,399 @@
+r"""How far an identification result can be trusted: per-parameter standard deviations and warnings.
+
+Every method of servoid ends with a least-squares-type regression: per active sample ``k``
+a regressor ``phi_k`` and a target ``y_k`` (``EstimatorHistory.extras['phi']`` and
+``['target']``; the batch LS's rows after filtering and decimation), fitted as
+``y ~ phi . theta``.  :func:`assess` turns that record into standard deviations and into
+warnings that name the parameters concerned.  ``docs/uncertainty.md`` explains the choices.
+
+Standard deviations
+-------------------
+With forgetting ``lam`` per ``T`` (rate ``gamma = -ln(lam) / T``) the on-line estimate weighs
+sample ``k`` by ``w_k = lam^((t_N - t_k) / T) = exp(-gamma (t_N - t_k))``.  With the residual
+at the final estimate ``r_k = y_k - phi_k . theta_N`` and the score ``s_k = w_k phi_k r_k``:
+
+.. math::
+
+    M = \sum_k w_k \varphi_k \varphi_k^\top, \qquad
+    \hat\theta_{\mathrm{LS}} = \theta_N + M^{-1} \textstyle\sum_k s_k,
+
+    \operatorname{cov}\hat\theta = M^{-1} \Big[ \tfrac{B}{B - 1} \sum_{b=1}^{B} (S_b - \bar S)(S_b - \bar S)^\top
+        + \big(\textstyle\sum_k s_k\big)\big(\textstyle\sum_k s_k\big)^\top \Big] M^{-1},
+    \qquad S_b = \sum_{k \in b} s_k,
+
+with ``B`` contiguous batches of ``L`` samples (batch means of the score: a sandwich, or
+cluster-robust, covariance whose "meat" is the long-run covariance of the score).  Why:
+
+* the weights appear in the score, so the effective sample count under forgetting is exact
+  (with ``w = 1`` and white residuals the formula is the textbook ``sigma^2 (Phi^T Phi)^-1``;
+  with forgetting it is ``X^-1 (sum w_k^2 phi phi^T sigma^2) X^-1``, an effective count
+  ``(sum w)^2 / sum w^2``);
+* the residuals are *coloured* (differentiator and filter outputs, the estimation system's
+  slow state errors): batch sums of ``L >= 10 tau`` samples, ``tau`` the integrated
+  autocorrelation time of the score (Sokal's automatic window, ``M >= 5 tau``), are nearly
+  independent, so their spread is the long-run variance including every correlation,
+  negative lobes of a differentiated noise as well as slow model errors; at least 20 batches
+  are kept (``L <= N / 20``), and the interval uses Student's ``t`` with ``B_eff - p``
+  degrees of freedom (``B_eff = (sum_b W_b)^2 / sum_b W_b^2``, ``W_b`` the batch's weight):
+  ``std`` is scaled by ``t_{0.975, B_eff - p} / 1.96`` so that ``theta +/- 1.96 std`` is the
+  95 % interval;
+* ``sum_k s_k = M (theta_LS - theta_N)`` is the distance of the method's estimate from the
+  least-squares solution of its own regression (0 for the least-squares methods up to the
+  prior ``P0``; the lag of a gradient method): it is added in full, so a method that has not
+  reached its own solution says so in its std.  For the gradient methods the result is the
+  *LS-equivalent* sandwich on their regressor and target, not the variance of the gradient
+  recursion itself.
+
+Warnings (each names its parameters)
+------------------------------------
+(a) *still moving*: ``|theta_N - theta(t_N - 0.2 (t_N - t_0))| > 2 std`` and above 5 % of the tolerance;
+(b) *excitation too weak*: variance inflation ``[C^-1]_ii > 1e4`` of the correlation-normalised
+    information ``C = D^-1/2 M D^-1/2`` (its column is more than 99.99 % explained by the others);
+(c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
+    the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
+    through the method's target by running its derivative source on white noise once), or
+    *residual correlated beyond the batch length*: lag-1 correlation of the batch sums beyond
+    ``3.5 / sqrt(B)``, so the std itself may be too small;
+(d) *disagrees with the batch LS*: ``|theta - theta_LS| > 2 sqrt(std^2 + std_LS^2)`` and above
+    10 % of the tolerance (on-line methods; the batch LS on the same log with its defaults);
+(e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
+    tolerance``, percent, default 1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "FLOOR_RATIO",
+           "VIF_LIMIT", "MIN_BATCHES"]
+
+#: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
+MIN_BATCHES = 20
+#: Batches are at least this many integrated autocorrelation times long.
+BATCH_TAUS = 10.0
+#: Variance inflation beyond which a parameter counts as not excited independently of the others.
+VIF_LIMIT = 1e4
+#: The std may exceed what the sensor's noise alone gives by this factor before a warning.
+FLOOR_RATIO = 30.0
+#: Drift over the last part of the record, in std, that counts as "still moving".
+DRIFT_STD = 2.0
+#: Share of the record at the end over which the drift is measured.
+DRIFT_SHARE = 0.2
+
+
+@dataclass
+class Assessment:
+    """Result of :func:`assess`: ``std`` (p,), ``warnings`` (plain sentences), ``details`` (JSON-able)."""
+
+    std: np.ndarray
+    warnings: list = field(default_factory=list)
+    details: dict = field(default_factory=dict)
+
+
+def _num(v: float, digits: int = 3) -> str:
+    """A plain number for a message (no numpy repr)."""
+    v = float(v)
+    if not math.isfinite(v):
+        return "infinite" if v > 0 else ("-infinite" if v < 0 else "undefined")
+    return f"{v:.{digits}g}"
+
+
+def _names(names) -> str:
+    names = list(names)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def correlation_time(x: np.ndarray, c: float = 5.0) -> float:
+    """Integrated autocorrelation time of ``x`` in samples (``1 + 2 sum rho``), Sokal's window ``M >= c tau``.
+
+    Computed with |rho| so that negative lobes (differentiated noise) lengthen rather than
+    cancel the time: it sizes a batch, and a batch must span the whole correlation, not its net sum.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    if n < 4:
+        return 1.0
+    x = x - x.mean()
+    v = float(x @ x)
+    if v <= 0:
+        return 1.0
+    m = 1 << (2 * n - 1).bit_length()
+    f = np.fft.rfft(x, m)
+    acf = np.fft.irfft(f * np.conj(f), m)[:n] / v
+    tau = 1.0 + 2.0 * np.cumsum(np.abs(acf[1:]))
+    lags = np.arange(1, n)
+    ok = lags >= c * tau
+    M = int(np.argmax(ok)) if ok.any() else n - 2
+    return float(tau[M])
+
+
+def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.ndarray | None = None, *,
+                     batch: int | None = None) -> dict:
+    """The batch-means sandwich covariance of the module docstring, with its ingredients.
+
+    Returns a dict: ``cov`` (p, p) (before the Student factor), ``tfactor``, ``batch`` (L),
+    ``batches`` (B), ``dof``, ``M`` (information), ``Minv``, ``residual`` (N,), ``tau`` (samples),
+    ``batch_rho1`` (p,) lag-1 correlation of the batch sums, ``offset`` (p,) ``theta_LS - theta``.
+    """
+    from scipy import stats
+
+    phi = np.asarray(phi, dtype=float)
+    n, p = phi.shape
+    w = np.ones(n) if w is None else np.asarray(w, dtype=float)
+    r = np.asarray(y, dtype=float) - phi @ theta
+    M = phi.T @ (phi * w[:, None])
+    # a pseudo-inverse through the eigen-decomposition: a rank-deficient M gives huge (not NaN) variances
+    ev, V = np.linalg.eigh(0.5 * (M + M.T))
+    floor = max(float(ev[-1]), 1e-300) * 1e-14
+    Minv = (V / np.maximum(ev, floor)) @ V.T
+    s = phi * (w * r)[:, None]
+    if batch is None:
+        scale = np.sqrt(np.mean(s * s, axis=0))
+        tau = max([correlation_time(s[:, i] / scale[i]) for i in range(p) if scale[i] > 0] or [1.0])
+        batch = int(math.ceil(BATCH_TAUS * tau))
+    else:
+        tau = float("nan")
+    batch = int(max(1, min(batch, n // MIN_BATCHES if n >= MIN_BATCHES else 1)))
+    nb = max(n // batch, 1)
+    edges = np.minimum(np.arange(nb + 1) * batch, n)
+    edges[-1] = n  # the last batch takes the remainder
+    cs = np.vstack([np.zeros(p), np.cumsum(s, axis=0)])
+    S = cs[edges[1:]] - cs[edges[:-1]]
+    cw = np.concatenate([[0.0], np.cumsum(w)])
+    W = cw[edges[1:]] - cw[edges[:-1]]
+    total = cs[-1]
+    Sc = S - S.mean(axis=0)
+    meat = (Sc.T @ Sc) * (nb / max(nb - 1, 1)) + np.outer(total, total)
+    cov = Minv @ meat @ Minv
+    beff = float(W.sum() ** 2 / max(float(W @ W), 1e-300))
+    dof = max(beff - p, 1.0)
+    tfactor = float(stats.t.ppf(0.975, dof) / stats.norm.ppf(0.975))
+    rho1 = np.zeros(p)
+    if nb >= 4:
+        den = np.sum(Sc * Sc, axis=0)
+        num = np.sum(Sc[1:] * Sc[:-1], axis=0)
+        rho1 = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+    return {"cov": cov, "tfactor": tfactor, "batch": batch, "batches": nb, "dof": dof, "M": M, "Minv": Minv,
+            "residual": r, "tau": tau, "batch_rho1": rho1, "offset": Minv @ total}
+
+
+def _sensor_sigma(config) -> float:
+    """Standard deviation of the position measurement: quantisation step^2 / 12 plus the noise."""
+    s = config.sensor
+    step = s.resolution if s.resolution else (2.0 * math.pi / s.encoder_ppr if s.encoder_ppr else 0.0)
+    return math.sqrt(step * step / 12.0 + s.noise_std ** 2)
+
+
+def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, seed: int = 0) -> float:
+    """Standard deviation of the method's regression target per unit of white position noise.
+
+    Measured once by passing white noise through the same derivative source, filter or
+    preprocessing the method uses for its target (a numerical noise gain; NaN when unknown).
+    """
+    from .estimators import BatchLSConfig
+    from .estimators.regression import FilterConfig, FilterStage
+    from .models.terms import Regressor
+
+    rng = np.random.default_rng(seed)
+    n = rng.standard_normal(samples)
+    gains = _method_gains(config, method)
+    h = sample_time
+
+    def svf(r1, r2, mu=None):
+        stage = FilterStage(Regressor.parse(["1"]), h, FilterConfig(r1, r2), warmup=0.0)
+        stage.reset()
+        out = np.empty(samples)
+        phi = np.empty(1)
+        for k in range(samples):
+            # H[x], s H[x] before the step, then the target s^2 H[x]
+            z0, z1 = stage.state[0, 0], stage.state[0, 1]
+            out[k] = stage(n[k], 0.0, 0.0, 0.0, phi)
+            if mu is not None and k:
+                out[k] += (mu[0] * z0 + mu[1] * z1) / mu[2]
+        return float(np.std(out[samples // 4:]))
+
+    if method == "batch-ls":
+        from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
+
+        cfg = gains if isinstance(gains, BatchLSConfig) else BatchLSConfig()
+        x = zero_phase_lowpass(n, cfg.lowpass_hz, 1.0 / h, cfg.order) if cfg.lowpass_hz else n
+        a = central_difference(central_difference(x, h), h)
+        if cfg.decimate not in (None, 1):
+            a = decimate_matlab(a, cfg.decimate)
+        return float(np.std(a[len(a) // 10: -len(a) // 10 or None]))
+    if method == "proposed-filtered":
+        return svf(gains.r1, gains.r2, getattr(gains, "weights", None))
+    filt = getattr(gains, "filter", None)
+    if filt == "svf":
+        return svf(gains.r1, gains.r2)
+    if config.identifier.differentiator.kind == "exact":
+        return 0.0
+    diff = config.identifier.differentiator.build(h)
+    v, a = diff.run(n)
+    ok = np.isfinite(v) & np.isfinite(a)
+    if not ok.any():
+        return float("nan")
+    z = a.copy()
+    if method in ("proposed", "rmc"):
+        mu1, mu2, mu3 = gains.mu1, gains.mu2, gains.mu3
+        z = a + (mu2 * v + mu1 * n) / mu3
+    return float(np.std(z[ok]))
+
+
+def _method_gains(config, method):
+    from .identification import _ONLINE, _gains
+    from .estimators import BatchLSConfig
+
+    if method == "batch-ls":
+        return _gains(config, "batch-ls", BatchLSConfig)
+    g = _gains(config, method, _ONLINE[method][1])
+    if method == "proposed-filtered" and g.mu1 is None:
+        from .estimators.filtered import scale_free_weights
+
+        object.__setattr__(g, "weights", scale_free_weights(config.plant.phi, config.theta0(), config.controller))
+    elif method == "proposed-filtered":
+        object.__setattr__(g, "weights", (g.mu1, g.mu2, g.mu3))
+    return g
+
+
+def tolerance_percent(config) -> float:
+    return float(getattr(config.identifier, "tolerance", 1.0))
+
+
+def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, compare: bool = True,
+           t=None) -> Assessment:
+    """Standard deviations and warnings for one identification (see the module docstring).
+
+    Parameters
+    ----------
+    history : EstimatorHistory
+        With ``extras['phi']`` and ``extras['target']`` (NaN where the method did not update).
+    log : Log
+        The record (time axis, sensor).
+    config : Config
+    method : str
+        The method's name (gains, derivative source, whether to compare with the batch LS).
+    theta : (p,) final estimate (default: the last row of ``history.theta``).
+    rate : float
+        Forgetting rate ``-ln(lam) / T`` of the estimate (0: no forgetting).
+    compare : bool
+        Run the batch LS on the same log and warn where it disagrees (on-line methods).
+    t : (N,) time of each history row (default ``log.t``).
+    """
+    names = tuple(config.plant.parameters)
+    theta = np.asarray(history.theta[-1] if theta is None else theta, dtype=float)
+    p = theta.size
+    tol = tolerance_percent(config)
+    t = np.asarray(log.t if t is None else t, dtype=float)
+    phi = np.asarray(history.extras.get("phi"), dtype=float)
+    y = np.asarray(history.extras.get("target"), dtype=float)
+    ok = np.isfinite(y) & np.all(np.isfinite(phi), axis=1)
+    warnings: list[str] = []
+    details: dict = {"tolerance_percent": tol}
+    if ok.sum() <= p + 1 or not np.all(np.isfinite(theta)):
+        std = np.full(p, np.inf)
+        warnings.append(f"too few samples to assess the result ({int(ok.sum())} updates for {p} parameters): "
+                        f"no uncertainty for {_names(names)}")
+        return Assessment(std, warnings, details)
+    tk = t[ok]
+    w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else np.ones(tk.size)
+    sc = score_covariance(phi[ok], y[ok], theta, w)
+    var = np.maximum(np.diag(sc["cov"]), 0.0)
+    std = np.sqrt(var) * sc["tfactor"]
+    std = np.where(np.isfinite(std), std, np.inf)
+    r = sc["residual"]
+    details.update(batch_samples=int(sc["batch"]), batches=int(sc["batches"]), dof=float(sc["dof"]),
+                   correlation_samples=float(sc["tau"]), residual_rms=float(np.sqrt(np.mean(r * r))),
+                   t_factor=float(sc["tfactor"]))
+    rel = np.where(theta != 0, 100.0 * std / np.where(theta != 0, np.abs(theta), 1.0), np.inf)
+
+    # (a) still moving at the end
+    if method != "batch-ls":
+        act = np.flatnonzero(ok)
+        t0, t1 = tk[0], tk[-1]
+        cut = t1 - DRIFT_SHARE * (t1 - t0)
+        k0 = act[np.searchsorted(tk, cut, side="right") - 1]
+        drift = theta - np.asarray(history.theta[k0], dtype=float)
+        moving = [i for i in range(p) if abs(drift[i]) > DRIFT_STD * std[i]
+                  and abs(drift[i]) > 0.05 * tol / 100.0 * abs(theta[i])]
+        details["drift_percent"] = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan")
+                                    for i in range(p)]
+        for i in moving:
+            warnings.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
+                            f"the last {int(100 * DRIFT_SHARE)} % of the record ({_num(abs(drift[i]) / std[i], 2)} "
+                            "std); a longer record or a faster adaptation would settle it")
+
+    # (b) excitation too weak for a parameter: variance inflation of the normalised information
+    M = sc["M"]
+    dg = np.sqrt(np.maximum(np.diag(M), 1e-300))
+    C = M / np.outer(dg, dg)
+    try:
+        vif = np.diag(np.linalg.inv(C))
+    except np.linalg.LinAlgError:
+        vif = np.full(p, np.inf)
+    details["variance_inflation"] = [float(v) for v in vif]
+    weak = [i for i in range(p) if not (vif[i] <= VIF_LIMIT)]
+    if weak:
+        warnings.append(f"excitation too weak for {_names(names[i] for i in weak)}: "
+                        + "; ".join(f"{names[i]}'s regressor is {_num(100 * (1 - 1 / max(vif[i], 1)), 6)} % "
+                                    f"explained by the others (variance inflation {_num(vif[i], 2)})" for i in weak)
+                        + "; use a richer reference or fix those parameters")
+
+    # (c) residual against the sensor's noise floor, and correlation beyond the batch length
+    sigma_x = _sensor_sigma(config)
+    try:
+        gain = noise_gain(config, method, log.sample_time) if sigma_x > 0 else 0.0
+    except Exception:  # noqa: BLE001 - the floor is advisory; never fail an identification on it
+        gain = float("nan")
+    floor = sigma_x * gain
+    details["noise_floor"] = float(floor)
+    if floor > 0 and math.isfinite(floor):
+        Minv = sc["Minv"]
+        # the std the sensor's noise alone would give (white, through the target's noise gain)
+        iid = floor * np.sqrt(np.maximum(np.diag(Minv @ (phi[ok].T @ (phi[ok] * (w * w)[:, None])) @ Minv), 0.0))
+        ratio = std / np.where(iid > 0, iid, np.inf)
+        details["floor_ratio"] = [float(v) for v in ratio]
+        high = [i for i in range(p) if ratio[i] > FLOOR_RATIO]
+        if high:
+            warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(details['residual_rms'])} "
+                            f"against {_num(floor)} from the sensor): the std of "
+                            + ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
+                            + " what the noise allows; the model misses a term or the derivatives are distorted")
+    nb = sc["batches"]
+    bound = 3.5 / math.sqrt(nb) if nb >= 4 else math.inf
+    corr = [i for i in range(p) if sc["batch_rho1"][i] > bound]
+    details["batch_rho1"] = [float(v) for v in sc["batch_rho1"]]
+    if corr:
+        warnings.append(f"the residual is not white on the scale of {_num(sc['batch'] * log.sample_time)} s batches "
+                        f"(lag-1 correlation " + ", ".join(f"{_num(sc['batch_rho1'][i], 2)} for {names[i]}" for i in corr)
+                        + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
+
+    # (d) the batch LS on the same record disagrees
+    if compare and method != "batch-ls" and not getattr(log, "dropouts", 0):
+        try:
+            from .identification import _identify_batch
+
+            b = _identify_batch(log, config, None)
+        except Exception:  # noqa: BLE001 - the comparison is advisory
+            b = None
+        if b is not None and b.std is not None:
+            diff = theta - b.theta
+            comb = np.sqrt(std ** 2 + b.std ** 2)
+            details["batch_ls"] = [float(v) for v in b.theta]
+            bad = [i for i in range(p) if abs(diff[i]) > 2.0 * comb[i]
+                   and abs(diff[i]) > 0.1 * tol / 100.0 * abs(theta[i])]
+            for i in bad:
+                warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
+                                f"against {_num(b.theta[i], 5)} ({_num(100 * diff[i] / abs(theta[i]), 2)} %, "
+                                f"{_num(abs(diff[i]) / comb[i], 2)} times their combined std)")
+
+    # (e) the 95 % interval is wider than the user's tolerance
+    wide = [i for i in range(p) if not (1.96 * rel[i] <= tol)]
+    if wide:
+        warnings.append("the 95 % interval is wider than the tolerance of " + _num(tol) + " %: "
+                        + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide))
+    details["relative_std_percent"] = [float(v) for v in rel]
+    return Assessment(std, warnings, details)
