@@ -52,10 +52,10 @@ Warnings (each names its parameters)
 (c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
     the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
     through the method's target by running its derivative source on white noise once), or
-    *residual correlated beyond the batch length*: lag-1 correlation of the batch sums beyond
-    ``3.5 / sqrt(B)``, so the std itself may be too small;
+    *residual not white where it matters*: lag-1 correlation of the score's sums over 20 long
+    batches beyond ``3 / sqrt(20)``, so the std itself may be too small;
 (d) *disagrees with the batch LS*: ``|theta - theta_LS| > 2 sqrt(std^2 + std_LS^2)`` and above
-    10 % of the tolerance (on-line methods; the batch LS on the same log with its defaults);
+    half the tolerance (on-line methods; the batch LS on the same log with its defaults);
 (e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
     tolerance``, percent, default 1).
 """
@@ -362,13 +362,17 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                             f"against {_num(floor)} from the sensor): the std of "
                             + ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
                             + " what the noise allows; the model misses a term or the derivatives are distorted")
-    nb = sc["batches"]
-    bound = 3.5 / math.sqrt(nb) if nb >= 4 else math.inf
-    corr = [i for i in range(p) if sc["batch_rho1"][i] > bound]
-    details["batch_rho1"] = [float(v) for v in sc["batch_rho1"]]
+    # whiteness where it matters to the std: the score summed over MIN_BATCHES long batches must not be
+    # correlated from one batch to the next (a slow residual correlated with the regressor: model error)
+    long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1))
+    nb = long["batches"]
+    bound = 3.0 / math.sqrt(nb) if nb >= 4 else math.inf
+    corr = [i for i in range(p) if long["batch_rho1"][i] > bound]
+    details["batch_rho1"] = [float(v) for v in long["batch_rho1"]]
     if corr:
-        warnings.append(f"the residual is not white on the scale of {_num(sc['batch'] * log.sample_time)} s batches "
-                        f"(lag-1 correlation " + ", ".join(f"{_num(sc['batch_rho1'][i], 2)} for {names[i]}" for i in corr)
+        warnings.append(f"the residual is not white on the scale of {_num(long['batch'] * log.sample_time)} s "
+                        f"(lag-1 correlation of the score's batch sums "
+                        + ", ".join(f"{_num(long['batch_rho1'][i], 2)} for {names[i]}" for i in corr)
                         + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
 
     # (d) the batch LS on the same record disagrees
@@ -384,7 +388,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             comb = np.sqrt(std ** 2 + b.std ** 2)
             details["batch_ls"] = [float(v) for v in b.theta]
             bad = [i for i in range(p) if abs(diff[i]) > 2.0 * comb[i]
-                   and abs(diff[i]) > 0.1 * tol / 100.0 * abs(theta[i])]
+                   and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i])]
             for i in bad:
                 warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
                                 f"against {_num(b.theta[i], 5)} ({_num(100 * diff[i] / abs(theta[i]), 2)} %, "

@@ -181,12 +181,17 @@ class Identification:
     def table(self) -> str:
         """Final estimates (and true values and errors when known) as text."""
         head = f"{'parameter':<12}{'estimate':>14}"
+        if self.std is not None:
+            head += f"{'std':>12}{'95 % +/- %':>12}"
         if self.truth is not None:
             head += f"{'true':>14}{'error %':>11}"
         lines = [f"method: {self.label}", head]
         err = self.errors_percent
         for i, name in enumerate(self.parameters):
             row = f"{name:<12}{self.theta[i]:>14.6g}"
+            if self.std is not None:
+                rel = 196.0 * self.std[i] / abs(self.theta[i]) if self.theta[i] else math.inf
+                row += f"{self.std[i]:>12.4g}{rel:>12.3g}"
             if self.truth is not None:
                 row += f"{self.truth[i]:>14.6g}{err[i]:>11.3f}"
             lines.append(row)

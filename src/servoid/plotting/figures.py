@@ -39,6 +39,11 @@ def plot_identification(result, path=None):
     for i, name in enumerate(result.parameters):
         ax = axes.flat[i]
         ax.plot(result.t, result.history.theta[:, i], lw=1.2, label=result.label)
+        std = getattr(result, "std", None)
+        if std is not None and np.isfinite(std[i]):
+            # the final estimate's 95 % interval, +/- 1.96 std, as an error bar at the end of the record
+            ax.errorbar([result.t[-1]], [result.theta[i]], yerr=[1.96 * std[i]], fmt="o", ms=3, capsize=3,
+                        color="C3", label="final, 95 % interval")
         if result.truth is not None:
             ax.axhline(result.truth[i], color="k", ls="--", lw=0.9, label="true")
         ax.set_ylabel(name)

@@ -1,0 +1,261 @@
+"""Per-parameter standard deviations and warnings that name the parameter (servoid.assessment)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from servoid.api import identify, simulate
+from servoid.assessment import assess, correlation_time, score_covariance
+from servoid.estimators import EstimatorHistory
+from servoid.identification import build_estimator, derivatives_for
+from servoid.io.config import parse_config
+
+# a small servo with gravity, 8 s at 1 kHz (fast enough without JIT)
+RAW = {
+    "plant": {"parameters": ["a", "b", "c", "beta"], "regressor": ["-velocity", "input", "-sin(position)", "1"],
+              "theta": [1.0, 40.0, 10.0, 0.8]},
+    "controller": {"kp": 2.0, "kd": 0.3, "reference_velocity": True},
+    "reference": {"kind": "sines", "amplitudes": [0.6, 0.4], "frequencies": [1.3, 4.1]},
+    "sensor": {"encoder_ppr": 4000, "noise_std": 2e-4, "seed": 3},
+    "simulation": {"duration": 8.0, "sample_time": 0.001},
+    "identifier": {"theta0": [0.7, 50.0, 8.0, 1.0]},
+}
+
+
+def _cfg(**changes):
+    raw = copy.deepcopy(RAW)
+    for sec, kv in changes.items():
+        raw.setdefault(sec, {}).update(kv)
+    return parse_config(raw)
+
+
+def _kinds(warnings):
+    return " | ".join(warnings)
+
+
+def _linear_case(seed, n=4000, noise=0.05, coloured=False):
+    """y = phi . theta + noise on a two-parameter linear regression (optionally coloured noise)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
+    phi = np.column_stack([np.sin(2 * np.pi * 0.7 * t) + 0.3 * rng.standard_normal(n), np.ones(n)])
+    e = rng.standard_normal(n) * noise
+    if coloured:
+        e = np.convolve(e, np.ones(25) / 5.0, mode="same")
+    return phi, phi @ np.array([2.0, -0.5]) + e
+
+
+def test_score_covariance_white_matches_textbook():
+    phi, y = _linear_case(0)
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    sc = score_covariance(phi, y, theta)
+    r = y - phi @ theta
+    textbook = np.sqrt(np.diag(np.linalg.inv(phi.T @ phi)) * (r @ r) / (len(y) - 2))
+    got = np.sqrt(np.diag(sc["cov"])) * sc["tfactor"]
+    assert np.allclose(got, textbook, rtol=0.35)
+
+
+def test_correlated_residual_widens_the_std():
+    phi, y = _linear_case(1, coloured=True)
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    sc = score_covariance(phi, y, theta)
+    r = y - phi @ theta
+    white = np.sqrt(np.diag(np.linalg.inv(phi.T @ phi)) * (r @ r) / (len(y) - 2))
+    assert correlation_time(r) > 5
+    assert np.all(np.sqrt(np.diag(sc["cov"])) > 2.0 * white)
+
+
+def test_std_covers_the_truth_across_seeds():
+    """Statistical: the 95 % interval holds the truth on >= 80 % of 20 seeds (coloured noise)."""
+    hits = []
+    for seed in range(20):
+        phi, y = _linear_case(100 + seed, coloured=True)
+        theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+        sc = score_covariance(phi, y, theta)
+        std = np.sqrt(np.diag(sc["cov"])) * sc["tfactor"]
+        hits += list(np.abs(theta - [2.0, -0.5]) <= 1.96 * std)
+    assert np.mean(hits) >= 0.8
+
+
+def test_std_noise_free_vs_noisy():
+    phi, y0 = _linear_case(2, noise=0.0)
+    _, y1 = _linear_case(2, noise=0.1)
+    s0 = score_covariance(phi, y0, np.linalg.lstsq(phi, y0, rcond=None)[0])
+    s1 = score_covariance(phi, y1, np.linalg.lstsq(phi, y1, rcond=None)[0])
+    assert np.all(np.sqrt(np.diag(s0["cov"])) < 1e-9)
+    assert np.all(np.sqrt(np.diag(s1["cov"])) > 1e-4)
+
+
+def test_forgetting_shrinks_the_effective_sample():
+    phi, y = _linear_case(3)
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    t = np.arange(len(y)) * 1e-3
+    plain = np.diag(score_covariance(phi, y, theta)["cov"])
+    w = np.exp(-2.0 * (t[-1] - t))  # memory 0.5 s of a 4 s record
+    thw = np.linalg.solve(phi.T @ (phi * w[:, None]), phi.T @ (w * y))
+    forgot = np.diag(score_covariance(phi, y, thw, w)["cov"])
+    assert np.all(forgot > 2.0 * plain)
+
+
+# --------------------------------------------------------------------------- the recorded regression
+@pytest.mark.parametrize("method", ["proposed", "rls", "proposed-filtered", "gradient", "matched", "rmc"])
+def test_target_and_regressor_are_what_the_update_used(method):
+    cfg = _cfg()
+    log = simulate(cfg)
+    est = build_estimator(cfg, log.sample_time, method)
+    vel, acc = derivatives_for(log, cfg) if getattr(est, "needs_derivatives", True) else (log.position * np.nan,) * 2
+    rv = log.reference_velocity_or_zeros(cfg.controller.reference_velocity)
+    est.reset()
+    checked = 0
+    for k in range(1500):
+        prev = est.theta.copy()
+        F0 = None if est.info is None else est.info.F.copy()
+        est.update(log.position[k], vel[k], acc[k], log.input[k], log.reference[k], rv[k])
+        if math.isnan(est.error):
+            continue
+        phi, y = est.regressor_used, est.target
+        if est.info is not None:
+            lhs = est.info.F - est.info.d * F0
+            assert np.allclose(lhs, est.info.c * phi * y, rtol=1e-6, atol=1e-9 * np.max(np.abs(est.info.F)))
+        else:
+            assert y - phi @ prev == pytest.approx(est.error, rel=1e-9, abs=1e-12)
+        checked += 1
+    assert checked > 20
+
+
+def test_every_method_reports_a_finite_std_and_streaming_agrees():
+    cfg = _cfg()
+    log = simulate(cfg)
+    for method in ("proposed", "rls", "batch-ls", "proposed-filtered", "normalized-gradient"):
+        res = identify(log, cfg, method)
+        assert res.std is not None and res.std.shape == (4,) and np.all(np.isfinite(res.std)), method
+        d = res.to_dict()
+        assert set(d["std"]) == {"a", "b", "c", "beta"} and isinstance(d["warnings"], list)
+        json.dumps(d)
+        assert "std" in res.table()
+    from servoid.identification import identify_streaming
+
+    a, b = identify(log, cfg, "proposed"), identify_streaming(log, cfg, "proposed")
+    assert np.allclose(a.std, b.std, rtol=1e-9)
+    assert a.warnings == b.warnings
+
+
+# --------------------------------------------------------------------------- warnings: must and must not
+def _hist(phi, y, theta_path):
+    n = len(y)
+    nan = np.full(n, np.nan)
+    return EstimatorHistory(theta_path, nan, np.ones(n, dtype=bool), nan, nan, nan, "", {"phi": phi, "target": y})
+
+
+class _Log:
+    def __init__(self, n, h=1e-3):
+        self.t = np.arange(n) * h
+        self.sample_time = h
+        self.dropouts = 0
+
+
+def _ls_path(phi, y, start=200):
+    """Recursive LS estimates per sample (cumulative normal equations)."""
+    p = phi.shape[1]
+    A = np.cumsum(phi[:, :, None] * phi[:, None, :], axis=0) + 1e-9 * np.eye(p)
+    b = np.cumsum(phi * y[:, None], axis=0)
+    path = np.linalg.solve(A, b[:, :, None])[:, :, 0]
+    path[:start] = path[start]
+    return path
+
+
+def test_still_moving_fires_on_a_drifting_estimate_only():
+    cfg = _cfg(identifier={"tolerance": 50.0})
+    phi, y = _linear_case(4)
+    path = _ls_path(phi, y)
+    quiet = assess(_hist(phi, y, path), _Log(len(y)), cfg, "rls", compare=False)
+    assert not any("still moving" in w for w in quiet.warnings), quiet.warnings
+    moving = path.copy()
+    moving[:, 0] += np.linspace(0.0, 0.2, len(y))  # a slow creep of the first parameter
+    a = assess(_hist(phi, y, moving), _Log(len(y)), cfg, "rls", theta=path[-1], compare=False)
+    msgs = [w for w in a.warnings if "still moving" in w]
+    assert msgs and msgs[0].startswith("a is still moving")
+
+
+def test_unexcited_parameter_is_named():
+    cfg = _cfg(identifier={"tolerance": 50.0})
+    rng = np.random.default_rng(5)
+    n = 3000
+    x = rng.standard_normal(n)
+    phi = np.column_stack([x, np.ones(n), 1.0 + 1e-4 * rng.standard_normal(n), rng.standard_normal(n)])
+    y = phi @ np.array([1.0, 2.0, 3.0, 4.0]) + 0.01 * rng.standard_normal(n)
+    th = np.linalg.lstsq(phi, y, rcond=None)[0]
+    a = assess(_hist(phi, y, np.tile(th, (n, 1))), _Log(n), cfg, "batch-ls")
+    weak = [w for w in a.warnings if "excitation too weak" in w]
+    assert weak and "b" in weak[0] and "c" in weak[0] and "excitation too weak for b and c" in weak[0]
+    good = np.column_stack([x, np.ones(n), rng.standard_normal(n), rng.standard_normal(n)])
+    y = good @ np.array([1.0, 2.0, 3.0, 4.0]) + 0.01 * rng.standard_normal(n)
+    th = np.linalg.lstsq(good, y, rcond=None)[0]
+    a = assess(_hist(good, y, np.tile(th, (n, 1))), _Log(n), cfg, "batch-ls")
+    assert not any("excitation too weak" in w for w in a.warnings)
+
+
+def test_wide_interval_against_the_tolerance():
+    phi, y = _linear_case(6, noise=0.5)
+    th = np.linalg.lstsq(phi, y, rcond=None)[0]
+    h = _hist(phi, y, np.tile(th, (len(y), 1)))
+    tight = assess(h, _Log(len(y)), _cfg(identifier={"tolerance": 1.0}), "batch-ls")
+    loose = assess(h, _Log(len(y)), _cfg(identifier={"tolerance": 80.0}), "batch-ls")
+    assert any("wider than the tolerance of 1 %" in w and "a +/-" in w for w in tight.warnings)
+    assert not any("wider than the tolerance" in w for w in loose.warnings)
+
+
+def test_slow_residual_is_not_white_and_white_residual_is():
+    cfg = _cfg(identifier={"tolerance": 80.0})
+    rng = np.random.default_rng(7)
+    n = 20000
+    t = np.arange(n) * 1e-3
+    phi = np.column_stack([np.sin(2 * np.pi * 0.3 * t), np.ones(n)])
+    # a model error drifting slowly, correlated with the regressor over seconds
+    slow = 0.3 * np.sin(2 * np.pi * 0.03 * t + 0.4)
+    y = phi @ np.array([2.0, -0.5]) + slow * phi[:, 0] + 0.01 * rng.standard_normal(n)
+    th = np.linalg.lstsq(phi, y, rcond=None)[0]
+    a = assess(_hist(phi, y, np.tile(th, (n, 1))), _Log(n), cfg, "batch-ls")
+    assert any("not white" in w and " a" in w for w in a.warnings), a.warnings
+    y = phi @ np.array([2.0, -0.5]) + 0.01 * rng.standard_normal(n)
+    th = np.linalg.lstsq(phi, y, rcond=None)[0]
+    a = assess(_hist(phi, y, np.tile(th, (n, 1))), _Log(n), cfg, "batch-ls")
+    assert not any("not white" in w for w in a.warnings)
+
+
+def test_residual_far_above_the_noise_floor():
+    """A log with extra coloured noise on the position: the residual is far above the sensor's floor."""
+    cfg = _cfg(identifier={"tolerance": 80.0})
+    log = simulate(cfg)
+    clean = identify(log, cfg, "batch-ls")
+    assert not any("noise floor" in w for w in clean.warnings), clean.warnings
+    rng = np.random.default_rng(8)
+    extra = np.convolve(rng.standard_normal(len(log)), np.ones(40) / 40, mode="same") * 0.5
+    noisy = dataclasses.replace(log, position=log.position + extra)
+    res = identify(noisy, cfg, "batch-ls")
+    assert any("noise floor" in w for w in res.warnings), res.warnings
+
+
+def test_online_disagrees_with_batch_ls_when_the_differentiator_is_wrong():
+    good = _cfg(identifier={"tolerance": 80.0, "differentiator": {"kind": "exact"}})
+    log = simulate(good)
+    ok = identify(log, good, "rls")
+    assert not any("disagrees with the batch LS" in w for w in ok.warnings), ok.warnings
+    # a far too long differentiator window: the on-line regression is biased, the batch LS is not
+    bad = _cfg(identifier={"tolerance": 80.0, "differentiator": {"kind": "algebraic", "window": 2.0},
+                           "rls": {"filter": "none"}})
+    res = identify(log, bad, "rls")
+    assert any("disagrees with the batch LS" in w for w in res.warnings), res.warnings
+
+
+def test_tolerance_key_is_validated():
+    from servoid.errors import ConfigError
+
+    with pytest.raises(ConfigError):
+        _cfg(identifier={"tolerance": -1.0})
+    assert _cfg(identifier={"tolerance": 2.5}).identifier.tolerance == 2.5
