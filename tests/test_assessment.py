@@ -217,7 +217,7 @@ def test_slow_residual_is_not_white_and_white_residual_is():
     t = np.arange(n) * 1e-3
     phi = np.column_stack([np.sin(2 * np.pi * 0.3 * t), np.ones(n)])
     # a model error drifting slowly, correlated with the regressor over seconds
-    slow = 0.3 * np.sin(2 * np.pi * 0.03 * t + 0.4)
+    slow = 0.3 * np.sin(2 * np.pi * 0.05 * t + 0.4)
     y = phi @ np.array([2.0, -0.5]) + slow * phi[:, 0] + 0.01 * rng.standard_normal(n)
     th = np.linalg.lstsq(phi, y, rcond=None)[0]
     a = assess(_hist(phi, y, np.tile(th, (n, 1))), _Log(n), cfg, "batch-ls")
