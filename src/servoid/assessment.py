@@ -55,7 +55,8 @@ Warnings (each names its parameters)
     *residual not white where it matters*: lag-1 correlation of the score's sums over 20 long
     batches beyond ``3 / sqrt(20)``, so the std itself may be too small;
 (d) *disagrees with the batch LS*: ``|theta - theta_LS| > 2 sqrt(std^2 + std_LS^2)`` and above
-    half the tolerance (on-line methods; the batch LS on the same log with its defaults);
+    half the tolerance (on-line methods; the batch LS on the same log with its defaults); for the
+    batch LS itself, the same test against a batch LS with twice its low-pass cut-off (a filter bias);
 (e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
     tolerance``, percent, default 1).
 """
@@ -393,6 +394,28 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
                                 f"against {_num(b.theta[i], 5)} ({_num(100 * diff[i] / abs(theta[i]), 2)} %, "
                                 f"{_num(abs(diff[i]) / comb[i], 2)} times their combined std)")
+
+    # (d') the batch LS itself: does its answer depend on its own low-pass cut-off (a filter bias)?
+    if compare and method == "batch-ls":
+        try:
+            from .estimators import batch_least_squares
+
+            g = _method_gains(config, "batch-ls")
+            if g.lowpass_hz and g.form == "acceleration":
+                kw = g.kwargs()
+                kw["lowpass_hz"] = min(2.0 * g.lowpass_hz, 0.4 / log.sample_time)
+                alt = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **kw)
+                diff = theta - np.asarray(alt.theta)
+                comb = np.sqrt(std ** 2 + np.asarray(alt.std) ** 2)
+                details["batch_ls_double_cutoff"] = [float(v) for v in alt.theta]
+                for i in range(p):
+                    if abs(diff[i]) > 2.0 * comb[i] and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i]):
+                        warnings.append(f"{names[i]} depends on the batch LS's low-pass cut-off: {_num(theta[i], 5)} at "
+                                        f"{_num(g.lowpass_hz)} Hz against {_num(alt.theta[i], 5)} at "
+                                        f"{_num(kw['lowpass_hz'])} Hz ({_num(100 * diff[i] / abs(theta[i]), 2)} %): "
+                                        "the filter biases it; set identifier.batch-ls.lowpass_hz")
+        except Exception:  # noqa: BLE001 - advisory
+            pass
 
     # (e) the 95 % interval is wider than the user's tolerance
     wide = [i for i in range(p) if not (1.96 * rel[i] <= tol)]
