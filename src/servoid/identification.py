@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from .assessment import assess
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
@@ -35,7 +36,7 @@ from .estimators import (
     RMCConfig,
     RMCReconstruction,
 )
-from .estimators.defaults import loop_frequency, relative_covariance
+from .estimators.defaults import relative_covariance
 from .estimators.filtered import FilteredConfig, FilteredProposedIdentifier
 from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
@@ -71,27 +72,15 @@ def _gains(config: Config, method: str, cls, sample_time: float | None = None):
 def derived_defaults(config: Config, method: str, sample_time: float | None = None) -> dict:
     """The gains a method gets when the configuration does not set them (``docs/zoo.md``).
 
-    Derived from what the identifier knows before the run (``servoid.estimators.defaults``):
-    a relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type
-    method (any number of parameters), and for the off-line LS a low-pass cut-off of
-    ``32 w_max / (2 pi)``, with ``w_max`` the larger of the loop's natural frequency (from
-    theta0 and the PD gains) and the reference's highest frequency, clipped to
-    [1 Hz, 0.4 x Nyquist].
+    Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
+    relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
+    for any number of parameters.  (A batch-LS cut-off from the loop's bandwidth was measured and
+    not adopted: ``8 w_max / 2 pi`` lowered the zoo's median error but not its successes, ``32 w_max /
+    2 pi`` doubled the benchmark's error; ``docs/zoo.md``.)
     """
-    out = {}
-    th0 = config.theta0()
     if method in ("proposed", "rls", "matched", "proposed-filtered"):
-        out["P0"] = relative_covariance(th0)
-    if method == "batch-ls":
-        w = loop_frequency(config.plant.phi, th0, config.controller.kp, config.controller.kd)
-        wmax = w[0] if w else 0.0
-        ref = config.reference
-        if ref is not None and getattr(ref, "frequencies", None):
-            wmax = max(wmax, max(ref.frequencies))
-        if wmax > 0:
-            nyq = 0.5 / (sample_time or config.simulation.sample_time)
-            out["lowpass_hz"] = float(min(max(32.0 * wmax / (2.0 * math.pi), 1.0), 0.4 * nyq))
-    return out
+        return {"P0": relative_covariance(config.theta0())}
+    return {}
 
 
 def loop_scales(config: Config):
@@ -222,12 +211,17 @@ class Identification:
     def table(self) -> str:
         """Final estimates (and true values and errors when known) as text."""
         head = f"{'parameter':<12}{'estimate':>14}"
+        if self.std is not None:
+            head += f"{'std':>12}{'95 % +/- %':>12}"
         if self.truth is not None:
             head += f"{'true':>14}{'error %':>11}"
         lines = [f"method: {self.label}", head]
         err = self.errors_percent
         for i, name in enumerate(self.parameters):
             row = f"{name:<12}" + _column(self.theta[i], 14, ".6g")
+            if self.std is not None:
+                rel = 196.0 * self.std[i] / abs(self.theta[i]) if self.theta[i] else math.inf
+                row += _column(self.std[i], 12, ".4g") + _column(rel, 12, ".3g")
             if self.truth is not None:
                 row += _column(self.truth[i], 14, ".6g") + _column(err[i], 11, ".3f")
             lines.append(row)
@@ -313,8 +307,10 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     theta = hist.theta[-1].copy()
     physical = (config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
+    a = assess(hist, log, config, method, rate=est.info.rate if est.info is not None else 0.0)
+    settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
-                          truth, log.t, hist, settings, warnings=warnings, physical=physical)
+                          truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
 
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
@@ -350,9 +346,16 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     settings = {"config": config.source, "gains": dataclasses.asdict(cfg), "sample_time": log.sample_time,
                 "samples": len(log), "condition_number": float(res.condition_number),
                 "relative_error_percent": float(res.relative_error_percent), "rows": int(res.samples)}
+    warnings = []
+    if cfg.form != "force":
+        # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
+        hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
+        hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
+        a = assess(hist, log, config, "batch-ls")
+        std, warnings, settings["assessment"] = a.std, a.warnings, a.details
     return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
-                          physical=physical, physical_std=physical_std)
+                          warnings=warnings, physical=physical, physical_std=physical_std)
 
 
 def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):
@@ -428,6 +431,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     p = est.p
     theta = np.full((n, p), np.nan)
     phi = np.full((n, p), np.nan)
+    target = np.full(n, np.nan)
     active = np.zeros(n, dtype=bool)
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
     x, u, r = log.position, log.input, log.reference
@@ -436,12 +440,13 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         if not math.isnan(est.error):
             active[k] = True
             phi[k] = est.update_regressor
+            target[k] = est.target
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
     if checkpoint:
         save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
     nan = np.full(n, np.nan)
-    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi})
+    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
     if start == 0 and not active.any():
         raise ServoidError(
             f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
@@ -465,5 +470,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     if counts:
         warnings.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in counts.items())
                         + (f"; {len(online.events)} event(s): " + "; ".join(online.events[:3]) if online.events else ""))
+    a = assess(hist, log, config, method, theta=final, rate=est.info.rate if est.info is not None else 0.0)
+    settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, final, est.theta0.copy(), truth, log.t, hist,
-                          settings, warnings=warnings, physical=physical)
+                          settings, std=a.std, warnings=warnings + a.warnings, physical=physical)

@@ -67,6 +67,11 @@ def plot_identification(result, path=None):
         ax = axes.flat[i]
         est = result.history.theta[:, i]
         ax.plot(result.t, est, lw=1.2, label=result.label)
+        std = getattr(result, "std", None)
+        if std is not None and np.isfinite(std[i]):
+            # the final estimate's 95 % interval, +/- 1.96 std, as an error bar at the end of the record
+            ax.errorbar([result.t[-1]], [result.theta[i]], yerr=[1.96 * std[i]], fmt="o", ms=3, capsize=3,
+                        color="C3", label="final, 95 % interval")
         truth = result.truth[i] if result.truth is not None else None
         if truth is not None:
             ax.axhline(truth, color="k", ls="--", lw=0.9, label="true")
