@@ -29,7 +29,9 @@ RAW = {
 
 
 def _cfg(**changes):
+    """The test config; constructed regressions (no record to replay) use the sandwich std."""
     raw = copy.deepcopy(RAW)
+    raw.setdefault("identifier", {}).setdefault("uncertainty", "sandwich")
     for sec, kv in changes.items():
         raw.setdefault(sec, {}).update(kv)
     return parse_config(raw)
@@ -176,7 +178,7 @@ def test_still_moving_fires_on_a_drifting_estimate_only():
     quiet = assess(_hist(phi, y, path), _Log(len(y)), cfg, "rls", compare=False)
     assert not any("still moving" in w for w in quiet.warnings), quiet.warnings
     moving = path.copy()
-    moving[:, 0] += np.linspace(0.0, 0.2, len(y))  # a slow creep of the first parameter
+    moving[:, 0] += np.linspace(0.0, 1.0, len(y))  # a slow creep of the first parameter
     a = assess(_hist(phi, y, moving), _Log(len(y)), cfg, "rls", theta=path[-1], compare=False)
     msgs = [w for w in a.warnings if "still moving" in w]
     assert msgs and msgs[0].startswith("a is still moving")
@@ -259,3 +261,37 @@ def test_tolerance_key_is_validated():
     with pytest.raises(ConfigError):
         _cfg(identifier={"tolerance": -1.0})
     assert _cfg(identifier={"tolerance": 2.5}).identifier.tolerance == 2.5
+
+
+def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
+    """Twins (the default) measure the method's error where the truth is known: with the paper's
+    long algebraic window on a fast loop the estimate is biased, and the twins' std says so; with
+    exact derivatives the std is small and still covers the truth."""
+    import servoid
+
+    raw = copy.deepcopy(RAW)
+    raw.setdefault("simulation", {})["duration"] = 6.0
+    raw["identifier"].pop("uncertainty", None)
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    res = servoid.identify(log, cfg, "proposed")
+    assert res.settings["assessment"]["uncertainty"] == "twins"
+    assert len(res.settings["assessment"]["twin_deviation_percent"]) == cfg.identifier.twins
+    assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std)
+    raw_exact = copy.deepcopy(raw)
+    raw_exact["identifier"]["differentiator"] = {"kind": "exact"}
+    exact = servoid.identify(log, parse_config(raw_exact), "proposed")
+    assert np.all(exact.std < res.std)
+    assert np.all(np.abs(exact.theta - truth) <= 1.96 * exact.std)
+
+
+def test_twin_std_formula():
+    from servoid.assessment import twin_std
+
+    d = np.array([[0.1, -2.0], [-0.1, 2.0], [0.1, 2.0]])
+    from scipy.stats import t
+
+    want = np.sqrt(np.mean(d * d, axis=0)) * t.ppf(0.975, 3) / 1.96
+    np.testing.assert_allclose(twin_std(d, 2), want)
+    assert np.all(np.isinf(twin_std(np.array([[np.inf, 0.0]]), 2)))

@@ -43,8 +43,9 @@ def test_tables_have_every_method_and_parameter(quick_study):
 #: method, the simulation or the differentiator moves them.
 PINNED = {
     ("benchmark", "batch-ls"): dict(err=[-0.144785, -0.183597, -0.099959, -0.813926]),
-    ("benchmark", "rls"): dict(err=[-0.801034, -0.249299, -0.15375, -0.226753],
-                               rms=[0.382434, 15.569068, 2.385372, 0.878016], band=[1.762, 1.824, 1.919, 2.512]),
+    # RLS with the state-variable filter discretised per signal hold (first-order hold on the position)
+    ("benchmark", "rls"): dict(err=[-0.478849, -0.263846, -0.178491, -0.182377],
+                               rms=[0.37771, 15.600078, 2.389533, 0.889848], band=[1.712, 1.86, 1.942, 2.714]),
     ("benchmark", "rmc"): dict(err=[11.577014, 0.819354, 2.297888, -15.579149],
                                band=[np.nan, 4.626, np.nan, np.nan]),
     ("benchmark", "proposed"): dict(err=[2.286484, 0.456496, 0.598298, 5.453673],

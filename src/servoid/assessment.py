@@ -46,7 +46,7 @@ cluster-robust, covariance whose "meat" is the long-run covariance of the score)
 
 Warnings (each names its parameters)
 ------------------------------------
-(a) *still moving*: ``|theta_N - theta(t_N - 0.2 (t_N - t_0))| > 2 std`` and above 5 % of the tolerance;
+(a) *still moving*: ``|theta_N - theta(t_N - 0.2 (t_N - t_0))| > 3 std`` and above 25 % of the tolerance;
 (b) *excitation too weak*: variance inflation ``[C^-1]_ii > 1e4`` of the correlation-normalised
     information ``C = D^-1/2 M D^-1/2`` (its column is more than 99.99 % explained by the others);
 (c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
@@ -54,7 +54,7 @@ Warnings (each names its parameters)
     through the method's target by running its derivative source on white noise once), or
     *residual not white where it matters*: lag-1 correlation of the score's sums over 20 long
     batches beyond ``3 / sqrt(20)``, so the std itself may be too small;
-(d) *disagrees with the batch LS*: ``|theta - theta_LS| > 2 sqrt(std^2 + std_LS^2)`` and above
+(d) *disagrees with the batch LS*: ``|theta - theta_LS| > 3 sqrt(std^2 + std_LS^2)`` and above
     half the tolerance (on-line methods; the batch LS on the same log with its defaults); for the
     batch LS itself, the same test against a batch LS with twice its low-pass cut-off (a filter bias);
 (e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
@@ -68,7 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "FLOOR_RATIO",
+__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
+           "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
@@ -80,7 +81,12 @@ VIF_LIMIT = 1e4
 #: The std may exceed what the sensor's noise alone gives by this factor before a warning.
 FLOOR_RATIO = 30.0
 #: Drift over the last part of the record, in std, that counts as "still moving".
-DRIFT_STD = 2.0
+DRIFT_STD = 3.0
+#: Two estimates disagree when they differ by more than this many combined std (3: about 0.3 % false
+#: alarms per parameter with honest std, where 2 gave one run in four a false alarm on 4-6 parameters)
+DISAGREE_STD = 3.0
+#: ... and above this share of the tolerance (a drift the user's tolerance cannot see is no warning)
+DRIFT_TOLERANCE = 0.25
 #: Share of the record at the end over which the drift is measured.
 DRIFT_SHARE = 0.2
 
@@ -260,6 +266,64 @@ def _method_gains(config, method):
     return g
 
 
+#: Methods that fit the plant's own regression (their sandwich std is the spread of that fit).
+REGRESSION_METHODS = ("batch-ls", "rls", "gradient", "normalized-gradient")
+
+
+def uncertainty_mode(config, method: str) -> str:
+    """``[identifier] uncertainty``: "auto" is "twins" (with the sandwich for the regression methods)."""
+    mode = getattr(config.identifier, "uncertainty", "auto")
+    return "twins" if mode == "auto" else mode
+
+
+def twin_deviations(log, config, method: str, theta) -> np.ndarray:
+    """``(n, p)``: what ``method`` makes of ``n`` simulated twins of ``log`` whose truth is ``theta``.
+
+    Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with
+    the identified parameters and new sensor noise; the row is the twin's estimate minus
+    ``theta``.  A twin that cannot be identified (diverged, raised) gives a row of inf.
+    """
+    import dataclasses
+
+    from .identification import identify
+    from .simulation.twins import simulate_twins
+
+    n = int(getattr(config.identifier, "twins", 3))
+    theta = np.asarray(theta, dtype=float)
+    quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
+                                plant=dataclasses.replace(config.plant, theta=tuple(float(v) for v in theta)))
+    rows = []
+    try:
+        twins = simulate_twins(log, config, theta, n)
+    except Exception:  # noqa: BLE001 - an unstable identified loop: no twin, no trust
+        return np.full((n, theta.size), np.inf)
+    for tw in twins:
+        try:
+            res = identify(tw, quiet, method)
+            dev = res.theta - theta
+            rows.append(dev if np.all(np.isfinite(dev)) and not res.history.diverged else np.full(theta.size, np.inf))
+        except Exception:  # noqa: BLE001
+            rows.append(np.full(theta.size, np.inf))
+    return np.array(rows)
+
+
+def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
+    r"""Std from the twins' deviations from their known truth, bias included:
+
+    .. math:: \sigma_i = \frac{t_{0.975,\,n}}{1.96} \sqrt{\tfrac1n \textstyle\sum_j d_{ji}^2}
+
+    (``n`` twins; the root mean square of the deviations has ``n`` degrees of freedom, and the
+    Student factor makes ``theta +/- 1.96 std`` a 95 % interval for so few twins).
+    """
+    from scipy.stats import t as student
+
+    d = np.asarray(deviations, dtype=float)
+    if d.ndim != 2 or d.shape[0] == 0 or not np.all(np.isfinite(d)):
+        return np.full(p, np.inf)
+    n = d.shape[0]
+    return np.sqrt(np.mean(d * d, axis=0)) * float(student.ppf(0.975, n)) / 1.96
+
+
 def tolerance_percent(config) -> float:
     return float(getattr(config.identifier, "tolerance", 1.0))
 
@@ -284,6 +348,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         Run the batch LS on the same log and warn where it disagrees (on-line methods).
     t : (N,) time of each history row (default ``log.t``).
     """
+    if uncertainty_mode(config, method) == "none":
+        return Assessment(None, [], {"uncertainty": "none"})
     names = tuple(config.plant.parameters)
     theta = np.asarray(history.theta[-1] if theta is None else theta, dtype=float)
     p = theta.size
@@ -309,6 +375,24 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     details.update(batch_samples=int(sc["batch"]), batches=int(sc["batches"]), dof=float(sc["dof"]),
                    correlation_samples=float(sc["tau"]), residual_rms=float(np.sqrt(np.mean(r * r))),
                    t_factor=float(sc["tfactor"]))
+    mode = uncertainty_mode(config, method)
+    details["uncertainty"] = mode
+    if mode == "twins":
+        tw = twin_deviations(log, config, method, theta)
+        details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
+                                              for i, d in enumerate(row)] for row in tw]
+        details["sandwich_std"] = [float(v) for v in std]
+        if method in REGRESSION_METHODS:
+            # the sandwich is the spread of the method's own regression (noise, model error); the twins add
+            # the bias of its signals (filters, derivatives), which no residual shows
+            std = np.sqrt(std * std + twin_std(tw, p) ** 2)
+        else:
+            # the estimation-model methods' residual holds the estimation system's state errors, which react
+            # to the estimates: its sandwich overstates their spread about 30 times (docs/uncertainty.md)
+            std = twin_std(tw, p)
+        if not np.all(np.isfinite(std)):
+            warnings.append(f"the identified model could not be re-identified on its simulated twins (a twin "
+                            f"diverged or failed): no trustworthy uncertainty for {_names(names)}")
     rel = np.where(theta != 0, 100.0 * std / np.where(theta != 0, np.abs(theta), 1.0), np.inf)
 
     # (a) still moving at the end
@@ -319,7 +403,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         k0 = act[np.searchsorted(tk, cut, side="right") - 1]
         drift = theta - np.asarray(history.theta[k0], dtype=float)
         moving = [i for i in range(p) if abs(drift[i]) > DRIFT_STD * std[i]
-                  and abs(drift[i]) > 0.05 * tol / 100.0 * abs(theta[i])]
+                  and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i])]
         details["drift_percent"] = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan")
                                     for i in range(p)]
         for i in moving:
@@ -388,7 +472,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             diff = theta - b.theta
             comb = np.sqrt(std ** 2 + b.std ** 2)
             details["batch_ls"] = [float(v) for v in b.theta]
-            bad = [i for i in range(p) if abs(diff[i]) > 2.0 * comb[i]
+            bad = [i for i in range(p) if abs(diff[i]) > DISAGREE_STD * comb[i]
                    and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i])]
             for i in bad:
                 warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
@@ -409,7 +493,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 comb = np.sqrt(std ** 2 + np.asarray(alt.std) ** 2)
                 details["batch_ls_double_cutoff"] = [float(v) for v in alt.theta]
                 for i in range(p):
-                    if abs(diff[i]) > 2.0 * comb[i] and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i]):
+                    if abs(diff[i]) > DISAGREE_STD * comb[i] and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i]):
                         warnings.append(f"{names[i]} depends on the batch LS's low-pass cut-off: {_num(theta[i], 5)} at "
                                         f"{_num(g.lowpass_hz)} Hz against {_num(alt.theta[i], 5)} at "
                                         f"{_num(kw['lowpass_hz'])} Hz ({_num(100 * diff[i] / abs(theta[i]), 2)} %): "

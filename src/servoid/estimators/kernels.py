@@ -73,22 +73,48 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
 
 
 @njit(cache=True)
-def filter_stage_step(state, last, Ad, Bd, codes, params, mode, coef, position, input, raw, phi, r1, r2):
+def filter_stage_step(state, last, Ad, Bf, Bz, codes, params, mode, coef, position, velocity, input, raw, phi,
+                      r1, r2, started):
     """One sample of the state-variable filter stage; writes ``phi`` and returns the target.
 
-    ``state[0]`` filters the position, ``state[1 + i]`` term ``i``.  Outputs are read at
-    the sample (before the states advance), then each channel advances with its
-    sampled input held: ``z(k+1) = Ad z(k) + Bd in(k)``.  The target uses the mean
-    of the held position's left and right values at the sample (``last[0]`` holds
-    the previous sample), where ``s^2 H`` of a staircase jumps.
+    ``state[0]`` filters the position, ``state[1 + i]`` term ``i``; ``last[0]`` and
+    ``last[1 + i]`` hold the previous sample's values.  Each channel first advances from the
+    previous sample to this one, exactly for its signal's hold: a first-order hold
+    (linear between samples: ``z(k) = Ad z(k-1) + B0 v(k-1) + B1 v(k)``, ``Bf = [B0 B1]``)
+    for the position and every term of position or velocity, which vary continuously, and a
+    zero-order hold (``z(k) = Ad z(k-1) + Bz v(k-1)``) for the input and the constant, which
+    the plant sees held.  Then the outputs are read at the sample.  ``started = 0`` starts
+    every channel at rest at its first value.  Terms that are nonlinear in the velocity
+    are evaluated at ``velocity`` (the derivative source's), linear ones are ``s H[x]``.
     """
     p = phi.shape[0]
-    z0, z1 = state[0, 0], state[0, 1]
-    # target y = s^2 H[x] = r2 (x - z) - r1 z', x the mean of its two held values
-    y = r2 * (0.5 * (position + last[0]) - z0) - r1 * z1
+    evaluate_regressor(codes, params, position, velocity, input, raw)
+    if started == 0:
+        state[0, 0] = position
+        state[0, 1] = 0.0
+        for i in range(p):
+            state[1 + i, 0] = raw[i]
+            state[1 + i, 1] = 0.0
+    else:
+        # the position channel, first-order hold from x(k-1) to x(k)
+        z0, z1 = state[0, 0], state[0, 1]
+        state[0, 0] = Ad[0, 0] * z0 + Ad[0, 1] * z1 + Bf[0, 0] * last[0] + Bf[0, 1] * position
+        state[0, 1] = Ad[1, 0] * z0 + Ad[1, 1] * z1 + Bf[1, 0] * last[0] + Bf[1, 1] * position
+        for i in range(p):
+            s0, s1 = state[1 + i, 0], state[1 + i, 1]
+            if mode[i] == 3:
+                # input or constant: held over the sample
+                state[1 + i, 0] = Ad[0, 0] * s0 + Ad[0, 1] * s1 + Bz[0] * last[1 + i]
+                state[1 + i, 1] = Ad[1, 0] * s0 + Ad[1, 1] * s1 + Bz[1] * last[1 + i]
+            else:
+                state[1 + i, 0] = Ad[0, 0] * s0 + Ad[0, 1] * s1 + Bf[0, 0] * last[1 + i] + Bf[0, 1] * raw[i]
+                state[1 + i, 1] = Ad[1, 0] * s0 + Ad[1, 1] * s1 + Bf[1, 0] * last[1 + i] + Bf[1, 1] * raw[i]
     last[0] = position
-    # terms that need a velocity use the filter's velocity s H[x]
-    evaluate_regressor(codes, params, position, z1, input, raw)
+    for i in range(p):
+        last[1 + i] = raw[i]
+    z0, z1 = state[0, 0], state[0, 1]
+    # target y = s^2 H[x] = r2 (x - z) - r1 z' at the sample
+    y = r2 * (position - z0) - r1 * z1
     for i in range(p):
         if mode[i] == 0:
             # H[c x] = c z
@@ -97,16 +123,8 @@ def filter_stage_step(state, last, Ad, Bd, codes, params, mode, coef, position, 
             # H[c x'] = c z'
             phi[i] = coef[i] * z1
         else:
-            # H[phi_i] from the filtered samples of the term
+            # H[phi_i] from the filtered values of the term
             phi[i] = state[1 + i, 0]
-    # advance every channel with its input held over the sample
-    a0 = Ad[0, 0] * z0 + Ad[0, 1] * z1 + Bd[0] * position
-    a1 = Ad[1, 0] * z0 + Ad[1, 1] * z1 + Bd[1] * position
-    state[0, 0], state[0, 1] = a0, a1
-    for i in range(p):
-        s0, s1 = state[1 + i, 0], state[1 + i, 1]
-        state[1 + i, 0] = Ad[0, 0] * s0 + Ad[0, 1] * s1 + Bd[0] * raw[i]
-        state[1 + i, 1] = Ad[1, 0] * s0 + Ad[1, 1] * s1 + Bd[1] * raw[i]
     return y
 
 

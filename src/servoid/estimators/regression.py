@@ -10,8 +10,12 @@ plant's signals.  A stage turns one sample into a target ``y`` and a regressor
   applied to both sides of the model, so that no differentiator is needed:
   ``y = s^2 H[x]``, and each term filtered, ``H[phi_i]``.  Linear terms in position or
   velocity are exact filter outputs (``H[x]``, ``s H[x]``); other terms are filtered
-  from their sampled values, velocity terms being evaluated at the filter's velocity
-  ``s H[x]``.  The filter is discretised exactly for inputs held over each sample.
+  from their sampled values, terms nonlinear in the velocity (friction) being evaluated at
+  the derivative source's velocity.  Each channel is discretised exactly for its signal:
+  first-order hold (linear between samples) for the position and its functions, zero-order
+  hold for the input, which the plant sees held.  (Treating the sampled position as held
+  delays it by half a sample against the input and biased the estimates by 0.2-8 % on
+  the plant zoo; ``docs/zoo.md``.)
 
 This reading of the paper's RLS settings ``delta = 0.5, r1 = 20, r2 = 400`` (a
 second-order filter with natural frequency 20 rad/s and damping 0.5) is an
@@ -28,6 +32,7 @@ import scipy.linalg
 
 from ..errors import ConfigError
 from ..models.terms import CONSTANT, Regressor
+from .filtered import foh_matrices
 from .kernels import filter_stage_step
 from ..models.kernels import evaluate_regressor
 
@@ -86,9 +91,12 @@ class DirectStage:
 class FilterStage:
     """Both sides of the model through ``H(s) = r2 / (s^2 + r1 s + r2)``.
 
-    Filter states per channel ``(z, z')``; ``z'' = r2 (in - z) - r1 z'``; exact discretisation
-    ``[z, z'](k+1) = Ad [z, z'](k) + Bd in(k)`` for held inputs.  The target is
-    ``s^2 H[x] = r2 (x - z_x) - r1 z_x'`` at the sample.
+    Filter states per channel ``(z, z')``; ``z'' = r2 (in - z) - r1 z'``, discretised exactly for
+    each signal's hold (:func:`~servoid.estimators.kernels.filter_stage_step`): first-order hold
+    for the position and the terms of position or velocity, zero-order hold for the input and
+    the constant.  The target is ``s^2 H[x] = r2 (x - z_x) - r1 z_x'`` at the sample.  Terms
+    nonlinear in the velocity (friction) are evaluated at the derivative source's velocity,
+    and the stage waits (NaN) until that velocity is available.
     """
 
     def __init__(self, regressor: Regressor, sample_time: float, config: FilterConfig, *, warmup: float | None = None):
@@ -98,21 +106,26 @@ class FilterStage:
         A = np.array([[0.0, 1.0], [-config.r2, -config.r1]])
         B = np.array([[0.0], [config.r2]])
         M = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 3))]]) * sample_time)
-        self.Ad, self.Bd = M[:2, :2].copy(), M[:2, 2].copy()
+        self.Ad, self.Bz = M[:2, :2].copy(), M[:2, 2].copy()
+        Ad, self.Bf = foh_matrices(config.r1, config.r2, sample_time)
         p = regressor.size
-        # channel 0 filters the position; channel 1 + i filters term i (when needed)
         # mode[i]: 0 = H[position] (linear position term), 1 = s H[position] (linear velocity term),
-        #          2 = filtered sampled value of the term
+        #          2 = filtered term, first-order hold (position or velocity functions),
+        #          3 = filtered term, zero-order hold (input terms, the constant)
         mode = np.full(p, 2, dtype=np.int64)
         for i, t in enumerate(regressor.terms):
             if t.func == 0 and t.power == 1 and t.signal == 0:
                 mode[i] = 0
             elif t.func == 0 and t.power == 1 and t.signal == 1:
                 mode[i] = 1
+            elif t.signal in (2, CONSTANT):
+                mode[i] = 3
         self.mode = mode
+        #: True when a term needs the derivative source's velocity
+        self.needs_velocity = bool(any(t.signal == 1 and mode[i] == 2 for i, t in enumerate(regressor.terms)))
         self.coef = np.array([t.coef for t in regressor.terms])
         self.state = np.zeros((p + 1, 2))
-        self.last = np.zeros(1)
+        self.last = np.zeros(p + 1)
         self.raw = np.empty(p)
         # filter transients: the stage outputs NaN until ~5 time constants have passed
         wn = math.sqrt(config.r2)
@@ -127,19 +140,17 @@ class FilterStage:
 
     def reset(self) -> None:
         self.state[:] = 0.0
+        self.last[:] = 0.0
         self.k = 0
-        self.started = False
 
     def __call__(self, position, velocity, acceleration, input, phi) -> float:
-        if not self.started:
-            # start every channel at rest at its first value, so the filter transient is small
-            self.state[:, 1] = 0.0
-            self.state[0, 0] = position
-            self.last[0] = position
-            evaluate_regressor(self.codes, self.params, position, 0.0, input, self.raw)
-            self.state[1:, 0] = self.raw
-            self.started = True
-        y = filter_stage_step(self.state, self.last, self.Ad, self.Bd, self.codes, self.params, self.mode, self.coef,
-                              position, input, self.raw, phi, self.config.r1, self.config.r2)
+        if self.needs_velocity and math.isnan(velocity):
+            # the friction terms wait for the derivative source; the filters start with them
+            self.k = 0
+            return math.nan
+        v = velocity if self.needs_velocity else 0.0
+        y = filter_stage_step(self.state, self.last, self.Ad, self.Bf, self.Bz, self.codes, self.params, self.mode,
+                              self.coef, position, v, input, self.raw, phi, self.config.r1, self.config.r2,
+                              1 if self.k > 0 else 0)
         self.k += 1
         return y if self.k > self.warmup else math.nan

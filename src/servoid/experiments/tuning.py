@@ -28,11 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..api import identify
-from ..control.reference import SampledReference
 from ..errors import ServoidError
 from ..io.config import Config, parse_config
 from ..io.log import Log
-from ..simulation.closed_loop import SimulationConfig, simulate_closed_loop
+from ..simulation.twins import simulate_twins
 from .tables import Table
 
 __all__ = ["TuneResult", "tune", "candidate_grid"]
@@ -67,16 +66,7 @@ def _snap(window: float, h: float) -> float:
 
 
 def _twins(log: Log, config: Config, theta: np.ndarray, n: int) -> list[Log]:
-    h = log.sample_time
-    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
-    ref = SampledReference(log.t, log.reference, log.reference_velocity)
-    out = []
-    for seed in range(n):
-        rng = np.random.default_rng([config.sensor.seed, seed])
-        out.append(simulate_closed_loop(config.plant, config.controller, ref, config.sensor, sim, theta=theta,
-                                        rng=rng, initial_state=(float(log.position[0]), 0.0), t0=float(log.t[0]),
-                                        additive_input=log.additive_input))
-    return out
+    return simulate_twins(log, config, theta, n, infer_sensor=False)
 
 
 def _score(args):

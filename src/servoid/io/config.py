@@ -52,7 +52,8 @@ _SECTIONS = {
     "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
-    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance"} | set(METHODS),
+    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins"}
+                  | set(METHODS),
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -102,6 +103,9 @@ class DifferentiatorConfig:
         return None
 
 
+#: How ``[identifier] uncertainty`` estimates the std of the estimates.
+UNCERTAINTY = ("auto", "twins", "sandwich", "none")
+
 #: Derivative sources known to ``[identifier.differentiator] kind``.
 DIFFERENTIATORS = ("algebraic", "jacobi", "dirty", "exact")
 
@@ -117,6 +121,11 @@ class IdentifierConfig:
     gains: dict = field(default_factory=dict)
     #: Accuracy the user needs, percent of each value: a wider 95 % interval is a warning.
     tolerance: float = 1.0
+    #: How the std is estimated: "auto" (= "twins": simulated twins, plus the sandwich for the regression methods),
+    #: "twins", "sandwich" or "none" (``servoid.assessment``, ``docs/uncertainty.md``).
+    uncertainty: str = "auto"
+    #: Simulated twins of the record for ``uncertainty = "twins"``.
+    twins: int = 3
 
 
 @dataclass(frozen=True)
@@ -248,6 +257,12 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     tol = i.pop("tolerance", 1.0)
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol > 0):
         raise ConfigError("identifier.tolerance", tol, "give the accuracy you need in percent of each value (> 0)")
+    unc = i.pop("uncertainty", "auto")
+    if unc not in UNCERTAINTY:
+        raise ConfigError("identifier.uncertainty", unc, f"use one of {list(UNCERTAINTY)}")
+    twins = i.pop("twins", 3)
+    if isinstance(twins, bool) or not isinstance(twins, int) or not 2 <= twins <= 100:
+        raise ConfigError("identifier.twins", twins, "give a whole number of simulated twins, 2 to 100")
     d = i.pop("differentiator", {})
     if not isinstance(d, dict):
         raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
@@ -261,7 +276,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if not isinstance(sec, dict):
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
-    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol))
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins)
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)

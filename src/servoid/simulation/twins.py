@@ -1,0 +1,54 @@
+"""Simulated twins of a record: the identified model in the record's own loop, new sensor noise.
+
+A twin replays what produced the log with known parameters: the configured plant terms with
+``theta`` (usually the identified values), the configured PD controller and sensor, driven by
+the log's recorded reference (and additive input), from the log's first position at rest,
+with the log's sample time and length.  Identifying a twin with the same method shows what
+that method does on such a record when the truth is known (``servoid.assessment``,
+``servoid tune``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..control.reference import SampledReference
+from ..sensing.encoder import SensorConfig
+from .closed_loop import SimulationConfig, simulate_closed_loop
+
+__all__ = ["simulate_twins", "twin_sensor"]
+
+
+def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
+    """The configured sensor, or, when the configuration gives an ideal one, the quantization
+    step read off the log (the smallest nonzero position change, when every change is a whole
+    multiple of it)."""
+    if sensor.resolution or sensor.encoder_ppr or sensor.noise_std:
+        return sensor
+    d = np.abs(np.diff(np.asarray(log.position, dtype=float)))
+    d = d[np.isfinite(d) & (d > 0)]
+    if d.size < 10:
+        return sensor
+    step = float(d.min())
+    ratio = d / step
+    if step > 0 and np.mean(np.abs(ratio - np.rint(ratio)) < 1e-3) > 0.99:
+        return dataclasses.replace(sensor, resolution=step)
+    return sensor
+
+
+def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True) -> list:
+    """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` draws its noise from
+    ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``); ``infer_sensor`` reads the
+    quantization off the log when the configured sensor is ideal (:func:`twin_sensor`)."""
+    h = log.sample_time
+    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
+    ref = SampledReference(log.t, log.reference, log.reference_velocity)
+    sensor = twin_sensor(log, config.sensor) if infer_sensor else config.sensor
+    base = config.sensor.seed if seed is None else int(seed)
+    x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
+    return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
+                                 rng=np.random.default_rng([base, i]), initial_state=(x0, 0.0), t0=float(log.t[0]),
+                                 additive_input=log.additive_input) for i in range(n)]
