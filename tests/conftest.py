@@ -17,6 +17,16 @@ from servoid.io.config import parse_config  # noqa: E402
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 
+@pytest.fixture(autouse=True)
+def _sandwich_without_jit(monkeypatch):
+    """Without the JIT each simulated twin costs seconds: the pure-Python run checks the kernels with
+    the sandwich std; the twins are tested in both runs by the tests that ask for them explicitly."""
+    if JIT_DISABLED:
+        import servoid.assessment
+
+        monkeypatch.setattr(servoid.assessment, "AUTO_UNCERTAINTY", "sandwich")
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)

@@ -271,7 +271,8 @@ def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
 
     raw = copy.deepcopy(RAW)
     raw.setdefault("simulation", {})["duration"] = 6.0
-    raw["identifier"].pop("uncertainty", None)
+    raw["identifier"]["uncertainty"] = "twins"
+    raw["identifier"]["twins"] = 3
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)
     truth = np.array(cfg.plant.theta)

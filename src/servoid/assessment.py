@@ -270,10 +270,15 @@ def _method_gains(config, method):
 REGRESSION_METHODS = ("batch-ls", "rls", "gradient", "normalized-gradient")
 
 
+#: What ``[identifier] uncertainty = "auto"`` means (the test suite's pure-Python run, where every
+#: twin costs seconds, sets it to "sandwich" outside the tests of the twins themselves).
+AUTO_UNCERTAINTY = "twins"
+
+
 def uncertainty_mode(config, method: str) -> str:
     """``[identifier] uncertainty``: "auto" is "twins" (with the sandwich for the regression methods)."""
     mode = getattr(config.identifier, "uncertainty", "auto")
-    return "twins" if mode == "auto" else mode
+    return AUTO_UNCERTAINTY if mode == "auto" else mode
 
 
 def twin_deviations(log, config, method: str, theta) -> np.ndarray:
