@@ -37,6 +37,7 @@ from .estimators import (
     RMCReconstruction,
 )
 from .estimators.defaults import relative_covariance
+from .estimators.corrected import CorrectedConfig, CorrectedProposedIdentifier
 from .estimators.filtered import FilteredConfig, FilteredProposedIdentifier
 from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
 from .io.config import METHODS, Config
@@ -54,6 +55,7 @@ _ONLINE: dict = {
     "normalized-gradient": (NormalizedGradient, NormalizedGradientConfig),
     "matched": (MatchedWeightIdentifier, MatchedWeightConfig),
     "proposed-filtered": (FilteredProposedIdentifier, FilteredConfig),
+    "proposed-corrected": (CorrectedProposedIdentifier, CorrectedConfig),
 }
 
 
@@ -63,7 +65,7 @@ def _gains(config: Config, method: str, cls, sample_time: float | None = None):
     bad = sorted(set(sec) - allowed)
     if bad:
         raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
-    if method == "proposed" and not ({"mu1", "mu2", "mu3"} & set(sec)):
+    if method in ("proposed", "proposed-corrected") and not ({"mu1", "mu2", "mu3"} & set(sec)):
         sec.update(scale_free_weights(config))
     sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items() if k in allowed and k not in sec})
     return cls(**sec)
@@ -78,7 +80,7 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     not adopted: ``8 w_max / 2 pi`` lowered the zoo's median error but not its successes, ``32 w_max /
     2 pi`` doubled the benchmark's error; ``docs/zoo.md``.)
     """
-    if method in ("proposed", "rls", "matched", "proposed-filtered"):
+    if method in ("proposed", "rls", "matched", "proposed-filtered", "proposed-corrected"):
         return {"P0": relative_covariance(config.theta0())}
     return {}
 
@@ -418,6 +420,9 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     method = method or config.identifier.method
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
+    if method == "proposed-corrected":
+        raise ServoidError("proposed-corrected does not run on the streaming path yet (dropouts, [faults], "
+                           "checkpoints): use a complete record without [faults], or method 'proposed'")
     online = FaultGuard(OnlineIdentifier(config, log.sample_time, method), config.faults or FaultConfig(),
                         parameters=config.plant.parameters, sample_time=log.sample_time,
                         saturation=config.controller.saturation, t0=float(log.t[0]))

@@ -365,8 +365,9 @@ class ZooResult:
         return plot_zoo(self, path)
 
 
-#: Methods a zoo run uses by default: every method servoid knows.
-DEFAULT_METHODS = tuple(METHODS)
+#: Methods a zoo run uses by default: every method servoid knows but ``proposed-corrected``, whose
+#: per-sample loop is still Python (about 4 s per 20 s record; ``--methods`` adds it).
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
 def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None = None, dask: str | None = None,

@@ -32,7 +32,8 @@ from .readers import LOG_OPTION_KEYS, LogOptions
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
 #: Identification methods known to the configuration (``[identifier] method``).
-METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched", "proposed-filtered")
+METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched", "proposed-filtered",
+           "proposed-corrected")
 
 #: One line per method, for ``--help`` and messages.
 METHOD_DESCRIPTIONS = {
@@ -44,6 +45,7 @@ METHOD_DESCRIPTIONS = {
     "normalized-gradient": "on-line normalised-gradient estimator on the plant regression",
     "matched": "variant of proposed: output-error weights matched to the estimated loop",
     "proposed-filtered": "variant of proposed without velocity or acceleration estimates (derivative-free)",
+    "proposed-corrected": "variant of proposed: centred Jacobi derivatives corrected by a shadow estimation system",
 }
 
 _SECTIONS = {

@@ -1,0 +1,162 @@
+"""The proposed identifier with a centred, shadow-corrected derivative source (``proposed-corrected``).
+
+A **variant** of :class:`servoid.estimators.proposed.ProposedIdentifier`: the update (48)-(51), the
+estimation system (6) and the gains are the published ones; what changes is where the plant's
+velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation system starts.
+
+1. **Centred differentiator, everything run ``D`` samples behind.**  A Jacobi differentiator
+   (``alpha = beta = 2``, ``N = 4``, window ``window``) centred on ``t - D h`` (``D h = window / 2``)
+   estimates the plant's derivatives; the whole identifier (estimation system, comparison, update)
+   processes sample ``k - D`` at time ``k`` (a latency of ``window / 2``, no feedback delay inside
+   the adaptive loop; the kernel's delay line, which compares at ``t - D h`` while the estimation system
+   runs at ``t``, destabilises the loop and is not used).
+
+2. **Shadow correction of the truncation error.**  A *shadow* copy of the estimation system (the
+   model with slowly filtered estimates ``theta_s' = (theta_hat - theta_s) / shadow_tau``, its own PD
+   copy, the same reference) runs ``D`` samples ahead of the estimation system, i.e. in real time.
+   The same differentiator runs on the shadow's position; its error on the shadow's exactly known
+   velocity and acceleration, ``c = D[w_s] - (w_s2, w_s2')``, is subtracted from the plant's estimates.
+   The differentiator is linear, so ``D[x] - c = (x', x'') + (trunc(x) - trunc(w_s))``: the truncation
+   error (the acceleration jumps at friction reversals smeared over the window, the amplitude error at
+   the loop frequencies) cancels to the extent that the shadow's motion matches the plant's, and
+   exactly at ``theta_s = theta_hat = theta``.  The shadow's estimates move slowly, so the correction
+   does not feed ``theta_hat``'s fast changes back into its own target (applying the differentiator to
+   ``x - w1`` of the estimation system itself does, and diverges).
+
+3. **Late start.**  The estimation system starts at the first sample where the corrected derivatives
+   exist, at the plant's measured position and *estimated velocity* (not at rest): starting it at
+   rest at ``t = 0`` and updating only once the differentiator is valid leaves a start-up error that
+   the least squares never forgets (measured with exact derivatives on the zoo: 60 % -> 90 % of the
+   attainable plants).
+
+Nothing else is changed: the target is ``y = w2' + e / mu3`` on ``phi2``, information form.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.kernels import pd_output
+from ..derivatives import JacobiDifferentiator
+from ..errors import ConfigError
+from ..models.kernels import evaluate_regressor, rk4_hold
+from .proposed import ProposedConfig, ProposedIdentifier
+
+__all__ = ["CorrectedConfig", "CorrectedProposedIdentifier"]
+
+
+@dataclass(frozen=True)
+class CorrectedConfig(ProposedConfig):
+    """Gains of ``proposed-corrected``: the proposed method's, plus the derivative source's.
+
+    window : float
+        Jacobi window in seconds (rounded to an even number of samples); the latency is half of it.
+    N : int
+        Jacobi truncation order (degree of exactness ``2 + N`` for the acceleration).
+    shadow_tau : float
+        Time constant (s) of the shadow's estimates following ``theta_hat``.
+    """
+
+    window: float = 0.4
+    N: int = 4
+    shadow_tau: float = 1.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        for k in ("window", "shadow_tau"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"identifier.proposed-corrected.{k}", v, "give a positive number of seconds")
+        if isinstance(self.N, bool) or not isinstance(self.N, int) or self.N < 0:
+            raise ConfigError("identifier.proposed-corrected.N", self.N, "give a whole number >= 0")
+
+
+class CorrectedProposedIdentifier(ProposedIdentifier):
+    """The proposed identifier on centred, shadow-corrected derivatives (see the module docstring)."""
+
+    method = "proposed-corrected"
+    label = "Proposed (centred, shadow-corrected derivatives)"
+    #: the estimator differentiates the measured position itself
+    needs_derivatives = False
+
+    def __init__(self, regressor, sample_time, config: CorrectedConfig, theta0, *, controller, initial_state=None,
+                 delay_samples: int = 0):
+        super().__init__(regressor, sample_time, config, theta0, controller=controller, initial_state=None,
+                         delay_samples=0)
+        h = self.h
+        half = max(int(round(config.window / (2.0 * h))), 2)
+        self.window = 2 * half * h
+        self.D = half
+        self._alpha = min(h / config.shadow_tau, 1.0)
+        self.user_initial_state = initial_state
+        self.reset()
+
+    def _mk(self):
+        """The centred Jacobi differentiator (plant and shadow use identical copies)."""
+        return JacobiDifferentiator(window=self.window, sample_time=self.h, alpha=2.0, beta=2.0, N=self.config.N,
+                                    delay=self.window / 2.0)
+
+    def _reset(self) -> None:
+        super()._reset()
+        if not hasattr(self, "D"):
+            return
+        n = self.D + 1
+        self.dplant, self.dshadow = self._mk(), self._mk()
+        self.dplant.reset()
+        self.dshadow.reset()
+        self.buf = np.full((n, 4), np.nan)                   # (x, u, r, r') of the last D + 1 samples
+        self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
+        self.ths = np.array(self.theta0, dtype=float)
+        self.sstate = np.array([np.nan, 0.0])
+        self.smem = np.full(2, np.nan)
+        self._sphi = np.empty(self.p)
+        self._swork = np.empty(self.p)
+        self.kk = 0
+        self.started = False
+
+    def _shadow(self, position, reference, reference_velocity):
+        """Advance the shadow one sample (real time); return its correction (cv, ca) for ``t - D h``."""
+        if math.isnan(self.sstate[0]):
+            self.sstate[0] = position if self.user_initial_state is None else float(self.user_initial_state[0])
+            self.sstate[1] = 0.0 if self.user_initial_state is None else float(self.user_initial_state[1])
+        w1, w2 = self.sstate
+        us = pd_output(self._ccfg, self.smem, w1, w2, reference, reference_velocity, 0.0, self.h)
+        evaluate_regressor(self.codes, self.params, w1, w2, us, self._sphi)
+        slot = self.kk % (self.D + 1)
+        self.sbuf[slot, 0] = w2
+        self.sbuf[slot, 1] = float(self.ths @ self._sphi)
+        vw, aw = self.dshadow.update(w1)
+        w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._pcfg[6]), self._swork)
+        self.sstate[0], self.sstate[1] = w1n, w2n
+        if self.kk < self.D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n)):
+            return math.nan, math.nan
+        old = (self.kk - self.D) % (self.D + 1)
+        return vw - self.sbuf[old, 0], aw - self.sbuf[old, 1]
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        k = self.kk
+        slot = k % (self.D + 1)
+        self.buf[slot] = (position, input, reference, reference_velocity)
+        vx, ax = self.dplant.update(position)
+        cv, ca = self._shadow(position, reference, reference_velocity)
+        self.kk = k + 1
+        if k < self.D:
+            return False
+        xd, ud, rd, rvd = self.buf[(k - self.D) % (self.D + 1)]
+        v, a = vx - cv, ax - ca
+        if not self.started:
+            if math.isnan(v) or math.isnan(a):
+                return False
+            # late start: the estimation system starts at the plant's position and estimated velocity
+            if self.user_initial_state is None:
+                self.ws[0], self.ws[1] = xd, v
+            else:
+                self.ws[0], self.ws[1] = map(float, self.user_initial_state)
+            self.started = True
+        ok = super()._step(xd, v, a, ud, rd, rvd)
+        if ok:
+            self.ths += self._alpha * (self.theta - self.ths)
+        return ok
