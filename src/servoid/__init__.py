@@ -17,8 +17,10 @@ __version__ = "0.1.0"
 
 from .api import example_path, examples, identify, load_config, simulate  # noqa: E402
 from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402
+from .identification import Identification, OnlineIdentifier  # noqa: E402
 
 __all__ = [
-    "__version__", "load_config", "simulate", "identify", "example_path", "examples",
+    "__version__", "load_config", "simulate", "identify", "example_path", "examples", "Identification",
+    "OnlineIdentifier",
     "ServoidError", "ConfigError", "LogError", "TermError",
 ]

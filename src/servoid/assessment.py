@@ -68,6 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .estimators.registry import METHODS
+
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES"]
@@ -251,12 +253,11 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
 
 
 def _method_gains(config, method):
-    from .identification import _ONLINE, _gains
-    from .estimators import BatchLSConfig
+    from .identification import method_gains
 
     if method == "batch-ls":
-        return _gains(config, "batch-ls", BatchLSConfig)
-    g = _gains(config, method, _ONLINE[method][1])
+        return method_gains(config, "batch-ls")
+    g = method_gains(config, method)
     if method == "proposed-filtered" and g.mu1 is None:
         from .estimators.filtered import scale_free_weights
 
@@ -267,7 +268,7 @@ def _method_gains(config, method):
 
 
 #: Methods that fit the plant's own regression (their sandwich std is the spread of that fit).
-REGRESSION_METHODS = ("batch-ls", "rls", "gradient", "normalized-gradient")
+REGRESSION_METHODS = tuple(n for n, m in METHODS.items() if m.regression)
 
 
 #: What ``[identifier] uncertainty = "auto"`` means (the test suite's pure-Python run, where every
@@ -387,7 +388,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
-        if method in REGRESSION_METHODS:
+        if METHODS[method].regression:
             # the sandwich is the spread of the method's own regression (noise, model error); the twins add
             # the bias of its signals (filters, derivatives), which no residual shows
             std = np.sqrt(std * std + twin_std(tw, p) ** 2)

@@ -30,7 +30,7 @@ from . import __version__
 from .api import example_path, examples, identify, load_config, simulate
 from .errors import ServoidError
 from .io.atomic import atomic_write_text
-from .io.config import METHOD_DESCRIPTIONS, METHODS
+from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
 from .io.readers import read_log
 
@@ -49,7 +49,9 @@ DESCRIPTION = ("servoid: on-line closed-loop parameter identification of second-
                "(Miranda-Colorado 2018), with baselines, diagnostics and the paper's studies.")
 
 #: ``--method`` choices with one line each, shown under the commands that take ``--method``.
-METHODS_EPILOG = "methods:\n" + "\n".join(f"  {m:<21}{METHOD_DESCRIPTIONS[m]}" for m in METHODS)
+#: ``--method`` choices: every registered method.
+METHODS = tuple(REGISTRY)
+METHODS_EPILOG = "methods:\n" + "\n".join(f"  {m.name:<21}{m.description}" for m in REGISTRY.values())
 
 
 def _stderr(args):

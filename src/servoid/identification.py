@@ -19,51 +19,30 @@ from .assessment import assess
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
-    RLS,
     BatchLSConfig,
     batch_least_squares,
     least_squares,
     inverse_dynamics_least_squares,
     EstimatorHistory,
-    Gradient,
-    GradientConfig,
-    NormalizedGradient,
-    NormalizedGradientConfig,
     OnlineEstimator,
-    ProposedConfig,
-    ProposedIdentifier,
-    RLSConfig,
-    RMCConfig,
-    RMCReconstruction,
 )
 from .estimators.defaults import relative_covariance
-from .estimators.filtered import FilteredConfig, FilteredProposedIdentifier
-from .estimators.variants import MatchedWeightConfig, MatchedWeightIdentifier
+from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS, Config
 from .io.log import Log
 
-__all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "Identification", "OnlineIdentifier",
-           "METHODS"]
+__all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "method_gains", "Identification",
+           "OnlineIdentifier", "METHODS"]
 
-#: On-line methods: name -> (estimator class, its gains' dataclass).
-_ONLINE: dict = {
-    "proposed": (ProposedIdentifier, ProposedConfig),
-    "rmc": (RMCReconstruction, RMCConfig),
-    "rls": (RLS, RLSConfig),
-    "gradient": (Gradient, GradientConfig),
-    "normalized-gradient": (NormalizedGradient, NormalizedGradientConfig),
-    "matched": (MatchedWeightIdentifier, MatchedWeightConfig),
-    "proposed-filtered": (FilteredProposedIdentifier, FilteredConfig),
-}
-
-
-def _gains(config: Config, method: str, cls, sample_time: float | None = None):
+def method_gains(config: Config, method: str, sample_time: float | None = None):
+    """The gains' dataclass of ``method``: ``[identifier.<method>]`` plus the derived defaults."""
+    cls = REGISTRY[method].config
     sec = dict(config.identifier.gains.get(method, {}))
     allowed = {f.name for f in dataclasses.fields(cls)}
     bad = sorted(set(sec) - allowed)
     if bad:
         raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
-    if method == "proposed" and not ({"mu1", "mu2", "mu3"} & set(sec)):
+    if REGISTRY[method].output_error_weights and not ({"mu1", "mu2", "mu3"} & set(sec)):
         sec.update(scale_free_weights(config))
     sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items() if k in allowed and k not in sec})
     return cls(**sec)
@@ -78,7 +57,7 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     not adopted: ``8 w_max / 2 pi`` lowered the zoo's median error but not its successes, ``32 w_max /
     2 pi`` doubled the benchmark's error; ``docs/zoo.md``.)
     """
-    if method in ("proposed", "rls", "matched", "proposed-filtered"):
+    if REGISTRY[method].relative_p0:
         return {"P0": relative_covariance(config.theta0())}
     return {}
 
@@ -116,10 +95,10 @@ def scale_free_weights(config: Config) -> dict:
 def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
     """The configured on-line estimator for a record sampled every ``sample_time`` s."""
     method = method or config.identifier.method
-    if method not in _ONLINE:
-        raise ConfigError("identifier.method", method, f"use one of {list(_ONLINE)}")
-    est_cls, cfg_cls = _ONLINE[method]
-    return est_cls(config.plant.phi, sample_time, _gains(config, method, cfg_cls, sample_time), config.theta0(),
+    entry = REGISTRY.get(method)
+    if entry is None or not entry.online:
+        raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
+    return entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
                    controller=config.controller, initial_state=config.identifier.initial_state,
                    delay_samples=delay_samples(config, sample_time))
 
@@ -267,8 +246,8 @@ class Identification:
 def identify(log: Log, config: Config, method: str | None = None, *, diagnostics: bool = False) -> Identification:
     """Identify the configured plant from ``log`` with ``method`` (default: the config's)."""
     method = method or config.identifier.method
-    if method not in METHODS:
-        raise ServoidError(f"method {method!r} is unknown; use one of {list(METHODS)}")
+    if method not in REGISTRY:
+        raise ServoidError(f"method {method!r} is unknown; use one of {list(REGISTRY)}")
     truth = np.array(config.plant.theta) if config.plant.theta is not None else None
     if method == "batch-ls":
         if log.dropouts:
@@ -294,7 +273,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "config": config.source,
         "differentiator": dataclasses.asdict(config.identifier.differentiator),
         "gains": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
-                  dataclasses.asdict(_gains(config, method, _ONLINE[method][1], log.sample_time)).items()},
+                  dataclasses.asdict(method_gains(config, method, log.sample_time)).items()},
         "sample_time": log.sample_time,
         "samples": len(log),
         "user_gains": gains,
@@ -315,7 +294,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
     """The off-line batch LS baseline over the whole record (its history is constant)."""
-    cfg = _gains(config, "batch-ls", BatchLSConfig, log.sample_time)
+    cfg = method_gains(config, "batch-ls", log.sample_time)
     physical = physical_std = None
     if cfg.form == "force":
         pm = config.physical
@@ -353,7 +332,7 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
         a = assess(hist, log, config, "batch-ls")
         std, warnings, settings["assessment"] = a.std, a.warnings, a.details
-    return Identification("batch-ls", "LS (off-line batch)", config.plant.parameters, theta.copy(),
+    return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
 

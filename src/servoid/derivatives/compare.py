@@ -28,11 +28,9 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from servoid.derivatives.algebraic import AlgebraicDifferentiator
-from servoid.derivatives.base import Differentiator
-from servoid.derivatives.jacobi import JacobiDifferentiator
-from servoid.derivatives.simple import CentralDifference, DirtyDerivative
-from servoid.errors import ServoidError
+from ..errors import ServoidError
+from .base import Differentiator
+from .registry import SOURCES, spec_kinds
 
 __all__ = [
     "compare_differentiators",
@@ -43,20 +41,9 @@ __all__ = [
     "KINDS",
 ]
 
-#: Spec kinds and the constructor parameters each accepts (besides ``sample_time``).
-KINDS = {
-    "algebraic": ("window",),
-    "jacobi": ("window", "alpha", "beta", "N", "delay", "interpolation_degree"),
-    "dirty": ("tau",),
-    "central": ("lowpass_hz", "lowpass_order"),
-}
-
-_CLASSES = {
-    "algebraic": AlgebraicDifferentiator,
-    "jacobi": JacobiDifferentiator,
-    "dirty": DirtyDerivative,
-    "central": CentralDifference,
-}
+#: Spec kinds and the constructor parameters each accepts (besides ``sample_time``): the registry's
+#: sources that have a class (:data:`servoid.derivatives.registry.SOURCES`).
+KINDS = {k: SOURCES[k].parameters for k in spec_kinds()}
 
 #: The specs of the study in ``docs/differentiators.md``.
 BENCHMARK_SPECS = (
@@ -92,7 +79,7 @@ def _spec_dict(spec):
 def make_differentiator(spec, sample_time) -> Differentiator:
     """Build the differentiator a spec describes, e.g. ``{"kind": "dirty", "tau": 0.01}``."""
     kind, params = _spec_dict(spec)
-    return _CLASSES[kind](sample_time=sample_time, **params)
+    return SOURCES[kind].cls(sample_time=sample_time, **params)
 
 
 def spec_label(spec) -> str:
@@ -100,18 +87,7 @@ def spec_label(spec) -> str:
     kind, params = _spec_dict(spec)
     if "label" in spec:
         return str(spec["label"])
-    if kind == "jacobi":
-        a, b = params.get("alpha", 2), params.get("beta", 2)
-        ab = f"a=b={a:g}" if a == b else f"a={a:g} b={b:g}"
-        d = params.get("delay", "minimal")
-        dtxt = "" if d == "minimal" else (" zero-delay" if d == "zero" else f" delay={d:g}")
-        return f"jacobi T={params['window']:g} {ab} N={params.get('N', 0)}{dtxt}"
-    if kind == "algebraic":
-        return f"algebraic (paper) T={params['window']:g}"
-    if kind == "dirty":
-        return f"dirty tau={params['tau']:g}"
-    f = params.get("lowpass_hz")
-    return "central (off-line)" if f is None else f"central (off-line) lowpass {f:g} Hz"
+    return SOURCES[kind].label(params)
 
 
 def _rel(e, scale):

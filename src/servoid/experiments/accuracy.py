@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
+from ..estimators.registry import METHODS as REGISTRY
 from ..io.config import parse_config
 from .metrics import rms_error, time_to_band
 from .tables import Table
@@ -73,9 +74,7 @@ def accuracy_trials(quick: bool = False, seeds: int | None = None) -> int:
 
 def run_accuracy_study(*, quick: bool = False, cores: int | None = None, seeds: int | None = None,
                        methods=None, progress=None) -> list:
-    from ..identification import _ONLINE
-
-    methods = [m for m in (methods or METHODS) if m[1] in _ONLINE]
+    methods = [m for m in (methods or METHODS) if m[1] in REGISTRY and REGISTRY[m[1]].online]
     seeds = seeds or (2 if quick else 5)
     duration = 8.0 if quick else 20.0
     jobs = [(ppr, s, duration, 1e-5, methods) for ppr in ENCODERS for s in range(seeds)]

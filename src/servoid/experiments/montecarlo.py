@@ -99,9 +99,9 @@ class TrialResult:
 
 def _prepared(cfg: Config):
     """Everything the fused kernel needs for one cell (read once per chunk)."""
-    from ..identification import _gains
+    from ..identification import method_gains
 
-    pc = _gains(cfg, "proposed", ProposedConfig)
+    pc = method_gains(cfg, "proposed")
     h = cfg.simulation.sample_time
     d, c = forgetting_constants(pc.lam, pc.T, h)
     half = _half_window_samples(cfg.identifier.differentiator.window, h)

@@ -53,7 +53,8 @@ import numpy as np
 
 from ..api import identify, simulate
 from ..errors import ServoidError
-from ..io.config import METHODS, parse_config
+from ..estimators.registry import METHODS
+from ..io.config import parse_config
 from .tables import Table
 
 __all__ = ["FAMILIES", "Family", "ZooPlant", "draw_plants", "run_zoo", "ZooResult", "ORACLE_EXACT", "ORACLE_LS",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 if sys.version_info >= (3, 11):
@@ -19,8 +19,12 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from ..control.pd import PDConfig
+from ..derivatives.config import DifferentiatorConfig
+from ..derivatives.registry import config_kinds
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..estimators.registry import METHODS as _REGISTRY
+from ..estimators.registry import descriptions, method_names
 from ..faults import FaultConfig
 from ..models.physical import PhysicalMap
 from ..models.plant import Plant
@@ -31,20 +35,11 @@ from .readers import LOG_OPTION_KEYS, LogOptions
 
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
-#: Identification methods known to the configuration (``[identifier] method``).
-METHODS = ("proposed", "rls", "batch-ls", "rmc", "gradient", "normalized-gradient", "matched", "proposed-filtered")
+#: Identification methods known to the configuration (``[identifier] method``): the registry's.
+METHODS = method_names()
 
 #: One line per method, for ``--help`` and messages.
-METHOD_DESCRIPTIONS = {
-    "proposed": "the paper's on-line closed-loop identifier (estimation system, forgetting LS)",
-    "rls": "on-line RLS with forgetting (state-variable filter: an interpretation of the paper)",
-    "batch-ls": "off-line batch least squares over the whole record (or IDIM-LS with form = force)",
-    "rmc": "RMC, a reconstruction of the paper's ref. [25] (plant regressor, no forgetting)",
-    "gradient": "on-line gradient estimator on the plant regression",
-    "normalized-gradient": "on-line normalised-gradient estimator on the plant regression",
-    "matched": "variant of proposed: output-error weights matched to the estimated loop",
-    "proposed-filtered": "variant of proposed without velocity or acceleration estimates (derivative-free)",
-}
+METHOD_DESCRIPTIONS = descriptions()
 
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
@@ -52,8 +47,8 @@ _SECTIONS = {
     "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
-    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins"}
-                  | set(METHODS),
+    # and one gains table per registered method (added in _section: the registry is read when used)
+    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins"},
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -61,53 +56,11 @@ _SECTIONS = {
 }
 
 
-@dataclass(frozen=True)
-class DifferentiatorConfig:
-    """Where the identifier gets the plant's velocity and acceleration.
-
-    ``kind``: ``"algebraic"`` (the paper's resetting estimators (53)-(56), ``window`` = kappa),
-    ``"jacobi"`` (sliding-window Jacobi differentiator: ``window``, ``alpha``, ``beta``, ``N``,
-    ``delay`` = ``"minimal"``, ``"zero"`` or seconds), ``"dirty"`` (``tau``), or ``"exact"``
-    (the log's ``true_velocity`` and ``true_acceleration``, simulated logs only).  A delayed
-    source is compared delay-consistently (its delay must be a whole number of samples).
-    """
-
-    kind: str = "algebraic"
-    window: float = 0.4
-    alpha: float = 2.0
-    beta: float = 2.0
-    N: int = 0
-    delay: object = "zero"
-    tau: float = 0.02
-
-    def __post_init__(self):
-        if self.kind not in DIFFERENTIATORS:
-            raise ConfigError("identifier.differentiator.kind", self.kind, f"use one of {list(DIFFERENTIATORS)}")
-        for k in ("window", "tau"):
-            w = getattr(self, k)
-            if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
-                raise ConfigError(f"identifier.differentiator.{k}", w, "give a time in seconds (> 0)")
-            object.__setattr__(self, k, float(w))
-
-    def build(self, sample_time: float):
-        """The on-line differentiator (None for ``exact``)."""
-        from ..derivatives import AlgebraicDifferentiator, DirtyDerivative, JacobiDifferentiator
-
-        if self.kind == "algebraic":
-            return AlgebraicDifferentiator(window=self.window, sample_time=sample_time)
-        if self.kind == "jacobi":
-            return JacobiDifferentiator(window=self.window, sample_time=sample_time, alpha=self.alpha,
-                                        beta=self.beta, N=self.N, delay=self.delay)
-        if self.kind == "dirty":
-            return DirtyDerivative(tau=self.tau, sample_time=sample_time)
-        return None
-
-
 #: How ``[identifier] uncertainty`` estimates the std of the estimates.
 UNCERTAINTY = ("auto", "twins", "sandwich", "none")
 
-#: Derivative sources known to ``[identifier.differentiator] kind``.
-DIFFERENTIATORS = ("algebraic", "jacobi", "dirty", "exact")
+#: Derivative sources known to ``[identifier.differentiator] kind`` (the registry's).
+DIFFERENTIATORS = config_kinds()
 
 
 @dataclass(frozen=True)
@@ -157,9 +110,10 @@ def _section(raw: dict, name: str) -> dict:
     sec = raw.get(name, {})
     if not isinstance(sec, dict):
         raise ConfigError(name, sec, f"[{name}] must be a table")
-    unknown = sorted(set(sec) - _SECTIONS[name])
+    allowed = _SECTIONS[name] | (set(_REGISTRY) if name == "identifier" else set())
+    unknown = sorted(set(sec) - allowed)
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]], f"unknown key; [{name}] allows {sorted(_SECTIONS[name])}")
+        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]], f"unknown key; [{name}] allows {sorted(allowed)}")
     return sec
 
 
@@ -250,8 +204,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
 
     i = dict(_section(raw, "identifier"))
     method = i.pop("method", "proposed")
-    if method not in METHODS:
-        raise ConfigError("identifier.method", method, f"use one of {list(METHODS)}")
+    if not isinstance(method, str) or method not in _REGISTRY:
+        raise ConfigError("identifier.method", method, f"use one of {list(_REGISTRY)}")
     theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size) if "theta0" in i else None
     w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
     tol = i.pop("tolerance", 1.0)
@@ -266,7 +220,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     d = i.pop("differentiator", {})
     if not isinstance(d, dict):
         raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
-    allowed = {"kind", "window", "alpha", "beta", "N", "delay", "tau"}
+    allowed = {f.name for f in fields(DifferentiatorConfig)}
     bad = sorted(set(d) - allowed)
     if bad:
         raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], f"allowed keys: {sorted(allowed)}")
