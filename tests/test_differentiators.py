@@ -444,7 +444,7 @@ def test_benchmark_specs_build():
 
 @pytest.mark.slow
 def test_benchmark_runs():
-    from servoid.derivatives.compare import run_benchmark
+    from servoid.experiments.differentiators import run_benchmark
 
     tab = run_benchmark()
     assert len(tab.rows) == len(BENCHMARK_SPECS)

@@ -11,7 +11,7 @@ import ast
 import sys
 from pathlib import Path
 
-__all__ = ["module_imports", "unit_graph", "strongly_connected", "function_imports"]
+__all__ = ["module_imports", "unit", "unit_graph", "strongly_connected", "function_imports"]
 
 
 def _module_name(root: Path, path: Path) -> str:
@@ -61,22 +61,21 @@ def module_imports(root: Path):
     return out
 
 
-def _unit(module: str) -> str | None:
+def unit(module: str) -> str:
+    """The unit of a module: ``servoid.io.config`` -> ``io``; the package itself is ``servoid``."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 else None
+    return parts[1] if len(parts) > 1 else parts[0]
 
 
 def unit_graph(imports) -> dict:
-    """``{unit: {unit it imports}}`` (the package root ``servoid`` itself is left out)."""
+    """``{unit: {unit it imports}}``, the package's ``__init__`` as the unit ``servoid``."""
     g: dict = {}
     for mod, targets in imports.items():
-        u = _unit(mod)
-        if u is None:
-            continue
+        u = unit(mod)
         g.setdefault(u, set())
         for target, _, _ in targets:
-            v = _unit(target)
-            if v is not None and v != u:
+            v = unit(target)
+            if v != u:
                 g[u].add(v)
                 g.setdefault(v, set())
     return g

@@ -13,7 +13,7 @@ Quick use::
     print(result.table())
 """
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402
 
 from .api import example_path, examples, identify, load_config, simulate  # noqa: E402
 from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402

@@ -10,7 +10,7 @@ import numpy as np
 from .errors import ConfigError, ServoidError
 from .identification import Identification, identify
 from .io.config import Config, load_config
-from .io.log import Log
+from .record import Log
 from .simulation.closed_loop import simulate_closed_loop
 
 __all__ = ["load_config", "simulate", "identify", "example_path", "examples", "Identification"]

@@ -63,12 +63,21 @@ Warnings (each names its parameters)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .assembly import method_gains
+from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
+from .errors import ServoidError
+from .estimators import BatchLSConfig, batch_least_squares
+from .estimators.filtered import scale_free_weights
+from .estimators.regression import FilterConfig, FilterStage
 from .estimators.registry import METHODS
+from .models.terms import Regressor
+from .simulation.twins import simulate_twins
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "uncertainty_mode", "FLOOR_RATIO",
@@ -202,10 +211,6 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     Measured once by passing white noise through the same derivative source, filter or
     preprocessing the method uses for its target (a numerical noise gain; NaN when unknown).
     """
-    from .estimators import BatchLSConfig
-    from .estimators.regression import FilterConfig, FilterStage
-    from .models.terms import Regressor
-
     rng = np.random.default_rng(seed)
     n = rng.standard_normal(samples)
     gains = _method_gains(config, method)
@@ -225,8 +230,6 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
         return float(np.std(out[samples // 4:]))
 
     if method == "batch-ls":
-        from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
-
         cfg = gains if isinstance(gains, BatchLSConfig) else BatchLSConfig()
         x = zero_phase_lowpass(n, cfg.lowpass_hz, 1.0 / h, cfg.order) if cfg.lowpass_hz else n
         a = central_difference(central_difference(x, h), h)
@@ -253,14 +256,10 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
 
 
 def _method_gains(config, method):
-    from .identification import method_gains
-
     if method == "batch-ls":
         return method_gains(config, "batch-ls")
     g = method_gains(config, method)
     if method == "proposed-filtered" and g.mu1 is None:
-        from .estimators.filtered import scale_free_weights
-
         object.__setattr__(g, "weights", scale_free_weights(config.plant.phi, config.theta0(), config.controller))
     elif method == "proposed-filtered":
         object.__setattr__(g, "weights", (g.mu1, g.mu2, g.mu3))
@@ -282,18 +281,15 @@ def uncertainty_mode(config, method: str) -> str:
     return AUTO_UNCERTAINTY if mode == "auto" else mode
 
 
-def twin_deviations(log, config, method: str, theta) -> np.ndarray:
+def twin_deviations(log, config, method: str, theta, identify) -> np.ndarray:
     """``(n, p)``: what ``method`` makes of ``n`` simulated twins of ``log`` whose truth is ``theta``.
 
     Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with
     the identified parameters and new sensor noise; the row is the twin's estimate minus
     ``theta``.  A twin that cannot be identified (diverged, raised) gives a row of inf.
+    ``identify`` is the pipeline's :func:`servoid.identification.identify` (passed in: the
+    pipeline calls this module, so this module does not import it).
     """
-    import dataclasses
-
-    from .identification import identify
-    from .simulation.twins import simulate_twins
-
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
@@ -335,7 +331,7 @@ def tolerance_percent(config) -> float:
 
 
 def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, compare: bool = True,
-           t=None) -> Assessment:
+           t=None, identify=None) -> Assessment:
     """Standard deviations and warnings for one identification (see the module docstring).
 
     Parameters
@@ -353,6 +349,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     compare : bool
         Run the batch LS on the same log and warn where it disagrees (on-line methods).
     t : (N,) time of each history row (default ``log.t``).
+    identify : callable, optional
+        ``identify(log, config, method) -> Identification`` (:func:`servoid.identification.identify`,
+        which passes itself): re-identifies the simulated twins and runs the batch LS for the
+        comparison.  Without it the comparison is skipped, and ``uncertainty = "twins"`` raises.
     """
     if uncertainty_mode(config, method) == "none":
         return Assessment(None, [], {"uncertainty": "none"})
@@ -384,7 +384,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     mode = uncertainty_mode(config, method)
     details["uncertainty"] = mode
     if mode == "twins":
-        tw = twin_deviations(log, config, method, theta)
+        if identify is None:
+            raise ServoidError("uncertainty = 'twins' re-identifies simulated twins: pass identify= "
+                               "(servoid.identification.identify), or use uncertainty = 'sandwich'")
+        tw = twin_deviations(log, config, method, theta, identify)
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
@@ -467,11 +470,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                         + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
 
     # (d) the batch LS on the same record disagrees
-    if compare and method != "batch-ls" and not getattr(log, "dropouts", 0):
+    if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
         try:
-            from .identification import _identify_batch
-
-            b = _identify_batch(log, config, None)
+            b = identify(log, config, "batch-ls")
         except Exception:  # noqa: BLE001 - the comparison is advisory
             b = None
         if b is not None and b.std is not None:
@@ -488,8 +489,6 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     # (d') the batch LS itself: does its answer depend on its own low-pass cut-off (a filter bias)?
     if compare and method == "batch-ls":
         try:
-            from .estimators import batch_least_squares
-
             g = _method_gains(config, "batch-ls")
             if g.lowpass_hz and g.form == "acceleration":
                 kw = g.kwargs()

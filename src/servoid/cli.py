@@ -26,13 +26,16 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
+from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
+from .atomic import atomic_write_bytes, atomic_write_text
 from .errors import ServoidError
-from .io.atomic import atomic_write_text
 from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
+from .identification import identify_streaming
 from .io.readers import read_log
+from .progress import Progress
+from .validation import validate
 
 __all__ = ["main"]
 
@@ -100,8 +103,6 @@ def _cmd_identify(args) -> int:
     if args.checkpoint and args.checkpoint != args.resume:
         _check_new(args.checkpoint, args.force)
     if args.checkpoint or args.resume:
-        from .identification import identify_streaming
-
         result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
         if args.checkpoint:
@@ -113,8 +114,6 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from .validation import validate
-
     cfg = _config(args.config or args.example)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
@@ -217,8 +216,6 @@ def _cmd_sweep(args) -> int:
         np.savez_compressed(buf, history=np.array([r.history for r in res.trials]),
                             theta_true=np.array([r.theta_true for r in res.trials]),
                             cell=np.array([r.cell for r in res.trials]), every=spec.every)
-        from .io.atomic import atomic_write_bytes
-
         atomic_write_bytes(args.history, buf.getvalue())
         print(f"wrote {args.history}: estimates every {spec.every} samples for {len(res.trials)} trials")
     return 0
@@ -265,8 +262,6 @@ def _cmd_zoo(args) -> int:
     if args.out:
         for f in ZOO_FILES:
             _check_new(str(Path(args.out) / f), args.force)
-    from .progress import Progress
-
     bar = Progress(args.plants, "zoo", unit="plants", stream=_stderr(args))
     try:
         res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .errors import ServoidError
+from .extras import require
 from .models.kernels import acceleration
 
 __all__ = ["to_json_dict", "to_control"]
@@ -30,8 +31,6 @@ def to_json_dict(result, config) -> dict:
 
 def to_control(parameters: dict, config, *, name: str = "servoid_plant"):
     """``control.NonlinearIOSystem`` of ``x'' = theta . phi(x, x', u)`` with the given parameters."""
-    from .extras import require
-
     control = require("control", "control", "to_control")
     names = config.plant.parameters
     missing = [n for n in names if n not in parameters]

@@ -22,7 +22,7 @@ from .derivatives.offline import central_difference, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators.batch import BatchLSConfig
 from .io.config import Config
-from .io.log import Log
+from .record import Log
 from .models.kernels import acceleration as _acc
 from .simulation.closed_loop import SimulationConfig, simulate_closed_loop
 

@@ -16,9 +16,8 @@ Both are given as RMS and maximum of :math:`|e_k|`, in percent of the RMS of
 the true signal, over the samples where every differentiator is valid, after
 a settling time and before an end margin (both common to all rows).
 
-:func:`run_benchmark` is the study of ``docs/differentiators.md``: the servo
-benchmark (``servo-benchmark`` example, 2000-pulse encoder) with
-:data:`BENCHMARK_SPECS`.
+:data:`BENCHMARK_SPECS` are the specs of the study of ``docs/differentiators.md``
+(:func:`servoid.experiments.differentiators.run_benchmark`).
 """
 
 from __future__ import annotations
@@ -29,6 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..errors import ServoidError
+from ..tables import Table
 from .base import Differentiator
 from .registry import SOURCES, spec_kinds
 
@@ -36,7 +36,6 @@ __all__ = [
     "compare_differentiators",
     "make_differentiator",
     "spec_label",
-    "run_benchmark",
     "BENCHMARK_SPECS",
     "KINDS",
 ]
@@ -111,18 +110,15 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
     end_margin : float
         Seconds skipped at the end (edge effects of the off-line filters).
     key, title : str
-        Of the returned :class:`~servoid.experiments.tables.Table`.
+        Of the returned :class:`~servoid.tables.Table`.
 
     Returns
     -------
-    servoid.experiments.tables.Table
+    servoid.tables.Table
         One row per spec: label, delays of v and a (ms), then for v and a the
         RMS and max error at the same instant and at the delayed instant,
         in percent of the RMS of the true signal.
     """
-    # imported here: servoid.experiments imports the identification, which imports servoid.derivatives
-    from servoid.experiments.tables import Table
-
     missing = [n for n in ("position", "true_velocity", "true_acceleration", "sample_time")
                if getattr(log, n, None) is None]
     if missing:
@@ -177,14 +173,3 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
             "'delayed': against the true signal at t - delay (cubic-spline interpolation).")
     return Table(key, title or "Differentiator errors against the true velocity and acceleration",
                  columns, rows, note)
-
-
-def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5):
-    """The study of ``docs/differentiators.md`` on the ``servo-benchmark`` example (20 s, 1 kHz, 2000 ppr)."""
-    import servoid
-
-    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
-    log = servoid.simulate(cfg)
-    return compare_differentiators(
-        log, specs, settle=settle, end_margin=end_margin, key="differentiators-servo-benchmark",
-        title="Differentiators on the servo benchmark (1 kHz, 2000-pulse encoder)")

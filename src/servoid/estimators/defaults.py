@@ -12,6 +12,8 @@ every identification has before it sees data: the regressor, the initial estimat
   and a 100 rad/s^2 servo (a scalar ``P0 I`` weighs a small parameter far more than a large
   one).  ``kappa = 1e4``: measured on zoo seed 1, 1e4 and 1e6 give the same results, 1e2
   holds slow parameters back.
+* :func:`loop_scales`, :func:`output_error_weights` -- the proposed method's default weights
+  ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)`` (``docs/tuning.md``).
 * :func:`loop_frequency` -- the closed loop's natural frequency and damping as the initial
   estimates see them, from the linear part of the model at rest and the PD gains:
   ``x'' = -k x - a x' + b u``, ``u = kp (r - x) + kd (r' - x')`` gives
@@ -26,7 +28,11 @@ import numpy as np
 
 from ..models.terms import CONSTANT, Regressor
 
-__all__ = ["relative_covariance", "loop_frequency", "KAPPA_P0"]
+__all__ = ["relative_covariance", "loop_frequency", "loop_scales", "output_error_weights", "KAPPA_P0",
+           "PAPER_WEIGHTS"]
+
+#: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
+PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
 
 #: Scale of the relative initial covariance ``P0 = KAPPA_P0 diag(theta0^2)``.
 KAPPA_P0 = 1.0e4
@@ -70,3 +76,33 @@ def loop_frequency(regressor: Regressor, theta0, kp: float, kd: float) -> tuple[
         return None
     wn = math.sqrt(wn2)
     return wn, max(a + b * kd, 0.0) / (2.0 * wn)
+
+
+def loop_scales(regressor: Regressor, theta0):
+    """``(b0, a0)``: the input gain and the velocity damping as the initial estimates see them
+    (from the regressor's linear ``input`` and ``velocity`` terms), or None without an input term."""
+    th0 = np.array(theta0, dtype=float)
+    terms = regressor.terms
+    ib = next((i for i, t in enumerate(terms) if t.signal == 2 and t.func == 0 and t.power == 1), None)
+    ia = next((i for i, t in enumerate(terms) if t.signal == 1 and t.func == 0 and t.power == 1), None)
+    if ib is None:
+        return None
+    return th0[ib] * terms[ib].coef, (-th0[ia] * terms[ia].coef if ia is not None else 0.0)
+
+
+def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float) -> dict:
+    """Default output-error weights from ``theta0`` and the PD gains (``docs/tuning.md``).
+
+    ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)``: dimensionless multipliers of the
+    loop's own stiffness and damping as the initial estimates see them (:func:`loop_scales`), so
+    the same rule serves plants of any scale.  Without a linear input term the paper's
+    :data:`PAPER_WEIGHTS` are used.
+    """
+    scales = loop_scales(regressor, theta0)
+    if scales is None:
+        return dict(PAPER_WEIGHTS)
+    b0, a0 = scales
+    mu1, mu2 = 9.0 * b0 * kp, 5.0 * (a0 + b0 * kd)
+    if not (mu1 > 0 and mu2 >= 0):
+        return dict(PAPER_WEIGHTS)
+    return {"mu1": float(mu1), "mu2": float(mu2), "mu3": 1.0}

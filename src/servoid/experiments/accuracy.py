@@ -20,7 +20,7 @@ from ..api import example_path, identify, load_config, simulate
 from ..estimators.registry import METHODS as REGISTRY
 from ..io.config import parse_config
 from .metrics import rms_error, time_to_band
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["ENCODERS", "DIFFERENTIATORS", "METHODS", "run_accuracy_study", "accuracy_tables"]
 

@@ -27,11 +27,14 @@ import numpy as np
 
 from ..api import example_path, load_config, simulate
 from ..estimators.information import forgetting_constants
-from ..identification import build_estimator, derivatives_for
+from ..atomic import atomic_write_text
+from ..identification import build_estimator, derivatives_for, identify
 from ..io.config import parse_config
+from ..progress import Progress
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
 from .montecarlo import SweepSpec, run_sweep
-from .tables import Table
+from .report import update_readme
+from ..tables import Table
 
 __all__ = ["run_bench", "bench_table"]
 
@@ -81,8 +84,6 @@ def bench_table(res: dict) -> Table:
 def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None, readme=None,
               progress=None) -> dict:
     """Measure and print every speed; ``progress`` is a stream for progress lines (e.g. ``sys.stderr``) or None."""
-    from ..progress import Progress
-
     bar = Progress(4, "bench", unit="parts", stream=progress)
     try:
         return _run_bench(trials, cores, echo, json_path, readme, bar)
@@ -175,8 +176,6 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
         loop[f"fused kernel, RK4 {sub} substep(s)"] = tt
     pcfg = parse_config(copy.deepcopy(cfg.raw))
     t = time.perf_counter()
-    from ..identification import identify
-
     identify(simulate(pcfg), pcfg)
     loop["Python pipeline (simulate, then identify)"] = (time.perf_counter() - t) / n
     for name, v in loop.items():
@@ -219,12 +218,8 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     bar.advance()
     echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
     if json_path:
-        from ..io.atomic import atomic_write_text
-
         atomic_write_text(json_path, json.dumps(res, indent=2) + "\n")
     if readme:
-        from .report import update_readme
-
         update_readme(readme, [bench_table(res)], "<!-- bench:begin -->", "<!-- bench:end -->")
         echo(f"updated {readme}")
     return res

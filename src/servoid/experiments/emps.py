@@ -16,7 +16,7 @@ from ..api import example_path, identify, load_config
 from ..io.readers import read_log
 from ..validation import validate
 from .metrics import time_to_band
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["EMPSStudy", "run_emps_study", "EMPS_METHODS", "PUBLISHED_VALIDATION"]
 

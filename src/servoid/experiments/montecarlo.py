@@ -28,13 +28,16 @@ import numpy as np
 
 from ..derivatives.algebraic import INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V, _BINOMIAL, _half_window_samples
 from ..errors import ConfigError, ServoidError
-from ..estimators.proposed import _DIVERGED, ProposedConfig, covariance0
+from ..estimators.proposed import _DIVERGED, covariance0
 from ..estimators.information import forgetting_constants
+from ..extras import require
+from ..identification import identify, method_gains
 from ..io.config import Config, parse_config
 from ..progress import Progress
+from ..simulation.closed_loop import simulate_closed_loop
 from ..simulation.kernels import trial as trial_kernel
 from .metrics import time_to_band
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results"]
 
@@ -99,8 +102,6 @@ class TrialResult:
 
 def _prepared(cfg: Config):
     """Everything the fused kernel needs for one cell (read once per chunk)."""
-    from ..identification import method_gains
-
     pc = method_gains(cfg, "proposed")
     h = cfg.simulation.sample_time
     d, c = forgetting_constants(pc.lam, pc.T, h)
@@ -152,9 +153,6 @@ def _run_chunk(args) -> list[TrialResult]:
             out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status),
                                    hist.copy() if spec.keep_history else None))
         else:
-            from ..identification import identify
-            from ..simulation.closed_loop import simulate_closed_loop
-
             log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
                                        rng=rng, theta=truth)
             res = identify(log, cfg, spec.method)
@@ -199,8 +197,6 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     t0 = time.perf_counter()
     results = []
     if dask is not None:
-        from ..extras import require
-
         distributed = require("dask.distributed", "dask", "sweep --dask")
         Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
     bar = Progress(total, "sweep", unit="trials", stream=progress)

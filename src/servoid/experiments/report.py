@@ -14,13 +14,26 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..io.atomic import atomic_write_text
+from .._version import __version__
+from ..atomic import atomic_write_text
+from ..errors import ServoidError
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
-from .accuracy import accuracy_tables, run_accuracy_study
+from ..progress import Progress
+from .accuracy import accuracy_tables, accuracy_trials, run_accuracy_study
+from .differentiators import run_benchmark
 from .emps import emps_tables, run_emps_study
-from .paper import CLAIMS, EXTRA_METHODS, SECTION6_METHODS, VARIANTS_S6, VARIANTS_T1, PaperStudy, run_paper_study
-from .tables import Table, fmt
+from .paper import (
+    CLAIMS,
+    EXTRA_METHODS,
+    PAPER_RUNS,
+    SECTION6_METHODS,
+    VARIANTS_S6,
+    VARIANTS_T1,
+    PaperStudy,
+    run_paper_study,
+)
+from ..tables import Table, fmt
+from .zoo import run_zoo
 
 __all__ = ["paper_tables", "write_report", "reproduce", "report_outputs", "README_BEGIN", "README_END", "update_readme"]
 
@@ -193,8 +206,6 @@ def _html(md: str, out: Path, title: str = "servoid reproduction") -> str:
 
 def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: str = README_END) -> None:
     """Replace the README's generated section (between ``begin`` and ``end``) with ``tables``."""
-    from ..errors import ServoidError
-
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
     if begin not in text or end not in text:
@@ -226,11 +237,6 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
     ``force=False`` refuses (before any work) when ``out`` already holds one of the report's files;
     ``progress`` is a stream (e.g. ``sys.stderr``) for progress lines, or None.
     """
-    from ..errors import ServoidError
-    from ..progress import Progress
-    from .accuracy import accuracy_trials
-    from .paper import PAPER_RUNS
-
     if not force:
         for p in report_outputs(out):
             if p.exists():
@@ -246,13 +252,9 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
         bar.advance()
         bar.stage(f"accuracy study ({accuracy_trials(quick)} trials)")
         accuracy = run_accuracy_study(quick=quick, cores=cores, progress=bar)
-        from ..derivatives.compare import run_benchmark
-
         bar.stage("differentiators")
         differentiators = run_benchmark()
         bar.advance()
-        from .zoo import run_zoo
-
         plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
         bar.stage(f"plant zoo ({plants} plants, seed 2)")
         zoo = run_zoo(plants=plants, seed=2, duration=span, cores=cores)

@@ -29,10 +29,12 @@ import numpy as np
 
 from ..api import identify
 from ..errors import ServoidError
+from ..identification import loop_scales
 from ..io.config import Config, parse_config
-from ..io.log import Log
+from ..progress import Progress
+from ..record import Log
 from ..simulation.twins import simulate_twins
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["TuneResult", "tune", "candidate_grid"]
 
@@ -89,9 +91,6 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
          cores: int | None = None, progress=None) -> TuneResult:
     """Score ``budget`` candidates on ``twins`` simulated twins of ``log``; ``progress`` is a stream
     (e.g. ``sys.stderr``) for progress lines, or None."""
-    from ..identification import loop_scales
-    from ..progress import Progress
-
     if method not in ("proposed", "matched"):
         raise ServoidError(f"--method {method!r}: tune chooses the gains of 'proposed' or 'matched'")
     for name, v in (("budget", budget), ("twins", twins)):

@@ -52,10 +52,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..api import identify, simulate
+from ..atomic import atomic_write_text
 from ..errors import ServoidError
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["FAMILIES", "Family", "ZooPlant", "draw_plants", "run_zoo", "ZooResult", "ORACLE_EXACT", "ORACLE_LS",
            "SUCCESS_PERCENT"]
@@ -426,8 +427,6 @@ def write_zoo(result: ZooResult, out) -> list:
     import io
     import json
     from pathlib import Path
-
-    from ..io.atomic import atomic_write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import fields
 from pathlib import Path
 
 if sys.version_info >= (3, 11):
@@ -18,6 +18,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from ..config import UNCERTAINTY, Config, IdentifierConfig
 from ..control.pd import PDConfig
 from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
@@ -35,11 +36,16 @@ from .readers import LOG_OPTION_KEYS, LogOptions
 
 __all__ = ["Config", "IdentifierConfig", "DifferentiatorConfig", "load_config", "parse_config", "METHODS"]
 
+# Config, IdentifierConfig and DifferentiatorConfig are the concepts' own; imported here for compatibility.
+
 #: Identification methods known to the configuration (``[identifier] method``): the registry's.
 METHODS = method_names()
 
 #: One line per method, for ``--help`` and messages.
 METHOD_DESCRIPTIONS = descriptions()
+
+#: Derivative sources known to ``[identifier.differentiator] kind`` (the registry's).
+DIFFERENTIATORS = config_kinds()
 
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
@@ -54,56 +60,6 @@ _SECTIONS = {
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
                "bounds", "diverge"},
 }
-
-
-#: How ``[identifier] uncertainty`` estimates the std of the estimates.
-UNCERTAINTY = ("auto", "twins", "sandwich", "none")
-
-#: Derivative sources known to ``[identifier.differentiator] kind`` (the registry's).
-DIFFERENTIATORS = config_kinds()
-
-
-@dataclass(frozen=True)
-class IdentifierConfig:
-    """``[identifier]``: method, initial estimates, derivative source and per-method gains."""
-
-    method: str = "proposed"
-    theta0: tuple | None = None
-    initial_state: tuple | None = None
-    differentiator: DifferentiatorConfig = field(default_factory=DifferentiatorConfig)
-    gains: dict = field(default_factory=dict)
-    #: Accuracy the user needs, percent of each value: a wider 95 % interval is a warning.
-    tolerance: float = 1.0
-    #: How the std is estimated: "auto" (= "twins": simulated twins, plus the sandwich for the regression methods),
-    #: "twins", "sandwich" or "none" (``servoid.assessment``, ``docs/uncertainty.md``).
-    uncertainty: str = "auto"
-    #: Simulated twins of the record for ``uncertainty = "twins"``.
-    twins: int = 3
-
-
-@dataclass(frozen=True)
-class Config:
-    """A whole configuration.  ``raw`` is the parsed TOML (for provenance in outputs)."""
-
-    plant: Plant
-    controller: PDConfig
-    reference: Reference | None
-    sensor: SensorConfig
-    simulation: SimulationConfig
-    identifier: IdentifierConfig
-    log: LogOptions
-    raw: dict
-    source: str = "<memory>"
-    physical: PhysicalMap | None = None
-    faults: "FaultConfig | None" = None
-
-    def theta0(self) -> tuple:
-        """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
-        if self.identifier.theta0 is not None:
-            return self.identifier.theta0
-        if self.plant.theta is not None:
-            return tuple(0.5 * v for v in self.plant.theta)
-        raise ConfigError("identifier.theta0", None, "give initial estimates theta0 = [...] (no true values to start from)")
 
 
 def _section(raw: dict, name: str) -> dict:

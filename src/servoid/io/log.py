@@ -1,183 +1,31 @@
-"""The closed-loop log: what a simulation writes and what identification reads.
+"""Reading a closed-loop log from CSV.
 
-Rows are named in every message both ways: ``data row i`` counts data rows from 0 (the
-header excluded), ``file line n`` is the line an editor shows (``n = i + header lines + 1``,
-so ``i + 2`` for a CSV with its one header line).  Arrays and ``.mat``/Parquet columns have
-no file lines; their messages name the data row only.
-
-Columns: ``t`` (s), ``position`` (measured), ``reference``, ``input``, optionally
-``reference_velocity`` (needed only when the controller feeds it forward),
-``additive_input`` (a recorded command added to the controller output, e.g. a dither;
-used when the log is re-simulated), and, from a simulation, ``true_position``,
-``true_velocity``, ``true_acceleration``.  Reading checks every column for what a real log gets wrong
-(missing or duplicated columns, non-numeric or NaN values, time not increasing,
-irregular sampling) and names the column, the first bad row and the fix.
+The :class:`~servoid.record.Log` itself, its columns and the time-axis checks live in
+:mod:`servoid.record` (the simulation writes logs too); they are re-exported here, so
+``servoid.io.log.Log`` keeps working.
 """
 
 from __future__ import annotations
 
 import csv
-import io
 import math
-from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import LogError
-from .atomic import atomic_write_text
+from ..record import (
+    DEFAULT_TIME_TOLERANCE,
+    LOG_COLUMNS,
+    OPTIONAL_COLUMNS,
+    REQUIRED_COLUMNS,
+    Log,
+    check_time,
+    row_label,
+)
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
            "row_label"]
-
-REQUIRED_COLUMNS = ("t", "position", "reference", "input")
-OPTIONAL_COLUMNS = ("reference_velocity", "true_position", "true_velocity", "true_acceleration", "additive_input")
-LOG_COLUMNS = ("t", "position", "reference", "reference_velocity", "input") + OPTIONAL_COLUMNS[1:]
-
-#: Relative tolerance on the spread of sample intervals before a log is called irregular.
-DEFAULT_TIME_TOLERANCE = 1e-3
-
-
-#: Fields of :class:`Log` that are reading options, not columns.
-_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines")
-
-
-def row_label(i: int, header_lines: int | None = None) -> str:
-    """``"data row i, file line n"`` (``n = i + header_lines + 1``), or ``"data row i"`` without a text file."""
-    i = int(i)
-    if header_lines is None:
-        return f"data row {i}"
-    return f"data row {i}, file line {i + int(header_lines) + 1}"
-
-
-def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE,
-               header_lines: int | None = None) -> float:
-    """Check a time axis and return its sample time.
-
-    Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
-    finite, not strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
-    """
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 3:
-        raise LogError(f"column '{column}': need at least 3 samples, got {t.size}")
-    bad = np.flatnonzero(~np.isfinite(t))
-    if bad.size:
-        raise LogError(f"column '{column}', {row_label(bad[0], header_lines)}: value {float(t[bad[0]])} is not finite; "
-                       "remove or repair the row")
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0)
-    if bad.size:
-        i = bad[0] + 1
-        raise LogError(
-            f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
-            f"(previous {float(t[i - 1]):.10g}); "
-            "sort the log by time and remove duplicated rows"
-        )
-    h = float(np.median(dt))
-    dev = np.abs(dt - h) / h
-    bad = np.flatnonzero(dev > tolerance)
-    if bad.size:
-        i = bad[0] + 1
-        raise LogError(
-            f"column '{column}', {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
-            f"{h:.6g} s by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); samples are missing or "
-            "the clock jitters: resample the log to a uniform grid"
-        )
-    return float((t[-1] - t[0]) / (t.size - 1))
-
-
-@dataclass
-class Log:
-    """A sampled closed-loop record (all arrays of equal length N).
-
-    ``true_*`` columns are present only for simulated logs.
-    """
-
-    t: np.ndarray
-    position: np.ndarray
-    reference: np.ndarray
-    reference_velocity: np.ndarray | None
-    input: np.ndarray
-    true_position: np.ndarray | None = None
-    true_velocity: np.ndarray | None = None
-    true_acceleration: np.ndarray | None = None
-    additive_input: np.ndarray | None = None
-
-    time_tolerance: float = DEFAULT_TIME_TOLERANCE
-    #: columns in which NaN marks a dropped sample (``[log] on_nan = "skip"``); others must be finite
-    nan_columns: tuple = ()
-    #: header lines of the text file the log was read from (for "file line" in messages); None: no file
-    header_lines: int | None = None
-
-    def __post_init__(self):
-        n = None
-        for f in fields(self):
-            if f.name in _OPTION_FIELDS:
-                continue
-            v = getattr(self, f.name)
-            if v is None:
-                if f.name in REQUIRED_COLUMNS:
-                    raise LogError(f"column '{f.name}' is missing; the log needs {list(REQUIRED_COLUMNS)}")
-                continue
-            a = np.asarray(v, dtype=float)
-            if a.ndim != 1:
-                raise LogError(f"column '{f.name}' has shape {a.shape}; give a one-dimensional array")
-            if n is None:
-                n = a.size
-            elif a.size != n:
-                raise LogError(f"column '{f.name}' has {a.size} samples but 't' has {n}; all columns need the same length")
-            bad = np.flatnonzero(~np.isfinite(a) if f.name not in self.nan_columns else np.isinf(a))
-            if bad.size:
-                fix = "repair or drop those samples (dropping needs a uniform time grid afterwards)"
-                if f.name == "position" and math.isnan(a[bad[0]]):
-                    fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are held and skipped, "
-                           "counted; docs/hardening.md), or " + fix)
-                raise LogError(
-                    f"column '{f.name}', {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
-                    f"finite ({bad.size} such rows); {fix}"
-                )
-            setattr(self, f.name, a)
-        self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines)
-
-    def __len__(self) -> int:
-        return self.t.size
-
-    @property
-    def has_truth(self) -> bool:
-        return self.true_position is not None and self.true_velocity is not None
-
-    @property
-    def columns(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name not in _OPTION_FIELDS and getattr(self, f.name) is not None}
-
-    @property
-    def dropouts(self) -> int:
-        """Number of NaN (dropped) position samples."""
-        return int(np.count_nonzero(np.isnan(self.position)))
-
-    def reference_velocity_or_zeros(self, needed: bool) -> np.ndarray:
-        """The ``reference_velocity`` column; zeros when it is absent and not ``needed``."""
-        if self.reference_velocity is not None:
-            return self.reference_velocity
-        if needed:
-            raise LogError(
-                "column 'reference_velocity' is missing but the controller feeds the reference velocity forward "
-                "(controller.reference_velocity = true): add the column, map it in [log], or set "
-                "controller.reference_velocity = false if the machine's controller does not use it"
-            )
-        return np.zeros_like(self.t)
-
-    def to_csv(self, path, *, overwrite: bool = True) -> Path:
-        """Write the log as CSV (atomically: a temporary file renamed into place)."""
-        cols = self.columns
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(cols.keys())
-        data = np.column_stack(list(cols.values()))
-        for row in data:
-            w.writerow([repr(float(x)) for x in row])
-        return atomic_write_text(path, buf.getvalue(), overwrite=overwrite)
 
 
 def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,

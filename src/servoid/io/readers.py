@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, LogError
+from ..extras import require
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, read_log_csv
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "looks_like_milliseconds"]
@@ -133,8 +134,6 @@ def _read_mat(path: Path, opts: LogOptions) -> Log:
 
 
 def _read_parquet(path: Path, opts: LogOptions) -> Log:
-    from ..extras import require
-
     pq = require("pyarrow.parquet", "parquet", f"log {str(path)!r} (Parquet; or convert it to CSV)")
     try:
         table = pq.read_table(str(path))

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, TermError
 from .terms import Regressor
 
 __all__ = ["Plant"]
@@ -59,8 +59,6 @@ class Plant:
                 "plant.regressor", list(terms),
                 f"give exactly one term per parameter ({len(params)} parameters, {len(terms)} terms)",
             )
-        from ..errors import TermError
-
         try:
             phi = Regressor.parse(terms)
         except TermError as exc:

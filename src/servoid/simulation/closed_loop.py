@@ -19,8 +19,9 @@ import numpy as np
 from ..control.pd import PDConfig
 from ..control.reference import ConstantReference, Reference, SinesReference
 from ..errors import ConfigError
-from ..io.log import Log
+from ..models.kernels import rk4_hold
 from ..models.plant import Plant
+from ..record import Log
 from ..sensing.encoder import SensorConfig
 from .kernels import closed_loop
 
@@ -93,8 +94,6 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                       kind, amp, freq, offset, rtab, rvtab, extra, out[:split])
     if bad < 0 and split < n:
         # the same loop continues from the state reached, with the new true parameters
-        from ..models.kernels import rk4_hold
-
         work = np.empty(plant.size)
         xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, out[split - 1, 5], out[split - 1, 6],
                           out[split - 1, 4], h, simulation.substeps, work)

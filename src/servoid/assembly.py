@@ -1,0 +1,135 @@
+"""From a configuration to the working parts: the method's gains, its estimator, the derivative source.
+
+Everything here reads the registries (:mod:`servoid.estimators.registry`,
+:mod:`servoid.derivatives.registry`) and the derived defaults
+(:mod:`servoid.estimators.defaults`); :mod:`servoid.identification` runs the parts over a record,
+:mod:`servoid.assessment` reuses them for its noise gains.  :class:`OnlineIdentifier` is the
+derivative source and the estimator together, one sample at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .config import Config
+from .errors import ConfigError
+from .estimators import defaults
+from .estimators.base import OnlineEstimator
+from .estimators.registry import METHODS as REGISTRY
+from .record import Log
+
+__all__ = ["method_gains", "derived_defaults", "loop_scales", "scale_free_weights", "build_estimator", "delay_samples",
+           "derivatives_for", "OnlineIdentifier"]
+
+
+def method_gains(config: Config, method: str, sample_time: float | None = None):
+    """The gains' dataclass of ``method``: ``[identifier.<method>]`` plus the derived defaults."""
+    cls = REGISTRY[method].config
+    sec = dict(config.identifier.gains.get(method, {}))
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    bad = sorted(set(sec) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
+    if REGISTRY[method].output_error_weights and not ({"mu1", "mu2", "mu3"} & set(sec)):
+        sec.update(scale_free_weights(config))
+    sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items() if k in allowed and k not in sec})
+    return cls(**sec)
+
+
+def derived_defaults(config: Config, method: str, sample_time: float | None = None) -> dict:
+    """The gains a method gets when the configuration does not set them (``docs/zoo.md``).
+
+    Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
+    relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
+    for any number of parameters.  (A batch-LS cut-off from the loop's bandwidth was measured and
+    not adopted: ``8 w_max / 2 pi`` lowered the zoo's median error but not its successes, ``32 w_max /
+    2 pi`` doubled the benchmark's error; ``docs/zoo.md``.)
+    """
+    if REGISTRY[method].relative_p0:
+        return {"P0": defaults.relative_covariance(config.theta0())}
+    return {}
+
+
+def loop_scales(config: Config):
+    """``(b0, a0)`` of the configured plant as ``theta0`` sees them (:func:`servoid.estimators.defaults.loop_scales`)."""
+    return defaults.loop_scales(config.plant.phi, config.theta0())
+
+
+def scale_free_weights(config: Config) -> dict:
+    """The proposed method's default weights for this configuration
+    (:func:`servoid.estimators.defaults.output_error_weights`, ``docs/tuning.md``)."""
+    return defaults.output_error_weights(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)
+
+
+def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
+    """The configured on-line estimator for a record sampled every ``sample_time`` s."""
+    method = method or config.identifier.method
+    entry = REGISTRY.get(method)
+    if entry is None or not entry.online:
+        raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
+    return entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
+                   controller=config.controller, initial_state=config.identifier.initial_state,
+                   delay_samples=delay_samples(config, sample_time))
+
+
+def delay_samples(config: Config, sample_time: float) -> int:
+    """The derivative source's delay in whole samples (the estimation-model methods compare at ``t - d``)."""
+    dcfg = config.identifier.differentiator
+    diff = dcfg.build(sample_time)
+    if diff is None:
+        return 0
+    key = "identifier.differentiator." + ("tau" if dcfg.kind == "dirty" else "delay")
+    if getattr(diff, "acceleration_delay", diff.delay) != diff.delay:
+        raise ConfigError(key, diff.delay, f"this source's acceleration lags by {diff.acceleration_delay:g} s, its "
+                                           f"velocity by {diff.delay:g} s: one delay line cannot compare both; use "
+                                           "the algebraic or a Jacobi differentiator for identification")
+    d = diff.delay / sample_time
+    if abs(d - round(d)) > 1e-6 * max(1.0, d):
+        raise ConfigError(key, diff.delay,
+                          f"the delay must be a whole number of samples for a delay-consistent comparison; use e.g. "
+                          f"delay = {round(d) * sample_time:g} (s) or delay = 'zero'")
+    return int(round(d))
+
+
+def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of the plant as the identifier sees them."""
+    d = config.identifier.differentiator
+    if d.kind == "exact":
+        if log.true_velocity is None or log.true_acceleration is None:
+            raise ConfigError(
+                "identifier.differentiator.kind", "exact",
+                "exact derivatives need the log's true_velocity and true_acceleration columns (simulated logs); "
+                "use kind = 'algebraic' for a measured log",
+            )
+        return log.true_velocity, log.true_acceleration
+    return d.build(log.sample_time).run(log.position)
+
+
+class OnlineIdentifier:
+    """Differentiator plus estimator, one sample at a time (O(1) memory).
+
+    ``update(position, input, reference, reference_velocity)`` returns the current
+    estimates; over a record it gives exactly what :func:`identify` gives.
+    """
+
+    def __init__(self, config: Config, sample_time: float, method: str | None = None):
+        d = config.identifier.differentiator
+        if d.kind == "exact":
+            raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs an on-line differentiator "
+                                                                        "(algebraic, jacobi or dirty)")
+        self.differentiator = d.build(sample_time)
+        self.estimator = build_estimator(config, sample_time, method)
+
+    def reset(self) -> None:
+        self.differentiator.reset()
+        self.estimator.reset()
+
+    def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
+        v, a = self.differentiator.update(position)
+        return self.estimator.update(position, v, a, input, reference, reference_velocity)
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.estimator.theta

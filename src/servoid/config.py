@@ -1,0 +1,70 @@
+"""The whole configuration as data: :class:`Config` and the identifier's :class:`IdentifierConfig`.
+
+Each section's own dataclass lives beside its concept (the plant in :mod:`servoid.models`,
+the controller in :mod:`servoid.control`, the derivative source in :mod:`servoid.derivatives`,
+the methods' gains in :mod:`servoid.estimators`, ...); :mod:`servoid.io.config` reads a TOML
+file into them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .control.pd import PDConfig
+from .control.reference import Reference
+from .derivatives.config import DifferentiatorConfig
+from .errors import ConfigError
+from .faults import FaultConfig
+from .models.physical import PhysicalMap
+from .models.plant import Plant
+from .sensing.encoder import SensorConfig
+from .simulation.closed_loop import SimulationConfig
+
+__all__ = ["Config", "IdentifierConfig", "UNCERTAINTY"]
+
+
+#: How ``[identifier] uncertainty`` estimates the std of the estimates.
+UNCERTAINTY = ("auto", "twins", "sandwich", "none")
+
+@dataclass(frozen=True)
+class IdentifierConfig:
+    """``[identifier]``: method, initial estimates, derivative source and per-method gains."""
+
+    method: str = "proposed"
+    theta0: tuple | None = None
+    initial_state: tuple | None = None
+    differentiator: DifferentiatorConfig = field(default_factory=DifferentiatorConfig)
+    gains: dict = field(default_factory=dict)
+    #: Accuracy the user needs, percent of each value: a wider 95 % interval is a warning.
+    tolerance: float = 1.0
+    #: How the std is estimated: "auto" (= "twins": simulated twins, plus the sandwich for the regression methods),
+    #: "twins", "sandwich" or "none" (``servoid.assessment``, ``docs/uncertainty.md``).
+    uncertainty: str = "auto"
+    #: Simulated twins of the record for ``uncertainty = "twins"``.
+    twins: int = 3
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole configuration.  ``raw`` is the parsed TOML (for provenance in outputs)."""
+
+    plant: Plant
+    controller: PDConfig
+    reference: Reference | None
+    sensor: SensorConfig
+    simulation: SimulationConfig
+    identifier: IdentifierConfig
+    #: how the log is read (:class:`servoid.io.readers.LogOptions`: reading options belong to io)
+    log: "LogOptions"  # noqa: F821
+    raw: dict
+    source: str = "<memory>"
+    physical: PhysicalMap | None = None
+    faults: "FaultConfig | None" = None
+
+    def theta0(self) -> tuple:
+        """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
+        if self.identifier.theta0 is not None:
+            return self.identifier.theta0
+        if self.plant.theta is not None:
+            return tuple(0.5 * v for v in self.plant.theta)
+        raise ConfigError("identifier.theta0", None, "give initial estimates theta0 = [...] (no true values to start from)")

@@ -1,0 +1,121 @@
+"""The result of an identification: :class:`Identification` (estimates, history, std, warnings)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._version import __version__
+from .estimators.base import EstimatorHistory
+
+__all__ = ["Identification"]
+
+
+def _column(value, width: int, spec: str) -> str:
+    """``value`` right-aligned in ``width`` characters, always after at least one space.
+
+    A value too long for ``spec`` (e.g. a diverged estimate in ``.3f``) falls back to fewer
+    significant digits, so it never runs into the neighbouring column.
+    """
+    text = format(value, spec)
+    for fallback in (".6g", ".4g", ".2g"):
+        if len(text) < width:
+            break
+        text = format(value, fallback)
+    return " " + text.rjust(width - 1)
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`.
+
+    Attributes
+    ----------
+    method, label : str
+    parameters : tuple of parameter names
+    theta : final estimates
+    theta0 : initial estimates
+    truth : true values when the config has them, else None
+    t : time axis of the record
+    history : per-sample estimates and diagnostics (constant for the off-line batch LS)
+    std : standard deviations of the estimates, when the method gives them
+    warnings : what the user must know about this result (divergence, poor excitation)
+    """
+
+    method: str
+    label: str
+    parameters: tuple
+    theta: np.ndarray
+    theta0: np.ndarray
+    truth: np.ndarray | None
+    t: np.ndarray
+    history: EstimatorHistory
+    settings: dict
+    std: np.ndarray | None = None
+    warnings: list = dataclasses.field(default_factory=list)
+    physical: dict | None = None
+    physical_std: dict | None = None
+
+    @property
+    def errors_percent(self) -> np.ndarray | None:
+        if self.truth is None:
+            return None
+        return 100.0 * (self.theta - self.truth) / np.where(self.truth == 0, np.nan, self.truth)
+
+    def table(self) -> str:
+        """Final estimates (and true values and errors when known) as text."""
+        head = f"{'parameter':<12}{'estimate':>14}"
+        if self.std is not None:
+            head += f"{'std':>12}{'95 % +/- %':>12}"
+        if self.truth is not None:
+            head += f"{'true':>14}{'error %':>11}"
+        lines = [f"method: {self.label}", head]
+        err = self.errors_percent
+        for i, name in enumerate(self.parameters):
+            row = f"{name:<12}" + _column(self.theta[i], 14, ".6g")
+            if self.std is not None:
+                rel = 196.0 * self.std[i] / abs(self.theta[i]) if self.theta[i] else math.inf
+                row += _column(self.std[i], 12, ".4g") + _column(rel, 12, ".3g")
+            if self.truth is not None:
+                row += _column(self.truth[i], 14, ".6g") + _column(err[i], 11, ".3f")
+            lines.append(row)
+        if "condition_number" in self.settings:
+            lines.append(f"condition number {self.settings['condition_number']:.6g}, relative residual "
+                         f"{self.settings['relative_error_percent']:.5g} %, {self.settings['rows']} rows")
+        if self.physical:
+            lines.append("physical parameters:")
+            for name, v in self.physical.items():
+                sd = f"  (std {self.physical_std[name]:.4g})" if self.physical_std else ""
+                lines.append(f"  {name:<10}{v:>14.6g}{sd}")
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        out = {
+            "method": self.method,
+            "label": self.label,
+            "parameters": {n: float(v) for n, v in zip(self.parameters, self.theta)},
+            "theta0": {n: float(v) for n, v in zip(self.parameters, self.theta0)},
+            "servoid_version": __version__,
+            "settings": self.settings,
+        }
+        if self.std is not None:
+            out["std"] = {n: float(v) for n, v in zip(self.parameters, self.std)}
+        out["warnings"] = list(self.warnings)
+        if self.physical:
+            out["physical"] = dict(self.physical)
+            if self.physical_std:
+                out["physical_std"] = dict(self.physical_std)
+        if self.truth is not None:
+            out["true"] = {n: float(v) for n, v in zip(self.parameters, self.truth)}
+            out["error_percent"] = {n: float(v) for n, v in zip(self.parameters, self.errors_percent)}
+        return out
+
+    def plot(self, path=None):
+        """Estimate trajectories (true values dashed); delegates to :mod:`servoid.plotting`."""
+        from .plotting import plot_identification  # matplotlib: imported when a figure is asked for
+
+        return plot_identification(self, path)

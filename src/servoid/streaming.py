@@ -1,0 +1,70 @@
+"""One sample at a time over a record: the fault guard, periodic checkpoints and resumption.
+
+:func:`stream` runs an :class:`~servoid.assembly.OnlineIdentifier` behind a
+:class:`~servoid.faults.FaultGuard` over a log, writing a checkpoint every ``checkpoint_every``
+samples (and at the end) and optionally resuming from one; it returns the raw run
+(:class:`StreamRun`), which :func:`servoid.identification.identify_streaming` turns into an
+:class:`~servoid.result.Identification`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assembly import OnlineIdentifier
+from .checkpoint import load_checkpoint, save_checkpoint
+from .config import Config
+from .errors import ServoidError
+from .estimators.base import EstimatorHistory
+from .faults import FaultConfig, FaultGuard
+from .record import Log
+
+__all__ = ["StreamRun", "stream"]
+
+
+@dataclass
+class StreamRun:
+    """What :func:`stream` leaves: the guarded identifier, its estimator, the history and where it started."""
+
+    online: FaultGuard
+    estimator: object
+    history: EstimatorHistory
+    start: int
+
+
+def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint_every: int = 0,
+           resume=None) -> StreamRun:
+    """Run ``method`` sample by sample over ``log`` (bit-identical to the batch run), with checkpoints."""
+    online = FaultGuard(OnlineIdentifier(config, log.sample_time, method), config.faults or FaultConfig(),
+                        parameters=config.plant.parameters, sample_time=log.sample_time,
+                        saturation=config.controller.saturation, t0=float(log.t[0]))
+    n = len(log)
+    start = 0
+    if resume is not None:
+        start = load_checkpoint(resume, online, config=config, method=method)
+        if not 0 <= start <= n:
+            raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, beyond this log's {n} samples")
+    est = online.online.estimator
+    p = est.p
+    theta = np.full((n, p), np.nan)
+    phi = np.full((n, p), np.nan)
+    target = np.full(n, np.nan)
+    active = np.zeros(n, dtype=bool)
+    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
+    x, u, r = log.position, log.input, log.reference
+    for k in range(start, n):
+        theta[k] = online.update(x[k], u[k], r[k], rv[k])
+        if not math.isnan(est.error):
+            active[k] = True
+            phi[k] = est.update_regressor
+            target[k] = est.target
+        if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
+            save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
+    if checkpoint:
+        save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
+    nan = np.full(n, np.nan)
+    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
+    return StreamRun(online, est, hist, start)

@@ -1,0 +1,71 @@
+"""The package's structure: its units import each other as a DAG, and only optional or heavy
+dependencies are imported inside functions (``docs/architecture.md``).
+
+The graph is built with ``ast`` from the sources (``tools/import_graph.py``), every import
+counted, those inside functions included.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+SRC = ROOT / "src" / "servoid"
+
+_spec = importlib.util.spec_from_file_location("import_graph", ROOT / "tools" / "import_graph.py")
+graph = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(graph)
+
+#: (importing module prefix, imported module prefix) allowed inside a function: the plotting
+#: modules (matplotlib) from anywhere, the experiments from the CLI (its start-up time).
+ALLOWED_FUNCTION_IMPORTS = (
+    ("servoid", "servoid.plotting"),
+    ("servoid.cli", "servoid.experiments"),
+)
+
+#: The concepts: they know nothing of files, pipelines or studies.
+CONCEPTS = ("models", "control", "sensing", "derivatives", "estimators", "simulation", "faults")
+#: What a concept may import.
+BELOW_CONCEPTS = {"errors", "validators", "_version", "atomic", "record", "tables", *CONCEPTS}
+
+
+def _imports():
+    return graph.module_imports(SRC)
+
+
+def test_units_form_a_dag():
+    cycles = [c for c in graph.strongly_connected(graph.unit_graph(_imports())) if len(c) > 1]
+    assert cycles == [], f"units import each other in a cycle: {cycles}"
+
+
+def test_no_module_level_cycle():
+    # the module graph of module-level imports: a cycle there works only by import order
+    imp = _imports()
+    g = {m: {t for t, f, _ in ts if not f and t in imp and t != m} for m, ts in imp.items()}
+    # a package importing its own submodules (its __init__) is not a cycle of concern
+    for m in g:
+        g[m] = {t for t in g[m] if not t.startswith(m + ".")}
+    cycles = [c for c in graph.strongly_connected(g) if len(c) > 1]
+    assert cycles == [], f"modules import each other in a cycle: {cycles}"
+
+
+def test_function_level_imports_only_for_heavy_dependencies():
+    bad = [(m, t, ln) for m, t, ln in graph.function_imports(_imports())
+           if not any((m == a or m.startswith(a + ".")) and (t == b or t.startswith(b + "."))
+                      for a, b in ALLOWED_FUNCTION_IMPORTS)]
+    assert bad == [], "internal imports inside functions (move them to the top, or break the cycle they dodge): " \
+                      + ", ".join(f"{m}:{ln} -> {t}" for m, t, ln in bad)
+
+
+def test_concepts_do_not_import_the_layers_above():
+    g = graph.unit_graph(_imports())
+    bad = {u: sorted(g[u] - BELOW_CONCEPTS) for u in CONCEPTS if g[u] - BELOW_CONCEPTS}
+    assert bad == {}, f"a concept imports a layer above it: {bad}"
+
+
+def test_io_does_not_build_the_concepts():
+    # io reads and writes files and maps sections to configurations; it builds no differentiator
+    for path in (SRC / "io").glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        assert ".build(" not in text, f"{path.name} builds a concept"
