@@ -92,3 +92,38 @@ def test_fault_guard_state_survives_a_checkpoint(tmp_path):
     np.testing.assert_array_equal(resumed.theta, whole.theta)
     assert resumed.settings["faults"] == whole.settings["faults"]
     assert resumed.settings["fault_events"] == whole.settings["fault_events"]
+
+
+@pytest.mark.parametrize("method", ["proposed", "matched", "proposed-filtered"])
+def test_checkpoint_of_the_old_attribute_names_still_resumes(tmp_path, method):
+    # checkpoints written before the kernel state was named store ws, cmem, dbuf and _pcfg
+    import json
+
+    from servoid.checkpoint import RENAMED_ATTRIBUTES
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
+    log = servoid.simulate(cfg)
+    whole = OnlineIdentifier(cfg, log.sample_time, method)
+    for k in range(len(log)):
+        whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    first = OnlineIdentifier(cfg, log.sample_time, method)
+    half = len(log) // 2 + 5
+    for k in range(half):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "new.npz", first, sample=half, config=cfg, method=method)
+    back = {new: old for old, new in RENAMED_ATTRIBUTES.items()}
+    with np.load(tmp_path / "new.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    old = {}
+    for key, value in saved.items():
+        head, _, last = key.rpartition(".")
+        old[f"{head}.{back[last]}" if last in back and key.startswith("s:") else key] = value
+    renamed = [k for k in old if k.rpartition(".")[2] in RENAMED_ATTRIBUTES]
+    assert renamed, "the estimator has no renamed attribute"
+    np.savez(tmp_path / "old.npz", **old)
+    json.loads(str(old["__meta__"]))
+    second = OnlineIdentifier(cfg, log.sample_time, method)
+    start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method=method)
+    for k in range(start, len(log)):
+        second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(second.theta, whole.theta)

@@ -22,9 +22,28 @@ from ._version import __version__
 from .errors import ServoidError
 from .io.atomic import atomic_write_bytes
 
-__all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "config_fingerprint"]
+__all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "config_fingerprint", "migrate_state",
+           "RENAMED_ATTRIBUTES"]
 
 _SCALARS = (bool, int, float, str, np.integer, np.floating, np.bool_)
+
+#: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
+#: older servoid stores ``estimator.ws`` where the estimator now has ``estimator.state``; it still loads.
+RENAMED_ATTRIBUTES = {"ws": "state", "cmem": "controller_memory", "dbuf": "delay_line", "_pcfg": "_settings",
+                      "_h": "_half"}
+
+
+def migrate_state(state: dict) -> dict:
+    """``state`` with the keys of :data:`RENAMED_ATTRIBUTES` under their current names."""
+    out = {}
+    for key, value in state.items():
+        head, _, last = key.rpartition(".")
+        if last in RENAMED_ATTRIBUTES:
+            new = (head + "." if head else "") + RENAMED_ATTRIBUTES[last]
+            if new not in state:
+                key = new
+        out[key] = value
+    return out
 
 
 def _children(obj):
@@ -119,5 +138,5 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            "config file (and method) or start afresh")
     if method and meta.get("method") and meta["method"] != method:
         raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
-    restore_state(obj, state)
+    restore_state(obj, migrate_state(state))
     return int(meta["sample"])

@@ -330,7 +330,7 @@ class AlgebraicDifferentiator(Differentiator):
     def __init__(self, *, window: float, sample_time: float):
         self._sample_time = _check_positive_finite("sample_time", sample_time)
         self._window = _check_positive_finite("window", window)
-        self._h = _half_window_samples(self._window, self._sample_time)
+        self._half = _half_window_samples(self._window, self._sample_time)
         self._inv_dt = 1.0 / self._sample_time
         self._inv_dt2 = self._inv_dt * self._inv_dt
         self._buf = np.zeros(STENCIL)
@@ -354,7 +354,7 @@ class AlgebraicDifferentiator(Differentiator):
     @property
     def half_window_samples(self) -> int:
         """``h = window / (2 sample_time)``: offset between the two estimators."""
-        return self._h
+        return self._half
 
     @property
     def delay(self) -> float:
@@ -364,12 +364,12 @@ class AlgebraicDifferentiator(Differentiator):
     @property
     def valid_after(self) -> int:
         """``5 + h``: samples returned as NaN before the first valid estimate."""
-        return _FIRST_RESET + self._h
+        return _FIRST_RESET + self._half
 
     @property
     def memory(self) -> int:
         """``2 h + 5``: the output estimator integrates from its reset, up to a window back."""
-        return 2 * self._h + _FIRST_RESET
+        return 2 * self._half + _FIRST_RESET
 
     def reset(self) -> None:
         """Forget every sample seen so far."""
@@ -396,7 +396,7 @@ class AlgebraicDifferentiator(Differentiator):
                 "remove or interpolate invalid samples before differentiating"
             )
         v, a = _switched_step(
-            x, self._k, self._h, self._buf, self._moments, self._q, self._xr, self._age,
+            x, self._k, self._half, self._buf, self._moments, self._q, self._xr, self._age,
             INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A,
         )
         self._k += 1

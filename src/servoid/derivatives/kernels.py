@@ -132,7 +132,7 @@ def _reset_estimator(moments, state_xr, age, idx, x):
 
 
 @njit(cache=True)
-def _switched_step(x, k, h, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a):
+def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a):
     """One sample of the switched pair of resetting estimators, eqs. (55)-(56).
 
     Parameters
@@ -141,7 +141,7 @@ def _switched_step(x, k, h, buf, moments, q, state_xr, age, weights, binomial, k
         Newest position sample (index ``k``).
     k : int
         Index of the newest sample since :meth:`reset` (0-based).
-    h : int
+    half : int
         Half window in samples.
     buf, moments, q, state_xr, age : ndarray
         State, updated in place (``age[i] == -1``: estimator not started).
@@ -149,7 +149,7 @@ def _switched_step(x, k, h, buf, moments, q, state_xr, age, weights, binomial, k
     Returns
     -------
     v, a : float
-        Estimates in sample units, ``nan`` before sample ``5 + h``.
+        Estimates in sample units, ``nan`` before sample ``5 + half``.
     """
     _push_sample(buf, x)
     v = math.nan
@@ -157,17 +157,17 @@ def _switched_step(x, k, h, buf, moments, q, state_xr, age, weights, binomial, k
     if k < _FIRST_RESET:
         return v, a
     for idx in range(2):
-        start = _FIRST_RESET + idx * h
+        start = _FIRST_RESET + idx * half
         if age[idx] < 0:
             if k == start:
                 _reset_estimator(moments, state_xr, age, idx, x)
-        elif age[idx] + 1 == 2 * h:
-            # (55): reset every window = 2h samples
+        elif age[idx] + 1 == 2 * half:
+            # (55): reset every window = 2 half samples
             _reset_estimator(moments, state_xr, age, idx, x)
         else:
             _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial)
     for idx in range(2):
-        # (56): output from the estimator whose age is in [h, 2h)
-        if age[idx] >= h:
+        # (56): output from the estimator whose age is in [half, 2 half)
+        if age[idx] >= half:
             v, a = _estimate(moments[idx], x - state_xr[idx], age[idx], kernel_v, kernel_a)
     return v, a

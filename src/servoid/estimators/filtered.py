@@ -54,7 +54,23 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from ._validate import check_gains, number
 from .base import OnlineEstimator
-from .filtered_kernels import DIVERGED, FORM_ERROR, FORM_AUGMENTED, INFO_FAILED, UPDATED, filtered_step
+from .filtered_kernels import (
+    DIVERGED,
+    FORM_AUGMENTED,
+    FORM_ERROR,
+    FS_DIVERGED,
+    FS_E_F,
+    FS_EPS1,
+    FS_SWAP,
+    FS_U_E,
+    FS_W1,
+    FS_W2,
+    INFO_FAILED,
+    UPDATED,
+    filtered_settings,
+    filtered_step,
+    new_filtered_state,
+)
 from .information import InformationForm
 from .proposed import covariance0
 
@@ -265,9 +281,8 @@ class FilteredProposedIdentifier(OnlineEstimator):
         else:
             self.weights = (config.mu1, config.mu2, config.mu3)
         mu1, mu2, mu3 = self.weights
-        self._pcfg = np.array([mu1, mu2, mu3, self.info.d, self.info.c, self.h,
-                               float(config.substeps), _DIVERGED, config.r1, config.r2,
-                               float(self.warmup_samples), FORMS[config.form]])
+        self._settings = filtered_settings(mu1, mu2, mu3, self.info.d, self.info.c, self.h, config.substeps, _DIVERGED,
+                                           config.r1, config.r2, self.warmup_samples, FORMS[config.form])
         self._work = np.empty(p)
         self._prev = np.empty(p)
         self._ph = np.empty((2, p))
@@ -277,37 +292,38 @@ class FilteredProposedIdentifier(OnlineEstimator):
 
     def _reset(self) -> None:
         self.info.reset(self.theta0)
-        self.cmem = np.full(2, np.nan)
-        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
+        self.controller_memory = np.full(2, np.nan)
+        self.state = new_filtered_state()
         self.fz[:] = 0.0
         self.fin[:] = 0.0
         if self.initial_state is not None:
-            self.ws[0], self.ws[1] = map(float, self.initial_state)
+            self.state[FS_W1], self.state[FS_W2] = map(float, self.initial_state)
 
     # the estimation system's state and the filtered signals, for inspection and diagnostics
-    w1 = property(lambda self: float(self.ws[0]))
-    w2 = property(lambda self: float(self.ws[1]))
-    u_e = property(lambda self: float(self.ws[2]))
-    eps1 = property(lambda self: float(self.ws[3]))
+    w1 = property(lambda self: float(self.state[FS_W1]))
+    w2 = property(lambda self: float(self.state[FS_W2]))
+    u_e = property(lambda self: float(self.state[FS_U_E]))
+    eps1 = property(lambda self: float(self.state[FS_EPS1]))
     #: the filtered output error (F1)
-    e_f = property(lambda self: float(self.ws[4]))
+    e_f = property(lambda self: float(self.state[FS_E_F]))
     #: the swapping term (F7), ``H[theta_hat . phi2] - theta_hat . phi_f`` (as sampled)
-    swap = property(lambda self: float(self.ws[5]))
+    swap = property(lambda self: float(self.state[FS_SWAP]))
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
         self._prev[:] = self.theta
-        status, e = filtered_step(self.ws, self.cmem, self.fz, self.fin, info.X, info.F, self.theta, self.phi,
-                                  self._ph, info.S, info.L, self._work, self.codes, self.params, self._pcfg,
-                                  self._ccfg, self.Ad, self.Bd, position, reference, reference_velocity)
+        status, e = filtered_step(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
+                                  self.phi, self._ph, info.S, info.L, self._work, self.codes, self.params,
+                                  self._settings, self._ccfg, self.Ad, self.Bd, position, reference,
+                                  reference_velocity)
         if status == INFO_FAILED:
-            info.fail(self.phi, self.ws[4])
-        if self.ws[6] != 0.0 and not self.diverged:
-            self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
+            info.fail(self.phi, self.state[FS_E_F])
+        if self.state[FS_DIVERGED] != 0.0 and not self.diverged:
+            self.diverged = (f"the estimation system diverged (w1 = {self.state[FS_W1]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
         self.error = e
         if status in (UPDATED, DIVERGED) and not math.isnan(e):
             # the target of the step: (F4) theta_hat . phi_f + e_f / mu3, plus the swapping term for (F6)
             y = float(self._prev @ self.phi) + e / self.weights[2]
-            self.target = y + float(self.ws[5]) if self.config.form == "augmented" else y
+            self.target = y + float(self.state[FS_SWAP]) if self.config.form == "augmented" else y
         return status in (UPDATED, DIVERGED) and not math.isnan(e)

@@ -8,12 +8,17 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ..control.kernels import pd_output
 from ..models.kernels import evaluate_regressor, rk4_hold
 
-__all__ = ["information_step", "filter_stage_step", "gradient_step", "proposed_step"]
+__all__ = ["information_step", "filter_stage_step", "gradient_step", "proposed_step", "proposed_settings",
+           "new_proposed_state", "new_delay_line", "new_proposed_state_jit", "new_delay_line_jit", "STATE_SIZE", "SETTINGS_SIZE",
+           "ST_W1", "ST_W2", "ST_U_E", "ST_EPS1", "ST_EPS2", "ST_DIVERGED", "ST_SAMPLES",
+           "PC_MU1", "PC_MU2", "PC_MU3", "PC_D", "PC_C", "PC_H", "PC_SUBSTEPS", "PC_PLANT_REGRESSOR",
+           "PC_DIVERGE_LIMIT", "PC_DELAY", "DL_X", "DL_U", "DL_W1", "DL_W2", "DL_W2DOT", "DL_PHI"]
 
 
 @njit(cache=True)
@@ -150,34 +155,81 @@ def gradient_step(theta, phi, y, gain, rho, step):
 #: Status codes of :func:`proposed_step`.
 SKIPPED, UPDATED, INFO_FAILED, DIVERGED = 0, 1, 2, 3
 
+# ---------------------------------------------------------------------------
+# The proposed identifier's arrays: one definition of each layout
+# ---------------------------------------------------------------------------
+
+#: ``state`` (float64, :data:`STATE_SIZE`): the estimation system and the kernel's own counters.
+ST_W1, ST_W2, ST_U_E, ST_EPS1, ST_EPS2, ST_DIVERGED, ST_SAMPLES = 0, 1, 2, 3, 4, 5, 6
+STATE_SIZE = 7
+
+#: ``settings`` (float64, :data:`SETTINGS_SIZE`): the gains and constants of one run (:func:`proposed_settings`).
+PC_MU1, PC_MU2, PC_MU3, PC_D, PC_C, PC_H, PC_SUBSTEPS, PC_PLANT_REGRESSOR, PC_DIVERGE_LIMIT, PC_DELAY = range(10)
+SETTINGS_SIZE = 10
+
+#: ``delay_line`` rows (``D + 1`` of them): ``(x, u, w1, w2, w2', phi2...)`` at one sample.
+DL_X, DL_U, DL_W1, DL_W2, DL_W2DOT, DL_PHI = 0, 1, 2, 3, 4, 5
+
+
+def proposed_settings(mu1: float, mu2: float, mu3: float, d: float, c: float, sample_time: float, substeps: int,
+                      plant_regressor: bool, diverge_limit: float, delay_samples: int) -> np.ndarray:
+    """The ``settings`` array of :func:`proposed_step` (layout ``PC_*``)."""
+    out = np.empty(SETTINGS_SIZE)
+    out[PC_MU1], out[PC_MU2], out[PC_MU3] = mu1, mu2, mu3
+    out[PC_D], out[PC_C], out[PC_H] = d, c, sample_time
+    out[PC_SUBSTEPS] = float(substeps)
+    out[PC_PLANT_REGRESSOR] = float(plant_regressor)
+    out[PC_DIVERGE_LIMIT] = diverge_limit
+    out[PC_DELAY] = float(delay_samples)
+    return out
+
+
+def new_proposed_state():
+    """A fresh ``state`` (layout ``ST_*``): no estimation-system state yet, not diverged, no sample seen."""
+    state = np.full(STATE_SIZE, np.nan)
+    state[ST_DIVERGED] = 0.0
+    state[ST_SAMPLES] = 0.0
+    return state
+
+
+def new_delay_line(delay_samples, p):
+    """A zeroed ``delay_line`` of ``delay_samples + 1`` rows for ``p`` parameters (layout ``DL_*``)."""
+    return np.zeros((delay_samples + 1, DL_PHI + p))
+
+
+#: The same two, compiled, for fused kernels (the Python forms serve the estimator classes).
+new_proposed_state_jit = njit(cache=True)(new_proposed_state)
+new_delay_line_jit = njit(cache=True)(new_delay_line)
+
 
 @njit(cache=True)
-def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg, dbuf,
-                  position, velocity, acceleration, input, reference, reference_velocity):
+def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                  controller_settings, delay_line, position, velocity, acceleration, input, reference,
+                  reference_velocity):
     """One sample of the proposed identifier (6), (29), (48)-(51); returns ``(status, e)``.
 
-    ``ws = (w1, w2, u_e, eps1, eps2, diverged, k)``, ``cmem`` the estimation system's
-    controller memory, ``pcfg = (mu1, mu2, mu3, d, c, h, substeps, plant_regressor,
-    diverge_limit, D)``, ``ccfg`` the controller (see ``servoid.control.kernels``).  With
+    ``state`` (layout ``ST_*``: ``w1, w2, u_e, eps1, eps2, diverged, samples seen``),
+    ``controller_memory`` the estimation system's controller memory, ``settings`` (layout ``PC_*``,
+    :func:`proposed_settings`: ``mu1, mu2, mu3, d, c, h, substeps, plant_regressor, diverge_limit,
+    D``), ``controller_settings`` the controller (see ``servoid.control.kernels``).  With
     ``plant_regressor = 1`` the update uses ``phi1 = phi(x, xi2, u)`` (the RMC reconstruction).
 
     Delay-consistent comparison: when the derivative source refers to ``t - D h`` (a
     delayed differentiator), the plant's position and input and the estimation system's
-    ``w1, w2, w2', phi2`` pass through the delay line ``dbuf`` (``D + 1`` rows of
-    ``(x, u, w1, w2, w2', phi2)``) and are compared at that same instant; ``D = 0`` is the
-    published, undelayed comparison.
+    ``w1, w2, w2', phi2`` pass through ``delay_line`` (``D + 1`` rows, layout ``DL_*``) and are
+    compared at that same instant; ``D = 0`` is the published, undelayed comparison.
     """
-    if ws[5] != 0.0:
+    if state[ST_DIVERGED] != 0.0:
         return SKIPPED, math.nan
-    if math.isnan(ws[0]):
-        ws[0] = position
-        ws[1] = 0.0
-    w1, w2 = ws[0], ws[1]
-    h = pcfg[5]
+    if math.isnan(state[ST_W1]):
+        state[ST_W1] = position
+        state[ST_W2] = 0.0
+    w1, w2 = state[ST_W1], state[ST_W2]
+    h = settings[PC_H]
     p = theta.shape[0]
     # (29): the estimation system's own PD controller
-    u_e = pd_output(ccfg, cmem, w1, w2, reference, reference_velocity, 0.0, h)
-    ws[2] = u_e
+    u_e = pd_output(controller_settings, controller_memory, w1, w2, reference, reference_velocity, 0.0, h)
+    state[ST_U_E] = u_e
     # (50): phi2 from estimation-system signals only
     evaluate_regressor(codes, params, w1, w2, u_e, phi)
     # (6): w2' = theta_hat . phi2
@@ -185,45 +237,47 @@ def proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, p
     for i in range(p):
         w2dot += theta[i] * phi[i]
     # delay line: the comparison happens at t - D h
-    D = int(pcfg[9])
-    k = int(ws[6])
-    ws[6] = k + 1
+    D = int(settings[PC_DELAY])
+    k = int(state[ST_SAMPLES])
+    state[ST_SAMPLES] = k + 1
     slot = k % (D + 1)
-    dbuf[slot, 0], dbuf[slot, 1], dbuf[slot, 2], dbuf[slot, 3], dbuf[slot, 4] = position, input, w1, w2, w2dot
+    delay_line[slot, DL_X], delay_line[slot, DL_U] = position, input
+    delay_line[slot, DL_W1], delay_line[slot, DL_W2], delay_line[slot, DL_W2DOT] = w1, w2, w2dot
     for i in range(p):
-        dbuf[slot, 5 + i] = phi[i]
+        delay_line[slot, DL_PHI + i] = phi[i]
     old = (k - D) % (D + 1)
     status = SKIPPED
     e = math.nan
-    ws[3] = math.nan
-    ws[4] = math.nan
+    state[ST_EPS1] = math.nan
+    state[ST_EPS2] = math.nan
     if k >= D and not (math.isnan(velocity) or math.isnan(acceleration)):
-        mu1, mu2, mu3 = pcfg[0], pcfg[1], pcfg[2]
-        xd, ud, w1d, w2d, w2dotd = dbuf[old, 0], dbuf[old, 1], dbuf[old, 2], dbuf[old, 3], dbuf[old, 4]
+        mu1, mu2, mu3 = settings[PC_MU1], settings[PC_MU2], settings[PC_MU3]
+        xd, ud = delay_line[old, DL_X], delay_line[old, DL_U]
+        w1d, w2d, w2dotd = delay_line[old, DL_W1], delay_line[old, DL_W2], delay_line[old, DL_W2DOT]
         for i in range(p):
-            S[0, i] = dbuf[old, 5 + i]
+            S[0, i] = delay_line[old, DL_PHI + i]
         # (9): eps = plant - estimation system (at the derivative source's instant)
         eps1 = xd - w1d
         eps2 = velocity - w2d
-        ws[3] = eps1
-        ws[4] = eps2
+        state[ST_EPS1] = eps1
+        state[ST_EPS2] = eps2
         # (49): e = mu1 eps1 + mu2 eps2 + mu3 (xi2' - w2')
         e = mu1 * eps1 + mu2 * eps2 + mu3 * (acceleration - w2dotd)
         # (48)/(21): exact hold step, target y = w2' + e / mu3
         y = w2dotd + e / mu3
-        if pcfg[7] != 0.0:
+        if settings[PC_PLANT_REGRESSOR] != 0.0:
             evaluate_regressor(codes, params, xd, velocity, ud, phi1)
         else:
             for i in range(p):
                 phi1[i] = S[0, i]
-        r = information_step(X, F, theta, phi1, y, pcfg[3], pcfg[4], S, L)
+        r = information_step(X, F, theta, phi1, y, settings[PC_D], settings[PC_C], S, L)
         status = INFO_FAILED if math.isnan(r) else UPDATED
     # (6): advance the estimation system over the sample, u_e held
-    w1n, w2n = rk4_hold(theta, codes, params, w1, w2, u_e, h, int(pcfg[6]), work)
-    ws[0] = w1n
-    ws[1] = w2n
-    if not (abs(w1n - position) <= pcfg[8] * (1.0 + abs(position)) and math.isfinite(w2n)):
-        ws[5] = 1.0
+    w1n, w2n = rk4_hold(theta, codes, params, w1, w2, u_e, h, int(settings[PC_SUBSTEPS]), work)
+    state[ST_W1] = w1n
+    state[ST_W2] = w2n
+    if not (abs(w1n - position) <= settings[PC_DIVERGE_LIMIT] * (1.0 + abs(position)) and math.isfinite(w2n)):
+        state[ST_DIVERGED] = 1.0
         if status != INFO_FAILED:
             status = DIVERGED
     return status, e

@@ -39,7 +39,23 @@ from ..models.terms import Regressor
 from ._validate import check_gains
 from .base import OnlineEstimator
 from .information import InformationForm
-from .kernels import DIVERGED, INFO_FAILED, UPDATED, proposed_step
+from .kernels import (
+    DIVERGED,
+    DL_W2DOT,
+    INFO_FAILED,
+    PC_MU3,
+    ST_EPS1,
+    ST_EPS2,
+    ST_SAMPLES,
+    ST_U_E,
+    ST_W1,
+    ST_W2,
+    UPDATED,
+    new_delay_line,
+    new_proposed_state,
+    proposed_settings,
+    proposed_step,
+)
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
@@ -144,9 +160,8 @@ class ProposedIdentifier(OnlineEstimator):
                                     method=self.method)
         self._work = np.empty(regressor.size)
         self._phi1 = np.empty(regressor.size)
-        self._pcfg = np.array([config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
-                               float(config.substeps), float(self._use_plant_regressor), _DIVERGED,
-                               float(delay_samples)])
+        self._settings = proposed_settings(config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,
+                                           config.substeps, self._use_plant_regressor, _DIVERGED, delay_samples)
         super().__init__(theta0)
 
     @property
@@ -158,34 +173,36 @@ class ProposedIdentifier(OnlineEstimator):
     def _reset(self) -> None:
         self._phi1[:] = 0.0
         self.info.reset(self.theta0)
-        self.cmem = np.full(2, np.nan)
-        self.ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
-        self.dbuf = np.zeros((self.delay_samples + 1, 5 + self.p))
+        self.controller_memory = np.full(2, np.nan)
+        self.state = new_proposed_state()
+        self.delay_line = new_delay_line(self.delay_samples, self.p)
         if self.initial_state is not None:
-            self.ws[0], self.ws[1] = map(float, self.initial_state)
+            self.state[ST_W1], self.state[ST_W2] = map(float, self.initial_state)
 
     # the estimation system's state and signals, for inspection and diagnostics
-    w1 = property(lambda self: float(self.ws[0]))
-    w2 = property(lambda self: float(self.ws[1]))
-    u_e = property(lambda self: float(self.ws[2]))
-    eps1 = property(lambda self: float(self.ws[3]))
-    eps2 = property(lambda self: float(self.ws[4]))
+    w1 = property(lambda self: float(self.state[ST_W1]))
+    w2 = property(lambda self: float(self.state[ST_W2]))
+    u_e = property(lambda self: float(self.state[ST_U_E]))
+    eps1 = property(lambda self: float(self.state[ST_EPS1]))
+    eps2 = property(lambda self: float(self.state[ST_EPS2]))
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
-        status, e = proposed_step(self.ws, self.cmem, info.X, info.F, self.theta, self.phi, self._phi1, info.S, info.L,
-                                  self._work, self.codes, self.params, self._pcfg, self._ccfg, self.dbuf, position,
-                                  velocity, acceleration, input, reference, reference_velocity)
+        status, e = proposed_step(self.state, self.controller_memory, info.X, info.F, self.theta, self.phi, self._phi1,
+                                  info.S, info.L, self._work, self.codes, self.params, self._settings, self._ccfg,
+                                  self.delay_line, position, velocity, acceleration, input, reference,
+                                  reference_velocity)
         if status == INFO_FAILED:
             info.fail(self._phi1)
         if status == DIVERGED:
-            self.diverged = (f"the estimation system diverged (w1 = {self.ws[0]:.3g} while the plant is at "
+            self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
         self.error = e
         if status in (UPDATED, DIVERGED) and not math.isnan(e):
             # the target of the step, y = w2'(t - D h) + e / mu3 (the delay line's row of this comparison)
             D = self.delay_samples
-            self.target = float(self.dbuf[(int(self.ws[6]) - 1 - D) % (D + 1), 4] + e / self._pcfg[2])
+            row = (int(self.state[ST_SAMPLES]) - 1 - D) % (D + 1)
+            self.target = float(self.delay_line[row, DL_W2DOT] + e / self._settings[PC_MU3])
         return status in (UPDATED, DIVERGED) and not math.isnan(e)
 
 

@@ -49,6 +49,7 @@ from ..control.pd import PDConfig
 from ..errors import ConfigError
 from ..models.terms import Regressor
 from ._validate import check_gains
+from .kernels import PC_MU1, PC_MU2
 from .proposed import ProposedConfig, ProposedIdentifier
 
 __all__ = ["MatchedWeightConfig", "MatchedWeightIdentifier"]
@@ -132,8 +133,6 @@ class MatchedWeightIdentifier(ProposedIdentifier):
                                substeps=config.substeps)
         super().__init__(regressor, sample_time, inner, theta0, controller=controller, initial_state=initial_state,
                          delay_samples=delay_samples)
-        if self._pcfg[2] != 1.0:  # the published kernel's gain vector is (mu1, mu2, mu3, ...)
-            raise RuntimeError("MatchedWeightIdentifier: unexpected layout of ProposedIdentifier._pcfg")
         self.config = config
         self.kp, self.kd = float(controller.kp), float(controller.kd)
 
@@ -148,5 +147,5 @@ class MatchedWeightIdentifier(ProposedIdentifier):
         d_hat = max(-float(self.theta @ self._dv) + b_hat * self.kd, 0.0)
         self.stiffness = self.config.kappa1 * b_hat * self.kp
         self.damping = self.config.kappa2 * d_hat
-        self._pcfg[0], self._pcfg[1] = self.stiffness, self.damping
+        self._settings[PC_MU1], self._settings[PC_MU2] = self.stiffness, self.damping
         return super()._step(position, velocity, acceleration, input, reference, reference_velocity)

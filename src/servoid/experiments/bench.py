@@ -114,7 +114,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     est = build_estimator(cfg, h, "proposed")
     rv = log.reference_velocity
     t_prop = _best(lambda: loop_proposed(log.position, vel, acc, log.input, log.reference, rv, est.codes, est.params,
-                                         est._pcfg, est._ccfg, est.theta0.copy(), est.info.X0.copy(),
+                                         est._settings, est._ccfg, est.theta0.copy(), est.info.X0.copy(),
                                          est.info.X0 @ est.theta0)) / n
     short = min(m, 4000)
     t_np = _best(lambda: _numpy_rls(Phi[:short], Y[:short], 1e4 * np.eye(p), 0.9999 ** (h / 0.1)), repeat=2) / short

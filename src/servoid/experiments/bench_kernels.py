@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..estimators.kernels import gradient_step, information_step, proposed_step
+from ..estimators.kernels import (
+    PC_DELAY,
+    gradient_step,
+    information_step,
+    new_delay_line_jit,
+    new_proposed_state_jit,
+    proposed_step,
+)
 
 __all__ = ["loop_information", "loop_gradient", "loop_proposed"]
 
@@ -29,18 +36,18 @@ def loop_gradient(Phi, Y, theta, gain, rho, step):
 
 
 @njit(cache=True)
-def loop_proposed(x, v, a, u, r, rv, codes, params, pcfg, ccfg, theta, X, F):
+def loop_proposed(x, v, a, u, r, rv, codes, params, settings, ccfg, theta, X, F):
     """The whole proposed identifier (estimation system, its PD, update) over a record."""
     p = theta.shape[0]
-    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
-    dbuf = np.zeros((int(pcfg[9]) + 1, 5 + p))
-    cmem = np.full(2, np.nan)
+    state = new_proposed_state_jit()
+    delay_line = new_delay_line_jit(int(settings[PC_DELAY]), p)
+    controller_memory = np.full(2, np.nan)
     phi = np.zeros(p)
     phi1 = np.zeros(p)
     S = np.zeros((p, p))
     L = np.zeros((p, p))
     work = np.empty(p)
     for k in range(x.shape[0]):
-        proposed_step(ws, cmem, X, F, theta, phi, phi1, S, L, work, codes, params, pcfg, ccfg, dbuf,
-                      x[k], v[k], a[k], u[k], r[k], rv[k])
+        proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings, ccfg,
+                      delay_line, x[k], v[k], a[k], u[k], r[k], rv[k])
     return theta

@@ -30,6 +30,7 @@ from ..derivatives.algebraic import INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V, _
 from ..errors import ConfigError, ServoidError
 from ..estimators.proposed import _DIVERGED, covariance0
 from ..estimators.information import forgetting_constants
+from ..estimators.kernels import proposed_settings
 from ..extras import require
 from ..identification import identify, method_gains
 from ..io.config import Config, parse_config
@@ -115,11 +116,11 @@ def _prepared(cfg: Config):
     freq = np.array(getattr(ref, "frequencies", ()), dtype=float)
     offset = float(getattr(ref, "offset", getattr(ref, "value_", 0.0)))
     ccfg = cfg.controller.kernel_array()
-    pcfg = np.array([pc.mu1, pc.mu2, pc.mu3, d, c, h, float(pc.substeps), 0.0, _DIVERGED, 0.0])
+    settings = proposed_settings(pc.mu1, pc.mu2, pc.mu3, d, c, h, pc.substeps, False, _DIVERGED, 0)
     return dict(codes=cfg.plant.phi.codes, params=cfg.plant.phi.params, x0=cfg.plant.initial_state[0],
                 v0=cfg.plant.initial_state[1], h=h, n=cfg.simulation.samples, substeps=cfg.simulation.substeps,
                 ccfg=ccfg, step=cfg.sensor.step, noise_std=cfg.sensor.noise_std, amp=amp, freq=freq, offset=offset,
-                half=half, pcfg=pcfg, theta0=np.array(cfg.theta0(), dtype=float), X0=X0)
+                half=half, settings=settings, theta0=np.array(cfg.theta0(), dtype=float), X0=X0)
 
 
 def _fused(spec: SweepSpec, cfg: Config) -> bool:
@@ -147,7 +148,7 @@ def _run_chunk(args) -> list[TrialResult]:
         if fused:
             th, status = trial_kernel(truth, k["codes"], k["params"], k["x0"], k["v0"], k["h"], k["n"], k["substeps"],
                                       k["ccfg"], k["step"], k["noise_std"], rng, k["amp"], k["freq"], k["offset"],
-                                      k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["pcfg"],
+                                      k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["settings"],
                                       k["theta0"], k["X0"], spec.every, hist)
             band = time_to_band(t_hist, hist, truth)
             out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status),

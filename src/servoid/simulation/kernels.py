@@ -19,7 +19,7 @@ from numba import njit
 
 from ..control.kernels import pd_output
 from ..derivatives.kernels import _N_MOMENTS, STENCIL, _switched_step
-from ..estimators.kernels import INFO_FAILED, proposed_step
+from ..estimators.kernels import INFO_FAILED, PC_DELAY, new_delay_line_jit, new_proposed_state_jit, proposed_step
 from ..models.kernels import acceleration, rk4_hold
 from ..sensing.kernels import measure
 
@@ -69,7 +69,7 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
 
 @njit(cache=True)
 def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng, amp, freq, offset,
-          half, weights, binomial, kernel_v, kernel_a, pcfg, theta0, X0, every, history):
+          half, weights, binomial, kernel_v, kernel_a, settings, theta0, X0, every, history):
     """One simulate-and-identify run with the proposed method; returns ``(theta_hat, status)``.
 
     ``history[j]`` receives the estimates after sample ``j * every`` (``history`` may have
@@ -87,9 +87,9 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
     age = np.full(2, -1, dtype=np.int64)
     inv_dt, inv_dt2 = 1.0 / h, 1.0 / (h * h)
     # identifier state
-    ws = np.array([np.nan, np.nan, np.nan, np.nan, np.nan, 0.0, 0.0])
-    dbuf = np.zeros((int(pcfg[9]) + 1, 5 + p))
-    cmem = np.full(2, np.nan)
+    state = new_proposed_state_jit()
+    delay_line = new_delay_line_jit(int(settings[PC_DELAY]), p)
+    controller_memory = np.full(2, np.nan)
     th = theta0.copy()
     X = X0.copy()
     F = X0 @ theta0
@@ -109,8 +109,8 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
         # (53)-(56): velocity and acceleration from the measured position
         vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
-        st, e = proposed_step(ws, cmem, X, F, th, phi, phi1, S, L, work_e, codes, params, pcfg, ccfg, dbuf,
-                              y, vs * inv_dt, acs * inv_dt2, u, r, rv)
+        st, e = proposed_step(state, controller_memory, X, F, th, phi, phi1, S, L, work_e, codes, params, settings,
+                              ccfg, delay_line, y, vs * inv_dt, acs * inv_dt2, u, r, rv)
         if st == INFO_FAILED:
             status = 2
             break
