@@ -119,6 +119,7 @@ from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     _reset_estimator,
     _switched_step,
 )
+from servoid.validators import readonly, seconds
 
 __all__ = [
     "AlgebraicDifferentiator",
@@ -180,37 +181,19 @@ def _interpolation_weights():
     return w
 
 
-def _readonly(a):
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
 #: Kernel coefficients k_j of the velocity estimator (53), j = 0..4.
-KERNEL_V = _readonly([float(c) for c in _kernel_coefficients(_TERMS_V, 4)])
+KERNEL_V = readonly([float(c) for c in _kernel_coefficients(_TERMS_V, 4)])
 #: Kernel coefficients l_j of the acceleration estimator (54), j = 0..4 (l_4 = 0).
-KERNEL_A = _readonly([float(c) for c in _kernel_coefficients(_TERMS_A, 3)] + [0.0])
+KERNEL_A = readonly([float(c) for c in _kernel_coefficients(_TERMS_A, 3)] + [0.0])
 #: Exact-integration weights W[m, i] (5 x 6), see :func:`_interpolation_weights`.
-INTERPOLATION_WEIGHTS = _readonly([[float(c) for c in row] for row in _interpolation_weights()])
+INTERPOLATION_WEIGHTS = readonly([[float(c) for c in row] for row in _interpolation_weights()])
 #: Binomial coefficients C(j, m), j, m = 0..4.
-_BINOMIAL = _readonly([[math.comb(j, m) for m in range(_N_MOMENTS)] for j in range(_N_MOMENTS)])
+_BINOMIAL = readonly([[math.comb(j, m) for m in range(_N_MOMENTS)] for j in range(_N_MOMENTS)])
 
 
 # ---------------------------------------------------------------------------
 # Public API
 # ---------------------------------------------------------------------------
-
-
-def _check_positive_finite(name, value):
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ServoidError(
-            f"{name} = {value!r}: must be a positive finite number of seconds"
-        ) from None
-    if not math.isfinite(f) or f <= 0.0:
-        raise ServoidError(f"{name} = {value!r}: must be a positive finite number of seconds")
-    return f
 
 
 def _half_window_samples(window, sample_time):
@@ -257,7 +240,7 @@ def resetting_estimate(positions, *, sample_time, reset_index=_FIRST_RESET):
     velocity, acceleration : ndarray, shape (N,)
         NaN up to and including ``reset_index`` (age 0 is singular).
     """
-    dt = _check_positive_finite("sample_time", sample_time)
+    dt = seconds("sample_time", sample_time)
     x = np.asarray(positions, dtype=float)
     if x.ndim != 1:
         raise ServoidError(f"positions: expected a 1-D array, got shape {x.shape}")
@@ -328,8 +311,8 @@ class AlgebraicDifferentiator(Differentiator):
     """
 
     def __init__(self, *, window: float, sample_time: float):
-        self._sample_time = _check_positive_finite("sample_time", sample_time)
-        self._window = _check_positive_finite("window", window)
+        self._sample_time = seconds("sample_time", sample_time)
+        self._window = seconds("window", window)
         self._half = _half_window_samples(self._window, self._sample_time)
         self._inv_dt = 1.0 / self._sample_time
         self._inv_dt2 = self._inv_dt * self._inv_dt

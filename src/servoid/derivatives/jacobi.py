@@ -123,6 +123,7 @@ from scipy import special
 from servoid.derivatives.base import Differentiator
 from servoid.derivatives.fir_kernels import fir_step
 from servoid.errors import ServoidError
+from servoid.validators import readonly, seconds
 
 __all__ = [
     "JacobiDifferentiator",
@@ -141,12 +142,6 @@ QUADRATURE_NODES = 32
 # ---------------------------------------------------------------------------
 # Validation helpers (shared with servoid.derivatives.simple)
 # ---------------------------------------------------------------------------
-
-
-def _positive_seconds(name, value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ServoidError(f"{name} = {value!r}: must be a positive finite number of seconds")
-    return float(value)
 
 
 def _real_above(name, value, lower, why):
@@ -335,12 +330,6 @@ def jacobi_weights(*, order, window_samples, alpha, beta, N, theta, degree, node
     return c
 
 
-def _readonly(a):
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
 # ---------------------------------------------------------------------------
 # The differentiator
 # ---------------------------------------------------------------------------
@@ -399,8 +388,8 @@ class JacobiDifferentiator(Differentiator):
 
     def __init__(self, *, window: float, sample_time: float, alpha: float = 2.0, beta: float = 2.0,
                  N: int = 0, delay="minimal", interpolation_degree: int | None = None):
-        self._sample_time = _positive_seconds("sample_time", sample_time)
-        self._window = _positive_seconds("window", window)
+        self._sample_time = seconds("sample_time", sample_time)
+        self._window = seconds("window", window)
         why = "the acceleration kernel needs alpha, beta > n - 1 = 1 (e.g. alpha = beta = 2)"
         self._alpha = _real_above("alpha", alpha, 1.0, why)
         self._beta = _real_above("beta", beta, 1.0, why)
@@ -439,8 +428,8 @@ class JacobiDifferentiator(Differentiator):
         self._delay = 0.5 * self._window * (1.0 - self._theta)
         kw = dict(window_samples=self._M, alpha=self._alpha, beta=self._beta, N=self._N,
                   theta=self._theta, degree=q)
-        self._coef_v = _readonly(jacobi_weights(order=1, **kw))
-        self._coef_a = _readonly(jacobi_weights(order=2, **kw))
+        self._coef_v = readonly(jacobi_weights(order=1, **kw))
+        self._coef_a = readonly(jacobi_weights(order=2, **kw))
         self._inv_dt = 1.0 / self._sample_time
         self._inv_dt2 = self._inv_dt * self._inv_dt
         self._buf = np.zeros(self._M + 1)

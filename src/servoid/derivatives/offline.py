@@ -35,13 +35,11 @@ processed independently, as MATLAB does).
 
 from __future__ import annotations
 
-import math
-import numbers
-
 import numpy as np
 from scipy import signal
 
 from ..errors import ServoidError
+from ..validators import positive, whole
 
 __all__ = [
     "filtfilt_matlab",
@@ -86,18 +84,6 @@ def _coefficients(c, name: str) -> np.ndarray:
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
         raise ServoidError(f"{name} = {c!r}: give a non-empty 1-D sequence of finite coefficients")
     return arr
-
-
-def _positive(value, name: str, fix: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ServoidError(f"{name} = {value!r}: {fix}")
-    return float(value)
-
-
-def _positive_int(value, name: str, fix: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ServoidError(f"{name} = {value!r}: {fix}")
-    return int(value)
 
 
 def _check_length(x: np.ndarray, padlen: int, name: str, what: str) -> None:
@@ -208,8 +194,8 @@ def decimation_filter(q: int, order: int = DECIMATE_ORDER) -> tuple[np.ndarray, 
     b, a : numpy.ndarray
         Transfer-function coefficients.
     """
-    q = _positive_int(q, "q", "the decimation factor must be a whole number >= 1")
-    order = _positive_int(order, "order", "the Chebyshev filter order must be a whole number >= 1")
+    q = whole(q, "q", 1, "the decimation factor must be a whole number >= 1")
+    order = whole(order, "order", 1, "the Chebyshev filter order must be a whole number >= 1")
     wc = 0.8 / q
     n = order
     while n > 0:
@@ -228,8 +214,8 @@ def decimate_indices(n: int, q: int) -> np.ndarray:
     ``nbeg = q - (q * nout - n)``, i.e. the 0-based indices
     ``nbeg - 1, nbeg - 1 + q, ..., n - 1``: the last sample is always kept.
     """
-    n = _positive_int(n, "n", "the number of samples must be a whole number >= 1")
-    q = _positive_int(q, "q", "the decimation factor must be a whole number >= 1")
+    n = whole(n, "n", 1, "the number of samples must be a whole number >= 1")
+    q = whole(q, "q", 1, "the decimation factor must be a whole number >= 1")
     nout = -(-n // q)
     nbeg = q - (q * nout - n)
     return np.arange(nbeg - 1, n, q)
@@ -261,7 +247,7 @@ def decimate_matlab(x, q: int) -> np.ndarray:
         Decimation factor >= 1.  MATLAB recommends factors <= 13; decimate in
         stages for larger factors.
     """
-    q = _positive_int(q, "q", "the decimation factor must be a whole number >= 1")
+    q = whole(q, "q", 1, "the decimation factor must be a whole number >= 1")
     x = _signal_array(x, "x")
     if q == 1:
         return x.copy()
@@ -293,7 +279,7 @@ def central_difference(x, dt: float) -> np.ndarray:
     dt : float
         Sample time > 0.
     """
-    dt = _positive(dt, "dt", "give the sample time in seconds (> 0)")
+    dt = positive(dt, "dt", "give the sample time in seconds (> 0)")
     x = _signal_array(x, "x")
     if x.shape[0] < 2:
         raise ServoidError(f"x: has {x.shape[0]} sample; central differences need at least 2")
@@ -323,11 +309,11 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: 
         (:func:`sosfiltfilt_matlab`), safer for high orders or cutoffs far below
         Nyquist.
     """
-    fs = _positive(fs, "fs", "give the sampling frequency in Hz (> 0)")
-    cutoff_hz = _positive(cutoff_hz, "cutoff_hz", f"give a cut-off frequency in Hz between 0 and fs/2 = {fs / 2:g}")
+    fs = positive(fs, "fs", "give the sampling frequency in Hz (> 0)")
+    cutoff_hz = positive(cutoff_hz, "cutoff_hz", f"give a cut-off frequency in Hz between 0 and fs/2 = {fs / 2:g}")
     if cutoff_hz >= fs / 2:
         raise ServoidError(f"cutoff_hz = {cutoff_hz!r}: must be below the Nyquist frequency fs/2 = {fs / 2:g} Hz")
-    order = _positive_int(order, "order", "give the Butterworth order as a whole number >= 1 (e.g. 4)")
+    order = whole(order, "order", 1, "give the Butterworth order as a whole number >= 1 (e.g. 4)")
     wn = cutoff_hz / (fs / 2)
     if form == "ba":
         b, a = signal.butter(order, wn)

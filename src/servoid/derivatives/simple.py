@@ -63,9 +63,9 @@ import numpy as np
 
 from servoid.derivatives.base import Differentiator
 from servoid.derivatives.fir_kernels import dirty_step
-from servoid.derivatives.jacobi import _positive_seconds
 from servoid.derivatives.offline import central_difference, zero_phase_lowpass
 from servoid.errors import ServoidError
+from servoid.validators import seconds
 
 __all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients"]
 
@@ -106,8 +106,8 @@ class DirtyDerivative(Differentiator):
     """
 
     def __init__(self, *, tau: float, sample_time: float):
-        self._sample_time = _positive_seconds("sample_time", sample_time)
-        self._tau = _positive_seconds("tau", tau)
+        self._sample_time = seconds("sample_time", sample_time)
+        self._tau = seconds("tau", tau)
         self._pole, self._gain = dirty_coefficients(self._tau / self._sample_time)
         self._inv_dt = 1.0 / self._sample_time
         self._inv_dt2 = self._inv_dt * self._inv_dt
@@ -205,7 +205,7 @@ class CentralDifference(Differentiator):
     """
 
     def __init__(self, *, sample_time: float, lowpass_hz: float | None = None, lowpass_order: int = 4):
-        self._sample_time = _positive_seconds("sample_time", sample_time)
+        self._sample_time = seconds("sample_time", sample_time)
         nyquist = 0.5 / self._sample_time
         if lowpass_hz is not None:
             if (isinstance(lowpass_hz, bool) or not isinstance(lowpass_hz, (int, float))

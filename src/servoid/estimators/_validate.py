@@ -1,23 +1,13 @@
-"""Validation shared by the estimators' frozen configuration dataclasses."""
+"""Validation shared by the estimators' frozen configuration dataclasses (the rules: :mod:`servoid.validators`)."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
 from ..errors import ConfigError
+from ..validators import number
 
 __all__ = ["number", "check_gains"]
-
-
-def number(section: str, key: str, value, *, allow_zero: bool = False) -> float:
-    """A finite number > 0 (or >= 0), else a ConfigError naming ``section.key``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{section}.{key}", value, "give a finite number")
-    if value < 0 or (value == 0 and not allow_zero):
-        raise ConfigError(f"{section}.{key}", value, "must be >= 0" if allow_zero else "must be > 0")
-    return float(value)
 
 
 def check_gains(cfg, section: str, *, nonnegative=(), positive=(), forgetting: bool = False,

@@ -56,6 +56,7 @@ import numpy as np
 from ..derivatives.offline import central_difference, decimate_matlab, decimate_indices, zero_phase_lowpass
 from ..errors import ConfigError, ServoidError
 from ..models.terms import Regressor
+from ..validators import positive, whole
 
 __all__ = [
     "BatchLSConfig",
@@ -184,18 +185,6 @@ def _vector(x, name: str, *, min_size: int = 1) -> np.ndarray:
     return arr
 
 
-def _int_arg(value, name: str, lo: int, fix: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < lo:
-        raise ServoidError(f"{name} = {value!r}: {fix}")
-    return int(value)
-
-
-def _positive(value, name: str, fix: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ServoidError(f"{name} = {value!r}: {fix}")
-    return float(value)
-
-
 def _choice(value, name: str, choices: Sequence[str], meaning: str) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ServoidError(f"{name} = {value!r}: choose one of {', '.join(repr(c) for c in choices)} ({meaning})")
@@ -281,10 +270,10 @@ def least_squares(X, y, *, names: Sequence[str] | None = None, sigma_dof: str = 
 def _select_rows(X: np.ndarray, y: np.ndarray, skip_start: int, skip_end: int, decimate):
     """Drop ``skip_start``/``skip_end`` samples, then MATLAB-decimate every column and the target."""
     n = y.size
-    skip_start = _int_arg(skip_start, "skip_start", 0, "give the number of samples to drop at the start (int >= 0)")
-    skip_end = _int_arg(skip_end, "skip_end", 0, "give the number of samples to drop at the end (int >= 0)")
+    skip_start = whole(skip_start, "skip_start", 0, "give the number of samples to drop at the start (int >= 0)")
+    skip_end = whole(skip_end, "skip_end", 0, "give the number of samples to drop at the end (int >= 0)")
     if decimate is not None:
-        decimate = _int_arg(decimate, "decimate", 1,
+        decimate = whole(decimate, "decimate", 1,
                             "give a whole decimation factor >= 1 (e.g. 10), or None for no decimation")
     keep = n - skip_start - skip_end
     need = 25 if decimate not in (None, 1) else 2
@@ -415,7 +404,7 @@ def batch_least_squares(position, input, sample_time: float, regressor, *,
     u = _vector(input, "input", min_size=3)
     if u.size != x.size:
         raise ServoidError(f"input: has {u.size} samples but position has {x.size}; pass records of equal length")
-    h = _positive(sample_time, "sample_time", "give the sample time in seconds (> 0)")
+    h = positive(sample_time, "sample_time", "give the sample time in seconds (> 0)")
     if lowpass_hz is not None:
         xf = zero_phase_lowpass(x, lowpass_hz, 1.0 / h, order, form=filter_form)
     else:
@@ -482,8 +471,8 @@ def idim_ls_emps(qm, vir, gtau: float, *, sample_time: float = 1e-3, lowpass_hz:
         raise ServoidError(f"vir: has {tau_v.size} samples but qm has {q.size}; pass records of equal length")
     if isinstance(gtau, np.ndarray) and gtau.size == 1:
         gtau = gtau.item()
-    g = _positive(gtau, "gtau", "give the drive gain in N/V (> 0), 35.15065 for EMPS")
-    h = _positive(sample_time, "sample_time", "give the sample time in seconds (> 0), 0.001 for EMPS")
+    g = positive(gtau, "gtau", "give the drive gain in N/V (> 0), 35.15065 for EMPS")
+    h = positive(sample_time, "sample_time", "give the sample time in seconds (> 0), 0.001 for EMPS")
     friction = _choice(friction, "friction", ("symmetric", "asymmetric"),
                        "symmetric: Fv, Fc, offset; asymmetric: Fv+, Fc+, Fv-, Fc-")
     qf = zero_phase_lowpass(q, lowpass_hz, 1.0 / h, order) if lowpass_hz is not None else q
@@ -600,7 +589,7 @@ def inverse_dynamics_least_squares(position, input, sample_time: float, regresso
     u = _vector(input, "input", min_size=3)
     if u.size != x.size:
         raise ServoidError(f"input: has {u.size} samples but position has {x.size}; pass records of equal length")
-    h = _positive(sample_time, "sample_time", "give the sample time in seconds (> 0)")
+    h = positive(sample_time, "sample_time", "give the sample time in seconds (> 0)")
     xf = zero_phase_lowpass(x, lowpass_hz, 1.0 / h, order) if lowpass_hz is not None else x
     v = central_difference(xf, h)
     acc = central_difference(v, h)

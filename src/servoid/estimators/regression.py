@@ -36,7 +36,7 @@ from .filtered import foh_matrices
 from .kernels import filter_stage_step
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["FilterConfig", "DirectStage", "FilterStage"]
+__all__ = ["FilterConfig", "DirectStage", "FilterStage", "make_stage"]
 
 
 @dataclass(frozen=True)
@@ -154,3 +154,12 @@ class FilterStage:
                               1 if self.k > 0 else 0)
         self.k += 1
         return y if self.k > self.warmup else math.nan
+
+
+def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0):
+    """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
+    if filter == "svf":
+        return FilterStage(regressor, sample_time, FilterConfig(r1, r2))
+    if filter == "none":
+        return DirectStage(regressor, sample_time, delay_samples)
+    raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")

@@ -27,18 +27,9 @@ from .base import OnlineEstimator
 from .information import InformationForm
 from ._validate import check_gains
 from .proposed import covariance0
-from .regression import DirectStage, FilterConfig, FilterStage
+from .regression import FilterConfig, make_stage
 
 __all__ = ["RLSConfig", "RLS", "make_stage"]
-
-
-def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0):
-    """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
-    if filter == "svf":
-        return FilterStage(regressor, sample_time, FilterConfig(r1, r2))
-    if filter == "none":
-        return DirectStage(regressor, sample_time, delay_samples)
-    raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
 
 
 @dataclass(frozen=True)
