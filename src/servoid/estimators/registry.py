@@ -20,6 +20,7 @@ from .batch import BatchLSConfig
 from .filtered import FilteredConfig, FilteredProposedIdentifier
 from .filtered_kernels import filtered_step
 from .gradient import Gradient, GradientConfig, NormalizedGradient, NormalizedGradientConfig
+from .kalman import KalmanConfig, KalmanFilter, kalman_step
 from .kernels import gradient_step, information_step, proposed_step
 from .proposed import ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstruction
 from .rls import RLS, RLSConfig
@@ -131,3 +132,5 @@ register(Method("proposed-filtered",
                 "variant of proposed without velocity or acceleration estimates (derivative-free)",
                 FilteredConfig, FilteredProposedIdentifier, FilteredProposedIdentifier.label,
                 needs_derivatives=False, relative_p0=True, kernel=filtered_step))
+register(Method("kalman", "on-line Kalman filter on the parameters (random walk) on the plant regression",
+                KalmanConfig, KalmanFilter, KalmanFilter.label, relative_p0=True, regression=True, kernel=kalman_step))

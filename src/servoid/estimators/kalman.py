@@ -1,0 +1,189 @@
+r"""Kalman filter on the parameters: a random walk observed through the plant regression.
+
+The model (MATLAB's ``recursiveLS`` with the "Kalman filter" option):
+
+.. math::
+
+    \theta_k = \theta_{k-1} + w_k, \quad w_k \sim N(0, Q); \qquad
+    y_k = \varphi_k^\top \theta_k + v_k, \quad v_k \sim N(0, R)
+
+with ``y = theta . phi1`` the plant's own regression from the same data stage as RLS
+(:func:`servoid.estimators.regression.make_stage`: the state-variable filter, or the
+derivative source).  Per sample, predict then correct:
+
+.. math::
+
+    P^- = P + Q, \quad s = \varphi^\top P^- \varphi + R, \quad K = P^- \varphi / s, \\
+    \hat\theta \leftarrow \hat\theta + K (y - \varphi^\top \hat\theta), \quad
+    P = (I - K \varphi^\top) P^- (I - K \varphi^\top)^\top + R K K^\top
+
+The covariance update is Joseph's form, a sum of a congruence of ``P^-`` and a positive
+semi-definite term, so ``P`` stays symmetric positive definite for any step (and it is
+symmetrised after each step against round-off).  ``Q = 0`` is recursive least squares
+without forgetting, weighted ``1 / R``; a ``Q > 0`` keeps the filter awake for parameters
+that drift.  ``Q`` and ``R`` are per sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..errors import ConfigError
+from ..models.terms import Regressor
+from ..validators import is_real
+from ._validate import number
+from .base import OnlineEstimator
+from .defaults import relative_covariance
+from .proposed import covariance0
+from .regression import FilterConfig, make_stage
+
+__all__ = ["KalmanConfig", "KalmanFilter", "kalman_step", "KAPPA_Q"]
+
+_SECTION = "identifier.kalman"
+
+#: Default ``Q = KAPPA_Q diag(theta0^2)`` per sample (relative, like ``P0``): over 10^4 samples the
+#: random walk allows a drift of about 0.1 % of each parameter.
+KAPPA_Q = 1e-10
+
+
+@dataclass(frozen=True)
+class KalmanConfig:
+    """Kalman-filter settings (``[identifier.kalman]``).
+
+    Attributes
+    ----------
+    Q : float, list of float or None
+        Process-noise covariance of the random walk per sample: a scalar (``Q I``) or the
+        diagonal, each >= 0.  None: ``KAPPA_Q diag(theta0^2)`` (:func:`~servoid.estimators.defaults.relative_covariance`).
+    R : float
+        Measurement-noise variance of the regression target per sample (> 0).
+    P0 : float, list or matrix
+        Initial covariance; when the configuration does not set it, ``relative_covariance(theta0)``.
+    filter, r1, r2 :
+        The data stage, as for RLS: ``"svf"`` (state-variable filter ``r2 / (s^2 + r1 s + r2)``)
+        or ``"none"`` (the derivative source).
+    """
+
+    Q: object = None
+    R: float = 1.0
+    P0: object = 1e6
+    filter: str = "svf"
+    r1: float = 20.0
+    r2: float = 400.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "R", number(_SECTION, "R", self.R))
+        q = self.Q
+        if q is not None:
+            vals = list(q) if isinstance(q, (list, tuple, np.ndarray)) else [q]
+            if not vals or not all(is_real(v) and math.isfinite(v) and v >= 0 for v in vals):
+                raise ConfigError(f"{_SECTION}.Q", q, "give the process-noise variance per sample: a number >= 0 "
+                                                      "or one per parameter")
+            object.__setattr__(self, "Q", float(vals[0]) if not isinstance(q, (list, tuple, np.ndarray))
+                               else tuple(float(v) for v in vals))
+        if isinstance(self.P0, (list, np.ndarray)):
+            object.__setattr__(self, "P0", tuple(np.asarray(self.P0, dtype=float).tolist()))
+        if self.filter not in ("svf", "none"):
+            raise ConfigError(f"{_SECTION}.filter", self.filter,
+                              "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+        FilterConfig(self.r1, self.r2)
+
+
+@njit(cache=True)
+def kalman_step(theta, P, phi, y, Q, R, Pp, K):
+    """One predict-correct step in place (Joseph form); returns the innovation ``y - phi . theta``.
+
+    ``Q`` (p, p) process noise, ``R`` the measurement variance, ``Pp`` (p, p) and ``K`` (p,)
+    scratch.  NaN with nothing changed when the data are not finite.
+    """
+    p = theta.shape[0]
+    e = y
+    for i in range(p):
+        e -= phi[i] * theta[i]
+    if not math.isfinite(e):
+        return math.nan
+    # predict: P- = P + Q
+    for i in range(p):
+        for j in range(p):
+            Pp[i, j] = P[i, j] + Q[i, j]
+    # gain: K = P- phi / (phi' P- phi + R)
+    s = R
+    for i in range(p):
+        v = 0.0
+        for j in range(p):
+            v += Pp[i, j] * phi[j]
+        K[i] = v
+        s += phi[i] * v
+    for i in range(p):
+        K[i] /= s
+    for i in range(p):
+        theta[i] += K[i] * e
+    # Joseph form: P = A P- A' + R K K', A = I - K phi'.  With g = P- phi (= s K):
+    # M = A P- = P- - K g';  P = M A' + R K K' = M - (M phi) K' + R K K'
+    for i in range(p):
+        for j in range(p):
+            Pp[i, j] -= K[i] * s * K[j]
+    for i in range(p):
+        mphi = 0.0
+        for m in range(p):
+            mphi += Pp[i, m] * phi[m]
+        for j in range(p):
+            P[i, j] = Pp[i, j] - mphi * K[j] + R * K[i] * K[j]
+    for i in range(p):
+        for j in range(i + 1, p):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    return e
+
+
+class KalmanFilter(OnlineEstimator):
+    """Kalman filter on the parameters (random walk) on the plant regression ``y = theta . phi1``."""
+
+    method = "kalman"
+    label = "Kalman filter (random walk)"
+
+    def __init__(self, regressor: Regressor, sample_time: float, config: KalmanConfig, theta0, *, controller=None,
+                 initial_state=None, delay_samples: int = 0):
+        if not isinstance(config, KalmanConfig):
+            raise ConfigError(_SECTION, config, "give a KalmanConfig")
+        self.config = config
+        self.h = float(sample_time)
+        p = regressor.size
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
+        self.P0 = covariance0(config.P0, p, f"{_SECTION}.P0")
+        q = relative_covariance(theta0, KAPPA_Q) if config.Q is None else config.Q
+        q = np.broadcast_to(np.asarray(q, dtype=float), (p,)) if np.ndim(q) <= 1 else None
+        if q is None or q.shape != (p,):
+            raise ConfigError(f"{_SECTION}.Q", config.Q, f"give one variance or {p} (one per parameter)")
+        self.Q = np.diag(q)
+        self.R = float(config.R)
+        self.cov = np.empty((p, p))
+        self._Pp = np.empty((p, p))
+        self._K = np.empty(p)
+        super().__init__(theta0)
+
+    def _reset(self) -> None:
+        self.cov[:] = self.P0
+        self.stage.reset()
+
+    @property
+    def P(self) -> np.ndarray:
+        """The covariance of the estimates."""
+        return self.cov.copy()
+
+    def info_eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``P^-1`` (ascending)."""
+        return np.sort(1.0 / np.linalg.eigvalsh(self.cov))
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        y = self.stage(position, velocity, acceleration, input, self.phi)
+        if math.isnan(y):
+            return False
+        self.error = kalman_step(self.theta, self.cov, self.phi, y, self.Q, self.R, self._Pp, self._K)
+        self.target = y
+        return not math.isnan(self.error)
