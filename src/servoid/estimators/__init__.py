@@ -1,16 +1,9 @@
 """On-line estimators (one interface: reset / update / run) and off-line methods."""
 
 from .base import EstimatorHistory, OnlineEstimator
-from .batch import (
-    BatchLSConfig,
-    BatchResult,
-    align_held_input,
-    batch_least_squares,
-    emps_to_paper,
-    idim_ls_emps,
-    inverse_dynamics_least_squares,
-    least_squares,
-)
+from .batch import BatchLSConfig, batch_least_squares
+from .idim import emps_to_paper, idim_ls_emps, inverse_dynamics_least_squares
+from .lsq import BatchResult, align_held_input, least_squares
 from .information import InformationForm, forgetting_constants, information_step
 from .gradient import Gradient, GradientConfig, NormalizedGradient, NormalizedGradientConfig
 from .proposed import ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstruction

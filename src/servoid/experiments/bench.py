@@ -91,23 +91,15 @@ def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_pa
         bar.close()
 
 
-def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
-    cores = cores or os.cpu_count() or 1
-    bar.stage("1/4 on-line update alone")
-    cfg = load_config(example_path("servo-benchmark"))
-    log = simulate(cfg)
+def _bench_update(cfg, log, vel, acc, echo) -> dict:
+    """Part 1: the on-line update alone, compiled and from Python, against numpy and other libraries (ns/sample)."""
     n = len(log)
-    vel, acc = derivatives_for(log, cfg)
     ok = np.isfinite(vel)
     Phi = np.ascontiguousarray(cfg.plant.phi(log.position[ok], vel[ok], log.input[ok]))
     Y = np.ascontiguousarray(acc[ok])
     m, p = Y.shape[0], Phi.shape[1]
     h = log.sample_time
     d, c = forgetting_constants(0.9999, 0.1, h)
-    res: dict = {"samples": n, "parameters": p, "machine": {"cores": os.cpu_count()}}
-    echo(f"servoid bench: servo benchmark, {p} parameters, {n} samples per run, {os.cpu_count()} cores\n")
-
-    # 1. the update alone
     X0 = np.eye(p) * 1e-4
     t_info = _best(lambda: loop_information(Phi, Y, X0.copy(), np.zeros(p), np.zeros(p), d, c)) / m
     t_grad = _best(lambda: loop_gradient(Phi, Y, np.zeros(p), np.full(p, 1e-3), -1.0, 1.0)) / m
@@ -159,11 +151,11 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
         echo(f"   ratio padasip FilterRLS / compiled exact step: {t_pa / t_info:.0f}x")
     if t_kf:
         echo(f"   ratio filterpy KalmanFilter / compiled exact step: {t_kf / t_info:.0f}x")
-    res["update_ns"] = {k: v * 1e9 for k, v in rows}
-    bar.advance()
-    bar.stage("2/4 closed loop")
+    return {k: v * 1e9 for k, v in rows}
 
-    # 2. full closed loop
+
+def _bench_closed_loop(cfg, n: int, echo) -> dict:
+    """Part 2: the whole closed loop with identification, fused kernel against the Python pipeline (ns/sample)."""
     echo("\n2. full closed loop with identification (ns per sample)")
     loop = {}
     for sub in (4, 1):
@@ -182,11 +174,11 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
         echo(f"   {name:<62}{v * 1e9:>12.0f}")
     base = loop["fused kernel, RK4 4 substep(s)"]
     echo(f"   ratio Python pipeline / fused kernel: {loop['Python pipeline (simulate, then identify)'] / base:.1f}x")
-    res["closed_loop_ns"] = {k: v * 1e9 for k, v in loop.items()}
-    bar.advance()
-    bar.stage("3/4 Monte Carlo throughput and memory")
+    return {k: v * 1e9 for k, v in loop.items()}
 
-    # 3. Monte Carlo throughput and memory
+
+def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
+    """Part 3: Monte Carlo throughput on 1 and all cores (samples/s) and peak memory (MiB)."""
     echo(f"\n3. Monte Carlo, {trials} trials x {n} samples")
     mc = {}
     for k in sorted({1, cores}):
@@ -203,18 +195,39 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         rss[ntr] = int(out.stdout.strip().splitlines()[-1]) / 1024
         echo(f"   peak memory, {ntr:>4} trials in one process: {rss[ntr]:7.1f} MiB")
-    res["monte_carlo_samples_per_s"] = mc
-    res["peak_rss_mib"] = rss
     echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[max(mc)]:.1f} s on {max(mc)} core(s)")
+    return mc, rss
 
-    bar.advance()
-    bar.stage("4/4 start-up, cold and warm")
-    # 4. cold and warm start
+
+def _bench_startup(echo) -> dict:
+    """Part 4: start-up (import and one 1 s trial), cold (fresh compile cache) and warm (s)."""
     with tempfile.TemporaryDirectory() as cache:
         cold = _startup(str(example_path("servo-benchmark")), cache)
         warm = _startup(str(example_path("servo-benchmark")), cache)
     echo(f"\n4. start-up (import + one 1 s trial): cold {cold:.2f} s (compiling into a fresh cache), warm {warm:.2f} s")
-    res["startup_s"] = {"cold": cold, "warm": warm}
+    return {"cold": cold, "warm": warm}
+
+
+def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
+    cores = cores or os.cpu_count() or 1
+    bar.stage("1/4 on-line update alone")
+    cfg = load_config(example_path("servo-benchmark"))
+    log = simulate(cfg)
+    n = len(log)
+    vel, acc = derivatives_for(log, cfg)
+    p = cfg.plant.size
+    res: dict = {"samples": n, "parameters": p, "machine": {"cores": os.cpu_count()}}
+    echo(f"servoid bench: servo benchmark, {p} parameters, {n} samples per run, {os.cpu_count()} cores\n")
+    res["update_ns"] = _bench_update(cfg, log, vel, acc, echo)
+    bar.advance()
+    bar.stage("2/4 closed loop")
+    res["closed_loop_ns"] = _bench_closed_loop(cfg, n, echo)
+    bar.advance()
+    bar.stage("3/4 Monte Carlo throughput and memory")
+    res["monte_carlo_samples_per_s"], res["peak_rss_mib"] = _bench_monte_carlo(cfg, n, trials, cores, echo)
+    bar.advance()
+    bar.stage("4/4 start-up, cold and warm")
+    res["startup_s"] = _bench_startup(echo)
     bar.advance()
     echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
     if json_path:
