@@ -69,3 +69,30 @@ def test_io_does_not_build_the_concepts():
     for path in (SRC / "io").glob("*.py"):
         text = path.read_text(encoding="utf-8")
         assert ".build(" not in text, f"{path.name} builds a concept"
+
+
+def test_a_registration_is_all_a_method_needs():
+    # a method registered under a new name is accepted by the configuration and runs in the pipeline
+    import copy
+
+    import numpy as np
+
+    import servoid
+    from servoid.estimators.gradient import NormalizedGradient, NormalizedGradientConfig
+    from servoid.estimators.registry import METHODS, Method, register
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("servo-benchmark")).raw)
+    raw["simulation"]["duration"] = 1.0
+    raw["identifier"].update(method="toy", uncertainty="none", toy={"filter": "none"})
+    raw["identifier"]["normalized-gradient"] = {"filter": "none"}
+    register(Method("toy", "a registered copy of the normalised gradient", NormalizedGradientConfig,
+                    NormalizedGradient, "toy", regression=True))
+    try:
+        cfg = parse_config(raw)
+        log = servoid.simulate(cfg)
+        res = servoid.identify(log, cfg)
+        ref = servoid.identify(log, cfg, "normalized-gradient")
+        assert res.method == "toy" and np.array_equal(res.theta, ref.theta)
+    finally:
+        del METHODS["toy"]
