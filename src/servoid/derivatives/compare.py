@@ -16,9 +16,8 @@ Both are given as RMS and maximum of :math:`|e_k|`, in percent of the RMS of
 the true signal, over the samples where every differentiator is valid, after
 a settling time and before an end margin (both common to all rows).
 
-:func:`run_benchmark` is the study of ``docs/differentiators.md``: the servo
-benchmark (``servo-benchmark`` example, 2000-pulse encoder) with
-:data:`BENCHMARK_SPECS`.
+:data:`BENCHMARK_SPECS` are the specs of the study of ``docs/differentiators.md``
+(:func:`servoid.experiments.differentiators.run_benchmark`).
 """
 
 from __future__ import annotations
@@ -28,35 +27,22 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from servoid.derivatives.algebraic import AlgebraicDifferentiator
-from servoid.derivatives.base import Differentiator
-from servoid.derivatives.jacobi import JacobiDifferentiator
-from servoid.derivatives.simple import CentralDifference, DirtyDerivative
-from servoid.errors import ServoidError
+from ..errors import ServoidError
+from ..tables import Table
+from .base import Differentiator
+from .registry import SOURCES, spec_kinds
 
 __all__ = [
     "compare_differentiators",
     "make_differentiator",
     "spec_label",
-    "run_benchmark",
     "BENCHMARK_SPECS",
     "KINDS",
 ]
 
-#: Spec kinds and the constructor parameters each accepts (besides ``sample_time``).
-KINDS = {
-    "algebraic": ("window",),
-    "jacobi": ("window", "alpha", "beta", "N", "delay", "interpolation_degree"),
-    "dirty": ("tau",),
-    "central": ("lowpass_hz", "lowpass_order"),
-}
-
-_CLASSES = {
-    "algebraic": AlgebraicDifferentiator,
-    "jacobi": JacobiDifferentiator,
-    "dirty": DirtyDerivative,
-    "central": CentralDifference,
-}
+#: Spec kinds and the constructor parameters each accepts (besides ``sample_time``): the registry's
+#: sources that have a class (:data:`servoid.derivatives.registry.SOURCES`).
+KINDS = {k: SOURCES[k].parameters for k in spec_kinds()}
 
 #: The specs of the study in ``docs/differentiators.md``.
 BENCHMARK_SPECS = (
@@ -92,7 +78,7 @@ def _spec_dict(spec):
 def make_differentiator(spec, sample_time) -> Differentiator:
     """Build the differentiator a spec describes, e.g. ``{"kind": "dirty", "tau": 0.01}``."""
     kind, params = _spec_dict(spec)
-    return _CLASSES[kind](sample_time=sample_time, **params)
+    return SOURCES[kind].cls(sample_time=sample_time, **params)
 
 
 def spec_label(spec) -> str:
@@ -100,18 +86,7 @@ def spec_label(spec) -> str:
     kind, params = _spec_dict(spec)
     if "label" in spec:
         return str(spec["label"])
-    if kind == "jacobi":
-        a, b = params.get("alpha", 2), params.get("beta", 2)
-        ab = f"a=b={a:g}" if a == b else f"a={a:g} b={b:g}"
-        d = params.get("delay", "minimal")
-        dtxt = "" if d == "minimal" else (" zero-delay" if d == "zero" else f" delay={d:g}")
-        return f"jacobi T={params['window']:g} {ab} N={params.get('N', 0)}{dtxt}"
-    if kind == "algebraic":
-        return f"algebraic (paper) T={params['window']:g}"
-    if kind == "dirty":
-        return f"dirty tau={params['tau']:g}"
-    f = params.get("lowpass_hz")
-    return "central (off-line)" if f is None else f"central (off-line) lowpass {f:g} Hz"
+    return SOURCES[kind].label(params)
 
 
 def _rel(e, scale):
@@ -135,18 +110,15 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
     end_margin : float
         Seconds skipped at the end (edge effects of the off-line filters).
     key, title : str
-        Of the returned :class:`~servoid.experiments.tables.Table`.
+        Of the returned :class:`~servoid.tables.Table`.
 
     Returns
     -------
-    servoid.experiments.tables.Table
+    servoid.tables.Table
         One row per spec: label, delays of v and a (ms), then for v and a the
         RMS and max error at the same instant and at the delayed instant,
         in percent of the RMS of the true signal.
     """
-    # imported here: servoid.experiments imports the identification, which imports servoid.derivatives
-    from servoid.experiments.tables import Table
-
     missing = [n for n in ("position", "true_velocity", "true_acceleration", "sample_time")
                if getattr(log, n, None) is None]
     if missing:
@@ -201,14 +173,3 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
             "'delayed': against the true signal at t - delay (cubic-spline interpolation).")
     return Table(key, title or "Differentiator errors against the true velocity and acceleration",
                  columns, rows, note)
-
-
-def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5):
-    """The study of ``docs/differentiators.md`` on the ``servo-benchmark`` example (20 s, 1 kHz, 2000 ppr)."""
-    import servoid
-
-    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
-    log = servoid.simulate(cfg)
-    return compare_differentiators(
-        log, specs, settle=settle, end_margin=end_margin, key="differentiators-servo-benchmark",
-        title="Differentiators on the servo benchmark (1 kHz, 2000-pulse encoder)")

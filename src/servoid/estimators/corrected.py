@@ -42,6 +42,7 @@ import numpy as np
 from ..control.kernels import pd_output
 from ..derivatives import JacobiDifferentiator
 from ..errors import ConfigError
+from .kernels import PC_SUBSTEPS, ST_W1, ST_W2
 from ..models.kernels import evaluate_regressor, rk4_hold
 from .proposed import ProposedConfig, ProposedIdentifier
 
@@ -129,7 +130,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.sbuf[slot, 0] = w2
         self.sbuf[slot, 1] = float(self.ths @ self._sphi)
         vw, aw = self.dshadow.update(w1)
-        w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._pcfg[6]), self._swork)
+        w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
         self.sstate[0], self.sstate[1] = w1n, w2n
         if self.kk < self.D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n)):
             return math.nan, math.nan
@@ -152,9 +153,9 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
                 return False
             # late start: the estimation system starts at the plant's position and estimated velocity
             if self.user_initial_state is None:
-                self.ws[0], self.ws[1] = xd, v
+                self.state[ST_W1], self.state[ST_W2] = xd, v
             else:
-                self.ws[0], self.ws[1] = map(float, self.user_initial_state)
+                self.state[ST_W1], self.state[ST_W2] = map(float, self.user_initial_state)
             self.started = True
         ok = super()._step(xd, v, a, ud, rd, rvd)
         if ok:
