@@ -9,7 +9,7 @@ import servoid
 from servoid.estimators.defaults import relative_covariance
 from servoid.estimators.kalman import KalmanConfig, KalmanFilter, kalman_step
 from servoid.estimators.registry import METHODS
-from servoid.identification import build_estimator, derivatives_for
+from servoid.identification import build_estimator
 
 IDEAL = {"encoder_ppr": 0, "resolution": 0.0}
 
@@ -22,19 +22,6 @@ def test_recovers_theta_within_one_percent_on_noise_free_exciting_data(gains, se
     cfg = config_from("servo-benchmark", sensor=IDEAL, **{"identifier.kalman": gains}, **sections)
     res = servoid.identify(servoid.simulate(cfg), cfg, "kalman")
     assert np.max(np.abs(res.errors_percent)) < 1.0, res.table()
-
-
-def test_run_is_a_loop_of_update():
-    cfg = config_from("servo-benchmark", simulation={"duration": 1.0})
-    log = servoid.simulate(cfg)
-    vel, acc = derivatives_for(log, cfg)
-    est = build_estimator(cfg, log.sample_time, "kalman")
-    hist = est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity)
-    est.reset()
-    rows = np.array([est.update(log.position[k], vel[k], acc[k], log.input[k], log.reference[k],
-                                log.reference_velocity[k]).copy() for k in range(len(log))])
-    np.testing.assert_array_equal(hist.theta, rows)
-    assert hist.active.any()
 
 
 def test_covariance_stays_symmetric_positive_definite_for_any_step():

@@ -26,19 +26,8 @@ one row per (kept) sample.  Off-line, the derivatives can be computed without la
 5. ordinary least squares, :math:`\hat\theta = \arg\min \lVert y - X\theta \rVert_2`
    (:func:`numpy.linalg.lstsq`).
 
-Statistics of the estimate (:func:`~servoid.estimators.lsq.least_squares`), with ``N`` rows and ``p``
-parameters and residual :math:`r = y - X \hat\theta`:
-
-.. math::
-
-    \hat\sigma^2 = \frac{\lVert r \rVert^2}{N - p}, \qquad
-    \operatorname{cov}\hat\theta = \hat\sigma^2 (X^\top X)^{-1}, \qquad
-    \sigma_{\hat\theta_i} = \sqrt{\hat\sigma^2 \big[(X^\top X)^{-1}\big]_{ii}},
-
-relative standard deviation :math:`100\,\sigma_{\hat\theta_i} / |\hat\theta_i|` %,
-relative error :math:`100 \lVert r \rVert / \lVert y \rVert` % and the 2-norm
-condition number of ``X``.  (The published EMPS table uses
-:math:`\lVert r\rVert^2/(N-1)`, i.e. MATLAB ``var(r)``; ``sigma_dof="n-1"``.)
+The statistics of the estimate (residual variance, covariance, relative std and error, condition
+number) are those of :func:`~servoid.estimators.lsq.least_squares` (see :mod:`.lsq`).
 
 :func:`idim_ls_emps` is the benchmark's own form, with the force as target:
 :math:`\tau = g_\tau v_{ir} = M \ddot q + F_v \dot q + F_c \operatorname{sign}\dot q + \text{offset}`.

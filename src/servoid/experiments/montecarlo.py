@@ -15,7 +15,6 @@ derivative sources, parameter changes and fault handling run through the Python 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import itertools
 import math
 import os

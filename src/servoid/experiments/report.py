@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import time
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from .paper import (
     PaperStudy,
     run_paper_study,
 )
-from ..tables import Table, fmt
+from ..tables import Table
 from .zoo import run_zoo
 
 __all__ = ["paper_tables", "write_report", "reproduce", "report_outputs", "README_BEGIN", "README_END", "update_readme"]
