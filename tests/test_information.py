@@ -116,3 +116,52 @@ def test_loss_of_definiteness_is_detected_not_hidden():
     with pytest.raises(ServoidError, match="non-finite"):
         f.step(theta, np.array([np.nan, 0.0]), 1.0)
     np.testing.assert_array_equal(f.X, X_before)
+
+
+def _factor_error(f):
+    """``max |L L^T - X|_ij / sqrt(X_ii X_jj)`` of the kept Cholesky factor (its diagonal kept as 1 / L_kk)."""
+    L = np.tril(f.factor, -1) + np.diag(1.0 / np.diag(f.factor))
+    scale = np.sqrt(np.outer(np.diag(f.X), np.diag(f.X)))
+    return np.max(np.abs(L @ L.T - f.X) / scale)
+
+
+@pytest.mark.parametrize("lam, T, h", [(0.999, 0.1, 1e-3), (0.9, 0.1, 1e-2), (0.5, 1.0, 1e-2)])
+def test_rank_one_factor_update_matches_the_numpy_twin_over_thousands_of_steps(rng, lam, T, h):
+    """The O(p^2) update of the kept factor (d < 1, badly scaled phi) against the numpy twin's fresh solve."""
+    p = 4
+    scale = np.array([1e-2, 1.0, 1e2, 1e3])
+    f, theta = _form(np.diag(1.0 / scale**2), lam, T, h, rng.normal(size=p) / scale)
+    assert f.d < 1.0
+    X, F = f.X.copy(), f.F.copy()
+    worst_theta = worst_factor = 0.0
+    for _ in range(5000):
+        phi, y = scale * rng.normal(size=p), rng.normal()
+        X, F, th_ref = naive_step(X, F, phi, y, f.d, f.c)
+        f.step(theta, phi, y)
+        # the parameters scale as 1 / scale: compare them on a common footing
+        worst_theta = max(worst_theta, np.max(np.abs((theta - th_ref) * scale)) / np.max(np.abs(th_ref * scale)))
+        worst_factor = max(worst_factor, _factor_error(f))
+    np.testing.assert_allclose(f.X, X, rtol=1e-10)
+    assert worst_theta < 1e-10
+    assert worst_factor < 1e-12   # round-off of 5000 updates (each ~1e-16)
+    assert np.all(np.diag(f.factor) > 0)
+
+
+def test_a_refused_step_changes_nothing_and_an_outside_write_refactorises(rng):
+    p = 3
+    f, theta = _form(np.eye(p), 0.9, 0.1, 1e-2, rng.normal(size=p))
+    for _ in range(20):
+        f.step(theta, rng.normal(size=p), rng.normal())
+    X_before, F_before, theta_before = f.X.copy(), f.F.copy(), theta.copy()
+    assert np.isnan(information_step(f.X, f.F, theta, np.array([np.inf, 0.0, 0.0]), 1.0, f.d, f.c, f.S, f.factor))
+    for after, before in ((f.X, X_before), (f.F, F_before), (theta, theta_before)):
+        np.testing.assert_array_equal(after, before)
+    assert _factor_error(f) < 1e-14
+    # X written from outside (a covariance reset, a roll-back): invalidate, and the next step refactorises
+    f.X *= 0.5
+    f.invalidate()
+    phi, y = rng.normal(size=p), rng.normal()
+    X_ref, F_ref, th_ref = naive_step(f.X.copy(), f.F.copy(), phi, y, f.d, f.c)
+    f.step(theta, phi, y)
+    np.testing.assert_allclose(theta, th_ref, rtol=1e-12)
+    assert _factor_error(f) < 1e-14

@@ -176,6 +176,7 @@ class FaultGuard:
                 est.theta[:] = self.snap_theta
                 if est.info is not None:
                     est.info.X[:], est.info.F[:] = self.snap_X, self.snap_F
+                    est.info.invalidate()
                 self.events.append(f"frozen encoder at t = {t:.3f} s: estimates rolled back to the last movement")
             if self.same == self.frozen_n or (was_frozen and self.same == 0):
                 # frozen data fill the differentiator's memory: skip it out, at the start and the end
@@ -230,6 +231,7 @@ class FaultGuard:
             if self.above >= self.change_n:
                 # covariance reset: keep the estimates, discard all but reset_factor of the information
                 est.info.X *= cfg.reset_factor
+                est.info.invalidate()
                 est.info.F[:] = est.info.X @ th
                 self.counts["resets"] += 1
                 self.events.append(f"covariance reset at t = {t:.3f} s (residual {math.sqrt(self.ms_short):.3g} "

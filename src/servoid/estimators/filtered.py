@@ -313,7 +313,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
         info = self.info
         self._prev[:] = self.theta
         status, e = filtered_step(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
-                                  self.phi, self._ph, info.S, info.L, self._work, self.codes, self.params,
+                                  self.phi, self._ph, info.S, info.factor, self._work, self.codes, self.params,
                                   self._settings, self._ccfg, self.Ad, self.Bd, position, reference,
                                   reference_velocity)
         if status == INFO_FAILED:

@@ -13,6 +13,10 @@ whose exact solution over one step ``h`` is, with ``d = exp(-gamma h)`` and
     F(+)     = d F + c phi y               (22)
     theta(+) = X(+)^-1 F(+)                (22), by Cholesky
 
+The Cholesky factor of ``X`` is kept between samples and updated by one rank-one
+update per sample (O(p^2), Golub & Van Loan §6.5.4, LINPACK ``dchud``) instead of being
+refactorised (O(p^3)); see :func:`servoid.estimators.kernels.information_step`.
+
 Eliminating ``X`` and ``F`` gives the familiar recursive form
 ``theta(+) = theta + g (y - phi^T theta) / (d/c + phi^T g)``, ``g = P phi``, and
 ``P(+) = (P - g g^T / (d/c + phi^T g)) / d``: (21) and (24)/(48) integrated exactly
@@ -22,7 +26,7 @@ every step size (explicit Euler on (21) does not), ``theta`` is re-solved from t
 normal equations at every sample, so rounding does not accumulate (the covariance
 form loses about ``log10(P0 lambda_min(X))`` digits per update when ``P0`` is large),
 and a loss of definiteness (a condition number beyond about 1e13, from forgetting without
-excitation) is detected by the Cholesky factorisation instead of going unnoticed.
+excitation) is detected by the factor's pivots instead of going unnoticed.
 """
 
 from __future__ import annotations
@@ -64,16 +68,23 @@ class InformationForm:
         self.rate = -math.log(lam) / T
         p = P0.shape[0]
         self.X, self.F = np.empty((p, p)), np.empty(p)
-        self.S, self.L = np.zeros((p, p)), np.zeros((p, p))
+        # S scratch; factor the Cholesky factor of X kept between samples (named apart from the scratch
+        # ``L`` of older checkpoints, whose stale contents are then ignored and the factor rebuilt)
+        self.S, self.factor = np.zeros((p, p)), np.zeros((p, p))
         self.method = method
 
     def reset(self, theta0: np.ndarray) -> None:
         self.X[:] = self.X0
         self.F[:] = self.X0 @ theta0
+        self.invalidate()
+
+    def invalidate(self) -> None:
+        """Mark the Cholesky factor unknown after ``X`` was written from outside: the next step refactorises."""
+        self.factor[0, 0] = 0.0
 
     def step(self, theta: np.ndarray, phi: np.ndarray, y: float) -> float:
         """Advance one sample; returns the residual ``y - phi . theta`` before the step."""
-        r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.L)
+        r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.factor)
         if math.isnan(r):
             self.fail(phi, y)
         return r

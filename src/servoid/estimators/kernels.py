@@ -23,13 +23,52 @@ __all__ = ["information_step", "filter_stage_step", "gradient_step", "proposed_s
 
 @njit(cache=True)
 def information_step(X, F, theta, phi, y, d, c, S, L):
-    """One exact hold step of the information form, in place; returns the residual.
+    r"""One exact hold step of the information form, in place; returns the residual.
 
-    ``X`` (p, p) information matrix P^-1, ``F`` (p,) information vector, ``theta`` (p,)
-    estimates ``X^-1 F``, ``phi`` (p,) regressor and ``y`` target held over the step,
-    ``d, c`` from ``forgetting_constants``, ``S`` and ``L`` (p, p) scratch.
-    Returns ``y - phi . theta`` before the step, or NaN with nothing changed when the
-    new ``X`` would not be numerically positive definite (or the data are not finite).
+    Parameters
+    ----------
+    X : (p, p) information matrix ``P^-1``, updated in place.
+    F : (p,) information vector, updated in place.
+    theta : (p,) estimates ``X^-1 F``, re-solved in place.
+    phi, y : regressor and target held over the step.
+    d, c : from ``forgetting_constants``.
+    S : (p, p) scratch (its first row).
+    L : (p, p) state: the lower Cholesky factor of ``X`` (``X = L L^T``), its diagonal held as
+        the reciprocals ``1 / L_kk`` (no division in the solves), its strict upper triangle unused.  ``L[0, 0] = 0`` marks it unknown: it is then factorised from
+        ``X`` once (O(p^3)); whoever writes ``X`` from outside sets ``L[0, 0] = 0``.
+
+    Returns
+    -------
+    ``y - phi . theta`` before the step, or NaN with ``X``, ``F`` and ``theta`` unchanged (and
+    ``L`` marked unknown, to be refactorised from the unchanged ``X``) when the new ``X`` would not be numerically positive definite (a pivot
+    ``L_kk^2 <= 1e-13 X_kk``, condition number beyond about 1e13, or ``X_kk = 0``) or the
+    data are not finite.
+
+    Notes
+    -----
+    The step is, (51)/(19) and (22),
+
+    .. math::
+
+        X^+ = d X + c \phi \phi^T, \qquad F^+ = d F + c \phi y, \qquad \theta^+ = (X^+)^{-1} F^+,
+
+    and the factor follows without a new factorisation (O(p^2) instead of O(p^3)):
+    ``chol(d X) = sqrt(d) L``, then a rank-one *update* by ``x = sqrt(c) phi``,
+    ``[sqrt(d) L, x] Q = [L^+, 0]`` with one Givens rotation per column ``k``:
+
+    .. math::
+
+        r = \sqrt{L_{kk}^2 + x_k^2}, \quad \cos = L_{kk} / r = 1 / \sqrt{1 + t^2}, \quad
+        \sin = x_k / r = t \cos, \quad t = x_k / L_{kk}, \quad L^+_{kk} = r, \\
+        L^+_{ik} = \cos L_{ik} + \sin x_i, \qquad x_i \leftarrow \cos x_i - \sin L_{ik} \quad (i > k),
+
+    Golub & Van Loan, *Matrix Computations*, 4th ed., §6.5.4; LINPACK ``dchud``.  An update
+    (an addition, unlike a downdate) is backward stable and keeps the factor's diagonal
+    positive for every step size.  In the reciprocal ``m = 1 / L_kk`` each column costs one
+    square root and one division (``1 / L^+_kk = m cos``), like a Cholesky pivot.  ``theta^+`` is
+    then two triangular solves with ``L^+``.
+    The factor is rotated in place, the scaling by ``sqrt(d)`` folded into the rotation's pass,
+    and ``x`` is rotated in ``S[0]``.
     """
     p = theta.shape[0]
     resid = y
@@ -37,33 +76,61 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
         resid -= phi[i] * theta[i]
     if not math.isfinite(resid):
         return math.nan
-    # (51)/(19): S = d X + c phi phi^T, computed on the upper triangle and mirrored
+    if not L[0, 0] > 0.0:
+        # the factor is unknown: X = L L^T, a fresh Cholesky factorisation (once), diagonal as 1 / L_jj
+        for j in range(p):
+            s = X[j, j]
+            for m in range(j):
+                s -= L[j, m] * L[j, m]
+            if not s > 1e-13 * X[j, j]:
+                L[0, 0] = 0.0
+                return math.nan
+            inv = 1.0 / math.sqrt(s)
+            L[j, j] = inv
+            for i in range(j + 1, p):
+                s = X[i, j]
+                for m in range(j):
+                    s -= L[i, m] * L[j, m]
+                L[i, j] = s * inv
+    sd = math.sqrt(d)
+    isd = 1.0 / sd
+    sc = math.sqrt(c)
+    # x = sqrt(c) phi, rotated in S's first row
+    for i in range(p):
+        S[0, i] = sc * phi[i]
+    # rank-one update L+ L+^T = (sqrt(d) L)(sqrt(d) L)^T + x x^T in place, one Givens rotation per
+    # column (GVL §6.5.4, dchud), the scaling chol(d X) = sqrt(d) L folded into the same pass
+    for k in range(p):
+        # m = 1 / (sqrt(d) L_kk), t = x_k m: r = sqrt(1 + t^2) / m, cos = 1 / sqrt(1 + t^2), sin = t cos
+        m = isd * L[k, k]
+        t = S[0, k] * m
+        q = 1.0 + t * t
+        # pivot test: L+_kk^2 = q / m^2 <= 1e-13 X+_kk means cond(X+) beyond ~1e13, not numerically
+        # definite (and X+_kk = 0, underflowed, where the rounded factor alone would not notice)
+        xkk = d * X[k, k] + c * phi[k] * phi[k]
+        if not (q > 1e-13 * xkk * m * m and xkk > 0.0):
+            # columns before k are already rotated: the factor becomes unknown (refactorised from X)
+            L[0, 0] = 0.0
+            return math.nan
+        cs = 1.0 / math.sqrt(q)
+        sn = t * cs
+        # 1 / L+_kk = m cos
+        L[k, k] = m * cs
+        for i in range(k + 1, p):
+            xi = S[0, i]
+            lik = sd * L[i, k]
+            # L+_ik = cos L_ik + sin x_i,  x_i = cos x_i - sin L_ik
+            L[i, k] = cs * lik + sn * xi
+            S[0, i] = cs * xi - sn * lik
+    # accept the step: (51)/(19): X = d X + c phi phi^T on the upper triangle, mirrored;
+    # (22): F = d F + c phi y
     for i in range(p):
         for j in range(i, p):
             v = d * X[i, j] + c * phi[i] * phi[j]
-            S[i, j] = v
-            S[j, i] = v
-    # Cholesky S = L L^T (L's diagonal holds the reciprocals 1 / L_jj)
-    for j in range(p):
-        s = S[j, j]
-        for m in range(j):
-            s -= L[j, m] * L[j, m]
-        # a pivot below 1e-13 of its diagonal means cond(S) beyond ~1e13: not numerically definite
-        if not s > 1e-13 * S[j, j]:
-            return math.nan
-        inv = 1.0 / math.sqrt(s)
-        L[j, j] = inv
-        for i in range(j + 1, p):
-            s = S[i, j]
-            for m in range(j):
-                s -= L[i, m] * L[j, m]
-            L[i, j] = s * inv
-    # accept the step: X = S, and (22): F = d F + c phi y
-    for i in range(p):
+            X[i, j] = v
+            X[j, i] = v
         F[i] = d * F[i] + c * phi[i] * y
-        for j in range(p):
-            X[i, j] = S[i, j]
-    # (22): theta = X^-1 F, forward then back substitution
+    # (22): theta = X^-1 F = L^-T L^-1 F, forward then back substitution
     for i in range(p):
         s = F[i]
         for m in range(i):
@@ -211,7 +278,9 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     ``state`` (layout ``ST_*``: ``w1, w2, u_e, eps1, eps2, diverged, samples seen``),
     ``controller_memory`` the estimation system's controller memory, ``settings`` (layout ``PC_*``,
     :func:`proposed_settings`: ``mu1, mu2, mu3, d, c, h, substeps, plant_regressor, diverge_limit,
-    D``), ``controller_settings`` the controller (see ``servoid.control.kernels``).  With
+    D``), ``controller_settings`` the controller (see ``servoid.control.kernels``);
+    ``X, F, theta, S, L`` the information form (``L`` the kept Cholesky factor of ``X``, see
+    :func:`information_step`).  With
     ``plant_regressor = 1`` the update uses ``phi1 = phi(x, xi2, u)`` (the RMC reconstruction).
 
     Delay-consistent comparison: when the derivative source refers to ``t - D h`` (a

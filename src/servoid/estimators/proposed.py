@@ -189,7 +189,7 @@ class ProposedIdentifier(OnlineEstimator):
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
         status, e = proposed_step(self.state, self.controller_memory, info.X, info.F, self.theta, self.phi, self._phi1,
-                                  info.S, info.L, self._work, self.codes, self.params, self._settings, self._ccfg,
+                                  info.S, info.factor, self._work, self.codes, self.params, self._settings, self._ccfg,
                                   self.delay_line, position, velocity, acceleration, input, reference,
                                   reference_velocity)
         if status == INFO_FAILED:

@@ -96,7 +96,7 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
     phi = np.zeros(p)
     phi1 = np.zeros(p)
     S = np.zeros((p, p))
-    L = np.zeros((p, p))
+    L = np.zeros((p, p))   # the kept Cholesky factor of X; L[0, 0] = 0: factorised at the first step
     work_e = np.empty(p)
     empty = np.zeros(1)
     status = 0
