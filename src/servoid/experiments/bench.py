@@ -7,6 +7,9 @@
 2. ns per sample of the full closed loop with identification (plant, controller, sensor,
    differentiator, estimation system, update: the fused kernel), and the same in the
    Python pipeline;
+
+every figure of 1 and 2 printed with its ratio to the peers measured in the same run (the
+numpy loop, padasip, filterpy: "absent" when not installed);
 3. Monte Carlo throughput (samples per second) on 1 core and on all cores, and peak memory
    of the workers for two numbers of trials (flat in the number of trials);
 4. cold and warm start (first run compiling the kernels into a fresh cache, then loading it).
@@ -36,7 +39,7 @@ from .montecarlo import SweepSpec, run_sweep
 from .report import update_readme
 from ..tables import Table
 
-__all__ = ["run_bench", "bench_table"]
+__all__ = ["run_bench", "bench_table", "peer_ratios"]
 
 
 def _best(fn, repeat=5) -> float:
@@ -143,20 +146,30 @@ def _bench_update(cfg, log, vel, acc, echo) -> dict:
         est.update(xs[k], vs[k], as_[k], us[k], rs[k], rvs[k])
     t_call = (time.perf_counter() - t) / n
     rows.append(("ProposedIdentifier.update() called from Python", t_call))
-    echo("1. on-line update alone (ns per sample)")
+    echo("1. on-line update alone (ns per sample; peers' time / this figure, measured in this run)")
+    peers = {"numpy RLS": t_np, "padasip": t_pa, "filterpy": t_kf}
     for name, v in rows:
-        echo(f"   {name:<62}{v * 1e9:>12.0f}")
-    echo(f"   ratio numpy RLS / compiled exact step: {t_np / t_info:.0f}x")
-    if t_pa:
-        echo(f"   ratio padasip FilterRLS / compiled exact step: {t_pa / t_info:.0f}x")
-    if t_kf:
-        echo(f"   ratio filterpy KalmanFilter / compiled exact step: {t_kf / t_info:.0f}x")
+        echo(f"   {name:<62}{v * 1e9:>12.0f}" + ("" if name in _PEER_ROWS else f"   {peer_ratios(v, peers)}"))
     return {k: v * 1e9 for k, v in rows}
 
 
-def _bench_closed_loop(cfg, n: int, echo) -> dict:
-    """Part 2: the whole closed loop with identification, fused kernel against the Python pipeline (ns/sample)."""
-    echo("\n2. full closed loop with identification (ns per sample)")
+#: The peers' rows of part 1 (printed without a ratio to themselves) under their short names.
+_PEER_ROWS = {"numpy reference RLS loop": "numpy RLS", "padasip FilterRLS.adapt": "padasip",
+              "filterpy KalmanFilter predict+update": "filterpy"}
+
+
+def peer_ratios(t: float, peers: dict) -> str:
+    """``"numpy RLS 41x, padasip 54x, filterpy absent"``: each peer's time per sample over ``t``."""
+    return ", ".join(f"{name} absent" if v is None else f"{name} {v / t:.3g}x" for name, v in peers.items())
+
+
+def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
+    """Part 2: the whole closed loop with identification, fused kernel against the Python pipeline (ns/sample).
+
+    Each figure is also given as the ratio of part 1's peers (``update_ns``) to it.
+    """
+    peers = {short: update_ns.get(row) for row, short in _PEER_ROWS.items()}
+    echo("\n2. full closed loop with identification (ns per sample; peers' update alone / this figure)")
     loop = {}
     for sub in (4, 1):
         raw = copy.deepcopy(cfg.raw)
@@ -171,7 +184,7 @@ def _bench_closed_loop(cfg, n: int, echo) -> dict:
     identify(simulate(pcfg), pcfg)
     loop["Python pipeline (simulate, then identify)"] = (time.perf_counter() - t) / n
     for name, v in loop.items():
-        echo(f"   {name:<62}{v * 1e9:>12.0f}")
+        echo(f"   {name:<62}{v * 1e9:>12.0f}   {peer_ratios(v * 1e9, peers)}")
     base = loop["fused kernel, RK4 4 substep(s)"]
     echo(f"   ratio Python pipeline / fused kernel: {loop['Python pipeline (simulate, then identify)'] / base:.1f}x")
     return {k: v * 1e9 for k, v in loop.items()}
@@ -221,7 +234,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     res["update_ns"] = _bench_update(cfg, log, vel, acc, echo)
     bar.advance()
     bar.stage("2/4 closed loop")
-    res["closed_loop_ns"] = _bench_closed_loop(cfg, n, echo)
+    res["closed_loop_ns"] = _bench_closed_loop(cfg, n, echo, res["update_ns"])
     bar.advance()
     bar.stage("3/4 Monte Carlo throughput and memory")
     res["monte_carlo_samples_per_s"], res["peak_rss_mib"] = _bench_monte_carlo(cfg, n, trials, cores, echo)
