@@ -127,3 +127,31 @@ def test_checkpoint_of_the_old_attribute_names_still_resumes(tmp_path, method):
     for k in range(start, len(log)):
         second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     np.testing.assert_array_equal(second.theta, whole.theta)
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_checkpoint_from_before_the_kept_factor_resumes(tmp_path, method):
+    """Older checkpoints hold the scratch ``info.L`` and no ``info.factor``: the factor is rebuilt from X."""
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
+    log = servoid.simulate(cfg)
+    whole = OnlineIdentifier(cfg, log.sample_time, method)
+    for k in range(len(log)):
+        whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    first = OnlineIdentifier(cfg, log.sample_time, method)
+    half = len(log) // 2 + 5
+    for k in range(half):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "new.npz", first, sample=half, config=cfg, method=method)
+    with np.load(tmp_path / "new.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    keys = [k for k in saved if k.endswith(".info.factor")]
+    assert keys
+    old = {k: v for k, v in saved.items() if k not in keys}
+    for k in keys:
+        old[k[:-len("factor")] + "L"] = np.full_like(saved[k], 7.0)   # stale scratch of the old kernel
+    np.savez(tmp_path / "old.npz", **old)
+    second = OnlineIdentifier(cfg, log.sample_time, method)
+    start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method=method)
+    for k in range(start, len(log)):
+        second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_allclose(second.theta, whole.theta, rtol=1e-9)
