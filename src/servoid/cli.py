@@ -10,6 +10,8 @@
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
     servoid zoo [--plants N] [--seed S] [--methods M,M] [--cores K | --dask ADDRESS] [--out DIR]
+    servoid live -c CONFIG --listen udp://HOST:PORT|- [--http HOST:PORT] [--out DIR] [--samples N] [--resume]
+    servoid replay LOG -c CONFIG --to udp://HOST:PORT [--speed X|max] [--drop P] [--duplicate P] [--reorder P]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (servoid examples).
@@ -20,6 +22,7 @@ with exit status 2.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import copy
 import json
 import sys
@@ -34,6 +37,9 @@ from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
 from .identification import identify_streaming
 from .io.readers import read_log
+from .live.replay import replay, summary as replay_summary
+from .live.server import LiveServer, parse_udp
+from .live.session import LiveSession, warm_up
 from .progress import Progress
 from .validation import validate
 
@@ -279,6 +285,67 @@ def _cmd_zoo(args) -> int:
     return 0
 
 
+def _sample_time(args, cfg) -> float:
+    h = args.sample_time if args.sample_time is not None else cfg.simulation.sample_time
+    if not (h > 0):
+        raise ServoidError(f"--sample-time {h!r}: give the machine's sample time in seconds (> 0)")
+    return float(h)
+
+
+def _cmd_live(args) -> int:
+    cfg = _config(args.config)
+    method = args.method or cfg.identifier.method
+    out = Path(args.out)
+    result_path, ck = out / "result.json", out / "checkpoint.npz"
+    if args.resume:
+        if not ck.exists():
+            raise ServoidError(f"--resume: {str(ck)!r} does not exist; run without --resume first (or give the "
+                               "--out of the run to continue)")
+    else:
+        for p in (result_path, ck):
+            _check_new(str(p), args.force)
+    for name in ("samples", "checkpoint_every"):
+        if getattr(args, name) < 0:
+            raise ServoidError(f"--{name.replace('_', '-')} {getattr(args, name)}: give a whole number >= 0 (0: no limit)")
+    for name in ("idle_timeout", "stall"):
+        if not getattr(args, name) >= 0:
+            raise ServoidError(f"--{name.replace('_', '-')} {getattr(args, name)}: give seconds >= 0 (0: off)")
+    if args.window < 1:
+        raise ServoidError(f"--window {args.window}: give a reordering window of at least 1 sample")
+    h = _sample_time(args, cfg)
+    session = LiveSession(cfg, method, h, window=args.window, limit=args.samples)
+    warm_up(cfg, method, h)
+    if args.resume:
+        nxt = session.load(ck)
+        print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})")
+    server = LiveServer(session, args.listen, out, http=args.http, publish=args.publish,
+                        checkpoint_every=args.checkpoint_every, idle_timeout=args.idle_timeout, stall=args.stall,
+                        say=lambda text: print(text, flush=True))
+    result = asyncio.run(server.run())
+    res = session.result_table()
+    print(res)
+    print(f"ended: {server.reason}; " + ", ".join(f"{k} {result[k]}" for k in
+                                                  ("samples", "dropped", "duplicates", "reordered", "malformed")))
+    print(f"wrote {result_path} and {ck}")
+    return 0
+
+
+def _cmd_replay(args) -> int:
+    cfg = _config(args.config)
+    log = read_log(args.log, cfg.log)
+    rv = log.reference_velocity_or_zeros(cfg.controller.reference_velocity)
+    speed = args.speed.strip().lower()
+    try:
+        speed = float("inf") if speed == "max" else float(speed)
+    except ValueError:
+        raise ServoidError(f"--speed {args.speed!r}: give a factor of real time (e.g. 1, 10) or 'max'") from None
+    counts = replay(log, rv, parse_udp(args.to, "--to"), speed=speed, drop=args.drop, duplicate=args.duplicate,
+                    reorder=args.reorder, garbage=args.garbage, seed=args.seed, start=args.start, batch=args.batch,
+                    fmt=args.format)
+    print(replay_summary(counts))
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -396,6 +463,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_zoo)
+
+    p = sub.add_parser("live", help="identify beside a running machine: samples over UDP (or stdin), a dashboard",
+                       epilog=METHODS_EPILOG + "\n\nwire format, dashboard and publishing: docs/live.md",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("-c", "--config", required=True, help="config file or example name")
+    p.add_argument("--listen", required=True, metavar="udp://HOST:PORT|-",
+                   help="where samples arrive: a UDP address (port 0: any free port, printed), or - for CSV lines on "
+                        "standard input")
+    p.add_argument("--http", default=None, metavar="HOST:PORT",
+                   help="serve the dashboard and /api/state here (needs servoid[live]; port 0: any free port)")
+    p.add_argument("--out", default="servoid-live", help="folder of result.json and checkpoint.npz (default servoid-live)")
+    p.add_argument("--samples", type=int, default=0, metavar="N", help="end after N samples in all (default 0: no limit)")
+    p.add_argument("--idle-timeout", type=float, default=0.0, metavar="S",
+                   help="end after S seconds without data (default 0: never)")
+    p.add_argument("--publish", default=None, metavar="udp://HOST:PORT",
+                   help="send the estimates as JSON datagrams, PlotJuggler's UDP/JSON form")
+    p.add_argument("--checkpoint-every", type=int, default=0, metavar="N",
+                   help="also write the checkpoint every N samples (default 0: only at the end)")
+    p.add_argument("--resume", action="store_true", help="continue from --out's checkpoint.npz (same config)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing result.json and checkpoint.npz")
+    p.add_argument("--method", choices=METHODS, default=None, metavar="METHOD",
+                   help="identification method (default: the config's); an on-line method listed below")
+    p.add_argument("--sample-time", type=float, default=None, metavar="H",
+                   help="the machine's sample time in s (default: the config's [simulation] sample_time)")
+    p.add_argument("--window", type=int, default=64, metavar="N",
+                   help="reordering window: a gap is given up as loss after N later samples (default 64)")
+    p.add_argument("--stall", type=float, default=1.0, metavar="S",
+                   help="warn when no data arrive for S seconds (default 1; 0: never)")
+    p.set_defaults(func=_cmd_live)
+
+    p = sub.add_parser("replay", help="stream a log over UDP as a machine would, with faults injected (demos, tests)")
+    p.add_argument("log", help="the log to stream")
+    p.add_argument("-c", "--config", required=True, help="config file or example name (how the log is read)")
+    p.add_argument("--to", required=True, metavar="udp://HOST:PORT", help="where servoid live listens")
+    p.add_argument("--speed", default="1", metavar="X|max", help="factor of real time, or max (default 1)")
+    p.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability a sample is not sent (default 0)")
+    p.add_argument("--duplicate", type=float, default=0.0, metavar="P",
+                   help="probability a sample is sent twice (default 0)")
+    p.add_argument("--reorder", type=float, default=0.0, metavar="P",
+                   help="probability a sample is swapped with one 1-3 places later (default 0)")
+    p.add_argument("--garbage", type=float, default=0.0, metavar="P",
+                   help="probability a malformed datagram precedes a datagram (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the faults' random generator (default 0)")
+    p.add_argument("--start", type=int, default=0, metavar="K", help="begin at sample K (sequence number K; default 0)")
+    p.add_argument("--batch", type=int, default=None, metavar="N",
+                   help="samples per datagram (default: one datagram per ms of machine time; 64 at max speed)")
+    p.add_argument("--format", choices=("binary", "json"), default="binary", help="wire form (default binary)")
+    p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

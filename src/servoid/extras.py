@@ -15,7 +15,7 @@ __all__ = ["require", "EXTRAS"]
 
 #: extra name -> the distribution it installs (as named in the message)
 EXTRAS = {"dask": "Dask (dask[distributed])", "parquet": "pyarrow", "control": "python-control",
-          "bench": "padasip and filterpy"}
+          "bench": "padasip and filterpy", "live": "aiohttp"}
 
 
 def require(module: str, extra: str, purpose: str):

@@ -22,7 +22,7 @@ from .estimators.base import EstimatorHistory
 from .faults import FaultConfig, FaultGuard
 from .record import Log
 
-__all__ = ["StreamRun", "stream"]
+__all__ = ["StreamRun", "stream", "guarded_identifier"]
 
 
 @dataclass
@@ -35,12 +35,21 @@ class StreamRun:
     start: int
 
 
+def guarded_identifier(config: Config, sample_time: float, method: str, *, t0: float = 0.0) -> FaultGuard:
+    """The configured on-line identifier behind the fault guard: the one per-sample update of every streaming path.
+
+    :func:`stream` runs it over a record; :mod:`servoid.live` runs it over samples as they
+    arrive.  Sharing it is what makes a live run without loss bit-identical to ``identify``.
+    """
+    return FaultGuard(OnlineIdentifier(config, sample_time, method), config.faults or FaultConfig(),
+                      parameters=config.plant.parameters, sample_time=sample_time,
+                      saturation=config.controller.saturation, t0=float(t0))
+
+
 def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint_every: int = 0,
            resume=None) -> StreamRun:
     """Run ``method`` sample by sample over ``log`` (bit-identical to the batch run), with checkpoints."""
-    online = FaultGuard(OnlineIdentifier(config, log.sample_time, method), config.faults or FaultConfig(),
-                        parameters=config.plant.parameters, sample_time=log.sample_time,
-                        saturation=config.controller.saturation, t0=float(log.t[0]))
+    online = guarded_identifier(config, log.sample_time, method, t0=float(log.t[0]))
     n = len(log)
     start = 0
     if resume is not None:

@@ -1,0 +1,367 @@
+"""``servoid live``: receive samples, identify as they arrive, serve the dashboard, publish, end cleanly.
+
+:class:`LiveServer` runs one :class:`~servoid.live.session.LiveSession` on an asyncio loop:
+
+* samples arrive as UDP datagrams (``udp://HOST:PORT``, :mod:`servoid.live.wire`) or as CSV
+  lines on standard input (``-``, read by a thread); each datagram is decoded and processed in
+  full before the next is read (no queue in between: what the process cannot keep up with
+  waits in the socket's receive buffer, and beyond it is lost and counted as ``dropped``);
+* a tick every 50 ms measures the sample rate, the lag and the stalls, recomputes the std
+  about once a second, publishes the estimates (``--publish``, PlotJuggler's UDP/JSON form)
+  and ends the run after ``idle_timeout`` s without data;
+* the dashboard (``--http``, the optional extra ``servoid[live]``: aiohttp) serves the page
+  and its vendored assets from the package and ``GET /api/state`` / ``GET /api/history``;
+* SIGINT or SIGTERM, ``--samples N``, the idle time-out or the end of standard input end the
+  run: the link is drained, and ``DIR/checkpoint.npz`` and ``DIR/result.json`` are written
+  atomically.
+
+**Lag** is how far the processing trails the machine's clock: for the last sample processed,
+``(wall time now - its machine time t)`` minus the smallest such difference seen in the run
+(the fastest a sample ever got through), in milliseconds.  It is meaningful for a stream sent
+in real time (``replay --speed 1``); at ``--speed max`` it grows with the run.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_write_text
+from ..errors import ServoidError
+from ..extras import require
+from .session import LiveSession
+from .wire import WireError, decode, decode_csv_line
+
+__all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
+
+#: The dashboard's assets, shipped in the package.
+STATIC = Path(__file__).parent / "static"
+STATIC_FILES = {"index.html": "text/html", "dashboard.js": "text/javascript", "dashboard.css": "text/css",
+                "uPlot.iife.min.js": "text/javascript", "uPlot.min.css": "text/css", "LICENSE-uPlot.txt": "text/plain"}
+#: Seconds between ticks, std updates and published datagrams.
+TICK = 0.05
+STD_EVERY = 1.0
+PUBLISH_EVERY = 0.05
+#: Receive buffer asked for the UDP socket (the kernel may grant less).
+RECEIVE_BUFFER = 8 << 20
+
+
+def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]:
+    """``(host, port)`` of ``[scheme://]HOST:PORT``; ServoidError naming ``option`` otherwise."""
+    body = text
+    if scheme and text.startswith(scheme + "://"):
+        body = text[len(scheme) + 3:]
+    elif "://" in text:
+        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT, e.g. "
+                           f"{scheme + '://' if scheme else ''}127.0.0.1:9870")
+    host, sep, port = body.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT with a port "
+                           "0-65535, e.g. 127.0.0.1:9870")
+    return host.strip("[]"), int(port)
+
+
+def parse_udp(text: str, option: str) -> tuple[str, int]:
+    """``(host, port)`` of ``udp://HOST:PORT``."""
+    if not text.startswith("udp://"):
+        raise ServoidError(f"{option} {text!r}: give udp://HOST:PORT, e.g. udp://127.0.0.1:9870")
+    return parse_host_port(text, option, "udp")
+
+
+def publish_message(state: dict) -> bytes:
+    """One datagram for PlotJuggler's UDP server with the JSON protocol (series ``/servoid/...``).
+
+    ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").
+    """
+    body = {name: v for name, v in state["parameters"].items() if v is not None}
+    body.update({f"{name}_std": v for name, v in state["std"].items() if v is not None})
+    for key in ("samples", "dropped", "duplicates", "reordered", "malformed", "lag_ms", "rate_hz",
+                "output_error_rms", "excitation"):
+        if state.get(key) is not None:
+            body[key] = state[key]
+    return json.dumps({"timestamp": state["t"], "servoid": body}).encode("utf-8")
+
+
+class _Receiver(asyncio.DatagramProtocol):
+    def __init__(self, server):
+        self.server = server
+
+    def datagram_received(self, data, addr):
+        self.server.on_datagram(data)
+
+
+class LiveServer:
+    """Run a :class:`LiveSession` until it ends; see the module docstring.
+
+    Parameters
+    ----------
+    session : LiveSession
+    listen : str
+        ``udp://HOST:PORT`` or ``-`` (CSV lines on standard input).
+    out : path
+        Folder of ``result.json`` and ``checkpoint.npz``.
+    http : str, optional
+        ``HOST:PORT`` of the dashboard.
+    publish : str, optional
+        ``udp://HOST:PORT`` to send the estimates to.
+    checkpoint_every : int
+        Write the checkpoint every N samples too (0: only at the end).
+    idle_timeout : float
+        End after this many seconds without data (0: never).
+    stall : float
+        Warn when data stop for this many seconds (0: never).
+    stdin : file, optional
+        Where ``-`` reads (default ``sys.stdin``).
+    say : callable
+        Where the addresses and the summary are printed.
+    """
+
+    def __init__(self, session: LiveSession, listen: str, out, *, http: str | None = None, publish: str | None = None,
+                 checkpoint_every: int = 0, idle_timeout: float = 0.0, stall: float = 1.0, stdin=None, say=print):
+        self.session = session
+        self.listen = listen
+        self.udp = None if listen == "-" else parse_udp(listen, "--listen")
+        self.http = parse_host_port(http, "--http", "http") if http else None
+        self.publish = parse_udp(publish, "--publish") if publish else None
+        self.out = Path(out)
+        self.checkpoint_every = int(checkpoint_every)
+        self.idle_timeout = float(idle_timeout)
+        self.stall = float(stall)
+        self.stdin = stdin
+        self.say = say
+        self.reason = ""
+        self.lag = 0.0
+        self.lag_max = 0.0
+        self.rate = 0.0
+        self._min_offset = math.inf
+        self._next_checkpoint = (session.samples // self.checkpoint_every + 1) * self.checkpoint_every \
+            if self.checkpoint_every else 0
+        self._last_data = None
+        self._stalled = False
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.out / "checkpoint.npz"
+
+    @property
+    def result_path(self) -> Path:
+        return self.out / "result.json"
+
+    # -- samples in ----------------------------------------------------------------------
+    def on_datagram(self, data: bytes) -> None:
+        if self._stop.is_set():
+            return
+        try:
+            recs = decode(data)
+        except WireError:
+            self.session.count_malformed()
+            return
+        self._ingest(recs)
+
+    def on_lines(self, lines: list) -> None:
+        recs = []
+        for line in lines:
+            try:
+                rec = decode_csv_line(line)
+            except WireError:
+                if self._header_open and line[:1].isalpha():
+                    self._header_open = False
+                    continue
+                self.session.count_malformed()
+                continue
+            self._header_open = False
+            if rec is not None:
+                recs.append(rec)
+        if recs and not self._stop.is_set():
+            self._ingest(np.concatenate(recs))
+
+    def _ingest(self, recs) -> None:
+        s = self.session
+        n = s.feed(recs)
+        now = time.monotonic()
+        self._last_data = now
+        if self._stalled:
+            self._stalled = False
+        if n:
+            offset = now - s.t
+            self._min_offset = min(self._min_offset, offset)
+            self.lag = offset - self._min_offset
+            self.lag_max = max(self.lag_max, self.lag)
+        if self.checkpoint_every and s.samples >= self._next_checkpoint:
+            s.save(self.checkpoint_path)
+            self._next_checkpoint = (s.samples // self.checkpoint_every + 1) * self.checkpoint_every
+        if s.done:
+            self._end("--samples reached")
+
+    def _end(self, reason: str) -> None:
+        if not self._stop.is_set():
+            self.reason = reason
+            self._stop.set()
+
+    # -- the state ---------------------------------------------------------------------------
+    def state(self) -> dict:
+        out = self.session.state()
+        out.update(lag_ms=1e3 * self.lag, lag_max_ms=1e3 * self.lag_max, rate_hz=self.rate,
+                   running=not self._stop.is_set(), ended=self.reason, sample_time=self.session.h,
+                   listen=self.listen)
+        return out
+
+    async def _tick(self) -> None:
+        s = self.session
+        start = time.monotonic()
+        mark_t, mark_n = start, s.samples
+        std_t = pub_t = start
+        pub_n = -1
+        sock = None
+        if self.publish:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.setblocking(False)
+        try:
+            while not self._stop.is_set():
+                await asyncio.sleep(TICK)
+                now = time.monotonic()
+                if now - mark_t >= 1.0:
+                    self.rate = (s.samples - mark_n) / (now - mark_t)
+                    mark_t, mark_n = now, s.samples
+                if now - std_t >= STD_EVERY:
+                    s.update_std()
+                    std_t = now
+                last = self._last_data
+                quiet = now - (last if last is not None else start)
+                if self.stall and last is not None and not self._stalled and quiet >= self.stall:
+                    self._stalled = True
+                    s.stalls += 1
+                    s.warnings.append(f"link stalled: no data for {self.stall:g} s after sample {s.samples} "
+                                      f"(t = {s.t:.6g} s)")
+                    del s.warnings[:-10]
+                if self.idle_timeout and quiet >= self.idle_timeout:
+                    self._end(f"no data for {self.idle_timeout:g} s")
+                if sock is not None and now - pub_t >= PUBLISH_EVERY and s.samples != pub_n and s.samples:
+                    try:
+                        sock.sendto(publish_message(self.state()), self.publish)
+                    except OSError:
+                        pass  # nobody listening is not an error
+                    pub_t, pub_n = now, s.samples
+        finally:
+            if sock is not None:
+                sock.close()
+
+    # -- the dashboard -----------------------------------------------------------------------
+    async def _start_http(self):
+        web = require("aiohttp.web", "live", "servoid live --http")
+
+        async def index(request):
+            return web.Response(body=(STATIC / "index.html").read_bytes(), content_type="text/html",
+                                headers=_HEADERS)
+
+        async def static(request):
+            name = request.match_info["name"]
+            if name not in STATIC_FILES:
+                raise web.HTTPNotFound()
+            return web.Response(body=(STATIC / name).read_bytes(), content_type=STATIC_FILES[name], headers=_HEADERS)
+
+        async def state(request):
+            return web.json_response(self.state(), headers={"Cache-Control": "no-store"})
+
+        async def history(request):
+            return web.json_response(self.session.history(), headers={"Cache-Control": "no-store"})
+
+        app = web.Application()
+        app.router.add_get("/", index)
+        app.router.add_get("/static/{name}", static)
+        app.router.add_get("/api/state", state)
+        app.router.add_get("/api/history", history)
+        runner = web.AppRunner(app, access_log=None)
+        await runner.setup()
+        site = web.TCPSite(runner, self.http[0], self.http[1])
+        await site.start()
+        port = runner.addresses[0][1]
+        self.say(f"dashboard at http://{self.http[0]}:{port}/")
+        return runner
+
+    # -- the run ------------------------------------------------------------------------------
+    async def run(self) -> dict:
+        """Receive until the end; write the checkpoint and ``result.json``; return the result."""
+        loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        self._header_open = True
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, self._end, f"signal {signal.Signals(sig).name}")
+            except (NotImplementedError, RuntimeError):  # pragma: no cover - not the main thread / platform
+                pass
+        transport = runner = None
+        try:
+            runner = await self._start_http() if self.http else None
+            if self.udp:
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                try:
+                    try:  # beyond the system's limit when allowed to (root), else up to it
+                        sock.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", socket.SO_RCVBUF),
+                                        RECEIVE_BUFFER)
+                    except OSError:
+                        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+                    sock.bind(self.udp)
+                except OSError as exc:
+                    sock.close()
+                    raise ServoidError(f"--listen {self.listen!r}: cannot bind ({exc.strerror or exc}); choose "
+                                       "another port or free this one") from None
+                transport, _ = await loop.create_datagram_endpoint(lambda: _Receiver(self), sock=sock)
+                self.say(f"listening on udp://{self.udp[0]}:{sock.getsockname()[1]}")
+            else:
+                threading.Thread(target=self._read_stdin, args=(loop,), daemon=True).start()
+                self.say("listening on standard input (CSV lines)")
+            tick = asyncio.ensure_future(self._tick())
+            await self._stop.wait()
+            await tick
+        finally:
+            if transport is not None:
+                transport.close()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    loop.remove_signal_handler(sig)
+                except (NotImplementedError, RuntimeError):  # pragma: no cover
+                    pass
+        result = self.finish()
+        if runner is not None:
+            await runner.cleanup()
+        return result
+
+    def finish(self) -> dict:
+        """Drain the link, then write the checkpoint and ``result.json`` (atomically)."""
+        s = self.session
+        s.drain()
+        self.out.mkdir(parents=True, exist_ok=True)
+        s.save(self.checkpoint_path)
+        result = s.result()
+        result.update(ended=self.reason, lag_max_ms=1e3 * self.lag_max)
+        atomic_write_text(self.result_path, json.dumps(result, indent=2) + "\n")
+        return result
+
+    def _read_stdin(self, loop) -> None:
+        stream = self.stdin if self.stdin is not None else sys.stdin
+        batch = []
+        last = time.monotonic()
+        for line in stream:
+            batch.append(line)
+            now = time.monotonic()
+            if len(batch) >= 512 or now - last >= 0.01:
+                loop.call_soon_threadsafe(self.on_lines, batch)
+                batch, last = [], now
+        if batch:
+            loop.call_soon_threadsafe(self.on_lines, batch)
+        loop.call_soon_threadsafe(self._end, "end of standard input")
+
+
+#: Headers of the page and its assets: nothing may be loaded from anywhere but this server.
+_HEADERS = {"Content-Security-Policy": "default-src 'self'; style-src 'self' 'unsafe-inline'",
+            "Cache-Control": "no-cache"}

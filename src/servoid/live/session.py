@@ -1,0 +1,317 @@
+"""One live identification: samples in as they arrive, the estimates, their std and the link's counts out.
+
+:class:`LiveSession` is the network-free core of ``servoid live``: decoded samples
+(:mod:`servoid.live.wire`) go through the :class:`~servoid.live.link.Link` (order,
+duplicates, gaps) into the same guarded identifier as ``servoid identify``
+(:func:`servoid.streaming.guarded_identifier`), one sample at a time, so that a run without
+loss ends bit-identical to ``identify`` on the same log.
+
+Memory is bounded whatever the length of the stream: a decimated history of at most
+``history_points`` points for the dashboard (halved in resolution whenever it fills), and the
+regression of the last ``recent`` samples, over which the std (the batch-means sandwich of
+:func:`servoid.assessment.score_covariance`, weighted by the method's forgetting) and the
+excitation (:func:`servoid.diagnostics.excitation`) are computed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..assessment import score_covariance
+from ..checkpoint import load_checkpoint, save_checkpoint
+from ..config import Config
+from ..diagnostics import excitation
+from ..export import to_json_dict
+from ..estimators.base import EstimatorHistory
+from ..result import Identification
+from ..streaming import guarded_identifier
+from .link import DEFAULT_WINDOW, Link
+
+__all__ = ["LiveSession", "warm_up", "LINK_COUNTS", "RECENT_SECONDS", "HISTORY_POINTS"]
+
+#: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
+LINK_COUNTS = ("samples", "dropped", "duplicates", "reordered", "malformed", "late", "stalls")
+#: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
+RECENT_SECONDS = 20.0
+RECENT_MAX = 200_000
+#: Points of the dashboard's decimated history.
+HISTORY_POINTS = 2048
+
+
+def _finite(v):
+    """``v`` as a float, or None when it is not finite (JSON has no NaN)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def warm_up(config: Config, method: str, sample_time: float) -> None:
+    """Run a throw-away copy of the identifier past its warm-up, so that the compiled kernels are ready
+    before the first real sample arrives (compiling them then would stall the link for seconds)."""
+    guard = guarded_identifier(config, sample_time, method)
+    n = int(guard.online.differentiator.memory) + 50
+    for k in range(n):
+        s = math.sin(0.01 * k)
+        guard.update(s, s, s, 0.0)
+
+
+class LiveSession:
+    """The guarded on-line identifier behind a :class:`Link`, with bounded diagnostics.
+
+    Parameters
+    ----------
+    config : Config
+    method : str
+        An on-line method of the registry.
+    sample_time : float
+        The machine's sample time (s).
+    window : int
+        The link's reordering window (samples).
+    limit : int
+        Stop after this many samples (0: no limit); :attr:`done` turns true.
+    """
+
+    def __init__(self, config: Config, method: str, sample_time: float, *, window: int = DEFAULT_WINDOW,
+                 limit: int = 0, recent: int | None = None, history_points: int = HISTORY_POINTS):
+        self.config = config
+        self.method = method
+        self.h = float(sample_time)
+        self.guard = guarded_identifier(config, self.h, method)
+        self.link = Link(window)
+        self.limit = int(limit)
+        est = self.guard.online.estimator
+        p = est.p
+        self.names = tuple(config.plant.parameters)
+        n = int(recent) if recent else int(min(max(round(RECENT_SECONDS / self.h), 100), RECENT_MAX))
+        # the regression of the most recent updates, a ring
+        self.recent_phi = np.zeros((n, p))
+        self.recent_target = np.zeros(n)
+        self.recent_t = np.zeros(n)
+        self.recent_n = 0
+        self.recent_at = 0
+        # the dashboard's decimated history
+        H = int(history_points)
+        self.hist_t = np.zeros(H)
+        self.hist_theta = np.zeros((H, p))
+        self.hist_std = np.full((H, p), np.nan)
+        self.hist_error = np.full(H, np.nan)
+        self.hist_n = 0
+        self.stride = 1
+        self.err_sum = 0.0
+        self.err_count = 0
+        self.std = np.full(p, np.nan)
+        self.std_at = -1
+        self.excitation = math.nan
+        self.samples = 0
+        self.first_seq = -1
+        self.resumed_at = 0
+        self.t = math.nan
+        self.malformed = 0
+        self.stalls = 0
+        self.warnings = []
+        self._out = []
+
+    # -- samples in -------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        return bool(self.limit) and self.samples >= self.limit
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.guard.theta
+
+    def feed(self, records) -> int:
+        """Take decoded samples (an array of :data:`~servoid.live.wire.RECORD`); returns how many were processed."""
+        out = self._out
+        push = self.link.push
+        for s, t, x, u, r, rv in zip(records["seq"].tolist(), records["t"].tolist(), records["position"].tolist(),
+                                     records["input"].tolist(), records["reference"].tolist(),
+                                     records["reference_velocity"].tolist()):
+            push(s, (t, x, u, r, rv), out)
+        return self._process(out)
+
+    def drain(self) -> int:
+        """At the end of the stream: process what the link still holds (its gaps as dropouts)."""
+        self.link.drain(self._out)
+        return self._process(self._out)
+
+    def count_malformed(self, n: int = 1) -> None:
+        self.malformed += n
+
+    def _process(self, out: list) -> int:
+        done = 0
+        guard = self.guard
+        est = guard.online.estimator
+        for seq, t, x, u, r, rv in out:
+            if self.limit and self.samples >= self.limit:
+                break
+            if self.samples == 0:
+                self.first_seq = seq
+                guard.t0 = t
+            guard.update(x, u, r, rv)
+            self.samples += 1
+            self.t = t
+            e = est.error
+            if e == e:  # an update (not NaN): its regression into the ring
+                i = self.recent_at
+                self.recent_phi[i] = est.update_regressor
+                self.recent_target[i] = est.target
+                self.recent_t[i] = t
+                self.recent_at = i + 1 if i + 1 < self.recent_target.size else 0
+                if self.recent_n < self.recent_target.size:
+                    self.recent_n += 1
+                self.err_sum += e * e
+                self.err_count += 1
+            if self.samples % self.stride == 0:
+                self._record()
+            done += 1
+        out.clear()
+        return done
+
+    def _record(self) -> None:
+        H = self.hist_t.size
+        if self.hist_n == H:
+            # full: halve the resolution, keep every other point
+            keep = slice(1, H, 2)
+            m = H // 2
+            self.hist_t[:m] = self.hist_t[keep]
+            self.hist_theta[:m] = self.hist_theta[keep]
+            self.hist_std[:m] = self.hist_std[keep]
+            self.hist_error[:m] = self.hist_error[keep]
+            self.hist_n = m
+            self.stride *= 2
+            if self.samples % self.stride:
+                return
+        k = self.hist_n
+        self.hist_t[k] = self.t
+        self.hist_theta[k] = self.guard.theta
+        self.hist_std[k] = self.std
+        self.hist_error[k] = math.sqrt(self.err_sum / self.err_count) if self.err_count else math.nan
+        self.err_sum = 0.0
+        self.err_count = 0
+        self.hist_n = k + 1
+
+    # -- diagnostics -------------------------------------------------------------------
+    def _recent(self):
+        n, at = self.recent_n, self.recent_at
+        size = self.recent_target.size
+        order = np.arange(at - n, at) % size
+        return self.recent_phi[order], self.recent_target[order], self.recent_t[order]
+
+    def update_std(self) -> None:
+        """Recompute the std and the excitation over the recent updates (a few ms; call it about once a second)."""
+        if self.std_at == self.samples:
+            return
+        self.std_at = self.samples
+        p = self.guard.theta.size
+        if self.recent_n <= 20 * (p + 1):
+            return
+        phi, y, tk = self._recent()
+        est = self.guard.online.estimator
+        rate = est.info.rate if est.info is not None else 0.0
+        w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else None
+        sc = score_covariance(phi, y, self.guard.theta, w)
+        std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
+        self.std[:] = np.where(np.isfinite(std), std, np.inf)
+        last = tk >= tk[-1] - 5.0
+        ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), self.h, self.names)
+        self.excitation = ex.worst
+
+    def counts(self) -> dict:
+        """The counts of :data:`LINK_COUNTS`."""
+        return {"samples": self.samples, "dropped": self.link.dropped, "duplicates": self.link.duplicates,
+                "reordered": self.link.reordered, "malformed": self.malformed, "late": self.link.late,
+                "stalls": self.stalls}
+
+    def all_warnings(self) -> list:
+        """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls."""
+        est = self.guard.online.estimator
+        out = [est.diverged] if est.diverged else []
+        if self.guard.stopped:
+            out.append(self.guard.stopped)
+        faults = {k: v for k, v in self.guard.counts.items() if v}
+        if faults:
+            out.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in faults.items()))
+        c = self.counts()
+        lost = {k: c[k] for k in ("dropped", "duplicates", "reordered", "malformed", "late") if c[k]}
+        if lost:
+            out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items()))
+        if self.excitation == self.excitation and self.excitation <= 1e-4:
+            out.append(f"excitation too weak over the last 5 s (lambda_min {self.excitation:.3g} of the normalised "
+                       "information): the estimates are not being informed; use a richer reference")
+        return out + list(self.warnings)
+
+    def state(self) -> dict:
+        """What ``GET /api/state`` returns (the server adds ``lag_ms``, ``rate_hz`` and ``running``)."""
+        th = self.guard.theta
+        truth = self.config.plant.theta
+        out = {"method": self.method, "samples": self.samples, "t": _finite(self.t),
+               "parameters": {n: _finite(v) for n, v in zip(self.names, th)},
+               "std": {n: _finite(v) for n, v in zip(self.names, self.std)},
+               "true": {n: float(v) for n, v in zip(self.names, truth)} if truth is not None else None,
+               "output_error_rms": _finite(self.hist_error[self.hist_n - 1]) if self.hist_n else None,
+               "excitation": _finite(self.excitation),
+               "warnings": self.all_warnings(), "faults": dict(self.guard.counts)}
+        out.update(self.counts())
+        return out
+
+    def history(self) -> dict:
+        """The decimated history for the dashboard's charts (JSON-able, NaN as None)."""
+        n = self.hist_n
+
+        def col(a):
+            return [_finite(v) for v in a[:n]]
+
+        return {"t": col(self.hist_t), "stride": self.stride, "output_error_rms": col(self.hist_error),
+                "parameters": {name: col(self.hist_theta[:n, i]) for i, name in enumerate(self.names)},
+                "std": {name: col(self.hist_std[:n, i]) for i, name in enumerate(self.names)}}
+
+    # -- the end --------------------------------------------------------------------------
+    def identification(self) -> Identification:
+        """The run so far as an :class:`~servoid.result.Identification` (final estimates, std, warnings)."""
+        self.update_std()
+        est = self.guard.online.estimator
+        cfg = self.config
+        theta = self.guard.theta.copy()
+        std = self.std.copy() if np.all(np.isfinite(self.std)) else None
+        physical = cfg.physical.to_physical(theta, cfg.plant.parameters, cfg.plant.phi) if cfg.physical else None
+        truth = np.array(cfg.plant.theta) if cfg.plant.theta is not None else None
+        settings = {"config": cfg.source, "differentiator": dataclasses.asdict(cfg.identifier.differentiator),
+                    "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
+                    "live": True, "first_sequence": self.first_seq, "next_sequence": self.link.next,
+                    "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
+                    "link": self.link.counts(), "uncertainty": "sandwich",
+                    "uncertainty_samples": int(self.recent_n), "excitation_lambda_min": _finite(self.excitation)}
+        nan = np.full(1, np.nan)
+        hist = EstimatorHistory(theta[None, :], nan, np.ones(1, dtype=bool), nan, nan, nan, est.diverged)
+        return Identification(self.method, est.label, cfg.plant.parameters, theta, est.theta0.copy(), truth,
+                              np.array([self.t]), hist, settings, std=std, warnings=self.all_warnings(),
+                              physical=physical)
+
+    def result_table(self) -> str:
+        """The final table, as ``servoid identify`` prints it."""
+        return self.identification().table()
+
+    def result(self) -> dict:
+        """``result.json``: the schema of ``servoid identify --json`` plus the link's counts."""
+        out = to_json_dict(self.identification(), self.config)
+        out.update(self.counts())
+        return out
+
+    def save(self, path) -> None:
+        """Checkpoint (atomic): the identifier, the link's position and counts, the diagnostics."""
+        save_checkpoint(path, self, sample=self.link.next if self.link.next >= 0 else 0, config=self.config,
+                        method=self.method)
+
+    def load(self, path) -> int:
+        """Resume from a checkpoint of the same configuration and method; returns the next sequence number."""
+        limit = self.limit
+        nxt = load_checkpoint(path, self, config=self.config, method=self.method)
+        self.limit = limit
+        self.link.next = nxt if self.samples else -1
+        self.link.top = self.link.next - 1
+        self.link.pending.clear()
+        self.resumed_at = self.samples
+        return nxt

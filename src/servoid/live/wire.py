@@ -1,0 +1,147 @@
+"""The wire format of the live path (``docs/live.md``): samples in datagrams and CSV lines.
+
+A sample is ``(seq, t, position, input, reference, reference_velocity)``: a sequence number
+(an unsigned integer that grows by one per sample), the machine's time in seconds and the
+four signals of a log (:mod:`servoid.record`).  Three encodings:
+
+* **binary** (compact, little-endian): the 4-byte magic ``b"SVL1"`` followed by one or more
+  48-byte records ``<Q d d d d d`` (seq, t, position, input, reference, reference_velocity);
+* **JSON** (UTF-8): one object ``{"seq": 7, "t": 0.007, "position": ..., "input": ...,
+  "reference": ..., "reference_velocity": ...}``, a list of such objects, or
+  ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0);
+* **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``;
+  a first line that does not start with a digit is a header and is skipped.
+
+``position`` may be NaN (the machine's own dropout, bridged or skipped by the fault guard);
+every other field must be finite.  Anything else is malformed: :func:`decode` raises
+:class:`WireError`, which the receiver counts and otherwise ignores.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ..errors import ServoidError
+
+__all__ = ["MAGIC", "RECORD", "RECORD_SIZE", "FIELDS", "WireError", "encode_binary", "encode_json", "encode_csv",
+           "decode", "decode_csv_line", "max_samples_per_datagram"]
+
+#: First four bytes of a binary datagram.
+MAGIC = b"SVL1"
+#: One binary record, little-endian.
+RECORD = np.dtype([("seq", "<u8"), ("t", "<f8"), ("position", "<f8"), ("input", "<f8"), ("reference", "<f8"),
+                   ("reference_velocity", "<f8")])
+RECORD_SIZE = RECORD.itemsize
+#: The fields of a sample, in record order.
+FIELDS = RECORD.names
+#: Largest UDP payload over IPv4.
+_MAX_PAYLOAD = 65507
+
+
+class WireError(ServoidError):
+    """A datagram or line that is not a sample (counted as malformed by the receiver)."""
+
+
+def max_samples_per_datagram() -> int:
+    """How many binary records fit in one UDP datagram."""
+    return (_MAX_PAYLOAD - len(MAGIC)) // RECORD_SIZE
+
+
+def encode_binary(seq, t, position, input, reference, reference_velocity) -> bytes:
+    """One binary datagram of the samples given as equal-length arrays."""
+    rec = np.empty(np.size(seq), dtype=RECORD)
+    rec["seq"], rec["t"], rec["position"] = seq, t, position
+    rec["input"], rec["reference"], rec["reference_velocity"] = input, reference, reference_velocity
+    return MAGIC + rec.tobytes()
+
+
+def encode_json(seq, t, position, input, reference, reference_velocity) -> bytes:
+    """One JSON datagram (a list of objects) of the samples given as equal-length arrays."""
+    rows = [{"seq": int(s), "t": float(a), "position": float(x), "input": float(u), "reference": float(r),
+             "reference_velocity": float(v)}
+            for s, a, x, u, r, v in zip(np.atleast_1d(seq), np.atleast_1d(t), np.atleast_1d(position),
+                                        np.atleast_1d(input), np.atleast_1d(reference),
+                                        np.atleast_1d(reference_velocity))]
+    return json.dumps(rows, allow_nan=True).encode("utf-8")
+
+
+def encode_csv(seq, t, position, input, reference, reference_velocity) -> str:
+    """CSV lines (with a trailing newline) of the samples given as equal-length arrays."""
+    return "".join(f"{int(s)},{float(a)!r},{float(x)!r},{float(u)!r},{float(r)!r},{float(v)!r}\n"
+                   for s, a, x, u, r, v in zip(np.atleast_1d(seq), np.atleast_1d(t), np.atleast_1d(position),
+                                               np.atleast_1d(input), np.atleast_1d(reference),
+                                               np.atleast_1d(reference_velocity)))
+
+
+def _check(rec: np.ndarray) -> np.ndarray:
+    for name in ("t", "input", "reference", "reference_velocity"):
+        bad = ~np.isfinite(rec[name])
+        if bad.any():
+            raise WireError(f"field {name!r} of sample seq {int(rec['seq'][np.argmax(bad)])} is "
+                            f"{float(rec[name][np.argmax(bad)])}; every field but position must be finite")
+    if np.isinf(rec["position"]).any():
+        raise WireError("field 'position' is infinite; send NaN for a missing position")
+    return rec
+
+
+def _from_objects(rows) -> np.ndarray:
+    rec = np.empty(len(rows), dtype=RECORD)
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise WireError(f"sample {i} is {type(row).__name__}, not an object")
+        seq = row.get("seq")
+        if isinstance(seq, bool) or not isinstance(seq, int) or seq < 0:
+            raise WireError(f"field 'seq' = {seq!r}: give a whole number >= 0")
+        rec["seq"][i] = seq
+        for name in FIELDS[1:]:
+            v = row.get(name, 0.0 if name == "reference_velocity" else None)
+            if v is None and name == "position":
+                v = math.nan
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise WireError(f"field {name!r} = {v!r} in sample seq {seq}: give a number")
+            rec[name][i] = v
+    return rec
+
+
+def decode(data: bytes) -> np.ndarray:
+    """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed."""
+    if data[:4] == MAGIC:
+        n, rest = divmod(len(data) - len(MAGIC), RECORD_SIZE)
+        if n == 0 or rest:
+            raise WireError(f"binary datagram of {len(data)} bytes: expected 4 + 48 n bytes (n >= 1)")
+        return _check(np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)))
+    try:
+        obj = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise WireError(f"datagram of {len(data)} bytes is neither binary ({MAGIC!r}...) nor JSON: {exc}") from None
+    if isinstance(obj, dict):
+        obj = obj["samples"] if "samples" in obj else [obj]
+    if not isinstance(obj, list) or not obj:
+        raise WireError("JSON datagram: expected an object, a non-empty list of objects or {\"samples\": [...]}")
+    return _check(_from_objects(obj))
+
+
+def decode_csv_line(line: str) -> np.ndarray | None:
+    """One CSV line as a one-record array; ``None`` for a blank line; :class:`WireError` if malformed."""
+    line = line.strip()
+    if not line:
+        return None
+    parts = line.split(",")
+    if len(parts) not in (5, 6):
+        raise WireError(f"CSV line {line[:60]!r}: expected seq,t,position,input,reference[,reference_velocity]")
+    rec = np.empty(1, dtype=RECORD)
+    try:
+        seq = int(parts[0])
+        if seq < 0:
+            raise ValueError("negative sequence number")
+        rec["seq"] = seq
+        for name, text in zip(FIELDS[1:], parts[1:]):
+            rec[name] = float(text)
+        if len(parts) == 5:
+            rec["reference_velocity"] = 0.0
+    except ValueError as exc:
+        raise WireError(f"CSV line {line[:60]!r}: {exc}") from None
+    return _check(rec)
