@@ -96,3 +96,11 @@ def test_a_registration_is_all_a_method_needs():
         assert res.method == "toy" and np.array_equal(res.theta, ref.theta)
     finally:
         del METHODS["toy"]
+
+
+def test_only_the_command_line_imports_the_live_path():
+    # the live path sits at the top, beside the CLI: no layer below imports it
+    g = graph.unit_graph(_imports())
+    assert "live" in g["cli"]
+    bad = sorted(u for u, targets in g.items() if "live" in targets and u not in ("cli", "live"))
+    assert bad == [], f"units below the live path import it: {bad}"

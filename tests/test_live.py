@@ -1,0 +1,451 @@
+"""The live path (``servoid live``, ``servoid replay``, ``docs/live.md``).
+
+Everything runs on the loopback interface (127.0.0.1, ports chosen by the system), with
+bounded sample counts, and every ``servoid live`` started here ends by itself (``--samples``,
+``--idle-timeout``) or is stopped by the test; a process left over is killed at teardown.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import selectors
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import JIT_DISABLED, example_raw
+
+import servoid
+from servoid.cli import main
+from servoid.io.config import parse_config
+from servoid.live import Link, LiveSession, WireError, decode, decode_csv_line, encode_binary, encode_csv, encode_json
+from servoid.live.replay import plan_replay, replay
+from servoid.live.server import STATIC, STATIC_FILES, publish_message
+
+ROOT = Path(__file__).parents[1]
+#: Where the browser test keeps its screenshot (printed by the test).
+ARTIFACTS = Path(os.environ.get("SERVOID_TEST_ARTIFACTS", ROOT / "test-artifacts"))
+#: Seconds any one wait of these tests may take before it fails (never hangs).
+WAIT = 60.0 if JIT_DISABLED else 30.0
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    """A 3 s servo-benchmark: its config file, config, log file, log and the ``identify`` estimates."""
+    import tomli_w
+
+    d = tmp_path_factory.mktemp("live")
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 3.0
+    raw["identifier"]["uncertainty"] = "none"  # the estimates are what is compared; the twins cost seconds
+    path = d / "bench.toml"
+    path.write_text(tomli_w.dumps(raw))
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    log.to_csv(d / "bench.csv")
+    theta = servoid.identify(log, cfg).theta
+    return {"dir": d, "config_path": str(path), "config": cfg, "log_path": str(d / "bench.csv"), "log": log,
+            "theta": theta}
+
+
+def _columns(log, idx=None):
+    idx = np.arange(len(log)) if idx is None else np.asarray(idx)
+    return (idx, log.t[idx], log.position[idx], log.input[idx], log.reference[idx], log.reference_velocity[idx])
+
+
+# -- the wire format ----------------------------------------------------------------------------------------------
+def test_every_wire_form_carries_the_samples_exactly(bench):
+    log = bench["log"]
+    cols = _columns(log, np.arange(5, 12))
+    for data in (encode_binary(*cols), encode_json(*cols)):
+        rec = decode(data)
+        assert rec["seq"].tolist() == list(range(5, 12))
+        for name, col in zip(("t", "position", "input", "reference", "reference_velocity"), cols[1:]):
+            np.testing.assert_array_equal(rec[name], col)
+    lines = encode_csv(*cols).splitlines()
+    rec = np.concatenate([decode_csv_line(line) for line in lines])
+    np.testing.assert_array_equal(rec["position"], cols[2])
+    one = decode(json.dumps({"seq": 3, "t": 0.5, "position": None, "input": 1, "reference": 2}).encode())
+    assert one["seq"][0] == 3 and math.isnan(one["position"][0]) and one["reference_velocity"][0] == 0.0
+
+
+@pytest.mark.parametrize("data", [b"", b"SVL1", b"SVL1" + b"\0" * 47, b"\xff\xfe garbage", b'{"seq": 1, "t": ',
+                                  b"[]", b'{"seq": -1, "t": 0, "position": 0, "input": 0, "reference": 0}',
+                                  b'{"seq": 1, "t": "now", "position": 0, "input": 0, "reference": 0}',
+                                  b'[{"seq": 1, "t": NaN, "position": 0, "input": 0, "reference": 0}]'])
+def test_malformed_datagrams_raise_a_wire_error(data):
+    with pytest.raises(WireError):
+        decode(data)
+
+
+def test_malformed_csv_lines_raise_a_wire_error():
+    for line in ("1,2,3", "x,0,0,0,0", "1,0,0,inf,0,0", "-4,0,0,0,0"):
+        with pytest.raises(WireError):
+            decode_csv_line(line)
+    assert decode_csv_line("  \n") is None
+
+
+# -- the link ------------------------------------------------------------------------------------------------------
+def _reference_link(arrivals, window):
+    """A plain restatement of the link: sorted unique sequence numbers, the gaps inside filled."""
+    seen = sorted(set(arrivals))
+    return list(range(seen[0], seen[-1] + 1)), [s for s in range(seen[0], seen[-1] + 1) if s not in set(arrivals)]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_link_delivers_every_sample_once_in_order(seed):
+    rng = np.random.default_rng(seed)
+    plan = plan_replay(3000, drop=0.03, duplicate=0.02, reorder=0.03, garbage=0.0, rng=rng)
+    link = Link(16)
+    out = []
+    for s in plan.order.tolist():
+        link.push(s, (s * 1e-3, float(s), 0.0, 0.0, 0.0), out)
+    link.drain(out)
+    order, gaps = _reference_link(plan.order.tolist(), 16)
+    assert [o[0] for o in out] == order
+    assert [o[0] for o in out if math.isnan(o[2])] == gaps
+    assert link.dropped == len(gaps) and link.duplicates == plan.counts["duplicated"]
+    assert link.reordered >= plan.counts["reordered"] > 0
+    # a dropout's time, input and reference are interpolated between its neighbours
+    for seq, t, x, u, r, rv in out:
+        assert t == pytest.approx(seq * 1e-3, abs=1e-12)
+
+
+def test_a_sample_beyond_the_window_is_loss_and_counted_late():
+    link = Link(4)
+    out = []
+    for s in [0, 1, 3, 4, 5, 6, 7, 2, 8]:
+        link.push(s, (float(s), float(s), 0.0, 0.0, 0.0), out)
+    assert [o[0] for o in out] == list(range(9))
+    assert math.isnan(out[2][2]) and out[2][1] == 2.0
+    assert (link.dropped, link.late, link.duplicates) == (1, 1, 0)
+    with pytest.raises(ValueError, match="window"):
+        Link(0)
+
+
+# -- the session (no network) ----------------------------------------------------------------------------------------
+def test_a_session_without_loss_equals_identify_bitwise(bench):
+    log, cfg = bench["log"], bench["config"]
+    s = LiveSession(cfg, "proposed", log.sample_time, history_points=64, recent=500)
+    cols = _columns(log)
+    for lo in range(0, len(log), 37):
+        s.feed(decode(encode_binary(*(c[lo:lo + 37] for c in cols))))
+    s.drain()
+    np.testing.assert_array_equal(s.theta, bench["theta"])
+    assert s.samples == len(log) and s.counts()["dropped"] == 0
+    # bounded: the history is decimated in place, the regression kept is the most recent 500 updates
+    assert s.hist_n <= 64 and s.stride > 1 and s.hist_theta.shape == (64, 4) and s.recent_n == 500
+    st = s.state()
+    assert set(st) >= {"samples", "parameters", "std", "warnings", "dropped", "duplicates", "reordered", "malformed"}
+    s.update_std()
+    assert all(np.isfinite(s.std)) and np.all(s.std > 0)
+
+
+def test_a_session_survives_every_fault_and_counts_it(bench):
+    log, cfg = bench["log"], bench["config"]
+    rng = np.random.default_rng(7)
+    plan = plan_replay(len(log), batch=4, drop=0.02, duplicate=0.02, reorder=0.02, garbage=0.05, rng=rng)
+    s = LiveSession(cfg, "proposed", log.sample_time)
+    cols = _columns(log)
+    bad = set(plan.garbage.tolist())
+    for c, lo in enumerate(plan.cuts.tolist()):
+        if c in bad:
+            try:
+                decode(rng.bytes(30))
+            except WireError:
+                s.count_malformed()
+        k = plan.order[lo:lo + 4]
+        s.feed(decode(encode_binary(*(col[k] for col in cols))))
+    s.drain()
+    _, gaps = _reference_link(plan.order.tolist(), 64)
+    c = s.counts()
+    assert c["dropped"] == len(gaps) > 0 and c["duplicates"] == plan.counts["duplicated"] > 0
+    assert c["malformed"] == plan.counts["garbage"] > 0 and c["reordered"] > 0
+    assert s.guard.counts["dropouts"] == len(gaps) and not s.guard.stopped
+    # the dropouts are bridged: the estimates stay within a few percent of the clean run's
+    np.testing.assert_allclose(s.theta, bench["theta"], rtol=0.05)
+    assert any(w.startswith("link: dropped") for w in s.all_warnings())
+
+
+# -- the command line over the loopback ------------------------------------------------------------------------------
+class Live:
+    """A ``servoid live`` process: its addresses, output and a bounded wait for its end."""
+
+    def __init__(self, args, out, stdin=None):
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.out = Path(out)
+        self.proc = subprocess.Popen([sys.executable, "-m", "servoid.cli", "live", *args, "--out", str(out)],
+                                     stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=env)
+        self.lines = []
+        self.udp = self.http = None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + WAIT
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            if not sel.select(timeout=0.5):
+                continue
+            line = self.proc.stdout.readline()
+            self.lines.append(line)
+            if line.startswith("dashboard at http://"):
+                self.http = line.split()[-1].rstrip("/")
+            if line.startswith("listening on"):
+                if "udp://" in line:
+                    host, port = line.split("udp://")[1].strip().rsplit(":", 1)
+                    self.udp = (host, int(port))
+                break
+        sel.close()
+        if not any(line.startswith("listening on") for line in self.lines):
+            self.proc.kill()
+            raise AssertionError("servoid live did not start: " + "".join(self.lines) + self.proc.stdout.read())
+
+    def wait(self, timeout=WAIT) -> str:
+        out, _ = self.proc.communicate(timeout=timeout)
+        text = "".join(self.lines) + out
+        assert self.proc.returncode == 0, text
+        return text
+
+    def result(self) -> dict:
+        return json.loads((self.out / "result.json").read_text())
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.communicate()
+
+
+@pytest.fixture
+def live_processes():
+    started = []
+    yield started
+    for p in started:
+        p.kill()
+
+
+def _start(live_processes, args, out, **kw):
+    p = Live(args, out, **kw)
+    live_processes.append(p)
+    return p
+
+
+def test_clean_replay_equals_identify_bitwise(bench, tmp_path, live_processes):
+    n = len(bench["log"])
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--samples", str(n),
+                                   "--idle-timeout", "20"], tmp_path / "out")
+    assert main(["replay", bench["log_path"], "-c", bench["config_path"], "--to",
+                 f"udp://127.0.0.1:{live.udp[1]}", "--speed", "3"]) == 0
+    text = live.wait()
+    res = live.result()
+    assert "--samples reached" in text and res["ended"] == "--samples reached"
+    np.testing.assert_array_equal([res["parameters"][k] for k in bench["config"].plant.parameters], bench["theta"])
+    assert {k: res[k] for k in ("samples", "dropped", "duplicates", "reordered", "malformed")} == \
+        {"samples": n, "dropped": 0, "duplicates": 0, "reordered": 0, "malformed": 0}
+    # the schema of identify --json
+    assert {"method", "label", "parameters", "theta0", "settings", "warnings", "model", "config",
+            "servoid_version", "true", "error_percent", "std"} <= set(res)
+    assert (tmp_path / "out" / "checkpoint.npz").exists() and not list((tmp_path / "out").glob(".*.tmp"))
+
+
+def test_lossy_replay_counts_every_fault_and_survives(bench, tmp_path, live_processes):
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "1.5",
+                                   "--stall", "0.5"], tmp_path / "out")
+    counts = replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=3.0, drop=0.02, duplicate=0.01,
+                    reorder=0.01, garbage=0.01, seed=4)
+    live.wait()
+    res = live.result()
+    plan = plan_replay(len(bench["log"]), batch=3, drop=0.02, duplicate=0.01, reorder=0.01, garbage=0.01,
+                       rng=np.random.default_rng(4))
+    _, gaps = _reference_link(plan.order.tolist(), 64)
+    assert res["dropped"] == len(gaps) > 0 and res["duplicates"] == counts["duplicated"] > 0
+    assert res["malformed"] == counts["garbage"] > 0 and res["reordered"] > 0
+    assert res["settings"]["faults"]["dropouts"] == len(gaps)
+    assert res["stalls"] >= 1 and any("stalled" in w for w in res["warnings"])
+    theta = np.array([res["parameters"][k] for k in bench["config"].plant.parameters])
+    np.testing.assert_allclose(theta, bench["theta"], rtol=0.05)
+
+
+def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_processes):
+    log, n = bench["log"], len(bench["log"])
+    out = tmp_path / "out"
+    args = ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "20",
+            "--checkpoint-every", "500"]
+    first = _start(live_processes, args, out)
+    replay(log, log.reference_velocity, first.udp, speed=1e9, batch=10, stop_after=n // 2)
+    deadline = time.monotonic() + WAIT
+    while not (out / "checkpoint.npz").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    first.proc.send_signal(signal.SIGTERM)
+    assert "signal SIGTERM" in first.wait()
+    part = first.result()
+    k = part["settings"]["next_sequence"]
+    assert 0 < part["samples"] == k <= n // 2 and part["ended"] == "signal SIGTERM"
+    second = _start(live_processes, args + ["--resume", "--samples", str(n)], out)
+    replay(log, log.reference_velocity, second.udp, speed=3.0, start=k)
+    text = second.wait()
+    assert f"resumed from {out / 'checkpoint.npz'} at sample {k}" in text
+    res = second.result()
+    np.testing.assert_array_equal([res["parameters"][p] for p in bench["config"].plant.parameters], bench["theta"])
+    assert res["samples"] == n and res["settings"]["resumed_at"] == k and res["dropped"] == 0
+
+
+def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
+    log = bench["log"]
+    text = "seq,t,position,input,reference,reference_velocity\n" + encode_csv(*_columns(log))
+    lines = text.splitlines(keepends=True)
+    lines.insert(100, "this line is not a sample\n")
+    src = tmp_path / "in.csv"
+    src.write_text("".join(lines))
+    with open(src) as fh:
+        live = _start(live_processes, ["-c", bench["config_path"], "--listen", "-"], tmp_path / "out", stdin=fh)
+        assert "end of standard input" in live.wait()
+    res = live.result()
+    np.testing.assert_array_equal([res["parameters"][p] for p in bench["config"].plant.parameters], bench["theta"])
+    assert res["malformed"] == 1 and res["samples"] == len(log)
+
+
+def test_publish_sends_plotjuggler_json(bench, tmp_path, live_processes):
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(WAIT)
+    try:
+        live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout",
+                                       "1", "--publish", f"udp://127.0.0.1:{rx.getsockname()[1]}"], tmp_path / "out")
+        replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=3.0)
+        msg = json.loads(rx.recv(65536))
+        live.wait()
+    finally:
+        rx.close()
+    assert isinstance(msg["timestamp"], float) and {"a", "b", "c", "beta", "samples", "dropped"} <= set(msg["servoid"])
+    state = {"t": 1.0, "parameters": {"a": 1.0}, "std": {"a": None}, "samples": 3, "lag_ms": 0.5}
+    assert json.loads(publish_message(state)) == {"timestamp": 1.0, "servoid": {"a": 1.0, "samples": 3, "lag_ms": 0.5}}
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["live", "-c", "servo-benchmark", "--listen", "tcp://127.0.0.1:1"], ["--listen", "udp://HOST:PORT"]),
+    (["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1:99999"], ["--listen", "port 0-65535"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "nohost"], ["--http", "HOST:PORT"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--resume"], ["--resume", "does not exist"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--window", "0"], ["--window", "at least 1"]),
+    (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:9", "--speed", "fast"], ["--speed", "max"]),
+    (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:9", "--drop", "1.5"], ["--drop", "probability"]),
+])
+def test_bad_arguments_name_the_option_the_value_and_the_fix(argv, words, bench, tmp_path, capsys):
+    argv = [bench["log_path"] if a == "LOG" else a for a in argv] + (["--out", str(tmp_path)] if argv[0] == "live" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words), err
+
+
+# -- the dashboard -----------------------------------------------------------------------------------------------------
+def test_the_dashboard_ships_its_assets_and_loads_nothing_from_outside():
+    for name in STATIC_FILES:
+        assert (STATIC / name).is_file(), name
+    page = (STATIC / "index.html").read_text() + (STATIC / "dashboard.js").read_text()
+    assert "http://" not in page and "https://" not in page.replace('href="/static/LICENSE', "")
+    assert "MIT" in (STATIC / "LICENSE-uPlot.txt").read_text()
+
+
+def _get(url):
+    with urllib.request.urlopen(url, timeout=WAIT) as r:
+        return r.headers, r.read()
+
+
+def _chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _browse(url, *flags):
+    """Headless Chromium (its own new profile, no network but this server) on ``url`` with ``flags``."""
+    profile = tempfile.mkdtemp(prefix="servoid-chromium-")
+    try:
+        cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               f"--user-data-dir={profile}", "--virtual-time-budget=3000", "--window-size=1280,1100", *flags, url]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=WAIT).stdout
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def _shown(dom):
+    """``{id: data-value}`` of every value the page shows."""
+    import re
+
+    return dict(re.findall(r'id="v-([\w-]+)" data-value="([^"]*)"', dom))
+
+
+def test_api_state_and_the_page(bench, tmp_path, live_processes):
+    pytest.importorskip("aiohttp", reason="the dashboard needs the extra servoid[live] (aiohttp)")
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--http",
+                                   "127.0.0.1:0", "--idle-timeout", "1"], tmp_path / "out")
+    headers, body = _get(live.http + "/api/state")
+    state = json.loads(body)
+    assert {"samples", "parameters", "std", "warnings", "lag_ms", "dropped", "duplicates", "reordered",
+            "malformed"} <= set(state) and state["samples"] == 0
+    headers, body = _get(live.http + "/")
+    assert "default-src 'self'" in headers["Content-Security-Policy"] and b"/static/uPlot.iife.min.js" in body
+    for name in STATIC_FILES:
+        assert _get(f"{live.http}/static/{name}")[1] == (STATIC / name).read_bytes()
+    with pytest.raises(urllib.error.HTTPError):
+        _get(live.http + "/static/../session.py")
+    live.wait()
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
+                                                 ".ci/run installs it)")
+def test_a_real_browser_shows_what_api_state_says(bench, tmp_path, live_processes):
+    pytest.importorskip("aiohttp", reason="the dashboard needs the extra servoid[live] (aiohttp)")
+    log = bench["log"]
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--http", "127.0.0.1:0",
+                                   "--idle-timeout", "30", "--stall", "0"], tmp_path / "out")
+    import threading
+
+    n = len(log)
+    sender = threading.Thread(target=replay, args=(log, log.reference_velocity, live.udp), kwargs={"speed": 1.0})
+    sender.start()
+    try:
+        time.sleep(0.3)
+        during = _shown(_browse(live.http + "/", "--dump-dom"))
+    finally:
+        sender.join(WAIT)
+    # loaded while the replay streamed
+    assert 0 < int(during["samples"]) < n and during["method"] == "proposed"
+    # the stream has ended: what the page shows must be what /api/state says, value for value
+    deadline = time.monotonic() + WAIT
+    settled = ("samples", "parameters", "std", "output_error_rms", "excitation")
+    before = {}
+    while time.monotonic() < deadline:
+        # settled: every sample processed and the std recomputed after the last (about once a second)
+        state = json.loads(_get(live.http + "/api/state")[1])
+        if state["samples"] == n and {k: state[k] for k in settled} == before:
+            break
+        before = {k: state[k] for k in settled}
+        time.sleep(1.2)
+    shown = _shown(_browse(live.http + "/", "--dump-dom"))
+    assert {k: v for k, v in json.loads(_get(live.http + "/api/state")[1]).items() if k in settled} == before
+    for name in bench["config"].plant.parameters:
+        assert float(shown[f"parameters-{name}"]) == state["parameters"][name]
+        assert float(shown[f"true-{name}"]) == state["true"][name]
+        s = shown[f"std2-{name}"]
+        assert (s == "null" and state["std"][name] is None) or float(s) == state["std"][name]
+    for key in ("samples", "dropped", "duplicates", "reordered", "malformed", "late", "stalls", "output_error_rms",
+                "excitation"):
+        assert (shown[key] == "null" and state[key] is None) or float(shown[key]) == state[key], key
+    assert shown["method"] == state["method"]
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTIFACTS / "live-dashboard.png"
+    shot.unlink(missing_ok=True)
+    _browse(live.http + "/", f"--screenshot={shot}")
+    print(f"dashboard screenshot: {shot}")
+    assert shot.is_file() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    live.proc.send_signal(signal.SIGINT)
+    assert "signal SIGINT" in live.wait()
