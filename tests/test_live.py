@@ -10,13 +10,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import selectors
 import shutil
 import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -189,29 +189,31 @@ class Live:
                                      env=env)
         self.lines = []
         self.udp = self.http = None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        # a thread reads the output, so that no wait here can block on a pipe
+        self.reader = threading.Thread(target=lambda: self.lines.extend(iter(self.proc.stdout.readline, "")),
+                                       daemon=True)
+        self.reader.start()
         deadline = time.monotonic() + WAIT
         while time.monotonic() < deadline and self.proc.poll() is None:
-            if not sel.select(timeout=0.5):
-                continue
-            line = self.proc.stdout.readline()
-            self.lines.append(line)
+            lines = list(self.lines)
+            if any(line.startswith("listening on") for line in lines):
+                break
+            time.sleep(0.05)
+        for line in list(self.lines):
             if line.startswith("dashboard at http://"):
                 self.http = line.split()[-1].rstrip("/")
-            if line.startswith("listening on"):
-                if "udp://" in line:
-                    host, port = line.split("udp://")[1].strip().rsplit(":", 1)
-                    self.udp = (host, int(port))
-                break
-        sel.close()
+            if line.startswith("listening on udp://"):
+                host, port = line.split("udp://")[1].strip().rsplit(":", 1)
+                self.udp = (host, int(port))
         if not any(line.startswith("listening on") for line in self.lines):
             self.proc.kill()
-            raise AssertionError("servoid live did not start: " + "".join(self.lines) + self.proc.stdout.read())
+            self.reader.join(WAIT)
+            raise AssertionError("servoid live did not start: " + "".join(self.lines))
 
     def wait(self, timeout=WAIT) -> str:
-        out, _ = self.proc.communicate(timeout=timeout)
-        text = "".join(self.lines) + out
+        self.proc.wait(timeout=timeout)
+        self.reader.join(timeout)
+        text = "".join(self.lines)
         assert self.proc.returncode == 0, text
         return text
 
@@ -221,7 +223,7 @@ class Live:
     def kill(self):
         if self.proc.poll() is None:
             self.proc.kill()
-            self.proc.communicate()
+            self.proc.wait(WAIT)
 
 
 @pytest.fixture
@@ -397,7 +399,8 @@ def test_api_state_and_the_page(bench, tmp_path, live_processes):
         assert _get(f"{live.http}/static/{name}")[1] == (STATIC / name).read_bytes()
     with pytest.raises(urllib.error.HTTPError):
         _get(live.http + "/static/../session.py")
-    live.wait()
+    live.proc.send_signal(signal.SIGTERM)  # no data came: the idle time-out has not started
+    assert "signal SIGTERM" in live.wait()
 
 
 @pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
@@ -407,18 +410,27 @@ def test_a_real_browser_shows_what_api_state_says(bench, tmp_path, live_processe
     log = bench["log"]
     live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--http", "127.0.0.1:0",
                                    "--idle-timeout", "30", "--stall", "0"], tmp_path / "out")
-    import threading
-
     n = len(log)
-    sender = threading.Thread(target=replay, args=(log, log.reference_velocity, live.udp), kwargs={"speed": 1.0})
+    loaded = threading.Event()
+
+    def machine():
+        # the first half, then (once the browser has loaded the page mid-stream) the rest
+        replay(log, log.reference_velocity, live.udp, speed=2.0, stop_after=n // 2)
+        loaded.wait(WAIT)
+        replay(log, log.reference_velocity, live.udp, speed=2.0, start=n // 2)
+
+    sender = threading.Thread(target=machine)
     sender.start()
     try:
-        time.sleep(0.3)
+        deadline = time.monotonic() + WAIT
+        while json.loads(_get(live.http + "/api/state")[1])["samples"] == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
         during = _shown(_browse(live.http + "/", "--dump-dom"))
     finally:
+        loaded.set()
         sender.join(WAIT)
-    # loaded while the replay streamed
-    assert 0 < int(during["samples"]) < n and during["method"] == "proposed"
+    # loaded while the replay streamed: some samples shown, not all
+    assert 0 < int(during["samples"]) <= n // 2 and during["method"] == "proposed"
     # the stream has ended: what the page shows must be what /api/state says, value for value
     deadline = time.monotonic() + WAIT
     settled = ("samples", "parameters", "std", "output_error_rms", "excitation")

@@ -476,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="servoid-live", help="folder of result.json and checkpoint.npz (default servoid-live)")
     p.add_argument("--samples", type=int, default=0, metavar="N", help="end after N samples in all (default 0: no limit)")
     p.add_argument("--idle-timeout", type=float, default=0.0, metavar="S",
-                   help="end after S seconds without data (default 0: never)")
+                   help="end after S seconds without data, counted from the first datagram (default 0: never)")
     p.add_argument("--publish", default=None, metavar="udp://HOST:PORT",
                    help="send the estimates as JSON datagrams, PlotJuggler's UDP/JSON form")
     p.add_argument("--checkpoint-every", type=int, default=0, metavar="N",

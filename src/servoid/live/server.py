@@ -8,7 +8,8 @@
   waits in the socket's receive buffer, and beyond it is lost and counted as ``dropped``);
 * a tick every 50 ms measures the sample rate, the lag and the stalls, recomputes the std
   about once a second, publishes the estimates (``--publish``, PlotJuggler's UDP/JSON form)
-  and ends the run after ``idle_timeout`` s without data;
+  and ends the run after ``idle_timeout`` s without data (counted from the first datagram: a
+  server started before the machine waits for it);
 * the dashboard (``--http``, the optional extra ``servoid[live]``: aiohttp) serves the page
   and its vendored assets from the package and ``GET /api/state`` / ``GET /api/history``;
 * SIGINT or SIGTERM, ``--samples N``, the idle time-out or the end of standard input end the
@@ -116,7 +117,7 @@ class LiveServer:
     checkpoint_every : int
         Write the checkpoint every N samples too (0: only at the end).
     idle_timeout : float
-        End after this many seconds without data (0: never).
+        End after this many seconds without data once data have arrived (0: never).
     stall : float
         Warn when data stop for this many seconds (0: never).
     stdin : file, optional
@@ -243,7 +244,7 @@ class LiveServer:
                     s.warnings.append(f"link stalled: no data for {self.stall:g} s after sample {s.samples} "
                                       f"(t = {s.t:.6g} s)")
                     del s.warnings[:-10]
-                if self.idle_timeout and quiet >= self.idle_timeout:
+                if self.idle_timeout and last is not None and quiet >= self.idle_timeout:
                     self._end(f"no data for {self.idle_timeout:g} s")
                 if sock is not None and now - pub_t >= PUBLISH_EVERY and s.samples != pub_n and s.samples:
                     try:
