@@ -242,11 +242,21 @@ def _start(live_processes, args, out, **kw):
 
 def test_clean_replay_equals_identify_bitwise(bench, tmp_path, live_processes):
     n = len(bench["log"])
-    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--samples", str(n),
-                                   "--idle-timeout", "20"], tmp_path / "out")
-    assert main(["replay", bench["log_path"], "-c", bench["config_path"], "--to",
-                 f"udp://127.0.0.1:{live.udp[1]}", "--speed", "3"]) == 0
-    text = live.wait()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # a PlotJuggler stand-in for --publish
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(WAIT)
+    try:
+        live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--samples",
+                                       str(n), "--idle-timeout", "20", "--publish",
+                                       f"udp://127.0.0.1:{rx.getsockname()[1]}"], tmp_path / "out")
+        assert main(["replay", bench["log_path"], "-c", bench["config_path"], "--to",
+                     f"udp://127.0.0.1:{live.udp[1]}", "--speed", "3"]) == 0
+        published = json.loads(rx.recv(65536))
+        text = live.wait()
+    finally:
+        rx.close()
+    assert isinstance(published["timestamp"], float)
+    assert {"a", "b", "c", "beta", "samples", "dropped"} <= set(published["servoid"])
     res = live.result()
     assert "--samples reached" in text and res["ended"] == "--samples reached"
     np.testing.assert_array_equal([res["parameters"][k] for k in bench["config"].plant.parameters], bench["theta"])
@@ -315,19 +325,7 @@ def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
     assert res["malformed"] == 1 and res["samples"] == len(log)
 
 
-def test_publish_sends_plotjuggler_json(bench, tmp_path, live_processes):
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(WAIT)
-    try:
-        live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout",
-                                       "1", "--publish", f"udp://127.0.0.1:{rx.getsockname()[1]}"], tmp_path / "out")
-        replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=3.0)
-        msg = json.loads(rx.recv(65536))
-        live.wait()
-    finally:
-        rx.close()
-    assert isinstance(msg["timestamp"], float) and {"a", "b", "c", "beta", "samples", "dropped"} <= set(msg["servoid"])
+def test_publish_message_is_plotjuggler_json():
     state = {"t": 1.0, "parameters": {"a": 1.0}, "std": {"a": None}, "samples": 3, "lag_ms": 0.5}
     assert json.loads(publish_message(state)) == {"timestamp": 1.0, "servoid": {"a": 1.0, "samples": 3, "lag_ms": 0.5}}
 

@@ -7,7 +7,7 @@
   full before the next is read (no queue in between: what the process cannot keep up with
   waits in the socket's receive buffer, and beyond it is lost and counted as ``dropped``);
 * a tick every 50 ms measures the sample rate, the lag and the stalls, recomputes the std
-  about once a second, publishes the estimates (``--publish``, PlotJuggler's UDP/JSON form)
+  about once a second (on a worker thread, from a copy of the recent regression), publishes the estimates (``--publish``, PlotJuggler's UDP/JSON form)
   and ends the run after ``idle_timeout`` s without data (counted from the first datagram: a
   server started before the machine waits for it);
 * the dashboard (``--http``, the optional extra ``servoid[live]``: aiohttp) serves the page
@@ -39,7 +39,7 @@ import numpy as np
 from ..atomic import atomic_write_text
 from ..errors import ServoidError
 from ..extras import require
-from .session import LiveSession
+from .session import LiveSession, compute_std
 from .wire import WireError, decode, decode_csv_line
 
 __all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
@@ -218,6 +218,8 @@ class LiveServer:
 
     async def _tick(self) -> None:
         s = self.session
+        loop = asyncio.get_running_loop()
+        pending = None
         start = time.monotonic()
         mark_t, mark_n = start, s.samples
         std_t = pub_t = start
@@ -233,9 +235,16 @@ class LiveServer:
                 if now - mark_t >= 1.0:
                     self.rate = (s.samples - mark_n) / (now - mark_t)
                     mark_t, mark_n = now, s.samples
-                if now - std_t >= STD_EVERY:
-                    s.update_std()
+                if now - std_t >= STD_EVERY and pending is None:
+                    # the std on a worker thread (numpy releases the GIL): samples keep being processed
+                    inputs = s.std_inputs()
+                    if inputs is not None:
+                        pending = loop.run_in_executor(None, compute_std, *inputs)
                     std_t = now
+                if pending is not None and pending.done():
+                    if pending.exception() is None:
+                        s.apply_std(pending.result())
+                    pending = None
                 last = self._last_data
                 quiet = now - (last if last is not None else start)
                 if self.stall and last is not None and not self._stalled and quiet >= self.stall:
@@ -255,6 +264,8 @@ class LiveServer:
         finally:
             if sock is not None:
                 sock.close()
+            if pending is not None:
+                await asyncio.wait([pending])  # let the worker finish; the end recomputes the std anyway
 
     # -- the dashboard -----------------------------------------------------------------------
     async def _start_http(self):

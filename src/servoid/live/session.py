@@ -30,13 +30,13 @@ from ..result import Identification
 from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
-__all__ = ["LiveSession", "warm_up", "LINK_COUNTS", "RECENT_SECONDS", "HISTORY_POINTS"]
+__all__ = ["LiveSession", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS", "HISTORY_POINTS"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
 LINK_COUNTS = ("samples", "dropped", "duplicates", "reordered", "malformed", "late", "stalls")
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
 RECENT_SECONDS = 20.0
-RECENT_MAX = 200_000
+RECENT_MAX = 20_000
 #: Points of the dashboard's decimated history.
 HISTORY_POINTS = 2048
 
@@ -45,6 +45,17 @@ def _finite(v):
     """``v`` as a float, or None when it is not finite (JSON has no NaN)."""
     v = float(v)
     return v if math.isfinite(v) else None
+
+
+def compute_std(phi, y, tk, theta, rate, h, names):
+    """``(std, excitation)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting weights
+    (:func:`servoid.assessment.score_covariance`) and the lambda-PE of the last 5 s (:func:`servoid.diagnostics.excitation`)."""
+    w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else None
+    sc = score_covariance(phi, y, theta, w)
+    std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
+    last = tk >= tk[-1] - 5.0
+    ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names)
+    return np.where(np.isfinite(std), std, np.inf), ex.worst
 
 
 def warm_up(config: Config, method: str, sample_time: float) -> None:
@@ -201,23 +212,33 @@ class LiveSession:
         return self.recent_phi[order], self.recent_target[order], self.recent_t[order]
 
     def update_std(self) -> None:
-        """Recompute the std and the excitation over the recent updates (a few ms; call it about once a second)."""
+        """Recompute the std and the excitation over the recent updates (tens of ms; about once a second)."""
+        inputs = self.std_inputs()
+        if inputs is not None:
+            self.apply_std(compute_std(*inputs))
+
+    def std_inputs(self):
+        """A copy of what :func:`compute_std` needs (None when nothing new or too few updates).
+
+        Taking the copy is quick; the computation can then run on another thread
+        (:class:`~servoid.live.server.LiveServer` does) while samples keep arriving.
+        """
         if self.std_at == self.samples:
-            return
+            return None
         self.std_at = self.samples
         p = self.guard.theta.size
         if self.recent_n <= 20 * (p + 1):
-            return
+            return None
         phi, y, tk = self._recent()
         est = self.guard.online.estimator
         rate = est.info.rate if est.info is not None else 0.0
-        w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else None
-        sc = score_covariance(phi, y, self.guard.theta, w)
-        std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
-        self.std[:] = np.where(np.isfinite(std), std, np.inf)
-        last = tk >= tk[-1] - 5.0
-        ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), self.h, self.names)
-        self.excitation = ex.worst
+        return phi, y, tk, self.guard.theta.copy(), rate, self.h, self.names
+
+    def apply_std(self, values) -> None:
+        """Take the result of :func:`compute_std`."""
+        std, ex = values
+        self.std[:] = std
+        self.excitation = ex
 
     def counts(self) -> dict:
         """The counts of :data:`LINK_COUNTS`."""
