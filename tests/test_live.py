@@ -88,8 +88,17 @@ def test_malformed_datagrams_raise_a_wire_error(data):
         decode(data)
 
 
+@pytest.mark.parametrize("row", [{"seq": 2 ** 70}, {"seq": True}, {"seq": 1.5}, {"t": 10 ** 400}, {"t": True},
+                                 {"input": "1"}, {"reference": [1]}])
+def test_no_field_value_escapes_as_another_error(row):
+    sample = {"seq": 1, "t": 0.0, "position": 0.0, "input": 0.0, "reference": 0.0}
+    sample.update(row)
+    with pytest.raises(WireError):
+        decode(json.dumps(sample).encode())
+
+
 def test_malformed_csv_lines_raise_a_wire_error():
-    for line in ("1,2,3", "x,0,0,0,0", "1,0,0,inf,0,0", "-4,0,0,0,0"):
+    for line in ("1,2,3", "x,0,0,0,0", "1,0,0,inf,0,0", "-4,0,0,0,0", f"{2 ** 64},0,0,0,0"):
         with pytest.raises(WireError):
             decode_csv_line(line)
     assert decode_csv_line("  \n") is None

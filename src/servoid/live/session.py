@@ -328,9 +328,10 @@ class LiveSession:
 
     def load(self, path) -> int:
         """Resume from a checkpoint of the same configuration and method; returns the next sequence number."""
-        limit = self.limit
+        limit, window = self.limit, self.link.window
         nxt = load_checkpoint(path, self, config=self.config, method=self.method)
-        self.limit = limit
+        # the run's own options, not the checkpoint's
+        self.limit, self.link.window = limit, window
         self.link.next = nxt if self.samples else -1
         self.link.top = self.link.next - 1
         self.link.pending.clear()

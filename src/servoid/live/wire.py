@@ -93,8 +93,8 @@ def _from_objects(rows) -> np.ndarray:
         if not isinstance(row, dict):
             raise WireError(f"sample {i} is {type(row).__name__}, not an object")
         seq = row.get("seq")
-        if isinstance(seq, bool) or not isinstance(seq, int) or seq < 0:
-            raise WireError(f"field 'seq' = {seq!r}: give a whole number >= 0")
+        if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2 ** 64:
+            raise WireError(f"field 'seq' = {seq!r}: give a whole number from 0 to 2^64 - 1")
         rec["seq"][i] = seq
         for name in FIELDS[1:]:
             v = row.get(name, 0.0 if name == "reference_velocity" else None)
@@ -102,7 +102,10 @@ def _from_objects(rows) -> np.ndarray:
                 v = math.nan
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise WireError(f"field {name!r} = {v!r} in sample seq {seq}: give a number")
-            rec[name][i] = v
+            try:
+                rec[name][i] = v
+            except OverflowError:
+                raise WireError(f"field {name!r} = {v!r} in sample seq {seq}: beyond a float64") from None
     return rec
 
 
@@ -135,8 +138,8 @@ def decode_csv_line(line: str) -> np.ndarray | None:
     rec = np.empty(1, dtype=RECORD)
     try:
         seq = int(parts[0])
-        if seq < 0:
-            raise ValueError("negative sequence number")
+        if not 0 <= seq < 2 ** 64:
+            raise ValueError("the sequence number must be from 0 to 2^64 - 1")
         rec["seq"] = seq
         for name, text in zip(FIELDS[1:], parts[1:]):
             rec[name] = float(text)
