@@ -37,6 +37,9 @@ ROOT = Path(__file__).parents[1]
 ARTIFACTS = Path(os.environ.get("SERVOID_TEST_ARTIFACTS", ROOT / "test-artifacts"))
 #: Seconds any one wait of these tests may take before it fails (never hangs).
 WAIT = 60.0 if JIT_DISABLED else 30.0
+#: Replay speed of the tests that count exactly: slow enough for the pure-Python kernels to keep up,
+#: so that the loopback itself loses nothing even with a small receive buffer.
+SPEED = 1.0 if JIT_DISABLED else 3.0
 
 
 @pytest.fixture(scope="module")
@@ -259,7 +262,7 @@ def test_clean_replay_equals_identify_bitwise(bench, tmp_path, live_processes):
                                        str(n), "--idle-timeout", "20", "--publish",
                                        f"udp://127.0.0.1:{rx.getsockname()[1]}"], tmp_path / "out")
         assert main(["replay", bench["log_path"], "-c", bench["config_path"], "--to",
-                     f"udp://127.0.0.1:{live.udp[1]}", "--speed", "3"]) == 0
+                     f"udp://127.0.0.1:{live.udp[1]}", "--speed", str(SPEED)]) == 0
         published = json.loads(rx.recv(65536))
         text = live.wait()
     finally:
@@ -278,13 +281,13 @@ def test_clean_replay_equals_identify_bitwise(bench, tmp_path, live_processes):
 
 
 def test_lossy_replay_counts_every_fault_and_survives(bench, tmp_path, live_processes):
-    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "1.5",
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "3",
                                    "--stall", "0.5"], tmp_path / "out")
-    counts = replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=3.0, drop=0.02, duplicate=0.01,
+    counts = replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=SPEED, drop=0.02, duplicate=0.01,
                     reorder=0.01, garbage=0.01, seed=4)
     live.wait()
     res = live.result()
-    plan = plan_replay(len(bench["log"]), batch=3, drop=0.02, duplicate=0.01, reorder=0.01, garbage=0.01,
+    plan = plan_replay(len(bench["log"]), batch=int(SPEED), drop=0.02, duplicate=0.01, reorder=0.01, garbage=0.01,
                        rng=np.random.default_rng(4))
     _, gaps = _reference_link(plan.order.tolist(), 64)
     assert res["dropped"] == len(gaps) > 0 and res["duplicates"] == counts["duplicated"] > 0
@@ -301,7 +304,7 @@ def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_
     args = ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "20",
             "--checkpoint-every", "500"]
     first = _start(live_processes, args, out)
-    replay(log, log.reference_velocity, first.udp, speed=1e9, batch=10, stop_after=n // 2)
+    replay(log, log.reference_velocity, first.udp, speed=1e9, batch=50, stop_after=n // 2)
     deadline = time.monotonic() + WAIT
     while not (out / "checkpoint.npz").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -311,7 +314,7 @@ def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_
     k = part["settings"]["next_sequence"]
     assert 0 < part["samples"] == k <= n // 2 and part["ended"] == "signal SIGTERM"
     second = _start(live_processes, args + ["--resume", "--samples", str(n)], out)
-    replay(log, log.reference_velocity, second.udp, speed=3.0, start=k)
+    replay(log, log.reference_velocity, second.udp, speed=SPEED, start=k)
     text = second.wait()
     assert f"resumed from {out / 'checkpoint.npz'} at sample {k}" in text
     res = second.result()
