@@ -37,6 +37,8 @@ LINK_COUNTS = ("samples", "dropped", "duplicates", "reordered", "malformed", "la
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
 RECENT_SECONDS = 20.0
 RECENT_MAX = 20_000
+#: The std's batch length is chosen afresh every this many computations (about a minute), reused in between.
+BATCH_EVERY = 60
 #: Points of the dashboard's decimated history.
 HISTORY_POINTS = 2048
 
@@ -47,25 +49,37 @@ def _finite(v):
     return v if math.isfinite(v) else None
 
 
-def compute_std(phi, y, tk, theta, rate, h, names):
-    """``(std, excitation)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting weights
-    (:func:`servoid.assessment.score_covariance`) and the lambda-PE of the last 5 s (:func:`servoid.diagnostics.excitation`)."""
+def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
+    """``(std, excitation, batch)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting
+    weights (:func:`servoid.assessment.score_covariance`), the lambda-PE of the last 5 s
+    (:func:`servoid.diagnostics.excitation`) and the batch length used.
+
+    ``batch=None`` chooses the batch length from the score's correlation time (the costly part,
+    about six times the rest); a given ``batch`` reuses one chosen before.
+    """
     w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else None
-    sc = score_covariance(phi, y, theta, w)
+    sc = score_covariance(phi, y, theta, w, batch=batch)
     std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
     last = tk >= tk[-1] - 5.0
     ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names)
-    return np.where(np.isfinite(std), std, np.inf), ex.worst
+    return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"])
 
 
 def warm_up(config: Config, method: str, sample_time: float) -> None:
-    """Run a throw-away copy of the identifier past its warm-up, so that the compiled kernels are ready
-    before the first real sample arrives (compiling them then would stall the link for seconds)."""
+    """Run a throw-away copy of the identifier past its warm-up, and the std once, so that the compiled
+    kernels and the statistics are ready before the first real sample arrives (loading them then would
+    stall the link for up to seconds)."""
     guard = guarded_identifier(config, sample_time, method)
     n = int(guard.online.differentiator.memory) + 50
     for k in range(n):
         s = math.sin(0.01 * k)
         guard.update(s, s, s, 0.0)
+    # the std's first computation imports its statistics (a tenth of a second): do it now too
+    rng = np.random.default_rng(0)
+    p = guard.theta.size
+    phi = rng.standard_normal((500, p))
+    compute_std(phi, phi.sum(axis=1), np.arange(500) * sample_time, np.ones(p), 0.0, sample_time,
+                tuple(config.plant.parameters))
 
 
 class LiveSession:
@@ -114,6 +128,8 @@ class LiveSession:
         self.err_count = 0
         self.std = np.full(p, np.nan)
         self.std_at = -1
+        self.std_batch = 0
+        self.std_count = 0
         self.excitation = math.nan
         self.samples = 0
         self.first_seq = -1
@@ -211,19 +227,21 @@ class LiveSession:
         order = np.arange(at - n, at) % size
         return self.recent_phi[order], self.recent_target[order], self.recent_t[order]
 
-    def update_std(self) -> None:
-        """Recompute the std and the excitation over the recent updates (tens of ms; about once a second)."""
-        inputs = self.std_inputs()
+    def update_std(self, *, fresh: bool = False) -> None:
+        """Recompute the std and the excitation over the recent updates (``fresh``: the batch length too)."""
+        inputs = self.std_inputs(fresh=fresh)
         if inputs is not None:
             self.apply_std(compute_std(*inputs))
 
-    def std_inputs(self):
+    def std_inputs(self, *, fresh: bool = False):
         """A copy of what :func:`compute_std` needs (None when nothing new or too few updates).
 
         Taking the copy is quick; the computation can then run on another thread
-        (:class:`~servoid.live.server.LiveServer` does) while samples keep arriving.
+        (:class:`~servoid.live.server.LiveServer` does) while samples keep arriving.  The batch
+        length is chosen afresh every :data:`BATCH_EVERY` computations (and when ``fresh``),
+        reused in between.
         """
-        if self.std_at == self.samples:
+        if self.std_at == self.samples and not fresh:
             return None
         self.std_at = self.samples
         p = self.guard.theta.size
@@ -232,13 +250,16 @@ class LiveSession:
         phi, y, tk = self._recent()
         est = self.guard.online.estimator
         rate = est.info.rate if est.info is not None else 0.0
-        return phi, y, tk, self.guard.theta.copy(), rate, self.h, self.names
+        self.std_count += 1
+        batch = None if fresh or not self.std_batch or self.std_count % BATCH_EVERY == 0 else self.std_batch
+        return phi, y, tk, self.guard.theta.copy(), rate, self.h, self.names, batch
 
     def apply_std(self, values) -> None:
         """Take the result of :func:`compute_std`."""
-        std, ex = values
+        std, ex, batch = values
         self.std[:] = std
         self.excitation = ex
+        self.std_batch = batch
 
     def counts(self) -> dict:
         """The counts of :data:`LINK_COUNTS`."""
@@ -292,7 +313,7 @@ class LiveSession:
     # -- the end --------------------------------------------------------------------------
     def identification(self) -> Identification:
         """The run so far as an :class:`~servoid.result.Identification` (final estimates, std, warnings)."""
-        self.update_std()
+        self.update_std(fresh=True)
         est = self.guard.online.estimator
         cfg = self.config
         theta = self.guard.theta.copy()
