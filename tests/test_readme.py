@@ -40,11 +40,12 @@ SHORTEN = {
     "tune": {"--budget": "2", "--twins": "1"},
     "bench": {"--trials": "2"},
     "zoo": {"--plants": "2", "--duration": "2,2"},
+    "load-change": {"--plants": "0", "--methods": "rls"},
 }
 #: commands (or a command with one of these options) that take more than a few seconds even when short
 SLOW = {"reproduce": (), "bench": (), "tune": (), "sweep": ("--dask",), "zoo": ("--dask",)}
 #: without the JIT the pure-Python kernels make these slow as well
-SLOW_WITHOUT_JIT = {"validate": (), "demo": (), "sweep": (), "python": (), "zoo": ()}
+SLOW_WITHOUT_JIT = {"validate": (), "demo": (), "sweep": (), "python": (), "zoo": (), "load-change": ()}
 
 
 def readme_commands(text: str) -> list[list[str]]:

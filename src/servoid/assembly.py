@@ -69,9 +69,23 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     entry = REGISTRY.get(method)
     if entry is None or not entry.online:
         raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
-    return entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
-                   controller=config.controller, initial_state=config.identifier.initial_state,
-                   delay_samples=delay_samples(config, sample_time))
+    est = entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
+                          controller=config.controller, initial_state=config.identifier.initial_state,
+                          delay_samples=delay_samples(config, sample_time))
+    if config.identifier.change.enabled:
+        if est.info is None:
+            raise ConfigError("identifier.change.enabled", True,
+                              f"method {method!r} has no information matrix to forget along; use change detection with "
+                              "proposed, matched, rmc, rls, proposed-filtered or proposed-corrected, or set enabled = false")
+        change = config.identifier.change
+        if change.settle is None:
+            # the roll-back waits out the regression's memory: the filter's, plus the derivative source's
+            settle = est.memory
+            if getattr(est, "needs_derivatives", True) and est.reads_derivatives:
+                settle += config.identifier.differentiator.build(sample_time).memory * sample_time
+            change = dataclasses.replace(change, settle=settle)
+        est.watch_changes(change, sample_time)
+    return est
 
 
 def delay_samples(config: Config, sample_time: float) -> int:

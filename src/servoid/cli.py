@@ -10,6 +10,7 @@
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
     servoid zoo [--plants N] [--seed S] [--methods M,M] [--cores K | --dask ADDRESS] [--out DIR]
+    servoid load-change [--plants N] [--seed S] [--methods M,M] [--factor F] [--cores K] [--out DIR]
     servoid examples
 
 CONFIG may be a path or the name of a shipped example (servoid examples).
@@ -279,6 +280,31 @@ def _cmd_zoo(args) -> int:
     return 0
 
 
+def _cmd_load_change(args) -> int:
+    from .experiments.load_change import DEFAULT_METHODS, LOAD_CHANGE_FILES, run_load_change, write_load_change
+
+    methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
+    if args.plants < 0:
+        raise ServoidError(f"--plants {args.plants}: give 0 or more zoo plants (the servo benchmark always runs)")
+    if args.out:
+        for f in LOAD_CHANGE_FILES:
+            _check_new(str(Path(args.out) / f), args.force)
+    bar = Progress(args.plants + 1, "load-change", unit="plants", stream=_stderr(args))
+    try:
+        res = run_load_change(plants=args.plants, seed=args.seed, methods=methods, factor=args.factor,
+                              cores=args.cores, progress=bar.advance)
+    finally:
+        bar.close()
+    table = res.summary()
+    print(table.to_text())
+    print(table.note)
+    print(f"the servo benchmark and {args.plants} zoo plants, {len(methods)} methods, in {res.seconds:.1f} s")
+    if args.out:
+        write_load_change(res, args.out)
+        print(f"wrote {args.out}/" + ", ".join(LOAD_CHANGE_FILES))
+    return 0
+
+
 def _cmd_examples(args) -> int:
     for name in examples():
         print(f"{name:<24}{example_path(name)}")
@@ -396,6 +422,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_zoo)
+
+    p = sub.add_parser("load-change", help="inertia multiplied mid-run: how fast each method re-converges, "
+                                           "with and without [identifier.change] (docs/load-change.md)")
+    p.add_argument("--plants", type=int, default=14, help="zoo plants besides the servo benchmark (default 14)")
+    p.add_argument("--seed", type=int, default=7, help="seed of the zoo draw (default 7, the report's test seed; 5 tuned it)")
+    p.add_argument("--methods", default=None, help="comma-separated on-line methods (default: proposed,rls)")
+    p.add_argument("--factor", type=float, default=2.0, help="multiplier of the inertia at mid-run (default 2)")
+    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--out", default=None, help="folder for load-change.md/csv/json")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.set_defaults(func=_cmd_load_change)
 
     p = sub.add_parser("examples", help="list the shipped example configurations")
     p.set_defaults(func=_cmd_examples)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from .control.pd import PDConfig
 from .control.reference import Reference
 from .derivatives.config import DifferentiatorConfig
+from .estimators.change import ChangeConfig
 from .errors import ConfigError
 from .faults import FaultConfig
 from .models.physical import PhysicalMap
@@ -42,6 +43,8 @@ class IdentifierConfig:
     uncertainty: str = "auto"
     #: Simulated twins of the record for ``uncertainty = "twins"``.
     twins: int = 3
+    #: ``[identifier.change]``: abrupt-change detection with directional forgetting (off by default).
+    change: ChangeConfig = field(default_factory=ChangeConfig)
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,10 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "user_gains": gains,
     }
     warnings = [hist.diverged] if hist.diverged else []
+    if est.change is not None:
+        settings["change"] = est.change.summary(float(log.t[0]))
+        if est.change.count:
+            warnings.append(est.change.message(float(log.t[0])))
     ex = excitation(hist.extras["phi"], hist.active, log.sample_time, config.plant.parameters)
     settings["excitation_lambda_min"] = ex.worst
     if not ex.passed:
@@ -186,6 +190,10 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged] if est.diverged else []
+    if est.change is not None:
+        settings["change"] = est.change.summary(float(log.t[0]))
+        if est.change.count:
+            warnings.append(est.change.message(float(log.t[0])))
     if active.any():
         ex = excitation(phi, active, log.sample_time, config.plant.parameters)
         settings["excitation_lambda_min"] = ex.worst

@@ -5,6 +5,12 @@ and keeps O(1) state; :meth:`OnlineEstimator.run` processes a whole record and i
 exactly ``reset()`` followed by a loop of ``update``.  Subclasses write only their maths:
 ``_reset`` and ``_step``.
 
+An estimator with an information form may watch for abrupt changes of the plant
+(:meth:`OnlineEstimator.watch_changes`, :mod:`servoid.estimators.change`): ``update`` then
+feeds each sample's a-priori residual ``y - phi . theta(k-1)`` to the detector and, on a
+declared change, rolls the estimates back to just before it and forgets the information
+along them (the direction of a load change).
+
 A sample is ``(position, velocity, acceleration, input, reference, reference_velocity)``.
 ``velocity`` and ``acceleration`` come from a derivative source (an algebraic
 differentiator, or exact values in a simulation); NaN means "not available yet", in
@@ -18,6 +24,8 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .change import ChangeDetector
 
 __all__ = ["OnlineEstimator", "EstimatorHistory"]
 
@@ -84,6 +92,12 @@ class OnlineEstimator(ABC):
 
     #: Non-empty when the estimator stopped because it diverged (the reason).
     diverged: str = ""
+    #: The change detector (:class:`servoid.estimators.change.ChangeDetector`), or None.
+    change = None
+    #: Seconds of past data one update's regression mixes, besides the derivative source (a filter's settling).
+    memory: float = 0.0
+    #: Whether the update reads the velocity and acceleration it is given (a filtered regression may not).
+    reads_derivatives: bool = True
     #: Scalar attributes recorded per sample by ``run(..., diagnostics=True)`` (into ``extras``).
     diagnostic_fields: tuple = ()
 
@@ -94,11 +108,30 @@ class OnlineEstimator(ABC):
         self.target = math.nan
         self.phi[:] = 0.0
         self.diverged = ""
+        if self.change is not None:
+            self.change.reset()
         self._reset()
+
+    def watch_changes(self, config, sample_time: float) -> None:
+        """Watch for abrupt plant changes (``config``: :class:`~servoid.estimators.change.ChangeConfig`).
+
+        Only for estimators with an information form (``info``); a disabled config removes the detector.
+        """
+        if not config.enabled:
+            self.change = None
+            return
+        if self.info is None:
+            raise ValueError(f"{self.method}: change detection needs an information-form estimator "
+                             "(proposed, matched, rmc, rls, proposed-filtered, proposed-corrected)")
+        self.change = ChangeDetector(config, sample_time, self.p)
+        self._theta_prev = self.theta.copy()
 
     @abstractmethod
     def _reset(self) -> None:
         """Reset the method's own state."""
+
+    def _after_rollback(self, position: float, velocity: float) -> None:
+        """Called after a change's roll-back rewrote ``theta`` and ``info`` (a model-based method re-synchronises)."""
 
     @abstractmethod
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
@@ -106,9 +139,18 @@ class OnlineEstimator(ABC):
 
     def update(self, position, velocity, acceleration, input, reference, reference_velocity) -> np.ndarray:
         """Consume one sample and return the current estimates (a live view)."""
+        change = self.change
+        if change is not None:
+            self._theta_prev[:] = self.theta
         if not self._step(position, velocity, acceleration, input, reference, reference_velocity):
             self.error = math.nan
             self.target = math.nan
+        if change is not None:
+            # a-priori residual eps = y - phi . theta(k-1) (NaN when the estimator did not update)
+            eps = self.target - float(self.update_regressor @ self._theta_prev)
+            if change.after_update(eps, self.theta, self.info.X, self.info.F):
+                self.info.invalidate()
+                self._after_rollback(position, velocity)
         return self.theta
 
     # -- diagnostics --------------------------------------------------------------

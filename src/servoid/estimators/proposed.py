@@ -179,6 +179,11 @@ class ProposedIdentifier(OnlineEstimator):
         if self.initial_state is not None:
             self.state[ST_W1], self.state[ST_W2] = map(float, self.initial_state)
 
+    def _after_rollback(self, position: float, velocity: float) -> None:
+        """After a change: the estimation system restarts at the plant's measured position and velocity."""
+        if math.isfinite(position) and math.isfinite(velocity):
+            self.state[ST_W1], self.state[ST_W2] = position, velocity
+
     # the estimation system's state and signals, for inspection and diagnostics
     w1 = property(lambda self: float(self.state[ST_W1]))
     w2 = property(lambda self: float(self.state[ST_W2]))

@@ -69,6 +69,11 @@ class RLS(OnlineEstimator):
                                     config.T, self.h, method=self.method)
         if config.filter == "svf":
             self.label = "RLS (state-variable filter, interpretation)"
+            # 1 % settling time of r2 / (s^2 + r1 s + r2): ln(100) over the slowest pole's decay rate
+            disc = config.r1 * config.r1 - 4.0 * config.r2
+            rate = config.r1 / 2.0 if disc < 0 else (config.r1 - math.sqrt(disc)) / 2.0
+            self.memory = math.log(100.0) / rate
+            self.reads_derivatives = self.stage.needs_velocity
         super().__init__(theta0)
 
     def _reset(self) -> None:

@@ -24,6 +24,7 @@ from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..estimators.change import ChangeConfig
 from ..estimators.registry import METHODS as _REGISTRY
 from ..estimators.registry import descriptions, method_names
 from ..faults import FaultConfig
@@ -54,7 +55,8 @@ _SECTIONS = {
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     # and one gains table per registered method (added in _section: the registry is read when used)
-    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins"},
+    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins",
+                   "change"},
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -181,12 +183,20 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if bad:
         raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], f"allowed keys: {sorted(allowed)}")
     diff = _build(DifferentiatorConfig, "identifier.differentiator", d)
+    ch = i.pop("change", {})
+    if not isinstance(ch, dict):
+        raise ConfigError("identifier.change", ch, "must be a table, e.g. [identifier.change] enabled = true")
+    allowed = {f.name for f in fields(ChangeConfig)}
+    bad = sorted(set(ch) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.change.{bad[0]}", ch[bad[0]], f"allowed keys: {sorted(allowed)}")
+    change = _build(ChangeConfig, "identifier.change", ch)
     gains = {}
     for name, sec in i.items():
         if not isinstance(sec, dict):
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
-    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins)
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change)
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)

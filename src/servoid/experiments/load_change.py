@@ -1,0 +1,202 @@
+"""A load that changes: the inertia of zoo plants multiplied mid-run, every method with and without the detector.
+
+Each plant of :func:`servoid.experiments.zoo.draw_plants` (and the servo benchmark, plant ``benchmark``) is
+simulated twice from the same noise seed: constant, and with its inertia multiplied by ``factor`` at mid-run
+(``theta -> theta / factor``, ``[simulation] change_time/change_theta``).  Each method identifies both
+records with ``[identifier.change] enabled`` false and true (:mod:`servoid.estimators.change`).
+
+Per (plant, method, detector):
+
+* ``constant_percent``: worst final error on the constant plant, and ``false_alarms``: changes declared on it;
+* ``settle``: seconds from the change until every estimate stays within ``band`` (2 %) of the new values
+  (``inf`` if it never does before the record ends), ``delay``: seconds from the change to the first
+  detection at or after it (NaN: not detected);
+* the summary counts the plants whose estimates re-converge within ``target`` (2 s), among the plants the
+  method identifies within ``band`` on the constant record without the detector (the others cannot
+  re-converge to a band they never reach).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import io
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..api import example_path, identify, load_config, simulate
+from ..atomic import atomic_write_text
+from ..errors import ServoidError
+from ..estimators.change import ChangeConfig
+from ..estimators.registry import METHODS
+from ..io.config import parse_config
+from ..tables import Table
+from .zoo import draw_plants
+
+__all__ = ["LoadChangeRow", "LoadChangeResult", "run_load_change", "write_load_change", "LOAD_CHANGE_FILES",
+           "settle_time"]
+
+#: Methods measured by default: the default method and the fastest re-converging baseline.
+DEFAULT_METHODS = ("proposed", "rls")
+#: Files written by :func:`write_load_change`.
+LOAD_CHANGE_FILES = ("load-change.md", "load-change.csv", "load-change.json")
+
+
+def settle_time(t: np.ndarray, theta: np.ndarray, truth: np.ndarray, t_change: float, band: float) -> float:
+    """Seconds from ``t_change`` until ``max |theta / truth - 1| <= band`` for good (``inf`` if never)."""
+    err = np.max(np.abs(theta / truth - 1.0), axis=1)
+    after = t >= t_change
+    bad = np.nonzero(after & ~(err <= band))[0]
+    if len(bad) == 0:
+        return 0.0
+    if bad[-1] == len(t) - 1:
+        return math.inf
+    return float(t[bad[-1] + 1] - t_change)
+
+
+@dataclass(frozen=True)
+class LoadChangeRow:
+    plant: str
+    method: str
+    detector: bool
+    constant_percent: float
+    false_alarms: int
+    settle: float
+    delay: float
+    final_percent: float
+    raised: str = ""
+
+
+def _cases(plants: int, seed: int):
+    out = [("benchmark", load_config(example_path("servo-benchmark")).raw)]
+    out += [(p.name, p.raw) for p in draw_plants(plants, seed)] if plants else []
+    return out
+
+
+def _plant_rows(args) -> list[LoadChangeRow]:
+    name, raw, methods, factor, band = args
+    base = parse_config(copy.deepcopy(raw))
+    theta = np.array(base.plant.theta)
+    dur = base.simulation.duration
+    tc = round(dur / 2.0, 3)
+    changed = dataclasses.replace(base, simulation=dataclasses.replace(
+        base.simulation, change_time=tc, change_theta=tuple(theta / factor)))
+    logs = {"constant": simulate(base), "changed": simulate(changed)}
+    t = logs["changed"].t
+    truth = np.where(t[:, None] < tc, theta, theta / factor)
+    rows = []
+    for method in methods:
+        for on in (False, True):
+            ident = dataclasses.replace(base.identifier, method=method, uncertainty="none",
+                                        change=ChangeConfig(enabled=on))
+            try:
+                const = identify(logs["constant"], dataclasses.replace(base, identifier=ident))
+                res = identify(logs["changed"], dataclasses.replace(changed, identifier=ident))
+            except Exception as exc:  # noqa: BLE001 - a raise on a plant is a result to report
+                rows.append(LoadChangeRow(name, method, on, math.nan, 0, math.inf, math.nan, math.nan,
+                                          f"{type(exc).__name__}: {exc}"))
+                continue
+            c_err = 100 * float(np.max(np.abs(const.theta / theta - 1)))
+            est = res.history.theta
+            after = [x for x in res.settings.get("change", {}).get("times", []) if x >= tc]
+            rows.append(LoadChangeRow(
+                name, method, on, c_err,
+                sum(1 for w in const.warnings if w.startswith("the plant changed")),
+                settle_time(t, est, truth, tc, band), after[0] - tc if after else math.nan,
+                100 * float(np.max(np.abs(est[-1] / (theta / factor) - 1)))))
+    return rows
+
+
+@dataclass
+class LoadChangeResult:
+    seed: int
+    factor: float
+    band: float
+    target: float
+    rows: list
+    seconds: float
+
+    def summary(self) -> Table:
+        rows = []
+        methods = list(dict.fromkeys(r.method for r in self.rows))
+        for m in methods:
+            base = {r.plant: r for r in self.rows if r.method == m and not r.detector}
+            ok = {p for p, r in base.items() if r.constant_percent <= 100 * self.band}
+            for on in (False, True):
+                rs = [r for r in self.rows if r.method == m and r.detector == on]
+                good = [r for r in rs if r.plant in ok]
+                fast = [r for r in good if r.settle <= self.target]
+                st = [r.settle for r in good]
+                delays = [r.delay for r in rs if math.isfinite(r.delay)]
+                lost = sum(1 for r in rs if r.plant in ok and r.constant_percent > 100 * self.band)
+                rows.append([m, "on" if on else "off", f"{len(fast)}/{len(good)}",
+                             float(np.median(st)) if st else math.nan,
+                             float(np.median(delays)) if delays else math.nan,
+                             sum(1 for r in rs if r.false_alarms), lost, sum(1 for r in rs if r.raised)])
+        return Table("load-change", f"Inertia x{self.factor:g} at mid-run: re-convergence within "
+                     f"{100 * self.band:g} % (seed {self.seed})",
+                     ["method", "detector", f"back within {self.target:g} s", "median settle (s)",
+                      "median detection delay (s)", "constant plants with a false alarm",
+                      "constant-plant successes lost", "raised"], rows,
+                     note=f"Counted over the plants the method identifies within {100 * self.band:g} % on the "
+                          "constant record without the detector; settle = inf when the estimates are still "
+                          "outside the band at the end of the record.")
+
+    def to_records(self) -> list[dict]:
+        return [dataclasses.asdict(r) for r in self.rows]
+
+
+def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: float = 2.0, band: float = 0.02,
+                    target: float = 2.0, cores: int | None = None, progress=None) -> LoadChangeResult:
+    """The servo benchmark and ``plants`` zoo plants of ``seed``, inertia times ``factor`` at mid-run."""
+    methods = tuple(methods or DEFAULT_METHODS)
+    bad = [m for m in methods if m not in METHODS or not METHODS[m].online]
+    if bad:
+        raise ServoidError(f"load-change method {bad[0]!r}: use on-line methods of {list(METHODS)}")
+    if not (math.isfinite(factor) and factor > 0 and factor != 1):
+        raise ServoidError(f"--factor {factor}: give the inertia's multiplier, a positive number other than 1")
+    jobs = [(name, raw, methods, factor, band) for name, raw in _cases(plants, seed)]
+    t0 = time.perf_counter()
+    rows = []
+    cores = cores or os.cpu_count() or 1
+    if cores > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=min(cores, len(jobs))) as pool:
+            for part in pool.map(_plant_rows, jobs):
+                rows.extend(part)
+                if progress:
+                    progress()
+    else:
+        for j in jobs:
+            rows.extend(_plant_rows(j))
+            if progress:
+                progress()
+    return LoadChangeResult(seed, factor, band, target, rows, time.perf_counter() - t0)
+
+
+def write_load_change(result: LoadChangeResult, out) -> list:
+    """The summary (Markdown), every row (CSV, JSON) into ``out``, each file atomically."""
+    import json
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = result.summary()
+    atomic_write_text(out / "load-change.md", table.to_markdown() + "\n")
+    recs = result.to_records()
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([f.name for f in dataclasses.fields(LoadChangeRow)])
+    for r in recs:
+        w.writerow(list(r.values()))
+    atomic_write_text(out / "load-change.csv", buf.getvalue())
+    atomic_write_text(out / "load-change.json", json.dumps({"seed": result.seed, "factor": result.factor,
+                                                            "band": result.band, "target": result.target,
+                                                            "seconds": result.seconds, "rows": recs},
+                                                           indent=1, default=float))
+    return [out / f for f in LOAD_CHANGE_FILES]

@@ -1,0 +1,187 @@
+"""Abrupt-change detection and directional forgetting along the load (``servoid.estimators.change``)."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import config_from
+
+import servoid
+from servoid.checkpoint import load_checkpoint, save_checkpoint
+from servoid.errors import ConfigError
+from servoid.estimators.change import ChangeConfig, ChangeDetector, forget_along
+from servoid.identification import OnlineIdentifier
+
+TRUE = np.array([0.35, 87.0, 13.2, 0.5])
+
+
+def _random_spd(rng, p):
+    A = rng.standard_normal((p, p)) * np.logspace(-3, 3, p)
+    return A @ A.T + 1e-6 * np.eye(p)
+
+
+@pytest.mark.parametrize("keep", [1e-12, 1e-4, 0.3, 1.0])
+def test_forget_along_is_spd_keeps_theta_and_scales_only_its_direction(rng, keep):
+    for p in (2, 4, 6):
+        X = _random_spd(rng, p)
+        theta = rng.standard_normal(p) * np.logspace(-2, 2, p)
+        X1, F1 = X.copy(), np.zeros(p)
+        assert forget_along(X1, F1, theta, keep)
+        np.testing.assert_array_equal(X1, X1.T)
+        assert np.linalg.eigvalsh(X1)[0] > 0, "X(+) must stay positive definite"
+        # F(+) = X(+) theta: the estimate is theta itself
+        np.testing.assert_allclose(F1, X1 @ theta, rtol=1e-12, atol=1e-14 * np.abs(X1).max() * np.abs(theta).max())
+        # the information along theta is multiplied by keep ...
+        q = theta @ X @ theta
+        assert theta @ X1 @ theta == pytest.approx(keep * q, rel=1e-6, abs=1e-12 * q)
+        # ... and every direction X-orthogonal to theta keeps its information
+        v = X @ theta
+        w = rng.standard_normal(p)
+        w -= (w @ v) / (v @ v) * v
+        np.testing.assert_allclose(X1 @ w, X @ w, rtol=1e-7, atol=1e-10 * np.linalg.norm(X, 2) * np.linalg.norm(w))
+
+
+def test_forget_along_refuses_a_direction_without_information():
+    X, F = np.eye(3), np.ones(3)
+    assert not forget_along(X, F, np.zeros(3), 1e-4)
+    np.testing.assert_array_equal(X, np.eye(3))
+    np.testing.assert_array_equal(F, np.ones(3))
+
+
+def _feed(det, residuals, theta, X, F):
+    return [k for k, r in enumerate(residuals) if det.after_update(r, theta, X, F)]
+
+
+def test_a_jump_of_the_residual_is_detected_and_rolled_back(rng):
+    h = 1e-3
+    det = ChangeDetector(ChangeConfig(enabled=True, settle=0.2), h, 2)
+    n1, n2 = 8000, 2000
+    res = np.concatenate([rng.standard_normal(n1), 10.0 * rng.standard_normal(n2)])
+    theta, X, F = np.array([1.0, 2.0]), np.eye(2) * 1e3, np.zeros(2)
+    rolled = []
+    for k, r in enumerate(res):
+        if k == n1:
+            theta[:] = (5.0, -5.0)  # what the update does to the estimates between the change and its detection
+        if det.after_update(r, theta, X, F):
+            rolled.append(k)
+    assert det.count == 1
+    assert 0 <= det.first - n1 < 0.1 / h, "detected within 0.1 s"
+    assert rolled == [det.first + 200], "rolled back settle = 0.2 s after the detection"
+    np.testing.assert_array_equal(theta, [1.0, 2.0])  # back to the estimates from before the change
+    assert theta @ X @ theta == pytest.approx(1e-4 * 5e3)
+
+
+@pytest.mark.parametrize("kind", ["white", "bursty"])
+def test_a_stationary_residual_raises_no_change(rng, kind):
+    h = 1e-3
+    det = ChangeDetector(ChangeConfig(enabled=True), h, 2)
+    n = 60000
+    res = rng.standard_normal(n)
+    if kind == "bursty":
+        # a friction reversal every 1.3 s: 30 ms bursts of 6 times the usual residual
+        t = np.arange(n) * h
+        res = np.where((t % 1.3) < 0.03, 6.0 * res, res)
+    res[::7] = np.nan  # samples where the estimator did not update only pass time
+    _feed(det, res, np.ones(2), np.eye(2), np.zeros(2))
+    assert det.count == 0
+    assert det.k == n
+
+
+def test_the_detector_needs_the_warmup(rng):
+    det = ChangeDetector(ChangeConfig(enabled=True, warmup=3.0), 1e-3, 1)
+    res = np.concatenate([rng.standard_normal(1000), 50 * rng.standard_normal(1000)])
+    assert _feed(det, res, np.ones(1), np.eye(1), np.zeros(1)) == []
+
+
+@pytest.mark.parametrize("key,value", [("threshold", 1.0), ("margin", 0.5), ("keep", 0.0), ("keep", 1.5),
+                                       ("tau_short", 0.0), ("tau_short", 5.0), ("hold", -1.0), ("settle", -0.1),
+                                       ("warmup", math.nan), ("enabled", "yes")])
+def test_bad_change_settings_name_the_field(key, value):
+    with pytest.raises(ConfigError, match=f"identifier.change.{key}"):
+        ChangeConfig(**{key: value})
+
+
+def test_change_section_is_validated_in_the_config():
+    with pytest.raises(ConfigError, match="identifier.change.treshold"):
+        config_from("servo-benchmark", **{"identifier.change": {"treshold": 3}})
+    cfg = config_from("servo-benchmark", identifier={"method": "kalman"}, **{"identifier.change": {"enabled": True}})
+    log = servoid.simulate(config_from("servo-benchmark", simulation={"duration": 1.0}))
+    with pytest.raises(ConfigError, match="identifier.change.enabled"):
+        servoid.identify(log, cfg)
+
+
+def _load_change(on: bool, duration=8.0, method="rls"):
+    return config_from("servo-benchmark",
+                       simulation={"duration": duration, "change_time": 5.0, "change_theta": list(TRUE / 2)},
+                       identifier={"method": method, "uncertainty": "none"}, **{"identifier.change": {"enabled": on}})
+
+
+def test_rls_recovers_a_doubled_inertia_within_two_seconds_only_with_change_detection():
+    on, off = _load_change(True), _load_change(False)
+    log = servoid.simulate(on)
+    assert np.array_equal(log.position, servoid.simulate(off).position)
+    k = np.searchsorted(log.t, 7.0)
+    err = {}
+    for name, cfg in (("on", on), ("off", off)):
+        res = servoid.identify(log, cfg)
+        err[name] = np.abs(res.history.theta[k:] / (TRUE / 2) - 1).max()
+        if name == "on":
+            assert any("the plant changed at t = 5." in w for w in res.warnings)
+    assert err["on"] < 0.02, f"every estimate within 2 % from 2 s after the change on (worst {100 * err['on']:.2f} %)"
+    assert err["off"] > 0.2, "without the detector the old plant's information holds the estimates back"
+
+
+def test_on_a_constant_plant_the_detector_changes_nothing():
+    cfg_on = config_from("servo-benchmark", simulation={"duration": 8.0}, identifier={"method": "rls", "uncertainty": "none"},
+                         **{"identifier.change": {"enabled": True}})
+    cfg_off = config_from("servo-benchmark", simulation={"duration": 8.0}, identifier={"method": "rls", "uncertainty": "none"})
+    log = servoid.simulate(cfg_on)
+    a, b = servoid.identify(log, cfg_on), servoid.identify(log, cfg_off)
+    np.testing.assert_array_equal(a.history.theta, b.history.theta)
+    assert not any("plant changed" in w for w in a.warnings)
+
+
+def test_a_checkpoint_across_the_change_resumes_bit_identically(tmp_path):
+    cfg = _load_change(True, duration=7.0)
+    log = servoid.simulate(cfg)
+    rv = log.reference_velocity_or_zeros(True)
+
+    def feed(ident, lo, hi):
+        for k in range(lo, hi):
+            ident.update(log.position[k], log.input[k], log.reference[k], rv[k])
+
+    whole = OnlineIdentifier(cfg, log.sample_time, "rls")
+    feed(whole, 0, len(log))
+    assert whole.estimator.change.count == 1
+    cut = whole.estimator.change.first + 100  # after the detection, before the roll-back
+    first = OnlineIdentifier(cfg, log.sample_time, "rls")
+    feed(first, 0, cut)
+    assert first.estimator.change.pending > 0
+    save_checkpoint(tmp_path / "ck.npz", first, sample=cut, config=cfg, method="rls")
+    second = OnlineIdentifier(cfg, log.sample_time, "rls")
+    assert load_checkpoint(tmp_path / "ck.npz", second, config=cfg, method="rls") == cut
+    feed(second, cut, len(log))
+    np.testing.assert_array_equal(second.theta, whole.theta)
+    np.testing.assert_array_equal(second.estimator.info.X, whole.estimator.info.X)
+    assert second.estimator.change.count == 1
+
+
+def test_settle_time_is_the_last_exit_from_the_band():
+    from servoid.experiments.load_change import settle_time
+
+    t = np.arange(10) * 0.5
+    truth = np.ones((10, 1))
+    est = np.array([1.0, 1.0, 3.0, 1.5, 1.01, 1.3, 1.0, 1.0, 1.01, 1.0])[:, None]
+    assert settle_time(t, est, truth, 1.0, 0.02) == pytest.approx(3.0 - 1.0)  # in the band from t = 3.0 on
+    assert settle_time(t, np.ones((10, 1)), truth, 1.0, 0.02) == 0.0
+    est[-1] = 2.0
+    assert settle_time(t, est, truth, 1.0, 0.02) == math.inf
+
+
+@pytest.mark.parametrize("argv,match", [(["--factor", "1"], "--factor 1"), (["--methods", "batch-ls"], "batch-ls"),
+                                        (["--plants", "-1"], "--plants -1")])
+def test_load_change_command_refuses_bad_options_before_working(argv, match, capsys):
+    from servoid.cli import main
+
+    assert main(["load-change", "--quiet", *argv]) == 2
+    assert match in capsys.readouterr().err
