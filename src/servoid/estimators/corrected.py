@@ -30,6 +30,16 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
    attainable plants).
 
 Nothing else is changed: the target is ``y = w2' + e / mu3`` on ``phi2``, information form.
+
+Two classes compute the same thing.  :class:`CorrectedProposedIdentifier` (the registered method)
+runs one compiled kernel per sample, :func:`servoid.estimators.corrected_kernels.corrected_step`,
+with all its state in arrays (the two differentiators' ring buffers, the sample buffers, the
+shadow, the estimation system, the information form), so it is checkpointed like every other
+estimator.  :class:`CorrectedProposedReference` is its readable per-sample twin in Python (the
+tests compare the two).  Both honour :attr:`skip_next`: the streaming path's fault guard sets
+it for a sample whose differentiator window holds a bridged or held position, and the sample
+compared at that call (``D`` behind) is not used for an update; :attr:`memory` is that window,
+``2 D + 1`` samples.
 """
 
 from __future__ import annotations
@@ -41,12 +51,21 @@ import numpy as np
 
 from ..control.kernels import pd_output
 from ..derivatives import JacobiDifferentiator
-from ..errors import ConfigError
-from .kernels import PC_SUBSTEPS, ST_W1, ST_W2
+from ..derivatives.jacobi import jacobi_weights
+from ..errors import ConfigError, ServoidError
+from .corrected_kernels import (
+    CS_SAMPLES,
+    NOT_STARTED,
+    SHADOW_NOT_FINITE,
+    corrected_settings,
+    corrected_step,
+    new_corrected_state,
+)
+from .kernels import DIVERGED, INFO_FAILED, PC_MU3, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, DL_W2DOT
 from ..models.kernels import evaluate_regressor, rk4_hold
 from .proposed import ProposedConfig, ProposedIdentifier
 
-__all__ = ["CorrectedConfig", "CorrectedProposedIdentifier"]
+__all__ = ["CorrectedConfig", "CorrectedProposedIdentifier", "CorrectedProposedReference"]
 
 
 @dataclass(frozen=True)
@@ -75,8 +94,12 @@ class CorrectedConfig(ProposedConfig):
             raise ConfigError("identifier.proposed-corrected.N", self.N, "give a whole number >= 0")
 
 
-class CorrectedProposedIdentifier(ProposedIdentifier):
-    """The proposed identifier on centred, shadow-corrected derivatives (see the module docstring)."""
+class CorrectedProposedReference(ProposedIdentifier):
+    """The proposed identifier on centred, shadow-corrected derivatives, per sample in Python.
+
+    The readable twin of :class:`CorrectedProposedIdentifier` (see the module docstring); the
+    tests check that the two agree.
+    """
 
     method = "proposed-corrected"
     label = "Proposed (centred, shadow-corrected derivatives)"
@@ -117,6 +140,12 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self._swork = np.empty(self.p)
         self.kk = 0
         self.started = False
+        self.skip_next = False
+
+    @property
+    def memory(self) -> int:
+        """Samples whose derivative windows contain a given sample (``2 D + 1``): what one bad sample spoils."""
+        return 2 * self.D + 1
 
     def _shadow(self, position, reference, reference_velocity):
         """Advance the shadow one sample (real time); return its correction (cv, ca) for ``t - D h``."""
@@ -128,7 +157,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         evaluate_regressor(self.codes, self.params, w1, w2, us, self._sphi)
         slot = self.kk % (self.D + 1)
         self.sbuf[slot, 0] = w2
-        self.sbuf[slot, 1] = float(self.ths @ self._sphi)
+        # w_s2' = theta_s . phi_s, summed in index order like the kernel
+        self.sbuf[slot, 1] = sum(float(t) * float(f) for t, f in zip(self.ths, self._sphi))
         vw, aw = self.dshadow.update(w1)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
         self.sstate[0], self.sstate[1] = w1n, w2n
@@ -138,6 +168,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         return vw - self.sbuf[old, 0], aw - self.sbuf[old, 1]
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        skip, self.skip_next = self.skip_next, False
         k = self.kk
         slot = k % (self.D + 1)
         self.buf[slot] = (position, input, reference, reference_velocity)
@@ -148,6 +179,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
             return False
         xd, ud, rd, rvd = self.buf[(k - self.D) % (self.D + 1)]
         v, a = vx - cv, ax - ca
+        if skip:
+            v = a = math.nan
         if not self.started:
             if math.isnan(v) or math.isnan(a):
                 return False
@@ -160,4 +193,105 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         ok = super()._step(xd, v, a, ud, rd, rvd)
         if ok:
             self.ths += self._alpha * (self.theta - self.ths)
+        return ok
+
+
+class CorrectedProposedIdentifier(ProposedIdentifier):
+    """The proposed identifier on centred, shadow-corrected derivatives (see the module docstring).
+
+    One compiled kernel per sample (:func:`~servoid.estimators.corrected_kernels.corrected_step`);
+    :class:`CorrectedProposedReference` is its readable twin.  The ``velocity`` and ``acceleration``
+    arguments of :meth:`update` are ignored (it differentiates the measured position itself) and
+    may be NaN.
+
+    Attributes
+    ----------
+    D : int
+        Latency in samples: the sample compared at call ``k`` is ``k - D``.
+    window : float
+        The Jacobi window, ``2 D h``.
+    skip_next : bool
+        Set by a fault guard: the next call does not update (its compared sample's derivatives
+        saw a bridged or held position); cleared by that call.
+    """
+
+    method = "proposed-corrected"
+    label = "Proposed (centred, shadow-corrected derivatives)"
+    #: the estimator differentiates the measured position itself
+    needs_derivatives = False
+
+    def __init__(self, regressor, sample_time, config: CorrectedConfig, theta0, *, controller, initial_state=None,
+                 delay_samples: int = 0):
+        super().__init__(regressor, sample_time, config, theta0, controller=controller, initial_state=None,
+                         delay_samples=0)
+        h = self.h
+        half = max(int(round(config.window / (2.0 * h))), 2)
+        self.window = 2 * half * h
+        self.D = half
+        self.user_initial_state = initial_state
+        # the centred Jacobi differentiator's taps in sample units (the same computation as the twin's)
+        d = JacobiDifferentiator(window=self.window, sample_time=h, alpha=2.0, beta=2.0, N=config.N,
+                                 delay=self.window / 2.0)
+        kw = dict(window_samples=d.window_samples, alpha=d.alpha, beta=d.beta, N=d.N, theta=d.theta,
+                  degree=d.interpolation_degree)
+        self._coef_v, self._coef_a = jacobi_weights(order=1, **kw), jacobi_weights(order=2, **kw)
+        self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state)
+        self.reset()
+
+    @property
+    def memory(self) -> int:
+        """Samples whose derivative windows contain a given sample (``2 D + 1``): what one bad sample spoils."""
+        return 2 * self.D + 1
+
+    def _reset(self) -> None:
+        super()._reset()
+        if not hasattr(self, "D"):
+            return
+        n, taps = self.D + 1, self._coef_v.shape[0]
+        self.cstate = new_corrected_state()
+        self.buf = np.full((n, 4), np.nan)              # (x, u, r, r') of the last D + 1 samples
+        self.sbuf = np.full((n, 2), np.nan)             # the shadow's (w2, w2') of the last D + 1 samples
+        self.ths = np.array(self.theta0, dtype=float)   # the shadow's estimates theta_s
+        self.smem = np.full(2, np.nan)                  # the shadow's PD memory
+        self._sphi = np.empty(self.p)
+        self._swork = np.empty(self.p)
+        self.plant_fir, self.plant_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
+        self.shadow_fir, self.shadow_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
+        self.skip_next = False
+
+    @property
+    def started(self) -> bool:
+        """Whether the estimation system has started (the corrected derivatives exist)."""
+        return bool(self.cstate[1])
+
+    def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        skip, self.skip_next = self.skip_next, False
+        x = float(position)
+        k = int(self.cstate[CS_SAMPLES])
+        if not math.isfinite(x):
+            raise ServoidError(f"position = {position!r} at sample {k}: must be finite; remove or interpolate invalid "
+                               "samples before differentiating (or stream the log with [faults], which bridges them)")
+        info = self.info
+        status, e = corrected_step(self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi,
+                                   self._swork, self.smem, self.plant_fir, self.plant_count, self.shadow_fir,
+                                   self.shadow_count, self._coef_v, self._coef_a, self.state, self.controller_memory,
+                                   info.X, info.F, self.theta, self.phi, self._phi1, info.S, info.factor, self._work,
+                                   self.codes, self.params, self._settings, self._ccfg, self.delay_line, x,
+                                   float(input), float(reference), float(reference_velocity), skip)
+        if status == SHADOW_NOT_FINITE:
+            raise ServoidError(f"{self.method}: the shadow estimation system's position is not finite at sample {k} "
+                               "(its estimates diverged); use a smaller shadow_tau or start closer (theta0)")
+        if status == NOT_STARTED:
+            return False
+        if status == INFO_FAILED:
+            info.fail(self._phi1)
+        if status == DIVERGED:
+            xd = float(self.buf[(k - self.D) % (self.D + 1), 0])
+            self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "
+                             f"{xd:.3g}); the estimates were held from then on")
+        self.error = e
+        ok = status in (UPDATED, DIVERGED) and not math.isnan(e)
+        if ok:
+            # the target of the step, y = w2' + e / mu3 (one-row delay line)
+            self.target = float(self.delay_line[0, DL_W2DOT] + e / self._settings[PC_MU3])
         return ok

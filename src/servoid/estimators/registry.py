@@ -18,6 +18,7 @@ from typing import Callable
 from ..errors import ConfigError
 from .batch import BatchLSConfig
 from .corrected import CorrectedConfig, CorrectedProposedIdentifier
+from .corrected_kernels import corrected_step
 from .filtered import FilteredConfig, FilteredProposedIdentifier
 from .filtered_kernels import filtered_step
 from .gradient import Gradient, GradientConfig, NormalizedGradient, NormalizedGradientConfig
@@ -136,6 +137,6 @@ register(Method("proposed-filtered",
 register(Method("proposed-corrected",
                 "variant of proposed: centred Jacobi derivatives corrected by a shadow estimation system",
                 CorrectedConfig, CorrectedProposedIdentifier, CorrectedProposedIdentifier.label,
-                needs_derivatives=False, relative_p0=True, output_error_weights=True))
+                needs_derivatives=False, relative_p0=True, output_error_weights=True, kernel=corrected_step))
 register(Method("kalman", "on-line Kalman filter on the parameters (random walk) on the plant regression",
                 KalmanConfig, KalmanFilter, KalmanFilter.label, relative_p0=True, regression=True, kernel=kalman_step))

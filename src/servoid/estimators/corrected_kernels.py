@@ -1,0 +1,182 @@
+"""Compiled per-sample kernel of ``proposed-corrected`` (the centred, shadow-corrected proposed identifier).
+
+A plain function of arrays and scalars, compiled lazily by numba and cached; with
+``NUMBA_DISABLE_JIT=1`` it runs as ordinary Python.  The maths is described in
+:mod:`servoid.estimators.corrected`, whose :class:`~servoid.estimators.corrected.CorrectedProposedReference`
+is the readable per-sample twin the tests compare against (``tests/test_corrected.py``).  The
+kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_step` (the two centred
+Jacobi differentiators), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
+:func:`servoid.models.kernels.evaluate_regressor` and :func:`servoid.models.kernels.rk4_hold` (the
+shadow's model (6)) and :func:`servoid.estimators.kernels.proposed_step` (the published update
+(6), (29), (48)-(51) on the sample ``D`` behind).
+
+Arrays (one definition of each layout):
+
+``cstate`` (float64, :data:`CS_SIZE`, layout ``CS_*``)
+    the samples seen, whether the estimation system has started, the shadow's ``(w1, w2)``.
+``csettings`` (float64, :data:`CC_SIZE`, layout ``CC_*``, :func:`corrected_settings`)
+    ``D``, the shadow's filter gain ``alpha = h / shadow_tau``, ``1/h``, ``1/h^2`` and the optional
+    user initial state.
+``buf`` (``D + 1``, 4)
+    the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
+    ``(w2, w2')`` of the last ``D + 1`` samples.
+``pbuf, pfir`` / ``sdbuf, sfir``
+    ring buffer (``2 D + 1`` taps) and ``int64`` counters (see ``fir_step``) of the plant's and the
+    shadow's differentiator; ``coef_v, coef_a`` their shared taps in sample units.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..control.kernels import pd_output
+from ..derivatives.fir_kernels import fir_step
+from ..models.kernels import evaluate_regressor, rk4_hold
+from .kernels import DIVERGED, PC_H, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, proposed_step
+
+__all__ = ["corrected_step", "corrected_settings", "new_corrected_state", "CS_SIZE", "CC_SIZE",
+           "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2",
+           "CC_D", "CC_ALPHA", "CC_INV_DT", "CC_INV_DT2", "CC_HAS_INITIAL", "CC_W1_0", "CC_W2_0",
+           "NOT_STARTED", "SHADOW_NOT_FINITE"]
+
+#: ``cstate`` layout: samples seen, started (0/1), the shadow's ``w1, w2``.
+CS_SAMPLES, CS_STARTED, CS_SW1, CS_SW2 = 0, 1, 2, 3
+CS_SIZE = 4
+
+#: ``csettings`` layout (:func:`corrected_settings`).
+CC_D, CC_ALPHA, CC_INV_DT, CC_INV_DT2, CC_HAS_INITIAL, CC_W1_0, CC_W2_0 = range(7)
+CC_SIZE = 7
+
+#: Extra status codes of :func:`corrected_step` (besides ``proposed_step``'s ``SKIPPED, UPDATED, INFO_FAILED,
+#: DIVERGED``): the estimation system has not started yet; the shadow's position is not finite (the
+#: caller raises, like the twin's differentiator does).
+NOT_STARTED, SHADOW_NOT_FINITE = -1, -2
+
+
+def corrected_settings(D: int, alpha: float, sample_time: float, initial_state=None) -> np.ndarray:
+    """The ``csettings`` array of :func:`corrected_step` (layout ``CC_*``)."""
+    out = np.zeros(CC_SIZE)
+    out[CC_D] = float(D)
+    out[CC_ALPHA] = alpha
+    out[CC_INV_DT] = 1.0 / sample_time
+    out[CC_INV_DT2] = out[CC_INV_DT] * out[CC_INV_DT]
+    if initial_state is not None:
+        out[CC_HAS_INITIAL] = 1.0
+        out[CC_W1_0], out[CC_W2_0] = float(initial_state[0]), float(initial_state[1])
+    return out
+
+
+def new_corrected_state() -> np.ndarray:
+    """A fresh ``cstate`` (layout ``CS_*``): no sample seen, not started, no shadow state yet."""
+    out = np.zeros(CS_SIZE)
+    out[CS_SW1] = math.nan
+    out[CS_SW2] = 0.0
+    return out
+
+
+@njit(cache=True)
+def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir, coef_v, coef_a,
+                   state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                   controller_settings, delay_line, position, input, reference, reference_velocity, skip):
+    """One sample of ``proposed-corrected``; returns ``(status, e)``.
+
+    Parameters
+    ----------
+    cstate, csettings, buf, sbuf, pbuf, pfir, sdbuf, sfir, coef_v, coef_a
+        See the module docstring.
+    ths, sphi, swork, smem
+        The shadow's estimates ``theta_s``, regressor, RK4 scratch and PD memory.
+    state ... delay_line
+        :func:`servoid.estimators.kernels.proposed_step`'s arrays (``delay_line`` of one row: the
+        comparison is not delayed inside the loop).
+    position, input, reference, reference_velocity : float
+        The newest sample ``k`` (``position`` finite: the caller checks it).
+    skip : bool
+        Do not update on the sample that this call compares (``k - D``): the guard of the
+        streaming path marks samples whose differentiator window holds a bridged or held position.
+
+    Returns
+    -------
+    status, e
+        ``NOT_STARTED`` while the estimation system waits for the corrected derivatives, else
+        :func:`~servoid.estimators.kernels.proposed_step`'s status and output error;
+        ``SHADOW_NOT_FINITE`` when the shadow's position is not finite (nothing further is valid).
+    """
+    D = int(csettings[CC_D])
+    n = D + 1
+    k = int(cstate[CS_SAMPLES])
+    slot = k % n
+    h = settings[PC_H]
+    p = ths.shape[0]
+    # the plant's (x, u, r, r') at sample k, compared at k + D
+    buf[slot, 0], buf[slot, 1], buf[slot, 2], buf[slot, 3] = position, input, reference, reference_velocity
+    # centred Jacobi (53)-(56) on the plant: xi2, xi2' at t - D h (sample units, then 1/h, 1/h^2)
+    vx, ax = fir_step(pbuf, pfir, position, coef_v, coef_a)
+    vx *= csettings[CC_INV_DT]
+    ax *= csettings[CC_INV_DT2]
+    # --- the shadow, in real time ---
+    if math.isnan(cstate[CS_SW1]):
+        # the shadow starts at the first measured position at rest (or the user's initial state)
+        if csettings[CC_HAS_INITIAL] != 0.0:
+            cstate[CS_SW1], cstate[CS_SW2] = csettings[CC_W1_0], csettings[CC_W2_0]
+        else:
+            cstate[CS_SW1], cstate[CS_SW2] = position, 0.0
+    w1, w2 = cstate[CS_SW1], cstate[CS_SW2]
+    if not math.isfinite(w1):
+        return SHADOW_NOT_FINITE, math.nan
+    # (29): the shadow's own PD copy
+    us = pd_output(controller_settings, smem, w1, w2, reference, reference_velocity, 0.0, h)
+    # (50): the shadow's regressor phi(w1, w2, u_s)
+    evaluate_regressor(codes, params, w1, w2, us, sphi)
+    # (6): w_s2' = theta_s . phi_s, kept with w_s2 for the comparison D samples later
+    sdot = 0.0
+    for i in range(p):
+        sdot += ths[i] * sphi[i]
+    sbuf[slot, 0], sbuf[slot, 1] = w2, sdot
+    # the same centred Jacobi on the shadow's position
+    vw, aw = fir_step(sdbuf, sfir, w1, coef_v, coef_a)
+    vw *= csettings[CC_INV_DT]
+    aw *= csettings[CC_INV_DT2]
+    # (6): advance the shadow over the sample, u_s held
+    w1n, w2n = rk4_hold(ths, codes, params, w1, w2, us, h, int(settings[PC_SUBSTEPS]), swork)
+    cstate[CS_SW1], cstate[CS_SW2] = w1n, w2n
+    # c = D[w_s] - (w_s2, w_s2') at t - D h: the differentiator's truncation error on the shadow
+    cv = math.nan
+    ca = math.nan
+    if not (k < D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n))):
+        old = (k - D) % n
+        cv = vw - sbuf[old, 0]
+        ca = aw - sbuf[old, 1]
+    cstate[CS_SAMPLES] = k + 1
+    if k < D:
+        return NOT_STARTED, math.nan
+    # --- the estimation system and the update, on sample k - D ---
+    old = (k - D) % n
+    xd, ud, rd, rvd = buf[old, 0], buf[old, 1], buf[old, 2], buf[old, 3]
+    # corrected derivatives: D[x] - c = (x', x'') + trunc(x) - trunc(w_s)
+    v = vx - cv
+    a = ax - ca
+    if skip:
+        v = math.nan
+        a = math.nan
+    if cstate[CS_STARTED] == 0.0:
+        if math.isnan(v) or math.isnan(a):
+            return NOT_STARTED, math.nan
+        # late start: at the plant's position and estimated velocity (or the user's initial state)
+        if csettings[CC_HAS_INITIAL] != 0.0:
+            state[ST_W1], state[ST_W2] = csettings[CC_W1_0], csettings[CC_W2_0]
+        else:
+            state[ST_W1], state[ST_W2] = xd, v
+        cstate[CS_STARTED] = 1.0
+    # (6), (29), (48)-(51) on sample k - D
+    status, e = proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                              controller_settings, delay_line, xd, v, a, ud, rd, rvd)
+    if (status == UPDATED or status == DIVERGED) and not math.isnan(e):
+        # theta_s' = (theta_hat - theta_s) / shadow_tau, one explicit step
+        alpha = csettings[CC_ALPHA]
+        for i in range(p):
+            ths[i] += alpha * (theta[i] - ths[i])
+    return status, e
