@@ -1,9 +1,15 @@
 """proposed-corrected: centred Jacobi derivatives with a shadow truncation correction (estimators/corrected.py)."""
 import copy
+import math
 
 import numpy as np
+import pytest
+from conftest import JIT_DISABLED
 
 from servoid.api import identify, simulate
+from servoid.errors import ServoidError
+from servoid.identification import identify_streaming
+from servoid.io.log import Log
 from servoid.experiments.zoo import draw_plants
 from servoid.identification import build_estimator
 from servoid.io.config import parse_config
@@ -38,12 +44,124 @@ def test_latency_and_information_matrix():
     assert np.array_equal(X, X.T) and np.linalg.eigvalsh(X)[0] > 0
 
 
-def test_streaming_path_is_refused_with_a_clear_message():
-    import pytest
+def _twin(cfg, log, initial_state=None):
+    from servoid.estimators.corrected import CorrectedProposedReference
+    from servoid.identification import method_gains
 
-    from servoid.errors import ServoidError
-    from servoid.identification import identify_streaming
+    gains = method_gains(cfg, "proposed-corrected", log.sample_time)
+    return CorrectedProposedReference(cfg.plant.phi, log.sample_time, gains, cfg.theta0(), controller=cfg.controller,
+                                      initial_state=initial_state)
 
+
+def _columns(log):
+    nan = np.full(len(log), np.nan)
+    return log.position, nan, nan, log.input, log.reference, log.reference_velocity_or_zeros(True)
+
+
+def _worst(theta, truth):
+    return float(np.max(np.abs(theta - truth) / np.abs(truth)))
+
+
+@pytest.mark.parametrize("i", [0, 1])
+def test_compiled_kernel_equals_the_python_twin(i):
+    """The compiled step and the readable per-sample class agree on a record that starts and converges."""
+    cfg, log = _plant(i)                                 # servo with gravity; joint with sharp Coulomb friction
+    n = 6000 if JIT_DISABLED else len(log)
+    log = Log(**{k: v[:n] for k, v in log.columns.items()})
+    est = build_estimator(cfg, log.sample_time, "proposed-corrected")
+    assert est.method == "proposed-corrected" and est.needs_derivatives is False
+    twin = _twin(cfg, log)
+    h1, h2 = est.run(*_columns(log)), twin.run(*_columns(log))
+    np.testing.assert_array_equal(h1.active, h2.active)
+    assert h1.active[-1] and not h1.active[: est.D].any()
+    np.testing.assert_allclose(h1.theta, h2.theta, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(h1.error[h1.active], h2.error[h2.active], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(h1.extras["target"][h1.active], h2.extras["target"][h2.active], rtol=1e-12,
+                               atol=1e-12)
+    np.testing.assert_allclose(est.info.X, twin.info.X, rtol=1e-12)
+    # it converged on the way: from about 40 % off to within 2 %
+    truth = np.array(cfg.plant.theta)
+    assert _worst(est.theta0, truth) > 0.3 and _worst(h1.theta[-1], truth) < 0.02
+
+
+def test_kernel_equals_twin_with_an_initial_state_and_skipped_samples():
+    """The user's initial state and the fault guard's skips take the same path in both."""
     cfg, log = _plant(1)
-    with pytest.raises(ServoidError, match="proposed-corrected does not run on the streaming path"):
-        identify_streaming(log, cfg, "proposed-corrected")
+    n = 3000 if JIT_DISABLED else 8000
+    log = Log(**{k: v[:n] for k, v in log.columns.items()})
+    x0 = (float(log.position[0]), 0.1)
+    from servoid.estimators.corrected import CorrectedProposedIdentifier
+    from servoid.identification import method_gains
+
+    gains = method_gains(cfg, "proposed-corrected", log.sample_time)
+    est = CorrectedProposedIdentifier(cfg.plant.phi, log.sample_time, gains, cfg.theta0(), controller=cfg.controller,
+                                      initial_state=x0)
+    twin = _twin(cfg, log, initial_state=x0)
+    skipped = set(range(est.D - 5, est.D + 40)) | set(range(n // 2, n // 2 + est.memory))
+    cols = _columns(log)
+    for e in (est, twin):
+        e.reset()
+    for k in range(n):
+        row = [c[k] for c in cols]
+        for e in (est, twin):
+            e.skip_next = k in skipped
+            e.update(*row)
+            assert not e.skip_next                       # consumed by the call
+        assert (math.isnan(est.error) and math.isnan(twin.error)) or est.error == pytest.approx(twin.error, rel=1e-12)
+        if k in skipped:
+            assert math.isnan(est.error)
+    np.testing.assert_allclose(est.theta, twin.theta, rtol=1e-12)
+    np.testing.assert_allclose(est.ths, twin.ths, rtol=1e-12)
+
+
+def test_run_is_reset_and_a_loop_of_update():
+    cfg, log = _plant(1)
+    log = Log(**{k: v[:1500] for k, v in log.columns.items()})
+    est = build_estimator(cfg, log.sample_time, "proposed-corrected")
+    hist = est.run(*_columns(log))
+    est.run(*_columns(log))                              # a second run starts afresh
+    est.reset()
+    cols = _columns(log)
+    rows = np.array([est.update(*[c[k] for c in cols]).copy() for k in range(len(log))])
+    np.testing.assert_array_equal(rows, hist.theta)
+
+
+def test_a_non_finite_position_is_refused_naming_it():
+    cfg, log = _plant(1)
+    est = build_estimator(cfg, log.sample_time, "proposed-corrected")
+    with pytest.raises(ServoidError, match="position = nan at sample 0"):
+        est.update(math.nan, math.nan, math.nan, 0.0, 0.0, 0.0)
+
+
+def test_streaming_equals_identify_and_resumes_from_a_checkpoint(tmp_path):
+    cfg, log = _plant(1)
+    n = 2500 if JIT_DISABLED else 6000
+    log = Log(**{k: v[:n] for k, v in log.columns.items()})
+    batch = identify(log, cfg, "proposed-corrected")
+    ck = tmp_path / "ck.npz"
+    res = identify_streaming(log, cfg, "proposed-corrected", checkpoint=ck, checkpoint_every=700)
+    np.testing.assert_array_equal(res.theta, batch.theta)
+    np.testing.assert_array_equal(res.history.active, batch.history.active)
+    first = Log(**{k: v[: n // 2 + 13] for k, v in log.columns.items()})
+    identify_streaming(first, cfg, "proposed-corrected", checkpoint=ck)
+    resumed = identify_streaming(log, cfg, "proposed-corrected", resume=ck)
+    np.testing.assert_array_equal(resumed.theta, batch.theta)
+    assert resumed.settings["resumed_at"] == n // 2 + 13
+
+
+def test_dropouts_skip_the_updates_whose_windows_hold_them():
+    cfg, log = _plant(1)
+    n = 3000 if JIT_DISABLED else 10000
+    log = Log(**{k: v[:n] for k, v in log.columns.items()})
+    x = log.position.copy()
+    gap = slice(n // 2, n // 2 + 30)                     # longer than [faults] max_gap: held, not bridged
+    x[gap] = np.nan
+    res = identify(Log(**dict(log.columns, position=x), nan_columns=("position",)), cfg, "proposed-corrected")
+    est = build_estimator(cfg, log.sample_time, "proposed-corrected")
+    assert res.settings["faults"]["dropouts"] == 30
+    active = res.history.active
+    # the calls whose windows (2 D + 1 samples) contain a held sample compare sample k - D: none updates
+    first = gap.start + 10                               # the first held (not bridged) sample, max_gap = 10
+    assert not active[first: gap.stop + est.memory - 1].any()
+    assert active[first - 1] and active[gap.stop + est.memory + 1:].all()
+    assert np.all(np.isfinite(res.theta))

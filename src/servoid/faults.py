@@ -105,7 +105,10 @@ class FaultGuard:
                 raise ConfigError(f"faults.bounds.{name}", [lo, hi], f"not a parameter; parameters are {list(parameters)}")
             i = list(parameters).index(name)
             self.lo[i], self.hi[i] = lo, hi
-        self.window = int(online.differentiator.memory)
+        # the samples one bad position spoils: the differentiator's memory, or the estimator's own when it
+        # differentiates the position itself (proposed-corrected), which then also takes the skips itself
+        self.own = not getattr(est, "needs_derivatives", True) and hasattr(est, "skip_next")
+        self.window = int(est.memory if self.own else online.differentiator.memory)
         self.saturation = saturation
         self.frozen_n = int(round(config.frozen_time / self.h)) if config.frozen_time else 0
         self.change_n = max(int(round(config.change_time / self.h)), 1)
@@ -193,6 +196,8 @@ class FaultGuard:
         if skip:
             self.counts["skipped"] += 1
             v = a = math.nan
+            if self.own:
+                est.skip_next = True
         est.update(position, v, a, input, reference, reference_velocity)
         if math.isnan(est.error):
             return est.theta

@@ -168,9 +168,6 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     method = method or config.identifier.method
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
-    if method == "proposed-corrected":
-        raise ServoidError("proposed-corrected does not run on the streaming path yet (dropouts, [faults], "
-                           "checkpoints): use a complete record without [faults], or method 'proposed'")
     run = stream(log, config, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume)
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]
