@@ -44,6 +44,7 @@ compared at that call (``D`` behind) is not used for an update; :attr:`memory` i
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -51,8 +52,9 @@ import numpy as np
 
 from ..control.kernels import pd_output
 from ..derivatives import JacobiDifferentiator
-from ..derivatives.jacobi import jacobi_weights
+from ..derivatives.jacobi import exactness_degree, jacobi_weights
 from ..errors import ConfigError, ServoidError
+from ..validators import readonly
 from .corrected_kernels import (
     CS_SAMPLES,
     NOT_STARTED,
@@ -196,6 +198,21 @@ class CorrectedProposedReference(ProposedIdentifier):
         return ok
 
 
+@functools.lru_cache(maxsize=16)
+def centred_jacobi_weights(window_samples: int, N: int) -> tuple:
+    """Taps ``(c1, c2)`` in sample units of the centred Jacobi differentiator (``alpha = beta = 2``, delay ``T / 2``).
+
+    The same computation as :class:`~servoid.derivatives.JacobiDifferentiator` with
+    ``delay = window / 2`` (``vartheta = 0``; interpolation degree = the acceleration's exactness
+    degree), kept once per ``(M, N)``: it costs about a second for a 400-sample window.
+    The arrays are read-only.
+    """
+    theta = 0.0
+    q = exactness_degree(2, N, theta, 2.0, 2.0)
+    kw = dict(window_samples=int(window_samples), alpha=2.0, beta=2.0, N=int(N), theta=theta, degree=q)
+    return readonly(jacobi_weights(order=1, **kw)), readonly(jacobi_weights(order=2, **kw))
+
+
 class CorrectedProposedIdentifier(ProposedIdentifier):
     """The proposed identifier on centred, shadow-corrected derivatives (see the module docstring).
 
@@ -229,12 +246,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.window = 2 * half * h
         self.D = half
         self.user_initial_state = initial_state
-        # the centred Jacobi differentiator's taps in sample units (the same computation as the twin's)
-        d = JacobiDifferentiator(window=self.window, sample_time=h, alpha=2.0, beta=2.0, N=config.N,
-                                 delay=self.window / 2.0)
-        kw = dict(window_samples=d.window_samples, alpha=d.alpha, beta=d.beta, N=d.N, theta=d.theta,
-                  degree=d.interpolation_degree)
-        self._coef_v, self._coef_a = jacobi_weights(order=1, **kw), jacobi_weights(order=2, **kw)
+        # the centred Jacobi differentiator's taps in sample units (the twin's JacobiDifferentiator computes the same)
+        self._coef_v, self._coef_a = (w.copy() for w in centred_jacobi_weights(2 * half, config.N))
         self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state)
         self.reset()
 
@@ -258,6 +271,13 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.plant_fir, self.plant_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
         self.shadow_fir, self.shadow_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
         self.skip_next = False
+        # the kernel's array arguments, in its order (every array is written in place, never replaced)
+        info = self.info
+        self._kernel_arrays = (self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi, self._swork,
+                               self.smem, self.plant_fir, self.plant_count, self.shadow_fir, self.shadow_count,
+                               self._coef_v, self._coef_a, self.state, self.controller_memory, info.X, info.F,
+                               self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                               self.params, self._settings, self._ccfg, self.delay_line)
 
     @property
     def started(self) -> bool:
@@ -272,12 +292,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
             raise ServoidError(f"position = {position!r} at sample {k}: must be finite; remove or interpolate invalid "
                                "samples before differentiating (or stream the log with [faults], which bridges them)")
         info = self.info
-        status, e = corrected_step(self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi,
-                                   self._swork, self.smem, self.plant_fir, self.plant_count, self.shadow_fir,
-                                   self.shadow_count, self._coef_v, self._coef_a, self.state, self.controller_memory,
-                                   info.X, info.F, self.theta, self.phi, self._phi1, info.S, info.factor, self._work,
-                                   self.codes, self.params, self._settings, self._ccfg, self.delay_line, x,
-                                   float(input), float(reference), float(reference_velocity), skip)
+        status, e = corrected_step(*self._kernel_arrays, x, float(input), float(reference), float(reference_velocity),
+                                   skip)
         if status == SHADOW_NOT_FINITE:
             raise ServoidError(f"{self.method}: the shadow estimation system's position is not finite at sample {k} "
                                "(its estimates diverged); use a smaller shadow_tau or start closer (theta0)")
