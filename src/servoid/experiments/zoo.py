@@ -367,8 +367,8 @@ class ZooResult:
         return plot_zoo(self, path)
 
 
-#: Methods a zoo run uses by default: every method servoid knows but ``proposed-corrected``, whose
-#: per-sample loop is still Python (about 4 s per 20 s record; ``--methods`` adds it).
+#: Methods a zoo run uses by default: every method servoid knows but the variant ``proposed-corrected``
+#: (kept out so that the report's tables stay those of the published configurations; ``--methods`` adds it).
 DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
