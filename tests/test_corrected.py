@@ -165,3 +165,21 @@ def test_dropouts_skip_the_updates_whose_windows_hold_them():
     assert not active[first: gap.stop + est.memory - 1].any()
     assert active[first - 1] and active[gap.stop + est.memory + 1:].all()
     assert np.all(np.isfinite(res.theta))
+
+
+def test_a_checkpoint_inside_a_dropout_gap_resumes_bit_identically(tmp_path):
+    cfg, log = _plant(1)
+    n = 2500 if JIT_DISABLED else 6000
+    cols = {k: v[:n] for k, v in log.columns.items()}
+    x = cols["position"].copy()
+    x[n // 2: n // 2 + 30] = np.nan                      # held after max_gap: the skips straddle the checkpoint
+    x[n // 5] = np.nan                                   # bridged
+    cols["position"] = x
+    whole = identify_streaming(Log(**cols, nan_columns=("position",)), cfg, "proposed-corrected")
+    ck = tmp_path / "ck.npz"
+    cut = n // 2 + 15
+    identify_streaming(Log(**{k: v[:cut] for k, v in cols.items()}, nan_columns=("position",)), cfg,
+                       "proposed-corrected", checkpoint=ck)
+    resumed = identify_streaming(Log(**cols, nan_columns=("position",)), cfg, "proposed-corrected", resume=ck)
+    np.testing.assert_array_equal(resumed.theta, whole.theta)
+    assert resumed.settings["faults"] == whole.settings["faults"] and whole.settings["faults"]["skipped"] > 0
