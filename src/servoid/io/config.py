@@ -130,6 +130,18 @@ def _build(cls, key: str, sec: dict, **extra):
         raise ConfigError(key, sec, f"malformed section: {exc}") from None
 
 
+def _subtable(identifier: dict, name: str, cls, hint: str):
+    """``[identifier.<name>]`` popped from ``identifier`` and built as ``cls``, its keys checked against the fields."""
+    sec = identifier.pop(name, {})
+    if not isinstance(sec, dict):
+        raise ConfigError(f"identifier.{name}", sec, hint)
+    allowed = {f.name for f in fields(cls)}
+    bad = sorted(set(sec) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.{name}.{bad[0]}", sec[bad[0]], f"allowed keys: {sorted(allowed)}")
+    return _build(cls, f"identifier.{name}", sec)
+
+
 def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     """Build a :class:`Config` from a parsed TOML table."""
     if not isinstance(raw, dict):
@@ -175,22 +187,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     twins = i.pop("twins", 3)
     if isinstance(twins, bool) or not isinstance(twins, int) or not 2 <= twins <= 100:
         raise ConfigError("identifier.twins", twins, "give a whole number of simulated twins, 2 to 100")
-    d = i.pop("differentiator", {})
-    if not isinstance(d, dict):
-        raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
-    allowed = {f.name for f in fields(DifferentiatorConfig)}
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], f"allowed keys: {sorted(allowed)}")
-    diff = _build(DifferentiatorConfig, "identifier.differentiator", d)
-    ch = i.pop("change", {})
-    if not isinstance(ch, dict):
-        raise ConfigError("identifier.change", ch, "must be a table, e.g. [identifier.change] enabled = true")
-    allowed = {f.name for f in fields(ChangeConfig)}
-    bad = sorted(set(ch) - allowed)
-    if bad:
-        raise ConfigError(f"identifier.change.{bad[0]}", ch[bad[0]], f"allowed keys: {sorted(allowed)}")
-    change = _build(ChangeConfig, "identifier.change", ch)
+    diff = _subtable(i, "differentiator", DifferentiatorConfig, "must be a table with kind and window")
+    change = _subtable(i, "change", ChangeConfig, "must be a table, e.g. [identifier.change] enabled = true")
     gains = {}
     for name, sec in i.items():
         if not isinstance(sec, dict):
