@@ -24,6 +24,7 @@ from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..estimators.change import ChangeConfig
 from ..estimators.registry import METHODS as _REGISTRY
 from ..estimators.registry import descriptions, method_names
 from ..faults import FaultConfig
@@ -54,7 +55,8 @@ _SECTIONS = {
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     # and one gains table per registered method (added in _section: the registry is read when used)
-    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins"},
+    "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins",
+                   "change"},
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -128,6 +130,18 @@ def _build(cls, key: str, sec: dict, **extra):
         raise ConfigError(key, sec, f"malformed section: {exc}") from None
 
 
+def _subtable(identifier: dict, name: str, cls, hint: str):
+    """``[identifier.<name>]`` popped from ``identifier`` and built as ``cls``, its keys checked against the fields."""
+    sec = identifier.pop(name, {})
+    if not isinstance(sec, dict):
+        raise ConfigError(f"identifier.{name}", sec, hint)
+    allowed = {f.name for f in fields(cls)}
+    bad = sorted(set(sec) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.{name}.{bad[0]}", sec[bad[0]], f"allowed keys: {sorted(allowed)}")
+    return _build(cls, f"identifier.{name}", sec)
+
+
 def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     """Build a :class:`Config` from a parsed TOML table."""
     if not isinstance(raw, dict):
@@ -173,20 +187,14 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     twins = i.pop("twins", 3)
     if isinstance(twins, bool) or not isinstance(twins, int) or not 2 <= twins <= 100:
         raise ConfigError("identifier.twins", twins, "give a whole number of simulated twins, 2 to 100")
-    d = i.pop("differentiator", {})
-    if not isinstance(d, dict):
-        raise ConfigError("identifier.differentiator", d, "must be a table with kind and window")
-    allowed = {f.name for f in fields(DifferentiatorConfig)}
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise ConfigError(f"identifier.differentiator.{bad[0]}", d[bad[0]], f"allowed keys: {sorted(allowed)}")
-    diff = _build(DifferentiatorConfig, "identifier.differentiator", d)
+    diff = _subtable(i, "differentiator", DifferentiatorConfig, "must be a table with kind and window")
+    change = _subtable(i, "change", ChangeConfig, "must be a table, e.g. [identifier.change] enabled = true")
     gains = {}
     for name, sec in i.items():
         if not isinstance(sec, dict):
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
-    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins)
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change)
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)
