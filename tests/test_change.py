@@ -185,3 +185,13 @@ def test_load_change_command_refuses_bad_options_before_working(argv, match, cap
 
     assert main(["load-change", "--quiet", *argv]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_the_truth_after_a_simulated_change_is_the_changed_plant():
+    cfg = _load_change(True)
+    assert cfg.truth_at(4.999) == tuple(TRUE)
+    assert cfg.truth_at(5.0) == tuple(TRUE / 2)
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    np.testing.assert_allclose(res.truth, TRUE / 2)
+    assert np.abs(res.errors_percent).max() < 2.0
+    assert res.settings["change"]["count"] == 1 and res.settings["change"]["times"][0] > 5.0

@@ -64,6 +64,14 @@ class Config:
     physical: PhysicalMap | None = None
     faults: "FaultConfig | None" = None
 
+    def truth_at(self, t: float) -> tuple | None:
+        """The true parameters at time ``t`` of a simulated record: ``[simulation] change_theta`` from
+        ``change_time`` on, ``[plant] theta`` before (None when the plant's values are unknown)."""
+        sim = self.simulation
+        if sim.change_theta is not None and t >= sim.change_time:
+            return tuple(sim.change_theta)
+        return None if self.plant.theta is None else tuple(self.plant.theta)
+
     def theta0(self) -> tuple:
         """Initial estimates: ``[identifier] theta0``, or 50 % of the true values."""
         if self.identifier.theta0 is not None:

@@ -50,7 +50,8 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     method = method or config.identifier.method
     if method not in REGISTRY:
         raise ServoidError(f"method {method!r} is unknown; use one of {list(REGISTRY)}")
-    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
+    truth = config.truth_at(float(log.t[-1]))
+    truth = None if truth is None else np.array(truth)
     if method == "batch-ls":
         if log.dropouts:
             raise ServoidError(f"the log has {log.dropouts} dropped position samples; the off-line LS needs a "
@@ -179,7 +180,8 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         raise ServoidError(
             f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
             "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
-    truth = np.array(config.plant.theta) if config.plant.theta is not None else None
+    truth = config.truth_at(float(log.t[-1]))
+    truth = None if truth is None else np.array(truth)
     final = est.theta.copy()
     physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
                 if config.physical else None)

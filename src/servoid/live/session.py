@@ -273,6 +273,8 @@ class LiveSession:
         out = [est.diverged] if est.diverged else []
         if self.guard.stopped:
             out.append(self.guard.stopped)
+        if est.change is not None and est.change.count:
+            out.append(est.change.message(self.guard.t0))
         faults = {k: v for k, v in self.guard.counts.items() if v}
         if faults:
             out.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in faults.items()))
@@ -288,7 +290,7 @@ class LiveSession:
     def state(self) -> dict:
         """What ``GET /api/state`` returns (the server adds ``lag_ms``, ``rate_hz`` and ``running``)."""
         th = self.guard.theta
-        truth = self.config.plant.theta
+        truth = self.config.truth_at(self.t) if self.samples else self.config.plant.theta
         out = {"method": self.method, "samples": self.samples, "t": _finite(self.t),
                "parameters": {n: _finite(v) for n, v in zip(self.names, th)},
                "std": {n: _finite(v) for n, v in zip(self.names, self.std)},
@@ -319,13 +321,16 @@ class LiveSession:
         theta = self.guard.theta.copy()
         std = self.std.copy() if np.all(np.isfinite(self.std)) else None
         physical = cfg.physical.to_physical(theta, cfg.plant.parameters, cfg.plant.phi) if cfg.physical else None
-        truth = np.array(cfg.plant.theta) if cfg.plant.theta is not None else None
+        truth = cfg.truth_at(self.t) if self.samples else cfg.plant.theta
+        truth = None if truth is None else np.array(truth)
         settings = {"config": cfg.source, "differentiator": dataclasses.asdict(cfg.identifier.differentiator),
                     "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
                     "live": True, "first_sequence": self.first_seq, "next_sequence": self.link.next,
                     "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
                     "link": self.link.counts(), "uncertainty": "sandwich",
                     "uncertainty_samples": int(self.recent_n), "excitation_lambda_min": _finite(self.excitation)}
+        if est.change is not None:
+            settings["change"] = est.change.summary(self.guard.t0)
         nan = np.full(1, np.nan)
         hist = EstimatorHistory(theta[None, :], nan, np.ones(1, dtype=bool), nan, nan, nan, est.diverged)
         return Identification(self.method, est.label, cfg.plant.parameters, theta, est.theta0.copy(), truth,
