@@ -6,10 +6,13 @@ of :class:`numpy.random.SeedSequence` ``([seed, c])``: the true parameters
 loop.  So a trial's result depends only on ``(seed, i)`` and the grid cell, never on how
 trials are chunked or where they run: the local and the Dask runs give identical numbers.
 
-The proposed method with the paper's differentiator runs in the fused compiled kernel
-(:func:`servoid.simulation.kernels.trial`), O(1) memory per trial; other methods and
-derivative sources, parameter changes and fault handling run through the Python pipeline
-(``simulate`` then ``identify``), with the same seeds.
+Every on-line method but proposed-corrected (proposed, rls, rmc, gradient, normalized-gradient,
+matched, proposed-filtered, kalman), with the algebraic differentiator or the exact derivatives,
+runs in the fused compiled kernel (:func:`servoid.simulation.kernels.trial`, prepared by
+:mod:`servoid.experiments.fused`): closed loop, derivative source and identifier in one pass,
+O(1) memory per trial, the same numbers as the Python pipeline.  The rest (proposed-corrected,
+the other derivative sources, ``[faults]``) runs through the Python pipeline (``simulate``
+then ``identify``), with the same seeds; :func:`fused_reason` says which path a cell takes.
 """
 
 from __future__ import annotations
@@ -25,17 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..derivatives.algebraic import INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V, _BINOMIAL, _half_window_samples
 from ..errors import ConfigError, ServoidError
-from ..estimators.proposed import _DIVERGED, covariance0
-from ..estimators.information import forgetting_constants
-from ..estimators.kernels import proposed_settings
 from ..extras import require
-from ..identification import identify, method_gains
+from ..identification import identify
 from ..io.config import Config, parse_config
 from ..progress import Progress
 from ..simulation.closed_loop import simulate_closed_loop
-from ..simulation.kernels import trial as trial_kernel
+from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
 from ..tables import Table
 
@@ -100,58 +99,25 @@ class TrialResult:
     history: np.ndarray | None = None
 
 
-def _prepared(cfg: Config):
-    """Everything the fused kernel needs for one cell (read once per chunk)."""
-    pc = method_gains(cfg, "proposed")
-    h = cfg.simulation.sample_time
-    d, c = forgetting_constants(pc.lam, pc.T, h)
-    half = _half_window_samples(cfg.identifier.differentiator.window, h)
-    X0 = np.linalg.inv(covariance0(pc.P0, cfg.plant.size))
-    X0 = 0.5 * (X0 + X0.T)
-    ref = cfg.reference
-    if ref is None or not hasattr(ref, "amplitudes") and not hasattr(ref, "value_"):
-        raise ConfigError("reference", None, "Monte Carlo needs a constant or sines reference")
-    amp = np.array(getattr(ref, "amplitudes", ()), dtype=float)
-    freq = np.array(getattr(ref, "frequencies", ()), dtype=float)
-    offset = float(getattr(ref, "offset", getattr(ref, "value_", 0.0)))
-    ccfg = cfg.controller.kernel_array()
-    settings = proposed_settings(pc.mu1, pc.mu2, pc.mu3, d, c, h, pc.substeps, False, _DIVERGED, 0)
-    return dict(codes=cfg.plant.phi.codes, params=cfg.plant.phi.params, x0=cfg.plant.initial_state[0],
-                v0=cfg.plant.initial_state[1], h=h, n=cfg.simulation.samples, substeps=cfg.simulation.substeps,
-                ccfg=ccfg, step=cfg.sensor.step, noise_std=cfg.sensor.noise_std, amp=amp, freq=freq, offset=offset,
-                half=half, settings=settings, theta0=np.array(cfg.theta0(), dtype=float), X0=X0)
-
-
-def _fused(spec: SweepSpec, cfg: Config) -> bool:
-    """The fused kernel covers the proposed method with the paper's differentiator, undelayed, from rest."""
-    return (spec.method == "proposed" and cfg.identifier.differentiator.kind == "algebraic"
-            and cfg.identifier.initial_state is None and cfg.simulation.change_time is None
-            and cfg.faults is None)
-
-
 def _run_chunk(args) -> list[TrialResult]:
     spec, cell_index, indices = args
     cfg = spec.cell_config(spec.cells()[cell_index])
-    fused = _fused(spec, cfg)
+    fused = fused_reason(cfg, spec.method) is None
     theta_nom = np.array(cfg.plant.theta, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
     if fused:
-        k = _prepared(cfg)
-        rows = (k["n"] + spec.every - 1) // spec.every
+        kernel = prepare_trial(cfg, spec.method)
+        rows = (kernel.samples + spec.every - 1) // spec.every
         hist = np.empty((rows, theta_nom.size))
-        t_hist = np.arange(rows) * spec.every * k["h"]
+        t_hist = kernel.t[:: spec.every]
     for i in indices:
         rng = np.random.Generator(np.random.PCG64(children[i]))
         truth = theta_nom * (1.0 + spec.perturb * rng.standard_normal(theta_nom.size)) if spec.perturb else theta_nom
         if fused:
-            th, status = trial_kernel(truth, k["codes"], k["params"], k["x0"], k["v0"], k["h"], k["n"], k["substeps"],
-                                      k["ccfg"], k["step"], k["noise_std"], rng, k["amp"], k["freq"], k["offset"],
-                                      k["half"], INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, k["settings"],
-                                      k["theta0"], k["X0"], spec.every, hist)
+            th, status = kernel.run(truth, rng, spec.every, hist)
             band = time_to_band(t_hist, hist, truth)
-            out.append(TrialResult(cell_index, i, truth, th.copy(), band, int(status),
-                                   hist.copy() if spec.keep_history else None))
+            out.append(TrialResult(cell_index, i, truth, th, band, status, hist.copy() if spec.keep_history else None))
         else:
             log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
                                        rng=rng, theta=truth)
@@ -182,10 +148,20 @@ class SweepResult:
 
 def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = None, chunk: int | None = None,
               progress=sys.stderr) -> SweepResult:
-    """Run every trial of ``spec`` on ``cores`` local processes, or on Dask (an address or ``"local"``)."""
+    """Run every trial of ``spec`` on ``cores`` local processes, or on Dask (an address or ``"local"``).
+
+    A cell runs in the fused compiled kernel when :func:`~servoid.experiments.fused.fused_reason`
+    allows it (every on-line method but proposed-corrected, with the algebraic differentiator or the
+    exact derivatives, without ``[faults]``), else through ``simulate`` and ``identify``; both give
+    the same estimates (``tests/test_fused.py``).  A trial's ``status``: 0 ok, 1 the plant diverged,
+    2 the information matrix lost definiteness (fused only: the Python path raises), 3 the
+    estimation system diverged.
+    """
     cfg = spec.cell_config(spec.cells()[0])
     if cfg.plant.theta is None:
         raise ConfigError("plant.theta", None, "a sweep simulates: give the true parameters")
+    if cfg.reference is None:
+        raise ConfigError("reference", None, "a sweep simulates: give a [reference] section")
     if spec.trials < 1:
         raise ServoidError(f"--trials {spec.trials}: give at least one trial")
     cores = cores or os.cpu_count() or 1

@@ -1,10 +1,12 @@
 """Compiled kernels of the sampled-data closed loop, and the fused loop with identification.
 
 :func:`closed_loop` is the simulation (plant, PD controller, sensor) sample by sample;
-:func:`trial` is the same loop with the algebraic differentiator and the proposed
-identifier running inside it, for Monte Carlo and benchmarks: O(1) memory apart from
-the decimated estimate history it is asked to keep.  Both call the same per-sample
-kernels as the Python classes, so they agree with them bit for bit.
+:func:`trial` is the same loop with the derivative source (the algebraic differentiator or the
+plant's exact derivatives) and any on-line identifier running inside it
+(:func:`servoid.estimators.online_kernels.online_step`), for Monte Carlo and benchmarks: O(1)
+memory apart from the decimated estimate history it is asked to keep.  Both call the same
+per-sample kernels as the Python classes, so they agree with them (bit for bit where the
+arithmetic is the same; ``tests/test_fused.py``).
 
 Reference: ``kind = 0``: ``offset + sum_j amp_j sin(freq_j t)`` computed in the loop;
 ``kind = 1``: the tables ``rtab``, ``rvtab`` (one value per sample, e.g. from a log).
@@ -19,7 +21,17 @@ from numba import njit
 
 from ..control.kernels import pd_output
 from ..derivatives.kernels import _N_MOMENTS, STENCIL, _switched_step
-from ..estimators.kernels import INFO_FAILED, PC_DELAY, new_delay_line_jit, new_proposed_state_jit, proposed_step
+from ..estimators.filtered_kernels import FS_DIVERGED, FS_W1, FS_W2
+from ..estimators.kernels import (
+    INFO_FAILED,
+    PC_DELAY,
+    ST_DIVERGED,
+    ST_W1,
+    ST_W2,
+    new_delay_line_jit,
+    new_proposed_state_jit,
+)
+from ..estimators.online_kernels import M_FILTERED, M_MATCHED, new_filtered_state_jit, online_step
 from ..models.kernels import acceleration, rk4_hold
 from ..sensing.kernels import measure
 
@@ -68,16 +80,41 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
 
 
 @njit(cache=True)
-def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng, amp, freq, offset,
-          half, weights, binomial, kernel_v, kernel_a, settings, theta0, X0, every, history):
-    """One simulate-and-identify run with the proposed method; returns ``(theta_hat, status)``.
+def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng, kind,
+          amp, freq, offset, rtab, rvtab, source, half, weights, binomial, kernel_v, kernel_a, inv_dt, inv_dt2,
+          method, settings, aux, theta0, X0, F0, Q, vectors, mode, Ad, Bf, Bz, initial, every, history):
+    """One simulate-and-identify run with any on-line method; returns ``(theta_hat, status)``.
 
-    ``history[j]`` receives the estimates after sample ``j * every`` (``history`` may have
-    zero rows).  ``status``: 0 ok, 1 the plant diverged, 2 the information matrix lost
-    definiteness, 3 the estimation system diverged.
+    The closed loop of :func:`closed_loop`, the derivative source and the identifier
+    (:func:`servoid.estimators.online_kernels.online_step`) in one pass, O(1) memory.
+
+    Parameters
+    ----------
+    theta, theta_after, change_at : the true parameters, and those from sample ``change_at`` on
+        (``change_at = n``: no change; the loop restarts there as ``simulate_closed_loop`` does).
+    codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng : the plant, its initial state,
+        the sample time, the number of samples, the RK4 substeps, the controller, the sensor and its
+        noise generator.
+    kind, amp, freq, offset, rtab, rvtab : the reference (:func:`reference_at`).
+    source : the derivative source: 0 none (NaN), 1 the algebraic differentiator (53)-(56)
+        (``half, weights, binomial, kernel_v, kernel_a``; estimates scaled by ``inv_dt, inv_dt2``),
+        2 the exact velocity and acceleration of the simulated plant.
+    method, settings, aux : the method's code ``M_*`` and constants (see ``online_step``).
+    theta0, X0, F0 : the initial estimates and information form (for Kalman ``X0`` is ``P0``).
+    Q, vectors, mode, Ad, Bf, Bz : Kalman's process noise, the stage's and gradients' vectors, the
+        stage's term modes and the filter's discretisation (see ``online_step``).
+    initial : (2,) the estimation system's initial ``(w1, w2)``, NaN: from the first measured position.
+    every, history : ``history[j]`` receives the estimates after sample ``j * every`` (it may have
+        zero rows); the rows after a stop hold the last estimates.
+
+    Returns
+    -------
+    theta_hat : (p,) the final estimates.
+    status : 0 ok, 1 the plant diverged, 2 the information matrix lost definiteness (or non-finite
+        data reached the update), 3 the estimation system diverged.
     """
     p = theta.shape[0]
-    work = np.empty(p)
+    work_plant = np.empty(p)
     mem = np.full(2, np.nan)
     # differentiator state
     buf = np.zeros(STENCIL)
@@ -85,41 +122,77 @@ def trial(theta, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, r
     q = np.zeros(_N_MOMENTS)
     xr = np.zeros(2)
     age = np.full(2, -1, dtype=np.int64)
-    inv_dt, inv_dt2 = 1.0 / h, 1.0 / (h * h)
-    # identifier state
-    state = new_proposed_state_jit()
-    delay_line = new_delay_line_jit(int(settings[PC_DELAY]), p)
+    # identifier state: the estimation system (layout ST_* or FS_*)
+    if method == M_FILTERED:
+        state = new_filtered_state_jit()
+        w1_at, w2_at, flag = FS_W1, FS_W2, FS_DIVERGED
+    else:
+        state = new_proposed_state_jit()
+        w1_at, w2_at, flag = ST_W1, ST_W2, ST_DIVERGED
+    state[w1_at], state[w2_at] = initial[0], initial[1]
+    delay_line = new_delay_line_jit(int(settings[PC_DELAY]) if method <= M_MATCHED else 0, p)
     controller_memory = np.full(2, np.nan)
-    th = theta0.copy()
+    fz = np.zeros((p + 2, 2))
+    fin = np.zeros(2)
+    ph = np.empty((2, p))
+    # the information form (Kalman: the covariance), its scratch and kept Cholesky factor
     X = X0.copy()
-    F = X0 @ theta0
+    F = F0.copy()
+    th = theta0.copy()
+    S = np.zeros((p, p))
+    L = np.zeros((p, p))   # L[0, 0] = 0: factorised at the first step
     phi = np.zeros(p)
     phi1 = np.zeros(p)
-    S = np.zeros((p, p))
-    L = np.zeros((p, p))   # the kept Cholesky factor of X; L[0, 0] = 0: factorised at the first step
-    work_e = np.empty(p)
-    empty = np.zeros(1)
+    work = np.empty(p)
+    # the plant-regression stage and the gradients' gains
+    sstate = np.zeros((p + 1, 2))
+    last = np.zeros(p + 1)
+    count = np.zeros(2, dtype=np.int64)
+    vec = vectors.copy()
+    sett = settings.copy()
     status = 0
+    done = n
     x, v = x0, v0
+    th_true = theta
     rows = history.shape[0]
+    nan = math.nan
     for k in range(n):
-        t = k * h
-        r, rv = reference_at(0, amp, freq, offset, empty, empty, k, t)
+        if k == change_at:
+            # the true parameters change; the loop restarts, its controller memory anew
+            th_true = theta_after
+            mem[0], mem[1] = nan, nan
+        t = k * h if k < change_at else change_at * h + (k - change_at) * h
+        r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
         y = measure(x, step, noise_std, rng)
+        # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
-        # (53)-(56): velocity and acceleration from the measured position
-        vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
-        st, e = proposed_step(state, controller_memory, X, F, th, phi, phi1, S, L, work_e, codes, params, settings,
-                              ccfg, delay_line, y, vs * inv_dt, acs * inv_dt2, u, r, rv)
+        if source == 1:
+            # (53)-(56): velocity and acceleration from the measured position
+            vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
+            vel, acc = vs * inv_dt, acs * inv_dt2
+        elif source == 2:
+            # the plant's own x' and x'' = theta . phi(x, x', u)
+            vel, acc = v, acceleration(th_true, codes, params, x, v, u, work_plant)
+        else:
+            vel, acc = nan, nan
+        st, e = online_step(method, sett, aux, state, controller_memory, delay_line, fz, fin, ph, X, F, th, phi, phi1,
+                            S, L, work, Q, sstate, last, count, vec, mode, Ad, Bf, Bz, codes, params, ccfg, y, vel,
+                            acc, u, r, rv)
         if st == INFO_FAILED:
             status = 2
+            done = k
             break
-        if st == 3:
+        if method <= M_FILTERED and state[flag] != 0.0:
             status = 3
         if every > 0 and k % every == 0 and k // every < rows:
             history[k // every] = th
-        x, v = rk4_hold(theta, codes, params, x, v, u, h, substeps, work)
+        # (4): the plant over the sample, u held
+        x, v = rk4_hold(th_true, codes, params, x, v, u, h, substeps, work_plant)
         if not (math.isfinite(x) and math.isfinite(v)):
             status = 1
+            done = k + 1
             break
+    if every > 0:
+        for j in range((done + every - 1) // every, rows):
+            history[j] = th
     return th, status

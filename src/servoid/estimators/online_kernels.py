@@ -1,0 +1,211 @@
+"""Compiled one-sample kernel of every on-line method behind one interface, for fused loops.
+
+:func:`online_step` consumes one sample with the method named by its code (``M_*``) and
+calls that method's own per-sample kernel: :func:`~servoid.estimators.kernels.proposed_step`
+(proposed, RMC, matched), :func:`~servoid.estimators.filtered_kernels.filtered_step`
+(proposed-filtered), or a data stage of the plant regression followed by
+:func:`~servoid.estimators.kernels.information_step` (RLS),
+:func:`~servoid.estimators.kalman.kalman_step` (Kalman) or
+:func:`~servoid.estimators.kernels.gradient_step` (gradient, normalised gradient).  The
+glue the Python classes write in Python is compiled here, with the same arithmetic in the
+same order, so that a fused loop (:func:`servoid.simulation.kernels.trial`) gives what the
+classes give:
+
+* :func:`regression_stage`: :class:`~servoid.estimators.regression.FilterStage` and the
+  undelayed :class:`~servoid.estimators.regression.DirectStage`;
+* :func:`normalized_gain`: ``NormalizedGradient._update_gain``;
+* :func:`matched_weights`: the weights (V2) of ``MatchedWeightIdentifier._step``.
+
+Plain functions of arrays and scalars, compiled lazily by numba and cached.  The Python
+classes are their readable twins: ``tests/test_fused.py`` runs both on the same records.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .filtered_kernels import filtered_step, new_filtered_state
+from .kalman import kalman_step
+from .kernels import (
+    INFO_FAILED,
+    PC_MU1,
+    PC_MU2,
+    SKIPPED,
+    UPDATED,
+    filter_stage_step,
+    gradient_step,
+    information_step,
+    proposed_step,
+)
+from ..models.kernels import evaluate_regressor
+
+__all__ = ["online_step", "new_filtered_state_jit", "regression_stage", "normalized_gain", "matched_weights", "M_PROPOSED", "M_RMC",
+           "M_MATCHED", "M_FILTERED", "M_RLS", "M_GRADIENT", "M_NORMALIZED", "M_KALMAN", "METHOD_CODES",
+           "AUX_SIZE", "AX_FILTER", "AX_R1", "AX_R2", "AX_NEEDS_VELOCITY", "AX_WARMUP", "AX_D", "AX_C", "AX_R",
+           "AX_RHO", "AX_STEP", "AX_ALPHA", "AX_KAPPA1", "AX_KAPPA2", "AX_KP", "AX_KD", "CT_STAGE", "CT_GAIN",
+           "VEC_ROWS", "V_COEF", "V_GAIN", "V_MS", "V_DU", "V_DV"]
+
+#: Method codes of :func:`online_step`.
+M_PROPOSED, M_RMC, M_MATCHED, M_FILTERED, M_RLS, M_GRADIENT, M_NORMALIZED, M_KALMAN = range(8)
+#: registry name -> code, for the methods :func:`online_step` runs
+METHOD_CODES = {"proposed": M_PROPOSED, "rmc": M_RMC, "matched": M_MATCHED, "proposed-filtered": M_FILTERED,
+                "rls": M_RLS, "gradient": M_GRADIENT, "normalized-gradient": M_NORMALIZED, "kalman": M_KALMAN}
+
+#: ``aux`` (float64, :data:`AUX_SIZE`): the constants the step kernels do not hold themselves.
+#: The plant-regression stage: ``filter`` (0 the derivative source, 1 the state-variable filter),
+#: ``r1, r2``, ``needs_velocity`` (0/1), ``warmup`` (samples); RLS: ``d, c``; Kalman: ``R``;
+#: gradients: ``rho`` (< 0: plain gradient), ``step``, ``alpha`` (the mean squares' smoothing);
+#: matched: ``kappa1, kappa2, kp, kd``.
+(AX_FILTER, AX_R1, AX_R2, AX_NEEDS_VELOCITY, AX_WARMUP, AX_D, AX_C, AX_R, AX_RHO, AX_STEP, AX_ALPHA, AX_KAPPA1,
+ AX_KAPPA2, AX_KP, AX_KD) = range(15)
+AUX_SIZE = 15
+
+#: ``count`` (int64, 2): samples the filter stage has run since it (re)started; samples the
+#: normalised gradient's mean squares have seen.
+CT_STAGE, CT_GAIN = 0, 1
+
+#: ``vectors`` rows (float64, (:data:`VEC_ROWS`, p)): the stage's term coefficients, the gradient's
+#: gain (constant for the plain gradient, state of the normalised one), the normalised gradient's
+#: running mean squares, and the matched variant's ``d phi / d u`` and ``d phi / d x'``.
+V_COEF, V_GAIN, V_MS, V_DU, V_DV = range(5)
+VEC_ROWS = 5
+
+#: :func:`~servoid.estimators.filtered_kernels.new_filtered_state`, compiled, for fused kernels.
+new_filtered_state_jit = njit(cache=True)(new_filtered_state)
+
+
+@njit(cache=True)
+def regression_stage(sstate, last, count, Ad, Bf, Bz, codes, params, mode, coef, raw, aux, position, velocity,
+                     acceleration, input, phi):
+    """One sample of the plant-regression data stage; writes ``phi1`` into ``phi``, returns ``y`` or NaN.
+
+    ``aux[AX_FILTER] = 0``: ``y = x''``, ``phi1 = phi(x, x', u)`` from the derivative source, NaN
+    until both derivatives are available (the undelayed ``DirectStage``).  ``= 1``: the
+    state-variable filter (``FilterStage``, :func:`~servoid.estimators.kernels.filter_stage_step`
+    with ``sstate``, ``last``), NaN during its warm-up of ``aux[AX_WARMUP]`` samples; a stage whose
+    terms need the velocity restarts while the derivative source has none.
+    """
+    if aux[AX_FILTER] == 0.0:
+        if math.isnan(velocity) or math.isnan(acceleration):
+            return math.nan
+        # y = x'', phi1 = phi(x, x', u)
+        evaluate_regressor(codes, params, position, velocity, input, phi)
+        return acceleration
+    needs_velocity = aux[AX_NEEDS_VELOCITY] != 0.0
+    if needs_velocity and math.isnan(velocity):
+        # the friction terms wait for the derivative source; the filters start with them
+        count[CT_STAGE] = 0
+        return math.nan
+    v = velocity if needs_velocity else 0.0
+    # y = s^2 H[x], phi1 = H[phi]
+    y = filter_stage_step(sstate, last, Ad, Bf, Bz, codes, params, mode, coef, position, v, input, raw, phi,
+                          aux[AX_R1], aux[AX_R2], 1 if count[CT_STAGE] > 0 else 0)
+    count[CT_STAGE] += 1
+    return y if count[CT_STAGE] > aux[AX_WARMUP] else math.nan
+
+
+@njit(cache=True)
+def normalized_gain(ms, gain, phi, count, alpha):
+    """The normalised gradient's gain ``D = diag(1 / m)`` from the running mean squares ``m``, in place.
+
+    ``m_i += a (phi_i^2 - m_i)`` with ``a = max(alpha, 1 / n)`` (the exact mean while fewer
+    samples than the time constant), ``m`` floored at ``1e-3 max_j m_j`` (and ``1e-300``).
+    """
+    count[CT_GAIN] += 1
+    a = max(alpha, 1.0 / count[CT_GAIN])
+    top = -math.inf
+    for i in range(ms.shape[0]):
+        # m_i <- m_i + a (phi_i^2 - m_i)
+        ms[i] += a * (phi[i] * phi[i] - ms[i])
+        if ms[i] > top:
+            top = ms[i]
+    # floor: max(1e-3 max_j m_j, 1e-300)
+    floor = max(1e-3 * top, 1e-300)
+    for i in range(ms.shape[0]):
+        # D_ii = 1 / max(m_i, floor)
+        gain[i] = 1.0 / max(ms[i], floor)
+
+
+@njit(cache=True)
+def matched_weights(theta, du, dv, aux, settings):
+    """The matched variant's weights (V2) from the current estimates, into ``settings[PC_MU1, PC_MU2]``.
+
+    ``b_hat = max(theta . dphi/du, 0)``, ``d_hat = max(-theta . dphi/dx' + b_hat kd, 0)``,
+    ``mu1 = kappa1 b_hat kp``, ``mu2 = kappa2 d_hat`` (``mu3 = 1``).
+    """
+    bu = 0.0
+    bv = 0.0
+    for i in range(theta.shape[0]):
+        bu += theta[i] * du[i]
+        bv += theta[i] * dv[i]
+    # (V2): b_hat = max(theta . dphi/du, 0), d_hat = max(-theta . dphi/dx' + b_hat kd, 0)
+    b_hat = max(bu, 0.0)
+    d_hat = max(-bv + b_hat * aux[AX_KD], 0.0)
+    # (V2): mu1 / mu3 = kappa1 b_hat kp, mu2 / mu3 = kappa2 d_hat
+    settings[PC_MU1] = aux[AX_KAPPA1] * b_hat * aux[AX_KP]
+    settings[PC_MU2] = aux[AX_KAPPA2] * d_hat
+
+
+@njit(cache=True)
+def online_step(method, settings, aux, state, controller_memory, delay_line, fz, fin, ph, X, F, theta, phi, phi1,
+                S, L, work, Q, sstate, last, count, vectors, mode, Ad, Bf, Bz, codes, params, ccfg, position,
+                velocity, acceleration, input, reference, reference_velocity):
+    """One sample of the on-line method ``method`` (``M_*``); returns ``(status, e)``.
+
+    ``status``: :data:`~servoid.estimators.kernels.SKIPPED` (no update), ``UPDATED``,
+    ``INFO_FAILED`` (the information matrix would lose definiteness, or non-finite data reached the
+    update; nothing changed) or ``DIVERGED`` (the estimation system left the plant: the estimates
+    are held from then on; proposed-filtered tells it by ``state[FS_DIVERGED]`` only).  ``e`` is the
+    method's error of the sample (NaN without an update).
+
+    Parameters
+    ----------
+    method : int
+        ``M_*``.
+    settings : the step kernel's own settings: layout ``PC_*`` (proposed, RMC, matched; the matched
+        weights are written into it every sample) or ``FC_*`` (proposed-filtered); unused otherwise.
+    aux : (AUX_SIZE,) layout ``AX_*``.
+    state, controller_memory, delay_line : the estimation system's (layout ``ST_*`` or ``FS_*``).
+    fz, fin, ph : proposed-filtered's filter channels (see ``filtered_step``).
+    X, F, theta, S, L : the information form (``L`` its kept Cholesky factor); for Kalman ``X`` holds
+        the covariance ``P`` and ``S`` is scratch.
+    phi, phi1, work : (p,) the regressor, the update's regressor (proposed), scratch (Kalman's gain).
+    Q : (p, p) Kalman's process noise.
+    sstate, last, count, vectors, mode : the plant-regression stage and the gradients' gains
+        (layouts ``CT_*``, ``V_*``; see :func:`regression_stage`).
+    Ad, Bf, Bz : the filter's exact discretisation (the stage's or proposed-filtered's).
+    codes, params : the regressor; ``ccfg`` the controller.
+    position, velocity, acceleration, input, reference, reference_velocity : the sample.
+    """
+    if method <= M_MATCHED:
+        if method == M_MATCHED:
+            # (V2): the weights from the estimates before this sample's update
+            matched_weights(theta, vectors[V_DU], vectors[V_DV], aux, settings)
+        # (6), (29), (48)-(51)
+        return proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                             ccfg, delay_line, position, velocity, acceleration, input, reference, reference_velocity)
+    if method == M_FILTERED:
+        # (F1)-(F7), (51)/(22)
+        return filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L, work, codes, params,
+                             settings, ccfg, Ad, Bf, position, reference, reference_velocity)
+    # the plant regression y = theta . phi1
+    y = regression_stage(sstate, last, count, Ad, Bf, Bz, codes, params, mode, vectors[V_COEF], work, aux, position,
+                         velocity, acceleration, input, phi)
+    if math.isnan(y):
+        return SKIPPED, math.nan
+    if method == M_RLS:
+        # (21)/(24): the exact hold step on the plant regressor
+        e = information_step(X, F, theta, phi, y, aux[AX_D], aux[AX_C], S, L)
+        return (INFO_FAILED if math.isnan(e) else UPDATED), e
+    if method == M_KALMAN:
+        # predict-correct, Joseph form
+        e = kalman_step(theta, X, phi, y, Q, aux[AX_R], S, work)
+        return (SKIPPED if math.isnan(e) else UPDATED), e
+    if method == M_NORMALIZED:
+        # D = diag(1 / m) from the running mean squares
+        normalized_gain(vectors[V_MS], vectors[V_GAIN], phi, count, aux[AX_ALPHA])
+    # theta += step gain phi e (/ (rho + phi' diag(gain) phi))
+    e = gradient_step(theta, phi, y, vectors[V_GAIN], aux[AX_RHO], aux[AX_STEP])
+    return UPDATED, e

@@ -1,0 +1,194 @@
+"""The fused simulate-and-identify trial, prepared from a configuration.
+
+:func:`servoid.simulation.kernels.trial` runs the closed loop, the derivative source and any
+on-line identifier in one compiled loop.  :func:`fused_reason` says whether it covers a
+configuration and method (None) or why not; :func:`prepare_trial` reads, once per grid cell,
+every constant the kernel needs from the objects the Python path builds (the estimator of
+:func:`servoid.assembly.build_estimator` with the sample time :func:`servoid.identify` reads
+from the simulated log, the derivative source, the reference tables), so that a fused trial
+runs with exactly the numbers of ``simulate`` followed by ``identify``
+(``tests/test_fused.py``).
+
+Covered: the on-line methods of :data:`~servoid.estimators.online_kernels.METHOD_CODES`
+(every one but proposed-corrected) with the algebraic differentiator or the exact derivatives,
+any reference, a parameter change, an initial estimation-system state; not covered (the
+Python path): ``[faults]`` (the streaming path) and the other derivative sources.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..assembly import build_estimator
+from ..config import Config
+from ..derivatives.algebraic import _BINOMIAL, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
+from ..estimators.filtered_kernels import FS_W1, FS_W2
+from ..estimators.kernels import ST_W1, ST_W2
+from ..estimators.online_kernels import (
+    AUX_SIZE,
+    AX_ALPHA,
+    AX_C,
+    AX_D,
+    AX_FILTER,
+    AX_KAPPA1,
+    AX_KAPPA2,
+    AX_KD,
+    AX_KP,
+    AX_NEEDS_VELOCITY,
+    AX_R,
+    AX_R1,
+    AX_R2,
+    AX_RHO,
+    AX_STEP,
+    AX_WARMUP,
+    M_FILTERED,
+    M_KALMAN,
+    M_MATCHED,
+    M_RLS,
+    METHOD_CODES,
+    V_COEF,
+    V_DU,
+    V_DV,
+    V_GAIN,
+    VEC_ROWS,
+)
+from ..estimators.regression import DirectStage, FilterStage
+from ..record import check_time
+from ..simulation.closed_loop import reference_tables
+from ..simulation.kernels import trial
+
+__all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
+
+#: derivative source kind -> the kernel's ``source`` code
+SOURCES = {"algebraic": 1, "exact": 2}
+
+
+def fused_reason(cfg: Config, method: str) -> str | None:
+    """None when the fused kernel covers ``method`` on ``cfg``; else why it does not."""
+    if method not in METHOD_CODES:
+        return f"method {method!r} has no fused kernel"
+    if cfg.faults is not None:
+        return "[faults] runs on the streaming path"
+    kind = cfg.identifier.differentiator.kind
+    if kind not in SOURCES:
+        return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"
+    return None
+
+
+@dataclass
+class FusedTrial:
+    """The constants of one grid cell for :func:`~servoid.simulation.kernels.trial`; :meth:`run` runs a trial.
+
+    ``t`` is the simulated log's time axis (for the times to the band).
+    """
+
+    plant: tuple
+    reference: tuple
+    source: tuple
+    method: tuple
+    t: np.ndarray
+    samples: int
+    parameters: int
+
+    def run(self, theta, rng: np.random.Generator, every: int, history: np.ndarray):
+        """One trial with the true parameters ``theta`` and the noise of ``rng``; returns ``(theta_hat, status)``.
+
+        ``history`` (``(ceil(samples / every), p)``, or zero rows) receives the estimates after every
+        ``every``-th sample.  ``status``: 0 ok, 1 the plant diverged, 2 the information matrix lost
+        definiteness, 3 the estimation system diverged.
+        """
+        theta = np.ascontiguousarray(theta, dtype=float)
+        after, change_at, *loop = self.plant
+        th, status = trial(theta, theta if after is None else after, change_at, *loop, rng, *self.reference,
+                           *self.source, *self.method, int(every), history)
+        return th.copy(), int(status)
+
+
+def prepare_trial(cfg: Config, method: str) -> FusedTrial:
+    """Everything the fused kernel needs for ``method`` on ``cfg`` (see :func:`fused_reason`)."""
+    reason = fused_reason(cfg, method)
+    if reason is not None:
+        raise ValueError(f"no fused kernel for this configuration: {reason}")
+    sim, plant = cfg.simulation, cfg.plant
+    h, n, p = sim.sample_time, sim.samples, plant.size
+    # the time axis simulate_closed_loop writes (it restarts its loop at a parameter change), and the
+    # sample time identify reads from it
+    split = n if sim.change_time is None else int(round(sim.change_time / h))
+    t = np.arange(n) * h
+    if split < n:
+        t[split:] = split * h + np.arange(n - split) * h
+    h_log = check_time(t)
+    after = None if sim.change_theta is None else np.asarray(sim.change_theta, dtype=float)
+    x0, v0 = plant.initial_state
+    loop = (after, split, plant.phi.codes, plant.phi.params, float(x0), float(v0), h, n, sim.substeps,
+            cfg.controller.kernel_array(), float(cfg.sensor.step), float(cfg.sensor.noise_std))
+    kind, amp, freq, offset, rtab, rvtab = reference_tables(cfg.reference, 0.0 + np.arange(n) * h)
+    reference = (int(kind), np.asarray(amp, dtype=float), np.asarray(freq, dtype=float), float(offset),
+                 np.asarray(rtab, dtype=float), np.asarray(rvtab, dtype=float))
+
+    est = build_estimator(cfg, h_log, method)
+    code = METHOD_CODES[method]
+    stage = getattr(est, "stage", None)
+    if code <= M_MATCHED:
+        uses_derivatives = True
+    elif code == M_FILTERED:
+        uses_derivatives = False
+    else:
+        uses_derivatives = isinstance(stage, DirectStage) or stage.needs_velocity
+    source_code, half, inv_dt, inv_dt2 = 0, 1, 1.0, 1.0
+    if uses_derivatives:
+        source_code = SOURCES[cfg.identifier.differentiator.kind]
+        if source_code == 1:
+            diff = cfg.identifier.differentiator.build(h_log)
+            half = diff.half_window_samples
+            inv_dt = 1.0 / diff.sample_time
+            inv_dt2 = inv_dt * inv_dt
+    source = (source_code, int(half), INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, inv_dt, inv_dt2)
+
+    # the estimator's own constants (after its reset), so that the kernel starts where the class starts
+    settings = np.zeros(1)
+    aux = np.zeros(AUX_SIZE)
+    vectors = np.zeros((VEC_ROWS, p))
+    mode = np.zeros(p, dtype=np.int64)
+    Ad, Bf, Bz = np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2)
+    Q = np.zeros((p, p))
+    X0, F0 = np.zeros((p, p)), np.zeros(p)
+    initial = np.full(2, math.nan)
+    if code <= M_FILTERED:
+        settings = est._settings.copy()
+        X0, F0 = est.info.X.copy(), est.info.F.copy()
+        w1, w2 = (FS_W1, FS_W2) if code == M_FILTERED else (ST_W1, ST_W2)
+        initial = np.array([est.state[w1], est.state[w2]])
+        if code == M_FILTERED:
+            Ad, Bf = est.Ad, est.Bd
+        if code == M_MATCHED:
+            vectors[V_DU], vectors[V_DV] = est._du, est._dv
+            aux[AX_KAPPA1], aux[AX_KAPPA2] = est.config.kappa1, est.config.kappa2
+            aux[AX_KP], aux[AX_KD] = est.kp, est.kd
+    else:
+        if isinstance(stage, FilterStage):
+            aux[AX_FILTER] = 1.0
+            aux[AX_R1], aux[AX_R2] = stage.config.r1, stage.config.r2
+            aux[AX_NEEDS_VELOCITY] = float(stage.needs_velocity)
+            aux[AX_WARMUP] = float(stage.warmup)
+            Ad, Bf, Bz, mode = stage.Ad, stage.Bf, stage.Bz, stage.mode
+            vectors[V_COEF] = stage.coef
+        elif not (isinstance(stage, DirectStage) and stage.D == 0):
+            raise ValueError(f"{method}: the fused kernel has the undelayed derivative stage only")
+        if code == M_RLS:
+            X0, F0 = est.info.X.copy(), est.info.F.copy()
+            aux[AX_D], aux[AX_C] = est.info.d, est.info.c
+        elif code == M_KALMAN:
+            X0, Q = est.cov.copy(), est.Q.copy()
+            aux[AX_R] = est.R
+        else:
+            vectors[V_GAIN] = est._gain
+            aux[AX_RHO], aux[AX_STEP] = est._rho, est._step_size
+            aux[AX_ALPHA] = getattr(est, "_alpha", 0.0)
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (settings, aux, est.theta0, X0, F0, Q, vectors)]
+    matrices = [np.ascontiguousarray(a, dtype=float) for a in (Ad, Bf, Bz)]
+    method_args = (code, *arrays, np.ascontiguousarray(mode, dtype=np.int64), *matrices, initial)
+    return FusedTrial(loop, reference, source, method_args, t, n, p)
