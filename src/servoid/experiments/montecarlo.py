@@ -207,6 +207,8 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         bar.close()
         backend = f"{cores} processes"
     results.sort(key=lambda r: (r.cell, r.index))
+    reason = fused_reason(cfg, spec.method)
+    backend += ", fused kernel" if reason is None else f", Python pipeline ({reason})"
     return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend)
 
 

@@ -1,0 +1,126 @@
+"""The fused simulate-and-identify kernel of every on-line method equals its readable twin,
+``servoid.simulate`` followed by ``servoid.identify`` (the Python classes, sample by sample),
+and the sweep takes the fused path where it covers the cell and the Python path elsewhere."""
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import JIT_DISABLED, example_raw
+
+import servoid
+from servoid.estimators.online_kernels import METHOD_CODES
+from servoid.experiments import montecarlo
+from servoid.experiments.fused import fused_reason, prepare_trial
+from servoid.experiments.montecarlo import SweepSpec, run_sweep
+from servoid.io.config import parse_config
+
+#: seconds simulated: the pure-Python kernels (NUMBA_DISABLE_JIT=1) run a shorter record
+DURATION = 0.9 if JIT_DISABLED else 2.0
+EVERY = 7
+
+
+def _raw(name="servo-benchmark", duration=DURATION, **sections):
+    raw = example_raw(name)
+    raw["simulation"]["duration"] = duration
+    raw["identifier"]["uncertainty"] = "none"
+    for sec, values in sections.items():
+        head, _, sub = sec.partition(".")
+        target = raw.setdefault(head, {})
+        if sub:
+            target = target.setdefault(sub, {})
+        target.update(values)
+    return raw
+
+
+def _both(raw, method, seed=7):
+    """The fused trial's history and status, and the Python pipeline's result, on the same noise."""
+    cfg = parse_config(copy.deepcopy(raw))
+    truth = np.array(cfg.plant.theta, dtype=float)
+    kernel = prepare_trial(cfg, method)
+    hist = np.full(((kernel.samples + EVERY - 1) // EVERY, cfg.plant.size), np.nan)
+    theta, status = kernel.run(truth, np.random.default_rng(seed), EVERY, hist)
+    res = servoid.identify(servoid.simulate(cfg, rng=np.random.default_rng(seed)), cfg, method)
+    return theta, status, hist, res
+
+
+@pytest.mark.parametrize("method", list(METHOD_CODES))
+def test_fused_trial_equals_simulate_then_identify(method):
+    theta, status, hist, res = _both(_raw(sensor={"noise_std": 1e-4}), method)
+    # the same per-sample kernels in the same order: equal bit for bit
+    np.testing.assert_array_equal(hist, res.history.theta[::EVERY])
+    np.testing.assert_array_equal(theta, res.theta)
+    assert status == 0 and not res.history.diverged
+    assert res.history.active.any() and not np.array_equal(theta, res.theta0)    # it did identify
+
+
+@pytest.mark.parametrize("name, method, sections", [
+    # the derivative source's stage instead of the state-variable filter
+    ("servo-benchmark", "rls", {"identifier.rls": {"filter": "none"}}),
+    ("servo-benchmark", "kalman", {"identifier.kalman": {"filter": "none"}}),
+    ("servo-benchmark", "normalized-gradient", {"identifier.normalized-gradient": {"filter": "none"}}),
+    # friction: the filter stage evaluates tanh(100 v) at the differentiator's velocity and waits for it
+    ("mass-spring-coulomb", "gradient", {}),
+    ("mass-spring-coulomb", "rmc", {}),
+    ("mass-spring-coulomb", "kalman", {}),
+    # the plant's exact derivatives
+    ("servo-benchmark", "proposed", {"identifier.differentiator": {"kind": "exact"}}),
+    ("servo-benchmark", "rls", {"identifier.differentiator": {"kind": "exact"}, "identifier.rls": {"filter": "none"}}),
+    # a parameter change (the loop restarts, with the difference velocity's memory anew)
+    ("servo-benchmark", "matched", {"simulation": {"change_time": 0.5, "change_theta": [0.4, 80.0, 13.0, 0.6]},
+                                    "controller": {"velocity_source": "difference"}}),
+    # the estimation system from a given state
+    ("servo-benchmark", "proposed-filtered", {"identifier": {"initial_state": [0.01, 0.0]}}),
+])
+def test_fused_trial_equals_the_pipeline_on_every_stage_and_source(name, method, sections):
+    theta, status, hist, res = _both(_raw(name, **sections), method)
+    np.testing.assert_array_equal(hist, res.history.theta[::EVERY])
+    np.testing.assert_array_equal(theta, res.theta)
+
+
+def test_sweep_takes_the_fused_path_and_it_equals_the_python_path(monkeypatch):
+    spec = SweepSpec(_raw(duration=0.6), trials=2, seed=4, perturb=0.05, method="kalman", every=50,
+                     keep_history=True)
+    fused = run_sweep(spec, cores=1, progress=None)
+    calls = []
+    monkeypatch.setattr(montecarlo, "fused_reason", lambda cfg, method: calls.append(method) or "forced")
+    python = run_sweep(spec, cores=1, progress=None)
+    assert set(calls) == {"kalman"}
+    assert "fused kernel" in fused.backend and "Python pipeline" in python.backend
+    for a, b in zip(fused.trials, python.trials):
+        np.testing.assert_array_equal(a.theta_true, b.theta_true)
+        np.testing.assert_array_equal(a.theta, b.theta)
+        np.testing.assert_array_equal(a.history, b.history)
+        np.testing.assert_array_equal(a.time_to_band, b.time_to_band)
+        assert a.status == b.status == 0
+
+
+def test_what_the_fused_kernel_does_not_cover_is_named():
+    cfg = parse_config(_raw())
+    assert fused_reason(cfg, "proposed") is None
+    assert "proposed-corrected" in fused_reason(cfg, "proposed-corrected")
+    assert "batch-ls" in fused_reason(cfg, "batch-ls")
+    jacobi = parse_config(_raw(**{"identifier.differentiator": {"kind": "jacobi"}}))
+    assert "jacobi" in fused_reason(jacobi, "rls")
+    with pytest.raises(ValueError, match="proposed-corrected"):
+        prepare_trial(cfg, "proposed-corrected")
+
+
+def test_a_lost_information_matrix_stops_the_trial_with_status_2():
+    # near rest, sin(x) and x are the same column to 1e-7 while lam = 1e-3 per 0.1 s forgets fast: the
+    # information matrix's condition number passes 1e13; the Python path refuses the step
+    raw = _raw(duration=1.0, reference={"kind": "constant", "value": 1e-3},
+               plant={"parameters": ["a", "b", "c", "beta", "k"], "theta": [0.35, 87.0, 13.2, 0.5, 0.0],
+                      "regressor": ["-velocity", "input", "-sin(position)", "1", "position"]},
+               identifier={"theta0": [0.175, 43.5, 6.6, 0.25, 0.0]},
+               **{"identifier.rls": {"lam": 1e-3, "filter": "none"}})
+    raw["reference"].pop("name")
+    cfg = parse_config(raw)
+    kernel = prepare_trial(cfg, "rls")
+    hist = np.full(((kernel.samples + 99) // 100, 5), np.nan)
+    theta, status = kernel.run(np.array(cfg.plant.theta), np.random.default_rng(0), 100, hist)
+    assert status == 2
+    # the rows after the stop hold the last estimates
+    assert np.isfinite(hist).all() and np.array_equal(hist[-1], theta)
+    with pytest.raises(servoid.ServoidError, match="positive definiteness"):
+        servoid.identify(servoid.simulate(cfg, rng=np.random.default_rng(0)), cfg, "rls")
