@@ -1,15 +1,15 @@
-"""Compiled one-sample kernel of every on-line method behind one interface, for fused loops.
+"""Compiled glue of the on-line methods for fused loops: the method codes and what the classes do in Python.
 
-:func:`online_step` consumes one sample with the method named by its code (``M_*``) and
-calls that method's own per-sample kernel: :func:`~servoid.estimators.kernels.proposed_step`
-(proposed, RMC, matched), :func:`~servoid.estimators.filtered_kernels.filtered_step`
-(proposed-filtered), or a data stage of the plant regression followed by
+A fused loop (:func:`servoid.simulation.kernels.trial`) runs the method named by its code
+(``M_*``) with that method's own per-sample kernel:
+:func:`~servoid.estimators.kernels.proposed_step` (proposed, RMC, matched),
+:func:`~servoid.estimators.filtered_kernels.filtered_step` (proposed-filtered), or
+:func:`regression_step`: a data stage of the plant regression followed by
 :func:`~servoid.estimators.kernels.information_step` (RLS),
 :func:`~servoid.estimators.kalman.kalman_step` (Kalman) or
 :func:`~servoid.estimators.kernels.gradient_step` (gradient, normalised gradient).  The
 glue the Python classes write in Python is compiled here, with the same arithmetic in the
-same order, so that a fused loop (:func:`servoid.simulation.kernels.trial`) gives what the
-classes give:
+same order, so that the fused loop gives what the classes give:
 
 * :func:`regression_stage`: :class:`~servoid.estimators.regression.FilterStage` and the
   undelayed :class:`~servoid.estimators.regression.DirectStage`;
@@ -26,7 +26,7 @@ import math
 
 from numba import njit
 
-from .filtered_kernels import filtered_step, new_filtered_state
+from .filtered_kernels import new_filtered_state
 from .kalman import kalman_step
 from .kernels import (
     INFO_FAILED,
@@ -37,11 +37,10 @@ from .kernels import (
     filter_stage_step,
     gradient_step,
     information_step,
-    proposed_step,
 )
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["online_step", "new_filtered_state_jit", "regression_stage", "normalized_gain", "matched_weights", "M_PROPOSED", "M_RMC",
+__all__ = ["regression_step", "new_filtered_state_jit", "regression_stage", "normalized_gain", "matched_weights", "M_PROPOSED", "M_RMC",
            "M_MATCHED", "M_FILTERED", "M_RLS", "M_GRADIENT", "M_NORMALIZED", "M_KALMAN", "METHOD_CODES",
            "AUX_SIZE", "AX_FILTER", "AX_R1", "AX_R2", "AX_NEEDS_VELOCITY", "AX_WARMUP", "AX_D", "AX_C", "AX_R",
            "AX_RHO", "AX_STEP", "AX_ALPHA", "AX_KAPPA1", "AX_KAPPA2", "AX_KP", "AX_KD", "CT_STAGE", "CT_GAIN",
@@ -49,7 +48,7 @@ __all__ = ["online_step", "new_filtered_state_jit", "regression_stage", "normali
 
 #: Method codes of :func:`online_step`.
 M_PROPOSED, M_RMC, M_MATCHED, M_FILTERED, M_RLS, M_GRADIENT, M_NORMALIZED, M_KALMAN = range(8)
-#: registry name -> code, for the methods :func:`online_step` runs
+#: registry name -> code, for the methods a fused loop runs
 METHOD_CODES = {"proposed": M_PROPOSED, "rmc": M_RMC, "matched": M_MATCHED, "proposed-filtered": M_FILTERED,
                 "rls": M_RLS, "gradient": M_GRADIENT, "normalized-gradient": M_NORMALIZED, "kalman": M_KALMAN}
 
@@ -149,47 +148,29 @@ def matched_weights(theta, du, dv, aux, settings):
 
 
 @njit(cache=True)
-def online_step(method, settings, aux, state, controller_memory, delay_line, fz, fin, ph, X, F, theta, phi, phi1,
-                S, L, work, Q, sstate, last, count, vectors, mode, Ad, Bf, Bz, codes, params, ccfg, position,
-                velocity, acceleration, input, reference, reference_velocity):
-    """One sample of the on-line method ``method`` (``M_*``); returns ``(status, e)``.
+def regression_step(method, aux, X, F, theta, phi, S, L, work, Q, sstate, last, count, vectors, mode, Ad, Bf, Bz,
+                    codes, params, position, velocity, acceleration, input):
+    """One sample of a plant-regression method (``M_RLS``, ``M_KALMAN``, ``M_GRADIENT``, ``M_NORMALIZED``).
 
-    ``status``: :data:`~servoid.estimators.kernels.SKIPPED` (no update), ``UPDATED``,
-    ``INFO_FAILED`` (the information matrix would lose definiteness, or non-finite data reached the
-    update; nothing changed) or ``DIVERGED`` (the estimation system left the plant: the estimates
-    are held from then on; proposed-filtered tells it by ``state[FS_DIVERGED]`` only).  ``e`` is the
-    method's error of the sample (NaN without an update).
+    The data stage (:func:`regression_stage`) then the method's update; returns ``(status, e)``,
+    ``status`` :data:`~servoid.estimators.kernels.SKIPPED` (no data yet, or Kalman's non-finite
+    data), ``UPDATED`` or ``INFO_FAILED`` (RLS: the information matrix would lose definiteness, or
+    non-finite data; nothing changed).
 
     Parameters
     ----------
     method : int
         ``M_*``.
-    settings : the step kernel's own settings: layout ``PC_*`` (proposed, RMC, matched; the matched
-        weights are written into it every sample) or ``FC_*`` (proposed-filtered); unused otherwise.
     aux : (AUX_SIZE,) layout ``AX_*``.
-    state, controller_memory, delay_line : the estimation system's (layout ``ST_*`` or ``FS_*``).
-    fz, fin, ph : proposed-filtered's filter channels (see ``filtered_step``).
-    X, F, theta, S, L : the information form (``L`` its kept Cholesky factor); for Kalman ``X`` holds
-        the covariance ``P`` and ``S`` is scratch.
-    phi, phi1, work : (p,) the regressor, the update's regressor (proposed), scratch (Kalman's gain).
+    X, F, theta, S, L : RLS's information form (``L`` its kept Cholesky factor); for Kalman ``X``
+        holds the covariance ``P`` and ``S`` is scratch.
+    phi, work : (p,) the regressor ``phi1``; scratch (the stage's raw terms, Kalman's gain).
     Q : (p, p) Kalman's process noise.
-    sstate, last, count, vectors, mode : the plant-regression stage and the gradients' gains
-        (layouts ``CT_*``, ``V_*``; see :func:`regression_stage`).
-    Ad, Bf, Bz : the filter's exact discretisation (the stage's or proposed-filtered's).
-    codes, params : the regressor; ``ccfg`` the controller.
-    position, velocity, acceleration, input, reference, reference_velocity : the sample.
+    sstate, last, count, vectors, mode, Ad, Bf, Bz : the stage (layouts ``CT_*``, ``V_*``; see
+        :func:`regression_stage`) and the gradients' gains.
+    codes, params : the regressor.
+    position, velocity, acceleration, input : the sample.
     """
-    if method <= M_MATCHED:
-        if method == M_MATCHED:
-            # (V2): the weights from the estimates before this sample's update
-            matched_weights(theta, vectors[V_DU], vectors[V_DV], aux, settings)
-        # (6), (29), (48)-(51)
-        return proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
-                             ccfg, delay_line, position, velocity, acceleration, input, reference, reference_velocity)
-    if method == M_FILTERED:
-        # (F1)-(F7), (51)/(22)
-        return filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L, work, codes, params,
-                             settings, ccfg, Ad, Bf, position, reference, reference_velocity)
     # the plant regression y = theta . phi1
     y = regression_stage(sstate, last, count, Ad, Bf, Bz, codes, params, mode, vectors[V_COEF], work, aux, position,
                          velocity, acceleration, input, phi)

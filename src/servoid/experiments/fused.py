@@ -18,7 +18,7 @@ Python path): ``[faults]`` (the streaming path) and the other derivative sources
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,6 +64,8 @@ __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 
 #: derivative source kind -> the kernel's ``source`` code
 SOURCES = {"algebraic": 1, "exact": 2}
+#: index of the number of samples in :attr:`FusedTrial.plant`
+_SAMPLES = 7
 
 
 def fused_reason(cfg: Config, method: str) -> str | None:
@@ -82,16 +84,22 @@ def fused_reason(cfg: Config, method: str) -> str | None:
 class FusedTrial:
     """The constants of one grid cell for :func:`~servoid.simulation.kernels.trial`; :meth:`run` runs a trial.
 
-    ``t`` is the simulated log's time axis (for the times to the band).
+    ``theta`` is the configured true parameters; ``t`` the simulated log's time axis (for the times
+    to the band).
     """
 
     plant: tuple
     reference: tuple
     source: tuple
     method: tuple
+    theta: np.ndarray
     t: np.ndarray
     samples: int
-    parameters: int
+
+    def load(self) -> None:
+        """Compile the kernel, or load it from numba's disk cache, in this process (a run of no samples)."""
+        empty = replace(self, plant=self.plant[:_SAMPLES] + (0,) + self.plant[_SAMPLES + 1:])
+        empty.run(self.theta, np.random.default_rng(0), 1, np.empty((0, self.theta.size)))
 
     def run(self, theta, rng: np.random.Generator, every: int, history: np.ndarray):
         """One trial with the true parameters ``theta`` and the noise of ``rng``; returns ``(theta_hat, status)``.
@@ -191,4 +199,4 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (settings, aux, est.theta0, X0, F0, Q, vectors)]
     matrices = [np.ascontiguousarray(a, dtype=float) for a in (Ad, Bf, Bz)]
     method_args = (code, *arrays, np.ascontiguousarray(mode, dtype=np.int64), *matrices, initial)
-    return FusedTrial(loop, reference, source, method_args, t, n, p)
+    return FusedTrial(loop, reference, source, method_args, np.array(plant.theta, dtype=float), t, n)

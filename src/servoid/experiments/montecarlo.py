@@ -100,14 +100,16 @@ class TrialResult:
 
 
 def _run_chunk(args) -> list[TrialResult]:
-    spec, cell_index, indices = args
-    cfg = spec.cell_config(spec.cells()[cell_index])
-    fused = fused_reason(cfg, spec.method) is None
-    theta_nom = np.array(cfg.plant.theta, dtype=float)
+    spec, cell_index, indices, kernel = args
+    fused = kernel is not None
+    if fused:
+        theta_nom = kernel.theta
+    else:
+        cfg = spec.cell_config(spec.cells()[cell_index])
+        theta_nom = np.array(cfg.plant.theta, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
     if fused:
-        kernel = prepare_trial(cfg, spec.method)
         rows = (kernel.samples + spec.every - 1) // spec.every
         hist = np.empty((rows, theta_nom.size))
         t_hist = kernel.t[:: spec.every]
@@ -128,10 +130,19 @@ def _run_chunk(args) -> list[TrialResult]:
     return out
 
 
-def _chunks(spec: SweepSpec, chunk: int):
+def _chunks(spec: SweepSpec, chunk: int, kernels: list):
     for c in range(len(spec.cells())):
         for s in range(0, spec.trials, chunk):
-            yield (spec, c, list(range(s, min(s + chunk, spec.trials))))
+            yield (spec, c, list(range(s, min(s + chunk, spec.trials))), kernels[c])
+
+
+def _fused_cells(spec: SweepSpec) -> list:
+    """Per cell its prepared fused trial (:func:`~servoid.experiments.fused.prepare_trial`), or None (Python path)."""
+    out = []
+    for cell in spec.cells():
+        cfg = spec.cell_config(cell)
+        out.append(prepare_trial(cfg, spec.method) if fused_reason(cfg, spec.method) is None else None)
+    return out
 
 
 @dataclass
@@ -169,8 +180,14 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ServoidError(f"--cores {cores}: give at least 1")
     total = spec.trials * len(spec.cells())
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
-    jobs = list(_chunks(spec, chunk))
     t0 = time.perf_counter()
+    # each cell's constants once; the kernel compiled (or loaded from the disk cache) here, before the
+    # local workers are forked, so that they inherit it
+    kernels = _fused_cells(spec)
+    for k in kernels:
+        if k is not None:
+            k.load()
+    jobs = list(_chunks(spec, chunk, kernels))
     results = []
     if dask is not None:
         distributed = require("dask.distributed", "dask", "sweep --dask")
@@ -208,7 +225,7 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         backend = f"{cores} processes"
     results.sort(key=lambda r: (r.cell, r.index))
     reason = fused_reason(cfg, spec.method)
-    backend += ", fused kernel" if reason is None else f", Python pipeline ({reason})"
+    backend += ", fused kernel" if reason is None else f", Python pipeline: {reason}"
     return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend)
 
 

@@ -3,7 +3,7 @@
 :func:`closed_loop` is the simulation (plant, PD controller, sensor) sample by sample;
 :func:`trial` is the same loop with the derivative source (the algebraic differentiator or the
 plant's exact derivatives) and any on-line identifier running inside it
-(:func:`servoid.estimators.online_kernels.online_step`), for Monte Carlo and benchmarks: O(1)
+(the method's own step kernel, :mod:`servoid.estimators.online_kernels`), for Monte Carlo and benchmarks: O(1)
 memory apart from the decimated estimate history it is asked to keep.  Both call the same
 per-sample kernels as the Python classes, so they agree with them (bit for bit where the
 arithmetic is the same; ``tests/test_fused.py``).
@@ -21,7 +21,7 @@ from numba import njit
 
 from ..control.kernels import pd_output
 from ..derivatives.kernels import _N_MOMENTS, STENCIL, _switched_step
-from ..estimators.filtered_kernels import FS_DIVERGED, FS_W1, FS_W2
+from ..estimators.filtered_kernels import FS_DIVERGED, FS_W1, FS_W2, filtered_step
 from ..estimators.kernels import (
     INFO_FAILED,
     PC_DELAY,
@@ -30,8 +30,17 @@ from ..estimators.kernels import (
     ST_W2,
     new_delay_line_jit,
     new_proposed_state_jit,
+    proposed_step,
 )
-from ..estimators.online_kernels import M_FILTERED, M_MATCHED, new_filtered_state_jit, online_step
+from ..estimators.online_kernels import (
+    M_FILTERED,
+    M_MATCHED,
+    V_DU,
+    V_DV,
+    matched_weights,
+    new_filtered_state_jit,
+    regression_step,
+)
 from ..models.kernels import acceleration, rk4_hold
 from ..sensing.kernels import measure
 
@@ -85,8 +94,8 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
           method, settings, aux, theta0, X0, F0, Q, vectors, mode, Ad, Bf, Bz, initial, every, history):
     """One simulate-and-identify run with any on-line method; returns ``(theta_hat, status)``.
 
-    The closed loop of :func:`closed_loop`, the derivative source and the identifier
-    (:func:`servoid.estimators.online_kernels.online_step`) in one pass, O(1) memory.
+    The closed loop of :func:`closed_loop`, the derivative source and the identifier (the method's
+    own per-sample kernel, :mod:`servoid.estimators.online_kernels`) in one pass, O(1) memory.
 
     Parameters
     ----------
@@ -99,10 +108,13 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     source : the derivative source: 0 none (NaN), 1 the algebraic differentiator (53)-(56)
         (``half, weights, binomial, kernel_v, kernel_a``; estimates scaled by ``inv_dt, inv_dt2``),
         2 the exact velocity and acceleration of the simulated plant.
-    method, settings, aux : the method's code ``M_*`` and constants (see ``online_step``).
+    method, settings, aux : the method's code ``M_*``; the step kernel's settings (layout ``PC_*`` for
+        proposed, RMC, matched, whose weights are written into a copy every sample, ``FC_*`` for
+        proposed-filtered, unused otherwise); the other constants (layout ``AX_*``).
     theta0, X0, F0 : the initial estimates and information form (for Kalman ``X0`` is ``P0``).
-    Q, vectors, mode, Ad, Bf, Bz : Kalman's process noise, the stage's and gradients' vectors, the
-        stage's term modes and the filter's discretisation (see ``online_step``).
+    Q, vectors, mode, Ad, Bf, Bz : Kalman's process noise, the stage's, gradients' and matched
+        variant's vectors (layout ``V_*``), the stage's term modes and the filter's discretisation
+        (the stage's, or proposed-filtered's ``Ad, Bd``); see ``regression_step``.
     initial : (2,) the estimation system's initial ``(w1, w2)``, NaN: from the first measured position.
     every, history : ``history[j]`` receives the estimates after sample ``j * every`` (it may have
         zero rows); the rows after a stop hold the last estimates.
@@ -175,9 +187,21 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             vel, acc = v, acceleration(th_true, codes, params, x, v, u, work_plant)
         else:
             vel, acc = nan, nan
-        st, e = online_step(method, sett, aux, state, controller_memory, delay_line, fz, fin, ph, X, F, th, phi, phi1,
-                            S, L, work, Q, sstate, last, count, vec, mode, Ad, Bf, Bz, codes, params, ccfg, y, vel,
-                            acc, u, r, rv)
+        if method <= M_MATCHED:
+            if method == M_MATCHED:
+                # (V2): the weights from the estimates before this sample's update
+                matched_weights(th, vec[V_DU], vec[V_DV], aux, sett)
+            # (6), (29), (48)-(51)
+            st, e = proposed_step(state, controller_memory, X, F, th, phi, phi1, S, L, work, codes, params, sett, ccfg,
+                                  delay_line, y, vel, acc, u, r, rv)
+        elif method == M_FILTERED:
+            # (F1)-(F7), (51)/(22)
+            st, e = filtered_step(state, controller_memory, fz, fin, X, F, th, phi, ph, S, L, work, codes, params, sett,
+                                  ccfg, Ad, Bf, y, r, rv)
+        else:
+            # the plant regression y = theta . phi1 and its update
+            st, e = regression_step(method, aux, X, F, th, phi, S, L, work, Q, sstate, last, count, vec, mode, Ad, Bf,
+                                    Bz, codes, params, y, vel, acc, u)
         if st == INFO_FAILED:
             status = 2
             done = k
