@@ -40,13 +40,13 @@ from .kernels import (
 )
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["regression_step", "new_filtered_state_jit", "regression_stage", "normalized_gain", "matched_weights", "M_PROPOSED", "M_RMC",
-           "M_MATCHED", "M_FILTERED", "M_RLS", "M_GRADIENT", "M_NORMALIZED", "M_KALMAN", "METHOD_CODES",
-           "AUX_SIZE", "AX_FILTER", "AX_R1", "AX_R2", "AX_NEEDS_VELOCITY", "AX_WARMUP", "AX_D", "AX_C", "AX_R",
-           "AX_RHO", "AX_STEP", "AX_ALPHA", "AX_KAPPA1", "AX_KAPPA2", "AX_KP", "AX_KD", "CT_STAGE", "CT_GAIN",
+__all__ = ["regression_step", "regression_stage", "normalized_gain", "matched_weights", "new_filtered_state_jit",
+           "M_PROPOSED", "M_RMC", "M_MATCHED", "M_FILTERED", "M_RLS", "M_GRADIENT", "M_NORMALIZED", "M_KALMAN",
+           "METHOD_CODES", "AUX_SIZE", "AX_FILTER", "AX_R1", "AX_R2", "AX_NEEDS_VELOCITY", "AX_WARMUP", "AX_D", "AX_C",
+           "AX_R", "AX_RHO", "AX_STEP", "AX_ALPHA", "AX_KAPPA1", "AX_KAPPA2", "AX_KP", "AX_KD", "CT_STAGE", "CT_GAIN",
            "VEC_ROWS", "V_COEF", "V_GAIN", "V_MS", "V_DU", "V_DV"]
 
-#: Method codes of :func:`online_step`.
+#: Method codes of the fused loop.
 M_PROPOSED, M_RMC, M_MATCHED, M_FILTERED, M_RLS, M_GRADIENT, M_NORMALIZED, M_KALMAN = range(8)
 #: registry name -> code, for the methods a fused loop runs
 METHOD_CODES = {"proposed": M_PROPOSED, "rmc": M_RMC, "matched": M_MATCHED, "proposed-filtered": M_FILTERED,
