@@ -102,6 +102,8 @@ def test_what_the_fused_kernel_does_not_cover_is_named():
     assert "batch-ls" in fused_reason(cfg, "batch-ls")
     jacobi = parse_config(_raw(**{"identifier.differentiator": {"kind": "jacobi"}}))
     assert "jacobi" in fused_reason(jacobi, "rls")
+    change = parse_config(_raw(**{"identifier.change": {"enabled": True}}))
+    assert "identifier.change" in fused_reason(change, "rls")
     with pytest.raises(ValueError, match="proposed-corrected"):
         prepare_trial(cfg, "proposed-corrected")
 

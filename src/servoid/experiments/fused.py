@@ -12,7 +12,8 @@ runs with exactly the numbers of ``simulate`` followed by ``identify``
 Covered: the on-line methods of :data:`~servoid.estimators.online_kernels.METHOD_CODES`
 (every one but proposed-corrected) with the algebraic differentiator or the exact derivatives,
 any reference, a parameter change, an initial estimation-system state; not covered (the
-Python path): ``[faults]`` (the streaming path) and the other derivative sources.
+Python path): proposed-corrected, ``[faults]`` (the streaming path), ``[identifier.change]``
+(change detection) and the other derivative sources.
 """
 
 from __future__ import annotations
@@ -74,6 +75,8 @@ def fused_reason(cfg: Config, method: str) -> str | None:
         return f"method {method!r} has no fused kernel"
     if cfg.faults is not None:
         return "[faults] runs on the streaming path"
+    if cfg.identifier.change.enabled:
+        return "[identifier.change] (change detection and roll-back) runs in the Python estimator"
     kind = cfg.identifier.differentiator.kind
     if kind not in SOURCES:
         return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"

@@ -11,8 +11,9 @@ matched, proposed-filtered, kalman), with the algebraic differentiator or the ex
 runs in the fused compiled kernel (:func:`servoid.simulation.kernels.trial`, prepared by
 :mod:`servoid.experiments.fused`): closed loop, derivative source and identifier in one pass,
 O(1) memory per trial, the same numbers as the Python pipeline.  The rest (proposed-corrected,
-the other derivative sources, ``[faults]``) runs through the Python pipeline (``simulate``
-then ``identify``), with the same seeds; :func:`fused_reason` says which path a cell takes.
+the other derivative sources, ``[faults]``, ``[identifier.change]``) runs through the Python
+pipeline (``simulate`` then ``identify``), with the same seeds; :func:`fused_reason` says
+which path a cell takes.
 """
 
 from __future__ import annotations
@@ -163,10 +164,10 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
 
     A cell runs in the fused compiled kernel when :func:`~servoid.experiments.fused.fused_reason`
     allows it (every on-line method but proposed-corrected, with the algebraic differentiator or the
-    exact derivatives, without ``[faults]``), else through ``simulate`` and ``identify``; both give
-    the same estimates (``tests/test_fused.py``).  A trial's ``status``: 0 ok, 1 the plant diverged,
-    2 the information matrix lost definiteness (fused only: the Python path raises), 3 the
-    estimation system diverged.
+    exact derivatives, without ``[faults]`` or change detection), else through ``simulate`` and
+    ``identify``; both give the same estimates (``tests/test_fused.py``).  A trial's ``status``: 0 ok,
+    1 the plant diverged, 2 the information matrix lost definiteness (fused only: the Python path
+    raises), 3 the estimation system diverged.
     """
     cfg = spec.cell_config(spec.cells()[0])
     if cfg.plant.theta is None:
