@@ -2,9 +2,9 @@
 
 :func:`closed_loop` is the simulation (plant, PD controller, sensor) sample by sample;
 :func:`trial` is the same loop with the derivative source (the algebraic differentiator or the
-plant's exact derivatives) and any on-line identifier running inside it
-(the method's own step kernel, :mod:`servoid.estimators.online_kernels`), for Monte Carlo and benchmarks: O(1)
-memory apart from the decimated estimate history it is asked to keep.  Both call the same
+plant's exact derivatives) and any on-line identifier running inside it (the method's own step
+kernel, :mod:`servoid.estimators.online_kernels`), for Monte Carlo and benchmarks: O(1) memory
+apart from the decimated estimate history it is asked to keep.  Both call the same
 per-sample kernels as the Python classes, so they agree with them (bit for bit where the
 arithmetic is the same; ``tests/test_fused.py``).
 
