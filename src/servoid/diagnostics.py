@@ -27,7 +27,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from .models.terms import CONSTANT, FUNCTIONS, Regressor
 
@@ -125,6 +124,7 @@ def lyapunov_margin(regressor: Regressor, theta, *, kp: float, kd: float, mu, si
     (found in the regressor unless given).  Linear position terms are part of the linear
     error dynamics; only the remaining terms enter ``beta2``.
     """
+    import scipy.linalg
     theta = np.asarray(theta, dtype=float)
     terms = regressor.terms
     if input_term is None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..errors import ServoidError
 from ..tables import Table
@@ -119,6 +118,7 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
         RMS and max error at the same instant and at the delayed instant,
         in percent of the RMS of the true signal.
     """
+    from scipy.interpolate import CubicSpline
     missing = [n for n in ("position", "true_velocity", "true_acceleration", "sample_time")
                if getattr(log, n, None) is None]
     if missing:

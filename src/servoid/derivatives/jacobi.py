@@ -118,7 +118,6 @@ import math
 import numbers
 
 import numpy as np
-from scipy import special
 
 from servoid.derivatives.base import Differentiator
 from servoid.derivatives.fir_kernels import fir_step
@@ -177,6 +176,7 @@ def _window_samples(window, sample_time, minimum):
 
 def jacobi_norm(i, alpha, beta):
     r""":math:`h_i = \int_{-1}^1 (1-u)^\alpha (1+u)^\beta (P_i^{(\alpha,\beta)})^2 du`, eq. (1)."""
+    from scipy import special
     # (1), in logarithms: Gamma(i+a+b+1) (2i+a+b+1) = Gamma(i+a+b+2) (2i+a+b+1)/(i+a+b+1)
     log_h = ((alpha + beta + 1.0) * math.log(2.0) + special.gammaln(i + alpha + 1.0)
              + special.gammaln(i + beta + 1.0) - special.gammaln(i + 1.0)
@@ -189,6 +189,7 @@ def minimal_delay_theta(alpha, beta, N):
 
     For ``N = 0`` it is :math:`(\beta - \alpha)/(\alpha + \beta + 2)` exactly.
     """
+    from scipy import special
     if N == 0:
         # P_1^{(a,b)}(u) = (a + 1) - (a + b + 2)(1 - u)/2 = 0
         return (beta - alpha) / (alpha + beta + 2.0)
@@ -202,6 +203,7 @@ def minimal_delay_theta(alpha, beta, N):
 
 
 def _theta_is_root(theta, alpha, beta, N):
+    from scipy import special
     roots, _ = special.roots_jacobi(N + 1, alpha, beta)
     return bool(np.min(np.abs(roots - theta)) < 1e-10)
 
@@ -216,6 +218,7 @@ def exactness_degree(order, N, theta, alpha, beta):
 
 def _kernel_series(order, alpha, beta, N, theta):
     """Coefficients ``P_i(theta)/h_i * (i+n)!/i!`` of the sum in (4), i = 0..N."""
+    from scipy import special
     return np.array([special.eval_jacobi(i, alpha, beta, theta) / jacobi_norm(i, alpha, beta)
                      * math.exp(special.gammaln(i + order + 1.0) - special.gammaln(i + 1.0))
                      for i in range(N + 1)])
@@ -223,6 +226,7 @@ def _kernel_series(order, alpha, beta, N, theta):
 
 def _kernel_regular(u, order, alpha, beta, coef):
     """Sum of (4) without the weight: ``sum_i coef_i P_{i+n}^{(a-n, b-n)}(u)``."""
+    from scipy import special
     out = np.zeros_like(u, dtype=float)
     for i, c in enumerate(coef):
         out += c * special.eval_jacobi(i + order, alpha - order, beta - order, u)
@@ -291,6 +295,7 @@ def jacobi_weights(*, order, window_samples, alpha, beta, N, theta, degree, node
         ``c[j]`` multiplies :math:`x_{k-j}`; the estimate is
         ``c @ x[k - j] / dt**order``.
     """
+    from scipy import special
     M = int(window_samples)
     q = int(degree)
     a = alpha - order

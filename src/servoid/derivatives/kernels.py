@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from .._jit import njit
 
 #: Number of samples of the causal interpolation stencil (degree 5 + 1).
 STENCIL = 6

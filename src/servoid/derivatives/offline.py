@@ -36,7 +36,6 @@ processed independently, as MATLAB does).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from ..errors import ServoidError
 from ..validators import positive, whole
@@ -128,6 +127,7 @@ def filtfilt_matlab(b, a, x) -> np.ndarray:
     numpy.ndarray
         Filtered signal, same shape as ``x``.
     """
+    from scipy import signal
     b = _coefficients(b, "b")
     a = _coefficients(a, "a")
     if a[0] == 0.0:
@@ -161,6 +161,7 @@ def sosfiltfilt_matlab(sos, x) -> np.ndarray:
     x : array_like, shape (N,) or (N, m)
         Signal(s), filtered along axis 0.
     """
+    from scipy import signal
     try:
         sos = np.asarray(sos, dtype=float)
     except (TypeError, ValueError):
@@ -194,6 +195,7 @@ def decimation_filter(q: int, order: int = DECIMATE_ORDER) -> tuple[np.ndarray, 
     b, a : numpy.ndarray
         Transfer-function coefficients.
     """
+    from scipy import signal
     q = whole(q, "q", 1, "the decimation factor must be a whole number >= 1")
     order = whole(order, "order", 1, "the Chebyshev filter order must be a whole number >= 1")
     wc = 0.8 / q
@@ -247,6 +249,7 @@ def decimate_matlab(x, q: int) -> np.ndarray:
         Decimation factor >= 1.  MATLAB recommends factors <= 13; decimate in
         stages for larger factors.
     """
+    from scipy import signal
     q = whole(q, "q", 1, "the decimation factor must be a whole number >= 1")
     x = _signal_array(x, "x")
     if q == 1:
@@ -309,6 +312,7 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: 
         (:func:`sosfiltfilt_matlab`), safer for high orders or cutoffs far below
         Nyquist.
     """
+    from scipy import signal
     fs = positive(fs, "fs", "give the sampling frequency in Hz (> 0)")
     cutoff_hz = positive(cutoff_hz, "cutoff_hz", f"give a cut-off frequency in Hz between 0 and fs/2 = {fs / 2:g}")
     if cutoff_hz >= fs / 2:

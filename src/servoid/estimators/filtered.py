@@ -47,7 +47,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from ..control.pd import PDConfig
 from ..errors import ConfigError
@@ -174,6 +173,7 @@ def foh_matrices(r1: float, r2: float, h: float) -> tuple[np.ndarray, np.ndarray
     Ad : (2, 2)
     Bd : (2, 2), columns ``B0`` and ``B1``.
     """
+    import scipy.linalg
     G = np.zeros((4, 4))
     G[:2, :2] = [[0.0, 1.0], [-r2, -r1]]
     G[1, 2] = r2

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 from ..control.kernels import pd_output
 from ..models.kernels import evaluate_regressor, rk4_hold

@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ConfigError
 from ..models.terms import CONSTANT, Regressor
@@ -100,6 +99,7 @@ class FilterStage:
     """
 
     def __init__(self, regressor: Regressor, sample_time: float, config: FilterConfig, *, warmup: float | None = None):
+        import scipy.linalg
         self.regressor = regressor
         self.codes, self.params = regressor.codes, regressor.params
         self.config = config

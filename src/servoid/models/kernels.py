@@ -11,7 +11,7 @@ Both the plant and the estimation system (6) are advanced with :func:`rk4_hold`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 __all__ = ["evaluate_regressor", "acceleration", "rk4_hold"]
 

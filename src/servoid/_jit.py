@@ -1,0 +1,145 @@
+"""numba on first use: the kernels' ``njit``, which imports numba when a kernel is first called.
+
+``import servoid`` loads no numba: the kernel modules decorate their functions with
+:func:`njit` from here, which records the function and its options and returns a
+:class:`LazyKernel` in its place.  The first call of any kernel (or the first access to a
+dispatcher attribute such as ``signatures``) runs :func:`load`:
+
+1. numba is imported and every kernel recorded so far becomes ``numba.njit(**options)(function)``
+   at once (a kernel calling another must find a numba dispatcher, compiled lazily as before,
+   not a placeholder, in its module's namespace);
+2. in every loaded ``servoid`` module the placeholders are replaced by their dispatchers (by
+   identity, so aliases such as ``new_proposed_state_jit`` are kept), so a module-level name
+   costs afterwards what it cost before;
+3. a placeholder held anywhere else (a registry entry, an attribute, a test module) forwards its
+   calls and attributes to its dispatcher, and numba types it as that dispatcher.
+
+Kernels decorated after :func:`load` get their dispatcher directly.  Nothing is compiled here:
+numba compiles each kernel on its first call and keeps it in its on-disk cache (``cache=True``);
+with ``NUMBA_DISABLE_JIT=1`` the dispatcher is the Python function itself.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import pickle
+import sys
+import threading
+
+__all__ = ["njit", "LazyKernel", "load", "loaded"]
+
+_PENDING: list = []
+_LOCK = threading.RLock()
+_LOADED = False
+
+
+class LazyKernel:
+    """A kernel before numba is imported: a callable standing for ``numba.njit(**options)(py_func)``.
+
+    Parameters
+    ----------
+    py_func : callable
+        The plain Python function of arrays and scalars.
+    options : dict
+        The keyword options for ``numba.njit`` (``cache=True`` for every kernel of servoid).
+    """
+
+    def __init__(self, py_func, options: dict):
+        functools.update_wrapper(self, py_func)
+        self.py_func = py_func
+        self._options = dict(options)
+        self._dispatcher = None
+
+    @property
+    def dispatcher(self):
+        """The numba dispatcher (numba imported on first access)."""
+        if self._dispatcher is None:
+            load()
+        return self._dispatcher
+
+    def __call__(self, *args, **kwargs):
+        d = self._dispatcher
+        if d is None:
+            load()
+            d = self._dispatcher
+        return d(*args, **kwargs)
+
+    def __getattr__(self, name):
+        # called only for names not found on the placeholder: the dispatcher's (signatures, stats, ...)
+        if name.startswith("__") or name in ("py_func", "_options", "_dispatcher"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher, name)
+
+    def __reduce__(self):
+        # by name (the module's attribute is the placeholder or, after load, the dispatcher)
+        return _placeholder, (self.py_func.__module__, self.py_func.__qualname__, tuple(sorted(self._options.items())))
+
+    def __repr__(self) -> str:
+        state = "loaded" if self._dispatcher is not None else "numba not imported yet"
+        return f"<servoid kernel {self.__module__}.{self.__qualname__} ({state})>"
+
+
+def _placeholder(module: str, qualname: str, options: tuple):
+    """The placeholder of the function ``module.qualname`` compiled with ``options`` (unpickling)."""
+    importlib.import_module(module)
+    for k in _PENDING:
+        if (k.py_func.__module__, k.py_func.__qualname__) == (module, qualname) \
+                and tuple(sorted(k._options.items())) == options:
+            return k
+    raise pickle.UnpicklingError(f"no servoid kernel {module}.{qualname} with options {dict(options)}")
+
+
+def njit(*args, **options):
+    """``numba.njit`` deferred: ``@njit(cache=True)`` or ``njit(cache=True)(function)``.
+
+    Returns a :class:`LazyKernel` until :func:`load` has run, the numba dispatcher after.
+    Explicit signatures are not supported (the kernels are typed on their first call).
+    """
+    if len(args) == 1 and callable(args[0]) and not options:
+        return _wrap(args[0], {})
+    if args:
+        raise TypeError("servoid._jit.njit takes keyword options only (no signatures): njit(cache=True)")
+    return lambda func: _wrap(func, options)
+
+
+def _wrap(func, options):
+    with _LOCK:
+        if _LOADED:
+            import numba
+
+            return numba.njit(**options)(func)
+        k = LazyKernel(func, options)
+        _PENDING.append(k)
+        return k
+
+
+def loaded() -> bool:
+    """Whether :func:`load` has run (numba imported, every placeholder given its dispatcher)."""
+    return _LOADED
+
+
+def load() -> None:
+    """Import numba and give every kernel its dispatcher (idempotent; see the module docstring)."""
+    global _LOADED
+    with _LOCK:
+        if _LOADED:
+            return
+        import numba
+        from numba.extending import typeof_impl
+
+        @typeof_impl.register(LazyKernel)
+        def _typeof_placeholder(val, c):
+            return typeof_impl(val.dispatcher, c)
+
+        for k in _PENDING:
+            k._dispatcher = numba.njit(**k._options)(k.py_func)
+        # the placeholders in servoid's namespaces become their dispatchers (by identity)
+        for name, module in list(sys.modules.items()):
+            if name != "servoid" and not name.startswith("servoid."):
+                continue
+            namespace = getattr(module, "__dict__", None) or {}
+            for key, value in list(namespace.items()):
+                if type(value) is LazyKernel and value._dispatcher is not None:
+                    namespace[key] = value._dispatcher
+        _LOADED = True
