@@ -60,13 +60,13 @@ def test_load_gives_every_kernel_its_dispatcher():
             "print(_jit.loaded(), type(pd.pd_output).__name__)\n"
             "_jit.load()\n"
             "print(_jit.loaded(), isinstance(pd.pd_output, _jit.LazyKernel), isinstance(ek.proposed_step, _jit.LazyKernel),"
-            " ek.new_proposed_state_jit is not ek.new_proposed_state)\n"
+            " type(ek.new_proposed_state).__name__)\n"
             "k = METHODS['proposed'].kernel\n"
             "print(isinstance(k, _jit.LazyKernel), k.dispatcher is ek.proposed_step, len(_jit._PENDING))\n")
     before, after, registry = _run(code)
     assert before == "False LazyKernel"
-    # module-level names became dispatchers; the alias of a plain function stayed distinct
-    assert after == "True False False True"
+    # module-level names became dispatchers; the plain function behind new_proposed_state_jit stayed
+    assert after == "True False False function"
     held, same, n = registry.split()
     # a placeholder held by the registry forwards to the dispatcher of its module
     assert held == "True" and same == "True" and int(n) >= 10
