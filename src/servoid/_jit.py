@@ -27,7 +27,7 @@ import pickle
 import sys
 import threading
 
-__all__ = ["njit", "LazyKernel", "load", "loaded"]
+__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts"]
 
 _PENDING: list = []
 _LOCK = threading.RLock()
@@ -143,3 +143,19 @@ def load() -> None:
                 if type(value) is LazyKernel and value._dispatcher is not None:
                     namespace[key] = value._dispatcher
         _LOADED = True
+
+
+def cache_counts() -> dict:
+    """Signatures of every kernel so far: ``{"compiled": n, "from_cache": m}`` (numba's cache statistics).
+
+    ``compiled`` counts the compilations this process made (misses of the on-disk cache),
+    ``from_cache`` the ones loaded from it; both 0 before :func:`load` and without the JIT.
+    """
+    compiled = from_cache = 0
+    if _LOADED:
+        for k in _PENDING:
+            stats = getattr(k._dispatcher, "stats", None)
+            if stats is not None:
+                compiled += sum(stats.cache_misses.values())
+                from_cache += sum(stats.cache_hits.values())
+    return {"compiled": compiled, "from_cache": from_cache}

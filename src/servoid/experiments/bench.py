@@ -12,7 +12,11 @@ every figure of 1 and 2 printed with its ratio to the peers measured in the same
 numpy loop, padasip, filterpy: "absent" when not installed);
 3. Monte Carlo throughput (samples per second) on 1 core and on all cores, and peak memory
    of the workers for two numbers of trials (flat in the number of trials);
-4. cold and warm start (first run compiling the kernels into a fresh cache, then loading it).
+4. start-up: ``import servoid`` and ``import servoid.cli`` (best of 5 fresh processes, with the
+   heavy dependencies they loaded: none is expected, numba and scipy come with the first kernel
+   or filter); cold and warm start (first run compiling the kernels into a fresh cache, then
+   loading it), for one sweep trial and for the first ``identify`` with the kernels compiled
+   in each run (the warm run should compile none).
 """
 
 from __future__ import annotations
@@ -73,6 +77,34 @@ def _startup(cfg_path: str, cache: str) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+#: Dependencies that ``import servoid`` should not load (numba and scipy come with the first kernel or filter).
+HEAVY_MODULES = ("numba", "scipy", "scipy.signal", "matplotlib")
+
+
+def _import_time(module: str, repeat: int = 5) -> tuple[float, list]:
+    """Best of ``repeat`` fresh processes: seconds to ``import module``, and the heavy modules it loaded."""
+    code = ("import sys, time; t = time.perf_counter(); import %s; t = time.perf_counter() - t; "
+            "print(t, *[m for m in %r if m in sys.modules])") % (module, HEAVY_MODULES)
+    best, heavy = np.inf, []
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+        best, heavy = min(best, float(out[0])), sorted(set(heavy) | set(out[1:]))
+    return best, heavy
+
+
+def _first_identify(cfg_path: str, cache: str) -> tuple[float, dict]:
+    """Seconds from ``import servoid`` to the first ``identify`` of a 1 s simulated run, and the kernels compiled."""
+    code = ("import time; t = time.perf_counter(); import servoid; from servoid import _jit; "
+            "from servoid.io.config import parse_config; raw = servoid.load_config(%r).raw; "
+            "raw['simulation']['duration'] = 1.0; raw['identifier']['uncertainty'] = 'none'; "
+            "cfg = parse_config(raw); servoid.identify(servoid.simulate(cfg), cfg); "
+            "c = _jit.cache_counts(); print(time.perf_counter() - t, c['compiled'], c['from_cache'])") % cfg_path
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    t, compiled, loaded = out.stdout.split()[-3:]
+    return float(t), {"compiled": int(compiled), "from_cache": int(loaded)}
+
+
 def bench_table(res: dict) -> Table:
     """The README's summary of one ``servoid bench`` run."""
     rows = [[k, v] for k, v in res["update_ns"].items()]
@@ -80,6 +112,10 @@ def bench_table(res: dict) -> Table:
     rows += [[f"Monte Carlo on {k} core(s), samples per second", v] for k, v in res["monte_carlo_samples_per_s"].items()]
     rows += [[f"peak memory, {k} trials (MiB)", v] for k, v in res["peak_rss_mib"].items()]
     rows += [["start-up, cold (s)", res["startup_s"]["cold"]], ["start-up, warm (s)", res["startup_s"]["warm"]]]
+    if "import" in res["startup_s"]:
+        rows += [["import servoid (s, best of 5)", res["startup_s"]["import"]],
+                 ["first identify, cold (s)", res["startup_s"]["identify_cold"]],
+                 ["first identify, warm (s)", res["startup_s"]["identify_warm"]]]
     return Table("bench", f"servoid bench on this machine ({res['machine']['cores']} cores; ns per sample unless "
                  "stated)", ["workload", "value"], rows)
 
@@ -212,13 +248,31 @@ def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
     return mc, rss
 
 
-def _bench_startup(echo) -> dict:
-    """Part 4: start-up (import and one 1 s trial), cold (fresh compile cache) and warm (s)."""
+def _bench_startup(echo) -> tuple[dict, dict, dict]:
+    """Part 4: start-up: the imports (best of 5 fresh processes); import and one 1 s trial, import and
+    the first identify, each cold (fresh compile cache) and warm.
+
+    Returns the seconds, the heavy modules each import loaded, and the kernel signatures compiled
+    and loaded from the cache by the first identify, cold and warm.
+    """
+    echo("\n4. start-up (fresh processes)")
+    out, loads = {}, {}
+    for module, key in (("servoid", "import"), ("servoid.cli", "import_cli")):
+        out[key], loads[key] = _import_time(module)
+        loaded = ", ".join(loads[key]) if loads[key] else "none of " + ", ".join(HEAVY_MODULES)
+        echo(f"   import {module:<12} {out[key]:6.3f} s (best of 5); loads {loaded}")
+    path = str(example_path("servo-benchmark"))
     with tempfile.TemporaryDirectory() as cache:
-        cold = _startup(str(example_path("servo-benchmark")), cache)
-        warm = _startup(str(example_path("servo-benchmark")), cache)
-    echo(f"\n4. start-up (import + one 1 s trial): cold {cold:.2f} s (compiling into a fresh cache), warm {warm:.2f} s")
-    return {"cold": cold, "warm": warm}
+        out["cold"] = _startup(path, cache)
+        out["warm"] = _startup(path, cache)
+    echo(f"   import + one 1 s trial: cold {out['cold']:.2f} s (compiling into a fresh cache), warm {out['warm']:.2f} s")
+    with tempfile.TemporaryDirectory() as cache:
+        out["identify_cold"], cold_counts = _first_identify(path, cache)
+        out["identify_warm"], warm_counts = _first_identify(path, cache)
+    echo(f"   import + first identify (1 s run): cold {out['identify_cold']:.2f} s ({cold_counts['compiled']} kernel "
+         f"signatures compiled), warm {out['identify_warm']:.2f} s ({warm_counts['compiled']} compiled, "
+         f"{warm_counts['from_cache']} loaded from the cache)")
+    return out, loads, {"cold": cold_counts, "warm": warm_counts}
 
 
 def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
@@ -240,7 +294,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     res["monte_carlo_samples_per_s"], res["peak_rss_mib"] = _bench_monte_carlo(cfg, n, trials, cores, echo)
     bar.advance()
     bar.stage("4/4 start-up, cold and warm")
-    res["startup_s"] = _bench_startup(echo)
+    res["startup_s"], res["startup_loads"], res["startup_compiled"] = _bench_startup(echo)
     bar.advance()
     echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
     if json_path:
