@@ -29,7 +29,10 @@ import threading
 
 __all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts"]
 
+#: every placeholder made before :func:`load`
 _PENDING: list = []
+#: every numba dispatcher made (by :func:`load` and after it)
+_DISPATCHERS: list = []
 _LOCK = threading.RLock()
 _LOADED = False
 
@@ -108,7 +111,9 @@ def _wrap(func, options):
         if _LOADED:
             import numba
 
-            return numba.njit(**options)(func)
+            d = numba.njit(**options)(func)
+            _DISPATCHERS.append(d)
+            return d
         k = LazyKernel(func, options)
         _PENDING.append(k)
         return k
@@ -134,6 +139,7 @@ def load() -> None:
 
         for k in _PENDING:
             k._dispatcher = numba.njit(**k._options)(k.py_func)
+            _DISPATCHERS.append(k._dispatcher)
         # the placeholders in servoid's namespaces become their dispatchers (by identity)
         for name, module in list(sys.modules.items()):
             if name != "servoid" and not name.startswith("servoid."):
@@ -152,10 +158,9 @@ def cache_counts() -> dict:
     ``from_cache`` the ones loaded from it; both 0 before :func:`load` and without the JIT.
     """
     compiled = from_cache = 0
-    if _LOADED:
-        for k in _PENDING:
-            stats = getattr(k._dispatcher, "stats", None)
-            if stats is not None:
-                compiled += sum(stats.cache_misses.values())
-                from_cache += sum(stats.cache_hits.values())
+    for d in _DISPATCHERS:
+        stats = getattr(d, "stats", None)
+        if stats is not None:
+            compiled += sum(stats.cache_misses.values())
+            from_cache += sum(stats.cache_hits.values())
     return {"compiled": compiled, "from_cache": from_cache}
