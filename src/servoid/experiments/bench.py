@@ -216,6 +216,8 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
         tt = _best(lambda: run_sweep(spec, cores=1, progress=None), repeat=2) / (4 * n)
         loop[f"fused kernel, RK4 {sub} substep(s)"] = tt
     pcfg = parse_config(copy.deepcopy(cfg.raw))
+    # one run first: scipy (the uncertainty) is imported by the first identify, not by import servoid
+    identify(simulate(pcfg), pcfg)
     t = time.perf_counter()
     identify(simulate(pcfg), pcfg)
     loop["Python pipeline (simulate, then identify)"] = (time.perf_counter() - t) / n
