@@ -81,6 +81,10 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "user_gains": gains,
     }
     warnings = [hist.diverged] if hist.diverged else []
+    if est.change is not None:
+        settings["change"] = est.change.summary(float(log.t[0]))
+        if est.change.count:
+            warnings.append(est.change.message(float(log.t[0])))
     ex = excitation(hist.extras["phi"], hist.active, log.sample_time, config.plant.parameters)
     settings["excitation_lambda_min"] = ex.worst
     if not ex.passed:
@@ -168,9 +172,6 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     method = method or config.identifier.method
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
-    if method == "proposed-corrected":
-        raise ServoidError("proposed-corrected does not run on the streaming path yet (dropouts, [faults], "
-                           "checkpoints): use a complete record without [faults], or method 'proposed'")
     run = stream(log, config, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume)
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]
@@ -186,6 +187,10 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged] if est.diverged else []
+    if est.change is not None:
+        settings["change"] = est.change.summary(float(log.t[0]))
+        if est.change.count:
+            warnings.append(est.change.message(float(log.t[0])))
     if active.any():
         ex = excitation(phi, active, log.sample_time, config.plant.parameters)
         settings["excitation_lambda_min"] = ex.worst
