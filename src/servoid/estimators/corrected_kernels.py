@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 from ..control.kernels import pd_output
 from ..derivatives.fir_kernels import fir_step
