@@ -31,7 +31,8 @@ def test_import_loads_no_heavy_dependency_and_identify_still_works(module):
               "import numpy as np\n"
               "print(bool(np.all(np.isfinite(res.theta))), res.method)\n" + PROBE)
     before, identified, after = _run(code)
-    assert before == "[]", f"import {module} loaded {before}"
+    assert before == "[]", (f"import {module} loaded {before}: decorate kernels with servoid._jit.njit, import scipy "
+                            "inside the functions that use it (docs/architecture.md)")
     assert identified == "True proposed"
     # the same probe sees numba once a kernel has run (through the JIT or its pure-Python path)
     assert "'numba'" in after
