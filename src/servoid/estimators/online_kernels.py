@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from .._jit import njit
 
 from .filtered_kernels import new_filtered_state
 from .kalman import kalman_step
