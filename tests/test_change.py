@@ -195,3 +195,13 @@ def test_the_truth_after_a_simulated_change_is_the_changed_plant():
     np.testing.assert_allclose(res.truth, TRUE / 2)
     assert np.abs(res.errors_percent).max() < 2.0
     assert res.settings["change"]["count"] == 1 and res.settings["change"]["times"][0] > 5.0
+
+
+@pytest.mark.parametrize("method,settle", [("rls", math.log(100.0) / 10.0),  # the SVF r2/(s^2 + 20 s + 400)
+                                           ("proposed", 0.705),  # the algebraic differentiator's memory, 705 samples
+                                           ("proposed-corrected", 0.401)])  # its own windows, 2 D + 1 samples
+def test_the_derived_settle_is_the_regression_memory_in_seconds(method, settle):
+    from servoid.assembly import build_estimator
+
+    cfg = config_from("servo-benchmark", **{"identifier.change": {"enabled": True}})
+    assert build_estimator(cfg, 1e-3, method).change.config.settle == pytest.approx(settle)

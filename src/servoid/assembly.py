@@ -80,7 +80,7 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         change = config.identifier.change
         if change.settle is None:
             # the roll-back waits out the regression's memory: the filter's, plus the derivative source's
-            settle = est.memory
+            settle = est.settling_time
             if getattr(est, "needs_derivatives", True) and est.reads_derivatives:
                 settle += config.identifier.differentiator.build(sample_time).memory * sample_time
             change = dataclasses.replace(change, settle=settle)

@@ -95,7 +95,7 @@ class OnlineEstimator(ABC):
     #: The change detector (:class:`servoid.estimators.change.ChangeDetector`), or None.
     change = None
     #: Seconds of past data one update's regression mixes, besides the derivative source (a filter's settling).
-    memory: float = 0.0
+    settling_time: float = 0.0
     #: Whether the update reads the velocity and acceleration it is given (a filtered regression may not).
     reads_derivatives: bool = True
     #: Scalar attributes recorded per sample by ``run(..., diagnostics=True)`` (into ``extras``).

@@ -96,6 +96,11 @@ class CorrectedConfig(ProposedConfig):
             raise ConfigError("identifier.proposed-corrected.N", self.N, "give a whole number >= 0")
 
 
+def _half_window(config: CorrectedConfig, h: float) -> int:
+    """``D``: half the Jacobi window in whole samples (at least 2)."""
+    return max(int(round(config.window / (2.0 * h))), 2)
+
+
 class CorrectedProposedReference(ProposedIdentifier):
     """The proposed identifier on centred, shadow-corrected derivatives, per sample in Python.
 
@@ -113,7 +118,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         super().__init__(regressor, sample_time, config, theta0, controller=controller, initial_state=None,
                          delay_samples=0)
         h = self.h
-        half = max(int(round(config.window / (2.0 * h))), 2)
+        half = _half_window(config, h)
         self.window = 2 * half * h
         self.D = half
         self._alpha = min(h / config.shadow_tau, 1.0)
@@ -148,6 +153,11 @@ class CorrectedProposedReference(ProposedIdentifier):
     def memory(self) -> int:
         """Samples whose derivative windows contain a given sample (``2 D + 1``): what one bad sample spoils."""
         return 2 * self.D + 1
+
+    @property
+    def settling_time(self) -> float:
+        """Seconds one update's regression reaches back: its derivative windows, ``(2 D + 1) h``."""
+        return self.memory * self.h
 
     def _shadow(self, position, reference, reference_velocity):
         """Advance the shadow one sample (real time); return its correction (cv, ca) for ``t - D h``."""
@@ -242,7 +252,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         super().__init__(regressor, sample_time, config, theta0, controller=controller, initial_state=None,
                          delay_samples=0)
         h = self.h
-        half = max(int(round(config.window / (2.0 * h))), 2)
+        half = _half_window(config, h)
         self.window = 2 * half * h
         self.D = half
         self.user_initial_state = initial_state
@@ -255,6 +265,11 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
     def memory(self) -> int:
         """Samples whose derivative windows contain a given sample (``2 D + 1``): what one bad sample spoils."""
         return 2 * self.D + 1
+
+    @property
+    def settling_time(self) -> float:
+        """Seconds one update's regression reaches back: its derivative windows, ``(2 D + 1) h``."""
+        return self.memory * self.h
 
     def _reset(self) -> None:
         super()._reset()

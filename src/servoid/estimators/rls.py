@@ -72,7 +72,7 @@ class RLS(OnlineEstimator):
             # 1 % settling time of r2 / (s^2 + r1 s + r2): ln(100) over the slowest pole's decay rate
             disc = config.r1 * config.r1 - 4.0 * config.r2
             rate = config.r1 / 2.0 if disc < 0 else (config.r1 - math.sqrt(disc)) / 2.0
-            self.memory = math.log(100.0) / rate
+            self.settling_time = math.log(100.0) / rate
             self.reads_derivatives = self.stage.needs_velocity
         super().__init__(theta0)
 
