@@ -1,6 +1,7 @@
 """Abrupt-change detection and directional forgetting along the load (``servoid.estimators.change``)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -141,26 +142,33 @@ def test_on_a_constant_plant_the_detector_changes_nothing():
     assert not any("plant changed" in w for w in a.warnings)
 
 
+def _stream(ident, log, lo, hi):
+    rv = log.reference_velocity_or_zeros(True)
+    for k in range(lo, hi):
+        ident.update(log.position[k], log.input[k], log.reference[k], rv[k])
+
+
+def _resumed(tmp_path, cfg, log, method, cut):
+    """An identifier fed up to ``cut``, checkpointed, and a fresh one resumed from it and fed to the end."""
+    first = OnlineIdentifier(cfg, log.sample_time, method)
+    _stream(first, log, 0, cut)
+    save_checkpoint(tmp_path / "ck.npz", first, sample=cut, config=cfg, method=method)
+    second = OnlineIdentifier(cfg, log.sample_time, method)
+    assert load_checkpoint(tmp_path / "ck.npz", second, config=cfg, method=method) == cut
+    state = first.estimator.change
+    _stream(second, log, cut, len(log))
+    return state, second
+
+
 def test_a_checkpoint_across_the_change_resumes_bit_identically(tmp_path):
     cfg = _load_change(True, duration=7.0)
     log = servoid.simulate(cfg)
-    rv = log.reference_velocity_or_zeros(True)
-
-    def feed(ident, lo, hi):
-        for k in range(lo, hi):
-            ident.update(log.position[k], log.input[k], log.reference[k], rv[k])
-
     whole = OnlineIdentifier(cfg, log.sample_time, "rls")
-    feed(whole, 0, len(log))
+    _stream(whole, log, 0, len(log))
     assert whole.estimator.change.count == 1
     cut = whole.estimator.change.first + 100  # after the detection, before the roll-back
-    first = OnlineIdentifier(cfg, log.sample_time, "rls")
-    feed(first, 0, cut)
-    assert first.estimator.change.pending > 0
-    save_checkpoint(tmp_path / "ck.npz", first, sample=cut, config=cfg, method="rls")
-    second = OnlineIdentifier(cfg, log.sample_time, "rls")
-    assert load_checkpoint(tmp_path / "ck.npz", second, config=cfg, method="rls") == cut
-    feed(second, cut, len(log))
+    at_cut, second = _resumed(tmp_path, cfg, log, "rls", cut)
+    assert at_cut.pending > 0
     np.testing.assert_array_equal(second.theta, whole.theta)
     np.testing.assert_array_equal(second.estimator.info.X, whole.estimator.info.X)
     assert second.estimator.change.count == 1
@@ -198,10 +206,87 @@ def test_the_truth_after_a_simulated_change_is_the_changed_plant():
 
 
 @pytest.mark.parametrize("method,settle", [("rls", math.log(100.0) / 10.0),  # the SVF r2/(s^2 + 20 s + 400)
-                                           ("proposed", 0.705),  # the algebraic differentiator's memory, 705 samples
-                                           ("proposed-corrected", 0.401)])  # its own windows, 2 D + 1 samples
+                                           # the proposed family waits for its scale probe's SVF (the same filter)
+                                           ("proposed", math.log(100.0) / 10.0),
+                                           ("proposed-corrected", math.log(100.0) / 10.0)])
 def test_the_derived_settle_is_the_regression_memory_in_seconds(method, settle):
     from servoid.assembly import build_estimator
 
     cfg = config_from("servo-benchmark", **{"identifier.change": {"enabled": True}})
     assert build_estimator(cfg, 1e-3, method).change.config.settle == pytest.approx(settle)
+
+
+def _reseed(kind="algebraic", duration=16.0):
+    extra = {"identifier.differentiator": {"kind": "exact"}} if kind == "exact" else {}
+    cfg = config_from("servo-benchmark",
+                      simulation={"duration": duration, "change_time": 10.0, "change_theta": list(TRUE / 2)},
+                      identifier={"method": "proposed", "uncertainty": "none"},
+                      **{"identifier.change": {"enabled": True}}, **extra)
+    log = servoid.simulate(cfg)
+    return cfg, log, servoid.identify(log, cfg)
+
+
+@pytest.mark.parametrize("kind", ["algebraic", "exact"])
+def test_the_proposed_method_is_reseeded_from_the_scale_fit_and_held_while_it_reconverges(kind):
+    from servoid.assembly import build_estimator
+
+    cfg, log, res = _reseed(kind)
+    ch = res.settings["change"]
+    assert ch["count"] == 1 and 10.0 < ch["first"] < 10.2, "detected within 0.2 s"
+    # the probe's common scale is the inverse of the inertia ratio
+    assert ch["scales"][0] == pytest.approx(0.5, rel=0.01)
+    said = [re.search(r"inertia changed by a factor of about ([0-9.]+)", w) for w in res.warnings]
+    assert [float(m.group(1)) for m in said if m] == [pytest.approx(2.0, rel=0.01)]
+    th, t = res.history.theta, log.t
+    k_det = int(np.searchsorted(t, ch["first"]))
+    det = build_estimator(cfg, log.sample_time).change
+    # the re-seed follows the filter's settling and the window; the estimator ran on meanwhile
+    k_seed = k_det + det._settle + det.probe.window
+    assert np.any(th[k_det:k_seed] != th[k_det])
+    k_free = k_seed + np.nonzero(np.any(th[k_seed + 1:] != th[k_seed], axis=1))[0][0] + 1
+    assert t[k_seed] - 10.0 < 1.2
+    err = np.abs(th / (TRUE / 2) - 1).max(axis=1)
+    assert err[k_seed] < 0.01, f"re-seeded within 1 % of the new plant ({100 * err[k_seed]:.2f} %)"
+    # then held while the estimation system converges: ln(100) / (zeta wn) of the re-seeded loop, at most tau
+    hold = det.probe.converge_time(th[k_seed])
+    assert (k_free - k_seed) * log.sample_time == pytest.approx(hold, abs=2e-3)
+    if kind == "exact":
+        # where the method itself is accurate on the changed plant it stays close after the release (an oracle
+        # re-seed, the true values at the change, measured 1.1 % worst here; this 2.9 %) and ends within 1 %
+        assert err[k_seed:].max() < 0.05, f"worst {100 * err[k_seed:].max():.2f} % after the re-seed"
+        assert err[-1] < 0.01
+
+
+def test_a_checkpoint_while_the_probe_collects_resumes_bit_identically(tmp_path):
+    cfg, log, res = _reseed(duration=12.0)
+    whole = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    _stream(whole, log, 0, len(log))
+    det = whole.estimator.change
+    assert det.count == 1
+    cut = det.first + det._settle + det.probe.window // 2  # while the probe's window is being collected
+    at_cut, second = _resumed(tmp_path, cfg, log, "proposed", cut)
+    assert at_cut.phase == 2 and 0 < at_cut.probe.collected
+    np.testing.assert_array_equal(second.theta, whole.theta)
+    np.testing.assert_array_equal(second.estimator.change.kappas, det.kappas)
+
+
+def test_only_a_significant_well_fitted_scale_is_used():
+    from servoid.estimators.rescale import KAPPA_RANGE, ScaleProbe
+    from servoid.models.terms import Regressor
+
+    probe = ScaleProbe(Regressor.parse(["-velocity", "input"]), 1e-3, [1.0, 2.0], kp=1.0, kd=0.1)
+    probe.snap[0] = (1.0, 2.0, 4.0 / 0.999)     # c_pre = 2, R^2 = 0.999
+
+    def post(c, r2):                            # sums (z^2, z y, y^2) of a fit y ~ c z with that R^2
+        return (1.0, c, c * c / r2)
+
+    for sums, ok in [(post(1.0, 0.999), True),                  # kappa = 0.5, well fitted
+                     (post(1.0, 0.3), False),                   # the same scale, but the fit carries little
+                     (post(1.94, 0.999), False),                # kappa = 0.97: within 3 of its own errors of 1
+                     (post(-1.0, 0.999), False), ((0.0, 1.0, 1.0), False),
+                     (post(2.0 * KAPPA_RANGE[1] * 1.01, 0.999), False), (post(2.0 * KAPPA_RANGE[0] * 0.99, 0.999), False)]:
+        probe.post[:] = sums
+        assert math.isfinite(probe.scale(0)) == ok, sums
+    probe.post[:] = post(1.0, 0.999)
+    assert probe.scale(0) == pytest.approx(0.5)
+    assert probe.fit[1] == pytest.approx(0.999)

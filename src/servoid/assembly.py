@@ -18,10 +18,11 @@ from .errors import ConfigError
 from .estimators import defaults
 from .estimators.base import OnlineEstimator
 from .estimators.registry import METHODS as REGISTRY
+from .estimators.rescale import ScaleProbe
 from .record import Log
 
 __all__ = ["method_gains", "derived_defaults", "loop_scales", "scale_free_weights", "build_estimator", "delay_samples",
-           "derivatives_for", "OnlineIdentifier"]
+           "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
 def method_gains(config: Config, method: str, sample_time: float | None = None):
@@ -78,13 +79,31 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
                               f"method {method!r} has no information matrix to forget along; use change detection with "
                               "proposed, matched, rmc, rls, proposed-filtered or proposed-corrected, or set enabled = false")
         change = config.identifier.change
+        probe = None
+        if est.rescale_on_change:
+            probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), kp=config.controller.kp,
+                               kd=config.controller.kd)
+            if probe.stage.needs_velocity and not getattr(est, "needs_derivatives", True):
+                # friction terms need a velocity: the probe runs the configured derivative source itself
+                diff = config.identifier.differentiator.build(sample_time)
+                probe = None if diff is None else ScaleProbe(config.plant.phi, sample_time, config.theta0(),
+                                                             kp=config.controller.kp, kd=config.controller.kd,
+                                                             differentiator=diff)
         if change.settle is None:
-            # the roll-back waits out the regression's memory: the filter's, plus the derivative source's
-            settle = est.settling_time
-            if getattr(est, "needs_derivatives", True) and est.reads_derivatives:
-                settle += config.identifier.differentiator.build(sample_time).memory * sample_time
+            # the roll-back waits out the regression's memory: the filter's (the probe's when it re-seeds), plus
+            # the derivative source's when that regression reads derivatives
+            if probe is not None:
+                settle = probe.settling_time
+                if probe.stage.needs_velocity:
+                    settle += config.identifier.differentiator.build(sample_time).memory * sample_time
+            else:
+                settle = est.settling_time
+                if getattr(est, "needs_derivatives", True) and est.reads_derivatives:
+                    settle += config.identifier.differentiator.build(sample_time).memory * sample_time
             change = dataclasses.replace(change, settle=settle)
         est.watch_changes(change, sample_time)
+        if probe is not None:
+            est.change.attach_probe(probe)
     return est
 
 
@@ -119,6 +138,16 @@ def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
             )
         return log.true_velocity, log.true_acceleration
     return d.build(log.sample_time).run(log.position)
+
+
+def inputs_for(log: Log, config: Config, est: OnlineEstimator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(velocity, acceleration, reference_velocity)`` of ``log`` as ``est`` reads them: the derivative source's
+    (NaN for a method that differentiates the position itself) and the reference velocity the controller uses."""
+    if getattr(est, "needs_derivatives", True):
+        vel, acc = derivatives_for(log, config)
+    else:
+        vel = acc = np.full(len(log), np.nan)
+    return vel, acc, log.reference_velocity_or_zeros(config.controller.reference_velocity)
 
 
 class OnlineIdentifier:

@@ -20,6 +20,7 @@ from .assembly import (
     delay_samples,
     derivatives_for,
     derived_defaults,
+    inputs_for,
     loop_scales,
     method_gains,
     scale_free_weights,
@@ -60,11 +61,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     if config.faults is not None or log.dropouts:
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
-    if getattr(est, "needs_derivatives", True):
-        vel, acc = derivatives_for(log, config)
-    else:
-        vel = acc = np.full(len(log), np.nan)
-    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
+    vel, acc, rv = inputs_for(log, config, est)
     hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
         raise ServoidError(

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .change import ChangeDetector
+from .change import ROLLED_BACK, ChangeDetector
 
 __all__ = ["OnlineEstimator", "EstimatorHistory"]
 
@@ -96,6 +96,9 @@ class OnlineEstimator(ABC):
     change = None
     #: Seconds of past data one update's regression mixes, besides the derivative source (a filter's settling).
     settling_time: float = 0.0
+    #: True for the estimation-model methods: their regression cannot re-learn a load's scale fast, so a change
+    #: re-seeds them from a scale fit on the plant's filtered regression (:mod:`servoid.estimators.rescale`).
+    rescale_on_change: bool = False
     #: Whether the update reads the velocity and acceleration it is given (a filtered regression may not).
     reads_derivatives: bool = True
     #: Scalar attributes recorded per sample by ``run(..., diagnostics=True)`` (into ``extras``).
@@ -146,11 +149,14 @@ class OnlineEstimator(ABC):
             self.error = math.nan
             self.target = math.nan
         if change is not None:
+            change.feed(position, velocity, acceleration, input)
             # a-priori residual eps = y - phi . theta(k-1) (NaN when the estimator did not update)
             eps = self.target - float(self.update_regressor @ self._theta_prev)
-            if change.after_update(eps, self.theta, self.info.X, self.info.F):
+            act = change.after_update(eps, self.theta, self.info.X, self.info.F)
+            if act:
                 self.info.invalidate()
-                self._after_rollback(position, velocity)
+                if act == ROLLED_BACK:
+                    self._after_rollback(position, velocity)
         return self.theta
 
     # -- diagnostics --------------------------------------------------------------

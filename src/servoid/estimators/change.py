@@ -61,7 +61,13 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["ChangeConfig", "ChangeDetector", "forget_along"]
+__all__ = ["ChangeConfig", "ChangeDetector", "forget_along", "NOTHING", "ROLLED_BACK", "HELD"]
+
+#: What :meth:`ChangeDetector.after_update` did to the estimator's state.
+NOTHING, ROLLED_BACK, HELD = 0, 1, 2
+#: Phases of the roll-back: none pending, waiting out the transition, collecting the probe's window, holding the
+#: re-seeded estimates while the estimation system converges.
+IDLE, WAIT, COLLECT, CONVERGE = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -99,11 +105,12 @@ class ChangeConfig:
     warmup: float = 3.0
     keep: float = 1e-4
     settle: float | None = None
+    rescale_keep: float = 1.0
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
             raise ConfigError("identifier.change.enabled", self.enabled, "use true or false")
-        for k in ("tau_short", "tau_long", "threshold", "margin", "hold", "warmup", "keep", "settle"):
+        for k in ("tau_short", "tau_long", "threshold", "margin", "hold", "warmup", "keep", "settle", "rescale_keep"):
             v = getattr(self, k)
             if k == "settle" and v is None:
                 continue
@@ -124,6 +131,8 @@ class ChangeConfig:
                 raise ConfigError(f"identifier.change.{k}", getattr(self, k), "give a time >= 0 in seconds")
         if not 0 < self.keep <= 1:
             raise ConfigError("identifier.change.keep", self.keep, "give a fraction in (0, 1], e.g. 1e-4")
+        if not 0 < self.rescale_keep <= 1:
+            raise ConfigError("identifier.change.rescale_keep", self.rescale_keep, "give a fraction in (0, 1], e.g. 1")
 
 
 def forget_along(X: np.ndarray, F: np.ndarray, theta: np.ndarray, keep: float) -> bool:
@@ -169,10 +178,14 @@ class ChangeDetector:
         self._block = max(int(round(config.tau_long / (2.0 * h))), 1)
         self._hold = int(math.ceil(config.hold / h))
         self._settle = int(math.ceil((config.settle or 0.0) / h))
+        self._hold_samples = self._settle + self._hold
         self._every = max(int(round(5.0 * config.tau_short / h)), 1)
         self.events = np.full(self.EVENTS, -1, dtype=np.int64)
         self.theta_snap = np.full((2, p), np.nan)
         self.X_snap = np.full((2, p, p), np.nan)
+        self.kappas = np.full(self.EVENTS, np.nan)
+        self.theta_new = np.full(p, np.nan)
+        self.X_new = np.full((p, p), np.nan)
         self.reset()
 
     def reset(self) -> None:
@@ -182,7 +195,8 @@ class ChangeDetector:
         self.holding = 0
         self.ratio_max = 0.0
         self.block_max = 0.0
-        self.pending = -1
+        self.phase = IDLE
+        self.pending = 0
         self.slot = 0
         self.count = 0
         self.first = -1
@@ -190,6 +204,11 @@ class ChangeDetector:
         self.events[:] = -1
         self.theta_snap[:] = np.nan
         self.X_snap[:] = np.nan
+        self.kappas[:] = np.nan
+        self.theta_new[:] = np.nan
+        self.X_new[:] = np.nan
+        if self.probe is not None:
+            self.probe.reset()
 
     def observe(self, residual: float) -> bool:
         """Take one a-priori residual (NaN: the estimator did not update; only time passes).
@@ -221,7 +240,7 @@ class ChangeDetector:
             self.last = k
             if self.first < 0:
                 self.first = k
-            self.holding = self._settle + self._hold
+            self.holding = self._hold_samples
             self.s_short = self.s_long
             self.block_max = 0.0
             return True
@@ -236,37 +255,111 @@ class ChangeDetector:
         self.s_long += self._a_long * (r2 - self.s_long)
         return False
 
-    def after_update(self, residual: float, theta: np.ndarray, X: np.ndarray, F: np.ndarray) -> bool:
+    #: A :class:`~servoid.estimators.rescale.ScaleProbe` (the proposed family), or None.
+    probe = None
+
+    def attach_probe(self, probe) -> None:
+        """Re-seed the estimates from ``probe``'s scale fit on a change instead of forgetting along them.
+
+        The roll-back then waits ``settle`` seconds (which must cover the probe's filter transient) and collects
+        ``probe.window`` samples, the estimator running on meanwhile.  When the fitted scale is significant
+        (:meth:`~servoid.estimators.rescale.ScaleProbe.scale`) it sets ``theta(+) = kappa theta_ref``, ``X(+) =
+        X_ref`` with the information along ``theta_ref`` scaled by ``rescale_keep``, ``F(+) = X(+) theta(+)``, and
+        holds them while the estimation system, restarted at the plant's state, converges to it
+        (:meth:`~servoid.estimators.rescale.ScaleProbe.converge_time`); otherwise (a false alarm) it changes
+        nothing.  The usual residual level is frozen over all of it.
+        """
+        self.probe = probe
+        self._hold_samples = self._settle + probe.window + int(math.ceil(probe.tau / self.h)) + self._hold
+        self.reset()
+
+    def feed(self, position: float, velocity: float, acceleration: float, input: float) -> None:
+        """The sample's signals, for the probe (nothing without one)."""
+        if self.probe is not None:
+            self.probe.feed(position, velocity, acceleration, input)
+
+    def after_update(self, residual: float, theta: np.ndarray, X: np.ndarray, F: np.ndarray) -> int:
         """One sample of the whole procedure, after the estimator's update.
 
         ``residual`` is the update's a-priori residual; ``theta``, ``X``, ``F`` the estimator's state, written
-        in place when the roll-back is applied (then returns True: the caller's Cholesky factor is stale).
+        in place when the roll-back is applied or the estimates are held.  Returns :data:`NOTHING`,
+        :data:`ROLLED_BACK` (the state was rewritten: the caller's Cholesky factor is stale and a model-based
+        method re-synchronises its estimation system) or :data:`HELD` (rewritten, no re-synchronisation).
         """
+        probe = self.probe
+        if probe is not None:
+            # the probe's fit of the plant's filtered regression shows a change at once; the estimation-model
+            # residual only as the estimation system drifts away from the plant
+            residual = probe.eps
         if self.observe(residual):
             # theta_ref: the older snapshot, 5-10 tau_short before the detection (the newer if only one exists)
             older = (self.k // self._every + 1) % 2
             self.slot = older if np.all(np.isfinite(self.theta_snap[older])) else 1 - older
-            if not np.all(np.isfinite(self.theta_snap[self.slot])):
-                return False
-            self.pending = self._settle
-        if self.pending < 0:
+            if np.all(np.isfinite(self.theta_snap[self.slot])):
+                self.phase, self.pending = WAIT, self._settle
+        phase = self.phase
+        if phase == IDLE:
+            if probe is not None:
+                probe.accumulate_pre(theta)
             if (self.k - 1) % self._every == 0:
                 slot = ((self.k - 1) // self._every) % 2
                 self.theta_snap[slot] = theta
                 self.X_snap[slot] = X
-            return False
-        if self.pending > 0:
-            self.pending -= 1
-            return False
-        self.pending = -1
-        # theta(+) = theta_ref, X(+) = X_ref - (1 - keep) v v^T / q, F(+) = X(+) theta_ref
+                if probe is not None:
+                    probe.keep_snapshot(slot)
+            return NOTHING
         ref = self.theta_snap[self.slot]
+        if phase == CONVERGE:
+            # the estimation system converges to the plant under theta(+), which is held meanwhile
+            self.pending -= 1
+            if self.pending <= 0:
+                self.phase = IDLE
+            return self._hold_at(theta, X, F, self.theta_new, self.X_new)
+        if phase == WAIT and self.pending > 0:
+            # the estimator runs on meanwhile: a false alarm then costs nothing, and a re-seed overwrites it
+            self.pending -= 1
+            return NOTHING
+        if probe is not None:
+            if phase == WAIT:
+                self.phase = COLLECT
+                probe.start()
+            if not probe.accumulate_post(ref):
+                return NOTHING
+        self.phase = IDLE
         Xr = self.X_snap[self.slot].copy()
-        if not forget_along(Xr, F, ref, self.config.keep):
-            return False
-        theta[:] = ref
+        kappa = probe.scale(self.slot) if probe is not None else math.nan
+        if math.isfinite(kappa):
+            # theta(+) = kappa theta_ref, X(+) = X_ref with the information along theta_ref scaled by rescale_keep
+            new = kappa * ref
+            if not forget_along(Xr, F, new, self.config.rescale_keep):
+                return NOTHING
+            if 0 < self.count <= self.EVENTS:
+                self.kappas[self.count - 1] = kappa
+            probe.kappa = kappa
+            probe.pre[:] = 0.0
+            probe.after_reseed()
+            self.theta_new[:] = new
+            self.X_new[:] = Xr
+            self.phase, self.pending = CONVERGE, int(math.ceil(probe.converge_time(new) / self.h))
+        elif probe is not None:
+            # no significant, well-fitted scale: a false alarm or a change the filtered regression cannot measure;
+            # the estimator runs on untouched
+            return NOTHING
+        else:
+            # theta(+) = theta_ref, X(+) = X_ref - (1 - keep) v v^T / q, F(+) = X(+) theta_ref
+            new = ref
+            if not forget_along(Xr, F, ref, self.config.keep):
+                return NOTHING
+        theta[:] = new
         X[:] = Xr
-        return True
+        return ROLLED_BACK
+
+    def _hold_at(self, theta, X, F, theta_held, X_held) -> int:
+        """Hold the re-seeded estimates while the estimation system converges to the plant."""
+        theta[:] = theta_held
+        X[:] = X_held
+        F[:] = X_held @ theta_held
+        return HELD
 
     def message(self, t0: float = 0.0) -> str:
         """The warning for the changes declared so far ("" when none); ``t0`` is the time of sample 0."""
@@ -275,18 +368,34 @@ class ChangeDetector:
         first, last = self.times()
         when = (f"at t = {t0 + first:.3f} s" if self.count == 1
                 else f"{self.count} times, first at t = {t0 + first:.3f} s, last at t = {t0 + last:.3f} s")
-        return (f"the plant changed {when} (the residual's mean square jumped above its usual level): "
-                "the estimates were rolled back to just before it and the information along them forgotten, so they "
-                "describe the plant after the last change; checks over the whole record (drift, batch LS) mix the "
-                "plants before and after it")
+        scales = self.kappas[np.isfinite(self.kappas)]
+        kept = min(self.count, self.EVENTS) - scales.size
+        if self.probe is None:
+            how = ("the estimates were rolled back to just before it and the information along them forgotten, so they "
+                   "describe the plant after the last change")
+        elif scales.size:
+            how = ("the estimates were re-seeded from a fit of their common scale on the plant's filtered regression "
+                   f"(x {scales[-1]:.4g}: the inertia changed by a factor of about {1.0 / scales[-1]:.3g})")
+            if kept:
+                how += f"; {kept} detection(s) gave no significant scale and kept the estimates"
+        else:
+            how = ("no significant change of the parameters' common scale could be fitted (a false alarm, or a change "
+                   "the filtered regression cannot measure, e.g. through sharp friction), so the estimates were kept "
+                   "from just before it; if the plant did change, they re-converge at the method's own rate")
+        return (f"the plant changed {when} (the residual's mean square jumped above its usual level): {how}; "
+                "checks over the whole record (drift, batch LS) mix the plants before and after it")
 
     def summary(self, t0: float = 0.0) -> dict:
-        """``{"count", "first", "last", "times"}``: times in seconds (``t0`` the time of sample 0; None when no
-        change), ``times`` those of the first :attr:`EVENTS` changes."""
+        """``{"count", "first", "last", "times", "scales"}``: times in seconds (``t0`` the time of sample 0; None
+        when no change), ``times`` those of the first :attr:`EVENTS` changes, ``scales`` the common scale ``kappa``
+        each re-seed applied (None where the change was handled by forgetting instead; only with a probe)."""
         first, last = self.times()
-        return {"count": self.count, "first": None if self.count == 0 else t0 + first,
-                "last": None if self.count == 0 else t0 + last,
-                "times": [t0 + int(k) * self.h for k in self.events if k >= 0]}
+        out = {"count": self.count, "first": None if self.count == 0 else t0 + first,
+               "last": None if self.count == 0 else t0 + last,
+               "times": [t0 + int(k) * self.h for k in self.events if k >= 0]}
+        if self.probe is not None:
+            out["scales"] = [float(x) if math.isfinite(x) else None for x in self.kappas[:min(self.count, self.EVENTS)]]
+        return out
 
     def times(self) -> tuple:
         """``(first, last)`` change times in seconds from the reset (NaN when none)."""

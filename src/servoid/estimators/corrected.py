@@ -101,6 +101,13 @@ def _half_window(config: CorrectedConfig, h: float) -> int:
     return max(int(round(config.window / (2.0 * h))), 2)
 
 
+def _reseed_shadow(self, position: float, velocity: float) -> None:
+    """After a change's re-seed: the shadow's estimates jump with ``theta_hat`` (following it at ``shadow_tau``
+    they would correct the derivatives with the old plant's truncation error for seconds).  The estimation
+    system, ``D`` samples behind, converges to the plant while the re-seeded estimates are held."""
+    self.ths[:] = self.theta
+
+
 class CorrectedProposedReference(ProposedIdentifier):
     """The proposed identifier on centred, shadow-corrected derivatives, per sample in Python.
 
@@ -112,6 +119,8 @@ class CorrectedProposedReference(ProposedIdentifier):
     label = "Proposed (centred, shadow-corrected derivatives)"
     #: the estimator differentiates the measured position itself
     needs_derivatives = False
+
+    _after_rollback = _reseed_shadow
 
     def __init__(self, regressor, sample_time, config: CorrectedConfig, theta0, *, controller, initial_state=None,
                  delay_samples: int = 0):
@@ -298,6 +307,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
     def started(self) -> bool:
         """Whether the estimation system has started (the corrected derivatives exist)."""
         return bool(self.cstate[1])
+
+    _after_rollback = _reseed_shadow
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         skip, self.skip_next = self.skip_next, False

@@ -138,6 +138,7 @@ class ProposedIdentifier(OnlineEstimator):
 
     method = "proposed"
     label = "Proposed"
+    rescale_on_change = True
     _use_plant_regressor = False
     diagnostic_fields = ("eps1", "eps2", "u_e")
 

@@ -3,15 +3,19 @@
 Each plant of :func:`servoid.experiments.zoo.draw_plants` (and the servo benchmark, plant ``benchmark``) is
 simulated twice from the same noise seed: constant, and with its inertia multiplied by ``factor`` at mid-run
 (``theta -> theta / factor``, ``[simulation] change_time/change_theta``).  Each method identifies both
-records with ``[identifier.change] enabled`` false and true (:mod:`servoid.estimators.change`).
+records with ``[identifier.change] enabled`` false and true (:mod:`servoid.estimators.change`), and once more
+as an *oracle*: the estimates set to the true new values at the change instant, the method run on (the best
+any change handling can do with that method: what it loses then is the method's own accuracy on the changed
+plant).
 
 Per (plant, method, detector):
 
 * ``constant_percent``: worst final error on the constant plant, and ``false_alarms``: changes declared on it;
 * ``settle``: seconds from the change until every estimate stays within ``band`` (2 %) of the new values
-  (``inf`` if it never does before the record ends), ``delay``: seconds from the change to the first
-  detection at or after it (NaN: not detected);
-* the summary counts the plants whose estimates re-converge within ``target`` (2 s), among the plants the
+  (``inf`` if it never does before the record ends); ``entry``: seconds until every estimate is first inside
+  it; ``after_percent``: the worst error from ``target`` (2 s) after the change to the end;
+  ``delay``: seconds from the change to the first detection at or after it (NaN: not detected);
+* the summary counts the plants whose estimates re-converge within ``target``, among the plants the
   method identifies within ``band`` on the constant record without the detector (the others cannot
   re-converge to a band they never reach).
 """
@@ -31,16 +35,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
+from ..assembly import build_estimator, inputs_for
 from ..atomic import atomic_write_text
 from ..errors import ServoidError
 from ..estimators.change import ChangeConfig
+from ..estimators.rescale import ScaleProbe
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
 from ..tables import Table
 from .zoo import draw_plants
 
 __all__ = ["LoadChangeRow", "LoadChangeResult", "run_load_change", "write_load_change", "LOAD_CHANGE_FILES",
-           "settle_time"]
+           "settle_time", "entry_time", "worst_after", "MODES"]
 
 #: Methods measured by default: the default method and the fastest re-converging baseline.
 DEFAULT_METHODS = ("proposed", "rls")
@@ -60,14 +66,43 @@ def settle_time(t: np.ndarray, theta: np.ndarray, truth: np.ndarray, t_change: f
     return float(t[bad[-1] + 1] - t_change)
 
 
+def entry_time(t: np.ndarray, theta: np.ndarray, truth: np.ndarray, t_change: float, band: float) -> float:
+    """Seconds from ``t_change`` until every estimate is first inside ``band`` (``inf`` if never)."""
+    err = np.max(np.abs(theta / truth - 1.0), axis=1)
+    inside = np.nonzero((t >= t_change) & (err <= band))[0]
+    return float(t[inside[0]] - t_change) if len(inside) else math.inf
+
+
+def worst_after(t: np.ndarray, theta: np.ndarray, truth: np.ndarray, t_from: float) -> float:
+    """The worst relative error (%) of any estimate from ``t_from`` to the end (NaN if nothing is left)."""
+    m = t >= t_from
+    if not m.any():
+        return math.nan
+    return 100.0 * float(np.max(np.abs(theta[m] / truth[m] - 1.0)))
+
+
+#: The detector settings of a row: off, on, and the oracle (the estimates set to the true new values at the change).
+MODES = ("off", "on", "oracle")
+
+
 @dataclass(frozen=True)
 class LoadChangeRow:
+    """One (plant, method, detector) of the study; times in seconds after the change, errors in %.
+
+    ``detector = "oracle"``: at the change instant the estimates are set to the true new values (the
+    information kept, a model-based method's estimation system restarted at the plant's state and, for a
+    re-seeded method, the estimates held while it converges) and the method runs on.  What it then loses is
+    the method's own accuracy on the changed plant, not the change handling's.
+    """
+
     plant: str
     method: str
-    detector: bool
+    detector: str
     constant_percent: float
     false_alarms: int
     settle: float
+    entry: float
+    after_percent: float
     delay: float
     final_percent: float
     raised: str = ""
@@ -79,8 +114,46 @@ def _cases(plants: int, seed: int):
     return out
 
 
+def _oracle_theta(log, config, method: str, t_change: float, new_theta) -> np.ndarray:
+    """The estimates of ``method`` over ``log``, set to ``new_theta`` when the sample it compares is the change.
+
+    As after a detected change: the information is kept (``F = X theta``), a model-based method restarts its
+    estimation system at the plant's state, and a re-seeded method (``rescale_on_change``) holds the estimates
+    while that system converges (:meth:`~servoid.estimators.rescale.ScaleProbe.converge_time`).
+    """
+    est = build_estimator(config, log.sample_time, method)
+    vel, acc, rv = inputs_for(log, config, est)
+    # a method that compares the sample D behind (a delayed derivative source, a centred one) meets the change later
+    lag = int(getattr(est, "D", 0) or getattr(est, "delay_samples", 0) or 0)
+    k_change = int(np.searchsorted(log.t, t_change)) + lag
+    held = 0
+    if est.rescale_on_change:
+        probe = ScaleProbe(config.plant.phi, log.sample_time, config.theta0(), kp=config.controller.kp,
+                           kd=config.controller.kd)
+        held = int(math.ceil(probe.converge_time(np.asarray(new_theta, dtype=float)) / log.sample_time))
+    out = np.empty((len(log), est.p))
+    est.reset()
+    X_held = None
+    for k in range(len(log)):
+        if k == k_change:
+            est.theta[:] = new_theta
+            if est.info is not None:
+                est.info.F[:] = est.info.X @ est.theta
+                est.info.invalidate()
+                X_held = est.info.X.copy()
+            est._after_rollback(float(log.position[k]), float(vel[k]))
+        out[k] = est.update(log.position[k], vel[k], acc[k], log.input[k], log.reference[k], rv[k])
+        if X_held is not None and k_change <= k < k_change + held:
+            est.theta[:] = new_theta
+            est.info.X[:] = X_held
+            est.info.F[:] = X_held @ est.theta
+            est.info.invalidate()
+            out[k] = est.theta
+    return out
+
+
 def _plant_rows(args) -> list[LoadChangeRow]:
-    name, raw, methods, factor, band = args
+    name, raw, methods, factor, band, target = args
     base = parse_config(copy.deepcopy(raw))
     theta = np.array(base.plant.theta)
     dur = base.simulation.duration
@@ -92,23 +165,35 @@ def _plant_rows(args) -> list[LoadChangeRow]:
     truth = np.where(t[:, None] < tc, theta, theta / factor)
     rows = []
     for method in methods:
-        for on in (False, True):
+        const_off = None
+        for mode in MODES:
             ident = dataclasses.replace(base.identifier, method=method, uncertainty="none",
-                                        change=ChangeConfig(enabled=on))
+                                        change=ChangeConfig(enabled=mode == "on"))
             try:
-                const = identify(logs["constant"], dataclasses.replace(base, identifier=ident))
-                res = identify(logs["changed"], dataclasses.replace(changed, identifier=ident))
+                # the oracle's constant record is the detector-off one
+                const = const_off if mode == "oracle" and const_off is not None else identify(
+                    logs["constant"], dataclasses.replace(base, identifier=ident))
+                if mode == "off":
+                    const_off = const
+                if mode == "oracle":
+                    est = _oracle_theta(logs["changed"], dataclasses.replace(changed, identifier=ident), method, tc,
+                                        theta / factor)
+                    times = []
+                else:
+                    res = identify(logs["changed"], dataclasses.replace(changed, identifier=ident))
+                    est = res.history.theta
+                    times = res.settings.get("change", {}).get("times", [])
             except Exception as exc:  # noqa: BLE001 - a raise on a plant is a result to report
-                rows.append(LoadChangeRow(name, method, on, math.nan, 0, math.inf, math.nan, math.nan,
-                                          f"{type(exc).__name__}: {exc}"))
+                rows.append(LoadChangeRow(name, method, mode, math.nan, 0, math.inf, math.inf, math.nan, math.nan,
+                                          math.nan, f"{type(exc).__name__}: {exc}"))
                 continue
             c_err = 100 * float(np.max(np.abs(const.theta / theta - 1)))
-            est = res.history.theta
-            after = [x for x in res.settings.get("change", {}).get("times", []) if x >= tc]
+            after = [x for x in times if x >= tc]
             rows.append(LoadChangeRow(
-                name, method, on, c_err,
+                name, method, mode, c_err,
                 sum(1 for w in const.warnings if w.startswith("the plant changed")),
-                settle_time(t, est, truth, tc, band), after[0] - tc if after else math.nan,
+                settle_time(t, est, truth, tc, band), entry_time(t, est, truth, tc, band),
+                worst_after(t, est, truth, tc + target), after[0] - tc if after else math.nan,
                 100 * float(np.max(np.abs(est[-1] / (theta / factor) - 1)))))
     return rows
 
@@ -126,27 +211,36 @@ class LoadChangeResult:
         rows = []
         methods = list(dict.fromkeys(r.method for r in self.rows))
         for m in methods:
-            base = {r.plant: r for r in self.rows if r.method == m and not r.detector}
+            base = {r.plant: r for r in self.rows if r.method == m and r.detector == "off"}
             ok = {p for p, r in base.items() if r.constant_percent <= 100 * self.band}
-            for on in (False, True):
-                rs = [r for r in self.rows if r.method == m and r.detector == on]
+            for mode in MODES:
+                rs = [r for r in self.rows if r.method == m and r.detector == mode]
+                if not rs:
+                    continue
                 good = [r for r in rs if r.plant in ok]
-                fast = [r for r in good if r.settle <= self.target]
+                stay = [r for r in good if r.settle <= self.target]
+                enter = [r for r in good if r.entry <= self.target]
                 st = [r.settle for r in good]
+                aft = [r.after_percent for r in good if math.isfinite(r.after_percent)]
                 delays = [r.delay for r in rs if math.isfinite(r.delay)]
                 lost = sum(1 for r in rs if r.plant in ok and r.constant_percent > 100 * self.band)
-                rows.append([m, "on" if on else "off", f"{len(fast)}/{len(good)}",
+                rows.append([m, mode, f"{len(stay)}/{len(good)}", f"{len(enter)}/{len(good)}",
                              float(np.median(st)) if st else math.nan,
+                             float(np.median(aft)) if aft else math.nan,
                              float(np.median(delays)) if delays else math.nan,
                              sum(1 for r in rs if r.false_alarms), lost, sum(1 for r in rs if r.raised)])
-        return Table("load-change", f"Inertia x{self.factor:g} at mid-run: re-convergence within "
-                     f"{100 * self.band:g} % (seed {self.seed})",
-                     ["method", "detector", f"back within {self.target:g} s", "median settle (s)",
-                      "median detection delay (s)", "constant plants with a false alarm",
-                      "constant-plant successes lost", "raised"], rows,
-                     note=f"Counted over the plants the method identifies within {100 * self.band:g} % on the "
-                          "constant record without the detector; settle = inf when the estimates are still "
-                          "outside the band at the end of the record.")
+        b = f"{100 * self.band:g} %"
+        return Table("load-change", f"Inertia x{self.factor:g} at mid-run: re-convergence within {b} "
+                     f"(seed {self.seed})",
+                     ["method", "detector", f"within {b} for good by {self.target:g} s",
+                      f"inside {b} by {self.target:g} s", "median settle (s)",
+                      f"median worst error after {self.target:g} s (%)", "median detection delay (s)",
+                      "constant plants with a false alarm", "constant-plant successes lost", "raised"], rows,
+                     note=f"Counted over the plants the method identifies within {b} on the constant record "
+                          "without the detector. settle = seconds until every estimate stays within the band "
+                          "(inf: still outside at the end). detector = oracle: the estimates set to the true new "
+                          "values at the change (held like a re-seed while the estimation system converges), "
+                          "the method run on: what the method itself keeps of perfect values.")
 
     def to_records(self) -> list[dict]:
         return [dataclasses.asdict(r) for r in self.rows]
@@ -161,7 +255,7 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
         raise ServoidError(f"load-change method {bad[0]!r}: use on-line methods of {list(METHODS)}")
     if not (math.isfinite(factor) and factor > 0 and factor != 1):
         raise ServoidError(f"--factor {factor}: give the inertia's multiplier, a positive number other than 1")
-    jobs = [(name, raw, methods, factor, band) for name, raw in _cases(plants, seed)]
+    jobs = [(name, raw, methods, factor, band, target) for name, raw in _cases(plants, seed)]
     t0 = time.perf_counter()
     rows = []
     cores = cores or os.cpu_count() or 1
