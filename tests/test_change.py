@@ -290,3 +290,64 @@ def test_only_a_significant_well_fitted_scale_is_used():
     probe.post[:] = post(1.0, 0.999)
     assert probe.scale(0) == pytest.approx(0.5)
     assert probe.fit[1] == pytest.approx(0.999)
+
+
+def test_the_replay_buffer_reruns_an_estimator_bit_identically():
+    from servoid.assembly import build_estimator, inputs_for
+    from servoid.estimators.replay import ReplayBuffer
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 4.0}, identifier={"method": "proposed-corrected"})
+    log = servoid.simulate(cfg)
+    est = build_estimator(cfg, log.sample_time)
+    vel, acc, rv = inputs_for(log, cfg, est)
+    rows = np.column_stack([log.position, vel, acc, log.input, log.reference, rv, np.zeros(len(log))])
+    buf = ReplayBuffer(est, 500)
+    est.reset()
+    for k in range(3400):
+        buf.record(rows[k])
+        est.update(*rows[k, :6])
+        if k == 2999:
+            buf.snapshot(est, 1)
+    theta, X, shadow = est.theta.copy(), est.info.X.copy(), est.ths.copy()
+    assert buf.available(1)
+    again = buf.restore(est, 1)
+    assert again == range(3000, 3400)
+    assert not np.array_equal(est.theta, theta)
+    for j in again:
+        est._step(*buf.row(j)[:6])
+    np.testing.assert_array_equal(est.theta, theta)
+    np.testing.assert_array_equal(est.info.X, X)
+    np.testing.assert_array_equal(est.ths, shadow)
+    for k in range(3400, 3901):
+        buf.record(rows[k])
+    assert not buf.available(1), "its later samples no longer fit in the buffer"
+
+
+def test_a_reseed_replays_the_samples_since_the_onset_with_the_new_estimates():
+    # the re-seeded estimator's state equals running it plainly up to the change's onset and then with the
+    # re-seeded estimates held: its estimation system followed the changed plant under them from the change on
+    from servoid.assembly import build_estimator, inputs_for
+
+    cfg, log, _ = _reseed(duration=12.0)
+    plain_cfg = config_from("servo-benchmark",
+                            simulation={"duration": 12.0, "change_time": 10.0, "change_theta": list(TRUE / 2)},
+                            identifier={"method": "proposed", "uncertainty": "none"})
+    on, plain = build_estimator(cfg, log.sample_time), build_estimator(plain_cfg, log.sample_time)
+    vel, acc, rv = inputs_for(log, cfg, on)
+    rows = np.column_stack([log.position, vel, acc, log.input, log.reference, rv])
+    on.reset()
+    plain.reset()
+    for k in range(len(log)):
+        on.update(*rows[k])
+        if on.change.reseeded:
+            break
+    new, X = on.theta.copy(), on.info.X.copy()
+    onset = on.change.onset + on.lag
+    assert 10.0 - 0.05 < onset * log.sample_time < on.change.last * log.sample_time
+    for j in range(k + 1):
+        if j >= onset:
+            plain.theta[:], plain.info.X[:], plain.info.F[:] = new, X, X @ new
+            plain.info.invalidate()
+        plain.update(*rows[j])
+    np.testing.assert_array_equal(on.state, plain.state)        # the estimation system
+    np.testing.assert_array_equal(on.delay_line, plain.delay_line)

@@ -103,7 +103,7 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
             change = dataclasses.replace(change, settle=settle)
         est.watch_changes(change, sample_time)
         if probe is not None:
-            est.change.attach_probe(probe)
+            est.reseed_with(probe)
     return est
 
 

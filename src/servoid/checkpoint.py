@@ -21,11 +21,10 @@ import numpy as np
 from ._version import __version__
 from .errors import ServoidError
 from .io.atomic import atomic_write_bytes
+from .state import capture_state, restore_state
 
 __all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "config_fingerprint", "migrate_state",
            "RENAMED_ATTRIBUTES"]
-
-_SCALARS = (bool, int, float, str, np.integer, np.floating, np.bool_)
 
 #: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
 #: older servoid stores ``estimator.ws`` where the estimator now has ``estimator.state``; it still loads.
@@ -44,65 +43,6 @@ def migrate_state(state: dict) -> dict:
                 key = new
         out[key] = value
     return out
-
-
-def _children(obj):
-    for name, value in vars(obj).items():
-        mod = type(value).__module__ or ""
-        if mod.startswith("servoid.") and hasattr(value, "__dict__") and not _is_config(value):
-            yield name, value
-
-
-def _is_config(value) -> bool:
-    import dataclasses
-
-    return dataclasses.is_dataclass(value)
-
-
-def capture_state(obj, prefix: str = "") -> dict:
-    """Every ndarray and scalar attribute of ``obj`` and of its servoid sub-objects."""
-    out = {}
-    for name, value in vars(obj).items():
-        key = f"{prefix}{name}"
-        if isinstance(value, np.ndarray):
-            out[key] = value.copy()
-        elif isinstance(value, _SCALARS) and not isinstance(value, type):
-            out[key] = np.asarray(value)
-        elif isinstance(value, dict) and all(isinstance(v, (int, float)) for v in value.values()):
-            for k, v in value.items():
-                out[f"{key}{{}}{k}"] = np.asarray(v)
-        elif isinstance(value, list) and all(isinstance(v, str) for v in value):
-            out[f"{key}[]"] = np.array(value, dtype=str)
-    for name, child in _children(obj):
-        out.update(capture_state(child, f"{prefix}{name}."))
-    return out
-
-
-def restore_state(obj, state: dict, prefix: str = "") -> None:
-    """Write ``state`` (from :func:`capture_state`) back into ``obj`` in place."""
-    for name, value in list(vars(obj).items()):
-        key = f"{prefix}{name}"
-        if isinstance(value, dict):
-            marks = {k[len(key) + 2:]: v for k, v in state.items() if k.startswith(key + "{}")}
-            for k, v in marks.items():
-                value[k] = type(value.get(k, v.item()))(v.item())
-            continue
-        if isinstance(value, list):
-            if key + "[]" in state:
-                value[:] = [str(v) for v in state[key + "[]"]]
-            continue
-        if key not in state:
-            continue
-        saved = state[key]
-        if isinstance(value, np.ndarray):
-            if value.shape != saved.shape:
-                raise ServoidError(f"checkpoint: {key} has shape {saved.shape}, expected {value.shape}; the "
-                                   "checkpoint belongs to another model")
-            value[...] = saved
-        else:
-            setattr(obj, name, type(value)(saved.item()) if not isinstance(value, str) else str(saved))
-    for name, child in _children(obj):
-        restore_state(child, state, f"{prefix}{name}.")
 
 
 def config_fingerprint(config) -> str:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .change import ROLLED_BACK, ChangeDetector
+from .replay import ReplayBuffer
 
 __all__ = ["OnlineEstimator", "EstimatorHistory"]
 
@@ -94,6 +95,8 @@ class OnlineEstimator(ABC):
     diverged: str = ""
     #: The change detector (:class:`servoid.estimators.change.ChangeDetector`), or None.
     change = None
+    #: Samples between the sample a call receives and the sample its update compares (a delayed comparison).
+    lag: int = 0
     #: Seconds of past data one update's regression mixes, besides the derivative source (a filter's settling).
     settling_time: float = 0.0
     #: True for the estimation-model methods: their regression cannot re-learn a load's scale fast, so a change
@@ -113,6 +116,8 @@ class OnlineEstimator(ABC):
         self.diverged = ""
         if self.change is not None:
             self.change.reset()
+        if self.replay is not None:
+            self.replay.reset()
         self._reset()
 
     def watch_changes(self, config, sample_time: float) -> None:
@@ -129,9 +134,52 @@ class OnlineEstimator(ABC):
         self.change = ChangeDetector(config, sample_time, self.p)
         self._theta_prev = self.theta.copy()
 
+    def reseed_with(self, probe) -> None:
+        """On a change, re-seed from ``probe``'s scale fit and replay the samples since the snapshot it rolls back
+        to (:mod:`servoid.estimators.rescale`, :mod:`servoid.estimators.replay`); after :meth:`watch_changes`."""
+        change = self.change
+        change.attach_probe(probe, replays=True)
+        self.replay = ReplayBuffer(self, change.replay_length)
+
+    #: The :class:`~servoid.estimators.replay.ReplayBuffer` of a re-seeded method, or None.
+    replay = None
+
     @abstractmethod
     def _reset(self) -> None:
         """Reset the method's own state."""
+
+    def _on_reseed(self) -> None:
+        """Called when the re-seeded estimates are set, before the samples since the snapshot are run again."""
+
+    def _replay_reseeded(self) -> None:
+        """Restore the state of the detector's snapshot, set the re-seeded estimates, run the samples since it."""
+        replay, change = self.replay, self.change
+        new, X_new = self.theta.copy(), self.info.X.copy()
+        F_new = X_new @ new
+        # the samples before the change (its detection less tau_short, plus the comparison's lag) run as they did
+        onset = change.onset + self.lag
+        for j in replay.restore(self, change.slot):
+            if j < onset:
+                row = replay.row(j)
+                if hasattr(self, "skip_next"):
+                    self.skip_next = bool(row[6])
+                if not self._step(*row[:6]):
+                    self.error = self.target = math.nan
+                continue
+            self.theta[:] = new
+            self.info.X[:] = X_new
+            self.info.F[:] = F_new
+            self.info.invalidate()
+            self._on_reseed()
+            row = replay.row(j)
+            if hasattr(self, "skip_next"):
+                self.skip_next = bool(row[6])
+            self._step(*row[:6])
+        self.theta[:] = new
+        self.info.X[:] = X_new
+        self.info.F[:] = F_new
+        self.info.invalidate()
+        self._on_reseed()
 
     def _after_rollback(self, position: float, velocity: float) -> None:
         """Called after a change's roll-back rewrote ``theta`` and ``info`` (a model-based method re-synchronises)."""
@@ -142,9 +190,12 @@ class OnlineEstimator(ABC):
 
     def update(self, position, velocity, acceleration, input, reference, reference_velocity) -> np.ndarray:
         """Consume one sample and return the current estimates (a live view)."""
-        change = self.change
+        change, replay = self.change, self.replay
         if change is not None:
             self._theta_prev[:] = self.theta
+            if replay is not None:
+                replay.record((position, velocity, acceleration, input, reference, reference_velocity,
+                               float(getattr(self, "skip_next", False))))
         if not self._step(position, velocity, acceleration, input, reference, reference_velocity):
             self.error = math.nan
             self.target = math.nan
@@ -153,10 +204,15 @@ class OnlineEstimator(ABC):
             # a-priori residual eps = y - phi . theta(k-1) (NaN when the estimator did not update)
             eps = self.target - float(self.update_regressor @ self._theta_prev)
             act = change.after_update(eps, self.theta, self.info.X, self.info.F)
+            if replay is not None and change.snapped >= 0:
+                replay.snapshot(self, change.snapped)
             if act:
                 self.info.invalidate()
                 if act == ROLLED_BACK:
-                    self._after_rollback(position, velocity)
+                    if replay is not None and change.reseeded and replay.available(change.slot):
+                        self._replay_reseeded()
+                    else:
+                        self._after_rollback(position, velocity)
         return self.theta
 
     # -- diagnostics --------------------------------------------------------------

@@ -258,7 +258,18 @@ class ChangeDetector:
     #: A :class:`~servoid.estimators.rescale.ScaleProbe` (the proposed family), or None.
     probe = None
 
-    def attach_probe(self, probe) -> None:
+    #: Set by :meth:`after_update`: the snapshot slot written at this sample (-1: none), and whether the last
+    #: roll-back was a re-seed (the estimator may then replay the samples since the snapshot).
+    snapped = -1
+    reseeded = False
+
+    @property
+    def onset(self) -> int:
+        """Sample index (from the reset) where the last change began, as estimated: its detection less
+        ``tau_short``, the short mean square's time constant (-1 when none)."""
+        return self.last - int(round(self.config.tau_short / self.h)) if self.count else -1
+
+    def attach_probe(self, probe, replays: bool = False) -> None:
         """Re-seed the estimates from ``probe``'s scale fit on a change instead of forgetting along them.
 
         The roll-back then waits ``settle`` seconds (which must cover the probe's filter transient) and collects
@@ -270,7 +281,10 @@ class ChangeDetector:
         nothing.  The usual residual level is frozen over all of it.
         """
         self.probe = probe
+        self.replays = bool(replays)
         self._hold_samples = self._settle + probe.window + int(math.ceil(probe.tau / self.h)) + self._hold
+        #: samples an estimator that replays must keep: from the older snapshot to the re-seed
+        self.replay_length = self._settle + probe.window + 2 * self._every + 2
         self.reset()
 
     def feed(self, position: float, velocity: float, acceleration: float, input: float) -> None:
@@ -287,6 +301,8 @@ class ChangeDetector:
         method re-synchronises its estimation system) or :data:`HELD` (rewritten, no re-synchronisation).
         """
         probe = self.probe
+        self.snapped = -1
+        self.reseeded = False
         if probe is not None:
             # the probe's fit of the plant's filtered regression shows a change at once; the estimation-model
             # residual only as the estimation system drifts away from the plant
@@ -305,6 +321,7 @@ class ChangeDetector:
                 slot = ((self.k - 1) // self._every) % 2
                 self.theta_snap[slot] = theta
                 self.X_snap[slot] = X
+                self.snapped = slot
                 if probe is not None:
                     probe.keep_snapshot(slot)
             return NOTHING
@@ -340,6 +357,7 @@ class ChangeDetector:
             probe.after_reseed()
             self.theta_new[:] = new
             self.X_new[:] = Xr
+            self.reseeded = True
             self.phase, self.pending = CONVERGE, int(math.ceil(probe.converge_time(new) / self.h))
         elif probe is not None:
             # no significant, well-fitted scale: a false alarm or a change the filtered regression cannot measure;

@@ -101,7 +101,7 @@ def _half_window(config: CorrectedConfig, h: float) -> int:
     return max(int(round(config.window / (2.0 * h))), 2)
 
 
-def _reseed_shadow(self, position: float, velocity: float) -> None:
+def _reseed_shadow(self, position: float = 0.0, velocity: float = 0.0) -> None:
     """After a change's re-seed: the shadow's estimates jump with ``theta_hat`` (following it at ``shadow_tau``
     they would correct the derivatives with the old plant's truncation error for seconds).  The estimation
     system, ``D`` samples behind, converges to the plant while the re-seeded estimates are held."""
@@ -120,7 +120,7 @@ class CorrectedProposedReference(ProposedIdentifier):
     #: the estimator differentiates the measured position itself
     needs_derivatives = False
 
-    _after_rollback = _reseed_shadow
+    _after_rollback = _on_reseed = _reseed_shadow
 
     def __init__(self, regressor, sample_time, config: CorrectedConfig, theta0, *, controller, initial_state=None,
                  delay_samples: int = 0):
@@ -264,6 +264,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         half = _half_window(config, h)
         self.window = 2 * half * h
         self.D = half
+        self.lag = half
         self.user_initial_state = initial_state
         # the centred Jacobi differentiator's taps in sample units (the twin's JacobiDifferentiator computes the same)
         self._coef_v, self._coef_a = (w.copy() for w in centred_jacobi_weights(2 * half, config.N))
@@ -308,7 +309,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         """Whether the estimation system has started (the corrected derivatives exist)."""
         return bool(self.cstate[1])
 
-    _after_rollback = _reseed_shadow
+    _after_rollback = _on_reseed = _reseed_shadow
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         skip, self.skip_next = self.skip_next, False

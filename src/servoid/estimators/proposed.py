@@ -155,6 +155,7 @@ class ProposedIdentifier(OnlineEstimator):
             raise ConfigError("identifier.differentiator", delay_samples, "the derivative delay must be a whole number "
                                                                           "of samples >= 0")
         self.delay_samples = int(delay_samples)
+        self.lag = self.delay_samples
         self._ccfg = controller.kernel_array()
         self.initial_state = initial_state
         self.info = InformationForm(covariance0(config.P0, regressor.size), config.lam, config.T, self.h,
