@@ -351,3 +351,35 @@ def test_a_reseed_replays_the_samples_since_the_onset_with_the_new_estimates():
         plain.update(*rows[j])
     np.testing.assert_array_equal(on.state, plain.state)        # the estimation system
     np.testing.assert_array_equal(on.delay_line, plain.delay_line)
+
+
+def test_a_checkpoint_of_the_older_detector_still_rolls_back(tmp_path):
+    # the detector kept "a roll-back is waiting" as pending >= 0 before it had a phase; such a checkpoint resumes
+    cfg = _load_change(True, duration=7.0)
+    log = servoid.simulate(cfg)
+    whole = OnlineIdentifier(cfg, log.sample_time, "rls")
+    _stream(whole, log, 0, len(log))
+    cut = whole.estimator.change.first + 100
+    first = OnlineIdentifier(cfg, log.sample_time, "rls")
+    _stream(first, log, 0, cut)
+    save_checkpoint(tmp_path / "new.npz", first, sample=cut, config=cfg, method="rls")
+    with np.load(tmp_path / "new.npz") as z:
+        old = {k: z[k] for k in z.files if k != "s:estimator.change.phase"}
+    assert int(old["s:estimator.change.pending"]) > 0
+    np.savez(tmp_path / "old.npz", **old)
+    second = OnlineIdentifier(cfg, log.sample_time, "rls")
+    assert load_checkpoint(tmp_path / "old.npz", second, config=cfg, method="rls") == cut
+    _stream(second, log, cut, len(log))
+    np.testing.assert_array_equal(second.theta, whole.theta)
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls", "proposed-corrected"])
+def test_change_detection_builds_with_exact_derivatives_and_friction(method):
+    from servoid.assembly import build_estimator
+
+    cfg = config_from("mass-spring-coulomb", identifier={"method": method},
+                      **{"identifier.change": {"enabled": True}, "identifier.differentiator": {"kind": "exact"}})
+    est = build_estimator(cfg, 1e-3)
+    assert est.change is not None and est.change.config.settle >= 0
+    # proposed-corrected runs no derivative source for its probe's friction terms: it keeps the roll-back
+    assert (est.change.probe is None) == (method != "proposed")

@@ -84,7 +84,8 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
             probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), kp=config.controller.kp,
                                kd=config.controller.kd)
             if probe.stage.needs_velocity and not getattr(est, "needs_derivatives", True):
-                # friction terms need a velocity: the probe runs the configured derivative source itself
+                # friction terms need a velocity: the probe runs the configured derivative source itself (with
+                # exact derivatives there is none to run: the method keeps the roll-back of the other methods)
                 diff = config.identifier.differentiator.build(sample_time)
                 probe = None if diff is None else ScaleProbe(config.plant.phi, sample_time, config.theta0(),
                                                              kp=config.controller.kp, kd=config.controller.kd,
@@ -92,14 +93,14 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         if change.settle is None:
             # the roll-back waits out the regression's memory: the filter's (the probe's when it re-seeds), plus
             # the derivative source's when that regression reads derivatives
+            source = config.identifier.differentiator.build(sample_time)
+            memory = 0.0 if source is None else source.memory * sample_time      # exact derivatives: none
             if probe is not None:
-                settle = probe.settling_time
-                if probe.stage.needs_velocity:
-                    settle += config.identifier.differentiator.build(sample_time).memory * sample_time
+                settle = probe.settling_time + (memory if probe.stage.needs_velocity else 0.0)
             else:
                 settle = est.settling_time
                 if getattr(est, "needs_derivatives", True) and est.reads_derivatives:
-                    settle += config.identifier.differentiator.build(sample_time).memory * sample_time
+                    settle += memory
             change = dataclasses.replace(change, settle=settle)
         est.watch_changes(change, sample_time)
         if probe is not None:

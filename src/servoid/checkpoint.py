@@ -33,7 +33,8 @@ RENAMED_ATTRIBUTES = {"ws": "state", "cmem": "controller_memory", "dbuf": "delay
 
 
 def migrate_state(state: dict) -> dict:
-    """``state`` with the keys of :data:`RENAMED_ATTRIBUTES` under their current names."""
+    """``state`` with the keys of :data:`RENAMED_ATTRIBUTES` under their current names, and older forms of
+    a state brought to the current one (the change detector's pending roll-back, below)."""
     out = {}
     for key, value in state.items():
         head, _, last = key.rpartition(".")
@@ -42,6 +43,14 @@ def migrate_state(state: dict) -> dict:
             if new not in state:
                 key = new
         out[key] = value
+    for key in [k for k in out if k.endswith("change.pending")]:
+        # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
+        # as pending >= 0 (idle: -1); the detector now has a phase
+        phase = key[: -len("pending")] + "phase"
+        if phase not in out:
+            pending = int(out[key])
+            out[phase] = np.asarray(1 if pending >= 0 else 0)       # WAIT or IDLE
+            out[key] = np.asarray(max(pending, 0))
     return out
 
 

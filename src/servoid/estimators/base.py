@@ -138,7 +138,7 @@ class OnlineEstimator(ABC):
         """On a change, re-seed from ``probe``'s scale fit and replay the samples since the snapshot it rolls back
         to (:mod:`servoid.estimators.rescale`, :mod:`servoid.estimators.replay`); after :meth:`watch_changes`."""
         change = self.change
-        change.attach_probe(probe, replays=True)
+        change.attach_probe(probe)
         self.replay = ReplayBuffer(self, change.replay_length)
 
     #: The :class:`~servoid.estimators.replay.ReplayBuffer` of a re-seeded method, or None.
@@ -174,7 +174,8 @@ class OnlineEstimator(ABC):
             row = replay.row(j)
             if hasattr(self, "skip_next"):
                 self.skip_next = bool(row[6])
-            self._step(*row[:6])
+            if not self._step(*row[:6]):
+                self.error = self.target = math.nan
         self.theta[:] = new
         self.info.X[:] = X_new
         self.info.F[:] = F_new

@@ -269,7 +269,7 @@ class ChangeDetector:
         ``tau_short``, the short mean square's time constant (-1 when none)."""
         return self.last - int(round(self.config.tau_short / self.h)) if self.count else -1
 
-    def attach_probe(self, probe, replays: bool = False) -> None:
+    def attach_probe(self, probe) -> None:
         """Re-seed the estimates from ``probe``'s scale fit on a change instead of forgetting along them.
 
         The roll-back then waits ``settle`` seconds (which must cover the probe's filter transient) and collects
@@ -281,7 +281,6 @@ class ChangeDetector:
         nothing.  The usual residual level is frozen over all of it.
         """
         self.probe = probe
-        self.replays = bool(replays)
         self._hold_samples = self._settle + probe.window + int(math.ceil(probe.tau / self.h)) + self._hold
         #: samples an estimator that replays must keep: from the older snapshot to the re-seed
         self.replay_length = self._settle + probe.window + 2 * self._every + 2
@@ -395,18 +394,18 @@ class ChangeDetector:
             how = ("the estimates were re-seeded from a fit of their common scale on the plant's filtered regression "
                    f"(x {scales[-1]:.4g}: the inertia changed by a factor of about {1.0 / scales[-1]:.3g})")
             if kept:
-                how += f"; {kept} detection(s) gave no significant scale and kept the estimates"
+                how += f"; {kept} detection(s) did not re-seed (no significant scale was fitted)"
         else:
             how = ("no significant change of the parameters' common scale could be fitted (a false alarm, or a change "
-                   "the filtered regression cannot measure, e.g. through sharp friction), so the estimates were kept "
-                   "from just before it; if the plant did change, they re-converge at the method's own rate")
+                   "the filtered regression cannot measure, e.g. through sharp friction), so the estimator ran on "
+                   "unchanged; if the plant did change, its estimates re-converge at the method's own rate")
         return (f"the plant changed {when} (the residual's mean square jumped above its usual level): {how}; "
                 "checks over the whole record (drift, batch LS) mix the plants before and after it")
 
     def summary(self, t0: float = 0.0) -> dict:
         """``{"count", "first", "last", "times", "scales"}``: times in seconds (``t0`` the time of sample 0; None
         when no change), ``times`` those of the first :attr:`EVENTS` changes, ``scales`` the common scale ``kappa``
-        each re-seed applied (None where the change was handled by forgetting instead; only with a probe)."""
+        each re-seed applied (None where a detection did not re-seed; only with a probe)."""
         first, last = self.times()
         out = {"count": self.count, "first": None if self.count == 0 else t0 + first,
                "last": None if self.count == 0 else t0 + last,

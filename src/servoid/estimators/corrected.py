@@ -130,6 +130,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         half = _half_window(config, h)
         self.window = 2 * half * h
         self.D = half
+        self.lag = half
         self._alpha = min(h / config.shadow_tau, 1.0)
         self.user_initial_state = initial_state
         self.reset()

@@ -13,6 +13,10 @@ the estimates are set to the re-seeded values, and the samples since that snapsh
 with the estimates held: the estimation system then follows the changed plant under the new
 estimates from before the change on, as it would have had they been known.
 
+The replay runs the estimator's own update only: what a fault guard (:mod:`servoid.faults`) wrote into
+the estimates after an update between the snapshot and the change's onset (a projection into bounds, a
+covariance reset) is not repeated.  Those writes concern faults of the sensor, rare in that second.
+
 Everything is arrays of fixed size (the state as one flat vector per snapshot, with the layout of
 the first capture), so a checkpoint restores it like any other state.
 """
@@ -77,7 +81,7 @@ class ReplayBuffer:
     def available(self, slot: int) -> bool:
         """Whether ``slot`` holds a state whose later samples are all still in the buffer."""
         at = int(self.snap_at[slot])
-        return at >= 0 and self.count - 1 - at < self.length
+        return at >= 0 and self.count - 1 - at <= self.length
 
     def restore(self, est, slot: int) -> range:
         """Put ``slot``'s state back into ``est``; returns the indices of the samples to run again."""

@@ -49,7 +49,7 @@ from .regression import FilterConfig, FilterStage
 
 __all__ = ["ScaleProbe", "KAPPA_RANGE"]
 
-#: Scale changes outside this range are refused as implausible (the roll-back then forgets along theta instead).
+#: Scale changes outside this range are refused as implausible (the estimator then runs on unchanged).
 KAPPA_RANGE = (0.05, 20.0)
 
 
