@@ -2,6 +2,7 @@
 safeguards (bounds, divergence) and long runs: documented behaviour, counted in the result."""
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -147,3 +148,18 @@ def test_soak_reduced():
 def test_soak_ten_million_samples():
     r = _soak(10000.0)
     assert np.max(np.abs(r.theta / r.theta_true - 1)) < 0.05
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 3e6])
+def test_a_non_finite_or_huge_estimate_stops_the_guard(bad):
+    from servoid.streaming import guarded_identifier
+
+    cfg = _cfg(simulation={"duration": 1.0})
+    guard = guarded_identifier(cfg, 1e-3, "proposed")
+    est = guard.online.estimator
+    est.theta[2] = bad * max(abs(est.theta0[2]), 1.0) if math.isfinite(bad) else bad
+    guard._after_update(est, 0.5)
+    assert guard.stopped.startswith("estimates diverged at t = 0.500 s")
+    fine = guarded_identifier(cfg, 1e-3, "proposed")
+    fine._after_update(fine.online.estimator, 0.5)
+    assert fine.stopped == "" and fine.counts["projected"] == 0

@@ -111,6 +111,9 @@ class FaultGuard:
         self.window = int(est.memory if self.own else online.differentiator.memory)
         self.saturation = saturation
         self.frozen_n = int(round(config.frozen_time / self.h)) if config.frozen_time else 0
+        # |theta| beyond diverge (1 + |theta0|) (or not finite) means diverged; no bounds: no projection
+        self.limit = config.diverge * (1.0 + np.abs(est.theta0))
+        self.bounded = bool(np.any(np.isfinite(self.lo)) or np.any(np.isfinite(self.hi)))
         self.change_n = max(int(round(config.change_time / self.h)), 1)
         self.a_short = 1.0 / self.change_n
         self.a_long = self.h / config.change_memory
@@ -208,13 +211,13 @@ class FaultGuard:
         cfg = self.config
         # projection into the bounds, information vector re-aligned
         th = est.theta
-        if np.any((th < self.lo) | (th > self.hi)):
+        if self.bounded and np.any((th < self.lo) | (th > self.hi)):
             np.clip(th, self.lo, self.hi, out=th)
             if est.info is not None:
                 est.info.F[:] = est.info.X @ th
             self.counts["projected"] += 1
-        # divergence of the estimates
-        if np.any(np.abs(th) > cfg.diverge * (1.0 + np.abs(est.theta0))) or not np.all(np.isfinite(th)):
+        # divergence of the estimates: |theta| > diverge (1 + |theta0|), or not finite (NaN compares false)
+        if not (np.abs(th) <= self.limit).all():
             self.stopped = f"estimates diverged at t = {t:.3f} s ({th}); identification stopped"
             self.events.append(self.stopped)
             return
