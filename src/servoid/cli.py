@@ -491,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_zoo)
 
     p = sub.add_parser("load-change", help="inertia multiplied mid-run: how fast each method re-converges, "
-                                           "with and without [identifier.change] (docs/load-change.md)")
+                                           "with and without [identifier.change], and against an oracle re-seeded "
+                                           "with the true values (docs/load-change.md)")
     p.add_argument("--plants", type=int, default=14, help="zoo plants besides the servo benchmark (default 14)")
     p.add_argument("--seed", type=int, default=7, help="seed of the zoo draw (default 7, the report's test seed; 5 tuned it)")
     p.add_argument("--methods", default=None, help="comma-separated on-line methods (default: proposed,rls)")
