@@ -25,6 +25,9 @@ def _sandwich_without_jit(monkeypatch):
         import servoid.assessment
 
         monkeypatch.setattr(servoid.assessment, "AUTO_UNCERTAINTY", "sandwich")
+        # the model-corrected batch LS simulates the loop six times: on-line results are compared with the
+        # plain batch LS here (the comparison with the corrected one runs in the JIT run)
+        monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", "lowpass")
 
 
 @pytest.fixture

@@ -42,7 +42,9 @@ def test_tables_have_every_method_and_parameter(quick_study):
 #: (NaN: not in the band at the end).  Identical with and without the JIT (to ~1e-10); a change in the
 #: method, the simulation or the differentiator moves them.
 PINNED = {
-    ("benchmark", "batch-ls"): dict(err=[-0.144785, -0.183597, -0.099959, -0.813926]),
+    # batch LS by model-corrected instrumental variables (was [-0.144785, -0.183597, -0.099959, -0.813926] with
+    # the paper's low-pass preprocessing, which the literal paper set-up keeps)
+    ("benchmark", "batch-ls"): dict(err=[-0.018385, 0.000515, -0.00156, 0.004343]),
     # RLS with the state-variable filter discretised per signal hold (first-order hold on the position)
     ("benchmark", "rls"): dict(err=[-0.478849, -0.263846, -0.178491, -0.182377],
                                rms=[0.37771, 15.600078, 2.389533, 0.889848], band=[1.712, 1.86, 1.942, 2.714]),

@@ -21,7 +21,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["method_gains", "derived_defaults", "loop_scales", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
@@ -56,6 +56,17 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
 def loop_scales(config: Config):
     """``(b0, a0)`` of the configured plant as ``theta0`` sees them (:func:`servoid.estimators.defaults.loop_scales`)."""
     return defaults.loop_scales(config.plant.phi, config.theta0())
+
+
+def corrected_cutoff_hz(config: Config, gains, sample_time: float) -> float:
+    """The model-corrected batch LS's low-pass cut-off (Hz): ``gains.cutoff_multiple`` times the loop's fastest
+    pole as ``theta0`` and the PD gains see it (:func:`servoid.estimators.defaults.loop_bandwidth`), over
+    ``2 pi``, at most ``0.4 / sample_time``; the ``lowpass_hz`` of ``gains`` (30 Hz by default) when the model
+    has no input term to derive it from."""
+    w = defaults.loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)
+    if w is None:
+        return float(min(gains.lowpass_hz or 30.0, 0.4 / sample_time))
+    return float(min(gains.cutoff_multiple * w / (2.0 * np.pi), 0.4 / sample_time))
 
 
 def scale_free_weights(config: Config) -> dict:

@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import method_gains
+from .assembly import corrected_cutoff_hz, method_gains
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators import BatchLSConfig, batch_least_squares
@@ -77,7 +77,8 @@ from .estimators.filtered import scale_free_weights
 from .estimators.regression import FilterConfig, FilterStage
 from .estimators.registry import METHODS
 from .models.terms import Regressor
-from .simulation.twins import simulate_twins
+from .estimators.instrumental import model_corrected_iv
+from .simulation.twins import model_trajectory, simulate_twins
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "uncertainty_mode", "FLOOR_RATIO",
@@ -231,9 +232,11 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
 
     if method == "batch-ls":
         cfg = gains if isinstance(gains, BatchLSConfig) else BatchLSConfig()
-        x = zero_phase_lowpass(n, cfg.lowpass_hz, 1.0 / h, cfg.order) if cfg.lowpass_hz else n
+        corrected = cfg.derivatives == "corrected" and cfg.form == "acceleration"
+        cutoff = corrected_cutoff_hz(config, cfg, h) if corrected else cfg.lowpass_hz
+        x = zero_phase_lowpass(n, cutoff, 1.0 / h, cfg.order) if cutoff else n
         a = central_difference(central_difference(x, h), h)
-        if cfg.decimate not in (None, 1):
+        if cfg.decimate not in (None, 1) and not corrected:
             a = decimate_matlab(a, cfg.decimate)
         return float(np.std(a[len(a) // 10: -len(a) // 10 or None]))
     if method == "proposed-filtered":
@@ -324,6 +327,20 @@ def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
         return np.full(p, np.inf)
     n = d.shape[0]
     return np.sqrt(np.mean(d * d, axis=0)) * float(student.ppf(0.975, n)) / 1.96
+
+
+#: Where the batch LS that on-line results are compared with takes its derivatives (None: as configured).  The
+#: test suite's pure-Python run, where the model-corrected batch LS's closed-loop simulations cost seconds, sets
+#: "lowpass" outside the tests of the comparison itself.
+COMPARE_DERIVATIVES = None
+
+
+def _comparison_config(config):
+    if COMPARE_DERIVATIVES is None:
+        return config
+    gains = dict(config.identifier.gains)
+    gains["batch-ls"] = {**gains.get("batch-ls", {}), "derivatives": COMPARE_DERIVATIVES}
+    return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains))
 
 
 def tolerance_percent(config) -> float:
@@ -472,7 +489,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     # (d) the batch LS on the same record disagrees
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
         try:
-            b = identify(log, config, "batch-ls")
+            b = identify(log, _comparison_config(config), "batch-ls")
         except Exception:  # noqa: BLE001 - the comparison is advisory
             b = None
         if b is not None and b.std is not None:
@@ -490,19 +507,36 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     if compare and method == "batch-ls":
         try:
             g = _method_gains(config, "batch-ls")
-            if g.lowpass_hz and g.form == "acceleration":
+            if g.form == "acceleration" and g.derivatives == "corrected":
+                # the same iteration at twice the cut-off, started from this estimate
+                here = corrected_cutoff_hz(config, g, log.sample_time)
+                there = min(2.0 * here, 0.4 / log.sample_time)
+                skip = max(g.skip_start, g.skip_end, int(math.ceil(1.0 / (here * log.sample_time))))
+                alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
+                                            lambda th: model_trajectory(log, config, th), theta, cutoff_hz=there,
+                                            order=g.order, iterations=2, skip=skip)
+                alt_theta = np.asarray(alt.theta) if there > here else None
+                alt_std = std  # the same estimator on the same record: its spread is this one's
+                key = "cutoff_multiple"
+            elif g.lowpass_hz and g.form == "acceleration" and g.derivatives == "lowpass":
                 kw = g.kwargs()
-                kw["lowpass_hz"] = min(2.0 * g.lowpass_hz, 0.4 / log.sample_time)
+                here, there = g.lowpass_hz, min(2.0 * g.lowpass_hz, 0.4 / log.sample_time)
+                kw["lowpass_hz"] = there
                 alt = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **kw)
-                diff = theta - np.asarray(alt.theta)
-                comb = np.sqrt(std ** 2 + np.asarray(alt.std) ** 2)
-                details["batch_ls_double_cutoff"] = [float(v) for v in alt.theta]
+                alt_theta, alt_std = np.asarray(alt.theta), np.asarray(alt.std)
+                key = "lowpass_hz"
+            else:
+                alt_theta = None
+            if alt_theta is not None:
+                diff = theta - alt_theta
+                comb = np.sqrt(std ** 2 + alt_std ** 2)
+                details["batch_ls_double_cutoff"] = [float(v) for v in alt_theta]
                 for i in range(p):
                     if abs(diff[i]) > DISAGREE_STD * comb[i] and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i]):
                         warnings.append(f"{names[i]} depends on the batch LS's low-pass cut-off: {_num(theta[i], 5)} at "
-                                        f"{_num(g.lowpass_hz)} Hz against {_num(alt.theta[i], 5)} at "
-                                        f"{_num(kw['lowpass_hz'])} Hz ({_num(100 * diff[i] / abs(theta[i]), 2)} %): "
-                                        "the filter biases it; set identifier.batch-ls.lowpass_hz")
+                                        f"{_num(here)} Hz against {_num(alt_theta[i], 5)} at "
+                                        f"{_num(there)} Hz ({_num(100 * diff[i] / abs(theta[i]), 2)} %): "
+                                        f"the filter or the noise biases it; set identifier.batch-ls.{key}")
         except Exception:  # noqa: BLE001 - advisory
             pass
 

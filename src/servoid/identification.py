@@ -17,6 +17,7 @@ import numpy as np
 from .assembly import (
     OnlineIdentifier,
     build_estimator,
+    corrected_cutoff_hz,
     delay_samples,
     derivatives_for,
     derived_defaults,
@@ -36,8 +37,10 @@ from .estimators import (
     inverse_dynamics_least_squares,
     EstimatorHistory,
 )
+from .estimators.instrumental import model_corrected_iv
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
+from .simulation.twins import model_trajectory
 from .record import Log
 from .result import Identification
 from .streaming import stream
@@ -117,6 +120,12 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         res = _batch_on_source(log, config, cfg)
         theta = np.asarray(res.theta, dtype=float)
         std = np.asarray(res.std, dtype=float).copy()
+    elif cfg.derivatives == "corrected":
+        res, note = _batch_corrected(log, config, cfg)
+        theta = np.asarray(res.theta, dtype=float)
+        std = np.asarray(res.std, dtype=float).copy()
+        if config.physical:
+            physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
     else:
         res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
         theta = np.asarray(res.theta, dtype=float)
@@ -130,15 +139,54 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
                 "samples": len(log), "condition_number": float(res.condition_number),
                 "relative_error_percent": float(res.relative_error_percent), "rows": int(res.samples)}
     warnings = []
+    if cfg.form == "acceleration" and cfg.derivatives == "corrected":
+        settings["corrected"] = note
+        if note.get("warning"):
+            warnings.append(note["warning"])
     if cfg.form != "force":
         # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
         hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
         hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
         a = assess(hist, log, config, "batch-ls", identify=identify)
-        std, warnings, settings["assessment"] = a.std, a.warnings, a.details
+        std, settings["assessment"] = a.std, a.details
+        warnings += a.warnings
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
+    """Model-corrected instrumental variables (:mod:`servoid.estimators.instrumental`), started from the plain
+    batch LS (or ``theta0`` when the model's loop diverges with it).  Returns the result and a note for the
+    settings: the start, the iterations, the cut-off, and a warning when the iteration did not settle or the
+    plain batch LS had to stand in."""
+    h = log.sample_time
+    plain = batch_least_squares(log.position, log.input, h, config.plant.phi, **cfg.kwargs())
+    cutoff = corrected_cutoff_hz(config, cfg, h)
+    skip = max(cfg.skip_start, cfg.skip_end, int(np.ceil(1.0 / (cutoff * h))))
+    trajectory = lambda th: model_trajectory(log, config, th)  # noqa: E731
+    tried = []
+    for name, start in (("the plain batch LS", np.asarray(plain.theta, dtype=float)),
+                        ("theta0", np.array(config.theta0(), dtype=float))):
+        if not np.all(np.isfinite(start)):
+            continue
+        try:
+            res, info = model_corrected_iv(log.position, log.input, h, config.plant.phi, trajectory, start,
+                                           cutoff_hz=cutoff, order=cfg.order, iterations=cfg.iterations, skip=skip)
+        except ServoidError as exc:
+            tried.append(f"from {name}: {exc}")
+            continue
+        note = {"start": name, "start_theta": list(info.start), "iterations": info.iterations,
+                "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff, "skip": skip}
+        if not info.step_percent <= 0.1 * float(getattr(config.identifier, "tolerance", 1.0)):
+            note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
+                               f"(last step {info.step_percent:.3g} %); raise identifier.batch-ls.iterations or check "
+                               "the model's loop against the record")
+        return res, note
+    why = "; ".join(tried) or "no finite start"
+    return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",
+                   "warning": f"the model-corrected batch LS could not run ({why}); the plain low-pass batch LS is "
+                              "reported, whose filter and noise bias it"}
 
 
 def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):

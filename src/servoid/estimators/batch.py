@@ -161,19 +161,29 @@ def batch_least_squares(position, input, sample_time: float, regressor, *,
 
 
 #: Where the off-line LS takes velocity and acceleration from (``[identifier.batch-ls] derivatives``).
-BATCH_DERIVATIVES = ("lowpass", "source")
+BATCH_DERIVATIVES = ("corrected", "lowpass", "source")
 
 
 @dataclass(frozen=True)
 class BatchLSConfig:
-    """``[identifier.batch-ls]``: preprocessing of the off-line LS baseline.
+    """``[identifier.batch-ls]``: the off-line LS baseline and its preprocessing.
 
-    The paper applies "a low-pass non-causal zero-phase digital filter" and central
-    differences with the settings of its ref. [25], which are not available; the
-    defaults here are the project's: 30 Hz Butterworth (4th order), decimation by 10,
-    50 samples dropped at each end (filter edge effects).  Only the position is filtered
-    before differentiation, so the cut-off must lie well above the closed loop's bandwidth
-    (on the servo benchmark, noise-free: 10 Hz biases beta by 4.8 %, 30 Hz by 0.04 %).
+    ``derivatives`` says where velocity and acceleration come from:
+
+    * ``"corrected"`` (default): model-corrected instrumental variables
+      (:mod:`servoid.estimators.instrumental`), started from the ``"lowpass"`` estimate; the low-pass
+      cut-off is ``cutoff_multiple`` times the closed loop's fastest pole as ``theta0`` and the PD gains
+      see it (:func:`servoid.estimators.defaults.loop_bandwidth`), over 2 pi; at most ``iterations``
+      solves.  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).
+    * ``"lowpass"``: the paper's off-line LS: a zero-phase Butterworth low-pass at ``lowpass_hz``,
+      central differences, ``decimate`` (parallel filtering), ordinary least squares.  The paper applies
+      "a low-pass non-causal zero-phase digital filter" and central differences with the settings of its
+      ref. [25], which are not available; the values here are the project's: 30 Hz (4th order),
+      decimation by 10, 50 samples dropped at each end.  Only the position is filtered before
+      differentiation, so the cut-off must lie well above the closed loop's bandwidth (on the servo
+      benchmark, noise-free: 10 Hz biases beta by 4.8 %, 30 Hz by 0.04 %).
+    * ``"source"``: ordinary least squares on the configured ``[identifier.differentiator]`` (e.g.
+      ``kind = "exact"`` on a simulated log).
     """
 
     lowpass_hz: float | None = 30.0
@@ -184,14 +194,23 @@ class BatchLSConfig:
     input_hold: str = "zoh"
     form: str = "acceleration"
     sigma_dof: str = "n-p"
-    derivatives: str = "lowpass"
+    derivatives: str = "corrected"
+    cutoff_multiple: float = 3.0
+    iterations: int = 6
 
     def __post_init__(self):
         sec = "identifier.batch-ls"
         if self.derivatives not in BATCH_DERIVATIVES:
             raise ConfigError(f"{sec}.derivatives", self.derivatives,
-                              "use 'lowpass' (zero-phase low-pass and central differences) or 'source' (the "
-                              "configured [identifier.differentiator], e.g. kind = 'exact' on a simulated log)")
+                              "use 'corrected' (model-corrected instrumental variables), 'lowpass' (zero-phase "
+                              "low-pass and central differences, the paper's) or 'source' (the configured "
+                              "[identifier.differentiator], e.g. kind = 'exact' on a simulated log)")
+        if (isinstance(self.cutoff_multiple, bool) or not isinstance(self.cutoff_multiple, (int, float))
+                or not (math.isfinite(self.cutoff_multiple) and self.cutoff_multiple > 0)):
+            raise ConfigError(f"{sec}.cutoff_multiple", self.cutoff_multiple,
+                              "give a positive multiple of the loop's bandwidth (default 3)")
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
+            raise ConfigError(f"{sec}.iterations", self.iterations, "give a whole number of solves >= 1 (default 6)")
         if self.lowpass_hz is not None and (isinstance(self.lowpass_hz, bool) or not isinstance(self.lowpass_hz, (int, float))
                                             or not (math.isfinite(self.lowpass_hz) and self.lowpass_hz > 0)):
             raise ConfigError(f"{sec}.lowpass_hz", self.lowpass_hz, "give a cutoff in Hz > 0 (below half the sample rate)")

@@ -17,7 +17,8 @@ every identification has before it sees data: the regressor, the initial estimat
 * :func:`loop_frequency` -- the closed loop's natural frequency and damping as the initial
   estimates see them, from the linear part of the model at rest and the PD gains:
   ``x'' = -k x - a x' + b u``, ``u = kp (r - x) + kd (r' - x')`` gives
-  ``wn^2 = k + b kp``, ``2 zeta wn = a + b kd``.
+  ``wn^2 = k + b kp``, ``2 zeta wn = a + b kd``; :func:`loop_bandwidth` is the magnitude of its
+  fastest pole (the batch LS's model-corrected cut-off is a multiple of it).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 
 from ..models.terms import CONSTANT, Regressor
 
-__all__ = ["relative_covariance", "loop_frequency", "loop_scales", "output_error_weights", "KAPPA_P0",
+__all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights", "KAPPA_P0",
            "PAPER_WEIGHTS"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
@@ -106,3 +107,13 @@ def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float) -> 
     if not (mu1 > 0 and mu2 >= 0):
         return dict(PAPER_WEIGHTS)
     return {"mu1": float(mu1), "mu2": float(mu2), "mu3": 1.0}
+
+
+def loop_bandwidth(regressor: Regressor, theta0, kp: float, kd: float) -> float | None:
+    """The magnitude (rad/s) of the fastest pole of the loop of :func:`loop_frequency`:
+    ``wn`` when ``zeta <= 1``, ``wn (zeta + sqrt(zeta^2 - 1))`` when overdamped; None when unknown."""
+    lf = loop_frequency(regressor, theta0, kp, kd)
+    if lf is None:
+        return None
+    wn, zeta = lf
+    return wn * (zeta + math.sqrt(zeta * zeta - 1.0)) if zeta > 1.0 else wn

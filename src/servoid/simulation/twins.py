@@ -16,10 +16,11 @@ import math
 import numpy as np
 
 from ..control.reference import SampledReference
+from ..errors import ConfigError
 from ..sensing.encoder import SensorConfig
 from .closed_loop import SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "twin_sensor"]
+__all__ = ["simulate_twins", "twin_sensor", "model_trajectory"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -52,3 +53,28 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
     return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
                                  rng=np.random.default_rng([base, i]), initial_state=(x0, 0.0), t0=float(log.t[0]),
                                  additive_input=log.additive_input) for i in range(n)]
+
+
+def model_trajectory(log, config, theta):
+    """The noise-free twin of ``log`` with ``theta``: ``(x, x', x'', u)`` of the model in the record's
+    loop (an ideal sensor), or None when that loop diverges: the simulation fails, leaves the finite
+    numbers, or the position leaves ten times the record's own range (an unstable model loop)."""
+    h = log.sample_time
+    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
+    ref = SampledReference(log.t, log.reference, log.reference_velocity)
+    x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
+    try:
+        m = simulate_closed_loop(config.plant, config.controller, ref, SensorConfig(), sim,
+                                 theta=np.asarray(theta, float), rng=np.random.default_rng(0), initial_state=(x0, 0.0),
+                                 t0=float(log.t[0]), additive_input=log.additive_input)
+    except ConfigError:
+        return None
+    out = (m.true_position, m.true_velocity, m.true_acceleration, m.input)
+    if not all(np.all(np.isfinite(s)) for s in out):
+        return None
+    x = np.asarray(log.position, dtype=float)
+    x = x[np.isfinite(x)]
+    centre, span = (float(np.mean(x)), float(np.ptp(x))) if x.size else (0.0, 0.0)
+    if span > 0 and np.max(np.abs(m.true_position - centre)) > 10.0 * span:
+        return None
+    return out

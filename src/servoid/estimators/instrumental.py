@@ -1,0 +1,211 @@
+r"""Off-line model-corrected instrumental variables: the batch LS whose derivatives keep the regression exact.
+
+The plain batch LS (:func:`servoid.estimators.batch.batch_least_squares`) differentiates a low-passed
+position.  Two things bias it on a closed-loop record, and neither shows in its residual:
+
+* the **low-pass and the differences distort** the signals: amplitude and phase at the loop's
+  frequencies, and the acceleration's jumps at every friction reversal smeared over the filter's
+  impulse response (a bias of roughly filter length times reversal rate);
+* the **sensor's noise is in the regressor** (quantization through the differences): least squares
+  with noise on both sides is biased towards zero.
+
+Both are removed here with what the identifier already has, the estimation model in its closed loop
+(the estimation system of the proposed method, run off-line):
+
+1. simulate the model with the current estimate :math:`\hat\theta_j` in the record's own loop (the
+   configured PD controller, the recorded reference, from the record's first position at rest,
+   noise-free): :math:`x_m, \dot x_m, \ddot x_m, u_m`, all exact;
+2. apply the *same* linear derivative operator :math:`L = (L_0, L_1, L_2)` (zero-phase Butterworth
+   low-pass, then one and two central differences) to the measured position and to the model's, and
+   subtract the model's error on its exactly known signals:
+
+   .. math::
+
+       \tilde x = L_0[x] - (L_0[x_m] - x_m), \quad
+       \tilde v = L_1[x] - (L_1[x_m] - \dot x_m), \quad
+       \tilde a = L_2[x] - (L_2[x_m] - \ddot x_m);
+
+   :math:`L` is linear, so :math:`\tilde a = \ddot x + (\mathrm{trunc}(x) - \mathrm{trunc}(x_m)) +
+   L_2[n]`: the distortion cancels as far as the model moves like the plant, exactly at
+   :math:`\hat\theta = \theta`; what remains is the noise :math:`L[n]`;
+3. instrumental variables with the model's noise-free regressor as instruments,
+   :math:`Z = \varphi(x_m, \dot x_m, u_m)`, :math:`X = \varphi(\tilde x, \tilde v, u)`:
+
+   .. math::
+
+       \hat\theta_{j+1} = (Z^\top X)^{-1} Z^\top \tilde a
+
+   (the noise in :math:`X` is uncorrelated with :math:`Z`, so it does not bias the estimate as it
+   biases least squares); repeat from 1 until the estimate stops moving.
+
+This is the refined instrumental-variable idea of continuous-time identification (Young's RIVC /
+SRIVC, the CONTSID toolbox) carried to a nonlinear closed-loop model, with the model's own signals
+correcting the derivative operator instead of a prefilter chosen from the estimated denominator.
+The input column uses the input samples as they are: the model's input is held like the plant's, so
+the correction also removes the half-sample offset of a held input against the differences.
+
+Nonlinear functions of the velocity (friction) are evaluated on :math:`\tilde v`, whose noise does
+not average out through a nonlinearity; that residual bias is what limits this estimator on sharp
+friction with a coarse encoder (``docs/batch-ls.md``).
+
+The covariance is the instrumental-variable one,
+:math:`\sigma^2 (Z^\top X)^{-1} Z^\top Z (X^\top Z)^{-1}` with the residual variance of
+:math:`\tilde a - X \hat\theta` (white-noise formula; the pipeline's assessment adds the spread on
+simulated twins).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..derivatives.offline import central_difference, zero_phase_lowpass
+from ..errors import ServoidError
+from ..models.terms import Regressor
+from .lsq import BatchResult, _frozen, _frozen_rows, _vector, _with_rows
+
+__all__ = ["CorrectedIVInfo", "model_corrected_iv", "derivative_operator"]
+
+#: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges.
+Trajectory = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None"]
+
+
+@dataclass(frozen=True)
+class CorrectedIVInfo:
+    """How the iteration went.
+
+    start : the estimate the iteration started from.
+    iterations : instrumental-variable solves done.
+    step_percent : the largest relative change of a parameter (%) at the last solve.
+    converged : ``step_percent`` fell below the requested ``rtol``.
+    cutoff_hz : the low-pass cut-off of the derivative operator.
+    """
+
+    start: tuple
+    iterations: int
+    step_percent: float
+    converged: bool
+    cutoff_hz: float | None
+
+
+def derivative_operator(x: np.ndarray, sample_time: float, cutoff_hz: float | None, order: int = 4):
+    r"""``(L0[x], L1[x], L2[x])``: zero-phase Butterworth low-pass (``cutoff_hz``, None = none), then one
+    and two central differences (:func:`~servoid.derivatives.offline.central_difference`)."""
+    xf = zero_phase_lowpass(x, cutoff_hz, 1.0 / sample_time, order) if cutoff_hz else np.asarray(x, dtype=float)
+    v = central_difference(xf, sample_time)
+    return xf, v, central_difference(v, sample_time)
+
+
+def model_corrected_iv(position, input, sample_time: float, regressor: Regressor, trajectory: Trajectory,
+                       theta_start, *, cutoff_hz: float | None, order: int = 4, iterations: int = 6,
+                       skip: int = 0, rtol: float = 1e-9) -> tuple[BatchResult, CorrectedIVInfo]:
+    r"""Model-corrected instrumental variables from a closed-loop record (module docstring).
+
+    Parameters
+    ----------
+    position, input : (N,) arrays
+        The measured position and the plant input.
+    sample_time : float
+    regressor : Regressor
+    trajectory : callable
+        ``trajectory(theta) -> (x_m, v_m, a_m, u_m)``: the model with ``theta`` in the record's loop,
+        noise-free, one value per sample; None when that loop diverges.
+    theta_start : (p,) array
+        First estimate (the plain batch LS, or ``theta0``).
+    cutoff_hz : float or None
+        Cut-off of the derivative operator's low-pass (:func:`derivative_operator`).
+    iterations : int
+        At most this many solves; the iteration stops earlier once no parameter moves by more than
+        ``rtol`` relative.
+    skip : int
+        Samples left out at each end (filter edges).
+
+    Returns
+    -------
+    (BatchResult, CorrectedIVInfo)
+        The last solve (``regressor_matrix`` is :math:`X`, ``target`` is :math:`\tilde a`, ``rows`` the
+        samples used), and how the iteration went.
+
+    Raises
+    ------
+    ServoidError
+        When the model's loop diverges with the starting estimate, or the instruments do not separate
+        the parameters.
+    """
+    x = _vector(position, "position", min_size=3)
+    u = _vector(input, "input", min_size=3)
+    n = x.size
+    if u.size != n:
+        raise ServoidError(f"input: has {u.size} samples but position has {n}; pass records of equal length")
+    p = regressor.size
+    theta = np.array(theta_start, dtype=float)
+    if theta.shape != (p,) or not np.all(np.isfinite(theta)):
+        raise ServoidError(f"theta_start = {theta_start!r}: give {p} finite values")
+    skip = int(skip)
+    rows = np.arange(skip, n - skip)
+    if rows.size <= 2 * p:
+        raise ServoidError(f"skip = {skip}: leaves {rows.size} of {n} samples for {p} parameters; use a longer record")
+    start = tuple(float(v) for v in theta)
+    Lx = derivative_operator(x, sample_time, cutoff_hz, order)
+    step = math.inf
+    done = 0
+    last = None
+    for _ in range(max(int(iterations), 1)):
+        m = trajectory(theta)
+        if m is None:
+            if last is None:
+                raise ServoidError(f"the model's closed loop diverges with the starting estimate {list(start)}; "
+                                   "model-corrected IV needs a stabilising estimate to start from")
+            theta, step = stable, math.inf  # keep the last estimate whose loop was stable
+            break
+        xm, vm, am, um = (np.asarray(s, dtype=float) for s in m)
+        Lm = derivative_operator(xm, sample_time, cutoff_hz, order)
+        xt = Lx[0] - (Lm[0] - xm)
+        vt = Lx[1] - (Lm[1] - vm)
+        at = Lx[2] - (Lm[2] - am)
+        X = regressor(xt[rows], vt[rows], u[rows])
+        Z = regressor(xm[rows], vm[rows], um[rows])
+        y = at[rows]
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Z)) and np.all(np.isfinite(y))):
+            if last is None:
+                raise ServoidError("the model-corrected regression is not finite with the starting estimate "
+                                   f"{list(start)}; check the record for gaps")
+            theta, step = stable, math.inf
+            break
+        G = Z.T @ X
+        s = np.linalg.svd(G, compute_uv=False)
+        if not s[-1] > s[0] * p * np.finfo(float).eps * 1e3:
+            raise ServoidError(f"the instruments do not separate the parameters {list(regressor.texts)} "
+                               f"(condition number {s[0] / max(s[-1], 1e-300):.3g}); use a richer reference")
+        stable = theta
+        new = np.linalg.solve(G, Z.T @ y)
+        done += 1
+        scale = np.where(np.abs(new) > 0, np.abs(new), 1.0)
+        step = float(100.0 * np.max(np.abs(new - theta) / scale))
+        theta = new
+        last = (X, Z, y, s)
+        if step <= 100.0 * rtol:
+            break
+    X, Z, y, s = last
+    r = y - X @ theta
+    dof = max(y.size - p, 1)
+    sigma2 = float(r @ r) / dof
+    Gi = np.linalg.inv(Z.T @ X)
+    cov = sigma2 * Gi @ (Z.T @ Z) @ Gi.T
+    cov = 0.5 * (cov + cov.T)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(theta != 0, 100.0 * std / np.abs(theta), np.inf)
+    ny = float(np.linalg.norm(y))
+    res = BatchResult(
+        theta=_frozen(theta), std=_frozen(std), relative_std_percent=_frozen(rel), covariance=_frozen(cov),
+        sigma2=sigma2, dof=int(dof), condition_number=float(s[0] / s[-1]),
+        relative_error_percent=float(100.0 * np.linalg.norm(r) / ny) if ny > 0 else math.inf,
+        residual=_frozen(r), samples=int(y.size), names=tuple(regressor.texts),
+        regressor_matrix=_frozen(X), target=_frozen(y), rows=_frozen_rows(y.size),
+    )
+    info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz))
+    return _with_rows(res, rows), info

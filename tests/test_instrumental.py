@@ -1,0 +1,137 @@
+"""Tests of the model-corrected instrumental-variable batch LS (``[identifier.batch-ls] derivatives = "corrected"``).
+
+(a) the fixed point is exact: on a noise-free record, from estimates 50 % off, the iteration returns the true
+    parameters, friction included, where the plain low-pass batch LS is biased;
+(b) on a quantized record it beats the plain batch LS by an order of magnitude, and its interval covers;
+(c) the covariance is symmetric positive definite; the iteration stops once the estimate stops moving;
+(d) a start whose loop diverges raises, names the start; the pipeline falls back to theta0, then to the plain
+    batch LS, with a warning; bad settings name the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.errors import ConfigError, ServoidError
+from servoid.estimators.batch import BatchLSConfig, batch_least_squares
+from servoid.estimators.instrumental import derivative_operator, model_corrected_iv
+from servoid.identification import identify
+from servoid.io.config import parse_config
+from servoid.simulation.twins import model_trajectory
+
+from conftest import JIT_DISABLED, config_from
+
+DURATION = 4.0 if JIT_DISABLED else 8.0
+
+
+def _coulomb_raw(duration: float, ppr: int = 0) -> dict:
+    """A joint with viscous and sharp Coulomb friction and an offset, under PD (a zoo-like plant)."""
+    theta = [0.8, 2.0, 0.6, 60.0]
+    return {
+        "plant": {"parameters": ["a", "fc", "beta", "b"], "regressor": ["-velocity", "-tanh(100*velocity)", "1", "input"],
+                  "theta": theta},
+        "controller": {"kp": 2.0, "kd": 0.2, "reference_velocity": True},
+        "reference": {"kind": "sines", "amplitudes": [0.6, 0.4], "frequencies": [1.1, 2.9]},
+        "sensor": {"encoder_ppr": ppr} if ppr else {},
+        "simulation": {"duration": duration, "sample_time": 0.001},
+        "identifier": {"theta0": [v * f for v, f in zip(theta, (1.5, 0.6, 1.4, 0.5))], "uncertainty": "sandwich"},
+    }
+
+
+def _worst(theta, truth) -> float:
+    return float(np.max(np.abs(100.0 * (np.asarray(theta) - truth) / np.abs(truth))))
+
+
+def test_the_fixed_point_is_exact_on_a_noise_free_record_with_sharp_friction():
+    cfg = parse_config(_coulomb_raw(DURATION))
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    h = log.sample_time
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    res, info = model_corrected_iv(log.position, log.input, h, cfg.plant.phi, traj, cfg.theta0(), cutoff_hz=2.0,
+                                   iterations=12, skip=500, rtol=1e-7)
+    worst = _worst(res.theta, truth)
+    assert worst < 1e-4
+    assert info.converged and info.iterations < 12
+    # the plain low-pass batch LS on the same noise-free record is biased by the filter at the friction jumps
+    plain = batch_least_squares(log.position, log.input, h, cfg.plant.phi, lowpass_hz=30.0, decimate=10,
+                                skip_start=50, skip_end=50)
+    assert _worst(plain.theta, truth) > 0.3 and _worst(plain.theta, truth) > 1000 * worst
+
+
+def test_derivative_operator_without_filter_is_the_nested_central_difference_exact_on_quadratics():
+    t = np.arange(200) * 0.01
+    x = 3.0 - 2.0 * t + 0.7 * t ** 2
+    x0, v, a = derivative_operator(x, 0.01, None)
+    assert np.array_equal(x0, x)
+    assert np.allclose(v[2:-2], -2.0 + 1.4 * t[2:-2], atol=1e-11)
+    assert np.allclose(a[2:-2], 1.4, atol=1e-9)
+
+
+def test_on_a_quantized_record_it_beats_the_plain_batch_ls_and_its_interval_covers():
+    cfg = parse_config(_coulomb_raw(DURATION, ppr=4000))
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    plain_raw = _coulomb_raw(DURATION, ppr=4000)
+    plain_raw["identifier"]["batch-ls"] = {"derivatives": "lowpass"}
+    plain = identify(log, parse_config(plain_raw), "batch-ls")
+    res = identify(log, cfg, "batch-ls")
+    assert _worst(res.theta, truth) < 0.1 * _worst(plain.theta, truth)
+    assert _worst(res.theta, truth) < 1.0
+    assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std)
+    note = res.settings["corrected"]
+    assert note["start"] == "the plain batch LS" and 1 <= note["iterations"] <= 6
+    assert note["cutoff_hz"] == pytest.approx(3.0 * np.sqrt(30.0 * 2.0) / (2 * np.pi))
+
+
+def test_covariance_is_symmetric_positive_definite_and_the_iteration_stops_when_settled():
+    cfg = parse_config(_coulomb_raw(DURATION, ppr=2000))
+    log = servoid.simulate(cfg)
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    res, info = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, cfg.plant.theta,
+                                   cutoff_hz=3.0, iterations=20, skip=300, rtol=1e-6)
+    c = np.asarray(res.covariance)
+    assert np.array_equal(c, c.T)
+    assert np.all(np.linalg.eigvalsh(c) > 0)
+    assert info.converged and info.iterations < 20 and info.step_percent <= 1e-4
+
+
+def test_a_diverging_start_raises_and_the_pipeline_falls_back():
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    bad = [0.8, 2.0, 0.6, -60.0]               # input gain of the wrong sign: the PD loop diverges
+    assert model_trajectory(log, cfg, bad) is None
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    with pytest.raises(ServoidError, match=r"diverges with the starting estimate \[0.8, 2.0, 0.6, -60.0\]"):
+        model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, bad, cutoff_hz=3.0)
+    # theta0 with the wrong sign of b: the plain batch LS still gives a stabilising start
+    raw = _coulomb_raw(2.0, ppr=2000)
+    raw["identifier"]["theta0"] = bad
+    res = identify(log, parse_config(raw), "batch-ls")
+    assert res.settings["corrected"]["start"] == "the plain batch LS"
+    # a plain batch LS that diverges too: theta0 is tried, and with both diverging the plain result stands, flagged
+    log2 = dataclasses.replace(log, input=-log.input)   # the log's input sign flipped: every fit says b < 0
+    res2 = identify(log2, parse_config(raw), "batch-ls")
+    assert res2.settings["corrected"].get("fallback") == "lowpass"
+    assert any("model-corrected batch LS could not run" in w for w in res2.warnings), res2.warnings
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
+    ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = True"),
+    ("iterations", 0, "identifier.batch-ls.iterations = 0"),
+    ("derivatives", "spline", "identifier.batch-ls.derivatives = 'spline'"),
+])
+def test_bad_settings_name_the_field(field, value, match):
+    with pytest.raises(ConfigError, match=match.replace(".", r"\.").replace("(", r"\(")):
+        BatchLSConfig(**{field: value})
+
+
+def test_the_literal_paper_setup_keeps_the_papers_low_pass_batch_ls():
+    cfg = config_from("paper-section6")
+    assert cfg.identifier.gains["batch-ls"]["derivatives"] == "lowpass"
+    assert BatchLSConfig().derivatives == "corrected"
