@@ -17,17 +17,16 @@ from servoid.io.config import parse_config  # noqa: E402
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 
-@pytest.fixture(autouse=True)
-def _sandwich_without_jit(monkeypatch):
-    """Without the JIT each simulated twin costs seconds: the pure-Python run checks the kernels with
-    the sandwich std; the twins are tested in both runs by the tests that ask for them explicitly."""
-    if JIT_DISABLED:
-        import servoid.assessment
+if JIT_DISABLED:
+    # Without the JIT each simulated twin, and each closed-loop simulation of the model-corrected batch LS,
+    # costs seconds: the pure-Python run checks the kernels with the sandwich std, and compares on-line
+    # results with the plain low-pass batch LS; the twins and the corrected comparison are tested in both runs
+    # by the tests that ask for them explicitly.  Set for the whole process (module-scoped fixtures, such as
+    # the reduced paper study, run before any function-scoped one, and their worker processes fork from here).
+    import servoid.assessment
 
-        monkeypatch.setattr(servoid.assessment, "AUTO_UNCERTAINTY", "sandwich")
-        # the model-corrected batch LS simulates the loop six times: on-line results are compared with the
-        # plain batch LS here (the comparison with the corrected one runs in the JIT run)
-        monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", "lowpass")
+    servoid.assessment.AUTO_UNCERTAINTY = "sandwich"
+    servoid.assessment.COMPARE_DERIVATIVES = "lowpass"
 
 
 @pytest.fixture

@@ -273,6 +273,7 @@ def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
     raw.setdefault("simulation", {})["duration"] = 6.0
     raw["identifier"]["uncertainty"] = "twins"
     raw["identifier"]["twins"] = 3
+    raw["identifier"]["differentiator"] = {"kind": "algebraic"}
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)
     truth = np.array(cfg.plant.theta)
@@ -296,3 +297,28 @@ def test_twin_std_formula():
     want = np.sqrt(np.mean(d * d, axis=0)) * t.ppf(0.975, 3) / 1.96
     np.testing.assert_allclose(twin_std(d, 2), want)
     assert np.all(np.isinf(twin_std(np.array([[np.inf, 0.0]]), 2)))
+
+
+def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configuration():
+    from servoid.assessment import comparison_batch
+
+    calls = []
+
+    def fake_identify(log, config, method):
+        calls.append(method)
+        return object()
+
+    class _L:
+        def __init__(self, x):
+            self.t = np.arange(5.0)
+            self.position = np.asarray(x, dtype=float)
+            self.input = self.reference = np.zeros(5)
+            self.reference_velocity = self.additive_input = None
+
+    cfg = parse_config(copy.deepcopy(RAW))
+    a = comparison_batch(_L([0, 1, 2, 3, 4]), cfg, fake_identify)
+    assert comparison_batch(_L([0, 1, 2, 3, 4]), cfg, fake_identify) is a and calls == ["batch-ls"]
+    comparison_batch(_L([0, 1, 2, 3, 5]), cfg, fake_identify)                    # another record
+    other = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, theta=tuple(2 * v for v in cfg.plant.theta)))
+    comparison_batch(_L([0, 1, 2, 3, 4]), other, fake_identify)                  # the same raw, another config
+    assert len(calls) == 3

@@ -183,3 +183,33 @@ def test_a_checkpoint_inside_a_dropout_gap_resumes_bit_identically(tmp_path):
     resumed = identify_streaming(Log(**cols, nan_columns=("position",)), cfg, "proposed-corrected", resume=ck)
     np.testing.assert_array_equal(resumed.theta, whole.theta)
     assert resumed.settings["faults"] == whole.settings["faults"] and whole.settings["faults"]["skipped"] > 0
+
+
+def test_proposed_with_the_auto_source_runs_as_proposed_corrected_and_the_algebraic_source_as_published():
+    """``[identifier.differentiator] kind = "auto"`` (the default): "proposed" is the published update on the
+    centred, shadow-corrected source, bit-identical to "proposed-corrected" with [identifier.proposed]'s gains;
+    every example names its source, and kind = "algebraic" runs the published method on the paper's source."""
+    from servoid.assembly import resolve_method
+    from servoid.estimators.corrected import CorrectedProposedIdentifier
+    from servoid.estimators.proposed import ProposedIdentifier
+    from servoid.experiments.fused import fused_reason
+
+    raw = copy.deepcopy(draw_plants(1, 2, duration=(3.0, 3.0))[0].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["identifier"]["proposed"] = {"lam": 0.9995}
+    cfg = parse_config(raw)
+    assert cfg.identifier.differentiator.kind == "auto"
+    ran, name = resolve_method(cfg, "proposed")
+    assert name == "proposed-corrected" and ran.identifier.gains["proposed-corrected"]["lam"] == 0.9995
+    est = build_estimator(cfg, 1e-3, "proposed")
+    assert isinstance(est, CorrectedProposedIdentifier) and est.config.lam == 0.9995
+    assert resolve_method(cfg, "rls") == (cfg, "rls")
+    assert "runs as 'proposed-corrected'" in fused_reason(cfg, "proposed")
+    log = simulate(cfg)
+    a, b = identify(log, cfg, "proposed"), identify(log, ran, "proposed-corrected")
+    assert a.method == "proposed" and a.label == b.label
+    assert np.array_equal(a.history.theta, b.history.theta)
+    raw["identifier"]["differentiator"] = {"kind": "algebraic"}
+    paper = parse_config(raw)
+    assert type(build_estimator(paper, 1e-3, "proposed")) is ProposedIdentifier
+    assert not np.array_equal(identify(log, paper, "proposed").theta, a.theta)

@@ -21,12 +21,43 @@ from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["AUTO_SOURCE", "resolve_method", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
+#: ``[identifier.differentiator] kind`` that lets the method choose its own derivative source.
+AUTO_SOURCE = "auto"
+
+
+def resolve_method(config: Config, method: str) -> tuple[Config, str]:
+    """The configuration and method that actually run ``method`` on ``config``.
+
+    ``proposed`` with the derivative source ``kind = "auto"`` (the default) runs as ``proposed-corrected``:
+    the published update and estimation system on centred Jacobi derivatives corrected by a shadow
+    estimation system (:mod:`servoid.estimators.corrected`), with ``[identifier.proposed]``'s gains, the
+    differentiator's ``window`` and any ``[identifier.proposed-corrected]`` settings on top.  Measured on
+    the plant zoo against the algebraic source: 23 -> 77 % of the attainable plants on the test seed
+    (``docs/zoo.md``).  Every other case is returned unchanged.
+    """
+    if method != "proposed" or config.identifier.differentiator.kind != AUTO_SOURCE:
+        return config, method
+    gains = dict(config.identifier.gains)
+    own = gains.get("proposed", {})
+    allowed = {f.name for f in dataclasses.fields(REGISTRY["proposed"].config)}
+    bad = sorted(set(own) - allowed)
+    if bad:
+        raise ConfigError(f"identifier.proposed.{bad[0]}", own[bad[0]], f"unknown gain; allowed: {sorted(allowed)} "
+                          "(the corrected source's window, N and shadow_tau go in [identifier.proposed-corrected])")
+    sec = {"window": config.identifier.differentiator.window, **own, **gains.get("proposed-corrected", {})}
+    gains["proposed-corrected"] = sec
+    return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains)), \
+        "proposed-corrected"
+
+
 def method_gains(config: Config, method: str, sample_time: float | None = None):
-    """The gains' dataclass of ``method``: ``[identifier.<method>]`` plus the derived defaults."""
+    """The gains' dataclass of ``method`` as it runs (:func:`resolve_method`): ``[identifier.<method>]`` plus
+    the derived defaults."""
+    config, method = resolve_method(config, method)
     cls = REGISTRY[method].config
     sec = dict(config.identifier.gains.get(method, {}))
     allowed = {f.name for f in dataclasses.fields(cls)}
@@ -44,9 +75,8 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
 
     Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
     relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
-    for any number of parameters.  (A batch-LS cut-off from the loop's bandwidth was measured and
-    not adopted: ``8 w_max / 2 pi`` lowered the zoo's median error but not its successes, ``32 w_max /
-    2 pi`` doubled the benchmark's error; ``docs/zoo.md``.)
+    for any number of parameters.  (The batch LS's model-corrected cut-off, a multiple of the loop's
+    bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     if REGISTRY[method].relative_p0:
         return {"P0": defaults.relative_covariance(config.theta0())}
@@ -76,14 +106,17 @@ def scale_free_weights(config: Config) -> dict:
 
 
 def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
-    """The configured on-line estimator for a record sampled every ``sample_time`` s."""
-    method = method or config.identifier.method
+    """The configured on-line estimator for a record sampled every ``sample_time`` s (the method as it runs:
+    :func:`resolve_method`)."""
+    config, method = resolve_method(config, method or config.identifier.method)
     entry = REGISTRY.get(method)
     if entry is None or not entry.online:
         raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
+    # an estimator that differentiates the position itself reads no derivative source: none is built or checked
+    delay = delay_samples(config, sample_time) if entry.needs_derivatives else 0
     est = entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
                           controller=config.controller, initial_state=config.identifier.initial_state,
-                          delay_samples=delay_samples(config, sample_time))
+                          delay_samples=delay)
     if config.identifier.change.enabled:
         if est.info is None:
             raise ConfigError("identifier.change.enabled", True,
@@ -104,7 +137,9 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         if change.settle is None:
             # the roll-back waits out the regression's memory: the filter's (the probe's when it re-seeds), plus
             # the derivative source's when that regression reads derivatives
-            source = config.identifier.differentiator.build(sample_time)
+            reads = (probe is not None and probe.stage.needs_velocity) or (
+                getattr(est, "needs_derivatives", True) and est.reads_derivatives)
+            source = config.identifier.differentiator.build(sample_time) if reads else None
             memory = 0.0 if source is None else source.memory * sample_time      # exact derivatives: none
             if probe is not None:
                 settle = probe.settling_time + (memory if probe.stage.needs_velocity else 0.0)
@@ -162,6 +197,22 @@ def inputs_for(log: Log, config: Config, est: OnlineEstimator) -> tuple[np.ndarr
     return vel, acc, log.reference_velocity_or_zeros(config.controller.reference_velocity)
 
 
+class _NoDerivatives:
+    """The derivative source of an estimator that differentiates the position itself: NaN, no memory."""
+
+    memory = 0
+    delay = 0.0
+
+    def __init__(self, sample_time: float):
+        self.sample_time = float(sample_time)
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, position: float) -> tuple[float, float]:
+        return float("nan"), float("nan")
+
+
 class OnlineIdentifier:
     """Differentiator plus estimator, one sample at a time (O(1) memory).
 
@@ -174,8 +225,10 @@ class OnlineIdentifier:
         if d.kind == "exact":
             raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs an on-line differentiator "
                                                                         "(algebraic, jacobi or dirty)")
-        self.differentiator = d.build(sample_time)
         self.estimator = build_estimator(config, sample_time, method)
+        # an estimator that differentiates the position itself gets no derivative source (a placeholder of none)
+        self.differentiator = d.build(sample_time) if getattr(self.estimator, "needs_derivatives", True) \
+            else _NoDerivatives(sample_time)
 
     def reset(self) -> None:
         self.differentiator.reset()

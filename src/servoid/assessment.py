@@ -64,7 +64,9 @@ Warnings (each names its parameters)
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,6 +79,8 @@ from .estimators.filtered import scale_free_weights
 from .estimators.regression import FilterConfig, FilterStage
 from .estimators.registry import METHODS
 from .models.terms import Regressor
+from .estimators.corrected import CorrectedConfig, centred_jacobi_weights
+from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
 from .simulation.twins import model_trajectory, simulate_twins
 
@@ -244,15 +248,24 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     filt = getattr(gains, "filter", None)
     if filt == "svf":
         return svf(gains.r1, gains.r2)
-    if config.identifier.differentiator.kind == "exact":
+    if isinstance(gains, CorrectedConfig):
+        # the centred Jacobi the estimator runs itself (its shadow's correction carries no sensor noise)
+        half = max(int(round(gains.window / (2.0 * h))), 2)
+        cv, ca = centred_jacobi_weights(2 * half, gains.N)
+        v = np.full(samples, np.nan)
+        a = np.full(samples, np.nan)
+        v[half:samples - half] = np.convolve(n, cv, mode="valid") / h
+        a[half:samples - half] = np.convolve(n, ca, mode="valid") / (h * h)
+    elif config.identifier.differentiator.kind == "exact":
         return 0.0
-    diff = config.identifier.differentiator.build(h)
-    v, a = diff.run(n)
+    else:
+        diff = config.identifier.differentiator.build(h)
+        v, a = diff.run(n)
     ok = np.isfinite(v) & np.isfinite(a)
     if not ok.any():
         return float("nan")
     z = a.copy()
-    if method in ("proposed", "rmc"):
+    if method in ("proposed", "rmc", "proposed-corrected"):
         mu1, mu2, mu3 = gains.mu1, gains.mu2, gains.mu3
         z = a + (mu2 * v + mu1 * n) / mu3
     return float(np.std(z[ok]))
@@ -333,6 +346,37 @@ def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
 #: test suite's pure-Python run, where the model-corrected batch LS's closed-loop simulations cost seconds, sets
 #: "lowpass" outside the tests of the comparison itself.
 COMPARE_DERIVATIVES = None
+
+
+#: The batch LS results of the comparison (d), by the record's content and the configuration (a zoo or a study
+#: identifies one record with every method: the batch LS with its twins runs once, not once per method).
+_COMPARISON_MEMO: "OrderedDict[tuple, object]" = OrderedDict()
+_COMPARISON_MEMO_SIZE = 8
+
+
+def _record_digest(log) -> str:
+    h = hashlib.blake2b(digest_size=16)
+    for name in ("t", "position", "input", "reference", "reference_velocity", "additive_input"):
+        a = getattr(log, name, None)
+        h.update(name.encode())
+        if a is not None:
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def comparison_batch(log, config, identify):
+    """``identify(log, config, "batch-ls")`` for the comparison (d), memoised on the record's content and the
+    whole configuration (a change to either runs it again)."""
+    cfg = _comparison_config(config)
+    key = (_record_digest(log), hashlib.blake2b(repr(cfg).encode(), digest_size=16).hexdigest())
+    if key in _COMPARISON_MEMO:
+        _COMPARISON_MEMO.move_to_end(key)
+        return _COMPARISON_MEMO[key]
+    res = identify(log, cfg, "batch-ls")
+    _COMPARISON_MEMO[key] = res
+    while len(_COMPARISON_MEMO) > _COMPARISON_MEMO_SIZE:
+        _COMPARISON_MEMO.popitem(last=False)
+    return res
 
 
 def _comparison_config(config):
@@ -489,7 +533,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     # (d) the batch LS on the same record disagrees
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
         try:
-            b = identify(log, _comparison_config(config), "batch-ls")
+            b = comparison_batch(log, config, identify)
         except Exception:  # noqa: BLE001 - the comparison is advisory
             b = None
         if b is not None and b.std is not None:
@@ -511,13 +555,16 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 # the same iteration at twice the cut-off, started from this estimate
                 here = corrected_cutoff_hz(config, g, log.sample_time)
                 there = min(2.0 * here, 0.4 / log.sample_time)
-                skip = max(g.skip_start, g.skip_end, int(math.ceil(1.0 / (here * log.sample_time))))
-                alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
-                                            lambda th: model_trajectory(log, config, th), theta, cutoff_hz=there,
-                                            order=g.order, iterations=2, skip=skip)
-                alt_theta = np.asarray(alt.theta) if there > here else None
+                alt_theta = None
+                if there > here:
+                    skip = max(g.skip_start, g.skip_end, int(math.ceil(1.0 / (here * log.sample_time))))
+                    alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
+                                                lambda th: model_trajectory(log, config, th), theta, cutoff_hz=there,
+                                                order=g.order, iterations=2, skip=skip)
+                    alt_theta = np.asarray(alt.theta)
                 alt_std = std  # the same estimator on the same record: its spread is this one's
-                key = "cutoff_multiple"
+                key = "cutoff_multiple" if loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp,
+                                                          config.controller.kd) is not None else "lowpass_hz"
             elif g.lowpass_hz and g.form == "acceleration" and g.derivatives == "lowpass":
                 kw = g.kwargs()
                 here, there = g.lowpass_hz, min(2.0 * g.lowpass_hz, 0.4 / log.sample_time)

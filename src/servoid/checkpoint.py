@@ -58,10 +58,24 @@ def config_fingerprint(config) -> str:
     return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def _runs_as(obj) -> str:
+    """The ``method`` of the estimator inside ``obj`` (a session, a fault guard, an on-line identifier or the
+    estimator itself): what actually runs, e.g. ``proposed-corrected`` for ``proposed`` with the auto source."""
+    seen = 0
+    while obj is not None and seen < 8:
+        if hasattr(obj, "theta0") and hasattr(obj, "method"):
+            return str(obj.method)
+        obj = next((getattr(obj, a) for a in ("guard", "online", "estimator") if getattr(obj, a, None) is not None),
+                   None)
+        seen += 1
+    return ""
+
+
 def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") -> None:
-    """Write ``obj``'s state, the next sample index and the config fingerprint, atomically."""
+    """Write ``obj``'s state, the next sample index, the config fingerprint and the estimator that runs,
+    atomically."""
     state = capture_state(obj)
-    meta = {"sample": int(sample), "servoid_version": __version__, "method": method,
+    meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else ""}
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.asarray(json.dumps(meta)), **{f"s:{k}": v for k, v in state.items()})
@@ -87,5 +101,12 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            "config file (and method) or start afresh")
     if method and meta.get("method") and meta["method"] != method:
         raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
+    runs = _runs_as(obj)
+    # a checkpoint older than the "auto" derivative source ran the method as its name says
+    was = meta.get("runs_as") or meta.get("method") or runs
+    if runs and was != runs:
+        raise ServoidError(f"checkpoint {str(p)!r} was written by the estimator {was!r}, but this configuration runs "
+                           f"{runs!r} (the derivative source 'auto' runs 'proposed' as 'proposed-corrected'); set "
+                           f"[identifier.differentiator] kind = 'algebraic' to resume it, or start afresh")
     restore_state(obj, migrate_state(state))
     return int(meta["sample"])

@@ -163,6 +163,13 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
     h = log.sample_time
     plain = batch_least_squares(log.position, log.input, h, config.plant.phi, **cfg.kwargs())
     cutoff = corrected_cutoff_hz(config, cfg, h)
+    if config.controller.reference_velocity and log.reference_velocity is None:
+        return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",
+                       "warning": "the model-corrected batch LS replays the record's loop, whose controller uses the "
+                                  "reference velocity (controller.reference_velocity = true), but the log has no "
+                                  "reference_velocity column; the plain low-pass batch LS is reported, whose filter "
+                                  "and noise bias it: add the column, or set [identifier.batch-ls] derivatives = "
+                                  "'lowpass' to silence this"}
     skip = max(cfg.skip_start, cfg.skip_end, int(np.ceil(1.0 / (cutoff * h))))
     trajectory = lambda th: model_trajectory(log, config, th)  # noqa: E731
     tried = []

@@ -16,7 +16,10 @@ __all__ = ["DifferentiatorConfig"]
 class DifferentiatorConfig:
     """Where the identifier gets the plant's velocity and acceleration.
 
-    ``kind``: ``"algebraic"`` (the paper's resetting estimators (53)-(56), ``window`` = kappa),
+    ``kind``: ``"auto"`` (default: the method's own source: the proposed method runs on centred Jacobi
+    derivatives corrected by a shadow estimation system, as ``proposed-corrected`` with this
+    ``window``; every other method on the algebraic differentiator with this ``window``;
+    ``docs/zoo.md``), ``"algebraic"`` (the paper's resetting estimators (53)-(56), ``window`` = kappa),
     ``"jacobi"`` (sliding-window Jacobi differentiator: ``window``, ``alpha``, ``beta``, ``N``,
     ``delay`` = ``"minimal"``, ``"zero"`` or seconds), ``"dirty"`` (``tau``), or ``"exact"``
     (the log's ``true_velocity`` and ``true_acceleration``, simulated logs only).  A delayed
@@ -24,7 +27,7 @@ class DifferentiatorConfig:
     The kinds are those of :data:`servoid.derivatives.registry.SOURCES` that the identifier accepts.
     """
 
-    kind: str = "algebraic"
+    kind: str = "auto"
     window: float = 0.4
     alpha: float = 2.0
     beta: float = 2.0

@@ -88,6 +88,10 @@ def _central_label(params: dict) -> str:
 
 register(Source("algebraic", AlgebraicDifferentiator, ("window",),
                 lambda p: f"algebraic (paper) T={p['window']:g}"))
+#: ``kind = "auto"`` (the default): the proposed method runs on its centred, shadow-corrected source
+#: (``servoid.assembly.resolve_method``); every other method on the algebraic differentiator.
+register(Source("auto", AlgebraicDifferentiator, ("window",),
+                lambda p: f"auto (algebraic T={p['window']:g}; proposed: centred, shadow-corrected)"))
 register(Source("jacobi", JacobiDifferentiator, ("window", "alpha", "beta", "N", "delay", "interpolation_degree"),
                 _jacobi_label))
 register(Source("dirty", DirtyDerivative, ("tau",), lambda p: f"dirty tau={p['tau']:g}"))

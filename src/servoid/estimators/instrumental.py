@@ -178,6 +178,9 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         G = Z.T @ X
         s = np.linalg.svd(G, compute_uv=False)
         if not s[-1] > s[0] * p * np.finfo(float).eps * 1e3:
+            if last is not None:               # keep the last estimate whose instruments separated the parameters
+                theta, step = stable, math.inf
+                break
             raise ServoidError(f"the instruments do not separate the parameters {list(regressor.texts)} "
                                f"(condition number {s[0] / max(s[-1], 1e-300):.3g}); use a richer reference")
         stable = theta

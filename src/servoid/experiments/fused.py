@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..assembly import build_estimator
+from ..assembly import AUTO_SOURCE, build_estimator, resolve_method
 from ..config import Config
 from ..derivatives.algebraic import _BINOMIAL, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
 from ..estimators.filtered_kernels import FS_W1, FS_W2
@@ -63,14 +63,18 @@ from ..simulation.kernels import trial
 
 __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 
-#: derivative source kind -> the kernel's ``source`` code
-SOURCES = {"algebraic": 1, "exact": 2}
+#: derivative source kind -> the kernel's ``source`` code (``"auto"`` is the algebraic differentiator for every
+#: method but the proposed one, which :func:`~servoid.assembly.resolve_method` turns into ``proposed-corrected``)
+SOURCES = {"algebraic": 1, AUTO_SOURCE: 1, "exact": 2}
 #: index of the number of samples in :attr:`FusedTrial.plant`
 _SAMPLES = 7
 
 
 def fused_reason(cfg: Config, method: str) -> str | None:
     """None when the fused kernel covers ``method`` on ``cfg``; else why it does not."""
+    ran = resolve_method(cfg, method)[1]
+    if ran != method:
+        return f"method {method!r} with the derivative source 'auto' runs as {ran!r}, which has no fused kernel"
     if method not in METHOD_CODES:
         return f"method {method!r} has no fused kernel"
     if cfg.faults is not None:

@@ -11,6 +11,10 @@
 4. The score of a candidate: the largest final error (%) over parameters and twins (twins
    differ in the sensor noise seed); the best candidate is written as a config.
 
+The candidates run the paper's algebraic source (``kind = "algebraic"`` with the candidate window): the
+default ``kind = "auto"`` source of ``proposed`` (centred, shadow-corrected: ``proposed-corrected``) has
+derived settings and is not tuned here; the written config names the algebraic source.
+
 What the twins cannot know is the real plant's deviation from the model (on EMPS the
 friction is asymmetric): a candidate that is best on twins is a well-founded start, not a
 guarantee, and the report says so.
@@ -145,5 +149,7 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
                   note="mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0; twins: the batch-LS estimate "
                        f"{ {k: round(float(v), 6) for k, v in zip(config.plant.parameters, first)} } in the configured "
                        "loop driven by "
-                       "the log's reference. Twins do not contain the real plant's model error.")
+                       "the log's reference. Twins do not contain the real plant's model error. The candidates run "
+                       "the paper's algebraic source (kind = 'algebraic'), which the written config names; the "
+                       "default 'auto' source of proposed is not tuned here.")
     return TuneResult(first, best, table, best["raw"])

@@ -367,8 +367,8 @@ class ZooResult:
         return plot_zoo(self, path)
 
 
-#: Methods a zoo run uses by default: every method servoid knows but the variant ``proposed-corrected``
-#: (kept out so that the report's tables stay those of the published configurations; ``--methods`` adds it).
+#: Methods a zoo run uses by default: every method servoid knows but ``proposed-corrected``, which is what
+#: ``proposed`` runs on a zoo plant (no derivative source named: ``kind = "auto"``); ``--methods`` adds it.
 DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
