@@ -207,7 +207,7 @@ def test_proposed_with_the_auto_source_runs_as_proposed_corrected_and_the_algebr
     assert "runs as 'proposed-corrected'" in fused_reason(cfg, "proposed")
     log = simulate(cfg)
     a, b = identify(log, cfg, "proposed"), identify(log, ran, "proposed-corrected")
-    assert a.method == "proposed" and a.label == b.label
+    assert a.method == "proposed" and a.label == b.label and a.settings["runs_as"] == "proposed-corrected"
     assert np.array_equal(a.history.theta, b.history.theta)
     raw["identifier"]["differentiator"] = {"kind": "algebraic"}
     paper = parse_config(raw)

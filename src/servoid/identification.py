@@ -80,6 +80,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "sample_time": log.sample_time,
         "samples": len(log),
         "user_gains": gains,
+        "runs_as": est.method,
     }
     warnings = [hist.diverged] if hist.diverged else []
     if est.change is not None:
@@ -239,7 +240,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 if config.physical else None)
     settings = {"config": config.source, "differentiator": dataclasses.asdict(config.identifier.differentiator),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
-                "faults": dict(online.counts), "fault_events": list(online.events)}
+                "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged] if est.diverged else []
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))

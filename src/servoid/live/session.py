@@ -325,7 +325,8 @@ class LiveSession:
         truth = None if truth is None else np.array(truth)
         settings = {"config": cfg.source, "differentiator": dataclasses.asdict(cfg.identifier.differentiator),
                     "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
-                    "live": True, "first_sequence": self.first_seq, "next_sequence": self.link.next,
+                    "live": True, "runs_as": self.guard.online.estimator.method,
+                    "first_sequence": self.first_seq, "next_sequence": self.link.next,
                     "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
                     "link": self.link.counts(), "uncertainty": "sandwich",
                     "uncertainty_samples": int(self.recent_n), "excitation_lambda_min": _finite(self.excitation)}
