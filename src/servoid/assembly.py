@@ -21,7 +21,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["AUTO_SOURCE", "resolve_method", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["AUTO_SOURCE", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
@@ -29,17 +29,50 @@ __all__ = ["AUTO_SOURCE", "resolve_method", "method_gains", "derived_defaults", 
 AUTO_SOURCE = "auto"
 
 
-def resolve_method(config: Config, method: str) -> tuple[Config, str]:
+#: The velocity source of the plant-regression methods' friction terms with ``kind = "auto"``: a centred
+#: Jacobi differentiator (``alpha = beta = 2``, ``N = 2``) of this window, the regression run half a window
+#: behind so that the friction is evaluated where the velocity refers to.  Chosen on zoo seed 1 (windows
+#: 0.05-0.2 s, N = 0, 2, 4); on seed 2, rls 48.7 -> 74.4 % of the attainable plants (``docs/zoo.md``).
+CENTRED_VELOCITY_WINDOW = 0.1
+CENTRED_VELOCITY_N = 2
+
+
+def _has_friction(regressor) -> bool:
+    """Whether a term is a nonlinear function of the velocity (friction): the terms a state-variable filter
+    cannot produce from the position."""
+    return any(t.signal == 1 and not (t.func == 0 and t.power == 1) for t in regressor.terms)
+
+
+def resolve_method(config: Config, method: str, sample_time: float | None = None) -> tuple[Config, str]:
     """The configuration and method that actually run ``method`` on ``config``.
 
-    ``proposed`` with the derivative source ``kind = "auto"`` (the default) runs as ``proposed-corrected``:
-    the published update and estimation system on centred Jacobi derivatives corrected by a shadow
-    estimation system (:mod:`servoid.estimators.corrected`), with ``[identifier.proposed]``'s gains, the
-    differentiator's ``window`` and any ``[identifier.proposed-corrected]`` settings on top.  Measured on
-    the plant zoo against the algebraic source: 23 -> 77 % of the attainable plants on the test seed
-    (``docs/zoo.md``).  Every other case is returned unchanged.
+    With the derivative source ``kind = "auto"`` (the default):
+
+    * ``proposed`` runs as ``proposed-corrected``: the published update and estimation system on centred
+      Jacobi derivatives corrected by a shadow estimation system (:mod:`servoid.estimators.corrected`),
+      with ``[identifier.proposed]``'s gains, the differentiator's ``window`` and any
+      ``[identifier.proposed-corrected]`` settings on top.  Zoo test seed: 23 -> 77 % of the attainable
+      plants (``docs/zoo.md``).
+    * the on-line least-squares plant-regression methods (rls, kalman) on a model with friction terms read
+      a centred Jacobi velocity (:data:`CENTRED_VELOCITY_WINDOW`, delay half the window, whole samples of
+      ``sample_time``), their regression delayed to match; without friction terms they keep the algebraic
+      source (which their state-variable filter does not read).  The gradient methods keep the algebraic
+      source (on zoo seed 1 the centred velocity did not help the gradient one).
+
+    Every other case is returned unchanged.
     """
-    if method != "proposed" or config.identifier.differentiator.kind != AUTO_SOURCE:
+    if config.identifier.differentiator.kind != AUTO_SOURCE:
+        return config, method
+    entry = REGISTRY.get(method)
+    least_squares = entry is not None and entry.regression and entry.online and entry.relative_p0
+    if least_squares and _has_friction(config.plant.phi):
+        h = sample_time or 1e-3
+        half = max(int(round(CENTRED_VELOCITY_WINDOW / (2.0 * h))), 3)
+        source = dataclasses.replace(config.identifier.differentiator, kind="jacobi", window=2 * half * h,
+                                     alpha=2.0, beta=2.0, N=CENTRED_VELOCITY_N, delay=half * h)
+        return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, differentiator=source)), \
+            method
+    if method != "proposed":
         return config, method
     gains = dict(config.identifier.gains)
     own = gains.get("proposed", {})
@@ -52,6 +85,11 @@ def resolve_method(config: Config, method: str) -> tuple[Config, str]:
     gains["proposed-corrected"] = sec
     return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains)), \
         "proposed-corrected"
+
+
+def source_config(config: Config, method: str, sample_time: float | None = None):
+    """The ``[identifier.differentiator]`` that ``method`` actually reads on ``config`` (:func:`resolve_method`)."""
+    return resolve_method(config, method, sample_time)[0].identifier.differentiator
 
 
 def method_gains(config: Config, method: str, sample_time: float | None = None):
@@ -108,7 +146,7 @@ def scale_free_weights(config: Config) -> dict:
 def build_estimator(config: Config, sample_time: float, method: str | None = None) -> OnlineEstimator:
     """The configured on-line estimator for a record sampled every ``sample_time`` s (the method as it runs:
     :func:`resolve_method`)."""
-    config, method = resolve_method(config, method or config.identifier.method)
+    config, method = resolve_method(config, method or config.identifier.method, sample_time)
     entry = REGISTRY.get(method)
     if entry is None or not entry.online:
         raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
@@ -117,6 +155,8 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     est = entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
                           controller=config.controller, initial_state=config.identifier.initial_state,
                           delay_samples=delay)
+    #: the derivative source the estimator reads (the resolved one: identify and streaming build it from here)
+    est.source_config = config.identifier.differentiator
     if config.identifier.change.enabled:
         if est.info is None:
             raise ConfigError("identifier.change.enabled", True,
@@ -191,7 +231,9 @@ def inputs_for(log: Log, config: Config, est: OnlineEstimator) -> tuple[np.ndarr
     """``(velocity, acceleration, reference_velocity)`` of ``log`` as ``est`` reads them: the derivative source's
     (NaN for a method that differentiates the position itself) and the reference velocity the controller uses."""
     if getattr(est, "needs_derivatives", True):
-        vel, acc = derivatives_for(log, config)
+        src = getattr(est, "source_config", config.identifier.differentiator)
+        vel, acc = derivatives_for(log, dataclasses.replace(config, identifier=dataclasses.replace(
+            config.identifier, differentiator=src)))
     else:
         vel = acc = np.full(len(log), np.nan)
     return vel, acc, log.reference_velocity_or_zeros(config.controller.reference_velocity)
@@ -221,7 +263,7 @@ class OnlineIdentifier:
     """
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None):
-        d = config.identifier.differentiator
+        d = source_config(config, method or config.identifier.method, sample_time)
         if d.kind == "exact":
             raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs an on-line differentiator "
                                                                         "(algebraic, jacobi or dirty)")

@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import corrected_cutoff_hz, method_gains
+from .assembly import corrected_cutoff_hz, method_gains, resolve_method
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators import BatchLSConfig, batch_least_squares
@@ -219,6 +219,8 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     rng = np.random.default_rng(seed)
     n = rng.standard_normal(samples)
     gains = _method_gains(config, method)
+    # the derivative source the method actually reads
+    config = resolve_method(config, method, sample_time)[0] if method != "batch-ls" else config
     h = sample_time
 
     def svf(r1, r2, mu=None):

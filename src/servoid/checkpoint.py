@@ -60,15 +60,24 @@ def config_fingerprint(config) -> str:
 
 def _runs_as(obj) -> str:
     """The ``method`` of the estimator inside ``obj`` (a session, a fault guard, an on-line identifier or the
-    estimator itself): what actually runs, e.g. ``proposed-corrected`` for ``proposed`` with the auto source."""
+    estimator itself) and the kind of the derivative source it reads: what actually runs, e.g.
+    ``proposed-corrected`` for ``proposed`` with the auto source, ``rls/jacobi`` for rls on a friction model."""
     seen = 0
     while obj is not None and seen < 8:
         if hasattr(obj, "theta0") and hasattr(obj, "method"):
-            return str(obj.method)
+            src = getattr(obj, "source_config", None)
+            kind = getattr(src, "kind", "")
+            return f"{obj.method}/{kind}" if kind and kind not in ("auto", "algebraic") else str(obj.method)
         obj = next((getattr(obj, a) for a in ("guard", "online", "estimator") if getattr(obj, a, None) is not None),
                    None)
         seen += 1
     return ""
+
+
+def _older(method: str, config) -> str:
+    """What a checkpoint written before ``runs_as`` was recorded ran: the method on the configured source."""
+    kind = getattr(getattr(getattr(config, "identifier", None), "differentiator", None), "kind", "")
+    return f"{method}/{kind}" if kind and kind not in ("auto", "algebraic") else method
 
 
 def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") -> None:
@@ -102,11 +111,12 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
     if method and meta.get("method") and meta["method"] != method:
         raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
     runs = _runs_as(obj)
-    # a checkpoint older than the "auto" derivative source ran the method as its name says
-    was = meta.get("runs_as") or meta.get("method") or runs
+    # a checkpoint older than the "auto" derivative source ran the method as its name says, on the configured source
+    was = meta.get("runs_as") or (_older(meta.get("method"), config) if meta.get("method") else runs)
     if runs and was != runs:
         raise ServoidError(f"checkpoint {str(p)!r} was written by the estimator {was!r}, but this configuration runs "
-                           f"{runs!r} (the derivative source 'auto' runs 'proposed' as 'proposed-corrected'); set "
+                           f"{runs!r} (the derivative source 'auto' runs 'proposed' as 'proposed-corrected' and the "
+                           f"plant-regression methods on a centred velocity for friction terms); set "
                            f"[identifier.differentiator] kind = 'algebraic' to resume it, or start afresh")
     restore_state(obj, migrate_state(state))
     return int(meta["sample"])

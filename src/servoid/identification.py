@@ -74,7 +74,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     gains = config.identifier.gains.get(method, {})
     settings = {
         "config": config.source,
-        "differentiator": dataclasses.asdict(config.identifier.differentiator),
+        "differentiator": dataclasses.asdict(est.source_config),
         "gains": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
                   dataclasses.asdict(method_gains(config, method, log.sample_time)).items()},
         "sample_time": log.sample_time,
@@ -238,7 +238,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     final = est.theta.copy()
     physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
-    settings = {"config": config.source, "differentiator": dataclasses.asdict(config.identifier.differentiator),
+    settings = {"config": config.source, "differentiator": dataclasses.asdict(est.source_config),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged] if est.diverged else []

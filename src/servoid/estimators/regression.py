@@ -95,10 +95,14 @@ class FilterStage:
     for the position and the terms of position or velocity, zero-order hold for the input and
     the constant.  The target is ``s^2 H[x] = r2 (x - z_x) - r1 z_x'`` at the sample.  Terms
     nonlinear in the velocity (friction) are evaluated at the derivative source's velocity,
-    and the stage waits (NaN) until that velocity is available.
+    and the stage waits (NaN) until that velocity is available.  With a derivative source
+    delayed by ``delay_samples`` (a centred differentiator) and friction terms, the position and
+    the input pass through a delay line, so that the whole stage runs at the instant the
+    velocity refers to (without friction terms the source is not read and nothing is delayed).
     """
 
-    def __init__(self, regressor: Regressor, sample_time: float, config: FilterConfig, *, warmup: float | None = None):
+    def __init__(self, regressor: Regressor, sample_time: float, config: FilterConfig, *, warmup: float | None = None,
+                 delay_samples: int = 0):
         import scipy.linalg
         self.regressor = regressor
         self.codes, self.params = regressor.codes, regressor.params
@@ -124,6 +128,10 @@ class FilterStage:
         #: True when a term needs the derivative source's velocity
         self.needs_velocity = bool(any(t.signal == 1 and mode[i] == 2 for i, t in enumerate(regressor.terms)))
         self.coef = np.array([t.coef for t in regressor.terms])
+        #: the delay line of (position, input), D samples: the stage runs D behind with friction terms
+        self.D = int(delay_samples) if self.needs_velocity else 0
+        self.line = np.zeros((self.D + 1, 2))
+        self.seen = 0
         self.state = np.zeros((p + 1, 2))
         self.last = np.zeros(p + 1)
         self.raw = np.empty(p)
@@ -142,8 +150,20 @@ class FilterStage:
         self.state[:] = 0.0
         self.last[:] = 0.0
         self.k = 0
+        if hasattr(self, "line"):
+            self.line[:] = 0.0
+            self.seen = 0
 
     def __call__(self, position, velocity, acceleration, input, phi) -> float:
+        if self.D:
+            # the newest (x, u) in; the stage runs on the pair D samples back, where the velocity refers to
+            slot = self.seen % (self.D + 1)
+            self.line[slot, 0], self.line[slot, 1] = position, input
+            self.seen += 1
+            if self.seen <= self.D:
+                return math.nan
+            old = (self.seen - 1 - self.D) % (self.D + 1)
+            position, input = self.line[old, 0], self.line[old, 1]
         if self.needs_velocity and math.isnan(velocity):
             # the friction terms wait for the derivative source; the filters start with them
             self.k = 0
@@ -159,7 +179,7 @@ class FilterStage:
 def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0):
     """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
     if filter == "svf":
-        return FilterStage(regressor, sample_time, FilterConfig(r1, r2))
+        return FilterStage(regressor, sample_time, FilterConfig(r1, r2), delay_samples=delay_samples)
     if filter == "none":
         return DirectStage(regressor, sample_time, delay_samples)
     raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")

@@ -72,7 +72,7 @@ _SAMPLES = 7
 
 def fused_reason(cfg: Config, method: str) -> str | None:
     """None when the fused kernel covers ``method`` on ``cfg``; else why it does not."""
-    ran = resolve_method(cfg, method)[1]
+    rcfg, ran = resolve_method(cfg, method)
     if ran != method:
         return f"method {method!r} with the derivative source 'auto' runs as {ran!r}, which has no fused kernel"
     if method not in METHOD_CODES:
@@ -81,7 +81,7 @@ def fused_reason(cfg: Config, method: str) -> str | None:
         return "[faults] runs on the streaming path"
     if cfg.identifier.change.enabled:
         return "[identifier.change] (change detection and roll-back) runs in the Python estimator"
-    kind = cfg.identifier.differentiator.kind
+    kind = rcfg.identifier.differentiator.kind
     if kind not in SOURCES:
         return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"
     return None

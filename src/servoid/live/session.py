@@ -323,7 +323,8 @@ class LiveSession:
         physical = cfg.physical.to_physical(theta, cfg.plant.parameters, cfg.plant.phi) if cfg.physical else None
         truth = cfg.truth_at(self.t) if self.samples else cfg.plant.theta
         truth = None if truth is None else np.array(truth)
-        settings = {"config": cfg.source, "differentiator": dataclasses.asdict(cfg.identifier.differentiator),
+        source = self.guard.online.estimator.source_config
+        settings = {"config": cfg.source, "differentiator": dataclasses.asdict(source),
                     "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
                     "live": True, "runs_as": self.guard.online.estimator.method,
                     "first_sequence": self.first_seq, "next_sequence": self.link.next,

@@ -1,0 +1,108 @@
+"""The default derivative source, ``[identifier.differentiator] kind = "auto"``, for the plant-regression methods.
+
+(a) rls and kalman on a model with friction terms read a centred Jacobi velocity, their state-variable filter
+    run half a window behind; without friction terms, for the gradient methods and with a named source nothing
+    changes;
+(b) the delayed filter stage is the undelayed one on the delayed record, to the last bit;
+(c) a checkpoint written before the source was resolved is refused with the fix.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from servoid.api import identify, simulate
+from servoid.assembly import build_estimator, resolve_method
+from servoid.checkpoint import load_checkpoint, save_checkpoint
+from servoid.errors import ServoidError
+from servoid.estimators.regression import FilterConfig, FilterStage
+from servoid.experiments.fused import fused_reason
+from servoid.experiments.zoo import draw_plants
+from servoid.io.config import parse_config
+from servoid.models.terms import Regressor
+
+
+def _raw(family: str, duration: float = 3.0) -> dict:
+    raw = copy.deepcopy(draw_plants(1, 2, families=[family], duration=(duration, duration))[0].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    return raw
+
+
+def test_least_squares_regressions_on_friction_models_read_a_centred_velocity():
+    cfg = parse_config(_raw("joint-sharp-coulomb"))
+    for method in ("rls", "kalman"):
+        ran, name = resolve_method(cfg, method, 1e-3)
+        d = ran.identifier.differentiator
+        assert name == method and (d.kind, d.N, d.alpha, d.beta) == ("jacobi", 2, 2.0, 2.0)
+        assert d.window == pytest.approx(0.1) and d.delay == pytest.approx(0.05)
+        est = build_estimator(cfg, 1e-3, method)
+        assert est.stage.D == 50 and est.source_config == d
+        assert "jacobi" in fused_reason(cfg, method)
+    for method in ("gradient", "normalized-gradient", "batch-ls"):
+        assert resolve_method(cfg, method, 1e-3) == (cfg, method)
+    # no friction: the filter reads no velocity, nothing changes; a named source is kept
+    plain = parse_config(_raw("duffing"))
+    assert resolve_method(plain, "rls", 1e-3) == (plain, "rls")
+    named = _raw("joint-sharp-coulomb")
+    named["identifier"]["differentiator"] = {"kind": "algebraic"}
+    named = parse_config(named)
+    assert resolve_method(named, "rls", 1e-3) == (named, "rls")
+    assert build_estimator(named, 1e-3, "rls").stage.D == 0
+
+
+def test_the_delayed_filter_stage_is_the_stage_on_the_delayed_record():
+    reg = Regressor.parse(["-velocity", "-tanh(100*velocity)", "1", "input"])
+    rng = np.random.default_rng(3)
+    n, D = 400, 7
+    x, u, v = (np.cumsum(rng.standard_normal(n)) * 1e-2 for _ in range(3))
+    late = FilterStage(reg, 1e-3, FilterConfig(20.0, 400.0), delay_samples=D)
+    now = FilterStage(reg, 1e-3, FilterConfig(20.0, 400.0))
+    phi_late, phi_now = np.empty(4), np.empty(4)
+    for k in range(n):
+        y_late = late(x[k], v[k], 0.0, u[k], phi_late)
+        if k < D:
+            assert np.isnan(y_late)
+            continue
+        y_now = now(x[k - D], v[k], 0.0, u[k - D], phi_now)
+        assert (np.isnan(y_late) and np.isnan(y_now)) or (y_late == y_now and np.array_equal(phi_late, phi_now))
+    # without friction terms the velocity is not read and nothing is delayed
+    assert FilterStage(Regressor.parse(["-velocity", "input"]), 1e-3, FilterConfig(20.0, 400.0), delay_samples=D).D == 0
+
+
+def test_rls_on_the_centred_velocity_identifies_a_stage_with_sharp_friction():
+    raw = copy.deepcopy(draw_plants(7, 2)[6].raw)          # zoo seed 2's linear-stage-006: tanh(1000 v)
+    raw["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    auto = identify(log, cfg, "rls")
+    raw["identifier"]["differentiator"] = {"kind": "algebraic"}
+    paper = identify(log, parse_config(raw), "rls")
+    worst = lambda th: float(np.max(np.abs(th - truth) / np.abs(truth)))  # noqa: E731
+    assert worst(auto.theta) < 0.01 and worst(paper.theta) > 0.1       # 0.15 % against 21.6 % in the zoo
+    assert auto.settings["differentiator"]["kind"] == "jacobi"
+
+
+def test_a_checkpoint_from_before_the_resolved_source_is_refused(tmp_path):
+    cfg = parse_config(_raw("joint-sharp-coulomb"))
+    est = build_estimator(cfg, 1e-3, "rls")
+    path = tmp_path / "ck.npz"
+    save_checkpoint(path, est, sample=0, config=cfg, method="rls")
+    assert load_checkpoint(path, build_estimator(cfg, 1e-3, "rls"), config=cfg, method="rls") == 0
+    # a checkpoint of the same configuration written before runs_as was recorded: rls on the algebraic source
+    import io
+    import json
+
+    with np.load(path) as z:
+        parts = {k: z[k] for k in z.files}
+    meta = json.loads(str(parts["__meta__"]))
+    del meta["runs_as"]
+    parts["__meta__"] = np.asarray(json.dumps(meta))
+    buf = io.BytesIO()
+    np.savez(buf, **parts)
+    path.write_bytes(buf.getvalue())
+    with pytest.raises(ServoidError, match=r"written by the estimator 'rls', but this configuration runs 'rls/jacobi'"):
+        load_checkpoint(path, build_estimator(cfg, 1e-3, "rls"), config=cfg, method="rls")
