@@ -5,7 +5,10 @@
 (b) on a quantized record it beats the plain batch LS by an order of magnitude, and its interval covers;
 (c) the covariance is symmetric positive definite; the iteration stops once the estimate stops moving;
 (d) a start whose loop diverges raises, names the start; the pipeline falls back to theta0, then to the plain
-    batch LS, with a warning; bad settings name the field.
+    batch LS, with a warning; bad settings name the field;
+(e) the friction terms' own velocity: with its cut-off equal to the operator's it is the corrected velocity
+    (bit-identical to leaving it out); on sharp friction with a coarse encoder the default (half the loop's
+    bandwidth) beats it, and the fixed point stays exact on a noise-free record.
 """
 
 from __future__ import annotations
@@ -124,6 +127,8 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
     ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = True"),
     ("iterations", 0, "identifier.batch-ls.iterations = 0"),
+    ("friction_multiple", -0.5, "identifier.batch-ls.friction_multiple = -0.5"),
+    ("friction_multiple", float("nan"), "identifier.batch-ls.friction_multiple = nan"),
     ("derivatives", "spline", "identifier.batch-ls.derivatives = 'spline'"),
 ])
 def test_bad_settings_name_the_field(field, value, match):
@@ -135,3 +140,40 @@ def test_the_literal_paper_setup_keeps_the_papers_low_pass_batch_ls():
     cfg = config_from("paper-section6")
     assert cfg.identifier.gains["batch-ls"]["derivatives"] == "lowpass"
     assert BatchLSConfig().derivatives == "corrected"
+
+
+def test_friction_velocity_at_the_operators_cutoff_is_the_corrected_velocity():
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    args = (log.position, log.input, log.sample_time, cfg.plant.phi, traj, cfg.theta0())
+    same, info = model_corrected_iv(*args, cutoff_hz=3.0, friction_cutoff_hz=3.0, iterations=3, skip=300)
+    plain, _ = model_corrected_iv(*args, cutoff_hz=3.0, iterations=3, skip=300)
+    assert np.array_equal(np.asarray(same.theta), np.asarray(plain.theta)) and info.friction_cutoff_hz is None
+    own, info = model_corrected_iv(*args, cutoff_hz=3.0, friction_cutoff_hz=0.5, iterations=3, skip=300)
+    assert info.friction_cutoff_hz == 0.5 and not np.array_equal(np.asarray(own.theta), np.asarray(plain.theta))
+
+
+@pytest.mark.parametrize("friction_cutoff_hz", [0.0, 0.6])
+def test_friction_velocity_keeps_the_fixed_point_exact(friction_cutoff_hz):
+    cfg = parse_config(_coulomb_raw(DURATION))
+    log = servoid.simulate(cfg)
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    res, info = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, cfg.theta0(),
+                                   cutoff_hz=2.0, friction_cutoff_hz=friction_cutoff_hz, iterations=20, skip=500,
+                                   rtol=1e-7)
+    # exact to 1e-6 relative; with the slow correction the last steps shrink more slowly (no rtol convergence asked)
+    assert _worst(res.theta, np.array(cfg.plant.theta)) < 1e-4 and info.step_percent < 1e-3
+
+
+def test_on_sharp_friction_with_a_coarse_encoder_the_friction_velocity_removes_the_bias():
+    raw = _coulomb_raw(DURATION, ppr=500)
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    res = identify(log, cfg, "batch-ls")
+    raw["identifier"]["batch-ls"] = {"friction_multiple": 3.0}      # = cutoff_multiple: the corrected velocity
+    old = identify(log, parse_config(raw), "batch-ls")
+    assert res.settings["corrected"]["friction_cutoff_hz"] == pytest.approx(0.5 * np.sqrt(60.0) / (2 * np.pi))
+    assert old.settings["corrected"]["friction_cutoff_hz"] is None
+    assert _worst(res.theta, truth) < 0.5 * _worst(old.theta, truth), (res.theta, old.theta)

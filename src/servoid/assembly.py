@@ -21,7 +21,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["AUTO_SOURCE", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["AUTO_SOURCE", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
@@ -135,6 +135,16 @@ def corrected_cutoff_hz(config: Config, gains, sample_time: float) -> float:
     if w is None:
         return float(min(gains.lowpass_hz or 30.0, 0.4 / sample_time))
     return float(min(gains.cutoff_multiple * w / (2.0 * np.pi), 0.4 / sample_time))
+
+
+def corrected_friction_cutoff_hz(config: Config, gains, sample_time: float) -> float:
+    """The cut-off (Hz) of the friction terms' velocity correction in the model-corrected batch LS:
+    ``gains.friction_multiple`` times the loop's fastest pole over ``2 pi`` (0: the model's velocity), at most
+    ``0.4 / sample_time``; :func:`corrected_cutoff_hz` (the other terms' velocity) when the model has no input term."""
+    w = defaults.loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)
+    if w is None:
+        return corrected_cutoff_hz(config, gains, sample_time)
+    return float(min(gains.friction_multiple * w / (2.0 * np.pi), 0.4 / sample_time))
 
 
 def scale_free_weights(config: Config) -> dict:

@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import corrected_cutoff_hz, method_gains, resolve_method
+from .assembly import corrected_cutoff_hz, corrected_friction_cutoff_hz, method_gains, resolve_method
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators import BatchLSConfig, batch_least_squares
@@ -560,8 +560,12 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 alt_theta = None
                 if there > here:
                     skip = max(g.skip_start, g.skip_end, int(math.ceil(1.0 / (here * log.sample_time))))
+                    # both cut-offs doubled (the friction terms' velocity correction's too)
+                    fric = corrected_friction_cutoff_hz(config, g, log.sample_time)
                     alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
                                                 lambda th: model_trajectory(log, config, th), theta, cutoff_hz=there,
+                                                friction_cutoff_hz=min(2.0 * fric, 0.4 / log.sample_time)
+                                                if fric != here else there,
                                                 order=g.order, iterations=2, skip=skip)
                     alt_theta = np.asarray(alt.theta)
                 alt_std = std  # the same estimator on the same record: its spread is this one's

@@ -18,6 +18,7 @@ from .assembly import (
     OnlineIdentifier,
     build_estimator,
     corrected_cutoff_hz,
+    corrected_friction_cutoff_hz,
     delay_samples,
     derivatives_for,
     derived_defaults,
@@ -164,6 +165,7 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
     h = log.sample_time
     plain = batch_least_squares(log.position, log.input, h, config.plant.phi, **cfg.kwargs())
     cutoff = corrected_cutoff_hz(config, cfg, h)
+    friction = corrected_friction_cutoff_hz(config, cfg, h)
     if config.controller.reference_velocity and log.reference_velocity is None:
         return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",
                        "warning": "the model-corrected batch LS replays the record's loop, whose controller uses the "
@@ -180,12 +182,14 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
             continue
         try:
             res, info = model_corrected_iv(log.position, log.input, h, config.plant.phi, trajectory, start,
-                                           cutoff_hz=cutoff, order=cfg.order, iterations=cfg.iterations, skip=skip)
+                                           cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order,
+                                           iterations=cfg.iterations, skip=skip)
         except ServoidError as exc:
             tried.append(f"from {name}: {exc}")
             continue
         note = {"start": name, "start_theta": list(info.start), "iterations": info.iterations,
-                "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff, "skip": skip}
+                "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff,
+                "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip}
         if not info.step_percent <= 0.1 * float(getattr(config.identifier, "tolerance", 1.0)):
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
                                f"(last step {info.step_percent:.3g} %); raise identifier.batch-ls.iterations or check "

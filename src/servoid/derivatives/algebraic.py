@@ -118,6 +118,7 @@ from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     _push_sample,
     _reset_estimator,
     _switched_step,
+    switched_run,
 )
 from servoid.validators import readonly, seconds
 
@@ -362,6 +363,12 @@ class AlgebraicDifferentiator(Differentiator):
         self._xr[:] = 0.0
         self._age[:] = -1
         self._k = 0
+
+    def _run_record(self, x, velocity, acceleration) -> bool:
+        switched_run(x, self._half, self._buf, self._moments, self._q, self._xr, self._age, INTERPOLATION_WEIGHTS,
+                     _BINOMIAL, KERNEL_V, KERNEL_A, self._inv_dt, self._inv_dt2, velocity, acceleration)
+        self._k = x.shape[0]
+        return True
 
     def update(self, position: float) -> tuple[float, float]:
         """Consume one position sample; return (velocity, acceleration).

@@ -72,6 +72,12 @@ class Differentiator(ABC):
         """
         return self.valid_after
 
+    def _run_record(self, x: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> bool:
+        """Differentiate the finite record ``x`` from the reset state into ``velocity, acceleration`` in one
+        compiled loop, exactly as ``update`` per sample would (and leave the state ``update`` would leave);
+        False when this differentiator has no such loop (``run`` then calls ``update`` per sample)."""
+        return False
+
     def run(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Differentiate a whole record, sample by sample.
 
@@ -98,6 +104,8 @@ class Differentiator(ABC):
         n = x.shape[0]
         velocity = np.empty(n)
         acceleration = np.empty(n)
+        if np.all(np.isfinite(x)) and self._run_record(x, velocity, acceleration):
+            return velocity, acceleration
         for i in range(n):
             velocity[i], acceleration[i] = self.update(float(x[i]))
         return velocity, acceleration

@@ -16,7 +16,7 @@ import math
 
 from .._jit import njit
 
-__all__ = ["fir_step", "dirty_step"]
+__all__ = ["fir_step", "fir_run", "dirty_step"]
 
 
 @njit(cache=True)
@@ -70,6 +70,17 @@ def fir_step(buf, state, x, coef_v, coef_a):
         sa += coef_a[j] * d
         idx = idx - 1 if idx > 0 else n_taps - 1
     return sv, sa
+
+
+@njit(cache=True)
+def fir_run(buf, state, x, coef_v, coef_a, inv_dt, inv_dt2, velocity, acceleration):
+    """A whole record through :func:`fir_step` (every sample finite: the caller checks), scaled by
+    ``inv_dt, inv_dt2`` into ``velocity, acceleration``: exactly the loop of ``JacobiDifferentiator.update``."""
+    for k in range(x.shape[0]):
+        # the FIR taps on sample k
+        v, a = fir_step(buf, state, x[k], coef_v, coef_a)
+        velocity[k] = v * inv_dt
+        acceleration[k] = a * inv_dt2
 
 
 @njit(cache=True)

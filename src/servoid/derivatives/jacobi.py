@@ -120,7 +120,7 @@ import numbers
 import numpy as np
 
 from servoid.derivatives.base import Differentiator
-from servoid.derivatives.fir_kernels import fir_step
+from servoid.derivatives.fir_kernels import fir_run, fir_step
 from servoid.errors import ServoidError
 from servoid.validators import readonly, seconds
 
@@ -520,6 +520,12 @@ class JacobiDifferentiator(Differentiator):
         self._buf[:] = 0.0
         self._state[:] = 0
         self._k = 0
+
+    def _run_record(self, x, velocity, acceleration) -> bool:
+        fir_run(self._buf, self._state, x, self._coef_v, self._coef_a, self._inv_dt, self._inv_dt2, velocity,
+                acceleration)
+        self._k = x.shape[0]
+        return True
 
     def update(self, position: float) -> tuple[float, float]:
         """Consume one position sample; return (velocity, acceleration) at ``t_k - delay``.

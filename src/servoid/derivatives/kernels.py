@@ -171,3 +171,16 @@ def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial
         if age[idx] >= half:
             v, a = _estimate(moments[idx], x - state_xr[idx], age[idx], kernel_v, kernel_a)
     return v, a
+
+
+@njit(cache=True)
+def switched_run(x, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a, inv_dt, inv_dt2,
+                 velocity, acceleration):
+    """A whole record through :func:`_switched_step` from a fresh state (samples ``0 .. n - 1``, every one
+    finite: the caller checks), scaled by ``inv_dt, inv_dt2`` into ``velocity, acceleration``: exactly the
+    loop of ``AlgebraicDifferentiator.update``."""
+    for k in range(x.shape[0]):
+        # (53)-(56) on sample k
+        v, a = _switched_step(x[k], k, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a)
+        velocity[k] = v * inv_dt
+        acceleration[k] = a * inv_dt2

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .change import ROLLED_BACK, ChangeDetector
+from .kernels import NOT_RUN
 from .replay import ReplayBuffer
 
 __all__ = ["OnlineEstimator", "EstimatorHistory"]
@@ -260,11 +261,32 @@ class OnlineEstimator(ABC):
         if diagnostics:
             extras.update({name: nan.copy() for name in self.diagnostic_fields})
         x, v, a, u, r, rv = cols
-        for k in range(n):
-            theta[k] = self.update(x[k], v[k], a[k], u[k], r[k], rv[k])
+        # the compiled loop of the method's step, where it has one and nothing per sample runs in Python (no change
+        # detector, no diagnostics); it hands back the samples whose status Python handles
+        compiled = self.change is None and not diagnostics
+        outs = (theta, error, extras["phi"], extras["target"])
+        k = 0
+        while k < n:
+            stepped = None
+            if compiled:
+                res = self._run_kernel(k, cols, outs)
+                if res is None:
+                    compiled = False
+                else:
+                    k, status, e = res
+                    if k >= n:
+                        break
+                    if status != NOT_RUN:
+                        stepped = (status, e)
+            if stepped is None:
+                theta[k] = self.update(x[k], v[k], a[k], u[k], r[k], rv[k])
+            else:
+                # update()'s tail for the sample the kernel stepped
+                if not self._after_step(stepped[0], stepped[1], x[k]):
+                    self.error = self.target = math.nan
+                theta[k] = self.theta
             error[k] = self.error
-            active[k] = not math.isnan(self.error)
-            if active[k]:
+            if not math.isnan(self.error):
                 extras["phi"][k] = self.update_regressor
                 extras["target"][k] = self.target
             if diagnostics:
@@ -274,4 +296,22 @@ class OnlineEstimator(ABC):
                     ev = self.info_eigenvalues()
                     info_min[k], info_cond[k] = ev[0], ev[-1] / ev[0]
                     r_min[k] = self.R_min()
+            k += 1
+        active[:] = ~np.isnan(error)
+        if n:
+            # the last sample's error and target, as update() leaves them
+            self.error, self.target = float(error[-1]), float(extras["target"][-1])
         return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged, extras)
+
+    def _run_kernel(self, start: int, cols: tuple, outs: tuple):
+        """Run samples ``start, start + 1, ...`` of ``cols`` (position, velocity, acceleration, input, reference,
+        reference velocity) in one compiled loop of the method's step, recording into ``outs`` (theta, error,
+        phi, target) what :meth:`run` records; None when the method has no such loop.  Returns ``(k, status, e)``:
+        ``k = n`` when done; ``status = NOT_RUN`` when sample ``k`` was not stepped (it goes through
+        :meth:`update`); otherwise sample ``k`` was stepped and :meth:`_after_step` handles its status."""
+        return None
+
+    def _after_step(self, status: int, e: float, position: float) -> bool:
+        """The Python side of a step whose status the compiled loop hands back (it raises, or records a reason);
+        returns whether the sample updated.  Methods with :meth:`_run_kernel` define it."""
+        raise NotImplementedError

@@ -174,7 +174,10 @@ class BatchLSConfig:
       (:mod:`servoid.estimators.instrumental`), started from the ``"lowpass"`` estimate; the low-pass
       cut-off is ``cutoff_multiple`` times the closed loop's fastest pole as ``theta0`` and the PD gains
       see it (:func:`servoid.estimators.defaults.loop_bandwidth`), over 2 pi; at most ``iterations``
-      solves.  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).
+      solves; the nonlinear velocity terms (friction) are evaluated on the model's velocity corrected by
+      the plant-model difference low-passed at ``friction_multiple`` times that pole (0: the model's
+      velocity alone; ``friction_multiple = cutoff_multiple``: the corrected velocity of the other
+      terms).  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).
     * ``"lowpass"``: the paper's off-line LS: a zero-phase Butterworth low-pass at ``lowpass_hz``,
       central differences, ``decimate`` (parallel filtering), ordinary least squares.  The paper applies
       "a low-pass non-causal zero-phase digital filter" and central differences with the settings of its
@@ -196,6 +199,7 @@ class BatchLSConfig:
     sigma_dof: str = "n-p"
     derivatives: str = "corrected"
     cutoff_multiple: float = 3.0
+    friction_multiple: float = 0.5
     iterations: int = 6
 
     def __post_init__(self):
@@ -209,6 +213,11 @@ class BatchLSConfig:
                 or not (math.isfinite(self.cutoff_multiple) and self.cutoff_multiple > 0)):
             raise ConfigError(f"{sec}.cutoff_multiple", self.cutoff_multiple,
                               "give a positive multiple of the loop's bandwidth (default 3)")
+        if (isinstance(self.friction_multiple, bool) or not isinstance(self.friction_multiple, (int, float))
+                or not (math.isfinite(self.friction_multiple) and self.friction_multiple >= 0)):
+            raise ConfigError(f"{sec}.friction_multiple", self.friction_multiple,
+                              "give a multiple >= 0 of the loop's bandwidth for the friction terms' velocity (default "
+                              "0.5; 0 = the model's velocity; equal to cutoff_multiple = the other terms' velocity)")
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
             raise ConfigError(f"{sec}.iterations", self.iterations, "give a whole number of solves >= 1 (default 6)")
         if self.lowpass_hz is not None and (isinstance(self.lowpass_hz, bool) or not isinstance(self.lowpass_hz, (int, float))

@@ -59,6 +59,7 @@ from .corrected_kernels import (
     CS_SAMPLES,
     NOT_STARTED,
     SHADOW_NOT_FINITE,
+    corrected_run,
     corrected_settings,
     corrected_step,
     new_corrected_state,
@@ -319,10 +320,21 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         if not math.isfinite(x):
             raise ServoidError(f"position = {position!r} at sample {k}: must be finite; remove or interpolate invalid "
                                "samples before differentiating (or stream the log with [faults], which bridges them)")
-        info = self.info
         status, e = corrected_step(*self._kernel_arrays, x, float(input), float(reference), float(reference_velocity),
                                    skip)
+        return self._after_step(status, e, x)
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not CorrectedProposedIdentifier._step:
+            return None
+        x, _, _, u, r, rv = cols
+        return corrected_run(*self._kernel_arrays, x, u, r, rv, start, *outs)
+
+    def _after_step(self, status, e, position) -> bool:
+        info = self.info
+        k = int(self.cstate[CS_SAMPLES]) - 1     # the sample just stepped (the count is not advanced without a shadow)
         if status == SHADOW_NOT_FINITE:
+            k += 1
             raise ServoidError(f"{self.method}: the shadow estimation system's position is not finite at sample {k} "
                                "(its estimates diverged); use a smaller shadow_tau or start closer (theta0)")
         if status == NOT_STARTED:

@@ -35,9 +35,10 @@ from .._jit import njit
 from ..control.kernels import pd_output
 from ..derivatives.fir_kernels import fir_step
 from ..models.kernels import evaluate_regressor, rk4_hold
-from .kernels import DIVERGED, PC_H, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, proposed_step
+from .kernels import (DIVERGED, INFO_FAILED, NOT_RUN, PC_H, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, proposed_step,
+                      record_proposed)
 
-__all__ = ["corrected_step", "corrected_settings", "new_corrected_state", "CS_SIZE", "CC_SIZE",
+__all__ = ["corrected_step", "corrected_run", "corrected_settings", "new_corrected_state", "CS_SIZE", "CC_SIZE",
            "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2",
            "CC_D", "CC_ALPHA", "CC_INV_DT", "CC_INV_DT2", "CC_HAS_INITIAL", "CC_W1_0", "CC_W2_0",
            "NOT_STARTED", "SHADOW_NOT_FINITE"]
@@ -180,3 +181,31 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
         for i in range(p):
             ths[i] += alpha * (theta[i] - ths[i])
     return status, e
+
+
+@njit(cache=True)
+def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir, coef_v, coef_a,
+                  state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                  controller_settings, delay_line, x, u, r, rv, start, theta_out, error_out, phi_out, target_out):
+    """Samples ``start, start + 1, ...`` of a record through :func:`corrected_step` (not skipped), each
+    recorded as ``OnlineEstimator.run`` records it: exactly its loop of ``update``.
+
+    Returns ``(k, status, e)``: ``k = n`` when the record is done; ``NOT_RUN`` when sample ``k``'s position
+    is not finite (not stepped: the caller's ``update`` raises with the sample's index); otherwise sample
+    ``k`` was stepped and returned ``status`` (``SHADOW_NOT_FINITE``, ``INFO_FAILED``, ``DIVERGED``), which
+    the caller handles and records before it calls again from ``k + 1``.
+    """
+    n = x.shape[0]
+    for k in range(start, n):
+        if not math.isfinite(x[k]):
+            return k, NOT_RUN, math.nan
+        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir,
+                                   coef_v, coef_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
+                                   codes, params, settings, controller_settings, delay_line, x[k], u[k], r[k], rv[k],
+                                   False)
+        if status == SHADOW_NOT_FINITE or status == INFO_FAILED or status == DIVERGED:
+            return k, status, e
+        # the one-row delay line: the comparison is not delayed inside the loop
+        record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out,
+                        target_out)
+    return n, UPDATED, math.nan

@@ -25,6 +25,7 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .kernels import gradient_step
+from .record_kernels import GP_ALPHA, GP_N, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
 from ._validate import number as _positive
 from .regression import FilterConfig
 from .rls import make_stage
@@ -100,6 +101,29 @@ class _GradientBase(OnlineEstimator):
         self.target = y
         return True
 
+    #: The update code of the compiled record loop.
+    _record_method = GRADIENT
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not _GradientBase._step:
+            return None
+        args = self.stage.kernel_args()
+        counters, p = args[0], self.p
+        gpar = np.zeros(GP_SIZE)
+        gpar[GP_RHO], gpar[GP_STEP], gpar[GP_N] = self._rho, self._step_size, float(getattr(self, "_n", 0))
+        gpar[GP_ALPHA] = getattr(self, "_alpha", 0.0)
+        ms = getattr(self, "_ms", self._gain)
+        x, v, a, u = cols[:4]
+        scratch = np.zeros((p, p))
+        try:
+            return regression_run(self._record_method, *args[:13], self.phi, *args[13:], scratch, self.phi, self.theta,
+                                  1.0, 0.0, scratch, scratch, scratch, 0.0, self._gain, ms, gpar, x, v, a, u, start,
+                                  *outs)
+        finally:
+            self.stage.set_counters(counters)
+            if hasattr(self, "_n"):
+                self._n = int(gpar[GP_N])
+
 
 class Gradient(_GradientBase):
     """Plain gradient: ``theta += h diag(gamma) phi1 e``."""
@@ -121,6 +145,7 @@ class NormalizedGradient(_GradientBase):
 
     method = "normalized-gradient"
     label = "Normalised gradient"
+    _record_method = NORMALIZED
 
     def _reset_gain(self) -> None:
         self._ms = np.zeros(self.p)

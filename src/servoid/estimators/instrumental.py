@@ -44,9 +44,20 @@ correcting the derivative operator instead of a prefilter chosen from the estima
 The input column uses the input samples as they are: the model's input is held like the plant's, so
 the correction also removes the half-sample offset of a held input against the differences.
 
-Nonlinear functions of the velocity (friction) are evaluated on :math:`\tilde v`, whose noise does
-not average out through a nonlinearity; that residual bias is what limits this estimator on sharp
-friction with a coarse encoder (``docs/batch-ls.md``).
+Nonlinear functions of the velocity (friction) are evaluated on a velocity of their own,
+
+.. math::
+
+    \tilde v_f = \dot x_m + L_{1,f}[x - x_m],
+
+the model's exact velocity corrected by the slowly differentiated difference between the plant and
+the model (:math:`L_f` is :math:`L` with the lower cut-off ``friction_cutoff_hz``; 0 is the model's
+velocity alone, the cut-off of :math:`L` gives :math:`\tilde v` itself).  Noise does not average out
+through a sharp nonlinearity such as :math:`\tanh(100 v)`: on :math:`\tilde v` it leaves a bias of
+1-5 % on sharp friction with a coarse encoder; the difference :math:`x - x_m` moves within the loop's
+bandwidth (at the true parameters it is the loop's response to the sensor's noise), so a cut-off below
+the loop's bandwidth keeps the velocity's sign where the plant's is and drops most of the noise
+(``docs/batch-ls.md``).
 
 The covariance is the instrumental-variable one,
 :math:`\sigma^2 (Z^\top X)^{-1} Z^\top Z (X^\top Z)^{-1}` with the residual variance of
@@ -82,6 +93,8 @@ class CorrectedIVInfo:
     step_percent : the largest relative change of a parameter (%) at the last solve.
     converged : ``step_percent`` fell below the requested ``rtol``.
     cutoff_hz : the low-pass cut-off of the derivative operator.
+    friction_cutoff_hz : the cut-off of the friction terms' velocity correction (0: the model's velocity;
+        None: the operator's, as the other terms).
     """
 
     start: tuple
@@ -89,6 +102,7 @@ class CorrectedIVInfo:
     step_percent: float
     converged: bool
     cutoff_hz: float | None
+    friction_cutoff_hz: float | None = None
 
 
 def derivative_operator(x: np.ndarray, sample_time: float, cutoff_hz: float | None, order: int = 4):
@@ -100,8 +114,8 @@ def derivative_operator(x: np.ndarray, sample_time: float, cutoff_hz: float | No
 
 
 def model_corrected_iv(position, input, sample_time: float, regressor: Regressor, trajectory: Trajectory,
-                       theta_start, *, cutoff_hz: float | None, order: int = 4, iterations: int = 6,
-                       skip: int = 0, rtol: float = 1e-9) -> tuple[BatchResult, CorrectedIVInfo]:
+                       theta_start, *, cutoff_hz: float | None, friction_cutoff_hz: float | None = None,
+                       order: int = 4, iterations: int = 6, skip: int = 0, rtol: float = 1e-9) -> tuple[BatchResult, CorrectedIVInfo]:
     r"""Model-corrected instrumental variables from a closed-loop record (module docstring).
 
     Parameters
@@ -117,6 +131,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         First estimate (the plain batch LS, or ``theta0``).
     cutoff_hz : float or None
         Cut-off of the derivative operator's low-pass (:func:`derivative_operator`).
+    friction_cutoff_hz : float or None
+        Cut-off of the operator that corrects the velocity of the nonlinear velocity terms
+        (:math:`\tilde v_f`, module docstring): 0 evaluates them on the model's velocity, None (default)
+        on :math:`\tilde v` like the linear terms.
     iterations : int
         At most this many solves; the iteration stops earlier once no parameter moves by more than
         ``rtol`` relative.
@@ -150,6 +168,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         raise ServoidError(f"skip = {skip}: leaves {rows.size} of {n} samples for {p} parameters; use a longer record")
     start = tuple(float(v) for v in theta)
     Lx = derivative_operator(x, sample_time, cutoff_hz, order)
+    # the nonlinear velocity terms (friction) and the velocity they are evaluated on (v~_f)
+    friction = np.array([t.signal == 1 and not (t.func == 0 and t.power == 1) for t in regressor.terms], dtype=bool)
+    own = friction.any() and friction_cutoff_hz is not None and friction_cutoff_hz != cutoff_hz
+    Lxf = derivative_operator(x, sample_time, friction_cutoff_hz, order) if own and friction_cutoff_hz else None
     step = math.inf
     done = 0
     last = None
@@ -167,6 +189,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         vt = Lx[1] - (Lm[1] - vm)
         at = Lx[2] - (Lm[2] - am)
         X = regressor(xt[rows], vt[rows], u[rows])
+        if own:
+            # v~_f = x_m' + L1_f[x - x_m] (L1_f linear: L1_f[x] - L1_f[x_m])
+            vf = vm if Lxf is None else vm + (Lxf[1] - derivative_operator(xm, sample_time, friction_cutoff_hz, order)[1])
+            X[:, friction] = regressor(xt[rows], vf[rows], u[rows])[:, friction]
         Z = regressor(xm[rows], vm[rows], um[rows])
         y = at[rows]
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Z)) and np.all(np.isfinite(y))):
@@ -210,5 +236,6 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         residual=_frozen(r), samples=int(y.size), names=tuple(regressor.texts),
         regressor_matrix=_frozen(X), target=_frozen(y), rows=_frozen_rows(y.size),
     )
-    info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz))
+    info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz),
+                           float(friction_cutoff_hz) if own else None)
     return _with_rows(res, rows), info

@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from .._jit import njit
 
 from ..errors import ConfigError
 from ..models.terms import Regressor
@@ -39,9 +38,14 @@ from ._validate import number
 from .base import OnlineEstimator
 from .defaults import relative_covariance
 from .proposed import covariance0
+from .kernels import kalman_step
+from .record_kernels import GP_SIZE, KALMAN, regression_run
 from .regression import FilterConfig, make_stage
 
 __all__ = ["KalmanConfig", "KalmanFilter", "kalman_step", "KAPPA_Q"]
+
+#: The gradients' parameters, unused by the Kalman update of the compiled record loop.
+_NO_GAIN = np.zeros(GP_SIZE)
 
 _SECTION = "identifier.kalman"
 
@@ -93,52 +97,6 @@ class KalmanConfig:
         FilterConfig(self.r1, self.r2)
 
 
-@njit(cache=True)
-def kalman_step(theta, P, phi, y, Q, R, Pp, K):
-    """One predict-correct step in place (Joseph form); returns the innovation ``y - phi . theta``.
-
-    ``Q`` (p, p) process noise, ``R`` the measurement variance, ``Pp`` (p, p) and ``K`` (p,)
-    scratch.  NaN with nothing changed when the data are not finite.
-    """
-    p = theta.shape[0]
-    e = y
-    for i in range(p):
-        e -= phi[i] * theta[i]
-    if not math.isfinite(e):
-        return math.nan
-    # predict: P- = P + Q
-    for i in range(p):
-        for j in range(p):
-            Pp[i, j] = P[i, j] + Q[i, j]
-    # gain: K = P- phi / (phi' P- phi + R)
-    s = R
-    for i in range(p):
-        v = 0.0
-        for j in range(p):
-            v += Pp[i, j] * phi[j]
-        K[i] = v
-        s += phi[i] * v
-    for i in range(p):
-        K[i] /= s
-    for i in range(p):
-        theta[i] += K[i] * e
-    # Joseph form: P = A P- A' + R K K', A = I - K phi'.  With g = P- phi (= s K):
-    # M = A P- = P- - K g';  P = M A' + R K K' = M - (M phi) K' + R K K'
-    for i in range(p):
-        for j in range(p):
-            Pp[i, j] -= K[i] * s * K[j]
-    for i in range(p):
-        mphi = 0.0
-        for m in range(p):
-            mphi += Pp[i, m] * phi[m]
-        for j in range(p):
-            P[i, j] = Pp[i, j] - mphi * K[j] + R * K[i] * K[j]
-    for i in range(p):
-        for j in range(i + 1, p):
-            v = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = v
-            P[j, i] = v
-    return e
 
 
 class KalmanFilter(OnlineEstimator):
@@ -187,3 +145,17 @@ class KalmanFilter(OnlineEstimator):
         self.error = kalman_step(self.theta, self.cov, self.phi, y, self.Q, self.R, self._Pp, self._K)
         self.target = y
         return not math.isnan(self.error)
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not KalmanFilter._step:
+            return None
+        args = self.stage.kernel_args()
+        counters = args[0]
+        x, v, a, u = cols[:4]
+        try:
+            # the covariance in X's place, the scratch Pp, K in S's and F's
+            return regression_run(KALMAN, *args[:13], self.phi, *args[13:], self.cov, self._K, self.theta, 1.0, 0.0,
+                                  self._Pp, self._Pp, self.Q, self.R, self._K, self._K, _NO_GAIN, x, v, a, u, start,
+                                  *outs)
+        finally:
+            self.stage.set_counters(counters)

@@ -14,11 +14,12 @@ from .._jit import njit
 from ..control.kernels import pd_output
 from ..models.kernels import evaluate_regressor, rk4_hold
 
-__all__ = ["information_step", "filter_stage_step", "gradient_step", "proposed_step", "proposed_settings",
+__all__ = ["information_step", "kalman_step", "filter_stage_step", "gradient_step", "proposed_step", "proposed_settings",
            "new_proposed_state", "new_delay_line", "new_proposed_state_jit", "new_delay_line_jit", "STATE_SIZE", "SETTINGS_SIZE",
            "ST_W1", "ST_W2", "ST_U_E", "ST_EPS1", "ST_EPS2", "ST_DIVERGED", "ST_SAMPLES",
            "PC_MU1", "PC_MU2", "PC_MU3", "PC_D", "PC_C", "PC_H", "PC_SUBSTEPS", "PC_PLANT_REGRESSOR",
-           "PC_DIVERGE_LIMIT", "PC_DELAY", "DL_X", "DL_U", "DL_W1", "DL_W2", "DL_W2DOT", "DL_PHI"]
+           "PC_DIVERGE_LIMIT", "PC_DELAY", "DL_X", "DL_U", "DL_W1", "DL_W2", "DL_W2DOT", "DL_PHI", "proposed_run",
+           "record_proposed", "NOT_RUN"]
 
 
 @njit(cache=True)
@@ -142,6 +143,54 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             s -= L[m, i] * theta[m]
         theta[i] = s * L[i, i]
     return resid
+
+
+@njit(cache=True)
+def kalman_step(theta, P, phi, y, Q, R, Pp, K):
+    """One predict-correct step in place (Joseph form); returns the innovation ``y - phi . theta``.
+
+    ``Q`` (p, p) process noise, ``R`` the measurement variance, ``Pp`` (p, p) and ``K`` (p,)
+    scratch.  NaN with nothing changed when the data are not finite.
+    """
+    p = theta.shape[0]
+    e = y
+    for i in range(p):
+        e -= phi[i] * theta[i]
+    if not math.isfinite(e):
+        return math.nan
+    # predict: P- = P + Q
+    for i in range(p):
+        for j in range(p):
+            Pp[i, j] = P[i, j] + Q[i, j]
+    # gain: K = P- phi / (phi' P- phi + R)
+    s = R
+    for i in range(p):
+        v = 0.0
+        for j in range(p):
+            v += Pp[i, j] * phi[j]
+        K[i] = v
+        s += phi[i] * v
+    for i in range(p):
+        K[i] /= s
+    for i in range(p):
+        theta[i] += K[i] * e
+    # Joseph form: P = A P- A' + R K K', A = I - K phi'.  With g = P- phi (= s K):
+    # M = A P- = P- - K g';  P = M A' + R K K' = M - (M phi) K' + R K K'
+    for i in range(p):
+        for j in range(p):
+            Pp[i, j] -= K[i] * s * K[j]
+    for i in range(p):
+        mphi = 0.0
+        for m in range(p):
+            mphi += Pp[i, m] * phi[m]
+        for j in range(p):
+            P[i, j] = Pp[i, j] - mphi * K[j] + R * K[i] * K[j]
+    for i in range(p):
+        for j in range(i + 1, p):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    return e
 
 
 @njit(cache=True)
@@ -350,3 +399,44 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
         if status != INFO_FAILED:
             status = DIVERGED
     return status, e
+
+
+#: Status of a record loop that stopped *before* sample ``k`` (the caller runs that sample through ``update``).
+NOT_RUN = -9
+
+
+@njit(cache=True)
+def record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out, target_out):
+    """Write what ``OnlineEstimator.run`` records for sample ``k`` of the proposed identifier's step
+    (``phi_out, target_out`` hold NaN where it did not update)."""
+    theta_out[k] = theta
+    if (status == UPDATED or status == DIVERGED) and not math.isnan(e):
+        error_out[k] = e
+        phi_out[k] = phi1
+        D = int(settings[PC_DELAY])
+        # the target y = w2'(t - D h) + e / mu3: the delay line's row of this comparison
+        target_out[k] = delay_line[(int(state[ST_SAMPLES]) - 1 - D) % (D + 1), DL_W2DOT] + e / settings[PC_MU3]
+    else:
+        error_out[k] = math.nan
+
+
+@njit(cache=True)
+def proposed_run(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                 controller_settings, delay_line, x, v, a, u, r, rv, start, theta_out, error_out, phi_out, target_out):
+    """Samples ``start, start + 1, ...`` of a record through :func:`proposed_step`, each recorded by
+    :func:`record_proposed`: exactly ``OnlineEstimator.run``'s loop of ``update``.
+
+    Returns ``(k, status, e)``: ``k = n`` when the record is done; otherwise sample ``k`` was stepped and
+    returned ``status`` (``INFO_FAILED`` or ``DIVERGED``), which the caller handles (it raises, or writes
+    the reason) and records before it calls again from ``k + 1``.
+    """
+    n = x.shape[0]
+    for k in range(start, n):
+        # (6), (29), (48)-(51) on sample k
+        status, e = proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params,
+                                  settings, controller_settings, delay_line, x[k], v[k], a[k], u[k], r[k], rv[k])
+        if status == INFO_FAILED or status == DIVERGED:
+            return k, status, e
+        record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out,
+                        target_out)
+    return n, UPDATED, math.nan

@@ -53,6 +53,7 @@ from .kernels import (
     UPDATED,
     new_delay_line,
     new_proposed_state,
+    proposed_run,
     proposed_settings,
     proposed_step,
 )
@@ -199,6 +200,18 @@ class ProposedIdentifier(OnlineEstimator):
                                   info.S, info.factor, self._work, self.codes, self.params, self._settings, self._ccfg,
                                   self.delay_line, position, velocity, acceleration, input, reference,
                                   reference_velocity)
+        return self._after_step(status, e, position)
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not ProposedIdentifier._step:
+            return None                         # a variant with a step of its own (matched weights)
+        info = self.info
+        return proposed_run(self.state, self.controller_memory, info.X, info.F, self.theta, self.phi, self._phi1,
+                            info.S, info.factor, self._work, self.codes, self.params, self._settings, self._ccfg,
+                            self.delay_line, *cols, start, *outs)
+
+    def _after_step(self, status, e, position) -> bool:
+        info = self.info
         if status == INFO_FAILED:
             info.fail(self._phi1)
         if status == DIVERGED:

@@ -33,6 +33,7 @@ from ..errors import ConfigError
 from ..models.terms import CONSTANT, Regressor
 from .filtered import foh_matrices
 from .kernels import filter_stage_step
+from .record_kernels import SS_D, SS_KIND, SS_NEEDS_VELOCITY, SS_SIZE, SS_WARMUP
 from ..models.kernels import evaluate_regressor
 
 __all__ = ["FilterConfig", "DirectStage", "FilterStage", "make_stage"]
@@ -75,6 +76,19 @@ class DirectStage:
     def reset(self) -> None:
         self.line[:] = 0.0
         self.k = 0
+
+    def kernel_args(self) -> tuple:
+        """The stage's arrays for :func:`~servoid.estimators.record_kernels.stage_sample` (its counters a copy:
+        :meth:`set_counters` writes them back); the filter's arrays are empty placeholders."""
+        sset = np.zeros(SS_SIZE)
+        sset[SS_KIND], sset[SS_D] = 0.0, float(self.D)
+        p = self.codes.shape[0]
+        return (np.array([self.k, 0], dtype=np.int64), sset, self.line, np.zeros((1, 2)), np.zeros(1),
+                np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2), self.codes, self.params, np.zeros(p, dtype=np.int64),
+                np.zeros(p), np.zeros(p), 0.0, 0.0)
+
+    def set_counters(self, counters) -> None:
+        self.k = int(counters[0])
 
     def __call__(self, position, velocity, acceleration, input, phi) -> float:
         slot = self.k % (self.D + 1)
@@ -153,6 +167,19 @@ class FilterStage:
         if hasattr(self, "line"):
             self.line[:] = 0.0
             self.seen = 0
+
+    def kernel_args(self) -> tuple:
+        """The stage's arrays for :func:`~servoid.estimators.record_kernels.stage_sample` (its counters a copy:
+        :meth:`set_counters` writes them back)."""
+        sset = np.zeros(SS_SIZE)
+        sset[SS_KIND], sset[SS_D] = 1.0, float(self.D)
+        sset[SS_NEEDS_VELOCITY], sset[SS_WARMUP] = float(self.needs_velocity), float(self.warmup)
+        return (np.array([self.k, self.seen], dtype=np.int64), sset, self.line, self.state, self.last, self.Ad,
+                self.Bf, self.Bz, self.codes, self.params, self.mode, self.coef, self.raw, self.config.r1,
+                self.config.r2)
+
+    def set_counters(self, counters) -> None:
+        self.k, self.seen = int(counters[0]), int(counters[1])
 
     def __call__(self, position, velocity, acceleration, input, phi) -> float:
         if self.D:

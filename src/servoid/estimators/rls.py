@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 
 from ..errors import ConfigError
 from ..models.terms import Regressor
@@ -26,9 +28,14 @@ from .base import OnlineEstimator
 from .information import InformationForm
 from ._validate import check_gains
 from .proposed import covariance0
+from .record_kernels import RLS as RLS_UPDATE
+from .record_kernels import GP_SIZE, regression_run
 from .regression import FilterConfig, make_stage
 
 __all__ = ["RLSConfig", "RLS", "make_stage"]
+
+#: The gradients' parameters, unused by the RLS update of the compiled record loop.
+_NO_GAIN = np.zeros(GP_SIZE)
 
 
 @dataclass(frozen=True)
@@ -88,3 +95,21 @@ class RLS(OnlineEstimator):
         self.error = self.info.step(self.theta, self.phi, y)
         self.target = y
         return True
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not RLS._step:
+            return None
+        args = self.stage.kernel_args()
+        counters, info = args[0], self.info
+        x, v, a, u = cols[:4]
+        try:
+            return regression_run(RLS_UPDATE, *args[:13], self.phi, *args[13:], info.X, info.F, self.theta, info.d,
+                                  info.c, info.S, info.factor, info.S, 0.0, self.phi, self.phi, _NO_GAIN, x, v, a, u,
+                                  start, *outs)
+        finally:
+            self.stage.set_counters(counters)
+
+    def _after_step(self, status, e, position) -> bool:
+        # the only status handed back: the update refused sample's (phi, y = e); it raises
+        self.info.fail(self.phi, e)
+        return False

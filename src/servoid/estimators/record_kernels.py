@@ -1,0 +1,132 @@
+"""Compiled record loops of the plant-regression methods (RLS, Kalman, the gradients): the stage and update per sample.
+
+Plain functions of arrays and scalars, compiled lazily by numba and cached; with ``NUMBA_DISABLE_JIT=1`` they
+run as ordinary Python.  :func:`regression_run` is exactly the loop of ``update`` that
+``OnlineEstimator.run`` would make (``tests/test_compiled_run.py``): per sample, the data stage of
+:mod:`servoid.estimators.regression` (:func:`stage_sample` is the Python ``DirectStage.__call__`` /
+``FilterStage.__call__``, line for line) and the method's update kernel
+(:func:`~servoid.estimators.kernels.information_step` for RLS, :func:`~servoid.estimators.kernels.kalman_step`
+for Kalman, :func:`~servoid.estimators.kernels.gradient_step` for the gradients, with the normalised gradient's
+running mean squares), recording what ``run`` records.
+
+Stage arrays (one layout, :func:`stage_arrays` in the stage classes):
+
+``counters`` (int64, 2)
+    ``k`` (samples the filter has run, or, for the direct stage, samples seen) and ``seen`` (samples into
+    the filter stage's delay line); the caller copies them from and back to the stage.
+``sset`` (float64, 5)
+    ``kind`` (0 direct, 1 filter), ``D``, ``needs_velocity``, ``warmup``, unused.
+``gain, ms, gpar`` (the gradients)
+    the diagonal gain, the running mean squares of ``phi`` and ``rho, step, alpha, n`` (layout ``GP_*``;
+    ``n`` the samples the mean squares have seen).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import njit
+
+from ..models.kernels import evaluate_regressor
+from .kernels import INFO_FAILED, UPDATED, filter_stage_step, gradient_step, information_step, kalman_step
+
+__all__ = ["stage_sample", "regression_run", "RLS", "KALMAN", "GRADIENT", "NORMALIZED", "SS_KIND", "SS_D",
+           "SS_NEEDS_VELOCITY", "SS_WARMUP", "SS_SIZE", "GP_RHO", "GP_STEP", "GP_ALPHA", "GP_N", "GP_SIZE"]
+
+#: ``sset`` layout.
+SS_KIND, SS_D, SS_NEEDS_VELOCITY, SS_WARMUP = 0, 1, 2, 3
+SS_SIZE = 5
+#: The update of :func:`regression_run`.
+RLS, KALMAN, GRADIENT, NORMALIZED = 0, 1, 2, 3
+#: ``gpar`` layout.
+GP_RHO, GP_STEP, GP_ALPHA, GP_N = 0, 1, 2, 3
+GP_SIZE = 4
+
+
+@njit(cache=True)
+def stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1, r2,
+                 position, velocity, acceleration, input):
+    """One sample of the data stage; writes ``phi`` and returns the target ``y`` (NaN: no regression yet)."""
+    D = int(sset[SS_D])
+    if sset[SS_KIND] == 0.0:
+        # DirectStage: y = x'', phi1 = phi(x, x', u) at the instant the derivatives refer to
+        k = counters[0]
+        slot = k % (D + 1)
+        line[slot, 0], line[slot, 1] = position, input
+        k += 1
+        counters[0] = k
+        if k <= D or math.isnan(velocity) or math.isnan(acceleration):
+            return math.nan
+        old = (k - 1 - D) % (D + 1)
+        evaluate_regressor(codes, params, line[old, 0], velocity, line[old, 1], phi)
+        return acceleration
+    # FilterStage: both sides through H(s), D samples behind with friction terms
+    if D:
+        seen = counters[1]
+        slot = seen % (D + 1)
+        line[slot, 0], line[slot, 1] = position, input
+        seen += 1
+        counters[1] = seen
+        if seen <= D:
+            return math.nan
+        old = (seen - 1 - D) % (D + 1)
+        position, input = line[old, 0], line[old, 1]
+    needs_velocity = sset[SS_NEEDS_VELOCITY] != 0.0
+    if needs_velocity and math.isnan(velocity):
+        # the friction terms wait for the derivative source; the filters start with them
+        counters[0] = 0
+        return math.nan
+    v = velocity if needs_velocity else 0.0
+    y = filter_stage_step(state, last, Ad, Bf, Bz, codes, params, mode, coef, position, v, input, raw, phi, r1, r2,
+                          1 if counters[0] > 0 else 0)
+    counters[0] += 1
+    return y if counters[0] > sset[SS_WARMUP] else math.nan
+
+
+@njit(cache=True)
+def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1,
+                   r2, X, F, theta, d, c, S, L, Q, R, gain, ms, gpar, x, v, a, u, start, theta_out, error_out, phi_out,
+                   target_out):
+    """Samples ``start, start + 1, ...`` through :func:`stage_sample` and the update (``method``: ``RLS`` the
+    exact hold step (21)/(24) on ``X, F`` with ``d, c, S, L``; ``KALMAN`` the random-walk Kalman step on the
+    covariance ``X`` with ``Q, R``, ``S`` and ``F`` its scratch; ``GRADIENT`` and ``NORMALIZED`` the gradient
+    step with ``gain, ms, gpar``), recording what ``OnlineEstimator.run`` records.
+
+    Returns ``(k, status, y)``: ``k = n`` when done; else RLS refused sample ``k``'s update
+    (``INFO_FAILED``, nothing changed; the caller raises with ``phi`` and ``y``).
+    """
+    n = x.shape[0]
+    for k in range(start, n):
+        y = stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1, r2,
+                         x[k], v[k], a[k], u[k])
+        e = math.nan
+        if not math.isnan(y):
+            if method == RLS:
+                # equation error and exact hold step of (21)/(24) on the plant regressor
+                e = information_step(X, F, theta, phi, y, d, c, S, L)
+                if math.isnan(e):
+                    return k, INFO_FAILED, y
+            elif method == KALMAN:
+                # predict-correct, Joseph form
+                e = kalman_step(theta, X, phi, y, Q, R, S, F)
+            else:
+                if method == NORMALIZED:
+                    # running mean square of each component (exact mean while fewer samples than tau), then
+                    # D = diag(1 / m), m floored at 1e-3 max(m)
+                    gpar[GP_N] += 1.0
+                    w = max(gpar[GP_ALPHA], 1.0 / gpar[GP_N])
+                    top = -math.inf
+                    for i in range(ms.shape[0]):
+                        ms[i] += w * (phi[i] * phi[i] - ms[i])
+                        top = max(top, ms[i])
+                    floor = max(1e-3 * top, 1e-300)
+                    for i in range(ms.shape[0]):
+                        gain[i] = 1.0 / max(ms[i], floor)
+                # theta += step gain phi e (/ (rho + phi^T gain phi) when normalised)
+                e = gradient_step(theta, phi, y, gain, gpar[GP_RHO], gpar[GP_STEP])
+        theta_out[k] = theta
+        error_out[k] = e
+        if not math.isnan(e):
+            phi_out[k] = phi
+            target_out[k] = y
+    return n, UPDATED, math.nan
