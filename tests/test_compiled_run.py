@@ -1,7 +1,6 @@
 """``run`` through a compiled loop of the method's step is still exactly ``reset()`` and a loop of ``update``.
 
-Methods whose state lives in arrays (proposed, RMC, proposed-corrected, RLS, Kalman, the two gradients) and
-the algebraic and Jacobi differentiators run a whole record in one compiled loop (``_run_kernel``, ``_run_record``).  Checked here
+Every on-line method (its state lives in arrays) and the algebraic and Jacobi differentiators run a whole record in one compiled loop (``_run_kernel``, ``_run_record``).  Checked here
 against the Python loop of ``update``, field by field and bit for bit: the estimates, the error, the active
 flags, the regressor and target the assessment reads; the state it leaves (``update`` continues from it);
 the samples it hands back to Python (a diverged estimation system, a refused update, a non-finite
@@ -22,7 +21,8 @@ from servoid.errors import ServoidError
 
 from conftest import config_from
 
-METHODS = ["proposed", "rmc", "proposed-corrected", "rls", "kalman", "gradient", "normalized-gradient"]
+METHODS = ["proposed", "rmc", "matched", "proposed-corrected", "proposed-filtered", "rls", "kalman", "gradient",
+           "normalized-gradient"]
 #: (example, method, sections): the data stages of the regression methods (filter, direct, delayed for friction)
 STAGES = [("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"}}),
           ("mass-spring-coulomb", "kalman", {"identifier.differentiator": {"kind": "auto"}}),
@@ -99,8 +99,16 @@ def test_update_continues_from_the_state_run_leaves(method):
     np.testing.assert_array_equal(tail[1], whole[1][half:])
 
 
-def test_a_variant_with_its_own_step_keeps_the_python_loop():
-    est, cols = _columns("matched")
+def test_a_subclass_with_a_step_of_its_own_keeps_the_python_loop():
+    est, cols = _columns("proposed")
+
+    class Damped(type(est)):
+        def _step(self, *sample):
+            ok = super()._step(*sample)
+            self.theta *= 0.999                  # a step the compiled loop does not know
+            return ok
+
+    est.__class__ = Damped
     assert est._run_kernel(0, cols, (None,) * 4) is None
     hist = est.run(*cols)
     est.reset()

@@ -114,6 +114,7 @@ tests compare with 64 nodes and with exact rational integration for integer
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
@@ -274,6 +275,13 @@ def _stencil_start(m, q, M):
 
 
 def jacobi_weights(*, order, window_samples, alpha, beta, N, theta, degree, nodes=QUADRATURE_NODES):
+    r"""Discrete weights of (5): see :func:`_jacobi_weights` (memoised: every differentiator, shadow and
+    noise-gain estimate of one record asks for the same few; a fresh, writable copy each call)."""
+    return _jacobi_weights(order, window_samples, alpha, beta, N, theta, degree, nodes).copy()
+
+
+@functools.lru_cache(maxsize=64, typed=True)
+def _jacobi_weights(order, window_samples, alpha, beta, N, theta, degree, nodes):
     r"""Discrete weights :math:`c^{(n)}_j` of (5), in sample units.
 
     Parameters

@@ -66,8 +66,11 @@ from .filtered_kernels import (
     FS_W2,
     INFO_FAILED,
     UPDATED,
+    FC_MU3,
+    filtered_run,
     filtered_settings,
     filtered_step,
+    filtered_target,
     new_filtered_state,
 )
 from .information import InformationForm
@@ -316,6 +319,19 @@ class FilteredProposedIdentifier(OnlineEstimator):
                                   self.phi, self._ph, info.S, info.factor, self._work, self.codes, self.params,
                                   self._settings, self._ccfg, self.Ad, self.Bd, position, reference,
                                   reference_velocity)
+        return self._after_step(status, e, position)
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not FilteredProposedIdentifier._step:
+            return None
+        info = self.info
+        x, _, _, _, r, rv = cols
+        return filtered_run(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
+                            self._prev, self.phi, self._ph, info.S, info.factor, self._work, self.codes, self.params,
+                            self._settings, self._ccfg, self.Ad, self.Bd, x, r, rv, start, *outs)
+
+    def _after_step(self, status, e, position) -> bool:
+        info = self.info
         if status == INFO_FAILED:
             info.fail(self.phi, self.state[FS_E_F])
         if self.state[FS_DIVERGED] != 0.0 and not self.diverged:
@@ -324,6 +340,6 @@ class FilteredProposedIdentifier(OnlineEstimator):
         self.error = e
         if status in (UPDATED, DIVERGED) and not math.isnan(e):
             # the target of the step: (F4) theta_hat . phi_f + e_f / mu3, plus the swapping term for (F6)
-            y = float(self._prev @ self.phi) + e / self.weights[2]
-            self.target = y + float(self.state[FS_SWAP]) if self.config.form == "augmented" else y
+            self.target = float(filtered_target(self._prev, self.phi, e, self._settings[FC_MU3],
+                                                self.state[FS_SWAP], self.config.form == "augmented"))
         return status in (UPDATED, DIVERGED) and not math.isnan(e)

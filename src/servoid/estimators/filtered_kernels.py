@@ -28,7 +28,7 @@ from ..control.kernels import pd_output
 from ..models.kernels import evaluate_regressor, rk4_hold
 from .kernels import DIVERGED, INFO_FAILED, SKIPPED, UPDATED, information_step
 
-__all__ = ["foh_advance", "filtered_step", "filtered_settings", "new_filtered_state", "SKIPPED", "UPDATED",
+__all__ = ["foh_advance", "filtered_step", "filtered_target", "filtered_run", "filtered_settings", "new_filtered_state", "SKIPPED", "UPDATED",
            "INFO_FAILED", "DIVERGED", "FORM_ERROR", "FORM_AUGMENTED", "FILTERED_STATE_SIZE", "FILTERED_SETTINGS_SIZE",
            "FS_W1", "FS_W2", "FS_U_E", "FS_EPS1", "FS_E_F", "FS_SWAP", "FS_DIVERGED", "FS_SAMPLES",
            "FC_MU1", "FC_MU2", "FC_MU3", "FC_D", "FC_C", "FC_H", "FC_SUBSTEPS", "FC_DIVERGE_LIMIT", "FC_R1", "FC_R2",
@@ -194,3 +194,44 @@ def filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L,
         if status == UPDATED:
             status = DIVERGED
     return status, e_f
+
+
+@njit(cache=True)
+def filtered_target(prev, phi, e_f, mu3, swap, augmented):
+    """The target of a step (``OnlineEstimator.target``): (F4) ``theta_prev . phi_f + e_f / mu3``, plus the
+    swapping term for (F6) when ``augmented``."""
+    y = 0.0
+    for i in range(phi.shape[0]):
+        y += prev[i] * phi[i]
+    y += e_f / mu3
+    return y + swap if augmented else y
+
+
+@njit(cache=True)
+def filtered_run(state, controller_memory, fz, fin, X, F, theta, prev, phi, ph, S, L, work, codes, params, settings,
+                 ccfg, Ad, Bd, x, r, rv, start, theta_out, error_out, phi_out, target_out):
+    """Samples ``start, start + 1, ...`` through :func:`filtered_step`, recorded as ``OnlineEstimator.run``
+    records them (``prev`` receives the estimates before each step).
+
+    Returns ``(k, status, e_f)``: ``k = n`` when done; else sample ``k`` was stepped and either refused
+    (``INFO_FAILED``) or set the diverged flag, which the caller handles and records.
+    """
+    n = x.shape[0]
+    augmented = settings[FC_FORM] == FORM_AUGMENTED
+    for k in range(start, n):
+        for i in range(theta.shape[0]):
+            prev[i] = theta[i]
+        was = state[FS_DIVERGED]
+        # (F1)-(F7), (51)/(22) on sample k
+        status, e = filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L, work, codes, params,
+                                  settings, ccfg, Ad, Bd, x[k], r[k], rv[k])
+        if status == INFO_FAILED or (state[FS_DIVERGED] != 0.0 and was == 0.0):
+            return k, status, e
+        theta_out[k] = theta
+        if (status == UPDATED or status == DIVERGED) and not math.isnan(e):
+            error_out[k] = e
+            phi_out[k] = phi
+            target_out[k] = filtered_target(prev, phi, e, settings[FC_MU3], state[FS_SWAP], augmented)
+        else:
+            error_out[k] = math.nan
+    return n, UPDATED, math.nan

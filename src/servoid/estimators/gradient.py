@@ -25,7 +25,8 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .kernels import gradient_step
-from .record_kernels import GP_ALPHA, GP_N, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
+from .online_kernels import CT_GAIN
+from .record_kernels import GP_ALPHA, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
 from ._validate import number as _positive
 from .regression import FilterConfig
 from .rls import make_stage
@@ -110,19 +111,20 @@ class _GradientBase(OnlineEstimator):
         args = self.stage.kernel_args()
         counters, p = args[0], self.p
         gpar = np.zeros(GP_SIZE)
-        gpar[GP_RHO], gpar[GP_STEP], gpar[GP_N] = self._rho, self._step_size, float(getattr(self, "_n", 0))
-        gpar[GP_ALPHA] = getattr(self, "_alpha", 0.0)
+        gpar[GP_RHO], gpar[GP_STEP], gpar[GP_ALPHA] = self._rho, self._step_size, getattr(self, "_alpha", 0.0)
+        gcount = np.zeros(2, dtype=np.int64)
+        gcount[CT_GAIN] = getattr(self, "_n", 0)
         ms = getattr(self, "_ms", self._gain)
         x, v, a, u = cols[:4]
         scratch = np.zeros((p, p))
         try:
             return regression_run(self._record_method, *args[:13], self.phi, *args[13:], scratch, self.phi, self.theta,
-                                  1.0, 0.0, scratch, scratch, scratch, 0.0, self._gain, ms, gpar, x, v, a, u, start,
+                                  1.0, 0.0, scratch, scratch, scratch, 0.0, self._gain, ms, gcount, gpar, x, v, a, u, start,
                                   *outs)
         finally:
             self.stage.set_counters(counters)
             if hasattr(self, "_n"):
-                self._n = int(gpar[GP_N])
+                self._n = int(gcount[CT_GAIN])
 
 
 class Gradient(_GradientBase):

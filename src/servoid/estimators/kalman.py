@@ -46,6 +46,7 @@ __all__ = ["KalmanConfig", "KalmanFilter", "kalman_step", "KAPPA_Q"]
 
 #: The gradients' parameters, unused by the Kalman update of the compiled record loop.
 _NO_GAIN = np.zeros(GP_SIZE)
+_NO_COUNT = np.zeros(2, dtype=np.int64)
 
 _SECTION = "identifier.kalman"
 
@@ -155,7 +156,7 @@ class KalmanFilter(OnlineEstimator):
         try:
             # the covariance in X's place, the scratch Pp, K in S's and F's
             return regression_run(KALMAN, *args[:13], self.phi, *args[13:], self.cov, self._K, self.theta, 1.0, 0.0,
-                                  self._Pp, self._Pp, self.Q, self.R, self._K, self._K, _NO_GAIN, x, v, a, u, start,
-                                  *outs)
+                                  self._Pp, self._Pp, self.Q, self.R, self._K, self._K, _NO_COUNT, _NO_GAIN, x, v, a,
+                                  u, start, *outs)
         finally:
             self.stage.set_counters(counters)

@@ -18,7 +18,8 @@ __all__ = ["information_step", "kalman_step", "filter_stage_step", "gradient_ste
            "new_proposed_state", "new_delay_line", "new_proposed_state_jit", "new_delay_line_jit", "STATE_SIZE", "SETTINGS_SIZE",
            "ST_W1", "ST_W2", "ST_U_E", "ST_EPS1", "ST_EPS2", "ST_DIVERGED", "ST_SAMPLES",
            "PC_MU1", "PC_MU2", "PC_MU3", "PC_D", "PC_C", "PC_H", "PC_SUBSTEPS", "PC_PLANT_REGRESSOR",
-           "PC_DIVERGE_LIMIT", "PC_DELAY", "DL_X", "DL_U", "DL_W1", "DL_W2", "DL_W2DOT", "DL_PHI", "proposed_run",
+           "PC_DIVERGE_LIMIT", "PC_DELAY", "DL_X", "DL_U", "DL_W1", "DL_W2", "DL_W2DOT", "DL_PHI",
+           "proposed_record_step",
            "record_proposed", "NOT_RUN"]
 
 
@@ -421,22 +422,16 @@ def record_proposed(k, status, e, state, delay_line, theta, phi1, settings, thet
 
 
 @njit(cache=True)
-def proposed_run(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
-                 controller_settings, delay_line, x, v, a, u, r, rv, start, theta_out, error_out, phi_out, target_out):
-    """Samples ``start, start + 1, ...`` of a record through :func:`proposed_step`, each recorded by
-    :func:`record_proposed`: exactly ``OnlineEstimator.run``'s loop of ``update``.
-
-    Returns ``(k, status, e)``: ``k = n`` when the record is done; otherwise sample ``k`` was stepped and
-    returned ``status`` (``INFO_FAILED`` or ``DIVERGED``), which the caller handles (it raises, or writes
-    the reason) and records before it calls again from ``k + 1``.
-    """
-    n = x.shape[0]
-    for k in range(start, n):
-        # (6), (29), (48)-(51) on sample k
-        status, e = proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params,
-                                  settings, controller_settings, delay_line, x[k], v[k], a[k], u[k], r[k], rv[k])
-        if status == INFO_FAILED or status == DIVERGED:
-            return k, status, e
-        record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out,
-                        target_out)
-    return n, UPDATED, math.nan
+def proposed_record_step(k, state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                         controller_settings, delay_line, x, v, a, u, r, rv, theta_out, error_out, phi_out,
+                         target_out):
+    """Sample ``k`` of a record through :func:`proposed_step`, recorded by :func:`record_proposed`; returns
+    ``(status, e, handed_back)``: ``handed_back`` for ``INFO_FAILED`` and ``DIVERGED`` (not recorded: the
+    caller handles the status and records)."""
+    # (6), (29), (48)-(51) on sample k
+    status, e = proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                              controller_settings, delay_line, x[k], v[k], a[k], u[k], r[k], rv[k])
+    if status == INFO_FAILED or status == DIVERGED:
+        return status, e, True
+    record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out, target_out)
+    return status, e, False

@@ -27,7 +27,6 @@ import math
 from .._jit import njit
 
 from .filtered_kernels import new_filtered_state
-from .kalman import kalman_step
 from .kernels import (
     INFO_FAILED,
     PC_MU1,
@@ -37,10 +36,12 @@ from .kernels import (
     filter_stage_step,
     gradient_step,
     information_step,
+    kalman_step,
+    proposed_record_step,
 )
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["regression_step", "regression_stage", "normalized_gain", "matched_weights", "new_filtered_state_jit",
+__all__ = ["regression_step", "regression_stage", "normalized_gain", "matched_weights", "proposed_run", "new_filtered_state_jit",
            "M_PROPOSED", "M_RMC", "M_MATCHED", "M_FILTERED", "M_RLS", "M_GRADIENT", "M_NORMALIZED", "M_KALMAN",
            "METHOD_CODES", "AUX_SIZE", "AX_FILTER", "AX_R1", "AX_R2", "AX_NEEDS_VELOCITY", "AX_WARMUP", "AX_D", "AX_C",
            "AX_R", "AX_RHO", "AX_STEP", "AX_ALPHA", "AX_KAPPA1", "AX_KAPPA2", "AX_KP", "AX_KD", "CT_STAGE", "CT_GAIN",
@@ -145,6 +146,31 @@ def matched_weights(theta, du, dv, aux, settings):
     # (V2): mu1 / mu3 = kappa1 b_hat kp, mu2 / mu3 = kappa2 d_hat
     settings[PC_MU1] = aux[AX_KAPPA1] * b_hat * aux[AX_KP]
     settings[PC_MU2] = aux[AX_KAPPA2] * d_hat
+
+
+@njit(cache=True)
+def proposed_run(matched, du, dv, aux, state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params,
+                 settings, controller_settings, delay_line, x, v, a, u, r, rv, start, theta_out, error_out, phi_out,
+                 target_out):
+    """Samples ``start, start + 1, ...`` of a record through
+    :func:`~servoid.estimators.kernels.proposed_record_step` (proposed, RMC; with ``matched`` the variant's
+    weights (V2) first, from the estimates before the update, :func:`matched_weights`): exactly
+    ``OnlineEstimator.run``'s loop of ``update``.
+
+    Returns ``(k, status, e)``: ``k = n`` when the record is done; otherwise sample ``k`` was stepped and
+    returned ``status`` (``INFO_FAILED`` or ``DIVERGED``), which the caller handles (it raises, or writes
+    the reason) and records before it calls again from ``k + 1``.
+    """
+    for k in range(start, x.shape[0]):
+        if matched:
+            # (V2): the weights from the estimates before this sample's update
+            matched_weights(theta, du, dv, aux, settings)
+        status, e, back = proposed_record_step(k, state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes,
+                                               params, settings, controller_settings, delay_line, x, v, a, u, r, rv,
+                                               theta_out, error_out, phi_out, target_out)
+        if back:
+            return k, status, e
+    return x.shape[0], UPDATED, math.nan
 
 
 @njit(cache=True)

@@ -39,6 +39,7 @@ from ..models.terms import Regressor
 from ._validate import check_gains
 from .base import OnlineEstimator
 from .information import InformationForm
+from .online_kernels import proposed_run
 from .kernels import (
     DIVERGED,
     DL_W2DOT,
@@ -53,10 +54,12 @@ from .kernels import (
     UPDATED,
     new_delay_line,
     new_proposed_state,
-    proposed_run,
     proposed_settings,
     proposed_step,
 )
+
+#: The matched variant's arrays, unused by the proposed method's record loop.
+_NO_WEIGHTS = np.zeros(1)
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
@@ -206,9 +209,9 @@ class ProposedIdentifier(OnlineEstimator):
         if type(self)._step is not ProposedIdentifier._step:
             return None                         # a variant with a step of its own (matched weights)
         info = self.info
-        return proposed_run(self.state, self.controller_memory, info.X, info.F, self.theta, self.phi, self._phi1,
-                            info.S, info.factor, self._work, self.codes, self.params, self._settings, self._ccfg,
-                            self.delay_line, *cols, start, *outs)
+        return proposed_run(False, _NO_WEIGHTS, _NO_WEIGHTS, _NO_WEIGHTS, self.state, self.controller_memory, info.X,
+                            info.F, self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                            self.params, self._settings, self._ccfg, self.delay_line, *cols, start, *outs)
 
     def _after_step(self, status, e, position) -> bool:
         info = self.info

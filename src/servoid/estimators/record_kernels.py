@@ -16,9 +16,9 @@ Stage arrays (one layout, :func:`stage_arrays` in the stage classes):
     the filter stage's delay line); the caller copies them from and back to the stage.
 ``sset`` (float64, 5)
     ``kind`` (0 direct, 1 filter), ``D``, ``needs_velocity``, ``warmup``, unused.
-``gain, ms, gpar`` (the gradients)
-    the diagonal gain, the running mean squares of ``phi`` and ``rho, step, alpha, n`` (layout ``GP_*``;
-    ``n`` the samples the mean squares have seen).
+``gain, ms, gcount, gpar`` (the gradients)
+    the diagonal gain, the running mean squares of ``phi``, the ``count`` of
+    :func:`~servoid.estimators.online_kernels.normalized_gain` and ``rho, step, alpha`` (layout ``GP_*``).
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ from .._jit import njit
 
 from ..models.kernels import evaluate_regressor
 from .kernels import INFO_FAILED, UPDATED, filter_stage_step, gradient_step, information_step, kalman_step
+from .online_kernels import normalized_gain
 
 __all__ = ["stage_sample", "regression_run", "RLS", "KALMAN", "GRADIENT", "NORMALIZED", "SS_KIND", "SS_D",
-           "SS_NEEDS_VELOCITY", "SS_WARMUP", "SS_SIZE", "GP_RHO", "GP_STEP", "GP_ALPHA", "GP_N", "GP_SIZE"]
+           "SS_NEEDS_VELOCITY", "SS_WARMUP", "SS_SIZE", "GP_RHO", "GP_STEP", "GP_ALPHA", "GP_SIZE"]
 
 #: ``sset`` layout.
 SS_KIND, SS_D, SS_NEEDS_VELOCITY, SS_WARMUP = 0, 1, 2, 3
@@ -39,8 +40,8 @@ SS_SIZE = 5
 #: The update of :func:`regression_run`.
 RLS, KALMAN, GRADIENT, NORMALIZED = 0, 1, 2, 3
 #: ``gpar`` layout.
-GP_RHO, GP_STEP, GP_ALPHA, GP_N = 0, 1, 2, 3
-GP_SIZE = 4
+GP_RHO, GP_STEP, GP_ALPHA = 0, 1, 2
+GP_SIZE = 3
 
 
 @njit(cache=True)
@@ -85,12 +86,12 @@ def stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, m
 
 @njit(cache=True)
 def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1,
-                   r2, X, F, theta, d, c, S, L, Q, R, gain, ms, gpar, x, v, a, u, start, theta_out, error_out, phi_out,
+                   r2, X, F, theta, d, c, S, L, Q, R, gain, ms, gcount, gpar, x, v, a, u, start, theta_out, error_out, phi_out,
                    target_out):
     """Samples ``start, start + 1, ...`` through :func:`stage_sample` and the update (``method``: ``RLS`` the
     exact hold step (21)/(24) on ``X, F`` with ``d, c, S, L``; ``KALMAN`` the random-walk Kalman step on the
     covariance ``X`` with ``Q, R``, ``S`` and ``F`` its scratch; ``GRADIENT`` and ``NORMALIZED`` the gradient
-    step with ``gain, ms, gpar``), recording what ``OnlineEstimator.run`` records.
+    step with ``gain, ms, gcount, gpar``), recording what ``OnlineEstimator.run`` records.
 
     Returns ``(k, status, y)``: ``k = n`` when done; else RLS refused sample ``k``'s update
     (``INFO_FAILED``, nothing changed; the caller raises with ``phi`` and ``y``).
@@ -111,17 +112,8 @@ def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes,
                 e = kalman_step(theta, X, phi, y, Q, R, S, F)
             else:
                 if method == NORMALIZED:
-                    # running mean square of each component (exact mean while fewer samples than tau), then
-                    # D = diag(1 / m), m floored at 1e-3 max(m)
-                    gpar[GP_N] += 1.0
-                    w = max(gpar[GP_ALPHA], 1.0 / gpar[GP_N])
-                    top = -math.inf
-                    for i in range(ms.shape[0]):
-                        ms[i] += w * (phi[i] * phi[i] - ms[i])
-                        top = max(top, ms[i])
-                    floor = max(1e-3 * top, 1e-300)
-                    for i in range(ms.shape[0]):
-                        gain[i] = 1.0 / max(ms[i], floor)
+                    # D = diag(1 / m) from the running mean squares of phi
+                    normalized_gain(ms, gain, phi, gcount, gpar[GP_ALPHA])
                 # theta += step gain phi e (/ (rho + phi^T gain phi) when normalised)
                 e = gradient_step(theta, phi, y, gain, gpar[GP_RHO], gpar[GP_STEP])
         theta_out[k] = theta

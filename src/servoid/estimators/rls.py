@@ -36,6 +36,7 @@ __all__ = ["RLSConfig", "RLS", "make_stage"]
 
 #: The gradients' parameters, unused by the RLS update of the compiled record loop.
 _NO_GAIN = np.zeros(GP_SIZE)
+_NO_COUNT = np.zeros(2, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,8 @@ class RLS(OnlineEstimator):
         x, v, a, u = cols[:4]
         try:
             return regression_run(RLS_UPDATE, *args[:13], self.phi, *args[13:], info.X, info.F, self.theta, info.d,
-                                  info.c, info.S, info.factor, info.S, 0.0, self.phi, self.phi, _NO_GAIN, x, v, a, u,
-                                  start, *outs)
+                                  info.c, info.S, info.factor, info.S, 0.0, self.phi, self.phi, _NO_COUNT, _NO_GAIN,
+                                  x, v, a, u, start, *outs)
         finally:
             self.stage.set_counters(counters)
 

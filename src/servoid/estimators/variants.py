@@ -50,6 +50,7 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from ._validate import check_gains
 from .kernels import PC_MU1, PC_MU2
+from .online_kernels import AUX_SIZE, AX_KAPPA1, AX_KAPPA2, AX_KD, AX_KP, matched_weights, proposed_run
 from .proposed import ProposedConfig, ProposedIdentifier
 
 __all__ = ["MatchedWeightConfig", "MatchedWeightIdentifier"]
@@ -135,6 +136,10 @@ class MatchedWeightIdentifier(ProposedIdentifier):
                          delay_samples=delay_samples)
         self.config = config
         self.kp, self.kd = float(controller.kp), float(controller.kd)
+        # the constants of matched_weights (V2)
+        self._aux = np.zeros(AUX_SIZE)
+        self._aux[AX_KAPPA1], self._aux[AX_KAPPA2] = config.kappa1, config.kappa2
+        self._aux[AX_KP], self._aux[AX_KD] = self.kp, self.kd
 
     def _reset(self) -> None:
         super()._reset()
@@ -143,9 +148,18 @@ class MatchedWeightIdentifier(ProposedIdentifier):
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         # (V2) from the estimates before this sample's update; then the published step (6), (29),
         # (48)-(51) with mu1 = stiffness, mu2 = damping, mu3 = 1
-        b_hat = max(float(self.theta @ self._du), 0.0)
-        d_hat = max(-float(self.theta @ self._dv) + b_hat * self.kd, 0.0)
-        self.stiffness = self.config.kappa1 * b_hat * self.kp
-        self.damping = self.config.kappa2 * d_hat
-        self._settings[PC_MU1], self._settings[PC_MU2] = self.stiffness, self.damping
+        matched_weights(self.theta, self._du, self._dv, self._aux, self._settings)
+        self.stiffness, self.damping = float(self._settings[PC_MU1]), float(self._settings[PC_MU2])
         return super()._step(position, velocity, acceleration, input, reference, reference_velocity)
+
+    def _run_kernel(self, start, cols, outs):
+        if type(self)._step is not MatchedWeightIdentifier._step:
+            return None
+        info = self.info
+        try:
+            return proposed_run(True, self._du, self._dv, self._aux, self.state, self.controller_memory, info.X, info.F,
+                               self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                               self.params, self._settings, self._ccfg, self.delay_line, *cols, start, *outs)
+        finally:
+            if len(cols[0]) > start:
+                self.stiffness, self.damping = float(self._settings[PC_MU1]), float(self._settings[PC_MU2])
