@@ -12,6 +12,7 @@ import pytest
 
 from servoid.api import identify, simulate
 from servoid.assessment import assess, correlation_time, score_covariance
+from servoid.derivatives.config import DifferentiatorConfig
 from servoid.estimators import EstimatorHistory
 from servoid.identification import build_estimator, derivatives_for
 from servoid.io.config import parse_config
@@ -322,3 +323,14 @@ def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configu
     other = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, theta=tuple(2 * v for v in cfg.plant.theta)))
     comparison_batch(_L([0, 1, 2, 3, 4]), other, fake_identify)                  # the same raw, another config
     assert len(calls) == 3
+    # another derivative source, which the batch LS does not read: the same batch LS (an oracle shares it)
+    raw = copy.deepcopy(RAW)
+    raw.setdefault("identifier", {})["differentiator"] = {"kind": "exact"}     # as the zoo's oracle is written
+    exact = parse_config(raw)
+    assert exact.identifier.differentiator == DifferentiatorConfig(kind="exact") and exact.raw != cfg.raw
+    assert comparison_batch(_L([0, 1, 2, 3, 4]), exact, fake_identify) is a and len(calls) == 3
+    # a batch LS on the configured source does read it
+    gains = {**cfg.identifier.gains, "batch-ls": {"derivatives": "source"}}
+    on_source = dataclasses.replace(exact, identifier=dataclasses.replace(exact.identifier, gains=gains))
+    comparison_batch(_L([0, 1, 2, 3, 4]), on_source, fake_identify)
+    assert len(calls) == 4

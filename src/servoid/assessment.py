@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly import corrected_cutoff_hz, corrected_friction_cutoff_hz, method_gains, resolve_method
+from .derivatives.config import DifferentiatorConfig
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators import BatchLSConfig, batch_least_squares
@@ -368,9 +369,12 @@ def _record_digest(log) -> str:
 
 def comparison_batch(log, config, identify):
     """``identify(log, config, "batch-ls")`` for the comparison (d), memoised on the record's content and the
-    whole configuration (a change to either runs it again)."""
+    whole configuration but its provenance table (a change to either runs it again; a derivative source the batch
+    LS does not read is left out, :func:`_comparison_config`)."""
     cfg = _comparison_config(config)
-    key = (_record_digest(log), hashlib.blake2b(repr(cfg).encode(), digest_size=16).hexdigest())
+    # the key leaves out the parsed table kept for provenance (``raw``): it does not enter any result
+    key = (_record_digest(log), hashlib.blake2b(repr(dataclasses.replace(cfg, raw={})).encode(),
+                                                digest_size=16).hexdigest())
     if key in _COMPARISON_MEMO:
         _COMPARISON_MEMO.move_to_end(key)
         return _COMPARISON_MEMO[key]
@@ -382,11 +386,17 @@ def comparison_batch(log, config, identify):
 
 
 def _comparison_config(config):
-    if COMPARE_DERIVATIVES is None:
-        return config
-    gains = dict(config.identifier.gains)
-    gains["batch-ls"] = {**gains.get("batch-ls", {}), "derivatives": COMPARE_DERIVATIVES}
-    return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains))
+    """The configuration of the comparison's batch LS: :data:`COMPARE_DERIVATIVES` applied, and the derivative
+    source set to its default when the batch LS does not read it (``derivatives`` other than "source"), so that
+    methods and oracles that differ only in their source share one memoised batch LS."""
+    if COMPARE_DERIVATIVES is not None:
+        gains = dict(config.identifier.gains)
+        gains["batch-ls"] = {**gains.get("batch-ls", {}), "derivatives": COMPARE_DERIVATIVES}
+        config = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains))
+    if _method_gains(config, "batch-ls").derivatives != "source":
+        config = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier,
+                                                                            differentiator=DifferentiatorConfig()))
+    return config
 
 
 def tolerance_percent(config) -> float:
