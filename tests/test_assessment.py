@@ -300,8 +300,12 @@ def test_twin_std_formula():
     assert np.all(np.isinf(twin_std(np.array([[np.inf, 0.0]]), 2)))
 
 
-def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configuration():
+def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configuration(monkeypatch):
+    import servoid.assessment
     from servoid.assessment import comparison_batch
+
+    # the batch LS as configured (the pure-Python run sets the comparison's derivatives to "lowpass")
+    monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", None)
 
     calls = []
 

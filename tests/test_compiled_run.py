@@ -164,3 +164,29 @@ def test_differentiators_run_the_record_as_their_update_does(make):
     x[1234] = math.nan
     with pytest.raises(ServoidError, match="at sample 1234"):
         make(h).run(x)
+
+
+def test_a_differentiator_or_gradient_with_its_own_update_keeps_the_python_loop():
+    class Halved(AlgebraicDifferentiator):
+        def update(self, position):
+            v, a = super().update(position)
+            return 0.5 * v, a
+
+    d = Halved(window=0.02, sample_time=1e-3)
+    x = np.sin(np.arange(500) * 3e-3)
+    v, _ = d.run(x)
+    d.reset()
+    np.testing.assert_array_equal(v, [d.update(xi)[0] for xi in x])
+
+    est, cols = _columns("normalized-gradient")
+
+    class Slower(type(est)):
+        def _update_gain(self):
+            super()._update_gain()
+            self._gain *= 0.5
+
+    est.__class__ = Slower
+    assert est._run_kernel(0, cols, (None,) * 4) is None
+    hist = est.run(*cols)
+    est.reset()
+    _assert_same(hist, _loop(est, cols))

@@ -365,6 +365,8 @@ class AlgebraicDifferentiator(Differentiator):
         self._k = 0
 
     def _run_record(self, x, velocity, acceleration) -> bool:
+        if type(self).update is not AlgebraicDifferentiator.update:
+            return False                        # a subclass with an update of its own
         switched_run(x, self._half, self._buf, self._moments, self._q, self._xr, self._age, INTERPOLATION_WEIGHTS,
                      _BINOMIAL, KERNEL_V, KERNEL_A, self._inv_dt, self._inv_dt2, velocity, acceleration)
         self._k = x.shape[0]

@@ -277,7 +277,11 @@ def _stencil_start(m, q, M):
 def jacobi_weights(*, order, window_samples, alpha, beta, N, theta, degree, nodes=QUADRATURE_NODES):
     r"""Discrete weights of (5): see :func:`_jacobi_weights` (memoised: every differentiator, shadow and
     noise-gain estimate of one record asks for the same few; a fresh, writable copy each call)."""
-    return _jacobi_weights(order, window_samples, alpha, beta, N, theta, degree, nodes).copy()
+    args = (order, window_samples, alpha, beta, N, theta, degree, nodes)
+    try:
+        return _jacobi_weights(*args).copy()
+    except TypeError:                           # an argument that cannot be a key (e.g. a 0-d array): not memoised
+        return _jacobi_weights.__wrapped__(*args)
 
 
 @functools.lru_cache(maxsize=64, typed=True)
@@ -530,6 +534,8 @@ class JacobiDifferentiator(Differentiator):
         self._k = 0
 
     def _run_record(self, x, velocity, acceleration) -> bool:
+        if type(self).update is not JacobiDifferentiator.update:
+            return False                        # a subclass with an update of its own
         fir_run(self._buf, self._state, x, self._coef_v, self._coef_a, self._inv_dt, self._inv_dt2, velocity,
                 acceleration)
         self._k = x.shape[0]

@@ -263,7 +263,7 @@ class OnlineEstimator(ABC):
         x, v, a, u, r, rv = cols
         # the compiled loop of the method's step, where it has one and nothing per sample runs in Python (no change
         # detector, no diagnostics); it hands back the samples whose status Python handles
-        compiled = self.change is None and not diagnostics
+        compiled = self.change is None and not diagnostics and type(self).update is OnlineEstimator.update
         outs = (theta, error, extras["phi"], extras["target"])
         k = 0
         while k < n:

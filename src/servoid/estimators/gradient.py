@@ -106,8 +106,9 @@ class _GradientBase(OnlineEstimator):
     _record_method = GRADIENT
 
     def _run_kernel(self, start, cols, outs):
-        if type(self)._step is not _GradientBase._step:
-            return None
+        if type(self)._step is not _GradientBase._step or \
+                type(self)._update_gain not in (Gradient._update_gain, NormalizedGradient._update_gain):
+            return None                         # a subclass with a step or gain of its own
         args = self.stage.kernel_args()
         counters, p = args[0], self.p
         gpar = np.zeros(GP_SIZE)

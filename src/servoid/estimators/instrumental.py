@@ -171,7 +171,6 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     # the nonlinear velocity terms (friction) and the velocity they are evaluated on (v~_f)
     friction = np.array([t.signal == 1 and not (t.func == 0 and t.power == 1) for t in regressor.terms], dtype=bool)
     own = friction.any() and friction_cutoff_hz is not None and friction_cutoff_hz != cutoff_hz
-    Lxf = derivative_operator(x, sample_time, friction_cutoff_hz, order) if own and friction_cutoff_hz else None
     step = math.inf
     done = 0
     last = None
@@ -190,8 +189,9 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         at = Lx[2] - (Lm[2] - am)
         X = regressor(xt[rows], vt[rows], u[rows])
         if own:
-            # v~_f = x_m' + L1_f[x - x_m] (L1_f linear: L1_f[x] - L1_f[x_m])
-            vf = vm if Lxf is None else vm + (Lxf[1] - derivative_operator(xm, sample_time, friction_cutoff_hz, order)[1])
+            # v~_f = x_m' + L1_f[x - x_m]: the small difference filtered itself (filtering x and x_m apart and
+            # subtracting would lose it to the low-pass's rounding at a low cut-off)
+            vf = vm + derivative_operator(x - xm, sample_time, friction_cutoff_hz, order)[1] if friction_cutoff_hz else vm
             X[:, friction] = regressor(xt[rows], vf[rows], u[rows])[:, friction]
         Z = regressor(xm[rows], vm[rows], um[rows])
         y = at[rows]
