@@ -213,3 +213,42 @@ def test_proposed_with_the_auto_source_runs_as_proposed_corrected_and_the_algebr
     paper = parse_config(raw)
     assert type(build_estimator(paper, 1e-3, "proposed")) is ProposedIdentifier
     assert not np.array_equal(identify(log, paper, "proposed").theta, a.theta)
+
+
+def test_the_shadow_is_quantized_with_the_configured_sensor_step_and_bad_steps_name_the_field():
+    from servoid.errors import ConfigError
+    from servoid.estimators.corrected import CorrectedConfig
+    from servoid.identification import method_gains
+
+    cfg, _ = _plant(1)
+    assert cfg.sensor.step > 0
+    assert method_gains(cfg, "proposed-corrected").quantum == cfg.sensor.step
+    assert method_gains(cfg, "proposed").quantum == cfg.sensor.step       # proposed on the auto source
+    raw = copy.deepcopy(draw_plants(3, 1)[1].raw)
+    raw["sensor"] = {}
+    assert method_gains(parse_config(raw), "proposed-corrected").quantum == 0.0
+    raw["identifier"]["proposed-corrected"] = {"quantum": 0.0}
+    assert method_gains(parse_config(raw), "proposed-corrected").quantum == 0.0
+    for bad in (-1e-3, math.nan, True):
+        with pytest.raises(ConfigError, match=r"identifier\.proposed-corrected\.quantum"):
+            CorrectedConfig(quantum=bad)
+    with pytest.raises(ConfigError, match=r"identifier\.proposed-corrected\.offset_tau"):
+        CorrectedConfig(offset_tau=0.0)
+
+
+@pytest.mark.skipif(JIT_DISABLED, reason="a full 20-30 s record through the per-sample Python kernel")
+def test_a_shadow_measured_like_the_plant_removes_the_quantization_error():
+    """Zoo seed 1's unbalanced joint (5 parameters, atan(30 v) friction, a coarse encoder): with the shadow
+    rounded to the sensor's grid the worst error falls well below what the unrounded shadow leaves."""
+    p = draw_plants(5, 1)[4]
+    raw = copy.deepcopy(p.raw)
+    raw["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    on = identify(log, cfg, "proposed")
+    raw["identifier"]["proposed-corrected"] = {"quantum": 0.0}
+    off = identify(log, parse_config(raw), "proposed")
+    assert on.settings["gains"]["quantum"] == cfg.sensor.step and off.settings["gains"]["quantum"] == 0.0
+    assert _worst(on.theta, truth) < 0.005 and _worst(on.theta, truth) < 0.25 * _worst(off.theta, truth), \
+        (on.theta, off.theta, truth)

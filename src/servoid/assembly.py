@@ -113,12 +113,17 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
 
     Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
     relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
-    for any number of parameters.  (The batch LS's model-corrected cut-off, a multiple of the loop's
-    bandwidth, is :func:`corrected_cutoff_hz`.)
+    for any number of parameters; for ``proposed-corrected`` (``proposed`` on the default source) the
+    quantization step ``quantum`` its shadow's position is rounded to, the ``[sensor]`` section's step.  (The batch LS's
+    model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
+    out = {}
+    if method == "proposed-corrected":
+        # the shadow is measured like the plant: the configured sensor's quantization step (0 when none is given)
+        out["quantum"] = float(config.sensor.step)
     if REGISTRY[method].relative_p0:
-        return {"P0": defaults.relative_covariance(config.theta0())}
-    return {}
+        out["P0"] = defaults.relative_covariance(config.theta0())
+    return out
 
 
 def loop_scales(config: Config):

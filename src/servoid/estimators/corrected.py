@@ -23,6 +23,19 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
    does not feed ``theta_hat``'s fast changes back into its own target (applying the differentiator to
    ``x - w1`` of the estimation system itself does, and diverges).
 
+   **The shadow is measured like the plant.**  With the sensor's quantization step ``s`` (``quantum``,
+   by default the configuration's ``[sensor]`` step), the differentiator reads the shadow's position
+   rounded to the measured grid, ``q_s = s rint((w_s1 + delta) / s)``, so ``c`` carries the
+   quantization error too: where the shadow moves within a fraction of a step of the plant, the
+   encoder's staircase cancels from the plant's derivatives as the truncation error does (the
+   velocity's quantization noise, amplified by ``mu2 / mu3``, is what limited this source).  The
+   offset ``delta`` follows the mean of ``y - w_s1`` with the time constant ``offset_tau``, over the
+   samples where the shadow is within two steps of the plant: it places the shadow's steps where the
+   plant's are (a sensor that truncates instead of rounding, a steady plant-shadow offset); tracked
+   over every sample it follows the start-up's transient and loses most of the gain.  Zoo seed 1
+   (tuning): 70 -> 87.5 % of the attainable plants, median worst error 0.355 -> 0.326 %
+   (``docs/zoo.md``).
+
 3. **Late start.**  The estimation system starts at the first sample where the corrected derivatives
    exist, at the plant's measured position and *estimated velocity* (not at rest): starting it at
    rest at ``t = 0`` and updating only once the differentiator is valid leaves a start-up error that
@@ -81,20 +94,32 @@ class CorrectedConfig(ProposedConfig):
         Jacobi truncation order (degree of exactness ``2 + N`` for the acceleration).
     shadow_tau : float
         Time constant (s) of the shadow's estimates following ``theta_hat``.
+    quantum : float
+        Quantization step (position units) of the plant's sensor, applied to the shadow's position
+        before it is differentiated; 0 (the class default) = none.  ``servoid identify`` derives it
+        from the configuration's ``[sensor]`` section (its ``resolution`` or ``encoder_ppr``).
+    offset_tau : float
+        Time constant (s) of the offset between the measured grid and the shadow's position.
     """
 
     window: float = 0.4
     N: int = 4
     shadow_tau: float = 1.0
+    quantum: float = 0.0
+    offset_tau: float = 5.0
 
     def __post_init__(self):
         super().__post_init__()
-        for k in ("window", "shadow_tau"):
+        for k in ("window", "shadow_tau", "offset_tau"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"identifier.proposed-corrected.{k}", v, "give a positive number of seconds")
         if isinstance(self.N, bool) or not isinstance(self.N, int) or self.N < 0:
             raise ConfigError("identifier.proposed-corrected.N", self.N, "give a whole number >= 0")
+        q = self.quantum
+        if isinstance(q, bool) or not isinstance(q, (int, float)) or not (math.isfinite(q) and q >= 0):
+            raise ConfigError("identifier.proposed-corrected.quantum", q,
+                              "give the sensor's quantization step (>= 0 position units; 0 = none)")
 
 
 def _half_window(config: CorrectedConfig, h: float) -> int:
@@ -133,6 +158,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.D = half
         self.lag = half
         self._alpha = min(h / config.shadow_tau, 1.0)
+        self._offset_gain = min(h / config.offset_tau, 1.0)
         self.user_initial_state = initial_state
         self.reset()
 
@@ -153,6 +179,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)
         self.sstate = np.array([np.nan, 0.0])
+        self.offset = 0.0                                    # delta: the measured grid against the shadow
         self.smem = np.full(2, np.nan)
         self._sphi = np.empty(self.p)
         self._swork = np.empty(self.p)
@@ -182,7 +209,14 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.sbuf[slot, 0] = w2
         # w_s2' = theta_s . phi_s, summed in index order like the kernel
         self.sbuf[slot, 1] = sum(float(t) * float(f) for t, f in zip(self.ths, self._sphi))
-        vw, aw = self.dshadow.update(w1)
+        # the shadow measured like the plant: rounded to the sensor's grid, whose offset delta follows y - w_s1
+        q = float(self.config.quantum)
+        wq = w1
+        if q > 0.0:
+            wq = q * float(np.rint((w1 + self.offset) / q))
+            if abs(position - w1) < 2.0 * q:
+                self.offset += self._offset_gain * ((position - w1) - self.offset)
+        vw, aw = self.dshadow.update(wq)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
         self.sstate[0], self.sstate[1] = w1n, w2n
         if self.kk < self.D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n)):
@@ -270,7 +304,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.user_initial_state = initial_state
         # the centred Jacobi differentiator's taps in sample units (the twin's JacobiDifferentiator computes the same)
         self._coef_v, self._coef_a = (w.copy() for w in centred_jacobi_weights(2 * half, config.N))
-        self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state)
+        self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state, config.quantum,
+                                             min(h / config.offset_tau, 1.0))
         self.reset()
 
     @property

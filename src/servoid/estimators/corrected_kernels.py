@@ -13,10 +13,12 @@ shadow's model (6)) and :func:`servoid.estimators.kernels.proposed_step` (the pu
 Arrays (one definition of each layout):
 
 ``cstate`` (float64, :data:`CS_SIZE`, layout ``CS_*``)
-    the samples seen, whether the estimation system has started, the shadow's ``(w1, w2)``.
+    the samples seen, whether the estimation system has started, the shadow's ``(w1, w2)``, the
+    offset ``delta`` of the measured grid against the shadow's position.
 ``csettings`` (float64, :data:`CC_SIZE`, layout ``CC_*``, :func:`corrected_settings`)
-    ``D``, the shadow's filter gain ``alpha = h / shadow_tau``, ``1/h``, ``1/h^2`` and the optional
-    user initial state.
+    ``D``, the shadow's filter gain ``alpha = h / shadow_tau``, ``1/h``, ``1/h^2``, the optional
+    user initial state, the sensor's quantization step ``s`` (0: none) and the offset's gain
+    ``h / offset_tau``.
 ``buf`` (``D + 1``, 4)
     the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
     ``(w2, w2')`` of the last ``D + 1`` samples.
@@ -39,17 +41,18 @@ from .kernels import (DIVERGED, INFO_FAILED, NOT_RUN, PC_H, PC_SUBSTEPS, ST_W1, 
                       record_proposed)
 
 __all__ = ["corrected_step", "corrected_run", "corrected_settings", "new_corrected_state", "CS_SIZE", "CC_SIZE",
-           "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2",
-           "CC_D", "CC_ALPHA", "CC_INV_DT", "CC_INV_DT2", "CC_HAS_INITIAL", "CC_W1_0", "CC_W2_0",
+           "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2", "CS_OFFSET",
+           "CC_D", "CC_ALPHA", "CC_INV_DT", "CC_INV_DT2", "CC_HAS_INITIAL", "CC_W1_0", "CC_W2_0", "CC_QUANTUM",
+           "CC_OFFSET_GAIN",
            "NOT_STARTED", "SHADOW_NOT_FINITE"]
 
-#: ``cstate`` layout: samples seen, started (0/1), the shadow's ``w1, w2``.
-CS_SAMPLES, CS_STARTED, CS_SW1, CS_SW2 = 0, 1, 2, 3
-CS_SIZE = 4
+#: ``cstate`` layout: samples seen, started (0/1), the shadow's ``w1, w2``, the grid offset ``delta``.
+CS_SAMPLES, CS_STARTED, CS_SW1, CS_SW2, CS_OFFSET = 0, 1, 2, 3, 4
+CS_SIZE = 5
 
 #: ``csettings`` layout (:func:`corrected_settings`).
-CC_D, CC_ALPHA, CC_INV_DT, CC_INV_DT2, CC_HAS_INITIAL, CC_W1_0, CC_W2_0 = range(7)
-CC_SIZE = 7
+CC_D, CC_ALPHA, CC_INV_DT, CC_INV_DT2, CC_HAS_INITIAL, CC_W1_0, CC_W2_0, CC_QUANTUM, CC_OFFSET_GAIN = range(9)
+CC_SIZE = 9
 
 #: Extra status codes of :func:`corrected_step` (besides ``proposed_step``'s ``SKIPPED, UPDATED, INFO_FAILED,
 #: DIVERGED``): the estimation system has not started yet; the shadow's position is not finite (the
@@ -57,13 +60,15 @@ CC_SIZE = 7
 NOT_STARTED, SHADOW_NOT_FINITE = -1, -2
 
 
-def corrected_settings(D: int, alpha: float, sample_time: float, initial_state=None) -> np.ndarray:
+def corrected_settings(D: int, alpha: float, sample_time: float, initial_state=None, quantum: float = 0.0,
+                       offset_gain: float = 0.0) -> np.ndarray:
     """The ``csettings`` array of :func:`corrected_step` (layout ``CC_*``)."""
     out = np.zeros(CC_SIZE)
     out[CC_D] = float(D)
     out[CC_ALPHA] = alpha
     out[CC_INV_DT] = 1.0 / sample_time
     out[CC_INV_DT2] = out[CC_INV_DT] * out[CC_INV_DT]
+    out[CC_QUANTUM], out[CC_OFFSET_GAIN] = float(quantum), float(offset_gain)
     if initial_state is not None:
         out[CC_HAS_INITIAL] = 1.0
         out[CC_W1_0], out[CC_W2_0] = float(initial_state[0]), float(initial_state[1])
@@ -71,7 +76,7 @@ def corrected_settings(D: int, alpha: float, sample_time: float, initial_state=N
 
 
 def new_corrected_state() -> np.ndarray:
-    """A fresh ``cstate`` (layout ``CS_*``): no sample seen, not started, no shadow state yet."""
+    """A fresh ``cstate`` (layout ``CS_*``): no sample seen, not started, no shadow state yet, no grid offset."""
     out = np.zeros(CS_SIZE)
     out[CS_SW1] = math.nan
     out[CS_SW2] = 0.0
@@ -137,14 +142,23 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
     for i in range(p):
         sdot += ths[i] * sphi[i]
     sbuf[slot, 0], sbuf[slot, 1] = w2, sdot
-    # the same centred Jacobi on the shadow's position
-    vw, aw = fir_step(sdbuf, sfir, w1, coef_v, coef_a)
+    # the sensor's quantization on the shadow's position, on the measured grid: w_q = s rint((w1 + delta) / s)
+    s = csettings[CC_QUANTUM]
+    wq = w1
+    if s > 0.0:
+        wq = s * np.rint((w1 + cstate[CS_OFFSET]) / s)
+        # delta follows the mean of y - w_s1 while the shadow is within two steps of the plant: the grid's
+        # phase (0 for a sensor that rounds to nearest) and a steady plant-shadow offset
+        if abs(position - w1) < 2.0 * s:
+            cstate[CS_OFFSET] += csettings[CC_OFFSET_GAIN] * ((position - w1) - cstate[CS_OFFSET])
+    # the same centred Jacobi on the shadow's measured position
+    vw, aw = fir_step(sdbuf, sfir, wq, coef_v, coef_a)
     vw *= csettings[CC_INV_DT]
     aw *= csettings[CC_INV_DT2]
     # (6): advance the shadow over the sample, u_s held
     w1n, w2n = rk4_hold(ths, codes, params, w1, w2, us, h, int(settings[PC_SUBSTEPS]), swork)
     cstate[CS_SW1], cstate[CS_SW2] = w1n, w2n
-    # c = D[w_s] - (w_s2, w_s2') at t - D h: the differentiator's truncation error on the shadow
+    # c = D[q(w_s)] - (w_s2, w_s2') at t - D h: the differentiator's truncation and quantization error on the shadow
     cv = math.nan
     ca = math.nan
     if not (k < D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n))):
