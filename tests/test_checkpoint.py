@@ -155,3 +155,40 @@ def test_checkpoint_from_before_the_kept_factor_resumes(tmp_path, method):
     for k in range(start, len(log)):
         second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     np.testing.assert_allclose(second.theta, whole.theta, rtol=1e-9)
+
+
+def test_checkpoint_of_proposed_corrected_before_the_quantized_shadow_resumes(tmp_path):
+    """Written before the shadow was measured like the plant: a 4-entry cstate, a 7-entry csettings; padded with
+    zeros (no grid offset, no quantization) the run resumes exactly as an unquantized run."""
+    import copy
+
+    from servoid.experiments.zoo import draw_plants
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(draw_plants(2, 1, duration=(3.0, 3.0))[1].raw)
+    raw["identifier"]["proposed-corrected"] = {"quantum": 0.0}
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    cols = (log.position, log.input, log.reference, log.reference_velocity)
+    whole = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    for k in range(len(log)):
+        whole.update(*(c[k] for c in cols))
+    first = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    half = len(log) // 2 + 5
+    for k in range(half):
+        first.update(*(c[k] for c in cols))
+    save_checkpoint(tmp_path / "new.npz", first, sample=half, config=cfg, method="proposed")
+    with np.load(tmp_path / "new.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    keys = {k: k.rpartition(".")[2] for k in saved if k.rpartition(".")[2] in ("cstate", "_csettings")}
+    assert sorted(keys.values()) == ["_csettings", "cstate"]
+    old = dict(saved)
+    for k, last in keys.items():
+        assert not np.any(saved[k][4:] if last == "cstate" else saved[k][7]), "unquantized: no offset, quantum 0"
+        old[k] = saved[k][:4] if last == "cstate" else saved[k][:7]
+    np.savez(tmp_path / "old.npz", **old)
+    second = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method="proposed")
+    for k in range(start, len(log)):
+        second.update(*(c[k] for c in cols))
+    np.testing.assert_array_equal(second.theta, whole.theta)

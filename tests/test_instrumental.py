@@ -21,7 +21,7 @@ import pytest
 import servoid
 from servoid.errors import ConfigError, ServoidError
 from servoid.estimators.batch import BatchLSConfig, batch_least_squares
-from servoid.estimators.instrumental import derivative_operator, model_corrected_iv
+from servoid.estimators.instrumental import refine_through_sensor, derivative_operator, model_corrected_iv
 from servoid.identification import identify
 from servoid.io.config import parse_config
 from servoid.simulation.twins import model_trajectory
@@ -130,6 +130,8 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
     ("friction_multiple", -0.5, "identifier.batch-ls.friction_multiple = -0.5"),
     ("friction_multiple", float("nan"), "identifier.batch-ls.friction_multiple = nan"),
     ("derivatives", "spline", "identifier.batch-ls.derivatives = 'spline'"),
+    ("quantum", -1e-3, "identifier.batch-ls.quantum = -0.001"),
+    ("quantum", float("inf"), "identifier.batch-ls.quantum = inf"),
 ])
 def test_bad_settings_name_the_field(field, value, match):
     with pytest.raises(ConfigError, match=match.replace(".", r"\.").replace("(", r"\(")):
@@ -168,12 +170,59 @@ def test_friction_velocity_keeps_the_fixed_point_exact(friction_cutoff_hz):
 
 def test_on_sharp_friction_with_a_coarse_encoder_the_friction_velocity_removes_the_bias():
     raw = _coulomb_raw(DURATION, ppr=500)
-    cfg = parse_config(raw)
+    raw["identifier"]["batch-ls"] = {"quantum": 0.0}                # the first pass only (the loop through the sensor
+    cfg = parse_config(raw)                                         # is tested below)
     log = servoid.simulate(cfg)
     truth = np.array(cfg.plant.theta)
     res = identify(log, cfg, "batch-ls")
-    raw["identifier"]["batch-ls"] = {"friction_multiple": 3.0}      # = cutoff_multiple: the corrected velocity
+    raw["identifier"]["batch-ls"] = {"friction_multiple": 3.0,      # = cutoff_multiple: the corrected velocity
+                                     "quantum": 0.0}
     old = identify(log, parse_config(raw), "batch-ls")
     assert res.settings["corrected"]["friction_cutoff_hz"] == pytest.approx(0.5 * np.sqrt(60.0) / (2 * np.pi))
     assert old.settings["corrected"]["friction_cutoff_hz"] is None
     assert _worst(res.theta, truth) < 0.5 * _worst(old.theta, truth), (res.theta, old.theta)
+
+
+@pytest.mark.parametrize("ppr", [500, 2000])
+def test_the_model_loop_through_the_sensor_is_exact_on_a_quantized_record(ppr):
+    """No added noise: the model with the true parameters, its loop closed through the same quantizer, replays the
+    record to the last bit, so the second pass's fixed point is exact where the first pass keeps a bias."""
+    cfg = parse_config(_coulomb_raw(DURATION, ppr=ppr))
+    assert cfg.sensor.noise_std == 0 and cfg.sensor.step > 0
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    m = model_trajectory(log, cfg, truth, quantum=cfg.sensor.step)
+    assert len(m) == 5 and np.array_equal(m[4], log.position)
+    measured = lambda th: model_trajectory(log, cfg, th, quantum=cfg.sensor.step)  # noqa: E731
+    exact, _ = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, measured, truth,
+                                  cutoff_hz=2.0, friction_cutoff_hz=0.6, iterations=3, skip=500)
+    assert _worst(exact.theta, truth) < 1e-6           # percent
+    first, _ = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi,
+                                  lambda th: model_trajectory(log, cfg, th), truth, cutoff_hz=2.0,
+                                  friction_cutoff_hz=0.6, iterations=3, skip=500)
+    assert _worst(first.theta, truth) > 1e-3
+    # the pipeline: the second pass is kept and lands closer than the first pass alone
+    res = identify(log, cfg, "batch-ls")
+    raw = _coulomb_raw(DURATION, ppr=ppr)
+    raw["identifier"]["batch-ls"] = {"quantum": 0.0}
+    one = identify(log, parse_config(raw), "batch-ls")
+    note = res.settings["corrected"]["through_sensor"]
+    assert res.settings["gains"]["quantum"] == cfg.sensor.step and note["kept"] is True, note
+    assert one.settings["corrected"]["through_sensor"] is None
+    assert _worst(res.theta, truth) < 0.5 * _worst(one.theta, truth), (res.theta, one.theta)
+
+
+def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    first, _ = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi,
+                                  lambda th: model_trajectory(log, cfg, th), cfg.theta0(), cutoff_hz=3.0,
+                                  iterations=2, skip=300)
+    res, info, note = refine_through_sensor(log.position, log.input, log.sample_time, cfg.plant.phi, lambda th: None,
+                                            first, settle_percent=0.1, cutoff_hz=3.0, iterations=2, skip=300)
+    assert res is None and info is None and note["kept"] is False and "diverges" in note["reason"]
+    # one that does not settle in one solve is not kept either, and says so
+    measured = lambda th: model_trajectory(log, cfg, th, quantum=cfg.sensor.step)  # noqa: E731
+    res, _, note = refine_through_sensor(log.position, log.input, log.sample_time, cfg.plant.phi, measured, first,
+                                         settle_percent=0.0, cutoff_hz=3.0, iterations=1, skip=300)
+    assert res is None and note["kept"] is False and "had not settled" in note["reason"]

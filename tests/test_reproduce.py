@@ -43,8 +43,9 @@ def test_tables_have_every_method_and_parameter(quick_study):
 #: method, the simulation or the differentiator moves them.
 PINNED = {
     # batch LS by model-corrected instrumental variables (was [-0.144785, -0.183597, -0.099959, -0.813926] with
-    # the paper's low-pass preprocessing, which the literal paper set-up keeps)
-    ("benchmark", "batch-ls"): dict(err=[-0.018385, 0.000515, -0.00156, 0.004343]),
+    # the paper's low-pass preprocessing, which the literal paper set-up keeps; [-0.018385, 0.000515, -0.00156,
+    # 0.004343] before the second pass through the sensor)
+    ("benchmark", "batch-ls"): dict(err=[-0.003338, 0.001707, 0.000962, 0.004665]),
     # RLS with the state-variable filter discretised per signal hold (first-order hold on the position)
     ("benchmark", "rls"): dict(err=[-0.478849, -0.263846, -0.178491, -0.182377],
                                rms=[0.37771, 15.600078, 2.389533, 0.889848], band=[1.712, 1.86, 1.942, 2.714]),

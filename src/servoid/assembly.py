@@ -80,7 +80,8 @@ def resolve_method(config: Config, method: str, sample_time: float | None = None
     bad = sorted(set(own) - allowed)
     if bad:
         raise ConfigError(f"identifier.proposed.{bad[0]}", own[bad[0]], f"unknown gain; allowed: {sorted(allowed)} "
-                          "(the corrected source's window, N and shadow_tau go in [identifier.proposed-corrected])")
+                          "(the corrected source's window, N, shadow_tau, quantum and offset_tau go in "
+                          "[identifier.proposed-corrected])")
     sec = {"window": config.identifier.differentiator.window, **own, **gains.get("proposed-corrected", {})}
     gains["proposed-corrected"] = sec
     return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains)), \
@@ -113,13 +114,14 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
 
     Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
     relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
-    for any number of parameters; for ``proposed-corrected`` (``proposed`` on the default source) the
-    quantization step ``quantum`` its shadow's position is rounded to, the ``[sensor]`` section's step.  (The batch LS's
+    for any number of parameters; the ``[sensor]`` section's step as ``quantum`` for ``proposed-corrected``
+    (``proposed`` on the default source: its shadow's position is rounded to it) and ``batch-ls`` (its
+    model's loop is closed through a sensor of that step).  (The batch LS's
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     out = {}
-    if method == "proposed-corrected":
-        # the shadow is measured like the plant: the configured sensor's quantization step (0 when none is given)
+    if method in ("proposed-corrected", "batch-ls"):
+        # the model is measured like the plant: the configured sensor's quantization step (0 when none is given)
         out["quantum"] = float(config.sensor.step)
     if REGISTRY[method].relative_p0:
         out["P0"] = defaults.relative_covariance(config.theta0())

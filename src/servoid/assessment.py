@@ -404,7 +404,7 @@ def tolerance_percent(config) -> float:
 
 
 def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, compare: bool = True,
-           t=None, identify=None) -> Assessment:
+           t=None, identify=None, through_sensor: bool = False) -> Assessment:
     """Standard deviations and warnings for one identification (see the module docstring).
 
     Parameters
@@ -426,6 +426,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         ``identify(log, config, method) -> Identification`` (:func:`servoid.identification.identify`,
         which passes itself): re-identifies the simulated twins and runs the batch LS for the
         comparison.  Without it the comparison is skipped, and ``uncertainty = "twins"`` raises.
+    through_sensor : bool
+        The model-corrected batch LS kept its second pass, the model's loop closed through the sensor
+        (:func:`servoid.estimators.instrumental.refine_through_sensor`): its double-cut-off check reruns
+        that pass.
     """
     if uncertainty_mode(config, method) == "none":
         return Assessment(None, [], {"uncertainty": "none"})
@@ -572,11 +576,12 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                     skip = max(g.skip_start, g.skip_end, int(math.ceil(1.0 / (here * log.sample_time))))
                     # both cut-offs doubled (the friction terms' velocity correction's too)
                     fric = corrected_friction_cutoff_hz(config, g, log.sample_time)
+                    kw = dict(cutoff_hz=there, friction_cutoff_hz=min(2.0 * fric, 0.4 / log.sample_time)
+                              if fric != here else there, order=g.order, iterations=2, skip=skip)
+                    # the pass that produced theta: the model's loop through the sensor when the estimator kept it
+                    q = g.quantum if through_sensor else 0.0
                     alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
-                                                lambda th: model_trajectory(log, config, th), theta, cutoff_hz=there,
-                                                friction_cutoff_hz=min(2.0 * fric, 0.4 / log.sample_time)
-                                                if fric != here else there,
-                                                order=g.order, iterations=2, skip=skip)
+                                                lambda th: model_trajectory(log, config, th, quantum=q), theta, **kw)
                     alt_theta = np.asarray(alt.theta)
                 alt_std = std  # the same estimator on the same record: its spread is this one's
                 key = "cutoff_multiple" if loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp,

@@ -20,6 +20,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import ServoidError
+from .estimators.corrected_kernels import CC_SIZE, CS_SIZE
 from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
@@ -43,6 +44,14 @@ def migrate_state(state: dict) -> dict:
             if new not in state:
                 key = new
         out[key] = value
+    for key in [k for k in out if k.rpartition(".")[2] in ("cstate", "_csettings")]:
+        # proposed-corrected before the shadow was measured like the plant (commit d43ceda and earlier): a
+        # 4-entry cstate and a 7-entry csettings; padded with zeros (no grid offset, quantum = 0) the run resumes
+        # exactly as it was written
+        value = np.asarray(out[key])
+        size = CS_SIZE if key.endswith("cstate") else CC_SIZE
+        if value.ndim == 1 and value.size < size and value.size in (4, 7):
+            out[key] = np.concatenate([value, np.zeros(size - value.size, dtype=value.dtype)])
     for key in [k for k in out if k.endswith("change.pending")]:
         # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
         # as pending >= 0 (idle: -1); the detector now has a phase

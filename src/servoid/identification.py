@@ -38,7 +38,7 @@ from .estimators import (
     inverse_dynamics_least_squares,
     EstimatorHistory,
 )
-from .estimators.instrumental import model_corrected_iv
+from .estimators.instrumental import model_corrected_iv, refine_through_sensor
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
 from .simulation.twins import model_trajectory
@@ -149,7 +149,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
         hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
         hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
-        a = assess(hist, log, config, "batch-ls", identify=identify)
+        kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
+                                                        .get("kept"))
+        a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept)
         std, settings["assessment"] = a.std, a.details
         warnings += a.warnings
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
@@ -187,10 +189,20 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
         except ServoidError as exc:
             tried.append(f"from {name}: {exc}")
             continue
-        note = {"start": name, "start_theta": list(info.start), "iterations": info.iterations,
+        settle = 0.1 * float(getattr(config.identifier, "tolerance", 1.0))
+        through, start_theta = None, list(info.start)
+        if cfg.quantum > 0:
+            # the second pass: the model's loop closed through the sensor (kept when it settles and fits no worse)
+            second, info2, through = refine_through_sensor(
+                log.position, log.input, h, config.plant.phi,
+                lambda th: model_trajectory(log, config, th, quantum=cfg.quantum), res, settle_percent=settle,
+                cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order, iterations=cfg.iterations, skip=skip)
+            if second is not None:
+                res, info = second, info2
+        note = {"start": name, "start_theta": start_theta, "iterations": info.iterations,
                 "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff,
-                "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip}
-        if not info.step_percent <= 0.1 * float(getattr(config.identifier, "tolerance", 1.0)):
+                "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through}
+        if not info.step_percent <= settle:
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
                                f"(last step {info.step_percent:.3g} %); raise identifier.batch-ls.iterations or check "
                                "the model's loop against the record")

@@ -177,7 +177,10 @@ class BatchLSConfig:
       solves; the nonlinear velocity terms (friction) are evaluated on the model's velocity corrected by
       the plant-model difference low-passed at ``friction_multiple`` times that pole (0: the model's
       velocity alone; ``friction_multiple = cutoff_multiple``: the corrected velocity of the other
-      terms).  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).
+      terms).  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).  With a quantizing sensor
+      (``quantum`` > 0, by default the ``[sensor]`` section's step) a second pass closes the model's loop
+      through a noise-free sensor of that step (:func:`servoid.estimators.instrumental.refine_through_sensor`),
+      kept when it settles and fits the record no worse.
     * ``"lowpass"``: the paper's off-line LS: a zero-phase Butterworth low-pass at ``lowpass_hz``,
       central differences, ``decimate`` (parallel filtering), ordinary least squares.  The paper applies
       "a low-pass non-causal zero-phase digital filter" and central differences with the settings of its
@@ -201,6 +204,7 @@ class BatchLSConfig:
     cutoff_multiple: float = 3.0
     friction_multiple: float = 0.5
     iterations: int = 6
+    quantum: float = 0.0
 
     def __post_init__(self):
         sec = "identifier.batch-ls"
@@ -218,6 +222,10 @@ class BatchLSConfig:
             raise ConfigError(f"{sec}.friction_multiple", self.friction_multiple,
                               "give a multiple >= 0 of the loop's bandwidth for the friction terms' velocity (default "
                               "0.5; 0 = the model's velocity; equal to cutoff_multiple = the other terms' velocity)")
+        q = self.quantum
+        if isinstance(q, bool) or not isinstance(q, (int, float)) or not (math.isfinite(q) and q >= 0):
+            raise ConfigError(f"{sec}.quantum", q, "give the sensor's quantization step the model's loop is closed "
+                                                   "through (>= 0 position units; 0 = an exact position)")
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
             raise ConfigError(f"{sec}.iterations", self.iterations, "give a whole number of solves >= 1 (default 6)")
         if self.lowpass_hz is not None and (isinstance(self.lowpass_hz, bool) or not isinstance(self.lowpass_hz, (int, float))

@@ -25,16 +25,17 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
 
    **The shadow is measured like the plant.**  With the sensor's quantization step ``s`` (``quantum``,
    by default the configuration's ``[sensor]`` step), the differentiator reads the shadow's position
-   rounded to the measured grid, ``q_s = s rint((w_s1 + delta) / s)``, so ``c`` carries the
-   quantization error too: where the shadow moves within a fraction of a step of the plant, the
-   encoder's staircase cancels from the plant's derivatives as the truncation error does (the
-   velocity's quantization noise, amplified by ``mu2 / mu3``, is what limited this source).  The
-   offset ``delta`` follows the mean of ``y - w_s1`` with the time constant ``offset_tau``, over the
-   samples where the shadow is within two steps of the plant: it places the shadow's steps where the
-   plant's are (a sensor that truncates instead of rounding, a steady plant-shadow offset); tracked
-   over every sample it follows the start-up's transient and loses most of the gain.  Zoo seed 1
-   (tuning): 70 -> 87.5 % of the attainable plants, median worst error 0.355 -> 0.326 %
-   (``docs/zoo.md``).
+   rounded to the measured grid ``{k s + b}``, with a weight ``g``:
+   ``q_s = w_s1 + g (s rint((w_s1 + delta - b) / s) + b - w_s1)``, so ``c`` carries the quantization
+   error too: where the shadow moves within a fraction of a step of the plant, the encoder's staircase
+   cancels from the plant's derivatives as the truncation error does (the velocity's quantization
+   noise, amplified by ``mu2 / mu3``, is what limited this source).  ``b`` is the circular mean of the
+   measured positions modulo ``s`` (0 for positions on whole multiples of ``s``; a joint zero
+   subtracted in software shifts it).  ``g`` follows, with the time constant ``offset_tau``, whether
+   the shadow is within two steps of the plant (a shadow far from the plant would only add its own
+   staircase: on a sharp-friction plant that slowed the start-up from 5 % to 21 % at 6 s), and
+   ``delta`` the mean of ``y - w_s1`` over those samples (a sensor that truncates, a steady
+   plant-shadow offset).  Measured on the zoo in ``docs/zoo.md``.
 
 3. **Late start.**  The estimation system starts at the first sample where the corrected derivatives
    exist, at the plant's measured position and *estimated velocity* (not at rest): starting it at
@@ -99,7 +100,8 @@ class CorrectedConfig(ProposedConfig):
         before it is differentiated; 0 (the class default) = none.  ``servoid identify`` derives it
         from the configuration's ``[sensor]`` section (its ``resolution`` or ``encoder_ppr``).
     offset_tau : float
-        Time constant (s) of the offset between the measured grid and the shadow's position.
+        Time constant (s) of the rounding's weight ``g`` (whether the shadow is within two steps of the
+        plant) and of the plant-shadow offset ``delta``.
     """
 
     window: float = 0.4
@@ -179,7 +181,9 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)
         self.sstate = np.array([np.nan, 0.0])
-        self.offset = 0.0                                    # delta: the measured grid against the shadow
+        self.offset = 0.0                                    # delta: the measured positions against the shadow's
+        self.grid = np.zeros(2)                              # sums of cos, sin(2 pi y / s): the grid's phase b
+        self.weight = 0.0                                    # g: how much of the rounding the shadow gets
         self.smem = np.full(2, np.nan)
         self._sphi = np.empty(self.p)
         self._swork = np.empty(self.p)
@@ -213,8 +217,14 @@ class CorrectedProposedReference(ProposedIdentifier):
         q = float(self.config.quantum)
         wq = w1
         if q > 0.0:
-            wq = q * float(np.rint((w1 + self.offset) / q))
-            if abs(position - w1) < 2.0 * q:
+            turn = 2.0 * math.pi * position / q
+            self.grid[0] += math.cos(turn)
+            self.grid[1] += math.sin(turn)
+            b = q * math.atan2(self.grid[1], self.grid[0]) / (2.0 * math.pi)
+            wq = w1 + self.weight * (q * float(np.rint((w1 + self.offset - b) / q)) + b - w1)
+            near = abs(position - w1) < 2.0 * q
+            self.weight += self._offset_gain * ((1.0 if near else 0.0) - self.weight)
+            if near:
                 self.offset += self._offset_gain * ((position - w1) - self.offset)
         vw, aw = self.dshadow.update(wq)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)

@@ -14,7 +14,9 @@ Arrays (one definition of each layout):
 
 ``cstate`` (float64, :data:`CS_SIZE`, layout ``CS_*``)
     the samples seen, whether the estimation system has started, the shadow's ``(w1, w2)``, the
-    offset ``delta`` of the measured grid against the shadow's position.
+    offset ``delta`` of the measured positions against the shadow's, and the sums of
+    ``cos(2 pi y / s)`` and ``sin(2 pi y / s)`` (the circular mean that places the measured grid), and
+    the weight ``g`` of the rounding.
 ``csettings`` (float64, :data:`CC_SIZE`, layout ``CC_*``, :func:`corrected_settings`)
     ``D``, the shadow's filter gain ``alpha = h / shadow_tau``, ``1/h``, ``1/h^2``, the optional
     user initial state, the sensor's quantization step ``s`` (0: none) and the offset's gain
@@ -41,14 +43,16 @@ from .kernels import (DIVERGED, INFO_FAILED, NOT_RUN, PC_H, PC_SUBSTEPS, ST_W1, 
                       record_proposed)
 
 __all__ = ["corrected_step", "corrected_run", "corrected_settings", "new_corrected_state", "CS_SIZE", "CC_SIZE",
-           "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2", "CS_OFFSET",
+           "CS_SAMPLES", "CS_STARTED", "CS_SW1", "CS_SW2", "CS_OFFSET", "CS_GRID_C", "CS_GRID_S",
+           "CS_WEIGHT",
            "CC_D", "CC_ALPHA", "CC_INV_DT", "CC_INV_DT2", "CC_HAS_INITIAL", "CC_W1_0", "CC_W2_0", "CC_QUANTUM",
            "CC_OFFSET_GAIN",
            "NOT_STARTED", "SHADOW_NOT_FINITE"]
 
-#: ``cstate`` layout: samples seen, started (0/1), the shadow's ``w1, w2``, the grid offset ``delta``.
-CS_SAMPLES, CS_STARTED, CS_SW1, CS_SW2, CS_OFFSET = 0, 1, 2, 3, 4
-CS_SIZE = 5
+#: ``cstate`` layout: samples seen, started (0/1), the shadow's ``w1, w2``, the offset ``delta``, the grid's
+#: circular sums, the rounding's weight ``g``.
+CS_SAMPLES, CS_STARTED, CS_SW1, CS_SW2, CS_OFFSET, CS_GRID_C, CS_GRID_S, CS_WEIGHT = 0, 1, 2, 3, 4, 5, 6, 7
+CS_SIZE = 8
 
 #: ``csettings`` layout (:func:`corrected_settings`).
 CC_D, CC_ALPHA, CC_INV_DT, CC_INV_DT2, CC_HAS_INITIAL, CC_W1_0, CC_W2_0, CC_QUANTUM, CC_OFFSET_GAIN = range(9)
@@ -142,14 +146,23 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
     for i in range(p):
         sdot += ths[i] * sphi[i]
     sbuf[slot, 0], sbuf[slot, 1] = w2, sdot
-    # the sensor's quantization on the shadow's position, on the measured grid: w_q = s rint((w1 + delta) / s)
+    # the sensor's quantization on the shadow's position, on the measured grid {k s + b}, with the weight g:
+    # w_q = w1 + g (s rint((w1 + delta - b) / s) + b - w1)
     s = csettings[CC_QUANTUM]
     wq = w1
     if s > 0.0:
-        wq = s * np.rint((w1 + cstate[CS_OFFSET]) / s)
-        # delta follows the mean of y - w_s1 while the shadow is within two steps of the plant: the grid's
-        # phase (0 for a sensor that rounds to nearest) and a steady plant-shadow offset
-        if abs(position - w1) < 2.0 * s:
+        # b: the circular mean of the measured positions modulo s (0 on whole multiples of s)
+        turn = 2.0 * math.pi * position / s
+        cstate[CS_GRID_C] += math.cos(turn)
+        cstate[CS_GRID_S] += math.sin(turn)
+        b = s * math.atan2(cstate[CS_GRID_S], cstate[CS_GRID_C]) / (2.0 * math.pi)
+        wq = w1 + cstate[CS_WEIGHT] * (s * np.rint((w1 + cstate[CS_OFFSET] - b) / s) + b - w1)
+        # g follows whether the shadow is within two steps of the plant (a shadow far from the plant would add
+        # its own staircase), delta the mean of y - w_s1 over those samples (a sensor that truncates, a steady
+        # plant-shadow offset)
+        near = abs(position - w1) < 2.0 * s
+        cstate[CS_WEIGHT] += csettings[CC_OFFSET_GAIN] * ((1.0 if near else 0.0) - cstate[CS_WEIGHT])
+        if near:
             cstate[CS_OFFSET] += csettings[CC_OFFSET_GAIN] * ((position - w1) - cstate[CS_OFFSET])
     # the same centred Jacobi on the shadow's measured position
     vw, aw = fir_step(sdbuf, sfir, wq, coef_v, coef_a)

@@ -59,6 +59,18 @@ bandwidth (at the true parameters it is the loop's response to the sensor's nois
 the loop's bandwidth keeps the velocity's sign where the plant's is and drops most of the noise
 (``docs/batch-ls.md``).
 
+**The model's loop closed through the sensor** (:func:`refine_through_sensor`).  The plant's PD law
+acts on the quantized position, the model's on its exact one, so even at :math:`\hat\theta = \theta`
+the two loops differ by the plant's response to its own quantization, and the operator reads a
+staircase on the plant and a smooth curve on the model.  A second pass, started from the first
+pass's estimate, closes the model's loop through a noise-free sensor of the same step and lets the
+operator read the model's *measured* position :math:`y_m` in place of :math:`x_m` (in
+:math:`L[\cdot]` and in :math:`x - x_m`): on a record without added noise the fixed point is then
+exact on a quantized record too.  A quantized loop is a discontinuous function of
+:math:`\theta`, so the pass is kept only when it settles and its model's measured position is no
+further from the record than the first pass's estimate's (rms of :math:`y - y_m`, both through the
+sensor).
+
 The covariance is the instrumental-variable one,
 :math:`\sigma^2 (Z^\top X)^{-1} Z^\top Z (X^\top Z)^{-1}` with the residual variance of
 :math:`\tilde a - X \hat\theta` (white-noise formula; the pipeline's assessment adds the spread on
@@ -78,10 +90,11 @@ from ..errors import ServoidError
 from ..models.terms import Regressor
 from .lsq import BatchResult, _frozen, _frozen_rows, _vector, _with_rows
 
-__all__ = ["CorrectedIVInfo", "model_corrected_iv", "derivative_operator"]
+__all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator"]
 
-#: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges.
-Trajectory = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None"]
+#: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges; a
+#: fifth array, the model's measured position ``y_m``, is what the derivative operator reads when given.
+Trajectory = Callable[[np.ndarray], "tuple[np.ndarray, ...] | None"]
 
 
 @dataclass(frozen=True)
@@ -126,7 +139,8 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     regressor : Regressor
     trajectory : callable
         ``trajectory(theta) -> (x_m, v_m, a_m, u_m)``: the model with ``theta`` in the record's loop,
-        noise-free, one value per sample; None when that loop diverges.
+        noise-free, one value per sample; None when that loop diverges.  A fifth array ``y_m``, the
+        model's position as a sensor like the plant's reads it, is differentiated in place of ``x_m``.
     theta_start : (p,) array
         First estimate (the plain batch LS, or ``theta0``).
     cutoff_hz : float or None
@@ -182,8 +196,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
                                    "model-corrected IV needs a stabilising estimate to start from")
             theta, step = stable, math.inf  # keep the last estimate whose loop was stable
             break
-        xm, vm, am, um = (np.asarray(s, dtype=float) for s in m)
-        Lm = derivative_operator(xm, sample_time, cutoff_hz, order)
+        xm, vm, am, um = (np.asarray(s, dtype=float) for s in m[:4])
+        # what the operator reads of the model: its measured position when the trajectory gives one
+        ym = np.asarray(m[4], dtype=float) if len(m) > 4 else xm
+        Lm = derivative_operator(ym, sample_time, cutoff_hz, order)
         xt = Lx[0] - (Lm[0] - xm)
         vt = Lx[1] - (Lm[1] - vm)
         at = Lx[2] - (Lm[2] - am)
@@ -191,7 +207,7 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         if own:
             # v~_f = x_m' + L1_f[x - x_m]: the small difference filtered itself (filtering x and x_m apart and
             # subtracting would lose it to the low-pass's rounding at a low cut-off)
-            vf = vm + derivative_operator(x - xm, sample_time, friction_cutoff_hz, order)[1] if friction_cutoff_hz else vm
+            vf = vm + derivative_operator(x - ym, sample_time, friction_cutoff_hz, order)[1] if friction_cutoff_hz else vm
             X[:, friction] = regressor(xt[rows], vf[rows], u[rows])[:, friction]
         Z = regressor(xm[rows], vm[rows], um[rows])
         y = at[rows]
@@ -239,3 +255,57 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz),
                            float(friction_cutoff_hz) if own else None)
     return _with_rows(res, rows), info
+
+
+def _output_error(position: np.ndarray, measured: Trajectory, theta) -> float:
+    """rms of ``y - y_m``: the record's position against the model's measured one (inf when the loop diverges)."""
+    m = measured(np.asarray(theta, dtype=float))
+    if m is None or len(m) < 5:
+        return math.inf
+    d = np.asarray(position, dtype=float) - np.asarray(m[4], dtype=float)
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d * d))) if d.size else math.inf
+
+
+def refine_through_sensor(position, input, sample_time: float, regressor: Regressor, measured: Trajectory,
+                          first: BatchResult, *, settle_percent: float, **iv) -> tuple:
+    r"""The second pass of the module docstring: model-corrected IV with the model's loop closed through the
+    sensor, from the first pass's estimate, kept when it settles and fits the record no worse.
+
+    Parameters
+    ----------
+    position, input, sample_time, regressor
+        As :func:`model_corrected_iv`.
+    measured : callable
+        ``measured(theta) -> (x_m, v_m, a_m, u_m, y_m)``: the model's loop closed through a noise-free sensor
+        like the plant's, ``y_m`` its measured position; None when that loop diverges.
+    first : BatchResult
+        The first pass (the model's loop with an exact position).
+    settle_percent : float
+        The pass is kept only when its last step is at most this (%).
+    **iv
+        :func:`model_corrected_iv`'s keywords (``cutoff_hz``, ``friction_cutoff_hz``, ``order``, ``iterations``,
+        ``skip``).
+
+    Returns
+    -------
+    (BatchResult or None, CorrectedIVInfo or None, dict)
+        The second pass and its information when it is kept (else None, None), and a note: ``kept``,
+        ``output_error`` (the rms of ``y - y_m`` at the first and the second estimate), ``iterations``,
+        ``step_percent`` and, when the pass could not run or was not kept, ``reason``.
+    """
+    try:
+        res, info = model_corrected_iv(position, input, sample_time, regressor, measured, first.theta, **iv)
+    except ServoidError as exc:
+        return None, None, {"kept": False, "reason": str(exc)}
+    e1 = _output_error(position, measured, first.theta)
+    e2 = _output_error(position, measured, res.theta)
+    settled = info.step_percent <= settle_percent
+    kept = bool(settled and e2 <= e1)
+    note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
+            "step_percent": info.step_percent if math.isfinite(info.step_percent) else None}
+    if not settled:
+        note["reason"] = f"had not settled after {info.iterations} iterations (last step {info.step_percent:.3g} %)"
+    elif not kept:
+        note["reason"] = f"its model fits the record less well (rms of y - y_m {e2:.3g} against {e1:.3g})"
+    return (res, info, note) if kept else (None, None, note)

@@ -55,16 +55,21 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
                                  additive_input=log.additive_input) for i in range(n)]
 
 
-def model_trajectory(log, config, theta):
+def model_trajectory(log, config, theta, *, quantum: float = 0.0):
     """The noise-free twin of ``log`` with ``theta``: ``(x, x', x'', u)`` of the model in the record's
     loop (an ideal sensor), or None when that loop diverges: the simulation fails, leaves the finite
-    numbers, or the position leaves ten times the record's own range (an unstable model loop)."""
+    numbers, or the position leaves ten times the record's own range (an unstable model loop).
+
+    With ``quantum > 0`` the model's loop is closed through a noise-free sensor of that step, as the
+    plant's is through its own, and the model's measured position is returned fifth:
+    ``(x, x', x'', u, y)``."""
     h = log.sample_time
     sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     try:
-        m = simulate_closed_loop(config.plant, config.controller, ref, SensorConfig(), sim,
+        sensor = SensorConfig(resolution=float(quantum)) if quantum > 0 else SensorConfig()
+        m = simulate_closed_loop(config.plant, config.controller, ref, sensor, sim,
                                  theta=np.asarray(theta, float), rng=np.random.default_rng(0), initial_state=(x0, 0.0),
                                  t0=float(log.t[0]), additive_input=log.additive_input)
     except ConfigError:
@@ -77,4 +82,4 @@ def model_trajectory(log, config, theta):
     centre, span = (float(np.mean(x)), float(np.ptp(x))) if x.size else (0.0, 0.0)
     if span > 0 and np.max(np.abs(m.true_position - centre)) > 10.0 * span:
         return None
-    return out
+    return out + (m.position,) if quantum > 0 else out
