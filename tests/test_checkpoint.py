@@ -192,3 +192,36 @@ def test_checkpoint_of_proposed_corrected_before_the_quantized_shadow_resumes(tm
     for k in range(start, len(log)):
         second.update(*(c[k] for c in cols))
     np.testing.assert_array_equal(second.theta, whole.theta)
+
+
+@pytest.mark.parametrize("case", ["development layout", "replay buffer"])
+def test_a_proposed_corrected_checkpoint_that_cannot_be_migrated_says_why(tmp_path, case):
+    import copy
+
+    from servoid.errors import ServoidError
+    from servoid.experiments.zoo import draw_plants
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(draw_plants(2, 1, duration=(1.0, 1.0))[1].raw)
+    if case == "replay buffer":
+        raw["identifier"]["change"] = {"enabled": True}
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    est = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    for k in range(300):
+        est.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "new.npz", est, sample=300, config=cfg, method="proposed")
+    with np.load(tmp_path / "new.npz") as z:
+        old = {k: z[k] for k in z.files}
+    key = next(k for k in old if k.endswith(".cstate"))
+    if case == "replay buffer":
+        assert any(k.endswith("replay.vectors") for k in old)
+        old[key] = old[key][:4]
+        match = "replay buffer"
+    else:
+        old[key] = old[key][:5]
+        match = "development version"
+    np.savez(tmp_path / "old.npz", **old)
+    with pytest.raises(ServoidError, match=match):
+        load_checkpoint(tmp_path / "old.npz", OnlineIdentifier(cfg, log.sample_time, "proposed"), config=cfg,
+                        method="proposed")

@@ -46,12 +46,21 @@ def migrate_state(state: dict) -> dict:
         out[key] = value
     for key in [k for k in out if k.rpartition(".")[2] in ("cstate", "_csettings")]:
         # proposed-corrected before the shadow was measured like the plant (commit d43ceda and earlier): a
-        # 4-entry cstate and a 7-entry csettings; padded with zeros (no grid offset, quantum = 0) the run resumes
-        # exactly as it was written
+        # 4-entry cstate and a 7-entry csettings; padded with zeros (no grid offset, no rounding, quantum = 0)
+        # the run resumes exactly as it was written
         value = np.asarray(out[key])
-        size = CS_SIZE if key.endswith("cstate") else CC_SIZE
-        if value.ndim == 1 and value.size < size and value.size in (4, 7):
-            out[key] = np.concatenate([value, np.zeros(size - value.size, dtype=value.dtype)])
+        size, old = (CS_SIZE, 4) if key.endswith("cstate") else (CC_SIZE, 7)
+        if value.ndim != 1 or value.size == size:
+            continue
+        if value.size != old:
+            raise ServoidError(f"checkpoint: {key} has {value.size} entries, written by a development version of "
+                               f"proposed-corrected between releases (expected {old} or {size}); start afresh "
+                               "without --resume")
+        if any(k.endswith("replay.vectors") for k in out):
+            raise ServoidError(f"checkpoint: {key} is proposed-corrected's layout before the shadow was measured "
+                               "like the plant, and the change detector's replay buffer holds it flattened (it "
+                               "cannot be migrated); start afresh without --resume")
+        out[key] = np.concatenate([value, np.zeros(size - value.size, dtype=value.dtype)])
     for key in [k for k in out if k.endswith("change.pending")]:
         # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
         # as pending >= 0 (idle: -1); the detector now has a phase

@@ -33,7 +33,8 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
    measured positions modulo ``s`` (0 for positions on whole multiples of ``s``; a joint zero
    subtracted in software shifts it).  ``g`` follows, with the time constant ``offset_tau``, whether
    the shadow is within two steps of the plant (a shadow far from the plant would only add its own
-   staircase: on a sharp-friction plant that slowed the start-up from 5 % to 21 % at 6 s), and
+   staircase: on a sharp-friction plant that slowed the start-up from 4.9 to 47 % off at 3 s and
+   0.6 to 21 % at 6 s), and
    ``delta`` the mean of ``y - w_s1`` over those samples (a sensor that truncates, a steady
    plant-shadow offset).  Measured on the zoo in ``docs/zoo.md``.
 

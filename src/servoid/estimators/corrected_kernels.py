@@ -19,8 +19,8 @@ Arrays (one definition of each layout):
     the weight ``g`` of the rounding.
 ``csettings`` (float64, :data:`CC_SIZE`, layout ``CC_*``, :func:`corrected_settings`)
     ``D``, the shadow's filter gain ``alpha = h / shadow_tau``, ``1/h``, ``1/h^2``, the optional
-    user initial state, the sensor's quantization step ``s`` (0: none) and the offset's gain
-    ``h / offset_tau``.
+    user initial state, the sensor's quantization step ``s`` (0: none) and the gain ``h / offset_tau``
+    of the rounding's weight ``g`` and the offset ``delta``.
 ``buf`` (``D + 1``, 4)
     the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
     ``(w2, w2')`` of the last ``D + 1`` samples.

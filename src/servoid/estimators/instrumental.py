@@ -301,11 +301,13 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     e1 = _output_error(position, measured, first.theta)
     e2 = _output_error(position, measured, res.theta)
     settled = info.step_percent <= settle_percent
-    kept = bool(settled and e2 <= e1)
+    kept = bool(settled and math.isfinite(e2) and e2 <= e1)
     note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
             "step_percent": info.step_percent if math.isfinite(info.step_percent) else None}
     if not settled:
         note["reason"] = f"had not settled after {info.iterations} iterations (last step {info.step_percent:.3g} %)"
+    elif not math.isfinite(e2):
+        note["reason"] = "its model's measured position could not be compared with the record"
     elif not kept:
         note["reason"] = f"its model fits the record less well (rms of y - y_m {e2:.3g} against {e1:.3g})"
     return (res, info, note) if kept else (None, None, note)
