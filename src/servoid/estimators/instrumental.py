@@ -257,9 +257,9 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     return _with_rows(res, rows), info
 
 
-def _output_error(position: np.ndarray, measured: Trajectory, theta) -> float:
-    """rms of ``y - y_m``: the record's position against the model's measured one (inf when the loop diverges)."""
-    m = measured(np.asarray(theta, dtype=float))
+def _output_error(position: np.ndarray, m) -> float:
+    """rms of ``y - y_m``: the record's position against the model's measured one in the trajectory ``m`` (inf
+    when the loop diverged)."""
     if m is None or len(m) < 5:
         return math.inf
     d = np.asarray(position, dtype=float) - np.asarray(m[4], dtype=float)
@@ -294,12 +294,22 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
         ``output_error`` (the rms of ``y - y_m`` at the first and the second estimate), ``iterations``,
         ``step_percent`` and, when the pass could not run or was not kept, ``reason``.
     """
+    start = np.array(first.theta, dtype=float)
+    kept_start = []
+
+    def remembered(theta):
+        # the pass's first trajectory is the first estimate's: kept for its output error (one simulation less)
+        m = measured(theta)
+        if not kept_start and np.array_equal(theta, start):
+            kept_start.append(m)
+        return m
+
     try:
-        res, info = model_corrected_iv(position, input, sample_time, regressor, measured, first.theta, **iv)
+        res, info = model_corrected_iv(position, input, sample_time, regressor, remembered, start, **iv)
     except ServoidError as exc:
         return None, None, {"kept": False, "reason": str(exc)}
-    e1 = _output_error(position, measured, first.theta)
-    e2 = _output_error(position, measured, res.theta)
+    e1 = _output_error(position, kept_start[0] if kept_start else measured(start))
+    e2 = _output_error(position, measured(np.asarray(res.theta, dtype=float)))
     settled = info.step_percent <= settle_percent
     kept = bool(settled and math.isfinite(e2) and e2 <= e1)
     note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
