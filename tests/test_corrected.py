@@ -252,3 +252,27 @@ def test_a_shadow_measured_like_the_plant_removes_the_quantization_error():
     assert on.settings["gains"]["quantum"] == cfg.sensor.step and off.settings["gains"]["quantum"] == 0.0
     assert _worst(on.theta, truth) < 0.005 and _worst(on.theta, truth) < 0.25 * _worst(off.theta, truth), \
         (on.theta, off.theta, truth)
+
+
+@pytest.mark.parametrize("method", ["proposed", "batch-ls"])
+def test_a_sensor_step_that_does_not_match_the_record_is_warned(method):
+    """A noise-free 2000-count record configured as 500 counts (the lines, not the counts after quadrature): the
+    rounding uses a wrong grid and the result says so; the right step, or a grid shifted by a joint zero, does not."""
+    import dataclasses
+
+    from servoid.sensing.encoder import grid_mismatch
+
+    raw = copy.deepcopy(draw_plants(2, 1, duration=(3.0, 3.0))[1].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["sensor"] = {"encoder_ppr": 2000}
+    log = simulate(parse_config(raw))
+    right = identify(log, parse_config(raw), method)
+    assert not any(w.startswith("sensor:") for w in right.warnings), right.warnings
+    shifted = dataclasses.replace(log, position=log.position + 0.37 * 2 * math.pi / 2000)
+    assert grid_mismatch(shifted.position, 2 * math.pi / 2000) is None
+    raw["sensor"] = {"encoder_ppr": 500}
+    wrong = identify(log, parse_config(raw), method)
+    msg = [w for w in wrong.warnings if w.startswith("sensor:")]
+    assert len(msg) == 1 and "encoder_ppr" in msg[0] and "0.25 steps" in msg[0], wrong.warnings
+    raw["sensor"] = {"encoder_ppr": 500, "noise_std": 1e-4}               # a noisy configured sensor: not checked
+    assert grid_mismatch(log.position, 2 * math.pi / 500, 1e-4) is None

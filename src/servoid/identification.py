@@ -41,6 +41,7 @@ from .estimators import (
 from .estimators.instrumental import model_corrected_iv, refine_through_sensor
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
+from .sensing.encoder import grid_mismatch
 from .simulation.twins import model_trajectory
 from .record import Log
 from .result import Identification
@@ -84,6 +85,9 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "runs_as": est.method,
     }
     warnings = [hist.diverged] if hist.diverged else []
+    grid = _grid_warning(log, config, settings["gains"])
+    if grid:
+        warnings.append(grid)
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:
@@ -145,6 +149,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         settings["corrected"] = note
         if note.get("warning"):
             warnings.append(note["warning"])
+        grid = _grid_warning(log, config, settings["gains"])
+        if grid:
+            warnings.append(grid)
     if cfg.form != "force":
         # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
         hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
@@ -157,6 +164,12 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
+    """The sensor check of a method that rounds its model to the sensor's grid (``quantum`` > 0)."""
+    quantum = float(gains.get("quantum") or 0.0)
+    return grid_mismatch(log.position, quantum, config.sensor.noise_std) if quantum > 0 else None
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):

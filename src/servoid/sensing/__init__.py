@@ -1,5 +1,5 @@
 """Sensors: encoder quantization and measurement noise."""
 
-from .encoder import Sensor, SensorConfig, quantize
+from .encoder import Sensor, SensorConfig, grid_mismatch, quantize
 
-__all__ = ["Sensor", "SensorConfig", "quantize"]
+__all__ = ["Sensor", "SensorConfig", "grid_mismatch", "quantize"]

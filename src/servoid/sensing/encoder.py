@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["SensorConfig", "Sensor", "quantize"]
+__all__ = ["grid_mismatch", "SensorConfig", "Sensor", "quantize"]
 
 
 def quantize(x, step: float):
@@ -79,3 +79,31 @@ class Sensor:
 
     def measure(self, x: float) -> float:
         return float(measure(x, self.step, self.config.noise_std, self.rng))
+
+
+def grid_mismatch(position, step: float, noise_std: float = 0.0) -> str | None:
+    """A warning when a record's positions do not sit on the configured sensor's grid, or None.
+
+    With a noise-free quantizing sensor every change of the measured position is a whole multiple of the
+    step (whatever the grid's offset).  An estimator that rounds its model to that grid (the proposed
+    method's shadow, the batch LS's second pass) is only right when the step is the sensor's: a step
+    given as the encoder's lines instead of its counts after quadrature is four times too coarse.
+    Nothing is checked when the configured sensor adds noise (a simulated record) or there are fewer than
+    ten changes.
+    """
+    if not step > 0 or noise_std > 0:
+        return None
+    d = np.abs(np.diff(np.asarray(position, dtype=float)))
+    d = d[np.isfinite(d) & (d > 0)]
+    if d.size < 10:
+        return None
+    r = d / step
+    off = float(np.mean(np.abs(r - np.rint(r)) > 1e-3))
+    if off <= 0.01:
+        return None
+    small = float(d.min())
+    return (f"sensor: {100 * off:.0f} % of the position changes are not whole multiples of the configured "
+            f"quantization step {step:.6g} (the smallest change is {small:.6g}, {small / step:.3g} steps), so "
+            "the model's rounding to that grid is wrong; set [sensor] resolution or encoder_ppr to the sensor's "
+            "counts (after quadrature), or quantum = 0 in [identifier.proposed-corrected] / [identifier.batch-ls]")
+
