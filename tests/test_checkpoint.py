@@ -130,8 +130,10 @@ def test_checkpoint_of_the_old_attribute_names_still_resumes(tmp_path, method):
 
 
 @pytest.mark.parametrize("method", ["proposed", "rls"])
-def test_checkpoint_from_before_the_kept_factor_resumes(tmp_path, method):
-    """Older checkpoints hold the scratch ``info.L`` and no ``info.factor``: the factor is rebuilt from X."""
+@pytest.mark.parametrize("old_name", ["L", "factor"])
+def test_checkpoint_from_before_the_kept_factorisation_resumes(tmp_path, method, old_name):
+    """Older checkpoints hold the scratch ``info.L`` (before the factor was kept) or the Cholesky factor
+    ``info.factor`` (before ``X = L D L^T``), and no ``info.ldl``: the factorisation is rebuilt from X."""
     cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
     log = servoid.simulate(cfg)
     whole = OnlineIdentifier(cfg, log.sample_time, method)
@@ -144,11 +146,12 @@ def test_checkpoint_from_before_the_kept_factor_resumes(tmp_path, method):
     save_checkpoint(tmp_path / "new.npz", first, sample=half, config=cfg, method=method)
     with np.load(tmp_path / "new.npz") as z:
         saved = {k: z[k] for k in z.files}
-    keys = [k for k in saved if k.endswith(".info.factor")]
+    keys = [k for k in saved if k.endswith(".info.ldl")]
     assert keys
     old = {k: v for k, v in saved.items() if k not in keys}
     for k in keys:
-        old[k[:-len("factor")] + "L"] = np.full_like(saved[k], 7.0)   # stale scratch of the old kernel
+        # what the old kernel left there: stale scratch, or a Cholesky factor that is not L D L^T
+        old[k[:-len("ldl")] + old_name] = np.full_like(saved[k], 7.0)
     np.savez(tmp_path / "old.npz", **old)
     second = OnlineIdentifier(cfg, log.sample_time, method)
     start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method=method)

@@ -119,10 +119,12 @@ def test_loss_of_definiteness_is_detected_not_hidden():
 
 
 def _factor_error(f):
-    """``max |L L^T - X|_ij / sqrt(X_ii X_jj)`` of the kept Cholesky factor (its diagonal kept as 1 / L_kk)."""
-    L = np.tril(f.factor, -1) + np.diag(1.0 / np.diag(f.factor))
+    """``max |L D L^T - X|_ij / sqrt(X_ii X_jj)`` of the kept factorisation (``L`` unit lower triangular, the
+    diagonal kept as ``1 / D_kk``)."""
+    L = np.tril(f.ldl, -1) + np.eye(f.X.shape[0])
+    D = np.diag(1.0 / np.diag(f.ldl))
     scale = np.sqrt(np.outer(np.diag(f.X), np.diag(f.X)))
-    return np.max(np.abs(L @ L.T - f.X) / scale)
+    return np.max(np.abs(L @ D @ L.T - f.X) / scale)
 
 
 @pytest.mark.parametrize("lam, T, h", [(0.999, 0.1, 1e-3), (0.9, 0.1, 1e-2), (0.5, 1.0, 1e-2)])
@@ -144,7 +146,7 @@ def test_rank_one_factor_update_matches_the_numpy_twin_over_thousands_of_steps(r
     np.testing.assert_allclose(f.X, X, rtol=1e-10)
     assert worst_theta < 1e-10
     assert worst_factor < 1e-12   # round-off of 5000 updates (each ~1e-16)
-    assert np.all(np.diag(f.factor) > 0)
+    assert np.all(np.diag(f.ldl) > 0)
 
 
 def test_a_refused_step_changes_nothing_and_an_outside_write_refactorises(rng):
@@ -153,7 +155,7 @@ def test_a_refused_step_changes_nothing_and_an_outside_write_refactorises(rng):
     for _ in range(20):
         f.step(theta, rng.normal(size=p), rng.normal())
     X_before, F_before, theta_before = f.X.copy(), f.F.copy(), theta.copy()
-    assert np.isnan(information_step(f.X, f.F, theta, np.array([np.inf, 0.0, 0.0]), 1.0, f.d, f.c, f.S, f.factor))
+    assert np.isnan(information_step(f.X, f.F, theta, np.array([np.inf, 0.0, 0.0]), 1.0, f.d, f.c, f.S, f.ldl))
     for after, before in ((f.X, X_before), (f.F, F_before), (theta, theta_before)):
         np.testing.assert_array_equal(after, before)
     assert _factor_error(f) < 1e-14

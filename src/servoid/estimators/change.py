@@ -296,7 +296,7 @@ class ChangeDetector:
 
         ``residual`` is the update's a-priori residual; ``theta``, ``X``, ``F`` the estimator's state, written
         in place when the roll-back is applied or the estimates are held.  Returns :data:`NOTHING`,
-        :data:`ROLLED_BACK` (the state was rewritten: the caller's Cholesky factor is stale and a model-based
+        :data:`ROLLED_BACK` (the state was rewritten: the caller's L D L^T factors are stale and a model-based
         method re-synchronises its estimation system) or :data:`HELD` (rewritten, no re-synchronisation).
         """
         probe = self.probe

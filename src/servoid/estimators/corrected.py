@@ -349,7 +349,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self._kernel_arrays = (self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi, self._swork,
                                self.smem, self.plant_fir, self.plant_count, self.shadow_fir, self.shadow_count,
                                self._coef_v, self._coef_a, self.state, self.controller_memory, info.X, info.F,
-                               self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                               self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                                self.params, self._settings, self._ccfg, self.delay_line)
 
     @property

@@ -316,7 +316,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
         info = self.info
         self._prev[:] = self.theta
         status, e = filtered_step(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
-                                  self.phi, self._ph, info.S, info.factor, self._work, self.codes, self.params,
+                                  self.phi, self._ph, info.S, info.ldl, self._work, self.codes, self.params,
                                   self._settings, self._ccfg, self.Ad, self.Bd, position, reference,
                                   reference_velocity)
         return self._after_step(status, e, position)
@@ -327,7 +327,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
         info = self.info
         x, _, _, _, r, rv = cols
         return filtered_run(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
-                            self._prev, self.phi, self._ph, info.S, info.factor, self._work, self.codes, self.params,
+                            self._prev, self.phi, self._ph, info.S, info.ldl, self._work, self.codes, self.params,
                             self._settings, self._ccfg, self.Ad, self.Bd, x, r, rv, start, *outs)
 
     def _after_step(self, status, e, position) -> bool:

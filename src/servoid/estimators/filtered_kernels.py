@@ -113,7 +113,7 @@ def filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L,
         swapping term ``y_f(form 1) - y_f(form 0) = H[theta_hat . phi2] - theta_hat . phi_f`` (F7).
     controller_memory : (2,) the estimation system's controller memory.
     fz : (p + 2, 2) filter channel states; ``fin`` : (2,) the previous ``eps1`` and ``x``.
-    X, F, theta, S, L : the information form (``L`` the kept Cholesky factor of ``X``), see
+    X, F, theta, S, L : the information form (``L`` the kept ``L D L^T`` factors of ``X``), see
         :func:`servoid.estimators.kernels.information_step`.
     phi : (p,) receives ``phi_f``; ``ph`` : (2, p) scratch (``phi2`` at both ends of the
         sample); ``work`` : (p,) scratch.

@@ -11,11 +11,11 @@ whose exact solution over one step ``h`` is, with ``d = exp(-gamma h)`` and
 
     X(+)     = d X + c phi phi^T           X = P^-1, (19)/(51)
     F(+)     = d F + c phi y               (22)
-    theta(+) = X(+)^-1 F(+)                (22), by Cholesky
+    theta(+) = X(+)^-1 F(+)                (22), by X = L D L^T
 
-The Cholesky factor of ``X`` is kept between samples and updated by one rank-one
-update per sample (O(p^2), Golub & Van Loan §6.5.4, LINPACK ``dchud``) instead of being
-refactorised (O(p^3)); see :func:`servoid.estimators.kernels.information_step`.
+The factorisation ``X = L D L^T`` is kept between samples and updated by one rank-one
+update per sample (O(p^2), no square root: Gill, Golub, Murray & Saunders 1974, method C1)
+instead of being refactorised (O(p^3)); see :func:`servoid.estimators.kernels.information_step`.
 
 Eliminating ``X`` and ``F`` gives the familiar recursive form
 ``theta(+) = theta + g (y - phi^T theta) / (d/c + phi^T g)``, ``g = P phi``, and
@@ -68,9 +68,10 @@ class InformationForm:
         self.rate = -math.log(lam) / T
         p = P0.shape[0]
         self.X, self.F = np.empty((p, p)), np.empty(p)
-        # S scratch; factor the Cholesky factor of X kept between samples (named apart from the scratch
-        # ``L`` of older checkpoints, whose stale contents are then ignored and the factor rebuilt)
-        self.S, self.factor = np.zeros((p, p)), np.zeros((p, p))
+        # S scratch; ldl the factorisation X = L D L^T kept between samples (named apart from the scratch
+        # ``L`` and the Cholesky ``factor`` of older checkpoints, whose contents are then ignored and the
+        # factorisation rebuilt from X)
+        self.S, self.ldl = np.zeros((p, p)), np.zeros((p, p))
         self.method = method
 
     def reset(self, theta0: np.ndarray) -> None:
@@ -79,12 +80,12 @@ class InformationForm:
         self.invalidate()
 
     def invalidate(self) -> None:
-        """Mark the Cholesky factor unknown after ``X`` was written from outside: the next step refactorises."""
-        self.factor[0, 0] = 0.0
+        """Mark the factorisation unknown after ``X`` was written from outside: the next step refactorises."""
+        self.ldl[0, 0] = 0.0
 
     def step(self, theta: np.ndarray, phi: np.ndarray, y: float) -> float:
         """Advance one sample; returns the residual ``y - phi . theta`` before the step."""
-        r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.factor)
+        r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.ldl)
         if math.isnan(r):
             self.fail(phi, y)
         return r

@@ -35,16 +35,18 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     phi, y : regressor and target held over the step.
     d, c : from ``forgetting_constants``.
     S : (p, p) scratch (its first row).
-    L : (p, p) state: the lower Cholesky factor of ``X`` (``X = L L^T``), its diagonal held as
-        the reciprocals ``1 / L_kk`` (no division in the solves), its strict upper triangle unused.  ``L[0, 0] = 0`` marks it unknown: it is then factorised from
-        ``X`` once (O(p^3)); whoever writes ``X`` from outside sets ``L[0, 0] = 0``.
+    L : (p, p) state: the factorisation ``X = L D L^T`` (``L`` unit lower triangular, ``D`` diagonal
+        and positive), ``L``'s strict lower triangle in place and the reciprocals ``1 / D_kk`` on the
+        diagonal (no division in the solves), the strict upper triangle unused.  ``L[0, 0] = 0``
+        marks it unknown: it is then factorised from ``X`` once (O(p^3)); whoever writes ``X`` from
+        outside sets ``L[0, 0] = 0``.
 
     Returns
     -------
     ``y - phi . theta`` before the step, or NaN with ``X``, ``F`` and ``theta`` unchanged (and
-    ``L`` marked unknown, to be refactorised from the unchanged ``X``) when the new ``X`` would not be numerically positive definite (a pivot
-    ``L_kk^2 <= 1e-13 X_kk``, condition number beyond about 1e13, or ``X_kk = 0``) or the
-    data are not finite.
+    ``L`` marked unknown, to be refactorised from the unchanged ``X``) when the new ``X`` would not
+    be numerically positive definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond
+    about 1e13, or ``X_kk = 0``) or the data are not finite.
 
     Notes
     -----
@@ -54,23 +56,23 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
 
         X^+ = d X + c \phi \phi^T, \qquad F^+ = d F + c \phi y, \qquad \theta^+ = (X^+)^{-1} F^+,
 
-    and the factor follows without a new factorisation (O(p^2) instead of O(p^3)):
-    ``chol(d X) = sqrt(d) L``, then a rank-one *update* by ``x = sqrt(c) phi``,
-    ``[sqrt(d) L, x] Q = [L^+, 0]`` with one Givens rotation per column ``k``:
+    and the factors follow without a new factorisation (O(p^2) instead of O(p^3)) and without a
+    square root: ``d X = L (d D) L^T``, then the rank-one update ``L (d D) L^T + c phi phi^T =
+    L^+ D^+ L^{+T}`` column by column (Gill, Golub, Murray & Saunders 1974, method C1; Fletcher &
+    Powell 1974), with ``a_0 = c`` and ``w = phi``:
 
     .. math::
 
-        r = \sqrt{L_{kk}^2 + x_k^2}, \quad \cos = L_{kk} / r = 1 / \sqrt{1 + t^2}, \quad
-        \sin = x_k / r = t \cos, \quad t = x_k / L_{kk}, \quad L^+_{kk} = r, \\
-        L^+_{ik} = \cos L_{ik} + \sin x_i, \qquad x_i \leftarrow \cos x_i - \sin L_{ik} \quad (i > k),
+        p_k = w_k, \quad D^+_k = d D_k + a_k p_k^2, \quad \beta_k = a_k p_k / D^+_k, \quad
+        a_{k+1} = a_k d D_k / D^+_k, \\
+        w_i \leftarrow w_i - p_k L_{ik}, \qquad L^+_{ik} = L_{ik} + \beta_k w_i \quad (i > k).
 
-    Golub & Van Loan, *Matrix Computations*, 4th ed., §6.5.4; LINPACK ``dchud``.  An update
-    (an addition, unlike a downdate) is backward stable and keeps the factor's diagonal
-    positive for every step size.  In the reciprocal ``m = 1 / L_kk`` each column costs one
-    square root and one division (``1 / L^+_kk = m cos``), like a Cholesky pivot.  ``theta^+`` is
-    then two triangular solves with ``L^+``.
-    The factor is rotated in place, the scaling by ``sqrt(d)`` folded into the rotation's pass,
-    and ``x`` is rotated in ``S[0]``.
+    For an addition (``a_k > 0``) every new pivot ``D^+_k >= d D_k > 0``: the factorisation stays
+    positive definite for every step size.  Each column costs one division (``1 / D^+_k``, kept);
+    the Cholesky form's rank-one update (Givens rotations, LINPACK ``dchud``) needs a square root
+    and a division per column, and the square roots were a third of the step's time at p = 4
+    (``docs/performance.md``).  ``theta^+`` is then ``L^{-T} D^{-1} L^{-1} F^+``: two unit
+    triangular solves and a scaling.  ``w`` is eliminated in ``S[0]`` (it becomes ``L^{-1} phi``).
     """
     p = theta.shape[0]
     resid = y
@@ -79,51 +81,47 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     if not math.isfinite(resid):
         return math.nan
     if not L[0, 0] > 0.0:
-        # the factor is unknown: X = L L^T, a fresh Cholesky factorisation (once), diagonal as 1 / L_jj
+        # the factors are unknown: X = L D L^T, a fresh factorisation (once), the diagonal held as 1 / D_jj
         for j in range(p):
             s = X[j, j]
             for m in range(j):
-                s -= L[j, m] * L[j, m]
+                s -= L[j, m] * L[j, m] / L[m, m]
             if not s > 1e-13 * X[j, j]:
                 L[0, 0] = 0.0
                 return math.nan
-            inv = 1.0 / math.sqrt(s)
-            L[j, j] = inv
+            inv = 1.0 / s
             for i in range(j + 1, p):
-                s = X[i, j]
+                s2 = X[i, j]
                 for m in range(j):
-                    s -= L[i, m] * L[j, m]
-                L[i, j] = s * inv
-    sd = math.sqrt(d)
-    isd = 1.0 / sd
-    sc = math.sqrt(c)
-    # x = sqrt(c) phi, rotated in S's first row
+                    s2 -= L[i, m] * L[j, m] / L[m, m]
+                L[i, j] = s2 * inv
+            L[j, j] = inv
+    # w = phi, eliminated in S's first row; a = c
     for i in range(p):
-        S[0, i] = sc * phi[i]
-    # rank-one update L+ L+^T = (sqrt(d) L)(sqrt(d) L)^T + x x^T in place, one Givens rotation per
-    # column (GVL §6.5.4, dchud), the scaling chol(d X) = sqrt(d) L folded into the same pass
+        S[0, i] = phi[i]
+    a = c
     for k in range(p):
-        # m = 1 / (sqrt(d) L_kk), t = x_k m: r = sqrt(1 + t^2) / m, cos = 1 / sqrt(1 + t^2), sin = t cos
-        m = isd * L[k, k]
-        t = S[0, k] * m
-        q = 1.0 + t * t
-        # pivot test: L+_kk^2 = q / m^2 <= 1e-13 X+_kk means cond(X+) beyond ~1e13, not numerically
-        # definite (and X+_kk = 0, underflowed, where the rounded factor alone would not notice)
+        pk = S[0, k]
+        # d D_k, and the new pivot D+_k = d D_k + a_k p_k^2
+        dk = d / L[k, k]
+        dn = dk + a * pk * pk
+        # pivot test: D+_k <= 1e-13 X+_kk means cond(X+) beyond ~1e13, not numerically definite (and
+        # X+_kk = 0, underflowed, where the rounded factors alone would not notice)
         xkk = d * X[k, k] + c * phi[k] * phi[k]
-        if not (q > 1e-13 * xkk * m * m and xkk > 0.0):
-            # columns before k are already rotated: the factor becomes unknown (refactorised from X)
+        if not (dn > 1e-13 * xkk and xkk > 0.0):
+            # columns before k are already updated: the factors become unknown (refactorised from X)
             L[0, 0] = 0.0
             return math.nan
-        cs = 1.0 / math.sqrt(q)
-        sn = t * cs
-        # 1 / L+_kk = m cos
-        L[k, k] = m * cs
+        inv = 1.0 / dn
+        # beta_k = a_k p_k / D+_k,  a_{k+1} = a_k d D_k / D+_k
+        b = a * pk * inv
+        a = a * dk * inv
         for i in range(k + 1, p):
-            xi = S[0, i]
-            lik = sd * L[i, k]
-            # L+_ik = cos L_ik + sin x_i,  x_i = cos x_i - sin L_ik
-            L[i, k] = cs * lik + sn * xi
-            S[0, i] = cs * xi - sn * lik
+            # w_i = w_i - p_k L_ik,  L+_ik = L_ik + beta_k w_i
+            wi = S[0, i] - pk * L[i, k]
+            S[0, i] = wi
+            L[i, k] += b * wi
+        L[k, k] = inv
     # accept the step: (51)/(19): X = d X + c phi phi^T on the upper triangle, mirrored;
     # (22): F = d F + c phi y
     for i in range(p):
@@ -132,17 +130,17 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             X[i, j] = v
             X[j, i] = v
         F[i] = d * F[i] + c * phi[i] * y
-    # (22): theta = X^-1 F = L^-T L^-1 F, forward then back substitution
+    # (22): theta = X^-1 F = L^-T D^-1 L^-1 F, unit forward substitution, scaling, unit back substitution
     for i in range(p):
         s = F[i]
         for m in range(i):
             s -= L[i, m] * theta[m]
-        theta[i] = s * L[i, i]
+        theta[i] = s
     for i in range(p - 1, -1, -1):
-        s = theta[i]
+        s = theta[i] * L[i, i]
         for m in range(i + 1, p):
             s -= L[m, i] * theta[m]
-        theta[i] = s * L[i, i]
+        theta[i] = s
     return resid
 
 
@@ -329,7 +327,7 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     ``controller_memory`` the estimation system's controller memory, ``settings`` (layout ``PC_*``,
     :func:`proposed_settings`: ``mu1, mu2, mu3, d, c, h, substeps, plant_regressor, diverge_limit,
     D``), ``controller_settings`` the controller (see ``servoid.control.kernels``);
-    ``X, F, theta, S, L`` the information form (``L`` the kept Cholesky factor of ``X``, see
+    ``X, F, theta, S, L`` the information form (``L`` the kept ``L D L^T`` factors of ``X``, see
     :func:`information_step`).  With
     ``plant_regressor = 1`` the update uses ``phi1 = phi(x, xi2, u)`` (the RMC reconstruction).
 

@@ -188,7 +188,7 @@ def regression_step(method, aux, X, F, theta, phi, S, L, work, Q, sstate, last, 
     method : int
         ``M_*``.
     aux : (AUX_SIZE,) layout ``AX_*``.
-    X, F, theta, S, L : RLS's information form (``L`` its kept Cholesky factor); for Kalman ``X``
+    X, F, theta, S, L : RLS's information form (``L`` its kept ``L D L^T`` factors); for Kalman ``X``
         holds the covariance ``P`` and ``S`` is scratch.
     phi, work : (p,) the regressor ``phi1``; scratch (the stage's raw terms, Kalman's gain).
     Q : (p, p) Kalman's process noise.

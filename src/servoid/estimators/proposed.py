@@ -200,7 +200,7 @@ class ProposedIdentifier(OnlineEstimator):
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
         status, e = proposed_step(self.state, self.controller_memory, info.X, info.F, self.theta, self.phi, self._phi1,
-                                  info.S, info.factor, self._work, self.codes, self.params, self._settings, self._ccfg,
+                                  info.S, info.ldl, self._work, self.codes, self.params, self._settings, self._ccfg,
                                   self.delay_line, position, velocity, acceleration, input, reference,
                                   reference_velocity)
         return self._after_step(status, e, position)
@@ -210,7 +210,7 @@ class ProposedIdentifier(OnlineEstimator):
             return None                         # a variant with a step of its own (matched weights)
         info = self.info
         return proposed_run(False, _NO_WEIGHTS, _NO_WEIGHTS, _NO_WEIGHTS, self.state, self.controller_memory, info.X,
-                            info.F, self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                            info.F, self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                             self.params, self._settings, self._ccfg, self.delay_line, *cols, start, *outs)
 
     def _after_step(self, status, e, position) -> bool:

@@ -105,7 +105,7 @@ class RLS(OnlineEstimator):
         x, v, a, u = cols[:4]
         try:
             return regression_run(RLS_UPDATE, *args[:13], self.phi, *args[13:], info.X, info.F, self.theta, info.d,
-                                  info.c, info.S, info.factor, info.S, 0.0, self.phi, self.phi, _NO_COUNT, _NO_GAIN,
+                                  info.c, info.S, info.ldl, info.S, 0.0, self.phi, self.phi, _NO_COUNT, _NO_GAIN,
                                   x, v, a, u, start, *outs)
         finally:
             self.stage.set_counters(counters)

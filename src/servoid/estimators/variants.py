@@ -158,7 +158,7 @@ class MatchedWeightIdentifier(ProposedIdentifier):
         info = self.info
         try:
             return proposed_run(True, self._du, self._dv, self._aux, self.state, self.controller_memory, info.X, info.F,
-                               self.theta, self.phi, self._phi1, info.S, info.factor, self._work, self.codes,
+                               self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                                self.params, self._settings, self._ccfg, self.delay_line, *cols, start, *outs)
         finally:
             if len(cols[0]) > start:

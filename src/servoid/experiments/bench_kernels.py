@@ -22,7 +22,7 @@ def loop_information(Phi, Y, X, F, theta, d, c):
     """The exact hold step (RLS, and the proposed method's update) over every row."""
     p = theta.shape[0]
     S = np.zeros((p, p))
-    L = np.zeros((p, p))   # the kept Cholesky factor of X; L[0, 0] = 0: factorised at the first step
+    L = np.zeros((p, p))   # the kept L D L^T factors of X; L[0, 0] = 0: factorised at the first step
     for k in range(Y.shape[0]):
         information_step(X, F, theta, Phi[k], Y[k], d, c, S, L)
     return theta
@@ -45,7 +45,7 @@ def loop_proposed(x, v, a, u, r, rv, codes, params, settings, ccfg, theta, X, F)
     phi = np.zeros(p)
     phi1 = np.zeros(p)
     S = np.zeros((p, p))
-    L = np.zeros((p, p))   # the kept Cholesky factor of X, factorised at the first update
+    L = np.zeros((p, p))   # the kept L D L^T factors of X, factorised at the first update
     work = np.empty(p)
     for k in range(x.shape[0]):
         proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings, ccfg,

@@ -147,7 +147,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     fz = np.zeros((p + 2, 2))
     fin = np.zeros(2)
     ph = np.empty((2, p))
-    # the information form (Kalman: the covariance), its scratch and kept Cholesky factor
+    # the information form (Kalman: the covariance), its scratch and kept L D L^T factors
     X = X0.copy()
     F = F0.copy()
     th = theta0.copy()
