@@ -53,3 +53,21 @@ def covariance_step(P, theta, phi, y, d, c):
     g = P @ phi
     den = d / c + phi @ g
     return (P - np.outer(g, g) / den) / d, theta + g * (y - phi @ theta) / den
+
+
+def observer_step(state, y0, y1, u, theta, codes, params, h, wo):
+    """One RK4 step of the friction-velocity observer from sample k-1 (state (x, v), position y0, input u held)
+    to sample k (position y1), the position linear in between:
+    x' = v + 2 wo (y - x), v' = theta . phi(x, v, u) + wo^2 (y - x)."""
+
+    def f(z, y):
+        e = y - z[0]
+        return np.array([z[1] + 2 * wo * e, theta @ regressor(codes, params, z[0], z[1], u) + wo * wo * e])
+
+    z = np.array(state, dtype=float)
+    ym = (y0 + y1) / 2
+    k1 = f(z, y0)
+    k2 = f(z + h / 2 * k1, ym)
+    k3 = f(z + h / 2 * k2, ym)
+    k4 = f(z + h * k3, y1)
+    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

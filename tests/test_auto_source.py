@@ -1,8 +1,9 @@
 """The default derivative source, ``[identifier.differentiator] kind = "auto"``, for the plant-regression methods.
 
-(a) rls and kalman on a model with friction terms read a centred Jacobi velocity, their state-variable filter
-    run half a window behind; without friction terms, for the gradient methods and with a named source nothing
-    changes;
+(a) rls and kalman on a model with friction terms evaluate them at a model observer's velocity
+    (``velocity = "observer"``, ``servoid.estimators.observer``); with ``velocity = "source"`` they read a centred
+    Jacobi velocity, their state-variable filter run half a window behind; without friction terms, for the
+    gradient methods and with a named source nothing changes;
 (b) the delayed filter stage is the undelayed one on the delayed record, to the last bit;
 (c) a checkpoint written before the source was resolved is refused with the fix.
 """
@@ -15,9 +16,10 @@ import numpy as np
 import pytest
 
 from servoid.api import identify, simulate
-from servoid.assembly import build_estimator, resolve_method
+from servoid.assembly import build_estimator, method_gains, resolve_method
 from servoid.checkpoint import load_checkpoint, save_checkpoint
 from servoid.errors import ServoidError
+from servoid.estimators.defaults import loop_bandwidth
 from servoid.estimators.regression import FilterConfig, FilterStage
 from servoid.experiments.fused import fused_reason
 from servoid.experiments.zoo import draw_plants
@@ -31,16 +33,32 @@ def _raw(family: str, duration: float = 3.0) -> dict:
     return raw
 
 
-def test_least_squares_regressions_on_friction_models_read_a_centred_velocity():
+def test_least_squares_regressions_on_friction_models_use_the_observer_or_a_centred_velocity():
     cfg = parse_config(_raw("joint-sharp-coulomb"))
+    w = loop_bandwidth(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd)
     for method in ("rls", "kalman"):
         ran, name = resolve_method(cfg, method, 1e-3)
-        d = ran.identifier.differentiator
-        assert name == method and (d.kind, d.N, d.alpha, d.beta) == ("jacobi", 2, 2.0, 2.0)
-        assert d.window == pytest.approx(0.1) and d.delay == pytest.approx(0.05)
+        assert name == method and ran.identifier.differentiator == cfg.identifier.differentiator
+        gains = method_gains(cfg, method, 1e-3)
+        assert gains.velocity == "observer"
+        # derived from the loop: poles at twice its bandwidth; the growing memory's exponent
+        assert gains.observer_bandwidth == pytest.approx(2.0 * w) and gains.memory_exponent == 3.0
         est = build_estimator(cfg, 1e-3, method)
-        assert est.stage.D == 50 and est.source_config == d
-        assert "jacobi" in fused_reason(cfg, method)
+        assert est.stage.D == 0 and est.observer is not None and not est.reads_derivatives
+        assert "observer" in fused_reason(cfg, method)
+        # velocity = "source": the centred Jacobi velocity, the filter half a window behind
+        raw = _raw("joint-sharp-coulomb")
+        raw["identifier"][method] = {"velocity": "source"}
+        src = parse_config(raw)
+        d = resolve_method(src, method, 1e-3)[0].identifier.differentiator
+        assert (d.kind, d.N, d.alpha, d.beta) == ("jacobi", 2, 2.0, 2.0)
+        assert d.window == pytest.approx(0.1) and d.delay == pytest.approx(0.05)
+        est = build_estimator(src, 1e-3, method)
+        assert est.stage.D == 50 and est.source_config == d and est.observer is None
+        assert "jacobi" in fused_reason(src, method)
+        # filter = "none" cannot feed the observer: the centred velocity, as with "source"
+        raw["identifier"][method] = {"filter": "none"}
+        assert resolve_method(parse_config(raw), method, 1e-3)[0].identifier.differentiator.kind == "jacobi"
     for method in ("gradient", "normalized-gradient", "batch-ls"):
         assert resolve_method(cfg, method, 1e-3) == (cfg, method)
     # no friction: the filter reads no velocity, nothing changes; a named source is kept
@@ -72,18 +90,20 @@ def test_the_delayed_filter_stage_is_the_stage_on_the_delayed_record():
     assert FilterStage(Regressor.parse(["-velocity", "input"]), 1e-3, FilterConfig(20.0, 400.0), delay_samples=D).D == 0
 
 
-def test_rls_on_the_centred_velocity_identifies_a_stage_with_sharp_friction():
+def test_rls_on_the_observer_or_the_centred_velocity_identifies_a_stage_with_sharp_friction():
     raw = copy.deepcopy(draw_plants(7, 2)[6].raw)          # zoo seed 2's linear-stage-006: tanh(1000 v)
     raw["identifier"]["uncertainty"] = "none"
     cfg = parse_config(raw)
     log = simulate(cfg)
     truth = np.array(cfg.plant.theta)
     auto = identify(log, cfg, "rls")
+    raw["identifier"]["rls"] = {"velocity": "source"}
+    centred = identify(log, parse_config(raw), "rls")
     raw["identifier"]["differentiator"] = {"kind": "algebraic"}
     paper = identify(log, parse_config(raw), "rls")
     worst = lambda th: float(np.max(np.abs(th - truth) / np.abs(truth)))  # noqa: E731
-    assert worst(auto.theta) < 0.01 and worst(paper.theta) > 0.1       # 0.15 % against 21.6 % in the zoo
-    assert auto.settings["differentiator"]["kind"] == "jacobi"
+    assert worst(auto.theta) < 0.01 and worst(centred.theta) < 0.01 and worst(paper.theta) > 0.1
+    assert auto.settings["gains"]["velocity"] == "observer" and centred.settings["differentiator"]["kind"] == "jacobi"
 
 
 def test_a_checkpoint_from_before_the_resolved_source_is_refused(tmp_path):
@@ -104,5 +124,5 @@ def test_a_checkpoint_from_before_the_resolved_source_is_refused(tmp_path):
     buf = io.BytesIO()
     np.savez(buf, **parts)
     path.write_bytes(buf.getvalue())
-    with pytest.raises(ServoidError, match=r"written by the estimator 'rls', but this configuration runs 'rls/jacobi'"):
+    with pytest.raises(ServoidError, match=r"written by the estimator 'rls', but this configuration runs 'rls/observer'"):
         load_checkpoint(path, build_estimator(cfg, 1e-3, "rls"), config=cfg, method="rls")

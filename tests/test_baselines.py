@@ -63,7 +63,7 @@ def test_each_baseline_recovers_theta_within_one_percent_on_noise_free_exciting_
 
 @pytest.mark.parametrize("method", ["proposed", "rmc", "rls", "gradient", "normalized-gradient", "kalman"])
 def test_run_is_a_loop_of_update_for_every_online_method(method):
-    cfg = config_from("servo-benchmark", simulation={"duration": 1.0})
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
     log = servoid.simulate(cfg)
     vel, acc = derivatives_for(log, cfg)
     est = build_estimator(cfg, log.sample_time, method)

@@ -23,9 +23,16 @@ from conftest import config_from
 
 METHODS = ["proposed", "rmc", "matched", "proposed-corrected", "proposed-filtered", "rls", "kalman", "gradient",
            "normalized-gradient"]
-#: (example, method, sections): the data stages of the regression methods (filter, direct, delayed for friction)
+#: (example, method, sections): the data stages of the regression methods (filter, direct, delayed for friction;
+#: friction on the observer's velocity, with and without its growing memory; 3 s records: the filter waits 1.4 s)
 STAGES = [("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"}}),
           ("mass-spring-coulomb", "kalman", {"identifier.differentiator": {"kind": "auto"}}),
+          ("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"},
+                                          "identifier.rls": {"memory_exponent": 0.0}}),
+          ("mass-spring-coulomb", "kalman", {"identifier.differentiator": {"kind": "auto"},
+                                             "identifier.kalman": {"memory_exponent": 0.0}}),
+          ("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"},
+                                          "identifier.rls": {"velocity": "source"}}),
           ("mass-spring-coulomb", "rls", {}),
           ("servo-benchmark", "rls", {"identifier.rls": {"filter": "none"}}),
           ("servo-benchmark", "kalman", {"identifier.kalman": {"filter": "none"}}),
@@ -34,7 +41,7 @@ STAGES = [("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": 
 
 
 def _columns(method, example="servo-benchmark", **sections):
-    cfg = config_from(example, simulation={"duration": 2.0}, **sections)
+    cfg = config_from(example, simulation={"duration": 3.0}, **sections)
     log = servoid.simulate(cfg)
     est = build_estimator(cfg, log.sample_time, method)
     vel, acc, rv = inputs_for(log, cfg, est)

@@ -79,7 +79,7 @@ def test_fused_trial_equals_the_pipeline_on_every_stage_and_source(name, method,
 
 
 def test_sweep_takes_the_fused_path_and_it_equals_the_python_path(monkeypatch):
-    spec = SweepSpec(_raw(duration=0.6), trials=2, seed=4, perturb=0.05, method="kalman", every=50,
+    spec = SweepSpec(_raw(duration=2.0), trials=2, seed=4, perturb=0.05, method="kalman", every=50,
                      keep_history=True)
     fused = run_sweep(spec, cores=1, progress=None)
     calls = []

@@ -46,9 +46,11 @@ PINNED = {
     # the paper's low-pass preprocessing, which the literal paper set-up keeps; [-0.018385, 0.000515, -0.00156,
     # 0.004343] before the second pass through the sensor)
     ("benchmark", "batch-ls"): dict(err=[-0.003338, 0.001707, 0.000962, 0.004665]),
-    # RLS with the state-variable filter discretised per signal hold (first-order hold on the position)
-    ("benchmark", "rls"): dict(err=[-0.478849, -0.263846, -0.178491, -0.182377],
-                               rms=[0.37771, 15.600078, 2.389533, 0.889848], band=[1.712, 1.86, 1.942, 2.714]),
+    # RLS with the state-variable filter discretised per signal hold (first-order hold on the position), its
+    # start-up waited out to 1e-6 (was err [-0.478849, -0.263846, -0.178491, -0.182377], rms [0.37771, 15.600078,
+    # 2.389533, 0.889848], band [1.712, 1.86, 1.942, 2.714] with five time constants)
+    ("benchmark", "rls"): dict(err=[-0.22034, -0.30094, -0.183428, -0.176401],
+                               rms=[1.364934, 21.26345, 3.142481, 4.227819], band=[4.417, 4.631, 4.216, 4.252]),
     ("benchmark", "rmc"): dict(err=[11.577014, 0.819354, 2.297888, -15.579149],
                                band=[np.nan, 4.626, np.nan, np.nan]),
     ("benchmark", "proposed"): dict(err=[2.286484, 0.456496, 0.598298, 5.453673],

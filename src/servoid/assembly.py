@@ -17,11 +17,13 @@ from .config import Config
 from .errors import ConfigError
 from .estimators import defaults
 from .estimators.base import OnlineEstimator
+from .estimators.observer import observer_defaults
+from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["AUTO_SOURCE", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier"]
 
 
@@ -37,7 +39,7 @@ CENTRED_VELOCITY_WINDOW = 0.1
 CENTRED_VELOCITY_N = 2
 
 
-def _has_friction(regressor) -> bool:
+def has_friction(regressor) -> bool:
     """Whether a term is a nonlinear function of the velocity (friction): the terms a state-variable filter
     cannot produce from the position."""
     return any(t.signal == 1 and not (t.func == 0 and t.power == 1) for t in regressor.terms)
@@ -53,11 +55,14 @@ def resolve_method(config: Config, method: str, sample_time: float | None = None
       with ``[identifier.proposed]``'s gains, the differentiator's ``window`` and any
       ``[identifier.proposed-corrected]`` settings on top.  Zoo test seed: 23 -> 77 % of the attainable
       plants (``docs/zoo.md``).
-    * the on-line least-squares plant-regression methods (rls, kalman) on a model with friction terms read
-      a centred Jacobi velocity (:data:`CENTRED_VELOCITY_WINDOW`, delay half the window, whole samples of
-      ``sample_time``), their regression delayed to match; without friction terms they keep the algebraic
-      source (which their state-variable filter does not read).  The gradient methods keep the algebraic
-      source (on zoo seed 1 the centred velocity did not help the gradient one).
+    * the on-line least-squares plant-regression methods (rls, kalman) on a model with friction terms
+      evaluate them at a model-based observer's velocity (``velocity = "observer"`` in their gains,
+      :mod:`servoid.estimators.observer`; zoo test seed: rls 74.4 -> see ``docs/zoo.md``).  With
+      ``velocity = "source"`` (or ``filter = "none"``) they read a centred Jacobi velocity instead
+      (:data:`CENTRED_VELOCITY_WINDOW`, delay half the window, whole samples of ``sample_time``), their
+      regression delayed to match.  Without friction terms they keep the algebraic source (which their
+      state-variable filter does not read).  The gradient methods keep the algebraic source (on zoo seed 1
+      the centred velocity did not help the gradient one).
 
     Every other case is returned unchanged.
     """
@@ -65,7 +70,14 @@ def resolve_method(config: Config, method: str, sample_time: float | None = None
         return config, method
     entry = REGISTRY.get(method)
     least_squares = entry is not None and entry.regression and entry.online and entry.relative_p0
-    if least_squares and _has_friction(config.plant.phi):
+    if least_squares and has_friction(config.plant.phi):
+        own = config.identifier.gains.get(method, {})
+        if own.get("velocity", "observer") == "observer" and own.get("filter", "svf") == "svf":
+            # the friction terms on the model observer's velocity (servoid.estimators.observer); the derivative
+            # source is not read
+            gains = dict(config.identifier.gains)
+            gains[method] = {"velocity": "observer", **own}
+            return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains)), method
         h = sample_time or 1e-3
         half = max(int(round(CENTRED_VELOCITY_WINDOW / (2.0 * h))), 3)
         source = dataclasses.replace(config.identifier.differentiator, kind="jacobi", window=2 * half * h,
@@ -120,6 +132,10 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     out = {}
+    if config.identifier.gains.get(method, {}).get("velocity") == "observer":
+        # the friction velocity observer: twice the loop's bandwidth
+        w = defaults.loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)
+        out.update(observer_defaults(w, float(config.identifier.gains[method].get("r2", FilterConfig.r2))))
     if method in ("proposed-corrected", "batch-ls"):
         # the model is measured like the plant: the configured sensor's quantization step (0 when none is given)
         out["quantum"] = float(config.sensor.step)

@@ -79,12 +79,14 @@ def config_fingerprint(config) -> str:
 def _runs_as(obj) -> str:
     """The ``method`` of the estimator inside ``obj`` (a session, a fault guard, an on-line identifier or the
     estimator itself) and the kind of the derivative source it reads: what actually runs, e.g.
-    ``proposed-corrected`` for ``proposed`` with the auto source, ``rls/jacobi`` for rls on a friction model."""
+    ``proposed-corrected`` for ``proposed`` with the auto source, ``rls/observer`` for rls on a friction model
+    (its friction on the model observer's velocity; ``rls/jacobi`` on a centred Jacobi velocity, the default
+    before the observer)."""
     seen = 0
     while obj is not None and seen < 8:
         if hasattr(obj, "theta0") and hasattr(obj, "method"):
             src = getattr(obj, "source_config", None)
-            kind = getattr(src, "kind", "")
+            kind = "observer" if getattr(obj, "observer", None) is not None else getattr(src, "kind", "")
             return f"{obj.method}/{kind}" if kind and kind not in ("auto", "algebraic") else str(obj.method)
         obj = next((getattr(obj, a) for a in ("guard", "online", "estimator") if getattr(obj, a, None) is not None),
                    None)
@@ -133,8 +135,9 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
     was = meta.get("runs_as") or (_older(meta.get("method"), config) if meta.get("method") else runs)
     if runs and was != runs:
         raise ServoidError(f"checkpoint {str(p)!r} was written by the estimator {was!r}, but this configuration runs "
-                           f"{runs!r} (the derivative source 'auto' runs 'proposed' as 'proposed-corrected' and the "
-                           f"plant-regression methods on a centred velocity for friction terms); set "
-                           f"[identifier.differentiator] kind = 'algebraic' to resume it, or start afresh")
+                           f"{runs!r} (with the derivative source 'auto', 'proposed' runs as 'proposed-corrected', "
+                           f"and rls and kalman on a friction model evaluate the friction at a model observer's "
+                           f"velocity, before at a centred Jacobi velocity): a run cannot move between estimators; "
+                           f"finish it with the servoid commit that wrote it, or start afresh without --resume")
     restore_state(obj, migrate_state(state))
     return int(meta["sample"])

@@ -26,9 +26,11 @@ from ..models.terms import Regressor
 from .base import OnlineEstimator
 from .kernels import gradient_step
 from .online_kernels import CT_GAIN
+from .observer import disabled_arrays
 from .record_kernels import GP_ALPHA, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
 from ._validate import number as _positive
 from .regression import FilterConfig
+from .regression import SHORT_WARMUP_DECAY, filter_warmup
 from .rls import make_stage
 
 __all__ = ["GradientConfig", "Gradient", "NormalizedGradientConfig", "NormalizedGradient"]
@@ -86,7 +88,10 @@ class _GradientBase(OnlineEstimator):
                  delay_samples: int = 0):
         self.config = config
         self.h = float(sample_time)
-        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
+        # five time constants of warm-up: the gradients' own dynamics forget the filters' start (servoid.estimators.
+        # regression.SHORT_WARMUP_DECAY)
+        self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples,
+                                warmup=filter_warmup(config.r1, config.r2, SHORT_WARMUP_DECAY))
         super().__init__(theta0)
 
     def _reset(self) -> None:
@@ -120,8 +125,8 @@ class _GradientBase(OnlineEstimator):
         scratch = np.zeros((p, p))
         try:
             return regression_run(self._record_method, *args[:13], self.phi, *args[13:], scratch, self.phi, self.theta,
-                                  1.0, 0.0, scratch, scratch, scratch, 0.0, self._gain, ms, gcount, gpar, x, v, a, u, start,
-                                  *outs)
+                                  1.0, 0.0, scratch, scratch, scratch, 0.0, self._gain, ms, gcount, gpar,
+                                  *disabled_arrays(p), x, v, a, u, start, *outs)
         finally:
             self.stage.set_counters(counters)
             if hasattr(self, "_n"):

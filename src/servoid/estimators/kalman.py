@@ -39,8 +39,9 @@ from .base import OnlineEstimator
 from .defaults import relative_covariance
 from .proposed import covariance0
 from .kernels import kalman_step
-from .record_kernels import GP_SIZE, KALMAN, regression_run
-from .regression import FilterConfig, make_stage
+from .observer import check_velocity_settings, friction_observer, observer_arrays
+from .record_kernels import GP_SIZE, KALMAN, discount_regression, regression_run
+from .regression import FilterConfig, filter_settling_time, make_stage
 
 __all__ = ["KalmanConfig", "KalmanFilter", "kalman_step", "KAPPA_Q"]
 
@@ -71,6 +72,9 @@ class KalmanConfig:
     filter, r1, r2 :
         The data stage, as for RLS: ``"svf"`` (state-variable filter ``r2 / (s^2 + r1 s + r2)``)
         or ``"none"`` (the derivative source).
+    velocity, observer_bandwidth, memory_exponent :
+        Where the filtered friction terms read the velocity, as for RLS (:mod:`.observer`); the growing memory
+        divides the covariance by the discount.
     """
 
     Q: object = None
@@ -79,6 +83,9 @@ class KalmanConfig:
     filter: str = "svf"
     r1: float = 20.0
     r2: float = 400.0
+    velocity: str = "source"
+    observer_bandwidth: float = 0.0
+    memory_exponent: float = 3.0
 
     def __post_init__(self):
         object.__setattr__(self, "R", number(_SECTION, "R", self.R))
@@ -96,6 +103,7 @@ class KalmanConfig:
             raise ConfigError(f"{_SECTION}.filter", self.filter,
                               "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
         FilterConfig(self.r1, self.r2)
+        check_velocity_settings(self, _SECTION)
 
 
 
@@ -124,11 +132,18 @@ class KalmanFilter(OnlineEstimator):
         self.cov = np.empty((p, p))
         self._Pp = np.empty((p, p))
         self._K = np.empty(p)
+        self.observer = friction_observer(self.stage, regressor, self.h, config)
+        if self.observer is not None:
+            self.label = "Kalman filter (random walk; friction on a model observer's velocity)"
+            self.reads_derivatives = False
+            self.settling_time = filter_settling_time(config.r1, config.r2) + self.observer.settling_time
         super().__init__(theta0)
 
     def _reset(self) -> None:
         self.cov[:] = self.P0
         self.stage.reset()
+        if self.observer is not None:
+            self.observer.reset()
 
     @property
     def P(self) -> np.ndarray:
@@ -140,12 +155,21 @@ class KalmanFilter(OnlineEstimator):
         return np.sort(1.0 / np.linalg.eigvalsh(self.cov))
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        if self.observer is not None:
+            # the friction terms' velocity: the model observer on the current estimates
+            velocity = self.observer(position, input, self.theta)
         y = self.stage(position, velocity, acceleration, input, self.phi)
-        if math.isnan(y):
-            return False
-        self.error = kalman_step(self.theta, self.cov, self.phi, y, self.Q, self.R, self._Pp, self._K)
-        self.target = y
-        return not math.isnan(self.error)
+        updated = False
+        if not math.isnan(y):
+            self.error = kalman_step(self.theta, self.cov, self.phi, y, self.Q, self.R, self._Pp, self._K)
+            self.target = y
+            updated = not math.isnan(self.error)
+        if self.observer is not None:
+            # the observer's growing memory: its earliest (worst) velocities fade (the covariance grows by 1 / s)
+            s = self.observer.discount()
+            if s != 1.0:
+                discount_regression(KALMAN, self.cov, self._K, self._Pp, s)
+        return updated
 
     def _run_kernel(self, start, cols, outs):
         if type(self)._step is not KalmanFilter._step:
@@ -156,7 +180,7 @@ class KalmanFilter(OnlineEstimator):
         try:
             # the covariance in X's place, the scratch Pp, K in S's and F's
             return regression_run(KALMAN, *args[:13], self.phi, *args[13:], self.cov, self._K, self.theta, 1.0, 0.0,
-                                  self._Pp, self._Pp, self.Q, self.R, self._K, self._K, _NO_COUNT, _NO_GAIN, x, v, a,
-                                  u, start, *outs)
+                                  self._Pp, self._Pp, self.Q, self.R, self._K, self._K, _NO_COUNT, _NO_GAIN,
+                                  *observer_arrays(self.observer, self.p), x, v, a, u, start, *outs)
         finally:
             self.stage.set_counters(counters)

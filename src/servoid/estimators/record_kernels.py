@@ -19,6 +19,9 @@ Stage arrays (one layout, :func:`stage_arrays` in the stage classes):
 ``gain, ms, gcount, gpar`` (the gradients)
     the diagonal gain, the running mean squares of ``phi``, the ``count`` of
     :func:`~servoid.estimators.online_kernels.normalized_gain` and ``rho, step, alpha`` (layout ``GP_*``).
+``ostate, oset, ophi`` (RLS, Kalman)
+    the friction-velocity observer (:mod:`servoid.estimators.observer_kernels`; ``oset[OB_ON] = 0``: the
+    derivative source's velocity).
 """
 
 from __future__ import annotations
@@ -29,9 +32,10 @@ from .._jit import njit
 
 from ..models.kernels import evaluate_regressor
 from .kernels import INFO_FAILED, UPDATED, filter_stage_step, gradient_step, information_step, kalman_step
+from .observer_kernels import OB_ON, discount_factor, observer_step
 from .online_kernels import normalized_gain
 
-__all__ = ["stage_sample", "regression_run", "RLS", "KALMAN", "GRADIENT", "NORMALIZED", "SS_KIND", "SS_D",
+__all__ = ["stage_sample", "regression_run", "discount_regression", "RLS", "KALMAN", "GRADIENT", "NORMALIZED", "SS_KIND", "SS_D",
            "SS_NEEDS_VELOCITY", "SS_WARMUP", "SS_SIZE", "GP_RHO", "GP_STEP", "GP_ALPHA", "GP_SIZE"]
 
 #: ``sset`` layout.
@@ -85,21 +89,48 @@ def stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, m
 
 
 @njit(cache=True)
+def discount_regression(method, X, F, L, s):
+    """Discount the regression's information by ``s`` (the observer's growing memory,
+    :func:`~servoid.estimators.observer_kernels.discount_factor`): RLS ``X = s X``, ``F = s F`` and the factors'
+    ``D = s D`` (the diagonal of ``L`` holds ``1 / D``), Kalman the covariance ``X = X / s``."""
+    p = X.shape[0]
+    if method == RLS:
+        for i in range(p):
+            for j in range(p):
+                X[i, j] *= s
+            F[i] *= s
+        if L[0, 0] > 0.0:
+            for i in range(p):
+                L[i, i] /= s
+    elif method == KALMAN:
+        for i in range(p):
+            for j in range(p):
+                X[i, j] /= s
+
+
+@njit(cache=True)
 def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1,
-                   r2, X, F, theta, d, c, S, L, Q, R, gain, ms, gcount, gpar, x, v, a, u, start, theta_out, error_out, phi_out,
-                   target_out):
+                   r2, X, F, theta, d, c, S, L, Q, R, gain, ms, gcount, gpar, ostate, oset, ophi, x, v, a, u, start,
+                   theta_out, error_out, phi_out, target_out):
     """Samples ``start, start + 1, ...`` through :func:`stage_sample` and the update (``method``: ``RLS`` the
     exact hold step (21)/(24) on ``X, F`` with ``d, c, S, L``; ``KALMAN`` the random-walk Kalman step on the
     covariance ``X`` with ``Q, R``, ``S`` and ``F`` its scratch; ``GRADIENT`` and ``NORMALIZED`` the gradient
-    step with ``gain, ms, gcount, gpar``), recording what ``OnlineEstimator.run`` records.
+    step with ``gain, ms, gcount, gpar``), recording what ``OnlineEstimator.run`` records.  With the observer
+    on (``oset``), the stage reads the observer's velocity instead of ``v`` and the information is discounted
+    after every sample by the observer's growing memory (:func:`discount_regression`).
 
     Returns ``(k, status, y)``: ``k = n`` when done; else RLS refused sample ``k``'s update
     (``INFO_FAILED``, nothing changed; the caller raises with ``phi`` and ``y``).
     """
     n = x.shape[0]
+    observe = oset[OB_ON] != 0.0
     for k in range(start, n):
+        vk = v[k]
+        if observe:
+            # the friction terms' velocity: the model observer on the current estimates
+            vk = observer_step(ostate, x[k], u[k], theta, codes, params, oset, ophi)
         y = stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1, r2,
-                         x[k], v[k], a[k], u[k])
+                         x[k], vk, a[k], u[k])
         e = math.nan
         if not math.isnan(y):
             if method == RLS:
@@ -116,6 +147,11 @@ def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes,
                     normalized_gain(ms, gain, phi, gcount, gpar[GP_ALPHA])
                 # theta += step gain phi e (/ (rho + phi^T gain phi) when normalised)
                 e = gradient_step(theta, phi, y, gain, gpar[GP_RHO], gpar[GP_STEP])
+        if observe:
+            # the observer's growing memory: its earliest (worst) velocities fade
+            s = discount_factor(ostate, oset)
+            if s != 1.0:
+                discount_regression(method, X, F, L, s)
         theta_out[k] = theta
         error_out[k] = e
         if not math.isnan(e):

@@ -36,7 +36,14 @@ from .kernels import filter_stage_step
 from .record_kernels import SS_D, SS_KIND, SS_NEEDS_VELOCITY, SS_SIZE, SS_WARMUP
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["FilterConfig", "DirectStage", "FilterStage", "make_stage"]
+#: The state-variable filter's start-up transient is waited out to ``exp(-WARMUP_DECAY) = 1e-6`` of its size
+#: (time constants of the slowest pole) by the least-squares methods, which keep every sample for the whole record.
+WARMUP_DECAY = math.log(1e6)
+#: Five time constants, as before: the gradients (whose own dynamics forget the start: waiting longer delayed them,
+#: the servo benchmark's gradient 1.95 -> 3.39 % at 20 s) and the change detector's scale probe.
+SHORT_WARMUP_DECAY = 5.0
+
+__all__ = ["WARMUP_DECAY", "SHORT_WARMUP_DECAY", "filter_warmup", "FilterConfig", "DirectStage", "FilterStage", "make_stage", "filter_settling_time", "filter_decay_rate"]
 
 
 @dataclass(frozen=True)
@@ -149,9 +156,10 @@ class FilterStage:
         self.state = np.zeros((p + 1, 2))
         self.last = np.zeros(p + 1)
         self.raw = np.empty(p)
-        # filter transients: the stage outputs NaN until ~5 time constants have passed
-        wn = math.sqrt(config.r2)
-        settle = 5.0 / (config.damping * wn) if warmup is None else warmup
+        # filter transients: the stage outputs NaN until the filters' start from rest has decayed to 1e-6 of its
+        # size (WARMUP_DECAY time constants of the slowest pole; five left 0.7 %, which least squares keeps:
+        # up to 2 % off on the zoo, docs/zoo.md)
+        settle = filter_warmup(config.r1, config.r2) if warmup is None else warmup
         self.warmup = int(math.ceil(settle / sample_time))
         self.reset()
 
@@ -203,10 +211,29 @@ class FilterStage:
         return y if self.k > self.warmup else math.nan
 
 
-def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0):
-    """The data stage named by ``filter``: ``"svf"`` (state-variable filter) or ``"none"``."""
+def make_stage(regressor: Regressor, sample_time: float, filter: str, r1: float, r2: float, delay_samples: int = 0,
+               *, warmup: float | None = None):
+    """The data stage named by ``filter``: ``"svf"`` (state-variable filter, waiting ``warmup`` seconds; None:
+    :func:`filter_warmup`) or ``"none"``."""
     if filter == "svf":
-        return FilterStage(regressor, sample_time, FilterConfig(r1, r2), delay_samples=delay_samples)
+        return FilterStage(regressor, sample_time, FilterConfig(r1, r2), warmup=warmup, delay_samples=delay_samples)
     if filter == "none":
         return DirectStage(regressor, sample_time, delay_samples)
     raise ConfigError("identifier.<method>.filter", filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
+
+
+def filter_warmup(r1: float, r2: float, decay: float = WARMUP_DECAY) -> float:
+    """Seconds for the filter's start from rest to decay to ``exp(-decay)`` of its size (``decay`` time constants of
+    its slowest pole): 1.38 s for ``r1 = 20, r2 = 400`` with :data:`WARMUP_DECAY`."""
+    return decay / filter_decay_rate(r1, r2)
+
+
+def filter_settling_time(r1: float, r2: float) -> float:
+    """1 % settling time (s) of ``r2 / (s^2 + r1 s + r2)``: ``ln(100)`` over its slowest pole's decay rate."""
+    return math.log(100.0) / filter_decay_rate(r1, r2)
+
+
+def filter_decay_rate(r1: float, r2: float) -> float:
+    """The slowest decay rate (1/s) of ``r2 / (s^2 + r1 s + r2)``'s poles."""
+    disc = r1 * r1 - 4.0 * r2
+    return r1 / 2.0 if disc < 0 else (r1 - math.sqrt(disc)) / 2.0

@@ -45,7 +45,8 @@ from ..errors import ServoidError
 from .change import forget_along
 from .defaults import loop_frequency, relative_covariance
 from .information import InformationForm
-from .regression import FilterConfig, FilterStage
+from .regression import (SHORT_WARMUP_DECAY, FilterConfig, FilterStage, filter_decay_rate, filter_settling_time,
+                         filter_warmup)
 
 __all__ = ["ScaleProbe", "KAPPA_RANGE"]
 
@@ -75,17 +76,18 @@ class ScaleProbe:
         self.regressor = regressor
         self.kp, self.kd = float(kp), float(kd)
         self.tau = float(tau)
-        self.stage = FilterStage(regressor, h, FilterConfig(r1, r2))
+        # the probe's filters wait five time constants, as before the least-squares methods' warm-up was lengthened
+        # to 1e-6 of the start-up transient (docs/zoo.md): the change thresholds and the re-seed were set with it
+        self.stage = FilterStage(regressor, h, FilterConfig(r1, r2), warmup=filter_warmup(r1, r2, SHORT_WARMUP_DECAY))
         self.stage_h = h
         self.differentiator = differentiator
         self.theta0 = np.array(theta0, dtype=float)
         self.theta = self.theta0.copy()
         # the probe's own fit of the filtered regression (the rls method's forgetting, the relative prior)
         self.info = InformationForm(np.diag(relative_covariance(self.theta0)), 0.9999, 0.1, h, method="change probe")
-        disc = r1 * r1 - 4.0 * r2
-        rate = r1 / 2.0 if disc < 0 else (r1 - math.sqrt(disc)) / 2.0
+        rate = filter_decay_rate(r1, r2)
         #: the filter's 1 % settling time (s): post-change data are taken from this long after the detection
-        self.settling_time = math.log(100.0) / rate
+        self.settling_time = filter_settling_time(r1, r2)
         #: the filter's slowest decay rate (1/s): its inverse is the correlation time of the filtered residual
         self.decay = rate
         self.window = max(int(math.ceil((self.settling_time if window is None else window) / h)), 1)

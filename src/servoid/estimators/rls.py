@@ -28,9 +28,10 @@ from .base import OnlineEstimator
 from .information import InformationForm
 from ._validate import check_gains
 from .proposed import covariance0
+from .observer import check_velocity_settings, friction_observer, observer_arrays
 from .record_kernels import RLS as RLS_UPDATE
-from .record_kernels import GP_SIZE, regression_run
-from .regression import FilterConfig, make_stage
+from .record_kernels import GP_SIZE, discount_regression, regression_run
+from .regression import FilterConfig, filter_settling_time, make_stage
 
 __all__ = ["RLSConfig", "RLS", "make_stage"]
 
@@ -45,6 +46,12 @@ class RLSConfig:
 
     ``filter = "svf"`` uses the state-variable filter ``r2 / (s^2 + r1 s + r2)``;
     ``filter = "none"`` uses the derivative source (algebraic differentiator).
+    ``velocity``: where the friction terms (nonlinear in the velocity) of the filtered regression read the
+    velocity: ``"source"`` (the derivative source) or ``"observer"`` (:mod:`.observer`, the default of a
+    configuration that names no derivative source on a model with friction terms), with
+    ``observer_bandwidth`` (rad/s; when the configuration does not set it, derived from the loop:
+    :func:`servoid.assembly.derived_defaults`) and ``memory_exponent`` (the regression's growing memory while
+    the observer's model improves: past data weighted ``(tau / t)^memory_exponent``; 0 = off).
     """
 
     lam: float = 0.9999
@@ -53,6 +60,9 @@ class RLSConfig:
     filter: str = "svf"
     r1: float = 20.0
     r2: float = 400.0
+    velocity: str = "source"
+    observer_bandwidth: float = 0.0
+    memory_exponent: float = 3.0
 
     def __post_init__(self):
         check_gains(self, "identifier.rls", forgetting=True, whole=())
@@ -60,6 +70,7 @@ class RLSConfig:
             raise ConfigError("identifier.rls.filter", self.filter,
                               "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
         FilterConfig(self.r1, self.r2)
+        check_velocity_settings(self, "identifier.rls")
 
 
 class RLS(OnlineEstimator):
@@ -75,27 +86,38 @@ class RLS(OnlineEstimator):
         self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
         self.info = InformationForm(covariance0(config.P0, regressor.size, "identifier.rls.P0"), config.lam,
                                     config.T, self.h, method=self.method)
+        self.observer = friction_observer(self.stage, regressor, self.h, config)
         if config.filter == "svf":
             self.label = "RLS (state-variable filter, interpretation)"
-            # 1 % settling time of r2 / (s^2 + r1 s + r2): ln(100) over the slowest pole's decay rate
-            disc = config.r1 * config.r1 - 4.0 * config.r2
-            rate = config.r1 / 2.0 if disc < 0 else (config.r1 - math.sqrt(disc)) / 2.0
-            self.settling_time = math.log(100.0) / rate
-            self.reads_derivatives = self.stage.needs_velocity
+            self.settling_time = filter_settling_time(config.r1, config.r2)
+            self.reads_derivatives = self.stage.needs_velocity and self.observer is None
+            if self.observer is not None:
+                self.label = "RLS (state-variable filter, interpretation; friction on a model observer's velocity)"
+                self.settling_time += self.observer.settling_time
         super().__init__(theta0)
 
     def _reset(self) -> None:
         self.info.reset(self.theta0)
         self.stage.reset()
+        if self.observer is not None:
+            self.observer.reset()
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
+        if self.observer is not None:
+            # the friction terms' velocity: the model observer on the current estimates
+            velocity = self.observer(position, input, self.theta)
         y = self.stage(position, velocity, acceleration, input, self.phi)
-        if math.isnan(y):
-            return False
-        # equation error and exact hold step of (21)/(24) on the plant regressor
-        self.error = self.info.step(self.theta, self.phi, y)
-        self.target = y
-        return True
+        updated = not math.isnan(y)
+        if updated:
+            # equation error and exact hold step of (21)/(24) on the plant regressor
+            self.error = self.info.step(self.theta, self.phi, y)
+            self.target = y
+        if self.observer is not None:
+            # the observer's growing memory: its earliest (worst) velocities fade
+            s = self.observer.discount()
+            if s != 1.0:
+                discount_regression(RLS_UPDATE, self.info.X, self.info.F, self.info.ldl, s)
+        return updated
 
     def _run_kernel(self, start, cols, outs):
         if type(self)._step is not RLS._step:
@@ -106,7 +128,7 @@ class RLS(OnlineEstimator):
         try:
             return regression_run(RLS_UPDATE, *args[:13], self.phi, *args[13:], info.X, info.F, self.theta, info.d,
                                   info.c, info.S, info.ldl, info.S, 0.0, self.phi, self.phi, _NO_COUNT, _NO_GAIN,
-                                  x, v, a, u, start, *outs)
+                                  *observer_arrays(self.observer, self.p), x, v, a, u, start, *outs)
         finally:
             self.stage.set_counters(counters)
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..assembly import AUTO_SOURCE, build_estimator, resolve_method
+from ..assembly import AUTO_SOURCE, build_estimator, has_friction, resolve_method
 from ..config import Config
 from ..derivatives.algebraic import _BINOMIAL, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
 from ..estimators.filtered_kernels import FS_W1, FS_W2
@@ -84,6 +84,8 @@ def fused_reason(cfg: Config, method: str) -> str | None:
     kind = rcfg.identifier.differentiator.kind
     if kind not in SOURCES:
         return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"
+    if rcfg.identifier.gains.get(method, {}).get("velocity") == "observer" and has_friction(cfg.plant.phi):
+        return f"{method}'s friction velocity observer (velocity = 'observer') runs in the record loop, not the fused one"
     return None
 
 

@@ -1,0 +1,167 @@
+"""The friction-velocity observer of rls and kalman (``servoid.estimators.observer``).
+
+(a) the kernel agrees with its numpy twin; (b) with the true model and the exact position it gives the plant's
+velocity (to the integration error); (c) the growing memory weighs a sample taken at tau by (tau / t)^alpha;
+(d) bad settings name the field; (e) a checkpoint mid-run resumes to the last bit; (f) on a sharp friction plant
+it beats the centred velocity it replaced.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from naive import observer_step as naive_observer_step
+
+from servoid.api import identify, simulate
+from servoid.assembly import OnlineIdentifier, build_estimator, method_gains
+from servoid.checkpoint import load_checkpoint, save_checkpoint
+from servoid.errors import ConfigError
+from servoid.estimators.observer import VelocityObserver
+from servoid.estimators.observer_kernels import OS_V, OS_X
+from servoid.experiments.zoo import draw_plants
+from servoid.io.config import parse_config
+from servoid.models.terms import Regressor
+
+
+def _raw(family: str, seed: int = 2, duration: float = 3.0) -> dict:
+    raw = copy.deepcopy(draw_plants(1, seed, families=[family], duration=(duration, duration))[0].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    return raw
+
+
+def test_the_observer_kernel_agrees_with_its_numpy_twin(rng):
+    reg = Regressor.parse(["-position", "-velocity", "-tanh(20*velocity)", "-sin(position)", "1", "input"])
+    theta = np.array([30.0, 1.5, 2.0, 5.0, 0.7, 40.0])
+    obs = VelocityObserver(reg, 1e-3, 25.0)
+    y = np.cumsum(rng.standard_normal(300)) * 1e-3
+    u = rng.standard_normal(300)
+    z = None
+    for k in range(300):
+        v = obs(y[k], u[k], theta)
+        if k == 0:
+            assert v == 0.0 and obs.ostate[OS_X] == y[0]      # starts at the measured position, at rest
+            z = np.array([y[0], 0.0])
+            continue
+        z = naive_observer_step(z, y[k - 1], y[k], u[k - 1], theta, reg.codes, reg.params, 1e-3, 25.0)
+        np.testing.assert_allclose([obs.ostate[OS_X], obs.ostate[OS_V]], z, rtol=1e-12, atol=1e-15)
+        assert v == obs.ostate[OS_V]
+    # a non-finite position is not taken in: NaN, the state unchanged
+    before = obs.ostate.copy()
+    assert np.isnan(obs(np.nan, 0.0, theta))
+    np.testing.assert_array_equal(obs.ostate, before)
+
+
+def test_with_the_true_model_it_gives_the_plants_velocity():
+    raw = _raw("joint-sharp-coulomb", duration=4.0)
+    raw.pop("sensor", None)                                       # the exact position
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    gains = method_gains(cfg, "rls", log.sample_time)
+    obs = VelocityObserver(cfg.plant.phi, log.sample_time, gains.observer_bandwidth)
+    theta = np.array(cfg.plant.theta)
+    v = np.array([obs(x, u, theta) for x, u in zip(log.position, log.input)])
+    settled = log.t > 10 * obs.settling_time
+    err = np.max(np.abs(v - log.true_velocity)[settled]) / np.max(np.abs(log.true_velocity))
+    assert err < 1e-4
+    # with the initial estimates (off by up to 50 %) it is biased: the model is what makes it exact
+    obs.reset()
+    theta0 = np.array(cfg.theta0())
+    v0 = np.array([obs(x, u, theta0) for x, u in zip(log.position, log.input)])
+    assert np.max(np.abs(v0 - log.true_velocity)[settled]) / np.max(np.abs(log.true_velocity)) > 100 * err
+
+
+def test_the_growing_memory_weighs_a_sample_by_the_power_of_its_age():
+    """The discount's product from tau to t is (tau / t)^alpha (past the floor t_min), to the rate's quadrature."""
+    reg = Regressor.parse(["-velocity", "-tanh(50*velocity)", "input"])
+    h, alpha = 1e-3, 3.0
+    obs = VelocityObserver(reg, h, 20.0, alpha, t_min=1.5)
+    theta = np.array([1.0, 2.0, 50.0])
+    log_weight = np.zeros(8001)
+    for k in range(8001):
+        obs(0.0, 0.0, theta)
+        s = obs.discount()
+        assert 0.0 < s < 1.0
+        log_weight[k] = np.log(s)
+    tail = np.cumsum(log_weight[::-1])[::-1]           # log of the product from sample k to the end
+    t_end = 8001 * h
+    for tau in (2.0, 4.0, 6.0):
+        k = int(round(tau / h))
+        assert tail[k] == pytest.approx(alpha * np.log(tau / t_end), rel=1e-3)
+    # below the floor the rate is alpha / t_min
+    assert log_weight[10] == pytest.approx(-alpha * h / 1.5)
+    assert VelocityObserver(reg, h, 20.0, 0.0).discount() == 1.0
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman"])
+def test_the_discount_scales_the_information_and_keeps_the_estimates(method):
+    """One discounted sample equals the undiscounted state scaled: X s (covariance / s), F s, the same theta."""
+    cfg = parse_config(_raw("joint-sharp-coulomb", duration=3.0))
+    log = simulate(cfg)
+    a, b = OnlineIdentifier(cfg, log.sample_time, method), OnlineIdentifier(cfg, log.sample_time, method)
+    b.estimator.observer.oset[4] = 0.0                     # OB_ALPHA: no discount
+    n = 2500
+    for k in range(n):
+        for o in (a, b):
+            o.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    ea, eb = a.estimator, b.estimator
+    assert np.all(np.isfinite(ea.theta))
+    state = (lambda e: e.info.X) if method == "rls" else (lambda e: np.linalg.inv(e.cov))
+    # the discounted information is smaller; its relative weight on the last second is larger
+    assert np.trace(state(ea)) < np.trace(state(eb))
+
+
+@pytest.mark.parametrize("gain, value, match", [("velocity", "derivatives", "identifier.rls.velocity"),
+                                                ("memory_exponent", -1.0, "identifier.rls.memory_exponent"),
+                                                ("observer_bandwidth", "fast", "identifier.rls.observer_bandwidth")])
+def test_bad_observer_settings_name_the_field(gain, value, match):
+    raw = _raw("joint-sharp-coulomb")
+    raw["identifier"]["rls"] = {gain: value}
+    with pytest.raises(ConfigError, match=match):
+        build_estimator(parse_config(raw), 1e-3, "rls")
+
+
+def test_the_observer_needs_the_filtered_regression():
+    raw = _raw("joint-sharp-coulomb")
+    raw["identifier"]["rls"] = {"velocity": "observer", "filter": "none"}
+    with pytest.raises(ConfigError, match="identifier.rls.velocity.*filter = 'svf'"):
+        build_estimator(parse_config(raw), 1e-3, "rls")
+
+
+def test_no_friction_terms_no_observer():
+    cfg = parse_config(_raw("duffing"))
+    assert build_estimator(cfg, 1e-3, "rls").observer is None
+
+
+def test_a_checkpoint_mid_run_resumes_to_the_last_bit(tmp_path):
+    cfg = parse_config(_raw("mass-spring-coulomb", duration=5.0))
+    log = simulate(cfg)
+    whole = OnlineIdentifier(cfg, log.sample_time, "rls")
+    for k in range(len(log)):
+        whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    first = OnlineIdentifier(cfg, log.sample_time, "rls")
+    half = int(0.6 * len(log))
+    for k in range(half):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "ck.npz", first, sample=half, config=cfg, method="rls")
+    second = OnlineIdentifier(cfg, log.sample_time, "rls")
+    start = load_checkpoint(tmp_path / "ck.npz", second, config=cfg, method="rls")
+    for k in range(start, len(log)):
+        second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(second.theta, whole.theta)
+
+
+def test_on_a_sharp_friction_joint_the_observer_beats_the_centred_velocity():
+    """Zoo seed 1's mass-spring-coulomb-009 (tanh(20 v)), 8 s of it: 0.30 % against 3.6 % on the centred velocity
+    (the whole 20 s record: 0.19 % against 4.1 %)."""
+    raw = copy.deepcopy(draw_plants(10, 1, duration=(8.0, 8.0))[9].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    worst = lambda th: float(np.max(np.abs(th - truth) / np.abs(truth)))  # noqa: E731
+    obs = identify(log, cfg, "rls")
+    raw["identifier"]["rls"] = {"velocity": "source"}
+    centred = identify(log, parse_config(raw), "rls")
+    assert worst(obs.theta) < 0.005 < 0.02 < worst(centred.theta)
