@@ -90,20 +90,18 @@ def test_the_delayed_filter_stage_is_the_stage_on_the_delayed_record():
     assert FilterStage(Regressor.parse(["-velocity", "input"]), 1e-3, FilterConfig(20.0, 400.0), delay_samples=D).D == 0
 
 
-def test_rls_on_the_observer_or_the_centred_velocity_identifies_a_stage_with_sharp_friction():
+def test_rls_on_the_observer_identifies_a_stage_with_sharp_friction():
     raw = copy.deepcopy(draw_plants(7, 2)[6].raw)          # zoo seed 2's linear-stage-006: tanh(1000 v)
     raw["identifier"]["uncertainty"] = "none"
     cfg = parse_config(raw)
     log = simulate(cfg)
     truth = np.array(cfg.plant.theta)
     auto = identify(log, cfg, "rls")
-    raw["identifier"]["rls"] = {"velocity": "source"}
-    centred = identify(log, parse_config(raw), "rls")
     raw["identifier"]["differentiator"] = {"kind": "algebraic"}
     paper = identify(log, parse_config(raw), "rls")
     worst = lambda th: float(np.max(np.abs(th - truth) / np.abs(truth)))  # noqa: E731
-    assert worst(auto.theta) < 0.01 and worst(centred.theta) < 0.01 and worst(paper.theta) > 0.1
-    assert auto.settings["gains"]["velocity"] == "observer" and centred.settings["differentiator"]["kind"] == "jacobi"
+    assert worst(auto.theta) < 0.01 and worst(paper.theta) > 0.1       # the centred velocity: test_observer.py
+    assert auto.settings["gains"]["velocity"] == "observer"
 
 
 def test_a_checkpoint_from_before_the_resolved_source_is_refused(tmp_path):

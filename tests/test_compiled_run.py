@@ -24,7 +24,7 @@ from conftest import config_from
 METHODS = ["proposed", "rmc", "matched", "proposed-corrected", "proposed-filtered", "rls", "kalman", "gradient",
            "normalized-gradient"]
 #: (example, method, sections): the data stages of the regression methods (filter, direct, delayed for friction;
-#: friction on the observer's velocity, with and without its growing memory; 3 s records: the filter waits 1.4 s)
+#: friction on the observer's velocity, with and without its growing memory)
 STAGES = [("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"}}),
           ("mass-spring-coulomb", "kalman", {"identifier.differentiator": {"kind": "auto"}}),
           ("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": "auto"},
@@ -41,7 +41,8 @@ STAGES = [("mass-spring-coulomb", "rls", {"identifier.differentiator": {"kind": 
 
 
 def _columns(method, example="servo-benchmark", **sections):
-    cfg = config_from(example, simulation={"duration": 3.0}, **sections)
+    # rls and kalman wait 1.38 s for their filter's start-up: a longer record for them
+    cfg = config_from(example, simulation={"duration": 3.0 if method in ("rls", "kalman") else 2.0}, **sections)
     log = servoid.simulate(cfg)
     est = build_estimator(cfg, log.sample_time, method)
     vel, acc, rv = inputs_for(log, cfg, est)
@@ -88,6 +89,11 @@ def test_compiled_run_records_what_the_loop_of_update_records(method):
 @pytest.mark.parametrize("example, method, sections", STAGES)
 def test_compiled_regression_stages_record_what_the_loop_records(example, method, sections):
     est, cols = _columns(method, example, **sections)
+    # the friction model on the auto source runs the observer unless told to read the source
+    observed = example == "mass-spring-coulomb" and method in ("rls", "kalman") and \
+        sections.get("identifier.differentiator", {}).get("kind") == "auto" and \
+        sections.get(f"identifier.{method}", {}).get("velocity") != "source"
+    assert (getattr(est, "observer", None) is not None) == observed
     hist = est.run(*cols)
     est.reset()
     _assert_same(hist, _loop(est, cols))

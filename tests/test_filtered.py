@@ -170,7 +170,7 @@ def test_kernel_matches_a_numpy_twin(form):
     ref = _twin(log, fc, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, log.sample_time)
     # normwise per sample (a component crossing zero has no relative error of its own)
     rel = np.max(np.max(np.abs(hist.theta - ref), axis=1) / np.max(np.abs(ref), axis=1))
-    # the kernel's Cholesky factor is updated (rank one per sample), not refactorised from X as the twin's
+    # the kernel's L D L^T factors are updated (rank one per sample), not refactorised from X as the twin's
     # solve is: its round-off accumulates over the samples, amplified by cond(X) (1.7e-12 seen, 1e-12 before)
     assert rel < 1e-11, rel
 

@@ -24,6 +24,11 @@ def _raw(name="servo-benchmark", duration=DURATION, **sections):
     raw = example_raw(name)
     raw["simulation"]["duration"] = duration
     raw["identifier"]["uncertainty"] = "none"
+    if JIT_DISABLED:
+        # the short record: a faster state-variable filter, whose start-up (waited out to 1e-6 by rls and kalman,
+        # 1.38 s at 20 rad/s) ends inside it
+        for m in ("rls", "kalman"):
+            raw["identifier"].setdefault(m, {}).update({"r1": 56.0, "r2": 1600.0})
     for sec, values in sections.items():
         head, _, sub = sec.partition(".")
         target = raw.setdefault(head, {})

@@ -167,3 +167,26 @@ def test_a_refused_step_changes_nothing_and_an_outside_write_refactorises(rng):
     f.step(theta, phi, y)
     np.testing.assert_allclose(theta, th_ref, rtol=1e-12)
     assert _factor_error(f) < 1e-14
+
+
+def test_a_pivot_refused_after_updated_columns_changes_nothing_and_refactorises():
+    """A step refused at column k = 1, after column 0 of the factors was already updated: X, F and theta are
+    unchanged, the factors marked unknown, and the next step is the numpy twin's solve from the unchanged X."""
+    eps = 1e-6
+    f, theta = _form(np.eye(2), 1.0, 1.0, 1e-3, [0.3, -0.2])
+    f.X[:] = [[1.0, 1.0 - eps], [1.0 - eps, 1.0]]                  # D_1 = 2 eps: nearly singular, still definite
+    f.F[:] = f.X @ theta
+    f.invalidate()
+    f.step(theta, np.zeros(2), 0.0)                                # factorised, nothing added
+    assert f.ldl[0, 0] > 0 and _factor_error(f) < 1e-14
+    X_before, F_before, theta_before = f.X.copy(), f.F.copy(), theta.copy()
+    big = 1e6 * np.array([1.0, 1.0])                              # along the strong direction: D+_1 / X+_11 < 1e-13
+    assert np.isnan(information_step(f.X, f.F, theta, big, 1.0, f.d, f.c, f.S, f.ldl))
+    for after, before in ((f.X, X_before), (f.F, F_before), (theta, theta_before)):
+        np.testing.assert_array_equal(after, before)
+    assert f.ldl[0, 0] == 0.0                                      # column 0 was touched: refactorise
+    phi, y = np.array([0.5, -1.0]), 0.7
+    X_ref, F_ref, th_ref = naive_step(f.X.copy(), f.F.copy(), phi, y, f.d, f.c)
+    f.step(theta, phi, y)
+    np.testing.assert_allclose(theta, th_ref, rtol=1e-9)
+    assert _factor_error(f) < 1e-12

@@ -12,6 +12,7 @@ import copy
 
 import numpy as np
 import pytest
+from naive import information_step as naive_information_step
 from naive import observer_step as naive_observer_step
 
 from servoid.api import identify, simulate
@@ -19,6 +20,7 @@ from servoid.assembly import OnlineIdentifier, build_estimator, method_gains
 from servoid.checkpoint import load_checkpoint, save_checkpoint
 from servoid.errors import ConfigError
 from servoid.estimators.observer import VelocityObserver
+from servoid.estimators.record_kernels import KALMAN, RLS, discount_regression
 from servoid.estimators.observer_kernels import OS_V, OS_X
 from servoid.experiments.zoo import draw_plants
 from servoid.io.config import parse_config
@@ -96,20 +98,67 @@ def test_the_growing_memory_weighs_a_sample_by_the_power_of_its_age():
 
 @pytest.mark.parametrize("method", ["rls", "kalman"])
 def test_the_discount_scales_the_information_and_keeps_the_estimates(method):
-    """One discounted sample equals the undiscounted state scaled: X s (covariance / s), F s, the same theta."""
+    """``discount_regression``: RLS ``X s``, ``F s``, ``D s`` (the factors still ``X``'s, the next step the numpy
+    twin's solve); Kalman the covariance ``/ s``; the estimates unchanged."""
     cfg = parse_config(_raw("joint-sharp-coulomb", duration=3.0))
     log = simulate(cfg)
-    a, b = OnlineIdentifier(cfg, log.sample_time, method), OnlineIdentifier(cfg, log.sample_time, method)
-    b.estimator.observer.oset[4] = 0.0                     # OB_ALPHA: no discount
-    n = 2500
-    for k in range(n):
-        for o in (a, b):
-            o.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
-    ea, eb = a.estimator, b.estimator
-    assert np.all(np.isfinite(ea.theta))
-    state = (lambda e: e.info.X) if method == "rls" else (lambda e: np.linalg.inv(e.cov))
-    # the discounted information is smaller; its relative weight on the last second is larger
-    assert np.trace(state(ea)) < np.trace(state(eb))
+    online = OnlineIdentifier(cfg, log.sample_time, method)
+    est = online.estimator
+    assert est.observer is not None
+    for k in range(2500):
+        online.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    s = 0.97
+    theta = est.theta.copy()
+    if method == "rls":
+        X, F = est.info.X.copy(), est.info.F.copy()
+        discount_regression(RLS, est.info.X, est.info.F, est.info.ldl, s)
+        np.testing.assert_array_equal(est.info.X, X * s)
+        np.testing.assert_array_equal(est.info.F, F * s)
+        L = np.tril(est.info.ldl, -1) + np.eye(est.p)
+        D = np.diag(1.0 / np.diag(est.info.ldl))
+        np.testing.assert_allclose(L @ D @ L.T, est.info.X, rtol=1e-12, atol=1e-12 * np.max(np.abs(X)))
+        phi, y = np.array(est.update_regressor, dtype=float), 1.0
+        X_ref, F_ref, th_ref = naive_information_step(est.info.X.copy(), est.info.F.copy(), phi, y, est.info.d,
+                                                      est.info.c)
+        est.info.step(est.theta, phi, y)
+        np.testing.assert_allclose(est.theta, th_ref, rtol=1e-9)
+    else:
+        P = est.cov.copy()
+        discount_regression(KALMAN, est.cov, est._K, est._Pp, s)
+        np.testing.assert_array_equal(est.cov, P / s)
+        np.testing.assert_array_equal(est.theta, theta)
+
+
+def test_the_fault_guards_skip_is_taken_with_the_observer():
+    """The guard skips a sample by a NaN derivative and, for an estimator that makes its own velocity,
+    ``skip_next``: the observer's finite velocity must not override it."""
+    cfg = parse_config(_raw("joint-sharp-coulomb", duration=3.0))
+    log = simulate(cfg)
+    est = build_estimator(cfg, log.sample_time, "rls")
+    assert est.observer is not None and est.skip_next is False
+    for k in range(len(log)):
+        est.skip_next = True
+        est.update(log.position[k], np.nan, np.nan, log.input[k], log.reference[k], log.reference_velocity[k])
+        assert np.isnan(est.error) and not est.skip_next
+    np.testing.assert_array_equal(est.theta, est.theta0)
+
+
+def test_a_named_delayed_source_adds_no_delay_line_to_the_observer():
+    raw = _raw("joint-sharp-coulomb")
+    raw["identifier"]["differentiator"] = {"kind": "jacobi", "window": 0.1, "delay": 0.05}
+    raw["identifier"]["rls"] = {"velocity": "observer"}
+    est = build_estimator(parse_config(raw), 1e-3, "rls")
+    assert est.observer is not None and est.stage.D == 0
+    raw["identifier"]["differentiator"] = {"kind": "dirty"}      # its velocity and acceleration lag differently
+    assert build_estimator(parse_config(raw), 1e-3, "rls").stage.D == 0
+
+
+def test_an_observer_bandwidth_of_zero_is_derived():
+    raw = _raw("joint-sharp-coulomb")
+    raw["identifier"]["rls"] = {"observer_bandwidth": 0.0}
+    cfg = parse_config(raw)
+    assert method_gains(cfg, "rls", 1e-3).observer_bandwidth == method_gains(parse_config(_raw("joint-sharp-coulomb")),
+                                                                           "rls", 1e-3).observer_bandwidth > 0
 
 
 @pytest.mark.parametrize("gain, value, match", [("velocity", "derivatives", "identifier.rls.velocity"),
@@ -141,6 +190,7 @@ def test_a_checkpoint_mid_run_resumes_to_the_last_bit(tmp_path):
     for k in range(len(log)):
         whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     first = OnlineIdentifier(cfg, log.sample_time, "rls")
+    assert first.estimator.observer is not None
     half = int(0.6 * len(log))
     for k in range(half):
         first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
@@ -161,6 +211,7 @@ def test_on_a_sharp_friction_joint_the_observer_beats_the_centred_velocity():
     log = simulate(cfg)
     truth = np.array(cfg.plant.theta)
     worst = lambda th: float(np.max(np.abs(th - truth) / np.abs(truth)))  # noqa: E731
+    assert build_estimator(cfg, log.sample_time, "rls").observer is not None
     obs = identify(log, cfg, "rls")
     raw["identifier"]["rls"] = {"velocity": "source"}
     centred = identify(log, parse_config(raw), "rls")

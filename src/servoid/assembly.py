@@ -117,7 +117,9 @@ def method_gains(config: Config, method: str, sample_time: float | None = None):
         raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
     if REGISTRY[method].output_error_weights and not ({"mu1", "mu2", "mu3"} & set(sec)):
         sec.update(scale_free_weights(config))
-    sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items() if k in allowed and k not in sec})
+    # derived where the configuration does not set a gain (observer_bandwidth: also where it sets 0, "derived")
+    sec.update({k: v for k, v in derived_defaults(config, method, sample_time).items()
+                if k in allowed and (k not in sec or (k == "observer_bandwidth" and sec[k] == 0))})
     return cls(**sec)
 
 
@@ -183,9 +185,12 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     entry = REGISTRY.get(method)
     if entry is None or not entry.online:
         raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
-    # an estimator that differentiates the position itself reads no derivative source: none is built or checked
-    delay = delay_samples(config, sample_time) if entry.needs_derivatives else 0
-    est = entry.estimator(config.plant.phi, sample_time, method_gains(config, method, sample_time), config.theta0(),
+    # an estimator that differentiates the position itself reads no derivative source: none is built or checked;
+    # nor does a plant regression whose friction terms read the observer (its velocity refers to the sample itself)
+    gains = method_gains(config, method, sample_time)
+    observed = getattr(gains, "velocity", "source") == "observer" and has_friction(config.plant.phi)
+    delay = delay_samples(config, sample_time) if entry.needs_derivatives and not observed else 0
+    est = entry.estimator(config.plant.phi, sample_time, gains, config.theta0(),
                           controller=config.controller, initial_state=config.identifier.initial_state,
                           delay_samples=delay)
     #: the derivative source the estimator reads (the resolved one: identify and streaming build it from here)

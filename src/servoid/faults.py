@@ -199,7 +199,9 @@ class FaultGuard:
         if skip:
             self.counts["skipped"] += 1
             v = a = math.nan
-            if self.own:
+            if self.own or hasattr(est, "skip_next"):
+                # an estimator that makes its own velocity (proposed-corrected's differentiators, rls's and
+                # kalman's friction observer) is told to skip, as the NaN tells the others
                 est.skip_next = True
         est.update(position, v, a, input, reference, reference_velocity)
         if math.isnan(est.error):

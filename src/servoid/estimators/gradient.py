@@ -30,7 +30,7 @@ from .observer import disabled_arrays
 from .record_kernels import GP_ALPHA, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
 from ._validate import number as _positive
 from .regression import FilterConfig
-from .regression import SHORT_WARMUP_DECAY, filter_warmup
+from .regression import short_warmup
 from .rls import make_stage
 
 __all__ = ["GradientConfig", "Gradient", "NormalizedGradientConfig", "NormalizedGradient"]
@@ -88,10 +88,9 @@ class _GradientBase(OnlineEstimator):
                  delay_samples: int = 0):
         self.config = config
         self.h = float(sample_time)
-        # five time constants of warm-up: the gradients' own dynamics forget the filters' start (servoid.estimators.
-        # regression.SHORT_WARMUP_DECAY)
+        # five time constants of warm-up: the gradients' own dynamics forget the filters' start (short_warmup)
         self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples,
-                                warmup=filter_warmup(config.r1, config.r2, SHORT_WARMUP_DECAY))
+                                warmup=short_warmup(config.r1))
         super().__init__(theta0)
 
     def _reset(self) -> None:

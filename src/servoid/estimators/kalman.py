@@ -132,7 +132,9 @@ class KalmanFilter(OnlineEstimator):
         self.cov = np.empty((p, p))
         self._Pp = np.empty((p, p))
         self._K = np.empty(p)
-        self.observer = friction_observer(self.stage, regressor, self.h, config)
+        self.observer = friction_observer(self.stage, regressor, self.h, config, _SECTION)
+        #: set by the fault guard: the next sample is skipped (the observer, not the source, gives the velocity)
+        self.skip_next = False
         if self.observer is not None:
             self.label = "Kalman filter (random walk; friction on a model observer's velocity)"
             self.reads_derivatives = False
@@ -142,6 +144,7 @@ class KalmanFilter(OnlineEstimator):
     def _reset(self) -> None:
         self.cov[:] = self.P0
         self.stage.reset()
+        self.skip_next = False
         if self.observer is not None:
             self.observer.reset()
 
@@ -158,6 +161,11 @@ class KalmanFilter(OnlineEstimator):
         if self.observer is not None:
             # the friction terms' velocity: the model observer on the current estimates
             velocity = self.observer(position, input, self.theta)
+            skip, self.skip_next = self.skip_next, False
+            if skip:
+                # the fault guard skips this sample (a held or frozen position): the stage waits and its filters
+                # start again, as they do on a derivative source's NaN
+                velocity = math.nan
         y = self.stage(position, velocity, acceleration, input, self.phi)
         updated = False
         if not math.isnan(y):
@@ -172,6 +180,8 @@ class KalmanFilter(OnlineEstimator):
         return updated
 
     def _run_kernel(self, start, cols, outs):
+        if self.skip_next:
+            return None                         # the fault guard's skip is taken by update
         if type(self)._step is not KalmanFilter._step:
             return None
         args = self.stage.kernel_args()

@@ -43,10 +43,10 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
 
     Returns
     -------
-    ``y - phi . theta`` before the step, or NaN with ``X``, ``F`` and ``theta`` unchanged (and
-    ``L`` marked unknown, to be refactorised from the unchanged ``X``) when the new ``X`` would not
-    be numerically positive definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond
-    about 1e13, or ``X_kk = 0``) or the data are not finite.
+    ``y - phi . theta`` before the step, or NaN with ``X``, ``F``, ``theta`` unchanged: when the
+    data are not finite (``L`` untouched), or when the new ``X`` would not be numerically positive
+    definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond about 1e13, or ``X_kk = 0``;
+    ``L`` then marked unknown, to be refactorised from the unchanged ``X``).
 
     Notes
     -----

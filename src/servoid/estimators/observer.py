@@ -78,9 +78,9 @@ class VelocityObserver:
     """
 
     def __init__(self, regressor: Regressor, sample_time: float, bandwidth: float, memory_exponent: float = 0.0,
-                 t_min: float = 0.0):
+                 t_min: float = 0.0, *, section: str = "identifier.rls"):
         if not (math.isfinite(bandwidth) and bandwidth > 0):
-            raise ConfigError("identifier.<method>.observer_bandwidth", bandwidth, "give a positive bandwidth (rad/s)")
+            raise ConfigError(f"{section}.observer_bandwidth", bandwidth, "give a positive bandwidth (rad/s)")
         self.codes, self.params = regressor.codes, regressor.params
         self.h = float(sample_time)
         self.bandwidth = float(bandwidth)
@@ -115,17 +115,18 @@ class VelocityObserver:
         return float(discount_factor(self.ostate, self.oset))
 
 
-def friction_observer(stage, regressor: Regressor, sample_time: float, config) -> VelocityObserver | None:
+def friction_observer(stage, regressor: Regressor, sample_time: float, config, section: str) -> VelocityObserver | None:
     """The observer a plant-regression method's gains ask for (``config.velocity``), or None: on the derivative
     source, or when the stage reads no velocity (no friction terms: nothing to observe)."""
     if config.velocity != "observer" or not getattr(stage, "needs_velocity", False):
         return None
     if not config.observer_bandwidth > 0:
-        raise ConfigError("identifier.<method>.observer_bandwidth", config.observer_bandwidth,
-                          "give the observer's bandwidth (rad/s), or let servoid derive it from the loop")
-    # the growing memory's rate alpha / t is capped at alpha over the filter's warm-up (no data before it)
+        raise ConfigError(f"{section}.observer_bandwidth", config.observer_bandwidth,
+                          "give the observer's bandwidth (rad/s), or leave it unset (or 0) to derive it from the loop")
+    # the growing memory's rate alpha / t is capped at alpha over the filter's warm-up; it runs from the first
+    # sample, so the prior (P0) is discounted over the warm-up too (by exp(-alpha) over 1.38 s: as measured)
     return VelocityObserver(regressor, sample_time, config.observer_bandwidth, config.memory_exponent,
-                            stage.warmup * sample_time)
+                            stage.warmup * sample_time, section=section)
 
 
 def observer_arrays(observer: VelocityObserver | None, p: int) -> tuple:

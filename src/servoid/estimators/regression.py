@@ -39,11 +39,7 @@ from ..models.kernels import evaluate_regressor
 #: The state-variable filter's start-up transient is waited out to ``exp(-WARMUP_DECAY) = 1e-6`` of its size
 #: (time constants of the slowest pole) by the least-squares methods, which keep every sample for the whole record.
 WARMUP_DECAY = math.log(1e6)
-#: Five time constants, as before: the gradients (whose own dynamics forget the start: waiting longer delayed them,
-#: the servo benchmark's gradient 1.95 -> 3.39 % at 20 s) and the change detector's scale probe.
-SHORT_WARMUP_DECAY = 5.0
-
-__all__ = ["WARMUP_DECAY", "SHORT_WARMUP_DECAY", "filter_warmup", "FilterConfig", "DirectStage", "FilterStage", "make_stage", "filter_settling_time", "filter_decay_rate"]
+__all__ = ["WARMUP_DECAY", "filter_warmup", "short_warmup", "FilterConfig", "DirectStage", "FilterStage", "make_stage", "filter_settling_time", "filter_decay_rate"]
 
 
 @dataclass(frozen=True)
@@ -226,6 +222,14 @@ def filter_warmup(r1: float, r2: float, decay: float = WARMUP_DECAY) -> float:
     """Seconds for the filter's start from rest to decay to ``exp(-decay)`` of its size (``decay`` time constants of
     its slowest pole): 1.38 s for ``r1 = 20, r2 = 400`` with :data:`WARMUP_DECAY`."""
     return decay / filter_decay_rate(r1, r2)
+
+
+def short_warmup(r1: float) -> float:
+    """The stage's warm-up before it was lengthened: five time constants of the poles' real part ``r1 / 2``,
+    ``10 / r1`` s (0.5 s for ``r1 = 20``).  Kept by the gradients, whose own dynamics forget the filters' start
+    (waiting longer only delayed them: the servo benchmark's gradient 1.95 -> 3.39 % at 20 s), and by the change
+    detector's scale probe, whose thresholds and re-seed were set with it."""
+    return 10.0 / r1
 
 
 def filter_settling_time(r1: float, r2: float) -> float:

@@ -45,8 +45,7 @@ from ..errors import ServoidError
 from .change import forget_along
 from .defaults import loop_frequency, relative_covariance
 from .information import InformationForm
-from .regression import (SHORT_WARMUP_DECAY, FilterConfig, FilterStage, filter_decay_rate, filter_settling_time,
-                         filter_warmup)
+from .regression import FilterConfig, FilterStage, filter_decay_rate, filter_settling_time, short_warmup
 
 __all__ = ["ScaleProbe", "KAPPA_RANGE"]
 
@@ -78,7 +77,7 @@ class ScaleProbe:
         self.tau = float(tau)
         # the probe's filters wait five time constants, as before the least-squares methods' warm-up was lengthened
         # to 1e-6 of the start-up transient (docs/zoo.md): the change thresholds and the re-seed were set with it
-        self.stage = FilterStage(regressor, h, FilterConfig(r1, r2), warmup=filter_warmup(r1, r2, SHORT_WARMUP_DECAY))
+        self.stage = FilterStage(regressor, h, FilterConfig(r1, r2), warmup=short_warmup(r1))
         self.stage_h = h
         self.differentiator = differentiator
         self.theta0 = np.array(theta0, dtype=float)

@@ -86,7 +86,9 @@ class RLS(OnlineEstimator):
         self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
         self.info = InformationForm(covariance0(config.P0, regressor.size, "identifier.rls.P0"), config.lam,
                                     config.T, self.h, method=self.method)
-        self.observer = friction_observer(self.stage, regressor, self.h, config)
+        self.observer = friction_observer(self.stage, regressor, self.h, config, "identifier.rls")
+        #: set by the fault guard: the next sample is skipped (the observer, not the source, gives the velocity)
+        self.skip_next = False
         if config.filter == "svf":
             self.label = "RLS (state-variable filter, interpretation)"
             self.settling_time = filter_settling_time(config.r1, config.r2)
@@ -99,6 +101,7 @@ class RLS(OnlineEstimator):
     def _reset(self) -> None:
         self.info.reset(self.theta0)
         self.stage.reset()
+        self.skip_next = False
         if self.observer is not None:
             self.observer.reset()
 
@@ -106,6 +109,11 @@ class RLS(OnlineEstimator):
         if self.observer is not None:
             # the friction terms' velocity: the model observer on the current estimates
             velocity = self.observer(position, input, self.theta)
+            skip, self.skip_next = self.skip_next, False
+            if skip:
+                # the fault guard skips this sample (a held or frozen position): the stage waits and its filters
+                # start again, as they do on a derivative source's NaN
+                velocity = math.nan
         y = self.stage(position, velocity, acceleration, input, self.phi)
         updated = not math.isnan(y)
         if updated:
@@ -120,6 +128,8 @@ class RLS(OnlineEstimator):
         return updated
 
     def _run_kernel(self, start, cols, outs):
+        if self.skip_next:
+            return None                         # the fault guard's skip is taken by update
         if type(self)._step is not RLS._step:
             return None
         args = self.stage.kernel_args()
