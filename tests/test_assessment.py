@@ -338,3 +338,34 @@ def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configu
     on_source = dataclasses.replace(exact, identifier=dataclasses.replace(exact.identifier, gains=gains))
     comparison_batch(_L([0, 1, 2, 3, 4]), on_source, fake_identify)
     assert len(calls) == 4
+
+
+def test_a_batch_ls_is_memoised_and_the_online_comparison_shares_it(monkeypatch):
+    """``identify(..., "batch-ls")`` runs once per record and configuration; each call gets its own copy, and an
+    on-line method's comparison (d) on the same record reads that result instead of running it again."""
+    import servoid.assessment
+    import servoid.identification as ident
+
+    monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", None)
+    servoid.assessment._COMPARISON_MEMO.clear()
+    calls = []
+    real = ident._identify_batch
+    monkeypatch.setattr(ident, "_identify_batch", lambda *a: calls.append(1) or real(*a))
+    cfg = _cfg(simulation={"duration": 3.0}, identifier={"batch-ls": {"derivatives": "lowpass"}})
+    log = simulate(cfg)
+    a = identify(log, cfg, "batch-ls")
+    b = identify(log, cfg, "batch-ls")
+    assert len(calls) == 1 and a is not b
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.std, b.std) and a.warnings == b.warnings
+    b.theta[0] = 99.0
+    b.settings["gains"]["lowpass_hz"] = -1.0
+    c = identify(log, cfg, "batch-ls")
+    assert c.theta[0] == a.theta[0] and c.settings["gains"] == a.settings["gains"] and len(calls) == 1
+    r = identify(log, cfg, "rls")
+    assert len(calls) == 1 and r.settings["assessment"]["batch_ls"] == [float(v) for v in a.theta]
+    # another record runs it again; a twin's quiet identification (uncertainty "none") is not kept
+    identify(simulate(_cfg(simulation={"duration": 3.0}, sensor={"seed": 4})), cfg, "batch-ls")
+    quiet = _cfg(simulation={"duration": 3.0}, identifier={"uncertainty": "none", "batch-ls": {"derivatives": "lowpass"}})
+    identify(log, quiet, "batch-ls")
+    identify(log, quiet, "batch-ls")
+    assert len(calls) == 4

@@ -351,20 +351,48 @@ def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
 COMPARE_DERIVATIVES = None
 
 
-#: The batch LS results of the comparison (d), by the record's content and the configuration (a zoo or a study
-#: identifies one record with every method: the batch LS with its twins runs once, not once per method).
+#: Batch LS results by the record's content and the configuration: a zoo or a study identifies one record with
+#: every method, and the batch LS with its twins (the comparison (d) of every on-line method, and the batch-ls
+#: method itself, :func:`servoid.identification.identify`) runs once, not once per method.
 _COMPARISON_MEMO: "OrderedDict[tuple, object]" = OrderedDict()
 _COMPARISON_MEMO_SIZE = 8
+
+#: The record's arrays that can enter a batch LS (the ``true_*`` columns feed a batch LS on exact derivatives).
+_DIGEST_FIELDS = ("t", "position", "input", "reference", "reference_velocity", "additive_input", "true_position",
+                  "true_velocity", "true_acceleration")
 
 
 def _record_digest(log) -> str:
     h = hashlib.blake2b(digest_size=16)
-    for name in ("t", "position", "input", "reference", "reference_velocity", "additive_input"):
+    for name in _DIGEST_FIELDS:
         a = getattr(log, name, None)
         h.update(name.encode())
         if a is not None:
             h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    h.update(repr(getattr(log, "dropouts", 0)).encode())
     return h.hexdigest()
+
+
+def batch_memo_key(log, config) -> tuple:
+    """The memo's key of ``identify(log, config, "batch-ls")``: the record's content, the whole configuration
+    but its provenance table (``raw``, which enters no result) and the uncertainty mode it resolves to."""
+    return (_record_digest(log), hashlib.blake2b(repr(dataclasses.replace(config, raw={})).encode(),
+                                                 digest_size=16).hexdigest(), uncertainty_mode(config, "batch-ls"))
+
+
+def memo_get(key):
+    """The memoised batch LS result under ``key`` (see :func:`batch_memo_key`), or None."""
+    if key in _COMPARISON_MEMO:
+        _COMPARISON_MEMO.move_to_end(key)
+        return _COMPARISON_MEMO[key]
+    return None
+
+
+def memo_put(key, result) -> None:
+    _COMPARISON_MEMO[key] = result
+    _COMPARISON_MEMO.move_to_end(key)
+    while len(_COMPARISON_MEMO) > _COMPARISON_MEMO_SIZE:
+        _COMPARISON_MEMO.popitem(last=False)
 
 
 def comparison_batch(log, config, identify):
@@ -372,16 +400,11 @@ def comparison_batch(log, config, identify):
     whole configuration but its provenance table (a change to either runs it again; a derivative source the batch
     LS does not read is left out, :func:`_comparison_config`)."""
     cfg = _comparison_config(config)
-    # the key leaves out the parsed table kept for provenance (``raw``): it does not enter any result
-    key = (_record_digest(log), hashlib.blake2b(repr(dataclasses.replace(cfg, raw={})).encode(),
-                                                digest_size=16).hexdigest())
-    if key in _COMPARISON_MEMO:
-        _COMPARISON_MEMO.move_to_end(key)
-        return _COMPARISON_MEMO[key]
-    res = identify(log, cfg, "batch-ls")
-    _COMPARISON_MEMO[key] = res
-    while len(_COMPARISON_MEMO) > _COMPARISON_MEMO_SIZE:
-        _COMPARISON_MEMO.popitem(last=False)
+    key = batch_memo_key(log, cfg)
+    res = memo_get(key)
+    if res is None:
+        res = identify(log, cfg, "batch-ls")
+        memo_put(key, res)
     return res
 
 

@@ -10,6 +10,7 @@ runs it sample by sample with the fault guard and checkpoints (:mod:`servoid.str
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -27,7 +28,7 @@ from .assembly import (
     method_gains,
     scale_free_weights,
 )
-from .assessment import assess
+from .assessment import assess, batch_memo_key, memo_get, memo_put
 from .config import Config
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
@@ -62,7 +63,16 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         if log.dropouts:
             raise ServoidError(f"the log has {log.dropouts} dropped position samples; the off-line LS needs a "
                                "complete record (fill them, or use an on-line method, which skips them)")
-        return _identify_batch(log, config, truth)
+        # one batch LS per record and configuration: the on-line methods' comparison (d) shares it (assessment)
+        # (not a twin's quiet one: its record is never seen again)
+        key = batch_memo_key(log, config)
+        if key[-1] == "none":
+            return _identify_batch(log, config, truth)
+        res = memo_get(key)
+        if res is None:
+            res = _identify_batch(log, config, truth)
+            memo_put(key, res)
+        return copy.deepcopy(res)
     if config.faults is not None or log.dropouts:
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
