@@ -5,7 +5,9 @@
     Jacobi velocity, their state-variable filter run half a window behind; without friction terms, for the
     gradient methods and with a named source nothing changes;
 (b) the delayed filter stage is the undelayed one on the delayed record, to the last bit;
-(c) a checkpoint written before the source was resolved is refused with the fix.
+(c) a checkpoint written before the source was resolved is refused with the fix;
+(d) rls's and kalman's state-variable filter is derived from the loop (a double pole at its bandwidth) where the
+    configuration names neither ``r1`` nor ``r2``, whatever the source.
 """
 
 from __future__ import annotations
@@ -69,6 +71,28 @@ def test_least_squares_regressions_on_friction_models_use_the_observer_or_a_cent
     named = parse_config(named)
     assert resolve_method(named, "rls", 1e-3) == (named, "rls")
     assert build_estimator(named, 1e-3, "rls").stage.D == 0
+
+
+def test_the_state_variable_filter_has_a_double_pole_at_the_loop_bandwidth():
+    for family in ("duffing", "joint-sharp-coulomb"):
+        cfg = parse_config(_raw(family))
+        w = loop_bandwidth(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd)
+        for method in ("rls", "kalman"):
+            g = method_gains(cfg, method, 1e-3)
+            assert (g.r1, g.r2) == pytest.approx((2.0 * w, w * w))
+            est = build_estimator(cfg, 1e-3, method)
+            assert (est.stage.config.r1, est.stage.config.r2) == pytest.approx((2.0 * w, w * w))
+            # one of them given: the other keeps its documented default, nothing is derived
+            raw = _raw(family)
+            raw["identifier"][method] = {"r1": 30.0}
+            g = method_gains(parse_config(raw), method, 1e-3)
+            assert (g.r1, g.r2) == (30.0, FilterConfig.r2)
+        # the gradients keep the fixed filter
+        assert method_gains(cfg, "gradient", 1e-3).r1 == FilterConfig.r1
+    # no input term: no loop bandwidth to derive it from
+    raw = _raw("duffing")
+    raw["plant"]["regressor"][-1] = "1"
+    assert method_gains(parse_config(raw), "rls", 1e-3).r2 == FilterConfig.r2
 
 
 def test_the_delayed_filter_stage_is_the_stage_on_the_delayed_record():

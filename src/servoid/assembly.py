@@ -130,14 +130,22 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
     for any number of parameters; the ``[sensor]`` section's step as ``quantum`` for ``proposed-corrected``
     (``proposed`` on the default source: its shadow's position is rounded to it) and ``batch-ls`` (its
-    model's loop is closed through a sensor of that step).  (The batch LS's
+    model's loop is closed through a sensor of that step); for ``rls`` and ``kalman`` the state-variable
+    filter ``r1 = 2 w``, ``r2 = w^2`` with ``w`` the loop's bandwidth (when neither is given), and the
+    friction observer's bandwidth ``2 w``.  (The batch LS's
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     out = {}
-    if config.identifier.gains.get(method, {}).get("velocity") == "observer":
+    own = config.identifier.gains.get(method, {})
+    entry = REGISTRY[method]
+    if entry.online and entry.regression and entry.relative_p0 and not ({"r1", "r2"} & set(own)):
+        # rls, kalman: the state-variable filter's double pole at the loop's bandwidth (neither r1 nor r2 given)
+        out.update(defaults.state_variable_filter(config.plant.phi, config.theta0(), config.controller.kp,
+                                                  config.controller.kd))
+    if own.get("velocity") == "observer":
         # the friction velocity observer: twice the loop's bandwidth
         w = defaults.loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)
-        out.update(observer_defaults(w, float(config.identifier.gains[method].get("r2", FilterConfig.r2))))
+        out.update(observer_defaults(w, float(own.get("r2", out.get("r2", FilterConfig.r2)))))
     if method in ("proposed-corrected", "batch-ls"):
         # the model is measured like the plant: the configured sensor's quantization step (0 when none is given)
         out["quantum"] = float(config.sensor.step)

@@ -19,6 +19,11 @@ every identification has before it sees data: the regressor, the initial estimat
   ``x'' = -k x - a x' + b u``, ``u = kp (r - x) + kd (r' - x')`` gives
   ``wn^2 = k + b kp``, ``2 zeta wn = a + b kd``; :func:`loop_bandwidth` is the magnitude of its
   fastest pole (the batch LS's model-corrected cut-off is a multiple of it).
+* :func:`state_variable_filter` -- RLS's and Kalman's state-variable filter
+  ``H(s) = r2 / (s^2 + r1 s + r2)`` with a double pole at the loop's bandwidth ``w``:
+  ``r1 = 2 w``, ``r2 = w^2`` (the classical choice of continuous-time identification, ``H = (w / (s + w))^2``,
+  a pole near the system's bandwidth).  Chosen on zoo seeds 1 and 5 among multiples 0.5-5 of ``w`` and damping
+  0.5-1.4 (``docs/zoo.md``); the fixed ``r1 = 20, r2 = 400`` it replaces stays where a configuration names it.
 """
 
 from __future__ import annotations
@@ -29,8 +34,8 @@ import numpy as np
 
 from ..models.terms import CONSTANT, Regressor
 
-__all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights", "KAPPA_P0",
-           "PAPER_WEIGHTS"]
+__all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
+           "state_variable_filter", "KAPPA_P0", "PAPER_WEIGHTS"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
 PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
@@ -117,3 +122,12 @@ def loop_bandwidth(regressor: Regressor, theta0, kp: float, kd: float) -> float 
         return None
     wn, zeta = lf
     return wn * (zeta + math.sqrt(zeta * zeta - 1.0)) if zeta > 1.0 else wn
+
+
+def state_variable_filter(regressor: Regressor, theta0, kp: float, kd: float) -> dict:
+    """``{"r1": 2 w, "r2": w^2}``: the state-variable filter's double pole at the loop's bandwidth ``w``
+    (:func:`loop_bandwidth`); ``{}`` when the model has no input term to derive it from."""
+    w = loop_bandwidth(regressor, theta0, kp, kd)
+    if w is None or not (math.isfinite(w) and w > 0):
+        return {}
+    return {"r1": float(2.0 * w), "r2": float(w * w)}
