@@ -158,3 +158,18 @@ def test_outputs_respect_the_umask(tmp_path, umask, mode):
     finally:
         os.umask(old)
     assert p.stat().st_mode & 0o777 == mode
+
+
+def test_a_record_shorter_than_the_filters_start_up_names_the_filter_and_its_fix():
+    from conftest import config_from
+
+    from servoid.io.config import parse_config
+
+    # the servo benchmark's loop (6.6 rad/s) with rls's filter derived from it: its start-up is 13.8 / w = 2.1 s
+    raw = config_from("servo-benchmark", simulation={"duration": 1.0}).raw
+    raw["identifier"]["rls"] = {}
+    cfg = parse_config(raw)
+    with pytest.raises(ServoidError) as exc:
+        servoid.identify(servoid.simulate(cfg), cfg, "rls")
+    msg = str(exc.value)
+    assert "state-variable filter" in msg and "identifier.rls.r1" in msg and "1 s" in msg

@@ -40,6 +40,7 @@ from .estimators import (
     EstimatorHistory,
 )
 from .estimators.instrumental import model_corrected_iv, refine_through_sensor
+from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
 from .sensing.encoder import grid_mismatch
@@ -79,10 +80,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     vel, acc, rv = inputs_for(log, config, est)
     hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
-        raise ServoidError(
-            f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
-            f"warm-up; use a longer record or a shorter identifier.differentiator.window"
-        )
+        raise ServoidError(_never_started(est, log, method))
     gains = config.identifier.gains.get(method, {})
     settings = {
         "config": config.source,
@@ -113,6 +111,21 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
                           truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+
+
+def _never_started(est, log: Log, method: str) -> str:
+    """Why an on-line identifier made no update on ``log``, and the fix."""
+    stage = getattr(est, "stage", None)
+    wait = getattr(stage, "warmup", 0) if isinstance(getattr(stage, "config", None), FilterConfig) else 0
+    if wait >= len(log):
+        c = stage.config
+        return (f"the identifier never started: the record ({len(log)} samples, {len(log) * log.sample_time:.3g} s) "
+                f"is shorter than the start-up of {method}'s state-variable filter ({wait * log.sample_time:.3g} s "
+                f"for r1 = {c.r1:.4g}, r2 = {c.r2:.4g}, derived from the loop's bandwidth unless given); use a longer "
+                f"record, or a faster filter: larger identifier.{method}.r1 and r2 (the start-up is ln(1e6) over "
+                f"the slowest pole's decay rate)")
+    return (f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
+            f"warm-up; use a longer record or a shorter identifier.differentiator.window")
 
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
