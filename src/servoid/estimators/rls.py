@@ -10,8 +10,10 @@ With ``lam = 1`` and no filter it is batch least squares on the same regressors,
 recursively (regularised by ``P0^-1``).  The paper's settings for this baseline,
 ``delta = 0.5, r1 = 20, r2 = 400, P0 = diag(150, 200, 50, 50)``, are read as the
 state-variable filter ``r2 / (s^2 + r1 s + r2)`` (an *interpretation*, see
-:mod:`.regression`); the forgetting factor is not printed: the project uses the
-proposed method's ``lam = 0.9999`` per ``T = 0.1`` s.
+:mod:`.regression`); the paper's set-ups (``examples/paper-section6.toml``, the servo
+benchmark) name them, and where a configuration names neither ``r1`` nor ``r2`` the filter's double
+pole is placed at the loop's bandwidth (``servoid.estimators.defaults.state_variable_filter``).  The
+forgetting factor is not printed: the project uses the proposed method's ``lam = 0.9999`` per ``T = 0.1`` s.
 """
 
 from __future__ import annotations
