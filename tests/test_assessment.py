@@ -306,6 +306,9 @@ def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configu
 
     # the batch LS as configured (the pure-Python run sets the comparison's derivatives to "lowpass")
     monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", None)
+    # room for the four entries below (the default keeps two)
+    monkeypatch.setattr(servoid.assessment, "_COMPARISON_MEMO_SIZE", 8)
+    servoid.assessment._COMPARISON_MEMO.clear()
 
     calls = []
 

@@ -6,8 +6,8 @@
     gradient methods and with a named source nothing changes;
 (b) the delayed filter stage is the undelayed one on the delayed record, to the last bit;
 (c) a checkpoint written before the source was resolved is refused with the fix;
-(d) rls's and kalman's state-variable filter is derived from the loop (a double pole at its bandwidth) where the
-    configuration names neither ``r1`` nor ``r2``, whatever the source.
+(d) rls's and kalman's state-variable filter is derived from the reference (a double pole at three times its
+    highest frequency) where the configuration names neither ``r1`` nor ``r2``, whatever the source.
 """
 
 from __future__ import annotations
@@ -73,15 +73,16 @@ def test_least_squares_regressions_on_friction_models_use_the_observer_or_a_cent
     assert build_estimator(named, 1e-3, "rls").stage.D == 0
 
 
-def test_the_state_variable_filter_has_a_double_pole_at_the_loop_bandwidth():
+def test_the_state_variable_filter_has_a_double_pole_at_three_times_the_highest_reference_frequency():
     for family in ("duffing", "joint-sharp-coulomb"):
-        cfg = parse_config(_raw(family))
-        w = loop_bandwidth(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd)
+        raw = _raw(family)
+        wf = 3.0 * max(f for a, f in zip(raw["reference"]["amplitudes"], raw["reference"]["frequencies"]) if a)
+        cfg = parse_config(raw)
         for method in ("rls", "kalman"):
             g = method_gains(cfg, method, 1e-3)
-            assert (g.r1, g.r2) == pytest.approx((2.0 * w, w * w))
+            assert (g.r1, g.r2) == pytest.approx((2.0 * wf, wf * wf))
             est = build_estimator(cfg, 1e-3, method)
-            assert (est.stage.config.r1, est.stage.config.r2) == pytest.approx((2.0 * w, w * w))
+            assert (est.stage.config.r1, est.stage.config.r2) == pytest.approx((2.0 * wf, wf * wf))
             # one of them given: the other keeps its documented default, nothing is derived
             raw = _raw(family)
             raw["identifier"][method] = {"r1": 30.0}
@@ -89,9 +90,11 @@ def test_the_state_variable_filter_has_a_double_pole_at_the_loop_bandwidth():
             assert (g.r1, g.r2) == (30.0, FilterConfig.r2)
         # the gradients keep the fixed filter
         assert method_gains(cfg, "gradient", 1e-3).r1 == FilterConfig.r1
-    # no input term: no loop bandwidth to derive it from
+    # a sine of zero amplitude does not count; a constant reference has no frequency: the fixed filter
     raw = _raw("duffing")
-    raw["plant"]["regressor"][-1] = "1"
+    raw["reference"] = {"kind": "sines", "amplitudes": [0.0, 0.5], "frequencies": [9.0, 2.0]}
+    assert method_gains(parse_config(raw), "rls", 1e-3).r2 == pytest.approx(36.0)
+    raw["reference"] = {"kind": "constant", "value": 0.3}
     assert method_gains(parse_config(raw), "rls", 1e-3).r2 == FilterConfig.r2
 
 
@@ -148,3 +151,20 @@ def test_a_checkpoint_from_before_the_resolved_source_is_refused(tmp_path):
     path.write_bytes(buf.getvalue())
     with pytest.raises(ServoidError, match=r"written by the estimator 'rls', but this configuration runs 'rls/observer'"):
         load_checkpoint(path, build_estimator(cfg, 1e-3, "rls"), config=cfg, method="rls")
+
+
+def test_a_loop_much_faster_than_its_reference_keeps_the_filter_on_the_reference():
+    """The servo benchmark with kp = 100, kd = 0.5 (a 66 rad/s loop driven at 1 and 2 rad/s), 4 s: the filter placed
+    by the reference (6 rad/s) gives 0.31 %; one placed at the loop's bandwidth gave 3.6 %."""
+    from conftest import config_from
+
+    raw = config_from("servo-benchmark", simulation={"duration": 4.0}, controller={"kp": 100.0, "kd": 0.5},
+                      identifier={"uncertainty": "none"}).raw
+    raw["identifier"]["rls"] = {}
+    cfg = parse_config(raw)
+    assert method_gains(cfg, "rls", 1e-3).r2 == pytest.approx(36.0)
+    res = identify(simulate(cfg), cfg, "rls")
+    assert np.max(np.abs(res.errors_percent)) < 1.0
+    raw["identifier"]["rls"] = {"r1": 132.0, "r2": 66.0 ** 2}
+    fast = parse_config(raw)
+    assert np.max(np.abs(identify(simulate(fast), fast, "rls").errors_percent)) > 2.0

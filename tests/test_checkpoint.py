@@ -228,3 +228,19 @@ def test_a_proposed_corrected_checkpoint_that_cannot_be_migrated_says_why(tmp_pa
     with pytest.raises(ServoidError, match=match):
         load_checkpoint(tmp_path / "old.npz", OnlineIdentifier(cfg, log.sample_time, "proposed"), config=cfg,
                         method="proposed")
+
+
+def test_a_checkpoint_whose_filter_was_derived_otherwise_is_refused(tmp_path):
+    """A checkpoint of the same configuration file written by a servoid that derived rls's state-variable filter
+    differently (the fixed 20, 400 before it was placed by the reference) is refused, not resumed as a mix."""
+    cfg = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"})
+    old = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"},
+                      **{"identifier.rls": {"r1": 20.0, "r2": 400.0}})
+    log = servoid.simulate(cfg)
+    first = OnlineIdentifier(old, log.sample_time, "rls")
+    for k in range(300):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    # written as that version would have: this configuration's fingerprint, the old filter's state
+    save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method="rls")
+    with pytest.raises(servoid.ServoidError, match="stage.Ad.*r1 and r2"):
+        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, "rls"), config=cfg, method="rls")

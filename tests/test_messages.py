@@ -165,7 +165,8 @@ def test_a_record_shorter_than_the_filters_start_up_names_the_filter_and_its_fix
 
     from servoid.io.config import parse_config
 
-    # the servo benchmark's loop (6.6 rad/s) with rls's filter derived from it: its start-up is 13.8 / w = 2.1 s
+    # the servo benchmark (reference x_d2, 1 and 2 rad/s) with rls's filter derived from it: a double pole at
+    # 6 rad/s, whose start-up is ln(1e6) / 6 = 2.3 s
     raw = config_from("servo-benchmark", simulation={"duration": 1.0}).raw
     raw["identifier"]["rls"] = {}
     cfg = parse_config(raw)

@@ -203,9 +203,9 @@ def test_a_checkpoint_mid_run_resumes_to_the_last_bit(tmp_path):
 
 
 def test_on_a_sharp_friction_joint_the_observer_beats_the_centred_velocity():
-    """Zoo seed 1's mass-spring-coulomb-009 (tanh(20 v)), 8 s of it: 0.55 % against 1.3 % on the centred velocity
-    with the filter's double pole at the loop's bandwidth (the whole 20 s record: 0.13 % against 1.6 %; with the
-    fixed r1 = 20, r2 = 400 it was 0.30 % against 3.6 %)."""
+    """Zoo seed 1's mass-spring-coulomb-009 (tanh(20 v)), 8 s of it: 0.48 % against 1.6 % on the centred velocity
+    with the filter derived from the reference (the whole 20 s record: 0.076 % against 1.9 %; with the fixed
+    r1 = 20, r2 = 400 it was 0.30 % against 3.6 %)."""
     raw = copy.deepcopy(draw_plants(10, 1, duration=(8.0, 8.0))[9].raw)
     raw["identifier"]["uncertainty"] = "none"
     cfg = parse_config(raw)

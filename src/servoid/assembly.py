@@ -131,17 +131,18 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     for any number of parameters; the ``[sensor]`` section's step as ``quantum`` for ``proposed-corrected``
     (``proposed`` on the default source: its shadow's position is rounded to it) and ``batch-ls`` (its
     model's loop is closed through a sensor of that step); for ``rls`` and ``kalman`` the state-variable
-    filter ``r1 = 2 w``, ``r2 = w^2`` with ``w`` the loop's bandwidth (when neither is given), and the
-    friction observer's bandwidth ``2 w``.  (The batch LS's
+    filter ``r1 = 2 w_f``, ``r2 = w_f^2`` with ``w_f`` three times the reference's highest frequency (when
+    neither is given and the reference's sines are known), and the friction observer's bandwidth, twice the
+    loop's.  (The batch LS's
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     out = {}
     own = config.identifier.gains.get(method, {})
     entry = REGISTRY[method]
     if entry.online and entry.regression and entry.relative_p0 and not ({"r1", "r2"} & set(own)):
-        # rls, kalman: the state-variable filter's double pole at the loop's bandwidth (neither r1 nor r2 given)
-        out.update(defaults.state_variable_filter(config.plant.phi, config.theta0(), config.controller.kp,
-                                                  config.controller.kd))
+        # rls, kalman: the state-variable filter's double pole at 3 times the reference's highest frequency
+        # (neither r1 nor r2 given, the reference's frequencies known)
+        out.update(defaults.state_variable_filter(config.reference))
     if own.get("velocity") == "observer":
         # the friction velocity observer: twice the loop's bandwidth
         w = defaults.loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd)

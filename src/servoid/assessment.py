@@ -355,7 +355,9 @@ COMPARE_DERIVATIVES = None
 #: every method, and the batch LS with its twins (the comparison (d) of every on-line method, and the batch-ls
 #: method itself, :func:`servoid.identification.identify`) runs once, not once per method.
 _COMPARISON_MEMO: "OrderedDict[tuple, object]" = OrderedDict()
-_COMPARISON_MEMO_SIZE = 8
+#: Two: a study identifies one record at a time with every method (each entry holds a whole history: on a long
+#: record tens of MB).
+_COMPARISON_MEMO_SIZE = 2
 
 #: The record's arrays that can enter a batch LS (the ``true_*`` columns feed a batch LS on exact derivatives).
 _DIGEST_FIELDS = ("t", "position", "input", "reference", "reference_velocity", "additive_input", "true_position",

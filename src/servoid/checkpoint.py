@@ -94,6 +94,24 @@ def _runs_as(obj) -> str:
     return ""
 
 
+#: State entries that the configuration fixes (the filter's discretisation and start-up, the forgetting rate, the
+#: prior and the initial estimates): a checkpoint whose values differ was written by a version of servoid that
+#: derived them differently (e.g. rls's state-variable filter, placed by the reference since), and resuming it
+#: would mix the two.
+SETTING_KEYS = ("stage.Ad", "stage.Bf", "stage.Bz", "stage.warmup", "info.rate", "info.X0", "theta0")
+
+
+def _changed_settings(fresh: dict, old: dict) -> list:
+    """The entries of :data:`SETTING_KEYS` whose checkpointed value differs from the freshly built estimator's."""
+    out = []
+    for k, v in fresh.items():
+        if k.endswith(SETTING_KEYS) and k in old:
+            a, b = np.asarray(v), np.asarray(old[k])
+            if a.shape != b.shape or not np.array_equal(a, b):
+                out.append(k)
+    return out
+
+
 def _older(method: str, config) -> str:
     """What a checkpoint written before ``runs_as`` was recorded ran: the method on the configured source."""
     kind = getattr(getattr(getattr(config, "identifier", None), "differentiator", None), "kind", "")
@@ -139,5 +157,14 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            f"and rls and kalman on a friction model evaluate the friction at a model observer's "
                            f"velocity, before at a centred Jacobi velocity): a run cannot move between estimators; "
                            f"finish it with the servoid commit that wrote it, or start afresh without --resume")
-    restore_state(obj, migrate_state(state))
+    state = migrate_state(state)
+    changed = _changed_settings(capture_state(obj), state)
+    if changed:
+        raise ServoidError(f"checkpoint {str(p)!r} was written with other settings of the estimator than this "
+                           f"configuration gives now ({', '.join(changed)} differ; servoid "
+                           f"{meta.get('servoid_version', '?')} derived them differently, e.g. rls's and kalman's "
+                           f"state-variable filter, now placed by the reference): finish the run with the version "
+                           f"that wrote it, name the settings in the configuration (e.g. r1 and r2), or start "
+                           f"afresh without --resume")
+    restore_state(obj, state)
     return int(meta["sample"])

@@ -117,13 +117,13 @@ def _never_started(est, log: Log, method: str) -> str:
     """Why an on-line identifier made no update on ``log``, and the fix."""
     stage = getattr(est, "stage", None)
     wait = getattr(stage, "warmup", 0) if isinstance(getattr(stage, "config", None), FilterConfig) else 0
-    if wait >= len(log):
+    if wait and wait >= len(log):
         c = stage.config
         return (f"the identifier never started: the record ({len(log)} samples, {len(log) * log.sample_time:.3g} s) "
                 f"is shorter than the start-up of {method}'s state-variable filter ({wait * log.sample_time:.3g} s "
-                f"for r1 = {c.r1:.4g}, r2 = {c.r2:.4g}, derived from the loop's bandwidth unless given); use a longer "
-                f"record, or a faster filter: larger identifier.{method}.r1 and r2 (the start-up is ln(1e6) over "
-                f"the slowest pole's decay rate)")
+                f"for r1 = {c.r1:.4g}, r2 = {c.r2:.4g}); use a longer "
+                f"record, or a faster filter: give both identifier.{method}.r1 and r2 (r1 = 2 w, r2 = w^2 for "
+                f"a double pole at w rad/s; the start-up shrinks as 1 / w)")
     return (f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
             f"warm-up; use a longer record or a shorter identifier.differentiator.window")
 
@@ -282,9 +282,11 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]
     if start == 0 and not active.any():
-        raise ServoidError(
-            f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
-            "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
+        msg = _never_started(est, log, method)
+        if "state-variable filter" not in msg:
+            msg = (f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
+                   "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
+        raise ServoidError(msg)
     truth = config.truth_at(float(log.t[-1]))
     truth = None if truth is None else np.array(truth)
     final = est.theta.copy()

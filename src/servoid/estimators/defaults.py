@@ -20,10 +20,13 @@ every identification has before it sees data: the regressor, the initial estimat
   ``wn^2 = k + b kp``, ``2 zeta wn = a + b kd``; :func:`loop_bandwidth` is the magnitude of its
   fastest pole (the batch LS's model-corrected cut-off is a multiple of it).
 * :func:`state_variable_filter` -- RLS's and Kalman's state-variable filter
-  ``H(s) = r2 / (s^2 + r1 s + r2)`` with a double pole at the loop's bandwidth ``w``:
-  ``r1 = 2 w``, ``r2 = w^2`` (the classical choice of continuous-time identification, ``H = (w / (s + w))^2``,
-  a pole near the system's bandwidth).  Chosen on zoo seeds 1 and 5 among multiples 0.5-5 of ``w`` and damping
-  0.5-1.4 (``docs/zoo.md``); the fixed ``r1 = 20, r2 = 400`` it replaces stays where a configuration names it.
+  ``H(s) = r2 / (s^2 + r1 s + r2)`` with a double pole ``w_f`` at :data:`REFERENCE_MULTIPLE` times the
+  reference's highest frequency: ``r1 = 2 w_f``, ``r2 = w_f^2``, ``H = (w_f / (s + w_f))^2`` (the classical
+  state-variable filter of continuous-time identification, its pole just above the signal's band).  The
+  information is at the frequencies the loop is driven at; a filter placed by the loop's bandwidth instead
+  was as good on the zoo and far worse on loops much faster than their reference (``docs/zoo.md``).  Without
+  known reference frequencies (a constant or a recorded reference) it is ``{}``: the fixed ``r1 = 20,
+  r2 = 400`` (the paper's printed settings) stays.
 """
 
 from __future__ import annotations
@@ -35,13 +38,17 @@ import numpy as np
 from ..models.terms import CONSTANT, Regressor
 
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
-           "state_variable_filter", "KAPPA_P0", "PAPER_WEIGHTS"]
+           "state_variable_filter", "reference_frequency", "KAPPA_P0", "PAPER_WEIGHTS", "REFERENCE_MULTIPLE"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
 PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
 
 #: Scale of the relative initial covariance ``P0 = KAPPA_P0 diag(theta0^2)``.
 KAPPA_P0 = 1.0e4
+
+#: The state-variable filter's double pole over the reference's highest frequency (:func:`state_variable_filter`;
+#: chosen on zoo seeds 1 and 5 among 2, 3 and 4, with loops as drawn and four times faster).
+REFERENCE_MULTIPLE = 3.0
 
 
 def relative_covariance(theta0, kappa: float = KAPPA_P0) -> list[float]:
@@ -124,10 +131,21 @@ def loop_bandwidth(regressor: Regressor, theta0, kp: float, kd: float) -> float 
     return wn * (zeta + math.sqrt(zeta * zeta - 1.0)) if zeta > 1.0 else wn
 
 
-def state_variable_filter(regressor: Regressor, theta0, kp: float, kd: float) -> dict:
-    """``{"r1": 2 w, "r2": w^2}``: the state-variable filter's double pole at the loop's bandwidth ``w``
-    (:func:`loop_bandwidth`); ``{}`` when the model has no input term to derive it from."""
-    w = loop_bandwidth(regressor, theta0, kp, kd)
-    if w is None or not (math.isfinite(w) and w > 0):
+def reference_frequency(reference) -> float | None:
+    """The highest frequency (rad/s) of a reference's sines with a non-zero amplitude, or None (a constant, a
+    recorded reference, none)."""
+    amps, freqs = getattr(reference, "amplitudes", None), getattr(reference, "frequencies", None)
+    if amps is None or freqs is None:
+        return None
+    w = [float(f) for a, f in zip(amps, freqs) if a != 0 and f > 0 and math.isfinite(f)]
+    return max(w) if w else None
+
+
+def state_variable_filter(reference) -> dict:
+    """``{"r1": 2 w_f, "r2": w_f^2}`` with ``w_f = REFERENCE_MULTIPLE`` times :func:`reference_frequency`;
+    ``{}`` when the reference has no known frequency."""
+    w = reference_frequency(reference)
+    if w is None:
         return {}
-    return {"r1": float(2.0 * w), "r2": float(w * w)}
+    wf = REFERENCE_MULTIPLE * w
+    return {"r1": float(2.0 * wf), "r2": float(wf * wf)}

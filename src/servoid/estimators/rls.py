@@ -12,7 +12,8 @@ recursively (regularised by ``P0^-1``).  The paper's settings for this baseline,
 state-variable filter ``r2 / (s^2 + r1 s + r2)`` (an *interpretation*, see
 :mod:`.regression`); the paper's set-ups (``examples/paper-section6.toml``, the servo
 benchmark) name them, and where a configuration names neither ``r1`` nor ``r2`` the filter's double
-pole is placed at the loop's bandwidth (``servoid.estimators.defaults.state_variable_filter``).  The
+pole is placed at three times the reference's highest frequency
+(``servoid.estimators.defaults.state_variable_filter``).  The
 forgetting factor is not printed: the project uses the proposed method's ``lam = 0.9999`` per ``T = 0.1`` s.
 """
 

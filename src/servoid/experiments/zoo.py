@@ -270,7 +270,8 @@ def run_plant(args) -> list[ZooRow]:
     log = simulate(cfg)
     truth = np.array(cfg.plant.theta)
     rows = []
-    for method in methods:
+    # the batch LS first: the on-line methods' comparison reads it from the memo, and its row keeps its own time
+    for method in sorted(methods, key=lambda m: m != "batch-ls"):
         t0 = time.perf_counter()
         try:
             res = identify(log, cfg, method)
@@ -279,6 +280,7 @@ def run_plant(args) -> list[ZooRow]:
                              raised=f"{type(exc).__name__}: {exc}"))
             continue
         rows.append(_row(plant, method, truth, res.theta, res.std, res.warnings, time.perf_counter() - t0))
+    rows.sort(key=lambda r: list(methods).index(r.method))
     raw = copy.deepcopy(plant.raw)
     raw["identifier"]["differentiator"] = {"kind": "exact"}
     t0 = time.perf_counter()
