@@ -44,7 +44,7 @@ def test_least_squares_regressions_on_friction_models_use_the_observer_or_a_cent
         gains = method_gains(cfg, method, 1e-3)
         assert gains.velocity == "observer"
         # derived from the loop: poles at twice its bandwidth; the growing memory's exponent
-        assert gains.observer_bandwidth == pytest.approx(2.0 * w) and gains.memory_exponent == 3.0
+        assert gains.observer_bandwidth == pytest.approx(2.0 * w) and gains.memory_exponent == 4.0
         est = build_estimator(cfg, 1e-3, method)
         assert est.stage.D == 0 and est.observer is not None and not est.reads_derivatives
         assert "observer" in fused_reason(cfg, method)

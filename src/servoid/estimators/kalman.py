@@ -85,7 +85,7 @@ class KalmanConfig:
     r2: float = 400.0
     velocity: str = "source"
     observer_bandwidth: float = 0.0
-    memory_exponent: float = 3.0
+    memory_exponent: float = 4.0
 
     def __post_init__(self):
         object.__setattr__(self, "R", number(_SECTION, "R", self.R))

@@ -20,8 +20,9 @@ record, tried first, depended on whether the estimates had settled by then (zoo 
 plants against 77.5 % with ``alpha = 3``).
 
 Defaults: ``w_o`` twice the loop's bandwidth as ``theta0`` and the PD gains place it
-(``servoid.assembly.derived_defaults``), ``alpha = 3``.  Chosen on zoo seeds 1 and 5 (``w_o`` 0.5, 1, 2, 4 times
-the bandwidth; ``alpha`` 2, 3, 4, 8; ``docs/zoo.md``).
+(``servoid.assembly.derived_defaults``), ``alpha = 4``.  Chosen on zoo seeds 1 and 5 (``w_o`` 0.5, 1, 2, 4 times
+the bandwidth; ``alpha`` 2, 3, 4, 8, then 2-8 again once the state-variable filter was placed by the reference,
+which moved it from 3 to 4; ``docs/zoo.md``).
 """
 
 from __future__ import annotations

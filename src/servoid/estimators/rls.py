@@ -65,7 +65,7 @@ class RLSConfig:
     r2: float = 400.0
     velocity: str = "source"
     observer_bandwidth: float = 0.0
-    memory_exponent: float = 3.0
+    memory_exponent: float = 4.0
 
     def __post_init__(self):
         check_gains(self, "identifier.rls", forgetting=True, whole=())
