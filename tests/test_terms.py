@@ -64,3 +64,14 @@ def test_columns_equal_scalar_evaluation(rng):
     assert cols.shape == (40, 6)
     for k in range(40):
         np.testing.assert_allclose(cols[k], reg(x[k], v[k], u[k]), rtol=1e-14, atol=1e-15)
+
+
+def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
+    """The column twin raises to integer powers by the kernel's repeated multiplication (not numpy's pow, which
+    rounds once and can differ in the last bit from power 3 on): the batch LS and the on-line methods read the
+    same numbers."""
+    reg = Regressor.parse(["-position", "-position^2", "-position^3", "velocity^5", "input^9", "-sin(position)"])
+    x, v, u = 3.0 * rng.normal(size=(3, 500))
+    cols = reg(x, v, u)
+    for k in range(500):
+        assert np.array_equal(cols[k], reg(x[k], v[k], u[k]))

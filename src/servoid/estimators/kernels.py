@@ -72,7 +72,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     the Cholesky form's rank-one update (Givens rotations, LINPACK ``dchud``) needs a square root
     and a division per column, and the square roots were a third of the step's time at p = 4
     (``docs/performance.md``).  ``theta^+`` is then ``L^{-T} D^{-1} L^{-1} F^+``: two unit
-    triangular solves and a scaling.  ``w`` is eliminated in ``S[0]`` (it becomes ``L^{-1} phi``).
+    triangular solves and a scaling.  ``w`` is eliminated in ``S[0]``; each ``w_k``, once read, leaves its slot to
+    the new diagonal ``X^+_kk``, written to ``X`` only when every pivot has passed.
     """
     p = theta.shape[0]
     resid = y
@@ -105,13 +106,16 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
         # d D_k, and the new pivot D+_k = d D_k + a_k p_k^2
         dk = d / L[k, k]
         dn = dk + a * pk * pk
-        # pivot test: D+_k <= 1e-13 X+_kk means cond(X+) beyond ~1e13, not numerically definite (and
-        # X+_kk = 0, underflowed, where the rounded factors alone would not notice)
+        # (51)/(19) on the diagonal, X+_kk = d X_kk + c phi_k^2; pivot test: D+_k <= 1e-13 X+_kk means cond(X+)
+        # beyond ~1e13, not numerically definite (and X+_kk = 0, underflowed, where the rounded factors alone
+        # would not notice)
         xkk = d * X[k, k] + c * phi[k] * phi[k]
         if not (dn > 1e-13 * xkk and xkk > 0.0):
             # columns before k are already updated: the factors become unknown (refactorised from X)
             L[0, 0] = 0.0
             return math.nan
+        # w_k is read: its slot keeps X+_kk until the step is accepted (X stays unchanged on a refusal)
+        S[0, k] = xkk
         inv = 1.0 / dn
         # beta_k = a_k p_k / D+_k,  a_{k+1} = a_k d D_k / D+_k
         b = a * pk * inv
@@ -122,10 +126,11 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             S[0, i] = wi
             L[i, k] += b * wi
         L[k, k] = inv
-    # accept the step: (51)/(19): X = d X + c phi phi^T on the upper triangle, mirrored;
-    # (22): F = d F + c phi y
+    # accept the step: (51)/(19): X = d X + c phi phi^T, the diagonal from the pivot loop, the strict upper
+    # triangle mirrored; (22): F = d F + c phi y
     for i in range(p):
-        for j in range(i, p):
+        X[i, i] = S[0, i]
+        for j in range(i + 1, p):
             v = d * X[i, j] + c * phi[i] * phi[j]
             X[i, j] = v
             X[j, i] = v

@@ -198,7 +198,13 @@ def evaluate_regressor_columns(codes, params, position, velocity, input) -> np.n
         if s < 0:
             out[:, i] = coef
         elif func == 0:
-            out[:, i] = coef * sig[s] ** power
+            # z^power by repeated multiplication, as the kernel does: the same roundings, and numpy's pow
+            # for an integer exponent above 2 costs about 100 times as much
+            z = np.asarray(sig[s], dtype=float)
+            f = z
+            for _ in range(int(power) - 1):
+                f = f * z
+            out[:, i] = coef * f
         else:
             out[:, i] = coef * _VECTOR_FUNCS[func - 1](scale * sig[s])
     return out
