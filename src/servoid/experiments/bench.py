@@ -10,7 +10,8 @@
 
 every figure of 1 and 2 printed with its ratio to the peers measured in the same run (the
 numpy loop, padasip, filterpy: "absent" when not installed);
-3. Monte Carlo throughput (samples per second) on 1 core and on all cores, and peak memory
+3. Monte Carlo throughput (samples per second) on 1 core and on all cores, each after a warm-up sweep
+   (the workers' compiling or loading of the kernel is part 4's start-up, not throughput), and peak memory
    of the workers for two numbers of trials (flat in the number of trials);
 4. start-up: ``import servoid`` and ``import servoid.cli`` (best of 5 fresh processes, with the
    heavy dependencies they loaded: none is expected, numba and scipy come with the first kernel
@@ -233,6 +234,9 @@ def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
     echo(f"\n3. Monte Carlo, {trials} trials x {n} samples")
     mc = {}
     for k in sorted({1, cores}):
+        # a warm-up sweep of k trials first: workers in a fresh cache compile (or load) the fused kernel, which is
+        # not the throughput (a fresh machine's first bench measured 0.18 against 1.05 M samples/s on 2 cores)
+        run_sweep(SweepSpec(copy.deepcopy(cfg.raw), trials=k, seed=0), cores=k, progress=None)
         spec = SweepSpec(copy.deepcopy(cfg.raw), trials=trials, seed=0)
         r = run_sweep(spec, cores=k, progress=None)
         mc[k] = trials * n / r.seconds
