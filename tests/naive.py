@@ -55,19 +55,39 @@ def covariance_step(P, theta, phi, y, d, c):
     return (P - np.outer(g, g) / den) / d, theta + g * (y - phi @ theta) / den
 
 
-def observer_step(state, y0, y1, u, theta, codes, params, h, wo):
-    """One RK4 step of the friction-velocity observer from sample k-1 (state (x, v), position y0, input u held)
-    to sample k (position y1), the position linear in between:
-    x' = v + 2 wo (y - x), v' = theta . phi(x, v, u) + wo^2 (y - x)."""
+def observer_substeps(theta, codes, params, x, v, wo, h, step_rho=1.0, most=64):
+    """The observer's RK4 substeps for one sample: ceil(h rho / step_rho) in [1, most], rho a bound of the
+    largest |eigenvalue| of the field's Jacobian [[-l1, 1], [a_x - l2, a_v]] from the terms' slope bounds."""
+    slope = {0: 0.0, 1: 0.0}
+    for (signal, power, func), (scale, coef), th in zip(codes, params, theta):
+        if signal not in (0, 1) or func == 4:            # input, constant, sign: no slope counted
+            continue
+        z = abs(x) if signal == 0 else abs(v)
+        slope[signal] += abs(th * coef) * (power * z ** (power - 1) if func == 0 else abs(scale))
+    l1, l2 = 2 * wo, wo * wo
+    tr, det = l1 + slope[1], l2 + slope[0] + l1 * slope[1]
+    rho = tr / 2 + np.sqrt(tr * tr / 4 + det)
+    return int(min(max(np.ceil(h * rho / step_rho), 1), most))
+
+
+def observer_step(state, y0, y1, u, theta, codes, params, h, wo, substeps=None):
+    """One sample of the friction-velocity observer from sample k-1 (state (x, v), position y0, input u held)
+    to sample k (position y1), the position linear in between, in equal RK4 substeps (default: the rule of
+    observer_substeps): x' = v + 2 wo (y - x), v' = theta . phi(x, v, u) + wo^2 (y - x)."""
 
     def f(z, y):
         e = y - z[0]
         return np.array([z[1] + 2 * wo * e, theta @ regressor(codes, params, z[0], z[1], u) + wo * wo * e])
 
     z = np.array(state, dtype=float)
-    ym = (y0 + y1) / 2
-    k1 = f(z, y0)
-    k2 = f(z + h / 2 * k1, ym)
-    k3 = f(z + h / 2 * k2, ym)
-    k4 = f(z + h * k3, y1)
-    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    n = substeps or observer_substeps(theta, codes, params, z[0], z[1], wo, h)
+    hs = h / n
+    ends = np.linspace(y0, y1, n + 1)
+    for ya, yb in zip(ends[:-1], ends[1:]):
+        ym = (ya + yb) / 2
+        k1 = f(z, ya)
+        k2 = f(z + hs / 2 * k1, ym)
+        k3 = f(z + hs / 2 * k2, ym)
+        k4 = f(z + hs * k3, yb)
+        z = z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return z

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from naive import information_step as naive_information_step
 from naive import observer_step as naive_observer_step
+from naive import observer_substeps as naive_observer_substeps
 
 from servoid.api import identify, simulate
 from servoid.assembly import OnlineIdentifier, build_estimator, method_gains
@@ -21,7 +22,7 @@ from servoid.checkpoint import load_checkpoint, save_checkpoint
 from servoid.errors import ConfigError
 from servoid.estimators.observer import VelocityObserver
 from servoid.estimators.record_kernels import KALMAN, RLS, discount_regression
-from servoid.estimators.observer_kernels import OS_V, OS_X
+from servoid.estimators.observer_kernels import MAX_SUBSTEPS, OS_V, OS_X, observer_substeps
 from servoid.experiments.zoo import draw_plants
 from servoid.io.config import parse_config
 from servoid.models.terms import Regressor
@@ -53,6 +54,53 @@ def test_the_observer_kernel_agrees_with_its_numpy_twin(rng):
     before = obs.ostate.copy()
     assert np.isnan(obs(np.nan, 0.0, theta))
     np.testing.assert_array_equal(obs.ostate, before)
+
+
+@pytest.mark.parametrize("h", [1e-3, 5e-3])
+def test_the_substepped_kernel_agrees_with_its_numpy_twin_on_stiff_friction(rng, h):
+    """fc tanh(k v) with h fc k beyond RK4's stability bound (2.785) at 200 Hz: the kernel splits the sample into
+    the twin's number of substeps and agrees with it; at 1 kHz with the same plant one step is taken."""
+    reg = Regressor.parse(["-velocity", "-tanh(1000*velocity)", "1", "input"])
+    theta = np.array([10.0, 0.65, 0.2, 500.0])
+    obs = VelocityObserver(reg, h, 60.0)
+    y = np.cumsum(rng.standard_normal(200)) * 1e-5
+    u = 1e-3 * rng.standard_normal(200)
+    obs(y[0], u[0], theta)
+    z = np.array([y[0], 0.0])
+    counts = set()
+    for k in range(1, 200):
+        n = naive_observer_substeps(theta, reg.codes, reg.params, z[0], z[1], 60.0, h)
+        assert n == observer_substeps(theta, reg.codes, reg.params, z[0], z[1], 120.0, 3600.0, h)
+        counts.add(n)
+        z = naive_observer_step(z, y[k - 1], y[k], u[k - 1], theta, reg.codes, reg.params, h, 60.0)
+        obs(y[k], u[k], theta)
+        np.testing.assert_allclose([obs.ostate[OS_X], obs.ostate[OS_V]], z, rtol=1e-12, atol=1e-15)
+    # rho = 875 /s here (fc k + a = 660 on the velocity, l1 = 120, l2 = 3600): h rho 0.87 at 1 kHz (one step), 4.4 at 200 Hz
+    assert counts == ({1} if h == 1e-3 else {5})
+
+
+def test_the_substep_count_is_bounded_and_one_on_a_soft_model():
+    reg = Regressor.parse(["-position", "-velocity", "-tanh(20*velocity)", "input"])
+    theta = np.array([30.0, 1.5, 2.0, 40.0])
+    assert observer_substeps(theta, reg.codes, reg.params, 0.1, 1.0, 50.0, 625.0, 1e-3) == 1
+    wild = np.array([30.0, 1.5, 1e9, 40.0])                     # estimates far off: bounded, not runaway
+    assert observer_substeps(wild, reg.codes, reg.params, 0.1, 1.0, 50.0, 625.0, 1e-3) == MAX_SUBSTEPS
+
+
+@pytest.mark.parametrize("index", [8, 20])
+def test_at_200_hz_a_sharp_friction_observer_stays_stable(index):
+    """Two zoo plants of seed 31 simulated at 200 Hz (joint-sharp-coulomb-008, linear-stage-020): one RK4 step per
+    sample through fc tanh(k v) left RK4's stability region, and kalman ran away to 6e4 % on the first and rls and
+    kalman ended 2.8 % off on the second (0.14 % and 0.32 % with the substeps)."""
+    raw = copy.deepcopy(draw_plants(21, 31)[index].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["sample_time"] = 0.005
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    for method in ("rls", "kalman"):
+        worst = np.max(np.abs(identify(log, cfg, method).theta - truth) / np.abs(truth))
+        assert worst < 0.01, (method, worst)
 
 
 def test_with_the_true_model_it_gives_the_plants_velocity():

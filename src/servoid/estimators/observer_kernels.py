@@ -23,8 +23,9 @@ from .._jit import njit
 
 from ..models.kernels import evaluate_regressor
 
-__all__ = ["observer_step", "discount_factor", "observer_field", "OS_X", "OS_V", "OS_Y", "OS_U", "OS_K",
-           "OS_SIZE", "OB_ON", "OB_H", "OB_L1", "OB_L2", "OB_ALPHA", "OB_TMIN", "OB_SIZE"]
+__all__ = ["observer_step", "observer_substeps", "discount_factor", "observer_field", "OS_X", "OS_V", "OS_Y", "OS_U",
+           "OS_K", "OS_SIZE", "OB_ON", "OB_H", "OB_L1", "OB_L2", "OB_ALPHA", "OB_TMIN", "OB_SIZE", "STEP_RHO",
+           "MAX_SUBSTEPS"]
 
 #: ``ostate`` layout.
 OS_X, OS_V, OS_Y, OS_U, OS_K = 0, 1, 2, 3, 4
@@ -32,6 +33,11 @@ OS_SIZE = 6
 #: ``oset`` layout.
 OB_ON, OB_H, OB_L1, OB_L2, OB_ALPHA, OB_TMIN = 0, 1, 2, 3, 4, 5
 OB_SIZE = 6
+#: The largest ``h rho`` of one RK4 substep, ``rho`` a bound of the observer's fastest mode (RK4 is stable on the
+#: negative real axis up to 2.785; at 1 its fast mode is damped within 2 % of the exact ``e^-1``).
+STEP_RHO = 1.0
+#: At most this many substeps per sample (estimates far off can make the model's friction arbitrarily stiff).
+MAX_SUBSTEPS = 64
 
 
 @njit(cache=True)
@@ -47,6 +53,54 @@ def observer_field(x, v, y, u, theta, codes, params, l1, l2, phi):
 
 
 @njit(cache=True)
+def observer_substeps(theta, codes, params, x, v, l1, l2, h):
+    r"""RK4 substeps for one sample of the observer: ``ceil(h rho / STEP_RHO)``, at least 1, at most
+    :data:`MAX_SUBSTEPS`, with ``rho`` a bound of the largest eigenvalue's magnitude of the field's Jacobian at
+    ``(x, v)``:
+
+    .. math::
+
+        J = \begin{pmatrix} -l_1 & 1 \\ a_x - l_2 & a_v \end{pmatrix}, \qquad
+        \rho = |T| / 2 + \sqrt{|T|^2 / 4 + |D|}, \quad |T| \le l_1 + s_v, \quad |D| \le l_2 + s_x + l_1 s_v,
+
+    ``s_v, s_x`` bounds of ``|d (theta . phi) / dv|`` and ``|d (theta . phi) / dx|``: ``|theta_i coef_i scale_i|`` for
+    a term ``f(scale z)`` with ``|f'| <= 1`` (sin, cos, tanh, atan, abs), ``|theta_i coef_i| n |z|^(n-1)`` for
+    ``z^n``; ``sign`` (a jump, no slope) counts 0.  A sharp friction term ``fc tanh(k v)`` makes ``s_v = fc k``:
+    at a low sample rate one step of ``h`` would leave RK4's stability region (``h fc k > 2.785``; a zoo plant at
+    200 Hz: ``h fc k = 3.2`` with the true parameters, 22 with early estimates).
+    """
+    sv = 0.0
+    sx = 0.0
+    for i in range(theta.shape[0]):
+        s = codes[i, 0]
+        if s != 0 and s != 1:
+            continue
+        func = codes[i, 2]
+        if func == 4:
+            continue
+        c = abs(theta[i] * params[i, 1])
+        if func == 0:
+            n = codes[i, 1]
+            z = abs(x) if s == 0 else abs(v)
+            slope = c * n * z ** (n - 1) if n > 1 else c
+        else:
+            slope = c * abs(params[i, 0])
+        if s == 0:
+            sx += slope
+        else:
+            sv += slope
+    tr = l1 + sv
+    det = l2 + sx + l1 * sv
+    rho = 0.5 * tr + math.sqrt(0.25 * tr * tr + det)
+    m = h * rho / STEP_RHO
+    if not m > 1.0:
+        return 1
+    if not m < MAX_SUBSTEPS:
+        return MAX_SUBSTEPS
+    return int(math.ceil(m))
+
+
+@njit(cache=True)
 def observer_step(ostate, position, input, theta, codes, params, oset, phi):
     r"""One sample of the model-based velocity observer; returns its velocity at this sample.
 
@@ -59,10 +113,11 @@ def observer_step(ostate, position, input, theta, codes, params, oset, phi):
     the model with the current estimates ``theta`` (the plant regression ``x'' = theta . phi``) corrected by
     the measured position: where the model is right, the estimation error decays with the double pole
     ``-w_o`` and the velocity's noise is the position's filtered by ``(2 w_o s^2 + w_o^2 s) / (s + w_o)^2``.
-    One RK4 step from the previous sample to this one, the input held (the plant sees it held) and the
-    position linear between the two samples.  The first sample (or a non-finite state: estimates that made
-    the model diverge) starts the observer at the measured position, at rest.  A non-finite position
-    returns NaN and leaves the state as it was.
+    RK4 from the previous sample to this one, the input held (the plant sees it held) and the position linear
+    between the two samples, in :func:`observer_substeps` equal substeps (one wherever ``h rho <= 1``, as at
+    1 kHz on the zoo's plants).  The first sample (or a non-finite state: estimates that made the model diverge)
+    starts the observer at the measured position, at rest.  A non-finite position returns NaN and leaves the
+    state as it was.
     """
     if not math.isfinite(position):
         return math.nan
@@ -74,14 +129,21 @@ def observer_step(ostate, position, input, theta, codes, params, oset, phi):
     h, l1, l2 = oset[OB_H], oset[OB_L1], oset[OB_L2]
     x, v = ostate[OS_X], ostate[OS_V]
     y0, u = ostate[OS_Y], ostate[OS_U]
-    ym = 0.5 * (y0 + position)
-    # RK4 over [t_{k-1}, t_k]: u held, y linear from y_{k-1} to y_k
-    k1x, k1v = observer_field(x, v, y0, u, theta, codes, params, l1, l2, phi)
-    k2x, k2v = observer_field(x + 0.5 * h * k1x, v + 0.5 * h * k1v, ym, u, theta, codes, params, l1, l2, phi)
-    k3x, k3v = observer_field(x + 0.5 * h * k2x, v + 0.5 * h * k2v, ym, u, theta, codes, params, l1, l2, phi)
-    k4x, k4v = observer_field(x + h * k3x, v + h * k3v, position, u, theta, codes, params, l1, l2, phi)
-    x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-    v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    n = observer_substeps(theta, codes, params, x, v, l1, l2, h)
+    hs = h / n
+    ya = y0
+    for j in range(n):
+        # the position at the substep's ends, linear from y_{k-1} to y_k (the sample's own ends exactly)
+        yb = position if j == n - 1 else y0 + (position - y0) * ((j + 1) / n)
+        ym = 0.5 * (ya + yb)
+        # RK4 over the substep: u held
+        k1x, k1v = observer_field(x, v, ya, u, theta, codes, params, l1, l2, phi)
+        k2x, k2v = observer_field(x + 0.5 * hs * k1x, v + 0.5 * hs * k1v, ym, u, theta, codes, params, l1, l2, phi)
+        k3x, k3v = observer_field(x + 0.5 * hs * k2x, v + 0.5 * hs * k2v, ym, u, theta, codes, params, l1, l2, phi)
+        k4x, k4v = observer_field(x + hs * k3x, v + hs * k3v, yb, u, theta, codes, params, l1, l2, phi)
+        x += hs / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        v += hs / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        ya = yb
     if not (math.isfinite(x) and math.isfinite(v)):
         # the estimates made the model diverge: start again at the measured position, at rest
         x, v = position, 0.0
