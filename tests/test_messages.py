@@ -58,9 +58,61 @@ def test_millisecond_clock_is_caught_by_default(tmp_path):
         read_log(p2)
 
 
-def test_seconds_clock_is_not_called_milliseconds(tmp_path):
+def test_seconds_clock_is_read_and_a_slow_one_must_be_confirmed(tmp_path):
     assert read_log(_log_csv(tmp_path / "s.csv", np.arange(200) * 1e-3)).sample_time == pytest.approx(1e-3)
-    assert read_log(_log_csv(tmp_path / "s5.csv", np.arange(200) * 5.0)).sample_time == 5.0   # slow, not ms
+    slow = _log_csv(tmp_path / "s5.csv", np.arange(200) * 5.0)                # 0.2 Hz in seconds, or 200 Hz in ms
+    with pytest.raises(LogError, match=r"5 s \(0\.2 Hz\) is too slow .* looks like milliseconds: set time_scale = "
+                                       r"0\.001 in \[log\] \(sample time 0\.005 s\)"):
+        read_log(slow)
+    assert read_log(slow, LogOptions(sample_time=5.0)).sample_time == 5.0     # a clock in seconds, confirmed
+
+
+@pytest.mark.parametrize("step, units", [(0.2, ["milliseconds"]), (0.5, ["milliseconds"]),
+                                         (200.0, ["microseconds"]), (5000.0, ["microseconds"]),
+                                         (50.0, ["milliseconds", "microseconds"])])
+def test_a_clock_in_ms_or_us_is_caught_at_any_rate(tmp_path, step, units):
+    """ms at 5 kHz (t = 0, 0.2, ...) and 2 kHz, us at 5 kHz and 200 Hz: not whole numbers, or far from 1, yet each
+    read in seconds is a record of one sample every 0.2-5000 s; the message offers the scale of each unit that gives
+    a servo rate (20 Hz - 100 kHz), and the suggested scale reads the log."""
+    p = _log_csv(tmp_path / "clock.csv", np.arange(300) * step)
+    with pytest.raises(LogError) as info:
+        read_log(p)
+    msg = str(info.value)
+    for name in ("milliseconds", "microseconds"):
+        assert (f"looks like {name}" in msg) == (name in units)
+    scale = 1e-3 if units[0] == "milliseconds" else 1e-6
+    assert read_log(p, LogOptions(time_scale=scale)).sample_time == pytest.approx(step * scale)
+
+
+def test_time_stamps_coarser_than_the_step_are_named_as_such(tmp_path):
+    """A 5 kHz log with its times rounded to 1 ms when written: not duplicated rows, a coarse time column."""
+    p = _log_csv(tmp_path / "coarse.csv", np.round(np.arange(400) * 2e-4, 3))
+    with pytest.raises(LogError, match=r"intervals are 0: the time column's resolution is coarser than the sample "
+                                       r"interval .* rebuild the column as t0 \+ k h"):
+        read_log(p)
+    t = np.arange(400) * 1e-3
+    t[100] = t[99]                                                           # one duplicated stamp: a repeated row
+    with pytest.raises(LogError, match="sort the log by time and remove duplicated rows"):
+        read_log(_log_csv(tmp_path / "dup.csv", t))
+
+
+def test_a_jittering_clock_is_offered_the_tolerance_that_reads_it(tmp_path):
+    """Times stored as float32 at 5 kHz: each step is off by up to 0.2 %; the message names [log] time_tolerance with a
+    value that then reads the log on its mean step."""
+    t = (np.arange(60000) * 2e-4).astype(np.float32).astype(float)          # 12 s: steps off by up to 0.2 %
+    p = _log_csv(tmp_path / "f32.csv", t)
+    with pytest.raises(LogError, match=r"set \[log\] time_tolerance = ([0-9.e-]+) ") as info:
+        read_log(p)
+    tol = float(str(info.value).split("time_tolerance = ")[1].split(" ")[0])
+    assert 1e-3 < tol < 0.05
+    assert read_log(p, LogOptions(time_tolerance=tol)).sample_time == pytest.approx(2e-4, rel=1e-6)
+
+
+def test_a_sample_time_that_disagrees_with_the_file_names_both_fixes(tmp_path):
+    p = _log_csv(tmp_path / "h.csv", np.arange(200) * 5e-3)
+    with pytest.raises(LogError, match=r"sample time 0\.005 s, but \[log\] sample_time = 0\.001 s; set \[log\] "
+                                       r"sample_time = 0\.005 \(the file's step\) or remove it"):
+        read_log(p, LogOptions(sample_time=1e-3))
 
 
 def test_nan_position_names_on_nan_skip_and_the_file_line(tmp_path):

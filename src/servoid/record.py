@@ -50,6 +50,12 @@ def row_label(i: int, header_lines: int | None = None) -> str:
     return f"data row {i}, file line {i + int(header_lines) + 1}"
 
 
+def _round_up(x: float) -> float:
+    """``x`` rounded up to one significant digit (a tolerance to suggest)."""
+    e = math.floor(math.log10(x))
+    return math.ceil(x / 10.0 ** e) * 10.0 ** e
+
+
 def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE,
                header_lines: int | None = None) -> float:
     """Check a time axis and return its sample time.
@@ -68,6 +74,15 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         i = bad[0] + 1
+        repeats = int(np.count_nonzero(dt == 0))
+        if repeats > max(1, dt.size // 100) and np.all(dt >= 0):
+            # many equal stamps in order: the times were written with fewer digits than the sample interval needs
+            raise LogError(
+                f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} repeats the previous one, and "
+                f"{repeats} of {dt.size} intervals are 0: the time column's resolution is coarser than the sample "
+                "interval (times rounded when written); write them with more digits, or rebuild the column as "
+                "t0 + k h"
+            )
         raise LogError(
             f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
             f"(previous {float(t[i - 1]):.10g}); "
@@ -78,10 +93,14 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
     bad = np.flatnonzero(dev > tolerance)
     if bad.size:
         i = bad[0] + 1
+        worst = float(dev.max())
+        jitter = (f"; if the samples are uniform and only the stamps jitter (a clock read late, times stored as "
+                  f"float32), set [log] time_tolerance = {_round_up(1.5 * worst):g} (the largest deviation is "
+                  f"{100 * worst:.3g} %), and the log is read on its mean step") if worst < 0.05 else ""
         raise LogError(
             f"column '{column}', {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
             f"{h:.6g} s by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); samples are missing or "
-            "the clock jitters: resample the log to a uniform grid"
+            f"the clock jitters: resample the log to a uniform grid{jitter}"
         )
     return float((t[-1] - t[0]) / (t.size - 1))
 

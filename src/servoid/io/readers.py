@@ -2,9 +2,9 @@
 
 ``read_log(path, LogOptions(...))`` picks the reader by the file's suffix, maps the
 file's column (or variable) names to the log fields, applies the explicit unit scales,
-and checks the time axis: a clock in milliseconds (whole-number times 0, 1, 2, ...) is
-rejected with the fix (``time_scale = 0.001``), and, when ``sample_time`` is given, the
-file's sample time must agree with it.
+and checks the time axis: a step slower than 20 Hz read in seconds (a clock in milliseconds or
+microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and, when
+``sample_time`` is given, the file's sample time must agree with it.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from ..errors import ConfigError, LogError
 from ..extras import require
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, read_log_csv
 
-__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "looks_like_milliseconds"]
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
@@ -146,18 +146,27 @@ def _read_parquet(path: Path, opts: LogOptions) -> Log:
     return _from_columns(path, opts, names, lambda n: table.column(n).to_numpy(zero_copy_only=False), "column")
 
 
-def looks_like_milliseconds(t) -> bool:
-    """True for a time axis that reads as a millisecond clock: whole-number times ``0, 1, 2, ...``
-    (median step between 0.5 and 2, every time an integer).
+#: The slowest sample time (s) a log's clock is read in without being confirmed: 20 Hz.  A closed servo loop of a
+#: few rad/s needs hundreds of samples per second; a slower step is a clock in other units (ms, us).
+SLOWEST_SAMPLE_TIME = 0.05
+#: The clock units offered for a step that is too slow in seconds, and the fastest sample time (s) each may give.
+_CLOCK_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6))
+_FASTEST_SAMPLE_TIME = 1e-5
 
-    Servo logs are sampled at 0.1-10 kHz; a step of about one "second" with integer stamps is a
-    counter in ms, and read as seconds it would make every window and cut-off 1000 times too long.
-    """
-    t = np.asarray(t, dtype=float)
-    if t.size < 3:
-        return False
-    h = float(np.median(np.diff(t)))
-    return 0.5 <= h <= 2.0 and bool(np.all(t == np.round(t)))
+
+def clock_units(step: float) -> list:
+    """``[(unit, time_scale), ...]``: the units in which a time column's median ``step`` gives a sample time between
+    10 us (100 kHz) and :data:`SLOWEST_SAMPLE_TIME`."""
+    return [(name, scale) for name, scale in _CLOCK_UNITS
+            if _FASTEST_SAMPLE_TIME <= step * scale <= SLOWEST_SAMPLE_TIME]
+
+
+def _clock_hint(step: float) -> str:
+    units = clock_units(step)
+    if not units:
+        return "check the time column's unit and set [log] time_scale to convert it to seconds"
+    return " or ".join(f"looks like {name}: set time_scale = {scale:g} in [log] (sample time {step * scale:.6g} s)"
+                       for name, scale in units)
 
 
 def read_log(path, options: LogOptions | None = None) -> Log:
@@ -177,16 +186,19 @@ def read_log(path, options: LogOptions | None = None) -> Log:
         raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
     if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
         log = _scaled(log, opts)
-    if opts.sample_time is None and opts.time_scale == 1.0 and looks_like_milliseconds(log.t):
-        raise LogError(f"column 't': sample time {log.sample_time:g} s with whole-number times looks like "
-                       "milliseconds: set time_scale = 0.001 in [log] (or sample_time = "
-                       f"{log.sample_time:g} in [log] if the clock really is in seconds)")
+    if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
+        h = log.sample_time
+        raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read in "
+                       f"seconds; the clock {_clock_hint(h)} (or set sample_time = {h:.6g} in [log] if the clock really "
+                       "is in seconds)")
     if opts.sample_time is not None:
         ratio = log.sample_time / opts.sample_time
         if abs(ratio - 1.0) > 10 * opts.time_tolerance:
-            hint = ""
-            if abs(ratio / 1000.0 - 1.0) < 0.01:
-                hint = "; the time column looks like milliseconds: set [log] time_scale = 0.001"
+            hint = (f"; set [log] sample_time = {log.sample_time:.6g} (the file's step) or remove it, or convert the "
+                    "time column with [log] time_scale")
+            for name, scale in _CLOCK_UNITS:
+                if abs(ratio * scale - 1.0) < 0.01:
+                    hint = f"; the time column looks like {name}: set [log] time_scale = {scale:g}"
             raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
                            f"{opts.sample_time:g} s{hint}")
     return log
