@@ -226,3 +226,24 @@ def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
     res, _, note = refine_through_sensor(log.position, log.input, log.sample_time, cfg.plant.phi, measured, first,
                                          settle_percent=0.0, cutoff_hz=3.0, iterations=1, skip=300)
     assert res is None and note["kept"] is False and "had not settled" in note["reason"]
+
+
+def test_a_second_pass_whose_steps_level_off_within_the_tolerance_is_kept():
+    """Zoo seed 1's robot-joint-019: the second pass's fixed-point steps level off at 0.13 % (above the first pass's
+    0.1 % settle, within the 1 % tolerance) and it fits the record better; it was dropped for that step (1.23 % off)
+    and is now kept (0.29 %)."""
+    import copy
+
+    from servoid.experiments.zoo import draw_plants
+    from servoid.identification import FIRST_PASS_SETTLE, SECOND_PASS_SETTLE
+
+    raw = copy.deepcopy(draw_plants(20, 1)[19].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    res = identify(log, cfg, "batch-ls")
+    through = res.settings["corrected"]["through_sensor"]
+    assert FIRST_PASS_SETTLE < through["step_percent"] <= SECOND_PASS_SETTLE
+    assert through["kept"] and through["output_error"][1] <= through["output_error"][0]
+    truth = np.array(cfg.plant.theta)
+    assert np.max(np.abs(res.theta - truth) / np.abs(truth)) < 0.005

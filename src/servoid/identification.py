@@ -53,6 +53,14 @@ __all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for
            "delay_samples", "loop_scales", "scale_free_weights", "Identification", "OnlineIdentifier", "METHODS"]
 
 
+#: The model-corrected batch LS warns when its last step exceeds this fraction of the tolerance.
+FIRST_PASS_SETTLE = 0.1
+#: Its second pass (the model's loop through the sensor) is kept only when its last step is within this fraction of
+#: the tolerance (and it fits the record no worse).  Its fixed-point steps level off rather than converge, higher at
+#: low sample rates; at 0.1, as the first pass's, keeping it was close to chance (zoo seed 31: kept on 17 of 24 plants
+#: at 1 kHz, 9 at 200 Hz).  0.3, 1 and no limit gave the same on zoo seeds 1, 5 and 6 (1 kHz; seed 1 at 200 Hz too).
+SECOND_PASS_SETTLE = 1.0
+
 def identify(log: Log, config: Config, method: str | None = None, *, diagnostics: bool = False) -> Identification:
     """Identify the configured plant from ``log`` with ``method`` (default: the config's)."""
     method = method or config.identifier.method
@@ -225,13 +233,16 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
         except ServoidError as exc:
             tried.append(f"from {name}: {exc}")
             continue
-        settle = 0.1 * float(getattr(config.identifier, "tolerance", 1.0))
+        tolerance = float(getattr(config.identifier, "tolerance", 1.0))
+        settle = FIRST_PASS_SETTLE * tolerance
         through, start_theta = None, list(info.start)
         if cfg.quantum > 0:
-            # the second pass: the model's loop closed through the sensor (kept when it settles and fits no worse)
+            # the second pass: the model's loop closed through the sensor (kept when its steps are within the
+            # tolerance and it fits no worse)
             second, info2, through = refine_through_sensor(
                 log.position, log.input, h, config.plant.phi,
-                lambda th: model_trajectory(log, config, th, quantum=cfg.quantum), res, settle_percent=settle,
+                lambda th: model_trajectory(log, config, th, quantum=cfg.quantum), res,
+                settle_percent=SECOND_PASS_SETTLE * tolerance,
                 cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order, iterations=cfg.iterations, skip=skip)
             if second is not None:
                 res, info = second, info2
@@ -240,8 +251,9 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
                 "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through}
         if not info.step_percent <= settle:
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
-                               f"(last step {info.step_percent:.3g} %); raise identifier.batch-ls.iterations or check "
-                               "the model's loop against the record")
+                               f"(last step {info.step_percent:.3g} %): its estimates are uncertain by about that much; "
+                               "check the model's terms and loop against the record, or use a longer or richer record "
+                               "(more iterations do not help: the steps level off)")
         return res, note
     why = "; ".join(tried) or "no finite start"
     return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",
