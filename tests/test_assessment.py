@@ -10,6 +10,8 @@ import math
 import numpy as np
 import pytest
 
+from conftest import JIT_DISABLED
+
 from servoid.api import identify, simulate
 from servoid.assessment import assess, correlation_time, score_covariance
 from servoid.derivatives.config import DifferentiatorConfig
@@ -372,3 +374,43 @@ def test_a_batch_ls_is_memoised_and_the_online_comparison_shares_it(monkeypatch)
     identify(log, quiet, "batch-ls")
     identify(log, quiet, "batch-ls")
     assert len(calls) == 4
+
+
+def _missing_friction_case(extra: float, duration: float = 8.0):
+    """Zoo seed 41's servo-gravity-000 simulated with ``extra * tanh(50 v)`` of Coulomb friction that the identified
+    model lacks (``extra = 0``: the same plant, the model right)."""
+    import copy
+
+    from servoid.experiments.zoo import draw_plants
+
+    raw = copy.deepcopy(draw_plants(1, 41)[0].raw)
+    raw["simulation"]["duration"] = duration
+    raw["identifier"]["uncertainty"] = "twins"              # also in the pure-Python run, where "auto" is the sandwich
+    true = copy.deepcopy(raw)
+    true["plant"]["parameters"].append("fc")
+    true["plant"]["regressor"].append("-tanh(50*velocity)")
+    true["plant"]["theta"].append(extra)
+    true["identifier"]["theta0"].append(extra or 0.1)
+    return simulate(parse_config(true)), parse_config(raw)
+
+
+_SLOW_IN_PYTHON = pytest.mark.skipif(JIT_DISABLED, reason="its twins cost a minute in pure Python; rls covers the check")
+
+
+@pytest.mark.parametrize("method", [pytest.param("proposed", marks=_SLOW_IN_PYTHON), "rls",
+                                    pytest.param("batch-ls", marks=_SLOW_IN_PYTHON)])
+def test_a_missing_term_is_named_by_the_residual_against_the_twins(method):
+    """The record's residual against what the identified model leaves on its own twins: with 2 tanh(50 v) of friction
+    missing from the model (estimates 100-140 % off) every kind of method warns; with the model right, none does."""
+    from servoid.assessment import TWIN_RESIDUAL_RATIO
+
+    log, cfg = _missing_friction_case(2.0)
+    res = identify(log, cfg, method)
+    ratio = res.settings["assessment"]["twin_residual_ratio"]
+    assert ratio > 4.0
+    assert any("times what the identified model leaves on its simulated twins" in w for w in res.warnings)
+    log, cfg = _missing_friction_case(0.0)
+    res = identify(log, cfg, method)
+    kind = "batch-ls" if method == "batch-ls" else ("estimation-model" if method == "proposed" else "regression")
+    assert res.settings["assessment"]["twin_residual_ratio"] < TWIN_RESIDUAL_RATIO[kind]
+    assert not any("simulated twins (rms" in w for w in res.warnings)

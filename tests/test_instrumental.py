@@ -228,6 +228,7 @@ def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
     assert res is None and note["kept"] is False and "had not settled" in note["reason"]
 
 
+@pytest.mark.skipif(JIT_DISABLED, reason="a 20 s batch LS costs most of a minute in pure Python; the rule is not a kernel")
 def test_a_second_pass_whose_steps_level_off_within_the_tolerance_is_kept():
     """Zoo seed 1's robot-joint-019: the second pass's fixed-point steps level off at 0.13 % (above the first pass's
     0.1 % settle, within the 1 % tolerance) and it fits the record better; it was dropped for that step (1.23 % off)

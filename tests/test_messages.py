@@ -226,3 +226,24 @@ def test_a_record_shorter_than_the_filters_start_up_names_the_filter_and_its_fix
         servoid.identify(servoid.simulate(cfg), cfg, "rls")
     msg = str(exc.value)
     assert "state-variable filter" in msg and "identifier.rls.r1" in msg and "1 s" in msg
+
+
+def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so():
+    """theta0 with the input gain's sign flipped: the estimation system's PD loop is positive feedback and diverges;
+    the warning names identifier.theta0, the gain and kp (it said only "diverged")."""
+    import copy
+
+    import servoid
+    from servoid.experiments.zoo import draw_plants
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(draw_plants(1, 41)[0].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 6.0
+    log = servoid.simulate(parse_config(raw))
+    right = servoid.identify(log, parse_config(raw), "proposed")
+    assert not any("opposite sign" in w for w in right.warnings)
+    raw["identifier"]["theta0"][raw["plant"]["regressor"].index("input")] *= -1
+    res = servoid.identify(log, parse_config(raw), "proposed")
+    assert any("diverged" in w and "identifier.theta0 gives the input gain -" in w and "kp = " in w
+               for w in res.warnings)

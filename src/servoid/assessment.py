@@ -85,7 +85,7 @@ from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
 from .simulation.twins import model_trajectory, simulate_twins
 
-__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
+__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "residual_rms", "TWIN_RESIDUAL_RATIO",
            "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES"]
 
@@ -97,6 +97,13 @@ BATCH_TAUS = 10.0
 VIF_LIMIT = 1e4
 #: The std may exceed what the sensor's noise alone gives by this factor before a warning.
 FLOOR_RATIO = 30.0
+#: The record's residual rms may exceed its simulated twins' (the identified model replayed in the record's loop with
+#: the configured sensor) by this factor before a warning: a model that misses a term leaves a residual its own
+#: twins do not have, whatever the sensor (the noise-floor check (c) is off for an ideal sensor, and for the
+#: estimation-model methods it reads the twins' std, which cannot see a missing term).  Per kind of method, from
+#: the correct models of zoo seeds 1 and 5 (96 plants; the largest ratios there: proposed 1.16, rls 1.49, kalman
+#: 2.0, batch-ls 17, each on a run more than 1 % off; of runs within 1 %: 1.07, 1.03, 1.34, 2.9; docs/uncertainty.md).
+TWIN_RESIDUAL_RATIO = {"estimation-model": 1.3, "regression": 1.5, "batch-ls": 4.0}
 #: Drift over the last part of the record, in std, that counts as "still moving".
 DRIFT_STD = 3.0
 #: Two estimates disagree when they differ by more than this many combined std (3: about 0.3 % false
@@ -300,14 +307,15 @@ def uncertainty_mode(config, method: str) -> str:
     return AUTO_UNCERTAINTY if mode == "auto" else mode
 
 
-def twin_deviations(log, config, method: str, theta, identify) -> np.ndarray:
+def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None) -> np.ndarray:
     """``(n, p)``: what ``method`` makes of ``n`` simulated twins of ``log`` whose truth is ``theta``.
 
     Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with
     the identified parameters and new sensor noise; the row is the twin's estimate minus
     ``theta``.  A twin that cannot be identified (diverged, raised) gives a row of inf.
     ``identify`` is the pipeline's :func:`servoid.identification.identify` (passed in: the
-    pipeline calls this module, so this module does not import it).
+    pipeline calls this module, so this module does not import it).  ``residuals``, when given, receives
+    each identified twin's residual rms (:func:`residual_rms` of its regression at its own estimate).
     """
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
@@ -322,10 +330,25 @@ def twin_deviations(log, config, method: str, theta, identify) -> np.ndarray:
         try:
             res = identify(tw, quiet, method)
             dev = res.theta - theta
-            rows.append(dev if np.all(np.isfinite(dev)) and not res.history.diverged else np.full(theta.size, np.inf))
+            good = np.all(np.isfinite(dev)) and not res.history.diverged
+            rows.append(dev if good else np.full(theta.size, np.inf))
+            if residuals is not None and good:
+                residuals.append(residual_rms(res.history, res.theta))
         except Exception:  # noqa: BLE001
             rows.append(np.full(theta.size, np.inf))
     return np.array(rows)
+
+
+def residual_rms(history, theta) -> float:
+    """rms of ``y - phi . theta`` over the samples where the method updated (its recorded regression), NaN without
+    any."""
+    phi = np.asarray(history.extras.get("phi"), dtype=float)
+    y = np.asarray(history.extras.get("target"), dtype=float)
+    ok = np.isfinite(y) & np.all(np.isfinite(phi), axis=1)
+    if not ok.any():
+        return math.nan
+    r = y[ok] - phi[ok] @ np.asarray(theta, dtype=float)
+    return float(np.sqrt(np.mean(r * r)))
 
 
 def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
@@ -489,7 +512,12 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         if identify is None:
             raise ServoidError("uncertainty = 'twins' re-identifies simulated twins: pass identify= "
                                "(servoid.identification.identify), or use uncertainty = 'sandwich'")
-        tw = twin_deviations(log, config, method, theta, identify)
+        twin_rms: list = []
+        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms)
+        details["twin_residual_rms"] = [float(v) for v in twin_rms]
+        finite = [v for v in twin_rms if math.isfinite(v) and v > 0]
+        if finite:
+            details["twin_residual_ratio"] = float(details["residual_rms"] / float(np.median(finite)))
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
@@ -505,6 +533,17 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             warnings.append(f"the identified model could not be re-identified on its simulated twins (a twin "
                             f"diverged or failed): no trustworthy uncertainty for {_names(names)}")
     rel = np.where(theta != 0, 100.0 * std / np.where(theta != 0, np.abs(theta), 1.0), np.inf)
+
+    # (e) the residual against the identified model's own twins: what a correct model leaves on such a record
+    ratio = details.get("twin_residual_ratio")
+    kind = "batch-ls" if method == "batch-ls" else ("regression" if METHODS[method].regression else "estimation-model")
+    if ratio is not None and ratio > TWIN_RESIDUAL_RATIO[kind]:
+        warnings.append(f"the residual is {_num(ratio, 3)} times what the identified model leaves on its simulated "
+                        f"twins (rms {_num(details['residual_rms'])} against {_num(np.median(details['twin_residual_rms']))}): "
+                        "the model misses a term, the machine's loop or sensor differs from the configuration's, or "
+                        "the method has not converged on this record; every estimate may be biased beyond its std "
+                        "(the twins that give it have exactly the configured terms): add the missing term (friction, "
+                        "gravity, an offset) and identify again")
 
     # (a) still moving at the end
     if method != "batch-ls":

@@ -100,7 +100,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "user_gains": gains,
         "runs_as": est.method,
     }
-    warnings = [hist.diverged] if hist.diverged else []
+    warnings = [hist.diverged + _divergence_hint(config)] if hist.diverged else []
     grid = _grid_warning(log, config, settings["gains"])
     if grid:
         warnings.append(grid)
@@ -195,6 +195,22 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+def _divergence_hint(config: Config) -> str:
+    """Why an estimation system diverged, where ``theta0`` says it: an input gain whose sign, with the controller's
+    ``kp``, makes the estimation system's PD loop positive feedback (``b0 kp < 0``)."""
+    from .estimators.defaults import loop_scales
+
+    scales = loop_scales(config.plant.phi, config.theta0())
+    if scales is None:
+        return ""
+    b0, kp = scales[0], config.controller.kp
+    if b0 * kp < 0:
+        return (f"; identifier.theta0 gives the input gain {b0:.4g}, of the opposite sign to the controller's kp = "
+                f"{kp:.4g}: the estimation system's PD loop is positive feedback from the start; give theta0 the sign "
+                "of the plant's input gain")
+    return ""
 
 
 def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
@@ -307,7 +323,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     settings = {"config": config.source, "differentiator": dataclasses.asdict(est.source_config),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
-    warnings = [est.diverged] if est.diverged else []
+    warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:
