@@ -309,7 +309,8 @@ def test_bad_arguments_name_the_argument():
     _raises(r"^input: has 99 samples", batch_least_squares, x, x[:99], 1e-3, terms)
     _raises(r"^sample_time = -1", batch_least_squares, x, x, -1, terms)
     _raises(r"^input_hold = 'foh'", batch_least_squares, x, x, 1e-3, terms, input_hold="foh")
-    _raises(r"^skip_start = 60, skip_end = 50", batch_least_squares, x, x, 1e-3, terms, skip_start=60, skip_end=50)
+    _raises(r"^the record has \d+ samples: skip_start = 60 and skip_end = 50 \(\[identifier.batch-ls\]\) leave 0",
+            batch_least_squares, x, x, 1e-3, terms, skip_start=60, skip_end=50)
     _raises(r"^skip_end = -1", batch_least_squares, x, x, 1e-3, terms, skip_end=-1)
     _raises(r"^decimate = 0", batch_least_squares, x, x, 1e-3, terms, decimate=0)
     _raises(r"^regressor = 'input'", batch_least_squares, x, x, 1e-3, "input")

@@ -75,7 +75,38 @@ def test_malformed_config_names_key_and_fix(path, value, key_in_message):
 def test_sines_reference_needs_matching_lengths():
     raw = example_raw("duffing")
     raw["reference"]["frequencies"] = [1.0]
-    with pytest.raises(ConfigError, match="reference"):
+    n = len(raw["reference"]["amplitudes"])
+    with pytest.raises(ConfigError, match=rf"reference.frequencies .* give one frequency \(rad/s\) per amplitude: "
+                                          rf"reference.amplitudes has {n} entries, frequencies 1"):
+        parse_config(raw)
+
+
+@pytest.mark.parametrize("terms, pair", [(["-velocity", "-velocity", "input"], "'-velocity' and '-velocity'"),
+                                         (["input", "2*input", "1"], "'input' and '2*input'"),
+                                         (["-sign(20*velocity)", "-sign(velocity)", "input"], "sign"),
+                                         (["1", "-2", "input"], "'1' and '-2'")])
+def test_proportional_regressor_terms_are_refused(terms, pair):
+    """Two terms that are the same function of the same signal give proportional columns: no record separates them
+    (the batch LS raised on its rank, the on-line methods warned of excitation); different scales inside tanh, or
+    powers, stay apart."""
+    raw = example_raw("duffing")
+    raw["plant"].update(parameters=["a", "b", "c"], regressor=terms, theta=[1.0, 2.0, 3.0])
+    raw["identifier"]["theta0"] = [1.0, 2.0, 3.0]
+    import re
+
+    with pytest.raises(ConfigError, match=rf"plant.regressor .* terms .*{re.escape(pair)}.* are the same function of "
+                                          "the same signal .* keep one"):
+        parse_config(raw)
+    raw["plant"]["regressor"] = ["-tanh(20*velocity)", "-tanh(50*velocity)", "input"]
+    assert parse_config(raw).plant.size == 3
+
+
+def test_duplicate_parameter_names_show_the_list_and_the_name():
+    raw = example_raw("duffing")
+    raw["plant"]["parameters"][1] = raw["plant"]["parameters"][0]
+    name = raw["plant"]["parameters"][0]
+    with pytest.raises(ConfigError, match=rf"plant.parameters = \[.*\]: parameter names must be unique \('{name}' "
+                                          "appear more than once\)"):
         parse_config(raw)
 
 

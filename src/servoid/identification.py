@@ -200,9 +200,7 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
 def _divergence_hint(config: Config) -> str:
     """Why an estimation system diverged, where ``theta0`` says it: an input gain whose sign, with the controller's
     ``kp``, makes the estimation system's PD loop positive feedback (``b0 kp < 0``)."""
-    from .estimators.defaults import loop_scales
-
-    scales = loop_scales(config.plant.phi, config.theta0())
+    scales = loop_scales(config)
     if scales is None:
         return ""
     b0, kp = scales[0], config.controller.kp

@@ -232,8 +232,9 @@ def _select_rows(X: np.ndarray, y: np.ndarray, skip_start: int, skip_end: int, d
     need = 25 if decimate not in (None, 1) else 2
     if keep < need:
         raise ServoidError(
-            f"skip_start = {skip_start}, skip_end = {skip_end}: leave {keep} of {n} samples; "
-            f"keep at least {need} (drop fewer samples or pass a longer record)"
+            f"the record has {n} samples: skip_start = {skip_start} and skip_end = {skip_end} "
+            f"([identifier.batch-ls]) leave {max(keep, 0)}; keep at least {need} (drop fewer samples or pass a "
+            "longer record)"
         )
     rows = np.arange(skip_start, n - skip_end)
     X, y = X[rows], y[rows]

@@ -110,7 +110,11 @@ def _reference(sec: dict) -> Reference | None:
             if k not in sec:
                 raise ConfigError(f"reference.{k}", None, "a sines reference needs amplitudes and frequencies (rad/s)")
         a = _number_list("reference.amplitudes", sec["amplitudes"])
-        w = _number_list("reference.frequencies", sec["frequencies"], length=len(a))
+        w = _number_list("reference.frequencies", sec["frequencies"])
+        if len(w) != len(a):
+            raise ConfigError("reference.frequencies", sec["frequencies"],
+                              f"give one frequency (rad/s) per amplitude: reference.amplitudes has {len(a)} "
+                              f"{'entry' if len(a) == 1 else 'entries'}, frequencies {len(w)}")
         off = sec.get("offset", 0.0)
         if isinstance(off, bool) or not isinstance(off, (int, float)) or not math.isfinite(off):
             raise ConfigError("reference.offset", off, "give a finite number")

@@ -53,7 +53,8 @@ class Plant:
                 raise ConfigError("plant.parameters", p, "parameter names must be identifiers such as 'a' or 'beta'")
         if len(set(params)) != len(params):
             dup = sorted({p for p in params if params.count(p) > 1})
-            raise ConfigError("plant.parameters", dup, "parameter names must be unique")
+            raise ConfigError("plant.parameters", list(params),
+                              f"parameter names must be unique ({', '.join(repr(d) for d in dup)} appear more than once)")
         if len(terms) != len(params):
             raise ConfigError(
                 "plant.regressor", list(terms),
@@ -63,6 +64,17 @@ class Plant:
             phi = Regressor.parse(terms)
         except TermError as exc:
             raise ConfigError("plant.regressor", list(terms), str(exc)) from None
+        # two terms that are the same function of the same signal (coefficients aside) give proportional columns:
+        # their parameters cannot be separated by any record
+        seen = {}
+        for text, t in zip(terms, phi.terms):
+            # sign(k z) and abs(k z) are proportional to sign(z) and abs(z) whatever the scale k
+            key = (t.signal, t.power if t.func == 0 else 0, t.func, t.scale if t.func not in (0, 4, 5) else 1.0)
+            if key in seen:
+                raise ConfigError("plant.regressor", list(terms),
+                                  f"terms {seen[key]!r} and {text!r} are the same function of the same signal (their "
+                                  "columns are proportional): no record can separate their parameters; keep one")
+            seen[key] = text
         object.__setattr__(self, "phi", phi)
         if self.theta is not None:
             theta = tuple(float(v) for v in self.theta)
