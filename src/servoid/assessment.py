@@ -85,8 +85,8 @@ from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
 from .simulation.twins import model_trajectory, simulate_twins
 
-__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "residual_rms", "TWIN_RESIDUAL_RATIO",
-           "uncertainty_mode", "FLOOR_RATIO",
+__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
+           "residual_rms", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
@@ -517,7 +517,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         details["twin_residual_rms"] = [float(v) for v in twin_rms]
         finite = [v for v in twin_rms if math.isfinite(v) and v > 0]
         if finite:
-            details["twin_residual_ratio"] = float(details["residual_rms"] / float(np.median(finite)))
+            details["twin_residual_median"] = float(np.median(finite))
+            details["twin_residual_ratio"] = float(details["residual_rms"] / details["twin_residual_median"])
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
@@ -539,7 +540,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     kind = "batch-ls" if method == "batch-ls" else ("regression" if METHODS[method].regression else "estimation-model")
     if ratio is not None and ratio > TWIN_RESIDUAL_RATIO[kind]:
         warnings.append(f"the residual is {_num(ratio, 3)} times what the identified model leaves on its simulated "
-                        f"twins (rms {_num(details['residual_rms'])} against {_num(np.median(details['twin_residual_rms']))}): "
+                        f"twins (rms {_num(details['residual_rms'])} against {_num(details['twin_residual_median'])}): "
                         "the model misses a term, the machine's loop or sensor differs from the configuration's, or "
                         "the method has not converged on this record; every estimate may be biased beyond its std "
                         "(the twins that give it have exactly the configured terms): add the missing term (friction, "
