@@ -247,3 +247,25 @@ def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so
     res = servoid.identify(log, parse_config(raw), "proposed")
     assert any("diverged" in w and "identifier.theta0 gives the input gain -" in w and "kp = " in w
                for w in res.warnings)
+
+
+def test_a_batch_ls_cutoff_that_falls_back_on_a_wrong_signed_theta0_says_so():
+    """The model-corrected batch LS places its cut-off by the PD loop as theta0 sees it; an input gain of the wrong
+    sign gives no loop, and the cut-off fell back to 30 Hz silently (a review: 0.17 % with theta0 right, 1.02 % so)."""
+    import copy
+
+    import servoid
+    from servoid.experiments.zoo import draw_plants
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(draw_plants(1, 41)[0].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 6.0
+    log = servoid.simulate(parse_config(raw))
+    right = servoid.identify(log, parse_config(raw), "batch-ls")
+    assert not any("fell back to lowpass_hz" in w for w in right.warnings)
+    raw["identifier"]["theta0"][raw["plant"]["regressor"].index("input")] *= -1
+    res = servoid.identify(log, parse_config(raw), "batch-ls")
+    assert res.settings["corrected"]["cutoff_hz"] == 30.0
+    assert any(w.startswith("identifier.theta0 gives no stable PD loop (input gain -") and "fell back to lowpass_hz = 30"
+               in w for w in res.warnings)

@@ -39,6 +39,7 @@ from .estimators import (
     inverse_dynamics_least_squares,
     EstimatorHistory,
 )
+from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv, refine_through_sensor
 from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY
@@ -180,6 +181,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         settings["corrected"] = note
         if note.get("warning"):
             warnings.append(note["warning"])
+        fallback = _cutoff_fallback(config, settings["gains"])
+        if fallback:
+            warnings.append(fallback)
         grid = _grid_warning(log, config, settings["gains"])
         if grid:
             warnings.append(grid)
@@ -195,6 +199,18 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+def _cutoff_fallback(config: Config, gains: dict) -> str | None:
+    """The model-corrected batch LS's cut-off comes from the PD loop as ``theta0`` sees it; where ``theta0`` gives an
+    input gain but no stable loop (its sign opposite to ``kp``), it falls back to ``lowpass_hz``: say so."""
+    scales = loop_scales(config)
+    if scales is None or loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp,
+                                        config.controller.kd) is not None:
+        return None
+    return (f"identifier.theta0 gives no stable PD loop (input gain {scales[0]:.4g} with kp = {config.controller.kp:.4g}): "
+            f"the model-corrected batch LS's low-pass cut-off fell back to lowpass_hz = {gains.get('lowpass_hz') or 30.0:g} "
+            "Hz instead of cutoff_multiple times the loop's bandwidth; give theta0 the signs of the plant's parameters")
 
 
 def _divergence_hint(config: Config) -> str:
