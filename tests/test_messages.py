@@ -228,9 +228,9 @@ def test_a_record_shorter_than_the_filters_start_up_names_the_filter_and_its_fix
     assert "state-variable filter" in msg and "identifier.rls.r1" in msg and "1 s" in msg
 
 
-def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so():
-    """theta0 with the input gain's sign flipped: the estimation system's PD loop is positive feedback and diverges;
-    the warning names identifier.theta0, the gain and kp (it said only "diverged")."""
+def _theta0_with_a_wrong_signed_input_gain(method: str):
+    """Zoo seed 41's servo-gravity-000 (6 s) identified by ``method`` with theta0 as drawn, then with its input gain's
+    sign flipped: ``(right, flipped)``."""
     import copy
 
     import servoid
@@ -241,10 +241,16 @@ def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so
     raw["identifier"]["uncertainty"] = "none"
     raw["simulation"]["duration"] = 6.0
     log = servoid.simulate(parse_config(raw))
-    right = servoid.identify(log, parse_config(raw), "proposed")
-    assert not any("opposite sign" in w for w in right.warnings)
+    right = servoid.identify(log, parse_config(raw), method)
     raw["identifier"]["theta0"][raw["plant"]["regressor"].index("input")] *= -1
-    res = servoid.identify(log, parse_config(raw), "proposed")
+    return right, servoid.identify(log, parse_config(raw), method)
+
+
+def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so():
+    """theta0 with the input gain's sign flipped: the estimation system's PD loop is positive feedback and diverges;
+    the warning names identifier.theta0, the gain and kp (it said only "diverged")."""
+    right, res = _theta0_with_a_wrong_signed_input_gain("proposed")
+    assert not any("opposite sign" in w for w in right.warnings)
     assert any("diverged" in w and "identifier.theta0 gives the input gain -" in w and "kp = " in w
                for w in res.warnings)
 
@@ -252,20 +258,8 @@ def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so
 def test_a_batch_ls_cutoff_that_falls_back_on_a_wrong_signed_theta0_says_so():
     """The model-corrected batch LS places its cut-off by the PD loop as theta0 sees it; an input gain of the wrong
     sign gives no loop, and the cut-off fell back to 30 Hz silently (a review: 0.17 % with theta0 right, 1.02 % so)."""
-    import copy
-
-    import servoid
-    from servoid.experiments.zoo import draw_plants
-    from servoid.io.config import parse_config
-
-    raw = copy.deepcopy(draw_plants(1, 41)[0].raw)
-    raw["identifier"]["uncertainty"] = "none"
-    raw["simulation"]["duration"] = 6.0
-    log = servoid.simulate(parse_config(raw))
-    right = servoid.identify(log, parse_config(raw), "batch-ls")
+    right, res = _theta0_with_a_wrong_signed_input_gain("batch-ls")
     assert not any("fell back to lowpass_hz" in w for w in right.warnings)
-    raw["identifier"]["theta0"][raw["plant"]["regressor"].index("input")] *= -1
-    res = servoid.identify(log, parse_config(raw), "batch-ls")
     assert res.settings["corrected"]["cutoff_hz"] == 30.0
     assert any(w.startswith("identifier.theta0 gives no stable PD loop (input gain -") and "fell back to lowpass_hz = 30"
                in w for w in res.warnings)
