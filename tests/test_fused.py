@@ -49,7 +49,7 @@ def _both(raw, method, seed=7):
     return theta, status, hist, res
 
 
-@pytest.mark.parametrize("method", list(METHOD_CODES))
+@pytest.mark.parametrize("method", list(METHOD_CODES) + ["proposed-corrected"])
 def test_fused_trial_equals_simulate_then_identify(method):
     theta, status, hist, res = _both(_raw(sensor={"noise_std": 1e-4}), method)
     # the same per-sample kernels in the same order: equal bit for bit
@@ -76,6 +76,12 @@ def test_fused_trial_equals_simulate_then_identify(method):
                                     "controller": {"velocity_source": "difference"}}),
     # the estimation system from a given state
     ("servo-benchmark", "proposed-filtered", {"identifier": {"initial_state": [0.01, 0.0]}}),
+    # proposed-corrected: its own centred differentiator and shadow on a friction plant, from a given state, and
+    # through a parameter change
+    ("mass-spring-coulomb", "proposed-corrected", {}),
+    ("servo-benchmark", "proposed-corrected", {"identifier": {"initial_state": [0.01, 0.0]}}),
+    ("servo-benchmark", "proposed-corrected", {"simulation": {"change_time": 0.5,
+                                                              "change_theta": [0.4, 80.0, 13.0, 0.6]}}),
 ])
 def test_fused_trial_equals_the_pipeline_on_every_stage_and_source(name, method, sections):
     theta, status, hist, res = _both(_raw(name, **sections), method)
@@ -103,14 +109,28 @@ def test_sweep_takes_the_fused_path_and_it_equals_the_python_path(monkeypatch):
 def test_what_the_fused_kernel_does_not_cover_is_named():
     cfg = parse_config(_raw())
     assert fused_reason(cfg, "proposed") is None
-    assert "proposed-corrected" in fused_reason(cfg, "proposed-corrected")
+    assert fused_reason(cfg, "proposed-corrected") is None
     assert "batch-ls" in fused_reason(cfg, "batch-ls")
     jacobi = parse_config(_raw(**{"identifier.differentiator": {"kind": "jacobi"}}))
     assert "jacobi" in fused_reason(jacobi, "rls")
     change = parse_config(_raw(**{"identifier.change": {"enabled": True}}))
     assert "identifier.change" in fused_reason(change, "rls")
-    with pytest.raises(ValueError, match="proposed-corrected"):
-        prepare_trial(cfg, "proposed-corrected")
+    assert "identifier.change" in fused_reason(change, "proposed-corrected")
+    with pytest.raises(ValueError, match="batch-ls"):
+        prepare_trial(cfg, "batch-ls")
+
+
+def test_the_default_method_on_the_auto_source_takes_the_fused_kernel_of_proposed_corrected():
+    # a configuration that names no derivative source: proposed runs as proposed-corrected, fused too
+    raw = _raw("mass-spring-coulomb")
+    raw["identifier"].pop("differentiator", None)
+    cfg = parse_config(raw)
+    assert fused_reason(cfg, "proposed") is None and prepare_trial(cfg, "proposed").corrected
+    theta, status, hist, res = _both(raw, "proposed")
+    assert res.settings["runs_as"] == "proposed-corrected"
+    np.testing.assert_array_equal(hist, res.history.theta[::EVERY])
+    np.testing.assert_array_equal(theta, res.theta)
+    assert status == 0 and not np.array_equal(theta, res.theta0)
 
 
 def test_a_lost_information_matrix_stops_the_trial_with_status_2():

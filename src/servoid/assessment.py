@@ -86,7 +86,7 @@ from .estimators.instrumental import model_corrected_iv
 from .simulation.twins import model_trajectory, simulate_twins
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
-           "residual_rms", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
+           "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
@@ -418,6 +418,11 @@ def memo_put(key, result) -> None:
     _COMPARISON_MEMO.move_to_end(key)
     while len(_COMPARISON_MEMO) > _COMPARISON_MEMO_SIZE:
         _COMPARISON_MEMO.popitem(last=False)
+
+
+def clear_memo() -> None:
+    """Forget every memoised batch LS (the next identification of any record runs its own)."""
+    _COMPARISON_MEMO.clear()
 
 
 def comparison_batch(log, config, identify):

@@ -34,9 +34,11 @@ import time
 import numpy as np
 
 from ..api import example_path, load_config, simulate
+from ..assessment import clear_memo
 from ..estimators.information import forgetting_constants
 from ..atomic import atomic_write_text
 from ..identification import build_estimator, derivatives_for, identify
+from ..estimators.registry import METHODS
 from ..io.config import parse_config
 from ..progress import Progress
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
@@ -80,6 +82,9 @@ def _startup(cfg_path: str, cache: str) -> float:
 
 #: Dependencies that ``import servoid`` should not load (numba and scipy come with the first kernel or filter).
 HEAVY_MODULES = ("numba", "scipy", "scipy.signal", "matplotlib")
+#: the per-method sweeps of part 3 run this many times the bench's trials (200 by default: the pool's start-up,
+#: about 0.3 s, is then a few per cent of a run)
+SWEEP_TRIALS_FACTOR = 5
 
 
 def _import_time(module: str, repeat: int = 5) -> tuple[float, list]:
@@ -110,7 +115,10 @@ def bench_table(res: dict) -> Table:
     """The README's summary of one ``servoid bench`` run."""
     rows = [[k, v] for k, v in res["update_ns"].items()]
     rows += [[k, v] for k, v in res["closed_loop_ns"].items()]
-    rows += [[f"Monte Carlo on {k} core(s), samples per second", v] for k, v in res["monte_carlo_samples_per_s"].items()]
+    mc = res["monte_carlo_samples_per_s"]
+    rows += [[f"Monte Carlo on {k} core(s), samples per second", v] for k, v in mc.items() if k != "per_method"]
+    rows += [[f"sweep on {res['machine']['cores']} core(s), {m}, samples per second", v]
+             for m, v in mc.get("per_method", {}).items()]
     rows += [[f"peak memory, {k} trials (MiB)", v] for k, v in res["peak_rss_mib"].items()]
     rows += [["start-up, cold (s)", res["startup_s"]["cold"]], ["start-up, warm (s)", res["startup_s"]["warm"]]]
     if "import" in res["startup_s"]:
@@ -217,15 +225,25 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
         tt = _best(lambda: run_sweep(spec, cores=1, progress=None), repeat=2) / (4 * n)
         loop[f"fused kernel, RK4 {sub} substep(s)"] = tt
     pcfg = parse_config(copy.deepcopy(cfg.raw))
-    # one run first: scipy (the uncertainty) is imported by the first identify, not by import servoid
+    raw = copy.deepcopy(cfg.raw)
+    raw["identifier"]["uncertainty"] = "none"
+    bare = parse_config(raw)
+    # one run first: scipy (the uncertainty) is imported by the first identify, not by import servoid.
+    # identify memoises its comparison batch LS by the record's content (and this record, an encoder without
+    # noise, is the same for any seed): the memo is cleared before each timed run, which then costs what a
+    # user's first identify of a new record costs.
     identify(simulate(pcfg), pcfg)
-    t = time.perf_counter()
-    identify(simulate(pcfg), pcfg)
-    loop["Python pipeline (simulate, then identify)"] = (time.perf_counter() - t) / n
+    for name, c in (("Python pipeline, a new record (simulate, then identify with its assessment)", pcfg),
+                    ("Python pipeline, a new record, uncertainty = 'none' (no twins, no comparison)", bare)):
+        clear_memo()
+        t = time.perf_counter()
+        identify(simulate(c), c)
+        loop[name] = (time.perf_counter() - t) / n
     for name, v in loop.items():
         echo(f"   {name:<62}{v * 1e9:>12.0f}   {peer_ratios(v * 1e9, peers)}")
     base = loop["fused kernel, RK4 4 substep(s)"]
-    echo(f"   ratio Python pipeline / fused kernel: {loop['Python pipeline (simulate, then identify)'] / base:.1f}x")
+    full = loop["Python pipeline, a new record (simulate, then identify with its assessment)"]
+    echo(f"   ratio Python pipeline (with its assessment) / fused kernel: {full / base:.1f}x")
     return {k: v * 1e9 for k, v in loop.items()}
 
 
@@ -241,6 +259,18 @@ def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
         r = run_sweep(spec, cores=k, progress=None)
         mc[k] = trials * n / r.seconds
         echo(f"   {k} core(s): {mc[k] / 1e6:8.2f} M samples/s ({r.seconds:.2f} s)")
+    # every on-line method through the sweep on all cores (the fused kernel where it covers the method)
+    per_method = {}
+    many = SWEEP_TRIALS_FACTOR * trials
+    echo(f"   every on-line method, {many} trials on {cores} core(s):")
+    for method in (name for name, entry in METHODS.items() if entry.online):
+        run_sweep(SweepSpec(copy.deepcopy(cfg.raw), trials=cores, seed=0, method=method), cores=cores, progress=None)
+        r = run_sweep(SweepSpec(copy.deepcopy(cfg.raw), trials=many, seed=0, method=method), cores=cores,
+                      progress=None)
+        per_method[method] = many * n / r.seconds
+        path = "fused kernel" if "fused kernel" in r.backend else "Python pipeline"
+        echo(f"     {method:<22}{per_method[method] / 1e6:8.2f} M samples/s ({r.seconds:.2f} s, {path})")
+    mc["per_method"] = per_method
     rss = {}
     for ntr in (trials // 4 or 1, trials):
         code = ("import resource, servoid; from servoid.experiments.montecarlo import SweepSpec, run_sweep; "
@@ -250,7 +280,7 @@ def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         rss[ntr] = int(out.stdout.strip().splitlines()[-1]) / 1024
         echo(f"   peak memory, {ntr:>4} trials in one process: {rss[ntr]:7.1f} MiB")
-    echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[max(mc)]:.1f} s on {max(mc)} core(s)")
+    echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[cores]:.1f} s on {cores} core(s)")
     return mc, rss
 
 

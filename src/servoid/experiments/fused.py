@@ -10,10 +10,12 @@ runs with exactly the numbers of ``simulate`` followed by ``identify``
 (``tests/test_fused.py``).
 
 Covered: the on-line methods of :data:`~servoid.estimators.online_kernels.METHOD_CODES`
-(every one but proposed-corrected) with the algebraic differentiator or the exact derivatives,
-any reference, a parameter change, an initial estimation-system state; not covered (the
-Python path): proposed-corrected, ``[faults]`` (the streaming path), ``[identifier.change]``
-(change detection) and the other derivative sources.
+with the algebraic differentiator or the exact derivatives, and ``proposed-corrected`` (which
+``proposed`` runs as on the ``auto`` source, and which differentiates the measured position
+itself: :func:`~servoid.simulation.kernels.corrected_trial`); any reference, a parameter change,
+an initial estimation-system state.  Not covered (the Python path): ``[faults]`` (the streaming
+path), ``[identifier.change]`` (change detection), the other derivative sources and rls's and
+kalman's friction velocity observer.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ from ..estimators.online_kernels import (
 from ..estimators.regression import DirectStage, FilterStage
 from ..record import check_time
 from ..simulation.closed_loop import reference_tables
-from ..simulation.kernels import trial
+from ..simulation.kernels import corrected_trial, trial
 
 __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 
@@ -68,19 +70,24 @@ __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 SOURCES = {"algebraic": 1, AUTO_SOURCE: 1, "exact": 2}
 #: index of the number of samples in :attr:`FusedTrial.plant`
 _SAMPLES = 7
+#: the method with a fused kernel of its own (:func:`~servoid.simulation.kernels.corrected_trial`)
+CORRECTED = "proposed-corrected"
 
 
 def fused_reason(cfg: Config, method: str) -> str | None:
     """None when the fused kernel covers ``method`` on ``cfg``; else why it does not."""
     rcfg, ran = resolve_method(cfg, method)
-    if ran != method:
+    if ran != method and ran != CORRECTED:
         return f"method {method!r} with the derivative source 'auto' runs as {ran!r}, which has no fused kernel"
-    if method not in METHOD_CODES:
+    if ran not in METHOD_CODES and ran != CORRECTED:
         return f"method {method!r} has no fused kernel"
     if cfg.faults is not None:
         return "[faults] runs on the streaming path"
     if cfg.identifier.change.enabled:
         return "[identifier.change] (change detection and roll-back) runs in the Python estimator"
+    if ran == CORRECTED:
+        # it differentiates the measured position itself: no derivative source to cover
+        return None
     kind = rcfg.identifier.differentiator.kind
     if kind not in SOURCES:
         return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"
@@ -94,7 +101,8 @@ class FusedTrial:
     """The constants of one grid cell for :func:`~servoid.simulation.kernels.trial`; :meth:`run` runs a trial.
 
     ``theta`` is the configured true parameters; ``t`` the simulated log's time axis (for the times
-    to the band).
+    to the band).  ``corrected``: the trial is :func:`~servoid.simulation.kernels.corrected_trial`, and
+    ``method`` holds a reset ``proposed-corrected`` estimator's kernel arrays (copied for every trial).
     """
 
     plant: tuple
@@ -104,6 +112,7 @@ class FusedTrial:
     theta: np.ndarray
     t: np.ndarray
     samples: int
+    corrected: bool = False
 
     def load(self) -> None:
         """Compile the kernel, or load it from numba's disk cache, in this process (a run of no samples)."""
@@ -119,6 +128,11 @@ class FusedTrial:
         """
         theta = np.ascontiguousarray(theta, dtype=float)
         after, change_at, *loop = self.plant
+        if self.corrected:
+            arrays = tuple(a.copy() for a in self.method)
+            th, status = corrected_trial(theta, theta if after is None else after, change_at, *loop, rng,
+                                         *self.reference, *arrays, int(every), history)
+            return th.copy(), int(status)
         th, status = trial(theta, theta if after is None else after, change_at, *loop, rng, *self.reference,
                            *self.source, *self.method, int(every), history)
         return th.copy(), int(status)
@@ -147,6 +161,10 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
                  np.asarray(rtab, dtype=float), np.asarray(rvtab, dtype=float))
 
     est = build_estimator(cfg, h_log, method)
+    if est.method == CORRECTED:
+        # the estimator's own arrays after its reset: the kernel starts where the class starts
+        arrays = tuple(np.array(a, copy=True) for a in est._kernel_arrays)
+        return FusedTrial(loop, reference, (), arrays, np.array(plant.theta, dtype=float), t, n, corrected=True)
     code = METHOD_CODES[method]
     stage = getattr(est, "stage", None)
     if code <= M_MATCHED:

@@ -6,14 +6,15 @@ of :class:`numpy.random.SeedSequence` ``([seed, c])``: the true parameters
 loop.  So a trial's result depends only on ``(seed, i)`` and the grid cell, never on how
 trials are chunked or where they run: the local and the Dask runs give identical numbers.
 
-Every on-line method but proposed-corrected (proposed, rls, rmc, gradient, normalized-gradient,
-matched, proposed-filtered, kalman), with the algebraic differentiator or the exact derivatives,
-runs in the fused compiled kernel (:func:`servoid.simulation.kernels.trial`, prepared by
-:mod:`servoid.experiments.fused`): closed loop, derivative source and identifier in one pass,
-O(1) memory per trial, the same numbers as the Python pipeline.  The rest (proposed-corrected,
-the other derivative sources, ``[faults]``, ``[identifier.change]``) runs through the Python
-pipeline (``simulate`` then ``identify``), with the same seeds; :func:`fused_reason` says
-which path a cell takes.
+Every on-line method (proposed, rls, rmc, gradient, normalized-gradient, matched,
+proposed-filtered, kalman with the algebraic differentiator or the exact derivatives; and
+proposed-corrected, which ``proposed`` runs as on the ``auto`` source) runs in a fused compiled
+kernel (:func:`servoid.simulation.kernels.trial`, :func:`~servoid.simulation.kernels.corrected_trial`,
+prepared by :mod:`servoid.experiments.fused`): closed loop, derivative source and identifier in
+one pass, O(1) memory per trial, the same numbers as the Python pipeline.  The rest (the other
+derivative sources, ``[faults]``, ``[identifier.change]``, rls's and kalman's friction velocity
+observer) runs through the Python pipeline (``simulate`` then ``identify``), with the same seeds;
+:func:`fused_reason` says which path a cell takes.
 """
 
 from __future__ import annotations
@@ -163,11 +164,12 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     """Run every trial of ``spec`` on ``cores`` local processes, or on Dask (an address or ``"local"``).
 
     A cell runs in the fused compiled kernel when :func:`~servoid.experiments.fused.fused_reason`
-    allows it (every on-line method but proposed-corrected, with the algebraic differentiator or the
-    exact derivatives, without ``[faults]`` or change detection), else through ``simulate`` and
+    allows it (every on-line method, with the algebraic differentiator or the exact derivatives where it
+    reads a source, without ``[faults]`` or change detection), else through ``simulate`` and
     ``identify``; both give the same estimates (``tests/test_fused.py``).  A trial's ``status``: 0 ok,
     1 the plant diverged, 2 the information matrix lost definiteness (fused only: the Python path
-    raises), 3 the estimation system diverged.
+    raises), 3 the estimation system diverged (fused proposed-corrected also: its shadow's position
+    left the finite numbers, where the Python path raises).
     """
     cfg = spec.cell_config(spec.cells()[0])
     if cfg.plant.theta is None:

@@ -4,7 +4,9 @@
 :func:`trial` is the same loop with the derivative source (the algebraic differentiator or the
 plant's exact derivatives) and any on-line identifier running inside it (the method's own step
 kernel, :mod:`servoid.estimators.online_kernels`), for Monte Carlo and benchmarks: O(1) memory
-apart from the decimated estimate history it is asked to keep.  Both call the same
+apart from the decimated estimate history it is asked to keep.  :func:`corrected_trial` is the
+same for ``proposed-corrected``, which differentiates the measured position itself
+(:func:`servoid.estimators.corrected_kernels.corrected_step`).  Both call the same
 per-sample kernels as the Python classes, so they agree with them (bit for bit where the
 arithmetic is the same; ``tests/test_fused.py``).
 
@@ -20,6 +22,7 @@ import numpy as np
 from .._jit import njit
 
 from ..control.kernels import pd_output
+from ..estimators.corrected_kernels import SHADOW_NOT_FINITE, corrected_step
 from ..derivatives.kernels import _N_MOMENTS, STENCIL, _switched_step
 from ..estimators.filtered_kernels import FS_DIVERGED, FS_W1, FS_W2, filtered_step
 from ..estimators.kernels import (
@@ -44,7 +47,7 @@ from ..estimators.online_kernels import (
 from ..models.kernels import acceleration, rk4_hold
 from ..sensing.kernels import measure
 
-__all__ = ["reference_at", "closed_loop", "trial"]
+__all__ = ["reference_at", "closed_loop", "trial", "corrected_trial"]
 
 
 @njit(cache=True)
@@ -207,6 +210,74 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             done = k
             break
         if method <= M_FILTERED and state[flag] != 0.0:
+            status = 3
+        if every > 0 and k % every == 0 and k // every < rows:
+            history[k // every] = th
+        # (4): the plant over the sample, u held
+        x, v = rk4_hold(th_true, codes, params, x, v, u, h, substeps, work_plant)
+        if not (math.isfinite(x) and math.isfinite(v)):
+            status = 1
+            done = k + 1
+            break
+    if every > 0:
+        for j in range((done + every - 1) // every, rows):
+            history[j] = th
+    return th, status
+
+
+@njit(cache=True)
+def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng,
+                    kind, amp, freq, offset, rtab, rvtab, cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf,
+                    pfir, sdbuf, sfir, coef_v, coef_a, state, controller_memory, X, F, th, phi, phi1, S, L, work,
+                    ecodes, eparams, settings, eccfg, delay_line, every, history):
+    """One simulate-and-identify run of ``proposed-corrected``; returns ``(theta_hat, status)``.
+
+    The closed loop of :func:`trial` (the plant's arguments ``theta ... rng`` and the reference
+    ``kind ... rvtab`` are its own), with
+    :func:`~servoid.estimators.corrected_kernels.corrected_step` on every measured sample: its arrays
+    ``cstate ... delay_line`` are the ``_kernel_arrays`` of a reset
+    :class:`~servoid.estimators.corrected.CorrectedProposedIdentifier`, in their order, written in place
+    (``th`` holds the estimates; ``ecodes, eparams, eccfg`` are the estimator's regressor and PD copy).  ``every, history`` as for :func:`trial`.
+
+    Returns
+    -------
+    theta_hat : (p,) the final estimates.
+    status : 0 ok, 1 the plant diverged, 2 the information matrix lost definiteness (or non-finite data
+        reached the update), 3 the estimation system diverged (the estimates are held from then on) or
+        the shadow's position is not finite (the run stops there; ``identify`` raises).
+    """
+    p = theta.shape[0]
+    work_plant = np.empty(p)
+    mem = np.full(2, np.nan)
+    status = 0
+    done = n
+    x, v = x0, v0
+    th_true = theta
+    rows = history.shape[0]
+    nan = math.nan
+    for k in range(n):
+        if k == change_at:
+            # the true parameters change; the loop restarts, its controller memory anew
+            th_true = theta_after
+            mem[0], mem[1] = nan, nan
+        t = k * h if k < change_at else change_at * h + (k - change_at) * h
+        r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
+        y = measure(x, step, noise_std, rng)
+        # (28): the plant's PD law on the measured position
+        u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
+        # the centred Jacobi derivatives corrected by the shadow; (6), (29), (48)-(51) on sample k - D
+        st, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir, coef_v,
+                               coef_a, state, controller_memory, X, F, th, phi, phi1, S, L, work, ecodes, eparams,
+                               settings, eccfg, delay_line, y, u, r, rv, False)
+        if st == INFO_FAILED:
+            status = 2
+            done = k
+            break
+        if st == SHADOW_NOT_FINITE:
+            status = 3
+            done = k
+            break
+        if state[ST_DIVERGED] != 0.0:
             status = 3
         if every > 0 and k % every == 0 and k // every < rows:
             history[k // every] = th
