@@ -414,3 +414,38 @@ def test_a_missing_term_is_named_by_the_residual_against_the_twins(method):
     kind = "batch-ls" if method == "batch-ls" else ("estimation-model" if method == "proposed" else "regression")
     assert res.settings["assessment"]["twin_residual_ratio"] < TWIN_RESIDUAL_RATIO[kind]
     assert not any("simulated twins (rms" in w for w in res.warnings)
+
+
+def test_lack_of_fit_names_a_missing_friction_term_and_is_quiet_on_the_right_model():
+    """Check (f): 0.2 tanh(50 v) of friction missing from the model (review 2's case where the batch LS was 14 % off
+    without a warning) is named; the same record with the model right is not."""
+    from servoid.lack_of_fit import MIN_EXPLAINED, lack_of_fit
+
+    log, cfg = _missing_friction_case(0.2)
+    lof = lack_of_fit(log, cfg, cfg.plant.theta)
+    assert lof.missing and lof.best.startswith("tanh(") and lof.explained[lof.best] > 0.6
+    assert "missing a term" in lof.message() and lof.best in lof.message()
+    log, cfg = _missing_friction_case(0.0)
+    lof = lack_of_fit(log, cfg, cfg.plant.theta)
+    assert not lof.missing and max(lof.explained.values()) < 0.1 * MIN_EXPLAINED
+
+
+def test_lack_of_fit_leaves_out_what_the_model_has():
+    from servoid.lack_of_fit import candidates
+    from servoid.models.terms import Regressor
+
+    c = candidates(Regressor.parse(["-velocity", "-tanh(100*velocity)", "1", "input", "-sin(2*position)"]), 2.0)
+    assert not any(t.startswith(("tanh(", "sin(")) for t in c) and "1" not in c and "input" not in c
+    assert {"position", "position^3", "cos(position)", "velocity^3"} <= set(c) and "velocity" not in c
+    c = candidates(Regressor.parse(["-position", "input"]), 2.0)
+    # the friction candidate's sharpness from the velocity's rms: tanh(50 / 2 * velocity)
+    assert "tanh(25.0*velocity)" in c and "velocity" in c and "position" not in c
+
+
+@_SLOW_IN_PYTHON
+def test_a_small_missing_friction_is_no_longer_silent_for_the_batch_ls():
+    log, cfg = _missing_friction_case(0.2)
+    res = identify(log, cfg, "batch-ls")
+    assert abs(res.theta[0] / cfg.plant.theta[0] - 1.0) > 0.05     # 'a' absorbs the friction
+    assert any("missing a term" in w and "tanh(" in w for w in res.warnings)
+    assert res.settings["assessment"]["lack_of_fit"]["missing"]

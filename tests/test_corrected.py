@@ -204,7 +204,8 @@ def test_proposed_with_the_auto_source_runs_as_proposed_corrected_and_the_algebr
     est = build_estimator(cfg, 1e-3, "proposed")
     assert isinstance(est, CorrectedProposedIdentifier) and est.config.lam == 0.9995
     assert resolve_method(cfg, "rls") == (cfg, "rls")
-    assert "runs as 'proposed-corrected'" in fused_reason(cfg, "proposed")
+    # the sweep runs it in proposed-corrected's own fused kernel
+    assert fused_reason(cfg, "proposed") is None
     log = simulate(cfg)
     a, b = identify(log, cfg, "proposed"), identify(log, ran, "proposed-corrected")
     assert a.method == "proposed" and a.label == b.label and a.settings["runs_as"] == "proposed-corrected"

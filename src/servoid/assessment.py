@@ -58,7 +58,10 @@ Warnings (each names its parameters)
     half the tolerance (on-line methods; the batch LS on the same log with its defaults); for the
     batch LS itself, the same test against a batch LS with twice its low-pass cut-off (a filter bias);
 (e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
-    tolerance``, percent, default 1).
+    tolerance``, percent, default 1);
+(f) *the model may be missing a term*: a candidate term (:mod:`servoid.lack_of_fit`) added to the record's
+    equation error explains at least 30 % of its residual (once per record and configuration, with the
+    model's velocity from the batch LS's estimates).
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ from .models.terms import Regressor
 from .estimators.corrected import CorrectedConfig, centred_jacobi_weights
 from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
+from .lack_of_fit import lack_of_fit
 from .simulation.twins import model_trajectory, simulate_twins
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
@@ -421,8 +425,29 @@ def memo_put(key, result) -> None:
 
 
 def clear_memo() -> None:
-    """Forget every memoised batch LS (the next identification of any record runs its own)."""
+    """Forget every memoised batch LS and lack-of-fit test (the next identification of any record runs its own)."""
     _COMPARISON_MEMO.clear()
+    _LACK_OF_FIT_MEMO.clear()
+
+
+#: :func:`servoid.lack_of_fit.lack_of_fit` per record, configuration and batch LS estimate (check (f)).
+_LACK_OF_FIT_MEMO: "OrderedDict[tuple, object]" = OrderedDict()
+
+
+def _lack_of_fit_memo(log, config, theta):
+    # what the test reads of the configuration: the model, its loop and start (the cut-off), the batch LS's gains
+    # (not the method's: every method on a record shares one test)
+    h = float(log.sample_time)
+    parts = (config.plant, config.controller, config.theta0(), method_gains(config, "batch-ls", h),
+             config.simulation.substeps)
+    key = (_record_digest(log), hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest(),
+           tuple(float(v) for v in theta))
+    if key not in _LACK_OF_FIT_MEMO:
+        _LACK_OF_FIT_MEMO[key] = lack_of_fit(log, config, theta)
+        while len(_LACK_OF_FIT_MEMO) > _COMPARISON_MEMO_SIZE:
+            _LACK_OF_FIT_MEMO.popitem(last=False)
+    _LACK_OF_FIT_MEMO.move_to_end(key)
+    return _LACK_OF_FIT_MEMO[key]
 
 
 def comparison_batch(log, config, identify):
@@ -617,6 +642,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                         + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
 
     # (d) the batch LS on the same record disagrees
+    b = None
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
         try:
             b = comparison_batch(log, config, identify)
@@ -677,6 +703,23 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                                         f"the filter or the noise biases it; set identifier.batch-ls.{key}")
         except Exception:  # noqa: BLE001 - advisory
             pass
+
+    # (f) the model misses a term: the record's equation error against a library of candidate terms, with the
+    # model's velocity from the batch LS's estimates (the same for every method on this record: memoised)
+    # (not where the regressor's columns are nearly collinear, (b): a record that identifies little lets any
+    # candidate explain its residual, as a constant does for a plant held at rest)
+    fit = theta if method == "batch-ls" else (None if b is None else np.asarray(b.theta, dtype=float))
+    if weak:
+        details["lack_of_fit"] = {"skipped": "excitation too weak (variance inflation)"}
+    elif compare and fit is not None and np.all(np.isfinite(fit)) and not getattr(log, "dropouts", 0):
+        try:
+            lof = _lack_of_fit_memo(log, config, fit)
+        except Exception:  # noqa: BLE001 - advisory
+            lof = None
+        if lof is not None:
+            details["lack_of_fit"] = lof.details()
+            if lof.missing:
+                warnings.append(lof.message())
 
     # (e) the 95 % interval is wider than the user's tolerance
     wide = [i for i in range(p) if not (1.96 * rel[i] <= tol)]
