@@ -120,6 +120,25 @@ def test_what_the_fused_kernel_does_not_cover_is_named():
         prepare_trial(cfg, "batch-ls")
 
 
+@pytest.mark.parametrize("method", ["rls", "kalman"])
+def test_rls_and_kalman_with_their_friction_observer_take_the_fused_kernel(method):
+    # a friction model on the auto source: the friction terms read a model observer's velocity, and its growing
+    # memory discounts the information after every sample, in the fused kernel as in the record loop
+    raw = _raw("mass-spring-coulomb")
+    raw["identifier"].pop("differentiator", None)
+    cfg = parse_config(raw)
+    assert fused_reason(cfg, method) is None
+    theta, status, hist, res = _both(raw, method)
+    assert "observer" in res.label
+    np.testing.assert_array_equal(hist, res.history.theta[::EVERY])
+    np.testing.assert_array_equal(theta, res.theta)
+    assert status == 0 and not np.array_equal(theta, res.theta0)
+    # with the derivative stage instead of the state-variable filter it stays on the Python path
+    raw["identifier"][method] = {"filter": "none", "velocity": "observer"}
+    raw["identifier"]["differentiator"] = {"kind": "algebraic"}
+    assert "observer" in fused_reason(parse_config(raw), method)
+
+
 def test_the_default_method_on_the_auto_source_takes_the_fused_kernel_of_proposed_corrected():
     # a configuration that names no derivative source: proposed runs as proposed-corrected, fused too
     raw = _raw("mass-spring-coulomb")

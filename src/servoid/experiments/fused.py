@@ -13,9 +13,10 @@ Covered: the on-line methods of :data:`~servoid.estimators.online_kernels.METHOD
 with the algebraic differentiator or the exact derivatives, and ``proposed-corrected`` (which
 ``proposed`` runs as on the ``auto`` source, and which differentiates the measured position
 itself: :func:`~servoid.simulation.kernels.corrected_trial`); any reference, a parameter change,
-an initial estimation-system state.  Not covered (the Python path): ``[faults]`` (the streaming
-path), ``[identifier.change]`` (change detection), the other derivative sources and rls's and
-kalman's friction velocity observer.
+an initial estimation-system state; rls's and kalman's friction velocity observer (their default on a
+model with friction terms) with their state-variable filter.  Not covered (the Python path):
+``[faults]`` (the streaming path), ``[identifier.change]`` (change detection), the other derivative
+sources and the observer with the derivative stage (``filter = "none"``).
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ from ..estimators.online_kernels import (
     V_GAIN,
     VEC_ROWS,
 )
+from ..estimators.observer import observer_arrays
 from ..estimators.regression import DirectStage, FilterStage
 from ..record import check_time
 from ..simulation.closed_loop import reference_tables
@@ -91,8 +93,10 @@ def fused_reason(cfg: Config, method: str) -> str | None:
     kind = rcfg.identifier.differentiator.kind
     if kind not in SOURCES:
         return f"the derivative source {kind!r} (the fused kernel has {sorted(SOURCES)})"
-    if rcfg.identifier.gains.get(method, {}).get("velocity") == "observer" and has_friction(cfg.plant.phi):
-        return f"{method}'s friction velocity observer (velocity = 'observer') runs in the record loop, not the fused one"
+    gains = rcfg.identifier.gains.get(method, {})
+    if gains.get("velocity") == "observer" and has_friction(cfg.plant.phi) and gains.get("filter") == "none":
+        return (f"{method}'s friction velocity observer (velocity = 'observer') with the derivative stage "
+                "(filter = 'none') runs in the record loop, not the fused one")
     return None
 
 
@@ -172,7 +176,9 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     elif code == M_FILTERED:
         uses_derivatives = False
     else:
-        uses_derivatives = isinstance(stage, DirectStage) or stage.needs_velocity
+        # (the friction velocity observer, where it runs, gives the stage its velocity)
+        uses_derivatives = isinstance(stage, DirectStage) or (stage.needs_velocity and
+                                                               getattr(est, "observer", None) is None)
     source_code, half, inv_dt, inv_dt2 = 0, 1, 1.0, 1.0
     if uses_derivatives:
         source_code = SOURCES[cfg.identifier.differentiator.kind]
@@ -223,7 +229,12 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
             vectors[V_GAIN] = est._gain
             aux[AX_RHO], aux[AX_STEP] = est._rho, est._step_size
             aux[AX_ALPHA] = getattr(est, "_alpha", 0.0)
+    # rls's and kalman's friction velocity observer, as reset (disabled for every other method and without it)
+    observer = getattr(est, "observer", None)
+    if observer is not None and not isinstance(stage, FilterStage):
+        raise ValueError(f"{method}: the fused kernel has the friction velocity observer with the filter stage only")
+    obs = tuple(np.array(a, copy=True) for a in observer_arrays(observer, p))
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (settings, aux, est.theta0, X0, F0, Q, vectors)]
     matrices = [np.ascontiguousarray(a, dtype=float) for a in (Ad, Bf, Bz)]
-    method_args = (code, *arrays, np.ascontiguousarray(mode, dtype=np.int64), *matrices, initial)
+    method_args = (code, *arrays, np.ascontiguousarray(mode, dtype=np.int64), *matrices, initial, *obs)
     return FusedTrial(loop, reference, source, method_args, np.array(plant.theta, dtype=float), t, n)

@@ -26,7 +26,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -108,6 +108,8 @@ def _run_chunk(args) -> list[TrialResult]:
         theta_nom = kernel.theta
     else:
         cfg = spec.cell_config(spec.cells()[cell_index])
+        # a trial keeps the estimates and their history only: no twins, no comparison, no warnings to compute
+        cfg = replace(cfg, identifier=replace(cfg.identifier, uncertainty="none"))
         theta_nom = np.array(cfg.plant.theta, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []

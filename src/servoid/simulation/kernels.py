@@ -35,9 +35,13 @@ from ..estimators.kernels import (
     new_proposed_state_jit,
     proposed_step,
 )
+from ..estimators.observer_kernels import OB_ON, discount_factor, observer_step
+from ..estimators.record_kernels import KALMAN, RLS, discount_regression
 from ..estimators.online_kernels import (
     M_FILTERED,
+    M_KALMAN,
     M_MATCHED,
+    M_RLS,
     V_DU,
     V_DV,
     matched_weights,
@@ -94,7 +98,8 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
 @njit(cache=True)
 def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng, kind,
           amp, freq, offset, rtab, rvtab, source, half, weights, binomial, kernel_v, kernel_a, inv_dt, inv_dt2,
-          method, settings, aux, theta0, X0, F0, Q, vectors, mode, Ad, Bf, Bz, initial, every, history):
+          method, settings, aux, theta0, X0, F0, Q, vectors, mode, Ad, Bf, Bz, initial, ostate, oset, ophi, every,
+          history):
     """One simulate-and-identify run with any on-line method; returns ``(theta_hat, status)``.
 
     The closed loop of :func:`closed_loop`, the derivative source and the identifier (the method's
@@ -119,6 +124,9 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
         variant's vectors (layout ``V_*``), the stage's term modes and the filter's discretisation
         (the stage's, or proposed-filtered's ``Ad, Bd``); see ``regression_step``.
     initial : (2,) the estimation system's initial ``(w1, w2)``, NaN: from the first measured position.
+    ostate, oset, ophi : rls's and kalman's friction-velocity observer (:mod:`servoid.estimators.observer_kernels`;
+        ``oset[OB_ON] = 0``: off): the stage reads its velocity, and its growing memory discounts the information
+        after every sample, as in :func:`servoid.estimators.record_kernels.regression_run`.
     every, history : ``history[j]`` receives the estimates after sample ``j * every`` (it may have
         zero rows); the rows after a stop hold the last estimates.
 
@@ -165,6 +173,9 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     count = np.zeros(2, dtype=np.int64)
     vec = vectors.copy()
     sett = settings.copy()
+    observe = oset[OB_ON] != 0.0 and (method == M_RLS or method == M_KALMAN)
+    ost = ostate.copy()
+    update = RLS if method == M_RLS else KALMAN
     status = 0
     done = n
     x, v = x0, v0
@@ -202,6 +213,9 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             st, e = filtered_step(state, controller_memory, fz, fin, X, F, th, phi, ph, S, L, work, codes, params, sett,
                                   ccfg, Ad, Bf, y, r, rv)
         else:
+            if observe:
+                # the friction terms' velocity: the model observer on the current estimates
+                vel = observer_step(ost, y, u, th, codes, params, oset, ophi)
             # the plant regression y = theta . phi1 and its update
             st, e = regression_step(method, aux, X, F, th, phi, S, L, work, Q, sstate, last, count, vec, mode, Ad, Bf,
                                     Bz, codes, params, y, vel, acc, u)
@@ -209,6 +223,11 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             status = 2
             done = k
             break
+        if observe:
+            # the observer's growing memory: its earliest (worst) velocities fade
+            sd = discount_factor(ost, oset)
+            if sd != 1.0:
+                discount_regression(update, X, F, L, sd)
         if method <= M_FILTERED and state[flag] != 0.0:
             status = 3
         if every > 0 and k % every == 0 and k // every < rows:
