@@ -434,12 +434,32 @@ def test_lack_of_fit_leaves_out_what_the_model_has():
     from servoid.lack_of_fit import candidates
     from servoid.models.terms import Regressor
 
+    # a sharp friction (100 x 2 = 200 / rms velocity) leaves the middle and the soft friction candidates
     c = candidates(Regressor.parse(["-velocity", "-tanh(100*velocity)", "1", "input", "-sin(2*position)"]), 2.0)
-    assert not any(t.startswith(("tanh(", "sin(")) for t in c) and "1" not in c and "input" not in c
-    assert {"position", "position^3", "cos(position)", "velocity^3"} <= set(c) and "velocity" not in c
-    c = candidates(Regressor.parse(["-position", "input"]), 2.0)
-    # the friction candidate's sharpness from the velocity's rms: tanh(50 / 2 * velocity)
-    assert "tanh(25.0*velocity)" in c and "velocity" in c and "position" not in c
+    assert "tanh(3.5*velocity)" in c and "tanh(0.75*velocity)" in c and "tanh(17.5*velocity)" in c
+    assert not any(t.startswith("sin(") for t in c) and "1" not in c and "input" not in c and "velocity" not in c
+    assert {"position", "position^3", "cos(position)", "velocity^3"} <= set(c)
+    # a friction of sharpness 10 x 2 = 20 leaves out the candidate within a factor 2.2 of it (35; 7 is 2.9 away)
+    c = candidates(Regressor.parse(["-velocity", "-atan(10*velocity)", "input"]), 2.0)
+    assert [t for t in c if t.startswith("tanh(")] == ["tanh(3.5*velocity)", "tanh(0.75*velocity)"]
+    # abs is even, not a Coulomb friction: every friction candidate stays; the scale from the velocity's rms
+    c = candidates(Regressor.parse(["-position", "-abs(velocity)", "input"]), 2.0)
+    assert {"tanh(17.5*velocity)", "tanh(3.5*velocity)", "tanh(0.75*velocity)", "velocity"} <= set(c)
+    assert "position" not in c
+
+
+def test_lack_of_fit_subtracts_what_the_models_own_replay_shows():
+    """A sharp friction switching inside a sample at 200 Hz leaves the regression an error that the position's
+    candidates explain (review: 0.775 on a correct linear-stage model); the model's own replay shows the same
+    error and it is subtracted."""
+    from servoid.experiments.zoo import draw_plants
+    from servoid.lack_of_fit import lack_of_fit
+
+    raw = copy.deepcopy(draw_plants(5, 9, families=["linear-stage"])[4].raw)
+    raw["simulation"].update(sample_time=0.005, duration=8.0)
+    cfg = parse_config(raw)
+    lof = lack_of_fit(simulate(cfg), cfg, cfg.plant.theta)
+    assert not lof.missing and max(lof.explained.values()) < 0.1
 
 
 @_SLOW_IN_PYTHON

@@ -47,7 +47,8 @@ def test_least_squares_regressions_on_friction_models_use_the_observer_or_a_cent
         assert gains.observer_bandwidth == pytest.approx(2.0 * w) and gains.memory_exponent == 4.0
         est = build_estimator(cfg, 1e-3, method)
         assert est.stage.D == 0 and est.observer is not None and not est.reads_derivatives
-        assert "observer" in fused_reason(cfg, method)
+        # the sweep runs the observer in the fused kernel too
+        assert fused_reason(cfg, method) is None
         # velocity = "source": the centred Jacobi velocity, the filter half a window behind
         raw = _raw("joint-sharp-coulomb")
         raw["identifier"][method] = {"velocity": "source"}

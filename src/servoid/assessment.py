@@ -482,7 +482,7 @@ def tolerance_percent(config) -> float:
 
 
 def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, compare: bool = True,
-           t=None, identify=None, through_sensor: bool = False) -> Assessment:
+           t=None, identify=None, through_sensor: bool = False, batch_settled: bool = True) -> Assessment:
     """Standard deviations and warnings for one identification (see the module docstring).
 
     Parameters
@@ -508,6 +508,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         The model-corrected batch LS kept its second pass, the model's loop closed through the sensor
         (:func:`servoid.estimators.instrumental.refine_through_sensor`): its double-cut-off check reruns
         that pass.
+    batch_settled : bool
+        The batch LS (``method == "batch-ls"``) settled: its model-corrected iteration ended within its limit
+        and did not fall back; the lack-of-fit check (f) leans on its estimates and is skipped otherwise.
     """
     if uncertainty_mode(config, method) == "none":
         return Assessment(None, [], {"uncertainty": "none"})
@@ -708,9 +711,15 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     # model's velocity from the batch LS's estimates (the same for every method on this record: memoised)
     # (not where the regressor's columns are nearly collinear, (b): a record that identifies little lets any
     # candidate explain its residual, as a constant does for a plant held at rest)
+    # (nor where the batch LS whose estimates give the model's velocity did not settle: a batch LS that failed on a
+    # correct model leaves a residual that a candidate explains)
     fit = theta if method == "batch-ls" else (None if b is None else np.asarray(b.theta, dtype=float))
+    settled = batch_settled if method == "batch-ls" else \
+        (b is not None and not (b.settings.get("corrected") or {}).get("warning"))
     if weak:
         details["lack_of_fit"] = {"skipped": "excitation too weak (variance inflation)"}
+    elif fit is not None and not settled:
+        details["lack_of_fit"] = {"skipped": "the model-corrected batch LS it leans on did not settle"}
     elif compare and fit is not None and np.all(np.isfinite(fit)) and not getattr(log, "dropouts", 0):
         try:
             lof = _lack_of_fit_memo(log, config, fit)

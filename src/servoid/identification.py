@@ -193,7 +193,8 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
         kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
                                                         .get("kept"))
-        a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept)
+        settled = not (cfg.derivatives == "corrected" and settings.get("corrected", {}).get("warning"))
+        a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
         std, settings["assessment"] = a.std, a.details
         warnings += a.warnings
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
