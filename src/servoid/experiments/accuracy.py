@@ -58,6 +58,8 @@ def _trial(args):
             if dcfg is not None:
                 raw["identifier"]["differentiator"] = dict(dcfg)
             raw["identifier"].setdefault(method, {}).update(gains)
+            # the study reads the estimates and their history only
+            raw["identifier"]["uncertainty"] = "none"
             c = parse_config(raw)
             res = identify(log, c, method)
             final = 100.0 * (res.theta - truth) / truth

@@ -77,7 +77,10 @@ def _twins(log: Log, config: Config, theta: np.ndarray, n: int) -> list[Log]:
 
 def _score(args):
     raw, twins, truth, method = args
-    cfg = parse_config(copy.deepcopy(raw))
+    raw = copy.deepcopy(raw)
+    # a candidate is scored by its estimates alone: no twins of the twins, no comparison batch LS
+    raw.setdefault("identifier", {})["uncertainty"] = "none"
+    cfg = parse_config(raw)
     worst = 0.0
     for tw in twins:
         try:
