@@ -116,8 +116,11 @@ def bench_table(res: dict) -> Table:
     rows = [[k, v] for k, v in res["update_ns"].items()]
     rows += [[k, v] for k, v in res["closed_loop_ns"].items()]
     mc = res["monte_carlo_samples_per_s"]
-    rows += [[f"Monte Carlo on {k} core(s), samples per second", v] for k, v in mc.items() if k != "per_method"]
-    rows += [[f"sweep on {res['machine']['cores']} core(s), {m}, samples per second", v]
+    trials = res.get("trials")
+    few = f", {trials} trials" if trials else ""
+    many = f", {SWEEP_TRIALS_FACTOR * trials} trials" if trials else ""
+    rows += [[f"Monte Carlo on {k} core(s){few}, samples per second", v] for k, v in mc.items() if k != "per_method"]
+    rows += [[f"sweep on {res['machine']['cores']} core(s){many}, {m}, samples per second", v]
              for m, v in mc.get("per_method", {}).items()]
     rows += [[f"peak memory, {k} trials (MiB)", v] for k, v in res["peak_rss_mib"].items()]
     rows += [["start-up, cold (s)", res["startup_s"]["cold"]], ["start-up, warm (s)", res["startup_s"]["warm"]]]
@@ -319,7 +322,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     n = len(log)
     vel, acc = derivatives_for(log, cfg)
     p = cfg.plant.size
-    res: dict = {"samples": n, "parameters": p, "machine": {"cores": os.cpu_count()}}
+    res: dict = {"samples": n, "parameters": p, "trials": trials, "machine": {"cores": os.cpu_count()}}
     echo(f"servoid bench: servo benchmark, {p} parameters, {n} samples per run, {os.cpu_count()} cores\n")
     res["update_ns"] = _bench_update(cfg, log, vel, acc, echo)
     bar.advance()
