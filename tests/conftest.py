@@ -17,6 +17,13 @@ from servoid.io.config import parse_config  # noqa: E402
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 
+def slow_without_jit(test):
+    """Marks ``test`` ``slow`` in the pure-Python run only (deselected there, run in the compiled one): an
+    orchestration of many identifications (tune, sweep, every method with its twins) that would take most of a
+    minute there, over kernels whose pure-Python path the kernels' own tests cover."""
+    return pytest.mark.slow(test) if JIT_DISABLED else test
+
+
 if JIT_DISABLED:
     # Without the JIT each simulated twin, and each closed-loop simulation of the model-corrected batch LS,
     # costs seconds: the pure-Python run checks the kernels with the sandwich std, and compares on-line

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import JIT_DISABLED
+from conftest import JIT_DISABLED, slow_without_jit
 
 from servoid.api import identify, simulate
 from servoid.assessment import assess, correlation_time, score_covariance
@@ -133,6 +133,7 @@ def test_target_and_regressor_are_what_the_update_used(method):
     assert checked > 20
 
 
+@slow_without_jit
 def test_every_method_reports_a_finite_std_and_streaming_agrees():
     cfg = _cfg()
     log = simulate(cfg)

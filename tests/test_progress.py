@@ -3,6 +3,7 @@
 import io
 
 import pytest
+from conftest import slow_without_jit
 
 import servoid.experiments.report as report
 from servoid.cli import main
@@ -60,6 +61,7 @@ def test_reproduce_reports_progress_before_the_first_study_ends(tmp_path, monkey
     assert "paper studies (14 runs, 8 s each)" in seen["stderr"]
 
 
+@slow_without_jit
 def test_sweep_progress_on_stderr_and_quiet(capsys):
     assert main(["sweep", "duffing", "--trials", "2", "--cores", "1"]) == 0
     err = capsys.readouterr().err

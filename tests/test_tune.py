@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import servoid
-from conftest import short_example
+from conftest import slow_without_jit, short_example
 from servoid.cli import main
 from servoid.experiments.tuning import candidate_grid, tune
 
@@ -17,6 +17,7 @@ def test_candidate_grid_is_deterministic_and_respects_the_budget():
     assert all(w >= 12e-3 for w, _, _ in g)
 
 
+@slow_without_jit
 def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp_path):
     cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
     raw = dict(cfg.raw, simulation={"duration": 10.0, "sample_time": 1e-3})
@@ -51,6 +52,7 @@ def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp
     assert max(others) > 2 * chosen                              # the choice matters on this log
 
 
+@slow_without_jit
 def test_tune_cli_writes_a_loadable_config(tmp_path, capsys):
     cfg = short_example(tmp_path, "duffing", 5.0)
     log = tmp_path / "log.csv"
