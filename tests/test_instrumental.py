@@ -230,15 +230,16 @@ def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
 
 @pytest.mark.skipif(JIT_DISABLED, reason="a 20 s batch LS costs most of a minute in pure Python; the rule is not a kernel")
 def test_a_second_pass_whose_steps_level_off_within_the_tolerance_is_kept():
-    """Zoo seed 1's robot-joint-019: the second pass's fixed-point steps level off at 0.13 % (above the first pass's
-    0.1 % settle, within the 1 % tolerance) and it fits the record better; it was dropped for that step (1.23 % off)
-    and is now kept (0.29 %)."""
+    """Zoo seed 1's unbalanced-joint-025: the second pass's fixed-point steps level off at 0.23 % (above the first
+    pass's 0.1 % settle, within the 1 % tolerance) and it fits the record better, so it is kept (0.41 % off).
+    (Before the replays took their substeps from the model, :func:`servoid.simulation.twins.replay_substeps`, the
+    case was robot-joint-019, whose steps now settle below 0.1 %.)"""
     import copy
 
     from servoid.experiments.zoo import draw_plants
     from servoid.identification import FIRST_PASS_SETTLE, SECOND_PASS_SETTLE
 
-    raw = copy.deepcopy(draw_plants(20, 1)[19].raw)
+    raw = copy.deepcopy(draw_plants(26, 1)[25].raw)
     raw["identifier"]["uncertainty"] = "none"
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)

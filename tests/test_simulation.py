@@ -100,3 +100,88 @@ def test_diverging_loop_is_reported():
     cfg = config_from("servo-benchmark", controller={"kp": -0.0 + 1e4, "kd": 50.0}, simulation={"duration": 1.0})
     with pytest.raises(servoid.ConfigError, match="diverged"):
         servoid.simulate(cfg)
+
+
+def test_replays_take_their_substeps_from_the_model_within_the_configured_ceiling(monkeypatch):
+    """:func:`replay_substeps`: the fewest RK4 substeps with each substep within 0.1 / lambda, never more than
+    ``[simulation] substeps``; a smooth model replays on one substep as on the configured four, to a hundredth of a
+    quantum."""
+    from conftest import example_raw
+
+    from servoid.io.config import parse_config
+    from servoid.models import stiffness
+    from servoid.simulation import twins
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 4.0})
+    log = servoid.simulate(cfg)
+    theta = np.array(cfg.plant.theta)
+    assert cfg.simulation.substeps == 4 and twins.replay_substeps(log, cfg, theta) == 1
+    fewer = twins.model_trajectory(log, cfg, theta)
+    with monkeypatch.context() as m:
+        m.setattr(twins, "replay_substeps", lambda log, config, theta: config.simulation.substeps)
+        configured = twins.model_trajectory(log, cfg, theta)
+    assert 0 < np.max(np.abs(configured[0] - fewer[0])) < 1e-2 * cfg.sensor.step
+
+    # smoothed Coulomb friction fc tanh(100 v): lambda = d + 100 fc = 200.8 1/s, 0.2 per 1 ms sample -> 3 substeps
+    cfg = config_from("mass-spring-coulomb", simulation={"duration": 4.0})
+    log = servoid.simulate(cfg)
+    theta = np.array(cfg.plant.theta)
+    lam = theta[0] + 100.0 * theta[2]
+    assert stiffness.fastest_rate(cfg.plant.phi, theta, log.position, np.gradient(log.position, 1e-3)) == \
+        pytest.approx(lam, rel=1e-6)
+    assert twins.replay_substeps(log, cfg, theta) == int(np.ceil(lam * 1e-3 / stiffness.RK4_STEP)) == 3
+
+    # a discontinuous friction keeps the ceiling, whatever it is
+    raw = example_raw("mass-spring-coulomb")
+    raw["plant"]["regressor"][2] = "-sign(velocity)"
+    raw["simulation"]["duration"] = 2.0
+    for ceiling in (4, 1):
+        raw["simulation"]["substeps"] = ceiling
+        cfg = parse_config(raw)
+        assert twins.replay_substeps(servoid.simulate(cfg), cfg, np.array(cfg.plant.theta)) == ceiling
+
+
+def test_the_rate_bound_from_the_terms_slopes():
+    """:func:`rate_bound`: the sum of |theta_i| times each term's steepest slope, per signal; unbounded for sign()
+    and powers, which keep the ceiling; and never below the rate over a record's range."""
+    from servoid.models import Regressor, stiffness
+
+    reg = Regressor.parse(["-velocity", "-tanh(100*velocity)", "-2*sin(3*position)", "input", "1"])
+    theta = np.array([0.8, 2.0, 5.0, 10.0, 0.3])
+    assert [stiffness.term_slope(t) for t in reg.terms] == [1.0, 100.0, 6.0, 1.0, 0.0]   # input: held over a sample
+    assert stiffness.rate_bound(reg, theta) == pytest.approx(max(0.8 + 200.0, np.sqrt(30.0)))
+    x = np.linspace(-2.0, 2.0, 500)
+    assert stiffness.fastest_rate(reg, theta, x, x) <= stiffness.rate_bound(reg, theta) * (1 + 1e-9)
+    assert stiffness.substeps_for(stiffness.rate_bound(reg, theta), 1e-3, 4) == 3
+    assert stiffness.substeps_for(stiffness.rate_bound(reg, theta), 1e-3, 2) == 2
+    for unbounded in (["-sign(velocity)"], ["-position^3"], ["-velocity^2"]):
+        assert stiffness.rate_bound(Regressor.parse(unbounded), [1.0]) == np.inf
+        assert stiffness.substeps_for(np.inf, 1e-3, 4) == 4
+    assert stiffness.rate_bound(reg, [np.nan] * 5) == np.inf
+
+
+def test_an_estimation_system_takes_its_substeps_from_theta0():
+    """The proposed family's default RK4 substeps: the rate bound at twice |theta0| (``estimation_substeps``);
+    an explicit value is kept, a term with an unbounded slope keeps 4, and a run with the derived count differs
+    from one with 4 by far less than the estimates' own error."""
+    from servoid.assembly import method_gains
+
+    bench = config_from("servo-benchmark", simulation={"duration": 3.0}, identifier={"uncertainty": "none"})
+    spring = config_from("mass-spring-coulomb", simulation={"duration": 5.0})
+    duffing = config_from("duffing")
+    for m in ("proposed", "proposed-corrected", "rmc", "matched", "proposed-filtered"):
+        assert method_gains(bench, m, 1e-3).substeps == 1
+        # 2 theta0 = the truth: lambda = d + 100 fc = 200.8 1/s, 0.2 per sample
+        assert method_gains(spring, m, 1e-3).substeps == 3
+        assert method_gains(spring, m, 1e-4).substeps == 1
+        assert method_gains(duffing, m, 1e-3).substeps == 4            # -position^3
+    assert method_gains(config_from("servo-benchmark", **{"identifier.proposed": {"substeps": 2}}), "proposed",
+                        1e-3).substeps == 2
+    log = servoid.simulate(bench)
+    four = config_from("servo-benchmark", simulation={"duration": 3.0}, identifier={"uncertainty": "none"},
+                       **{"identifier.proposed": {"substeps": 4}})
+    a = servoid.identify(log, bench, "proposed").theta
+    b = servoid.identify(log, four, "proposed").theta
+    truth = np.array(bench.plant.theta)
+    assert not np.array_equal(a, b)
+    assert np.max(np.abs(a - b) / truth) < 1e-3 * max(np.max(np.abs(b - truth) / truth), 1e-6)

@@ -132,8 +132,9 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     (``proposed`` on the default source: its shadow's position is rounded to it) and ``batch-ls`` (its
     model's loop is closed through a sensor of that step); for ``rls`` and ``kalman`` the state-variable
     filter ``r1 = 2 w_f``, ``r2 = w_f^2`` with ``w_f`` three times the reference's highest frequency (when
-    neither is given and the reference's sines are known), and the friction observer's bandwidth, twice the
-    loop's.  (The batch LS's
+    neither is given and the reference's sines are known), the friction observer's bandwidth, twice the
+    loop's, and an estimation system's RK4 substeps from ``theta0``
+    (:func:`~servoid.estimators.defaults.estimation_substeps`, when the sample time is known).  (The batch LS's
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
     out = {}
@@ -152,6 +153,11 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
         out["quantum"] = float(config.sensor.step)
     if REGISTRY[method].relative_p0:
         out["P0"] = defaults.relative_covariance(config.theta0())
+    fields = {f.name: f for f in dataclasses.fields(entry.config)}
+    if "substeps" in fields and sample_time is not None:
+        # the estimation system's RK4 substeps from theta0's rate bound, at most the gains' default
+        out["substeps"] = defaults.estimation_substeps(config.plant.phi, config.theta0(), sample_time,
+                                                       fields["substeps"].default)
     return out
 
 

@@ -27,6 +27,10 @@ every identification has before it sees data: the regressor, the initial estimat
   was as good on the zoo and far worse on loops much faster than their reference (``docs/zoo.md``).  Without
   known reference frequencies (a constant or a recorded reference) it is ``{}``: the fixed ``r1 = 20,
   r2 = 400`` (the paper's printed settings) stays.
+* :func:`estimation_substeps` -- the RK4 substeps per sample of an estimation system (the proposed family):
+  the fewest that keep each substep within ``0.1 / lambda`` (:mod:`servoid.models.stiffness`), ``lambda``
+  the terms' rate bound at twice ``|theta0|`` (the estimates move from ``theta0``), at most the gains' default
+  4.  A model whose slopes depend on the state's range (``x^3``, ``sign(x')``) keeps 4.
 """
 
 from __future__ import annotations
@@ -35,10 +39,12 @@ import math
 
 import numpy as np
 
+from ..models.stiffness import rate_bound, substeps_for
 from ..models.terms import CONSTANT, Regressor
 
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
-           "state_variable_filter", "reference_frequency", "KAPPA_P0", "PAPER_WEIGHTS", "REFERENCE_MULTIPLE"]
+           "state_variable_filter", "reference_frequency", "estimation_substeps", "KAPPA_P0", "PAPER_WEIGHTS",
+           "REFERENCE_MULTIPLE", "THETA0_MARGIN"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
 PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
@@ -49,6 +55,10 @@ KAPPA_P0 = 1.0e4
 #: The state-variable filter's double pole over the reference's highest frequency (:func:`state_variable_filter`;
 #: chosen on zoo seeds 1 and 5 among 2, 3 and 4, with loops as drawn and four times faster).
 REFERENCE_MULTIPLE = 3.0
+
+#: How far the estimates may move from ``theta0`` (a factor on ``|theta0|``) when :func:`estimation_substeps`
+#: bounds the estimation system's rate: the zoo draws ``theta0`` up to 50 % off, i.e. the truth up to twice it.
+THETA0_MARGIN = 2.0
 
 
 def relative_covariance(theta0, kappa: float = KAPPA_P0) -> list[float]:
@@ -149,3 +159,11 @@ def state_variable_filter(reference) -> dict:
         return {}
     wf = REFERENCE_MULTIPLE * w
     return {"r1": float(2.0 * wf), "r2": float(wf * wf)}
+
+
+def estimation_substeps(regressor: Regressor, theta0, sample_time: float, ceiling: int = 4) -> int:
+    """RK4 substeps per sample for an estimation system ``w'' = theta_hat . phi(w, w', u)`` (module docstring):
+    :func:`~servoid.models.stiffness.substeps_for` of the rate bound at ``THETA0_MARGIN |theta0|``, in
+    ``1 .. ceiling``."""
+    theta = THETA0_MARGIN * np.abs(np.asarray(theta0, dtype=float))
+    return substeps_for(rate_bound(regressor, theta), sample_time, ceiling)

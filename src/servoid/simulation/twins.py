@@ -6,6 +6,10 @@ the log's recorded reference (and additive input), from the log's first position
 with the log's sample time and length.  Identifying a twin with the same method shows what
 that method does on such a record when the truth is known (``servoid.assessment``,
 ``servoid tune``).
+
+A replay integrates the model with fewer RK4 substeps than the configured simulation when the model
+is smooth enough over the record's range (:func:`replay_substeps`): the configured count is the
+ceiling, so a stiff model (sharp friction) keeps it.
 """
 
 from __future__ import annotations
@@ -17,10 +21,11 @@ import numpy as np
 
 from ..control.reference import SampledReference
 from ..errors import ConfigError
+from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
 from .closed_loop import SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "twin_sensor", "model_trajectory"]
+__all__ = ["simulate_twins", "twin_sensor", "model_trajectory", "replay_substeps"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -40,12 +45,28 @@ def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
     return sensor
 
 
+def replay_substeps(log, config, theta) -> int:
+    """RK4 substeps per sample of a replay of ``log`` with ``theta``: the fewest that keep each substep within
+    ``RK4_STEP / lambda`` (:mod:`servoid.models.stiffness`; ``lambda`` over the record's positions and their
+    central-difference velocities), at least 1 and at most ``[simulation] substeps``.
+
+    On zoo seeds 2 and 13 (96 plants, ``docs/performance.md``) the replay's position moved by at most 2.7e-3 of
+    a quantum against the configured 4 substeps; 67 of the 96 replays take 1 substep, 14 keep 4.
+    """
+    ceiling = int(config.simulation.substeps)
+    x = np.asarray(log.position, dtype=float)
+    if x.size < 3 or ceiling <= 1:
+        return max(ceiling, 1)
+    h = float(log.sample_time)
+    return substeps_for(fastest_rate(config.plant.phi, theta, x, np.gradient(x, h)), h, ceiling)
+
+
 def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True) -> list:
     """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` draws its noise from
     ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``); ``infer_sensor`` reads the
     quantization off the log when the configured sensor is ideal (:func:`twin_sensor`)."""
     h = log.sample_time
-    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
+    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=replay_substeps(log, config, theta))
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     sensor = twin_sensor(log, config.sensor) if infer_sensor else config.sensor
     base = config.sensor.seed if seed is None else int(seed)
@@ -64,7 +85,7 @@ def model_trajectory(log, config, theta, *, quantum: float = 0.0):
     plant's is through its own, and the model's measured position is returned fifth:
     ``(x, x', x'', u, y)``."""
     h = log.sample_time
-    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=config.simulation.substeps)
+    sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=replay_substeps(log, config, theta))
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     try:
