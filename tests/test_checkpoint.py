@@ -160,41 +160,75 @@ def test_checkpoint_from_before_the_kept_factorisation_resumes(tmp_path, method,
     np.testing.assert_allclose(second.theta, whole.theta, rtol=1e-9)
 
 
-def test_checkpoint_of_proposed_corrected_before_the_quantized_shadow_resumes(tmp_path):
-    """Written before the shadow was measured like the plant: a 4-entry cstate, a 7-entry csettings; padded with
-    zeros (no grid offset, no quantization) the run resumes exactly as an unquantized run."""
+def _corrected_checkpoint(tmp_path, seconds, *, identifier=None, after=5):
+    """A zoo plant's record through the default proposed (proposed-corrected): the uninterrupted run and the
+    entries of a checkpoint written ``after`` samples past the middle; returns ``(cfg, log, whole, saved)``."""
     import copy
 
     from servoid.experiments.zoo import draw_plants
     from servoid.io.config import parse_config
 
-    raw = copy.deepcopy(draw_plants(2, 1, duration=(3.0, 3.0))[1].raw)
-    raw["identifier"]["proposed-corrected"] = {"quantum": 0.0}
+    raw = copy.deepcopy(draw_plants(2, 1, duration=(seconds, seconds))[1].raw)
+    raw["identifier"].update(identifier or {})
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)
-    cols = (log.position, log.input, log.reference, log.reference_velocity)
     whole = OnlineIdentifier(cfg, log.sample_time, "proposed")
     for k in range(len(log)):
-        whole.update(*(c[k] for c in cols))
+        whole.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     first = OnlineIdentifier(cfg, log.sample_time, "proposed")
-    half = len(log) // 2 + 5
+    half = len(log) // 2 + after
     for k in range(half):
-        first.update(*(c[k] for c in cols))
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     save_checkpoint(tmp_path / "new.npz", first, sample=half, config=cfg, method="proposed")
     with np.load(tmp_path / "new.npz") as z:
-        saved = {k: z[k] for k in z.files}
+        return cfg, log, whole, {k: z[k] for k in z.files}
+
+
+def _resume(tmp_path, old: dict, cfg, log):
+    """Resume the default proposed from the checkpoint entries ``old`` to the record's end; returns the identifier."""
+    np.savez(tmp_path / "old.npz", **old)
+    second = OnlineIdentifier(cfg, log.sample_time, "proposed")
+    start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method="proposed")
+    for k in range(start, len(log)):
+        second.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    return second
+
+
+def test_checkpoint_of_proposed_corrected_before_the_quantized_shadow_resumes(tmp_path):
+    """Written before the shadow was measured like the plant: a 4-entry cstate, a 7-entry csettings; padded with
+    zeros (no grid offset, no quantization) the run resumes exactly as an unquantized run."""
+    cfg, log, whole, saved = _corrected_checkpoint(tmp_path, 3.0, identifier={"proposed-corrected": {"quantum": 0.0}})
     keys = {k: k.rpartition(".")[2] for k in saved if k.rpartition(".")[2] in ("cstate", "_csettings")}
     assert sorted(keys.values()) == ["_csettings", "cstate"]
     old = dict(saved)
     for k, last in keys.items():
         assert not np.any(saved[k][4:] if last == "cstate" else saved[k][7]), "unquantized: no offset, quantum 0"
         old[k] = saved[k][:4] if last == "cstate" else saved[k][:7]
-    np.savez(tmp_path / "old.npz", **old)
-    second = OnlineIdentifier(cfg, log.sample_time, "proposed")
-    start = load_checkpoint(tmp_path / "old.npz", second, config=cfg, method="proposed")
-    for k in range(start, len(log)):
-        second.update(*(c[k] for c in cols))
-    np.testing.assert_array_equal(second.theta, whole.theta)
+    np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
+
+
+@pytest.mark.parametrize("change", [False, True])
+def test_checkpoint_of_proposed_corrected_with_two_rings_resumes_or_says_why(tmp_path, change):
+    """Written when the plant and the shadow had a differentiator each (a ring of positions and a ring of the
+    shadow's measured positions): the ring of their difference is rebuilt and the run resumes bit-identically;
+    with the change detector's flattened replay buffer it cannot be, and the error says so."""
+    from servoid.errors import ServoidError
+
+    cfg, log, whole, old = _corrected_checkpoint(tmp_path, 2.0, identifier={"change": {"enabled": True}} if change
+                                                 else None, after=3)
+    ring = next(k for k in old if k.endswith(".diff_fir"))
+    head = ring[: -len("diff_fir")]
+    assert np.any(old[ring] != 0.0)
+    # the old layout: the plant's ring (here the difference itself) and the shadow's (zero), one shared pointer
+    old[head + "plant_fir"] = old.pop(ring)
+    old[head + "shadow_fir"] = np.zeros_like(old[head + "plant_fir"])
+    old[head + "plant_count"] = old[head + "diff_count"]
+    old[head + "shadow_count"] = old.pop(head + "diff_count")
+    if change:
+        with pytest.raises(ServoidError, match="replay buffer"):
+            _resume(tmp_path, old, cfg, log)
+        return
+    np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
 
 
 @pytest.mark.parametrize("case", ["development layout", "replay buffer"])

@@ -61,6 +61,21 @@ def migrate_state(state: dict) -> dict:
                                "like the plant, and the change detector's replay buffer holds it flattened (it "
                                "cannot be migrated); start afresh without --resume")
         out[key] = np.concatenate([value, np.zeros(size - value.size, dtype=value.dtype)])
+    for key in [k for k in out if k.endswith(".plant_fir")]:
+        # proposed-corrected before one differentiator read the plant-shadow difference (commit 7784c03 and
+        # earlier): two rings, the plant's positions and the shadow's measured ones, written in step (one slot
+        # pointer); the differentiator is linear, so the new ring is their difference, as it would have been written
+        head = key[: -len("plant_fir")]
+        if head + "shadow_fir" not in out or head + "diff_fir" in out:
+            continue
+        if any(k.endswith("replay.vectors") for k in out):
+            raise ServoidError(f"checkpoint: {head}plant_fir and {head}shadow_fir are proposed-corrected's layout "
+                               "before one differentiator read the plant-shadow difference, and the change "
+                               "detector's replay buffer holds it flattened (it cannot be migrated); start afresh "
+                               "without --resume")
+        out[head + "diff_fir"] = np.asarray(out.pop(key)) - np.asarray(out.pop(head + "shadow_fir"))
+        out[head + "diff_count"] = out.pop(head + "plant_count")
+        out.pop(head + "shadow_count", None)
     for key in [k for k in out if k.endswith("change.pending")]:
         # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
         # as pending >= 0 (idle: -1); the detector now has a phase

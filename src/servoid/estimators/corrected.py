@@ -16,7 +16,8 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
    copy, the same reference) runs ``D`` samples ahead of the estimation system, i.e. in real time.
    The same differentiator runs on the shadow's position; its error on the shadow's exactly known
    velocity and acceleration, ``c = D[w_s] - (w_s2, w_s2')``, is subtracted from the plant's estimates.
-   The differentiator is linear, so ``D[x] - c = (x', x'') + (trunc(x) - trunc(w_s))``: the truncation
+   The differentiator is linear, so ``D[x] - c = D[x - w_s] + (w_s2, w_s2') = (x', x'') + (trunc(x) -
+   trunc(w_s))``, computed as written, by one differentiator on the plant-shadow difference: the truncation
    error (the acceleration jumps at friction reversals smeared over the window, the amplitude error at
    the loop frequencies) cancels to the extent that the shadow's motion matches the plant's, and
    exactly at ``theta_s = theta_hat = theta``.  The shadow's estimates move slowly, so the correction
@@ -48,7 +49,7 @@ Nothing else is changed: the target is ``y = w2' + e / mu3`` on ``phi2``, inform
 
 Two classes compute the same thing.  :class:`CorrectedProposedIdentifier` (the registered method)
 runs one compiled kernel per sample, :func:`servoid.estimators.corrected_kernels.corrected_step`,
-with all its state in arrays (the two differentiators' ring buffers, the sample buffers, the
+with all its state in arrays (the differentiator's ring buffer, the sample buffers, the
 shadow, the estimation system, the information form), so it is checkpointed like every other
 estimator.  :class:`CorrectedProposedReference` is its readable per-sample twin in Python (the
 tests compare the two).  Both honour :attr:`skip_next`: the streaming path's fault guard sets
@@ -166,7 +167,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.reset()
 
     def _mk(self):
-        """The centred Jacobi differentiator (plant and shadow use identical copies)."""
+        """The centred Jacobi differentiator (of the plant-shadow difference)."""
         return JacobiDifferentiator(window=self.window, sample_time=self.h, alpha=2.0, beta=2.0, N=self.config.N,
                                     delay=self.window / 2.0)
 
@@ -175,9 +176,8 @@ class CorrectedProposedReference(ProposedIdentifier):
         if not hasattr(self, "D"):
             return
         n = self.D + 1
-        self.dplant, self.dshadow = self._mk(), self._mk()
-        self.dplant.reset()
-        self.dshadow.reset()
+        self.ddiff = self._mk()                              # D[y - q_s]: the plant's and the shadow's at once
+        self.ddiff.reset()
         self.buf = np.full((n, 4), np.nan)                   # (x, u, r, r') of the last D + 1 samples
         self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)
@@ -203,7 +203,8 @@ class CorrectedProposedReference(ProposedIdentifier):
         return self.memory * self.h
 
     def _shadow(self, position, reference, reference_velocity):
-        """Advance the shadow one sample (real time); return its correction (cv, ca) for ``t - D h``."""
+        """Advance the shadow one sample (real time); return the corrected derivatives ``D[y - q_s] + (w_s2,
+        w_s2')`` at ``t - D h`` (NaN until they exist)."""
         if math.isnan(self.sstate[0]):
             self.sstate[0] = position if self.user_initial_state is None else float(self.user_initial_state[0])
             self.sstate[1] = 0.0 if self.user_initial_state is None else float(self.user_initial_state[1])
@@ -227,26 +228,26 @@ class CorrectedProposedReference(ProposedIdentifier):
             self.weight += self._offset_gain * ((1.0 if near else 0.0) - self.weight)
             if near:
                 self.offset += self._offset_gain * ((position - w1) - self.offset)
-        vw, aw = self.dshadow.update(wq)
+        # the differentiator is linear: D[y] - D[q_s] = D[y - q_s]
+        vd, ad = self.ddiff.update(position - wq)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
         self.sstate[0], self.sstate[1] = w1n, w2n
-        if self.kk < self.D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n)):
+        if self.kk < self.D or math.isnan(vd) or not (math.isfinite(w1n) and math.isfinite(w2n)):
             return math.nan, math.nan
         old = (self.kk - self.D) % (self.D + 1)
-        return vw - self.sbuf[old, 0], aw - self.sbuf[old, 1]
+        return vd + self.sbuf[old, 0], ad + self.sbuf[old, 1]
 
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         skip, self.skip_next = self.skip_next, False
         k = self.kk
         slot = k % (self.D + 1)
         self.buf[slot] = (position, input, reference, reference_velocity)
-        vx, ax = self.dplant.update(position)
-        cv, ca = self._shadow(position, reference, reference_velocity)
+        # the corrected derivatives D[x] - c = D[x - q_s] + (w_s2, w_s2') at t - D h
+        v, a = self._shadow(position, reference, reference_velocity)
         self.kk = k + 1
         if k < self.D:
             return False
         xd, ud, rd, rvd = self.buf[(k - self.D) % (self.D + 1)]
-        v, a = vx - cv, ax - ca
         if skip:
             v = a = math.nan
         if not self.started:
@@ -341,13 +342,13 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.smem = np.full(2, np.nan)                  # the shadow's PD memory
         self._sphi = np.empty(self.p)
         self._swork = np.empty(self.p)
-        self.plant_fir, self.plant_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
-        self.shadow_fir, self.shadow_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
+        # the differentiator of y - q_s: its ring buffer and counters
+        self.diff_fir, self.diff_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
         self.skip_next = False
         # the kernel's array arguments, in its order (every array is written in place, never replaced)
         info = self.info
         self._kernel_arrays = (self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi, self._swork,
-                               self.smem, self.plant_fir, self.plant_count, self.shadow_fir, self.shadow_count,
+                               self.smem, self.diff_fir, self.diff_count,
                                self._coef_v, self._coef_a, self.state, self.controller_memory, info.X, info.F,
                                self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                                self.params, self._settings, self._ccfg, self.delay_line)

@@ -4,8 +4,8 @@ A plain function of arrays and scalars, compiled lazily by numba and cached; wit
 ``NUMBA_DISABLE_JIT=1`` it runs as ordinary Python.  The maths is described in
 :mod:`servoid.estimators.corrected`, whose :class:`~servoid.estimators.corrected.CorrectedProposedReference`
 is the readable per-sample twin the tests compare against (``tests/test_corrected.py``).  The
-kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_step` (the two centred
-Jacobi differentiators), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
+kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_step` (the centred Jacobi
+differentiator, on the plant-shadow difference), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
 :func:`servoid.models.kernels.evaluate_regressor` and :func:`servoid.models.kernels.rk4_hold` (the
 shadow's model (6)) and :func:`servoid.estimators.kernels.proposed_step` (the published update
 (6), (29), (48)-(51) on the sample ``D`` behind).
@@ -24,9 +24,11 @@ Arrays (one definition of each layout):
 ``buf`` (``D + 1``, 4)
     the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
     ``(w2, w2')`` of the last ``D + 1`` samples.
-``pbuf, pfir`` / ``sdbuf, sfir``
-    ring buffer (``2 D + 1`` taps) and ``int64`` counters (see ``fir_step``) of the plant's and the
-    shadow's differentiator; ``coef_v, coef_a`` their shared taps in sample units.
+``dbuf, dfir``
+    ring buffer (``2 D + 1`` taps) and ``int64`` counters (see ``fir_step``) of the differentiator, which reads
+    the difference ``y - q_s`` of the measured position and the shadow's measured position (the
+    differentiator is linear: ``D[y] - D[q_s] = D[y - q_s]``, one filter instead of two, and no cancellation of
+    two large outputs); ``coef_v, coef_a`` its taps in sample units.
 """
 
 from __future__ import annotations
@@ -88,14 +90,14 @@ def new_corrected_state() -> np.ndarray:
 
 
 @njit(cache=True)
-def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir, coef_v, coef_a,
+def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v, coef_a,
                    state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                    controller_settings, delay_line, position, input, reference, reference_velocity, skip):
     """One sample of ``proposed-corrected``; returns ``(status, e)``.
 
     Parameters
     ----------
-    cstate, csettings, buf, sbuf, pbuf, pfir, sdbuf, sfir, coef_v, coef_a
+    cstate, csettings, buf, sbuf, dbuf, dfir, coef_v, coef_a
         See the module docstring.
     ths, sphi, swork, smem
         The shadow's estimates ``theta_s``, regressor, RK4 scratch and PD memory.
@@ -123,10 +125,6 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
     p = ths.shape[0]
     # the plant's (x, u, r, r') at sample k, compared at k + D
     buf[slot, 0], buf[slot, 1], buf[slot, 2], buf[slot, 3] = position, input, reference, reference_velocity
-    # centred Jacobi (53)-(56) on the plant: xi2, xi2' at t - D h (sample units, then 1/h, 1/h^2)
-    vx, ax = fir_step(pbuf, pfir, position, coef_v, coef_a)
-    vx *= csettings[CC_INV_DT]
-    ax *= csettings[CC_INV_DT2]
     # --- the shadow, in real time ---
     if math.isnan(cstate[CS_SW1]):
         # the shadow starts at the first measured position at rest (or the user's initial state)
@@ -164,29 +162,28 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
         cstate[CS_WEIGHT] += csettings[CC_OFFSET_GAIN] * ((1.0 if near else 0.0) - cstate[CS_WEIGHT])
         if near:
             cstate[CS_OFFSET] += csettings[CC_OFFSET_GAIN] * ((position - w1) - cstate[CS_OFFSET])
-    # the same centred Jacobi on the shadow's measured position
-    vw, aw = fir_step(sdbuf, sfir, wq, coef_v, coef_a)
-    vw *= csettings[CC_INV_DT]
-    aw *= csettings[CC_INV_DT2]
+    # centred Jacobi (53)-(56) on the plant-shadow difference y - q_s: D[y] - D[q_s] at t - D h (sample units,
+    # then 1/h, 1/h^2)
+    vd, ad = fir_step(dbuf, dfir, position - wq, coef_v, coef_a)
+    vd *= csettings[CC_INV_DT]
+    ad *= csettings[CC_INV_DT2]
     # (6): advance the shadow over the sample, u_s held
     w1n, w2n = rk4_hold(ths, codes, params, w1, w2, us, h, int(settings[PC_SUBSTEPS]), swork)
     cstate[CS_SW1], cstate[CS_SW2] = w1n, w2n
-    # c = D[q(w_s)] - (w_s2, w_s2') at t - D h: the differentiator's truncation and quantization error on the shadow
-    cv = math.nan
-    ca = math.nan
-    if not (k < D or math.isnan(vw) or not (math.isfinite(w1n) and math.isfinite(w2n))):
+    # corrected derivatives at t - D h: D[y] - c with c = D[q_s] - (w_s2, w_s2') the differentiator's truncation
+    # and quantization error on the shadow, i.e. D[y - q_s] + (w_s2, w_s2') = (x', x'') + trunc(x) - trunc(w_s)
+    v = math.nan
+    a = math.nan
+    if not (k < D or math.isnan(vd) or not (math.isfinite(w1n) and math.isfinite(w2n))):
         old = (k - D) % n
-        cv = vw - sbuf[old, 0]
-        ca = aw - sbuf[old, 1]
+        v = vd + sbuf[old, 0]
+        a = ad + sbuf[old, 1]
     cstate[CS_SAMPLES] = k + 1
     if k < D:
         return NOT_STARTED, math.nan
     # --- the estimation system and the update, on sample k - D ---
     old = (k - D) % n
     xd, ud, rd, rvd = buf[old, 0], buf[old, 1], buf[old, 2], buf[old, 3]
-    # corrected derivatives: D[x] - c = (x', x'') + trunc(x) - trunc(w_s)
-    v = vx - cv
-    a = ax - ca
     if skip:
         v = math.nan
         a = math.nan
@@ -211,7 +208,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, p
 
 
 @njit(cache=True)
-def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir, coef_v, coef_a,
+def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v, coef_a,
                   state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                   controller_settings, delay_line, x, u, r, rv, start, theta_out, error_out, phi_out, target_out):
     """Samples ``start, start + 1, ...`` of a record through :func:`corrected_step` (not skipped), each
@@ -226,8 +223,8 @@ def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pf
     for k in range(start, n):
         if not math.isfinite(x[k]):
             return k, NOT_RUN, math.nan
-        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, pbuf, pfir, sdbuf, sfir,
-                                   coef_v, coef_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
+        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v,
+                                   coef_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
                                    codes, params, settings, controller_settings, delay_line, x[k], u[k], r[k], rv[k],
                                    False)
         if status == SHADOW_NOT_FINITE or status == INFO_FAILED or status == DIVERGED:
