@@ -88,11 +88,13 @@ def _naive_closed_loop(theta, codes, params, x0, v0, h, n, substeps, kp, kd, amp
 
 
 def test_compiled_closed_loop_matches_its_numpy_twin():
+    from servoid.simulation.closed_loop import plant_substeps
+
     cfg = parse_config(_raw(0.5))
     log = servoid.simulate(cfg)
     twin = _naive_closed_loop(np.array(cfg.plant.theta), cfg.plant.phi.codes, cfg.plant.phi.params, 0.0, 0.0,
-                              1e-3, len(log), 4, 1.0, 0.1, cfg.reference.amplitudes, cfg.reference.frequencies,
-                              cfg.sensor.step)
+                              1e-3, len(log), plant_substeps(cfg.plant, cfg.simulation), 1.0, 0.1,
+                              cfg.reference.amplitudes, cfg.reference.frequencies, cfg.sensor.step)
     np.testing.assert_allclose(log.true_position, twin[:, 2], rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(log.input, twin[:, 1], rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(log.true_acceleration, twin[:, 4], rtol=1e-11, atol=1e-12)

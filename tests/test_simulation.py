@@ -112,7 +112,7 @@ def test_replays_take_their_substeps_from_the_model_within_the_configured_ceilin
     from servoid.models import stiffness
     from servoid.simulation import twins
 
-    cfg = config_from("servo-benchmark", simulation={"duration": 4.0})
+    cfg = config_from("servo-benchmark", simulation={"duration": 4.0, "substeps": 4})
     log = servoid.simulate(cfg)
     theta = np.array(cfg.plant.theta)
     assert cfg.simulation.substeps == 4 and twins.replay_substeps(log, cfg, theta) == 1
@@ -123,7 +123,7 @@ def test_replays_take_their_substeps_from_the_model_within_the_configured_ceilin
     assert 0 < np.max(np.abs(configured[0] - fewer[0])) < 1e-2 * cfg.sensor.step
 
     # smoothed Coulomb friction fc tanh(100 v): lambda = d + 100 fc = 200.8 1/s, 0.2 per 1 ms sample -> 3 substeps
-    cfg = config_from("mass-spring-coulomb", simulation={"duration": 4.0})
+    cfg = config_from("mass-spring-coulomb", simulation={"duration": 4.0, "substeps": 4})
     log = servoid.simulate(cfg)
     theta = np.array(cfg.plant.theta)
     lam = theta[0] + 100.0 * theta[2]
@@ -139,6 +139,40 @@ def test_replays_take_their_substeps_from_the_model_within_the_configured_ceilin
         raw["simulation"]["substeps"] = ceiling
         cfg = parse_config(raw)
         assert twins.replay_substeps(servoid.simulate(cfg), cfg, np.array(cfg.plant.theta)) == ceiling
+
+
+def test_a_record_takes_its_substeps_from_the_model_unless_configured():
+    """:func:`plant_substeps`: where ``[simulation] substeps`` is not set, a record's simulation takes the fewest RK4
+    substeps with each within 0.1 / lambda at the true parameters (and a change's), at most 4; a term of unbounded
+    slope keeps 4; a configured count is kept.  The servo benchmark's record on its one substep is the
+    four-substep record to 1e-8 of a quantum (1.5e-9 measured), every count the same."""
+    from conftest import example_raw
+
+    from servoid.io.config import parse_config
+    from servoid.models import stiffness
+    from servoid.simulation.closed_loop import DEFAULT_SUBSTEPS, plant_substeps
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 4.0})
+    four = config_from("servo-benchmark", simulation={"duration": 4.0, "substeps": 4})
+    assert cfg.simulation.substeps is None and plant_substeps(cfg.plant, cfg.simulation) == 1
+    assert plant_substeps(four.plant, four.simulation) == 4
+    one, ref = servoid.simulate(cfg), servoid.simulate(four)
+    assert np.array_equal(one.position, ref.position)
+    assert 0 < np.max(np.abs(one.true_position - ref.true_position)) < 1e-8 * cfg.sensor.step
+
+    # mass-spring-coulomb: lambda = d + 100 fc = 200.8 1/s -> 3; a change to a tenfold friction -> the ceiling
+    raw = example_raw("mass-spring-coulomb")
+    msc = parse_config(raw)
+    theta = np.array(msc.plant.theta)
+    assert plant_substeps(msc.plant, msc.simulation) == int(np.ceil((theta[0] + 100 * theta[2]) * 1e-3
+                                                                     / stiffness.RK4_STEP)) == 3
+    raw["simulation"].update(change_time=1.0, change_theta=[float(v) for v in theta * [1, 1, 10, 1]])
+    assert plant_substeps(msc.plant, parse_config(raw).simulation) == DEFAULT_SUBSTEPS
+    # a discontinuous friction keeps 4
+    raw = example_raw("mass-spring-coulomb")
+    raw["plant"]["regressor"][2] = "-sign(velocity)"
+    cfg = parse_config(raw)
+    assert plant_substeps(cfg.plant, cfg.simulation) == DEFAULT_SUBSTEPS
 
 
 def test_the_rate_bound_from_the_terms_slopes():

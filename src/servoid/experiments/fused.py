@@ -62,7 +62,7 @@ from ..estimators.online_kernels import (
 from ..estimators.observer import observer_arrays
 from ..estimators.regression import DirectStage, FilterStage
 from ..record import check_time
-from ..simulation.closed_loop import reference_tables
+from ..simulation.closed_loop import plant_substeps, reference_tables
 from ..simulation.kernels import corrected_trial, trial
 
 __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
@@ -158,7 +158,7 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     h_log = check_time(t)
     after = None if sim.change_theta is None else np.asarray(sim.change_theta, dtype=float)
     x0, v0 = plant.initial_state
-    loop = (after, split, plant.phi.codes, plant.phi.params, float(x0), float(v0), h, n, sim.substeps,
+    loop = (after, split, plant.phi.codes, plant.phi.params, float(x0), float(v0), h, n, plant_substeps(plant, sim),
             cfg.controller.kernel_array(), float(cfg.sensor.step), float(cfg.sensor.noise_std))
     kind, amp, freq, offset, rtab, rvtab = reference_tables(cfg.reference, 0.0 + np.arange(n) * h)
     reference = (int(kind), np.asarray(amp, dtype=float), np.asarray(freq, dtype=float), float(offset),

@@ -21,21 +21,28 @@ from ..control.reference import ConstantReference, Reference, SinesReference
 from ..errors import ConfigError
 from ..models.kernels import rk4_hold
 from ..models.plant import Plant
+from ..models.stiffness import rate_bound, substeps_for
 from ..record import Log
 from ..sensing.encoder import SensorConfig
 from .kernels import closed_loop
 
-__all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables"]
+__all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS"]
+
+#: RK4 substeps per sample where neither the configuration nor the model sets them (a term whose slope is
+#: unbounded, ``position^3`` or ``sign(velocity)``), and the ceiling of a derived count.
+DEFAULT_SUBSTEPS = 4
 
 
 @dataclass(frozen=True)
 class SimulationConfig:
     """Duration (s), sample time (s), RK4 substeps per sample, and an optional sudden change of the
-    true parameters to ``change_theta`` at ``change_time`` (s), e.g. a load whose inertia doubles."""
+    true parameters to ``change_theta`` at ``change_time`` (s), e.g. a load whose inertia doubles.
+
+    ``substeps = None`` (the default) takes them from the model (:func:`plant_substeps`)."""
 
     duration: float = 20.0
     sample_time: float = 1e-3
-    substeps: int = 4
+    substeps: int | None = None
     change_time: float | None = None
     change_theta: tuple | None = None
 
@@ -47,8 +54,10 @@ class SimulationConfig:
             object.__setattr__(self, key, float(v))
         if self.duration < 3 * self.sample_time:
             raise ConfigError("simulation.duration", self.duration, "must cover at least 3 samples")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError("simulation.substeps", self.substeps, "give a whole number >= 1")
+        if self.substeps is not None and (isinstance(self.substeps, bool) or not isinstance(self.substeps, int)
+                                          or self.substeps < 1):
+            raise ConfigError("simulation.substeps", self.substeps, "give a whole number >= 1, or leave it out to "
+                              "take it from the model")
         if (self.change_time is None) != (self.change_theta is None):
             raise ConfigError("simulation.change_time", self.change_time,
                               "a parameter change needs both change_time (s) and change_theta (the new true values)")
@@ -58,6 +67,25 @@ class SimulationConfig:
     @property
     def samples(self) -> int:
         return int(round(self.duration / self.sample_time)) + 1
+
+
+def plant_substeps(plant: Plant, simulation: SimulationConfig, theta=None) -> int:
+    """RK4 substeps per sample of a simulation of ``plant``: ``simulation.substeps`` where it is set, else the
+    fewest that keep each substep within ``0.1 / lambda`` (:mod:`servoid.models.stiffness`), ``lambda`` the terms'
+    rate bound at the true parameters ``theta`` (default the plant's) and at a change's ``change_theta``, at most
+    :data:`DEFAULT_SUBSTEPS` (which a term of unbounded slope keeps).
+
+    The input is held over the sample, so the controller adds no rate inside it.  On the servo benchmark
+    (``lambda = sqrt(c) = 3.6`` 1/s at 1 kHz) this is 1 substep, a local error of ``(lambda h)^5 / 120 = 5e-15``
+    per sample.
+    """
+    if simulation.substeps is not None:
+        return int(simulation.substeps)
+    theta = plant.theta_array() if theta is None else np.asarray(theta, dtype=float)
+    rate = rate_bound(plant.phi, theta)
+    if simulation.change_theta is not None:
+        rate = max(rate, rate_bound(plant.phi, np.asarray(simulation.change_theta, dtype=float)))
+    return substeps_for(rate, simulation.sample_time, DEFAULT_SUBSTEPS)
 
 
 def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Reference, sensor: SensorConfig,
@@ -80,6 +108,7 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     """
     theta = plant.theta_array() if theta is None else np.asarray(theta, dtype=float)
     h, n = simulation.sample_time, simulation.samples
+    m = plant_substeps(plant, simulation, theta)
     extra = np.zeros(n) if additive_input is None else np.asarray(additive_input, dtype=float)
     if extra.shape != (n,):
         raise ConfigError("additive_input", extra.shape, f"give one value per sample ({n})")
@@ -89,17 +118,16 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     out = np.empty((n, 8))
     ccfg = controller.kernel_array()
     split = n if simulation.change_time is None else int(round(simulation.change_time / h))
-    bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h,
-                      simulation.substeps, ccfg, sensor.step, sensor.noise_std, rng,
-                      kind, amp, freq, offset, rtab, rvtab, extra, out[:split])
+    bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg,
+                      sensor.step, sensor.noise_std, rng, kind, amp, freq, offset, rtab, rvtab, extra, out[:split])
     if bad < 0 and split < n:
         # the same loop continues from the state reached, with the new true parameters
         work = np.empty(plant.size)
         xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, out[split - 1, 5], out[split - 1, 6],
-                          out[split - 1, 4], h, simulation.substeps, work)
+                          out[split - 1, 4], h, m, work)
         theta2 = np.asarray(simulation.change_theta, dtype=float)
-        tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h,
-                           simulation.substeps, ccfg, sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
+        tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg,
+                           sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
                            rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab, extra[split:],
                            out[split:])
         bad = -1 if tail < 0 else split + tail

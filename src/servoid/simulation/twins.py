@@ -8,8 +8,8 @@ that method does on such a record when the truth is known (``servoid.assessment`
 ``servoid tune``).
 
 A replay integrates the model with fewer RK4 substeps than the configured simulation when the model
-is smooth enough over the record's range (:func:`replay_substeps`): the configured count is the
-ceiling, so a stiff model (sharp friction) keeps it.
+is smooth enough over the record's range (:func:`replay_substeps`): the configured count (4 where it is
+not set) is the ceiling, so a stiff model (sharp friction) keeps it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from ..control.reference import SampledReference
 from ..errors import ConfigError
 from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
-from .closed_loop import SimulationConfig, simulate_closed_loop
+from .closed_loop import DEFAULT_SUBSTEPS, SimulationConfig, simulate_closed_loop
 
 __all__ = ["simulate_twins", "twin_sensor", "model_trajectory", "replay_substeps"]
 
@@ -48,12 +48,13 @@ def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
 def replay_substeps(log, config, theta) -> int:
     """RK4 substeps per sample of a replay of ``log`` with ``theta``: the fewest that keep each substep within
     ``RK4_STEP / lambda`` (:mod:`servoid.models.stiffness`; ``lambda`` over the record's positions and their
-    central-difference velocities), at least 1 and at most ``[simulation] substeps``.
+    central-difference velocities), at least 1 and at most ``[simulation] substeps`` (where it is not set,
+    :data:`~servoid.simulation.closed_loop.DEFAULT_SUBSTEPS`).
 
     On zoo seeds 2 and 13 (96 plants, ``docs/performance.md``) the replay's position moved by at most 2.7e-3 of
     a quantum against the configured 4 substeps; 67 of the 96 replays take 1 substep, 14 keep 4.
     """
-    ceiling = int(config.simulation.substeps)
+    ceiling = int(config.simulation.substeps or DEFAULT_SUBSTEPS)
     x = np.asarray(log.position, dtype=float)
     if x.size < 3 or ceiling <= 1:
         return max(ceiling, 1)
