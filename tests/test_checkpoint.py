@@ -231,6 +231,17 @@ def test_checkpoint_of_proposed_corrected_with_two_rings_resumes_or_says_why(tmp
     np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
 
 
+def test_checkpoint_of_proposed_corrected_with_a_single_ring_resumes_bit_identically(tmp_path):
+    """Written when the ring of y - q_s held each sample once (2 D + 1 slots, odd): the doubled ring is that ring
+    twice, and the run resumes bit-identically."""
+    cfg, log, whole, old = _corrected_checkpoint(tmp_path, 2.0, after=7)
+    ring = next(k for k in old if k.endswith(".diff_fir"))
+    L = old[ring].size // 2
+    assert L % 2 == 1 and np.array_equal(old[ring][:L], old[ring][L:])
+    old[ring] = old[ring][:L]
+    np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
+
+
 @pytest.mark.parametrize("case", ["development layout", "replay buffer"])
 def test_a_proposed_corrected_checkpoint_that_cannot_be_migrated_says_why(tmp_path, case):
     import copy

@@ -16,7 +16,7 @@ from servoid.derivatives.compare import (
     make_differentiator,
     spec_label,
 )
-from servoid.derivatives.fir_kernels import dirty_step, fir_step
+from servoid.derivatives.fir_kernels import dirty_step, fir_contiguous_step, fir_step
 from servoid.derivatives.jacobi import (
     JacobiDifferentiator,
     exactness_degree,
@@ -76,6 +76,24 @@ def test_fir_kernel_matches_numpy_twin(rng):
     tv, ta = fir_twin(x, cv, ca)
     _rel_close(out[:, 0], tv, 1e-12)
     _rel_close(out[:, 1], ta, 1e-12)
+
+
+@pytest.mark.parametrize("L", [37, 38, 1, 2])
+def test_contiguous_fir_kernel_matches_numpy_twin_and_annihilates_constants(rng, L):
+    """The doubled-ring FIR with reversed taps is the same FIR (odd and even lengths, every ring position), and
+    gives exactly 0 on a constant: each difference x_{k-j} - x_k is 0."""
+    cv, ca = rng.standard_normal(L), rng.standard_normal(L)
+    cv -= cv.mean()
+    ca -= ca.mean()
+    x = np.cumsum(rng.standard_normal(300)) + 3.0
+    ring, state = np.zeros(2 * L), np.zeros(2, dtype=np.int64)
+    out = np.array([fir_contiguous_step(ring, state, float(xi), cv[::-1].copy(), ca[::-1].copy()) for xi in x])
+    tv, ta = fir_twin(x, cv, ca)
+    _rel_close(out[:, 0], tv, 1e-12)
+    _rel_close(out[:, 1], ta, 1e-12)
+    ring, state = np.zeros(2 * L), np.zeros(2, dtype=np.int64)
+    const = [fir_contiguous_step(ring, state, 7.25, cv[::-1].copy(), ca[::-1].copy()) for _ in range(3 * L)]
+    assert all(v == 0.0 and a == 0.0 for v, a in const[L - 1:])
 
 
 def test_dirty_kernel_matches_numpy_twin(rng):

@@ -76,6 +76,18 @@ def migrate_state(state: dict) -> dict:
         out[head + "diff_fir"] = np.asarray(out.pop(key)) - np.asarray(out.pop(head + "shadow_fir"))
         out[head + "diff_count"] = out.pop(head + "plant_count")
         out.pop(head + "shadow_count", None)
+    for key in [k for k in out if k.endswith(".diff_fir")]:
+        # the ring of y - q_s before it was doubled (commit 799594b and earlier, and the two rings above): each slot
+        # written once, 2 D + 1 of them (odd); the doubled ring (even) holds every sample at slot and slot + L, so
+        # it is the old ring twice
+        ring = np.asarray(out[key])
+        if ring.ndim != 1 or ring.size % 2 == 0:
+            continue
+        if any(k.endswith("replay.vectors") for k in out):
+            raise ServoidError(f"checkpoint: {key} is proposed-corrected's single ring, before it was doubled, and "
+                               "the change detector's replay buffer holds it flattened (it cannot be migrated); "
+                               "start afresh without --resume")
+        out[key] = np.concatenate([ring, ring])
     for key in [k for k in out if k.endswith("change.pending")]:
         # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
         # as pending >= 0 (idle: -1); the detector now has a phase

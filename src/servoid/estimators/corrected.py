@@ -67,7 +67,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.kernels import pd_output
-from ..derivatives import JacobiDifferentiator
+from ..derivatives.fir_kernels import fir_contiguous_step
 from ..derivatives.jacobi import exactness_degree, jacobi_weights
 from ..errors import ConfigError, ServoidError
 from ..validators import readonly
@@ -166,18 +166,15 @@ class CorrectedProposedReference(ProposedIdentifier):
         self.user_initial_state = initial_state
         self.reset()
 
-    def _mk(self):
-        """The centred Jacobi differentiator (of the plant-shadow difference)."""
-        return JacobiDifferentiator(window=self.window, sample_time=self.h, alpha=2.0, beta=2.0, N=self.config.N,
-                                    delay=self.window / 2.0)
-
     def _reset(self) -> None:
         super()._reset()
         if not hasattr(self, "D"):
             return
         n = self.D + 1
-        self.ddiff = self._mk()                              # D[y - q_s]: the plant's and the shadow's at once
-        self.ddiff.reset()
+        # the centred Jacobi differentiator of y - q_s (the plant's and the shadow's at once): its taps in sample
+        # units, oldest sample first, on a doubled ring (fir_contiguous_step)
+        self._rev_v, self._rev_a = (w[::-1].copy() for w in centred_jacobi_weights(2 * self.D, self.config.N))
+        self.ring, self.ring_count = np.zeros(2 * self._rev_v.shape[0]), np.zeros(2, dtype=np.int64)
         self.buf = np.full((n, 4), np.nan)                   # (x, u, r, r') of the last D + 1 samples
         self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)
@@ -229,7 +226,9 @@ class CorrectedProposedReference(ProposedIdentifier):
             if near:
                 self.offset += self._offset_gain * ((position - w1) - self.offset)
         # the differentiator is linear: D[y] - D[q_s] = D[y - q_s]
-        vd, ad = self.ddiff.update(position - wq)
+        vd, ad = fir_contiguous_step(self.ring, self.ring_count, position - wq, self._rev_v, self._rev_a)
+        inv_dt = 1.0 / self.h
+        vd, ad = vd * inv_dt, ad * (inv_dt * inv_dt)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
         self.sstate[0], self.sstate[1] = w1n, w2n
         if self.kk < self.D or math.isnan(vd) or not (math.isfinite(w1n) and math.isfinite(w2n)):
@@ -314,8 +313,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.D = half
         self.lag = half
         self.user_initial_state = initial_state
-        # the centred Jacobi differentiator's taps in sample units (the twin's JacobiDifferentiator computes the same)
-        self._coef_v, self._coef_a = (w.copy() for w in centred_jacobi_weights(2 * half, config.N))
+        # the centred Jacobi differentiator's taps in sample units, oldest sample first (fir_contiguous_step)
+        self._rev_v, self._rev_a = (w[::-1].copy() for w in centred_jacobi_weights(2 * half, config.N))
         self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state, config.quantum,
                                              min(h / config.offset_tau, 1.0))
         self.reset()
@@ -334,7 +333,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         super()._reset()
         if not hasattr(self, "D"):
             return
-        n, taps = self.D + 1, self._coef_v.shape[0]
+        n, taps = self.D + 1, self._rev_v.shape[0]
         self.cstate = new_corrected_state()
         self.buf = np.full((n, 4), np.nan)              # (x, u, r, r') of the last D + 1 samples
         self.sbuf = np.full((n, 2), np.nan)             # the shadow's (w2, w2') of the last D + 1 samples
@@ -343,13 +342,13 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self._sphi = np.empty(self.p)
         self._swork = np.empty(self.p)
         # the differentiator of y - q_s: its ring buffer and counters
-        self.diff_fir, self.diff_count = np.zeros(taps), np.zeros(2, dtype=np.int64)
+        self.diff_fir, self.diff_count = np.zeros(2 * taps), np.zeros(2, dtype=np.int64)
         self.skip_next = False
         # the kernel's array arguments, in its order (every array is written in place, never replaced)
         info = self.info
         self._kernel_arrays = (self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi, self._swork,
                                self.smem, self.diff_fir, self.diff_count,
-                               self._coef_v, self._coef_a, self.state, self.controller_memory, info.X, info.F,
+                               self._rev_v, self._rev_a, self.state, self.controller_memory, info.X, info.F,
                                self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                                self.params, self._settings, self._ccfg, self.delay_line)
 

@@ -4,8 +4,8 @@ A plain function of arrays and scalars, compiled lazily by numba and cached; wit
 ``NUMBA_DISABLE_JIT=1`` it runs as ordinary Python.  The maths is described in
 :mod:`servoid.estimators.corrected`, whose :class:`~servoid.estimators.corrected.CorrectedProposedReference`
 is the readable per-sample twin the tests compare against (``tests/test_corrected.py``).  The
-kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_step` (the centred Jacobi
-differentiator, on the plant-shadow difference), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
+kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_contiguous_step` (the centred
+Jacobi differentiator, on the plant-shadow difference), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
 :func:`servoid.models.kernels.evaluate_regressor` and :func:`servoid.models.kernels.rk4_hold` (the
 shadow's model (6)) and :func:`servoid.estimators.kernels.proposed_step` (the published update
 (6), (29), (48)-(51) on the sample ``D`` behind).
@@ -25,10 +25,11 @@ Arrays (one definition of each layout):
     the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
     ``(w2, w2')`` of the last ``D + 1`` samples.
 ``dbuf, dfir``
-    ring buffer (``2 D + 1`` taps) and ``int64`` counters (see ``fir_step``) of the differentiator, which reads
-    the difference ``y - q_s`` of the measured position and the shadow's measured position (the
-    differentiator is linear: ``D[y] - D[q_s] = D[y - q_s]``, one filter instead of two, and no cancellation of
-    two large outputs); ``coef_v, coef_a`` its taps in sample units.
+    doubled ring buffer (``2 (2 D + 1)``) and ``int64`` counters (see ``fir_contiguous_step``) of the
+    differentiator, which reads the difference ``y - q_s`` of the measured position and the shadow's measured
+    position (the differentiator is linear: ``D[y] - D[q_s] = D[y - q_s]``, one filter instead of two, and no
+    cancellation of two large outputs); ``rev_v, rev_a`` its ``2 D + 1`` taps in sample units, oldest sample
+    first.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import numpy as np
 from .._jit import njit
 
 from ..control.kernels import pd_output
-from ..derivatives.fir_kernels import fir_step
+from ..derivatives.fir_kernels import fir_contiguous_step
 from ..models.kernels import evaluate_regressor, rk4_hold
 from .kernels import (DIVERGED, INFO_FAILED, NOT_RUN, PC_H, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, proposed_step,
                       record_proposed)
@@ -90,14 +91,14 @@ def new_corrected_state() -> np.ndarray:
 
 
 @njit(cache=True)
-def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v, coef_a,
+def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v, rev_a,
                    state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                    controller_settings, delay_line, position, input, reference, reference_velocity, skip):
     """One sample of ``proposed-corrected``; returns ``(status, e)``.
 
     Parameters
     ----------
-    cstate, csettings, buf, sbuf, dbuf, dfir, coef_v, coef_a
+    cstate, csettings, buf, sbuf, dbuf, dfir, rev_v, rev_a
         See the module docstring.
     ths, sphi, swork, smem
         The shadow's estimates ``theta_s``, regressor, RK4 scratch and PD memory.
@@ -164,7 +165,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
             cstate[CS_OFFSET] += csettings[CC_OFFSET_GAIN] * ((position - w1) - cstate[CS_OFFSET])
     # centred Jacobi (53)-(56) on the plant-shadow difference y - q_s: D[y] - D[q_s] at t - D h (sample units,
     # then 1/h, 1/h^2)
-    vd, ad = fir_step(dbuf, dfir, position - wq, coef_v, coef_a)
+    vd, ad = fir_contiguous_step(dbuf, dfir, position - wq, rev_v, rev_a)
     vd *= csettings[CC_INV_DT]
     ad *= csettings[CC_INV_DT2]
     # (6): advance the shadow over the sample, u_s held
@@ -208,7 +209,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
 
 
 @njit(cache=True)
-def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v, coef_a,
+def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v, rev_a,
                   state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                   controller_settings, delay_line, x, u, r, rv, start, theta_out, error_out, phi_out, target_out):
     """Samples ``start, start + 1, ...`` of a record through :func:`corrected_step` (not skipped), each
@@ -223,8 +224,8 @@ def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, df
     for k in range(start, n):
         if not math.isfinite(x[k]):
             return k, NOT_RUN, math.nan
-        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, coef_v,
-                                   coef_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
+        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v,
+                                   rev_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
                                    codes, params, settings, controller_settings, delay_line, x[k], u[k], r[k], rv[k],
                                    False)
         if status == SHADOW_NOT_FINITE or status == INFO_FAILED or status == DIVERGED:
