@@ -218,10 +218,13 @@ def test_checkpoint_of_proposed_corrected_with_two_rings_resumes_or_says_why(tmp
                                                  else None, after=3)
     ring = next(k for k in old if k.endswith(".diff_fir"))
     head = ring[: -len("diff_fir")]
-    assert np.any(old[ring] != 0.0)
-    # the old layout: the plant's ring (here the difference itself) and the shadow's (zero), one shared pointer
-    old[head + "plant_fir"] = old.pop(ring)
-    old[head + "shadow_fir"] = np.zeros_like(old[head + "plant_fir"])
+    L = old[ring].size // 2
+    single = old.pop(ring)[:L]
+    assert L % 2 == 1 and np.any(single != 0.0)
+    # the old layout: two single rings of 2 D + 1 slots, one shared pointer; their difference is the ring of
+    # y - q_s (2 r - r = r exactly)
+    old[head + "plant_fir"] = 2.0 * single
+    old[head + "shadow_fir"] = single.copy()
     old[head + "plant_count"] = old[head + "diff_count"]
     old[head + "shadow_count"] = old.pop(head + "diff_count")
     if change:

@@ -126,6 +126,22 @@ def test_run_is_reset_and_a_loop_of_update():
     np.testing.assert_array_equal(rows, hist.theta)
 
 
+@pytest.mark.parametrize("broken", [math.inf, math.nan])
+def test_a_shadow_that_leaves_the_finite_numbers_is_refused_by_kernel_and_twin(broken):
+    """The shadow's estimates diverged (inf, or NaN, which also marks a shadow not yet started): the next sample
+    raises in the kernel and in the twin, naming it, instead of restarting the shadow at the plant."""
+    cfg, log = _plant(1)
+    cols = _columns(log)
+    for e in (build_estimator(cfg, log.sample_time, "proposed-corrected"), _twin(cfg, log)):
+        e.reset()
+        for k in range(600):
+            e.update(*[c[k] for c in cols])
+        e.ths[:] = broken
+        e.update(*[c[600] for c in cols])
+        with pytest.raises(ServoidError, match="shadow estimation system's position is not finite at sample 601"):
+            e.update(*[c[601] for c in cols])
+
+
 def test_a_non_finite_position_is_refused_naming_it():
     cfg, log = _plant(1)
     est = build_estimator(cfg, log.sample_time, "proposed-corrected")

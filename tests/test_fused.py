@@ -89,14 +89,22 @@ def test_fused_trial_equals_the_pipeline_on_every_stage_and_source(name, method,
     np.testing.assert_array_equal(theta, res.theta)
 
 
-def test_sweep_takes_the_fused_path_and_it_equals_the_python_path(monkeypatch):
-    spec = SweepSpec(_raw(duration=2.0), trials=2, seed=4, perturb=0.05, method="kalman", every=50,
+@pytest.mark.parametrize("name, method, trials", [("servo-benchmark", "kalman", 2), ("mass-spring-coulomb", "rls", 4)])
+def test_sweep_takes_the_fused_path_and_it_equals_the_python_path(monkeypatch, name, method, trials):
+    """Perturbed true parameters: each trial's record takes its RK4 substeps at its own truth on both paths
+    (mass-spring-coulomb sits at the edge of 2 and 3 substeps, so its trials differ)."""
+    from servoid.simulation.closed_loop import plant_substeps
+
+    spec = SweepSpec(_raw(name, duration=2.0), trials=trials, seed=4, perturb=0.05, method=method, every=50,
                      keep_history=True)
     fused = run_sweep(spec, cores=1, progress=None)
     calls = []
     monkeypatch.setattr(montecarlo, "fused_reason", lambda cfg, method: calls.append(method) or "forced")
     python = run_sweep(spec, cores=1, progress=None)
-    assert set(calls) == {"kalman"}
+    assert set(calls) == {method}
+    if name == "mass-spring-coulomb":
+        cfg = parse_config(_raw(name, duration=2.0))
+        assert len({plant_substeps(cfg.plant, cfg.simulation, t.theta_true) for t in fused.trials}) > 1
     assert "fused kernel" in fused.backend and "Python pipeline" in python.backend
     for a, b in zip(fused.trials, python.trials):
         np.testing.assert_array_equal(a.theta_true, b.theta_true)

@@ -61,13 +61,17 @@ def migrate_state(state: dict) -> dict:
                                "like the plant, and the change detector's replay buffer holds it flattened (it "
                                "cannot be migrated); start afresh without --resume")
         out[key] = np.concatenate([value, np.zeros(size - value.size, dtype=value.dtype)])
-    for key in [k for k in out if k.endswith(".plant_fir")]:
+    for key in [k for k in out if k.rpartition(".")[2] == "plant_fir"]:
         # proposed-corrected before one differentiator read the plant-shadow difference (commit 7784c03 and
         # earlier): two rings, the plant's positions and the shadow's measured ones, written in step (one slot
         # pointer); the differentiator is linear, so the new ring is their difference, as it would have been written
         head = key[: -len("plant_fir")]
-        if head + "shadow_fir" not in out or head + "diff_fir" in out:
+        if head + "diff_fir" in out:
             continue
+        missing = [head + k for k in ("shadow_fir", "plant_count") if head + k not in out]
+        if missing:
+            raise ServoidError(f"checkpoint: {key} is proposed-corrected's two-ring layout, but {missing[0]} is "
+                               "missing (the file is incomplete); start afresh without --resume")
         if any(k.endswith("replay.vectors") for k in out):
             raise ServoidError(f"checkpoint: {head}plant_fir and {head}shadow_fir are proposed-corrected's layout "
                                "before one differentiator read the plant-shadow difference, and the change "
@@ -76,7 +80,7 @@ def migrate_state(state: dict) -> dict:
         out[head + "diff_fir"] = np.asarray(out.pop(key)) - np.asarray(out.pop(head + "shadow_fir"))
         out[head + "diff_count"] = out.pop(head + "plant_count")
         out.pop(head + "shadow_count", None)
-    for key in [k for k in out if k.endswith(".diff_fir")]:
+    for key in [k for k in out if k.rpartition(".")[2] == "diff_fir"]:
         # the ring of y - q_s before it was doubled (commit 799594b and earlier, and the two rings above): each slot
         # written once, 2 D + 1 of them (odd); the doubled ring (even) holds every sample at slot and slot + L, so
         # it is the old ring twice

@@ -14,10 +14,10 @@ velocity ``xi2`` and acceleration ``xi2'`` come from, and when the estimation sy
 2. **Shadow correction of the truncation error.**  A *shadow* copy of the estimation system (the
    model with slowly filtered estimates ``theta_s' = (theta_hat - theta_s) / shadow_tau``, its own PD
    copy, the same reference) runs ``D`` samples ahead of the estimation system, i.e. in real time.
-   The same differentiator runs on the shadow's position; its error on the shadow's exactly known
-   velocity and acceleration, ``c = D[w_s] - (w_s2, w_s2')``, is subtracted from the plant's estimates.
-   The differentiator is linear, so ``D[x] - c = D[x - w_s] + (w_s2, w_s2') = (x', x'') + (trunc(x) -
-   trunc(w_s))``, computed as written, by one differentiator on the plant-shadow difference: the truncation
+   The differentiator's error on the shadow's exactly known velocity and acceleration,
+   ``c = D[w_s] - (w_s2, w_s2')``, is what it gets wrong on the plant too, and is subtracted from the plant's
+   estimates.  The differentiator is linear, so ``D[x] - c = D[x - w_s] + (w_s2, w_s2') = (x', x'') +
+   (trunc(x) - trunc(w_s))``, computed as written, by one differentiator on the plant-shadow difference: the truncation
    error (the acceleration jumps at friction reversals smeared over the window, the amplitude error at
    the loop frequencies) cancels to the extent that the shadow's motion matches the plant's, and
    exactly at ``theta_s = theta_hat = theta``.  The shadow's estimates move slowly, so the correction
@@ -206,6 +206,9 @@ class CorrectedProposedReference(ProposedIdentifier):
             self.sstate[0] = position if self.user_initial_state is None else float(self.user_initial_state[0])
             self.sstate[1] = 0.0 if self.user_initial_state is None else float(self.user_initial_state[1])
         w1, w2 = self.sstate
+        if not math.isfinite(w1):
+            raise ServoidError(f"{self.method}: the shadow estimation system's position is not finite at sample "
+                               f"{self.kk} (its estimates diverged); use a smaller shadow_tau or start closer (theta0)")
         us = pd_output(self._ccfg, self.smem, w1, w2, reference, reference_velocity, 0.0, self.h)
         evaluate_regressor(self.codes, self.params, w1, w2, us, self._sphi)
         slot = self.kk % (self.D + 1)
@@ -230,7 +233,9 @@ class CorrectedProposedReference(ProposedIdentifier):
         inv_dt = 1.0 / self.h
         vd, ad = vd * inv_dt, ad * (inv_dt * inv_dt)
         w1n, w2n = rk4_hold(self.ths, self.codes, self.params, w1, w2, us, self.h, int(self._settings[PC_SUBSTEPS]), self._swork)
-        self.sstate[0], self.sstate[1] = w1n, w2n
+        # a shadow that left the finite numbers stays out (inf; NaN marks a shadow not yet started)
+        self.sstate[0] = w1n if (math.isfinite(w1n) and math.isfinite(w2n)) else math.inf
+        self.sstate[1] = w2n
         if self.kk < self.D or math.isnan(vd) or not (math.isfinite(w1n) and math.isfinite(w2n)):
             return math.nan, math.nan
         old = (self.kk - self.D) % (self.D + 1)

@@ -63,7 +63,7 @@ CC_SIZE = 9
 
 #: Extra status codes of :func:`corrected_step` (besides ``proposed_step``'s ``SKIPPED, UPDATED, INFO_FAILED,
 #: DIVERGED``): the estimation system has not started yet; the shadow's position is not finite (the
-#: caller raises, like the twin's differentiator does).
+#: caller raises, as the twin does).
 NOT_STARTED, SHADOW_NOT_FINITE = -1, -2
 
 
@@ -170,7 +170,10 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
     ad *= csettings[CC_INV_DT2]
     # (6): advance the shadow over the sample, u_s held
     w1n, w2n = rk4_hold(ths, codes, params, w1, w2, us, h, int(settings[PC_SUBSTEPS]), swork)
-    cstate[CS_SW1], cstate[CS_SW2] = w1n, w2n
+    # a shadow that left the finite numbers stays out (inf, not NaN, which marks a shadow not yet started): the
+    # next call reports it
+    cstate[CS_SW1] = w1n if (math.isfinite(w1n) and math.isfinite(w2n)) else math.inf
+    cstate[CS_SW2] = w2n
     # corrected derivatives at t - D h: D[y] - c with c = D[q_s] - (w_s2, w_s2') the differentiator's truncation
     # and quantization error on the shadow, i.e. D[y - q_s] + (w_s2, w_s2') = (x', x'') + trunc(x) - trunc(w_s)
     v = math.nan

@@ -72,6 +72,8 @@ __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 SOURCES = {"algebraic": 1, AUTO_SOURCE: 1, "exact": 2}
 #: index of the number of samples in :attr:`FusedTrial.plant`
 _SAMPLES = 7
+#: ... and of the record's RK4 substeps (set per trial from its true parameters, :meth:`FusedTrial.run`)
+_SUBSTEPS = 8
 #: the method with a fused kernel of its own (:func:`~servoid.simulation.kernels.corrected_trial`)
 CORRECTED = "proposed-corrected"
 
@@ -107,6 +109,8 @@ class FusedTrial:
     ``theta`` is the configured true parameters; ``t`` the simulated log's time axis (for the times
     to the band).  ``corrected``: the trial is :func:`~servoid.simulation.kernels.corrected_trial`, and
     ``method`` holds a reset ``proposed-corrected`` estimator's kernel arrays (copied for every trial).
+    ``model, simulation``: the plant and the simulation settings, from which each trial takes the record's RK4
+    substeps at its own true parameters, as ``simulate`` does (None: the count in ``plant`` is kept).
     """
 
     plant: tuple
@@ -117,6 +121,8 @@ class FusedTrial:
     t: np.ndarray
     samples: int
     corrected: bool = False
+    model: object = None
+    simulation: object = None
 
     def load(self) -> None:
         """Compile the kernel, or load it from numba's disk cache, in this process (a run of no samples)."""
@@ -131,7 +137,12 @@ class FusedTrial:
         definiteness, 3 the estimation system diverged.
         """
         theta = np.ascontiguousarray(theta, dtype=float)
-        after, change_at, *loop = self.plant
+        plant = self.plant
+        if self.model is not None:
+            # the record's RK4 substeps at this trial's true parameters, as simulate() takes them
+            count = plant_substeps(self.model, self.simulation, theta)
+            plant = plant[:_SUBSTEPS] + (count,) + plant[_SUBSTEPS + 1:]
+        after, change_at, *loop = plant
         if self.corrected:
             arrays = tuple(a.copy() for a in self.method)
             th, status = corrected_trial(theta, theta if after is None else after, change_at, *loop, rng,
@@ -168,7 +179,8 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     if est.method == CORRECTED:
         # the estimator's own arrays after its reset: the kernel starts where the class starts
         arrays = tuple(np.array(a, copy=True) for a in est._kernel_arrays)
-        return FusedTrial(loop, reference, (), arrays, np.array(plant.theta, dtype=float), t, n, corrected=True)
+        return FusedTrial(loop, reference, (), arrays, np.array(plant.theta, dtype=float), t, n, corrected=True,
+                          model=plant, simulation=sim)
     code = METHOD_CODES[method]
     stage = getattr(est, "stage", None)
     if code <= M_MATCHED:
@@ -237,4 +249,5 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (settings, aux, est.theta0, X0, F0, Q, vectors)]
     matrices = [np.ascontiguousarray(a, dtype=float) for a in (Ad, Bf, Bz)]
     method_args = (code, *arrays, np.ascontiguousarray(mode, dtype=np.int64), *matrices, initial, *obs)
-    return FusedTrial(loop, reference, source, method_args, np.array(plant.theta, dtype=float), t, n)
+    return FusedTrial(loop, reference, source, method_args, np.array(plant.theta, dtype=float), t, n, model=plant,
+                      simulation=sim)
