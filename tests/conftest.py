@@ -10,6 +10,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import servoid  # noqa: E402
 from servoid.io.config import parse_config  # noqa: E402
+from servoid.parallel import limit_to_one_blas_thread  # noqa: E402
+
+# as every servoid command and study worker does (servoid.parallel): two test processes on two cores, each
+# with a BLAS thread per core, took 83 s for the suite against 63 s with one each
+limit_to_one_blas_thread()
 
 
 #: True when the suite runs with the numba JIT disabled (the kernels' pure-Python path):

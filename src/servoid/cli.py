@@ -41,6 +41,7 @@ from .io.readers import read_log
 from .live.replay import replay, summary as replay_summary
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
+from .parallel import one_blas_thread
 from .progress import Progress
 from .validation import validate
 
@@ -559,7 +560,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with one_blas_thread():
+            return args.func(args)
     except ServoidError as exc:
         print(f"servoid: error: {exc}", file=sys.stderr)
         return 2

@@ -11,14 +11,13 @@ the seeds that reached it, and how many seeds did.
 from __future__ import annotations
 
 import copy
-import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
 from ..estimators.registry import METHODS as REGISTRY
 from ..io.config import parse_config
+from ..parallel import parallel_map
 from .metrics import rms_error, time_to_band
 from ..tables import Table
 
@@ -80,19 +79,11 @@ def run_accuracy_study(*, quick: bool = False, cores: int | None = None, seeds: 
     seeds = seeds or (2 if quick else 5)
     duration = 8.0 if quick else 20.0
     jobs = [(ppr, s, duration, 1e-5, methods) for ppr in ENCODERS for s in range(seeds)]
-    cores = cores or os.cpu_count() or 1
     parts = []
-    if cores > 1:
-        with ProcessPoolExecutor(max_workers=cores) as pool:
-            for part in pool.map(_trial, jobs):
-                parts.append(part)
-                if progress is not None:
-                    progress.advance()
-    else:
-        for j in jobs:
-            parts.append(_trial(j))
-            if progress is not None:
-                progress.advance()
+    for part in parallel_map(_trial, jobs, cores=cores):
+        parts.append(part)
+        if progress is not None:
+            progress.advance()
     return [row for part in parts for row in part]
 
 

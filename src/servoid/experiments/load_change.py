@@ -27,9 +27,7 @@ import csv
 import dataclasses
 import io
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +40,7 @@ from ..estimators.change import ChangeConfig
 from ..estimators.rescale import ScaleProbe
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
+from ..parallel import parallel_map
 from ..tables import Table
 from .zoo import draw_plants
 
@@ -258,18 +257,10 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
     jobs = [(name, raw, methods, factor, band, target) for name, raw in _cases(plants, seed)]
     t0 = time.perf_counter()
     rows = []
-    cores = cores or os.cpu_count() or 1
-    if cores > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=min(cores, len(jobs))) as pool:
-            for part in pool.map(_plant_rows, jobs):
-                rows.extend(part)
-                if progress:
-                    progress()
-    else:
-        for j in jobs:
-            rows.extend(_plant_rows(j))
-            if progress:
-                progress()
+    for part in parallel_map(_plant_rows, jobs, cores=cores):
+        rows.extend(part)
+        if progress:
+            progress()
     return LoadChangeResult(seed, factor, band, target, rows, time.perf_counter() - t0)
 
 

@@ -25,15 +25,14 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..errors import ConfigError, ServoidError
-from ..extras import require
 from ..identification import identify
 from ..io.config import Config, parse_config
+from ..parallel import parallel_map
 from ..progress import Progress
 from ..simulation.closed_loop import simulate_closed_loop
 from .fused import fused_reason, prepare_trial
@@ -194,40 +193,13 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
             k.load()
     jobs = list(_chunks(spec, chunk, kernels))
     results = []
-    if dask is not None:
-        distributed = require("dask.distributed", "dask", "sweep --dask")
-        Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
-    bar = Progress(total, "sweep", unit="trials", stream=progress)
-    if dask is not None:
-        cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None) \
-            if dask == "local" else None
-        client = Client(cluster if cluster is not None else dask)
-        try:
-            futures = client.map(_run_chunk, jobs, pure=False)
-            for fut in as_completed(futures):
-                part = fut.result()
-                results += part
-                bar.advance(len(part))
-        finally:
-            bar.close()
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        backend = f"dask ({dask})"
-    elif cores == 1:
-        for j in jobs:
-            part = _run_chunk(j)
+    parts = parallel_map(_run_chunk, jobs, cores=cores, dask=dask)
+    with Progress(total, "sweep", unit="trials", stream=progress) as bar:
+        for part in parts:
             results += part
             bar.advance(len(part))
-        bar.close()
-        backend = "1 process"
-    else:
-        with ProcessPoolExecutor(max_workers=cores) as pool:
-            for part in pool.map(_run_chunk, jobs):
-                results += part
-                bar.advance(len(part))
-        bar.close()
-        backend = f"{cores} processes"
+    backend = f"dask ({dask})" if dask is not None else "1 process" if cores == 1 or len(jobs) == 1 \
+        else f"{min(cores, len(jobs))} processes"
     results.sort(key=lambda r: (r.cell, r.index))
     reason = fused_reason(cfg, spec.method)
     backend += ", fused kernel" if reason is None else f", Python pipeline: {reason}"

@@ -143,7 +143,7 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
         zoo.plot(out / "fig-zoo.png")
         figs.append(("fig-zoo.png", f"Plant zoo (seed {zoo.seed}, docs/zoo.md): worst final error per plant and "
                                     "method, every method with its defaults; crosses warned"))
-    head = [f"# servoid reproduction of Miranda-Colorado (2018)", "",
+    head = ["# servoid reproduction of Miranda-Colorado (2018)", "",
             f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
             + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
             "Configurations: `examples/paper-table1.toml`, `examples/benchmark-table1.toml`, "

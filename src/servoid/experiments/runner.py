@@ -8,8 +8,6 @@ and diagnostics), so the parent never holds whole logs.
 from __future__ import annotations
 
 import copy
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +16,7 @@ from ..api import simulate
 from ..diagnostics import excitation, lyapunov_margin, omega1
 from ..identification import identify
 from ..io.config import parse_config
+from ..parallel import parallel_map
 from .metrics import final_error_percent, rms_error, time_to_band
 
 __all__ = ["Job", "MethodResult", "JobResult", "run_jobs", "run_job"]
@@ -95,17 +94,9 @@ def run_jobs(jobs, *, cores: int | None = None, progress=None) -> list[JobResult
 
     ``progress`` (a :class:`servoid.progress.Progress` or None) advances by one per finished job.
     """
-    cores = cores or os.cpu_count() or 1
     out = []
-    if cores == 1 or len(jobs) == 1:
-        for j in jobs:
-            out.append(run_job(j))
-            if progress is not None:
-                progress.advance()
-        return out
-    with ProcessPoolExecutor(max_workers=min(cores, len(jobs))) as pool:
-        for r in pool.map(run_job, jobs):
-            out.append(r)
-            if progress is not None:
-                progress.advance()
+    for r in parallel_map(run_job, jobs, cores=cores):
+        out.append(r)
+        if progress is not None:
+            progress.advance()
     return out

@@ -25,8 +25,6 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +33,7 @@ from ..api import identify
 from ..errors import ServoidError
 from ..identification import loop_scales
 from ..io.config import Config, parse_config
+from ..parallel import parallel_map
 from ..progress import Progress
 from ..record import Log
 from ..simulation.twins import simulate_twins
@@ -129,18 +128,11 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     if not jobs:
         raise ServoidError(f"tune: no candidate window fits the sample time {h:g} s (half a window must span 6 "
                            f"samples: windows from {12 * h:g} s)")
-    cores = cores or os.cpu_count() or 1
     scores = []
     with Progress(len(jobs), "tune", unit="candidates", stream=progress) as bar:
-        if cores > 1 and len(jobs) > 1:
-            with ProcessPoolExecutor(max_workers=cores) as pool:
-                for s in pool.map(_score, jobs):
-                    scores.append(s)
-                    bar.advance()
-        else:
-            for j in jobs:
-                scores.append(_score(j))
-                bar.advance()
+        for s in parallel_map(_score, jobs, cores=cores):
+            scores.append(s)
+            bar.advance()
     if not np.isfinite(min(scores)):
         raise ServoidError("tune: every candidate diverged or failed on the twins; check the first estimate "
                            f"{first} and the controller, or give theta0 closer to it")

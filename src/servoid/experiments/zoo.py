@@ -44,9 +44,7 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,6 +54,7 @@ from ..atomic import atomic_write_text
 from ..errors import ServoidError
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
+from ..parallel import parallel_map
 from ..tables import Table
 
 __all__ = ["FAMILIES", "Family", "ZooPlant", "draw_plants", "run_zoo", "ZooResult", "ORACLE_EXACT", "ORACLE_LS",
@@ -385,34 +384,10 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     jobs = [(p, methods) for p in drawn]
     t0 = time.perf_counter()
     rows = []
-    if dask is not None:
-        try:
-            from dask.distributed import Client, LocalCluster, as_completed
-        except ImportError:
-            raise ServoidError('--dask needs the dask extra: pip install "servoid[dask]"') from None
-        cluster = LocalCluster(n_workers=cores or os.cpu_count() or 1, threads_per_worker=1, processes=True) \
-            if dask == "local" else None
-        with Client(cluster if cluster is not None else dask) as client:
-            futures = client.map(run_plant, jobs, pure=False)
-            for fut in as_completed(futures):
-                rows.extend(fut.result())
-                if progress:
-                    progress()
-        if cluster is not None:
-            cluster.close()
-    else:
-        cores = cores or os.cpu_count() or 1
-        if cores > 1 and len(jobs) > 1:
-            with ProcessPoolExecutor(max_workers=min(cores, len(jobs))) as pool:
-                for part in pool.map(run_plant, jobs):
-                    rows.extend(part)
-                    if progress:
-                        progress()
-        else:
-            for j in jobs:
-                rows.extend(run_plant(j))
-                if progress:
-                    progress()
+    for part in parallel_map(run_plant, jobs, cores=cores, dask=dask):
+        rows.extend(part)
+        if progress:
+            progress()
     order = {p.name: i for i, p in enumerate(drawn)}
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
