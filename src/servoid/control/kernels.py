@@ -15,7 +15,7 @@ from .._jit import njit
 __all__ = ["pd_output"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pd_output(cfg, mem, x, v, r, rv, extra, h):
     """``u = kp (r - x) + kd (r' [if fed forward] - x') + extra``, saturated; updates ``mem``."""
     src = cfg[4]

@@ -19,7 +19,7 @@ from .._jit import njit
 __all__ = ["fir_step", "fir_run", "fir_contiguous_step", "dirty_step"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fir_step(buf, state, x, coef_v, coef_a):
     r"""One sample of a pair of causal FIR filters sharing a ring buffer.
 
@@ -72,7 +72,7 @@ def fir_step(buf, state, x, coef_v, coef_a):
     return sv, sa
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fir_contiguous_step(ring, state, x, rev_v, rev_a):
     r""":func:`fir_step` on a doubled ring with the taps reversed: the same two outputs, summed from the oldest
     sample to the newest in two interleaved partial sums each.
@@ -142,7 +142,7 @@ def fir_run(buf, state, x, coef_v, coef_a, inv_dt, inv_dt2, velocity, accelerati
         acceleration[k] = a * inv_dt2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dirty_step(state, x, pole, gain):
     r"""One sample of the Tustin-discretised dirty derivative, velocity and acceleration.
 

@@ -26,7 +26,7 @@ BOUNDARY_A_V = 24.0
 
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _push_sample(buf, x):
     """Shift the stencil buffer so that ``buf[i] = x_{k-i}`` with ``x_k = x``."""
     for i in range(STENCIL - 1, 0, -1):
@@ -34,7 +34,7 @@ def _push_sample(buf, x):
     buf[0] = x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _moments_step(moments, q, buf, x_r, n, weights, binomial):
     r"""Add the newest interval to the running moments of one estimator.
 
@@ -75,7 +75,7 @@ def _moments_step(moments, q, buf, x_r, n, weights, binomial):
         moments[j] += inc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _estimate(moments, x_tilde, n, kernel_v, kernel_a):
     r"""Velocity and acceleration of one resetting estimator, in sample units.
 
@@ -115,14 +115,14 @@ def _estimate(moments, x_tilde, n, kernel_v, kernel_a):
     return v, a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial):
     """Advance estimator ``idx`` by one sample (``age[idx] >= 0``, no reset)."""
     age[idx] += 1
     _moments_step(moments[idx], q, buf, state_xr[idx], age[idx], weights, binomial)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reset_estimator(moments, state_xr, age, idx, x):
     """Reset estimator ``idx`` at the newest sample ``x`` (eq. (55) reset)."""
     for j in range(_N_MOMENTS):
@@ -131,7 +131,7 @@ def _reset_estimator(moments, state_xr, age, idx, x):
     age[idx] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a):
     """One sample of the switched pair of resetting estimators, eqs. (55)-(56).
 

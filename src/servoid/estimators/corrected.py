@@ -318,8 +318,9 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         self.D = half
         self.lag = half
         self.user_initial_state = initial_state
-        # the centred Jacobi differentiator's taps in sample units, oldest sample first (fir_contiguous_step)
-        self._rev_v, self._rev_a = (w[::-1].copy() for w in centred_jacobi_weights(2 * half, config.N))
+        # the centred Jacobi differentiator's taps in sample units, oldest sample first (fir_contiguous_step): the
+        # velocity's in row 0, the acceleration's in row 1
+        self._rev = np.array([w[::-1] for w in centred_jacobi_weights(2 * half, config.N)])
         self._csettings = corrected_settings(half, min(h / config.shadow_tau, 1.0), h, initial_state, config.quantum,
                                              min(h / config.offset_tau, 1.0))
         self.reset()
@@ -338,7 +339,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         super()._reset()
         if not hasattr(self, "D"):
             return
-        n, taps = self.D + 1, self._rev_v.shape[0]
+        n, taps = self.D + 1, self._rev.shape[1]
         self.cstate = new_corrected_state()
         self.buf = np.full((n, 4), np.nan)              # (x, u, r, r') of the last D + 1 samples
         self.sbuf = np.full((n, 2), np.nan)             # the shadow's (w2, w2') of the last D + 1 samples
@@ -353,7 +354,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         info = self.info
         self._kernel_arrays = (self.cstate, self._csettings, self.buf, self.sbuf, self.ths, self._sphi, self._swork,
                                self.smem, self.diff_fir, self.diff_count,
-                               self._rev_v, self._rev_a, self.state, self.controller_memory, info.X, info.F,
+                               self._rev, self.state, self.controller_memory, info.X, info.F,
                                self.theta, self.phi, self._phi1, info.S, info.ldl, self._work, self.codes,
                                self.params, self._settings, self._ccfg, self.delay_line)
 

@@ -28,8 +28,8 @@ Arrays (one definition of each layout):
     doubled ring buffer (``2 (2 D + 1)``) and ``int64`` counters (see ``fir_contiguous_step``) of the
     differentiator, which reads the difference ``y - q_s`` of the measured position and the shadow's measured
     position (the differentiator is linear: ``D[y] - D[q_s] = D[y - q_s]``, one filter instead of two, and no
-    cancellation of two large outputs); ``rev_v, rev_a`` its ``2 D + 1`` taps in sample units, oldest sample
-    first.
+    cancellation of two large outputs); ``rev`` (2, ``2 D + 1``) its taps in sample units, oldest sample
+    first: the velocity's in row 0, the acceleration's in row 1.
 """
 
 from __future__ import annotations
@@ -90,15 +90,15 @@ def new_corrected_state() -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v, rev_a,
+@njit(cache=True, inline="always")
+def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev,
                    state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
-                   controller_settings, delay_line, position, input, reference, reference_velocity, skip):
+                   controller_settings, delay_line, position, input, reference, reference_velocity, skip=False):
     """One sample of ``proposed-corrected``; returns ``(status, e)``.
 
     Parameters
     ----------
-    cstate, csettings, buf, sbuf, dbuf, dfir, rev_v, rev_a
+    cstate, csettings, buf, sbuf, dbuf, dfir, rev
         See the module docstring.
     ths, sphi, swork, smem
         The shadow's estimates ``theta_s``, regressor, RK4 scratch and PD memory.
@@ -165,7 +165,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
             cstate[CS_OFFSET] += csettings[CC_OFFSET_GAIN] * ((position - w1) - cstate[CS_OFFSET])
     # centred Jacobi (53)-(56) on the plant-shadow difference y - q_s: D[y] - D[q_s] at t - D h (sample units,
     # then 1/h, 1/h^2)
-    vd, ad = fir_contiguous_step(dbuf, dfir, position - wq, rev_v, rev_a)
+    vd, ad = fir_contiguous_step(dbuf, dfir, position - wq, rev[0], rev[1])
     vd *= csettings[CC_INV_DT]
     ad *= csettings[CC_INV_DT2]
     # (6): advance the shadow over the sample, u_s held
@@ -212,7 +212,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
 
 
 @njit(cache=True)
-def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v, rev_a,
+def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev,
                   state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                   controller_settings, delay_line, x, u, r, rv, start, theta_out, error_out, phi_out, target_out):
     """Samples ``start, start + 1, ...`` of a record through :func:`corrected_step` (not skipped), each
@@ -227,10 +227,11 @@ def corrected_run(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, df
     for k in range(start, n):
         if not math.isfinite(x[k]):
             return k, NOT_RUN, math.nan
-        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v,
-                                   rev_a, state, controller_memory, X, F, theta, phi, phi1, S, L, work,
-                                   codes, params, settings, controller_settings, delay_line, x[k], u[k], r[k], rv[k],
-                                   False)
+        # 30 arguments at most (skip keeps its default): a call of more compiles to CALL_FUNCTION_EX, which numba
+        # does not inline
+        status, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev, state,
+                                   controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
+                                   controller_settings, delay_line, x[k], u[k], r[k], rv[k])
         if status == SHADOW_NOT_FINITE or status == INFO_FAILED or status == DIVERGED:
             return k, status, e
         # the one-row delay line: the comparison is not delayed inside the loop

@@ -72,7 +72,7 @@ def new_filtered_state() -> np.ndarray:
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def foh_advance(z, row, Ad, Bd, v0, v1):
     """Advance filter channel ``z[row] = (H[v], s H[v])`` over one sample, in place.
 
@@ -85,7 +85,7 @@ def foh_advance(z, row, Ad, Bd, v0, v1):
     z[row, 1] = Ad[1, 0] * z0 + Ad[1, 1] * z1 + Bd[1, 0] * v0 + Bd[1, 1] * v1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L, work, codes, params, settings,
                   ccfg, Ad, Bd, position, reference, reference_velocity):
     """One sample of the derivative-free identifier; returns ``(status, e_f)``.
@@ -196,7 +196,7 @@ def filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L,
     return status, e_f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def filtered_target(prev, phi, e_f, mu3, swap, augmented):
     """The target of a step (``OnlineEstimator.target``): (F4) ``theta_prev . phi_f + e_f / mu3``, plus the
     swapping term for (F6) when ``augmented``."""

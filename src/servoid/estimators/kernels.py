@@ -23,7 +23,7 @@ __all__ = ["information_step", "kalman_step", "filter_stage_step", "gradient_ste
            "record_proposed", "NOT_RUN"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def information_step(X, F, theta, phi, y, d, c, S, L):
     r"""One exact hold step of the information form, in place; returns the residual.
 
@@ -147,7 +147,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     return resid
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def kalman_step(theta, P, phi, y, Q, R, Pp, K):
     """One predict-correct step in place (Joseph form); returns the innovation ``y - phi . theta``.
 
@@ -195,7 +195,7 @@ def kalman_step(theta, P, phi, y, Q, R, Pp, K):
     return e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def filter_stage_step(state, last, Ad, Bf, Bz, codes, params, mode, coef, position, velocity, input, raw, phi,
                       r1, r2, started):
     """One sample of the state-variable filter stage; writes ``phi`` and returns the target.
@@ -251,7 +251,7 @@ def filter_stage_step(state, last, Ad, Bf, Bz, codes, params, mode, coef, positi
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gradient_step(theta, phi, y, gain, rho, step):
     """Gradient step with a diagonal gain; returns the equation error ``e``.
 
@@ -320,7 +320,7 @@ new_proposed_state_jit = njit(cache=True)(new_proposed_state)
 new_delay_line_jit = njit(cache=True)(new_delay_line)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                   controller_settings, delay_line, position, velocity, acceleration, input, reference,
                   reference_velocity):
@@ -407,7 +407,7 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
 NOT_RUN = -9
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out, target_out):
     """Write what ``OnlineEstimator.run`` records for sample ``k`` of the proposed identifier's step
     (``phi_out, target_out`` hold NaN where it did not update)."""
@@ -422,7 +422,7 @@ def record_proposed(k, status, e, state, delay_line, theta, phi1, settings, thet
         error_out[k] = math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def proposed_record_step(k, state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings,
                          controller_settings, delay_line, x, v, a, u, r, rv, theta_out, error_out, phi_out,
                          target_out):

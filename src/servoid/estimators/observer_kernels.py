@@ -40,7 +40,7 @@ STEP_RHO = 1.0
 MAX_SUBSTEPS = 64
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_field(x, v, y, u, theta, codes, params, l1, l2, phi):
     """The observer's vector field ``(x' , v')`` at ``(x, v)`` for the measured position ``y`` and input ``u``:
     ``x' = v + l1 (y - x)``, ``v' = theta . phi(x, v, u) + l2 (y - x)``."""
@@ -52,7 +52,7 @@ def observer_field(x, v, y, u, theta, codes, params, l1, l2, phi):
     return v + l1 * e, a + l2 * e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_substeps(theta, codes, params, x, v, l1, l2, h):
     r"""RK4 substeps for one sample of the observer: ``ceil(h rho / STEP_RHO)``, at least 1, at most
     :data:`MAX_SUBSTEPS`, with ``rho`` a bound of the largest eigenvalue's magnitude of the field's Jacobian at
@@ -100,7 +100,7 @@ def observer_substeps(theta, codes, params, x, v, l1, l2, h):
     return int(math.ceil(m))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_step(ostate, position, input, theta, codes, params, oset, phi):
     r"""One sample of the model-based velocity observer; returns its velocity at this sample.
 
@@ -152,7 +152,7 @@ def observer_step(ostate, position, input, theta, codes, params, oset, phi):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def discount_factor(ostate, oset):
     r"""The factor ``s = exp(-alpha h / max(t, t_min))`` by which the regression's information is discounted after
     this sample (``t = k h``, the time the observer has run; after a change's roll-back it runs on: restarting

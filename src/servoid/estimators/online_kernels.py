@@ -76,7 +76,7 @@ VEC_ROWS = 5
 new_filtered_state_jit = njit(cache=True)(new_filtered_state)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regression_stage(sstate, last, count, Ad, Bf, Bz, codes, params, mode, coef, raw, aux, position, velocity,
                      acceleration, input, phi):
     """One sample of the plant-regression data stage; writes ``phi1`` into ``phi``, returns ``y`` or NaN.
@@ -106,7 +106,7 @@ def regression_stage(sstate, last, count, Ad, Bf, Bz, codes, params, mode, coef,
     return y if count[CT_STAGE] > aux[AX_WARMUP] else math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normalized_gain(ms, gain, phi, count, alpha):
     """The normalised gradient's gain ``D = diag(1 / m)`` from the running mean squares ``m``, in place.
 
@@ -128,7 +128,7 @@ def normalized_gain(ms, gain, phi, count, alpha):
         gain[i] = 1.0 / max(ms[i], floor)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def matched_weights(theta, du, dv, aux, settings):
     """The matched variant's weights (V2) from the current estimates, into ``settings[PC_MU1, PC_MU2]``.
 
@@ -173,7 +173,7 @@ def proposed_run(matched, du, dv, aux, state, controller_memory, X, F, theta, ph
     return x.shape[0], UPDATED, math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regression_step(method, aux, X, F, theta, phi, S, L, work, Q, sstate, last, count, vectors, mode, Ad, Bf, Bz,
                     codes, params, position, velocity, acceleration, input):
     """One sample of a plant-regression method (``M_RLS``, ``M_KALMAN``, ``M_GRADIENT``, ``M_NORMALIZED``).

@@ -48,7 +48,7 @@ GP_RHO, GP_STEP, GP_ALPHA = 0, 1, 2
 GP_SIZE = 3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, mode, coef, raw, phi, r1, r2,
                  position, velocity, acceleration, input):
     """One sample of the data stage; writes ``phi`` and returns the target ``y`` (NaN: no regression yet)."""
@@ -88,7 +88,7 @@ def stage_sample(counters, sset, line, state, last, Ad, Bf, Bz, codes, params, m
     return y if counters[0] > sset[SS_WARMUP] else math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def discount_regression(method, X, F, L, s):
     """Discount the regression's information by ``s`` (the observer's growing memory,
     :func:`~servoid.estimators.observer_kernels.discount_factor`): RLS ``X = s X``, ``F = s F`` and the factors'

@@ -81,7 +81,7 @@ def acceleration(theta, codes, params, x, v, u, work):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_hold(theta, codes, params, x, v, u, h, substeps, work):
     """Advance ``(x, v)`` by ``h`` with ``u`` held, ``substeps`` RK4 steps -> ``(x, v)``."""
     dt = h / substeps

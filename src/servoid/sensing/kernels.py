@@ -8,7 +8,7 @@ from .._jit import njit
 __all__ = ["measure"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def measure(x, step, noise_std, rng):
     """Quantize (round half to even) and add Gaussian noise drawn from ``rng`` (a numpy Generator)."""
     y = x if step == 0.0 else step * np.rint(x / step)

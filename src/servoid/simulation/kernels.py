@@ -54,7 +54,7 @@ from ..sensing.kernels import measure
 __all__ = ["reference_at", "closed_loop", "trial", "corrected_trial"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reference_at(kind, amp, freq, offset, rtab, rvtab, k, t):
     """``(r, r')`` at sample ``k`` (time ``t``)."""
     if kind == 1:
@@ -247,7 +247,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
 @njit(cache=True)
 def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng,
                     kind, amp, freq, offset, rtab, rvtab, cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf,
-                    dfir, rev_v, rev_a, state, controller_memory, X, F, th, phi, phi1, S, L, work,
+                    dfir, rev, state, controller_memory, X, F, th, phi, phi1, S, L, work,
                     ecodes, eparams, settings, eccfg, delay_line, every, history):
     """One simulate-and-identify run of ``proposed-corrected``; returns ``(theta_hat, status)``.
 
@@ -285,9 +285,10 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
         # the centred Jacobi derivatives corrected by the shadow; (6), (29), (48)-(51) on sample k - D
-        st, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev_v, rev_a,
-                               state, controller_memory, X, F, th, phi, phi1, S, L, work, ecodes, eparams,
-                               settings, eccfg, delay_line, y, u, r, rv, False)
+        # (30 arguments at most, skip by default: numba inlines the call)
+        st, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev, state,
+                               controller_memory, X, F, th, phi, phi1, S, L, work, ecodes, eparams, settings, eccfg,
+                               delay_line, y, u, r, rv)
         if st == INFO_FAILED:
             status = 2
             done = k
