@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .diagnostic_kernels import window_grams
+
 from .models.terms import CONSTANT, FUNCTIONS, Regressor
 
 __all__ = ["Excitation", "excitation", "LyapunovMargin", "lyapunov_margin", "omega1", "lipschitz_constant"]
@@ -65,21 +67,15 @@ class Excitation:
 def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *, window: float = 5.0,
                lam: float = 1.0, T: float = 1.0, threshold: float = PE_THRESHOLD) -> Excitation:
     """The lambda-PE test (27) over consecutive windows of ``window`` seconds of the active samples."""
-    phi = np.asarray(phi, dtype=float)[np.asarray(active, dtype=bool)]
+    phi = np.ascontiguousarray(phi, dtype=float)
     p = phi.shape[1]
-    n = phi.shape[0]
-    if n == 0:
-        return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names))
-    m = np.mean(phi * phi, axis=0)
-    scale = 1.0 / np.sqrt(np.where(m > 0, m, np.inf))
-    z = phi * scale
     L = max(int(round(window / sample_time)), p)
-    decay = lam ** (sample_time / T)
+    # the windows' normalised Gram matrices in one compiled pass over the record (no copy of it)
+    grams = window_grams(phi, np.ascontiguousarray(active, dtype=bool), L, float(lam ** (sample_time / T)))
+    if grams.shape[0] == 0:
+        return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names))
     mins, worst_vec = [], None
-    for start in range(0, max(n - L + 1, 1), L):
-        seg = z[start:start + L]
-        w = decay ** np.arange(seg.shape[0] - 1, -1, -1)
-        G = (seg * w[:, None]).T @ seg / w.sum()
+    for G in grams:
         ev, vec = np.linalg.eigh(G)
         mins.append(ev[0])
         if ev[0] <= min(mins):

@@ -1,0 +1,53 @@
+"""The lambda-PE test's compiled Gram matrices against their numpy twin."""
+
+import numpy as np
+import pytest
+
+from servoid.diagnostic_kernels import window_grams
+from servoid.diagnostics import excitation
+
+
+def grams_twin(phi, active, L, decay):
+    """Readable numpy: the active rows, normalised by their mean squares, weighted per window, oldest first."""
+    z = phi[active]
+    n = z.shape[0]
+    if n == 0:
+        return np.zeros((0, phi.shape[1], phi.shape[1]))
+    m = np.mean(z * z, axis=0)
+    z = z / np.sqrt(np.where(m > 0, m, np.inf))
+    out = []
+    for start in range(0, max(n - L + 1, 1), L):
+        seg = z[start:start + L]
+        w = decay ** np.arange(seg.shape[0] - 1, -1, -1)
+        out.append((seg * w[:, None]).T @ seg / w.sum())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("n, L, decay", [(2000, 300, 1.0), (2000, 300, 0.999), (2000, 2000, 1.0), (150, 300, 0.99),
+                                         (901, 300, 1.0)])
+def test_window_grams_equal_the_numpy_twin(rng, n, L, decay):
+    phi = rng.normal(size=(n, 4)) * np.array([1e-3, 1.0, 30.0, 0.0 if n == 901 else 2.0])
+    active = rng.random(n) > 0.2
+    active[:17] = False
+    phi[~active] = np.nan                      # rows the test does not read may hold anything
+    got = window_grams(phi, active, L, decay)
+    want = grams_twin(phi, active, L, decay)
+    assert got.shape == want.shape
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
+def test_no_active_row_gives_no_window_and_a_failed_test():
+    phi = np.ones((50, 3))
+    assert window_grams(phi, np.zeros(50, dtype=bool), 10, 1.0).shape == (0, 3, 3)
+    ex = excitation(phi, np.zeros(50, dtype=bool), 1e-3, ["a", "b", "c"])
+    assert not ex.passed and ex.worst == 0.0
+
+
+def test_a_direction_never_excited_fails_and_is_named(rng):
+    n = 20000
+    phi = rng.normal(size=(n, 3))
+    phi[:, 2] = 2.0 * phi[:, 0]               # c's column is a's: the pair is not identified
+    ex = excitation(phi, np.ones(n, dtype=bool), 1e-3, ["a", "b", "c"])
+    assert not ex.passed and set(ex.weak) == {"a", "c"}
+    ex = excitation(rng.normal(size=(n, 3)), np.ones(n, dtype=bool), 1e-3, ["a", "b", "c"])
+    assert ex.passed and ex.window_min.shape == (4,)
