@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from .._jit import njit
 
-__all__ = ["term_value", "evaluate_regressor", "acceleration", "rk4_hold"]
+__all__ = ["term_value", "evaluate_regressor", "acceleration", "rk4_hold", "rk4_hold_from"]
 
 
 @njit(cache=True)
@@ -84,9 +84,17 @@ def acceleration(theta, codes, params, x, v, u, work):
 @njit(cache=True, inline="always")
 def rk4_hold(theta, codes, params, x, v, u, h, substeps, work):
     """Advance ``(x, v)`` by ``h`` with ``u`` held, ``substeps`` RK4 steps -> ``(x, v)``."""
+    return rk4_hold_from(theta, codes, params, x, v, acceleration(theta, codes, params, x, v, u, work), u, h,
+                         substeps, work)
+
+
+@njit(cache=True, inline="always")
+def rk4_hold_from(theta, codes, params, x, v, a, u, h, substeps, work):
+    """:func:`rk4_hold` given ``a = acceleration(x, v, u)``, its first stage (a caller that records the
+    acceleration at the sample evaluates the model once less)."""
     dt = h / substeps
-    for _ in range(substeps):
-        k1x, k1v = v, acceleration(theta, codes, params, x, v, u, work)
+    for s in range(substeps):
+        k1x, k1v = v, (a if s == 0 else acceleration(theta, codes, params, x, v, u, work))
         x2, v2 = x + 0.5 * dt * k1x, v + 0.5 * dt * k1v
         k2x, k2v = v2, acceleration(theta, codes, params, x2, v2, u, work)
         x3, v3 = x + 0.5 * dt * k2x, v + 0.5 * dt * k2v

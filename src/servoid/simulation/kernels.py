@@ -48,7 +48,7 @@ from ..estimators.online_kernels import (
     new_filtered_state_jit,
     regression_step,
 )
-from ..models.kernels import acceleration, rk4_hold
+from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
 from ..sensing.kernels import measure
 
 __all__ = ["reference_at", "closed_loop", "trial", "corrected_trial"]
@@ -87,9 +87,10 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
         u = pd_output(ccfg, mem, y, v, r, rv, extra[k], h)
         out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = t, y, r, rv, u
         out[k, 5], out[k, 6] = x, v
-        out[k, 7] = acceleration(theta, codes, params, x, v, u, work)
-        # (4): the plant over the sample, u held
-        x, v = rk4_hold(theta, codes, params, x, v, u, h, substeps, work)
+        a = acceleration(theta, codes, params, x, v, u, work)
+        out[k, 7] = a
+        # (4): the plant over the sample, u held (its first RK4 stage is a)
+        x, v = rk4_hold_from(theta, codes, params, x, v, a, u, h, substeps, work)
         if not (math.isfinite(x) and math.isfinite(v)):
             return k
     return -1
