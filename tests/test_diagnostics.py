@@ -24,7 +24,7 @@ def grams_twin(phi, active, L, decay):
 
 
 @pytest.mark.parametrize("n, L, decay", [(2000, 300, 1.0), (2000, 300, 0.999), (2000, 2000, 1.0), (150, 300, 0.99),
-                                         (901, 300, 1.0)])
+                                         (901, 300, 1.0), (3000, 1000, 1.0 - 1e-12)])
 def test_window_grams_equal_the_numpy_twin(rng, n, L, decay):
     phi = rng.normal(size=(n, 4)) * np.array([1e-3, 1.0, 30.0, 0.0 if n == 901 else 2.0])
     active = rng.random(n) > 0.2
@@ -51,3 +51,8 @@ def test_a_direction_never_excited_fails_and_is_named(rng):
     assert not ex.passed and set(ex.weak) == {"a", "c"}
     ex = excitation(rng.normal(size=(n, 3)), np.ones(n, dtype=bool), 1e-3, ["a", "b", "c"])
     assert ex.passed and ex.window_min.shape == (4,)
+
+
+def test_rows_and_mask_of_different_lengths_are_refused():
+    with pytest.raises(ValueError, match="active"):
+        excitation(np.ones((50, 3)), np.ones(49, dtype=bool), 1e-3, ["a", "b", "c"])

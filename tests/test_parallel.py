@@ -5,6 +5,7 @@ import os
 import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from servoid.errors import ServoidError
 from servoid.parallel import THREAD_VARIABLES, one_blas_thread, parallel_map
 
 
@@ -17,7 +18,11 @@ def _blas_threads(job):
 
 
 @pytest.mark.parametrize("cores", [1, 2])
-def test_every_job_runs_with_one_blas_thread_in_order_and_the_caller_keeps_its_own(cores):
+def test_every_job_runs_with_one_blas_thread_in_order_and_the_caller_keeps_its_own(cores, monkeypatch):
+    # the caller's own settings, unlike the session's (tests/conftest.py sets one thread): 4, and one unset
+    for var in THREAD_VARIABLES[1:]:
+        monkeypatch.setenv(var, "4")
+    monkeypatch.delenv(THREAD_VARIABLES[0], raising=False)
     with threadpool_limits(limits=2, user_api="blas"):
         before = max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
         assert before == 2  # the premise: without the limit a job would see two threads
@@ -30,6 +35,11 @@ def test_every_job_runs_with_one_blas_thread_in_order_and_the_caller_keeps_its_o
         # and the caller's own process is left as it was
         after = max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
         assert after == before and {v: os.environ.get(v) for v in THREAD_VARIABLES} == env
+
+
+def test_a_negative_core_count_is_refused_by_name():
+    with pytest.raises(ServoidError, match="--cores -1"):
+        parallel_map(_blas_threads, range(2), cores=-1)
 
 
 def test_one_blas_thread_restores_the_variables_it_set(monkeypatch):

@@ -60,6 +60,7 @@ def window_grams(phi, active, window, decay):
         scale[i] = 1.0 / np.sqrt(m[i] / count) if m[i] > 0.0 else 0.0
     nw = max((count - window) // window + 1, 1)
     out = np.zeros((nw, p, p))
+    wsum = np.zeros(nw)
     z = np.empty(p)
     seen = 0
     for k in range(n):
@@ -76,12 +77,11 @@ def window_grams(phi, active, window, decay):
         for i in range(p):
             for q in range(p):
                 G[i, q] = decay * G[i, q] + z[i] * z[q]
+        # the sum of the weights likewise (the closed form (1 - d^L) / (1 - d) loses digits as d nears 1)
+        wsum[j] = decay * wsum[j] + 1.0
     # every window divided by the sum of its weights
-    # (every window holds L rows, or the one window all of them when there are fewer)
-    rows = min(window, count)
-    total = float(rows) if decay == 1.0 else (1.0 - decay ** rows) / (1.0 - decay)
     for j in range(nw):
         for i in range(p):
             for q in range(p):
-                out[j, i, q] /= total
+                out[j, i, q] /= wsum[j]
     return out

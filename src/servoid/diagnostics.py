@@ -68,10 +68,13 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
                lam: float = 1.0, T: float = 1.0, threshold: float = PE_THRESHOLD) -> Excitation:
     """The lambda-PE test (27) over consecutive windows of ``window`` seconds of the active samples."""
     phi = np.ascontiguousarray(phi, dtype=float)
+    active = np.ascontiguousarray(active, dtype=bool)
+    if phi.ndim != 2 or active.shape != (phi.shape[0],):
+        raise ValueError(f"excitation: phi has shape {phi.shape} and active {active.shape}; give (n, p) and (n,)")
     p = phi.shape[1]
     L = max(int(round(window / sample_time)), p)
     # the windows' normalised Gram matrices in one compiled pass over the record (no copy of it)
-    grams = window_grams(phi, np.ascontiguousarray(active, dtype=bool), L, float(lam ** (sample_time / T)))
+    grams = window_grams(phi, active, L, float(lam ** (sample_time / T)))
     if grams.shape[0] == 0:
         return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names))
     mins, worst_vec = [], None

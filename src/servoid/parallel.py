@@ -10,7 +10,7 @@ process, to the same last digit (``docs/performance.md``).  So every job runs wi
 - in this process, inside :func:`one_blas_thread` (the caller's setting is restored after);
 - in each local worker process, set once by the pool's initializer, for the libraries already loaded
   (``threadpoolctl``) and for those loaded later (``OPENBLAS_NUM_THREADS`` and its kin);
-- on Dask, inside :func:`one_blas_thread` around each job.
+- on Dask, set once in every worker process.
 
 Every ``servoid`` command runs inside :func:`one_blas_thread` too: one process of it identifies a 25 s zoo
 record 7-11 % faster with one BLAS thread than with two.
@@ -22,6 +22,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
+from .errors import ServoidError
 from .extras import require
 
 __all__ = ["limit_to_one_blas_thread", "one_blas_thread", "parallel_map"]
@@ -58,18 +59,8 @@ def limit_to_one_blas_thread() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
-class _OneThread:
-    """``fn(job)`` inside :func:`one_blas_thread` (a job run in this process, or a Dask task; picklable)."""
-
-    def __init__(self, fn: Callable):
-        self.fn = fn
-
-    def __call__(self, job):
-        with one_blas_thread():
-            return self.fn(job)
-
-
-def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask: str | None = None) -> Iterator:
+def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask: str | None = None,
+                 purpose: str = "--dask") -> Iterator:
     """``fn(job)`` for every job, each computed with one BLAS thread.
 
     Parameters
@@ -78,32 +69,48 @@ def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask
         A module-level function of one job (picklable, as the jobs are).
     jobs : iterable
     cores : int, optional
-        Local worker processes (default: every core).  With one, or a single job, the jobs run in this
+        Local worker processes (default, or 0: every core).  With one, or a single job, the jobs run in this
         process, in order.
     dask : str, optional
         A Dask scheduler's address, or ``"local"`` for a local cluster of ``cores`` worker processes.
         Results then come in the order they finish; callers that need the jobs' order sort them.
+    purpose : str
+        What asks for Dask, for the message when its extra is missing (e.g. ``"sweep --dask"``).
 
     Returns
     -------
-    iterator
-        Of ``fn(job)``: in the jobs' order, except on Dask.  A missing Dask extra raises at the call.
+    generator
+        Of ``fn(job)``: in the jobs' order, except on Dask.  Consume it inside ``contextlib.closing`` so that
+        the pool (or cluster) ends with the loop even when the loop's body raises.  A missing Dask extra and
+        a ``cores`` below 1 raise at the call.
     """
     jobs = list(jobs)
+    if cores is not None and cores < 0:
+        raise ServoidError(f"--cores {cores}: give at least 1 worker process (or leave it out for every core)")
     cores = cores or os.cpu_count() or 1
     if dask is not None:
         # imported here, before any job runs: a missing extra is said at once
-        return _dask_map(fn, jobs, cores, dask, require("dask.distributed", "dask", "--dask"))
+        return _dask_map(fn, jobs, cores, dask, require("dask.distributed", "dask", purpose))
     if cores == 1 or len(jobs) <= 1:
-        return map(_OneThread(fn), jobs)
+        return _serial_map(fn, jobs)
     return _pool_map(fn, jobs, cores)
 
 
+def _serial_map(fn, jobs):
+    with one_blas_thread():
+        for job in jobs:
+            yield fn(job)
+
+
 def _pool_map(fn, jobs, cores):
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    # the default start method on Linux forks: workers inherit the kernels the caller compiled or loaded
-    with ProcessPoolExecutor(max_workers=min(cores, len(jobs)), initializer=limit_to_one_blas_thread) as pool:
+    # forked workers inherit the kernels the caller compiled or loaded (fork is not every platform's default:
+    # Python 3.14 starts workers from a server on Linux, and macOS and Windows spawn them)
+    context = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=min(cores, len(jobs)), mp_context=context,
+                             initializer=limit_to_one_blas_thread) as pool:
         yield from pool.map(fn, jobs)
 
 
@@ -112,7 +119,10 @@ def _dask_map(fn, jobs, cores, dask, distributed):
                                        dashboard_address=None) if dask == "local" else None
     try:
         with distributed.Client(cluster if cluster is not None else dask) as client:
-            futures = client.map(_OneThread(fn), jobs, pure=False)
+            # once per worker process, not around each task: a worker of several threads runs tasks at once,
+            # and one task's restoring of the limits would undo another's
+            client.run(limit_to_one_blas_thread)
+            futures = client.map(fn, jobs, pure=False)
             for fut in distributed.as_completed(futures):
                 yield fut.result()
     finally:

@@ -11,6 +11,7 @@ the seeds that reached it, and how many seeds did.
 from __future__ import annotations
 
 import copy
+from contextlib import closing
 
 import numpy as np
 
@@ -80,10 +81,11 @@ def run_accuracy_study(*, quick: bool = False, cores: int | None = None, seeds: 
     duration = 8.0 if quick else 20.0
     jobs = [(ppr, s, duration, 1e-5, methods) for ppr in ENCODERS for s in range(seeds)]
     parts = []
-    for part in parallel_map(_trial, jobs, cores=cores):
-        parts.append(part)
-        if progress is not None:
-            progress.advance()
+    with closing(parallel_map(_trial, jobs, cores=cores)) as results:
+        for part in results:
+            parts.append(part)
+            if progress is not None:
+                progress.advance()
     return [row for part in parts for row in part]
 
 

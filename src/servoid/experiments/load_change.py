@@ -28,6 +28,7 @@ import dataclasses
 import io
 import math
 import time
+from contextlib import closing
 from dataclasses import dataclass
 
 import numpy as np
@@ -257,10 +258,11 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
     jobs = [(name, raw, methods, factor, band, target) for name, raw in _cases(plants, seed)]
     t0 = time.perf_counter()
     rows = []
-    for part in parallel_map(_plant_rows, jobs, cores=cores):
-        rows.extend(part)
-        if progress:
-            progress()
+    with closing(parallel_map(_plant_rows, jobs, cores=cores)) as results:
+        for part in results:
+            rows.extend(part)
+            if progress:
+                progress()
     return LoadChangeResult(seed, factor, band, target, rows, time.perf_counter() - t0)
 
 

@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+from contextlib import closing
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -193,8 +194,8 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
             k.load()
     jobs = list(_chunks(spec, chunk, kernels))
     results = []
-    parts = parallel_map(_run_chunk, jobs, cores=cores, dask=dask)
-    with Progress(total, "sweep", unit="trials", stream=progress) as bar:
+    parts = parallel_map(_run_chunk, jobs, cores=cores, dask=dask, purpose="sweep --dask")
+    with closing(parts), Progress(total, "sweep", unit="trials", stream=progress) as bar:
         for part in parts:
             results += part
             bar.advance(len(part))

@@ -8,6 +8,7 @@ and diagnostics), so the parent never holds whole logs.
 from __future__ import annotations
 
 import copy
+from contextlib import closing
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,8 +96,9 @@ def run_jobs(jobs, *, cores: int | None = None, progress=None) -> list[JobResult
     ``progress`` (a :class:`servoid.progress.Progress` or None) advances by one per finished job.
     """
     out = []
-    for r in parallel_map(run_job, jobs, cores=cores):
-        out.append(r)
-        if progress is not None:
-            progress.advance()
+    with closing(parallel_map(run_job, jobs, cores=cores)) as results:
+        for r in results:
+            out.append(r)
+            if progress is not None:
+                progress.advance()
     return out

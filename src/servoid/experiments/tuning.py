@@ -25,6 +25,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+from contextlib import closing
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,8 +130,9 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
         raise ServoidError(f"tune: no candidate window fits the sample time {h:g} s (half a window must span 6 "
                            f"samples: windows from {12 * h:g} s)")
     scores = []
-    with Progress(len(jobs), "tune", unit="candidates", stream=progress) as bar:
-        for s in parallel_map(_score, jobs, cores=cores):
+    with closing(parallel_map(_score, jobs, cores=cores)) as results, \
+            Progress(len(jobs), "tune", unit="candidates", stream=progress) as bar:
+        for s in results:
             scores.append(s)
             bar.advance()
     if not np.isfinite(min(scores)):

@@ -45,6 +45,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+from contextlib import closing
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -384,10 +385,11 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     jobs = [(p, methods) for p in drawn]
     t0 = time.perf_counter()
     rows = []
-    for part in parallel_map(run_plant, jobs, cores=cores, dask=dask):
-        rows.extend(part)
-        if progress:
-            progress()
+    with closing(parallel_map(run_plant, jobs, cores=cores, dask=dask, purpose="zoo --dask")) as results:
+        for part in results:
+            rows.extend(part)
+            if progress:
+                progress()
     order = {p.name: i for i, p in enumerate(drawn)}
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
