@@ -178,3 +178,19 @@ def test_a_lost_information_matrix_stops_the_trial_with_status_2():
     assert np.isfinite(hist).all() and np.array_equal(hist[-1], theta)
     with pytest.raises(servoid.ServoidError, match="positive definiteness"):
         servoid.identify(servoid.simulate(cfg, rng=np.random.default_rng(0)), cfg, "rls")
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls", "proposed-corrected"])
+def test_a_worker_calls_the_kernel_with_the_argument_types_the_parent_compiled(method):
+    """Local sweep workers receive the trial's arrays pickled, and unpickled arrays are writable: a read-only
+    array in the parent is another numba type, for which every worker compiled the whole kernel again (a cold
+    2-core sweep took 38.6 s instead of 21.0 s)."""
+    import pickle
+
+    import numba
+
+    kernel = prepare_trial(parse_config(_raw()), method)
+    for part in ("plant", "reference", "source", "method"):
+        for a in getattr(kernel, part):
+            if isinstance(a, np.ndarray):
+                assert numba.typeof(a) == numba.typeof(pickle.loads(pickle.dumps(a))), (part, a.shape)

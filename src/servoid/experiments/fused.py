@@ -199,7 +199,10 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
             half = diff.half_window_samples
             inv_dt = 1.0 / diff.sample_time
             inv_dt2 = inv_dt * inv_dt
-    source = (source_code, int(half), INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A, inv_dt, inv_dt2)
+    # writable copies of the read-only constants: a worker process unpickles every array writable, and a read-only
+    # one here would be another argument type, for which the worker would compile the whole kernel again
+    source = (source_code, int(half), *(np.array(c) for c in (INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A)),
+              inv_dt, inv_dt2)
 
     # the estimator's own constants (after its reset), so that the kernel starts where the class starts
     settings = np.zeros(1)
