@@ -86,6 +86,20 @@ def test_compiled_run_records_what_the_loop_of_update_records(method):
     np.testing.assert_array_equal([last[0], last[1]], [est.error, est.target])
 
 
+def test_unrecorded_diagnostics_are_one_read_only_nan_column():
+    """Without ``diagnostics`` the three information columns are not recorded: one NaN column stands for them,
+    read-only, so that a write raises instead of changing the other two; with it each is its own array."""
+    est, cols = _columns("proposed")
+    hist = est.run(*cols)
+    assert np.isnan(hist.info_min).all() and hist.info_min is hist.info_cond is hist.R_min
+    with pytest.raises(ValueError, match="read-only"):
+        hist.info_min[0] = 1.0
+    full = est.run(*cols, diagnostics=True)
+    assert full.info_min is not full.info_cond and full.info_cond is not full.R_min
+    assert np.isfinite(full.info_min[full.active]).all()
+    np.testing.assert_array_equal(full.theta, hist.theta)
+
+
 @pytest.mark.parametrize("example, method, sections", STAGES)
 def test_compiled_regression_stages_record_what_the_loop_records(example, method, sections):
     est, cols = _columns(method, example, **sections)

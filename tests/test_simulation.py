@@ -5,6 +5,7 @@ from conftest import config_from
 from naive import rk4_hold as naive_rk4
 
 import servoid
+from servoid.record import Log
 from servoid.control import PDConfig, PDController
 from servoid.models import Plant, rk4_hold
 from servoid.sensing import Sensor, SensorConfig
@@ -74,6 +75,42 @@ def test_log_columns_and_quantization():
     # the input is the PD law on the measured position and the true velocity (28)
     u = 1.0 * (log.reference - log.position) + 0.1 * (log.reference_velocity - log.true_velocity)
     np.testing.assert_allclose(log.input, u, rtol=1e-12, atol=1e-12)
+
+
+def test_a_simulated_log_skips_the_scans_and_is_the_validated_log():
+    """``Log.from_simulation`` (what ``simulate`` returns) holds the kernel's columns as the validating
+    constructor would, with the same sample time; it still refuses a column of another shape or a missing one."""
+    cfg = config_from("servo-benchmark", simulation={"duration": 1.0}, sensor={"noise_std": 1e-3})
+    log = servoid.simulate(cfg)
+    checked = Log(**log.columns)
+    assert checked.sample_time == log.sample_time
+    for name, col in checked.columns.items():
+        np.testing.assert_array_equal(col, log.columns[name])
+        assert col.flags.c_contiguous and col.dtype == np.float64
+    # eight separate arrays, none a view of another (a log's columns are independent)
+    assert all(c.base is None for c in log.columns.values())
+    cols = dict(log.columns)
+    with pytest.raises(servoid.LogError, match="column 'input' has shape"):
+        Log.from_simulation(**{**cols, "input": cols["input"][:-1]})
+    with pytest.raises(TypeError, match="'reference_velocity' is required"):
+        Log.from_simulation(**{k: v for k, v in cols.items() if k != "reference_velocity"})
+
+
+def test_a_parameter_change_continues_the_same_columns():
+    """With ``change_time`` the kernel writes the two halves into the same eight columns: the first half is the
+    unchanged run's, the loop continues from the state reached, and the acceleration jumps with the inertia."""
+    base = config_from("servo-benchmark", simulation={"duration": 2.0})
+    theta = np.array(base.plant.theta, dtype=float)
+    after = theta / 2.0
+    changed = config_from("servo-benchmark", simulation={"duration": 2.0, "change_time": 1.0,
+                                                         "change_theta": after.tolist()})
+    a, b = servoid.simulate(base), servoid.simulate(changed)
+    k = 1000
+    for name in a.columns:
+        np.testing.assert_array_equal(a.columns[name][:k], b.columns[name][:k])
+    np.testing.assert_allclose(np.diff(b.t), 1e-3, rtol=1e-9)
+    assert b.true_acceleration[k] == pytest.approx(
+        float(after @ base.plant.phi(b.true_position[k], b.true_velocity[k], b.input[k])), rel=1e-12)
 
 
 def test_noise_statistics():

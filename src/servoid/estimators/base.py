@@ -44,6 +44,7 @@ class EstimatorHistory:
     info_min : (N,) smallest eigenvalue of the information matrix P^-1 (NaN if not recorded).
     info_cond : (N,) condition number of P^-1 (NaN if not recorded).
     R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
+        Recorded with ``run(..., diagnostics=True)``; otherwise the three are one read-only NaN array.
     diverged : the reason the estimator stopped, or "".
     extras : dict of further per-sample arrays: ``phi`` (the regressor of the update;
         NaN where inactive), ``target`` (the target ``y`` the update regressed on ``phi``:
@@ -256,8 +257,13 @@ class OnlineEstimator(ABC):
         error = np.empty(n)
         active = np.zeros(n, dtype=bool)
         nan = np.full(n, np.nan)
-        info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
-        extras = {"phi": np.full((n, self.p), np.nan), "target": nan.copy()}
+        if diagnostics:
+            info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
+        else:
+            # not recorded: one read-only NaN column stands for the three (a write would raise, not alias)
+            nan.flags.writeable = False
+            info_min = info_cond = r_min = nan
+        extras = {"phi": np.full((n, self.p), np.nan), "target": np.full(n, np.nan)}
         if diagnostics:
             extras.update({name: nan.copy() for name in self.diagnostic_fields})
         x, v, a, u, r, rv = cols

@@ -41,7 +41,7 @@ from .._jit import njit
 
 from ..control.kernels import pd_output
 from ..derivatives.fir_kernels import fir_contiguous_step
-from ..models.kernels import evaluate_regressor, rk4_hold
+from ..models.kernels import evaluate_regressor, rk4_hold_from
 from .kernels import (DIVERGED, INFO_FAILED, NOT_RUN, PC_H, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, proposed_step,
                       record_proposed)
 
@@ -168,8 +168,8 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
     vd, ad = fir_contiguous_step(dbuf, dfir, position - wq, rev[0], rev[1])
     vd *= csettings[CC_INV_DT]
     ad *= csettings[CC_INV_DT2]
-    # (6): advance the shadow over the sample, u_s held
-    w1n, w2n = rk4_hold(ths, codes, params, w1, w2, us, h, int(settings[PC_SUBSTEPS]), swork)
+    # (6): advance the shadow over the sample, u_s held; its first RK4 stage is w_s2' above
+    w1n, w2n = rk4_hold_from(ths, codes, params, w1, w2, sdot, us, h, int(settings[PC_SUBSTEPS]), swork)
     # a shadow that left the finite numbers stays out (inf, not NaN, which marks a shadow not yet started): the
     # next call reports it
     cstate[CS_SW1] = w1n if (math.isfinite(w1n) and math.isfinite(w2n)) else math.inf

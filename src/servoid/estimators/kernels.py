@@ -12,7 +12,7 @@ import numpy as np
 from .._jit import njit
 
 from ..control.kernels import pd_output
-from ..models.kernels import evaluate_regressor, rk4_hold
+from ..models.kernels import evaluate_regressor, rk4_hold_from
 
 __all__ = ["information_step", "kalman_step", "filter_stage_step", "gradient_step", "proposed_step", "proposed_settings",
            "new_proposed_state", "new_delay_line", "new_proposed_state_jit", "new_delay_line_jit", "STATE_SIZE", "SETTINGS_SIZE",
@@ -392,8 +392,13 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
                 phi1[i] = S[0, i]
         r = information_step(X, F, theta, phi1, y, settings[PC_D], settings[PC_C], S, L)
         status = INFO_FAILED if math.isnan(r) else UPDATED
-    # (6): advance the estimation system over the sample, u_e held
-    w1n, w2n = rk4_hold(theta, codes, params, w1, w2, u_e, h, int(settings[PC_SUBSTEPS]), work)
+    # (6): advance the estimation system over the sample, u_e held, with the updated estimates; its first RK4
+    # stage theta . phi2(w1, w2, u_e) from the phi2 above (the terms do not depend on theta: one evaluation less,
+    # the same sum as acceleration's, bit for bit)
+    a1 = 0.0
+    for i in range(p):
+        a1 += theta[i] * phi[i]
+    w1n, w2n = rk4_hold_from(theta, codes, params, w1, w2, a1, u_e, h, int(settings[PC_SUBSTEPS]), work)
     state[ST_W1] = w1n
     state[ST_W2] = w2n
     if not (abs(w1n - position) <= settings[PC_DIVERGE_LIMIT] * (1.0 + abs(position)) and math.isfinite(w2n)):

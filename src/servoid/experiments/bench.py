@@ -234,14 +234,17 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     # one run first: scipy (the uncertainty) is imported by the first identify, not by import servoid.
     # identify memoises its comparison batch LS by the record's content (and this record, an encoder without
     # noise, is the same for any seed): the memo is cleared before each timed run, which then costs what a
-    # user's first identify of a new record costs.
+    # user's first identify of a new record costs.  The best of three such runs, like the rows above (one
+    # run alone moved by 10-25 % between runs on a shared machine).
     identify(simulate(pcfg), pcfg)
+
+    def new_record(c):
+        clear_memo()
+        identify(simulate(c), c)
+
     for name, c in (("Python pipeline, a new record (simulate, then identify with its assessment)", pcfg),
                     ("Python pipeline, a new record, uncertainty = 'none' (no twins, no comparison)", bare)):
-        clear_memo()
-        t = time.perf_counter()
-        identify(simulate(c), c)
-        loop[name] = (time.perf_counter() - t) / n
+        loop[name] = _best(lambda c=c: new_record(c), repeat=3) / n
     for name, v in loop.items():
         echo(f"   {name:<62}{v * 1e9:>12.0f}   {peer_ratios(v * 1e9, peers)}")
     base = loop["fused kernel, RK4 4 substep(s)"]

@@ -115,31 +115,33 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     kind, amp, freq, offset, rtab, rvtab = reference_tables(reference, t0 + np.arange(n) * h)
     rng = rng if rng is not None else np.random.default_rng(sensor.seed)
     x0, v0 = plant.initial_state if initial_state is None else map(float, initial_state)
-    out = np.empty((n, 8))
+    # the log's columns, written by the kernel in place: t, y, r, r', u, x, v, x''
+    cols = [np.empty(n) for _ in range(8)]
     ccfg = controller.kernel_array()
     split = n if simulation.change_time is None else int(round(simulation.change_time / h))
     bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg,
-                      sensor.step, sensor.noise_std, rng, kind, amp, freq, offset, rtab, rvtab, extra, out[:split])
+                      sensor.step, sensor.noise_std, rng, kind, amp, freq, offset, rtab, rvtab, extra,
+                      *(c[:split] for c in cols))
     if bad < 0 and split < n:
         # the same loop continues from the state reached, with the new true parameters
         work = np.empty(plant.size)
-        xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, out[split - 1, 5], out[split - 1, 6],
-                          out[split - 1, 4], h, m, work)
+        xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, cols[5][split - 1], cols[6][split - 1],
+                          cols[4][split - 1], h, m, work)
         theta2 = np.asarray(simulation.change_theta, dtype=float)
         tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg,
                            sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
                            rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab, extra[split:],
-                           out[split:])
+                           *(c[split:] for c in cols))
         bad = -1 if tail < 0 else split + tail
     if bad >= 0:
         raise ConfigError(
             "controller", {"kp": controller.kp, "kd": controller.kd},
-            f"the closed loop diverged at t = {out[bad, 0]:.4g} s (position {out[bad, 5]:.4g}); use gains that "
+            f"the closed loop diverged at t = {cols[0][bad]:.4g} s (position {cols[5][bad]:.4g}); use gains that "
             "stabilise this plant or a smaller sample time",
         )
-    return Log(t=out[:, 0].copy(), position=out[:, 1].copy(), reference=out[:, 2].copy(),
-               reference_velocity=out[:, 3].copy(), input=out[:, 4].copy(), true_position=out[:, 5].copy(),
-               true_velocity=out[:, 6].copy(), true_acceleration=out[:, 7].copy())
+    t, y, r, rv, u, x, v, a = cols
+    return Log.from_simulation(t=t, position=y, reference=r, reference_velocity=rv, input=u, true_position=x,
+                               true_velocity=v, true_acceleration=a)
 
 
 def reference_tables(reference: Reference, t: np.ndarray):

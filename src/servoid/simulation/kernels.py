@@ -69,12 +69,14 @@ def reference_at(kind, amp, freq, offset, rtab, rvtab, k, t):
 
 @njit(cache=True)
 def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise_std, rng,
-                kind, amp, freq, offset, rtab, rvtab, extra, out):
-    """Simulate ``out.shape[0]`` samples; ``out[k] = (t, y, r, r', u, x, v, x'')``.
+                kind, amp, freq, offset, rtab, rvtab, extra, t_out, y_out, r_out, rv_out, u_out, x_out, v_out, a_out):
+    """Simulate ``t_out.shape[0]`` samples into eight columns: sample ``k``'s time ``t``, measured position ``y``,
+    reference ``r`` and its velocity ``r'``, input ``u``, and the plant's ``x``, ``v`` and ``x''``.
 
+    The columns are separate arrays, each written in order, so that a log holds them without a copy.
     Returns the index of the first non-finite state, or -1.
     """
-    n = out.shape[0]
+    n = t_out.shape[0]
     p = theta.shape[0]
     work = np.empty(p)
     mem = np.full(2, np.nan)
@@ -85,10 +87,10 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
         y = measure(x, step, noise_std, rng)
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, extra[k], h)
-        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = t, y, r, rv, u
-        out[k, 5], out[k, 6] = x, v
+        t_out[k], y_out[k], r_out[k], rv_out[k], u_out[k] = t, y, r, rv, u
+        x_out[k], v_out[k] = x, v
         a = acceleration(theta, codes, params, x, v, u, work)
-        out[k, 7] = a
+        a_out[k] = a
         # (4): the plant over the sample, u held (its first RK4 stage is a)
         x, v = rk4_hold_from(theta, codes, params, x, v, a, u, h, substeps, work)
         if not (math.isfinite(x) and math.isfinite(v)):
@@ -198,7 +200,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
             vel, acc = vs * inv_dt, acs * inv_dt2
         elif source == 2:
-            # the plant's own x' and x'' = theta . phi(x, x', u)
+            # the plant's own x' and x'' = theta . phi(x, x', u) (the first RK4 stage of its step below)
             vel, acc = v, acceleration(th_true, codes, params, x, v, u, work_plant)
         else:
             vel, acc = nan, nan
@@ -233,8 +235,11 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             status = 3
         if every > 0 and k % every == 0 and k // every < rows:
             history[k // every] = th
-        # (4): the plant over the sample, u held
-        x, v = rk4_hold(th_true, codes, params, x, v, u, h, substeps, work_plant)
+        # (4): the plant over the sample, u held (with the exact source, its first stage is the acceleration read)
+        if source == 2:
+            x, v = rk4_hold_from(th_true, codes, params, x, v, acc, u, h, substeps, work_plant)
+        else:
+            x, v = rk4_hold(th_true, codes, params, x, v, u, h, substeps, work_plant)
         if not (math.isfinite(x) and math.isfinite(v)):
             status = 1
             done = k + 1
