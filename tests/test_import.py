@@ -108,3 +108,33 @@ def test_a_placeholder_pickles_to_itself():
     k = METHODS["proposed"].kernel
     assert isinstance(k, LazyKernel)
     assert pickle.loads(pickle.dumps(k)) is k
+
+
+def test_a_changed_kernel_module_drops_the_package_s_cached_kernels(tmp_path):
+    """numba checks a cached kernel against its own file only; a kernel that inlined a function of another file
+    would be loaded stale after that file changed.  The package's digest of its kernel modules catches it: an
+    edit of a kernel module removes every cached kernel, an edit elsewhere and an unchanged tree keep them."""
+    from servoid._jit import STAMP, drop_stale_caches
+
+    pkg = tmp_path / "pkg"
+    (pkg / "sub" / "__pycache__").mkdir(parents=True)
+    (pkg / "__pycache__").mkdir()
+    (pkg / "sub" / "kernels.py").write_text("@njit(cache=True)\ndef step(x):\n    return x\n")
+    (pkg / "cli.py").write_text("def main():\n    pass\n")
+
+    def cache_files():
+        for name in ("step-1.py311.nbi", "step-1.py311.1.nbc"):
+            (pkg / "sub" / "__pycache__" / name).write_bytes(b"compiled")
+        (pkg / "sub" / "__pycache__" / "kernels.cpython-311.pyc").write_bytes(b"bytecode")
+
+    cache_files()
+    assert drop_stale_caches(pkg) == 2                 # no digest yet: the caches are of unknown sources
+    assert (pkg / STAMP).exists() and (pkg / "sub" / "__pycache__" / "kernels.cpython-311.pyc").exists()
+    cache_files()
+    assert drop_stale_caches(pkg) == 0                 # unchanged
+    (pkg / "cli.py").write_text("def main():\n    return 1\n")
+    assert drop_stale_caches(pkg) == 0                 # not a kernel module
+    (pkg / "sub" / "kernels.py").write_text("@njit(cache=True)\ndef step(x):\n    return 2 * x\n")
+    assert drop_stale_caches(pkg) == 2                 # a kernel module changed: every cached kernel goes
+    assert not list(pkg.rglob("*.nb[ic]"))
+    assert drop_stale_caches(pkg) == 0

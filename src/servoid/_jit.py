@@ -17,17 +17,28 @@ dispatcher attribute such as ``signatures``) runs :func:`load`:
 Kernels decorated after :func:`load` get their dispatcher directly.  Nothing is compiled here:
 numba compiles each kernel on its first call and keeps it in its on-disk cache (``cache=True``);
 with ``NUMBA_DISABLE_JIT=1`` the dispatcher is the Python function itself.
+
+**Stale caches.**  numba checks a cached kernel against the modification time and size of the file that
+defines it, not of the files whose functions it compiled in: ``proposed_run`` (in
+``estimators/online_kernels.py``) inlines ``proposed_step`` (in ``estimators/kernels.py``), and after an edit
+of the latter alone numba would load the old compiled ``proposed_run``.  So :func:`load` first runs
+:func:`drop_stale_caches`: a digest of the package's kernel modules is kept beside its cache, and where it
+differs from the sources every cached kernel of the package is removed (recompiled on first use).  A release
+installed afresh changes every file's stamp anyway; this is for a working tree, where one file changes.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
+import os
 import pickle
 import sys
 import threading
+from pathlib import Path
 
-__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts"]
+__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts", "sources_digest", "drop_stale_caches"]
 
 #: every placeholder made before :func:`load`
 _PENDING: list = []
@@ -124,12 +135,62 @@ def loaded() -> bool:
     return _LOADED
 
 
+def sources_digest(package: Path) -> str:
+    """SHA-256 of the kernel modules under ``package`` (the ``.py`` files that mention ``njit``): their paths
+    relative to it and their bytes, in order.
+
+    A kernel calls only kernels and reads only the constants of kernel modules (the layouts ``ST_*``, ``PC_*``
+    ... live beside the kernels that use them), so an edit elsewhere keeps the caches.
+    """
+    h = hashlib.sha256()
+    for f in sorted(package.rglob("*.py")):
+        text = f.read_bytes()
+        if b"njit" in text:
+            h.update(f.relative_to(package).as_posix().encode() + b"\0")
+            h.update(text + b"\0")
+    return h.hexdigest()
+
+
+#: The digest's file, in the package's top ``__pycache__`` (where numba keeps the caches of a working tree).
+STAMP = Path("__pycache__") / "kernel-sources.sha256"
+
+
+def drop_stale_caches(package: Path) -> int:
+    """Remove the package's cached kernels when its sources changed since the digest kept beside them.
+
+    Returns the number of cache files removed (0 when the digest matches, or when the directory cannot be
+    written: an installed, read-only package, whose caches numba keeps elsewhere and a new release
+    invalidates by its files' stamps).  The digest is written after the removal, by a rename.
+    """
+    stamp = package / STAMP
+    digest = sources_digest(package)
+    try:
+        if stamp.read_text() == digest:
+            return 0
+    except OSError:
+        pass
+    removed = 0
+    try:
+        for f in package.rglob("__pycache__/*.nb[ic]"):
+            f.unlink(missing_ok=True)
+            removed += 1
+        stamp.parent.mkdir(exist_ok=True)
+        tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
+        tmp.write_text(digest)
+        os.replace(tmp, stamp)
+    except OSError:
+        pass
+    return removed
+
+
 def load() -> None:
     """Import numba and give every kernel its dispatcher (idempotent; see the module docstring)."""
     global _LOADED
     with _LOCK:
         if _LOADED:
             return
+        if os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0"):
+            drop_stale_caches(Path(__file__).resolve().parent)
         import numba
         from numba.extending import typeof_impl
 
