@@ -86,17 +86,23 @@ def test_compiled_run_records_what_the_loop_of_update_records(method):
     np.testing.assert_array_equal([last[0], last[1]], [est.error, est.target])
 
 
-def test_unrecorded_diagnostics_are_one_read_only_nan_column():
-    """Without ``diagnostics`` the three information columns are not recorded: one NaN column stands for them,
-    read-only, so that a write raises instead of changing the other two; with it each is its own array."""
+def test_unrecorded_diagnostics_are_read_only_nan_views():
+    """Without ``diagnostics`` the three information columns are not recorded: read-only NaN views that cost no
+    memory, so that a write raises; a copy of the history gives each an array of its own; with ``diagnostics``
+    each is recorded."""
+    import copy
+
     est, cols = _columns("proposed")
     hist = est.run(*cols)
-    assert np.isnan(hist.info_min).all() and hist.info_min is hist.info_cond is hist.R_min
-    with pytest.raises(ValueError, match="read-only"):
-        hist.info_min[0] = 1.0
+    for col in (hist.info_min, hist.info_cond, hist.R_min):
+        assert col.shape == (len(cols[0]),) and np.isnan(col).all() and col.strides == (0,)
+        with pytest.raises(ValueError, match="read-only"):
+            col[0] = 1.0
+    dup = copy.deepcopy(hist)
+    dup.info_min[0] = 1.0
+    assert np.isnan(dup.info_cond[0]) and np.isnan(dup.R_min[0]) and np.isnan(hist.info_min[0])
     full = est.run(*cols, diagnostics=True)
-    assert full.info_min is not full.info_cond and full.info_cond is not full.R_min
-    assert np.isfinite(full.info_min[full.active]).all()
+    assert np.isfinite(full.info_min[full.active]).all() and np.isfinite(full.R_min[full.active]).all()
     np.testing.assert_array_equal(full.theta, hist.theta)
 
 

@@ -110,31 +110,69 @@ def test_a_placeholder_pickles_to_itself():
     assert pickle.loads(pickle.dumps(k)) is k
 
 
-def test_a_changed_kernel_module_drops_the_package_s_cached_kernels(tmp_path):
-    """numba checks a cached kernel against its own file only; a kernel that inlined a function of another file
-    would be loaded stale after that file changed.  The package's digest of its kernel modules catches it: an
-    edit of a kernel module removes every cached kernel, an edit elsewhere and an unchanged tree keep them."""
-    from servoid._jit import STAMP, drop_stale_caches
+#: a two-module kernel package: ``b.g`` inlines ``a.f`` from another file
+MINI_A = "from servoid._jit import njit\n\n\n@njit(cache=True, inline='always')\ndef f(x):\n    return x + {v}\n"
+MINI_B = "from servoid._jit import njit\n\nfrom .a import f\n\n\n@njit(cache=True)\ndef g(x):\n    return f(x)\n"
+MINI_RUN = ("import json, servoid._jit as j\nfrom minikernels.b import g\n"
+            "print(json.dumps({'g': g(1.0), **j.cache_counts(), 'stamped': j.digest_stamped(j._DISPATCHERS[-1])}))")
 
-    pkg = tmp_path / "pkg"
-    (pkg / "sub" / "__pycache__").mkdir(parents=True)
-    (pkg / "__pycache__").mkdir()
-    (pkg / "sub" / "kernels.py").write_text("@njit(cache=True)\ndef step(x):\n    return x\n")
-    (pkg / "cli.py").write_text("def main():\n    pass\n")
 
-    def cache_files():
-        for name in ("step-1.py311.nbi", "step-1.py311.1.nbc"):
-            (pkg / "sub" / "__pycache__" / name).write_bytes(b"compiled")
-        (pkg / "sub" / "__pycache__" / "kernels.cpython-311.pyc").write_bytes(b"bytecode")
+@pytest.mark.skipif(JIT_DISABLED, reason="no compiled kernels, no cache")
+def test_an_edited_kernel_inlined_from_another_file_is_not_loaded_from_a_stale_cache(tmp_path):
+    """numba checks a cached kernel against its own file only: after an edit of ``a.py`` alone it would load the
+    old ``g`` (which compiled the old ``f`` in).  With the kernel-source digest in the stamp the edit recompiles."""
+    import json
+    import os
 
-    cache_files()
-    assert drop_stale_caches(pkg) == 2                 # no digest yet: the caches are of unknown sources
-    assert (pkg / STAMP).exists() and (pkg / "sub" / "__pycache__" / "kernels.cpython-311.pyc").exists()
-    cache_files()
-    assert drop_stale_caches(pkg) == 0                 # unchanged
-    (pkg / "cli.py").write_text("def main():\n    return 1\n")
-    assert drop_stale_caches(pkg) == 0                 # not a kernel module
-    (pkg / "sub" / "kernels.py").write_text("@njit(cache=True)\ndef step(x):\n    return 2 * x\n")
-    assert drop_stale_caches(pkg) == 2                 # a kernel module changed: every cached kernel goes
-    assert not list(pkg.rglob("*.nb[ic]"))
-    assert drop_stale_caches(pkg) == 0
+    pkg = tmp_path / "minikernels"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text(MINI_A.format(v=1.0))
+    (pkg / "b.py").write_text(MINI_B)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path)] + [p for p in sys.path if p])
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", MINI_RUN], cwd=tmp_path, env=env, capture_output=True,
+                             text=True, check=True).stdout
+        return json.loads(out.splitlines()[-1])
+
+    first = run()
+    assert first["g"] == 2.0 and first["compiled"] == 1 and first["stamped"]
+    again = run()
+    assert again["g"] == 2.0 and again["compiled"] == 0 and again["from_cache"] == 1      # the cache is used
+    (pkg / "a.py").write_text(MINI_A.format(v=10.0))
+    (pkg / ".#a.py").symlink_to(tmp_path / "nowhere")                                    # an editor's lock file
+    edited = run()
+    assert edited["g"] == 11.0 and edited["compiled"] == 1                                # not the stale 2.0
+    assert run()["from_cache"] == 1
+
+
+def test_the_kernel_source_digest_follows_kernel_modules_only(tmp_path):
+    """The digest changes with a kernel module's bytes (on disk, or as imported), not with another module's,
+    and skips hidden and unreadable files."""
+    from servoid._jit import sources_digest
+
+    (tmp_path / "sub").mkdir()
+    kern = tmp_path / "sub" / "kernels.py"
+    kern.write_text("@njit(cache=True)\ndef step(x):\n    return x\n")
+    (tmp_path / "cli.py").write_text("def main():\n    pass\n")
+    d0 = sources_digest(tmp_path)
+    (tmp_path / "cli.py").write_text("def main():\n    return 1\n")
+    (tmp_path / ".#kernels.py").symlink_to(tmp_path / "nowhere")
+    assert sources_digest(tmp_path) == d0
+    kern.write_text("@njit(cache=True)\ndef step(x):\n    return 2 * x\n")
+    d1 = sources_digest(tmp_path)
+    assert d1 != d0
+    old = b"@njit(cache=True)\ndef step(x):\n    return x\n"
+    assert sources_digest(tmp_path, {str(kern.resolve()): old}) == d0       # the bytes it was imported from
+
+
+@pytest.mark.skipif(JIT_DISABLED, reason="no compiled kernels, no cache")
+def test_every_kernel_of_servoid_carries_the_digest_in_its_cache_stamp():
+    import servoid._jit as j
+
+    j.load()
+    assert j._DISPATCHERS and all(j.digest_stamped(d) for d in j._DISPATCHERS
+                                  if getattr(d, "py_func", None) is not None
+                                  and d.py_func.__module__.startswith("servoid."))

@@ -77,23 +77,25 @@ def test_log_columns_and_quantization():
     np.testing.assert_allclose(log.input, u, rtol=1e-12, atol=1e-12)
 
 
-def test_a_simulated_log_skips_the_scans_and_is_the_validated_log():
-    """``Log.from_simulation`` (what ``simulate`` returns) holds the kernel's columns as the validating
-    constructor would, with the same sample time; it still refuses a column of another shape or a missing one."""
+def test_a_simulated_log_passes_the_checks_it_skips():
+    """``Log.from_simulation`` (what ``simulate`` returns) skips the scans of a read log; its columns pass them
+    (finite, one length, a uniform grid with the same sample time), are eight separate float arrays, and a
+    column of another shape or a missing one is still refused.  A reference that is not finite is refused
+    before the kernel runs (the kernel checks the plant's state only)."""
     cfg = config_from("servo-benchmark", simulation={"duration": 1.0}, sensor={"noise_std": 1e-3})
     log = servoid.simulate(cfg)
-    checked = Log(**log.columns)
-    assert checked.sample_time == log.sample_time
-    for name, col in checked.columns.items():
-        np.testing.assert_array_equal(col, log.columns[name])
-        assert col.flags.c_contiguous and col.dtype == np.float64
-    # eight separate arrays, none a view of another (a log's columns are independent)
-    assert all(c.base is None for c in log.columns.values())
+    assert Log(**log.columns).sample_time == log.sample_time
+    for col in log.columns.values():
+        assert col.flags.c_contiguous and col.dtype == np.float64 and col.base is None
     cols = dict(log.columns)
     with pytest.raises(servoid.LogError, match="column 'input' has shape"):
         Log.from_simulation(**{**cols, "input": cols["input"][:-1]})
     with pytest.raises(TypeError, match="'reference_velocity' is required"):
         Log.from_simulation(**{k: v for k, v in cols.items() if k != "reference_velocity"})
+    from servoid.control.reference import ConstantReference
+    from servoid.simulation.closed_loop import simulate_closed_loop
+    with pytest.raises(servoid.ConfigError, match="reference.offset or value.*must be finite"):
+        simulate_closed_loop(cfg.plant, cfg.controller, ConstantReference(np.inf), cfg.sensor, cfg.simulation)
 
 
 def test_a_parameter_change_continues_the_same_columns():
@@ -105,12 +107,18 @@ def test_a_parameter_change_continues_the_same_columns():
     changed = config_from("servo-benchmark", simulation={"duration": 2.0, "change_time": 1.0,
                                                          "change_theta": after.tolist()})
     a, b = servoid.simulate(base), servoid.simulate(changed)
-    k = 1000
+    k = int(round(1.0 / base.simulation.sample_time))
     for name in a.columns:
         np.testing.assert_array_equal(a.columns[name][:k], b.columns[name][:k])
-    np.testing.assert_allclose(np.diff(b.t), 1e-3, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(b.t), base.simulation.sample_time, rtol=1e-9)
     assert b.true_acceleration[k] == pytest.approx(
         float(after @ base.plant.phi(b.true_position[k], b.true_velocity[k], b.input[k])), rel=1e-12)
+
+
+def test_a_change_within_the_first_sample_is_refused():
+    with pytest.raises(servoid.ConfigError, match="change_time.*at least one sample time"):
+        config_from("servo-benchmark", simulation={"duration": 2.0, "change_time": 1e-4,
+                                                   "change_theta": [0.4, 80.0, 13.0, 0.6]})
 
 
 def test_noise_statistics():

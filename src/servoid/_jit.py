@@ -18,13 +18,18 @@ Kernels decorated after :func:`load` get their dispatcher directly.  Nothing is 
 numba compiles each kernel on its first call and keeps it in its on-disk cache (``cache=True``);
 with ``NUMBA_DISABLE_JIT=1`` the dispatcher is the Python function itself.
 
-**Stale caches.**  numba checks a cached kernel against the modification time and size of the file that
-defines it, not of the files whose functions it compiled in: ``proposed_run`` (in
+**Stale caches.**  numba checks a cached kernel against the file that defines it (a hash of its contents, in
+numba 0.68), not against the files whose functions it compiled in: ``proposed_run`` (in
 ``estimators/online_kernels.py``) inlines ``proposed_step`` (in ``estimators/kernels.py``), and after an edit
-of the latter alone numba would load the old compiled ``proposed_run``.  So :func:`load` first runs
-:func:`drop_stale_caches`: a digest of the package's kernel modules is kept beside its cache, and where it
-differs from the sources every cached kernel of the package is removed (recompiled on first use).  A release
-installed afresh changes every file's stamp anyway; this is for a working tree, where one file changes.
+of the latter alone numba would load the old compiled ``proposed_run``, in a working tree and after an upgrade
+alike.  So every dispatcher's cache stamp is extended by :func:`sources_digest` of its package's kernel
+modules as this process compiles them (a module already imported counts with the bytes it was imported
+from, the others with the files on disk): a cache written from other sources of any kernel module is stale
+to numba itself, which then compiles afresh and overwrites it.  Nothing is deleted, every cache location
+(in the tree, ``NUMBA_CACHE_DIR``, the per-user one) is covered, and concurrent processes need no
+coordination.  This extends numba's private ``IndexDataCacheFile._source_stamp``; where a numba release no
+longer has it, the kernels keep numba's own stamp (:func:`digest_stamped` says which).  A kernel module
+first imported after the first kernel call, and edited between the two, is not covered.
 """
 
 from __future__ import annotations
@@ -32,13 +37,12 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
-import os
 import pickle
 import sys
 import threading
 from pathlib import Path
 
-__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts", "sources_digest", "drop_stale_caches"]
+__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts", "sources_digest", "digest_stamped"]
 
 #: every placeholder made before :func:`load`
 _PENDING: list = []
@@ -46,6 +50,10 @@ _PENDING: list = []
 _DISPATCHERS: list = []
 _LOCK = threading.RLock()
 _LOADED = False
+#: the bytes each kernel module was imported from (read when its first kernel is decorated), by resolved path
+_IMPORTED: dict = {}
+#: the kernel-source digest of each package root, computed once per process
+_DIGESTS: dict = {}
 
 
 class LazyKernel:
@@ -119,10 +127,12 @@ def njit(*args, **options):
 
 def _wrap(func, options):
     with _LOCK:
+        _remember_source(func)
         if _LOADED:
             import numba
 
             d = numba.njit(**options)(func)
+            _stamp(d, func)
             _DISPATCHERS.append(d)
             return d
         k = LazyKernel(func, options)
@@ -135,52 +145,79 @@ def loaded() -> bool:
     return _LOADED
 
 
-def sources_digest(package: Path) -> str:
-    """SHA-256 of the kernel modules under ``package`` (the ``.py`` files that mention ``njit``): their paths
-    relative to it and their bytes, in order.
+def _is_hidden(path: Path, root: Path) -> bool:
+    return any(part.startswith(".") for part in path.relative_to(root).parts)
 
+
+def sources_digest(root: Path, imported: dict | None = None) -> str:
+    """SHA-256 of the kernel modules under the package directory ``root``: every ``.py`` file that mentions
+    ``njit``, its path relative to ``root`` and its bytes, in order.
+
+    ``imported`` maps a resolved path to the bytes the module was imported from (those replace the file's
+    current bytes).  Hidden files and folders (an editor's lock file) and files that cannot be read are skipped.
     A kernel calls only kernels and reads only the constants of kernel modules (the layouts ``ST_*``, ``PC_*``
     ... live beside the kernels that use them), so an edit elsewhere keeps the caches.
     """
+    imported = imported or {}
     h = hashlib.sha256()
-    for f in sorted(package.rglob("*.py")):
-        text = f.read_bytes()
+    for f in sorted(root.rglob("*.py")):
+        if _is_hidden(f, root):
+            continue
+        key = str(f.resolve())
+        text = imported.get(key)
+        if text is None:
+            try:
+                text = f.read_bytes()
+            except OSError:
+                continue
         if b"njit" in text:
-            h.update(f.relative_to(package).as_posix().encode() + b"\0")
+            h.update(f.relative_to(root).as_posix().encode() + b"\0")
             h.update(text + b"\0")
     return h.hexdigest()
 
 
-#: The digest's file, in the package's top ``__pycache__`` (where numba keeps the caches of a working tree).
-STAMP = Path("__pycache__") / "kernel-sources.sha256"
+def _module_path(func):
+    """The resolved path of the file that defines ``func``, or None."""
+    path = getattr(sys.modules.get(func.__module__), "__file__", None)
+    return str(Path(path).resolve()) if path else None
 
 
-def drop_stale_caches(package: Path) -> int:
-    """Remove the package's cached kernels when its sources changed since the digest kept beside them.
+def _remember_source(func) -> None:
+    """Keep the bytes of ``func``'s module as they are now, while it is being imported (once per module)."""
+    path = _module_path(func)
+    if path and path not in _IMPORTED:
+        try:
+            _IMPORTED[path] = Path(path).read_bytes()
+        except OSError:
+            pass
 
-    Returns the number of cache files removed (0 when the digest matches, or when the directory cannot be
-    written: an installed, read-only package, whose caches numba keeps elsewhere and a new release
-    invalidates by its files' stamps).  The digest is written after the removal, by a rename.
-    """
-    stamp = package / STAMP
-    digest = sources_digest(package)
-    try:
-        if stamp.read_text() == digest:
-            return 0
-    except OSError:
-        pass
-    removed = 0
-    try:
-        for f in package.rglob("__pycache__/*.nb[ic]"):
-            f.unlink(missing_ok=True)
-            removed += 1
-        stamp.parent.mkdir(exist_ok=True)
-        tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
-        tmp.write_text(digest)
-        os.replace(tmp, stamp)
-    except OSError:
-        pass
-    return removed
+
+def _package_root(func):
+    """The directory of ``func``'s top-level package (None for a module outside a package)."""
+    top = sys.modules.get(func.__module__.split(".")[0])
+    paths = list(getattr(top, "__path__", None) or [])
+    return Path(paths[0]).resolve() if paths else None
+
+
+def _stamp(dispatcher, func) -> None:
+    """Extend ``dispatcher``'s cache stamp by the digest of its package's kernel modules (see the module
+    docstring); nothing for a dispatcher without an on-disk cache or a numba without the attribute."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+        return
+    root = _package_root(func)
+    if root is None:
+        return
+    digest = _DIGESTS.get(root)
+    if digest is None:
+        digest = _DIGESTS[root] = sources_digest(root, _IMPORTED)
+    cache_file._source_stamp = (cache_file._source_stamp, "kernel sources " + digest)
+
+
+def digest_stamped(dispatcher) -> bool:
+    """Whether ``dispatcher``'s on-disk cache carries the kernel-source digest in its stamp."""
+    stamp = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None), "_source_stamp", None)
+    return isinstance(stamp, tuple) and len(stamp) == 2 and str(stamp[1]).startswith("kernel sources ")
 
 
 def load() -> None:
@@ -189,8 +226,6 @@ def load() -> None:
     with _LOCK:
         if _LOADED:
             return
-        if os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0"):
-            drop_stale_caches(Path(__file__).resolve().parent)
         import numba
         from numba.extending import typeof_impl
 
@@ -200,6 +235,7 @@ def load() -> None:
 
         for k in _PENDING:
             k._dispatcher = numba.njit(**k._options)(k.py_func)
+            _stamp(k._dispatcher, k.py_func)
             _DISPATCHERS.append(k._dispatcher)
         # the placeholders in servoid's namespaces become their dispatchers (by identity)
         for name, module in list(sys.modules.items()):

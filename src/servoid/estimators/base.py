@@ -44,7 +44,7 @@ class EstimatorHistory:
     info_min : (N,) smallest eigenvalue of the information matrix P^-1 (NaN if not recorded).
     info_cond : (N,) condition number of P^-1 (NaN if not recorded).
     R_min : (N,) smallest eigenvalue of R = phi phi^T - (2 ln lambda / T) P^-1 (46) (NaN if not recorded).
-        Recorded with ``run(..., diagnostics=True)``; otherwise the three are one read-only NaN array.
+        Recorded with ``run(..., diagnostics=True)``; otherwise each is a read-only NaN view (no memory).
     diverged : the reason the estimator stopped, or "".
     extras : dict of further per-sample arrays: ``phi`` (the regressor of the update;
         NaN where inactive), ``target`` (the target ``y`` the update regressed on ``phi``:
@@ -256,13 +256,13 @@ class OnlineEstimator(ABC):
         theta = np.empty((n, self.p))
         error = np.empty(n)
         active = np.zeros(n, dtype=bool)
-        nan = np.full(n, np.nan)
         if diagnostics:
+            nan = np.full(n, np.nan)
             info_min, info_cond, r_min = nan.copy(), nan.copy(), nan.copy()
         else:
-            # not recorded: one read-only NaN column stands for the three (a write would raise, not alias)
-            nan.flags.writeable = False
-            info_min = info_cond = r_min = nan
+            # not recorded: read-only NaN views of one number, no memory written (a write raises; a copy or a
+            # pickle of the history makes each an array of its own)
+            info_min, info_cond, r_min = (np.broadcast_to(np.nan, (n,)) for _ in range(3))
         extras = {"phi": np.full((n, self.p), np.nan), "target": np.full(n, np.nan)}
         if diagnostics:
             extras.update({name: nan.copy() for name in self.diagnostic_fields})

@@ -6,8 +6,8 @@ A plain function of arrays and scalars, compiled lazily by numba and cached; wit
 is the readable per-sample twin the tests compare against (``tests/test_corrected.py``).  The
 kernel reuses the existing kernels: :func:`servoid.derivatives.fir_kernels.fir_contiguous_step` (the centred
 Jacobi differentiator, on the plant-shadow difference), :func:`servoid.control.kernels.pd_output` (the shadow's PD copy (29)),
-:func:`servoid.models.kernels.evaluate_regressor` and :func:`servoid.models.kernels.rk4_hold` (the
-shadow's model (6)) and :func:`servoid.estimators.kernels.proposed_step` (the published update
+:func:`servoid.models.kernels.evaluate_regressor` and :func:`servoid.models.kernels.rk4_hold_from` (the
+shadow's model (6), its first RK4 stage from the regressor just evaluated) and :func:`servoid.estimators.kernels.proposed_step` (the published update
 (6), (29), (48)-(51) on the sample ``D`` behind).
 
 Arrays (one definition of each layout):

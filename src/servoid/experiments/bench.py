@@ -231,12 +231,11 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     raw = copy.deepcopy(cfg.raw)
     raw["identifier"]["uncertainty"] = "none"
     bare = parse_config(raw)
-    # one run first: scipy (the uncertainty) is imported by the first identify, not by import servoid.
-    # identify memoises its comparison batch LS by the record's content (and this record, an encoder without
-    # noise, is the same for any seed): the memo is cleared before each timed run, which then costs what a
-    # user's first identify of a new record costs.  The best of three such runs, like the rows above (one
-    # run alone moved by 10-25 % between runs on a shared machine).
-    identify(simulate(pcfg), pcfg)
+    # _best runs once untimed first: scipy (the uncertainty) is imported by the first identify, not by import
+    # servoid.  identify memoises its comparison batch LS by the record's content (and this record, an encoder
+    # without noise, is the same for any seed): the memo is cleared before each timed run, which then costs what
+    # a user's first identify of a new record costs.  The best of three such runs (one run alone moved by
+    # 10-25 % between runs on a shared machine; the fused rows above are the best of two).
 
     def new_record(c):
         clear_memo()

@@ -63,6 +63,10 @@ class SimulationConfig:
                               "a parameter change needs both change_time (s) and change_theta (the new true values)")
         if self.change_time is not None and not (0 < self.change_time < self.duration):
             raise ConfigError("simulation.change_time", self.change_time, "must lie inside the run")
+        if self.change_time is not None and self.change_time < self.sample_time:
+            raise ConfigError("simulation.change_time", self.change_time,
+                              f"must be at least one sample time ({self.sample_time:g} s) after the start; for a "
+                              "plant changed from the start simulate with change_theta as plant.theta")
 
     @property
     def samples(self) -> int:
@@ -145,10 +149,24 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
 
 
 def reference_tables(reference: Reference, t: np.ndarray):
-    """The kernel's view of a reference: sines evaluated in the loop, anything else as tables."""
+    """The kernel's view of a reference: sines evaluated in the loop, anything else as tables.
+
+    Raises :class:`ConfigError` for a reference that is not finite at every sample (the kernel checks the
+    plant's state only, and a simulated log is not scanned again: :meth:`Log.from_simulation`).
+    """
     empty = np.zeros(1)
     if isinstance(reference, SinesReference):
-        return 0, np.array(reference.amplitudes), np.array(reference.frequencies), reference.offset, empty, empty
-    if isinstance(reference, ConstantReference):
-        return 0, np.zeros(0), np.zeros(0), float(reference.value_), empty, empty
-    return 1, np.zeros(0), np.zeros(0), 0.0, np.asarray(reference.value(t), float), np.asarray(reference.velocity(t), float)
+        out = (0, np.array(reference.amplitudes, float), np.array(reference.frequencies, float),
+               float(reference.offset), empty, empty)
+    elif isinstance(reference, ConstantReference):
+        out = (0, np.zeros(0), np.zeros(0), float(reference.value_), empty, empty)
+    else:
+        out = (1, np.zeros(0), np.zeros(0), 0.0, np.asarray(reference.value(t), float),
+               np.asarray(reference.velocity(t), float))
+    for name, value in zip(("amplitudes", "frequencies", "offset or value", "value", "velocity"), out[1:]):
+        bad = np.flatnonzero(~np.isfinite(np.atleast_1d(value)))
+        if bad.size:
+            where = f" at t = {t[bad[0]]:.6g} s" if out[0] == 1 and name in ("value", "velocity") else ""
+            raise ConfigError(f"reference.{name}", float(np.atleast_1d(value)[bad[0]]),
+                              f"the reference must be finite{where}; repair or drop the non-finite reference samples")
+    return out
