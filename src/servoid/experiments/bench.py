@@ -249,6 +249,10 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     base = loop["fused kernel, RK4 4 substep(s)"]
     full = loop["Python pipeline, a new record (simulate, then identify with its assessment)"]
     echo(f"   ratio Python pipeline (with its assessment) / fused kernel: {full / base:.1f}x")
+    # the public API's own cost, free of the machine's speed: both at the benchmark's one RK4 substep
+    bare_ns = loop["Python pipeline, a new record, uncertainty = 'none' (no twins, no comparison)"]
+    echo(f"   ratio Python pipeline (uncertainty = 'none') / fused kernel, 1 substep: "
+         f"{bare_ns / loop['fused kernel, RK4 1 substep(s)']:.2f}x")
     return {k: v * 1e9 for k, v in loop.items()}
 
 
