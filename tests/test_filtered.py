@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import servoid
+from conftest import config_from
 from servoid.errors import ConfigError
 from servoid.estimators.filtered import FilteredConfig, FilteredProposedIdentifier, foh_matrices
 from servoid.estimators.information import forgetting_constants
@@ -230,8 +231,9 @@ def test_weights_are_all_given_or_all_from_the_scale_free_rule():
     cfg, raw = _ideal("servo-benchmark")
     log = servoid.simulate(cfg)
     est = _estimator(cfg, log.sample_time, FilteredConfig())
-    # mu1 = 9 b0 kp, mu2 = 5 (a0 + b0 kd), mu3 = 1: the example's weights divided by its mu3
-    np.testing.assert_allclose(est.weights, (391.5, 22.625, 1.0), rtol=1e-12)
+    # this variant's rule mu1 = 2 b0 kp, mu2 = 2 (a0 + b0 kd), mu3 = 1 (b0 = 43.5, a0 = 0.175 from theta0, kp = 1,
+    # kd = 0.1), not the published method's (9, 5)
+    np.testing.assert_allclose(est.weights, (87.0, 9.05, 1.0), rtol=1e-12)
     hist = _run(est, log)
     err = 100 * (hist.theta[-1] - np.array(cfg.plant.theta)) / np.array(cfg.plant.theta)
     assert np.max(np.abs(err)) < 1.0, err
@@ -247,3 +249,49 @@ def test_bad_estimator_arguments_raise_config_error():
         FilteredProposedIdentifier(cfg.plant.phi, 1e-3, FilteredConfig(), [1.0], controller=cfg.controller)
     with pytest.raises(ConfigError):
         FilteredProposedIdentifier(cfg.plant.phi, 1e-3, {"mu1": 1.0}, cfg.theta0(), controller=cfg.controller)
+
+
+def test_the_defaults_are_derived_from_the_loop_and_a_users_values_are_kept():
+    """Neither r1 nor r2 given: the filter at five times the loop's natural frequency as theta0 and the PD gains
+    place it (damping 0.7, at most 0.5 / h); P0 = 1e2 diag(theta0^2); a user's filter and P0 are kept."""
+    from servoid.assembly import method_gains
+    from servoid.estimators.defaults import loop_frequency, relative_covariance
+
+    cfg = config_from("servo-benchmark")
+    wn, _ = loop_frequency(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd)
+    g = method_gains(cfg, "proposed-filtered", 1e-3)
+    assert g.natural_frequency == pytest.approx(5 * wn, rel=1e-12) and g.damping == pytest.approx(0.7, rel=1e-12)
+    np.testing.assert_allclose(g.P0, relative_covariance(cfg.theta0(), 1e2), rtol=1e-12)
+    # a fast loop: the filter stops at sqrt(r2) h = 0.5
+    fast = config_from("servo-benchmark", controller={"kp": 1e4, "kd": 10.0})
+    assert method_gains(fast, "proposed-filtered", 1e-3).natural_frequency == pytest.approx(500.0, rel=1e-12)
+    mine = config_from("servo-benchmark", **{"identifier.proposed-filtered": {"r1": 112.0, "r2": 6400.0, "P0": 1e4}})
+    g = method_gains(mine, "proposed-filtered", 1e-3)
+    assert (g.r1, g.r2, g.P0) == (112.0, 6400.0, 1e4)
+
+
+def test_the_defaults_keep_a_zoo_plant_that_the_previous_ones_lost():
+    """Zoo seed 1's duffing-017 (a tuning plant, ``docs/derivative-free.md``): the previous defaults (the published
+    method's weights (9, 5), a fixed 80 rad/s filter, P0 = 1e4 diag(theta0^2)) ended 129 % off; the derived ones
+    end within 0.2 %."""
+    from servoid.experiments.zoo import draw_plants
+    from servoid.io.config import parse_config
+
+    plant = draw_plants(18, 1)[17]
+    assert plant.name == "duffing-017"
+    raw = copy.deepcopy(plant.raw)
+    raw.setdefault("identifier", {})["uncertainty"] = "none"
+    cfg = parse_config(copy.deepcopy(raw))
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+
+    def worst(config):
+        return float(np.max(np.abs(servoid.identify(log, config, "proposed-filtered").theta / truth - 1)) * 100)
+
+    from servoid.estimators.defaults import output_error_weights, relative_covariance
+    old = copy.deepcopy(raw)
+    weights = output_error_weights(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, (9.0, 5.0))
+    old["identifier"]["proposed-filtered"] = {**weights, "r1": 112.0, "r2": 6400.0,
+                                              "P0": relative_covariance(cfg.theta0(), 1e4)}
+    assert worst(parse_config(old)) > 50.0
+    assert worst(cfg) < 0.2

@@ -133,7 +133,9 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     model's loop is closed through a sensor of that step); for ``rls`` and ``kalman`` the state-variable
     filter ``r1 = 2 w_f``, ``r2 = w_f^2`` with ``w_f`` three times the reference's highest frequency (when
     neither is given and the reference's sines are known), the friction observer's bandwidth, twice the
-    loop's, and an estimation system's RK4 substeps from ``theta0``
+    loop's; for ``proposed-filtered`` its filter at five times the loop's natural frequency
+    (:func:`~servoid.estimators.defaults.filtered_filter`) and ``P0 = 1e2 diag(theta0^2)``; and an estimation
+    system's RK4 substeps from ``theta0``
     (:func:`~servoid.estimators.defaults.estimation_substeps`, when the sample time is known).  (The batch LS's
     model-corrected cut-off, a multiple of the loop's bandwidth, is :func:`corrected_cutoff_hz`.)
     """
@@ -151,8 +153,13 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
     if method in ("proposed-corrected", "batch-ls"):
         # the model is measured like the plant: the configured sensor's quantization step (0 when none is given)
         out["quantum"] = float(config.sensor.step)
+    if method == "proposed-filtered" and not ({"r1", "r2"} & set(own)):
+        # its filter at five times the loop's natural frequency (neither r1 nor r2 given, the loop known)
+        out.update(defaults.filtered_filter(config.plant.phi, config.theta0(), config.controller.kp,
+                                            config.controller.kd, sample_time))
     if REGISTRY[method].relative_p0:
-        out["P0"] = defaults.relative_covariance(config.theta0())
+        kappa = defaults.FILTERED_KAPPA_P0 if method == "proposed-filtered" else defaults.KAPPA_P0
+        out["P0"] = defaults.relative_covariance(config.theta0(), kappa)
     fields = {f.name: f for f in dataclasses.fields(entry.config)}
     if "substeps" in fields and sample_time is not None:
         # the estimation system's RK4 substeps from theta0's rate bound, at most the gains' default

@@ -13,7 +13,9 @@ every identification has before it sees data: the regressor, the initial estimat
   one).  ``kappa = 1e4``: measured on zoo seed 1, 1e4 and 1e6 give the same results, 1e2
   holds slow parameters back.
 * :func:`loop_scales`, :func:`output_error_weights` -- the proposed method's default weights
-  ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)`` (``docs/tuning.md``).
+  ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)`` (``docs/tuning.md``); ``proposed-filtered``
+  takes ``(2, 2)`` for the multipliers, its filter from :func:`filtered_filter` (five times the loop's
+  natural frequency) and ``kappa = 1e2`` (``docs/derivative-free.md``).
 * :func:`loop_frequency` -- the closed loop's natural frequency and damping as the initial
   estimates see them, from the linear part of the model at rest and the PD gains:
   ``x'' = -k x - a x' + b u``, ``u = kp (r - x) + kd (r' - x')`` gives
@@ -43,14 +45,23 @@ from ..models.stiffness import rate_bound, substeps_for
 from ..models.terms import CONSTANT, Regressor
 
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
-           "state_variable_filter", "reference_frequency", "estimation_substeps", "KAPPA_P0", "PAPER_WEIGHTS",
-           "REFERENCE_MULTIPLE", "THETA0_MARGIN"]
+           "state_variable_filter", "filtered_filter", "reference_frequency", "estimation_substeps", "KAPPA_P0",
+           "PAPER_WEIGHTS", "REFERENCE_MULTIPLE", "THETA0_MARGIN", "FILTERED_WEIGHTS", "FILTERED_LOOP_MULTIPLE",
+           "FILTERED_DAMPING", "FILTERED_KAPPA_P0"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
 PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
 
 #: Scale of the relative initial covariance ``P0 = KAPPA_P0 diag(theta0^2)``.
 KAPPA_P0 = 1.0e4
+
+#: ``proposed-filtered``'s defaults (``docs/derivative-free.md``, chosen on zoo seeds 1 and 5): the weight
+#: multipliers ``(m1, m2)`` of :func:`output_error_weights`, the filter's natural frequency over the loop's
+#: bandwidth (:func:`filtered_filter`, damping :data:`FILTERED_DAMPING`) and the relative ``P0``'s scale.
+FILTERED_WEIGHTS = (2.0, 2.0)
+FILTERED_LOOP_MULTIPLE = 5.0
+FILTERED_DAMPING = 0.7
+FILTERED_KAPPA_P0 = 1.0e2
 
 #: The state-variable filter's double pole over the reference's highest frequency (:func:`state_variable_filter`;
 #: chosen on zoo seeds 1 and 5 among 2, 3 and 4, with loops as drawn and four times faster).
@@ -113,19 +124,22 @@ def loop_scales(regressor: Regressor, theta0):
     return th0[ib] * terms[ib].coef, (-th0[ia] * terms[ia].coef if ia is not None else 0.0)
 
 
-def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float) -> dict:
+def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float,
+                         multipliers: tuple = (9.0, 5.0)) -> dict:
     """Default output-error weights from ``theta0`` and the PD gains (``docs/tuning.md``).
 
-    ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)``: dimensionless multipliers of the
-    loop's own stiffness and damping as the initial estimates see them (:func:`loop_scales`), so
-    the same rule serves plants of any scale.  Without a linear input term the paper's
-    :data:`PAPER_WEIGHTS` are used.
+    ``mu3 = 1``, ``mu1 = m1 b0 kp``, ``mu2 = m2 (a0 + b0 kd)`` with ``(m1, m2) = multipliers``:
+    dimensionless multipliers of the loop's own stiffness and damping as the initial estimates see
+    them (:func:`loop_scales`), so the same rule serves plants of any scale; ``(9, 5)`` for the
+    published method, :data:`FILTERED_WEIGHTS` for ``proposed-filtered``.  Without a linear input term
+    the paper's :data:`PAPER_WEIGHTS` are used.
     """
     scales = loop_scales(regressor, theta0)
     if scales is None:
         return dict(PAPER_WEIGHTS)
     b0, a0 = scales
-    mu1, mu2 = 9.0 * b0 * kp, 5.0 * (a0 + b0 * kd)
+    m1, m2 = multipliers
+    mu1, mu2 = m1 * b0 * kp, m2 * (a0 + b0 * kd)
     if not (mu1 > 0 and mu2 >= 0):
         return dict(PAPER_WEIGHTS)
     return {"mu1": float(mu1), "mu2": float(mu2), "mu3": 1.0}
@@ -139,6 +153,21 @@ def loop_bandwidth(regressor: Regressor, theta0, kp: float, kd: float) -> float 
         return None
     wn, zeta = lf
     return wn * (zeta + math.sqrt(zeta * zeta - 1.0)) if zeta > 1.0 else wn
+
+
+def filtered_filter(regressor: Regressor, theta0, kp: float, kd: float, sample_time: float | None = None) -> dict:
+    """``proposed-filtered``'s filter ``H(s) = r2 / (s^2 + r1 s + r2)`` placed by the loop: natural frequency
+    ``w_f`` = :data:`FILTERED_LOOP_MULTIPLE` times the loop's natural frequency ``wn`` (:func:`loop_frequency`),
+    damping :data:`FILTERED_DAMPING` (``r1 = 2 zeta_f w_f``, ``r2 = w_f^2``), at most ``0.5 / sample_time``
+    (the discretisation's limit); ``{}`` (the fixed 80 rad/s) when the loop is unknown.  ``wn``, not the
+    fastest pole of an overdamped loop: so it was chosen (the fastest pole was 0.1 points worse in median)."""
+    lf = loop_frequency(regressor, theta0, kp, kd)
+    if lf is None:
+        return {}
+    wf = FILTERED_LOOP_MULTIPLE * lf[0]
+    if sample_time is not None:
+        wf = min(wf, 0.5 / sample_time)
+    return {"r1": float(2.0 * FILTERED_DAMPING * wf), "r2": float(wf * wf)}
 
 
 def reference_frequency(reference) -> float | None:

@@ -53,6 +53,7 @@ from ..errors import ConfigError
 from ..models.terms import Regressor
 from ._validate import check_gains, number
 from .base import OnlineEstimator
+from .defaults import FILTERED_WEIGHTS, output_error_weights
 from .filtered_kernels import (
     DIVERGED,
     FORM_AUGMENTED,
@@ -94,8 +95,8 @@ class FilteredConfig:
     mu1, mu2, mu3 : float or None
         Output-error weights of (49) (``mu1, mu2 >= 0``, ``mu3 > 0``); ``1/mu3`` is the
         adaptation gain: only ``mu1/mu3`` and ``mu2/mu3`` matter.  All three None (default):
-        the project's scale-free rule from ``theta0`` and the PD gains (``docs/tuning.md``),
-        ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)``, or the paper's
+        the scale-free rule from ``theta0`` and the PD gains with this variant's multipliers,
+        ``mu3 = 1``, ``mu1 = 2 b0 kp``, ``mu2 = 2 (a0 + b0 kd)`` (:func:`scale_free_weights`), or the paper's
         ``(3.4, 1.3, 0.02)`` when the regressor has no linear input term.
     lam : float
         Forgetting factor per ``T``, ``0 < lam <= 1``.
@@ -106,9 +107,9 @@ class FilteredConfig:
     r1, r2 : float
         The filter ``H(s) = r2 / (s^2 + r1 s + r2)``, both > 0: natural frequency
         ``sqrt(r2)`` rad/s, damping ``r1 / (2 sqrt(r2))``; ``sqrt(r2) h <= 0.5`` is
-        required.  The default is 80 rad/s, damping 0.7; measured at 1 kHz with the examples'
-        weights: 60-160 rad/s on the servo benchmark, >= 60 rad/s on EMPS
-        (``docs/derivative-free.md``).
+        required.  The class's default is 80 rad/s, damping 0.7; a configuration that gives neither
+        gets five times the loop's natural frequency as ``theta0`` and the PD gains place it, damping 0.7
+        (:func:`servoid.estimators.defaults.filtered_filter`, ``docs/derivative-free.md``).
     substeps : int
         RK4 steps per sample for the estimation system.
     warmup : float
@@ -189,21 +190,16 @@ def foh_matrices(r1: float, r2: float, h: float) -> tuple[np.ndarray, np.ndarray
 
 
 def scale_free_weights(regressor: Regressor, theta0, controller: PDConfig) -> tuple[float, float, float]:
-    """``(mu1, mu2, mu3) = (9 b0 kp, 5 (a0 + b0 kd), 1)`` from the linear input and velocity terms.
+    """``(mu1, mu2, mu3) = (2 b0 kp, 2 (a0 + b0 kd), 1)`` from the linear input and velocity terms.
 
-    The project's rule (``docs/tuning.md``; ``servoid.identification.scale_free_weights`` for
-    the published method): multipliers of the loop's stiffness ``b0 kp`` and damping
-    ``a0 + b0 kd`` as the initial estimates see them.  The paper's ``(3.4, 1.3, 0.02)``
-    without a linear input term or when the rule gives no positive stiffness.
+    :func:`servoid.estimators.defaults.output_error_weights` with the multipliers
+    :data:`~servoid.estimators.defaults.FILTERED_WEIGHTS`: the loop's stiffness ``b0 kp`` and damping
+    ``a0 + b0 kd`` as the initial estimates see them, twice over (the published method takes ``(9, 5)``;
+    ``docs/derivative-free.md``).  The paper's ``(3.4, 1.3, 0.02)`` without a linear input term or when the
+    rule gives no positive stiffness.
     """
-    th0 = np.asarray(theta0, dtype=float)
-    b0 = sum(th0[i] * t.coef for i, t in enumerate(regressor.terms) if t.signal == 2 and t.func == 0 and t.power == 1)
-    a0 = -sum(th0[i] * t.coef for i, t in enumerate(regressor.terms) if t.signal == 1 and t.func == 0 and t.power == 1)
-    has_input = any(t.signal == 2 and t.func == 0 and t.power == 1 for t in regressor.terms)
-    mu1, mu2 = 9.0 * b0 * controller.kp, 5.0 * (a0 + b0 * controller.kd)
-    if not (has_input and mu1 > 0 and mu2 >= 0):
-        return 3.4, 1.3, 0.02
-    return float(mu1), float(mu2), 1.0
+    w = output_error_weights(regressor, theta0, controller.kp, controller.kd, FILTERED_WEIGHTS)
+    return float(w["mu1"]), float(w["mu2"]), float(w["mu3"])
 
 
 class FilteredProposedIdentifier(OnlineEstimator):
