@@ -292,3 +292,26 @@ def test_a_checkpoint_whose_filter_was_derived_otherwise_is_refused(tmp_path):
     save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method="rls")
     with pytest.raises(servoid.ServoidError, match="stage.Ad.*r1 and r2"):
         load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, "rls"), config=cfg, method="rls")
+
+
+def test_a_proposed_filtered_checkpoint_of_other_derived_gains_is_refused(tmp_path):
+    """A checkpoint of ``proposed-filtered`` written with other weights and filter (those derived before, named here)
+    on a configuration that sets the same P0 is refused by name, not resumed with the old gains under the new
+    report; the same configuration resumes."""
+    from servoid.estimators.defaults import output_error_weights
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 1.0},
+                      **{"identifier.proposed-filtered": {"P0": 1e4}})
+    w = output_error_weights(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, (9.0, 5.0))
+    old = config_from("servo-benchmark", simulation={"duration": 1.0},
+                      **{"identifier.proposed-filtered": {"P0": 1e4, "r1": 112.0, "r2": 6400.0, **w}})
+    log = servoid.simulate(cfg)
+    first = OnlineIdentifier(old, log.sample_time, "proposed-filtered")
+    for k in range(300):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method="proposed-filtered")
+    with pytest.raises(servoid.ServoidError, match="Ad.*differ|_settings.*differ"):
+        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, "proposed-filtered"),
+                        config=cfg, method="proposed-filtered")
+    assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, "proposed-filtered"),
+                           config=cfg, method="proposed-filtered") == 300

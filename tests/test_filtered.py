@@ -271,9 +271,10 @@ def test_the_defaults_are_derived_from_the_loop_and_a_users_values_are_kept():
 
 
 def test_the_defaults_keep_a_zoo_plant_that_the_previous_ones_lost():
-    """Zoo seed 1's duffing-017 (a tuning plant, ``docs/derivative-free.md``): the previous defaults (the published
-    method's weights (9, 5), a fixed 80 rad/s filter, P0 = 1e4 diag(theta0^2)) ended 129 % off; the derived ones
-    end within 0.2 %."""
+    """Zoo seed 1's duffing-017 (a tuning plant, ``docs/derivative-free.md``), its record cut to 15 s: the previous
+    defaults (the published method's weights (9, 5), a fixed 80 rad/s filter, P0 = 1e4 diag(theta0^2)) end 224 %
+    off, the present ones within 0.2 % (0.10 %).  The weights alone make most of the difference here: with the
+    previous filter and P0 they end at 0.09 % too (the filter and P0 were chosen on the zoo as a whole)."""
     from servoid.experiments.zoo import draw_plants
     from servoid.io.config import parse_config
 
@@ -281,6 +282,7 @@ def test_the_defaults_keep_a_zoo_plant_that_the_previous_ones_lost():
     assert plant.name == "duffing-017"
     raw = copy.deepcopy(plant.raw)
     raw.setdefault("identifier", {})["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 15.0
     cfg = parse_config(copy.deepcopy(raw))
     log = servoid.simulate(cfg)
     truth = np.array(cfg.plant.theta)
@@ -295,3 +297,25 @@ def test_the_defaults_keep_a_zoo_plant_that_the_previous_ones_lost():
                                               "P0": relative_covariance(cfg.theta0(), 1e4)}
     assert worst(parse_config(old)) > 50.0
     assert worst(cfg) < 0.2
+
+
+def test_the_published_method_keeps_its_weights_and_a_half_given_filter_keeps_the_class_value():
+    """The variant's (2, 2) rule leaves ``proposed``'s (9, 5) alone; a section that names only one of r1, r2 gets
+    no derived filter (the other keeps its class value); a model without a linear input term gets the paper's
+    weights and the fixed 80 rad/s filter."""
+    from servoid.assembly import build_estimator, method_gains
+    from servoid.estimators.defaults import filtered_filter, loop_scales, output_error_weights
+    from servoid.models.terms import Regressor
+
+    plain = config_from("mass-spring-coulomb")
+    w = output_error_weights(plain.plant.phi, plain.theta0(), plain.controller.kp, plain.controller.kd)
+    b0, a0 = loop_scales(plain.plant.phi, plain.theta0())
+    assert (w["mu1"], w["mu2"]) == pytest.approx((9 * b0 * plain.controller.kp, 5 * (a0 + b0 * plain.controller.kd)))
+    est = build_estimator(plain, 1e-3, "proposed-filtered")
+    assert est.weights == pytest.approx((2 * b0 * plain.controller.kp, 2 * (a0 + b0 * plain.controller.kd), 1.0))
+    half = config_from("servo-benchmark", **{"identifier.proposed-filtered": {"r2": 900.0}})
+    g = method_gains(half, "proposed-filtered", 1e-3)
+    assert (g.r1, g.r2) == (FilteredConfig.r1, 900.0)
+    cubic = Regressor.parse(["-velocity", "input^3"])
+    assert filtered_filter(cubic, [1.0, 10.0], 1.0, 0.1, 1e-3) == {}
+    assert output_error_weights(cubic, [1.0, 10.0], 1.0, 0.1, (2.0, 2.0))["mu3"] == 0.02      # the paper's

@@ -230,7 +230,7 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     """
     rng = np.random.default_rng(seed)
     n = rng.standard_normal(samples)
-    gains = _method_gains(config, method)
+    gains = _method_gains(config, method, sample_time)
     # the derivative source the method actually reads
     config = resolve_method(config, method, sample_time)[0] if method != "batch-ls" else config
     h = sample_time
@@ -285,10 +285,12 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     return float(np.std(z[ok]))
 
 
-def _method_gains(config, method):
+def _method_gains(config, method, sample_time=None):
+    """The method's gains as it runs (with ``sample_time``, the defaults that depend on it: proposed-filtered's
+    filter capped at ``0.5 / h``, the substeps)."""
     if method == "batch-ls":
-        return method_gains(config, "batch-ls")
-    g = method_gains(config, method)
+        return method_gains(config, "batch-ls", sample_time)
+    g = method_gains(config, method, sample_time)
     if method == "proposed-filtered" and g.mu1 is None:
         object.__setattr__(g, "weights", scale_free_weights(config.plant.phi, config.theta0(), config.controller))
     elif method == "proposed-filtered":

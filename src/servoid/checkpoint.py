@@ -132,11 +132,13 @@ def _runs_as(obj) -> str:
 SETTING_KEYS = ("stage.Ad", "stage.Bf", "stage.Bz", "stage.warmup", "info.rate", "info.X0", "theta0")
 
 
-def _changed_settings(fresh: dict, old: dict) -> list:
-    """The entries of :data:`SETTING_KEYS` whose checkpointed value differs from the freshly built estimator's."""
+def _changed_settings(fresh: dict, old: dict, extra: tuple = ()) -> list:
+    """The entries of :data:`SETTING_KEYS` (and the estimator's own ``extra``, its ``checkpoint_settings``) whose
+    checkpointed value differs from the freshly built estimator's."""
     out = []
+    own = tuple("." + e for e in extra)
     for k, v in fresh.items():
-        if k.endswith(SETTING_KEYS) and k in old:
+        if (k.endswith(SETTING_KEYS) or k in extra or (own and k.endswith(own))) and k in old:
             a, b = np.asarray(v), np.asarray(old[k])
             if a.shape != b.shape or not np.array_equal(a, b):
                 out.append(k)
@@ -189,13 +191,16 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            f"velocity, before at a centred Jacobi velocity): a run cannot move between estimators; "
                            f"finish it with the servoid commit that wrote it, or start afresh without --resume")
     state = migrate_state(state)
-    changed = _changed_settings(capture_state(obj), state)
+    extra = getattr(obj, "checkpoint_settings", None) or getattr(getattr(obj, "estimator", None),
+                                                                 "checkpoint_settings", ())
+    changed = _changed_settings(capture_state(obj), state, extra)
     if changed:
         raise ServoidError(f"checkpoint {str(p)!r} was written with other settings of the estimator than this "
                            f"configuration gives now ({', '.join(changed)} differ; servoid "
                            f"{meta.get('servoid_version', '?')} derived them differently, e.g. rls's and kalman's "
-                           f"state-variable filter, now placed by the reference): finish the run with the version "
-                           f"that wrote it, name the settings in the configuration (e.g. r1 and r2), or start "
-                           f"afresh without --resume")
+                           f"state-variable filter, now placed by the reference, or proposed-filtered's weights and "
+                           f"filter, now placed by the loop): finish the run with the version that wrote it, name "
+                           f"the settings in the configuration (e.g. r1 and r2, mu1, mu2 and mu3), or start afresh "
+                           f"without --resume")
     restore_state(obj, state)
     return int(meta["sample"])

@@ -57,7 +57,7 @@ KAPPA_P0 = 1.0e4
 
 #: ``proposed-filtered``'s defaults (``docs/derivative-free.md``, chosen on zoo seeds 1 and 5): the weight
 #: multipliers ``(m1, m2)`` of :func:`output_error_weights`, the filter's natural frequency over the loop's
-#: bandwidth (:func:`filtered_filter`, damping :data:`FILTERED_DAMPING`) and the relative ``P0``'s scale.
+#: natural frequency (:func:`filtered_filter`, damping :data:`FILTERED_DAMPING`) and the relative ``P0``'s scale.
 FILTERED_WEIGHTS = (2.0, 2.0)
 FILTERED_LOOP_MULTIPLE = 5.0
 FILTERED_DAMPING = 0.7
@@ -162,7 +162,8 @@ def filtered_filter(regressor: Regressor, theta0, kp: float, kd: float, sample_t
     (the discretisation's limit); ``{}`` (the fixed 80 rad/s) when the loop is unknown.  ``wn``, not the
     fastest pole of an overdamped loop: so it was chosen (the fastest pole was 0.1 points worse in median)."""
     lf = loop_frequency(regressor, theta0, kp, kd)
-    if lf is None:
+    if lf is None or loop_scales(regressor, theta0) is None:
+        # no loop to place it by, or no linear input term (the weights then fall back to the paper's too)
         return {}
     wf = FILTERED_LOOP_MULTIPLE * lf[0]
     if sample_time is not None:

@@ -247,6 +247,9 @@ class FilteredProposedIdentifier(OnlineEstimator):
     #: uses neither the plant's velocity nor its acceleration
     needs_derivatives = False
     config_class = FilteredConfig
+    #: fixed by the gains, compared with a checkpoint's before a resume (:func:`servoid.checkpoint.load_checkpoint`):
+    #: the filter's discretisation and the step's settings (weights, forgetting, filter, warm-up)
+    checkpoint_settings = ("Ad", "Bd", "_settings")
     diagnostic_fields = ("eps1", "u_e", "e_f", "swap")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: FilteredConfig, theta0, *,
