@@ -96,6 +96,45 @@ def test_std_noise_free_vs_noisy():
     assert np.all(np.sqrt(np.diag(s1["cov"])) > 1e-4)
 
 
+def _errors_in_variables(seed, n=4000):
+    """y = 2 x + 0.5 + e with x measured as x + n (least squares biased towards zero); the noise-free x is the
+    instrument."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
+    x = np.sin(2 * np.pi * 0.7 * t) + 0.5 * np.sin(2 * np.pi * 2.3 * t)
+    phi = np.column_stack([x + 0.4 * rng.standard_normal(n), np.ones(n)])
+    z = np.column_stack([x, np.ones(n)])
+    return phi, z, 2.0 * x + 0.5 + 0.05 * rng.standard_normal(n)
+
+
+def test_instrumental_sandwich_is_the_iv_estimators_own_spread():
+    """With instruments Z the score is z r and M = Z^T phi: the std follows the IV estimate's spread over noise
+    seeds (the least-squares score about an IV estimate counts the LS solution's bias as noise), and with Z = phi
+    it is the least-squares sandwich."""
+    est, std_iv, std_ls = [], [], []
+    for seed in range(40):
+        phi, z, y = _errors_in_variables(seed)
+        theta = np.linalg.solve(z.T @ phi, z.T @ y)
+        sc = score_covariance(phi, y, theta, instruments=z)
+        assert abs(sc["offset"]).max() < 1e-9 * abs(theta).max()     # theta solves the IV normal equations
+        est.append(theta)
+        std_iv.append(np.sqrt(np.diag(sc["cov"])) * sc["tfactor"])
+        ls = score_covariance(phi, y, theta)
+        std_ls.append(np.sqrt(np.diag(ls["cov"])) * ls["tfactor"])
+    spread = np.std(est, axis=0)
+    # the IV std is the spread's size (40 seeds: the spread itself is known to about 11 %)
+    assert np.all(np.median(std_iv, axis=0) < 1.6 * spread) and np.all(np.median(std_iv, axis=0) > 0.6 * spread)
+    # the LS score about the IV estimate: the slope's std is the LS bias (2 * 0.16 / 0.785 = 0.4), far beyond
+    assert np.median(std_ls, axis=0)[0] > 20 * spread[0]
+    phi, _, y = _errors_in_variables(0)
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    a, b = score_covariance(phi, y, theta), score_covariance(phi, y, theta, instruments=phi)
+    np.testing.assert_allclose(b["cov"], a["cov"], rtol=1e-8)
+    np.testing.assert_allclose(b["white"], a["white"], rtol=1e-8)
+    with pytest.raises(Exception, match="instruments"):
+        score_covariance(phi, y, theta, instruments=phi[:, :1])
+
+
 def test_forgetting_shrinks_the_effective_sample():
     phi, y = _linear_case(3)
     theta = np.linalg.lstsq(phi, y, rcond=None)[0]

@@ -106,7 +106,7 @@ def test_duplicate_parameter_names_show_the_list_and_the_name():
     raw["plant"]["parameters"][1] = raw["plant"]["parameters"][0]
     name = raw["plant"]["parameters"][0]
     with pytest.raises(ConfigError, match=rf"plant.parameters = \[.*\]: parameter names must be unique \('{name}' "
-                                          "appear more than once\)"):
+                                          r"appear more than once\)"):
         parse_config(raw)
 
 

@@ -160,9 +160,9 @@ def test_the_default_method_on_the_auto_source_takes_the_fused_kernel_of_propose
     assert status == 0 and not np.array_equal(theta, res.theta0)
 
 
-def test_a_lost_information_matrix_stops_the_trial_with_status_2():
+def test_a_refused_update_flags_the_trial_with_status_2_and_identify_warns():
     # near rest, sin(x) and x are the same column to 1e-7 while lam = 1e-3 per 0.1 s forgets fast: the
-    # information matrix's condition number passes 1e13; the Python path refuses the step
+    # information matrix's condition number passes 1e13; both paths refuse those steps and go on
     raw = _raw(duration=1.0, reference={"kind": "constant", "value": 1e-3},
                plant={"parameters": ["a", "b", "c", "beta", "k"], "theta": [0.35, 87.0, 13.2, 0.5, 0.0],
                       "regressor": ["-velocity", "input", "-sin(position)", "1", "position"]},
@@ -174,10 +174,13 @@ def test_a_lost_information_matrix_stops_the_trial_with_status_2():
     hist = np.full(((kernel.samples + 99) // 100, 5), np.nan)
     theta, status = kernel.run(np.array(cfg.plant.theta), np.random.default_rng(0), 100, hist)
     assert status == 2
-    # the rows after the stop hold the last estimates
     assert np.isfinite(hist).all() and np.array_equal(hist[-1], theta)
-    with pytest.raises(servoid.ServoidError, match="positive definiteness"):
-        servoid.identify(servoid.simulate(cfg, rng=np.random.default_rng(0)), cfg, "rls")
+    res = servoid.identify(servoid.simulate(cfg, rng=np.random.default_rng(0)), cfg, "rls")
+    refused = res.settings["refused_updates"]
+    assert 0 < refused < len(res.t)
+    assert any(f"refused on {refused} of {len(res.t)} samples" in w for w in res.warnings)
+    # the same samples refused on both paths: the same estimates
+    np.testing.assert_allclose(res.theta, theta, rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["proposed", "rls", "proposed-corrected"])
@@ -194,3 +197,29 @@ def test_a_worker_calls_the_kernel_with_the_argument_types_the_parent_compiled(m
         for a in getattr(kernel, part):
             if isinstance(a, np.ndarray):
                 assert numba.typeof(a) == numba.typeof(pickle.loads(pickle.dumps(a))), (part, a.shape)
+
+
+@pytest.mark.parametrize("method", ["proposed", "proposed-corrected", "proposed-filtered", "rls"])
+def test_refused_updates_are_counted_alike_by_the_compiled_run_and_the_per_sample_path(method):
+    """A record that loses the information matrix's definiteness (near rest, sin(x) and x one column; lam = 1e-3
+    per 0.1 s): no method raises; the compiled run (the kernel hands the refused sample back) and the per-sample
+    streaming path refuse the same samples and end with the same estimates, and the result warns."""
+    from servoid.identification import identify_streaming
+
+    raw = _raw(duration=1.0, reference={"kind": "constant", "value": 1e-3},
+               plant={"parameters": ["a", "b", "c", "beta", "k"], "theta": [0.35, 87.0, 13.2, 0.5, 0.0],
+                      "regressor": ["-velocity", "input", "-sin(position)", "1", "position"]},
+               identifier={"theta0": [0.175, 43.5, 6.6, 0.25, 0.0]},
+               **{f"identifier.{method}": {"lam": 1e-3, **({"filter": "none"} if method == "rls" else {})}})
+    raw["reference"].pop("name")
+    if method != "proposed":
+        raw["identifier"].pop("differentiator", None)
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg, rng=np.random.default_rng(0))
+    res = servoid.identify(log, cfg, method)
+    refused = res.settings["refused_updates"]
+    assert 0 < refused < len(log)
+    assert any(f"refused on {refused} of {len(log)} samples" in w for w in res.warnings)
+    streamed = identify_streaming(log, cfg, method)
+    assert streamed.settings["refused_updates"] == refused
+    np.testing.assert_array_equal(streamed.theta, res.theta)

@@ -104,12 +104,10 @@ def test_information_form_stays_spd_and_finite(scale, h, lam, T, p, seed):
     for _ in range(300):
         phi = scale * rng.uniform(-1, 1, p)
         y = scale * rng.uniform(-1, 1)
-        try:
-            form.step(theta, phi, y)
-        except ServoidError as exc:
-            # allowed only as the documented loss-of-definiteness report, state untouched
-            assert "positive definite" in str(exc)
-            break
+        X_before = form.X.copy()
+        if np.isnan(form.step(theta, phi, y)):
+            # the documented refusal of a step that would lose definiteness: state untouched, counted
+            assert form.refused >= 1 and np.array_equal(form.X, X_before)
         assert np.array_equal(form.X, form.X.T)
         assert np.all(np.isfinite(theta))
     assert np.linalg.eigvalsh(form.X)[0] > 0

@@ -106,16 +106,33 @@ def test_explicit_euler_on_21_diverges_where_the_exact_step_does_not():
 
 
 def test_loss_of_definiteness_is_detected_not_hidden():
-    """Forgetting without excitation in one direction drives cond(X) past 1e16: a clear error."""
+    """Forgetting without excitation in one direction drives cond(X) past 1e13: the step is refused (X, F and
+    theta unchanged), counted and named in a warning; the next exciting sample is used again.  Non-finite
+    data raise."""
     p = 2
     f, theta = _form(np.eye(p), lam=0.5, T=0.01, h=0.01)
-    with pytest.raises(ServoidError, match="positive definite"):
-        for _ in range(10_000):
-            f.step(theta, np.array([1.0, 0.0]), 1.0)
+    assert f.refusal_warning() == ""
+    for k in range(10_000):
+        X_before, F_before, theta_before = f.X.copy(), f.F.copy(), theta.copy()
+        r = f.step(theta, np.array([1.0, 0.0]), 1.0)
+        if np.isnan(r):
+            break
+    else:
+        raise AssertionError("forgetting without excitation never reached the definiteness limit")
+    assert f.refused == 1 and k > 10
+    np.testing.assert_array_equal(f.X, X_before)
+    np.testing.assert_array_equal(f.F, F_before)
+    np.testing.assert_array_equal(theta, theta_before)
+    assert "refused on 1 of 20 samples" in f.refusal_warning(20) and "positive definiteness" in f.refusal_warning()
+    # an exciting sample is taken again, and the form stays SPD
+    assert np.isfinite(f.step(theta, np.array([0.0, 1.0]), 1.0)) and f.refused == 1
+    assert np.linalg.eigvalsh(f.X)[0] > 0
     X_before = f.X.copy()
     with pytest.raises(ServoidError, match="non-finite"):
         f.step(theta, np.array([np.nan, 0.0]), 1.0)
     np.testing.assert_array_equal(f.X, X_before)
+    f.reset(theta)
+    assert f.refused == 0
 
 
 def _factor_error(f):

@@ -166,12 +166,19 @@ def correlation_time(x: np.ndarray, c: float = 5.0) -> float:
 
 
 def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.ndarray | None = None, *,
-                     batch: int | None = None) -> dict:
+                     batch: int | None = None, instruments: np.ndarray | None = None) -> dict:
     """The batch-means sandwich covariance of the module docstring, with its ingredients.
+
+    With ``instruments`` ``Z`` (N, p) (an instrumental-variable estimate, ``Z^T (y - phi theta) = 0``) the
+    score is ``s_k = w_k z_k r_k`` and ``M = sum_k w_k z_k phi_k^T``, so ``cov = M^-1 meat M^-T``: the
+    IV estimator's own sandwich (the least-squares score about an IV estimate would count the least-squares
+    solution's distance from it, i.e. the bias the instruments remove, as if it were noise).
 
     Returns a dict: ``cov`` (p, p) (before the Student factor), ``tfactor``, ``batch`` (L),
     ``batches`` (B), ``dof``, ``M`` (information), ``Minv``, ``residual`` (N,), ``tau`` (samples),
-    ``batch_rho1`` (p,) lag-1 correlation of the batch sums, ``offset`` (p,) ``theta_LS - theta``.
+    ``batch_rho1`` (p,) lag-1 correlation of the batch sums, ``offset`` (p,) ``theta_LS - theta``
+    (``theta_IV - theta`` with instruments), ``white`` (p, p): ``M^-1 (sum_k w_k^2 z_k z_k^T) M^-T``, the
+    covariance per unit variance of a white residual.
     """
     from scipy import stats
 
@@ -179,12 +186,22 @@ def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.nd
     n, p = phi.shape
     w = np.ones(n) if w is None else np.asarray(w, dtype=float)
     r = np.asarray(y, dtype=float) - phi @ theta
-    M = phi.T @ (phi * w[:, None])
-    # a pseudo-inverse through the eigen-decomposition: a rank-deficient M gives huge (not NaN) variances
-    ev, V = np.linalg.eigh(0.5 * (M + M.T))
-    floor = max(float(ev[-1]), 1e-300) * 1e-14
-    Minv = (V / np.maximum(ev, floor)) @ V.T
-    s = phi * (w * r)[:, None]
+    z = phi if instruments is None else np.asarray(instruments, dtype=float)
+    if z.shape != phi.shape:
+        raise ServoidError(f"instruments: shape {z.shape}, the regressor's is {phi.shape}; give one instrument "
+                           "per regressor column and row")
+    M = z.T @ (phi * w[:, None])
+    if instruments is None:
+        # a pseudo-inverse through the eigen-decomposition: a rank-deficient M gives huge (not NaN) variances
+        ev, V = np.linalg.eigh(0.5 * (M + M.T))
+        floor = max(float(ev[-1]), 1e-300) * 1e-14
+        Minv = (V / np.maximum(ev, floor)) @ V.T
+    else:
+        # the same floor on the singular values of the (non-symmetric) instrument-regressor matrix
+        U, sv, Vt = np.linalg.svd(M)
+        floor = max(float(sv[0]), 1e-300) * 1e-14
+        Minv = (Vt.T / np.maximum(sv, floor)) @ U.T
+    s = z * (w * r)[:, None]
     if batch is None:
         scale = np.sqrt(np.mean(s * s, axis=0))
         tau = max([correlation_time(s[:, i] / scale[i]) for i in range(p) if scale[i] > 0] or [1.0])
@@ -202,7 +219,8 @@ def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.nd
     total = cs[-1]
     Sc = S - S.mean(axis=0)
     meat = (Sc.T @ Sc) * (nb / max(nb - 1, 1)) + np.outer(total, total)
-    cov = Minv @ meat @ Minv
+    cov = Minv @ meat @ Minv.T
+    cov = 0.5 * (cov + cov.T)
     beff = float(W.sum() ** 2 / max(float(W @ W), 1e-300))
     dof = max(beff - p, 1.0)
     tfactor = float(stats.t.ppf(0.975, dof) / stats.norm.ppf(0.975))
@@ -211,8 +229,9 @@ def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.nd
         den = np.sum(Sc * Sc, axis=0)
         num = np.sum(Sc[1:] * Sc[:-1], axis=0)
         rho1 = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+    white = Minv @ (z.T @ (z * (w * w)[:, None])) @ Minv.T
     return {"cov": cov, "tfactor": tfactor, "batch": batch, "batches": nb, "dof": dof, "M": M, "Minv": Minv,
-            "residual": r, "tau": tau, "batch_rho1": rho1, "offset": Minv @ total}
+            "residual": r, "tau": tau, "batch_rho1": rho1, "offset": Minv @ total, "white": white}
 
 
 def _sensor_sigma(config) -> float:
@@ -524,6 +543,11 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     phi = np.asarray(history.extras.get("phi"), dtype=float)
     y = np.asarray(history.extras.get("target"), dtype=float)
     ok = np.isfinite(y) & np.all(np.isfinite(phi), axis=1)
+    # an instrumental-variable estimate (the model-corrected batch LS) records its instruments beside its rows
+    z = history.extras.get("instrument")
+    z = None if z is None else np.asarray(z, dtype=float)
+    if z is not None:
+        ok &= np.all(np.isfinite(z), axis=1)
     warnings: list[str] = []
     details: dict = {"tolerance_percent": tol}
     if ok.sum() <= p + 1 or not np.all(np.isfinite(theta)):
@@ -533,7 +557,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         return Assessment(std, warnings, details)
     tk = t[ok]
     w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else np.ones(tk.size)
-    sc = score_covariance(phi[ok], y[ok], theta, w)
+    zk = None if z is None else z[ok]
+    sc = score_covariance(phi[ok], y[ok], theta, w, instruments=zk)
     var = np.maximum(np.diag(sc["cov"]), 0.0)
     std = np.sqrt(var) * sc["tfactor"]
     std = np.where(np.isfinite(std), std, np.inf)
@@ -598,7 +623,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                             "std); a longer record or a faster adaptation would settle it")
 
     # (b) excitation too weak for a parameter: variance inflation of the normalised information
-    M = sc["M"]
+    M = phi[ok].T @ (phi[ok] * w[:, None])  # the regressor's own information (symmetric, also for IV)
     dg = np.sqrt(np.maximum(np.diag(M), 1e-300))
     C = M / np.outer(dg, dg)
     try:
@@ -622,10 +647,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     floor = sigma_x * gain
     details["noise_floor"] = float(floor)
     if floor > 0 and math.isfinite(floor):
-        Minv = sc["Minv"]
         # the std the sensor's noise alone would give (white, through the target's noise gain)
-        iid = floor * np.sqrt(np.maximum(np.diag(Minv @ (phi[ok].T @ (phi[ok] * (w * w)[:, None])) @ Minv), 0.0))
-        ratio = std / np.where(iid > 0, iid, np.inf)
+        iid = floor * np.sqrt(np.maximum(np.diag(sc["white"]), 0.0))
+        with np.errstate(invalid="ignore"):  # an infinite std over an infinite floor: no ratio (NaN), no warning
+            ratio = std / np.where(iid > 0, iid, np.inf)
         details["floor_ratio"] = [float(v) for v in ratio]
         high = [i for i in range(p) if ratio[i] > FLOOR_RATIO]
         if high:
@@ -635,7 +660,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                             + " what the noise allows; the model misses a term or the derivatives are distorted")
     # whiteness where it matters to the std: the score summed over MIN_BATCHES long batches must not be
     # correlated from one batch to the next (a slow residual correlated with the regressor: model error)
-    long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1))
+    long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1), instruments=zk)
     nb = long["batches"]
     bound = 3.0 / math.sqrt(nb) if nb >= 4 else math.inf
     corr = [i for i in range(p) if long["batch_rho1"][i] > bound]

@@ -102,6 +102,8 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         "runs_as": est.method,
     }
     warnings = [hist.diverged + _divergence_hint(config)] if hist.diverged else []
+    warnings += [w for w in (est.refusal_warning(len(log)),) if w]
+    settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
     grid = _grid_warning(log, config, settings["gains"])
     if grid:
         warnings.append(grid)
@@ -191,6 +193,10 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
         hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
         hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
+        if res.instruments is not None:
+            # the model-corrected IV's instruments: its std is the IV sandwich (servoid.assessment)
+            hist.extras["instrument"] = np.full((n, theta.size), np.nan)
+            hist.extras["instrument"][res.rows] = res.instruments
         kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
                                                         .get("kept"))
         settled = not (cfg.derivatives == "corrected" and settings.get("corrected", {}).get("warning"))
@@ -339,6 +345,8 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
+    warnings += [w for w in (est.refusal_warning(n),) if w]
+    settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:

@@ -219,6 +219,11 @@ class OnlineEstimator(ABC):
         return self.theta
 
     # -- diagnostics --------------------------------------------------------------
+    def refusal_warning(self, samples: int | None = None) -> str:
+        """The warning for the samples whose update the information form refused since the last reset (it would
+        have lost definiteness; :meth:`InformationForm.refuse`), "" when none or without an information form."""
+        return "" if self.info is None else self.info.refusal_warning(samples)
+
     @property
     def P(self) -> np.ndarray | None:
         """Covariance ``P = (P^-1)^-1`` (``None`` for methods without one)."""

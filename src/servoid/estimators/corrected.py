@@ -392,7 +392,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         if status == NOT_STARTED:
             return False
         if status == INFO_FAILED:
-            info.fail(self._phi1)
+            info.refuse(self._phi1, e)
         if status == DIVERGED:
             xd = float(self.buf[(k - self.D) % (self.D + 1), 0])
             self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "

@@ -332,7 +332,7 @@ class FilteredProposedIdentifier(OnlineEstimator):
     def _after_step(self, status, e, position) -> bool:
         info = self.info
         if status == INFO_FAILED:
-            info.fail(self.phi, self.state[FS_E_F])
+            info.refuse(self.phi, self.state[FS_E_F])
         if self.state[FS_DIVERGED] != 0.0 and not self.diverged:
             self.diverged = (f"the estimation system diverged (w1 = {self.state[FS_W1]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")

@@ -27,6 +27,12 @@ normal equations at every sample, so rounding does not accumulate (the covarianc
 form loses about ``log10(P0 lambda_min(X))`` digits per update when ``P0`` is large),
 and a loss of definiteness (a condition number beyond about 1e13, from forgetting without
 excitation) is detected by the factor's pivots instead of going unnoticed.
+
+A sample whose update would lose definiteness is *refused*: ``X``, ``F`` and ``theta`` stay as they
+were, the refusal is counted (:attr:`InformationForm.refused`) and the estimator goes on with the next
+sample, so a record that excites again later is still used; the identification's result names the count
+in a warning (``servoid.identification``).  Non-finite data reaching the update raise: they are a fault of
+the record, not of its excitation.
 """
 
 from __future__ import annotations
@@ -73,10 +79,13 @@ class InformationForm:
         # factorisation rebuilt from X)
         self.S, self.ldl = np.zeros((p, p)), np.zeros((p, p))
         self.method = method
+        #: samples whose update was refused since the last reset (it would have lost definiteness)
+        self.refused = 0
 
     def reset(self, theta0: np.ndarray) -> None:
         self.X[:] = self.X0
         self.F[:] = self.X0 @ theta0
+        self.refused = 0
         self.invalidate()
 
     def invalidate(self) -> None:
@@ -87,19 +96,27 @@ class InformationForm:
         """Advance one sample; returns the residual ``y - phi . theta`` before the step."""
         r = information_step(self.X, self.F, theta, phi, y, self.d, self.c, self.S, self.ldl)
         if math.isnan(r):
-            self.fail(phi, y)
+            self.refuse(phi, y)
         return r
 
-    def fail(self, phi, y: float = 0.0):
-        """Raise the error for a step that the kernel refused (non-finite data or lost definiteness)."""
+    def refuse(self, phi, y: float = 0.0) -> None:
+        """Handle a step that the kernel refused (``X``, ``F``, ``theta`` unchanged): non-finite data raise;
+        a step that would lose definiteness is counted in :attr:`refused` and the sample goes unused."""
         if not (math.isfinite(y) and np.all(np.isfinite(phi))):
             raise ServoidError(f"{self.method}: non-finite data reached the update (y = {y}, phi = {phi}); "
                                "check the log for NaN or overflowing values")
-        raise ServoidError(
-                f"{self.method}: the information matrix P^-1 would lose positive definiteness "
-                f"(condition number beyond about 1e13): the data do not excite every parameter while the forgetting "
-                f"factor discards information; use lam closer to 1, a richer reference, or fewer parameters"
-            )
+        self.refused += 1
+
+    def refusal_warning(self, samples: int | None = None) -> str:
+        """The warning for :attr:`refused` samples ("" when none)."""
+        if not self.refused:
+            return ""
+        of = f" of {samples}" if samples else ""
+        return (f"{self.method}: the update was refused on {self.refused}{of} samples, where the information matrix "
+                "P^-1 would have lost positive definiteness (condition number beyond about 1e13); those samples "
+                "were not used: the data do not excite every parameter while the forgetting factor discards "
+                "information, or the estimates ran away; use lam closer to 1, a richer reference, or fewer "
+                "parameters")
 
     @property
     def P(self) -> np.ndarray:

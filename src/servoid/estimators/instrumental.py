@@ -250,7 +250,7 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         sigma2=sigma2, dof=int(dof), condition_number=float(s[0] / s[-1]),
         relative_error_percent=float(100.0 * np.linalg.norm(r) / ny) if ny > 0 else math.inf,
         residual=_frozen(r), samples=int(y.size), names=tuple(regressor.texts),
-        regressor_matrix=_frozen(X), target=_frozen(y), rows=_frozen_rows(y.size),
+        regressor_matrix=_frozen(X), target=_frozen(y), rows=_frozen_rows(y.size), instruments=_frozen(Z),
     )
     info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz),
                            float(friction_cutoff_hz) if own else None)

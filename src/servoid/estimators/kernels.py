@@ -23,6 +23,10 @@ __all__ = ["information_step", "kalman_step", "filter_stage_step", "gradient_ste
            "record_proposed", "NOT_RUN"]
 
 
+#: The smallest normal double: a pivot below it is subnormal, and its reciprocal overflows.
+MIN_NORMAL = 2.2250738585072014e-308
+
+
 @njit(cache=True, inline="always")
 def information_step(X, F, theta, phi, y, d, c, S, L):
     r"""One exact hold step of the information form, in place; returns the residual.
@@ -45,7 +49,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     -------
     ``y - phi . theta`` before the step, or NaN with ``X``, ``F``, ``theta`` unchanged: when the
     data are not finite (``L`` untouched), or when the new ``X`` would not be numerically positive
-    definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond about 1e13, or ``X_kk = 0``;
+    definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond about 1e13, ``X_kk = 0``, or a subnormal
+    pivot, whose reciprocal overflows;
     ``L`` then marked unknown, to be refactorised from the unchanged ``X``).
 
     Notes
@@ -87,7 +92,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             s = X[j, j]
             for m in range(j):
                 s -= L[j, m] * L[j, m] / L[m, m]
-            if not s > 1e-13 * X[j, j]:
+            # a pivot that is not numerically definite, or subnormal (its reciprocal would overflow)
+            if not (s > 1e-13 * X[j, j] and s >= MIN_NORMAL):
                 L[0, 0] = 0.0
                 return math.nan
             inv = 1.0 / s
@@ -110,7 +116,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
         # beyond ~1e13, not numerically definite (and X+_kk = 0, underflowed, where the rounded factors alone
         # would not notice)
         xkk = d * X[k, k] + c * (phi[k] * phi[k])
-        if not (dn > 1e-13 * xkk and xkk > 0.0):
+        # (a subnormal pivot counts as lost: its reciprocal would overflow and the solve give inf * 0)
+        if not (dn > 1e-13 * xkk and xkk > 0.0 and dn >= MIN_NORMAL):
             # columns before k are already updated: the factors become unknown (refactorised from X)
             L[0, 0] = 0.0
             return math.nan

@@ -82,6 +82,9 @@ class BatchResult:
         ``X`` (N, p) and ``y`` (N,) actually fitted (after skipping/decimation).
     rows : numpy.ndarray of int, shape (N,)
         Index in the original record of each row (``arange(N)`` for :func:`least_squares`).
+    instruments : numpy.ndarray or None, shape (N, p)
+        The instruments ``Z`` of an instrumental-variable fit (``theta = (Z^T X)^-1 Z^T y``), None for least
+        squares.
     """
 
     theta: np.ndarray
@@ -98,6 +101,7 @@ class BatchResult:
     regressor_matrix: np.ndarray = field(repr=False)
     target: np.ndarray = field(repr=False)
     rows: np.ndarray = field(repr=False)
+    instruments: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def params(self) -> dict[str, float]:

@@ -216,7 +216,7 @@ class ProposedIdentifier(OnlineEstimator):
     def _after_step(self, status, e, position) -> bool:
         info = self.info
         if status == INFO_FAILED:
-            info.fail(self._phi1)
+            info.refuse(self._phi1, e)
         if status == DIVERGED:
             self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")

@@ -133,9 +133,11 @@ class ScaleProbe:
             # the exact hold step of the information form, as rls: X(+) = d X + c phi phi^T, F(+) = d F + c phi y
             self.eps = self.info.step(self.theta, self.phi, self.y)
         except ServoidError:
-            # the probe's fit lost definiteness (no excitation for a long time): it restarts, the estimator runs on
-            self.info.reset(self.theta)
             self.eps = math.nan
+        if math.isnan(self.eps):
+            # the probe's fit lost definiteness (no excitation for a long time; the step was refused) or met
+            # non-finite data: it restarts, the estimator runs on
+            self.info.reset(self.theta)
 
     def after_reseed(self) -> None:
         """The probe's fit forgets the information along its own estimates (``keep = 1e-4``), as ``rls`` does."""

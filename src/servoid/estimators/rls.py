@@ -120,9 +120,10 @@ class RLS(OnlineEstimator):
         y = self.stage(position, velocity, acceleration, input, self.phi)
         updated = not math.isnan(y)
         if updated:
-            # equation error and exact hold step of (21)/(24) on the plant regressor
+            # equation error and exact hold step of (21)/(24) on the plant regressor (NaN: the step was refused)
             self.error = self.info.step(self.theta, self.phi, y)
             self.target = y
+            updated = not math.isnan(self.error)
         if self.observer is not None:
             # the observer's growing memory: its earliest (worst) velocities fade
             s = self.observer.discount()
@@ -146,6 +147,11 @@ class RLS(OnlineEstimator):
             self.stage.set_counters(counters)
 
     def _after_step(self, status, e, position) -> bool:
-        # the only status handed back: the update refused sample's (phi, y = e); it raises
-        self.info.fail(self.phi, e)
+        # the only status handed back: the update refused sample's (phi, y = e), nothing of the sample's update
+        # done; the rest of the sample as _step does it (the observer's discount)
+        self.info.refuse(self.phi, e)
+        if self.observer is not None:
+            s = self.observer.discount()
+            if s != 1.0:
+                discount_regression(RLS_UPDATE, self.info.X, self.info.F, self.info.ldl, s)
         return False

@@ -133,8 +133,9 @@ class FusedTrial:
         """One trial with the true parameters ``theta`` and the noise of ``rng``; returns ``(theta_hat, status)``.
 
         ``history`` (``(ceil(samples / every), p)``, or zero rows) receives the estimates after every
-        ``every``-th sample.  ``status``: 0 ok, 1 the plant diverged, 2 the information matrix lost
-        definiteness, 3 the estimation system diverged.
+        ``every``-th sample.  ``status``: 0 ok, 1 the plant diverged, 2 the update was refused on
+        some samples (the information matrix would have lost definiteness; the run went on without them), 3 the
+        estimation system diverged.
         """
         theta = np.ascontiguousarray(theta, dtype=float)
         plant = self.plant

@@ -129,7 +129,8 @@ def _run_chunk(args) -> list[TrialResult]:
                                        rng=rng, theta=truth)
             res = identify(log, cfg, spec.method)
             band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], truth)
-            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, 3 if res.history.diverged else 0,
+            status = 3 if res.history.diverged else (2 if res.settings.get("refused_updates") else 0)
+            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, status,
                                    res.history.theta[:: spec.every].copy() if spec.keep_history else None))
     return out
 
@@ -169,8 +170,8 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     allows it (every on-line method, with the algebraic differentiator or the exact derivatives where it
     reads a source, without ``[faults]`` or change detection), else through ``simulate`` and
     ``identify``; both give the same estimates (``tests/test_fused.py``).  A trial's ``status``: 0 ok,
-    1 the plant diverged, 2 the information matrix lost definiteness (fused only: the Python path
-    raises), 3 the estimation system diverged (fused proposed-corrected also: its shadow's position
+    1 the plant diverged, 2 the update was refused on some samples, where the information matrix would have lost
+    definiteness (those samples unused, the run goes on), 3 the estimation system diverged (fused proposed-corrected also: its shadow's position
     left the finite numbers, where the Python path raises).
     """
     cfg = spec.cell_config(spec.cells()[0])

@@ -271,6 +271,7 @@ class LiveSession:
         """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls."""
         est = self.guard.online.estimator
         out = [est.diverged] if est.diverged else []
+        out += [w for w in (est.refusal_warning(),) if w]
         if self.guard.stopped:
             out.append(self.guard.stopped)
         if est.change is not None and est.change.count:

@@ -136,8 +136,9 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     Returns
     -------
     theta_hat : (p,) the final estimates.
-    status : 0 ok, 1 the plant diverged, 2 the information matrix lost definiteness (or non-finite
-        data reached the update), 3 the estimation system diverged.
+    status : 0 ok, 1 the plant diverged, 2 the update was refused on some samples (the information matrix
+        would have lost definiteness, or non-finite data reached it; those samples unused, the run goes on),
+        3 the estimation system diverged.
     """
     p = theta.shape[0]
     work_plant = np.empty(p)
@@ -222,10 +223,9 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             # the plant regression y = theta . phi1 and its update
             st, e = regression_step(method, aux, X, F, th, phi, S, L, work, Q, sstate, last, count, vec, mode, Ad, Bf,
                                     Bz, codes, params, y, vel, acc, u)
-        if st == INFO_FAILED:
+        if st == INFO_FAILED and status == 0:
+            # the update was refused (it would have lost definiteness): the sample goes unused, the run goes on
             status = 2
-            done = k
-            break
         if observe:
             # the observer's growing memory: its earliest (worst) velocities fade
             sd = discount_factor(ost, oset)
@@ -267,8 +267,9 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
     Returns
     -------
     theta_hat : (p,) the final estimates.
-    status : 0 ok, 1 the plant diverged, 2 the information matrix lost definiteness (or non-finite data
-        reached the update), 3 the estimation system diverged (the estimates are held from then on) or
+    status : 0 ok, 1 the plant diverged, 2 the update was refused on some samples (the information matrix
+        would have lost definiteness, or non-finite data reached it; those samples unused, the run goes on),
+        3 the estimation system diverged (the estimates are held from then on) or
         the shadow's position is not finite (the run stops there; ``identify`` raises).
     """
     p = theta.shape[0]
@@ -295,10 +296,9 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
         st, e = corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, dfir, rev, state,
                                controller_memory, X, F, th, phi, phi1, S, L, work, ecodes, eparams, settings, eccfg,
                                delay_line, y, u, r, rv)
-        if st == INFO_FAILED:
+        if st == INFO_FAILED and status == 0:
+            # the update was refused (it would have lost definiteness): the sample goes unused, the run goes on
             status = 2
-            done = k
-            break
         if st == SHADOW_NOT_FINITE:
             status = 3
             done = k
