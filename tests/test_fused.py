@@ -223,3 +223,24 @@ def test_refused_updates_are_counted_alike_by_the_compiled_run_and_the_per_sampl
     streamed = identify_streaming(log, cfg, method)
     assert streamed.settings["refused_updates"] == refused
     np.testing.assert_array_equal(streamed.theta, res.theta)
+
+
+def test_a_divergence_on_the_sample_whose_update_was_refused_is_reported():
+    """Zoo seed 41's duffing-024 (matched): the estimates run away and, on one sample, the estimation system
+    diverges while that sample's update is refused (status INFO_FAILED): the divergence is still named, and
+    the compiled run and the per-sample path agree."""
+    from servoid.experiments.zoo import draw_plants
+    from servoid.identification import identify_streaming
+
+    raw = copy.deepcopy(draw_plants(25, 41)[24].raw)
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 1.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg, "matched")
+    assert res.settings["refused_updates"] >= 1
+    assert res.history.diverged.startswith("the estimation system diverged")
+    assert res.warnings[0].startswith("the estimation system diverged")
+    streamed = identify_streaming(log, cfg, "matched")
+    assert streamed.warnings[0].startswith("the estimation system diverged")
+    np.testing.assert_array_equal(streamed.theta, res.theta)

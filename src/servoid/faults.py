@@ -33,7 +33,8 @@ parameter change    the short-term mean square of the update's residual      ``r
 Safeguards: ``bounds`` projects the estimates into ``[lo, hi]`` per parameter after each
 update (the information vector is re-aligned, ``F = X theta``); estimates beyond
 ``diverge`` times ``1 + |theta0|`` stop the identifier with a reason (as does an
-estimation system that leaves the plant's range, or a lost positive definiteness).
+estimation system that leaves the plant's range); an update that would lose positive definiteness is refused
+(that sample unused, counted and warned, the identifier goes on).
 """
 
 from __future__ import annotations

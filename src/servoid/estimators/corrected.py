@@ -80,7 +80,7 @@ from .corrected_kernels import (
     corrected_step,
     new_corrected_state,
 )
-from .kernels import DIVERGED, INFO_FAILED, PC_MU3, PC_SUBSTEPS, ST_W1, ST_W2, UPDATED, DL_W2DOT
+from .kernels import DIVERGED, INFO_FAILED, PC_MU3, PC_SUBSTEPS, ST_DIVERGED, ST_W1, ST_W2, UPDATED, DL_W2DOT
 from ..models.kernels import evaluate_regressor, rk4_hold
 from .proposed import ProposedConfig, ProposedIdentifier
 
@@ -393,7 +393,8 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
             return False
         if status == INFO_FAILED:
             info.refuse(self._phi1, e)
-        if status == DIVERGED:
+        if self.state[ST_DIVERGED] != 0.0 and not self.diverged:
+            # (also where the same sample's update was refused: the status is then INFO_FAILED)
             xd = float(self.buf[(k - self.D) % (self.D + 1), 0])
             self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "
                              f"{xd:.3g}); the estimates were held from then on")

@@ -158,8 +158,9 @@ def proposed_run(matched, du, dv, aux, state, controller_memory, X, F, theta, ph
     ``OnlineEstimator.run``'s loop of ``update``.
 
     Returns ``(k, status, e)``: ``k = n`` when the record is done; otherwise sample ``k`` was stepped and
-    returned ``status`` (``INFO_FAILED`` or ``DIVERGED``), which the caller handles (it raises, or writes
-    the reason) and records before it calls again from ``k + 1``.
+    returned ``status`` (``INFO_FAILED`` or ``DIVERGED``), which the caller handles (it counts the refused
+    update, raises on non-finite data, or writes the divergence's reason) and records before it calls again from
+    ``k + 1``.
     """
     for k in range(start, x.shape[0]):
         if matched:

@@ -49,6 +49,7 @@ from .kernels import (
     ST_EPS2,
     ST_SAMPLES,
     ST_U_E,
+    ST_DIVERGED,
     ST_W1,
     ST_W2,
     UPDATED,
@@ -217,7 +218,8 @@ class ProposedIdentifier(OnlineEstimator):
         info = self.info
         if status == INFO_FAILED:
             info.refuse(self._phi1, e)
-        if status == DIVERGED:
+        if self.state[ST_DIVERGED] != 0.0 and not self.diverged:
+            # (also where the same sample's update was refused: the status is then INFO_FAILED)
             self.diverged = (f"the estimation system diverged (w1 = {self.state[ST_W1]:.3g} while the plant is at "
                              f"{position:.3g}); the estimates were held from then on")
         self.error = e

@@ -120,7 +120,8 @@ def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes,
     after every sample by the observer's growing memory (:func:`discount_regression`).
 
     Returns ``(k, status, y)``: ``k = n`` when done; else RLS refused sample ``k``'s update
-    (``INFO_FAILED``, nothing changed; the caller raises with ``phi`` and ``y``).
+    (``INFO_FAILED``, nothing of the update changed, the observer's discount not applied: the caller counts the
+    refusal, or raises on non-finite ``phi`` and ``y``, finishes the sample and calls again from ``k + 1``).
     """
     n = x.shape[0]
     observe = oset[OB_ON] != 0.0

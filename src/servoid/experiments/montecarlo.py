@@ -226,7 +226,9 @@ def summarize(result: SweepResult) -> Table:
             continue
         err = np.array([100.0 * (r.theta - r.theta_true) / r.theta_true for r in tr])
         band = np.array([r.time_to_band for r in tr])
-        failed = sum(r.status != 0 for r in tr)
+        # failed: the plant or the estimation system diverged (status 1, 3); a trial with refused updates
+        # (status 2) ran to its end and is counted apart in the trials table
+        failed = sum(r.status in (1, 3) for r in tr)
         for i, name in enumerate(result.parameters):
             inside = np.isfinite(band[:, i])
             rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
