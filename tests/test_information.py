@@ -207,3 +207,25 @@ def test_a_pivot_refused_after_updated_columns_changes_nothing_and_refactorises(
     f.step(theta, phi, y)
     np.testing.assert_allclose(theta, th_ref, rtol=1e-9)
     assert _factor_error(f) < 1e-12
+
+
+def test_an_accepted_step_keeps_x_definite_where_the_pivots_alone_did_not():
+    """The fuzz case CI found once refused steps no longer stop the run (lam = 0.5 per 0.01 s at h = 0.059, a memory
+    under two samples, p = 5): a step whose pivot ratios all passed 1e-13 left the scaled X with its smallest
+    eigenvalue at rounding level (-4e-16).  The pivots bound it only from above; the step now also bounds it from
+    below (1 / ||C^-1||_F) where a pivot ratio is small, and refuses it beyond cond ~1e13: every accepted X stays
+    Cholesky-definite with a positive smallest eigenvalue of its scaled form."""
+    scale, h, lam, T, p = 328249.0, 0.05859375, 0.5, 0.01, 5
+    rng = np.random.default_rng(0)
+    f, theta = _form(np.eye(p) * 1e2, lam=lam, T=T, h=h)
+    accepted = 0
+    for _ in range(300):
+        phi, y = scale * rng.uniform(-1, 1, p), scale * rng.uniform(-1, 1)
+        if np.isnan(f.step(theta, phi, y)):
+            continue
+        accepted += 1
+        np.linalg.cholesky(f.X)
+        dx = np.sqrt(np.diag(f.X))
+        assert np.linalg.eigvalsh(f.X / np.outer(dx, dx))[0] > 0
+        assert np.all(np.isfinite(theta))
+    assert accepted >= 1 and f.refused > 100

@@ -49,8 +49,9 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     -------
     ``y - phi . theta`` before the step, or NaN with ``X``, ``F``, ``theta`` unchanged: when the
     data are not finite (``L`` untouched), or when the new ``X`` would not be numerically positive
-    definite (a pivot ``D_kk <= 1e-13 X_kk``, condition number beyond about 1e13, ``X_kk = 0``, or a subnormal
-    pivot, whose reciprocal overflows;
+    definite (a pivot ``D_kk <= 1e-13 X_kk``, ``X_kk = 0``, a subnormal pivot, whose reciprocal overflows, or,
+    where a pivot ratio is below 1e-8, the scaled ``X``'s smallest eigenvalue bounded from below by
+    ``1 / ||C^-1||_F`` beneath 1e-13: a condition number beyond about 1e13;
     ``L`` then marked unknown, to be refactorised from the unchanged ``X``).
 
     Notes
@@ -107,6 +108,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     for i in range(p):
         S[0, i] = phi[i]
     a = c
+    small = False
     for k in range(p):
         pk = S[0, k]
         # d D_k, and the new pivot D+_k = d D_k + a_k p_k^2
@@ -121,6 +123,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             # columns before k are already updated: the factors become unknown (refactorised from X)
             L[0, 0] = 0.0
             return math.nan
+        small = small or dn < 1e-8 * xkk
         inv = 1.0 / dn
         # beta_k = a_k p_k / D+_k,  a_{k+1} = a_k d D_k / D+_k
         b = a * pk * inv
@@ -131,6 +134,34 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             S[0, i] = wi
             L[i, k] += b * wi
         L[k, k] = inv
+    if small and p > 1:
+        # a pivot ratio D+_k / X+_kk only bounds lambda_min of the scaled X+ (C = diag^-1/2 X+ diag^-1/2) from above
+        # (a review's fuzzing accepted ratios of 1.3e-13 with lambda_min(C) at rounding level, 6 of 1000 hard cases
+        # no longer Cholesky-definite); where one is small, bound it from below: lambda_min(C) >= 1 / ||C^-1||_F,
+        # ||C^-1||_F^2 = sum_ij X+_ii X+_jj [X+^-1]_ij^2, column j of X+^-1 from the new factors into S[0], the new
+        # diagonal into S[1]; beyond cond ~1e13 the step is refused like a failed pivot
+        for i in range(p):
+            S[1, i] = d * X[i, i] + c * (phi[i] * phi[i])
+        fro = 0.0
+        for j in range(p):
+            for i in range(p):
+                # L z = e_j, unit forward substitution
+                s = 1.0 if i == j else 0.0
+                for m in range(i):
+                    s -= L[i, m] * S[0, m]
+                S[0, i] = s
+            for i in range(p - 1, -1, -1):
+                # D L^T z' = z: scaling and unit back substitution
+                s = S[0, i] * L[i, i]
+                for m in range(i + 1, p):
+                    s -= L[m, i] * S[0, m]
+                S[0, i] = s
+            for i in range(p):
+                v = S[0, i] * math.sqrt(S[1, i] * S[1, j])
+                fro += v * v
+        if not fro < 1e26:
+            L[0, 0] = 0.0
+            return math.nan
     # accept the step: (51)/(19): X = d X + c phi phi^T, every entry by the one expression whose product
     # phi_i phi_j is the same number for (i, j) and (j, i), so X stays exactly symmetric (a whole row at a time,
     # which the compiler vectorises: 77 against 86 ns per step at p = 4, against mirroring the upper triangle);
