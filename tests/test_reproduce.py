@@ -1,6 +1,7 @@
 """servoid reproduce: regression test of the paper studies at reduced length (full length: slow)."""
 
 import json
+import math
 import re
 
 import numpy as np
@@ -178,6 +179,24 @@ def test_excitation_flags_a_missing_direction(rng):
     phi[:, 1] = 2 * phi[:, 2]
     bad = excitation(phi, np.ones(t.size, bool), 1e-3, ("a", "b", "c"))
     assert not bad.passed and set(bad.weak) == {"b", "c"}
+
+
+def test_excitation_names_the_common_scale_when_the_forces_nearly_cancel(rng):
+    """x'' = theta . phi with two large forces that nearly cancel (the acceleration 1 % of them): the weakest
+    direction is theta itself, the inertia, and the message says so; a plain collinearity is not called that."""
+    t = np.arange(20000) * 1e-3
+    f = np.sin(1.3 * t) + 0.5 * np.sin(3.1 * t)
+    acc = 0.01 * np.cos(2.2 * t)
+    # theta = (2, 4): 2 phi_1 + 4 phi_2 = acc with 2 phi_1 = f + acc and 4 phi_2 = -f
+    phi = np.column_stack([(f + acc) / 2.0, -f / 4.0])
+    phi += 1e-4 * rng.standard_normal(phi.shape)
+    ex = excitation(phi, np.ones(t.size, bool), 1e-3, ("a", "b"), theta=[2.0, 4.0])
+    assert not ex.passed and ex.scale_cos > 0.99 and 0.005 < ex.rho < 0.02
+    assert "common scale of every parameter" in ex.message() and "the inertia" in ex.message()
+    # the same columns with estimates across the weak direction: a collinearity, not the scale
+    other = excitation(phi, np.ones(t.size, bool), 1e-3, ("a", "b"), theta=[2.0, -4.0])
+    assert not other.passed and other.scale_cos < 0.1 and "common scale" not in other.message()
+    assert math.isnan(excitation(phi, np.ones(t.size, bool), 1e-3, ("a", "b")).scale_cos)
 
 
 def test_lyapunov_margin_solves_36():

@@ -48,6 +48,10 @@ class Excitation:
     worst : the smallest of them.
     passed : ``worst > threshold``.
     weak : parameter names dominating the worst window's weakest direction.
+    scale_cos : with the estimates given, ``|cos|`` of the angle between that direction and the parameters'
+        common scale (``theta`` itself, in the normalised coordinates), NaN without them.
+    rho : with the estimates given, ``rms(theta . phi) / max_i rms(theta_i phi_i)`` over the active rows: the
+        modelled acceleration against its largest term, NaN without them.
     """
 
     window_min: np.ndarray
@@ -55,18 +59,37 @@ class Excitation:
     threshold: float
     passed: bool
     weak: tuple
+    scale_cos: float = math.nan
+    rho: float = math.nan
 
     def message(self) -> str:
         if self.passed:
             return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
-        return (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
-                f"(threshold {self.threshold:g}); the data do not identify {', '.join(self.weak)}. Use a richer "
-                "reference (more sines, as in the paper's x_d3, x_d4) or fix those parameters")
+        text = (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
+                f"(threshold {self.threshold:g}); the data do not identify {', '.join(self.weak)}.")
+        if self.scale_cos >= SCALE_COS:
+            # x'' = theta . phi: the direction theta itself carries the information sum (theta . phi)^2 = sum x''^2
+            text += (f" The weakest direction is the common scale of every parameter (|cos| {self.scale_cos:.2f} "
+                     f"with the estimates), i.e. the inertia: in the fitted regression the acceleration is {100 * self.rho:.3g} "
+                     "% of the model's largest term, so a relative error of the acceleration becomes the same error in "
+                     "every parameter. Drive the loop faster (reference frequencies nearer its bandwidth, or a faster loop), "
+                     "or compare with the batch LS, whose instruments are least sensitive to it")
+            return text
+        return text + (" Use a richer reference (more sines, as in the paper's x_d3, x_d4) or fix those "
+                       "parameters")
+
+
+#: The weakest direction counts as the parameters' common scale beyond this ``|cos|`` (:func:`excitation`).
+SCALE_COS = 0.9
 
 
 def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *, window: float = 5.0,
-               lam: float = 1.0, T: float = 1.0, threshold: float = PE_THRESHOLD) -> Excitation:
-    """The lambda-PE test (27) over consecutive windows of ``window`` seconds of the active samples."""
+               lam: float = 1.0, T: float = 1.0, threshold: float = PE_THRESHOLD, theta=None) -> Excitation:
+    """The lambda-PE test (27) over consecutive windows of ``window`` seconds of the active samples.
+
+    With the estimates ``theta``, the result also says whether the weakest direction is the parameters' common
+    scale (``Excitation.scale_cos``, ``rho``; ``docs/zoo.md``: plants whose acceleration is a small difference of
+    large forces)."""
     phi = np.ascontiguousarray(phi, dtype=float)
     active = np.ascontiguousarray(active, dtype=bool)
     if phi.ndim != 2 or active.shape != (phi.shape[0],):
@@ -86,7 +109,21 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
     mins = np.array(mins)
     worst = float(mins.min())
     weak = tuple(nm for nm, c in zip(names, worst_vec) if abs(c) >= 0.4) or (names[int(np.argmax(np.abs(worst_vec)))],)
-    return Excitation(mins, worst, threshold, worst > threshold, weak)
+    scale_cos = rho = math.nan
+    th = None if theta is None else np.asarray(theta, dtype=float)
+    if th is not None and th.shape == (p,) and np.all(np.isfinite(th)):
+        rows = phi[active]
+        rows = rows[np.all(np.isfinite(rows), axis=1)]
+        if rows.shape[0]:
+            # theta . phi = sum_i theta_i sqrt(m_i) z_i: the common scale in the Gram's coordinates z = phi / sqrt(m)
+            u = th * np.sqrt(np.mean(rows * rows, axis=0))
+            nu = float(np.linalg.norm(u))
+            if nu > 0:
+                scale_cos = float(abs(u @ worst_vec) / nu)
+            terms = np.sqrt(np.mean((rows * th) ** 2, axis=0))
+            if terms.max() > 0:
+                rho = float(np.sqrt(np.mean((rows @ th) ** 2)) / terms.max())
+    return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho)
 
 
 def lipschitz_constant(term, position_range: float = 1.0) -> float:

@@ -111,7 +111,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:
             warnings.append(est.change.message(float(log.t[0])))
-    ex = excitation(hist.extras["phi"], hist.active, log.sample_time, config.plant.parameters)
+    ex = excitation(hist.extras["phi"], hist.active, log.sample_time, config.plant.parameters, theta=hist.theta[-1])
     settings["excitation_lambda_min"] = ex.worst
     if not ex.passed:
         warnings.append(ex.message())
@@ -352,7 +352,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         if est.change.count:
             warnings.append(est.change.message(float(log.t[0])))
     if active.any():
-        ex = excitation(phi, active, log.sample_time, config.plant.parameters)
+        ex = excitation(phi, active, log.sample_time, config.plant.parameters, theta=est.theta)
         settings["excitation_lambda_min"] = ex.worst
         if not ex.passed:
             warnings.append(ex.message())
