@@ -67,7 +67,7 @@ class Excitation:
             return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
         text = (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
                 f"(threshold {self.threshold:g}); the data do not identify {', '.join(self.weak)}.")
-        if self.scale_cos >= SCALE_COS:
+        if self.scale_cos >= SCALE_COS and self.rho < SCALE_RHO:
             # x'' = theta . phi: the direction theta itself carries the information sum (theta . phi)^2 = sum x''^2
             text += (f" The weakest direction is the common scale of every parameter (|cos| {self.scale_cos:.2f} "
                      f"with the estimates), i.e. the inertia: in the fitted regression the acceleration is {100 * self.rho:.3g} "
@@ -79,8 +79,10 @@ class Excitation:
                        "parameters")
 
 
-#: The weakest direction counts as the parameters' common scale beyond this ``|cos|`` (:func:`excitation`).
+#: The weakest direction counts as the parameters' common scale beyond this ``|cos|`` (:func:`excitation`), where
+#: the modelled acceleration is below this share of its largest term (a near-cancellation of forces).
 SCALE_COS = 0.9
+SCALE_RHO = 0.2
 
 
 def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *, window: float = 5.0,

@@ -38,7 +38,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     theta : (p,) estimates ``X^-1 F``, re-solved in place.
     phi, y : regressor and target held over the step.
     d, c : from ``forgetting_constants``.
-    S : (p, p) scratch (its first row).
+    S : (p, p) scratch (its first row; its first two where the condition bound below runs, p >= 2).
     L : (p, p) state: the factorisation ``X = L D L^T`` (``L`` unit lower triangular, ``D`` diagonal
         and positive), ``L``'s strict lower triangle in place and the reciprocals ``1 / D_kk`` on the
         diagonal (no division in the solves), the strict upper triangle unused.  ``L[0, 0] = 0``
@@ -50,8 +50,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     ``y - phi . theta`` before the step, or NaN with ``X``, ``F``, ``theta`` unchanged: when the
     data are not finite (``L`` untouched), or when the new ``X`` would not be numerically positive
     definite (a pivot ``D_kk <= 1e-13 X_kk``, ``X_kk = 0``, a subnormal pivot, whose reciprocal overflows, or,
-    where a pivot ratio is below 1e-8, the scaled ``X``'s smallest eigenvalue bounded from below by
-    ``1 / ||C^-1||_F`` beneath 1e-13: a condition number beyond about 1e13;
+    where ``det C = prod_k D_kk / X_kk`` of the scaled ``X`` does not already prove it, its smallest eigenvalue
+    bounded from below by ``1 / ||C^-1||_F`` beneath 1e-13: a condition number beyond about 1e13;
     ``L`` then marked unknown, to be refactorised from the unchanged ``X``).
 
     Notes
@@ -108,7 +108,8 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
     for i in range(p):
         S[0, i] = phi[i]
     a = c
-    small = False
+    # det C = prod_k D+_k / X+_kk for the scaled X+ (C = diag^-1/2 X+ diag^-1/2, trace p)
+    det = 1.0
     for k in range(p):
         pk = S[0, k]
         # d D_k, and the new pivot D+_k = d D_k + a_k p_k^2
@@ -123,7 +124,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             # columns before k are already updated: the factors become unknown (refactorised from X)
             L[0, 0] = 0.0
             return math.nan
-        small = small or dn < 1e-8 * xkk
+        det *= dn / xkk
         inv = 1.0 / dn
         # beta_k = a_k p_k / D+_k,  a_{k+1} = a_k d D_k / D+_k
         b = a * pk * inv
@@ -134,14 +135,15 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
             S[0, i] = wi
             L[i, k] += b * wi
         L[k, k] = inv
-    if small and p > 1:
-        # a pivot ratio D+_k / X+_kk only bounds lambda_min of the scaled X+ (C = diag^-1/2 X+ diag^-1/2) from above
-        # (a review's fuzzing accepted ratios of 1.3e-13 with lambda_min(C) at rounding level, 6 of 1000 hard cases
-        # no longer Cholesky-definite); where one is small, bound it from below: lambda_min(C) >= 1 / ||C^-1||_F,
-        # ||C^-1||_F^2 = sum_ij X+_ii X+_jj [X+^-1]_ij^2, column j of X+^-1 from the new factors into S[0], the new
-        # diagonal into S[1]; beyond cond ~1e13 the step is refused like a failed pivot
+    if det < 2.8e-13 and p > 1:
+        # the pivot ratios D+_k / X+_kk only bound lambda_min(C) from above (CI's fuzz accepted ratios of 1.3e-13
+        # with lambda_min(C) at rounding level: 6 of 1000 hard cases no longer Cholesky-definite).  From below: the
+        # other eigenvalues of C multiply to less than e (their sum is below p), so lambda_min(C) >= det C / e, and
+        # det C >= 2.8e-13 proves lambda_min(C) > 1e-13 with nothing more.  Otherwise lambda_min(C) >= 1 / ||C^-1||_F,
+        # ||C^-1||_F^2 = sum_ij X+_ii X+_jj [X+^-1]_ij^2: column j of X+^-1 from the new factors into S[0], the roots
+        # of the new diagonal into S[1]; beneath 1e-13 (cond beyond ~1e13) the step is refused like a failed pivot
         for i in range(p):
-            S[1, i] = d * X[i, i] + c * (phi[i] * phi[i])
+            S[1, i] = math.sqrt(d * X[i, i] + c * (phi[i] * phi[i]))
         fro = 0.0
         for j in range(p):
             for i in range(p):
@@ -157,7 +159,7 @@ def information_step(X, F, theta, phi, y, d, c, S, L):
                     s -= L[m, i] * S[0, m]
                 S[0, i] = s
             for i in range(p):
-                v = S[0, i] * math.sqrt(S[1, i] * S[1, j])
+                v = S[0, i] * S[1, i] * S[1, j]
                 fro += v * v
         if not fro < 1e26:
             L[0, 0] = 0.0

@@ -74,7 +74,8 @@ def run_job(job: Job) -> JobResult:
         if method != "batch-ls":
             g = res.settings["gains"]
             lam, T = (g["lam"], g["T"]) if method in ("proposed", "rls") else (1.0, 1.0)
-            ex = excitation(h.extras["phi"], h.active, log.sample_time, cfg.plant.parameters, lam=lam, T=T)
+            ex = excitation(h.extras["phi"], h.active, log.sample_time, cfg.plant.parameters, lam=lam, T=T,
+                            theta=res.theta)
             mr.pe_passed, mr.pe_worst, mr.pe_message = ex.passed, ex.worst, ex.message()
         if diag:
             gains = res.settings["gains"]
