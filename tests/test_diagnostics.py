@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from servoid.diagnostic_kernels import window_grams
+from servoid.diagnostic_kernels import scale_moments, window_grams
 from servoid.diagnostics import excitation
 
 
@@ -56,3 +56,17 @@ def test_a_direction_never_excited_fails_and_is_named(rng):
 def test_rows_and_mask_of_different_lengths_are_refused():
     with pytest.raises(ValueError, match="active"):
         excitation(np.ones((50, 3)), np.ones(49, dtype=bool), 1e-3, ["a", "b", "c"])
+
+
+def test_scale_moments_equal_the_numpy_twin(rng):
+    """The common-scale moments: m the mean squares of the active rows, q the mean square of theta . phi."""
+    phi = rng.normal(size=(3000, 4)) * np.array([1e-3, 1.0, 30.0, 2.0])
+    active = rng.random(3000) > 0.3
+    phi[~active] = np.nan
+    theta = np.array([5.0, -0.2, 1e-2, 3.0])
+    m, q = scale_moments(phi, active, theta)
+    rows = phi[active]
+    np.testing.assert_allclose(m, np.mean(rows * rows, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(q, np.mean((rows @ theta) ** 2), rtol=1e-12)
+    m0, q0 = scale_moments(phi, np.zeros(3000, dtype=bool), theta)
+    assert np.all(m0 == 0.0) and q0 == 0.0

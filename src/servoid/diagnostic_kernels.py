@@ -1,7 +1,8 @@
-r"""Compiled kernel of the lambda-PE test (27): the normalised, forgetting-weighted Gram matrices of a record's
-consecutive windows, without a copy of the record.
+r"""Compiled kernels of the lambda-PE test (27): the normalised, forgetting-weighted Gram matrices of a record's
+consecutive windows, and the moments that say whether its weakest direction is the parameters' common scale, each
+in one pass without a copy of the record.
 
-A plain function of arrays and scalars, compiled lazily by numba (``cache=True``); its numpy twin is
+Plain functions of arrays and scalars, compiled lazily by numba (``cache=True``); their numpy twins are in
 ``tests/test_diagnostics.py``.  :func:`servoid.diagnostics.excitation` takes each window's eigen-decomposition.
 """
 
@@ -11,7 +12,7 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["window_grams"]
+__all__ = ["window_grams", "scale_moments"]
 
 
 @njit(cache=True)
@@ -85,3 +86,29 @@ def window_grams(phi, active, window, decay):
             for q in range(p):
                 out[j, i, q] /= wsum[j]
     return out
+
+
+@njit(cache=True)
+def scale_moments(phi, active, theta):
+    r"""``(m, q)`` over the active rows of ``phi``: :math:`m_i` the mean of :math:`\phi_i^2` (the Gram's
+    normalisation, as :func:`window_grams`) and :math:`q` the mean of :math:`(\theta \cdot \phi)^2`, the
+    modelled acceleration's mean square; zeros when no row is active."""
+    n, p = phi.shape
+    m = np.zeros(p)
+    q = 0.0
+    count = 0
+    for k in range(n):
+        if active[k]:
+            count += 1
+            s = 0.0
+            for i in range(p):
+                v = phi[k, i]
+                # m_i, and theta . phi of this row
+                m[i] += v * v
+                s += theta[i] * v
+            q += s * s
+    if count > 0:
+        for i in range(p):
+            m[i] /= count
+        q /= count
+    return m, q

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .diagnostic_kernels import window_grams
+from .diagnostic_kernels import scale_moments, window_grams
 
 from .models.terms import CONSTANT, FUNCTIONS, Regressor
 
@@ -114,17 +114,14 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
     scale_cos = rho = math.nan
     th = None if theta is None else np.asarray(theta, dtype=float)
     if th is not None and th.shape == (p,) and np.all(np.isfinite(th)):
-        rows = phi[active]
-        rows = rows[np.all(np.isfinite(rows), axis=1)]
-        if rows.shape[0]:
-            # theta . phi = sum_i theta_i sqrt(m_i) z_i: the common scale in the Gram's coordinates z = phi / sqrt(m)
-            u = th * np.sqrt(np.mean(rows * rows, axis=0))
-            nu = float(np.linalg.norm(u))
-            if nu > 0:
-                scale_cos = float(abs(u @ worst_vec) / nu)
-            terms = np.sqrt(np.mean((rows * th) ** 2, axis=0))
-            if terms.max() > 0:
-                rho = float(np.sqrt(np.mean((rows @ th) ** 2)) / terms.max())
+        m, q = scale_moments(phi, active, th)
+        # theta . phi = sum_i theta_i sqrt(m_i) z_i: the common scale in the Gram's coordinates z = phi / sqrt(m)
+        u = th * np.sqrt(m)
+        nu = float(np.linalg.norm(u))
+        if nu > 0 and math.isfinite(nu):
+            scale_cos = float(abs(u @ worst_vec) / nu)
+            # rms(theta . phi) against the largest rms(theta_i phi_i) = |u_i|
+            rho = float(math.sqrt(q) / np.max(np.abs(u)))
     return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho)
 
 
