@@ -86,6 +86,15 @@ every sample before it enters the moments *and* the boundary terms. Because
 alone would add :math:`30 x_r/\tau` to :math:`\hat v`). This removes the
 cancellation of large position offsets.
 
+The two estimators share each interval's integrals: they are taken once about
+the newest sample, :math:`q_m = \sum_{i\ge1} W_{m,i}(x_{k-i} - x_k)`, and each
+estimator adds :math:`(x_k - x_r)\,\sigma_m` with :math:`\sigma_m = \sum_i
+W_{m,i}` (:data:`INTERPOLATION_SUMS`; the interpolant reproduces constants).
+Every difference stays as small as the motion over the stencil or since the
+reset, so the offsets still cancel before any product; the estimates agree
+with one set of integrals per estimator to about 1e-11 relative (half the
+differentiator's cost, ``docs/performance.md``).
+
 Switching (55)-(56)
 -------------------
 Two estimators A and B are reset every ``window`` seconds (:math:`\kappa` in
@@ -114,6 +123,7 @@ from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     STENCIL,
     _estimate,
     _estimator_step,
+    _interval_integrals,
     _moments_step,
     _push_sample,
     _reset_estimator,
@@ -131,6 +141,7 @@ __all__ = [
     "BOUNDARY_A_X",
     "BOUNDARY_A_V",
     "INTERPOLATION_WEIGHTS",
+    "INTERPOLATION_SUMS",
     "STENCIL",
 ]
 
@@ -189,7 +200,8 @@ KERNEL_A = readonly([float(c) for c in _kernel_coefficients(_TERMS_A, 3)] + [0.0
 #: Exact-integration weights W[m, i] (5 x 6), see :func:`_interpolation_weights`.
 INTERPOLATION_WEIGHTS = readonly([[float(c) for c in row] for row in _interpolation_weights()])
 #: Binomial coefficients C(j, m), j, m = 0..4.
-_BINOMIAL = readonly([[math.comb(j, m) for m in range(_N_MOMENTS)] for j in range(_N_MOMENTS)])
+#: Row sums of the weights, sigma_m = sum_i W[m, i] (= 1 / (m + 1) to rounding: the interpolant reproduces constants).
+INTERPOLATION_SUMS = readonly([float(sum(row)) for row in INTERPOLATION_WEIGHTS])
 
 
 # ---------------------------------------------------------------------------
@@ -267,7 +279,8 @@ def resetting_estimate(positions, *, sample_time, reset_index=_FIRST_RESET):
         if k == r:
             _reset_estimator(moments, state_xr, age, 0, xk)
         elif k > r:
-            _estimator_step(moments, q, buf, state_xr, age, 0, INTERPOLATION_WEIGHTS, _BINOMIAL)
+            _interval_integrals(q, buf, INTERPOLATION_WEIGHTS)
+            _estimator_step(moments, q, xk, state_xr, age, 0, INTERPOLATION_SUMS)
             v, a = _estimate(moments[0], xk - state_xr[0], age[0], KERNEL_V, KERNEL_A)
             vel[k] = v * inv_dt
             acc[k] = a * inv_dt2
@@ -368,7 +381,7 @@ class AlgebraicDifferentiator(Differentiator):
         if type(self).update is not AlgebraicDifferentiator.update:
             return False                        # a subclass with an update of its own
         switched_run(x, self._half, self._buf, self._moments, self._q, self._xr, self._age, INTERPOLATION_WEIGHTS,
-                     _BINOMIAL, KERNEL_V, KERNEL_A, self._inv_dt, self._inv_dt2, velocity, acceleration)
+                     INTERPOLATION_SUMS, KERNEL_V, KERNEL_A, self._inv_dt, self._inv_dt2, velocity, acceleration)
         self._k = x.shape[0]
         return True
 
@@ -389,7 +402,7 @@ class AlgebraicDifferentiator(Differentiator):
             )
         v, a = _switched_step(
             x, self._k, self._half, self._buf, self._moments, self._q, self._xr, self._age,
-            INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A,
+            INTERPOLATION_WEIGHTS, INTERPOLATION_SUMS, KERNEL_V, KERNEL_A,
         )
         self._k += 1
         return v * self._inv_dt, a * self._inv_dt2

@@ -35,44 +35,60 @@ def _push_sample(buf, x):
 
 
 @njit(cache=True, inline="always")
-def _moments_step(moments, q, buf, x_r, n, weights, binomial):
+def _interval_integrals(q, buf, weights):
+    r"""The newest interval's integrals of the interpolant, once for both estimators.
+
+    ``q[m] = sum_i W[m, i] (x_{k-i} - x_k)`` :math:`= \int_{0}^{1} u^m\,(p(u) - x_k)\,du` (the interval in sample
+    units, :math:`p` the degree-5 causal interpolant of the six samples in ``buf``), about the newest sample
+    ``x_k = buf[0]``: the differences stay as small as the motion over the stencil, so that nothing is lost to
+    the position's magnitude.
+    """
+    c = buf[0]
+    for m in range(_N_MOMENTS):
+        acc = 0.0
+        for i in range(1, STENCIL):
+            # q_m = sum_i W[m, i] (x_{k-i} - x_k)   (exact integral of u^m (p - x_k); the i = 0 term is zero)
+            acc += weights[m, i] * (buf[i] - c)
+        q[m] = acc
+
+
+@njit(cache=True, inline="always")
+def _moments_step(moments, q, c, x_r, n, sums):
     r"""Add the newest interval to the running moments of one estimator.
 
-    Adds :math:`\int_{n-1}^{n} s^j\,(p(s) - x_r)\,ds` to ``moments[j]``
-    (sample units), where :math:`p` is the degree-5 causal interpolant of
-    the six samples in ``buf``.
+    Adds :math:`\int_{n-1}^{n} s^j\,(p(s) - x_r)\,ds` to ``moments[j]`` (sample units) from the interval's
+    integrals about ``c = x_k`` (:func:`_interval_integrals`): :math:`q'_m = q_m + (c - x_r)\,\sigma_m`,
+    :math:`\sigma_m = \sum_i W[m, i] = \int_0^1 u^m du` (the interpolant reproduces constants), then the
+    expansion of :math:`(s_{k-1} + u)^j` by the binomial theorem.
 
     Parameters
     ----------
     moments : ndarray, shape (5,)
         Running moments :math:`M_j`, updated in place.
     q : ndarray, shape (5,)
-        Scratch space for :math:`q_m`.
-    buf : ndarray, shape (6,)
-        ``buf[i] = x_{k-i}``.
-    x_r : float
-        Position at the estimator's reset instant.
+        The interval's integrals about ``c``.
+    c, x_r : float
+        The newest position, and the position at the estimator's reset instant.
     n : int
-        Age of the estimator after this sample (``n >= 1``): the interval is
-        :math:`s \in [n-1, n]`.
-    weights, binomial : ndarray
-        :data:`INTERPOLATION_WEIGHTS` and the binomial table.
+        Age of the estimator after this sample (``n >= 1``): the interval is :math:`s \in [n-1, n]`.
+    sums : ndarray, shape (5,)
+        :data:`INTERPOLATION_SUMS`, the row sums of the weights.
     """
-    for m in range(_N_MOMENTS):
-        acc = 0.0
-        for i in range(STENCIL):
-            # q_m = sum_i W[m, i] (x_{k-i} - x_r)   (exact integral of u'^m p)
-            acc += weights[m, i] * (buf[i] - x_r)
-        q[m] = acc
-    s0 = float(n - 1)
-    for j in range(_N_MOMENTS):
-        inc = 0.0
-        power = 1.0
-        for m in range(j, -1, -1):
-            # Delta M_j = sum_m C(j, m) s_{k-1}^{j-m} q_m   (binomial expansion)
-            inc += binomial[j, m] * power * q[m]
-            power *= s0
-        moments[j] += inc
+    d = c - x_r
+    q0 = q[0] + d * sums[0]
+    q1 = q[1] + d * sums[1]
+    q2 = q[2] + d * sums[2]
+    q3 = q[3] + d * sums[3]
+    q4 = q[4] + d * sums[4]
+    s = float(n - 1)
+    s2 = s * s
+    s3 = s2 * s
+    # Delta M_j = sum_m C(j, m) s_{k-1}^{j-m} q'_m
+    moments[0] += q0
+    moments[1] += q1 + s * q0
+    moments[2] += q2 + 2.0 * s * q1 + s2 * q0
+    moments[3] += q3 + 3.0 * s * q2 + 3.0 * s2 * q1 + s3 * q0
+    moments[4] += q4 + 4.0 * s * q3 + 6.0 * s2 * q2 + 4.0 * s3 * q1 + s3 * s * q0
 
 
 @njit(cache=True, inline="always")
@@ -116,10 +132,11 @@ def _estimate(moments, x_tilde, n, kernel_v, kernel_a):
 
 
 @njit(cache=True, inline="always")
-def _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial):
-    """Advance estimator ``idx`` by one sample (``age[idx] >= 0``, no reset)."""
+def _estimator_step(moments, q, c, state_xr, age, idx, sums):
+    """Advance estimator ``idx`` by one sample (``age[idx] >= 0``, no reset), from the newest interval's integrals
+    ``q`` about ``c`` (:func:`_interval_integrals`)."""
     age[idx] += 1
-    _moments_step(moments[idx], q, buf, state_xr[idx], age[idx], weights, binomial)
+    _moments_step(moments[idx], q, c, state_xr[idx], age[idx], sums)
 
 
 @njit(cache=True, inline="always")
@@ -132,7 +149,7 @@ def _reset_estimator(moments, state_xr, age, idx, x):
 
 
 @njit(cache=True, inline="always")
-def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a):
+def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, sums, kernel_v, kernel_a):
     """One sample of the switched pair of resetting estimators, eqs. (55)-(56).
 
     Parameters
@@ -156,6 +173,8 @@ def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial
     a = math.nan
     if k < _FIRST_RESET:
         return v, a
+    # the newest interval's integrals, shared by both estimators
+    _interval_integrals(q, buf, weights)
     for idx in range(2):
         start = _FIRST_RESET + idx * half
         if age[idx] < 0:
@@ -165,7 +184,7 @@ def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial
             # (55): reset every window = 2 half samples
             _reset_estimator(moments, state_xr, age, idx, x)
         else:
-            _estimator_step(moments, q, buf, state_xr, age, idx, weights, binomial)
+            _estimator_step(moments, q, x, state_xr, age, idx, sums)
     for idx in range(2):
         # (56): output from the estimator whose age is in [half, 2 half)
         if age[idx] >= half:
@@ -174,13 +193,13 @@ def _switched_step(x, k, half, buf, moments, q, state_xr, age, weights, binomial
 
 
 @njit(cache=True)
-def switched_run(x, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a, inv_dt, inv_dt2,
+def switched_run(x, half, buf, moments, q, state_xr, age, weights, sums, kernel_v, kernel_a, inv_dt, inv_dt2,
                  velocity, acceleration):
     """A whole record through :func:`_switched_step` from a fresh state (samples ``0 .. n - 1``, every one
     finite: the caller checks), scaled by ``inv_dt, inv_dt2`` into ``velocity, acceleration``: exactly the
     loop of ``AlgebraicDifferentiator.update``."""
     for k in range(x.shape[0]):
         # (53)-(56) on sample k
-        v, a = _switched_step(x[k], k, half, buf, moments, q, state_xr, age, weights, binomial, kernel_v, kernel_a)
+        v, a = _switched_step(x[k], k, half, buf, moments, q, state_xr, age, weights, sums, kernel_v, kernel_a)
         velocity[k] = v * inv_dt
         acceleration[k] = a * inv_dt2

@@ -227,10 +227,12 @@ def filtered_run(state, controller_memory, fz, fin, X, F, theta, prev, phi, ph, 
                                   settings, ccfg, Ad, Bd, x[k], r[k], rv[k])
         if status == INFO_FAILED or (state[FS_DIVERGED] != 0.0 and was == 0.0):
             return k, status, e
-        theta_out[k] = theta
+        for i in range(theta.shape[0]):
+            theta_out[k, i] = theta[i]
         if (status == UPDATED or status == DIVERGED) and not math.isnan(e):
             error_out[k] = e
-            phi_out[k] = phi
+            for i in range(phi.shape[0]):
+                phi_out[k, i] = phi[i]
             target_out[k] = filtered_target(prev, phi, e, settings[FC_MU3], state[FS_SWAP], augmented)
         else:
             error_out[k] = math.nan

@@ -381,10 +381,9 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     """
     if state[ST_DIVERGED] != 0.0:
         return SKIPPED, math.nan
-    if math.isnan(state[ST_W1]):
-        state[ST_W1] = position
-        state[ST_W2] = 0.0
     w1, w2 = state[ST_W1], state[ST_W2]
+    if math.isnan(w1):
+        w1, w2 = position, 0.0
     h = settings[PC_H]
     p = theta.shape[0]
     # (29): the estimation system's own PD controller
@@ -396,26 +395,31 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     w2dot = 0.0
     for i in range(p):
         w2dot += theta[i] * phi[i]
-    # delay line: the comparison happens at t - D h
     D = int(settings[PC_DELAY])
     k = int(state[ST_SAMPLES])
     state[ST_SAMPLES] = k + 1
-    slot = k % (D + 1)
-    delay_line[slot, DL_X], delay_line[slot, DL_U] = position, input
-    delay_line[slot, DL_W1], delay_line[slot, DL_W2], delay_line[slot, DL_W2DOT] = w1, w2, w2dot
-    for i in range(p):
-        delay_line[slot, DL_PHI + i] = phi[i]
-    old = (k - D) % (D + 1)
+    if D == 0:
+        # the published, undelayed comparison: this sample's own values, kept in registers (a round trip through
+        # the delay line cost about 25 ns per sample on the step's critical path); the row keeps w2' alone, which
+        # the callers read back for the target
+        delay_line[0, DL_W2DOT] = w2dot
+        xd, ud, w1d, w2d, w2dotd = position, input, w1, w2, w2dot
+    else:
+        # delay line: the comparison happens at t - D h
+        slot = k % (D + 1)
+        delay_line[slot, DL_X], delay_line[slot, DL_U] = position, input
+        delay_line[slot, DL_W1], delay_line[slot, DL_W2], delay_line[slot, DL_W2DOT] = w1, w2, w2dot
+        for i in range(p):
+            delay_line[slot, DL_PHI + i] = phi[i]
+        old = (k - D) % (D + 1)
+        xd, ud = delay_line[old, DL_X], delay_line[old, DL_U]
+        w1d, w2d, w2dotd = delay_line[old, DL_W1], delay_line[old, DL_W2], delay_line[old, DL_W2DOT]
     status = SKIPPED
     e = math.nan
     state[ST_EPS1] = math.nan
     state[ST_EPS2] = math.nan
     if k >= D and not (math.isnan(velocity) or math.isnan(acceleration)):
         mu1, mu2, mu3 = settings[PC_MU1], settings[PC_MU2], settings[PC_MU3]
-        xd, ud = delay_line[old, DL_X], delay_line[old, DL_U]
-        w1d, w2d, w2dotd = delay_line[old, DL_W1], delay_line[old, DL_W2], delay_line[old, DL_W2DOT]
-        for i in range(p):
-            S[0, i] = delay_line[old, DL_PHI + i]
         # (9): eps = plant - estimation system (at the derivative source's instant)
         eps1 = xd - w1d
         eps2 = velocity - w2d
@@ -427,9 +431,12 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
         y = w2dotd + e / mu3
         if settings[PC_PLANT_REGRESSOR] != 0.0:
             evaluate_regressor(codes, params, xd, velocity, ud, phi1)
+        elif D == 0:
+            for i in range(p):
+                phi1[i] = phi[i]
         else:
             for i in range(p):
-                phi1[i] = S[0, i]
+                phi1[i] = delay_line[old, DL_PHI + i]
         r = information_step(X, F, theta, phi1, y, settings[PC_D], settings[PC_C], S, L)
         status = INFO_FAILED if math.isnan(r) else UPDATED
     # (6): advance the estimation system over the sample, u_e held, with the updated estimates; its first RK4
@@ -456,13 +463,17 @@ NOT_RUN = -9
 def record_proposed(k, status, e, state, delay_line, theta, phi1, settings, theta_out, error_out, phi_out, target_out):
     """Write what ``OnlineEstimator.run`` records for sample ``k`` of the proposed identifier's step
     (``phi_out, target_out`` hold NaN where it did not update)."""
-    theta_out[k] = theta
+    # row by row in explicit loops: numba's slice assignment costs about 20 ns per row
+    for i in range(theta.shape[0]):
+        theta_out[k, i] = theta[i]
     if (status == UPDATED or status == DIVERGED) and not math.isnan(e):
         error_out[k] = e
-        phi_out[k] = phi1
+        for i in range(phi1.shape[0]):
+            phi_out[k, i] = phi1[i]
         D = int(settings[PC_DELAY])
         # the target y = w2'(t - D h) + e / mu3: the delay line's row of this comparison
-        target_out[k] = delay_line[(int(state[ST_SAMPLES]) - 1 - D) % (D + 1), DL_W2DOT] + e / settings[PC_MU3]
+        row = 0 if D == 0 else (int(state[ST_SAMPLES]) - 1 - D) % (D + 1)
+        target_out[k] = delay_line[row, DL_W2DOT] + e / settings[PC_MU3]
     else:
         error_out[k] = math.nan
 

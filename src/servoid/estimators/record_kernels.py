@@ -153,9 +153,11 @@ def regression_run(method, counters, sset, line, state, last, Ad, Bf, Bz, codes,
             s = discount_factor(ostate, oset)
             if s != 1.0:
                 discount_regression(method, X, F, L, s)
-        theta_out[k] = theta
+        for i in range(theta.shape[0]):
+            theta_out[k, i] = theta[i]
         error_out[k] = e
         if not math.isnan(e):
-            phi_out[k] = phi
+            for i in range(phi.shape[0]):
+                phi_out[k, i] = phi[i]
             target_out[k] = y
     return n, UPDATED, math.nan

@@ -5,8 +5,9 @@
    when installed (``pip install 'servoid[bench]'``), padasip's ``FilterRLS`` and filterpy's
    ``KalmanFilter``;
 2. ns per sample of the full closed loop with identification (plant, controller, sensor,
-   differentiator, estimation system, update: the fused kernel), and the same in the
-   Python pipeline;
+   differentiator, estimation system, update: the fused kernel), the same in the
+   Python pipeline, and an independent yardstick: the same loop hand-written for the servo
+   benchmark alone (:mod:`servoid.experiments.bench_reference`), with both ratios to it;
 
 every figure of 1 and 2 printed with its ratio to the peers measured in the same run (the
 numpy loop, padasip, filterpy: "absent" when not installed);
@@ -42,11 +43,15 @@ from ..estimators.registry import METHODS
 from ..io.config import parse_config
 from ..progress import Progress
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
+from .bench_reference import reference_run
 from .montecarlo import SweepSpec, run_sweep
 from .report import update_readme
 from ..tables import Table
 
-__all__ = ["run_bench", "bench_table", "peer_ratios"]
+__all__ = ["run_bench", "bench_table", "peer_ratios", "REFERENCE_ROW"]
+
+#: Part 2's row of the independent reference loop (:mod:`servoid.experiments.bench_reference`).
+REFERENCE_ROW = "independent reference: the same loop hand-written for this plant"
 
 
 def _best(fn, repeat=5) -> float:
@@ -244,8 +249,18 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     for name, c in (("Python pipeline, a new record (simulate, then identify with its assessment)", pcfg),
                     ("Python pipeline, a new record, uncertainty = 'none' (no twins, no comparison)", bare)):
         loop[name] = _best(lambda c=c: new_record(c), repeat=3) / n
+    # the independent yardstick: the same closed loop and identifier hand-written for this one plant from the
+    # paper and the documents, sharing no code with servoid's kernels (bench_reference.py)
+    ref = reference_run(n, repeats=3)
+    loop[REFERENCE_ROW] = ref.seconds / n
     for name, v in loop.items():
         echo(f"   {name:<62}{v * 1e9:>12.0f}   {peer_ratios(v * 1e9, peers)}")
+    echo(f"   the reference's final estimates {np.array2string(ref.theta, precision=6)}, the configured truth "
+         f"{np.array2string(np.asarray(cfg.plant.theta, float), precision=6)}")
+    for short, name in (("fused kernel, 1 substep", "fused kernel, RK4 1 substep(s)"),
+                        ("Python pipeline (uncertainty = 'none')",
+                         "Python pipeline, a new record, uncertainty = 'none' (no twins, no comparison)")):
+        echo(f"   ratio {short} / the independent reference: {loop[name] / loop[REFERENCE_ROW]:.2f}x")
     base = loop["fused kernel, RK4 4 substep(s)"]
     full = loop["Python pipeline, a new record (simulate, then identify with its assessment)"]
     echo(f"   ratio Python pipeline (with its assessment) / fused kernel: {full / base:.1f}x")

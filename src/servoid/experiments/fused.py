@@ -28,7 +28,7 @@ import numpy as np
 
 from ..assembly import AUTO_SOURCE, build_estimator, has_friction, resolve_method
 from ..config import Config
-from ..derivatives.algebraic import _BINOMIAL, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
+from ..derivatives.algebraic import INTERPOLATION_SUMS, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
 from ..estimators.filtered_kernels import FS_W1, FS_W2
 from ..estimators.kernels import ST_W1, ST_W2
 from ..estimators.online_kernels import (
@@ -63,7 +63,7 @@ from ..estimators.observer import observer_arrays
 from ..estimators.regression import DirectStage, FilterStage
 from ..record import check_time
 from ..simulation.closed_loop import plant_substeps, reference_tables
-from ..simulation.kernels import corrected_trial, trial
+from ..simulation.kernels import corrected_trial, reference_table, trial
 
 __all__ = ["FusedTrial", "fused_reason", "prepare_trial", "SOURCES"]
 
@@ -175,6 +175,13 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     kind, amp, freq, offset, rtab, rvtab = reference_tables(cfg.reference, 0.0 + np.arange(n) * h)
     reference = (int(kind), np.asarray(amp, dtype=float), np.asarray(freq, dtype=float), float(offset),
                  np.asarray(rtab, dtype=float), np.asarray(rvtab, dtype=float))
+    if kind == 0:
+        # sines: evaluated once here by the loop's own kernel at the loop's own times (``t``, restarted at a change
+        # as the kernel restarts it), the same numbers bit for bit, then read by every trial (evaluated in the loop
+        # they cost each trial about 40 ns per sample, docs/performance.md)
+        r, rv = np.empty(n), np.empty(n)
+        reference_table(*reference, t, r, rv)
+        reference = (1, reference[1], reference[2], reference[3], r, rv)
 
     est = build_estimator(cfg, h_log, method)
     if est.method == CORRECTED:
@@ -202,7 +209,7 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
             inv_dt2 = inv_dt * inv_dt
     # writable copies of the read-only constants: a worker process unpickles every array writable, and a read-only
     # one here would be another argument type, for which the worker would compile the whole kernel again
-    source = (source_code, int(half), *(np.array(c) for c in (INTERPOLATION_WEIGHTS, _BINOMIAL, KERNEL_V, KERNEL_A)),
+    source = (source_code, int(half), *(np.array(c) for c in (INTERPOLATION_WEIGHTS, INTERPOLATION_SUMS, KERNEL_V, KERNEL_A)),
               inv_dt, inv_dt2)
 
     # the estimator's own constants (after its reset), so that the kernel starts where the class starts

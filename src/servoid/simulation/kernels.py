@@ -51,7 +51,7 @@ from ..estimators.online_kernels import (
 from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
 from ..sensing.kernels import measure
 
-__all__ = ["reference_at", "closed_loop", "trial", "corrected_trial"]
+__all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial"]
 
 
 @njit(cache=True, inline="always")
@@ -65,6 +65,14 @@ def reference_at(kind, amp, freq, offset, rtab, rvtab, k, t):
         r += amp[j] * math.sin(freq[j] * t)
         rv += amp[j] * freq[j] * math.cos(freq[j] * t)
     return r, rv
+
+
+@njit(cache=True)
+def reference_table(kind, amp, freq, offset, rtab, rvtab, t, r_out, rv_out):
+    """``(r, r')`` of :func:`reference_at` at every sample time ``t[k]`` into ``r_out, rv_out``: the loop's own
+    numbers, for a loop that reads the same reference many times (the fused trials of a sweep)."""
+    for k in range(t.shape[0]):
+        r_out[k], rv_out[k] = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t[k])
 
 
 @njit(cache=True)
@@ -100,7 +108,7 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
 
 @njit(cache=True)
 def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng, kind,
-          amp, freq, offset, rtab, rvtab, source, half, weights, binomial, kernel_v, kernel_a, inv_dt, inv_dt2,
+          amp, freq, offset, rtab, rvtab, source, half, weights, sums, kernel_v, kernel_a, inv_dt, inv_dt2,
           method, settings, aux, theta0, X0, F0, Q, vectors, mode, Ad, Bf, Bz, initial, ostate, oset, ophi, every,
           history):
     """One simulate-and-identify run with any on-line method; returns ``(theta_hat, status)``.
@@ -117,7 +125,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
         noise generator.
     kind, amp, freq, offset, rtab, rvtab : the reference (:func:`reference_at`).
     source : the derivative source: 0 none (NaN), 1 the algebraic differentiator (53)-(56)
-        (``half, weights, binomial, kernel_v, kernel_a``; estimates scaled by ``inv_dt, inv_dt2``),
+        (``half, weights, sums, kernel_v, kernel_a``; estimates scaled by ``inv_dt, inv_dt2``),
         2 the exact velocity and acceleration of the simulated plant.
     method, settings, aux : the method's code ``M_*``; the step kernel's settings (layout ``PC_*`` for
         proposed, RMC, matched, whose weights are written into a copy every sample, ``FC_*`` for
@@ -198,7 +206,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
         if source == 1:
             # (53)-(56): velocity and acceleration from the measured position
-            vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, binomial, kernel_v, kernel_a)
+            vs, acs = _switched_step(y, k, half, buf, moments, q, xr, age, weights, sums, kernel_v, kernel_a)
             vel, acc = vs * inv_dt, acs * inv_dt2
         elif source == 2:
             # the plant's own x' and x'' = theta . phi(x, x', u) (the first RK4 stage of its step below)
