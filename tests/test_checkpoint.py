@@ -11,9 +11,12 @@ from servoid.identification import OnlineIdentifier, identify_streaming
 from servoid.io.log import Log
 
 
-@pytest.mark.parametrize("method", ["proposed", "rls", "normalized-gradient", "matched"])
-def test_resume_from_a_checkpoint_is_bit_identical(tmp_path, method):
-    cfg = config_from("servo-benchmark", simulation={"duration": 3.0})
+@pytest.mark.parametrize("method, source", [("proposed", None), ("rls", None), ("normalized-gradient", None),
+                                            ("matched", None), ("proposed", "jacobi"), ("rls", "jacobi")])
+def test_resume_from_a_checkpoint_is_bit_identical(tmp_path, method, source):
+    # (a Jacobi source holds read-only weights, which are configuration: resuming once failed writing into them)
+    extra = {} if source is None else {"identifier": {"differentiator": {"kind": source, "window": 0.05}}}
+    cfg = config_from("servo-benchmark", simulation={"duration": 3.0}, **extra)
     log = servoid.simulate(cfg)
     whole = OnlineIdentifier(cfg, log.sample_time, method)
     for k in range(len(log)):

@@ -338,3 +338,36 @@ def test_constant_offset_invariance():
     vq, aq = d.run(xq)
     vq_off, aq_off = d.run(xq + 1e4)
     assert np.array_equal(vq, vq_off, equal_nan=True) and np.array_equal(aq, aq_off, equal_nan=True)
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e3, 1e6])
+def test_shared_interval_integrals_lose_nothing_to_a_large_position(offset):
+    """Both estimators' moments come from one set of interval integrals about the newest sample plus
+    ``(x_k - x_r) sigma_m``.  Against the increments in exact rationals (of the same float inputs), the error stays
+    at rounding of the *differences* (``|x_{k-i} - x_r|``), whatever the position's magnitude: a form that summed
+    the raw positions would be off by about ``eps |x|``, 1e-10 relative at a 1e6 offset."""
+    from fractions import Fraction
+
+    from servoid.derivatives.algebraic import INTERPOLATION_SUMS
+    from servoid.derivatives.kernels import STENCIL, _interval_integrals, _moments_step
+
+    W = [[Fraction(float(w)) for w in row] for row in INTERPOLATION_WEIGHTS]
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(200):
+        x_r = offset + rng.normal()
+        buf = x_r + rng.normal(scale=rng.choice([1e-3, 1.0, 30.0])) + np.cumsum(rng.normal(scale=1e-3, size=STENCIL))
+        n = int(rng.integers(1, 700))
+        q = np.zeros(5)
+        moments = np.zeros(5)
+        _interval_integrals(q, buf, INTERPOLATION_WEIGHTS)
+        _moments_step(moments, q, buf[0], x_r, n, INTERPOLATION_SUMS)
+        s = Fraction(n - 1)
+        d = [Fraction(float(b)) - Fraction(float(x_r)) for b in buf]
+        qe = [sum(W[m][i] * d[i] for i in range(STENCIL)) for m in range(5)]
+        qa = [sum(abs(W[m][i] * d[i]) for i in range(STENCIL)) for m in range(5)]
+        for j in range(5):
+            exact = sum(math.comb(j, m) * s ** (j - m) * qe[m] for m in range(j + 1))
+            scale = sum(math.comb(j, m) * s ** (j - m) * qa[m] for m in range(j + 1))
+            worst = max(worst, float(abs(Fraction(float(moments[j])) - exact) / scale))
+    assert worst < 1e-14, worst

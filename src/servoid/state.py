@@ -3,7 +3,7 @@
 :func:`capture_state` walks an object (an estimator, a differentiator, an on-line identifier) and its servoid
 sub-objects and collects every array and scalar attribute under a dotted name; :func:`restore_state` writes
 them back in place, so arrays that compiled kernels hold keep their identity.  Configuration objects
-(dataclasses) are not state.  Used by :mod:`servoid.checkpoint` (to a file and back) and by the change
+(dataclasses) and read-only arrays (constants such as a differentiator's weights) are not state.  Used by :mod:`servoid.checkpoint` (to a file and back) and by the change
 detector's re-seed (:mod:`servoid.estimators.base`, an estimator's state from before a change).
 """
 
@@ -39,7 +39,8 @@ def capture_state(obj, prefix: str = "", skip: tuple = ()) -> dict:
             continue
         key = f"{prefix}{name}"
         if isinstance(value, np.ndarray):
-            out[key] = value.copy()
+            if value.flags.writeable:
+                out[key] = value.copy()
         elif isinstance(value, _SCALARS) and not isinstance(value, type):
             out[key] = np.asarray(value)
         elif isinstance(value, dict) and all(isinstance(v, (int, float)) for v in value.values()):
@@ -72,6 +73,10 @@ def restore_state(obj, state: dict, prefix: str = "", skip: tuple = ()) -> None:
             continue
         saved = state[key]
         if isinstance(value, np.ndarray):
+            if not value.flags.writeable:
+                # a read-only array is configuration (a differentiator's weights), built from the configuration the
+                # checkpoint was checked against; a checkpoint written before such arrays were skipped holds a copy
+                continue
             if value.shape != saved.shape:
                 raise ServoidError(f"checkpoint: {key} has shape {saved.shape}, expected {value.shape}; the "
                                    "checkpoint belongs to another model")

@@ -199,9 +199,9 @@ KERNEL_V = readonly([float(c) for c in _kernel_coefficients(_TERMS_V, 4)])
 KERNEL_A = readonly([float(c) for c in _kernel_coefficients(_TERMS_A, 3)] + [0.0])
 #: Exact-integration weights W[m, i] (5 x 6), see :func:`_interpolation_weights`.
 INTERPOLATION_WEIGHTS = readonly([[float(c) for c in row] for row in _interpolation_weights()])
-#: Binomial coefficients C(j, m), j, m = 0..4.
-#: Row sums of the weights, sigma_m = sum_i W[m, i] (= 1 / (m + 1) to rounding: the interpolant reproduces constants).
-INTERPOLATION_SUMS = readonly([float(sum(row)) for row in INTERPOLATION_WEIGHTS])
+#: Row sums of the weights, sigma_m = sum_i W[m, i] = int_0^1 u^m du = 1 / (m + 1) (the interpolant reproduces
+#: constants), summed in exact rationals and rounded once.
+INTERPOLATION_SUMS = readonly([float(sum(row)) for row in _interpolation_weights()])
 
 
 # ---------------------------------------------------------------------------

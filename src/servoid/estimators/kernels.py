@@ -325,7 +325,8 @@ STATE_SIZE = 7
 PC_MU1, PC_MU2, PC_MU3, PC_D, PC_C, PC_H, PC_SUBSTEPS, PC_PLANT_REGRESSOR, PC_DIVERGE_LIMIT, PC_DELAY = range(10)
 SETTINGS_SIZE = 10
 
-#: ``delay_line`` rows (``D + 1`` of them): ``(x, u, w1, w2, w2', phi2...)`` at one sample.
+#: ``delay_line`` rows (``D + 1`` of them): ``(x, u, w1, w2, w2', phi2...)`` at one sample (with ``D = 0`` the one row
+#: holds ``w2'`` only: the comparison reads the sample's own values).
 DL_X, DL_U, DL_W1, DL_W2, DL_W2DOT, DL_PHI = 0, 1, 2, 3, 4, 5
 
 
@@ -377,7 +378,8 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     Delay-consistent comparison: when the derivative source refers to ``t - D h`` (a
     delayed differentiator), the plant's position and input and the estimation system's
     ``w1, w2, w2', phi2`` pass through ``delay_line`` (``D + 1`` rows, layout ``DL_*``) and are
-    compared at that same instant; ``D = 0`` is the published, undelayed comparison.
+    compared at that same instant; ``D = 0`` is the published, undelayed comparison (the sample's own
+    values, and the line's one row keeps ``w2'`` alone, for the callers that read the target back).
     """
     if state[ST_DIVERGED] != 0.0:
         return SKIPPED, math.nan
@@ -399,9 +401,9 @@ def proposed_step(state, controller_memory, X, F, theta, phi, phi1, S, L, work, 
     k = int(state[ST_SAMPLES])
     state[ST_SAMPLES] = k + 1
     if D == 0:
-        # the published, undelayed comparison: this sample's own values, kept in registers (a round trip through
-        # the delay line cost about 25 ns per sample on the step's critical path); the row keeps w2' alone, which
-        # the callers read back for the target
+        # the published, undelayed comparison: this sample's own values, not a round trip through the delay line
+        # (about 0-25 ns per sample in the measurements of docs/performance.md); the row keeps w2' alone, which
+        # the callers read back for the target (its other columns are not written and hold zeros)
         delay_line[0, DL_W2DOT] = w2dot
         xd, ud, w1d, w2d, w2dotd = position, input, w1, w2, w2dot
     else:

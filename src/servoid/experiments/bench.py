@@ -51,7 +51,7 @@ from ..tables import Table
 __all__ = ["run_bench", "bench_table", "peer_ratios", "REFERENCE_ROW"]
 
 #: Part 2's row of the independent reference loop (:mod:`servoid.experiments.bench_reference`).
-REFERENCE_ROW = "independent reference: the same loop hand-written for this plant"
+REFERENCE_ROW = "independent reference: the loop hand-written for this plant (no checks, faults, refusals)"
 
 
 def _best(fn, repeat=5) -> float:
@@ -253,8 +253,9 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     # paper and the documents, sharing no code with servoid's kernels (bench_reference.py)
     ref = reference_run(n, repeats=3)
     loop[REFERENCE_ROW] = ref.seconds / n
+    width = max(len(name) for name in loop)
     for name, v in loop.items():
-        echo(f"   {name:<62}{v * 1e9:>12.0f}   {peer_ratios(v * 1e9, peers)}")
+        echo(f"   {name:<{width}}{v * 1e9:>10.0f}   {peer_ratios(v * 1e9, peers)}")
     echo(f"   the reference's final estimates {np.array2string(ref.theta, precision=6)}, the configured truth "
          f"{np.array2string(np.asarray(cfg.plant.theta, float), precision=6)}")
     for short, name in (("fused kernel, 1 substep", "fused kernel, RK4 1 substep(s)"),

@@ -2,22 +2,27 @@
 
 The speed issue compares servoid's public API (``simulate`` then ``identify`` of
 ``examples/servo-benchmark.toml``) against "an independent numba loop of the same closed loop
-and identifier, measured in the same run".  This module is that loop.  It was written from the
-paper (Miranda-Colorado 2018, Int. J. Control Autom. Syst. 16(3)) and from servoid's *documents*
-(``docs/method.md``, ``docs/differentiator.md``, ``docs/configuration.md``), deliberately without
-reading or sharing any of servoid's kernels: it imports nothing from servoid but the deferred
-``njit`` of :mod:`servoid._jit` (so that ``import servoid`` still loads no numba).
+and identifier, measured in the same run".  This module is that loop.  It was written separately,
+from the paper (Miranda-Colorado 2018, Int. J. Control Autom. Syst. 16(3)) and from servoid's
+*documents* (``docs/method.md``, ``docs/differentiator.md``, ``docs/configuration.md``), not from
+servoid's kernels, and it shares no code with them: it imports nothing from servoid but the deferred
+``njit`` of :mod:`servoid._jit` (so that ``import servoid`` still loads no numba).  Its estimates
+agree with ``simulate`` + ``identify`` to about 1e-11 (``tests/test_bench_reference.py``).
 
 What one sample ``k`` (``t_k = k h``) does, all in one compiled function:
 
 1. the plant (58) ``x'' = -a x' - c sin(x) + beta + b u``, ``theta = (a, b, c, beta)``, is read at
    ``t_k``; a 2000-pulse-per-revolution encoder gives ``q = s round(x / s)``, ``s = 2 pi / 2000``;
-2. the reference ``x_d2 = 1.2 sin(t) + 2 sin(2 t)`` of (57) and its derivative;
+2. the reference ``x_d2 = 1.2 sin(t) + 2 sin(2 t)`` of (57) and its derivative, evaluated in the loop
+   (as ``simulate`` does);
 3. the plant's PD (28) ``u = kp (r - q) + kd (r' - x')`` on the measured position and the *state*
    velocity (``[controller] velocity_source = "state"``, the documented default);
 4. the resetting algebraic differentiator (53)-(56), with (54) as corrected in
    ``docs/differentiator.md``, on ``q``: two estimators reset every ``window`` s, offset by half a
-   window, each keeping five running moments of the exactly integrated degree-5 interpolant;
+   window, each keeping five running moments of the exactly integrated degree-5 interpolant (its
+   interval integrals taken of the raw positions and ``x_r / (m + 1)`` subtracted after, where
+   ``docs/differentiator.md`` subtracts ``x_r`` first: the same to rounding for the benchmark's
+   positions of a few radians, less accurate far from zero);
 5. the estimation system (59) under its own PD (29) ``u_e = kp (r - w1) + kd (r' - w2)``, the
    regressor (50) ``phi2 = [-w2, u_e, -sin(w1), 1]``, the output error (49) and the update
    (48)/(21) integrated exactly over the held sample (recursive least squares with forgetting
@@ -169,10 +174,9 @@ def _differentiate(k, buf, W, half, M, xr):
 
 
 @njit(cache=True)
-def _loop(theta, theta0, r, rv, h, kp, kd, step, half, W, mu1, mu2, mu3, lam, T, P0, history):
+def _loop(theta, theta0, n, h, kp, kd, step, half, W, mu1, mu2, mu3, lam, T, P0, history):
     """The closed loop and the identifier for ``len(r)`` samples; writes ``history[k] = theta_hat(t_k)``
     (after the update of sample ``k``) and returns the final ``theta_hat``."""
-    n = r.shape[0]
     a, b, c, beta = theta[0], theta[1], theta[2], theta[3]
     # forgetting per sample, exact over a held sample: X <- d X + cg phi phi^T
     if lam < 1.0:
@@ -198,17 +202,21 @@ def _loop(theta, theta0, r, rv, h, kp, kd, step, half, W, mu1, mu2, mu3, lam, T,
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
     for k in range(n):
+        # the reference x_d2 of (57) and its derivative, at t_k = k h (evaluated here, as a simulation does)
+        t = k * h
+        r = 1.2 * math.sin(t) + 2.0 * math.sin(2.0 * t)
+        rv = 1.2 * math.cos(t) + 4.0 * math.cos(2.0 * t)
         # sensor: the 2000-pulse encoder
         q = step * math.floor(x1 / step + 0.5)
         # plant's PD (28): measured position, state velocity
-        u = kp * (r[k] - q) + kd * (rv[k] - x2)
+        u = kp * (r - q) + kd * (rv - x2)
         # derivative estimates from the measured position
         for i in range(5, 0, -1):
             buf[i] = buf[i - 1]
         buf[0] = q
         vs, as_, ok = _differentiate(k, buf, W, half, M, xr)
         # estimation system's PD (29) and regressor (50)
-        ue = kp * (r[k] - w1) + kd * (rv[k] - w2)
+        ue = kp * (r - w1) + kd * (rv - w2)
         phi[0] = -w2
         phi[1] = ue
         phi[2] = -math.sin(w1)
@@ -253,11 +261,8 @@ class ReferenceTiming(NamedTuple):
 def _inputs(n: int, sample_time: float | None = None):
     cfg = BENCHMARK
     h = cfg["sample_time"] if sample_time is None else float(sample_time)
-    t = np.arange(n) * h
-    r = 1.2 * np.sin(t) + 2.0 * np.sin(2.0 * t)          # x_d2 of (57)
-    rv = 1.2 * np.cos(t) + 4.0 * np.cos(2.0 * t)
     half = int(round(cfg["window"] / (2.0 * h)))
-    args = (np.array(cfg["theta"], dtype=float), np.array(cfg["theta0"], dtype=float), r, rv, h,
+    args = (np.array(cfg["theta"], dtype=float), np.array(cfg["theta0"], dtype=float), int(n), h,
             cfg["kp"], cfg["kd"], 2.0 * math.pi / cfg["encoder_ppr"], half, interpolation_weights(),
             cfg["mu1"], cfg["mu2"], cfg["mu3"], cfg["lam"], cfg["T"], cfg["P0"])
     return args
@@ -277,8 +282,8 @@ def reference_estimates(n: int = 20001, sample_time: float | None = None) -> np.
 def reference_run(n: int = 20001, repeats: int = 3) -> ReferenceTiming:
     """Run the reference loop once (compiling it), then time ``repeats`` runs and keep the best.
 
-    The timed call is the compiled loop alone, on inputs built beforehand (the reference signal and
-    its derivative, the interpolation weights), into a preallocated history.
+    The timed call is the compiled loop alone (the reference evaluated inside it), on constants built
+    beforehand (the interpolation weights), into a preallocated history.
     """
     args = _inputs(n)
     history = np.empty((n, 4))

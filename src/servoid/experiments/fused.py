@@ -178,7 +178,7 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     if kind == 0:
         # sines: evaluated once here by the loop's own kernel at the loop's own times (``t``, restarted at a change
         # as the kernel restarts it), the same numbers bit for bit, then read by every trial (evaluated in the loop
-        # they cost each trial about 40 ns per sample, docs/performance.md)
+        # they cost each trial 35-45 ns per sample, docs/performance.md)
         r, rv = np.empty(n), np.empty(n)
         reference_table(*reference, t, r, rv)
         reference = (1, reference[1], reference[2], reference[3], r, rv)
@@ -209,7 +209,8 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
             inv_dt2 = inv_dt * inv_dt
     # writable copies of the read-only constants: a worker process unpickles every array writable, and a read-only
     # one here would be another argument type, for which the worker would compile the whole kernel again
-    source = (source_code, int(half), *(np.array(c) for c in (INTERPOLATION_WEIGHTS, INTERPOLATION_SUMS, KERNEL_V, KERNEL_A)),
+    constants = (INTERPOLATION_WEIGHTS, INTERPOLATION_SUMS, KERNEL_V, KERNEL_A)
+    source = (source_code, int(half), *(np.array(c) for c in constants),
               inv_dt, inv_dt2)
 
     # the estimator's own constants (after its reset), so that the kernel starts where the class starts
