@@ -32,3 +32,21 @@ def test_a_second_process_compiles_no_kernel(tmp_path):
     _, warm = _first_identify(path, str(tmp_path))
     assert cold["compiled"] > 0 and cold["from_cache"] == 0
     assert warm["compiled"] == 0 and warm["from_cache"] > 0
+
+
+def test_part_2_prints_the_independent_reference_and_both_ratios():
+    # a 0.5 s benchmark record: the rows and ratios are printed, not timed here
+    from conftest import config_from
+
+    from servoid.experiments.bench import REFERENCE_ROW, _bench_closed_loop
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 0.5})
+    lines = []
+    out = _bench_closed_loop(cfg, 501, lines.append, {})
+    text = "\n".join(lines)
+    assert REFERENCE_ROW in out and out[REFERENCE_ROW] > 0
+    assert "ratio fused kernel, 1 substep / the independent reference" in text
+    assert "ratio Python pipeline (uncertainty = 'none') / the independent reference" in text
+    # one width for every row, the longest name's: the figures and the peers' ratios line up
+    rows = [next(line for line in lines if line.startswith("   " + name)) for name in out]
+    assert len(rows) == 5 and len({line.index("numpy RLS") for line in rows}) == 1
