@@ -325,11 +325,9 @@ class AlgebraicDifferentiator(Differentiator):
     """
 
     def __init__(self, *, window: float, sample_time: float):
-        self._sample_time = seconds("sample_time", sample_time)
+        self._set_sample_time(sample_time)
         self._window = seconds("window", window)
         self._half = _half_window_samples(self._window, self._sample_time)
-        self._inv_dt = 1.0 / self._sample_time
-        self._inv_dt2 = self._inv_dt * self._inv_dt
         self._buf = np.zeros(STENCIL)
         self._moments = np.zeros((2, _N_MOMENTS))
         self._q = np.zeros(_N_MOMENTS)
@@ -342,11 +340,6 @@ class AlgebraicDifferentiator(Differentiator):
     def window(self) -> float:
         """Reset period of each estimator (seconds)."""
         return self._window
-
-    @property
-    def sample_time(self) -> float:
-        """Sample period (seconds)."""
-        return self._sample_time
 
     @property
     def half_window_samples(self) -> int:
@@ -378,7 +371,7 @@ class AlgebraicDifferentiator(Differentiator):
         self._k = 0
 
     def _run_record(self, x, velocity, acceleration) -> bool:
-        if type(self).update is not AlgebraicDifferentiator.update:
+        if not self._update_is(AlgebraicDifferentiator):
             return False                        # a subclass with an update of its own
         switched_run(x, self._half, self._buf, self._moments, self._q, self._xr, self._age, INTERPOLATION_WEIGHTS,
                      INTERPOLATION_SUMS, KERNEL_V, KERNEL_A, self._inv_dt, self._inv_dt2, velocity, acceleration)
@@ -394,12 +387,7 @@ class AlgebraicDifferentiator(Differentiator):
             If ``position`` is not finite (a NaN would poison both estimators
             for a whole window).
         """
-        x = float(position)
-        if not math.isfinite(x):
-            raise ServoidError(
-                f"position = {position!r} at sample {self._k}: must be finite; "
-                "remove or interpolate invalid samples before differentiating"
-            )
+        x = self._finite(position)
         v, a = _switched_step(
             x, self._k, self._half, self._buf, self._moments, self._q, self._xr, self._age,
             INTERPOLATION_WEIGHTS, INTERPOLATION_SUMS, KERNEL_V, KERNEL_A,

@@ -11,9 +11,13 @@ off-line run and an on-line run give bitwise identical results.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+from servoid.errors import ServoidError
+from servoid.validators import seconds
 
 __all__ = ["Differentiator"]
 
@@ -33,6 +37,33 @@ class Differentiator(ABC):
     * :attr:`delay` is the time (seconds) by which the estimate lags the
       newest sample; ``0.0`` means the estimate refers to the newest sample.
     """
+
+    def _set_sample_time(self, sample_time: float) -> None:
+        """Validate the sample period and keep it with ``1 / dt`` and ``1 / dt^2`` (estimates in sample units
+        are scaled by them)."""
+        self._sample_time = seconds("sample_time", sample_time)
+        self._inv_dt = 1.0 / self._sample_time
+        self._inv_dt2 = self._inv_dt * self._inv_dt
+
+    @property
+    def sample_time(self) -> float:
+        """Sample period (seconds)."""
+        return self._sample_time
+
+    def _finite(self, position) -> float:
+        """``position`` as a float, or a ServoidError that names the sample (a NaN would poison the state)."""
+        x = float(position)
+        if not math.isfinite(x):
+            raise ServoidError(
+                f"position = {position!r} at sample {self._k}: must be finite; "
+                "remove or interpolate invalid samples before differentiating"
+            )
+        return x
+
+    def _update_is(self, cls) -> bool:
+        """Whether this object's ``update`` is ``cls.update``: a subclass with an update of its own must not be
+        run by ``cls``'s compiled record loop."""
+        return type(self).update is cls.update
 
     @abstractmethod
     def reset(self) -> None:

@@ -405,7 +405,7 @@ class JacobiDifferentiator(Differentiator):
 
     def __init__(self, *, window: float, sample_time: float, alpha: float = 2.0, beta: float = 2.0,
                  N: int = 0, delay="minimal", interpolation_degree: int | None = None):
-        self._sample_time = seconds("sample_time", sample_time)
+        self._set_sample_time(sample_time)
         self._window = seconds("window", window)
         why = "the acceleration kernel needs alpha, beta > n - 1 = 1 (e.g. alpha = beta = 2)"
         self._alpha = _real_above("alpha", alpha, 1.0, why)
@@ -447,8 +447,6 @@ class JacobiDifferentiator(Differentiator):
                   theta=self._theta, degree=q)
         self._coef_v = readonly(jacobi_weights(order=1, **kw))
         self._coef_a = readonly(jacobi_weights(order=2, **kw))
-        self._inv_dt = 1.0 / self._sample_time
-        self._inv_dt2 = self._inv_dt * self._inv_dt
         self._buf = np.zeros(self._M + 1)
         self._state = np.zeros(2, dtype=np.int64)
         self._k = 0
@@ -463,11 +461,6 @@ class JacobiDifferentiator(Differentiator):
     def window(self) -> float:
         """Window length :math:`T` (seconds)."""
         return self._window
-
-    @property
-    def sample_time(self) -> float:
-        """Sample period (seconds)."""
-        return self._sample_time
 
     @property
     def alpha(self) -> float:
@@ -534,7 +527,7 @@ class JacobiDifferentiator(Differentiator):
         self._k = 0
 
     def _run_record(self, x, velocity, acceleration) -> bool:
-        if type(self).update is not JacobiDifferentiator.update:
+        if not self._update_is(JacobiDifferentiator):
             return False                        # a subclass with an update of its own
         fir_run(self._buf, self._state, x, self._coef_v, self._coef_a, self._inv_dt, self._inv_dt2, velocity,
                 acceleration)
@@ -549,12 +542,7 @@ class JacobiDifferentiator(Differentiator):
         ServoidError
             If ``position`` is not finite (a NaN would poison a whole window).
         """
-        x = float(position)
-        if not math.isfinite(x):
-            raise ServoidError(
-                f"position = {position!r} at sample {self._k}: must be finite; "
-                "remove or interpolate invalid samples before differentiating"
-            )
+        x = self._finite(position)
         v, a = fir_step(self._buf, self._state, x, self._coef_v, self._coef_a)
         self._k += 1
         return v * self._inv_dt, a * self._inv_dt2

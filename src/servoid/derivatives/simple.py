@@ -106,11 +106,9 @@ class DirtyDerivative(Differentiator):
     """
 
     def __init__(self, *, tau: float, sample_time: float):
-        self._sample_time = seconds("sample_time", sample_time)
+        self._set_sample_time(sample_time)
         self._tau = seconds("tau", tau)
         self._pole, self._gain = dirty_coefficients(self._tau / self._sample_time)
-        self._inv_dt = 1.0 / self._sample_time
-        self._inv_dt2 = self._inv_dt * self._inv_dt
         self._state = np.zeros(4)
         self._k = 0
         self.reset()
@@ -122,11 +120,6 @@ class DirtyDerivative(Differentiator):
     def tau(self) -> float:
         """Time constant (seconds)."""
         return self._tau
-
-    @property
-    def sample_time(self) -> float:
-        """Sample period (seconds)."""
-        return self._sample_time
 
     @property
     def coefficients(self) -> tuple[float, float]:
@@ -173,12 +166,7 @@ class DirtyDerivative(Differentiator):
         ServoidError
             If ``position`` is not finite (a NaN would poison the filter state forever).
         """
-        x = float(position)
-        if not math.isfinite(x):
-            raise ServoidError(
-                f"position = {position!r} at sample {self._k}: must be finite; "
-                "remove or interpolate invalid samples before differentiating"
-            )
+        x = self._finite(position)
         v, a = dirty_step(self._state, x, self._pole, self._gain)
         self._k += 1
         return v * self._inv_dt, a * self._inv_dt2
@@ -205,7 +193,7 @@ class CentralDifference(Differentiator):
     """
 
     def __init__(self, *, sample_time: float, lowpass_hz: float | None = None, lowpass_order: int = 4):
-        self._sample_time = seconds("sample_time", sample_time)
+        self._set_sample_time(sample_time)
         nyquist = 0.5 / self._sample_time
         if lowpass_hz is not None:
             if (isinstance(lowpass_hz, bool) or not isinstance(lowpass_hz, (int, float))
@@ -222,10 +210,6 @@ class CentralDifference(Differentiator):
     def __repr__(self):
         return (f"CentralDifference(sample_time={self._sample_time!r}, lowpass_hz={self._lowpass_hz!r}, "
                 f"lowpass_order={self._order!r})")
-
-    @property
-    def sample_time(self) -> float:
-        return self._sample_time
 
     @property
     def lowpass_hz(self) -> float | None:
