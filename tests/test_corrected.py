@@ -114,6 +114,47 @@ def test_kernel_equals_twin_with_an_initial_state_and_skipped_samples():
     np.testing.assert_allclose(est.ths, twin.ths, rtol=1e-12)
 
 
+
+def test_a_user_initial_state_is_carried_to_the_late_start_by_the_shadow():
+    """The user's ``initial_state`` is for the record's first sample; the estimation system starts a half window
+    later, where the shadow (started from that state, theta0 in its own PD loop) has carried it.  Applied as it
+    was at the late start, a state of [x(0), 0] left a pendulum 230 % off."""
+    cfg, log = _plant(0)
+    n = 4000 if JIT_DISABLED else len(log)
+    log = Log(**{k: v[:n] for k, v in log.columns.items()})
+    x0 = (float(log.position[0]), 0.0)
+    from servoid.estimators.corrected import CorrectedProposedIdentifier
+    from servoid.estimators.corrected_kernels import CS_STARTED
+    from servoid.estimators.kernels import ST_W1, ST_W2
+    from servoid.identification import method_gains
+
+    gains = method_gains(cfg, "proposed-corrected", log.sample_time)
+    est = CorrectedProposedIdentifier(cfg.plant.phi, log.sample_time, gains, cfg.theta0(), controller=cfg.controller,
+                                      initial_state=x0)
+    twin = _twin(cfg, log, initial_state=x0)
+    cols = _columns(log)
+    carried = None
+    for k in range(n):
+        row = [c[k] for c in cols]
+        waiting = est.cstate[CS_STARTED] == 0.0
+        # the shadow's (w2, w2', w1) at the sample this call compares
+        held = est.sbuf[(k - est.D) % (est.D + 1)].copy()
+        est.update(*row)
+        twin.update(*row)
+        if waiting and est.cstate[CS_STARTED] != 0.0:
+            carried = held
+            # started there and advanced one sample: within one sample's motion of the carried state
+            h = log.sample_time
+            assert abs(est.state[ST_W1] - carried[2]) <= 2 * h * abs(carried[0]) + 1e-9
+            assert abs(est.state[ST_W2] - carried[0]) <= 2 * h * abs(carried[1]) + 1e-9
+            assert est.state[ST_W1] == pytest.approx(twin.state[ST_W1], rel=1e-12)
+    # the plant moved by then: the carried state is not the given one
+    assert carried is not None and abs(carried[0] - x0[1]) > 1e-2
+    np.testing.assert_allclose(est.theta, twin.theta, rtol=1e-12)
+    if not JIT_DISABLED:
+        assert _worst(est.theta, np.array(cfg.plant.theta)) < 0.02
+
+
 def test_run_is_reset_and_a_loop_of_update():
     cfg, log = _plant(1)
     log = Log(**{k: v[:1500] for k, v in log.columns.items()})

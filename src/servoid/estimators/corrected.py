@@ -176,7 +176,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         self._rev_v, self._rev_a = (w[::-1].copy() for w in centred_jacobi_weights(2 * self.D, self.config.N))
         self.ring, self.ring_count = np.zeros(2 * self._rev_v.shape[0]), np.zeros(2, dtype=np.int64)
         self.buf = np.full((n, 4), np.nan)                   # (x, u, r, r') of the last D + 1 samples
-        self.sbuf = np.full((n, 2), np.nan)                  # the shadow's (w2, w2') of the last D + 1 samples
+        self.sbuf = np.full((n, 3), np.nan)                  # the shadow's (w2, w2', w1) of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)
         self.sstate = np.array([np.nan, 0.0])
         self.offset = 0.0                                    # delta: the measured positions against the shadow's
@@ -213,6 +213,7 @@ class CorrectedProposedReference(ProposedIdentifier):
         evaluate_regressor(self.codes, self.params, w1, w2, us, self._sphi)
         slot = self.kk % (self.D + 1)
         self.sbuf[slot, 0] = w2
+        self.sbuf[slot, 2] = w1
         # w_s2' = theta_s . phi_s, summed in index order like the kernel
         self.sbuf[slot, 1] = sum(float(t) * float(f) for t, f in zip(self.ths, self._sphi))
         # the shadow measured like the plant: rounded to the sensor's grid, whose offset delta follows y - w_s1
@@ -257,11 +258,14 @@ class CorrectedProposedReference(ProposedIdentifier):
         if not self.started:
             if math.isnan(v) or math.isnan(a):
                 return False
-            # late start: the estimation system starts at the plant's position and estimated velocity
+            # late start: the estimation system starts at the plant's position and estimated velocity; a user's
+            # initial state (for the record's first sample) is carried to this sample by the shadow, which
+            # started from it and has run with theta0 in its own PD loop
+            old = (k - self.D) % (self.D + 1)
             if self.user_initial_state is None:
                 self.state[ST_W1], self.state[ST_W2] = xd, v
             else:
-                self.state[ST_W1], self.state[ST_W2] = map(float, self.user_initial_state)
+                self.state[ST_W1], self.state[ST_W2] = float(self.sbuf[old, 2]), float(self.sbuf[old, 0])
             self.started = True
         ok = super()._step(xd, v, a, ud, rd, rvd)
         if ok:
@@ -342,7 +346,7 @@ class CorrectedProposedIdentifier(ProposedIdentifier):
         n, taps = self.D + 1, self._rev.shape[1]
         self.cstate = new_corrected_state()
         self.buf = np.full((n, 4), np.nan)              # (x, u, r, r') of the last D + 1 samples
-        self.sbuf = np.full((n, 2), np.nan)             # the shadow's (w2, w2') of the last D + 1 samples
+        self.sbuf = np.full((n, 3), np.nan)             # the shadow's (w2, w2', w1) of the last D + 1 samples
         self.ths = np.array(self.theta0, dtype=float)   # the shadow's estimates theta_s
         self.smem = np.full(2, np.nan)                  # the shadow's PD memory
         self._sphi = np.empty(self.p)

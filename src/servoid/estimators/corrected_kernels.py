@@ -22,8 +22,9 @@ Arrays (one definition of each layout):
     user initial state, the sensor's quantization step ``s`` (0: none) and the gain ``h / offset_tau``
     of the rounding's weight ``g`` and the offset ``delta``.
 ``buf`` (``D + 1``, 4)
-    the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 2) the shadow's
-    ``(w2, w2')`` of the last ``D + 1`` samples.
+    the plant's ``(x, u, r, r')`` of the last ``D + 1`` samples; ``sbuf`` (``D + 1``, 3) the shadow's
+    ``(w2, w2', w1)`` of the last ``D + 1`` samples (``w1`` starts the estimation system from a user's
+    initial state, carried by the shadow to the first compared sample).
 ``dbuf, dfir``
     doubled ring buffer (``2 (2 D + 1)``) and ``int64`` counters (see ``fir_contiguous_step``) of the
     differentiator, which reads the difference ``y - q_s`` of the measured position and the shadow's measured
@@ -144,7 +145,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
     sdot = 0.0
     for i in range(p):
         sdot += ths[i] * sphi[i]
-    sbuf[slot, 0], sbuf[slot, 1] = w2, sdot
+    sbuf[slot, 0], sbuf[slot, 1], sbuf[slot, 2] = w2, sdot, w1
     # the sensor's quantization on the shadow's position, on the measured grid {k s + b}, with the weight g:
     # w_q = w1 + g (s rint((w1 + delta - b) / s) + b - w1)
     s = csettings[CC_QUANTUM]
@@ -194,9 +195,11 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
     if cstate[CS_STARTED] == 0.0:
         if math.isnan(v) or math.isnan(a):
             return NOT_STARTED, math.nan
-        # late start: at the plant's position and estimated velocity (or the user's initial state)
+        # late start: at the plant's position and estimated velocity; or the user's initial state (for the
+        # record's first sample) carried to this sample by the shadow, which started from it and has run with
+        # theta0 in its own PD loop (no update has moved theta_s yet)
         if csettings[CC_HAS_INITIAL] != 0.0:
-            state[ST_W1], state[ST_W2] = csettings[CC_W1_0], csettings[CC_W2_0]
+            state[ST_W1], state[ST_W2] = sbuf[old, 2], sbuf[old, 0]
         else:
             state[ST_W1], state[ST_W2] = xd, v
         cstate[CS_STARTED] = 1.0
