@@ -7,6 +7,7 @@ bounded sample counts, and every ``servoid live`` started here ends by itself (`
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -161,6 +162,38 @@ def test_a_session_without_loss_equals_identify_bitwise(bench):
     assert set(st) >= {"samples", "parameters", "std", "warnings", "dropped", "duplicates", "reordered", "malformed"}
     s.update_std()
     assert all(np.isfinite(s.std)) and np.all(s.std > 0)
+
+
+def test_a_session_warns_like_identify_on_its_std(bench):
+    """Warnings (a) and (e) of servoid.assessment on the live std: an interval wider than the tolerance and an
+    estimate still moving, each when it holds and not otherwise."""
+    import dataclasses
+
+    log = bench["log"]
+    cols = _columns(log)
+
+    def run(tolerance):
+        raw = copy.deepcopy(bench["config"].raw)
+        raw["identifier"]["tolerance"] = tolerance
+        s = LiveSession(parse_config(raw), "proposed", log.sample_time, history_points=64, recent=2000)
+        s.feed(decode(encode_binary(*cols)))
+        s.drain()
+        s.update_std(fresh=True)
+        return s
+
+    tight = run(1e-6)
+    words = " ".join(tight.all_warnings())
+    assert "the 95 % interval is wider than the tolerance" in words
+    assert all(name in words for name in tight.names)
+    loose = run(1e6)
+    assert not any("interval is wider" in w or "still moving" in w for w in loose.all_warnings())
+    # a history that moved by far more than its std over the last 20 % of the stream
+    s = run(1.0)
+    s.hist_theta[: s.hist_n] *= np.linspace(0.5, 1.0, s.hist_n)[:, None]
+    s.std[:] = 1e-6 * np.abs(s.theta)
+    moving = [w for w in s.all_warnings() if "still moving" in w]
+    assert len(moving) == len(s.names)
+    assert dataclasses.is_dataclass(s.identification()) and s.identification().warnings == s.all_warnings()
 
 
 def test_a_session_survives_every_fault_and_counts_it(bench):

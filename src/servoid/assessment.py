@@ -91,7 +91,8 @@ from .simulation.twins import model_trajectory, simulate_twins
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
-           "VIF_LIMIT", "MIN_BATCHES"]
+           "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "relative_std",
+           "tolerance_percent"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
 MIN_BATCHES = 20
@@ -498,6 +499,38 @@ def _comparison_config(config):
     return config
 
 
+def drift_warnings(theta, then, std, names, tol: float) -> tuple[list, list]:
+    """Warning (a), *still moving*: ``(warnings, drift_percent)`` for the estimates ``theta`` against ``then``,
+    theirs at ``DRIFT_SHARE`` of the record before its end, with std ``std`` and the tolerance ``tol`` (%)."""
+    theta = np.asarray(theta, dtype=float)
+    drift = theta - np.asarray(then, dtype=float)
+    out = []
+    for i in range(theta.size):
+        if abs(drift[i]) > DRIFT_STD * std[i] and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i]):
+            out.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
+                       f"the last {int(100 * DRIFT_SHARE)} % of the record ({_num(abs(drift[i]) / std[i], 2)} "
+                       "std); a longer record or a faster adaptation would settle it")
+    percent = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan") for i in range(theta.size)]
+    return out, percent
+
+
+def interval_warning(rel, names, tol: float):
+    """Warning (e), *interval wider than the tolerance*: the message for the parameters whose relative std
+    ``rel`` (%) gives a 95 % interval beyond ``tol`` (%), or None."""
+    wide = [i for i in range(len(rel)) if not (1.96 * rel[i] <= tol)]
+    if not wide:
+        return None
+    return ("the 95 % interval is wider than the tolerance of " + _num(tol) + " %: "
+            + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide))
+
+
+def relative_std(theta, std) -> np.ndarray:
+    """``100 std / |theta|`` (%), infinite where ``theta = 0``."""
+    theta = np.asarray(theta, dtype=float)
+    return np.where(theta != 0, 100.0 * np.asarray(std, dtype=float) / np.where(theta != 0, np.abs(theta), 1.0),
+                    np.inf)
+
+
 def tolerance_percent(config) -> float:
     return float(getattr(config.identifier, "tolerance", 1.0))
 
@@ -593,7 +626,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         if not np.all(np.isfinite(std)):
             warnings.append(f"the identified model could not be re-identified on its simulated twins (a twin "
                             f"diverged or failed): no trustworthy uncertainty for {_names(names)}")
-    rel = np.where(theta != 0, 100.0 * std / np.where(theta != 0, np.abs(theta), 1.0), np.inf)
+    rel = relative_std(theta, std)
 
     # (e) the residual against the identified model's own twins: what a correct model leaves on such a record
     ratio = details.get("twin_residual_ratio")
@@ -612,15 +645,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         t0, t1 = tk[0], tk[-1]
         cut = t1 - DRIFT_SHARE * (t1 - t0)
         k0 = act[np.searchsorted(tk, cut, side="right") - 1]
-        drift = theta - np.asarray(history.theta[k0], dtype=float)
-        moving = [i for i in range(p) if abs(drift[i]) > DRIFT_STD * std[i]
-                  and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i])]
-        details["drift_percent"] = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan")
-                                    for i in range(p)]
-        for i in moving:
-            warnings.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
-                            f"the last {int(100 * DRIFT_SHARE)} % of the record ({_num(abs(drift[i]) / std[i], 2)} "
-                            "std); a longer record or a faster adaptation would settle it")
+        moving, details["drift_percent"] = drift_warnings(theta, history.theta[k0], std, names, tol)
+        warnings += moving
 
     # (b) excitation too weak for a parameter: variance inflation of the normalised information
     M = phi[ok].T @ (phi[ok] * w[:, None])  # the regressor's own information (symmetric, also for IV)
@@ -758,9 +784,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 warnings.append(lof.message())
 
     # (e) the 95 % interval is wider than the user's tolerance
-    wide = [i for i in range(p) if not (1.96 * rel[i] <= tol)]
+    wide = interval_warning(rel, names, tol)
     if wide:
-        warnings.append("the 95 % interval is wider than the tolerance of " + _num(tol) + " %: "
-                        + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide))
+        warnings.append(wide)
     details["relative_std_percent"] = [float(v) for v in rel]
     return Assessment(std, warnings, details)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..assessment import score_covariance
+from ..assessment import DRIFT_SHARE, drift_warnings, interval_warning, relative_std, score_covariance, tolerance_percent
 from ..checkpoint import load_checkpoint, save_checkpoint
 from ..config import Config
 from ..diagnostics import excitation
@@ -268,7 +268,9 @@ class LiveSession:
                 "stalls": self.stalls}
 
     def all_warnings(self) -> list:
-        """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls."""
+        """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls, weak
+        excitation, and as ``identify`` says them: estimates still moving over the last 20 % of the stream (from
+        the decimated history) and 95 % intervals wider than the tolerance."""
         est = self.guard.online.estimator
         out = [est.diverged] if est.diverged else []
         out += [w for w in (est.refusal_warning(),) if w]
@@ -286,7 +288,20 @@ class LiveSession:
         if self.excitation == self.excitation and self.excitation <= 1e-4:
             out.append(f"excitation too weak over the last 5 s (lambda_min {self.excitation:.3g} of the normalised "
                        "information): the estimates are not being informed; use a richer reference")
-        return out + list(self.warnings)
+        return out + self._std_warnings() + list(self.warnings)
+
+    def _std_warnings(self) -> list:
+        """``identify``'s warnings (a) and (e) (:mod:`servoid.assessment`) on the live std: nothing until it exists."""
+        if not np.all(np.isfinite(self.std)) or not self.hist_n:
+            return []
+        theta = self.guard.theta
+        tol = tolerance_percent(self.config)
+        t = self.hist_t[:self.hist_n]
+        cut = t[-1] - DRIFT_SHARE * (t[-1] - t[0])
+        then = self.hist_theta[max(int(np.searchsorted(t, cut, side="right")) - 1, 0)]
+        out, _ = drift_warnings(theta, then, self.std, self.names, tol)
+        wide = interval_warning(relative_std(theta, self.std), self.names, tol)
+        return out + ([wide] if wide else [])
 
     def state(self) -> dict:
         """What ``GET /api/state`` returns (the server adds ``lag_ms``, ``rate_hz`` and ``running``)."""
