@@ -49,6 +49,12 @@ def test_streaming_identify_equals_identify_and_resumes(tmp_path):
     resumed = identify_streaming(log, cfg, resume=ck)
     np.testing.assert_array_equal(resumed.theta, batch.theta)
     assert resumed.settings["resumed_at"] == 1000
+    # the assessment sees the resumed samples only, and says so; a checkpoint at the log's end is refused
+    assert any(w.startswith("resumed at sample 1000 of 2001") for w in resumed.warnings)
+    assert not any(w.startswith("resumed at") for w in res.warnings)
+    identify_streaming(log, cfg, checkpoint=ck)
+    with pytest.raises(servoid.ServoidError, match="the end of this log: nothing is left"):
+        identify_streaming(log, cfg, resume=ck)
 
 
 def test_checkpoint_of_another_configuration_is_refused(tmp_path):
@@ -246,6 +252,27 @@ def test_checkpoint_of_proposed_corrected_with_a_single_ring_resumes_bit_identic
     assert L % 2 == 1 and np.array_equal(old[ring][:L], old[ring][L:])
     old[ring] = old[ring][:L]
     np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
+
+
+@pytest.mark.parametrize("started", [True, False])
+def test_checkpoint_of_proposed_corrected_before_the_shadow_kept_its_position(tmp_path, started):
+    """Written when the shadow's buffer held (w2, w2') alone: after the estimation system started the position
+    column is never read again, and the run resumes bit-identically; before the start it cannot be completed."""
+    from servoid.errors import ServoidError
+
+    cfg, log, whole, saved = _corrected_checkpoint(tmp_path, 2.0, after=3)
+    old = dict(saved)
+    key = next(k for k in old if k.endswith(".sbuf"))
+    assert old[key].shape[1] == 3
+    old[key] = old[key][:, :2]
+    if started:
+        np.testing.assert_array_equal(_resume(tmp_path, old, cfg, log).theta, whole.theta)
+        return
+    cs = next(k for k in old if k.endswith(".cstate"))
+    old[cs] = old[cs].copy()
+    old[cs][1] = 0.0                                      # CS_STARTED: as if written before the start
+    with pytest.raises(ServoidError, match="before the estimation system started"):
+        _resume(tmp_path, old, cfg, log)
 
 
 @pytest.mark.parametrize("case", ["development layout", "replay buffer"])

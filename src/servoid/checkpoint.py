@@ -20,7 +20,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import ServoidError
-from .estimators.corrected_kernels import CC_SIZE, CS_SIZE
+from .estimators.corrected_kernels import CC_SIZE, CS_SIZE, CS_STARTED
 from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
@@ -92,6 +92,21 @@ def migrate_state(state: dict) -> dict:
                                "the change detector's replay buffer holds it flattened (it cannot be migrated); "
                                "start afresh without --resume")
         out[key] = np.concatenate([ring, ring])
+    for key in [k for k in out if k.rpartition(".")[2] == "sbuf"]:
+        # the shadow's buffer before it kept w1 (commit 96c7b75 and earlier): (w2, w2') per slot.  w1 is read only
+        # once, when the estimation system starts from a user's initial state; a checkpoint after the start resumes
+        # exactly with the column unknown (NaN), one before it cannot be completed
+        buf = np.asarray(out[key])
+        if buf.ndim != 2 or buf.shape[1] != 2:
+            continue
+        head = key[: -len("sbuf")]
+        cstate = np.asarray(out.get(head + "cstate", ()))
+        if cstate.size <= CS_STARTED or cstate[CS_STARTED] == 0.0 or any(k.endswith("replay.vectors") for k in out):
+            raise ServoidError(f"checkpoint: {key} is proposed-corrected's shadow buffer before it kept the shadow's "
+                               "position, written before the estimation system started or with the change "
+                               "detector's replay buffer (which holds it flattened); it cannot be completed; start "
+                               "afresh without --resume")
+        out[key] = np.concatenate([buf, np.full((buf.shape[0], 1), np.nan)], axis=1)
     for key in [k for k in out if k.endswith("change.pending")]:
         # checkpoints written before the re-seed (servoid 0.1.0 to commit a87f377) kept "a roll-back is waiting"
         # as pending >= 0 (idle: -1); the detector now has a phase

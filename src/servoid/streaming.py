@@ -56,6 +56,10 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
         start = load_checkpoint(resume, online, config=config, method=method)
         if not 0 <= start <= n:
             raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, beyond this log's {n} samples")
+        if start == n:
+            raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, the end of this log: nothing is left "
+                               "to identify (it is the final state of a finished run); run without --resume for the "
+                               "whole result, or resume on a log that goes on beyond it")
     est = online.online.estimator
     p = est.p
     theta = np.full((n, p), np.nan)
