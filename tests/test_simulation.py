@@ -147,6 +147,35 @@ def test_diverging_loop_is_reported():
         servoid.simulate(cfg)
 
 
+@pytest.mark.parametrize("change", [{"controller": {"kp": 2000.0, "saturation": 1e9}},
+                                    {"simulation": {"sample_time": 0.5, "duration": 200.0}}])
+def test_a_loop_that_stays_finite_but_loses_the_reference_is_refused(change):
+    """A sampled-unstable loop that the saturation holds finite, and a limit cycle at a coarse sample time: the
+    kernel sees finite numbers; simulate refuses both, naming the controller and the fix."""
+    base = {"controller": {"saturation": 2.0}}
+    for k, v in change.items():
+        base.setdefault(k, {}).update(v)
+    cfg = config_from("servo-benchmark", **base)
+    with pytest.raises(servoid.ConfigError, match=r"controller.*does not follow the reference.*smaller sample time"):
+        servoid.simulate(cfg)
+
+
+def test_a_loop_that_tracks_from_far_away_is_not_refused():
+    """A large initial error that the loop removes, and a badly damped loop, are not a lost reference."""
+    from servoid.simulation.closed_loop import LOST_TRACK_RATIO, lost_track
+
+    cfg = config_from("servo-benchmark", plant={"initial_state": [3.0, 0.0]}, controller={"kd": 0.002},
+                      simulation={"duration": 5.0})
+    log = servoid.simulate(cfg)
+    assert lost_track(log.t, log.true_position, log.reference, 3.0) is None
+    # the rule itself: an oscillation about the reference of a given size against its scale ptp(r) + max|r|
+    tt = np.linspace(0.0, 20.0, 2001)
+    r = 0.5 * np.sin(tt)
+    for size, lost in ((0.8 * LOST_TRACK_RATIO, False), (1.2 * LOST_TRACK_RATIO, True)):
+        x = r + size * 1.5 * np.sqrt(2.0) * np.sin(3.0 * tt)      # rms error size * 1.5
+        assert (lost_track(tt, x, r, 0.0) is not None) == lost
+
+
 def test_replays_take_their_substeps_from_the_model_within_the_configured_ceiling(monkeypatch):
     """:func:`replay_substeps`: the fewest RK4 substeps with each substep within 0.1 / lambda, never more than
     ``[simulation] substeps``; a smooth model replays on one substep as on the configured four, to a hundredth of a

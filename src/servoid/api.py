@@ -11,7 +11,7 @@ from .errors import ConfigError, ServoidError
 from .identification import Identification, identify
 from .io.config import Config, load_config
 from .record import Log
-from .simulation.closed_loop import simulate_closed_loop
+from .simulation.closed_loop import lost_track, simulate_closed_loop
 
 __all__ = ["load_config", "simulate", "identify", "example_path", "examples", "Identification"]
 
@@ -22,8 +22,18 @@ def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:
         raise ConfigError("reference", None, "simulation needs a [reference] section")
     if config.plant.theta is None:
         raise ConfigError("plant.theta", None, "simulation needs the true parameter values theta = [...]")
-    return simulate_closed_loop(config.plant, config.controller, config.reference, config.sensor,
-                                config.simulation, rng=rng)
+    log = simulate_closed_loop(config.plant, config.controller, config.reference, config.sensor, config.simulation,
+                               rng=rng)
+    # the kernel stops at a non-finite state; a loop that the input's saturation holds finite, or a limit cycle,
+    # is refused here (the twins and validate simulate identified models, and judge their loops themselves)
+    lost = lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), config.sensor.step)
+    if lost is not None:
+        c, h = config.controller, config.simulation.sample_time
+        raise ConfigError("controller", {"kp": c.kp, "kd": c.kd},
+                          f"the closed loop does not follow the reference (diverged, or a limit cycle): {lost}; use "
+                          f"gains that stabilise this plant, in discrete time too (at h = {h:g} s a high kp or kd "
+                          "destabilises a loop that is stable in continuous time), or a smaller sample time")
+    return log
 
 
 def examples() -> list[str]:

@@ -26,7 +26,8 @@ from ..record import Log
 from ..sensing.encoder import SensorConfig
 from .kernels import closed_loop
 
-__all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS"]
+__all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS",
+           "lost_track", "LOST_TRACK_RATIO"]
 
 #: RK4 substeps per sample where neither the configuration nor the model sets them (a term whose slope is
 #: unbounded, ``position^3`` or ``sign(velocity)``), and the ceiling of a derived count.
@@ -146,6 +147,34 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     t, y, r, rv, u, x, v, a = cols
     return Log.from_simulation(t=t, position=y, reference=r, reference_velocity=rv, input=u, true_position=x,
                                true_velocity=v, true_acceleration=a)
+
+
+#: A simulated loop has lost the reference when its rms tracking error over the last tenth of the run exceeds this
+#: many times the scale of the motion asked for (the reference's range and peak, the initial error, the sensor's step).
+#: Over the 144 plants of zoo seeds 1, 3 and 7 and the shipped examples the ratio is at most 0.44 (median 0.03); the
+#: pendulum of the docs sampled at 0.5 s (a saturated limit cycle of +/-20 rad about a +/-1.5 rad reference) 3.3,
+#: and a sampled-unstable kp = 2000 held finite by a 1e9 saturation 2.9e6.
+LOST_TRACK_RATIO = 2.0
+
+
+def lost_track(t, x, r, x0: float, step: float = 0.0):
+    """Why the loop ``x`` has lost the reference ``r`` (a bounded divergence: an unstable sampled loop that the
+    input's saturation holds finite), or None.
+
+    The kernel stops at a non-finite state; this catches the rest: the rms of ``x - r`` over the last tenth of
+    the run above :data:`LOST_TRACK_RATIO` times ``ptp(r) + max|r| + |x0 - r0| + 10 step`` (a loop that tracks,
+    however badly damped, stays below half of it)."""
+    n = x.shape[0]
+    scale = float(np.ptp(r) + np.max(np.abs(r)) + abs(x0 - r[0]) + 10.0 * step)
+    if n < 10 or not scale > 0.0:
+        return None
+    tail = slice(n - max(n // 10, 1), n)
+    err = float(np.sqrt(np.mean((x[tail] - r[tail]) ** 2)))
+    if not err > LOST_TRACK_RATIO * scale:
+        return None
+    return (f"over the last tenth of the run (from t = {t[tail.start]:.4g} s) the rms tracking error is {err:.4g}, "
+            f"{err / scale:.3g} times the scale of the reference's motion ({scale:.4g}); the position reached "
+            f"{float(np.max(np.abs(x))):.4g}")
 
 
 def reference_tables(reference: Reference, t: np.ndarray):
