@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import config_from
+from conftest import JIT_DISABLED, config_from
 
 import servoid
 from servoid.control import PDConfig
@@ -166,3 +166,46 @@ def test_proposed_diagnoses_phi2():
     est = build_estimator(cfg, log.sample_time, "proposed")
     est.run(log.position, vel, acc, log.input, log.reference, log.reference_velocity)
     np.testing.assert_array_equal(est.phi, est.update_regressor)       # undelayed: phi2 of this sample
+
+
+def _pendulum(kd, duration=20.0):
+    """A pendulum with viscous and smooth Coulomb friction, gravity and an offset, under PD with the given kd and
+    no weights in the configuration (the defaults apply); theta0 40-100 % off."""
+    from servoid.io.config import parse_config
+
+    return parse_config({
+        "plant": {"parameters": ["a", "fc", "g", "b", "d"],
+                  "regressor": ["-velocity", "-tanh(50*velocity)", "-sin(position)", "input", "1"],
+                  "theta": [1.2, 3.0, 19.6, 40.0, -0.8]},
+        "controller": {"kp": 5.0, "kd": kd, "saturation": 2.0},
+        "reference": {"kind": "sines", "amplitudes": [0.8, 0.4, 0.3], "frequencies": [0.7, 2.3, 5.1]},
+        "sensor": {"encoder_ppr": 4096, "seed": 3},
+        "simulation": {"duration": duration, "sample_time": 0.001},
+        "identifier": {"theta0": [0.6, 1.5, 12.0, 25.0, 0.0], "uncertainty": "none"}})
+
+
+def test_the_default_weights_hold_their_polynomial_at_the_damping_floor():
+    """mu2 >= 2 zeta_w sqrt(mu1 mu3): the rule's own mu2 = 5 (a0 + b0 kd) where the loop is damped enough, the
+    floor where it is not (kd = 0 leaves only the plant's a0)."""
+    from servoid.assembly import method_gains
+    from servoid.estimators.defaults import WEIGHT_DAMPING_FLOOR, loop_scales
+
+    for kd, floored in ((0.0, True), (0.3, True), (1.0, False)):
+        cfg = _pendulum(kd)
+        g = method_gains(cfg, "proposed", 1e-3)
+        b0, a0 = loop_scales(cfg.plant.phi, cfg.theta0())
+        assert g.mu1 == pytest.approx(9 * b0 * 5.0) and g.mu3 == 1.0
+        rule = 5 * (a0 + b0 * kd)
+        assert g.mu2 == pytest.approx(2 * WEIGHT_DAMPING_FLOOR * g.mu1 ** 0.5 if floored else rule)
+        assert (rule < g.mu2) == floored
+
+
+@pytest.mark.skipif(JIT_DISABLED, reason="a 20 s record through the pure-Python kernels")
+def test_a_loop_without_derivative_gain_is_identified_by_the_default_method():
+    """kd = 0: the loop's damping is the plant's friction alone (zeta 0.03 as theta0 places it).  Before the floor
+    the default proposed ended 158 % off (warned); now within 2.5 %, as batch LS is within 0.1 %."""
+    cfg = _pendulum(0.0)
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg)
+    truth = np.array(cfg.plant.theta)
+    assert np.max(np.abs(res.theta / truth - 1)) < 0.025

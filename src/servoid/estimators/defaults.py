@@ -45,7 +45,7 @@ from ..models.stiffness import rate_bound, substeps_for
 from ..models.terms import CONSTANT, Regressor
 
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
-           "state_variable_filter", "filtered_filter", "reference_frequency", "estimation_substeps", "KAPPA_P0",
+           "state_variable_filter", "filtered_filter", "WEIGHT_DAMPING_FLOOR", "reference_frequency", "estimation_substeps", "KAPPA_P0",
            "PAPER_WEIGHTS", "REFERENCE_MULTIPLE", "THETA0_MARGIN", "FILTERED_WEIGHTS", "FILTERED_LOOP_MULTIPLE",
            "FILTERED_DAMPING", "FILTERED_KAPPA_P0"]
 
@@ -62,6 +62,13 @@ FILTERED_WEIGHTS = (2.0, 2.0)
 FILTERED_LOOP_MULTIPLE = 5.0
 FILTERED_DAMPING = 0.7
 FILTERED_KAPPA_P0 = 1.0e2
+
+#: The smallest damping ratio of the default weights' polynomial ``s^2 + mu2 s + mu1`` (:func:`output_error_weights`,
+#: the published method's multipliers; ``proposed-filtered`` keeps its own rule, 0).  Measured 2026-12-24 (``docs/zoo.md``):
+#: on loops whose damping the rule leaves below it (zoo seeds 11 and 13 with ``kd`` scaled by 0.1 and 0.3, loop damping
+#: median 0.13 and 0.26) success 13 -> 25 and 26 -> 34 of 48 (median worst error 44 -> 0.91 % and 0.77 -> 0.42 %); on
+#: the zoo's own loops (damping 0.4-1, seeds 1, 5, 2, 13, 41) 166 -> 168 of 204 attainable plants.
+WEIGHT_DAMPING_FLOOR = 1.2
 
 #: The state-variable filter's double pole over the reference's highest frequency (:func:`state_variable_filter`;
 #: chosen on zoo seeds 1 and 5 among 2, 3 and 4, with loops as drawn and four times faster).
@@ -125,14 +132,17 @@ def loop_scales(regressor: Regressor, theta0):
 
 
 def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float,
-                         multipliers: tuple = (9.0, 5.0)) -> dict:
+                         multipliers: tuple = (9.0, 5.0), *, damping_floor: float = WEIGHT_DAMPING_FLOOR) -> dict:
     """Default output-error weights from ``theta0`` and the PD gains (``docs/tuning.md``).
 
-    ``mu3 = 1``, ``mu1 = m1 b0 kp``, ``mu2 = m2 (a0 + b0 kd)`` with ``(m1, m2) = multipliers``:
-    dimensionless multipliers of the loop's own stiffness and damping as the initial estimates see
-    them (:func:`loop_scales`), so the same rule serves plants of any scale; ``(9, 5)`` for the
-    published method, :data:`FILTERED_WEIGHTS` for ``proposed-filtered``.  Without a linear input term
-    the paper's :data:`PAPER_WEIGHTS` are used.
+    ``mu3 = 1``, ``mu1 = m1 b0 kp``, ``mu2 = max(m2 (a0 + b0 kd), 2 zeta_w sqrt(mu1 mu3))`` with
+    ``(m1, m2) = multipliers``: dimensionless multipliers of the loop's own stiffness and damping as the
+    initial estimates see them (:func:`loop_scales`), so the same rule serves plants of any scale; ``(9, 5)``
+    for the published method, :data:`FILTERED_WEIGHTS` for ``proposed-filtered``.  ``zeta_w =
+    damping_floor`` bounds the damping of the weights' polynomial ``mu3 s^2 + mu2 s + mu1`` from below: the
+    rule alone gives it about ``5/3`` of the loop's, and a lightly damped loop (``kd`` small or zero) left it
+    ringing (:data:`WEIGHT_DAMPING_FLOOR`).  Without a linear input term the paper's :data:`PAPER_WEIGHTS`
+    are used.
     """
     scales = loop_scales(regressor, theta0)
     if scales is None:
@@ -142,6 +152,8 @@ def output_error_weights(regressor: Regressor, theta0, kp: float, kd: float,
     mu1, mu2 = m1 * b0 * kp, m2 * (a0 + b0 * kd)
     if not (mu1 > 0 and mu2 >= 0):
         return dict(PAPER_WEIGHTS)
+    # the weights' polynomial s^2 + mu2 s + mu1 (mu3 = 1) at least as damped as damping_floor
+    mu2 = max(mu2, 2.0 * damping_floor * math.sqrt(mu1))
     return {"mu1": float(mu1), "mu2": float(mu2), "mu3": 1.0}
 
 

@@ -198,7 +198,7 @@ def scale_free_weights(regressor: Regressor, theta0, controller: PDConfig) -> tu
     ``docs/derivative-free.md``).  The paper's ``(3.4, 1.3, 0.02)`` without a linear input term or when the
     rule gives no positive stiffness.
     """
-    w = output_error_weights(regressor, theta0, controller.kp, controller.kd, FILTERED_WEIGHTS)
+    w = output_error_weights(regressor, theta0, controller.kp, controller.kd, FILTERED_WEIGHTS, damping_floor=0.0)
     return float(w["mu1"]), float(w["mu2"]), float(w["mu3"])
 
 
