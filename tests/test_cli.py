@@ -69,3 +69,73 @@ def test_examples_are_listed_and_usable_by_name(tmp_path, capsys):
     names = capsys.readouterr().out
     for n in ("paper-section6", "servo-benchmark", "paper-table1", "mass-spring-coulomb", "duffing"):
         assert n in names
+
+
+# -- JSON outputs are legal JSON ------------------------------------------------------------------
+
+
+def _strict_json(text):
+    """``text`` parsed by a strict parser: ``Infinity``, ``-Infinity`` and ``NaN`` are errors."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_identify_json_with_an_infinite_and_a_nan_std_is_legal_json(tmp_path, config, monkeypatch):
+    import numpy as np
+
+    import servoid.cli
+
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(config), "-o", str(log)]) == 0
+    real = servoid.cli.identify
+
+    def unbounded(*args, **kwargs):
+        res = real(*args, **kwargs)
+        res.std = np.array([np.inf, np.nan, 1.0, -np.inf])
+        res.settings["lambda"] = float("nan")
+        return res
+
+    monkeypatch.setattr(servoid.cli, "identify", unbounded)
+    out = tmp_path / "r.json"
+    assert main(["identify", str(log), "-c", str(config), "--method", "batch-ls", "--json", str(out)]) == 0
+    data = _strict_json(out.read_text())
+    assert data["std"] == {"d": None, "k": None, "k3": 1.0, "g": None} and data["settings"]["lambda"] is None
+
+
+def test_json_text_cleans_every_non_finite_number_and_fails_loudly_on_a_missed_one():
+    import numpy as np
+
+    from servoid.atomic import json_text
+    from servoid.tables import Table
+
+    text = json_text({"a": [1.5, np.float32(np.inf), (np.nan, -np.inf)], "b": np.array([2.0, np.nan]),
+                      "c": {"d": np.float64(np.inf), "e": np.int64(3), "f": np.True_}})
+    assert _strict_json(text) == {"a": [1.5, None, [None, None]], "b": [2.0, None],
+                                  "c": {"d": None, "e": 3, "f": True}}
+    table = Table("k", "title", ["x", "settle", "delay"], [["a", float("inf"), float("nan")]])
+    assert _strict_json(table.to_json())["rows"] == [["a", None, None]]
+    with pytest.raises(ValueError):
+        json_text([object()], default=lambda o: float("inf"))   # a non-finite number made after cleaning
+
+
+def test_live_wire_json_sends_a_lost_position_as_null():
+    from servoid.live.wire import decode, encode_json
+
+    data = encode_json([0, 1], [0.0, 0.001], [0.5, float("nan")], [0.1, 0.2], [0.0, 0.0], [0.0, 0.0])
+    assert _strict_json(data.decode())[1]["position"] is None
+    rec = decode(data)
+    assert rec["position"][0] == 0.5 and rec["position"][1] != rec["position"][1]
+
+
+def test_load_change_json_of_a_method_that_never_settles_is_legal_json(tmp_path):
+    from servoid.experiments.load_change import LoadChangeResult, LoadChangeRow, write_load_change
+
+    nan, inf = float("nan"), float("inf")
+    rows = [LoadChangeRow("benchmark", "rls", "off", 0.5, 0, inf, inf, nan, nan, 3.0),
+            LoadChangeRow("benchmark", "rls", "on", 0.5, 0, 1.5, 1.0, 0.2, 0.3, 0.1)]
+    write_load_change(LoadChangeResult(7, 2.0, 0.01, 5.0, rows, 1.0), tmp_path)
+    data = _strict_json((tmp_path / "load-change.json").read_text())
+    assert data["rows"][0]["settle"] is None and data["rows"][0]["delay"] is None
+    assert data["rows"][1]["settle"] == 1.5

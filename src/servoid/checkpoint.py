@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from .atomic import json_text
 from .errors import ServoidError
 from .estimators.corrected_kernels import CC_SIZE, CS_SIZE
 from .io.atomic import atomic_write_bytes
@@ -158,7 +159,7 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") ->
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else ""}
     buf = io.BytesIO()
-    np.savez(buf, __meta__=np.asarray(json.dumps(meta)), **{f"s:{k}": v for k, v in state.items()})
+    np.savez(buf, __meta__=np.asarray(json_text(meta)), **{f"s:{k}": v for k, v in state.items()})
     atomic_write_bytes(path, buf.getvalue())
 
 

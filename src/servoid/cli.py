@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
-from .atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
@@ -88,7 +88,7 @@ def _report(result, json_path=None, plot_path=None, config=None) -> None:
     print(result.table())
     if json_path:
         data = to_json_dict(result, config) if config is not None else result.to_dict()
-        atomic_write_text(json_path, json.dumps(data, indent=2) + "\n")
+        atomic_write_json(json_path, data)
         print(f"wrote {json_path}")
     if plot_path:
         result.plot(plot_path)
@@ -139,7 +139,7 @@ def _cmd_validate(args) -> int:
     res = validate(log, cfg, params.get("parameters", params))
     print(res.table())
     if args.json:
-        atomic_write_text(args.json, json.dumps(res.to_dict(), indent=2) + "\n")
+        atomic_write_json(args.json, res.to_dict())
         print(f"wrote {args.json}")
     if args.plot:
         res.plot(args.plot)

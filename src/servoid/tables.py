@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from dataclasses import dataclass
+
+from .atomic import json_text
 
 __all__ = ["Table", "fmt", "md_cell"]
 
@@ -66,8 +67,6 @@ class Table:
         return buf.getvalue()
 
     def to_json(self) -> str:
-        def clean(c):
-            return None if isinstance(c, float) and math.isnan(c) else c
-
-        return json.dumps({"title": self.title, "columns": self.columns, "note": self.note,
-                           "rows": [[clean(c) for c in r] for r in self.rows]}, indent=1) + "\n"
+        """The table as JSON; a cell that is not finite (NaN, inf) is ``null`` (:func:`servoid.atomic.json_text`)."""
+        return json_text({"title": self.title, "columns": self.columns, "note": self.note, "rows": self.rows},
+                         indent=1, newline=True)

@@ -24,7 +24,6 @@ numpy loop, padasip, filterpy: "absent" when not installed);
 from __future__ import annotations
 
 import copy
-import json
 import os
 import resource
 import subprocess
@@ -37,7 +36,7 @@ import numpy as np
 from ..api import example_path, load_config, simulate
 from ..assessment import clear_memo
 from ..estimators.information import forgetting_constants
-from ..atomic import atomic_write_text
+from ..atomic import atomic_write_json
 from ..identification import build_estimator, derivatives_for, identify
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
@@ -359,7 +358,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     bar.advance()
     echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
     if json_path:
-        atomic_write_text(json_path, json.dumps(res, indent=2) + "\n")
+        atomic_write_json(json_path, res)
     if readme:
         update_readme(readme, [bench_table(res)], "<!-- bench:begin -->", "<!-- bench:end -->")
         echo(f"updated {readme}")

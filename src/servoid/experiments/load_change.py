@@ -35,7 +35,7 @@ import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
 from ..assembly import build_estimator, inputs_for
-from ..atomic import atomic_write_text
+from ..atomic import atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.change import ChangeConfig
 from ..estimators.rescale import ScaleProbe
@@ -268,7 +268,6 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
 
 def write_load_change(result: LoadChangeResult, out) -> list:
     """The summary (Markdown), every row (CSV, JSON) into ``out``, each file atomically."""
-    import json
     from pathlib import Path
 
     out = Path(out)
@@ -282,8 +281,7 @@ def write_load_change(result: LoadChangeResult, out) -> list:
     for r in recs:
         w.writerow(list(r.values()))
     atomic_write_text(out / "load-change.csv", buf.getvalue())
-    atomic_write_text(out / "load-change.json", json.dumps({"seed": result.seed, "factor": result.factor,
-                                                            "band": result.band, "target": result.target,
-                                                            "seconds": result.seconds, "rows": recs},
-                                                           indent=1, default=float))
+    atomic_write_json(out / "load-change.json", {"seed": result.seed, "factor": result.factor, "band": result.band,
+                                                 "target": result.target, "seconds": result.seconds, "rows": recs},
+                      indent=1, newline=False, default=float)
     return [out / f for f in LOAD_CHANGE_FILES]

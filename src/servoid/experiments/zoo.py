@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..api import identify, simulate
-from ..atomic import atomic_write_text
+from ..atomic import atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
@@ -405,7 +405,6 @@ def write_zoo(result: ZooResult, out) -> list:
     configurations and the error-distribution figure into ``out``, each file atomically."""
     import csv
     import io
-    import json
     from pathlib import Path
 
     out = Path(out)
@@ -424,11 +423,9 @@ def write_zoo(result: ZooResult, out) -> list:
                     " ".join(f"{e:.6g}" for e in r["error_percent"]),
                     "" if r["std"] is None else " ".join(f"{s:.6g}" for s in r["std"])])
     atomic_write_text(out / "zoo.csv", buf.getvalue())
-    atomic_write_text(out / "zoo.json", json.dumps({"seed": result.seed, "settings": result.settings,
-                                                    "seconds": result.seconds, "rows": recs},
-                                                   indent=1, default=float))
-    atomic_write_text(out / "plants.json", json.dumps([{"name": p.name, "family": p.family, "wn": p.wn,
-                                                        "zeta": p.zeta, "config": p.raw} for p in result.plants],
-                                                      indent=1))
+    atomic_write_json(out / "zoo.json", {"seed": result.seed, "settings": result.settings, "seconds": result.seconds,
+                                         "rows": recs}, indent=1, newline=False, default=float)
+    atomic_write_json(out / "plants.json", [{"name": p.name, "family": p.family, "wn": p.wn, "zeta": p.zeta,
+                                             "config": p.raw} for p in result.plants], indent=1, newline=False)
     result.plot(out / "zoo.png")
     return [out / f for f in ZOO_FILES]

@@ -25,7 +25,6 @@ in real time (``replay --speed 1``); at ``--speed max`` it grows with the run.
 from __future__ import annotations
 
 import asyncio
-import json
 import math
 import signal
 import socket
@@ -36,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_write_text
+from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
 from .session import LiveSession, compute_std
@@ -89,7 +88,7 @@ def publish_message(state: dict) -> bytes:
                 "output_error_rms", "excitation"):
         if state.get(key) is not None:
             body[key] = state[key]
-    return json.dumps({"timestamp": state["t"], "servoid": body}).encode("utf-8")
+    return json_text({"timestamp": state["t"], "servoid": body}).encode("utf-8")
 
 
 class _Receiver(asyncio.DatagramProtocol):
@@ -282,10 +281,10 @@ class LiveServer:
             return web.Response(body=(STATIC / name).read_bytes(), content_type=STATIC_FILES[name], headers=_HEADERS)
 
         async def state(request):
-            return web.json_response(self.state(), headers={"Cache-Control": "no-store"})
+            return web.json_response(self.state(), headers={"Cache-Control": "no-store"}, dumps=json_text)
 
         async def history(request):
-            return web.json_response(self.session.history(), headers={"Cache-Control": "no-store"})
+            return web.json_response(self.session.history(), headers={"Cache-Control": "no-store"}, dumps=json_text)
 
         app = web.Application()
         app.router.add_get("/", index)
@@ -356,7 +355,7 @@ class LiveServer:
         s.save(self.checkpoint_path)
         result = s.result()
         result.update(ended=self.reason, lag_max_ms=1e3 * self.lag_max)
-        atomic_write_text(self.result_path, json.dumps(result, indent=2) + "\n")
+        atomic_write_json(self.result_path, result)
         return result
 
     def _read_stdin(self, loop) -> None:

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ..atomic import json_text
 from ..errors import ServoidError
 
 __all__ = ["MAGIC", "RECORD", "RECORD_SIZE", "FIELDS", "WireError", "encode_binary", "encode_json", "encode_csv",
@@ -65,7 +66,7 @@ def encode_json(seq, t, position, input, reference, reference_velocity) -> bytes
             for s, a, x, u, r, v in zip(np.atleast_1d(seq), np.atleast_1d(t), np.atleast_1d(position),
                                         np.atleast_1d(input), np.atleast_1d(reference),
                                         np.atleast_1d(reference_velocity))]
-    return json.dumps(rows, allow_nan=True).encode("utf-8")
+    return json_text(rows).encode("utf-8")        # a lost position (NaN) is null
 
 
 def encode_csv(seq, t, position, input, reference, reference_velocity) -> str:
