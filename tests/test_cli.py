@@ -139,3 +139,84 @@ def test_load_change_json_of_a_method_that_never_settles_is_legal_json(tmp_path)
     data = _strict_json((tmp_path / "load-change.json").read_text())
     assert data["rows"][0]["settle"] is None and data["rows"][0]["delay"] is None
     assert data["rows"][1]["settle"] == 1.5
+
+
+# -- outputs: refused up front, nothing half-written, no temporary file left ----------------------
+
+
+def _leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.endswith(".tmp"))
+
+
+def test_an_output_that_is_a_directory_is_refused_before_any_output_is_written(tmp_path, config, capsys):
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(config), "-o", str(log)]) == 0
+    adir = tmp_path / "adir"
+    adir.mkdir()
+    out_json = tmp_path / "f.json"
+    argv = ["identify", str(log), "-c", str(config), "--method", "batch-ls", "--json", str(out_json),
+            "--plot", str(adir), "--force"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"output {str(adir)!r} is a directory" in err and "give a file name" in err and ".tmp" not in err
+    assert not out_json.exists() and _leftovers(tmp_path) == []
+    assert main(["simulate", str(config), "-o", str(adir), "--force"]) == 2
+    assert "is a directory" in capsys.readouterr().err and _leftovers(tmp_path) == []
+
+
+def test_a_device_or_a_pipe_is_never_replaced_even_with_force(tmp_path, config, capsys):
+    import os
+    import stat
+
+    from servoid.atomic import check_output
+    from servoid.errors import ServoidError
+
+    # a named pipe stands for /dev/null in the command: renaming a file over the real device, as the code
+    # before this test did, would replace the machine's /dev/null
+    pipe = tmp_path / "pipe"
+    os.mkfifo(pipe)
+    assert main(["simulate", str(config), "-o", str(pipe), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"output {str(pipe)!r} is a named pipe" in err and "never replaces" in err
+    assert stat.S_ISFIFO(os.stat(pipe).st_mode) and _leftovers(tmp_path) == []
+    with pytest.raises(ServoidError, match=f"output {os.devnull!r} is a device"):
+        check_output(os.devnull, overwrite=True)
+
+
+@pytest.mark.parametrize("argv", [["zoo", "--plants", "1"], ["load-change", "--plants", "0"],
+                                  ["reproduce", "--quick"], ["demo"], ["sweep", "CFG", "--trials", "1"],
+                                  ["live", "-c", "CFG", "--listen", "-"]])
+def test_an_out_folder_that_is_a_file_is_refused_before_any_work(tmp_path, config, capsys, argv):
+    afile = tmp_path / "afile"
+    afile.write_text("precious")
+    argv = [str(config) if a == "CFG" else a for a in argv]
+    assert main(argv + ["--out", str(afile)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {str(afile)!r} is a file, not a folder" in err and "File exists" not in err
+    assert afile.read_text() == "precious"
+    assert main(argv + ["--out", str(afile / "sub")]) == 2
+    assert f"lies under {str(afile)!r}, which is a file" in capsys.readouterr().err
+
+
+def test_a_failed_rename_removes_the_temporary_file_and_names_the_target(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    from servoid.atomic import atomic_path, atomic_write_text
+    from servoid.errors import ServoidError
+
+    target = tmp_path / "out.json"
+    with pytest.raises(ServoidError, match="is a directory"):
+        with atomic_path(target) as tmp:
+            tmp.write_text("x")
+            target.mkdir()                   # the target turned into a directory while the command ran
+    assert _leftovers(tmp_path) == []
+    target.rmdir()
+
+    def full(src, dst):
+        raise OSError(errno.ENOSPC, "No space left on device", str(src))
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(OSError) as info:
+        atomic_write_text(target, "text")
+    assert info.value.filename == str(target) and _leftovers(tmp_path) == [] and not target.exists()

@@ -1,7 +1,12 @@
 """Atomic output: write to a temporary file beside the target, then rename it into place.
 
-An interrupted command therefore never leaves a truncated output behind.  The output's
-mode follows the umask, as for a file written with ``open`` (0644 under umask 022).
+An interrupted command therefore never leaves a truncated output behind, and a write that fails
+(the target is a directory, the disk is full) leaves neither the output nor the temporary file.
+The output's mode follows the umask, as for a file written with ``open`` (0644 under umask 022).
+
+A target that exists but is not a regular file (a directory, ``/dev/null`` or another device, a
+named pipe) is refused, ``--force`` or not: renaming a file over it would replace the device or
+fail late.  :func:`check_output` makes the same check before a command computes anything.
 
 JSON is written with :func:`json_text`: a number that is not finite (``inf``, ``NaN``) becomes
 ``null``, so that every JSON servoid writes is legal for a strict parser.
@@ -12,12 +17,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 from .errors import ServoidError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "json_safe", "json_text"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "check_output",
+           "check_output_dir", "json_safe", "json_text"]
 
 
 def _umask() -> int:
@@ -27,29 +34,130 @@ def _umask() -> int:
     return mask
 
 
+def _kind(mode: int) -> str:
+    """What a file that is neither regular nor a directory is, for a message."""
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISFIFO(mode):
+        return "a named pipe"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "a special file"
+
+
+#: The message for an output that is a directory.
+_DIRECTORY = "output {path!r} is a directory, not a file; give a file name (a path inside it, if that is where it goes)"
+
+
+def check_output(path, *, overwrite: bool = True) -> Path:
+    """Refuse an output ``path`` that cannot be written atomically; return it as a :class:`~pathlib.Path`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    overwrite : bool
+        Whether an existing regular file may be replaced (``--force``).
+
+    Raises
+    ------
+    ServoidError
+        When ``path`` is an existing directory, device, pipe or socket (always), or an existing file
+        and ``overwrite`` is false.  The message names the path and the fix.
+    """
+    p = Path(path)
+    try:
+        mode = p.stat().st_mode
+    except FileNotFoundError:
+        return p
+    except OSError:
+        return p        # e.g. a parent that is a file: the write itself reports it, naming the path
+    if stat.S_ISDIR(mode):
+        raise ServoidError(_DIRECTORY.format(path=str(p)))
+    if not stat.S_ISREG(mode):
+        raise ServoidError(f"output {str(p)!r} is {_kind(mode)}, not a regular file; give a file name (servoid "
+                           "writes a file beside the target and renames it into place, so it never replaces a "
+                           "device or a pipe, even with --force)")
+    if not overwrite:
+        raise ServoidError(f"output {str(p)!r} exists; pass --force to overwrite it or choose another name")
+    return p
+
+
+def check_output_dir(path, *, option: str = "output folder") -> Path:
+    """Refuse an output folder ``path`` that is a file (or lies under one); return it as a :class:`~pathlib.Path`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder to write into; it need not exist (it is created when written).
+    option : str
+        How the message names it (e.g. ``"--out"``).
+
+    Raises
+    ------
+    ServoidError
+        When ``path``, or the nearest of its parents that exists, is not a directory.
+    """
+    p = Path(path)
+    for q in (p, *p.parents):
+        if q.exists():
+            if not q.is_dir():
+                where = "is a file" if q == p else f"lies under {str(q)!r}, which is a file"
+                raise ServoidError(f"{option} {str(p)!r} {where}, not a folder; give a folder name (it is created "
+                                   "if missing), or move the file away")
+            break
+    return p
+
+
+def _named(exc: OSError, path: Path) -> Exception:
+    """``exc`` naming the output ``path`` instead of the temporary file."""
+    if isinstance(exc, IsADirectoryError):
+        return ServoidError(_DIRECTORY.format(path=str(path)))
+    return type(exc)(exc.errno, exc.strerror or str(exc), str(path))
+
+
 class atomic_path:
-    """Context manager yielding a temporary path that is renamed to ``path`` on success."""
+    """Context manager yielding a temporary path that is renamed to ``path`` on success.
+
+    The target is checked with :func:`check_output` on entry.  On failure (an exception in the
+    block, or the rename itself) the temporary file is removed, and an :class:`OSError` names
+    ``path``, not the temporary file.
+    """
 
     def __init__(self, path, *, overwrite: bool = True):
-        self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise ServoidError(f"output {str(self.path)!r} exists; pass --force to overwrite it or choose another name")
+        self.path = check_output(path, overwrite=overwrite)
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
 
     def __enter__(self) -> Path:
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent or ".")
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent or ".")
+        except OSError as exc:
+            raise _named(exc, self.path) from None
         os.close(fd)
-        # mkstemp creates the file 0600; an output gets the mode a plain open() would give it
-        os.chmod(tmp, 0o666 & ~_umask())
         self.tmp = Path(tmp)
+        try:
+            # mkstemp creates the file 0600; an output gets the mode a plain open() would give it
+            os.chmod(tmp, 0o666 & ~_umask())
+        except OSError as exc:
+            self.tmp.unlink(missing_ok=True)
+            raise _named(exc, self.path) from None
         return self.tmp
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
+            try:
+                check_output(self.path)         # it may have turned into a directory while we computed
+                os.replace(self.tmp, self.path)
+            except BaseException as err:
+                self.tmp.unlink(missing_ok=True)
+                if isinstance(err, OSError):
+                    raise _named(err, self.path) from None
+                raise
+            return False
+        self.tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) == str(self.tmp):
+            raise _named(exc, self.path) from None
         return False
 
 

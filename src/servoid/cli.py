@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
-from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, check_output, check_output_dir
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
@@ -71,8 +71,15 @@ def _stderr(args):
 
 
 def _check_new(path: str | None, force: bool) -> None:
-    if path and Path(path).exists() and not force:
-        raise ServoidError(f"output {path!r} exists; pass --force to overwrite it or choose another name")
+    """Refuse an output before any work: an existing file without ``--force``, a directory or a device always."""
+    if path:
+        check_output(path, overwrite=force)
+
+
+def _check_out(path: str | None) -> None:
+    """Refuse an ``--out`` folder that is a file, before any work."""
+    if path:
+        check_output_dir(path, option="--out")
 
 
 def _cmd_simulate(args) -> int:
@@ -149,6 +156,7 @@ def _cmd_validate(args) -> int:
 
 def _cmd_demo(args) -> int:
     cfg = _config(args.example)
+    _check_out(args.out)
     out = Path(args.out)
     for p in (out / f"{args.example}.json", out / f"{args.example}.png"):
         _check_new(str(p), args.force)
@@ -194,6 +202,7 @@ def _cmd_sweep(args) -> int:
             raise ServoidError(f"--{name} {text!r}: give comma-separated numbers, e.g. 0,1e-4") from None
 
     ppr = floats(args.encoder_ppr, "encoder-ppr")
+    _check_out(args.out)
     outs = [args.history] + ([str(Path(args.out) / n) for n in ("sweep.csv", "sweep.json", "trials.csv", "sweep.png")]
                              if args.out else [])
     for p in outs:
@@ -267,6 +276,7 @@ def _cmd_zoo(args) -> int:
         raise ServoidError(f"--duration {args.duration!r}: give 'lo,hi' in seconds, e.g. 20,30") from None
     if not 0 < lo <= hi:
         raise ServoidError(f"--duration {args.duration!r}: give 0 < lo <= hi seconds")
+    _check_out(args.out)
     if args.out:
         for f in ZOO_FILES:
             _check_new(str(Path(args.out) / f), args.force)
@@ -293,6 +303,7 @@ def _cmd_load_change(args) -> int:
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
     if args.plants < 0:
         raise ServoidError(f"--plants {args.plants}: give 0 or more zoo plants (the servo benchmark always runs)")
+    _check_out(args.out)
     if args.out:
         for f in LOAD_CHANGE_FILES:
             _check_new(str(Path(args.out) / f), args.force)
@@ -322,6 +333,7 @@ def _sample_time(args, cfg) -> float:
 def _cmd_live(args) -> int:
     cfg = _config(args.config)
     method = args.method or cfg.identifier.method
+    _check_out(args.out)
     out = Path(args.out)
     result_path, ck = out / "result.json", out / "checkpoint.npz"
     if args.resume:

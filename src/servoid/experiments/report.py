@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..atomic import atomic_write_text
+from ..atomic import atomic_write_text, check_output, check_output_dir
 from ..errors import ServoidError
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
 from ..progress import Progress
@@ -236,6 +236,9 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
     ``force=False`` refuses (before any work) when ``out`` already holds one of the report's files;
     ``progress`` is a stream (e.g. ``sys.stderr``) for progress lines, or None.
     """
+    check_output_dir(out, option="--out")
+    for p in report_outputs(out):
+        check_output(p)                 # a directory or a device where a file goes: refused even with force
     if not force:
         for p in report_outputs(out):
             if p.exists():
