@@ -90,3 +90,35 @@ def test_wrong_lengths_and_shapes():
 def test_unknown_mapping_field(tmp_path):
     with pytest.raises(LogError, match="unknown fields"):
         read_log_csv(_csv(tmp_path, _rows()), {"speed": "v"})
+
+
+@pytest.mark.parametrize("tail", ["\n", "\n\n", "\r\n", "\n  \n"])
+def test_blank_lines_at_the_end_are_accepted(tmp_path, tail):
+    p = _csv(tmp_path, _rows())
+    p.write_bytes(p.read_bytes() + tail.encode())
+    log = read_log_csv(p)
+    assert len(log) == 20 and log.t[-1] == pytest.approx(0.019)
+
+
+def test_a_blank_line_between_data_rows_is_an_error_that_says_so(tmp_path):
+    rows = [",".join(map(str, r)) for r in _rows()]
+    p = tmp_path / "log.csv"
+    p.write_text(HEADER + "\n" + "\n".join(rows[:5]) + "\n\n" + "\n".join(rows[5:]) + "\n\n")
+    with pytest.raises(LogError, match=r"data row 5, file line 7: a blank line between data rows; remove it"):
+        read_log_csv(p)
+
+
+def test_a_utf8_byte_order_mark_before_the_header_is_accepted(tmp_path):
+    p = _csv(tmp_path, _rows())
+    p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
+    log = read_log_csv(p)
+    assert len(log) == 20 and log.t[0] == 0.0
+
+
+def test_nan_in_an_optional_column_says_it_can_be_removed(tmp_path):
+    rows = [r + [0.0] for r in _rows()]
+    rows[3][5] = "nan"
+    p = _csv(tmp_path, rows, header=HEADER + ",true_acceleration")
+    with pytest.raises(LogError, match=r"column 'true_acceleration', data row 3, file line 5: value nan is not finite"
+                                       r".*optional.*'exact' differentiator.*remove the column from the file"):
+        read_log_csv(p)

@@ -34,6 +34,16 @@ REQUIRED_COLUMNS = ("t", "position", "reference", "input")
 OPTIONAL_COLUMNS = ("reference_velocity", "true_position", "true_velocity", "true_acceleration", "additive_input")
 LOG_COLUMNS = ("t", "position", "reference", "reference_velocity", "input") + OPTIONAL_COLUMNS[1:]
 
+#: What reads each optional column (for the message of a column that is not finite: a column no run reads can go).
+OPTIONAL_USES = {
+    "reference_velocity": ("the controller's feed-forward (controller.reference_velocity = true), re-simulation "
+                           "(servoid validate, tune's twins) and servoid replay"),
+    "true_position": "the 'exact' differentiator and the comparisons with the truth (simulated logs)",
+    "true_velocity": "the 'exact' differentiator and the comparisons with the truth (simulated logs)",
+    "true_acceleration": "the 'exact' differentiator and the comparisons with the truth (simulated logs)",
+    "additive_input": "re-simulation (servoid validate, tune's twins)",
+}
+
 #: Relative tolerance on the spread of sample intervals before a log is called irregular.
 DEFAULT_TIME_TOLERANCE = 1e-3
 
@@ -183,6 +193,9 @@ class Log:
                 if f.name == "position" and math.isnan(a[bad[0]]):
                     fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are held and skipped, "
                            "counted; docs/hardening.md), or " + fix)
+                elif f.name in OPTIONAL_USES:
+                    fix = (f"the column is optional, read only by {OPTIONAL_USES[f.name]}: if the run does not need "
+                           f"it, remove the column from the file; otherwise " + fix)
                 raise LogError(
                     f"column '{f.name}', {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
                     f"finite ({bad.size} such rows); {fix}"

@@ -28,9 +28,17 @@ __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_l
            "row_label"]
 
 
+def _blank(row: list) -> bool:
+    """Whether a CSV row is a blank line (no cell, or one cell of white space)."""
+    return len(row) == 0 or (len(row) == 1 and not row[0].strip())
+
+
 def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
                  nan_columns: tuple = ()) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+
+    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
+    spreadsheets write them) are accepted; a blank line between data rows is an error.
 
     Raises :class:`LogError` for a missing file, a missing or duplicated column, a
     non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
@@ -45,7 +53,7 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
             raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
         mapping.update(columns)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             try:
                 header = [h.strip() for h in next(reader)]
@@ -53,6 +61,8 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
                 raise LogError(f"log file {str(path)!r} is empty; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
             rows = list(reader)
+        while rows and _blank(rows[-1]):
+            rows.pop()
     except UnicodeDecodeError as exc:
         raise LogError(f"log file {str(path)!r} is not UTF-8 text (byte {exc.start}); is it a binary file? "
                        "Use .mat or .parquet for binary logs") from None
@@ -76,6 +86,9 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         vals = np.empty(len(rows))
         for i, row in enumerate(rows):
             if len(row) != len(header):
+                if _blank(row):
+                    raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: a blank line between data rows; remove it "
+                                   "(blank lines are accepted only at the end of the file)")
                 raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: {len(row)} fields, header has {len(header)}; "
                                "the row is truncated or has extra cells")
             try:
