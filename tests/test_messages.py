@@ -263,3 +263,36 @@ def test_a_batch_ls_cutoff_that_falls_back_on_a_wrong_signed_theta0_says_so():
     assert res.settings["corrected"]["cutoff_hz"] == 30.0
     assert any(w.startswith("identifier.theta0 gives no stable PD loop (input gain -") and "fell back to lowpass_hz = 30"
                in w for w in res.warnings)
+
+
+# -- what a wrong path or name says ---------------------------------------------------------------
+
+
+def test_a_log_or_config_that_is_a_directory_says_so(tmp_path, capsys):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(servoid.example_path("duffing").read_text())
+    assert main(["identify", str(tmp_path), "-c", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert f"log file {str(tmp_path)!r} is a directory; give the log file inside it" in err
+    assert "does not exist" not in err
+    assert main(["identify", str(tmp_path / "log.csv"), "-c", str(tmp_path)]) == 2
+    assert f"config file {str(tmp_path)!r} is a directory" in capsys.readouterr().err
+
+
+def test_an_unknown_example_name_lists_the_examples(capsys):
+    assert main(["identify", "--example", "nonesuch"]) == 2
+    err = capsys.readouterr().err
+    assert "--example 'nonesuch' is not a shipped example" in err and "does not exist" not in err
+    assert all(name in err for name in servoid.examples())
+    assert main(["simulate", "nonesuch", "-o", "never.csv"]) == 2
+    err = capsys.readouterr().err
+    assert "config 'nonesuch' is neither a file nor a shipped example" in err and "servo-benchmark" in err
+
+
+def test_a_log_too_short_for_a_time_axis_names_the_file(tmp_path):
+    p = _log_csv(tmp_path / "one.csv", np.array([0.0]))
+    with pytest.raises(LogError, match=r"^log '.*one\.csv': column 't': need at least 3 samples, got 1$"):
+        read_log(p)
+    nan = _log_csv(tmp_path / "nan.csv", np.arange(5) * 1e-3, np.array([0.0, 1.0, np.nan, 2.0, 3.0]))
+    with pytest.raises(LogError, match=r"^log '.*nan\.csv': column 'position', data row 2, file line 4"):
+        read_log(nan)

@@ -48,11 +48,35 @@ from .validation import validate
 __all__ = ["main"]
 
 
-def _config(arg: str):
+def _config(arg: str, option: str | None = None):
+    """The configuration ``arg`` names: a file, or a shipped example's name.
+
+    Parameters
+    ----------
+    arg : str
+        A path, or the name of a shipped example (``servoid examples``).
+    option : str, optional
+        ``"--example"`` when the user gave a name with ``--example``: a name that is no example is
+        then refused with the list of examples (so is a ``-c`` name that is neither a file nor an example).
+    """
     p = Path(arg)
-    if not p.exists() and not arg.endswith(".toml") and arg in examples():
-        p = example_path(arg)
+    if p.exists():
+        return load_config(p)
+    if not arg.endswith(".toml") and arg in examples():
+        return load_config(example_path(arg))
+    names = ", ".join(examples())
+    if option == "--example":
+        raise ServoidError(f"--example {arg!r} is not a shipped example; choose one of: {names} "
+                           "(servoid examples lists them with their files)")
+    if not arg.endswith(".toml") and p.name == arg:             # a bare name, not a path
+        raise ServoidError(f"config {arg!r} is neither a file nor a shipped example; give a config file's path or "
+                           f"one of the examples: {names}")
     return load_config(p)
+
+
+def _config_of(args):
+    """The configuration of a command that takes ``-c CONFIG`` or ``--example NAME``."""
+    return _config(args.config) if args.config else _config(args.example, "--example")
 
 
 #: The program's description in ``servoid --help`` (plain text, no markup).
@@ -111,7 +135,7 @@ def _log_path(args, cfg) -> str:
 
 
 def _cmd_identify(args) -> int:
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
@@ -129,7 +153,7 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
@@ -155,7 +179,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    cfg = _config(args.example)
+    cfg = _config(args.example, "--example")
     _check_out(args.out)
     out = Path(args.out)
     for p in (out / f"{args.example}.json", out / f"{args.example}.png"):
@@ -243,7 +267,7 @@ def _cmd_tune(args) -> int:
 
     from .experiments.tuning import tune
 
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     _check_new(args.output, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
     res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,

@@ -222,6 +222,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
 def load_config(path) -> Config:
     """Read and validate a TOML configuration file."""
     path = Path(path)
+    if path.is_dir():
+        raise ServoidError(f"config file {str(path)!r} is a directory; give the path of the configuration's .toml file")
     if not path.is_file():
         raise ServoidError(f"config file {str(path)!r} does not exist")
     try:

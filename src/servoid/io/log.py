@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,31 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label"]
+           "row_label", "check_log_file", "named_log"]
+
+
+def check_log_file(path) -> Path:
+    """``path`` as a :class:`~pathlib.Path`; :class:`LogError` when it is a directory or does not exist."""
+    path = Path(path)
+    if path.is_dir():
+        raise LogError(f"log file {str(path)!r} is a directory; give the log file inside it (.csv, .parquet or .mat)")
+    if not path.is_file():
+        raise LogError(f"log file {str(path)!r} does not exist")
+    return path
+
+
+@contextmanager
+def named_log(path):
+    """Prefix ``log 'path': `` to a :class:`LogError` raised inside that does not name the file already.
+
+    The checks of :class:`Log` (the time axis, NaN, lengths) know no file; a log read from one names it.
+    """
+    try:
+        yield
+    except LogError as exc:
+        if repr(str(path)) in str(exc):
+            raise
+        raise LogError(f"log {str(path)!r}: {exc}") from None
 
 
 def _blank(row: list) -> bool:
@@ -43,9 +68,7 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
     Raises :class:`LogError` for a missing file, a missing or duplicated column, a
     non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log file {str(path)!r} does not exist")
+    path = check_log_file(path)
     mapping = {k: k for k in LOG_COLUMNS}
     if columns:
         unknown = sorted(set(columns) - set(LOG_COLUMNS))
@@ -99,4 +122,5 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
     data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)
+    with named_log(path):
+        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ConfigError, LogError
 from ..extras import require
-from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, read_log_csv
+from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_log_csv
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
@@ -172,33 +172,32 @@ def _clock_hint(step: float) -> str:
 def read_log(path, options: LogOptions | None = None) -> Log:
     """Read a log (``.csv``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options."""
     opts = options or LogOptions()
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log file {str(path)!r} does not exist")
-    suffix = path.suffix.lower()
-    if suffix == ".mat":
-        log = _read_mat(path, opts)
-    elif suffix in (".parquet", ".pq"):
-        log = _read_parquet(path, opts)
-    elif suffix in (".csv", ".txt", ""):
-        log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
-    else:
-        raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
-    if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
-        log = _scaled(log, opts)
-    if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
-        h = log.sample_time
-        raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read in "
-                       f"seconds; the clock {_clock_hint(h)} (or set sample_time = {h:.6g} in [log] if the clock really "
-                       "is in seconds)")
-    if opts.sample_time is not None:
-        ratio = log.sample_time / opts.sample_time
-        if abs(ratio - 1.0) > 10 * opts.time_tolerance:
-            hint = (f"; set [log] sample_time = {log.sample_time:.6g} (the file's step) or remove it, or convert the "
-                    "time column with [log] time_scale")
-            for name, scale in _CLOCK_UNITS:
-                if abs(ratio * scale - 1.0) < 0.01:
-                    hint = f"; the time column looks like {name}: set [log] time_scale = {scale:g}"
-            raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
-                           f"{opts.sample_time:g} s{hint}")
-    return log
+    path = check_log_file(path)
+    with named_log(path):                   # the checks of the Log and of the clock name the file
+        suffix = path.suffix.lower()
+        if suffix == ".mat":
+            log = _read_mat(path, opts)
+        elif suffix in (".parquet", ".pq"):
+            log = _read_parquet(path, opts)
+        elif suffix in (".csv", ".txt", ""):
+            log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+        else:
+            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
+        if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
+            log = _scaled(log, opts)
+        if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
+            h = log.sample_time
+            raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
+                           f"in seconds; the clock {_clock_hint(h)} (or set sample_time = {h:.6g} in [log] if the clock "
+                           "really is in seconds)")
+        if opts.sample_time is not None:
+            ratio = log.sample_time / opts.sample_time
+            if abs(ratio - 1.0) > 10 * opts.time_tolerance:
+                hint = (f"; set [log] sample_time = {log.sample_time:.6g} (the file's step) or remove it, or convert "
+                        "the time column with [log] time_scale")
+                for name, scale in _CLOCK_UNITS:
+                    if abs(ratio * scale - 1.0) < 0.01:
+                        hint = f"; the time column looks like {name}: set [log] time_scale = {scale:g}"
+                raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
+                               f"{opts.sample_time:g} s{hint}")
+        return log
