@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
-from .atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, check_output, check_output_dir
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
@@ -48,11 +48,35 @@ from .validation import validate
 __all__ = ["main"]
 
 
-def _config(arg: str):
+def _config(arg: str, option: str | None = None):
+    """The configuration ``arg`` names: a file, or a shipped example's name.
+
+    Parameters
+    ----------
+    arg : str
+        A path, or the name of a shipped example (``servoid examples``).
+    option : str, optional
+        ``"--example"`` when the user gave a name with ``--example``: a name that is no example is
+        then refused with the list of examples (so is a ``-c`` name that is neither a file nor an example).
+    """
     p = Path(arg)
-    if not p.exists() and not arg.endswith(".toml") and arg in examples():
-        p = example_path(arg)
+    if p.exists():
+        return load_config(p)
+    if not arg.endswith(".toml") and arg in examples():
+        return load_config(example_path(arg))
+    names = ", ".join(examples())
+    if option == "--example":
+        raise ServoidError(f"--example {arg!r} is not a shipped example; choose one of: {names} "
+                           "(servoid examples lists them with their files)")
+    if not arg.endswith(".toml") and p.name == arg:             # a bare name, not a path
+        raise ServoidError(f"config {arg!r} is neither a file nor a shipped example; give a config file's path or "
+                           f"one of the examples: {names}")
     return load_config(p)
+
+
+def _config_of(args):
+    """The configuration of a command that takes ``-c CONFIG`` or ``--example NAME``."""
+    return _config(args.config) if args.config else _config(args.example, "--example")
 
 
 #: The program's description in ``servoid --help`` (plain text, no markup).
@@ -71,8 +95,15 @@ def _stderr(args):
 
 
 def _check_new(path: str | None, force: bool) -> None:
-    if path and Path(path).exists() and not force:
-        raise ServoidError(f"output {path!r} exists; pass --force to overwrite it or choose another name")
+    """Refuse an output before any work: an existing file without ``--force``, a directory or a device always."""
+    if path:
+        check_output(path, overwrite=force)
+
+
+def _check_out(path: str | None) -> None:
+    """Refuse an ``--out`` folder that is a file, before any work."""
+    if path:
+        check_output_dir(path, option="--out")
 
 
 def _cmd_simulate(args) -> int:
@@ -88,7 +119,7 @@ def _report(result, json_path=None, plot_path=None, config=None) -> None:
     print(result.table())
     if json_path:
         data = to_json_dict(result, config) if config is not None else result.to_dict()
-        atomic_write_text(json_path, json.dumps(data, indent=2) + "\n")
+        atomic_write_json(json_path, data)
         print(f"wrote {json_path}")
     if plot_path:
         result.plot(plot_path)
@@ -104,7 +135,7 @@ def _log_path(args, cfg) -> str:
 
 
 def _cmd_identify(args) -> int:
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
@@ -122,7 +153,7 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
@@ -139,7 +170,7 @@ def _cmd_validate(args) -> int:
     res = validate(log, cfg, params.get("parameters", params))
     print(res.table())
     if args.json:
-        atomic_write_text(args.json, json.dumps(res.to_dict(), indent=2) + "\n")
+        atomic_write_json(args.json, res.to_dict())
         print(f"wrote {args.json}")
     if args.plot:
         res.plot(args.plot)
@@ -148,7 +179,8 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    cfg = _config(args.example)
+    cfg = _config(args.example, "--example")
+    _check_out(args.out)
     out = Path(args.out)
     for p in (out / f"{args.example}.json", out / f"{args.example}.png"):
         _check_new(str(p), args.force)
@@ -194,6 +226,7 @@ def _cmd_sweep(args) -> int:
             raise ServoidError(f"--{name} {text!r}: give comma-separated numbers, e.g. 0,1e-4") from None
 
     ppr = floats(args.encoder_ppr, "encoder-ppr")
+    _check_out(args.out)
     outs = [args.history] + ([str(Path(args.out) / n) for n in ("sweep.csv", "sweep.json", "trials.csv", "sweep.png")]
                              if args.out else [])
     for p in outs:
@@ -234,7 +267,7 @@ def _cmd_tune(args) -> int:
 
     from .experiments.tuning import tune
 
-    cfg = _config(args.config or args.example)
+    cfg = _config_of(args)
     _check_new(args.output, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
     res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,
@@ -267,6 +300,7 @@ def _cmd_zoo(args) -> int:
         raise ServoidError(f"--duration {args.duration!r}: give 'lo,hi' in seconds, e.g. 20,30") from None
     if not 0 < lo <= hi:
         raise ServoidError(f"--duration {args.duration!r}: give 0 < lo <= hi seconds")
+    _check_out(args.out)
     if args.out:
         for f in ZOO_FILES:
             _check_new(str(Path(args.out) / f), args.force)
@@ -293,6 +327,7 @@ def _cmd_load_change(args) -> int:
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
     if args.plants < 0:
         raise ServoidError(f"--plants {args.plants}: give 0 or more zoo plants (the servo benchmark always runs)")
+    _check_out(args.out)
     if args.out:
         for f in LOAD_CHANGE_FILES:
             _check_new(str(Path(args.out) / f), args.force)
@@ -322,6 +357,7 @@ def _sample_time(args, cfg) -> float:
 def _cmd_live(args) -> int:
     cfg = _config(args.config)
     method = args.method or cfg.identifier.method
+    _check_out(args.out)
     out = Path(args.out)
     result_path, ck = out / "result.json", out / "checkpoint.npz"
     if args.resume:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,19 +26,49 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label"]
+           "row_label", "check_log_file", "named_log"]
+
+
+def check_log_file(path) -> Path:
+    """``path`` as a :class:`~pathlib.Path`; :class:`LogError` when it is a directory or does not exist."""
+    path = Path(path)
+    if path.is_dir():
+        raise LogError(f"log file {str(path)!r} is a directory; give the log file inside it (.csv, .parquet or .mat)")
+    if not path.is_file():
+        raise LogError(f"log file {str(path)!r} does not exist")
+    return path
+
+
+@contextmanager
+def named_log(path):
+    """Prefix ``log 'path': `` to a :class:`LogError` raised inside that does not name the file already.
+
+    The checks of :class:`Log` (the time axis, NaN, lengths) know no file; a log read from one names it.
+    """
+    try:
+        yield
+    except LogError as exc:
+        if repr(str(path)) in str(exc):
+            raise
+        raise LogError(f"log {str(path)!r}: {exc}") from None
+
+
+def _blank(row: list) -> bool:
+    """Whether a CSV row is a blank line (no cell, or one cell of white space)."""
+    return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
 def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
                  nan_columns: tuple = ()) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
 
+    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
+    spreadsheets write them) are accepted; a blank line between data rows is an error.
+
     Raises :class:`LogError` for a missing file, a missing or duplicated column, a
     non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log file {str(path)!r} does not exist")
+    path = check_log_file(path)
     mapping = {k: k for k in LOG_COLUMNS}
     if columns:
         unknown = sorted(set(columns) - set(LOG_COLUMNS))
@@ -45,7 +76,7 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
             raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
         mapping.update(columns)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             try:
                 header = [h.strip() for h in next(reader)]
@@ -53,6 +84,8 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
                 raise LogError(f"log file {str(path)!r} is empty; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
             rows = list(reader)
+        while rows and _blank(rows[-1]):
+            rows.pop()
     except UnicodeDecodeError as exc:
         raise LogError(f"log file {str(path)!r} is not UTF-8 text (byte {exc.start}); is it a binary file? "
                        "Use .mat or .parquet for binary logs") from None
@@ -76,6 +109,9 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         vals = np.empty(len(rows))
         for i, row in enumerate(rows):
             if len(row) != len(header):
+                if _blank(row):
+                    raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: a blank line between data rows; remove it "
+                                   "(blank lines are accepted only at the end of the file)")
                 raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: {len(row)} fields, header has {len(header)}; "
                                "the row is truncated or has extra cells")
             try:
@@ -86,4 +122,5 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
     data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)
+    with named_log(path):
+        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)
