@@ -1,3 +1,6 @@
+import re
+
+import numpy as np
 import pytest
 from conftest import example_raw
 
@@ -117,15 +120,25 @@ def test_encoder_ppr_and_resolution_exclusive():
         parse_config(raw)
 
 
-@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0), ("P0", -1.0),
-                                          ("P0", [1.0, 2.0]), ("colour", 1)])
+@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0), ("colour", 1)])
 def test_bad_identifier_gains(gain, value):
     raw = example_raw("servo-benchmark")
     raw["identifier"]["proposed"][gain] = value
     cfg = parse_config(raw)
     log = servoid.simulate(parse_config({**raw, "simulation": {"duration": 0.05, "sample_time": 1e-3}}))
-    with pytest.raises(ConfigError, match=f"identifier.*{gain}"):
+    with pytest.raises(ConfigError, match=f"identifier.proposed.{gain}"):
         servoid.identify(log, cfg)
+
+
+@pytest.mark.parametrize("value, fix", [(-1.0, r"positive definite \(every value must be > 0\)"),
+                                        ([1.0, 2.0], r"2 values for 4 parameters \['a', 'b', 'c', 'beta'\]")])
+def test_bad_p0_is_refused_when_the_config_is_read(value, fix):
+    """P0's shape and sign are checked against the plant as the file is read (``servoid validate`` and ``simulate``
+    see them too), naming the table the user wrote."""
+    raw = example_raw("servo-benchmark")
+    raw["identifier"]["proposed"]["P0"] = value
+    with pytest.raises(ConfigError, match=rf"identifier\.proposed\.P0 = .*: .*{fix}"):
+        parse_config(raw)
 
 
 def test_invalid_toml_and_missing_file(tmp_path):
@@ -145,3 +158,85 @@ def test_window_must_fit_the_sample_time():
     log = servoid.simulate(cfg)
     with pytest.raises(ServoidError, match="window"):
         servoid.identify(log, cfg)
+
+
+# -- lists of one value per parameter, full P0 matrices ---------------------------------------------------------
+
+_FIVE = r"5 parameters \['a', 'b', 'c1', 'c2', 'beta'\]"
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("kalman", "Q", [1e-10, 1e-10]), ("gradient", "gamma", [0.1, 0.2]), ("proposed", "P0", [1.0, 2.0, 3.0]),
+    ("matched", "P0", [1.0, 2.0, 3.0]), ("rls", "P0", [150.0, 200.0, 50.0, 50.0]), ("kalman", "P0", [1.0] * 6),
+    ("proposed-filtered", "P0", [1.0, 2.0]), ("proposed-corrected", "P0", [1.0, 2.0])])
+def test_per_parameter_lists_must_match_the_plant(section, key, value):
+    """Every per-parameter list of every method is checked against the plant as the file is read (a wrong length
+    was a numpy broadcasting traceback for Q and gamma), naming the table, both lengths and the parameters."""
+    raw = example_raw("paper-table1")
+    raw["identifier"][section] = {key: value}
+    with pytest.raises(ConfigError, match=rf"identifier\.{re.escape(section)}\.{key} = .*: {len(value)} values for "
+                                          rf"{_FIVE}: give"):
+        parse_config(raw)
+    raw["identifier"][section] = {key: value[0]}                 # one number for every parameter
+    parse_config(raw)
+
+
+def test_wrong_length_lists_are_config_errors_in_the_estimators_too():
+    from servoid.estimators.gradient import Gradient, GradientConfig
+    from servoid.estimators.kalman import KalmanConfig, KalmanFilter
+    from servoid.models.terms import Regressor
+
+    reg = Regressor.parse(["-velocity", "input", "-sin(position)", "-tanh(20*velocity)", "1"])
+    with pytest.raises(ConfigError, match=r"identifier\.kalman\.Q = \(1e-10, 1e-10\): 2 values for 5 parameters"):
+        KalmanFilter(reg, 1e-3, KalmanConfig(Q=[1e-10, 1e-10]), [1.0] * 5)
+    with pytest.raises(ConfigError, match=r"identifier\.gradient\.gamma = \(0\.1, 0\.2\): 2 values for 5 parameters"):
+        Gradient(reg, 1e-3, GradientConfig(gamma=[0.1, 0.2]), [1.0] * 5)
+
+
+def test_a_full_p0_must_be_symmetric_and_positive_definite():
+    from servoid.estimators.proposed import covariance0
+
+    raw = example_raw("paper-table1")
+    raw["identifier"]["proposed"]["P0"] = [[1.0 if j <= i else 0.0 for j in range(5)] for i in range(5)]
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 = .*: a full initial covariance must be "
+                                          r"symmetric: row 1, column 2 is 0 but row 2, column 1 is 1"):
+        parse_config(raw)
+    indefinite = np.eye(5)
+    indefinite[0, 1] = indefinite[1, 0] = 2.0
+    raw["identifier"]["proposed"]["P0"] = indefinite.tolist()
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 = .*: the initial covariance must be positive "
+                                          r"definite \(its smallest eigenvalue is -1\)"):
+        parse_config(raw)
+    spd = np.diag([1.0, 2.0, 3.0, 4.0, 5.0]) + 0.5
+    rounded = spd.copy()
+    rounded[0, 1] *= 1.0 + 1e-14                                  # rounding in the file: accepted
+    raw["identifier"]["proposed"]["P0"] = rounded.tolist()
+    parse_config(raw)
+    np.testing.assert_allclose(covariance0(rounded, 5), spd, rtol=1e-13)
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 .* symmetric"):
+        covariance0(np.tril(spd), 5)
+
+
+# -- messages that name the field the user wrote ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman", "gradient", "normalized-gradient"])
+def test_a_bad_filter_coefficient_names_its_method(method):
+    from servoid.assembly import method_gains
+
+    raw = example_raw("servo-benchmark")
+    raw["identifier"][method] = {"r1": -20.0}
+    with pytest.raises(ConfigError, match=rf"config: identifier\.{method}\.r1 = -20\.0: give a positive filter"):
+        method_gains(parse_config(raw), method, 1e-3)
+
+
+def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
+    raw = example_raw("paper-table1")
+    raw["plant"]["parameters"] = ["a", "b", "c1", "c2"]
+    with pytest.raises(ConfigError, match=r"plant\.regressor = .*: plant\.parameters and plant\.regressor disagree: "
+                                          r"4 parameters \['a', 'b', 'c1', 'c2'\], 5 terms"):
+        parse_config(raw)
+    raw["plant"]["parameters"].append("beta")
+    raw["plant"]["theta"] = raw["plant"]["theta"][:4]
+    with pytest.raises(ConfigError, match=r"plant\.theta = .*: give 5 values"):
+        parse_config(raw)

@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import ConfigError, ServoidError
 
-__all__ = ["is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly"]
+__all__ = ["is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
+           "per_parameter", "parameter_count"]
 
 
 def is_real(value) -> bool:
@@ -61,6 +62,29 @@ def positive_seconds(key: str, value) -> float:
     if not is_real(value) or not (math.isfinite(value) and value > 0):
         raise ConfigError(key, value, "give a time in seconds (> 0)")
     return float(value)
+
+
+def parameter_count(given: int, names) -> str:
+    """``"3 values for 5 parameters ['a', 'b', ...]"``: a list's length against the parameters it must match
+    (``names`` the parameter names, or their number when the names are unknown)."""
+    p = names if is_whole(names) else len(names)
+    which = "" if is_whole(names) else f" {list(names)}"
+    return f"{given} value{'' if given == 1 else 's'} for {p} parameter{'' if p == 1 else 's'}{which}"
+
+
+def per_parameter(key: str, value, names):
+    """``value`` as one number (for every parameter) or a tuple of one per parameter, else a ConfigError naming
+    ``key``, the value, the given and the needed length and the parameter names (``names``: the names, or their
+    number).  Only the shape is checked here: the entries' own rules are the caller's."""
+    p = names if is_whole(names) else len(names)
+    if isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim > 0):
+        one_row = all(not isinstance(v, (list, tuple, np.ndarray, dict)) for v in value)
+        if not one_row or len(value) != p:
+            got = parameter_count(len(value), names) if one_row else "a table of lists, not a list"
+            raise ConfigError(key, value, f"{got}: give one number (for every parameter) or a list of {p}, one per "
+                                          "parameter in the plant's order")
+        return tuple(value)
+    return value
 
 
 def readonly(a) -> np.ndarray:

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -133,6 +134,9 @@ class FilteredConfig:
     substeps: int = 4
     warmup: float = 0.0
     form: str = "augmented"
+
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"P0": "covariance"}
 
     def __post_init__(self):
         given = [k for k in ("mu1", "mu2", "mu3") if getattr(self, k) is not None]

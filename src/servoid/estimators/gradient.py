@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from .kernels import gradient_step
 from .online_kernels import CT_GAIN
 from .observer import disabled_arrays
 from .record_kernels import GP_ALPHA, GP_RHO, GP_SIZE, GP_STEP, GRADIENT, NORMALIZED, regression_run
+from ..validators import per_parameter
 from ._validate import number as _positive
 from .regression import FilterConfig
 from .regression import short_warmup
@@ -39,7 +41,7 @@ __all__ = ["GradientConfig", "Gradient", "NormalizedGradientConfig", "Normalized
 def _stage_fields(sec, cfg):
     if cfg.filter not in ("svf", "none"):
         raise ConfigError(f"{sec}.filter", cfg.filter, "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
-    FilterConfig(cfg.r1, cfg.r2)
+    FilterConfig(cfg.r1, cfg.r2, sec)
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,9 @@ class GradientConfig:
     filter: str = "svf"
     r1: float = 20.0
     r2: float = 400.0
+
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"gamma": "vector"}
 
     def __post_init__(self):
         g = self.gamma
@@ -139,7 +144,8 @@ class Gradient(_GradientBase):
     label = "Gradient"
 
     def _reset_gain(self) -> None:
-        self._gain = np.broadcast_to(np.asarray(self.config.gamma, dtype=float) * self.h, (self.p,)).copy()
+        gamma = per_parameter("identifier.gradient.gamma", self.config.gamma, self.p)
+        self._gain = np.broadcast_to(np.asarray(gamma, dtype=float) * self.h, (self.p,)).copy()
         self._rho = -1.0
         self._step_size = 1.0
 

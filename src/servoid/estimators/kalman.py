@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..models.terms import Regressor
-from ..validators import is_real
+from ..validators import is_real, per_parameter
 from ._validate import number
 from .base import OnlineEstimator
 from .defaults import relative_covariance
@@ -87,6 +88,9 @@ class KalmanConfig:
     observer_bandwidth: float = 0.0
     memory_exponent: float = 4.0
 
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"P0": "covariance", "Q": "vector"}
+
     def __post_init__(self):
         object.__setattr__(self, "R", number(_SECTION, "R", self.R))
         q = self.Q
@@ -102,7 +106,7 @@ class KalmanConfig:
         if self.filter not in ("svf", "none"):
             raise ConfigError(f"{_SECTION}.filter", self.filter,
                               "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
-        FilterConfig(self.r1, self.r2)
+        FilterConfig(self.r1, self.r2, _SECTION)
         check_velocity_settings(self, _SECTION)
 
 
@@ -123,11 +127,8 @@ class KalmanFilter(OnlineEstimator):
         p = regressor.size
         self.stage = make_stage(regressor, self.h, config.filter, config.r1, config.r2, delay_samples)
         self.P0 = covariance0(config.P0, p, f"{_SECTION}.P0")
-        q = relative_covariance(theta0, KAPPA_Q) if config.Q is None else config.Q
-        q = np.broadcast_to(np.asarray(q, dtype=float), (p,)) if np.ndim(q) <= 1 else None
-        if q is None or q.shape != (p,):
-            raise ConfigError(f"{_SECTION}.Q", config.Q, f"give one variance or {p} (one per parameter)")
-        self.Q = np.diag(q)
+        q = relative_covariance(theta0, KAPPA_Q) if config.Q is None else per_parameter(f"{_SECTION}.Q", config.Q, p)
+        self.Q = np.diag(np.broadcast_to(np.asarray(q, dtype=float), (p,)))
         self.R = float(config.R)
         self.cov = np.empty((p, p))
         self._Pp = np.empty((p, p))

@@ -30,13 +30,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from ..control.pd import PDConfig
 from ..errors import ConfigError
 from ..models.terms import Regressor
-from ._validate import check_gains
+from ._validate import check_gains, covariance0  # noqa: F401 (covariance0: imported from here too)
 from .base import OnlineEstimator
 from .information import InformationForm
 from .online_kernels import proposed_run
@@ -68,27 +69,6 @@ _DIVERGED = 1e3
 __all__ = ["ProposedConfig", "ProposedIdentifier", "RMCConfig", "RMCReconstruction", "covariance0"]
 
 
-def covariance0(P0, p: int, key: str = "identifier.P0") -> np.ndarray:
-    """``P0`` as a (p, p) SPD matrix from a scalar (``P0 I``), a diagonal list or a full matrix."""
-    try:
-        arr = np.array(P0, dtype=float) if not isinstance(P0, np.ndarray) else P0.astype(float)
-    except (TypeError, ValueError):
-        raise ConfigError(key, P0, f"give a number, {p} diagonal values or a {p}x{p} matrix") from None
-    if arr.ndim == 0:
-        M = float(arr) * np.eye(p)
-    elif arr.ndim == 1:
-        if arr.size != p:
-            raise ConfigError(key, P0, f"give a scalar, {p} diagonal values or a {p}x{p} matrix")
-        M = np.diag(arr)
-    elif arr.shape == (p, p):
-        M = 0.5 * (arr + arr.T)
-    else:
-        raise ConfigError(key, P0, f"give a scalar, {p} diagonal values or a {p}x{p} matrix")
-    if not np.all(np.isfinite(M)) or np.linalg.eigvalsh(M)[0] <= 0:
-        raise ConfigError(key, P0, "the initial covariance must be finite and positive definite")
-    return M
-
-
 @dataclass(frozen=True)
 class ProposedConfig:
     """Gains of the proposed identifier (the paper's symbols).
@@ -114,6 +94,9 @@ class ProposedConfig:
     T: float = 0.1
     P0: object = 100.0
     substeps: int = 4
+
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"P0": "covariance"}
 
     def __post_init__(self):
         check_gains(self, "identifier.proposed", nonnegative=("mu1", "mu2"), positive=("mu3",), forgetting=True)
@@ -163,8 +146,8 @@ class ProposedIdentifier(OnlineEstimator):
         self.lag = self.delay_samples
         self._ccfg = controller.kernel_array()
         self.initial_state = initial_state
-        self.info = InformationForm(covariance0(config.P0, regressor.size), config.lam, config.T, self.h,
-                                    method=self.method)
+        self.info = InformationForm(covariance0(config.P0, regressor.size, f"identifier.{self.method}.P0"),
+                                    config.lam, config.T, self.h, method=self.method)
         self._work = np.empty(regressor.size)
         self._phi1 = np.empty(regressor.size)
         self._settings = proposed_settings(config.mu1, config.mu2, config.mu3, self.info.d, self.info.c, self.h,

@@ -25,7 +25,7 @@ second-order filter with natural frequency 20 rad/s and damping 0.5) is an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 
 import numpy as np
 
@@ -48,12 +48,14 @@ class FilterConfig:
 
     r1: float = 20.0
     r2: float = 400.0
+    #: the gains table the coefficients come from, for messages (``identifier.rls``, ...); not stored
+    section: InitVar[str] = "identifier.<method>"
 
-    def __post_init__(self):
+    def __post_init__(self, section):
         for k in ("r1", "r2"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"identifier.filter.{k}", v, "give a positive filter coefficient (a stable filter)")
+                raise ConfigError(f"{section}.{k}", v, "give a positive filter coefficient (a stable filter)")
             object.__setattr__(self, k, float(v))
 
     @property

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -67,12 +68,15 @@ class RLSConfig:
     observer_bandwidth: float = 0.0
     memory_exponent: float = 4.0
 
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"P0": "covariance"}
+
     def __post_init__(self):
         check_gains(self, "identifier.rls", forgetting=True, whole=())
         if self.filter not in ("svf", "none"):
             raise ConfigError("identifier.rls.filter", self.filter,
                               "use 'svf' (state-variable filter) or 'none' (differentiator signals)")
-        FilterConfig(self.r1, self.r2)
+        FilterConfig(self.r1, self.r2, "identifier.rls")
         check_velocity_settings(self, "identifier.rls")
 
 

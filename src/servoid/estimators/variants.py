@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -81,6 +82,9 @@ class MatchedWeightConfig:
     T: float = 0.1
     P0: object = 1.0e4
     substeps: int = 4
+
+    #: the gains that hold one value per parameter (checked against the plant: ``_validate.check_per_parameter``)
+    PER_PARAMETER: ClassVar[dict] = {"P0": "covariance"}
 
     def __post_init__(self):
         check_gains(self, "identifier.matched", nonnegative=("kappa1", "kappa2"), forgetting=True)

@@ -24,6 +24,7 @@ from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
 from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
+from ..estimators._validate import check_per_parameter
 from ..estimators.change import ChangeConfig
 from ..estimators.registry import METHODS as _REGISTRY
 from ..estimators.registry import descriptions, method_names
@@ -160,7 +161,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
             raise ConfigError(f"plant.{k}", None, "required: the parameter names and one regressor term per parameter")
     if not isinstance(p["parameters"], list) or not isinstance(p["regressor"], list):
         raise ConfigError("plant.parameters", p["parameters"], "parameters and regressor must be lists of strings")
-    theta = _number_list("plant.theta", p["theta"], length=len(p["parameters"])) if "theta" in p else None
+    # theta's length is the Plant's to check, after the parameters and the regressor agree with each other
+    theta = _number_list("plant.theta", p["theta"]) if "theta" in p else None
     x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2)
     plant = Plant(tuple(p["parameters"]), tuple(p["regressor"]), theta, x0)
 
@@ -198,6 +200,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if not isinstance(sec, dict):
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
+        if name in _REGISTRY:
+            # the lists of one value per parameter (P0, Q, gamma), against this plant, named by the table given
+            check_per_parameter(f"identifier.{name}", sec, _REGISTRY[name].config, plant.parameters)
     identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change)
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None

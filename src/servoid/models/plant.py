@@ -58,7 +58,8 @@ class Plant:
         if len(terms) != len(params):
             raise ConfigError(
                 "plant.regressor", list(terms),
-                f"give exactly one term per parameter ({len(params)} parameters, {len(terms)} terms)",
+                f"plant.parameters and plant.regressor disagree: {len(params)} parameters {list(params)}, {len(terms)} "
+                "terms; give exactly one term per parameter (add or remove a name or a term)",
             )
         try:
             phi = Regressor.parse(terms)
