@@ -230,6 +230,16 @@ def test_a_bad_filter_coefficient_names_its_method(method):
         method_gains(parse_config(raw), method, 1e-3)
 
 
+def test_a_window_the_sample_time_refuses_names_its_key():
+    raw = example_raw("servo-benchmark")
+    raw["identifier"]["differentiator"]["window"] = 0.0035
+    raw["simulation"]["duration"] = 0.1
+    cfg = parse_config(raw)
+    with pytest.raises(ConfigError, match=r"config: identifier\.differentiator\.window = 0\.0035: too short for "
+                                          r"sample_time = 0\.001 s; .* use window >= 0\.012 s"):
+        servoid.identify(servoid.simulate(cfg), cfg, "matched")
+
+
 def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
     raw = example_raw("paper-table1")
     raw["plant"]["parameters"] = ["a", "b", "c1", "c2"]
@@ -240,3 +250,72 @@ def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
     raw["plant"]["theta"] = raw["plant"]["theta"][:4]
     with pytest.raises(ConfigError, match=r"plant\.theta = .*: give 5 values"):
         parse_config(raw)
+
+
+# -- sample times the default window does not divide; the dirty derivative ------------------------------------
+
+
+def test_the_default_window_fits_the_sample_time():
+    from servoid.derivatives.config import DifferentiatorConfig, nearest_window
+
+    for h, w in [(1e-3, 0.4), (2.5e-3, 0.4), (1e-2, 0.4), (3e-3, 0.402), (7e-4, 0.4004)]:
+        assert nearest_window(0.4, h) == pytest.approx(w, rel=1e-12)
+        assert DifferentiatorConfig().build(h).window == pytest.approx(w, rel=1e-12)
+        assert DifferentiatorConfig(kind="jacobi").build(h).window == pytest.approx(w, rel=1e-12)
+
+
+def _at_3_ms(name, **differentiator):
+    raw = example_raw(name)
+    raw["identifier"].pop("differentiator", None)
+    if differentiator:
+        raw["identifier"]["differentiator"] = differentiator
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"] = {"duration": 4.0, "sample_time": 3e-3}
+    return parse_config(raw)
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman", "gradient", "normalized-gradient", "matched", "rmc"])
+def test_the_methods_run_on_their_defaults_at_3_ms(method):
+    """0.4 s is 66.7 double samples at 3 ms: the default window is moved to 0.402 s, not refused."""
+    cfg = _at_3_ms("servo-benchmark")
+    res = servoid.identify(servoid.simulate(cfg), cfg, method)
+    assert np.all(np.isfinite(res.theta))
+    assert res.settings["differentiator"]["window"] == pytest.approx(0.402, rel=1e-12)
+
+
+def test_a_given_window_is_checked_only_where_it_is_read():
+    cfg = _at_3_ms("servo-benchmark", kind="algebraic", window=0.4)
+    log = servoid.simulate(cfg)
+    with pytest.raises(ConfigError, match=r"config: identifier\.differentiator\.window = 0\.4: window / "
+                                          r"\(2 \* sample_time\) = 66\.6667 must be a whole number of samples "
+                                          r"\(sample_time = 0\.003 s\); nearest valid windows are 0\.396 s and 0\.402 s"):
+        servoid.identify(log, cfg, "matched")
+    # no friction terms: the state-variable filter makes the regression from the position, the source is not run
+    assert np.all(np.isfinite(servoid.identify(log, cfg, "rls").theta))
+    # friction terms on the observer's velocity (kind = "auto"): the source is not run either
+    cfg = _at_3_ms("paper-table1", window=0.4)
+    log = servoid.simulate(cfg)
+    for method in ("rls", "kalman"):
+        assert np.all(np.isfinite(servoid.identify(log, cfg, method).theta))
+
+
+def test_the_dirty_derivative_serves_the_regressions_that_read_the_velocity_alone():
+    from servoid.assembly import build_estimator
+
+    raw = example_raw("paper-table1")
+    raw["identifier"]["differentiator"] = {"kind": "dirty", "tau": 0.01}
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 4.0
+    cfg = parse_config(raw)
+    est = build_estimator(cfg, 1e-3, "rls")
+    assert est.reads_derivatives and est.stage.D == 10           # the regression runs tau behind, at the velocity
+    res = servoid.identify(servoid.simulate(cfg), cfg, "rls")
+    assert np.max(np.abs(res.theta / np.array(cfg.plant.theta) - 1.0)) < 0.02
+    for method in ("proposed", "matched", "rmc"):
+        with pytest.raises(ConfigError, match=rf"identifier\.differentiator\.kind = 'dirty': .* '{method}' reads "
+                                              r"both; use kind = 'auto', 'algebraic' or 'jacobi' here, or keep 'dirty' "
+                                              r"with a method that reads the velocity alone \(rls, kalman, gradient"):
+            build_estimator(cfg, 1e-3, method)
+    raw["identifier"]["rls"] = {"filter": "none"}
+    with pytest.raises(ConfigError, match=r"identifier\.differentiator\.kind = 'dirty'"):
+        build_estimator(parse_config(raw), 1e-3, "rls")

@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from .config import Config
-from .errors import ConfigError
+from .errors import ConfigError, ServoidError
 from .estimators import defaults
 from .estimators.base import OnlineEstimator
 from .estimators.observer import observer_defaults
@@ -24,7 +24,7 @@ from .estimators.rescale import ScaleProbe
 from .record import Log
 
 __all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
-           "derivatives_for", "inputs_for", "OnlineIdentifier"]
+           "derivatives_for", "inputs_for", "OnlineIdentifier", "source_use", "VELOCITY_ONLY"]
 
 
 #: ``[identifier.differentiator] kind`` that lets the method choose its own derivative source.
@@ -94,7 +94,9 @@ def resolve_method(config: Config, method: str, sample_time: float | None = None
         raise ConfigError(f"identifier.proposed.{bad[0]}", own[bad[0]], f"unknown gain; allowed: {sorted(allowed)} "
                           "(the corrected source's window, N, shadow_tau, quantum and offset_tau go in "
                           "[identifier.proposed-corrected])")
-    sec = {"window": config.identifier.differentiator.window, **own, **gains.get("proposed-corrected", {})}
+    window = config.identifier.differentiator.window
+    # no window given: the corrected source's own default (it rounds any window to whole samples itself)
+    sec = {**({} if window is None else {"window": window}), **own, **gains.get("proposed-corrected", {})}
     gains["proposed-corrected"] = sec
     return dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, gains=gains)), \
         "proposed-corrected"
@@ -207,16 +209,19 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     entry = REGISTRY.get(method)
     if entry is None or not entry.online:
         raise ConfigError("identifier.method", method, f"use one of {[n for n, m in REGISTRY.items() if m.online]}")
-    # an estimator that differentiates the position itself reads no derivative source: none is built or checked;
-    # nor does a plant regression whose friction terms read the observer (its velocity refers to the sample itself)
+    # only a source the estimator reads is built and checked (source_use): not for an estimator that
+    # differentiates the position itself, a state-variable-filtered regression without friction terms, or one whose
+    # friction terms read the observer (its velocity refers to the sample itself)
     gains = method_gains(config, method, sample_time)
-    observed = getattr(gains, "velocity", "source") == "observer" and has_friction(config.plant.phi)
-    delay = delay_samples(config, sample_time) if entry.needs_derivatives and not observed else 0
+    use = source_use(entry, gains, config.plant.phi)
+    delay = delay_samples(config, sample_time, velocity_only=use == "velocity", method=method) if use else 0
     est = entry.estimator(config.plant.phi, sample_time, gains, config.theta0(),
                           controller=config.controller, initial_state=config.identifier.initial_state,
                           delay_samples=delay)
-    #: the derivative source the estimator reads (the resolved one: identify and streaming build it from here)
-    est.source_config = config.identifier.differentiator
+    est.reads_derivatives = bool(use)
+    #: the derivative source the estimator reads (the resolved one: identify and streaming build it from here),
+    #: with the window it runs with at this sample time
+    est.source_config = config.identifier.differentiator.resolved(sample_time)
     if config.identifier.change.enabled:
         if est.info is None:
             raise ConfigError("identifier.change.enabled", True,
@@ -254,17 +259,45 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
     return est
 
 
-def delay_samples(config: Config, sample_time: float) -> int:
-    """The derivative source's delay in whole samples (the estimation-model methods compare at ``t - d``)."""
+#: The methods that read the derivative source's velocity alone, so that a source whose acceleration lags its
+#: velocity (``kind = "dirty"``) serves them: the state-variable-filtered plant regressions with friction terms.
+VELOCITY_ONLY = ("rls", "kalman", "gradient", "normalized-gradient")
+
+
+def source_use(entry, gains, regressor) -> str:
+    """What an estimator of the registry ``entry`` with ``gains`` reads of the derivative source: ``"both"``
+    (velocity and acceleration: the estimation-model methods, a regression with ``filter = "none"``),
+    ``"velocity"`` (a state-variable-filtered regression's friction terms, ``velocity = "source"``) or ``""``
+    (nothing: an estimator that differentiates the position itself, a filtered regression without friction
+    terms or with them on the observer's velocity)."""
+    if not entry.needs_derivatives:
+        return ""
+    if getattr(gains, "filter", None) == "svf":
+        if not has_friction(regressor) or getattr(gains, "velocity", "source") == "observer":
+            return ""
+        return "velocity"
+    return "both"
+
+
+def delay_samples(config: Config, sample_time: float, *, velocity_only: bool = False, method: str | None = None) -> int:
+    """The derivative source's delay in whole samples (the estimation-model methods compare at ``t - d``).
+
+    ``velocity_only``: the reader takes the velocity alone (:func:`source_use`), so a source whose acceleration
+    lags its velocity (the dirty derivative: ``tau`` and ``2 tau``) is compared at its velocity's delay; a reader of
+    both is refused such a source, with the methods and sources that serve it."""
     dcfg = config.identifier.differentiator
     diff = dcfg.build(sample_time)
     if diff is None:
         return 0
     key = "identifier.differentiator." + ("tau" if dcfg.kind == "dirty" else "delay")
-    if getattr(diff, "acceleration_delay", diff.delay) != diff.delay:
-        raise ConfigError(key, diff.delay, f"this source's acceleration lags by {diff.acceleration_delay:g} s, its "
-                                           f"velocity by {diff.delay:g} s: one delay line cannot compare both; use "
-                                           "the algebraic or a Jacobi differentiator for identification")
+    if getattr(diff, "acceleration_delay", diff.delay) != diff.delay and not velocity_only:
+        who = f"{method!r}" if method else "this method"
+        raise ConfigError("identifier.differentiator.kind", dcfg.kind,
+                          f"this source's acceleration lags by {diff.acceleration_delay:g} s, its velocity by "
+                          f"{diff.delay:g} s (tau = {dcfg.tau:g} s): one delay line cannot compare both, and {who} "
+                          "reads both; use kind = 'auto', 'algebraic' or 'jacobi' here, or keep 'dirty' with a method "
+                          f"that reads the velocity alone ({', '.join(VELOCITY_ONLY)} with filter = 'svf' on a model "
+                          "with friction terms)")
     d = diff.delay / sample_time
     if abs(d - round(d)) > 1e-6 * max(1.0, d):
         raise ConfigError(key, diff.delay,
@@ -289,8 +322,9 @@ def derivatives_for(log: Log, config: Config) -> tuple[np.ndarray, np.ndarray]:
 
 def inputs_for(log: Log, config: Config, est: OnlineEstimator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(velocity, acceleration, reference_velocity)`` of ``log`` as ``est`` reads them: the derivative source's
-    (NaN for a method that differentiates the position itself) and the reference velocity the controller uses."""
-    if getattr(est, "needs_derivatives", True):
+    (NaN for a method that differentiates the position itself or reads no derivatives: the source is then not run)
+    and the reference velocity the controller uses."""
+    if getattr(est, "needs_derivatives", True) and getattr(est, "reads_derivatives", True):
         src = getattr(est, "source_config", config.identifier.differentiator)
         vel, acc = derivatives_for(log, dataclasses.replace(config, identifier=dataclasses.replace(
             config.identifier, differentiator=src)))
@@ -329,8 +363,18 @@ class OnlineIdentifier:
                                                                         "(algebraic, jacobi or dirty)")
         self.estimator = build_estimator(config, sample_time, method)
         # an estimator that differentiates the position itself gets no derivative source (a placeholder of none)
-        self.differentiator = d.build(sample_time) if getattr(self.estimator, "needs_derivatives", True) \
-            else _NoDerivatives(sample_time)
+        if not getattr(self.estimator, "needs_derivatives", True):
+            self.differentiator = _NoDerivatives(sample_time)
+        elif getattr(self.estimator, "reads_derivatives", True):
+            self.differentiator = d.build(sample_time)
+        else:
+            # a regression that reads no derivatives (a state-variable filter without friction terms, or with them
+            # on the observer's velocity): the configured source runs as before only for the fault guard, whose
+            # hold after a gap or a frozen encoder is its memory; one this sample time refuses is not needed
+            try:
+                self.differentiator = d.build(sample_time)
+            except ServoidError:
+                self.differentiator = _NoDerivatives(sample_time)
 
     def reset(self) -> None:
         self.differentiator.reset()

@@ -301,7 +301,8 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
 def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):
     """Off-line LS of the derivative source's acceleration on ``phi(x, v, u)`` at the instant it refers to."""
     vel, acc = derivatives_for(log, config)
-    d = 0 if config.identifier.differentiator.kind == "exact" else delay_samples(config, log.sample_time)
+    d = 0 if config.identifier.differentiator.kind == "exact" else delay_samples(config, log.sample_time,
+                                                                                   method="batch-ls")
     n = len(log)
     x, u = log.position[:n - d], log.input[:n - d]
     v, a = vel[d:], acc[d:]

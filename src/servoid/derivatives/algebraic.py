@@ -215,18 +215,18 @@ def _half_window_samples(window, sample_time):
     min_window = 2 * STENCIL * sample_time
     if h_float < STENCIL * (1.0 - 1e-6):
         raise ServoidError(
-            f"window = {window!r}: too short for sample_time = {sample_time!r}; half a "
+            f"window = {window!r}: too short for sample_time = {sample_time:.6g} s; half a "
             f"window must span at least {STENCIL} samples, use window >= "
-            f"{min_window!r} s (2 * {STENCIL} * sample_time)"
+            f"{min_window:.6g} s (2 * {STENCIL} * sample_time)"
         )
     h = int(round(h_float))
     if abs(h_float - h) > 1e-6 * h_float:
         lo = max(int(math.floor(h_float)), STENCIL)
         hi = max(int(math.ceil(h_float)), STENCIL)
         raise ServoidError(
-            f"window = {window!r}: window / (2 * sample_time) = {h_float!r} must be an "
-            f"integer number of samples (sample_time = {sample_time!r}); nearest valid "
-            f"windows are {2 * lo * sample_time!r} s and {2 * hi * sample_time!r} s"
+            f"window = {window!r}: window / (2 * sample_time) = {h_float:.6g} must be a "
+            f"whole number of samples (sample_time = {sample_time:.6g} s); nearest valid "
+            f"windows are {2 * lo * sample_time:.6g} s and {2 * hi * sample_time:.6g} s"
         )
     return h
 

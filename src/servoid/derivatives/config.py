@@ -5,11 +5,24 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..errors import ConfigError
+from ..errors import ConfigError, ServoidError
 from ..validators import positive_seconds
+from .algebraic import STENCIL
 from .registry import SOURCES, config_kinds
 
-__all__ = ["DifferentiatorConfig"]
+__all__ = ["DifferentiatorConfig", "DEFAULT_WINDOW", "nearest_window"]
+
+#: The window (s) of a configuration that sets none, before it is fitted to the record's sample time
+#: (:func:`nearest_window`).
+DEFAULT_WINDOW = 0.4
+
+
+def nearest_window(window: float, sample_time: float) -> float:
+    """The window nearest ``window`` that every windowed source accepts at ``sample_time``: an even number of
+    samples, ``2 h sample_time`` with ``h`` a whole number >= the algebraic estimators' 6 (so ``window /
+    (2 sample_time)`` is whole, as the algebraic differentiator needs, and ``window / sample_time`` too, as the
+    Jacobi one needs).  0.4 s stays 0.4 s at 1, 2.5 and 10 ms; at 3 ms it is 0.402 s, at 0.7 ms 0.4004 s."""
+    return 2.0 * sample_time * max(STENCIL, int(round(window / (2.0 * sample_time))))
 
 
 @dataclass(frozen=True)
@@ -23,12 +36,16 @@ class DifferentiatorConfig:
     ``"jacobi"`` (sliding-window Jacobi differentiator: ``window``, ``alpha``, ``beta``, ``N``,
     ``delay`` = ``"minimal"``, ``"zero"`` or seconds), ``"dirty"`` (``tau``), or ``"exact"``
     (the log's ``true_velocity`` and ``true_acceleration``, simulated logs only).  A delayed
-    source is compared delay-consistently (its delay must be a whole number of samples).
+    source is compared delay-consistently (its delay must be a whole number of samples); the dirty
+    derivative, whose acceleration lags its velocity by another ``tau``, serves only the methods that read
+    the velocity alone (:func:`servoid.assembly.source_use`).  ``window`` None (not given):
+    :data:`DEFAULT_WINDOW` moved to the nearest window that fits the sample time (:meth:`window_for`).
     The kinds are those of :data:`servoid.derivatives.registry.SOURCES` that the identifier accepts.
     """
 
     kind: str = "auto"
-    window: float = 0.4
+    #: None (not given): :data:`DEFAULT_WINDOW` fitted to the sample time (:meth:`window_for`)
+    window: float | None = None
     alpha: float = 2.0
     beta: float = 2.0
     N: int = 0
@@ -40,13 +57,39 @@ class DifferentiatorConfig:
         if self.kind not in kinds:
             raise ConfigError("identifier.differentiator.kind", self.kind, f"use one of {list(kinds)}")
         for k in ("window", "tau"):
+            if k == "window" and self.window is None:
+                continue
             object.__setattr__(self, k, positive_seconds(f"identifier.differentiator.{k}", getattr(self, k)))
 
+    def window_for(self, sample_time: float) -> float:
+        """The window the source runs with at ``sample_time``: the given one as given (a window that does not fit
+        the sample time is the source's error), or, when none is given, :data:`DEFAULT_WINDOW` moved to the
+        nearest window that fits (:func:`nearest_window`)."""
+        return nearest_window(DEFAULT_WINDOW, sample_time) if self.window is None else self.window
+
+    def resolved(self, sample_time: float) -> "DifferentiatorConfig":
+        """This configuration with the window it runs with at ``sample_time`` (for settings and reports)."""
+        return dataclasses.replace(self, window=self.window_for(sample_time))
+
     def build(self, sample_time: float):
-        """The on-line differentiator (None for ``exact``)."""
+        """The on-line differentiator (None for ``exact``).
+
+        A parameter the source refuses at this sample time (a window that is not a whole number of samples, a
+        delay too long, ...) is a ConfigError naming ``identifier.differentiator.<key>``."""
         entry = SOURCES[self.kind]
         if entry.cls is None:
             return None
         fields = {f.name for f in dataclasses.fields(self)}
         params = {k: getattr(self, k) for k in entry.parameters if k in fields}
-        return entry.cls(sample_time=sample_time, **params)
+        if "window" in params:
+            params["window"] = self.window_for(sample_time)
+        try:
+            return entry.cls(sample_time=sample_time, **params)
+        except ConfigError:
+            raise
+        except ServoidError as exc:
+            # the differentiators' messages read "<parameter> = <value>: <fix>"
+            name, _, rest = str(exc).partition(" = ")
+            if name not in params or ": " not in rest:
+                raise
+            raise ConfigError(f"identifier.differentiator.{name}", params[name], rest.partition(": ")[2]) from None

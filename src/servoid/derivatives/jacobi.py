@@ -157,9 +157,9 @@ def _window_samples(window, sample_time, minimum):
     if abs(m_float - m) > 1e-6 * max(m_float, 1.0):
         lo, hi = max(int(math.floor(m_float)), minimum), max(int(math.ceil(m_float)), minimum)
         raise ServoidError(
-            f"window = {window!r}: window / sample_time = {m_float!r} must be an integer number of "
-            f"sample intervals (sample_time = {sample_time!r}); nearest valid windows are "
-            f"{lo * sample_time:.12g} s and {hi * sample_time:.12g} s"
+            f"window = {window!r}: window / sample_time = {m_float:.6g} must be a whole number of "
+            f"sample intervals (sample_time = {sample_time:.6g} s); nearest valid windows are "
+            f"{lo * sample_time:.6g} s and {hi * sample_time:.6g} s"
         )
     if m < minimum:
         raise ServoidError(

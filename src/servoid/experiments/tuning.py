@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..api import identify
+from ..derivatives.config import nearest_window
 from ..errors import ServoidError
 from ..identification import loop_scales
 from ..io.config import Config, parse_config
@@ -68,7 +69,7 @@ def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
 
 
 def _snap(window: float, h: float) -> float:
-    return 2 * h * max(6, round(window / (2 * h)))
+    return nearest_window(window, h)
 
 
 def _twins(log: Log, config: Config, theta: np.ndarray, n: int) -> list[Log]:
