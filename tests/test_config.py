@@ -252,6 +252,20 @@ def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
         parse_config(raw)
 
 
+def test_validate_refuses_a_parameter_the_plant_does_not_have():
+    from servoid.validation import validate
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 0.2
+    cfg = parse_config(raw)
+    params = dict(zip(cfg.plant.parameters, cfg.plant.theta))
+    log = servoid.simulate(cfg)
+    with pytest.raises(ServoidError, match=r"parameters: \['gamma'\] is not a parameter of the config's plant, "
+                                           r"which has \['a', 'b', 'c', 'beta'\]"):
+        validate(log, cfg, {**params, "gamma": 1.0})
+    assert set(validate(log, cfg, params).parameters) == set(params)
+
+
 # -- sample times the default window does not divide; the dirty derivative ------------------------------------
 
 

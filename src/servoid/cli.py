@@ -427,7 +427,8 @@ def build_parser() -> argparse.ArgumentParser:
     cfg_group = p.add_mutually_exclusive_group(required=True)
     cfg_group.add_argument("-c", "--config", help="config file or example name")
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
-    p.add_argument("--parameters", required=True, help="JSON with {\"parameters\": {name: value}} (servoid identify --json)")
+    p.add_argument("--parameters", required=True,
+                   help="JSON with {\"parameters\": {name: value}} (servoid identify --json), exactly the plant's names")
     p.add_argument("--json", default=None, help="write the validation errors as JSON")
     p.add_argument("--plot", default=None, help="write the log against the re-simulation as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")

@@ -65,6 +65,13 @@ def validate(log: Log, config: Config, parameters) -> Validation:
         missing = [n for n in names if n not in parameters]
         if missing:
             raise ServoidError(f"parameters: {missing} missing; the config's plant has {list(names)}")
+        unknown = [n for n in parameters if n not in names]
+        if unknown:
+            # a name the plant does not have would be silently left out of the re-simulation: a model of another
+            # plant, or a renamed parameter
+            raise ServoidError(f"parameters: {unknown} {'is' if len(unknown) == 1 else 'are'} not a parameter of the "
+                               f"config's plant, which has {list(names)}; give the JSON that servoid identify "
+                               "--json wrote for this config, or rename the parameter in it or in [plant] parameters")
         theta = np.empty(len(names))
         for i, n in enumerate(names):
             try:
