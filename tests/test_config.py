@@ -1,3 +1,6 @@
+import re
+
+import numpy as np
 import pytest
 from conftest import example_raw
 
@@ -117,15 +120,25 @@ def test_encoder_ppr_and_resolution_exclusive():
         parse_config(raw)
 
 
-@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0), ("P0", -1.0),
-                                          ("P0", [1.0, 2.0]), ("colour", 1)])
+@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0), ("colour", 1)])
 def test_bad_identifier_gains(gain, value):
     raw = example_raw("servo-benchmark")
     raw["identifier"]["proposed"][gain] = value
     cfg = parse_config(raw)
     log = servoid.simulate(parse_config({**raw, "simulation": {"duration": 0.05, "sample_time": 1e-3}}))
-    with pytest.raises(ConfigError, match=f"identifier.*{gain}"):
+    with pytest.raises(ConfigError, match=f"identifier.proposed.{gain}"):
         servoid.identify(log, cfg)
+
+
+@pytest.mark.parametrize("value, fix", [(-1.0, r"positive definite \(every value must be > 0\)"),
+                                        ([1.0, 2.0], r"2 values for 4 parameters \['a', 'b', 'c', 'beta'\]")])
+def test_bad_p0_is_refused_when_the_config_is_read(value, fix):
+    """P0's shape and sign are checked against the plant as the file is read (``servoid validate`` and ``simulate``
+    see them too), naming the table the user wrote."""
+    raw = example_raw("servo-benchmark")
+    raw["identifier"]["proposed"]["P0"] = value
+    with pytest.raises(ConfigError, match=rf"identifier\.proposed\.P0 = .*: .*{fix}"):
+        parse_config(raw)
 
 
 def test_invalid_toml_and_missing_file(tmp_path):
@@ -145,3 +158,178 @@ def test_window_must_fit_the_sample_time():
     log = servoid.simulate(cfg)
     with pytest.raises(ServoidError, match="window"):
         servoid.identify(log, cfg)
+
+
+# -- lists of one value per parameter, full P0 matrices ---------------------------------------------------------
+
+_FIVE = r"5 parameters \['a', 'b', 'c1', 'c2', 'beta'\]"
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("kalman", "Q", [1e-10, 1e-10]), ("gradient", "gamma", [0.1, 0.2]), ("proposed", "P0", [1.0, 2.0, 3.0]),
+    ("matched", "P0", [1.0, 2.0, 3.0]), ("rls", "P0", [150.0, 200.0, 50.0, 50.0]), ("kalman", "P0", [1.0] * 6),
+    ("proposed-filtered", "P0", [1.0, 2.0]), ("proposed-corrected", "P0", [1.0, 2.0])])
+def test_per_parameter_lists_must_match_the_plant(section, key, value):
+    """Every per-parameter list of every method is checked against the plant as the file is read (a wrong length
+    was a numpy broadcasting traceback for Q and gamma), naming the table, both lengths and the parameters."""
+    raw = example_raw("paper-table1")
+    raw["identifier"][section] = {key: value}
+    with pytest.raises(ConfigError, match=rf"identifier\.{re.escape(section)}\.{key} = .*: {len(value)} values for "
+                                          rf"{_FIVE}: give"):
+        parse_config(raw)
+    raw["identifier"][section] = {key: value[0]}                 # one number for every parameter
+    parse_config(raw)
+
+
+def test_wrong_length_lists_are_config_errors_in_the_estimators_too():
+    from servoid.estimators.gradient import Gradient, GradientConfig
+    from servoid.estimators.kalman import KalmanConfig, KalmanFilter
+    from servoid.models.terms import Regressor
+
+    reg = Regressor.parse(["-velocity", "input", "-sin(position)", "-tanh(20*velocity)", "1"])
+    with pytest.raises(ConfigError, match=r"identifier\.kalman\.Q = \(1e-10, 1e-10\): 2 values for 5 parameters"):
+        KalmanFilter(reg, 1e-3, KalmanConfig(Q=[1e-10, 1e-10]), [1.0] * 5)
+    with pytest.raises(ConfigError, match=r"identifier\.gradient\.gamma = \(0\.1, 0\.2\): 2 values for 5 parameters"):
+        Gradient(reg, 1e-3, GradientConfig(gamma=[0.1, 0.2]), [1.0] * 5)
+
+
+def test_a_full_p0_must_be_symmetric_and_positive_definite():
+    from servoid.estimators.proposed import covariance0
+
+    raw = example_raw("paper-table1")
+    raw["identifier"]["proposed"]["P0"] = [[1.0 if j <= i else 0.0 for j in range(5)] for i in range(5)]
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 = .*: a full initial covariance must be "
+                                          r"symmetric: row 1, column 2 is 0 but row 2, column 1 is 1"):
+        parse_config(raw)
+    indefinite = np.eye(5)
+    indefinite[0, 1] = indefinite[1, 0] = 2.0
+    raw["identifier"]["proposed"]["P0"] = indefinite.tolist()
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 = .*: the initial covariance must be positive "
+                                          r"definite \(its smallest eigenvalue is -1\)"):
+        parse_config(raw)
+    spd = np.diag([1.0, 2.0, 3.0, 4.0, 5.0]) + 0.5
+    rounded = spd.copy()
+    rounded[0, 1] *= 1.0 + 1e-14                                  # rounding in the file: accepted
+    raw["identifier"]["proposed"]["P0"] = rounded.tolist()
+    parse_config(raw)
+    np.testing.assert_allclose(covariance0(rounded, 5), spd, rtol=1e-13)
+    with pytest.raises(ConfigError, match=r"identifier\.proposed\.P0 .* symmetric"):
+        covariance0(np.tril(spd), 5)
+
+
+# -- messages that name the field the user wrote ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman", "gradient", "normalized-gradient"])
+def test_a_bad_filter_coefficient_names_its_method(method):
+    from servoid.assembly import method_gains
+
+    raw = example_raw("servo-benchmark")
+    raw["identifier"][method] = {"r1": -20.0}
+    with pytest.raises(ConfigError, match=rf"config: identifier\.{method}\.r1 = -20\.0: give a positive filter"):
+        method_gains(parse_config(raw), method, 1e-3)
+
+
+def test_a_window_the_sample_time_refuses_names_its_key():
+    raw = example_raw("servo-benchmark")
+    raw["identifier"]["differentiator"]["window"] = 0.0035
+    raw["simulation"]["duration"] = 0.1
+    cfg = parse_config(raw)
+    with pytest.raises(ConfigError, match=r"config: identifier\.differentiator\.window = 0\.0035: too short for "
+                                          r"sample_time = 0\.001 s; .* use window >= 0\.012 s"):
+        servoid.identify(servoid.simulate(cfg), cfg, "matched")
+
+
+def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
+    raw = example_raw("paper-table1")
+    raw["plant"]["parameters"] = ["a", "b", "c1", "c2"]
+    with pytest.raises(ConfigError, match=r"plant\.regressor = .*: plant\.parameters and plant\.regressor disagree: "
+                                          r"4 parameters \['a', 'b', 'c1', 'c2'\], 5 terms"):
+        parse_config(raw)
+    raw["plant"]["parameters"].append("beta")
+    raw["plant"]["theta"] = raw["plant"]["theta"][:4]
+    with pytest.raises(ConfigError, match=r"plant\.theta = .*: give 5 values"):
+        parse_config(raw)
+
+
+def test_validate_refuses_a_parameter_the_plant_does_not_have():
+    from servoid.validation import validate
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 0.2
+    cfg = parse_config(raw)
+    params = dict(zip(cfg.plant.parameters, cfg.plant.theta))
+    log = servoid.simulate(cfg)
+    with pytest.raises(ServoidError, match=r"parameters: \['gamma'\] is not a parameter of the config's plant, "
+                                           r"which has \['a', 'b', 'c', 'beta'\]"):
+        validate(log, cfg, {**params, "gamma": 1.0})
+    assert set(validate(log, cfg, params).parameters) == set(params)
+
+
+# -- sample times the default window does not divide; the dirty derivative ------------------------------------
+
+
+def test_the_default_window_fits_the_sample_time():
+    from servoid.derivatives.config import DifferentiatorConfig, nearest_window
+
+    for h, w in [(1e-3, 0.4), (2.5e-3, 0.4), (1e-2, 0.4), (3e-3, 0.402), (7e-4, 0.4004)]:
+        assert nearest_window(0.4, h) == pytest.approx(w, rel=1e-12)
+        assert DifferentiatorConfig().build(h).window == pytest.approx(w, rel=1e-12)
+        assert DifferentiatorConfig(kind="jacobi").build(h).window == pytest.approx(w, rel=1e-12)
+
+
+def _at_3_ms(name, **differentiator):
+    raw = example_raw(name)
+    raw["identifier"].pop("differentiator", None)
+    if differentiator:
+        raw["identifier"]["differentiator"] = differentiator
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"] = {"duration": 4.0, "sample_time": 3e-3}
+    return parse_config(raw)
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman", "gradient", "normalized-gradient", "matched", "rmc"])
+def test_the_methods_run_on_their_defaults_at_3_ms(method):
+    """0.4 s is 66.7 double samples at 3 ms: the default window is moved to 0.402 s, not refused."""
+    cfg = _at_3_ms("servo-benchmark")
+    res = servoid.identify(servoid.simulate(cfg), cfg, method)
+    assert np.all(np.isfinite(res.theta))
+    assert res.settings["differentiator"]["window"] == pytest.approx(0.402, rel=1e-12)
+
+
+def test_a_given_window_is_checked_only_where_it_is_read():
+    cfg = _at_3_ms("servo-benchmark", kind="algebraic", window=0.4)
+    log = servoid.simulate(cfg)
+    with pytest.raises(ConfigError, match=r"config: identifier\.differentiator\.window = 0\.4: window / "
+                                          r"\(2 \* sample_time\) = 66\.6667 must be a whole number of samples "
+                                          r"\(sample_time = 0\.003 s\); nearest valid windows are 0\.396 s and 0\.402 s"):
+        servoid.identify(log, cfg, "matched")
+    # no friction terms: the state-variable filter makes the regression from the position, the source is not run
+    assert np.all(np.isfinite(servoid.identify(log, cfg, "rls").theta))
+    # friction terms on the observer's velocity (kind = "auto"): the source is not run either
+    cfg = _at_3_ms("paper-table1", window=0.4)
+    log = servoid.simulate(cfg)
+    for method in ("rls", "kalman"):
+        assert np.all(np.isfinite(servoid.identify(log, cfg, method).theta))
+
+
+def test_the_dirty_derivative_serves_the_regressions_that_read_the_velocity_alone():
+    from servoid.assembly import build_estimator
+
+    raw = example_raw("paper-table1")
+    raw["identifier"]["differentiator"] = {"kind": "dirty", "tau": 0.01}
+    raw["identifier"]["uncertainty"] = "none"
+    raw["simulation"]["duration"] = 4.0
+    cfg = parse_config(raw)
+    est = build_estimator(cfg, 1e-3, "rls")
+    assert est.reads_derivatives and est.stage.D == 10           # the regression runs tau behind, at the velocity
+    res = servoid.identify(servoid.simulate(cfg), cfg, "rls")
+    assert np.max(np.abs(res.theta / np.array(cfg.plant.theta) - 1.0)) < 0.02
+    for method in ("proposed", "matched", "rmc"):
+        with pytest.raises(ConfigError, match=rf"identifier\.differentiator\.kind = 'dirty': .* '{method}' reads "
+                                              r"both; use kind = 'auto', 'algebraic' or 'jacobi' here, or keep 'dirty' "
+                                              r"with a method that reads the velocity alone \(rls, kalman, gradient"):
+            build_estimator(cfg, 1e-3, method)
+    raw["identifier"]["rls"] = {"filter": "none"}
+    with pytest.raises(ConfigError, match=r"identifier\.differentiator\.kind = 'dirty'"):
+        build_estimator(parse_config(raw), 1e-3, "rls")
