@@ -35,6 +35,12 @@ def _raw(name="servo-benchmark", duration=DURATION, **sections):
         if sub:
             target = target.setdefault(sub, {})
         target.update(values)
+    n = len(raw["plant"]["parameters"])
+    for sub, gains in raw["identifier"].items():
+        if isinstance(gains, dict) and f"identifier.{sub}" not in sections:
+            # a plant of another size: the example's per-parameter lists (gamma, P0 diagonals) no longer fit it
+            for key in [k for k, v in gains.items() if isinstance(v, list) and len(v) != n]:
+                gains.pop(key)
     return raw
 
 

@@ -53,6 +53,32 @@ def test_millisecond_clock_is_caught_and_scaled_on_request(tmp_path):
     assert log.sample_time == pytest.approx(1e-3)
 
 
+def test_the_rates_follow_the_clock_unless_their_own_time_unit_is_given(tmp_path):
+    """A clock in ms with the velocity columns per ms (one system of units) or per second (rate_time_scale = 1):
+    both read as the same log in seconds; the hint for a ms clock says how."""
+    d = _data()
+    p = tmp_path / "log.csv"
+
+    def write(per):
+        rows = ["t,position,reference,input,reference_velocity,true_acceleration"]
+        rows += [f"{1000 * t:.17g},{q:.17g},{q:.17g},{u:.17g},{r / per:.17g},{-q / per ** 2:.17g}"
+                 for t, q, r, u in zip(d["time"], d["q"], d["qd"], d["u"])]
+        p.write_text("\n".join(rows) + "\n")
+
+    write(1000.0)                                    # rad/ms, rad/ms^2
+    one = read_log(p, LogOptions(time_scale=1e-3))
+    write(1.0)                                       # rad/s, rad/s^2
+    other = read_log(p, LogOptions(time_scale=1e-3, rate_time_scale=1.0))
+    for log in (one, other):
+        np.testing.assert_allclose(log.reference_velocity, d["qd"], rtol=1e-12)
+        np.testing.assert_allclose(log.true_acceleration, -d["q"], rtol=1e-12, atol=1e-15)
+    # read per clock unit by default, they would be 1000 times too fast
+    assert np.allclose(read_log(p, LogOptions(time_scale=1e-3)).reference_velocity, 1000 * d["qd"])
+    with pytest.raises(LogError, match="if they are per second, also set rate_time_scale = 1"):
+        read_log(p)
+    assert LogOptions.from_section({"rate_time_scale": 1.0}).rate_time_scale == 1.0
+
+
 def test_position_scale_converts_counts(tmp_path):
     p = tmp_path / "log.csv"
     p.write_text("t,position,reference,input\n" + "\n".join(f"{k * 1e-3},{k},{k},0.0" for k in range(20)) + "\n")

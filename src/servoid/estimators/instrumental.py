@@ -188,6 +188,7 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     step = math.inf
     done = 0
     last = None
+    stable = theta                          # the last estimate whose loop was stable (set with last)
     for _ in range(max(int(iterations), 1)):
         m = trajectory(theta)
         if m is None:

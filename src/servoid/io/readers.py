@@ -22,7 +22,8 @@ from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, che
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
 #: Keys of ``[log]`` that are options rather than column names.
-LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "position_scale", "input_scale")
+LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
+                   "input_scale")
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,11 @@ class LogOptions:
     sample_time : expected sample time in s (checked against the time column), or None.
     time_tolerance : allowed relative spread of the sample intervals (default 1e-3).
     time_scale, position_scale, input_scale : factors applied on reading (e.g. ``time_scale = 1e-3``
-        for a clock in ms, ``position_scale`` for encoder counts to rad or m).
+        for a clock in ms, ``position_scale`` for encoder counts to rad or m).  The file is read as one system of
+        units: its velocity columns (``reference_velocity``, ``true_velocity``) are per time unit of its clock and
+        per position unit, ``true_acceleration`` per time unit squared, and they are converted with both scales.
+    rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
+        is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
     """
 
     columns: dict = field(default_factory=dict)
@@ -47,6 +52,7 @@ class LogOptions:
     sample_time: float | None = None
     time_tolerance: float = DEFAULT_TIME_TOLERANCE
     time_scale: float = 1.0
+    rate_time_scale: float | None = None
     position_scale: float = 1.0
     input_scale: float = 1.0
 
@@ -85,9 +91,12 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
     cols.setdefault("reference_velocity", None)
     if opts.time_scale != 1.0:
         cols["t"] = cols["t"] * opts.time_scale
+    # the rates per time unit of the clock, unless [log] rate_time_scale gives theirs
+    rate = opts.time_scale if opts.rate_time_scale is None else opts.rate_time_scale
+    if rate != 1.0:
         for k, power in (("reference_velocity", 1), ("true_velocity", 1), ("true_acceleration", 2)):
             if cols.get(k) is not None:
-                cols[k] = cols[k] / opts.time_scale ** power
+                cols[k] = cols[k] / rate ** power
     if opts.position_scale != 1.0:
         for k in ("position", "reference", "reference_velocity", "true_position", "true_velocity", "true_acceleration"):
             if cols.get(k) is not None:
@@ -165,8 +174,10 @@ def _clock_hint(step: float) -> str:
     units = clock_units(step)
     if not units:
         return "check the time column's unit and set [log] time_scale to convert it to seconds"
-    return " or ".join(f"looks like {name}: set time_scale = {scale:g} in [log] (sample time {step * scale:.6g} s)"
-                       for name, scale in units)
+    return (" or ".join(f"looks like {name}: set time_scale = {scale:g} in [log] (sample time {step * scale:.6g} s)"
+                        for name, scale in units)
+            + "; time_scale converts the velocity columns too (read per clock unit): if they are per second, also "
+              "set rate_time_scale = 1")
 
 
 def read_log(path, options: LogOptions | None = None) -> Log:
@@ -183,7 +194,7 @@ def read_log(path, options: LogOptions | None = None) -> Log:
             log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
-        if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)):
+        if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)) or opts.rate_time_scale:
             log = _scaled(log, opts)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
