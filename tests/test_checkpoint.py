@@ -83,6 +83,13 @@ def test_cli_checkpoint_and_resume(tmp_path, capsys):
     a = json.loads((tmp_path / "a.json").read_text())["parameters"]
     b = json.loads((tmp_path / "b.json").read_text())["parameters"]
     assert a == b
+    # a count that cannot be one, and a count without a file to write, are refused before any work
+    for every in ("0.5", "-5"):
+        with pytest.raises(SystemExit):
+            main(["identify", str(log), "-c", cfg, "--checkpoint", str(ck), "--force", "--checkpoint-every", every])
+        assert "--checkpoint-every" in capsys.readouterr().err
+    assert main(["identify", str(log), "-c", cfg, "--checkpoint-every", "100"]) == 2
+    assert "give the file to write with --checkpoint" in capsys.readouterr().err
 
 
 def test_fault_guard_state_survives_a_checkpoint(tmp_path):

@@ -67,3 +67,19 @@ def test_registered_and_in_the_zoo_and_the_cli():
     cfg = config_from("servo-benchmark", simulation={"duration": 0.5})
     est = build_estimator(cfg, 1e-3, "kalman")
     np.testing.assert_allclose(np.diag(est.P), relative_covariance(cfg.theta0()))
+
+
+def test_the_result_reports_the_gains_it_derived():
+    """``settings.gains`` carries the values the run used where the configuration leaves them to the estimator:
+    Kalman's ``Q`` and ``proposed-filtered``'s weights, not null."""
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0}, identifier={"uncertainty": "none"})
+    log = servoid.simulate(cfg)
+    for method, keys in (("kalman", ("Q",)), ("proposed-filtered", ("mu1", "mu2", "mu3"))):
+        est = build_estimator(cfg, log.sample_time, method)
+        gains = servoid.identify(log, cfg, method).settings["gains"]
+        assert all(gains[k] is not None for k in keys)
+        if method == "kalman":
+            np.testing.assert_array_equal(gains["Q"], np.diag(est.Q))
+            np.testing.assert_allclose(gains["Q"], relative_covariance(cfg.theta0(), 1e-10))
+        else:
+            assert tuple(gains[k] for k in keys) == tuple(est.weights)

@@ -100,6 +100,17 @@ def _check_new(path: str | None, force: bool) -> None:
         check_output(path, overwrite=force)
 
 
+def _samples_every(text: str) -> int:
+    """``--checkpoint-every N``: a whole number of samples >= 0 (0: only at the end)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of samples >= 1 (or 0: only at the end)")
+    return n
+
+
 def _check_out(path: str | None) -> None:
     """Refuse an ``--out`` folder that is a file, before any work."""
     if path:
@@ -139,6 +150,9 @@ def _cmd_identify(args) -> int:
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     log = read_log(_log_path(args, cfg), cfg.log)
+    if args.checkpoint_every and not args.checkpoint:
+        raise ServoidError(f"--checkpoint-every {args.checkpoint_every}: give the file to write with --checkpoint "
+                           "FILE.npz (without it nothing is written)")
     if args.checkpoint and args.checkpoint != args.resume:
         _check_new(args.checkpoint, args.force)
     if args.checkpoint or args.resume:
@@ -454,7 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--checkpoint", default=None, metavar="FILE.npz", help="write the identifier's state here")
-    p.add_argument("--checkpoint-every", type=int, default=0, metavar="N", help="... every N samples (and at the end)")
+    p.add_argument("--checkpoint-every", type=_samples_every, default=0, metavar="N",
+                   help="... every N samples (and at the end)")
     p.add_argument("--resume", default=None, metavar="FILE.npz", help="continue from a checkpoint of the same config")
     p.set_defaults(func=_cmd_identify)
 
@@ -556,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="end after S seconds without data, counted from the first datagram (default 0: never)")
     p.add_argument("--publish", default=None, metavar="udp://HOST:PORT",
                    help="send the estimates as JSON datagrams, PlotJuggler's UDP/JSON form")
-    p.add_argument("--checkpoint-every", type=int, default=0, metavar="N",
+    p.add_argument("--checkpoint-every", type=_samples_every, default=0, metavar="N",
                    help="also write the checkpoint every N samples (default 0: only at the end)")
     p.add_argument("--resume", action="store_true", help="continue from --out's checkpoint.npz (same config)")
     p.add_argument("--force", action="store_true", help="overwrite an existing result.json and checkpoint.npz")

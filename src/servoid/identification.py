@@ -94,8 +94,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     settings = {
         "config": config.source,
         "differentiator": dataclasses.asdict(est.source_config),
-        "gains": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
-                  dataclasses.asdict(method_gains(config, method, log.sample_time)).items()},
+        "gains": _gains_used(config, method, log.sample_time, est),
         "sample_time": log.sample_time,
         "samples": len(log),
         "user_gains": gains,
@@ -122,6 +121,17 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
                           truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+
+
+def _gains_used(config: Config, method: str, sample_time: float, est) -> dict:
+    """The method's gains as the run used them: the configuration's, with what the estimator derived where the
+    configuration leaves a gain to it (None: ``proposed-filtered``'s weights, the Kalman filter's ``Q``)."""
+    gains = {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in
+             dataclasses.asdict(method_gains(config, method, sample_time)).items()}
+    for k, v in est.derived_gains().items():
+        if gains.get(k) is None:
+            gains[k] = v
+    return gains
 
 
 def _never_started(est, log: Log, method: str) -> str:

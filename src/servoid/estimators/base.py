@@ -219,6 +219,11 @@ class OnlineEstimator(ABC):
         return self.theta
 
     # -- diagnostics --------------------------------------------------------------
+    def derived_gains(self) -> dict:
+        """The gains this estimator derived where its configuration left them to it (``None`` there), as plain
+        numbers and lists for a result's ``settings.gains``; ``{}`` when it derives none."""
+        return {}
+
     def refusal_warning(self, samples: int | None = None) -> str:
         """The warning for the samples whose update the information form refused since the last reset (it would
         have lost definiteness; :meth:`InformationForm.refuse`), "" when none or without an information form."""

@@ -296,6 +296,10 @@ class FilteredProposedIdentifier(OnlineEstimator):
         self.fin = np.zeros(2)
         super().__init__(theta0)
 
+    def derived_gains(self) -> dict:
+        """The weights ``mu1, mu2, mu3`` (derived from the loop where the configuration gives none)."""
+        return dict(zip(("mu1", "mu2", "mu3"), map(float, self.weights)))
+
     def _reset(self) -> None:
         self.info.reset(self.theta0)
         self.controller_memory = np.full(2, np.nan)

@@ -142,6 +142,10 @@ class KalmanFilter(OnlineEstimator):
             self.settling_time = filter_settling_time(config.r1, config.r2) + self.observer.settling_time
         super().__init__(theta0)
 
+    def derived_gains(self) -> dict:
+        """``Q``'s diagonal (``KAPPA_Q diag(theta0^2)`` where the configuration gives none)."""
+        return {"Q": [float(v) for v in np.diag(self.Q)]}
+
     def _reset(self) -> None:
         self.cov[:] = self.P0
         self.stage.reset()
