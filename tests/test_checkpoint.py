@@ -49,6 +49,7 @@ def test_streaming_identify_equals_identify_and_resumes(tmp_path):
     resumed = identify_streaming(log, cfg, resume=ck)
     np.testing.assert_array_equal(resumed.theta, batch.theta)
     assert resumed.settings["resumed_at"] == 1000
+    assert resumed.settings["gains"] == batch.settings["gains"]
     # the assessment sees the resumed samples only, and says so; a checkpoint at the log's end is refused
     assert any(w.startswith("resumed at sample 1000 of 2001") for w in resumed.warnings)
     assert not any(w.startswith("resumed at") for w in res.warnings)
@@ -278,7 +279,14 @@ def test_checkpoint_of_proposed_corrected_before_the_shadow_kept_its_position(tm
     cs = next(k for k in old if k.endswith(".cstate"))
     old[cs] = old[cs].copy()
     old[cs][1] = 0.0                                      # CS_STARTED: as if written before the start
-    with pytest.raises(ServoidError, match="before the estimation system started"):
+    # without a user's initial state the start reads the plant's own position: the column is not needed
+    np.savez(tmp_path / "old.npz", **old)
+    load_checkpoint(tmp_path / "old.npz", OnlineIdentifier(cfg, log.sample_time, "proposed"), config=cfg,
+                    method="proposed")
+    cc = next(k for k in old if k.endswith("._csettings"))
+    old[cc] = old[cc].copy()
+    old[cc][4] = 1.0                                      # CC_HAS_INITIAL: the start would read the missing column
+    with pytest.raises(ServoidError, match="before the estimation system started from a user's initial state"):
         _resume(tmp_path, old, cfg, log)
 
 
@@ -352,3 +360,30 @@ def test_a_proposed_filtered_checkpoint_of_other_derived_gains_is_refused(tmp_pa
                         config=cfg, method="proposed-filtered")
     assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, "proposed-filtered"),
                            config=cfg, method="proposed-filtered") == 300
+
+
+@pytest.mark.parametrize("method", ["proposed", "proposed-corrected"])
+def test_a_checkpoint_of_the_proposed_method_with_other_derived_weights_is_refused(tmp_path, method):
+    """Written while the defaults derived other weights (before the weights' damping floor: the rule's own mu2),
+    it is refused by name instead of resuming with them under the new report; the same weights resume."""
+    import copy
+
+    from servoid.estimators.defaults import output_error_weights
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(config_from("servo-benchmark", simulation={"duration": 1.0}).raw)
+    raw["identifier"].pop("proposed", None)                  # derived weights
+    cfg = parse_config(raw)
+    w = output_error_weights(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd, damping_floor=0.0)
+    old_raw = copy.deepcopy(raw)
+    old_raw["identifier"][method] = dict(w)
+    old = parse_config(old_raw)
+    log = servoid.simulate(cfg)
+    first = OnlineIdentifier(old, log.sample_time, method)
+    for k in range(300):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method=method)
+    with pytest.raises(servoid.ServoidError, match="_settings.*differ"):
+        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, method), config=cfg, method=method)
+    assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, method), config=cfg,
+                           method=method) == 300

@@ -168,12 +168,32 @@ def test_a_loop_that_tracks_from_far_away_is_not_refused():
                       simulation={"duration": 5.0})
     log = servoid.simulate(cfg)
     assert lost_track(log.t, log.true_position, log.reference, 3.0) is None
-    # the rule itself: an oscillation about the reference of a given size against its scale ptp(r) + max|r|
+    # the rule itself: an oscillation about the reference of a given size against its scale ptp(r), a steady offset
+    # of any size not counted
     tt = np.linspace(0.0, 20.0, 2001)
     r = 0.5 * np.sin(tt)
     for size, lost in ((0.8 * LOST_TRACK_RATIO, False), (1.2 * LOST_TRACK_RATIO, True)):
-        x = r + size * 1.5 * np.sqrt(2.0) * np.sin(3.0 * tt)      # rms error size * 1.5
+        x = r + size * np.sqrt(2.0) * np.sin(3.0 * tt) + 100.0    # the error's deviation: size * ptp(r) = size
         assert (lost_track(tt, x, r, 0.0) is not None) == lost
+
+
+def test_a_stable_loop_with_a_steady_error_is_not_refused():
+    """Gravity sags a PD loop at a constant reference by c / (b kp), far beyond ten steps of a fine encoder: a loop
+    that tracks (a review found it refused with an rms rule)."""
+    from conftest import example_raw
+    from servoid.io.config import parse_config
+
+    raw = example_raw("servo-benchmark")
+    raw["reference"] = {"kind": "constant", "value": 0.0}
+    raw["sensor"] = {"encoder_ppr": 100000}
+    raw["simulation"]["duration"] = 3.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    from servoid.simulation.closed_loop import LOST_TRACK_RATIO
+
+    sag = abs(float(np.mean(log.true_position[-100:])))
+    # beyond what the rms rule refused: twice ten sensor steps, the scale of a constant reference started on it
+    assert sag > 2 * LOST_TRACK_RATIO * 10 * cfg.sensor.step
 
 
 def test_replays_take_their_substeps_from_the_model_within_the_configured_ceiling(monkeypatch):

@@ -21,7 +21,7 @@ import numpy as np
 from ._version import __version__
 from .atomic import json_text
 from .errors import ServoidError
-from .estimators.corrected_kernels import CC_SIZE, CS_SIZE, CS_STARTED
+from .estimators.corrected_kernels import CC_HAS_INITIAL, CC_SIZE, CS_SIZE, CS_STARTED
 from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
@@ -95,16 +95,20 @@ def migrate_state(state: dict) -> dict:
         out[key] = np.concatenate([ring, ring])
     for key in [k for k in out if k.rpartition(".")[2] == "sbuf"]:
         # the shadow's buffer before it kept w1 (commit 96c7b75 and earlier): (w2, w2') per slot.  w1 is read only
-        # once, when the estimation system starts from a user's initial state; a checkpoint after the start resumes
-        # exactly with the column unknown (NaN), one before it cannot be completed
+        # once, when the estimation system starts from a user's initial state; a checkpoint after the start, or of
+        # a run without one, resumes exactly with the column unknown (NaN); one before such a start cannot
         buf = np.asarray(out[key])
         if buf.ndim != 2 or buf.shape[1] != 2:
             continue
         head = key[: -len("sbuf")]
         cstate = np.asarray(out.get(head + "cstate", ()))
-        if cstate.size <= CS_STARTED or cstate[CS_STARTED] == 0.0 or any(k.endswith("replay.vectors") for k in out):
+        settings = np.asarray(out.get(head + "_csettings", ()))
+        waiting = cstate.size <= CS_STARTED or cstate[CS_STARTED] == 0.0
+        given = settings.size <= CC_HAS_INITIAL or settings[CC_HAS_INITIAL] != 0.0
+        if (waiting and given) or any(k.endswith("replay.vectors") for k in out):
             raise ServoidError(f"checkpoint: {key} is proposed-corrected's shadow buffer before it kept the shadow's "
-                               "position, written before the estimation system started or with the change "
+                               "position, written before the estimation system started from a user's initial "
+                               "state or with the change "
                                "detector's replay buffer (which holds it flattened); it cannot be completed; start "
                                "afresh without --resume")
         out[key] = np.concatenate([buf, np.full((buf.shape[0], 1), np.nan)], axis=1)

@@ -353,6 +353,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     physical = (config.physical.to_physical(final, config.plant.parameters, config.plant.phi)
                 if config.physical else None)
     settings = {"config": config.source, "differentiator": dataclasses.asdict(est.source_config),
+                "gains": _gains_used(config, method, log.sample_time, est),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
     warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []

@@ -128,6 +128,10 @@ class ProposedIdentifier(OnlineEstimator):
     label = "Proposed"
     rescale_on_change = True
     _use_plant_regressor = False
+    #: fixed by the gains (weights, forgetting, substeps, delay), compared with a checkpoint's before a resume
+    #: (:func:`servoid.checkpoint.load_checkpoint`): a checkpoint written while the defaults derived other weights
+    #: is refused, not resumed with them
+    checkpoint_settings = ("_settings",)
     diagnostic_fields = ("eps1", "eps2", "u_e")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: ProposedConfig, theta0, *,

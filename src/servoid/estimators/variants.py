@@ -122,6 +122,8 @@ class MatchedWeightIdentifier(ProposedIdentifier):
 
     method = "matched"
     label = "Proposed, matched weights (variant)"
+    #: its weights (in ``_settings``) follow the estimates sample by sample: nothing there to compare at a resume
+    checkpoint_settings = ()
     config_class = MatchedWeightConfig
     diagnostic_fields = ("eps1", "eps2", "u_e", "stiffness", "damping")
 

@@ -149,32 +149,32 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                                true_velocity=v, true_acceleration=a)
 
 
-#: A simulated loop has lost the reference when its rms tracking error over the last tenth of the run exceeds this
-#: many times the scale of the motion asked for (the reference's range and peak, the initial error, the sensor's step).
-#: Over the 144 plants of zoo seeds 1, 3 and 7 and the shipped examples the ratio is at most 0.44 (median 0.03); the
-#: pendulum of the docs sampled at 0.5 s (a saturated limit cycle of +/-20 rad about a +/-1.5 rad reference) 3.3,
-#: and a sampled-unstable kp = 2000 held finite by a 1e9 saturation 2.9e6.
+#: A simulated loop has lost the reference when its tracking error varies over the last tenth of the run by more
+#: than this many times the motion asked for (the reference's range, the initial error, ten sensor steps): see
+#: :func:`lost_track` and ``docs/configuration.md`` for the measured ratios of loops that track and loops that do not.
 LOST_TRACK_RATIO = 2.0
 
 
 def lost_track(t, x, r, x0: float, step: float = 0.0):
     """Why the loop ``x`` has lost the reference ``r`` (a bounded divergence: an unstable sampled loop that the
-    input's saturation holds finite), or None.
+    input's saturation holds finite, or a limit cycle), or None.
 
-    The kernel stops at a non-finite state; this catches the rest: the rms of ``x - r`` over the last tenth of
-    the run above :data:`LOST_TRACK_RATIO` times ``ptp(r) + max|r| + |x0 - r0| + 10 step`` (a loop that tracks,
-    however badly damped, stays below half of it)."""
+    The kernel stops at a non-finite state; this catches the rest: the standard deviation of ``x - r`` over the
+    last tenth of the run above :data:`LOST_TRACK_RATIO` times ``ptp(r) + |x0 - r0| + 10 step``, the motion asked
+    for.  The deviation, not the rms: a steady error (gravity or a constant load against a PD loop's finite
+    stiffness) is a loop that tracks, and a loop that tracks, however badly damped, varies about it by well
+    below half of that scale."""
     n = x.shape[0]
-    scale = float(np.ptp(r) + np.max(np.abs(r)) + abs(x0 - r[0]) + 10.0 * step)
+    scale = float(np.ptp(r) + abs(x0 - r[0]) + 10.0 * step)
     if n < 10 or not scale > 0.0:
         return None
     tail = slice(n - max(n // 10, 1), n)
-    err = float(np.sqrt(np.mean((x[tail] - r[tail]) ** 2)))
+    err = float(np.std(x[tail] - r[tail]))
     if not err > LOST_TRACK_RATIO * scale:
         return None
-    return (f"over the last tenth of the run (from t = {t[tail.start]:.4g} s) the rms tracking error is {err:.4g}, "
-            f"{err / scale:.3g} times the scale of the reference's motion ({scale:.4g}); the position reached "
-            f"{float(np.max(np.abs(x))):.4g}")
+    return (f"over the last tenth of the run (from t = {t[tail.start]:.4g} s) the tracking error varies by {err:.4g} "
+            f"(standard deviation), {err / scale:.3g} times the motion asked for ({scale:.4g}: the reference's range, "
+            f"the initial error and ten sensor steps); the position reached {float(np.max(np.abs(x))):.4g}")
 
 
 def reference_tables(reference: Reference, t: np.ndarray):
