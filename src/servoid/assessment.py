@@ -499,17 +499,18 @@ def _comparison_config(config):
     return config
 
 
-def drift_warnings(theta, then, std, names, tol: float) -> tuple[list, list]:
+def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record") -> tuple[list, list]:
     """Warning (a), *still moving*: ``(warnings, drift_percent)`` for the estimates ``theta`` against ``then``,
-    theirs at ``DRIFT_SHARE`` of the record before its end, with std ``std`` and the tolerance ``tol`` (%)."""
+    theirs at ``DRIFT_SHARE`` of the ``span`` (the record, a live stream) before its end, with std ``std`` and the
+    tolerance ``tol`` (%)."""
     theta = np.asarray(theta, dtype=float)
     drift = theta - np.asarray(then, dtype=float)
     out = []
     for i in range(theta.size):
         if abs(drift[i]) > DRIFT_STD * std[i] and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i]):
             out.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
-                       f"the last {int(100 * DRIFT_SHARE)} % of the record ({_num(abs(drift[i]) / std[i], 2)} "
-                       "std); a longer record or a faster adaptation would settle it")
+                       f"the last {int(100 * DRIFT_SHARE)} % of the {span} ({_num(abs(drift[i]) / std[i], 2)} "
+                       f"std); a longer {span} or a faster adaptation would settle it")
     percent = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan") for i in range(theta.size)]
     return out, percent
 

@@ -299,7 +299,7 @@ class LiveSession:
         t = self.hist_t[:self.hist_n]
         cut = t[-1] - DRIFT_SHARE * (t[-1] - t[0])
         then = self.hist_theta[max(int(np.searchsorted(t, cut, side="right")) - 1, 0)]
-        out, _ = drift_warnings(theta, then, self.std, self.names, tol)
+        out, _ = drift_warnings(theta, then, self.std, self.names, tol, span="stream")
         wide = interval_warning(relative_std(theta, self.std), self.names, tol)
         return out + ([wide] if wide else [])
 
