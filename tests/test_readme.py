@@ -115,6 +115,8 @@ def workdir(tmp_path_factory):
     return d, paths
 
 
+# one worker runs every case, in order (CI's "-n 2 --dist loadgroup"): a case reads what the one before it wrote
+@pytest.mark.xdist_group("readme")
 @pytest.mark.parametrize("index", CASES)
 def test_readme_command_runs(index, workdir, monkeypatch, capsys):
     d, short = workdir
