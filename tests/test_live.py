@@ -182,6 +182,8 @@ def test_a_session_warns_like_identify_on_its_std(bench):
         return s
 
     tight = run(1e-6)
+    # the drift's span starts at the first update (after the differentiator's warm-up), as identify's does
+    assert log.t[0] < tight.first_update_t < log.t[-1]
     words = " ".join(tight.all_warnings())
     assert "the 95 % interval is wider than the tolerance" in words
     assert all(name in words for name in tight.names)

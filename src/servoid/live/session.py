@@ -135,6 +135,7 @@ class LiveSession:
         self.first_seq = -1
         self.resumed_at = 0
         self.t = math.nan
+        self.first_update_t = math.nan          # the first update's time: where the drift's span starts
         self.malformed = 0
         self.stalls = 0
         self.warnings = []
@@ -182,6 +183,8 @@ class LiveSession:
             self.t = t
             e = est.error
             if e == e:  # an update (not NaN): its regression into the ring
+                if self.first_update_t != self.first_update_t:
+                    self.first_update_t = t
                 i = self.recent_at
                 self.recent_phi[i] = est.update_regressor
                 self.recent_target[i] = est.target
@@ -297,7 +300,9 @@ class LiveSession:
         theta = self.guard.theta
         tol = tolerance_percent(self.config)
         t = self.hist_t[:self.hist_n]
-        cut = t[-1] - DRIFT_SHARE * (t[-1] - t[0])
+        # the span of the updates, as identify's (the history's first points may hold theta0 before the first update)
+        start = self.first_update_t if math.isfinite(self.first_update_t) else t[0]
+        cut = t[-1] - DRIFT_SHARE * (t[-1] - max(t[0], start))
         then = self.hist_theta[max(int(np.searchsorted(t, cut, side="right")) - 1, 0)]
         out, _ = drift_warnings(theta, then, self.std, self.names, tol, span="stream")
         wide = interval_warning(relative_std(theta, self.std), self.names, tol)
