@@ -41,6 +41,17 @@ def test_parquet_log(tmp_path):
     np.testing.assert_array_equal(log.input, d["u"])
 
 
+def test_a_boolean_column_is_refused_like_true_in_a_csv(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    d = _data()
+    pq.write_table(pa.table({"t": d["time"], "position": d["q"], "reference": d["qd"], "input": d["u"] > 0.001}),
+                   tmp_path / "log.parquet")
+    with pytest.raises(LogError, match="column 'input' \\(for 'input'\\) holds booleans"):
+        read_log(tmp_path / "log.parquet")
+
+
 def test_millisecond_clock_is_caught_and_scaled_on_request(tmp_path):
     d = _data()
     p = tmp_path / "log.csv"

@@ -120,8 +120,13 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Lo
                 raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') is missing; the file has "
                                f"{sorted(available)}. Map it in the config's [log] section, e.g. {fld} = \"<{kind}>\"")
             continue
+        raw = np.asarray(get(name))
+        if raw.dtype.kind == "b":
+            # true/false is not a measurement (the CSV reader refuses "True" alike)
+            raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') holds booleans, not numbers; map "
+                           f"'{fld}' to a numeric {kind} in [log], or convert it")
         try:
-            a = np.asarray(get(name), dtype=float)
+            a = np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
             raise LogError(f"log {str(path)!r}: {kind} '{name}' is not numeric") from None
         if a.ndim != 1:
