@@ -12,6 +12,7 @@ import pytest
 from servoid.api import simulate
 from servoid.cli import main
 from servoid.io.config import parse_config
+from servoid.errors import ServoidError
 from servoid.experiments.zoo import (FAMILIES, ORACLE_EXACT, ORACLE_LS, SUCCESS_PERCENT, draw_plants, run_zoo)
 
 NO_JIT = os.environ.get("NUMBA_DISABLE_JIT") == "1"
@@ -25,6 +26,20 @@ def test_draw_is_reproducible_and_prefix_stable():
     assert [p.raw for p in a[:4]] == [p.raw for p in c]          # plant i does not depend on n
     assert [p.raw for p in draw_plants(9, 8)] != [p.raw for p in a]
     assert {p.family for p in a} == set(FAMILIES) | {a[7].family, a[8].family}
+
+
+def test_another_damping_range_changes_only_the_derivative_gain():
+    """--damping draws the loops' damping from another range; every other draw, kp included, is the default's."""
+    base = draw_plants(12, 7)
+    light = draw_plants(12, 7, damping=(0.02, 0.3))
+    assert all(0.02 <= p.zeta <= 0.3 for p in light) and all(0.4 <= p.zeta <= 1.0 for p in base)
+    for p, q in zip(base, light):
+        assert q.raw["controller"]["kd"] <= p.raw["controller"]["kd"]
+        assert {k: v for k, v in p.raw.items() if k != "controller"} == {k: v for k, v in q.raw.items()
+                                                                          if k != "controller"}
+        assert p.raw["controller"]["kp"] == q.raw["controller"]["kp"]
+    with pytest.raises(ServoidError, match="damping"):
+        draw_plants(2, 7, damping=(0.5, 0.2))
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))

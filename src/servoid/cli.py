@@ -9,7 +9,7 @@
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
-    servoid zoo [--plants N] [--seed S] [--methods M,M] [--cores K | --dask ADDRESS] [--out DIR]
+    servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--cores K | --dask ADDRESS] [--out DIR]
     servoid load-change [--plants N] [--seed S] [--methods M,M] [--factor F] [--cores K] [--out DIR]
     servoid live -c CONFIG --listen udp://HOST:PORT|- [--http HOST:PORT] [--out DIR] [--samples N] [--resume]
     servoid replay LOG -c CONFIG --to udp://HOST:PORT [--speed X|max] [--drop P] [--duplicate P] [--reorder P]
@@ -314,6 +314,12 @@ def _cmd_zoo(args) -> int:
         raise ServoidError(f"--duration {args.duration!r}: give 'lo,hi' in seconds, e.g. 20,30") from None
     if not 0 < lo <= hi:
         raise ServoidError(f"--duration {args.duration!r}: give 0 < lo <= hi seconds")
+    try:
+        zlo, zhi = (float(v) for v in args.damping.split(","))
+    except ValueError:
+        raise ServoidError(f"--damping {args.damping!r}: give 'lo,hi', the loops' damping ratio, e.g. 0.4,1") from None
+    if not 0 <= zlo <= zhi:
+        raise ServoidError(f"--damping {args.damping!r}: give 0 <= lo <= hi (e.g. 0.02,0.3 for lightly damped loops)")
     _check_out(args.out)
     if args.out:
         for f in ZOO_FILES:
@@ -321,7 +327,8 @@ def _cmd_zoo(args) -> int:
     bar = Progress(args.plants, "zoo", unit="plants", stream=_stderr(args))
     try:
         res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
-                      families=families or tuple(FAMILIES), duration=(lo, hi), progress=bar.advance)
+                      families=families or tuple(FAMILIES), duration=(lo, hi), damping=(zlo, zhi),
+                      progress=bar.advance)
     finally:
         bar.close()
     print(res.summary().to_text())
@@ -535,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default=None, help=f"comma-separated methods (default: all of {', '.join(METHODS)})")
     p.add_argument("--families", default=None, help="comma-separated plant families (default: all; docs/zoo.md)")
     p.add_argument("--duration", default="20,30", help="range of record lengths in seconds, 'lo,hi' (default 20,30)")
+    p.add_argument("--damping", default="0.4,1", help="range of the loops' damping ratio, 'lo,hi' (default 0.4,1)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")

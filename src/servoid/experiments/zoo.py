@@ -33,7 +33,8 @@ magnitude in ``[lo, hi]`` and a random sign):
                        b [50, 2000] log; linear encoder 0.5-5 um, strokes 2-10 cm
 =====================  ==========================================================================
 
-Loops: natural frequency ``wn`` in [4, 25] rad/s (log), damping ``zeta`` in [0.4, 1];
+Loops: natural frequency ``wn`` in [4, 25] rad/s (log), damping ``zeta`` in [0.4, 1] (``damping``, ``servoid zoo
+--damping``: lightly damped loops, e.g. 0.02-0.3, are outside the default draw);
 ``kp = (wn^2 - k_lin) / b``, ``kd = (2 zeta wn - a) / b`` from the plant's linear stiffness and
 damping (kp at least ``0.2 wn^2 / b``, kd at least 0).  References: 2-4 sines, frequencies in
 [0.05, 0.5] wn, total amplitude 0.5-2 rad (rotary) or 2-10 cm (stage).  Encoders: 500-10000
@@ -157,12 +158,17 @@ class ZooPlant:
     zeta: float
 
 
-def draw_plants(n: int, seed: int, *, families=None, duration: tuple = (20.0, 30.0)) -> list[ZooPlant]:
+def draw_plants(n: int, seed: int, *, families=None, duration: tuple = (20.0, 30.0),
+                damping: tuple = (0.4, 1.0)) -> list[ZooPlant]:
     """``n`` plants, cycling through ``families`` (all by default), reproducible from ``seed``.
 
     Plant ``i`` uses its own generator ``SeedSequence(seed).spawn(n)[i]``, so plant ``i`` is the
-    same whatever ``n`` is.
+    same whatever ``n`` is.  ``damping`` is the range the loops' damping ratio is drawn from (the kd that would
+    give it, at least 0: a plant whose own friction damps more keeps that); another range changes only the gains.
     """
+    lo_zeta, hi_zeta = (float(v) for v in damping)
+    if not 0.0 <= lo_zeta <= hi_zeta:
+        raise ServoidError(f"damping = {damping!r}: give 0 <= lo <= hi (the loops' damping ratio; default 0.4, 1)")
     names = list(families or FAMILIES)
     bad = [f for f in names if f not in FAMILIES]
     if bad:
@@ -174,7 +180,9 @@ def draw_plants(n: int, seed: int, *, families=None, duration: tuple = (20.0, 30
         fam = FAMILIES[names[i % len(names)]]
         theta = fam.draw_theta(rng)
         wn = float(math.exp(rng.uniform(math.log(4.0), math.log(25.0))))
-        zeta = float(rng.uniform(0.4, 1.0))
+        # the same draw for any range (the default's own number, bit for bit; another range maps it linearly)
+        u = float(rng.uniform(0.4, 1.0))
+        zeta = u if (lo_zeta, hi_zeta) == (0.4, 1.0) else lo_zeta + (hi_zeta - lo_zeta) * (u - 0.4) / 0.6
         k_lin, a_lin, b = _linear_part(fam, theta)
         kp = max(wn * wn - k_lin, 0.2 * wn * wn) / b
         kd = max(2.0 * zeta * wn - a_lin, 0.0) / b
@@ -375,13 +383,13 @@ DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
 def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None = None, dask: str | None = None,
-            families=None, duration: tuple = (20.0, 30.0), progress=None) -> ZooResult:
+            families=None, duration: tuple = (20.0, 30.0), damping: tuple = (0.4, 1.0), progress=None) -> ZooResult:
     """Draw ``plants`` plants from ``seed`` and run every method and both oracles on each."""
     methods = tuple(methods or DEFAULT_METHODS)
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise ServoidError(f"zoo method {bad[0]!r} is unknown; use some of {list(METHODS)}")
-    drawn = draw_plants(plants, seed, families=families, duration=duration)
+    drawn = draw_plants(plants, seed, families=families, duration=duration, damping=damping)
     jobs = [(p, methods) for p in drawn]
     t0 = time.perf_counter()
     rows = []
@@ -393,7 +401,8 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     order = {p.name: i for i, p in enumerate(drawn)}
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
-                     {"plants": plants, "duration": list(duration), "families": list(families or FAMILIES)})
+                     {"plants": plants, "duration": list(duration), "damping": list(damping),
+                      "families": list(families or FAMILIES)})
 
 
 #: Files a zoo run writes into its output folder.
