@@ -331,6 +331,32 @@ def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
     assert np.all(np.abs(exact.theta - truth) <= 1.96 * exact.std)
 
 
+def test_twins_of_a_noise_free_encoder_start_apart_within_one_quantum():
+    """With a quantizing sensor and no noise the twins differed by nothing: the same record three times, and the
+    std one deterministic deviation times a Student factor.  Each twin now starts somewhere in the logged start's
+    quantization cell, so the twins' records differ; a noisy sensor's noise draws are kept."""
+    import servoid
+    from servoid.simulation.twins import simulate_twins, twin_starts
+
+    raw = copy.deepcopy(RAW)
+    raw["sensor"] = {"encoder_ppr": 4000, "noise_std": 0.0, "seed": 3}
+    raw["simulation"]["duration"] = 2.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    step = 2 * np.pi / 4000
+    starts = twin_starts(float(log.position[0]), step, 3, 3)
+    assert all(abs(s - float(log.position[0])) <= step / 2 for s in starts)
+    assert len(set(starts)) == 3
+    assert twin_starts(0.25, 0.0, 2, 3) == [0.25, 0.25]
+    twins = simulate_twins(log, cfg, np.array(cfg.plant.theta), 3)
+    assert not np.array_equal(twins[0].position, twins[1].position)
+    assert not np.array_equal(twins[1].position, twins[2].position)
+    noisy = parse_config(RAW)
+    a = simulate_twins(log, noisy, np.array(noisy.plant.theta), 1)[0]
+    noise = np.random.default_rng([3, 0]).standard_normal(3) * RAW["sensor"]["noise_std"]
+    np.testing.assert_allclose(a.position[:3] - np.rint(a.true_position[:3] / step) * step, noise, atol=1e-15)
+
+
 def test_twin_std_formula():
     from servoid.assessment import twin_std
 

@@ -25,7 +25,7 @@ from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
 from .closed_loop import DEFAULT_SUBSTEPS, SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "twin_sensor", "model_trajectory", "replay_substeps"]
+__all__ = ["simulate_twins", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -62,19 +62,35 @@ def replay_substeps(log, config, theta) -> int:
     return substeps_for(fastest_rate(config.plant.phi, theta, x, np.gradient(x, h)), h, ceiling)
 
 
+def twin_starts(x0: float, step: float, n: int, base: int) -> list[float]:
+    """The twins' initial positions: ``x0`` (the log's first, measured, position) plus, when the sensor
+    quantizes, an offset drawn uniformly in ``[-step/2, step/2)`` from ``default_rng([base, i, 1])``.
+
+    The logged start says where the plant was only to within one quantum.  Each twin draws where in that
+    cell it starts, so that its quantization errors are its own: with a noise-free encoder the twins
+    would otherwise be the same record, and their spread (``servoid.assessment.twin_std``) one
+    deterministic deviation times a Student factor.  The stream is apart from the noise's
+    (``default_rng([base, i])``), so a noisy sensor's draws are unchanged."""
+    if not step > 0.0:
+        return [x0] * n
+    return [x0 + step * (float(np.random.default_rng([base, i, 1]).random()) - 0.5) for i in range(n)]
+
+
 def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True) -> list:
     """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` draws its noise from
-    ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``); ``infer_sensor`` reads the
-    quantization off the log when the configured sensor is ideal (:func:`twin_sensor`)."""
+    ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``) and its start within one quantum of
+    the log's first position (:func:`twin_starts`); ``infer_sensor`` reads the quantization off the log when
+    the configured sensor is ideal (:func:`twin_sensor`)."""
     h = log.sample_time
     sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=replay_substeps(log, config, theta))
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     sensor = twin_sensor(log, config.sensor) if infer_sensor else config.sensor
     base = config.sensor.seed if seed is None else int(seed)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
+    starts = twin_starts(x0, float(sensor.step), n, base)
     return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
-                                 rng=np.random.default_rng([base, i]), initial_state=(x0, 0.0), t0=float(log.t[0]),
-                                 additive_input=log.additive_input) for i in range(n)]
+                                 rng=np.random.default_rng([base, i]), initial_state=(starts[i], 0.0),
+                                 t0=float(log.t[0]), additive_input=log.additive_input) for i in range(n)]
 
 
 def model_trajectory(log, config, theta, *, quantum: float = 0.0):
