@@ -14,7 +14,7 @@ from servoid.experiments.tuning import candidate_grid, tune
 def test_candidate_grid_is_deterministic_and_respects_the_budget():
     g = candidate_grid(10, 1e-3)
     assert len(g) == 10 and g == candidate_grid(10, 1e-3)
-    assert all(w >= 12e-3 for w, _, _ in g)
+    assert all(w >= 12e-3 for w, _ in g)
 
 
 @slow_without_jit
@@ -34,19 +34,20 @@ def test_tune_on_a_simulated_log_finds_a_candidate_that_identifies_the_twins(tmp
     b0, a0 = loop_scales(cfg)
     kp, kd = cfg.controller.kp, cfg.controller.kd
 
-    def worst_error(window, m1, m2, p0):
+    def worst_error(window, m1, m2):
         raw = copy.deepcopy(res.raw)
         raw["identifier"]["differentiator"]["window"] = window
         raw["identifier"]["proposed"] = {"mu1": m1 * b0 * kp, "mu2": m2 * (a0 + b0 * kd), "mu3": 1.0,
-                                         "lam": 0.9999, "T": 0.1, "P0": p0}
+                                         "lam": 0.9999, "T": 0.1}
         r = servoid.identify(twin, servoid.io.config.parse_config(raw), "proposed")
         err = np.max(np.abs(100.0 * (r.theta - res.first) / res.first))
         return err if np.isfinite(err) and not any("diverged" in w for w in r.warnings) else np.inf
 
-    key = (res.best["window"], res.best["m1"], res.best["m2"], res.best["P0"])
+    assert not res.best["configured"]
+    key = (res.best["window"], res.best["m1"], res.best["m2"])
     chosen = worst_error(*key)
-    others = [worst_error(*row[:4]) for row in res.table.rows if tuple(row[:4]) != key]
-    assert len(others) == len(res.table.rows) - 1 >= 4
+    others = [worst_error(*row[:3]) for row in res.table.rows if tuple(row[:3]) != key and row[0] != "as configured"]
+    assert len(others) == len(res.table.rows) - 2 >= 4
     assert np.isfinite(chosen) and chosen == pytest.approx(res.best["score"], rel=1e-9)
     assert all(chosen < e for e in others), (chosen, others)
     assert max(others) > 2 * chosen                              # the choice matters on this log
@@ -71,3 +72,21 @@ def test_tune_arguments_are_validated(kw, flag):
     log = servoid.simulate(servoid.io.config.parse_config(dict(cfg.raw, simulation={"duration": 1.0})))
     with pytest.raises(servoid.ServoidError, match=flag):
         tune(log, cfg, **kw)
+
+
+@slow_without_jit
+def test_tune_keeps_the_configuration_as_given_when_no_candidate_beats_it():
+    """The configuration as given competes with the candidates: with exact derivatives (a simulation) no
+    algebraic-source candidate does better on the twins, and tune hands back the given configuration unchanged."""
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    raw = copy.deepcopy(cfg.raw)
+    raw["simulation"] = {"duration": 6.0, "sample_time": 1e-3}
+    raw["identifier"]["differentiator"] = {"kind": "exact"}
+    cfg = servoid.io.config.parse_config(raw)
+    res = tune(servoid.simulate(cfg), cfg, budget=3, twins=1, cores=1)
+    assert res.best["configured"] and res.best["score"] == res.best["given"]
+    assert res.table.rows[0][0] == "as configured"
+    assert all(row[3] >= res.best["score"] for row in res.table.rows)
+    want = copy.deepcopy(raw)
+    want["identifier"]["method"] = "proposed"
+    assert res.raw == want

@@ -289,8 +289,12 @@ def _cmd_tune(args) -> int:
     print(res.table.to_text())
     print(res.table.note)
     b = res.best
-    print(f"best: window {b['window']:g} s, m1 = {b['m1']:g}, m2 = {b['m2']:g}, P0 = {b['P0']:g} "
-          f"(worst error on twins {b['score']:.3g} %)")
+    if b["configured"]:
+        print(f"best: the configuration as given (worst error on twins {b['score']:.3g} %); no candidate beats it, "
+              "so the written config is the given one")
+    else:
+        print(f"best: window {b['window']:g} s, m1 = {b['m1']:g}, m2 = {b['m2']:g} (worst error on twins "
+              f"{b['score']:.3g} %, the configuration as given {b['given']:.3g} %)")
     if args.output:
         raw = copy.deepcopy(res.raw)
         if cfg.log.path:

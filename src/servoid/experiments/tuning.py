@@ -4,16 +4,20 @@
 2. Twins: the first estimate simulated in the configured loop (controller, saturation,
    velocity source, sensor resolution and noise), driven by the log's own reference (and
    its additive command), from the log's first position.  Their truth is known.
-3. Candidates (``budget`` of them, a deterministic grid): differentiator window, output-error
+3. Candidates (``budget`` of them, a deterministic grid): differentiator window and output-error
    weights ``mu1/mu3 = m1 b0 kp``, ``mu2/mu3 = m2 (a0 + b0 kd)`` from ``theta0`` (the rule of
-   ``docs/tuning.md``), and ``P0``; each identifies every twin from ``theta0``, in parallel on
-   all cores.
+   ``docs/tuning.md``), ``P0`` the method's default (``1e4 diag(theta0^2)``); each identifies every
+   twin from ``theta0``, in parallel on all cores.  The configuration as given is scored beside them.
 4. The score of a candidate: the largest final error (%) over parameters and twins (twins
-   differ in the sensor noise seed); the best candidate is written as a config.
+   differ in the sensor noise and their start within a quantum); the best is written as a config.
+   When no candidate beats the configuration as given, that is the best, and the written
+   config is the given one unchanged (the method set): tuning never hands back a configuration
+   that did worse on the twins than the one it started from.
 
 The candidates run the paper's algebraic source (``kind = "algebraic"`` with the candidate window): the
 default ``kind = "auto"`` source of ``proposed`` (centred, shadow-corrected: ``proposed-corrected``) has
-derived settings and is not tuned here; the written config names the algebraic source.
+derived settings and is not tuned here, but it is what the configuration as given runs when it names no
+source, so it competes with the candidates.
 
 What the twins cannot know is the real plant's deviation from the model (on EMPS the
 friction is asymmetric): a candidate that is best on twins is a well-founded start, not a
@@ -53,15 +57,14 @@ class TuneResult:
 
 
 def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
-    """A deterministic grid of (window, m1, m2, P0), trimmed to ``budget`` spread-out entries.
+    """A deterministic grid of ``(window, (m1, m2))``, trimmed to ``budget`` spread-out entries.
 
     For ``matched`` the multipliers are the variant's ``kappa1, kappa2``.
     """
     windows = [w for w in (0.02, 0.03, 0.05, 0.1, 0.2, 0.4, 0.7) if round(w / (2 * sample_time)) >= 6]
     mults = ([(1.0, 1.0), (2.0, 2.0), (3.0, 3.0), (9.0, 5.0)] if method == "proposed"
              else [(1.0, 1.0), (1.25, 1.25), (1.5, 1.5), (2.0, 2.0)])
-    p0s = [1e4]
-    grid = list(itertools.product(windows, mults, p0s))
+    grid = list(itertools.product(windows, mults))
     if budget >= len(grid):
         return grid
     idx = np.unique(np.linspace(0, len(grid) - 1, budget).round().astype(int))
@@ -114,22 +117,24 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     b0, a0 = scales
     kp, kd = config.controller.kp, config.controller.kd
     tw = _twins(log, config, first, twins)
-    cands, jobs = [], []
-    for window, (m1, m2), p0 in candidate_grid(budget, h, method):
+    given = copy.deepcopy(config.raw)
+    given.setdefault("identifier", {})["method"] = method
+    cands = [{"window": None, "m1": None, "m2": None, "configured": True, "raw": given}]
+    for window, (m1, m2) in candidate_grid(budget, h, method):
         raw = copy.deepcopy(config.raw)
         raw.setdefault("identifier", {})["method"] = method
         raw["identifier"].setdefault("differentiator", {}).update(kind="algebraic", window=_snap(window, h))
         if method == "proposed":
             raw["identifier"]["proposed"] = {"mu1": m1 * b0 * kp, "mu2": m2 * (a0 + b0 * kd), "mu3": 1.0,
-                                             "lam": 0.9999, "T": 0.1, "P0": p0}
+                                             "lam": 0.9999, "T": 0.1}
         else:
-            raw["identifier"]["matched"] = {"kappa1": m1, "kappa2": m2, "lam": 0.9999, "T": 0.1, "P0": p0}
-        raw.pop("faults", None)
-        cands.append({"window": _snap(window, h), "m1": m1, "m2": m2, "P0": p0, "raw": raw})
-        jobs.append((raw, tw, first, method))
-    if not jobs:
+            raw["identifier"]["matched"] = {"kappa1": m1, "kappa2": m2, "lam": 0.9999, "T": 0.1}
+        cands.append({"window": _snap(window, h), "m1": m1, "m2": m2, "configured": False, "raw": raw})
+    if len(cands) == 1:
         raise ServoidError(f"tune: no candidate window fits the sample time {h:g} s (half a window must span 6 "
                            f"samples: windows from {12 * h:g} s)")
+    # scored without the [faults] guards (a twin has no faults); the written config keeps them
+    jobs = [(_without_faults(c["raw"]), tw, first, method) for c in cands]
     scores = []
     with closing(parallel_map(_score, jobs, cores=cores)) as results, \
             Progress(len(jobs), "tune", unit="candidates", stream=progress) as bar:
@@ -139,15 +144,26 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     if not np.isfinite(min(scores)):
         raise ServoidError("tune: every candidate diverged or failed on the twins; check the first estimate "
                            f"{first} and the controller, or give theta0 closer to it")
-    order = np.argsort(scores)
-    rows = [[c["window"], c["m1"], c["m2"], c["P0"], scores[i]] for i, c in ((i, cands[i]) for i in order)]
-    best = dict(cands[int(order[0])], score=scores[int(order[0])])
-    table = Table("tune", f"servoid tune: {len(cands)} candidates on {twins} twin(s), method {method}",
-                  ["window (s)", "m1", "m2", "P0", "worst final error on twins (%)"], rows,
-                  note="mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0; twins: the batch-LS estimate "
+    # a stable sort, the configuration as given first: a tie keeps what the user has
+    order = np.argsort(scores, kind="stable")
+    rows = [(["as configured", "-", "-"] if c["configured"] else [c["window"], c["m1"], c["m2"]]) + [scores[i]]
+            for i, c in ((i, cands[i]) for i in order)]
+    best = dict(cands[int(order[0])], score=scores[int(order[0])], given=scores[0])
+    table = Table("tune", f"servoid tune: {len(cands) - 1} candidates and the configuration as given on {twins} "
+                  f"twin(s), method {method}",
+                  ["window (s)", "m1", "m2", "worst final error on twins (%)"], rows,
+                  note="mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0, P0 the method's default; twins: "
+                       "the batch-LS estimate "
                        f"{ {k: round(float(v), 6) for k, v in zip(config.plant.parameters, first)} } in the configured "
                        "loop driven by "
                        "the log's reference. Twins do not contain the real plant's model error. The candidates run "
-                       "the paper's algebraic source (kind = 'algebraic'), which the written config names; the "
-                       "default 'auto' source of proposed is not tuned here.")
+                       "the paper's algebraic source (kind = 'algebraic'); 'as configured' is the configuration as "
+                       "given, on its own derivative source (the default one where it names none), written back "
+                       "unchanged when no candidate beats it.")
     return TuneResult(first, best, table, best["raw"])
+
+
+def _without_faults(raw: dict) -> dict:
+    out = copy.deepcopy(raw)
+    out.pop("faults", None)
+    return out
