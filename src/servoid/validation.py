@@ -7,12 +7,23 @@ position at rest.  Position, velocity, acceleration and force (``gain * u`` with
 ``[physical]`` section, else the input) are compared with the log as relative errors
 ``100 ||y - y_sim|| / ||y||``; the log's velocity and acceleration are central
 differences of its zero-phase low-passed position (the batch-LS preprocessing, cut-off
-``[identifier.batch-ls] lowpass_hz``), the simulation's are its exact states.
+``[identifier.batch-ls] lowpass_hz``), the simulation's are its exact states (the EMPS benchmark's
+published metric, ``docs/emps.md``).
+
+Those numbers alone do not say whether a model is good: a 4096-count encoder differentiated by the
+drive makes the logged command jump at every count, and the input's error is tens of percent for the
+true parameters.  So the verdict compares like with like: the re-simulation is read as a record (its
+sensor's position, its command), both sides go through the same differences and low-pass, and the
+same is done for a simulated record of the identified model
+(:func:`servoid.simulation.twins.simulate_twins`), which shows what an exact model leaves.  A warning
+names each of position, velocity and input (or force) whose low-passed error exceeds
+``FLOOR_RATIO`` times the exact model's plus twice ``[identifier] tolerance``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +36,7 @@ from .io.config import Config
 from .record import Log
 from .models.kernels import acceleration as _acc
 from .simulation.closed_loop import SimulationConfig, simulate_closed_loop
+from .simulation.twins import simulate_twins
 
 __all__ = ["Validation", "validate"]
 
@@ -38,14 +50,28 @@ class Validation:
     measured: dict
     simulated: dict
     parameters: dict
+    #: The same errors with both sides low-passed (the batch-LS cut-off): what the verdict reads.
+    filtered_percent: dict = dataclasses.field(default_factory=dict)
+    #: ``filtered_percent`` of a simulated record of the identified model: what an exact model shows.
+    twin_percent: dict = dataclasses.field(default_factory=dict)
+    warnings: list = dataclasses.field(default_factory=list)
 
     def table(self) -> str:
-        lines = ["validation by re-simulation (relative error 100 ||y - y_sim|| / ||y||)"]
-        lines += [f"  {k:<14}{v:>10.4g} %" for k, v in self.errors_percent.items()]
+        lines = ["validation by re-simulation: relative error 100 ||y - y_sim|| / ||y|| (the log's derivatives low-passed, "
+                 "the simulation's exact states), the same with both read as records and low-passed, and that for a "
+                 "simulated record of the identified model (what an exact model shows)",
+                 f"  {'signal':<14}{'error':>10}  {'low-passed':>11}  {'exact model':>12}"]
+        lines += [f"  {k:<14}{v:>8.4g} %  {self.filtered_percent.get(k, math.nan):>9.4g} %  "
+                  f"{self.twin_percent.get(k, math.nan):>10.4g} %" for k, v in self.errors_percent.items()]
+        read = ", ".join(k for k in self.errors_percent if k != "acceleration")
+        lines += [f"warning: {w}" for w in self.warnings] or [f"{read}: the low-passed errors are within what an exact "
+                                                               "model shows (twice it, plus twice the tolerance)"]
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"errors_percent": dict(self.errors_percent), "parameters": dict(self.parameters)}
+        return {"errors_percent": dict(self.errors_percent), "filtered_percent": dict(self.filtered_percent),
+                "twin_percent": dict(self.twin_percent), "warnings": list(self.warnings),
+                "parameters": dict(self.parameters)}
 
     def plot(self, path=None):
         from .plotting.validation import plot_validation
@@ -97,19 +123,68 @@ def validate(log: Log, config: Config, parameters) -> Validation:
     m = min(n, len(out))
     lp = dataclasses.asdict(BatchLSConfig(**{k: v for k, v in config.identifier.gains.get("batch-ls", {}).items()
                                              if k in {f.name for f in dataclasses.fields(BatchLSConfig)}}))
-    xf = log.position[:m]
-    if lp["lowpass_hz"] is not None and lp["lowpass_hz"] < 0.5 / h:
-        xf = zero_phase_lowpass(xf, lp["lowpass_hz"], 1.0 / h, lp["order"])
-    v = central_difference(xf, h)
-    a = central_difference(v, h)
     work = np.empty(config.plant.size)
     codes, params = config.plant.phi.codes, config.plant.phi.params
     a_sim = np.array([_acc(theta, codes, params, out.true_position[k], out.true_velocity[k], out.input[k], work)
                       for k in range(m)])
     gain = config.physical.gain if config.physical else 1.0
     force_name = "force" if config.physical else "input"
-    measured = {"position": log.position[:m], "velocity": v, "acceleration": a, force_name: gain * log.input[:m]}
+    measured = _measured(log.position[:m], gain * log.input[:m], h, lp, force_name)
     simulated = {"position": out.true_position[:m], "velocity": out.true_velocity[:m], "acceleration": a_sim,
                  force_name: gain * out.input[:m]}
     errors = {k: _rel(measured[k], simulated[k]) for k in measured}
-    return Validation(errors, log.t[:m], measured, simulated, dict(zip(names, map(float, theta))))
+    # the verdict's comparison: the re-simulation read as a record (its sensor's position, its command), and both
+    # sides through the same differences and low-pass
+    smooth = _smooth(_measured(out.position[:m], gain * out.input[:m], h, lp, force_name), h, lp)
+    filtered = {k: _rel(v, smooth[k]) for k, v in _smooth(measured, h, lp).items()}
+    twin = _twin_errors(log, config, theta, smooth, m, h, lp, gain, force_name)
+    tol = float(config.identifier.tolerance)
+    warnings = [f"the log's {k} is {filtered[k]:.3g} % off the re-simulation (both low-passed), {filtered[k] / twin[k]:.3g} "
+                f"times what a simulated record of the identified model shows ({twin[k]:.3g} %): the model, the "
+                "parameters or the configured loop (gains, sign, velocity source) do not explain the log"
+                for k in filtered if k in VERDICT_SIGNALS + (force_name,) and math.isfinite(twin[k])
+                and filtered[k] > FLOOR_RATIO * twin[k] + 2.0 * tol]
+    return Validation(errors, log.t[:m], measured, simulated, dict(zip(names, map(float, theta))), filtered, twin,
+                      warnings)
+
+
+#: A signal is reported when its low-passed error exceeds this multiple of the exact model's, plus twice the
+#: tolerance (``[identifier] tolerance``, percent: parameters off by the tolerance move the signals by about as much).
+FLOOR_RATIO = 2.0
+#: The signals the verdict reads, with the input (or force).  Not the acceleration: a small difference of large
+#: forces, it moves by several times a parameter's error (a user's belt axis: 8 % for estimates within 1 %).
+VERDICT_SIGNALS = ("position", "velocity")
+
+
+def _measured(position, force, h, lp, force_name) -> dict:
+    """What validation reads off a record: the position, its velocity and acceleration as central differences of
+    the zero-phase low-passed position (the batch-LS preprocessing), and the force (or input)."""
+    xf = position
+    if lp["lowpass_hz"] is not None and lp["lowpass_hz"] < 0.5 / h:
+        xf = zero_phase_lowpass(xf, lp["lowpass_hz"], 1.0 / h, lp["order"])
+    v = central_difference(xf, h)
+    return {"position": position, "velocity": v, "acceleration": central_difference(v, h), force_name: force}
+
+
+def _smooth(signals: dict, h, lp) -> dict:
+    """Each signal through the batch-LS preprocessing's zero-phase low-pass (as is where it has none): on both
+    sides of a comparison, so that the encoder's counts (and the command's jumps at each count, through the
+    controller's derivative) do not decide it."""
+    if lp["lowpass_hz"] is None or not lp["lowpass_hz"] < 0.5 / h:
+        return dict(signals)
+    return {k: zero_phase_lowpass(np.asarray(v, dtype=float), lp["lowpass_hz"], 1.0 / h, lp["order"])
+            for k, v in signals.items()}
+
+
+def _twin_errors(log, config, theta, smooth, m, h, lp, gain, force_name) -> dict:
+    """What an exact model shows: one twin of the record (the identified model in the configured loop through the
+    sensor, :func:`servoid.simulation.twins.simulate_twins`: another noise draw and start within the quantum),
+    read and low-passed as the log is, against the same low-passed re-simulation.  NaN for every signal where the
+    twin cannot be simulated."""
+    try:
+        (twin,) = simulate_twins(log, config, theta, 1)
+    except ServoidError:
+        return {k: math.nan for k in smooth}
+    k = min(m, len(twin))
+    mt = _smooth(_measured(twin.position[:k], gain * twin.input[:k], h, lp, force_name), h, lp)
+    return {name: _rel(mt[name], smooth[name][:k]) for name in smooth}

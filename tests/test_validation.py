@@ -1,0 +1,59 @@
+"""Validation by re-simulation: the verdict against what an exact model shows."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.io.config import parse_config
+from servoid.validation import validate
+
+# a servo with gravity, 6 s at 1 kHz; the drive differentiates a 4096-count encoder, so the command jumps at
+# every count and the input's plain relative error is large even for the true parameters.  The plant starts a
+# third of a count off the grid: the re-simulation, which starts at the logged position, counts at other instants
+RAW = {
+    "plant": {"parameters": ["a", "b", "c", "beta"], "regressor": ["-velocity", "input", "-sin(position)", "1"],
+              "theta": [1.0, 40.0, 10.0, 0.8], "initial_state": [0.33 * 2 * np.pi / 4096, 0.0]},
+    "controller": {"kp": 2.0, "kd": 0.3, "reference_velocity": True, "velocity_source": "difference"},
+    "reference": {"kind": "sines", "amplitudes": [0.6, 0.4], "frequencies": [1.3, 4.1]},
+    "sensor": {"encoder_ppr": 4096, "seed": 3},
+    "simulation": {"duration": 6.0, "sample_time": 0.001},
+    "identifier": {"theta0": [0.7, 50.0, 8.0, 1.0]},
+}
+
+
+@pytest.fixture(scope="module")
+def record():
+    cfg = parse_config(copy.deepcopy(RAW))
+    return cfg, servoid.simulate(cfg)
+
+
+def test_the_true_parameters_pass_although_the_inputs_plain_error_is_large(record):
+    cfg, log = record
+    v = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    assert v.errors_percent["input"] > 10.0            # the command's jumps at each count
+    assert v.warnings == []
+    assert v.filtered_percent["input"] < 2.0 + 2.0 * v.twin_percent["input"]
+    assert "within what an exact model shows" in v.table()
+    d = v.to_dict()
+    assert set(d["filtered_percent"]) == set(d["twin_percent"]) == set(d["errors_percent"])
+
+
+def test_a_gain_ten_percent_off_is_named_on_the_input(record):
+    cfg, log = record
+    theta = np.array(cfg.plant.theta) * np.array([1.0, 1.1, 1.0, 1.0])
+    v = validate(log, cfg, theta)
+    assert any(w.startswith("the log's input is") for w in v.warnings), v.warnings
+    assert not any("acceleration" in w for w in v.warnings)      # not a verdict signal
+
+
+def test_an_input_logged_with_the_wrong_sign_is_named(record):
+    cfg, log = record
+    flipped = dataclasses.replace(log, input=-np.asarray(log.input))
+    v = validate(flipped, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    assert any(w.startswith("the log's input is") for w in v.warnings), v.warnings
+    assert v.filtered_percent["input"] == pytest.approx(200.0, rel=0.02)
