@@ -70,3 +70,28 @@ def test_scale_moments_equal_the_numpy_twin(rng):
     np.testing.assert_allclose(q, np.mean((rows @ theta) ** 2), rtol=1e-12)
     m0, q0 = scale_moments(phi, np.zeros(3000, dtype=bool), theta)
     assert np.all(m0 == 0.0) and q0 == 0.0
+
+
+def test_a_standstill_window_is_located_and_the_record_names_the_worst_identified_relative_to_its_value():
+    """A trapezoid's dwell: the velocity term is zero for a whole window, so that window identifies nothing of
+    it, while the record does; relative to its value the small offset is what the record identifies worst."""
+    h = 1e-3
+    t = np.arange(20000) * h
+    u = np.sin(2 * np.pi * 0.7 * t)
+    v = np.cos(2 * np.pi * 1.1 * t)
+    v[(t >= 10.0) & (t < 15.0)] = 0.0
+    phi = np.column_stack([u, np.ones_like(t), v])
+    active = np.ones(t.size, dtype=bool)
+    ex = excitation(phi, active, h, ("b", "beta", "a"), theta=np.array([45.0, 0.05, 1.2]))
+    assert not ex.passed and ex.weak == ("a",)
+    assert ex.span == pytest.approx((10.0, 14.999))
+    assert ex.record_min > 0.1 and ex.record_weak == ("beta",)
+    text = ex.message()
+    assert "in the window from 10 to 15 s; there the data do not identify a" in text
+    assert "relative to its value, is beta" in text
+    # without the estimates the whole record's weakest direction is that of the normalised information
+    plain = excitation(phi, active, h, ("b", "beta", "a"))
+    G = phi.T @ phi / t.size
+    s = 1 / np.sqrt(np.diag(G))
+    vec = np.linalg.eigh(G * np.outer(s, s))[1][:, 0]
+    assert plain.record_weak == tuple(n for n, c in zip(("b", "beta", "a"), vec) if abs(c) >= 0.4)

@@ -52,6 +52,11 @@ class Excitation:
         common scale (``theta`` itself, in the normalised coordinates), NaN without them.
     rho : with the estimates given, ``rms(theta . phi) / max_i rms(theta_i phi_i)`` over the active rows: the
         modelled acceleration against its largest term, NaN without them.
+    span : ``(start, end)`` of the worst window, seconds from the record's first sample (NaN when unknown).
+    record_min, record_weak : the whole record's normalised lambda_min, and the parameters that dominate its
+        weakest direction (with the estimates given, of the information relative to their values, ``theta_i^2 m_i``
+        times the normalised one): a window of standstill identifies nothing of the friction while the record may,
+        and the parameters the record as a whole identifies worst can be others.
     """
 
     window_min: np.ndarray
@@ -61,12 +66,21 @@ class Excitation:
     weak: tuple
     scale_cos: float = math.nan
     rho: float = math.nan
+    span: tuple = (math.nan, math.nan)
+    record_min: float = math.nan
+    record_weak: tuple = ()
 
     def message(self) -> str:
         if self.passed:
             return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
+        where = (f" in the window from {self.span[0]:.4g} to {self.span[1]:.4g} s" if all(map(math.isfinite, self.span))
+                 and len(self.window_min) > 1 else "")
         text = (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
-                f"(threshold {self.threshold:g}); the data do not identify {', '.join(self.weak)}.")
+                f"(threshold {self.threshold:g}){where}; there the data do not identify {', '.join(self.weak)}.")
+        if len(self.window_min) > 1 and self.record_weak and math.isfinite(self.record_min):
+            text += (f" Over the whole record (normalised lambda_min {self.record_min:.2e}) the least identified, "
+                     f"relative to {'its value' if len(self.record_weak) == 1 else 'their values'}, "
+                     f"{'is' if len(self.record_weak) == 1 else 'are'} {', '.join(self.record_weak)}.")
         if self.scale_cos >= SCALE_COS and self.rho < SCALE_RHO:
             # x'' = theta . phi: the direction theta itself carries the information sum (theta . phi)^2 = sum x''^2
             text += (f" The weakest direction is the common scale of every parameter (|cos| {self.scale_cos:.2f} "
@@ -110,7 +124,11 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
             worst_vec = vec[:, 0]
     mins = np.array(mins)
     worst = float(mins.min())
-    weak = tuple(nm for nm, c in zip(names, worst_vec) if abs(c) >= 0.4) or (names[int(np.argmax(np.abs(worst_vec)))],)
+    weak = _dominant(names, worst_vec)
+    span = _window_span(active, L, int(np.argmin(mins)), sample_time) if grams.shape[0] > 1 else (math.nan, math.nan)
+    G, m_rec = record_gram(phi, active)
+    ev, vec = np.linalg.eigh(G)
+    record_min, record_weak = float(ev[0]), _dominant(names, vec[:, 0])
     scale_cos = rho = math.nan
     th = None if theta is None else np.asarray(theta, dtype=float)
     if th is not None and th.shape == (p,) and np.all(np.isfinite(th)):
@@ -122,7 +140,42 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
             scale_cos = float(abs(u @ worst_vec) / nu)
             # rms(theta . phi) against the largest rms(theta_i phi_i) = |u_i|
             rho = float(math.sqrt(q) / np.max(np.abs(u)))
-    return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho)
+        # relative to the values: the information about ln|theta_i| is theta_i^2 m_i times the normalised one, so a
+        # small term (an offset beside a large input term) is the worst identified though its regressor is exciting
+        d = th * np.sqrt(m_rec)
+        if np.all(np.isfinite(d)) and np.any(d != 0):
+            record_weak = _dominant(names, np.linalg.eigh(G * np.outer(d, d))[1][:, 0])
+    return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho, span, record_min, record_weak)
+
+
+def _dominant(names, vec) -> tuple:
+    """The parameters that dominate a weakest direction: components of at least 0.4, else the largest."""
+    return tuple(nm for nm, c in zip(names, vec) if abs(c) >= 0.4) or (names[int(np.argmax(np.abs(vec)))],)
+
+
+def _window_span(active, L: int, j: int, sample_time: float) -> tuple:
+    """Seconds from the record's first sample to the first and the last active row of window ``j``."""
+    rows = np.flatnonzero(active)
+    first, last = rows[min(j * L, rows.size - 1)], rows[min((j + 1) * L, rows.size) - 1]
+    return float(first * sample_time), float(last * sample_time)
+
+
+def record_gram(phi: np.ndarray, active: np.ndarray, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
+    """The whole record's normalised Gram matrix ``mean_k z_k z_k^T`` over the active rows, ``z = phi / sqrt(m)``
+    as in :func:`servoid.diagnostic_kernels.window_grams` (no forgetting), and ``m`` (the mean of each ``phi_i^2``),
+    in chunks (no copy of a long record)."""
+    p = phi.shape[1]
+    G = np.zeros((p, p))
+    n = 0
+    for s in range(0, phi.shape[0], chunk):
+        rows = phi[s:s + chunk][active[s:s + chunk]]
+        G += rows.T @ rows
+        n += rows.shape[0]
+    if n == 0:
+        return G, np.zeros(p)
+    m = np.diag(G) / n
+    scale = np.where(m > 0, 1.0 / np.sqrt(np.where(m > 0, m, 1.0)), 0.0)
+    return (G / n) * np.outer(scale, scale), m
 
 
 def lipschitz_constant(term, position_range: float = 1.0) -> float:
