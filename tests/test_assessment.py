@@ -322,7 +322,10 @@ def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
     truth = np.array(cfg.plant.theta)
     res = servoid.identify(log, cfg, "proposed")
     assert res.settings["assessment"]["uncertainty"] == "twins"
-    assert len(res.settings["assessment"]["twin_deviation_percent"]) == cfg.identifier.twins
+    from servoid.assessment import second_round
+
+    # the first round at the estimate, the second at the bias-corrected values
+    assert len(res.settings["assessment"]["twin_deviation_percent"]) == 3 + second_round(3) == 5
     assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std)
     raw_exact = copy.deepcopy(raw)
     raw_exact["identifier"]["differentiator"] = {"kind": "exact"}
@@ -355,6 +358,34 @@ def test_twins_of_a_noise_free_encoder_start_apart_within_one_quantum():
     a = simulate_twins(log, noisy, np.array(noisy.plant.theta), 1)[0]
     noise = np.random.default_rng([3, 0]).standard_normal(3) * RAW["sensor"]["noise_std"]
     np.testing.assert_allclose(a.position[:3] - np.rint(a.true_position[:3] / step) * step, noise, atol=1e-15)
+
+
+def test_the_second_round_of_twins_measures_the_bias_at_the_bias_corrected_values():
+    """A method whose bias moves with the parameters: the first round sees it at the estimate, the second at the
+    estimate less the first round's mean deviation, each row from its own twin's truth."""
+    import types
+
+    import servoid
+    from servoid.assessment import second_round, twin_deviations
+
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 1.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+
+    def bias(theta):
+        return np.array([0.1 * theta[0] ** 2, 0.0, 0.0, 0.5 * (theta[0] - 1.0)])
+
+    def fake_identify(twin, config, method):
+        truth = np.array(config.plant.theta)
+        return types.SimpleNamespace(theta=truth + bias(truth), history=types.SimpleNamespace(diverged=False))
+
+    theta = np.array([1.2, 40.0, 10.0, 0.8])
+    d = twin_deviations(log, cfg, "proposed", theta, fake_identify)
+    assert d.shape == (3 + second_round(3), 4)
+    np.testing.assert_allclose(d[:3], np.tile(bias(theta), (3, 1)))
+    np.testing.assert_allclose(d[3:], np.tile(bias(theta - bias(theta)), (second_round(3), 1)))
+    assert [second_round(n) for n in (2, 3, 4, 100)] == [1, 2, 2, 50]
 
 
 def test_twin_std_formula():

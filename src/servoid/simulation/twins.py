@@ -76,8 +76,9 @@ def twin_starts(x0: float, step: float, n: int, base: int) -> list[float]:
     return [x0 + step * (float(np.random.default_rng([base, i, 1]).random()) - 0.5) for i in range(n)]
 
 
-def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True) -> list:
-    """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` draws its noise from
+def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True,
+                   first: int = 0) -> list:
+    """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` (numbered from ``first``) draws its noise from
     ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``) and its start within one quantum of
     the log's first position (:func:`twin_starts`); ``infer_sensor`` reads the quantization off the log when
     the configured sensor is ideal (:func:`twin_sensor`)."""
@@ -87,10 +88,10 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
     sensor = twin_sensor(log, config.sensor) if infer_sensor else config.sensor
     base = config.sensor.seed if seed is None else int(seed)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
-    starts = twin_starts(x0, float(sensor.step), n, base)
+    starts = twin_starts(x0, float(sensor.step), first + n, base)
     return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
                                  rng=np.random.default_rng([base, i]), initial_state=(starts[i], 0.0),
-                                 t0=float(log.t[0]), additive_input=log.additive_input) for i in range(n)]
+                                 t0=float(log.t[0]), additive_input=log.additive_input) for i in range(first, first + n)]
 
 
 def model_trajectory(log, config, theta, *, quantum: float = 0.0):
