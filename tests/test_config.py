@@ -187,9 +187,9 @@ def test_wrong_length_lists_are_config_errors_in_the_estimators_too():
     from servoid.models.terms import Regressor
 
     reg = Regressor.parse(["-velocity", "input", "-sin(position)", "-tanh(20*velocity)", "1"])
-    with pytest.raises(ConfigError, match=r"identifier\.kalman\.Q = \(1e-10, 1e-10\): 2 values for 5 parameters"):
+    with pytest.raises(ConfigError, match=r"identifier\.kalman\.Q = \[1e-10, 1e-10\]: 2 values for 5 parameters"):
         KalmanFilter(reg, 1e-3, KalmanConfig(Q=[1e-10, 1e-10]), [1.0] * 5)
-    with pytest.raises(ConfigError, match=r"identifier\.gradient\.gamma = \(0\.1, 0\.2\): 2 values for 5 parameters"):
+    with pytest.raises(ConfigError, match=r"identifier\.gradient\.gamma = \[0\.1, 0\.2\]: 2 values for 5 parameters"):
         Gradient(reg, 1e-3, GradientConfig(gamma=[0.1, 0.2]), [1.0] * 5)
 
 

@@ -125,7 +125,7 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
 
 @pytest.mark.parametrize("field, value, match", [
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
-    ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = True"),
+    ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = true"),
     ("iterations", 0, "identifier.batch-ls.iterations = 0"),
     ("friction_multiple", -0.5, "identifier.batch-ls.friction_multiple = -0.5"),
     ("friction_multiple", float("nan"), "identifier.batch-ls.friction_multiple = nan"),

@@ -36,6 +36,20 @@ def test_config_error_prints_numpy_values_as_plain_numbers():
     assert str(ServoidError(f"x {np.float64(-0.001)!r}, {np.int64(3)!r}, {np.True_!r}")) == "x -0.001, 3, True"
 
 
+def test_config_errors_print_values_as_the_config_file_writes_them():
+    assert str(ConfigError("controller.reference_velocity", True, "fix")) == "config: controller.reference_velocity = true: fix"
+    assert str(ConfigError("k", [False, 1.5], "fix")) == "config: k = [false, 1.5]: fix"
+    assert str(ConfigError("controller", {"kp": np.float64(9.0), "kd": 0.7}, "fix")) == \
+        "config: controller = {kp = 9.0, kd = 0.7}: fix"
+    assert str(ConfigError("k", (1.0, 2.0), "fix")) == "config: k = [1.0, 2.0]: fix"         # a list, as written
+    raw = servoid.load_config(servoid.example_path("duffing")).raw
+    raw = dict(raw, plant={k: v for k, v in raw["plant"].items() if k != "theta"},
+               identifier={k: v for k, v in raw["identifier"].items() if k != "theta0"})
+    with pytest.raises(ConfigError) as exc:
+        servoid.io.config.parse_config(raw).theta0()
+    assert str(exc.value).startswith("config: identifier.theta0 is missing: give initial estimates"), exc.value
+
+
 # -- the log's clock and NaN ----------------------------------------------------------------
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["plain", "plain_text", "ServoidError", "ConfigError", "LogError", "TermError", "MissingExtraError"]
+__all__ = ["plain", "plain_text", "toml_text", "ServoidError", "ConfigError", "LogError", "TermError", "MissingExtraError"]
 
 
 #: numpy scalar reprs (``np.float64(-0.001)``, ``np.int64(3)``, ``np.True_``) as they appear in a message
@@ -24,6 +24,36 @@ def plain(value):
     if isinstance(value, dict):
         return {k: plain(v) for k, v in value.items()}
     return value
+
+
+#: a TOML bare key (printed unquoted in an inline table)
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def toml_text(value) -> str:
+    """``value`` as a configuration file writes it, for messages: ``true``/``false``, lists in brackets, tables as
+    ``{kp = 9.0, kd = 0.7}``, numpy values as plain numbers; ``None`` (TOML has no null) is ``missing``.
+
+    Parameters
+    ----------
+    value : object
+        A configuration value (a TOML value as :mod:`tomllib` reads it, or what the Python API was given).
+
+    Returns
+    -------
+    str
+    """
+    value = plain(value)
+    if value is None:
+        return "missing"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_text(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k if isinstance(k, str) and _BARE_KEY.fullmatch(k) else repr(str(k))} = "
+                               f"{toml_text(v)}" for k, v in value.items()) + "}"
+    return repr(value)
 
 
 def plain_text(message: str) -> str:
@@ -45,11 +75,16 @@ class ServoidError(ValueError):
 
 
 class ConfigError(ServoidError):
-    """A configuration key is unknown, missing or has a value that cannot be right."""
+    """A configuration key is unknown, missing or has a value that cannot be right.
+
+    The message is ``config: <key> = <value>: <fix>``, the value written as in the configuration file
+    (:func:`toml_text`); a key without a value (``value`` None) reads ``config: <key> is missing: <fix>``.
+    """
 
     def __init__(self, key: str, value: object, fix: str):
         self.key, self.value, self.fix = key, value, fix
-        super().__init__(f"config: {key} = {plain(value)!r}: {fix}")
+        what = "is missing" if value is None else f"= {toml_text(value)}"
+        super().__init__(f"config: {key} {what}: {fix}")
 
     def __reduce__(self):
         # picklable, so that an error raised in a worker process reaches the caller
