@@ -50,6 +50,32 @@ def test_config_errors_print_values_as_the_config_file_writes_them():
     assert str(exc.value).startswith("config: identifier.theta0 is missing: give initial estimates"), exc.value
 
 
+def test_a_position_logged_in_degrees_is_named_with_its_position_scale():
+    """Counts of a 4096-count encoder logged in degrees, the step configured in radians: 57.3 steps."""
+    import math
+
+    from servoid.sensing.encoder import grid_mismatch
+
+    step = 2 * math.pi / 4096
+    k = np.rint(200 * np.sin(np.linspace(0, 20, 3000)))              # encoder counts
+    msg = grid_mismatch(k * 360 / 4096, step)
+    assert "57.3 steps" in msg and "the position looks logged in degrees" in msg, msg
+    assert "set [log] position_scale = 0.017453292519943295 (pi/180)" in msg and "encoder_ppr" not in msg
+    msg = grid_mismatch(k * 360 / 4096, step, position_scale=1e-3)     # millidegrees in the file, read with 1e-3
+    assert f"position_scale = {1e-3 * math.pi / 180!r} (the present 0.001 times pi/180)" in msg, msg
+    msg = grid_mismatch(k * step / 4, step)                           # the lines, not the counts: no degrees
+    assert "encoder_ppr" in msg and "degrees" not in msg, msg
+    assert grid_mismatch(k * step, step) is None
+    from conftest import config_from
+
+    from servoid.identification import _grid_warning
+
+    z = np.zeros(k.size)                      # identify passes the configuration's position_scale
+    log = Log(np.arange(k.size) * 1e-3, k * 360 / 4096, z, None, z)
+    msg = _grid_warning(log, config_from("duffing", log={"position_scale": 2.0}), {"quantum": step})
+    assert f"position_scale = {2 * math.pi / 180!r} (the present 2 times pi/180)" in msg, msg
+
+
 # -- the log's clock and NaN ----------------------------------------------------------------
 
 

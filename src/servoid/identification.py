@@ -247,7 +247,8 @@ def _divergence_hint(config: Config) -> str:
 def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
     """The sensor check of a method that rounds its model to the sensor's grid (``quantum`` > 0)."""
     quantum = float(gains.get("quantum") or 0.0)
-    return grid_mismatch(log.position, quantum, config.sensor.noise_std) if quantum > 0 else None
+    return (grid_mismatch(log.position, quantum, config.sensor.noise_std, position_scale=config.log.position_scale)
+            if quantum > 0 else None)
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["grid_mismatch", "SensorConfig", "Sensor", "quantize"]
+__all__ = ["grid_mismatch", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
 
 
 def quantize(x, step: float):
@@ -81,7 +81,11 @@ class Sensor:
         return float(measure(x, self.step, self.config.noise_std, self.rng))
 
 
-def grid_mismatch(position, step: float, noise_std: float = 0.0) -> str | None:
+#: Position changes within this relative distance of 180/pi configured steps are a position logged in degrees.
+DEGREES_TOLERANCE = 0.005
+
+
+def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0) -> str | None:
     """A warning when a record's positions do not sit on the configured sensor's grid, or None.
 
     With a noise-free quantizing sensor every change of the measured position is a whole multiple of the
@@ -89,7 +93,20 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0) -> str | None:
     method's shadow, the batch LS's second pass) is only right when the step is the sensor's: a step
     given as the encoder's lines instead of its counts after quadrature is four times too coarse.
     Nothing is checked when the configured sensor adds noise (a simulated record) or there are fewer than
-    ten changes.
+    ten changes.  A position logged in degrees against a step in radians (the smallest change within
+    :data:`DEGREES_TOLERANCE` of 180/pi steps, or every change a whole multiple of 180/pi steps) is named as
+    such, with the ``[log] position_scale`` that converts it.
+
+    Parameters
+    ----------
+    position : array_like
+        The measured position, as read (after ``[log] position_scale``).
+    step : float
+        The configured quantization step (0: nothing to check).
+    noise_std : float
+        The configured sensor's noise.
+    position_scale : float
+        The ``[log] position_scale`` the position was read with (the suggested one is it times pi/180).
     """
     if not step > 0 or noise_std > 0:
         return None
@@ -102,8 +119,16 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0) -> str | None:
     if off <= 0.01:
         return None
     small = float(d.min())
-    return (f"sensor: {100 * off:.0f} % of the position changes are not whole multiples of the configured "
-            f"quantization step {step:.6g} (the smallest change is {small:.6g}, {small / step:.3g} steps), so "
-            "the model's rounding to that grid is wrong; set [sensor] resolution or encoder_ppr to the sensor's "
-            "counts (after quadrature), or quantum = 0 in [identifier.proposed-corrected] / [identifier.batch-ls]")
-
+    message = (f"sensor: {100 * off:.0f} % of the position changes are not whole multiples of the configured "
+               f"quantization step {step:.6g} (the smallest change is {small:.6g}, {small / step:.3g} steps), so "
+               "the model's rounding to that grid is wrong; ")
+    degree = 180.0 / math.pi
+    rd = r / degree
+    if abs(small / step / degree - 1.0) <= DEGREES_TOLERANCE or float(np.mean(np.abs(rd - np.rint(rd)) > 1e-3)) <= 0.01:
+        scale = position_scale * math.pi / 180.0
+        of = "pi/180" if position_scale == 1.0 else f"the present {position_scale:.17g} times pi/180"
+        return message + (f"the position looks logged in degrees (its changes are whole multiples of 180/pi steps): "
+                          f"set [log] position_scale = {scale!r} ({of}), which converts the reference and the "
+                          "velocity columns too")
+    return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature), or quantum = "
+                      "0 in [identifier.proposed-corrected] / [identifier.batch-ls]")
