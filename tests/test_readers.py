@@ -118,3 +118,21 @@ def test_missing_reference_velocity_needed_by_the_controller(tmp_path):
     log.reference_velocity = None
     with pytest.raises(LogError, match="reference_velocity"):
         servoid.identify(log, cfg)
+
+
+def _ms_log(tmp_path, name="log.csv", sep=",", top="", under="", drop=None, n=40):
+    """A log in ms with the columns named as a logger names them; ``top`` above the header, ``under`` below it."""
+    p = tmp_path / name
+    rows = [sep.join(f"{v:.17g}" for v in (k, 1e-3 * k, 2e-3 * k, 0.5)) for k in range(n) if k != drop]
+    p.write_text(top + sep.join(["time_ms", "q", "qd", "u"]) + "\n" + under + "\n".join(rows) + "\n")
+    return p
+
+
+_MS = {"t": "time_ms", "position": "q", "reference": "qd", "input": "u", "time_scale": 1e-3}
+
+
+def test_the_time_axis_messages_speak_of_seconds_after_time_scale(tmp_path):
+    """A ms clock with a dropped row: the interval in seconds, and the file's values in its own unit."""
+    with pytest.raises(LogError, match=r"data row 20, file line 22: sample interval 0\.002 s differs from the median "
+                                       r"0\.001 s \(2 and 1 in the file's clock unit, \[log\] time_scale = 0\.001\)"):
+        read_log(_ms_log(tmp_path, drop=20), LogOptions.from_section(_MS))

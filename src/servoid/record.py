@@ -49,7 +49,7 @@ DEFAULT_TIME_TOLERANCE = 1e-3
 
 
 #: Fields of :class:`Log` that are reading options, not columns.
-_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines")
+_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale")
 
 
 def row_label(i: int, header_lines: int | None = None) -> str:
@@ -67,13 +67,32 @@ def _round_up(x: float) -> float:
 
 
 def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE,
-               header_lines: int | None = None) -> float:
+               header_lines: int | None = None, file_time_scale: float = 1.0) -> float:
     """Check a time axis and return its sample time.
 
     Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
     finite, not strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
+
+    Parameters
+    ----------
+    t : array_like
+        The time axis in seconds.
+    column, tolerance, header_lines
+        The column's name in messages, the relative spread of the sample intervals allowed, the header
+        lines of the text file it was read from (:func:`row_label`).
+    file_time_scale : float
+        The factor the file's clock was read with (``[log] time_scale``, seconds per clock unit); where it
+        is not 1, the messages give the times in the file's unit too (the file was written in it).
     """
     t = np.asarray(t, dtype=float)
+
+    def raw(*x) -> str:
+        # the times as the file holds them, for a clock read in another unit
+        if file_time_scale == 1.0:
+            return ""
+        return " (" + " and ".join(f"{v / file_time_scale:.10g}" for v in x) + \
+            f" in the file's clock unit, [log] time_scale = {file_time_scale:g})"
+
     if t.ndim != 1 or t.size < 3:
         raise LogError(f"column '{column}': need at least 3 samples, got {t.size}")
     bad = np.flatnonzero(~np.isfinite(t))
@@ -88,14 +107,14 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
         if repeats > max(1, dt.size // 100) and np.all(dt >= 0):
             # many equal stamps in order: the times were written with fewer digits than the sample interval needs
             raise LogError(
-                f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} repeats the previous one, and "
-                f"{repeats} of {dt.size} intervals are 0: the time column's resolution is coarser than the sample "
-                "interval (times rounded when written); write them with more digits, or rebuild the column as "
-                "t0 + k h"
+                f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g}{raw(float(t[i]))} repeats "
+                f"the previous one, and {repeats} of {dt.size} intervals are 0: the time column's resolution is coarser "
+                "than the sample interval (times rounded when written); write them with more digits, or rebuild the "
+                "column as t0 + k h"
             )
         raise LogError(
             f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
-            f"(previous {float(t[i - 1]):.10g}); "
+            f"(previous {float(t[i - 1]):.10g}){raw(float(t[i]), float(t[i - 1]))}; "
             "sort the log by time and remove duplicated rows"
         )
     h = float(np.median(dt))
@@ -109,8 +128,8 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
                   f"{100 * worst:.3g} %), and the log is read on its mean step") if worst < 0.05 else ""
         raise LogError(
             f"column '{column}', {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
-            f"{h:.6g} s by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); samples are missing or "
-            f"the clock jitters: resample the log to a uniform grid{jitter}"
+            f"{h:.6g} s{raw(float(dt[bad[0]]), h)} by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); "
+            f"samples are missing or the clock jitters: resample the log to a uniform grid{jitter}"
         )
     return float((t[-1] - t[0]) / (t.size - 1))
 
@@ -137,10 +156,14 @@ class Log:
     nan_columns: tuple = ()
     #: header lines of the text file the log was read from (for "file line" in messages); None: no file
     header_lines: int | None = None
+    #: the factor the file's clock was read with (``[log] time_scale``): ``t`` is in seconds, and the time axis's
+    #: messages give the file's values too; 1: no file, or a clock in seconds
+    file_time_scale: float = 1.0
 
     def __post_init__(self):
         self._check_columns()
-        self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines)
+        self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
+                                      file_time_scale=self.file_time_scale)
 
     @classmethod
     def from_simulation(cls, **columns) -> "Log":

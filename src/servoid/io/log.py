@@ -26,7 +26,7 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label", "check_log_file", "named_log"]
+           "row_label", "check_log_file", "named_log", "read_csv_columns"]
 
 
 def check_log_file(path) -> Path:
@@ -58,15 +58,27 @@ def _blank(row: list) -> bool:
     return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
-def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
-                 nan_columns: tuple = ()) -> Log:
-    """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+def read_csv_columns(path, columns: dict | None = None) -> tuple:
+    """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
 
-    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
-    spreadsheets write them) are accepted; a blank line between data rows is an error.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    columns : dict, optional
+        {log field: column name in the file}; a field not named is read from the column of its own name.
 
-    Raises :class:`LogError` for a missing file, a missing or duplicated column, a
-    non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
+    Returns
+    -------
+    data : dict
+        {log field: array} of the columns the file has (the required ones always).
+    header_lines : int
+        The lines before the first data row (the header), for :func:`~servoid.record.row_label`.
+
+    Raises
+    ------
+    LogError
+        For a missing file, a missing or duplicated column, a non-numeric cell, a row of the wrong length.
     """
     path = check_log_file(path)
     mapping = {k: k for k in LOG_COLUMNS}
@@ -121,6 +133,36 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         data[field] = vals
     if not rows:
         raise LogError(f"log {str(path)!r} has a header but no data rows")
+    return data, 1
+
+
+def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
+                 nan_columns: tuple = ()) -> Log:
+    """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+
+    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
+    spreadsheets write them) are accepted; a blank line between data rows is an error.  The columns are read
+    unscaled (:func:`servoid.io.readers.read_log` applies ``[log]``'s scales).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    columns : dict, optional
+        {log field: column name in the file}.
+    time_tolerance : float
+        Allowed relative spread of the sample intervals.
+    nan_columns : tuple
+        Columns in which NaN marks a dropped sample.
+
+    Raises
+    ------
+    LogError
+        For a missing file, a missing or duplicated column, a non-numeric cell, a row of the wrong length, NaN,
+        or a bad time axis.
+    """
+    path = check_log_file(path)
+    data, header_lines = read_csv_columns(path, columns)
     data.setdefault("reference_velocity", None)
     with named_log(path):
-        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)
+        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=header_lines)

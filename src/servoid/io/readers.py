@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ConfigError, LogError
 from ..extras import require
-from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_log_csv
+from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
@@ -86,9 +86,9 @@ def _nan_columns(opts: "LogOptions") -> tuple:
     return ("position",) if opts.on_nan == "skip" else ()
 
 
-def _scaled(log: Log, opts: LogOptions) -> Log:
-    cols = dict(log.columns)
-    cols.setdefault("reference_velocity", None)
+def _scaled(cols: dict, opts: LogOptions) -> dict:
+    """The file's columns ({field: array}) converted to seconds and the configured units with ``opts``' scales."""
+    cols = dict(cols)
     if opts.time_scale != 1.0:
         cols["t"] = cols["t"] * opts.time_scale
     # the rates per time unit of the clock, unless [log] rate_time_scale gives theirs
@@ -105,11 +105,11 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
         for k in ("input", "additive_input"):
             if cols.get(k) is not None:
                 cols[k] = cols[k] * opts.input_scale
-    return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts), header_lines=log.header_lines)
+    return cols
 
 
-def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Log:
-    """Map the file's columns (``available`` names, ``get(name) -> array``) to a :class:`Log`."""
+def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> dict:
+    """Map the file's columns (``available`` names, ``get(name) -> array``) to the log's fields ({field: array})."""
     mapping = {k: k for k in LOG_COLUMNS}
     mapping.update(opts.columns)
     data = {}
@@ -132,11 +132,10 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Lo
         if a.ndim != 1:
             raise LogError(f"log {str(path)!r}: {kind} '{name}' has shape {a.shape}; give a vector")
         data[fld] = a
-    data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+    return data
 
 
-def _read_mat(path: Path, opts: LogOptions) -> Log:
+def _read_mat(path: Path, opts: LogOptions) -> dict:
     import scipy.io
 
     try:
@@ -147,7 +146,7 @@ def _read_mat(path: Path, opts: LogOptions) -> Log:
     return _from_columns(path, opts, names, mat.__getitem__, "variable")
 
 
-def _read_parquet(path: Path, opts: LogOptions) -> Log:
+def _read_parquet(path: Path, opts: LogOptions) -> dict:
     pq = require("pyarrow.parquet", "parquet", f"log {str(path)!r} (Parquet; or convert it to CSV)")
     try:
         table = pq.read_table(str(path))
@@ -186,21 +185,43 @@ def _clock_hint(step: float) -> str:
 
 
 def read_log(path, options: LogOptions | None = None) -> Log:
-    """Read a log (``.csv``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options."""
+    """Read a log (``.csv``, ``.txt``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The log file; its suffix picks the reader.
+    options : LogOptions, optional
+        The ``[log]`` options; None: the defaults (the columns named as ``servoid simulate`` writes them, in
+        seconds).
+
+    Returns
+    -------
+    Log
+        The checked log, in seconds and the scaled units.
+
+    Raises
+    ------
+    LogError
+        For a file that cannot be read as a log (the message names the file, the column, the row and the fix).
+    """
     opts = options or LogOptions()
     path = check_log_file(path)
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
+        header_lines = None
         if suffix == ".mat":
-            log = _read_mat(path, opts)
+            cols = _read_mat(path, opts)
         elif suffix in (".parquet", ".pq"):
-            log = _read_parquet(path, opts)
+            cols = _read_parquet(path, opts)
         elif suffix in (".csv", ".txt", ""):
-            log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+            cols, header_lines = read_csv_columns(path, opts.columns)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
-        if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)) or opts.rate_time_scale:
-            log = _scaled(log, opts)
+        cols.setdefault("reference_velocity", None)
+        # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
+        log = Log(**_scaled(cols, opts), time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
+                  header_lines=header_lines, file_time_scale=opts.time_scale)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
