@@ -136,3 +136,41 @@ def test_the_time_axis_messages_speak_of_seconds_after_time_scale(tmp_path):
     with pytest.raises(LogError, match=r"data row 20, file line 22: sample interval 0\.002 s differs from the median "
                                        r"0\.001 s \(2 and 1 in the file's clock unit, \[log\] time_scale = 0\.001\)"):
         read_log(_ms_log(tmp_path, drop=20), LogOptions.from_section(_MS))
+
+
+def test_comment_lines_above_the_header_are_skipped(tmp_path):
+    top = "# axis-2 logger v3.1  units: time_ms [ms], q [rad], u [V]\n#\n"
+    log = read_log(_ms_log(tmp_path, top=top), LogOptions.from_section(_MS))
+    assert len(log) == 40 and log.sample_time == pytest.approx(1e-3)
+    with pytest.raises(LogError, match=r"data row 20, file line 24: sample interval"):     # 2 comments + header
+        read_log(_ms_log(tmp_path, top=top, drop=20), LogOptions.from_section(_MS))
+    p = tmp_path / "hashed.csv"                           # a header written as a comment is skipped too: say so
+    p.write_text("# banner\n#t,position,reference,input\n" + "\n".join(f"{k * 1e-3},0,0,0" for k in range(5)) + "\n")
+    with pytest.raises(LogError, match="the 2 line.s. above it that start with '#' were skipped as comments"):
+        read_log(p)
+
+
+def test_a_units_row_names_skip_rows_and_is_skipped_with_it(tmp_path):
+    p = _ms_log(tmp_path, under="ms,rad,rad,V\n")
+    with pytest.raises(LogError, match=r"column 'time_ms', data row 0, file line 2: 'ms' is not a number; if the row "
+                                       r"under the header .* skip_rows = 1"):
+        read_log(p, LogOptions.from_section(_MS))
+    log = read_log(p, LogOptions.from_section({**_MS, "skip_rows": 1}))
+    assert len(log) == 40 and log.t[0] == 0.0
+    with pytest.raises(LogError, match=r"data row 20, file line 23: sample interval"):     # header + units row
+        read_log(_ms_log(tmp_path, under="ms,rad,rad,V\n", drop=20), LogOptions.from_section({**_MS, "skip_rows": 1}))
+    with pytest.raises(LogError, match="'x' is not a number$"):           # a later row: no units row to skip
+        read_log(_ms_log(tmp_path, under="0,0,0,0\nx,0,0,0\n"), LogOptions.from_section(_MS))
+    for bad in (-1, 1.5, True, "1"):
+        with pytest.raises(ConfigError, match=r"log\.skip_rows = .*: give the number of rows after the header"):
+            LogOptions.from_section({"skip_rows": bad})
+
+
+
+def test_csv_options_are_refused_for_other_formats(tmp_path):
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    opts = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
+    read_log(tmp_path / "log.mat", LogOptions.from_section(opts))
+    with pytest.raises(LogError, match=r"\[log\] skip_rows = 1 applies to CSV files only; remove it for this .mat"):
+        read_log(tmp_path / "log.mat", LogOptions.from_section({**opts, "skip_rows": 1}))

@@ -8,6 +8,7 @@ The :class:`~servoid.record.Log` itself, its columns and the time-axis checks li
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from contextlib import contextmanager
 from pathlib import Path
@@ -58,7 +59,18 @@ def _blank(row: list) -> bool:
     return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
-def read_csv_columns(path, columns: dict | None = None) -> tuple:
+def _leading_comments(fh) -> tuple:
+    """Skip the lines at the top of ``fh`` that start with ``#`` (a logger's banner); return their count and the
+    first line that does not."""
+    count = 0
+    line = fh.readline()
+    while line.lstrip().startswith("#"):
+        count += 1
+        line = fh.readline()
+    return count, line
+
+
+def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -> tuple:
     """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
 
     Parameters
@@ -67,13 +79,16 @@ def read_csv_columns(path, columns: dict | None = None) -> tuple:
         The CSV file.
     columns : dict, optional
         {log field: column name in the file}; a field not named is read from the column of its own name.
+    skip_rows : int
+        Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
 
     Returns
     -------
     data : dict
         {log field: array} of the columns the file has (the required ones always).
     header_lines : int
-        The lines before the first data row (the header), for :func:`~servoid.record.row_label`.
+        The lines before the first data row (comments, the header, the skipped rows), for
+        :func:`~servoid.record.row_label`.
 
     Raises
     ------
@@ -89,11 +104,13 @@ def read_csv_columns(path, columns: dict | None = None) -> tuple:
         mapping.update(columns)
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
+            comments, first = _leading_comments(fh)
+            reader = csv.reader(itertools.chain([first], fh) if first else iter(()))
             try:
                 header = [h.strip() for h in next(reader)]
             except StopIteration:
-                raise LogError(f"log file {str(path)!r} is empty; it needs a header row with "
+                after = f" after {comments} comment line(s) starting with '#'" if comments else ""
+                raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
             rows = list(reader)
         while rows and _blank(rows[-1]):
@@ -105,13 +122,15 @@ def read_csv_columns(path, columns: dict | None = None) -> tuple:
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
     dups = sorted({h for h in header if header.count(h) > 1})
     if dups:
-        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; rename or remove the copies")
+        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
+                       f"{_comment_note(comments)}rename or remove the copies")
     for field in REQUIRED_COLUMNS:
         if mapping[field] not in header:
-            raise LogError(
-                f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has {header}. "
-                f"Rename the column or map it in the config's [log] section, e.g. {field} = \"<your column>\""
-            )
+            raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has "
+                           f"{header}; {_comment_note(comments)}rename the column or map it in the config's [log] "
+                           f"section, e.g. {field} = \"<your column>\"")
+    header_lines = comments + 1 + skip_rows
+    rows = rows[skip_rows:]
     data = {}
     for field in LOG_COLUMNS:
         name = mapping[field]
@@ -122,27 +141,41 @@ def read_csv_columns(path, columns: dict | None = None) -> tuple:
         for i, row in enumerate(rows):
             if len(row) != len(header):
                 if _blank(row):
-                    raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: a blank line between data rows; remove it "
-                                   "(blank lines are accepted only at the end of the file)")
-                raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: {len(row)} fields, header has {len(header)}; "
-                               "the row is truncated or has extra cells")
+                    raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: a blank line between data rows; "
+                                   "remove it (blank lines are accepted only at the end of the file)")
+                raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
+                               f"{len(header)}; the row is truncated or has extra cells")
             try:
                 vals[i] = float(row[j]) if row[j].strip() else math.nan
             except ValueError:
-                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, 1)}: {row[j]!r} is not a number") from None
+                units = (f"; if the row under the header holds units or descriptions, not data, skip it with [log] "
+                         f"skip_rows = {skip_rows + 1}") if i == 0 else ""
+                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {row[j]!r} is not a "
+                               f"number{units}") from None
         data[field] = vals
     if not rows:
-        raise LogError(f"log {str(path)!r} has a header but no data rows")
-    return data, 1
+        raise LogError(f"log {str(path)!r} has a header but no data rows" +
+                       (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
+    return data, header_lines
+
+
+def _comment_note(comments: int) -> str:
+    """What was skipped before the header, where it was (a header that starts with '#' is skipped too)."""
+    if not comments:
+        return ""
+    return (f"the {comments} line(s) above it that start with '#' were skipped as comments (a header must not "
+            "start with '#'); ")
 
 
 def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
-                 nan_columns: tuple = ()) -> Log:
+                 nan_columns: tuple = (), skip_rows: int = 0) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
 
-    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
-    spreadsheets write them) are accepted; a blank line between data rows is an error.  The columns are read
-    unscaled (:func:`servoid.io.readers.read_log` applies ``[log]``'s scales).
+    Lines at the top that start with ``#`` (a logger's banner) are skipped, then the header row is read;
+    ``skip_rows`` rows after it (a units row) are skipped too.  A UTF-8 byte-order mark before the first line and
+    blank lines at the end of the file (as editors and spreadsheets write them) are accepted; a blank line
+    between data rows is an error.  The columns are read unscaled (:func:`servoid.io.readers.read_log` applies
+    ``[log]``'s scales).
 
     Parameters
     ----------
@@ -154,6 +187,8 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         Allowed relative spread of the sample intervals.
     nan_columns : tuple
         Columns in which NaN marks a dropped sample.
+    skip_rows : int
+        Rows after the header that are not data.
 
     Raises
     ------
@@ -162,7 +197,7 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         or a bad time axis.
     """
     path = check_log_file(path)
-    data, header_lines = read_csv_columns(path, columns)
+    data, header_lines = read_csv_columns(path, columns, skip_rows=skip_rows)
     data.setdefault("reference_velocity", None)
     with named_log(path):
         return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=header_lines)

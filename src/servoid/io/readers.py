@@ -15,15 +15,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, LogError
+from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
+from ..validators import is_whole
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale")
+                   "input_scale", "skip_rows")
+#: The options that only a CSV file has.
+CSV_OPTIONS = ("skip_rows",)
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,7 @@ class LogOptions:
         per position unit, ``true_acceleration`` per time unit squared, and they are converted with both scales.
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
+    skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
     """
 
     columns: dict = field(default_factory=dict)
@@ -55,6 +59,7 @@ class LogOptions:
     rate_time_scale: float | None = None
     position_scale: float = 1.0
     input_scale: float = 1.0
+    skip_rows: int = 0
 
     @classmethod
     def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
@@ -69,6 +74,11 @@ class LogOptions:
                 if not isinstance(v, str) or not v:
                     raise ConfigError("log.path", v, "give the log file's path (relative to the config file)")
                 opts["path"] = str((base / v) if base is not None and not Path(v).is_absolute() else Path(v))
+            elif k == "skip_rows":
+                if not is_whole(v) or v < 0:
+                    raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
+                                                          "data (a whole number >= 0; 1 for a units row)")
+                opts["skip_rows"] = int(v)
             elif k in LOG_OPTION_KEYS:
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                     raise ConfigError(f"log.{k}", v, "give a positive number")
@@ -184,6 +194,9 @@ def _clock_hint(step: float) -> str:
               "set rate_time_scale = 1")
 
 
+_DEFAULTS = LogOptions()
+
+
 def read_log(path, options: LogOptions | None = None) -> Log:
     """Read a log (``.csv``, ``.txt``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options.
 
@@ -210,12 +223,18 @@ def read_log(path, options: LogOptions | None = None) -> Log:
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
         header_lines = None
+        is_csv = suffix in (".csv", ".txt", "")
+        if not is_csv:
+            given = [f"{k} = {toml_text(getattr(opts, k))}" for k in CSV_OPTIONS if getattr(opts, k) != getattr(_DEFAULTS, k)]
+            if given:
+                raise LogError(f"[log] {', '.join(given)} applies to CSV files only; remove it for this "
+                               f"{suffix or 'suffix-less'} file")
         if suffix == ".mat":
             cols = _read_mat(path, opts)
         elif suffix in (".parquet", ".pq"):
             cols = _read_parquet(path, opts)
-        elif suffix in (".csv", ".txt", ""):
-            cols, header_lines = read_csv_columns(path, opts.columns)
+        elif is_csv:
+            cols, header_lines = read_csv_columns(path, opts.columns, skip_rows=opts.skip_rows)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
