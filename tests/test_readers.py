@@ -1,5 +1,7 @@
 """Log formats and explicit unit options: .mat, Parquet, CSV; scales; a millisecond clock."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.io
@@ -165,6 +167,18 @@ def test_a_units_row_names_skip_rows_and_is_skipped_with_it(tmp_path):
         with pytest.raises(ConfigError, match=r"log\.skip_rows = .*: give the number of rows after the header"):
             LogOptions.from_section({"skip_rows": bad})
 
+
+@pytest.mark.parametrize("sep, shown, key", [(";", "';'", '";"'), ("\t", "a tab", '"\\t"')])
+def test_a_file_separated_by_another_character_names_delimiter(tmp_path, sep, shown, key):
+    p = _ms_log(tmp_path, "log.txt", sep=sep)
+    with pytest.raises(LogError, match=rf"the header is one field, which contains {shown}: the file looks separated "
+                                       rf"by {shown}; set \[log\] delimiter = {re.escape(key)}$"):
+        read_log(p, LogOptions.from_section(_MS))
+    log = read_log(p, LogOptions.from_section({**_MS, "delimiter": sep}))
+    np.testing.assert_array_equal(log.position, read_log(_ms_log(tmp_path), LogOptions.from_section(_MS)).position)
+    for bad in ("", ";;", '"', 1):
+        with pytest.raises(ConfigError, match=r"log\.delimiter = .*: give the one character between the fields"):
+            LogOptions.from_section({"delimiter": bad})
 
 
 def test_csv_options_are_refused_for_other_formats(tmp_path):

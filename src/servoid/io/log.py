@@ -59,6 +59,10 @@ def _blank(row: list) -> bool:
     return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
+#: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
+_SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
+
+
 def _leading_comments(fh) -> tuple:
     """Skip the lines at the top of ``fh`` that start with ``#`` (a logger's banner); return their count and the
     first line that does not."""
@@ -70,7 +74,7 @@ def _leading_comments(fh) -> tuple:
     return count, line
 
 
-def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -> tuple:
+def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",", skip_rows: int = 0) -> tuple:
     """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
 
     Parameters
@@ -79,6 +83,8 @@ def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -
         The CSV file.
     columns : dict, optional
         {log field: column name in the file}; a field not named is read from the column of its own name.
+    delimiter : str
+        The one character between the fields (``[log] delimiter``).
     skip_rows : int
         Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
 
@@ -105,7 +111,7 @@ def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
             comments, first = _leading_comments(fh)
-            reader = csv.reader(itertools.chain([first], fh) if first else iter(()))
+            reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
                 header = [h.strip() for h in next(reader)]
             except StopIteration:
@@ -126,9 +132,11 @@ def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -
                        f"{_comment_note(comments)}rename or remove the copies")
     for field in REQUIRED_COLUMNS:
         if mapping[field] not in header:
+            fix = _separator_fix(header, delimiter) or (
+                f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
+                f"{field} = \"<your column>\"")
             raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has "
-                           f"{header}; {_comment_note(comments)}rename the column or map it in the config's [log] "
-                           f"section, e.g. {field} = \"<your column>\"")
+                           f"{header}; {fix}")
     header_lines = comments + 1 + skip_rows
     rows = rows[skip_rows:]
     data = {}
@@ -159,6 +167,17 @@ def read_csv_columns(path, columns: dict | None = None, *, skip_rows: int = 0) -
     return data, header_lines
 
 
+def _separator_fix(header: list, delimiter: str) -> str | None:
+    """The fix for a header read as one field that holds another separator: a file separated by it."""
+    if len(header) == 1:
+        for sep, toml in _SEPARATORS.items():
+            if sep != delimiter and sep in header[0]:
+                name = "a tab" if sep == "\t" else f"'{sep}'"
+                return (f"the header is one field, which contains {name}: the file looks separated by {name}; set "
+                        f"[log] delimiter = {toml}")
+    return None
+
+
 def _comment_note(comments: int) -> str:
     """What was skipped before the header, where it was (a header that starts with '#' is skipped too)."""
     if not comments:
@@ -168,7 +187,7 @@ def _comment_note(comments: int) -> str:
 
 
 def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
-                 nan_columns: tuple = (), skip_rows: int = 0) -> Log:
+                 nan_columns: tuple = (), delimiter: str = ",", skip_rows: int = 0) -> Log:
     """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
 
     Lines at the top that start with ``#`` (a logger's banner) are skipped, then the header row is read;
@@ -187,6 +206,8 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         Allowed relative spread of the sample intervals.
     nan_columns : tuple
         Columns in which NaN marks a dropped sample.
+    delimiter : str
+        The character between the fields (default ``","``).
     skip_rows : int
         Rows after the header that are not data.
 
@@ -197,7 +218,7 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         or a bad time axis.
     """
     path = check_log_file(path)
-    data, header_lines = read_csv_columns(path, columns, skip_rows=skip_rows)
+    data, header_lines = read_csv_columns(path, columns, delimiter=delimiter, skip_rows=skip_rows)
     data.setdefault("reference_velocity", None)
     with named_log(path):
         return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=header_lines)

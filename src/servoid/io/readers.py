@@ -24,9 +24,9 @@ __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale", "skip_rows")
+                   "input_scale", "delimiter", "skip_rows")
 #: The options that only a CSV file has.
-CSV_OPTIONS = ("skip_rows",)
+CSV_OPTIONS = ("delimiter", "skip_rows")
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,7 @@ class LogOptions:
         per position unit, ``true_acceleration`` per time unit squared, and they are converted with both scales.
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
+    delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
     skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
     """
 
@@ -59,6 +60,7 @@ class LogOptions:
     rate_time_scale: float | None = None
     position_scale: float = 1.0
     input_scale: float = 1.0
+    delimiter: str = ","
     skip_rows: int = 0
 
     @classmethod
@@ -74,6 +76,11 @@ class LogOptions:
                 if not isinstance(v, str) or not v:
                     raise ConfigError("log.path", v, "give the log file's path (relative to the config file)")
                 opts["path"] = str((base / v) if base is not None and not Path(v).is_absolute() else Path(v))
+            elif k == "delimiter":
+                if not isinstance(v, str) or len(v) != 1 or v in "\"\r\n":
+                    raise ConfigError("log.delimiter", v, "give the one character between the fields, e.g. \",\" "
+                                                          "(the default), \";\" or \"\\t\" (a tab)")
+                opts["delimiter"] = v
             elif k == "skip_rows":
                 if not is_whole(v) or v < 0:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
@@ -234,7 +241,8 @@ def read_log(path, options: LogOptions | None = None) -> Log:
         elif suffix in (".parquet", ".pq"):
             cols = _read_parquet(path, opts)
         elif is_csv:
-            cols, header_lines = read_csv_columns(path, opts.columns, skip_rows=opts.skip_rows)
+            cols, header_lines = read_csv_columns(path, opts.columns, delimiter=opts.delimiter,
+                                                  skip_rows=opts.skip_rows)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
