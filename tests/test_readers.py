@@ -188,3 +188,20 @@ def test_csv_options_are_refused_for_other_formats(tmp_path):
     read_log(tmp_path / "log.mat", LogOptions.from_section(opts))
     with pytest.raises(LogError, match=r"\[log\] skip_rows = 1 applies to CSV files only; remove it for this .mat"):
         read_log(tmp_path / "log.mat", LogOptions.from_section({**opts, "skip_rows": 1}))
+
+
+def test_a_negative_scale_flips_the_sign_and_zero_is_refused(tmp_path):
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,reference_velocity,input\n"
+                 + "\n".join(f"{k * 1e-3},{k},{2 * k},3,0.5" for k in range(20)) + "\n")
+    log = read_log(p, LogOptions.from_section({"input_scale": -1, "position_scale": -2}))
+    assert np.all(log.input == -0.5)
+    assert log.position[-1] == -38 and log.reference[-1] == -76 and np.all(log.reference_velocity == -6)
+    for key in ("input_scale", "position_scale"):
+        with pytest.raises(ConfigError, match=rf"log\.{key} = 0: give a finite nonzero factor \(a negative one flips"):
+            LogOptions.from_section({key: 0})
+        with pytest.raises(ConfigError, match=rf"log\.{key} = inf"):
+            LogOptions.from_section({key: float("inf")})
+    for key in ("time_scale", "rate_time_scale", "sample_time", "time_tolerance"):      # times stay positive
+        with pytest.raises(ConfigError, match=rf"log\.{key} = -1: give a positive number"):
+            LogOptions.from_section({key: -1})

@@ -17,14 +17,17 @@ import numpy as np
 
 from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
-from ..validators import is_whole
+from ..validators import is_real, is_whole
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
 
-__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
                    "input_scale", "delimiter", "skip_rows")
+#: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
+#: wired the other way); the other numeric options (times, tolerances) are positive.
+SIGNED_SCALES = ("position_scale", "input_scale")
 #: The options that only a CSV file has.
 CSV_OPTIONS = ("delimiter", "skip_rows")
 
@@ -45,6 +48,8 @@ class LogOptions:
         for a clock in ms, ``position_scale`` for encoder counts to rad or m).  The file is read as one system of
         units: its velocity columns (``reference_velocity``, ``true_velocity``) are per time unit of its clock and
         per position unit, ``true_acceleration`` per time unit squared, and they are converted with both scales.
+        ``time_scale`` is positive; ``position_scale`` and ``input_scale`` are any finite nonzero factor, a
+        negative one flipping the sign (an encoder counting the other way, an inverted DAC).
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
     delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
@@ -86,8 +91,13 @@ class LogOptions:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
                                                           "data (a whole number >= 0; 1 for a units row)")
                 opts["skip_rows"] = int(v)
+            elif k in SIGNED_SCALES:
+                if not is_real(v) or not math.isfinite(v) or v == 0:
+                    raise ConfigError(f"log.{k}", v, "give a finite nonzero factor (a negative one flips the sign: "
+                                                     "an encoder or a drive wired the other way)")
+                opts[k] = float(v)
             elif k in LOG_OPTION_KEYS:
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                if not is_real(v) or not (math.isfinite(v) and v > 0):
                     raise ConfigError(f"log.{k}", v, "give a positive number")
                 opts[k] = float(v)
             elif k in LOG_COLUMNS:
