@@ -205,3 +205,38 @@ def test_a_negative_scale_flips_the_sign_and_zero_is_refused(tmp_path):
     for key in ("time_scale", "rate_time_scale", "sample_time", "time_tolerance"):      # times stay positive
         with pytest.raises(ConfigError, match=rf"log\.{key} = -1: give a positive number"):
             LogOptions.from_section({key: -1})
+
+
+def test_identify_and_validate_read_a_path_with_the_configs_log_section(tmp_path):
+    """``servoid.identify("log.csv", cfg)`` reads the file as ``servoid identify log.csv -c cfg`` does."""
+    from conftest import config_from
+
+    import servoid
+    from servoid.io.config import parse_config
+    from servoid.validation import validate
+
+    cfg = config_from("duffing", simulation={"duration": 0.5})
+    sim = servoid.simulate(cfg)
+    p = tmp_path / "log.csv"
+    p.write_text("time_ms,q,qd,qdd,u\n" + "\n".join(
+        ",".join(repr(float(x)) for x in row)
+        for row in zip(1e3 * sim.t, sim.position, sim.reference, sim.reference_velocity / 1e3, sim.input)) + "\n")
+    raw = dict(cfg.raw, log={"t": "time_ms", "position": "q", "reference": "qd", "reference_velocity": "qdd",
+                             "input": "u", "time_scale": 0.001})
+    mapped = parse_config(raw)
+    log = servoid.read_log(p, mapped)
+    np.testing.assert_allclose(log.t, sim.t, rtol=1e-12)
+    for given in (str(p), p):
+        res = servoid.identify(given, mapped)
+        np.testing.assert_array_equal(res.theta, servoid.identify(log, mapped).theta)
+    params = dict(zip(cfg.plant.parameters, cfg.plant.theta))
+    assert validate(str(p), mapped, params).errors_percent == validate(log, mapped, params).errors_percent
+    for bad, name in ((3, "int"), ({"t": [0.0]}, "dict"), (np.zeros(3), "ndarray")):
+        with pytest.raises(TypeError, match=rf"identify: log must be a servoid Log .* or the path of a log file "
+                                            rf"\(str or os.PathLike\), got {name}$"):
+            servoid.identify(bad, mapped)
+    with pytest.raises(TypeError, match="validate: log must be"):
+        validate(b"log.csv", mapped, params)
+    with pytest.raises(TypeError, match="read_log: options must be a configuration"):
+        servoid.read_log(p, {"t": "time_ms"})
+    assert "read_log" in servoid.__all__

@@ -11,16 +11,19 @@ Quick use::
     log = servoid.simulate(cfg)
     result = servoid.identify(log, cfg)
     print(result.table())
+
+A recorded log is read with the configuration's ``[log]`` section: ``servoid.read_log("log.csv", cfg)``, or
+give ``servoid.identify`` the path itself.
 """
 
 from ._version import __version__  # noqa: E402
 
-from .api import example_path, examples, identify, load_config, simulate  # noqa: E402
+from .api import example_path, examples, identify, load_config, read_log, simulate  # noqa: E402
 from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402
 from .identification import Identification, OnlineIdentifier  # noqa: E402
 
 __all__ = [
-    "__version__", "load_config", "simulate", "identify", "example_path", "examples", "Identification",
+    "__version__", "load_config", "read_log", "simulate", "identify", "example_path", "examples", "Identification",
     "OnlineIdentifier",
     "ServoidError", "ConfigError", "LogError", "TermError",
 ]

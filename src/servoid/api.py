@@ -1,4 +1,4 @@
-"""The top-level Python API: configuration, simulation, identification, examples."""
+"""The top-level Python API: configuration, reading logs, simulation, identification, examples."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ import numpy as np
 from .errors import ConfigError, ServoidError
 from .identification import Identification, identify
 from .io.config import Config, load_config
+from .io.readers import read_log
 from .record import Log
 from .simulation.closed_loop import lost_track, simulate_closed_loop
 
-__all__ = ["load_config", "simulate", "identify", "example_path", "examples", "Identification"]
+__all__ = ["load_config", "read_log", "simulate", "identify", "example_path", "examples", "Identification"]
 
 
 def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:

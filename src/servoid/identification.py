@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from .estimators.instrumental import model_corrected_iv, refine_through_sensor
 from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
+from .io.readers import as_log
 from .sensing.encoder import grid_mismatch
 from .simulation.twins import model_trajectory
 from .record import Log
@@ -62,8 +64,32 @@ FIRST_PASS_SETTLE = 0.1
 #: at 1 kHz, 9 at 200 Hz).  0.3, 1 and no limit gave the same on zoo seeds 1, 5 and 6 (1 kHz; seed 1 at 200 Hz too).
 SECOND_PASS_SETTLE = 1.0
 
-def identify(log: Log, config: Config, method: str | None = None, *, diagnostics: bool = False) -> Identification:
-    """Identify the configured plant from ``log`` with ``method`` (default: the config's)."""
+def identify(log: Log | str | os.PathLike, config: Config, method: str | None = None, *,
+             diagnostics: bool = False) -> Identification:
+    """Identify the configured plant from ``log`` with ``method`` (default: the config's).
+
+    Parameters
+    ----------
+    log : Log or str or os.PathLike
+        The closed-loop record, or the path of a log file, read with the configuration's ``[log]`` section
+        exactly as ``servoid identify LOG -c CONFIG`` reads it (:func:`servoid.read_log`).
+    config : Config
+        The configuration (:func:`servoid.load_config`).
+    method : str, optional
+        A registered method; default ``[identifier] method``.
+    diagnostics : bool
+        Keep the on-line estimators' per-sample diagnostics in the history.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    TypeError
+        For a ``log`` that is neither a :class:`Log` nor a path.
+    """
+    log = as_log(log, config, "identify")
     method = method or config.identifier.method
     if method not in REGISTRY:
         raise ServoidError(f"method {method!r} is unknown; use one of {list(REGISTRY)}")

@@ -13,6 +13,7 @@ differences of its zero-phase low-passed position (the batch-LS preprocessing, c
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from .derivatives.offline import central_difference, zero_phase_lowpass
 from .errors import ServoidError
 from .estimators.batch import BatchLSConfig
 from .io.config import Config
+from .io.readers import as_log
 from .record import Log
 from .models.kernels import acceleration as _acc
 from .simulation.closed_loop import SimulationConfig, simulate_closed_loop
@@ -58,8 +60,22 @@ def _rel(y, ys) -> float:
     return float(100.0 * np.linalg.norm(y - ys) / ref) if ref > 0 else float("nan")
 
 
-def validate(log: Log, config: Config, parameters) -> Validation:
-    """Re-simulate ``parameters`` ({name: value} or a sequence) in the configured loop driven by ``log``."""
+def validate(log: Log | str | os.PathLike, config: Config, parameters) -> Validation:
+    """Re-simulate ``parameters`` ({name: value} or a sequence) in the configured loop driven by ``log``.
+
+    Parameters
+    ----------
+    log, config
+        The record or a log file's path, and the configuration, as for :func:`servoid.identify` (a path is read
+        as ``servoid validate LOG -c CONFIG`` reads it; another type is a TypeError).
+    parameters : dict or sequence
+        {name: value} for every parameter of the plant, or the values in the plant's order.
+
+    Returns
+    -------
+    Validation
+    """
+    log = as_log(log, config, "validate")
     names = config.plant.parameters
     if isinstance(parameters, dict):
         missing = [n for n in names if n not in parameters]

@@ -1,7 +1,7 @@
 """Reading recorded logs: CSV, Parquet (with pyarrow) and MATLAB ``.mat``, one mapping.
 
-``read_log(path, LogOptions(...))`` picks the reader by the file's suffix, maps the
-file's column (or variable) names to the log fields, applies the explicit unit scales,
+``read_log(path, config)`` (or ``read_log(path, LogOptions(...))``) picks the reader by the file's suffix, maps
+the file's column (or variable) names to the log fields, applies the explicit unit scales,
 and checks the time axis: a step slower than 20 Hz read in seconds (a clock in milliseconds or
 microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and, when
 ``sample_time`` is given, the file's sample time must agree with it.
@@ -10,6 +10,7 @@ microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from ..extras import require
 from ..validators import is_real, is_whole
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
 
-__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME"]
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
@@ -214,16 +215,28 @@ def _clock_hint(step: float) -> str:
 _DEFAULTS = LogOptions()
 
 
-def read_log(path, options: LogOptions | None = None) -> Log:
+def _options(options) -> LogOptions:
+    """``[log]``'s options from a :class:`LogOptions`, a configuration (its ``log``) or None (the defaults)."""
+    if options is None:
+        return LogOptions()
+    if isinstance(options, LogOptions):
+        return options
+    if isinstance(getattr(options, "log", None), LogOptions):          # a servoid.config.Config
+        return options.log
+    raise TypeError(f"read_log: options must be a configuration (servoid.load_config), its [log] options "
+                    f"(servoid.io.LogOptions) or None, got {type(options).__name__}")
+
+
+def read_log(path, options=None) -> Log:
     """Read a log (``.csv``, ``.txt``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options.
 
     Parameters
     ----------
     path : str or os.PathLike
         The log file; its suffix picks the reader.
-    options : LogOptions, optional
-        The ``[log]`` options; None: the defaults (the columns named as ``servoid simulate`` writes them, in
-        seconds).
+    options : Config or LogOptions, optional
+        A configuration (:func:`servoid.load_config`; its ``[log]`` section is used) or the ``[log]`` options
+        themselves; None: the defaults (the columns named as ``servoid simulate`` writes them, in seconds).
 
     Returns
     -------
@@ -234,8 +247,10 @@ def read_log(path, options: LogOptions | None = None) -> Log:
     ------
     LogError
         For a file that cannot be read as a log (the message names the file, the column, the row and the fix).
+    TypeError
+        For ``options`` of another type.
     """
-    opts = options or LogOptions()
+    opts = _options(options)
     path = check_log_file(path)
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
@@ -275,3 +290,28 @@ def read_log(path, options: LogOptions | None = None) -> Log:
                 raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
                                f"{opts.sample_time:g} s{hint}")
         return log
+
+
+def as_log(log, config, function: str) -> Log:
+    """``log`` itself, or the log file it names read with ``config``'s ``[log]`` section (as the command line does).
+
+    Parameters
+    ----------
+    log : Log or str or os.PathLike
+        A log, or the path of a log file (:func:`read_log`).
+    config : Config
+        The configuration whose ``[log]`` section maps and scales the file's columns.
+    function : str
+        The caller's name, for the message of a ``log`` of another type.
+
+    Raises
+    ------
+    TypeError
+        For a ``log`` that is neither.
+    """
+    if isinstance(log, Log):
+        return log
+    if isinstance(log, (str, os.PathLike)):
+        return read_log(log, config)
+    raise TypeError(f"{function}: log must be a servoid Log (from servoid.read_log or servoid.simulate) or the path "
+                    f"of a log file (str or os.PathLike), got {type(log).__name__}")
