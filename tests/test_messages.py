@@ -36,6 +36,46 @@ def test_config_error_prints_numpy_values_as_plain_numbers():
     assert str(ServoidError(f"x {np.float64(-0.001)!r}, {np.int64(3)!r}, {np.True_!r}")) == "x -0.001, 3, True"
 
 
+def test_config_errors_print_values_as_the_config_file_writes_them():
+    assert str(ConfigError("controller.reference_velocity", True, "fix")) == "config: controller.reference_velocity = true: fix"
+    assert str(ConfigError("k", [False, 1.5], "fix")) == "config: k = [false, 1.5]: fix"
+    assert str(ConfigError("controller", {"kp": np.float64(9.0), "kd": 0.7}, "fix")) == \
+        "config: controller = {kp = 9.0, kd = 0.7}: fix"
+    assert str(ConfigError("k", (1.0, 2.0), "fix")) == "config: k = [1.0, 2.0]: fix"         # a list, as written
+    raw = servoid.load_config(servoid.example_path("duffing")).raw
+    raw = dict(raw, plant={k: v for k, v in raw["plant"].items() if k != "theta"},
+               identifier={k: v for k, v in raw["identifier"].items() if k != "theta0"})
+    with pytest.raises(ConfigError) as exc:
+        servoid.io.config.parse_config(raw).theta0()
+    assert str(exc.value).startswith("config: identifier.theta0 is missing: give initial estimates"), exc.value
+
+
+def test_a_position_logged_in_degrees_is_named_with_its_position_scale():
+    """Counts of a 4096-count encoder logged in degrees, the step configured in radians: 57.3 steps."""
+    import math
+
+    from servoid.sensing.encoder import grid_mismatch
+
+    step = 2 * math.pi / 4096
+    k = np.rint(200 * np.sin(np.linspace(0, 20, 3000)))              # encoder counts
+    msg = grid_mismatch(k * 360 / 4096, step)
+    assert "57.3 steps" in msg and "the position looks logged in degrees" in msg, msg
+    assert "set [log] position_scale = 0.017453292519943295 (pi/180)" in msg and "encoder_ppr" not in msg
+    msg = grid_mismatch(k * 360 / 4096, step, position_scale=1e-3)     # millidegrees in the file, read with 1e-3
+    assert f"position_scale = {1e-3 * math.pi / 180!r} (the present 0.001 times pi/180)" in msg, msg
+    msg = grid_mismatch(k * step / 4, step)                           # the lines, not the counts: no degrees
+    assert "encoder_ppr" in msg and "degrees" not in msg, msg
+    assert grid_mismatch(k * step, step) is None
+    from conftest import config_from
+
+    from servoid.identification import _grid_warning
+
+    z = np.zeros(k.size)                      # identify passes the configuration's position_scale
+    log = Log(np.arange(k.size) * 1e-3, k * 360 / 4096, z, None, z)
+    msg = _grid_warning(log, config_from("duffing", log={"position_scale": 2.0}), {"quantum": step})
+    assert f"position_scale = {2 * math.pi / 180!r} (the present 2 times pi/180)" in msg, msg
+
+
 # -- the log's clock and NaN ----------------------------------------------------------------
 
 

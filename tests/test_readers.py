@@ -1,5 +1,7 @@
 """Log formats and explicit unit options: .mat, Parquet, CSV; scales; a millisecond clock."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.io
@@ -118,3 +120,123 @@ def test_missing_reference_velocity_needed_by_the_controller(tmp_path):
     log.reference_velocity = None
     with pytest.raises(LogError, match="reference_velocity"):
         servoid.identify(log, cfg)
+
+
+def _ms_log(tmp_path, name="log.csv", sep=",", top="", under="", drop=None, n=40):
+    """A log in ms with the columns named as a logger names them; ``top`` above the header, ``under`` below it."""
+    p = tmp_path / name
+    rows = [sep.join(f"{v:.17g}" for v in (k, 1e-3 * k, 2e-3 * k, 0.5)) for k in range(n) if k != drop]
+    p.write_text(top + sep.join(["time_ms", "q", "qd", "u"]) + "\n" + under + "\n".join(rows) + "\n")
+    return p
+
+
+_MS = {"t": "time_ms", "position": "q", "reference": "qd", "input": "u", "time_scale": 1e-3}
+
+
+def test_the_time_axis_messages_speak_of_seconds_after_time_scale(tmp_path):
+    """A ms clock with a dropped row: the interval in seconds, and the file's values in its own unit."""
+    with pytest.raises(LogError, match=r"data row 20, file line 22: sample interval 0\.002 s differs from the median "
+                                       r"0\.001 s \(2 and 1 in the file's clock unit, \[log\] time_scale = 0\.001\)"):
+        read_log(_ms_log(tmp_path, drop=20), LogOptions.from_section(_MS))
+
+
+def test_comment_lines_above_the_header_are_skipped(tmp_path):
+    top = "# axis-2 logger v3.1  units: time_ms [ms], q [rad], u [V]\n#\n"
+    log = read_log(_ms_log(tmp_path, top=top), LogOptions.from_section(_MS))
+    assert len(log) == 40 and log.sample_time == pytest.approx(1e-3)
+    with pytest.raises(LogError, match=r"data row 20, file line 24: sample interval"):     # 2 comments + header
+        read_log(_ms_log(tmp_path, top=top, drop=20), LogOptions.from_section(_MS))
+    p = tmp_path / "hashed.csv"                           # a header written as a comment is skipped too: say so
+    p.write_text("# banner\n#t,position,reference,input\n" + "\n".join(f"{k * 1e-3},0,0,0" for k in range(5)) + "\n")
+    with pytest.raises(LogError, match="the 2 line.s. above it that start with '#' were skipped as comments"):
+        read_log(p)
+
+
+def test_a_units_row_names_skip_rows_and_is_skipped_with_it(tmp_path):
+    p = _ms_log(tmp_path, under="ms,rad,rad,V\n")
+    with pytest.raises(LogError, match=r"column 'time_ms', data row 0, file line 2: 'ms' is not a number; if the row "
+                                       r"under the header .* skip_rows = 1"):
+        read_log(p, LogOptions.from_section(_MS))
+    log = read_log(p, LogOptions.from_section({**_MS, "skip_rows": 1}))
+    assert len(log) == 40 and log.t[0] == 0.0
+    with pytest.raises(LogError, match=r"data row 20, file line 23: sample interval"):     # header + units row
+        read_log(_ms_log(tmp_path, under="ms,rad,rad,V\n", drop=20), LogOptions.from_section({**_MS, "skip_rows": 1}))
+    with pytest.raises(LogError, match="'x' is not a number$"):           # a later row: no units row to skip
+        read_log(_ms_log(tmp_path, under="0,0,0,0\nx,0,0,0\n"), LogOptions.from_section(_MS))
+    for bad in (-1, 1.5, True, "1"):
+        with pytest.raises(ConfigError, match=r"log\.skip_rows = .*: give the number of rows after the header"):
+            LogOptions.from_section({"skip_rows": bad})
+
+
+@pytest.mark.parametrize("sep, shown, key", [(";", "';'", '";"'), ("\t", "a tab", '"\\t"')])
+def test_a_file_separated_by_another_character_names_delimiter(tmp_path, sep, shown, key):
+    p = _ms_log(tmp_path, "log.txt", sep=sep)
+    with pytest.raises(LogError, match=rf"the header is one field, which contains {shown}: the file looks separated "
+                                       rf"by {shown}; set \[log\] delimiter = {re.escape(key)}$"):
+        read_log(p, LogOptions.from_section(_MS))
+    log = read_log(p, LogOptions.from_section({**_MS, "delimiter": sep}))
+    np.testing.assert_array_equal(log.position, read_log(_ms_log(tmp_path), LogOptions.from_section(_MS)).position)
+    for bad in ("", ";;", '"', 1):
+        with pytest.raises(ConfigError, match=r"log\.delimiter = .*: give the one character between the fields"):
+            LogOptions.from_section({"delimiter": bad})
+
+
+def test_csv_options_are_refused_for_other_formats(tmp_path):
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    opts = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
+    read_log(tmp_path / "log.mat", LogOptions.from_section(opts))
+    with pytest.raises(LogError, match=r"\[log\] skip_rows = 1 applies to CSV files only; remove it for this .mat"):
+        read_log(tmp_path / "log.mat", LogOptions.from_section({**opts, "skip_rows": 1}))
+
+
+def test_a_negative_scale_flips_the_sign_and_zero_is_refused(tmp_path):
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,reference_velocity,input\n"
+                 + "\n".join(f"{k * 1e-3},{k},{2 * k},3,0.5" for k in range(20)) + "\n")
+    log = read_log(p, LogOptions.from_section({"input_scale": -1, "position_scale": -2}))
+    assert np.all(log.input == -0.5)
+    assert log.position[-1] == -38 and log.reference[-1] == -76 and np.all(log.reference_velocity == -6)
+    for key in ("input_scale", "position_scale"):
+        with pytest.raises(ConfigError, match=rf"log\.{key} = 0: give a finite nonzero factor \(a negative one flips"):
+            LogOptions.from_section({key: 0})
+        with pytest.raises(ConfigError, match=rf"log\.{key} = inf"):
+            LogOptions.from_section({key: float("inf")})
+    for key in ("time_scale", "rate_time_scale", "sample_time", "time_tolerance"):      # times stay positive
+        with pytest.raises(ConfigError, match=rf"log\.{key} = -1: give a positive number"):
+            LogOptions.from_section({key: -1})
+
+
+def test_identify_and_validate_read_a_path_with_the_configs_log_section(tmp_path):
+    """``servoid.identify("log.csv", cfg)`` reads the file as ``servoid identify log.csv -c cfg`` does."""
+    from conftest import config_from
+
+    import servoid
+    from servoid.io.config import parse_config
+    from servoid.validation import validate
+
+    cfg = config_from("duffing", simulation={"duration": 0.5})
+    sim = servoid.simulate(cfg)
+    p = tmp_path / "log.csv"
+    p.write_text("time_ms,q,qd,qdd,u\n" + "\n".join(
+        ",".join(repr(float(x)) for x in row)
+        for row in zip(1e3 * sim.t, sim.position, sim.reference, sim.reference_velocity / 1e3, sim.input)) + "\n")
+    raw = dict(cfg.raw, log={"t": "time_ms", "position": "q", "reference": "qd", "reference_velocity": "qdd",
+                             "input": "u", "time_scale": 0.001})
+    mapped = parse_config(raw)
+    log = servoid.read_log(p, mapped)
+    np.testing.assert_allclose(log.t, sim.t, rtol=1e-12)
+    for given in (str(p), p):
+        res = servoid.identify(given, mapped)
+        np.testing.assert_array_equal(res.theta, servoid.identify(log, mapped).theta)
+    params = dict(zip(cfg.plant.parameters, cfg.plant.theta))
+    assert validate(str(p), mapped, params).errors_percent == validate(log, mapped, params).errors_percent
+    for bad, name in ((3, "int"), ({"t": [0.0]}, "dict"), (np.zeros(3), "ndarray")):
+        with pytest.raises(TypeError, match=rf"identify: log must be a servoid Log .* or the path of a log file "
+                                            rf"\(str or os.PathLike\), got {name}$"):
+            servoid.identify(bad, mapped)
+    with pytest.raises(TypeError, match="validate: log must be"):
+        validate(b"log.csv", mapped, params)
+    with pytest.raises(TypeError, match="read_log: options must be a configuration"):
+        servoid.read_log(p, {"t": "time_ms"})
+    assert "read_log" in servoid.__all__

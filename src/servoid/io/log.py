@@ -8,6 +8,7 @@ The :class:`~servoid.record.Log` itself, its columns and the time-axis checks li
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from contextlib import contextmanager
 from pathlib import Path
@@ -26,7 +27,7 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label", "check_log_file", "named_log"]
+           "row_label", "check_log_file", "named_log", "read_csv_columns"]
 
 
 def check_log_file(path) -> Path:
@@ -58,15 +59,47 @@ def _blank(row: list) -> bool:
     return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
-def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
-                 nan_columns: tuple = ()) -> Log:
-    """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+#: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
+_SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
 
-    A UTF-8 byte-order mark before the header and blank lines at the end of the file (as editors and
-    spreadsheets write them) are accepted; a blank line between data rows is an error.
 
-    Raises :class:`LogError` for a missing file, a missing or duplicated column, a
-    non-numeric cell, a row of the wrong length, NaN, or a bad time axis.
+def _leading_comments(fh) -> tuple:
+    """Skip the lines at the top of ``fh`` that start with ``#`` (a logger's banner); return their count and the
+    first line that does not."""
+    count = 0
+    line = fh.readline()
+    while line.lstrip().startswith("#"):
+        count += 1
+        line = fh.readline()
+    return count, line
+
+
+def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",", skip_rows: int = 0) -> tuple:
+    """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    columns : dict, optional
+        {log field: column name in the file}; a field not named is read from the column of its own name.
+    delimiter : str
+        The one character between the fields (``[log] delimiter``).
+    skip_rows : int
+        Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
+
+    Returns
+    -------
+    data : dict
+        {log field: array} of the columns the file has (the required ones always).
+    header_lines : int
+        The lines before the first data row (comments, the header, the skipped rows), for
+        :func:`~servoid.record.row_label`.
+
+    Raises
+    ------
+    LogError
+        For a missing file, a missing or duplicated column, a non-numeric cell, a row of the wrong length.
     """
     path = check_log_file(path)
     mapping = {k: k for k in LOG_COLUMNS}
@@ -77,11 +110,13 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         mapping.update(columns)
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
+            comments, first = _leading_comments(fh)
+            reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
                 header = [h.strip() for h in next(reader)]
             except StopIteration:
-                raise LogError(f"log file {str(path)!r} is empty; it needs a header row with "
+                after = f" after {comments} comment line(s) starting with '#'" if comments else ""
+                raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
             rows = list(reader)
         while rows and _blank(rows[-1]):
@@ -93,13 +128,17 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
     dups = sorted({h for h in header if header.count(h) > 1})
     if dups:
-        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; rename or remove the copies")
+        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
+                       f"{_comment_note(comments)}rename or remove the copies")
     for field in REQUIRED_COLUMNS:
         if mapping[field] not in header:
-            raise LogError(
-                f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has {header}. "
-                f"Rename the column or map it in the config's [log] section, e.g. {field} = \"<your column>\""
-            )
+            fix = _separator_fix(header, delimiter) or (
+                f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
+                f"{field} = \"<your column>\"")
+            raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has "
+                           f"{header}; {fix}")
+    header_lines = comments + 1 + skip_rows
+    rows = rows[skip_rows:]
     data = {}
     for field in LOG_COLUMNS:
         name = mapping[field]
@@ -110,17 +149,76 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
         for i, row in enumerate(rows):
             if len(row) != len(header):
                 if _blank(row):
-                    raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: a blank line between data rows; remove it "
-                                   "(blank lines are accepted only at the end of the file)")
-                raise LogError(f"log {str(path)!r}, {row_label(i, 1)}: {len(row)} fields, header has {len(header)}; "
-                               "the row is truncated or has extra cells")
+                    raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: a blank line between data rows; "
+                                   "remove it (blank lines are accepted only at the end of the file)")
+                raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
+                               f"{len(header)}; the row is truncated or has extra cells")
             try:
                 vals[i] = float(row[j]) if row[j].strip() else math.nan
             except ValueError:
-                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, 1)}: {row[j]!r} is not a number") from None
+                units = (f"; if the row under the header holds units or descriptions, not data, skip it with [log] "
+                         f"skip_rows = {skip_rows + 1}") if i == 0 else ""
+                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {row[j]!r} is not a "
+                               f"number{units}") from None
         data[field] = vals
     if not rows:
-        raise LogError(f"log {str(path)!r} has a header but no data rows")
+        raise LogError(f"log {str(path)!r} has a header but no data rows" +
+                       (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
+    return data, header_lines
+
+
+def _separator_fix(header: list, delimiter: str) -> str | None:
+    """The fix for a header read as one field that holds another separator: a file separated by it."""
+    if len(header) == 1:
+        for sep, toml in _SEPARATORS.items():
+            if sep != delimiter and sep in header[0]:
+                name = "a tab" if sep == "\t" else f"'{sep}'"
+                return (f"the header is one field, which contains {name}: the file looks separated by {name}; set "
+                        f"[log] delimiter = {toml}")
+    return None
+
+
+def _comment_note(comments: int) -> str:
+    """What was skipped before the header, where it was (a header that starts with '#' is skipped too)."""
+    if not comments:
+        return ""
+    return (f"the {comments} line(s) above it that start with '#' were skipped as comments (a header must not "
+            "start with '#'); ")
+
+
+def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = DEFAULT_TIME_TOLERANCE,
+                 nan_columns: tuple = (), delimiter: str = ",", skip_rows: int = 0) -> Log:
+    """Read a CSV log, mapping its column names with ``columns`` ({log field: csv name}).
+
+    Lines at the top that start with ``#`` (a logger's banner) are skipped, then the header row is read;
+    ``skip_rows`` rows after it (a units row) are skipped too.  A UTF-8 byte-order mark before the first line and
+    blank lines at the end of the file (as editors and spreadsheets write them) are accepted; a blank line
+    between data rows is an error.  The columns are read unscaled (:func:`servoid.io.readers.read_log` applies
+    ``[log]``'s scales).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    columns : dict, optional
+        {log field: column name in the file}.
+    time_tolerance : float
+        Allowed relative spread of the sample intervals.
+    nan_columns : tuple
+        Columns in which NaN marks a dropped sample.
+    delimiter : str
+        The character between the fields (default ``","``).
+    skip_rows : int
+        Rows after the header that are not data.
+
+    Raises
+    ------
+    LogError
+        For a missing file, a missing or duplicated column, a non-numeric cell, a row of the wrong length, NaN,
+        or a bad time axis.
+    """
+    path = check_log_file(path)
+    data, header_lines = read_csv_columns(path, columns, delimiter=delimiter, skip_rows=skip_rows)
     data.setdefault("reference_velocity", None)
     with named_log(path):
-        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=1)
+        return Log(**data, time_tolerance=time_tolerance, nan_columns=nan_columns, header_lines=header_lines)

@@ -1,7 +1,7 @@
 """Reading recorded logs: CSV, Parquet (with pyarrow) and MATLAB ``.mat``, one mapping.
 
-``read_log(path, LogOptions(...))`` picks the reader by the file's suffix, maps the
-file's column (or variable) names to the log fields, applies the explicit unit scales,
+``read_log(path, config)`` (or ``read_log(path, LogOptions(...))``) picks the reader by the file's suffix, maps
+the file's column (or variable) names to the log fields, applies the explicit unit scales,
 and checks the time axis: a step slower than 20 Hz read in seconds (a clock in milliseconds or
 microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and, when
 ``sample_time`` is given, the file's sample time must agree with it.
@@ -10,20 +10,27 @@ microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, LogError
+from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
-from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_log_csv
+from ..validators import is_real, is_whole
+from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
 
-__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "clock_units", "SLOWEST_SAMPLE_TIME"]
+__all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale")
+                   "input_scale", "delimiter", "skip_rows")
+#: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
+#: wired the other way); the other numeric options (times, tolerances) are positive.
+SIGNED_SCALES = ("position_scale", "input_scale")
+#: The options that only a CSV file has.
+CSV_OPTIONS = ("delimiter", "skip_rows")
 
 
 @dataclass(frozen=True)
@@ -42,8 +49,12 @@ class LogOptions:
         for a clock in ms, ``position_scale`` for encoder counts to rad or m).  The file is read as one system of
         units: its velocity columns (``reference_velocity``, ``true_velocity``) are per time unit of its clock and
         per position unit, ``true_acceleration`` per time unit squared, and they are converted with both scales.
+        ``time_scale`` is positive; ``position_scale`` and ``input_scale`` are any finite nonzero factor, a
+        negative one flipping the sign (an encoder counting the other way, an inverted DAC).
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
+    delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
+    skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
     """
 
     columns: dict = field(default_factory=dict)
@@ -55,6 +66,8 @@ class LogOptions:
     rate_time_scale: float | None = None
     position_scale: float = 1.0
     input_scale: float = 1.0
+    delimiter: str = ","
+    skip_rows: int = 0
 
     @classmethod
     def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
@@ -69,8 +82,23 @@ class LogOptions:
                 if not isinstance(v, str) or not v:
                     raise ConfigError("log.path", v, "give the log file's path (relative to the config file)")
                 opts["path"] = str((base / v) if base is not None and not Path(v).is_absolute() else Path(v))
+            elif k == "delimiter":
+                if not isinstance(v, str) or len(v) != 1 or v in "\"\r\n":
+                    raise ConfigError("log.delimiter", v, "give the one character between the fields, e.g. \",\" "
+                                                          "(the default), \";\" or \"\\t\" (a tab)")
+                opts["delimiter"] = v
+            elif k == "skip_rows":
+                if not is_whole(v) or v < 0:
+                    raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
+                                                          "data (a whole number >= 0; 1 for a units row)")
+                opts["skip_rows"] = int(v)
+            elif k in SIGNED_SCALES:
+                if not is_real(v) or not math.isfinite(v) or v == 0:
+                    raise ConfigError(f"log.{k}", v, "give a finite nonzero factor (a negative one flips the sign: "
+                                                     "an encoder or a drive wired the other way)")
+                opts[k] = float(v)
             elif k in LOG_OPTION_KEYS:
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                if not is_real(v) or not (math.isfinite(v) and v > 0):
                     raise ConfigError(f"log.{k}", v, "give a positive number")
                 opts[k] = float(v)
             elif k in LOG_COLUMNS:
@@ -86,9 +114,9 @@ def _nan_columns(opts: "LogOptions") -> tuple:
     return ("position",) if opts.on_nan == "skip" else ()
 
 
-def _scaled(log: Log, opts: LogOptions) -> Log:
-    cols = dict(log.columns)
-    cols.setdefault("reference_velocity", None)
+def _scaled(cols: dict, opts: LogOptions) -> dict:
+    """The file's columns ({field: array}) converted to seconds and the configured units with ``opts``' scales."""
+    cols = dict(cols)
     if opts.time_scale != 1.0:
         cols["t"] = cols["t"] * opts.time_scale
     # the rates per time unit of the clock, unless [log] rate_time_scale gives theirs
@@ -105,11 +133,11 @@ def _scaled(log: Log, opts: LogOptions) -> Log:
         for k in ("input", "additive_input"):
             if cols.get(k) is not None:
                 cols[k] = cols[k] * opts.input_scale
-    return Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts), header_lines=log.header_lines)
+    return cols
 
 
-def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Log:
-    """Map the file's columns (``available`` names, ``get(name) -> array``) to a :class:`Log`."""
+def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> dict:
+    """Map the file's columns (``available`` names, ``get(name) -> array``) to the log's fields ({field: array})."""
     mapping = {k: k for k in LOG_COLUMNS}
     mapping.update(opts.columns)
     data = {}
@@ -132,11 +160,10 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> Lo
         if a.ndim != 1:
             raise LogError(f"log {str(path)!r}: {kind} '{name}' has shape {a.shape}; give a vector")
         data[fld] = a
-    data.setdefault("reference_velocity", None)
-    return Log(**data, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+    return data
 
 
-def _read_mat(path: Path, opts: LogOptions) -> Log:
+def _read_mat(path: Path, opts: LogOptions) -> dict:
     import scipy.io
 
     try:
@@ -147,7 +174,7 @@ def _read_mat(path: Path, opts: LogOptions) -> Log:
     return _from_columns(path, opts, names, mat.__getitem__, "variable")
 
 
-def _read_parquet(path: Path, opts: LogOptions) -> Log:
+def _read_parquet(path: Path, opts: LogOptions) -> dict:
     pq = require("pyarrow.parquet", "parquet", f"log {str(path)!r} (Parquet; or convert it to CSV)")
     try:
         table = pq.read_table(str(path))
@@ -185,22 +212,68 @@ def _clock_hint(step: float) -> str:
               "set rate_time_scale = 1")
 
 
-def read_log(path, options: LogOptions | None = None) -> Log:
-    """Read a log (``.csv``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options."""
-    opts = options or LogOptions()
+_DEFAULTS = LogOptions()
+
+
+def _options(options) -> LogOptions:
+    """``[log]``'s options from a :class:`LogOptions`, a configuration (its ``log``) or None (the defaults)."""
+    if options is None:
+        return LogOptions()
+    if isinstance(options, LogOptions):
+        return options
+    if isinstance(getattr(options, "log", None), LogOptions):          # a servoid.config.Config
+        return options.log
+    raise TypeError(f"read_log: options must be a configuration (servoid.load_config), its [log] options "
+                    f"(servoid.io.LogOptions) or None, got {type(options).__name__}")
+
+
+def read_log(path, options=None) -> Log:
+    """Read a log (``.csv``, ``.txt``, ``.parquet``/``.pq``, ``.mat``) with the ``[log]`` options.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The log file; its suffix picks the reader.
+    options : Config or LogOptions, optional
+        A configuration (:func:`servoid.load_config`; its ``[log]`` section is used) or the ``[log]`` options
+        themselves; None: the defaults (the columns named as ``servoid simulate`` writes them, in seconds).
+
+    Returns
+    -------
+    Log
+        The checked log, in seconds and the scaled units.
+
+    Raises
+    ------
+    LogError
+        For a file that cannot be read as a log (the message names the file, the column, the row and the fix).
+    TypeError
+        For ``options`` of another type.
+    """
+    opts = _options(options)
     path = check_log_file(path)
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
+        header_lines = None
+        is_csv = suffix in (".csv", ".txt", "")
+        if not is_csv:
+            given = [f"{k} = {toml_text(getattr(opts, k))}" for k in CSV_OPTIONS if getattr(opts, k) != getattr(_DEFAULTS, k)]
+            if given:
+                raise LogError(f"[log] {', '.join(given)} applies to CSV files only; remove it for this "
+                               f"{suffix or 'suffix-less'} file")
         if suffix == ".mat":
-            log = _read_mat(path, opts)
+            cols = _read_mat(path, opts)
         elif suffix in (".parquet", ".pq"):
-            log = _read_parquet(path, opts)
-        elif suffix in (".csv", ".txt", ""):
-            log = read_log_csv(path, opts.columns, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts))
+            cols = _read_parquet(path, opts)
+        elif is_csv:
+            cols, header_lines = read_csv_columns(path, opts.columns, delimiter=opts.delimiter,
+                                                  skip_rows=opts.skip_rows)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
-        if any(s != 1.0 for s in (opts.time_scale, opts.position_scale, opts.input_scale)) or opts.rate_time_scale:
-            log = _scaled(log, opts)
+        cols.setdefault("reference_velocity", None)
+        # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
+        log = Log(**_scaled(cols, opts), time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
+                  header_lines=header_lines, file_time_scale=opts.time_scale)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
@@ -217,3 +290,28 @@ def read_log(path, options: LogOptions | None = None) -> Log:
                 raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
                                f"{opts.sample_time:g} s{hint}")
         return log
+
+
+def as_log(log, config, function: str) -> Log:
+    """``log`` itself, or the log file it names read with ``config``'s ``[log]`` section (as the command line does).
+
+    Parameters
+    ----------
+    log : Log or str or os.PathLike
+        A log, or the path of a log file (:func:`read_log`).
+    config : Config
+        The configuration whose ``[log]`` section maps and scales the file's columns.
+    function : str
+        The caller's name, for the message of a ``log`` of another type.
+
+    Raises
+    ------
+    TypeError
+        For a ``log`` that is neither.
+    """
+    if isinstance(log, Log):
+        return log
+    if isinstance(log, (str, os.PathLike)):
+        return read_log(log, config)
+    raise TypeError(f"{function}: log must be a servoid Log (from servoid.read_log or servoid.simulate) or the path "
+                    f"of a log file (str or os.PathLike), got {type(log).__name__}")
