@@ -13,8 +13,10 @@ from .io.config import Config, load_config
 from .io.readers import read_log
 from .record import Log
 from .simulation.closed_loop import lost_track, simulate_closed_loop
+from .validation import Validation, validate
 
-__all__ = ["load_config", "read_log", "simulate", "identify", "example_path", "examples", "Identification"]
+__all__ = ["load_config", "read_log", "simulate", "identify", "validate", "example_path", "examples",
+           "Identification", "Validation"]
 
 
 def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:
