@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .._jit import njit
 from .kernels import pd_output
 
-__all__ = ["PDConfig", "PDController", "VELOCITY_SOURCES"]
+__all__ = ["PDConfig", "PDController", "VELOCITY_SOURCES", "pd_command"]
 
 #: How the controller obtains the velocity it feeds back.
 #: ``state``: the exact velocity state; ``difference``: (x_k - x_{k-1}) / dt of the
@@ -95,3 +96,47 @@ class PDController:
         ``extra`` is an additive command (e.g. a recorded dither or feed-forward).
         """
         return pd_output(self.cfg, self.mem, x, v, r, rv, extra, self.dt)
+
+
+@njit(cache=True)
+def _pd_series(cfg, x, v, r, rv, extra, h, out):
+    """:func:`~servoid.control.kernels.pd_output` over a record from the law's start (its memory empty)."""
+    mem = np.full(2, np.nan)
+    for k in range(x.shape[0]):
+        out[k] = pd_output(cfg, mem, x[k], v[k], r[k], rv[k], extra[k], h)
+
+
+def pd_command(config: PDConfig, sample_time: float, position, reference, reference_velocity=None, *,
+               velocity=None, additive_input=None) -> np.ndarray:
+    """The commands the law ``config`` gives over a recorded loop, as :class:`PDController` would, sample by sample.
+
+    Parameters
+    ----------
+    config : PDConfig
+        The law (its ``velocity_source`` says which velocity it feeds back).
+    sample_time : float
+        The law's period (s): the difference velocities divide by it.
+    position, reference : (N,) arrays
+        The measured position the law read and the reference.
+    reference_velocity : (N,) array, optional
+        The reference's velocity (read only with ``reference_velocity = True``; None: zero).
+    velocity : (N,) array, optional
+        The velocity state, read only with ``velocity_source = "state"`` (None: zero).
+    additive_input : (N,) array, optional
+        A command added to the law's output before the saturation (None: zero), as the simulator adds it.
+
+    Returns
+    -------
+    (N,) array
+        ``u_k``, from the law's start (the difference velocities read 0 before their first samples).
+    """
+    x = np.ascontiguousarray(position, dtype=float)
+    n = x.shape[0]
+
+    def column(a):
+        return np.zeros(n) if a is None else np.ascontiguousarray(a, dtype=float)
+
+    out = np.empty(n)
+    _pd_series(config.kernel_array(), x, column(velocity), column(reference), column(reference_velocity),
+              column(additive_input), float(sample_time), out)
+    return out
