@@ -51,12 +51,16 @@ Warnings (each names its parameters)
     information ``C = D^-1/2 M D^-1/2`` (its column is more than 99.99 % explained by the others);
 (c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
     the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
-    through the method's target by running its derivative source on white noise once), or
+    through the method's target by running its derivative source on white noise once; for the
+    model-corrected batch LS also through the controller's command into its input column,
+    :func:`input_noise_floor`), or
     *residual not white where it matters*: lag-1 correlation of the score's sums over 20 long
     batches beyond ``3 / sqrt(20)``, so the std itself may be too small;
 (d) *disagrees with the batch LS*: ``|theta - theta_LS| > 3 sqrt(std^2 + std_LS^2)`` and above
     half the tolerance (on-line methods; the batch LS on the same log with its defaults); for the
     batch LS itself, the same test against a batch LS with twice its low-pass cut-off (a filter bias);
+    when the batch LS of the comparison fails (raises, keeps its start, has no finite std), a warning says that the
+    comparison could not be made and why;
 (e) *interval wider than the tolerance*: ``1.96 std > tolerance |theta|`` (``[identifier]
     tolerance``, percent, default 1);
 (f) *the model may be missing a term*: a candidate term (:mod:`servoid.lack_of_fit`) added to the record's
@@ -74,6 +78,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .control.pd import pd_command
 from .assembly import corrected_cutoff_hz, corrected_friction_cutoff_hz, method_gains, resolve_method
 from .derivatives.config import DifferentiatorConfig
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
@@ -92,7 +97,7 @@ from .simulation.twins import model_trajectory, simulate_twins
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "relative_std",
-           "tolerance_percent"]
+           "tolerance_percent", "input_noise_floor"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
 MIN_BATCHES = 20
@@ -303,6 +308,41 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
         mu1, mu2, mu3 = gains.mu1, gains.mu2, gains.mu3
         z = a + (mu2 * v + mu1 * n) / mu3
     return float(np.std(z[ok]))
+
+
+def input_noise_floor(log, config, theta, rows, phi, w, instruments, *, seed: int = 0):
+    """The model-corrected batch LS's noise floor through the input: ``(rms, std)`` of the residual the sensor's noise
+    leaves through the controller's command, or None.
+
+    The plant's PD law reads the measured position, so the sensor's noise ``n`` (``q^2 / 12 + noise_std^2``) is in
+    the command too, ``u_n`` = the configured law on ``-n`` (:func:`servoid.control.pd.pd_command`: ``kp n`` and,
+    with a differenced velocity, ``kd`` times its difference over ``h``, a jump of ``kd q / h`` per count).  The
+    plant's acceleration holds ``b u_n``, the batch LS's target only its low-passed part (the derivative operator
+    acts on the position), while its regressor reads the input as it is: the residual holds
+    ``-b (u_n - LP[u_n])`` beside the position's own path, ``b`` the estimate's input gain.  That residual, on seeded
+    white noise of the record's length, through the estimate's own sandwich (the same rows, weights and instruments)
+    gives the std it alone would give; :func:`assess` adds it in quadrature to the position's floor.  None when the batch LS is not the model-corrected one or the model has no input term.
+    """
+    h = float(log.sample_time)
+    g = _method_gains(config, "batch-ls", h)
+    if not (g.derivatives == "corrected" and g.form == "acceleration"):
+        return None
+    phi_u = config.plant.phi(np.zeros(1), np.zeros(1), np.ones(1)) - config.plant.phi(np.zeros(1), np.zeros(1),
+                                                                                       np.zeros(1))
+    b = float(np.asarray(phi_u, dtype=float).reshape(-1) @ np.asarray(theta, dtype=float))
+    if b == 0.0:
+        return None
+    n = len(log)
+    noise = _sensor_sigma(config) * np.random.default_rng(seed).standard_normal(n)
+    cutoff = corrected_cutoff_hz(config, g, h)
+    c = dataclasses.replace(config.controller, saturation=None)
+    zero = np.zeros(n)
+    u_n = pd_command(c, h, -noise, zero, zero, velocity=zero)
+    u_slow = zero_phase_lowpass(u_n, cutoff, 1.0 / h, g.order) if cutoff else u_n
+    r = (-b * (u_n - u_slow))[rows]
+    sc = score_covariance(phi, r, np.zeros(phi.shape[1]), w, instruments=instruments)
+    std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
+    return float(np.sqrt(np.mean(r * r))), std
 
 
 def _method_gains(config, method, sample_time=None):
@@ -672,10 +712,23 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     except Exception:  # noqa: BLE001 - the floor is advisory; never fail an identification on it
         gain = float("nan")
     floor = sigma_x * gain
+    through_input = None
+    if floor > 0 and math.isfinite(floor) and method == "batch-ls":
+        try:
+            through_input = input_noise_floor(log, config, theta, np.flatnonzero(ok), phi[ok], w, zk)
+        except Exception:  # noqa: BLE001 - the floor is advisory
+            through_input = None
     details["noise_floor"] = float(floor)
     if floor > 0 and math.isfinite(floor):
         # the std the sensor's noise alone would give (white, through the target's noise gain)
         iid = floor * np.sqrt(np.maximum(np.diag(sc["white"]), 0.0))
+        if through_input is not None:
+            # the batch LS: plus the same noise through the controller's command into the input column
+            details["noise_floor_position"] = float(floor)
+            details["noise_floor_input"] = float(through_input[0])
+            floor = math.hypot(floor, through_input[0])
+            iid = np.sqrt(iid * iid + through_input[1] ** 2)
+            details["noise_floor"] = float(floor)
         with np.errstate(invalid="ignore"):  # an infinite std over an infinite floor: no ratio (NaN), no warning
             ratio = std / np.where(iid > 0, iid, np.inf)
         details["floor_ratio"] = [float(v) for v in ratio]
@@ -703,8 +756,23 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
         try:
             b = comparison_batch(log, config, identify)
-        except Exception:  # noqa: BLE001 - the comparison is advisory
+        except Exception as exc:  # noqa: BLE001 - the comparison is advisory, but its absence is said
             b = None
+            details["batch_ls_failed"] = str(exc)
+            warnings.append(f"the batch-LS comparison could not be made: {exc}; no cross-check of "
+                            f"{_names(names)} against the batch LS on this record (fix what the message names, "
+                            "or check the record and the configuration: the batch LS fails where they disagree)")
+        note = {} if b is None else (b.settings.get("corrected") or {})
+        # fell back to its last stable estimate after a failed solve (an infinite last step; on a negated input, its
+        # start): nothing to compare with
+        failed = note.get("warning") if note and "last_step_percent" in note and note["last_step_percent"] is None \
+            else None
+        if failed is None and b is not None and b.std is not None and not np.all(np.isfinite(b.std)):
+            failed = "its std is not finite"
+        if failed:
+            details["batch_ls_failed"] = failed
+            warnings.append(f"the batch-LS comparison could not be made: {failed}; no cross-check of "
+                            f"{_names(names)} against the batch LS on this record")
         if b is not None and b.std is not None:
             diff = theta - b.theta
             comb = np.sqrt(std ** 2 + b.std ** 2)
