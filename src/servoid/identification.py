@@ -28,8 +28,9 @@ from .assembly import (
     method_gains,
     scale_free_weights,
 )
-from .assessment import assess, batch_memo_key, memo_get, memo_put
+from .assessment import assess, batch_memo_key, memo_get, memo_put, uncertainty_mode
 from .config import Config
+from .consistency import log_checks
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
 from .estimators import (
@@ -103,9 +104,7 @@ def identify(log: Log, config: Config, method: str | None = None, *, diagnostics
     warnings = [hist.diverged + _divergence_hint(config)] if hist.diverged else []
     warnings += [w for w in (est.refusal_warning(len(log)),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
-    grid = _grid_warning(log, config, settings["gains"])
-    if grid:
-        warnings.append(grid)
+    warnings += _record_checks(log, config, settings["gains"], settings)
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:
@@ -196,9 +195,7 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         fallback = _cutoff_fallback(config, settings["gains"])
         if fallback:
             warnings.append(fallback)
-        grid = _grid_warning(log, config, settings["gains"])
-        if grid:
-            warnings.append(grid)
+    warnings += _record_checks(log, config, settings["gains"], settings)
     if cfg.form != "force":
         # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
         hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
@@ -245,9 +242,23 @@ def _divergence_hint(config: Config) -> str:
 
 
 def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
-    """The sensor check of a method that rounds its model to the sensor's grid (``quantum`` > 0)."""
-    quantum = float(gains.get("quantum") or 0.0)
-    return grid_mismatch(log.position, quantum, config.sensor.noise_std) if quantum > 0 else None
+    """The sensor check: the record's positions against the grid of the method's ``quantum`` where it rounds its
+    model to one, else of the configured ``[sensor]`` step (the twins, the noise floor and the controller check
+    read it whatever the method)."""
+    quantum = float(gains.get("quantum") or 0.0) or float(config.sensor.step)
+    position = np.asarray(log.position, dtype=float)
+    return grid_mismatch(position[np.isfinite(position)], quantum, config.sensor.noise_std) if quantum > 0 else None
+
+
+def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> list:
+    """The record against the configuration, whatever the method: the sensor's grid, the reference velocity and
+    the controller (:func:`servoid.consistency.log_checks`); their numbers go to ``settings["record_checks"]``."""
+    warnings = [w for w in (_grid_warning(log, config, gains),) if w]
+    if uncertainty_mode(config, "proposed") == "none":
+        # "none": no assessment and no warnings beyond the sensor's (the simulated twins' quiet runs)
+        return warnings
+    found, settings["record_checks"] = log_checks(log, config)
+    return warnings + found
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
@@ -359,6 +370,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
     warnings += [w for w in (est.refusal_warning(n),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
+    warnings += _record_checks(log, config, settings["gains"], settings)
     if est.change is not None:
         settings["change"] = est.change.summary(float(log.t[0]))
         if est.change.count:

@@ -1,0 +1,486 @@
+r"""Does the record agree with the configuration's loop?  The controller and the reference velocity.
+
+Every method leans on the configured controller: the proposed family runs its estimation system in its own copy of
+the PD loop (it never reads the logged input), the model-corrected batch LS and the simulated twins replay the
+record's loop with it, and the plant regressions (RLS, Kalman, gradients) read the logged input as the plant's.  A
+log whose input is not what the configured law gives from the logged position and reference (a negated or dead
+input channel, other gains, another velocity source) identifies a loop that is not the machine's, and nothing in a
+method's own residual says so.  :func:`controller_consistency` says so, naming what matches better.
+
+The check
+---------
+The command the configured law gives over the record (:func:`servoid.control.pd.pd_command`, the project's own
+law, with its saturation and the log's ``additive_input`` added before it as the simulator adds it) is compared
+with the logged input after the law's start-up (its first :data:`STARTUP_SAMPLES` samples):
+
+.. math:: m = \operatorname{rms}(u - u_{\mathrm{law}}) / \operatorname{rms}(u).
+
+The same is done for every velocity source the law supports (``"state"`` reads the log's ``true_velocity``, or,
+without it, a central difference of the position) and for the other ``reference_velocity`` setting; and a
+least-squares fit of ``kp`` and ``kd`` to the logged input (the unsaturated samples) gives each of these laws' best
+mismatch ``m_fit``.
+
+What the measurement can tell: the law is recomputed from the logged position, so a position that is not exactly
+the one the controller read (another reading of the encoder, a velocity the log does not hold) moves the command
+by the position's uncertainty ``sigma = sqrt(step^2 / 12 + noise_std^2)`` (``[sensor]``) through the law,
+
+.. math:: f = \sqrt{(k_p \sigma)^2 + (k_d \sigma g / h)^2} / \operatorname{rms}(u),
+
+``g`` the velocity's gain on white position noise (``sqrt 2`` for the backward difference, ``sqrt 2 / 2`` for
+``difference2`` and for the central difference that stands in for a ``"state"`` velocity; 0 for a ``"state"``
+law checked on the log's own ``true_velocity``, with ``kp sigma`` then 0 as well: a simulated log is the law's
+own record).  On a log that *is* the controller's record the law is reproduced to the file's digits, far below
+``f``; the threshold of each law is
+
+.. math:: T = \max(M_{\min},\ K \min(m_{\mathrm{fit}}, f)),
+
+:data:`MISMATCH_MIN` and :data:`FLOOR_MULTIPLE`: the record shows how well a PD law of that structure can
+reproduce it (``m_fit``), and ``f`` caps what is excused by the position's uncertainty, so that a command that is
+no PD law at all is not excused by its own misfit.  The configured law is consistent when ``m <= T`` and no other
+law matches ``K`` times better within its own threshold.  Measured (``docs/uncertainty.md``): the review's belt
+axis 6e-7 % (``f`` 90 %: the log is the controller's own), ``kp = 10`` instead of 9 4.2 %, ``kd = 0.5``
+instead of 0.7 26 %, the input negated 200 %, the EMPS record 0.237 % (``f`` 0.166 %, ``T`` 0.50 %), every
+example and zoo plant at round-off.
+
+When it is not, the warning names, in this order, the first that explains the input: a constant input (a dead or
+mis-mapped channel), the input's sign (``u = -u_law``), another ``velocity_source`` or ``reference_velocity`` with
+the configured gains, a least-squares fit of ``kp`` and ``kd`` ("the logged input fits kp = 9, kd = 0.7; the
+configuration has kp = 10"), or none of them (the command is not a PD law: its best fit is given).
+
+The reference velocity
+----------------------
+:func:`reference_velocity_check`: the logged ``reference_velocity`` against the central difference of the logged
+``reference``, by their least-squares ratio: outside ``1 +/- REFERENCE_RATE_TOLERANCE``, or a residual above
+:data:`REFERENCE_RATE_RESIDUAL` of the column's rms, it warns, naming the column and the ratio (1000 is a
+millisecond clock whose rates are per second, ``[log] rate_time_scale`` forgotten).  The controller check then
+reads the reference's derivative in place of the column, so that it tests the controller, not the column.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
+from .derivatives.offline import zero_phase_lowpass
+
+__all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "MISMATCH_MIN",
+           "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
+           "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain"]
+
+#: The smallest relative rms mismatch of the logged input and the configured law that warns (1 %).
+MISMATCH_MIN = 0.01
+#: A law is consistent within this many times the smaller of its own best fit and the position's uncertainty
+#: through the law; another law must match this many times better to be named.
+FLOOR_MULTIPLE = 3.0
+#: Samples of the law's start-up left out (the difference velocities read 0 before their memory is filled).
+STARTUP_SAMPLES = 2
+#: The slow part of a mismatch lies below this share of the sampling rate (20 Hz at 1 kHz): the position's
+#: quantization reaches the command mostly through the differenced velocity, above it; a wrong gain, a sign, a
+#: feed-forward not in the log are in the loop's band, below it.
+SLOW_SHARE = 0.02
+#: The logged reference velocity may differ from the reference's derivative by this share of it ...
+REFERENCE_RATE_TOLERANCE = 0.1
+#: ... and leave at most this share of its rms unexplained by a common scale.
+REFERENCE_RATE_RESIDUAL = 0.3
+
+
+def _num(v: float, digits: int = 3) -> str:
+    v = float(v)
+    if not math.isfinite(v):
+        return "infinite"
+    return f"{v:.{digits}g}"
+
+
+def _pct(v: float) -> str:
+    return _num(100.0 * v, 2) + " %"
+
+
+def _column(config, field_name: str) -> str:
+    """How a log field is mapped, for a message: ``'dac_V' ([log] input)``."""
+    cols = getattr(getattr(config, "log", None), "columns", None) or {}
+    return f"'{cols.get(field_name, field_name)}' ([log] {field_name})"
+
+
+@dataclass
+class _Law:
+    """One candidate law: its structure, its mismatch with the configured gains and its best fit (relative to the
+    input's rms; ``slow``: the part below :func:`slow_cutoff_hz`)."""
+
+    velocity_source: str
+    reference_velocity: bool
+    mismatch: float
+    slow: float
+    negated_slow: float
+    floor: float
+    floor_slow: float
+    noise: float = math.inf
+    band: float = 1.0
+    fit_kp: float = math.nan
+    fit_kd: float = math.nan
+    fit_mismatch: float = math.inf
+    fit_slow: float = math.inf
+
+    @property
+    def threshold(self) -> float:
+        """For the whole mismatch: ``max(MISMATCH_MIN, K min(noise, floor))``."""
+        return max(MISMATCH_MIN, FLOOR_MULTIPLE * min(self.noise, self.floor))
+
+    @property
+    def threshold_slow(self) -> float:
+        """For the slow part: the record's noise (the fast part of this law's residual) carried into the slow band
+        as the position's noise through the law's velocity is, capped by the position's uncertainty there."""
+        return max(MISMATCH_MIN, FLOOR_MULTIPLE * min(self.noise * self.band, self.floor_slow))
+
+    def details(self) -> dict:
+        return {"velocity_source": self.velocity_source, "reference_velocity": self.reference_velocity,
+                "mismatch": float(self.mismatch), "slow": float(self.slow), "negated_slow": float(self.negated_slow),
+                "floor": float(self.floor), "floor_slow": float(self.floor_slow), "noise": float(self.noise),
+                "threshold": float(self.threshold), "threshold_slow": float(self.threshold_slow),
+                "fit": {"kp": float(self.fit_kp), "kd": float(self.fit_kd), "mismatch": float(self.fit_mismatch),
+                        "slow": float(self.fit_slow)}}
+
+
+@dataclass
+class ControllerCheck:
+    """Result of :func:`controller_consistency`.
+
+    Attributes
+    ----------
+    mismatch : float
+        ``rms(u - u_law) / rms(u)`` of the configured law (inf for a constant input).
+    threshold : float
+        The configured law's threshold ``T`` (module docstring).
+    floor : float
+        The position's uncertainty through the configured law, relative to ``rms(u)``.
+    consistent : bool
+        No warning.
+    warning : str or None
+        The message, naming the field, the value and the fix.
+    laws : list of dict
+        Every candidate law's numbers (:meth:`details`).
+    """
+
+    mismatch: float
+    threshold: float
+    floor: float
+    consistent: bool
+    warning: str | None = None
+    laws: list = field(default_factory=list)
+    explanation: str = "consistent"
+    slow: float = math.nan
+
+    def details(self) -> dict:
+        return {"mismatch": float(self.mismatch), "slow": float(self.slow), "threshold": float(self.threshold),
+                "floor": float(self.floor),
+                "consistent": bool(self.consistent), "explanation": self.explanation, "laws": list(self.laws)}
+
+
+def _rms(a) -> float:
+    a = np.asarray(a, dtype=float)
+    return float(np.sqrt(np.mean(a * a))) if a.size else 0.0
+
+
+def _sigma(config) -> float:
+    s = config.sensor
+    return math.sqrt(s.step ** 2 / 12.0 + s.noise_std ** 2)
+
+
+def reference_velocity_check(log, config) -> tuple[str | None, dict]:
+    """The logged reference velocity against the derivative of the logged reference.
+
+    Returns
+    -------
+    (warning or None, details)
+        ``details``: ``ratio`` (least-squares scale of the column on the derivative), ``residual`` (share of the
+        column's rms the scale leaves), ``checked``.
+    """
+    rv = getattr(log, "reference_velocity", None)
+    if rv is None or len(log) < 5:
+        return None, {"checked": False, "why": "no reference_velocity column"}
+    h = float(log.sample_time)
+    r = np.asarray(log.reference, dtype=float)
+    rv = np.asarray(rv, dtype=float)
+    d = np.gradient(r, h)
+    ok = np.isfinite(d) & np.isfinite(rv)
+    d, rv = d[ok], rv[ok]
+    rd, rr = _rms(d), _rms(rv)
+    if rd == 0.0 and rr == 0.0:
+        return None, {"checked": False, "why": "the reference is constant"}
+    col = _column(config, "reference_velocity")
+    if rd == 0.0:
+        return (f"the reference velocity {col} is not zero (rms {_num(rr)}) while the reference {_column(config, 'reference')} "
+                "is constant: the column is not the reference's velocity; map [log] reference_velocity to it, or "
+                "leave it out and set [controller] reference_velocity = false",
+                {"checked": True, "ratio": math.inf, "residual": 1.0})
+    ratio = float(rv @ d / (d @ d))
+    residual = _rms(rv - ratio * d) / rr if rr > 0 else 1.0
+    det = {"checked": True, "ratio": ratio, "residual": float(residual)}
+    if abs(ratio - 1.0) <= REFERENCE_RATE_TOLERANCE and residual <= REFERENCE_RATE_RESIDUAL:
+        return None, det
+    opts = getattr(config, "log", None)
+    rate = None
+    if opts is not None and hasattr(opts, "time_scale"):
+        rate = opts.time_scale if opts.rate_time_scale is None else opts.rate_time_scale
+    if residual > REFERENCE_RATE_RESIDUAL:
+        fix = (f"a common scale leaves {_pct(residual)} of it: it is not the reference's velocity; map "
+               "[log] reference_velocity to the column that is, or leave it out and set [controller] "
+               "reference_velocity = false")
+    else:
+        fix = "scale it by 1/ratio"
+        if rate is not None and ratio > 0:
+            want = rate * ratio
+            p10 = 10.0 ** round(math.log10(want))
+            want = p10 if abs(want / p10 - 1.0) < 0.05 else want
+            fix = (f"set [log] rate_time_scale = {want:g} (the time unit of the rate columns in seconds; it is "
+                   f"{rate:g} now{', the clock' + chr(39) + 's' if opts.rate_time_scale is None else ''})")
+    return (f"the reference velocity {col} is {_num(ratio, 4)} times the derivative of the reference "
+            f"{_column(config, 'reference')}: {fix}"), det
+
+
+def slow_cutoff_hz(sample_time: float) -> float:
+    """The cut-off below which a mismatch counts as slow: :data:`SLOW_SHARE` of the sampling rate (20 Hz at 1 kHz)."""
+    return SLOW_SHARE / float(sample_time)
+
+
+_GAIN_MEMO: dict = {}
+
+
+def velocity_noise_gain(source: str, sample_time: float, samples: int = 8192) -> tuple[float, float]:
+    """``(g, g_slow)``: the rms of the velocity that ``source`` reads from white position noise of unit std, whole and
+    below :func:`slow_cutoff_hz` (1/s; the ``"state"`` velocity as the central difference that stands in for it).
+
+    Measured once per source and sample time on seeded noise, through the law itself
+    (:func:`servoid.control.pd.pd_command`): a differenced noise is blue, so its slow share is far below white
+    noise's.
+    """
+    key = (source, float(sample_time))
+    if key not in _GAIN_MEMO:
+        h = float(sample_time)
+        w = np.random.default_rng(0).standard_normal(samples)
+        if source == "state":
+            v = np.gradient(w, h)
+        else:
+            law = PDConfig(1.0, 1.0, reference_velocity=False, velocity_source=source)
+            v = -(pd_command(law, h, w, np.zeros(samples)) + w)
+        v = v[STARTUP_SAMPLES:]
+        vs = zero_phase_lowpass(v, slow_cutoff_hz(h), 1.0 / h, 4)
+        cut = samples // 8
+        _GAIN_MEMO[key] = (_rms(v[cut:-cut]), _rms(vs[cut:-cut]))
+    return _GAIN_MEMO[key]
+
+
+def _laws(log, config, u, rv, vstate, keep, rms_u):
+    """Every candidate law's mismatch (whole and slow), its slow negated mismatch, floors and best fit."""
+    c = config.controller
+    h = float(log.sample_time)
+    x = np.asarray(log.position, dtype=float)
+    r = np.asarray(log.reference, dtype=float)
+    extra = None if log.additive_input is None else np.asarray(log.additive_input, dtype=float)
+    sigma = _sigma(config)
+    fc = slow_cutoff_hz(h)
+    share = 2.0 * fc * h                     # the slow band's share of white noise's power
+    band = math.sqrt(share / (1.0 - share))  # white noise in the slow band per unit in the fast one
+    idx = np.flatnonzero(keep)
+
+    def slow(d):
+        # the slow part over the kept samples (a dropped sample's gap is closed: a rare, short seam)
+        return zero_phase_lowpass(d[idx], fc, 1.0 / h, 4) if idx.size > 30 else d[idx]
+
+    structures = [(s, f) for s in VELOCITY_SOURCES for f in ((True, False) if rv is not None else (False,))]
+    out = []
+    y = u if extra is None else u - extra
+    for src, ff in structures:
+        law = dataclasses.replace(c, velocity_source=src, reference_velocity=ff)
+        exact_state = src == "state" and log.true_velocity is not None
+        ul = pd_command(law, h, x, r, rv, velocity=vstate, additive_input=extra)
+        d = u - ul
+        # white position noise of the sensor's sigma through the law's velocity: whole and slow (per unit sigma)
+        g, g_slow = (0.0, 0.0) if exact_state else velocity_noise_gain(src, h)
+        kp_part = 0.0 if exact_state else c.kp * sigma
+        item = _Law(src, ff, _rms(d[idx]) / rms_u, _rms(slow(d)) / rms_u, _rms(slow(u + ul)) / rms_u,
+                    math.hypot(kp_part, c.kd * sigma * g) / rms_u,
+                    math.hypot(kp_part * band, c.kd * sigma * g_slow) / rms_u,
+                    band=g_slow / g if g > 0 else band)
+        # kp and kd fitted to the input (the law is linear in them) on the samples the saturation does not clip
+        e = pd_command(dataclasses.replace(law, kp=1.0, kd=0.0, saturation=None), h, x, r, None, velocity=vstate)
+        vel = pd_command(dataclasses.replace(law, kp=1.0, kd=1.0, saturation=None), h, x, r, rv,
+                         velocity=vstate) - e
+        m = keep.copy()
+        if c.saturation is not None:
+            m &= np.abs(u) < c.saturation * (1.0 - 1e-9)
+        A = np.column_stack([e[m], vel[m]])
+        if m.sum() > 4 and np.all(np.isfinite(A)):
+            coef, *_ = np.linalg.lstsq(A, y[m], rcond=None)
+            item.fit_kp, item.fit_kd = float(coef[0]), float(coef[1])
+            if coef[0] > 0 and coef[1] >= 0:
+                # the fitted law as the drive would run it (with its saturation)
+                fitted = dataclasses.replace(law, kp=item.fit_kp, kd=item.fit_kd)
+                resid = u - pd_command(fitted, h, x, r, rv, velocity=vstate, additive_input=extra)
+            else:
+                resid = np.zeros_like(u)
+                resid[m] = y[m] - A @ coef
+            item.fit_mismatch = _rms(resid[idx]) / rms_u
+            item.fit_slow = _rms(slow(resid)) / rms_u
+        # the record's noise: the fast part of this law's residual (the position's uncertainty through the
+        # velocity where the law is right; a fit would shrink kd to fit that noise away, errors in variables)
+        item.noise = _rms(d[idx] - slow(d)) / rms_u
+        out.append(item)
+    return out
+
+
+def _setting(item: _Law, c) -> str:
+    parts = []
+    if item.velocity_source != c.velocity_source:
+        parts.append(f'velocity_source = "{item.velocity_source}"')
+    if item.reference_velocity != c.reference_velocity:
+        parts.append(f"reference_velocity = {str(item.reference_velocity).lower()}")
+    return " and ".join(parts)
+
+
+def controller_consistency(log, config, *, reference_velocity=None) -> ControllerCheck | None:
+    """Compare the logged input with the command of the configured ``[controller]`` (module docstring).
+
+    Parameters
+    ----------
+    log : Log
+        The record: ``position``, ``reference``, ``reference_velocity``, ``input``, optional ``additive_input``
+        and ``true_velocity``.
+    config : Config
+        Its ``[controller]`` and ``[sensor]`` (the floor), ``[log]`` (the column names in messages).
+    reference_velocity : (N,) array, optional
+        The reference velocity to use in place of the log's column (:func:`log_checks` passes the reference's
+        derivative where :func:`reference_velocity_check` found the column wrong).
+
+    Returns
+    -------
+    ControllerCheck or None
+        None where there is nothing to compare (fewer than ten samples after the start-up, or a loop at rest: the
+        law and the input both zero).
+    """
+    c = config.controller
+    n = len(log)
+    x = np.asarray(log.position, dtype=float)
+    u = np.asarray(log.input, dtype=float)
+    keep = np.zeros(n, dtype=bool)
+    keep[STARTUP_SAMPLES:] = True
+    # a dropped position (NaN) spoils the difference velocities of the two samples after it
+    bad = ~np.isfinite(x)
+    for lag in range(3):
+        keep[lag:] &= ~bad[:n - lag]
+    keep &= np.isfinite(u)
+    if keep.sum() < 10:
+        return None
+    rv = log.reference_velocity if reference_velocity is None else reference_velocity
+    rv = None if rv is None else np.asarray(rv, dtype=float)
+    h = float(log.sample_time)
+    vstate = log.true_velocity
+    if vstate is None:
+        vstate = np.gradient(np.where(np.isfinite(x), x, 0.0), h)
+    col = _column(config, "input")
+    configured = pd_command(c, h, x, log.reference, rv, velocity=vstate, additive_input=log.additive_input)
+    rms_law = _rms(configured[keep])
+    spread = float(np.std(u[keep]))
+    if spread <= 1e-9 * max(rms_law, abs(float(np.mean(u[keep])))) or spread == 0.0:
+        if rms_law == 0.0:
+            return None
+        level = float(np.mean(u[keep]))
+        msg = (f"the logged input {col} is constant ({_num(level, 4)}) over the record, while the configured "
+               f"[controller] (kp = {_num(c.kp, 4)}, kd = {_num(c.kd, 4)}) gives commands of rms {_num(rms_law, 3)} "
+               "from the logged position and reference: the input channel is dead or another column is mapped; map "
+               "[log] input to the command the drive received (every method reads the loop through it)")
+        return ControllerCheck(math.inf, MISMATCH_MIN, math.nan, False, msg, [], "constant input", math.inf)
+    rms_u = _rms(u[keep])
+    laws = _laws(log, config, u, rv, vstate, keep, rms_u)
+    conf = next(item for item in laws if item.velocity_source == c.velocity_source
+                and item.reference_velocity == (c.reference_velocity and rv is not None))
+    details = [item.details() for item in laws]
+    ok = conf.slow <= conf.threshold_slow
+    # another law that reproduces the input K times better: whole (a velocity source's fast part) or slow
+    better = [item for item in laws if item is not conf and conf.mismatch > MISMATCH_MIN
+              and ((item.mismatch <= item.threshold and FLOOR_MULTIPLE * item.mismatch < conf.mismatch)
+                   or (item.slow <= item.threshold_slow and FLOOR_MULTIPLE * item.slow < conf.slow))]
+    check = ControllerCheck(conf.mismatch, conf.threshold_slow, conf.floor_slow, ok and not better, None, details,
+                            slow=conf.slow)
+    if check.consistent:
+        return check
+    head = (f"the logged input {col} does not follow the configured [controller] (kp = {_num(c.kp, 4)}, "
+            f"kd = {_num(c.kd, 4)}, velocity_source = \"{c.velocity_source}\", reference_velocity = "
+            f"{str(c.reference_velocity).lower()}): rms mismatch {_pct(conf.mismatch)} of the input, "
+            f"{_pct(conf.slow)} below {_num(slow_cutoff_hz(h))} Hz (threshold {_pct(conf.threshold_slow)})")
+    neg = min(laws, key=lambda item: item.negated_slow)
+    if not ok and neg.negated_slow <= neg.threshold_slow and FLOOR_MULTIPLE * neg.negated_slow < conf.slow:
+        other = _setting(neg, c)
+        check.explanation = "sign"
+        check.warning = (f"{head}; it is the negative of the law's command (mismatch of -u {_pct(neg.negated_slow)}"
+                         + (f", with {other}" if other else "") + "): the input is logged with the opposite sign "
+                         "(an inverted channel or sign convention); negate the column in the file so that it is the "
+                         "command the law gives (rls and the batch LS read it as the plant's input: their input "
+                         "gain comes out negated)")
+        return check
+    if better:
+        item = min(better, key=lambda i: (i.mismatch, i.slow))
+        check.explanation = "structure"
+        check.warning = (f"{head}; with {_setting(item, c)} the same gains match it to {_pct(item.mismatch)}: set "
+                         f"{_setting(item, c)} in [controller]")
+        return check
+    fits = [item for item in laws if item.fit_slow <= item.threshold_slow and item.fit_kp > 0 and item.fit_kd >= 0]
+    if fits:
+        item = conf if conf in fits else min(fits, key=lambda i: i.fit_mismatch)
+        wrong = []
+        if abs(item.fit_kp - c.kp) > 1e-3 * c.kp:
+            wrong.append(f"kp = {_num(c.kp, 4)}")
+        if abs(item.fit_kd - c.kd) > 1e-3 * max(c.kd, abs(item.fit_kd)):
+            wrong.append(f"kd = {_num(c.kd, 4)}")
+        other = _setting(item, c)
+        if other:
+            wrong.append(f'velocity_source = "{c.velocity_source}", reference_velocity = '
+                         f"{str(c.reference_velocity).lower()}")
+        check.explanation = "gains"
+        check.warning = (f"{head}; the logged input fits kp = {_num(item.fit_kp, 4)}, kd = {_num(item.fit_kd, 3)}"
+                         + (f" with {other}" if other else "")
+                         + f" (mismatch {_pct(item.fit_mismatch)}); the configuration has " + ", ".join(wrong or
+                                                                                                    ["those"])
+                         + ": set [controller] kp and kd" + (f" and {other}" if other else "") + " to the drive's")
+        return check
+    item = min(laws, key=lambda i: i.fit_slow)
+    item = item if FLOOR_MULTIPLE * item.fit_slow < conf.fit_slow else conf
+    check.explanation = "not a PD law"
+    check.warning = (f"{head}; no PD law of this form reproduces it: the best fit, kp = {_num(item.fit_kp, 4)}, "
+                     f"kd = {_num(item.fit_kd, 3)} with velocity_source = \"{item.velocity_source}\", leaves "
+                     f"{_pct(item.fit_slow)} below {_num(slow_cutoff_hz(h))} Hz (the position's uncertainty "
+                     f"through the law allows {_pct(item.floor_slow)}): the drive's controller is not the configured "
+                     "PD law (an integrator, a filter, a feed-forward not in the log), or the input or position "
+                     "column is not the loop's; log a feed-forward as [log] additive_input, and expect every "
+                     "method's estimates (they simulate the configured loop or read the input) to be biased")
+    return check
+
+
+def log_checks(log, config) -> tuple[list, dict]:
+    """The checks of the record against the configuration that every method reports: the reference velocity
+    (:func:`reference_velocity_check`) and the controller (:func:`controller_consistency`).
+
+    Returns
+    -------
+    (warnings, details)
+        ``details``: ``{"reference_velocity": ..., "controller": ...}`` for the result's settings.
+    """
+    warnings, details = [], {}
+    msg, det = reference_velocity_check(log, config)
+    details["reference_velocity"] = det
+    rv = None
+    if msg:
+        warnings.append(msg)
+        if det.get("residual", 1.0) <= REFERENCE_RATE_RESIDUAL and math.isfinite(det.get("ratio", math.inf)) \
+                and det["ratio"] != 0:
+            rv = np.asarray(log.reference_velocity, dtype=float) / det["ratio"]
+        else:
+            rv = np.gradient(np.asarray(log.reference, dtype=float), float(log.sample_time))
+    check = controller_consistency(log, config, reference_velocity=rv)
+    details["controller"] = None if check is None else check.details()
+    if check is not None and check.warning:
+        warnings.append(check.warning)
+    return warnings, details

@@ -1,0 +1,205 @@
+"""The record against the configuration: the controller check, the reference velocity, the sensor's grid for every
+method, the batch-LS comparison's absence and the batch LS's noise floor through the input (servoid.consistency)."""
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import servoid
+import servoid.assessment
+from servoid.consistency import MISMATCH_MIN, controller_consistency, log_checks, reference_velocity_check
+from servoid.control.pd import PDConfig, PDController, pd_command
+from servoid.io.config import parse_config
+from servoid.simulation.closed_loop import simulate_closed_loop
+
+AXIS = {
+    "plant": {"parameters": ["a", "fc", "beta", "b"], "regressor": ["-velocity", "-tanh(30*velocity)", "1", "input"],
+              "theta": [1.2, 4.0, 0.8, 45.0]},
+    "controller": {"kp": 9.0, "kd": 0.7, "reference_velocity": True, "saturation": 10.0,
+                   "velocity_source": "difference"},
+    "reference": {"kind": "sines", "amplitudes": [1.5, 0.8, 0.4], "frequencies": [0.7, 1.9, 4.3]},
+    "sensor": {"encoder_ppr": 4096},
+    "simulation": {"duration": 3.0, "sample_time": 0.001},
+    "identifier": {"theta0": [1.0, 3.0, 0.5, 40.0], "uncertainty": "sandwich"},
+}
+
+
+def config(**changes):
+    raw = copy.deepcopy(AXIS)
+    for section, values in changes.items():
+        raw[section].update(values)
+    return parse_config(raw)
+
+
+@pytest.fixture(scope="module")
+def record():
+    """The axis's record as a real drive logs it: no true velocity (its drive differences the encoder)."""
+    return dataclasses.replace(servoid.simulate(config()), true_velocity=None)
+
+
+def check(log, cfg):
+    return controller_consistency(log, cfg)
+
+
+def test_pd_command_is_the_controllers_output_sample_by_sample(rng):
+    x, r, rv, v, extra = (rng.standard_normal(50) for _ in range(5))
+    for source in ("state", "difference", "difference2"):
+        law = PDConfig(3.0, 0.4, saturation=2.0, velocity_source=source)
+        ctl = PDController(law, 0.01)
+        want = [ctl.output(x[k], v[k], r[k], rv[k], extra[k]) for k in range(50)]
+        np.testing.assert_array_equal(pd_command(law, 0.01, x, r, rv, velocity=v, additive_input=extra), want)
+
+
+def test_the_right_controller_is_consistent(record):
+    c = check(record, config())
+    assert c.consistent and c.warning is None
+    assert c.mismatch < 1e-9 and c.threshold == MISMATCH_MIN
+    assert log_checks(record, config())[0] == []
+
+
+def test_a_wrong_kp_is_named_with_the_fitted_gains(record):
+    c = check(record, config(controller={"kp": 10.0}))
+    assert not c.consistent and c.explanation == "gains"
+    assert 0.02 < c.mismatch < 0.2
+    assert "fits kp = 9, kd = 0.7" in c.warning and "the configuration has kp = 10" in c.warning
+    assert "kd = 0.7:" not in c.warning
+
+
+def test_a_wrong_kd_is_named(record):
+    c = check(record, config(controller={"kd": 0.5}))
+    assert c.explanation == "gains" and "the configuration has kd = 0.5" in c.warning
+
+
+def test_a_negated_input_is_named_as_the_sign(record):
+    c = check(dataclasses.replace(record, input=-record.input), config())
+    assert c.explanation == "sign" and "negative of the law's command" in c.warning and "'input' ([log] input)" in c.warning
+
+
+def test_a_dead_input_channel_is_named(record):
+    c = check(dataclasses.replace(record, input=np.zeros(len(record))), config())
+    assert c.explanation == "constant input" and "is constant (0)" in c.warning and "[log] input" in c.warning
+
+
+def test_the_velocity_source_that_matches_is_named(record):
+    c = check(record, config(controller={"velocity_source": "state"}))
+    assert c.explanation == "structure"
+    assert 'set velocity_source = "difference" in [controller]' in c.warning
+
+
+def test_reference_velocity_false_against_a_fed_forward_log_is_named(record):
+    c = check(record, config(controller={"reference_velocity": False}))
+    assert c.explanation == "structure" and "reference_velocity = true" in c.warning
+
+
+def test_a_state_law_on_its_own_record_is_consistent_with_and_without_true_velocity():
+    cfg = config(controller={"velocity_source": "state"})
+    log = servoid.simulate(cfg)
+    assert check(log, cfg).consistent and check(log, cfg).mismatch == 0.0
+    # without the true velocity the law's velocity is a central difference: excused by the sensor's step
+    c = check(dataclasses.replace(log, true_velocity=None), cfg)
+    assert c.consistent and c.mismatch > 0.05
+
+
+def test_an_additive_input_is_accounted_for_as_the_simulator_adds_it():
+    cfg = config()
+    n = cfg.simulation.samples
+    t = np.arange(n) * cfg.simulation.sample_time
+    ff = 0.3 * np.tanh(30 * np.cos(0.7 * t))
+    log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                               additive_input=ff)
+    log = dataclasses.replace(log, additive_input=ff, true_velocity=None)
+    assert check(log, cfg).consistent
+    # the same command without its column: no PD law reproduces it
+    c = check(dataclasses.replace(log, additive_input=None), cfg)
+    assert c.explanation == "not a PD law" and "additive_input" in c.warning
+
+
+def test_a_saturated_record_is_consistent():
+    cfg = config(controller={"saturation": 0.6})
+    log = dataclasses.replace(servoid.simulate(cfg), true_velocity=None)
+    assert np.mean(np.abs(log.input) >= 0.6) > 0.01
+    assert check(log, cfg).consistent
+    c = check(log, config(controller={"saturation": 0.6, "kp": 11.0}))
+    assert c.explanation == "gains" and "kp = 9" in c.warning
+
+
+def test_quantization_of_a_position_the_controller_did_not_read_is_excused(record):
+    # the logged position one sensor reading off the controller's (a logger of its own): within the floor
+    rng = np.random.default_rng(3)
+    step = config().sensor.step
+    noisy = record.position + step * rng.integers(-1, 2, len(record)) * (rng.random(len(record)) < 0.05)
+    c = check(dataclasses.replace(record, position=noisy), config())
+    assert c.consistent and c.mismatch > 0.05
+
+
+def test_reference_velocity_with_a_forgotten_rate_time_scale_is_named(record):
+    assert reference_velocity_check(record, config())[0] is None
+    bad = dataclasses.replace(record, reference_velocity=1000.0 * record.reference_velocity)
+    msg, det = reference_velocity_check(bad, config())
+    assert abs(det["ratio"] - 1000) < 1 and "1e+03 times the derivative" in msg.replace("1000 times", "1e+03 times")
+    assert "[log] reference_velocity" in msg and "rate_time_scale" in msg
+    # the controller check then reads the reference's own rate: it tests the controller, not the column
+    warnings, _ = log_checks(bad, config())
+    assert len(warnings) == 1
+
+
+def test_identify_reports_the_checks_for_every_method(record):
+    cfg = config()
+    neg = dataclasses.replace(record, input=-record.input)
+    for method in ("proposed", "rls"):
+        res = servoid.identify(neg, cfg, method)
+        assert any("negative of the law's command" in w for w in res.warnings), method
+        assert res.settings["record_checks"]["controller"]["explanation"] == "sign"
+        assert not any("negative of the law's command" in w for w in servoid.identify(record, cfg, method).warnings)
+    # the encoder's grid: rls too (a step four times the sensor's)
+    coarse = config(sensor={"encoder_ppr": 1024})
+    assert any("not whole multiples" in w for w in servoid.identify(record, coarse, "rls").warnings)
+    assert not any("not whole multiples" in w for w in servoid.identify(record, cfg, "rls").warnings)
+
+
+def test_a_batch_ls_comparison_that_fails_is_said(record, monkeypatch):
+    cfg = config()
+
+    def fail(*args, **kwargs):
+        raise servoid.ServoidError("the batch LS broke")
+
+    assert not any("comparison could not be made" in w for w in servoid.identify(record, cfg, "rls").warnings)
+    monkeypatch.setattr(servoid.assessment, "comparison_batch", fail)
+    res = servoid.identify(record, cfg, "rls")
+    assert any("the batch-LS comparison could not be made: the batch LS broke" in w for w in res.warnings)
+
+
+def test_the_batch_ls_noise_floor_holds_the_input_path(record):
+    """kd q / h per count through b: the floor with the command's quantization is far above the position's alone,
+    and without a differenced velocity (nothing but kp q) close to it."""
+    cfg = config()
+    n = len(record)
+    rows = np.arange(100, n - 100)
+    phi = cfg.plant.phi(record.position, np.gradient(record.position, 1e-3), record.input)[rows]
+    theta = np.array(cfg.plant.theta)
+    rms, std = servoid.assessment.input_noise_floor(record, cfg, theta, rows, phi, np.ones(rows.size), phi)
+    b = 45.0
+    q = cfg.sensor.step
+    assert rms > 0.5 * b * 0.7 * q / math.sqrt(6) / 1e-3 and np.all(std > 0)
+    rms_state, _ = servoid.assessment.input_noise_floor(record, config(controller={"velocity_source": "state"}), theta,
+                                                        rows, phi, np.ones(rows.size), phi)
+    assert rms_state < 0.05 * rms
+
+
+def test_a_batch_ls_that_kept_its_start_is_no_comparison(record, monkeypatch):
+    cfg = config()
+    real = servoid.assessment.comparison_batch
+
+    def stuck(log, config, identify):
+        res = copy.deepcopy(real(log, config, identify))
+        res.settings["corrected"] = {"last_step_percent": None, "warning": "the model-corrected batch LS had not "
+                                     "settled after 1 iterations (last step inf %)"}
+        return res
+
+    monkeypatch.setattr(servoid.assessment, "comparison_batch", stuck)
+    res = servoid.identify(record, cfg, "rls")
+    assert any(w.startswith("the batch-LS comparison could not be made: the model-corrected batch LS had not settled")
+               for w in res.warnings)
