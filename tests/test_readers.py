@@ -28,7 +28,7 @@ def test_mat_log_with_nan_names_the_row(tmp_path):
     d = _data()
     d["q"][17] = np.nan
     scipy.io.savemat(tmp_path / "log.mat", d)
-    with pytest.raises(LogError, match=r"column 'position', data row 17: value nan"):
+    with pytest.raises(LogError, match=r"column 'q' \(\[log\] position\), data row 17: value nan"):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))
 
 
@@ -135,7 +135,8 @@ _MS = {"t": "time_ms", "position": "q", "reference": "qd", "input": "u", "time_s
 
 def test_the_time_axis_messages_speak_of_seconds_after_time_scale(tmp_path):
     """A ms clock with a dropped row: the interval in seconds, and the file's values in its own unit."""
-    with pytest.raises(LogError, match=r"data row 20, file line 22: sample interval 0\.002 s differs from the median "
+    with pytest.raises(LogError, match=r"column 'time_ms' \(\[log\] t\), data row 20, file line 22: sample interval "
+                                       r"0\.002 s differs from the median "
                                        r"0\.001 s \(2 and 1 in the file's clock unit, \[log\] time_scale = 0\.001\)"):
         read_log(_ms_log(tmp_path, drop=20), LogOptions.from_section(_MS))
 

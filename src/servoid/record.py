@@ -49,7 +49,7 @@ DEFAULT_TIME_TOLERANCE = 1e-3
 
 
 #: Fields of :class:`Log` that are reading options, not columns.
-_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale")
+_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale", "file_columns")
 
 
 def row_label(i: int, header_lines: int | None = None) -> str:
@@ -66,7 +66,7 @@ def _round_up(x: float) -> float:
     return math.ceil(x / 10.0 ** e) * 10.0 ** e
 
 
-def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_TIME_TOLERANCE,
+def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT_TIME_TOLERANCE,
                header_lines: int | None = None, file_time_scale: float = 1.0) -> float:
     """Check a time axis and return its sample time.
 
@@ -78,7 +78,7 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
     t : array_like
         The time axis in seconds.
     column, tolerance, header_lines
-        The column's name in messages, the relative spread of the sample intervals allowed, the header
+        The column as messages name it (quoted, e.g. ``'time_ms' ([log] t)``), the relative spread of the sample intervals allowed, the header
         lines of the text file it was read from (:func:`row_label`).
     file_time_scale : float
         The factor the file's clock was read with (``[log] time_scale``, seconds per clock unit); where it
@@ -94,10 +94,10 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
             f" in the file's clock unit, [log] time_scale = {file_time_scale:g})"
 
     if t.ndim != 1 or t.size < 3:
-        raise LogError(f"column '{column}': need at least 3 samples, got {t.size}")
+        raise LogError(f"column {column}: need at least 3 samples, got {t.size}")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise LogError(f"column '{column}', {row_label(bad[0], header_lines)}: value {float(t[bad[0]])} is not finite; "
+        raise LogError(f"column {column}, {row_label(bad[0], header_lines)}: value {float(t[bad[0]])} is not finite; "
                        "remove or repair the row")
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0)
@@ -107,13 +107,13 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
         if repeats > max(1, dt.size // 100) and np.all(dt >= 0):
             # many equal stamps in order: the times were written with fewer digits than the sample interval needs
             raise LogError(
-                f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g}{raw(float(t[i]))} repeats "
+                f"column {column}, {row_label(i, header_lines)}: time {float(t[i]):.10g}{raw(float(t[i]))} repeats "
                 f"the previous one, and {repeats} of {dt.size} intervals are 0: the time column's resolution is coarser "
                 "than the sample interval (times rounded when written); write them with more digits, or rebuild the "
                 "column as t0 + k h"
             )
         raise LogError(
-            f"column '{column}', {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
+            f"column {column}, {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
             f"(previous {float(t[i - 1]):.10g}){raw(float(t[i]), float(t[i - 1]))}; "
             "sort the log by time and remove duplicated rows"
         )
@@ -127,7 +127,7 @@ def check_time(t: np.ndarray, *, column: str = "t", tolerance: float = DEFAULT_T
                   f"float32), set [log] time_tolerance = {_round_up(1.5 * worst):g} (the largest deviation is "
                   f"{100 * worst:.3g} %), and the log is read on its mean step") if worst < 0.05 else ""
         raise LogError(
-            f"column '{column}', {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
+            f"column {column}, {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
             f"{h:.6g} s{raw(float(dt[bad[0]]), h)} by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); "
             f"samples are missing or the clock jitters: resample the log to a uniform grid{jitter}"
         )
@@ -159,11 +159,19 @@ class Log:
     #: the factor the file's clock was read with (``[log] time_scale``): ``t`` is in seconds, and the time axis's
     #: messages give the file's values too; 1: no file, or a clock in seconds
     file_time_scale: float = 1.0
+    #: {field: the file's column} where ``[log]`` maps a field to a column of another name, for messages
+    file_columns: dict | None = None
 
     def __post_init__(self):
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
-                                      file_time_scale=self.file_time_scale)
+                                      file_time_scale=self.file_time_scale, column=self._label("t"))
+
+    def _label(self, name: str) -> str:
+        """A field as messages name it: ``'t'``, or the file's column and the ``[log]`` key that maps it where
+        they differ (``'time_ms' ([log] t)``)."""
+        col = (self.file_columns or {}).get(name)
+        return f"'{col}' ([log] {name})" if col and col != name else f"'{name}'"
 
     @classmethod
     def from_simulation(cls, **columns) -> "Log":
@@ -201,15 +209,15 @@ class Log:
             v = getattr(self, f.name)
             if v is None:
                 if f.name in REQUIRED_COLUMNS:
-                    raise LogError(f"column '{f.name}' is missing; the log needs {list(REQUIRED_COLUMNS)}")
+                    raise LogError(f"column {self._label(f.name)} is missing; the log needs {list(REQUIRED_COLUMNS)}")
                 continue
             a = np.asarray(v, dtype=float)
             if a.ndim != 1:
-                raise LogError(f"column '{f.name}' has shape {a.shape}; give a one-dimensional array")
+                raise LogError(f"column {self._label(f.name)} has shape {a.shape}; give a one-dimensional array")
             if n is None:
                 n = a.size
             elif a.size != n:
-                raise LogError(f"column '{f.name}' has {a.size} samples but 't' has {n}; all columns need the same length")
+                raise LogError(f"column {self._label(f.name)} has {a.size} samples but {self._label('t')} has {n}; all columns need the same length")
             bad = np.flatnonzero(~np.isfinite(a) if f.name not in self.nan_columns else np.isinf(a))
             if bad.size:
                 fix = "repair or drop those samples (dropping needs a uniform time grid afterwards)"
@@ -220,7 +228,7 @@ class Log:
                     fix = (f"the column is optional, read only by {OPTIONAL_USES[f.name]}: if the run does not need "
                            f"it, remove the column from the file; otherwise " + fix)
                 raise LogError(
-                    f"column '{f.name}', {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
+                    f"column {self._label(f.name)}, {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
                     f"finite ({bad.size} such rows); {fix}"
                 )
             setattr(self, f.name, a)

@@ -273,7 +273,7 @@ def read_log(path, options=None) -> Log:
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
         log = Log(**_scaled(cols, opts), time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
-                  header_lines=header_lines, file_time_scale=opts.time_scale)
+                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns))
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
