@@ -241,3 +241,10 @@ def test_identify_and_validate_read_a_path_with_the_configs_log_section(tmp_path
     with pytest.raises(TypeError, match="read_log: options must be a configuration"):
         servoid.read_log(p, {"t": "time_ms"})
     assert "read_log" in servoid.__all__
+
+
+def test_a_decimal_comma_is_named(tmp_path):
+    p = tmp_path / "comma.csv"
+    p.write_text("t;position;reference;input\n" + "\n".join(f"{k},0;0,5;0;0" for k in range(5)) + "\n")
+    with pytest.raises(LogError, match=r"'0,0' is not a number; it is written with a decimal comma"):
+        read_log(p, LogOptions.from_section({"delimiter": ";"}))

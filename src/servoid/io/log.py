@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import re
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -158,6 +159,9 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
             except ValueError:
                 units = (f"; if the row under the header holds units or descriptions, not data, skip it with [log] "
                          f"skip_rows = {skip_rows + 1}") if i == 0 else ""
+                if re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]):
+                    units = ("; it is written with a decimal comma: servoid reads a decimal point, so export the log "
+                             "with one (and a ',' or ';' delimiter, [log] delimiter)") + units
                 raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {row[j]!r} is not a "
                                f"number{units}") from None
         data[field] = vals
