@@ -241,6 +241,11 @@ def test_identify_and_validate_read_a_path_with_the_configs_log_section(tmp_path
     with pytest.raises(TypeError, match="read_log: options must be a configuration"):
         servoid.read_log(p, {"t": "time_ms"})
     assert "read_log" in servoid.__all__
+    # None: the configuration's [log] path, as the command line reads it
+    at = parse_config(dict(raw, log={**raw["log"], "path": str(p)}))
+    np.testing.assert_array_equal(servoid.identify(None, at).theta, servoid.identify(log, mapped).theta)
+    with pytest.raises(TypeError, match=r"no log given and the configuration has no \[log\] path"):
+        servoid.identify(None, mapped)
 
 
 def test_a_decimal_comma_is_named(tmp_path):

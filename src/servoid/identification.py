@@ -65,15 +65,16 @@ FIRST_PASS_SETTLE = 0.1
 #: at 1 kHz, 9 at 200 Hz).  0.3, 1 and no limit gave the same on zoo seeds 1, 5 and 6 (1 kHz; seed 1 at 200 Hz too).
 SECOND_PASS_SETTLE = 1.0
 
-def identify(log: Log | str | os.PathLike, config: Config, method: str | None = None, *,
+def identify(log: Log | str | os.PathLike | None, config: Config, method: str | None = None, *,
              diagnostics: bool = False) -> Identification:
     """Identify the configured plant from ``log`` with ``method`` (default: the config's).
 
     Parameters
     ----------
-    log : Log or str or os.PathLike
+    log : Log or str or os.PathLike or None
         The closed-loop record, or the path of a log file, read with the configuration's ``[log]`` section
-        exactly as ``servoid identify LOG -c CONFIG`` reads it (:func:`servoid.read_log`).
+        exactly as ``servoid identify LOG -c CONFIG`` reads it (:func:`servoid.read_log`); None: the file of the
+        configuration's ``[log] path``.
     config : Config
         The configuration (:func:`servoid.load_config`).
     method : str, optional

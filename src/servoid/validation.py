@@ -86,7 +86,7 @@ def _rel(y, ys) -> float:
     return float(100.0 * np.linalg.norm(y - ys) / ref) if ref > 0 else float("nan")
 
 
-def validate(log: Log | str | os.PathLike, config: Config, parameters) -> Validation:
+def validate(log: Log | str | os.PathLike | None, config: Config, parameters) -> Validation:
     """Re-simulate ``parameters`` ({name: value} or a sequence) in the configured loop driven by ``log``.
 
     Parameters

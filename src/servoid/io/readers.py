@@ -297,8 +297,8 @@ def as_log(log, config, function: str) -> Log:
 
     Parameters
     ----------
-    log : Log or str or os.PathLike
-        A log, or the path of a log file (:func:`read_log`).
+    log : Log or str or os.PathLike or None
+        A log, or the path of a log file (:func:`read_log`); None: the configuration's ``[log] path``.
     config : Config
         The configuration whose ``[log]`` section maps and scales the file's columns.
     function : str
@@ -311,6 +311,12 @@ def as_log(log, config, function: str) -> Log:
     """
     if isinstance(log, Log):
         return log
+    if log is None:
+        path = getattr(getattr(config, "log", None), "path", None)
+        if not path:
+            raise TypeError(f"{function}: no log given and the configuration has no [log] path; give a servoid Log "
+                            "(from servoid.read_log or servoid.simulate), the path of a log file, or set [log] path")
+        log = path
     if isinstance(log, (str, os.PathLike)):
         return read_log(log, config)
     raise TypeError(f"{function}: log must be a servoid Log (from servoid.read_log or servoid.simulate) or the path "
