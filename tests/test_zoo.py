@@ -42,6 +42,19 @@ def test_another_damping_range_changes_only_the_derivative_gain():
         draw_plants(2, 7, damping=(0.5, 0.2))
 
 
+def test_another_velocity_source_changes_only_the_loops_velocity():
+    """--velocity-source sets what the loops' PD law reads; every draw is the default's."""
+    base = draw_plants(8, 7)
+    drive = draw_plants(8, 7, velocity_source="difference")
+    for p, q in zip(base, drive):
+        assert "velocity_source" not in p.raw["controller"]
+        assert q.raw["controller"] == {**p.raw["controller"], "velocity_source": "difference"}
+        assert {k: v for k, v in p.raw.items() if k != "controller"} == {k: v for k, v in q.raw.items()
+                                                                          if k != "controller"}
+    with pytest.raises(ServoidError, match="velocity_source = 'encoder'"):
+        draw_plants(2, 7, velocity_source="encoder")
+
+
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_every_family_draws_a_valid_stable_loop(family):
     plant = draw_plants(1, 3, families=[family], duration=(2.0, 2.0))[0]

@@ -9,7 +9,7 @@
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
-    servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--cores K | --dask ADDRESS] [--out DIR]
+    servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--velocity-source V] [--cores K | --dask ADDRESS] [--out DIR]
     servoid load-change [--plants N] [--seed S] [--methods M,M] [--factor F] [--cores K] [--out DIR]
     servoid live -c CONFIG --listen udp://HOST:PORT|- [--http HOST:PORT] [--out DIR] [--samples N] [--resume]
     servoid replay LOG -c CONFIG --to udp://HOST:PORT [--speed X|max] [--drop P] [--duplicate P] [--reorder P]
@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
+from .control.pd import VELOCITY_SOURCES
 from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, check_output, check_output_dir
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY
@@ -332,7 +333,7 @@ def _cmd_zoo(args) -> int:
     try:
         res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
                       families=families or tuple(FAMILIES), duration=(lo, hi), damping=(zlo, zhi),
-                      progress=bar.advance)
+                      velocity_source=args.velocity_source, progress=bar.advance)
     finally:
         bar.close()
     print(res.summary().to_text())
@@ -547,6 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--families", default=None, help="comma-separated plant families (default: all; docs/zoo.md)")
     p.add_argument("--duration", default="20,30", help="range of record lengths in seconds, 'lo,hi' (default 20,30)")
     p.add_argument("--damping", default="0.4,1", help="range of the loops' damping ratio, 'lo,hi' (default 0.4,1)")
+    p.add_argument("--velocity-source", default=None, choices=list(VELOCITY_SOURCES),
+                   help="the velocity the loops' PD law reads (default: the exact state; 'difference': the encoder "
+                        "differentiated, as a drive does)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")

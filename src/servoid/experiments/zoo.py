@@ -34,7 +34,9 @@ magnitude in ``[lo, hi]`` and a random sign):
 =====================  ==========================================================================
 
 Loops: natural frequency ``wn`` in [4, 25] rad/s (log), damping ``zeta`` in [0.4, 1] (``damping``, ``servoid zoo
---damping``: lightly damped loops, e.g. 0.02-0.3, are outside the default draw);
+--damping``: lightly damped loops, e.g. 0.02-0.3, are outside the default draw); the PD law reads the exact
+velocity (the paper's idealisation; ``servoid zoo --velocity-source difference``: the encoder differentiated, as a
+drive does);
 ``kp = (wn^2 - k_lin) / b``, ``kd = (2 zeta wn - a) / b`` from the plant's linear stiffness and
 damping (kp at least ``0.2 wn^2 / b``, kd at least 0).  References: 2-4 sines, frequencies in
 [0.05, 0.5] wn, total amplitude 0.5-2 rad (rotary) or 2-10 cm (stage).  Encoders: 500-10000
@@ -52,6 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..api import identify, simulate
+from ..control.pd import VELOCITY_SOURCES
 from ..atomic import atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.registry import METHODS
@@ -159,13 +162,18 @@ class ZooPlant:
 
 
 def draw_plants(n: int, seed: int, *, families=None, duration: tuple = (20.0, 30.0),
-                damping: tuple = (0.4, 1.0)) -> list[ZooPlant]:
+                damping: tuple = (0.4, 1.0), velocity_source: str | None = None) -> list[ZooPlant]:
     """``n`` plants, cycling through ``families`` (all by default), reproducible from ``seed``.
 
     Plant ``i`` uses its own generator ``SeedSequence(seed).spawn(n)[i]``, so plant ``i`` is the
     same whatever ``n`` is.  ``damping`` is the range the loops' damping ratio is drawn from (the kd that would
     give it, at least 0: a plant whose own friction damps more keeps that); another range changes only the gains.
+    ``velocity_source`` is the velocity the loops' PD law reads (``[controller] velocity_source``; None: the
+    default, the exact state, the paper's idealisation); every draw is the same whatever it is.
     """
+    if velocity_source is not None and velocity_source not in VELOCITY_SOURCES:
+        raise ServoidError(f"velocity_source = {velocity_source!r}: use one of {list(VELOCITY_SOURCES)} (the velocity "
+                           "the loops' PD law reads)")
     lo_zeta, hi_zeta = (float(v) for v in damping)
     if not 0.0 <= lo_zeta <= hi_zeta:
         raise ServoidError(f"damping = {damping!r}: give 0 <= lo <= hi (the loops' damping ratio; default 0.4, 1)")
@@ -205,7 +213,8 @@ def draw_plants(n: int, seed: int, *, families=None, duration: tuple = (20.0, 30
         raw = {
             "plant": {"parameters": list(fam.parameters), "regressor": list(fam.regressor),
                       "theta": [float(v) for v in theta]},
-            "controller": {"kp": float(kp), "kd": float(kd), "reference_velocity": True},
+            "controller": {"kp": float(kp), "kd": float(kd), "reference_velocity": True,
+                           **({"velocity_source": velocity_source} if velocity_source else {})},
             "reference": {"kind": "sines", "amplitudes": [float(v) for v in total * share],
                           "frequencies": [float(v) for v in freqs]},
             "sensor": sensor,
@@ -383,13 +392,15 @@ DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
 def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None = None, dask: str | None = None,
-            families=None, duration: tuple = (20.0, 30.0), damping: tuple = (0.4, 1.0), progress=None) -> ZooResult:
-    """Draw ``plants`` plants from ``seed`` and run every method and both oracles on each."""
+            families=None, duration: tuple = (20.0, 30.0), damping: tuple = (0.4, 1.0),
+            velocity_source: str | None = None, progress=None) -> ZooResult:
+    """Draw ``plants`` plants from ``seed`` (:func:`draw_plants`) and run every method and both oracles on each."""
     methods = tuple(methods or DEFAULT_METHODS)
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise ServoidError(f"zoo method {bad[0]!r} is unknown; use some of {list(METHODS)}")
-    drawn = draw_plants(plants, seed, families=families, duration=duration, damping=damping)
+    drawn = draw_plants(plants, seed, families=families, duration=duration, damping=damping,
+                        velocity_source=velocity_source)
     jobs = [(p, methods) for p in drawn]
     t0 = time.perf_counter()
     rows = []
@@ -402,6 +413,7 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
                      {"plants": plants, "duration": list(duration), "damping": list(damping),
+                      "velocity_source": velocity_source or "state",
                       "families": list(families or FAMILIES)})
 
 
