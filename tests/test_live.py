@@ -86,8 +86,10 @@ def test_every_wire_form_carries_the_samples_exactly(bench):
 @pytest.mark.parametrize("data", [b"", b"SVL1", b"SVL1" + b"\0" * 47, b"\xff\xfe garbage", b'{"seq": 1, "t": ',
                                   b"[]", b'{"seq": -1, "t": 0, "position": 0, "input": 0, "reference": 0}',
                                   b'{"seq": 1, "t": "now", "position": 0, "input": 0, "reference": 0}',
-                                  b'[{"seq": 1, "t": NaN, "position": 0, "input": 0, "reference": 0}]'])
+                                  b'[{"seq": 1, "t": NaN, "position": 0, "input": 0, "reference": 0}]',
+                                  b"[" * 32000 + b"]" * 32000, b'{"a":' * 10000 + b"1" + b"}" * 10000])
 def test_malformed_datagrams_raise_a_wire_error(data):
+    # deeply nested JSON (a RecursionError in json) too: anything decoding raises is a WireError, counted as malformed
     with pytest.raises(WireError):
         decode(data)
 
@@ -105,7 +107,7 @@ def test_malformed_csv_lines_raise_a_wire_error():
     for line in ("1,2,3", "x,0,0,0,0", "1,0,0,inf,0,0", "-4,0,0,0,0", f"{2 ** 64},0,0,0,0"):
         with pytest.raises(WireError):
             decode_csv_line(line)
-    assert decode_csv_line("  \n") is None
+    assert decode_csv_line("  \n") is None and decode_csv_line("# exported by the gateway") is None
 
 
 # -- the link ------------------------------------------------------------------------------------------------------

@@ -10,11 +10,13 @@ four signals of a log (:mod:`servoid.record`).  Three encodings:
   "reference": ..., "reference_velocity": ...}``, a list of such objects, or
   ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0);
 * **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``;
-  a first line that does not start with a digit is a header and is skipped.
+  blank lines and lines starting with ``#`` are skipped, and so is the first other line when it
+  does not start with a digit (a header, quoted or not).
 
 ``position`` may be NaN (the machine's own dropout, bridged or skipped by the fault guard);
 every other field must be finite.  Anything else is malformed: :func:`decode` raises
-:class:`WireError`, which the receiver counts and otherwise ignores.
+:class:`WireError` (whatever went wrong in decoding, deeply nested JSON included), which the
+receiver counts and otherwise ignores.
 """
 
 from __future__ import annotations
@@ -111,7 +113,20 @@ def _from_objects(rows) -> np.ndarray:
 
 
 def decode(data: bytes) -> np.ndarray:
-    """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed."""
+    """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed.
+
+    No other exception leaves: whatever decoding a hostile datagram raises (a RecursionError of JSON nested
+    thousands deep, a MemoryError, ...) is a :class:`WireError` naming it.
+    """
+    try:
+        return _decode(data)
+    except WireError:
+        raise
+    except Exception as exc:                    # RecursionError, MemoryError (not a BaseException) included
+        raise WireError(f"datagram of {len(data)} bytes cannot be decoded ({type(exc).__name__}: {str(exc)[:120]})") from None
+
+
+def _decode(data: bytes) -> np.ndarray:
     if data[:4] == MAGIC:
         n, rest = divmod(len(data) - len(MAGIC), RECORD_SIZE)
         if n == 0 or rest:
@@ -119,7 +134,7 @@ def decode(data: bytes) -> np.ndarray:
         return _check(np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)))
     try:
         obj = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise WireError(f"datagram of {len(data)} bytes is neither binary ({MAGIC!r}...) nor JSON: {exc}") from None
     if isinstance(obj, dict):
         obj = obj["samples"] if "samples" in obj else [obj]
@@ -129,9 +144,9 @@ def decode(data: bytes) -> np.ndarray:
 
 
 def decode_csv_line(line: str) -> np.ndarray | None:
-    """One CSV line as a one-record array; ``None`` for a blank line; :class:`WireError` if malformed."""
+    """One CSV line as a one-record array; ``None`` for a blank line or a ``#`` comment; :class:`WireError` if malformed."""
     line = line.strip()
-    if not line:
+    if not line or line.startswith("#"):
         return None
     parts = line.split(",")
     if len(parts) not in (5, 6):
