@@ -132,8 +132,8 @@ def test_the_link_delivers_every_sample_once_in_order(seed):
     assert link.dropped == len(gaps) and link.duplicates == plan.counts["duplicated"]
     assert link.reordered >= plan.counts["reordered"] > 0
     # a dropout's time, input and reference are interpolated between its neighbours
-    for seq, t, x, u, r, rv in out:
-        assert t == pytest.approx(seq * 1e-3, abs=1e-12)
+    for seq, t, x, u, r, rv, made in out:
+        assert t == pytest.approx(seq * 1e-3, abs=1e-12) and made == math.isnan(x)
 
 
 def test_a_sample_beyond_the_window_is_loss_and_counted_late():
@@ -146,6 +146,57 @@ def test_a_sample_beyond_the_window_is_loss_and_counted_late():
     assert (link.dropped, link.late, link.duplicates) == (1, 1, 0)
     with pytest.raises(ValueError, match="window"):
         Link(0)
+
+
+def _push_all(link, seqs, times=None, h=1e-3):
+    out = []
+    for i, s in enumerate(seqs):
+        t = (s if times is None else times[i]) * h
+        link.push(s, (t, float(i), 0.0, 0.0, 0.0), out)
+    return out
+
+
+@pytest.mark.parametrize("jump", [10 ** 6, 10 ** 8, 2 ** 64 - 1 - 50])
+def test_one_far_ahead_sequence_number_is_a_stray_not_a_gap(jump):
+    """One sample with a corrupted sequence number far ahead: discarded (counted), never a per-sample loop over
+    the gap (before: a jump of 10^6 delivered 10^6 dropouts in ~10 s, 10^8 raised MemoryError)."""
+    link = Link(8, bridge=100)
+    seqs = list(range(50)) + [50 + jump] + list(range(51, 100))
+    t0 = time.perf_counter()
+    out = _push_all(link, seqs)
+    link.drain(out)
+    assert time.perf_counter() - t0 < 1.0
+    assert [o[0] for o in out] == list(range(100))
+    assert [o[0] for o in out if o[6]] == [50] and link.strays == 1 and link.duplicates == 0
+    assert any("stray" in e for e in link.events)
+
+
+def test_a_stream_that_jumps_far_ahead_is_a_bounded_outage():
+    """The machine kept counting (--resume after a pause): the identifier sees at most ``bridge`` dropouts, and the
+    samples after the jump are processed, not discarded as duplicates."""
+    link = Link(8, bridge=100, sample_time=1e-3)
+    seqs = list(range(50)) + list(range(10 ** 6 + 50, 10 ** 6 + 100))
+    out = _push_all(link, seqs)
+    link.drain(out)
+    assert [o[0] for o in out if not o[6]] == seqs
+    assert sum(o[6] for o in out) == 100 and link.dropped == 100
+    assert (link.outages, link.outage_samples, link.duplicates, link.strays) == (1, 10 ** 6, 0, 0)
+    assert link.next == 10 ** 6 + 100 and "outage of 1000000 samples" in link.events[-1]
+
+
+def test_a_wrapped_counter_goes_on_and_a_reboot_is_never_spliced():
+    # a 16-bit counter wraps; the time goes on: nothing lost, nothing fabricated
+    link = Link(8, bridge=100, sample_time=1e-3)
+    k = np.arange(65000, 66000)
+    out = _push_all(link, (k % 65536).tolist(), times=k.tolist())
+    link.drain(out)
+    assert [o[0] for o in out] == (k % 65536).tolist() and link.dropped == 0 and not link.restarted
+    assert "wrapped" in link.events[-1]
+    # a reboot: the sequence numbers and the time restart; the old stream ends, the new one is not taken
+    link = Link(8, bridge=100, sample_time=1e-3)
+    out = _push_all(link, list(range(1000)) + list(range(2000)))
+    link.drain(out)
+    assert [o[0] for o in out] == list(range(1000)) and "restarted" in link.restarted
 
 
 # -- the session (no network) ----------------------------------------------------------------------------------------
@@ -164,6 +215,86 @@ def test_a_session_without_loss_equals_identify_bitwise(bench):
     assert set(st) >= {"samples", "parameters", "std", "warnings", "dropped", "duplicates", "reordered", "malformed"}
     s.update_std()
     assert all(np.isfinite(s.std)) and np.all(s.std > 0)
+
+
+def test_a_session_across_a_wrapped_counter_equals_identify_bitwise(bench):
+    log, cfg = bench["log"], bench["config"]
+    s = LiveSession(cfg, "proposed", log.sample_time)
+    cols = list(_columns(log))
+    cols[0] = (cols[0] + 65000) % 65536                          # a 16-bit counter that wraps mid-run
+    for lo in range(0, len(log), 50):
+        s.feed(decode(encode_binary(*(c[lo:lo + 50] for c in cols))))
+    s.drain()
+    np.testing.assert_array_equal(s.theta, bench["theta"])
+    assert s.counts()["dropped"] == 0 and s.next_sequence == (65000 + len(log)) % 65536
+
+
+def test_a_session_ends_the_old_stream_at_a_reboot(bench):
+    """A reboot (sequence numbers and time from 0 again) mid-run: before, discarded as duplicates and then, once the
+    new counter passed the old one, spliced in (b moved from 87 to 296)."""
+    log, cfg = bench["log"], bench["config"]
+    cols = _columns(log)
+    half = len(log) // 2
+    first = LiveSession(cfg, "proposed", log.sample_time)
+    first.feed(decode(encode_binary(*(c[:half] for c in cols))))
+    s = LiveSession(cfg, "proposed", log.sample_time)
+    s.feed(decode(encode_binary(*(c[:half] for c in cols))))
+    s.feed(decode(encode_binary(*(c[:] for c in cols))))         # the machine again from seq 0, t 0
+    s.drain()
+    np.testing.assert_array_equal(s.theta, first.theta)
+    assert s.samples == half and s.link.restarted and any("restarted" in w for w in s.all_warnings())
+
+
+def test_a_session_counts_received_samples_against_the_limit_and_resumes_where_it_stopped(bench, tmp_path):
+    log, cfg = bench["log"], bench["config"]
+    cols = _columns(log)
+    keep = np.ones(len(log), dtype=bool)
+    keep[[100, 101, 102]] = False                                  # three samples lost
+    s = LiveSession(cfg, "proposed", log.sample_time, limit=500)
+    idx = np.flatnonzero(keep)
+    for lo in range(0, idx.size, 64):                              # the 500th received sample mid-datagram
+        s.feed(decode(encode_binary(*(c[idx[lo:lo + 64]] for c in cols))))
+        if s.done:
+            break
+    assert s.received == 500 and s.samples == 503 and s.next_sequence == 503
+    assert s.identification().settings["next_sequence"] == 503
+
+
+def test_a_time_jump_is_warned_and_moves_no_window(bench):
+    """t jumps by +1000 s (or -5 s) mid-run: before, the std's "last 20 s" and the lag were distorted silently."""
+    log, cfg = bench["log"], bench["config"]
+
+    def run(jump):
+        s = LiveSession(cfg, "proposed", log.sample_time, recent=1000)
+        cols = list(_columns(log))
+        cols[1] = np.where(np.arange(len(log)) >= 1500, cols[1] + jump, cols[1])
+        s.feed(decode(encode_binary(*cols)))
+        s.drain()
+        s.update_std(fresh=True)
+        return s
+
+    clean = run(0.0)
+    for jump in (1000.0, -5.0):
+        s = run(jump)
+        np.testing.assert_array_equal(s.theta, clean.theta)
+        np.testing.assert_array_equal(s.std, clean.std)
+        assert s.time_jumps == 1 and any("time jump" in w for w in s.all_warnings())
+    assert clean.time_jumps == 0 and not any("time jump" in w for w in clean.all_warnings())
+
+
+def test_a_stream_at_another_rate_than_the_sample_time_is_an_error(bench):
+    """A stream at 2 kHz identified with h = 1 ms: before, garbage estimates (a +1239 %) without a word."""
+    from servoid.live.session import SampleRateError
+
+    log, cfg = bench["log"], bench["config"]
+    cols = list(_columns(log))
+    cols[1] = cols[1] * 0.5
+    s = LiveSession(cfg, "proposed", log.sample_time)
+    with pytest.raises(SampleRateError, match=r"0\.0005 s .*sample time is 0\.001 s.*--sample-time 0\.0005"):
+        s.feed(decode(encode_binary(*cols)))
+    ok = LiveSession(cfg, "proposed", log.sample_time)
+    cols[1] = cols[1] * 2.0 * 1.01                                 # 1 % off: within the tolerance
+    ok.feed(decode(encode_binary(*cols)))
 
 
 def test_a_session_warns_like_identify_on_its_std(bench):
@@ -259,11 +390,11 @@ class Live:
             self.reader.join(WAIT)
             raise AssertionError("servoid live did not start: " + "".join(self.lines))
 
-    def wait(self, timeout=WAIT) -> str:
+    def wait(self, timeout=WAIT, code=0) -> str:
         self.proc.wait(timeout=timeout)
         self.reader.join(timeout)
         text = "".join(self.lines)
-        assert self.proc.returncode == 0, text
+        assert self.proc.returncode == code, text
         return text
 
     def result(self) -> dict:
@@ -330,7 +461,8 @@ def test_lossy_replay_counts_every_fault_and_survives(bench, tmp_path, live_proc
     assert res["dropped"] == len(gaps) > 0 and res["duplicates"] == counts["duplicated"] > 0
     assert res["malformed"] == counts["garbage"] > 0 and res["reordered"] > 0
     assert res["settings"]["faults"]["dropouts"] == len(gaps)
-    assert res["stalls"] >= 1 and any("stalled" in w for w in res["warnings"])
+    # the quiet that the idle time-out ends the run on is the stream's normal end, not a stall
+    assert res["stalls"] == 0 and not any("stalled" in w for w in res["warnings"])
     theta = np.array([res["parameters"][k] for k in bench["config"].plant.parameters])
     np.testing.assert_allclose(theta, bench["theta"], rtol=0.05)
 
@@ -359,6 +491,99 @@ def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_
     assert res["samples"] == n and res["settings"]["resumed_at"] == k and res["dropped"] == 0
 
 
+def test_samples_then_resume_from_next_sequence_equals_an_uninterrupted_run(bench, tmp_path, live_processes):
+    """--samples N ending mid-datagram: next_sequence is the first sample not processed (before: the datagram's end,
+    48 samples further, which --resume then skipped silently)."""
+    log, n = bench["log"], len(bench["log"])
+    out = tmp_path / "out"
+    k = 1000                                                       # not a multiple of the 64 samples per datagram
+    args = ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout", "20"]
+    first = _start(live_processes, args + ["--samples", str(k)], out)
+    replay(log, log.reference_velocity, first.udp, speed=SPEED, batch=64)
+    assert "--samples reached" in first.wait()
+    part = first.result()
+    assert part["samples"] == k and part["settings"]["next_sequence"] == k
+    second = _start(live_processes, args + ["--resume", "--samples", str(n)], out)
+    replay(log, log.reference_velocity, second.udp, speed=SPEED, batch=64, start=part["settings"]["next_sequence"])
+    second.wait()
+    res = second.result()
+    np.testing.assert_array_equal([res["parameters"][p] for p in bench["config"].plant.parameters], bench["theta"])
+    assert res["samples"] == n and res["dropped"] == 0 and res["duplicates"] == 0
+    assert any(w.startswith(f"resumed at sample {k}") for w in res["warnings"])
+
+
+def _stdin_run(bench, tmp_path, text, *extra, code=0):
+    """``servoid live --listen -`` on ``text``: (its output, result.json or None)."""
+    proc = subprocess.run([sys.executable, "-m", "servoid.cli", "live", "-c", bench["config_path"], "--listen", "-",
+                           "--out", str(tmp_path / "out"), *extra], input=text, capture_output=True, text=True,
+                          timeout=WAIT, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    assert proc.returncode == code, proc.stdout + proc.stderr
+    path = tmp_path / "out" / "result.json"
+    return proc.stdout + proc.stderr, (json.loads(path.read_text()) if path.exists() else None)
+
+
+def test_csv_comments_and_a_quoted_header_are_skipped(bench, tmp_path):
+    log = bench["log"]
+    text = ("# exported by the gateway\n\n" + '"seq","t","position","input","reference","reference_velocity"\n'
+            + encode_csv(*_columns(log, np.arange(300))) + "# a comment mid-stream\nnot a sample\n")
+    _, res = _stdin_run(bench, tmp_path, text)
+    assert res["samples"] == 300 and res["malformed"] == 1
+    # the reason of a malformed line is kept (bounded) and said
+    assert any("'not a sample'" in w for w in res["warnings"])
+
+
+def test_a_reboot_on_standard_input_ends_the_run_with_the_old_stream(bench, tmp_path):
+    log = bench["log"]
+    text = encode_csv(*_columns(log, np.arange(1500))) + encode_csv(*_columns(log, np.arange(500)))
+    out, res = _stdin_run(bench, tmp_path, text)
+    assert "ended: the stream restarted" in out and res["samples"] == 1500
+    assert any(w.startswith("the stream restarted: seq 1499 -> 0") for w in res["warnings"])
+
+
+def test_a_stream_at_another_rate_stops_with_the_fix_and_writes_nothing(bench, tmp_path):
+    log = bench["log"]
+    cols = list(_columns(log, np.arange(400)))
+    cols[1] = cols[1] / 20                                         # 20 kHz against 1 kHz
+    out, res = _stdin_run(bench, tmp_path, encode_csv(*cols), code=2)
+    assert "sample time is 0.001 s" in out and "--sample-time 5e-05" in out and res is None
+    _, res = _stdin_run(bench, tmp_path, encode_csv(*cols), "--sample-time", "5e-05")
+    assert res["samples"] == 400
+
+
+def test_a_stall_mid_stream_is_warned_the_idle_end_is_not(bench, tmp_path, live_processes):
+    log = bench["log"]
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--idle-timeout",
+                                   "1.5", "--stall", "0.3"], tmp_path / "out")
+    replay(log, log.reference_velocity, live.udp, speed=1e9, batch=50, stop_after=1000)
+    time.sleep(0.8)
+    replay(log, log.reference_velocity, live.udp, speed=1e9, batch=50, start=1000, stop_after=1000)
+    live.wait()
+    res = live.result()
+    assert res["stalls"] == 1 and sum("stalled" in w for w in res["warnings"]) == 1 and res["samples"] == 2000
+
+
+def test_a_port_in_use_and_an_unreachable_publish_are_said(bench, tmp_path, live_processes):
+    pytest.importorskip("aiohttp", reason="the dashboard needs the extra servoid[live] (aiohttp)")
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen()
+    try:
+        port = busy.getsockname()[1]
+        proc = subprocess.run([sys.executable, "-m", "servoid.cli", "live", "-c", bench["config_path"], "--listen",
+                               "udp://127.0.0.1:0", "--http", f"127.0.0.1:{port}", "--out", str(tmp_path / "a")],
+                              capture_output=True, text=True, timeout=WAIT)
+    finally:
+        busy.close()
+    assert proc.returncode == 2 and f"--http 127.0.0.1:{port}" in proc.stderr and "free port" in proc.stderr
+    assert "check the path" not in proc.stderr
+    # --publish to where nothing can be sent: said once, the run goes on
+    live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--samples", "600",
+                                   "--publish", "udp://127.0.0.1:0", "--idle-timeout", "20"], tmp_path / "b")
+    replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=1e9, batch=50, stop_after=600)
+    text = live.wait()
+    assert text.count("--publish udp://127.0.0.1:0: cannot send") == 1 and live.result()["samples"] == 600
+
+
 def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
     log = bench["log"]
     text = "seq,t,position,input,reference,reference_velocity\n" + encode_csv(*_columns(log))
@@ -385,6 +610,8 @@ def test_publish_message_is_plotjuggler_json():
     (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "nohost"], ["--http", "HOST:PORT"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--resume"], ["--resume", "does not exist"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--window", "0"], ["--window", "at least 1"]),
+    (["live", "-c", "servo-benchmark", "--listen", "udp://[::1]:9870"], ["--listen", "IPv6", "127.0.0.1"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--publish", "udp://[::1]:9870"], ["--publish", "IPv6"]),
     (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:9", "--speed", "fast"], ["--speed", "max"]),
     (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:9", "--drop", "1.5"], ["--drop", "probability"]),
 ])

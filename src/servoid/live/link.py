@@ -13,8 +13,31 @@
   arrives after its gap was given up is discarded and counted as ``late`` (it is already
   among the dropped).
 
+A gap is bounded: the link fills at most ``bridge`` missing samples (the fault handling's span,
+``[faults] max_gap`` plus the differentiator's memory plus the window, chosen by
+:class:`~servoid.live.session.LiveSession`).  A sample further from the stream than that (more
+than ``bridge`` ahead, or more than ``4 window`` behind) is **far**: it is held aside, at most
+``window`` of them, and
+
+* if an in-stream sample is delivered before ``window`` far ones have arrived, the far ones
+  were **strays** (a corrupted sequence number): discarded and counted;
+* once ``window`` far samples that follow each other have arrived, the stream has jumped and
+  the link says so (:attr:`events`):
+
+  - ahead, or behind with the time going on (the machine kept counting while nobody received,
+    ``--resume`` after a pause; a 16- or 32-bit counter that wrapped): an **outage**: the
+    identifier sees a bounded outage of at most ``bridge`` dropouts (the fault guard holds the
+    position and skips the updates as for any long dropout), and the link continues from the
+    new sequence numbers; the rest of the gap is counted in ``outage_samples``, never looped over;
+  - behind with the time gone back too (the machine rebooted): a **restart**; :attr:`restarted`
+    says what happened and the link takes nothing more (the session ends the identification of
+    the old stream; a new stream is never spliced into the old one).
+
 Without loss a sample is delivered the moment it arrives (no added delay); a gap delays the
 samples after it by at most ``window`` samples.
+
+The samples delivered are ``(seq, t, position, input, reference, reference_velocity, made)``,
+``made`` true for a dropout the link made (a gap), false for a sample received.
 """
 
 from __future__ import annotations
@@ -22,10 +45,14 @@ from __future__ import annotations
 import math
 from collections import deque
 
-__all__ = ["Link", "DEFAULT_WINDOW"]
+__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE"]
 
 #: Samples past a gap after which the gap is given up as loss.
 DEFAULT_WINDOW = 64
+#: The longest gap filled with dropouts when no bridge is given (the session derives its own).
+DEFAULT_BRIDGE = 1000
+#: At most this many of the link's events (outages, strays, restarts) are kept for the warnings.
+EVENTS_KEPT = 10
 
 
 class Link:
@@ -34,56 +61,84 @@ class Link:
     Parameters
     ----------
     window : int
-        Samples past a gap before the gap counts as loss (``>= 1``).
+        Samples past a gap before the gap counts as loss (``>= 1``); also the number of far samples
+        that make a jump of the stream.
     next_seq : int
         The sequence number expected first; ``-1``: the first sample received.
+    bridge : int
+        The longest gap filled with dropouts (``>= 1``); a longer one is an outage (see the module).
+    sample_time : float
+        The machine's sample time, to tell a wrapped counter (time goes on) from a reboot (time
+        restarts) and to size a wrap's gap; 0: unknown (a jump behind is then a restart).
     """
 
-    def __init__(self, window: int = DEFAULT_WINDOW, next_seq: int = -1):
+    def __init__(self, window: int = DEFAULT_WINDOW, next_seq: int = -1, *, bridge: int = DEFAULT_BRIDGE,
+                 sample_time: float = 0.0):
         if isinstance(window, bool) or not isinstance(window, int) or window < 1:
             raise ValueError(f"window = {window!r}: give a whole number of samples >= 1")
+        if isinstance(bridge, bool) or not isinstance(bridge, int) or bridge < 1:
+            raise ValueError(f"bridge = {bridge!r}: give a whole number of samples >= 1")
         self.window = window
+        self.bridge = bridge
+        self.h = float(sample_time)
         self.next = int(next_seq)
         self.top = self.next - 1
         self.pending = {}
         self.last = None
         self._given_up = deque(maxlen=4 * window)
+        self._far = {}
         self.received = 0
         self.delivered = 0
         self.duplicates = 0
         self.reordered = 0
         self.dropped = 0
         self.late = 0
+        self.strays = 0
+        self.outages = 0
+        self.outage_samples = 0
+        self.restarted = ""
+        self.events = []
 
     def counts(self) -> dict:
         """The link's counters."""
         return {"received": self.received, "delivered": self.delivered, "dropped": self.dropped,
-                "duplicates": self.duplicates, "reordered": self.reordered, "late": self.late}
+                "duplicates": self.duplicates, "reordered": self.reordered, "late": self.late,
+                "strays": self.strays, "outages": self.outages, "outage_samples": self.outage_samples}
 
     def push(self, seq: int, sample: tuple, out: list) -> None:
         """Take one sample (``sample = (t, position, input, reference, reference_velocity)``); append what is ready to ``out``.
 
-        ``out`` receives ``(seq, t, position, input, reference, reference_velocity)`` tuples in
+        ``out`` receives ``(seq, t, position, input, reference, reference_velocity, made)`` tuples in
         sequence order, dropouts (position NaN) included.
         """
         self.received += 1
+        if self.restarted:
+            return
         if self.next < 0:
             self.next = seq
             self.top = seq - 1
         if seq == self.next and not self.pending:
             # the common case: in order, nothing waiting
+            if self._far:
+                self._strays()
             self.next = seq + 1
             if seq > self.top:
                 self.top = seq
             self.last = (seq,) + sample
             self.delivered += 1
-            out.append(self.last)
+            out.append(self.last + (False,))
             return
         if seq < self.next:
-            if seq in self._given_up:
-                self.late += 1
-            else:
-                self.duplicates += 1
+            if seq >= self.next - 4 * self.window:
+                if seq in self._given_up:
+                    self.late += 1
+                else:
+                    self.duplicates += 1
+                return
+            self._hold_far(seq, sample, out)
+            return
+        if seq - self.next > self.bridge:
+            self._hold_far(seq, sample, out)
             return
         if seq in self.pending:
             self.duplicates += 1
@@ -93,15 +148,90 @@ class Link:
         else:
             self.top = seq
         self.pending[seq] = sample
+        if self._far:
+            self._strays()
         self._release(out)
 
+    # -- far samples: strays or a jump of the stream ----------------------------------------------------------
+    def _event(self, text: str) -> None:
+        self.events.append(text)
+        del self.events[:-EVENTS_KEPT]
+
+    def _strays(self) -> None:
+        n = len(self._far)
+        self.strays += n
+        seqs = sorted(self._far)
+        self._event(f"link: {n} stray sample(s) discarded (seq {seqs[0]}{'...' if n > 1 else ''}, far from the "
+                    f"stream at seq {self.next}, not followed by {self.window} more): corrupted sequence numbers?")
+        self._far.clear()
+
+    def _hold_far(self, seq: int, sample: tuple, out: list) -> None:
+        far = self._far
+        if far and (abs(seq - max(far)) > self.window or seq in far):
+            if seq in far:
+                self.duplicates += 1
+                return
+            self._strays()          # not one stream with the ones held: they were strays
+        far[seq] = sample
+        if len(far) >= self.window:
+            self._jump(out)
+
+    def _jump(self, out: list) -> None:
+        """``window`` far samples that follow each other: the stream went on elsewhere."""
+        far, self._far = self._far, {}
+        first = min(far)
+        t_new = far[first][0]
+        # what the old stream still holds, its gaps as dropouts (bounded: pending lies within the bridge)
+        self._release(out, drain=True)
+        last = self.last
+        t_old = last[1] if last is not None else math.nan
+        if first > self.next:
+            missing = first - self.next
+            kind = "the stream jumped ahead (the machine kept counting while nothing was received?)"
+        elif t_new >= t_old:
+            missing = max(int(round((t_new - t_old) / self.h)) - 1, 0) if self.h > 0 else 0
+            kind = "the sequence numbers went back while the time went on (a wrapped counter?)"
+        else:
+            self.restarted = (f"the stream restarted: seq {self.next - 1} -> {first} and t {t_old:.6g} -> "
+                              f"{t_new:.6g} s (a reboot of the machine?); the identification of the stream before "
+                              "it ends here (a new stream is not spliced into it): start a new run for the new one")
+            self._event("link: " + self.restarted)
+            self.pending.clear()
+            return
+        made = min(missing, self.bridge)
+        when = f"seq {self.next} -> {first}, t {t_old:.6g} -> {t_new:.6g} s" if last is not None else \
+            f"seq {self.next} expected, {first} received, t {t_new:.6g} s"
+        if missing:
+            self.outages += 1
+            self.outage_samples += missing
+            self._event(f"link: outage of {missing} samples ({when}): {kind}; "
+                        + (f"longer than the {self.bridge} the fault handling bridges, so the identifier saw {made} "
+                           "dropouts" if made < missing else f"the identifier saw {made} dropouts")
+                        + f" and goes on from seq {first}")
+        else:
+            self._event(f"link: {kind} ({when}, no sample missing): the identification goes on from seq {first}")
+        if made:
+            after = (self.next + made,) + far[first]
+            self._dropouts(out, last if last is not None else (self.next - 1,) + far[first], after, self.next,
+                           self.next + made)
+        self.next = first
+        self.top = first - 1
+        for seq in sorted(far):
+            self.push_back(seq, far[seq], out)
+
+    def push_back(self, seq: int, sample: tuple, out: list) -> None:
+        """A held sample re-entering the stream (not counted as received again)."""
+        self.received -= 1
+        self.push(seq, sample, out)
+
+    # -- gaps ----------------------------------------------------------------------------------------------------
     def _release(self, out: list, *, drain: bool = False) -> None:
         while True:
             sample = self.pending.pop(self.next, None)
             if sample is not None:
                 self.last = (self.next,) + sample
                 self.delivered += 1
-                out.append(self.last)
+                out.append(self.last + (False,))
                 self.next += 1
                 continue
             if self.pending and (drain or self.top - self.next >= self.window):
@@ -110,21 +240,28 @@ class Link:
             return
 
     def _fill_gap(self, out: list) -> None:
-        """Deliver every missing sample up to the next one waiting as a dropout."""
+        """Deliver every missing sample up to the next one waiting as a dropout (at most ``bridge`` of them)."""
         nxt = min(self.pending)
-        after = self.pending[nxt]
-        before = self.last if self.last is not None else (nxt,) + after
-        span = nxt - before[0]
-        for seq in range(self.next, nxt):
+        after = (nxt,) + self.pending[nxt]
+        before = self.last if self.last is not None else after
+        self._dropouts(out, before, after, self.next, nxt)
+        self.next = nxt
+
+    def _dropouts(self, out: list, before: tuple, after: tuple, lo: int, hi: int) -> None:
+        """Dropouts ``lo .. hi - 1``, every field but the position interpolated between ``before`` and ``after``."""
+        span = after[0] - before[0]
+        for seq in range(lo, hi):
             f = (seq - before[0]) / span if span else 0.0
             # linear interpolation of every field between the neighbours; the position is unknown
             t, u, r, rv = (b + f * (a - b) for b, a in zip((before[1], before[3], before[4], before[5]),
-                                                              (after[0], after[2], after[3], after[4])))
+                                                              (after[1], after[3], after[4], after[5])))
             self._given_up.append(seq)
             self.dropped += 1
-            out.append((seq, t, math.nan, u, r, rv))
-        self.next = nxt
+            out.append((seq, t, math.nan, u, r, rv, True))
 
     def drain(self, out: list) -> None:
-        """At the end of the stream: deliver everything waiting, its gaps as dropouts."""
-        self._release(out, drain=True)
+        """At the end of the stream: deliver everything waiting, its gaps as dropouts; far samples are strays."""
+        if self._far:
+            self._strays()
+        if not self.restarted:
+            self._release(out, drain=True)

@@ -12,14 +12,18 @@
   server started before the machine waits for it);
 * the dashboard (``--http``, the optional extra ``servoid[live]``: aiohttp) serves the page
   and its vendored assets from the package and ``GET /api/state`` / ``GET /api/history``;
-* SIGINT or SIGTERM, ``--samples N``, the idle time-out or the end of standard input end the
-  run: the link is drained, and ``DIR/checkpoint.npz`` and ``DIR/result.json`` are written
-  atomically.
+* SIGINT or SIGTERM, ``--samples N``, the idle time-out, the end of standard input or a
+  restart of the machine's stream (:mod:`servoid.live.link`) end the run: the link is drained,
+  and ``DIR/checkpoint.npz`` and ``DIR/result.json`` are written atomically.  A stream whose
+  time step is not the sample time (:class:`~servoid.live.session.SampleRateError`) ends it
+  with that error and writes nothing.
 
 **Lag** is how far the processing trails the machine's clock: for the last sample processed,
 ``(wall time now - its machine time t)`` minus the smallest such difference seen in the run
 (the fastest a sample ever got through), in milliseconds.  It is meaningful for a stream sent
-in real time (``replay --speed 1``); at ``--speed max`` it grows with the run.
+in real time (``replay --speed 1``); at ``--speed max`` it grows with the run.  A time jump or a
+jump of the sequence numbers (:attr:`~servoid.live.session.LiveSession.clock_epoch`) starts the
+smallest difference afresh.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ import numpy as np
 from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
-from .session import LiveSession, compute_std
+from .session import LiveSession, SampleRateError, compute_std
 from .wire import WireError, decode, decode_csv_line
 
 __all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
@@ -53,6 +57,8 @@ STD_EVERY = 1.0
 PUBLISH_EVERY = 0.05
 #: Receive buffer asked for the UDP socket (the kernel may grant less).
 RECEIVE_BUFFER = 8 << 20
+#: Seconds between two reports of a malformed datagram or line on stderr.
+MALFORMED_SAY_EVERY = 10.0
 
 
 def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]:
@@ -64,10 +70,13 @@ def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]
         raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT, e.g. "
                            f"{scheme + '://' if scheme else ''}127.0.0.1:9870")
     host, sep, port = body.rpartition(":")
+    if host.startswith("[") or ":" in host:
+        raise ServoidError(f"{option} {text!r}: IPv6 addresses are not supported; give an IPv4 address or a host "
+                           f"name, e.g. {scheme + '://' if scheme else ''}127.0.0.1:{port or 9870}")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
         raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT with a port "
                            "0-65535, e.g. 127.0.0.1:9870")
-    return host.strip("[]"), int(port)
+    return host, int(port)
 
 
 def parse_udp(text: str, option: str) -> tuple[str, int]:
@@ -123,10 +132,13 @@ class LiveServer:
         Where ``-`` reads (default ``sys.stdin``).
     say : callable
         Where the addresses and the summary are printed.
+    warn : callable
+        Where what goes wrong during the run is reported (default: stderr), rate-limited.
     """
 
     def __init__(self, session: LiveSession, listen: str, out, *, http: str | None = None, publish: str | None = None,
-                 checkpoint_every: int = 0, idle_timeout: float = 0.0, stall: float = 1.0, stdin=None, say=print):
+                 checkpoint_every: int = 0, idle_timeout: float = 0.0, stall: float = 1.0, stdin=None, say=print,
+                 warn=None):
         self.session = session
         self.listen = listen
         self.udp = None if listen == "-" else parse_udp(listen, "--listen")
@@ -138,7 +150,13 @@ class LiveServer:
         self.stall = float(stall)
         self.stdin = stdin
         self.say = say
+        self.warn = warn if warn is not None else (lambda text: print(f"servoid live: {text}", file=sys.stderr,
+                                                                      flush=True))
         self.reason = ""
+        self.error = None
+        self._epoch = session.clock_epoch
+        self._malformed_said = -math.inf
+        self._stall_warning = None
         self.lag = 0.0
         self.lag_max = 0.0
         self.rate = 0.0
@@ -162,23 +180,35 @@ class LiveServer:
             return
         try:
             recs = decode(data)
-        except WireError:
-            self.session.count_malformed()
+        except WireError as exc:
+            self._malformed(str(exc), "datagram")
             return
         self._ingest(recs)
+
+    def _malformed(self, reason: str, what: str) -> None:
+        s = self.session
+        s.count_malformed(1, reason)
+        now = time.monotonic()
+        if now - self._malformed_said >= MALFORMED_SAY_EVERY:
+            self._malformed_said = now
+            self.warn(f"malformed {what} ignored ({s.malformed} so far; reported at most every "
+                      f"{MALFORMED_SAY_EVERY:g} s): {reason[:200]}")
 
     def on_lines(self, lines: list) -> None:
         recs = []
         for line in lines:
+            text = line.strip().lstrip("\ufeff")
+            if not text or text.startswith("#"):
+                continue                        # blank lines and comments
+            if self._header_open:
+                self._header_open = False
+                if not text[:1].isdigit():
+                    continue                    # the first line that does not start with a digit: a header
             try:
-                rec = decode_csv_line(line)
-            except WireError:
-                if self._header_open and line[:1].isalpha():
-                    self._header_open = False
-                    continue
-                self.session.count_malformed()
+                rec = decode_csv_line(text)
+            except WireError as exc:
+                self._malformed(str(exc), "line")
                 continue
-            self._header_open = False
             if rec is not None:
                 recs.append(rec)
         if recs and not self._stop.is_set():
@@ -186,11 +216,20 @@ class LiveServer:
 
     def _ingest(self, recs) -> None:
         s = self.session
-        n = s.feed(recs)
+        try:
+            n = s.feed(recs)
+        except SampleRateError as exc:
+            self.error = exc
+            self._end("error: " + str(exc))
+            return
         now = time.monotonic()
         self._last_data = now
         if self._stalled:
             self._stalled = False
+            self._stall_warning = None
+        if s.clock_epoch != self._epoch:
+            self._epoch = s.clock_epoch
+            self._min_offset = math.inf         # a time jump: the lag's base anew
         if n:
             offset = now - s.t
             self._min_offset = min(self._min_offset, offset)
@@ -201,6 +240,8 @@ class LiveServer:
             self._next_checkpoint = (s.samples // self.checkpoint_every + 1) * self.checkpoint_every
         if s.done:
             self._end("--samples reached")
+        elif s.link.restarted:
+            self._end("the stream restarted")
 
     def _end(self, reason: str) -> None:
         if not self._stop.is_set():
@@ -223,6 +264,7 @@ class LiveServer:
         mark_t, mark_n = start, s.samples
         std_t = pub_t = start
         pub_n = -1
+        publish_failed = False
         sock = None
         if self.publish:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -249,16 +291,27 @@ class LiveServer:
                 if self.stall and last is not None and not self._stalled and quiet >= self.stall:
                     self._stalled = True
                     s.stalls += 1
-                    s.warnings.append(f"link stalled: no data for {self.stall:g} s after sample {s.samples} "
-                                      f"(t = {s.t:.6g} s)")
+                    self._stall_warning = (f"link stalled: no data for {self.stall:g} s after sample {s.samples} "
+                                           f"(t = {s.t:.6g} s)")
+                    s.warnings.append(self._stall_warning)
                     del s.warnings[:-10]
                 if self.idle_timeout and last is not None and quiet >= self.idle_timeout:
+                    if self._stall_warning is not None:
+                        # the stall that the idle time-out ends the run on is the normal end of a stream, not a fault
+                        if self._stall_warning in s.warnings:
+                            s.warnings.remove(self._stall_warning)
+                        s.stalls -= 1
+                        self._stall_warning = None
                     self._end(f"no data for {self.idle_timeout:g} s")
                 if sock is not None and now - pub_t >= PUBLISH_EVERY and s.samples != pub_n and s.samples:
                     try:
                         sock.sendto(publish_message(self.state()), self.publish)
-                    except OSError:
-                        pass  # nobody listening is not an error
+                    except OSError as exc:
+                        if not publish_failed:    # said once; the run and its result go on
+                            publish_failed = True
+                            self.warn(f"--publish udp://{self.publish[0]}:{self.publish[1]}: cannot send "
+                                      f"({exc.strerror or exc}); the estimates are not published (the run and "
+                                      "result.json are not affected); check the address")
                     pub_t, pub_n = now, s.samples
         finally:
             if sock is not None:
@@ -294,7 +347,13 @@ class LiveServer:
         runner = web.AppRunner(app, access_log=None)
         await runner.setup()
         site = web.TCPSite(runner, self.http[0], self.http[1])
-        await site.start()
+        try:
+            await site.start()
+        except OSError as exc:
+            await runner.cleanup()
+            raise ServoidError(f"--http {self.http[0]}:{self.http[1]}: cannot serve the dashboard there "
+                               f"({exc.strerror or exc}); give a free port (another servoid live may hold this "
+                               "one), port 0 for any free port, or an address of this machine") from None
         port = runner.addresses[0][1]
         self.say(f"dashboard at http://{self.http[0]}:{port}/")
         return runner
@@ -325,7 +384,8 @@ class LiveServer:
                 except OSError as exc:
                     sock.close()
                     raise ServoidError(f"--listen {self.listen!r}: cannot bind ({exc.strerror or exc}); choose "
-                                       "another port or free this one") from None
+                                       "another port (port 0: any free port) or free this one, on an address of "
+                                       "this machine") from None
                 transport, _ = await loop.create_datagram_endpoint(lambda: _Receiver(self), sock=sock)
                 self.say(f"listening on udp://{self.udp[0]}:{sock.getsockname()[1]}")
             else:
@@ -334,18 +394,20 @@ class LiveServer:
             tick = asyncio.ensure_future(self._tick())
             await self._stop.wait()
             await tick
+            if self.error is not None:
+                raise self.error                # nothing written: the run must start again with other options
+            # the signal handlers stay while the result is written: a signal now is one more end, not a traceback
+            return self.finish()
         finally:
             if transport is not None:
                 transport.close()
+            if runner is not None:
+                await runner.cleanup()
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
                     loop.remove_signal_handler(sig)
                 except (NotImplementedError, RuntimeError):  # pragma: no cover
                     pass
-        result = self.finish()
-        if runner is not None:
-            await runner.cleanup()
-        return result
 
     def finish(self) -> dict:
         """Drain the link, then write the checkpoint and ``result.json`` (atomically)."""

@@ -11,6 +11,14 @@ Memory is bounded whatever the length of the stream: a decimated history of at m
 regression of the last ``recent`` samples, over which the std (the batch-means sandwich of
 :func:`servoid.assessment.score_covariance`, weighted by the method's forgetting) and the
 excitation (:func:`servoid.diagnostics.excitation`) are computed.
+
+Time: the identifier counts samples (``t = t_first + k h``, as ``identify`` does on a log), and
+so do the std's forgetting and 5 s excitation window, the drift's last 20 % and the dashboard's
+time axis (:attr:`LiveSession.tk`); the machine's ``t`` is shown as the last sample's time and
+checked: the stream's time step over its first :data:`RATE_SAMPLES` samples must be the
+configured sample time within :data:`RATE_TOLERANCE` (:class:`SampleRateError` otherwise), and a
+step of ``t`` that departs from ``h`` per sequence number by more than :func:`jump_tolerance` is
+warned as a time jump (counted in ``time_jumps``).
 """
 
 from __future__ import annotations
@@ -24,16 +32,34 @@ from ..assessment import DRIFT_SHARE, drift_warnings, interval_warning, relative
 from ..checkpoint import load_checkpoint, save_checkpoint
 from ..config import Config
 from ..diagnostics import excitation
+from ..errors import ServoidError
 from ..export import to_json_dict
 from ..estimators.base import EstimatorHistory
 from ..result import Identification
 from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
-__all__ = ["LiveSession", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS", "HISTORY_POINTS"]
+__all__ = ["LiveSession", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
+           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "jump_tolerance"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
-LINK_COUNTS = ("samples", "dropped", "duplicates", "reordered", "malformed", "late", "stalls")
+LINK_COUNTS = ("samples", "received", "dropped", "duplicates", "reordered", "malformed", "late", "stalls", "strays",
+               "outages", "time_jumps")
+#: Sequence numbers over which the stream's time step is compared with the configured sample time ...
+RATE_SAMPLES = 200
+#: ... and the relative difference allowed.
+RATE_TOLERANCE = 0.02
+#: Reasons of the last malformed datagrams or lines kept (``/api/state``, the end's summary).
+MALFORMED_KEPT = 5
+
+
+def jump_tolerance(h: float) -> float:
+    """Seconds by which ``t`` may depart from ``h`` per sequence number before it is a time jump: 0.1 s or 100 samples."""
+    return max(0.1, 100.0 * h)
+
+
+class SampleRateError(ServoidError):
+    """The stream's time step is not the configured sample time (the run cannot go on)."""
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
 RECENT_SECONDS = 20.0
 RECENT_MAX = 20_000
@@ -104,7 +130,9 @@ class LiveSession:
         self.method = method
         self.h = float(sample_time)
         self.guard = guarded_identifier(config, self.h, method)
-        self.link = Link(window)
+        # the longest gap worth filling: beyond max_gap plus the differentiator's memory every further dropout only
+        # holds the position and skips (docs/hardening.md); a longer one is an outage of this many dropouts
+        self.link = Link(window, bridge=self.bridge_for(self.guard, window), sample_time=self.h)
         self.limit = int(limit)
         est = self.guard.online.estimator
         p = est.p
@@ -132,8 +160,18 @@ class LiveSession:
         self.std_count = 0
         self.excitation = math.nan
         self.samples = 0
+        self.made = 0                           # of them, dropouts the link made (the rest were received)
         self.first_seq = -1
+        self.next_seq = -1                      # the first sequence number not processed
+        self.t_first = math.nan                 # the machine time of the first sample: tk = t_first + (k - 1) h
+        self.tk = math.nan
+        self.time_jumps = 0
+        self.clock_epoch = 0                    # +1 at each time jump or jump of the sequence numbers (the lag's base)
+        self.malformed_reasons = []
+        self._rate_from = None                  # (seq, t) of this process's first received sample
+        self._prev = None                       # (seq, t) of the last received sample processed
         self.resumed_at = 0
+        self.resumed_seq = -1
         self.t = math.nan
         self.first_update_t = math.nan          # the first update's time: where the drift's span starts
         self.malformed = 0
@@ -142,9 +180,19 @@ class LiveSession:
         self._out = []
 
     # -- samples in -------------------------------------------------------------------
+    @staticmethod
+    def bridge_for(guard, window: int) -> int:
+        """The longest gap the link fills with dropouts: ``[faults] max_gap`` + the memory the guard skips + ``window``."""
+        return int(guard.config.max_gap) + int(guard.window) + int(window)
+
+    @property
+    def received(self) -> int:
+        """Samples processed that were received (not dropouts the link made): what ``--samples`` counts."""
+        return self.samples - self.made
+
     @property
     def done(self) -> bool:
-        return bool(self.limit) and self.samples >= self.limit
+        return bool(self.limit) and self.received >= self.limit
 
     @property
     def theta(self) -> np.ndarray:
@@ -165,40 +213,92 @@ class LiveSession:
         self.link.drain(self._out)
         return self._process(self._out)
 
-    def count_malformed(self, n: int = 1) -> None:
+    def count_malformed(self, n: int = 1, reason: str = "") -> None:
         self.malformed += n
+        if reason:
+            self.malformed_reasons.append(reason[:200])
+            del self.malformed_reasons[:-MALFORMED_KEPT]
 
     def _process(self, out: list) -> int:
         done = 0
         guard = self.guard
         est = guard.online.estimator
-        for seq, t, x, u, r, rv in out:
-            if self.limit and self.samples >= self.limit:
-                break
-            if self.samples == 0:
-                self.first_seq = seq
-                guard.t0 = t
-            guard.update(x, u, r, rv)
-            self.samples += 1
-            self.t = t
-            e = est.error
-            if e == e:  # an update (not NaN): its regression into the ring
-                if self.first_update_t != self.first_update_t:
-                    self.first_update_t = t
-                i = self.recent_at
-                self.recent_phi[i] = est.update_regressor
-                self.recent_target[i] = est.target
-                self.recent_t[i] = t
-                self.recent_at = i + 1 if i + 1 < self.recent_target.size else 0
-                if self.recent_n < self.recent_target.size:
-                    self.recent_n += 1
-                self.err_sum += e * e
-                self.err_count += 1
-            if self.samples % self.stride == 0:
-                self._record()
-            done += 1
-        out.clear()
+        h = self.h
+        limit = self.limit
+        try:
+            for seq, t, x, u, r, rv, made in out:
+                if limit and self.samples - self.made >= limit:
+                    break
+                if self.samples == 0:
+                    self.first_seq = seq
+                    guard.t0 = t
+                if self.t_first != self.t_first:
+                    self.t_first = t - self.samples * h
+                if made:
+                    self.made += 1
+                else:
+                    self._check_time(seq, t)
+                guard.update(x, u, r, rv)
+                self.samples += 1
+                self.next_seq = seq + 1
+                self.t = t
+                self.tk = tk = self.t_first + (self.samples - 1) * h
+                self._after(tk)
+                done += 1
+        finally:
+            out.clear()
         return done
+
+    def _check_time(self, seq: int, t: float) -> None:
+        """The stream's time step against ``h`` (once, over the first samples) and jumps of ``t`` (every sample)."""
+        h = self.h
+        prev = self._prev
+        self._prev = (seq, t)
+        if prev is None or not 0 < seq - prev[0] <= self.link.bridge + 1:
+            # the first sample, or the link's sequence numbers jumped (an outage or a wrap: the link says so)
+            if prev is not None:
+                self.clock_epoch += 1
+            self._rate_from = (seq, t)
+            return
+        step = t - prev[1] - (seq - prev[0]) * h
+        if abs(step) > jump_tolerance(h):
+            self.time_jumps += 1
+            self.clock_epoch += 1
+            self._rate_from = (seq, t)
+            self.warnings.append(f"time jump: t went from {prev[1]:.6g} s to {t:.6g} s between seq {prev[0]} and {seq} "
+                                 f"({step:+.6g} s beyond the {h:g} s per sample); the std, the drift and the "
+                                 "dashboard run on the sample count, not on t")
+            del self.warnings[:-10]
+            return
+        rf = self._rate_from
+        if rf is not None and seq - rf[0] >= RATE_SAMPLES:
+            self._rate_from = None              # checked once per process
+            dt = (t - rf[1]) / (seq - rf[0])
+            if not abs(dt / h - 1.0) <= RATE_TOLERANCE:
+                raise SampleRateError(
+                    f"the stream's time step is {dt:.6g} s ({1 / dt if dt > 0 else math.inf:.6g} Hz) over seq "
+                    f"{rf[0]} to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, the config's [simulation] "
+                    f"sample_time or --sample-time): identifying with the wrong sample time gives wrong estimates; "
+                    f"restart with --sample-time {dt:.6g} (and a config tuned for that rate)")
+
+    def _after(self, tk: float) -> None:
+        """The update's regression into the ring, the history point."""
+        est = self.guard.online.estimator
+        e = est.error
+        if e == e:  # an update (not NaN): its regression into the ring
+            if self.first_update_t != self.first_update_t:
+                self.first_update_t = tk
+            i = self.recent_at
+            self.recent_phi[i] = est.update_regressor
+            self.recent_target[i] = est.target
+            self.recent_t[i] = tk
+            self.recent_at = i + 1 if i + 1 < self.recent_target.size else 0
+            if self.recent_n < self.recent_target.size:
+                self.recent_n += 1
+            self.err_sum += e * e
+            self.err_count += 1
+        if self.samples % self.stride == 0:
+            self._record()
 
     def _record(self) -> None:
         H = self.hist_t.size
@@ -215,7 +315,7 @@ class LiveSession:
             if self.samples % self.stride:
                 return
         k = self.hist_n
-        self.hist_t[k] = self.t
+        self.hist_t[k] = self.tk
         self.hist_theta[k] = self.guard.theta
         self.hist_std[k] = self.std
         self.hist_error[k] = math.sqrt(self.err_sum / self.err_count) if self.err_count else math.nan
@@ -266,16 +366,25 @@ class LiveSession:
 
     def counts(self) -> dict:
         """The counts of :data:`LINK_COUNTS`."""
-        return {"samples": self.samples, "dropped": self.link.dropped, "duplicates": self.link.duplicates,
-                "reordered": self.link.reordered, "malformed": self.malformed, "late": self.link.late,
-                "stalls": self.stalls}
+        link = self.link
+        return {"samples": self.samples, "received": self.received, "dropped": link.dropped,
+                "duplicates": link.duplicates, "reordered": link.reordered, "malformed": self.malformed,
+                "late": link.late, "stalls": self.stalls, "strays": link.strays, "outages": link.outages,
+                "time_jumps": self.time_jumps}
 
     def all_warnings(self) -> list:
         """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls, weak
         excitation, and as ``identify`` says them: estimates still moving over the last 20 % of the stream (from
         the decimated history) and 95 % intervals wider than the tolerance."""
         est = self.guard.online.estimator
-        out = [est.diverged] if est.diverged else []
+        out = [] if self.received else [self.nothing_received()]
+        if self.link.restarted:
+            out.append(self.link.restarted)
+        if self.resumed_at:
+            out.append(f"resumed at sample {self.resumed_at} (sequence number {self.resumed_seq}) from a checkpoint: "
+                       "the estimates, the std's recent regression and the history carry on as in an uninterrupted "
+                       "run")
+        out += [est.diverged] if est.diverged else []
         out += [w for w in (est.refusal_warning(),) if w]
         if self.guard.stopped:
             out.append(self.guard.stopped)
@@ -285,13 +394,25 @@ class LiveSession:
         if faults:
             out.append("data faults handled: " + ", ".join(f"{k} {v}" for k, v in faults.items()))
         c = self.counts()
-        lost = {k: c[k] for k in ("dropped", "duplicates", "reordered", "malformed", "late") if c[k]}
+        lost = {k: c[k] for k in ("dropped", "duplicates", "reordered", "malformed", "late", "strays", "outages")
+                if c[k]}
         if lost:
             out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items()))
+        if self.malformed_reasons:
+            out.append(f"malformed: the last {len(self.malformed_reasons)} reasons: " + "; ".join(self.malformed_reasons))
+        out += [e for e in self.link.events if e != "link: " + self.link.restarted]
         if self.excitation == self.excitation and self.excitation <= 1e-4:
             out.append(f"excitation too weak over the last 5 s (lambda_min {self.excitation:.3g} of the normalised "
                        "information): the estimates are not being informed; use a richer reference")
         return out + self._std_warnings() + list(self.warnings)
+
+    def nothing_received(self) -> str:
+        """The warning of a run that received no sample."""
+        resumed = f" since the resume at sample {self.resumed_at}" if self.resumed_at else ""
+        return (f"no valid sample received{resumed}: the estimates are "
+                f"{'the checkpoint' if self.resumed_at else 'theta0, the initial values'}, nothing was identified; "
+                f"check that the machine sends to the --listen address, in the wire format of docs/live.md "
+                f"({self.malformed} malformed datagrams or lines)")
 
     def _std_warnings(self) -> list:
         """``identify``'s warnings (a) and (e) (:mod:`servoid.assessment`) on the live std: nothing until it exists."""
@@ -317,8 +438,9 @@ class LiveSession:
                "std": {n: _finite(v) for n, v in zip(self.names, self.std)},
                "true": {n: float(v) for n, v in zip(self.names, truth)} if truth is not None else None,
                "output_error_rms": _finite(self.hist_error[self.hist_n - 1]) if self.hist_n else None,
-               "excitation": _finite(self.excitation),
-               "warnings": self.all_warnings(), "faults": dict(self.guard.counts)}
+               "excitation": _finite(self.excitation), "stream_t": _finite(self.tk),
+               "warnings": self.all_warnings(), "faults": dict(self.guard.counts),
+               "malformed_reasons": list(self.malformed_reasons)}
         out.update(self.counts())
         return out
 
@@ -348,7 +470,7 @@ class LiveSession:
         settings = {"config": cfg.source, "differentiator": dataclasses.asdict(source),
                     "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
                     "live": True, "runs_as": self.guard.online.estimator.method,
-                    "first_sequence": self.first_seq, "next_sequence": self.link.next,
+                    "first_sequence": self.first_seq, "next_sequence": self.next_sequence,
                     "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
                     "link": self.link.counts(), "uncertainty": "sandwich",
                     "uncertainty_samples": int(self.recent_n), "excitation_lambda_min": _finite(self.excitation)}
@@ -370,10 +492,15 @@ class LiveSession:
         out.update(self.counts())
         return out
 
+    @property
+    def next_sequence(self) -> int:
+        """The first sequence number not processed (where ``--resume`` continues; -1 before any sample)."""
+        return self.next_seq if self.samples else self.link.next
+
     def save(self, path) -> None:
         """Checkpoint (atomic): the identifier, the link's position and counts, the diagnostics."""
-        save_checkpoint(path, self, sample=self.link.next if self.link.next >= 0 else 0, config=self.config,
-                        method=self.method)
+        nxt = self.next_sequence
+        save_checkpoint(path, self, sample=nxt if nxt >= 0 else 0, config=self.config, method=self.method)
 
     def load(self, path) -> int:
         """Resume from a checkpoint of the same configuration and method; returns the next sequence number."""
@@ -381,8 +508,11 @@ class LiveSession:
         nxt = load_checkpoint(path, self, config=self.config, method=self.method)
         # the run's own options, not the checkpoint's
         self.limit, self.link.window = limit, window
-        self.link.next = nxt if self.samples else -1
+        self.link.next = self.next_seq = nxt if self.samples else -1
         self.link.top = self.link.next - 1
         self.link.pending.clear()
+        self.link.restarted = ""
+        self.link.bridge = self.bridge_for(self.guard, window)
         self.resumed_at = self.samples
+        self.resumed_seq = nxt
         return nxt
