@@ -562,6 +562,25 @@ def test_a_stall_mid_stream_is_warned_the_idle_end_is_not(bench, tmp_path, live_
     assert res["stalls"] == 1 and sum("stalled" in w for w in res["warnings"]) == 1 and res["samples"] == 2000
 
 
+def test_signal_during_the_warm_up_ends_cleanly(bench, tmp_path):
+    """Ctrl-C while the kernels load: before, a KeyboardInterrupt traceback from numba and nothing written."""
+    proc = subprocess.Popen([sys.executable, "-m", "servoid.cli", "live", "-c", bench["config_path"], "--listen",
+                             "udp://127.0.0.1:0", "--out", str(tmp_path / "out")], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("warming up"), line
+        proc.send_signal(signal.SIGINT)
+        text, _ = proc.communicate(timeout=WAIT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(WAIT)
+    assert "Traceback" not in text and "ended: signal SIGINT" in text and proc.returncode == 2, text
+    res = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert res["ended"] == "signal SIGINT" and (tmp_path / "out" / "checkpoint.npz").exists()
+
+
 def test_a_port_in_use_and_an_unreachable_publish_are_said(bench, tmp_path, live_processes):
     pytest.importorskip("aiohttp", reason="the dashboard needs the extra servoid[live] (aiohttp)")
     busy = socket.socket()
@@ -582,6 +601,13 @@ def test_a_port_in_use_and_an_unreachable_publish_are_said(bench, tmp_path, live
     replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=1e9, batch=50, stop_after=600)
     text = live.wait()
     assert text.count("--publish udp://127.0.0.1:0: cannot send") == 1 and live.result()["samples"] == 600
+
+
+def test_an_earlier_run_names_resume_first(bench, tmp_path, capsys):
+    (tmp_path / "checkpoint.npz").write_bytes(b"")
+    assert main(["live", "-c", bench["config_path"], "--listen", "-", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and err.index("--resume") < err.index("--force"), err
 
 
 def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
@@ -674,7 +700,11 @@ def test_api_state_and_the_page(bench, tmp_path, live_processes):
     with pytest.raises(urllib.error.HTTPError):
         _get(live.http + "/static/../session.py")
     live.proc.send_signal(signal.SIGTERM)  # no data came: the idle time-out has not started
-    assert "signal SIGTERM" in live.wait()
+    # nothing received: said on stderr and in result.json, and the exit status is an error's (2)
+    text = live.wait(code=2)
+    assert "signal SIGTERM" in text and "servoid: error: no valid sample received" in text
+    res = live.result()
+    assert res["samples"] == 0 and res["warnings"][0].startswith("no valid sample received")
 
 
 @pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "

@@ -17,7 +17,9 @@
 
 CONFIG may be a path or the name of a shipped example (servoid examples).
 Errors in the input are reported as one line naming the field, the value and the fix,
-with exit status 2.
+with exit status 2; so is a command that had nothing to work on (``servoid live`` that received
+no valid sample, after writing its result).  An interrupt exits with status 130 (``servoid live``
+ends its run cleanly on SIGINT and SIGTERM instead).
 """
 
 from __future__ import annotations
@@ -391,6 +393,10 @@ def _cmd_live(args) -> int:
                                "--out of the run to continue)")
     else:
         for p in (result_path, ck):
+            if p.exists() and not args.force and not p.is_dir():
+                raise ServoidError(f"{str(p)!r} exists (an earlier run in --out {str(out)!r}, ended or killed): pass "
+                                   "--resume to continue it from its checkpoint, --force to start afresh over it, or "
+                                   "give another --out")
             _check_new(str(p), args.force)
     for name in ("samples", "checkpoint_every"):
         if getattr(args, name) < 0:
@@ -402,20 +408,68 @@ def _cmd_live(args) -> int:
         raise ServoidError(f"--window {args.window}: give a reordering window of at least 1 sample")
     h = _sample_time(args, cfg)
     session = LiveSession(cfg, method, h, window=args.window, limit=args.samples)
-    warm_up(cfg, method, h)
     if args.resume:
         nxt = session.load(ck)
-        print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})")
+        print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})", flush=True)
     server = LiveServer(session, args.listen, out, http=args.http, publish=args.publish,
                         checkpoint_every=args.checkpoint_every, idle_timeout=args.idle_timeout, stall=args.stall,
                         say=lambda text: print(text, flush=True))
-    result = asyncio.run(server.run())
+    with _signals_end_the_run():
+        try:
+            print("warming up the identifier (its compiled kernels load)", flush=True)
+            warm_up(cfg, method, h)             # the kernels compile here: seconds on a cold cache
+            result = asyncio.run(server.run())
+        except _Stopped as exc:
+            # a signal before the receiver took the signals over (the warm-up): the run ends as on any signal
+            server.reason = f"signal {exc.args[0]}"
+            result = server.finish()
     res = session.result_table()
     print(res)
     print(f"ended: {server.reason}; " + ", ".join(f"{k} {result[k]}" for k in
                                                   ("samples", "dropped", "duplicates", "reordered", "malformed")))
     print(f"wrote {result_path} and {ck}")
+    if session.malformed_reasons:
+        print(f"servoid live: {session.malformed} malformed datagrams or lines; the last "
+              f"{len(session.malformed_reasons)} reasons: " + "; ".join(session.malformed_reasons), file=sys.stderr)
+    if not session.received:
+        print(f"servoid: error: {session.nothing_received()}", file=sys.stderr)
+        return 2
     return 0
+
+
+class _Stopped(BaseException):
+    """SIGINT or SIGTERM before the receiver's loop handles them (a BaseException, as KeyboardInterrupt: nothing on
+    the way, numba's compiler included, takes it for an error of its own)."""
+
+
+class _signals_end_the_run:
+    """While the run starts (the warm-up, the loop's start), SIGINT and SIGTERM raise :class:`_Stopped`, so that
+    the run ends as on any signal (``result.json`` and the checkpoint written), not with a traceback; the
+    receiver's loop installs its own handlers while it runs."""
+
+    def __enter__(self):
+        import signal
+
+        def stop(signum, frame):
+            if not self.fired:                  # once: a second signal while the run ends is ignored
+                self.fired = True
+                raise _Stopped(signal.Signals(signum).name)
+
+        self.fired = False
+        self._old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, stop)
+            except (ValueError, OSError):      # pragma: no cover - not the main thread
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
 
 
 def _cmd_replay(args) -> int:
@@ -578,7 +632,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--http", default=None, metavar="HOST:PORT",
                    help="serve the dashboard and /api/state here (needs servoid[live]; port 0: any free port)")
     p.add_argument("--out", default="servoid-live", help="folder of result.json and checkpoint.npz (default servoid-live)")
-    p.add_argument("--samples", type=int, default=0, metavar="N", help="end after N samples in all (default 0: no limit)")
+    p.add_argument("--samples", type=int, default=0, metavar="N",
+                   help="end after N samples received in all, a resumed run's included (default 0: no limit)")
     p.add_argument("--idle-timeout", type=float, default=0.0, metavar="S",
                    help="end after S seconds without data, counted from the first datagram (default 0: never)")
     p.add_argument("--publish", default=None, metavar="udp://HOST:PORT",
@@ -633,6 +688,9 @@ def main(argv=None) -> int:
         print(f"servoid: error: {exc.strerror or exc} ({exc.filename or 'output'}); check the path and its "
               "permissions, and the free disk space", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("servoid: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover
