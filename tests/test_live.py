@@ -258,6 +258,12 @@ def test_a_session_counts_received_samples_against_the_limit_and_resumes_where_i
             break
     assert s.received == 500 and s.samples == 503 and s.next_sequence == 503
     assert s.identification().settings["next_sequence"] == 503
+    assert not any(w.startswith("no valid sample") for w in s.all_warnings())
+    # resumed, and nothing more received: said, as for a fresh run that received nothing
+    s.save(tmp_path / "ck.npz")
+    again = LiveSession(cfg, "proposed", log.sample_time)
+    assert again.load(tmp_path / "ck.npz") == 503
+    assert again.all_warnings()[0].startswith("no valid sample received since the resume at sample 503")
 
 
 def test_a_time_jump_is_warned_and_moves_no_window(bench):

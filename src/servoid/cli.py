@@ -431,7 +431,7 @@ def _cmd_live(args) -> int:
     if session.malformed_reasons:
         print(f"servoid live: {session.malformed} malformed datagrams or lines; the last "
               f"{len(session.malformed_reasons)} reasons: " + "; ".join(session.malformed_reasons), file=sys.stderr)
-    if not session.received:
+    if not session.received_here:
         print(f"servoid: error: {session.nothing_received()}", file=sys.stderr)
         return 2
     return 0

@@ -170,6 +170,7 @@ class LiveSession:
         self.malformed_reasons = []
         self._rate_from = None                  # (seq, t) of this process's first received sample
         self._prev = None                       # (seq, t) of the last received sample processed
+        self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
         self.resumed_seq = -1
         self.t = math.nan
@@ -189,6 +190,11 @@ class LiveSession:
     def received(self) -> int:
         """Samples processed that were received (not dropouts the link made): what ``--samples`` counts."""
         return self.samples - self.made
+
+    @property
+    def received_here(self) -> int:
+        """Samples received by this process (a resumed run's earlier ones not included)."""
+        return self.received - self._received_before
 
     @property
     def done(self) -> bool:
@@ -377,7 +383,7 @@ class LiveSession:
         excitation, and as ``identify`` says them: estimates still moving over the last 20 % of the stream (from
         the decimated history) and 95 % intervals wider than the tolerance."""
         est = self.guard.online.estimator
-        out = [] if self.received else [self.nothing_received()]
+        out = [] if self.received_here else [self.nothing_received()]
         if self.link.restarted:
             out.append(self.link.restarted)
         if self.resumed_at:
@@ -515,4 +521,5 @@ class LiveSession:
         self.link.bridge = self.bridge_for(self.guard, window)
         self.resumed_at = self.samples
         self.resumed_seq = nxt
+        self._received_before = self.received
         return nxt
