@@ -524,7 +524,11 @@ def test_lack_of_fit_names_a_missing_friction_term_and_is_quiet_on_the_right_mod
     assert "missing a term" in lof.message() and lof.best in lof.message()
     log, cfg = _missing_friction_case(0.0)
     lof = lack_of_fit(log, cfg, cfg.plant.theta)
-    assert not lof.missing and max(lof.explained.values()) < 0.1 * MIN_EXPLAINED
+    # the single candidates explain nothing; the best of the position's periodic pairs 0.111, chance's best of 39
+    # pairs on this 8 s record's ~100 independent samples (servoid.lack_of_fit.PERIODIC_CHANCE)
+    single = [v for k, v in lof.explained.items() if k != lof.periodic["label"]]
+    assert not lof.missing and max(single) < 0.1 * MIN_EXPLAINED
+    assert lof.periodic["share"] < 0.5 * MIN_EXPLAINED
 
 
 def test_lack_of_fit_leaves_out_what_the_model_has():
