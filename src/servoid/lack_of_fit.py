@@ -55,7 +55,9 @@ record's 8 best grid points; the 3 best of those net are refined (golden section
 the best named, ``k`` to 3 digits and the share computed at that text, which parses as a regressor term: one of the
 pair alone where it explains 90 % of the pair's share, else both.  The thresholds are the library's; the many
 columns raise what chance explains on a correct model (zoo seeds 1 and 5, 84 correct models where the test runs: the
-best share 0.022 before, 0.14 with the grid), still below ``MIN_EXPLAINED``.
+best share 0.022 before, 0.103 with the grid; 0.146 before the short-record bound), still below ``MIN_EXPLAINED``;
+a cogging term added to those plants' true models (3-30 periods over the range, 5-30 % of the largest force) is
+named on 71 of the 78 records where the test runs, ``k`` within 5 % (``docs/uncertainty.md``).
 """
 
 from __future__ import annotations
