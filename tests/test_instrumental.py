@@ -132,6 +132,7 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
     ("derivatives", "spline", "identifier.batch-ls.derivatives = 'spline'"),
     ("quantum", -1e-3, "identifier.batch-ls.quantum = -0.001"),
     ("quantum", float("inf"), "identifier.batch-ls.quantum = inf"),
+    ("input", "filtered", "identifier.batch-ls.input = 'filtered'"),
 ])
 def test_bad_settings_name_the_field(field, value, match):
     with pytest.raises(ConfigError, match=match.replace(".", r"\.").replace("(", r"\(")):
@@ -249,3 +250,45 @@ def test_a_second_pass_whose_steps_level_off_within_the_tolerance_is_kept():
     assert through["kept"] and through["output_error"][1] <= through["output_error"][0]
     truth = np.array(cfg.plant.theta)
     assert np.max(np.abs(res.theta - truth) / np.abs(truth)) < 0.005
+
+
+def _differenced_raw(duration: float, ppr: int = 0) -> dict:
+    """The Coulomb joint under a PD law that reads the backward difference of the encoder, as a drive does: the
+    command jumps by ``kd q / h`` at every count (``docs/batch-ls.md``)."""
+    raw = _coulomb_raw(duration, ppr=ppr)
+    raw["controller"].update(velocity_source="difference", kd=0.5)
+    if ppr:
+        raw["sensor"]["noise_std"] = 0.1 * 2.0 * np.pi / ppr
+    return raw
+
+
+def test_the_lowpassed_input_keeps_the_fixed_point_exact_on_a_differenced_loop():
+    """Noise-free and unquantized, the model with the true parameters replays the loop (``u_m = u``), so the input
+    as the operator sees it is the logged one and the fixed point stays exact."""
+    cfg = parse_config(_differenced_raw(DURATION))
+    log = servoid.simulate(cfg)
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    res, info = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, cfg.theta0(),
+                                   cutoff_hz=2.0, friction_cutoff_hz=0.6, iterations=20, skip=500, rtol=1e-7,
+                                   input_lowpass=True)
+    assert _worst(res.theta, np.array(cfg.plant.theta)) < 1e-4 and info.step_percent < 1e-3
+
+
+def test_where_the_pd_law_differences_the_encoder_the_lowpassed_input_removes_the_jump_trains_bias():
+    """The logged command jumps at the plant's counts; the low-pass removes those jumps from the acceleration, not
+    from the logged input, and the model's loop has them elsewhere: the input terms read ``u_m + Z[L0[u - u_m]]``
+    ("auto" on a differenced loop, "raw" on the exact velocity)."""
+    raw = _differenced_raw(DURATION, ppr=1000)
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    res = identify(log, cfg, "batch-ls")
+    raw["identifier"]["batch-ls"] = {"input": "raw"}
+    old = identify(log, parse_config(raw), "batch-ls")
+    assert res.settings["corrected"]["input"] == "lowpass" and old.settings["corrected"]["input"] == "raw"
+    assert _worst(old.theta, truth) > 5.0 and _worst(res.theta, truth) < 0.1 * _worst(old.theta, truth), \
+        (res.theta, old.theta)
+    # on the exact velocity "auto" reads the logged input: the estimator of the idealised loop is unchanged
+    state = _coulomb_raw(2.0, ppr=1000)
+    assert identify(servoid.simulate(parse_config(state)), parse_config(state),
+                    "batch-ls").settings["corrected"]["input"] == "raw"

@@ -23,7 +23,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
-__all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "scale_free_weights", "build_estimator", "delay_samples",
+__all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "corrected_input_lowpass", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier", "source_use", "VELOCITY_ONLY"]
 
 
@@ -194,6 +194,18 @@ def corrected_friction_cutoff_hz(config: Config, gains, sample_time: float) -> f
     if w is None:
         return corrected_cutoff_hz(config, gains, sample_time)
     return float(min(gains.friction_multiple * w / (2.0 * np.pi), 0.4 / sample_time))
+
+
+def corrected_input_lowpass(config: Config, gains) -> bool:
+    """Whether the model-corrected batch LS evaluates the input terms on the input as its derivative operator sees
+    it, ``u_m + Z[L0[u - u_m]]`` (:func:`servoid.estimators.instrumental.model_corrected_iv`'s ``input_lowpass``):
+    ``gains.input`` "lowpass" or "raw"; "auto" (default) is "lowpass" when the PD law differentiates the encoder
+    (``[controller] velocity_source`` "difference" or "difference2": its command jumps by ``kd q / h`` at every
+    count), "raw" on the exact velocity (``docs/batch-ls.md``)."""
+    mode = getattr(gains, "input", "auto")
+    if mode == "auto":
+        return config.controller.velocity_source != "state"
+    return mode == "lowpass"
 
 
 def scale_free_weights(config: Config) -> dict:

@@ -79,7 +79,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control.pd import pd_command
-from .assembly import corrected_cutoff_hz, corrected_friction_cutoff_hz, method_gains, resolve_method
+from .assembly import corrected_cutoff_hz, corrected_friction_cutoff_hz, corrected_input_lowpass, method_gains, resolve_method
 from .derivatives.config import DifferentiatorConfig
 from .derivatives.offline import central_difference, decimate_matlab, zero_phase_lowpass
 from .errors import ServoidError
@@ -823,7 +823,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                     # both cut-offs doubled (the friction terms' velocity correction's too)
                     fric = corrected_friction_cutoff_hz(config, g, log.sample_time)
                     kw = dict(cutoff_hz=there, friction_cutoff_hz=min(2.0 * fric, 0.4 / log.sample_time)
-                              if fric != here else there, order=g.order, iterations=2, skip=skip)
+                              if fric != here else there, order=g.order, iterations=2, skip=skip,
+                              input_lowpass=corrected_input_lowpass(config, g))
                     # the pass that produced theta: the model's loop through the sensor when the estimator kept it
                     q = g.quantum if through_sensor else 0.0
                     alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,

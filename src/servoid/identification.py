@@ -21,6 +21,7 @@ from .assembly import (
     build_estimator,
     corrected_cutoff_hz,
     corrected_friction_cutoff_hz,
+    corrected_input_lowpass,
     delay_samples,
     derivatives_for,
     derived_defaults,
@@ -307,6 +308,8 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
                                   "'lowpass' to silence this"}
     skip = max(cfg.skip_start, cfg.skip_end, int(np.ceil(1.0 / (cutoff * h))))
     trajectory = lambda th: model_trajectory(log, config, th)  # noqa: E731
+    # the input terms on the input as the operator sees it, where the loop's command jumps at the encoder's counts
+    lowpass_input = corrected_input_lowpass(config, cfg)
     tried = []
     for name, start in (("the plain batch LS", np.asarray(plain.theta, dtype=float)),
                         ("theta0", np.array(config.theta0(), dtype=float))):
@@ -315,7 +318,7 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
         try:
             res, info = model_corrected_iv(log.position, log.input, h, config.plant.phi, trajectory, start,
                                            cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order,
-                                           iterations=cfg.iterations, skip=skip)
+                                           iterations=cfg.iterations, skip=skip, input_lowpass=lowpass_input)
         except ServoidError as exc:
             tried.append(f"from {name}: {exc}")
             continue
@@ -329,12 +332,14 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
                 log.position, log.input, h, config.plant.phi,
                 lambda th: model_trajectory(log, config, th, quantum=cfg.quantum), res,
                 settle_percent=SECOND_PASS_SETTLE * tolerance,
-                cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order, iterations=cfg.iterations, skip=skip)
+                cutoff_hz=cutoff, friction_cutoff_hz=friction, order=cfg.order, iterations=cfg.iterations, skip=skip,
+                input_lowpass=lowpass_input)
             if second is not None:
                 res, info = second, info2
         note = {"start": name, "start_theta": start_theta, "iterations": info.iterations,
                 "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff,
-                "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through}
+                "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through,
+                "input": "lowpass" if lowpass_input else "raw"}
         if not info.step_percent <= settle:
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
                                f"(last step {info.step_percent:.3g} %): its estimates are uncertain by about that much; "

@@ -160,6 +160,9 @@ def batch_least_squares(position, input, sample_time: float, regressor, *,
     return _with_rows(least_squares(X, y, names=regressor.texts, sigma_dof=sigma_dof), rows)
 
 
+#: The input the model-corrected batch LS evaluates its input terms on (``[identifier.batch-ls] input``).
+CORRECTED_INPUTS = ("auto", "lowpass", "raw")
+
 #: Where the off-line LS takes velocity and acceleration from (``[identifier.batch-ls] derivatives``).
 BATCH_DERIVATIVES = ("corrected", "lowpass", "source")
 
@@ -180,7 +183,10 @@ class BatchLSConfig:
       terms).  Chosen on zoo seed 1, reported on seed 2 (``docs/batch-ls.md``).  With a quantizing sensor
       (``quantum`` > 0, by default the ``[sensor]`` section's step) a second pass closes the model's loop
       through a noise-free sensor of that step (:func:`servoid.estimators.instrumental.refine_through_sensor`),
-      kept when it settles and fits the record no worse.
+      kept when it settles and fits the record no worse.  ``input`` says what the input terms read:
+      ``"lowpass"`` the model's input plus the low-passed plant-model difference, as the derivative operator
+      delivers the acceleration it drives; ``"raw"`` the logged input; ``"auto"`` (default) ``"lowpass"`` when
+      the PD law differentiates the encoder (``velocity_source`` "difference" or "difference2"), else ``"raw"``.
     * ``"lowpass"``: the paper's off-line LS: a zero-phase Butterworth low-pass at ``lowpass_hz``,
       central differences, ``decimate`` (parallel filtering), ordinary least squares.  The paper applies
       "a low-pass non-causal zero-phase digital filter" and central differences with the settings of its
@@ -205,9 +211,15 @@ class BatchLSConfig:
     friction_multiple: float = 0.5
     iterations: int = 6
     quantum: float = 0.0
+    input: str = "auto"
 
     def __post_init__(self):
         sec = "identifier.batch-ls"
+        if self.input not in CORRECTED_INPUTS:
+            raise ConfigError(f"{sec}.input", self.input,
+                              "use 'auto' (the low-passed input where the PD law differentiates the encoder), "
+                              "'lowpass' (the model's input plus the low-passed plant-model difference) or 'raw' "
+                              "(the logged input)")
         if self.derivatives not in BATCH_DERIVATIVES:
             raise ConfigError(f"{sec}.derivatives", self.derivatives,
                               "use 'corrected' (model-corrected instrumental variables), 'lowpass' (zero-phase "

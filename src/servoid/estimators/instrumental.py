@@ -71,6 +71,20 @@ exact on a quantized record too.  A quantized loop is a discontinuous function o
 further from the record than the first pass's estimate's (rms of :math:`y - y_m`, both through the
 sensor).
 
+**The input where the PD law differentiates the encoder** (``input_lowpass``).  A drive's PD law reads the
+backward difference of its encoder, so the logged command jumps by :math:`k_d q / h` at every count.  The
+low-pass of :math:`L` removes those jumps from :math:`\tilde a`, not from the logged input, and the model's
+loop (exact or through its own sensor) jumps at its own counts, not the plant's: the input column then carries
+a fast part that neither the target nor the correction has.  With ``input_lowpass`` the input terms read
+
+.. math::
+
+    \tilde u = u_m + Z[L_0[u - u_m]],
+
+the model's input corrected by the plant-model difference as the operator delivers the acceleration it drives
+(:math:`Z` the nested differences' average of a held input), the same construction as :math:`\tilde x`;
+noise-free and unquantized, :math:`u_m = u` at the true parameters and the fixed point stays exact.
+
 The covariance is the instrumental-variable one,
 :math:`\sigma^2 (Z^\top X)^{-1} Z^\top Z (X^\top Z)^{-1}` with the residual variance of
 :math:`\tilde a - X \hat\theta` (white-noise formula; the pipeline's assessment adds the spread on
@@ -128,7 +142,8 @@ def derivative_operator(x: np.ndarray, sample_time: float, cutoff_hz: float | No
 
 def model_corrected_iv(position, input, sample_time: float, regressor: Regressor, trajectory: Trajectory,
                        theta_start, *, cutoff_hz: float | None, friction_cutoff_hz: float | None = None,
-                       order: int = 4, iterations: int = 6, skip: int = 0, rtol: float = 1e-9) -> tuple[BatchResult, CorrectedIVInfo]:
+                       order: int = 4, iterations: int = 6, skip: int = 0, rtol: float = 1e-9,
+                       input_lowpass: bool = False) -> tuple[BatchResult, CorrectedIVInfo]:
     r"""Model-corrected instrumental variables from a closed-loop record (module docstring).
 
     Parameters
@@ -154,6 +169,12 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         ``rtol`` relative.
     skip : int
         Samples left out at each end (filter edges).
+    input_lowpass : bool
+        Evaluate the input terms on :math:`\tilde u = u_m + Z[L_0[u - u_m]]` (``Z`` the nested differences'
+        average of a held input, :func:`servoid.estimators.batch.align_held_input`'s ``"zoh"``) instead of the
+        logged input: the input as the operator delivers the acceleration it drives.  For loops whose PD law
+        differentiates the encoder (their command jumps by ``kd q / h`` at every count, jumps the low-pass
+        removes from :math:`\tilde a` and the model's loop does not have); False (default) reads ``u``.
 
     Returns
     -------
@@ -204,7 +225,13 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         xt = Lx[0] - (Lm[0] - xm)
         vt = Lx[1] - (Lm[1] - vm)
         at = Lx[2] - (Lm[2] - am)
-        X = regressor(xt[rows], vt[rows], u[rows])
+        ux = u
+        if input_lowpass:
+            # u~ = u_m + Z[L0[u - u_m]]: the input as the operator delivers the acceleration it drives (the
+            # low-pass, and the nested differences' average of a held input), the model's own exactly
+            du = u - um
+            ux = um + _zoh_align(zero_phase_lowpass(du, cutoff_hz, 1.0 / sample_time, order) if cutoff_hz else du)
+        X = regressor(xt[rows], vt[rows], ux[rows])
         if own:
             # v~_f = x_m' + L1_f[x - x_m]: the small difference filtered itself (filtering x and x_m apart and
             # subtracting would lose it to the low-pass's rounding at a low cut-off)
@@ -256,6 +283,15 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     info = CorrectedIVInfo(start, done, step, step <= 100.0 * rtol, None if cutoff_hz is None else float(cutoff_hz),
                            float(friction_cutoff_hz) if own else None)
     return _with_rows(res, rows), info
+
+
+def _zoh_align(u: np.ndarray) -> np.ndarray:
+    """``(u[k-2] + 3u[k-1] + 3u[k] + u[k+1]) / 8``: a held input as the nested central differences average it
+    (``servoid.estimators.batch.align_held_input``), the ends left as they are."""
+    out = np.array(u, dtype=float)
+    if out.size >= 4:
+        out[2:-1] = (u[:-3] + 3.0 * u[1:-2] + 3.0 * u[2:-1] + u[3:]) / 8.0
+    return out
 
 
 def _output_error(position: np.ndarray, m) -> float:
