@@ -399,6 +399,16 @@ def test_twin_std_formula():
     assert np.all(np.isinf(twin_std(np.array([[np.inf, 0.0]]), 2)))
 
 
+class _Record:
+    """The arrays a memo's key reads of a record (five samples, position ``x``)."""
+
+    def __init__(self, x):
+        self.t = np.arange(5.0)
+        self.position = np.asarray(x, dtype=float)
+        self.input = self.reference = np.zeros(5)
+        self.reference_velocity = self.additive_input = None
+
+
 def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configuration(monkeypatch):
     import servoid.assessment
     from servoid.assessment import comparison_batch
@@ -415,30 +425,23 @@ def test_the_comparison_batch_ls_is_memoised_on_the_record_and_the_whole_configu
         calls.append(method)
         return object()
 
-    class _L:
-        def __init__(self, x):
-            self.t = np.arange(5.0)
-            self.position = np.asarray(x, dtype=float)
-            self.input = self.reference = np.zeros(5)
-            self.reference_velocity = self.additive_input = None
-
     cfg = parse_config(copy.deepcopy(RAW))
-    a = comparison_batch(_L([0, 1, 2, 3, 4]), cfg, fake_identify)
-    assert comparison_batch(_L([0, 1, 2, 3, 4]), cfg, fake_identify) is a and calls == ["batch-ls"]
-    comparison_batch(_L([0, 1, 2, 3, 5]), cfg, fake_identify)                    # another record
+    a = comparison_batch(_Record([0, 1, 2, 3, 4]), cfg, fake_identify)
+    assert comparison_batch(_Record([0, 1, 2, 3, 4]), cfg, fake_identify) is a and calls == ["batch-ls"]
+    comparison_batch(_Record([0, 1, 2, 3, 5]), cfg, fake_identify)                    # another record
     other = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, theta=tuple(2 * v for v in cfg.plant.theta)))
-    comparison_batch(_L([0, 1, 2, 3, 4]), other, fake_identify)                  # the same raw, another config
+    comparison_batch(_Record([0, 1, 2, 3, 4]), other, fake_identify)                  # the same raw, another config
     assert len(calls) == 3
     # another derivative source, which the batch LS does not read: the same batch LS (an oracle shares it)
     raw = copy.deepcopy(RAW)
     raw.setdefault("identifier", {})["differentiator"] = {"kind": "exact"}     # as the zoo's oracle is written
     exact = parse_config(raw)
     assert exact.identifier.differentiator == DifferentiatorConfig(kind="exact") and exact.raw != cfg.raw
-    assert comparison_batch(_L([0, 1, 2, 3, 4]), exact, fake_identify) is a and len(calls) == 3
+    assert comparison_batch(_Record([0, 1, 2, 3, 4]), exact, fake_identify) is a and len(calls) == 3
     # a batch LS on the configured source does read it
     gains = {**cfg.identifier.gains, "batch-ls": {"derivatives": "source"}}
     on_source = dataclasses.replace(exact, identifier=dataclasses.replace(exact.identifier, gains=gains))
-    comparison_batch(_L([0, 1, 2, 3, 4]), on_source, fake_identify)
+    comparison_batch(_Record([0, 1, 2, 3, 4]), on_source, fake_identify)
     assert len(calls) == 4
 
 
@@ -570,3 +573,33 @@ def test_a_small_missing_friction_is_no_longer_silent_for_the_batch_ls():
     assert abs(res.theta[0] / cfg.plant.theta[0] - 1.0) > 0.05     # 'a' absorbs the friction
     assert any("missing a term" in w and "tanh(" in w for w in res.warnings)
     assert res.settings["assessment"]["lack_of_fit"]["missing"]
+
+
+def test_the_record_checks_run_once_per_record_and_controller_sensor_and_log_sections(monkeypatch):
+    """Every method of a study reads the same record checks (:func:`servoid.consistency.log_checks`): they run once
+    per record and configured controller, sensor and log; another record or controller runs them again, and a
+    caller's change to the returned details does not reach the next caller."""
+    import servoid.assessment
+    from servoid.assessment import checks_memo
+
+    servoid.assessment._CHECKS_MEMO.clear()
+    calls = []
+
+    def compute(log, config):
+        calls.append(1)
+        return ["a warning"], {"controller": {"mismatch": 0.5}}
+
+    cfg = parse_config(copy.deepcopy(RAW))
+    warnings, details = checks_memo(_Record([0, 1, 2, 3, 4]), cfg, compute)
+    details["controller"]["mismatch"] = 99.0
+    warnings.append("the caller's own")
+    again = checks_memo(_Record([0, 1, 2, 3, 4]), cfg, compute)
+    assert again == (["a warning"], {"controller": {"mismatch": 0.5}}) and len(calls) == 1
+    # another identifier section (another method's gains, theta0): the same checks
+    ident = dataclasses.replace(cfg.identifier, theta0=tuple(2 * v for v in cfg.theta0()))
+    checks_memo(_Record([0, 1, 2, 3, 4]), dataclasses.replace(cfg, identifier=ident), compute)
+    assert len(calls) == 1
+    checks_memo(_Record([0, 1, 2, 3, 5]), cfg, compute)                                    # another record
+    ctl = dataclasses.replace(cfg.controller, kp=2.0 * cfg.controller.kp)
+    checks_memo(_Record([0, 1, 2, 3, 4]), dataclasses.replace(cfg, controller=ctl), compute)  # another controller
+    assert len(calls) == 3

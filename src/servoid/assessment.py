@@ -70,6 +70,7 @@ Warnings (each names its parameters)
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import math
@@ -512,9 +513,11 @@ def memo_put(key, result) -> None:
 
 
 def clear_memo() -> None:
-    """Forget every memoised batch LS and lack-of-fit test (the next identification of any record runs its own)."""
+    """Forget every memoised batch LS, lack-of-fit test and record check (the next identification of any record
+    runs its own)."""
     _COMPARISON_MEMO.clear()
     _LACK_OF_FIT_MEMO.clear()
+    _CHECKS_MEMO.clear()
 
 
 #: :func:`servoid.lack_of_fit.lack_of_fit` per record, configuration and batch LS estimate (check (f)).
@@ -535,6 +538,25 @@ def _lack_of_fit_memo(log, config, theta):
             _LACK_OF_FIT_MEMO.popitem(last=False)
     _LACK_OF_FIT_MEMO.move_to_end(key)
     return _LACK_OF_FIT_MEMO[key]
+
+
+#: The record's checks against the configuration (:func:`servoid.consistency.log_checks`) per record and the
+#: configuration's controller, sensor and log sections: the same for every method of a zoo plant or a study.
+_CHECKS_MEMO: "OrderedDict[tuple, object]" = OrderedDict()
+
+
+def checks_memo(log, config, compute):
+    """``compute(log, config)`` once per record and the configuration's ``[controller]``, ``[sensor]`` and
+    ``[log]`` sections (all that :func:`servoid.consistency.log_checks` reads); a copy, so a caller's change to the
+    returned details cannot reach the next method's."""
+    parts = (config.controller, config.sensor, getattr(config, "log", None))
+    key = (_record_digest(log), hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest())
+    if key not in _CHECKS_MEMO:
+        _CHECKS_MEMO[key] = compute(log, config)
+        while len(_CHECKS_MEMO) > _COMPARISON_MEMO_SIZE:
+            _CHECKS_MEMO.popitem(last=False)
+    _CHECKS_MEMO.move_to_end(key)
+    return copy.deepcopy(_CHECKS_MEMO[key])
 
 
 def comparison_batch(log, config, identify):

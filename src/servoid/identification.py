@@ -30,7 +30,7 @@ from .assembly import (
     method_gains,
     scale_free_weights,
 )
-from .assessment import assess, batch_memo_key, memo_get, memo_put, uncertainty_mode
+from .assessment import assess, batch_memo_key, checks_memo, memo_get, memo_put, uncertainty_mode
 from .config import Config
 from .consistency import log_checks
 from .diagnostics import excitation
@@ -286,7 +286,7 @@ def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> lis
     if uncertainty_mode(config, "proposed") == "none":
         # "none": no assessment and no warnings beyond the sensor's (the simulated twins' quiet runs)
         return warnings
-    found, settings["record_checks"] = log_checks(log, config)
+    found, settings["record_checks"] = checks_memo(log, config, log_checks)
     return warnings + found
 
 

@@ -35,6 +35,8 @@ processed independently, as MATLAB does).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..errors import ServoidError
@@ -289,6 +291,17 @@ def central_difference(x, dt: float) -> np.ndarray:
     return np.gradient(x, dt, axis=0, edge_order=1)
 
 
+@functools.lru_cache(maxsize=64)
+def _butter(order: int, wn: float, output: str):
+    # the design, once per (order, cut-off): an identification low-passes hundreds of signals at a few cut-offs, and
+    # scipy's design costs as much as filtering a short record; read-only, so a caller cannot change the cached one
+    from scipy import signal
+    out = signal.butter(order, wn, output=output)
+    for a in (out if output == "ba" else (out,)):
+        a.setflags(write=False)
+    return out
+
+
 def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: str = "ba") -> np.ndarray:
     r"""Butterworth low-pass of order ``order`` applied forward and backward (zero phase).
 
@@ -312,7 +325,6 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: 
         (:func:`sosfiltfilt_matlab`), safer for high orders or cutoffs far below
         Nyquist.
     """
-    from scipy import signal
     fs = positive(fs, "fs", "give the sampling frequency in Hz (> 0)")
     cutoff_hz = positive(cutoff_hz, "cutoff_hz", f"give a cut-off frequency in Hz between 0 and fs/2 = {fs / 2:g}")
     if cutoff_hz >= fs / 2:
@@ -320,8 +332,8 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: 
     order = whole(order, "order", 1, "give the Butterworth order as a whole number >= 1 (e.g. 4)")
     wn = cutoff_hz / (fs / 2)
     if form == "ba":
-        b, a = signal.butter(order, wn)
+        b, a = _butter(order, wn, "ba")
         return filtfilt_matlab(b, a, x)
     if form == "sos":
-        return sosfiltfilt_matlab(signal.butter(order, wn, output="sos"), x)
+        return sosfiltfilt_matlab(_butter(order, wn, "sos"), x)
     raise ServoidError(f"form = {form!r}: choose 'ba' (MATLAB filtfilt(b, a, x)) or 'sos' (second-order sections)")
