@@ -113,3 +113,19 @@ def test_identify_warns_of_the_missing_cogging_for_the_batch_ls():
     lof = res.settings["assessment"]["lack_of_fit"]
     assert lof["missing"] and lof["best"] == lof["periodic"]["label"]
     assert any("missing a term" in w and "cogging" in w for w in res.warnings)
+
+
+@pytest.mark.parametrize("ks", [np.linspace(2.0, 300.0, 64), np.linspace(1000.0, 9000.0, 64), np.array([3.0, 4.5, 7.0]),
+                                np.array([1.0, 2.0, 3.5, 8.0])])
+def test_the_candidates_sin_and_cos_rows_are_the_functions_themselves(ks):
+    """The angle-addition recurrence on an even grid (and the direct functions elsewhere) gives ``sin(k x)`` and
+    ``cos(k x)`` to the rounding of their arguments (``|k x|`` up to 1.5e4 here)."""
+    from servoid.lack_of_fit import _sin_cos_rows
+
+    x = np.cumsum(np.random.default_rng(3).normal(size=5000)) * 2e-2
+    rows = _sin_cos_rows(ks, x)
+    arg = np.outer(ks, x)
+    tol = 1e-15 * float(np.max(np.abs(arg))) * ks.size + 1e-15
+    assert rows.shape == (2 * ks.size, x.size)
+    np.testing.assert_allclose(rows[:ks.size], np.sin(arg), rtol=0, atol=tol)
+    np.testing.assert_allclose(rows[ks.size:], np.cos(arg), rtol=0, atol=tol)

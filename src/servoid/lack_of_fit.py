@@ -263,6 +263,31 @@ def _columns(regressor: Regressor, x, v_filtered, v_model, u, lowpass) -> np.nda
     return out
 
 
+def _sin_cos_rows(ks: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``(2m, N)``: ``sin(k_j x)`` in rows ``0..m-1``, ``cos(k_j x)`` in rows ``m..2m-1``.  On an even grid (the
+    periodic candidates' own, ``k_j = k_0 + j dk``) by the angle-addition recurrence
+    ``sin(k_{j+1} x) = sin(k_j x) cos(dk x) + cos(k_j x) sin(dk x)``, ``cos(k_{j+1} x) = cos(k_j x) cos(dk x) -
+    sin(k_j x) sin(dk x)``: four products a row instead of two transcendental functions (a block of 64 pairs on a
+    30 s record, a third of the search's time), its rounding ``j`` units of the last place after ``j`` rows."""
+    m = ks.size
+    out = np.empty((2 * m, x.size))
+    d = np.diff(ks)
+    if m < 3 or not np.allclose(d, d[0], rtol=1e-12, atol=0.0):
+        arg = np.outer(ks, x)
+        np.sin(arg, out=out[:m])
+        np.cos(arg, out=out[m:])
+        return out
+    sd, cd = np.sin(d[0] * x), np.cos(d[0] * x)
+    out[0], out[m] = np.sin(ks[0] * x), np.cos(ks[0] * x)
+    for j in range(m - 1):
+        s0, c0 = out[j], out[m + j]
+        np.multiply(s0, cd, out=out[j + 1])
+        out[j + 1] += c0 * sd
+        np.multiply(c0, cd, out=out[m + j + 1])
+        out[m + j + 1] -= s0 * sd
+    return out
+
+
 class _Regression:
     """The equation error of one record (the module docstring's ``y`` and ``X``), fitted with the model's terms;
     :meth:`drop` is what a candidate removes from its residual's sum of squares."""
@@ -299,8 +324,7 @@ class _Regression:
             kb = ks[lo:lo + block]
             m = kb.size
             # (2m, N) in C order is (N, 2m) in Fortran order: the low-pass along axis 0 is 15 times faster on it
-            arg = np.outer(kb, self.x)
-            c = self.lowpass(np.vstack([np.sin(arg), np.cos(arg)]).T)[self.rows]
+            c = self.lowpass(_sin_cos_rows(kb, self.x).T)[self.rows]
             # the projection by einsum: a threaded BLAS product of these tall blocks is 50 times slower on a loaded
             # machine (1.5 s against 0.025 s for 30000 x 64 on 2 busy cores)
             z = c - np.einsum("ij,jk->ik", self.q, np.einsum("ij,ik->jk", self.q, c))
