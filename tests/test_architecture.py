@@ -8,6 +8,7 @@ counted, those inside functions included.
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
@@ -104,3 +105,13 @@ def test_only_the_command_line_imports_the_live_path():
     assert "live" in g["cli"]
     bad = sorted(u for u, targets in g.items() if "live" in targets and u not in ("cli", "live"))
     assert bad == [], f"units below the live path import it: {bad}"
+
+
+def test_no_file_holds_an_unresolved_merge():
+    """A merge's conflict markers left in a committed file (two versions of a document, one of them stale)."""
+    marker = re.compile(r"^(<{7}|>{7}) ", re.M)
+    files = [p for d in ("src", "docs", "tests", "examples", "tools", ".ci") for p in (ROOT / d).rglob("*")
+             if p.is_file() and p.suffix in {".py", ".md", ".toml", ".txt", ".html", ".js", ".css", ""}]
+    files += [ROOT / "README.md", ROOT / "pyproject.toml"]
+    bad = [str(p.relative_to(ROOT)) for p in files if marker.search(p.read_text(errors="replace"))]
+    assert not bad, f"conflict markers in {bad}"
