@@ -291,15 +291,19 @@ def central_difference(x, dt: float) -> np.ndarray:
     return np.gradient(x, dt, axis=0, edge_order=1)
 
 
-@functools.lru_cache(maxsize=64)
 def _butter(order: int, wn: float, output: str):
-    # the design, once per (order, cut-off): an identification low-passes hundreds of signals at a few cut-offs, and
-    # scipy's design costs as much as filtering a short record; read-only, so a caller cannot change the cached one
+    """``scipy.signal.butter(order, wn, output=output)``, designed once per (order, cut-off): an identification
+    low-passes hundreds of signals at a few cut-offs, and scipy's design costs as much as filtering a short
+    record.  Each call gets its own copy (scipy's ``sosfiltfilt`` needs a writable ``sos``, and a caller's
+    change must not reach the next caller)."""
+    out = _butter_design(order, wn, output)
+    return tuple(a.copy() for a in out) if output == "ba" else out.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _butter_design(order: int, wn: float, output: str):
     from scipy import signal
-    out = signal.butter(order, wn, output=output)
-    for a in (out if output == "ba" else (out,)):
-        a.setflags(write=False)
-    return out
+    return signal.butter(order, wn, output=output)
 
 
 def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 4, *, form: str = "ba") -> np.ndarray:
