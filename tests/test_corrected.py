@@ -19,6 +19,8 @@ def _plant(i=2, ideal=False):
     p = draw_plants(3, 1, duration=(20, 20))[i]
     raw = copy.deepcopy(p.raw)
     raw["identifier"]["uncertainty"] = "none"
+    # the estimator's own behaviour at the rule's weights (the choice on twins is tests/test_weight_choice.py's)
+    raw["identifier"]["weights"] = "rule"
     if ideal:
         raw["sensor"] = {}
     cfg = parse_config(raw)
@@ -301,6 +303,7 @@ def test_a_shadow_measured_like_the_plant_removes_the_quantization_error():
     p = draw_plants(5, 1)[4]
     raw = copy.deepcopy(p.raw)
     raw["identifier"]["uncertainty"] = "none"
+    raw["identifier"]["weights"] = "rule"
     cfg = parse_config(raw)
     log = simulate(cfg)
     truth = np.array(cfg.plant.theta)

@@ -25,8 +25,8 @@ from .estimators.corrected_kernels import CC_HAS_INITIAL, CC_SIZE, CS_SIZE, CS_S
 from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
-__all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "config_fingerprint", "migrate_state",
-           "RENAMED_ATTRIBUTES"]
+__all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "checkpoint_weights",
+           "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES"]
 
 #: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
 #: older servoid stores ``estimator.ws`` where the estimator now has ``estimator.state``; it still loads.
@@ -176,10 +176,27 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") ->
     atomically."""
     state = capture_state(obj)
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
-            "config": config_fingerprint(config) if config is not None else ""}
+            "config": config_fingerprint(config) if config is not None else "",
+            # the weights the run was given (chosen on the whole record by identify: a resumed run keeps them)
+            "weights": _weights(config, method)}
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.asarray(json_text(meta)), **{f"s:{k}": v for k, v in state.items()})
     atomic_write_bytes(path, buf.getvalue())
+
+
+def _weights(config, method: str) -> dict:
+    gains = getattr(getattr(config, "identifier", None), "gains", None) or {}
+    return {k: float(v) for k, v in gains.get(method, {}).items() if k in ("mu1", "mu2", "mu3")}
+
+
+def checkpoint_weights(path) -> dict:
+    """The output-error weights a checkpoint's run was given (``{}``: none, or a checkpoint older than them), for
+    a resumed :func:`servoid.identify_streaming` to keep the weights chosen on the record it started."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as z:
+            return dict(json.loads(str(z["__meta__"])).get("weights") or {})
+    except Exception:  # noqa: BLE001 - load_checkpoint says what is wrong with the file
+        return {}
 
 
 def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:

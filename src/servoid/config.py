@@ -45,6 +45,9 @@ class IdentifierConfig:
     twins: int = 3
     #: ``[identifier.change]``: abrupt-change detection with directional forgetting (off by default).
     change: ChangeConfig = field(default_factory=ChangeConfig)
+    #: The proposed method's weights where the configuration gives none: "auto" (chosen on simulated twins of the
+    #: record, :mod:`servoid.weight_choice`) or "rule" (the rule's, as on-line use runs them).
+    weights: str = "auto"
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,8 @@ from .simulation.twins import model_trajectory
 from .record import Log
 from .result import Identification
 from .streaming import stream
+from .checkpoint import checkpoint_weights
+from .weight_choice import applies, choose_weights, with_weights
 
 __all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "method_gains", "derived_defaults",
            "delay_samples", "loop_scales", "scale_free_weights", "Identification", "OnlineIdentifier", "METHODS"]
@@ -112,6 +114,9 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
             res = _identify_batch(log, config, truth)
             memo_put(key, res)
         return copy.deepcopy(res)
+    chosen = _with_chosen_weights(log, config, method, lambda c: identify(log, c, method, diagnostics=diagnostics))
+    if chosen is not None:
+        return chosen
     if config.faults is not None or log.dropouts:
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
@@ -148,6 +153,20 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
                           truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+
+
+def _with_chosen_weights(log: Log, config: Config, method: str, run) -> Identification | None:
+    """``run(config)`` with the weights :func:`servoid.weight_choice.choose_weights` chooses on twins of the
+    record written into ``config``, the choice in ``settings["weight_choice"]``; None where it does not choose
+    (weights given, another method, ``[identifier] weights = "rule"``)."""
+    chosen, choice = choose_weights(log, config, method, identify)
+    if choice is None:
+        return None
+    res = run(chosen)
+    res.settings["weight_choice"] = choice.details()
+    # the gains the user gave (the chosen weights are in "gains", with everything else the run used)
+    res.settings["user_gains"] = config.identifier.gains.get(method, {})
+    return res
 
 
 def _gains_used(config: Config, method: str, sample_time: float, est) -> dict:
@@ -382,6 +401,17 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     method = method or config.identifier.method
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
+    kept = checkpoint_weights(resume) if resume is not None and applies(config, method) else {}
+    if kept:
+        # a resumed run keeps the weights its start chose on its own record (this record may be longer)
+        res = identify_streaming(log, with_weights(config, method, kept), method, checkpoint=checkpoint,
+                                 checkpoint_every=checkpoint_every, resume=resume)
+        res.settings["weight_choice"] = {"from_checkpoint": str(resume), "weights": kept}
+        return res
+    chosen = _with_chosen_weights(log, config, method, lambda c: identify_streaming(
+        log, c, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume))
+    if chosen is not None:
+        return chosen
     run = stream(log, config, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume)
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]

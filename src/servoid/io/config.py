@@ -57,7 +57,7 @@ _SECTIONS = {
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     # and one gains table per registered method (added in _section: the registry is read when used)
     "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins",
-                   "change"},
+                   "change", "weights"},
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
     "physical": {"gain", "inertia", "names"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
@@ -193,6 +193,10 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     twins = i.pop("twins", 3)
     if isinstance(twins, bool) or not isinstance(twins, int) or not 2 <= twins <= 100:
         raise ConfigError("identifier.twins", twins, "give a whole number of simulated twins, 2 to 100")
+    weights = i.pop("weights", "auto")
+    if weights not in ("auto", "rule"):
+        raise ConfigError("identifier.weights", weights, "use \"auto\" (the proposed method's weights chosen on "
+                          "simulated twins of the record where none are given) or \"rule\" (the rule's weights)")
     diff = _subtable(i, "differentiator", DifferentiatorConfig, "must be a table with kind and window")
     change = _subtable(i, "change", ChangeConfig, "must be a table, e.g. [identifier.change] enabled = true")
     gains = {}
@@ -203,7 +207,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if name in _REGISTRY:
             # the lists of one value per parameter (P0, Q, gamma), against this plant, named by the table given
             check_per_parameter(f"identifier.{name}", sec, _REGISTRY[name].config, plant.parameters)
-    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change)
+    identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change, weights)
 
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)
