@@ -220,3 +220,15 @@ def test_a_failed_rename_removes_the_temporary_file_and_names_the_target(tmp_pat
     with pytest.raises(OSError) as info:
         atomic_write_text(target, "text")
     assert info.value.filename == str(target) and _leftovers(tmp_path) == [] and not target.exists()
+
+
+@pytest.mark.parametrize("command", [["sweep", "duffing", "--trials", "2"], ["zoo", "--plants", "1"],
+                                     ["load-change", "--plants", "0"], ["bench"], ["reproduce", "--quick"],
+                                     ["tune", "--example", "emps"]])
+@pytest.mark.parametrize("cores", ["0", "-1"])
+def test_every_command_refuses_cores_below_one_alike_before_any_work(tmp_path, monkeypatch, capsys, command, cores):
+    monkeypatch.chdir(tmp_path)
+    assert main(command + ["--cores", cores]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"servoid: error: --cores {cores}: give at least 1 worker process (or leave it out for every core)"
+    assert list(tmp_path.iterdir()) == []

@@ -37,9 +37,10 @@ def test_every_job_runs_with_one_blas_thread_in_order_and_the_caller_keeps_its_o
         assert after == before and {v: os.environ.get(v) for v in THREAD_VARIABLES} == env
 
 
-def test_a_negative_core_count_is_refused_by_name():
-    with pytest.raises(ServoidError, match="--cores -1"):
-        parallel_map(_blas_threads, range(2), cores=-1)
+@pytest.mark.parametrize("cores", [-1, 0])
+def test_a_core_count_below_one_is_refused_by_name(cores):
+    with pytest.raises(ServoidError, match=f"--cores {cores}: give at least 1 worker process"):
+        parallel_map(_blas_threads, range(2), cores=cores)
 
 
 def test_one_blas_thread_restores_the_variables_it_set(monkeypatch):

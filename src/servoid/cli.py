@@ -44,7 +44,7 @@ from .io.readers import read_log
 from .live.replay import replay, summary as replay_summary
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
-from .parallel import one_blas_thread
+from .parallel import check_cores, one_blas_thread
 from .progress import Progress
 from .validation import validate
 
@@ -503,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables, figures and claims (report.md/html)")
     p.add_argument("--out", default="servoid-report", help="output folder (default: servoid-report)")
     p.add_argument("--quick", action="store_true", help="shorter runs (8 s instead of 20 s), under a minute")
-    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--cores", type=int, default=None, help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's generated tables")
     p.add_argument("--force", action="store_true", help="overwrite an existing report in --out")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -553,7 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="measure speed on this machine (ns per sample, Monte Carlo throughput)")
     p.add_argument("--trials", type=int, default=40, help="Monte Carlo trials per measurement (default 40)")
-    p.add_argument("--cores", type=int, default=None, help="largest number of worker processes (default: all cores)")
+    p.add_argument("--cores", type=int, default=None, help="largest number of worker processes, at least 1 (default: all cores)")
     p.add_argument("--json", default=None, help="also write the numbers as JSON")
     p.add_argument("--update-readme", default=None, metavar="README", help="rewrite the README's speed table")
     p.add_argument("--force", action="store_true", help="overwrite an existing --json")
@@ -571,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="proposed", choices=METHODS, metavar="METHOD",
                    help="identification method (default proposed); one of the methods listed below")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
+    where.add_argument("--cores", type=int, default=None, help="local worker processes, at least 1 (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
     p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
     p.add_argument("--every", type=int, default=10, help="keep one estimate per N samples (default 10)")
@@ -589,7 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--twins", type=int, default=2, help="twins per candidate (sensor noise seeds, default 2)")
     p.add_argument("--method", default="proposed", choices=("proposed", "matched"),
                    help="whose gains to tune: proposed (default) or matched (the matched-weight variant)")
-    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--cores", type=int, default=None, help="worker processes, at least 1 (default: all cores)")
     p.add_argument("-o", "--output", default=None, help="write the tuned config (TOML)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --output")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -606,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the velocity the loops' PD law reads (default: the exact state; 'difference': the encoder "
                         "differentiated, as a drive does)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--cores", type=int, default=None, help="local worker processes (default: all cores)")
+    where.add_argument("--cores", type=int, default=None, help="local worker processes, at least 1 (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
     p.add_argument("--out", default=None, help="folder for summary.md/csv, zoo.csv/json, plants.json, zoo.png")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -620,7 +620,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=7, help="seed of the zoo draw (default 7, the report's test seed; 5 tuned it)")
     p.add_argument("--methods", default=None, help="comma-separated on-line methods (default: proposed,rls)")
     p.add_argument("--factor", type=float, default=2.0, help="multiplier of the inertia at mid-run (default 2)")
-    p.add_argument("--cores", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--cores", type=int, default=None, help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--out", default=None, help="folder for load-change.md/csv/json")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -683,6 +683,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "cores", None) is not None:
+            check_cores(args.cores)                 # every command refuses --cores 0 and below alike, before any work
         with one_blas_thread():
             return args.func(args)
     except ServoidError as exc:

@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from .errors import ServoidError
 from .extras import require
 
-__all__ = ["limit_to_one_blas_thread", "one_blas_thread", "parallel_map"]
+__all__ = ["check_cores", "limit_to_one_blas_thread", "one_blas_thread", "parallel_map"]
 
 #: The variables the BLAS and OpenMP runtimes read when they are loaded.
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -59,6 +59,16 @@ def limit_to_one_blas_thread() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
+def check_cores(cores: int | None) -> int:
+    """The number of local worker processes ``cores`` asks for: ``None`` is every core; anything below 1 (0
+    included) is refused, with the same message from every command and study."""
+    if cores is None:
+        return os.cpu_count() or 1
+    if cores < 1:
+        raise ServoidError(f"--cores {cores}: give at least 1 worker process (or leave it out for every core)")
+    return cores
+
+
 def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask: str | None = None,
                  purpose: str = "--dask") -> Iterator:
     """``fn(job)`` for every job, each computed with one BLAS thread.
@@ -69,7 +79,7 @@ def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask
         A module-level function of one job (picklable, as the jobs are).
     jobs : iterable
     cores : int, optional
-        Local worker processes (default, or 0: every core).  With one, or a single job, the jobs run in this
+        Local worker processes (default: every core; below 1 is refused).  With one, or a single job, the jobs run in this
         process, in order.
     dask : str, optional
         A Dask scheduler's address, or ``"local"`` for a local cluster of ``cores`` worker processes.
@@ -85,9 +95,7 @@ def parallel_map(fn: Callable, jobs: Iterable, *, cores: int | None = None, dask
         a ``cores`` below 1 raise at the call.
     """
     jobs = list(jobs)
-    if cores is not None and cores < 0:
-        raise ServoidError(f"--cores {cores}: give at least 1 worker process (or leave it out for every core)")
-    cores = cores or os.cpu_count() or 1
+    cores = check_cores(cores)
     if dask is not None:
         # imported here, before any job runs: a missing extra is said at once
         return _dask_map(fn, jobs, cores, dask, require("dask.distributed", "dask", purpose))

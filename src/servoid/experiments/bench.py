@@ -40,6 +40,7 @@ from ..atomic import atomic_write_json
 from ..identification import build_estimator, derivatives_for, identify
 from ..estimators.registry import METHODS
 from ..io.config import parse_config
+from ..parallel import check_cores
 from ..progress import Progress
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
 from .bench_reference import reference_run
@@ -336,7 +337,7 @@ def _bench_startup(echo) -> tuple[dict, dict, dict]:
 
 
 def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
-    cores = cores or os.cpu_count() or 1
+    cores = check_cores(cores)
     bar.stage("1/4 on-line update alone")
     cfg = load_config(example_path("servo-benchmark"))
     log = simulate(cfg)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import os
 import sys
 import time
 from contextlib import closing
@@ -33,7 +32,7 @@ import numpy as np
 from ..errors import ConfigError, ServoidError
 from ..identification import identify
 from ..io.config import Config, parse_config
-from ..parallel import parallel_map
+from ..parallel import check_cores, parallel_map
 from ..progress import Progress
 from ..simulation.closed_loop import simulate_closed_loop
 from .fused import fused_reason, prepare_trial
@@ -181,9 +180,7 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ConfigError("reference", None, "a sweep simulates: give a [reference] section")
     if spec.trials < 1:
         raise ServoidError(f"--trials {spec.trials}: give at least one trial")
-    cores = cores or os.cpu_count() or 1
-    if cores < 1:
-        raise ServoidError(f"--cores {cores}: give at least 1")
+    cores = check_cores(cores)
     total = spec.trials * len(spec.cells())
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
     t0 = time.perf_counter()
