@@ -383,3 +383,45 @@ def test_change_detection_builds_with_exact_derivatives_and_friction(method):
     assert est.change is not None and est.change.config.settle >= 0
     # proposed-corrected runs no derivative source for its probe's friction terms: it keeps the roll-back
     assert (est.change.probe is None) == (method != "proposed")
+
+
+def test_the_registry_says_exactly_which_methods_the_detector_runs_on():
+    from servoid.assembly import build_estimator
+    from servoid.estimators.registry import METHODS, change_methods
+
+    cfg = config_from("servo-benchmark")
+    for name, entry in METHODS.items():
+        if entry.online:
+            has_info = build_estimator(cfg, 1e-3, name).info is not None
+            assert entry.change_detection == has_info, name
+    assert set(change_methods()) == {"proposed", "matched", "rmc", "rls", "proposed-filtered", "proposed-corrected"}
+
+
+@pytest.mark.parametrize("method", ["batch-ls", "kalman", "gradient", "normalized-gradient", "nonsense"])
+def test_load_change_refuses_up_front_a_method_the_detector_cannot_run_on_listing_exactly_those_it_can(method):
+    from servoid.errors import ServoidError
+    from servoid.estimators.registry import change_methods
+    from servoid.experiments.load_change import run_load_change
+
+    with pytest.raises(ServoidError) as err:
+        run_load_change(plants=0, methods=("rls", method), cores=1)
+    msg = str(err.value)
+    assert f"{method!r}" in msg and msg.endswith(": " + ", ".join(change_methods()))
+    assert method not in msg.split(": ")[-1].split(", ")
+
+
+def test_load_change_caption_says_over_which_plants_each_column_is_counted():
+    from servoid.experiments.load_change import LoadChangeResult, LoadChangeRow
+
+    def row(plant, detector, const, alarms, delay):
+        return LoadChangeRow(plant, "rls", detector, const, alarms, 1.0, 0.5, 1.0, delay, 0.1)
+
+    # plants a, b identified within 2 % on the constant record, c not; c has the false alarm and the late detection
+    rows = [row(p, d, c, a if d == "on" else 0, dl if d == "on" else math.nan)
+            for p, c, a, dl in (("a", 1.0, 0, 0.1), ("b", 1.5, 0, 0.2), ("c", 9.0, 1, 0.9)) for d in ("off", "on")]
+    table = LoadChangeResult(7, 2.0, 0.02, 2.0, rows, 0.0).summary()
+    on = dict(zip(table.columns, next(r for r in table.rows if r[1] == "on")))
+    assert on["within 2 % for good by 2 s"] == "2/2"
+    assert on["constant plants with a false alarm"] == 1 and on["median detection delay (s)"] == pytest.approx(0.2)
+    assert "false alarm and raised are over all 3 plants" in table.note
+    assert "the median detection delay" in table.note.split("are over all")[0].split(";")[-1]

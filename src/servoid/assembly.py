@@ -19,7 +19,7 @@ from .estimators import defaults
 from .estimators.base import OnlineEstimator
 from .estimators.observer import observer_defaults
 from .estimators.regression import FilterConfig
-from .estimators.registry import METHODS as REGISTRY
+from .estimators.registry import METHODS as REGISTRY, change_methods
 from .estimators.rescale import ScaleProbe
 from .record import Log
 
@@ -238,7 +238,7 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         if est.info is None:
             raise ConfigError("identifier.change.enabled", True,
                               f"method {method!r} has no information matrix to forget along; use change detection with "
-                              "proposed, matched, rmc, rls, proposed-filtered or proposed-corrected, or set enabled = false")
+                              f"{', '.join(change_methods())}, or set enabled = false")
         change = config.identifier.change
         probe = None
         if est.rescale_on_change:

@@ -618,7 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
                                            "with the true values (docs/load-change.md)")
     p.add_argument("--plants", type=int, default=14, help="zoo plants besides the servo benchmark (default 14)")
     p.add_argument("--seed", type=int, default=7, help="seed of the zoo draw (default 7, the report's test seed; 5 tuned it)")
-    p.add_argument("--methods", default=None, help="comma-separated on-line methods (default: proposed,rls)")
+    p.add_argument("--methods", default=None, help="comma-separated methods the change detector runs on (default: proposed,rls)")
     p.add_argument("--factor", type=float, default=2.0, help="multiplier of the inertia at mid-run (default 2)")
     p.add_argument("--cores", type=int, default=None, help="worker processes, at least 1 (default: all cores)")
     p.add_argument("--out", default=None, help="folder for load-change.md/csv/json")

@@ -28,7 +28,8 @@ from .proposed import ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstr
 from .rls import RLS, RLSConfig
 from .variants import MatchedWeightConfig, MatchedWeightIdentifier
 
-__all__ = ["Method", "METHODS", "register", "method", "method_names", "online_methods", "descriptions"]
+__all__ = ["Method", "METHODS", "register", "method", "method_names", "online_methods", "change_methods",
+           "descriptions"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,9 @@ class Method:
         :mod:`servoid.assessment`).
     kernel : callable or None
         Its fused numba kernel, for reference and benchmarks.
+    change_detection : bool
+        Whether ``[identifier.change]`` can run on it: its estimator keeps an information matrix to forget
+        along (``est.info``; ``tests/test_change.py`` checks the two agree for every on-line method).
     """
 
     name: str
@@ -71,6 +75,7 @@ class Method:
     output_error_weights: bool = False
     regression: bool = False
     kernel: Callable | None = None
+    change_detection: bool = False
 
     @property
     def online(self) -> bool:
@@ -108,6 +113,11 @@ def online_methods() -> tuple:
     return tuple(n for n, m in METHODS.items() if m.online)
 
 
+def change_methods() -> tuple:
+    """The names of the methods the change detector (``[identifier.change]``) runs on."""
+    return tuple(n for n, m in METHODS.items() if m.change_detection)
+
+
 def descriptions() -> dict:
     """name -> one-line description."""
     return {n: m.description for n, m in METHODS.items()}
@@ -115,13 +125,13 @@ def descriptions() -> dict:
 
 register(Method("proposed", "the paper's on-line closed-loop identifier (estimation system, forgetting LS)",
                 ProposedConfig, ProposedIdentifier, ProposedIdentifier.label, relative_p0=True,
-                output_error_weights=True, kernel=proposed_step))
+                output_error_weights=True, kernel=proposed_step, change_detection=True))
 register(Method("rls", "on-line RLS with forgetting (state-variable filter: an interpretation of the paper)",
-                RLSConfig, RLS, RLS.label, relative_p0=True, regression=True, kernel=information_step))
+                RLSConfig, RLS, RLS.label, relative_p0=True, regression=True, kernel=information_step, change_detection=True))
 register(Method("batch-ls", "off-line batch least squares over the whole record (or IDIM-LS with form = force)",
                 BatchLSConfig, None, "LS (off-line batch)", regression=True))
 register(Method("rmc", "RMC, a reconstruction of the paper's ref. [25] (plant regressor, no forgetting)",
-                RMCConfig, RMCReconstruction, RMCReconstruction.label, kernel=proposed_step))
+                RMCConfig, RMCReconstruction, RMCReconstruction.label, kernel=proposed_step, change_detection=True))
 register(Method("gradient", "on-line gradient estimator on the plant regression",
                 GradientConfig, Gradient, Gradient.label, regression=True, kernel=gradient_step))
 register(Method("normalized-gradient", "on-line normalised-gradient estimator on the plant regression",
@@ -129,14 +139,14 @@ register(Method("normalized-gradient", "on-line normalised-gradient estimator on
                 kernel=gradient_step))
 register(Method("matched", "variant of proposed: output-error weights matched to the estimated loop",
                 MatchedWeightConfig, MatchedWeightIdentifier, MatchedWeightIdentifier.label, relative_p0=True,
-                kernel=proposed_step))
+                kernel=proposed_step, change_detection=True))
 register(Method("proposed-filtered",
                 "variant of proposed without velocity or acceleration estimates (derivative-free)",
                 FilteredConfig, FilteredProposedIdentifier, FilteredProposedIdentifier.label,
-                needs_derivatives=False, relative_p0=True, kernel=filtered_step))
+                needs_derivatives=False, relative_p0=True, kernel=filtered_step, change_detection=True))
 register(Method("proposed-corrected",
                 "variant of proposed: centred Jacobi derivatives corrected by a shadow estimation system",
                 CorrectedConfig, CorrectedProposedIdentifier, CorrectedProposedIdentifier.label,
-                needs_derivatives=False, relative_p0=True, output_error_weights=True, kernel=corrected_step))
+                needs_derivatives=False, relative_p0=True, output_error_weights=True, kernel=corrected_step, change_detection=True))
 register(Method("kalman", "on-line Kalman filter on the parameters (random walk) on the plant regression",
                 KalmanConfig, KalmanFilter, KalmanFilter.label, relative_p0=True, regression=True, kernel=kalman_step))

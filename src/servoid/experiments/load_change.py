@@ -15,9 +15,11 @@ Per (plant, method, detector):
   (``inf`` if it never does before the record ends); ``entry``: seconds until every estimate is first inside
   it; ``after_percent``: the worst error from ``target`` (2 s) after the change to the end;
   ``delay``: seconds from the change to the first detection at or after it (NaN: not detected);
-* the summary counts the plants whose estimates re-converge within ``target``, among the plants the
+* the summary counts the plants whose estimates re-converge within ``target`` (and takes the medians of
+  ``settle`` and ``after_percent``, and counts the constant-plant successes lost), among the plants the
   method identifies within ``band`` on the constant record without the detector (the others cannot
-  re-converge to a band they never reach).
+  re-converge to a band they never reach); the median ``delay``, the plants with a false alarm and the
+  raises are over all plants (a false alarm is one wherever it happens).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from ..atomic import atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.change import ChangeConfig
 from ..estimators.rescale import ScaleProbe
-from ..estimators.registry import METHODS
+from ..estimators.registry import change_methods
 from ..io.config import parse_config
 from ..parallel import parallel_map
 from ..tables import Table
@@ -230,14 +232,19 @@ class LoadChangeResult:
                              float(np.median(delays)) if delays else math.nan,
                              sum(1 for r in rs if r.false_alarms), lost, sum(1 for r in rs if r.raised)])
         b = f"{100 * self.band:g} %"
+        n_all = len({r.plant for r in self.rows})
         return Table("load-change", f"Inertia x{self.factor:g} at mid-run: re-convergence within {b} "
                      f"(seed {self.seed})",
                      ["method", "detector", f"within {b} for good by {self.target:g} s",
                       f"inside {b} by {self.target:g} s", "median settle (s)",
                       f"median worst error after {self.target:g} s (%)", "median detection delay (s)",
                       "constant plants with a false alarm", "constant-plant successes lost", "raised"], rows,
-                     note=f"Counted over the plants the method identifies within {b} on the constant record "
-                          "without the detector. settle = seconds until every estimate stays within the band "
+                     note=f"Columns 3-6 (within/inside {b}, median settle, median worst error) and the "
+                          f"successes lost are counted over the plants the method identifies within {b} on the "
+                          "constant record without the detector (the denominator of columns 3-4); the median "
+                          "detection delay (over the changed records where a change was declared at or after the "
+                          f"change), the constant plants with a false alarm and raised are over all {n_all} plants. "
+                          "settle = seconds until every estimate stays within the band "
                           "(inf: still outside at the end). detector = oracle: the estimates set to the true new "
                           "values at the change (held like a re-seed while the estimation system converges), "
                           "the method run on: what the method itself keeps of perfect values.")
@@ -250,9 +257,10 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
                     target: float = 2.0, cores: int | None = None, progress=None) -> LoadChangeResult:
     """The servo benchmark and ``plants`` zoo plants of ``seed``, inertia times ``factor`` at mid-run."""
     methods = tuple(methods or DEFAULT_METHODS)
-    bad = [m for m in methods if m not in METHODS or not METHODS[m].online]
+    bad = [m for m in methods if m not in change_methods()]
     if bad:
-        raise ServoidError(f"load-change method {bad[0]!r}: use on-line methods of {list(METHODS)}")
+        raise ServoidError(f"load-change method {bad[0]!r}: the study runs every method with the change detector "
+                           f"([identifier.change]); use methods it runs on: {', '.join(change_methods())}")
     if not (math.isfinite(factor) and factor > 0 and factor != 1):
         raise ServoidError(f"--factor {factor}: give the inertia's multiplier, a positive number other than 1")
     jobs = [(name, raw, methods, factor, band, target) for name, raw in _cases(plants, seed)]
