@@ -119,3 +119,35 @@ def test_decimated_histories_on_request(tmp_path):
 def test_sweep_arguments_are_validated(kw, flag):
     with pytest.raises(servoid.ServoidError, match=flag):
         SweepSpec(_raw(1.0), **kw)
+
+
+@pytest.mark.parametrize("method", ["proposed", "proposed-corrected"])
+def test_ctrl_c_in_a_one_core_sweep_ends_interrupted_with_130_and_no_output(tmp_path, method):
+    # SIGINT while the fused kernel runs: numba's call of a kernel that takes a Generator runs Python code,
+    # where the KeyboardInterrupt used to be raised and lost (SystemError ... returned a result with an
+    # exception set, rc 1); now it is raised after the call
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    src = os.path.join(os.path.dirname(servoid.__file__), os.pardir)
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(src))
+    cmd = [sys.executable, "-c", "import sys; from servoid.cli import main; sys.exit(main())", "sweep",
+           "servo-benchmark", "--trials", "4000", "--method", method, "--cores", "1", "--out", str(tmp_path / "out"),
+           "--history", str(tmp_path / "h.npz")]
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True)
+    try:
+        line = ""
+        while "started" not in line:           # the kernels are compiled or loaded before the bar starts
+            line = p.stderr.readline()
+            assert line, "the sweep ended before it started"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 130, err
+    assert "servoid: interrupted" in err and "SystemError" not in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

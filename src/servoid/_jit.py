@@ -38,11 +38,14 @@ import functools
 import hashlib
 import importlib
 import pickle
+import signal
 import sys
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts", "sources_digest", "digest_stamped"]
+__all__ = ["njit", "LazyKernel", "load", "loaded", "cache_counts", "sources_digest", "digest_stamped",
+           "interrupt_after"]
 
 #: every placeholder made before :func:`load`
 _PENDING: list = []
@@ -100,6 +103,34 @@ class LazyKernel:
     def __repr__(self) -> str:
         state = "loaded" if self._dispatcher is not None else "numba not imported yet"
         return f"<servoid kernel {self.__module__}.{self.__qualname__} ({state})>"
+
+
+@contextmanager
+def interrupt_after():
+    """Around a call of a kernel that takes a ``numpy.random.Generator``: a Ctrl-C (SIGINT) inside is held and
+    raised as ``KeyboardInterrupt`` when the call has returned.
+
+    numba unboxes a Generator by running Python code (``ctypes.cast``, numba's ``_numba_unpickle``) inside the
+    compiled function's call; a ``KeyboardInterrupt`` raised there is not checked by numba's unboxing of the
+    Generator (numba 0.68.1, here, drops the bit generator's error flag), the kernel runs on and returns a result
+    with the exception set, and Python turns that into ``SystemError: CPUDispatcher(...) returned a result with
+    an exception set`` (``servoid sweep --cores 1`` ended so, rc 1, instead of "interrupted", rc 130).  Within
+    the block the signal only sets a flag.  Only the main thread, and only while SIGINT has Python's default
+    handler, is touched (a command's own handler, ``servoid live``'s, is left alone); the cost is two
+    ``signal.signal`` calls, about 2 us, per call.
+    """
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def _placeholder(module: str, qualname: str, options: tuple):

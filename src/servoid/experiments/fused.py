@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._jit import interrupt_after
 from ..assembly import AUTO_SOURCE, build_estimator, has_friction, resolve_method
 from ..config import Config
 from ..derivatives.algebraic import INTERPOLATION_SUMS, INTERPOLATION_WEIGHTS, KERNEL_A, KERNEL_V
@@ -144,13 +145,14 @@ class FusedTrial:
             count = plant_substeps(self.model, self.simulation, theta)
             plant = plant[:_SUBSTEPS] + (count,) + plant[_SUBSTEPS + 1:]
         after, change_at, *loop = plant
-        if self.corrected:
-            arrays = tuple(a.copy() for a in self.method)
-            th, status = corrected_trial(theta, theta if after is None else after, change_at, *loop, rng,
-                                         *self.reference, *arrays, int(every), history)
-            return th.copy(), int(status)
-        th, status = trial(theta, theta if after is None else after, change_at, *loop, rng, *self.reference,
-                           *self.source, *self.method, int(every), history)
+        with interrupt_after():                 # a Ctrl-C inside the kernel's call: KeyboardInterrupt after it
+            if self.corrected:
+                arrays = tuple(a.copy() for a in self.method)
+                th, status = corrected_trial(theta, theta if after is None else after, change_at, *loop, rng,
+                                             *self.reference, *arrays, int(every), history)
+            else:
+                th, status = trial(theta, theta if after is None else after, change_at, *loop, rng, *self.reference,
+                                   *self.source, *self.method, int(every), history)
         return th.copy(), int(status)
 
 

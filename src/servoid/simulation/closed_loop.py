@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import interrupt_after
 from ..control.pd import PDConfig
 from ..control.reference import ConstantReference, Reference, SinesReference
 from ..errors import ConfigError
@@ -124,19 +125,21 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     cols = [np.empty(n) for _ in range(8)]
     ccfg = controller.kernel_array()
     split = n if simulation.change_time is None else int(round(simulation.change_time / h))
-    bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg,
-                      sensor.step, sensor.noise_std, rng, kind, amp, freq, offset, rtab, rvtab, extra,
-                      *(c[:split] for c in cols))
+    with interrupt_after():                     # a Ctrl-C inside the kernel's call: KeyboardInterrupt after it
+        bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg,
+                          sensor.step, sensor.noise_std, rng, kind, amp, freq, offset, rtab, rvtab, extra,
+                          *(c[:split] for c in cols))
     if bad < 0 and split < n:
         # the same loop continues from the state reached, with the new true parameters
         work = np.empty(plant.size)
         xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, cols[5][split - 1], cols[6][split - 1],
                           cols[4][split - 1], h, m, work)
         theta2 = np.asarray(simulation.change_theta, dtype=float)
-        tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg,
-                           sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
-                           rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab, extra[split:],
-                           *(c[split:] for c in cols))
+        with interrupt_after():
+            tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg,
+                               sensor.step, sensor.noise_std, rng, kind, amp, freq, offset,
+                               rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab,
+                               extra[split:], *(c[split:] for c in cols))
         bad = -1 if tail < 0 else split + tail
     if bad >= 0:
         raise ConfigError(
