@@ -151,3 +151,31 @@ def test_ctrl_c_in_a_one_core_sweep_ends_interrupted_with_130_and_no_output(tmp_
     assert p.returncode == 130, err
     assert "servoid: interrupted" in err and "SystemError" not in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_perturbation_never_flips_a_sign_and_small_ones_are_the_plain_gaussian():
+    from servoid.experiments.montecarlo import perturbed
+
+    theta = np.array([12.0, 0.3, -0.15, 600.0])
+    rng = np.random.default_rng(4)
+    draws = np.array([perturbed(theta, 0.8, rng) for _ in range(4000)])
+    factor = draws / theta
+    assert np.all(factor > 0) and np.all(factor < 2)
+    # before: theta * (1 + 0.8 z) flipped a sign in 10.6 % of the parameters
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    assert np.array_equal(perturbed(theta, 0.05, a), theta * (1 + 0.05 * b.standard_normal(4)))
+
+
+@pytest.mark.parametrize("method", ["proposed", "batch-ls"])      # the fused kernel, the Python pipeline
+def test_a_trial_whose_loop_diverges_counts_as_failed_and_stays_out_of_the_statistics(method):
+    # b < 0: positive feedback; over 2 s the position grows to about 1e8, finite, far off the reference
+    raw = _raw(2.0)
+    raw["plant"]["theta"] = [0.35, -87.0, 13.2, 0.5]
+    res = run_sweep(SweepSpec(raw, trials=2, method=method), cores=1, progress=None)
+    assert [r.status for r in res.trials] == [1, 1]
+    table = summarize(res)
+    cols = table.columns
+    for row in table.rows:
+        assert row[cols.index("failed")] == 2 and np.isnan(row[cols.index("bias %")])
+    good = summarize(run_sweep(SweepSpec(_raw(2.0), trials=2, method=method), cores=1, progress=None))
+    assert all(row[cols.index("failed")] == 0 for row in good.rows)

@@ -567,7 +567,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of every trial's random generator (default 0)")
     p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
     p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions (default: the config's)")
-    p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0)")
+    p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0); each factor 1 + P z is drawn inside (0, 2), so "
+                        "no parameter changes sign")
     p.add_argument("--method", default="proposed", choices=METHODS, metavar="METHOD",
                    help="identification method (default proposed); one of the methods listed below")
     where = p.add_mutually_exclusive_group()

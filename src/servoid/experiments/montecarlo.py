@@ -34,12 +34,12 @@ from ..identification import identify
 from ..io.config import Config, parse_config
 from ..parallel import check_cores, parallel_map
 from ..progress import Progress
-from ..simulation.closed_loop import simulate_closed_loop
+from ..simulation.closed_loop import lost_track, simulate_closed_loop
 from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
 from ..tables import Table
 
-__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results"]
+__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results", "perturbed"]
 
 
 @dataclass(frozen=True)
@@ -118,20 +118,44 @@ def _run_chunk(args) -> list[TrialResult]:
         t_hist = kernel.t[:: spec.every]
     for i in indices:
         rng = np.random.Generator(np.random.PCG64(children[i]))
-        truth = theta_nom * (1.0 + spec.perturb * rng.standard_normal(theta_nom.size)) if spec.perturb else theta_nom
+        truth = perturbed(theta_nom, spec.perturb, rng) if spec.perturb else theta_nom
         if fused:
             th, status = kernel.run(truth, rng, spec.every, hist)
             band = time_to_band(t_hist, hist, truth)
-            out.append(TrialResult(cell_index, i, truth, th, band, status, hist.copy() if spec.keep_history else None))
+            history = hist.copy() if spec.keep_history else None
         else:
-            log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
-                                       rng=rng, theta=truth)
+            try:
+                log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                                           rng=rng, theta=truth)
+            except ConfigError:
+                # the loop diverged (a non-finite state): a failed trial, not the sweep's end
+                nan = np.full(theta_nom.size, np.nan)
+                out.append(TrialResult(cell_index, i, truth, nan, np.full(theta_nom.size, np.inf), 1, None))
+                continue
             res = identify(log, cfg, spec.method)
+            th = res.theta.copy()
             band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], truth)
             status = 3 if res.history.diverged else (2 if res.settings.get("refused_updates") else 0)
-            out.append(TrialResult(cell_index, i, truth, res.theta.copy(), band, status,
-                                   res.history.theta[:: spec.every].copy() if spec.keep_history else None))
+            if lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), cfg.sensor.step):
+                status = 1
+            history = res.history.theta[:: spec.every].copy() if spec.keep_history else None
+        if status in (0, 2) and not np.all(np.isfinite(th)):
+            status = 3                          # the estimates left the finite numbers
+        out.append(TrialResult(cell_index, i, truth, th, band, status, history))
     return out
+
+
+def perturbed(theta: np.ndarray, perturb: float, rng: np.random.Generator) -> np.ndarray:
+    """``theta`` times ``1 + perturb z`` per parameter, ``z`` standard normal, drawn again until the factor is
+    inside (0, 2): a perturbation never flips a parameter's sign (a negative input gain is positive feedback, a
+    negative damping an unstable plant) nor moves it by more than its own size.  At ``perturb = 0.2`` a
+    redraw happens once in 1.7 million parameters, and the draws are those of the plain Gaussian otherwise."""
+    z = rng.standard_normal(theta.size)
+    while True:
+        out = ~(np.abs(perturb * z) < 1.0)
+        if not out.any():
+            return theta * (1.0 + perturb * z)
+        z[out] = rng.standard_normal(int(out.sum()))
 
 
 def _chunks(spec: SweepSpec, chunk: int, kernels: list):
@@ -221,11 +245,14 @@ def summarize(result: SweepResult) -> Table:
         tr = [r for r in result.trials if r.cell == c]
         if not tr:
             continue
-        err = np.array([100.0 * (r.theta - r.theta_true) / r.theta_true for r in tr])
-        band = np.array([r.time_to_band for r in tr])
-        # failed: the plant or the estimation system diverged (status 1, 3); a trial with refused updates
+        # failed: the plant diverged or lost the reference, or the estimation system diverged or left the
+        # finite numbers (status 1, 3): counted, and left out of the statistics; a trial with refused updates
         # (status 2) ran to its end and is counted apart in the trials table
         failed = sum(r.status in (1, 3) for r in tr)
+        kept = [r for r in tr if r.status not in (1, 3)] or [None]
+        err = np.array([100.0 * (r.theta - r.theta_true) / r.theta_true if r is not None
+                        else np.full(len(result.parameters), np.nan) for r in kept])
+        band = np.array([r.time_to_band if r is not None else np.full(len(result.parameters), np.inf) for r in kept])
         for i, name in enumerate(result.parameters):
             inside = np.isfinite(band[:, i])
             rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
@@ -238,4 +265,6 @@ def summarize(result: SweepResult) -> Table:
                  ["cell", "parameter", "trials", "failed", "bias %", "std %", "RMS %", "max |error| %",
                   "median t2% (s)", "in 2 % band at end (%)"], rows,
                  note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}; seed "
-                      f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std).")
+                      f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
+                      "factor drawn inside (0, 2)). The statistics are over the trials that did not fail (failed: "
+                      "the loop diverged or lost the reference, or the estimates diverged or are not finite).")

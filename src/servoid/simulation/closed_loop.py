@@ -25,7 +25,7 @@ from ..models.plant import Plant
 from ..models.stiffness import rate_bound, substeps_for
 from ..record import Log
 from ..sensing.encoder import SensorConfig
-from .kernels import closed_loop
+from .kernels import LOST_TRACK_RATIO, closed_loop
 
 __all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS",
            "lost_track", "LOST_TRACK_RATIO"]
@@ -152,10 +152,6 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                                true_velocity=v, true_acceleration=a)
 
 
-#: A simulated loop has lost the reference when its tracking error varies over the last tenth of the run by more
-#: than this many times the motion asked for (the reference's range, the initial error, ten sensor steps): see
-#: :func:`lost_track` and ``docs/configuration.md`` for the measured ratios of loops that track and loops that do not.
-LOST_TRACK_RATIO = 2.0
 
 
 def lost_track(t, x, r, x0: float, step: float = 0.0):

@@ -51,7 +51,45 @@ from ..estimators.online_kernels import (
 from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
 from ..sensing.kernels import measure
 
-__all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial"]
+__all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial", "LOST_TRACK_RATIO",
+           "track_error", "lost_track_of"]
+
+#: A simulated loop has lost the reference when its tracking error varies over the last tenth of the run by more
+#: than this many times the motion asked for (the reference's range, the initial error, ten sensor steps): see
+#: :func:`~servoid.simulation.closed_loop.lost_track` and ``docs/configuration.md`` for the measured ratios of loops
+#: that track and loops that do not.
+LOST_TRACK_RATIO = 2.0
+
+
+@njit(cache=True)
+def track_error(acc, k, tail, x, r):
+    """Accumulate, in a fused trial, what :func:`lost_track_of` needs of sample ``k`` (true position ``x``,
+    reference ``r``): ``acc`` = (sum and sum of squares of ``x - r`` from sample ``tail`` on, their count, the
+    reference's min and max, ``|x0 - r0|``)."""
+    if k == 0:
+        acc[3], acc[4], acc[5] = r, r, abs(x - r)
+    else:
+        acc[3], acc[4] = min(acc[3], r), max(acc[4], r)
+    if k >= tail:
+        e = x - r
+        acc[0] += e
+        acc[1] += e * e
+        acc[2] += 1.0
+
+
+@njit(cache=True)
+def lost_track_of(acc, n, step):
+    """Whether the loop accumulated in ``acc`` by :func:`track_error` lost the reference: the rule of
+    :func:`~servoid.simulation.closed_loop.lost_track` (the tracking error's standard deviation over the last
+    tenth above :data:`LOST_TRACK_RATIO` times the reference's range, the initial error and ten sensor steps)."""
+    scale = acc[4] - acc[3] + acc[5] + 10.0 * step
+    if n < 10 or not scale > 0.0 or acc[2] == 0.0:
+        return False
+    if not (math.isfinite(acc[0]) and math.isfinite(acc[1])):
+        return True
+    m = acc[0] / acc[2]
+    var = acc[1] / acc[2] - m * m
+    return var > 0.0 and math.sqrt(var) > LOST_TRACK_RATIO * scale
 
 
 @njit(cache=True, inline="always")
@@ -144,7 +182,8 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     Returns
     -------
     theta_hat : (p,) the final estimates.
-    status : 0 ok, 1 the plant diverged, 2 the update was refused on some samples (the information matrix
+    status : 0 ok, 1 the plant diverged (not finite, or lost the reference: :func:`lost_track_of`), 2 the
+        update was refused on some samples (the information matrix
         would have lost definiteness, or non-finite data reached it; those samples unused, the run goes on),
         3 the estimation system diverged.
     """
@@ -194,6 +233,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     th_true = theta
     rows = history.shape[0]
     nan = math.nan
+    tracked, tail = np.zeros(6), n - max(n // 10, 1)
     for k in range(n):
         if k == change_at:
             # the true parameters change; the loop restarts, its controller memory anew
@@ -201,6 +241,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             mem[0], mem[1] = nan, nan
         t = k * h if k < change_at else change_at * h + (k - change_at) * h
         r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
+        track_error(tracked, k, tail, x, r)
         y = measure(x, step, noise_std, rng)
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
@@ -252,6 +293,8 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
             status = 1
             done = k + 1
             break
+    if status != 1 and lost_track_of(tracked, n, step):
+        status = 1                      # a finite loop that lost the reference (bounded by saturation, or slow)
     if every > 0:
         for j in range((done + every - 1) // every, rows):
             history[j] = th
@@ -275,7 +318,8 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
     Returns
     -------
     theta_hat : (p,) the final estimates.
-    status : 0 ok, 1 the plant diverged, 2 the update was refused on some samples (the information matrix
+    status : 0 ok, 1 the plant diverged (not finite, or lost the reference: :func:`lost_track_of`), 2 the
+        update was refused on some samples (the information matrix
         would have lost definiteness, or non-finite data reached it; those samples unused, the run goes on),
         3 the estimation system diverged (the estimates are held from then on) or
         the shadow's position is not finite (the run stops there; ``identify`` raises).
@@ -289,6 +333,7 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
     th_true = theta
     rows = history.shape[0]
     nan = math.nan
+    tracked, tail = np.zeros(6), n - max(n // 10, 1)
     for k in range(n):
         if k == change_at:
             # the true parameters change; the loop restarts, its controller memory anew
@@ -296,6 +341,7 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
             mem[0], mem[1] = nan, nan
         t = k * h if k < change_at else change_at * h + (k - change_at) * h
         r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
+        track_error(tracked, k, tail, x, r)
         y = measure(x, step, noise_std, rng)
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, 0.0, h)
@@ -321,6 +367,8 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
             status = 1
             done = k + 1
             break
+    if status != 1 and lost_track_of(tracked, n, step):
+        status = 1                      # a finite loop that lost the reference (bounded by saturation, or slow)
     if every > 0:
         for j in range((done + every - 1) // every, rows):
             history[j] = th
