@@ -50,3 +50,20 @@ def test_part_2_prints_the_independent_reference_and_both_ratios():
     # one width for every row, the longest name's: the figures and the peers' ratios line up
     rows = [next(line for line in lines if line.startswith("   " + name)) for name in out]
     assert len(rows) == 5 and len({line.index("numpy RLS") for line in rows}) == 1
+
+
+def test_the_peak_memory_of_a_child_is_its_own_not_its_parents():
+    # ru_maxrss survives execve on Linux: a child of a 300 MiB parent reported >= 300 MiB (bench's 10- and
+    # 40-trial sweeps both read the bench process's own 417.2 MiB)
+    import subprocess
+    import sys
+
+    from servoid.experiments.bench import own_peak_mib
+
+    big = bytearray(300 * 2**20)
+    big[::4096] = b"\1" * len(big[::4096])
+    assert own_peak_mib() >= 300
+    code = "from servoid.experiments.bench import own_peak_mib; print(own_peak_mib())"
+    child = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    assert 5 < child < 150
+    del big

@@ -12,8 +12,9 @@
 every figure of 1 and 2 printed with its ratio to the peers measured in the same run (the
 numpy loop, padasip, filterpy: "absent" when not installed);
 3. Monte Carlo throughput (samples per second) on 1 core and on all cores, each after a warm-up sweep
-   (the workers' compiling or loading of the kernel is part 4's start-up, not throughput), and peak memory
-   of the workers for two numbers of trials (flat in the number of trials);
+   (the workers' compiling or loading of the kernel is part 4's start-up, not throughput), and the peak memory
+   of a one-process sweep of two numbers of trials, each in a fresh process that reports its own peak
+   (:func:`own_peak_mib`; flat in the number of trials);
 4. start-up: ``import servoid`` and ``import servoid.cli`` (best of 5 fresh processes, with the
    heavy dependencies they loaded: none is expected, numba and scipy come with the first kernel
    or filter); cold and warm start (first run compiling the kernels into a fresh cache, then
@@ -272,6 +273,23 @@ def _bench_closed_loop(cfg, n: int, echo, update_ns: dict) -> dict:
     return {k: v * 1e9 for k, v in loop.items()}
 
 
+def own_peak_mib() -> float:
+    """This process's own peak resident memory (MiB): Linux's ``VmHWM``, the high-water mark of the memory the
+    process has mapped since its ``execve``.  Not ``ru_maxrss``: Linux keeps that across ``execve``, so a child
+    started by ``subprocess`` reports at least its parent's resident memory at the fork (``servoid bench``'s
+    10- and 40-trial sweeps both read the bench process's 417.2 MiB, against 166.1 MiB run alone).  Elsewhere
+    ``ru_maxrss`` (kilobytes on Linux, bytes on macOS)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024
+
+
 def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
     """Part 3: Monte Carlo throughput on 1 and all cores (samples/s) and peak memory (MiB)."""
     echo(f"\n3. Monte Carlo, {trials} trials x {n} samples")
@@ -298,12 +316,12 @@ def _bench_monte_carlo(cfg, n: int, trials: int, cores: int, echo):
     mc["per_method"] = per_method
     rss = {}
     for ntr in (trials // 4 or 1, trials):
-        code = ("import resource, servoid; from servoid.experiments.montecarlo import SweepSpec, run_sweep; "
+        code = ("import servoid; from servoid.experiments.bench import own_peak_mib; "
+                "from servoid.experiments.montecarlo import SweepSpec, run_sweep; "
                 f"run_sweep(SweepSpec(servoid.load_config({str(example_path('servo-benchmark'))!r}).raw, "
-                f"trials={ntr}), cores=1, progress=None); "
-                "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+                f"trials={ntr}), cores=1, progress=None); print(own_peak_mib())")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-        rss[ntr] = int(out.stdout.strip().splitlines()[-1]) / 1024
+        rss[ntr] = float(out.stdout.strip().splitlines()[-1])
         echo(f"   peak memory, {ntr:>4} trials in one process: {rss[ntr]:7.1f} MiB")
     echo(f"   1000 trials x 20 s at 1 kHz would take {1000 * 20001 / mc[cores]:.1f} s on {cores} core(s)")
     return mc, rss
@@ -357,7 +375,7 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     bar.stage("4/4 start-up, cold and warm")
     res["startup_s"], res["startup_loads"], res["startup_compiled"] = _bench_startup(echo)
     bar.advance()
-    echo(f"\npeak memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB")
+    echo(f"\npeak memory of this process: {own_peak_mib():.1f} MiB")
     if json_path:
         atomic_write_json(json_path, res)
     if readme:
