@@ -213,3 +213,43 @@ def test_lyapunov_margin_solves_36():
 def test_full_reproduce_command(tmp_path):
     assert main(["reproduce", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "report.html").exists()
+
+
+def test_every_table_and_legend_of_the_report_labels_rls_and_rmc(tmp_path, quick_study, monkeypatch):
+    # RMC is a reconstruction, the RLS filter reading an interpretation: every row and legend entry says so
+    # (the zoo tables said bare 'rmc', 'rls'; the EMPS tables, fig-emps and the fig2 legend 'RLS'; the accuracy
+    # study 'RLS, state-variable filter')
+    import servoid.plotting.paper as paper_plots
+    import servoid.plotting.zoo as zoo_plots
+    from servoid.estimators.registry import display_label
+    from servoid.experiments.accuracy import run_accuracy_study
+    from servoid.experiments.emps import run_emps_study
+    from servoid.experiments.zoo import run_zoo
+
+    shown = []
+
+    def recording(save):
+        def save_figure(fig, path):
+            for ax in fig.axes:
+                if ax.get_legend() is not None:
+                    shown.extend(t.get_text() for t in ax.get_legend().get_texts())
+                shown.extend(t.get_text() for t in ax.get_yticklabels())
+            save(fig, path)
+        return save_figure
+
+    for mod in (paper_plots, zoo_plots):
+        monkeypatch.setattr(mod, "save_figure", recording(mod.save_figure))
+    accuracy = run_accuracy_study(quick=True, cores=1, seeds=1)
+    zoo = run_zoo(plants=1, seed=2, methods=("rls", "rmc", "proposed"), duration=(3.0, 3.0), cores=1)
+    tables = write_report(quick_study, tmp_path, emps=run_emps_study(), accuracy=accuracy, zoo=zoo)
+    assert {t.key for t in tables} >= {"zoo", "zoo-families", "emps-identification", "emps-validation", "accuracy",
+                                       "table2-paper", "table3-benchmark"}
+    tags = {"rls": "interpretation", "rmc": "reconstruction"}
+    named = [(t.key, c) for t in tables for row in t.rows for c in row
+             if isinstance(c, str) and re.match(r"(rls|rmc)\b", c.lower())]
+    assert {k for k, _ in named} >= {"zoo", "zoo-families", "emps-identification", "emps-validation", "accuracy",
+                                     "table2-paper", "table3-paper"}
+    assert all(tags[c[:3].lower()] in c for _, c in named), [x for x in named if tags[x[1][:3].lower()] not in x[1]]
+    legends = [x for x in shown if re.match(r"(rls|rmc)\b", x.lower())]
+    assert len(legends) >= 6 and all(tags[x[:3].lower()] in x for x in legends), legends
+    assert display_label("rls") == "RLS (interpretation)" and display_label("rmc") == "RMC (reconstruction)"

@@ -89,10 +89,12 @@ def test_small_zoo_runs_every_method_and_the_oracles():
         assert not [r.raised for r in rows if r.raised], method     # no method raises on a zoo plant
     # the record holds the parameters: LS on the exact (noise-free) signals recovers them
     assert all(r.worst_percent < 1e-6 for r in by[ORACLE_LS])
+    from servoid.estimators.registry import display_label
+
     table = res.summary()
-    assert [row[0] for row in table.rows] == list(by)
-    for row in table.rows:
-        rows = by[row[0]]
+    assert [row[0] for row in table.rows] == [display_label(m, m) for m in by]      # rls, rmc with their tags
+    for method, row in zip(by, table.rows):
+        rows = by[method]
         assert row[2] == pytest.approx(100.0 * sum(r.worst_percent <= SUCCESS_PERCENT for r in rows) / n)
         assert row[5] == pytest.approx(100.0 * sum(r.silent_failure for r in rows) / n)
 

@@ -28,7 +28,7 @@ from .proposed import ProposedConfig, ProposedIdentifier, RMCConfig, RMCReconstr
 from .rls import RLS, RLSConfig
 from .variants import MatchedWeightConfig, MatchedWeightIdentifier
 
-__all__ = ["Method", "METHODS", "register", "method", "method_names", "online_methods", "change_methods",
+__all__ = ["Method", "METHODS", "register", "method", "method_names", "online_methods", "change_methods", "display_label",
            "descriptions"]
 
 
@@ -60,6 +60,10 @@ class Method:
         :mod:`servoid.assessment`).
     kernel : callable or None
         Its fused numba kernel, for reference and benchmarks.
+    tag : str
+        What the method is to the paper, when it is not the paper's own: ``"reconstruction"`` (RMC, whose
+        ref. [25] is not available), ``"interpretation"`` (RLS, the paper's settings as this project reads
+        them); :func:`display_label` adds it to every label a table or a figure shows.
     change_detection : bool
         Whether ``[identifier.change]`` can run on it: its estimator keeps an information matrix to forget
         along (``est.info``; ``tests/test_change.py`` checks the two agree for every on-line method).
@@ -76,6 +80,7 @@ class Method:
     regression: bool = False
     kernel: Callable | None = None
     change_detection: bool = False
+    tag: str = ""
 
     @property
     def online(self) -> bool:
@@ -113,6 +118,20 @@ def online_methods() -> tuple:
     return tuple(n for n, m in METHODS.items() if m.online)
 
 
+def display_label(name: str, label: str | None = None) -> str:
+    """The label tables and figures show for method ``name``: ``label`` (default: the registered one; a study
+    passes its own, e.g. the method's name or "RLS, state-variable filter") with the method's
+    :attr:`Method.tag` added where it is not in it already: "RLS" -> "RLS (interpretation)", "rmc" ->
+    "rmc (reconstruction)", "RLS (state-variable filter, interpretation)" unchanged.  The one place the
+    reconstruction and interpretation labels come from; a name that is no method (an oracle) is unchanged."""
+    entry = METHODS.get(name)
+    text = label if label is not None else (entry.label if entry is not None else name)
+    tag = entry.tag if entry is not None else ""
+    if not tag or tag in text:
+        return text
+    return f"{text[:-1]}, {tag})" if text.endswith(")") else f"{text} ({tag})"
+
+
 def change_methods() -> tuple:
     """The names of the methods the change detector (``[identifier.change]``) runs on."""
     return tuple(n for n, m in METHODS.items() if m.change_detection)
@@ -127,11 +146,13 @@ register(Method("proposed", "the paper's on-line closed-loop identifier (estimat
                 ProposedConfig, ProposedIdentifier, ProposedIdentifier.label, relative_p0=True,
                 output_error_weights=True, kernel=proposed_step, change_detection=True))
 register(Method("rls", "on-line RLS with forgetting (state-variable filter: an interpretation of the paper)",
-                RLSConfig, RLS, RLS.label, relative_p0=True, regression=True, kernel=information_step, change_detection=True))
+                RLSConfig, RLS, RLS.label, relative_p0=True, regression=True, kernel=information_step, change_detection=True,
+                tag="interpretation"))
 register(Method("batch-ls", "off-line batch least squares over the whole record (or IDIM-LS with form = force)",
                 BatchLSConfig, None, "LS (off-line batch)", regression=True))
 register(Method("rmc", "RMC, a reconstruction of the paper's ref. [25] (plant regressor, no forgetting)",
-                RMCConfig, RMCReconstruction, RMCReconstruction.label, kernel=proposed_step, change_detection=True))
+                RMCConfig, RMCReconstruction, RMCReconstruction.label, kernel=proposed_step, change_detection=True,
+                tag="reconstruction"))
 register(Method("gradient", "on-line gradient estimator on the plant regression",
                 GradientConfig, Gradient, Gradient.label, regression=True, kernel=gradient_step))
 register(Method("normalized-gradient", "on-line normalised-gradient estimator on the plant regression",

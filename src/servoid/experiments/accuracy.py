@@ -16,7 +16,7 @@ from contextlib import closing
 import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
-from ..estimators.registry import METHODS as REGISTRY
+from ..estimators.registry import METHODS as REGISTRY, display_label
 from ..io.config import parse_config
 from ..parallel import parallel_map
 from .metrics import rms_error, time_to_band
@@ -65,7 +65,7 @@ def _trial(args):
             final = 100.0 * (res.theta - truth) / truth
             rms = 100.0 * rms_error(res.history.theta, truth) / np.abs(truth)
             band = time_to_band(res.t, res.history.theta, truth)
-            out.append((ppr, label, dlabel, final, rms, band))
+            out.append((ppr, display_label(method, label), dlabel, final, rms, band))
     return out
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..api import example_path, identify, load_config
+from ..estimators.registry import display_label
 from ..io.readers import read_log
 from ..validation import validate
 from .metrics import time_to_band
@@ -64,7 +65,7 @@ def emps_tables(study: EMPSStudy) -> list[Table]:
         t1 = time_to_band(t, phys, ref, 0.01)
         t2 = time_to_band(t, phys, ref, 0.02)
         fmt_t = lambda v: "-" if np.isnan(v) else f"{v:.2f}"  # noqa: E731
-        rows.append([res.label, *final, *dev, " / ".join(fmt_t(v) for v in t1[:3]),
+        rows.append([display_label(m, res.label), *final, *dev, " / ".join(fmt_t(v) for v in t1[:3]),
                      " / ".join(fmt_t(v) for v in t2[:3])])
     t_id = Table("emps-identification", "EMPS: on-line estimates from a start 50 % off, against IDIM-LS",
                  ["method", *study.names, *[f"dev {n} %" for n in study.names], "t1% M / Fv / Fc (s)",
@@ -74,7 +75,7 @@ def emps_tables(study: EMPSStudy) -> list[Table]:
     keys = list(PUBLISHED_VALIDATION)
     vrows = [["IDIM-LS, published (benchmark)", *[PUBLISHED_VALIDATION[k] for k in keys]]]
     for m, v in study.validation.items():
-        vrows.append([study.results[m].label, *[v.errors_percent[k] for k in keys]])
+        vrows.append([display_label(m, study.results[m].label), *[v.errors_percent[k] for k in keys]])
     t_val = Table("emps-validation", "EMPS: validation by re-simulation in the known loop (relative error %)",
                   ["parameters from", *keys], vrows,
                   note="servoid validate: the model in the nested PD loop with 10 V saturation and the 5e-8 m "

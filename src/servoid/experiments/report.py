@@ -16,6 +16,7 @@ import numpy as np
 from .._version import __version__
 from ..atomic import atomic_write_text, check_output, check_output_dir
 from ..errors import ServoidError
+from ..estimators.registry import display_label
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
 from ..progress import Progress
 from .accuracy import accuracy_tables, accuracy_trials, run_accuracy_study
@@ -61,7 +62,7 @@ def paper_tables(study: PaperStudy) -> list[Table]:
         rows = [["nominal", *job.truth, ""]]
         for m in methods:
             r = job.methods[m]
-            rows.append([r.label, *r.theta, float(np.max(np.abs(r.error_percent)))])
+            rows.append([display_label(m, r.label), *r.theta, float(np.max(np.abs(r.error_percent)))])
         tables.append(Table(f"table2-{variant}", f"Table 2 ({_VARIANT_TITLE[variant]}, {VARIANTS_S6[variant]}): "
                             f"final estimates after {study.duration:g} s", ["method", *names, "max |error| %"], rows,
                             note="RMC is a reconstruction of ref. [25] (not available); the RLS state-variable filter "
@@ -69,7 +70,7 @@ def paper_tables(study: PaperStudy) -> list[Table]:
         rows = []
         for m in methods:
             r = job.methods[m]
-            rows.append([r.label, *r.rms, *r.time_to_band])
+            rows.append([display_label(m, r.label), *r.rms, *r.time_to_band])
         tables.append(Table(f"table3-{variant}", f"Table 3 ({_VARIANT_TITLE[variant]}): RMS parameter error (60) "
                             "over the run and time to stay within 2 % (s)",
                             ["method", *[f"RMS {n}" for n in names], *[f"t2% {n}" for n in names]], rows,
@@ -118,7 +119,7 @@ def _conclusions(study: PaperStudy) -> str:
                      f"{100 * np.nanmean(s['theta_tilde_phi2'] > s['S']):.1f} % of the active samples.")
         for m, r in job.methods.items():
             for w in r.warnings:
-                lines.append(f"- {r.label}, {_VARIANT_TITLE[variant]}: {w}.")
+                lines.append(f"- {display_label(m, r.label)}, {_VARIANT_TITLE[variant]}: {w}.")
     return "\n".join(lines)
 
 

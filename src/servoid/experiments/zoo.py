@@ -57,7 +57,7 @@ from ..api import identify, simulate
 from ..control.pd import VELOCITY_SOURCES
 from ..atomic import atomic_write_json, atomic_write_text
 from ..errors import ServoidError
-from ..estimators.registry import METHODS
+from ..estimators.registry import METHODS, display_label
 from ..io.config import parse_config
 from ..parallel import parallel_map
 from ..tables import Table
@@ -344,7 +344,7 @@ class ZooResult:
             worst = np.array([r.worst_percent for r in rows])
             pairs = [c for r in succ if r.covered is not None for c in r.covered]
             body.append([
-                method, n,
+                display_label(method, method), n,
                 100.0 * len(succ) / n,
                 100.0 * sum(r.success for r in on_att) / len(on_att) if on_att else float("nan"),
                 float(np.median(worst)),
@@ -369,7 +369,7 @@ class ZooResult:
             for f in fams:
                 w = [r.worst_percent for r in rows if r.family == f]
                 cells.append(float(np.median(w)) if w else float("nan"))
-            body.append([method, *cells])
+            body.append([display_label(method, method), *cells])
         return Table("zoo-families", f"Plant zoo, seed {self.seed}: median worst error (%) per family",
                      ["method", *fams], body)
 

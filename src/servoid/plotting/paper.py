@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..estimators.registry import display_label
 from .figures import pyplot, save_figure
 
 __all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues", "figure_emps", "figure_accuracy"]
@@ -25,7 +26,7 @@ def figure_estimates(job, methods, path, title: str):
             r = job.methods[m]
             label, colour = _STYLE.get(m, (m, None))
             ax.plot(r.t, np.clip(r.trajectory[:, i], lo - abs(job.truth[i]), hi + abs(job.truth[i])), lw=1.1,
-                    label=label, color=colour)
+                    label=display_label(m, label), color=colour)
         ax.axhline(job.truth[i], color="k", ls="--", lw=0.9, label="nominal")
         ax.set_ylim(lo, hi)
         ax.set_ylabel(name)
@@ -78,7 +79,7 @@ def figure_emps(study, path):
     for i, (ax, name) in enumerate(zip(axes.flat, study.names)):
         for m, (t, phys) in study.physical_history.items():
             dev = 100.0 * np.abs(phys[:, i] - ref[i]) / abs(ref[i])
-            ax.semilogy(t, np.maximum(dev, 1e-3), lw=1.0, label=study.results[m].label)
+            ax.semilogy(t, np.maximum(dev, 1e-3), lw=1.0, label=display_label(m, study.results[m].label))
         ax.axhline(1.0, color="k", ls=":", lw=0.8)
         ax.set_ylim(1e-2, 1e3)
         ax.set_ylabel(f"|{name} - IDIM-LS| (%)")

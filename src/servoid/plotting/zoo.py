@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..estimators.registry import display_label
 from .figures import pyplot, save_figure
 
 __all__ = ["plot_zoo"]
@@ -26,7 +27,7 @@ def plot_zoo(result, path=None):
         ax.scatter(w[warned], y[warned], s=14, marker="x", color="C3", label="warned" if i == 0 else None)
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
     ax.set_xscale("log")
-    ax.set_yticks(range(len(methods)), methods)
+    ax.set_yticks(range(len(methods)), [display_label(m, m) for m in methods])
     ax.invert_yaxis()
     ax.set_xlabel("worst |final error| over the parameters (%), clipped to [1e-4, 1e4]; raised = 1e4")
     ax.set_title(f"Plant zoo, seed {result.seed}: {len(result.plants)} plants")
