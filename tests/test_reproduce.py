@@ -253,3 +253,32 @@ def test_every_table_and_legend_of_the_report_labels_rls_and_rmc(tmp_path, quick
     legends = [x for x in shown if re.match(r"(rls|rmc)\b", x.lower())]
     assert len(legends) >= 6 and all(tags[x[:3].lower()] in x for x in legends), legends
     assert display_label("rls") == "RLS (interpretation)" and display_label("rmc") == "RMC (reconstruction)"
+
+
+def test_the_quick_reports_header_says_what_each_study_ran_and_times_the_figures(tmp_path, quick_study, monkeypatch):
+    # the header said "quick run, 8 s per simulation" while the differentiator table is the full 20 s record,
+    # and its wall time was taken before the tables and figures were written
+    import time
+
+    import servoid.experiments.report as report
+    from servoid.tables import Table
+
+    slow = report.figure_estimates
+
+    def figure_estimates(*args, **kwargs):
+        time.sleep(0.4)
+        return slow(*args, **kwargs)
+
+    monkeypatch.setattr(report, "run_paper_study", lambda **kw: quick_study)
+    monkeypatch.setattr(report, "run_emps_study", lambda: None)
+    monkeypatch.setattr(report, "run_accuracy_study", lambda **kw: None)
+    monkeypatch.setattr(report, "run_zoo", lambda **kw: None)
+    monkeypatch.setattr(report, "run_benchmark", lambda: Table("differentiators-servo-benchmark", "d", ["a"], [[1]]))
+    monkeypatch.setattr(report, "figure_estimates", figure_estimates)
+    report.reproduce(tmp_path, quick=True, echo=lambda *a: None)
+    head = (tmp_path / "report.md").read_text().splitlines()[2]
+    assert "quick run: the paper studies and the accuracy study 8 s per simulation" in head, head
+    assert "the differentiator study the servo benchmark's full 20 s record" in head, head
+    assert "the plant zoo 8 plants of 10 s" in head, head
+    seconds = float(re.search(r"; ([0-9.]+) s wall time, the studies, tables and figures", head).group(1))
+    assert seconds >= 0.4 * len(quick_study.section6), head

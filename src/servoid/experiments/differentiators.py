@@ -6,7 +6,12 @@ from __future__ import annotations
 from ..api import example_path, load_config, simulate
 from ..derivatives.compare import BENCHMARK_SPECS, compare_differentiators
 
-__all__ = ["run_benchmark"]
+__all__ = ["run_benchmark", "differentiators_seconds"]
+
+
+def differentiators_seconds() -> float:
+    """The length (s) of the record the study runs on: the servo benchmark's, whatever ``--quick`` says."""
+    return load_config(example_path("servo-benchmark")).simulation.duration
 
 
 def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: float = 0.5):

@@ -20,7 +20,7 @@ from ..estimators.registry import display_label
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
 from ..progress import Progress
 from .accuracy import accuracy_tables, accuracy_trials, run_accuracy_study
-from .differentiators import run_benchmark
+from .differentiators import differentiators_seconds, run_benchmark
 from .emps import emps_tables, run_emps_study
 from .paper import (
     CLAIMS,
@@ -124,7 +124,13 @@ def _conclusions(study: PaperStudy) -> str:
 
 
 def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=None, accuracy=None,
-                 extra=(), zoo=None) -> list[Table]:
+                 extra=(), zoo=None, runs: str | None = None, started: float | None = None) -> list[Table]:
+    """The report's tables, figures, ``report.md`` and ``report.html`` into ``out``.
+
+    ``runs`` says what each study simulated (the header; default: the paper studies' length); ``started``, a
+    ``time.perf_counter()`` reading, gives the header's wall time up to the page itself (the studies, the
+    tables and the figures; ``elapsed`` instead states a given number of seconds).
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
@@ -144,9 +150,13 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
         zoo.plot(out / "fig-zoo.png")
         figs.append(("fig-zoo.png", f"Plant zoo (seed {zoo.seed}, docs/zoo.md): worst final error per plant and "
                                     "method, every method with its defaults; crosses warned"))
+    if started is not None:
+        elapsed = time.perf_counter() - started
+    runs = runs or f"{'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
     head = ["# servoid reproduction of Miranda-Colorado (2018)", "",
-            f"servoid {__version__}; {'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
-            + (f", {elapsed:.1f} s wall time" if elapsed is not None else "") + ".",
+            f"servoid {__version__}; {runs}"
+            + (f"; {elapsed:.1f} s wall time, the studies, tables and figures (all but writing this page)"
+               if elapsed is not None else "") + ".",
             "Configurations: `examples/paper-table1.toml`, `examples/benchmark-table1.toml`, "
             "`examples/paper-section6.toml`, `examples/servo-benchmark.toml`. RMC is a *reconstruction* of the "
             "paper's ref. [25]; the RLS filter reading is an *interpretation*. The EMPS tables use the real record "
@@ -259,12 +269,16 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
         differentiators = run_benchmark()
         bar.advance()
         plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
+        runs = (f"{'quick' if quick else 'full'} run: the paper studies and the accuracy study "
+                f"{study.duration:g} s per simulation; the differentiator study the servo benchmark's full "
+                f"{differentiators_seconds():g} s record; the EMPS study the real record; the plant zoo {plants} "
+                f"plants of {span[0]:g}" + (f"-{span[1]:g}" if span[1] != span[0] else "") + " s")
         bar.stage(f"plant zoo ({plants} plants, seed 2)")
         zoo = run_zoo(plants=plants, seed=2, duration=span, cores=cores)
         bar.advance()
         bar.stage("writing the report")
-        tables = write_report(study, out, elapsed=time.perf_counter() - t0, emps=emps, accuracy=accuracy,
-                              extra=[differentiators], zoo=zoo)
+        tables = write_report(study, out, started=t0, emps=emps, accuracy=accuracy, extra=[differentiators],
+                              zoo=zoo, runs=runs)
         bar.advance()
     finally:
         bar.close()
