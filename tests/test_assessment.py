@@ -603,3 +603,23 @@ def test_the_record_checks_run_once_per_record_and_controller_sensor_and_log_sec
     ctl = dataclasses.replace(cfg.controller, kp=2.0 * cfg.controller.kp)
     checks_memo(_Record([0, 1, 2, 3, 4]), dataclasses.replace(cfg, controller=ctl), compute)  # another controller
     assert len(calls) == 3
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman"])
+def test_an_exact_model_whose_twins_leave_its_residual_gets_no_noise_floor_warning(method):
+    # a review's linear stage (sharp friction tanh(2000 v), 1 um scale, noise-free): rls and kalman 0.009 % off
+    # warned "far above the sensor's noise floor ... the model misses a term" at ratios 47-350, while their
+    # twins leave the record's residual (ratio 1.00)
+    from servoid.io.config import parse_config
+
+    cfg = parse_config({
+        "plant": {"parameters": ["a", "fc", "beta", "b"], "regressor": ["-velocity", "-tanh(2000*velocity)", "1",
+                                                                         "input"], "theta": [12.0, 0.3, -0.15, 600.0]},
+        "controller": {"kp": 0.375, "kd": 0.015},
+        "reference": {"kind": "sines", "amplitudes": [0.03, 0.02, 0.01], "frequencies": [1.0, 3.0, 7.0]},
+        "sensor": {"resolution": 1e-6, "seed": 1}, "simulation": {"duration": 8.0, "sample_time": 0.001}})
+    res = identify(simulate(cfg), cfg, method)
+    assert np.max(np.abs(res.theta / np.array(cfg.plant.theta) - 1)) < 1e-3
+    details = res.settings["assessment"] if "assessment" in res.settings else res.details
+    assert max(details["floor_ratio"]) > 30 and details["twin_residual_ratio"] < 1.5     # the check would fire
+    assert not any("noise floor" in w or "misses a term" in w for w in res.warnings), res.warnings

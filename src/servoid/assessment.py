@@ -53,7 +53,8 @@ Warnings (each names its parameters)
     the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
     through the method's target by running its derivative source on white noise once; for the
     model-corrected batch LS also through the controller's command into its input column,
-    :func:`input_noise_floor`), or
+    :func:`input_noise_floor`; not issued for the plant-regression methods, rls, kalman and the gradients, when
+    their twins leave the record's residual: the excess is then the method's own signal path), or
     *residual not white where it matters*: lag-1 correlation of the score's sums over 20 long
     batches beyond ``3 / sqrt(20)``, so the std itself may be too small;
 (d) *disagrees with the batch LS*: ``|theta - theta_LS| > 3 sqrt(std^2 + std_LS^2)`` and above
@@ -780,6 +781,14 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             ratio = std / np.where(iid > 0, iid, np.inf)
         details["floor_ratio"] = [float(v) for v in ratio]
         high = [i for i in range(p) if ratio[i] > FLOOR_RATIO]
+        twins_agree = details.get("twin_residual_ratio", math.inf) <= TWIN_RESIDUAL_RATIO[kind]
+        if high and kind == "regression" and twins_agree:
+            # rls, kalman, the gradients: their twins replay the record's loop, sensor and the method's own signal
+            # path, and leave the record's residual (check (e) above): what is above the white floor is the
+            # method's own (a sharp friction term read at an observer's velocity), not a missing term; on the
+            # review's stage, exact model 0.009 % off, ratios 47-350 with the twins' residual ratio 1.00
+            details["floor_warning"] = "not issued: the twins leave the record's residual"
+            high = []
         if high:
             warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(details['residual_rms'])} "
                             f"against {_num(floor)} from the sensor): the std of "
