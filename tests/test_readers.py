@@ -24,6 +24,27 @@ def test_mat_log_with_mapping(tmp_path):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "vir"}))
 
 
+def test_mat_struct_fields_by_dotted_name(tmp_path):
+    # a drive tool's log: every column a field of one struct (nested one level deeper for the input)
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", {"drive_log": {"time_s": d["time"], "q": d["q"], "qd": d["qd"],
+                                                          "cmd": {"u": d["u"]}}})
+    log = read_log(tmp_path / "log.mat", LogOptions({"t": "drive_log.time_s", "position": "drive_log.q",
+                                                     "reference": "drive_log.qd", "input": "drive_log.cmd.u"}))
+    np.testing.assert_array_equal(log.position, d["q"])
+    np.testing.assert_array_equal(log.input, d["u"])
+    # a top-level name that is not there: the struct's fields are listed, with the dotted name to map
+    with pytest.raises(LogError, match=r"variable 'time_s' \(for 't'\) is missing.*'drive_log' is a struct with "
+                                       r"fields \['time_s', 'q', 'qd', 'cmd'\].*t = \"drive_log.time_s\""):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "time_s", "position": "drive_log.q",
+                                                   "reference": "drive_log.qd", "input": "drive_log.cmd.u"}))
+    # the struct itself mapped to a column
+    with pytest.raises(LogError, match=r"variable 'drive_log.cmd' \(for 'input'\) is a struct with fields \['u'\]; "
+                                       r"name one of its fields.*input = \"drive_log.cmd.u\""):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "drive_log.time_s", "position": "drive_log.q",
+                                                   "reference": "drive_log.qd", "input": "drive_log.cmd"}))
+
+
 def test_mat_log_with_nan_names_the_row(tmp_path):
     d = _data()
     d["q"][17] = np.nan

@@ -163,15 +163,56 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
     return data
 
 
+def _mat_fields(value, prefix: str, out: dict, structs: dict) -> None:
+    """Flatten a MATLAB variable into ``out`` ({dotted name: value}): a scalar struct's fields as ``name.field``
+    (nested structs ``name.sub.field``); ``structs`` gets each struct's name and its fields (for the messages)."""
+    fields = getattr(value, "_fieldnames", None)
+    if fields is None:
+        out[prefix] = value
+        return
+    structs[prefix] = list(fields)
+    for f in fields:
+        _mat_fields(getattr(value, f), f"{prefix}.{f}", out, structs)
+
+
 def _read_mat(path: Path, opts: LogOptions) -> dict:
     import scipy.io
 
     try:
-        mat = scipy.io.loadmat(str(path), squeeze_me=True)
+        # struct_as_record=False: a struct (a drive tool's ``drive_log.time_s``) comes as an object with fields
+        mat = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
     except Exception as exc:  # scipy raises several types for unreadable files
         raise LogError(f"log {str(path)!r} is not a readable MATLAB file: {exc}") from None
-    names = [k for k in mat if not k.startswith("__")]
-    return _from_columns(path, opts, names, mat.__getitem__, "variable")
+    variables, structs = {}, {}
+    for k in mat:
+        if not k.startswith("__"):
+            _mat_fields(mat[k], k, variables, structs)
+    mapping = {k: k for k in LOG_COLUMNS}
+    mapping.update(opts.columns)
+    for fld in LOG_COLUMNS:
+        name = mapping[fld]
+        if fld not in REQUIRED_COLUMNS and fld not in opts.columns:
+            continue
+        if name in structs:
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is a struct with fields "
+                           f"{structs[name]}; name one of its fields in the config's [log] section, e.g. "
+                           f"{fld} = \"{name}.{structs[name][0] if structs[name] else '<field>'}\"")
+        if name not in variables and structs:
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is missing; the file has "
+                           f"{sorted(variables)} (" + "; ".join(f"'{s}' is a struct with fields {f}"
+                                                                 for s, f in structs.items())
+                           + f"). Map it in the config's [log] section with the struct's dotted name, e.g. "
+                           f"{fld} = \"{_example_field(structs, name, fld)}\"")
+    return _from_columns(path, opts, list(variables), variables.__getitem__, "variable")
+
+
+def _example_field(structs: dict, name: str, fld: str) -> str:
+    """A struct field for the message's example: the field of the mapped name, else one whose name contains the log
+    field's, else the first."""
+    names = [f"{s}.{f}" for s, fields in structs.items() for f in fields if f"{s}.{f}" not in structs]
+    last = [n.rsplit(".", 1)[-1] for n in names]
+    like = ([n for n, f in zip(names, last) if f == name] or [n for n, f in zip(names, last) if fld in f])
+    return (like or names or ["<struct>.<field>"])[0]
 
 
 def _read_parquet(path: Path, opts: LogOptions) -> dict:
