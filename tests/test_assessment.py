@@ -286,6 +286,29 @@ def test_residual_far_above_the_noise_floor():
     assert any("noise floor" in w for w in res.warnings), res.warnings
 
 
+def test_no_noise_floor_warning_on_an_infinite_std(monkeypatch):
+    """Every twin failed (std inf): the twins' warning says so; the noise-floor check does not claim a residual "far
+    above" a floor it equals ("rms 0.178 against 0.178 ... infinite times", review C)."""
+    import servoid.assessment as assessment
+
+    cfg = _cfg(identifier={"uncertainty": "twins", "twins": 2})
+    log = simulate(cfg)
+
+    def failed(log, config, method, theta, identify, *, residuals=None):
+        if residuals is not None:
+            residuals.extend([math.inf, math.inf])
+        return np.full((2, len(theta)), np.inf)
+
+    monkeypatch.setattr(assessment, "twin_deviations", failed)
+    assessment.clear_memo()
+    res = identify(log, cfg, "rls")
+    assessment.clear_memo()
+    assert not np.any(np.isfinite(res.std)), res.std
+    assert any("could not be re-identified on its simulated twins" in w for w in res.warnings), res.warnings
+    assert not any("noise floor" in w for w in res.warnings), res.warnings
+    assert all(math.isnan(v) for v in res.settings["assessment"]["floor_ratio"])
+
+
 def test_online_disagrees_with_batch_ls_when_the_differentiator_is_wrong():
     good = _cfg(identifier={"tolerance": 80.0, "differentiator": {"kind": "exact"}})
     log = simulate(good)

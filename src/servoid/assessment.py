@@ -49,7 +49,7 @@ Warnings (each names its parameters)
 (a) *still moving*: ``|theta_N - theta(t_N - 0.2 (t_N - t_0))| > 3 std`` and above 25 % of the tolerance;
 (b) *excitation too weak*: variance inflation ``[C^-1]_ii > 1e4`` of the correlation-normalised
     information ``C = D^-1/2 M D^-1/2`` (its column is more than 99.99 % explained by the others);
-(c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
+(c) *residual far above the noise floor*: the (finite) std is more than ``FLOOR_RATIO`` times the std
     the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
     through the method's target by running its derivative source on white noise once; for the
     model-corrected batch LS also through the controller's command into its input column,
@@ -108,6 +108,9 @@ BATCH_TAUS = 10.0
 VIF_LIMIT = 1e4
 #: The std may exceed what the sensor's noise alone gives by this factor before a warning.
 FLOOR_RATIO = 30.0
+#: The residual's rms above this many times the noise floor is "far above" it (else the std's excess over the
+#: floor is named as not the residual's).
+FLOOR_RESIDUAL = 2.0
 #: The record's residual rms may exceed its simulated twins' (the identified model replayed in the record's loop with
 #: the configured sensor) by this factor before a warning: a model that misses a term leaves a residual its own
 #: twins do not have, whatever the sensor (the noise-floor check (c) is off for an ideal sensor, and for the
@@ -776,15 +779,26 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             floor = math.hypot(floor, through_input[0])
             iid = np.sqrt(iid * iid + through_input[1] ** 2)
             details["noise_floor"] = float(floor)
-        with np.errstate(invalid="ignore"):  # an infinite std over an infinite floor: no ratio (NaN), no warning
-            ratio = std / np.where(iid > 0, iid, np.inf)
+        # an infinite std (a twin diverged: warned above) or an infinite floor: no ratio (NaN), no warning
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(np.isfinite(std), std / np.where(iid > 0, iid, np.inf), np.nan)
         details["floor_ratio"] = [float(v) for v in ratio]
         high = [i for i in range(p) if ratio[i] > FLOOR_RATIO]
         if high:
-            warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(details['residual_rms'])} "
-                            f"against {_num(floor)} from the sensor): the std of "
-                            + ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
-                            + " what the noise allows; the model misses a term or the derivatives are distorted")
+            stds = ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
+            rms = details["residual_rms"]
+            if rms > FLOOR_RESIDUAL * floor:
+                warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(rms)} against "
+                                f"{_num(floor)} from the sensor): the std of {stds} what the noise allows; the "
+                                "model misses a term or the derivatives are distorted")
+            else:
+                # the residual is at the floor, the spread is not: it comes from the residual's correlation with
+                # the regressor or from the simulated twins (the method's own spread on such a record)
+                warnings.append(f"the std of {stds} what the sensor's noise allows, while the residual is near the "
+                                f"noise floor (rms {_num(rms)} against {_num(floor)} from the sensor): the spread does "
+                                "not come from the noise but from a residual correlated over time or from the "
+                                "method's spread on its simulated twins; the derivatives may be distorted or the "
+                                "record too short for the method")
     # whiteness where it matters to the std: the score summed over MIN_BATCHES long batches must not be
     # correlated from one batch to the next (a slow residual correlated with the regressor: model error)
     long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1), instruments=zk)
