@@ -123,6 +123,23 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
     assert any("model-corrected batch LS could not run" in w for w in res2.warnings), res2.warnings
 
 
+def test_a_start_whose_first_solve_diverges_is_not_reported_as_the_estimate():
+    """theta0 stabilises the model's loop but its first solve does not (the log's input negated): the iteration
+    never leaves theta0, which used to be reported as the estimate with a finite std (review C, defect 5)."""
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    log2 = dataclasses.replace(log, input=-log.input)
+    res = identify(log2, cfg, "batch-ls")
+    assert not np.allclose(res.theta, cfg.theta0()), res.theta
+    h = log2.sample_time
+    plain = batch_least_squares(log2.position, log2.input, h, cfg.plant.phi,
+                                **servoid.identification.method_gains(cfg, "batch-ls", h).kwargs())
+    np.testing.assert_array_equal(res.theta, plain.theta)       # the plain batch LS stands in, and says so
+    assert res.settings["corrected"].get("fallback") == "lowpass"
+    assert any("model-corrected batch LS could not run" in w and "never left its start" in w
+               for w in res.warnings), res.warnings
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
     ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = true"),

@@ -322,6 +322,12 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
         except ServoidError as exc:
             tried.append(f"from {name}: {exc}")
             continue
+        if not np.isfinite(info.step_percent) and np.array_equal(np.asarray(res.theta, dtype=float), start):
+            # no solve was kept: the model's loop diverged (or its instruments failed) with the first solve's
+            # estimate, and the result is the start itself (theta0 is no estimate, and its std would be false)
+            tried.append(f"from {name}: the model's loop diverged with the first solve's estimate, so the "
+                         "iteration never left its start")
+            continue
         tolerance = float(getattr(config.identifier, "tolerance", 1.0))
         settle = FIRST_PASS_SETTLE * tolerance
         through, start_theta = None, list(info.start)
