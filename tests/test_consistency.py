@@ -68,6 +68,27 @@ def test_a_wrong_kp_is_named_with_the_fitted_gains(record):
     assert "kd = 0.7:" not in c.warning
 
 
+def test_a_position_in_raw_counts_names_position_scale_first(record):
+    """The position, reference and reference velocity logged in encoder counts, position_scale forgotten: both
+    gains fit 2 pi / 4096 times the configured ones; the warning names [log] position_scale before kp and kd, and so
+    does the sensor's grid check (review C, defect 2)."""
+    from servoid.sensing.encoder import grid_mismatch
+
+    step = 2 * math.pi / 4096
+    counts = dataclasses.replace(record, position=np.rint(record.position / step), reference=record.reference / step,
+                                 reference_velocity=record.reference_velocity / step)
+    c = check(counts, config())
+    assert not c.consistent and c.explanation == "units", c.warning
+    fix = f"set [log] position_scale = {step!r} (2*pi/4096"
+    assert "raw encoder counts" in c.warning and fix in c.warning, c.warning
+    assert c.warning.index("position_scale") < c.warning.index("set [controller] kp and kd"), c.warning
+    msg = grid_mismatch(counts.position, step)
+    assert fix in msg and "encoder_ppr to the sensor's counts" not in msg, msg
+    # gains off by one common factor without a counts record: the position or the input, both named
+    c = check(dataclasses.replace(record, input=0.5 * record.input), config())
+    assert c.explanation == "units" and "input_scale = 2" in c.warning and "position_scale = 0.5" in c.warning, c.warning
+
+
 def test_a_wrong_kd_is_named(record):
     c = check(record, config(controller={"kd": 0.5}))
     assert c.explanation == "gains" and "the configuration has kd = 0.5" in c.warning

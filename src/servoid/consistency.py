@@ -66,6 +66,7 @@ import numpy as np
 
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
+from .sensing.encoder import position_unit
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "MISMATCH_MIN",
            "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
@@ -341,6 +342,35 @@ def _setting(item: _Law, c) -> str:
     return " and ".join(parts)
 
 
+#: Fitted gains both this close (relative) to one common multiple of the configured ones are a unit error.
+COMMON_FACTOR_TOLERANCE = 0.05
+
+
+def _unit_hint(log, config, item: _Law) -> str | None:
+    """Where both fitted gains are one common factor ``f`` times the configured ones, the likelier cause is a
+    column read in other units than the gains': the position (the grid check's counts or degrees,
+    :func:`servoid.sensing.encoder.position_unit`, named first where the record shows it) or the input.  The
+    message, or None."""
+    c = config.controller
+    if not (c.kp > 0 and c.kd > 0 and item.fit_kp > 0 and item.fit_kd > 0):
+        return None
+    fp, fd = item.fit_kp / c.kp, item.fit_kd / c.kd
+    if abs(fp / fd - 1.0) > COMMON_FACTOR_TOLERANCE or abs(math.log(fp)) < math.log(1.0 + COMMON_FACTOR_TOLERANCE):
+        return None
+    f = math.sqrt(fp * fd)
+    opts = getattr(config, "log", None)
+    ps = float(getattr(opts, "position_scale", 1.0) or 1.0)
+    us = float(getattr(opts, "input_scale", 1.0) or 1.0)
+    x = np.asarray(log.position, dtype=float)
+    unit = position_unit(x[np.isfinite(x)], config.sensor.step, config.sensor.noise_std, position_scale=ps)
+    common = f"both fitted gains are {_num(f, 4)} times the configured ones"
+    if unit is not None and abs(unit[0] / (ps * f) - 1.0) <= 2 * COMMON_FACTOR_TOLERANCE:
+        return (f"{common}, as a position read in other units gives: {unit[1]}: set [log] position_scale = "
+                f"{unit[0]!r} ({unit[2]}), which converts the reference and the velocity columns too")
+    return (f"{common}: a column read in other units than the gains' gives this, the position (set [log] "
+            f"position_scale = {ps * f:.6g}) or the input (set [log] input_scale = {us / f:.6g})")
+
+
 def controller_consistency(log, config, *, reference_velocity=None) -> ControllerCheck | None:
     """Compare the logged input with the command of the configured ``[controller]`` (module docstring).
 
@@ -441,11 +471,16 @@ def controller_consistency(log, config, *, reference_velocity=None) -> Controlle
             wrong.append(f'velocity_source = "{c.velocity_source}", reference_velocity = '
                          f"{str(c.reference_velocity).lower()}")
         check.explanation = "gains"
+        units = _unit_hint(log, config, item)
+        if units:
+            check.explanation = "units"
+            head = f"{head}; {units}"
         check.warning = (f"{head}; the logged input fits kp = {_num(item.fit_kp, 4)}, kd = {_num(item.fit_kd, 3)}"
                          + (f" with {other}" if other else "")
                          + f" (mismatch {_pct(item.fit_mismatch)}); the configuration has " + ", ".join(wrong or
                                                                                                     ["those"])
-                         + ": set [controller] kp and kd" + (f" and {other}" if other else "") + " to the drive's")
+                         + ": set [controller] kp and kd" + (f" and {other}" if other else "") + " to the drive's"
+                         + (" only if the log's units are right" if units else ""))
         return check
     item = min(laws, key=lambda i: i.fit_slow)
     item = item if FLOOR_MULTIPLE * item.fit_slow < conf.fit_slow else conf

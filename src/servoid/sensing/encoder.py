@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["grid_mismatch", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
+__all__ = ["grid_mismatch", "position_unit", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
 
 
 def quantize(x, step: float):
@@ -85,6 +85,62 @@ class Sensor:
 DEGREES_TOLERANCE = 0.005
 
 
+def _steps(position, step: float, noise_std: float):
+    """The record's nonzero position changes (absolute), or None where the grid cannot be checked (no step, a
+    noisy configured sensor, fewer than ten changes)."""
+    if not step > 0 or noise_std > 0:
+        return None
+    d = np.abs(np.diff(np.asarray(position, dtype=float)))
+    d = d[np.isfinite(d) & (d > 0)]
+    return d if d.size >= 10 else None
+
+
+def _whole_share(r) -> float:
+    """The share of ``r`` that is not within 1e-3 of a whole number."""
+    return float(np.mean(np.abs(r - np.rint(r)) > 1e-3))
+
+
+def position_unit(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0):
+    """``(scale, why, how)``: the ``[log] position_scale`` that puts a record read in other units on the configured
+    sensor's grid, or None.
+
+    Two cases are recognised, where the changes are not whole multiples of ``step``: a position logged in
+    degrees against a step in radians (the smallest change within :data:`DEGREES_TOLERANCE` of 180/pi steps, or
+    every change a whole multiple of 180/pi steps: the scale is the present one times pi/180), and raw encoder
+    counts (every change a whole multiple of the present ``position_scale`` while one such count is more than two
+    configured steps: the scale is ``step`` itself, ``2 pi / encoder_ppr``, one step per count).
+
+    Parameters
+    ----------
+    position : array_like
+        The measured position, as read (after ``position_scale``).
+    step, noise_std : float
+        The configured sensor's quantization step and noise (a noisy sensor is not checked).
+    position_scale : float
+        The ``[log] position_scale`` the position was read with.
+    """
+    d = _steps(position, step, noise_std)
+    if d is None:
+        return None
+    r = d / step
+    if _whole_share(r) <= 0.01:
+        return None
+    degree = 180.0 / math.pi
+    if abs(float(d.min()) / step / degree - 1.0) <= DEGREES_TOLERANCE or _whole_share(r / degree) <= 0.01:
+        of = "pi/180" if position_scale == 1.0 else f"the present {position_scale:.17g} times pi/180"
+        return (position_scale * math.pi / 180.0,
+                "the position looks logged in degrees (its changes are whole multiples of 180/pi steps)", of)
+    ps = abs(float(position_scale))
+    if step < 0.5 * ps and float(d.min()) > 0.5 * ps and _whole_share(d / ps) <= 0.01:
+        unit = "whole numbers" if ps == 1.0 else f"whole multiples of the present position_scale {ps:.6g}"
+        ppr = 2.0 * math.pi / step
+        per = f"2*pi/{round(ppr)}" if abs(ppr - round(ppr)) < 1e-6 * ppr else f"{step:.6g}"
+        return (math.copysign(step, position_scale),
+                f"the position looks logged in raw encoder counts, not radians (its changes are {unit}, each "
+                f"{ps / step:.4g} configured steps)", f"{per}: the configured sensor step per count")
+    return None
+
+
 def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0) -> str | None:
     """A warning when a record's positions do not sit on the configured sensor's grid, or None.
 
@@ -93,9 +149,9 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     method's shadow, the batch LS's second pass) is only right when the step is the sensor's: a step
     given as the encoder's lines instead of its counts after quadrature is four times too coarse.
     Nothing is checked when the configured sensor adds noise (a simulated record) or there are fewer than
-    ten changes.  A position logged in degrees against a step in radians (the smallest change within
-    :data:`DEGREES_TOLERANCE` of 180/pi steps, or every change a whole multiple of 180/pi steps) is named as
-    such, with the ``[log] position_scale`` that converts it.
+    ten changes.  A position logged in degrees against a step in radians, or in raw encoder counts against a
+    step in radians (:func:`position_unit`), is named as such, with the ``[log] position_scale`` that
+    converts it.
 
     Parameters
     ----------
@@ -106,29 +162,21 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     noise_std : float
         The configured sensor's noise.
     position_scale : float
-        The ``[log] position_scale`` the position was read with (the suggested one is it times pi/180).
+        The ``[log] position_scale`` the position was read with.
     """
-    if not step > 0 or noise_std > 0:
+    d = _steps(position, step, noise_std)
+    if d is None:
         return None
-    d = np.abs(np.diff(np.asarray(position, dtype=float)))
-    d = d[np.isfinite(d) & (d > 0)]
-    if d.size < 10:
-        return None
-    r = d / step
-    off = float(np.mean(np.abs(r - np.rint(r)) > 1e-3))
+    off = _whole_share(d / step)
     if off <= 0.01:
         return None
     small = float(d.min())
     message = (f"sensor: {100 * off:.0f} % of the position changes are not whole multiples of the configured "
                f"quantization step {step:.6g} (the smallest change is {small:.6g}, {small / step:.3g} steps), so "
                "the model's rounding to that grid is wrong; ")
-    degree = 180.0 / math.pi
-    rd = r / degree
-    if abs(small / step / degree - 1.0) <= DEGREES_TOLERANCE or float(np.mean(np.abs(rd - np.rint(rd)) > 1e-3)) <= 0.01:
-        scale = position_scale * math.pi / 180.0
-        of = "pi/180" if position_scale == 1.0 else f"the present {position_scale:.17g} times pi/180"
-        return message + (f"the position looks logged in degrees (its changes are whole multiples of 180/pi steps): "
-                          f"set [log] position_scale = {scale!r} ({of}), which converts the reference and the "
-                          "velocity columns too")
+    unit = position_unit(position, step, noise_std, position_scale=position_scale)
+    if unit is not None:
+        return message + (f"{unit[1]}: set [log] position_scale = {unit[0]!r} ({unit[2]}), which converts the "
+                          "reference and the velocity columns too")
     return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature), or quantum = "
                       "0 in [identifier.proposed-corrected] / [identifier.batch-ls]")
