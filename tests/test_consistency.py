@@ -89,6 +89,17 @@ def test_a_position_in_raw_counts_names_position_scale_first(record):
     assert c.explanation == "units" and "input_scale = 2" in c.warning and "position_scale = 0.5" in c.warning, c.warning
 
 
+def test_an_input_read_with_input_delay_is_checked_as_the_logged_command(record):
+    """[log] input_delay delays the input column to the plant's input; the controller check compares the command
+    (the column advanced back) with the law: consistent, as the same record read without the delay."""
+    from servoid.record import delayed
+
+    shifted = dataclasses.replace(record, input=delayed(record.input, 1), input_delay=1)
+    c = check(shifted, config())
+    assert c.consistent and c.mismatch < 1e-9, c.warning
+    assert check(dataclasses.replace(shifted, input_delay=0), config()).mismatch > 0.5
+
+
 def test_a_wrong_kd_is_named(record):
     c = check(record, config(controller={"kd": 0.5}))
     assert c.explanation == "gains" and "the configuration has kd = 0.5" in c.warning

@@ -140,6 +140,29 @@ def test_a_start_whose_first_solve_diverges_is_not_reported_as_the_estimate():
                for w in res.warnings), res.warnings
 
 
+def test_a_one_sample_actuation_delay_is_detected_and_input_delay_corrects_it():
+    """The plant receives each logged command one sample later (review C, defect 6): the batch LS's input-delay
+    check names [log] input_delay = 1; with the input read one sample later there is no warning, and the estimates
+    are back."""
+    from servoid.record import delayed
+
+    cfg = parse_config(_coulomb_raw(DURATION))
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    logged = dataclasses.replace(log, input=delayed(log.input, -1))     # the command, one sample ahead of the plant
+    res = identify(logged, cfg, "batch-ls")
+    check = res.settings["corrected"]["input_delay"]
+    assert check["best"] == 1 and check["configured"] == 0, check
+    assert any("set [log] input_delay = 1" in w for w in res.warnings), res.warnings
+    read = dataclasses.replace(logged, input=delayed(logged.input, 1), input_delay=1)   # what [log] input_delay reads
+    fixed = identify(read, cfg, "batch-ls")
+    assert fixed.settings["corrected"]["input_delay"]["best"] == 1
+    assert not any("input_delay" in w for w in fixed.warnings), fixed.warnings
+    assert _worst(fixed.theta, truth) < 0.5 * _worst(res.theta, truth), (fixed.theta, res.theta)
+    # the record as the plant got it: no warning
+    assert not any("input_delay" in w for w in identify(log, cfg, "batch-ls").warnings)
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
     ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = true"),

@@ -45,6 +45,19 @@ def test_mat_struct_fields_by_dotted_name(tmp_path):
                                                    "reference": "drive_log.qd", "input": "drive_log.cmd"}))
 
 
+def test_input_delay_reads_the_input_as_the_plant_received_it(tmp_path):
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    cols = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
+    log = read_log(tmp_path / "log.mat", LogOptions(cols, input_delay=2))
+    np.testing.assert_array_equal(log.input[2:], d["u"][:-2])
+    assert log.input[0] == log.input[1] == d["u"][0] and log.input_delay == 2
+    assert read_log(tmp_path / "log.mat", LogOptions(cols)).input_delay == 0
+    for bad in (-1, 0.5, True):
+        with pytest.raises(ConfigError, match="log.input_delay"):
+            LogOptions.from_section({"input_delay": bad})
+
+
 def test_mat_log_with_nan_names_the_row(tmp_path):
     d = _data()
     d["q"][17] = np.nan

@@ -812,6 +812,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                         + ", ".join(f"{_num(long['batch_rho1'][i], 2)} for {names[i]}" for i in corr)
                         + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
 
+    if getattr(log, "input_delay", 0) and method != "batch-ls" and not METHODS[method].regression:
+        warnings.append(f"[log] input_delay = {log.input_delay} delays the input column, which {method} never reads: "
+                        "its estimation system runs the configured loop without the delay, so its estimates keep the "
+                        "delay's bias; use rls, kalman or batch-ls, which read the input as the plant's")
     # (d) the batch LS on the same record disagrees
     b = None
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
@@ -834,6 +838,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             details["batch_ls_failed"] = failed
             warnings.append(f"the batch-LS comparison could not be made: {failed}; no cross-check of "
                             f"{_names(names)} against the batch LS on this record")
+        delay = (note.get("input_delay") or {}).get("warning")
+        if delay:
+            # the batch LS's input-delay check (servoid.identification._input_delay_check) holds for the record
+            warnings.append(delay + ("" if METHODS[method].regression else
+                                     f"; {method} never reads the logged input (its estimation system runs the "
+                                     "configured loop without a delay): the key corrects rls, kalman, the gradients "
+                                     "and batch-ls, not it"))
         if b is not None and b.std is not None:
             diff = theta - b.theta
             comb = np.sqrt(std ** 2 + b.std ** 2)

@@ -395,6 +395,11 @@ def controller_consistency(log, config, *, reference_velocity=None) -> Controlle
     n = len(log)
     x = np.asarray(log.position, dtype=float)
     u = np.asarray(log.input, dtype=float)
+    d = int(getattr(log, "input_delay", 0) or 0)
+    if d:
+        # the input was read delayed by [log] input_delay (the plant's input): the command is it advanced, unknown
+        # for the last d samples
+        u = np.concatenate([u[d:], np.full(min(d, n), np.nan)])[:n]
     keep = np.zeros(n, dtype=bool)
     keep[STARTUP_SAMPLES:] = True
     # a dropped position (NaN) spoils the difference velocities of the two samples after it

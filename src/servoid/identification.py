@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import os
 
 import numpy as np
@@ -30,7 +31,8 @@ from .assembly import (
     method_gains,
     scale_free_weights,
 )
-from .assessment import assess, batch_memo_key, checks_memo, memo_get, memo_put, uncertainty_mode
+from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, memo_get, memo_put,
+                         uncertainty_mode)
 from .config import Config
 from .consistency import log_checks
 from .diagnostics import excitation
@@ -43,7 +45,7 @@ from .estimators import (
     EstimatorHistory,
 )
 from .estimators.defaults import loop_bandwidth
-from .estimators.instrumental import model_corrected_iv, refine_through_sensor
+from .estimators.instrumental import input_delay_residuals, model_corrected_iv, refine_through_sensor
 from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY
 from .io.config import METHODS
@@ -220,6 +222,8 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         settings["corrected"] = note
         if note.get("warning"):
             warnings.append(note["warning"])
+        if (note.get("input_delay") or {}).get("warning"):
+            warnings.append(note["input_delay"]["warning"])
         fallback = _cutoff_fallback(config, settings["gains"])
         if fallback:
             warnings.append(fallback)
@@ -342,10 +346,11 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
                 input_lowpass=lowpass_input)
             if second is not None:
                 res, info = second, info2
+        delay = _input_delay_check(log, config, res, cutoff, friction, cfg.order, skip, lowpass_input)
         note = {"start": name, "start_theta": start_theta, "iterations": info.iterations,
                 "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff,
                 "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through,
-                "input": "lowpass" if lowpass_input else "raw"}
+                "input": "lowpass" if lowpass_input else "raw", "input_delay": delay}
         if not info.step_percent <= settle:
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
                                f"(last step {info.step_percent:.3g} %): its estimates are uncertain by about that much; "
@@ -356,6 +361,56 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
     return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",
                    "warning": f"the model-corrected batch LS could not run ({why}); the plain low-pass batch LS is "
                               "reported, whose filter and noise bias it"}
+
+
+#: Delays of the input column tried by the input-delay check (samples between the logged command and the plant's
+#: input); another delay is named where its relative residual is INPUT_DELAY_RATIO times smaller than the configured
+#: one's (a model error the delay explains), or the rows' squared residuals are smaller by INPUT_DELAY_Z standard
+#: errors (the rows' correlation counted: a noisy record).  The review's joint with a one-sample delay: 0.457 % at 0,
+#: 0.246 % at 1 (1.86 times); its records without a delay, and the zoo's, fit best at 0.
+INPUT_DELAYS = (0, 1, 2, 3)
+INPUT_DELAY_RATIO = 1.5
+INPUT_DELAY_Z = 5.0
+
+
+def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, skip, lowpass_input) -> dict | None:
+    """The model-corrected regression at the estimate with the input column delayed by each of
+    :data:`INPUT_DELAYS` samples (:func:`~servoid.estimators.instrumental.input_delay_residuals`, one model loop and
+    one solve each); ``warning`` where one fits clearly better (:data:`INPUT_DELAY_RATIO`, :data:`INPUT_DELAY_Z`) than the configured
+    ``[log] input_delay``.  None for the twins' quiet runs, or where the model's loop diverges."""
+    if uncertainty_mode(config, "batch-ls") == "none":
+        return None
+    theta = np.asarray(res.theta, dtype=float)
+    m = model_trajectory(log, config, theta)
+    if m is None:
+        return None
+    d = int(getattr(log, "input_delay", 0) or 0)
+    delays = sorted(set(INPUT_DELAYS) | {d})
+    try:
+        fit = input_delay_residuals(log.position, log.input, log.sample_time, config.plant.phi, m, theta,
+                                    [D - d for D in delays], cutoff_hz=cutoff, friction_cutoff_hz=friction,
+                                    order=order, skip=skip, input_lowpass=lowpass_input)
+    except ServoidError:
+        return None
+    by = {D: float(fit[D - d].relative_error_percent) for D in delays}
+    best = min(by, key=by.get)
+    out = {"configured": d, "best": best, "relative_residual_percent": {str(k): v for k, v in by.items()}}
+    if best != d:
+        # the rows' squared residuals, configured minus best: their mean over its standard error, the rows'
+        # correlation counted (a residual correlated over tau samples has N / tau independent rows)
+        e = np.asarray(fit[d - d].residual, dtype=float) ** 2 - np.asarray(fit[best - d].residual, dtype=float) ** 2
+        tau = correlation_time(e)
+        z = float(np.mean(e) / (np.std(e) * math.sqrt(tau / e.size))) if np.std(e) > 0 else math.inf
+        out["z"] = z
+        if z > INPUT_DELAY_Z or INPUT_DELAY_RATIO * by[best] < by[d]:
+            out["warning"] = (f"the record's acceleration follows the logged input {best} sample(s) later: the model-"
+                              f"corrected regression leaves {by[best]:.3g} % with the input delayed by {best} against "
+                              f"{by[d]:.3g} % with [log] input_delay = {d} ("
+                              + ", ".join(f"{k}: {v:.3g} %" for k, v in by.items())
+                              + f"; {z:.3g} standard errors apart); the drive applies each command {best} sample(s) "
+                              f"after logging it: set [log] input_delay = {best} (the estimates are biased until "
+                              "then; docs/configuration.md)")
+    return out
 
 
 def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):

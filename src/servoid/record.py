@@ -27,7 +27,7 @@ import numpy as np
 from .atomic import atomic_write_text
 from .errors import LogError
 
-__all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "check_time", "DEFAULT_TIME_TOLERANCE",
+__all__ = ["Log", "delayed", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "check_time", "DEFAULT_TIME_TOLERANCE",
            "row_label"]
 
 REQUIRED_COLUMNS = ("t", "position", "reference", "input")
@@ -49,7 +49,7 @@ DEFAULT_TIME_TOLERANCE = 1e-3
 
 
 #: Fields of :class:`Log` that are reading options, not columns.
-_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale", "file_columns")
+_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale", "file_columns", "input_delay")
 
 
 def row_label(i: int, header_lines: int | None = None) -> str:
@@ -134,6 +134,18 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
     return float((t[-1] - t[0]) / (t.size - 1))
 
 
+def delayed(a, samples: int) -> np.ndarray:
+    """``a`` delayed by ``samples`` (``out[k] = a[k - samples]``, the first value held before the start); a negative
+    ``samples`` advances it (the last value held after the end)."""
+    a = np.asarray(a, dtype=float)
+    s = int(samples)
+    if s == 0 or a.size == 0:
+        return a.copy()
+    if s > 0:
+        return np.concatenate([np.full(min(s, a.size), a[0]), a[:max(a.size - s, 0)]])
+    return np.concatenate([a[min(-s, a.size):], np.full(min(-s, a.size), a[-1])])
+
+
 @dataclass
 class Log:
     """A sampled closed-loop record (all arrays of equal length N).
@@ -161,6 +173,9 @@ class Log:
     file_time_scale: float = 1.0
     #: {field: the file's column} where ``[log]`` maps a field to a column of another name, for messages
     file_columns: dict | None = None
+    #: samples by which ``input`` was delayed on reading (``[log] input_delay``): ``input`` is the plant's applied
+    #: input, and the logged command (what the controller computed) is ``input`` advanced by it; 0: as logged
+    input_delay: int = 0
 
     def __post_init__(self):
         self._check_columns()

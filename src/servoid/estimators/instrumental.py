@@ -102,9 +102,11 @@ import numpy as np
 from ..derivatives.offline import central_difference, zero_phase_lowpass
 from ..errors import ServoidError
 from ..models.terms import Regressor
+from ..record import delayed
 from .lsq import BatchResult, _frozen, _frozen_rows, _vector, _with_rows
 
-__all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator"]
+__all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator",
+           "input_delay_residuals"]
 
 #: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges; a
 #: fifth array, the model's measured position ``y_m``, is what the derivative operator reads when given.
@@ -358,3 +360,15 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     elif not kept:
         note["reason"] = f"its model fits the record less well (rms of y - y_m {e2:.3g} against {e1:.3g})"
     return (res, info, note) if kept else (None, None, note)
+
+
+def input_delay_residuals(position, input, sample_time: float, regressor: Regressor, model, theta,
+                          shifts, **iv) -> dict:
+    r"""``{shift: BatchResult}``: one model-corrected IV solve per shift of the input column, all on the same model
+    trajectory ``model`` (the model's loop at ``theta``, :data:`Trajectory`'s tuple): how well the acceleration the
+    record's position shows is explained by the input delayed by ``shift`` samples (negative: advanced).  A drive
+    that applies each command one sample after logging it fits best at ``shift = 1`` (``docs/batch-ls.md``).
+    ``**iv``: :func:`model_corrected_iv`'s keywords."""
+    u = np.asarray(input, dtype=float)
+    return {int(s): model_corrected_iv(position, delayed(u, s), sample_time, regressor, lambda th: model, theta,
+                                       iterations=1, **iv)[0] for s in shifts}

@@ -20,12 +20,13 @@ from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
 from ..validators import is_real, is_whole
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
+from ..record import delayed
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale", "delimiter", "skip_rows")
+                   "input_scale", "delimiter", "skip_rows", "input_delay")
 #: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
 #: wired the other way); the other numeric options (times, tolerances) are positive.
 SIGNED_SCALES = ("position_scale", "input_scale")
@@ -55,6 +56,8 @@ class LogOptions:
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
     delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
     skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
+    input_delay : samples between the command the log holds and the input the plant receives (a drive that applies
+        each command one sample after logging it: 1); the input column is read delayed by it (default 0).
     """
 
     columns: dict = field(default_factory=dict)
@@ -68,6 +71,7 @@ class LogOptions:
     input_scale: float = 1.0
     delimiter: str = ","
     skip_rows: int = 0
+    input_delay: int = 0
 
     @classmethod
     def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
@@ -92,6 +96,12 @@ class LogOptions:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
                                                           "data (a whole number >= 0; 1 for a units row)")
                 opts["skip_rows"] = int(v)
+            elif k == "input_delay":
+                if not is_whole(v) or v < 0:
+                    raise ConfigError("log.input_delay", v, "give the samples between the logged command and the "
+                                                            "input the plant receives (a whole number >= 0; 1 for a "
+                                                            "drive that applies each command one sample later)")
+                opts["input_delay"] = int(v)
             elif k in SIGNED_SCALES:
                 if not is_real(v) or not math.isfinite(v) or v == 0:
                     raise ConfigError(f"log.{k}", v, "give a finite nonzero factor (a negative one flips the sign: "
@@ -313,8 +323,13 @@ def read_log(path, options=None) -> Log:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
-        log = Log(**_scaled(cols, opts), time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
-                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns))
+        cols = _scaled(cols, opts)
+        if opts.input_delay:
+            # the plant's input: the logged command input_delay samples later
+            cols["input"] = delayed(cols["input"], opts.input_delay)
+        log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
+                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
+                  input_delay=opts.input_delay)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
