@@ -294,7 +294,7 @@ def test_no_noise_floor_warning_on_an_infinite_std(monkeypatch):
     cfg = _cfg(identifier={"uncertainty": "twins", "twins": 2})
     log = simulate(cfg)
 
-    def failed(log, config, method, theta, identify, *, residuals=None):
+    def failed(log, config, method, theta, identify, *, residuals=None, **_):
         if residuals is not None:
             residuals.extend([math.inf, math.inf])
         return np.full((2, len(theta)), np.inf)

@@ -163,6 +163,52 @@ def test_a_one_sample_actuation_delay_is_detected_and_input_delay_corrects_it():
     assert not any("input_delay" in w for w in identify(log, cfg, "batch-ls").warnings)
 
 
+def _joint_raw(duration: float) -> dict:
+    """The review's robot joint (viscous and Coulomb friction, gravity with an offset angle, a 4096-count encoder, a
+    PD drive on the encoder's difference with the reference velocity fed forward)."""
+    return {
+        "plant": {"parameters": ["a", "fc", "c1", "c2", "b"],
+                  "regressor": ["-velocity", "-tanh(40*velocity)", "-sin(position)", "-cos(position)", "input"],
+                  "theta": [0.8, 3.0, 11.0527, 4.6730, 30.0]},
+        "controller": {"kp": 4.0, "kd": 0.4, "reference_velocity": True, "velocity_source": "difference"},
+        "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [1.1, 2.9, 5.3],
+                      "offset": 0.3},
+        "sensor": {"encoder_ppr": 4096},
+        "simulation": {"duration": duration, "sample_time": 0.001},
+        "identifier": {"theta0": [1.1, 2.2, 8.5, 6.2, 22.0], "uncertainty": "twins"},
+    }
+
+
+def test_a_record_whose_second_pass_is_not_kept_is_compared_with_its_twins_first_pass(monkeypatch):
+    """A correct model whose record's second pass (through the sensor) is not kept reports its first pass, whose
+    residual holds the encoder's staircase: it was compared with the twins' second pass and raised 'the residual
+    is 4.59 times what the identified model leaves on its simulated twins ... add the missing term' (review C,
+    defect 3, a truncating counter's record: cov1.mat).  The record's pass is rejected here by hand."""
+    import servoid.assessment
+    import servoid.identification as pipeline
+
+    real = pipeline.refine_through_sensor
+    calls = []
+
+    def record_rejected(*args, **kwargs):
+        second, info, note = real(*args, **kwargs)
+        calls.append(note)
+        if len(calls) == 1:                     # the record's own pass; the twins' run as they do
+            return None, None, {**note, "kept": False, "reason": "rejected by the test"}
+        return second, info, note
+
+    monkeypatch.setattr(pipeline, "refine_through_sensor", record_rejected)
+    servoid.assessment.clear_memo()
+    cfg = parse_config(_joint_raw(4.0 if JIT_DISABLED else 6.0))
+    res = identify(servoid.simulate(cfg), cfg, "batch-ls")
+    servoid.assessment.clear_memo()
+    a = res.settings["assessment"]
+    assert res.settings["corrected"]["through_sensor"]["kept"] is False
+    assert not any("times what the identified model leaves" in w for w in res.warnings), res.warnings
+    assert 0.5 < a["twin_residual_ratio"] < 2.0 and a["twin_residual_pass"] == "first", a
+    assert _worst(res.theta, np.array(cfg.plant.theta)) < 0.5
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
     ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = true"),

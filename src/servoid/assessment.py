@@ -377,7 +377,8 @@ def uncertainty_mode(config, method: str) -> str:
     return AUTO_UNCERTAINTY if mode == "auto" else mode
 
 
-def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None) -> np.ndarray:
+def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None,
+                    first_pass: bool = False) -> np.ndarray:
     """``(n + m, p)``: what ``method`` makes of simulated twins of ``log`` whose truth is known, in two rounds.
 
     Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with known
@@ -393,11 +394,13 @@ def twin_deviations(log, config, method: str, theta, identify, *, residuals: lis
     gives a row of inf.  ``identify`` is the pipeline's :func:`servoid.identification.identify` (passed in:
     the pipeline calls this module, so this module does not import it).  ``residuals``, when given,
     receives each identified first-round twin's residual rms (:func:`residual_rms` of its regression at its
-    own estimate).
+    own estimate); with ``first_pass`` (a batch LS whose second pass through the sensor the record did not keep),
+    each twin's first pass's (``through_sensor["first_residual_rms"]``), so that the record is compared with what
+    the same pass leaves on its twins.
     """
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
-    first = _twin_round(log, config, method, theta, identify, n, 0, residuals)
+    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass)
     if first is None:
         return np.full((n, theta.size), np.inf)
     if not np.all(np.isfinite(first)):
@@ -411,7 +414,7 @@ def second_round(n: int) -> int:
     return max(1, (n + 1) // 2)
 
 
-def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals):
+def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals, first_pass: bool = False):
     """The deviations of ``n`` twins (numbered from ``start``) whose truth is ``truth``; None when they cannot be
     simulated (an unstable loop)."""
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
@@ -428,7 +431,9 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             good = np.all(np.isfinite(dev)) and not res.history.diverged
             rows.append(dev if good else np.full(truth.size, np.inf))
             if residuals is not None and good:
-                residuals.append(residual_rms(res.history, res.theta))
+                through = (res.settings.get("corrected") or {}).get("through_sensor") or {}
+                rms = through.get("first_residual_rms") if first_pass else None
+                residuals.append(float(rms) if rms is not None else residual_rms(res.history, res.theta))
         except Exception:  # noqa: BLE001
             rows.append(np.full(truth.size, np.inf))
     return np.array(rows)
@@ -697,7 +702,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             raise ServoidError("uncertainty = 'twins' re-identifies simulated twins: pass identify= "
                                "(servoid.identification.identify), or use uncertainty = 'sandwich'")
         twin_rms: list = []
-        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms)
+        # a batch LS whose record did not keep its second pass (the model's loop through the sensor) reports its first
+        # pass, whose residual holds the staircase the pass removes (0.25 % against 0.04 % on the review's joint): it
+        # is compared with its twins' first pass, not with the second pass most of them keep
+        first_pass = (method == "batch-ls" and not through_sensor
+                      and _method_gains(config, "batch-ls").derivatives == "corrected")
+        details["twin_residual_pass"] = "first" if first_pass else "reported"
+        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms, first_pass=first_pass)
         details["twin_residual_rms"] = [float(v) for v in twin_rms]
         finite = [v for v in twin_rms if math.isfinite(v) and v > 0]
         if finite:

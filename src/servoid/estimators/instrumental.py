@@ -331,7 +331,8 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     (BatchResult or None, CorrectedIVInfo or None, dict)
         The second pass and its information when it is kept (else None, None), and a note: ``kept``,
         ``output_error`` (the rms of ``y - y_m`` at the first and the second estimate), ``iterations``,
-        ``step_percent`` and, when the pass could not run or was not kept, ``reason``.
+        ``step_percent``, ``first_residual_rms`` (the first pass's residual rms) and, when the pass could not run
+        or was not kept, ``reason``.
     """
     start = np.array(first.theta, dtype=float)
     kept_start = []
@@ -343,16 +344,20 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
             kept_start.append(m)
         return m
 
+    r1 = np.asarray(first.residual, dtype=float)
+    # what the first pass leaves: the residual to compare a record whose pass is not kept with (docs/batch-ls.md)
+    first_rms = float(np.sqrt(np.mean(r1 * r1))) if r1.size else math.nan
     try:
         res, info = model_corrected_iv(position, input, sample_time, regressor, remembered, start, **iv)
     except ServoidError as exc:
-        return None, None, {"kept": False, "reason": str(exc)}
+        return None, None, {"kept": False, "reason": str(exc), "first_residual_rms": first_rms}
     e1 = _output_error(position, kept_start[0] if kept_start else measured(start))
     e2 = _output_error(position, measured(np.asarray(res.theta, dtype=float)))
     settled = info.step_percent <= settle_percent
     kept = bool(settled and math.isfinite(e2) and e2 <= e1)
     note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
-            "step_percent": info.step_percent if math.isfinite(info.step_percent) else None}
+            "step_percent": info.step_percent if math.isfinite(info.step_percent) else None,
+            "first_residual_rms": first_rms}
     if not settled:
         note["reason"] = f"had not settled after {info.iterations} iterations (last step {info.step_percent:.3g} %)"
     elif not math.isfinite(e2):
