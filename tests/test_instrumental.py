@@ -123,6 +123,92 @@ def test_a_diverging_start_raises_and_the_pipeline_falls_back():
     assert any("model-corrected batch LS could not run" in w for w in res2.warnings), res2.warnings
 
 
+def test_a_start_whose_first_solve_diverges_is_not_reported_as_the_estimate():
+    """theta0 stabilises the model's loop but its first solve does not (the log's input negated): the iteration
+    never leaves theta0, which used to be reported as the estimate with a finite std (review C, defect 5)."""
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    log2 = dataclasses.replace(log, input=-log.input)
+    res = identify(log2, cfg, "batch-ls")
+    assert not np.allclose(res.theta, cfg.theta0()), res.theta
+    h = log2.sample_time
+    plain = batch_least_squares(log2.position, log2.input, h, cfg.plant.phi,
+                                **servoid.identification.method_gains(cfg, "batch-ls", h).kwargs())
+    np.testing.assert_array_equal(res.theta, plain.theta)       # the plain batch LS stands in, and says so
+    assert res.settings["corrected"].get("fallback") == "lowpass"
+    assert any("model-corrected batch LS could not run" in w and "never left its start" in w
+               for w in res.warnings), res.warnings
+
+
+def test_a_one_sample_actuation_delay_is_detected_and_input_delay_corrects_it():
+    """The plant receives each logged command one sample later (review C, defect 6): the batch LS's input-delay
+    check names [log] input_delay = 1; with the input read one sample later there is no warning, and the estimates
+    are back."""
+    from servoid.record import delayed
+
+    cfg = parse_config(_coulomb_raw(DURATION))
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    logged = dataclasses.replace(log, input=delayed(log.input, -1))     # the command, one sample ahead of the plant
+    res = identify(logged, cfg, "batch-ls")
+    check = res.settings["corrected"]["input_delay"]
+    assert check["best"] == 1 and check["configured"] == 0, check
+    assert any("set [log] input_delay = 1" in w for w in res.warnings), res.warnings
+    read = dataclasses.replace(logged, input=delayed(logged.input, 1), input_delay=1)   # what [log] input_delay reads
+    fixed = identify(read, cfg, "batch-ls")
+    assert fixed.settings["corrected"]["input_delay"]["best"] == 1
+    assert not any("input_delay" in w for w in fixed.warnings), fixed.warnings
+    assert _worst(fixed.theta, truth) < 0.5 * _worst(res.theta, truth), (fixed.theta, res.theta)
+    # the record as the plant got it: no warning
+    assert not any("input_delay" in w for w in identify(log, cfg, "batch-ls").warnings)
+
+
+def _joint_raw(duration: float) -> dict:
+    """The review's robot joint (viscous and Coulomb friction, gravity with an offset angle, a 4096-count encoder, a
+    PD drive on the encoder's difference with the reference velocity fed forward)."""
+    return {
+        "plant": {"parameters": ["a", "fc", "c1", "c2", "b"],
+                  "regressor": ["-velocity", "-tanh(40*velocity)", "-sin(position)", "-cos(position)", "input"],
+                  "theta": [0.8, 3.0, 11.0527, 4.6730, 30.0]},
+        "controller": {"kp": 4.0, "kd": 0.4, "reference_velocity": True, "velocity_source": "difference"},
+        "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [1.1, 2.9, 5.3],
+                      "offset": 0.3},
+        "sensor": {"encoder_ppr": 4096},
+        "simulation": {"duration": duration, "sample_time": 0.001},
+        "identifier": {"theta0": [1.1, 2.2, 8.5, 6.2, 22.0], "uncertainty": "twins"},
+    }
+
+
+def test_a_record_whose_second_pass_is_not_kept_is_compared_with_its_twins_first_pass(monkeypatch):
+    """A correct model whose record's second pass (through the sensor) is not kept reports its first pass, whose
+    residual holds the encoder's staircase: it was compared with the twins' second pass and raised 'the residual
+    is 4.59 times what the identified model leaves on its simulated twins ... add the missing term' (review C,
+    defect 3, a truncating counter's record: cov1.mat).  The record's pass is rejected here by hand."""
+    import servoid.assessment
+    import servoid.identification as pipeline
+
+    real = pipeline.refine_through_sensor
+    calls = []
+
+    def record_rejected(*args, **kwargs):
+        second, info, note = real(*args, **kwargs)
+        calls.append(note)
+        if len(calls) == 1:                     # the record's own pass; the twins' run as they do
+            return None, None, {**note, "kept": False, "reason": "rejected by the test"}
+        return second, info, note
+
+    monkeypatch.setattr(pipeline, "refine_through_sensor", record_rejected)
+    servoid.assessment.clear_memo()
+    cfg = parse_config(_joint_raw(4.0 if JIT_DISABLED else 6.0))
+    res = identify(servoid.simulate(cfg), cfg, "batch-ls")
+    servoid.assessment.clear_memo()
+    a = res.settings["assessment"]
+    assert res.settings["corrected"]["through_sensor"]["kept"] is False
+    assert not any("times what the identified model leaves" in w for w in res.warnings), res.warnings
+    assert 0.5 < a["twin_residual_ratio"] < 2.0 and a["twin_residual_pass"] == "first", a
+    assert _worst(res.theta, np.array(cfg.plant.theta)) < 0.5
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("cutoff_multiple", 0.0, "identifier.batch-ls.cutoff_multiple = 0.0"),
     ("cutoff_multiple", True, "identifier.batch-ls.cutoff_multiple = true"),

@@ -49,7 +49,7 @@ Warnings (each names its parameters)
 (a) *still moving*: ``|theta_N - theta(t_N - 0.2 (t_N - t_0))| > 3 std`` and above 25 % of the tolerance;
 (b) *excitation too weak*: variance inflation ``[C^-1]_ii > 1e4`` of the correlation-normalised
     information ``C = D^-1/2 M D^-1/2`` (its column is more than 99.99 % explained by the others);
-(c) *residual far above the noise floor*: the std is more than ``FLOOR_RATIO`` times the std
+(c) *residual far above the noise floor*: the (finite) std is more than ``FLOOR_RATIO`` times the std
     the sensor's noise alone would give (quantisation ``q^2 / 12`` plus ``noise_std^2``, passed
     through the method's target by running its derivative source on white noise once; for the
     model-corrected batch LS also through the controller's command into its input column,
@@ -109,6 +109,9 @@ BATCH_TAUS = 10.0
 VIF_LIMIT = 1e4
 #: The std may exceed what the sensor's noise alone gives by this factor before a warning.
 FLOOR_RATIO = 30.0
+#: The residual's rms above this many times the noise floor is "far above" it (else the std's excess over the
+#: floor is named as not the residual's).
+FLOOR_RESIDUAL = 2.0
 #: The record's residual rms may exceed its simulated twins' (the identified model replayed in the record's loop with
 #: the configured sensor) by this factor before a warning: a model that misses a term leaves a residual its own
 #: twins do not have, whatever the sensor (the noise-floor check (c) is off for an ideal sensor, and for the
@@ -375,7 +378,8 @@ def uncertainty_mode(config, method: str) -> str:
     return AUTO_UNCERTAINTY if mode == "auto" else mode
 
 
-def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None) -> np.ndarray:
+def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None,
+                    first_pass: bool = False) -> np.ndarray:
     """``(n + m, p)``: what ``method`` makes of simulated twins of ``log`` whose truth is known, in two rounds.
 
     Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with known
@@ -391,11 +395,13 @@ def twin_deviations(log, config, method: str, theta, identify, *, residuals: lis
     gives a row of inf.  ``identify`` is the pipeline's :func:`servoid.identification.identify` (passed in:
     the pipeline calls this module, so this module does not import it).  ``residuals``, when given,
     receives each identified first-round twin's residual rms (:func:`residual_rms` of its regression at its
-    own estimate).
+    own estimate); with ``first_pass`` (a batch LS whose second pass through the sensor the record did not keep),
+    each twin's first pass's (``through_sensor["first_residual_rms"]``), so that the record is compared with what
+    the same pass leaves on its twins.
     """
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
-    first = _twin_round(log, config, method, theta, identify, n, 0, residuals)
+    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass)
     if first is None:
         return np.full((n, theta.size), np.inf)
     if not np.all(np.isfinite(first)):
@@ -409,7 +415,7 @@ def second_round(n: int) -> int:
     return max(1, (n + 1) // 2)
 
 
-def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals):
+def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals, first_pass: bool = False):
     """The deviations of ``n`` twins (numbered from ``start``) whose truth is ``truth``; None when they cannot be
     simulated (an unstable loop)."""
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
@@ -426,7 +432,9 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             good = np.all(np.isfinite(dev)) and not res.history.diverged
             rows.append(dev if good else np.full(truth.size, np.inf))
             if residuals is not None and good:
-                residuals.append(residual_rms(res.history, res.theta))
+                through = (res.settings.get("corrected") or {}).get("through_sensor") or {}
+                rms = through.get("first_residual_rms") if first_pass else None
+                residuals.append(float(rms) if rms is not None else residual_rms(res.history, res.theta))
         except Exception:  # noqa: BLE001
             rows.append(np.full(truth.size, np.inf))
     return np.array(rows)
@@ -695,7 +703,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             raise ServoidError("uncertainty = 'twins' re-identifies simulated twins: pass identify= "
                                "(servoid.identification.identify), or use uncertainty = 'sandwich'")
         twin_rms: list = []
-        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms)
+        # a batch LS whose record did not keep its second pass (the model's loop through the sensor) reports its first
+        # pass, whose residual holds the staircase the pass removes (0.25 % against 0.04 % on the review's joint): it
+        # is compared with its twins' first pass, not with the second pass most of them keep
+        first_pass = (method == "batch-ls" and not through_sensor
+                      and _method_gains(config, "batch-ls").derivatives == "corrected")
+        details["twin_residual_pass"] = "first" if first_pass else "reported"
+        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms, first_pass=first_pass)
         details["twin_residual_rms"] = [float(v) for v in twin_rms]
         finite = [v for v in twin_rms if math.isfinite(v) and v > 0]
         if finite:
@@ -777,8 +791,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             floor = math.hypot(floor, through_input[0])
             iid = np.sqrt(iid * iid + through_input[1] ** 2)
             details["noise_floor"] = float(floor)
-        with np.errstate(invalid="ignore"):  # an infinite std over an infinite floor: no ratio (NaN), no warning
-            ratio = std / np.where(iid > 0, iid, np.inf)
+        # an infinite std (a twin diverged: warned above) or an infinite floor: no ratio (NaN), no warning
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(np.isfinite(std), std / np.where(iid > 0, iid, np.inf), np.nan)
         details["floor_ratio"] = [float(v) for v in ratio]
         high = [i for i in range(p) if ratio[i] > FLOOR_RATIO]
         twins_agree = details.get("twin_residual_ratio", math.inf) <= TWIN_RESIDUAL_RATIO[kind]
@@ -790,10 +805,20 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             details["floor_warning"] = "not issued: the twins leave the record's residual"
             high = []
         if high:
-            warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(details['residual_rms'])} "
-                            f"against {_num(floor)} from the sensor): the std of "
-                            + ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
-                            + " what the noise allows; the model misses a term or the derivatives are distorted")
+            stds = ", ".join(f"{names[i]} is {_num(ratio[i], 2)} times" for i in high)
+            rms = details["residual_rms"]
+            if rms > FLOOR_RESIDUAL * floor:
+                warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(rms)} against "
+                                f"{_num(floor)} from the sensor): the std of {stds} what the noise allows; the "
+                                "model misses a term or the derivatives are distorted")
+            else:
+                # the residual is at the floor, the spread is not: it comes from the residual's correlation with
+                # the regressor or from the simulated twins (the method's own spread on such a record)
+                warnings.append(f"the std of {stds} what the sensor's noise allows, while the residual is near the "
+                                f"noise floor (rms {_num(rms)} against {_num(floor)} from the sensor): the spread does "
+                                "not come from the noise but from a residual correlated over time or from the "
+                                "method's spread on its simulated twins; the derivatives may be distorted or the "
+                                "record too short for the method")
     # whiteness where it matters to the std: the score summed over MIN_BATCHES long batches must not be
     # correlated from one batch to the next (a slow residual correlated with the regressor: model error)
     long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1), instruments=zk)
@@ -807,6 +832,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                         + ", ".join(f"{_num(long['batch_rho1'][i], 2)} for {names[i]}" for i in corr)
                         + f", bound {_num(bound, 2)}): the std of {_names(names[i] for i in corr)} may be too small")
 
+    if getattr(log, "input_delay", 0) and method != "batch-ls" and not METHODS[method].regression:
+        warnings.append(f"[log] input_delay = {log.input_delay} delays the input column, which {method} never reads: "
+                        "its estimation system runs the configured loop without the delay, so its estimates keep the "
+                        "delay's bias; use rls, kalman or batch-ls, which read the input as the plant's")
     # (d) the batch LS on the same record disagrees
     b = None
     if compare and identify is not None and method != "batch-ls" and not getattr(log, "dropouts", 0):
@@ -829,6 +858,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             details["batch_ls_failed"] = failed
             warnings.append(f"the batch-LS comparison could not be made: {failed}; no cross-check of "
                             f"{_names(names)} against the batch LS on this record")
+        delay = (note.get("input_delay") or {}).get("warning")
+        if delay:
+            # the batch LS's input-delay check (servoid.identification._input_delay_check) holds for the record
+            warnings.append(delay + ("" if METHODS[method].regression else
+                                     f"; {method} never reads the logged input (its estimation system runs the "
+                                     "configured loop without a delay): the key corrects rls, kalman, the gradients "
+                                     "and batch-ls, not it"))
         if b is not None and b.std is not None:
             diff = theta - b.theta
             comb = np.sqrt(std ** 2 + b.std ** 2)

@@ -102,9 +102,11 @@ import numpy as np
 from ..derivatives.offline import central_difference, zero_phase_lowpass
 from ..errors import ServoidError
 from ..models.terms import Regressor
+from ..record import delayed
 from .lsq import BatchResult, _frozen, _frozen_rows, _vector, _with_rows
 
-__all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator"]
+__all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator",
+           "input_delay_residuals"]
 
 #: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges; a
 #: fifth array, the model's measured position ``y_m``, is what the derivative operator reads when given.
@@ -329,7 +331,8 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     (BatchResult or None, CorrectedIVInfo or None, dict)
         The second pass and its information when it is kept (else None, None), and a note: ``kept``,
         ``output_error`` (the rms of ``y - y_m`` at the first and the second estimate), ``iterations``,
-        ``step_percent`` and, when the pass could not run or was not kept, ``reason``.
+        ``step_percent``, ``first_residual_rms`` (the first pass's residual rms) and, when the pass could not run
+        or was not kept, ``reason``.
     """
     start = np.array(first.theta, dtype=float)
     kept_start = []
@@ -341,16 +344,20 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
             kept_start.append(m)
         return m
 
+    r1 = np.asarray(first.residual, dtype=float)
+    # what the first pass leaves: the residual to compare a record whose pass is not kept with (docs/batch-ls.md)
+    first_rms = float(np.sqrt(np.mean(r1 * r1))) if r1.size else math.nan
     try:
         res, info = model_corrected_iv(position, input, sample_time, regressor, remembered, start, **iv)
     except ServoidError as exc:
-        return None, None, {"kept": False, "reason": str(exc)}
+        return None, None, {"kept": False, "reason": str(exc), "first_residual_rms": first_rms}
     e1 = _output_error(position, kept_start[0] if kept_start else measured(start))
     e2 = _output_error(position, measured(np.asarray(res.theta, dtype=float)))
     settled = info.step_percent <= settle_percent
     kept = bool(settled and math.isfinite(e2) and e2 <= e1)
     note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
-            "step_percent": info.step_percent if math.isfinite(info.step_percent) else None}
+            "step_percent": info.step_percent if math.isfinite(info.step_percent) else None,
+            "first_residual_rms": first_rms}
     if not settled:
         note["reason"] = f"had not settled after {info.iterations} iterations (last step {info.step_percent:.3g} %)"
     elif not math.isfinite(e2):
@@ -358,3 +365,15 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     elif not kept:
         note["reason"] = f"its model fits the record less well (rms of y - y_m {e2:.3g} against {e1:.3g})"
     return (res, info, note) if kept else (None, None, note)
+
+
+def input_delay_residuals(position, input, sample_time: float, regressor: Regressor, model, theta,
+                          shifts, **iv) -> dict:
+    r"""``{shift: BatchResult}``: one model-corrected IV solve per shift of the input column, all on the same model
+    trajectory ``model`` (the model's loop at ``theta``, :data:`Trajectory`'s tuple): how well the acceleration the
+    record's position shows is explained by the input delayed by ``shift`` samples (negative: advanced).  A drive
+    that applies each command one sample after logging it fits best at ``shift = 1`` (``docs/batch-ls.md``).
+    ``**iv``: :func:`model_corrected_iv`'s keywords."""
+    u = np.asarray(input, dtype=float)
+    return {int(s): model_corrected_iv(position, delayed(u, s), sample_time, regressor, lambda th: model, theta,
+                                       iterations=1, **iv)[0] for s in shifts}

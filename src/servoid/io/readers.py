@@ -20,12 +20,13 @@ from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
 from ..validators import is_real, is_whole
 from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
+from ..record import delayed
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale", "delimiter", "skip_rows")
+                   "input_scale", "delimiter", "skip_rows", "input_delay")
 #: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
 #: wired the other way); the other numeric options (times, tolerances) are positive.
 SIGNED_SCALES = ("position_scale", "input_scale")
@@ -55,6 +56,8 @@ class LogOptions:
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
     delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
     skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
+    input_delay : samples between the command the log holds and the input the plant receives (a drive that applies
+        each command one sample after logging it: 1); the input column is read delayed by it (default 0).
     """
 
     columns: dict = field(default_factory=dict)
@@ -68,6 +71,7 @@ class LogOptions:
     input_scale: float = 1.0
     delimiter: str = ","
     skip_rows: int = 0
+    input_delay: int = 0
 
     @classmethod
     def from_section(cls, sec: dict, base: Path | None = None) -> "LogOptions":
@@ -92,6 +96,12 @@ class LogOptions:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
                                                           "data (a whole number >= 0; 1 for a units row)")
                 opts["skip_rows"] = int(v)
+            elif k == "input_delay":
+                if not is_whole(v) or v < 0:
+                    raise ConfigError("log.input_delay", v, "give the samples between the logged command and the "
+                                                            "input the plant receives (a whole number >= 0; 1 for a "
+                                                            "drive that applies each command one sample later)")
+                opts["input_delay"] = int(v)
             elif k in SIGNED_SCALES:
                 if not is_real(v) or not math.isfinite(v) or v == 0:
                     raise ConfigError(f"log.{k}", v, "give a finite nonzero factor (a negative one flips the sign: "
@@ -163,15 +173,56 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
     return data
 
 
+def _mat_fields(value, prefix: str, out: dict, structs: dict) -> None:
+    """Flatten a MATLAB variable into ``out`` ({dotted name: value}): a scalar struct's fields as ``name.field``
+    (nested structs ``name.sub.field``); ``structs`` gets each struct's name and its fields (for the messages)."""
+    fields = getattr(value, "_fieldnames", None)
+    if fields is None:
+        out[prefix] = value
+        return
+    structs[prefix] = list(fields)
+    for f in fields:
+        _mat_fields(getattr(value, f), f"{prefix}.{f}", out, structs)
+
+
 def _read_mat(path: Path, opts: LogOptions) -> dict:
     import scipy.io
 
     try:
-        mat = scipy.io.loadmat(str(path), squeeze_me=True)
+        # struct_as_record=False: a struct (a drive tool's ``drive_log.time_s``) comes as an object with fields
+        mat = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
     except Exception as exc:  # scipy raises several types for unreadable files
         raise LogError(f"log {str(path)!r} is not a readable MATLAB file: {exc}") from None
-    names = [k for k in mat if not k.startswith("__")]
-    return _from_columns(path, opts, names, mat.__getitem__, "variable")
+    variables, structs = {}, {}
+    for k in mat:
+        if not k.startswith("__"):
+            _mat_fields(mat[k], k, variables, structs)
+    mapping = {k: k for k in LOG_COLUMNS}
+    mapping.update(opts.columns)
+    for fld in LOG_COLUMNS:
+        name = mapping[fld]
+        if fld not in REQUIRED_COLUMNS and fld not in opts.columns:
+            continue
+        if name in structs:
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is a struct with fields "
+                           f"{structs[name]}; name one of its fields in the config's [log] section, e.g. "
+                           f"{fld} = \"{name}.{structs[name][0] if structs[name] else '<field>'}\"")
+        if name not in variables and structs:
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is missing; the file has "
+                           f"{sorted(variables)} (" + "; ".join(f"'{s}' is a struct with fields {f}"
+                                                                 for s, f in structs.items())
+                           + f"). Map it in the config's [log] section with the struct's dotted name, e.g. "
+                           f"{fld} = \"{_example_field(structs, name, fld)}\"")
+    return _from_columns(path, opts, list(variables), variables.__getitem__, "variable")
+
+
+def _example_field(structs: dict, name: str, fld: str) -> str:
+    """A struct field for the message's example: the field of the mapped name, else one whose name contains the log
+    field's, else the first."""
+    names = [f"{s}.{f}" for s, fields in structs.items() for f in fields if f"{s}.{f}" not in structs]
+    last = [n.rsplit(".", 1)[-1] for n in names]
+    like = ([n for n, f in zip(names, last) if f == name] or [n for n, f in zip(names, last) if fld in f])
+    return (like or names or ["<struct>.<field>"])[0]
 
 
 def _read_parquet(path: Path, opts: LogOptions) -> dict:
@@ -272,8 +323,13 @@ def read_log(path, options=None) -> Log:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
-        log = Log(**_scaled(cols, opts), time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
-                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns))
+        cols = _scaled(cols, opts)
+        if opts.input_delay:
+            # the plant's input: the logged command input_delay samples later
+            cols["input"] = delayed(cols["input"], opts.input_delay)
+        log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
+                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
+                  input_delay=opts.input_delay)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
