@@ -113,3 +113,27 @@ def test_without_a_batch_ls_the_rule_is_kept(monkeypatch):
     assert choice["chosen_factor"] == 1.0 and "the batch LS failed (RuntimeError: no batch LS here)" in choice["reason"]
     rule = dataclasses.replace(cfg, identifier=dataclasses.replace(cfg.identifier, weights="rule"))
     np.testing.assert_array_equal(res.theta, identify(log, rule, "proposed").theta)
+
+
+@pytest.mark.skipif(JIT_DISABLED, reason="the corrected source's per-sample Python kernel")
+def test_the_chosen_weights_share_the_records_batch_ls(monkeypatch):
+    """The choice, the chosen run's comparison (d) and the batch-ls method read one batch LS of the record: the
+    chosen weights in the proposed method's gains are not part of the batch LS's memo key."""
+    import servoid.assessment
+    import servoid.identification as ident
+
+    monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", None)
+    servoid.assessment.clear_memo()
+    calls = []
+    real = ident._identify_batch
+    monkeypatch.setattr(ident, "_identify_batch", lambda *a: calls.append(a[1].identifier.uncertainty) or real(*a))
+    raw = _raw(2, 4.0)
+    raw["identifier"]["uncertainty"] = "auto"
+    raw["identifier"]["twins"] = 2
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    res = identify(log, cfg, "proposed")
+    assert res.settings["weight_choice"]["reason"] == ""
+    identify(log, cfg, "batch-ls")
+    # one batch LS of the record; the rest are its own twins' quiet runs
+    assert [c for c in calls if c != "none"] == ["auto"], calls

@@ -501,9 +501,15 @@ def _record_digest(log) -> str:
 
 def batch_memo_key(log, config) -> tuple:
     """The memo's key of ``identify(log, config, "batch-ls")``: the record's content, the whole configuration
-    but its provenance table (``raw``, which enters no result) and the uncertainty mode it resolves to."""
-    return (_record_digest(log), hashlib.blake2b(repr(dataclasses.replace(config, raw={})).encode(),
-                                                 digest_size=16).hexdigest(), uncertainty_mode(config, "batch-ls"))
+    but what the batch LS does not read (its provenance table ``raw``, the other methods' gains, the configured
+    method and the proposed method's weight mode: an on-line method's chosen weights must not make its comparison
+    a second batch LS) and the uncertainty mode it resolves to."""
+    ident = config.identifier
+    own = {k: v for k, v in ident.gains.items() if k == "batch-ls"}
+    read = dataclasses.replace(config, raw={}, identifier=dataclasses.replace(ident, gains=own, method="batch-ls",
+                                                                              weights="auto"))
+    return (_record_digest(log), hashlib.blake2b(repr(read).encode(), digest_size=16).hexdigest(),
+            uncertainty_mode(config, "batch-ls"))
 
 
 def memo_get(key):
