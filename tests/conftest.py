@@ -37,8 +37,12 @@ if JIT_DISABLED:
     # the reduced paper study, run before any function-scoped one, and their worker processes fork from here).
     import servoid.assessment
 
+    import servoid.weight_choice
+
     servoid.assessment.AUTO_UNCERTAINTY = "sandwich"
     servoid.assessment.COMPARE_DERIVATIVES = "lowpass"
+    # and the proposed method's rule weights (the choice on twins runs the method six more times)
+    servoid.weight_choice.AUTO_WEIGHTS = "rule"
 
 
 @pytest.fixture

@@ -628,6 +628,7 @@ def test_the_record_checks_run_once_per_record_and_controller_sensor_and_log_sec
     assert len(calls) == 3
 
 
+@slow_without_jit
 @pytest.mark.parametrize("method", ["rls", "kalman"])
 def test_an_exact_model_whose_twins_leave_its_residual_gets_no_noise_floor_warning(method):
     # a review's linear stage (sharp friction tanh(2000 v), 1 um scale, noise-free): rls and kalman 0.009 % off

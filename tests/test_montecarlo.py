@@ -32,6 +32,23 @@ def test_fused_trial_equals_simulate_then_identify():
     np.testing.assert_array_equal(r.theta, res.theta)
 
 
+def test_a_trial_without_weights_runs_the_rules_as_on_line_use_does():
+    """A configuration that gives no proposed-method weights: ``identify`` chooses them on twins of the record, a
+    sweep's trial (an on-line run, compiled or not) runs the rule's, as ``weights = "rule"`` does."""
+    raw = _raw(noise_std=1e-4)
+    for sec in ("proposed", "proposed-corrected"):
+        for k in ("mu1", "mu2", "mu3"):
+            raw["identifier"].get(sec, {}).pop(k, None)
+    r = run_sweep(SweepSpec(raw, trials=1, seed=3), cores=1, progress=None).trials[0]
+    rule = copy.deepcopy(raw)
+    rule["identifier"]["weights"] = "rule"
+    rule["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(rule)
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([3, 0]).spawn(1)[0]))
+    res = servoid.identify(servoid.simulate(cfg, rng=rng), cfg)
+    np.testing.assert_array_equal(r.theta, res.theta)
+
+
 def test_trials_depend_only_on_seed_and_index_not_on_chunking():
     spec = SweepSpec(_raw(1.0, noise_std=1e-4), trials=6, seed=11, perturb=0.05)
     a = run_sweep(spec, cores=1, chunk=1, progress=None)

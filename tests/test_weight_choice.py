@@ -34,6 +34,14 @@ def _worst(theta, truth) -> float:
     return float(np.max(np.abs(100.0 * (np.asarray(theta) - truth) / np.abs(truth))))
 
 
+@pytest.fixture(autouse=True)
+def _choose(monkeypatch):
+    """The choice as the library makes it (the pure-Python run otherwise keeps the rule: tests/conftest.py)."""
+    import servoid.weight_choice
+
+    monkeypatch.setattr(servoid.weight_choice, "AUTO_WEIGHTS", "choose")
+
+
 def test_it_chooses_only_for_the_proposed_method_without_weights():
     cfg = parse_config(_raw())
     assert applies(cfg, "proposed") and applies(cfg, "proposed-corrected")

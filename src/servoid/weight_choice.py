@@ -24,8 +24,8 @@ tie keeps the rule.  The record is then identified once, with the chosen weights
 What it needs from the record is what the assessment needs anyway: the batch LS (memoised, shared with the
 on-line methods' comparison) and a stable loop at its estimate.  Where either is missing the rule's weights
 are used and the reason is kept in the result's ``settings["weight_choice"]``.  On-line use cannot look ahead:
-``servoid live``, :class:`servoid.identification.OnlineIdentifier` and the compiled Monte Carlo loops of
-``servoid sweep`` run the rule's weights (``weights = "rule"`` makes ``identify`` do the same).
+``servoid live`` and :class:`servoid.identification.OnlineIdentifier` run the rule's weights, and so do the
+Monte Carlo trials of ``servoid sweep``, compiled or not; ``weights = "rule"`` makes ``identify`` do the same.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from .assessment import comparison_batch
 from .estimators.registry import METHODS as REGISTRY
 from .simulation.twins import simulate_twins
 
-__all__ = ["WeightChoice", "choose_weights", "applies", "with_weights", "BANDWIDTH_FACTORS", "CHOICE_TWINS", "WEIGHT_MODES"]
+__all__ = ["WeightChoice", "choose_weights", "applies", "with_weights", "BANDWIDTH_FACTORS", "CHOICE_TWINS", "WEIGHT_MODES", "AUTO_WEIGHTS"]
 
 #: The candidates' bandwidths as multiples of the rule's, the rule first (a tie keeps it).  Half and twice:
 #: on the tuning seeds' 83 attainable plants the rule alone succeeds on 73, the three on 77-78 (two twins),
@@ -55,6 +55,9 @@ CHOICE_TWINS = 2
 CHOICE_STREAM = 1000
 #: ``[identifier] weights``: "auto" chooses on twins where the configuration gives no weights, "rule" keeps the rule.
 WEIGHT_MODES = ("auto", "rule")
+#: What "auto" resolves to: "choose" (on twins) or "rule".  The test suite's pure-Python run sets "rule" (each of
+#: the choice's six runs costs seconds there; the choice is tested by the tests that ask for it).
+AUTO_WEIGHTS = "choose"
 
 
 @dataclass(frozen=True)
@@ -78,7 +81,8 @@ class WeightChoice:
 def applies(config, method: str) -> bool:
     """True where :func:`choose_weights` chooses: ``weights = "auto"``, a method that runs as the proposed method
     (``proposed``, ``proposed-corrected``) and no weight given in either section."""
-    if getattr(config.identifier, "weights", "auto") != "auto" or method not in ("proposed", "proposed-corrected"):
+    if getattr(config.identifier, "weights", "auto") != "auto" or AUTO_WEIGHTS != "choose" \
+            or method not in ("proposed", "proposed-corrected"):
         return False
     if not REGISTRY[method].output_error_weights:
         return False

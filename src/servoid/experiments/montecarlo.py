@@ -107,8 +107,9 @@ def _run_chunk(args) -> list[TrialResult]:
         theta_nom = kernel.theta
     else:
         cfg = spec.cell_config(spec.cells()[cell_index])
-        # a trial keeps the estimates and their history only: no twins, no comparison, no warnings to compute
-        cfg = replace(cfg, identifier=replace(cfg.identifier, uncertainty="none"))
+        # a trial keeps the estimates and their history only: no twins, no comparison, no warnings to compute; and
+        # the rule's weights, as the fused trials run them (no weights chosen on twins of each trial's record)
+        cfg = replace(cfg, identifier=replace(cfg.identifier, uncertainty="none", weights="rule"))
         theta_nom = np.array(cfg.plant.theta, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
