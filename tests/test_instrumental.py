@@ -21,12 +21,13 @@ import pytest
 import servoid
 from servoid.errors import ConfigError, ServoidError
 from servoid.estimators.batch import BatchLSConfig, batch_least_squares
-from servoid.estimators.instrumental import refine_through_sensor, derivative_operator, model_corrected_iv
-from servoid.identification import identify
+from servoid.estimators.instrumental import (AVERAGED_ITERATES, derivative_operator, model_corrected_iv,
+                                             refine_through_sensor)
+from servoid.identification import SECOND_PASS_SETTLE, identify
 from servoid.io.config import parse_config
 from servoid.simulation.twins import model_trajectory
 
-from conftest import JIT_DISABLED, config_from
+from conftest import JIT_DISABLED, config_from, slow_without_jit
 
 DURATION = 4.0 if JIT_DISABLED else 8.0
 
@@ -300,6 +301,25 @@ def test_the_model_loop_through_the_sensor_is_exact_on_a_quantized_record(ppr):
     assert _worst(res.theta, truth) < 0.5 * _worst(one.theta, truth), (res.theta, one.theta)
 
 
+def test_no_iterations_evaluates_the_regression_at_the_start_without_a_solve():
+    """``iterations = 0`` (how the averaged iterates' mean is reported): the start comes back, with the residual and
+    covariance of the regression there; one iteration from the same start moves."""
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    traj = lambda th: model_trajectory(log, cfg, th)  # noqa: E731
+    start = np.array(cfg.plant.theta) * 1.01
+    at, info = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, start, cutoff_hz=3.0,
+                                  iterations=0, skip=300)
+    assert np.array_equal(np.asarray(at.theta), start) and info.iterations == 0 and info.step_percent == 0.0
+    X, y = np.asarray(at.regressor_matrix), np.asarray(at.target)
+    np.testing.assert_allclose(np.asarray(at.residual), y - X @ start, rtol=0, atol=1e-12 * np.max(np.abs(y)))
+    cov = np.asarray(at.covariance)
+    assert np.allclose(cov, cov.T) and np.all(np.linalg.eigvalsh(cov) > 0)
+    moved, _ = model_corrected_iv(log.position, log.input, log.sample_time, cfg.plant.phi, traj, start, cutoff_hz=3.0,
+                                  iterations=1, skip=300)
+    assert not np.array_equal(np.asarray(moved.theta), start)
+
+
 def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
     cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
     log = servoid.simulate(cfg)
@@ -312,8 +332,9 @@ def test_the_loop_through_the_sensor_is_dropped_when_its_model_diverges():
     # one that does not settle in one solve is not kept either, and says so
     measured = lambda th: model_trajectory(log, cfg, th, quantum=cfg.sensor.step)  # noqa: E731
     res, _, note = refine_through_sensor(log.position, log.input, log.sample_time, cfg.plant.phi, measured, first,
-                                         settle_percent=0.0, cutoff_hz=3.0, iterations=1, skip=300)
+                                         settle_percent=0.0, cutoff_hz=3.0, iterations=1, skip=300, average=0)
     assert res is None and note["kept"] is False and "had not settled" in note["reason"]
+    assert note["averaged"] is None
 
 
 @pytest.mark.skipif(JIT_DISABLED, reason="a 20 s batch LS costs most of a minute in pure Python; the rule is not a kernel")
@@ -337,6 +358,41 @@ def test_a_second_pass_whose_steps_level_off_within_the_tolerance_is_kept():
     assert through["kept"] and through["output_error"][1] <= through["output_error"][0]
     truth = np.array(cfg.plant.theta)
     assert np.max(np.abs(res.theta - truth) / np.abs(truth)) < 0.005
+
+
+def _arm_raw(duration: float) -> dict:
+    """A user's review (2026-12-24): an unbalanced arm whose PD law differentiates a 1024-count encoder, 500 Hz."""
+    return {"plant": {"parameters": ["a", "fc", "g1", "g2", "b"],
+                      "regressor": ["-velocity", "-tanh(50*velocity)", "-sin(position)", "-cos(position)", "input"],
+                      "theta": [2.0, 0.8, 30.0, 4.0, 25.0], "initial_state": [0.05, 0.0]},
+            "controller": {"kp": 16.0, "kd": 0.9, "reference_velocity": True, "velocity_source": "difference"},
+            "reference": {"kind": "sines", "offset": 0.6, "amplitudes": [0.3, 0.8, 0.4, 0.15],
+                          "frequencies": [0.25, 1.3, 3.7, 8.3]},
+            "sensor": {"encoder_ppr": 1024},
+            "simulation": {"duration": duration, "sample_time": 0.002},
+            "identifier": {"theta0": [2.6, 0.5, 22.0, 5.2, 19.0], "uncertainty": "none"}}
+
+
+@slow_without_jit
+def test_a_second_pass_whose_iterates_jitter_reports_their_mean_and_says_so():
+    """The review's arm over 10 s: the pass through the sensor does not settle in 6 iterations (last step 2.2 %), its
+    iterates jitter about the truth; the first pass, whose model's loop reads the exact position, is 5 % and 24 %
+    off on a and fc.  The mean of the last iterates is reported (0.84 % and 3.6 %) and a warning names the
+    jitter; before, the first pass stood in with no word of it."""
+    cfg = parse_config(_arm_raw(10.0))
+    log = servoid.simulate(cfg)
+    res = identify(log, cfg, "batch-ls")
+    through = res.settings["corrected"]["through_sensor"]
+    assert through["kept"] and through["averaged"]["iterates"] == AVERAGED_ITERATES, through
+    assert through["averaged"]["last_step_percent"] > SECOND_PASS_SETTLE
+    assert through["iterations"] == 6 + AVERAGED_ITERATES - 1 and through["step_percent"] > 0
+    assert any("the mean of its last 6 iterates is reported" in w for w in res.warnings), res.warnings
+    raw = _arm_raw(10.0)
+    raw["identifier"]["batch-ls"] = {"quantum": 0.0}
+    first = identify(log, parse_config(raw), "batch-ls")
+    truth = np.array(cfg.plant.theta)
+    assert _worst(first.theta, truth) > 10.0
+    assert _worst(res.theta, truth) < 0.25 * _worst(first.theta, truth)
 
 
 def _differenced_raw(duration: float, ppr: int = 0) -> dict:

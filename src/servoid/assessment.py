@@ -877,10 +877,15 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             details["batch_ls"] = [float(v) for v in b.theta]
             bad = [i for i in range(p) if abs(diff[i]) > DISAGREE_STD * comb[i]
                    and abs(diff[i]) > 0.5 * tol / 100.0 * abs(theta[i])]
+            # which of the two is off the comparison cannot say; the batch LS's own warnings may
+            own = len(b.warnings or [])
+            which = "; either may be the one that is off" + (
+                f" (the batch LS has {own} warning{'s' if own > 1 else ''} of its own: servoid identify --method "
+                "batch-ls shows them)" if own else "")
             for i in bad:
                 warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
                                 f"against {_num(b.theta[i], 5)} ({_num(100 * diff[i] / abs(theta[i]), 2)} %, "
-                                f"{_num(abs(diff[i]) / comb[i], 2)} times their combined std)")
+                                f"{_num(abs(diff[i]) / comb[i], 2)} times their combined std){which}")
 
     # (d') the batch LS itself: does its answer depend on its own low-pass cut-off (a filter bias)?
     if compare and method == "batch-ls":

@@ -353,7 +353,7 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
             continue
         tolerance = float(getattr(config.identifier, "tolerance", 1.0))
         settle = FIRST_PASS_SETTLE * tolerance
-        through, start_theta = None, list(info.start)
+        through, start_theta, second = None, list(info.start), None
         if cfg.quantum > 0:
             # the second pass: the model's loop closed through the sensor (kept when its steps are within the
             # tolerance and it fits no worse)
@@ -370,11 +370,24 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
                 "last_step_percent": info.step_percent if np.isfinite(info.step_percent) else None, "cutoff_hz": cutoff,
                 "friction_cutoff_hz": info.friction_cutoff_hz, "skip": skip, "through_sensor": through,
                 "input": "lowpass" if lowpass_input else "raw", "input_delay": delay}
-        if not info.step_percent <= settle:
+        averaged = (through or {}).get("averaged") if second is not None else None
+        if not info.step_percent <= settle and averaged:
+            note["warning"] = (f"the model-corrected batch LS's pass through the sensor had not settled after "
+                               f"{info.iterations} iterations; the mean of its last {averaged['iterates']} iterates is "
+                               f"reported, and they jitter by {info.step_percent:.3g} % about it: its estimates are "
+                               "uncertain by about that much (its std counts it); a longer or richer record narrows it")
+        elif not info.step_percent <= settle:
             note["warning"] = (f"the model-corrected batch LS had not settled after {info.iterations} iterations "
                                f"(last step {info.step_percent:.3g} %): its estimates are uncertain by about that much; "
                                "check the model's terms and loop against the record, or use a longer or richer record "
-                               "(more iterations do not help: the steps level off)")
+                               "(its steps level off rather than converge: more iterations move the estimates by about "
+                               "as much again)")
+        elif through and not through.get("kept") and str(through.get("reason", "")).startswith("had not settled"):
+            note["warning"] = (f"the model-corrected batch LS's pass through the sensor {through['reason']}, so its "
+                               "first pass is reported, whose model's loop reads the exact position instead of the "
+                               "sensor's: where the PD law acts on the quantized position (most of all where it "
+                               "differentiates it) that pass may be biased beyond its std; use a longer or richer "
+                               "record")
         return res, note
     why = "; ".join(tried) or "no finite start"
     return plain, {"start": None, "cutoff_hz": cutoff, "fallback": "lowpass",

@@ -67,9 +67,10 @@ pass's estimate, closes the model's loop through a noise-free sensor of the same
 operator read the model's *measured* position :math:`y_m` in place of :math:`x_m` (in
 :math:`L[\cdot]` and in :math:`x - x_m`): on a record without added noise the fixed point is then
 exact on a quantized record too.  A quantized loop is a discontinuous function of
-:math:`\theta`, so the pass is kept only when it settles and its model's measured position is no
-further from the record than the first pass's estimate's (rms of :math:`y - y_m`, both through the
-sensor).
+:math:`\theta`, so its iterates need not converge: where its last step is above the settle limit it runs a few
+more and reports their mean (evaluated there; their jitter is then its step).  The pass is kept only when it
+settled or was averaged so, and its model's measured position is no further from the record than the first pass's
+estimate's (rms of :math:`y - y_m`, both through the sensor).
 
 **The input where the PD law differentiates the encoder** (``input_lowpass``).  A drive's PD law reads the
 backward difference of its encoder, so the logged command jumps by :math:`k_d q / h` at every count.  The
@@ -106,7 +107,7 @@ from ..record import delayed
 from .lsq import BatchResult, _frozen, _frozen_rows, _vector, _with_rows
 
 __all__ = ["CorrectedIVInfo", "model_corrected_iv", "refine_through_sensor", "derivative_operator",
-           "input_delay_residuals"]
+           "input_delay_residuals", "AVERAGED_ITERATES"]
 
 #: ``trajectory(theta) -> (x_m, v_m, a_m, u_m)`` of the model in the record's loop, or None when it diverges; a
 #: fifth array, the model's measured position ``y_m``, is what the derivative operator reads when given.
@@ -168,7 +169,8 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         on :math:`\tilde v` like the linear terms.
     iterations : int
         At most this many solves; the iteration stops earlier once no parameter moves by more than
-        ``rtol`` relative.
+        ``rtol`` relative.  0: no solve, the regression's residual and covariance at ``theta_start`` itself
+        (:func:`refine_through_sensor` reports the mean of its iterates so).
     skip : int
         Samples left out at each end (filter edges).
     input_lowpass : bool
@@ -212,6 +214,7 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
     done = 0
     last = None
     stable = theta                          # the last estimate whose loop was stable (set with last)
+    evaluate_only = int(iterations) == 0
     for _ in range(max(int(iterations), 1)):
         m = trajectory(theta)
         if m is None:
@@ -256,6 +259,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
             raise ServoidError(f"the instruments do not separate the parameters {list(regressor.texts)} "
                                f"(condition number {s[0] / max(s[-1], 1e-300):.3g}); use a richer reference")
         stable = theta
+        if evaluate_only:
+            # the statistics at theta_start, no solve (no step was taken)
+            last, step = (X, Z, y, s), 0.0
+            break
         new = np.linalg.solve(G, Z.T @ y)
         done += 1
         scale = np.where(np.abs(new) > 0, np.abs(new), 1.0)
@@ -306,10 +313,17 @@ def _output_error(position: np.ndarray, m) -> float:
     return float(np.sqrt(np.mean(d * d))) if d.size else math.inf
 
 
+#: Iterates of the second pass averaged where its ``iterations`` end unsettled (:func:`refine_through_sensor`): the
+#: last of them and this many minus one more.
+AVERAGED_ITERATES = 6
+
+
 def refine_through_sensor(position, input, sample_time: float, regressor: Regressor, measured: Trajectory,
-                          first: BatchResult, *, settle_percent: float, **iv) -> tuple:
+                          first: BatchResult, *, settle_percent: float, average: int = AVERAGED_ITERATES,
+                          **iv) -> tuple:
     r"""The second pass of the module docstring: model-corrected IV with the model's loop closed through the
-    sensor, from the first pass's estimate, kept when it settles and fits the record no worse.
+    sensor, from the first pass's estimate, kept when it settles (or its
+    unsettled iterates are averaged) and fits the record no worse.
 
     Parameters
     ----------
@@ -321,7 +335,19 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     first : BatchResult
         The first pass (the model's loop with an exact position).
     settle_percent : float
-        The pass is kept only when its last step is at most this (%).
+        The pass is kept only when its last step is at most this (%) or its iterates were averaged (below), and
+        it fits the record no worse.
+    average : int
+        Where the last step exceeds ``settle_percent``, the iteration runs ``average - 1`` more solves and the
+        pass reports the mean of its last ``average`` iterates, its residual and covariance evaluated there
+        (:func:`model_corrected_iv` with ``iterations = 0``); its ``step_percent`` is then their jitter, the
+        largest relative standard deviation of a parameter over them (%).  A loop closed through a quantizer is a
+        discontinuous function of the parameters: the fixed-point iterates need not converge, and jitter about
+        the fixed point's region instead (a user's arm whose PD law differentiates a 1024-count encoder: steps of
+        0.03-1.7 % for 20 iterations, every iterate within about 2 % of the truth, the first pass's estimate 4 %
+        and 20 % off on two parameters).  The mean is kept on its fit alone, whatever its jitter (on zoo seeds 1
+        and 5 a jitter limit of the settle limit kept the first pass's 3.9, 185 and 74 % where the mean is 0.73,
+        130 and 42 % off; ``docs/batch-ls.md``).  0 or 1: no averaging.
     **iv
         :func:`model_corrected_iv`'s keywords (``cutoff_hz``, ``friction_cutoff_hz``, ``order``, ``iterations``,
         ``skip``).
@@ -331,17 +357,25 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     (BatchResult or None, CorrectedIVInfo or None, dict)
         The second pass and its information when it is kept (else None, None), and a note: ``kept``,
         ``output_error`` (the rms of ``y - y_m`` at the first and the second estimate), ``iterations``,
-        ``step_percent``, ``first_residual_rms`` (the first pass's residual rms) and, when the pass could not run
-        or was not kept, ``reason``.
+        ``step_percent``, ``first_residual_rms`` (the first pass's residual rms), ``averaged`` (None, or the number
+        of iterates averaged and the last step before them, ``{"iterates", "last_step_percent"}``) and, when the
+        pass could not run or was not kept, ``reason``.
     """
     start = np.array(first.theta, dtype=float)
     kept_start = []
+    newest = {}
 
     def remembered(theta):
-        # the pass's first trajectory is the first estimate's: kept for its output error (one simulation less)
+        # the pass's first trajectory is the first estimate's: kept for its output error (one simulation less); the
+        # newest one too (the averaged iterates' mean is evaluated there and then compared with the record)
+        key = np.asarray(theta, dtype=float).tobytes()
+        if key in newest:
+            return newest[key]
         m = measured(theta)
         if not kept_start and np.array_equal(theta, start):
             kept_start.append(m)
+        newest.clear()
+        newest[key] = m
         return m
 
     r1 = np.asarray(first.residual, dtype=float)
@@ -351,13 +385,18 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
         res, info = model_corrected_iv(position, input, sample_time, regressor, remembered, start, **iv)
     except ServoidError as exc:
         return None, None, {"kept": False, "reason": str(exc), "first_residual_rms": first_rms}
+    averaged = None
+    if not info.step_percent <= settle_percent and math.isfinite(info.step_percent) and int(average) > 1:
+        res, info, averaged = _averaged_iterates(position, input, sample_time, regressor, remembered, res, info,
+                                                 int(average), iv)
     e1 = _output_error(position, kept_start[0] if kept_start else measured(start))
-    e2 = _output_error(position, measured(np.asarray(res.theta, dtype=float)))
-    settled = info.step_percent <= settle_percent
+    e2 = _output_error(position, remembered(np.asarray(res.theta, dtype=float)))
+    # the averaged iterates are kept on their fit alone: their jitter is their step, and the std counts it
+    settled = info.step_percent <= settle_percent or averaged is not None
     kept = bool(settled and math.isfinite(e2) and e2 <= e1)
     note = {"kept": kept, "output_error": [e if math.isfinite(e) else None for e in (e1, e2)], "iterations": info.iterations,
             "step_percent": info.step_percent if math.isfinite(info.step_percent) else None,
-            "first_residual_rms": first_rms}
+            "first_residual_rms": first_rms, "averaged": averaged}
     if not settled:
         note["reason"] = f"had not settled after {info.iterations} iterations (last step {info.step_percent:.3g} %)"
     elif not math.isfinite(e2):
@@ -365,6 +404,37 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     elif not kept:
         note["reason"] = f"its model fits the record less well (rms of y - y_m {e2:.3g} against {e1:.3g})"
     return (res, info, note) if kept else (None, None, note)
+
+
+def _averaged_iterates(position, input, sample_time, regressor, trajectory, res, info, n: int, iv: dict) -> tuple:
+    """``(result, info, note)``: ``n - 1`` more solves from ``res``, and the mean of the last ``n`` iterates with the
+    regression evaluated there (:func:`refine_through_sensor`'s ``average``).  Fewer iterates where a solve fails
+    (its loop diverges, or it keeps its start); the unaveraged ``(res, info, None)`` where the mean's own loop
+    cannot be evaluated."""
+    iterates = [np.asarray(res.theta, dtype=float)]
+    last_step = info.step_percent
+    one = {**iv, "iterations": 1}
+    for _ in range(n - 1):
+        try:
+            r, i = model_corrected_iv(position, input, sample_time, regressor, trajectory, iterates[-1], **one)
+        except ServoidError:
+            break
+        if not math.isfinite(i.step_percent):
+            break
+        iterates.append(np.asarray(r.theta, dtype=float))
+    if len(iterates) < 2:
+        return res, info, None
+    T = np.array(iterates)
+    mean = T.mean(axis=0)
+    try:
+        at, _ = model_corrected_iv(position, input, sample_time, regressor, trajectory, mean, **{**iv, "iterations": 0})
+    except ServoidError:
+        return res, info, None
+    scale = np.where(np.abs(mean) > 0, np.abs(mean), 1.0)
+    jitter = float(100.0 * np.max(T.std(axis=0) / scale))
+    done = info.iterations + len(iterates) - 1
+    return at, CorrectedIVInfo(info.start, done, jitter, False, info.cutoff_hz, info.friction_cutoff_hz), \
+        {"iterates": len(iterates), "last_step_percent": float(last_step)}
 
 
 def input_delay_residuals(position, input, sample_time: float, regressor: Regressor, model, theta,
