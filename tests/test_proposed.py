@@ -209,3 +209,39 @@ def test_a_loop_without_derivative_gain_is_identified_by_the_default_method():
     res = servoid.identify(log, cfg)
     truth = np.array(cfg.plant.theta)
     assert np.max(np.abs(res.theta / truth - 1)) < 0.025
+
+
+def _floor_arm(quantizer: str, duration: float = 10.0):
+    """A user's arm (review 2026-12-24): sin and cos gravity, a 1024-count counter that truncates, 500 Hz."""
+    from servoid.io.config import parse_config
+
+    return parse_config({
+        "plant": {"parameters": ["a", "fc", "g1", "g2", "b"],
+                  "regressor": ["-velocity", "-tanh(50*velocity)", "-sin(position)", "-cos(position)", "input"],
+                  "theta": [2.0, 0.8, 30.0, 4.0, 25.0]},
+        "controller": {"kp": 16.0, "kd": 0.9, "reference_velocity": True},
+        "reference": {"kind": "sines", "offset": 0.6, "amplitudes": [0.3, 0.8, 0.4, 0.15],
+                      "frequencies": [0.25, 1.3, 3.7, 8.3]},
+        "sensor": {"encoder_ppr": 1024, "quantizer": quantizer},
+        "simulation": {"duration": duration, "sample_time": 0.002},
+        "identifier": {"theta0": [2.6, 0.5, 22.0, 5.2, 19.0], "uncertainty": "none"}})
+
+
+def test_a_truncating_counter_is_read_at_its_cells_centres():
+    """Read as a rounding sensor's, a truncating counter's record gives the plant half a step further on: the
+    gravity's phase turned by s / 2, g2 = 4 off by g1 sin(s / 2) = 0.092 (2.3 %).  With quantizer = "floor" the
+    record is read at its cells' centres and g2 is within 0.5 %; OnlineIdentifier does the same, to the last bit."""
+    cfg = _floor_arm("floor")
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    floor = servoid.identify(log, cfg, "proposed")
+    rounding = servoid.identify(log, _floor_arm("round"), "proposed")
+    assert floor.settings["sensor"] == {"quantizer": "floor", "centre_shift": cfg.sensor.step / 2}
+    assert "sensor" not in rounding.settings
+    g2 = cfg.plant.parameters.index("g2")
+    assert abs(rounding.theta[g2] - truth[g2]) / truth[g2] > 0.015
+    assert abs(floor.theta[g2] - truth[g2]) / truth[g2] < 0.005
+    online = OnlineIdentifier(cfg, log.sample_time, "rls")
+    for k in range(len(log)):
+        online.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(online.theta, servoid.identify(log, cfg, "rls").theta)

@@ -313,3 +313,28 @@ def test_an_estimation_system_takes_its_substeps_from_theta0():
     truth = np.array(bench.plant.theta)
     assert not np.array_equal(a, b)
     assert np.max(np.abs(a - b) / truth) < 1e-3 * max(np.max(np.abs(b - truth) / truth), 1e-6)
+
+
+@pytest.mark.parametrize("quantizer, phase", [("floor", 0.0), ("round", 0.3), ("floor", -0.2)])
+def test_a_truncating_or_offset_grid_is_simulated_as_configured(quantizer, phase):
+    """``[sensor] quantizer`` and ``phase``: readings ``s floor((x - p) / s) + p`` or ``s rint((x - p) / s) + p``, in
+    the kernel and in :class:`Sensor` alike; the PD law acts on them."""
+    cfg = config_from("servo-benchmark", simulation={"duration": 1.0}, sensor={"encoder_ppr": 2000, "quantizer": quantizer,
+                                                                              "phase": phase * 2 * np.pi / 2000})
+    s, p = cfg.sensor.step, cfg.sensor.phase
+    log = servoid.simulate(cfg)
+    z = (log.true_position - p) / s
+    expected = s * (np.floor(z) if quantizer == "floor" else np.rint(z)) + p
+    np.testing.assert_allclose(log.position, expected, rtol=0, atol=1e-12)
+    one = Sensor(cfg.sensor)
+    np.testing.assert_allclose([one.measure(x) for x in log.true_position[:200]], expected[:200], rtol=0, atol=1e-12)
+    u = 1.0 * (log.reference - log.position) + 0.1 * (log.reference_velocity - log.true_velocity)
+    np.testing.assert_allclose(log.input, u, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("key, value, match", [("quantizer", "truncate", "sensor.quantizer = 'truncate'"),
+                                               ("phase", float("nan"), "sensor.phase = nan"),
+                                               ("phase", True, "sensor.phase = true")])
+def test_bad_quantizer_or_phase_names_the_field(key, value, match):
+    with pytest.raises(servoid.ConfigError, match=match):
+        SensorConfig(encoder_ppr=1000, **{key: value})

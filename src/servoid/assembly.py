@@ -365,10 +365,16 @@ class OnlineIdentifier:
     """Differentiator plus estimator, one sample at a time (O(1) memory).
 
     ``update(position, input, reference, reference_velocity)`` returns the current
-    estimates; over a record it gives exactly what :func:`identify` gives.
+    estimates; over a record it gives exactly what :func:`identify` gives.  A counter that truncates
+    (``[sensor] quantizer = "floor"``) is read at its cells' centres, as :func:`identify` reads it: the
+    position and the reference moved up by half a step before the update
+    (:attr:`~servoid.sensing.encoder.SensorConfig.centre_shift`).
     """
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None):
+        self.shift = config.sensor.centre_shift
+        if self.shift:
+            config = dataclasses.replace(config, sensor=config.sensor.centred())
         d = source_config(config, method or config.identifier.method, sample_time)
         if d.kind == "exact":
             raise ConfigError("identifier.differentiator.kind", d.kind, "streaming use needs an on-line differentiator "
@@ -393,6 +399,8 @@ class OnlineIdentifier:
         self.estimator.reset()
 
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
+        if self.shift:
+            position, reference = position + self.shift, reference + self.shift
         v, a = self.differentiator.update(position)
         return self.estimator.update(position, v, a, input, reference, reference_velocity)
 

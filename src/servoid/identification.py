@@ -100,6 +100,11 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     method = method or config.identifier.method
     if method not in REGISTRY:
         raise ServoidError(f"method {method!r} is unknown; use one of {list(REGISTRY)}")
+    if config.sensor.centre_shift:
+        # a counter that truncates: the record read at its cells' centres, its sensor a rounding one on that grid
+        res = identify(centred_log(log, config), centred_config(config), method, diagnostics=diagnostics)
+        res.settings["sensor"] = {"quantizer": config.sensor.quantizer, "centre_shift": config.sensor.centre_shift}
+        return res
     truth = config.truth_at(float(log.t[-1]))
     truth = None if truth is None else np.array(truth)
     if method == "batch-ls":
@@ -155,6 +160,26 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
                           truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+
+
+def centred_log(log: Log, config: Config) -> Log:
+    """``log`` with its position and reference moved up by ``[sensor]``'s
+    :attr:`~servoid.sensing.encoder.SensorConfig.centre_shift` (half a step for a counter that truncates): each
+    reading at the centre of the cell the position was in, and the PD law ``kp (r - y)`` the plant ran unchanged.
+    ``log`` itself where the shift is 0.  The ``true_*`` columns of a simulated log stay as they are."""
+    shift = config.sensor.centre_shift
+    if not shift:
+        return log
+    out = copy.copy(log)
+    out.position = np.asarray(log.position, dtype=float) + shift
+    out.reference = np.asarray(log.reference, dtype=float) + shift
+    return out
+
+
+def centred_config(config: Config) -> Config:
+    """``config`` with its sensor read as :func:`centred_log` reads the record
+    (:meth:`~servoid.sensing.encoder.SensorConfig.centred`)."""
+    return dataclasses.replace(config, sensor=config.sensor.centred())
 
 
 def _with_chosen_weights(log: Log, config: Config, method: str, run) -> Identification | None:

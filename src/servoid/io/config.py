@@ -53,7 +53,7 @@ _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
     "controller": {"kp", "kd", "reference_velocity", "saturation", "velocity_source"},
     "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
-    "sensor": {"resolution", "encoder_ppr", "noise_std", "seed"},
+    "sensor": {"resolution", "encoder_ppr", "noise_std", "seed", "quantizer", "phase"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     # and one gains table per registered method (added in _section: the registry is read when used)
     "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins",

@@ -1,11 +1,20 @@
 """Position sensing: encoder quantization and additive Gaussian noise.
 
-``y = q(x) + n`` with ``q(x) = step * round(x / step)`` (``step = 0`` is ideal) and
-``n ~ N(0, noise_std^2)`` drawn from an explicit :class:`numpy.random.Generator`.
+``y = q(x) + n`` with ``q(x) = step * round((x - phase) / step) + phase`` (``step = 0`` is ideal; ``phase`` the
+grid's offset, 0 by default), or, for a counter that truncates (``quantizer = "floor"``),
+``q(x) = step * floor((x - phase) / step) + phase``, and ``n ~ N(0, noise_std^2)`` drawn from an explicit
+:class:`numpy.random.Generator`.
+
+A truncating counter reads the lower edge of the cell the position is in, half a step below a rounding
+sensor's reading on average.  :func:`servoid.identify` reads such a record at its cells' centres
+(:meth:`SensorConfig.centred`): the position and the reference moved up by half a step, so that the PD law
+the plant ran, ``kp (r - y)``, is unchanged, and the sensor is then a rounding one whose grid is offset by
+half a step.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -14,14 +23,18 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["grid_mismatch", "position_unit", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
+__all__ = ["grid_mismatch", "position_unit", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize", "QUANTIZERS"]
+
+#: ``[sensor] quantizer``: "round" (to the nearest count) or "floor" (a counter that truncates).
+QUANTIZERS = ("round", "floor")
 
 
-def quantize(x, step: float):
-    """Round ``x`` to the nearest multiple of ``step`` (half to even; identity for ``step == 0``)."""
+def quantize(x, step: float, *, cell: float = 0.0, shift: float = 0.0):
+    """``step * rint((x - cell) / step) + shift`` (half to even; identity for ``step == 0``): the kernel's
+    quantizer (``cell = shift = 0``: the nearest multiple of ``step``; :attr:`SensorConfig.kernel_offsets`)."""
     if step == 0.0:
         return x
-    return step * np.rint(np.asarray(x, dtype=float) / step)
+    return step * np.rint((np.asarray(x, dtype=float) - cell) / step) + shift
 
 
 @dataclass(frozen=True)
@@ -39,12 +52,18 @@ class SensorConfig:
         Standard deviation of additive Gaussian noise (position units).
     seed : int
         Seed of the noise generator.
+    quantizer : {"round", "floor"}
+        How a count is read: rounded to the nearest (default) or truncated, as an incremental counter does.
+    phase : float
+        The grid's offset: the readings are ``k step + phase`` (a zero that is not a count boundary).  Default 0.
     """
 
     resolution: float = 0.0
     encoder_ppr: int = 0
     noise_std: float = 0.0
     seed: int = 0
+    quantizer: str = "round"
+    phase: float = 0.0
 
     def __post_init__(self):
         r, ppr, s = self.resolution, self.encoder_ppr, self.noise_std
@@ -58,8 +77,15 @@ class SensorConfig:
             raise ConfigError("sensor.noise_std", s, "give a standard deviation >= 0")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError("sensor.seed", self.seed, "give a non-negative integer seed")
+        if self.quantizer not in QUANTIZERS:
+            raise ConfigError("sensor.quantizer", self.quantizer,
+                              f"use one of {list(QUANTIZERS)} ('floor' for a counter that truncates)")
+        ph = self.phase
+        if isinstance(ph, bool) or not isinstance(ph, (int, float)) or not math.isfinite(ph):
+            raise ConfigError("sensor.phase", ph, "give the grid's offset as a finite number (position units)")
         object.__setattr__(self, "resolution", float(r))
         object.__setattr__(self, "noise_std", float(s))
+        object.__setattr__(self, "phase", float(ph))
 
     @property
     def step(self) -> float:
@@ -67,6 +93,29 @@ class SensorConfig:
         if self.encoder_ppr:
             return 2.0 * math.pi / self.encoder_ppr
         return self.resolution
+
+    @property
+    def kernel_offsets(self) -> tuple[float, float]:
+        """``(cell, shift)`` of the simulation kernel's quantizer ``step * rint((x - cell) / step) + shift``:
+        ``(phase, phase)`` for rounding, ``(phase + step / 2, phase)`` for truncation (``floor(z) = rint(z - 1/2)``
+        but at the ties, a set of measure zero); ``(0, 0)`` for an ideal sensor."""
+        if not self.step > 0:
+            return 0.0, 0.0
+        return self.phase + (0.5 * self.step if self.quantizer == "floor" else 0.0), self.phase
+
+    @property
+    def centre_shift(self) -> float:
+        """What :meth:`centred` adds to a record's position and reference: half a step for a truncating counter,
+        else 0."""
+        return 0.5 * self.step if self.quantizer == "floor" and self.step > 0 else 0.0
+
+    def centred(self) -> "SensorConfig":
+        """The rounding sensor that reads a truncating counter's record moved up by :attr:`centre_shift`
+        (each reading at its cell's centre): its grid's offset is ``phase + step / 2``.  Itself for a rounding
+        sensor."""
+        if self.centre_shift == 0.0:
+            return self
+        return dataclasses.replace(self, quantizer="round", phase=self.phase + self.centre_shift)
 
 
 class Sensor:
@@ -78,7 +127,8 @@ class Sensor:
         self.rng = rng if rng is not None else np.random.default_rng(config.seed)
 
     def measure(self, x: float) -> float:
-        return float(measure(x, self.step, self.config.noise_std, self.rng))
+        cell, shift = self.config.kernel_offsets
+        return float(measure(x - cell, self.step, self.config.noise_std, self.rng) + shift)
 
 
 #: Position changes within this relative distance of 180/pi configured steps are a position logged in degrees.

@@ -114,10 +114,13 @@ def reference_table(kind, amp, freq, offset, rtab, rvtab, t, r_out, rv_out):
 
 
 @njit(cache=True)
-def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise_std, rng,
+def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, cell, shift, noise_std, rng,
                 kind, amp, freq, offset, rtab, rvtab, extra, t_out, y_out, r_out, rv_out, u_out, x_out, v_out, a_out):
     """Simulate ``t_out.shape[0]`` samples into eight columns: sample ``k``'s time ``t``, measured position ``y``,
     reference ``r`` and its velocity ``r'``, input ``u``, and the plant's ``x``, ``v`` and ``x''``.
+
+    The sensor reads ``step * rint((x - cell) / step) + shift`` plus its noise
+    (:attr:`servoid.sensing.encoder.SensorConfig.kernel_offsets`: 0 and 0 round to the nearest multiple of the step).
 
     The columns are separate arrays, each written in order, so that a log holds them without a copy.
     Returns the index of the first non-finite state, or -1.
@@ -130,7 +133,7 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, noise
     for k in range(n):
         t = t0 + k * h
         r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
-        y = measure(x, step, noise_std, rng)
+        y = measure(x - cell, step, noise_std, rng) + shift
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, extra[k], h)
         t_out[k], y_out[k], r_out[k], rv_out[k], u_out[k] = t, y, r, rv, u

@@ -107,7 +107,10 @@ def model_trajectory(log, config, theta, *, quantum: float = 0.0):
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     try:
-        sensor = SensorConfig(resolution=float(quantum)) if quantum > 0 else SensorConfig()
+        # the configured grid's offset where the step is the configured one (a truncating counter's record read at
+        # its cells' centres, servoid.identification.centred_log)
+        phase = config.sensor.phase if quantum == config.sensor.step else 0.0
+        sensor = SensorConfig(resolution=float(quantum), phase=phase) if quantum > 0 else SensorConfig()
         m = simulate_closed_loop(config.plant, config.controller, ref, sensor, sim,
                                  theta=np.asarray(theta, float), rng=np.random.default_rng(0), initial_state=(x0, 0.0),
                                  t0=float(log.t[0]), additive_input=log.additive_input)
