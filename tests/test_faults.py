@@ -163,3 +163,74 @@ def test_a_non_finite_or_huge_estimate_stops_the_guard(bad):
     fine = guarded_identifier(cfg, 1e-3, "proposed")
     fine._after_update(fine.online.estimator, 0.5)
     assert fine.stopped == "" and fine.counts["projected"] == 0
+
+
+def _small(n=40, h=1e-3):
+    t = h * np.arange(n)
+    return {"t": t, "position": np.sin(t), "reference": 2.0 * t, "reference_velocity": np.full(n, 2.0),
+            "input": np.arange(n, dtype=float)}
+
+
+def test_rows_missing_from_the_time_column_are_named_and_read_as_dropped_samples():
+    """A gap of whole sample intervals: the error counts the missing samples and names on_nan = "skip", which inserts
+    them (the position NaN, the reference interpolated, the input held) and reports them."""
+    cols = _small()
+    keep = np.r_[0:10, 14:40]                                # data rows 10-13 dropped by the logger
+    cut = {k: v[keep] for k, v in cols.items()}
+    with pytest.raises(servoid.LogError, match=r"data row 10: sample interval 0\.005 s differs from the median "
+                                               r"0\.001 s: it is 5 sample intervals, 4 samples are missing between "
+                                               r"data row 9 \(t = 0\.009 s\) and this row \(t = 0\.014 s\)\. Rows "
+                                               r"dropped by the logger are read as dropped samples with \[log\] "
+                                               r"on_nan = \"skip\""):
+        Log(**cut)
+    log = Log(**cut, nan_columns=("position",))
+    assert len(log) == 40 and log.dropouts == 4 and log.sample_time == pytest.approx(1e-3)
+    np.testing.assert_allclose(log.t, cols["t"], atol=1e-15)
+    assert np.all(np.isnan(log.position[10:14])) and np.array_equal(log.position[keep], cols["position"][keep])
+    np.testing.assert_allclose(log.reference, cols["reference"], atol=1e-15)        # a ramp: interpolated exactly
+    np.testing.assert_array_equal(log.input[10:14], np.full(4, 9.0))               # held from data row 9
+    assert log.filled == {"inserted": [{"row": 10, "t_from": pytest.approx(0.009), "t_to": pytest.approx(0.014),
+                                        "missing": 4}], "samples": 4, "columns": {}}
+    assert "4 samples missing from the time column 't' were inserted" in log.filled_message()
+    # a gap that is not whole sample intervals is irregular sampling, as before
+    odd = dict(cut, t=np.r_[cut["t"][:10], cut["t"][10:] - 0.0005])
+    with pytest.raises(servoid.LogError, match="samples are missing or the clock jitters"):
+        Log(**odd, nan_columns=("position",))
+
+
+def test_rows_lost_whole_are_filled_where_the_position_is_nan_and_nowhere_else():
+    cols = _small()
+    lost = {k: (v.copy() if k == "t" else np.where((np.arange(40) >= 20) & (np.arange(40) < 23), np.nan, v))
+            for k, v in cols.items()}
+    with pytest.raises(servoid.LogError, match=r"column 'position', data row 20: .*on_nan = \"skip\".*in those rows "
+                                               r"the other columns may be empty too"):
+        Log(**lost)
+    log = Log(**lost, nan_columns=("position",))
+    np.testing.assert_allclose(log.reference, cols["reference"], atol=1e-15)
+    np.testing.assert_array_equal(log.input[20:23], np.full(3, 19.0))
+    assert log.filled["columns"] == {"reference": 3, "reference_velocity": 3, "input": 3}
+    assert "NaN was filled in 'reference' (3 rows)" in log.filled_message()
+    # a NaN reference where the position was logged is not a dropped sample
+    bad = dict(lost, reference=np.where(np.arange(40) == 30, np.nan, cols["reference"]))
+    with pytest.raises(servoid.LogError, match=r"column 'reference', data row 30: value nan .*repair those samples; "
+                                               r"a row lost whole"):
+        Log(**bad, nan_columns=("position",))
+
+
+def test_a_record_with_dropped_rows_is_identified_and_the_filling_reported(tmp_path, clean):
+    cfg, log, _ = clean
+    p = tmp_path / "gap.csv"
+    log.to_csv(p)
+    lines = p.read_text().splitlines(keepends=True)
+    p.write_text("".join(lines[:9001] + lines[9051:]))       # data rows 9000-9049 (50 ms) dropped by the logger
+    with pytest.raises(servoid.LogError, match="50 samples are missing between data row 8999"):
+        servoid.io.read_log(p)
+    got = servoid.io.read_log(p, servoid.io.LogOptions(on_nan="skip"))
+    assert len(got) == len(log) and got.dropouts == 50
+    res = servoid.identify(got, cfg)
+    assert res.settings["faults"]["dropouts"] == 50 and res.settings["log_filled"]["samples"] == 50
+    assert any("50 samples missing from the time column" in w and "data row 9000" in w for w in res.warnings)
+    assert np.max(np.abs(res.errors_percent)) < 3.0
+    with pytest.raises(servoid.ServoidError, match=r"50 dropped position samples \(50 of them rows missing from "
+                                                   r"the time column\); the off-line LS needs a complete record"):
+        servoid.identify(got, cfg, method="batch-ls")

@@ -104,8 +104,11 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     truth = None if truth is None else np.array(truth)
     if method == "batch-ls":
         if log.dropouts:
-            raise ServoidError(f"the log has {log.dropouts} dropped position samples; the off-line LS needs a "
-                               "complete record (fill them, or use an on-line method, which skips them)")
+            inserted = (log.filled or {}).get("samples", 0)
+            raise ServoidError(f"the log has {log.dropouts} dropped position samples"
+                               + (f" ({inserted} of them rows missing from the time column)" if inserted else "")
+                               + "; the off-line LS needs a complete record (repair them, or use an on-line method, "
+                               "which bridges or skips them)")
         # one batch LS per record and configuration: the on-line methods' comparison (d) shares it (assessment)
         # (not a twin's quiet one: its record is never seen again)
         key = batch_memo_key(log, config)
@@ -504,7 +507,10 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "gains": _gains_used(config, method, log.sample_time, est),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
+    if log.filled:
+        settings["log_filled"] = log.filled
     warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
+    warnings += [w for w in (log.filled_message(),) if w]
     warnings += [w for w in (est.refusal_warning(n),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
     warnings += _record_checks(log, config, settings["gains"], settings)

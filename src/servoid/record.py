@@ -49,7 +49,14 @@ DEFAULT_TIME_TOLERANCE = 1e-3
 
 
 #: Fields of :class:`Log` that are reading options, not columns.
-_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale", "file_columns", "input_delay")
+_OPTION_FIELDS = ("time_tolerance", "nan_columns", "header_lines", "file_time_scale", "file_columns", "input_delay",
+                  "filled")
+
+#: In a dropped sample (the position NaN, ``nan_columns = ("position",)``), how the other columns are filled where
+#: they are NaN too (or where the row itself is missing from the time column): the reference-like ones linearly
+#: interpolated between the neighbouring logged values, the commands held from the last logged value.
+INTERPOLATED_COLUMNS = ("reference", "reference_velocity", "true_position", "true_velocity", "true_acceleration")
+HELD_COLUMNS = ("input", "additive_input")
 
 
 def row_label(i: int, header_lines: int | None = None) -> str:
@@ -66,12 +73,39 @@ def _round_up(x: float) -> float:
     return math.ceil(x / 10.0 ** e) * 10.0 ** e
 
 
+def whole_gaps(t, tolerance: float = DEFAULT_TIME_TOLERANCE, h: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, k)``: the intervals of a time axis that span a whole number ``k >= 2`` of sample intervals (dropped
+    rows), as the data row after each (``t[rows] - t[rows - 1]`` within ``tolerance h`` of ``k h``).
+
+    Parameters
+    ----------
+    t : array_like
+        The time axis in seconds (strictly increasing).
+    tolerance : float
+        The relative spread of the sample intervals allowed (``[log] time_tolerance``).
+    h : float, optional
+        The sample interval; default the median interval.
+    """
+    dt = np.diff(np.asarray(t, dtype=float))
+    if dt.size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    h = float(np.median(dt)) if h is None else float(h)
+    k = np.rint(dt / h)
+    gap = (k >= 2) & (np.abs(dt - k * h) <= tolerance * h)
+    rows = np.flatnonzero(gap)
+    return rows + 1, k[rows].astype(int)
+
+
 def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT_TIME_TOLERANCE,
-               header_lines: int | None = None, file_time_scale: float = 1.0) -> float:
+               header_lines: int | None = None, file_time_scale: float = 1.0, gaps: bool = False) -> float:
     """Check a time axis and return its sample time.
 
     Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
-    finite, not strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).
+    finite, not strictly increasing, or sampled irregularly beyond ``tolerance`` (relative).  An interval of a
+    whole number ``k >= 2`` of sample intervals (:func:`whole_gaps`: rows dropped by the logger) is named as
+    ``k - 1`` missing samples between two rows, with the fix (``[log] on_nan = "skip"``); with ``gaps`` it is
+    accepted (the caller inserts the missing rows, :class:`Log`), and the sample time returned is the median
+    interval's.
 
     Parameters
     ----------
@@ -83,6 +117,8 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
     file_time_scale : float
         The factor the file's clock was read with (``[log] time_scale``, seconds per clock unit); where it
         is not 1, the messages give the times in the file's unit too (the file was written in it).
+    gaps : bool
+        Accept whole-number gaps (dropped rows, read as dropped samples with ``[log] on_nan = "skip"``).
     """
     t = np.asarray(t, dtype=float)
 
@@ -119,7 +155,24 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         )
     h = float(np.median(dt))
     dev = np.abs(dt - h) / h
+    rows, ks = whole_gaps(t, tolerance, h)
+    if gaps:
+        dev[rows - 1] = 0.0
     bad = np.flatnonzero(dev > tolerance)
+    if bad.size and bad[0] + 1 in set(rows.tolist()):
+        i = bad[0] + 1
+        k = int(ks[np.searchsorted(rows, i)])
+        more = (f"; the log has {rows.size} such gaps, {int(np.sum(ks - 1))} missing samples in all"
+                if rows.size > 1 else "")
+        raise LogError(
+            f"column {column}, {row_label(i, header_lines)}: sample interval {dt[i - 1]:.6g} s differs from the median "
+            f"{h:.6g} s{raw(float(dt[i - 1]), h)}: it is {k} sample intervals, {k - 1} samples are missing between "
+            f"{row_label(i - 1, header_lines)} (t = {float(t[i - 1]):.10g} s) and this row (t = {float(t[i]):.10g} s)"
+            f"{more}. Rows dropped by the logger are read as dropped samples with [log] on_nan = \"skip\" (rows "
+            "inserted at the missing times with the position NaN, bridged or skipped by the on-line methods and "
+            "counted; docs/hardening.md); do not resample the log (interpolating a closed-loop record invents the "
+            "samples)"
+        )
     if bad.size:
         i = bad[0] + 1
         worst = float(dev.max())
@@ -131,6 +184,8 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
             f"{h:.6g} s{raw(float(dt[bad[0]]), h)} by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); "
             f"samples are missing or the clock jitters: resample the log to a uniform grid{jitter}"
         )
+    if gaps and rows.size:
+        return h
     return float((t[-1] - t[0]) / (t.size - 1))
 
 
@@ -176,11 +231,79 @@ class Log:
     #: samples by which ``input`` was delayed on reading (``[log] input_delay``): ``input`` is the plant's applied
     #: input, and the logged command (what the controller computed) is ``input`` advanced by it; 0: as logged
     input_delay: int = 0
+    #: what reading filled in for dropped samples (:meth:`_fill_dropouts`), or None: nothing
+    filled: dict | None = None
 
     def __post_init__(self):
+        skip = "position" in self.nan_columns
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
-                                      file_time_scale=self.file_time_scale, column=self._label("t"))
+                                      file_time_scale=self.file_time_scale, column=self._label("t"), gaps=skip)
+        if skip:
+            self._fill_dropouts()
+
+    def _fill_dropouts(self) -> None:
+        """Dropped samples made whole, where NaN in ``position`` marks a dropout (``nan_columns``).
+
+        A gap of a whole number ``k`` of sample intervals in the time column (:func:`whole_gaps`) gets ``k - 1``
+        rows at the missing times, evenly spread, with the position NaN; in every row whose position is NaN
+        (inserted or logged so), a NaN in the other columns is filled: the :data:`INTERPOLATED_COLUMNS` linearly
+        between the neighbouring logged values, the :data:`HELD_COLUMNS` held from the last logged value (the
+        first one before it).  What was done is in :attr:`filled` (``inserted``: the gaps, each ``{"row": the data
+        row after it, "t_from", "t_to", "missing"}``; ``samples``: the rows inserted; ``columns``: {column: logged
+        rows filled}), for the result's settings and warning; nothing done leaves it as it was.
+        """
+        rows, ks = whole_gaps(self.t, self.time_tolerance, self.sample_time)
+        cols = {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name not in _OPTION_FIELDS and getattr(self, f.name) is not None}
+        logged_nan = {k: int(np.count_nonzero(np.isnan(v) & np.isnan(self.position)))
+                      for k, v in cols.items() if k != "position" and k != "t"}
+        logged_nan = {k: v for k, v in logged_nan.items() if v}
+        if not rows.size and not logged_nan:
+            return
+        t = self.t
+        gaps = [{"row": int(i), "t_from": float(t[i - 1]), "t_to": float(t[i]), "missing": int(k - 1)}
+                for i, k in zip(rows, ks)]
+        if rows.size:
+            # the old rows' places in the filled log, and the inserted times
+            shift = np.zeros(t.size, dtype=int)
+            shift[rows] = ks - 1
+            place = np.arange(t.size) + np.cumsum(shift)
+            n = int(place[-1]) + 1
+            new_t = np.empty(n)
+            new_t[place] = t
+            fill = np.ones(n, dtype=bool)
+            fill[place] = False
+            for i, k in zip(rows, ks):
+                step = (t[i] - t[i - 1]) / k
+                new_t[place[i - 1] + 1:place[i]] = t[i - 1] + step * np.arange(1, k)
+            for name, a in cols.items():
+                if name == "t":
+                    continue
+                b = np.full(n, np.nan)
+                b[place] = a
+                cols[name] = b
+            cols["t"] = new_t
+        nan = np.isnan(cols["position"])
+        for name, a in cols.items():
+            miss = nan & np.isnan(a)
+            if name in ("t", "position") or not miss.any():
+                continue
+            ok = np.flatnonzero(~np.isnan(a))
+            if not ok.size:
+                raise LogError(f"column {self._label(name)}: every value is NaN; give the column's values, or remove "
+                               "it where it is optional")
+            if name in HELD_COLUMNS:
+                # the last logged value (the first one before it)
+                last = np.maximum.accumulate(np.where(np.isnan(a), -1, np.arange(a.size)))
+                a[miss] = a[np.where(last < 0, ok[0], last)][miss]
+            else:
+                a[miss] = np.interp(cols["t"][miss], cols["t"][ok], a[ok])
+        for name, a in cols.items():
+            setattr(self, name, a)
+        self.filled = {"inserted": gaps, "samples": int(np.sum(ks - 1)) if rows.size else 0, "columns": logged_nan}
+        if rows.size:
+            self.sample_time = float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
     def _label(self, name: str) -> str:
         """A field as messages name it: ``'t'``, or the file's column and the ``[log]`` key that maps it where
@@ -233,12 +356,24 @@ class Log:
                 n = a.size
             elif a.size != n:
                 raise LogError(f"column {self._label(f.name)} has {a.size} samples but {self._label('t')} has {n}; all columns need the same length")
-            bad = np.flatnonzero(~np.isfinite(a) if f.name not in self.nan_columns else np.isinf(a))
+            allowed = np.zeros(a.shape, dtype=bool)
+            if f.name in self.nan_columns:
+                allowed = np.isnan(a)
+            elif "position" in self.nan_columns and f.name != "t" and a.size == np.size(self.position):
+                # a dropped sample: the row's other columns may be lost with it (filled by _fill_dropouts)
+                allowed = np.isnan(a) & np.isnan(np.asarray(self.position, dtype=float))
+            bad = np.flatnonzero(~np.isfinite(a) & ~allowed)
             if bad.size:
-                fix = "repair or drop those samples (dropping needs a uniform time grid afterwards)"
+                if "position" in self.nan_columns:
+                    fix = ("repair those samples; a row lost whole (every column empty or NaN, the position too) is a "
+                           "dropped sample, filled and counted (docs/hardening.md)")
+                else:
+                    fix = ("repair those samples; rows lost whole (NaN in every column, or missing from the time "
+                           "column) are read as dropped samples with [log] on_nan = \"skip\" (docs/hardening.md)")
                 if f.name == "position" and math.isnan(a[bad[0]]):
-                    fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are held and skipped, "
-                           "counted; docs/hardening.md), or " + fix)
+                    fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are bridged or held and "
+                           "skipped, counted; in those rows the other columns may be empty too, and rows missing from "
+                           "the time column are read as such; docs/hardening.md), or repair those samples")
                 elif f.name in OPTIONAL_USES:
                     fix = (f"the column is optional, read only by {OPTIONAL_USES[f.name]}: if the run does not need "
                            f"it, remove the column from the file; otherwise " + fix)
@@ -264,6 +399,30 @@ class Log:
     def dropouts(self) -> int:
         """Number of NaN (dropped) position samples."""
         return int(np.count_nonzero(np.isnan(self.position)))
+
+    def filled_message(self) -> str | None:
+        """What reading filled in for dropped samples (:attr:`filled`), for the result's warnings; None: nothing."""
+        f = self.filled
+        if not f:
+            return None
+        parts = []
+        gaps = f.get("inserted") or []
+        if gaps:
+            where = "; ".join(f"{g['missing']} before {row_label(g['row'], self.header_lines)} (t = {g['t_from']:.6g} "
+                              f"to {g['t_to']:.6g} s)" for g in gaps[:3])
+            more = f"; and {len(gaps) - 3} more gaps" if len(gaps) > 3 else ""
+            parts.append(f"{f['samples']} samples missing from the time column {self._label('t')} were inserted as "
+                         f"dropped samples (the position NaN) in {len(gaps)} gap(s): {where}{more}")
+        if f.get("columns"):
+            parts.append("in the logged rows whose position is NaN, NaN was filled in " +
+                         ", ".join(f"{self._label(k)} ({v} rows)" for k, v in f["columns"].items()))
+        return ("log: " + "; ".join(parts) + ". In those samples the reference and reference velocity are "
+                "interpolated linearly between the neighbouring logged values and the input held from the last logged "
+                "one: the proposed family's estimation system runs its PD loop on the reference through the gap, rls "
+                "and kalman's friction observer and filters read the input, the simulated twins replay the loop on "
+                "the reference; the parameter updates read them only in the bridged samples (the first [faults] "
+                "max_gap of a gap; the rest are skipped), and the controller check leaves those rows out "
+                "(docs/hardening.md)")
 
     def reference_velocity_or_zeros(self, needed: bool) -> np.ndarray:
         """The ``reference_velocity`` column; zeros when it is absent and not ``needed``."""

@@ -43,7 +43,9 @@ class LogOptions:
     columns : {log field: column or variable name in the file}
     path : the log file itself, relative to the config file (used when no log is named).
     on_nan : ``"error"`` (default): a NaN anywhere is rejected; ``"skip"``: NaN (or an empty cell) in
-        the position marks a dropped sample, handled as documented in :mod:`servoid.faults`.
+        the position marks a dropped sample, handled as documented in :mod:`servoid.faults`; rows missing from the
+        time column (whole sample intervals) are inserted as such, and the other columns of a dropped sample are
+        filled where NaN (:meth:`servoid.record.Log._fill_dropouts`, reported in ``Log.filled``).
     sample_time : expected sample time in s (checked against the time column), or None.
     time_tolerance : allowed relative spread of the sample intervals (default 1e-3).
     time_scale, position_scale, input_scale : factors applied on reading (e.g. ``time_scale = 1e-3``
