@@ -235,3 +235,22 @@ def test_a_batch_ls_that_kept_its_start_is_no_comparison(record, monkeypatch):
     res = servoid.identify(record, cfg, "rls")
     assert any(w.startswith("the batch-LS comparison could not be made: the model-corrected batch LS had not settled")
                for w in res.warnings)
+
+
+def test_a_missing_reference_velocity_column_is_named_not_the_law(record):
+    """[controller] reference_velocity = true on a log without the column (batch-ls runs on, its low-pass fallback):
+    the check names the column and the [log] mapping, not "no PD law of this form"."""
+    bare = dataclasses.replace(record, reference_velocity=None)
+    c = check(bare, config())
+    assert not c.consistent and c.explanation == "reference velocity missing", c.warning
+    assert "'reference_velocity' ([log] reference_velocity) is not in the file" in c.warning
+    assert 'reference_velocity = "<column>"' in c.warning and "no PD law" not in c.warning
+    assert "the configured law matches it to 0" in c.warning and "still above" not in c.warning
+    # other gains as well: the column is still named first, and the gains are left for after
+    c = check(bare, config(controller={"kp": 12.0}))
+    assert c.explanation == "reference velocity missing" and "still above its threshold" in c.warning
+    # the column there: the usual diagnosis
+    assert check(record, config(controller={"kp": 12.0})).explanation == "gains"
+    res = servoid.identify(bare, config(), "batch-ls")
+    assert res.settings["record_checks"]["controller"]["explanation"] == "reference velocity missing"
+    assert not any("no PD law" in w for w in res.warnings)

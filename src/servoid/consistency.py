@@ -374,6 +374,12 @@ def _unit_hint(log, config, item: _Law) -> str | None:
 def controller_consistency(log, config, *, reference_velocity=None) -> ControllerCheck | None:
     """Compare the logged input with the command of the configured ``[controller]`` (module docstring).
 
+    Where the law feeds the reference velocity forward (``[controller] reference_velocity = true``) but the log has
+    no such column (a method that runs on, the batch LS's low-pass fallback), the law can only be checked without
+    its feed-forward; a mismatch is then put down to the missing column (explanation ``"reference velocity
+    missing"``), with the mismatch of the configured law on the reference's derivative in its place, and the
+    ``[log] reference_velocity`` mapping as the fix, instead of a diagnosis of the law.
+
     Parameters
     ----------
     log : Log
@@ -391,6 +397,32 @@ def controller_consistency(log, config, *, reference_velocity=None) -> Controlle
         None where there is nothing to compare (fewer than ten samples after the start-up, or a loop at rest: the
         law and the input both zero).
     """
+    check = _controller_consistency(log, config, reference_velocity)
+    c = config.controller
+    if (check is None or check.consistent or not c.reference_velocity or reference_velocity is not None
+            or log.reference_velocity is not None):
+        return check
+    # the law's feed-forward has no column to read: the mismatch is that column's, whatever else the law has
+    h = float(log.sample_time)
+    derived = _controller_consistency(log, config, np.gradient(np.asarray(log.reference, dtype=float), h))
+    col = _column(config, "reference_velocity")
+    on = ("" if derived is None else
+          f"; with the reference's derivative in its place the configured law matches it to {_pct(derived.slow)} "
+          f"below {_num(slow_cutoff_hz(h))} Hz" + ("" if derived.consistent else " (still above its threshold: "
+                                                   "check the gains too once the column is read)"))
+    check.explanation = "reference velocity missing"
+    check.warning = (f"the logged input {_column(config, 'input')} does not follow the configured [controller] read "
+                     f"without its feed-forward (rms mismatch {_pct(check.mismatch)} of the input, {_pct(check.slow)} "
+                     f"below {_num(slow_cutoff_hz(h))} Hz, threshold {_pct(check.threshold)}): [controller] "
+                     f"reference_velocity = true, but the log has no reference-velocity column ({col} is not in the "
+                     f"file), so the law can only be checked without it{on}; map the column in "
+                     "the config's [log] section, reference_velocity = \"<column>\", or set [controller] "
+                     "reference_velocity = false if the drive does not feed the reference velocity forward")
+    return check
+
+
+def _controller_consistency(log, config, reference_velocity) -> ControllerCheck | None:
+    """:func:`controller_consistency` with the log's columns as they are."""
     c = config.controller
     n = len(log)
     x = np.asarray(log.position, dtype=float)
