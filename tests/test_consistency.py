@@ -254,3 +254,32 @@ def test_a_missing_reference_velocity_column_is_named_not_the_law(record):
     res = servoid.identify(bare, config(), "batch-ls")
     assert res.settings["record_checks"]["controller"]["explanation"] == "reference velocity missing"
     assert not any("no PD law" in w for w in res.warnings)
+
+
+def test_a_configured_encoder_finer_than_the_record_is_named_with_its_ppr(record):
+    """encoder_ppr = 4096 on a 1024-count record: every change is 4 configured steps, on the grid; the check names
+    encoder_ppr = 1024 (or resolution = 4 steps), and stays quiet on the record's own encoder."""
+    import math
+
+    from servoid.sensing.encoder import grid_mismatch, step_multiple
+
+    step = 2 * math.pi / 4096
+    counts = np.rint(300 * np.sin(np.linspace(0, 20, 3000)) + 40 * np.sin(np.linspace(0, 170, 3000)))
+    x = 4 * step * counts                                      # a 1024-count encoder
+    assert step_multiple(x, step) == 4 and step_multiple(x, 4 * step) == 1
+    msg = grid_mismatch(x, step, encoder_ppr=4096)
+    assert "100 % of the position changes are whole multiples of 4 configured quantization steps" in msg, msg
+    assert "set [sensor] encoder_ppr = 1024 (4096 / 4" in msg, msg
+    assert "set [sensor] resolution = 0.006135923152 (4 x 0.00153398)" in grid_mismatch(x, step)
+    assert grid_mismatch(x, 4 * step, encoder_ppr=1024) is None
+    assert grid_mismatch(x, step, 1e-4) is None               # a noisy configured sensor is not checked
+    # a change in 150 that is not a multiple is still "nearly all"; one in twenty is not
+    odd = x.copy()
+    odd[::300] += step                                       # two changes off in 300
+    assert step_multiple(odd, step) == 4
+    odd[::20] += step
+    assert step_multiple(odd, step) == 1
+    # through identify: the axis's own 4096-count record configured at 16384 counts
+    fine = config(sensor={"encoder_ppr": 16384})
+    assert any("set [sensor] encoder_ppr = 4096 (16384 / 4" in w for w in servoid.identify(record, fine, "rls").warnings)
+    assert not any("times coarser" in w for w in servoid.identify(record, config(), "rls").warnings)

@@ -301,8 +301,9 @@ def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
     read it whatever the method)."""
     quantum = float(gains.get("quantum") or 0.0) or float(config.sensor.step)
     position = np.asarray(log.position, dtype=float)
+    ppr = config.sensor.encoder_ppr if quantum == float(config.sensor.step) else 0
     return (grid_mismatch(position[np.isfinite(position)], quantum, config.sensor.noise_std,
-                          position_scale=config.log.position_scale) if quantum > 0 else None)
+                          position_scale=config.log.position_scale, encoder_ppr=ppr) if quantum > 0 else None)
 
 
 def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> list:

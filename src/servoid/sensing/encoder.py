@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["grid_mismatch", "position_unit", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
+__all__ = ["grid_mismatch", "position_unit", "step_multiple", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize"]
 
 
 def quantize(x, step: float):
@@ -141,7 +141,46 @@ def position_unit(position, step: float, noise_std: float = 0.0, *, position_sca
     return None
 
 
-def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0) -> str | None:
+#: The share of a record's position changes that must be whole multiples of ``k`` configured steps for the sensor to
+#: look ``k`` times coarser than configured (:func:`step_multiple`), and the fewest changes that are checked.
+COARSE_SHARE = 0.99
+COARSE_MIN_CHANGES = 30
+#: The largest multiple :func:`step_multiple` looks for.
+COARSE_MAX_MULTIPLE = 1024
+
+
+def step_multiple(position, step: float, noise_std: float = 0.0) -> int:
+    """``k``: the largest whole number ``k > 1`` such that (nearly) every position change of a record that sits on
+    the configured grid is a whole multiple of ``k`` steps (the sensor is ``k`` times coarser than configured:
+    ``encoder_ppr`` four times the encoder's counts), or 1.
+
+    At least :data:`COARSE_SHARE` of at least :data:`COARSE_MIN_CHANGES` changes must be multiples of ``k``; a
+    noisy configured sensor, or changes not on the grid (:func:`grid_mismatch`'s other case), give 1.
+
+    Parameters
+    ----------
+    position : array_like
+        The measured position, as read.
+    step, noise_std : float
+        The configured sensor's quantization step and noise.
+    """
+    d = _steps(position, step, noise_std)
+    if d is None or d.size < COARSE_MIN_CHANGES or _whole_share(d / step) > 0.01:
+        return 1
+    n = np.rint(d / step).astype(np.int64)
+    n = n[n > 0]
+    if n.size < COARSE_MIN_CHANGES:
+        return 1
+    # a multiple of most changes divides the smaller ones; only k up to the 1 % quantile's change can hold
+    top = int(min(np.quantile(n, 1.0 - COARSE_SHARE), COARSE_MAX_MULTIPLE))
+    for k in range(top, 1, -1):
+        if np.mean(n % k == 0) >= COARSE_SHARE:
+            return k
+    return 1
+
+
+def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0,
+                  encoder_ppr: int = 0) -> str | None:
     """A warning when a record's positions do not sit on the configured sensor's grid, or None.
 
     With a noise-free quantizing sensor every change of the measured position is a whole multiple of the
@@ -163,13 +202,37 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
         The configured sensor's noise.
     position_scale : float
         The ``[log] position_scale`` the position was read with.
+    encoder_ppr : int
+        The configured ``[sensor] encoder_ppr`` where ``step`` is its ``2 pi / encoder_ppr`` (0: a ``resolution``),
+        for the fix of a sensor that is coarser than configured.
+
+    Notes
+    -----
+    A configured step finer than the sensor's (``encoder_ppr = 4096`` on a 1024-count encoder) puts every change on
+    the grid: it is recognised by the changes being (nearly) all whole multiples of ``k > 1`` steps
+    (:func:`step_multiple`), and the warning names ``encoder_ppr = ppr / k`` (or ``resolution = k step``).
     """
     d = _steps(position, step, noise_std)
     if d is None:
         return None
     off = _whole_share(d / step)
     if off <= 0.01:
-        return None
+        k = step_multiple(position, step, noise_std)
+        if k == 1:
+            return None
+        n = np.rint(d / step)
+        share = float(np.mean(n % k == 0))
+        if encoder_ppr and encoder_ppr % k == 0:
+            fix = f"set [sensor] encoder_ppr = {encoder_ppr // k} ({encoder_ppr} / {k}, the counts after quadrature)"
+        elif encoder_ppr:
+            fix = f"set [sensor] encoder_ppr to the sensor's counts (about {encoder_ppr / k:.6g} = {encoder_ppr} / {k})"
+        else:
+            fix = f"set [sensor] resolution = {k * step:.10g} ({k} x {step:.6g})"
+        return (f"sensor: {100 * share:.0f} % of the position changes are whole multiples of {k} configured "
+                f"quantization steps {step:.6g} (the smallest change is {float(d.min()):.6g}, "
+                f"{float(d.min()) / step:.3g} steps): the sensor looks {k} times coarser than configured, so the "
+                f"model's rounding to the configured grid (the proposed method's shadow, the batch LS's second pass, "
+                f"the twins' sensor) is too fine and the estimates are biased; {fix}")
     small = float(d.min())
     message = (f"sensor: {100 * off:.0f} % of the position changes are not whole multiples of the configured "
                f"quantization step {step:.6g} (the smallest change is {small:.6g}, {small / step:.3g} steps), so "
