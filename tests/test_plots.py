@@ -29,3 +29,17 @@ def test_estimate_plot_clips_start_up_spikes_and_says_so():
     assert "start-up transients clipped" in fig._suptitle.get_text()
     fig = plot_identification(_result(spike=None))            # nothing outside: no note
     assert "clipped" not in fig._suptitle.get_text()
+
+
+def test_every_column_shows_its_time_axis_with_an_odd_number_of_parameters():
+    """Five parameters: the right column ends above a hidden panel; its lowest panel carries the tick labels."""
+    t = np.arange(1000) * 0.01
+    theta = np.array([2.0, 0.8, 30.0, 4.0, 25.0]) + 0.01 * np.sin(t)[:, None]
+    res = SimpleNamespace(parameters=("a", "fc", "g1", "g2", "b"), t=t, history=SimpleNamespace(theta=theta),
+                          truth=None, label="Proposed")
+    fig = plot_identification(res)
+    fig.canvas.draw()
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    labelled = [ax for ax in shown if any(lab.get_visible() and lab.get_text() for lab in ax.get_xticklabels())]
+    assert [ax.get_ylabel() for ax in labelled] == ["g2", "b"]
+    assert all(ax.get_xlabel() == "t [s]" for ax in labelled)

@@ -114,6 +114,13 @@ def test_json_result_is_keyed_by_parameter_names():
     assert set(d["true"]) == set(d["parameters"])
 
 
+def test_parameter_values_is_the_jsons_parameters_and_parameters_the_names():
+    cfg = _short("duffing")
+    res = servoid.identify(servoid.simulate(cfg), cfg)
+    assert res.parameters == ("d", "k", "k3", "g")
+    assert res.parameter_values == res.to_dict()["parameters"] == dict(zip(res.parameters, map(float, res.theta)))
+
+
 def test_delay_consistent_comparison_removes_the_bias_of_a_delayed_derivative_source():
     """Feed derivatives that refer to t - D h: comparing at that instant (delay lines) recovers
     theta as well as the undelayed source; comparing at t (the published form) is biased.

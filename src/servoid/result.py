@@ -35,7 +35,9 @@ class Identification:
     Attributes
     ----------
     method, label : str
-    parameters : tuple of parameter names
+    parameters : tuple of parameter names, in the regressor's order (``("a", "b", ...)``).  The JSON's (and
+        :meth:`to_dict`'s) ``parameters`` is another thing: ``{name: final estimate}``, which is
+        :attr:`parameter_values` here; ``theta`` holds the same values as an array.
     theta : final estimates
     theta0 : initial estimates
     truth : true values when the config has them, else None
@@ -58,6 +60,12 @@ class Identification:
     warnings: list = dataclasses.field(default_factory=list)
     physical: dict | None = None
     physical_std: dict | None = None
+
+    @property
+    def parameter_values(self) -> dict:
+        """``{name: final estimate}``: what the JSON's (:meth:`to_dict`'s) ``parameters`` holds (:attr:`parameters`
+        is the tuple of the names)."""
+        return {n: float(v) for n, v in zip(self.parameters, self.theta)}
 
     @property
     def errors_percent(self) -> np.ndarray | None:
@@ -97,7 +105,7 @@ class Identification:
         out = {
             "method": self.method,
             "label": self.label,
-            "parameters": {n: float(v) for n, v in zip(self.parameters, self.theta)},
+            "parameters": self.parameter_values,
             "theta0": {n: float(v) for n, v in zip(self.parameters, self.theta0)},
             "servoid_version": __version__,
             "settings": self.settings,

@@ -84,7 +84,11 @@ def plot_identification(result, path=None):
         ax.grid(alpha=0.3)
     for ax in axes.flat[p:]:
         ax.set_visible(False)
-    for ax in axes[-1]:
+    for c in range(cols):
+        # the lowest panel shown in each column carries the time axis: with an odd count the right column ends a
+        # row higher, above the hidden panel to which the shared axis gave the tick labels
+        ax = axes[(p - 1 - c) // cols, c]
+        ax.tick_params(axis="x", labelbottom=True)
         ax.set_xlabel("t [s]")
     axes.flat[0].legend(loc="best", fontsize=8)
     note = (f"\ny-limits from the last {100 * CONVERGED_TAIL:g} % of the run: start-up transients clipped"
