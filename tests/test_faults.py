@@ -234,3 +234,16 @@ def test_a_record_with_dropped_rows_is_identified_and_the_filling_reported(tmp_p
     with pytest.raises(servoid.ServoidError, match=r"50 dropped position samples \(50 of them rows missing from "
                                                    r"the time column\); the off-line LS needs a complete record"):
         servoid.identify(got, cfg, method="batch-ls")
+
+
+def test_input_delay_applies_to_the_samples_with_the_dropped_rows_inserted(tmp_path):
+    cols = _small()
+    keep = np.r_[0:10, 14:40]
+    p = tmp_path / "gap.csv"
+    p.write_text("t,position,reference,reference_velocity,input\n" + "\n".join(
+        ",".join(repr(float(cols[k][i])) for k in ("t", "position", "reference", "reference_velocity", "input"))
+        for i in keep) + "\n")
+    log = servoid.io.read_log(p, servoid.io.LogOptions(on_nan="skip", input_delay=1))
+    # the logged input 0..9, held 9 over the four inserted samples, 14..39; then delayed by one sample
+    want = np.r_[0.0, np.arange(10.0), np.full(4, 9.0), np.arange(14.0, 39.0)]
+    np.testing.assert_array_equal(log.input, want)

@@ -91,7 +91,8 @@ def whole_gaps(t, tolerance: float = DEFAULT_TIME_TOLERANCE, h: float | None = N
         return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     h = float(np.median(dt)) if h is None else float(h)
     k = np.rint(dt / h)
-    gap = (k >= 2) & (np.abs(dt - k * h) <= tolerance * h)
+    # beyond the tolerance of one interval, and within it of k intervals
+    gap = (k >= 2) & (np.abs(dt - k * h) <= tolerance * h) & (np.abs(dt - h) > tolerance * h)
     rows = np.flatnonzero(gap)
     return rows + 1, k[rows].astype(int)
 

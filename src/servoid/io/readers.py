@@ -326,12 +326,13 @@ def read_log(path, options=None) -> Log:
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
         cols = _scaled(cols, opts)
-        if opts.input_delay:
-            # the plant's input: the logged command input_delay samples later
-            cols["input"] = delayed(cols["input"], opts.input_delay)
         log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
                   header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
                   input_delay=opts.input_delay)
+        if opts.input_delay:
+            # the plant's input: the logged command input_delay samples later (on the log's samples, dropped rows
+            # inserted: the checks above name the file's rows)
+            log.input = delayed(log.input, opts.input_delay)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
