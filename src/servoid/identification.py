@@ -109,8 +109,11 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     truth = None if truth is None else np.array(truth)
     if method == "batch-ls":
         if log.dropouts:
-            raise ServoidError(f"the log has {log.dropouts} dropped position samples; the off-line LS needs a "
-                               "complete record (fill them, or use an on-line method, which skips them)")
+            inserted = (log.filled or {}).get("samples", 0)
+            raise ServoidError(f"the log has {log.dropouts} dropped position samples"
+                               + (f" ({inserted} of them rows missing from the time column)" if inserted else "")
+                               + "; the off-line LS needs a complete record (repair them, or use an on-line method, "
+                               "which bridges or skips them)")
         # one batch LS per record and configuration: the on-line methods' comparison (d) shares it (assessment)
         # (not a twin's quiet one: its record is never seen again)
         key = batch_memo_key(log, config)
@@ -323,8 +326,9 @@ def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
     read it whatever the method)."""
     quantum = float(gains.get("quantum") or 0.0) or float(config.sensor.step)
     position = np.asarray(log.position, dtype=float)
+    ppr = config.sensor.encoder_ppr if quantum == float(config.sensor.step) else 0
     return (grid_mismatch(position[np.isfinite(position)], quantum, config.sensor.noise_std,
-                          position_scale=config.log.position_scale) if quantum > 0 else None)
+                          position_scale=config.log.position_scale, encoder_ppr=ppr) if quantum > 0 else None)
 
 
 def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> list:
@@ -529,7 +533,10 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "gains": _gains_used(config, method, log.sample_time, est),
                 "sample_time": log.sample_time, "samples": n, "resumed_at": start, "streaming": True,
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
+    if log.filled:
+        settings["log_filled"] = log.filled
     warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
+    warnings += [w for w in (log.filled_message(),) if w]
     warnings += [w for w in (est.refusal_warning(n),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
     warnings += _record_checks(log, config, settings["gains"], settings)

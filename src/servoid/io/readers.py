@@ -43,7 +43,9 @@ class LogOptions:
     columns : {log field: column or variable name in the file}
     path : the log file itself, relative to the config file (used when no log is named).
     on_nan : ``"error"`` (default): a NaN anywhere is rejected; ``"skip"``: NaN (or an empty cell) in
-        the position marks a dropped sample, handled as documented in :mod:`servoid.faults`.
+        the position marks a dropped sample, handled as documented in :mod:`servoid.faults`; rows missing from the
+        time column (whole sample intervals) are inserted as such, and the other columns of a dropped sample are
+        filled where NaN (:meth:`servoid.record.Log._fill_dropouts`, reported in ``Log.filled``).
     sample_time : expected sample time in s (checked against the time column), or None.
     time_tolerance : allowed relative spread of the sample intervals (default 1e-3).
     time_scale, position_scale, input_scale : factors applied on reading (e.g. ``time_scale = 1e-3``
@@ -324,12 +326,13 @@ def read_log(path, options=None) -> Log:
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
         cols = _scaled(cols, opts)
-        if opts.input_delay:
-            # the plant's input: the logged command input_delay samples later
-            cols["input"] = delayed(cols["input"], opts.input_delay)
         log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
                   header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
                   input_delay=opts.input_delay)
+        if opts.input_delay:
+            # the plant's input: the logged command input_delay samples later (on the log's samples, dropped rows
+            # inserted: the checks above name the file's rows)
+            log.input = delayed(log.input, opts.input_delay)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
