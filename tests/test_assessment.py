@@ -647,3 +647,15 @@ def test_an_exact_model_whose_twins_leave_its_residual_gets_no_noise_floor_warni
     details = res.settings["assessment"] if "assessment" in res.settings else res.details
     assert max(details["floor_ratio"]) > 30 and details["twin_residual_ratio"] < 1.5     # the check would fire
     assert not any("noise floor" in w or "misses a term" in w for w in res.warnings), res.warnings
+
+
+def test_the_drift_warning_names_change_detection_where_it_is_off():
+    """A machine whose load changed during the record shows as estimates still moving at the end: the warning says
+    so and names [identifier.change] where it is off, and not where it is on."""
+    from servoid.assessment import drift_warnings
+
+    args = (np.array([1.0, 2.0]), np.array([1.2, 2.0]), np.array([0.01, 0.01]), ("a", "b"), 1.0)
+    hinted, _ = drift_warnings(*args, change_hint=True)
+    plain, _ = drift_warnings(*args)
+    assert len(hinted) == len(plain) == 1 and hinted[0].startswith("a is still moving")
+    assert "[identifier.change] enabled = true" in hinted[0] and "[identifier.change]" not in plain[0]

@@ -601,10 +601,12 @@ def _comparison_config(config):
     return config
 
 
-def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record") -> tuple[list, list]:
+def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record",
+                   change_hint: bool = False) -> tuple[list, list]:
     """Warning (a), *still moving*: ``(warnings, drift_percent)`` for the estimates ``theta`` against ``then``,
     theirs at ``DRIFT_SHARE`` of the ``span`` (the record, a live stream) before its end, with std ``std`` and the
-    tolerance ``tol`` (%)."""
+    tolerance ``tol`` (%); ``change_hint`` (change detection off) also names ``[identifier.change]``, for a machine
+    whose load changed during the ``span``."""
     theta = np.asarray(theta, dtype=float)
     drift = theta - np.asarray(then, dtype=float)
     out = []
@@ -612,7 +614,9 @@ def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record")
         if abs(drift[i]) > DRIFT_STD * std[i] and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i]):
             out.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
                        f"the last {int(100 * DRIFT_SHARE)} % of the {span} ({_num(abs(drift[i]) / std[i], 2)} "
-                       f"std); a longer {span} or a faster adaptation would settle it")
+                       f"std); a longer {span} or a faster adaptation would settle it"
+                       + (f"; if the machine changed during the {span} (a load picked up or put down), "
+                          "[identifier.change] enabled = true detects the change and follows it" if change_hint else ""))
     percent = [float(100.0 * drift[i] / abs(theta[i])) if theta[i] else float("nan") for i in range(theta.size)]
     return out, percent
 
@@ -743,7 +747,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     if ratio is not None and ratio > TWIN_RESIDUAL_RATIO[kind]:
         warnings.append(f"the residual is {_num(ratio, 3)} times what the identified model leaves on its simulated "
                         f"twins (rms {_num(details['residual_rms'])} against {_num(details['twin_residual_median'])}): "
-                        "the model misses a term, the machine's loop or sensor differs from the configuration's, or "
+                        "the model misses a term, the machine's loop or sensor differs from the configuration's, the "
+                        "machine changed during the record (a load picked up: [identifier.change] follows it), or "
                         "the method has not converged on this record; every estimate may be biased beyond its std "
                         "(the twins that give it have exactly the configured terms): add the missing term (friction, "
                         "gravity, an offset) and identify again")
@@ -754,7 +759,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         t0, t1 = tk[0], tk[-1]
         cut = t1 - DRIFT_SHARE * (t1 - t0)
         k0 = act[np.searchsorted(tk, cut, side="right") - 1]
-        moving, details["drift_percent"] = drift_warnings(theta, history.theta[k0], std, names, tol)
+        moving, details["drift_percent"] = drift_warnings(theta, history.theta[k0], std, names, tol,
+                                                          change_hint=not config.identifier.change.enabled)
         warnings += moving
 
     # (b) excitation too weak for a parameter: variance inflation of the normalised information
