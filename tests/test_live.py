@@ -179,9 +179,39 @@ def test_a_stream_that_jumps_far_ahead_is_a_bounded_outage():
     out = _push_all(link, seqs)
     link.drain(out)
     assert [o[0] for o in out if not o[6]] == seqs
-    assert sum(o[6] for o in out) == 100 and link.dropped == 100
+    # the identifier sees 100 dropouts; every sequence number not received is counted once, as dropped
+    assert sum(o[6] for o in out) == 100 and link.dropped == 10 ** 6
     assert (link.outages, link.outage_samples, link.duplicates, link.strays) == (1, 10 ** 6, 0, 0)
     assert link.next == 10 ** 6 + 100 and "outage of 1000000 samples" in link.events[-1]
+    assert link.delivered + link.dropped == seqs[-1] - seqs[0] + 1
+
+
+@pytest.mark.parametrize("tail", [1, 5])
+def test_a_loss_beyond_the_bridge_at_the_end_is_counted_not_a_stray(tail):
+    """The receive buffer overflowed under --speed max: samples 0-123903 arrived, then only the last datagram,
+    76 000 samples on.  Before: the last sample(s) were strays ("corrupted sequence numbers?") and the 76 096
+    missing samples were counted nowhere (dropped 0).  A sample far ahead whose time agrees with its sequence
+    number is the stream going on after a loss; one whose time is that of its place in the stream is a stray."""
+    link = Link(8, bridge=100, sample_time=1e-3)
+    link.cause = lambda: "the receiver fell behind: (a test)"
+    last = 10 ** 5
+    seqs = list(range(1000)) + list(range(last - tail + 1, last + 1))
+    out = _push_all(link, seqs)
+    link.drain(out)
+    assert [o[0] for o in out if not o[6]] == seqs and link.strays == 0
+    assert (link.outages, link.outage_samples, link.dropped) == (1, last - 1000 - tail + 1, last - 1000 - tail + 1)
+    assert link.delivered + link.dropped == last + 1
+    assert "the receiver fell behind: (a test)" in link.events[-1] and "kept counting" not in link.events[-1]
+    # without a known cause: neither the receiver nor a corrupted number is blamed
+    link = Link(8, bridge=100, sample_time=1e-3)
+    link.drain(_push_all(link, seqs))
+    assert "lost on the way" in link.events[-1] and link.dropped == last - 1000 - tail + 1
+    # a corrupted sequence number keeps the time of its place: still a stray, with the sample time known
+    link = Link(8, bridge=100, sample_time=1e-3)
+    out = _push_all(link, list(range(50)) + [10 ** 6] + list(range(51, 100)), times=list(range(100)))
+    link.drain(out)
+    assert link.strays == 1 and link.outages == 0 and link.dropped == 1
+    assert link.delivered + link.dropped == 100
 
 
 def test_a_wrapped_counter_goes_on_and_a_reboot_is_never_spliced():
@@ -471,6 +501,76 @@ def test_lossy_replay_counts_every_fault_and_survives(bench, tmp_path, live_proc
     assert res["stalls"] == 0 and not any("stalled" in w for w in res["warnings"])
     theta = np.array([res["parameters"][k] for k in bench["config"].plant.parameters])
     np.testing.assert_allclose(theta, bench["theta"], rtol=0.05)
+
+
+def _serve(server):
+    """Run a :class:`LiveServer` on a thread of its own; returns (the thread, a dict that gets "result", its port)."""
+    import asyncio
+
+    box = {}
+    lines = []
+    server.say = lines.append
+
+    def run():
+        box["result"] = asyncio.run(server.run())
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    deadline = time.monotonic() + WAIT
+    while not any(line.startswith("listening on udp://") for line in lines) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    port = int([line for line in lines if line.startswith("listening on udp://")][0].rsplit(":", 1)[1])
+    return th, box, port
+
+
+def test_an_overflowing_receive_buffer_is_counted_exactly_and_blamed_on_the_receiver(bench, tmp_path, monkeypatch):
+    """The receiver falls behind (a receive buffer of a few kB, --speed max): every sequence number not received is
+    counted once (received + dropped = last - first + 1, the outages' samples among the dropped), the last sample is
+    no stray, and the warnings say the system dropped datagrams at the full buffer.  Before: 76 096 samples lost
+    beyond the bridge at the end of a 20 kHz replay were counted nowhere and the last one was called a stray."""
+    from servoid.live import server as srv
+
+    monkeypatch.setattr(srv, "RECEIVE_BUFFER", 4096)
+    log = bench["log"]
+    session = LiveSession(bench["config"], "proposed", log.sample_time)
+    server = srv.LiveServer(session, "udp://127.0.0.1:0", tmp_path / "out", idle_timeout=1.0, stall=0,
+                            warn=lambda text: None)
+    th, box, port = _serve(server)
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=math.inf, batch=64, stop_after=len(log) - 1)
+    time.sleep(0.5)                                                # the buffer drained: the last sample arrives
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=math.inf, start=len(log) - 1)
+    th.join(WAIT)
+    res = box["result"]
+    first, nxt = res["settings"]["first_sequence"], res["settings"]["next_sequence"]
+    assert res["received"] + res["dropped"] == nxt - first and nxt == len(log)
+    assert res["strays"] == 0 and res["outage_samples"] <= res["dropped"]
+    if Path("/proc/net/udp").exists():
+        assert res["buffer_drops"] > 0 and res["dropped"] > 0
+        assert any(w.startswith("the receiver fell behind: the system dropped") for w in res["warnings"])
+        assert not any("corrupted" in w for w in res["warnings"])
+
+
+def test_a_growing_lag_is_warned(bench, tmp_path, monkeypatch):
+    """A stream the processing trails by more than the bound: warned at once (before: a lag of 2.4 s at 30 kHz and of
+    6 s at 50 kHz said nothing until the samples were lost)."""
+    import asyncio
+
+    from servoid.live import server as srv
+
+    monkeypatch.setattr(srv, "LAG_WARN", 0.2)
+    log = bench["log"]
+    said = []
+    server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "udp://127.0.0.1:0",
+                            tmp_path / "out", warn=said.append)
+    server._stop = asyncio.Event()
+    cols = _columns(log)
+    server._ingest(decode(encode_binary(*(c[:10] for c in cols))))
+    time.sleep(0.3)                                                # the machine's 10 ms took 300 ms to arrive
+    server._ingest(decode(encode_binary(*(c[10:20] for c in cols))))
+    assert server.lag > 0.2 and len(said) == 1 and said[0].startswith("the receiver is falling behind: lag")
+    assert said[0] in server.session.all_warnings()
+    server._ingest(decode(encode_binary(*(c[20:30] for c in cols))))
+    assert len(said) == 1                                          # once while it stays behind
 
 
 def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_processes):

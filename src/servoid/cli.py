@@ -426,8 +426,12 @@ def _cmd_live(args) -> int:
             result = server.finish()
     res = session.result_table()
     print(res)
-    print(f"ended: {server.reason}; " + ", ".join(f"{k} {result[k]}" for k in
-                                                  ("samples", "dropped", "duplicates", "reordered", "malformed")))
+    counts = ", ".join(f"{k} {result[k]}" for k in ("samples", "received", "dropped", "duplicates", "reordered",
+                                                    "malformed"))
+    counts += "".join(f", {k} {result[k]}" for k in ("late", "strays", "buffer_drops") if result[k])
+    if result["outages"]:
+        counts += f", outages {result['outages']} ({result['outage_samples']} of the dropped)"
+    print(f"ended: {server.reason}; {counts}")
     print(f"wrote {result_path} and {ck}")
     if session.malformed_reasons:
         print(f"servoid live: {session.malformed} malformed datagrams or lines; the last "

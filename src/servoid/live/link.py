@@ -21,14 +21,18 @@ than ``bridge`` ahead, or more than ``4 window`` behind) is **far**: it is held 
 
 * if an in-stream sample is delivered before ``window`` far ones have arrived, the far ones
   were **strays** (a corrupted sequence number): discarded and counted;
-* once ``window`` far samples that follow each other have arrived, the stream has jumped and
-  the link says so (:attr:`events`):
+* once ``window`` far samples that follow each other have arrived, or at once for a sample ahead
+  whose time agrees with its sequence number (``t`` moved on by about ``h`` per sequence number
+  since the last sample delivered, :func:`on_clock`: a corrupted sequence number keeps the time of
+  its place in the stream), the stream has jumped and the link says so (:attr:`events`):
 
   - ahead, or behind with the time going on (the machine kept counting while nobody received,
     ``--resume`` after a pause; a 16- or 32-bit counter that wrapped): an **outage**: the
     identifier sees a bounded outage of at most ``bridge`` dropouts (the fault guard holds the
     position and skips the updates as for any long dropout), and the link continues from the
-    new sequence numbers; the rest of the gap is counted in ``outage_samples``, never looped over;
+    new sequence numbers; the gap is counted in ``outage_samples`` (and in ``dropped``), never looped over;
+    why nothing was received is said by :attr:`Link.cause` when it knows (the receiver fell
+    behind), else as loss on the way or a machine that kept counting;
   - behind with the time gone back too (the machine rebooted): a **restart**; :attr:`restarted`
     says what happened and the link takes nothing more (the session ends the identification of
     the old stream; a new stream is never spliced into the old one).
@@ -38,6 +42,10 @@ samples after it by at most ``window`` samples.
 
 The samples delivered are ``(seq, t, position, input, reference, reference_velocity, made)``,
 ``made`` true for a dropout the link made (a gap), false for a sample received.
+
+Every sequence number from the first delivered to the last is counted once: ``delivered`` (received) or
+``dropped`` (a gap given up, or an outage's samples, of which ``outage_samples``), so that
+``delivered + dropped = last - first + 1`` (across a wrapped counter, the gap sized by the time).
 """
 
 from __future__ import annotations
@@ -45,7 +53,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE"]
+__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE", "on_clock"]
 
 #: Samples past a gap after which the gap is given up as loss.
 DEFAULT_WINDOW = 64
@@ -53,6 +61,22 @@ DEFAULT_WINDOW = 64
 DEFAULT_BRIDGE = 1000
 #: At most this many of the link's events (outages, strays, restarts) are kept for the warnings.
 EVENTS_KEPT = 10
+#: The relative difference of the clock's pace from ``h`` that a sample far ahead may show and still be on the
+#: stream's clock (:func:`on_clock`), beyond the jump tolerance of ``max(0.1 s, 100 h)``.
+CLOCK_TOLERANCE = 0.02
+
+
+def on_clock(seq: int, t: float, last_seq: int, last_t: float, h: float) -> bool:
+    """Whether a sample ``seq`` at ``t`` is where the stream's clock puts it, ``seq - last_seq`` samples of ``h``
+    after ``(last_seq, last_t)``: within ``max(0.1 s, 100 h)`` plus :data:`CLOCK_TOLERANCE` of the span.
+
+    A sample far ahead on the clock is the stream going on after a loss (the receiver fell behind, a link down,
+    a pause); a corrupted sequence number is not (its ``t`` is that of its place in the stream).
+    """
+    if not h > 0:
+        return False
+    span = (seq - last_seq) * h
+    return abs((t - last_t) - span) <= max(0.1, 100.0 * h) + CLOCK_TOLERANCE * abs(span)
 
 
 class Link:
@@ -69,7 +93,14 @@ class Link:
         The longest gap filled with dropouts (``>= 1``); a longer one is an outage (see the module).
     sample_time : float
         The machine's sample time, to tell a wrapped counter (time goes on) from a reboot (time
-        restarts) and to size a wrap's gap; 0: unknown (a jump behind is then a restart).
+        restarts), to size a wrap's gap and to take a sample far ahead on the clock as a jump at once;
+        0: unknown (a jump behind is then a restart).
+
+    Attributes
+    ----------
+    cause : callable or None
+        Called without arguments when an outage ahead is found; returns why nothing was received
+        (e.g. "the receiver fell behind: ...") or "" when it does not know.  The server sets it.
     """
 
     def __init__(self, window: int = DEFAULT_WINDOW, next_seq: int = -1, *, bridge: int = DEFAULT_BRIDGE,
@@ -98,6 +129,7 @@ class Link:
         self.outage_samples = 0
         self.restarted = ""
         self.events = []
+        self.cause = None
 
     def counts(self) -> dict:
         """The link's counters."""
@@ -173,7 +205,9 @@ class Link:
                 return
             self._strays()          # not one stream with the ones held: they were strays
         far[seq] = sample
-        if len(far) >= self.window:
+        last = self.last
+        if len(far) >= self.window or (seq > self.next and last is not None
+                                       and on_clock(seq, sample[0], last[0], last[1], self.h)):
             self._jump(out)
 
     def _jump(self, out: list) -> None:
@@ -187,7 +221,9 @@ class Link:
         t_old = last[1] if last is not None else math.nan
         if first > self.next:
             missing = first - self.next
-            kind = "the stream jumped ahead (the machine kept counting while nothing was received?)"
+            why = self.cause() if self.cause is not None else ""
+            kind = why or ("nothing was received for it: lost on the way (a link down), or the machine kept "
+                           "counting while it sent nothing (a pause, --resume)")
         elif t_new >= t_old:
             missing = max(int(round((t_new - t_old) / self.h)) - 1, 0) if self.h > 0 else 0
             kind = "the sequence numbers went back while the time went on (a wrapped counter?)"
@@ -204,6 +240,7 @@ class Link:
         if missing:
             self.outages += 1
             self.outage_samples += missing
+            self.dropped += missing
             self._event(f"link: outage of {missing} samples ({when}): {kind}; "
                         + (f"longer than the {self.bridge} the fault handling bridges, so the identifier saw {made} "
                            "dropouts" if made < missing else f"the identifier saw {made} dropouts")
@@ -213,7 +250,7 @@ class Link:
         if made:
             after = (self.next + made,) + far[first]
             self._dropouts(out, last if last is not None else (self.next - 1,) + far[first], after, self.next,
-                           self.next + made)
+                           self.next + made, count=False)
         self.next = first
         self.top = first - 1
         for seq in sorted(far):
@@ -247,8 +284,9 @@ class Link:
         self._dropouts(out, before, after, self.next, nxt)
         self.next = nxt
 
-    def _dropouts(self, out: list, before: tuple, after: tuple, lo: int, hi: int) -> None:
-        """Dropouts ``lo .. hi - 1``, every field but the position interpolated between ``before`` and ``after``."""
+    def _dropouts(self, out: list, before: tuple, after: tuple, lo: int, hi: int, *, count: bool = True) -> None:
+        """Dropouts ``lo .. hi - 1``, every field but the position interpolated between ``before`` and ``after``
+        (counted as ``dropped`` unless ``count`` is false: an outage counts its samples itself)."""
         span = after[0] - before[0]
         for seq in range(lo, hi):
             f = (seq - before[0]) / span if span else 0.0
@@ -256,7 +294,7 @@ class Link:
             t, u, r, rv = (b + f * (a - b) for b, a in zip((before[1], before[3], before[4], before[5]),
                                                               (after[1], after[3], after[4], after[5])))
             self._given_up.append(seq)
-            self.dropped += 1
+            self.dropped += count
             out.append((seq, t, math.nan, u, r, rv, True))
 
     def drain(self, out: list) -> None:

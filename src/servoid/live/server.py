@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import signal
 import socket
 import sys
@@ -59,6 +60,24 @@ PUBLISH_EVERY = 0.05
 RECEIVE_BUFFER = 8 << 20
 #: Seconds between two reports of a malformed datagram or line on stderr.
 MALFORMED_SAY_EVERY = 10.0
+#: Lag (s) beyond which the receiver is warned to be falling behind: what it cannot process waits in the receive
+#: buffer, and is lost once the buffer is full (the 8 MiB buffer holds a few seconds of a stream at 1 ms per datagram).
+LAG_WARN = 1.0
+
+
+def udp_drops(inode: int):
+    """Datagrams the system dropped at the full receive buffer of the UDP socket ``inode`` (Linux's
+    ``/proc/net/udp``, its last column); None where that cannot be read."""
+    try:
+        with open("/proc/net/udp") as fh:
+            next(fh)
+            for line in fh:
+                f = line.split()
+                if len(f) >= 13 and f[9] == str(inode):
+                    return int(f[-1])
+    except (OSError, ValueError, StopIteration):
+        return None
+    return None
 
 
 def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]:
@@ -165,6 +184,30 @@ class LiveServer:
             if self.checkpoint_every else 0
         self._last_data = None
         self._stalled = False
+        self._lag_warned = False
+        self._inode = None                      # the UDP socket's, to read the system's drops at its buffer
+        self._drops_base = session.buffer_drops  # a resumed run's earlier ones
+        session.link.cause = self._loss_cause
+
+    def _read_drops(self) -> None:
+        """Update the session's ``buffer_drops`` from the system's count (Linux), when it can be read."""
+        if self._inode is not None:
+            n = udp_drops(self._inode)
+            if n is not None:
+                self.session.buffer_known = True
+                self.session.buffer_drops = self._drops_base + n
+
+    def _loss_cause(self) -> str:
+        """Why an outage's samples were not received, when the receiver knows it fell behind ("" otherwise)."""
+        s = self.session
+        self._read_drops()
+        lag = f"; lag {self.lag:.3g} s" if self.lag >= 0.1 * LAG_WARN else ""
+        if s.buffer_drops > self._drops_base:
+            return (f"the receiver fell behind: the system dropped datagrams at the full receive buffer "
+                    f"({s.buffer_drops - self._drops_base} so far in this run{lag}), not the network")
+        if self.lag > LAG_WARN:
+            return f"the receiver fell behind (lag {self.lag:.3g} s, beyond {LAG_WARN:g} s): the receive buffer overflowed?"
+        return ""
 
     @property
     def checkpoint_path(self) -> Path:
@@ -235,6 +278,17 @@ class LiveServer:
             self._min_offset = min(self._min_offset, offset)
             self.lag = offset - self._min_offset
             self.lag_max = max(self.lag_max, self.lag)
+            if self.lag > LAG_WARN and not self._lag_warned:
+                self._lag_warned = True
+                text = (f"the receiver is falling behind: lag {self.lag:.2f} s (beyond {LAG_WARN:g} s) at sample "
+                        f"{s.samples} (t = {s.t:.6g} s): the processing does not keep up with the stream, which waits "
+                        "in the receive buffer and is lost once the buffer is full; send fewer samples per second, "
+                        "run a cheaper method, or give servoid live a core of its own")
+                s.warnings.append(text)
+                del s.warnings[:-10]
+                self.warn(text)
+            elif self.lag < 0.5 * LAG_WARN:
+                self._lag_warned = False
         if self.checkpoint_every and s.samples >= self._next_checkpoint:
             s.save(self.checkpoint_path)
             self._next_checkpoint = (s.samples // self.checkpoint_every + 1) * self.checkpoint_every
@@ -276,6 +330,7 @@ class LiveServer:
                 if now - mark_t >= 1.0:
                     self.rate = (s.samples - mark_n) / (now - mark_t)
                     mark_t, mark_n = now, s.samples
+                    self._read_drops()
                 if now - std_t >= STD_EVERY and pending is None:
                     # the std on a worker thread (numpy releases the GIL): samples keep being processed
                     inputs = s.std_inputs()
@@ -386,6 +441,8 @@ class LiveServer:
                     raise ServoidError(f"--listen {self.listen!r}: cannot bind ({exc.strerror or exc}); choose "
                                        "another port (port 0: any free port) or free this one, on an address of "
                                        "this machine") from None
+                self._inode = os.fstat(sock.fileno()).st_ino
+                self._read_drops()
                 transport, _ = await loop.create_datagram_endpoint(lambda: _Receiver(self), sock=sock)
                 self.say(f"listening on udp://{self.udp[0]}:{sock.getsockname()[1]}")
             else:
@@ -413,6 +470,7 @@ class LiveServer:
         """Drain the link, then write the checkpoint and ``result.json`` (atomically)."""
         s = self.session
         s.drain()
+        self._read_drops()
         self.out.mkdir(parents=True, exist_ok=True)
         s.save(self.checkpoint_path)
         result = s.result()

@@ -43,8 +43,11 @@ __all__ = ["LiveSession", "SampleRateError", "warm_up", "compute_std", "LINK_COU
            "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "jump_tolerance"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
+#: ``received + dropped`` is every sequence number from the first processed to the last (``dropped``: the gaps'
+#: samples and the outages' ``outage_samples``); ``buffer_drops`` counts datagrams the system dropped at a full
+#: receive buffer (Linux; 0 where it cannot be read): the receiver fell behind.
 LINK_COUNTS = ("samples", "received", "dropped", "duplicates", "reordered", "malformed", "late", "stalls", "strays",
-               "outages", "time_jumps")
+               "outages", "outage_samples", "buffer_drops", "time_jumps")
 #: Sequence numbers over which the stream's time step is compared with the configured sample time ...
 RATE_SAMPLES = 200
 #: ... and the relative difference allowed.
@@ -177,6 +180,8 @@ class LiveSession:
         self.first_update_t = math.nan          # the first update's time: where the drift's span starts
         self.malformed = 0
         self.stalls = 0
+        self.buffer_drops = 0                   # datagrams the system dropped at the full receive buffer (the server)
+        self.buffer_known = False               # whether buffer_drops could be read at all
         self.warnings = []
         self._out = []
 
@@ -376,7 +381,7 @@ class LiveSession:
         return {"samples": self.samples, "received": self.received, "dropped": link.dropped,
                 "duplicates": link.duplicates, "reordered": link.reordered, "malformed": self.malformed,
                 "late": link.late, "stalls": self.stalls, "strays": link.strays, "outages": link.outages,
-                "time_jumps": self.time_jumps}
+                "outage_samples": link.outage_samples, "buffer_drops": self.buffer_drops, "time_jumps": self.time_jumps}
 
     def all_warnings(self) -> list:
         """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls, weak
@@ -403,7 +408,16 @@ class LiveSession:
         lost = {k: c[k] for k in ("dropped", "duplicates", "reordered", "malformed", "late", "strays", "outages")
                 if c[k]}
         if lost:
-            out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items()))
+            out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items())
+                       + (f" ({c['outage_samples']} of the dropped in the outages)" if c["outages"] else ""))
+        if self.buffer_drops:
+            out.append(f"the receiver fell behind: the system dropped {self.buffer_drops} datagrams at the full receive "
+                       "buffer (the processing did not keep up with the stream); their samples are among the dropped: "
+                       "send fewer samples per second (or a slower replay), run a cheaper method, or give servoid live "
+                       "a core of its own")
+        elif c["dropped"] and self.buffer_known:
+            out.append(f"the receive buffer never overflowed: the {c['dropped']} samples dropped were lost on the way "
+                       "(or late, or never sent), not by the receiver")
         if self.malformed_reasons:
             out.append(f"malformed: the last {len(self.malformed_reasons)} reasons: " + "; ".join(self.malformed_reasons))
         out += [e for e in self.link.events if e != "link: " + self.link.restarted]
