@@ -333,6 +333,48 @@ def test_a_stream_at_another_rate_than_the_sample_time_is_an_error(bench):
     ok.feed(decode(encode_binary(*cols)))
 
 
+def test_a_stream_a_little_off_the_sample_time_is_warned_and_measured(bench, tmp_path, capsys):
+    """A machine whose loop runs at 985 Hz against the config's 1 kHz (1.5 % off, inside the 2 % refusal): before,
+    identified with the configured step without a word (a 2-3 % bias, a tiny std).  Now warned, with the fix, and
+    the interval measured is in /api/state and the result; 0.1 % off (clock jitter, a crystal) is not warned."""
+    log, cfg = bench["log"], bench["config"]
+    cols = list(_columns(log))
+
+    def run(scale):
+        said = []
+        s = LiveSession(cfg, "proposed", log.sample_time)
+        s.notify = said.append
+        s.feed(decode(encode_binary(cols[0], cols[1] * scale, *cols[2:])))
+        s.drain()
+        return s, said
+
+    s, said = run(1.015)
+    assert len(said) == 1 and said[0] in s.all_warnings()
+    assert "0.001015 s (985.222 Hz)" in said[0] and "+1.5 %" in said[0] and "--sample-time 0.001015" in said[0]
+    assert s.state()["measured_sample_time"] == pytest.approx(1.015e-3, rel=1e-9)
+    assert s.result()["measured_sample_time"] == pytest.approx(1.015e-3, rel=1e-9)
+    s, said = run(1.001)
+    assert not said and not any("sample interval" in w for w in s.all_warnings())
+    assert s.state()["measured_sample_time"] == pytest.approx(1.001e-3, rel=1e-9)
+    # replay of a log at another rate than the config's says so before it sends
+    import tomli_w
+
+    raw = copy.deepcopy(cfg.raw)
+    raw["simulation"]["sample_time"] = 1e-4
+    other = tmp_path / "10k.toml"
+    other.write_text(tomli_w.dumps(raw))
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    try:
+        assert main(["replay", bench["log_path"], "-c", str(other), "--to", f"udp://127.0.0.1:{rx.getsockname()[1]}",
+                     "--speed", "max"]) == 0
+    finally:
+        rx.close()
+    err = capsys.readouterr().err
+    assert "the log's sample time is 0.001 s (1000 Hz)" in err and "sample_time 0.0001 s (10000 Hz)" in err
+    assert "refuses the stream" in err and "--sample-time 0.001" in err
+
+
 def test_a_session_warns_like_identify_on_its_std(bench):
     """Warnings (a) and (e) of servoid.assessment on the live std: an interval wider than the tolerance and an
     estimate still moving, each when it holds and not otherwise."""

@@ -41,7 +41,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
 from .identification import identify_streaming
 from .io.readers import read_log
-from .live.replay import replay, summary as replay_summary
+from .live.replay import rate_warning, replay, summary as replay_summary
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
 from .parallel import check_cores, one_blas_thread
@@ -486,7 +486,11 @@ def _cmd_replay(args) -> int:
         speed = float("inf") if speed == "max" else float(speed)
     except ValueError:
         raise ServoidError(f"--speed {args.speed!r}: give a factor of real time (e.g. 1, 10) or 'max'") from None
-    counts = replay(log, rv, parse_udp(args.to, "--to"), speed=speed, drop=args.drop, duplicate=args.duplicate,
+    to = parse_udp(args.to, "--to")
+    warning = rate_warning(log.sample_time, cfg.simulation.sample_time)
+    if warning:
+        print(f"servoid replay: warning: {warning}", file=sys.stderr, flush=True)
+    counts = replay(log, rv, to, speed=speed, drop=args.drop, duplicate=args.duplicate,
                     reorder=args.reorder, garbage=args.garbage, seed=args.seed, start=args.start, batch=args.batch,
                     fmt=args.format)
     print(replay_summary(counts))

@@ -27,7 +27,7 @@ from ..record import Log
 from ..validators import is_real
 from .wire import MAGIC, encode_binary, encode_json, max_samples_per_datagram
 
-__all__ = ["ReplayPlan", "plan_replay", "replay", "summary", "FORMATS"]
+__all__ = ["ReplayPlan", "plan_replay", "replay", "rate_warning", "summary", "FORMATS"]
 
 #: Wire forms ``replay --format`` sends.
 FORMATS = ("binary", "json")
@@ -145,6 +145,21 @@ def replay(log: Log, reference_velocity: np.ndarray, to: tuple[str, int], *, spe
     out.update(sent=sent, seconds=seconds, rate_hz=sent / seconds if seconds > 0 else math.inf,
                next_sequence=int(order.max()) + 1 if order.size else start)
     return out
+
+
+def rate_warning(log_h: float, config_h: float) -> str:
+    """What to say when the log's sample time is not the configuration's (beyond the 0.2 % that ``servoid live``
+    warns at, :data:`~servoid.live.session.RATE_WARN_TOLERANCE`); "" when they agree."""
+    from .session import RATE_TOLERANCE, RATE_WARN_TOLERANCE
+
+    if not (log_h > 0 and config_h > 0) or abs(log_h / config_h - 1.0) <= RATE_WARN_TOLERANCE:
+        return ""
+    off = log_h / config_h - 1.0
+    then = "refuses the stream" if abs(off) > RATE_TOLERANCE else "warns and identifies with biased estimates"
+    return (f"the log's sample time is {log_h:.6g} s ({1 / log_h:.6g} Hz), {100 * off:+.3g} % from the config's "
+            f"[simulation] sample_time {config_h:g} s ({1 / config_h:g} Hz): a servoid live run with this config "
+            f"{then}; start it with --sample-time {log_h:.6g} (and a config tuned for that rate), or replay with "
+            "the log's own config")
 
 
 def summary(counts: dict) -> str:

@@ -188,6 +188,7 @@ class LiveServer:
         self._inode = None                      # the UDP socket's, to read the system's drops at its buffer
         self._drops_base = session.buffer_drops  # a resumed run's earlier ones
         session.link.cause = self._loss_cause
+        session.notify = self.warn
 
     def _read_drops(self) -> None:
         """Update the session's ``buffer_drops`` from the system's count (Linux), when it can be read."""

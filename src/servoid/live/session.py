@@ -16,7 +16,10 @@ Time: the identifier counts samples (``t = t_first + k h``, as ``identify`` does
 so do the std's forgetting and 5 s excitation window, the drift's last 20 % and the dashboard's
 time axis (:attr:`LiveSession.tk`); the machine's ``t`` is shown as the last sample's time and
 checked: the stream's time step over its first :data:`RATE_SAMPLES` samples must be the
-configured sample time within :data:`RATE_TOLERANCE` (:class:`SampleRateError` otherwise), and a
+configured sample time within :data:`RATE_TOLERANCE` (:class:`SampleRateError` otherwise), and
+within :data:`RATE_WARN_TOLERANCE` over :func:`rate_window` samples (a warning otherwise, said at
+once: more than clock jitter explains, and the estimates biased by about as much); the stream's
+interval measured is :attr:`LiveSession.measured_h` (``measured_sample_time``); a
 step of ``t`` that departs from ``h`` per sequence number by more than :func:`jump_tolerance` is
 warned as a time jump (counted in ``time_jumps``).
 """
@@ -40,7 +43,7 @@ from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
 __all__ = ["LiveSession", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
-           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "jump_tolerance"]
+           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
 #: ``received + dropped`` is every sequence number from the first processed to the last (``dropped``: the gaps'
@@ -52,6 +55,14 @@ LINK_COUNTS = ("samples", "received", "dropped", "duplicates", "reordered", "mal
 RATE_SAMPLES = 200
 #: ... and the relative difference allowed.
 RATE_TOLERANCE = 0.02
+#: The relative difference of the stream's interval from the sample time beyond which a warning is given, over
+#: :func:`rate_window` sequence numbers: a timestamp jitter of 1 ms moves the interval measured over 2 s by 0.1 %.
+RATE_WARN_TOLERANCE = 0.002
+
+
+def rate_window(h: float) -> int:
+    """Sequence numbers over which the interval is compared with :data:`RATE_WARN_TOLERANCE`: 2000, at least 2 s."""
+    return max(2000, int(round(2.0 / h)))
 #: Reasons of the last malformed datagrams or lines kept (``/api/state``, the end's summary).
 MALFORMED_KEPT = 5
 
@@ -172,6 +183,10 @@ class LiveSession:
         self.clock_epoch = 0                    # +1 at each time jump or jump of the sequence numbers (the lag's base)
         self.malformed_reasons = []
         self._rate_from = None                  # (seq, t) of this process's first received sample
+        self._clock_from = None                 # (seq, t) where the interval's measure starts (after any jump)
+        self.measured_h = math.nan              # the stream's interval measured (s): (t - t0) / (seq - seq0)
+        self.rate_warned = False
+        self.notify = None                      # called with a warning to say at once (the server: stderr)
         self._prev = None                       # (seq, t) of the last received sample processed
         self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
@@ -269,18 +284,28 @@ class LiveSession:
             # the first sample, or the link's sequence numbers jumped (an outage or a wrap: the link says so)
             if prev is not None:
                 self.clock_epoch += 1
-            self._rate_from = (seq, t)
+            self._rate_from = self._clock_from = (seq, t)
             return
         step = t - prev[1] - (seq - prev[0]) * h
         if abs(step) > jump_tolerance(h):
             self.time_jumps += 1
             self.clock_epoch += 1
-            self._rate_from = (seq, t)
+            self._rate_from = self._clock_from = (seq, t)
             self.warnings.append(f"time jump: t went from {prev[1]:.6g} s to {t:.6g} s between seq {prev[0]} and {seq} "
                                  f"({step:+.6g} s beyond the {h:g} s per sample); the std, the drift and the "
                                  "dashboard run on the sample count, not on t")
             del self.warnings[:-10]
             return
+        cf = self._clock_from
+        if cf is not None and seq > cf[0]:
+            self.measured_h = dt = (t - cf[1]) / (seq - cf[0])
+            if not self.rate_warned and seq - cf[0] >= rate_window(h) and not abs(dt / h - 1.0) <= RATE_WARN_TOLERANCE:
+                self.rate_warned = True
+                self._say(f"the stream's sample interval is {dt:.6g} s ({1 / dt:.6g} Hz) over seq {cf[0]} to {seq}, "
+                          f"{100 * (dt / h - 1):+.2g} % from the sample time {h:g} s ({1 / h:g} Hz, the config's "
+                          f"[simulation] sample_time or --sample-time): more than clock jitter explains "
+                          f"({100 * RATE_WARN_TOLERANCE:g} %), and the estimates are biased by about as much; restart "
+                          f"with --sample-time {dt:.6g} (servoid identify on the recorded log uses the log's own step)")
         rf = self._rate_from
         if rf is not None and seq - rf[0] >= RATE_SAMPLES:
             self._rate_from = None              # checked once per process
@@ -291,6 +316,13 @@ class LiveSession:
                     f"{rf[0]} to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, the config's [simulation] "
                     f"sample_time or --sample-time): identifying with the wrong sample time gives wrong estimates; "
                     f"restart with --sample-time {dt:.6g} (and a config tuned for that rate)")
+
+    def _say(self, text: str) -> None:
+        """A warning, kept (the last 10) and said at once where :attr:`notify` says."""
+        self.warnings.append(text)
+        del self.warnings[:-10]
+        if self.notify is not None:
+            self.notify(text)
 
     def _after(self, tk: float) -> None:
         """The update's regression into the ring, the history point."""
@@ -459,6 +491,7 @@ class LiveSession:
                "true": {n: float(v) for n, v in zip(self.names, truth)} if truth is not None else None,
                "output_error_rms": _finite(self.hist_error[self.hist_n - 1]) if self.hist_n else None,
                "excitation": _finite(self.excitation), "stream_t": _finite(self.tk),
+               "measured_sample_time": _finite(self.measured_h),
                "warnings": self.all_warnings(), "faults": dict(self.guard.counts),
                "malformed_reasons": list(self.malformed_reasons)}
         out.update(self.counts())
@@ -488,7 +521,7 @@ class LiveSession:
         truth = None if truth is None else np.array(truth)
         source = self.guard.online.estimator.source_config
         settings = {"config": cfg.source, "differentiator": dataclasses.asdict(source),
-                    "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
+                    "sample_time": self.h, "measured_sample_time": _finite(self.measured_h), "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
                     "live": True, "runs_as": self.guard.online.estimator.method,
                     "first_sequence": self.first_seq, "next_sequence": self.next_sequence,
                     "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
@@ -510,6 +543,7 @@ class LiveSession:
         """``result.json``: the schema of ``servoid identify --json`` plus the link's counts."""
         out = to_json_dict(self.identification(), self.config)
         out.update(self.counts())
+        out["measured_sample_time"] = _finite(self.measured_h)
         return out
 
     @property
