@@ -680,6 +680,27 @@ def test_csv_comments_and_a_quoted_header_are_skipped(bench, tmp_path):
     assert any("'not a sample'" in w for w in res["warnings"])
 
 
+def test_a_csv_header_names_the_columns_in_any_order(bench, tmp_path):
+    """A header with reference before input: before, ignored and the columns read by position (b -100 %).  Now the
+    columns are read by the header's names (the run equals identify to the last bit), and a header with a name
+    that is not a field is refused with the names, writing nothing."""
+    log = bench["log"]
+    idx, t, x, u, r, rv = _columns(log)
+    text = "seq,T,position,reference,input,reference_velocity\n" + "".join(
+        f"{k},{a!r},{b!r},{d!r},{c!r},{e!r}\n" for k, a, b, c, d, e in zip(idx.tolist(), t.tolist(), x.tolist(),
+                                                                         u.tolist(), r.tolist(), rv.tolist()))
+    _, res = _stdin_run(bench, tmp_path, text)
+    np.testing.assert_array_equal([res["parameters"][p] for p in bench["config"].plant.parameters], bench["theta"])
+    assert res["samples"] == len(log) and res["malformed"] == 0
+    # reference_velocity may be left out, in any order too
+    rec = decode_csv_line("0.5,7,0.25,1,2", ("t", "seq", "position", "input", "reference"))
+    assert (rec["seq"][0], rec["t"][0], rec["input"][0], rec["reference_velocity"][0]) == (7, 0.5, 1.0, 0.0)
+    out, res = _stdin_run(bench, tmp_path / "b", "seq,time,pos,u,ref\n" + encode_csv(*_columns(log, np.arange(50))),
+                          code=2)
+    assert res is None and "unknown column 'time'" in out
+    assert "the columns are named seq, t, position, input, reference[, reference_velocity], in any order" in out
+
+
 def test_a_reboot_on_standard_input_ends_the_run_with_the_old_stream(bench, tmp_path):
     log = bench["log"]
     text = encode_csv(*_columns(log, np.arange(1500))) + encode_csv(*_columns(log, np.arange(500)))

@@ -44,7 +44,7 @@ from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
 from .session import LiveSession, SampleRateError, compute_std
-from .wire import WireError, decode, decode_csv_line
+from .wire import WireError, csv_columns, decode, decode_csv_line
 
 __all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
 
@@ -239,6 +239,8 @@ class LiveServer:
                       f"{MALFORMED_SAY_EVERY:g} s): {reason[:200]}")
 
     def on_lines(self, lines: list) -> None:
+        if self._stop.is_set():
+            return
         recs = []
         for line in lines:
             text = line.strip().lstrip("\ufeff")
@@ -247,9 +249,16 @@ class LiveServer:
             if self._header_open:
                 self._header_open = False
                 if not text[:1].isdigit():
-                    continue                    # the first line that does not start with a digit: a header
+                    # the first line that does not start with a digit: a header, which names the columns
+                    try:
+                        self._columns = csv_columns(text)
+                    except ServoidError as exc:
+                        self.error = exc
+                        self._end("error: " + str(exc))
+                        return
+                    continue
             try:
-                rec = decode_csv_line(text)
+                rec = decode_csv_line(text, self._columns)
             except WireError as exc:
                 self._malformed(str(exc), "line")
                 continue
@@ -420,6 +429,7 @@ class LiveServer:
         loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         self._header_open = True
+        self._columns = None                    # the CSV header's columns (None: the documented order)
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
                 loop.add_signal_handler(sig, self._end, f"signal {signal.Signals(sig).name}")
@@ -487,11 +497,21 @@ class LiveServer:
             batch.append(line)
             now = time.monotonic()
             if len(batch) >= 512 or now - last >= 0.01:
-                loop.call_soon_threadsafe(self.on_lines, batch)
+                if not self._call(loop, self.on_lines, batch):
+                    return                      # the run has ended: nothing more is read
                 batch, last = [], now
         if batch:
-            loop.call_soon_threadsafe(self.on_lines, batch)
-        loop.call_soon_threadsafe(self._end, "end of standard input")
+            self._call(loop, self.on_lines, batch)
+        self._call(loop, self._end, "end of standard input")
+
+    @staticmethod
+    def _call(loop, fn, *args) -> bool:
+        """``fn(*args)`` on the loop; False once the loop has closed (the run ended before the input did)."""
+        try:
+            loop.call_soon_threadsafe(fn, *args)
+        except RuntimeError:
+            return False
+        return True
 
 
 #: Headers of the page and its assets: nothing may be loaded from anywhere but this server.

@@ -10,8 +10,10 @@ four signals of a log (:mod:`servoid.record`).  Three encodings:
   "reference": ..., "reference_velocity": ...}``, a list of such objects, or
   ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0);
 * **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``;
-  blank lines and lines starting with ``#`` are skipped, and so is the first other line when it
-  does not start with a digit (a header, quoted or not).
+  blank lines and lines starting with ``#`` are skipped; the first other line, when it does not
+  start with a digit, is a header (quoted or not) that names the columns, in any order
+  (:func:`csv_columns`): the lines are then read by those names, and a header with another name
+  is refused.
 
 ``position`` may be NaN (the machine's own dropout, bridged or skipped by the fault guard);
 every other field must be finite.  Anything else is malformed: :func:`decode` raises
@@ -30,7 +32,7 @@ from ..atomic import json_text
 from ..errors import ServoidError
 
 __all__ = ["MAGIC", "RECORD", "RECORD_SIZE", "FIELDS", "WireError", "encode_binary", "encode_json", "encode_csv",
-           "decode", "decode_csv_line", "max_samples_per_datagram"]
+           "decode", "decode_csv_line", "csv_columns", "max_samples_per_datagram"]
 
 #: First four bytes of a binary datagram.
 MAGIC = b"SVL1"
@@ -143,24 +145,53 @@ def _decode(data: bytes) -> np.ndarray:
     return _check(_from_objects(obj))
 
 
-def decode_csv_line(line: str) -> np.ndarray | None:
-    """One CSV line as a one-record array; ``None`` for a blank line or a ``#`` comment; :class:`WireError` if malformed."""
+def csv_columns(header: str) -> tuple:
+    """The field of each column named by a CSV header line (names quoted or not, any order, any case).
+
+    Every field of :data:`FIELDS` must be named once, ``reference_velocity`` optional (0); a
+    :class:`~servoid.errors.ServoidError` names an unknown, repeated or missing column and the names.
+    """
+    names = [p.strip().strip('"\'').strip().lower() for p in header.strip().lstrip("\ufeff").split(",")]
+    expected = (f"the columns are named {', '.join(FIELDS[:5])}[, {FIELDS[5]}], in any order (without a header "
+                "line: in that order)")
+    where = f"CSV header {header.strip()[:100]!r} on standard input"
+    for name in names:
+        if name not in FIELDS:
+            raise ServoidError(f"{where}: unknown column {name!r}; {expected}")
+        if names.count(name) > 1:
+            raise ServoidError(f"{where}: column {name!r} named twice; {expected}")
+    missing = [f for f in FIELDS[:5] if f not in names]
+    if missing:
+        raise ServoidError(f"{where}: no column {missing[0]!r}; {expected}")
+    return tuple(names)
+
+
+def decode_csv_line(line: str, columns: tuple | None = None) -> np.ndarray | None:
+    """One CSV line as a one-record array; ``None`` for a blank line or a ``#`` comment; :class:`WireError` if malformed.
+
+    ``columns``: the fields in the line's order (from the header, :func:`csv_columns`); default the order of
+    :data:`FIELDS`, ``reference_velocity`` optional.
+    """
     line = line.strip()
     if not line or line.startswith("#"):
         return None
     parts = line.split(",")
-    if len(parts) not in (5, 6):
-        raise WireError(f"CSV line {line[:60]!r}: expected seq,t,position,input,reference[,reference_velocity]")
+    if columns is None:
+        if len(parts) not in (5, 6):
+            raise WireError(f"CSV line {line[:60]!r}: expected seq,t,position,input,reference[,reference_velocity]")
+        columns = FIELDS[:len(parts)]
+    elif len(parts) != len(columns):
+        raise WireError(f"CSV line {line[:60]!r}: expected {len(columns)} values, {','.join(columns)} (the header's "
+                        "columns)")
     rec = np.empty(1, dtype=RECORD)
     try:
-        seq = int(parts[0])
+        values = dict(zip(columns, parts))
+        seq = int(values["seq"])
         if not 0 <= seq < 2 ** 64:
             raise ValueError("the sequence number must be from 0 to 2^64 - 1")
         rec["seq"] = seq
-        for name, text in zip(FIELDS[1:], parts[1:]):
-            rec[name] = float(text)
-        if len(parts) == 5:
-            rec["reference_velocity"] = 0.0
+        for name in FIELDS[1:]:
+            rec[name] = float(values[name]) if name in values else 0.0
     except ValueError as exc:
         raise WireError(f"CSV line {line[:60]!r}: {exc}") from None
     return _check(rec)
