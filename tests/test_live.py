@@ -110,6 +110,62 @@ def test_malformed_csv_lines_raise_a_wire_error():
     assert decode_csv_line("  \n") is None and decode_csv_line("# exported by the gateway") is None
 
 
+def test_a_json_sample_names_a_missing_field_and_an_unknown_key():
+    """Before: a missing 'input' and a misspelt 'inptu' both said "field 'input' = None ...: give a number", and a
+    misspelt optional key ('reference_velocty') was taken as 0 without a word."""
+    good = {"seq": 0, "t": 0.0, "position": 0.0, "input": 1.0, "reference": 0.0, "reference_velocity": 0.0}
+
+    def reason(**change):
+        row = {k: v for k, v in good.items() if k not in change or change[k] is not ...}
+        row.update({k: v for k, v in change.items() if v is not ...})
+        with pytest.raises(WireError) as err:
+            decode(json.dumps(row).encode())
+        return str(err.value)
+
+    fields = "the fields are seq, t, position, input, reference, reference_velocity"
+    assert reason(input=...).startswith("missing field 'input' in sample seq 0;") and fields in reason(input=...)
+    typo = {k: v for k, v in good.items() if k != "input"} | {"inptu": 1.0}
+    with pytest.raises(WireError, match=r"missing field 'input' in sample seq 0 \(unknown key 'inptu': misspelt\?\)"):
+        decode(json.dumps(typo).encode())
+    assert reason(reference_velocty=0.2).startswith("unknown key 'reference_velocty' in sample seq 0;")
+    assert reason(input=None) == "field 'input' = None in sample seq 0: give a number"
+    assert reason(seq=...).startswith("missing field 'seq' in sample 0 of the datagram;")
+
+
+def test_a_datagram_with_one_bad_sample_keeps_the_good_ones_and_counts_exactly(bench, tmp_path):
+    """A JSON list [seq 0 good, seq 1 without 'reference'] then seq 2..: before, the datagram was rejected whole,
+    seq 0 lost and counted nowhere (first_sequence 2).  Now seq 0 is taken, seq 1 is malformed (and dropped)."""
+    from servoid.live import server as srv
+    from servoid.live.wire import decode_samples
+
+    log = bench["log"]
+    cols = _columns(log, np.arange(200))
+    rows = json.loads(encode_json(*cols))
+    del rows[1]["reference"]
+    rec, reasons = decode_samples(json.dumps(rows[:3]).encode())
+    assert rec["seq"].tolist() == [0, 2] and reasons == [reasons[0]] and "missing field 'reference'" in reasons[0]
+    bad_t = list(cols)
+    bad_t[1] = np.where(cols[0] == 4, np.nan, cols[1])              # a binary record with a NaN time
+    rec, reasons = decode_samples(encode_binary(*(c[3:6] for c in bad_t)))
+    assert rec["seq"].tolist() == [3, 5] and reasons == ["field 't' of sample seq 4 is nan; every field but "
+                                                           "position must be finite"]
+    server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "udp://127.0.0.1:0",
+                            tmp_path / "out", idle_timeout=0.5, stall=0, warn=lambda text: None)
+    th, box, port = _serve(server)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        tx.sendto(json.dumps(rows[:2]).encode(), ("127.0.0.1", port))
+        for lo in range(2, 200, 10):
+            tx.sendto(json.dumps(rows[lo:lo + 10]).encode(), ("127.0.0.1", port))
+            time.sleep(0.002)
+    finally:
+        tx.close()
+    th.join(WAIT)
+    res = box["result"]
+    assert res["settings"]["first_sequence"] == 0 and res["samples"] == 200
+    assert (res["received"], res["dropped"], res["malformed"]) == (199, 1, 1)
+
+
 # -- the link ------------------------------------------------------------------------------------------------------
 def _reference_link(arrivals, window):
     """A plain restatement of the link: sorted unique sequence numbers, the gaps inside filled."""

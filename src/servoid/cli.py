@@ -434,7 +434,7 @@ def _cmd_live(args) -> int:
     print(f"ended: {server.reason}; {counts}")
     print(f"wrote {result_path} and {ck}")
     if session.malformed_reasons:
-        print(f"servoid live: {session.malformed} malformed datagrams or lines; the last "
+        print(f"servoid live: {session.malformed} malformed datagrams, samples or lines; the last "
               f"{len(session.malformed_reasons)} reasons: " + "; ".join(session.malformed_reasons), file=sys.stderr)
     if not session.received_here:
         print(f"servoid: error: {session.nothing_received()}", file=sys.stderr)

@@ -44,7 +44,7 @@ from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
 from .session import LiveSession, SampleRateError, compute_std
-from .wire import WireError, csv_columns, decode, decode_csv_line
+from .wire import WireError, csv_columns, decode_csv_line, decode_samples
 
 __all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
 
@@ -223,11 +223,14 @@ class LiveServer:
         if self._stop.is_set():
             return
         try:
-            recs = decode(data)
+            recs, rejected = decode_samples(data)
         except WireError as exc:
             self._malformed(str(exc), "datagram")
             return
-        self._ingest(recs)
+        for reason in rejected:                 # each sample rejected counts; the datagram's good ones are taken
+            self._malformed(reason, "sample")
+        if recs.size:
+            self._ingest(recs)
 
     def _malformed(self, reason: str, what: str) -> None:
         s = self.session

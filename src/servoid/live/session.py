@@ -464,7 +464,7 @@ class LiveSession:
         return (f"no valid sample received{resumed}: the estimates are "
                 f"{'the checkpoint' if self.resumed_at else 'theta0, the initial values'}, nothing was identified; "
                 f"check that the machine sends to the --listen address, in the wire format of docs/live.md "
-                f"({self.malformed} malformed datagrams or lines)")
+                f"({self.malformed} malformed datagrams, samples or lines)")
 
     def _std_warnings(self) -> list:
         """``identify``'s warnings (a) and (e) (:mod:`servoid.assessment`) on the live std: nothing until it exists."""

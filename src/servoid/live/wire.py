@@ -16,9 +16,12 @@ four signals of a log (:mod:`servoid.record`).  Three encodings:
   is refused.
 
 ``position`` may be NaN (the machine's own dropout, bridged or skipped by the fault guard);
-every other field must be finite.  Anything else is malformed: :func:`decode` raises
+every other field must be finite, and a JSON sample has exactly these keys (``reference_velocity``
+may be left out; ``position`` may be null).  Anything else is malformed: :func:`decode` raises
 :class:`WireError` (whatever went wrong in decoding, deeply nested JSON included), which the
-receiver counts and otherwise ignores.
+receiver counts and otherwise ignores.  :func:`decode_samples` keeps the good samples of a
+datagram with some bad ones and says why each bad one was rejected (the receiver counts each as
+malformed).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from ..atomic import json_text
 from ..errors import ServoidError
 
 __all__ = ["MAGIC", "RECORD", "RECORD_SIZE", "FIELDS", "WireError", "encode_binary", "encode_json", "encode_csv",
-           "decode", "decode_csv_line", "csv_columns", "max_samples_per_datagram"]
+           "decode", "decode_samples", "decode_csv_line", "csv_columns", "max_samples_per_datagram"]
 
 #: First four bytes of a binary datagram.
 MAGIC = b"SVL1"
@@ -82,58 +85,110 @@ def encode_csv(seq, t, position, input, reference, reference_velocity) -> str:
 
 
 def _check(rec: np.ndarray) -> np.ndarray:
-    for name in ("t", "input", "reference", "reference_velocity"):
-        bad = ~np.isfinite(rec[name])
-        if bad.any():
-            raise WireError(f"field {name!r} of sample seq {int(rec['seq'][np.argmax(bad)])} is "
-                            f"{float(rec[name][np.argmax(bad)])}; every field but position must be finite")
-    if np.isinf(rec["position"]).any():
-        raise WireError("field 'position' is infinite; send NaN for a missing position")
+    good, reasons = _screen(rec)
+    if reasons:
+        raise WireError(reasons[0])
     return rec
 
 
-def _from_objects(rows) -> np.ndarray:
+def _screen(rec: np.ndarray) -> tuple:
+    """``(good, reasons)``: which records have every field but position finite (and position not infinite), and
+    why each other one is rejected."""
+    good = np.isfinite(rec["t"]) & np.isfinite(rec["input"]) & np.isfinite(rec["reference"]) \
+        & np.isfinite(rec["reference_velocity"]) & ~np.isinf(rec["position"])
+    reasons = []
+    for i in np.flatnonzero(~good).tolist():
+        for name in ("t", "input", "reference", "reference_velocity"):
+            if not math.isfinite(rec[name][i]):
+                reasons.append(f"field {name!r} of sample seq {int(rec['seq'][i])} is {float(rec[name][i])}; every "
+                               "field but position must be finite")
+                break
+        else:
+            reasons.append(f"field 'position' of sample seq {int(rec['seq'][i])} is infinite; send NaN (JSON: null) "
+                           "for a missing position")
+    return good, reasons
+
+
+#: What a JSON sample's keys must be, for the messages.
+_KEYS = f"the fields are {', '.join(FIELDS)} (reference_velocity may be left out, position may be null)"
+
+
+def _from_object(row, i: int, rec: np.ndarray, k: int) -> None:
+    """JSON sample ``i`` of a datagram into ``rec[k]``; :class:`WireError` naming the field, the value and the fix."""
+    if not isinstance(row, dict):
+        raise WireError(f"sample {i} is {type(row).__name__}, not an object")
+    seq = row.get("seq")
+    ok_seq = not isinstance(seq, bool) and isinstance(seq, int) and 0 <= seq < 2 ** 64
+    which = f"sample seq {seq}" if ok_seq else f"sample {i} of the datagram"
+    unknown = [key for key in row if key not in FIELDS]
+    missing = [name for name in FIELDS[:5] if name not in row]
+    if missing:
+        guess = f" (unknown key {unknown[0]!r}: misspelt?)" if unknown else ""
+        raise WireError(f"missing field {missing[0]!r} in {which}{guess}; {_KEYS}")
+    if unknown:
+        raise WireError(f"unknown key {unknown[0]!r} in {which}; {_KEYS}")
+    if not ok_seq:
+        raise WireError(f"field 'seq' = {seq!r} in {which}: give a whole number from 0 to 2^64 - 1")
+    rec["seq"][k] = seq
+    for name in FIELDS[1:]:
+        v = row.get(name, 0.0)
+        if v is None and name == "position":
+            v = math.nan
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise WireError(f"field {name!r} = {v!r} in {which}: give a number")
+        try:
+            rec[name][k] = v
+        except OverflowError:
+            raise WireError(f"field {name!r} = {v!r} in {which}: beyond a float64") from None
+
+
+def _from_objects(rows) -> tuple:
+    """``(records, reasons)``: the good JSON samples of ``rows`` and why each other one was rejected."""
     rec = np.empty(len(rows), dtype=RECORD)
+    reasons = []
+    k = 0
     for i, row in enumerate(rows):
-        if not isinstance(row, dict):
-            raise WireError(f"sample {i} is {type(row).__name__}, not an object")
-        seq = row.get("seq")
-        if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2 ** 64:
-            raise WireError(f"field 'seq' = {seq!r}: give a whole number from 0 to 2^64 - 1")
-        rec["seq"][i] = seq
-        for name in FIELDS[1:]:
-            v = row.get(name, 0.0 if name == "reference_velocity" else None)
-            if v is None and name == "position":
-                v = math.nan
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise WireError(f"field {name!r} = {v!r} in sample seq {seq}: give a number")
-            try:
-                rec[name][i] = v
-            except OverflowError:
-                raise WireError(f"field {name!r} = {v!r} in sample seq {seq}: beyond a float64") from None
-    return rec
+        try:
+            _from_object(row, i, rec, k)
+        except WireError as exc:
+            reasons.append(str(exc))
+            continue
+        k += 1
+    return rec[:k], reasons
 
 
 def decode(data: bytes) -> np.ndarray:
-    """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed.
+    """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed
+    (any of its samples).
 
     No other exception leaves: whatever decoding a hostile datagram raises (a RecursionError of JSON nested
     thousands deep, a MemoryError, ...) is a :class:`WireError` naming it.
     """
+    rec, reasons = decode_samples(data)
+    if reasons:
+        raise WireError(reasons[0])
+    return rec
+
+
+def decode_samples(data: bytes) -> tuple:
+    """``(records, reasons)``: the good samples of one datagram (a :data:`RECORD` array, perhaps empty) and why
+    each of its other samples was rejected; :class:`WireError` for a datagram that is not samples at all."""
     try:
-        return _decode(data)
+        rec, reasons = _decode(data)
     except WireError:
         raise
     except Exception as exc:                    # RecursionError, MemoryError (not a BaseException) included
         raise WireError(f"datagram of {len(data)} bytes cannot be decoded ({type(exc).__name__}: {str(exc)[:120]})") from None
+    good, bad = _screen(rec)
+    return (rec if not bad else rec[good]), reasons + bad
 
 
-def _decode(data: bytes) -> np.ndarray:
+def _decode(data: bytes) -> tuple:
     if data[:4] == MAGIC:
         n, rest = divmod(len(data) - len(MAGIC), RECORD_SIZE)
         if n == 0 or rest:
             raise WireError(f"binary datagram of {len(data)} bytes: expected 4 + 48 n bytes (n >= 1)")
-        return _check(np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)))
+        return np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)), []
     try:
         obj = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
@@ -142,7 +197,7 @@ def _decode(data: bytes) -> np.ndarray:
         obj = obj["samples"] if "samples" in obj else [obj]
     if not isinstance(obj, list) or not obj:
         raise WireError("JSON datagram: expected an object, a non-empty list of objects or {\"samples\": [...]}")
-    return _check(_from_objects(obj))
+    return _from_objects(obj)
 
 
 def csv_columns(header: str) -> tuple:
