@@ -465,6 +465,25 @@ def test_a_session_warns_like_identify_on_its_std(bench):
     assert dataclasses.is_dataclass(s.identification()) and s.identification().warnings == s.all_warnings()
 
 
+def test_the_live_excitation_warning_names_the_parameters_not_identified(bench):
+    """Before: "excitation too weak over the last 5 s (...)" without a name, where identify's says "there the data
+    do not identify beta, g"; now the same diagnostics' words (servoid.diagnostics.Excitation.message)."""
+    from servoid.live.session import compute_std
+
+    s = LiveSession(bench["config"], "proposed", 1e-3)
+    rng = np.random.default_rng(3)
+    phi = rng.standard_normal((6000, 4))
+    phi[:, 3] = phi[:, 1] + 1e-5 * rng.standard_normal(6000)      # beta's regressor a copy of b's
+    tk = np.arange(6000) * 1e-3
+    s.apply_std(compute_std(phi, phi.sum(axis=1), tk, np.ones(4), 0.0, 1e-3, s.names))
+    words = [w for w in s.all_warnings() if "excitation" in w]
+    assert len(words) == 1 and "there the data do not identify b, beta" in words[0], words
+    assert words[0].startswith("over the last 5 s of the stream: excitation too poor")
+    phi[:, 3] = rng.standard_normal(6000)
+    s.apply_std(compute_std(phi, phi.sum(axis=1), tk, np.ones(4), 0.0, 1e-3, s.names))
+    assert not any("excitation" in w for w in s.all_warnings())
+
+
 def test_a_session_survives_every_fault_and_counts_it(bench):
     log, cfg = bench["log"], bench["config"]
     rng = np.random.default_rng(7)

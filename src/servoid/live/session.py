@@ -81,6 +81,8 @@ RECENT_MAX = 20_000
 BATCH_EVERY = 60
 #: Points of the dashboard's decimated history.
 HISTORY_POINTS = 2048
+#: The normalised lambda_min of the last 5 s at or below which the live run warns that the excitation is too poor.
+EXCITATION_WARN = 1e-4
 
 
 def _finite(v):
@@ -90,9 +92,11 @@ def _finite(v):
 
 
 def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
-    """``(std, excitation, batch)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting
+    """``(std, excitation, batch, message)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting
     weights (:func:`servoid.assessment.score_covariance`), the lambda-PE of the last 5 s
-    (:func:`servoid.diagnostics.excitation`) and the batch length used.
+    (:func:`servoid.diagnostics.excitation`), the batch length used, and the excitation's warning when it is at
+    or below :data:`EXCITATION_WARN` (``identify``'s words, which name the parameters the data do not identify;
+    "" otherwise).
 
     ``batch=None`` chooses the batch length from the score's correlation time (the costly part,
     about six times the rest); a given ``batch`` reuses one chosen before.
@@ -101,8 +105,9 @@ def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
     sc = score_covariance(phi, y, theta, w, batch=batch)
     std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
     last = tk >= tk[-1] - 5.0
-    ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names)
-    return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"])
+    ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names, threshold=EXCITATION_WARN)
+    message = "" if ex.worst > EXCITATION_WARN else "over the last 5 s of the stream: " + ex.message()
+    return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"]), message
 
 
 def warm_up(config: Config, method: str, sample_time: float) -> None:
@@ -173,6 +178,7 @@ class LiveSession:
         self.std_batch = 0
         self.std_count = 0
         self.excitation = math.nan
+        self.excitation_message = ""            # the warning of compute_std when the excitation is too poor
         self.samples = 0
         self.made = 0                           # of them, dropouts the link made (the rest were received)
         self.first_seq = -1
@@ -402,10 +408,11 @@ class LiveSession:
 
     def apply_std(self, values) -> None:
         """Take the result of :func:`compute_std`."""
-        std, ex, batch = values
+        std, ex, batch, message = values
         self.std[:] = std
         self.excitation = ex
         self.std_batch = batch
+        self.excitation_message = message
 
     def counts(self) -> dict:
         """The counts of :data:`LINK_COUNTS`."""
@@ -453,9 +460,8 @@ class LiveSession:
         if self.malformed_reasons:
             out.append(f"malformed: the last {len(self.malformed_reasons)} reasons: " + "; ".join(self.malformed_reasons))
         out += [e for e in self.link.events if e != "link: " + self.link.restarted]
-        if self.excitation == self.excitation and self.excitation <= 1e-4:
-            out.append(f"excitation too weak over the last 5 s (lambda_min {self.excitation:.3g} of the normalised "
-                       "information): the estimates are not being informed; use a richer reference")
+        if self.excitation_message:
+            out.append(self.excitation_message)
         return out + self._std_warnings() + list(self.warnings)
 
     def nothing_received(self) -> str:
