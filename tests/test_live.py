@@ -870,14 +870,30 @@ def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
 
 
 def test_publish_message_is_plotjuggler_json():
+    """Every datagram carries the same keys from the first on, null where not known yet (before: a key appeared
+    only once its value was known, the std about a second into the run)."""
+    from servoid.live.server import PUBLISHED
+
     state = {"t": 1.0, "parameters": {"a": 1.0}, "std": {"a": None}, "samples": 3, "lag_ms": 0.5}
-    assert json.loads(publish_message(state)) == {"timestamp": 1.0, "servoid": {"a": 1.0, "samples": 3, "lag_ms": 0.5}}
+    body = json.loads(publish_message(state))["servoid"]
+    assert json.loads(publish_message(state))["timestamp"] == 1.0
+    assert list(body) == ["a", "a_std", *PUBLISHED] and (body["a"], body["a_std"], body["samples"]) == (1.0, None, 3)
+    later = dict(state, std={"a": 0.1}, dropped=2, rate_hz=1000.0, excitation=0.3, output_error_rms=0.01)
+    assert list(json.loads(publish_message(later))["servoid"]) == list(body)
 
 
 @pytest.mark.parametrize("argv, words", [
     (["live", "-c", "servo-benchmark", "--listen", "tcp://127.0.0.1:1"], ["--listen", "udp://HOST:PORT"]),
     (["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1:99999"], ["--listen", "port 0-65535"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "nohost"], ["--http", "HOST:PORT"]),
+    # the example shows the form the option takes; --http takes HOST:PORT and http://HOST:PORT, as its --help says
+    (["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1"], ["--listen", "e.g. udp://127.0.0.1:9870"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--publish", "udp://127.0.0.1:x"],
+     ["--publish", "give udp://HOST:PORT with a port 0-65535, e.g. udp://127.0.0.1:9870"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "127.0.0.1"],
+     ["--http", "give HOST:PORT (or http://HOST:PORT) with a port 0-65535, e.g. 127.0.0.1:8080"]),
+    (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:0"], ["--to", "port 0 cannot be a destination",
+                                                                             "e.g. udp://127.0.0.1:9870"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--resume"], ["--resume", "does not exist"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--window", "0"], ["--window", "at least 1"]),
     (["live", "-c", "servo-benchmark", "--listen", "udp://[::1]:9870"], ["--listen", "IPv6", "127.0.0.1"]),

@@ -486,7 +486,7 @@ def _cmd_replay(args) -> int:
         speed = float("inf") if speed == "max" else float(speed)
     except ValueError:
         raise ServoidError(f"--speed {args.speed!r}: give a factor of real time (e.g. 1, 10) or 'max'") from None
-    to = parse_udp(args.to, "--to")
+    to = parse_udp(args.to, "--to", destination=True)
     warning = rate_warning(log.sample_time, cfg.simulation.sample_time)
     if warning:
         print(f"servoid replay: warning: {warning}", file=sys.stderr, flush=True)
@@ -643,7 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where samples arrive: a UDP address (port 0: any free port, printed), or - for CSV lines on "
                         "standard input")
     p.add_argument("--http", default=None, metavar="HOST:PORT",
-                   help="serve the dashboard and /api/state here (needs servoid[live]; port 0: any free port)")
+                   help="serve the dashboard and /api/state here, e.g. 127.0.0.1:8080 (http://HOST:PORT also taken; "
+                        "needs servoid[live]; port 0: any free port)")
     p.add_argument("--out", default="servoid-live", help="folder of result.json and checkpoint.npz (default servoid-live)")
     p.add_argument("--samples", type=int, default=0, metavar="N",
                    help="end after N samples received in all, a resumed run's included (default 0: no limit)")

@@ -80,42 +80,53 @@ def udp_drops(inode: int):
     return None
 
 
-def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]:
-    """``(host, port)`` of ``[scheme://]HOST:PORT``; ServoidError naming ``option`` otherwise."""
+def parse_host_port(text: str, option: str, scheme: str = "", *, required: bool = False) -> tuple[str, int]:
+    """``(host, port)`` of ``[scheme://]HOST:PORT`` (``required``: ``scheme://HOST:PORT``); ServoidError naming
+    ``option`` and the form it takes, with an example of that form, otherwise."""
+    prefix = scheme + "://" if scheme else ""
+    form = f"{prefix}HOST:PORT" if required else "HOST:PORT" + (f" (or {prefix}HOST:PORT)" if scheme else "")
+    example = (prefix if required else "") + "127.0.0.1:{}"
+    default = 9870 if scheme == "udp" else 8080
     body = text
-    if scheme and text.startswith(scheme + "://"):
-        body = text[len(scheme) + 3:]
-    elif "://" in text:
-        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT, e.g. "
-                           f"{scheme + '://' if scheme else ''}127.0.0.1:9870")
+    if scheme and text.startswith(prefix):
+        body = text[len(prefix):]
+    elif "://" in text or required:
+        raise ServoidError(f"{option} {text!r}: give {form}, e.g. {example.format(default)}")
     host, sep, port = body.rpartition(":")
     if host.startswith("[") or ":" in host:
         raise ServoidError(f"{option} {text!r}: IPv6 addresses are not supported; give an IPv4 address or a host "
-                           f"name, e.g. {scheme + '://' if scheme else ''}127.0.0.1:{port or 9870}")
+                           f"name, e.g. {example.format(port if port.isdigit() else default)}")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT with a port "
-                           "0-65535, e.g. 127.0.0.1:9870")
+        raise ServoidError(f"{option} {text!r}: give {form} with a port 0-65535, e.g. {example.format(default)}")
     return host, int(port)
 
 
-def parse_udp(text: str, option: str) -> tuple[str, int]:
-    """``(host, port)`` of ``udp://HOST:PORT``."""
-    if not text.startswith("udp://"):
-        raise ServoidError(f"{option} {text!r}: give udp://HOST:PORT, e.g. udp://127.0.0.1:9870")
-    return parse_host_port(text, option, "udp")
+def parse_udp(text: str, option: str, *, destination: bool = False) -> tuple[str, int]:
+    """``(host, port)`` of ``udp://HOST:PORT`` (``destination``: where datagrams are sent, so not port 0)."""
+    host, port = parse_host_port(text, option, "udp", required=True)
+    if destination and port == 0:
+        raise ServoidError(f"{option} {text!r}: port 0 cannot be a destination (it means any free port only where "
+                           "servoid live listens); give the port servoid live listens on (it prints it: "
+                           "\"listening on udp://...\"), e.g. udp://127.0.0.1:9870")
+    return host, port
+
+
+#: The counts and diagnostics each published datagram carries after the parameters and their std.
+PUBLISHED = ("samples", "dropped", "duplicates", "reordered", "malformed", "lag_ms", "rate_hz", "output_error_rms",
+             "excitation")
 
 
 def publish_message(state: dict) -> bytes:
     """One datagram for PlotJuggler's UDP server with the JSON protocol (series ``/servoid/...``).
 
-    ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").
+    ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").  Every
+    datagram carries the same keys, from the first on: a value not known yet (the std before it is computed) is
+    null.
     """
-    body = {name: v for name, v in state["parameters"].items() if v is not None}
-    body.update({f"{name}_std": v for name, v in state["std"].items() if v is not None})
-    for key in ("samples", "dropped", "duplicates", "reordered", "malformed", "lag_ms", "rate_hz",
-                "output_error_rms", "excitation"):
-        if state.get(key) is not None:
-            body[key] = state[key]
+    body = dict(state["parameters"])
+    body.update({f"{name}_std": v for name, v in state["std"].items()})
+    for key in PUBLISHED:
+        body[key] = state.get(key)
     return json_text({"timestamp": state["t"], "servoid": body}).encode("utf-8")
 
 
