@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import ServoidError
 from ..record import Log
 from ..validators import is_real
+from .session import RATE_TOLERANCE, RATE_WARN_TOLERANCE
 from .wire import MAGIC, encode_binary, encode_json, max_samples_per_datagram
 
 __all__ = ["ReplayPlan", "plan_replay", "replay", "rate_warning", "summary", "FORMATS"]
@@ -150,8 +151,6 @@ def replay(log: Log, reference_velocity: np.ndarray, to: tuple[str, int], *, spe
 def rate_warning(log_h: float, config_h: float) -> str:
     """What to say when the log's sample time is not the configuration's (beyond the 0.2 % that ``servoid live``
     warns at, :data:`~servoid.live.session.RATE_WARN_TOLERANCE`); "" when they agree."""
-    from .session import RATE_TOLERANCE, RATE_WARN_TOLERANCE
-
     if not (log_h > 0 and config_h > 0) or abs(log_h / config_h - 1.0) <= RATE_WARN_TOLERANCE:
         return ""
     off = log_h / config_h - 1.0

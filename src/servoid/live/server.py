@@ -218,7 +218,8 @@ class LiveServer:
             return (f"the receiver fell behind: the system dropped datagrams at the full receive buffer "
                     f"({s.buffer_drops - self._drops_base} so far in this run{lag}), not the network")
         if self.lag > LAG_WARN:
-            return f"the receiver fell behind (lag {self.lag:.3g} s, beyond {LAG_WARN:g} s): the receive buffer overflowed?"
+            return (f"the receiver fell behind (lag {self.lag:.3g} s, beyond {LAG_WARN:g} s): the receive buffer "
+                    "overflowed?")
         return ""
 
     @property

@@ -63,6 +63,8 @@ RATE_WARN_TOLERANCE = 0.002
 def rate_window(h: float) -> int:
     """Sequence numbers over which the interval is compared with :data:`RATE_WARN_TOLERANCE`: 2000, at least 2 s."""
     return max(2000, int(round(2.0 / h)))
+
+
 #: Reasons of the last malformed datagrams or lines kept (``/api/state``, the end's summary).
 MALFORMED_KEPT = 5
 
@@ -450,10 +452,10 @@ class LiveSession:
             out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items())
                        + (f" ({c['outage_samples']} of the dropped in the outages)" if c["outages"] else ""))
         if self.buffer_drops:
-            out.append(f"the receiver fell behind: the system dropped {self.buffer_drops} datagrams at the full receive "
-                       "buffer (the processing did not keep up with the stream); their samples are among the dropped: "
-                       "send fewer samples per second (or a slower replay), run a cheaper method, or give servoid live "
-                       "a core of its own")
+            out.append(f"the receiver fell behind: the system dropped {self.buffer_drops} datagrams at the full "
+                       "receive buffer (the processing did not keep up with the stream); their samples are among the "
+                       "dropped: send fewer samples per second (or a slower replay), run a cheaper method, or give "
+                       "servoid live a core of its own")
         elif c["dropped"] and self.buffer_known:
             out.append(f"the receive buffer never overflowed: the {c['dropped']} samples dropped were lost on the way "
                        "(or late, or never sent), not by the receiver")
