@@ -110,6 +110,62 @@ def test_malformed_csv_lines_raise_a_wire_error():
     assert decode_csv_line("  \n") is None and decode_csv_line("# exported by the gateway") is None
 
 
+def test_a_json_sample_names_a_missing_field_and_an_unknown_key():
+    """Before: a missing 'input' and a misspelt 'inptu' both said "field 'input' = None ...: give a number", and a
+    misspelt optional key ('reference_velocty') was taken as 0 without a word."""
+    good = {"seq": 0, "t": 0.0, "position": 0.0, "input": 1.0, "reference": 0.0, "reference_velocity": 0.0}
+
+    def reason(**change):
+        row = {k: v for k, v in good.items() if k not in change or change[k] is not ...}
+        row.update({k: v for k, v in change.items() if v is not ...})
+        with pytest.raises(WireError) as err:
+            decode(json.dumps(row).encode())
+        return str(err.value)
+
+    fields = "the fields are seq, t, position, input, reference, reference_velocity"
+    assert reason(input=...).startswith("missing field 'input' in sample seq 0;") and fields in reason(input=...)
+    typo = {k: v for k, v in good.items() if k != "input"} | {"inptu": 1.0}
+    with pytest.raises(WireError, match=r"missing field 'input' in sample seq 0 \(unknown key 'inptu': misspelt\?\)"):
+        decode(json.dumps(typo).encode())
+    assert reason(reference_velocty=0.2).startswith("unknown key 'reference_velocty' in sample seq 0;")
+    assert reason(input=None) == "field 'input' = None in sample seq 0: give a number"
+    assert reason(seq=...).startswith("missing field 'seq' in sample 0 of the datagram;")
+
+
+def test_a_datagram_with_one_bad_sample_keeps_the_good_ones_and_counts_exactly(bench, tmp_path):
+    """A JSON list [seq 0 good, seq 1 without 'reference'] then seq 2..: before, the datagram was rejected whole,
+    seq 0 lost and counted nowhere (first_sequence 2).  Now seq 0 is taken, seq 1 is malformed (and dropped)."""
+    from servoid.live import server as srv
+    from servoid.live.wire import decode_samples
+
+    log = bench["log"]
+    cols = _columns(log, np.arange(200))
+    rows = json.loads(encode_json(*cols))
+    del rows[1]["reference"]
+    rec, reasons = decode_samples(json.dumps(rows[:3]).encode())
+    assert rec["seq"].tolist() == [0, 2] and reasons == [reasons[0]] and "missing field 'reference'" in reasons[0]
+    bad_t = list(cols)
+    bad_t[1] = np.where(cols[0] == 4, np.nan, cols[1])              # a binary record with a NaN time
+    rec, reasons = decode_samples(encode_binary(*(c[3:6] for c in bad_t)))
+    assert rec["seq"].tolist() == [3, 5] and reasons == ["field 't' of sample seq 4 is nan; every field but "
+                                                           "position must be finite"]
+    server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "udp://127.0.0.1:0",
+                            tmp_path / "out", idle_timeout=0.5, stall=0, warn=lambda text: None)
+    th, box, port = _serve(server)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        tx.sendto(json.dumps(rows[:2]).encode(), ("127.0.0.1", port))
+        for lo in range(2, 200, 10):
+            tx.sendto(json.dumps(rows[lo:lo + 10]).encode(), ("127.0.0.1", port))
+            time.sleep(0.002)
+    finally:
+        tx.close()
+    th.join(WAIT)
+    res = box["result"]
+    assert res["settings"]["first_sequence"] == 0 and res["samples"] == 200
+    assert (res["received"], res["dropped"], res["malformed"]) == (199, 1, 1)
+
+
 # -- the link ------------------------------------------------------------------------------------------------------
 def _reference_link(arrivals, window):
     """A plain restatement of the link: sorted unique sequence numbers, the gaps inside filled."""
@@ -179,9 +235,39 @@ def test_a_stream_that_jumps_far_ahead_is_a_bounded_outage():
     out = _push_all(link, seqs)
     link.drain(out)
     assert [o[0] for o in out if not o[6]] == seqs
-    assert sum(o[6] for o in out) == 100 and link.dropped == 100
+    # the identifier sees 100 dropouts; every sequence number not received is counted once, as dropped
+    assert sum(o[6] for o in out) == 100 and link.dropped == 10 ** 6
     assert (link.outages, link.outage_samples, link.duplicates, link.strays) == (1, 10 ** 6, 0, 0)
     assert link.next == 10 ** 6 + 100 and "outage of 1000000 samples" in link.events[-1]
+    assert link.delivered + link.dropped == seqs[-1] - seqs[0] + 1
+
+
+@pytest.mark.parametrize("tail", [1, 5])
+def test_a_loss_beyond_the_bridge_at_the_end_is_counted_not_a_stray(tail):
+    """The receive buffer overflowed under --speed max: samples 0-123903 arrived, then only the last datagram,
+    76 000 samples on.  Before: the last sample(s) were strays ("corrupted sequence numbers?") and the 76 096
+    missing samples were counted nowhere (dropped 0).  A sample far ahead whose time agrees with its sequence
+    number is the stream going on after a loss; one whose time is that of its place in the stream is a stray."""
+    link = Link(8, bridge=100, sample_time=1e-3)
+    link.cause = lambda: "the receiver fell behind: (a test)"
+    last = 10 ** 5
+    seqs = list(range(1000)) + list(range(last - tail + 1, last + 1))
+    out = _push_all(link, seqs)
+    link.drain(out)
+    assert [o[0] for o in out if not o[6]] == seqs and link.strays == 0
+    assert (link.outages, link.outage_samples, link.dropped) == (1, last - 1000 - tail + 1, last - 1000 - tail + 1)
+    assert link.delivered + link.dropped == last + 1
+    assert "the receiver fell behind: (a test)" in link.events[-1] and "kept counting" not in link.events[-1]
+    # without a known cause: neither the receiver nor a corrupted number is blamed
+    link = Link(8, bridge=100, sample_time=1e-3)
+    link.drain(_push_all(link, seqs))
+    assert "lost on the way" in link.events[-1] and link.dropped == last - 1000 - tail + 1
+    # a corrupted sequence number keeps the time of its place: still a stray, with the sample time known
+    link = Link(8, bridge=100, sample_time=1e-3)
+    out = _push_all(link, list(range(50)) + [10 ** 6] + list(range(51, 100)), times=list(range(100)))
+    link.drain(out)
+    assert link.strays == 1 and link.outages == 0 and link.dropped == 1
+    assert link.delivered + link.dropped == 100
 
 
 def test_a_wrapped_counter_goes_on_and_a_reboot_is_never_spliced():
@@ -303,6 +389,48 @@ def test_a_stream_at_another_rate_than_the_sample_time_is_an_error(bench):
     ok.feed(decode(encode_binary(*cols)))
 
 
+def test_a_stream_a_little_off_the_sample_time_is_warned_and_measured(bench, tmp_path, capsys):
+    """A machine whose loop runs at 985 Hz against the config's 1 kHz (1.5 % off, inside the 2 % refusal): before,
+    identified with the configured step without a word (a 2-3 % bias, a tiny std).  Now warned, with the fix, and
+    the interval measured is in /api/state and the result; 0.1 % off (clock jitter, a crystal) is not warned."""
+    log, cfg = bench["log"], bench["config"]
+    cols = list(_columns(log))
+
+    def run(scale):
+        said = []
+        s = LiveSession(cfg, "proposed", log.sample_time)
+        s.notify = said.append
+        s.feed(decode(encode_binary(cols[0], cols[1] * scale, *cols[2:])))
+        s.drain()
+        return s, said
+
+    s, said = run(1.015)
+    assert len(said) == 1 and said[0] in s.all_warnings()
+    assert "0.001015 s (985.222 Hz)" in said[0] and "+1.5 %" in said[0] and "--sample-time 0.001015" in said[0]
+    assert s.state()["measured_sample_time"] == pytest.approx(1.015e-3, rel=1e-9)
+    assert s.result()["measured_sample_time"] == pytest.approx(1.015e-3, rel=1e-9)
+    s, said = run(1.001)
+    assert not said and not any("sample interval" in w for w in s.all_warnings())
+    assert s.state()["measured_sample_time"] == pytest.approx(1.001e-3, rel=1e-9)
+    # replay of a log at another rate than the config's says so before it sends
+    import tomli_w
+
+    raw = copy.deepcopy(cfg.raw)
+    raw["simulation"]["sample_time"] = 1e-4
+    other = tmp_path / "10k.toml"
+    other.write_text(tomli_w.dumps(raw))
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    try:
+        assert main(["replay", bench["log_path"], "-c", str(other), "--to", f"udp://127.0.0.1:{rx.getsockname()[1]}",
+                     "--speed", "max"]) == 0
+    finally:
+        rx.close()
+    err = capsys.readouterr().err
+    assert "the log's sample time is 0.001 s (1000 Hz)" in err and "sample_time 0.0001 s (10000 Hz)" in err
+    assert "refuses the stream" in err and "--sample-time 0.001" in err
+
+
 def test_a_session_warns_like_identify_on_its_std(bench):
     """Warnings (a) and (e) of servoid.assessment on the live std: an interval wider than the tolerance and an
     estimate still moving, each when it holds and not otherwise."""
@@ -335,6 +463,25 @@ def test_a_session_warns_like_identify_on_its_std(bench):
     moving = [w for w in s.all_warnings() if "still moving" in w]
     assert len(moving) == len(s.names)
     assert dataclasses.is_dataclass(s.identification()) and s.identification().warnings == s.all_warnings()
+
+
+def test_the_live_excitation_warning_names_the_parameters_not_identified(bench):
+    """Before: "excitation too weak over the last 5 s (...)" without a name, where identify's says "there the data
+    do not identify beta, g"; now the same diagnostics' words (servoid.diagnostics.Excitation.message)."""
+    from servoid.live.session import compute_std
+
+    s = LiveSession(bench["config"], "proposed", 1e-3)
+    rng = np.random.default_rng(3)
+    phi = rng.standard_normal((6000, 4))
+    phi[:, 3] = phi[:, 1] + 1e-5 * rng.standard_normal(6000)      # beta's regressor a copy of b's
+    tk = np.arange(6000) * 1e-3
+    s.apply_std(compute_std(phi, phi.sum(axis=1), tk, np.ones(4), 0.0, 1e-3, s.names))
+    words = [w for w in s.all_warnings() if "excitation" in w]
+    assert len(words) == 1 and "there the data do not identify b, beta" in words[0], words
+    assert words[0].startswith("over the last 5 s of the stream: excitation too poor")
+    phi[:, 3] = rng.standard_normal(6000)
+    s.apply_std(compute_std(phi, phi.sum(axis=1), tk, np.ones(4), 0.0, 1e-3, s.names))
+    assert not any("excitation" in w for w in s.all_warnings())
 
 
 def test_a_session_survives_every_fault_and_counts_it(bench):
@@ -473,6 +620,76 @@ def test_lossy_replay_counts_every_fault_and_survives(bench, tmp_path, live_proc
     np.testing.assert_allclose(theta, bench["theta"], rtol=0.05)
 
 
+def _serve(server):
+    """Run a :class:`LiveServer` on a thread of its own; returns (the thread, a dict that gets "result", its port)."""
+    import asyncio
+
+    box = {}
+    lines = []
+    server.say = lines.append
+
+    def run():
+        box["result"] = asyncio.run(server.run())
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    deadline = time.monotonic() + WAIT
+    while not any(line.startswith("listening on udp://") for line in lines) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    port = int([line for line in lines if line.startswith("listening on udp://")][0].rsplit(":", 1)[1])
+    return th, box, port
+
+
+def test_an_overflowing_receive_buffer_is_counted_exactly_and_blamed_on_the_receiver(bench, tmp_path, monkeypatch):
+    """The receiver falls behind (a receive buffer of a few kB, --speed max): every sequence number not received is
+    counted once (received + dropped = last - first + 1, the outages' samples among the dropped), the last sample is
+    no stray, and the warnings say the system dropped datagrams at the full buffer.  Before: 76 096 samples lost
+    beyond the bridge at the end of a 20 kHz replay were counted nowhere and the last one was called a stray."""
+    from servoid.live import server as srv
+
+    monkeypatch.setattr(srv, "RECEIVE_BUFFER", 4096)
+    log = bench["log"]
+    session = LiveSession(bench["config"], "proposed", log.sample_time)
+    server = srv.LiveServer(session, "udp://127.0.0.1:0", tmp_path / "out", idle_timeout=1.0, stall=0,
+                            warn=lambda text: None)
+    th, box, port = _serve(server)
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=math.inf, batch=64, stop_after=len(log) - 1)
+    time.sleep(0.5)                                                # the buffer drained: the last sample arrives
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=math.inf, start=len(log) - 1)
+    th.join(WAIT)
+    res = box["result"]
+    first, nxt = res["settings"]["first_sequence"], res["settings"]["next_sequence"]
+    assert res["received"] + res["dropped"] == nxt - first and nxt == len(log)
+    assert res["strays"] == 0 and res["outage_samples"] <= res["dropped"]
+    if Path("/proc/net/udp").exists():
+        assert res["buffer_drops"] > 0 and res["dropped"] > 0
+        assert any(w.startswith("the receiver fell behind: the system dropped") for w in res["warnings"])
+        assert not any("corrupted" in w for w in res["warnings"])
+
+
+def test_a_growing_lag_is_warned(bench, tmp_path, monkeypatch):
+    """A stream the processing trails by more than the bound: warned at once (before: a lag of 2.4 s at 30 kHz and of
+    6 s at 50 kHz said nothing until the samples were lost)."""
+    import asyncio
+
+    from servoid.live import server as srv
+
+    monkeypatch.setattr(srv, "LAG_WARN", 0.2)
+    log = bench["log"]
+    said = []
+    server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "udp://127.0.0.1:0",
+                            tmp_path / "out", warn=said.append)
+    server._stop = asyncio.Event()
+    cols = _columns(log)
+    server._ingest(decode(encode_binary(*(c[:10] for c in cols))))
+    time.sleep(0.3)                                                # the machine's 10 ms took 300 ms to arrive
+    server._ingest(decode(encode_binary(*(c[10:20] for c in cols))))
+    assert server.lag > 0.2 and len(said) == 1 and said[0].startswith("the receiver is falling behind: lag")
+    assert said[0] in server.session.all_warnings()
+    server._ingest(decode(encode_binary(*(c[20:30] for c in cols))))
+    assert len(said) == 1                                          # once while it stays behind
+
+
 def test_resume_after_sigterm_equals_an_uninterrupted_run(bench, tmp_path, live_processes):
     log, n = bench["log"], len(bench["log"])
     out = tmp_path / "out"
@@ -536,6 +753,27 @@ def test_csv_comments_and_a_quoted_header_are_skipped(bench, tmp_path):
     assert res["samples"] == 300 and res["malformed"] == 1
     # the reason of a malformed line is kept (bounded) and said
     assert any("'not a sample'" in w for w in res["warnings"])
+
+
+def test_a_csv_header_names_the_columns_in_any_order(bench, tmp_path):
+    """A header with reference before input: before, ignored and the columns read by position (b -100 %).  Now the
+    columns are read by the header's names (the run equals identify to the last bit), and a header with a name
+    that is not a field is refused with the names, writing nothing."""
+    log = bench["log"]
+    idx, t, x, u, r, rv = _columns(log)
+    text = "seq,T,position,reference,input,reference_velocity\n" + "".join(
+        f"{k},{a!r},{b!r},{d!r},{c!r},{e!r}\n" for k, a, b, c, d, e in zip(idx.tolist(), t.tolist(), x.tolist(),
+                                                                         u.tolist(), r.tolist(), rv.tolist()))
+    _, res = _stdin_run(bench, tmp_path, text)
+    np.testing.assert_array_equal([res["parameters"][p] for p in bench["config"].plant.parameters], bench["theta"])
+    assert res["samples"] == len(log) and res["malformed"] == 0
+    # reference_velocity may be left out, in any order too
+    rec = decode_csv_line("0.5,7,0.25,1,2", ("t", "seq", "position", "input", "reference"))
+    assert (rec["seq"][0], rec["t"][0], rec["input"][0], rec["reference_velocity"][0]) == (7, 0.5, 1.0, 0.0)
+    out, res = _stdin_run(bench, tmp_path / "b", "seq,time,pos,u,ref\n" + encode_csv(*_columns(log, np.arange(50))),
+                          code=2)
+    assert res is None and "unknown column 'time'" in out
+    assert "the columns are named seq, t, position, input, reference[, reference_velocity], in any order" in out
 
 
 def test_a_reboot_on_standard_input_ends_the_run_with_the_old_stream(bench, tmp_path):
@@ -632,14 +870,30 @@ def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
 
 
 def test_publish_message_is_plotjuggler_json():
+    """Every datagram carries the same keys from the first on, null where not known yet (before: a key appeared
+    only once its value was known, the std about a second into the run)."""
+    from servoid.live.server import PUBLISHED
+
     state = {"t": 1.0, "parameters": {"a": 1.0}, "std": {"a": None}, "samples": 3, "lag_ms": 0.5}
-    assert json.loads(publish_message(state)) == {"timestamp": 1.0, "servoid": {"a": 1.0, "samples": 3, "lag_ms": 0.5}}
+    body = json.loads(publish_message(state))["servoid"]
+    assert json.loads(publish_message(state))["timestamp"] == 1.0
+    assert list(body) == ["a", "a_std", *PUBLISHED] and (body["a"], body["a_std"], body["samples"]) == (1.0, None, 3)
+    later = dict(state, std={"a": 0.1}, dropped=2, rate_hz=1000.0, excitation=0.3, output_error_rms=0.01)
+    assert list(json.loads(publish_message(later))["servoid"]) == list(body)
 
 
 @pytest.mark.parametrize("argv, words", [
     (["live", "-c", "servo-benchmark", "--listen", "tcp://127.0.0.1:1"], ["--listen", "udp://HOST:PORT"]),
     (["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1:99999"], ["--listen", "port 0-65535"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "nohost"], ["--http", "HOST:PORT"]),
+    # the example shows the form the option takes; --http takes HOST:PORT and http://HOST:PORT, as its --help says
+    (["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1"], ["--listen", "e.g. udp://127.0.0.1:9870"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--publish", "udp://127.0.0.1:x"],
+     ["--publish", "give udp://HOST:PORT with a port 0-65535, e.g. udp://127.0.0.1:9870"]),
+    (["live", "-c", "servo-benchmark", "--listen", "-", "--http", "127.0.0.1"],
+     ["--http", "give HOST:PORT (or http://HOST:PORT) with a port 0-65535, e.g. 127.0.0.1:8080"]),
+    (["replay", "LOG", "-c", "servo-benchmark", "--to", "udp://127.0.0.1:0"], ["--to", "port 0 cannot be a destination",
+                                                                             "e.g. udp://127.0.0.1:9870"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--resume"], ["--resume", "does not exist"]),
     (["live", "-c", "servo-benchmark", "--listen", "-", "--window", "0"], ["--window", "at least 1"]),
     (["live", "-c", "servo-benchmark", "--listen", "udp://[::1]:9870"], ["--listen", "IPv6", "127.0.0.1"]),

@@ -41,7 +41,7 @@ from .estimators.registry import METHODS as REGISTRY
 from .export import to_json_dict
 from .identification import identify_streaming
 from .io.readers import read_log
-from .live.replay import replay, summary as replay_summary
+from .live.replay import rate_warning, replay, summary as replay_summary
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
 from .parallel import check_cores, one_blas_thread
@@ -426,11 +426,15 @@ def _cmd_live(args) -> int:
             result = server.finish()
     res = session.result_table()
     print(res)
-    print(f"ended: {server.reason}; " + ", ".join(f"{k} {result[k]}" for k in
-                                                  ("samples", "dropped", "duplicates", "reordered", "malformed")))
+    counts = ", ".join(f"{k} {result[k]}" for k in ("samples", "received", "dropped", "duplicates", "reordered",
+                                                    "malformed"))
+    counts += "".join(f", {k} {result[k]}" for k in ("late", "strays", "buffer_drops") if result[k])
+    if result["outages"]:
+        counts += f", outages {result['outages']} ({result['outage_samples']} of the dropped)"
+    print(f"ended: {server.reason}; {counts}")
     print(f"wrote {result_path} and {ck}")
     if session.malformed_reasons:
-        print(f"servoid live: {session.malformed} malformed datagrams or lines; the last "
+        print(f"servoid live: {session.malformed} malformed datagrams, samples or lines; the last "
               f"{len(session.malformed_reasons)} reasons: " + "; ".join(session.malformed_reasons), file=sys.stderr)
     if not session.received_here:
         print(f"servoid: error: {session.nothing_received()}", file=sys.stderr)
@@ -482,7 +486,11 @@ def _cmd_replay(args) -> int:
         speed = float("inf") if speed == "max" else float(speed)
     except ValueError:
         raise ServoidError(f"--speed {args.speed!r}: give a factor of real time (e.g. 1, 10) or 'max'") from None
-    counts = replay(log, rv, parse_udp(args.to, "--to"), speed=speed, drop=args.drop, duplicate=args.duplicate,
+    to = parse_udp(args.to, "--to", destination=True)
+    warning = rate_warning(log.sample_time, cfg.simulation.sample_time)
+    if warning:
+        print(f"servoid replay: warning: {warning}", file=sys.stderr, flush=True)
+    counts = replay(log, rv, to, speed=speed, drop=args.drop, duplicate=args.duplicate,
                     reorder=args.reorder, garbage=args.garbage, seed=args.seed, start=args.start, batch=args.batch,
                     fmt=args.format)
     print(replay_summary(counts))
@@ -635,7 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where samples arrive: a UDP address (port 0: any free port, printed), or - for CSV lines on "
                         "standard input")
     p.add_argument("--http", default=None, metavar="HOST:PORT",
-                   help="serve the dashboard and /api/state here (needs servoid[live]; port 0: any free port)")
+                   help="serve the dashboard and /api/state here, e.g. 127.0.0.1:8080 (http://HOST:PORT also taken; "
+                        "needs servoid[live]; port 0: any free port)")
     p.add_argument("--out", default="servoid-live", help="folder of result.json and checkpoint.npz (default servoid-live)")
     p.add_argument("--samples", type=int, default=0, metavar="N",
                    help="end after N samples received in all, a resumed run's included (default 0: no limit)")

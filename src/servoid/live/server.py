@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import signal
 import socket
 import sys
@@ -43,7 +44,7 @@ from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
 from .session import LiveSession, SampleRateError, compute_std
-from .wire import WireError, decode, decode_csv_line
+from .wire import WireError, csv_columns, decode_csv_line, decode_samples
 
 __all__ = ["LiveServer", "parse_udp", "parse_host_port", "STATIC", "STATIC_FILES", "publish_message"]
 
@@ -59,44 +60,73 @@ PUBLISH_EVERY = 0.05
 RECEIVE_BUFFER = 8 << 20
 #: Seconds between two reports of a malformed datagram or line on stderr.
 MALFORMED_SAY_EVERY = 10.0
+#: Lag (s) beyond which the receiver is warned to be falling behind: what it cannot process waits in the receive
+#: buffer, and is lost once the buffer is full (the 8 MiB buffer holds a few seconds of a stream at 1 ms per datagram).
+LAG_WARN = 1.0
 
 
-def parse_host_port(text: str, option: str, scheme: str = "") -> tuple[str, int]:
-    """``(host, port)`` of ``[scheme://]HOST:PORT``; ServoidError naming ``option`` otherwise."""
+def udp_drops(inode: int):
+    """Datagrams the system dropped at the full receive buffer of the UDP socket ``inode`` (Linux's
+    ``/proc/net/udp``, its last column); None where that cannot be read."""
+    try:
+        with open("/proc/net/udp") as fh:
+            next(fh)
+            for line in fh:
+                f = line.split()
+                if len(f) >= 13 and f[9] == str(inode):
+                    return int(f[-1])
+    except (OSError, ValueError, StopIteration):
+        return None
+    return None
+
+
+def parse_host_port(text: str, option: str, scheme: str = "", *, required: bool = False) -> tuple[str, int]:
+    """``(host, port)`` of ``[scheme://]HOST:PORT`` (``required``: ``scheme://HOST:PORT``); ServoidError naming
+    ``option`` and the form it takes, with an example of that form, otherwise."""
+    prefix = scheme + "://" if scheme else ""
+    form = f"{prefix}HOST:PORT" if required else "HOST:PORT" + (f" (or {prefix}HOST:PORT)" if scheme else "")
+    example = (prefix if required else "") + "127.0.0.1:{}"
+    default = 9870 if scheme == "udp" else 8080
     body = text
-    if scheme and text.startswith(scheme + "://"):
-        body = text[len(scheme) + 3:]
-    elif "://" in text:
-        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT, e.g. "
-                           f"{scheme + '://' if scheme else ''}127.0.0.1:9870")
+    if scheme and text.startswith(prefix):
+        body = text[len(prefix):]
+    elif "://" in text or required:
+        raise ServoidError(f"{option} {text!r}: give {form}, e.g. {example.format(default)}")
     host, sep, port = body.rpartition(":")
     if host.startswith("[") or ":" in host:
         raise ServoidError(f"{option} {text!r}: IPv6 addresses are not supported; give an IPv4 address or a host "
-                           f"name, e.g. {scheme + '://' if scheme else ''}127.0.0.1:{port or 9870}")
+                           f"name, e.g. {example.format(port if port.isdigit() else default)}")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ServoidError(f"{option} {text!r}: give {scheme + '://' if scheme else ''}HOST:PORT with a port "
-                           "0-65535, e.g. 127.0.0.1:9870")
+        raise ServoidError(f"{option} {text!r}: give {form} with a port 0-65535, e.g. {example.format(default)}")
     return host, int(port)
 
 
-def parse_udp(text: str, option: str) -> tuple[str, int]:
-    """``(host, port)`` of ``udp://HOST:PORT``."""
-    if not text.startswith("udp://"):
-        raise ServoidError(f"{option} {text!r}: give udp://HOST:PORT, e.g. udp://127.0.0.1:9870")
-    return parse_host_port(text, option, "udp")
+def parse_udp(text: str, option: str, *, destination: bool = False) -> tuple[str, int]:
+    """``(host, port)`` of ``udp://HOST:PORT`` (``destination``: where datagrams are sent, so not port 0)."""
+    host, port = parse_host_port(text, option, "udp", required=True)
+    if destination and port == 0:
+        raise ServoidError(f"{option} {text!r}: port 0 cannot be a destination (it means any free port only where "
+                           "servoid live listens); give the port servoid live listens on (it prints it: "
+                           "\"listening on udp://...\"), e.g. udp://127.0.0.1:9870")
+    return host, port
+
+
+#: The counts and diagnostics each published datagram carries after the parameters and their std.
+PUBLISHED = ("samples", "dropped", "duplicates", "reordered", "malformed", "lag_ms", "rate_hz", "output_error_rms",
+             "excitation")
 
 
 def publish_message(state: dict) -> bytes:
     """One datagram for PlotJuggler's UDP server with the JSON protocol (series ``/servoid/...``).
 
-    ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").
+    ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").  Every
+    datagram carries the same keys, from the first on: a value not known yet (the std before it is computed) is
+    null.
     """
-    body = {name: v for name, v in state["parameters"].items() if v is not None}
-    body.update({f"{name}_std": v for name, v in state["std"].items() if v is not None})
-    for key in ("samples", "dropped", "duplicates", "reordered", "malformed", "lag_ms", "rate_hz",
-                "output_error_rms", "excitation"):
-        if state.get(key) is not None:
-            body[key] = state[key]
+    body = dict(state["parameters"])
+    body.update({f"{name}_std": v for name, v in state["std"].items()})
+    for key in PUBLISHED:
+        body[key] = state.get(key)
     return json_text({"timestamp": state["t"], "servoid": body}).encode("utf-8")
 
 
@@ -165,6 +195,32 @@ class LiveServer:
             if self.checkpoint_every else 0
         self._last_data = None
         self._stalled = False
+        self._lag_warned = False
+        self._inode = None                      # the UDP socket's, to read the system's drops at its buffer
+        self._drops_base = session.buffer_drops  # a resumed run's earlier ones
+        session.link.cause = self._loss_cause
+        session.notify = self.warn
+
+    def _read_drops(self) -> None:
+        """Update the session's ``buffer_drops`` from the system's count (Linux), when it can be read."""
+        if self._inode is not None:
+            n = udp_drops(self._inode)
+            if n is not None:
+                self.session.buffer_known = True
+                self.session.buffer_drops = self._drops_base + n
+
+    def _loss_cause(self) -> str:
+        """Why an outage's samples were not received, when the receiver knows it fell behind ("" otherwise)."""
+        s = self.session
+        self._read_drops()
+        lag = f"; lag {self.lag:.3g} s" if self.lag >= 0.1 * LAG_WARN else ""
+        if s.buffer_drops > self._drops_base:
+            return (f"the receiver fell behind: the system dropped datagrams at the full receive buffer "
+                    f"({s.buffer_drops - self._drops_base} so far in this run{lag}), not the network")
+        if self.lag > LAG_WARN:
+            return (f"the receiver fell behind (lag {self.lag:.3g} s, beyond {LAG_WARN:g} s): the receive buffer "
+                    "overflowed?")
+        return ""
 
     @property
     def checkpoint_path(self) -> Path:
@@ -179,11 +235,14 @@ class LiveServer:
         if self._stop.is_set():
             return
         try:
-            recs = decode(data)
+            recs, rejected = decode_samples(data)
         except WireError as exc:
             self._malformed(str(exc), "datagram")
             return
-        self._ingest(recs)
+        for reason in rejected:                 # each sample rejected counts; the datagram's good ones are taken
+            self._malformed(reason, "sample")
+        if recs.size:
+            self._ingest(recs)
 
     def _malformed(self, reason: str, what: str) -> None:
         s = self.session
@@ -195,6 +254,8 @@ class LiveServer:
                       f"{MALFORMED_SAY_EVERY:g} s): {reason[:200]}")
 
     def on_lines(self, lines: list) -> None:
+        if self._stop.is_set():
+            return
         recs = []
         for line in lines:
             text = line.strip().lstrip("\ufeff")
@@ -203,9 +264,16 @@ class LiveServer:
             if self._header_open:
                 self._header_open = False
                 if not text[:1].isdigit():
-                    continue                    # the first line that does not start with a digit: a header
+                    # the first line that does not start with a digit: a header, which names the columns
+                    try:
+                        self._columns = csv_columns(text)
+                    except ServoidError as exc:
+                        self.error = exc
+                        self._end("error: " + str(exc))
+                        return
+                    continue
             try:
-                rec = decode_csv_line(text)
+                rec = decode_csv_line(text, self._columns)
             except WireError as exc:
                 self._malformed(str(exc), "line")
                 continue
@@ -235,6 +303,17 @@ class LiveServer:
             self._min_offset = min(self._min_offset, offset)
             self.lag = offset - self._min_offset
             self.lag_max = max(self.lag_max, self.lag)
+            if self.lag > LAG_WARN and not self._lag_warned:
+                self._lag_warned = True
+                text = (f"the receiver is falling behind: lag {self.lag:.2f} s (beyond {LAG_WARN:g} s) at sample "
+                        f"{s.samples} (t = {s.t:.6g} s): the processing does not keep up with the stream, which waits "
+                        "in the receive buffer and is lost once the buffer is full; send fewer samples per second, "
+                        "run a cheaper method, or give servoid live a core of its own")
+                s.warnings.append(text)
+                del s.warnings[:-10]
+                self.warn(text)
+            elif self.lag < 0.5 * LAG_WARN:
+                self._lag_warned = False
         if self.checkpoint_every and s.samples >= self._next_checkpoint:
             s.save(self.checkpoint_path)
             self._next_checkpoint = (s.samples // self.checkpoint_every + 1) * self.checkpoint_every
@@ -276,6 +355,7 @@ class LiveServer:
                 if now - mark_t >= 1.0:
                     self.rate = (s.samples - mark_n) / (now - mark_t)
                     mark_t, mark_n = now, s.samples
+                    self._read_drops()
                 if now - std_t >= STD_EVERY and pending is None:
                     # the std on a worker thread (numpy releases the GIL): samples keep being processed
                     inputs = s.std_inputs()
@@ -364,6 +444,7 @@ class LiveServer:
         loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         self._header_open = True
+        self._columns = None                    # the CSV header's columns (None: the documented order)
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
                 loop.add_signal_handler(sig, self._end, f"signal {signal.Signals(sig).name}")
@@ -386,6 +467,8 @@ class LiveServer:
                     raise ServoidError(f"--listen {self.listen!r}: cannot bind ({exc.strerror or exc}); choose "
                                        "another port (port 0: any free port) or free this one, on an address of "
                                        "this machine") from None
+                self._inode = os.fstat(sock.fileno()).st_ino
+                self._read_drops()
                 transport, _ = await loop.create_datagram_endpoint(lambda: _Receiver(self), sock=sock)
                 self.say(f"listening on udp://{self.udp[0]}:{sock.getsockname()[1]}")
             else:
@@ -413,6 +496,7 @@ class LiveServer:
         """Drain the link, then write the checkpoint and ``result.json`` (atomically)."""
         s = self.session
         s.drain()
+        self._read_drops()
         self.out.mkdir(parents=True, exist_ok=True)
         s.save(self.checkpoint_path)
         result = s.result()
@@ -428,11 +512,21 @@ class LiveServer:
             batch.append(line)
             now = time.monotonic()
             if len(batch) >= 512 or now - last >= 0.01:
-                loop.call_soon_threadsafe(self.on_lines, batch)
+                if not self._call(loop, self.on_lines, batch):
+                    return                      # the run has ended: nothing more is read
                 batch, last = [], now
         if batch:
-            loop.call_soon_threadsafe(self.on_lines, batch)
-        loop.call_soon_threadsafe(self._end, "end of standard input")
+            self._call(loop, self.on_lines, batch)
+        self._call(loop, self._end, "end of standard input")
+
+    @staticmethod
+    def _call(loop, fn, *args) -> bool:
+        """``fn(*args)`` on the loop; False once the loop has closed (the run ended before the input did)."""
+        try:
+            loop.call_soon_threadsafe(fn, *args)
+        except RuntimeError:
+            return False
+        return True
 
 
 #: Headers of the page and its assets: nothing may be loaded from anywhere but this server.

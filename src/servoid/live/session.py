@@ -16,7 +16,10 @@ Time: the identifier counts samples (``t = t_first + k h``, as ``identify`` does
 so do the std's forgetting and 5 s excitation window, the drift's last 20 % and the dashboard's
 time axis (:attr:`LiveSession.tk`); the machine's ``t`` is shown as the last sample's time and
 checked: the stream's time step over its first :data:`RATE_SAMPLES` samples must be the
-configured sample time within :data:`RATE_TOLERANCE` (:class:`SampleRateError` otherwise), and a
+configured sample time within :data:`RATE_TOLERANCE` (:class:`SampleRateError` otherwise), and
+within :data:`RATE_WARN_TOLERANCE` over :func:`rate_window` samples (a warning otherwise, said at
+once: more than clock jitter explains, and the estimates biased by about as much); the stream's
+interval measured is :attr:`LiveSession.measured_h` (``measured_sample_time``); a
 step of ``t`` that departs from ``h`` per sequence number by more than :func:`jump_tolerance` is
 warned as a time jump (counted in ``time_jumps``).
 """
@@ -40,15 +43,28 @@ from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
 __all__ = ["LiveSession", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
-           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "jump_tolerance"]
+           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
+#: ``received + dropped`` is every sequence number from the first processed to the last (``dropped``: the gaps'
+#: samples and the outages' ``outage_samples``); ``buffer_drops`` counts datagrams the system dropped at a full
+#: receive buffer (Linux; 0 where it cannot be read): the receiver fell behind.
 LINK_COUNTS = ("samples", "received", "dropped", "duplicates", "reordered", "malformed", "late", "stalls", "strays",
-               "outages", "time_jumps")
+               "outages", "outage_samples", "buffer_drops", "time_jumps")
 #: Sequence numbers over which the stream's time step is compared with the configured sample time ...
 RATE_SAMPLES = 200
 #: ... and the relative difference allowed.
 RATE_TOLERANCE = 0.02
+#: The relative difference of the stream's interval from the sample time beyond which a warning is given, over
+#: :func:`rate_window` sequence numbers: a timestamp jitter of 1 ms moves the interval measured over 2 s by 0.1 %.
+RATE_WARN_TOLERANCE = 0.002
+
+
+def rate_window(h: float) -> int:
+    """Sequence numbers over which the interval is compared with :data:`RATE_WARN_TOLERANCE`: 2000, at least 2 s."""
+    return max(2000, int(round(2.0 / h)))
+
+
 #: Reasons of the last malformed datagrams or lines kept (``/api/state``, the end's summary).
 MALFORMED_KEPT = 5
 
@@ -67,6 +83,8 @@ RECENT_MAX = 20_000
 BATCH_EVERY = 60
 #: Points of the dashboard's decimated history.
 HISTORY_POINTS = 2048
+#: The normalised lambda_min of the last 5 s at or below which the live run warns that the excitation is too poor.
+EXCITATION_WARN = 1e-4
 
 
 def _finite(v):
@@ -76,9 +94,11 @@ def _finite(v):
 
 
 def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
-    """``(std, excitation, batch)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting
+    """``(std, excitation, batch, message)``: the batch-means sandwich std of ``y ~ phi . theta`` with forgetting
     weights (:func:`servoid.assessment.score_covariance`), the lambda-PE of the last 5 s
-    (:func:`servoid.diagnostics.excitation`) and the batch length used.
+    (:func:`servoid.diagnostics.excitation`), the batch length used, and the excitation's warning when it is at
+    or below :data:`EXCITATION_WARN` (``identify``'s words, which name the parameters the data do not identify;
+    "" otherwise).
 
     ``batch=None`` chooses the batch length from the score's correlation time (the costly part,
     about six times the rest); a given ``batch`` reuses one chosen before.
@@ -87,8 +107,9 @@ def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
     sc = score_covariance(phi, y, theta, w, batch=batch)
     std = np.sqrt(np.maximum(np.diag(sc["cov"]), 0.0)) * sc["tfactor"]
     last = tk >= tk[-1] - 5.0
-    ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names)
-    return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"])
+    ex = excitation(phi[last], np.ones(int(last.sum()), dtype=bool), h, names, threshold=EXCITATION_WARN)
+    message = "" if ex.worst > EXCITATION_WARN else "over the last 5 s of the stream: " + ex.message()
+    return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"]), message
 
 
 def warm_up(config: Config, method: str, sample_time: float) -> None:
@@ -159,6 +180,7 @@ class LiveSession:
         self.std_batch = 0
         self.std_count = 0
         self.excitation = math.nan
+        self.excitation_message = ""            # the warning of compute_std when the excitation is too poor
         self.samples = 0
         self.made = 0                           # of them, dropouts the link made (the rest were received)
         self.first_seq = -1
@@ -169,6 +191,10 @@ class LiveSession:
         self.clock_epoch = 0                    # +1 at each time jump or jump of the sequence numbers (the lag's base)
         self.malformed_reasons = []
         self._rate_from = None                  # (seq, t) of this process's first received sample
+        self._clock_from = None                 # (seq, t) where the interval's measure starts (after any jump)
+        self.measured_h = math.nan              # the stream's interval measured (s): (t - t0) / (seq - seq0)
+        self.rate_warned = False
+        self.notify = None                      # called with a warning to say at once (the server: stderr)
         self._prev = None                       # (seq, t) of the last received sample processed
         self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
@@ -177,6 +203,8 @@ class LiveSession:
         self.first_update_t = math.nan          # the first update's time: where the drift's span starts
         self.malformed = 0
         self.stalls = 0
+        self.buffer_drops = 0                   # datagrams the system dropped at the full receive buffer (the server)
+        self.buffer_known = False               # whether buffer_drops could be read at all
         self.warnings = []
         self._out = []
 
@@ -264,18 +292,28 @@ class LiveSession:
             # the first sample, or the link's sequence numbers jumped (an outage or a wrap: the link says so)
             if prev is not None:
                 self.clock_epoch += 1
-            self._rate_from = (seq, t)
+            self._rate_from = self._clock_from = (seq, t)
             return
         step = t - prev[1] - (seq - prev[0]) * h
         if abs(step) > jump_tolerance(h):
             self.time_jumps += 1
             self.clock_epoch += 1
-            self._rate_from = (seq, t)
+            self._rate_from = self._clock_from = (seq, t)
             self.warnings.append(f"time jump: t went from {prev[1]:.6g} s to {t:.6g} s between seq {prev[0]} and {seq} "
                                  f"({step:+.6g} s beyond the {h:g} s per sample); the std, the drift and the "
                                  "dashboard run on the sample count, not on t")
             del self.warnings[:-10]
             return
+        cf = self._clock_from
+        if cf is not None and seq > cf[0]:
+            self.measured_h = dt = (t - cf[1]) / (seq - cf[0])
+            if not self.rate_warned and seq - cf[0] >= rate_window(h) and not abs(dt / h - 1.0) <= RATE_WARN_TOLERANCE:
+                self.rate_warned = True
+                self._say(f"the stream's sample interval is {dt:.6g} s ({1 / dt:.6g} Hz) over seq {cf[0]} to {seq}, "
+                          f"{100 * (dt / h - 1):+.2g} % from the sample time {h:g} s ({1 / h:g} Hz, the config's "
+                          f"[simulation] sample_time or --sample-time): more than clock jitter explains "
+                          f"({100 * RATE_WARN_TOLERANCE:g} %), and the estimates are biased by about as much; restart "
+                          f"with --sample-time {dt:.6g} (servoid identify on the recorded log uses the log's own step)")
         rf = self._rate_from
         if rf is not None and seq - rf[0] >= RATE_SAMPLES:
             self._rate_from = None              # checked once per process
@@ -286,6 +324,13 @@ class LiveSession:
                     f"{rf[0]} to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, the config's [simulation] "
                     f"sample_time or --sample-time): identifying with the wrong sample time gives wrong estimates; "
                     f"restart with --sample-time {dt:.6g} (and a config tuned for that rate)")
+
+    def _say(self, text: str) -> None:
+        """A warning, kept (the last 10) and said at once where :attr:`notify` says."""
+        self.warnings.append(text)
+        del self.warnings[:-10]
+        if self.notify is not None:
+            self.notify(text)
 
     def _after(self, tk: float) -> None:
         """The update's regression into the ring, the history point."""
@@ -365,10 +410,11 @@ class LiveSession:
 
     def apply_std(self, values) -> None:
         """Take the result of :func:`compute_std`."""
-        std, ex, batch = values
+        std, ex, batch, message = values
         self.std[:] = std
         self.excitation = ex
         self.std_batch = batch
+        self.excitation_message = message
 
     def counts(self) -> dict:
         """The counts of :data:`LINK_COUNTS`."""
@@ -376,7 +422,7 @@ class LiveSession:
         return {"samples": self.samples, "received": self.received, "dropped": link.dropped,
                 "duplicates": link.duplicates, "reordered": link.reordered, "malformed": self.malformed,
                 "late": link.late, "stalls": self.stalls, "strays": link.strays, "outages": link.outages,
-                "time_jumps": self.time_jumps}
+                "outage_samples": link.outage_samples, "buffer_drops": self.buffer_drops, "time_jumps": self.time_jumps}
 
     def all_warnings(self) -> list:
         """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls, weak
@@ -403,13 +449,21 @@ class LiveSession:
         lost = {k: c[k] for k in ("dropped", "duplicates", "reordered", "malformed", "late", "strays", "outages")
                 if c[k]}
         if lost:
-            out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items()))
+            out.append("link: " + ", ".join(f"{k} {v}" for k, v in lost.items())
+                       + (f" ({c['outage_samples']} of the dropped in the outages)" if c["outages"] else ""))
+        if self.buffer_drops:
+            out.append(f"the receiver fell behind: the system dropped {self.buffer_drops} datagrams at the full "
+                       "receive buffer (the processing did not keep up with the stream); their samples are among the "
+                       "dropped: send fewer samples per second (or a slower replay), run a cheaper method, or give "
+                       "servoid live a core of its own")
+        elif c["dropped"] and self.buffer_known:
+            out.append(f"the receive buffer never overflowed: the {c['dropped']} samples dropped were lost on the way "
+                       "(or late, or never sent), not by the receiver")
         if self.malformed_reasons:
             out.append(f"malformed: the last {len(self.malformed_reasons)} reasons: " + "; ".join(self.malformed_reasons))
         out += [e for e in self.link.events if e != "link: " + self.link.restarted]
-        if self.excitation == self.excitation and self.excitation <= 1e-4:
-            out.append(f"excitation too weak over the last 5 s (lambda_min {self.excitation:.3g} of the normalised "
-                       "information): the estimates are not being informed; use a richer reference")
+        if self.excitation_message:
+            out.append(self.excitation_message)
         return out + self._std_warnings() + list(self.warnings)
 
     def nothing_received(self) -> str:
@@ -418,7 +472,7 @@ class LiveSession:
         return (f"no valid sample received{resumed}: the estimates are "
                 f"{'the checkpoint' if self.resumed_at else 'theta0, the initial values'}, nothing was identified; "
                 f"check that the machine sends to the --listen address, in the wire format of docs/live.md "
-                f"({self.malformed} malformed datagrams or lines)")
+                f"({self.malformed} malformed datagrams, samples or lines)")
 
     def _std_warnings(self) -> list:
         """``identify``'s warnings (a) and (e) (:mod:`servoid.assessment`) on the live std: nothing until it exists."""
@@ -445,6 +499,7 @@ class LiveSession:
                "true": {n: float(v) for n, v in zip(self.names, truth)} if truth is not None else None,
                "output_error_rms": _finite(self.hist_error[self.hist_n - 1]) if self.hist_n else None,
                "excitation": _finite(self.excitation), "stream_t": _finite(self.tk),
+               "measured_sample_time": _finite(self.measured_h),
                "warnings": self.all_warnings(), "faults": dict(self.guard.counts),
                "malformed_reasons": list(self.malformed_reasons)}
         out.update(self.counts())
@@ -474,7 +529,7 @@ class LiveSession:
         truth = None if truth is None else np.array(truth)
         source = self.guard.online.estimator.source_config
         settings = {"config": cfg.source, "differentiator": dataclasses.asdict(source),
-                    "sample_time": self.h, "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
+                    "sample_time": self.h, "measured_sample_time": _finite(self.measured_h), "samples": self.samples, "resumed_at": self.resumed_at, "streaming": True,
                     "live": True, "runs_as": self.guard.online.estimator.method,
                     "first_sequence": self.first_seq, "next_sequence": self.next_sequence,
                     "faults": dict(self.guard.counts), "fault_events": list(self.guard.events),
@@ -496,6 +551,7 @@ class LiveSession:
         """``result.json``: the schema of ``servoid identify --json`` plus the link's counts."""
         out = to_json_dict(self.identification(), self.config)
         out.update(self.counts())
+        out["measured_sample_time"] = _finite(self.measured_h)
         return out
 
     @property
