@@ -256,7 +256,6 @@ class LiveSession:
     def _process(self, out: list) -> int:
         done = 0
         guard = self.guard
-        est = guard.online.estimator
         h = self.h
         limit = self.limit
         try:
