@@ -5,7 +5,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import config_from
+from conftest import config_from, slow_without_jit
 
 import servoid
 from servoid.checkpoint import load_checkpoint, save_checkpoint
@@ -425,3 +425,48 @@ def test_load_change_caption_says_over_which_plants_each_column_is_counted():
     assert on["constant plants with a false alarm"] == 1 and on["median detection delay (s)"] == pytest.approx(0.2)
     assert "false alarm and raised are over all 3 plants" in table.note
     assert "the median detection delay" in table.note.split("are over all")[0].split(";")[-1]
+
+
+def _belt_axis(duration: float, change_at: float | None = None) -> dict:
+    """A user's review (2026-12-24): a belt-driven axis with sharp friction, a 1 um encoder, a differencing drive."""
+    raw = {"plant": {"parameters": ["a", "fc", "beta", "b"],
+                     "regressor": ["-velocity", "-tanh(200*velocity)", "1", "input"], "theta": [8.0, 0.05, -0.02, 1.5]},
+           "controller": {"kp": 266.7, "kd": 13.33, "reference_velocity": True, "velocity_source": "difference"},
+           "reference": {"kind": "sines", "amplitudes": [0.05, 0.02, 0.01], "frequencies": [1.3, 4.1, 9.7]},
+           "sensor": {"resolution": 1e-6},
+           "simulation": {"duration": duration, "sample_time": 0.001},
+           "identifier": {"method": "proposed", "weights": "rule", "theta0": [4.0, 0.025, -0.01, 0.75],
+                          "uncertainty": "none", "change": {"enabled": True}}}
+    if change_at is not None:
+        raw["simulation"].update(change_time=change_at, change_theta=[4.0, 0.025, -0.01, 0.75])
+    return raw
+
+
+@slow_without_jit
+@pytest.mark.parametrize("velocity", ["observer", "source"])
+def test_the_probe_detects_on_a_friction_observer_without_false_alarms(velocity):
+    """The belt axis's constant record: with the probe's detector fit on the derivative source's velocity (the
+    default), three false alarms (20.8, 25.2, 29.8 s; the review's 60 s record: seven); with ``probe_velocity =
+    "observer"``, a model observer's velocity as rls reads it, none.  Its mass doubled at 18 s is detected within
+    20 ms either way, the scale fitted within 0.1 % of 1/2."""
+    from servoid.io.config import parse_config
+
+    def raw(*args):
+        r = _belt_axis(*args)
+        r["identifier"]["change"]["probe_velocity"] = velocity
+        return r
+
+    cfg = parse_config(raw(30.0))
+    constant = servoid.identify(servoid.simulate(cfg), cfg)
+    assert (constant.settings["change"]["count"] == 0) is (velocity == "observer"), constant.settings["change"]
+    cfg = parse_config(raw(30.0, 18.0))
+    changed = servoid.identify(servoid.simulate(cfg), cfg)
+    change = changed.settings["change"]
+    assert 18.0 <= change["first"] <= 18.02 and abs(change["scales"][0] - 0.5) < 5e-4, change
+    after = np.array(cfg.simulation.change_theta)
+    assert np.max(np.abs(np.asarray(changed.theta) / after - 1)) < 1e-3
+
+
+def test_a_bad_probe_velocity_names_the_key():
+    with pytest.raises(ConfigError, match="identifier.change.probe_velocity"):
+        ChangeConfig(enabled=True, probe_velocity="differentiator")

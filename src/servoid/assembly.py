@@ -17,7 +17,7 @@ from .config import Config
 from .errors import ConfigError, ServoidError
 from .estimators import defaults
 from .estimators.base import OnlineEstimator
-from .estimators.observer import observer_defaults
+from .estimators.observer import VelocityObserver, observer_defaults
 from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY, change_methods
 from .estimators.rescale import ScaleProbe
@@ -244,13 +244,18 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         if est.rescale_on_change:
             probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), kp=config.controller.kp,
                                kd=config.controller.kd)
-            if probe.stage.needs_velocity and not getattr(est, "needs_derivatives", True):
-                # friction terms need a velocity: the probe runs the configured derivative source itself (with
-                # exact derivatives there is none to run: the method keeps the roll-back of the other methods)
-                diff = config.identifier.differentiator.build(sample_time)
-                probe = None if diff is None else ScaleProbe(config.plant.phi, sample_time, config.theta0(),
-                                                             kp=config.controller.kp, kd=config.controller.kd,
-                                                             differentiator=diff)
+            if probe.stage.needs_velocity:
+                kw = dict(kp=config.controller.kp, kd=config.controller.kd, observer=_probe_observer(config, probe,
+                                                                                                     sample_time))
+                if getattr(est, "needs_derivatives", True):
+                    # the method's own source gives the probe its velocity
+                    probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), **kw)
+                else:
+                    # friction terms need a velocity: the probe runs the configured derivative source itself (with
+                    # exact derivatives there is none to run: the method keeps the roll-back of the other methods)
+                    diff = config.identifier.differentiator.build(sample_time)
+                    probe = None if diff is None else ScaleProbe(config.plant.phi, sample_time, config.theta0(),
+                                                                 differentiator=diff, **kw)
         if change.settle is None:
             # the roll-back waits out the regression's memory: the filter's (the probe's when it re-seeds), plus
             # the derivative source's when that regression reads derivatives
@@ -269,6 +274,19 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         if probe is not None:
             est.reseed_with(probe)
     return est
+
+
+def _probe_observer(config: Config, probe, sample_time: float):
+    """The velocity observer of the change probe's detector fit (``[identifier.change] probe_velocity =
+    "observer"``): rls's as it runs on ``config`` (its bandwidth and growing memory), the memory starting after the
+    probe's filter warm-up; None for "source" (the default), or where rls reads the source's velocity."""
+    if config.identifier.change.probe_velocity != "observer":
+        return None
+    rls = method_gains(config, "rls", sample_time)
+    if rls.velocity != "observer" or not rls.observer_bandwidth > 0:
+        return None
+    return VelocityObserver(config.plant.phi, sample_time, rls.observer_bandwidth, rls.memory_exponent,
+                            probe.stage.warmup * sample_time, section="identifier.rls")
 
 
 #: The methods that read the derivative source's velocity alone, so that a source whose acceleration lags its

@@ -70,6 +70,10 @@ NOTHING, ROLLED_BACK, HELD = 0, 1, 2
 IDLE, WAIT, COLLECT, CONVERGE = 0, 1, 2, 3
 
 
+#: ``[identifier.change] probe_velocity``: where the change probe's detector fit evaluates friction terms.
+PROBE_VELOCITIES = ("source", "observer")
+
+
 @dataclass(frozen=True)
 class ChangeConfig:
     """``[identifier.change]``: detect abrupt changes of the plant and forget along the load.
@@ -94,6 +98,14 @@ class ChangeConfig:
         discarded with it.  ``None`` (default): the estimator's memory, derived by
         :func:`servoid.assembly.build_estimator` (the state-variable filter's 1 % settling time, the
         derivative source's memory).
+    rescale_keep : float
+        Re-seeded methods: fraction of the information along the re-seeded estimates kept.
+    probe_velocity : {"source", "observer"}
+        Re-seeded methods with friction terms: the velocity of the friction terms in the probe's fit that the
+        detector watches (:class:`~servoid.estimators.rescale.ScaleProbe`): the derivative source's (default) or
+        a model observer's on the probe's estimates, as rls reads it; the scale's own sums read the source's
+        either way (``docs/load-change.md``: "observer" removes false alarms on sharp friction, and re-converges
+        worse on two study seeds).
     """
 
     enabled: bool = False
@@ -106,10 +118,14 @@ class ChangeConfig:
     keep: float = 1e-4
     settle: float | None = None
     rescale_keep: float = 1.0
+    probe_velocity: str = "source"
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
             raise ConfigError("identifier.change.enabled", self.enabled, "use true or false")
+        if self.probe_velocity not in PROBE_VELOCITIES:
+            raise ConfigError("identifier.change.probe_velocity", self.probe_velocity,
+                              f"use one of {list(PROBE_VELOCITIES)}")
         for k in ("tau_short", "tau_long", "threshold", "margin", "hold", "warmup", "keep", "settle", "rescale_keep"):
             v = getattr(self, k)
             if k == "settle" and v is None:

@@ -45,6 +45,8 @@ from ..errors import ServoidError
 from .change import forget_along
 from .defaults import loop_frequency, relative_covariance
 from .information import InformationForm
+from .record_kernels import RLS as RLS_UPDATE
+from .record_kernels import discount_regression
 from .regression import FilterConfig, FilterStage, filter_decay_rate, filter_settling_time, short_warmup
 
 __all__ = ["ScaleProbe", "KAPPA_RANGE"]
@@ -67,10 +69,16 @@ class ScaleProbe:
     differentiator : a :class:`~servoid.derivatives.base.Differentiator` run on the position for the velocity
         of the terms nonlinear in it (friction), for a method that runs no derivative source of its own;
         ``None``: the velocity given to :meth:`feed` is used.
+    observer : a :class:`~servoid.estimators.observer.VelocityObserver` for the friction terms of the probe's
+        *own fit*, the one the detector watches: a second state-variable filter of the same regression with the
+        friction at the observer's velocity on the probe's estimates (what ``rls`` reads by default, its growing
+        memory discounting the fit as it discounts ``rls``'s), while the scale's sums keep the differentiator's (or
+        the given) velocity, the model's own on both sides of the change; ``None``: one filter for both.
     """
 
     def __init__(self, regressor: Regressor, sample_time: float, theta0, *, kp: float, kd: float, r1: float = 20.0,
-                 r2: float = 400.0, tau: float = 2.0, window: float | None = None, differentiator=None):
+                 r2: float = 400.0, tau: float = 2.0, window: float | None = None, differentiator=None,
+                 observer=None):
         h = float(sample_time)
         self.regressor = regressor
         self.kp, self.kd = float(kp), float(kd)
@@ -80,6 +88,11 @@ class ScaleProbe:
         self.stage = FilterStage(regressor, h, FilterConfig(r1, r2), warmup=short_warmup(r1))
         self.stage_h = h
         self.differentiator = differentiator
+        self.observer = observer
+        # the detector's regression: the same filter with the friction at the observer's velocity
+        self.detect_stage = (FilterStage(regressor, h, FilterConfig(r1, r2), warmup=short_warmup(r1))
+                             if observer is not None else None)
+        self.detect_phi = np.zeros(regressor.size)
         self.theta0 = np.array(theta0, dtype=float)
         self.theta = self.theta0.copy()
         # the probe's own fit of the filtered regression (the rls method's forgetting, the relative prior)
@@ -108,6 +121,10 @@ class ScaleProbe:
         self.stage.reset()
         if self.differentiator is not None:
             self.differentiator.reset()
+        if self.observer is not None:
+            self.observer.reset()
+            self.detect_stage.reset()
+        self.detect_phi[:] = 0.0
         self.phi[:] = 0.0
         self.y = math.nan
         self.eps = math.nan
@@ -126,18 +143,32 @@ class ScaleProbe:
         if self.differentiator is not None:
             velocity, acceleration = self.differentiator.update(position)
         self.y = self.stage(position, velocity, acceleration, input, self.phi)
-        if math.isnan(self.y):
+        phi, y = self.phi, self.y
+        if self.observer is not None:
+            # the fit the detector watches: friction at the model observer's velocity on the probe's estimates
+            phi = self.detect_phi
+            y = self.detect_stage(position, self.observer(position, input, self.theta), acceleration, input, phi)
+        if math.isnan(y):
             self.eps = math.nan
+            self._discount()
             return
         try:
             # the exact hold step of the information form, as rls: X(+) = d X + c phi phi^T, F(+) = d F + c phi y
-            self.eps = self.info.step(self.theta, self.phi, self.y)
+            self.eps = self.info.step(self.theta, phi, y)
         except ServoidError:
             self.eps = math.nan
         if math.isnan(self.eps):
             # the probe's fit lost definiteness (no excitation for a long time; the step was refused) or met
             # non-finite data: it restarts, the estimator runs on
             self.info.reset(self.theta)
+        self._discount()
+
+    def _discount(self) -> None:
+        # the observer's growing memory: its earliest (worst) velocities fade from the fit, as in rls
+        if self.observer is not None:
+            s = self.observer.discount()
+            if s != 1.0:
+                discount_regression(RLS_UPDATE, self.info.X, self.info.F, self.info.ldl, s)
 
     def after_reseed(self) -> None:
         """The probe's fit forgets the information along its own estimates (``keep = 1e-4``), as ``rls`` does."""
