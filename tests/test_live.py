@@ -1025,3 +1025,28 @@ def test_a_real_browser_shows_what_api_state_says(bench, tmp_path, live_processe
     assert shot.is_file() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     live.proc.send_signal(signal.SIGINT)
     assert "signal SIGINT" in live.wait()
+
+
+def test_an_error_that_jumps_without_change_detection_is_warned(bench):
+    """A review's belt axis whose mass doubled mid-stream (detection off): the output error went 500 times up and
+    live said nothing.  The session now warns when the newest tenth of its history is ERROR_JUMP times the level
+    before, naming [identifier.change]; not on the same stream without the jump, nor with detection on."""
+    from servoid.live.session import ERROR_JUMP
+
+    log = bench["log"]
+    s = LiveSession(bench["config"], "proposed", log.sample_time, history_points=64, recent=2000)
+    s.feed(decode(encode_binary(*_columns(log))))
+    s.drain()
+    assert s.hist_n >= 20 and not any("times its level before" in w for w in s.all_warnings())
+    n = s.hist_n
+    s.hist_error[n - max(3, n // 10):n] = 2.0 * ERROR_JUMP * np.nanmedian(s.hist_error[n // 5:n])
+    jump = [w for w in s.all_warnings() if "times its level before" in w]
+    assert len(jump) == 1 and "[identifier.change]" in jump[0], s.all_warnings()
+    raw = copy.deepcopy(bench["config"].raw)
+    raw["identifier"]["change"] = {"enabled": True}
+    watched = LiveSession(parse_config(raw), "proposed", log.sample_time, history_points=64, recent=2000)
+    watched.feed(decode(encode_binary(*_columns(log))))
+    watched.drain()
+    k = watched.hist_n
+    watched.hist_error[k - max(3, k // 10):k] *= 1e3
+    assert not any("times its level before" in w for w in watched.all_warnings())

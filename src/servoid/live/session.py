@@ -42,7 +42,7 @@ from ..result import Identification
 from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
-__all__ = ["LiveSession", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
+__all__ = ["LiveSession", "ERROR_JUMP", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
            "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
@@ -127,6 +127,11 @@ def warm_up(config: Config, method: str, sample_time: float) -> None:
     phi = rng.standard_normal((500, p))
     compute_std(phi, phi.sum(axis=1), np.arange(500) * sample_time, np.ones(p), 0.0, sample_time,
                 tuple(config.plant.parameters))
+
+
+#: The live error-jump warning's factor (:meth:`LiveSession.error_jump`): a plant whose mass doubled left a review's
+#: proposed run 500 times its error before, and 16 times 8 s later; a constant plant's error falls as it converges.
+ERROR_JUMP = 10.0
 
 
 class LiveSession:
@@ -463,7 +468,34 @@ class LiveSession:
         out += [e for e in self.link.events if e != "link: " + self.link.restarted]
         if self.excitation_message:
             out.append(self.excitation_message)
+        jump = self.error_jump() if est.change is None else None
+        if jump:
+            out.append(jump)
         return out + self._std_warnings() + list(self.warnings)
+
+    def error_jump(self) -> str | None:
+        """A warning when the method's error over the newest tenth of the history (at least 3 points) is more than
+        :data:`ERROR_JUMP` times its median over the history before it (its first fifth, the start-up, left out):
+        the plant changed, or the machine's loop did, and the estimates no longer describe it; None otherwise."""
+        n = self.hist_n
+        if n < 20:
+            return None
+        e = self.hist_error[:n]
+        recent = max(3, n // 10)
+        before = e[n // 5:n - recent]
+        before = before[np.isfinite(before)]
+        now = e[n - recent:]
+        now = now[np.isfinite(now)]
+        if before.size < 3 or now.size < 3:
+            return None
+        ref, last = float(np.median(before)), float(np.median(now))
+        if not (ref > 0 and last > ERROR_JUMP * ref):
+            return None
+        since = float(self.hist_t[n - recent])
+        return (f"the method's error since t = {since:.4g} s is {last / ref:.3g} times its level before (rms "
+                f"{last:.3g} against {ref:.3g}): the machine changed (a load picked up or put down, a new tool) or its "
+                "loop did, and the estimates may describe neither the old plant nor the new; enable "
+                "[identifier.change] (enabled = true) to detect a change and follow it, or restart the run")
 
     def nothing_received(self) -> str:
         """The warning of a run that received no sample."""
