@@ -470,3 +470,66 @@ def test_the_probe_detects_on_a_friction_observer_without_false_alarms(velocity)
 def test_a_bad_probe_velocity_names_the_key():
     with pytest.raises(ConfigError, match="identifier.change.probe_velocity"):
         ChangeConfig(enabled=True, probe_velocity="differentiator")
+
+
+class _ScriptedProbe:
+    """The probe interface of :meth:`ChangeDetector.attach_probe`, its residual and its scale fits scripted."""
+
+    window, tau = 300, 2.0
+
+    def __init__(self, residuals, scales):
+        self.residuals, self.scales, self.k = residuals, list(scales), 0
+        self.pre = np.zeros(3)
+        self.eps = self.kappa = math.nan
+
+    def reset(self):
+        self.k = 0
+
+    def feed(self, *signals):
+        self.eps = self.residuals[self.k]
+        self.k += 1
+
+    def accumulate_pre(self, theta):
+        pass
+
+    def keep_snapshot(self, slot):
+        pass
+
+    def start(self):
+        self.collected = 0
+
+    def accumulate_post(self, theta_ref):
+        self.collected += 1
+        return self.collected >= self.window
+
+    def scale(self, slot):
+        return self.scales.pop(0)
+
+    def after_reseed(self):
+        pass
+
+    def converge_time(self, theta):
+        return 0.5
+
+
+def test_a_false_alarm_does_not_hide_a_change_that_follows_it(rng):
+    # a 0.1 s burst at 5 s that the probe's scale fit finds insignificant, then a lasting jump at 6 s: within what
+    # the hold after a re-seed would be (settle + window + tau + hold = 3.5 s), so the test must be armed again as
+    # soon as the probe has said "no change"
+    h = 1e-3
+    n = 10000
+    res = rng.standard_normal(n)
+    res[5000:5100] *= 10.0
+    res[6000:] *= 10.0
+    probe = _ScriptedProbe(res, [math.nan, 0.5])
+    det = ChangeDetector(ChangeConfig(enabled=True, settle=0.2), h, 2)
+    det.attach_probe(probe)
+    theta, X, F = np.array([1.0, 2.0]), np.eye(2) * 1e3, np.zeros(2)
+    for k in range(n):
+        det.feed(0.0, 0.0, 0.0, 0.0)
+        det.after_update(math.nan, theta, X, F)
+    assert det.count == 2
+    first, last = det.times()
+    assert 5.0 <= first < 5.1 and 6.0 <= last < 6.1, (first, last)
+    assert det.kappas[0] != det.kappas[0] and det.kappas[1] == 0.5, "the false alarm changed nothing, the change re-seeds"
+    np.testing.assert_allclose(theta, [0.5, 1.0])

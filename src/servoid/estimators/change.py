@@ -28,7 +28,9 @@ detection the estimates are first rolled back to a snapshot ``theta_ref`` taken 
 and ``10 tau_short`` earlier (two snapshots, alternately refreshed every ``5 tau_short``).
 ``s_long`` is frozen from then on for ``settle + hold`` seconds (the new residual does not become the
 new normal before the estimate has moved), no second change is declared within that time, and at its
-end ``s_long`` restarts from ``s_short``: the level of the changed plant is its new usual level.  The test
+end ``s_long`` restarts from ``s_short``: the level of the changed plant is its new usual level.  (With a scale
+probe, a detection whose scale fit is not significant ends the hold at once, ``s_long`` still the level frozen
+at the detection: a false alarm must not hide a change that follows it within seconds.)  The test
 is scale-free: it compares the residual with its own recent past, whatever the plant's units, the
 sensor's noise floor or the regressor's size.
 
@@ -376,7 +378,9 @@ class ChangeDetector:
             self.phase, self.pending = CONVERGE, int(math.ceil(probe.converge_time(new) / self.h))
         elif probe is not None:
             # no significant, well-fitted scale: a false alarm or a change the filtered regression cannot measure;
-            # the estimator runs on untouched
+            # the estimator runs on untouched, and the test is armed again at once against the usual level frozen
+            # at the detection (a hold to the end would hide a change that follows within seconds)
+            self.holding = 0
             return NOTHING
         else:
             # theta(+) = theta_ref, X(+) = X_ref - (1 - keep) v v^T / q, F(+) = X(+) theta_ref
