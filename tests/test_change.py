@@ -413,15 +413,20 @@ def test_load_change_refuses_up_front_a_method_the_detector_cannot_run_on_listin
 def test_load_change_caption_says_over_which_plants_each_column_is_counted():
     from servoid.experiments.load_change import LoadChangeResult, LoadChangeRow
 
-    def row(plant, detector, const, alarms, delay):
-        return LoadChangeRow(plant, "rls", detector, const, alarms, 1.0, 0.5, 1.0, delay, 0.1)
+    def row(plant, detector, const, alarms, delay, held, settle=1.0):
+        return LoadChangeRow(plant, "rls", detector, const, alarms, settle, 0.5, 1.0, delay, 0.1,
+                             constant_after_percent=held)
 
-    # plants a, b identified within 2 % on the constant record, c not; c has the false alarm and the late detection
-    rows = [row(p, d, c, a if d == "on" else 0, dl if d == "on" else math.nan)
-            for p, c, a, dl in (("a", 1.0, 0, 0.1), ("b", 1.5, 0, 0.2), ("c", 9.0, 1, 0.9)) for d in ("off", "on")]
+    # plants a, b identified within 2 % on the constant record, c not; c has the false alarm and the late detection;
+    # b's constant record leaves the band in its second half (3 % after mid-run + 2 s), and b never settles
+    rows = [row(p, d, c, a if d == "on" else 0, dl if d == "on" else math.nan, held, settle)
+            for p, c, a, dl, held, settle in (("a", 1.0, 0, 0.1, 1.0, 1.0), ("b", 1.5, 0, 0.2, 3.0, math.inf),
+                                              ("c", 9.0, 1, 0.9, 9.0, 1.0)) for d in ("off", "on")]
     table = LoadChangeResult(7, 2.0, 0.02, 2.0, rows, 0.0).summary()
     on = dict(zip(table.columns, next(r for r in table.rows if r[1] == "on")))
-    assert on["within 2 % for good by 2 s"] == "2/2"
+    assert on["within 2 % for good by 2 s"] == "1/2"
+    assert on["of those where the constant record holds 2 %"] == "1/1", "a only: b's constant record leaves the band"
+    assert "column 4 over those of them whose constant record itself stays within 2 %" in table.note
     assert on["constant plants with a false alarm"] == 1 and on["median detection delay (s)"] == pytest.approx(0.2)
     assert "false alarm and raised are over all 3 plants" in table.note
     assert "the median detection delay" in table.note.split("are over all")[0].split(";")[-1]
@@ -533,3 +538,20 @@ def test_a_false_alarm_does_not_hide_a_change_that_follows_it(rng):
     assert 5.0 <= first < 5.1 and 6.0 <= last < 6.1, (first, last)
     assert det.kappas[0] != det.kappas[0] and det.kappas[1] == 0.5, "the false alarm changed nothing, the change re-seeds"
     np.testing.assert_allclose(theta, [0.5, 1.0])
+
+
+def test_detections_that_reseed_nothing_are_reported_as_suspected_not_as_changes(rng):
+    h = 1e-3
+    res = rng.standard_normal(8000)
+    res[5000:5100] *= 10.0
+    for scales, start in (([math.nan], "a change of the plant was suspected once, at t = 5.0"),
+                          ([0.5], "the plant changed at t = 5.0")):
+        det = ChangeDetector(ChangeConfig(enabled=True, settle=0.2), h, 2)
+        det.attach_probe(_ScriptedProbe(res, scales))
+        theta, X, F = np.array([1.0, 2.0]), np.eye(2) * 1e3, np.zeros(2)
+        for _ in range(len(res)):
+            det.feed(0.0, 0.0, 0.0, 0.0)
+            det.after_update(math.nan, theta, X, F)
+        assert det.count == 1
+        assert det.message().startswith(start), det.message()
+        assert ("ran on unchanged" in det.message()) == math.isnan(scales[0])

@@ -416,9 +416,16 @@ class ChangeDetector:
             if kept:
                 how += f"; {kept} detection(s) did not re-seed (no significant scale was fitted)"
         else:
-            how = ("no significant change of the parameters' common scale could be fitted (a false alarm, or a change "
-                   "the filtered regression cannot measure, e.g. through sharp friction), so the estimator ran on "
-                   "unchanged; if the plant did change, its estimates re-converge at the method's own rate")
+            # no detection re-seeded: the estimates are those of a run without the detector
+            jumps = "once" if self.count == 1 else f"{self.count} times"
+            at = (f"at t = {t0 + first:.3f} s" if self.count == 1
+                  else f"first at t = {t0 + first:.3f} s, last at t = {t0 + last:.3f} s")
+            return (f"a change of the plant was suspected {jumps}, {at} (the residual's mean square jumped above its "
+                    "usual level), but no significant change of the parameters' common scale could be fitted, so the "
+                    "estimator ran on unchanged: bursts the model does not explain (false alarms; [identifier.change] "
+                    "probe_velocity = \"observer\" raises fewer on sharp friction), or a change the filtered "
+                    "regression cannot measure, e.g. through sharp friction; if the plant did change, its estimates "
+                    "re-converge at the method's own rate")
         return (f"the plant changed {when} (the residual's mean square jumped above its usual level): {how}; "
                 "checks over the whole record (drift, batch LS) mix the plants before and after it")
 

@@ -15,11 +15,13 @@ Per (plant, method, detector):
   (``inf`` if it never does before the record ends); ``entry``: seconds until every estimate is first inside
   it; ``after_percent``: the worst error from ``target`` (2 s) after the change to the end;
   ``delay``: seconds from the change to the first detection at or after it (NaN: not detected);
+  ``constant_after_percent``: the constant record's worst error from ``target`` after mid-run to the end;
 * the summary counts the plants whose estimates re-converge within ``target`` (and takes the medians of
   ``settle`` and ``after_percent``, and counts the constant-plant successes lost), among the plants the
   method identifies within ``band`` on the constant record without the detector (the others cannot
-  re-converge to a band they never reach); the median ``delay``, the plants with a false alarm and the
-  raises are over all plants (a false alarm is one wherever it happens).
+  re-converge to a band they never reach), and again among those whose constant record stays within ``band``
+  over the span judged (``constant_after_percent``: the attainable ones); the median ``delay``, the plants with a
+  false alarm and the raises are over all plants (a false alarm is one wherever it happens).
 """
 
 from __future__ import annotations
@@ -108,6 +110,9 @@ class LoadChangeRow:
     delay: float
     final_percent: float
     raised: str = ""
+    #: the worst error (%) of the constant record's estimates from ``target`` seconds after mid-run to the end: what
+    #: the method itself holds on the unchanged plant over the span the re-convergence is judged on
+    constant_after_percent: float = math.nan
 
 
 def _cases(plants: int, seed: int):
@@ -190,13 +195,16 @@ def _plant_rows(args) -> list[LoadChangeRow]:
                                           math.nan, f"{type(exc).__name__}: {exc}"))
                 continue
             c_err = 100 * float(np.max(np.abs(const.theta / theta - 1)))
+            c_t = logs["constant"].t
+            c_after = worst_after(c_t, const.history.theta, np.broadcast_to(theta, const.history.theta.shape),
+                                  tc + target)
             after = [x for x in times if x >= tc]
             rows.append(LoadChangeRow(
                 name, method, mode, c_err,
-                sum(1 for w in const.warnings if w.startswith("the plant changed")),
+                int(const.settings.get("change", {}).get("count", 0)),
                 settle_time(t, est, truth, tc, band), entry_time(t, est, truth, tc, band),
                 worst_after(t, est, truth, tc + target), after[0] - tc if after else math.nan,
-                100 * float(np.max(np.abs(est[-1] / (theta / factor) - 1)))))
+                100 * float(np.max(np.abs(est[-1] / (theta / factor) - 1))), constant_after_percent=c_after))
     return rows
 
 
@@ -221,12 +229,16 @@ class LoadChangeResult:
                     continue
                 good = [r for r in rs if r.plant in ok]
                 stay = [r for r in good if r.settle <= self.target]
+                # the plants whose constant record (detector off) itself stays within the band over the same span
+                holds = {p for p in ok if base[p].constant_after_percent <= 100 * self.band}
+                stay_held = [r for r in stay if r.plant in holds]
                 enter = [r for r in good if r.entry <= self.target]
                 st = [r.settle for r in good]
                 aft = [r.after_percent for r in good if math.isfinite(r.after_percent)]
                 delays = [r.delay for r in rs if math.isfinite(r.delay)]
                 lost = sum(1 for r in rs if r.plant in ok and r.constant_percent > 100 * self.band)
-                rows.append([m, mode, f"{len(stay)}/{len(good)}", f"{len(enter)}/{len(good)}",
+                rows.append([m, mode, f"{len(stay)}/{len(good)}", f"{len(stay_held)}/{len(holds)}",
+                             f"{len(enter)}/{len(good)}",
                              float(np.median(st)) if st else math.nan,
                              float(np.median(aft)) if aft else math.nan,
                              float(np.median(delays)) if delays else math.nan,
@@ -236,12 +248,16 @@ class LoadChangeResult:
         return Table("load-change", f"Inertia x{self.factor:g} at mid-run: re-convergence within {b} "
                      f"(seed {self.seed})",
                      ["method", "detector", f"within {b} for good by {self.target:g} s",
+                      f"of those where the constant record holds {b}",
                       f"inside {b} by {self.target:g} s", "median settle (s)",
                       f"median worst error after {self.target:g} s (%)", "median detection delay (s)",
                       "constant plants with a false alarm", "constant-plant successes lost", "raised"], rows,
-                     note=f"Columns 3-6 (within/inside {b}, median settle, median worst error) and the "
+                     note=f"Columns 3 and 5-7 (within/inside {b}, median settle, median worst error) and the "
                           f"successes lost are counted over the plants the method identifies within {b} on the "
-                          "constant record without the detector (the denominator of columns 3-4); the median "
+                          "constant record without the detector (the denominator of columns 3 and 5); column 4 "
+                          f"over those of them whose constant record itself stays within {b} from "
+                          f"{self.target:g} s after mid-run to the end (what the method holds on the unchanged "
+                          "plant over the span judged here: the attainable ones); the median "
                           "detection delay (over the changed records where a change was declared at or after the "
                           f"change), the constant plants with a false alarm and raised are over all {n_all} plants. "
                           "settle = seconds until every estimate stays within the band "
