@@ -232,3 +232,27 @@ def test_every_command_refuses_cores_below_one_alike_before_any_work(tmp_path, m
     err = capsys.readouterr().err
     assert err.strip() == f"servoid: error: --cores {cores}: give at least 1 worker process (or leave it out for every core)"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_zoo_help_names_the_methods_a_zoo_run_uses_by_default(capsys):
+    import re
+
+    import servoid.cli
+    from servoid.experiments.zoo import DEFAULT_METHODS
+
+    assert servoid.cli.ZOO_DEFAULT_METHODS == DEFAULT_METHODS
+    with pytest.raises(SystemExit):
+        main(["zoo", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    default = re.search(r"comma-separated methods \(default: ([^;]*);", text).group(1)
+    assert tuple(m.strip() for m in default.split(",")) == DEFAULT_METHODS
+
+
+def test_live_help_lists_only_the_methods_live_runs(capsys):
+    from servoid.estimators.registry import METHODS, online_methods
+
+    with pytest.raises(SystemExit):
+        main(["live", "--help"])
+    listed = capsys.readouterr().out.split("methods (on-line):\n", 1)[1].split("\n\n", 1)[0]
+    names = tuple(line.split()[0] for line in listed.splitlines())
+    assert names == online_methods() and "batch-ls" in METHODS and "batch-ls" not in names

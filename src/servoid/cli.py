@@ -37,7 +37,7 @@ from .api import example_path, examples, identify, load_config, simulate
 from .control.pd import VELOCITY_SOURCES
 from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, check_output, check_output_dir
 from .errors import ServoidError
-from .estimators.registry import METHODS as REGISTRY
+from .estimators.registry import METHODS as REGISTRY, online_methods
 from .export import to_json_dict
 from .identification import identify_streaming
 from .io.readers import read_log
@@ -86,10 +86,17 @@ def _config_of(args):
 DESCRIPTION = ("servoid: on-line closed-loop parameter identification of second-order nonlinear systems "
                "(Miranda-Colorado 2018), with baselines, diagnostics and the paper's studies.")
 
-#: ``--method`` choices with one line each, shown under the commands that take ``--method``.
 #: ``--method`` choices: every registered method.
 METHODS = tuple(REGISTRY)
+#: ``--method`` choices with one line each, shown under the commands that take ``--method``.
 METHODS_EPILOG = "methods:\n" + "\n".join(f"  {m.name:<21}{m.description}" for m in REGISTRY.values())
+#: the methods ``servoid live`` runs (the on-line ones: ``servoid.assembly.build_estimator`` refuses the others)
+LIVE_METHODS = online_methods()
+LIVE_METHODS_EPILOG = "methods (on-line):\n" + "\n".join(f"  {n:<21}{REGISTRY[n].description}" for n in LIVE_METHODS)
+#: the methods ``servoid zoo`` runs without ``--methods``: ``servoid.experiments.zoo.DEFAULT_METHODS`` (every method but
+#: ``proposed-corrected``, what ``proposed`` runs as there), not imported here to keep the studies out of start-up;
+#: tests/test_cli.py checks that the two agree
+ZOO_DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 
 def _stderr(args):
@@ -607,7 +614,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("zoo", help="randomized plants no example holds: every method with its defaults, two oracles")
     p.add_argument("--plants", type=int, default=48, help="number of plants (default 48)")
     p.add_argument("--seed", type=int, default=2, help="seed of the draw (default 2, the report's test seed)")
-    p.add_argument("--methods", default=None, help=f"comma-separated methods (default: all of {', '.join(METHODS)})")
+    p.add_argument("--methods", default=None, help=f"comma-separated methods (default: {', '.join(ZOO_DEFAULT_METHODS)}; "
+                        "proposed-corrected is what proposed runs as, add it to run it by its name)")
     p.add_argument("--families", default=None, help="comma-separated plant families (default: all; docs/zoo.md)")
     p.add_argument("--duration", default="20,30", help="range of record lengths in seconds, 'lo,hi' (default 20,30)")
     p.add_argument("--damping", default="0.4,1", help="range of the loops' damping ratio, 'lo,hi' (default 0.4,1)")
@@ -636,7 +644,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_load_change)
 
     p = sub.add_parser("live", help="identify beside a running machine: samples over UDP (or stdin), a dashboard",
-                       epilog=METHODS_EPILOG + "\n\nwire format, dashboard and publishing: docs/live.md",
+                       epilog=LIVE_METHODS_EPILOG + "\n\nwire format, dashboard and publishing: docs/live.md",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-c", "--config", required=True, help="config file or example name")
     p.add_argument("--listen", required=True, metavar="udp://HOST:PORT|-",
