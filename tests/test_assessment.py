@@ -349,7 +349,9 @@ def test_twin_std_covers_a_biased_method_and_shrinks_for_an_exact_one():
 
     # the first round at the estimate, the second at the bias-corrected values
     assert len(res.settings["assessment"]["twin_deviation_percent"]) == 3 + second_round(3) == 5
-    assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std)
+    # a std from 5 twin deviations: each parameter inside Student's 95 % bound for 4 degrees of freedom, 2.78 std
+    # (one record and four parameters; beta is at 2.07 std here with the prior's unit scale of 2026-12-24)
+    assert np.all(np.abs(res.theta - truth) <= 2.78 * res.std)
     raw_exact = copy.deepcopy(raw)
     raw_exact["identifier"]["differentiator"] = {"kind": "exact"}
     exact = servoid.identify(log, parse_config(raw_exact), "proposed")

@@ -253,15 +253,16 @@ def test_bad_estimator_arguments_raise_config_error():
 
 def test_the_defaults_are_derived_from_the_loop_and_a_users_values_are_kept():
     """Neither r1 nor r2 given: the filter at five times the loop's natural frequency as theta0 and the PD gains
-    place it (damping 0.7, at most 0.5 / h); P0 = 1e2 diag(theta0^2); a user's filter and P0 are kept."""
-    from servoid.assembly import method_gains
+    place it (damping 0.7, at most 0.5 / h); P0 = 1e2 diag(theta0^2) times the prior's unit scale; a user's filter
+    and P0 are kept."""
+    from servoid.assembly import method_gains, prior_scale
     from servoid.estimators.defaults import loop_frequency, relative_covariance
 
     cfg = config_from("servo-benchmark")
     wn, _ = loop_frequency(cfg.plant.phi, cfg.theta0(), cfg.controller.kp, cfg.controller.kd)
     g = method_gains(cfg, "proposed-filtered", 1e-3)
     assert g.natural_frequency == pytest.approx(5 * wn, rel=1e-12) and g.damping == pytest.approx(0.7, rel=1e-12)
-    np.testing.assert_allclose(g.P0, relative_covariance(cfg.theta0(), 1e2), rtol=1e-12)
+    np.testing.assert_allclose(g.P0, relative_covariance(cfg.theta0(), 1e2 * prior_scale(cfg)), rtol=1e-12)
     # a fast loop: the filter stops at sqrt(r2) h = 0.5
     fast = config_from("servo-benchmark", controller={"kp": 1e4, "kd": 10.0})
     assert method_gains(fast, "proposed-filtered", 1e-3).natural_frequency == pytest.approx(500.0, rel=1e-12)

@@ -238,9 +238,14 @@ def test_a_divergence_on_the_sample_whose_update_was_refused_is_reported():
     from servoid.experiments.zoo import draw_plants
     from servoid.identification import identify_streaming
 
+    from servoid.estimators.defaults import relative_covariance
+
     raw = copy.deepcopy(draw_plants(25, 41)[24].raw)
     raw["identifier"]["uncertainty"] = "none"
     raw["simulation"]["duration"] = 1.0
+    # the prior of the run that found it, 1e4 diag(theta0^2) without the unit scale of 2026-12-24 (with it this
+    # plant no longer runs away)
+    raw["identifier"]["matched"] = {"P0": relative_covariance(raw["identifier"]["theta0"], 1e4)}
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)
     res = servoid.identify(log, cfg, "matched")

@@ -130,7 +130,7 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
 
     Derived from what the identifier knows before the run (``servoid.estimators.defaults``): a
     relative initial covariance ``P0 = 1e4 diag(theta0^2)`` for every least-squares-type method,
-    for any number of parameters; the ``[sensor]`` section's step as ``quantum`` for ``proposed-corrected``
+    for any number of parameters, times the unit scale :func:`prior_scale` (for kalman its ``R`` divided by it); the ``[sensor]`` section's step as ``quantum`` for ``proposed-corrected``
     (``proposed`` on the default source: its shadow's position is rounded to it) and ``batch-ls`` (its
     model's loop is closed through a sensor of that step); for ``rls`` and ``kalman`` the state-variable
     filter ``r1 = 2 w_f``, ``r2 = w_f^2`` with ``w_f`` three times the reference's highest frequency (when
@@ -161,13 +161,27 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
                                             config.controller.kd, sample_time))
     if REGISTRY[method].relative_p0:
         kappa = defaults.FILTERED_KAPPA_P0 if method == "proposed-filtered" else defaults.KAPPA_P0
-        out["P0"] = defaults.relative_covariance(config.theta0(), kappa)
+        # the prior's weight against the data, free of the position unit: P0 times (Y_NORM / y_ref)^2, or for
+        # kalman (whose P0 and Q are relative to theta0) its measurement variance R divided by it
+        scale = prior_scale(config)
+        if method == "kalman":
+            out["P0"] = defaults.relative_covariance(config.theta0(), kappa)
+            out["R"] = float(entry.config.R) / scale
+        else:
+            out["P0"] = defaults.relative_covariance(config.theta0(), kappa * scale)
     fields = {f.name: f for f in dataclasses.fields(entry.config)}
     if "substeps" in fields and sample_time is not None:
         # the estimation system's RK4 substeps from theta0's rate bound, at most the gains' default
         out["substeps"] = defaults.estimation_substeps(config.plant.phi, config.theta0(), sample_time,
                                                        fields["substeps"].default)
     return out
+
+
+def prior_scale(config: Config) -> float:
+    """The factor on a relative default ``P0`` that frees its weight from the position unit
+    (:func:`servoid.estimators.defaults.prior_scale`)."""
+    return defaults.prior_scale(config.plant.phi, config.theta0(), config.controller.kp, config.controller.kd,
+                                config.reference)
 
 
 def loop_scales(config: Config):
@@ -242,11 +256,12 @@ def build_estimator(config: Config, sample_time: float, method: str | None = Non
         change = config.identifier.change
         probe = None
         if est.rescale_on_change:
+            p0_scale = prior_scale(config)
             probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), kp=config.controller.kp,
-                               kd=config.controller.kd)
+                               kd=config.controller.kd, p0_scale=p0_scale)
             if probe.stage.needs_velocity:
-                kw = dict(kp=config.controller.kp, kd=config.controller.kd, observer=_probe_observer(config, probe,
-                                                                                                     sample_time))
+                kw = dict(kp=config.controller.kp, kd=config.controller.kd, p0_scale=p0_scale,
+                          observer=_probe_observer(config, probe, sample_time))
                 if getattr(est, "needs_derivatives", True):
                     # the method's own source gives the probe its velocity
                     probe = ScaleProbe(config.plant.phi, sample_time, config.theta0(), **kw)

@@ -212,6 +212,17 @@ def _gains_used(config: Config, method: str, sample_time: float, est) -> dict:
 
 def _never_started(est, log: Log, method: str) -> str:
     """Why an on-line identifier made no update on ``log``, and the fix."""
+    info = getattr(est, "info", None)
+    refused = int(getattr(info, "refused", 0) or 0)
+    if refused:
+        # every update was refused: the prior and the data differ by many orders of magnitude
+        return (f"the identifier never started: all {refused} of its updates were refused (the information matrix "
+                "P^-1 would have lost positive definiteness, condition number beyond about 1e13). The default prior "
+                f"P0 = 1e4 diag(theta0^2) is weighed against the data in the target's units (position per s^2), so "
+                "with positions in small units (um, nm, encoder counts) the data outweigh it by many orders of "
+                "magnitude: read the log in base units (rad or m, s; [log] position_scale and time_scale convert it) "
+                f"with the configuration in the same units, or give identifier.{method}.P0 = 1e4 theta0^2 times "
+                "the square of the position unit in m or rad (1e-12 for um)")
     stage = getattr(est, "stage", None)
     wait = getattr(stage, "warmup", 0) if isinstance(getattr(stage, "config", None), FilterConfig) else 0
     if wait and wait >= len(log):
@@ -520,7 +531,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     n, active, phi = len(log), hist.active, hist.extras["phi"]
     if start == 0 and not active.any():
         msg = _never_started(est, log, method)
-        if "state-variable filter" not in msg:
+        if "state-variable filter" not in msg and "refused" not in msg:
             msg = (f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
                    "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
         raise ServoidError(msg)

@@ -8,10 +8,19 @@ every identification has before it sees data: the regressor, the initial estimat
 
 * :func:`relative_covariance` -- the initial covariance ``P0 = kappa diag(theta0_i^2)``.  In
   the information form, ``P0^-1`` is a prior that holds the estimates at ``theta0`` with a
-  weight relative to each parameter's own size, so the rule is the same for a 1 um stage
-  and a 100 rad/s^2 servo (a scalar ``P0 I`` weighs a small parameter far more than a large
-  one).  ``kappa = 1e4``: measured on zoo seed 1, 1e4 and 1e6 give the same results, 1e2
-  holds slow parameters back.
+  weight relative to each parameter's own size (a scalar ``P0 I`` weighs a small parameter far
+  more than a large one).  ``kappa = 1e4``: measured on zoo seed 1, 1e4 and 1e6 give the same
+  results, 1e2 holds slow parameters back.
+* :func:`prior_scale` -- the prior is weighed against data in the regression target's units
+  (position per s^2): the information of the data grows as the square of the position unit, so
+  ``theta0``-relative alone is not free of units (a user's review, 2026-12-24: the same axis in m
+  and in km, um or nm, 0.0005 % against 23 % off or refused).  The default ``P0`` is therefore
+  multiplied by ``(Y_NORM / y_ref)^2``, ``y_ref`` the acceleration the loop is driven at
+  (:func:`reference_acceleration`, from the reference's sines and the loop as ``theta0`` sees it),
+  so that the prior's weight relative to the data is the same in any units; Kalman's
+  measurement variance ``R`` is divided by it instead (its ``P0`` and ``Q`` stay relative).
+  Without known reference sines (a constant or a recorded reference) the scale is 1: the prior
+  then assumes a reference acceleration of ``Y_NORM`` position units per s^2.
 * :func:`loop_scales`, :func:`output_error_weights` -- the proposed method's default weights
   ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)`` (``docs/tuning.md``); ``proposed-filtered``
   takes ``(2, 2)`` for the multipliers, its filter from :func:`filtered_filter` (five times the loop's
@@ -47,13 +56,17 @@ from ..models.terms import CONSTANT, Regressor
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
            "state_variable_filter", "filtered_filter", "WEIGHT_DAMPING_FLOOR", "reference_frequency", "estimation_substeps", "KAPPA_P0",
            "PAPER_WEIGHTS", "REFERENCE_MULTIPLE", "THETA0_MARGIN", "FILTERED_WEIGHTS", "FILTERED_LOOP_MULTIPLE",
-           "FILTERED_DAMPING", "FILTERED_KAPPA_P0"]
+           "FILTERED_DAMPING", "FILTERED_KAPPA_P0", "Y_NORM", "reference_acceleration", "prior_scale"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
 PAPER_WEIGHTS = {"mu1": 3.4, "mu2": 1.3, "mu3": 0.02}
 
 #: Scale of the relative initial covariance ``P0 = KAPPA_P0 diag(theta0^2)``.
 KAPPA_P0 = 1.0e4
+
+#: The reference acceleration (position units per s^2) at which the default prior is ``KAPPA_P0 diag(theta0^2)``
+#: (:func:`prior_scale`): the zoo's tuning seeds' median, the prior unchanged for their typical plant.
+Y_NORM = 4.0
 
 #: ``proposed-filtered``'s defaults (``docs/derivative-free.md``, chosen on zoo seeds 1 and 5): the weight
 #: multipliers ``(m1, m2)`` of :func:`output_error_weights`, the filter's natural frequency over the loop's
@@ -89,6 +102,28 @@ def relative_covariance(theta0, kappa: float = KAPPA_P0) -> list[float]:
     top = float(th.max()) if th.size else 0.0
     floor = 1e-3 * top if top > 0 else 1.0
     return [float(kappa * (t + floor) ** 2) for t in th]
+
+
+def reference_acceleration(regressor: Regressor, theta0, kp: float, kd: float, reference) -> float | None:
+    """The rms acceleration (position units per s^2) the loop is driven at: ``sqrt(sum_i A_i^2 w_i'^4 / 2)`` over
+    the reference's sines ``A_i sin(w_i t + ...)``, ``w_i' = min(w_i, wn)`` with ``wn`` the loop's natural
+    frequency as ``theta0`` sees it (:func:`loop_frequency`; above it the plant's response rolls off as
+    ``(wn / w)^2``); None without known sines (a constant or a recorded reference, no reference)."""
+    amps, freqs = getattr(reference, "amplitudes", None), getattr(reference, "frequencies", None)
+    if amps is None or freqs is None:
+        return None
+    loop = loop_frequency(regressor, theta0, kp, kd)
+    wn = loop[0] if loop is not None else math.inf
+    ms = sum(float(a) ** 2 * min(abs(float(w)), wn) ** 4 for a, w in zip(amps, freqs)
+             if math.isfinite(float(a)) and math.isfinite(float(w))) / 2.0
+    return math.sqrt(ms) if ms > 0 and math.isfinite(ms) else None
+
+
+def prior_scale(regressor: Regressor, theta0, kp: float, kd: float, reference) -> float:
+    """``(Y_NORM / y_ref)^2`` with ``y_ref`` = :func:`reference_acceleration` (1 when it is unknown): the factor on a
+    relative ``P0`` that makes its weight against the data free of the position unit (module docstring)."""
+    y = reference_acceleration(regressor, theta0, kp, kd, reference)
+    return 1.0 if y is None else (Y_NORM / y) ** 2
 
 
 def loop_frequency(regressor: Regressor, theta0, kp: float, kd: float) -> tuple[float, float] | None:

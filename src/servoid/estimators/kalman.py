@@ -67,7 +67,9 @@ class KalmanConfig:
         Process-noise covariance of the random walk per sample: a scalar (``Q I``) or the
         diagonal, each >= 0.  None: ``KAPPA_Q diag(theta0^2)`` (:func:`~servoid.estimators.defaults.relative_covariance`).
     R : float
-        Measurement-noise variance of the regression target per sample (> 0).
+        Measurement-noise variance of the regression target per sample (> 0).  Derived where the configuration
+        does not set it: 1 divided by the prior's unit scale (:func:`~servoid.estimators.defaults.prior_scale`),
+        the target's variance in its own units.
     P0 : float, list or matrix
         Initial covariance; when the configuration does not set it, ``relative_covariance(theta0)``.
     filter, r1, r2 :

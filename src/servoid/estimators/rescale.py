@@ -22,7 +22,7 @@ with the pre-change estimate ``theta_ref``,
     c_post = sum z y / sum z^2,    kappa = c_post / c_pre,    theta(+) = kappa theta_ref.
 
 The change itself is detected on the same filtered regression: the probe runs recursive least squares on it
-(the ``rls`` method's regression and default forgetting, ``P0 = 1e4 diag(theta0^2)``), and the detector
+(the ``rls`` method's regression, default forgetting and default ``P0``), and the detector
 watches that fit's a-priori residual, as it does for ``rls``.  (The estimation model's own residual grows only
 as the estimation system drifts away from the plant, and the filtered residual with the estimation model's
 estimates carries their bias, in bursts at every friction reversal, which hide the change.)  On a re-seed the
@@ -43,7 +43,7 @@ import numpy as np
 from ..models.terms import Regressor
 from ..errors import ServoidError
 from .change import forget_along
-from .defaults import loop_frequency, relative_covariance
+from .defaults import KAPPA_P0, loop_frequency, relative_covariance
 from .information import InformationForm
 from .record_kernels import RLS as RLS_UPDATE
 from .record_kernels import discount_regression
@@ -74,11 +74,13 @@ class ScaleProbe:
         friction at the observer's velocity on the probe's estimates (what ``rls`` reads by default, its growing
         memory discounting the fit as it discounts ``rls``'s), while the scale's sums keep the differentiator's (or
         the given) velocity, the model's own on both sides of the change; ``None``: one filter for both.
+    p0_scale : the factor on the probe fit's relative prior that frees it from the position unit
+        (:func:`~servoid.estimators.defaults.prior_scale`).
     """
 
     def __init__(self, regressor: Regressor, sample_time: float, theta0, *, kp: float, kd: float, r1: float = 20.0,
                  r2: float = 400.0, tau: float = 2.0, window: float | None = None, differentiator=None,
-                 observer=None):
+                 observer=None, p0_scale: float = 1.0):
         h = float(sample_time)
         self.regressor = regressor
         self.kp, self.kd = float(kp), float(kd)
@@ -96,7 +98,8 @@ class ScaleProbe:
         self.theta0 = np.array(theta0, dtype=float)
         self.theta = self.theta0.copy()
         # the probe's own fit of the filtered regression (the rls method's forgetting, the relative prior)
-        self.info = InformationForm(np.diag(relative_covariance(self.theta0)), 0.9999, 0.1, h, method="change probe")
+        self.info = InformationForm(np.diag(relative_covariance(self.theta0, KAPPA_P0 * p0_scale)), 0.9999, 0.1, h,
+                                    method="change probe")
         rate = filter_decay_rate(r1, r2)
         #: the filter's 1 % settling time (s): post-change data are taken from this long after the detection
         self.settling_time = filter_settling_time(r1, r2)

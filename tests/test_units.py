@@ -1,0 +1,62 @@
+"""The defaults are free of the position unit: the same axis in m, mm, um and nm gives the same physical answer.
+
+A user's review (2026-12-24): with the prior ``P0 = 1e4 diag(theta0^2)`` weighed against data in the target's
+units, rls was 3.7 % off in m and 0.004 % in mm on the same small-motion axis, and refused every update in nm.
+"""
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.assembly import method_gains, prior_scale
+from servoid.io.config import parse_config
+
+
+def _axis(s: float) -> dict:
+    """x'' = -a x' + beta + b u, a linear axis in metres times ``s`` (s = 1e3: mm, 1e9: nm)."""
+    return {"plant": {"parameters": ["a", "beta", "b"], "regressor": ["-velocity", "1", "input"],
+                      "theta": [5.0, -0.1 * s, 2.0 * s]},
+            "controller": {"kp": 400.0 / s, "kd": 40.0 / s, "reference_velocity": True},
+            "reference": {"kind": "sines", "amplitudes": [0.02 * s, 0.01 * s], "frequencies": [0.7, 2.3]},
+            "sensor": {"resolution": 1e-6 * s},
+            "simulation": {"duration": 6.0, "sample_time": 0.001},
+            "identifier": {"theta0": [3.5, -0.07 * s, 1.4 * s], "uncertainty": "none"}}
+
+
+def test_the_prior_scale_follows_the_square_of_the_position_unit():
+    m, um = parse_config(_axis(1.0)), parse_config(_axis(1e6))
+    assert prior_scale(um) == pytest.approx(prior_scale(m) * 1e-12, rel=1e-9)
+    # kalman's R transforms as the target's square (rls's P0 as theta^2 / unit^2 but for the floor of the relative
+    # prior, 1e-3 max |theta0|, which mixes the parameters' units: 0.3 % on b here)
+    assert method_gains(um, "rls").P0[2] == pytest.approx(method_gains(m, "rls").P0[2], rel=0.01)
+    assert method_gains(um, "kalman").R == pytest.approx(method_gains(m, "kalman").R * 1e12, rel=1e-9)
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman", "proposed"])
+def test_the_same_axis_in_m_mm_and_nm_gives_the_same_relative_errors(method):
+    errs = {}
+    for s in (1.0, 1e3, 1e9):
+        cfg = parse_config(_axis(s))
+        res = servoid.identify(servoid.simulate(cfg), cfg, method)
+        errs[s] = 100.0 * (res.theta / np.array(cfg.plant.theta) - 1.0)
+        assert res.settings["refused_updates"] == 0
+    for s in (1e3, 1e9):
+        # the same to a few thousandths of a percent (the floor of the relative prior and the quantizer's grid
+        # are not exactly scale-free), where the prior alone moved rls by 3.7 % between m and mm
+        np.testing.assert_allclose(errs[s], errs[1.0], atol=0.01, err_msg=f"{method}: {errs}")
+    assert np.abs(errs[1.0]).max() < 0.1, f"{method} in m: {errs[1.0]}"
+
+
+def test_a_record_whose_every_update_is_refused_says_so_and_names_the_units():
+    from servoid.errors import ServoidError
+    from servoid.estimators.defaults import relative_covariance
+
+    raw = _axis(1e9)
+    # the prior before its unit scale: in nm the data outweigh it by ~1e18 and every update is refused
+    raw["identifier"]["rls"] = {"P0": relative_covariance(raw["identifier"]["theta0"], 1e4)}
+    cfg = parse_config(raw)
+    with pytest.raises(ServoidError) as err:
+        servoid.identify(servoid.simulate(cfg), cfg, "rls")
+    msg = str(err.value)
+    assert "updates were refused" in msg and "position_scale" in msg and "identifier.rls.P0" in msg
+    assert "warm-up" not in msg
