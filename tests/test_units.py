@@ -32,14 +32,15 @@ def test_the_prior_scale_follows_the_square_of_the_position_unit():
     assert method_gains(um, "kalman").R == pytest.approx(method_gains(m, "kalman").R * 1e12, rel=1e-9)
 
 
-@pytest.mark.parametrize("method", ["rls", "kalman", "proposed"])
+@pytest.mark.parametrize("method", ["rls", "kalman", "proposed", "batch-ls"])
 def test_the_same_axis_in_m_mm_and_nm_gives_the_same_relative_errors(method):
     errs = {}
     for s in (1.0, 1e3, 1e9):
         cfg = parse_config(_axis(s))
         res = servoid.identify(servoid.simulate(cfg), cfg, method)
         errs[s] = 100.0 * (res.theta / np.array(cfg.plant.theta) - 1.0)
-        assert res.settings["refused_updates"] == 0
+        assert res.settings.get("refused_updates", 0) == 0
+        assert not any("could not run" in w for w in res.warnings), res.warnings
     for s in (1e3, 1e9):
         # the same to a few thousandths of a percent (the floor of the relative prior and the quantizer's grid
         # are not exactly scale-free), where the prior alone moved rls by 3.7 % between m and mm
@@ -60,3 +61,17 @@ def test_a_record_whose_every_update_is_refused_says_so_and_names_the_units():
     msg = str(err.value)
     assert "updates were refused" in msg and "position_scale" in msg and "identifier.rls.P0" in msg
     assert "warm-up" not in msg
+
+
+def test_the_sandwich_std_does_not_depend_on_the_parameters_scales(rng):
+    from servoid.assessment import score_covariance
+
+    n = 4000
+    phi = rng.standard_normal((n, 3)) + np.array([0.0, 1.0, 0.0])
+    theta = np.array([2.0, -0.5, 3.0])
+    y = phi @ theta + 0.01 * rng.standard_normal(n)
+    # the same regression with its columns in units 1e9 and 1e-9 times theirs (theta the other way)
+    d = np.array([1e9, 1.0, 1e-9])
+    a = score_covariance(phi, y, theta)
+    b = score_covariance(phi * d, y, theta / d)
+    np.testing.assert_allclose(np.sqrt(np.diag(b["cov"])) * d, np.sqrt(np.diag(a["cov"])), rtol=1e-6)

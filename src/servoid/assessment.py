@@ -176,6 +176,12 @@ def correlation_time(x: np.ndarray, c: float = 5.0) -> float:
     return float(tau[M])
 
 
+def _inverse_column_norms(A: np.ndarray) -> np.ndarray:
+    """``1 / ||A[:, j]||`` per column (1 for a zero column): the equilibration of :func:`score_covariance`."""
+    norms = np.sqrt(np.sum(A * A, axis=0))
+    return 1.0 / np.where(norms > 0, norms, 1.0)
+
+
 def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.ndarray | None = None, *,
                      batch: int | None = None, instruments: np.ndarray | None = None) -> dict:
     """The batch-means sandwich covariance of the module docstring, with its ingredients.
@@ -202,16 +208,22 @@ def score_covariance(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, w: np.nd
         raise ServoidError(f"instruments: shape {z.shape}, the regressor's is {phi.shape}; give one instrument "
                            "per regressor column and row")
     M = z.T @ (phi * w[:, None])
+    # the floor below acts on M equilibrated, Dz M Dphi with the columns' inverse norms, and M^-1 = Dphi (Dz M
+    # Dphi)^-1 Dz: a rank-deficient M still gives huge variances, a well-posed one whose parameters differ by many
+    # orders of magnitude (positions in nm) is not floored (a user's review, 2026-12-24)
+    dphi = _inverse_column_norms(phi * np.sqrt(np.abs(w))[:, None])
+    dz = dphi if instruments is None else _inverse_column_norms(z * np.sqrt(np.abs(w))[:, None])
+    Me = dz[:, None] * M * dphi[None, :]
     if instruments is None:
         # a pseudo-inverse through the eigen-decomposition: a rank-deficient M gives huge (not NaN) variances
-        ev, V = np.linalg.eigh(0.5 * (M + M.T))
+        ev, V = np.linalg.eigh(0.5 * (Me + Me.T))
         floor = max(float(ev[-1]), 1e-300) * 1e-14
-        Minv = (V / np.maximum(ev, floor)) @ V.T
+        Minv = dphi[:, None] * ((V / np.maximum(ev, floor)) @ V.T) * dz[None, :]
     else:
         # the same floor on the singular values of the (non-symmetric) instrument-regressor matrix
-        U, sv, Vt = np.linalg.svd(M)
+        U, sv, Vt = np.linalg.svd(Me)
         floor = max(float(sv[0]), 1e-300) * 1e-14
-        Minv = (Vt.T / np.maximum(sv, floor)) @ U.T
+        Minv = dphi[:, None] * ((Vt.T / np.maximum(sv, floor)) @ U.T) * dz[None, :]
     s = z * (w * r)[:, None]
     if batch is None:
         scale = np.sqrt(np.mean(s * s, axis=0))

@@ -143,6 +143,12 @@ def derivative_operator(x: np.ndarray, sample_time: float, cutoff_hz: float | No
     return xf, v, central_difference(v, sample_time)
 
 
+def _column_norms(A: np.ndarray) -> np.ndarray:
+    """The 2-norm of each column of ``A``, 1 where a column is zero (its scale carries nothing to equilibrate)."""
+    n = np.sqrt(np.sum(A * A, axis=0))
+    return np.where(n > 0, n, 1.0)
+
+
 def model_corrected_iv(position, input, sample_time: float, regressor: Regressor, trajectory: Trajectory,
                        theta_start, *, cutoff_hz: float | None, friction_cutoff_hz: float | None = None,
                        order: int = 4, iterations: int = 6, skip: int = 0, rtol: float = 1e-9,
@@ -251,13 +257,17 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
             theta, step = stable, math.inf
             break
         G = Z.T @ X
-        s = np.linalg.svd(G, compute_uv=False)
-        if not s[-1] > s[0] * p * np.finfo(float).eps * 1e3:
+        # the separation test on the equilibrated matrix (columns of X and Z scaled to unit norm): free of the
+        # units of the parameters and of the position (a user's review: nm and uV records were refused here)
+        se = np.linalg.svd(G / np.outer(_column_norms(Z), _column_norms(X)), compute_uv=False)
+        s = np.linalg.svd(G, compute_uv=False)       # the reported condition number: of G as it is
+        if not se[-1] > se[0] * p * np.finfo(float).eps * 1e3:
             if last is not None:               # keep the last estimate whose instruments separated the parameters
                 theta, step = stable, math.inf
                 break
             raise ServoidError(f"the instruments do not separate the parameters {list(regressor.texts)} "
-                               f"(condition number {s[0] / max(s[-1], 1e-300):.3g}); use a richer reference")
+                               f"(condition number {se[0] / max(se[-1], 1e-300):.3g} with the columns scaled to "
+                               "unit norm); use a richer reference")
         stable = theta
         if evaluate_only:
             # the statistics at theta_start, no solve (no step was taken)
