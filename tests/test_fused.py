@@ -238,14 +238,13 @@ def test_a_divergence_on_the_sample_whose_update_was_refused_is_reported():
     from servoid.experiments.zoo import draw_plants
     from servoid.identification import identify_streaming
 
-    from servoid.estimators.defaults import relative_covariance
-
     raw = copy.deepcopy(draw_plants(25, 41)[24].raw)
     raw["identifier"]["uncertainty"] = "none"
     raw["simulation"]["duration"] = 1.0
-    # the prior of the run that found it, 1e4 diag(theta0^2) without the unit scale of 2026-12-24 (with it this
-    # plant no longer runs away)
-    raw["identifier"]["matched"] = {"P0": relative_covariance(raw["identifier"]["theta0"], 1e4)}
+    # the prior of the run that found it, 1e4 (|theta0| + 1e-3 max |theta0|)^2, before the unit scale and the
+    # zero-only floor of 2026-12-24 (with them this plant no longer runs away)
+    th0 = np.abs(np.array(raw["identifier"]["theta0"], dtype=float))
+    raw["identifier"]["matched"] = {"P0": (1e4 * (th0 + 1e-3 * th0.max()) ** 2).tolist()}
     cfg = parse_config(raw)
     log = servoid.simulate(cfg)
     res = servoid.identify(log, cfg, "matched")

@@ -26,9 +26,9 @@ def _axis(s: float) -> dict:
 def test_the_prior_scale_follows_the_square_of_the_position_unit():
     m, um = parse_config(_axis(1.0)), parse_config(_axis(1e6))
     assert prior_scale(um) == pytest.approx(prior_scale(m) * 1e-12, rel=1e-9)
-    # kalman's R transforms as the target's square (rls's P0 as theta^2 / unit^2 but for the floor of the relative
-    # prior, 1e-3 max |theta0|, which mixes the parameters' units: 0.3 % on b here)
-    assert method_gains(um, "rls").P0[2] == pytest.approx(method_gains(m, "rls").P0[2], rel=0.01)
+    # rls's P0 transforms as theta^2 / unit^2 (a and b: [1, 1e12] / 1e12 here), kalman's R as the target's square
+    p_m, p_um = np.array(method_gains(m, "rls").P0), np.array(method_gains(um, "rls").P0)
+    np.testing.assert_allclose(p_um, p_m * np.array([1.0, 1e12, 1e12]) * 1e-12, rtol=1e-9)
     assert method_gains(um, "kalman").R == pytest.approx(method_gains(m, "kalman").R * 1e12, rel=1e-9)
 
 
@@ -42,9 +42,9 @@ def test_the_same_axis_in_m_mm_and_nm_gives_the_same_relative_errors(method):
         assert res.settings.get("refused_updates", 0) == 0
         assert not any("could not run" in w for w in res.warnings), res.warnings
     for s in (1e3, 1e9):
-        # the same to a few thousandths of a percent (the floor of the relative prior and the quantizer's grid
-        # are not exactly scale-free), where the prior alone moved rls by 3.7 % between m and mm
-        np.testing.assert_allclose(errs[s], errs[1.0], atol=0.01, err_msg=f"{method}: {errs}")
+        # the same to a thousandth of a percent (rounding in the quantizer's grid), where the prior alone moved
+        # rls by 3.7 % between m and mm
+        np.testing.assert_allclose(errs[s], errs[1.0], atol=0.001, err_msg=f"{method}: {errs}")
     assert np.abs(errs[1.0]).max() < 0.1, f"{method} in m: {errs[1.0]}"
 
 

@@ -93,15 +93,19 @@ THETA0_MARGIN = 2.0
 
 
 def relative_covariance(theta0, kappa: float = KAPPA_P0) -> list[float]:
-    """Diagonal ``P0_i = kappa (|theta0_i| + floor)^2``.
+    """Diagonal ``P0_i = kappa theta0_i^2``, and ``kappa floor^2`` for a parameter started at 0.
 
     ``floor`` is ``1e-3 max |theta0|`` (a parameter started at 0, such as an unknown offset,
-    still moves); if every ``theta0`` is 0 the prior is ``kappa I``.
+    still moves); if every ``theta0`` is 0 the prior is ``kappa I``.  The floor is the one place
+    where the parameters' units mix, so it applies to a zero start only (until 2026-12-24 it was
+    added to every parameter: a user's review found it moved a kalman estimate by 0.04 % between
+    the same axis in m and in nm; on zoo seeds 1 and 5 the change is +1 plant for proposed and for
+    proposed-filtered, -1 for kalman).
     """
     th = np.abs(np.asarray(theta0, dtype=float))
     top = float(th.max()) if th.size else 0.0
     floor = 1e-3 * top if top > 0 else 1.0
-    return [float(kappa * (t + floor) ** 2) for t in th]
+    return [float(kappa * (t if t > 0 else floor) ** 2) for t in th]
 
 
 def reference_acceleration(regressor: Regressor, theta0, kp: float, kd: float, reference) -> float | None:
