@@ -26,6 +26,10 @@ def _axis(s: float) -> dict:
 def test_the_prior_scale_follows_the_square_of_the_position_unit():
     m, um = parse_config(_axis(1.0)), parse_config(_axis(1e6))
     assert prior_scale(um) == pytest.approx(prior_scale(m) * 1e-12, rel=1e-9)
+    # without known sines (a recorded reference, none) the prior is as written
+    from servoid.estimators.defaults import prior_scale as scale_of
+
+    assert scale_of(m.plant.phi, m.theta0(), m.controller.kp, m.controller.kd, None) == 1.0
     # rls's P0 transforms as theta^2 / unit^2 (a and b: [1, 1e12] / 1e12 here), kalman's R as the target's square
     p_m, p_um = np.array(method_gains(m, "rls").P0), np.array(method_gains(um, "rls").P0)
     np.testing.assert_allclose(p_um, p_m * np.array([1.0, 1e12, 1e12]) * 1e-12, rtol=1e-9)
@@ -59,8 +63,18 @@ def test_a_record_whose_every_update_is_refused_says_so_and_names_the_units():
     with pytest.raises(ServoidError) as err:
         servoid.identify(servoid.simulate(cfg), cfg, "rls")
     msg = str(err.value)
-    assert "updates were refused" in msg and "position_scale" in msg and "identifier.rls.P0" in msg
+    assert "updates were refused" in msg and "identifier.rls.P0 is the configuration's" in msg
     assert "warm-up" not in msg
+    # the default prior without known sines: the message says what it assumes and how to give the units
+    raw = _axis(1e9)
+    raw["reference"] = {"kind": "constant", "value": 0.0}
+    cfg = parse_config(raw)
+    est = type("Refused", (), {"info": type("Info", (), {"refused": 7})()})()
+    from servoid.identification import _never_started
+
+    msg = _never_started(est, servoid.simulate(cfg), "rls", cfg)
+    assert "all 7 of its updates were refused" in msg and "without a [reference] of sines" in msg
+    assert "position_scale" in msg
 
 
 def test_the_sandwich_std_does_not_depend_on_the_parameters_scales(rng):
@@ -75,3 +89,19 @@ def test_the_sandwich_std_does_not_depend_on_the_parameters_scales(rng):
     a = score_covariance(phi, y, theta)
     b = score_covariance(phi * d, y, theta / d)
     np.testing.assert_allclose(np.sqrt(np.diag(b["cov"])) * d, np.sqrt(np.diag(a["cov"])), rtol=1e-6)
+
+
+def test_plain_least_squares_separates_columns_of_very_different_sizes(rng):
+    from servoid.estimators.lsq import least_squares
+
+    n = 2000
+    X = rng.standard_normal((n, 3)) + np.array([0.0, 1.0, 0.0])
+    theta = np.array([2.0, -0.5, 3.0])
+    y = X @ theta + 0.01 * rng.standard_normal(n)
+    a = least_squares(X, y)
+    d = np.array([1e9, 1.0, 1e-9])               # the same regression in other units
+    b = least_squares(X * d, y)
+    np.testing.assert_allclose(np.asarray(b.theta) * d, a.theta, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(b.std) * d, a.std, rtol=1e-6)
+    with pytest.raises(Exception, match="linearly dependent"):
+        least_squares(np.column_stack([X, X[:, 0] * 1e9]), y)

@@ -166,7 +166,9 @@ def derived_defaults(config: Config, method: str, sample_time: float | None = No
         scale = prior_scale(config)
         if method == "kalman":
             out["P0"] = defaults.relative_covariance(config.theta0(), kappa)
-            out["R"] = float(entry.config.R) / scale
+            if "P0" not in own and "Q" not in own:
+                # only beside the relative P0 and Q it balances (a user's P0 or Q keeps the class's R, as before)
+                out["R"] = float(entry.config.R) / scale
         else:
             out["P0"] = defaults.relative_covariance(config.theta0(), kappa * scale)
     fields = {f.name: f for f in dataclasses.fields(entry.config)}

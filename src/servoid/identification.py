@@ -29,6 +29,7 @@ from .assembly import (
     inputs_for,
     loop_scales,
     method_gains,
+    prior_scale,
     scale_free_weights,
 )
 from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, memo_get, memo_put,
@@ -133,7 +134,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     vel, acc, rv = inputs_for(log, config, est)
     hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
-        raise ServoidError(_never_started(est, log, method))
+        raise ServoidError(_never_started(est, log, method, config))
     gains = config.identifier.gains.get(method, {})
     settings = {
         "config": config.source,
@@ -210,19 +211,29 @@ def _gains_used(config: Config, method: str, sample_time: float, est) -> dict:
     return gains
 
 
-def _never_started(est, log: Log, method: str) -> str:
+def _never_started(est, log: Log, method: str, config: Config | None = None) -> str:
     """Why an on-line identifier made no update on ``log``, and the fix."""
     info = getattr(est, "info", None)
     refused = int(getattr(info, "refused", 0) or 0)
     if refused:
         # every update was refused: the prior and the data differ by many orders of magnitude
-        return (f"the identifier never started: all {refused} of its updates were refused (the information matrix "
-                "P^-1 would have lost positive definiteness, condition number beyond about 1e13). The default prior "
-                f"P0 = 1e4 diag(theta0^2) is weighed against the data in the target's units (position per s^2), so "
-                "with positions in small units (um, nm, encoder counts) the data outweigh it by many orders of "
-                "magnitude: read the log in base units (rad or m, s; [log] position_scale and time_scale convert it) "
-                f"with the configuration in the same units, or give identifier.{method}.P0 = 1e4 theta0^2 times "
-                "the square of the position unit in m or rad (1e-12 for um)")
+        head = (f"the identifier never started: all {refused} of its updates were refused (the information matrix "
+                "P^-1 would have lost positive definiteness, condition number beyond about 1e13): the prior and the "
+                "data differ by many orders of magnitude. ")
+        fix = (f"give identifier.{method}.P0 = 1e4 theta0^2 times the square of the position unit in m or rad "
+               "(1e-12 for um)")
+        if config is not None and "P0" in config.identifier.gains.get(method, {}):
+            return head + (f"identifier.{method}.P0 is the configuration's: scale it to the record's units ({fix[5:]}"
+                           "), or leave it out for the default, which follows the units through the reference")
+        if config is not None and prior_scale(config) != 1.0:
+            return head + ("The default prior follows the units through the reference's sines, and they do not "
+                           "describe what this record's loop is driven at: check [reference] against the record, "
+                           "or " + fix)
+        return head + ("The default prior is weighed against the data in the target's units (position per s^2) and "
+                       "follows them only through the reference's sines: without a [reference] of sines it assumes "
+                       "an acceleration of 4 position units per s^2, far from a record in um, nm or encoder counts. "
+                       "Give the reference's sines in [reference], read the log in base units (rad or m, s; [log] "
+                       "position_scale and time_scale convert it) with the configuration in the same units, or " + fix)
     stage = getattr(est, "stage", None)
     wait = getattr(stage, "warmup", 0) if isinstance(getattr(stage, "config", None), FilterConfig) else 0
     if wait and wait >= len(log):
@@ -530,7 +541,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]
     if start == 0 and not active.any():
-        msg = _never_started(est, log, method)
+        msg = _never_started(est, log, method, config)
         if "state-variable filter" not in msg and "refused" not in msg:
             msg = (f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
                    "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")

@@ -112,22 +112,27 @@ def reference_acceleration(regressor: Regressor, theta0, kp: float, kd: float, r
     """The rms acceleration (position units per s^2) the loop is driven at: ``sqrt(sum_i A_i^2 w_i'^4 / 2)`` over
     the reference's sines ``A_i sin(w_i t + ...)``, ``w_i' = min(w_i, wn)`` with ``wn`` the loop's natural
     frequency as ``theta0`` sees it (:func:`loop_frequency`; above it the plant's response rolls off as
-    ``(wn / w)^2``); None without known sines (a constant or a recorded reference, no reference)."""
+    ``(wn / w)^2``), at least ``w_i / 10``; None without known sines (a constant or a recorded reference, no
+    reference)."""
     amps, freqs = getattr(reference, "amplitudes", None), getattr(reference, "frequencies", None)
     if amps is None or freqs is None:
         return None
     loop = loop_frequency(regressor, theta0, kp, kd)
     wn = loop[0] if loop is not None else math.inf
-    ms = sum(float(a) ** 2 * min(abs(float(w)), wn) ** 4 for a, w in zip(amps, freqs)
-             if math.isfinite(float(a)) and math.isfinite(float(w))) / 2.0
-    return math.sqrt(ms) if ms > 0 and math.isfinite(ms) else None
+    # each sine's acceleration A w'^2, w' = min(w, wn) but at least w / 10 (a loop that barely closes, wn near 0,
+    # must not make the prior unbounded); summed as a norm, free of overflow
+    acc = [abs(float(a)) * max(min(abs(float(w)), wn), abs(float(w)) / 10.0) ** 2 for a, w in zip(amps, freqs)
+           if math.isfinite(float(a)) and math.isfinite(float(w))]
+    y = float(np.linalg.norm(acc)) / math.sqrt(2.0) if acc else 0.0
+    return y if y > 0 and math.isfinite(y) else None
 
 
 def prior_scale(regressor: Regressor, theta0, kp: float, kd: float, reference) -> float:
     """``(Y_NORM / y_ref)^2`` with ``y_ref`` = :func:`reference_acceleration` (1 when it is unknown): the factor on a
     relative ``P0`` that makes its weight against the data free of the position unit (module docstring)."""
     y = reference_acceleration(regressor, theta0, kp, kd, reference)
-    return 1.0 if y is None else (Y_NORM / y) ** 2
+    scale = 1.0 if y is None else (Y_NORM / y) ** 2
+    return scale if math.isfinite(scale) and scale > 0 else 1.0
 
 
 def loop_frequency(regressor: Regressor, theta0, kp: float, kd: float) -> tuple[float, float] | None:

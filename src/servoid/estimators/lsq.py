@@ -197,19 +197,30 @@ def least_squares(X, y, *, names: Sequence[str] | None = None, sigma_dof: str = 
     dof = {"n-p": n - p, "n-1": n - 1, "n": n}[sigma_dof]
 
     u_, s, vt = np.linalg.svd(X, full_matrices=False)
-    tol = s[0] * max(n, p) * np.finfo(float).eps
-    if s[-1] <= tol:
-        null = vt[-1]
-        k = np.argsort(-np.abs(null))[:3]
-        raise ServoidError(
-            f"X: its {p} columns are linearly dependent (rank {int(np.sum(s > tol))} < {p}); the parameters "
-            f"{', '.join(names[i] for i in k)} cannot be separated: remove a redundant column (for example a "
-            "constant next to complementary indicator columns) or use a richer excitation"
-        )
-    theta = np.linalg.lstsq(X, y, rcond=None)[0]
+    eps = max(n, p) * np.finfo(float).eps
+    if s[-1] > s[0] * eps:
+        theta = np.linalg.lstsq(X, y, rcond=None)[0]
+        cov_unit = (vt.T / s**2) @ vt           # (X^T X)^-1 from the SVD
+    else:
+        # columns of very different sizes (positions in nm next to a constant) look dependent to the raw SVD:
+        # decide on X with unit-norm columns, D, and solve there, theta = D lstsq(X D), (X^T X)^-1 = D (.)^-1 D
+        norms = np.sqrt(np.sum(X * X, axis=0))
+        d = 1.0 / np.where(norms > 0, norms, 1.0)
+        _, se, vte = np.linalg.svd(X * d, full_matrices=False)
+        tol = se[0] * eps
+        if se[-1] <= tol:
+            null = vte[-1]
+            k = np.argsort(-np.abs(null))[:3]
+            raise ServoidError(
+                f"X: its {p} columns are linearly dependent (rank {int(np.sum(se > tol))} < {p}); the parameters "
+                f"{', '.join(names[i] for i in k)} cannot be separated: remove a redundant column (for example a "
+                "constant next to complementary indicator columns) or use a richer excitation"
+            )
+        theta = d * np.linalg.lstsq(X * d, y, rcond=None)[0]
+        cov_unit = d[:, None] * ((vte.T / se**2) @ vte) * d[None, :]
     r = y - X @ theta
     sigma2 = float(r @ r) / dof
-    cov = (vt.T / s**2) @ vt * sigma2           # sigma^2 (X^T X)^-1 from the SVD
+    cov = cov_unit * sigma2                     # sigma^2 (X^T X)^-1
     std = np.sqrt(np.diag(cov))
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(theta != 0, 100.0 * std / np.abs(theta), np.inf)
