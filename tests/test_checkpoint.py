@@ -387,3 +387,23 @@ def test_a_checkpoint_of_the_proposed_method_with_other_derived_weights_is_refus
         load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, method), config=cfg, method=method)
     assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, method), config=cfg,
                            method=method) == 300
+
+
+def test_a_kalman_checkpoint_of_another_derived_noise_variance_is_refused(tmp_path):
+    """Written while kalman kept R = 1 beside its relative prior (before R was divided by the prior's unit scale), it
+    is refused by name instead of resuming with the old R under the new report; the same R resumes."""
+    cfg = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"})
+    old = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"},
+                      **{"identifier.kalman": {"R": 1.0}})
+    fresh = OnlineIdentifier(cfg, cfg.simulation.sample_time, "kalman")
+    assert fresh.estimator.R != 1.0          # the derived R differs from the old one, or the test proves nothing
+    log = servoid.simulate(cfg)
+    first = OnlineIdentifier(old, log.sample_time, "kalman")
+    for k in range(300):
+        first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method="kalman")
+    with pytest.raises(servoid.ServoidError, match=r"\bR\b.*differ.*kalman's R"):
+        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, "kalman"), config=cfg,
+                        method="kalman")
+    assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, "kalman"), config=cfg,
+                           method="kalman") == 300

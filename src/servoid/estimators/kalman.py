@@ -119,6 +119,9 @@ class KalmanFilter(OnlineEstimator):
 
     method = "kalman"
     label = "Kalman filter (random walk)"
+    #: derived from the configuration (R divided by the prior's unit scale, Q and P0 relative to theta0): a checkpoint
+    #: whose values differ was written by a servoid that derived them otherwise, and is refused (servoid.checkpoint)
+    checkpoint_settings = ("R", "Q", "P0")
 
     def __init__(self, regressor: Regressor, sample_time: float, config: KalmanConfig, theta0, *, controller=None,
                  initial_state=None, delay_samples: int = 0):
