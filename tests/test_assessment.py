@@ -661,3 +661,27 @@ def test_the_drift_warning_names_change_detection_where_it_is_off():
     plain, _ = drift_warnings(*args)
     assert len(hinted) == len(plain) == 1 and hinted[0].startswith("a is still moving")
     assert "[identifier.change] enabled = true" in hinted[0] and "[identifier.change]" not in plain[0]
+
+
+@pytest.mark.parametrize("r1, r2, mu", [(20.0, 400.0, None), (45.4, 515.0, None), (112.0, 6400.0, (839.8, 69.6, 1.0)),
+                                        (3.0, 1e4, (5.0, 2.0, 0.5))])
+def test_the_noise_gains_svf_target_equals_the_filter_stage_run_sample_by_sample(r1, r2, mu):
+    """``svf_noise_target`` is the stage's position channel and target in Python floats: the same numbers as the
+    stage itself (its compiled step called per sample, the proposed-filtered correction from the state before it)."""
+    from servoid.assessment import svf_noise_target
+    from servoid.estimators.regression import FilterConfig, FilterStage
+    from servoid.models.terms import Regressor
+
+    h = 1e-3
+    n = np.random.default_rng(7).standard_normal(600)
+    stage = FilterStage(Regressor.parse(["1"]), h, FilterConfig(r1, r2), warmup=0.0)
+    stage.reset()
+    ref = np.empty(n.size)
+    phi = np.empty(1)
+    for k in range(n.size):
+        z0, z1 = stage.state[0, 0], stage.state[0, 1]
+        ref[k] = stage(n[k], 0.0, 0.0, 0.0, phi)
+        if mu is not None and k:
+            ref[k] += (mu[0] * z0 + mu[1] * z1) / mu[2]
+    got = svf_noise_target(n, h, r1, r2, mu)
+    assert np.array_equal(got, ref)

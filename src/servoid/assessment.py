@@ -99,7 +99,7 @@ from .simulation.twins import model_trajectory, simulate_twins
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
            "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "relative_std",
-           "tolerance_percent", "input_noise_floor"]
+           "tolerance_percent", "input_noise_floor", "svf_noise_target"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
 MIN_BATCHES = 20
@@ -278,17 +278,7 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
     h = sample_time
 
     def svf(r1, r2, mu=None):
-        stage = FilterStage(Regressor.parse(["1"]), h, FilterConfig(r1, r2), warmup=0.0)
-        stage.reset()
-        out = np.empty(samples)
-        phi = np.empty(1)
-        for k in range(samples):
-            # H[x], s H[x] before the step, then the target s^2 H[x]
-            z0, z1 = stage.state[0, 0], stage.state[0, 1]
-            out[k] = stage(n[k], 0.0, 0.0, 0.0, phi)
-            if mu is not None and k:
-                out[k] += (mu[0] * z0 + mu[1] * z1) / mu[2]
-        return float(np.std(out[samples // 4:]))
+        return float(np.std(svf_noise_target(n, h, r1, r2, mu)[samples // 4:]))
 
     if method == "batch-ls":
         cfg = gains if isinstance(gains, BatchLSConfig) else BatchLSConfig()
@@ -325,6 +315,37 @@ def noise_gain(config, method: str, sample_time: float, *, samples: int = 4000, 
         mu1, mu2, mu3 = gains.mu1, gains.mu2, gains.mu3
         z = a + (mu2 * v + mu1 * n) / mu3
     return float(np.std(z[ok]))
+
+
+def svf_noise_target(n: np.ndarray, h: float, r1: float, r2: float, mu=None) -> np.ndarray:
+    r"""The target ``s^2 H[x]`` of a state-variable filter stage (:class:`~servoid.estimators.regression.FilterStage`,
+    its position channel) fed ``x = n``, sample by sample as the stage computes it, and with ``mu = (mu1, mu2, mu3)``
+    the proposed-filtered target's correction ``(mu1 z + mu2 z') / mu3`` of the state before the step:
+
+    .. math::
+
+        z_k = A_d z_{k-1} + B_0 x_{k-1} + B_1 x_k \ (z_0 = (x_0, 0)), \qquad y_k = r_2 (x_k - z_k) - r_1 z'_k
+
+    In Python floats, the stage's kernel's arithmetic in its order (the same numbers; ``tests/test_assessment.py``
+    compares it with the stage run sample by sample), without a compiled call per sample."""
+    stage = FilterStage(Regressor.parse(["1"]), h, FilterConfig(r1, r2), warmup=0.0)
+    (a00, a01), (a10, a11) = stage.Ad.tolist()
+    (b00, b01), (b10, b11) = stage.Bf.tolist()
+    xs = np.asarray(n, dtype=float).tolist()
+    out = np.empty(len(xs))
+    z0, z1, last = (xs[0], 0.0, xs[0]) if xs else (0.0, 0.0, 0.0)
+    for k, x in enumerate(xs):
+        p0, p1 = z0, z1
+        if k:
+            # the position channel, first-order hold from x(k-1) to x(k)
+            z0 = a00 * p0 + a01 * p1 + b00 * last + b01 * x
+            z1 = a10 * p0 + a11 * p1 + b10 * last + b11 * x
+        last = x
+        y = r2 * (x - z0) - r1 * z1
+        if mu is not None and k:
+            y += (mu[0] * p0 + mu[1] * p1) / mu[2]
+        out[k] = y
+    return out
 
 
 def input_noise_floor(log, config, theta, rows, phi, w, instruments, *, seed: int = 0):
