@@ -158,6 +158,36 @@ def test_a_saturated_record_is_consistent():
     assert c.explanation == "gains" and "kp = 9" in c.warning
 
 
+def test_a_state_law_clipped_often_is_consistent_without_the_logs_velocity():
+    """A drive with a tachometer ("state") whose command clips often: the check rebuilds the velocity from the
+    encoder, and the rebuilt command clipped kept the noise's clipped part in the slow band (a review's pendulum at a
+    0.28 limit: 18 % against a 4.4 % threshold on the correct law); compared where the log is not clipped, it is
+    consistent, and a wrong kp is still caught (the gains are not fitted back here: the rebuilt velocity's noise, kd
+    times the encoder's step per sample, is as large as the command)."""
+    cfg = config(controller={"velocity_source": "state", "saturation": 0.6})
+    log = dataclasses.replace(servoid.simulate(cfg), true_velocity=None)
+    assert np.mean(np.abs(log.input) >= 0.6) > 0.05
+    c = check(log, cfg)
+    assert c.consistent, c.warning
+    c = check(log, config(controller={"velocity_source": "state", "saturation": 0.6, "kp": 11.0}))
+    assert not c.consistent and "kp = 11" in c.warning, c.warning
+
+
+@pytest.mark.parametrize("source", ["difference", "state"])
+def test_a_saturation_the_configuration_omits_is_named(source):
+    """The logged input sits flat at the drive's limit and the configuration has no saturation: the warning names
+    [controller] saturation with the limit, not an integrator or a filter (a review's pendulum: 'no PD law
+    reproduces it')."""
+    clipped = config(controller={"velocity_source": source, "saturation": 0.6})
+    log = dataclasses.replace(servoid.simulate(clipped), true_velocity=None)
+    c = check(log, config(controller={"velocity_source": source, "saturation": None}))
+    assert not c.consistent and c.explanation == "saturation", c.warning
+    assert "set [controller] saturation = 0.6 " in c.warning and "integrator" not in c.warning, c.warning
+    # a limit that is not the only error: the key is suggested beside the diagnosis of the rest
+    c = check(log, config(controller={"velocity_source": source, "saturation": None, "kd": 1.4}))
+    assert not c.consistent and c.explanation != "saturation" and "set [controller] saturation = 0.6 " in c.warning
+
+
 def test_quantization_of_a_position_the_controller_did_not_read_is_excused(record):
     # the logged position one sensor reading off the controller's (a logger of its own): within the floor
     rng = np.random.default_rng(3)

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 import dataclasses
 
 import numpy as np
@@ -162,6 +163,39 @@ def test_a_one_sample_actuation_delay_is_detected_and_input_delay_corrects_it():
     assert _worst(fixed.theta, truth) < 0.5 * _worst(res.theta, truth), (fixed.theta, res.theta)
     # the record as the plant got it: no warning
     assert not any("input_delay" in w for w in identify(log, cfg, "batch-ls").warnings)
+
+
+def test_weak_evidence_of_a_delay_is_named_with_what_it_moves_and_a_regression_that_fits_nothing_names_none(monkeypatch):
+    """The input-delay check's two other branches, on the delayed record above with the thresholds moved: evidence
+    below INPUT_DELAY_Z (a review's 1 kHz pendulum: 3.4 standard errors, estimates 3-14 std off, no warning) names
+    the delay as possible with the parameters it moves beyond their std; a best delay that still leaves more than
+    INPUT_DELAY_FIT_PERCENT of the acceleration names none (a review's 4-count motion: 1440-8820 % at every delay)."""
+    import servoid.identification as ident
+    from servoid.record import delayed
+
+    cfg = parse_config(_coulomb_raw(DURATION))
+    log = servoid.simulate(cfg)
+    logged = dataclasses.replace(log, input=delayed(log.input, -1))
+    monkeypatch.setattr(ident, "INPUT_DELAY_Z", math.inf)
+    monkeypatch.setattr(ident, "INPUT_DELAY_RATIO", math.inf)
+    monkeypatch.setattr(ident, "INPUT_DELAY_WEAK_Z", 0.0)
+    servoid.assessment.clear_memo()
+    res = identify(logged, cfg, "batch-ls")
+    check = res.settings["corrected"]["input_delay"]
+    assert check["best"] == 1 and set(check["moved"]) == set(cfg.plant.parameters), check
+    moved = [n for n, m in check["moved"].items() if abs(m["std"]) > ident.INPUT_DELAY_MOVES]
+    assert moved, check
+    text = next(w for w in res.warnings if "may reach the plant 1 sample(s) later" in w)
+    assert all(f"{n} moves by" in text for n in moved) and "set [log] input_delay = 1" in text, text
+    # the record as the plant got it fits best undelayed: nothing to name
+    assert not any("input_delay" in w for w in identify(log, cfg, "batch-ls").warnings)
+    # the same delayed record, with a fit limit it cannot meet: no delay is named, and the note says why
+    monkeypatch.setattr(ident, "INPUT_DELAY_FIT_PERCENT", 1e-9)
+    servoid.assessment.clear_memo()
+    res = identify(logged, cfg, "batch-ls")
+    check = res.settings["corrected"]["input_delay"]
+    assert "fits no delay" in check["not_judged"] and "warning" not in check, check
+    assert not any("input_delay" in w for w in res.warnings), res.warnings
 
 
 def _joint_raw(duration: float) -> dict:

@@ -855,11 +855,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             if rms > FLOOR_RESIDUAL * floor:
                 warnings.append(f"the residual is far above the sensor's noise floor (rms {_num(rms)} against "
                                 f"{_num(floor)} from the sensor): the std of {stds} what the noise allows; the "
-                                "model misses a term or the derivatives are distorted")
+                                "model misses a term, the derivatives are distorted or the estimates have not "
+                                "converged")
             else:
                 # the residual is at the floor, the spread is not: it comes from the residual's correlation with
                 # the regressor or from the simulated twins (the method's own spread on such a record)
-                warnings.append(f"the std of {stds} what the sensor's noise allows, while the residual is near the "
+                level = "near" if rms >= floor / FLOOR_RESIDUAL else "below"
+                warnings.append(f"the std of {stds} what the sensor's noise allows, while the residual is {level} the "
                                 f"noise floor (rms {_num(rms)} against {_num(floor)} from the sensor): the spread does "
                                 "not come from the noise but from a residual correlated over time or from the "
                                 "method's spread on its simulated twins; the derivatives may be distorted or the "

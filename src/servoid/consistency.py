@@ -17,8 +17,10 @@ with the logged input after the law's start-up (its first :data:`STARTUP_SAMPLES
 
 The same is done for every velocity source the law supports (``"state"`` reads the log's ``true_velocity``, or,
 without it, a central difference of the position) and for the other ``reference_velocity`` setting; and a
-least-squares fit of ``kp`` and ``kd`` to the logged input (the unsaturated samples) gives each of these laws' best
-mismatch ``m_fit``.
+least-squares fit of ``kp`` and ``kd`` to the logged input gives each of these laws' best mismatch ``m_fit``.  With a
+configured saturation every comparison leaves out the samples the log shows at the limit (there the input says only
+that the command was beyond it) and reads the law unclipped on the rest; a log flat at an extreme with no saturation
+configured (:func:`flat_top`) is checked with the law clipped there, and ``[controller] saturation`` named.
 
 What the measurement can tell: the law is recomputed from the logged position, so a position that is not exactly
 the one the controller read (another reading of the encoder, a velocity the log does not hold) moves the command
@@ -43,8 +45,8 @@ instead of 0.7 26 %, the input negated 200 %, the EMPS record 0.237 % (``f`` 0.1
 example and zoo plant at round-off.
 
 When it is not, the warning names, in this order, the first that explains the input: a constant input (a dead or
-mis-mapped channel), the input's sign (``u = -u_law``), another ``velocity_source`` or ``reference_velocity`` with
-the configured gains, a least-squares fit of ``kp`` and ``kd`` ("the logged input fits kp = 9, kd = 0.7; the
+mis-mapped channel), a saturation the configuration omits, the input's sign (``u = -u_law``), another
+``velocity_source`` or ``reference_velocity`` with the configured gains, a least-squares fit of ``kp`` and ``kd`` ("the logged input fits kp = 9, kd = 0.7; the
 configuration has kp = 10"), or none of them (the command is not a PD law: its best fit is given).
 
 The reference velocity
@@ -68,8 +70,8 @@ from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
 from .sensing.encoder import position_unit
 
-__all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "MISMATCH_MIN",
-           "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
+__all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
+           "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
            "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain"]
 
 #: The smallest relative rms mismatch of the logged input and the configured law that warns (1 %).
@@ -295,7 +297,11 @@ def _laws(log, config, u, rv, vstate, keep, rms_u):
     out = []
     y = u if extra is None else u - extra
     for src, ff in structures:
-        law = dataclasses.replace(c, velocity_source=src, reference_velocity=ff)
+        # without its saturation: the kept samples are those the logged input does not show clipped
+        # (:func:`_controller_consistency`), where the drive's command is the law's own; a command recomputed from a
+        # noisy velocity (a "state" law without the log's velocity) and clipped would carry the noise's clipped part
+        # into the slow band (a review's pendulum at a 0.28 limit: 18 % slow mismatch on the correct law)
+        law = dataclasses.replace(c, velocity_source=src, reference_velocity=ff, saturation=None)
         exact_state = src == "state" and log.true_velocity is not None
         ul = pd_command(law, h, x, r, rv, velocity=vstate, additive_input=extra)
         d = u - ul
@@ -310,15 +316,13 @@ def _laws(log, config, u, rv, vstate, keep, rms_u):
         e = pd_command(dataclasses.replace(law, kp=1.0, kd=0.0, saturation=None), h, x, r, None, velocity=vstate)
         vel = pd_command(dataclasses.replace(law, kp=1.0, kd=1.0, saturation=None), h, x, r, rv,
                          velocity=vstate) - e
-        m = keep.copy()
-        if c.saturation is not None:
-            m &= np.abs(u) < c.saturation * (1.0 - 1e-9)
+        m = keep
         A = np.column_stack([e[m], vel[m]])
         if m.sum() > 4 and np.all(np.isfinite(A)):
             coef, *_ = np.linalg.lstsq(A, y[m], rcond=None)
             item.fit_kp, item.fit_kd = float(coef[0]), float(coef[1])
             if coef[0] > 0 and coef[1] >= 0:
-                # the fitted law as the drive would run it (with its saturation)
+                # the fitted law on the samples the log does not show clipped
                 fitted = dataclasses.replace(law, kp=item.fit_kp, kd=item.fit_kd)
                 resid = u - pd_command(fitted, h, x, r, rv, velocity=vstate, additive_input=extra)
             else:
@@ -399,8 +403,10 @@ def controller_consistency(log, config, *, reference_velocity=None) -> Controlle
     """
     check = _controller_consistency(log, config, reference_velocity)
     c = config.controller
+    if check is not None and not check.consistent and c.saturation is None and check.explanation != "constant input":
+        _saturation_hint(log, config, reference_velocity, check)
     if (check is None or check.consistent or not c.reference_velocity or reference_velocity is not None
-            or log.reference_velocity is not None):
+            or log.reference_velocity is not None or check.explanation == "saturation"):
         return check
     # the law's feed-forward has no column to read: the mismatch is that column's, whatever else the law has
     h = float(log.sample_time)
@@ -421,6 +427,63 @@ def controller_consistency(log, config, *, reference_velocity=None) -> Controlle
     return check
 
 
+#: The logged input is read as clipped where at least this share of its samples (and FLAT_TOP_SAMPLES) sit at its
+#: extreme value to the file's digits: a drive's command limit the configuration does not give.
+FLAT_TOP_SHARE = 0.005
+FLAT_TOP_SAMPLES = 5
+
+
+def flat_top(u) -> tuple | None:
+    """``(limit, share)``: the largest ``|u|`` at which at least :data:`FLAT_TOP_SHARE` of the finite samples (and
+    :data:`FLAT_TOP_SAMPLES`) sit, to relative ``1e-9``, at ``+limit`` or ``-limit``, and that share; None where
+    neither extreme is flat."""
+    u = np.asarray(u, dtype=float)
+    u = u[np.isfinite(u)]
+    if u.size < 10:
+        return None
+    big = float(np.max(np.abs(u)))
+    if big <= 0:
+        return None
+    tol = 1e-9 * big
+    found = None
+    for v in (float(np.max(u)), float(np.min(u))):
+        n = int(np.count_nonzero(np.abs(u - v) <= tol))
+        if v != 0 and n >= FLAT_TOP_SAMPLES and n >= FLAT_TOP_SHARE * u.size:
+            if found is None or abs(v) > found[0]:
+                found = (abs(v), n / u.size)
+    return found
+
+
+def _saturation_hint(log, config, reference_velocity, check: ControllerCheck) -> None:
+    """Where the logged input sits flat at an extreme (:func:`flat_top`) and the configuration has no
+    ``[controller] saturation``: the law clipped there is checked, and the warning names the key (replacing it where
+    the clipped law matches, adding to it where it does not)."""
+    u = np.asarray(log.input, dtype=float)[STARTUP_SAMPLES:]
+    top = flat_top(u)
+    if top is None:
+        return
+    limit, share = top
+    clipped = dataclasses.replace(config, controller=dataclasses.replace(config.controller, saturation=limit))
+    derived = _controller_consistency(log, clipped, reference_velocity)
+    col = _column(config, "input")
+    seen = f"sits at +/-{_num(limit, 6)} on {_pct(share)} of the samples, as a drive that clips its command does"
+    if derived is not None and derived.consistent:
+        check.explanation = "saturation"
+        check.warning = (f"the logged input {col} does not follow the configured [controller], which has no "
+                         f"saturation (rms mismatch {_pct(check.mismatch)} of the input, {_pct(check.slow)} below "
+                         f"{_num(slow_cutoff_hz(float(log.sample_time)))} Hz, threshold {_pct(check.threshold)}); "
+                         f"it {seen}, and the configured law clipped at {_num(limit, 6)} matches it to "
+                         f"{_pct(derived.slow)} where it is not clipped: set [controller] saturation = {limit:.6g} "
+                         "(the proposed methods' estimation system, the model-corrected batch LS and the simulated "
+                         "twins replay the loop with it; until then their estimates, and every method's std, are "
+                         "off)")
+    elif check.warning:
+        check.warning += (f"; the logged input {seen}: if it does, set [controller] saturation = {limit:.6g} (with it "
+                          "the configured "
+                          f"law still leaves {_pct(derived.slow) if derived is not None else 'an unknown share'} "
+                          "where the input is not clipped)")
+
+
 def _controller_consistency(log, config, reference_velocity) -> ControllerCheck | None:
     """:func:`controller_consistency` with the log's columns as they are."""
     c = config.controller
@@ -439,6 +502,9 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     for lag in range(3):
         keep[lag:] &= ~bad[:n - lag]
     keep &= np.isfinite(u)
+    if c.saturation is not None:
+        # at the limit the logged input says only that the command was beyond it: compared where it is not clipped
+        keep &= ~(np.abs(u) >= c.saturation * (1.0 - 1e-9))
     if keep.sum() < 10:
         return None
     rv = log.reference_velocity if reference_velocity is None else reference_velocity

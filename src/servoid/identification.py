@@ -454,6 +454,15 @@ def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
 INPUT_DELAYS = (0, 1, 2, 3)
 INPUT_DELAY_RATIO = 1.5
 INPUT_DELAY_Z = 5.0
+#: Below INPUT_DELAY_Z, from this many standard errors on, the delay is named as possible where it moves an estimate by
+#: more than INPUT_DELAY_MOVES of its std (the regression's): a review's pendulum with a one-sample delay at 1 kHz fit
+#: 0.638 % at 1 against 0.735 % at 0 (3.4 standard errors), and its estimates were 3-14 std off with no warning.
+INPUT_DELAY_WEAK_Z = 3.0
+INPUT_DELAY_MOVES = 2.0
+#: No delay is named where even the best delay leaves more than this share (%) of the acceleration unexplained: the
+#: regression then fits nothing, and which delay fits least badly says nothing of the drive (a review's 4-count motion:
+#: 1440-8820 % at every delay; a model started with its gain at 0: 52.6 against 55 %).
+INPUT_DELAY_FIT_PERCENT = 10.0
 
 
 def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, skip, lowpass_input) -> dict | None:
@@ -478,7 +487,10 @@ def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, s
     by = {D: float(fit[D - d].relative_error_percent) for D in delays}
     best = min(by, key=by.get)
     out = {"configured": d, "best": best, "relative_residual_percent": {str(k): v for k, v in by.items()}}
-    if best != d:
+    if best != d and not by[best] <= INPUT_DELAY_FIT_PERCENT:
+        out["not_judged"] = (f"the best delay leaves {by[best]:.3g} % of the acceleration (more than "
+                             f"{INPUT_DELAY_FIT_PERCENT:g} %): the regression fits no delay")
+    elif best != d:
         # the rows' squared residuals, configured minus best: their mean over its standard error, the rows'
         # correlation counted (a residual correlated over tau samples has N / tau independent rows)
         e = np.asarray(fit[d - d].residual, dtype=float) ** 2 - np.asarray(fit[best - d].residual, dtype=float) ** 2
@@ -493,6 +505,31 @@ def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, s
                               + f"; {z:.3g} standard errors apart); the drive applies each command {best} sample(s) "
                               f"after logging it: set [log] input_delay = {best} (the estimates are biased until "
                               "then; docs/configuration.md)")
+        elif z > INPUT_DELAY_WEAK_Z:
+            moved = _moved_by_delay(fit[d - d], fit[best - d], config.plant.parameters)
+            out["moved"] = {n: {"percent": pc, "std": m} for n, pc, m in moved}
+            big = [(n, pc, m) for n, pc, m in moved if abs(m) > INPUT_DELAY_MOVES]
+            if big:
+                out["warning"] = (
+                    f"the logged input may reach the plant {best} sample(s) later: the model-corrected regression "
+                    f"leaves {by[best]:.3g} % with the input delayed by {best} against {by[d]:.3g} % with [log] "
+                    f"input_delay = {d} ({z:.3g} standard errors apart, not enough to tell), and with the delay "
+                    + ", ".join(f"{n} moves by {pc:+.3g} % ({m:+.3g} std of the regression)" for n, pc, m in big)
+                    + f": the std does not count that; if the drive applies each command {best} sample(s) after "
+                    f"logging it (a command computed from the sample it is logged with, applied at the next), set "
+                    f"[log] input_delay = {best} (docs/configuration.md)")
+    return out
+
+
+def _moved_by_delay(configured, delayed_fit, names) -> list:
+    """``[(parameter, shift %, shift / std)]``: how far each estimate of the delayed input's regression lies from the
+    configured one's, relative to it and in the configured regression's std."""
+    th0, th1 = np.asarray(configured.theta, dtype=float), np.asarray(delayed_fit.theta, dtype=float)
+    sd = np.asarray(configured.std, dtype=float)
+    out = []
+    for n, a, b, s in zip(names, th0, th1, sd):
+        pc = float(100.0 * (b - a) / abs(a)) if a != 0 else math.inf
+        out.append((str(n), pc, float((b - a) / s) if s > 0 else math.inf))
     return out
 
 

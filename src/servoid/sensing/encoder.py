@@ -292,5 +292,8 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     if unit is not None:
         return message + (f"{unit[1]}: set [log] position_scale = {unit[0]!r} ({unit[2]}), which converts the "
                           "reference and the velocity columns too")
-    return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature), or quantum = "
-                      "0 in [identifier.proposed-corrected] / [identifier.batch-ls]")
+    return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature); if the "
+                      "sensor adds noise to its counts (an interpolated or analogue encoder, a filtered position), set "
+                      "[sensor] noise_std to that noise's standard deviation instead (the grid is then not checked, "
+                      "and the twins add the noise); or quantum = 0 in [identifier.proposed-corrected] / "
+                      "[identifier.batch-ls]")
