@@ -66,6 +66,12 @@ def test_a_position_logged_in_degrees_is_named_with_its_position_scale():
     msg = grid_mismatch(k * step / 4, step)                           # the lines, not the counts: no degrees
     assert "encoder_ppr" in msg and "degrees" not in msg, msg
     assert grid_mismatch(k * step, step) is None
+    # counts with noise the configuration does not declare: the fix names noise_std beside the step (a review's
+    # 3-count noise was told only to change the step); declared, the grid is not checked
+    noisy = k * step + 3 * step * np.random.default_rng(3).standard_normal(k.size)
+    msg = grid_mismatch(noisy, step)
+    assert "encoder_ppr" in msg and "set [sensor] noise_std" in msg, msg
+    assert grid_mismatch(noisy, step, 3 * step) is None
     from conftest import config_from
 
     from servoid.identification import _grid_warning
