@@ -342,3 +342,24 @@ def test_a_log_too_short_for_a_time_axis_names_the_file(tmp_path):
     nan = _log_csv(tmp_path / "nan.csv", np.arange(5) * 1e-3, np.array([0.0, 1.0, np.nan, 2.0, 3.0]))
     with pytest.raises(LogError, match=r"^log '.*nan\.csv': column 'position', data row 2, file line 4"):
         read_log(nan)
+
+
+def test_a_motion_over_few_sensor_steps_is_named():
+    """A reference of 0.02 rad on a 1000-count encoder (4 steps; a review's record, every method hundreds of % off):
+    the warning names the span in steps and the fix; the duffing example's motion (thousands of steps) is not."""
+    import math
+
+    from conftest import config_from
+
+    import servoid
+    from servoid.identification import MIN_SPAN_STEPS, _span_warning
+
+    cfg = config_from("duffing", simulation={"duration": 2.0}, sensor={"resolution": 2 * math.pi / 1000},
+                      reference={"kind": "sines", "amplitudes": [0.02], "frequencies": [1.0]})
+    log = servoid.simulate(cfg)
+    steps = float(np.ptp(log.position)) / (2 * math.pi / 1000)
+    assert steps < MIN_SPAN_STEPS
+    msg = _span_warning(log, cfg)
+    assert msg and f"spans only {steps:.3g} steps" in msg and "larger reference amplitude" in msg, msg
+    assert _span_warning(servoid.simulate(config_from("duffing", simulation={"duration": 2.0})),
+                         config_from("duffing")) is None

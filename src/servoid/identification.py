@@ -353,6 +353,28 @@ def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
                           position_scale=config.log.position_scale, encoder_ppr=ppr) if quantum > 0 else None)
 
 
+#: A record whose position spans fewer sensor steps than this is named (its quantization is more than about 3 % of the
+#: motion's rms): a review's 0.02 rad motion on 1000 and 4096 counts (4 and 18 steps) left every method hundreds of %
+#: off, said only by the excitation and interval warnings; the zoo's smallest motion spans 43 steps (seeds 1, 2, 5).
+MIN_SPAN_STEPS = 30
+
+
+def _span_warning(log: Log, config: Config) -> str | None:
+    """The motion against the sensor's step: a warning where the position spans fewer than :data:`MIN_SPAN_STEPS`."""
+    q = float(config.sensor.step or 0.0)
+    x = np.asarray(log.position, dtype=float)
+    x = x[np.isfinite(x)]
+    if not q > 0 or x.size < 2:
+        return None
+    steps = float(np.ptp(x)) / q
+    if steps >= MIN_SPAN_STEPS:
+        return None
+    return (f"the position spans only {steps:.3g} steps of the sensor ({float(np.ptp(x)):.4g} with a step of {q:.4g}): "
+            "its quantization is a large part of the motion, the derivatives and regressions see mostly the rounding, "
+            "and the estimates can be far off whatever their std; move the axis over more counts (a larger reference "
+            f"amplitude, at least {MIN_SPAN_STEPS} steps) or use a finer sensor")
+
+
 def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> list:
     """The record against the configuration, whatever the method: the sensor's grid, the reference velocity and
     the controller (:func:`servoid.consistency.log_checks`); their numbers go to ``settings["record_checks"]``."""
@@ -361,7 +383,8 @@ def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> lis
         # "none": no assessment and no warnings beyond the sensor's (the simulated twins' quiet runs)
         return warnings
     found, settings["record_checks"] = checks_memo(log, config, log_checks)
-    return warnings + found
+    span = _span_warning(log, config)
+    return warnings + ([span] if span else []) + found
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
