@@ -381,8 +381,23 @@ def test_twins_of_a_noise_free_encoder_start_apart_within_one_quantum():
     assert not np.array_equal(twins[1].position, twins[2].position)
     noisy = parse_config(RAW)
     a = simulate_twins(log, noisy, np.array(noisy.plant.theta), 1)[0]
-    noise = np.random.default_rng([3, 0]).standard_normal(3) * RAW["sensor"]["noise_std"]
+    from servoid.simulation.twins import twin_rng
+
+    noise = twin_rng(3, 0).standard_normal(3) * RAW["sensor"]["noise_std"]
     np.testing.assert_allclose(a.position[:3] - np.rint(a.true_position[:3] / step) * step, noise, atol=1e-15)
+
+
+def test_no_twin_replays_the_noise_of_the_record_simulated_with_the_same_seed():
+    """numpy pads a seed's words with zeros: ``default_rng([s, 0])`` is ``default_rng(s)``, so twin 0 drew exactly
+    the noise of a record simulated with ``[sensor] seed = s`` (a user's review: ``validate`` with the true
+    parameters said they "do not explain" such a record).  Each twin's stream is a child of the seed now."""
+    from servoid.simulation.twins import twin_rng
+
+    record = np.random.default_rng(5).standard_normal(8)
+    for i in (0, 1, 2, 1000):
+        assert not np.allclose(twin_rng(5, i).standard_normal(8), record)
+    assert not np.allclose(twin_rng(5, 0).standard_normal(8), twin_rng(5, 1).standard_normal(8))
+    assert np.array_equal(twin_rng(5, 3).standard_normal(8), twin_rng(5, 3).standard_normal(8))
 
 
 def test_the_second_round_of_twins_measures_the_bias_at_the_bias_corrected_values():

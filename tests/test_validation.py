@@ -43,6 +43,19 @@ def test_the_true_parameters_pass_although_the_inputs_plain_error_is_large(recor
     assert set(d["filtered_percent"]) == set(d["twin_percent"]) == set(d["errors_percent"])
 
 
+@pytest.mark.parametrize("seed", [0, 3, 9])
+def test_the_true_parameters_pass_on_a_noisy_record_whatever_its_noise_stream(seed):
+    """A noisy sensor, the record drawn from default_rng(seed): the true parameters explain it.  Twin 0's noise was
+    default_rng([3, 0]), the stream default_rng(3) itself: on the record drawn with the configuration's seed the twins'
+    reference measured only the start offset, and the true parameters "did not explain" it (a user's review)."""
+    raw = copy.deepcopy(RAW)
+    raw["sensor"]["noise_std"] = 2 * np.pi / 4096
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg, rng=np.random.default_rng(seed))
+    v = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    assert v.warnings == [], v.warnings
+
+
 def test_a_gain_ten_percent_off_is_named_on_the_input(record):
     cfg, log = record
     theta = np.array(cfg.plant.theta) * np.array([1.0, 1.1, 1.0, 1.0])

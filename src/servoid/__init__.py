@@ -13,7 +13,10 @@ Quick use::
     print(result.table())
 
 A recorded log is read with the configuration's ``[log]`` section: ``servoid.read_log("log.csv", cfg)``, or
-give ``servoid.identify`` the path itself; ``servoid.validate(log, cfg, result.parameters)`` re-simulates the
+give ``servoid.identify`` the path itself, or build it from arrays in memory: ``servoid.Log(t=t, position=y,
+reference=r, reference_velocity=rv, input=u)`` (seconds; ``reference_velocity=None`` without the column,
+``nan_columns=("position",)`` for dropped samples).  ``servoid.load_config`` also takes a TOML text or a dict of its
+tables; ``servoid.validate(log, cfg, result.parameter_values)`` re-simulates the
 identified model in the log's loop and says whether it explains the log.
 """
 
@@ -22,9 +25,10 @@ from ._version import __version__  # noqa: E402
 from .api import Validation, example_path, examples, identify, load_config, read_log, simulate, validate  # noqa: E402
 from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402
 from .identification import Identification, OnlineIdentifier  # noqa: E402
+from .record import Log  # noqa: E402
 
 __all__ = [
     "__version__", "load_config", "read_log", "simulate", "identify", "validate", "example_path", "examples",
-    "Identification", "Validation", "OnlineIdentifier",
+    "Identification", "Validation", "OnlineIdentifier", "Log",
     "ServoidError", "ConfigError", "LogError", "TermError",
 ]

@@ -399,8 +399,9 @@ class _NoDerivatives:
 class OnlineIdentifier:
     """Differentiator plus estimator, one sample at a time (O(1) memory).
 
-    ``update(position, input, reference, reference_velocity)`` returns the current
-    estimates; over a record it gives exactly what :func:`identify` gives.  A counter that truncates
+    ``update(position, input, reference, reference_velocity)`` returns a copy of the current
+    estimates (kept in a list, each sample's stays its own; :attr:`theta` is the live array); over a record it gives
+    exactly what :func:`identify` gives.  A counter that truncates
     (``[sensor] quantizer = "floor"``) is read at its cells' centres, as :func:`identify` reads it: the
     position and the reference moved up by half a step before the update
     (:attr:`~servoid.sensing.encoder.SensorConfig.centre_shift`).
@@ -437,7 +438,9 @@ class OnlineIdentifier:
         if self.shift:
             position, reference = position + self.shift, reference + self.shift
         v, a = self.differentiator.update(position)
-        return self.estimator.update(position, v, a, input, reference, reference_velocity)
+        # a copy: the estimator's array is overwritten by the next sample (a user's history of returned arrays was
+        # the last estimate repeated)
+        return self.estimator.update(position, v, a, input, reference, reference_velocity).copy()
 
     @property
     def theta(self) -> np.ndarray:

@@ -294,6 +294,8 @@ class Log:
             if not ok.size:
                 raise LogError(f"column {self._label(name)}: every value is NaN; give the column's values, or remove "
                                "it where it is optional")
+            # filled in a copy: the column may be the caller's own array (a Log built in memory), left as given
+            a = cols[name] = np.array(a, dtype=float)
             if name in HELD_COLUMNS:
                 # the last logged value (the first one before it)
                 last = np.maximum.accumulate(np.where(np.isnan(a), -1, np.arange(a.size)))
@@ -372,7 +374,12 @@ class Log:
                     fix = ("repair those samples; rows lost whole (NaN in every column, or missing from the time "
                            "column) are read as dropped samples with [log] on_nan = \"skip\" (docs/hardening.md)")
                 if f.name == "position" and math.isnan(a[bad[0]]):
-                    fix = ("for dropped encoder samples set [log] on_nan = \"skip\" (they are bridged or held and "
+                    # a Log built in memory (no file) takes the setting as its argument
+                    in_memory = self.header_lines is None and self.file_columns is None
+                    how = ("set [log] on_nan = \"skip\"" if not in_memory else
+                           "build the Log with nan_columns=(\"position\",) (what [log] on_nan = \"skip\" gives a "
+                           "file)")
+                    fix = (f"for dropped encoder samples {how} (they are bridged or held and "
                            "skipped, counted; in those rows the other columns may be empty too, and rows missing from "
                            "the time column are read as such; docs/hardening.md), or repair those samples")
                 elif f.name in OPTIONAL_USES:

@@ -50,7 +50,7 @@ BANDWIDTH_FACTORS = (1.0, 0.5, 2.0)
 #: Twins per candidate (the same twins for every candidate).  Two: three and four scored 76-77 and 75-76 of the
 #: 83 (the score's own noise; a twin costs one run of the method per candidate).
 CHOICE_TWINS = 2
-#: Where the twins' noise is drawn from: twin ``i`` uses ``default_rng([seed, CHOICE_STREAM + i])``, apart from the
+#: Where the twins' noise is drawn from: twin ``i`` uses ``twin_rng(seed, CHOICE_STREAM + i)``, apart from the
 #: assessment's twins (numbered from 0).
 CHOICE_STREAM = 1000
 #: ``[identifier] weights``: "auto" chooses on twins where the configuration gives no weights, "rule" keeps the rule.

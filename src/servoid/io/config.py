@@ -229,7 +229,18 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
 
 
 def load_config(path) -> Config:
-    """Read and validate a TOML configuration file."""
+    """Read and validate a configuration: a TOML file's path, a TOML text (a string that holds a newline, e.g. a
+    notebook's triple-quoted string), or a dict of its tables as ``tomllib`` gives them (copied, not kept)."""
+    if isinstance(path, dict):
+        import copy
+
+        return parse_config(copy.deepcopy(path), source="<dict>")
+    if isinstance(path, str) and "\n" in path:
+        try:
+            raw = tomllib.loads(path)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError("<text>", "<text>", f"not valid TOML: {exc}") from None
+        return parse_config(raw, source="<text>")
     path = Path(path)
     if path.is_dir():
         raise ServoidError(f"config file {str(path)!r} is a directory; give the path of the configuration's .toml file")

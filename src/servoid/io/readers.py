@@ -351,6 +351,28 @@ def read_log(path, options=None) -> Log:
         return log
 
 
+def _check_memory_clock(log: Log, config) -> None:
+    """A Log built in memory (no file) whose step is slower than :data:`SLOWEST_SAMPLE_TIME`: the check
+    :func:`read_log` makes of a file's clock, with the fix for arrays (a user's review: t in milliseconds gave rls's
+    estimates with an infinite std and a wrong fix, batch-ls "cut-off above Nyquist 0.5 Hz").  Skipped where the
+    configuration's ``[log] sample_time`` or ``[simulation] sample_time`` is that step."""
+    if log.header_lines is not None or log.file_columns is not None:
+        return
+    h = float(log.sample_time)
+    if not h > SLOWEST_SAMPLE_TIME:
+        return
+    opts = getattr(config, "log", None)
+    known = [getattr(opts, "sample_time", None), getattr(getattr(config, "simulation", None), "sample_time", None)]
+    if any(k is not None and abs(h / float(k) - 1.0) <= 1e-6 for k in known):
+        return
+    units = clock_units(h)
+    hint = (" or ".join(f"looks like {name}: pass t * {scale:g} (sample time {h * scale:.6g} s)" for name, scale in units)
+            if units else "check the time array's unit")
+    raise LogError(f"Log t: sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log in seconds; the time "
+                   f"array {hint}, and the velocity arrays per second; or set [log] sample_time = {h:.6g} in the "
+                   "configuration if the clock really is in seconds")
+
+
 def as_log(log, config, function: str) -> Log:
     """``log`` itself, or the log file it names read with ``config``'s ``[log]`` section (as the command line does).
 
@@ -369,6 +391,7 @@ def as_log(log, config, function: str) -> Log:
         For a ``log`` that is neither.
     """
     if isinstance(log, Log):
+        _check_memory_clock(log, config)
         return log
     if log is None:
         path = getattr(getattr(config, "log", None), "path", None)

@@ -25,7 +25,7 @@ from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
 from .closed_loop import DEFAULT_SUBSTEPS, SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
+__all__ = ["simulate_twins", "twin_rng", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -70,16 +70,24 @@ def twin_starts(x0: float, step: float, n: int, base: int) -> list[float]:
     cell it starts, so that its quantization errors are its own: with a noise-free encoder the twins
     would otherwise be the same record, and their spread (``servoid.assessment.twin_std``) one
     deterministic deviation times a Student factor.  The stream is apart from the noise's
-    (``default_rng([base, i])``), so a noisy sensor's draws are unchanged."""
+    (:func:`twin_rng`), so a noisy sensor's draws are unchanged."""
     if not step > 0.0:
         return [x0] * n
     return [x0 + step * (float(np.random.default_rng([base, i, 1]).random()) - 0.5) for i in range(n)]
 
 
+def twin_rng(base: int, i: int) -> np.random.Generator:
+    """Twin ``i``'s noise: the ``i``-th child of the seed ``base`` (``SeedSequence(base, spawn_key=(i,))``), never the
+    stream ``default_rng(base)`` a record simulated with that seed drew.  (``default_rng([base, i])`` was it for
+    ``i = 0``: numpy pads a seed's words with zeros, so ``[base, 0]`` is ``base``; twin 0 replayed the record's own
+    noise, and ``validate`` measured its reference on it: the true parameters "did not explain" a noisy record.)"""
+    return np.random.default_rng(np.random.SeedSequence(int(base), spawn_key=(int(i),)))
+
+
 def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True,
                    first: int = 0) -> list:
     """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` (numbered from ``first``) draws its noise from
-    ``default_rng([seed, i])`` (``seed`` defaults to ``[sensor] seed``) and its start within one quantum of
+    :func:`twin_rng` of ``seed`` (``seed`` defaults to ``[sensor] seed``) and its start within one quantum of
     the log's first position (:func:`twin_starts`); ``infer_sensor`` reads the quantization off the log when
     the configured sensor is ideal (:func:`twin_sensor`)."""
     h = log.sample_time
@@ -90,7 +98,7 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     starts = twin_starts(x0, float(sensor.step), first + n, base)
     return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
-                                 rng=np.random.default_rng([base, i]), initial_state=(starts[i], 0.0),
+                                 rng=twin_rng(base, i), initial_state=(starts[i], 0.0),
                                  t0=float(log.t[0]), additive_input=log.additive_input) for i in range(first, first + n)]
 
 

@@ -1,0 +1,61 @@
+"""The Python API as a notebook uses it: a configuration and a log built in memory, the on-line identifier's
+returned estimates, and validate on a noisy record (a user's review, 2026-12-24)."""
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import example_raw
+
+import servoid
+from servoid.errors import LogError
+
+
+def _arrays(n=400, h=1e-3):
+    t = np.arange(n) * h
+    r = 0.5 * np.sin(2 * np.pi * t)
+    return {"t": t, "position": np.round(r / 1e-4) * 1e-4, "reference": r, "reference_velocity": np.gradient(r, h),
+            "input": 0.1 * np.cos(2 * np.pi * t)}
+
+
+def test_load_config_takes_a_dict_and_a_toml_text_as_a_file():
+    raw = example_raw("duffing")
+    want = servoid.load_config(servoid.example_path("duffing"))
+    keep = copy.deepcopy(raw)
+    assert servoid.load_config(raw).plant == want.plant and raw == keep      # the caller's dict is not kept or changed
+    text = servoid.example_path("duffing").read_text()
+    assert servoid.load_config(text).plant == want.plant
+    with pytest.raises(servoid.ConfigError, match="not valid TOML"):
+        servoid.load_config("[plant\nparameters = 1\n")
+
+
+def test_a_log_built_from_arrays_leaves_the_callers_arrays_as_given():
+    """Dropped samples filled in the Log's own copies, not in the caller's arrays (they came back filled)."""
+    cols = _arrays()
+    for k in ("position", "reference", "input"):
+        cols[k][100:103] = np.nan
+    before = {k: v.copy() for k, v in cols.items()}
+    log = servoid.Log(**cols, nan_columns=("position",))
+    for k, v in cols.items():
+        np.testing.assert_array_equal(v, before[k])
+    assert np.all(np.isfinite(log.input)) and np.all(np.isfinite(log.reference))
+    with pytest.raises(LogError, match=r'build the Log with nan_columns=\("position",\)'):
+        servoid.Log(**{k: v.copy() for k, v in before.items()})
+
+
+def test_a_log_from_arrays_with_a_millisecond_clock_is_refused_with_the_fix():
+    cols = _arrays()
+    cols["t"] = cols["t"] * 1e3
+    log = servoid.Log(**cols)
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    with pytest.raises(LogError, match=r"looks like milliseconds: pass t \* 0.001"):
+        servoid.identify(log, cfg, "rls")
+
+
+def test_the_online_identifiers_update_returns_its_own_copy():
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    log = servoid.simulate(cfg)
+    oi = servoid.OnlineIdentifier(cfg, log.sample_time, "rls")
+    hist = [oi.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k]) for k in range(3000)]
+    assert not np.array_equal(hist[2000], hist[-1]) and hist[-1] is not oi.theta
+    np.testing.assert_array_equal(hist[-1], oi.theta)
