@@ -556,6 +556,25 @@ def test_a_missing_term_is_named_by_the_residual_against_the_twins(method):
     assert not any("simulated twins (rms" in w for w in res.warnings)
 
 
+def test_the_batch_ls_finding_a_record_unlike_its_twins_is_passed_on_to_an_online_method(monkeypatch):
+    """Where the batch LS's residual is far above its twins' and the on-line method's own check (e) passes (a user's
+    review: a 2 ms actuator lag, the default method 9 std off, warned only by its interval), the on-line method says
+    so; where both pass, nothing.  The thresholds are moved here so that one short record shows both branches."""
+    import servoid.assessment as sa
+
+    log, cfg = _missing_friction_case(0.0)
+    sa.clear_memo()
+    res = identify(log, cfg, "rls")
+    assert not any("the batch LS on the same record leaves" in w for w in res.warnings), res.warnings
+    monkeypatch.setitem(sa.TWIN_RESIDUAL_RATIO, "batch-ls", 0.0)
+    monkeypatch.setitem(sa.TWIN_RESIDUAL_RATIO, "regression", math.inf)
+    sa.clear_memo()
+    res = identify(log, cfg, "rls")
+    text = next(w for w in res.warnings if "the batch LS on the same record leaves" in w)
+    assert "times the residual of its simulated twins" in text and "a lag or a filter in the drive" in text, text
+    assert res.settings["assessment"]["batch_ls_twin_residual_ratio"] > 0
+
+
 def test_lack_of_fit_names_a_missing_friction_term_and_is_quiet_on_the_right_model():
     """Check (f): 0.2 tanh(50 v) of friction missing from the model (review 2's case where the batch LS was 14 % off
     without a warning) is named; the same record with the model right is not."""

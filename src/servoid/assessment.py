@@ -905,6 +905,20 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
             details["batch_ls_failed"] = failed
             warnings.append(f"the batch-LS comparison could not be made: {failed}; no cross-check of "
                             f"{_names(names)} against the batch LS on this record")
+        # the batch LS's residual far above its own twins' (check (e) there): the record is not what the configured
+        # loop and model give (an unmodelled lag or filter in the drive, a missing term), whatever the method; an
+        # on-line method's own check (e) may pass where its twins replay its own bias (a user's review: a 2 ms
+        # actuator lag, the default method 9 std off on b, warned only by its interval's width)
+        b_ratio = None if b is None else ((b.settings or {}).get("assessment") or {}).get("twin_residual_ratio")
+        own_ratio = details.get("twin_residual_ratio")
+        if (b_ratio is not None and b_ratio > TWIN_RESIDUAL_RATIO["batch-ls"]
+                and not (own_ratio is not None and own_ratio > TWIN_RESIDUAL_RATIO[kind])):
+            details["batch_ls_twin_residual_ratio"] = float(b_ratio)
+            warnings.append(f"the batch LS on the same record leaves {_num(b_ratio, 3)} times the residual of its "
+                            "simulated twins: the record is not what the configured loop and model give (a lag or a "
+                            "filter in the drive, a missing term, a sensor unlike the configured one), and the "
+                            f"estimates of {_names(names)} may be biased beyond their std; servoid identify --method "
+                            "batch-ls shows its warnings")
         delay = (note.get("input_delay") or {}).get("warning")
         if delay:
             # the batch LS's input-delay check (servoid.identification._input_delay_check) holds for the record
