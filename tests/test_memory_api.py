@@ -59,3 +59,14 @@ def test_the_online_identifiers_update_returns_its_own_copy():
     hist = [oi.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k]) for k in range(3000)]
     assert not np.array_equal(hist[2000], hist[-1]) and hist[-1] is not oi.theta
     np.testing.assert_array_equal(hist[-1], oi.theta)
+
+
+def test_the_online_identifier_refuses_a_sample_time_the_configuration_contradicts():
+    """[log] sample_time states the record's step: an OnlineIdentifier built for another rate is refused by name
+    (a user's review: 0.01 s given for a 1 kHz stream identified 7-86 % of the truth, silently)."""
+    raw = example_raw("duffing")
+    raw.setdefault("log", {})["sample_time"] = 0.001
+    cfg = servoid.load_config(raw)
+    with pytest.raises(servoid.ConfigError, match=r"sample_time.*\[log\] sample_time is 0.001 s"):
+        servoid.OnlineIdentifier(cfg, 0.01, "rls")
+    servoid.OnlineIdentifier(cfg, 0.001, "rls")

@@ -408,6 +408,16 @@ class OnlineIdentifier:
     """
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None):
+        opts = getattr(config, "log", None)
+        logged = getattr(opts, "sample_time", None)
+        # the reader's own tolerance on a file's step against [log] sample_time (servoid.io.readers.read_log)
+        tol = 10.0 * float(getattr(opts, "time_tolerance", 1e-3) or 1e-3)
+        if logged is not None and abs(float(sample_time) / float(logged) - 1.0) > tol:
+            # the record's own sample time, where the configuration states it: a stream at another rate identifies
+            # another plant, silently (a user's review: 0.01 s given for a 1 kHz stream, estimates 7-86 % of the truth)
+            raise ConfigError("sample_time", sample_time,
+                              f"the configuration's [log] sample_time is {float(logged):g} s; give the stream's own "
+                              "sample time (or change [log] sample_time)")
         self.shift = config.sensor.centre_shift
         if self.shift:
             config = dataclasses.replace(config, sensor=config.sensor.centred())

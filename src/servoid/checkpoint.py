@@ -237,7 +237,8 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            f"{meta.get('servoid_version', '?')} derived them differently, e.g. rls's and kalman's "
                            f"state-variable filter, now placed by the reference, or proposed-filtered's weights and "
                            f"filter, now placed by the loop): finish the run with the version that wrote it, name "
-                           f"the settings in the configuration (e.g. r1 and r2, mu1, mu2 and mu3, kalman's R), or start afresh "
+                           f"the settings in the configuration (e.g. r1 and r2, mu1, mu2 and mu3, kalman's R), or "
+                           f"start afresh "
                            f"without --resume")
     restore_state(obj, state)
     return int(meta["sample"])

@@ -383,7 +383,9 @@ def _cmd_load_change(args) -> int:
 
 
 def _sample_time(args, cfg) -> float:
-    h = args.sample_time if args.sample_time is not None else cfg.simulation.sample_time
+    logged = getattr(getattr(cfg, "log", None), "sample_time", None)
+    h = args.sample_time if args.sample_time is not None else (logged if logged is not None
+                                                                else cfg.simulation.sample_time)
     if not (h > 0):
         raise ServoidError(f"--sample-time {h!r}: give the machine's sample time in seconds (> 0)")
     return float(h)
@@ -667,7 +669,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, default=None, metavar="METHOD",
                    help="identification method (default: the config's); an on-line method listed below")
     p.add_argument("--sample-time", type=float, default=None, metavar="H",
-                   help="the machine's sample time in s (default: the config's [simulation] sample_time)")
+                   help="the machine's sample time in s (default: the config's [log] sample_time, else its "
+                        "[simulation] sample_time)")
     p.add_argument("--window", type=int, default=64, metavar="N",
                    help="reordering window: a gap is given up as loss after N later samples (default 64)")
     p.add_argument("--stall", type=float, default=1.0, metavar="S",

@@ -46,8 +46,9 @@ example and zoo plant at round-off.
 
 When it is not, the warning names, in this order, the first that explains the input: a constant input (a dead or
 mis-mapped channel), a saturation the configuration omits, the input's sign (``u = -u_law``), another
-``velocity_source`` or ``reference_velocity`` with the configured gains, a least-squares fit of ``kp`` and ``kd`` ("the logged input fits kp = 9, kd = 0.7; the
-configuration has kp = 10"), or none of them (the command is not a PD law: its best fit is given).
+``velocity_source`` or ``reference_velocity`` with the configured gains, a least-squares fit of ``kp`` and ``kd``
+("the logged input fits kp = 9, kd = 0.7; the configuration has kp = 10"), or none of them (the command is not a PD
+law: its best fit is given).
 
 The reference velocity
 ----------------------

@@ -366,8 +366,8 @@ def _check_memory_clock(log: Log, config) -> None:
     if any(k is not None and abs(h / float(k) - 1.0) <= 1e-6 for k in known):
         return
     units = clock_units(h)
-    hint = (" or ".join(f"looks like {name}: pass t * {scale:g} (sample time {h * scale:.6g} s)" for name, scale in units)
-            if units else "check the time array's unit")
+    hint = (" or ".join(f"looks like {name}: pass t * {scale:g} (sample time {h * scale:.6g} s)"
+                        for name, scale in units) if units else "check the time array's unit")
     raise LogError(f"Log t: sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log in seconds; the time "
                    f"array {hint}, and the velocity arrays per second; or set [log] sample_time = {h:.6g} in the "
                    "configuration if the clock really is in seconds")
