@@ -407,3 +407,13 @@ def test_a_kalman_checkpoint_of_another_derived_noise_variance_is_refused(tmp_pa
                         method="kalman")
     assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, "kalman"), config=cfg,
                            method="kalman") == 300
+    # the resume paths pass a fault guard (identify --resume) or a live session: the estimator inside is checked
+    from servoid.streaming import guarded_identifier
+
+    guard = guarded_identifier(old, log.sample_time, "kalman")
+    for k in range(300):
+        guard.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    save_checkpoint(tmp_path / "guard.npz", guard, sample=300, config=cfg, method="kalman")
+    with pytest.raises(servoid.ServoidError, match=r"\bR\b.*differ"):
+        load_checkpoint(tmp_path / "guard.npz", guarded_identifier(cfg, log.sample_time, "kalman"), config=cfg,
+                        method="kalman")

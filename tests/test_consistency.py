@@ -188,6 +188,26 @@ def test_a_saturation_the_configuration_omits_is_named(source):
     assert not c.consistent and c.explanation != "saturation" and "set [controller] saturation = 0.6 " in c.warning
 
 
+@pytest.mark.parametrize("limit", [0.1, 0.3])
+def test_a_log_beyond_the_configured_saturation_is_named(record, limit):
+    """The samples at the limit are left out of the comparison, not those beyond it: a limit the log exceeds is
+    named (a review: saturation = 0.1 on an unclipped axis, |u| up to 3.3, passed at 0 % mismatch)."""
+    c = check(record, config(controller={"saturation": limit}))
+    assert not c.consistent and c.explanation == "saturation", c.warning
+    assert f"goes beyond the configured [controller] saturation = {limit:g}" in c.warning, c.warning
+
+
+def test_a_log_flat_on_one_side_only_is_not_named_a_symmetric_saturation(record):
+    """Clipped at +0.6 only, the other side reaching -1.3: a symmetric |u| <= 0.6 is contradicted by the log, and is
+    not suggested (a review: 'sits at +/-0.6 ... set saturation = 0.6')."""
+    from servoid.consistency import flat_top
+
+    u = np.minimum(record.input, 0.6)
+    assert flat_top(u) is None and flat_top(np.clip(record.input, -0.6, 0.6))[0] == pytest.approx(0.6)
+    c = check(dataclasses.replace(record, input=u), config(controller={"saturation": None}))
+    assert not c.consistent and "saturation = 0.6" not in c.warning, c.warning
+
+
 def test_quantization_of_a_position_the_controller_did_not_read_is_excused(record):
     # the logged position one sensor reading off the controller's (a logger of its own): within the floor
     rng = np.random.default_rng(3)

@@ -67,6 +67,21 @@ def test_the_online_identifier_refuses_a_sample_time_the_configuration_contradic
     raw = example_raw("duffing")
     raw.setdefault("log", {})["sample_time"] = 0.001
     cfg = servoid.load_config(raw)
-    with pytest.raises(servoid.ConfigError, match=r"sample_time.*\[log\] sample_time is 0.001 s"):
+    with pytest.raises(servoid.ServoidError,
+                       match=r"OnlineIdentifier sample_time = 0.01 s.*\[log\] sample_time is 0.001 s"):
         servoid.OnlineIdentifier(cfg, 0.01, "rls")
     servoid.OnlineIdentifier(cfg, 0.001, "rls")
+
+
+def test_the_memory_clock_check_spares_the_simulator_and_checks_a_stated_sample_time():
+    """A simulated record at a slow rate (its twins too) is not refused as a millisecond clock; a Log from arrays whose
+    step contradicts [log] sample_time is refused, as read_log refuses a file."""
+    from servoid.io.readers import as_log
+
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    slow = servoid.Log.from_simulation(**_arrays(n=200, h=0.06))
+    assert as_log(slow, cfg, "identify") is slow
+    raw = example_raw("duffing")
+    raw.setdefault("log", {})["sample_time"] = 0.002
+    with pytest.raises(LogError, match=r"sample time 0.001 s, but the configuration's \[log\] sample_time is 0.002"):
+        as_log(servoid.Log(**_arrays()), servoid.load_config(raw), "identify")

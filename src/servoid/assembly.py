@@ -415,9 +415,9 @@ class OnlineIdentifier:
         if logged is not None and abs(float(sample_time) / float(logged) - 1.0) > tol:
             # the record's own sample time, where the configuration states it: a stream at another rate identifies
             # another plant, silently (a user's review: 0.01 s given for a 1 kHz stream, estimates 7-86 % of the truth)
-            raise ConfigError("sample_time", sample_time,
-                              f"the configuration's [log] sample_time is {float(logged):g} s; give the stream's own "
-                              "sample time (or change [log] sample_time)")
+            raise ServoidError(f"OnlineIdentifier sample_time = {float(sample_time):g} s (servoid live: "
+                               f"--sample-time), but the configuration's [log] sample_time is {float(logged):g} s; give the stream's "
+                               "own sample time, or change [log] sample_time")
         self.shift = config.sensor.centre_shift
         if self.shift:
             config = dataclasses.replace(config, sensor=config.sensor.centred())

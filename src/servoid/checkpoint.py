@@ -165,6 +165,20 @@ def _changed_settings(fresh: dict, old: dict, extra: tuple = ()) -> list:
     return out
 
 
+def _checkpoint_settings(obj) -> tuple:
+    """The ``checkpoint_settings`` of the estimator inside ``obj`` (an estimator, an on-line identifier, a fault
+    guard or a live session: the resume paths pass all of them), ``()`` where it names none."""
+    seen = 0
+    while obj is not None and seen < 8:
+        own = getattr(obj, "checkpoint_settings", None)
+        if own is not None:
+            return tuple(own)
+        obj = next((getattr(obj, a) for a in ("guard", "online", "estimator") if getattr(obj, a, None) is not None),
+                   None)
+        seen += 1
+    return ()
+
+
 def _older(method: str, config) -> str:
     """What a checkpoint written before ``runs_as`` was recorded ran: the method on the configured source."""
     kind = getattr(getattr(getattr(config, "identifier", None), "differentiator", None), "kind", "")
@@ -228,8 +242,7 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            f"velocity, before at a centred Jacobi velocity): a run cannot move between estimators; "
                            f"finish it with the servoid commit that wrote it, or start afresh without --resume")
     state = migrate_state(state)
-    extra = getattr(obj, "checkpoint_settings", None) or getattr(getattr(obj, "estimator", None),
-                                                                 "checkpoint_settings", ())
+    extra = _checkpoint_settings(obj)
     changed = _changed_settings(capture_state(obj), state, extra)
     if changed:
         raise ServoidError(f"checkpoint {str(p)!r} was written with other settings of the estimator than this "

@@ -496,7 +496,10 @@ def _cmd_replay(args) -> int:
     except ValueError:
         raise ServoidError(f"--speed {args.speed!r}: give a factor of real time (e.g. 1, 10) or 'max'") from None
     to = parse_udp(args.to, "--to", destination=True)
-    warning = rate_warning(log.sample_time, cfg.simulation.sample_time)
+    # the sample time servoid live takes from this config without --sample-time
+    logged = getattr(getattr(cfg, "log", None), "sample_time", None)
+    warning = rate_warning(log.sample_time, logged if logged is not None else cfg.simulation.sample_time,
+                           "[log]" if logged is not None else "[simulation]")
     if warning:
         print(f"servoid replay: warning: {warning}", file=sys.stderr, flush=True)
     counts = replay(log, rv, to, speed=speed, drop=args.drop, duplicate=args.duplicate,

@@ -452,6 +452,9 @@ def flat_top(u) -> tuple | None:
         if v != 0 and n >= FLAT_TOP_SAMPLES and n >= FLAT_TOP_SHARE * u.size:
             if found is None or abs(v) > found[0]:
                 found = (abs(v), n / u.size)
+    # a symmetric limit only: a side flat at +U while the other goes beyond -U is not a saturation of |u| <= U
+    if found is not None and big > found[0] * (1.0 + 1e-9):
+        return None
     return found
 
 
@@ -503,9 +506,6 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     for lag in range(3):
         keep[lag:] &= ~bad[:n - lag]
     keep &= np.isfinite(u)
-    if c.saturation is not None:
-        # at the limit the logged input says only that the command was beyond it: compared where it is not clipped
-        keep &= ~(np.abs(u) >= c.saturation * (1.0 - 1e-9))
     if keep.sum() < 10:
         return None
     rv = log.reference_velocity if reference_velocity is None else reference_velocity
@@ -527,6 +527,15 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                "from the logged position and reference: the input channel is dead or another column is mapped; map "
                "[log] input to the command the drive received (every method reads the loop through it)")
         return ControllerCheck(math.inf, MISMATCH_MIN, math.nan, False, msg, [], "constant input", math.inf)
+    over = None
+    if c.saturation is not None:
+        # at the limit the logged input says only that the command was beyond it: compared where it is not clipped;
+        # beyond the limit it says the configured limit is not the drive's (kept, and named below)
+        au = np.abs(u)
+        over = keep & (au > c.saturation * (1.0 + 1e-9))
+        keep = keep & ~(np.abs(au - c.saturation) <= 1e-9 * c.saturation)
+        if keep.sum() < 10:
+            return None
     rms_u = _rms(u[keep])
     laws = _laws(log, config, u, rv, vstate, keep, rms_u)
     conf = next(item for item in laws if item.velocity_source == c.velocity_source
@@ -537,9 +546,23 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     better = [item for item in laws if item is not conf and conf.mismatch > MISMATCH_MIN
               and ((item.mismatch <= item.threshold and FLOOR_MULTIPLE * item.mismatch < conf.mismatch)
                    or (item.slow <= item.threshold_slow and FLOOR_MULTIPLE * item.slow < conf.slow))]
-    check = ControllerCheck(conf.mismatch, conf.threshold_slow, conf.floor_slow, ok and not better, None, details,
-                            slow=conf.slow)
+    beyond = int(over.sum()) if over is not None else 0
+    check = ControllerCheck(conf.mismatch, conf.threshold_slow, conf.floor_slow,
+                            ok and not better and beyond < FLAT_TOP_SAMPLES, None, details, slow=conf.slow)
     if check.consistent:
+        return check
+    if beyond >= FLAT_TOP_SAMPLES:
+        top = flat_top(u[keep | over])
+        found = (f"; the log sits flat at +/-{_num(top[0], 6)}: set [controller] saturation = {top[0]:.6g}"
+                 if top is not None and top[0] > c.saturation else
+                 "; set [controller] saturation to the drive's limit")
+        check.explanation = "saturation"
+        check.warning = (f"the logged input {col} goes beyond the configured [controller] saturation = "
+                         f"{_num(c.saturation, 6)}: |u| up to {_num(float(np.max(np.abs(u[over]))), 6)} on "
+                         f"{_pct(beyond / max(int((keep | over).sum()), 1))} of the samples, which a drive that clips at "
+                         f"{_num(c.saturation, 6)} cannot log{found}, or remove the key if the drive does not clip "
+                         "(the proposed methods' estimation system, the model-corrected batch LS and the simulated "
+                         "twins replay the loop with the configured limit)")
         return check
     head = (f"the logged input {col} does not follow the configured [controller] (kp = {_num(c.kp, 4)}, "
             f"kd = {_num(c.kd, 4)}, velocity_source = \"{c.velocity_source}\", reference_velocity = "

@@ -234,6 +234,8 @@ class Log:
     input_delay: int = 0
     #: what reading filled in for dropped samples (:meth:`_fill_dropouts`), or None: nothing
     filled: dict | None = None
+    #: (not a field) True for a log the simulator wrote (:meth:`from_simulation`): its clock is the simulation's
+    simulated = False
 
     def __post_init__(self):
         skip = "position" in self.nan_columns
@@ -339,6 +341,7 @@ class Log:
         if n < 3:
             raise LogError(f"column 't': need at least 3 samples, got {n}")
         log.sample_time = float((log.t[-1] - log.t[0]) / (n - 1))
+        log.simulated = True
         return log
 
     def _check_columns(self) -> None:

@@ -356,14 +356,24 @@ def _check_memory_clock(log: Log, config) -> None:
     :func:`read_log` makes of a file's clock, with the fix for arrays (a user's review: t in milliseconds gave rls's
     estimates with an infinite std and a wrong fix, batch-ls "cut-off above Nyquist 0.5 Hz").  Skipped where the
     configuration's ``[log] sample_time`` or ``[simulation] sample_time`` is that step."""
-    if log.header_lines is not None or log.file_columns is not None:
-        return
-    h = float(log.sample_time)
-    if not h > SLOWEST_SAMPLE_TIME:
+    if log.header_lines is not None or log.file_columns is not None or getattr(log, "simulated", False):
         return
     opts = getattr(config, "log", None)
-    known = [getattr(opts, "sample_time", None), getattr(getattr(config, "simulation", None), "sample_time", None)]
-    if any(k is not None and abs(h / float(k) - 1.0) <= 1e-6 for k in known):
+    h = float(log.sample_time)
+    logged = getattr(opts, "sample_time", None)
+    if logged is not None:
+        # the configuration states the record's step: the arrays must have it (read_log's check of a file's)
+        tol = 10.0 * float(getattr(opts, "time_tolerance", 1e-3) or 1e-3)
+        if abs(h / float(logged) - 1.0) > tol:
+            raise LogError(f"Log t: sample time {h:.6g} s, but the configuration's [log] sample_time is "
+                           f"{float(logged):g} s; pass the time in seconds on the record's own grid, or change [log] "
+                           "sample_time")
+        return
+    # a clock the configuration converts (read_log skips its check so), or a step the simulation section states
+    if not h > SLOWEST_SAMPLE_TIME or float(getattr(opts, "time_scale", 1.0) or 1.0) != 1.0:
+        return
+    known = getattr(getattr(config, "simulation", None), "sample_time", None)
+    if known is not None and abs(h / float(known) - 1.0) <= 1e-6:
         return
     units = clock_units(h)
     hint = (" or ".join(f"looks like {name}: pass t * {scale:g} (sample time {h * scale:.6g} s)"

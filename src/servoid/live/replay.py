@@ -148,7 +148,7 @@ def replay(log: Log, reference_velocity: np.ndarray, to: tuple[str, int], *, spe
     return out
 
 
-def rate_warning(log_h: float, config_h: float) -> str:
+def rate_warning(log_h: float, config_h: float, section: str = "[simulation]") -> str:
     """What to say when the log's sample time is not the configuration's (beyond the 0.2 % that ``servoid live``
     warns at, :data:`~servoid.live.session.RATE_WARN_TOLERANCE`); "" when they agree."""
     if not (log_h > 0 and config_h > 0) or abs(log_h / config_h - 1.0) <= RATE_WARN_TOLERANCE:
@@ -156,7 +156,7 @@ def rate_warning(log_h: float, config_h: float) -> str:
     off = log_h / config_h - 1.0
     then = "refuses the stream" if abs(off) > RATE_TOLERANCE else "warns and identifies with biased estimates"
     return (f"the log's sample time is {log_h:.6g} s ({1 / log_h:.6g} Hz), {100 * off:+.3g} % from the config's "
-            f"[simulation] sample_time {config_h:g} s ({1 / config_h:g} Hz): a servoid live run with this config "
+            f"{section} sample_time {config_h:g} s ({1 / config_h:g} Hz): a servoid live run with this config "
             f"{then}; start it with --sample-time {log_h:.6g} (and a config tuned for that rate), or replay with "
             "the log's own config")
 
