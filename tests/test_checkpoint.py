@@ -389,31 +389,25 @@ def test_a_checkpoint_of_the_proposed_method_with_other_derived_weights_is_refus
                            method=method) == 300
 
 
-def test_a_kalman_checkpoint_of_another_derived_noise_variance_is_refused(tmp_path):
+@pytest.mark.parametrize("wrap", ["identifier", "fault guard"])
+def test_a_kalman_checkpoint_of_another_derived_noise_variance_is_refused(tmp_path, wrap):
     """Written while kalman kept R = 1 beside its relative prior (before R was divided by the prior's unit scale), it
-    is refused by name instead of resuming with the old R under the new report; the same R resumes."""
+    is refused by name instead of resuming with the old R under the new report; the same R resumes.  Through the
+    resume paths too: a fault guard (identify --resume) holds the estimator one level deeper."""
+    from servoid.streaming import guarded_identifier
+
+    make = OnlineIdentifier if wrap == "identifier" else guarded_identifier
     cfg = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"})
     old = config_from("duffing", simulation={"duration": 1.0}, identifier={"uncertainty": "none"},
                       **{"identifier.kalman": {"R": 1.0}})
     fresh = OnlineIdentifier(cfg, cfg.simulation.sample_time, "kalman")
     assert fresh.estimator.R != 1.0          # the derived R differs from the old one, or the test proves nothing
     log = servoid.simulate(cfg)
-    first = OnlineIdentifier(old, log.sample_time, "kalman")
+    first = make(old, log.sample_time, "kalman")
     for k in range(300):
         first.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     save_checkpoint(tmp_path / "ck.npz", first, sample=300, config=cfg, method="kalman")
     with pytest.raises(servoid.ServoidError, match=r"\bR\b.*differ.*kalman's R"):
-        load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(cfg, log.sample_time, "kalman"), config=cfg,
-                        method="kalman")
-    assert load_checkpoint(tmp_path / "ck.npz", OnlineIdentifier(old, log.sample_time, "kalman"), config=cfg,
+        load_checkpoint(tmp_path / "ck.npz", make(cfg, log.sample_time, "kalman"), config=cfg, method="kalman")
+    assert load_checkpoint(tmp_path / "ck.npz", make(old, log.sample_time, "kalman"), config=cfg,
                            method="kalman") == 300
-    # the resume paths pass a fault guard (identify --resume) or a live session: the estimator inside is checked
-    from servoid.streaming import guarded_identifier
-
-    guard = guarded_identifier(old, log.sample_time, "kalman")
-    for k in range(300):
-        guard.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
-    save_checkpoint(tmp_path / "guard.npz", guard, sample=300, config=cfg, method="kalman")
-    with pytest.raises(servoid.ServoidError, match=r"\bR\b.*differ"):
-        load_checkpoint(tmp_path / "guard.npz", guarded_identifier(cfg, log.sample_time, "kalman"), config=cfg,
-                        method="kalman")
