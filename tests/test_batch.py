@@ -216,9 +216,14 @@ def test_filtfilt_matlab_matches_transcription(rng):
     b, a = signal.butter(4, 0.2)
     # scipy's default padding (3 * max(len)) is different near the edges
     assert not np.allclose(signal.filtfilt(b, a, x)[:5], filtfilt_matlab(b, a, x)[:5], rtol=0, atol=1e-9)
-    # columns are filtered independently
-    X = np.column_stack([x, 2 * x[::-1]])
-    np.testing.assert_allclose(filtfilt_matlab(b, a, X)[:, 1], filtfilt_matlab(b, a, 2 * x[::-1]))
+    # columns are filtered independently, to the last bit as one signal alone, in either memory order
+    X = np.column_stack([x, 2 * x[::-1], x ** 2])
+    for Xo in (X, np.asfortranarray(X)):
+        Y = filtfilt_matlab(b, a, Xo)
+        for j in range(X.shape[1]):
+            np.testing.assert_array_equal(Y[:, j], filtfilt_matlab(b, a, np.ascontiguousarray(X[:, j])))
+        np.testing.assert_allclose(Y, signal.filtfilt(b, a, Xo, axis=0, padtype="odd", padlen=3 * (len(a) - 1)),
+                                   rtol=0, atol=1e-12 * np.max(np.abs(X)))
 
 
 def test_lowpass_preserves_constants_and_slow_sines():

@@ -138,7 +138,14 @@ def filtfilt_matlab(b, a, x) -> np.ndarray:
     n = max(a.size, b.size)
     padlen = 3 * (n - 1)
     _check_length(x, padlen, "x", "filtfilt")
-    return signal.filtfilt(b, a, x, axis=0, padtype="odd", padlen=padlen)
+    if x.ndim == 1 or x.shape[1] == 1:
+        return signal.filtfilt(b, a, x, axis=0, padtype="odd", padlen=padlen)
+    # column by column: the same numbers (scipy filters each column alone), two to three times faster than one
+    # call along axis 0 of an (N, m) array (25000 x 128: 75 against 130-230 ms)
+    out = np.empty(x.shape, order="F")
+    for j in range(x.shape[1]):
+        out[:, j] = signal.filtfilt(b, a, np.ascontiguousarray(x[:, j]), padtype="odd", padlen=padlen)
+    return out
 
 
 def _sos_order(sos: np.ndarray) -> int:

@@ -130,13 +130,17 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, cell,
     work = np.empty(p)
     mem = np.full(2, np.nan)
     x, v = x0, v0
+    # the times and the reference first, in a loop of their own: read back from the columns, they cost the loop
+    # below a quarter less than evaluated inside it (the same numbers, 45 ns a sample on a zoo plant)
     for k in range(n):
-        t = t0 + k * h
-        r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
+        t_out[k] = t0 + k * h
+    reference_table(kind, amp, freq, offset, rtab, rvtab, t_out, r_out, rv_out)
+    for k in range(n):
+        r, rv = r_out[k], rv_out[k]
         y = measure(x - cell, step, noise_std, rng) + shift
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, extra[k], h)
-        t_out[k], y_out[k], r_out[k], rv_out[k], u_out[k] = t, y, r, rv, u
+        y_out[k], u_out[k] = y, u
         x_out[k], v_out[k] = x, v
         a = acceleration(theta, codes, params, x, v, u, work)
         a_out[k] = a
