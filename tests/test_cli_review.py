@@ -21,3 +21,80 @@ def test_python_dash_m_servoid_runs_the_cli():
                          timeout=60)
     assert out.returncode == 0, out.stderr
     assert "sweep" in out.stdout and "tune" in out.stdout
+
+
+SHORT = """
+[plant]
+parameters = ["a", "b", "k", "fc", "beta"]
+regressor = ["-velocity", "input", "-position", "-tanh(100*velocity)", "1"]
+theta = [2.0, 120.0, 3.0, 4.0, 0.7]
+[controller]
+kp = 1.875
+kd = 0.158
+[reference]
+kind = "sines"
+amplitudes = [0.8, 0.4]
+frequencies = [1.5, 3.1]
+[sensor]
+encoder_ppr = 20000
+[simulation]
+duration = 0.6
+sample_time = 0.001
+[identifier]
+theta0 = [1.2, 168.0, 1.8, 5.6, 0.42]
+uncertainty = "none"
+[identifier.differentiator]
+kind = "algebraic"
+window = 0.2
+"""
+
+
+@pytest.fixture
+def stage(tmp_path):
+    p = tmp_path / "stage.toml"
+    p.write_text(SHORT)
+    return p
+
+
+def test_demo_with_a_config_path_writes_into_out(tmp_path, stage, monkeypatch):
+    # `servoid demo --example /abs/stage.toml --out demo` wrote /abs/stage.toml.json beside the config (Path(out) /
+    # an absolute path is that path) and left --out empty
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "demo"
+    assert main(["demo", "--example", str(stage), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["stage.json", "stage.png"]
+    assert not (tmp_path / "stage.toml.json").exists()
+
+
+def test_sweep_interrupted_while_writing_leaves_no_outputs(tmp_path, stage, monkeypatch):
+    # Ctrl-C while sweep.png was drawn left sweep.csv, sweep.json and trials.csv, and the rerun without --force
+    # refused them as existing outputs
+    import servoid.plotting.sweep as plotting
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plotting, "plot_sweep", interrupted)
+    out = tmp_path / "sw"
+    hist = tmp_path / "h.npz"
+    assert main(["sweep", str(stage), "--trials", "1", "--cores", "1", "--quiet", "--out", str(out),
+                 "--history", str(hist)]) == 130
+    assert not hist.exists()
+    assert [p.name for p in out.iterdir()] == []
+
+
+def test_sweep_unwritable_out_is_named_before_the_trials(tmp_path, stage, monkeypatch, capsys):
+    # `--out /proc/x` ran every trial and then failed with "No such file or directory (/proc/x)"
+    import servoid.experiments.montecarlo as mc
+
+    def never(*a, **k):
+        raise AssertionError("the trials ran before the output folder was checked")
+
+    monkeypatch.setattr(mc, "run_sweep", never)
+    blocker = tmp_path / "ro"
+    blocker.mkdir()
+    monkeypatch.setattr("servoid.atomic.tempfile.mkstemp", lambda *a, **k: (_ for _ in ()).throw(
+        PermissionError(13, "Permission denied")))
+    assert main(["sweep", str(stage), "--trials", "1", "--out", str(blocker / "x")]) != 0
+    err = capsys.readouterr().err
+    assert "--out" in err and "cannot be written" in err

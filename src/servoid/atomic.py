@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import contextlib
 import os
 import stat
 import tempfile
@@ -23,8 +24,8 @@ from pathlib import Path
 
 from .errors import ServoidError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "check_output",
-           "check_output_dir", "json_safe", "json_text"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "atomic_paths",
+           "check_output", "check_output_dir", "ensure_writable_dir", "json_safe", "json_text"]
 
 
 def _umask() -> int:
@@ -159,6 +160,74 @@ class atomic_path:
         if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) == str(self.tmp):
             raise _named(exc, self.path) from None
         return False
+
+
+class atomic_paths:
+    """Context manager for a set of outputs written together: every file or none.
+
+    Yields one temporary path per target (as :class:`atomic_path` does for one); they are renamed into
+    place only when the whole block has succeeded, one after the other, so that an interrupt (Ctrl-C)
+    or an error while the slow members (a figure) are written leaves none of the set behind, rather
+    than the first files of it (which a rerun without ``--force`` then refuses to overwrite).
+
+    Parameters
+    ----------
+    paths : sequence of str or Path
+        The targets, each checked with :func:`check_output` on entry.
+    overwrite : bool
+        Whether existing regular files may be replaced (``--force``).
+    """
+
+    def __init__(self, paths, *, overwrite: bool = True):
+        self._items = [atomic_path(p, overwrite=overwrite) for p in paths]
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self) -> list[Path]:
+        try:
+            return [self._stack.enter_context(item) for item in self._items]
+        except BaseException:
+            self._stack.close()
+            raise
+
+    def __exit__(self, exc_type, exc, tb):
+        return self._stack.__exit__(exc_type, exc, tb)
+
+
+def ensure_writable_dir(path, *, option: str = "output folder") -> Path:
+    """Check that the folder ``path`` (created if missing) can be written: a file can be created in it.
+
+    Called before a long command computes anything, so that a folder it cannot write is named at once
+    instead of after the run (``servoid sweep --out /proc/x`` ran every trial, then failed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str
+        How the message names it (e.g. ``"--out"``).
+
+    Raises
+    ------
+    ServoidError
+        When the folder cannot be created or written, naming the option, the path and the reason.
+    """
+    p = check_output_dir(path, option=option)
+    missing = [q for q in (p, *p.parents) if not q.exists()]
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".servoid-write-check.", dir=p)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise ServoidError(f"{option} {str(p)!r} cannot be written ({exc.strerror or exc}); give a folder you can "
+                           "write, or fix its permissions or the free disk space") from None
+    finally:
+        # the folders made for the check are removed again: the outputs' writes create them, so a run that is
+        # interrupted or fails leaves no empty folder behind
+        for q in missing:
+            with contextlib.suppress(OSError):
+                q.rmdir()
+    return p
 
 
 def atomic_write_bytes(path, data: bytes, *, overwrite: bool = True) -> Path:

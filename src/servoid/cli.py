@@ -35,7 +35,8 @@ from pathlib import Path
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
 from .control.pd import VELOCITY_SOURCES
-from .atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, check_output, check_output_dir
+from .atomic import (atomic_paths, atomic_write_bytes, atomic_write_json, atomic_write_text, check_output,
+                     check_output_dir, ensure_writable_dir)
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY, online_methods
 from .export import to_json_dict
@@ -206,16 +207,25 @@ def _cmd_demo(args) -> int:
     cfg = _config(args.example, "--example")
     _check_out(args.out)
     out = Path(args.out)
-    for p in (out / f"{args.example}.json", out / f"{args.example}.png"):
+    # the outputs are named by the example (or the config file's name without .toml) and always go into --out: a
+    # config's path used to be joined to --out as given (an absolute path wrote beside the config, outside --out)
+    name = Path(args.example).name.removesuffix(".toml")
+    paths = (out / f"{name}.json", out / f"{name}.png")
+    for p in paths:
         _check_new(str(p), args.force)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_writable_dir(out, option="--out")
     t0 = time.perf_counter()
     log = simulate(cfg)
     t1 = time.perf_counter()
     result = identify(log, cfg)
     t2 = time.perf_counter()
-    print(f"{args.example}: simulated {len(log)} samples in {t1 - t0:.2f} s, identified in {t2 - t1:.2f} s")
-    _report(result, out / f"{args.example}.json", out / f"{args.example}.png", cfg)
+    print(f"{name}: simulated {len(log)} samples in {t1 - t0:.2f} s, identified in {t2 - t1:.2f} s")
+    print(result.table())
+    with atomic_paths(paths, overwrite=args.force) as (tmp_json, tmp_png):      # both files or neither
+        atomic_write_json(tmp_json, to_json_dict(result, cfg))
+        result.plot(tmp_png)
+    print(f"wrote {paths[0]}")
+    print(f"wrote {paths[1]}")
     return 0
 
 
@@ -258,30 +268,41 @@ def _cmd_sweep(args) -> int:
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
                      encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
                      keep_history=bool(args.history))
+    # a folder that cannot be written is named before the trials run, not after them
+    if args.out:
+        ensure_writable_dir(args.out, option="--out")
+    if args.history:
+        ensure_writable_dir(Path(args.history).parent, option="--history's folder")
     res = run_sweep(spec, cores=args.cores, dask=args.dask, progress=_stderr(args))
     table = summarize(res)
     print(table.to_text())
     print(table.note)
+    if not outs[1:] and not args.history:
+        return 0
+    # every output of the run or none (an interrupt while the figure is drawn left the CSV and JSON files
+    # behind, which a rerun without --force then refused to overwrite)
+    with atomic_paths(outs[1:] + ([args.history] if args.history else []), overwrite=args.force) as tmps:
+        if args.out:
+            csv_tmp, json_tmp, trials_tmp, png_tmp = tmps[:4]
+            atomic_write_text(csv_tmp, table.to_csv())
+            atomic_write_text(json_tmp, table.to_json())
+            atomic_write_text(trials_tmp, trial_results(res).to_csv())
+            from .plotting.sweep import plot_sweep
+
+            plot_sweep(res, png_tmp)
+        if args.history:
+            import io
+
+            import numpy as np
+
+            buf = io.BytesIO()
+            np.savez_compressed(buf, history=np.array([r.history for r in res.trials]),
+                                theta_true=np.array([r.theta_true for r in res.trials]),
+                                cell=np.array([r.cell for r in res.trials]), every=spec.every)
+            atomic_write_bytes(tmps[-1], buf.getvalue())
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "sweep.csv", table.to_csv())
-        atomic_write_text(out / "sweep.json", table.to_json())
-        atomic_write_text(out / "trials.csv", trial_results(res).to_csv())
-        from .plotting.sweep import plot_sweep
-
-        plot_sweep(res, out / "sweep.png")
-        print(f"wrote {out}/sweep.csv, sweep.json, trials.csv, sweep.png")
+        print(f"wrote {Path(args.out)}/sweep.csv, sweep.json, trials.csv, sweep.png")
     if args.history:
-        import io
-
-        import numpy as np
-
-        buf = io.BytesIO()
-        np.savez_compressed(buf, history=np.array([r.history for r in res.trials]),
-                            theta_true=np.array([r.theta_true for r in res.trials]),
-                            cell=np.array([r.cell for r in res.trials]), every=spec.every)
-        atomic_write_bytes(args.history, buf.getvalue())
         print(f"wrote {args.history}: estimates every {spec.every} samples for {len(res.trials)} trials")
     return 0
 
