@@ -98,3 +98,37 @@ def test_sweep_unwritable_out_is_named_before_the_trials(tmp_path, stage, monkey
     assert main(["sweep", str(stage), "--trials", "1", "--out", str(blocker / "x")]) != 0
     err = capsys.readouterr().err
     assert "--out" in err and "cannot be written" in err
+
+
+def _sweep(raw_text, **kw):
+    import tomllib
+
+    from servoid.experiments.montecarlo import SweepSpec, run_sweep
+
+    return run_sweep(SweepSpec(tomllib.loads(raw_text), **kw), cores=1)
+
+
+def test_sweep_with_a_true_zero_parameter_reports_nan_not_inf(recwarn):
+    # a plant without an offset (beta = 0): the table said bias inf, "in 2 % band at end" 0 %, and the figure leaked
+    # "RuntimeWarning: divide by zero"; identify's table shows NaN for the same parameter
+    import math
+
+    from servoid.experiments.montecarlo import summarize
+    from servoid.plotting.sweep import plot_sweep
+
+    res = _sweep(SHORT.replace("0.7]\n[controller]", "0.0]\n[controller]"), trials=2, noise_std=(1e-5,))
+    table = summarize(res)
+    beta = [r for r in table.rows if r[1] == "beta"][0]
+    assert all(math.isnan(v) for v in beta[4:]), beta
+    assert "True value 0 (beta)" in table.note
+    plot_sweep(res)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_sweep_of_identical_trials_says_so():
+    # no noise and no perturbation: every trial is the same run (std 0 %), and nothing said so
+    from servoid.experiments.montecarlo import summarize
+
+    note = summarize(_sweep(SHORT, trials=3)).note
+    assert "are the same run" in note and "--noise-std or --perturb" in note
+    assert "same run" not in summarize(_sweep(SHORT, trials=3, noise_std=(1e-5,))).note

@@ -242,7 +242,11 @@ def summarize(result: SweepResult) -> Table:
     """Per cell and parameter: bias, std, RMS and max final error (%), median time to the 2 % band."""
     rows = []
     cells = result.spec.cells()
+    zero_names: set = set()
+    same = []
     for c, cell in enumerate(cells):
+        if result.spec.perturb == 0 and result.spec.cell_config(cell).sensor.noise_std == 0:
+            same.append(c)
         tr = [r for r in result.trials if r.cell == c]
         if not tr:
             continue
@@ -251,11 +255,19 @@ def summarize(result: SweepResult) -> Table:
         # (status 2) ran to its end and is counted apart in the trials table
         failed = sum(r.status in (1, 3) for r in tr)
         kept = [r for r in tr if r.status not in (1, 3)] or [None]
-        err = np.array([100.0 * (r.theta - r.theta_true) / r.theta_true if r is not None
+        # a true value of 0 (a plant without an offset) has no relative error: NaN, as identify's table shows it,
+        # not inf (and no RuntimeWarning); its estimates are in trials.csv
+        err = np.array([relative_error_percent(r.theta, r.theta_true) if r is not None
                         else np.full(len(result.parameters), np.nan) for r in kept])
         band = np.array([r.time_to_band if r is not None else np.full(len(result.parameters), np.inf) for r in kept])
         for i, name in enumerate(result.parameters):
             inside = np.isfinite(band[:, i])
+            if all(r is not None and r.theta_true[i] == 0 for r in kept):
+                zero_names.add(name)
+                rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
+                             f"ppr {cell['encoder_ppr'] if cell['encoder_ppr'] is not None else 'cfg'}", name,
+                             len(tr), failed] + [float("nan")] * 6)
+                continue
             rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
                          f"ppr {cell['encoder_ppr'] if cell['encoder_ppr'] is not None else 'cfg'}", name, len(tr),
                          failed, float(np.mean(err[:, i])), float(np.std(err[:, i])),
@@ -268,4 +280,32 @@ def summarize(result: SweepResult) -> Table:
                  note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}; seed "
                       f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
                       "factor drawn inside (0, 2)). The statistics are over the trials that did not fail (failed: "
-                      "the loop diverged or lost the reference, or the estimates diverged or are not finite).")
+                      "the loop diverged or lost the reference, or the estimates diverged or are not finite)."
+                      + _note_zero(zero_names) + _note_same(result, same))
+
+
+def relative_error_percent(theta, truth) -> np.ndarray:
+    """``100 (theta - truth) / truth`` per parameter, NaN where the truth is 0 (no relative error)."""
+    theta, truth = np.asarray(theta, dtype=float), np.asarray(truth, dtype=float)
+    return 100.0 * (theta - truth) / np.where(truth == 0, np.nan, truth)
+
+
+def _note_zero(names) -> str:
+    """The note's sentence for parameters whose true value is 0."""
+    if not names:
+        return ""
+    return (f" True value 0 ({', '.join(sorted(names))}): no relative error or 2 % band, NaN in the table; their "
+            "estimates are in trials.csv.")
+
+
+def _note_same(result, cells) -> str:
+    """The note's warning for cells whose trials are all the same run (no noise, no perturbation)."""
+    if not cells or result.spec.trials < 2:
+        return ""
+    grid = result.spec.cells()
+    labels = "; ".join(f"noise {grid[c]['noise_std'] if grid[c]['noise_std'] is not None else 'cfg'}, ppr "
+                       f"{grid[c]['encoder_ppr'] if grid[c]['encoder_ppr'] is not None else 'cfg'}" for c in cells)
+    one = len(cells) == 1
+    return (f" Warning: {'cell' if one else 'cells'} {labels}: no sensor noise and no parameter perturbation, so "
+            f"the {result.spec.trials} trials of {'it' if one else 'each'} are the same run and the seed changes "
+            "nothing (std 0): give --noise-std or --perturb for a Monte Carlo.")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 
 from .figures import pyplot, save_figure
 
@@ -15,8 +16,10 @@ def plot_sweep(result, path=None):
     fig, axes = plt.subplots(1, p, figsize=(3.2 * p, 3.2), squeeze=False)
     for i, name in enumerate(result.parameters):
         ax = axes[0, i]
-        data = [[100.0 * (r.theta[i] - r.theta_true[i]) / r.theta_true[i] for r in result.trials if r.cell == c]
-                for c in range(len(cells))]
+        # a true value of 0 has no relative error: left out (NaN), without a RuntimeWarning
+        data = [[100.0 * (r.theta[i] - r.theta_true[i]) / r.theta_true[i] for r in result.trials
+                 if r.cell == c and r.theta_true[i] != 0] for c in range(len(cells))]
+        data = [[v for v in d if np.isfinite(v)] for d in data]
         ax.boxplot(data)
         ax.set_xticks(range(1, len(cells) + 1),
                       [f"{c['noise_std'] if c['noise_std'] is not None else 'cfg'}\n"
