@@ -132,3 +132,30 @@ def test_sweep_of_identical_trials_says_so():
     note = summarize(_sweep(SHORT, trials=3)).note
     assert "are the same run" in note and "--noise-std or --perturb" in note
     assert "same run" not in summarize(_sweep(SHORT, trials=3, noise_std=(1e-5,))).note
+
+
+@pytest.fixture(scope="module")
+def stage_log():
+    cfg = servoid.load_config(SHORT)
+    return cfg, servoid.simulate(cfg)
+
+
+@pytest.mark.parametrize("value", [True, "2.0"])
+def test_validate_refuses_a_parameter_that_is_not_a_json_number(stage_log, value):
+    # {"a": true} was re-simulated as a = 1.0 and {"a": "2.0"} as 2.0, without a word
+    cfg, log = stage_log
+    params = {"a": value, "b": 120.0, "k": 3.0, "fc": 4.0, "beta": 0.7}
+    with pytest.raises(servoid.ServoidError, match=r"parameters: a = .* is not a number"):
+        servoid.validate(log, cfg, params)
+
+
+def test_validate_names_the_parameters_when_their_re_simulation_diverges(stage_log):
+    # b = 1e6 in the JSON: "config: controller = {kp = 1.875, kd = 0.158}: the closed loop diverged ...; use gains
+    # that stabilise this plant" blamed the gains that ran the record
+    cfg, log = stage_log
+    params = {"a": 2.0, "b": 1e6, "k": 3.0, "fc": 4.0, "beta": 0.7}
+    with pytest.raises(servoid.ServoidError) as err:
+        servoid.validate(log, cfg, params)
+    msg = str(err.value)
+    assert msg.startswith("parameters: ") and "1000000.0" in msg and "re-simulation diverged" in msg
+    assert "use gains" not in msg

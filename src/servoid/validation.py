@@ -31,7 +31,7 @@ import numpy as np
 
 from .control.reference import SampledReference
 from .derivatives.offline import central_difference, zero_phase_lowpass
-from .errors import ServoidError
+from .errors import ConfigError, ServoidError
 from .estimators.batch import BatchLSConfig
 from .io.config import Config
 from .io.readers import as_log
@@ -116,10 +116,16 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
                                "--json wrote for this config, or rename the parameter in it or in [plant] parameters")
         theta = np.empty(len(names))
         for i, n in enumerate(names):
+            v = parameters[n]
+            # a JSON true/false or a quoted number is not an identified value: float() read true as 1.0 and "2.0"
+            # as 2.0 silently (a hand-edited or another tool's file)
+            if isinstance(v, (bool, np.bool_, str, bytes)):
+                raise ServoidError(f"parameters: {n} = {v!r} is not a number; give its value as a JSON number "
+                                   f"(servoid identify --json writes them so)")
             try:
-                theta[i] = float(parameters[n])
+                theta[i] = float(v)
             except (TypeError, ValueError):
-                raise ServoidError(f"parameters: {n} = {parameters[n]!r} is not a number") from None
+                raise ServoidError(f"parameters: {n} = {v!r} is not a number") from None
     else:
         theta = np.asarray(parameters, dtype=float)
         if theta.shape != (len(names),):
@@ -134,8 +140,17 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     sim = SimulationConfig(duration=(n - 1) * h, sample_time=h, substeps=config.simulation.substeps)
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
     x0 = (float(log.position[0]), 0.0)
-    out = simulate_closed_loop(config.plant, config.controller, ref, config.sensor, sim, theta=theta,
-                               initial_state=x0, t0=float(log.t[0]), additive_input=log.additive_input)
+    try:
+        out = simulate_closed_loop(config.plant, config.controller, ref, config.sensor, sim, theta=theta,
+                                   initial_state=x0, t0=float(log.t[0]), additive_input=log.additive_input)
+    except ConfigError as exc:
+        if exc.key != "controller":
+            raise
+        # the simulator blames the controller ("use gains that stabilise this plant"); here the gains are the log's
+        # and the plant is the parameters under test: a model that diverges in the loop that ran the record
+        raise ServoidError(f"parameters: {dict(zip(names, map(float, theta)))}: the re-simulation diverged in the "
+                           f"configured loop ({exc.fix.split('; use gains')[0]}); these parameters do not describe a plant the logged "
+                           "loop keeps stable: check their signs and that the JSON is this config's") from None
     m = min(n, len(out))
     lp = dataclasses.asdict(BatchLSConfig(**{k: v for k, v in config.identifier.gains.get("batch-ls", {}).items()
                                              if k in {f.name for f in dataclasses.fields(BatchLSConfig)}}))
