@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import servoid
@@ -159,3 +160,38 @@ def test_validate_names_the_parameters_when_their_re_simulation_diverges(stage_l
     msg = str(err.value)
     assert msg.startswith("parameters: ") and "1000000.0" in msg and "re-simulation diverged" in msg
     assert "use gains" not in msg
+
+
+def test_tune_window_is_written_without_float_noise():
+    # 2 * 0.004 * 87 = 0.6960000000000001 was written to the tuned TOML as is
+    from servoid.experiments.tuning import _snap
+
+    assert _snap(0.7, 0.004) == 0.696
+    assert repr(_snap(0.4, 0.003)) == "0.402"
+
+
+def test_tune_names_dropouts_as_its_own_limit(stage_log):
+    # the batch LS's message said "use an on-line method, which bridges or skips them": tune has no such choice
+    import dataclasses
+
+    from servoid.experiments.tuning import tune
+
+    cfg, log = stage_log
+    position = log.position.copy()
+    position[[100, 200, 300]] = np.nan
+    log = dataclasses.replace(log, position=position, nan_columns=("position",))
+    with pytest.raises(servoid.ServoidError, match=r"^tune: the log has 3 dropped position samples"):
+        tune(log, cfg, budget=1, twins=1, cores=1)
+
+
+def test_tune_warns_when_even_the_best_choice_misses_the_tolerance(tmp_path, stage, capsys):
+    # the best of the grid was printed as "best: ..." with nothing said when it was still tens of % off
+    log = tmp_path / "log.csv"
+    cfg = tmp_path / "strict.toml"
+    cfg.write_text(SHORT.replace('uncertainty = "none"', 'uncertainty = "none"\ntolerance = 1e-9')
+                   .replace("duration = 0.6", "duration = 2.0"))
+    assert main(["simulate", str(cfg), "-o", str(log)]) == 0
+    assert main(["tune", str(log), "-c", str(cfg), "--budget", "1", "--twins", "1", "--cores", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: the best choice is still" in out and "above the tolerance of 1e-09 %" in out
+

@@ -326,6 +326,13 @@ def _cmd_tune(args) -> int:
     else:
         print(f"best: window {b['window']:g} s, m1 = {b['m1']:g}, m2 = {b['m2']:g} (worst error on twins "
               f"{b['score']:.3g} %, the configuration as given {b['given']:.3g} %)")
+    tol = float(cfg.identifier.tolerance)
+    if b["score"] > tol:
+        # the best of the grid can still be far off (a user's joint: 36.6 % on the twins); "best" alone read as good
+        print(f"warning: the best choice is still {b['score']:.3g} % off on the twins, above the tolerance of {tol:g} "
+              "% ([identifier] tolerance): no candidate identifies this loop well; try a larger --budget, the default "
+              "derivative source (no [identifier.differentiator] kind), another method, or a more exciting "
+              "reference")
     if args.output:
         raw = copy.deepcopy(res.raw)
         if cfg.log.path:

@@ -72,7 +72,9 @@ def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
 
 
 def _snap(window: float, h: float) -> float:
-    return nearest_window(window, h)
+    """:func:`nearest_window` to 12 significant digits: the tuned file reads ``window = 0.696``, not
+    ``0.6960000000000001`` (``2 * 0.004 * 87``); the identifier accepts either."""
+    return float(f"{nearest_window(window, h):.12g}")
 
 
 def _twins(log: Log, config: Config, theta: np.ndarray, n: int) -> list[Log]:
@@ -108,6 +110,11 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ServoidError(f"--{name} {v!r}: give a whole number >= 1")
     h = log.sample_time
+    if log.dropouts:
+        # named here: the batch LS's own message offers "an on-line method", which tune cannot take
+        raise ServoidError(f"tune: the log has {log.dropouts} dropped position samples; tune fits the batch LS on the "
+                           "whole record to build its twins and needs a complete record: repair them, or tune on a "
+                           "complete stretch of the record")
     first = identify(log, config, "batch-ls").theta
     if not np.all(np.isfinite(first)):
         raise ServoidError("tune: the first estimate (batch LS) is not finite; check the log and the model")
