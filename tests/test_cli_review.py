@@ -195,3 +195,19 @@ def test_tune_warns_when_even_the_best_choice_misses_the_tolerance(tmp_path, sta
     out = capsys.readouterr().out
     assert "warning: the best choice is still" in out and "above the tolerance of 1e-09 %" in out
 
+
+def test_progress_goes_to_the_current_stderr_not_the_one_at_import():
+    # Progress(stream=sys.stderr) and run_sweep(progress=sys.stderr) bound the stderr of import time:
+    # under contextlib.redirect_stderr the lines went elsewhere, and after a test runner's capture closed that
+    # stream the next sweep failed with "ValueError: I/O operation on closed file"
+    import contextlib
+    import io
+
+    from servoid.progress import Progress
+
+    buf = io.StringIO()
+    with contextlib.redirect_stderr(buf):
+        with Progress(2, "sweep", unit="trials") as bar:
+            bar.advance()
+            bar.advance()
+    assert "sweep: started, 2 trials" in buf.getvalue()

@@ -12,7 +12,13 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "STDERR"]
+
+#: The default ``stream``: the ``sys.stderr`` of the moment the work starts, not the one of the moment servoid was
+#: imported (a default ``stream=sys.stderr`` was bound at import: under ``contextlib.redirect_stderr``, or a test
+#: runner that replaces ``sys.stderr`` per test, the progress went to the old, possibly closed, stream:
+#: "ValueError: I/O operation on closed file").
+STDERR = "stderr"
 
 
 class Progress:
@@ -27,10 +33,12 @@ class Progress:
     unit : str
         Name of one step (``"trials"``, ``"runs"``, ...).
     stream : text stream or None
-        Where to write (default ``sys.stderr``); ``None`` writes nothing.
+        Where to write (default :data:`STDERR`: the current ``sys.stderr``); ``None`` writes nothing.
     """
 
-    def __init__(self, total: int, desc: str, *, unit: str = "steps", stream=sys.stderr):
+    def __init__(self, total: int, desc: str, *, unit: str = "steps", stream=STDERR):
+        if isinstance(stream, str) and stream == STDERR:
+            stream = sys.stderr
         self.total = max(int(total), 1)
         self.desc = desc
         self.unit = unit

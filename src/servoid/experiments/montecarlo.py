@@ -22,7 +22,6 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import sys
 import time
 from contextlib import closing
 from dataclasses import dataclass, replace
@@ -33,7 +32,7 @@ from ..errors import ConfigError, ServoidError
 from ..identification import identify
 from ..io.config import Config, parse_config
 from ..parallel import check_cores, parallel_map
-from ..progress import Progress
+from ..progress import STDERR, Progress
 from ..simulation.closed_loop import lost_track, simulate_closed_loop
 from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
@@ -187,7 +186,7 @@ class SweepResult:
 
 
 def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = None, chunk: int | None = None,
-              progress=sys.stderr) -> SweepResult:
+              progress=STDERR) -> SweepResult:
     """Run every trial of ``spec`` on ``cores`` local processes, or on Dask (an address or ``"local"``).
 
     A cell runs in the fused compiled kernel when :func:`~servoid.experiments.fused.fused_reason`
