@@ -57,6 +57,7 @@ def stage(tmp_path):
     return p
 
 
+@pytest.mark.slow  # about 2 s: a simulation, an identification and a figure
 def test_demo_with_a_config_path_writes_into_out(tmp_path, stage, monkeypatch):
     # `servoid demo --example /abs/stage.toml --out demo` wrote /abs/stage.toml.json beside the config (Path(out) /
     # an absolute path is that path) and left --out empty
@@ -211,3 +212,23 @@ def test_progress_goes_to_the_current_stderr_not_the_one_at_import():
             bar.advance()
             bar.advance()
     assert "sweep: started, 2 trials" in buf.getvalue()
+
+
+def test_sweep_of_an_off_line_method_has_no_time_to_the_band():
+    # batch-ls's estimate is held from t = 0: the table said "median t2% (s)" 0, instant convergence
+    import math
+
+    from servoid.experiments.montecarlo import summarize
+
+    table = summarize(_sweep(SHORT.replace("duration = 0.6", "duration = 2.0"), trials=2, noise_std=(1e-5,),
+                             method="batch-ls"))
+    assert all(math.isnan(r[8]) for r in table.rows)
+    assert "batch-ls is off-line" in table.note
+
+
+def test_sweep_cells_name_the_encoder_as_a_whole_number():
+    # --encoder-ppr 4096 was shown as "ppr 4096.0"
+    from servoid.experiments.montecarlo import summarize
+
+    table = summarize(_sweep(SHORT, trials=1, encoder_ppr=(4096.0,), noise_std=(1e-5,)))
+    assert table.rows[0][0] == "noise 1e-05, ppr 4096"

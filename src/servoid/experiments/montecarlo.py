@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import ConfigError, ServoidError
+from ..estimators.registry import online_methods
 from ..identification import identify
 from ..io.config import Config, parse_config
 from ..parallel import check_cores, parallel_map
@@ -243,6 +244,9 @@ def summarize(result: SweepResult) -> Table:
     cells = result.spec.cells()
     zero_names: set = set()
     same = []
+    # an off-line method (batch-ls) has one estimate for the whole record: its "history" is that estimate held from
+    # t = 0, so a time to the 2 % band would read 0 s (instant convergence); NaN instead, with a sentence in the note
+    online = result.spec.method in online_methods()
     for c, cell in enumerate(cells):
         if result.spec.perturb == 0 and result.spec.cell_config(cell).sensor.noise_std == 0:
             same.append(c)
@@ -263,15 +267,12 @@ def summarize(result: SweepResult) -> Table:
             inside = np.isfinite(band[:, i])
             if all(r is not None and r.theta_true[i] == 0 for r in kept):
                 zero_names.add(name)
-                rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
-                             f"ppr {cell['encoder_ppr'] if cell['encoder_ppr'] is not None else 'cfg'}", name,
-                             len(tr), failed] + [float("nan")] * 6)
+                rows.append([cell_label(cell), name, len(tr), failed] + [float("nan")] * 6)
                 continue
-            rows.append([f"noise {cell['noise_std'] if cell['noise_std'] is not None else 'cfg'}, "
-                         f"ppr {cell['encoder_ppr'] if cell['encoder_ppr'] is not None else 'cfg'}", name, len(tr),
+            rows.append([cell_label(cell), name, len(tr),
                          failed, float(np.mean(err[:, i])), float(np.std(err[:, i])),
                          float(np.sqrt(np.mean(err[:, i] ** 2))), float(np.max(np.abs(err[:, i]))),
-                         float(np.median(band[inside, i])) if inside.any() else float("nan"),
+                         float(np.median(band[inside, i])) if inside.any() and online else float("nan"),
                          float(100.0 * inside.mean())])
     return Table("sweep", f"Monte Carlo, method {result.spec.method}: final errors over trials (%)",
                  ["cell", "parameter", "trials", "failed", "bias %", "std %", "RMS %", "max |error| %",
@@ -280,7 +281,17 @@ def summarize(result: SweepResult) -> Table:
                       f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
                       "factor drawn inside (0, 2)). The statistics are over the trials that did not fail (failed: "
                       "the loop diverged or lost the reference, or the estimates diverged or are not finite)."
+                      + ("" if online else f" {result.spec.method} is off-line (one estimate of the whole record): "
+                         "no time to the 2 % band.")
                       + _note_zero(zero_names) + _note_same(result, same))
+
+
+def cell_label(cell: dict) -> str:
+    """A grid cell as the table names it: ``"noise 0.0001, ppr 4096"`` (``cfg`` for the config's value; the
+    encoder's pulses a whole number, not ``4096.0`` as the comma-separated option was parsed)."""
+    noise = cell["noise_std"] if cell["noise_std"] is not None else "cfg"
+    ppr = int(cell["encoder_ppr"]) if cell["encoder_ppr"] is not None else "cfg"
+    return f"noise {noise}, ppr {ppr}"
 
 
 def relative_error_percent(theta, truth) -> np.ndarray:
@@ -302,8 +313,7 @@ def _note_same(result, cells) -> str:
     if not cells or result.spec.trials < 2:
         return ""
     grid = result.spec.cells()
-    labels = "; ".join(f"noise {grid[c]['noise_std'] if grid[c]['noise_std'] is not None else 'cfg'}, ppr "
-                       f"{grid[c]['encoder_ppr'] if grid[c]['encoder_ppr'] is not None else 'cfg'}" for c in cells)
+    labels = "; ".join(cell_label(grid[c]) for c in cells)
     one = len(cells) == 1
     return (f" Warning: {'cell' if one else 'cells'} {labels}: no sensor noise and no parameter perturbation, so "
             f"the {result.spec.trials} trials of {'it' if one else 'each'} are the same run and the seed changes "

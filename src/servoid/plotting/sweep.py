@@ -23,7 +23,7 @@ def plot_sweep(result, path=None):
         ax.boxplot(data)
         ax.set_xticks(range(1, len(cells) + 1),
                       [f"{c['noise_std'] if c['noise_std'] is not None else 'cfg'}\n"
-                       f"{c['encoder_ppr'] if c['encoder_ppr'] is not None else 'cfg'}" for c in cells], fontsize=7)
+                       f"{int(c['encoder_ppr']) if c['encoder_ppr'] is not None else 'cfg'}" for c in cells], fontsize=7)
         ax.axhline(0.0, color="k", lw=0.7)
         ax.set_title(f"{name}: final error (%)", fontsize=9)
         ax.grid(alpha=0.3)
