@@ -232,3 +232,16 @@ def test_sweep_cells_name_the_encoder_as_a_whole_number():
 
     table = summarize(_sweep(SHORT, trials=1, encoder_ppr=(4096.0,), noise_std=(1e-5,)))
     assert table.rows[0][0] == "noise 1e-05, ppr 4096"
+
+
+def test_simulate_warns_when_the_command_sits_at_its_limit(tmp_path, capsys):
+    # saturation = 0.01 on the stage: the command at the limit on nearly every sample, the position nowhere near
+    # the reference, and "wrote log.csv: ... samples" was all simulate said
+    cfg = tmp_path / "sat.toml"
+    cfg.write_text(SHORT.replace("kd = 0.158", "kd = 0.158\nsaturation = 0.01"))
+    assert main(["simulate", str(cfg), "-o", str(tmp_path / "log.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "warning: the command is at controller.saturation = 0.01 on" in out
+    cfg.write_text(SHORT.replace("kd = 0.158", "kd = 0.158\nsaturation = 100.0"))
+    assert main(["simulate", str(cfg), "-o", str(tmp_path / "log2.csv")]) == 0
+    assert "warning" not in capsys.readouterr().out

@@ -134,7 +134,34 @@ def _cmd_simulate(args) -> int:
     log = simulate(cfg)
     log.to_csv(args.output)
     print(f"wrote {args.output}: {len(log)} samples, sample time {log.sample_time:g} s")
+    warning = _saturation_warning(cfg, log)
+    if warning:
+        print(warning)
     return 0
+
+
+#: The fraction of samples at the actuator limit above which ``servoid simulate`` warns.
+SATURATED_FRACTION = 0.5
+
+
+def _saturation_warning(cfg, log) -> str | None:
+    """A warning when the simulated command sits at ``[controller] saturation`` on most samples, or None.
+
+    A loop held at its limit does not follow the reference (a pendulum with ``saturation = 0.01``: 99.8 % of the
+    samples at the limit, the position within -0.18..0 rad for a reference of +/-1.75 rad), and its record
+    identifies little; ``simulate`` wrote it without a word.
+    """
+    sat = cfg.controller.saturation
+    if sat is None or len(log) == 0:
+        return None
+    import numpy as np
+
+    frac = float(np.mean(np.abs(log.input) >= sat * (1.0 - 1e-9)))
+    if frac <= SATURATED_FRACTION:
+        return None
+    return (f"warning: the command is at controller.saturation = {sat:g} on {100 * frac:.3g} % of the samples: the "
+            "loop is held at its limit and does not follow the reference as the PD law asks; raise the limit, "
+            "lower the reference's amplitudes, or check the gains")
 
 
 def _report(result, json_path=None, plot_path=None, config=None) -> None:
