@@ -245,3 +245,23 @@ def test_simulate_warns_when_the_command_sits_at_its_limit(tmp_path, capsys):
     cfg.write_text(SHORT.replace("kd = 0.158", "kd = 0.158\nsaturation = 100.0"))
     assert main(["simulate", str(cfg), "-o", str(tmp_path / "log2.csv")]) == 0
     assert "warning" not in capsys.readouterr().out
+
+
+def test_validate_interrupted_while_drawing_leaves_no_json(tmp_path, stage, monkeypatch):
+    # --json and --plot: Ctrl-C while the figure was drawn left the JSON, and the rerun refused it without --force
+    import json
+
+    import servoid.validation as validation
+
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(stage), "-o", str(log)]) == 0
+    params = tmp_path / "p.json"
+    params.write_text(json.dumps({"parameters": {"a": 2.0, "b": 120.0, "k": 3.0, "fc": 4.0, "beta": 0.7}}))
+
+    def interrupted(self, path=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(validation.Validation, "plot", interrupted)
+    assert main(["validate", str(log), "-c", str(stage), "--parameters", str(params), "--json",
+                 str(tmp_path / "v.json"), "--plot", str(tmp_path / "v.png")]) == 130
+    assert not (tmp_path / "v.json").exists() and not (tmp_path / "v.png").exists()

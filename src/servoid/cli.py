@@ -221,12 +221,17 @@ def _cmd_validate(args) -> int:
         raise ServoidError(f"--parameters {args.parameters!r}: expected {{\"parameters\": {{name: value}}}}")
     res = validate(log, cfg, params.get("parameters", params))
     print(res.table())
-    if args.json:
-        atomic_write_json(args.json, res.to_dict())
-        print(f"wrote {args.json}")
-    if args.plot:
-        res.plot(args.plot)
-        print(f"wrote {args.plot}")
+    outs = [p for p in (args.json, args.plot) if p]
+    # both outputs or neither: an interrupt while the figure was drawn left the JSON behind, which a rerun without
+    # --force refused
+    with atomic_paths(outs, overwrite=args.force) as tmps:
+        tmp = dict(zip(outs, tmps))
+        if args.json:
+            atomic_write_json(tmp[args.json], res.to_dict())
+        if args.plot:
+            res.plot(tmp[args.plot])
+    for p in outs:
+        print(f"wrote {p}")
     return 0
 
 
