@@ -265,3 +265,10 @@ def test_validate_interrupted_while_drawing_leaves_no_json(tmp_path, stage, monk
     assert main(["validate", str(log), "-c", str(stage), "--parameters", str(params), "--json",
                  str(tmp_path / "v.json"), "--plot", str(tmp_path / "v.png")]) == 130
     assert not (tmp_path / "v.json").exists() and not (tmp_path / "v.png").exists()
+
+
+def test_sweep_refuses_every_that_keeps_only_the_first_estimate():
+    # --every 100000 on a 20001-sample record: the band statistics read theta0 alone ("0 % in the 2 % band" for a
+    # final error of 0.2 %)
+    with pytest.raises(servoid.ServoidError, match=r"^--every 100000: the record has 601 samples"):
+        _sweep(SHORT, trials=1, every=100000)

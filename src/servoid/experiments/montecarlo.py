@@ -205,6 +205,13 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ConfigError("reference", None, "a sweep simulates: give a [reference] section")
     if spec.trials < 1:
         raise ServoidError(f"--trials {spec.trials}: give at least one trial")
+    samples = int(round(cfg.simulation.duration / cfg.simulation.sample_time)) + 1
+    if spec.every >= samples:
+        # the decimated history is then the first sample alone (theta0): every trial read "outside the 2 % band at
+        # the end" whatever its final estimate (a stage's 0.2 % final error: 0 % in the band)
+        raise ServoidError(f"--every {spec.every}: the record has {samples} samples ([simulation] duration / "
+                           f"sample_time + 1), so one estimate per {spec.every} keeps only the first; give --every "
+                           f"below {samples} (default 10)")
     cores = check_cores(cores)
     total = spec.trials * len(spec.cells())
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
