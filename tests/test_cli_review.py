@@ -272,3 +272,14 @@ def test_sweep_refuses_every_that_keeps_only_the_first_estimate():
     # final error of 0.2 %)
     with pytest.raises(servoid.ServoidError, match=r"^--every 100000: the record has 601 samples"):
         _sweep(SHORT, trials=1, every=100000)
+
+
+def test_sweep_std_is_the_sample_std():
+    # np.std with ddof = 0: 4 trials understated the spread by 13 %
+    import numpy as np
+
+    from servoid.experiments.montecarlo import summarize
+
+    res = _sweep(SHORT, trials=4, noise_std=(1e-4,))
+    err = np.array([100 * (r.theta[0] - r.theta_true[0]) / r.theta_true[0] for r in res.trials])
+    assert summarize(res).rows[0][5] == pytest.approx(np.std(err, ddof=1))

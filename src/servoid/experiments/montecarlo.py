@@ -277,7 +277,10 @@ def summarize(result: SweepResult) -> Table:
                 rows.append([cell_label(cell), name, len(tr), failed] + [float("nan")] * 6)
                 continue
             rows.append([cell_label(cell), name, len(tr),
-                         failed, float(np.mean(err[:, i])), float(np.std(err[:, i])),
+                         failed, float(np.mean(err[:, i])),
+                         # the sample std (n - 1): the population one understated it by sqrt((n - 1) / n), 13 %
+                         # at 4 trials; undefined (NaN) for one trial
+                         float(np.std(err[:, i], ddof=1)) if err.shape[0] > 1 else float("nan"),
                          float(np.sqrt(np.mean(err[:, i] ** 2))), float(np.max(np.abs(err[:, i]))),
                          float(np.median(band[inside, i])) if inside.any() and online else float("nan"),
                          float(100.0 * inside.mean())])
@@ -286,7 +289,8 @@ def summarize(result: SweepResult) -> Table:
                   "median t2% (s)", "in 2 % band at end (%)"], rows,
                  note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}; seed "
                       f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
-                      "factor drawn inside (0, 2)). The statistics are over the trials that did not fail (failed: "
+                      "factor drawn inside (0, 2)). std is the sample standard deviation (n - 1). The statistics are over "
+                      "the trials that did not fail (failed: "
                       "the loop diverged or lost the reference, or the estimates diverged or are not finite)."
                       + ("" if online else f" {result.spec.method} is off-line (one estimate of the whole record): "
                          "no time to the 2 % band.")
