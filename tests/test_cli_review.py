@@ -283,3 +283,17 @@ def test_sweep_std_is_the_sample_std():
     res = _sweep(SHORT, trials=4, noise_std=(1e-4,))
     err = np.array([100 * (r.theta[0] - r.theta_true[0]) / r.theta_true[0] for r in res.trials])
     assert summarize(res).rows[0][5] == pytest.approx(np.std(err, ddof=1))
+
+
+def test_an_unreachable_dask_scheduler_is_named_as_such():
+    # --dask nowhere:1: "Timed out trying to connect to tcp://nowhere:1 after 30 s (output); check the path and its
+    # permissions, and the free disk space" (a TimeoutError is an OSError, read as a file's)
+    from servoid.parallel import _dask_map
+
+    class Distributed:
+        @staticmethod
+        def Client(address):
+            raise TimeoutError("Timed out trying to connect to tcp://nowhere:1 after 30 s")
+
+    with pytest.raises(servoid.ServoidError, match=r"^--dask 'nowhere:1': cannot reach the Dask scheduler"):
+        list(_dask_map(abs, [1], 1, "nowhere:1", Distributed))

@@ -126,7 +126,14 @@ def _dask_map(fn, jobs, cores, dask, distributed):
     cluster = distributed.LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
                                        dashboard_address=None) if dask == "local" else None
     try:
-        with distributed.Client(cluster if cluster is not None else dask) as client:
+        try:
+            client = distributed.Client(cluster if cluster is not None else dask)
+        except OSError as exc:
+            # a TimeoutError or a refused connection is an OSError: main's handler for files called it "check the
+            # path and its permissions, and the free disk space"
+            raise ServoidError(f"--dask {dask!r}: cannot reach the Dask scheduler ({exc}); check the address "
+                               "(tcp://HOST:PORT) and that the scheduler is running, or use --dask local") from None
+        with client:
             # once per worker process, not around each task: a worker of several threads runs tasks at once,
             # and one task's restoring of the limits would undo another's
             client.run(limit_to_one_blas_thread)
