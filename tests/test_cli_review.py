@@ -297,3 +297,11 @@ def test_an_unreachable_dask_scheduler_is_named_as_such():
 
     with pytest.raises(servoid.ServoidError, match=r"^--dask 'nowhere:1': cannot reach the Dask scheduler"):
         list(_dask_map(abs, [1], 1, "nowhere:1", Distributed))
+
+
+def test_demo_of_a_recorded_example_points_to_identify(capsys):
+    # demo --example emps: "config: reference is missing: simulation needs a [reference] section"
+    assert main(["demo", "--example", "emps", "--out", "never-written"]) == 2
+    err = capsys.readouterr().err
+    assert "servoid identify --example emps" in err
+    assert not Path("never-written").exists()

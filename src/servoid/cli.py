@@ -237,6 +237,14 @@ def _cmd_validate(args) -> int:
 
 def _cmd_demo(args) -> int:
     cfg = _config(args.example, "--example")
+    if cfg.plant.theta is None or cfg.reference is None:
+        # a real record's example (emps): "config: reference is missing: simulation needs a [reference] section"
+        # asked the user to edit a shipped file
+        missing = "plant.theta" if cfg.plant.theta is None else "[reference]"
+        raise ServoidError(f"demo --example {args.example}: the demo simulates its plant, and this configuration has "
+                           f"no {missing} (a recorded log's configuration); identify its log instead: servoid "
+                           f"identify --example {args.example}, or give a configuration with the true parameters "
+                           "and a reference")
     _check_out(args.out)
     out = Path(args.out)
     # the outputs are named by the example (or the config file's name without .toml) and always go into --out: a
