@@ -305,3 +305,16 @@ def test_demo_of_a_recorded_example_points_to_identify(capsys):
     err = capsys.readouterr().err
     assert "servoid identify --example emps" in err
     assert not Path("never-written").exists()
+
+
+def test_tune_matched_names_its_multipliers_kappa(tmp_path, capsys):
+    # --method matched: the note read "mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd)" while the written config
+    # has kappa1 = m1, kappa2 = m2
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(SHORT.replace("duration = 0.6", "duration = 2.0"))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(cfg), "-o", str(log)]) == 0
+    assert main(["tune", str(log), "-c", str(cfg), "--method", "matched", "--budget", "1", "--twins", "1",
+                 "--cores", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "kappa1, kappa2" in out and "mu1/mu3 = m1 b0 kp" not in out

@@ -364,7 +364,8 @@ def _cmd_tune(args) -> int:
         print(f"best: the configuration as given (worst error on twins {b['score']:.3g} %); no candidate beats it, "
               "so the written config is the given one")
     else:
-        print(f"best: window {b['window']:g} s, m1 = {b['m1']:g}, m2 = {b['m2']:g} (worst error on twins "
+        k1, k2 = ("m1", "m2") if args.method == "proposed" else ("kappa1", "kappa2")
+        print(f"best: window {b['window']:g} s, {k1} = {b['m1']:g}, {k2} = {b['m2']:g} (worst error on twins "
               f"{b['score']:.3g} %, the configuration as given {b['given']:.3g} %)")
     tol = float(cfg.identifier.tolerance)
     if b["score"] > tol:

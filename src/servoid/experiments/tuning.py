@@ -159,7 +159,11 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     table = Table("tune", f"servoid tune: {len(cands) - 1} candidates and the configuration as given on {twins} "
                   f"twin(s), method {method}",
                   ["window (s)", "m1", "m2", "worst final error on twins (%)"], rows,
-                  note="mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0, P0 the method's default; twins: "
+                  note=("mu1/mu3 = m1 b0 kp, mu2/mu3 = m2 (a0 + b0 kd) from theta0" if method == "proposed" else
+                        # the matched variant's multipliers are its kappa1, kappa2: the proposed method's formula
+                        # was printed for them too
+                        "m1, m2 = [identifier.matched] kappa1, kappa2")
+                       + ", P0 the method's default; twins: "
                        "the batch-LS estimate "
                        f"{ {k: round(float(v), 6) for k, v in zip(config.plant.parameters, first)} } in the configured "
                        "loop driven by "
