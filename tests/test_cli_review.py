@@ -318,3 +318,13 @@ def test_tune_matched_names_its_multipliers_kappa(tmp_path, capsys):
                  "--cores", "1", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "kappa1, kappa2" in out and "mu1/mu3 = m1 b0 kp" not in out
+
+
+def test_sweep_history_names_its_parameters_and_sample_time(tmp_path, stage):
+    # h.npz held history, theta_true, cell and every: not which column is which parameter, nor the time step
+    hist = tmp_path / "h.npz"
+    assert main(["sweep", str(stage), "--trials", "1", "--cores", "1", "--quiet", "--history", str(hist)]) == 0
+    with np.load(hist) as f:
+        assert list(f["parameters"]) == ["a", "b", "k", "fc", "beta"]
+        assert float(f["sample_time"]) == 0.001
+        assert f["history"].shape[2] == 5

@@ -338,7 +338,9 @@ def _cmd_sweep(args) -> int:
             buf = io.BytesIO()
             np.savez_compressed(buf, history=np.array([r.history for r in res.trials]),
                                 theta_true=np.array([r.theta_true for r in res.trials]),
-                                cell=np.array([r.cell for r in res.trials]), every=spec.every)
+                                cell=np.array([r.cell for r in res.trials]), every=spec.every,
+                                # which column is which parameter, and the rows' times: the file held neither
+                                parameters=np.array(res.parameters), sample_time=cfg.simulation.sample_time)
             atomic_write_bytes(tmps[-1], buf.getvalue())
     if args.out:
         print(f"wrote {Path(args.out)}/sweep.csv, sweep.json, trials.csv, sweep.png")
