@@ -328,3 +328,24 @@ def test_sweep_history_names_its_parameters_and_sample_time(tmp_path, stage):
         assert list(f["parameters"]) == ["a", "b", "k", "fc", "beta"]
         assert float(f["sample_time"]) == 0.001
         assert f["history"].shape[2] == 5
+
+
+CHANGE = SHORT.replace("sample_time = 0.001", "sample_time = 0.001\nchange_time = 0.3\n"
+                       "change_theta = [2.0, 60.0, 3.0, 4.0, 0.7]")
+
+
+def test_sweep_of_a_changing_plant_judges_the_estimates_against_the_plant_after_the_change():
+    # [simulation] change_theta: the errors were computed against theta, the plant before the change (a halved b
+    # read -33 % where identify's table, against the new value, said +34 %)
+    from servoid.experiments.montecarlo import summarize
+
+    res = _sweep(CHANGE, trials=1, noise_std=(1e-5,))
+    (trial,) = res.trials
+    assert list(trial.theta_true) == [2.0, 60.0, 3.0, 4.0, 0.7]
+    b = [r for r in summarize(res).rows if r[1] == "b"][0]
+    assert b[4] == pytest.approx(100 * (trial.theta[1] - 60.0) / 60.0)
+
+
+def test_sweep_refuses_perturb_with_a_parameter_change():
+    with pytest.raises(servoid.ServoidError, match=r"^--perturb 0.1: the config's plant changes"):
+        _sweep(CHANGE, trials=1, perturb=0.1)

@@ -111,6 +111,11 @@ def _run_chunk(args) -> list[TrialResult]:
         # the rule's weights, as the fused trials run them (no weights chosen on twins of each trial's record)
         cfg = replace(cfg, identifier=replace(cfg.identifier, uncertainty="none", weights="rule"))
         theta_nom = np.array(cfg.plant.theta, dtype=float)
+    # a plant that changes mid-run ([simulation] change_time, change_theta) ends at change_theta: the final estimates
+    # and the 2 % band are judged against it, as identify's table does (they were judged against theta, the plant
+    # before the change: a halved b identified to +34 % of its new value read -33 %)
+    change = spec.cell_config(spec.cells()[cell_index]).simulation.change_theta
+    final = None if change is None else np.asarray(change, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
     if fused:
@@ -120,9 +125,10 @@ def _run_chunk(args) -> list[TrialResult]:
     for i in indices:
         rng = np.random.Generator(np.random.PCG64(children[i]))
         truth = perturbed(theta_nom, spec.perturb, rng) if spec.perturb else theta_nom
+        end = truth if final is None else final
         if fused:
             th, status = kernel.run(truth, rng, spec.every, hist)
-            band = time_to_band(t_hist, hist, truth)
+            band = time_to_band(t_hist, hist, end)
             history = hist.copy() if spec.keep_history else None
         else:
             try:
@@ -131,18 +137,18 @@ def _run_chunk(args) -> list[TrialResult]:
             except ConfigError:
                 # the loop diverged (a non-finite state): a failed trial, not the sweep's end
                 nan = np.full(theta_nom.size, np.nan)
-                out.append(TrialResult(cell_index, i, truth, nan, np.full(theta_nom.size, np.inf), 1, None))
+                out.append(TrialResult(cell_index, i, end, nan, np.full(theta_nom.size, np.inf), 1, None))
                 continue
             res = identify(log, cfg, spec.method)
             th = res.theta.copy()
-            band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], truth)
+            band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], end)
             status = 3 if res.history.diverged else (2 if res.settings.get("refused_updates") else 0)
             if lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), cfg.sensor.step):
                 status = 1
             history = res.history.theta[:: spec.every].copy() if spec.keep_history else None
         if status in (0, 2) and not np.all(np.isfinite(th)):
             status = 3                          # the estimates left the finite numbers
-        out.append(TrialResult(cell_index, i, truth, th, band, status, history))
+        out.append(TrialResult(cell_index, i, end, th, band, status, history))
     return out
 
 
@@ -205,6 +211,11 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ConfigError("reference", None, "a sweep simulates: give a [reference] section")
     if spec.trials < 1:
         raise ServoidError(f"--trials {spec.trials}: give at least one trial")
+    if spec.perturb and cfg.simulation.change_theta is not None:
+        # the simulators perturb the plant before the change only: the plant every trial ends at is change_theta
+        raise ServoidError(f"--perturb {spec.perturb:g}: the config's plant changes at [simulation] change_time to "
+                           "change_theta, which is not perturbed (every trial would end at the same plant); leave "
+                           "--perturb out, or remove change_time and change_theta")
     samples = int(round(cfg.simulation.duration / cfg.simulation.sample_time)) + 1
     if spec.every >= samples:
         # the decimated history is then the first sample alone (theta0): every trial read "outside the 2 % band at
