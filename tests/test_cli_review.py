@@ -349,3 +349,12 @@ def test_sweep_of_a_changing_plant_judges_the_estimates_against_the_plant_after_
 def test_sweep_refuses_perturb_with_a_parameter_change():
     with pytest.raises(servoid.ServoidError, match=r"^--perturb 0.1: the config's plant changes"):
         _sweep(CHANGE, trials=1, perturb=0.1)
+
+
+def test_validate_names_a_bounded_divergence_of_the_re_simulation(stage_log):
+    # b = -120 (a sign flipped in the JSON): the re-simulation grew to 1e110 without an overflow, and the table
+    # printed position errors of 4e+110 % with the usual "do not explain the log" warning
+    cfg, log = stage_log
+    params = {"a": 2.0, "b": -120.0, "k": 3.0, "fc": 4.0, "beta": 0.7}
+    with pytest.raises(servoid.ServoidError, match=r"^parameters: .*'b': -120.0.*does not follow the reference"):
+        servoid.validate(log, cfg, params)

@@ -37,7 +37,7 @@ from .io.config import Config
 from .io.readers import as_log
 from .record import Log
 from .models.kernels import acceleration as _acc
-from .simulation.closed_loop import SimulationConfig, simulate_closed_loop
+from .simulation.closed_loop import SimulationConfig, lost_track, simulate_closed_loop
 from .simulation.twins import simulate_twins
 
 __all__ = ["Validation", "validate"]
@@ -151,6 +151,12 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         raise ServoidError(f"parameters: {dict(zip(names, map(float, theta)))}: the re-simulation diverged in the "
                            f"configured loop ({exc.fix.split('; use gains')[0]}); these parameters do not describe a plant the logged "
                            "loop keeps stable: check their signs and that the JSON is this config's") from None
+    lost = lost_track(out.t, out.true_position, out.reference, x0[0], config.sensor.step)
+    if lost:
+        # a bounded divergence (b < 0 in the JSON: the position reached 1e110): the table printed errors of 4e110 %
+        raise ServoidError(f"parameters: {dict(zip(names, map(float, theta)))}: the re-simulation in the configured "
+                           f"loop does not follow the reference ({lost}); these parameters do not describe a plant "
+                           "the logged loop keeps stable: check their signs and that the JSON is this config's")
     m = min(n, len(out))
     lp = dataclasses.asdict(BatchLSConfig(**{k: v for k, v in config.identifier.gains.get("batch-ls", {}).items()
                                              if k in {f.name for f in dataclasses.fields(BatchLSConfig)}}))
