@@ -85,3 +85,32 @@ def test_the_memory_clock_check_spares_the_simulator_and_checks_a_stated_sample_
     raw.setdefault("log", {})["sample_time"] = 0.002
     with pytest.raises(LogError, match=r"sample time 0.001 s, but the configuration's \[log\] sample_time is 0.002"):
         as_log(servoid.Log(**_arrays()), servoid.load_config(raw), "identify")
+
+
+def test_the_guarded_identifier_takes_dropouts_as_identify_does_and_the_bare_one_names_it():
+    """A sample-by-sample run with dropouts: ``servoid.guarded_identifier`` bridges them as ``identify`` does (the same
+    estimates to the last bit, each returned array its own); the bare ``OnlineIdentifier`` refuses a NaN by naming it
+    (it said only "must be finite" from inside the differentiator) and warns that it leaves ``[faults]`` out."""
+    cfg = servoid.load_config(servoid.example_path("duffing"))
+    log = servoid.simulate(cfg)
+    n = 3000
+    y = log.position[:n].copy()
+    y[1500:1504] = np.nan
+    cols = {"t": log.t[:n], "position": y, "reference": log.reference[:n],
+            "reference_velocity": log.reference_velocity[:n], "input": log.input[:n]}
+    whole = servoid.identify(servoid.Log(**cols, nan_columns=("position",)), cfg, "rls")
+    guard = servoid.guarded_identifier(cfg, log.sample_time, "rls")
+    hist = [guard.update(y[k], cols["input"][k], cols["reference"][k], cols["reference_velocity"][k])
+            for k in range(n)]
+    np.testing.assert_array_equal(hist[-1], whole.theta)
+    assert not np.array_equal(hist[1000], hist[-1]) and hist[-1] is not guard.theta
+    assert any(s.startswith("dropouts: 4") for s in guard.summary())
+    bare = servoid.OnlineIdentifier(cfg, log.sample_time, "rls")
+    for k in range(1500):
+        bare.update(y[k], cols["input"][k], cols["reference"][k], cols["reference_velocity"][k])
+    with pytest.raises(servoid.ServoidError, match=r"position = nan: .*servoid.guarded_identifier"):
+        bare.update(y[1500], cols["input"][1500], cols["reference"][1500], cols["reference_velocity"][1500])
+    raw = example_raw("duffing")
+    raw["faults"] = {"spike": 0.5}
+    with pytest.warns(UserWarning, match=r"\[faults\] section is not applied by OnlineIdentifier"):
+        servoid.OnlineIdentifier(servoid.load_config(raw), log.sample_time, "rls")

@@ -26,9 +26,10 @@ from .api import Validation, example_path, examples, identify, load_config, read
 from .errors import ConfigError, LogError, ServoidError, TermError  # noqa: E402
 from .identification import Identification, OnlineIdentifier  # noqa: E402
 from .record import Log  # noqa: E402
+from .streaming import guarded_identifier  # noqa: E402
 
 __all__ = [
     "__version__", "load_config", "read_log", "simulate", "identify", "validate", "example_path", "examples",
-    "Identification", "Validation", "OnlineIdentifier", "Log",
+    "Identification", "Validation", "OnlineIdentifier", "guarded_identifier", "Log",
     "ServoidError", "ConfigError", "LogError", "TermError",
 ]

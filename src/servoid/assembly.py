@@ -10,6 +10,8 @@ derivative source and the estimator together, one sample at a time.
 from __future__ import annotations
 
 import dataclasses
+import math
+import warnings
 
 import numpy as np
 
@@ -405,9 +407,19 @@ class OnlineIdentifier:
     (``[sensor] quantizer = "floor"``) is read at its cells' centres, as :func:`identify` reads it: the
     position and the reference moved up by half a step before the update
     (:attr:`~servoid.sensing.encoder.SensorConfig.centre_shift`).
+
+    Every sample must be finite: a dropout (NaN), a spike or a frozen encoder is the fault guard's to handle,
+    :func:`servoid.guarded_identifier` (the same identifier behind the configuration's ``[faults]``, as
+    :func:`identify` and ``servoid live`` run it).  A configuration with a ``[faults]`` section warns here
+    (:class:`UserWarning`) that this bare identifier does not apply it.
     """
 
-    def __init__(self, config: Config, sample_time: float, method: str | None = None):
+    def __init__(self, config: Config, sample_time: float, method: str | None = None, *, guarded: bool = False):
+        if getattr(config, "faults", None) is not None and not guarded:
+            # a user's [faults] (bounds, spike, max_gap) silently left out of a sample-by-sample run
+            warnings.warn("the configuration's [faults] section is not applied by OnlineIdentifier, which takes "
+                          "finite samples and no fault handling; use servoid.guarded_identifier(config, "
+                          "sample_time, method) for what identify and servoid live run", UserWarning, stacklevel=2)
         opts = getattr(config, "log", None)
         logged = getattr(opts, "sample_time", None)
         # the reader's own tolerance on a file's step against [log] sample_time (servoid.io.readers.read_log)
@@ -445,6 +457,12 @@ class OnlineIdentifier:
         self.estimator.reset()
 
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
+        if not math.isfinite(position):
+            # the guard's to handle; the differentiator's own refusal named neither it nor the method
+            raise ServoidError(f"position = {position!r}: OnlineIdentifier takes finite samples; for dropouts "
+                               "(NaN), spikes and frozen encoders use servoid.guarded_identifier(config, sample_time, "
+                               "method), which bridges or skips them as identify and servoid live do ([faults], "
+                               "docs/hardening.md)")
         if self.shift:
             position, reference = position + self.shift, reference + self.shift
         v, a = self.differentiator.update(position)

@@ -89,7 +89,10 @@ class FaultGuard:
     """Differentiator plus estimator with the fault handling of :class:`FaultConfig`.
 
     Same ``update(position, input, reference, reference_velocity)`` as
-    :class:`~servoid.identification.OnlineIdentifier`; ``position`` may be NaN.
+    :class:`~servoid.identification.OnlineIdentifier`; ``position`` may be NaN (a dropout: bridged or held
+    and skipped, as ``identify`` does).  Like it, ``update`` returns a copy of the estimates (a history of the
+    returned arrays keeps each sample's); :attr:`theta` is the live array.  Built by
+    :func:`servoid.streaming.guarded_identifier` (``servoid.guarded_identifier``).
     """
 
     def __init__(self, online, config: FaultConfig, *, parameters, sample_time: float, saturation=None,
@@ -158,7 +161,7 @@ class FaultGuard:
             bad = True
         if bad:
             if math.isnan(self.last):
-                return est.theta  # nothing measured yet
+                return est.theta.copy()  # nothing measured yet
             self.gap += 1
             if self.gap <= cfg.max_gap and not math.isnan(self.prev):
                 # bridge a short gap: linear extrapolation of the last two positions
@@ -206,9 +209,9 @@ class FaultGuard:
                 est.skip_next = True
         est.update(position, v, a, input, reference, reference_velocity)
         if math.isnan(est.error):
-            return est.theta
+            return est.theta.copy()
         self._after_update(est, t)
-        return est.theta
+        return est.theta.copy()
 
     def _after_update(self, est, t):
         cfg = self.config

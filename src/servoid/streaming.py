@@ -35,13 +35,20 @@ class StreamRun:
     start: int
 
 
-def guarded_identifier(config: Config, sample_time: float, method: str, *, t0: float = 0.0) -> FaultGuard:
-    """The configured on-line identifier behind the fault guard: the one per-sample update of every streaming path.
+def guarded_identifier(config: Config, sample_time: float, method: str | None = None, *,
+                       t0: float = 0.0) -> FaultGuard:
+    """The configured on-line identifier behind the fault guard: the one per-sample update of every streaming path
+    (public as ``servoid.guarded_identifier``).
 
-    :func:`stream` runs it over a record; :mod:`servoid.live` runs it over samples as they
-    arrive.  Sharing it is what makes a live run without loss bit-identical to ``identify``.
+    ``update(position, input, reference, reference_velocity)`` takes one sample, ``position`` NaN for a dropout,
+    and returns a copy of the estimates; the configuration's ``[faults]`` (or its defaults: gaps bridged up to
+    ``max_gap`` samples, then held and skipped) handles dropouts, spikes, a frozen encoder, bounds and divergence,
+    and ``summary()`` lists what it did.  :func:`stream` runs it over a record; :mod:`servoid.live` runs it over
+    samples as they arrive.  Sharing it is what makes a live run without loss bit-identical to ``identify``.
+    ``method`` defaults to the configuration's; ``t0`` is the first sample's time (the events' times).
     """
-    return FaultGuard(OnlineIdentifier(config, sample_time, method), config.faults or FaultConfig(),
+    method = method or config.identifier.method
+    return FaultGuard(OnlineIdentifier(config, sample_time, method, guarded=True), config.faults or FaultConfig(),
                       parameters=config.plant.parameters, sample_time=sample_time,
                       saturation=config.controller.saturation, t0=float(t0))
 
