@@ -95,3 +95,30 @@ def test_a_standstill_window_is_located_and_the_record_names_the_worst_identifie
     s = 1 / np.sqrt(np.diag(G))
     vec = np.linalg.eigh(G * np.outer(s, s))[1][:, 0]
     assert plain.record_weak == tuple(n for n, c in zip(("b", "beta", "a"), vec) if abs(c) >= 0.4)
+
+
+@pytest.mark.parametrize("method", ["gradient", "kalman"])
+def test_estimates_that_leave_the_finite_numbers_are_named_and_the_excitation_test_survives_them(method):
+    """A method without a divergence test of its own whose estimates go to NaN says so (a user's kalman run on a
+    cubic-drag plant ended NaN with ``diverged`` empty, and the excitation test stopped ``identify`` with numpy's
+    LinAlgError on the overflowing regressor rows, 4e158)."""
+    import warnings
+
+    from servoid.api import example_path, load_config, simulate
+    from servoid.assembly import build_estimator
+
+    cfg = load_config(example_path("duffing"))
+    log = simulate(cfg)
+    n = 2000
+    u = log.input[:n].copy()
+    u[1000:] = 1e200
+    est = build_estimator(cfg, log.sample_time, method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        h = est.run(log.position[:n], log.true_velocity[:n], log.true_acceleration[:n], u, log.reference[:n],
+                    log.reference_velocity[:n])
+        assert not np.all(np.isfinite(h.theta[-1]))
+        assert h.diverged.startswith("the estimates left the finite numbers at sample 1")
+        assert f"identifier.{method}.P0" in h.diverged
+        ex = excitation(h.extras["phi"], h.active, log.sample_time, cfg.plant.parameters, theta=h.theta[-1])
+    assert ex.excluded > 0 and not ex.passed and ex.message()

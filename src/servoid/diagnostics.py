@@ -69,10 +69,14 @@ class Excitation:
     span: tuple = (math.nan, math.nan)
     record_min: float = math.nan
     record_weak: tuple = ()
+    excluded: int = 0
 
     def message(self) -> str:
         if self.passed:
             return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
+        if self.excluded and not len(self.window_min):
+            return (f"excitation not evaluated: the regressor of all {self.excluded} updates left the finite numbers "
+                    "(beyond 1e150: the estimates or the velocity they read diverged)")
         where = (f" in the window from {self.span[0]:.4g} to {self.span[1]:.4g} s" if all(map(math.isfinite, self.span))
                  and len(self.window_min) > 1 else "")
         text = (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
@@ -112,10 +116,18 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
         raise ValueError(f"excitation: phi has shape {phi.shape} and active {active.shape}; give (n, p) and (n,)")
     p = phi.shape[1]
     L = max(int(round(window / sample_time)), p)
+    # rows that left the finite numbers (a diverged estimate, or an observer's velocity through v^3: 4e158 on a
+    # user's plant, whose squares overflowed the Gram matrices and stopped eigh with a LinAlgError) carry nothing
+    usable = np.all(np.abs(phi) < FINITE_REGRESSOR, axis=1)
+    excluded = int(np.count_nonzero(active & ~usable))
+    if excluded:
+        active = active & usable
     # the windows' normalised Gram matrices in one compiled pass over the record (no copy of it)
     grams = window_grams(phi, active, L, float(lam ** (sample_time / T)))
     if grams.shape[0] == 0:
-        return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names))
+        if excluded and not active.any():
+            return Excitation(np.array([]), math.nan, threshold, False, tuple(names), excluded=excluded)
+        return Excitation(np.array([0.0]), 0.0, threshold, False, tuple(names), excluded=excluded)
     mins, worst_vec = [], None
     for G in grams:
         ev, vec = np.linalg.eigh(G)
@@ -145,7 +157,12 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
         d = th * np.sqrt(m_rec)
         if np.all(np.isfinite(d)) and np.any(d != 0):
             record_weak = _dominant(names, np.linalg.eigh(G * np.outer(d, d))[1][:, 0])
-    return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho, span, record_min, record_weak)
+    return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho, span, record_min, record_weak,
+                      excluded)
+
+
+#: A regressor row with a component beyond this is left out of :func:`excitation` (its squares would overflow).
+FINITE_REGRESSOR = 1e150
 
 
 def _dominant(names, vec) -> tuple:

@@ -317,6 +317,14 @@ class OnlineEstimator(ABC):
         if n:
             # the last sample's error and target, as update() leaves them
             self.error, self.target = float(error[-1]), float(extras["target"][-1])
+            if not self.diverged and not np.all(np.isfinite(theta[-1])):
+                # a method without a divergence test of its own (rls, kalman, the gradients): its estimates went to
+                # inf or NaN and the record's result said nothing of it (a user's kalman run ended NaN)
+                first = int(np.flatnonzero(~np.all(np.isfinite(theta), axis=1))[0])
+                self.diverged = (f"the estimates left the finite numbers at sample {first} of {n} (they are "
+                                 f"{theta[first].tolist()} there): the result is no estimate; a theta0 nearer the "
+                                 f"plant, a smaller identifier.{getattr(self, 'method', 'METHOD')}.P0 or another method "
+                                 "(batch-ls) may identify this record")
         return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged, extras)
 
     def _run_kernel(self, start: int, cols: tuple, outs: tuple):
