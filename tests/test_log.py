@@ -100,6 +100,17 @@ def test_blank_lines_at_the_end_are_accepted(tmp_path, tail):
     assert len(log) == 20 and log.t[-1] == pytest.approx(0.019)
 
 
+@pytest.mark.parametrize("tail, delimiter", [(",,,,\n,,,,\n", ","), (";;;;\r\n;;;;\r\n\r\n", ";"), (", , ,,\n", ",")])
+def test_rows_of_empty_cells_at_the_end_are_accepted(tmp_path, tail, delimiter):
+    # a spreadsheet's export writes rows of delimiters below the data; they were read as NaN rows ("value nan is not
+    # finite (2 such rows) ... read as dropped samples with [log] on_nan = 'skip'")
+    p = tmp_path / "log.csv"
+    p.write_text(HEADER.replace(",", delimiter) + "\n"
+                 + "\n".join(delimiter.join(map(str, r)) for r in _rows()) + "\n" + tail)
+    log = read_log_csv(p, delimiter=delimiter)
+    assert len(log) == 20 and log.t[-1] == pytest.approx(0.019)
+
+
 def test_a_blank_line_between_data_rows_is_an_error_that_says_so(tmp_path):
     rows = [",".join(map(str, r)) for r in _rows()]
     p = tmp_path / "log.csv"

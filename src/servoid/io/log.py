@@ -60,6 +60,12 @@ def _blank(row: list) -> bool:
     return len(row) == 0 or (len(row) == 1 and not row[0].strip())
 
 
+def _empty(row: list) -> bool:
+    """Whether a CSV row holds no value: a blank line, or only delimiters and white space (``;;;;``, the rows a
+    spreadsheet writes below its data)."""
+    return all(not cell.strip() for cell in row)
+
+
 #: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
 _SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
 
@@ -120,7 +126,8 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
             rows = list(reader)
-        while rows and _blank(rows[-1]):
+        # blank lines at the end, and rows of empty cells only (a spreadsheet's export writes ",,,," below its data)
+        while rows and _empty(rows[-1]):
             rows.pop()
     except UnicodeDecodeError as exc:
         raise LogError(f"log file {str(path)!r} is not UTF-8 text (byte {exc.start}); is it a binary file? "
@@ -196,7 +203,8 @@ def read_log_csv(path, columns: dict | None = None, *, time_tolerance: float = D
 
     Lines at the top that start with ``#`` (a logger's banner) are skipped, then the header row is read;
     ``skip_rows`` rows after it (a units row) are skipped too.  A UTF-8 byte-order mark before the first line and
-    blank lines at the end of the file (as editors and spreadsheets write them) are accepted; a blank line
+    blank lines at the end of the file (as editors and spreadsheets write them), and rows of empty cells only there
+    (``,,,,``), are accepted; a blank line
     between data rows is an error.  The columns are read unscaled (:func:`servoid.io.readers.read_log` applies
     ``[log]``'s scales).
 
