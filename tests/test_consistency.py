@@ -333,3 +333,17 @@ def test_a_configured_encoder_finer_than_the_record_is_named_with_its_ppr(record
     fine = config(sensor={"encoder_ppr": 16384})
     assert any("set [sensor] encoder_ppr = 4096 (16384 / 4" in w for w in servoid.identify(record, fine, "rls").warnings)
     assert not any("times coarser" in w for w in servoid.identify(record, config(), "rls").warnings)
+
+
+def test_a_state_law_record_with_dropped_positions_is_consistent():
+    # a review's record with 49 rows dropped by the logger (on_nan = "skip"): the central difference of the sample
+    # before the gap read the dropped position as 0, and the check named velocity_source = "difference2" for a log
+    # that follows the configured "state" law ("rms mismatch 2.2e+02 % of the input")
+    cfg = config(controller={"velocity_source": "state"})
+    log = dataclasses.replace(servoid.simulate(cfg), true_velocity=None)
+    assert check(log, cfg).consistent
+    x = np.array(log.position, dtype=float)
+    x[1500:1549] = np.nan
+    dropped = dataclasses.replace(log, position=x, nan_columns=("position",))
+    c = check(dropped, cfg)
+    assert c.consistent and c.warning is None

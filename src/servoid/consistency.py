@@ -501,10 +501,12 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
         u = np.concatenate([u[d:], np.full(min(d, n), np.nan)])[:n]
     keep = np.zeros(n, dtype=bool)
     keep[STARTUP_SAMPLES:] = True
-    # a dropped position (NaN) spoils the difference velocities of the two samples after it
+    # a dropped position (NaN) spoils the difference velocities of the two samples after it, and the central
+    # difference (the "state" law's velocity without the log's) of the sample before it
     bad = ~np.isfinite(x)
     for lag in range(3):
         keep[lag:] &= ~bad[:n - lag]
+    keep[:-1] &= ~bad[1:]
     keep &= np.isfinite(u)
     if keep.sum() < 10:
         return None
