@@ -138,8 +138,28 @@ def test_time_stamps_coarser_than_the_step_are_named_as_such(tmp_path):
         read_log(p)
     t = np.arange(400) * 1e-3
     t[100] = t[99]                                                           # one duplicated stamp: a repeated row
-    with pytest.raises(LogError, match="sort the log by time and remove duplicated rows"):
+    with pytest.raises(LogError, match="a repeated time stamp: if the row repeats the previous one, remove it"):
         read_log(_log_csv(tmp_path / "dup.csv", t))
+
+
+def test_a_logger_restart_is_named_with_the_row_to_split_at(tmp_path):
+    """The time reset to 0 mid-file (a logger restarted): "sort the log by time" would interleave two records."""
+    t = np.arange(400) * 1e-3
+    t[200:] -= t[200]
+    with pytest.raises(LogError, match=r"data row 200, file line 202: time 0 does not increase \(previous 0.199\); the "
+                                       r"time jumps back by 0.199 s \(199 sample intervals\) and increases from there: "
+                                       r"the logger restarted.*split the file before data row 200, file line 202") as exc:
+        read_log(_log_csv(tmp_path / "restart.csv", t))
+    assert "sort the log" not in str(exc.value)
+
+
+def test_one_time_stamp_out_of_order_is_named_as_such(tmp_path):
+    t = np.arange(400) * 1e-3
+    t[100] = t[99] - 5e-4                                                    # one stamp half a step back
+    with pytest.raises(LogError, match=r"data row 100, .*a time stamp out of order, 0.0005 s back \(0.5 sample "
+                                       r"intervals\): if a stamp is wrong \(a clock glitch\), repair it; if the "
+                                       r"logger wrote the rows out of order, sort the log by time"):
+        read_log(_log_csv(tmp_path / "back.csv", t))
 
 
 def test_a_jittering_clock_is_offered_the_tolerance_that_reads_it(tmp_path):

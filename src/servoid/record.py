@@ -97,6 +97,27 @@ def whole_gaps(t, tolerance: float = DEFAULT_TIME_TOLERANCE, h: float | None = N
     return rows + 1, k[rows].astype(int)
 
 
+def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None) -> str:
+    """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a restart of
+    the logger (the time jumps back by many steps and increases from there: two records in one file), or a stamp out
+    of order."""
+    dt = np.diff(t)
+    pos = dt[dt > 0]
+    h = float(np.median(pos)) if pos.size else math.nan
+    back = float(t[i - 1] - t[i])
+    after = dt[i:i + 10]
+    if back == 0.0:
+        return ("a repeated time stamp: if the row repeats the previous one, remove it; if its values differ, its time "
+                "is wrong: repair it (do not sort: the rows' order is the record's)")
+    if math.isfinite(h) and back > 10.0 * h and after.size and np.all(after > 0):
+        return (f"the time jumps back by {back:.6g} s ({back / h:.4g} sample intervals) and increases from there: the "
+                "logger restarted, or two records are joined in one file; split the file before "
+                f"{row_label(i, header_lines)} and identify each part (sorting would interleave the two records)")
+    steps = f" ({back / h:.3g} sample intervals)" if math.isfinite(h) else ""
+    return (f"a time stamp out of order, {back:.6g} s back{steps}: if a stamp is wrong (a clock glitch), repair it; "
+            "if the logger wrote the rows out of order, sort the log by time")
+
+
 def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT_TIME_TOLERANCE,
                header_lines: int | None = None, file_time_scale: float = 1.0, gaps: bool = False) -> float:
     """Check a time axis and return its sample time.
@@ -152,7 +173,7 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         raise LogError(
             f"column {column}, {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
             f"(previous {float(t[i - 1]):.10g}){raw(float(t[i]), float(t[i - 1]))}; "
-            "sort the log by time and remove duplicated rows"
+            + _backwards_fix(t, i, header_lines)
         )
     h = float(np.median(dt))
     dev = np.abs(dt - h) / h
