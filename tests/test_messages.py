@@ -174,6 +174,19 @@ def test_a_jittering_clock_is_offered_the_tolerance_that_reads_it(tmp_path):
     assert read_log(p, LogOptions(time_tolerance=tol)).sample_time == pytest.approx(2e-4, rel=1e-6)
 
 
+def test_stamps_that_jitter_by_a_few_percent_are_offered_the_tolerance_not_a_resampling(tmp_path):
+    """+/-3 % on each stamp (up to 6 % on an interval): the message said "resample the log to a uniform grid" (which
+    invents a closed-loop record's samples) and offered no time_tolerance; read on its mean step with it."""
+    t = np.arange(2000) * 1e-3 + np.random.default_rng(0).uniform(-0.03, 0.03, 2000) * 1e-3
+    p = _log_csv(tmp_path / "jitter.csv", t)
+    with pytest.raises(LogError, match=r"set \[log\] time_tolerance = ([0-9.e-]+) ") as info:
+        read_log(p)
+    assert "resample the log" not in str(info.value)
+    tol = float(str(info.value).split("time_tolerance = ")[1].split(" ")[0])
+    assert 0.05 < tol < 0.2
+    assert read_log(p, LogOptions(time_tolerance=tol)).sample_time == pytest.approx(1e-3, rel=1e-4)
+
+
 def test_a_sample_time_that_disagrees_with_the_file_names_both_fixes(tmp_path):
     p = _log_csv(tmp_path / "h.csv", np.arange(200) * 5e-3)
     with pytest.raises(LogError, match=r"sample time 0\.005 s, but \[log\] sample_time = 0\.001 s; set \[log\] "

@@ -97,6 +97,12 @@ def whole_gaps(t, tolerance: float = DEFAULT_TIME_TOLERANCE, h: float | None = N
     return rows + 1, k[rows].astype(int)
 
 
+#: The largest relative deviation of a sample interval from the median for which a time axis is offered the
+#: ``[log] time_tolerance`` that reads it on its mean step (stamps that jitter by a few %, +/-3 % on each stamp being up
+#: to 6 % on an interval); beyond it the sampling itself is irregular.
+JITTER_HINT = 0.25
+
+
 def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None) -> str:
     """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a restart of
     the logger (the time jumps back by many steps and increases from there: two records in one file), or a stamp out
@@ -198,13 +204,18 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
     if bad.size:
         i = bad[0] + 1
         worst = float(dev.max())
-        jitter = (f"; if the samples are uniform and only the stamps jitter (a clock read late, times stored as "
-                  f"float32), set [log] time_tolerance = {_round_up(1.5 * worst):g} (the largest deviation is "
-                  f"{100 * worst:.3g} %), and the log is read on its mean step") if worst < 0.05 else ""
+        if worst < JITTER_HINT:
+            fix = (f"if the samples are uniform and only the stamps jitter (a clock read late, times stored as "
+                   f"float32, a logger's time stamps), set [log] time_tolerance = {_round_up(1.5 * worst):g} (the "
+                   f"largest deviation is {100 * worst:.3g} %), and the log is read on its mean step")
+        else:
+            fix = (f"the largest deviation is {100 * worst:.3g} %: check the logger (a decimated or event-triggered "
+                   "log, a changed sample rate); servoid's methods read one sample time, and resampling a closed-loop "
+                   "record invents its samples")
         raise LogError(
             f"column {column}, {row_label(i, header_lines)}: sample interval {dt[bad[0]]:.6g} s differs from the median "
             f"{h:.6g} s{raw(float(dt[bad[0]]), h)} by {100 * dev[bad[0]]:.3g} % (tolerance {100 * tolerance:g} %); "
-            f"samples are missing or the clock jitters: resample the log to a uniform grid{jitter}"
+            f"samples are missing or the clock jitters: {fix}"
         )
     if gaps and rows.size:
         return h
