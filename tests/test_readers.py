@@ -24,6 +24,25 @@ def test_mat_log_with_mapping(tmp_path):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "vir"}))
 
 
+def test_mat_matrix_columns_by_matlab_index(tmp_path):
+    # a logger's (or Simulink's "To Workspace") one matrix, N x 4: the message said "variable 't' is missing; the file
+    # has ['data']. Map it ..., e.g. t = "<variable>"", and mapping t = "data" could only be refused
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", {"data": np.column_stack([d["time"], d["q"], d["qd"], d["u"]])})
+    with pytest.raises(LogError, match=r"variable 't' \(for 't'\) is missing; the file has \['data'\] \('data' is a "
+                                       r"50 x 4 matrix\)\. Map each field to a matrix column .* t = \"data\(:,1\)\""):
+        read_log(tmp_path / "log.mat")
+    cols = {"t": "data(:,1)", "position": "data(:,2)", "reference": "data(:, 3)", "input": "data(:,4)"}
+    log = read_log(tmp_path / "log.mat", LogOptions(cols))
+    np.testing.assert_array_equal(log.position, d["q"])
+    np.testing.assert_array_equal(log.input, d["u"])
+    with pytest.raises(LogError, match=r"\[log\] input = \"data\(:,5\)\": the matrix 'data' has 4 columns"):
+        read_log(tmp_path / "log.mat", LogOptions(dict(cols, input="data(:,5)")))
+    with pytest.raises(LogError, match=r"variable 'data' \(for 'input'\) is a matrix of shape \(50, 4\); name its "
+                                       r"column .* input = \"data\(:,1\)\""):
+        read_log(tmp_path / "log.mat", LogOptions(dict(cols, input="data")))
+
+
 def test_mat_struct_fields_by_dotted_name(tmp_path):
     # a drive tool's log: every column a field of one struct (nested one level deeper for the input)
     d = _data()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -201,10 +202,36 @@ def _read_mat(path: Path, opts: LogOptions) -> dict:
             _mat_fields(mat[k], k, variables, structs)
     mapping = {k: k for k in LOG_COLUMNS}
     mapping.update(opts.columns)
+    # the matrices (a logger's array, Simulink's "To Workspace" as an array): their columns are named data(:,k)
+    matrices = {k: np.shape(v) for k, v in variables.items()
+                if isinstance(v, np.ndarray) and v.ndim == 2 and min(v.shape) > 1 and v.dtype.kind in "iufb"}
     for fld in LOG_COLUMNS:
         name = mapping[fld]
         if fld not in REQUIRED_COLUMNS and fld not in opts.columns:
             continue
+        m = _MATRIX_COLUMN.fullmatch(name)
+        if m and m.group(1) in variables and name not in variables:
+            base, k = m.group(1), int(m.group(2))
+            if base not in matrices:
+                raise LogError(f"log {str(path)!r}: variable '{base}' (for '{fld}', [log] {fld} = \"{name}\") has "
+                               f"shape {np.shape(variables[base])}, not a matrix of columns; name it without "
+                               "'(:,k)'")
+            if not 1 <= k <= matrices[base][1]:
+                raise LogError(f"log {str(path)!r}: [log] {fld} = \"{name}\": the matrix '{base}' has "
+                               f"{matrices[base][1]} columns (shape {matrices[base]}); give a column from 1 to "
+                               f"{matrices[base][1]} (MATLAB's numbering)")
+            variables[name] = np.asarray(variables[base])[:, k - 1]
+            continue
+        if name in matrices:
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is a matrix of shape "
+                           f"{matrices[name]}; name its column in the config's [log] section, MATLAB's way, e.g. "
+                           f"{fld} = \"{name}(:,1)\"")
+        if name not in variables and matrices:
+            listed = ", ".join(f"'{k}' is a {a} x {b} matrix" for k, (a, b) in matrices.items())
+            example = next(iter(matrices))
+            raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is missing; the file has "
+                           f"{sorted(variables)} ({listed}). Map each field to a matrix column in the config's [log] "
+                           f"section, numbered from 1 as in MATLAB, e.g. {fld} = \"{example}(:,1)\"")
         if name in structs:
             raise LogError(f"log {str(path)!r}: variable '{name}' (for '{fld}') is a struct with fields "
                            f"{structs[name]}; name one of its fields in the config's [log] section, e.g. "
@@ -216,6 +243,10 @@ def _read_mat(path: Path, opts: LogOptions) -> dict:
                            + f"). Map it in the config's [log] section with the struct's dotted name, e.g. "
                            f"{fld} = \"{_example_field(structs, name, fld)}\"")
     return _from_columns(path, opts, list(variables), variables.__getitem__, "variable")
+
+
+#: A column of a MATLAB matrix in ``[log]``: ``"data(:,2)"`` (numbered from 1).
+_MATRIX_COLUMN = re.compile(r"\s*([A-Za-z_][\w.]*)\s*\(\s*:\s*,\s*(\d+)\s*\)\s*")
 
 
 def _example_field(structs: dict, name: str, fld: str) -> str:
