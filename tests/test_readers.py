@@ -306,3 +306,24 @@ def test_a_decimal_comma_is_named(tmp_path):
     p.write_text("t;position;reference;input\n" + "\n".join(f"{k},0;0,5;0;0" for k in range(5)) + "\n")
     with pytest.raises(LogError, match=r"'0,0' is not a number; it is written with a decimal comma"):
         read_log(p, LogOptions.from_section({"delimiter": ";"}))
+
+
+def test_a_decimal_comma_is_read_with_decimal(tmp_path):
+    # a European spreadsheet's export (';' between the fields, ',' in the numbers): the message said "export the log
+    # with [a decimal point]"; [log] decimal = "," reads it as the same file with points
+    t = np.arange(200) * 1e-3
+    rows = [f"{float(a)!r};{float(np.sin(a))!r};{float(np.cos(a))!r};{float(0.1 * a)!r}".replace(".", ",") for a in t]
+    p = tmp_path / "euro.csv"
+    p.write_text("t;position;reference;input\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    with pytest.raises(LogError, match=r"'0,0' is not a number; it is written with a decimal comma \(a European "
+                                       r"spreadsheet's export\): set \[log\] decimal = \",\"$"):
+        read_log(p, LogOptions.from_section({"delimiter": ";"}))
+    log = read_log(p, LogOptions.from_section({"delimiter": ";", "decimal": ","}))
+    np.testing.assert_array_equal(log.position, np.sin(t))
+    np.testing.assert_array_equal(log.input, 0.1 * t)
+    with pytest.raises(ConfigError, match=r"log\.decimal = ';': give the decimal mark"):
+        LogOptions.from_section({"decimal": ";"})
+    scipy.io.savemat(tmp_path / "log.mat", _data())
+    with pytest.raises(LogError, match=r"decimal = ',' applies to CSV files only"):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"},
+                                                  decimal=","))

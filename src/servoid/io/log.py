@@ -81,7 +81,8 @@ def _leading_comments(fh) -> tuple:
     return count, line
 
 
-def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",", skip_rows: int = 0) -> tuple:
+def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",", skip_rows: int = 0,
+                     decimal: str = ".") -> tuple:
     """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
 
     Parameters
@@ -94,6 +95,8 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         The one character between the fields (``[log] delimiter``).
     skip_rows : int
         Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
+    decimal : str
+        The numbers' decimal mark, ``"."`` or ``","`` (``[log] decimal``).
 
     Returns
     -------
@@ -145,6 +148,9 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 f"{field} = \"<your column>\"")
             raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has "
                            f"{header}; {fix}")
+    if decimal not in (".", ","):
+        raise LogError(f"log {str(path)!r}: decimal mark {decimal!r}; use '.' or ','")
+    comma = decimal == ","
     header_lines = comments + 1 + skip_rows
     rows = rows[skip_rows:]
     data = {}
@@ -162,13 +168,14 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
                                f"{len(header)}; the row is truncated or has extra cells")
             try:
-                vals[i] = float(row[j]) if row[j].strip() else math.nan
+                cell = row[j].replace(",", ".") if comma else row[j]
+                vals[i] = float(cell) if cell.strip() else math.nan
             except ValueError:
                 units = (f"; if the row under the header holds units or descriptions, not data, skip it with [log] "
                          f"skip_rows = {skip_rows + 1}") if i == 0 else ""
-                if re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]):
-                    units = ("; it is written with a decimal comma: servoid reads a decimal point, so export the log "
-                             "with one (and a ',' or ';' delimiter, [log] delimiter)") + units
+                if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]):
+                    units = ("; it is written with a decimal comma (a European spreadsheet's export): set [log] "
+                             "decimal = \",\"")
                 raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {row[j]!r} is not a "
                                f"number{units}") from None
         data[field] = vals

@@ -27,12 +27,12 @@ __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale", "delimiter", "skip_rows", "input_delay")
+                   "input_scale", "delimiter", "decimal", "skip_rows", "input_delay")
 #: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
 #: wired the other way); the other numeric options (times, tolerances) are positive.
 SIGNED_SCALES = ("position_scale", "input_scale")
 #: The options that only a CSV file has.
-CSV_OPTIONS = ("delimiter", "skip_rows")
+CSV_OPTIONS = ("delimiter", "decimal", "skip_rows")
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,8 @@ class LogOptions:
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
     delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
+    decimal : the decimal mark of a CSV file's numbers, ``"."`` (default) or ``","`` (a European spreadsheet's
+        export, with ``delimiter = ";"``).
     skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
     input_delay : samples between the command the log holds and the input the plant receives (a drive that applies
         each command one sample after logging it: 1); the input column is read delayed by it (default 0).
@@ -73,6 +75,7 @@ class LogOptions:
     position_scale: float = 1.0
     input_scale: float = 1.0
     delimiter: str = ","
+    decimal: str = "."
     skip_rows: int = 0
     input_delay: int = 0
 
@@ -94,6 +97,11 @@ class LogOptions:
                     raise ConfigError("log.delimiter", v, "give the one character between the fields, e.g. \",\" "
                                                           "(the default), \";\" or \"\\t\" (a tab)")
                 opts["delimiter"] = v
+            elif k == "decimal":
+                if v not in (".", ","):
+                    raise ConfigError("log.decimal", v, "give the decimal mark of the file's numbers: \".\" (the "
+                                                        "default) or \",\" (a European spreadsheet's export)")
+                opts["decimal"] = v
             elif k == "skip_rows":
                 if not is_whole(v) or v < 0:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
@@ -351,7 +359,7 @@ def read_log(path, options=None) -> Log:
             cols = _read_parquet(path, opts)
         elif is_csv:
             cols, header_lines = read_csv_columns(path, opts.columns, delimiter=opts.delimiter,
-                                                  skip_rows=opts.skip_rows)
+                                                  skip_rows=opts.skip_rows, decimal=opts.decimal)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
