@@ -327,3 +327,25 @@ def test_a_decimal_comma_is_read_with_decimal(tmp_path):
     with pytest.raises(LogError, match=r"decimal = ',' applies to CSV files only"):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"},
                                                   decimal=","))
+
+
+def test_a_legacy_encoded_csv_is_named_and_read_with_encoding(tmp_path):
+    # a Windows spreadsheet's "CSV" export, '°' in its header in Windows-1252: the message said "is not UTF-8 text
+    # (byte 19); is it a binary file? Use .mat or .parquet"
+    t = np.arange(100) * 1e-3
+    text = "Zeit [s];Position [°];Soll [°];U [V]\r\n" + "".join(
+        f"{float(a)!r};{float(np.sin(a))!r};0.0;0.5\r\n" for a in t)
+    p = tmp_path / "excel.csv"
+    p.write_bytes(text.encode("cp1252"))
+    sec = {"t": "Zeit [s]", "position": "Position [°]", "reference": "Soll [°]", "input": "U [V]", "delimiter": ";"}
+    with pytest.raises(LogError, match=r"is not UTF-8 text \(byte 19, line 1: 0xb0, '°' in Windows-1252\): it looks "
+                                       r"like text in a legacy encoding .* set \[log\] encoding = \"cp1252\""):
+        read_log(p, LogOptions.from_section(sec))
+    log = read_log(p, LogOptions.from_section({**sec, "encoding": "cp1252"}))
+    np.testing.assert_array_equal(log.position, np.sin(t))
+    with pytest.raises(ConfigError, match=r"log\.encoding = 'latin-9000': give the CSV file's text encoding"):
+        LogOptions.from_section({"encoding": "latin-9000"})
+    b = tmp_path / "binary.csv"
+    b.write_bytes(b"t,position\n\x00\x01\xff\xfe")
+    with pytest.raises(LogError, match=r"is not UTF-8 text \(byte \d+\); is it a binary file\?"):
+        read_log(b)

@@ -7,6 +7,7 @@ The :class:`~servoid.record.Log` itself, its columns and the time-axis checks li
 
 from __future__ import annotations
 
+import codecs
 import csv
 import itertools
 import math
@@ -82,7 +83,7 @@ def _leading_comments(fh) -> tuple:
 
 
 def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",", skip_rows: int = 0,
-                     decimal: str = ".") -> tuple:
+                     decimal: str = ".", encoding: str = "utf-8") -> tuple:
     """The raw columns of a CSV log, mapped with ``columns`` ({log field: csv name}), unchecked and unscaled.
 
     Parameters
@@ -97,6 +98,8 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
     decimal : str
         The numbers' decimal mark, ``"."`` or ``","`` (``[log] decimal``).
+    encoding : str
+        The text encoding (``[log] encoding``); UTF-8 is read with or without a byte-order mark.
 
     Returns
     -------
@@ -119,7 +122,8 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
             raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
         mapping.update(columns)
     try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
+        utf8 = codecs.lookup(encoding).name == "utf-8"
+        with path.open(newline="", encoding="utf-8-sig" if utf8 else encoding) as fh:
             comments, first = _leading_comments(fh)
             reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
@@ -133,8 +137,7 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         while rows and _empty(rows[-1]):
             rows.pop()
     except UnicodeDecodeError as exc:
-        raise LogError(f"log file {str(path)!r} is not UTF-8 text (byte {exc.start}); is it a binary file? "
-                       "Use .mat or .parquet for binary logs") from None
+        raise LogError(_not_text(path, exc, encoding)) from None
     except csv.Error as exc:
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
     dups = sorted({h for h in header if header.count(h) > 1})
@@ -183,6 +186,28 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         raise LogError(f"log {str(path)!r} has a header but no data rows" +
                        (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
     return data, header_lines
+
+
+def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
+    """The message for a CSV file that does not decode: a text file in a legacy encoding (a spreadsheet's "CSV"
+    export with a degree sign in its header) named with ``[log] encoding``, or a binary file."""
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    where = f"byte {exc.start}"
+    encoding = "UTF-8" if codecs.lookup(encoding).name == "utf-8" else encoding
+    if b"\0" not in head:
+        line = head[:exc.start].count(b"\n") + 1
+        byte = head[exc.start:exc.start + 1]
+        try:
+            shown = byte.decode("cp1252")
+        except UnicodeDecodeError:
+            shown = None
+        if shown is not None:
+            return (f"log file {str(path)!r} is not {encoding} text ({where}, line {line}: 0x{byte.hex()}, "
+                    f"{shown!r} in Windows-1252): it looks like text in a legacy encoding (a spreadsheet's \"CSV\" "
+                    "export); set [log] encoding = \"cp1252\" (or the file's encoding), or save it as \"CSV UTF-8\"")
+    return (f"log file {str(path)!r} is not {encoding} text ({where}); is it a binary file? Use .mat or .parquet for "
+            "binary logs")
 
 
 def _separator_fix(header: list, delimiter: str) -> str | None:

@@ -9,6 +9,7 @@ microseconds) is rejected with the fix (``time_scale = 0.001`` or ``1e-6``), and
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 import re
@@ -27,12 +28,12 @@ __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_
 
 #: Keys of ``[log]`` that are options rather than column names.
 LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scale", "rate_time_scale", "position_scale",
-                   "input_scale", "delimiter", "decimal", "skip_rows", "input_delay")
+                   "input_scale", "delimiter", "decimal", "encoding", "skip_rows", "input_delay")
 #: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
 #: wired the other way); the other numeric options (times, tolerances) are positive.
 SIGNED_SCALES = ("position_scale", "input_scale")
 #: The options that only a CSV file has.
-CSV_OPTIONS = ("delimiter", "decimal", "skip_rows")
+CSV_OPTIONS = ("delimiter", "decimal", "encoding", "skip_rows")
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,8 @@ class LogOptions:
     delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
     decimal : the decimal mark of a CSV file's numbers, ``"."`` (default) or ``","`` (a European spreadsheet's
         export, with ``delimiter = ";"``).
+    encoding : a CSV file's text encoding (default ``"utf-8"``, a byte-order mark accepted; ``"cp1252"`` for a
+        spreadsheet's legacy "CSV" export with ``°`` or ``µ`` in its header).
     skip_rows : rows after a CSV file's header that are not data (a units row), skipped (default 0).
     input_delay : samples between the command the log holds and the input the plant receives (a drive that applies
         each command one sample after logging it: 1); the input column is read delayed by it (default 0).
@@ -76,6 +79,7 @@ class LogOptions:
     input_scale: float = 1.0
     delimiter: str = ","
     decimal: str = "."
+    encoding: str = "utf-8"
     skip_rows: int = 0
     input_delay: int = 0
 
@@ -102,6 +106,16 @@ class LogOptions:
                     raise ConfigError("log.decimal", v, "give the decimal mark of the file's numbers: \".\" (the "
                                                         "default) or \",\" (a European spreadsheet's export)")
                 opts["decimal"] = v
+            elif k == "encoding":
+                try:
+                    known = isinstance(v, str) and bool(v) and codecs.lookup(v) is not None
+                except LookupError:
+                    known = False
+                if not known:
+                    raise ConfigError("log.encoding", v, "give the CSV file's text encoding, e.g. \"utf-8\" (the "
+                                                         "default) or \"cp1252\" (a Windows spreadsheet's legacy "
+                                                         "export)")
+                opts["encoding"] = v
             elif k == "skip_rows":
                 if not is_whole(v) or v < 0:
                     raise ConfigError("log.skip_rows", v, "give the number of rows after the header that are not "
@@ -359,7 +373,8 @@ def read_log(path, options=None) -> Log:
             cols = _read_parquet(path, opts)
         elif is_csv:
             cols, header_lines = read_csv_columns(path, opts.columns, delimiter=opts.delimiter,
-                                                  skip_rows=opts.skip_rows, decimal=opts.decimal)
+                                                  skip_rows=opts.skip_rows, decimal=opts.decimal,
+                                                  encoding=opts.encoding)
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
