@@ -133,3 +133,24 @@ def test_nan_in_an_optional_column_says_it_can_be_removed(tmp_path):
     with pytest.raises(LogError, match=r"column 'true_acceleration', data row 3, file line 5: value nan is not finite"
                                        r".*optional.*'exact' differentiator.*remove the column from the file"):
         read_log_csv(p)
+
+
+def test_a_long_csv_is_read_without_holding_its_rows_as_text(tmp_path):
+    # the reader held every row as a list of strings before parsing: 850 MB for a review's 10^6 rows x 8 columns
+    # (64 MB of numbers); now the columns' doubles and a few buffers
+    import tracemalloc
+
+    n = 20000
+    p = tmp_path / "long.csv"
+    t = np.arange(n) * 1e-3
+    p.write_text(HEADER + "\n" + "".join(f"{a!r},{a * 0.5!r},{a * 0.25!r},0.0,{a * 0.125!r}\n"
+                                         for a in map(float, t)))
+    tracemalloc.start()
+    try:
+        log = read_log_csv(p)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(log) == n
+    numbers = 5 * 8 * n                                                   # the columns as doubles: 0.8 MB
+    assert peak < 6 * numbers, peak

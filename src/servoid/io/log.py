@@ -7,6 +7,7 @@ The :class:`~servoid.record.Log` itself, its columns and the time-axis checks li
 
 from __future__ import annotations
 
+import array
 import codecs
 import csv
 import itertools
@@ -121,6 +122,9 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         if unknown:
             raise LogError(f"[log] names unknown fields {unknown}; allowed: {list(LOG_COLUMNS)}")
         mapping.update(columns)
+    if decimal not in (".", ","):
+        raise LogError(f"log {str(path)!r}: decimal mark {decimal!r}; use '.' or ','")
+    comma = decimal == ","
     try:
         utf8 = codecs.lookup(encoding).name == "utf-8"
         with path.open(newline="", encoding="utf-8-sig" if utf8 else encoding) as fh:
@@ -132,59 +136,68 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 after = f" after {comments} comment line(s) starting with '#'" if comments else ""
                 raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
-            rows = list(reader)
-        # blank lines at the end, and rows of empty cells only (a spreadsheet's export writes ",,,," below its data)
-        while rows and _empty(rows[-1]):
-            rows.pop()
+            dups = sorted({h for h in header if header.count(h) > 1})
+            if dups:
+                raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
+                               f"{_comment_note(comments)}rename or remove the copies")
+            for field in REQUIRED_COLUMNS:
+                if mapping[field] not in header:
+                    fix = _separator_fix(header, delimiter) or (
+                        f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
+                        f"{field} = \"<your column>\"")
+                    raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header "
+                                   f"has {header}; {fix}")
+            header_lines = comments + 1 + skip_rows
+            # the rows are parsed as they are read, into one array of doubles per column (a list of the rows' strings
+            # took 13 times the columns' memory: 850 MB for a review's 10^6 rows)
+            wanted = [(field, mapping[field], header.index(mapping[field])) for field in LOG_COLUMNS
+                      if mapping[field] in header]
+            values = {field: array.array("d") for field, _, _ in wanted}
+            width = len(header)
+            count = 0
+            pending = []        # rows of empty cells, data rows only if a row with values follows (else the file's end)
+
+            def take(row, i):
+                if len(row) != width:
+                    if _blank(row):
+                        raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: a blank line between data "
+                                       "rows; remove it (blank lines are accepted only at the end of the file)")
+                    raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
+                                   f"{width}; the row is truncated or has extra cells")
+                for field, name, j in wanted:
+                    text = row[j]
+                    cell = text.replace(",", ".") if comma else text
+                    try:
+                        values[field].append(float(cell) if cell.strip() else math.nan)
+                    except ValueError:
+                        units = (f"; if the row under the header holds units or descriptions, not data, skip it with "
+                                 f"[log] skip_rows = {skip_rows + 1}") if i == 0 else ""
+                        if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", text):
+                            units = ("; it is written with a decimal comma (a European spreadsheet's export): set "
+                                     "[log] decimal = \",\"")
+                        raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {text!r} is "
+                                       f"not a number{units}") from None
+
+            for row in itertools.islice(reader, skip_rows, None):
+                if _empty(row):
+                    pending.append(row)
+                    continue
+                for held in pending:
+                    take(held, count)
+                    count += 1
+                pending.clear()
+                take(row, count)
+                count += 1
+        # blank lines at the end, and rows of empty cells only (a spreadsheet's export writes ",,,," below its data),
+        # are left in pending
     except UnicodeDecodeError as exc:
         raise LogError(_not_text(path, exc, encoding)) from None
     except csv.Error as exc:
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
-    dups = sorted({h for h in header if header.count(h) > 1})
-    if dups:
-        raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
-                       f"{_comment_note(comments)}rename or remove the copies")
-    for field in REQUIRED_COLUMNS:
-        if mapping[field] not in header:
-            fix = _separator_fix(header, delimiter) or (
-                f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
-                f"{field} = \"<your column>\"")
-            raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header has "
-                           f"{header}; {fix}")
-    if decimal not in (".", ","):
-        raise LogError(f"log {str(path)!r}: decimal mark {decimal!r}; use '.' or ','")
-    comma = decimal == ","
-    header_lines = comments + 1 + skip_rows
-    rows = rows[skip_rows:]
-    data = {}
-    for field in LOG_COLUMNS:
-        name = mapping[field]
-        if name not in header:
-            continue
-        j = header.index(name)
-        vals = np.empty(len(rows))
-        for i, row in enumerate(rows):
-            if len(row) != len(header):
-                if _blank(row):
-                    raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: a blank line between data rows; "
-                                   "remove it (blank lines are accepted only at the end of the file)")
-                raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
-                               f"{len(header)}; the row is truncated or has extra cells")
-            try:
-                cell = row[j].replace(",", ".") if comma else row[j]
-                vals[i] = float(cell) if cell.strip() else math.nan
-            except ValueError:
-                units = (f"; if the row under the header holds units or descriptions, not data, skip it with [log] "
-                         f"skip_rows = {skip_rows + 1}") if i == 0 else ""
-                if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]):
-                    units = ("; it is written with a decimal comma (a European spreadsheet's export): set [log] "
-                             "decimal = \",\"")
-                raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {row[j]!r} is not a "
-                               f"number{units}") from None
-        data[field] = vals
-    if not rows:
+    if not count:
         raise LogError(f"log {str(path)!r} has a header but no data rows" +
                        (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
+    data = {field: np.frombuffer(values[field], dtype=float).copy() for field in values}
     return data, header_lines
 
 
@@ -192,12 +205,18 @@ def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
     """The message for a CSV file that does not decode: a text file in a legacy encoding (a spreadsheet's "CSV"
     export with a degree sign in its header) named with ``[log] encoding``, or a binary file."""
     with open(path, "rb") as fh:
-        head = fh.read(1 << 16)
-    where = f"byte {exc.start}"
+        head = fh.read(1 << 20)
+    where, start = "beyond the file's first MB", None
+    try:
+        head.decode(encoding)       # exc.start counts in the decoder's chunk: found again in the file's bytes
+    except UnicodeDecodeError as again:
+        if again.start < len(head) - 4 or len(head) < (1 << 20):    # not a character cut at the MB
+            start = again.start
+            where = f"byte {start}"
     encoding = "UTF-8" if codecs.lookup(encoding).name == "utf-8" else encoding
-    if b"\0" not in head:
-        line = head[:exc.start].count(b"\n") + 1
-        byte = head[exc.start:exc.start + 1]
+    if b"\0" not in head and start is not None:
+        line = head[:start].count(b"\n") + 1
+        byte = head[start:start + 1]
         try:
             shown = byte.decode("cp1252")
         except UnicodeDecodeError:
