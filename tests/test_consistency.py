@@ -4,6 +4,7 @@ method, the batch-LS comparison's absence and the batch LS's noise floor through
 import copy
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -347,3 +348,18 @@ def test_a_state_law_record_with_dropped_positions_is_consistent():
     dropped = dataclasses.replace(log, position=x, nan_columns=("position",))
     c = check(dropped, cfg)
     assert c.consistent and c.warning is None
+
+
+def test_an_input_logged_in_percent_is_named_with_input_scale():
+    # a review's servo with its input logged in % of a 10 V drive's range (10 times the command), a "state" law and
+    # no velocity column: the fitted gains (kd shrunk by the differenced velocity's noise) were called "not a PD law"
+    raw = copy.deepcopy(AXIS)
+    raw["controller"] = {k: v for k, v in raw["controller"].items() if k != "saturation"}
+    raw["controller"]["velocity_source"] = "state"
+    cfg = parse_config(raw)
+    log = dataclasses.replace(servoid.simulate(cfg), true_velocity=None)
+    assert check(log, cfg).consistent
+    c = check(dataclasses.replace(log, input=10.0 * np.asarray(log.input)), cfg)
+    assert not c.consistent and c.explanation == "units"
+    assert re.search(r"below 20 Hz it is 10(\.0\d*)? times the configured law's command .*set \[log\] input_scale = "
+                     r"0\.1\d*", c.warning), c.warning

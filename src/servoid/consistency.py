@@ -376,6 +376,65 @@ def _unit_hint(log, config, item: _Law) -> str | None:
             f"position_scale = {ps * f:.6g}) or the input (set [log] input_scale = {us / f:.6g})")
 
 
+def _round_factor(f: float, tolerance: float = 0.02) -> float | None:
+    """The round number ``m 10^k`` (``m`` 1, 2, 2.5 or 5), or its inverse, within ``tolerance`` of ``f``, or None."""
+    best = None
+    for g, inverse in ((f, False), (1.0 / f, True)):
+        k = math.floor(math.log10(g))
+        for m in (1.0, 2.0, 2.5, 5.0, 10.0):
+            cand = m * 10.0 ** k
+            if abs(g / cand - 1.0) <= tolerance and (best is None or abs(g / cand - 1.0) < best[0]):
+                best = (abs(g / cand - 1.0), 1.0 / cand if inverse else cand)
+    return None if best is None else float(f"{best[1]:.12g}")
+
+
+def _scaled_law(log, config, u, rv, vstate, keep, conf: _Law):
+    """``(f, mismatch, hint)`` where the logged input's slow part is one factor ``f`` (not 1) times the configured
+    law's, to within a fifth of the configured law's own slow mismatch, else None.
+
+    The gains fitted to the whole input (:func:`_laws`) read the velocity's noise as part of the law and shrink kd
+    (errors in variables): an input logged in % of a drive's range (10 times the command) fitted kp = 10, kd = 2.6
+    times the configured and was called "not a PD law"; the slow part of the configured law's command carries
+    little of that noise, so a common factor shows there."""
+    c = config.controller
+    h = float(log.sample_time)
+    idx = np.flatnonzero(keep)
+    if idx.size <= 30:
+        return None
+    extra = None if log.additive_input is None else np.asarray(log.additive_input, dtype=float)
+    law = dataclasses.replace(c, saturation=None)
+    ul = pd_command(law, h, np.asarray(log.position, dtype=float), np.asarray(log.reference, dtype=float), rv,
+                    velocity=vstate)
+    y = u if extra is None else u - extra
+    fc = slow_cutoff_hz(h)
+    su = zero_phase_lowpass(y[idx], fc, 1.0 / h, 4)
+    sl = zero_phase_lowpass(ul[idx], fc, 1.0 / h, 4)
+    # the law's command regressed on the logged input (not the other way): the noise is the law's, read through
+    # the differenced velocity; regressed the other way it shrinks the factor (1.4 % on a 4096-count axis)
+    den = float(np.dot(su, sl))
+    if not (den > 0 and np.all(np.isfinite(su)) and np.all(np.isfinite(sl))):
+        return None
+    f = float(np.dot(su, su)) / den
+    if not (f > 0 and abs(math.log(f)) > math.log(1.0 + COMMON_FACTOR_TOLERANCE)):
+        return None
+    left = _rms(su - f * sl) / max(_rms(su), 1e-300)
+    if not (FLOOR_MULTIPLE * left < conf.slow and left <= max(conf.threshold_slow, 0.2 * conf.slow / FLOOR_MULTIPLE)):
+        return None
+    # a unit's factor is a round number (10 V over 100 %): named where the record's is within 2 % of one (the
+    # law recomputed from a differenced position carries a few % of noise into the slow band)
+    nice = _round_factor(f)
+    if nice is not None:
+        f = nice
+    item = dataclasses.replace(conf, fit_kp=f * c.kp, fit_kd=f * c.kd)
+    hint = _unit_hint(log, config, item) if c.kp > 0 and c.kd > 0 else None
+    if hint is None:
+        opts = getattr(config, "log", None)
+        us = float(getattr(opts, "input_scale", 1.0) or 1.0)
+        hint = (f"a column read in other units than the gains' gives this, the input (set [log] input_scale = "
+                f"{us / f:.6g}; an input logged in % of the drive's range, in mV or DAC counts)")
+    return f, left, hint
+
+
 def controller_consistency(log, config, *, reference_velocity=None) -> ControllerCheck | None:
     """Compare the logged input with the command of the configured ``[controller]`` (module docstring).
 
@@ -610,6 +669,13 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                                                                                                     ["those"])
                          + ": set [controller] kp and kd" + (f" and {other}" if other else "") + " to the drive's"
                          + (" only if the log's units are right" if units else ""))
+        return check
+    scaled = _scaled_law(log, config, u, rv, vstate, keep, conf)
+    if scaled is not None:
+        f, left, units = scaled
+        check.explanation = "units"
+        check.warning = (f"{head}; below {_num(slow_cutoff_hz(h))} Hz it is {_num(f, 4)} times the configured law's "
+                         f"command (mismatch {_pct(left)} of it): {units}")
         return check
     item = min(laws, key=lambda i: i.fit_slow)
     item = item if FLOOR_MULTIPLE * item.fit_slow < conf.fit_slow else conf
