@@ -349,3 +349,13 @@ def test_a_legacy_encoded_csv_is_named_and_read_with_encoding(tmp_path):
     b.write_bytes(b"t,position\n\x00\x01\xff\xfe")
     with pytest.raises(LogError, match=r"is not UTF-8 text \(byte \d+\); is it a binary file\?"):
         read_log(b)
+
+
+def test_a_constant_position_column_is_refused_naming_it(tmp_path):
+    # an encoder not read: batch-ls said "X: its 4 columns are linearly dependent ... the parameters -velocity,
+    # input, -sin(position) cannot be separated", rls returned theta0's neighbourhood with a page of warnings
+    d = dict(_data(), q=np.zeros(50))
+    scipy.io.savemat(tmp_path / "log.mat", d)
+    with pytest.raises(LogError, match=r"column 'q' \(\[log\] position\) is constant \(0\) in all 50 rows that hold a "
+                                       r"position: the encoder was not read .* map \[log\] position"):
+        read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))

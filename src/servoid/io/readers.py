@@ -383,6 +383,7 @@ def read_log(path, options=None) -> Log:
         log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
                   header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
                   input_delay=opts.input_delay)
+        _check_position_moves(log, opts)
         if opts.input_delay:
             # the plant's input: the logged command input_delay samples later (on the log's samples, dropped rows
             # inserted: the checks above name the file's rows)
@@ -403,6 +404,21 @@ def read_log(path, options=None) -> Log:
                 raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
                                f"{opts.sample_time:g} s{hint}")
         return log
+
+
+def _check_position_moves(log: Log, opts: LogOptions) -> None:
+    """A position column that never changes (an encoder not read, a channel not armed, the wrong column) identifies
+    nothing: refused, naming the column (the batch LS said only "X: its 4 columns are linearly dependent ... the
+    parameters -velocity, input, -sin(position) cannot be separated", the on-line methods returned theta0's
+    neighbourhood)."""
+    x = np.asarray(log.position, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size and float(np.max(x)) == float(np.min(x)):
+        name = opts.columns.get("position")
+        col = f"'{name}' ([log] position)" if name else "'position'"
+        raise LogError(f"column {col} is constant ({float(x[0]):.10g}) in all {x.size} rows that hold a position: the "
+                       "encoder was not read (disconnected, a logger channel not armed) or another column is mapped; "
+                       "map [log] position to the measured position, a record in which the axis moves")
 
 
 def _check_memory_clock(log: Log, config) -> None:
