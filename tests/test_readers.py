@@ -359,3 +359,43 @@ def test_a_constant_position_column_is_refused_naming_it(tmp_path):
     with pytest.raises(LogError, match=r"column 'q' \(\[log\] position\) is constant \(0\) in all 50 rows that hold a "
                                        r"position: the encoder was not read .* map \[log\] position"):
         read_log(tmp_path / "log.mat", LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"}))
+
+
+def test_parquet_time_types_are_read_in_seconds(tmp_path):
+    # a Parquet file's timestamp[ns] (pandas' DatetimeIndex) was read as integer nanoseconds since 1970: "sample
+    # time 1e+06 s ... the clock check the time column's unit" (no unit named, a garbled sentence)
+    pa = pytest.importorskip("pyarrow")
+    pq = pytest.importorskip("pyarrow.parquet")
+    d = _data()
+    ns = np.arange(50, dtype=np.int64) * 1_000_000
+    stamps = (np.int64(1_700_000_000) * 1_000_000_000 + ns).astype("datetime64[ns]")
+    for t in (stamps, ns.astype("timedelta64[ns]")):
+        pq.write_table(pa.table({"time": pa.array(t), "q": d["q"], "qd": d["qd"], "u": d["u"]}), tmp_path / "a.parquet")
+        cols = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
+        log = read_log(tmp_path / "a.parquet", LogOptions(cols))
+        np.testing.assert_allclose(log.t, np.arange(50) * 1e-3, rtol=0, atol=1e-15)
+        assert log.sample_time == pytest.approx(1e-3, rel=1e-12)
+        with pytest.raises(LogError, match=r"column 'time' \(for 't'\) is of a time type .* remove \[log\] time_scale"):
+            read_log(tmp_path / "a.parquet", LogOptions(cols, time_scale=1e-9))
+    # an integer nanosecond clock is named as such
+    pq.write_table(pa.table({"time": ns, "q": d["q"], "qd": d["qd"], "u": d["u"]}), tmp_path / "n.parquet")
+    with pytest.raises(LogError, match=r"looks like nanoseconds: set time_scale = 1e-09"):
+        read_log(tmp_path / "n.parquet", LogOptions(cols))
+    pq.write_table(pa.table({"time": ns * 1000, "q": d["q"], "qd": d["qd"], "u": d["u"]}), tmp_path / "s.parquet")
+    with pytest.raises(LogError, match=r"the clock is in another unit: check the time column's unit"):
+        read_log(tmp_path / "s.parquet", LogOptions(cols))
+
+
+def test_tsv_and_dat_files_are_read_as_text(tmp_path):
+    # a .tsv was refused: "[log] delimiter = '\t' applies to CSV files only; remove it", then "unknown format"
+    t = np.arange(50) * 1e-3
+    text = "t\tposition\treference\tinput\n" + "".join(f"{float(a)!r}\t{float(np.sin(a))!r}\t0.0\t0.5\n" for a in t)
+    (tmp_path / "a.tsv").write_text(text)
+    (tmp_path / "a.dat").write_text(text)
+    np.testing.assert_array_equal(read_log(tmp_path / "a.tsv").position, np.sin(t))
+    np.testing.assert_array_equal(read_log(tmp_path / "a.tsv", LogOptions(delimiter="\t")).position, np.sin(t))
+    np.testing.assert_array_equal(read_log(tmp_path / "a.dat", LogOptions(delimiter="\t")).position, np.sin(t))
+    (tmp_path / "a.xlsx").write_bytes(b"PK\x03\x04")
+    with pytest.raises(LogError, match=r"unknown format '.xlsx'; use a text file \(.csv, .tsv, .txt, .dat\), .parquet "
+                                       r"or .mat"):
+        read_log(tmp_path / "a.xlsx", LogOptions(delimiter=";"))

@@ -32,6 +32,8 @@ LOG_OPTION_KEYS = ("path", "on_nan", "sample_time", "time_tolerance", "time_scal
 #: The scales of measured quantities: any finite nonzero factor (a negative one flips the sign: an encoder or a DAC
 #: wired the other way); the other numeric options (times, tolerances) are positive.
 SIGNED_SCALES = ("position_scale", "input_scale")
+#: The suffixes of the text files read as CSV (a .tsv with a tab as its default delimiter).
+TEXT_SUFFIXES = (".csv", ".tsv", ".txt", ".dat", "")
 #: The options that only a CSV file has.
 CSV_OPTIONS = ("delimiter", "decimal", "encoding", "skip_rows")
 
@@ -188,6 +190,20 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
             # true/false is not a measurement (the CSV reader refuses "True" alike)
             raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') holds booleans, not numbers; map "
                            f"'{fld}' to a numeric {kind} in [log], or convert it")
+        if raw.dtype.kind in "mM":
+            # a timestamp or duration type (a Parquet file's timestamp[ns], pandas' DatetimeIndex): its unit is in
+            # the type; read as seconds, timestamps from the first row's (integer nanoseconds: exact at 1.7e9 s)
+            if fld != "t":
+                raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') holds times ({raw.dtype}), not "
+                               f"numbers; map '{fld}' to a numeric {kind} in [log]")
+            if opts.time_scale != 1.0:
+                raise LogError(f"log {str(path)!r}: {kind} '{name}' (for 't') is of a time type ({raw.dtype}), "
+                               f"read in seconds from its unit; remove [log] time_scale = {opts.time_scale:g}")
+            ns = raw.astype("datetime64[ns]" if raw.dtype.kind == "M" else "timedelta64[ns]").astype(np.int64)
+            if raw.dtype.kind == "M":
+                ns = ns - ns[0] if ns.size else ns
+            data[fld] = ns * 1e-9
+            continue
         try:
             a = np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
@@ -297,7 +313,7 @@ def _read_parquet(path: Path, opts: LogOptions) -> dict:
 #: few rad/s needs hundreds of samples per second; a slower step is a clock in other units (ms, us).
 SLOWEST_SAMPLE_TIME = 0.05
 #: The clock units offered for a step that is too slow in seconds, and the fastest sample time (s) each may give.
-_CLOCK_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6))
+_CLOCK_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6), ("nanoseconds", 1e-9))
 _FASTEST_SAMPLE_TIME = 1e-5
 
 
@@ -311,7 +327,7 @@ def clock_units(step: float) -> list:
 def _clock_hint(step: float) -> str:
     units = clock_units(step)
     if not units:
-        return "check the time column's unit and set [log] time_scale to convert it to seconds"
+        return "is in another unit: check the time column's unit and set [log] time_scale to convert it to seconds"
     return (" or ".join(f"looks like {name}: set time_scale = {scale:g} in [log] (sample time {step * scale:.6g} s)"
                         for name, scale in units)
             + "; time_scale converts the velocity columns too (read per clock unit): if they are per second, also "
@@ -361,7 +377,10 @@ def read_log(path, options=None) -> Log:
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
         header_lines = None
-        is_csv = suffix in (".csv", ".txt", "")
+        is_csv = suffix in TEXT_SUFFIXES
+        if not is_csv and suffix not in (".mat", ".parquet", ".pq"):
+            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use a text file (.csv, .tsv, .txt, .dat), "
+                           ".parquet or .mat")
         if not is_csv:
             given = [f"{k} = {toml_text(getattr(opts, k))}" for k in CSV_OPTIONS if getattr(opts, k) != getattr(_DEFAULTS, k)]
             if given:
@@ -372,7 +391,9 @@ def read_log(path, options=None) -> Log:
         elif suffix in (".parquet", ".pq"):
             cols = _read_parquet(path, opts)
         elif is_csv:
-            cols, header_lines = read_csv_columns(path, opts.columns, delimiter=opts.delimiter,
+            # a .tsv is separated by tabs unless [log] delimiter says otherwise
+            delimiter = "\t" if suffix == ".tsv" and opts.delimiter == _DEFAULTS.delimiter else opts.delimiter
+            cols, header_lines = read_csv_columns(path, opts.columns, delimiter=delimiter,
                                                   skip_rows=opts.skip_rows, decimal=opts.decimal,
                                                   encoding=opts.encoding)
         else:
