@@ -154,3 +154,16 @@ def test_a_long_csv_is_read_without_holding_its_rows_as_text(tmp_path):
     assert len(log) == n
     numbers = 5 * 8 * n                                                   # the columns as doubles: 0.8 MB
     assert peak < 6 * numbers, peak
+
+
+def test_a_spreadsheets_sep_line_declares_the_delimiter(tmp_path):
+    # Excel's "sep=;" line above the header was read as the header: "column 't' is missing; header has ['sep=', '']"
+    p = tmp_path / "log.csv"
+    p.write_text("sep=;\r\n" + HEADER.replace(",", ";") + "\r\n"
+                 + "".join(";".join(map(str, r)) + "\r\n" for r in _rows()))
+    log = read_log_csv(p)
+    assert len(log) == 20 and log.position[3] == pytest.approx(0.3)
+    p.write_text("sep=;\n" + HEADER.replace(",", ";") + "\n" + "\n".join(";".join(map(str, r)) for r in _rows()[:5])
+                 + "\nx;1;2;3;4\n")
+    with pytest.raises(LogError, match=r"data row 5, file line 8: 'x' is not a number"):
+        read_log_csv(p)

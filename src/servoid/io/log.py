@@ -68,6 +68,9 @@ def _empty(row: list) -> bool:
     return all(not cell.strip() for cell in row)
 
 
+#: The line a spreadsheet writes above the header to declare the delimiter (``sep=;``).
+_SEP_LINE = re.compile(r'"?sep=(.)"?')
+
 #: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
 _SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
 
@@ -129,6 +132,12 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         utf8 = codecs.lookup(encoding).name == "utf-8"
         with path.open(newline="", encoding="utf-8-sig" if utf8 else encoding) as fh:
             comments, first = _leading_comments(fh)
+            declared = _SEP_LINE.fullmatch(first.strip()) if first else None
+            if declared:
+                # a spreadsheet's "sep=;" line above the header declares the file's delimiter: read with it
+                delimiter = declared.group(1)
+                comments += 1
+                first = fh.readline()
             reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
                 header = [h.strip() for h in next(reader)]
