@@ -351,7 +351,7 @@ def _setting(item: _Law, c) -> str:
 COMMON_FACTOR_TOLERANCE = 0.05
 
 
-def _unit_hint(log, config, item: _Law) -> str | None:
+def _unit_hint(log, config, item: _Law, common: str | None = None) -> str | None:
     """Where both fitted gains are one common factor ``f`` times the configured ones, the likelier cause is a
     column read in other units than the gains': the position (the grid check's counts or degrees,
     :func:`servoid.sensing.encoder.position_unit`, named first where the record shows it) or the input.  The
@@ -368,7 +368,7 @@ def _unit_hint(log, config, item: _Law) -> str | None:
     us = float(getattr(opts, "input_scale", 1.0) or 1.0)
     x = np.asarray(log.position, dtype=float)
     unit = position_unit(x[np.isfinite(x)], config.sensor.step, config.sensor.noise_std, position_scale=ps)
-    common = f"both fitted gains are {_num(f, 4)} times the configured ones"
+    common = common or f"both fitted gains are {_num(f, 4)} times the configured ones"
     if unit is not None and abs(unit[0] / (ps * f) - 1.0) <= 2 * COMMON_FACTOR_TOLERANCE:
         return (f"{common}, as a position read in other units gives: {unit[1]}: set [log] position_scale = "
                 f"{unit[0]!r} ({unit[2]}), which converts the reference and the velocity columns too")
@@ -426,7 +426,7 @@ def _scaled_law(log, config, u, rv, vstate, keep, conf: _Law):
     if nice is not None:
         f = nice
     item = dataclasses.replace(conf, fit_kp=f * c.kp, fit_kd=f * c.kd)
-    hint = _unit_hint(log, config, item) if c.kp > 0 and c.kd > 0 else None
+    hint = _unit_hint(log, config, item, "a common factor") if c.kp > 0 and c.kd > 0 else None
     if hint is None:
         opts = getattr(config, "log", None)
         us = float(getattr(opts, "input_scale", 1.0) or 1.0)
