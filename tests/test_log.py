@@ -167,3 +167,13 @@ def test_a_spreadsheets_sep_line_declares_the_delimiter(tmp_path):
                  + "\nx;1;2;3;4\n")
     with pytest.raises(LogError, match=r"data row 5, file line 8: 'x' is not a number"):
         read_log_csv(p)
+
+
+def test_a_header_repeated_mid_file_is_named_as_a_restart(tmp_path):
+    # a logger that writes its header again when restarted: "'t' is not a number"
+    rows = [",".join(map(str, r)) for r in _rows()]
+    p = tmp_path / "log.csv"
+    p.write_text(HEADER + "\n" + "\n".join(rows[:8]) + "\n" + HEADER + "\n" + "\n".join(rows[8:]) + "\n")
+    with pytest.raises(LogError, match=r"data row 8, file line 10: the header again: the logger restarted, or two "
+                                       r"records are joined in one file; split the file at this row"):
+        read_log_csv(p)

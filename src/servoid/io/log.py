@@ -179,6 +179,10 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                     try:
                         values[field].append(float(cell) if cell.strip() else math.nan)
                     except ValueError:
+                        if [h.strip() for h in row] == header:
+                            raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: the header again: the "
+                                           "logger restarted, or two records are joined in one file; split the file "
+                                           "at this row and identify each part") from None
                         units = (f"; if the row under the header holds units or descriptions, not data, skip it with "
                                  f"[log] skip_rows = {skip_rows + 1}") if i == 0 else ""
                         if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", text):
