@@ -177,3 +177,20 @@ def test_a_header_repeated_mid_file_is_named_as_a_restart(tmp_path):
     with pytest.raises(LogError, match=r"data row 8, file line 10: the header again: the logger restarted, or two "
                                        r"records are joined in one file; split the file at this row"):
         read_log_csv(p)
+
+
+def test_a_gzipped_csv_is_read(tmp_path):
+    # loggers rotate and compress their files: log.csv.gz was "unknown format '.gz'"
+    import gzip
+
+    from servoid.io.readers import read_log
+
+    text = HEADER + "\n" + "\n".join(",".join(map(str, r)) for r in _rows()) + "\n"
+    p = tmp_path / "log.csv.gz"
+    with gzip.open(p, "wt") as fh:
+        fh.write(text)
+    log = read_log(p)
+    assert len(log) == 20 and log.position[3] == pytest.approx(0.3)
+    (tmp_path / "bad.csv.gz").write_bytes(b"not gzip at all")
+    with pytest.raises(LogError, match=r"is not a readable gzip file"):
+        read_log(tmp_path / "bad.csv.gz")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import array
 import codecs
 import csv
+import gzip
 import itertools
 import math
 import re
@@ -130,7 +131,7 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
     comma = decimal == ","
     try:
         utf8 = codecs.lookup(encoding).name == "utf-8"
-        with path.open(newline="", encoding="utf-8-sig" if utf8 else encoding) as fh:
+        with _open_text(path, "utf-8-sig" if utf8 else encoding) as fh:
             comments, first = _leading_comments(fh)
             declared = _SEP_LINE.fullmatch(first.strip()) if first else None
             if declared:
@@ -207,6 +208,9 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         raise LogError(_not_text(path, exc, encoding)) from None
     except csv.Error as exc:
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
+    except (gzip.BadGzipFile, EOFError) as exc:
+        raise LogError(f"log file {str(path)!r} is not a readable gzip file ({exc}); decompress it, or check the "
+                       "download") from None
     if not count:
         raise LogError(f"log {str(path)!r} has a header but no data rows" +
                        (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
@@ -214,10 +218,22 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
     return data, header_lines
 
 
+def _gzipped(path) -> bool:
+    """Whether ``path`` is a gzip-compressed text log (``log.csv.gz``)."""
+    return Path(path).suffix.lower() == ".gz"
+
+
+def _open_text(path, encoding: str):
+    """``path`` opened as text for :mod:`csv` (``newline=""``), decompressed where it ends in ``.gz``."""
+    if _gzipped(path):
+        return gzip.open(path, "rt", newline="", encoding=encoding)
+    return Path(path).open(newline="", encoding=encoding)
+
+
 def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
     """The message for a CSV file that does not decode: a text file in a legacy encoding (a spreadsheet's "CSV"
     export with a degree sign in its header) named with ``[log] encoding``, or a binary file."""
-    with open(path, "rb") as fh:
+    with (gzip.open(path, "rb") if _gzipped(path) else open(path, "rb")) as fh:
         head = fh.read(1 << 20)
     where, start = "beyond the file's first MB", None
     try:

@@ -376,10 +376,12 @@ def read_log(path, options=None) -> Log:
     path = check_log_file(path)
     with named_log(path):                   # the checks of the Log and of the clock name the file
         suffix = path.suffix.lower()
+        if suffix == ".gz" and Path(path.stem).suffix.lower() in TEXT_SUFFIXES:
+            suffix = Path(path.stem).suffix.lower()         # log.csv.gz: a compressed text log
         header_lines = None
         is_csv = suffix in TEXT_SUFFIXES
         if not is_csv and suffix not in (".mat", ".parquet", ".pq"):
-            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use a text file (.csv, .tsv, .txt, .dat), "
+            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use a text file (.csv, .tsv, .txt, .dat; gzipped: .csv.gz), "
                            ".parquet or .mat")
         if not is_csv:
             given = [f"{k} = {toml_text(getattr(opts, k))}" for k in CSV_OPTIONS if getattr(opts, k) != getattr(_DEFAULTS, k)]
