@@ -396,6 +396,6 @@ def test_tsv_and_dat_files_are_read_as_text(tmp_path):
     np.testing.assert_array_equal(read_log(tmp_path / "a.tsv", LogOptions(delimiter="\t")).position, np.sin(t))
     np.testing.assert_array_equal(read_log(tmp_path / "a.dat", LogOptions(delimiter="\t")).position, np.sin(t))
     (tmp_path / "a.xlsx").write_bytes(b"PK\x03\x04")
-    with pytest.raises(LogError, match=r"unknown format '.xlsx'; use a text file \(.csv, .tsv, .txt, .dat; gzipped: .csv.gz\), .parquet "
-                                       r"or .mat"):
+    with pytest.raises(LogError, match=r"unknown format '.xlsx'; use a text file \(.csv, .tsv, .txt, .dat; gzipped: "
+                                       r".csv.gz\), .parquet or .mat"):
         read_log(tmp_path / "a.xlsx", LogOptions(delimiter=";"))

@@ -381,8 +381,8 @@ def read_log(path, options=None) -> Log:
         header_lines = None
         is_csv = suffix in TEXT_SUFFIXES
         if not is_csv and suffix not in (".mat", ".parquet", ".pq"):
-            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use a text file (.csv, .tsv, .txt, .dat; gzipped: .csv.gz), "
-                           ".parquet or .mat")
+            raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use a text file (.csv, .tsv, .txt, .dat; "
+                           "gzipped: .csv.gz), .parquet or .mat")
         if not is_csv:
             given = [f"{k} = {toml_text(getattr(opts, k))}" for k in CSV_OPTIONS if getattr(opts, k) != getattr(_DEFAULTS, k)]
             if given:
