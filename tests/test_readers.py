@@ -399,3 +399,15 @@ def test_tsv_and_dat_files_are_read_as_text(tmp_path):
     with pytest.raises(LogError, match=r"unknown format '.xlsx'; use a text file \(.csv, .tsv, .txt, .dat; gzipped: "
                                        r".csv.gz\), .parquet or .mat"):
         read_log(tmp_path / "a.xlsx", LogOptions(delimiter=";"))
+
+
+def test_a_sample_counter_is_offered_the_sample_time_as_time_scale(tmp_path):
+    # t = 0, 1, 2, ... (a logger that writes the sample index): named only as a millisecond clock before, which is
+    # right only at 1 kHz
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", dict(d, time=np.arange(50.0)))
+    cols = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
+    with pytest.raises(LogError, match=r"looks like milliseconds: .*; if the column counts samples \(0, 1, 2, \.\.\.\), "
+                                       r"set time_scale to the sample time in s instead"):
+        read_log(tmp_path / "log.mat", LogOptions(cols))
+    assert read_log(tmp_path / "log.mat", LogOptions(cols, time_scale=5e-4)).sample_time == pytest.approx(5e-4)

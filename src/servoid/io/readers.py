@@ -413,9 +413,14 @@ def read_log(path, options=None) -> Log:
             log.input = delayed(log.input, opts.input_delay)
         if opts.sample_time is None and opts.time_scale == 1.0 and log.sample_time > SLOWEST_SAMPLE_TIME:
             h = log.sample_time
+            counter = ""
+            if np.all(np.diff(log.t) == 1.0):
+                # 0, 1, 2, ...: the sample index of a logger that writes no time, as likely as a ms clock
+                counter = ("; if the column counts samples (0, 1, 2, ...), set time_scale to the sample time in s "
+                           "instead (e.g. time_scale = 0.0005 at 2 kHz)")
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
-                           f"in seconds; the clock {_clock_hint(h)} (or set sample_time = {h:.6g} in [log] if the clock "
-                           "really is in seconds)")
+                           f"in seconds; the clock {_clock_hint(h)}{counter} (or set sample_time = {h:.6g} in [log] if "
+                           "the clock really is in seconds)")
         if opts.sample_time is not None:
             ratio = log.sample_time / opts.sample_time
             if abs(ratio - 1.0) > 10 * opts.time_tolerance:
