@@ -129,3 +129,24 @@ def test_the_candidates_sin_and_cos_rows_are_the_functions_themselves(ks):
     assert rows.shape == (2 * ks.size, x.size)
     np.testing.assert_allclose(rows[:ks.size], np.sin(arg), rtol=0, atol=tol)
     np.testing.assert_allclose(rows[ks.size:], np.cos(arg), rtol=0, atol=tol)
+
+
+def test_the_periodic_blocks_shrink_on_a_long_record_with_the_same_drops(monkeypatch):
+    """A long record filters fewer candidate pairs at once (four (N, 2 block) arrays live together: 3.8 GB for a
+    review's 10^6 samples at 64 pairs); what each pair explains does not depend on the block it is in."""
+    import servoid.lack_of_fit as lof
+
+    h = 1e-3
+    t = np.arange(6000) * h
+    x = 0.8 * np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t)
+    u = np.cos(2.0 * t)
+    regressor = Regressor.parse(["-velocity", "input", "1"])
+    reg = lof._Regression(x, u, np.gradient(x, h), regressor, h, 20.0, np.arange(100, 5900))
+    ks = np.linspace(2.0, 40.0, 50)
+    whole = reg.periodic_drops(ks)
+    seen = []
+    real = lof._sin_cos_rows
+    monkeypatch.setattr(lof, "_sin_cos_rows", lambda kb, xx: seen.append(kb.size) or real(kb, xx))
+    monkeypatch.setattr(lof, "PERIODIC_BLOCK_VALUES", 3 * x.size)
+    np.testing.assert_allclose(reg.periodic_drops(ks), whole, rtol=1e-9, atol=1e-12 * float(np.max(whole)))
+    assert max(seen) == 3 and sum(seen) == ks.size

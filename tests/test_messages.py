@@ -396,3 +396,19 @@ def test_a_motion_over_few_sensor_steps_is_named():
     assert msg and f"spans only {steps:.3g} steps" in msg and "larger reference amplitude" in msg, msg
     assert _span_warning(servoid.simulate(config_from("duffing", simulation={"duration": 2.0})),
                          config_from("duffing")) is None
+
+
+def test_a_dead_input_channel_is_named_by_the_batch_ls_not_its_rank():
+    """A log whose input column is constant (the command channel unmapped): the batch LS's regression is rank
+    deficient, and its error led with "X: its 4 columns are linearly dependent" where the record check names the
+    dead channel and the fix."""
+    from servoid.record import Log as RecordLog
+
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    sim = servoid.simulate(cfg)
+    n = 6000
+    log = RecordLog(t=sim.t[:n], position=sim.position[:n], reference=sim.reference[:n],
+                    reference_velocity=sim.reference_velocity[:n], input=np.zeros(n))
+    with pytest.raises(ServoidError, match=r"^the logged input .* is constant \(0\) over the record.*map \[log\] "
+                                           r"input.*the batch LS cannot separate .*linearly dependent"):
+        servoid.identify(log, cfg, "batch-ls")

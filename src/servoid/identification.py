@@ -247,39 +247,58 @@ def _never_started(est, log: Log, method: str, config: Config | None = None) -> 
             f"warm-up; use a longer record or a shorter identifier.differentiator.window")
 
 
+def _batch_failure(log: Log, config: Config, exc: ServoidError) -> ServoidError:
+    """The error of a batch LS that could not be computed, led by what the record's checks found where they explain
+    it: a constant (dead) input leaves the input column a multiple of the constant one, and the regression's "columns
+    are linearly dependent" named neither the input nor the fix (a user's log with the command channel unmapped)."""
+    try:
+        found, details = checks_memo(log, config, log_checks)
+    except Exception:  # noqa: BLE001 - the checks only add to the batch LS's own error
+        return exc
+    if (details.get("controller") or {}).get("explanation") != "constant input":
+        return exc
+    dead = next((w for w in found if "is constant" in w), None)
+    return ServoidError(f"{dead}; the batch LS cannot separate the input's parameter from the others ({exc})") \
+        if dead else exc
+
+
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
     """The off-line batch LS baseline over the whole record (its history is constant)."""
     cfg = method_gains(config, "batch-ls", log.sample_time)
     physical = physical_std = None
-    if cfg.form == "force":
-        pm = config.physical
-        if pm is None:
-            raise ConfigError("identifier.batch-ls.form", "force", "the force form (IDIM-LS) needs a [physical] section "
-                                                                  "with the drive gain")
-        names = pm.physical_names(config.plant.parameters, config.plant.phi)
-        res = inverse_dynamics_least_squares(log.position, log.input, log.sample_time, config.plant.phi,
-                                             gain=pm.gain, input_term=pm.input_index(config.plant.phi), names=names,
-                                             **cfg.kwargs())
-        physical = {n: float(v) for n, v in zip(names, res.theta)}
-        physical_std = {n: float(v) for n, v in zip(names, res.std)}
-        theta = pm.to_model(np.asarray(res.theta, dtype=float), config.plant.phi)
-        std = None
-    elif cfg.derivatives == "source":
-        res = _batch_on_source(log, config, cfg)
-        theta = np.asarray(res.theta, dtype=float)
-        std = np.asarray(res.std, dtype=float).copy()
-    elif cfg.derivatives == "corrected":
-        res, note = _batch_corrected(log, config, cfg)
-        theta = np.asarray(res.theta, dtype=float)
-        std = np.asarray(res.std, dtype=float).copy()
-        if config.physical:
-            physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
-    else:
-        res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
-        theta = np.asarray(res.theta, dtype=float)
-        std = np.asarray(res.std, dtype=float).copy()
-        if config.physical:
-            physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
+    note = None
+    try:
+        if cfg.form == "force":
+            pm = config.physical
+            if pm is None:
+                raise ConfigError("identifier.batch-ls.form", "force",
+                                  "the force form (IDIM-LS) needs a [physical] section with the drive gain")
+            names = pm.physical_names(config.plant.parameters, config.plant.phi)
+            res = inverse_dynamics_least_squares(log.position, log.input, log.sample_time, config.plant.phi,
+                                                 gain=pm.gain, input_term=pm.input_index(config.plant.phi), names=names,
+                                                 **cfg.kwargs())
+            physical = {n: float(v) for n, v in zip(names, res.theta)}
+            physical_std = {n: float(v) for n, v in zip(names, res.std)}
+            theta = pm.to_model(np.asarray(res.theta, dtype=float), config.plant.phi)
+            std = None
+        elif cfg.derivatives == "source":
+            res = _batch_on_source(log, config, cfg)
+            theta = np.asarray(res.theta, dtype=float)
+            std = np.asarray(res.std, dtype=float).copy()
+        elif cfg.derivatives == "corrected":
+            res, note = _batch_corrected(log, config, cfg)
+            theta = np.asarray(res.theta, dtype=float)
+            std = np.asarray(res.std, dtype=float).copy()
+            if config.physical:
+                physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
+        else:
+            res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
+            theta = np.asarray(res.theta, dtype=float)
+            std = np.asarray(res.std, dtype=float).copy()
+            if config.physical:
+                physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
+    except ServoidError as exc:
+        raise _batch_failure(log, config, exc) from None
     n = len(log)
     nan = np.full(n, np.nan)
     hist = EstimatorHistory(np.tile(theta, (n, 1)), nan, np.ones(n, dtype=bool), nan, nan, nan)

@@ -192,6 +192,9 @@ PERIODIC_MIN_STEPS = 8.0
 PERIODIC_STEP_PERIODS = 0.5
 #: At most this many grid points (the lowest ``k``): a record that rests long has a low speed quantile.
 PERIODIC_MAX = 400
+#: The periodic candidates' blocks hold at most this many samples times pairs (:meth:`_Regression.periodic_drops`): 64
+#: pairs up to 32768 samples (the zoo's 30 s at 1 kHz), 2 pairs for 10^6 samples (about 130 MB a block).
+PERIODIC_BLOCK_VALUES = 1 << 21
 #: ... and fewer on a short record: of ``M`` pairs on a white residual of ``n = 2 f_c T`` independent samples (the
 #: low-passed record's), chance gives the best about ``(2 + 2 ln M) / n`` of the residual, so ``M`` is held to
 #: where that is at most this (a correct model on an 8 s record, ``n = 101``, 73 pairs: 0.111 against 0.10 so
@@ -317,8 +320,11 @@ class _Regression:
     def periodic_drops(self, ks, block: int = 64) -> np.ndarray:
         """What ``sin(k x)`` and ``cos(k x)`` remove from the residual's sum of squares, for each ``k`` of ``ks``:
         rows ``(pair, sin alone, cos alone)``; a column the model's columns span (its own ``sin(k x)``) adds nothing
-        and the pair is the other alone."""
+        and the pair is the other alone.  ``block`` pairs are filtered at once, fewer on a long record (at most
+        :data:`PERIODIC_BLOCK_VALUES` values a block: four (N, 2 block) arrays live at once, 3.8 GB for a review's
+        10^6 samples at 64 pairs)."""
         ks = np.atleast_1d(np.asarray(ks, dtype=float))
+        block = max(1, min(int(block), PERIODIC_BLOCK_VALUES // max(self.x.size, 1)))
         out = np.zeros((3, ks.size))
         for lo in range(0, ks.size, block):
             kb = ks[lo:lo + block]
