@@ -131,7 +131,10 @@ def test_on_nan_option_reads_dropouts_from_a_csv(tmp_path, clean):
 def _soak(duration):
     raw = copy.deepcopy(example_raw("servo-benchmark"))
     raw["simulation"]["duration"] = duration
-    spec = SweepSpec(raw, trials=1, seed=0, noise_std=(1e-4,), every=100000)
+    # a kept estimate every 10^5 samples (O(1) memory), fewer on the short record of the pure-Python run: an every at
+    # or above the record's samples keeps only theta0 and is refused
+    samples = int(round(duration / raw["simulation"]["sample_time"])) + 1
+    spec = SweepSpec(raw, trials=1, seed=0, noise_std=(1e-4,), every=min(100000, samples // 2))
     r = run_sweep(spec, cores=1, progress=None).trials[0]
     assert r.status == 0 and np.all(np.isfinite(r.theta))
     return r
