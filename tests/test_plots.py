@@ -43,3 +43,22 @@ def test_every_column_shows_its_time_axis_with_an_odd_number_of_parameters():
     labelled = [ax for ax in shown if any(lab.get_visible() and lab.get_text() for lab in ax.get_xticklabels())]
     assert [ax.get_ylabel() for ax in labelled] == ["g2", "b"]
     assert all(ax.get_xlabel() == "t [s]" for ax in labelled)
+
+
+def test_estimate_plot_shows_the_warnings_and_a_std_that_is_not_finite():
+    """A figure alone must not look like a clean result: the warnings under the panels, an infinite std said in
+    its panel (no error bar to show it), an interval wider than the axes given as its half-width."""
+    res = _result(spike=None)
+    res.theta = np.array([2.0, -5.0])
+    res.std = np.array([np.inf, 1.0])                 # a's twins diverged; b's interval +/- 1.96 >> the axes
+    res.warnings = ["a twin diverged: the std of a is infinite", "b is still moving: " + "x" * 300]
+    fig = plot_identification(res)
+    texts = [t.get_text() for t in fig.texts if t is not fig._suptitle]
+    assert any(t.startswith("2 warnings") and "a twin diverged" in t and "b is still moving" in t for t in texts)
+    assert all(len(line) < 200 for t in texts for line in t.splitlines())
+    a, b = fig.axes[:2]
+    assert any("std inf" in t.get_text() for t in a.texts)
+    assert any("+/- 1.96 reaches beyond the axes" in t.get_text() for t in b.texts)
+    res.std, res.warnings = np.array([0.001, 0.001]), []
+    fig = plot_identification(res)                     # a clean result: no note at all
+    assert [t for t in fig.texts if t is not fig._suptitle] == [] and not any(ax.texts for ax in fig.axes)

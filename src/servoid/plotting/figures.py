@@ -51,11 +51,32 @@ def converged_limits(values, truth=None, *, tail: float = CONVERGED_TAIL, pad: f
     return lo - pad * span, hi + pad * span
 
 
+#: Characters of each warning printed under an estimate plot (the rest is cut with "...").
+WARNING_CHARS = 150
+
+
+def _interval_note(theta, std, lim) -> str:
+    """What a panel says about its final 95 % interval when the error bar cannot say it: ``""`` when it can."""
+    if std is None:
+        return ""
+    if not np.isfinite(std):
+        return f"std {std:g}: no 95 % interval (see the warnings)"
+    if not np.isfinite(theta):
+        return f"final estimate {theta:g}"
+    half = 1.96 * float(std)
+    if lim is not None and (theta - half < lim[0] or theta + half > lim[1]):
+        return f"95 % interval +/- {half:.3g} reaches beyond the axes"
+    return ""
+
+
 def plot_identification(result, path=None):
     """One panel per parameter: estimate over time, true value dashed.
 
     y-limits come from the last half of the run (:func:`converged_limits`); when start-up
-    transients fall outside them the title says so.
+    transients fall outside them the title says so.  The final 95 % interval is an error bar; a panel
+    whose std is not finite (a twin that diverged, a method that gives none for it) says so instead,
+    and one whose interval reaches beyond its y-limits gives the half-width.  The result's warnings
+    are listed under the panels, so the figure alone does not look like a clean result.
     """
     plt = pyplot()
     p = len(result.parameters)
@@ -80,6 +101,9 @@ def plot_identification(result, path=None):
             ax.set_ylim(*lim)
             finite = est[np.isfinite(est)]
             clipped |= bool(finite.size and (finite.min() < lim[0] or finite.max() > lim[1]))
+        note = _interval_note(result.theta[i], std[i], lim) if std is not None else ""
+        if note:
+            ax.text(0.99, 0.03, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="C3")
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     for ax in axes.flat[p:]:
@@ -95,6 +119,11 @@ def plot_identification(result, path=None):
             if clipped else "")
     fig.suptitle(f"{result.label}: parameter estimates{note}")
     fig.tight_layout()
+    warned = list(getattr(result, "warnings", None) or [])
+    if warned:
+        lines = [f"{len(warned)} warning{'s' if len(warned) > 1 else ''} (the table and --json give them in full):"]
+        lines += ["- " + (w if len(w) <= WARNING_CHARS else w[:WARNING_CHARS - 3] + "...") for w in warned]
+        fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="top", fontsize=7, color="C3")
     if path is not None:
         save_figure(fig, path)
     return fig
