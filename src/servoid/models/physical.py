@@ -61,6 +61,53 @@ class PhysicalMap:
                 out[self.names.get(p, f"{p}*{self.inertia}")] = float(-theta[i] * M * regressor.terms[i].coef)
         return out
 
+    def to_physical_std(self, theta, std, parameters, regressor: Regressor, cov=None) -> dict:
+        """Standard deviations of :meth:`to_physical`'s values by the delta method.
+
+        Parameters
+        ----------
+        theta : array_like
+            The model parameters (estimates).
+        std : array_like
+            Their standard deviations; used when ``cov`` is not given, the estimates' errors then
+            taken as independent (the correlation of ``theta_i`` with the input's ``theta_b`` is
+            dropped from ``P_i = -coef_i gain theta_i / (coef_b theta_b)``).
+        parameters : sequence of str
+            The parameters' names, in the regressor's order.
+        regressor : Regressor
+            The plant's regressor.
+        cov : array_like, optional
+            The estimates' covariance; when given it replaces ``std``.
+
+        Returns
+        -------
+        dict
+            ``{name: std}`` with :meth:`to_physical`'s names; ``inf`` where an input std is infinite,
+            NaN where it is NaN.
+        """
+        theta = np.asarray(theta, dtype=float)
+        p = theta.size
+        cov = (np.diag(np.asarray(std, dtype=float) ** 2) if cov is None else np.asarray(cov, dtype=float))
+        if cov.shape != (p, p):
+            raise ConfigError("physical", cov.shape, f"give {p} standard deviations (or a {p} x {p} covariance), "
+                              "one per model parameter")
+        values = self.to_physical(theta, parameters, regressor)
+        b = self.input_index(regressor)
+        out = {}
+        for (name, value), i in zip(values.items(), [b] + [i for i in range(p) if i != b]):
+            # d ln M / d theta_b = -1 / theta_b;  d ln P_i / d theta_i = 1 / theta_i, d ln P_i / d theta_b = -1 / theta_b
+            g = np.zeros(p)
+            g[b] = -value / theta[b]
+            if i != b:
+                g[i] = -regressor.terms[i].coef * values[self.inertia]
+            sel = g != 0                                    # a parameter the value does not use cannot spoil it
+            sub, gs = cov[np.ix_(sel, sel)], g[sel]
+            with np.errstate(invalid="ignore"):
+                var = float(gs @ sub @ gs) if np.all(np.isfinite(sub)) else \
+                    float(np.sum((gs * np.sqrt(np.abs(np.diag(sub)))) ** 2))
+            out[name] = math.sqrt(var) if var >= 0 else math.nan
+        return out
+
     def to_model(self, physical: np.ndarray, regressor: Regressor) -> np.ndarray:
         """Model parameters from ``(M, P_i ...)`` in :meth:`physical_names` order."""
         b = self.input_index(regressor)

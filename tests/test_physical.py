@@ -1,0 +1,48 @@
+"""``[physical]``: the physical parameters' standard deviations from the model parameters' (delta method)."""
+
+import math
+
+import numpy as np
+
+from servoid.models.physical import PhysicalMap
+from servoid.models.terms import Regressor
+
+EMPS = Regressor.parse(["-velocity", "input", "-sign(velocity)", "1"])
+NAMES = ("a", "b", "c2", "beta")
+PM = PhysicalMap(gain=35.15065188248547, inertia="M", names={"a": "Fv", "c2": "Fc", "beta": "offset"})
+# servoid identify --example emps (proposed), 2026-12-24
+THETA = np.array([2.28325, 0.370094, 0.205855, 0.0367039])
+STD = np.array([0.008318, 8.895e-05, 0.0005309, 4.689e-05])
+
+
+def test_emps_physical_std_is_the_hand_delta_method():
+    """M = g / b: rel std s_b / b; Fv = a M: rel sqrt((s_a/a)^2 + (s_b/b)^2), ... (independent errors)."""
+    got = PM.to_physical_std(THETA, STD, NAMES, EMPS)
+    rb = STD[1] / THETA[1]
+    M = PM.gain / THETA[1]
+    hand = {"M": M * rb}
+    for i, name in ((0, "Fv"), (2, "Fc"), (3, "offset")):
+        hand[name] = abs(THETA[i] * M) * math.hypot(STD[i] / THETA[i], rb)
+    assert list(got) == ["M", "Fv", "Fc", "offset"]
+    for k in hand:
+        assert math.isclose(got[k], hand[k], rel_tol=1e-9), (k, got[k], hand[k])
+    assert math.isclose(got["M"], 0.02283, rel_tol=1e-3) and math.isclose(got["Fv"], 0.7918, rel_tol=1e-3)
+
+
+def test_physical_std_with_a_covariance_matches_sampling():
+    """With the covariance (a and b correlated) the delta method is the spread of mapped samples."""
+    rng = np.random.default_rng(3)
+    corr = np.array([[1, 0.8, 0, 0], [0.8, 1, -0.5, 0], [0, -0.5, 1, 0], [0, 0, 0, 1]])
+    cov = corr * np.outer(STD, STD)
+    got = PM.to_physical_std(THETA, None, NAMES, EMPS, cov=cov)
+    draws = rng.multivariate_normal(THETA, cov, size=40000)
+    mapped = np.array([list(PM.to_physical(d, NAMES, EMPS).values()) for d in draws])
+    for k, s in zip(got, mapped.std(axis=0)):
+        assert math.isclose(got[k], s, rel_tol=0.03), (k, got[k], s)
+
+
+def test_physical_std_is_infinite_or_nan_where_the_input_std_is():
+    got = PM.to_physical_std(THETA, [np.inf, STD[1], np.nan, STD[3]], NAMES, EMPS)
+    assert got["Fv"] == math.inf and math.isnan(got["Fc"]) and math.isfinite(got["M"]) and math.isfinite(got["offset"])
+    got = PM.to_physical_std(THETA, [STD[0], np.inf, STD[2], STD[3]], NAMES, EMPS)
+    assert all(v == math.inf for v in got.values())
