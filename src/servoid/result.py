@@ -21,6 +21,8 @@ def _column(value, width: int, spec: str) -> str:
     significant digits, so it never runs into the neighbouring column.
     """
     text = format(value, spec)
+    if spec.endswith("f") and value and math.isfinite(value) and float(text) == 0:
+        text = format(value, ".2g")                 # a small nonzero value is not printed as 0.000
     for fallback in (".6g", ".4g", ".2g"):
         if len(text) < width:
             break
@@ -93,10 +95,17 @@ class Identification:
         if "condition_number" in self.settings:
             lines.append(f"condition number {self.settings['condition_number']:.6g}, relative residual "
                          f"{self.settings['relative_error_percent']:.5g} %, {self.settings['rows']} rows")
+        if self.truth is not None and np.any(self.truth == 0):
+            zero = [f"{n}: estimate - true = {self.theta[i] - self.truth[i]:.4g}"
+                    for i, n in enumerate(self.parameters) if self.truth[i] == 0]
+            lines.append(f"error % is nan where the true value is 0 ({'; '.join(zero)})")
         if self.physical:
-            lines.append("physical parameters:")
+            known = self.physical_std or {}
+            lines.append("physical parameters:" if known else
+                         "physical parameters (no std: this method's result does not propagate the model "
+                         "parameters' std to them; [physical] PhysicalMap.to_physical_std does):")
             for name, v in self.physical.items():
-                sd = f"  (std {self.physical_std[name]:.4g})" if self.physical_std else ""
+                sd = (f"  (std {known[name]:.4g})" if name in known else "  (std not given)") if known else ""
                 lines.append(f"  {name:<10}{v:>14.6g}{sd}")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
