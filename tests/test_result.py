@@ -40,3 +40,9 @@ def test_physical_parameters_without_their_std_say_so():
     assert "physical parameters:" in lines
     assert any(line.split()[:2] == ["offset", "-1"] and "std not given" in line for line in lines)
     assert any(line.split()[0] == "M" and "(std 0.01)" in line for line in lines)
+
+
+def test_physical_parameters_of_a_result_without_any_std_claim_nothing_about_it():
+    """``uncertainty = "none"``: no std anywhere, so no note about one not propagated."""
+    r = _result([0.35, 87.0, 0.5], physical={"M": 2.0, "Fv": 0.7, "offset": -1.0})
+    assert "physical parameters:" in r.table().splitlines() and "std" not in r.table()

@@ -101,9 +101,9 @@ class Identification:
             lines.append(f"error % is nan where the true value is 0 ({'; '.join(zero)})")
         if self.physical:
             known = self.physical_std or {}
-            lines.append("physical parameters:" if known else
-                         "physical parameters (no std: this method's result does not propagate the model "
-                         "parameters' std to them; [physical] PhysicalMap.to_physical_std does):")
+            lines.append("physical parameters (no std: this method's result does not propagate the model "
+                         "parameters' std to them; [physical] PhysicalMap.to_physical_std does):"
+                         if self.std is not None and not known else "physical parameters:")
             for name, v in self.physical.items():
                 sd = (f"  (std {known[name]:.4g})" if name in known else "  (std not given)") if known else ""
                 lines.append(f"  {name:<10}{v:>14.6g}{sd}")
