@@ -111,6 +111,18 @@ class Identification:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """The result as plain Python values: what ``identify --json`` writes, without its ``model`` and ``config``.
+
+        Returns
+        -------
+        dict
+            ``method``, ``label``, ``parameters`` (``{name: estimate}``), ``theta0``, ``servoid_version``,
+            ``settings``, ``std`` (when the method gives it), ``warnings``, ``physical`` and ``physical_std``
+            (with ``[physical]``), ``true`` and ``error_percent`` (when the truth is known).  A value that is
+            not finite stays a float ``inf`` or ``nan`` here: ``json.dumps`` would write the non-standard
+            tokens ``Infinity``/``NaN``; :func:`servoid.atomic.json_text` (what ``--json`` uses) writes
+            ``null``.
+        """
         out = {
             "method": self.method,
             "label": self.label,
