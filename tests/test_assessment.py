@@ -719,3 +719,15 @@ def test_the_noise_gains_svf_target_equals_the_filter_stage_run_sample_by_sample
             ref[k] += (mu[0] * z0 + mu[1] * z1) / mu[2]
     got = svf_noise_target(n, h, r1, r2, mu)
     assert np.array_equal(got, ref)
+
+
+def test_the_batch_ls_disagreement_reads_in_percent_of_the_batch_ls_value_without_exponents():
+    """matched on the servo benchmark: a = 0.089764 against 0.35 read '-2.9e+02 %' (of the estimate's own value),
+    b = 42.522 against 87.001 '-1e+02 %'; the user reads the difference against the reference."""
+    from servoid.assessment import disagreement
+
+    msg = disagreement("a", 0.089764, 0.35, 0.0427)
+    assert "0.089764 against 0.35 (-74 % of the batch LS's value, 6.1 times their combined std)" in msg, msg
+    assert "(-51 % of the batch LS's value" in disagreement("b", 42.522, 87.001, 1.35)
+    assert "(2.5 % of the batch LS's value" in disagreement("c", 1.025, 1.0, 0.001)
+    assert "the batch LS gives 0" in disagreement("beta", 0.1, 0.0, 0.01)

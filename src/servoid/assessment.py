@@ -147,6 +147,24 @@ def _num(v: float, digits: int = 3) -> str:
     return f"{v:.{digits}g}"
 
 
+def _percent(v: float) -> str:
+    """A percentage for a message: two significant digits, never in exponent form (``-105``, not ``-1e+02``)."""
+    v = float(v)
+    if not math.isfinite(v):
+        return _num(v)
+    return f"{v:.0f}" if abs(v) >= 10 else f"{v:.2g}"
+
+
+def disagreement(name: str, theta: float, reference: float, combined_std: float) -> str:
+    """Comparison (d)'s message: the estimate against the batch LS's, the difference in percent *of the batch LS's
+    value* (the reference the user reads it against; of the estimate's own value a 74 % low estimate read -290 %)
+    and in combined std."""
+    diff = float(theta) - float(reference)
+    pct = f"{_percent(100 * diff / abs(reference))} % of the batch LS's value" if reference else "the batch LS gives 0"
+    return (f"{name} disagrees with the batch LS on the same record: {_num(theta, 5)} against {_num(reference, 5)} "
+            f"({pct}, {_num(abs(diff) / combined_std, 2)} times their combined std)")
+
+
 def _names(names) -> str:
     names = list(names)
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
@@ -938,9 +956,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 f" (the batch LS has {own} warning{'s' if own > 1 else ''} of its own: servoid identify --method "
                 "batch-ls shows them)" if own else "")
             for i in bad:
-                warnings.append(f"{names[i]} disagrees with the batch LS on the same record: {_num(theta[i], 5)} "
-                                f"against {_num(b.theta[i], 5)} ({_num(100 * diff[i] / abs(theta[i]), 2)} %, "
-                                f"{_num(abs(diff[i]) / comb[i], 2)} times their combined std){which}")
+                warnings.append(disagreement(names[i], theta[i], b.theta[i], comb[i]) + which)
 
     # (d') the batch LS itself: does its answer depend on its own low-pass cut-off (a filter bias)?
     if compare and method == "batch-ls":
