@@ -163,6 +163,9 @@ def test_a_non_finite_or_huge_estimate_stops_the_guard(bad):
     est.theta[2] = bad * max(abs(est.theta0[2]), 1.0) if math.isfinite(bad) else bad
     guard._after_update(est, 0.5)
     assert guard.stopped.startswith("estimates diverged at t = 0.500 s")
+    name = cfg.plant.parameters[2]                       # named with its value and limit, no numpy array repr
+    assert f"({name} = {est.theta[2]:.5g} (limit " in guard.stopped and "[faults] diverge = " in guard.stopped
+    assert "[" not in guard.stopped.split("(")[1].split(";")[0]
     fine = guarded_identifier(cfg, 1e-3, "proposed")
     fine._after_update(fine.online.estimator, 0.5)
     assert fine.stopped == "" and fine.counts["projected"] == 0

@@ -117,6 +117,7 @@ class FaultGuard:
         self.frozen_n = int(round(config.frozen_time / self.h)) if config.frozen_time else 0
         # |theta| beyond diverge (1 + |theta0|) (or not finite) means diverged; no bounds: no projection
         self.limit = config.diverge * (1.0 + np.abs(est.theta0))
+        self.names = tuple(parameters)
         self.bounded = bool(np.any(np.isfinite(self.lo)) or np.any(np.isfinite(self.hi)))
         self.change_n = max(int(round(config.change_time / self.h)), 1)
         self.a_short = 1.0 / self.change_n
@@ -224,7 +225,11 @@ class FaultGuard:
             self.counts["projected"] += 1
         # divergence of the estimates: |theta| > diverge (1 + |theta0|), or not finite (NaN compares false)
         if not (np.abs(th) <= self.limit).all():
-            self.stopped = f"estimates diverged at t = {t:.3f} s ({th}); identification stopped"
+            out = [f"{n} = {v:.5g} (limit {lim:.3g})" for n, v, lim in zip(self.names, th, self.limit)
+                   if not abs(v) <= lim]
+            self.stopped = (f"estimates diverged at t = {t:.3f} s ({', '.join(out)}; the limit is [faults] diverge = "
+                            f"{self.config.diverge:g} times 1 + |theta0|); identification stopped: check theta0 "
+                            "and the gains, or raise [faults] diverge")
             self.events.append(self.stopped)
             return
         # parameter change: short- against long-term mean square of the residual
