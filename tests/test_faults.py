@@ -111,9 +111,13 @@ def test_bounds_project_the_estimates():
 
 
 def test_diverging_estimates_stop_with_a_reason():
-    cfg = _cfg(simulation={"duration": 3.0}, faults={"diverge": 0.5})
+    # output-error weights 1000 times too large (mu1 / mu3 1e6 times): the estimates leave 2 (1 + |theta0|)
+    # (a diverge below 1 put theta0 itself beyond the limit, which is now refused)
+    cfg = _cfg(simulation={"duration": 3.0}, faults={"diverge": 2.0},
+               identifier={"proposed": {"mu1": 7830.0, "mu2": 0.4525, "mu3": 2e-5, "lam": 0.9999, "T": 0.1,
+                                        "P0": 1e4}})
     res = servoid.identify(servoid.simulate(cfg), cfg)
-    assert any("diverged" in w for w in res.warnings)
+    assert any(w.startswith("estimates diverged at t = ") for w in res.warnings), res.warnings
 
 
 def test_on_nan_option_reads_dropouts_from_a_csv(tmp_path, clean):
@@ -253,3 +257,14 @@ def test_input_delay_applies_to_the_samples_with_the_dropped_rows_inserted(tmp_p
     # the logged input 0..9, held 9 over the four inserted samples, 14..39; then delayed by one sample
     want = np.r_[0.0, np.arange(10.0), np.full(4, 9.0), np.arange(14.0, 39.0)]
     np.testing.assert_array_equal(log.input, want)
+
+
+def test_a_divergence_limit_below_theta0_is_refused():
+    """[faults] diverge = 0.5 on the servo benchmark: b0 = 43.5 is beyond 0.5 (1 + 43.5) = 22.25, so every run
+    'diverged' at its first update, and the report blamed the estimates."""
+    from servoid.errors import ConfigError
+    from servoid.streaming import guarded_identifier
+
+    with pytest.raises(ConfigError, match=r"faults\.diverge.*b = 43\.5.*diverge >= 1"):
+        guarded_identifier(_cfg(faults={"diverge": 0.5}), 1e-3, "proposed")
+    guarded_identifier(_cfg(faults={"diverge": 1.0}), 1e-3, "proposed")           # 1 is always above theta0

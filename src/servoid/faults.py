@@ -118,6 +118,11 @@ class FaultGuard:
         # |theta| beyond diverge (1 + |theta0|) (or not finite) means diverged; no bounds: no projection
         self.limit = config.diverge * (1.0 + np.abs(est.theta0))
         self.names = tuple(parameters)
+        start = [f"{n} = {v:g}" for n, v, lim in zip(self.names, est.theta0, self.limit) if abs(v) > lim]
+        if start:
+            raise ConfigError("faults.diverge", config.diverge,
+                              f"theta0 itself is beyond diverge (1 + |theta0|) ({', '.join(start)}): the identifier "
+                              "would stop at its first sample; give diverge >= 1")
         self.bounded = bool(np.any(np.isfinite(self.lo)) or np.any(np.isfinite(self.hi)))
         self.change_n = max(int(round(config.change_time / self.h)), 1)
         self.a_short = 1.0 / self.change_n
