@@ -46,3 +46,39 @@ def test_physical_std_is_infinite_or_nan_where_the_input_std_is():
     assert got["Fv"] == math.inf and math.isnan(got["Fc"]) and math.isfinite(got["M"]) and math.isfinite(got["offset"])
     got = PM.to_physical_std(THETA, [STD[0], np.inf, STD[2], STD[3]], NAMES, EMPS)
     assert all(v == math.inf for v in got.values())
+
+
+def test_twin_covariance_has_the_twin_std_on_its_diagonal():
+    from servoid.assessment import twin_covariance, twin_std
+
+    d = np.random.default_rng(5).normal(size=(5, 4)) * [1.0, 2.0, 0.5, 3.0]
+    d[:, 1] += 0.9 * d[:, 0]
+    C = twin_covariance(d, 4)
+    np.testing.assert_allclose(np.sqrt(np.diag(C)), twin_std(d, 4), rtol=1e-12)
+    np.testing.assert_allclose(C, C.T)
+    assert np.all(np.linalg.eigvalsh(C) > -1e-12) and C[0, 1] > 0
+    d[2, 3] = np.inf
+    assert np.all(np.isinf(twin_covariance(d, 4)))
+
+
+def test_identify_gives_the_physical_parameters_their_std():
+    """Every method with ``[physical]`` reports the physical parameters' std (only the force-form batch LS did; the
+    table printed the others' values bare), by the delta method with the assessment's covariance where the twins
+    give one."""
+    import servoid
+    from conftest import example_raw
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 8.0
+    raw["physical"] = {"gain": 2.0, "inertia": "J", "names": {"a": "Fv", "c": "mgl", "beta": "offset"}}
+    cfg = servoid.load_config(raw)
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg, "rls")
+    assert set(res.physical_std) == set(res.physical) == {"J", "Fv", "mgl", "offset"}
+    # without twins (the sandwich) no covariance: independent errors
+    want = cfg.physical.to_physical_std(res.theta, res.std, cfg.plant.parameters, cfg.plant.phi)
+    for k, v in res.physical_std.items():
+        assert math.isfinite(v) and v > 0
+        if res.settings["assessment"]["uncertainty"] != "twins":
+            assert math.isclose(v, want[k], rel_tol=1e-12)
+    assert "(std " in res.table()

@@ -96,7 +96,7 @@ from .estimators.instrumental import model_corrected_iv
 from .lack_of_fit import lack_of_fit
 from .simulation.twins import model_trajectory, simulate_twins
 
-__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std",
+__all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "twin_covariance",
            "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
            "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "relative_std",
            "tolerance_percent", "input_noise_floor", "svf_noise_target"]
@@ -132,11 +132,14 @@ DRIFT_SHARE = 0.2
 
 @dataclass
 class Assessment:
-    """Result of :func:`assess`: ``std`` (p,), ``warnings`` (plain sentences), ``details`` (JSON-able)."""
+    """Result of :func:`assess`: ``std`` (p,), ``warnings`` (plain sentences), ``details`` (JSON-able), and
+    ``covariance`` (p, p), the estimates' covariance whose diagonal is ``std**2`` where the twins give it
+    (:func:`twin_covariance`, plus the sandwich's variances for the regression methods), else None."""
 
     std: np.ndarray
     warnings: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
+    covariance: np.ndarray | None = None
 
 
 def _num(v: float, digits: int = 3) -> str:
@@ -503,6 +506,20 @@ def residual_rms(history, theta) -> float:
     return float(np.sqrt(np.mean(r * r)))
 
 
+def twin_covariance(deviations: np.ndarray, p: int) -> np.ndarray:
+    r"""The twins' deviations as a covariance, :math:`C_{ik} = (t_{0.975,\,n} / 1.96)^2 \tfrac1n \sum_j d_{ji} d_{jk}`:
+    the diagonal is :func:`twin_std` squared, and the off-diagonal terms carry how the estimates err together (the
+    input gain and a force's coefficient move as one under a scale error; a physical parameter that is their ratio
+    is known better than either).  ``inf`` everywhere where a deviation is not finite."""
+    from scipy.stats import t as student
+
+    d = np.asarray(deviations, dtype=float)
+    if d.ndim != 2 or d.shape[0] == 0 or not np.all(np.isfinite(d)):
+        return np.full((p, p), np.inf)
+    n = d.shape[0]
+    return (d.T @ d) / n * (float(student.ppf(0.975, n)) / 1.96) ** 2
+
+
 def twin_std(deviations: np.ndarray, p: int) -> np.ndarray:
     r"""Std from the twins' deviations from their known truth, bias included:
 
@@ -759,6 +776,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                    t_factor=float(sc["tfactor"]))
     mode = uncertainty_mode(config, method)
     details["uncertainty"] = mode
+    covariance = None
     if mode == "twins":
         if identify is None:
             raise ServoidError("uncertainty = 'twins' re-identifies simulated twins: pass identify= "
@@ -779,10 +797,12 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
+        covariance = twin_covariance(tw, p)
         if METHODS[method].regression:
             # the sandwich is the spread of the method's own regression (noise, model error); the twins add
             # the bias of its signals (filters, derivatives), which no residual shows
             std = np.sqrt(std * std + twin_std(tw, p) ** 2)
+            covariance = covariance + np.diag(np.asarray(details["sandwich_std"]) ** 2)
         else:
             # the estimation-model methods' residual holds the estimation system's state errors, which react
             # to the estimates: its sandwich overstates their spread about 30 times (docs/uncertainty.md)
@@ -1032,4 +1052,4 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     if wide:
         warnings.append(wide)
     details["relative_std_percent"] = [float(v) for v in rel]
-    return Assessment(std, warnings, details)
+    return Assessment(std, warnings, details, covariance)

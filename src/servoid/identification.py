@@ -163,7 +163,8 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     a = assess(hist, log, config, method, rate=est.info.rate if est.info is not None else 0.0, identify=identify)
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, theta, est.theta0.copy(),
-                          truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+                          truth, log.t, hist, settings, std=a.std, warnings=warnings + a.warnings, physical=physical,
+                          physical_std=_physical_std(config, theta, a.std, a.covariance))
 
 
 def centred_log(log: Log, config: Config) -> Log:
@@ -245,6 +246,16 @@ def _never_started(est, log: Log, method: str, config: Config | None = None) -> 
                 f"a double pole at w rad/s; the start-up shrinks as 1 / w)")
     return (f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
             f"warm-up; use a longer record or a shorter identifier.differentiator.window")
+
+
+def _physical_std(config: Config, theta, std, covariance) -> dict | None:
+    """The physical parameters' std (``[physical]``) from the model parameters' by the delta method
+    (:meth:`~servoid.models.physical.PhysicalMap.to_physical_std`), with the assessment's covariance where the twins
+    give one (the input gain and a coefficient err together: a ratio of the two is known better than either, three
+    times on a review's pendulum); None without ``[physical]`` or without a std."""
+    if not config.physical or std is None:
+        return None
+    return config.physical.to_physical_std(theta, std, config.plant.parameters, config.plant.phi, cov=covariance)
 
 
 def _batch_failure(log: Log, config: Config, exc: ServoidError) -> ServoidError:
@@ -330,6 +341,8 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
         std, settings["assessment"] = a.std, a.details
         warnings += a.warnings
+        if physical is not None:
+            physical_std = _physical_std(config, theta, std, a.covariance)
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
@@ -667,4 +680,5 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                identify=identify)
     settings["assessment"] = a.details
     return Identification(method, est.label, config.plant.parameters, final, est.theta0.copy(), truth, log.t, hist,
-                          settings, std=a.std, warnings=warnings + a.warnings, physical=physical)
+                          settings, std=a.std, warnings=warnings + a.warnings, physical=physical,
+                          physical_std=_physical_std(config, final, a.std, a.covariance))
