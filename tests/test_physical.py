@@ -82,3 +82,19 @@ def test_identify_gives_the_physical_parameters_their_std():
         if res.settings["assessment"]["uncertainty"] != "twins":
             assert math.isclose(v, want[k], rel_tol=1e-12)
     assert "(std " in res.table()
+
+
+def test_the_force_form_batch_ls_gives_the_model_parameters_their_std():
+    """IDIM-LS estimates the physical parameters; the model parameters it reports had no std (None, and no std key
+    in --json).  b = gain / M: its std is b s_M / M; every std is the delta method through to_model."""
+    import servoid
+
+    cfg = servoid.load_config(servoid.example_path("emps"))
+    res = servoid.identify(servoid.read_log(cfg.log.path, cfg), cfg, "batch-ls")
+    assert res.std is not None and np.all(np.isfinite(res.std)) and np.all(res.std > 0)
+    M, sM = res.physical["M"], res.physical_std["M"]
+    b = list(res.parameters).index("b")
+    assert math.isclose(res.std[b], res.theta[b] * sM / M, rel_tol=1e-5)
+    i = list(res.parameters).index("a")
+    # a = Fv / M: at least the larger of the two relative std (they are correlated, so not their root sum of squares)
+    assert res.std[i] / res.theta[i] >= 0.5 * max(res.physical_std["Fv"] / res.physical["Fv"], sM / M)

@@ -258,6 +258,24 @@ def _physical_std(config: Config, theta, std, covariance) -> dict | None:
     return config.physical.to_physical_std(theta, std, config.plant.parameters, config.plant.phi, cov=covariance)
 
 
+def _model_std(pm, physical: np.ndarray, covariance: np.ndarray, regressor) -> np.ndarray:
+    """The model parameters' std from the force-form batch LS's physical estimates and their covariance, by the delta
+    method through :meth:`~servoid.models.physical.PhysicalMap.to_model` (its Jacobian by central differences, steps
+    of 1e-6 of each value: the map is a ratio, smooth where ``M`` is not 0)."""
+    base = pm.to_model(physical, regressor)
+    J = np.empty((base.size, physical.size))
+    for j in range(physical.size):
+        step = 1e-6 * max(abs(float(physical[j])), 1e-300)
+        up, down = physical.copy(), physical.copy()
+        up[j] += step
+        down[j] -= step
+        J[:, j] = (pm.to_model(up, regressor) - pm.to_model(down, regressor)) / (2.0 * step)
+    if not np.all(np.isfinite(covariance)):
+        return np.full(base.size, np.inf)
+    var = np.einsum("ij,jk,ik->i", J, covariance, J)
+    return np.sqrt(np.maximum(var, 0.0))
+
+
 def _batch_failure(log: Log, config: Config, exc: ServoidError) -> ServoidError:
     """The error of a batch LS that could not be computed, led by what the record's checks found where they explain
     it: a constant (dead) input leaves the input column a multiple of the constant one, and the regression's "columns
@@ -291,7 +309,10 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
             physical = {n: float(v) for n, v in zip(names, res.theta)}
             physical_std = {n: float(v) for n, v in zip(names, res.std)}
             theta = pm.to_model(np.asarray(res.theta, dtype=float), config.plant.phi)
-            std = None
+            # the model parameters' std from the physical ones' covariance (delta method; it had none, and the JSON no
+            # std key, though every other method gives one)
+            std = _model_std(pm, np.asarray(res.theta, dtype=float), np.asarray(res.covariance, dtype=float),
+                             config.plant.phi)
         elif cfg.derivatives == "source":
             res = _batch_on_source(log, config, cfg)
             theta = np.asarray(res.theta, dtype=float)
