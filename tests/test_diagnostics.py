@@ -122,3 +122,15 @@ def test_estimates_that_leave_the_finite_numbers_are_named_and_the_excitation_te
         assert f"identifier.{method}.P0" in h.diverged
         ex = excitation(h.extras["phi"], h.active, log.sample_time, cfg.plant.parameters, theta=h.theta[-1])
     assert ex.excluded > 0 and not ex.passed and ex.message()
+
+
+def test_the_excitation_test_never_reports_a_negative_eigenvalue():
+    """One update's Gram matrix is rank one: eigh's rounding gave -9.9e-16, printed as the information's lambda_min."""
+    rng = np.random.default_rng(2)
+    phi = np.zeros((4000, 4))
+    phi[100] = rng.normal(size=4)
+    active = np.zeros(4000, dtype=bool)
+    active[100] = True
+    ex = excitation(phi, active, 1e-3, ("a", "b", "c", "d"), window=5.0)
+    assert ex.worst >= 0.0 and np.all(ex.window_min >= 0.0) and ex.record_min >= 0.0 and not ex.passed
+    assert "-" not in ex.message().split("falls to ")[1].split(" ")[0]

@@ -131,8 +131,10 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
     mins, worst_vec = [], None
     for G in grams:
         ev, vec = np.linalg.eigh(G)
-        mins.append(ev[0])
-        if ev[0] <= min(mins):
+        # a Gram matrix is positive semi-definite: a negative eigenvalue is eigh's rounding (-9.9e-16 was printed
+        # for a window of one update), 0 to the test
+        mins.append(max(float(ev[0]), 0.0))
+        if mins[-1] <= min(mins):
             worst_vec = vec[:, 0]
     mins = np.array(mins)
     worst = float(mins.min())
@@ -140,7 +142,7 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
     span = _window_span(active, L, int(np.argmin(mins)), sample_time) if grams.shape[0] > 1 else (math.nan, math.nan)
     G, m_rec = record_gram(phi, active)
     ev, vec = np.linalg.eigh(G)
-    record_min, record_weak = float(ev[0]), _dominant(names, vec[:, 0])
+    record_min, record_weak = max(float(ev[0]), 0.0), _dominant(names, vec[:, 0])
     scale_cos = rho = math.nan
     th = None if theta is None else np.asarray(theta, dtype=float)
     if th is not None and th.shape == (p,) and np.all(np.isfinite(th)):
