@@ -194,3 +194,61 @@ def test_a_gzipped_csv_is_read(tmp_path):
     (tmp_path / "bad.csv.gz").write_bytes(b"not gzip at all")
     with pytest.raises(LogError, match=r"is not a readable gzip file"):
         read_log(tmp_path / "bad.csv.gz")
+
+
+def test_a_sep_line_declaring_a_tab_is_read(tmp_path):
+    # "sep=\t" lost its tab to strip() and was read as the header: "column 't' is missing; header has ['sep=']"
+    p = tmp_path / "log.csv"
+    p.write_text("sep=\t\n" + HEADER.replace(",", "\t") + "\n" + "".join("\t".join(map(str, r)) + "\n" for r in _rows()))
+    log = read_log_csv(p)
+    assert len(log) == 20 and log.position[3] == pytest.approx(0.3)
+
+
+def test_a_sep_line_is_not_called_a_comment(tmp_path):
+    # the "sep=;" line was counted as a '#' comment: "the 1 line(s) above it that start with '#' were skipped"
+    p = tmp_path / "log.csv"
+    p.write_text("sep=;\n" + HEADER.replace(",", ";").replace("position", "pos") + "\n0;1;2;3;4\n")
+    with pytest.raises(LogError, match=r"column 'position' \(for 'position'\) is missing") as err:
+        read_log_csv(p)
+    assert "'#'" not in str(err.value)
+
+
+def test_a_decimal_comma_with_a_comma_delimiter_is_refused(tmp_path):
+    # decimal = "," with delimiter = "," read "0,5" as two fields without a word
+    from servoid.io.log import read_csv_columns
+
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,input\n0,0,1,2\n")
+    with pytest.raises(LogError, match=r"decimal mark ',' \(\[log\] decimal\) is also the delimiter.*"
+                                       r"set \[log\] delimiter = \";\""):
+        read_csv_columns(p, decimal=",")
+    p.write_text("sep=,\nt,position,reference,input\n0,0,1,2\n")
+    with pytest.raises(LogError, match=r"the file's \"sep=,\" line"):
+        read_csv_columns(p, decimal=",", delimiter=";")
+
+
+@pytest.mark.parametrize("encoding", ["no-such-encoding", "rot13", "zlib"])
+def test_an_encoding_that_is_not_a_text_encoding_is_a_log_error(tmp_path, encoding):
+    # an unknown name or a non-text codec escaped as LookupError (a traceback), and the config accepted "rot13"
+    from servoid.errors import ConfigError
+    from servoid.io.log import read_csv_columns
+    from servoid.io.readers import LogOptions
+
+    p = _csv(tmp_path, _rows())
+    with pytest.raises(LogError, match=rf"encoding '{encoding}' is not a text encoding"):
+        read_csv_columns(p, encoding=encoding)
+    with pytest.raises(ConfigError, match=r"log\.encoding"):
+        LogOptions.from_section({"encoding": encoding})
+
+
+def test_a_corrupt_gzip_stream_is_a_log_error(tmp_path):
+    # a gzip file damaged inside its deflate stream escaped as zlib.error
+    import gzip
+
+    text = HEADER + "\n" + "\n".join(",".join(map(str, r)) for r in _rows(2000)) + "\n"
+    raw = bytearray(gzip.compress(text.encode()))
+    raw[30:40] = b"\xff" * 10
+    p = tmp_path / "log.csv.gz"
+    p.write_bytes(bytes(raw))
+    with pytest.raises(LogError, match=r"is not a readable gzip file"):
+        read_log_csv(p)

@@ -14,6 +14,7 @@ import gzip
 import itertools
 import math
 import re
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -129,16 +130,27 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
     if decimal not in (".", ","):
         raise LogError(f"log {str(path)!r}: decimal mark {decimal!r}; use '.' or ','")
     comma = decimal == ","
+    if not is_text_encoding(encoding):
+        raise LogError(f"log {str(path)!r}: encoding {encoding!r} is not a text encoding Python knows; give the file's "
+                       "encoding with [log] encoding, e.g. \"utf-8\" (the default) or \"cp1252\"")
+    sep_line = 0
     try:
         utf8 = codecs.lookup(encoding).name == "utf-8"
         with _open_text(path, "utf-8-sig" if utf8 else encoding) as fh:
             comments, first = _leading_comments(fh)
-            declared = _SEP_LINE.fullmatch(first.strip()) if first else None
+            # the line is matched without its line break only: "sep=\t" declares a tab, which strip() would remove
+            declared = _SEP_LINE.fullmatch(first.rstrip("\r\n").strip(" ")) if first else None
             if declared:
                 # a spreadsheet's "sep=;" line above the header declares the file's delimiter: read with it
                 delimiter = declared.group(1)
-                comments += 1
+                sep_line = 1
                 first = fh.readline()
+            if comma and delimiter == ",":
+                declared_by = "the file's \"sep=,\" line" if sep_line else "[log] delimiter"
+                raise LogError(f"log {str(path)!r}: decimal mark ',' ([log] decimal) is also the delimiter (','; "
+                               f"{declared_by}): a number such as 0,5 would be read as two fields; a file with "
+                               "decimal commas is separated by another character: set [log] delimiter = \";\" (or "
+                               "the file's delimiter)")
             reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
                 header = [h.strip() for h in next(reader)]
@@ -157,7 +169,7 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                         f"{field} = \"<your column>\"")
                     raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header "
                                    f"has {header}; {fix}")
-            header_lines = comments + 1 + skip_rows
+            header_lines = comments + sep_line + 1 + skip_rows
             # the rows are parsed as they are read, into one array of doubles per column (a list of the rows' strings
             # took 13 times the columns' memory: 850 MB for a review's 10^6 rows)
             wanted = [(field, mapping[field], header.index(mapping[field])) for field in LOG_COLUMNS
@@ -208,7 +220,7 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
         raise LogError(_not_text(path, exc, encoding)) from None
     except csv.Error as exc:
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
-    except (gzip.BadGzipFile, EOFError) as exc:
+    except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
         raise LogError(f"log file {str(path)!r} is not a readable gzip file ({exc}); decompress it, or check the "
                        "download") from None
     if not count:
@@ -216,6 +228,18 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                        (f" after the {skip_rows} skipped by [log] skip_rows" if skip_rows else ""))
     data = {field: np.frombuffer(values[field], dtype=float).copy() for field in values}
     return data, header_lines
+
+
+def is_text_encoding(encoding) -> bool:
+    """Whether ``encoding`` names a text encoding :func:`open` reads (``"utf-8"``, ``"cp1252"``; not an unknown name
+    nor a bytes-to-bytes or text-to-text codec such as ``"zlib"`` or ``"rot13"``)."""
+    if not isinstance(encoding, str) or not encoding:
+        return False
+    try:
+        info = codecs.lookup(encoding)
+    except LookupError:
+        return False
+    return getattr(info, "_is_text_encoding", True)
 
 
 def _gzipped(path) -> bool:

@@ -21,7 +21,8 @@ import numpy as np
 from ..errors import ConfigError, LogError, toml_text
 from ..extras import require
 from ..validators import is_real, is_whole
-from .log import DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, named_log, read_csv_columns
+from .log import (DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, is_text_encoding,
+                  named_log, read_csv_columns)
 from ..record import delayed
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
@@ -109,11 +110,7 @@ class LogOptions:
                                                         "default) or \",\" (a European spreadsheet's export)")
                 opts["decimal"] = v
             elif k == "encoding":
-                try:
-                    known = isinstance(v, str) and bool(v) and codecs.lookup(v) is not None
-                except LookupError:
-                    known = False
-                if not known:
+                if not is_text_encoding(v):
                     raise ConfigError("log.encoding", v, "give the CSV file's text encoding, e.g. \"utf-8\" (the "
                                                          "default) or \"cp1252\" (a Windows spreadsheet's legacy "
                                                          "export)")
