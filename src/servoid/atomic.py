@@ -179,6 +179,16 @@ class atomic_paths:
     """
 
     def __init__(self, paths, *, overwrite: bool = True):
+        paths = list(paths)
+        seen = {}
+        for p in paths:
+            # one target given twice got two temporary files, renamed in turn: the last, empty one replaced the
+            # written one (servoid validate --json x --plot x left x empty)
+            key = os.path.normcase(os.path.abspath(Path(p).resolve()))
+            if key in seen:
+                raise ServoidError(f"output {str(p)!r} is given twice (also as {str(seen[key])!r}): one output "
+                                   "would replace the other; give each output its own file name")
+            seen[key] = p
         self._items = [atomic_path(p, overwrite=overwrite) for p in paths]
         self._stack = contextlib.ExitStack()
 
