@@ -197,9 +197,15 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
                 raise LogError(f"log {str(path)!r}: {kind} '{name}' (for 't') is of a time type ({raw.dtype}), "
                                f"read in seconds from its unit; remove [log] time_scale = {opts.time_scale:g}")
             ns = raw.astype("datetime64[ns]" if raw.dtype.kind == "M" else "timedelta64[ns]").astype(np.int64)
-            if raw.dtype.kind == "M":
-                ns = ns - ns[0] if ns.size else ns
-            data[fld] = ns * 1e-9
+            # a missing time (NaT) is read as NaN, which the time-axis check names by its row; as an integer it was
+            # -2^63 ns, a jump of 9e9 s named as a logger's restart
+            nat = np.isnat(raw)
+            if raw.dtype.kind == "M" and ns.size:
+                first = np.flatnonzero(~nat)
+                ns = ns - (ns[first[0]] if first.size else 0)
+            secs = ns * 1e-9
+            secs[nat] = math.nan
+            data[fld] = secs
             continue
         try:
             a = np.asarray(raw, dtype=float)
