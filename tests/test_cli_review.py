@@ -358,3 +358,23 @@ def test_validate_names_a_bounded_divergence_of_the_re_simulation(stage_log):
     params = {"a": 2.0, "b": -120.0, "k": 3.0, "fc": 4.0, "beta": 0.7}
     with pytest.raises(servoid.ServoidError, match=r"^parameters: .*'b': -120.0.*does not follow the reference"):
         servoid.validate(log, cfg, params)
+
+
+def test_one_file_given_for_two_outputs_is_refused_before_the_work(tmp_path, stage, monkeypatch, capsys):
+    # `validate --json x --plot x` left x empty (two temporary files renamed in turn onto x); `sweep --history
+    # out/sweep.csv` ran every trial first
+    import servoid.experiments.montecarlo as mc
+
+    def never(*a, **k):
+        raise AssertionError("the trials ran before the outputs were checked")
+
+    monkeypatch.setattr(mc, "run_sweep", never)
+    out = tmp_path / "sw"
+    assert main(["sweep", str(stage), "--trials", "1", "--out", str(out), "--history", str(out / "sweep.csv")]) != 0
+    assert "is given twice" in capsys.readouterr().err
+    x = tmp_path / "x.out"
+    assert main(["validate", str(tmp_path / "no-log.csv"), "-c", str(stage), "--parameters", str(tmp_path / "p.json"),
+                 "--json", str(x), "--plot", str(x)]) != 0
+    err = capsys.readouterr().err
+    assert "is given twice" in err and "give each output its own file name" in err
+    assert not x.exists()

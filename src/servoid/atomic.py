@@ -25,7 +25,7 @@ from pathlib import Path
 from .errors import ServoidError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "atomic_paths",
-           "check_output", "check_output_dir", "ensure_writable_dir", "json_safe", "json_text"]
+           "check_distinct_outputs", "check_output", "check_output_dir", "ensure_writable_dir", "json_safe", "json_text"]
 
 
 def _umask() -> int:
@@ -162,6 +162,30 @@ class atomic_path:
         return False
 
 
+def check_distinct_outputs(paths) -> None:
+    """Refuse two outputs that name one file (``--json x --plot x``): one would replace the other.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path or None
+        The outputs; None (an option not given) is ignored.
+
+    Raises
+    ------
+    ServoidError
+        Naming the path given twice and the fix.
+    """
+    seen = {}
+    for p in paths:
+        if not p:
+            continue
+        key = os.path.normcase(os.path.abspath(Path(p).resolve()))
+        if key in seen:
+            raise ServoidError(f"output {str(p)!r} is given twice (also as {str(seen[key])!r}): one output would "
+                               "replace the other; give each output its own file name")
+        seen[key] = p
+
+
 class atomic_paths:
     """Context manager for a set of outputs written together: every file or none.
 
@@ -180,15 +204,9 @@ class atomic_paths:
 
     def __init__(self, paths, *, overwrite: bool = True):
         paths = list(paths)
-        seen = {}
-        for p in paths:
-            # one target given twice got two temporary files, renamed in turn: the last, empty one replaced the
-            # written one (servoid validate --json x --plot x left x empty)
-            key = os.path.normcase(os.path.abspath(Path(p).resolve()))
-            if key in seen:
-                raise ServoidError(f"output {str(p)!r} is given twice (also as {str(seen[key])!r}): one output "
-                                   "would replace the other; give each output its own file name")
-            seen[key] = p
+        # one target given twice got two temporary files, renamed in turn: the last, empty one replaced the written
+        # one (servoid validate --json x --plot x left x empty)
+        check_distinct_outputs(paths)
         self._items = [atomic_path(p, overwrite=overwrite) for p in paths]
         self._stack = contextlib.ExitStack()
 

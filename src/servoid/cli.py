@@ -35,8 +35,8 @@ from pathlib import Path
 from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
 from .control.pd import VELOCITY_SOURCES
-from .atomic import (atomic_paths, atomic_write_bytes, atomic_write_json, atomic_write_text, check_output,
-                     check_output_dir, ensure_writable_dir)
+from .atomic import (atomic_paths, atomic_write_bytes, atomic_write_json, atomic_write_text,
+                     check_distinct_outputs, check_output, check_output_dir, ensure_writable_dir)
 from .errors import ServoidError
 from .estimators.registry import METHODS as REGISTRY, online_methods
 from .export import to_json_dict
@@ -187,6 +187,7 @@ def _cmd_identify(args) -> int:
     cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
+    check_distinct_outputs((args.json, args.plot))
     log = read_log(_log_path(args, cfg), cfg.log)
     if args.checkpoint_every and not args.checkpoint:
         raise ServoidError(f"--checkpoint-every {args.checkpoint_every}: give the file to write with --checkpoint "
@@ -208,6 +209,7 @@ def _cmd_validate(args) -> int:
     cfg = _config_of(args)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
+    check_distinct_outputs((args.json, args.plot))
     log = read_log(_log_path(args, cfg), cfg.log)
     try:
         params = json.loads(Path(args.parameters).read_text(encoding="utf-8"))
@@ -305,6 +307,7 @@ def _cmd_sweep(args) -> int:
                              if args.out else [])
     for p in outs:
         _check_new(p, args.force)
+    check_distinct_outputs(outs)            # --history out/sweep.csv: named before the trials run
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
                      encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
                      keep_history=bool(args.history))
