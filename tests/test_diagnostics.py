@@ -119,7 +119,9 @@ def test_estimates_that_leave_the_finite_numbers_are_named_and_the_excitation_te
                     log.reference_velocity[:n])
         assert not np.all(np.isfinite(h.theta[-1]))
         assert h.diverged.startswith("the estimates left the finite numbers at sample 1")
-        assert f"identifier.{method}.P0" in h.diverged
+        # the gradients have no P0 ("identifier.gradient.P0" named a key the configuration refuses): their gamma
+        key = "gamma" if method == "gradient" else "P0"
+        assert f"a smaller identifier.{method}.{key} or another method" in h.diverged
         ex = excitation(h.extras["phi"], h.active, log.sample_time, cfg.plant.parameters, theta=h.theta[-1])
     assert ex.excluded > 0 and not ex.passed and ex.message()
 

@@ -323,9 +323,19 @@ class OnlineEstimator(ABC):
                 first = int(np.flatnonzero(~np.all(np.isfinite(theta), axis=1))[0])
                 self.diverged = (f"the estimates left the finite numbers at sample {first} of {n} (they are "
                                  f"{theta[first].tolist()} there): the result is no estimate; a theta0 nearer the "
-                                 f"plant, a smaller identifier.{getattr(self, 'method', 'METHOD')}.P0 or another method "
-                                 "(batch-ls) may identify this record")
+                                 f"plant, {self._smaller_gain()}another method (batch-ls) may identify this record")
         return EstimatorHistory(theta, error, active, info_min, info_cond, r_min, self.diverged, extras)
+
+    def _smaller_gain(self) -> str:
+        """The divergence message's setting to lower: the method's ``P0`` (rls, kalman, proposed) or its adaptation
+        gain ``gamma`` (the gradients, which have no ``P0``: "identifier.gradient.P0" named a key the configuration
+        refuses), or nothing for a method with neither."""
+        cfg = getattr(self, "config", None)
+        method = getattr(self, "method", None)
+        for key in ("P0", "gamma"):
+            if method and hasattr(cfg, key):
+                return f"a smaller identifier.{method}.{key} or "
+        return ""
 
     def _run_kernel(self, start: int, cols: tuple, outs: tuple):
         """Run samples ``start, start + 1, ...`` of ``cols`` (position, velocity, acceleration, input, reference,
