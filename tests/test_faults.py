@@ -268,3 +268,27 @@ def test_a_divergence_limit_below_theta0_is_refused():
     with pytest.raises(ConfigError, match=r"faults\.diverge.*b = 43\.5.*diverge >= 1"):
         guarded_identifier(_cfg(faults={"diverge": 0.5}), 1e-3, "proposed")
     guarded_identifier(_cfg(faults={"diverge": 1.0}), 1e-3, "proposed")           # 1 is always above theta0
+
+
+def test_the_guard_reads_a_truncating_counter_at_its_cells_centres_as_identify_does():
+    # FaultGuard fed the uncentred positions to an estimator built for the centred sensor: guarded_identifier,
+    # servoid live and identify --checkpoint differed from identify on a [sensor] quantizer = "floor" record
+    import copy
+
+    import servoid
+    from servoid.identification import identify_streaming
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("mass-spring-coulomb")).raw)
+    raw["simulation"]["duration"] = 0.5
+    raw["sensor"]["quantizer"] = "floor"
+    raw["sensor"]["resolution"] = 1e-3
+    cfg = parse_config(raw)
+    assert cfg.sensor.centre_shift
+    log = servoid.simulate(cfg)
+    want = servoid.identify(log, cfg).theta
+    guard = servoid.guarded_identifier(cfg, log.sample_time)
+    for k in range(len(log)):
+        got = guard.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(identify_streaming(log, cfg).theta, want)

@@ -157,6 +157,12 @@ class FaultGuard:
 
     def update(self, position, input, reference, reference_velocity):
         cfg, est, diff = self.config, self.online.estimator, self.online.differentiator
+        shift = getattr(self.online, "shift", 0.0)
+        if shift:
+            # a truncating counter's record read at its cells' centres, as OnlineIdentifier.update and identify
+            # (centred_log) read it: the estimator is built for the centred sensor, and the uncentred positions it
+            # was fed made guarded_identifier, servoid live and identify --checkpoint differ from identify
+            position, reference = position + shift, reference + shift
         t = self.t0 + self.k * self.h
         self.k += 1
         bad = not math.isfinite(position)
