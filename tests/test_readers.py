@@ -43,6 +43,17 @@ def test_mat_matrix_columns_by_matlab_index(tmp_path):
         read_log(tmp_path / "log.mat", LogOptions(dict(cols, input="data")))
 
 
+def test_a_column_of_a_wide_mat_matrix_says_the_signals_are_rows(tmp_path):
+    # a 4 x N matrix (MATLAB's [t; q; r; u]) mapped t = "data(:,1)" read 4 values: "time 0 repeats the previous one,
+    # and 2 of 3 intervals are 0: the time column's resolution is coarser than the sample interval"
+    d = _data()
+    scipy.io.savemat(tmp_path / "log.mat", {"data": np.vstack([d["time"], d["q"], d["qd"], d["u"]])})
+    cols = {"t": "data(:,1)", "position": "data(:,2)", "reference": "data(:,3)", "input": "data(:,4)"}
+    with pytest.raises(LogError, match=r"\[log\] t = \"data\(:,1\)\": the matrix 'data' is 4 x 50, so its column 1 "
+                                       r"holds 4 values: its signals look stored as rows .* save it transposed"):
+        read_log(tmp_path / "log.mat", LogOptions(cols))
+
+
 def test_mat_struct_fields_by_dotted_name(tmp_path):
     # a drive tool's log: every column a field of one struct (nested one level deeper for the input)
     d = _data()

@@ -261,6 +261,14 @@ def _read_mat(path: Path, opts: LogOptions) -> dict:
                 raise LogError(f"log {str(path)!r}: [log] {fld} = \"{name}\": the matrix '{base}' has "
                                f"{matrices[base][1]} columns (shape {matrices[base]}); give a column from 1 to "
                                f"{matrices[base][1]} (MATLAB's numbering)")
+            rows, cols = matrices[base]
+            if rows < cols:
+                # a column of a wide matrix holds a handful of values: the time check then spoke of a clock's
+                # resolution ("2 of 3 intervals are 0") for a file whose signals are its rows
+                raise LogError(f"log {str(path)!r}: [log] {fld} = \"{name}\": the matrix '{base}' is {rows} x {cols}, "
+                               f"so its column {k} holds {rows} values: its signals look stored as rows (MATLAB's "
+                               f"[t; q; r; u]); save it transposed ({base} = {base}.' before save) and map its "
+                               "columns")
             variables[name] = np.asarray(variables[base])[:, k - 1]
             continue
         if name in matrices:
