@@ -252,3 +252,15 @@ def test_a_corrupt_gzip_stream_is_a_log_error(tmp_path):
     p.write_bytes(bytes(raw))
     with pytest.raises(LogError, match=r"is not a readable gzip file"):
         read_log_csv(p)
+
+
+def test_blank_lines_where_the_header_belongs_are_named(tmp_path):
+    # "column 't' (for 't') is missing; header has []" for a file of blank lines, or a blank line above the header
+    p = tmp_path / "log.csv"
+    p.write_text("\n\n\n")
+    with pytest.raises(LogError, match=r"holds only blank lines; it needs a header row with \['t', 'position'"):
+        read_log_csv(p)
+    p.write_text("# logger v2\n\n" + HEADER + "\n0,0,0,0,0\n")
+    with pytest.raises(LogError, match=r"has a blank line 2 where the header belongs; remove the blank line\(s\) "
+                                       r"above the header row"):
+        read_log_csv(p)

@@ -158,6 +158,16 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 after = f" after {comments} comment line(s) starting with '#'" if comments else ""
                 raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
+            if _empty(header):
+                # a blank line where the header belongs: "column 't' is missing; header has []" named no cause
+                line = comments + sep_line + 1
+                rest = any(not _empty(row) for row in reader)
+                what = ("holds only blank lines" + (f" after {comments} comment line(s) starting with '#'"
+                                                    if comments else "")) if not rest else \
+                    f"has a blank line {line} where the header belongs"
+                fix = ("it needs a header row with " if not rest else "remove the blank line(s) above the header row "
+                       "with ")
+                raise LogError(f"log file {str(path)!r} {what}; {fix}{list(REQUIRED_COLUMNS)}")
             dups = sorted({h for h in header if header.count(h) > 1})
             if dups:
                 raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
