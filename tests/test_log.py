@@ -213,18 +213,18 @@ def test_a_sep_line_is_not_called_a_comment(tmp_path):
     assert "'#'" not in str(err.value)
 
 
-def test_a_decimal_comma_with_a_comma_delimiter_is_refused(tmp_path):
-    # decimal = "," with delimiter = "," read "0,5" as two fields without a word
+def test_a_decimal_comma_with_a_comma_delimiter_reads_quoted_numbers_and_names_unquoted_ones(tmp_path):
+    # decimal = "," with a ',' delimiter: quoted cells ("0,5") are unambiguous and read; an unquoted decimal comma
+    # splits its number in two, and the field-count message says so
     from servoid.io.log import read_csv_columns
 
     p = tmp_path / "log.csv"
-    p.write_text("t,position,reference,input\n0,0,1,2\n")
-    with pytest.raises(LogError, match=r"decimal mark ',' \(\[log\] decimal\) is also the delimiter.*"
-                                       r"set \[log\] delimiter = \";\""):
+    p.write_text('t,position,reference,input\n"0,0","1,5",2,3\n"0,1","1,25",2,3\n')
+    cols, _ = read_csv_columns(p, decimal=",")
+    assert cols["t"].tolist() == [0.0, 0.1] and cols["position"].tolist() == [1.5, 1.25]
+    p.write_text("t,position,reference,input\n0,0,1,5,2,3\n")
+    with pytest.raises(LogError, match=r"6 fields, header has 4; .* splits it in two unless the cell is quoted"):
         read_csv_columns(p, decimal=",")
-    p.write_text("sep=,\nt,position,reference,input\n0,0,1,2\n")
-    with pytest.raises(LogError, match=r"the file's \"sep=,\" line"):
-        read_csv_columns(p, decimal=",", delimiter=";")
 
 
 @pytest.mark.parametrize("encoding", ["no-such-encoding", "rot13", "zlib"])

@@ -145,12 +145,6 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                 delimiter = declared.group(1)
                 sep_line = 1
                 first = fh.readline()
-            if comma and delimiter == ",":
-                declared_by = "the file's \"sep=,\" line" if sep_line else "[log] delimiter"
-                raise LogError(f"log {str(path)!r}: decimal mark ',' ([log] decimal) is also the delimiter (','; "
-                               f"{declared_by}): a number such as 0,5 would be read as two fields; a file with "
-                               "decimal commas is separated by another character: set [log] delimiter = \";\" (or "
-                               "the file's delimiter)")
             reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
             try:
                 header = [h.strip() for h in next(reader)]
@@ -194,8 +188,11 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                     if _blank(row):
                         raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: a blank line between data "
                                        "rows; remove it (blank lines are accepted only at the end of the file)")
+                    both = ("; with [log] decimal = \",\" and a ',' delimiter, a number's decimal comma splits it "
+                            "in two unless the cell is quoted (\"0,5\"): quote the numbers, or export the file with "
+                            "a ';' delimiter ([log] delimiter = \";\")") if comma and delimiter == "," else ""
                     raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: {len(row)} fields, header has "
-                                   f"{width}; the row is truncated or has extra cells")
+                                   f"{width}; the row is truncated or has extra cells{both}")
                 for field, name, j in wanted:
                     text = row[j]
                     cell = text.replace(",", ".") if comma else text
