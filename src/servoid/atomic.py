@@ -218,6 +218,16 @@ class atomic_paths:
             raise
 
     def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            # every target checked before the first rename: one that turned into a folder while the block ran
+            # stopped its own rename only, after the members exited before it had been renamed (a partial set)
+            try:
+                for item in self._items:
+                    check_output(item.path)
+            except BaseException as err:
+                if not self._stack.__exit__(type(err), err, err.__traceback__):
+                    raise
+                return False
         return self._stack.__exit__(exc_type, exc, tb)
 
 
