@@ -442,3 +442,16 @@ def test_a_sample_counter_is_offered_the_sample_time_as_time_scale(tmp_path):
                                        r"set time_scale to the sample time in s instead"):
         read_log(tmp_path / "log.mat", LogOptions(cols))
     assert read_log(tmp_path / "log.mat", LogOptions(cols, time_scale=5e-4)).sample_time == pytest.approx(5e-4)
+
+
+def test_a_raised_time_tolerance_does_not_loosen_the_sample_time_check(tmp_path):
+    # [log] time_tolerance = 0.09 (what the jitter hint offers) let sample_time = 0.001 pass for a 1.8 ms record:
+    # the check allowed 10 times the tolerance, 90 %
+    t = np.arange(100) * 1.8e-3
+    q = np.sin(30 * t)
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,input\n" + "".join(f"{a},{b},{b},{b}\n" for a, b in zip(t, q)))
+    for tol in (1e-3, 0.09):
+        with pytest.raises(LogError, match=r"sample time 0\.0018 s, but \[log\] sample_time = 0\.001 s"):
+            read_log(p, LogOptions({}, sample_time=0.001, time_tolerance=tol))
+    assert read_log(p, LogOptions({}, sample_time=0.0018, time_tolerance=0.09)).sample_time == pytest.approx(1.8e-3)

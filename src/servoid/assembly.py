@@ -423,7 +423,9 @@ class OnlineIdentifier:
         opts = getattr(config, "log", None)
         logged = getattr(opts, "sample_time", None)
         # the reader's own tolerance on a file's step against [log] sample_time (servoid.io.readers.read_log)
-        tol = 10.0 * float(getattr(opts, "time_tolerance", 1e-3) or 1e-3)
+        from .record import sample_time_tolerance
+
+        tol = sample_time_tolerance(getattr(opts, "time_tolerance", None))
         if logged is not None and abs(float(sample_time) / float(logged) - 1.0) > tol:
             # the record's own sample time, where the configuration states it: a stream at another rate identifies
             # another plant, silently (a user's review: 0.01 s given for a 1 kHz stream, estimates 7-86 % of the truth)

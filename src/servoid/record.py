@@ -97,6 +97,18 @@ def whole_gaps(t, tolerance: float = DEFAULT_TIME_TOLERANCE, h: float | None = N
     return rows + 1, k[rows].astype(int)
 
 
+def sample_time_tolerance(time_tolerance: float | None) -> float:
+    """The relative mismatch allowed between a record's step and ``[log] sample_time``: ten times
+    ``[log] time_tolerance``, at most 1 %.
+
+    The record's step is its mean interval (or the median one), accurate far beyond the spread of single intervals;
+    ``time_tolerance`` raised for jittering stamps (up to 0.4, as :func:`check_time` offers) made the check accept a
+    ``sample_time`` of 1 ms for a 1.8 ms record.
+    """
+    tol = float(time_tolerance or DEFAULT_TIME_TOLERANCE)
+    return min(10.0 * tol, 10.0 * DEFAULT_TIME_TOLERANCE)
+
+
 #: The largest relative deviation of a sample interval from the median for which a time axis is offered the
 #: ``[log] time_tolerance`` that reads it on its mean step (stamps that jitter by a few %, +/-3 % on each stamp being up
 #: to 6 % on an interval); beyond it the sampling itself is irregular.

@@ -23,7 +23,7 @@ from ..extras import require
 from ..validators import is_real, is_whole
 from .log import (DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, is_text_encoding,
                   named_log, read_csv_columns)
-from ..record import delayed
+from ..record import delayed, sample_time_tolerance
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
@@ -434,7 +434,7 @@ def read_log(path, options=None) -> Log:
                            "the clock really is in seconds)")
         if opts.sample_time is not None:
             ratio = log.sample_time / opts.sample_time
-            if abs(ratio - 1.0) > 10 * opts.time_tolerance:
+            if abs(ratio - 1.0) > sample_time_tolerance(opts.time_tolerance):
                 hint = (f"; set [log] sample_time = {log.sample_time:.6g} (the file's step) or remove it, or convert "
                         "the time column with [log] time_scale")
                 for name, scale in _CLOCK_UNITS:
@@ -472,7 +472,7 @@ def _check_memory_clock(log: Log, config) -> None:
     logged = getattr(opts, "sample_time", None)
     if logged is not None:
         # the configuration states the record's step: the arrays must have it (read_log's check of a file's)
-        tol = 10.0 * float(getattr(opts, "time_tolerance", 1e-3) or 1e-3)
+        tol = sample_time_tolerance(getattr(opts, "time_tolerance", None))
         if abs(h / float(logged) - 1.0) > tol:
             raise LogError(f"Log t: sample time {h:.6g} s, but the configuration's [log] sample_time is "
                            f"{float(logged):g} s; pass the time in seconds on the record's own grid, or change [log] "
