@@ -378,3 +378,25 @@ def test_one_file_given_for_two_outputs_is_refused_before_the_work(tmp_path, sta
     err = capsys.readouterr().err
     assert "is given twice" in err and "give each output its own file name" in err
     assert not x.exists()
+
+
+def test_identify_interrupted_while_drawing_leaves_no_json(tmp_path, monkeypatch):
+    # identify --json --plot: Ctrl-C while the figure was drawn left the JSON without its PNG (validate and demo
+    # already wrote their pair together)
+    import re
+
+    import servoid.result as result
+
+    stage = tmp_path / "servo.toml"
+    stage.write_text(re.sub(r"(?m)^duration = .*$", "duration = 5.0",
+                            servoid.example_path("servo-benchmark").read_text(), count=1))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(stage), "-o", str(log)]) == 0
+
+    def interrupted(self, path=None, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(result.Identification, "plot", interrupted)
+    assert main(["identify", str(log), "-c", str(stage), "--method", "rls", "--json", str(tmp_path / "r.json"),
+                 "--plot", str(tmp_path / "r.png")]) == 130
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "r.png").exists()

@@ -166,13 +166,17 @@ def _saturation_warning(cfg, log) -> str | None:
 
 def _report(result, json_path=None, plot_path=None, config=None) -> None:
     print(result.table())
-    if json_path:
-        data = to_json_dict(result, config) if config is not None else result.to_dict()
-        atomic_write_json(json_path, data)
-        print(f"wrote {json_path}")
-    if plot_path:
-        result.plot(plot_path)
-        print(f"wrote {plot_path}")
+    outs = [p for p in (json_path, plot_path) if p]
+    # both files or neither, as validate and demo write theirs: an interrupt while the figure was drawn left the JSON
+    # without it (a review, 2026-12-24)
+    with atomic_paths(outs) as tmps:
+        tmp = dict(zip(outs, tmps))
+        if json_path:
+            atomic_write_json(tmp[json_path], to_json_dict(result, config) if config is not None else result.to_dict())
+        if plot_path:
+            result.plot(tmp[plot_path])
+    for p in outs:
+        print(f"wrote {p}")
 
 
 def _log_path(args, cfg) -> str:
