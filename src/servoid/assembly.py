@@ -23,7 +23,7 @@ from .estimators.observer import VelocityObserver, observer_defaults
 from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY, change_methods
 from .estimators.rescale import ScaleProbe
-from .record import Log
+from .record import Log, sample_time_tolerance
 
 __all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "corrected_input_lowpass", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier", "source_use", "VELOCITY_ONLY"]
@@ -423,8 +423,6 @@ class OnlineIdentifier:
         opts = getattr(config, "log", None)
         logged = getattr(opts, "sample_time", None)
         # the reader's own tolerance on a file's step against [log] sample_time (servoid.io.readers.read_log)
-        from .record import sample_time_tolerance
-
         tol = sample_time_tolerance(getattr(opts, "time_tolerance", None))
         if logged is not None and abs(float(sample_time) / float(logged) - 1.0) > tol:
             # the record's own sample time, where the configuration states it: a stream at another rate identifies
