@@ -38,3 +38,40 @@ def test_atomic_paths_checks_every_target_before_the_first_rename(tmp_path):
             a.mkdir()
     assert not b.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"] and a.is_dir()
+
+
+def test_a_ctrl_c_between_the_renames_waits_for_the_last(tmp_path, monkeypatch):
+    """An interrupt that arrives while the set is renamed into place is raised after the last rename: the whole set
+    is there (it was raised from the first rename, leaving part of the set)."""
+    import os
+    import signal
+
+    import pytest
+
+    import servoid.atomic as atomic
+
+    real = os.replace
+    calls = []
+
+    def replace_and_interrupt(src, dst):
+        real(src, dst)
+        calls.append(dst)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+    monkeypatch.setattr(atomic.os, "replace", replace_and_interrupt)
+    # Python's own Ctrl-C handler, whatever the test runner's worker installed
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    a, b = tmp_path / "a.json", tmp_path / "b.png"
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with atomic.atomic_paths([a, b]) as (ta, tb):
+                ta.write_text("1")
+                tb.write_text("2")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert len(calls) == 2 and a.read_text() == "1" and b.read_text() == "2"

@@ -25,7 +25,8 @@ from pathlib import Path
 from .errors import ServoidError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "atomic_paths",
-           "check_distinct_outputs", "check_output", "check_output_dir", "ensure_writable_dir", "json_safe", "json_text"]
+           "check_distinct_outputs", "check_output", "check_output_dir", "ensure_writable_dir", "signals_deferred",
+           "json_safe", "json_text"]
 
 
 def _umask() -> int:
@@ -192,7 +193,9 @@ class atomic_paths:
     Yields one temporary path per target (as :class:`atomic_path` does for one); they are renamed into
     place only when the whole block has succeeded, one after the other, so that an interrupt (Ctrl-C)
     or an error while the slow members (a figure) are written leaves none of the set behind, rather
-    than the first files of it (which a rerun without ``--force`` then refuses to overwrite).
+    than the first files of it (which a rerun without ``--force`` then refuses to overwrite).  SIGINT and
+    SIGTERM are held back while the renames run (:func:`signals_deferred`): one that arrives between two
+    renames is raised after the last, with the whole set in place.
 
     Parameters
     ----------
@@ -228,7 +231,38 @@ class atomic_paths:
                 if not self._stack.__exit__(type(err), err, err.__traceback__):
                     raise
                 return False
+            with signals_deferred():
+                return self._stack.__exit__(None, None, None)
         return self._stack.__exit__(exc_type, exc, tb)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Within the block SIGINT and SIGTERM are held (in the main thread; elsewhere nothing changes): one that arrives
+    while a set of outputs is renamed into place is handed to its own handler when the block ends, after the last
+    rename (a Ctrl-C raises KeyboardInterrupt then).  Python-level handlers, not a thread's signal mask: a process
+    with other threads (a test runner's worker) has the signal delivered to one of them, and the main thread raises
+    it all the same."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    kinds = (signal.SIGINT, signal.SIGTERM)
+    previous = {k: signal.signal(k, lambda signum, frame: caught.append(signum)) for k in kinds}
+    try:
+        yield
+    finally:
+        for k, handler in previous.items():
+            signal.signal(k, handler)
+        if caught:
+            handler = previous[caught[0]]
+            if callable(handler):
+                handler(caught[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(caught[0])
 
 
 def ensure_writable_dir(path, *, option: str = "output folder") -> Path:
