@@ -126,6 +126,15 @@ def test_estimates_that_leave_the_finite_numbers_are_named_and_the_excitation_te
     assert ex.excluded > 0 and not ex.passed and ex.message()
 
 
+def test_an_excitation_test_on_rows_that_are_all_nan_says_nan_not_only_beyond_1e150():
+    """NaN rows are left out with the huge ones; the message named only "beyond 1e150" for them."""
+    phi = np.full((50, 2), np.nan)
+    phi[:10] = 1e200
+    ex = excitation(phi, np.ones(50, dtype=bool), 0.01, ("a", "b"))
+    assert ex.excluded == 50 and not ex.passed
+    assert "NaN, infinite, or beyond 1e+150 in magnitude" in ex.message()
+
+
 def test_the_excitation_test_never_reports_a_negative_eigenvalue():
     """One update's Gram matrix is rank one: eigh's rounding gave -9.9e-16, printed as the information's lambda_min."""
     rng = np.random.default_rng(2)

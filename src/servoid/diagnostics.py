@@ -76,7 +76,8 @@ class Excitation:
             return f"lambda-PE test (27) passed: normalised lambda_min >= {self.worst:.3g} in every window"
         if self.excluded and not len(self.window_min):
             return (f"excitation not evaluated: the regressor of all {self.excluded} updates left the finite numbers "
-                    "(beyond 1e150: the estimates or the velocity they read diverged)")
+                    f"(NaN, infinite, or beyond {FINITE_REGRESSOR:g} in magnitude: the estimates or the velocity they "
+                    "read diverged)")
         where = (f" in the window from {self.span[0]:.4g} to {self.span[1]:.4g} s" if all(map(math.isfinite, self.span))
                  and len(self.window_min) > 1 else "")
         text = (f"excitation too poor: normalised lambda_min of the information matrix falls to {self.worst:.2e} "
