@@ -785,8 +785,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         # a batch LS whose record did not keep its second pass (the model's loop through the sensor) reports its first
         # pass, whose residual holds the staircase the pass removes (0.25 % against 0.04 % on the review's joint): it
         # is compared with its twins' first pass, not with the second pass most of them keep
-        first_pass = (method == "batch-ls" and not through_sensor
-                      and _method_gains(config, "batch-ls").derivatives == "corrected")
+        g_batch = _method_gains(config, "batch-ls") if method == "batch-ls" else None
+        first_pass = (method == "batch-ls" and not through_sensor and g_batch.derivatives == "corrected"
+                      and g_batch.form == "acceleration")
         details["twin_residual_pass"] = "first" if first_pass else "reported"
         tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms, first_pass=first_pass)
         details["twin_residual_rms"] = [float(v) for v in twin_rms]

@@ -313,6 +313,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
             # std key, though every other method gives one)
             std = _model_std(pm, np.asarray(res.theta, dtype=float), np.asarray(res.covariance, dtype=float),
                              config.plant.phi)
+            # the same rows as the acceleration form's regression (same filter, differences, hold and decimation): the
+            # record's checks below read it, as they read every other method's
+            rows_res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
         elif cfg.derivatives == "source":
             res = _batch_on_source(log, config, cfg)
             theta = np.asarray(res.theta, dtype=float)
@@ -348,25 +351,71 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         if fallback:
             warnings.append(fallback)
     warnings += _record_checks(log, config, settings["gains"], settings)
-    if cfg.form != "force":
-        # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation
-        hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
-        hist.extras["phi"][res.rows], hist.extras["target"][res.rows] = res.regressor_matrix, res.target
-        if res.instruments is not None:
-            # the model-corrected IV's instruments: its std is the IV sandwich (servoid.assessment)
-            hist.extras["instrument"] = np.full((n, theta.size), np.nan)
-            hist.extras["instrument"][res.rows] = res.instruments
-        kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
-                                                        .get("kept"))
-        settled = not (cfg.derivatives == "corrected" and settings.get("corrected", {}).get("warning"))
-        a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
-        std, settings["assessment"] = a.std, a.details
-        warnings += a.warnings
+    # the fitted rows (filtered, decimated) as the history's regression; std corrected for their correlation (the
+    # force form: the acceleration form's rows, x'' = theta . phi at the force form's estimate, which the checks read)
+    fitted = rows_res if cfg.form == "force" else res
+    hist.extras.update(phi=np.full((n, theta.size), np.nan), target=nan.copy())
+    hist.extras["phi"][fitted.rows], hist.extras["target"][fitted.rows] = fitted.regressor_matrix, fitted.target
+    # the model-corrected IV's instruments: its std is the IV sandwich (servoid.assessment); the force form's
+    # normal equations X^T (gain u - X P) = 0 are -M X^T (x'' - theta . phi) = 0 on the same rows, the
+    # acceleration regression with the force regressor X as instruments, and its sandwich is the force fit's own
+    instruments = res.regressor_matrix if cfg.form == "force" else res.instruments
+    if instruments is not None:
+        hist.extras["instrument"] = np.full((n, theta.size), np.nan)
+        hist.extras["instrument"][res.rows] = instruments
+    kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
+                                                    .get("kept"))
+    settled = not (cfg.derivatives == "corrected" and settings.get("corrected", {}).get("warning"))
+    a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
+    settings["assessment"] = a.details
+    if cfg.form == "force":
+        # IDIM-LS keeps its own std (its regression's, the residual taken as white: the EMPS benchmark's published
+        # table); where the record's spread is clearly larger, it says so
+        understated = _understated_std(config, theta, std, a.std)
+        if a.std is not None:
+            a.details["assessed_std"] = [float(v) for v in a.std]
+        if understated:
+            warnings.append(understated)
+    else:
+        std = a.std
         if physical is not None:
             physical_std = _physical_std(config, theta, std, a.covariance)
+    warnings += a.warnings
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+#: The force-form batch LS's own std is named as too small where the assessed one is this many times larger.
+UNDERSTATED_STD = 2.0
+
+
+def _understated_std(config: Config, theta, own, assessed) -> str | None:
+    """The force-form batch LS (IDIM-LS) reports its regression's std, ``sigma^2 (X^T X)^-1`` with the residual taken
+    as white; the assessment's (the same fit's batch-means sandwich, its rows being the acceleration regression with
+    the force regressor as instruments, and its simulated twins' deviations) is what the record shows.  A warning
+    naming the parameters whose assessed std is more than :data:`UNDERSTATED_STD` times the reported one, with the
+    wider interval; None where none is."""
+    if assessed is None or own is None:
+        return None
+    own, assessed = np.asarray(own, dtype=float), np.asarray(assessed, dtype=float)
+    names = config.plant.parameters
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = assessed / own
+    bad = [i for i in range(len(names)) if not ratio[i] <= UNDERSTATED_STD]
+    if not bad:
+        return None
+
+    def half(i):
+        return f"{196.0 * assessed[i] / abs(theta[i]):.2g} %" if theta[i] and math.isfinite(assessed[i]) else "infinite"
+
+    return ("the std of " + ", ".join(f"{names[i]} ({ratio[i]:.3g} times)" for i in bad)
+            + " is too small: the force-form batch LS reports its regression's std (IDIM-LS's, the residual taken as "
+              "white), while the record's residual correlation and its simulated twins (the same fit on replays of the "
+              "identified model in the record's loop, which show the filter's and the derivatives' bias) give a 95 % "
+              "interval of " + ", ".join(f"{names[i]} +/- {half(i)}" for i in bad)
+            + "; the estimates may be off by that much (settings.assessment.assessed_std; the acceleration form, "
+              "form = \"acceleration\", reports such a std itself)")
 
 
 def _cutoff_fallback(config: Config, gains: dict) -> str | None:

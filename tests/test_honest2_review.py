@@ -1,0 +1,58 @@
+"""Review honest2 (2026-12-24): the less-used methods' results on a user's own plants.
+
+(a) the force-form batch LS (IDIM-LS, ``[identifier.batch-ls] form = "force"``) ran no assessment: a user's stage
+identified 1.5-2 % off with a reported std of 0.3-0.5 % and no warning.
+"""
+
+import numpy as np
+
+import servoid
+
+
+def _stage(**identifier):
+    """A user's linear stage with a spring and an offset (metres, a 2 um scale, 1 kHz), IDIM-LS with [physical]."""
+    raw = {
+        "plant": {"parameters": ["d", "k", "beta", "g"], "regressor": ["-velocity", "-position", "1", "input"],
+                  "theta": [3.0, 40.0, 0.05, 2.5]},
+        "physical": {"gain": 12.0, "inertia": "m", "names": {"d": "c", "k": "ks", "beta": "f0"}},
+        "controller": {"kp": 400.0, "kd": 20.0},
+        "reference": {"kind": "sines", "amplitudes": [0.01, 0.005], "frequencies": [0.7, 2.3]},
+        "sensor": {"resolution": 2e-6, "seed": 5},
+        "simulation": {"duration": 6.0, "sample_time": 0.001},
+        "identifier": {"theta0": [1.5, 20.0, 0.025, 1.25], "batch-ls": {"form": "force"}, **identifier},
+    }
+    return servoid.load_config(raw)
+
+
+def test_force_form_batch_ls_says_when_its_std_is_too_small():
+    """The force form keeps IDIM-LS's own std (EMPS's published table), here 0.5 % with the estimates 1.8-2.2 % off
+    (4-5 std): it now runs the assessment and warns, naming each parameter, with the record's wider interval, which
+    holds the truth."""
+    cfg = _stage(uncertainty="twins")
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg, "batch-ls")
+    truth = np.array(cfg.plant.theta)
+    err = np.abs(res.theta - truth)
+    assert np.all(err > 0.01 * truth) and np.all(err > 3 * res.std)  # the case: off, and outside its own interval
+    assessed = np.array(res.settings["assessment"]["assessed_std"])
+    assert np.all(err < 1.96 * assessed)
+    found = [w for w in res.warnings if "is too small: the force-form batch LS" in w]
+    assert len(found) == 1 and all(f"{n} (" in found[0] for n in cfg.plant.parameters), res.warnings
+    # the physical parameters keep theirs, and the table, the JSON and the warnings agree
+    d = res.to_dict()
+    assert set(d["physical_std"]) == {"m", "c", "ks", "f0"} and d["warnings"] == res.warnings
+
+
+def test_force_form_sandwich_is_the_force_fits_own():
+    """The assessment reads the acceleration regression on the force form's rows with the force regressor as
+    instruments (its normal equations): the IV sandwich at the force estimate is its own fit's spread, 0.96-1.52 times
+    IDIM-LS's white std on this stage (its residual's correlation and the Student factor), below the warning's 2."""
+    cfg = _stage(uncertainty="sandwich")
+    res = servoid.identify(servoid.simulate(cfg), cfg, "batch-ls")
+    ratio = np.array(res.settings["assessment"]["assessed_std"]) / res.std
+    assert np.all((ratio > 0.8) & (ratio < 1.7)), ratio
+    assert not [w for w in res.warnings if "is too small" in w]
+    phi, y, z = (np.asarray(res.history.extras[k]) for k in ("phi", "target", "instrument"))
+    ok = np.isfinite(y)
+    r = y[ok] - phi[ok] @ res.theta
+    assert np.all(np.abs(z[ok].T @ r) < 1e-6 * np.sqrt((z[ok] ** 2).sum(axis=0) * (r @ r)))
