@@ -56,3 +56,33 @@ def test_force_form_sandwich_is_the_force_fits_own():
     ok = np.isfinite(y)
     r = y[ok] - phi[ok] @ res.theta
     assert np.all(np.abs(z[ok].T @ r) < 1e-6 * np.sqrt((z[ok] ** 2).sum(axis=0) * (r @ r)))
+
+
+def _clock_log(path, step):
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "position", "reference", "input"])
+        for k in range(300):
+            w.writerow([k * step, 0.01 * np.sin(0.05 * k), 0.01 * np.sin(0.05 * k + 0.1), np.cos(0.05 * k)])
+    return path
+
+
+def test_a_time_scale_for_the_wrong_unit_names_the_clock(tmp_path):
+    """(b) A us clock (t = 0, 1000, 2000, ...) read with the ms scale 1e-3 was one sample per second, which the clock
+    check skipped for any time_scale: batch-ls failed on 'cutoff_hz = 30.0 above Nyquist 0.5 Hz', rls and kalman ran
+    with nonsense warnings; read with 1e-9, a 1 MHz record whose message was a rate_time_scale.  Both now name the
+    clock and the scale that reads it; the right scale, or a confirmed sample_time, reads it."""
+    import pytest
+
+    from servoid.errors import LogError
+    from servoid.io.readers import LogOptions, read_log
+
+    p = _clock_log(tmp_path / "us.csv", 1000)
+    for scale in (1e-3, 1e-9):
+        with pytest.raises(LogError, match=rf"with \[log\] time_scale = {scale:g} \(a step of 1000 in the file's "
+                                           r"clock\) .* looks like microseconds: set time_scale = 1e-06"):
+            read_log(p, LogOptions(time_scale=scale))
+    assert read_log(p, LogOptions(time_scale=1e-6)).sample_time == pytest.approx(1e-3)
+    assert read_log(p, LogOptions(time_scale=1e-3, sample_time=1.0)).sample_time == pytest.approx(1.0)

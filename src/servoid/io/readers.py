@@ -432,6 +432,19 @@ def read_log(path, options=None) -> Log:
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) is too slow for a servo log read "
                            f"in seconds; the clock {_clock_hint(h)}{counter} (or set sample_time = {h:.6g} in [log] if "
                            "the clock really is in seconds)")
+        if (opts.sample_time is None and opts.time_scale != 1.0
+                and not _FASTEST_SAMPLE_TIME <= log.sample_time <= SLOWEST_SAMPLE_TIME):
+            # a time_scale for another unit than the clock's (1e-3 for a us clock: one sample per second), which the
+            # check above skips: the methods ran on it with nonsense and no word of the clock
+            h, raw = log.sample_time, log.sample_time / opts.time_scale
+            units = [(name, scale) for name, scale in clock_units(raw) if scale != opts.time_scale]
+            fix = (" or ".join(f"the clock looks like {name}: set time_scale = {scale:g} (sample time "
+                               f"{raw * scale:.6g} s)" for name, scale in units) if units else
+                   "check the time column's unit and set time_scale to convert it to seconds")
+            raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) with [log] time_scale = "
+                           f"{opts.time_scale:g} (a step of {raw:.6g} in the file's clock) is outside a servo log's "
+                           f"{1.0 / SLOWEST_SAMPLE_TIME:g} Hz - {1.0 / _FASTEST_SAMPLE_TIME:g} Hz; {fix} in [log] (or "
+                           f"set sample_time = {h:.6g} in [log] if that really is the rate)")
         if opts.sample_time is not None:
             ratio = log.sample_time / opts.sample_time
             if abs(ratio - 1.0) > sample_time_tolerance(opts.time_tolerance):
