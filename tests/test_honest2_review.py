@@ -86,3 +86,24 @@ def test_a_time_scale_for_the_wrong_unit_names_the_clock(tmp_path):
             read_log(p, LogOptions(time_scale=scale))
     assert read_log(p, LogOptions(time_scale=1e-6)).sample_time == pytest.approx(1e-3)
     assert read_log(p, LogOptions(time_scale=1e-3, sample_time=1.0)).sample_time == pytest.approx(1.0)
+
+
+def test_a_jittering_us_clock_is_named_as_a_us_clock(tmp_path):
+    """(b) A us counter whose stamps jitter by a few us (999-1003 per sample) was told of intervals of "1002 s" and
+    offered a time_tolerance; only with that set did the clock's unit come up.  The clock comes first now."""
+    import csv
+
+    import pytest
+
+    from servoid.errors import LogError
+    from servoid.io.readers import read_log
+
+    p = _clock_log(tmp_path / "us.csv", 1000)
+    rows = list(csv.reader(open(p)))
+    for k, r in enumerate(rows[1:]):
+        r[0] = str(1000 * k + (0, 2, -1, 3)[k % 4])
+    with open(p, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    with pytest.raises(LogError, match=r"median sample time 10\d\d s .* looks like microseconds: set time_scale = 1e-06 "
+                                       r".* sample interval .* differs from the median"):
+        read_log(p)

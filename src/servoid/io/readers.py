@@ -414,9 +414,21 @@ def read_log(path, options=None) -> Log:
         cols.setdefault("reference_velocity", None)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
         cols = _scaled(cols, opts)
-        log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
-                  header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
-                  input_delay=opts.input_delay)
+        try:
+            log = Log(**cols, time_tolerance=opts.time_tolerance, nan_columns=_nan_columns(opts),
+                      header_lines=header_lines, file_time_scale=opts.time_scale, file_columns=dict(opts.columns),
+                      input_delay=opts.input_delay)
+        except LogError as exc:
+            # a clock in another unit whose stamps also jitter (a us counter, 999-1002 per sample) was told only its
+            # "1002 s" intervals and a time_tolerance, which then led to the clock's message: the clock's first
+            t = np.asarray(cols["t"], dtype=float)
+            step = float(np.median(np.diff(t))) if t.size > 1 and np.all(np.isfinite(t)) else math.nan
+            if opts.sample_time is None and opts.time_scale == 1.0 and step > SLOWEST_SAMPLE_TIME:
+                raise LogError(f"column 't': median sample time {step:.6g} s ({1.0 / step:.3g} Hz) "
+                               f"is too slow for a servo log read in seconds; the clock {_clock_hint(step)} (or set "
+                               f"sample_time = {step:.6g} in [log] if the clock really is in seconds); and, in the "
+                               f"file's unit read as s: {exc}") from None
+            raise
         _check_position_moves(log, opts)
         if opts.input_delay:
             # the plant's input: the logged command input_delay samples later (on the log's samples, dropped rows
