@@ -9,7 +9,7 @@ import numpy as np
 import servoid
 
 
-def _stage(**identifier):
+def _stage(form="force", **identifier):
     """A user's linear stage with a spring and an offset (metres, a 2 um scale, 1 kHz), IDIM-LS with [physical]."""
     raw = {
         "plant": {"parameters": ["d", "k", "beta", "g"], "regressor": ["-velocity", "-position", "1", "input"],
@@ -19,7 +19,7 @@ def _stage(**identifier):
         "reference": {"kind": "sines", "amplitudes": [0.01, 0.005], "frequencies": [0.7, 2.3]},
         "sensor": {"resolution": 2e-6, "seed": 5},
         "simulation": {"duration": 6.0, "sample_time": 0.001},
-        "identifier": {"theta0": [1.5, 20.0, 0.025, 1.25], "batch-ls": {"form": "force"}, **identifier},
+        "identifier": {"theta0": [1.5, 20.0, 0.025, 1.25], "batch-ls": {"form": form}, **identifier},
     }
     return servoid.load_config(raw)
 
@@ -107,3 +107,26 @@ def test_a_jittering_us_clock_is_named_as_a_us_clock(tmp_path):
     with pytest.raises(LogError, match=r"median sample time 10\d\d s .* looks like microseconds: set time_scale = 1e-06 "
                                        r".* sample interval .* differs from the median"):
         read_log(p)
+
+
+def _decimated(log, k):
+    """A log of every ``k``-th sample of ``log``, as a logger slower than the loop writes it (not a simulation's)."""
+    pick = slice(None, None, k)
+    return servoid.Log(t=log.t[pick], position=log.position[pick], reference=log.reference[pick],
+                       reference_velocity=log.reference_velocity[pick], input=log.input[pick])
+
+
+def test_a_log_decimated_against_the_controller_is_named():
+    """(c) A 1 kHz loop logged at 500 Hz identified 0.5 % off at 4-18 std (the stage; a Duffing flexure's damping
+    1.1 %) with no warning: every method holds each logged command over a log sample.  The configuration states the
+    loop's period ([simulation] sample_time): a log at 2 times it is named; the log at the loop's rate is not."""
+    cfg = _stage("acceleration", uncertainty="sandwich")
+    full = servoid.simulate(cfg)
+    found = [w for w in servoid.identify(_decimated(full, 2), cfg, "rls").warnings if "decimated against" in w]
+    assert len(found) == 1 and "0.002 s (500 Hz) is 2 times the configuration's [simulation] sample_time 0.001 s" \
+        in found[0]
+    assert not [w for w in servoid.identify(_decimated(full, 1), cfg, "rls").warnings if "decimated against" in w]
+    # without a stated [simulation] sample_time nothing is known of the loop's rate: nothing is said
+    raw = {k: v for k, v in cfg.raw.items() if k != "simulation"}
+    quiet = servoid.load_config(raw)
+    assert not [w for w in servoid.identify(_decimated(full, 2), quiet, "rls").warnings if "decimated against" in w]

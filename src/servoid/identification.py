@@ -477,6 +477,33 @@ def _span_warning(log: Log, config: Config) -> str | None:
             f"amplitude, at least {MIN_SPAN_STEPS} steps) or use a finer sensor")
 
 
+#: A log whose sample time is this many times the configuration's stated controller period or more is named.
+DECIMATED_RATIO = 1.5
+
+
+def _rate_warning(log: Log, config: Config) -> str | None:
+    """The log's sample time against ``[simulation] sample_time`` where the configuration states it (the controller's
+    and the identifier's period): a log recorded slower than the loop runs (decimated, 1 kHz loop logged at 500 Hz)
+    holds commands that changed between its samples, while every method, the batch LS's model loop and the twins hold
+    each logged command over a log sample; a warning where the log's step is :data:`DECIMATED_RATIO` times it or
+    more."""
+    sim = (getattr(config, "raw", None) or {}).get("simulation") or {}
+    if "sample_time" not in sim or getattr(log, "simulated", False):
+        return None
+    h, hc = float(log.sample_time), float(config.simulation.sample_time)
+    if not (hc > 0 and h >= DECIMATED_RATIO * hc):
+        return None
+    k = h / hc
+    what = f"{round(k)} times" if abs(k - round(k)) < 1e-3 * k else f"{k:.3g} times"
+    return (f"the log's sample time {h:.6g} s ({1.0 / h:.4g} Hz) is {what} the configuration's [simulation] "
+            f"sample_time {hc:.6g} s, the controller's period: a log decimated against the loop's rate holds commands "
+            "that changed between its samples, while every method (and the simulated twins that give the std) holds each "
+            "logged command over a log sample, so the estimates carry a bias their std does not include (a review's "
+            "stage and Duffing flexure, 1 kHz loops logged at 500 Hz: damping 0.44-0.50 % off at 8-18 std and 1.1 % at "
+            "2.6-8.4 std); log every controller sample, or set "
+            "[simulation] sample_time to the log's if the loop runs at that rate")
+
+
 def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> list:
     """The record against the configuration, whatever the method: the sensor's grid, the reference velocity and
     the controller (:func:`servoid.consistency.log_checks`); their numbers go to ``settings["record_checks"]``."""
@@ -485,8 +512,8 @@ def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> lis
         # "none": no assessment and no warnings beyond the sensor's (the simulated twins' quiet runs)
         return warnings
     found, settings["record_checks"] = checks_memo(log, config, log_checks)
-    span = _span_warning(log, config)
-    return warnings + ([span] if span else []) + found
+    span, rate = _span_warning(log, config), _rate_warning(log, config)
+    return warnings + [w for w in (span, rate) if w] + found
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
