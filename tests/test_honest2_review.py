@@ -38,6 +38,11 @@ def test_force_form_batch_ls_says_when_its_std_is_too_small():
     assert np.all(err < 1.96 * assessed)
     found = [w for w in res.warnings if "is too small: the force-form batch LS" in w]
     assert len(found) == 1 and all(f"{n} (" in found[0] for n in cfg.plant.parameters), res.warnings
+    # the cause, named: the acceleration form on the same rows is 0.4-0.6 % off, IDIM-LS 1.4-1.6 % from it; the
+    # lack-of-fit test, which would name terms for that error, is skipped
+    forms = [w for w in res.warnings if "the acceleration form's least squares on the same rows disagree" in w]
+    assert len(forms) == 1 and all(f"{n} +1." in forms[0] for n in cfg.plant.parameters), forms
+    assert "skipped" in res.settings["assessment"]["lack_of_fit"]
     # the physical parameters keep theirs, and the table, the JSON and the warnings agree
     d = res.to_dict()
     assert set(d["physical_std"]) == {"m", "c", "ks", "f0"} and d["warnings"] == res.warnings

@@ -1037,7 +1037,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     if weak:
         details["lack_of_fit"] = {"skipped": "excitation too weak (variance inflation)"}
     elif fit is not None and not settled:
-        details["lack_of_fit"] = {"skipped": "the model-corrected batch LS it leans on did not settle"}
+        details["lack_of_fit"] = {"skipped": "the batch LS it leans on did not settle"}
     elif compare and fit is not None and np.all(np.isfinite(fit)) and not getattr(log, "dropouts", 0):
         try:
             lof = _lack_of_fit_memo(log, config, fit)

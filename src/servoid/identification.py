@@ -366,6 +366,11 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     kept = cfg.derivatives == "corrected" and bool((settings.get("corrected", {}).get("through_sensor") or {})
                                                     .get("kept"))
     settled = not (cfg.derivatives == "corrected" and settings.get("corrected", {}).get("warning"))
+    forms = _forms_warning(config, theta, rows_res.theta) if cfg.form == "force" else None
+    if forms:
+        # the force form's estimate is not the record's fit: the lack-of-fit test would name terms for its error
+        warnings.append(forms)
+        settled = False
     a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
     settings["assessment"] = a.details
     if cfg.form == "force":
@@ -384,6 +389,26 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     return Identification("batch-ls", REGISTRY["batch-ls"].label, config.plant.parameters, theta.copy(),
                           np.array(config.theta0(), dtype=float), truth, log.t, hist, settings, std=std,
                           warnings=warnings, physical=physical, physical_std=physical_std)
+
+
+def _forms_warning(config: Config, theta, acceleration) -> str | None:
+    """The force form's estimates against the acceleration form's least squares on the same rows: IDIM-LS has the
+    acceleration differentiated from the position as a regressor, whose noise attenuates the inertia (errors in
+    variables) and scales every other parameter up; a warning where they differ by more than the tolerance."""
+    theta, acceleration = np.asarray(theta, dtype=float), np.asarray(acceleration, dtype=float)
+    tol = float(getattr(config.identifier, "tolerance", 1.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        diff = 100.0 * (theta - acceleration) / np.abs(acceleration)
+    names = config.plant.parameters
+    bad = [i for i in range(len(names)) if not abs(diff[i]) <= tol]
+    if not bad:
+        return None
+    return ("the force-form batch LS and the acceleration form's least squares on the same rows disagree: "
+            + ", ".join(f"{names[i]} {diff[i]:+.3g} %" for i in bad)
+            + f" (tolerance {tol:g} %): IDIM-LS has the acceleration differentiated from the position as a regressor, "
+              "whose noise attenuates the inertia and scales every other parameter up (errors in variables), so the "
+              "estimates may be off by that much; use form = \"acceleration\" (the model-corrected batch LS, the "
+              "default) or a lower identifier.batch-ls.lowpass_hz")
 
 
 #: The force-form batch LS's own std is named as too small where the assessed one is this many times larger.
