@@ -135,3 +135,16 @@ def test_a_log_decimated_against_the_controller_is_named():
     raw = {k: v for k, v in cfg.raw.items() if k != "simulation"}
     quiet = servoid.load_config(raw)
     assert not [w for w in servoid.identify(_decimated(full, 2), quiet, "rls").warnings if "decimated against" in w]
+
+
+def test_a_decimated_log_of_a_differencing_drive_names_decimation_without_a_simulation_section():
+    """(c) Without [simulation] nothing states the loop's rate; a drive that differences its encoder leaves a log
+    decimated by 2 that no PD law reproduces, and the controller check, which said so, now names decimation among
+    the causes (a review's 5000-count spring axis: rls 2-17 % off)."""
+    cfg = _stage("acceleration", uncertainty="sandwich")
+    raw = {k: v for k, v in cfg.raw.items() if k != "simulation"}
+    raw["controller"] = {**raw["controller"], "velocity_source": "difference"}
+    diff = servoid.load_config(raw)
+    log = _decimated(servoid.simulate(diff), 2)
+    found = [w for w in servoid.identify(log, diff, "rls").warnings if "no PD law of this form reproduces it" in w]
+    assert len(found) == 1 and "the log keeps every n-th sample of a faster loop" in found[0], found

@@ -684,8 +684,9 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                      f"kd = {_num(item.fit_kd, 3)} with velocity_source = \"{item.velocity_source}\", leaves "
                      f"{_pct(item.fit_slow)} below {_num(slow_cutoff_hz(h))} Hz (the position's uncertainty "
                      f"through the law allows {_pct(item.floor_slow)}): the drive's controller is not the configured "
-                     "PD law (an integrator, a filter, a feed-forward not in the log), or the input or position "
-                     "column is not the loop's; log a feed-forward as [log] additive_input, and expect every "
+                     "PD law (an integrator, a filter, a feed-forward not in the log), the input or position "
+                     "column is not the loop's, or the log keeps every n-th sample of a faster loop (whose velocity "
+                     "difference spans the loop's period, not the log's: log every controller sample); log a feed-forward as [log] additive_input, and expect every "
                      "method's estimates (they simulate the configured loop or read the input) to be biased")
     return check
 
