@@ -109,8 +109,8 @@ def test_a_jittering_us_clock_is_named_as_a_us_clock(tmp_path):
         r[0] = str(1000 * k + (0, 2, -1, 3)[k % 4])
     with open(p, "w", newline="") as f:
         csv.writer(f).writerows(rows)
-    with pytest.raises(LogError, match=r"median sample time 10\d\d s .* looks like microseconds: set time_scale = 1e-06 "
-                                       r".* sample interval .* differs from the median"):
+    with pytest.raises(LogError, match=r"median sample time 10\d\d s .* looks like microseconds: set "
+                                       r"time_scale = 1e-06 .* sample interval .* differs from the median"):
         read_log(p)
 
 

@@ -686,8 +686,9 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                      f"through the law allows {_pct(item.floor_slow)}): the drive's controller is not the configured "
                      "PD law (an integrator, a filter, a feed-forward not in the log), the input or position "
                      "column is not the loop's, or the log keeps every n-th sample of a faster loop (whose velocity "
-                     "difference spans the loop's period, not the log's: log every controller sample); log a feed-forward as [log] additive_input, and expect every "
-                     "method's estimates (they simulate the configured loop or read the input) to be biased")
+                     "difference spans the loop's period, not the log's: log every controller sample); log a "
+                     "feed-forward as [log] additive_input, and expect every method's estimates (they simulate the "
+                     "configured loop or read the input) to be biased")
     return check
 
 

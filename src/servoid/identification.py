@@ -432,7 +432,8 @@ def _understated_std(config: Config, theta, own, assessed) -> str | None:
         return None
 
     def half(i):
-        return f"{196.0 * assessed[i] / abs(theta[i]):.2g} %" if theta[i] and math.isfinite(assessed[i]) else "infinite"
+        finite = theta[i] and math.isfinite(assessed[i])
+        return f"{196.0 * assessed[i] / abs(theta[i]):.2g} %" if finite else "infinite"
 
     return ("the std of " + ", ".join(f"{names[i]} ({ratio[i]:.3g} times)" for i in bad)
             + " is too small: the force-form batch LS reports its regression's std (IDIM-LS's, the residual taken as "
@@ -522,9 +523,9 @@ def _rate_warning(log: Log, config: Config) -> str | None:
     what = f"{round(k)} times" if abs(k - round(k)) < 1e-3 * k else f"{k:.3g} times"
     return (f"the log's sample time {h:.6g} s ({1.0 / h:.4g} Hz) is {what} the configuration's [simulation] "
             f"sample_time {hc:.6g} s, the controller's period: a log decimated against the loop's rate holds commands "
-            "that changed between its samples, while every method (and the simulated twins that give the std) holds each "
-            "logged command over a log sample, so the estimates carry a bias their std does not include (a review's "
-            "stage and Duffing flexure, 1 kHz loops logged at 500 Hz: damping 0.44-0.50 % off at 8-18 std and 1.1 % at "
+            "that changed between its samples, while every method (and the simulated twins that give the std) holds "
+            "each logged command over a log sample, so the estimates carry a bias their std does not include (a "
+            "review's stage and Duffing flexure, 1 kHz loops logged at 500 Hz: damping 0.44-0.50 % off at 8-18 std and 1.1 % at "
             "2.6-8.4 std); log every controller sample, or set "
             "[simulation] sample_time to the log's if the loop runs at that rate")
 
