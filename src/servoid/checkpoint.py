@@ -26,7 +26,7 @@ from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
 __all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "checkpoint_weights",
-           "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES"]
+           "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES", "RecordDigest"]
 
 #: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
 #: older servoid stores ``estimator.ws`` where the estimator now has ``estimator.state``; it still loads.
@@ -123,6 +123,26 @@ def migrate_state(state: dict) -> dict:
     return out
 
 
+class RecordDigest:
+    """Running SHA-256 digests of a record's columns over its first samples: a checkpoint of a record keeps the
+    digests of the samples it has seen, so that it resumes only on the same record (or that record with samples
+    appended), not on another log of the same configuration, which it continued without a word (a review,
+    2026-12-24: 32 % off).  ``columns`` maps a name to its array; NaN is hashed as one NaN whatever its bits."""
+
+    def __init__(self, columns: dict):
+        self._cols = {k: np.asarray(v, dtype=np.float64) for k, v in columns.items()}
+        self._hash = {k: hashlib.sha256() for k in self._cols}
+        self.done = 0
+
+    def digest(self, k: int) -> dict:
+        """The columns' digests over samples ``0 .. k - 1`` (``k`` at least the last one asked for)."""
+        for name, col in self._cols.items():
+            part = col[self.done:k]
+            self._hash[name].update(np.ascontiguousarray(np.where(np.isnan(part), np.nan, part)).tobytes())
+        self.done = max(self.done, int(k))
+        return {name: h.hexdigest()[:16] for name, h in self._hash.items()}
+
+
 def config_fingerprint(config) -> str:
     return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -185,14 +205,16 @@ def _older(method: str, config) -> str:
     return f"{method}/{kind}" if kind and kind not in ("auto", "algebraic") else method
 
 
-def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "") -> None:
+def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", record: dict | None = None) -> None:
     """Write ``obj``'s state, the next sample index, the config fingerprint and the estimator that runs,
-    atomically."""
+    atomically; ``record``, the :class:`RecordDigest` of the samples before ``sample``, where there is a record."""
     state = capture_state(obj)
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else "",
             # the weights the run was given (chosen on the whole record by identify: a resumed run keeps them)
             "weights": _weights(config, method)}
+    if record is not None:
+        meta["record"] = dict(record)
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.asarray(json_text(meta)), **{f"s:{k}": v for k, v in state.items()})
     atomic_write_bytes(path, buf.getvalue())
@@ -213,8 +235,12 @@ def checkpoint_weights(path) -> dict:
         return {}
 
 
-def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
-    """Restore ``obj`` from ``path``; returns the index of the next sample to process."""
+def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) -> int:
+    """Restore ``obj`` from ``path``; returns the index of the next sample to process.
+
+    ``record(sample)``: this record's :meth:`RecordDigest.digest` over its first ``sample`` samples (None where it is
+    shorter); a checkpoint that holds the digests of its record is refused on a record whose first samples differ.
+    """
     p = Path(path)
     if not p.is_file():
         raise ServoidError(f"checkpoint {str(p)!r} does not exist")
@@ -232,6 +258,14 @@ def load_checkpoint(path, obj, *, config=None, method: str = "") -> int:
                            "config file (and method) or start afresh")
     if method and meta.get("method") and meta["method"] != method:
         raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
+    saved = meta.get("record")
+    mine = record(int(meta["sample"])) if record is not None and isinstance(saved, dict) else None
+    differ = [k for k, v in (saved or {}).items() if mine is not None and k in mine and mine[k] != v]
+    if differ:
+        raise ServoidError(f"checkpoint {str(p)!r} was written on another record: this log's first {int(meta['sample'])} "
+                           f"samples differ from the ones the checkpoint has seen in {', '.join(differ)}; resume on "
+                           "the log it was written on (or that log with samples appended), or start afresh without "
+                           "--resume")
     runs = _runs_as(obj)
     # a checkpoint older than the "auto" derivative source ran the method as its name says, on the configured source
     was = meta.get("runs_as") or (_older(meta.get("method"), config) if meta.get("method") else runs)

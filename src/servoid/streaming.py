@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembly import OnlineIdentifier
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import RecordDigest, load_checkpoint, save_checkpoint
 from .config import Config
 from .errors import ServoidError
 from .estimators.base import EstimatorHistory
@@ -59,8 +59,13 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
     online = guarded_identifier(config, log.sample_time, method, t0=float(log.t[0]))
     n = len(log)
     start = 0
+    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
+    x, u, r = log.position, log.input, log.reference
+    # the samples a checkpoint has seen: it resumes on this record (or this record grown), not on another log
+    digest = RecordDigest({"t": log.t, "position": x, "reference": r, "input": u, "reference_velocity": rv})
     if resume is not None:
-        start = load_checkpoint(resume, online, config=config, method=method)
+        start = load_checkpoint(resume, online, config=config, method=method,
+                                record=lambda k: digest.digest(k) if k <= n else None)
         if not 0 <= start <= n:
             raise ServoidError(f"checkpoint {resume!r} stops at sample {start}, beyond this log's {n} samples")
         if start == n:
@@ -73,8 +78,6 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
     phi = np.full((n, p), np.nan)
     target = np.full(n, np.nan)
     active = np.zeros(n, dtype=bool)
-    rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
-    x, u, r = log.position, log.input, log.reference
     for k in range(start, n):
         theta[k] = online.update(x[k], u[k], r[k], rv[k])
         if not math.isnan(est.error):
@@ -82,9 +85,10 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
             phi[k] = est.update_regressor
             target[k] = est.target
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
-            save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method)
+            save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method,
+                            record=digest.digest(k + 1))
     if checkpoint:
-        save_checkpoint(checkpoint, online, sample=n, config=config, method=method)
+        save_checkpoint(checkpoint, online, sample=n, config=config, method=method, record=digest.digest(n))
     nan = np.full(n, np.nan)
     hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
     return StreamRun(online, est, hist, start)

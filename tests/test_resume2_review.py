@@ -1,0 +1,124 @@
+"""A review's own machines (2026-12-24): a stage logged in encoder counts, mV and ms, a pendulum at 2 ms with
+dropouts and ``[faults]``; checkpoints, resumption, validate, simulate and the CLI's numbers."""
+
+import tomllib
+
+import numpy as np
+import pytest
+
+import servoid
+from servoid.cli import main
+from servoid.identification import identify_streaming
+from servoid.io.config import parse_config as _parse
+
+
+def parse_config(text):
+    return _parse(tomllib.loads(text))
+
+STAGE = """
+[plant]
+parameters = ["a", "b", "fc"]
+regressor = ["-velocity", "input", "-tanh(200*velocity)"]
+theta = [8.0, 2.5, 0.05]
+
+[controller]
+kp = 500.0
+kd = 20.0
+velocity_source = "difference"
+
+[reference]
+kind = "sines"
+amplitudes = [{amp}, 0.01]
+frequencies = [3.0, 7.0]
+
+[sensor]
+resolution = 1e-6
+seed = {seed}
+
+[simulation]
+duration = 2.0
+sample_time = 0.001
+
+[identifier]
+theta0 = [4.0, 1.25, 0.025]
+uncertainty = "none"
+weights = "rule"
+"""
+
+LOG = """
+[faults]
+max_gap = 5
+
+[log]
+t = "t_ms"
+position = "enc_cnt"
+reference = "ref_cnt"
+reference_velocity = "refvel_cnt_per_ms"
+input = "u_mV"
+time_scale = 0.001
+position_scale = 1e-6
+input_scale = 0.001
+on_nan = "skip"
+"""
+
+
+def _stage_csv(path, amp=0.02, seed=3, rows=None):
+    """The stage simulated in m and V, written as its logger writes it: ms, counts, counts per ms and mV."""
+    log = servoid.simulate(parse_config(STAGE.format(amp=amp, seed=seed)))
+    n = len(log) if rows is None else rows
+    pos = np.rint(log.position / 1e-6)
+    pos[[300, 301, 900]] = np.nan                       # encoder dropouts, handled by [faults]
+    lines = ["# stage logger v2.1, axis X", "t_ms,enc_cnt,ref_cnt,refvel_cnt_per_ms,u_mV"]
+    for k in range(n):
+        p = "" if np.isnan(pos[k]) else str(int(pos[k]))
+        lines.append(f"{k},{p},{float(log.reference[k] / 1e-6)!r},"
+                     f"{float(log.reference_velocity[k] * 1e-3 / 1e-6)!r},{float(log.input[k] * 1000)!r}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture
+def stage(tmp_path):
+    cfg = parse_config(STAGE.format(amp=0.02, seed=3) + LOG)
+    return cfg, tmp_path
+
+
+def test_a_checkpoint_resumes_bit_identically_on_its_log_and_is_refused_on_another(stage):
+    cfg, tmp = stage
+    whole = servoid.read_log(_stage_csv(tmp / "a.csv"), cfg.log)
+    part = servoid.read_log(_stage_csv(tmp / "a-part.csv", rows=1200), cfg.log)
+    other = servoid.read_log(_stage_csv(tmp / "b.csv", amp=0.025, seed=4), cfg.log)
+    assert whole.dropouts == 3
+    full = servoid.identify(whole, cfg)
+    ck = tmp / "ck.npz"
+    identify_streaming(part, cfg, checkpoint=ck, checkpoint_every=500)
+    # another log of the same configuration: refused, naming the columns that differ (it was continued without a
+    # word, the estimates 32 % off on a 12 s record)
+    with pytest.raises(servoid.ServoidError, match="written on another record: this log's first 1200 samples "
+                                                   "differ .* in position, reference, input"):
+        identify_streaming(other, cfg, resume=ck)
+    # the same log, grown: the estimates and the fault counts of the uninterrupted run, to the last bit
+    resumed = identify_streaming(whole, cfg, resume=ck)
+    np.testing.assert_array_equal(resumed.theta, full.theta)
+    assert resumed.settings["faults"] == full.settings["faults"]
+    assert resumed.settings["resumed_at"] == 1200
+
+
+def test_cli_resume_on_another_log_is_refused_and_on_its_own_is_bit_identical(stage, capsys):
+    cfg, tmp = stage
+    conf = tmp / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3) + LOG)
+    a, b = _stage_csv(tmp / "a.csv"), _stage_csv(tmp / "b.csv", amp=0.025, seed=4)
+    part = _stage_csv(tmp / "a-part.csv", rows=1500)
+    ck = tmp / "ck.npz"
+    assert main(["identify", str(part), "-c", str(conf), "--checkpoint", str(ck), "--checkpoint-every", "400"]) == 0
+    capsys.readouterr()
+    assert main(["identify", str(b), "-c", str(conf), "--resume", str(ck)]) == 2
+    err = capsys.readouterr().err
+    assert "was written on another record" in err and "Traceback" not in err
+    assert main(["identify", str(a), "-c", str(conf), "--resume", str(ck), "--json", str(tmp / "r.json")]) == 0
+    assert main(["identify", str(a), "-c", str(conf), "--json", str(tmp / "w.json")]) == 0
+    import json
+
+    r, w = (json.loads((tmp / f).read_text())["parameters"] for f in ("r.json", "w.json"))
+    assert r == w
