@@ -122,3 +122,18 @@ def test_cli_resume_on_another_log_is_refused_and_on_its_own_is_bit_identical(st
 
     r, w = (json.loads((tmp / f).read_text())["parameters"] for f in ("r.json", "w.json"))
     assert r == w
+
+
+@pytest.mark.parametrize("text, shown", [("NaN", "b = nan is not finite"), ("-Infinity", "b = -inf is not finite"),
+                                         ("1e400", "b = inf is not finite")])
+def test_validate_names_the_parameter_that_is_not_finite(tmp_path, capsys, text, shown):
+    conf = tmp_path / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3))
+    assert main(["simulate", str(conf), "-o", str(tmp_path / "log.csv")]) == 0
+    par = tmp_path / "p.json"
+    par.write_text('{"parameters": {"a": 8.0, "b": %s, "fc": 0.05}}' % text)
+    capsys.readouterr()
+    assert main(["validate", str(tmp_path / "log.csv"), "-c", str(conf), "--parameters", str(par)]) == 2
+    err = capsys.readouterr().err
+    # the parameter by name, not the whole dict "are not all finite"
+    assert shown in err and "'a': 8.0" not in err and "Traceback" not in err

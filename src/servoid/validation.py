@@ -134,7 +134,10 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
                            "fill them, or validate on a complete record")
     if not np.all(np.isfinite(theta)):
-        raise ServoidError(f"parameters: {dict(zip(names, theta))} are not all finite")
+        bad = [f"{n} = {v:g}" for n, v in zip(names, theta) if not np.isfinite(v)]
+        raise ServoidError(f"parameters: {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (a NaN or "
+                           "inf in servoid identify --json is an identification that diverged); give finite values "
+                           "for every parameter")
     h = log.sample_time
     n = len(log)
     sim = SimulationConfig(duration=(n - 1) * h, sample_time=h, substeps=config.simulation.substeps)
