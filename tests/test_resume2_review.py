@@ -137,3 +137,52 @@ def test_validate_names_the_parameter_that_is_not_finite(tmp_path, capsys, text,
     err = capsys.readouterr().err
     # the parameter by name, not the whole dict "are not all finite"
     assert shown in err and "'a': 8.0" not in err and "Traceback" not in err
+
+
+UNCONTROLLED = """
+[plant]
+parameters = ["a", "k"{extra_name}]
+regressor = ["-velocity", "position"{extra_term}]
+theta = [0.5, {k}{extra_theta}]
+initial_state = [0.3, 0.0]
+
+[controller]
+kp = 10.0
+kd = 0.8
+
+[reference]
+kind = "sines"
+amplitudes = [0.8]
+frequencies = [1.5]
+
+[simulation]
+duration = {duration}
+sample_time = 0.002
+"""
+
+
+@pytest.mark.parametrize("k, duration, where", [(4.0, 5.0, "does not follow the reference"),
+                                                (1e4, 10.0, "the closed loop diverged at")])
+@pytest.mark.parametrize("input_term", [False, True])
+def test_simulate_of_a_plant_without_input_names_the_model_not_the_gains(k, duration, where, input_term):
+    # an unstable plant without an input term (or with its gain at 0): the message blamed kp and kd ("use gains that
+    # stabilise this plant"), which no gains can do
+    extra = dict(extra_name=', "b"', extra_term=', "input"', extra_theta=", 0.0") if input_term else \
+        dict(extra_name="", extra_term="", extra_theta="")
+    cfg = parse_config(UNCONTROLLED.format(k=k, duration=duration, **extra))
+    with pytest.raises(servoid.ConfigError) as err:
+        servoid.simulate(cfg)
+    msg = str(err.value)
+    assert where in msg and "use gains" not in msg
+    if input_term:
+        assert msg.startswith("config: plant.theta = [0.5, ") and "the input's parameter b is 0" in msg
+    else:
+        assert msg.startswith("config: plant.regressor = ") and "the plant's model has no input term" in msg
+
+
+def test_cli_simulate_of_a_stable_plant_without_input_warns(tmp_path, capsys):
+    conf = tmp_path / "free.toml"
+    conf.write_text(UNCONTROLLED.format(k=-20.0, duration=2.0, extra_name="", extra_term="", extra_theta=""))
+    assert main(["simulate", str(conf), "-o", str(tmp_path / "log.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "warning: plant.regressor = " in out and "no input term" in out and "free motion" in out

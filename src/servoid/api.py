@@ -12,7 +12,7 @@ from .identification import Identification, identify
 from .io.config import Config, load_config
 from .io.readers import read_log
 from .record import Log
-from .simulation.closed_loop import lost_track, simulate_closed_loop
+from .simulation.closed_loop import lost_track, simulate_closed_loop, uncontrolled
 from .validation import Validation, validate
 
 __all__ = ["load_config", "read_log", "simulate", "identify", "validate", "example_path", "examples",
@@ -31,6 +31,11 @@ def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:
     # is refused here (the twins and validate simulate identified models, and judge their loops themselves)
     lost = lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), config.sensor.step)
     if lost is not None:
+        sim = config.simulation
+        why = (uncontrolled(config.plant, config.plant.theta_array()) if sim.change_theta is None else
+               uncontrolled(config.plant, sim.change_theta, "simulation.change_theta"))
+        if why is not None:
+            raise ConfigError(why[0], why[1], f"the closed loop does not follow the reference: {lost}; {why[2]}")
         c, h = config.controller, config.simulation.sample_time
         raise ConfigError("controller", {"kp": c.kp, "kd": c.kd},
                           f"the closed loop does not follow the reference (diverged, or a limit cycle): {lost}; use "

@@ -47,6 +47,7 @@ from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
 from .parallel import check_cores, one_blas_thread
 from .progress import Progress
+from .simulation.closed_loop import uncontrolled
 from .validation import validate
 
 __all__ = ["main"]
@@ -137,6 +138,12 @@ def _cmd_simulate(args) -> int:
     warning = _saturation_warning(cfg, log)
     if warning:
         print(warning)
+    why = uncontrolled(cfg.plant, cfg.plant.theta_array())
+    if why is not None:
+        # a plant the loop cannot act on was simulated without a word (it is refused only where it diverges)
+        print(f"warning: {why[0]} = {why[1]}: {why[2].split(', so ')[0]}: the log's input is the command the PD law "
+              f"computed, which the plant never received, and the record is the plant's free motion, not a closed "
+              f"loop; {why[2].rsplit('; ', 1)[1]}")
     return 0
 
 

@@ -22,13 +22,14 @@ from ..control.reference import ConstantReference, Reference, SinesReference
 from ..errors import ConfigError
 from ..models.kernels import rk4_hold
 from ..models.plant import Plant
+from ..models.terms import SIGNALS
 from ..models.stiffness import rate_bound, substeps_for
 from ..record import Log
 from ..sensing.encoder import SensorConfig
 from .kernels import LOST_TRACK_RATIO, closed_loop
 
 __all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS",
-           "lost_track", "LOST_TRACK_RATIO"]
+           "lost_track", "LOST_TRACK_RATIO", "uncontrolled"]
 
 #: RK4 substeps per sample where neither the configuration nor the model sets them (a term whose slope is
 #: unbounded, ``position^3`` or ``sign(velocity)``), and the ceiling of a derived count.
@@ -143,6 +144,11 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                                extra[split:], *(c[split:] for c in cols))
         bad = -1 if tail < 0 else split + tail
     if bad >= 0:
+        why = (uncontrolled(plant, theta) if bad < split else
+               uncontrolled(plant, simulation.change_theta, "simulation.change_theta"))
+        if why is not None:
+            raise ConfigError(why[0], why[1], f"the closed loop diverged at t = {cols[0][bad]:.4g} s (position "
+                                              f"{cols[5][bad]:.4g}); {why[2]}")
         raise ConfigError(
             "controller", {"kp": controller.kp, "kd": controller.kd},
             f"the closed loop diverged at t = {cols[0][bad]:.4g} s (position {cols[5][bad]:.4g}); use gains that "
@@ -153,6 +159,26 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                                true_velocity=v, true_acceleration=a)
 
 
+
+
+def uncontrolled(plant: Plant, theta, key: str = "plant.theta") -> tuple | None:
+    """``(key, value, fix)`` of the :class:`ConfigError` for a plant the PD command cannot act on: no regressor term
+    reads the input, or every term that does has its parameter at 0 in ``theta`` (``key``: the configuration's name of
+    ``theta``); None where the input reaches the plant.  A loop
+    that then diverges or loses the reference is the model's, not the gains' (the message blamed the gains)."""
+    terms = [i for i, t in enumerate(plant.phi.terms) if t.signal == SIGNALS.index("input")]
+    if not terms:
+        return ("plant.regressor", list(plant.phi.texts),
+                "the plant's model has no input term (no term reads 'input'), so the controller's command never "
+                "reaches the plant and no kp, kd can make it follow the reference; add the actuator's term, e.g. "
+                "\"input\" with its gain in plant.theta")
+    theta = np.asarray(theta, dtype=float)
+    if all(theta[i] == 0.0 for i in terms):
+        return (key, [float(v) for v in theta],
+                f"the input's parameter {', '.join(plant.parameters[i] for i in terms)} is 0, so the controller's "
+                "command never reaches the plant and no kp, kd can make it follow the reference; give the actuator's "
+                "gain")
+    return None
 
 
 def lost_track(t, x, r, x0: float, step: float = 0.0):
