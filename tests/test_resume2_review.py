@@ -186,3 +186,26 @@ def test_cli_simulate_of_a_stable_plant_without_input_warns(tmp_path, capsys):
     assert main(["simulate", str(conf), "-o", str(tmp_path / "log.csv")]) == 0
     out = capsys.readouterr().out
     assert "warning: plant.regressor = " in out and "no input term" in out and "free motion" in out
+
+
+def _run(argv):
+    try:
+        return main(argv)
+    except SystemExit as exc:            # argparse's own errors
+        return exc.code
+
+
+@pytest.mark.parametrize("argv", [["zoo", "--seed", "-1", "--plants", "1"],
+                                  ["load-change", "--seed", "-1", "--plants", "0"],
+                                  ["replay", "LOG", "-c", "CONF", "--to", "udp://127.0.0.1:9", "--seed", "-1"]])
+def test_a_negative_seed_is_refused_by_name(tmp_path, capsys, argv):
+    conf = tmp_path / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3))
+    argv = [str(conf) if a == "CONF" else str(tmp_path / "log.csv") if a == "LOG" else a for a in argv]
+    if "replay" in argv:
+        assert main(["simulate", str(conf), "-o", str(tmp_path / "log.csv")]) == 0
+    capsys.readouterr()
+    # numpy's "ValueError: expected non-negative integer" with a traceback, before
+    assert _run(argv + ["--out", str(tmp_path / "out")] if "replay" not in argv else argv) == 2
+    err = capsys.readouterr().err
+    assert "--seed -1: give a whole number >= 0" in err and "Traceback" not in err

@@ -123,6 +123,12 @@ def _samples_every(text: str) -> int:
     return n
 
 
+def _check_seed(seed: int) -> None:
+    """``--seed``: a whole number >= 0 (numpy's generators refuse a negative one with a bare ValueError)."""
+    if seed < 0:
+        raise ServoidError(f"--seed {seed}: give a whole number >= 0")
+
+
 def _check_out(path: str | None) -> None:
     """Refuse an ``--out`` folder that is a file, before any work."""
     if path:
@@ -407,6 +413,7 @@ def _cmd_zoo(args) -> int:
     families = tuple(f.strip() for f in args.families.split(",")) if args.families else None
     if args.plants < 1:
         raise ServoidError(f"--plants {args.plants}: give at least 1 plant")
+    _check_seed(args.seed)
     try:
         lo, hi = (float(v) for v in args.duration.split(","))
     except ValueError:
@@ -447,6 +454,7 @@ def _cmd_load_change(args) -> int:
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
     if args.plants < 0:
         raise ServoidError(f"--plants {args.plants}: give 0 or more zoo plants (the servo benchmark always runs)")
+    _check_seed(args.seed)
     _check_out(args.out)
     if args.out:
         for f in LOAD_CHANGE_FILES:
@@ -572,6 +580,7 @@ class _signals_end_the_run:
 
 
 def _cmd_replay(args) -> int:
+    _check_seed(args.seed)
     cfg = _config(args.config)
     log = read_log(args.log, cfg.log)
     rv = log.reference_velocity_or_zeros(cfg.controller.reference_velocity)
