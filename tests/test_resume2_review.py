@@ -209,3 +209,16 @@ def test_a_negative_seed_is_refused_by_name(tmp_path, capsys, argv):
     assert _run(argv + ["--out", str(tmp_path / "out")] if "replay" not in argv else argv) == 2
     err = capsys.readouterr().err
     assert "--seed -1: give a whole number >= 0" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("option, value, shown", [("--noise-std", "-1e-4", "--noise-std -0.0001: give standard "
+                                                   "deviations >= 0"),
+                                                  ("--noise-std", "-1e-4,0", "--noise-std -0.0001"),
+                                                  ("--perturb", "-1e-1", "--perturb -0.1: give a relative")])
+def test_a_negative_number_with_an_exponent_reaches_its_option(tmp_path, capsys, option, value, shown):
+    conf = tmp_path / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3))
+    # argparse took -1e-4 for an option: "argument --noise-std: expected one argument"
+    assert _run(["sweep", str(conf), option, value, "--trials", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert shown in err and "expected one argument" not in err

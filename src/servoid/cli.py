@@ -28,6 +28,7 @@ import argparse
 import asyncio
 import copy
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -609,8 +610,22 @@ def _cmd_examples(args) -> int:
     return 0
 
 
+#: A negative number as an option's value: argparse's own pattern (``-1``, ``-0.5``) missed an exponent (``-1e-4``),
+#: a list (``-1,5``) and ``-inf``, read them as an unknown option and said "--noise-std: expected one argument".
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+|inf|nan)([eE][-+]?\d+)?(,[-+.\deEinfa]*)*$", re.IGNORECASE)
+
+
+class _Parser(argparse.ArgumentParser):
+    """The command line's parser (and its sub-commands'): a value such as ``--noise-std -1e-4`` reaches the option,
+    whose check then names it ("--noise-std -0.0001: give standard deviations >= 0")."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="servoid", description=DESCRIPTION)
+    ap = _Parser(prog="servoid", description=DESCRIPTION)
     ap.add_argument("--version", action="version", version=f"servoid {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
