@@ -222,3 +222,20 @@ def test_a_negative_number_with_an_exponent_reaches_its_option(tmp_path, capsys,
     assert _run(["sweep", str(conf), option, value, "--trials", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert shown in err and "expected one argument" not in err
+
+
+@pytest.mark.parametrize("flags", [["--checkpoint", "same", "--json", "same"], ["--checkpoint", "same", "--plot", "same"],
+                                   ["--resume", "same", "--json", "same", "--force"]])
+def test_identify_refuses_a_checkpoint_that_is_also_an_output(tmp_path, capsys, flags):
+    conf = tmp_path / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3))
+    assert main(["simulate", str(conf), "-o", str(tmp_path / "log.csv")]) == 0
+    same = tmp_path / "same"
+    if "--resume" in flags:
+        same.write_bytes(b"kept")
+    capsys.readouterr()
+    # the checkpoint was written, then the JSON over it, without a word
+    assert main(["identify", str(tmp_path / "log.csv"), "-c", str(conf)]
+                + [str(same) if f == "same" else f for f in flags]) == 2
+    assert "is given twice" in capsys.readouterr().err
+    assert not same.exists() or same.read_bytes() == b"kept"

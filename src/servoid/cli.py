@@ -206,6 +206,10 @@ def _cmd_identify(args) -> int:
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     check_distinct_outputs((args.json, args.plot))
+    # the checkpoint (and the one resumed from) is a file of its own: --checkpoint x --json x wrote the checkpoint, then
+    # the JSON over it, without a word
+    check_distinct_outputs((args.json, args.plot, args.checkpoint))
+    check_distinct_outputs((args.json, args.plot, args.resume))
     log = read_log(_log_path(args, cfg), cfg.log)
     if args.checkpoint_every and not args.checkpoint:
         raise ServoidError(f"--checkpoint-every {args.checkpoint_every}: give the file to write with --checkpoint "
