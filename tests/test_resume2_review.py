@@ -239,3 +239,14 @@ def test_identify_refuses_a_checkpoint_that_is_also_an_output(tmp_path, capsys, 
                 + [str(same) if f == "same" else f for f in flags]) == 2
     assert "is given twice" in capsys.readouterr().err
     assert not same.exists() or same.read_bytes() == b"kept"
+
+
+def test_a_file_that_is_not_a_checkpoint_is_named_without_numpy_s_pickle_advice(tmp_path):
+    from servoid.checkpoint import load_checkpoint
+
+    junk = tmp_path / "ck.npz"
+    junk.write_text("[plant]\n")
+    # numpy's "This file contains pickled (object) data. If you trust the file you can load it unsafely ..."
+    with pytest.raises(servoid.ServoidError, match="is not a servoid checkpoint: it is not an .npz archive") as err:
+        load_checkpoint(junk, object())
+    assert "unsafely" not in str(err.value)

@@ -252,7 +252,10 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
             state = {k[2:]: z[k] for k in z.files if k.startswith("s:")}
         int(meta["sample"])
     except (ValueError, KeyError, OSError, TypeError, zipfile.BadZipFile) as exc:
-        raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {exc}") from None
+        # numpy reads a file that is not an archive as a pickle and advises loading it "unsafely"
+        why = "it is not an .npz archive" if "pickle" in str(exc) else str(exc)
+        raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {why}; give the .npz that "
+                           "--checkpoint wrote") from None
     if config is not None and meta.get("config") != config_fingerprint(config):
         raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration; resume with the same "
                            "config file (and method) or start afresh")
