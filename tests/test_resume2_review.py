@@ -62,12 +62,13 @@ on_nan = "skip"
 """
 
 
-def _stage_csv(path, amp=0.02, seed=3, rows=None):
+def _stage_csv(path, amp=0.02, seed=3, rows=None, dropouts=True):
     """The stage simulated in m and V, written as its logger writes it: ms, counts, counts per ms and mV."""
     log = servoid.simulate(parse_config(STAGE.format(amp=amp, seed=seed)))
     n = len(log) if rows is None else rows
     pos = np.rint(log.position / 1e-6)
-    pos[[300, 301, 900]] = np.nan                       # encoder dropouts, handled by [faults]
+    if dropouts:
+        pos[[300, 301, 900]] = np.nan                   # encoder dropouts, handled by [faults]
     lines = ["# stage logger v2.1, axis X", "t_ms,enc_cnt,ref_cnt,refvel_cnt_per_ms,u_mV"]
     for k in range(n):
         p = "" if np.isnan(pos[k]) else str(int(pos[k]))
@@ -250,3 +251,22 @@ def test_a_file_that_is_not_a_checkpoint_is_named_without_numpy_s_pickle_advice(
     with pytest.raises(servoid.ServoidError, match="is not a servoid checkpoint: it is not an .npz archive") as err:
         load_checkpoint(junk, object())
     assert "unsafely" not in str(err.value)
+
+
+def test_tune_of_an_rls_config_says_it_writes_the_proposed_method(tmp_path, capsys):
+    conf = tmp_path / "stage.toml"
+    conf.write_text(STAGE.format(amp=0.02, seed=3).replace('uncertainty = "none"', 'method = "rls"\nuncertainty = "none"')
+                    + LOG.replace('on_nan = "skip"', ""))
+    cfg = parse_config(conf.read_text())
+    assert cfg.identifier.method == "rls" and cfg.log.position_scale == 1e-6
+    log = _stage_csv(tmp_path / "a.csv", dropouts=False)          # tune needs a complete record
+    out = tmp_path / "tuned.toml"
+    assert main(["tune", str(log), "-c", str(conf), "--budget", "1", "--twins", "1", "--cores", "1", "--quiet",
+                 "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    # "the written config is the given one" while it now names method = "proposed"
+    assert "the config's [identifier] method is 'rls'" in text
+    tuned = parse_config(out.read_text().split("\n", 1)[1])
+    assert tuned.identifier.method == "proposed"
+    # in the log's units: the twins' truth is the batch LS's estimate in m, V and s, not counts, mV and ms
+    assert "{'a': 8.0" in text or "{'a': 7.99" in text

@@ -387,9 +387,15 @@ def _cmd_tune(args) -> int:
     print(res.table.to_text())
     print(res.table.note)
     b = res.best
+    other = cfg.identifier.method != args.method
+    if other:
+        # an rls configuration's 'as configured' row is scored, and written, as --method's: "the written config is the
+        # given one" hid the method it now names
+        print(f"note: the config's [identifier] method is {cfg.identifier.method!r}; tune scores 'as configured' and "
+              f"writes the config with method = {args.method!r} (--method)")
     if b["configured"]:
         print(f"best: the configuration as given (worst error on twins {b['score']:.3g} %); no candidate beats it, "
-              "so the written config is the given one")
+              "so the written config is the given one" + (f" with method = {args.method!r}" if other else ""))
     else:
         k1, k2 = ("m1", "m2") if args.method == "proposed" else ("kappa1", "kappa2")
         print(f"best: window {b['window']:g} s, {k1} = {b['m1']:g}, {k2} = {b['m2']:g} (worst error on twins "
