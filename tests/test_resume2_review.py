@@ -270,3 +270,41 @@ def test_tune_of_an_rls_config_says_it_writes_the_proposed_method(tmp_path, caps
     assert tuned.identifier.method == "proposed"
     # in the log's units: the twins' truth is the batch LS's estimate in m, V and s, not counts, mV and ms
     assert "{'a': 8.0" in text or "{'a': 7.99" in text
+
+
+PENDULUM = """
+[plant]
+parameters = ["a", "g", "b"]
+regressor = ["-velocity", "-sin(position)", "input"]
+theta = [0.5, 20.0, 15.0]
+
+[controller]
+kp = 10.0
+kd = 0.8
+velocity_source = "difference"
+
+[reference]
+kind = "sines"
+amplitudes = [0.8, 0.4]
+frequencies = [1.5, 3.5]
+
+[sensor]
+encoder_ppr = 4096
+
+[simulation]
+duration = 6.0
+sample_time = 0.002
+"""
+
+
+def test_the_controller_check_leaves_out_a_spike_the_fault_guard_removes():
+    from servoid.consistency import controller_consistency
+
+    log = servoid.simulate(parse_config(PENDULUM))
+    log.position[2000] += np.deg2rad(30.0)           # one corrupted sample in the log, not in the loop
+    plain = controller_consistency(log, parse_config(PENDULUM))
+    guarded = controller_consistency(log, parse_config(PENDULUM + "\n[faults]\nspike = 0.2\n"))
+    # without [faults] spike the one sample spoils the check (it cannot know); with it the sample is a dropout to
+    # the guard, and the check said "no PD law of this form reproduces it" (530 % rms mismatch) beside "spikes 1"
+    assert not plain.consistent and plain.mismatch > 1.0
+    assert guarded.consistent and guarded.warning is None and guarded.mismatch < 0.01

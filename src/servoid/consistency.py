@@ -563,6 +563,13 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     # a dropped position (NaN) spoils the difference velocities of the two samples after it, and the central
     # difference (the "state" law's velocity without the log's) of the sample before it
     bad = ~np.isfinite(x)
+    spike = getattr(getattr(config, "faults", None), "spike", 0.0)
+    if spike and n > 1:
+        # a jump beyond [faults] spike is a dropout to the fault guard, and so here (a review's pendulum: one 30 deg
+        # spike in the log made the check name "no PD law of this form", 530 % rms mismatch); the sample after it
+        # (the jump back) goes too
+        with np.errstate(invalid="ignore"):
+            bad[1:] |= np.abs(np.diff(x)) > spike
     for lag in range(3):
         keep[lag:] &= ~bad[:n - lag]
     keep[:-1] &= ~bad[1:]
