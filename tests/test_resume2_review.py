@@ -308,3 +308,14 @@ def test_the_controller_check_leaves_out_a_spike_the_fault_guard_removes():
     # the guard, and the check said "no PD law of this form reproduces it" (530 % rms mismatch) beside "spikes 1"
     assert not plain.consistent and plain.mismatch > 1.0
     assert guarded.consistent and guarded.warning is None and guarded.mismatch < 0.01
+
+
+def test_a_cell_written_as_a_numpy_repr_is_quoted_as_the_file_holds_it(tmp_path):
+    # a logger of the user's own that wrote f"{x!r}" with numpy 2: the message said "'0.0' is not a number"
+    path = tmp_path / "log.csv"
+    path.write_text("t,position,reference,input\n0,0,np.float64(0.0),1\n0.001,0,1,1\n")
+    with pytest.raises(servoid.ServoidError) as err:
+        servoid.read_log(path)
+    msg = str(err.value)
+    assert "'np.float64(0.0)' is not a number" in msg and "numpy number's repr()" in msg
+    assert "x = 1.5" in str(servoid.ServoidError(f"x = {np.float64(1.5)!r}"))     # a message's own numbers stay plain

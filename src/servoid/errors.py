@@ -11,8 +11,10 @@ import re
 __all__ = ["plain", "plain_text", "toml_text", "ServoidError", "ConfigError", "LogError", "TermError", "MissingExtraError"]
 
 
-#: numpy scalar reprs (``np.float64(-0.001)``, ``np.int64(3)``, ``np.True_``) as they appear in a message
-_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|complex)\d*\(([^()]*)\)|\bnp\.(True|False)_")
+#: numpy scalar reprs (``np.float64(-0.001)``, ``np.int64(3)``, ``np.True_``) as they appear in a message; not a
+#: quoted string's (a log's cell ``'np.float64(0.0)'``, which a message quotes as the file holds it: it read ``'0.0'
+#: is not a number``)
+_NUMPY_REPR = re.compile(r"(?<!['\"])\bnp\.(?:float|int|uint|complex)\d*\(([^()]*)\)|(?<!['\"])\bnp\.(True|False)_")
 
 
 def plain(value):

@@ -205,6 +205,9 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
                                            "at this row and identify each part") from None
                         units = (f"; if the row under the header holds units or descriptions, not data, skip it with "
                                  f"[log] skip_rows = {skip_rows + 1}") if i == 0 else ""
+                        if re.match(r"\s*np\.\w+\(", text):
+                            units = ("; it is a numpy number's repr() (numpy 2 writes repr(x) so): write the log's "
+                                     "numbers with str(x) or float(x)")
                         if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", text):
                             units = ("; it is written with a decimal comma (a European spreadsheet's export): set "
                                      "[log] decimal = \",\"")
