@@ -62,9 +62,10 @@ on_nan = "skip"
 """
 
 
-def _stage_csv(path, amp=0.02, seed=3, rows=None, dropouts=True):
+def _stage_csv(path, amp=0.02, seed=3, rows=None, dropouts=True, duration=2.0):
     """The stage simulated in m and V, written as its logger writes it: ms, counts, counts per ms and mV."""
-    log = servoid.simulate(parse_config(STAGE.format(amp=amp, seed=seed)))
+    log = servoid.simulate(parse_config(STAGE.format(amp=amp, seed=seed).replace("duration = 2.0",
+                                                                                 f"duration = {duration}")))
     n = len(log) if rows is None else rows
     pos = np.rint(log.position / 1e-6)
     if dropouts:
@@ -319,3 +320,31 @@ def test_a_cell_written_as_a_numpy_repr_is_quoted_as_the_file_holds_it(tmp_path)
     msg = str(err.value)
     assert "'np.float64(0.0)' is not a number" in msg and "numpy number's repr()" in msg
     assert "x = 1.5" in str(servoid.ServoidError(f"x = {np.float64(1.5)!r}"))     # a message's own numbers stay plain
+
+
+def test_a_resume_on_a_grown_log_says_its_weights_were_chosen_on_the_shorter_record(tmp_path, monkeypatch):
+    import servoid.weight_choice
+
+    monkeypatch.setattr(servoid.weight_choice, "AUTO_WEIGHTS", "choose")      # the pure-Python run's "rule"
+    text = STAGE.format(amp=0.02, seed=3).replace('weights = "rule"\n', "").replace("duration = 2.0", "duration = 4.0")
+    cfg = parse_config(text + LOG)
+    whole = servoid.read_log(_stage_csv(tmp_path / "a.csv", dropouts=False, duration=4.0), cfg.log)
+    part = servoid.read_log(_stage_csv(tmp_path / "p.csv", rows=2000, dropouts=False, duration=4.0), cfg.log)
+    ck = tmp_path / "ck.npz"
+    first = identify_streaming(part, cfg, checkpoint=ck)
+    full = identify_streaming(whole, cfg)
+    resumed = identify_streaming(whole, cfg, resume=ck)
+    # on the first 2 s the choice is half the rule's bandwidth, on the whole 4 s the rule's: the resumed run keeps the
+    # first, and said "the estimates are those of an uninterrupted run" (fc 0.69 % off against 0.004 % on 12 s)
+    assert first.settings["weight_choice"]["chosen_factor"] != full.settings["weight_choice"]["chosen_factor"]
+    assert not np.array_equal(resumed.theta, full.theta)
+    assert resumed.settings["weight_choice"]["chosen_on_samples"] == 2000
+    msg = next(w for w in resumed.warnings if w.startswith("resumed at sample 2000 of 4001"))
+    assert "weights chosen on the first 2000 samples" in msg and "may give other estimates" in msg
+    # a run on its own log: its checkpoints say the weights were chosen on all of it (a resume of it has no caveat)
+    identify_streaming(whole, cfg, checkpoint=ck, checkpoint_every=1500)
+    import json
+
+    with np.load(ck) as z:
+        meta = json.loads(str(z["__meta__"]))
+    assert meta["sample"] == 4001 and meta["weights_samples"] == 4001

@@ -26,7 +26,8 @@ from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
 __all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "checkpoint_weights",
-           "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES", "RecordDigest"]
+           "checkpoint_weights_samples", "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES",
+           "RecordDigest"]
 
 #: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
 #: older servoid stores ``estimator.ws`` where the estimator now has ``estimator.state``; it still loads.
@@ -205,9 +206,11 @@ def _older(method: str, config) -> str:
     return f"{method}/{kind}" if kind and kind not in ("auto", "algebraic") else method
 
 
-def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", record: dict | None = None) -> None:
+def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", record: dict | None = None,
+                    weights_samples: int | None = None) -> None:
     """Write ``obj``'s state, the next sample index, the config fingerprint and the estimator that runs,
-    atomically; ``record``, the :class:`RecordDigest` of the samples before ``sample``, where there is a record."""
+    atomically; ``record``, the :class:`RecordDigest` of the samples before ``sample``, where there is a record;
+    ``weights_samples``, the length of the record the run's weights were chosen on (the record it started on)."""
     state = capture_state(obj)
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else "",
@@ -215,6 +218,8 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
             "weights": _weights(config, method)}
     if record is not None:
         meta["record"] = dict(record)
+    if weights_samples is not None:
+        meta["weights_samples"] = int(weights_samples)
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.asarray(json_text(meta)), **{f"s:{k}": v for k, v in state.items()})
     atomic_write_bytes(path, buf.getvalue())
@@ -223,6 +228,17 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
 def _weights(config, method: str) -> dict:
     gains = getattr(getattr(config, "identifier", None), "gains", None) or {}
     return {k: float(v) for k, v in gains.get(method, {}).items() if k in ("mu1", "mu2", "mu3")}
+
+
+def checkpoint_weights_samples(path) -> int | None:
+    """The length of the record a checkpoint's run chose its weights on (the record it started on: a resumed run keeps
+    them), None where the checkpoint does not say (written before it did, or unreadable)."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as z:
+            n = json.loads(str(z["__meta__"])).get("weights_samples")
+        return None if n is None else int(n)
+    except Exception:  # noqa: BLE001 - load_checkpoint says what is wrong with the file
+        return None
 
 
 def checkpoint_weights(path) -> dict:

@@ -56,7 +56,7 @@ from .simulation.twins import model_trajectory
 from .record import Log
 from .result import Identification
 from .streaming import stream
-from .checkpoint import checkpoint_weights
+from .checkpoint import checkpoint_weights, checkpoint_weights_samples
 from .weight_choice import applies, choose_weights, with_weights
 
 __all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "method_gains", "derived_defaults",
@@ -747,6 +747,18 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         res = identify_streaming(log, with_weights(config, method, kept), method, checkpoint=checkpoint,
                                  checkpoint_every=checkpoint_every, resume=resume)
         res.settings["weight_choice"] = {"from_checkpoint": str(resume), "weights": kept}
+        chosen_on = checkpoint_weights_samples(resume)
+        res.settings["weight_choice"]["chosen_on_samples"] = chosen_on
+        if chosen_on is None or chosen_on < len(log):
+            # the weights were chosen on a shorter record (a log that has grown since): "the estimates are those of
+            # an uninterrupted run" held only for a run with these weights (a review's stage: chosen on 2000 samples,
+            # half the bandwidth; on the whole 12001, the rule's)
+            on = f"the first {chosen_on} samples" if chosen_on is not None else "a record the checkpoint does not name"
+            res.warnings = [w.replace(
+                "the estimates are those of an uninterrupted run,",
+                f"the estimates are those of an uninterrupted run with the output-error weights chosen on {on} (the "
+                f"record the run started on; an uninterrupted run of these {len(log)} samples chooses its own, "
+                f"settings.weight_choice, and may give other estimates),") for w in res.warnings]
         return res
     chosen = _with_chosen_weights(log, config, method, lambda c: identify_streaming(
         log, c, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume))

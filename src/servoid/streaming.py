@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembly import OnlineIdentifier
-from .checkpoint import RecordDigest, load_checkpoint, save_checkpoint
+from .checkpoint import RecordDigest, checkpoint_weights_samples, load_checkpoint, save_checkpoint
 from .config import Config
 from .errors import ServoidError
 from .estimators.base import EstimatorHistory
@@ -63,6 +63,9 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
     x, u, r = log.position, log.input, log.reference
     # the samples a checkpoint has seen: it resumes on this record (or this record grown), not on another log
     digest = RecordDigest({"t": log.t, "position": x, "reference": r, "input": u, "reference_velocity": rv})
+    # the record the weights were chosen on (identify chooses them on the record a run starts on, and a resumed run
+    # keeps them): this one, or the one the checkpoint's run started on
+    chosen_on = n if resume is None else checkpoint_weights_samples(resume)
     if resume is not None:
         start = load_checkpoint(resume, online, config=config, method=method,
                                 record=lambda k: digest.digest(k) if k <= n else None)
@@ -86,9 +89,10 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
             target[k] = est.target
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method,
-                            record=digest.digest(k + 1))
+                            record=digest.digest(k + 1), weights_samples=chosen_on)
     if checkpoint:
-        save_checkpoint(checkpoint, online, sample=n, config=config, method=method, record=digest.digest(n))
+        save_checkpoint(checkpoint, online, sample=n, config=config, method=method, record=digest.digest(n),
+                        weights_samples=chosen_on)
     nan = np.full(n, np.nan)
     hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
     return StreamRun(online, est, hist, start)
