@@ -348,3 +348,16 @@ def test_a_resume_on_a_grown_log_says_its_weights_were_chosen_on_the_shorter_rec
     with np.load(ck) as z:
         meta = json.loads(str(z["__meta__"]))
     assert meta["sample"] == 4001 and meta["weights_samples"] == 4001
+
+
+def test_a_sweep_counts_a_trial_the_fault_guard_stopped_as_failed():
+    from servoid.experiments.montecarlo import SweepSpec, run_sweep, summarize
+
+    # theta0 at half the truth and [faults] diverge = 1: the guard stops every trial at g beyond 11 (g = 20)
+    raw = tomllib.loads(PENDULUM.replace("duration = 6.0", "duration = 2.0") + "\n[faults]\ndiverge = 1.0\n")
+    spec = SweepSpec(raw, trials=2, seed=0, noise_std=(1e-4,), encoder_ppr=(None,), perturb=0.0, method="proposed",
+                     every=10, keep_history=False)
+    res = run_sweep(spec, cores=1, progress=None)
+    # counted a success with its estimates frozen where the guard stopped them (b -99.8 %, "failed 0")
+    assert [t.status for t in res.trials] == [3, 3]
+    assert "2       2" in summarize(res).to_text()

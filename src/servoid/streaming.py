@@ -94,5 +94,8 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
         save_checkpoint(checkpoint, online, sample=n, config=config, method=method, record=digest.digest(n),
                         weights_samples=chosen_on)
     nan = np.full(n, np.nan)
-    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged, {"phi": phi, "target": target})
+    # a run the guard stopped ([faults] diverge) diverged too: a sweep counted its frozen estimates as a success, and
+    # the twins and the weight choice scored them
+    hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged or online.stopped,
+                            {"phi": phi, "target": target})
     return StreamRun(online, est, hist, start)
