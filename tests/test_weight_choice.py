@@ -101,7 +101,9 @@ def test_a_resumed_run_keeps_the_weights_its_start_chose(tmp_path):
     kept = start.settings["weight_choice"]
     resumed = identify_streaming(log, cfg, "proposed", resume=ck)
     chosen = kept["weights"][kept["factors"].index(kept["chosen_factor"])]
-    assert resumed.settings["weight_choice"] == {"from_checkpoint": str(ck), "weights": chosen}
+    assert resumed.settings["weight_choice"] == {"from_checkpoint": str(ck), "weights": chosen,
+                                                 "chosen_on_samples": 3000}
+    assert any("weights chosen on the first 3000 samples" in w for w in resumed.warnings)
     whole = identify(log, with_weights(cfg, "proposed", chosen), "proposed")
     np.testing.assert_array_equal(resumed.theta, whole.theta)
 
