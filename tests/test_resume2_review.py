@@ -361,3 +361,12 @@ def test_a_sweep_counts_a_trial_the_fault_guard_stopped_as_failed():
     # counted a success with its estimates frozen where the guard stopped them (b -99.8 %, "failed 0")
     assert [t.status for t in res.trials] == [3, 3]
     assert "2       2" in summarize(res).to_text()
+
+
+def test_validate_of_parameters_with_the_input_gain_at_zero_says_so(tmp_path):
+    cfg = parse_config(STAGE.format(amp=0.02, seed=3))
+    log = servoid.simulate(cfg)
+    # the re-simulation never moved and the verdict divided by its zero errors: ZeroDivisionError
+    with pytest.raises(servoid.ServoidError, match="the input's parameter b is 0, so the controller's command never "
+                                                   "reaches the plant"):
+        servoid.validate(log, cfg, {"a": 8.0, "b": 0.0, "fc": 0.05})

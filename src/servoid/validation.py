@@ -37,7 +37,7 @@ from .io.config import Config
 from .io.readers import as_log
 from .record import Log
 from .models.kernels import acceleration as _acc
-from .simulation.closed_loop import SimulationConfig, lost_track, simulate_closed_loop
+from .simulation.closed_loop import SimulationConfig, lost_track, simulate_closed_loop, uncontrolled
 from .simulation.twins import simulate_twins
 
 __all__ = ["Validation", "validate"]
@@ -138,6 +138,10 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         raise ServoidError(f"parameters: {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (a NaN or "
                            "inf in servoid identify --json is an identification that diverged); give finite values "
                            "for every parameter")
+    why = uncontrolled(config.plant, theta, "parameters")
+    if why is not None:
+        # b = 0 in the JSON: the re-simulation never moved, and the verdict divided by its zero errors (a traceback)
+        raise ServoidError(f"parameters: {dict(zip(names, map(float, theta)))}: {why[2]}")
     h = log.sample_time
     n = len(log)
     sim = SimulationConfig(duration=(n - 1) * h, sample_time=h, substeps=config.simulation.substeps)
@@ -179,7 +183,8 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     filtered = {k: _rel(v, smooth[k]) for k, v in _smooth(measured, h, lp).items()}
     twin = _twin_errors(log, config, theta, smooth, m, h, lp, gain, force_name)
     tol = float(config.identifier.tolerance)
-    warnings = [f"the log's {k} is {filtered[k]:.3g} % off the re-simulation (both low-passed), {filtered[k] / twin[k]:.3g} "
+    warnings = [f"the log's {k} is {filtered[k]:.3g} % off the re-simulation (both low-passed), "
+                f"{filtered[k] / twin[k] if twin[k] > 0 else math.inf:.3g} "
                 f"times what a simulated record of the identified model shows ({twin[k]:.3g} %): the model, the "
                 "parameters or the configured loop (gains, sign, velocity source) do not explain the log"
                 for k in filtered if k in VERDICT_SIGNALS + (force_name,) and math.isfinite(twin[k])
