@@ -370,3 +370,17 @@ def test_validate_of_parameters_with_the_input_gain_at_zero_says_so(tmp_path):
     with pytest.raises(servoid.ServoidError, match="the input's parameter b is 0, so the controller's command never "
                                                    "reaches the plant"):
         servoid.validate(log, cfg, {"a": 8.0, "b": 0.0, "fc": 0.05})
+
+
+def test_a_checkpoint_of_another_configuration_names_the_sections_that_differ(stage):
+    cfg, tmp = stage
+    part = servoid.read_log(_stage_csv(tmp / "p.csv", rows=1200), cfg.log)
+    ck = tmp / "ck.npz"
+    identify_streaming(part, cfg, checkpoint=ck)
+    # the scale corrected from um to mm counts, and the fault handling changed: "another configuration" said neither
+    other = parse_config(STAGE.format(amp=0.02, seed=3) + LOG.replace("position_scale = 1e-6", "position_scale = 1e-3")
+                         .replace("max_gap = 5", "max_gap = 8"))
+    whole = servoid.read_log(_stage_csv(tmp / "a.csv"), other.log)
+    with pytest.raises(servoid.ServoidError, match=r"another configuration \(the \[faults\], \[log\] section\(s\) "
+                                                   r"differ\)"):
+        identify_streaming(whole, other, resume=ck)

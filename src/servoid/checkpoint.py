@@ -148,6 +148,12 @@ def config_fingerprint(config) -> str:
     return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def _section_fingerprints(config) -> dict:
+    """A fingerprint per section of the configuration, to name the sections a refused checkpoint differs in."""
+    return {str(k): hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
+            for k, v in config.raw.items()}
+
+
 def _runs_as(obj) -> str:
     """The ``method`` of the estimator inside ``obj`` (a session, a fault guard, an on-line identifier or the
     estimator itself) and the kind of the derivative source it reads: what actually runs, e.g.
@@ -214,6 +220,7 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
     state = capture_state(obj)
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else "",
+            "sections": _section_fingerprints(config) if config is not None else {},
             # the weights the run was given (chosen on the whole record by identify: a resumed run keeps them)
             "weights": _weights(config, method)}
     if record is not None:
@@ -273,8 +280,11 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
         raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {why}; give the .npz that "
                            "--checkpoint wrote") from None
     if config is not None and meta.get("config") != config_fingerprint(config):
-        raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration; resume with the same "
-                           "config file (and method) or start afresh")
+        old, now = meta.get("sections") or {}, _section_fingerprints(config)
+        differ = sorted(k for k in set(old) | set(now) if old.get(k) != now.get(k)) if old else []
+        where = f" (the [{'], ['.join(differ)}] section(s) differ)" if differ else ""
+        raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration{where}; resume with the "
+                           "same config file (and method) or start afresh without --resume")
     if method and meta.get("method") and meta["method"] != method:
         raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
     saved = meta.get("record")
