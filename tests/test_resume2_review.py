@@ -384,3 +384,22 @@ def test_a_checkpoint_of_another_configuration_names_the_sections_that_differ(st
     with pytest.raises(servoid.ServoidError, match=r"another configuration \(the \[faults\], \[log\] section\(s\) "
                                                    r"differ\)"):
         identify_streaming(whole, other, resume=ck)
+
+
+def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint_s(tmp_path):
+    # a logger's epoch clock in ms: the mean step of 5000 rows and of 12001 differ in the last digits, and the resume
+    # was refused as "written with other settings of the estimator ... servoid 0.1.0 derived them differently"
+    cfg = parse_config(STAGE.format(amp=0.02, seed=3) + LOG)
+    text = _stage_csv(tmp_path / "a.csv").read_text().splitlines()
+    rows = text[:2] + [f"{int(r.split(',', 1)[0]) + 1735000000000},{r.split(',', 1)[1]}" for r in text[2:]]
+    (tmp_path / "e.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "p.csv").write_text("\n".join(rows[:1602]) + "\n")
+    whole, part = (servoid.read_log(tmp_path / f, cfg.log) for f in ("e.csv", "p.csv"))
+    assert part.sample_time != whole.sample_time and abs(part.sample_time / whole.sample_time - 1) < 1e-6
+    ck = tmp_path / "ck.npz"
+    identify_streaming(part, cfg, checkpoint=ck)
+    resumed = identify_streaming(whole, cfg, resume=ck)
+    assert resumed.settings["resumed_sample_time"] == part.sample_time
+    assert any(f"at the checkpoint's sample time {part.sample_time!r} s" in w for w in resumed.warnings)
+    # and the run it continues: the record the checkpoint started on, grown, at that record's sample time
+    np.testing.assert_allclose(resumed.theta, servoid.identify(whole, cfg).theta, rtol=1e-6)

@@ -26,7 +26,7 @@ from .io.atomic import atomic_write_bytes
 from .state import capture_state, restore_state
 
 __all__ = ["capture_state", "restore_state", "save_checkpoint", "load_checkpoint", "checkpoint_weights",
-           "checkpoint_weights_samples", "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES",
+           "checkpoint_weights_samples", "checkpoint_sample_time", "config_fingerprint", "migrate_state", "RENAMED_ATTRIBUTES",
            "RecordDigest"]
 
 #: Attributes renamed since checkpoints were first written: old name -> new name.  A checkpoint of an
@@ -213,10 +213,11 @@ def _older(method: str, config) -> str:
 
 
 def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", record: dict | None = None,
-                    weights_samples: int | None = None) -> None:
+                    weights_samples: int | None = None, sample_time: float | None = None) -> None:
     """Write ``obj``'s state, the next sample index, the config fingerprint and the estimator that runs,
     atomically; ``record``, the :class:`RecordDigest` of the samples before ``sample``, where there is a record;
-    ``weights_samples``, the length of the record the run's weights were chosen on (the record it started on)."""
+    ``weights_samples``, the length of the record the run's weights were chosen on (the record it started on);
+    ``sample_time``, the sample time the run's estimator was built for (its record's mean step)."""
     state = capture_state(obj)
     meta = {"sample": int(sample), "servoid_version": __version__, "method": method, "runs_as": _runs_as(obj),
             "config": config_fingerprint(config) if config is not None else "",
@@ -227,6 +228,8 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
         meta["record"] = dict(record)
     if weights_samples is not None:
         meta["weights_samples"] = int(weights_samples)
+    if sample_time is not None:
+        meta["sample_time"] = float(sample_time)
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.asarray(json_text(meta)), **{f"s:{k}": v for k, v in state.items()})
     atomic_write_bytes(path, buf.getvalue())
@@ -235,6 +238,16 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
 def _weights(config, method: str) -> dict:
     gains = getattr(getattr(config, "identifier", None), "gains", None) or {}
     return {k: float(v) for k, v in gains.get(method, {}).items() if k in ("mu1", "mu2", "mu3")}
+
+
+def checkpoint_sample_time(path) -> float | None:
+    """The sample time a checkpoint's estimator was built for, None where the checkpoint does not say."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as z:
+            h = json.loads(str(z["__meta__"])).get("sample_time")
+        return None if h is None else float(h)
+    except Exception:  # noqa: BLE001 - load_checkpoint says what is wrong with the file
+        return None
 
 
 def checkpoint_weights_samples(path) -> int | None:

@@ -15,14 +15,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembly import OnlineIdentifier
-from .checkpoint import RecordDigest, checkpoint_weights_samples, load_checkpoint, save_checkpoint
+from .checkpoint import (RecordDigest, checkpoint_sample_time, checkpoint_weights_samples, load_checkpoint,
+                         save_checkpoint)
 from .config import Config
 from .errors import ServoidError
 from .estimators.base import EstimatorHistory
 from .faults import FaultConfig, FaultGuard
 from .record import Log
 
-__all__ = ["StreamRun", "stream", "guarded_identifier"]
+__all__ = ["StreamRun", "stream", "guarded_identifier", "RESUME_SAMPLE_TIME_TOLERANCE"]
+
+#: The relative difference between a checkpoint's sample time and the log's within which a resumed run goes on at the
+#: checkpoint's (a longer record's mean step; the record's first samples are the checkpoint's, by their digests).
+RESUME_SAMPLE_TIME_TOLERANCE = 0.01
 
 
 @dataclass
@@ -33,6 +38,8 @@ class StreamRun:
     estimator: object
     history: EstimatorHistory
     start: int
+    #: the sample time the estimator runs at: the log's, or on a resume the checkpoint's (its record's mean step)
+    sample_time: float = 0.0
 
 
 def guarded_identifier(config: Config, sample_time: float, method: str | None = None, *,
@@ -56,7 +63,14 @@ def guarded_identifier(config: Config, sample_time: float, method: str | None = 
 def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint_every: int = 0,
            resume=None) -> StreamRun:
     """Run ``method`` sample by sample over ``log`` (bit-identical to the batch run), with checkpoints."""
-    online = guarded_identifier(config, log.sample_time, method, t0=float(log.t[0]))
+    # a resumed run goes on at the sample time its estimator was built for: the mean step of a record grown since
+    # (stamps that jitter, or rounded in the last bit) differed from it, and the resume was refused as "written with
+    # other settings ... servoid 0.1.0 derived them differently"
+    h = float(log.sample_time)
+    was = checkpoint_sample_time(resume) if resume is not None else None
+    if was is not None and was != h and abs(was / h - 1.0) <= RESUME_SAMPLE_TIME_TOLERANCE:
+        h = was
+    online = guarded_identifier(config, h, method, t0=float(log.t[0]))
     n = len(log)
     start = 0
     rv = log.reference_velocity_or_zeros(config.controller.reference_velocity)
@@ -89,13 +103,13 @@ def stream(log: Log, config: Config, method: str, *, checkpoint=None, checkpoint
             target[k] = est.target
         if checkpoint and checkpoint_every and (k + 1) % checkpoint_every == 0:
             save_checkpoint(checkpoint, online, sample=k + 1, config=config, method=method,
-                            record=digest.digest(k + 1), weights_samples=chosen_on)
+                            record=digest.digest(k + 1), weights_samples=chosen_on, sample_time=h)
     if checkpoint:
         save_checkpoint(checkpoint, online, sample=n, config=config, method=method, record=digest.digest(n),
-                        weights_samples=chosen_on)
+                        weights_samples=chosen_on, sample_time=h)
     nan = np.full(n, np.nan)
     # a run the guard stopped ([faults] diverge) diverged too: a sweep counted its frozen estimates as a success, and
     # the twins and the weight choice scored them
     hist = EstimatorHistory(theta, nan.copy(), active, nan, nan, nan, est.diverged or online.stopped,
                             {"phi": phi, "target": target})
-    return StreamRun(online, est, hist, start)
+    return StreamRun(online, est, hist, start, h)
