@@ -338,3 +338,28 @@ def test_a_truncating_or_offset_grid_is_simulated_as_configured(quantizer, phase
 def test_bad_quantizer_or_phase_names_the_field(key, value, match):
     with pytest.raises(servoid.ConfigError, match=match):
         SensorConfig(encoder_ppr=1000, **{key: value})
+
+
+def test_a_replay_reads_the_recorded_reference_at_an_epoch_clocks_rounded_stamps():
+    """A log stamped in epoch milliseconds (1.735e12 ms, read as 1.735e9 s: float64 rounds each stamp to 2.4e-7 s)
+    is replayed by the twins and the model's loop at ``t0 + k h``, not at its stamps; interpolating the reference
+    there gave a reference the record never had, and a stage's twins' std grew 1.7-2.3 times (a review).  At its
+    own samples a recorded reference is its recorded values, so the epoch clock changes nothing."""
+    from servoid.control.reference import SampledReference
+
+    t = (1735000000000 + np.arange(200)) * 1e-3
+    r = np.sin(np.arange(200) * 0.05)
+    ref = SampledReference(t, r, 2.0 * r)
+    grid = t[0] + np.arange(200) * 1e-3
+    assert not np.array_equal(grid, t)
+    assert np.array_equal(ref.value(grid), r) and np.array_equal(ref.velocity(grid), 2.0 * r)
+    # between the samples it still interpolates
+    assert ref.value(t[:2].mean()) == pytest.approx(r[:2].mean(), rel=1e-3)
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 4.0})
+    log = servoid.simulate(cfg)
+    epoch = Log(t=(1735000000000 + np.arange(len(log))) * 1e-3, position=log.position, reference=log.reference,
+                reference_velocity=log.reference_velocity, input=log.input)
+    a, b = servoid.identify(log, cfg, "proposed"), servoid.identify(epoch, cfg, "proposed")
+    np.testing.assert_array_equal(a.theta, b.theta)
+    np.testing.assert_allclose(b.std, a.std, rtol=1e-6)

@@ -111,10 +111,23 @@ class SampledReference(Reference):
         self.values = np.asarray(values, dtype=float)
         self.velocities = None if velocities is None else np.asarray(velocities, dtype=float)
 
+    def _on_knots(self, t: np.ndarray) -> bool:
+        """Whether ``t`` are the recorded samples' own times, each within 1 % of a step of its knot: a replay of the
+        record (``t0 + k h`` against an epoch clock's stamps, rounded to 2.4e-7 s at 1.7e9 s, interpolated a
+        reference the record never had, and its twins' spread grew 1.7-2.3 times)."""
+        if t.shape != self.t.shape or t.size < 2:
+            return False
+        step = (self.t[-1] - self.t[0]) / (t.size - 1)
+        return bool(step > 0 and np.all(np.abs(t - self.t) <= 0.01 * step))
+
     def value(self, t):
-        return np.interp(np.asarray(t, dtype=float), self.t, self.values)
+        t = np.asarray(t, dtype=float)
+        # at the record's own samples, the recorded values themselves (np.interp returns them where t is the knots
+        # to the last bit)
+        return self.values.copy() if self._on_knots(t) else np.interp(t, self.t, self.values)
 
     def velocity(self, t):
+        t = np.asarray(t, dtype=float)
         if self.velocities is None:
-            return 0.0 * np.asarray(t, dtype=float)
-        return np.interp(np.asarray(t, dtype=float), self.t, self.velocities)
+            return 0.0 * t
+        return self.velocities.copy() if self._on_knots(t) else np.interp(t, self.t, self.velocities)
