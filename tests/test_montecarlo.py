@@ -11,7 +11,7 @@ from naive import rk4_hold as naive_rk4
 
 import servoid
 from servoid.cli import main
-from servoid.experiments.montecarlo import SweepSpec, run_sweep, summarize
+from servoid.experiments.montecarlo import SweepSpec, cell_label, run_sweep, summarize
 from servoid.io.config import parse_config
 
 
@@ -132,10 +132,27 @@ def test_decimated_histories_on_request(tmp_path):
 
 
 @pytest.mark.parametrize("kw, flag", [({"every": 0}, "--every"), ({"seed": -1}, "--seed"), ({"trials": 0}, "--trials"),
-                                      ({"encoder_ppr": (1.5,)}, "--encoder-ppr"), ({"perturb": -0.1}, "--perturb")])
+                                      ({"encoder_ppr": (1.5,)}, "--encoder-ppr"), ({"perturb": -0.1}, "--perturb"),
+                                      ({"resolution": (0.0,)}, "--resolution"),
+                                      ({"resolution": (1e-6,), "encoder_ppr": (1000,)}, "--encoder-ppr and --resolution")])
 def test_sweep_arguments_are_validated(kw, flag):
     with pytest.raises(servoid.ServoidError, match=flag):
         SweepSpec(_raw(1.0), **kw)
+
+
+def test_a_sweep_of_sensor_steps_in_the_positions_own_units(tmp_path):
+    """A linear stage in metres: --encoder-ppr could only put 2 pi / ppr (a step in rad) on it; --resolution gives the
+    step in the position's units (a review's stage, 1 um)."""
+    spec = SweepSpec(_raw(1.0), trials=1, resolution=(1e-6, 1e-5))
+    cells = spec.cells()
+    assert [spec.cell_config(c).sensor.step for c in cells] == [1e-6, 1e-5]
+    assert spec.sensor_labels() == ["step 1e-06", "step 1e-05"] and cell_label(cells[1]) == "noise cfg, step 1e-05"
+    assert SweepSpec(_raw(1.0), trials=1).sensor_labels() == ["ppr cfg"]
+    out = tmp_path / "o"
+    assert main(["sweep", short_example(tmp_path, "servo-benchmark"), "--trials", "1", "--cores", "1",
+                 "--resolution", "0.001,0.01", "--out", str(out), "--quiet"]) == 0
+    text = (out / "sweep.csv").read_text()
+    assert "step 0.001" in text and "step 0.01" in text
 
 
 @pytest.mark.parametrize("method", ["proposed", "proposed-corrected"])

@@ -331,7 +331,7 @@ def _cmd_sweep(args) -> int:
         _check_new(p, args.force)
     check_distinct_outputs(outs)            # --history out/sweep.csv: named before the trials run
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
-                     encoder_ppr=ppr, perturb=args.perturb, method=args.method, every=args.every,
+                     encoder_ppr=ppr, resolution=floats(args.resolution, "resolution"), perturb=args.perturb, method=args.method, every=args.every,
                      keep_history=bool(args.history))
     # a folder that cannot be written is named before the trials run, not after them
     if args.out:
@@ -705,7 +705,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=100, help="trials per cell of the grid (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of every trial's random generator (default 0)")
     p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
-    p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions (default: the config's)")
+    p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions in pulses per revolution, "
+                   "a step of 2 pi / ppr rad (default: the config's)")
+    p.add_argument("--resolution", default=None, help="comma-separated sensor steps in the position's units, e.g. metres "
+                   "for a linear axis (instead of --encoder-ppr)")
     p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0); each factor 1 + P z is drawn inside (0, 2), so "
                         "no parameter changes sign")
     p.add_argument("--method", default="proposed", choices=METHODS, metavar="METHOD",

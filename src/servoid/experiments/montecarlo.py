@@ -39,14 +39,17 @@ from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
 from ..tables import Table
 
-__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results", "perturbed"]
+__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results", "perturbed",
+           "cell_label", "sensor_label"]
 
 
 @dataclass(frozen=True)
 class SweepSpec:
     """A grid of cells (noise x encoder step) with ``trials`` trials each.
 
-    ``noise_std`` and ``encoder_ppr`` are lists (``None``: the config's value);
+    ``noise_std`` and ``encoder_ppr`` (an encoder's pulses per revolution: a step of ``2 pi / ppr`` rad) or
+    ``resolution`` (a step in the position's own units: metres on a linear axis) are lists (``None``: the config's
+    value; give at most one of the two sensor lists);
     ``perturb`` is the relative standard deviation of the true parameters around the
     config's; ``every`` keeps one estimate per ``every`` samples for the time to the 2 % band
     (and in :attr:`TrialResult.history` with ``keep_history``).
@@ -57,6 +60,7 @@ class SweepSpec:
     seed: int = 0
     noise_std: tuple = (None,)
     encoder_ppr: tuple = (None,)
+    resolution: tuple = (None,)
     perturb: float = 0.0
     method: str = "proposed"
     every: int = 10
@@ -71,12 +75,23 @@ class SweepSpec:
         for p in self.encoder_ppr:
             if p is not None and (not float(p).is_integer() or p < 0):
                 raise ServoidError(f"--encoder-ppr {p!r}: give whole numbers of pulses per revolution >= 0")
+        for q in self.resolution:
+            if q is not None and not (math.isfinite(q) and q > 0):
+                raise ServoidError(f"--resolution {q!r}: give sensor steps > 0 in the position's units")
+        if any(p is not None for p in self.encoder_ppr) and any(q is not None for q in self.resolution):
+            raise ServoidError("--encoder-ppr and --resolution: give one of them (pulses per revolution for a rotary "
+                               "axis in rad, or the step in the position's units, e.g. metres for a linear axis)")
         for n in self.noise_std:
             if n is not None and not (math.isfinite(n) and n >= 0):
                 raise ServoidError(f"--noise-std {n!r}: give standard deviations >= 0")
 
     def cells(self) -> list[dict]:
-        return [{"noise_std": n, "encoder_ppr": p} for n, p in itertools.product(self.noise_std, self.encoder_ppr)]
+        return [{"noise_std": n, "encoder_ppr": p, "resolution": q}
+                for n, p, q in itertools.product(self.noise_std, self.encoder_ppr, self.resolution)]
+
+    def sensor_labels(self) -> list[str]:
+        """Each cell's sensor as the table and the figure name it (:func:`sensor_label`)."""
+        return [sensor_label(c) for c in self.cells()]
 
     def cell_config(self, cell: dict) -> Config:
         raw = copy.deepcopy(self.raw)
@@ -86,6 +101,9 @@ class SweepSpec:
         if cell["encoder_ppr"] is not None:
             sensor.pop("resolution", None)
             sensor["encoder_ppr"] = int(cell["encoder_ppr"])
+        if cell.get("resolution") is not None:
+            sensor.pop("encoder_ppr", None)
+            sensor["resolution"] = float(cell["resolution"])
         return parse_config(raw)
 
 
@@ -312,8 +330,14 @@ def cell_label(cell: dict) -> str:
     """A grid cell as the table names it: ``"noise 0.0001, ppr 4096"`` (``cfg`` for the config's value; the
     encoder's pulses a whole number, not ``4096.0`` as the comma-separated option was parsed)."""
     noise = cell["noise_std"] if cell["noise_std"] is not None else "cfg"
-    ppr = int(cell["encoder_ppr"]) if cell["encoder_ppr"] is not None else "cfg"
-    return f"noise {noise}, ppr {ppr}"
+    return f"noise {noise}, {sensor_label(cell)}"
+
+
+def sensor_label(cell: dict) -> str:
+    """A cell's sensor: ``"ppr 4096"``, ``"step 1e-06"`` (``--resolution``) or ``"ppr cfg"`` (the config's)."""
+    if cell.get("resolution") is not None:
+        return f"step {cell['resolution']:g}"
+    return f"ppr {int(cell['encoder_ppr']) if cell['encoder_ppr'] is not None else 'cfg'}"
 
 
 def relative_error_percent(theta, truth) -> np.ndarray:

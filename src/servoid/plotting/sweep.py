@@ -22,12 +22,12 @@ def plot_sweep(result, path=None):
         data = [[v for v in d if np.isfinite(v)] for d in data]
         ax.boxplot(data)
         ax.set_xticks(range(1, len(cells) + 1),
-                      [f"{c['noise_std'] if c['noise_std'] is not None else 'cfg'}\n"
-                       f"{int(c['encoder_ppr']) if c['encoder_ppr'] is not None else 'cfg'}" for c in cells], fontsize=7)
+                      [f"{c['noise_std'] if c['noise_std'] is not None else 'cfg'}\n{q}"
+                       for c, q in zip(cells, result.spec.sensor_labels())], fontsize=7)
         ax.axhline(0.0, color="k", lw=0.7)
         ax.set_title(f"{name}: final error (%)", fontsize=9)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Monte Carlo, {len(result.trials)} trials (cells: noise std / encoder ppr)")
+    fig.suptitle(f"Monte Carlo, {len(result.trials)} trials (cells: noise std / sensor)")
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)
