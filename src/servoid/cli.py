@@ -552,6 +552,9 @@ def _cmd_live(args) -> int:
     if not session.received_here:
         print(f"servoid: error: {session.nothing_received()}", file=sys.stderr)
         return 2
+    if not session.started:
+        print(f"servoid: error: {session.never_started()}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -428,12 +428,15 @@ class LiveSession:
                 "late": link.late, "stalls": self.stalls, "strays": link.strays, "outages": link.outages,
                 "outage_samples": link.outage_samples, "buffer_drops": self.buffer_drops, "time_jumps": self.time_jumps}
 
-    def all_warnings(self) -> list:
+    def all_warnings(self, *, final: bool = False) -> list:
         """What the engineer must know now: divergence, a stopped identifier, data faults, loss, stalls, weak
         excitation, and as ``identify`` says them: estimates still moving over the last 20 % of the stream (from
-        the decimated history) and 95 % intervals wider than the tolerance."""
+        the decimated history) and 95 % intervals wider than the tolerance.  ``final``: at the end of the run, when
+        an identifier that never made an update is said too (:meth:`never_started`; during the run it is starting)."""
         est = self.guard.online.estimator
         out = [] if self.received_here else [self.nothing_received()]
+        if final and self.received_here and not self.started:
+            out.append(self.never_started())
         if self.link.restarted:
             out.append(self.link.restarted)
         if self.resumed_at:
@@ -496,6 +499,22 @@ class LiveSession:
                 f"{last:.3g} against {ref:.3g}): the machine changed (a load picked up or put down, a new tool) or its "
                 "loop did, and the estimates may describe neither the old plant nor the new; enable "
                 "[identifier.change] (enabled = true) to detect a change and follow it, or restart the run")
+
+    @property
+    def started(self) -> bool:
+        """Whether the identifier has made an update (this run or the checkpoint's): before it, the estimates are
+        ``theta0``."""
+        return math.isfinite(self.first_update_t)
+
+    def never_started(self) -> str:
+        """The warning of a run whose identifier made no update (as ``servoid identify`` refuses a record too short
+        for the method's start-up)."""
+        skipped = int(self.guard.counts.get("skipped", 0))
+        return (f"the identifier never started: no update in the {self.samples} samples processed "
+                f"({self.samples * self.h:.3g} s of the stream): the stream ended within the method's start-up "
+                f"(the derivative source's window or the filter's settling; servoid identify refuses a record this "
+                f"short)" + (f", and {skipped} samples were skipped as faulty" if skipped else "")
+                + "; the estimates are theta0, the initial values, nothing was identified: stream for longer")
 
     def nothing_received(self) -> str:
         """The warning of a run that received no sample."""
@@ -571,7 +590,7 @@ class LiveSession:
         nan = np.full(1, np.nan)
         hist = EstimatorHistory(theta[None, :], nan, np.ones(1, dtype=bool), nan, nan, nan, est.diverged)
         return Identification(self.method, est.label, cfg.plant.parameters, theta, est.theta0.copy(), truth,
-                              np.array([self.t]), hist, settings, std=std, warnings=self.all_warnings(),
+                              np.array([self.t]), hist, settings, std=std, warnings=self.all_warnings(final=True),
                               physical=physical)
 
     def result_table(self) -> str:

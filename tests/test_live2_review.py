@@ -1,0 +1,93 @@
+"""A commissioning engineer's review of ``servoid live`` / ``servoid replay`` on plants of their own (live2).
+
+The plant is not one of the examples: a belt-driven linear axis in metres, a 0.5 ms controller, Coulomb friction,
+identified with rls.  Everything runs on 127.0.0.1 or standard input, bounded (``--samples``, ``--idle-timeout``,
+the end of the input, ``timeout=``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import JIT_DISABLED
+
+import servoid
+from servoid.cli import main
+from servoid.io.config import parse_config
+from servoid.live import LiveSession, decode, encode_binary, encode_csv
+
+WAIT = 120.0 if JIT_DISABLED else 60.0
+
+BELT = {
+    "plant": {"parameters": ["a", "fc", "b"], "regressor": ["-velocity", "-tanh(200*velocity)", "input"],
+              "theta": [12.0, 0.8, 4.0], "initial_state": [0.0, 0.0]},
+    "controller": {"kp": 40.0, "kd": 3.0, "reference_velocity": True},
+    "reference": {"kind": "sines", "amplitudes": [0.1, 0.05], "frequencies": [2.0, 5.0], "offset": 0.2},
+    "sensor": {"resolution": 1e-5, "seed": 3},
+    "simulation": {"duration": 2.0, "sample_time": 0.0005},
+    "identifier": {"method": "rls", "theta0": [6.0, 0.4, 2.0], "uncertainty": "none"},
+}
+
+
+@pytest.fixture(scope="module")
+def belt(tmp_path_factory):
+    import tomli_w
+
+    d = tmp_path_factory.mktemp("live2")
+    path = d / "belt.toml"
+    path.write_text(tomli_w.dumps(BELT))
+    cfg = parse_config(BELT)
+    log = servoid.simulate(cfg)
+    log.to_csv(d / "belt.csv")
+    return {"dir": d, "config_path": str(path), "config": cfg, "log": log, "log_path": str(d / "belt.csv")}
+
+
+def _columns(log, idx=None):
+    idx = np.arange(len(log)) if idx is None else np.asarray(idx)
+    return (idx, log.t[idx], log.position[idx], log.input[idx], log.reference[idx], log.reference_velocity[idx])
+
+
+def _head(log, n):
+    """The first ``n`` samples of ``log`` as a log."""
+    return servoid.Log(t=log.t[:n], position=log.position[:n], reference=log.reference[:n],
+                       reference_velocity=log.reference_velocity[:n], input=log.input[:n])
+
+
+def _stdin_run(config_path, out, text, *extra):
+    proc = subprocess.run([sys.executable, "-m", "servoid.cli", "live", "-c", str(config_path), "--listen", "-",
+                           "--out", str(out), *extra], input=text, capture_output=True, text=True, timeout=WAIT,
+                          env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    path = out / "result.json"
+    return proc.returncode, proc.stdout + proc.stderr, (json.loads(path.read_text()) if path.exists() else None)
+
+
+# -- a stream shorter than the method's start-up ---------------------------------------------------------------
+def test_a_stream_shorter_than_the_start_up_says_the_identifier_never_started(belt, tmp_path):
+    """rls on the belt axis makes its first update after about 1840 samples (0.92 s, its state-variable filter's
+    start-up).  A stream of 1500 samples: before, result.json held theta0 as the estimates (-50 % off) without
+    one warning, exit status 0, where ``servoid identify`` refuses the same record ("the identifier never
+    started").  Now the result says so and the command exits with status 2 (the result is still written)."""
+    log, cfg = belt["log"], belt["config"]
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.feed(decode(encode_binary(*_columns(log, np.arange(1500)))))
+    s.drain()
+    assert not s.started
+    np.testing.assert_array_equal(s.theta, cfg.identifier.theta0)
+    assert any(w.startswith("the identifier never started: no update in the 1500 samples") for w in
+               s.identification().warnings)
+    # during the run (the dashboard) it is starting, not "never started"
+    assert not any("never started" in w for w in s.all_warnings())
+    with pytest.raises(servoid.ServoidError, match="never started"):
+        servoid.identify(_head(log, 1500), cfg)
+    code, out, res = _stdin_run(belt["config_path"], tmp_path / "a", encode_csv(*_columns(log, np.arange(1500))))
+    assert code == 2 and "servoid: error: the identifier never started" in out and res is not None
+    assert any("never started" in w for w in res["warnings"])
+    # a stream long enough starts, says nothing of the kind and exits 0
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.feed(decode(encode_binary(*_columns(log))))
+    assert s.started and not any("never started" in w for w in s.identification().warnings)
