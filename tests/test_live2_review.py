@@ -91,3 +91,52 @@ def test_a_stream_shorter_than_the_start_up_says_the_identifier_never_started(be
     s = LiveSession(cfg, "rls", log.sample_time)
     s.feed(decode(encode_binary(*_columns(log))))
     assert s.started and not any("never started" in w for w in s.identification().warnings)
+
+
+# -- the sample time: where it came from, a clock in other units ------------------------------------------------
+def test_a_wrong_rate_names_where_the_sample_time_came_from_and_a_fix_that_works(belt):
+    """A config with ``[log] sample_time = 0.0005`` and a 1 kHz stream: before, the error said "the config's
+    [simulation] sample_time" and "restart with --sample-time 0.001", which OnlineIdentifier then refuses (a
+    --sample-time other than [log] sample_time).  Now it names [log] sample_time and says to set it."""
+    from servoid.live.session import SampleRateError
+
+    log = belt["log"]
+    raw = dict(BELT, log={"sample_time": 0.0005})
+    cfg = parse_config(raw)
+    cols = list(_columns(log, np.arange(400)))
+    cols[1] = cols[1] * 2.0                                    # 1 kHz
+    s = LiveSession(cfg, "rls", 0.0005)
+    with pytest.raises(SampleRateError) as exc:
+        s.feed(decode(encode_binary(*cols)))
+    text = str(exc.value)
+    assert "0.0005 s (2000 Hz, [log] sample_time)" in text and "set [log] sample_time = 0.001" in text
+    assert "--sample-time" not in text and "[simulation]" not in text
+    # given on the command line, the command line's option is named
+    s = LiveSession(belt["config"], "rls", 0.0005, origin="--sample-time")
+    with pytest.raises(SampleRateError, match=r"2000 Hz, --sample-time\).*restart with --sample-time 0\.001"):
+        s.feed(decode(encode_binary(*cols)))
+
+
+def test_a_clock_in_milliseconds_is_refused_not_taken_as_a_time_jump_at_every_sample(belt, tmp_path):
+    """The machine sends t in ms (0, 0.5, 1, ... at 2 kHz).  Before: every sample a "time jump" (24 000 of them),
+    the rate check never reached (each jump restarted it), the run identified at the configured step and exited 0
+    with the estimates of whatever it was.  Now it stops at the fifth sample, naming milliseconds, writing nothing;
+    one corrupted time stamp (two jumps in a row, out and back) is still only warned."""
+    from servoid.live.session import SampleRateError
+
+    log, cfg = belt["log"], belt["config"]
+    cols = list(_columns(log))
+    cols[1] = cols[1] * 1e3
+    s = LiveSession(cfg, "rls", log.sample_time)
+    with pytest.raises(SampleRateError, match=r"t looks like milliseconds; send t in seconds"):
+        s.feed(decode(encode_binary(*cols)))
+    assert s.samples < 10
+    code, out, res = _stdin_run(belt["config_path"], tmp_path / "ms", encode_csv(*cols))
+    assert code == 2 and "looks like milliseconds" in out and res is None
+    # one sample's t corrupted: two jumps in a row, warned, the run goes on
+    cols = list(_columns(log))
+    cols[1] = cols[1].copy()
+    cols[1][300] += 50.0
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.feed(decode(encode_binary(*cols)))
+    assert s.samples == len(log) and s.time_jumps == 2

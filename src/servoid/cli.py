@@ -521,7 +521,8 @@ def _cmd_live(args) -> int:
     if args.window < 1:
         raise ServoidError(f"--window {args.window}: give a reordering window of at least 1 sample")
     h = _sample_time(args, cfg)
-    session = LiveSession(cfg, method, h, window=args.window, limit=args.samples)
+    session = LiveSession(cfg, method, h, window=args.window, limit=args.samples,
+                          origin="--sample-time" if args.sample_time is not None else None)
     if args.resume:
         nxt = session.load(ck)
         print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})", flush=True)

@@ -76,6 +76,11 @@ def jump_tolerance(h: float) -> float:
 
 class SampleRateError(ServoidError):
     """The stream's time step is not the configured sample time (the run cannot go on)."""
+
+
+#: Time jumps in a row before the rate check has passed that make the stream's step wrong, not its clock jumpy (a
+#: clock in milliseconds against a sample time in seconds: every step a "time jump", and the rate never checked).
+JUMP_RUN = 5
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
 RECENT_SECONDS = 20.0
 RECENT_MAX = 20_000
@@ -148,13 +153,24 @@ class LiveSession:
         The link's reordering window (samples).
     limit : int
         Stop after this many samples (0: no limit); :attr:`done` turns true.
+    origin : str, optional
+        Where ``sample_time`` came from, for the messages (``"--sample-time"``); default: the configuration's
+        ``[log] sample_time`` or ``[simulation] sample_time`` when it is theirs.
     """
 
     def __init__(self, config: Config, method: str, sample_time: float, *, window: int = DEFAULT_WINDOW,
-                 limit: int = 0, recent: int | None = None, history_points: int = HISTORY_POINTS):
+                 limit: int = 0, recent: int | None = None, history_points: int = HISTORY_POINTS,
+                 origin: str | None = None):
         self.config = config
         self.method = method
         self.h = float(sample_time)
+        logged = getattr(getattr(config, "log", None), "sample_time", None)
+        if origin is None:
+            # where the sample time came from, for the messages that name what to change
+            origin = ("[log] sample_time" if logged is not None and float(logged) == self.h else
+                      "[simulation] sample_time" if logged is None and config.simulation.sample_time == self.h else
+                      "the sample time given")
+        self.origin = origin
         self.guard = guarded_identifier(config, self.h, method)
         # the longest gap worth filling: beyond max_gap plus the differentiator's memory every further dropout only
         # holds the position and skips (docs/hardening.md); a longer one is an outage of this many dropouts
@@ -201,6 +217,9 @@ class LiveSession:
         self.rate_warned = False
         self.notify = None                      # called with a warning to say at once (the server: stderr)
         self._prev = None                       # (seq, t) of the last received sample processed
+        self._jump_run = 0                      # time jumps in a row (every step one: t is not in seconds)
+        self._jump_from = None                  # (seq, t) where that run started
+        self._rate_ok = False                   # the rate check over RATE_SAMPLES passed in this process
         self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
         self.resumed_seq = -1
@@ -300,6 +319,13 @@ class LiveSession:
             return
         step = t - prev[1] - (seq - prev[0]) * h
         if abs(step) > jump_tolerance(h):
+            if not self._jump_run:
+                self._jump_from = prev
+            self._jump_run += 1
+            if self._jump_run >= JUMP_RUN and not self._rate_ok:
+                # not a clock that jumped once but every step beyond h: a clock in other units, a wrong sample time
+                jf = self._jump_from
+                raise SampleRateError(self._rate_error((t - jf[1]) / (seq - jf[0]), jf[0], seq))
             self.time_jumps += 1
             self.clock_epoch += 1
             self._rate_from = self._clock_from = (seq, t)
@@ -308,26 +334,43 @@ class LiveSession:
                                  "dashboard run on the sample count, not on t")
             del self.warnings[:-10]
             return
+        self._jump_run = 0
         cf = self._clock_from
         if cf is not None and seq > cf[0]:
             self.measured_h = dt = (t - cf[1]) / (seq - cf[0])
             if not self.rate_warned and seq - cf[0] >= rate_window(h) and not abs(dt / h - 1.0) <= RATE_WARN_TOLERANCE:
                 self.rate_warned = True
                 self._say(f"the stream's sample interval is {dt:.6g} s ({1 / dt:.6g} Hz) over seq {cf[0]} to {seq}, "
-                          f"{100 * (dt / h - 1):+.2g} % from the sample time {h:g} s ({1 / h:g} Hz, the config's "
-                          f"[simulation] sample_time or --sample-time): more than clock jitter explains "
-                          f"({100 * RATE_WARN_TOLERANCE:g} %), and the estimates are biased by about as much; restart "
-                          f"with --sample-time {dt:.6g} (servoid identify on the recorded log uses the log's own step)")
+                          f"{100 * (dt / h - 1):+.2g} % from the sample time {h:g} s ({1 / h:g} Hz, {self.origin}): "
+                          f"more than clock jitter explains ({100 * RATE_WARN_TOLERANCE:g} %), and the estimates are "
+                          f"biased by about as much; {self._fix(dt)} (servoid identify on the recorded log uses the "
+                          "log's own step)")
         rf = self._rate_from
         if rf is not None and seq - rf[0] >= RATE_SAMPLES:
             self._rate_from = None              # checked once per process
             dt = (t - rf[1]) / (seq - rf[0])
             if not abs(dt / h - 1.0) <= RATE_TOLERANCE:
-                raise SampleRateError(
-                    f"the stream's time step is {dt:.6g} s ({1 / dt if dt > 0 else math.inf:.6g} Hz) over seq "
-                    f"{rf[0]} to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, the config's [simulation] "
-                    f"sample_time or --sample-time): identifying with the wrong sample time gives wrong estimates; "
-                    f"restart with --sample-time {dt:.6g} (and a config tuned for that rate)")
+                raise SampleRateError(self._rate_error(dt, rf[0], seq))
+            self._rate_ok = True
+
+    def _fix(self, dt: float) -> str:
+        """How to run at the stream's step ``dt``: where the sample time came from decides what to change."""
+        if self.origin == "[log] sample_time":
+            # OnlineIdentifier refuses a --sample-time other than a configured [log] sample_time
+            return f"set [log] sample_time = {dt:.6g} in the config (and tune the config for that rate)"
+        return f"restart with --sample-time {dt:.6g} (and a config tuned for that rate)"
+
+    def _rate_error(self, dt: float, seq0: int, seq: int) -> str:
+        """The message of :class:`SampleRateError` for the stream's step ``dt`` over ``seq0 .. seq``."""
+        h = self.h
+        head = (f"the stream's time step is {dt:.6g} s ({1 / dt if dt > 0 else math.inf:.6g} Hz) over seq {seq0} "
+                f"to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, {self.origin}): identifying with the wrong "
+                "sample time gives wrong estimates; ")
+        for factor, unit in ((1e3, "milliseconds"), (1e6, "microseconds"), (1e9, "nanoseconds")):
+            if abs(dt / h / factor - 1.0) <= RATE_TOLERANCE:
+                return head + (f"the step is {factor:g} times the sample time: the machine's t looks like {unit}; "
+                               f"send t in seconds (t / {factor:g}; the wire's t is in s, docs/live.md)")
+        return head + self._fix(dt)
 
     def _say(self, text: str) -> None:
         """A warning, kept (the last 10) and said at once where :attr:`notify` says."""
@@ -627,5 +670,6 @@ class LiveSession:
         self.link.bridge = self.bridge_for(self.guard, window)
         self.resumed_at = self.samples
         self.resumed_seq = nxt
+        self._rate_ok = False                   # checked afresh in this process
         self._received_before = self.received
         return nxt
