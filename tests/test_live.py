@@ -839,12 +839,13 @@ def test_a_port_in_use_and_an_unreachable_publish_are_said(bench, tmp_path, live
         busy.close()
     assert proc.returncode == 2 and f"--http 127.0.0.1:{port}" in proc.stderr and "free port" in proc.stderr
     assert "check the path" not in proc.stderr
-    # --publish to where nothing can be sent: said once, the run goes on
+    # --publish to where nothing can be sent (a broadcast address without SO_BROADCAST; port 0 is refused at the
+    # start, test_live2_review.py): said once, the run goes on
     live = _start(live_processes, ["-c", bench["config_path"], "--listen", "udp://127.0.0.1:0", "--samples", "600",
-                                   "--publish", "udp://127.0.0.1:0", "--idle-timeout", "20"], tmp_path / "b")
+                                   "--publish", "udp://255.255.255.255:9", "--idle-timeout", "20"], tmp_path / "b")
     replay(bench["log"], bench["log"].reference_velocity, live.udp, speed=1e9, batch=50, stop_after=600)
     text = live.wait()
-    assert text.count("--publish udp://127.0.0.1:0: cannot send") == 1 and live.result()["samples"] == 600
+    assert text.count("--publish udp://255.255.255.255:9: cannot send") == 1 and live.result()["samples"] == 600
 
 
 def test_an_earlier_run_names_resume_first(bench, tmp_path, capsys):

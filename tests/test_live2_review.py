@@ -140,3 +140,39 @@ def test_a_clock_in_milliseconds_is_refused_not_taken_as_a_time_jump_at_every_sa
     s = LiveSession(cfg, "rls", log.sample_time)
     s.feed(decode(encode_binary(*cols)))
     assert s.samples == len(log) and s.time_jumps == 2
+
+
+# -- addresses ------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv, words, not_words", [
+    # a host name that does not resolve: before "cannot bind (Name or service not known); choose another port"
+    (["live", "-c", "CONFIG", "--listen", "udp://nosuch.invalid:9870"],
+     ["--listen 'udp://nosuch.invalid:9870'", "does not resolve to an IPv4 address", "e.g. 127.0.0.1"], ["port"]),
+    # before: accepted, then "cannot send (Invalid argument)" at the first datagram
+    (["live", "-c", "CONFIG", "--listen", "-", "--publish", "udp://127.0.0.1:0"],
+     ["--publish", "port 0 cannot be a destination"], []),
+    (["live", "-c", "CONFIG", "--listen", "-", "--publish", "udp://nosuch.invalid:9870"],
+     ["--publish", "does not resolve"], []),
+    # before: "Name or service not known (output); check the path and its permissions, and the free disk space"
+    (["replay", "LOG", "-c", "CONFIG", "--to", "udp://nosuch.invalid:9870"], ["--to", "does not resolve"],
+     ["check the path"]),
+    # before: "Permission denied (output); check the path and its permissions, and the free disk space"
+    (["replay", "LOG", "-c", "CONFIG", "--to", "udp://255.255.255.255:9870", "--speed", "max"],
+     ["--to udp://255.255.255.255:9870: cannot send (Permission denied) after 0 samples", "broadcast"],
+     ["check the path"]),
+])
+def test_an_address_that_cannot_work_names_the_option(argv, words, not_words, belt, tmp_path, capsys, monkeypatch):
+    import io
+
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))         # --listen - ends at once where it is not refused
+    argv = [{"LOG": belt["log_path"], "CONFIG": belt["config_path"]}.get(a, a) for a in argv]
+    argv += ["--out", str(tmp_path / "out")] if argv[0] == "live" else []
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words) and not any(w in err for w in not_words), err
+    assert not (tmp_path / "out").exists()         # refused before the run: nothing written
+
+
+def test_a_host_name_is_resolved_once(belt):
+    from servoid.live.server import parse_udp
+
+    assert parse_udp("udp://localhost:9870", "--to", destination=True) == ("127.0.0.1", 9870)

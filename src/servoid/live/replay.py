@@ -129,15 +129,21 @@ def replay(log: Log, reference_velocity: np.ndarray, to: tuple[str, int], *, spe
                 wait = due - (time.perf_counter() - t0)
                 if wait > 0:
                     time.sleep(wait)
-            if c in bad:
-                sock.sendto(_garbage(rng), to)
             data = encode(k, t[k], x[k], u[k], r[k], rv[k])
-            while True:
-                try:
-                    sock.sendto(data, to)
-                    break
-                except BlockingIOError:  # pragma: no cover - the local buffer is full: wait a little
-                    time.sleep(1e-4)
+            try:
+                if c in bad:
+                    sock.sendto(_garbage(rng), to)
+                while True:
+                    try:
+                        sock.sendto(data, to)
+                        break
+                    except BlockingIOError:  # pragma: no cover - the local buffer is full: wait a little
+                        time.sleep(1e-4)
+            except OSError as exc:
+                # before: "Permission denied (output); check the path and its permissions, and the free disk space"
+                raise ServoidError(f"--to udp://{to[0]}:{to[1]}: cannot send ({exc.strerror or exc}) after {sent} "
+                                   "samples; give the address servoid live listens on (a broadcast address is "
+                                   "refused, the network must be reachable)") from None
             sent += k.size
     finally:
         sock.close()

@@ -102,13 +102,26 @@ def parse_host_port(text: str, option: str, scheme: str = "", *, required: bool 
 
 
 def parse_udp(text: str, option: str, *, destination: bool = False) -> tuple[str, int]:
-    """``(host, port)`` of ``udp://HOST:PORT`` (``destination``: where datagrams are sent, so not port 0)."""
+    """``(host, port)`` of ``udp://HOST:PORT`` (``destination``: where datagrams are sent, so not port 0), the host
+    resolved to its IPv4 address (:func:`resolve_ipv4`)."""
     host, port = parse_host_port(text, option, "udp", required=True)
     if destination and port == 0:
         raise ServoidError(f"{option} {text!r}: port 0 cannot be a destination (it means any free port only where "
                            "servoid live listens); give the port servoid live listens on (it prints it: "
                            "\"listening on udp://...\"), e.g. udp://127.0.0.1:9870")
-    return host, port
+    return resolve_ipv4(host, option, text), port
+
+
+def resolve_ipv4(host: str, option: str, text: str) -> str:
+    """``host``'s IPv4 address (itself when it is one); ServoidError naming ``option`` when it does not resolve (before,
+    a name that did not resolve was "cannot bind ...: choose another port" for --listen, and "check the path and its
+    permissions" for replay --to)."""
+    try:
+        return socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0]
+    except (socket.gaierror, UnicodeError, IndexError) as exc:
+        why = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise ServoidError(f"{option} {text!r}: the host {host!r} does not resolve to an IPv4 address ({why}); give an "
+                           "IPv4 address, e.g. 127.0.0.1, or a host name this machine resolves") from None
 
 
 #: The counts and diagnostics each published datagram carries after the parameters and their std.
@@ -173,7 +186,7 @@ class LiveServer:
         self.listen = listen
         self.udp = None if listen == "-" else parse_udp(listen, "--listen")
         self.http = parse_host_port(http, "--http", "http") if http else None
-        self.publish = parse_udp(publish, "--publish") if publish else None
+        self.publish = parse_udp(publish, "--publish", destination=True) if publish else None
         self.out = Path(out)
         self.checkpoint_every = int(checkpoint_every)
         self.idle_timeout = float(idle_timeout)
