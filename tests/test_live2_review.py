@@ -176,3 +176,13 @@ def test_a_host_name_is_resolved_once(belt):
     from servoid.live.server import parse_udp
 
     assert parse_udp("udp://localhost:9870", "--to", destination=True) == ("127.0.0.1", 9870)
+
+
+@pytest.mark.parametrize("speed", ["1e-300"])   # 1e-9 too, but the old code slept for it (the test would hang)
+def test_a_replay_speed_near_zero_is_refused_not_a_traceback_or_a_replay_of_centuries(speed, belt, capsys):
+    """Before: --speed 1e-300 sent one datagram, then OverflowError (timestamp out of range) as a traceback, exit
+    status 1; --speed 1e-9 would have slept for 63 years.  Now refused at once, naming --speed and the duration."""
+    assert main(["replay", belt["log_path"], "-c", belt["config_path"], "--to", "udp://127.0.0.1:9", "--speed",
+                 speed]) == 2
+    err = capsys.readouterr().err
+    assert f"--speed {float(speed)!r}: the replay of 2 s of the log would take" in err and "'max'" in err, err

@@ -30,6 +30,8 @@ from .wire import MAGIC, encode_binary, encode_json, max_samples_per_datagram
 
 __all__ = ["ReplayPlan", "plan_replay", "replay", "rate_warning", "summary", "FORMATS"]
 
+#: The longest a replay may take (s, about 11.6 days): a slower ``--speed`` is a typo, not a demo.
+MAX_SECONDS = 1e6
 #: Wire forms ``replay --format`` sends.
 FORMATS = ("binary", "json")
 
@@ -103,6 +105,12 @@ def replay(log: Log, reference_velocity: np.ndarray, to: tuple[str, int], *, spe
     if not 0 <= start < n:
         raise ServoidError(f"--start {start}: the log has samples 0 to {n - 1}")
     h = log.sample_time
+    seconds = (float(log.t[-1]) - float(log.t[start])) / speed
+    if not seconds <= MAX_SECONDS:
+        # before: --speed 1e-300 ended in an OverflowError traceback (time.sleep), 1e-9 in a replay of centuries
+        raise ServoidError(f"--speed {speed!r}: the replay of {float(log.t[-1]) - float(log.t[start]):.6g} s of the "
+                           f"log would take {seconds:.3g} s (more than {MAX_SECONDS:g} s); give a larger factor of "
+                           "real time (e.g. 0.1, 1, 10) or 'max'")
     if batch is None:
         batch = 64 if math.isinf(speed) else max(1, int(round(1e-3 * speed / h)))
     limit = max_samples_per_datagram() if fmt == "binary" else 500
