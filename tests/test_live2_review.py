@@ -186,3 +186,38 @@ def test_a_replay_speed_near_zero_is_refused_not_a_traceback_or_a_replay_of_cent
                  speed]) == 2
     err = capsys.readouterr().err
     assert f"--speed {float(speed)!r}: the replay of 2 s of the log would take" in err and "'max'" in err, err
+
+
+# -- the lag after a pause of the machine ---------------------------------------------------------------------------
+def test_a_machine_that_pauses_is_not_a_receiver_falling_behind(belt, tmp_path):
+    """The machine sends 0.2 s of samples at half speed, pauses 1.2 s (its clock with it: t goes on from where it
+    stopped), then sends again.  Before: the lag's base stayed the first part's, so the lag became 1.2 s at once,
+    "the receiver is falling behind: lag 1.2 s" was warned and lag_max_ms was 1200 ms, of a receiver that was idle.
+    Now the stall is warned and the lag starts afresh after it."""
+    import threading
+    import time
+
+    from servoid.live.replay import replay
+    from servoid.live.server import LiveServer
+
+    log, cfg = belt["log"], belt["config"]
+    said, lines, box = [], [], {}
+    server = LiveServer(LiveSession(cfg, "rls", log.sample_time), "udp://127.0.0.1:0", tmp_path / "out",
+                        idle_timeout=3.0, stall=0.3, say=lines.append, warn=said.append)
+    import asyncio
+
+    th = threading.Thread(target=lambda: box.update(result=asyncio.run(server.run())), daemon=True)
+    th.start()
+    deadline = time.monotonic() + WAIT
+    while not any(x.startswith("listening on udp://") for x in lines) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    port = int([x for x in lines if x.startswith("listening on udp://")][0].rsplit(":", 1)[1])
+    speed = 0.5
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=speed, stop_after=400)
+    time.sleep(1.2)
+    replay(log, log.reference_velocity, ("127.0.0.1", port), speed=speed, start=400, stop_after=400)
+    th.join(WAIT)
+    res = box["result"]
+    assert res["samples"] == 800 and res["stalls"] == 1, res
+    assert res["lag_max_ms"] < 800.0, res["lag_max_ms"]
+    assert not any("falling behind" in w for w in said + res["warnings"])

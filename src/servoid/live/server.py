@@ -308,6 +308,10 @@ class LiveServer:
         if self._stalled:
             self._stalled = False
             self._stall_warning = None
+            # the stream paused (no data for --stall s): its clock may have paused too, so the lag's base starts
+            # afresh (before, a machine that paused for 1.5 s left lag_ms at 1.5 s and "the receiver is falling
+            # behind" for the rest of the run); a receiver behind its stream never stalls (the buffer holds data)
+            self._min_offset = math.inf
         if s.clock_epoch != self._epoch:
             self._epoch = s.clock_epoch
             self._min_offset = math.inf         # a time jump: the lag's base anew
