@@ -221,3 +221,20 @@ def test_a_machine_that_pauses_is_not_a_receiver_falling_behind(belt, tmp_path):
     assert res["samples"] == 800 and res["stalls"] == 1, res
     assert res["lag_max_ms"] < 800.0, res["lag_max_ms"]
     assert not any("falling behind" in w for w in said + res["warnings"])
+
+
+def test_an_off_line_method_names_where_it_was_given(belt, tmp_path, capsys):
+    """``servoid live --method batch-ls``: before, "config: identifier.method = 'batch-ls'", a key the config did not
+    hold.  Now the option is named, or the config's key with --method as the fix; nothing is written."""
+    assert main(["live", "-c", belt["config_path"], "--method", "batch-ls", "--listen", "-", "--out",
+                 str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "--method batch-ls: servoid live runs an on-line method, one of proposed, rls" in err and "config" not in err
+    import tomli_w
+
+    path = tmp_path / "b.toml"
+    path.write_text(tomli_w.dumps(dict(BELT, identifier=dict(BELT["identifier"], method="batch-ls"))))
+    assert main(["live", "-c", str(path), "--listen", "-", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "the config's [identifier] method = 'batch-ls'" in err and "give one with --method" in err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -498,6 +498,12 @@ def _sample_time(args, cfg) -> float:
 def _cmd_live(args) -> int:
     cfg = _config(args.config)
     method = args.method or cfg.identifier.method
+    if method not in LIVE_METHODS:
+        # before: "config: identifier.method = 'batch-ls'" also for --method batch-ls, which the config did not say
+        where = f"--method {method}" if args.method else f"the config's [identifier] method = {method!r}"
+        raise ServoidError(f"{where}: servoid live runs an on-line method, one of {', '.join(LIVE_METHODS)}"
+                           + ("" if args.method else "; give one with --method") + " (batch-ls needs the whole "
+                           "record: record the stream and run servoid identify on it)")
     _check_out(args.out)
     out = Path(args.out)
     result_path, ck = out / "result.json", out / "checkpoint.npz"
