@@ -238,3 +238,26 @@ def test_an_off_line_method_names_where_it_was_given(belt, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "the config's [identifier] method = 'batch-ls'" in err and "give one with --method" in err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+# -- a machine that sends counts -------------------------------------------------------------------------------------
+def test_a_machine_that_sends_raw_counts_is_named_with_the_factor(belt):
+    """A drive sends its encoder counts (4096 a turn) where the config is in radians, as its logs are read with a
+    [log] position_scale.  Before: identified as radians without a word but "interval wider than the tolerance"
+    (servoid identify names raw counts on the same record).  Now the first 2000 positions are checked against the
+    sensor's grid and the warning gives the factor; a stream in the config's units says nothing."""
+    log = belt["log"]
+    cfg = parse_config(dict(BELT, sensor={"encoder_ppr": 4096}))
+    step = 2 * np.pi / 4096
+    said = []
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.notify = said.append
+    idx, t, x, u, r, rv = _columns(log)
+    counts = np.rint(x / step)
+    s.feed(decode(encode_binary(idx, t, counts, u, r / step, rv / step)))
+    text = [w for w in s.all_warnings() if "raw encoder counts" in w]
+    assert len(text) == 1 and text[0].startswith("over the first 2000 samples of the stream: sensor:"), s.all_warnings()
+    assert f"multiply them by {step!r} (2*pi/4096" in text[0] and said == text
+    clean = LiveSession(cfg, "rls", log.sample_time)
+    clean.feed(decode(encode_binary(idx, t, counts * step, u, r, rv)))
+    assert clean.grid_n == 2000 and not any("sensor" in w for w in clean.all_warnings())

@@ -39,11 +39,13 @@ from ..errors import ServoidError
 from ..export import to_json_dict
 from ..estimators.base import EstimatorHistory
 from ..result import Identification
+from ..sensing.encoder import grid_mismatch, position_unit
 from ..streaming import guarded_identifier
 from .link import DEFAULT_WINDOW, Link
 
 __all__ = ["LiveSession", "ERROR_JUMP", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
-           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance"]
+           "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance",
+           "JUMP_RUN", "GRID_SAMPLES"]
 
 #: The link's counts that ``result.json`` and ``/api/state`` carry at the top level.
 #: ``received + dropped`` is every sequence number from the first processed to the last (``dropped``: the gaps'
@@ -81,6 +83,8 @@ class SampleRateError(ServoidError):
 #: Time jumps in a row before the rate check has passed that make the stream's step wrong, not its clock jumpy (a
 #: clock in milliseconds against a sample time in seconds: every step a "time jump", and the rate never checked).
 JUMP_RUN = 5
+#: Received positions over which the stream's position is checked against the configured sensor's grid, once.
+GRID_SAMPLES = 2000
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
 RECENT_SECONDS = 20.0
 RECENT_MAX = 20_000
@@ -220,6 +224,8 @@ class LiveSession:
         self._jump_run = 0                      # time jumps in a row (every step one: t is not in seconds)
         self._jump_from = None                  # (seq, t) where that run started
         self._rate_ok = False                   # the rate check over RATE_SAMPLES passed in this process
+        self.grid_x = np.zeros(GRID_SAMPLES)    # the first received positions, for the sensor's grid check
+        self.grid_n = 0
         self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
         self.resumed_seq = -1
@@ -295,6 +301,11 @@ class LiveSession:
                     self.made += 1
                 else:
                     self._check_time(seq, t)
+                    if self.grid_n < GRID_SAMPLES and x == x:
+                        self.grid_x[self.grid_n] = x
+                        self.grid_n += 1
+                        if self.grid_n == GRID_SAMPLES:
+                            self._check_grid()
                 guard.update(x, u, r, rv)
                 self.samples += 1
                 self.next_seq = seq + 1
@@ -371,6 +382,31 @@ class LiveSession:
                 return head + (f"the step is {factor:g} times the sample time: the machine's t looks like {unit}; "
                                f"send t in seconds (t / {factor:g}; the wire's t is in s, docs/live.md)")
         return head + self._fix(dt)
+
+    def _check_grid(self) -> None:
+        """The first :data:`GRID_SAMPLES` received positions against the configured sensor's grid (as ``identify``
+        checks a record, :func:`servoid.sensing.encoder.grid_mismatch`): a machine that sends raw encoder counts or
+        degrees where the config is in radians is named, with the factor (the stream is taken in the config's units:
+        no ``[log]`` scale applies to it)."""
+        sensor = self.config.sensor
+        step = float(sensor.step)
+        if not step > 0:
+            return
+        x = self.grid_x[:self.grid_n]
+        where = f"over the first {self.grid_n} samples of the stream: "
+        unit = position_unit(x, step, sensor.noise_std)
+        if unit is not None:
+            scale, why, how = unit
+            logged = float(getattr(self.config.log, "position_scale", 1.0) or 1.0)
+            note = (f" (the config's [log] position_scale = {logged!r} is for reading logs: servoid live applies no "
+                    "[log] scale; servoid replay sends a log scaled)" if logged != 1.0 else "")
+            self._say(where + f"sensor: {why.replace('logged', 'sent')}: servoid live takes the position, the "
+                      f"reference and the reference velocity in the config's units{note}; multiply them by "
+                      f"{scale!r} ({how}) before sending, or the estimates are wrong")
+            return
+        message = grid_mismatch(x, step, sensor.noise_std, encoder_ppr=int(getattr(sensor, "encoder_ppr", 0) or 0))
+        if message:
+            self._say(where + message)
 
     def _say(self, text: str) -> None:
         """A warning, kept (the last 10) and said at once where :attr:`notify` says."""
