@@ -748,9 +748,10 @@ def _stdin_run(bench, tmp_path, text, *extra, code=0):
 def test_csv_comments_and_a_quoted_header_are_skipped(bench, tmp_path):
     log = bench["log"]
     text = ("# exported by the gateway\n\n" + '"seq","t","position","input","reference","reference_velocity"\n'
-            + encode_csv(*_columns(log, np.arange(300))) + "# a comment mid-stream\nnot a sample\n")
+            + encode_csv(*_columns(log, np.arange(1000))) + "# a comment mid-stream\nnot a sample\n")
+    # 1000 samples: 300 ended within the proposed method's start-up ("the identifier never started", status 2)
     _, res = _stdin_run(bench, tmp_path, text)
-    assert res["samples"] == 300 and res["malformed"] == 1
+    assert res["samples"] == 1000 and res["malformed"] == 1
     # the reason of a malformed line is kept (bounded) and said
     assert any("'not a sample'" in w for w in res["warnings"])
 
@@ -790,8 +791,9 @@ def test_a_stream_at_another_rate_stops_with_the_fix_and_writes_nothing(bench, t
     cols[1] = cols[1] / 20                                         # 20 kHz against 1 kHz
     out, res = _stdin_run(bench, tmp_path, encode_csv(*cols), code=2)
     assert "sample time is 0.001 s" in out and "--sample-time 5e-05" in out and res is None
-    _, res = _stdin_run(bench, tmp_path, encode_csv(*cols), "--sample-time", "5e-05")
-    assert res["samples"] == 400
+    # taken at --sample-time 5e-05; 400 samples (20 ms) end within the method's start-up: said, status 2
+    out, res = _stdin_run(bench, tmp_path, encode_csv(*cols), "--sample-time", "5e-05", code=2)
+    assert res["samples"] == 400 and "the identifier never started" in out
 
 
 def test_a_stall_mid_stream_is_warned_the_idle_end_is_not(bench, tmp_path, live_processes):
