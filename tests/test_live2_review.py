@@ -261,3 +261,19 @@ def test_a_machine_that_sends_raw_counts_is_named_with_the_factor(belt):
     clean = LiveSession(cfg, "rls", log.sample_time)
     clean.feed(decode(encode_binary(idx, t, counts * step, u, r, rv)))
     assert clean.grid_n == 2000 and not any("sensor" in w for w in clean.all_warnings())
+
+
+def test_a_resume_at_another_sample_time_names_the_sample_times(belt, tmp_path):
+    """A run checkpointed at 0.5 ms, resumed with --sample-time 0.000501: before, "written with other settings of
+    the estimator (stage.Ad, stage.Bz, ...) ... servoid 0.1.0 derived them differently", which blamed a version.
+    Now the two sample times and the fix are named (the same sample time resumes as before)."""
+    log, cfg = belt["log"], belt["config"]
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.feed(decode(encode_binary(*_columns(log, np.arange(500)))))
+    s.save(tmp_path / "checkpoint.npz")
+    other = LiveSession(cfg, "rls", 0.000501, origin="--sample-time")
+    with pytest.raises(servoid.ServoidError, match=r"written by a run at the sample time 0\.0005 s, and this run's is "
+                                                   r"0\.000501 s \(--sample-time\).*--sample-time 0\.0005"):
+        other.load(tmp_path / "checkpoint.npz")
+    same = LiveSession(cfg, "rls", log.sample_time)
+    assert same.load(tmp_path / "checkpoint.npz") == 500

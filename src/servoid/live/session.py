@@ -143,6 +143,16 @@ def warm_up(config: Config, method: str, sample_time: float) -> None:
 ERROR_JUMP = 10.0
 
 
+def _checkpoint_sample_time(path):
+    """The sample time a live checkpoint was written at (its session's ``h``), or None (not a live checkpoint, or
+    unreadable: :func:`~servoid.checkpoint.load_checkpoint` then says what is wrong)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return float(z["s:h"]) if "s:h" in z.files else None
+    except Exception:  # noqa: BLE001 - load_checkpoint names the problem
+        return None
+
+
 class LiveSession:
     """The guarded on-line identifier behind a :class:`Link`, with bounded diagnostics.
 
@@ -696,6 +706,13 @@ class LiveSession:
     def load(self, path) -> int:
         """Resume from a checkpoint of the same configuration and method; returns the next sequence number."""
         limit, window = self.limit, self.link.window
+        written = _checkpoint_sample_time(path)
+        if written is not None and written != self.h:
+            # before: "written with other settings of the estimator ... servoid 0.1.0 derived them differently"
+            raise ServoidError(f"checkpoint {str(path)!r} was written by a run at the sample time {written!r} s, and "
+                               f"this run's is {self.h!r} s ({self.origin}): a run cannot change its sample time; "
+                               f"resume at {written!r} s (--sample-time {written!r}, or the config that gave it), or "
+                               "start afresh without --resume")
         nxt = load_checkpoint(path, self, config=self.config, method=self.method)
         # the run's own options, not the checkpoint's
         self.limit, self.link.window = limit, window
