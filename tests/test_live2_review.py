@@ -277,3 +277,33 @@ def test_a_resume_at_another_sample_time_names_the_sample_times(belt, tmp_path):
         other.load(tmp_path / "checkpoint.npz")
     same = LiveSession(cfg, "rls", log.sample_time)
     assert same.load(tmp_path / "checkpoint.npz") == 500
+
+
+# -- CSV on standard input: an empty position cell ----------------------------------------------------------------
+def test_an_empty_position_cell_is_a_lost_position_not_a_malformed_line(belt, tmp_path):
+    """A gateway writes the machine's own lost positions as empty cells, as its logs do (read with [log] on_nan =
+    "skip").  Before: each such line was malformed ("could not convert string to float: ''", no field named), its
+    time, input and reference thrown away, and the result differed from identify on the same log (2.8e-9).  Now the
+    position is NaN, the run equals identify to the last bit, and a bad cell names its field."""
+    from servoid.live import WireError, decode_csv_line
+
+    log = belt["log"]
+    lost = np.arange(1000, 1005)
+    text = encode_csv(*_columns(log)).splitlines(keepends=True)
+    for k in lost:
+        p = text[k].split(",")
+        p[2] = ""
+        text[k] = ",".join(p)
+    x = log.position.copy()
+    x[lost] = np.nan
+    cfg = parse_config(dict(BELT, log={"on_nan": "skip"}))
+    gappy = servoid.Log(t=log.t, position=x, reference=log.reference, reference_velocity=log.reference_velocity,
+                        input=log.input, nan_columns=("position",))
+    theta = servoid.identify(gappy, cfg).theta
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.feed(np.concatenate([decode_csv_line(line) for line in text]))
+    s.drain()
+    np.testing.assert_array_equal(s.theta, theta)
+    assert s.malformed == 0 and s.link.dropped == 0 and s.guard.counts["dropouts"] == 5
+    with pytest.raises(WireError, match=r"field 'input' = '': give a number"):
+        decode_csv_line("1,0.1,0.2,,3")

@@ -9,7 +9,8 @@ four signals of a log (:mod:`servoid.record`).  Three encodings:
 * **JSON** (UTF-8): one object ``{"seq": 7, "t": 0.007, "position": ..., "input": ...,
   "reference": ..., "reference_velocity": ...}``, a list of such objects, or
   ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0);
-* **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``;
+* **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``, an empty
+  (or ``null``) position a lost one;
   blank lines and lines starting with ``#`` are skipped; the first other line, when it does not
   start with a digit, is a header (quoted or not) that names the columns, in any order
   (:func:`csv_columns`): the lines are then read by those names, and a header with another name
@@ -239,14 +240,24 @@ def decode_csv_line(line: str, columns: tuple | None = None) -> np.ndarray | Non
         raise WireError(f"CSV line {line[:60]!r}: expected {len(columns)} values, {','.join(columns)} (the header's "
                         "columns)")
     rec = np.empty(1, dtype=RECORD)
+    values = {k: v.strip() for k, v in zip(columns, parts)}
     try:
-        values = dict(zip(columns, parts))
         seq = int(values["seq"])
-        if not 0 <= seq < 2 ** 64:
-            raise ValueError("the sequence number must be from 0 to 2^64 - 1")
-        rec["seq"] = seq
-        for name in FIELDS[1:]:
-            rec[name] = float(values[name]) if name in values else 0.0
-    except ValueError as exc:
-        raise WireError(f"CSV line {line[:60]!r}: {exc}") from None
+    except ValueError:
+        raise WireError(f"CSV line {line[:60]!r}: field 'seq' = {values['seq']!r}: give a whole number from 0 to "
+                        "2^64 - 1") from None
+    if not 0 <= seq < 2 ** 64:
+        raise WireError(f"CSV line {line[:60]!r}: field 'seq' = {seq}: the sequence number must be from 0 to 2^64 - 1")
+    rec["seq"] = seq
+    for name in FIELDS[1:]:
+        text = values.get(name, "0")
+        if name == "position" and text in ("", "null", "NULL"):
+            # the machine's own lost position, as a logger writes it (an empty cell, as [log] on_nan = "skip" reads
+            # it): before, the whole line was malformed and its time, input and reference were lost with it
+            text = "nan"
+        try:
+            rec[name] = float(text)
+        except ValueError:
+            raise WireError(f"CSV line {line[:60]!r}: field {name!r} = {text!r}: give a number"
+                            + (" (an empty cell only for a lost position)" if not text else "")) from None
     return _check(rec)
