@@ -255,9 +255,11 @@ def test_a_machine_that_sends_raw_counts_is_named_with_the_factor(belt):
     idx, t, x, u, r, rv = _columns(log)
     counts = np.rint(x / step)
     s.feed(decode(encode_binary(idx, t, counts, u, r / step, rv / step)))
-    text = [w for w in s.all_warnings() if "raw encoder counts" in w]
-    assert len(text) == 1 and text[0].startswith("over the first 2000 samples of the stream: sensor:"), s.all_warnings()
-    assert f"multiply them by {step!r} (2*pi/4096" in text[0] and said == text
+    text = [w for w in s.all_warnings() if w.startswith("over the first 2000 samples of the stream: sensor:")]
+    assert len(text) == 1 and "raw encoder counts" in text[0], s.all_warnings()
+    assert f"multiply them by {step!r} (2*pi/4096" in text[0] and text[0] in said
+    # the controller check reads the same samples: the law in counts is not the drive's (its fit names the unit)
+    assert any("does not follow the configured [controller]" in w for w in said)
     clean = LiveSession(cfg, "rls", log.sample_time)
     clean.feed(decode(encode_binary(idx, t, counts * step, u, r, rv)))
     assert clean.grid_n == 2000 and not any("sensor" in w for w in clean.all_warnings())
@@ -307,3 +309,22 @@ def test_an_empty_position_cell_is_a_lost_position_not_a_malformed_line(belt, tm
     assert s.malformed == 0 and s.link.dropped == 0 and s.guard.counts["dropouts"] == 5
     with pytest.raises(WireError, match=r"field 'input' = '': give a number"):
         decode_csv_line("1,0.1,0.2,,3")
+
+
+def test_wrong_gains_are_warned_as_identify_warns_them(belt):
+    """The config's kp is 30 where the drive runs 40.  Before: the live run said nothing of it (identify warns "the
+    logged input does not follow the configured [controller] ... fits kp = 40"; the proposed method on a review's
+    joint was 15 % off with kp 2.5 for 3).  Now the first 2000 samples are checked as identify checks a log, and the
+    warning is said at once; the right gains say nothing."""
+    log = belt["log"]
+    cfg = parse_config(dict(BELT, controller=dict(BELT["controller"], kp=30.0)))
+    said = []
+    s = LiveSession(cfg, "rls", log.sample_time)
+    s.notify = said.append
+    s.feed(decode(encode_binary(*_columns(log))))
+    text = [w for w in s.all_warnings() if "[controller]" in w]
+    assert len(text) == 1 and text[0].startswith("over the first 2000 samples of the stream: the input") and said == text
+    assert "fits kp = 40" in text[0], text[0]
+    ok = LiveSession(belt["config"], "rls", log.sample_time)
+    ok.feed(decode(encode_binary(*_columns(log))))
+    assert ok.grid_n == 2000 and not any("over the first" in w for w in ok.all_warnings())

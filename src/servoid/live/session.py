@@ -34,8 +34,10 @@ import numpy as np
 from ..assessment import DRIFT_SHARE, drift_warnings, interval_warning, relative_std, score_covariance, tolerance_percent
 from ..checkpoint import load_checkpoint, save_checkpoint
 from ..config import Config
+from ..consistency import log_checks
 from ..diagnostics import excitation
 from ..errors import ServoidError
+from ..record import Log
 from ..export import to_json_dict
 from ..estimators.base import EstimatorHistory
 from ..result import Identification
@@ -130,6 +132,11 @@ def warm_up(config: Config, method: str, sample_time: float) -> None:
     for k in range(n):
         s = math.sin(0.01 * k)
         guard.update(s, s, s, 0.0)
+    # the record's checks (at the first GRID_SAMPLES samples) import their filters (a second): do it now too
+    t = np.arange(GRID_SAMPLES) * sample_time
+    x, r = np.sin(3.0 * t), np.sin(3.0 * t + 0.2)
+    log_checks(Log(t=t, position=x, input=0.5 * config.controller.kp * (r - x), reference=r,
+                   reference_velocity=3.0 * np.cos(3.0 * t + 0.2)), config)
     # the std's first computation imports its statistics (a tenth of a second): do it now too
     rng = np.random.default_rng(0)
     p = guard.theta.size
@@ -234,7 +241,9 @@ class LiveSession:
         self._jump_run = 0                      # time jumps in a row (every step one: t is not in seconds)
         self._jump_from = None                  # (seq, t) where that run started
         self._rate_ok = False                   # the rate check over RATE_SAMPLES passed in this process
-        self.grid_x = np.zeros(GRID_SAMPLES)    # the first received positions, for the sensor's grid check
+        # the first GRID_SAMPLES received samples in a row (t, x, u, r, rv), for the sensor's grid and the record's
+        # checks (the controller, the reference velocity), as identify checks a log
+        self.grid_rows = np.zeros((GRID_SAMPLES, 5))
         self.grid_n = 0
         self._received_before = 0               # received before this process (a resumed run's)
         self.resumed_at = 0
@@ -309,13 +318,19 @@ class LiveSession:
                     self.t_first = t - self.samples * h
                 if made:
                     self.made += 1
+                    if self.grid_n < GRID_SAMPLES:
+                        self.grid_n = 0                 # the checks read samples in a row
                 else:
                     self._check_time(seq, t)
-                    if self.grid_n < GRID_SAMPLES and x == x:
-                        self.grid_x[self.grid_n] = x
-                        self.grid_n += 1
-                        if self.grid_n == GRID_SAMPLES:
-                            self._check_grid()
+                    if self.grid_n < GRID_SAMPLES:
+                        if x == x:
+                            # on the identifier's time (it counts samples), not the machine's t
+                            self.grid_rows[self.grid_n] = (self.t_first + self.samples * h, x, u, r, rv)
+                            self.grid_n += 1
+                            if self.grid_n == GRID_SAMPLES:
+                                self._check_record()
+                        else:
+                            self.grid_n = 0
                 guard.update(x, u, r, rv)
                 self.samples += 1
                 self.next_seq = seq + 1
@@ -393,17 +408,28 @@ class LiveSession:
                                f"send t in seconds (t / {factor:g}; the wire's t is in s, docs/live.md)")
         return head + self._fix(dt)
 
-    def _check_grid(self) -> None:
-        """The first :data:`GRID_SAMPLES` received positions against the configured sensor's grid (as ``identify``
-        checks a record, :func:`servoid.sensing.encoder.grid_mismatch`): a machine that sends raw encoder counts or
-        degrees where the config is in radians is named, with the factor (the stream is taken in the config's units:
-        no ``[log]`` scale applies to it)."""
+    def _check_record(self) -> None:
+        """The first :data:`GRID_SAMPLES` received samples in a row checked as ``identify`` checks a record: the
+        positions against the configured sensor's grid (:func:`servoid.sensing.encoder.grid_mismatch`: a machine
+        that sends raw encoder counts or degrees where the config is in radians is named, with the factor; the
+        stream is taken in the config's units, no ``[log]`` scale applies to it), and the input against the
+        configured controller and the reference velocity against the reference
+        (:func:`servoid.consistency.log_checks`: wrong gains bias the proposed method, a review's joint by 15 %)."""
+        where = f"over the first {self.grid_n} samples of the stream: "
+        rows = self.grid_rows[:self.grid_n]
+        try:
+            log = Log(t=rows[:, 0].copy(), position=rows[:, 1].copy(), input=rows[:, 2].copy(),
+                      reference=rows[:, 3].copy(), reference_velocity=rows[:, 4].copy())
+        except ServoidError:
+            log = None                          # a time axis the log checks cannot read (jitter): not checked
+        if log is not None:
+            for text in log_checks(log, self.config)[0]:
+                self._say(where + text.replace("the logged input", "the input").replace(" over the record", ""))
         sensor = self.config.sensor
         step = float(sensor.step)
         if not step > 0:
             return
-        x = self.grid_x[:self.grid_n]
-        where = f"over the first {self.grid_n} samples of the stream: "
+        x = rows[:, 1]
         unit = position_unit(x, step, sensor.noise_std)
         if unit is not None:
             scale, why, how = unit
