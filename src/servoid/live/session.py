@@ -135,8 +135,11 @@ def warm_up(config: Config, method: str, sample_time: float) -> None:
     # the record's checks (at the first GRID_SAMPLES samples) import their filters (a second): do it now too
     t = np.arange(GRID_SAMPLES) * sample_time
     x, r = np.sin(3.0 * t), np.sin(3.0 * t + 0.2)
-    log_checks(Log(t=t, position=x, input=0.5 * config.controller.kp * (r - x), reference=r,
-                   reference_velocity=3.0 * np.cos(3.0 * t + 0.2)), config)
+    try:
+        log_checks(Log(t=t, position=x, input=0.5 * config.controller.kp * (r - x), reference=r,
+                       reference_velocity=3.0 * np.cos(3.0 * t + 0.2)), config)
+    except Exception:  # noqa: BLE001 - only a warm-up: the run's own check says what is wrong
+        pass
     # the std's first computation imports its statistics (a tenth of a second): do it now too
     rng = np.random.default_rng(0)
     p = guard.theta.size
@@ -422,9 +425,13 @@ class LiveSession:
                       reference=rows[:, 3].copy(), reference_velocity=rows[:, 4].copy())
         except ServoidError:
             log = None                          # a time axis the log checks cannot read (jitter): not checked
-        if log is not None:
-            for text in log_checks(log, self.config)[0]:
-                self._say(where + text.replace("the logged input", "the input").replace(" over the record", ""))
+        try:
+            found = log_checks(log, self.config)[0] if log is not None else []
+        except Exception as exc:  # noqa: BLE001 - advisory: a check that cannot read these samples never ends the run
+            found = []
+            self.warnings.append(f"{where}the record's checks could not run ({type(exc).__name__}: {str(exc)[:120]})")
+        for text in found:
+            self._say(where + text.replace("the logged input", "the input").replace(" over the record", ""))
         sensor = self.config.sensor
         step = float(sensor.step)
         if not step > 0:
