@@ -328,3 +328,16 @@ def test_wrong_gains_are_warned_as_identify_warns_them(belt):
     ok = LiveSession(belt["config"], "rls", log.sample_time)
     ok.feed(decode(encode_binary(*_columns(log))))
     assert ok.grid_n == 2000 and not any("over the first" in w for w in ok.all_warnings())
+
+
+def test_a_window_that_would_hold_the_stream_for_minutes_is_refused(belt, tmp_path, capsys, monkeypatch):
+    """--window 10000000 at 2 kHz: before, one lost sample held every later one until the end of the stream (100 of
+    24 000 samples identified while it ran, the rest waiting in memory).  Now refused, naming the hold in seconds."""
+    import io
+
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
+    assert main(["live", "-c", belt["config_path"], "--listen", "-", "--window", "10000000", "--out",
+                 str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "--window 10000000: a gap would hold the samples after it for 5000 s" in err and "at most 20000" in err
+    assert not (tmp_path / "a").exists()

@@ -44,6 +44,7 @@ from .export import to_json_dict
 from .identification import identify_streaming
 from .io.readers import read_log
 from .live.replay import rate_warning, replay, summary as replay_summary
+from .live.link import MAX_WINDOW_SECONDS
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
 from .parallel import check_cores, one_blas_thread
@@ -527,6 +528,11 @@ def _cmd_live(args) -> int:
     if args.window < 1:
         raise ServoidError(f"--window {args.window}: give a reordering window of at least 1 sample")
     h = _sample_time(args, cfg)
+    if args.window * h > MAX_WINDOW_SECONDS:
+        # before: --window 10000000 at 2 kHz held every sample after one lost sample until the end of the stream
+        raise ServoidError(f"--window {args.window}: a gap would hold the samples after it for {args.window * h:.4g} s "
+                           f"of the stream (window x sample time {h:g} s), while nothing is identified; give at most "
+                           f"{int(MAX_WINDOW_SECONDS / h)} ({MAX_WINDOW_SECONDS:g} s), e.g. the default 64")
     session = LiveSession(cfg, method, h, window=args.window, limit=args.samples,
                           origin="--sample-time" if args.sample_time is not None else None)
     if args.resume:

@@ -53,10 +53,13 @@ from __future__ import annotations
 import math
 from collections import deque
 
-__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE", "on_clock"]
+__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE", "MAX_WINDOW_SECONDS", "on_clock"]
 
 #: Samples past a gap after which the gap is given up as loss.
 DEFAULT_WINDOW = 64
+#: The longest the window may hold the samples after a gap, in seconds of the stream (``servoid live --window``):
+#: while a gap is open nothing after it is identified, and the samples wait in memory.
+MAX_WINDOW_SECONDS = 10.0
 #: The longest gap filled with dropouts when no bridge is given (the session derives its own).
 DEFAULT_BRIDGE = 1000
 #: At most this many of the link's events (outages, strays, restarts) are kept for the warnings.
