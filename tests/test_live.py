@@ -1053,3 +1053,19 @@ def test_an_error_that_jumps_without_change_detection_is_warned(bench):
     k = watched.hist_n
     watched.hist_error[k - max(3, k // 10):k] *= 1e3
     assert not any("times its level before" in w for w in watched.all_warnings())
+
+
+def test_a_gap_in_the_stream_is_filled_as_identify_fills_the_log_without_those_rows(bench, tmp_path):
+    """30 samples lost on the way: live interpolated the input across the gap where the log's reader holds the command
+    (``servoid.record.HELD_COLUMNS``), so the two ended apart; now the link fills a gap as the reader does, and the live
+    result equals ``identify`` on the log with those rows deleted, to the last bit."""
+    from servoid.record import Log
+
+    log, cfg = bench["log"], bench["config"]
+    keep = np.r_[0:1200, 1230:len(log)]
+    gapped = Log(t=log.t[keep], position=log.position[keep], input=log.input[keep], reference=log.reference[keep],
+                 reference_velocity=log.reference_velocity[keep], nan_columns=("position",))
+    expected = servoid.identify(gapped, cfg).theta
+    _, res = _stdin_run(bench, tmp_path, encode_csv(*_columns(log, keep)))
+    assert res["dropped"] == 30
+    np.testing.assert_array_equal([res["parameters"][p] for p in cfg.plant.parameters], expected)

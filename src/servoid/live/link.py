@@ -7,8 +7,8 @@
   in its place (**reordered**, counted): a gap stays open until samples ``window`` past it
   have arrived;
 * a gap that stays open longer is given up: each missing sample is delivered as a
-  **dropout** (position NaN; time, input, reference and reference velocity interpolated
-  linearly between its neighbours) and counted as ``dropped``.  The fault guard
+  **dropout** (position NaN; time, reference and reference velocity interpolated linearly between
+  its neighbours, the input held from the last sample, as a log's reader fills a missing row) and counted as ``dropped``.  The fault guard
   (:mod:`servoid.faults`) then bridges or skips it as it does a NaN in a log.  A sample that
   arrives after its gap was given up is discarded and counted as ``late`` (it is already
   among the dropped).
@@ -288,14 +288,19 @@ class Link:
         self.next = nxt
 
     def _dropouts(self, out: list, before: tuple, after: tuple, lo: int, hi: int, *, count: bool = True) -> None:
-        """Dropouts ``lo .. hi - 1``, every field but the position interpolated between ``before`` and ``after``
+        """Dropouts ``lo .. hi - 1``, filled between ``before`` and ``after`` as a log's reader fills a missing row
         (counted as ``dropped`` unless ``count`` is false: an outage counts its samples itself)."""
         span = after[0] - before[0]
+        step = (after[1] - before[1]) / span if span else 0.0
+        dt = after[1] - before[1]
         for seq in range(lo, hi):
-            f = (seq - before[0]) / span if span else 0.0
-            # linear interpolation of every field between the neighbours; the position is unknown
-            t, u, r, rv = (b + f * (a - b) for b, a in zip((before[1], before[3], before[4], before[5]),
-                                                              (after[1], after[3], after[4], after[5])))
+            # as a log's reader fills a row missing from its time column (servoid.record.Log._fill_dropouts): the
+            # times evenly spread, the reference and its velocity interpolated at them (np.interp's arithmetic), the
+            # command held from the last sample; the position is unknown
+            t = before[1] + step * (seq - before[0])
+            r, rv = ((b + (a - b) / dt * (t - before[1])) if dt else b
+                     for b, a in ((before[4], after[4]), (before[5], after[5])))
+            u = before[3]
             self._given_up.append(seq)
             self.dropped += count
             out.append((seq, t, math.nan, u, r, rv, True))
