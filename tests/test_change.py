@@ -1,5 +1,6 @@
 """Abrupt-change detection and directional forgetting along the load (``servoid.estimators.change``)."""
 
+import copy
 import math
 import re
 
@@ -470,6 +471,34 @@ def test_the_probe_detects_on_a_friction_observer_without_false_alarms(velocity)
     assert 18.0 <= change["first"] <= 18.02 and abs(change["scales"][0] - 0.5) < 5e-4, change
     after = np.array(cfg.simulation.change_theta)
     assert np.max(np.abs(np.asarray(changed.theta) / after - 1)) < 1e-3
+
+
+@slow_without_jit
+def test_the_scale_probe_detects_and_fits_the_same_in_any_position_unit():
+    """The belt axis in metres and in millimetres (positions, the reference, the step and every force coefficient times
+    1000, the PD gains over 1000): the detector declares its changes at the same instants and the probe fits the same
+    scale, so the probe's prior (``p0_scale``, :func:`servoid.assembly.prior_scale`) is free of the unit.  With the
+    prior's scale fixed at 1 the metre record detects a fifth false change (14.017 against 14.019 s for the first)."""
+    from servoid.io.config import parse_config
+
+    def in_mm(raw, c=1000.0):
+        r = copy.deepcopy(raw)
+        r["plant"]["regressor"] = ["-velocity", f"-tanh({200 / c:g}*velocity)", "1", "input"]
+        s = np.array([1.0, c, c, c])
+        for sec, key in (("plant", "theta"), ("identifier", "theta0"), ("simulation", "change_theta")):
+            r[sec][key] = list(np.array(r[sec][key]) * s)
+        r["controller"]["kp"] /= c
+        r["controller"]["kd"] /= c
+        r["reference"]["amplitudes"] = [a * c for a in r["reference"]["amplitudes"]]
+        r["sensor"]["resolution"] *= c
+        return r
+
+    raw = _belt_axis(24.0, 14.0)
+    m, mm = (servoid.identify(servoid.simulate(cfg), cfg) for cfg in map(parse_config, (raw, in_mm(raw))))
+    a, b = m.settings["change"], mm.settings["change"]
+    assert a["count"] >= 1 and a["times"] == b["times"]
+    assert a["scales"][0] == pytest.approx(0.5, rel=1e-3) and b["scales"][0] == pytest.approx(a["scales"][0], rel=1e-9)
+    np.testing.assert_allclose(np.asarray(mm.theta) / np.asarray(m.theta), [1.0, 1e3, 1e3, 1e3], rtol=1e-9)
 
 
 def test_a_bad_probe_velocity_names_the_key():
