@@ -73,7 +73,7 @@ from .sensing.encoder import position_unit
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
            "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
-           "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain"]
+           "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain", "reference_jumps", "JUMP_FACTOR", "JUMP_SHARE"]
 
 #: The smallest relative rms mismatch of the logged input and the configured law that warns (1 %).
 MISMATCH_MIN = 0.01
@@ -90,6 +90,10 @@ SLOW_SHARE = 0.02
 REFERENCE_RATE_TOLERANCE = 0.1
 #: ... and leave at most this share of its rms unexplained by a common scale.
 REFERENCE_RATE_RESIDUAL = 0.3
+#: A change of the reference more than this many times both its neighbours' is a jump (a step of the set point) ...
+JUMP_FACTOR = 20.0
+#: ... where such changes are at most this share of the samples (:func:`reference_jumps`).
+JUMP_SHARE = 0.01
 
 
 def _num(v: float, digits: int = 3) -> str:
@@ -193,6 +197,33 @@ def _sigma(config) -> float:
     return math.sqrt(s.step ** 2 / 12.0 + s.noise_std ** 2)
 
 
+def reference_jumps(r) -> np.ndarray:
+    """The samples whose central difference spans a jump of the reference ``r`` (a step of the set point), as a mask.
+
+    A jump is a change from one sample to the next more than :data:`JUMP_FACTOR` times both its neighbours' (a step
+    in a dwell or on top of a move; a trapezoid's or an S-curve's changes grow gradually); where such changes are
+    more than :data:`JUMP_SHARE` of the samples (a reference on a coarse grid, a staircase), none is taken.  A step's
+    derivative is a Dirac that no velocity column logs (a set-point generator logs 0 there, or omits the jump): the
+    comparison of the column with the reference's derivative leaves those samples out (before: a step reference
+    with its correct zero velocity column was warned as "0 times the derivative of the reference", and the
+    controller check then fed the derivative's spike forward and warned a correct configuration 370 % off).
+    """
+    r = np.asarray(r, dtype=float)
+    out = np.zeros(r.shape, dtype=bool)
+    if r.size < 3:
+        return out
+    a = np.abs(np.diff(r))
+    a = np.where(np.isfinite(a), a, 0.0)
+    left = np.concatenate(([0.0], a[:-1]))
+    right = np.concatenate((a[1:], [0.0]))
+    j = np.flatnonzero((a > 0.0) & (a > JUMP_FACTOR * np.maximum(left, right)))
+    if j.size == 0 or j.size > JUMP_SHARE * r.size:
+        return out
+    out[j] = True
+    out[j + 1] = True
+    return out
+
+
 def reference_velocity_check(log, config) -> tuple[str | None, dict]:
     """The logged reference velocity against the derivative of the logged reference.
 
@@ -209,11 +240,13 @@ def reference_velocity_check(log, config) -> tuple[str | None, dict]:
     r = np.asarray(log.reference, dtype=float)
     rv = np.asarray(rv, dtype=float)
     d = np.gradient(r, h)
-    ok = np.isfinite(d) & np.isfinite(rv)
+    jump = reference_jumps(r)
+    ok = np.isfinite(d) & np.isfinite(rv) & ~jump
     d, rv = d[ok], rv[ok]
     rd, rr = _rms(d), _rms(rv)
     if rd == 0.0 and rr == 0.0:
-        return None, {"checked": False, "why": "the reference is constant"}
+        why = "the reference is constant" + (" between its jumps" if jump.any() else "")
+        return None, {"checked": False, "why": why, "jumps": int(np.count_nonzero(jump) // 2)}
     col = _column(config, "reference_velocity")
     if rd == 0.0:
         return (f"the reference velocity {col} is not zero (rms {_num(rr)}) while the reference {_column(config, 'reference')} "
@@ -222,7 +255,7 @@ def reference_velocity_check(log, config) -> tuple[str | None, dict]:
                 {"checked": True, "ratio": math.inf, "residual": 1.0})
     ratio = float(rv @ d / (d @ d))
     residual = _rms(rv - ratio * d) / rr if rr > 0 else 1.0
-    det = {"checked": True, "ratio": ratio, "residual": float(residual)}
+    det = {"checked": True, "ratio": ratio, "residual": float(residual), "jumps": int(np.count_nonzero(jump) // 2)}
     if abs(ratio - 1.0) <= REFERENCE_RATE_TOLERANCE and residual <= REFERENCE_RATE_RESIDUAL:
         return None, det
     opts = getattr(config, "log", None)
