@@ -76,3 +76,63 @@ def test_a_dead_velocity_column_under_moves_and_steps_is_still_named(steps):
     assert msg is not None and "0 times the derivative" in msg and det["jumps"] == 1
     # a trapezoid's changes grow gradually: no jump in it
     assert not consistency.reference_jumps(p).any()
+
+
+TABLE_CONFIG = """
+[plant]
+parameters = ["a", "k", "b"]
+regressor = ["-velocity", "-position", "input"]
+theta = [5.0, 100.0, 50.0]
+[controller]
+kp = 20.0
+kd = 0.5
+[reference]
+kind = "table"
+file = "moves.csv"
+{extra}
+[sensor]
+resolution = 1e-6
+[simulation]
+sample_time = 0.001
+{sim}
+"""
+
+
+def write_table(tmp_path, extra="", sim="", rows=None):
+    t = np.arange(1001) * 1e-3
+    p, v = trapezoid(t, 0.1, 0.01, 0.05, 1.0)
+    lines = ["# the job's moves", "t,reference,reference_velocity"]
+    lines += rows if rows is not None else [f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(t, p, v)]
+    (tmp_path / "moves.csv").write_text("\n".join(lines) + "\n")
+    cfg = tmp_path / "stage.toml"
+    cfg.write_text(TABLE_CONFIG.format(extra=extra, sim=sim))
+    return cfg, t, p, v
+
+
+def test_a_table_reference_drives_the_simulation(tmp_path):
+    # before: [reference] knew only constant, sines and preset: a user's moves could not be simulated from a config
+    path, t, p, v = write_table(tmp_path)
+    cfg = servoid.load_config(path)
+    assert cfg.simulation.duration == pytest.approx(1.0)     # the table's span where no duration is given
+    log = servoid.simulate(cfg)
+    want = simulate_with(cfg, t, p, v)
+    assert len(log) == 1001
+    np.testing.assert_array_equal(log.reference, p)
+    np.testing.assert_array_equal(log.reference_velocity, v)
+    np.testing.assert_array_equal(log.position, want.position)
+
+
+@pytest.mark.parametrize("extra, sim, rows, key, words", [
+    ('velocity = "speed"', "", None, "reference.velocity", "its columns are"),
+    ("", "duration = 2.0", None, "simulation.duration", "ends at 1 s"),
+    ("", "", ["0.0,0,0", "0.002,0,0", "0.001,0,0"], "reference.time", "line 5: the time 0.001 does not follow"),
+    ("", "", ["0.0,0,0", "0.001,nan,0", "0.002,0,0"], "reference.position", "line 4: 'nan' is not a finite number"),
+    ("", "", ["0.0,0", "0.001,0", "0.002,0"], "reference.velocity", "feeds the reference velocity forward"),
+])
+def test_a_bad_table_reference_names_its_key(tmp_path, extra, sim, rows, key, words):
+    path, *_ = write_table(tmp_path, extra, sim, rows)
+    if key == "reference.velocity" and rows is not None:
+        (tmp_path / "moves.csv").write_text("t,reference\n" + "\n".join(rows) + "\n")
+    with pytest.raises(servoid.errors.ConfigError) as exc:
+        servoid.load_config(path)
+    assert exc.value.key == key and words in str(exc.value)

@@ -13,6 +13,8 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
+import numpy as np
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -22,7 +24,7 @@ from ..config import UNCERTAINTY, Config, IdentifierConfig
 from ..control.pd import PDConfig
 from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
-from ..control.reference import ConstantReference, Reference, SinesReference, paper_reference
+from ..control.reference import ConstantReference, Reference, SampledReference, SinesReference, paper_reference
 from ..errors import ConfigError, ServoidError
 from ..estimators._validate import check_per_parameter
 from ..estimators.change import ChangeConfig
@@ -52,7 +54,7 @@ DIFFERENTIATORS = config_kinds()
 _SECTIONS = {
     "plant": {"parameters", "regressor", "theta", "initial_state"},
     "controller": {"kp", "kd", "reference_velocity", "saturation", "velocity_source"},
-    "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name"},
+    "reference": {"kind", "value", "amplitudes", "frequencies", "offset", "name", "file", "time", "position", "velocity"},
     "sensor": {"resolution", "encoder_ppr", "noise_std", "seed", "quantizer", "phase"},
     "simulation": {"duration", "sample_time", "substeps", "change_time", "change_theta"},
     # and one gains table per registered method (added in _section: the registry is read when used)
@@ -89,10 +91,101 @@ def _number_list(key: str, value, *, length: int | None = None) -> tuple:
     return tuple(out)
 
 
-def _reference(sec: dict) -> Reference | None:
+#: The keys of ``[reference] kind = "table"`` and their defaults (the CSV's column names).
+_TABLE_KEYS = {"kind": None, "file": None, "time": "t", "position": "reference", "velocity": None}
+#: (``velocity`` not given: the column ``reference_velocity`` where the file has one)
+
+
+def _table_reference(sec: dict, base: Path | None) -> SampledReference:
+    """``[reference] kind = "table"``: a recorded (or planned) reference, ``file`` a CSV with a header row, read at
+    the columns ``time``, ``position`` and (optional) ``velocity``; a relative path is the config file's."""
+    import csv
+
+    extra = sorted(set(sec) - set(_TABLE_KEYS))
+    if extra:
+        raise ConfigError(f"reference.{extra[0]}", sec[extra[0]],
+                          "a table reference takes file, time, position, velocity (the CSV's column names)")
+    name = sec.get("file")
+    if not isinstance(name, str) or not name:
+        raise ConfigError("reference.file", name, "give the path of a CSV with a header row, e.g. file = \"moves.csv\" "
+                          "(relative to the config file), columns t, reference and optionally reference_velocity")
+    cols = {}
+    for key in ("time", "position", "velocity"):
+        v = sec.get(key, _TABLE_KEYS[key])
+        if v is not None and (not isinstance(v, str) or not v):
+            raise ConfigError(f"reference.{key}", v, "give the name of a column of reference.file")
+        cols[key] = v
+    path = Path(name)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if not path.is_file():
+        raise ConfigError("reference.file", name, f"no such file ({str(path)!r}); give the path of the reference's "
+                          "CSV, relative to the config file")
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        reader, rows, lines = csv.reader(fh), [], []
+        for r in reader:
+            if r and not r[0].lstrip().startswith("#"):
+                rows.append(r)
+                lines.append(reader.line_num)
+    if len(rows) < 3:
+        raise ConfigError("reference.file", name, "the table needs a header row and at least two rows of samples")
+    header = [h.strip() for h in rows[0]]
+    if "velocity" not in sec and "reference_velocity" in header:
+        cols["velocity"] = "reference_velocity"
+    data = {}
+    for key, col in cols.items():
+        if col is None:
+            continue
+        if col not in header:
+            raise ConfigError(f"reference.{key}", col, f"not a column of {str(path)!r}; its columns are {header}")
+        j = header.index(col)
+        out = np.empty(len(rows) - 1)
+        for i, r in enumerate(rows[1:]):
+            try:
+                out[i] = float(r[j])
+            except (IndexError, ValueError):
+                out[i] = np.nan
+            if not math.isfinite(out[i]):
+                raise ConfigError(f"reference.{key}", col, f"{str(path)!r} line {lines[i + 1]}: "
+                                  f"{r[j] if j < len(r) else '<missing>'!r} is not a finite number; every sample of "
+                                  "the table must be (a step's velocity is not logged: give 0 there, or leave the "
+                                  "velocity column out)")
+        data[key] = out
+    t = data["time"]
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        raise ConfigError("reference.time", cols["time"], f"{str(path)!r} line {lines[bad[0] + 2]}: the time {t[bad[0] + 1]:g} "
+                          f"does not follow {t[bad[0]]:g}; the table's times must increase")
+    return SampledReference(t, data["position"], data.get("velocity"))
+
+
+def _table_against_loop(ref: SampledReference, controller: PDConfig, sim: dict, sec: dict) -> None:
+    """A table reference against the loop it drives: its velocity where the law feeds it forward, and its time span
+    covering the simulation (``np.interp`` holds the end values: a short table was a set point held without a word);
+    ``[simulation] duration`` not given is the table's."""
+    if controller.reference_velocity and ref.velocities is None:
+        raise ConfigError("reference.velocity", None, "the controller feeds the reference velocity forward "
+                          "(controller.reference_velocity = true): name the table's velocity column (the profile "
+                          "generator's; 0 at a step), or set controller.reference_velocity = false")
+    t = ref.t
+    if t[0] > 1e-9 * max(1.0, abs(t[-1])):
+        raise ConfigError("reference.time", sec.get("time", "t"), f"the table starts at {t[0]:g} s and the "
+                          "simulation at 0: start the table at 0 (or before)")
+    if "duration" not in sim:
+        sim["duration"] = float(t[-1])
+    else:
+        d = sim["duration"]
+        if isinstance(d, (int, float)) and not isinstance(d, bool) and d > t[-1] * (1 + 1e-9) + 1e-12:
+            raise ConfigError("simulation.duration", d, f"the reference table ends at {t[-1]:g} s: give a duration "
+                              f"of at most {t[-1]:g} s (or leave it out: the table's), or extend the table")
+
+
+def _reference(sec: dict, base: Path | None = None) -> Reference | None:
     if not sec:
         return None
     kind = sec.get("kind")
+    if kind == "table":
+        return _table_reference(sec, base)
     if kind == "constant":
         extra = sorted(set(sec) - {"kind", "value"})
         if extra:
@@ -125,7 +218,8 @@ def _reference(sec: dict) -> Reference | None:
         if not isinstance(name, str) or name not in {f"xd{i}" for i in range(5)}:
             raise ConfigError("reference.name", name, "use one of the paper's references xd0, xd1, xd2, xd3, xd4 (57)")
         return paper_reference(int(name[2]))
-    raise ConfigError("reference.kind", kind, "use 'constant' (with value), 'sines' (amplitudes, frequencies, offset) or 'preset' (name = 'xd0'..'xd4')")
+    raise ConfigError("reference.kind", kind, "use 'constant' (with value), 'sines' (amplitudes, frequencies, offset), "
+                      "'preset' (name = 'xd0'..'xd4') or 'table' (file = a CSV of the reference: moves, steps)")
 
 
 def _build(cls, key: str, sec: dict, **extra):
@@ -171,9 +265,12 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if k not in c:
             raise ConfigError(f"controller.{k}", None, "required: the PD gains kp and kd")
     controller = _build(PDConfig, "controller", c)
-    reference = _reference(_section(raw, "reference"))
+    base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
+    reference = _reference(_section(raw, "reference"), base)
     sensor = _build(SensorConfig, "sensor", _section(raw, "sensor"))
     sim = dict(_section(raw, "simulation"))
+    if isinstance(reference, SampledReference):
+        _table_against_loop(reference, controller, sim, _section(raw, "reference"))
     if "change_theta" in sim:
         sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size)
     simulation = _build(SimulationConfig, "simulation", sim)
@@ -209,7 +306,6 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
             check_per_parameter(f"identifier.{name}", sec, _REGISTRY[name].config, plant.parameters)
     identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change, weights)
 
-    base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     log = LogOptions.from_section(_section(raw, "log"), base)
     phys = _section(raw, "physical")
     physical = None
