@@ -136,3 +136,20 @@ def test_a_bad_table_reference_names_its_key(tmp_path, extra, sim, rows, key, wo
     with pytest.raises(servoid.errors.ConfigError) as exc:
         servoid.load_config(path)
     assert exc.value.key == key and words in str(exc.value)
+
+
+def test_an_infinite_velocity_at_a_step_says_what_to_write(steps):
+    # a logger that writes a step's velocity as the derivative it is: before, only "repair those samples"
+    _, log = steps
+    rv = np.array(log.reference_velocity)
+    jumps = np.flatnonzero(np.diff(log.reference)) + 1
+    rv[jumps] = np.sign(np.diff(log.reference)[jumps - 1]) * np.inf
+    with pytest.raises(servoid.errors.LogError) as exc:
+        servoid.Log(t=log.t, position=log.position, reference=log.reference, reference_velocity=rv, input=log.input)
+    assert "the reference jumps at those rows (a step)" in str(exc.value) and "0 at a step" in str(exc.value)
+    # a non-finite velocity elsewhere keeps the plain message
+    rv = np.array(log.reference_velocity)
+    rv[7] = np.inf
+    with pytest.raises(servoid.errors.LogError) as exc:
+        servoid.Log(t=log.t, position=log.position, reference=log.reference, reference_velocity=rv, input=log.input)
+    assert "jumps" not in str(exc.value) and "repair those samples" in str(exc.value)

@@ -35,6 +35,15 @@ OPTIONAL_COLUMNS = ("reference_velocity", "true_position", "true_velocity", "tru
 LOG_COLUMNS = ("t", "position", "reference", "reference_velocity", "input") + OPTIONAL_COLUMNS[1:]
 
 #: What reads each optional column (for the message of a column that is not finite: a column no run reads can go).
+def _at_jumps(reference, velocity, rows) -> bool:
+    """Whether the reference velocity's non-finite ``rows`` are infinities where the reference changes (a step)."""
+    r = np.asarray(reference, dtype=float)
+    if r.shape != velocity.shape or rows.size == 0 or not np.all(np.isinf(velocity[rows])):
+        return False
+    k = rows[rows > 0]
+    return k.size == rows.size and bool(np.all(r[k] != r[k - 1]))
+
+
 OPTIONAL_USES = {
     "reference_velocity": ("the controller's feed-forward (controller.reference_velocity = true), re-simulation "
                            "(servoid validate, tune's twins) and servoid replay"),
@@ -432,6 +441,11 @@ class Log:
                 elif f.name in OPTIONAL_USES:
                     fix = (f"the column is optional, read only by {OPTIONAL_USES[f.name]}: if the run does not need "
                            f"it, remove the column from the file; otherwise " + fix)
+                    if f.name == "reference_velocity" and _at_jumps(self.reference, a, bad):
+                        # a logger writes a step's velocity as the derivative it is: infinite
+                        fix = ("the reference jumps at those rows (a step): its derivative is infinite there, but the "
+                               "drive fed a finite velocity forward (a set-point generator's is 0 at a step): write "
+                               "that value there; " + fix)
                 raise LogError(
                     f"column {self._label(f.name)}, {row_label(bad[0], self.header_lines)}: value {float(a[bad[0]])} is not "
                     f"finite ({bad.size} such rows); {fix}"
