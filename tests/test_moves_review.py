@@ -153,3 +153,13 @@ def test_an_infinite_velocity_at_a_step_says_what_to_write(steps):
     with pytest.raises(servoid.errors.LogError) as exc:
         servoid.Log(t=log.t, position=log.position, reference=log.reference, reference_velocity=rv, input=log.input)
     assert "jumps" not in str(exc.value) and "repair those samples" in str(exc.value)
+
+
+def test_a_step_in_a_table_is_two_rows_at_one_time(tmp_path):
+    rows = ["0.0,0.0,0.0", "0.5,0.0,0.0", "0.5,0.01,0.0", "1.0,0.01,0.0"]
+    path, *_ = write_table(tmp_path, rows=rows)
+    log = servoid.simulate(servoid.load_config(path))
+    assert np.all(log.reference[:500] == 0.0) and np.all(log.reference[500:] == 0.01)
+    (tmp_path / "moves.csv").write_text("t,reference,reference_velocity\n" + "\n".join(rows[:3] + ["0.5,0.02,0"] + rows[3:]) + "\n")
+    with pytest.raises(servoid.errors.ConfigError, match="line 5: the time 0.5 does not follow 0.5"):
+        servoid.load_config(path)

@@ -152,10 +152,14 @@ def _table_reference(sec: dict, base: Path | None) -> SampledReference:
                                   "velocity column out)")
         data[key] = out
     t = data["time"]
-    bad = np.flatnonzero(np.diff(t) <= 0)
+    dt = np.diff(t)
+    # two rows at one time are a jump (a step: the value before it, then after it; the reference takes the later
+    # from that time on), a third is not
+    bad = np.flatnonzero((dt < 0) | ((dt == 0) & np.concatenate(([False], dt[:-1] == 0))))
     if bad.size:
         raise ConfigError("reference.time", cols["time"], f"{str(path)!r} line {lines[bad[0] + 2]}: the time {t[bad[0] + 1]:g} "
-                          f"does not follow {t[bad[0]]:g}; the table's times must increase")
+                          f"does not follow {t[bad[0]]:g}; the table's times must increase (two rows at one time "
+                          "are a step: the value before it and after it)")
     return SampledReference(t, data["position"], data.get("velocity"))
 
 
