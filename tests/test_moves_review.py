@@ -163,3 +163,24 @@ def test_a_step_in_a_table_is_two_rows_at_one_time(tmp_path):
     (tmp_path / "moves.csv").write_text("t,reference,reference_velocity\n" + "\n".join(rows[:3] + ["0.5,0.02,0"] + rows[3:]) + "\n")
     with pytest.raises(servoid.errors.ConfigError, match="line 5: the time 0.5 does not follow 0.5"):
         servoid.load_config(path)
+
+
+def test_a_set_point_on_the_encoder_grid_with_its_profile_velocity_is_not_warned():
+    # a drive's set point in counts: a staircase whose difference is spikes; before, "0.13 times the derivative of the
+    # reference ... not the reference's velocity" and a controller warning proposing kd = 0.004
+    cfg = parse_config({
+        "plant": {"parameters": ["a", "g", "c", "b"], "regressor": ["-velocity", "-sin(position)", "1", "input"],
+                  "theta": [1.0, 20.0, 2.0, 8.0]},
+        "controller": {"kp": 30.0, "kd": 2.0}, "sensor": {"encoder_ppr": 4096},
+        "simulation": {"duration": 3.0, "sample_time": 0.001}, "identifier": {"uncertainty": "sandwich"}})
+    t = np.arange(3001) * 1e-3
+    p, v = trapezoid(t, 0.2, 0.2, 0.1, 1.0)
+    q = 2 * np.pi / 4096
+    log = simulate_with(cfg, t, q * np.round(p / q), v)
+    warnings, details = log_checks(log, cfg)
+    assert warnings == [] and details["reference_velocity"]["grid"] == pytest.approx(q)
+    assert details["controller"]["consistent"]
+    # a column at half the profile's (or a forgotten rate_time_scale) is still named, with its true ratio
+    for f, words in ((0.5, "is 0.50"), (1000.0, "is 100")):
+        msg, det = reference_velocity_check(dataclasses.replace(log, reference_velocity=f * v), cfg)
+        assert msg is not None and words in msg and det["ratio"] == pytest.approx(f, rel=1e-2)

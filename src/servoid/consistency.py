@@ -224,6 +224,39 @@ def reference_jumps(r) -> np.ndarray:
     return out
 
 
+def _on_grid(reference, velocity, h: float) -> tuple | None:
+    """For a reference that moves in whole steps ``q`` of a grid (a drive's set point in encoder counts), the
+    velocity column against it through the column's integral: ``(q, fits, ratio, residual)``, ``fits`` where the
+    integral follows the reference within two steps over the whole record, ``ratio`` and ``residual`` the
+    least-squares scale of the integral on the reference and the share of the integral's spread it leaves; None for
+    a reference not on a grid.
+
+    Such a staircase's central difference is a train of spikes that no velocity column matches sample by sample:
+    before, a joint's set point on its 4096-count grid with the profile's own velocity column was warned "0.1293
+    times the derivative of the reference ... it is not the reference's velocity", and the controller check, fed
+    the staircase's derivative, warned the configuration the record was simulated with (proposing kd = 0.00365).
+    """
+    r = np.asarray(reference, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    if r.size < 3 or v.shape != r.shape or not (np.all(np.isfinite(r)) and np.all(np.isfinite(v))):
+        return None
+    dr = np.abs(np.diff(r))
+    moves = dr[dr > 0]
+    if moves.size < 10:
+        return None
+    q = float(moves.min())
+    m = moves / q
+    if np.any(np.abs(m - np.round(m)) > 1e-6 * np.maximum(m, 1.0)):
+        return None
+    integral = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * h)))
+    fits = float(np.ptp(r - integral)) <= 2.0 * q
+    rc, ic = r - r.mean(), integral - integral.mean()
+    ratio = float(ic @ rc / (rc @ rc))
+    spread = _rms(ic)
+    residual = float(_rms(ic - ratio * rc) / spread) if spread > 0 else 1.0
+    return q, fits, ratio, residual
+
+
 def reference_velocity_check(log, config) -> tuple[str | None, dict]:
     """The logged reference velocity against the derivative of the logged reference.
 
@@ -258,6 +291,13 @@ def reference_velocity_check(log, config) -> tuple[str | None, dict]:
     det = {"checked": True, "ratio": ratio, "residual": float(residual), "jumps": int(np.count_nonzero(jump) // 2)}
     if abs(ratio - 1.0) <= REFERENCE_RATE_TOLERANCE and residual <= REFERENCE_RATE_RESIDUAL:
         return None, det
+    grid = _on_grid(log.reference, log.reference_velocity, h)
+    if grid is not None:
+        # a staircase's difference is spikes: the column is compared with the reference through its integral
+        q, fits, ratio, residual = grid
+        det.update(grid=q, ratio=ratio, residual=residual)
+        if fits:
+            return None, det
     opts = getattr(config, "log", None)
     rate = None
     if opts is not None and hasattr(opts, "time_scale"):
