@@ -135,7 +135,8 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
         raise ServoidError(_never_started(est, log, method, config))
-    gains = config.identifier.gains.get(method, {})
+    # a copy: the result's settings are the user's to change, the configuration's table is not
+    gains = copy.deepcopy(config.identifier.gains.get(method, {}))
     settings = {
         "config": config.source,
         "differentiator": dataclasses.asdict(est.source_config),
@@ -197,7 +198,7 @@ def _with_chosen_weights(log: Log, config: Config, method: str, run) -> Identifi
     res = run(chosen)
     res.settings["weight_choice"] = choice.details()
     # the gains the user gave (the chosen weights are in "gains", with everything else the run used)
-    res.settings["user_gains"] = config.identifier.gains.get(method, {})
+    res.settings["user_gains"] = copy.deepcopy(config.identifier.gains.get(method, {}))
     return res
 
 
