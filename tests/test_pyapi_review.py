@@ -36,3 +36,25 @@ def test_result_settings_are_not_the_configurations_gains(cfg, log):
     assert cfg.identifier.gains["rls"] == {"P0": 1e4}
     again = servoid.identify(log, cfg, method="rls")
     np.testing.assert_array_equal(again.theta, res.theta)
+
+
+@pytest.mark.parametrize("call", ["identify", "simulate", "validate", "OnlineIdentifier", "guarded_identifier"])
+@pytest.mark.parametrize("given", ["path", "dict", "log"])
+def test_a_config_argument_of_another_type_is_named(cfg, log, call, given):
+    bad = {"path": str(servoid.example_path("servo-benchmark")), "dict": RAW, "log": log}[given]
+    run = {"identify": lambda: servoid.identify(log, bad, "rls"), "simulate": lambda: servoid.simulate(bad),
+           "validate": lambda: servoid.validate(log, bad, [2.0, 30.0, 8.0, 3.0]),
+           "OnlineIdentifier": lambda: servoid.OnlineIdentifier(bad, 0.001),
+           "guarded_identifier": lambda: servoid.guarded_identifier(bad, 0.001)}[call]
+    with pytest.raises(TypeError, match=f"{call}: config must be a servoid Config, got "
+                                        f"{type(bad).__name__}; " + ("the arguments" if given == "log" else
+                                                                     r"read it first: config = servoid.load_config")):
+        run()
+
+
+def test_load_config_takes_a_config_and_names_other_types(cfg):
+    assert servoid.load_config(cfg) is cfg
+    with pytest.raises(TypeError, match="load_config: give a TOML file's path .* got int"):
+        servoid.load_config(3)
+    with pytest.raises(servoid.ServoidError, match=r"servoid.example_path\('servo-benchmark'\)"):
+        servoid.load_config("servo-benchmark")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import check_config
 from .errors import ConfigError, ServoidError
 from .identification import Identification, identify
 from .io.config import Config, load_config
@@ -21,6 +22,7 @@ __all__ = ["load_config", "read_log", "simulate", "identify", "validate", "examp
 
 def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:
     """Simulate the configured closed loop; noise from ``rng`` or ``[sensor] seed``."""
+    config = check_config(config, "simulate")
     if config.reference is None:
         raise ConfigError("reference", None, "simulation needs a [reference] section")
     if config.plant.theta is None:

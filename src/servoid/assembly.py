@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from .config import Config
+from .config import Config, check_config
 from .errors import ConfigError, ServoidError
 from .estimators import defaults
 from .estimators.base import OnlineEstimator
@@ -415,6 +415,7 @@ class OnlineIdentifier:
     """
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None, *, guarded: bool = False):
+        config = check_config(config, "OnlineIdentifier")
         if getattr(config, "faults", None) is not None and not guarded:
             # a user's [faults] (bounds, spike, max_gap) silently left out of a sample-by-sample run
             warnings.warn("the configuration's [faults] section is not applied by OnlineIdentifier, which takes "

@@ -21,7 +21,7 @@ from .models.plant import Plant
 from .sensing.encoder import SensorConfig
 from .simulation.closed_loop import SimulationConfig
 
-__all__ = ["Config", "IdentifierConfig", "UNCERTAINTY"]
+__all__ = ["Config", "IdentifierConfig", "UNCERTAINTY", "check_config"]
 
 
 #: How ``[identifier] uncertainty`` estimates the std of the estimates.
@@ -82,3 +82,19 @@ class Config:
         if self.plant.theta is not None:
             return tuple(0.5 * v for v in self.plant.theta)
         raise ConfigError("identifier.theta0", None, "give initial estimates theta0 = [...] (no true values to start from)")
+
+
+def check_config(config, function: str) -> Config:
+    """``config`` itself when it is a :class:`Config`, else a TypeError naming ``function``'s ``config`` argument,
+    what was given and the fix (a path, a TOML text or a dict of tables goes through ``servoid.load_config``; a
+    :class:`~servoid.record.Log` there is the arguments swapped)."""
+    if isinstance(config, Config):
+        return config
+    kind = type(config).__name__
+    if kind == "Log":
+        fix = f"the arguments are {function}(log, config, ...)"
+    elif isinstance(config, (str, dict)) or hasattr(config, "__fspath__"):
+        fix = "read it first: config = servoid.load_config(...) (a file's path, a TOML text or a dict of tables)"
+    else:
+        fix = "build one with servoid.load_config(path, TOML text or dict of tables)"
+    raise TypeError(f"{function}: config must be a servoid Config, got {kind}; {fix}")

@@ -34,7 +34,7 @@ from .assembly import (
 )
 from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, memo_get, memo_put,
                          uncertainty_mode)
-from .config import Config
+from .config import Config, check_config
 from .consistency import log_checks
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError
@@ -97,6 +97,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     TypeError
         For a ``log`` that is neither a :class:`Log` nor a path.
     """
+    config = check_config(config, "identify")
     log = as_log(log, config, "identify")
     method = method or config.identifier.method
     if method not in REGISTRY:

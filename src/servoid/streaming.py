@@ -17,7 +17,7 @@ import numpy as np
 from .assembly import OnlineIdentifier
 from .checkpoint import (RecordDigest, checkpoint_sample_time, checkpoint_weights_samples, load_checkpoint,
                          save_checkpoint)
-from .config import Config
+from .config import Config, check_config
 from .errors import ServoidError
 from .estimators.base import EstimatorHistory
 from .faults import FaultConfig, FaultGuard
@@ -54,6 +54,7 @@ def guarded_identifier(config: Config, sample_time: float, method: str | None = 
     samples as they arrive.  Sharing it is what makes a live run without loss bit-identical to ``identify``.
     ``method`` defaults to the configuration's; ``t0`` is the first sample's time (the events' times).
     """
+    config = check_config(config, "guarded_identifier")
     method = method or config.identifier.method
     return FaultGuard(OnlineIdentifier(config, sample_time, method, guarded=True), config.faults or FaultConfig(),
                       parameters=config.plant.parameters, sample_time=sample_time,

@@ -33,6 +33,7 @@ from .control.reference import SampledReference
 from .derivatives.offline import central_difference, zero_phase_lowpass
 from .errors import ConfigError, ServoidError
 from .estimators.batch import BatchLSConfig
+from .config import check_config
 from .io.config import Config
 from .io.readers import as_log
 from .record import Log
@@ -101,6 +102,7 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     -------
     Validation
     """
+    config = check_config(config, "validate")
     log = as_log(log, config, "validate")
     names = config.plant.parameters
     if isinstance(parameters, dict):

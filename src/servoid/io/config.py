@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
+from importlib import resources
 from dataclasses import fields
 from pathlib import Path
 
@@ -330,7 +331,13 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
 
 def load_config(path) -> Config:
     """Read and validate a configuration: a TOML file's path, a TOML text (a string that holds a newline, e.g. a
-    notebook's triple-quoted string), or a dict of its tables as ``tomllib`` gives them (copied, not kept)."""
+    notebook's triple-quoted string), or a dict of its tables as ``tomllib`` gives them (copied, not kept).  A
+    :class:`Config` is returned as it is; anything else is a TypeError."""
+    if isinstance(path, Config):
+        return path
+    if not isinstance(path, (str, dict)) and not hasattr(path, "__fspath__"):
+        raise TypeError(f"load_config: give a TOML file's path (str or os.PathLike), a TOML text or a dict of its "
+                        f"tables, got {type(path).__name__}")
     if isinstance(path, dict):
         import copy
 
@@ -345,7 +352,11 @@ def load_config(path) -> Config:
     if path.is_dir():
         raise ServoidError(f"config file {str(path)!r} is a directory; give the path of the configuration's .toml file")
     if not path.is_file():
-        raise ServoidError(f"config file {str(path)!r} does not exist")
+        # the command line takes an example's name where it takes a path; load_config takes the path
+        shipped = resources.files("servoid") / "examples" / f"{path.name.removesuffix('.toml')}.toml"
+        hint = (f"; for the shipped example, load_config(servoid.example_path({path.name.removesuffix('.toml')!r}))"
+                if len(path.parts) == 1 and shipped.is_file() else "")
+        raise ServoidError(f"config file {str(path)!r} does not exist{hint}")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
