@@ -58,3 +58,58 @@ def test_load_config_takes_a_config_and_names_other_types(cfg):
         servoid.load_config(3)
     with pytest.raises(servoid.ServoidError, match=r"servoid.example_path\('servo-benchmark'\)"):
         servoid.load_config("servo-benchmark")
+
+
+def _stream(identifier, log, bad=None, at=1500, value=np.nan):
+    for k in range(len(log)):
+        sample = {"position": log.position[k], "input": log.input[k], "reference": log.reference[k],
+                  "reference_velocity": log.reference_velocity[k]}
+        if k == at and bad:
+            sample[bad] = value
+        identifier.update(**sample)
+
+
+@pytest.mark.parametrize("make", ["OnlineIdentifier", "guarded_identifier"])
+@pytest.mark.parametrize("method", ["rls", "kalman", "proposed"])
+@pytest.mark.parametrize("bad", ["input", "reference", "reference_velocity"])
+def test_a_non_finite_input_or_reference_sample_is_named(cfg, log, make, method, bad):
+    ident = getattr(servoid, make)(cfg, log.sample_time, method)
+    with pytest.raises(servoid.ServoidError, match=f"update: {bad} = nan is not finite"):
+        _stream(ident, log, bad)
+
+
+def test_update_names_an_array_given_for_one_sample(cfg, log):
+    for ident in (servoid.OnlineIdentifier(cfg, log.sample_time, "rls"),
+                  servoid.guarded_identifier(cfg, log.sample_time, "rls")):
+        with pytest.raises(TypeError, match=r"position = an array of shape \(3001,\): .*a whole record: use servoid.identify"):
+            ident.update(log.position, log.input, log.reference, log.reference_velocity)
+        with pytest.raises(TypeError, match="input = '1.0': give one sample's value"):
+            ident.update(0.0, "1.0", 0.0, 0.0)
+
+
+def test_a_dropout_is_still_the_guards_and_update_still_equals_identify(cfg, log):
+    g = servoid.guarded_identifier(cfg, log.sample_time, "rls")
+    _stream(g, log, "position", at=1500)
+    assert g.counts["dropouts"] == 1
+    with pytest.raises(servoid.ServoidError, match="position = nan: OnlineIdentifier takes finite samples"):
+        _stream(servoid.OnlineIdentifier(cfg, log.sample_time, "rls"), log, "position")
+    oi = servoid.OnlineIdentifier(cfg, log.sample_time, "rls")
+    theta = np.array([oi.update(float(log.position[k]), np.float32(log.input[k]), log.reference[k], log.reference_velocity[k])
+                      for k in range(len(log))])
+    assert np.all(np.isfinite(theta[-1]))
+
+
+@pytest.mark.parametrize("h", ["0.001", 0.0, -0.001, float("nan"), True])
+def test_online_identifier_names_a_bad_sample_time(cfg, h):
+    for make in (servoid.OnlineIdentifier, servoid.guarded_identifier):
+        with pytest.raises(servoid.ServoidError, match="OnlineIdentifier sample_time = .*: give the stream's sample "
+                                                       "time in seconds"):
+            make(cfg, h, "rls")
+
+
+def test_online_identifier_names_a_method_argument_it_cannot_run(cfg):
+    with pytest.raises(servoid.ServoidError, match=r"OnlineIdentifier method = 'batch-ls': .*is off-line: "
+                                                   r"servoid.identify\(log, config, 'batch-ls'\)"):
+        servoid.OnlineIdentifier(cfg, 0.001, "batch-ls")
+    with pytest.raises(servoid.ServoidError, match="OnlineIdentifier method = 'RLS': use one of"):
+        servoid.guarded_identifier(cfg, 0.001, "RLS")

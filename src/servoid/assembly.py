@@ -21,9 +21,10 @@ from .estimators import defaults
 from .estimators.base import OnlineEstimator
 from .estimators.observer import VelocityObserver, observer_defaults
 from .estimators.regression import FilterConfig
-from .estimators.registry import METHODS as REGISTRY, change_methods
+from .estimators.registry import METHODS as REGISTRY, change_methods, online_methods
 from .estimators.rescale import ScaleProbe
 from .record import Log, sample_time_tolerance
+from .validators import is_real, positive, sample_values
 
 __all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "corrected_input_lowpass", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier", "source_use", "VELOCITY_ONLY"]
@@ -416,6 +417,12 @@ class OnlineIdentifier:
 
     def __init__(self, config: Config, sample_time: float, method: str | None = None, *, guarded: bool = False):
         config = check_config(config, "OnlineIdentifier")
+        sample_time = positive(sample_time, "OnlineIdentifier sample_time",
+                               "give the stream's sample time in seconds (a finite number > 0)")
+        if method is not None and method not in online_methods():
+            off = (f"; {method} is off-line: servoid.identify(log, config, {method!r}) runs it on a whole record"
+                   if method in REGISTRY else "")
+            raise ServoidError(f"OnlineIdentifier method = {method!r}: use one of {list(online_methods())}{off}")
         if getattr(config, "faults", None) is not None and not guarded:
             # a user's [faults] (bounds, spike, max_gap) silently left out of a sample-by-sample run
             warnings.warn("the configuration's [faults] section is not applied by OnlineIdentifier, which takes "
@@ -458,6 +465,19 @@ class OnlineIdentifier:
         self.estimator.reset()
 
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
+        """Take one sample (the measured position, the input applied, the reference and its velocity, all finite)
+        and return a copy of the estimates after it."""
+        try:
+            ok = math.isfinite(input + reference + (0.0 if reference_velocity is None else reference_velocity)
+                               + 0.0 * position)
+        except TypeError:
+            ok = False
+        if not ok:
+            # a NaN input or reference ran into the estimator's state: an internal error a sample later, a shadow
+            # said to diverge (with a tuning fix), or estimates moved without a word (kalman); the position's own
+            # message is below
+            sample_values("OnlineIdentifier.update", position=None if is_real(position) else position, input=input,
+                          reference=reference, reference_velocity=reference_velocity)
         if not math.isfinite(position):
             # the guard's to handle; the differentiator's own refusal named neither it nor the method
             raise ServoidError(f"position = {position!r}: OnlineIdentifier takes finite samples; for dropouts "

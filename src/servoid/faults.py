@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConfigError
+from .validators import is_real, sample_values
 
 __all__ = ["FaultConfig", "FaultGuard"]
 
@@ -156,6 +157,17 @@ class FaultGuard:
         return self.online.estimator.theta
 
     def update(self, position, input, reference, reference_velocity):
+        """Take one sample (``position`` NaN for a dropout; the input, the reference and its velocity finite) and
+        return a copy of the estimates after it."""
+        try:
+            ok = math.isfinite(input + reference + (0.0 if reference_velocity is None else reference_velocity)
+                               + 0.0 * position)
+        except TypeError:
+            ok = False
+        if not ok:
+            # the position's faults are the guard's to handle (a NaN is a dropout); the other values' are not
+            sample_values("guarded_identifier update", position=None if is_real(position) else position,
+                          input=input, reference=reference, reference_velocity=reference_velocity)
         cfg, est, diff = self.config, self.online.estimator, self.online.differentiator
         shift = getattr(self.online, "shift", 0.0)
         if shift:

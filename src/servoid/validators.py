@@ -16,7 +16,7 @@ import numpy as np
 from .errors import ConfigError, ServoidError
 
 __all__ = ["is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
-           "per_parameter", "parameter_count"]
+           "per_parameter", "parameter_count", "sample_values"]
 
 
 def is_real(value) -> bool:
@@ -92,3 +92,24 @@ def readonly(a) -> np.ndarray:
     a = np.array(a, dtype=np.float64)
     a.setflags(write=False)
     return a
+
+
+def sample_values(who: str, **values) -> None:
+    """One sample's values given to ``who``'s ``update`` (e.g. ``input=u, reference=r``): each a finite real number
+    (``None`` allowed: a value the caller does not read), else a ServoidError naming the argument and the value, or a
+    TypeError for an array (a whole record: :func:`servoid.identify`) or a string.  Called where a fast check of
+    the sample failed, to say which value it was."""
+    for name, v in values.items():
+        if v is None:
+            continue
+        if isinstance(v, np.ndarray) and v.ndim == 0:
+            v = v[()]
+        if not is_real(v):
+            many = isinstance(v, (np.ndarray, list, tuple))
+            whole = " (a whole record: use servoid.identify(log, config), or call update once per sample)" if many else ""
+            text = f"an array of shape {np.shape(v)}" if many else repr(v)
+            raise TypeError(f"{who}: {name} = {text}: give one sample's value, a real number{whole}")
+        if not math.isfinite(v):
+            raise ServoidError(f"{who}: {name} = {v!r} is not finite; every sample's input, reference and reference "
+                               "velocity must be finite (only the position may be NaN, a dropout, for "
+                               "servoid.guarded_identifier): repair the sample or leave it out of the stream")
