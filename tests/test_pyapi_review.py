@@ -113,3 +113,29 @@ def test_online_identifier_names_a_method_argument_it_cannot_run(cfg):
         servoid.OnlineIdentifier(cfg, 0.001, "batch-ls")
     with pytest.raises(servoid.ServoidError, match="OnlineIdentifier method = 'RLS': use one of"):
         servoid.guarded_identifier(cfg, 0.001, "RLS")
+
+
+def _log_with(log, **columns):
+    base = {"t": log.t, "position": log.position, "reference": log.reference,
+            "reference_velocity": log.reference_velocity, "input": log.input}
+    return servoid.Log(**{**base, **columns})
+
+
+@pytest.mark.parametrize("column, value, message", [
+    ("t", lambda t: (t * 1e9).astype("datetime64[ns]"), r"column 't' holds dates and times \(datetime64\), which "
+                                                         r"would be read as nanoseconds; give the time in seconds"),
+    ("t", lambda t: (t * 1e9).astype("timedelta64[ns]"), r"column 't' holds durations \(timedelta64\)"),
+    ("position", lambda t: t + 0j, "column 'position' holds complex numbers; give real numbers"),
+    ("input", lambda t: t > 1.0, "column 'input' holds booleans; give real numbers"),
+    ("reference", lambda t: ["a"] * t.size, r"column 'reference' cannot be read as numbers \(could not convert"),
+])
+def test_a_log_column_that_is_not_numbers_is_named(log, column, value, message):
+    with pytest.raises(servoid.LogError, match=message):
+        _log_with(log, **{column: value(log.t)})
+
+
+def test_a_log_from_lists_float32_int_counts_and_pandas_like_columns(cfg, log):
+    counts = np.rint(log.position / cfg.sensor.step).astype(np.int64)
+    a = _log_with(log, t=list(log.t), position=counts * cfg.sensor.step, input=log.input.astype(np.float32))
+    assert a.position.dtype == float and a.input.dtype == float and len(a) == len(log)
+    np.testing.assert_array_equal(a.t, log.t)

@@ -255,6 +255,24 @@ def delayed(a, samples: int) -> np.ndarray:
     return np.concatenate([a[min(-s, a.size):], np.full(min(-s, a.size), a[-1])])
 
 
+def _numbers(values, column: str) -> np.ndarray:
+    """A column as float, else a LogError naming it: dates and durations (datetime64/timedelta64, e.g. a pandas
+    DatetimeIndex, read as nanoseconds), complex numbers and booleans are not a log's numbers."""
+    kind = getattr(getattr(values, "dtype", None), "kind", None) or np.asarray(values).dtype.kind
+    if kind in "Mm":
+        what = "dates and times (datetime64)" if kind == "M" else "durations (timedelta64)"
+        fix = ("(t - t[0]) / np.timedelta64(1, 's'), or for a pandas DatetimeIndex (index - index[0]).total_seconds()"
+               if kind == "M" else "t / np.timedelta64(1, 's'), or for pandas .total_seconds()")
+        raise LogError(f"column {column} holds {what}, which would be read as nanoseconds; give the time in seconds: "
+                       f"{fix}")
+    if kind in "cb":
+        raise LogError(f"column {column} holds {'complex numbers' if kind == 'c' else 'booleans'}; give real numbers")
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LogError(f"column {column} cannot be read as numbers ({exc}); give an array of numbers") from None
+
+
 @dataclass
 class Log:
     """A sampled closed-loop record (all arrays of equal length N).
@@ -408,7 +426,7 @@ class Log:
                 if f.name in REQUIRED_COLUMNS:
                     raise LogError(f"column {self._label(f.name)} is missing; the log needs {list(REQUIRED_COLUMNS)}")
                 continue
-            a = np.asarray(v, dtype=float)
+            a = _numbers(v, self._label(f.name))
             if a.ndim != 1:
                 raise LogError(f"column {self._label(f.name)} has shape {a.shape}; give a one-dimensional array")
             if n is None:
