@@ -139,3 +139,25 @@ def test_a_log_from_lists_float32_int_counts_and_pandas_like_columns(cfg, log):
     a = _log_with(log, t=list(log.t), position=counts * cfg.sensor.step, input=log.input.astype(np.float32))
     assert a.position.dtype == float and a.input.dtype == float and len(a) == len(log)
     np.testing.assert_array_equal(a.t, log.t)
+
+
+def test_plots_leave_the_users_matplotlib_backend_and_figures_alone(cfg, log, tmp_path):
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    res = servoid.identify(log, cfg, method="kalman")
+    val = servoid.validate(log, cfg, res.parameter_values)
+    was = plt.get_backend()
+    plt.switch_backend("svg")                    # a notebook's own backend (inline), here one that is not Agg
+    try:
+        open_before = plt.get_fignums()
+        fig = res.plot()
+        res.plot(tmp_path / "estimates.png")
+        val.plot(tmp_path / "validation.png")
+        assert plt.get_backend() == "svg"
+        assert plt.get_fignums() == open_before  # nothing left open in pyplot
+        assert isinstance(fig, matplotlib.figure.Figure)
+        for name in ("estimates.png", "validation.png"):
+            assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    finally:
+        plt.switch_backend(was)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import io
+import sys
 
 import numpy as np
 
 from ..io.atomic import atomic_write_bytes
 
-__all__ = ["plot_identification", "save_figure", "pyplot", "converged_limits"]
+__all__ = ["plot_identification", "save_figure", "pyplot", "subplots", "converged_limits"]
 
 #: Fraction of the run, at its end, whose estimates set an estimate plot's y-limits.
 CONVERGED_TAIL = 0.5
@@ -24,11 +25,23 @@ def pyplot():
     return plt
 
 
+def subplots(*args, figsize=None, **kwargs):
+    """``(fig, axes)`` as ``pyplot.subplots`` gives them, on a :class:`matplotlib.figure.Figure` of its own: no
+    pyplot, so no backend is chosen or switched (a notebook's stays as it was), no display is needed and nothing
+    is left open; the figure draws itself in a notebook and saves to any format."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
+
+
 def save_figure(fig, path, *, dpi: int = 110) -> None:
-    """Save ``fig`` as PNG at ``path`` atomically and close it."""
+    """Save ``fig`` as PNG at ``path`` atomically (and close it where pyplot holds it)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-    pyplot().close(fig)
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -78,11 +91,10 @@ def plot_identification(result, path=None):
     and one whose interval reaches beyond its y-limits gives the half-width.  The result's warnings
     are listed under the panels, so the figure alone does not look like a clean result.
     """
-    plt = pyplot()
     p = len(result.parameters)
     cols = 2 if p > 1 else 1
     rows = int(np.ceil(p / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 2.4 * rows), squeeze=False, sharex=True)
+    fig, axes = subplots(rows, cols, figsize=(5.2 * cols, 2.4 * rows), squeeze=False, sharex=True)
     clipped = False
     for i, name in enumerate(result.parameters):
         ax = axes.flat[i]

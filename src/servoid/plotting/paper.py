@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..estimators.registry import display_label
-from .figures import pyplot, save_figure
+from .figures import save_figure, subplots
 
 __all__ = ["figure_estimates", "figure_omega1", "figure_eigenvalues", "figure_emps", "figure_accuracy"]
 
@@ -16,9 +16,8 @@ _STYLE = {"batch-ls": ("LS (off-line)", "tab:gray"), "rls": ("RLS", "tab:orange"
 
 def figure_estimates(job, methods, path, title: str):
     """Fig. 2: estimate trajectories of each method, nominal values dashed."""
-    plt = pyplot()
     p = len(job.parameters)
-    fig, axes = plt.subplots((p + 1) // 2, 2, figsize=(10.5, 2.6 * ((p + 1) // 2)), squeeze=False, sharex=True)
+    fig, axes = subplots((p + 1) // 2, 2, figsize=(10.5, 2.6 * ((p + 1) // 2)), squeeze=False, sharex=True)
     for i, name in enumerate(job.parameters):
         ax = axes.flat[i]
         lo, hi = job.truth[i] - abs(job.truth[i]), job.truth[i] + abs(job.truth[i])
@@ -43,9 +42,8 @@ def figure_estimates(job, methods, path, title: str):
 
 def figure_omega1(job, path, title: str):
     """Fig. 3: |theta_tilde^T phi2| against the region bound S(t) (62)."""
-    plt = pyplot()
     r = job.methods["proposed"]
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     ax.semilogy(r.t, r.series["S"], color="tab:blue", lw=1.0, label="S(t) (62)")
     ax.semilogy(r.t, r.series["theta_tilde_phi2"], "--", color="tab:red", lw=1.0, label="|theta_tilde^T phi2|")
     ax.set_xlabel("t [s]")
@@ -58,9 +56,8 @@ def figure_omega1(job, path, title: str):
 
 def figure_eigenvalues(job, path, title: str):
     """Fig. 4: lambda_min(P^-1) and lambda_min(R) over time."""
-    plt = pyplot()
     r = job.methods["proposed"]
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     ax.semilogy(r.t, r.series["info_min"], lw=1.1, label="lambda_min(P^-1)")
     ax.semilogy(r.t, np.where(r.series["R_min"] > 0, r.series["R_min"], np.nan), lw=1.1, label="lambda_min(R) (where > 0)")
     ax.set_xlabel("t [s]")
@@ -73,9 +70,8 @@ def figure_eigenvalues(job, path, title: str):
 
 def figure_emps(study, path):
     """Convergence of the physical parameters on EMPS: deviation from IDIM-LS (%)."""
-    plt = pyplot()
     ref = np.array([study.reference[n] for n in study.names])
-    fig, axes = plt.subplots(2, 2, figsize=(10.5, 5.4), sharex=True)
+    fig, axes = subplots(2, 2, figsize=(10.5, 5.4), sharex=True)
     for i, (ax, name) in enumerate(zip(axes.flat, study.names)):
         for m, (t, phys) in study.physical_history.items():
             dev = 100.0 * np.abs(phys[:, i] - ref[i]) / abs(ref[i])
@@ -94,12 +90,11 @@ def figure_emps(study, path):
 
 def figure_accuracy(rows, path):
     """Worst final error against encoder resolution, one line per method and differentiator."""
-    plt = pyplot()
     lines = {}
     for ppr, label, dlabel, final, rms, band in rows:
         lines.setdefault((label, dlabel), {}).setdefault(ppr, []).append(float(np.max(np.abs(final))))
     order = [0, 10000, 2000, 500]
-    fig, ax = plt.subplots(figsize=(8.5, 4.0))
+    fig, ax = subplots(figsize=(8.5, 4.0))
     for (label, dlabel), byppr in lines.items():
         xs = [i for i, p in enumerate(order) if p in byppr]
         ys = [np.mean(byppr[order[i]]) for i in xs]

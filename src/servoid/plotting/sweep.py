@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figures import pyplot, save_figure
+from .figures import save_figure, subplots
 
 __all__ = ["plot_sweep"]
 
 
 def plot_sweep(result, path=None):
-    plt = pyplot()
     cells = result.spec.cells()
     p = len(result.parameters)
-    fig, axes = plt.subplots(1, p, figsize=(3.2 * p, 3.2), squeeze=False)
+    fig, axes = subplots(1, p, figsize=(3.2 * p, 3.2), squeeze=False)
     for i, name in enumerate(result.parameters):
         ax = axes[0, i]
         # a true value of 0 has no relative error: left out (NaN), without a RuntimeWarning

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from .figures import pyplot, save_figure
+from .figures import save_figure, subplots
 
 __all__ = ["plot_validation"]
 
 
 def plot_validation(result, path=None):
-    plt = pyplot()
     keys = list(result.measured)
-    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 2.2 * len(keys)), sharex=True)
+    fig, axes = subplots(len(keys), 1, figsize=(10, 2.2 * len(keys)), sharex=True)
     for ax, k in zip(axes, keys):
         ax.plot(result.t, result.measured[k], lw=0.8, label="log")
         ax.plot(result.t, result.simulated[k], lw=0.8, ls="--", label="re-simulation")

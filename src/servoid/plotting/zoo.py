@@ -5,16 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..estimators.registry import display_label
-from .figures import pyplot, save_figure
+from .figures import save_figure, subplots
 
 __all__ = ["plot_zoo"]
 
 
 def plot_zoo(result, path=None):
     """Strip plot of each method's worst |final error| (log scale), the 1 % success line marked."""
-    plt = pyplot()
     methods = list(result.by_method())
-    fig, ax = plt.subplots(figsize=(8.5, 0.45 * len(methods) + 1.6))
+    fig, ax = subplots(figsize=(8.5, 0.45 * len(methods) + 1.6))
     rng = np.random.default_rng(0)  # jitter only, for legibility
     for i, m in enumerate(methods):
         rows = result.by_method()[m]
