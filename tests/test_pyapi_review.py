@@ -161,3 +161,11 @@ def test_plots_leave_the_users_matplotlib_backend_and_figures_alone(cfg, log, tm
             assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     finally:
         plt.switch_backend(was)
+
+
+def test_validate_takes_an_identification_and_names_other_parameters(cfg, log):
+    res = servoid.identify(log, cfg, method="kalman")
+    v = servoid.validate(log, cfg, res)
+    assert v.errors_percent == servoid.validate(log, cfg, res.parameter_values).errors_percent
+    with pytest.raises(TypeError, match=r"validate: parameters must be \{name: value\}, 4 values .* got object"):
+        servoid.validate(log, cfg, object())

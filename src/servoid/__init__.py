@@ -16,7 +16,7 @@ A recorded log is read with the configuration's ``[log]`` section: ``servoid.rea
 give ``servoid.identify`` the path itself, or build it from arrays in memory: ``servoid.Log(t=t, position=y,
 reference=r, reference_velocity=rv, input=u)`` (seconds; ``reference_velocity=None`` without the column,
 ``nan_columns=("position",)`` for dropped samples).  ``servoid.load_config`` also takes a TOML text or a dict of its
-tables; ``servoid.validate(log, cfg, result.parameter_values)`` re-simulates the
+tables; ``servoid.validate(log, cfg, result)`` (or ``result.parameter_values``) re-simulates the
 identified model in the log's loop and says whether it explains the log.
 """
 

@@ -37,6 +37,7 @@ from .config import check_config
 from .io.config import Config
 from .io.readers import as_log
 from .record import Log
+from .result import Identification
 from .models.kernels import acceleration as _acc
 from .simulation.closed_loop import SimulationConfig, lost_track, simulate_closed_loop, uncontrolled
 from .simulation.twins import simulate_twins
@@ -95,8 +96,9 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     log, config
         The record or a log file's path, and the configuration, as for :func:`servoid.identify` (a path is read
         as ``servoid validate LOG -c CONFIG`` reads it; another type is a TypeError).
-    parameters : dict or sequence
-        {name: value} for every parameter of the plant, or the values in the plant's order.
+    parameters : dict or sequence or Identification
+        {name: value} for every parameter of the plant, the values in the plant's order, or a result of
+        :func:`servoid.identify` (its :attr:`~servoid.result.Identification.parameter_values`).
 
     Returns
     -------
@@ -105,6 +107,8 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     config = check_config(config, "validate")
     log = as_log(log, config, "validate")
     names = config.plant.parameters
+    if isinstance(parameters, Identification):
+        parameters = parameters.parameter_values
     if isinstance(parameters, dict):
         missing = [n for n in names if n not in parameters]
         if missing:
@@ -129,7 +133,11 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
             except (TypeError, ValueError):
                 raise ServoidError(f"parameters: {n} = {v!r} is not a number") from None
     else:
-        theta = np.asarray(parameters, dtype=float)
+        try:
+            theta = np.asarray(parameters, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"validate: parameters must be {{name: value}}, {len(names)} values {list(names)} or a "
+                            f"result of servoid.identify, got {type(parameters).__name__}") from None
         if theta.shape != (len(names),):
             raise ServoidError(f"parameters: give {len(names)} values {list(names)}, got {theta.shape}")
     if log.dropouts:
