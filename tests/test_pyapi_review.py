@@ -169,3 +169,14 @@ def test_validate_takes_an_identification_and_names_other_parameters(cfg, log):
     assert v.errors_percent == servoid.validate(log, cfg, res.parameter_values).errors_percent
     with pytest.raises(TypeError, match=r"validate: parameters must be \{name: value\}, 4 values .* got object"):
         servoid.validate(log, cfg, object())
+
+
+def test_read_log_and_identify_name_a_table_in_memory(cfg, log):
+    table = dict(log.columns)                   # what a DataFrame holds, as a dict of columns
+    with pytest.raises(TypeError, match=r"read_log: path must be a log file's path .* got dict; a table in memory "
+                                        r"\(a pandas DataFrame, a dict of arrays\) is a servoid.Log\(t=..."):
+        servoid.read_log(table, cfg)
+    with pytest.raises(TypeError, match="read_log: .* got Log; it is a Log already"):
+        servoid.read_log(log, cfg)
+    with pytest.raises(TypeError, match=r"identify: log must be .* got dict; a table in memory"):
+        servoid.identify(table, cfg, "rls")

@@ -298,7 +298,7 @@ def test_identify_and_validate_read_a_path_with_the_configs_log_section(tmp_path
     assert validate(str(p), mapped, params).errors_percent == validate(log, mapped, params).errors_percent
     for bad, name in ((3, "int"), ({"t": [0.0]}, "dict"), (np.zeros(3), "ndarray")):
         with pytest.raises(TypeError, match=rf"identify: log must be a servoid Log .* or the path of a log file "
-                                            rf"\(str or os.PathLike\), got {name}$"):
+                                            rf"\(str or os.PathLike\), got {name}; a table in memory"):
             servoid.identify(bad, mapped)
     with pytest.raises(TypeError, match="validate: log must be"):
         validate(b"log.csv", mapped, params)

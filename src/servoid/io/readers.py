@@ -383,6 +383,9 @@ def read_log(path, options=None) -> Log:
     TypeError
         For ``options`` of another type.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"read_log: path must be a log file's path (str or os.PathLike), got {type(path).__name__}"
+                        + ("; it is a Log already" if isinstance(path, Log) else f"; {IN_MEMORY}"))
     opts = _options(options)
     path = check_log_file(path)
     with named_log(path):                   # the checks of the Log and of the clock name the file
@@ -546,4 +549,9 @@ def as_log(log, config, function: str) -> Log:
     if isinstance(log, (str, os.PathLike)):
         return read_log(log, config)
     raise TypeError(f"{function}: log must be a servoid Log (from servoid.read_log or servoid.simulate) or the path "
-                    f"of a log file (str or os.PathLike), got {type(log).__name__}")
+                    f"of a log file (str or os.PathLike), got {type(log).__name__}; {IN_MEMORY}")
+
+
+#: How a table in memory becomes a log (the messages of a log or a path of another type).
+IN_MEMORY = ("a table in memory (a pandas DataFrame, a dict of arrays) is a servoid.Log(t=..., position=..., "
+             "reference=..., reference_velocity=..., input=...) of its columns, t in seconds")
