@@ -180,3 +180,12 @@ def test_read_log_and_identify_name_a_table_in_memory(cfg, log):
         servoid.read_log(log, cfg)
     with pytest.raises(TypeError, match=r"identify: log must be .* got dict; a table in memory"):
         servoid.identify(table, cfg, "rls")
+
+
+def test_results_repr_is_a_notebooks_summary(cfg, log):
+    res = servoid.identify(log, cfg, method="kalman")
+    text = repr(res)
+    assert text.startswith("<Identification kalman: J=") and "3001 samples" in text and "array(" not in text
+    assert len(text) < 400
+    val = servoid.validate(log, cfg, res)
+    assert repr(val).startswith("<Validation: position ") and "array(" not in repr(val)

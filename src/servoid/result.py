@@ -63,6 +63,15 @@ class Identification:
     physical: dict | None = None
     physical_std: dict | None = None
 
+    def __repr__(self) -> str:
+        # a notebook's echo: the estimates and what to read next, not the history's arrays and the settings' tables
+        std = self.std if self.std is not None else [None] * len(self.parameters)
+        est = ", ".join(f"{n}={float(v):.6g}" + ("" if s is None else f" (std {float(s):.3g})")
+                        for n, v, s in zip(self.parameters, self.theta, std))
+        n = len(self.warnings)
+        return (f"<Identification {self.method}: {est}; {len(self.t)} samples, {n} warning{'' if n == 1 else 's'}; "
+                ".table() shows it all>")
+
     @property
     def parameter_values(self) -> dict:
         """``{name: final estimate}``: what the JSON's (:meth:`to_dict`'s) ``parameters`` holds (:attr:`parameters`
@@ -71,6 +80,7 @@ class Identification:
 
     @property
     def errors_percent(self) -> np.ndarray | None:
+        """``100 (theta - truth) / truth`` per parameter (NaN where the true value is 0); None without the truth."""
         if self.truth is None:
             return None
         return 100.0 * (self.theta - self.truth) / np.where(self.truth == 0, np.nan, self.truth)
@@ -144,7 +154,8 @@ class Identification:
         return out
 
     def plot(self, path=None):
-        """Estimate trajectories (true values dashed); delegates to :mod:`servoid.plotting`."""
+        """Estimate trajectories (true values dashed), as a :class:`matplotlib.figure.Figure` (drawn by a notebook),
+        also saved as PNG at ``path`` when given; delegates to :mod:`servoid.plotting`."""
         from .plotting import plot_identification  # matplotlib: imported when a figure is asked for
 
         return plot_identification(self, path)

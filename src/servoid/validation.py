@@ -60,7 +60,14 @@ class Validation:
     twin_percent: dict = dataclasses.field(default_factory=dict)
     warnings: list = dataclasses.field(default_factory=list)
 
+    def __repr__(self) -> str:
+        # a notebook's echo: the errors and the verdict, not the signals' arrays
+        err = ", ".join(f"{k} {v:.4g} %" for k, v in self.errors_percent.items())
+        n = len(self.warnings)
+        return (f"<Validation: {err}; {n} warning{'' if n == 1 else 's'}; .table() shows it all>")
+
     def table(self) -> str:
+        """The errors, low-passed and of an exact model, per signal, and the verdict or the warnings, as text."""
         lines = ["validation by re-simulation: relative error 100 ||y - y_sim|| / ||y|| (the log's derivatives low-passed, "
                  "the simulation's exact states), the same with both read as records and low-passed, and that for a "
                  "simulated record of the identified model (what an exact model shows)",
@@ -73,11 +80,14 @@ class Validation:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """The errors (raw, low-passed, of an exact model), the warnings and the parameters as plain Python values."""
         return {"errors_percent": dict(self.errors_percent), "filtered_percent": dict(self.filtered_percent),
                 "twin_percent": dict(self.twin_percent), "warnings": list(self.warnings),
                 "parameters": dict(self.parameters)}
 
     def plot(self, path=None):
+        """The logged and the re-simulated signals, as a :class:`matplotlib.figure.Figure`, also saved as PNG at
+        ``path`` when given."""
         from .plotting.validation import plot_validation
 
         return plot_validation(self, path)
