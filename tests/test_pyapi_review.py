@@ -189,3 +189,24 @@ def test_results_repr_is_a_notebooks_summary(cfg, log):
     assert len(text) < 400
     val = servoid.validate(log, cfg, res)
     assert repr(val).startswith("<Validation: position ") and "array(" not in repr(val)
+
+
+def test_every_public_name_and_method_has_a_docstring():
+    import inspect
+
+    from servoid.faults import FaultGuard
+
+    missing = []
+    for name in servoid.__all__:
+        obj = getattr(servoid, name)
+        if isinstance(obj, str):
+            continue
+        if not inspect.getdoc(obj):
+            missing.append(name)
+        if inspect.isclass(obj) or obj is servoid.guarded_identifier:
+            cls = FaultGuard if obj is servoid.guarded_identifier else obj
+            for member, value in vars(cls).items():
+                if not member.startswith("_") and (inspect.isfunction(value) or isinstance(value, property)) \
+                        and not inspect.getdoc(value):
+                    missing.append(f"{cls.__name__}.{member}")
+    assert missing == []

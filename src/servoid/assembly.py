@@ -461,6 +461,7 @@ class OnlineIdentifier:
                 self.differentiator = _NoDerivatives(sample_time)
 
     def reset(self) -> None:
+        """Back to the start: the initial estimates, the derivative source's and the estimator's memory cleared."""
         self.differentiator.reset()
         self.estimator.reset()
 
@@ -493,4 +494,6 @@ class OnlineIdentifier:
 
     @property
     def theta(self) -> np.ndarray:
+        """The current estimates, in the regressor's order: the estimator's live array (the next update overwrites
+        it; copy it to keep it, as :meth:`update`'s return value is)."""
         return self.estimator.theta

@@ -131,6 +131,8 @@ class FaultGuard:
         self.reset()
 
     def reset(self) -> None:
+        """Back to the start: the identifier's :meth:`~servoid.identification.OnlineIdentifier.reset`, the fault
+        handling's state, counts and events cleared."""
         self.online.reset()
         self.last = math.nan
         self.prev = math.nan
@@ -154,6 +156,7 @@ class FaultGuard:
 
     @property
     def theta(self):
+        """The current estimates: the estimator's live array (copy it to keep it)."""
         return self.online.estimator.theta
 
     def update(self, position, input, reference, reference_velocity):
@@ -283,5 +286,7 @@ class FaultGuard:
                 self.above = 0
 
     def summary(self) -> list[str]:
+        """What the guard did: ``"<fault>: <count>"`` for each fault seen (:attr:`counts`), then its events (a
+        frozen encoder's roll-back, a covariance reset, a divergence that stopped it) with their times."""
         out = [f"{k}: {v}" for k, v in self.counts.items() if v]
         return out + self.events

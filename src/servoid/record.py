@@ -277,7 +277,13 @@ def _numbers(values, column: str) -> np.ndarray:
 class Log:
     """A sampled closed-loop record (all arrays of equal length N).
 
-    ``true_*`` columns are present only for simulated logs.
+    Built from arrays in memory: ``Log(t=t, position=y, reference=r, reference_velocity=rv, input=u)``, ``t`` in
+    seconds (uniformly sampled), each column one-dimensional and of real numbers (lists, ints and float32 are read
+    as float64; dates, durations, complex numbers and booleans are refused), ``reference_velocity=None`` without
+    the column.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
+    (what ``[log] on_nan = "skip"`` gives a file), and ``time_tolerance`` is the relative spread of the sample
+    intervals allowed (``[log] time_tolerance``).  ``true_*`` columns are present only for simulated logs.  The
+    checked columns are in :attr:`columns`, the sample time in ``sample_time``.
     """
 
     t: np.ndarray
@@ -475,10 +481,12 @@ class Log:
 
     @property
     def has_truth(self) -> bool:
+        """True for a log with the true position and velocity (a simulation's)."""
         return self.true_position is not None and self.true_velocity is not None
 
     @property
     def columns(self) -> dict:
+        """``{name: array}`` of the columns present (the options excluded), in :data:`LOG_COLUMNS`' order."""
         return {f.name: getattr(self, f.name) for f in fields(self)
                 if f.name not in _OPTION_FIELDS and getattr(self, f.name) is not None}
 
