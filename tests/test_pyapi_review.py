@@ -210,3 +210,14 @@ def test_every_public_name_and_method_has_a_docstring():
                         and not inspect.getdoc(value):
                     missing.append(f"{cls.__name__}.{member}")
     assert missing == []
+
+
+@pytest.mark.parametrize("given, message", [("position", r"nan_columns = 'position': give a tuple of column names, "
+                                                         r"nan_columns=\('position',\)"),
+                                            (("postion",), "nan_columns: 'postion' is not a column; the columns are")])
+def test_log_names_nan_columns_it_cannot_read(log, given, message):
+    with pytest.raises(servoid.LogError, match=message):
+        _log_with(log, nan_columns=given)
+    y = log.position.copy()
+    y[700] = np.nan
+    assert _log_with(log, position=y, nan_columns=["position"]).dropouts == 1

@@ -315,6 +315,15 @@ class Log:
     simulated = False
 
     def __post_init__(self):
+        cols = self.nan_columns
+        if isinstance(cols, str):
+            # "position" in "position" held by accident, and "pos" or "x" read no dropout at all
+            raise LogError(f"nan_columns = {cols!r}: give a tuple of column names, nan_columns=({cols!r},)")
+        bad = [c for c in cols if c not in LOG_COLUMNS]
+        if bad:
+            raise LogError(f"nan_columns: {bad[0]!r} is not a column; the columns are {list(LOG_COLUMNS)} (dropped "
+                           "encoder samples, NaN positions: nan_columns=(\"position\",))")
+        self.nan_columns = tuple(cols)
         skip = "position" in self.nan_columns
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
