@@ -221,3 +221,9 @@ def test_log_names_nan_columns_it_cannot_read(log, given, message):
     y = log.position.copy()
     y[700] = np.nan
     assert _log_with(log, position=y, nan_columns=["position"]).dropouts == 1
+
+
+def test_simulate_names_an_rng_that_is_not_a_generator(cfg):
+    with pytest.raises(TypeError, match=r"simulate: rng must be a numpy.random.Generator or None, got int; e.g. "
+                                        r"rng=numpy.random.default_rng\(1\)"):
+        servoid.simulate(cfg, rng=1)

@@ -21,8 +21,13 @@ __all__ = ["load_config", "read_log", "simulate", "identify", "validate", "examp
 
 
 def simulate(config: Config, *, rng: np.random.Generator | None = None) -> Log:
-    """Simulate the configured closed loop; noise from ``rng`` or ``[sensor] seed``."""
+    """Simulate the configured closed loop; noise from ``rng`` (a :class:`numpy.random.Generator`) or
+    ``[sensor] seed``."""
     config = check_config(config, "simulate")
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        # the compiled sensor's typing error named standard_normal and an int64
+        raise TypeError(f"simulate: rng must be a numpy.random.Generator or None, got {type(rng).__name__}; e.g. "
+                        "rng=numpy.random.default_rng(1), or set [sensor] seed")
     if config.reference is None:
         raise ConfigError("reference", None, "simulation needs a [reference] section")
     if config.plant.theta is None:
