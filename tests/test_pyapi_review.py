@@ -227,3 +227,21 @@ def test_simulate_names_an_rng_that_is_not_a_generator(cfg):
     with pytest.raises(TypeError, match=r"simulate: rng must be a numpy.random.Generator or None, got int; e.g. "
                                         r"rng=numpy.random.default_rng\(1\)"):
         servoid.simulate(cfg, rng=1)
+
+
+@pytest.mark.parametrize("make", ["OnlineIdentifier", "guarded_identifier"])
+def test_update_without_a_reference_velocity(cfg, log, make):
+    # the controller feeds it forward: named (before: proposed's kernel raised "float() argument ... 'NoneType'")
+    ident = getattr(servoid, make)(cfg, log.sample_time, "proposed")
+    with pytest.raises(servoid.ServoidError, match=r"reference_velocity = None, but the controller feeds the "
+                                                   r"reference velocity forward \(controller.reference_velocity = "
+                                                   r"true\)"):
+        ident.update(0.0, 0.0, 0.0, None)
+    # it does not: read as 0, as identify reads a log without the column
+    raw = {**RAW, "controller": {**RAW["controller"], "reference_velocity": False}}
+    c = servoid.load_config(raw)
+    lg = servoid.simulate(c)
+    lg = servoid.Log(t=lg.t, position=lg.position, reference=lg.reference, reference_velocity=None, input=lg.input)
+    ident = getattr(servoid, make)(c, lg.sample_time, "matched")
+    theta = np.array([ident.update(lg.position[k], lg.input[k], lg.reference[k], None) for k in range(len(lg))])
+    np.testing.assert_array_equal(theta, servoid.identify(lg, c, "matched").history.theta)

@@ -439,6 +439,8 @@ class OnlineIdentifier:
                                f"--sample-time), but the configuration's [log] sample_time is {float(logged):g} s; give the stream's "
                                "own sample time, or change [log] sample_time")
         self.shift = config.sensor.centre_shift
+        #: whether the controller feeds the reference velocity forward (update's reference_velocity may be None if not)
+        self.feeds_reference_velocity = bool(config.controller.reference_velocity)
         if self.shift:
             config = dataclasses.replace(config, sensor=config.sensor.centred())
         d = source_config(config, method or config.identifier.method, sample_time)
@@ -467,10 +469,12 @@ class OnlineIdentifier:
 
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
         """Take one sample (the measured position, the input applied, the reference and its velocity, all finite)
-        and return a copy of the estimates after it."""
+        and return a copy of the estimates after it; ``reference_velocity`` None where the controller does not feed
+        it forward (``controller.reference_velocity = false``)."""
+        if reference_velocity is None:
+            reference_velocity = self.no_reference_velocity()
         try:
-            ok = math.isfinite(input + reference + (0.0 if reference_velocity is None else reference_velocity)
-                               + 0.0 * position)
+            ok = math.isfinite(input + reference + reference_velocity + 0.0 * position)
         except TypeError:
             ok = False
         if not ok:
@@ -491,6 +495,16 @@ class OnlineIdentifier:
         # a copy: the estimator's array is overwritten by the next sample (a user's history of returned arrays was
         # the last estimate repeated)
         return self.estimator.update(position, v, a, input, reference, reference_velocity).copy()
+
+    def no_reference_velocity(self) -> float:
+        """The reference velocity of a sample given without one: 0 where the controller does not feed it forward (as
+        :meth:`servoid.record.Log.reference_velocity_or_zeros` gives a log without the column), else a ServoidError
+        (the proposed family's estimation system runs the controller's law on it: a TypeError from its kernel)."""
+        if self.feeds_reference_velocity:
+            raise ServoidError("reference_velocity = None, but the controller feeds the reference velocity forward "
+                               "(controller.reference_velocity = true): give each sample's reference velocity, or set "
+                               "controller.reference_velocity = false if the machine's controller does not use it")
+        return 0.0
 
     @property
     def theta(self) -> np.ndarray:

@@ -161,10 +161,11 @@ class FaultGuard:
 
     def update(self, position, input, reference, reference_velocity):
         """Take one sample (``position`` NaN for a dropout; the input, the reference and its velocity finite) and
-        return a copy of the estimates after it."""
+        return a copy of the estimates after it (``reference_velocity`` None: as for the identifier's ``update``)."""
+        if reference_velocity is None:
+            reference_velocity = self.online.no_reference_velocity()
         try:
-            ok = math.isfinite(input + reference + (0.0 if reference_velocity is None else reference_velocity)
-                               + 0.0 * position)
+            ok = math.isfinite(input + reference + reference_velocity + 0.0 * position)
         except TypeError:
             ok = False
         if not ok:
