@@ -1069,3 +1069,18 @@ def test_a_gap_in_the_stream_is_filled_as_identify_fills_the_log_without_those_r
     _, res = _stdin_run(bench, tmp_path, encode_csv(*_columns(log, keep)))
     assert res["dropped"] == 30
     np.testing.assert_array_equal([res["parameters"][p] for p in cfg.plant.parameters], expected)
+
+
+def test_a_signal_during_the_warm_up_is_held_until_the_step_returns():
+    """A SIGINT raised from the handler inside numba's dispatcher (the warm-up loads the kernels) came out once as a
+    SystemError; inside ``deferred()`` it is held, the step finishes, and it ends the run on leaving."""
+    from servoid.cli import _signals_end_the_run, _Stopped
+
+    with _signals_end_the_run() as signals:
+        with pytest.raises(_Stopped, match="SIGINT"):
+            with signals.deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)            # the handler has run: nothing was raised here
+                assert signals.pending()
+                done = True
+        assert done

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import copy
 import json
 import re
@@ -541,10 +542,13 @@ def _cmd_live(args) -> int:
     server = LiveServer(session, args.listen, out, http=args.http, publish=args.publish,
                         checkpoint_every=args.checkpoint_every, idle_timeout=args.idle_timeout, stall=args.stall,
                         say=lambda text: print(text, flush=True))
-    with _signals_end_the_run():
+    with _signals_end_the_run() as signals:
         try:
             print("warming up the identifier (its compiled kernels load)", flush=True)
-            warm_up(cfg, method, h)             # the kernels compile here: seconds on a cold cache
+            with signals.deferred():
+                # the kernels compile here (seconds on a cold cache); a signal is held until the step it lands in
+                # returns (raised inside numba's dispatcher it came out as a SystemError)
+                warm_up(cfg, method, h, stop=signals.pending)
             result = asyncio.run(server.run())
         except _Stopped as exc:
             # a signal before the receiver took the signals over (the warm-up): the run ends as on any signal
@@ -587,9 +591,13 @@ class _signals_end_the_run:
         def stop(signum, frame):
             if not self.fired:                  # once: a second signal while the run ends is ignored
                 self.fired = True
+                if self._defer:
+                    self._held = signal.Signals(signum).name
+                    return
                 raise _Stopped(signal.Signals(signum).name)
 
         self.fired = False
+        self._defer, self._held = False, None
         self._old = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
@@ -604,6 +612,22 @@ class _signals_end_the_run:
         for sig, old in self._old.items():
             signal.signal(sig, old)
         return False
+
+    def pending(self) -> bool:
+        """Whether a signal is being held (:meth:`deferred`)."""
+        return self._held is not None
+
+    @contextlib.contextmanager
+    def deferred(self):
+        """Inside: a signal is held instead of raised (compiled code on the way, numba's dispatcher, would turn the
+        exception into a SystemError); on leaving, a held one raises :class:`_Stopped`."""
+        self._defer = True
+        try:
+            yield
+        finally:
+            self._defer = False
+        if self._held is not None:
+            raise _Stopped(self._held)
 
 
 def _cmd_replay(args) -> int:

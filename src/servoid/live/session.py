@@ -123,15 +123,21 @@ def compute_std(phi, y, tk, theta, rate, h, names, batch=None):
     return np.where(np.isfinite(std), std, np.inf), ex.worst, int(sc["batch"]), message
 
 
-def warm_up(config: Config, method: str, sample_time: float) -> None:
+def warm_up(config: Config, method: str, sample_time: float, *, stop=None) -> None:
     """Run a throw-away copy of the identifier past its warm-up, and the std once, so that the compiled
     kernels and the statistics are ready before the first real sample arrives (loading them then would
-    stall the link for up to seconds)."""
+    stall the link for up to seconds).  ``stop()``, checked between the steps, ends it early (a signal held
+    by the caller)."""
+    stop = stop or (lambda: False)
     guard = guarded_identifier(config, sample_time, method)
     n = int(guard.online.differentiator.memory) + 50
     for k in range(n):
         s = math.sin(0.01 * k)
         guard.update(s, s, s, 0.0)
+        if stop():
+            return
+    if stop():
+        return
     # the record's checks (at the first GRID_SAMPLES samples) import their filters (a second): do it now too
     t = np.arange(GRID_SAMPLES) * sample_time
     x, r = np.sin(3.0 * t), np.sin(3.0 * t + 0.2)
@@ -140,6 +146,8 @@ def warm_up(config: Config, method: str, sample_time: float) -> None:
                        reference_velocity=3.0 * np.cos(3.0 * t + 0.2)), config)
     except Exception:  # noqa: BLE001 - only a warm-up: the run's own check says what is wrong
         pass
+    if stop():
+        return
     # the std's first computation imports its statistics (a tenth of a second): do it now too
     rng = np.random.default_rng(0)
     p = guard.theta.size
