@@ -240,25 +240,26 @@ def _weights(config, method: str) -> dict:
     return {k: float(v) for k, v in gains.get(method, {}).items() if k in ("mu1", "mu2", "mu3")}
 
 
-def checkpoint_sample_time(path) -> float | None:
-    """The sample time a checkpoint's estimator was built for, None where the checkpoint does not say."""
+def _meta_value(path, key: str, kind):
+    """``kind(meta[key])`` of a checkpoint's metadata, None where it does not say (written before it did, or
+    unreadable: :func:`load_checkpoint` says what is wrong with the file)."""
     try:
         with np.load(Path(path), allow_pickle=False) as z:
-            h = json.loads(str(z["__meta__"])).get("sample_time")
-        return None if h is None else float(h)
+            v = json.loads(str(z["__meta__"])).get(key)
+        return None if v is None else kind(v)
     except Exception:  # noqa: BLE001 - load_checkpoint says what is wrong with the file
         return None
+
+
+def checkpoint_sample_time(path) -> float | None:
+    """The sample time a checkpoint's estimator was built for, None where the checkpoint does not say."""
+    return _meta_value(path, "sample_time", float)
 
 
 def checkpoint_weights_samples(path) -> int | None:
     """The length of the record a checkpoint's run chose its weights on (the record it started on: a resumed run keeps
     them), None where the checkpoint does not say (written before it did, or unreadable)."""
-    try:
-        with np.load(Path(path), allow_pickle=False) as z:
-            n = json.loads(str(z["__meta__"])).get("weights_samples")
-        return None if n is None else int(n)
-    except Exception:  # noqa: BLE001 - load_checkpoint says what is wrong with the file
-        return None
+    return _meta_value(path, "weights_samples", int)
 
 
 def checkpoint_weights(path) -> dict:
