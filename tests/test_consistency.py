@@ -229,6 +229,20 @@ def test_reference_velocity_with_a_forgotten_rate_time_scale_is_named(record):
     assert len(warnings) == 1
 
 
+@pytest.mark.parametrize("ratio,unit", [(0.5, None), (2.0, None), (60.0, 60.0), (1e-3, 1e-3), (1020.0, 1000.0)])
+def test_rate_time_scale_is_advised_only_for_a_ratio_a_time_unit_gives(record, ratio, unit):
+    """A column at half the reference's rate was told 'set [log] rate_time_scale = 0.5', which reads it in half
+    seconds: no time unit makes 0.5; such a ratio is a scaled velocity (a review of point-to-point moves)."""
+    bad = dataclasses.replace(record, reference_velocity=ratio * record.reference_velocity)
+    msg, det = reference_velocity_check(bad, config())
+    assert det["ratio"] == pytest.approx(ratio, rel=1e-2)
+    assert config().log.time_scale == 1.0 and config().log.rate_time_scale is None   # the rates per second
+    if unit is None:
+        assert "rate_time_scale" not in msg and "is no change of time unit" in msg, msg
+    else:
+        assert f"rate_time_scale = {unit:g} " in msg, msg
+
+
 def test_identify_reports_the_checks_for_every_method(record):
     cfg = config()
     neg = dataclasses.replace(record, input=-record.input)

@@ -308,14 +308,29 @@ def reference_velocity_check(log, config) -> tuple[str | None, dict]:
                "reference_velocity = false")
     else:
         fix = "scale it by 1/ratio"
-        if rate is not None and ratio > 0:
-            want = rate * ratio
-            p10 = 10.0 ** round(math.log10(want))
-            want = p10 if abs(want / p10 - 1.0) < 0.05 else want
-            fix = (f"set [log] rate_time_scale = {want:g} (the time unit of the rate columns in seconds; it is "
+        unit = _time_unit(rate * ratio) if rate is not None and ratio > 0 else None
+        if unit is not None:
+            fix = (f"set [log] rate_time_scale = {unit:g} (the time unit of the rate columns in seconds; it is "
                    f"{rate:g} now{', the clock' + chr(39) + 's' if opts.rate_time_scale is None else ''})")
+        elif ratio > 0:
+            # a ratio no time unit gives (0.5: a review's suggestion 'rate_time_scale = 0.5' fixed nothing)
+            fix = (f"{_num(ratio, 4)} is no change of time unit (a power of ten, or 60): the column holds a scaled "
+                   "velocity or another one; scale it by 1/ratio in the log, map [log] reference_velocity to the "
+                   "reference's own velocity, or leave it out and set [controller] reference_velocity = false")
     return (f"the reference velocity {col} is {_num(ratio, 4)} times the derivative of the reference "
             f"{_column(config, 'reference')}: {fix}"), det
+
+
+def _time_unit(scale: float) -> float | None:
+    """``scale`` rounded to the time unit it is within 5 % of (a power of ten, or 60 or 3600 times one: per minute,
+    per hour), None where it is none."""
+    if not (scale > 0 and math.isfinite(scale)):
+        return None
+    for base in (1.0, 60.0, 3600.0):
+        p10 = 10.0 ** round(math.log10(scale / base))
+        if abs(scale / (base * p10) - 1.0) < 0.05:
+            return base * p10
+    return None
 
 
 def slow_cutoff_hz(sample_time: float) -> float:
