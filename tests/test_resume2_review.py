@@ -403,3 +403,32 @@ def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint
     assert any(f"at the checkpoint's sample time {part.sample_time!r} s" in w for w in resumed.warnings)
     # and the run it continues: the record the checkpoint started on, grown, at that record's sample time
     np.testing.assert_allclose(resumed.theta, servoid.identify(whole, cfg).theta, rtol=1e-6)
+
+
+def test_a_log_moved_or_renamed_resumes_its_checkpoint_and_another_record_is_still_refused(stage):
+    """``[log] path`` moved with the file (a log copied to another disk) made the checkpoint 'another configuration';
+    a checkpoint that holds its record's digests now knows the record by its samples, so the moved log resumes, to
+    the last bit, and another record under the old name is still refused by those digests."""
+    import shutil
+
+    _, tmp = stage
+    a, part, b = _stage_csv(tmp / "a.csv"), _stage_csv(tmp / "a-part.csv", rows=1200), \
+        _stage_csv(tmp / "b.csv", amp=0.025, seed=4)
+    text = STAGE.format(amp=0.02, seed=3) + LOG.replace("[log]\n", "[log]\npath = \"{path}\"\n")
+    cfg_part = parse_config(text.format(path=str(part)))
+    ck = tmp / "ck.npz"
+    identify_streaming(servoid.read_log(part, cfg_part.log), cfg_part, checkpoint=ck, checkpoint_every=500)
+    moved = tmp / "elsewhere" / "renamed.csv"
+    moved.parent.mkdir()
+    shutil.copy(a, moved)
+    cfg_moved = parse_config(text.format(path=str(moved)))
+    whole = servoid.read_log(moved, cfg_moved.log)
+    resumed = identify_streaming(whole, cfg_moved, resume=ck)
+    np.testing.assert_array_equal(resumed.theta, servoid.identify(whole, cfg_moved).theta)
+    cfg_b = parse_config(text.format(path=str(b)))
+    with pytest.raises(servoid.ServoidError, match="written on another record"):
+        identify_streaming(servoid.read_log(b, cfg_b.log), cfg_b, resume=ck)
+    # another setting of [log] is still another configuration
+    cfg_scaled = parse_config(text.format(path=str(moved)).replace("input_scale = 0.001", "input_scale = 0.002"))
+    with pytest.raises(servoid.ServoidError, match=r"another configuration \(the \[log\] section"):
+        identify_streaming(servoid.read_log(moved, cfg_scaled.log), cfg_scaled, resume=ck)

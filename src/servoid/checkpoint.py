@@ -148,6 +148,15 @@ def config_fingerprint(config) -> str:
     return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def _data_fingerprint(config) -> str:
+    """:func:`config_fingerprint` without ``[log] path``, where the log is (a checkpoint that holds its record's
+    digests knows the record by its samples: a log moved or renamed resumes, another one is refused by them)."""
+    raw = dict(config.raw)
+    if isinstance(raw.get("log"), dict):
+        raw["log"] = {k: v for k, v in raw["log"].items() if k != "path"}
+    return hashlib.sha256(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def _section_fingerprints(config) -> dict:
     """A fingerprint per section of the configuration, to name the sections a refused checkpoint differs in."""
     return {str(k): hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -226,6 +235,8 @@ def save_checkpoint(path, obj, *, sample: int, config=None, method: str = "", re
             "weights": _weights(config, method)}
     if record is not None:
         meta["record"] = dict(record)
+        if config is not None:
+            meta["config_data"] = _data_fingerprint(config)
     if weights_samples is not None:
         meta["weights_samples"] = int(weights_samples)
     if sample_time is not None:
@@ -293,7 +304,10 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
         why = "it is not an .npz archive" if "pickle" in str(exc) else str(exc)
         raise ServoidError(f"checkpoint {str(p)!r} is not a servoid checkpoint: {why}; give the .npz that "
                            "--checkpoint wrote") from None
-    if config is not None and meta.get("config") != config_fingerprint(config):
+    # the same configuration; or, for a checkpoint that knows its record's samples, the same but for where the log is
+    moved = (record is not None and isinstance(meta.get("record"), dict) and config is not None
+             and meta.get("config_data") == _data_fingerprint(config))
+    if config is not None and meta.get("config") != config_fingerprint(config) and not moved:
         old, now = meta.get("sections") or {}, _section_fingerprints(config)
         differ = sorted(k for k in set(old) | set(now) if old.get(k) != now.get(k)) if old else []
         where = f" (the [{'], ['.join(differ)}] section(s) differ)" if differ else ""
