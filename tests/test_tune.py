@@ -90,3 +90,25 @@ def test_tune_keeps_the_configuration_as_given_when_no_candidate_beats_it():
     want = copy.deepcopy(raw)
     want["identifier"]["method"] = "proposed"
     assert res.raw == want
+
+
+@slow_without_jit
+def test_tune_relays_what_the_first_estimates_batch_ls_says_of_the_record(tmp_path, capsys):
+    """A record whose inertia doubled mid-way: the batch LS the twins are built from mixes the two plants and says so
+    (its residual 144 times its twins'), but tune printed only its table; now the first estimate's warnings come
+    with it (a review), and a record that fits passes none on."""
+    import tomli_w
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("servo-benchmark")).raw)
+    raw["simulation"].update(duration=8.0, change_time=4.0, change_theta=[0.175, 43.5, 6.6, 0.25])
+    conf = tmp_path / "changed.toml"
+    conf.write_text(tomli_w.dumps(raw))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(conf), "-o", str(log)]) == 0
+    capsys.readouterr()
+    assert main(["tune", str(log), "-c", str(conf), "--budget", "1", "--twins", "1", "--cores", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: the first estimate (the batch LS the twins are built from): the residual is" in out, out
+    res = tune(servoid.simulate(servoid.io.config.parse_config(dict(raw, simulation={"duration": 8.0}))),
+               servoid.io.config.parse_config(dict(raw, simulation={"duration": 8.0})), budget=1, twins=1, cores=1)
+    assert not any("residual" in w for w in res.first_warnings), res.first_warnings

@@ -402,6 +402,10 @@ def _cmd_tune(args) -> int:
         k1, k2 = ("m1", "m2") if args.method == "proposed" else ("kappa1", "kappa2")
         print(f"best: window {b['window']:g} s, {k1} = {b['m1']:g}, {k2} = {b['m2']:g} (worst error on twins "
               f"{b['score']:.3g} %, the configuration as given {b['given']:.3g} %)")
+    for w in res.first_warnings:
+        # the twins are the first estimate in the configured loop: what its batch LS says of the record (a load that
+        # changed mid-record: its residual 144 times its twins') says how far the twins are from the machine
+        print(f"warning: the first estimate (the batch LS the twins are built from): {w}")
     tol = float(cfg.identifier.tolerance)
     if b["score"] > tol:
         # the best of the grid can still be far off (a user's joint: 36.6 % on the twins); "best" alone read as good

@@ -54,6 +54,9 @@ class TuneResult:
     best: dict
     table: Table
     raw: dict
+    #: the first estimate's (the batch LS's) warnings: the twins are built from it, so what it says of the record (a
+    #: residual far above its twins', a missing term, a load that changed mid-record) holds for the choice too
+    first_warnings: tuple = ()
 
 
 def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
@@ -115,7 +118,8 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
         raise ServoidError(f"tune: the log has {log.dropouts} dropped position samples; tune fits the batch LS on the "
                            "whole record to build its twins and needs a complete record: repair them, or tune on a "
                            "complete stretch of the record")
-    first = identify(log, config, "batch-ls").theta
+    first_res = identify(log, config, "batch-ls")
+    first = first_res.theta
     if not np.all(np.isfinite(first)):
         raise ServoidError("tune: the first estimate (batch LS) is not finite; check the log and the model")
     scales = loop_scales(config)
@@ -171,7 +175,7 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
                        "the paper's algebraic source (kind = 'algebraic'); 'as configured' is the configuration as "
                        "given, on its own derivative source (the default one where it names none), written back "
                        "unchanged when no candidate beats it.")
-    return TuneResult(first, best, table, best["raw"])
+    return TuneResult(first, best, table, best["raw"], tuple(first_res.warnings))
 
 
 def _without_faults(raw: dict) -> dict:
