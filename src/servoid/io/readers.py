@@ -326,6 +326,10 @@ SLOWEST_SAMPLE_TIME = 0.05
 #: The clock units offered for a step that is too slow in seconds, and the fastest sample time (s) each may give.
 _CLOCK_UNITS = (("milliseconds", 1e-3), ("microseconds", 1e-6), ("nanoseconds", 1e-9))
 _FASTEST_SAMPLE_TIME = 1e-5
+#: A log read with a ``time_scale`` is refused as too fast at this sample time (s) or below: 1 MHz, what a scale 1000
+#: times too small makes of a 1 kHz log.  Not :data:`_FASTEST_SAMPLE_TIME`: a fast loop's log (a piezo stage's
+#: 200 kHz, read from a ns clock with ``time_scale = 1e-9``) is read as it is in seconds.
+_FASTEST_SCALED_SAMPLE_TIME = 1e-6
 
 
 def clock_units(step: float) -> list:
@@ -448,7 +452,7 @@ def read_log(path, options=None) -> Log:
                            f"in seconds; the clock {_clock_hint(h)}{counter} (or set sample_time = {h:.6g} in [log] if "
                            "the clock really is in seconds)")
         if (opts.sample_time is None and opts.time_scale != 1.0
-                and not _FASTEST_SAMPLE_TIME <= log.sample_time <= SLOWEST_SAMPLE_TIME):
+                and not _FASTEST_SCALED_SAMPLE_TIME * (1.0 + 1e-6) < log.sample_time <= SLOWEST_SAMPLE_TIME):
             # a time_scale for another unit than the clock's (1e-3 for a us clock: one sample per second), which the
             # check above skips: the methods ran on it with nonsense and no word of the clock
             h, raw = log.sample_time, log.sample_time / opts.time_scale
@@ -458,7 +462,7 @@ def read_log(path, options=None) -> Log:
                    "check the time column's unit and set time_scale to convert it to seconds")
             raise LogError(f"column 't': sample time {h:.6g} s ({1.0 / h:.3g} Hz) with [log] time_scale = "
                            f"{opts.time_scale:g} (a step of {raw:.6g} in the file's clock) is outside a servo log's "
-                           f"{1.0 / SLOWEST_SAMPLE_TIME:g} Hz - {1.0 / _FASTEST_SAMPLE_TIME:g} Hz; {fix} in [log] (or "
+                           f"{1.0 / SLOWEST_SAMPLE_TIME:g} Hz - {1.0 / _FASTEST_SCALED_SAMPLE_TIME:g} Hz (exclusive); {fix} in [log] (or "
                            f"set sample_time = {h:.6g} in [log] if that really is the rate)")
         if opts.sample_time is not None:
             ratio = log.sample_time / opts.sample_time
