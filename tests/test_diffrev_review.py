@@ -29,3 +29,30 @@ def test_a_fast_log_on_a_ns_clock_reads_as_it_does_in_seconds(tmp_path):
     us = _clock_log(tmp_path / "us.csv", 1000)
     with pytest.raises(LogError, match="looks like microseconds: set time_scale = 1e-06"):
         read_log(us, LogOptions(time_scale=1e-9))
+
+
+def test_a_table_reference_survives_a_reparse_of_its_raw(tmp_path, monkeypatch):
+    """sweep, tune and the twins parse copies of ``config.raw`` without the config file's folder: a
+    ``[reference] kind = "table"`` with its file beside the config ("ref.csv") was "no such file" in every sweep
+    run from another folder.  The config's raw now holds the table's path as read; the file itself is unchanged."""
+    import copy
+
+    from servoid.control.reference import SampledReference
+    from servoid.io.config import load_config, parse_config
+
+    d = tmp_path / "cfg"
+    d.mkdir()
+    t = np.linspace(0.0, 1.0, 11)
+    (d / "ref.csv").write_text("t,reference\n" + "".join(f"{a},{0.1 * a}\n" for a in t))
+    text = ("[plant]\nparameters = [\"a\", \"b\"]\nregressor = [\"-velocity\", \"input\"]\ntheta = [1.0, 2.0]\n"
+            "[controller]\nkp = 1.0\nkd = 0.1\nreference_velocity = false\n[reference]\nkind = \"table\"\nfile = \"ref.csv\"\n"
+            "[simulation]\nsample_time = 0.001\n")
+    (d / "c.toml").write_text(text)
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    monkeypatch.chdir(other)
+    cfg = load_config(d / "c.toml")
+    again = parse_config(copy.deepcopy(cfg.raw))
+    assert isinstance(again.reference, SampledReference)
+    np.testing.assert_array_equal(again.reference.values, 0.1 * t)
+    assert (d / "c.toml").read_text() == text

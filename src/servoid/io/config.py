@@ -272,6 +272,10 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     controller = _build(PDConfig, "controller", c)
     base = Path(source).parent if source not in ("<memory>", "") and Path(source).exists() else None
     reference = _reference(_section(raw, "reference"), base)
+    if isinstance(reference, SampledReference) and base is not None and not Path(raw["reference"]["file"]).is_absolute():
+        # the table's path as read (a copy of raw): sweep, tune and the twins parse copies of raw without the config
+        # file's folder, which found no "ref.csv" there, and tune's written config is read from another folder
+        raw = {**raw, "reference": {**raw["reference"], "file": str((base / raw["reference"]["file"]).resolve())}}
     sensor = _build(SensorConfig, "sensor", _section(raw, "sensor"))
     sim = dict(_section(raw, "simulation"))
     if isinstance(reference, SampledReference):
