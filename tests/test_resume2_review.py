@@ -403,6 +403,13 @@ def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint
     assert any(f"at the checkpoint's sample time {part.sample_time!r} s" in w for w in resumed.warnings)
     # and the run it continues: the record the checkpoint started on, grown, at that record's sample time
     np.testing.assert_allclose(resumed.theta, servoid.identify(whole, cfg).theta, rtol=1e-6)
+    # with weights chosen on the shorter record, both are said (the sample time inside the sentence the weights'
+    # rewording replaces lost it)
+    chosen = parse_config((STAGE.format(amp=0.02, seed=3) + LOG).replace('weights = "rule"\n', ""))
+    ck2 = tmp_path / "ck2.npz"
+    identify_streaming(part, chosen, checkpoint=ck2)
+    (w,) = [w for w in identify_streaming(whole, chosen, resume=ck2).warnings if w.startswith("resumed at sample")]
+    assert f"at the checkpoint's sample time {part.sample_time!r} s" in w and "weights chosen on the first 1600" in w, w
 
 
 def test_a_log_moved_or_renamed_resumes_its_checkpoint_and_another_record_is_still_refused(stage):

@@ -807,9 +807,10 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     if start > 0:
         # the checkpoint holds the identifier's state, not the record's history before it (that would grow with
         # the log): the estimates are an uninterrupted run's, the record-based diagnostics see the resumed part only
-        at = (f" (at the checkpoint's sample time {run.sample_time!r} s, its record's mean step; this record's is "
-              f"{log.sample_time!r} s)" if run.sample_time != log.sample_time else "")
-        warnings.append(f"resumed at sample {start} of {n}: the estimates are those of an uninterrupted run{at}, but the "
+        # after the comma that the kept weights' rewording (above) replaces: inside it, the rewording was lost
+        at = (f" at the checkpoint's sample time {run.sample_time!r} s (its record's mean step; this record's is "
+              f"{log.sample_time!r} s)," if run.sample_time != log.sample_time else "")
+        warnings.append(f"resumed at sample {start} of {n}: the estimates are those of an uninterrupted run,{at} but the "
                         f"assessment (the drift, the excitation and the residual tests, and the std unless it comes "
                         f"from the simulated twins) sees samples {start}-{n - 1} only; run without --resume for "
                         "the assessment of the whole record")
