@@ -386,7 +386,7 @@ def test_a_checkpoint_of_another_configuration_names_the_sections_that_differ(st
         identify_streaming(whole, other, resume=ck)
 
 
-def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint_s(tmp_path):
+def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint_s(tmp_path, monkeypatch):
     # a logger's epoch clock in ms: the mean step of 5000 rows and of 12001 differ in the last digits, and the resume
     # was refused as "written with other settings of the estimator ... servoid 0.1.0 derived them differently"
     cfg = parse_config(STAGE.format(amp=0.02, seed=3) + LOG)
@@ -405,6 +405,8 @@ def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint
     np.testing.assert_allclose(resumed.theta, servoid.identify(whole, cfg).theta, rtol=1e-6)
     # with weights chosen on the shorter record, both are said (the sample time inside the sentence the weights'
     # rewording replaces lost it)
+    # the weights chosen as by default (the suite without the JIT sets the rule instead, conftest.py)
+    monkeypatch.setattr(servoid.weight_choice, "AUTO_WEIGHTS", "choose")
     chosen = parse_config((STAGE.format(amp=0.02, seed=3) + LOG).replace('weights = "rule"\n', ""))
     ck2 = tmp_path / "ck2.npz"
     identify_streaming(part, chosen, checkpoint=ck2)
