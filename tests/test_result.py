@@ -46,3 +46,14 @@ def test_physical_parameters_of_a_result_without_any_std_claim_nothing_about_it(
     """``uncertainty = "none"``: no std anywhere, so no note about one not propagated."""
     r = _result([0.35, 87.0, 0.5], physical={"M": 2.0, "Fv": 0.7, "offset": -1.0})
     assert "physical parameters:" in r.table().splitlines() and "std" not in r.table()
+
+
+def test_a_result_that_was_not_assessed_says_so():
+    """``uncertainty = "none"``: the table had no std column and no warning, and passed for a checked result."""
+    r = _result([0.35, 87.0, 0.5])
+    r.settings["assessment"] = {"uncertainty": "none"}
+    r.warnings.clear()
+    assert r.table().splitlines()[-1].startswith("not assessed: no std and no checks")
+    checked = _result([0.35, 87.0, 0.5], [0.1, 0.1, 0.1])
+    checked.settings["assessment"] = {"uncertainty": "twins"}
+    assert "not assessed" not in checked.table()

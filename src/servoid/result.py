@@ -118,6 +118,10 @@ class Identification:
                 sd = (f"  (std {known[name]:.4g})" if name in known else "  (std not given)") if known else ""
                 lines.append(f"  {name:<10}{v:>14.6g}{sd}")
         lines += [f"warning: {w}" for w in self.warnings]
+        if self.std is None and (self.settings.get("assessment") or {}).get("uncertainty") == "none":
+            # a table (or a log of one) read later must not pass for a checked result
+            lines.append("not assessed: no std and no checks but the sensor's grid ([identifier] uncertainty = "
+                         "\"none\"); leave it out (\"auto\") for the std and the warnings")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
