@@ -455,3 +455,37 @@ def test_a_raised_time_tolerance_does_not_loosen_the_sample_time_check(tmp_path)
         with pytest.raises(LogError, match=r"sample time 0\.0018 s, but \[log\] sample_time = 0\.001 s"):
             read_log(p, LogOptions({}, sample_time=0.001, time_tolerance=tol))
     assert read_log(p, LogOptions({}, sample_time=0.0018, time_tolerance=0.09)).sample_time == pytest.approx(1.8e-3)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_a_wrapping_16_bit_counter_is_refused_naming_the_row_and_the_unwrap(tmp_path, fmt):
+    # an int16 encoder count past 32767: read as it was, each wrap a 65536-count jump, the estimates came out
+    # thousands of times off and the controller check offered position_scale = 1.04e-05 as the fix
+    n = 400
+    t = np.arange(n) * 1e-3
+    counts = np.round(32700 + 200 * np.sin(2 * np.pi * 5 * t)).astype(np.int64)
+    wrapped = counts.astype(np.int16)
+    assert np.any(np.abs(np.diff(wrapped.astype(float))) > 30000)
+    first = int(np.flatnonzero(np.abs(np.diff(wrapped.astype(float))) > 30000)[0]) + 1
+    if fmt == "csv":
+        p = tmp_path / "log.csv"
+        p.write_text("t,position,reference,input\n" + "".join(f"{float(t[k])!r},{wrapped[k]},0.0,0.0\n" for k in range(n)))
+        where = rf"data row {first}, file line {first + 2}"
+    else:
+        pa = pytest.importorskip("pyarrow")
+        import pyarrow.parquet as pq
+        p = tmp_path / "log.parquet"
+        pq.write_table(pa.table({"t": t, "position": wrapped, "reference": np.zeros(n), "input": np.zeros(n)}), p)
+        where = rf"data row {first}"
+    with pytest.raises(LogError, match=rf"column 'position', {where}: the position jumps from {wrapped[first - 1]} to "
+                                       rf"{wrapped[first]} \({int(wrapped[first]) - int(wrapped[first - 1]):+d} counts "
+                                       r"in one sample\).* a 16-bit encoder counter that wraps; "
+                                       r"unwrap the column .*numpy\.unwrap\(position, period=65536\)"):
+        read_log(p, LogOptions(position_scale=2 * np.pi / 8000))
+    # the same counts unwrapped read, and the counts that never wrap read as they are
+    unwrapped = np.unwrap(wrapped.astype(float), period=65536)
+    np.testing.assert_array_equal(unwrapped, counts)
+    p2 = tmp_path / "plain.csv"
+    p2.write_text("t,position,reference,input\n" + "".join(f"{float(t[k])!r},{counts[k] - 32700},0.0,0.0\n"
+                                                           for k in range(n)))
+    np.testing.assert_array_equal(read_log(p2).position, counts - 32700)

@@ -23,7 +23,7 @@ from ..extras import require
 from ..validators import is_real, is_whole
 from .log import (DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, is_text_encoding,
                   named_log, read_csv_columns)
-from ..record import delayed, sample_time_tolerance
+from ..record import delayed, row_label, sample_time_tolerance
 
 __all__ = ["LogOptions", "read_log", "LOG_OPTION_KEYS", "SIGNED_SCALES", "clock_units", "SLOWEST_SAMPLE_TIME", "as_log"]
 
@@ -419,6 +419,7 @@ def read_log(path, options=None) -> Log:
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
+        _check_counter_wrap(cols["position"], opts, header_lines)
         # scaled before the Log's checks, so that they speak of seconds (and of the file's clock where it differs)
         cols = _scaled(cols, opts)
         try:
@@ -475,6 +476,44 @@ def read_log(path, options=None) -> Log:
                 raise LogError(f"column 't': sample time {log.sample_time:.6g} s, but [log] sample_time = "
                                f"{opts.sample_time:g} s{hint}")
         return log
+
+
+#: The widths of the encoder counters whose wrap a raw position column is checked for (a drive's int16 or int32).
+COUNTER_BITS = (16, 32)
+
+
+def _check_counter_wrap(position, opts: LogOptions, header_lines: int | None) -> None:
+    """A position column of whole counts that jumps by about ``2**bits`` in one sample, within a signed or unsigned
+    ``bits``-bit range, is a counter that wraps (an int16 encoder count logged past 32767): refused, naming the row
+    and the fix.  Read as it is, every wrap is a jump of thousands of counts, and the methods returned estimates
+    thousands of times off, with the controller check suggesting a ``position_scale`` of 1e-5."""
+    x = np.asarray(position, dtype=float)
+    rows = np.flatnonzero(np.isfinite(x))
+    x = x[rows]
+    if x.size < 2 or not np.all(x == np.round(x)):
+        return
+    lo, hi = float(np.min(x)), float(np.max(x))
+    d = np.diff(x)
+    for bits in COUNTER_BITS:
+        period = 2.0 ** bits
+        if not (-period / 2 <= lo and hi < period / 2 or 0.0 <= lo and hi < period):
+            continue
+        jumps = np.flatnonzero(np.abs(d) > period / 2)
+        if not jumps.size:
+            continue
+        # the step each jump leaves when a whole period is taken out of it: small for a counter's wrap
+        left = float(np.max(np.abs(d[jumps] - np.round(d[jumps] / period) * period)))
+        if left >= period / 16:
+            continue
+        k = int(jumps[0])
+        name = opts.columns.get("position")
+        col = f"'{name}' ([log] position)" if name else "'position'"
+        scale = "; [log] position_scale then converts the unwrapped counts" if opts.position_scale != 1.0 else ""
+        raise LogError(f"column {col}, {row_label(int(rows[k + 1]), header_lines)}: the position jumps from "
+                       f"{x[k]:.0f} to {x[k + 1]:.0f} ({d[k]:+.0f} counts in one sample), and {jumps.size} step(s) "
+                       f"in all are a whole {period:.0f} counts from a step of at most {left:.0f}: a {bits}-bit "
+                       f"encoder counter that wraps; unwrap the column before reading it (numpy.unwrap(position, "
+                       f"period={period:.0f})) or log the drive's multi-turn position{scale}")
 
 
 def _check_position_moves(log: Log, opts: LogOptions) -> None:
