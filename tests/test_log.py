@@ -264,3 +264,36 @@ def test_blank_lines_where_the_header_belongs_are_named(tmp_path):
     with pytest.raises(LogError, match=r"has a blank line 2 where the header belongs; remove the blank line\(s\) "
                                        r"above the header row"):
         read_log_csv(p)
+
+
+def test_a_plain_csv_is_parsed_whole_and_the_rest_row_by_row(tmp_path, monkeypatch):
+    # a 10^6-row log took 7.7 s in the reader's per-row Python loop (14 s beside a second job); parsed whole by
+    # numpy, 3.6 s, to the same doubles
+    import servoid.io.log as io_log
+
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((300, 3)) * 10.0 ** rng.integers(-9, 9, (300, 3))
+    cells = [[repr(k * 1e-3)] + [repr(float(v)) for v in row] for k, row in enumerate(x)]
+    p = tmp_path / "log.csv"
+    p.write_text("t;position;reference;input\r\n" + "".join(";".join(r).replace(".", ",") + "\r\n" for r in cells)
+                 + "\r\n\r\n", newline="")
+    kept = io_log.array.array
+
+    def row_by_row(*args):
+        raise AssertionError("read row by row")
+
+    monkeypatch.setattr(io_log.array, "array", row_by_row)
+    data, header_lines = io_log.read_csv_columns(p, delimiter=";", decimal=",")
+    assert header_lines == 1
+    for j, field in enumerate(("t", "position", "reference", "input")):
+        np.testing.assert_array_equal(data[field], [float(r[j]) for r in cells])
+        assert data[field].flags.c_contiguous
+    # what the whole parse does not take is read row by row as before: an empty cell (NaN), a row of empty cells at
+    # the end; a blank line between data rows is still refused
+    monkeypatch.setattr(io_log.array, "array", kept)
+    p.write_text("t,position,reference,input\n0.0,1.5,,0\n0.001,2.5,0,0\n,,,\n")
+    data, _ = io_log.read_csv_columns(p)
+    np.testing.assert_array_equal(data["reference"], [np.nan, 0.0])
+    p.write_text("t,position,reference,input\n0.0,1.5,0,0\n\n0.001,2.5,0,0\n")
+    with pytest.raises(LogError, match=r"data row 1, file line 3: a blank line between data rows"):
+        io_log.read_csv_columns(p)

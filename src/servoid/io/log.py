@@ -14,6 +14,7 @@ import gzip
 import itertools
 import math
 import re
+import warnings
 import zlib
 from contextlib import contextmanager
 from pathlib import Path
@@ -120,6 +121,53 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
     LogError
         For a missing file, a missing or duplicated column, a non-numeric cell, a row of the wrong length.
     """
+    try:
+        return _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fast=True)
+    except _RowByRow:
+        # a file numpy's reader does not take whole (an empty cell, a blank line, a units row, a bad cell): read row
+        # by row, which accepts what the format allows and names the row of what it does not
+        return _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fast=False)
+
+
+class _RowByRow(Exception):
+    """The fast reader's signal that the data rows need the row-by-row reader."""
+
+
+def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int):
+    """The data rows of ``fh`` (after the header) parsed at once by numpy's C reader, a ``(rows, width)`` array.
+
+    A 10^6-row log took 14 s row by row in Python.  Raises :class:`_RowByRow` for anything but plain rows of
+    ``width`` numbers (an empty cell, a blank line before more data, a row of another length, a cell that is not a
+    number, no row at all), which the row-by-row reader then accepts or names; blank lines at the end are skipped as
+    there.
+    """
+    blank = False
+
+    def lines():
+        nonlocal blank
+        for line in itertools.islice(fh, skip_rows, None):
+            if not line.strip():
+                blank = True
+                continue
+            if blank:
+                raise _RowByRow
+            yield line.replace(",", ".") if comma else line
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # "input contained no data": the row-by-row reader names it
+            rows = np.loadtxt(lines(), dtype=float, delimiter=delimiter, comments=None, quotechar='"', ndmin=2,
+                              encoding=None)
+    except ValueError:
+        raise _RowByRow from None
+    if rows.shape[0] == 0 or rows.shape[1] != width:
+        raise _RowByRow
+    return rows
+
+
+def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fast):
+    """:func:`read_csv_columns`; ``fast``: the data rows parsed by :func:`_fast_rows` (raising :class:`_RowByRow`
+    where they need the row-by-row reader)."""
     path = check_log_file(path)
     mapping = {k: k for k in LOG_COLUMNS}
     if columns:
@@ -178,8 +226,13 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
             # took 13 times the columns' memory: 850 MB for a review's 10^6 rows)
             wanted = [(field, mapping[field], header.index(mapping[field])) for field in LOG_COLUMNS
                       if mapping[field] in header]
-            values = {field: array.array("d") for field, _, _ in wanted}
             width = len(header)
+            if fast and not (comma and delimiter == ","):
+                # (a decimal comma in a ','-separated file splits unquoted numbers: only the row-by-row reader
+                # names that)
+                rows = _fast_rows(fh, skip_rows, delimiter, comma, width)
+                return {field: rows[:, j].copy() for field, _, j in wanted}, header_lines
+            values = {field: array.array("d") for field, _, _ in wanted}
             count = 0
             pending = []        # rows of empty cells, data rows only if a row with values follows (else the file's end)
 
