@@ -489,3 +489,14 @@ def test_a_wrapping_16_bit_counter_is_refused_naming_the_row_and_the_unwrap(tmp_
     p2.write_text("t,position,reference,input\n" + "".join(f"{float(t[k])!r},{counts[k] - 32700},0.0,0.0\n"
                                                            for k in range(n)))
     np.testing.assert_array_equal(read_log(p2).position, counts - 32700)
+
+
+def test_a_matlab_v73_file_names_saving_it_as_v7(tmp_path):
+    # scipy said only "Please use HDF reader for matlab v7.3 files, e.g. h5py": no way to read it with servoid
+    text = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Fri Dec 25 00:00:00 2026 HDF5 schema 1.00 ."
+    header = text.ljust(116, b" ") + bytes(8) + b"\x00\x02" + b"IM"
+    p = tmp_path / "log.mat"
+    p.write_bytes(header.ljust(512, b"\0") + b"\x89HDF\r\n\x1a\n" + bytes(64))
+    with pytest.raises(LogError, match=r"is a MATLAB v7\.3 file \(HDF5\), which servoid .* does not read; save it "
+                                       r"again in MATLAB as a v7 file \(save\('log\.mat', .*'-v7'\).* CSV or Parquet"):
+        read_log(p)

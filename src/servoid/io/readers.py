@@ -235,6 +235,11 @@ def _read_mat(path: Path, opts: LogOptions) -> dict:
     try:
         # struct_as_record=False: a struct (a drive tool's ``drive_log.time_s``) comes as an object with fields
         mat = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
+    except NotImplementedError:
+        # scipy's "Please use HDF reader for matlab v7.3 files, e.g. h5py" named no way to read it with servoid
+        raise LogError(f"log {str(path)!r} is a MATLAB v7.3 file (HDF5), which servoid (scipy.io.loadmat) does not "
+                       "read; save it again in MATLAB as a v7 file (save('log.mat', 'var1', 'var2', '-v7'), up to "
+                       "2 GB per variable), or write the log as CSV or Parquet") from None
     except Exception as exc:  # scipy raises several types for unreadable files
         raise LogError(f"log {str(path)!r} is not a readable MATLAB file: {exc}") from None
     variables, structs = {}, {}
