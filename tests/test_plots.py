@@ -62,3 +62,32 @@ def test_estimate_plot_shows_the_warnings_and_a_std_that_is_not_finite():
     res.std, res.warnings = np.array([0.001, 0.001]), []
     fig = plot_identification(res)                     # a clean result: no note at all
     assert [t for t in fig.texts if t is not fig._suptitle] == [] and not any(ax.texts for ax in fig.axes)
+
+
+def test_a_long_validation_plot_draws_each_line_as_its_envelope():
+    # a 10^6-sample validation plot drew every sample: 12 s (25 s beside a second job) and matplotlib's warning that
+    # the legend's "best" place is slow with large amounts of data
+    import warnings
+
+    from servoid.plotting.figures import ENVELOPE_BUCKETS, envelope
+    from servoid.plotting.validation import plot_validation
+
+    rng = np.random.default_rng(7)
+    n = 400_003
+    t = np.arange(n) * 1e-3
+    y = np.sin(2 * np.pi * 0.5 * t) + 0.1 * rng.standard_normal(n)
+    y[123_457] = 9.0                                               # one spike: kept
+    result = SimpleNamespace(t=t, measured={"position": y, "input": -y}, simulated={"position": 0.5 * y, "input": y},
+                             errors_percent={"position": 1.0, "input": 2.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = plot_validation(result)
+    for line, full in zip(fig.axes[0].get_lines(), (y, 0.5 * y)):
+        ty, yy = line.get_data()
+        assert len(yy) <= 2 * ENVELOPE_BUCKETS + 2
+        assert np.all(np.diff(ty) > 0) and ty[0] == t[0] and ty[-1] == t[-1]
+        assert yy.max() == full.max() and yy.min() == full.min()
+        np.testing.assert_array_equal(yy, full[np.round(ty / 1e-3).astype(int)])
+    # a short signal is drawn as it is
+    short_t, short_y = envelope(t[:100], y[:100])
+    assert short_y is not None and len(short_y) == 100

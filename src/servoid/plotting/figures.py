@@ -9,7 +9,8 @@ import numpy as np
 
 from ..io.atomic import atomic_write_bytes
 
-__all__ = ["plot_identification", "save_figure", "pyplot", "subplots", "converged_limits"]
+__all__ = ["plot_identification", "save_figure", "pyplot", "subplots", "converged_limits", "envelope",
+           "ENVELOPE_BUCKETS"]
 
 #: Fraction of the run, at its end, whose estimates set an estimate plot's y-limits.
 CONVERGED_TAIL = 0.5
@@ -43,6 +44,43 @@ def save_figure(fig, path, *, dpi: int = 110) -> None:
     if plt is not None:
         plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+#: Buckets of a long signal's plotted envelope (:func:`envelope`): about two per pixel of a 10-inch figure.
+ENVELOPE_BUCKETS = 2000
+
+
+def envelope(t, y, buckets: int = ENVELOPE_BUCKETS) -> tuple:
+    """``(t, y)`` thinned to the minimum and the maximum of each of ``buckets`` runs of samples, in time order.
+
+    The line drawn through them covers what the full signal's does at a figure's resolution; a 10^6-sample
+    validation plot took 12 s to draw (25 s beside a second job).  A signal of at most ``2 buckets`` samples is
+    returned as it is; the first and the last samples are always kept, and a NaN of a run is its minimum (a gap).
+
+    Parameters
+    ----------
+    t, y : array_like
+        The times and the values, of one length.
+    buckets : int
+        The runs of samples.
+
+    Returns
+    -------
+    t, y : numpy.ndarray
+        The kept samples.
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    n = y.size
+    if n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    m = (n // size) * size
+    runs = y[:m].reshape(-1, size)
+    start = np.arange(0, m, size)
+    keep = np.concatenate(([0], start + np.argmin(runs, axis=1), start + np.argmax(runs, axis=1), np.arange(m, n),
+                           [n - 1]))
+    keep = np.unique(keep)
+    return t[keep], y[keep]
 
 
 def converged_limits(values, truth=None, *, tail: float = CONVERGED_TAIL, pad: float = 0.5):

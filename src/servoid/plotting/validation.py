@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .figures import save_figure, subplots
+from .figures import envelope, save_figure, subplots
 
 __all__ = ["plot_validation"]
 
@@ -11,8 +11,9 @@ def plot_validation(result, path=None):
     keys = list(result.measured)
     fig, axes = subplots(len(keys), 1, figsize=(10, 2.2 * len(keys)), sharex=True)
     for ax, k in zip(axes, keys):
-        ax.plot(result.t, result.measured[k], lw=0.8, label="log")
-        ax.plot(result.t, result.simulated[k], lw=0.8, ls="--", label="re-simulation")
+        # a long record's lines as their envelopes: the same figure, drawn in a fraction of the time
+        ax.plot(*envelope(result.t, result.measured[k]), lw=0.8, label="log")
+        ax.plot(*envelope(result.t, result.simulated[k]), lw=0.8, ls="--", label="re-simulation")
         ax.set_ylabel(f"{k}\n({result.errors_percent[k]:.3g} %)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
