@@ -500,3 +500,21 @@ def test_a_matlab_v73_file_names_saving_it_as_v7(tmp_path):
     with pytest.raises(LogError, match=r"is a MATLAB v7\.3 file \(HDF5\), which servoid .* does not read; save it "
                                        r"again in MATLAB as a v7 file \(save\('log\.mat', .*'-v7'\).* CSV or Parquet"):
         read_log(p)
+
+
+def test_a_float32_time_column_too_coarse_for_its_step_names_the_type(tmp_path):
+    # float32 seconds at t = 5000 s resolve 0.49 ms: a 1 ms step read as 0.98 or 1.46 ms, and the message told of a
+    # decimated or event-triggered log
+    d = _data(n=200)
+    late = d["time"] + 5000.0
+    scipy.io.savemat(tmp_path / "late.mat", dict(d, time=late.astype(np.float32)))
+    opts = LogOptions({"t": "time", "position": "q", "reference": "qd", "input": "u"})
+    resolution = float(np.spacing(np.float32(late.max())))
+    with pytest.raises(LogError, match=rf"variable 'time' \(for 't'\) is stored as float32, whose resolution at "
+                                       rf"t = 5000\.2 is {resolution:.3g} .*store the time as float64"):
+        read_log(tmp_path / "late.mat", opts)
+    # float32 stamps that resolve the step are read (here exactly: from the record's start); float64 at 5000 s too
+    scipy.io.savemat(tmp_path / "start.mat", dict(d, time=(np.arange(200) * 0.5 ** 10).astype(np.float32)))
+    assert read_log(tmp_path / "start.mat", opts).sample_time == 0.5 ** 10
+    scipy.io.savemat(tmp_path / "double.mat", dict(d, time=late))
+    assert read_log(tmp_path / "double.mat", opts).t[0] == 5000.0

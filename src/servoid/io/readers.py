@@ -213,8 +213,35 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
             raise LogError(f"log {str(path)!r}: {kind} '{name}' is not numeric") from None
         if a.ndim != 1:
             raise LogError(f"log {str(path)!r}: {kind} '{name}' has shape {a.shape}; give a vector")
+        if fld == "t":
+            _check_time_precision(path, name, kind, raw, a)
         data[fld] = a
     return data
+
+
+#: The resolution of a time column's type, as a fraction of the sample time, from which its stamps are refused.
+COARSE_TIME_TYPE = 0.05
+
+
+def _check_time_precision(path: Path, name: str, kind: str, raw: np.ndarray, t: np.ndarray) -> None:
+    """A time column of a float type too coarse for its sample time where its times are largest (float32 seconds
+    at t = 5000 s: 0.49 ms between representable times, a 1 ms step stored as 0.98 or 1.46 ms) is refused naming the
+    type, the resolution and the fix; the time-axis check named a decimated or event-triggered log."""
+    if raw.dtype.kind != "f" or raw.dtype.itemsize >= 8:
+        return
+    finite = t[np.isfinite(t)]
+    if finite.size < 2:
+        return
+    steps = np.diff(finite)
+    step = float(np.median(steps))
+    top = float(np.max(np.abs(finite)))
+    resolution = float(np.spacing(raw.dtype.type(top)))
+    if not (step > 0 and resolution >= COARSE_TIME_TYPE * step):
+        return
+    raise LogError(f"log {str(path)!r}: {kind} '{name}' (for 't') is stored as {raw.dtype}, whose resolution at "
+                   f"t = {top:.6g} is {resolution:.3g} ({100.0 * resolution / step:.3g} % of the median step "
+                   f"{step:.3g}): the time stamps cannot hold the samples' times; store the time as float64 (double), "
+                   "or as the time from the record's start")
 
 
 def _mat_fields(value, prefix: str, out: dict, structs: dict) -> None:
