@@ -297,3 +297,19 @@ def test_a_plain_csv_is_parsed_whole_and_the_rest_row_by_row(tmp_path, monkeypat
     p.write_text("t,position,reference,input\n0.0,1.5,0,0\n\n0.001,2.5,0,0\n")
     with pytest.raises(LogError, match=r"data row 1, file line 3: a blank line between data rows"):
         io_log.read_csv_columns(p)
+
+
+@pytest.mark.parametrize("stamp", ["2026-12-24 10:00:00.000", "2026-12-24T10:00:00Z", "24.12.2026 10:00:00",
+                                   "10:00:00.000"])
+def test_a_csv_time_column_of_dates_and_times_names_seconds_not_skip_rows(tmp_path, stamp):
+    # a logger's ISO time stamps in the first data row were offered "skip it with [log] skip_rows = 1"
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,input\n" + f"{stamp},0.0,0.0,0.0\n" + "0.001,0.1,0.0,0.0\n")
+    with pytest.raises(LogError, match=r"column 't', data row 0, file line 2: '.+' is not a number; it is a date or a "
+                                       r"time of day, .*write the time in seconds from the record's start") as info:
+        servoid.io.log.read_csv_columns(p)
+    assert "skip_rows" not in str(info.value)
+    # a units row under the header is still named as one
+    p.write_text("t,position,reference,input\ns,rad,rad,V\n0.0,0.0,0.0,0.0\n")
+    with pytest.raises(LogError, match=r"'s' is not a number; if the row under the header holds units .*skip_rows = 1"):
+        servoid.io.log.read_csv_columns(p)

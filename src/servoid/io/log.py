@@ -74,6 +74,9 @@ def _empty(row: list) -> bool:
 #: The line a spreadsheet writes above the header to declare the delimiter (``sep=;``).
 _SEP_LINE = re.compile(r'"?sep=(.)"?')
 
+#: A cell that holds a date (2026-12-24, 24.12.2026, 12/24/2026) or a time of day (10:00:00.001).
+_CLOCK_TEXT = re.compile(r"\d{4}-\d{1,2}-\d{1,2}|\d{1,2}[./]\d{1,2}[./]\d{2,4}\s|\d{1,2}:\d{2}:\d{2}")
+
 #: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
 _SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
 
@@ -258,6 +261,12 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                                            "at this row and identify each part") from None
                         units = (f"; if the row under the header holds units or descriptions, not data, skip it with "
                                  f"[log] skip_rows = {skip_rows + 1}") if i == 0 else ""
+                        if _CLOCK_TEXT.search(text):
+                            # a logger's date and time (2026-12-24 10:00:00.001) was offered skip_rows = 1 as the fix
+                            units = ("; it is a date or a time of day, and a CSV's columns are read as numbers: write "
+                                     "the time in seconds from the record's start (or in a unit [log] time_scale "
+                                     "converts), or save the log as Parquet with a timestamp column, which is read "
+                                     "in seconds")
                         if re.match(r"\s*np\.\w+\(", text):
                             units = ("; it is a numpy number's repr() (numpy 2 writes repr(x) so): write the log's "
                                      "numbers with str(x) or float(x)")
