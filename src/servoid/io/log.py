@@ -139,7 +139,7 @@ class _RowByRow(Exception):
 def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int):
     """The data rows of ``fh`` (after the header) parsed at once by numpy's C reader, a ``(rows, width)`` array.
 
-    A 10^6-row log took 14 s row by row in Python.  Raises :class:`_RowByRow` for anything but plain rows of
+    A 10^6-row, 8-column log took 4.3 s row by row in Python, 1.8 s so.  Raises :class:`_RowByRow` for anything but plain rows of
     ``width`` numbers (an empty cell, a blank line before more data, a row of another length, a cell that is not a
     number, no row at all), which the row-by-row reader then accepts or names; blank lines at the end are skipped as
     there.
