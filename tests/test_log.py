@@ -313,3 +313,32 @@ def test_a_csv_time_column_of_dates_and_times_names_seconds_not_skip_rows(tmp_pa
     p.write_text("t,position,reference,input\ns,rad,rad,V\n0.0,0.0,0.0,0.0\n")
     with pytest.raises(LogError, match=r"'s' is not a number; if the row under the header holds units .*skip_rows = 1"):
         servoid.io.log.read_csv_columns(p)
+
+
+def test_to_csv_streams_its_rows_and_writes_each_number_as_its_repr(tmp_path, monkeypatch):
+    # a 10^6-sample log's CSV was built as one string and then its bytes: 450 MB and 13 s (now 206 MB, 9.3 s)
+    import tracemalloc
+
+    import servoid.record as record
+
+    rng = np.random.default_rng(11)
+    n = 60_000
+    t = np.arange(n) * 1e-3
+    pos = rng.standard_normal(n) * 10.0 ** rng.integers(-12, 6, n)
+    pos[[5, 6, 7]] = [-0.0, 1e-320, 0.1]
+    log = Log(t=t, position=pos, reference=np.zeros(n), input=rng.standard_normal(n),
+              reference_velocity=rng.standard_normal(n))
+    monkeypatch.setattr(record, "_CSV_BLOCK", 1000, raising=False)
+    tracemalloc.start()
+    try:
+        log.to_csv(tmp_path / "log.csv")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    text = (tmp_path / "log.csv").read_text()
+    assert peak < len(text)          # the whole text, then its bytes, took more than twice the file
+    rows = text.splitlines()
+    assert rows[0] == ",".join(log.columns)
+    assert len(rows) == n + 1 and rows[6].split(",")[1] == "-0.0" and rows[7].split(",")[1] == "1e-320"
+    for k in (0, 6, 7, 8, 12345, n - 1):
+        assert rows[k + 1] == ",".join(repr(float(c[k])) for c in log.columns.values())
