@@ -288,6 +288,13 @@ def test_a_plain_csv_is_parsed_whole_and_the_rest_row_by_row(tmp_path, monkeypat
     for j, field in enumerate(("t", "position", "reference", "input")):
         np.testing.assert_array_equal(data[field], [float(r[j]) for r in cells])
         assert data[field].flags.c_contiguous
+    # the columns not read are not parsed: a logger's text column, the empty field after a trailing delimiter
+    p2 = tmp_path / "text.csv"
+    p2.write_text("stamp,t,mode,position,reference,input,\n" + "".join(
+        f"2026-12-24 10:00:{k:02d},{r[0]},RUN,{r[1]},{r[2]},{r[3]},\n" for k, r in enumerate(cells)))
+    text, _ = io_log.read_csv_columns(p2)
+    for field in data:
+        np.testing.assert_array_equal(text[field], data[field])
     # what the whole parse does not take is read row by row as before: an empty cell (NaN), a row of empty cells at
     # the end; a blank line between data rows is still refused
     monkeypatch.setattr(io_log.array, "array", kept)
@@ -296,6 +303,13 @@ def test_a_plain_csv_is_parsed_whole_and_the_rest_row_by_row(tmp_path, monkeypat
     np.testing.assert_array_equal(data["reference"], [np.nan, 0.0])
     p.write_text("t,position,reference,input\n0.0,1.5,0,0\n\n0.001,2.5,0,0\n")
     with pytest.raises(LogError, match=r"data row 1, file line 3: a blank line between data rows"):
+        io_log.read_csv_columns(p)
+    # a row with a cell too many, or too few, in a column not read is still refused
+    p.write_text("t,position,reference,input,mode\n0.0,1.5,0,0,a\n0.001,2.5,0,0,a,b\n")
+    with pytest.raises(LogError, match=r"data row 1, file line 3: 6 fields, header has 5"):
+        io_log.read_csv_columns(p)
+    p.write_text("t,position,reference,input,mode\n0.0,1.5,0,0,a\n0.001,2.5,0,0\n")
+    with pytest.raises(LogError, match=r"data row 1, file line 3: 4 fields, header has 5"):
         io_log.read_csv_columns(p)
 
 

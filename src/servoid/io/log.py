@@ -136,15 +136,18 @@ class _RowByRow(Exception):
     """The fast reader's signal that the data rows need the row-by-row reader."""
 
 
-def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int):
-    """The data rows of ``fh`` (after the header) parsed at once by numpy's C reader, a ``(rows, width)`` array.
+def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int, usecols: list):
+    """The ``usecols`` columns of the data rows of ``fh`` (after the header) parsed at once by numpy's C reader, a
+    ``(rows, len(usecols))`` array.
 
-    A 10^6-row, 8-column log took 4.3 s row by row in Python, 1.8 s so.  Raises :class:`_RowByRow` for anything but plain rows of
-    ``width`` numbers (an empty cell, a blank line before more data, a row of another length, a cell that is not a
-    number, no row at all), which the row-by-row reader then accepts or names; blank lines at the end are skipped as
-    there.
+    A 10^6-row, 8-column log took 4.3 s row by row in Python, 1.8 s so.  The other columns are not parsed (a
+    logger's text column, a date, the empty field after a trailing delimiter), but every row must have ``width``
+    fields.  Raises :class:`_RowByRow` for anything but plain rows (an empty cell or a bad one in a column read, a
+    blank line before more data, a row of another length, a quoted delimiter, no row at all), which the row-by-row
+    reader then accepts or names; blank lines at the end are skipped as there.
     """
     blank = False
+    separators = width - 1
 
     def lines():
         nonlocal blank
@@ -152,7 +155,7 @@ def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int):
             if not line.strip():
                 blank = True
                 continue
-            if blank:
+            if blank or line.count(delimiter) != separators:
                 raise _RowByRow
             yield line.replace(",", ".") if comma else line
 
@@ -160,10 +163,10 @@ def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # "input contained no data": the row-by-row reader names it
             rows = np.loadtxt(lines(), dtype=float, delimiter=delimiter, comments=None, quotechar='"', ndmin=2,
-                              encoding=None)
+                              usecols=usecols, encoding=None)
     except ValueError:
         raise _RowByRow from None
-    if rows.shape[0] == 0 or rows.shape[1] != width:
+    if rows.shape[0] == 0 or rows.shape[1] != len(usecols):
         raise _RowByRow
     return rows
 
@@ -233,8 +236,8 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
             if fast and not (comma and delimiter == ","):
                 # (a decimal comma in a ','-separated file splits unquoted numbers: only the row-by-row reader
                 # names that)
-                rows = _fast_rows(fh, skip_rows, delimiter, comma, width)
-                return {field: rows[:, j].copy() for field, _, j in wanted}, header_lines
+                rows = _fast_rows(fh, skip_rows, delimiter, comma, width, [j for _, _, j in wanted])
+                return {field: rows[:, i].copy() for i, (field, _, _) in enumerate(wanted)}, header_lines
             values = {field: array.array("d") for field, _, _ in wanted}
             count = 0
             pending = []        # rows of empty cells, data rows only if a row with values follows (else the file's end)
