@@ -377,3 +377,20 @@ def test_an_input_logged_in_percent_is_named_with_input_scale():
     assert not c.consistent and c.explanation == "units"
     assert re.search(r"below 20 Hz it is 10(\.0\d*)? times the configured law's command .*set \[log\] input_scale = "
                      r"0\.1\d*", c.warning), c.warning
+
+
+@pytest.mark.parametrize("factor", [4096 / (2 * math.pi), 2 * math.pi / 4096])
+def test_a_reference_in_other_units_than_the_position_is_named(record, factor):
+    """The position in encoder counts beside a reference in rad, read with position_scale (which converts both
+    alike): the check said only that no PD law reproduces the input, the drive's controller not the configured one.
+    Both ways round."""
+    log = dataclasses.replace(record, reference=record.reference / factor,
+                              reference_velocity=record.reference_velocity / factor)
+    c = check(log, config())
+    assert not c.consistent and c.explanation == "units", c.warning
+    shown = re.search(r"the position follows the reference at ([0-9.e+-]+) times its size: the position and "
+                      r"reference columns look logged in different units", c.warning)
+    assert shown and float(shown.group(1)) == pytest.approx(factor, rel=0.1), c.warning   # the loop tracks to a few %
+    assert "no PD law of this form" not in c.warning
+    # the record as logged tracks its reference: no such factor
+    assert servoid.consistency.tracking_factor(record) is None

@@ -73,7 +73,8 @@ from .sensing.encoder import position_unit
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
            "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
-           "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain", "reference_jumps", "JUMP_FACTOR", "JUMP_SHARE"]
+           "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain", "reference_jumps", "JUMP_FACTOR", "JUMP_SHARE",
+           "tracking_factor", "TRACKING_UNITS_FACTOR"]
 
 #: The smallest relative rms mismatch of the logged input and the configured law that warns (1 %).
 MISMATCH_MIN = 0.01
@@ -772,6 +773,16 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
         check.warning = (f"{head}; below {_num(slow_cutoff_hz(h))} Hz it is {_num(f, 4)} times the configured law's "
                          f"command (mismatch {_pct(left)} of it): {units}")
         return check
+    follows = tracking_factor(log)
+    if follows is not None:
+        # a position in counts beside a reference in rad (position_scale converts both alike): "no PD law of this
+        # form reproduces it ... the drive's controller is not the configured PD law" named no unit
+        check.explanation = "units"
+        check.warning = (f"{head}; the position follows the reference at {_num(follows, 4)} times its size: the "
+                         "position and reference columns look logged in different units ([log] position_scale "
+                         "converts both alike, e.g. encoder counts beside a reference in rad); write them in one "
+                         "unit in the file, and expect every method's estimates to be wrong until then")
+        return check
     item = min(laws, key=lambda i: i.fit_slow)
     item = item if FLOOR_MULTIPLE * item.fit_slow < conf.fit_slow else conf
     check.explanation = "not a PD law"
@@ -785,6 +796,29 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                      "feed-forward as [log] additive_input, and expect every method's estimates (they simulate the "
                      "configured loop or read the input) to be biased")
     return check
+
+
+#: The size of the position relative to the reference (or its inverse) beyond which a closed loop whose position
+#: follows the reference's shape is read as the two columns logged in different units (:func:`tracking_factor`).
+TRACKING_UNITS_FACTOR = 20.0
+
+
+def tracking_factor(log) -> float | None:
+    """The least-squares factor ``k`` of ``position - mean ~ k (reference - mean)`` where the position follows the
+    reference's shape (correlation at least 0.9) at a size beyond ``TRACKING_UNITS_FACTOR`` or below its inverse
+    (a loop that tracks has ``k`` near 1); None otherwise, or for a constant reference."""
+    x = np.asarray(log.position, dtype=float)
+    r = np.asarray(log.reference, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(r)
+    x, r = x[ok] - np.mean(x[ok]), r[ok] - np.mean(r[ok])
+    rr, xx = float(r @ r), float(x @ x)
+    if not (rr > 0 and xx > 0):
+        return None
+    xr = float(x @ r)
+    k = xr / rr
+    if xr / math.sqrt(rr * xx) < 0.9 or 1.0 / TRACKING_UNITS_FACTOR <= k <= TRACKING_UNITS_FACTOR:
+        return None
+    return k
 
 
 def log_checks(log, config) -> tuple[list, dict]:
