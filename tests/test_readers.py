@@ -518,3 +518,24 @@ def test_a_float32_time_column_too_coarse_for_its_step_names_the_type(tmp_path):
     assert read_log(tmp_path / "start.mat", opts).sample_time == 0.5 ** 10
     scipy.io.savemat(tmp_path / "double.mat", dict(d, time=late))
     assert read_log(tmp_path / "double.mat", opts).t[0] == 5000.0
+
+
+def test_an_integer_clock_since_1970_is_read_from_its_first_row_exactly(tmp_path):
+    # int64 microseconds since 1970 at 10 kHz, exact stamps: read as float64 (0.25 us apart at 1.8e15), the intervals
+    # jittered by 0.24 % and the log was refused as a jittering clock
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    n = 300
+    d = _data(n=n, dt=1e-4)
+    ticks = 1_766_620_800_000_000 + np.arange(n, dtype=np.int64) * 100
+    pq.write_table(pa.table({"t": ticks, "position": d["q"], "reference": d["qd"], "input": d["u"]}),
+                   tmp_path / "us.parquet")
+    log = read_log(tmp_path / "us.parquet", LogOptions(time_scale=1e-6))
+    np.testing.assert_allclose(log.t, np.arange(n) * 1e-4, rtol=0, atol=1e-15)
+    assert log.t[0] == 0.0 and log.sample_time == pytest.approx(1e-4, rel=1e-12)
+    # an integer clock that float64 holds is read as it is (a ms counter since the drive's boot)
+    boot = 3_600_000 + np.arange(n, dtype=np.int64)
+    pq.write_table(pa.table({"t": boot, "position": d["q"], "reference": d["qd"], "input": d["u"]}),
+                   tmp_path / "ms.parquet")
+    assert read_log(tmp_path / "ms.parquet", LogOptions(time_scale=1e-3)).t[0] == 3600.0

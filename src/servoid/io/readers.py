@@ -208,7 +208,7 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
             data[fld] = secs
             continue
         try:
-            a = np.asarray(raw, dtype=float)
+            a = _integer_clock(raw) if fld == "t" else np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
             raise LogError(f"log {str(path)!r}: {kind} '{name}' is not numeric") from None
         if a.ndim != 1:
@@ -217,6 +217,26 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
             _check_time_precision(path, name, kind, raw, a)
         data[fld] = a
     return data
+
+
+#: The float64 resolution of an integer clock's largest value, as a fraction of its step, from which the clock is
+#: read from its first row (:func:`_integer_clock`).
+INTEGER_CLOCK_RESOLUTION = 1e-6
+
+
+def _integer_clock(raw) -> np.ndarray:
+    """A time column as float64; an integer one whose largest values float64 cannot hold to a part per million of
+    its step (microseconds or nanoseconds since 1970: 1.8e15 us resolve 0.25 us, an exact 10 kHz clock read as
+    jittering by 0.24 % and refused) from its first row, subtracted in integers (exact)."""
+    raw = np.asarray(raw)
+    if raw.dtype.kind not in "iu" or raw.ndim != 1 or raw.size < 2 or (
+            raw.dtype.kind == "u" and int(np.max(raw)) > np.iinfo(np.int64).max):
+        return np.asarray(raw, dtype=float)
+    ticks = raw.astype(np.int64)
+    step = float(np.median(np.abs(np.diff(ticks))))
+    if step > 0 and float(np.spacing(float(np.max(np.abs(ticks))))) > INTEGER_CLOCK_RESOLUTION * step:
+        return (ticks - ticks[0]).astype(float)
+    return ticks.astype(float)
 
 
 #: The resolution of a time column's type, as a fraction of the sample time, from which its stamps are refused.
