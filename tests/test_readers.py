@@ -534,6 +534,11 @@ def test_an_integer_clock_since_1970_is_read_from_its_first_row_exactly(tmp_path
     log = read_log(tmp_path / "us.parquet", LogOptions(time_scale=1e-6))
     np.testing.assert_allclose(log.t, np.arange(n) * 1e-4, rtol=0, atol=1e-15)
     assert log.t[0] == 0.0 and log.sample_time == pytest.approx(1e-4, rel=1e-12)
+    # the same clock in a CSV (whole numbers, which float64 holds exactly before time_scale)
+    p = tmp_path / "us.csv"
+    rows = (f"{ticks[k]},{float(d['q'][k])!r},{float(d['qd'][k])!r},{float(d['u'][k])!r}\n" for k in range(n))
+    p.write_text("t,position,reference,input\n" + "".join(rows))
+    np.testing.assert_array_equal(read_log(p, LogOptions(time_scale=1e-6)).t, log.t)
     # an integer clock that float64 holds is read as it is (a ms counter since the drive's boot)
     boot = 3_600_000 + np.arange(n, dtype=np.int64)
     pq.write_table(pa.table({"t": boot, "position": d["q"], "reference": d["qd"], "input": d["u"]}),

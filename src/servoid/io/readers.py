@@ -225,10 +225,14 @@ INTEGER_CLOCK_RESOLUTION = 1e-6
 
 
 def _integer_clock(raw) -> np.ndarray:
-    """A time column as float64; an integer one whose largest values float64 cannot hold to a part per million of
-    its step (microseconds or nanoseconds since 1970: 1.8e15 us resolve 0.25 us, an exact 10 kHz clock read as
-    jittering by 0.24 % and refused) from its first row, subtracted in integers (exact)."""
+    """A time column as float64; an integer one (or a CSV's column of whole numbers below 2^53) whose largest values
+    float64 cannot hold to a part per million of its step (microseconds or nanoseconds since 1970: 1.8e15 us, in
+    seconds, resolve 0.24 us, an exact 10 kHz clock read as jittering by 0.24 % and refused) from its first row,
+    subtracted in integers (exact)."""
     raw = np.asarray(raw)
+    if raw.dtype.kind == "f" and raw.ndim == 1 and raw.size >= 2 and np.all(np.isfinite(raw)) and \
+            float(np.max(np.abs(raw))) < 2.0 ** 53 and np.all(raw == np.round(raw)):
+        raw = raw.astype(np.int64)          # whole numbers a text file held exactly
     if raw.dtype.kind not in "iu" or raw.ndim != 1 or raw.size < 2 or (
             raw.dtype.kind == "u" and int(np.max(raw)) > np.iinfo(np.int64).max):
         return np.asarray(raw, dtype=float)
@@ -468,6 +472,7 @@ def read_log(path, options=None) -> Log:
             cols, header_lines = read_csv_columns(path, opts.columns, delimiter=delimiter,
                                                   skip_rows=opts.skip_rows, decimal=opts.decimal,
                                                   encoding=opts.encoding)
+            cols["t"] = _integer_clock(cols["t"])
         else:
             raise LogError(f"log {str(path)!r}: unknown format {suffix!r}; use .csv, .parquet or .mat")
         cols.setdefault("reference_velocity", None)
