@@ -356,3 +356,24 @@ def test_to_csv_streams_its_rows_and_writes_each_number_as_its_repr(tmp_path, mo
     assert len(rows) == n + 1 and rows[6].split(",")[1] == "-0.0" and rows[7].split(",")[1] == "1e-320"
     for k in (0, 6, 7, 8, 12345, n - 1):
         assert rows[k + 1] == ",".join(repr(float(c[k])) for c in log.columns.values())
+
+
+def test_aligned_columns_separated_by_runs_of_spaces_are_read_with_a_space_delimiter(tmp_path, monkeypatch):
+    # MATLAB's save -ascii or a logger's fixed-width text: the header was one field with no hint, and with
+    # delimiter = " " the runs of spaces were empty columns ("column(s) [''] appear more than once")
+    import servoid.io.log as io_log
+
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((50, 3))
+    p = tmp_path / "log.dat"
+    p.write_text("  t    position   reference   input  \n" + "".join(
+        f"   {k * 1e-3:.7e}" + "".join(f"  {v:15.7e}" for v in row) + "   \n" for k, row in enumerate(x)) + "\n")
+    with pytest.raises(LogError, match=r"the header is one field, which contains spaces: the file looks separated by "
+                                       r"spaces; set \[log\] delimiter = \" \""):
+        io_log.read_csv_columns(p)
+    whole, _ = io_log.read_csv_columns(p, delimiter=" ")
+    monkeypatch.setattr(io_log, "_fast_rows", lambda *a: (_ for _ in ()).throw(io_log._RowByRow()))
+    by_row, _ = io_log.read_csv_columns(p, delimiter=" ")
+    for data in (whole, by_row):
+        np.testing.assert_array_equal(data["t"], [float(f"{k * 1e-3:.7e}") for k in range(50)])
+        np.testing.assert_array_equal(data["input"], [float(f"{v:15.7e}") for v in x[:, 2]])

@@ -78,7 +78,7 @@ _SEP_LINE = re.compile(r'"?sep=(.)"?')
 _CLOCK_TEXT = re.compile(r"\d{4}-\d{1,2}-\d{1,2}|\d{1,2}[./]\d{1,2}[./]\d{2,4}\s|\d{1,2}:\d{2}:\d{2}")
 
 #: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
-_SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"'}
+_SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"', " ": '" "'}
 
 
 def _leading_comments(fh) -> tuple:
@@ -103,7 +103,8 @@ def read_csv_columns(path, columns: dict | None = None, *, delimiter: str = ",",
     columns : dict, optional
         {log field: column name in the file}; a field not named is read from the column of its own name.
     delimiter : str
-        The one character between the fields (``[log] delimiter``).
+        The one character between the fields (``[log] delimiter``); ``" "``: aligned columns, a run of spaces one
+        delimiter (and the spaces before the first field and after the last none).
     skip_rows : int
         Rows after the header that are not data (a units row), skipped (``[log] skip_rows``).
     decimal : str
@@ -148,6 +149,7 @@ def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int, usec
     """
     blank = False
     separators = width - 1
+    spaced = delimiter == " "
 
     def lines():
         nonlocal blank
@@ -155,15 +157,15 @@ def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int, usec
             if not line.strip():
                 blank = True
                 continue
-            if blank or line.count(delimiter) != separators:
+            if blank or (len(line.split()) != width if spaced else line.count(delimiter) != separators):
                 raise _RowByRow
             yield line.replace(",", ".") if comma else line
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # "input contained no data": the row-by-row reader names it
-            rows = np.loadtxt(lines(), dtype=float, delimiter=delimiter, comments=None, quotechar='"', ndmin=2,
-                              usecols=usecols, encoding=None)
+            rows = np.loadtxt(lines(), dtype=float, delimiter=None if spaced else delimiter, comments=None,
+                              quotechar='"', ndmin=2, usecols=usecols, encoding=None)
     except ValueError:
         raise _RowByRow from None
     if rows.shape[0] == 0 or rows.shape[1] != len(usecols):
@@ -199,7 +201,12 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                 delimiter = declared.group(1)
                 sep_line = 1
                 first = fh.readline()
-            reader = csv.reader(itertools.chain([first], fh) if first else iter(()), delimiter=delimiter)
+            lines = itertools.chain([first], fh) if first else iter(())
+            if delimiter == " ":
+                # aligned columns (MATLAB's save -ascii, a logger's fixed-width text): runs of spaces, and the spaces
+                # before the first field and after the last, are one delimiter or none
+                lines = (line.strip(" \r\n") for line in lines)
+            reader = csv.reader(lines, delimiter=delimiter, skipinitialspace=delimiter == " ")
             try:
                 header = [h.strip() for h in next(reader)]
             except StopIteration:
@@ -362,7 +369,7 @@ def _separator_fix(header: list, delimiter: str) -> str | None:
     if len(header) == 1:
         for sep, toml in _SEPARATORS.items():
             if sep != delimiter and sep in header[0]:
-                name = "a tab" if sep == "\t" else f"'{sep}'"
+                name = {"\t": "a tab", " ": "spaces"}.get(sep, f"'{sep}'")
                 return (f"the header is one field, which contains {name}: the file looks separated by {name}; set "
                         f"[log] delimiter = {toml}")
     return None

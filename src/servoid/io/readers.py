@@ -61,7 +61,8 @@ class LogOptions:
         negative one flipping the sign (an encoder counting the other way, an inverted DAC).
     rate_time_scale : the time unit of the velocity and acceleration columns, as a factor to seconds, where it
         is not the clock's (default: ``time_scale``); ``1`` for rates in per second beside a clock in ms.
-    delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``).
+    delimiter : the character between a CSV file's fields (default ``","``; ``";"``, ``"\\t"``; ``" "``: aligned
+        columns, a run of spaces one delimiter).
     decimal : the decimal mark of a CSV file's numbers, ``"."`` (default) or ``","`` (a European spreadsheet's
         export, with ``delimiter = ";"``).
     encoding : a CSV file's text encoding (default ``"utf-8"``, a byte-order mark accepted; ``"cp1252"`` for a
