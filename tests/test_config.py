@@ -120,7 +120,7 @@ def test_encoder_ppr_and_resolution_exclusive():
         parse_config(raw)
 
 
-@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0), ("colour", 1)])
+@pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0)])
 def test_bad_identifier_gains(gain, value):
     raw = example_raw("servo-benchmark")
     raw["identifier"]["proposed"][gain] = value
@@ -333,3 +333,36 @@ def test_the_dirty_derivative_serves_the_regressions_that_read_the_velocity_alon
     raw["identifier"]["rls"] = {"filter": "none"}
     with pytest.raises(ConfigError, match=r"identifier\.differentiator\.kind = 'dirty'"):
         build_estimator(parse_config(raw), 1e-3, "rls")
+
+
+@pytest.mark.parametrize("path, value, guess", [
+    # a user's typos: the allowed keys were listed, in a list of up to 19, but the one meant was not named
+    ("controler", {"kp": 1.0, "kd": 0.1}, "controller"),
+    ("controller.kpp", 1.0, "kp"),
+    ("sensor.noise_sdt", 0.0, "noise_std"),
+    ("identifier.rsl", {"lam": 0.999}, "rls"),
+    ("identifier.rls.lamda", 0.999, "lam"),
+    ("identifier.method", "batch_ls", "batch-ls"),
+    ("identifier.differentiator.windw", 0.7, "window"),
+    ("log.positon", "qm", "position"),
+])
+def test_unknown_key_names_the_key_meant(path, value, guess):
+    raw = _mutate(path, value)
+    if path == "controler":
+        del raw["controller"]
+    with pytest.raises(ConfigError, match=re.escape(f"(did you mean {guess!r}?)")):
+        parse_config(raw)
+
+
+def test_unknown_key_far_from_every_key_has_no_guess():
+    with pytest.raises(ConfigError, match=r"controller\.colour = 'red': unknown key; \[controller\] allows"):
+        parse_config(_mutate("controller.colour", "red"))
+
+
+@pytest.mark.parametrize("method", ["proposed", "kalman", "rmc", "batch-ls", "proposed-filtered"])
+def test_typo_in_a_method_table_is_refused_on_reading(method):
+    # [identifier.kalman] QQ = 1 beside method = "proposed" was read without a word (only a run of kalman refused it);
+    # the method run (proposed) was refused only when identify ran, after the log was read
+    raw = _mutate(f"identifier.{method}.not_a_gain", 1.0)
+    with pytest.raises(ConfigError, match=re.escape(f"identifier.{method}.not_a_gain = 1.0: unknown gain")):
+        parse_config(raw)

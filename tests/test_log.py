@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -377,3 +379,43 @@ def test_aligned_columns_separated_by_runs_of_spaces_are_read_with_a_space_delim
     for data in (whole, by_row):
         np.testing.assert_array_equal(data["t"], [float(f"{k * 1e-3:.7e}") for k in range(50)])
         np.testing.assert_array_equal(data["input"], [float(f"{v:15.7e}") for v in x[:, 2]])
+
+
+@pytest.mark.parametrize("header, column, fix", [
+    # a user's header with units, or in another case: "column 't' is missing; header has ['t [s]', ...]; rename the
+    # column or map it ..., e.g. t = \"<your column>\"" left the user to find the column meant
+    ("t [s],position [mm],reference [mm],reference_velocity [mm/s],input [A]", "t", 't = "t [s]"'),
+    ("t,Position,reference,reference_velocity,input", "position", 'position = "Position"'),
+    ("t,position,reference,reference_velocity,inptu", "input", 'input = "inptu"'),
+])
+def test_missing_column_names_the_column_meant(tmp_path, header, column, fix):
+    with pytest.raises(LogError, match=rf"column '{column}' \(for '{column}'\) is missing; .* looks like it: map it in "
+                                       rf"the config's \[log\] section, {re.escape(fix)}"):
+        read_log_csv(_csv(tmp_path, _rows(), header=header))
+
+
+def test_missing_column_nothing_alike_keeps_the_generic_fix(tmp_path):
+    with pytest.raises(LogError, match=r"rename the column or map it in the config's \[log\] section, e\.g\. "
+                                       r"position = \"<your column>\""):
+        read_log_csv(_csv(tmp_path, _rows(), header="t,qm,reference,reference_velocity,input"))
+
+
+def test_missing_parquet_column_names_the_column_meant(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+    rows = np.array(_rows(), float)
+    names = ["t", "Position", "reference", "reference_velocity", "input"]
+    pq.write_table(pa.table({n: rows[:, i] for i, n in enumerate(names)}), tmp_path / "log.parquet")
+    with pytest.raises(LogError, match=r"'position' \(for 'position'\) is missing; .*The file's column 'Position' "
+                                       r"looks like it: map it"):
+        servoid.read_log(tmp_path / "log.parquet", servoid.load_config(servoid.example_path("duffing")))
+
+
+def test_file_without_header_is_named_so(tmp_path):
+    # a logger's numbers-only export read its first row as the header: "column(s) ['0.0'] appear more than once"
+    p = tmp_path / "log.csv"
+    p.write_text("\n".join(",".join(map(str, r)) for r in _rows()) + "\n")
+    with pytest.raises(LogError, match=r"the first line holds numbers only \(0\.0, 0\.0, 0\.0, 0\.0, 0\.5\): the file "
+                                       r"has no header row; add one above the data naming its columns, e\.g\. "
+                                       r"t,position,reference,input"):
+        read_log_csv(p)

@@ -18,6 +18,7 @@ import numpy as np
 from .config import Config, check_config
 from .errors import ConfigError, ServoidError
 from .estimators import defaults
+from .estimators._validate import check_gain_keys
 from .estimators.base import OnlineEstimator
 from .estimators.observer import VelocityObserver, observer_defaults
 from .estimators.regression import FilterConfig
@@ -91,12 +92,7 @@ def resolve_method(config: Config, method: str, sample_time: float | None = None
         return config, method
     gains = dict(config.identifier.gains)
     own = gains.get("proposed", {})
-    allowed = {f.name for f in dataclasses.fields(REGISTRY["proposed"].config)}
-    bad = sorted(set(own) - allowed)
-    if bad:
-        raise ConfigError(f"identifier.proposed.{bad[0]}", own[bad[0]], f"unknown gain; allowed: {sorted(allowed)} "
-                          "(the corrected source's window, N, shadow_tau, quantum and offset_tau go in "
-                          "[identifier.proposed-corrected])")
+    check_gain_keys("identifier.proposed", own, REGISTRY["proposed"].config)
     window = config.identifier.differentiator.window
     # no window given: the corrected source's own default (it rounds any window to whole samples itself)
     sec = {**({} if window is None else {"window": window}), **own, **gains.get("proposed-corrected", {})}
@@ -116,10 +112,8 @@ def method_gains(config: Config, method: str, sample_time: float | None = None):
     config, method = resolve_method(config, method)
     cls = REGISTRY[method].config
     sec = dict(config.identifier.gains.get(method, {}))
+    check_gain_keys(f"identifier.{method}", sec, cls)
     allowed = {f.name for f in dataclasses.fields(cls)}
-    bad = sorted(set(sec) - allowed)
-    if bad:
-        raise ConfigError(f"identifier.{method}.{bad[0]}", sec[bad[0]], f"unknown gain; allowed: {sorted(allowed)}")
     if REGISTRY[method].output_error_weights and not ({"mu1", "mu2", "mu3"} & set(sec)):
         sec.update(scale_free_weights(config))
     # derived where the configuration does not set a gain (observer_bandwidth: also where it sets 0, "derived")

@@ -6,9 +6,10 @@ says which field was wrong, the value it had and how to fix it.
 
 from __future__ import annotations
 
+import difflib
 import re
 
-__all__ = ["plain", "plain_text", "toml_text", "ServoidError", "ConfigError", "LogError", "TermError", "MissingExtraError"]
+__all__ = ["closest", "did_you_mean", "plain", "plain_text", "toml_text", "ServoidError", "ConfigError", "LogError", "TermError", "MissingExtraError"]
 
 
 #: numpy scalar reprs (``np.float64(-0.001)``, ``np.int64(3)``, ``np.True_``) as they appear in a message; not a
@@ -56,6 +57,49 @@ def toml_text(value) -> str:
         return "{" + ", ".join(f"{k if isinstance(k, str) and _BARE_KEY.fullmatch(k) else repr(str(k))} = "
                                f"{toml_text(v)}" for k, v in value.items()) + "}"
     return repr(value)
+
+
+def closest(name, allowed) -> str | None:
+    """The one of ``allowed`` a misspelt ``name`` most likely meant, or None where none is close.
+
+    A name that differs only in case is always matched; otherwise :func:`difflib.get_close_matches` (cut-off 0.6).
+
+    Parameters
+    ----------
+    name : object
+        The key, section, method or column given (a non-string gives None).
+    allowed : iterable of str
+        The names that exist.
+
+    Returns
+    -------
+    str or None
+    """
+    if not isinstance(name, str):
+        return None
+    allowed = [a for a in allowed if isinstance(a, str)]
+    same_case = [a for a in allowed if a.lower() == name.lower() and a != name]
+    close = same_case or difflib.get_close_matches(name, allowed, n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+def did_you_mean(name, allowed) -> str:
+    """:func:`closest` as a message's hint, ``" (did you mean 'kp'?)"``, or ``""`` where none is close.
+
+    Parameters
+    ----------
+    name : object
+        The key, section, method or column given.
+    allowed : iterable of str
+        The names that exist.
+
+    Returns
+    -------
+    str
+        The hint, with a leading space, ready to follow the name in a message.
+    """
+    guess = closest(name, allowed)
+    return f" (did you mean {guess!r}?)" if guess is not None else ""
 
 
 def plain_text(message: str) -> str:

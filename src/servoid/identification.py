@@ -37,7 +37,7 @@ from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, 
 from .config import Config, check_config
 from .consistency import log_checks
 from .diagnostics import excitation
-from .errors import ConfigError, ServoidError
+from .errors import ConfigError, ServoidError, did_you_mean
 from .estimators import (
     BatchLSConfig,
     batch_least_squares,
@@ -101,7 +101,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     log = as_log(log, config, "identify")
     method = method or config.identifier.method
     if method not in REGISTRY:
-        raise ServoidError(f"method {method!r} is unknown; use one of {list(REGISTRY)}")
+        raise ServoidError(f"method {method!r} is unknown{did_you_mean(method, REGISTRY)}; use one of {list(REGISTRY)}")
     if config.sensor.centre_shift:
         # a counter that truncates: the record read at its cells' centres, its sensor a rounding one on that grid
         res = identify(centred_log(log, config), centred_config(config), method, diagnostics=diagnostics)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from ..validators import is_whole, number, parameter_count, per_parameter
 
-__all__ = ["number", "check_gains", "covariance0", "check_per_parameter", "SYMMETRY_TOLERANCE"]
+__all__ = ["number", "check_gains", "check_gain_keys", "GAIN_NOTES", "covariance0", "check_per_parameter", "SYMMETRY_TOLERANCE"]
 
 
 def check_gains(cfg, section: str, *, nonnegative=(), positive=(), forgetting: bool = False,
@@ -87,6 +89,33 @@ def covariance0(P0, p: int, key: str = "identifier.proposed.P0", names=None) -> 
         what = "every value must be > 0" if arr.ndim < 2 else f"its smallest eigenvalue is {low:.6g}"
         raise ConfigError(key, P0, f"the initial covariance must be positive definite ({what})")
     return M
+
+
+#: where a key refused in a gains table belongs instead, by table
+GAIN_NOTES = {"identifier.proposed": " (the corrected source's window, N, shadow_tau, quantum and offset_tau go in "
+                                     "[identifier.proposed-corrected])"}
+
+
+def check_gain_keys(section: str, sec: dict, cls) -> None:
+    """The keys of a gains table ``[section]`` against the fields of its method's configuration ``cls``: an unknown one
+    is a :class:`~servoid.errors.ConfigError` naming it, the closest allowed key and every allowed key (and, for a
+    table in :data:`GAIN_NOTES`, where the key belongs instead).
+
+    Parameters
+    ----------
+    section : str
+        The table's name in the configuration, e.g. ``"identifier.rls"``.
+    sec : dict
+        The table as given.
+    cls : type
+        The method's configuration dataclass.
+    """
+    allowed = {f.name for f in fields(cls)}
+    bad = sorted(set(sec) - allowed)
+    if bad:
+        raise ConfigError(f"{section}.{bad[0]}", sec[bad[0]],
+                          f"unknown gain{did_you_mean(bad[0], allowed)}; allowed: {sorted(allowed)}"
+                          f"{GAIN_NOTES.get(section, '')}")
 
 
 def check_per_parameter(section: str, sec: dict, cls, names) -> None:

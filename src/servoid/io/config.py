@@ -26,8 +26,8 @@ from ..control.pd import PDConfig
 from ..derivatives.config import DifferentiatorConfig
 from ..derivatives.registry import config_kinds
 from ..control.reference import ConstantReference, Reference, SampledReference, SinesReference, paper_reference
-from ..errors import ConfigError, ServoidError
-from ..estimators._validate import check_per_parameter
+from ..errors import ConfigError, ServoidError, did_you_mean
+from ..estimators._validate import check_gain_keys, check_per_parameter
 from ..estimators.change import ChangeConfig
 from ..estimators.registry import METHODS as _REGISTRY
 from ..estimators.registry import descriptions, method_names
@@ -75,7 +75,8 @@ def _section(raw: dict, name: str) -> dict:
     allowed = _SECTIONS[name] | (set(_REGISTRY) if name == "identifier" else set())
     unknown = sorted(set(sec) - allowed)
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]], f"unknown key; [{name}] allows {sorted(allowed)}")
+        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]],
+                          f"unknown key{did_you_mean(unknown[0], allowed)}; [{name}] allows {sorted(allowed)}")
     return sec
 
 
@@ -242,7 +243,8 @@ def _subtable(identifier: dict, name: str, cls, hint: str):
     allowed = {f.name for f in fields(cls)}
     bad = sorted(set(sec) - allowed)
     if bad:
-        raise ConfigError(f"identifier.{name}.{bad[0]}", sec[bad[0]], f"allowed keys: {sorted(allowed)}")
+        raise ConfigError(f"identifier.{name}.{bad[0]}", sec[bad[0]],
+                          f"unknown key{did_you_mean(bad[0], allowed)}; allowed keys: {sorted(allowed)}")
     return _build(cls, f"identifier.{name}", sec)
 
 
@@ -252,7 +254,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         raise ConfigError("<root>", raw, "the configuration must be a TOML table")
     unknown = sorted(set(raw) - set(_SECTIONS))
     if unknown:
-        raise ConfigError(unknown[0], raw[unknown[0]], f"unknown section; allowed sections: {sorted(_SECTIONS)}")
+        raise ConfigError(unknown[0], raw[unknown[0]],
+                          f"unknown section{did_you_mean(unknown[0], _SECTIONS)}; allowed sections: {sorted(_SECTIONS)}")
 
     p = _section(raw, "plant")
     for k in ("parameters", "regressor"):
@@ -287,7 +290,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     i = dict(_section(raw, "identifier"))
     method = i.pop("method", "proposed")
     if not isinstance(method, str) or method not in _REGISTRY:
-        raise ConfigError("identifier.method", method, f"use one of {list(_REGISTRY)}")
+        raise ConfigError("identifier.method", method, f"unknown method{did_you_mean(method, _REGISTRY)}; use one of "
+                          f"{list(_REGISTRY)}")
     theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size) if "theta0" in i else None
     w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
     tol = i.pop("tolerance", 1.0)
@@ -311,6 +315,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
             raise ConfigError(f"identifier.{name}", sec, f"[identifier.{name}] must be a table of that method's gains")
         gains[name] = dict(sec)
         if name in _REGISTRY:
+            # every method's table, the one run or not: a misspelt key of another method's table was ignored until
+            # that method ran (a sweep's or tune's later cell)
+            check_gain_keys(f"identifier.{name}", sec, _REGISTRY[name].config)
             # the lists of one value per parameter (P0, Q, gamma), against this plant, named by the table given
             check_per_parameter(f"identifier.{name}", sec, _REGISTRY[name].config, plant.parameters)
     identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change, weights)

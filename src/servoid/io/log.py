@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError
+from ..errors import LogError, closest
 from ..record import (
     DEFAULT_TIME_TOLERANCE,
     LOG_COLUMNS,
@@ -33,7 +33,7 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label", "check_log_file", "named_log", "read_csv_columns"]
+           "row_label", "check_log_file", "named_log", "read_csv_columns", "column_guess"]
 
 
 def check_log_file(path) -> Path:
@@ -223,13 +223,20 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                 fix = ("it needs a header row with " if not rest else "remove the blank line(s) above the header row "
                        "with ")
                 raise LogError(f"log file {str(path)!r} {what}; {fix}{list(REQUIRED_COLUMNS)}")
+            if all(_is_number(h) for h in header):
+                # a file of numbers only: its first data row was read as the header ("column(s) ['0.0'] appear more
+                # than once in the header" named no cause)
+                raise LogError(f"log {str(path)!r}: the first line{' after the comments' if comments else ''} holds "
+                               f"numbers only ({', '.join(header[:5])}{', ...' if len(header) > 5 else ''}): the file "
+                               "has no header row; add one above the data naming its columns, e.g. "
+                               f"{delimiter.join(REQUIRED_COLUMNS)} (or the names your [log] section maps)")
             dups = sorted({h for h in header if header.count(h) > 1})
             if dups:
                 raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
                                f"{_comment_note(comments)}rename or remove the copies")
             for field in REQUIRED_COLUMNS:
                 if mapping[field] not in header:
-                    fix = _separator_fix(header, delimiter) or (
+                    fix = _separator_fix(header, delimiter) or column_guess(field, mapping[field], header) or (
                         f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
                         f"{field} = \"<your column>\"")
                     raise LogError(f"log {str(path)!r}: column '{mapping[field]}' (for '{field}') is missing; header "
@@ -373,6 +380,35 @@ def _separator_fix(header: list, delimiter: str) -> str | None:
                 return (f"the header is one field, which contains {name}: the file looks separated by {name}; set "
                         f"[log] delimiter = {toml}")
     return None
+
+
+def _is_number(cell: str) -> bool:
+    """Whether a header cell reads as a number (``0.0``, ``-1e-3``, ``1,5``): a data row where a header belongs."""
+    try:
+        float(cell.replace(",", "."))
+    except ValueError:
+        return False
+    return bool(cell)
+
+
+def column_guess(field: str, name: str, available) -> str | None:
+    """The fix for a column ``name`` (for the log field ``field``) missing from a file with the columns
+    ``available``: the one that looks meant, in case (``Position``), with a unit after it (``position [mm]``,
+    ``t (s)``) or misspelt, named with the ``[log]`` key that maps it; None where none is close."""
+    available = [a for a in available if isinstance(a, str)]
+    unit = [a for a in available if re.split(r"[\s\[\(/]", a.strip(), maxsplit=1)[0].lower() == name.lower()]
+    hint = unit[0] if len(unit) == 1 else None
+    if hint is None:
+        hint = closest(name, available)
+    if hint is None:
+        return None
+    return (f"the file's column {hint!r} looks like it: map it in the config's [log] section, {field} = "
+            f"{_toml_string(hint)}, or rename the column")
+
+
+def _toml_string(text: str) -> str:
+    """``text`` as a TOML basic string (for a fix to paste into a configuration)."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def _comment_note(comments: int) -> str:

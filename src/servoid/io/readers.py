@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, LogError, toml_text
+from ..errors import ConfigError, LogError, did_you_mean, toml_text
 from ..extras import require
 from ..validators import is_real, is_whole
-from .log import (DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, is_text_encoding,
+from .log import (DEFAULT_TIME_TOLERANCE, LOG_COLUMNS, REQUIRED_COLUMNS, Log, check_log_file, column_guess,
+                  is_text_encoding,
                   named_log, read_csv_columns)
 from ..record import delayed, row_label, sample_time_tolerance
 
@@ -141,7 +142,8 @@ class LogOptions:
                     raise ConfigError(f"log.{k}", v, "give the name of the column in the log file")
                 cols[k] = v
             else:
-                raise ConfigError(f"log.{k}", v, f"unknown key; [log] maps {list(LOG_COLUMNS)} and takes {list(LOG_OPTION_KEYS)}")
+                raise ConfigError(f"log.{k}", v, f"unknown key{did_you_mean(k, (*LOG_COLUMNS, *LOG_OPTION_KEYS))}; "
+                                                 f"[log] maps {list(LOG_COLUMNS)} and takes {list(LOG_OPTION_KEYS)}")
         return cls(cols, **opts)
 
 
@@ -180,8 +182,10 @@ def _from_columns(path: Path, opts: LogOptions, available, get, kind: str) -> di
         name = mapping[fld]
         if name not in available:
             if fld in REQUIRED_COLUMNS:
+                fix = column_guess(fld, name, available)
                 raise LogError(f"log {str(path)!r}: {kind} '{name}' (for '{fld}') is missing; the file has "
-                               f"{sorted(available)}. Map it in the config's [log] section, e.g. {fld} = \"<{kind}>\"")
+                               f"{sorted(available)}. " + (fix[0].upper() + fix[1:] if fix else
+                                                           f"Map it in the config's [log] section, e.g. {fld} = \"<{kind}>\""))
             continue
         raw = np.asarray(get(name))
         if raw.dtype.kind == "b":
