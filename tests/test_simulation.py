@@ -160,6 +160,27 @@ def test_a_loop_that_stays_finite_but_loses_the_reference_is_refused(change):
         servoid.simulate(cfg)
 
 
+def test_a_short_run_that_diverges_is_refused():
+    """A user's axis sampled at 1 s (its loop's bandwidth 30 rad/s), 16 samples: the position reached 4e27 and
+    ``simulate`` wrote it, the last tenth of the run being one sample, whose deviation is 0; the sweep's fused
+    trials judged it the same way."""
+    from servoid.simulation.kernels import lost_track_of, track_error, track_tail
+
+    cfg = config_from("servo-benchmark", simulation={"sample_time": 1.0, "duration": 15.0})
+    with pytest.raises(servoid.ConfigError, match=r"does not follow the reference .*over the run's last 10 samples"):
+        servoid.simulate(cfg)
+    n = 16
+    x = (-60.0) ** np.arange(n)                    # a sampled loop that diverges, still finite
+    acc = np.zeros(6)
+    for k in range(n):
+        track_error(acc, k, track_tail(n), x[k], 0.5)
+    assert lost_track_of(acc, n, 0.0)
+    acc = np.zeros(6)
+    for k in range(n):                             # a loop that tracks, judged on the same samples
+        track_error(acc, k, track_tail(n), 0.5 + 1e-3 * (-1.0) ** k, 0.5 + 0.1 * k)
+    assert not lost_track_of(acc, n, 0.0)
+
+
 def test_a_loop_that_tracks_from_far_away_is_not_refused():
     """A large initial error that the loop removes, and a badly damped loop, are not a lost reference."""
     from servoid.simulation.closed_loop import LOST_TRACK_RATIO, lost_track

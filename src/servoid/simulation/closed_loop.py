@@ -26,7 +26,7 @@ from ..models.terms import SIGNALS
 from ..models.stiffness import rate_bound, substeps_for
 from ..record import Log
 from ..sensing.encoder import SensorConfig
-from .kernels import LOST_TRACK_RATIO, closed_loop
+from .kernels import LOST_TRACK_RATIO, closed_loop, track_tail
 
 __all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS",
            "lost_track", "LOST_TRACK_RATIO", "uncontrolled"]
@@ -186,7 +186,8 @@ def lost_track(t, x, r, x0: float, step: float = 0.0):
     input's saturation holds finite, or a limit cycle), or None.
 
     The kernel stops at a non-finite state; this catches the rest: the standard deviation of ``x - r`` over the
-    last tenth of the run above :data:`LOST_TRACK_RATIO` times ``ptp(r) + |x0 - r0| + 10 step``, the motion asked
+    last tenth of the run (at least :data:`~servoid.simulation.kernels.TRACK_TAIL_MIN` samples) above
+    :data:`LOST_TRACK_RATIO` times ``ptp(r) + |x0 - r0| + 10 step``, the motion asked
     for.  The deviation, not the rms: a steady error (gravity or a constant load against a PD loop's finite
     stiffness) is a loop that tracks, and a loop that tracks, however badly damped, varies about it by well
     below half of that scale."""
@@ -194,11 +195,12 @@ def lost_track(t, x, r, x0: float, step: float = 0.0):
     scale = float(np.ptp(r) + abs(x0 - r[0]) + 10.0 * step)
     if n < 10 or not scale > 0.0:
         return None
-    tail = slice(n - max(n // 10, 1), n)
+    tail = slice(track_tail(n), n)
     err = float(np.std(x[tail] - r[tail]))
     if not err > LOST_TRACK_RATIO * scale:
         return None
-    return (f"over the last tenth of the run (from t = {t[tail.start]:.4g} s) the tracking error varies by {err:.4g} "
+    span = "the last tenth of the run" if n - tail.start == n // 10 else f"the run's last {n - tail.start} samples"
+    return (f"over {span} (from t = {t[tail.start]:.4g} s) the tracking error varies by {err:.4g} "
             f"(standard deviation), {err / scale:.3g} times the motion asked for ({scale:.4g}: the reference's range, "
             f"the initial error and ten sensor steps); the position reached {float(np.max(np.abs(x))):.4g}")
 

@@ -52,13 +52,25 @@ from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
 from ..sensing.kernels import measure
 
 __all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial", "LOST_TRACK_RATIO",
-           "track_error", "lost_track_of"]
+           "track_error", "lost_track_of", "track_tail", "TRACK_TAIL_MIN"]
 
 #: A simulated loop has lost the reference when its tracking error varies over the last tenth of the run by more
 #: than this many times the motion asked for (the reference's range, the initial error, ten sensor steps): see
 #: :func:`~servoid.simulation.closed_loop.lost_track` and ``docs/configuration.md`` for the measured ratios of loops
 #: that track and loops that do not.
 LOST_TRACK_RATIO = 2.0
+
+#: The fewest samples the tracking error's deviation is taken over (the last tenth of a run of fewer than 100 samples
+#: is shorter): a 16-sample run at h = 1 s of a loop that diverged by 10^27 was judged on its last sample alone, whose
+#: deviation is 0, and ``servoid simulate`` wrote it without a word.
+TRACK_TAIL_MIN = 10
+
+
+@njit(cache=True)
+def track_tail(n):
+    """The first sample of the tail of an ``n``-sample run that :func:`lost_track_of` judges: the last tenth, at
+    least :data:`TRACK_TAIL_MIN` samples (the whole run where it is shorter)."""
+    return n - max(n // 10, min(n, TRACK_TAIL_MIN))
 
 
 @njit(cache=True)
@@ -240,7 +252,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     th_true = theta
     rows = history.shape[0]
     nan = math.nan
-    tracked, tail = np.zeros(6), n - max(n // 10, 1)
+    tracked, tail = np.zeros(6), track_tail(n)
     for k in range(n):
         if k == change_at:
             # the true parameters change; the loop restarts, its controller memory anew
@@ -340,7 +352,7 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
     th_true = theta
     rows = history.shape[0]
     nan = math.nan
-    tracked, tail = np.zeros(6), n - max(n // 10, 1)
+    tracked, tail = np.zeros(6), track_tail(n)
     for k in range(n):
         if k == change_at:
             # the true parameters change; the loop restarts, its controller memory anew
