@@ -366,3 +366,16 @@ def test_typo_in_a_method_table_is_refused_on_reading(method):
     raw = _mutate(f"identifier.{method}.not_a_gain", 1.0)
     with pytest.raises(ConfigError, match=re.escape(f"identifier.{method}.not_a_gain = 1.0: unknown gain")):
         parse_config(raw)
+
+
+def test_a_named_delay_that_is_not_whole_samples_is_reported_as_written():
+    # [identifier.differentiator] delay = "minimal" (documented) was refused as "delay = 0.031101776349538642", a
+    # value the configuration does not hold
+    from servoid.assembly import delay_samples
+
+    raw = _mutate("identifier.differentiator", {"kind": "jacobi", "window": 0.1, "delay": "minimal", "N": 1})
+    cfg = parse_config(raw)
+    with pytest.raises(ConfigError, match=r"identifier\.differentiator\.delay = 'minimal': it is 0\.0311018 s here "
+                                          r"\(31\.1 samples of 0\.001 s, window 0\.1 s\); the delay must be a whole "
+                                          r"number of samples .* by 'rmc'; use e\.g\. delay = 0\.031 \(s\)"):
+        delay_samples(cfg, 1e-3, method="rmc")

@@ -344,9 +344,14 @@ def delay_samples(config: Config, sample_time: float, *, velocity_only: bool = F
                           "with friction terms)")
     d = diff.delay / sample_time
     if abs(d - round(d)) > 1e-6 * max(1.0, d):
-        raise ConfigError(key, diff.delay,
-                          f"the delay must be a whole number of samples for a delay-consistent comparison; use e.g. "
-                          f"delay = {round(d) * sample_time:g} (s) or delay = 'zero'")
+        given = dcfg.tau if dcfg.kind == "dirty" else dcfg.delay
+        # delay = "minimal" was reported as "delay = 0.031101776349538642", a value the user never wrote
+        what = (f"it is {diff.delay:.6g} s here ({d:.4g} samples of {sample_time:g} s, window {dcfg.window:g} s); "
+                if isinstance(given, str) else "")
+        fix = (f"tau = {max(round(d), 1) * sample_time:g}" if dcfg.kind == "dirty" else
+               f"delay = {round(d) * sample_time:g} (s) or delay = 'zero'")
+        raise ConfigError(key, given, f"{what}the delay must be a whole number of samples for a delay-consistent "
+                                      f"comparison{f' by {method!r}' if method else ''}; use e.g. {fix}")
     return int(round(d))
 
 
