@@ -75,3 +75,25 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
     cols = reg(x, v, u)
     for k in range(500):
         assert np.array_equal(cols[k], reg(x[k], v[k], u[k]))
+
+
+@pytest.mark.parametrize("bad, hint", [
+    # a user writing a belt axis's model from scratch got only the grammar, whatever the slip
+    ("-sinn(position)", "write 'sinn' as 'sin'"),
+    ("-x'", "write \"x'\" as 'velocity'"),
+    ("tanh(50*x'", "write \"x'\" as 'velocity'; its parentheses do not balance"),
+    ("x''", "the acceleration is the model's left side (x'' = theta . phi), not a term"),
+    ("u", "write 'u' as 'input'"),
+    ("-Position", "write 'Position' as 'position'"),
+    ("-velocity*abs(velocity)", "a term reads one signal once: a product of signals"),
+    ("1+position", "a sum is several terms, one parameter each"),
+    ("-sin(position + 0.1)", "a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not "
+                             "a term; sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and "
+                             "-cos(position)"),
+    ("exp(position)", "'exp' is neither a signal nor a function"),
+])
+def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
+    with pytest.raises(TermError) as exc:
+        parse_term(bad)
+    assert f"is not understood: {hint}" in str(exc.value) or f"; {hint}" in str(exc.value)
+    assert "Allowed:" in str(exc.value)

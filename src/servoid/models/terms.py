@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import TermError
+from ..errors import TermError, closest
 from .kernels import evaluate_regressor
 
 __all__ = [
@@ -101,6 +101,43 @@ class Term:
         return float(out[0])
 
 
+#: what a control engineer writes for a signal, and the grammar's name of it
+_ALIASES = {"x": "position", "q": "position", "pos": "position", "theta": "position", "x'": "velocity",
+            "v": "velocity", "vel": "velocity", "dx": "velocity", "xdot": "velocity", "qd": "velocity", "w": "velocity",
+            "omega": "velocity", "u": "input", "v_in": "input", "tau": "input", "force": "input", "torque": "input"}
+
+
+_ACCELERATION = ("acc", "accel", "acceleration", "ddx", "xddot", "a_meas")
+
+
+def _term_hint(src: str) -> str:
+    """What went wrong in a term the grammar does not read, as a clause (``""`` where nothing specific is seen): the
+    acceleration, another name of a signal (``x'``, ``u``), a misspelt function (``sinn``), a product of signals, an
+    offset inside a function, parentheses that do not close."""
+    hints = []
+    if "''" in src or any(n.lower() in _ACCELERATION for n in re.findall(r"[A-Za-z_]\w*", src)):
+        hints.append("the acceleration is the model's left side (x'' = theta . phi), not a term")
+    names = [n for n in re.findall(r"(?<![\d.])[A-Za-z_]\w*'?", re.sub(r"[A-Za-z_]\w*''", "", src))
+             if n.lower() not in _ACCELERATION]
+    known = [n for n in names if n in SIGNALS or n in FUNCTIONS]
+    for n in names:
+        if n in SIGNALS or n in FUNCTIONS:
+            continue
+        meant = _ALIASES.get(n) or _ALIASES.get(n.lower()) or (closest(n, SIGNALS + FUNCTIONS) if len(n) > 2 else None)
+        hints.append(f"write {n!r} as {meant!r}" if meant else f"{n!r} is neither a signal nor a function")
+    outside = re.sub(r"\([^()]*\)", "()", src)
+    if re.search(r"[^eE+-][+-]", outside):
+        hints.append("a sum is several terms, one parameter each")
+    elif sum(n in SIGNALS or _ALIASES.get(n) in SIGNALS for n in names) > 1 or len(known) > 2:
+        hints.append("a term reads one signal once: a product of signals (velocity*abs(velocity)) is not a term")
+    elif re.search(r"\([^()]*[+-][^()]*\)", src.lstrip("+-")) and not re.fullmatch(r"[+-]?[\d.eE+-]+", src):
+        hints.append("a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not a term; "
+                     "sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and -cos(position)")
+    if src.count("(") != src.count(")"):
+        hints.append("its parentheses do not balance")
+    return (": " + "; ".join(dict.fromkeys(hints))) if hints else ""
+
+
 def parse_term(text: str) -> Term:
     """Parse one term of the grammar in the module docstring.
 
@@ -115,7 +152,7 @@ def parse_term(text: str) -> Term:
     m = _TERM_RE.match(src)
     if not m:
         raise TermError(
-            f"regressor term {text!r} is not understood. Allowed: [sign][coef*]signal[^n] with signal in "
+            f"regressor term {text!r} is not understood{_term_hint(src)}. Allowed: [sign][coef*]signal[^n] with signal in "
             f"{', '.join(SIGNALS)}; [sign][coef*]func([scale*]signal) with func in {', '.join(FUNCTIONS)}; "
             f"or a number such as 1. Examples: '-velocity', '-tanh(20*velocity)', '-position^3', '1'."
         )
