@@ -202,10 +202,11 @@ def test_a_perturbation_never_flips_a_sign_and_small_ones_are_the_plain_gaussian
 
 @pytest.mark.parametrize("method", ["proposed", "batch-ls"])      # the fused kernel, the Python pipeline
 def test_a_trial_whose_loop_diverges_counts_as_failed_and_stays_out_of_the_statistics(method):
-    # b < 0: positive feedback; over 2 s the position grows to about 1e8, finite, far off the reference
+    # b < 0: positive feedback; over 2 s the position grows to about 1e8, finite, far off the reference (perturbed, so
+    # that the sweep runs its trials: an unperturbed plant whose loop diverges is refused before them, below)
     raw = _raw(2.0)
     raw["plant"]["theta"] = [0.35, -87.0, 13.2, 0.5]
-    res = run_sweep(SweepSpec(raw, trials=2, method=method), cores=1, progress=None)
+    res = run_sweep(SweepSpec(raw, trials=2, method=method, perturb=1e-3), cores=1, progress=None)
     assert [r.status for r in res.trials] == [1, 1]
     table = summarize(res)
     cols = table.columns
@@ -213,3 +214,13 @@ def test_a_trial_whose_loop_diverges_counts_as_failed_and_stays_out_of_the_stati
         assert row[cols.index("failed")] == 2 and np.isnan(row[cols.index("bias %")])
     good = summarize(run_sweep(SweepSpec(_raw(2.0), trials=2, method=method), cores=1, progress=None))
     assert all(row[cols.index("failed")] == 0 for row in good.rows)
+
+
+def test_a_sweep_of_a_loop_that_diverges_is_refused_before_its_trials():
+    # a user's config sampled at 1 s: every trial failed (24 s for 4), the table blank and no cause given
+    raw = _raw(15.0)
+    raw["simulation"]["sample_time"] = 1.0
+    raw["controller"]["kp"] = 50.0
+    with pytest.raises(servoid.ConfigError, match=r"controller = \{kp = 50\.0, kd = 0\.1\}: the closed loop does not "
+                                                  r"follow the reference"):
+        run_sweep(SweepSpec(raw, trials=2, seed=0), cores=1, progress=None)

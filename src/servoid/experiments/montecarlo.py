@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..api import simulate
 from ..errors import ConfigError, ServoidError
 from ..estimators.registry import online_methods
 from ..identification import identify
@@ -241,6 +242,12 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ServoidError(f"--every {spec.every}: the record has {samples} samples ([simulation] duration / "
                            f"sample_time + 1), so one estimate per {spec.every} keeps only the first; give --every "
                            f"below {samples} (default 10)")
+    if not spec.perturb:
+        # every trial of a cell simulates its configured plant: a loop that diverges or loses the reference there
+        # fails them all (a user's axis at h = 1 s: 4 trials failed in 24 s, a table of blanks, no cause); one
+        # simulation per cell refuses it as simulate does, naming the gains and the fix
+        for cell in spec.cells():
+            simulate(spec.cell_config(cell))
     cores = check_cores(cores)
     total = spec.trials * len(spec.cells())
     chunk = chunk or max(1, min(64, math.ceil(spec.trials / (4 * cores))))
