@@ -419,3 +419,15 @@ def test_file_without_header_is_named_so(tmp_path):
                                        r"has no header row; add one above the data naming its columns, e\.g\. "
                                        r"t,position,reference,input"):
         read_log_csv(p)
+
+
+def test_a_gzipped_log_without_its_gz_suffix_is_named_so(tmp_path):
+    import gzip
+
+    p = tmp_path / "log.csv"
+    p.write_bytes(gzip.compress((HEADER + "\n" + "\n".join(",".join(map(str, r)) for r in _rows()) + "\n").encode()))
+    with pytest.raises(LogError, match=r"log file '.*log\.csv' is gzip-compressed: name it 'log\.csv\.gz' \(a \.gz "
+                                       r"text log is read decompressed\) or decompress it"):
+        read_log_csv(p)
+    p.rename(tmp_path / "log.csv.gz")
+    assert read_log_csv(tmp_path / "log.csv.gz").t.size == 20

@@ -348,6 +348,11 @@ def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
     export with a degree sign in its header) named with ``[log] encoding``, or a binary file."""
     with (gzip.open(path, "rb") if _gzipped(path) else open(path, "rb")) as fh:
         head = fh.read(1 << 20)
+    if head[:2] == b"\x1f\x8b":
+        # a rotated log renamed without its .gz: it read "not UTF-8 text (byte 1); is it a binary file?"
+        p = Path(path)
+        return (f"log file {str(path)!r} is gzip-compressed: name it {p.name + '.gz'!r} (a .gz text log is read "
+                "decompressed) or decompress it")
     where, start = "beyond the file's first MB", None
     try:
         head.decode(encoding)       # exc.start counts in the decoder's chunk: found again in the file's bytes
