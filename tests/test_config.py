@@ -379,3 +379,17 @@ def test_a_named_delay_that_is_not_whole_samples_is_reported_as_written():
                                           r"\(31\.1 samples of 0\.001 s, window 0\.1 s\); the delay must be a whole "
                                           r"number of samples .* by 'rmc'; use e\.g\. delay = 0\.031 \(s\)"):
         delay_samples(cfg, 1e-3, method="rmc")
+
+
+def test_a_log_given_as_the_configuration_is_named_so(tmp_path):
+    # servoid identify -c log.csv read "not valid TOML: Expected '=' after a key in a key/value pair"
+    p = tmp_path / "log.csv"
+    p.write_text("t,position,reference,input\n0,0,0,0\n")
+    with pytest.raises(ConfigError, match=r"not valid TOML: .*; this looks like a log, not a configuration: give the "
+                                          r"configuration's \.toml file with -c CONFIG"):
+        servoid.load_config(p)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant\n")
+    with pytest.raises(ConfigError, match=r"not valid TOML") as exc:
+        servoid.load_config(bad)
+    assert "looks like a log" not in str(exc.value)

@@ -371,5 +371,11 @@ def load_config(path) -> Config:
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), "<file>", f"not valid TOML: {exc}") from None
+        suffixes = [x.lower() for x in path.suffixes]
+        # the log given where the configuration belongs (servoid identify -c log.csv config.toml) read "Expected '='
+        # after a key in a key/value pair"
+        mixed = ("; this looks like a log, not a configuration: give the configuration's .toml file with -c CONFIG "
+                 "and the log as the first argument (servoid identify LOG -c CONFIG)"
+                 if set(suffixes) & {".csv", ".tsv", ".txt", ".dat", ".gz", ".mat", ".parquet", ".pq"} else "")
+        raise ConfigError(str(path), "<file>", f"not valid TOML: {exc}{mixed}") from None
     return parse_config(raw, source=str(path))
