@@ -256,3 +256,20 @@ def test_live_help_lists_only_the_methods_live_runs(capsys):
     listed = capsys.readouterr().out.split("methods (on-line):\n", 1)[1].split("\n\n", 1)[0]
     names = tuple(line.split()[0] for line in listed.splitlines())
     assert names == online_methods() and "batch-ls" in METHODS and "batch-ls" not in names
+
+
+@pytest.mark.parametrize("command", ["identify", "validate"])
+def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, config, capsys, command, monkeypatch):
+    # --plot result.pdf wrote PNG bytes under that name (a PDF viewer does not open it), after the whole run
+    import servoid.cli as cli
+
+    def never(*a, **k):
+        raise AssertionError("the log was read: the run started")
+
+    monkeypatch.setattr(cli, "read_log", never)
+    extra = ["--parameters", str(tmp_path / "r.json")] if command == "validate" else []
+    assert main([command, str(tmp_path / "log.csv"), "-c", str(config), "--plot", str(tmp_path / "r.pdf"),
+                 *extra]) == 2
+    err = capsys.readouterr().err
+    assert f"--plot '{tmp_path / 'r.pdf'}': the figure is written as PNG; give a .png file name (not .pdf)" in err
+    assert not (tmp_path / "r.pdf").exists()

@@ -203,8 +203,17 @@ def _log_path(args, cfg) -> str:
     raise ServoidError("no log given: name the log file (servoid identify LOG -c CONFIG) or set [log] path in the config")
 
 
+def _check_plot(path: str | None) -> None:
+    """Refuse a ``--plot`` file named for another format than PNG, before any work (``--plot result.pdf`` wrote PNG
+    bytes under that name, which a PDF viewer does not open)."""
+    suffix = Path(path).suffix if path else ""
+    if suffix and suffix.lower() != ".png":
+        raise ServoidError(f"--plot {path!r}: the figure is written as PNG; give a .png file name (not {suffix})")
+
+
 def _cmd_identify(args) -> int:
     cfg = _config_of(args)
+    _check_plot(args.plot)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     check_distinct_outputs((args.json, args.plot))
@@ -231,6 +240,7 @@ def _cmd_identify(args) -> int:
 
 def _cmd_validate(args) -> int:
     cfg = _config_of(args)
+    _check_plot(args.plot)
     for p in (args.json, args.plot):
         _check_new(p, args.force)
     check_distinct_outputs((args.json, args.plot))
