@@ -412,3 +412,44 @@ def test_a_dead_input_channel_is_named_by_the_batch_ls_not_its_rank():
     with pytest.raises(ServoidError, match=r"^the logged input .* is constant \(0\) over the record.*map \[log\] "
                                            r"input.*the batch LS cannot separate .*linearly dependent"):
         servoid.identify(log, cfg, "batch-ls")
+
+
+AXIS = """
+[plant]
+parameters = ["a", "fc", "k", "off", "b"]
+regressor = ["-velocity", "-tanh(0.5*velocity)", "-position", "1", "input"]
+theta = [5.0, 300.0, 20.0, 50.0, 2000.0]
+[controller]
+kp = 0.5
+kd = 0.02
+velocity_source = "difference"
+[reference]
+kind = "sines"
+amplitudes = [40.0, 15.0]
+frequencies = [2.0, 7.0]
+offset = 10.0
+[sensor]
+resolution = 0.001
+[simulation]
+duration = 2.0
+sample_time = 0.001
+[identifier]
+uncertainty = "none"
+weights = "rule"
+"""
+
+
+def test_a_shadow_that_diverges_on_a_wrong_signed_input_gain_says_so():
+    """A user's belt axis (mm) with theta0's input gain negative: the default method's shadow diverged (at 13.5 s with
+    b0 = -2000; at 0.4 s with -20000) and the run
+    stopped with "use a smaller shadow_tau or start closer (theta0)", nothing of the sign (a divergence the run
+    survives is warned with it, above); the streaming path alike."""
+    import servoid
+
+    log = servoid.simulate(servoid.load_config(AXIS))
+    cfg = servoid.load_config(AXIS + "theta0 = [5.0, 300.0, 20.0, 50.0, -20000.0]\n")
+    for run in (servoid.identify, servoid.identification.identify_streaming):
+        with pytest.raises(servoid.ServoidError, match=r"shadow estimation system's position is not finite .*; "
+                                                       r"identifier\.theta0 gives the input gain -2e\+04, of the opposite "
+                                                       r"sign to the controller's kp = 0\.5"):
+            run(log, cfg)

@@ -10,6 +10,7 @@ runs it sample by sample with the fault guard and checkpoints (:mod:`servoid.str
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import math
@@ -133,7 +134,8 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
     vel, acc, rv = inputs_for(log, config, est)
-    hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
+    with _diverged_with_hint(config):
+        hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
     if not hist.active.any():
         raise ServoidError(_never_started(est, log, method, config))
     # a copy: the result's settings are the user's to change, the configuration's table is not
@@ -472,6 +474,20 @@ def _divergence_hint(config: Config) -> str:
     return ""
 
 
+@contextlib.contextmanager
+def _diverged_with_hint(config: Config):
+    """An estimation system that diverged so far that the run stops (proposed-corrected's shadow left the finite
+    numbers) is raised with :func:`_divergence_hint`, as a divergence the run survives is warned with it: a user's
+    theta0 with the input gain's sign flipped was told only "use a smaller shadow_tau or start closer (theta0)"."""
+    try:
+        yield
+    except ServoidError as exc:
+        hint = _divergence_hint(config)
+        if not hint or "diverged" not in str(exc) or type(exc) is not ServoidError:
+            raise
+        raise ServoidError(f"{exc}{hint}") from None
+
+
 def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
     """The sensor check: the record's positions against the grid of the method's ``quantum`` where it rounds its
     model to one, else of the configured ``[sensor]`` step (the twins, the noise floor and the controller check
@@ -766,7 +782,8 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
         log, c, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume))
     if chosen is not None:
         return chosen
-    run = stream(log, config, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume)
+    with _diverged_with_hint(config):
+        run = stream(log, config, method, checkpoint=checkpoint, checkpoint_every=checkpoint_every, resume=resume)
     online, est, hist, start = run.online, run.estimator, run.history, run.start
     n, active, phi = len(log), hist.active, hist.extras["phi"]
     if start == 0 and not active.any():
