@@ -264,6 +264,12 @@ def test_validate_refuses_a_parameter_the_plant_does_not_have():
                                            r"which has \['a', 'b', 'c', 'beta'\]"):
         validate(log, cfg, {**params, "gamma": 1.0})
     assert set(validate(log, cfg, params).parameters) == set(params)
+    # another plant's result (a pendulum's beside this servo's config) was told only which names are missing
+    other = {"a": 0.35, "g1": 13.0, "g2": 1.0, "b": 87.0}
+    with pytest.raises(ServoidError, match=r"parameters: \['c', 'beta'\] missing; the config's plant has \['a', 'b', "
+                                           r"'c', 'beta'\], and it has \['g1', 'g2'\], which the plant has not: a "
+                                           r"result of another plant\?"):
+        validate(log, cfg, other)
 
 
 # -- sample times the default window does not divide; the dirty derivative ------------------------------------

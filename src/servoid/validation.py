@@ -121,9 +121,12 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         parameters = parameters.parameter_values
     if isinstance(parameters, dict):
         missing = [n for n in names if n not in parameters]
-        if missing:
-            raise ServoidError(f"parameters: {missing} missing; the config's plant has {list(names)}")
         unknown = [n for n in parameters if n not in names]
+        if missing:
+            # a result of another plant (a pendulum's file beside an axis's config) was told only what is missing
+            other = (f", and it has {unknown}, which the plant has not: a result of another plant? give the JSON that "
+                     "servoid identify --json wrote for this config" if unknown else "")
+            raise ServoidError(f"parameters: {missing} missing; the config's plant has {list(names)}{other}")
         if unknown:
             # a name the plant does not have would be silently left out of the re-simulation: a model of another
             # plant, or a renamed parameter
