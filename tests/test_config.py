@@ -399,3 +399,15 @@ def test_a_log_given_as_the_configuration_is_named_so(tmp_path):
     with pytest.raises(ConfigError, match=r"not valid TOML") as exc:
         servoid.load_config(bad)
     assert "looks like a log" not in str(exc.value)
+
+
+def test_a_reference_sine_above_the_nyquist_frequency_is_refused():
+    # frequencies of 2000 and 7000 rad/s at 1 kHz were simulated without a word (the loop saw an alias)
+    raw = example_raw("servo-benchmark")
+    raw["reference"] = {"kind": "sines", "amplitudes": [1.0, 0.5], "frequencies": [2000.0, 7000.0]}
+    with pytest.raises(ConfigError, match=r"reference\.frequencies = \[2000\.0, 7000\.0\]: 7000 rad/s is at or above "
+                                          r"the loop's Nyquist frequency pi / sample_time = 3141\.6 rad/s \(\[simulation\] "
+                                          r"sample_time 0\.001 s\)"):
+        parse_config(raw)
+    raw["reference"]["frequencies"] = [2.0, 3000.0]          # below it: read (the loop's bandwidth is the user's)
+    assert parse_config(raw).reference.frequencies == (2.0, 3000.0)

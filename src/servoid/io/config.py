@@ -228,6 +228,19 @@ def _reference(sec: dict, base: Path | None = None) -> Reference | None:
                       "'preset' (name = 'xd0'..'xd4') or 'table' (file = a CSV of the reference: moves, steps)")
 
 
+def _sines_below_nyquist(reference: SinesReference, h: float, given: bool) -> None:
+    """A reference sine at or above the sampled loop's Nyquist frequency ``pi / h`` is an alias in every sample the
+    loop takes (2000 and 7000 rad/s, Hz times 1000 or rad/s mistyped, were simulated at 1 kHz without a word)."""
+    w = max(float(v) for v in reference.frequencies)
+    nyquist = math.pi / h
+    if w >= nyquist:
+        where = "[simulation] sample_time" if given else "[simulation] sample_time's default"
+        raise ConfigError("reference.frequencies", list(reference.frequencies),
+                          f"{w:g} rad/s is at or above the loop's Nyquist frequency pi / sample_time = {nyquist:.5g} "
+                          f"rad/s ({where} {h:g} s): the sampled loop sees only an alias of it; frequencies are in "
+                          "rad/s (2 pi f for f in Hz), of a motion the loop can follow (well below its bandwidth)")
+
+
 def _build(cls, key: str, sec: dict, **extra):
     try:
         return cls(**sec, **extra)
@@ -286,6 +299,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if "change_theta" in sim:
         sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size)
     simulation = _build(SimulationConfig, "simulation", sim)
+    if isinstance(reference, SinesReference) and reference.frequencies:
+        _sines_below_nyquist(reference, simulation.sample_time, "sample_time" in sim)
 
     i = dict(_section(raw, "identifier"))
     method = i.pop("method", "proposed")
