@@ -411,3 +411,22 @@ def test_a_reference_sine_above_the_nyquist_frequency_is_refused():
         parse_config(raw)
     raw["reference"]["frequencies"] = [2.0, 3000.0]          # below it: read (the loop's bandwidth is the user's)
     assert parse_config(raw).reference.frequencies == (2.0, 3000.0)
+
+
+@pytest.mark.parametrize("physical, fix", [
+    # names = { a = "M" } reported a's value as the inertia M; { a = "F", c = "F" } dropped a's; a name for the input
+    # parameter was ignored
+    ({"gain": 10.0, "names": {"a": "M", "c": "Fc"}}, r"physical\.names = .*: 'M' names the inertia and a: each "
+                                                     r"physical value needs a name of its own"),
+    ({"gain": 10.0, "names": {"a": "F", "c": "F"}}, r"'F' names a and c: each physical value needs a name of its own"),
+    ({"gain": 10.0, "names": {"b": "Kb"}}, r"physical\.names\.b = 'Kb': b is the input term's parameter, whose "
+                                           r"physical value is the inertia \(gain / b\): name it with physical\.inertia"),
+])
+def test_physical_names_that_would_lose_a_value_are_refused(physical, fix):
+    raw = example_raw("servo-benchmark")
+    raw["physical"] = physical
+    with pytest.raises(ConfigError, match=fix):
+        parse_config(raw)
+    raw["physical"] = {"gain": 10.0, "names": {"a": "Fv", "c": "G"}}
+    assert parse_config(raw).physical.physical_names(("a", "b", "c", "beta"), parse_config(raw).plant.phi) == \
+        ["M", "Fv", "G", "beta*M"]

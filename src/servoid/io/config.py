@@ -348,7 +348,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         if bad:
             raise ConfigError(f"physical.names.{bad[0]}", physical.names[bad[0]],
                               f"not a plant parameter; parameters are {list(plant.parameters)}")
-        physical.input_index(plant.phi)
+        physical.check_names(plant.parameters, plant.phi)
 
     faults = _build(FaultConfig, "faults", _section(raw, "faults")) if "faults" in raw else None
 

@@ -46,6 +46,38 @@ class PhysicalMap:
             raise ConfigError("physical", self.gain, "the physical map needs exactly one linear 'input' term in the regressor")
         return idx[0]
 
+    def check_names(self, parameters, regressor: Regressor) -> None:
+        """Refuse names that would lose or mislabel a physical value: a name for the input term's parameter (its
+        value is the inertia's, named by ``inertia``), and two values with one name (``names = { a = "M" }`` reported
+        Fv as the inertia M; ``{ a = "F", fc = "F" }`` dropped a's value).
+
+        Parameters
+        ----------
+        parameters : sequence of str
+            The plant's parameters, in the regressor's order.
+        regressor : Regressor
+
+        Raises
+        ------
+        ConfigError
+            Naming the key, the value and the fix.
+        """
+        if not isinstance(self.inertia, str) or not self.inertia:
+            raise ConfigError("physical.inertia", self.inertia, "give the inertia's name, e.g. \"M\" or \"J\"")
+        b = parameters[self.input_index(regressor)]
+        if b in self.names:
+            raise ConfigError(f"physical.names.{b}", self.names[b],
+                              f"{b} is the input term's parameter, whose physical value is the inertia "
+                              f"(gain / {b}): name it with physical.inertia = {self.names[b]!r} instead")
+        shown = self.physical_names(parameters, regressor)
+        owners = ["the inertia"] + [p for p in parameters if p != b]
+        for name in dict.fromkeys(shown):
+            who = [o for o, n in zip(owners, shown) if n == name]
+            if len(who) > 1:
+                raise ConfigError("physical.names", self.names,
+                                  f"{name!r} names {' and '.join(who)}: each physical value needs a name of its own "
+                                  "(one would replace the other in the results)")
+
     def physical_names(self, parameters, regressor: Regressor) -> list[str]:
         b = self.input_index(regressor)
         return [self.inertia] + [self.names.get(p, f"{p}*{self.inertia}") for i, p in enumerate(parameters) if i != b]
