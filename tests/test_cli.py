@@ -273,3 +273,16 @@ def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, co
     err = capsys.readouterr().err
     assert f"--plot '{tmp_path / 'r.pdf'}': the figure is written as PNG; give a .png file name (not .pdf)" in err
     assert not (tmp_path / "r.pdf").exists()
+
+
+def test_running_out_of_memory_is_an_error_line_not_a_traceback(tmp_path, config, capsys, monkeypatch):
+    import servoid.cli as cli
+
+    def huge(*a, **k):
+        raise MemoryError("Unable to allocate 7.28 TiB")
+
+    monkeypatch.setattr(cli, "simulate", huge)
+    assert main(["simulate", str(config), "-o", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("servoid: error: out of memory: the run needs more memory than this machine has")
+    assert not (tmp_path / "x.csv").exists()

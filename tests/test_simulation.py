@@ -384,3 +384,16 @@ def test_a_replay_reads_the_recorded_reference_at_an_epoch_clocks_rounded_stamps
     a, b = servoid.identify(log, cfg, "proposed"), servoid.identify(epoch, cfg, "proposed")
     np.testing.assert_array_equal(a.theta, b.theta)
     np.testing.assert_allclose(b.std, a.std, rtol=1e-6)
+
+
+def test_a_simulation_too_large_for_the_memory_is_refused_before_allocating():
+    # duration = 1e9 s at 1 kHz ended in numpy's MemoryError traceback ("Unable to allocate 7.28 TiB")
+    from servoid.simulation import closed_loop
+
+    if closed_loop.machine_memory() is None:
+        pytest.skip("the system does not report its memory")
+    cfg = config_from("servo-benchmark", simulation={"duration": 1e9})
+    with pytest.raises(servoid.ConfigError, match=r"simulation\.duration = 1000000000\.0: 1000000000001 samples at "
+                                                  r"sample_time = 0\.001 s need about .* GiB for the simulated log, "
+                                                  r"more than this machine's"):
+        servoid.simulate(cfg)

@@ -894,6 +894,11 @@ def main(argv=None) -> int:
         print(f"servoid: error: {exc.strerror or exc} ({exc.filename or 'output'}); check the path and its "
               "permissions, and the free disk space", file=sys.stderr)
         return 2
+    except MemoryError:
+        # a run too large for this machine (a huge log or duration) ended in numpy's traceback
+        print("servoid: error: out of memory: the run needs more memory than this machine has; use a shorter record "
+              "(or log), or fewer --cores", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("servoid: interrupted", file=sys.stderr)
         return 130

@@ -12,6 +12,7 @@ generator seeded by ``[sensor] seed`` (or passed in).  The loop itself is the co
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ from ..sensing.encoder import SensorConfig
 from .kernels import LOST_TRACK_RATIO, closed_loop, track_tail
 
 __all__ = ["SimulationConfig", "simulate_closed_loop", "reference_tables", "plant_substeps", "DEFAULT_SUBSTEPS",
-           "lost_track", "LOST_TRACK_RATIO", "uncontrolled"]
+           "lost_track", "LOST_TRACK_RATIO", "uncontrolled", "machine_memory", "SIMULATED_SAMPLE_BYTES"]
 
 #: RK4 substeps per sample where neither the configuration nor the model sets them (a term whose slope is
 #: unbounded, ``position^3`` or ``sign(velocity)``), and the ceiling of a derived count.
@@ -115,6 +116,7 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     """
     theta = plant.theta_array() if theta is None else np.asarray(theta, dtype=float)
     h, n = simulation.sample_time, simulation.samples
+    _check_memory(simulation, n)
     m = plant_substeps(plant, simulation, theta)
     extra = np.zeros(n) if additive_input is None else np.asarray(additive_input, dtype=float)
     if extra.shape != (n,):
@@ -179,6 +181,29 @@ def uncontrolled(plant: Plant, theta, key: str = "plant.theta") -> tuple | None:
                 "command never reaches the plant and no kp, kd can make it follow the reference; give the actuator's "
                 "gain")
     return None
+
+
+#: bytes a simulated sample takes: the log's eight columns, the additive input and the reference's tables
+SIMULATED_SAMPLE_BYTES = 11 * 8
+
+
+def machine_memory() -> int | None:
+    """This machine's physical memory in bytes, or None where the system does not say (not POSIX)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _check_memory(simulation: SimulationConfig, n: int) -> None:
+    """Refuse a run whose log cannot fit in this machine's memory, before allocating it (duration = 1e9 s at 1 kHz
+    ended in a numpy MemoryError traceback asking for 7.28 TiB)."""
+    need, have = n * SIMULATED_SAMPLE_BYTES, machine_memory()
+    if have is not None and need > have:
+        raise ConfigError("simulation.duration", simulation.duration,
+                          f"{n} samples at sample_time = {simulation.sample_time:g} s need about {need / 2**30:.3g} GiB "
+                          f"for the simulated log, more than this machine's {have / 2**30:.3g} GiB; give a shorter "
+                          "duration (a record of tens of loop time constants identifies the plant)")
 
 
 def lost_track(t, x, r, x0: float, step: float = 0.0):
