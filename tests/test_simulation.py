@@ -397,3 +397,27 @@ def test_a_simulation_too_large_for_the_memory_is_refused_before_allocating():
                                                   r"sample_time = 0\.001 s need about .* GiB for the simulated log, "
                                                   r"more than this machine's"):
         servoid.simulate(cfg)
+
+
+def test_a_loop_near_the_float_limit_is_judged_without_a_numpy_warning():
+    # sensor noise_std = 1e300: "RuntimeWarning: overflow encountered in square" was printed above the error
+    import warnings
+
+    from servoid.simulation.closed_loop import lost_track
+
+    t = np.arange(200) * 1e-3
+    x = np.where(np.arange(200) % 2, 1e300, -1e300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert "varies by inf" in lost_track(t, x, np.zeros(200), 0.0, 0.001)
+
+
+def test_an_absurd_sample_count_is_written_as_a_number_one_can_read():
+    from servoid.simulation import closed_loop
+
+    if closed_loop.machine_memory() is None:
+        pytest.skip("the system does not report its memory")
+    # sample_time = 1e-300: the refusal printed the count's 302 digits
+    cfg = config_from("servo-benchmark", simulation={"duration": 15.0, "sample_time": 1e-300})
+    with pytest.raises(servoid.ConfigError, match=r"duration = 15\.0: 1\.5e\+301 samples at sample_time = 1e-300 s"):
+        servoid.simulate(cfg)

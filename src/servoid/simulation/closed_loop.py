@@ -201,7 +201,7 @@ def _check_memory(simulation: SimulationConfig, n: int) -> None:
     need, have = n * SIMULATED_SAMPLE_BYTES, machine_memory()
     if have is not None and need > have:
         raise ConfigError("simulation.duration", simulation.duration,
-                          f"{n} samples at sample_time = {simulation.sample_time:g} s need about {need / 2**30:.3g} GiB "
+                          f"{n if n < 10**15 else f'{float(n):.3g}'} samples at sample_time = {simulation.sample_time:g} s need about {need / 2**30:.3g} GiB "
                           f"for the simulated log, more than this machine's {have / 2**30:.3g} GiB; give a shorter "
                           "duration (a record of tens of loop time constants identifies the plant)")
 
@@ -221,7 +221,8 @@ def lost_track(t, x, r, x0: float, step: float = 0.0):
     if n < 10 or not scale > 0.0:
         return None
     tail = slice(track_tail(n), n)
-    err = float(np.std(x[tail] - r[tail]))
+    with np.errstate(over="ignore", invalid="ignore"):     # a state near the float limit: inf, not a RuntimeWarning
+        err = float(np.std(x[tail] - r[tail]))
     if not err > LOST_TRACK_RATIO * scale:
         return None
     span = "the last tenth of the run" if n - tail.start == n // 10 else f"the run's last {n - tail.start} samples"
