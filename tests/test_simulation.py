@@ -421,3 +421,12 @@ def test_an_absurd_sample_count_is_written_as_a_number_one_can_read():
     cfg = config_from("servo-benchmark", simulation={"duration": 15.0, "sample_time": 1e-300})
     with pytest.raises(servoid.ConfigError, match=r"duration = 15\.0: 1\.5e\+301 samples at sample_time = 1e-300 s"):
         servoid.simulate(cfg)
+
+
+def test_a_loop_that_diverges_at_its_first_sample_names_the_input():
+    # kp = 1e308 on a user's axis: "the closed loop diverged at t = 0 s (position 0)" gave no cause; the input there
+    # was inf (here, at the servo's first step, 5.2e+305)
+    cfg = config_from("servo-benchmark", controller={"kp": 1e308}, simulation={"duration": 0.1})
+    with pytest.raises(servoid.ConfigError, match=r"kp = 1e\+308.*diverged at t = 0\.001 s \(position 2\.287e-05, "
+                                                  r"input 5\.2e\+305\)"):
+        servoid.simulate(cfg)

@@ -146,14 +146,15 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
                                extra[split:], *(c[split:] for c in cols))
         bad = -1 if tail < 0 else split + tail
     if bad >= 0:
+        # the input beside the position: kp = 1e308 read "diverged at t = 0 s (position 0)", the input inf unsaid
+        at = f"position {cols[5][bad]:.4g}, input {cols[4][bad]:.4g}"
         why = (uncontrolled(plant, theta) if bad < split else
                uncontrolled(plant, simulation.change_theta, "simulation.change_theta"))
         if why is not None:
-            raise ConfigError(why[0], why[1], f"the closed loop diverged at t = {cols[0][bad]:.4g} s (position "
-                                              f"{cols[5][bad]:.4g}); {why[2]}")
+            raise ConfigError(why[0], why[1], f"the closed loop diverged at t = {cols[0][bad]:.4g} s ({at}); {why[2]}")
         raise ConfigError(
             "controller", {"kp": controller.kp, "kd": controller.kd},
-            f"the closed loop diverged at t = {cols[0][bad]:.4g} s (position {cols[5][bad]:.4g}); use gains that "
+            f"the closed loop diverged at t = {cols[0][bad]:.4g} s ({at}); use gains that "
             "stabilise this plant or a smaller sample time",
         )
     t, y, r, rv, u, x, v, a = cols
