@@ -286,3 +286,10 @@ def test_running_out_of_memory_is_an_error_line_not_a_traceback(tmp_path, config
     err = capsys.readouterr().err
     assert err.startswith("servoid: error: out of memory: the run needs more memory than this machine has")
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("argv", [["demo", "--example", "servo-bench"], ["simulate", "servo-benchmak", "-o", "x.csv"]])
+def test_a_misspelt_example_names_the_example_meant(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    assert "(did you mean 'servo-benchmark'?)" in capsys.readouterr().err

@@ -39,7 +39,7 @@ from .api import example_path, examples, identify, load_config, simulate
 from .control.pd import VELOCITY_SOURCES
 from .atomic import (atomic_paths, atomic_write_bytes, atomic_write_json, atomic_write_text,
                      check_distinct_outputs, check_output, check_output_dir, ensure_writable_dir)
-from .errors import ServoidError
+from .errors import ServoidError, did_you_mean
 from .estimators.registry import METHODS as REGISTRY, online_methods
 from .export import to_json_dict
 from .identification import identify_streaming
@@ -74,11 +74,11 @@ def _config(arg: str, option: str | None = None):
         return load_config(example_path(arg))
     names = ", ".join(examples())
     if option == "--example":
-        raise ServoidError(f"--example {arg!r} is not a shipped example; choose one of: {names} "
-                           "(servoid examples lists them with their files)")
+        raise ServoidError(f"--example {arg!r} is not a shipped example{did_you_mean(arg, examples())}; choose one "
+                           f"of: {names} (servoid examples lists them with their files)")
     if not arg.endswith(".toml") and p.name == arg:             # a bare name, not a path
-        raise ServoidError(f"config {arg!r} is neither a file nor a shipped example; give a config file's path or "
-                           f"one of the examples: {names}")
+        raise ServoidError(f"config {arg!r} is neither a file nor a shipped example{did_you_mean(arg, examples())}; "
+                           f"give a config file's path or one of the examples: {names}")
     return load_config(p)
 
 
