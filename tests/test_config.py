@@ -430,3 +430,18 @@ def test_physical_names_that_would_lose_a_value_are_refused(physical, fix):
     raw["physical"] = {"gain": 10.0, "names": {"a": "Fv", "c": "G"}}
     assert parse_config(raw).physical.physical_names(("a", "b", "c", "beta"), parse_config(raw).plant.phi) == \
         ["M", "Fv", "G", "beta*M"]
+
+
+@pytest.mark.parametrize("log, key, other", [
+    # reference = "position": both read the position; only the controller check's mismatch hinted at it
+    ({"reference": "position"}, "reference", 'position = "position", its default'),
+    ({"position": "qm", "input": "qm"}, "position", 'input = "qm"'),
+])
+def test_one_column_for_two_of_the_loops_signals_is_refused(log, key, other):
+    raw = example_raw("servo-benchmark")
+    raw["log"] = log
+    with pytest.raises(ConfigError, match=rf"log\.{key} = .*: the column .* is read for .* too \({re.escape(other)}\): "
+                                          r"each of the loop's signals needs its own column"):
+        parse_config(raw)
+    raw["log"] = {"position": "qm", "reference": "qg", "true_position": "qm"}   # a true_* column may repeat one
+    assert parse_config(raw).log.columns["true_position"] == "qm"

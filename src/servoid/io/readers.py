@@ -144,7 +144,27 @@ class LogOptions:
             else:
                 raise ConfigError(f"log.{k}", v, f"unknown key{did_you_mean(k, (*LOG_COLUMNS, *LOG_OPTION_KEYS))}; "
                                                  f"[log] maps {list(LOG_COLUMNS)} and takes {list(LOG_OPTION_KEYS)}")
+        _distinct_loop_columns(cols)
         return cls(cols, **opts)
+
+
+#: the closed loop's signals: each is a column of its own
+LOOP_COLUMNS = ("t", "position", "reference", "reference_velocity", "input", "additive_input")
+
+
+def _distinct_loop_columns(cols: dict) -> None:
+    """Refuse two of the loop's signals read from one column (``reference = "position"``: both fields read the
+    position, and only the controller check's mismatch said something was wrong)."""
+    mapping = {f: cols.get(f, f) for f in LOOP_COLUMNS}
+    for f in LOOP_COLUMNS:
+        same = [g for g in LOOP_COLUMNS if g != f and mapping[g] == mapping[f]]
+        if same:
+            mapped = f if f in cols else same[0]
+            other = same[0] if mapped == f else f
+            raise ConfigError(f"log.{mapped}", mapping[f],
+                              f"the column '{mapping[f]}' is read for {other} too ({other} = \"{mapping[other]}\""
+                              f"{'' if other in cols else ', its default'}): each of the loop's signals needs its own "
+                              f"column; map {mapped} to the column that holds it, or rename the file's column")
 
 
 def _nan_columns(opts: "LogOptions") -> tuple:
