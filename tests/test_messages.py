@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import slow_without_jit
 
 import servoid
 from servoid.cli import build_parser, main
@@ -453,3 +454,34 @@ def test_a_shadow_that_diverges_on_a_wrong_signed_input_gain_says_so():
                                                        r"identifier\.theta0 gives the input gain -2e\+04, of the opposite "
                                                        r"sign to the controller's kp = 0\.5"):
             run(log, cfg)
+
+
+@slow_without_jit
+def test_an_estimate_held_at_theta0_by_its_prior_says_so(monkeypatch):
+    """The belt axis logged in km with no [reference] of sines (a recorded log's configuration): the default prior,
+    weighed for 4 position units per s^2, held the default method 0.01-1 % from theta0 while the batch LS found the
+    plant; it was told only that every parameter disagrees with the batch LS by -50 %."""
+    import re
+
+    import servoid
+    import servoid.assessment
+
+    # the model-corrected batch LS to compare with, as by default (the suite without the JIT sets the low-pass one)
+    monkeypatch.setattr(servoid.assessment, "COMPARE_DERIVATIVES", None)
+    km = (AXIS.replace("-tanh(0.5*velocity)", "-tanh(0.5e6*velocity)").replace("kp = 0.5", "kp = 0.5e6")
+          .replace("kd = 0.02", "kd = 0.02e6").replace("theta = [5.0, 300.0, 20.0, 50.0, 2000.0]",
+                                                       "theta = [5.0, 300e-6, 20.0, 50e-6, 2000e-6]")
+          .replace("amplitudes = [40.0, 15.0]", "amplitudes = [40e-6, 15e-6]").replace("offset = 10.0", "offset = 10e-6")
+          .replace("resolution = 0.001", "resolution = 1e-9").replace("duration = 2.0", "duration = 5.0")
+          .replace('uncertainty = "none"', 'uncertainty = "twins"\ntwins = 2'))
+    log = servoid.simulate(servoid.load_config(km))
+    recorded = re.sub(r"\[reference\]\n(.*\n){4}", "", km) + "theta0 = [2.5, 150e-6, 10.0, 25e-6, 1000e-6]\n"
+    res = servoid.identify(log, servoid.load_config(recorded))
+    assert any("disagrees with the batch LS" in w for w in res.warnings)
+    assert any(w.startswith("a, fc, k, off and b moved from theta0 less than a tenth of the way to the batch LS's "
+                            "values: the method barely left its start, so its prior (P0) held it") for w in res.warnings)
+    # the same record in mm, as the file holds it: the method leaves its start, and nothing of the kind is said
+    mm = servoid.identify(servoid.simulate(servoid.load_config(AXIS.replace("duration = 2.0", "duration = 5.0"))),
+                          servoid.load_config(AXIS.replace("duration = 2.0", "duration = 5.0")
+                                              .replace('uncertainty = "none"', 'uncertainty = "twins"\ntwins = 2')))
+    assert not any("tenth of the way" in w for w in mm.warnings)

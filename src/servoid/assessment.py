@@ -168,6 +168,29 @@ def disagreement(name: str, theta: float, reference: float, combined_std: float)
             f"({pct}, {_num(abs(diff) / combined_std, 2)} times their combined std)")
 
 
+#: an on-line estimate that moved from theta0 less than this fraction of its distance to the batch LS's value, where
+#: the two disagree, was held at its start
+HELD_AT_START = 0.1
+
+
+def _held_at_start(theta, reference, bad, names, config) -> str | None:
+    """Where every parameter that disagrees with the batch LS (indices ``bad``) moved from ``theta0`` less than
+    :data:`HELD_AT_START` of the way to the batch LS's value ``reference``, the method's prior held it at its start: a
+    review's axis logged in km without a [reference] of sines ended 0.006-3 % from theta0, 31-270 times nearer it than
+    the batch LS's values, and was told only that it disagrees with the batch LS by -50 %."""
+    th0 = np.asarray(config.theta0(), dtype=float)
+    theta, reference = np.asarray(theta, dtype=float), np.asarray(reference, dtype=float)
+    moved, left = np.abs(theta - th0), np.abs(theta - reference)
+    if not bad or not all(moved[i] < HELD_AT_START * left[i] for i in bad):
+        return None
+    return (f"{_names([names[i] for i in bad])} moved from theta0 less than a tenth of the way to the batch LS's "
+            "values: the method barely left its start, so its prior (P0) held it or the record did not excite it; "
+            "without a [reference] of sines the default prior assumes an acceleration of 4 position units per s^2, "
+            "and a log in um, nm, km or counts is far from it: read the log in base units (rad or m: [log] "
+            "position_scale), give the reference's sines in [reference], or give the method's P0 "
+            "(docs/configuration.md)")
+
+
 def _names(names) -> str:
     names = list(names)
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
@@ -978,6 +1001,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 "batch-ls shows them)" if own else "")
             for i in bad:
                 warnings.append(disagreement(names[i], theta[i], b.theta[i], comb[i]) + which)
+            stuck = _held_at_start(theta, b.theta, bad, names, config)
+            if stuck is not None:
+                warnings.append(stuck)
 
     # (d') the batch LS itself: does its answer depend on its own low-pass cut-off (a filter bias)?
     if compare and method == "batch-ls":
