@@ -1,7 +1,9 @@
 """Batch engine and sweeps: the fused kernel equals the Python pipeline, seeds are explicit,
 local and Dask runs agree, and the compiled closed loop matches its numpy twin."""
 
+import contextlib
 import copy
+import os
 
 import numpy as np
 import pytest
@@ -184,6 +186,46 @@ def test_ctrl_c_in_a_one_core_sweep_ends_interrupted_with_130_and_no_output(tmp_
         p.kill()
     assert p.returncode == 130, err
     assert "servoid: interrupted" in err and "SystemError" not in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="reads /proc")
+@pytest.mark.parametrize("cores", [1, 2])
+def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_output(tmp_path, cores):
+    # kill PID (a batch system's time limit, systemctl stop) killed the command outright: on --cores 2 its two
+    # workers were left waiting for jobs for ever (rc -15); now it ends as on Ctrl-C, workers first, rc 143
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_parallel import children, wait_gone
+
+    src = os.path.join(os.path.dirname(servoid.__file__), os.pardir)
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(src))
+    cmd = [sys.executable, "-c", "import sys; from servoid.cli import main; sys.exit(main())", "sweep",
+           "servo-benchmark", "--trials", "4000", "--noise-std", "1e-4", "--cores", str(cores), "--out",
+           str(tmp_path / "out")]
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True)
+    workers = []
+    try:
+        line = ""
+        while "started" not in line:
+            line = p.stderr.readline()
+            assert line, "the sweep ended before it started"
+        time.sleep(1.0)
+        workers = children(p.pid)
+        assert len(workers) == (2 if cores == 2 else 0)
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+        assert wait_gone(workers)
+    finally:
+        p.kill()
+        for w in workers:
+            with contextlib.suppress(OSError):
+                os.kill(w, signal.SIGKILL)
+    assert p.returncode == 143, err
+    assert "servoid: terminated (SIGTERM)" in err and "Traceback" not in err and "SystemError" not in err
     assert list(tmp_path.iterdir()) == []
 
 

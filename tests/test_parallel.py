@@ -50,3 +50,114 @@ def test_one_blas_thread_restores_the_variables_it_set(monkeypatch):
         assert os.environ["OPENBLAS_NUM_THREADS"] == os.environ["OMP_NUM_THREADS"] == "1"
         assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
     assert os.environ["OPENBLAS_NUM_THREADS"] == "3" and "OMP_NUM_THREADS" not in os.environ
+
+
+def _pid_after(seconds):
+    """The worker's pid, after ``seconds`` of sleep (a long job)."""
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (ended, not yet reaped) counts as ended
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="reads /proc")
+def test_a_pool_loop_ended_early_ends_its_workers_at_once_not_after_their_jobs():
+    # Ctrl-C (or SIGTERM, which the command line hands on as one) in the caller's loop: the pool's shutdown waited
+    # for the jobs already handed to the workers (a zoo plant: tens of seconds), and a SIGTERM left them running
+    import time
+
+    from contextlib import closing
+
+    parts = parallel_map(_pid_after, [0.0, 0.0, 30.0, 30.0, 30.0], cores=2)
+    with closing(parts):
+        first = next(parts)
+        time.sleep(0.3)                         # the two workers have taken their 30 s jobs
+        t0 = time.perf_counter()
+    assert time.perf_counter() - t0 < 5.0
+    assert wait_gone([first])
+
+
+def children(pid):
+    """The pids of the processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def wait_gone(pids, seconds=5.0):
+    """Whether every process of ``pids`` has ended within ``seconds``."""
+    import time
+
+    deadline = time.perf_counter() + seconds
+    while any(_alive(p) for p in pids) and time.perf_counter() < deadline:
+        time.sleep(0.05)
+    return not any(_alive(p) for p in pids)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="reads /proc")
+def test_a_caller_killed_outright_takes_its_workers_with_it():
+    # kill -9 (or the OOM killer) of a caller left its workers waiting for jobs for ever; SIGTERM of a caller
+    # without the command line's handler (a user's script) did the same
+    import signal
+    import subprocess
+    import sys
+
+    code = ("import sys, time\n"
+            "from servoid.parallel import parallel_map\n"
+            "def job(s):\n    time.sleep(s)\n    return s\n"
+            "parts = parallel_map(job, [0.0, 60.0, 60.0], cores=2)\n"
+            "next(parts)\nprint('running', flush=True)\ntime.sleep(60)\n")
+    for sig in (signal.SIGKILL, signal.SIGTERM):
+        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        workers = []
+        try:
+            assert p.stdout.readline().strip() == "running"
+            workers = children(p.pid)
+            assert len(workers) == 2
+            p.send_signal(sig)
+            p.wait(timeout=30)
+            assert wait_gone(workers), sig
+        finally:
+            p.kill()
+            p.wait()
+            for w in workers:                   # no orphans left behind when the test fails
+                if _alive(w):
+                    os.kill(w, signal.SIGKILL)
+
+
+def test_a_worker_ignores_ctrl_c_and_ends_on_sigterm():
+    # a forked worker inherits its caller's handlers: the command line's SIGTERM handler would have the worker take
+    # the signal for its job's error and go on (and Ctrl-C is the caller's to handle: it ends its workers)
+    import subprocess
+    import sys
+
+    code = ("import os, signal\n"
+            "signal.signal(signal.SIGTERM, lambda *a: None)\n"
+            "from servoid.parallel import _init_worker\n"
+            "_init_worker(os.getppid())\n"
+            "print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN, signal.getsignal(signal.SIGTERM) == "
+            "signal.SIG_DFL)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["True", "True"], out.stderr
+    # a worker whose caller has already gone (before its end could be tied to the caller's) ends at once
+    code = "import os\nfrom servoid.parallel import _init_worker\n_init_worker(os.getppid() + 1)\nprint('ran')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and "ran" not in out.stdout

@@ -18,8 +18,9 @@
 CONFIG may be a path or the name of a shipped example (servoid examples).
 Errors in the input are reported as one line naming the field, the value and the fix,
 with exit status 2; so is a command that had nothing to work on (``servoid live`` that received
-no valid sample, after writing its result).  An interrupt exits with status 130 (``servoid live``
-ends its run cleanly on SIGINT and SIGTERM instead).
+no valid sample, after writing its result).  An interrupt exits with status 130, SIGTERM with 143, each having
+ended its worker processes and left no output half-written (``servoid live`` ends its run cleanly on SIGINT and
+SIGTERM instead).
 """
 
 from __future__ import annotations
@@ -880,12 +881,43 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Within the block SIGTERM (``kill PID``, a batch system's time limit, ``systemctl stop``) does what Ctrl-C does:
+    it is handed to the SIGINT handler of the moment, so that a study's worker processes end with it and no output
+    is half-written (a held signal stays held: compiled kernels, the renames of a set of outputs).  It killed the
+    process outright: ``servoid sweep --cores 2`` left its two workers waiting for jobs for ever.  Yields a list
+    that holds the signal once it came; the main thread only, and the handler before it is restored after."""
+    import signal
+    import threading
+
+    came = []
+    if threading.current_thread() is not threading.main_thread():
+        yield came
+        return
+
+    def handler(signum, frame):
+        came.append(signum)
+        on_int = signal.getsignal(signal.SIGINT)
+        if callable(on_int):
+            on_int(signal.SIGINT, frame)
+        elif on_int != signal.SIG_IGN:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield came
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    terminated: list = []
     try:
         if getattr(args, "cores", None) is not None:
             check_cores(args.cores)                 # every command refuses --cores 0 and below alike, before any work
-        with one_blas_thread():
+        with one_blas_thread(), _terminate_as_interrupt() as terminated:
             return args.func(args)
     except ServoidError as exc:
         print(f"servoid: error: {exc}", file=sys.stderr)
@@ -900,6 +932,9 @@ def main(argv=None) -> int:
               "(or log), or fewer --cores", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if terminated:
+            print("servoid: terminated (SIGTERM)", file=sys.stderr)
+            return 143
         print("servoid: interrupted", file=sys.stderr)
         return 130
 

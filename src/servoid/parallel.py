@@ -19,6 +19,7 @@ record 7-11 % faster with one BLAS thread than with two.
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
@@ -57,6 +58,36 @@ def limit_to_one_blas_thread() -> None:
 
     os.environ.update({var: "1" for var in THREAD_VARIABLES})
     threadpool_limits(limits=1, user_api="blas")
+
+
+def _init_worker(caller: int) -> None:
+    """A local worker's start: one BLAS thread; Ctrl-C (SIGINT) ignored, as the caller ends its workers itself
+    (:func:`_pool_map`); SIGTERM's default action, not a handler a forked worker inherits from its caller (which
+    would take the signal for the job's error and go on); and, on Linux, an end with the caller's: a caller
+    killed outright (``kill -9``, the OOM killer) left its workers waiting for jobs for ever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        import ctypes
+
+        # PR_SET_PDEATHSIG = 1: SIGTERM when the process that forked this one ends
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):            # pragma: no cover - not Linux
+        pass
+    if os.getppid() != caller:                   # the caller ended before the line above
+        os._exit(1)
+    limit_to_one_blas_thread()
+
+
+def _end_workers(pool) -> None:
+    """End ``pool``'s worker processes now, the jobs they run included (``terminate_workers`` from Python 3.14)."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:                    # pragma: no cover - Python 3.14
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.terminate()
 
 
 def check_cores(cores: int | None) -> int:
@@ -117,9 +148,18 @@ def _pool_map(fn, jobs, cores):
     # forked workers inherit the kernels the caller compiled or loaded (fork is not every platform's default:
     # Python 3.14 starts workers from a server on Linux, and macOS and Windows spawn them)
     context = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=min(cores, len(jobs)), mp_context=context,
-                             initializer=limit_to_one_blas_thread) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(cores, len(jobs)), mp_context=context, initializer=_init_worker,
+                               initargs=(os.getpid(),))
+    try:
         yield from pool.map(fn, jobs)
+    except BaseException:
+        # an interrupt (Ctrl-C; SIGTERM, which the command line raises as one), a job's error or the caller's loop
+        # ended early (GeneratorExit): the workers end now.  The pool's own shutdown waited for the jobs already
+        # handed to them (a zoo plant: tens of seconds), and a SIGTERM left them running after their caller
+        _end_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _dask_map(fn, jobs, cores, dask, distributed):
