@@ -293,3 +293,17 @@ def test_a_misspelt_example_names_the_example_meant(tmp_path, capsys, monkeypatc
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     assert "(did you mean 'servo-benchmark'?)" in capsys.readouterr().err
+
+
+def test_load_change_interrupted_while_writing_leaves_none_of_its_files(tmp_path, monkeypatch):
+    # an interrupt after load-change.md and .csv were written left them, and the rerun without --force refused them
+    import servoid.experiments.load_change as lc
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(lc, "atomic_write_json", interrupted)
+    rows = [lc.LoadChangeRow("benchmark", "rls", "on", 0.5, 0, 1.5, 1.0, 0.2, 0.3, 0.1)]
+    with pytest.raises(KeyboardInterrupt):
+        lc.write_load_change(lc.LoadChangeResult(7, 2.0, 0.01, 5.0, rows, 1.0), tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

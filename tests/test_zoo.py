@@ -119,3 +119,23 @@ def test_full_zoo_on_the_test_seed():
     res = run_zoo(plants=48, seed=2)
     assert not [r for r in res.rows if r.raised]
     assert all(r.worst_percent < 1e-6 for r in res.by_method()[ORACLE_LS])
+
+
+def test_zoo_interrupted_while_writing_leaves_no_outputs_and_the_rerun_needs_no_force(tmp_path, monkeypatch, capsys):
+    # Ctrl-C while zoo.png was drawn left summary.md/csv, zoo.csv/json and plants.json, and the rerun without
+    # --force refused them as existing outputs
+    from servoid.experiments.zoo import ZooResult
+
+    def interrupted(self, path=None):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "zoo"
+    argv = ["zoo", "--plants", "1", "--duration", "2,2", "--methods", "batch-ls", "--cores", "1", "--out", str(out),
+            "--quiet"]
+    with monkeypatch.context() as m:
+        m.setattr(ZooResult, "plot", interrupted)
+        assert main(argv) == 130
+    assert sorted(p.name for p in out.iterdir()) == []
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert (out / "zoo.png").is_file() and (out / "zoo.json").is_file()

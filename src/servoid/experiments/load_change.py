@@ -39,7 +39,7 @@ import numpy as np
 
 from ..api import example_path, identify, load_config, simulate
 from ..assembly import build_estimator, inputs_for
-from ..atomic import atomic_write_json, atomic_write_text
+from ..atomic import atomic_paths, atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.change import ChangeConfig
 from ..estimators.rescale import ScaleProbe
@@ -291,21 +291,25 @@ def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: fl
 
 
 def write_load_change(result: LoadChangeResult, out) -> list:
-    """The summary (Markdown), every row (CSV, JSON) into ``out``, each file atomically."""
+    """The summary (Markdown), every row (CSV, JSON) into ``out``: every file or none
+    (:class:`~servoid.atomic.atomic_paths`)."""
     from pathlib import Path
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = result.summary()
-    atomic_write_text(out / "load-change.md", table.to_markdown() + "\n")
     recs = result.to_records()
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow([f.name for f in dataclasses.fields(LoadChangeRow)])
     for r in recs:
         w.writerow(list(r.values()))
-    atomic_write_text(out / "load-change.csv", buf.getvalue())
-    atomic_write_json(out / "load-change.json", {"seed": result.seed, "factor": result.factor, "band": result.band,
-                                                 "target": result.target, "seconds": result.seconds, "rows": recs},
-                      indent=1, newline=False, default=float)
+    with atomic_paths([out / f for f in LOAD_CHANGE_FILES]) as tmps:
+        tmp = dict(zip(LOAD_CHANGE_FILES, tmps))
+        atomic_write_text(tmp["load-change.md"], table.to_markdown() + "\n")
+        atomic_write_text(tmp["load-change.csv"], buf.getvalue())
+        atomic_write_json(tmp["load-change.json"], {"seed": result.seed, "factor": result.factor,
+                                                    "band": result.band, "target": result.target,
+                                                    "seconds": result.seconds, "rows": recs},
+                          indent=1, newline=False, default=float)
     return [out / f for f in LOAD_CHANGE_FILES]

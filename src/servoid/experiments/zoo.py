@@ -55,7 +55,7 @@ import numpy as np
 
 from ..api import identify, simulate
 from ..control.pd import VELOCITY_SOURCES
-from ..atomic import atomic_write_json, atomic_write_text
+from ..atomic import atomic_paths, atomic_write_json, atomic_write_text
 from ..errors import ServoidError
 from ..estimators.registry import METHODS, display_label
 from ..io.config import parse_config
@@ -423,7 +423,9 @@ ZOO_FILES = ("summary.md", "summary.csv", "zoo.csv", "zoo.json", "plants.json", 
 
 def write_zoo(result: ZooResult, out) -> list:
     """Write the summary (Markdown, CSV), every (plant, method) row (CSV, JSON), the plants'
-    configurations and the error-distribution figure into ``out``, each file atomically."""
+    configurations and the error-distribution figure into ``out``: every file or none
+    (:class:`~servoid.atomic.atomic_paths`; an interrupt while the figure was drawn left the other five, which
+    ``servoid zoo`` without ``--force`` then refused to overwrite)."""
     import csv
     import io
     from pathlib import Path
@@ -431,8 +433,6 @@ def write_zoo(result: ZooResult, out) -> list:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary, fams = result.summary(), result.family_table()
-    atomic_write_text(out / "summary.md", summary.to_markdown() + "\n\n" + fams.to_markdown() + "\n")
-    atomic_write_text(out / "summary.csv", summary.to_csv())
     recs = result.to_records()
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -443,10 +443,15 @@ def write_zoo(result: ZooResult, out) -> list:
                     r["silent_failure"], r["raised"], " | ".join(r["warnings"]),
                     " ".join(f"{e:.6g}" for e in r["error_percent"]),
                     "" if r["std"] is None else " ".join(f"{s:.6g}" for s in r["std"])])
-    atomic_write_text(out / "zoo.csv", buf.getvalue())
-    atomic_write_json(out / "zoo.json", {"seed": result.seed, "settings": result.settings, "seconds": result.seconds,
-                                         "rows": recs}, indent=1, newline=False, default=float)
-    atomic_write_json(out / "plants.json", [{"name": p.name, "family": p.family, "wn": p.wn, "zeta": p.zeta,
-                                             "config": p.raw} for p in result.plants], indent=1, newline=False)
-    result.plot(out / "zoo.png")
+    with atomic_paths([out / f for f in ZOO_FILES]) as tmps:
+        tmp = dict(zip(ZOO_FILES, tmps))
+        atomic_write_text(tmp["summary.md"], summary.to_markdown() + "\n\n" + fams.to_markdown() + "\n")
+        atomic_write_text(tmp["summary.csv"], summary.to_csv())
+        atomic_write_text(tmp["zoo.csv"], buf.getvalue())
+        atomic_write_json(tmp["zoo.json"], {"seed": result.seed, "settings": result.settings,
+                                            "seconds": result.seconds, "rows": recs},
+                          indent=1, newline=False, default=float)
+        atomic_write_json(tmp["plants.json"], [{"name": p.name, "family": p.family, "wn": p.wn, "zeta": p.zeta,
+                                                "config": p.raw} for p in result.plants], indent=1, newline=False)
+        result.plot(tmp["zoo.png"])
     return [out / f for f in ZOO_FILES]
