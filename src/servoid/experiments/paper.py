@@ -108,8 +108,12 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
     band_wins = [bool(np.isfinite(band(prop, i)) and all(band(prop, i) < band(o, i) for o in online)) for i in range(p)]
     score = sum(rms_wins) + sum(band_wins)
     verdict = "yes" if score == 2 * p else ("partly" if score else "no")
+    def at(r, i):
+        # outside the band at the end: "never", as Table 3's '-' (the report read "2 % band at inf s")
+        return f"{band(r, i):.3g} s" if np.isfinite(band(r, i)) else "never"
+
     ev = "; ".join(f"{name}: RMS {prop.rms[i]:.3g} vs " + ", ".join(f"{o.method} {o.rms[i]:.3g}" for o in online)
-                   + f", 2 % band at {band(prop, i):.3g} s vs " + ", ".join(f"{o.method} {band(o, i):.3g} s" for o in online)
+                   + f", in the 2 % band from {at(prop, i)} vs " + ", ".join(f"{o.method} {at(o, i)}" for o in online)
                    for i, name in enumerate(s6.parameters))
     out["faster"] = (verdict, f"lowest RMS error (60) for {sum(rms_wins)}/{p} parameters and first into the 2 % band "
                               f"for {sum(band_wins)}/{p} ({ev}); 'yes' means both for every parameter")
