@@ -61,6 +61,36 @@ def test_reproduce_reports_progress_before_the_first_study_ends(tmp_path, monkey
     assert "paper studies (14 runs, 8 s each)" in seen["stderr"]
 
 
+def test_reproduce_reports_the_zoo_plant_by_plant(tmp_path, monkeypatch):
+    # the zoo, the longest stage of reproduce (about 130 of 200 s), was one step: nothing on stderr from its start
+    # to its end
+    from types import SimpleNamespace
+
+    stream = io.StringIO()
+    during = []
+
+    def fake_zoo(*, plants, progress=None, **kw):
+        assert callable(progress), "the zoo is given no progress"
+        for _ in range(plants):
+            progress()
+            during.append(stream.getvalue().splitlines()[-1])
+        return None
+
+    def steps(n, out=None):
+        return lambda *, progress, **kw: (progress.advance(n), out)[1]
+
+    monkeypatch.setattr(report, "run_paper_study", steps(report.PAPER_RUNS, SimpleNamespace(claims={}, duration=8.0)))
+    monkeypatch.setattr(report, "run_emps_study", lambda: None)
+    monkeypatch.setattr(report, "run_accuracy_study", steps(report.accuracy_trials(True)))
+    monkeypatch.setattr(report, "run_benchmark", lambda: None)
+    monkeypatch.setattr(report, "run_zoo", fake_zoo)
+    monkeypatch.setattr(report, "write_report", lambda *a, **kw: [])
+    report.reproduce(tmp_path, quick=True, progress=stream, echo=lambda *a: None)
+    total = report.PAPER_RUNS + 1 + report.accuracy_trials(True) + 1 + 8 + 1
+    assert len(set(during)) > 1 and all("plant zoo (8 plants, seed 2)" in ln for ln in during)
+    assert stream.getvalue().splitlines()[-1].startswith(f"reproduce: {total}/{total} steps (writing the report)")
+
+
 @slow_without_jit
 def test_sweep_progress_on_stderr_and_quiet(capsys):
     assert main(["sweep", "duffing", "--trials", "2", "--cores", "1"]) == 0

@@ -256,7 +256,10 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
                 raise ServoidError(f"output {str(p)!r} exists; pass --force to overwrite the report in {str(out)!r} "
                                    "or choose another --out")
     t0 = time.perf_counter()
-    bar = Progress(PAPER_RUNS + 1 + accuracy_trials(quick) + 3, "reproduce", unit="steps", stream=progress)
+    plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
+    # one step per zoo plant: the zoo, the longest stage (about 130 of 200 s), was one step, silent to the end
+    bar = Progress(PAPER_RUNS + 1 + accuracy_trials(quick) + 1 + plants + 1, "reproduce", unit="steps",
+                   stream=progress)
     try:
         bar.stage(f"paper studies ({PAPER_RUNS} runs, {'8' if quick else '20'} s each)")
         study = run_paper_study(quick=quick, cores=cores, progress=bar)
@@ -268,14 +271,12 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
         bar.stage("differentiators")
         differentiators = run_benchmark()
         bar.advance()
-        plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
         runs = (f"{'quick' if quick else 'full'} run: the paper studies and the accuracy study "
                 f"{study.duration:g} s per simulation; the differentiator study the servo benchmark's full "
                 f"{differentiators_seconds():g} s record; the EMPS study the real record; the plant zoo {plants} "
                 f"plants of {span[0]:g}" + (f"-{span[1]:g}" if span[1] != span[0] else "") + " s")
         bar.stage(f"plant zoo ({plants} plants, seed 2)")
-        zoo = run_zoo(plants=plants, seed=2, duration=span, cores=cores)
-        bar.advance()
+        zoo = run_zoo(plants=plants, seed=2, duration=span, cores=cores, progress=bar.advance)
         bar.stage("writing the report")
         tables = write_report(study, out, started=t0, emps=emps, accuracy=accuracy, extra=[differentiators],
                               zoo=zoo, runs=runs)
