@@ -14,6 +14,7 @@ from naive import rk4_hold as naive_rk4
 import servoid
 from servoid.cli import main
 from servoid.experiments.montecarlo import SweepSpec, cell_label, run_sweep, summarize
+from servoid.errors import ServoidError
 from servoid.io.config import parse_config
 
 
@@ -227,6 +228,25 @@ def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_outpu
     assert p.returncode == 143, err
     assert "servoid: terminated (SIGTERM)" in err and "Traceback" not in err and "SystemError" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_a_sweep_whose_identifier_never_starts_is_refused_as_identify_refuses_it(method):
+    # a 0.3 s record, shorter than the 0.7 s window's warm-up (and rls's filter start-up): identify refuses it; the
+    # fused trials ended at theta0 and the table read a 20-50 % "bias" with no trial failed
+    raw = _raw(duration=0.3, noise_std=1e-4)
+    with pytest.raises(ServoidError, match=r"sweep trial 0 of cell 'noise cfg, ppr cfg' \(seed 5, method "
+                                           rf"{method}\): the identifier never started"):
+        run_sweep(SweepSpec(raw, trials=3, seed=5, method=method), cores=1, progress=None)
+
+
+def test_an_identification_error_in_a_worker_names_the_trial_its_cell_and_the_seed():
+    # raised in a worker process, the batch LS's refusal reached the user as the bare message
+    raw = _raw(duration=0.3)
+    raw["identifier"]["batch-ls"] = {"skip_start": 200, "skip_end": 200}
+    with pytest.raises(ServoidError, match=r"^sweep trial 0 of cell 'noise 0.0001, ppr cfg' \(seed 1, method "
+                                           r"batch-ls\): the record has 301 samples"):
+        run_sweep(SweepSpec(raw, trials=2, seed=1, method="batch-ls", noise_std=(1e-4,)), cores=2, progress=None)
 
 
 def test_a_perturbation_never_flips_a_sign_and_small_ones_are_the_plain_gaussian():

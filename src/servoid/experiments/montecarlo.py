@@ -119,21 +119,45 @@ class TrialResult:
     history: np.ndarray | None = None
 
 
+def _pipeline_config(spec: SweepSpec, cell_index: int) -> Config:
+    """A cell's configuration for the Python pipeline's trials."""
+    cfg = spec.cell_config(spec.cells()[cell_index])
+    # a trial keeps the estimates and their history only: no twins, no comparison, no warnings to compute; and
+    # the rule's weights, as the fused trials run them (no weights chosen on twins of each trial's record)
+    return replace(cfg, identifier=replace(cfg.identifier, uncertainty="none", weights="rule"))
+
+
+def _pipeline_trial(spec: SweepSpec, cfg: Config, cell_index: int, i: int, rng, truth, end):
+    """One trial through ``simulate`` and ``identify``: ``(theta_hat, band, status, history)``, or None when the
+    loop diverged.  An identification that raises names the trial, its cell and the seed (raised in a worker
+    process, it reached the user as the bare message)."""
+    try:
+        log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                                   rng=rng, theta=truth)
+    except ConfigError:
+        return None                         # the loop diverged (a non-finite state): a failed trial
+    try:
+        res = identify(log, cfg, spec.method)
+    except ServoidError as exc:
+        raise ServoidError(f"sweep trial {i} of cell {cell_label(spec.cells()[cell_index])!r} (seed {spec.seed}, "
+                           f"method {spec.method}): {exc}") from None
+    band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], end)
+    status = 3 if res.history.diverged else (2 if res.settings.get("refused_updates") else 0)
+    if lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), cfg.sensor.step):
+        status = 1
+    history = res.history.theta[:: spec.every].copy() if spec.keep_history else None
+    return res.theta.copy(), band, status, history
+
+
 def _run_chunk(args) -> list[TrialResult]:
     spec, cell_index, indices, kernel = args
     fused = kernel is not None
-    if fused:
-        theta_nom = kernel.theta
-    else:
-        cfg = spec.cell_config(spec.cells()[cell_index])
-        # a trial keeps the estimates and their history only: no twins, no comparison, no warnings to compute; and
-        # the rule's weights, as the fused trials run them (no weights chosen on twins of each trial's record)
-        cfg = replace(cfg, identifier=replace(cfg.identifier, uncertainty="none", weights="rule"))
-        theta_nom = np.array(cfg.plant.theta, dtype=float)
+    cfg = _pipeline_config(spec, cell_index)
+    theta_nom = kernel.theta if fused else np.array(cfg.plant.theta, dtype=float)
     # a plant that changes mid-run ([simulation] change_time, change_theta) ends at change_theta: the final estimates
     # and the 2 % band are judged against it, as identify's table does (they were judged against theta, the plant
     # before the change: a halved b identified to +34 % of its new value read -33 %)
-    change = spec.cell_config(spec.cells()[cell_index]).simulation.change_theta
+    change = cfg.simulation.change_theta
     final = None if change is None else np.asarray(change, dtype=float)
     children = np.random.SeedSequence([spec.seed, cell_index]).spawn(max(indices) + 1)
     out = []
@@ -141,30 +165,31 @@ def _run_chunk(args) -> list[TrialResult]:
         rows = (kernel.samples + spec.every - 1) // spec.every
         hist = np.empty((rows, theta_nom.size))
         t_hist = kernel.t[:: spec.every]
-    for i in indices:
+        theta0 = np.asarray(cfg.theta0(), dtype=float)
+
+    def draw(i):
         rng = np.random.Generator(np.random.PCG64(children[i]))
-        truth = perturbed(theta_nom, spec.perturb, rng) if spec.perturb else theta_nom
+        return rng, (perturbed(theta_nom, spec.perturb, rng) if spec.perturb else theta_nom)
+
+    for i in indices:
+        rng, truth = draw(i)
         end = truth if final is None else final
         if fused:
             th, status = kernel.run(truth, rng, spec.every, hist)
+            if status in (0, 2) and np.array_equal(th, theta0):
+                # no update in the whole record (a record shorter than the derivative source's or the filter's
+                # start-up): identify refuses it, the fused trial read as a run that ended at theta0 (a 40 % "bias",
+                # no trial failed); the trial again through identify, for its message
+                _pipeline_trial(spec, cfg, cell_index, i, *draw(i), end)
             band = time_to_band(t_hist, hist, end)
             history = hist.copy() if spec.keep_history else None
         else:
-            try:
-                log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
-                                           rng=rng, theta=truth)
-            except ConfigError:
-                # the loop diverged (a non-finite state): a failed trial, not the sweep's end
+            ran = _pipeline_trial(spec, cfg, cell_index, i, rng, truth, end)
+            if ran is None:
                 nan = np.full(theta_nom.size, np.nan)
                 out.append(TrialResult(cell_index, i, end, nan, np.full(theta_nom.size, np.inf), 1, None))
                 continue
-            res = identify(log, cfg, spec.method)
-            th = res.theta.copy()
-            band = time_to_band(res.t[:: spec.every], res.history.theta[:: spec.every], end)
-            status = 3 if res.history.diverged else (2 if res.settings.get("refused_updates") else 0)
-            if lost_track(log.t, log.true_position, log.reference, float(log.true_position[0]), cfg.sensor.step):
-                status = 1
-            history = res.history.theta[:: spec.every].copy() if spec.keep_history else None
+            th, band, status, history = ran
         if status in (0, 2) and not np.all(np.isfinite(th)):
             status = 3                          # the estimates left the finite numbers
         out.append(TrialResult(cell_index, i, end, th, band, status, history))
