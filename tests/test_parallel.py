@@ -161,3 +161,10 @@ def test_a_worker_ignores_ctrl_c_and_ends_on_sigterm():
     code = "import os\nfrom servoid.parallel import _init_worker\n_init_worker(os.getppid() + 1)\nprint('ran')"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "ran" not in out.stdout
+
+
+def test_a_dask_address_without_its_port_is_refused_by_name():
+    # `servoid sweep --dask 127.0.0.1` ended in a traceback: "ValueError: missing port number in address"
+    pytest.importorskip("dask.distributed")
+    with pytest.raises(ServoidError, match=r"--dask '127.0.0.1': not a Dask scheduler address .*tcp://HOST:PORT"):
+        list(parallel_map(_blas_threads, range(2), dask="127.0.0.1"))

@@ -173,6 +173,11 @@ def _dask_map(fn, jobs, cores, dask, distributed):
             # path and its permissions, and the free disk space"
             raise ServoidError(f"--dask {dask!r}: cannot reach the Dask scheduler ({exc}); check the address "
                                "(tcp://HOST:PORT) and that the scheduler is running, or use --dask local") from None
+        except ValueError as exc:
+            # an address Dask cannot parse ('127.0.0.1' without its port): a traceback ending in "ValueError: missing
+            # port number in address '127.0.0.1'"
+            raise ServoidError(f"--dask {dask!r}: not a Dask scheduler address ({exc}); give tcp://HOST:PORT, e.g. "
+                               "tcp://127.0.0.1:8786, or --dask local for a cluster on this machine") from None
         with client:
             # once per worker process, not around each task: a worker of several threads runs tasks at once,
             # and one task's restoring of the limits would undo another's
