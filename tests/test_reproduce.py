@@ -171,6 +171,24 @@ def test_report_files(tmp_path, quick_study):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_report_interrupted_while_its_figures_are_drawn_leaves_none_of_its_files(tmp_path, quick_study, monkeypatch):
+    # Ctrl-C while the figures were drawn left the tables' CSV and JSON files (and the figures drawn so far), and
+    # `servoid reproduce` without --force then refused them as existing outputs
+    import servoid.experiments.report as report
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "figure_eigenvalues", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(quick_study, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    write_report(quick_study, tmp_path)
+    assert (tmp_path / "report.md").is_file() and (tmp_path / "fig4-paper.png").is_file()
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
 def test_excitation_flags_a_missing_direction(rng):
     t = np.arange(10000) * 1e-3
     phi = np.column_stack([np.sin(t), np.cos(3 * t), np.ones_like(t)])

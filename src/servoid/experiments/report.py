@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import base64
 import html
+import os
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .._version import __version__
-from ..atomic import atomic_write_text, check_output, check_output_dir
+from ..atomic import atomic_paths, atomic_write_text, check_output, check_output_dir
 from ..errors import ServoidError
 from ..estimators.registry import display_label
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
@@ -129,10 +132,28 @@ def write_report(study: PaperStudy, out, *, elapsed: float | None = None, emps=N
 
     ``runs`` says what each study simulated (the header; default: the paper studies' length); ``started``, a
     ``time.perf_counter()`` reading, gives the header's wall time up to the page itself (the studies, the
-    tables and the figures; ``elapsed`` instead states a given number of seconds).
+    tables and the figures; ``elapsed`` instead states a given number of seconds).  Every file or none: they are
+    written into a temporary folder inside ``out`` and renamed into place together
+    (:class:`~servoid.atomic.atomic_paths`); a Ctrl-C while the figures were drawn left the tables' files, which
+    ``servoid reproduce`` without ``--force`` then refused to overwrite.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".report-", suffix=".tmp", dir=out))
+    try:
+        tables = _write_report(study, stage, elapsed=elapsed, emps=emps, accuracy=accuracy, extra=extra, zoo=zoo,
+                               runs=runs, started=started)
+        names = sorted(f.name for f in stage.iterdir())
+        with atomic_paths([out / n for n in names]) as tmps:
+            for name, tmp in zip(names, tmps):
+                os.replace(stage / name, tmp)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return tables
+
+
+def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs, started) -> list[Table]:
+    """:func:`write_report`'s files, written into the folder ``out``."""
     tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
               + (accuracy_tables(accuracy) if accuracy is not None else []) + list(extra)
               + ([zoo.summary(), zoo.family_table()] if zoo is not None else []))
