@@ -249,6 +249,25 @@ def test_an_identification_error_in_a_worker_names_the_trial_its_cell_and_the_se
         run_sweep(SweepSpec(raw, trials=2, seed=1, method="batch-ls", noise_std=(1e-4,)), cores=2, progress=None)
 
 
+def test_the_note_says_how_much_of_the_time_went_into_the_kernels(monkeypatch):
+    # a first run's note read "40 trials in 80.5 s" where the trials took 1.2 s and the compilation the rest
+    import time
+
+    from servoid.experiments.fused import FusedTrial
+
+    load = FusedTrial.load
+
+    def slow_load(self):
+        time.sleep(1.0)                         # a compilation, or a slow disk cache
+        load(self)
+
+    monkeypatch.setattr(FusedTrial, "load", slow_load)
+    res = run_sweep(SweepSpec(_raw(duration=0.5), trials=1), cores=1, progress=None)
+    assert 1.0 <= res.load_seconds <= res.seconds
+    assert "of it compiling or loading the kernels" in summarize(res).note
+    assert f"{res.load_seconds:.1f} s of it" in summarize(res).note
+
+
 def test_a_perturbation_never_flips_a_sign_and_small_ones_are_the_plain_gaussian():
     from servoid.experiments.montecarlo import perturbed
 

@@ -231,6 +231,8 @@ class SweepResult:
     trials: list
     seconds: float
     backend: str
+    #: of ``seconds``, those spent compiling the kernels (a first run) or loading them from numba's disk cache
+    load_seconds: float = 0.0
 
     def table(self) -> Table:
         return summarize(self)
@@ -283,6 +285,7 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     for k in kernels:
         if k is not None:
             k.load()
+    loaded = time.perf_counter() - t0
     jobs = list(_chunks(spec, chunk, kernels))
     results = []
     parts = parallel_map(_run_chunk, jobs, cores=cores, dask=dask, purpose="sweep --dask")
@@ -295,7 +298,7 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     results.sort(key=lambda r: (r.cell, r.index))
     reason = fused_reason(cfg, spec.method)
     backend += ", fused kernel" if reason is None else f", Python pipeline: {reason}"
-    return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend)
+    return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend, loaded)
 
 
 def trial_results(result: SweepResult) -> Table:
@@ -348,7 +351,10 @@ def summarize(result: SweepResult) -> Table:
     return Table("sweep", f"Monte Carlo, method {result.spec.method}: final errors over trials (%)",
                  ["cell", "parameter", "trials", "failed", "bias %", "std %", "RMS %", "max |error| %",
                   "median t2% (s)", "in 2 % band at end (%)"], rows,
-                 note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}; seed "
+                 note=f"{len(result.trials)} trials in {result.seconds:.1f} s on {result.backend}"
+                      # a first run's compilation: "40 trials in 80.5 s" of which the trials took 1.2 s
+                      + (f" ({result.load_seconds:.1f} s of it compiling or loading the kernels, once per process)"
+                         if result.load_seconds >= 1.0 else "") + "; seed "
                       f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
                       "factor drawn inside (0, 2)). std is the sample standard deviation (n - 1). The statistics are over "
                       "the trials that did not fail (failed: "
