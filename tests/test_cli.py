@@ -307,3 +307,15 @@ def test_load_change_interrupted_while_writing_leaves_none_of_its_files(tmp_path
     with pytest.raises(KeyboardInterrupt):
         lc.write_load_change(lc.LoadChangeResult(7, 2.0, 0.01, 5.0, rows, 1.0), tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_load_change_runs_a_method_named_twice_once():
+    # --methods rls,rls ran rls twice on every plant: every row twice, and the summary's counts doubled
+    from conftest import JIT_DISABLED
+
+    from servoid.experiments.load_change import MODES, run_load_change
+
+    if JIT_DISABLED:
+        pytest.skip("three identifications of a 20 s record with the JIT disabled: most of a minute")
+    res = run_load_change(plants=0, methods=("rls", "rls"), cores=1)
+    assert [(r.method, r.detector) for r in res.rows] == [("rls", m) for m in MODES]

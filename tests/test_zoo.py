@@ -139,3 +139,10 @@ def test_zoo_interrupted_while_writing_leaves_no_outputs_and_the_rerun_needs_no_
     capsys.readouterr()
     assert main(argv) == 0
     assert (out / "zoo.png").is_file() and (out / "zoo.json").is_file()
+
+
+def test_a_method_named_twice_runs_once(capsys):
+    # --methods rls,rls ran rls twice on every plant, and the summary said "plants 2" for a 1-plant zoo
+    res = run_zoo(plants=1, seed=2, duration=(2.0, 2.0), methods=("batch-ls", "batch-ls"), cores=1)
+    assert res.methods == ("batch-ls",)
+    assert [r[1] for r in res.summary().rows if r[0] == "batch-ls"] == [1]

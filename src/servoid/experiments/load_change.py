@@ -272,7 +272,7 @@ class LoadChangeResult:
 def run_load_change(*, plants: int = 14, seed: int = 7, methods=None, factor: float = 2.0, band: float = 0.02,
                     target: float = 2.0, cores: int | None = None, progress=None) -> LoadChangeResult:
     """The servo benchmark and ``plants`` zoo plants of ``seed``, inertia times ``factor`` at mid-run."""
-    methods = tuple(methods or DEFAULT_METHODS)
+    methods = tuple(dict.fromkeys(methods or DEFAULT_METHODS))        # a method named twice runs once
     bad = [m for m in methods if m not in change_methods()]
     if bad:
         raise ServoidError(f"load-change method {bad[0]!r}: the study runs every method with the change detector "

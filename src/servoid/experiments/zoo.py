@@ -395,7 +395,8 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
             families=None, duration: tuple = (20.0, 30.0), damping: tuple = (0.4, 1.0),
             velocity_source: str | None = None, progress=None) -> ZooResult:
     """Draw ``plants`` plants from ``seed`` (:func:`draw_plants`) and run every method and both oracles on each."""
-    methods = tuple(methods or DEFAULT_METHODS)
+    # a method named twice ran twice, and the summary counted it on twice the plants ("plants 2" for a 1-plant zoo)
+    methods = tuple(dict.fromkeys(methods or DEFAULT_METHODS))
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise ServoidError(f"zoo method {bad[0]!r} is unknown; use some of {list(METHODS)}")
