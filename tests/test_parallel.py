@@ -168,3 +168,18 @@ def test_a_dask_address_without_its_port_is_refused_by_name():
     pytest.importorskip("dask.distributed")
     with pytest.raises(ServoidError, match=r"--dask '127.0.0.1': not a Dask scheduler address .*tcp://HOST:PORT"):
         list(parallel_map(_blas_threads, range(2), dask="127.0.0.1"))
+
+
+def _killed_at_two(job):
+    """The job; job 2 kills its own worker (as the OOM killer would)."""
+    import signal
+
+    if job == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return job
+
+
+def test_a_worker_killed_mid_run_is_said_in_words_with_the_fix():
+    # a traceback ending in "BrokenProcessPool: A process in the process pool was terminated abruptly"
+    with pytest.raises(ServoidError, match=r"a worker process ended abruptly .* \(--cores 1\)"):
+        list(parallel_map(_killed_at_two, range(4), cores=2))

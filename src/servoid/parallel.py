@@ -144,6 +144,7 @@ def _serial_map(fn, jobs):
 def _pool_map(fn, jobs, cores):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     # forked workers inherit the kernels the caller compiled or loaded (fork is not every platform's default:
     # Python 3.14 starts workers from a server on Linux, and macOS and Windows spawn them)
@@ -151,7 +152,14 @@ def _pool_map(fn, jobs, cores):
     pool = ProcessPoolExecutor(max_workers=min(cores, len(jobs)), mp_context=context, initializer=_init_worker,
                                initargs=(os.getpid(),))
     try:
-        yield from pool.map(fn, jobs)
+        try:
+            yield from pool.map(fn, jobs)
+        except BrokenProcessPool:
+            # a worker killed (the OOM killer, kill -9): a traceback ending in "A process in the process pool was
+            # terminated abruptly while the future was running or pending"
+            raise ServoidError(f"a worker process ended abruptly (killed by a signal, or by the system when memory "
+                               f"ran out) while it ran the jobs; run again with fewer worker processes (--cores "
+                               f"{max(1, cores // 2)}), or watch the memory of the machine") from None
     except BaseException:
         # an interrupt (Ctrl-C; SIGTERM, which the command line raises as one), a job's error or the caller's loop
         # ended early (GeneratorExit): the workers end now.  The pool's own shutdown waited for the jobs already
