@@ -70,11 +70,11 @@ def _init_worker(caller: int) -> None:
     try:
         import ctypes
 
-        # PR_SET_PDEATHSIG = 1: SIGTERM when the process that forked this one ends
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
-    except (OSError, AttributeError):            # pragma: no cover - not Linux
-        pass
-    if os.getppid() != caller:                   # the caller ended before the line above
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError, TypeError):  # pragma: no cover - not Linux
+        prctl = None
+    # PR_SET_PDEATHSIG = 1: SIGTERM when the process that forked this one ends; and if it ended before that line
+    if prctl is not None and prctl(1, int(signal.SIGTERM), 0, 0, 0) == 0 and os.getppid() != caller:
         os._exit(1)
     limit_to_one_blas_thread()
 
