@@ -14,6 +14,11 @@ process, to the same last digit (``docs/performance.md``).  So every job runs wi
 
 Every ``servoid`` command runs inside :func:`one_blas_thread` too: one process of it identifies a 25 s zoo
 record 7-11 % faster with one BLAS thread than with two.
+
+Ending: an interrupt in the caller (Ctrl-C; SIGTERM, which the command line hands on as one), a job's error or a
+loop that stops consuming ends the local workers at once (the jobs they run included); workers ignore SIGINT (the
+caller decides), take SIGTERM's default action, and on Linux end with a caller killed outright.  A worker killed
+mid-run is a :class:`~servoid.errors.ServoidError` that says so and how to avoid it.
 """
 
 from __future__ import annotations
