@@ -191,10 +191,11 @@ def test_ctrl_c_in_a_one_core_sweep_ends_interrupted_with_130_and_no_output(tmp_
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="reads /proc")
-@pytest.mark.parametrize("cores", [1, 2])
-def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_output(tmp_path, cores):
+@pytest.mark.parametrize("cores, sigint", [(1, "default"), (2, "default"), (2, "ignored")])
+def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_output(tmp_path, cores, sigint):
     # kill PID (a batch system's time limit, systemctl stop) killed the command outright: on --cores 2 its two
-    # workers were left waiting for jobs for ever (rc -15); now it ends as on Ctrl-C, workers first, rc 143
+    # workers were left waiting for jobs for ever (rc -15); now it ends as on Ctrl-C, workers first, rc 143; also
+    # when SIGINT is ignored (a command started in the background of a script)
     import signal
     import subprocess
     import sys
@@ -207,7 +208,8 @@ def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_outpu
     cmd = [sys.executable, "-c", "import sys; from servoid.cli import main; sys.exit(main())", "sweep",
            "servo-benchmark", "--trials", "4000", "--noise-std", "1e-4", "--cores", str(cores), "--out",
            str(tmp_path / "out")]
-    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True)
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint == "ignored" else None
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True, preexec_fn=ignore)
     workers = []
     try:
         line = ""

@@ -901,7 +901,8 @@ def _terminate_as_interrupt():
         on_int = signal.getsignal(signal.SIGINT)
         if callable(on_int):
             on_int(signal.SIGINT, frame)
-        elif on_int != signal.SIG_IGN:
+        else:
+            # SIG_IGN too: a command started in the background of a script has SIGINT ignored, not SIGTERM
             raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, handler)
