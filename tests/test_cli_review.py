@@ -372,7 +372,7 @@ def test_one_file_given_for_two_outputs_is_refused_before_the_work(tmp_path, sta
     out = tmp_path / "sw"
     assert main(["sweep", str(stage), "--trials", "1", "--out", str(out), "--history", str(out / "sweep.csv")]) != 0
     assert "is given twice" in capsys.readouterr().err
-    x = tmp_path / "x.out"
+    x = tmp_path / "x.png"        # a figure's name: the --plot suffix check passes, the twice check is left
     assert main(["validate", str(tmp_path / "no-log.csv"), "-c", str(stage), "--parameters", str(tmp_path / "p.json"),
                  "--json", str(x), "--plot", str(x)]) != 0
     err = capsys.readouterr().err
