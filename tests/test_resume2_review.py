@@ -388,10 +388,11 @@ def test_a_checkpoint_of_another_configuration_names_the_sections_that_differ(st
 
 def test_a_resume_on_a_grown_log_whose_mean_step_moved_goes_on_at_the_checkpoint_s(tmp_path, monkeypatch):
     # a logger's epoch clock in ms: the mean step of 5000 rows and of 12001 differ in the last digits, and the resume
-    # was refused as "written with other settings of the estimator ... servoid 0.1.0 derived them differently"
+    # was refused as "written with other settings of the estimator ... servoid 0.1.0 derived them differently".  A
+    # clock of fractional ms (whole numbers are now read exactly from their first row: their mean steps agree)
     cfg = parse_config(STAGE.format(amp=0.02, seed=3) + LOG)
     text = _stage_csv(tmp_path / "a.csv").read_text().splitlines()
-    rows = text[:2] + [f"{int(r.split(',', 1)[0]) + 1735000000000},{r.split(',', 1)[1]}" for r in text[2:]]
+    rows = text[:2] + [f"{int(r.split(',', 1)[0]) + 1735000000000.25!r},{r.split(',', 1)[1]}" for r in text[2:]]
     (tmp_path / "e.csv").write_text("\n".join(rows) + "\n")
     (tmp_path / "p.csv").write_text("\n".join(rows[:1602]) + "\n")
     whole, part = (servoid.read_log(tmp_path / f, cfg.log) for f in ("e.csv", "p.csv"))

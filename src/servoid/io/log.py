@@ -228,7 +228,7 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                 # than once in the header" named no cause)
                 raise LogError(f"log {str(path)!r}: the first line{' after the comments' if comments else ''} holds "
                                f"numbers only ({', '.join(header[:5])}{', ...' if len(header) > 5 else ''}): the file "
-                               "has no header row; add one above the data naming its columns, e.g. "
+                               f"has no header row; {_comment_note(comments)}add one above the data naming its columns, e.g. "
                                f"{delimiter.join(REQUIRED_COLUMNS)} (or the names your [log] section maps)")
             dups = sorted({h for h in header if header.count(h) > 1})
             if dups:
