@@ -319,3 +319,26 @@ def test_load_change_runs_a_method_named_twice_once():
         pytest.skip("three identifications of a 20 s record with the JIT disabled: most of a minute")
     res = run_load_change(plants=0, methods=("rls", "rls"), cores=1)
     assert [(r.method, r.detector) for r in res.rows] == [("rls", m) for m in MODES]
+
+
+def test_simulate_and_sweep_take_the_configuration_as_c_too(tmp_path, config, capsys, monkeypatch):
+    # `servoid simulate -c axis.toml -o log.csv`, as identify, validate and tune take it: "unrecognized arguments: -c"
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main(["simulate", str(config), "-o", str(a)]) == 0
+    assert main(["simulate", "-c", str(config), "-o", str(b)]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    assert main(["simulate", "-o", str(tmp_path / "c.csv")]) == 2
+    assert "give the configuration" in capsys.readouterr().err
+    assert main(["simulate", str(config), "-c", "servo-benchmark", "-o", str(tmp_path / "c.csv")]) == 2
+    assert "two configurations given" in capsys.readouterr().err and not (tmp_path / "c.csv").exists()
+    import servoid.experiments.montecarlo as mc
+
+    seen = []
+
+    def recorded(spec, **kw):
+        seen.append(tuple(spec.raw["plant"]["parameters"]))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mc, "run_sweep", recorded)
+    assert main(["sweep", "-c", str(config), "--trials", "1"]) == 130      # the interrupt: after the config was read
+    assert seen == [("d", "k", "k3", "g")]

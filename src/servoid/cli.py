@@ -140,7 +140,7 @@ def _check_out(path: str | None) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    cfg = _config(args.config)
+    cfg = _config(_config_given(args))
     _check_new(args.output, args.force)
     log = simulate(cfg)
     log.to_csv(args.output)
@@ -326,7 +326,7 @@ def _cmd_bench(args) -> int:
 def _cmd_sweep(args) -> int:
     from .experiments.montecarlo import SweepSpec, run_sweep, summarize, trial_results
 
-    cfg = _config(args.config)
+    cfg = _config(_config_given(args))
 
     def floats(text, name):
         if text is None:
@@ -689,6 +689,26 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
 
+def _config_arguments(p) -> None:
+    """The configuration of ``simulate`` and ``sweep``: positional as ever, or ``-c/--config`` as every other command
+    takes it (``servoid simulate -c axis.toml -o log.csv`` read "unrecognized arguments: -c")."""
+    p.add_argument("config", nargs="?", default=None, help="config file or example name (or -c)")
+    p.add_argument("-c", "--config", dest="config_option", default=None, metavar="CONFIG",
+                   help="the same, as identify, validate and tune take it")
+
+
+def _config_given(args) -> str:
+    """The configuration named by :func:`_config_arguments`' positional or ``-c``; refused when neither or two
+    different ones are given."""
+    pos, opt = args.config, args.config_option
+    if pos is None and opt is None:
+        raise ServoidError(f"servoid {args.command}: give the configuration, a file or an example's name "
+                           f"(servoid {args.command} servo-benchmark ..., or -c servo-benchmark)")
+    if pos is not None and opt is not None and pos != opt:
+        raise ServoidError(f"servoid {args.command}: two configurations given, {pos!r} and -c {opt!r}; give one")
+    return opt if pos is None else pos
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="servoid", description=DESCRIPTION)
     ap.add_argument("--version", action="version", version=f"servoid {__version__}")
@@ -710,7 +730,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("simulate", help="simulate a configuration and write its log as CSV")
-    p.add_argument("config", help="config file or example name")
+    _config_arguments(p)
     p.add_argument("-o", "--output", required=True, help="the log to write (CSV)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=_cmd_simulate)
@@ -756,7 +776,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="Monte Carlo: N trials of simulate-and-identify, locally or on Dask",
                        epilog=METHODS_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("config", help="config file or example name")
+    _config_arguments(p)
     p.add_argument("--trials", type=int, default=100, help="trials per cell of the grid (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of every trial's random generator (default 0)")
     p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
