@@ -342,3 +342,23 @@ def test_simulate_and_sweep_take_the_configuration_as_c_too(tmp_path, config, ca
     monkeypatch.setattr(mc, "run_sweep", recorded)
     assert main(["sweep", "-c", str(config), "--trials", "1"]) == 130      # the interrupt: after the config was read
     assert seen == [("d", "k", "k3", "g")]
+
+
+def test_sweep_runs_the_configured_method_unless_given_one(tmp_path, config, monkeypatch):
+    # a config with [identifier] method = "rls" was swept with proposed (sweep's --method defaulted to it), where
+    # identify, validate and live run the config's method
+    import servoid.experiments.montecarlo as mc
+
+    rls = tmp_path / "rls.toml"
+    rls.write_text(SHORT + '[identifier]\nmethod = "rls"\n')
+    seen = []
+
+    def recorded(spec, **kw):
+        seen.append(spec.method)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mc, "run_sweep", recorded)
+    assert main(["sweep", str(rls), "--trials", "1"]) == 130
+    assert main(["sweep", str(rls), "--trials", "1", "--method", "kalman"]) == 130
+    assert main(["sweep", str(config), "--trials", "1"]) == 130
+    assert seen == ["rls", "kalman", "proposed"]

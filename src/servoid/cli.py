@@ -344,7 +344,8 @@ def _cmd_sweep(args) -> int:
         _check_new(p, args.force)
     check_distinct_outputs(outs)            # --history out/sweep.csv: named before the trials run
     spec = SweepSpec(cfg.raw, trials=args.trials, seed=args.seed, noise_std=floats(args.noise_std, "noise-std"),
-                     encoder_ppr=ppr, resolution=floats(args.resolution, "resolution"), perturb=args.perturb, method=args.method, every=args.every,
+                     encoder_ppr=ppr, resolution=floats(args.resolution, "resolution"), perturb=args.perturb, method=args.method or cfg.identifier.method,
+                     every=args.every,
                      keep_history=bool(args.history))
     # a folder that cannot be written is named before the trials run, not after them
     if args.out:
@@ -786,8 +787,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "for a linear axis (instead of --encoder-ppr)")
     p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0); each factor 1 + P z is drawn inside (0, 2), so "
                         "no parameter changes sign")
-    p.add_argument("--method", default="proposed", choices=METHODS, metavar="METHOD",
-                   help="identification method (default proposed); one of the methods listed below")
+    p.add_argument("--method", default=None, choices=METHODS, metavar="METHOD",
+                   help="identification method (default: the config's [identifier] method, else proposed); one of "
+                        "the methods listed below")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--cores", type=int, default=None, help="local worker processes, at least 1 (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")
