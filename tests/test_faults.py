@@ -292,3 +292,18 @@ def test_the_guard_reads_a_truncating_counter_at_its_cells_centres_as_identify_d
         got = guard.update(log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(identify_streaming(log, cfg).theta, want)
+
+
+def test_the_derivative_free_variant_does_not_learn_from_a_held_position(clean):
+    """A 0.1 s gap read with on_nan = "skip": proposed-filtered reads no derivative source, so the guard's NaN
+    derivatives told it nothing and it learned from the held position (a +19 %, beta -19.8 % on the servo
+    benchmark, against -0.21 % and -1.29 % on the whole log); it now skips the gap and its filter's settling."""
+    cfg, log, _ = clean
+    quiet = _cfg(identifier={"uncertainty": "none"})
+    x = log.position.copy()
+    x[6000:6099] = np.nan
+    whole = servoid.identify(log, quiet, "proposed-filtered")
+    gap = servoid.identify(_with_position(log, x), quiet, "proposed-filtered")
+    f = gap.settings["faults"]
+    assert f["dropouts"] == 99 and f["skipped"] >= 99 + 150          # the gap and the filter's 1 % settling
+    assert np.max(np.abs(gap.errors_percent - whole.errors_percent)) < 0.2

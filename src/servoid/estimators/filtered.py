@@ -69,6 +69,7 @@ from .filtered_kernels import (
     INFO_FAILED,
     UPDATED,
     FC_MU3,
+    FC_WARMUP,
     filtered_run,
     filtered_settings,
     filtered_step,
@@ -78,7 +79,8 @@ from .filtered_kernels import (
 from .information import InformationForm
 from .proposed import covariance0
 
-__all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "scale_free_weights", "FORMS"]
+__all__ = ["FilteredConfig", "FilteredProposedIdentifier", "foh_matrices", "filter_settling_time", "filter_decay_rate",
+           "scale_free_weights", "FORMS"]
 
 #: The estimation system counts as diverged when |w1 - x| exceeds this times (1 + |x|).
 _DIVERGED = 1e3
@@ -193,6 +195,17 @@ def foh_matrices(r1: float, r2: float, h: float) -> tuple[np.ndarray, np.ndarray
     return Ad, Bd
 
 
+def filter_settling_time(r1: float, r2: float) -> float:
+    """1 % settling time (s) of ``r2 / (s^2 + r1 s + r2)``: ``ln(100)`` over its slowest pole's decay rate."""
+    return math.log(100.0) / filter_decay_rate(r1, r2)
+
+
+def filter_decay_rate(r1: float, r2: float) -> float:
+    """The slowest decay rate (1/s) of ``r2 / (s^2 + r1 s + r2)``'s poles."""
+    disc = r1 * r1 - 4.0 * r2
+    return r1 / 2.0 if disc < 0 else (r1 - math.sqrt(disc)) / 2.0
+
+
 def scale_free_weights(regressor: Regressor, theta0, controller: PDConfig) -> tuple[float, float, float]:
     """``(mu1, mu2, mu3) = (2 b0 kp, 2 (a0 + b0 kd), 1)`` from the linear input and velocity terms.
 
@@ -289,6 +302,13 @@ class FilteredProposedIdentifier(OnlineEstimator):
         mu1, mu2, mu3 = self.weights
         self._settings = filtered_settings(mu1, mu2, mu3, self.info.d, self.info.c, self.h, config.substeps, _DIVERGED,
                                            config.r1, config.r2, self.warmup_samples, FORMS[config.form])
+        # a skipped sample (the fault guard's skip_next): the same step with its warm-up never over, so the filters
+        # and the estimation system run on and the information is not updated
+        self._settings_skip = self._settings.copy()
+        self._settings_skip[FC_WARMUP] = math.inf
+        #: set by the fault guard: the next sample is not learned from (a held or frozen position; this variant reads
+        #: no derivative source, whose NaN tells the others)
+        self.skip_next = False
         self._work = np.empty(p)
         self._prev = np.empty(p)
         self._ph = np.empty((2, p))
@@ -296,12 +316,20 @@ class FilteredProposedIdentifier(OnlineEstimator):
         self.fin = np.zeros(2)
         super().__init__(theta0)
 
+    @property
+    def memory(self) -> int:
+        """Samples over which one bad position spoils the filtered signals: the filter's 1 % settling time
+        (:func:`filter_settling_time`), what the fault guard skips after a held or
+        frozen position."""
+        return int(math.ceil(filter_settling_time(self.config.r1, self.config.r2) / self.h))
+
     def derived_gains(self) -> dict:
         """The weights ``mu1, mu2, mu3`` (derived from the loop where the configuration gives none)."""
         return dict(zip(("mu1", "mu2", "mu3"), map(float, self.weights)))
 
     def _reset(self) -> None:
         self.info.reset(self.theta0)
+        self.skip_next = False
         self.controller_memory = np.full(2, np.nan)
         self.state = new_filtered_state()
         self.fz[:] = 0.0
@@ -322,10 +350,11 @@ class FilteredProposedIdentifier(OnlineEstimator):
     def _step(self, position, velocity, acceleration, input, reference, reference_velocity) -> bool:
         info = self.info
         self._prev[:] = self.theta
+        skip, self.skip_next = self.skip_next, False
         status, e = filtered_step(self.state, self.controller_memory, self.fz, self.fin, info.X, info.F, self.theta,
                                   self.phi, self._ph, info.S, info.ldl, self._work, self.codes, self.params,
-                                  self._settings, self._ccfg, self.Ad, self.Bd, position, reference,
-                                  reference_velocity)
+                                  self._settings_skip if skip else self._settings, self._ccfg, self.Ad, self.Bd,
+                                  position, reference, reference_velocity)
         return self._after_step(status, e, position)
 
     def _run_kernel(self, start, cols, outs):

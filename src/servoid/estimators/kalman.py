@@ -42,7 +42,8 @@ from .proposed import covariance0
 from .kernels import kalman_step
 from .observer import check_velocity_settings, friction_observer, observer_arrays
 from .record_kernels import GP_SIZE, KALMAN, discount_regression, regression_run
-from .regression import FilterConfig, filter_settling_time, make_stage
+from .filtered import filter_settling_time
+from .regression import FilterConfig, make_stage
 
 __all__ = ["KalmanConfig", "KalmanFilter", "kalman_step", "KAPPA_Q"]
 

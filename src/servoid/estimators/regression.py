@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..models.terms import CONSTANT, Regressor
-from .filtered import foh_matrices
+from .filtered import filter_decay_rate, foh_matrices
 from .kernels import filter_stage_step
 from .record_kernels import SS_D, SS_KIND, SS_NEEDS_VELOCITY, SS_SIZE, SS_WARMUP
 from ..models.kernels import evaluate_regressor
@@ -39,7 +39,7 @@ from ..models.kernels import evaluate_regressor
 #: The state-variable filter's start-up transient is waited out to ``exp(-WARMUP_DECAY) = 1e-6`` of its size
 #: (time constants of the slowest pole) by the least-squares methods, which keep every sample for the whole record.
 WARMUP_DECAY = math.log(1e6)
-__all__ = ["WARMUP_DECAY", "filter_warmup", "short_warmup", "FilterConfig", "DirectStage", "FilterStage", "make_stage", "filter_settling_time", "filter_decay_rate"]
+__all__ = ["WARMUP_DECAY", "filter_warmup", "short_warmup", "FilterConfig", "DirectStage", "FilterStage", "make_stage"]
 
 
 @dataclass(frozen=True)
@@ -232,14 +232,3 @@ def short_warmup(r1: float) -> float:
     (waiting longer only delayed them: the servo benchmark's gradient 1.95 -> 3.39 % at 20 s), and by the change
     detector's scale probe, whose thresholds and re-seed were set with it."""
     return 10.0 / r1
-
-
-def filter_settling_time(r1: float, r2: float) -> float:
-    """1 % settling time (s) of ``r2 / (s^2 + r1 s + r2)``: ``ln(100)`` over its slowest pole's decay rate."""
-    return math.log(100.0) / filter_decay_rate(r1, r2)
-
-
-def filter_decay_rate(r1: float, r2: float) -> float:
-    """The slowest decay rate (1/s) of ``r2 / (s^2 + r1 s + r2)``'s poles."""
-    disc = r1 * r1 - 4.0 * r2
-    return r1 / 2.0 if disc < 0 else (r1 - math.sqrt(disc)) / 2.0

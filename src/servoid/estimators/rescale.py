@@ -47,7 +47,8 @@ from .defaults import KAPPA_P0, loop_frequency, relative_covariance
 from .information import InformationForm
 from .record_kernels import RLS as RLS_UPDATE
 from .record_kernels import discount_regression
-from .regression import FilterConfig, FilterStage, filter_decay_rate, filter_settling_time, short_warmup
+from .filtered import filter_decay_rate, filter_settling_time
+from .regression import FilterConfig, FilterStage, short_warmup
 
 __all__ = ["ScaleProbe", "KAPPA_RANGE"]
 

@@ -35,7 +35,8 @@ from .proposed import covariance0
 from .observer import check_velocity_settings, friction_observer, observer_arrays
 from .record_kernels import RLS as RLS_UPDATE
 from .record_kernels import GP_SIZE, discount_regression, regression_run
-from .regression import FilterConfig, filter_settling_time, make_stage
+from .filtered import filter_settling_time
+from .regression import FilterConfig, make_stage
 
 __all__ = ["RLSConfig", "RLS", "make_stage"]
 
