@@ -731,3 +731,19 @@ def test_the_batch_ls_disagreement_reads_in_percent_of_the_batch_ls_value_withou
     assert "(-51 % of the batch LS's value" in disagreement("b", 42.522, 87.001, 1.35)
     assert "(2.5 % of the batch LS's value" in disagreement("c", 1.025, 1.0, 0.001)
     assert "the batch LS gives 0" in disagreement("beta", 0.1, 0.0, 0.01)
+
+
+def test_a_drift_to_zero_or_at_zero_std_is_said_in_numbers_without_a_numpy_warning():
+    # an estimate projected onto a bound of 0 (test_faults' bounds) divided by |theta| = 0: "drift infinite %" and a
+    # RuntimeWarning; a std of 0 the same for the drift in std
+    import warnings
+
+    from servoid.assessment import drift_warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out, percent = drift_warnings(np.array([0.0, 2.0]), np.array([0.3, 1.0]), np.array([0.01, 0.0]),
+                                      ("beta", "a"), 1.0)
+    assert out[0].startswith("beta is still moving: drift -0.3 (ending at 0) over the last")
+    assert out[1].startswith("a is still moving: drift 50 % over") and "(infinite std)" in out[1]
+    assert np.isnan(percent[0]) and percent[1] == 50.0

@@ -703,8 +703,11 @@ def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record",
     out = []
     for i in range(theta.size):
         if abs(drift[i]) > DRIFT_STD * std[i] and abs(drift[i]) > DRIFT_TOLERANCE * tol / 100.0 * abs(theta[i]):
-            out.append(f"{names[i]} is still moving: drift {_num(100 * drift[i] / abs(theta[i]), 2)} % over "
-                       f"the last {int(100 * DRIFT_SHARE)} % of the {span} ({_num(abs(drift[i]) / std[i], 2)} "
+            # an estimate at 0 (a bound's projection) drifts by its value, a zero std by infinitely many of it
+            rel = f"{_num(100 * drift[i] / abs(theta[i]), 2)} %" if theta[i] else f"{_num(drift[i], 3)} (ending at 0)"
+            stds = _num(abs(drift[i]) / std[i], 2) if std[i] > 0 else "infinite"
+            out.append(f"{names[i]} is still moving: drift {rel} over "
+                       f"the last {int(100 * DRIFT_SHARE)} % of the {span} ({stds} "
                        f"std); a longer {span} or a faster adaptation would settle it"
                        + (f"; if the machine changed during the {span} (a load picked up or put down), "
                           "[identifier.change] enabled = true detects the change and follows it" if change_hint else ""))
