@@ -747,3 +747,45 @@ def test_a_drift_to_zero_or_at_zero_std_is_said_in_numbers_without_a_numpy_warni
     assert out[0].startswith("beta is still moving: drift -0.3 (ending at 0) over the last")
     assert out[1].startswith("a is still moving: drift 50 % over") and "(infinite std)" in out[1]
     assert np.isnan(percent[0]) and percent[1] == 50.0
+
+
+def test_twin_rounds_hold_one_twin_and_one_result_at_a_time(monkeypatch):
+    """The twins of a round were all simulated before the first was identified, and each twin's result lived on while
+    the next was identified: n logs and two results per sample at the peak (10^6 samples: about 64 MB a twin's log,
+    100 MB a result).  Each twin is now simulated when its turn comes and dropped, with its result, before the next;
+    the deviations and residuals are the same bit for bit."""
+    import weakref
+
+    import servoid.simulation.twins as twins_mod
+    from servoid.assessment import twin_deviations
+
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 2.0
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    theta = np.array(cfg.plant.theta)
+    ref_rms: list = []
+    ref = twin_deviations(log, cfg, "batch-ls", theta, identify, residuals=ref_rms)
+    simulated = []
+    real = twins_mod.simulate_closed_loop
+
+    def counting(*a, **k):
+        out = real(*a, **k)
+        simulated.append(weakref.ref(out))
+        return out
+
+    monkeypatch.setattr(twins_mod, "simulate_closed_loop", counting)
+    results, alive = [], []
+
+    def watched(tw, c, method):
+        # (an assertion here would be caught by the round as a twin that raised)
+        alive.append((sum(r() is not None for r in simulated), sum(r() is not None for r in results)))
+        res = identify(tw, c, method)
+        results.append(weakref.ref(res))
+        return res
+
+    rms: list = []
+    out = twin_deviations(log, cfg, "batch-ls", theta, watched, residuals=rms)
+    assert alive == [(1, 0)] * 5, "(twin logs, earlier results) alive while each twin is identified"
+    np.testing.assert_array_equal(out, ref)
+    assert rms == ref_rms

@@ -94,7 +94,7 @@ from .estimators.corrected import CorrectedConfig, centred_jacobi_weights
 from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
 from .lack_of_fit import lack_of_fit
-from .simulation.twins import model_trajectory, simulate_twins
+from .simulation.twins import iter_twins, model_trajectory
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "twin_covariance",
            "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
@@ -497,12 +497,17 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
     simulated (an unstable loop)."""
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
                                 plant=dataclasses.replace(config.plant, theta=tuple(float(v) for v in truth)))
-    try:
-        twins = simulate_twins(log, config, truth, n, first=start)
-    except Exception:  # noqa: BLE001 - an unstable loop: no twin, no trust
-        return None
-    rows = []
-    for tw in twins:
+    # one twin at a time, simulated, identified and dropped (all n at once held n logs while each was identified); a
+    # loop that cannot be simulated still gives no row at all, and no residual, whichever twin it fails on
+    twins = iter_twins(log, config, truth, n, first=start)
+    rows, rms_of = [], []
+    while True:
+        try:
+            tw = next(twins, None)
+        except Exception:  # noqa: BLE001 - an unstable loop: no twin, no trust
+            return None
+        if tw is None:
+            break
         try:
             res = identify(tw, quiet, method)
             dev = res.theta - truth
@@ -511,9 +516,12 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             if residuals is not None and good:
                 through = (res.settings.get("corrected") or {}).get("through_sensor") or {}
                 rms = through.get("first_residual_rms") if first_pass else None
-                residuals.append(float(rms) if rms is not None else residual_rms(res.history, res.theta))
+                rms_of.append(float(rms) if rms is not None else residual_rms(res.history, res.theta))
         except Exception:  # noqa: BLE001
             rows.append(np.full(truth.size, np.inf))
+        tw = res = None   # dropped before the next twin is simulated
+    if residuals is not None:
+        residuals.extend(rms_of)
     return np.array(rows)
 
 

@@ -25,7 +25,7 @@ from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
 from .closed_loop import DEFAULT_SUBSTEPS, SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "twin_rng", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
+__all__ = ["simulate_twins", "iter_twins", "twin_rng", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -89,7 +89,20 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
     """``n`` twins of ``log`` with parameters ``theta``; twin ``i`` (numbered from ``first``) draws its noise from
     :func:`twin_rng` of ``seed`` (``seed`` defaults to ``[sensor] seed``) and its start within one quantum of
     the log's first position (:func:`twin_starts`); ``infer_sensor`` reads the quantization off the log when
-    the configured sensor is ideal (:func:`twin_sensor`)."""
+    the configured sensor is ideal (:func:`twin_sensor`).  All ``n`` at once: :func:`iter_twins` holds one."""
+    return list(iter_twins(log, config, theta, n, seed=seed, infer_sensor=infer_sensor, first=first))
+
+
+def iter_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sensor: bool = True, first: int = 0):
+    """The twins of :func:`simulate_twins` (the same arguments, the same twins bit for bit), each simulated when
+    it is asked for: a caller that identifies a twin and drops it holds one twin's log at a time, not ``n``
+    (3 x 64 B a sample on a long record).
+
+    Yields
+    ------
+    Log
+        Twin ``first``, then ``first + 1``, ... ``first + n - 1``.
+    """
     h = log.sample_time
     sim = SimulationConfig(duration=(len(log) - 1) * h, sample_time=h, substeps=replay_substeps(log, config, theta))
     ref = SampledReference(log.t, log.reference, log.reference_velocity)
@@ -97,9 +110,10 @@ def simulate_twins(log, config, theta, n: int, *, seed: int | None = None, infer
     base = config.sensor.seed if seed is None else int(seed)
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     starts = twin_starts(x0, float(sensor.step), first + n, base)
-    return [simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
-                                 rng=twin_rng(base, i), initial_state=(starts[i], 0.0),
-                                 t0=float(log.t[0]), additive_input=log.additive_input) for i in range(first, first + n)]
+    for i in range(first, first + n):
+        yield simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
+                                   rng=twin_rng(base, i), initial_state=(starts[i], 0.0),
+                                   t0=float(log.t[0]), additive_input=log.additive_input)
 
 
 def model_trajectory(log, config, theta, *, quantum: float = 0.0):
