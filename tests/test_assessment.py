@@ -789,3 +789,38 @@ def test_twin_rounds_hold_one_twin_and_one_result_at_a_time(monkeypatch):
     assert alive == [(1, 0)] * 5, "(twin logs, earlier results) alive while each twin is identified"
     np.testing.assert_array_equal(out, ref)
     assert rms == ref_rms
+
+
+def test_batch_fit_matrices_are_let_go_before_its_assessment(monkeypatch):
+    """The batch LS's fits (regressor matrix, instruments, target, residual: (2p + 3) x 8 B a sample) were held while
+    its assessment simulated and re-identified the twins and ran the lack-of-fit test, though the history already
+    had them; they are let go first.  The result is the same bit for bit."""
+    import gc
+
+    import servoid.identification as ident
+    from servoid.assessment import clear_memo
+    from servoid.estimators.lsq import BatchResult
+
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 2.0
+    cfg = parse_config(raw)
+    log = simulate(cfg)
+    clear_memo()
+    ref = identify(log, cfg, "batch-ls")
+    clear_memo()
+    real = ident.assess
+    alive = []
+
+    def counting(history, log_, config, method, **kw):
+        if method == "batch-ls":
+            gc.collect()
+            alive.append(sum(isinstance(o, BatchResult) for o in gc.get_objects()))
+        return real(history, log_, config, method, **kw)
+
+    monkeypatch.setattr(ident, "assess", counting)
+    res = identify(log, cfg, "batch-ls")
+    clear_memo()
+    assert alive and max(alive) == 0, f"BatchResults alive at the batch LS's assessments: {alive}"
+    np.testing.assert_array_equal(res.theta, ref.theta)
+    np.testing.assert_array_equal(res.std, ref.std)
+    assert res.warnings == ref.warnings

@@ -132,7 +132,7 @@ def test_the_candidates_sin_and_cos_rows_are_the_functions_themselves(ks):
 
 
 def test_the_periodic_blocks_shrink_on_a_long_record_with_the_same_drops(monkeypatch):
-    """A long record filters fewer candidate pairs at once (four (N, 2 block) arrays live together: 3.8 GB for a
+    """A long record filters fewer candidate pairs at once (four (N, 2 block) arrays lived together: 3.8 GB for a
     review's 10^6 samples at 64 pairs); what each pair explains does not depend on the block it is in."""
     import servoid.lack_of_fit as lof
 
@@ -150,3 +150,31 @@ def test_the_periodic_blocks_shrink_on_a_long_record_with_the_same_drops(monkeyp
     monkeypatch.setattr(lof, "PERIODIC_BLOCK_VALUES", 3 * x.size)
     np.testing.assert_allclose(reg.periodic_drops(ks), whole, rtol=1e-9, atol=1e-12 * float(np.max(whole)))
     assert max(seen) == 3 and sum(seen) == ks.size
+
+
+def test_periodic_block_holds_two_block_arrays_at_its_peak(monkeypatch):
+    """The projection ``z = c - q q^T c`` made a third (N, 2 block) array beside the filtered block and the product
+    (about 32 MB each at the block cap, on every record longer than 16000 samples); it is now written over the
+    product and the block let go, so a block's peak is two such arrays.  The drops are the same bit for bit."""
+    import tracemalloc
+
+    import servoid.lack_of_fit as lof
+
+    h = 1e-3
+    n = 20000
+    t = np.arange(n) * h
+    x = 0.8 * np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t)
+    regressor = Regressor.parse(["-velocity", "input", "1"])
+    reg = lof._Regression(x, np.cos(2.0 * t), np.gradient(x, h), regressor, h, 20.0, np.arange(100, n - 100))
+    ks = np.linspace(2.0, 40.0, 16)
+    monkeypatch.setattr(lof, "PERIODIC_BLOCK_VALUES", ks.size * n)
+    reg.periodic_drops(ks[:3])   # the filter's design and its caches, once
+    array = n * 2 * ks.size * 8.0
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        reg.periodic_drops(ks)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    assert peak < 2.5 * array, f"{peak / array:.2f} (N, 2 block) arrays at the peak"

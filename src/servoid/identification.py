@@ -375,6 +375,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
         # the force form's estimate is not the record's fit: the lack-of-fit test would name terms for its error
         warnings.append(forms)
         settled = False
+    # the fits' per-sample matrices are in the history now: dropped before the assessment re-identifies the twins and
+    # runs the lack-of-fit test (they were held through it, (2p + 3) x 8 B a sample once more)
+    res = rows_res = fitted = instruments = None
     a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
     settings["assessment"] = a.details
     if cfg.form == "force":

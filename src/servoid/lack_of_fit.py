@@ -321,8 +321,8 @@ class _Regression:
         """What ``sin(k x)`` and ``cos(k x)`` remove from the residual's sum of squares, for each ``k`` of ``ks``:
         rows ``(pair, sin alone, cos alone)``; a column the model's columns span (its own ``sin(k x)``) adds nothing
         and the pair is the other alone.  ``block`` pairs are filtered at once, fewer on a long record (at most
-        :data:`PERIODIC_BLOCK_VALUES` values a block: four (N, 2 block) arrays live at once, 3.8 GB for a review's
-        10^6 samples at 64 pairs)."""
+        :data:`PERIODIC_BLOCK_VALUES` values a block: two (N, 2 block) arrays live at once, and were 3.8 GB for a
+        review's 10^6 samples at 64 pairs)."""
         ks = np.atleast_1d(np.asarray(ks, dtype=float))
         block = max(1, min(int(block), PERIODIC_BLOCK_VALUES // max(self.x.size, 1)))
         out = np.zeros((3, ks.size))
@@ -333,8 +333,11 @@ class _Regression:
             c = self.lowpass(_sin_cos_rows(kb, self.x).T)[self.rows]
             # the projection by einsum: a threaded BLAS product of these tall blocks is 50 times slower on a loaded
             # machine (1.5 s against 0.025 s for 30000 x 64 on 2 busy cores)
-            z = c - np.einsum("ij,jk->ik", self.q, np.einsum("ij,ik->jk", self.q, c))
             cc0 = np.einsum("ij,ij->j", c, c)
+            # z = c - q q^T c written over the product, and c let go: two (N, 2 block) arrays live here, not three
+            z = np.einsum("ij,jk->ik", self.q, np.einsum("ij,ik->jk", self.q, c))
+            z = np.subtract(c, z, out=z)
+            c = None
             zz = np.einsum("ij,ij->j", z, z)
             rz = self.r0 @ z
             live = zz > 1e-12 * cc0
