@@ -794,7 +794,8 @@ def test_twin_rounds_hold_one_twin_and_one_result_at_a_time(monkeypatch):
 def test_batch_fit_matrices_are_let_go_before_its_assessment(monkeypatch):
     """The batch LS's fits (regressor matrix, instruments, target, residual: (2p + 3) x 8 B a sample) were held while
     its assessment simulated and re-identified the twins and ran the lack-of-fit test, though the history already
-    had them; they are let go first.  The result is the same bit for bit."""
+    had them, and so was the cut-off check's refit, of which the assessment reads only the estimate; they are let
+    go first.  The result is the same bit for bit."""
     import gc
 
     import servoid.identification as ident
@@ -817,10 +818,22 @@ def test_batch_fit_matrices_are_let_go_before_its_assessment(monkeypatch):
             alive.append(sum(isinstance(o, BatchResult) for o in gc.get_objects()))
         return real(history, log_, config, method, **kw)
 
+    import servoid.assessment as assessment
+
+    real_lof, at_lof = assessment._lack_of_fit_memo, []
+
+    def lof_counting(*a):
+        gc.collect()
+        at_lof.append(sum(isinstance(o, BatchResult) for o in gc.get_objects()))
+        return real_lof(*a)
+
     monkeypatch.setattr(ident, "assess", counting)
+    monkeypatch.setattr(assessment, "_lack_of_fit_memo", lof_counting)
     res = identify(log, cfg, "batch-ls")
     clear_memo()
     assert alive and max(alive) == 0, f"BatchResults alive at the batch LS's assessments: {alive}"
+    # the cut-off check's refit too, at the lack-of-fit test
+    assert at_lof and max(at_lof) == 0, f"BatchResults alive at the lack-of-fit test: {at_lof}"
     np.testing.assert_array_equal(res.theta, ref.theta)
     np.testing.assert_array_equal(res.std, ref.std)
     assert res.warnings == ref.warnings

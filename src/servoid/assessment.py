@@ -1034,9 +1034,10 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                               input_lowpass=corrected_input_lowpass(config, g))
                     # the pass that produced theta: the model's loop through the sensor when the estimator kept it
                     q = g.quantum if through_sensor else 0.0
-                    alt, _ = model_corrected_iv(log.position, log.input, log.sample_time, config.plant.phi,
-                                                lambda th: model_trajectory(log, config, th, quantum=q), theta, **kw)
-                    alt_theta = np.asarray(alt.theta)
+                    # its estimate only: the fit's per-sample matrices were held through the lack-of-fit test below
+                    alt_theta = np.asarray(model_corrected_iv(
+                        log.position, log.input, log.sample_time, config.plant.phi,
+                        lambda th: model_trajectory(log, config, th, quantum=q), theta, **kw)[0].theta)
                 alt_std = std  # the same estimator on the same record: its spread is this one's
                 key = "cutoff_multiple" if loop_bandwidth(config.plant.phi, config.theta0(), config.controller.kp,
                                                           config.controller.kd) is not None else "lowpass_hz"
@@ -1045,7 +1046,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                 here, there = g.lowpass_hz, min(2.0 * g.lowpass_hz, 0.4 / log.sample_time)
                 kw["lowpass_hz"] = there
                 alt = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **kw)
-                alt_theta, alt_std = np.asarray(alt.theta), np.asarray(alt.std)
+                alt_theta, alt_std, alt = np.asarray(alt.theta), np.asarray(alt.std), None
                 key = "lowpass_hz"
             else:
                 alt_theta = None
