@@ -58,6 +58,20 @@ def test_validation_by_resimulation_of_the_idim_parameters(emps, idim):
     assert e["position"] < 0.014 and e["velocity"] < 0.23 and e["acceleration"] < 8.6 and e["force"] < 5.8
 
 
+def test_the_study_runs_rls_in_its_own_reading_which_reaches_the_reference(emps, idim):
+    """RLS on EMPS is the method's own reading, the state-variable filter: the example set ``filter = "none"``
+    when the filtered regression took sign() at the filter's lagging velocity; its friction terms read the
+    differentiator's velocity since, and that reading comes within 1 % of IDIM-LS on M, Fv, Fc and within
+    2.5 % on the offset (the differentiator's signals: offset -4.3 %)."""
+    from servoid.estimators.rls import RLSConfig
+
+    cfg, log = emps
+    assert cfg.identifier.gains["rls"].get("filter", RLSConfig.filter) == RLSConfig.filter
+    res = servoid.identify(log, cfg, "rls")
+    dev = {n: (res.physical[n] - idim.physical[n]) / abs(idim.physical[n]) for n in PUBLISHED}
+    assert all(abs(dev[n]) < 0.01 for n in ("M", "Fv", "Fc")) and abs(dev["offset"]) < 0.025, dev
+
+
 def test_validate_rejects_bad_parameters(emps):
     cfg, log = emps
     with pytest.raises(servoid.ServoidError, match="missing"):
