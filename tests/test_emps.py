@@ -72,6 +72,16 @@ def test_the_study_runs_rls_in_its_own_reading_which_reaches_the_reference(emps,
     assert all(abs(dev[n]) < 0.01 for n in ("M", "Fv", "Fc")) and abs(dev["offset"]) < 0.025, dev
 
 
+def test_the_published_forms_weights_are_the_rule_from_theta0_not_fitted_on_the_record(emps):
+    """docs/emps.md: the proposed method's weights are servoid's rule applied to theta0 (without the damping
+    floor), mu1/mu3 = 9 b0 kp and mu2/mu3 = 5 (a0 + b0 kd), not values fitted on EMPS."""
+    cfg, _ = emps
+    a0, b0, _, _ = cfg.identifier.theta0
+    g = cfg.identifier.gains["proposed"]
+    assert g["mu1"] / g["mu3"] == pytest.approx(9 * b0 * cfg.controller.kp, rel=1e-4)
+    assert g["mu2"] / g["mu3"] == pytest.approx(5 * (a0 + b0 * cfg.controller.kd), rel=1e-4)
+
+
 def test_validate_rejects_bad_parameters(emps):
     cfg, log = emps
     with pytest.raises(servoid.ServoidError, match="missing"):
