@@ -82,6 +82,16 @@ def test_the_published_forms_weights_are_the_rule_from_theta0_not_fitted_on_the_
     assert g["mu2"] / g["mu3"] == pytest.approx(5 * (a0 + b0 * cfg.controller.kd), rel=1e-4)
 
 
+def test_the_resimulation_barely_separates_the_published_form_from_idim_ls(emps, idim):
+    """docs/emps.md: the published form's parameters (Fv several % off IDIM-LS) re-simulate with a force error
+    within 0.1 point of IDIM-LS's, so the validation table does not rank the parameter sets."""
+    cfg, log = emps
+    res = servoid.identify(log, cfg, "proposed")
+    assert abs(res.physical["Fv"] / idim.physical["Fv"] - 1) > 0.05
+    force = [validate(log, cfg, dict(zip(cfg.plant.parameters, r.theta))).errors_percent["force"] for r in (idim, res)]
+    assert abs(force[1] - force[0]) < 0.1, force
+
+
 def test_validate_rejects_bad_parameters(emps):
     cfg, log = emps
     with pytest.raises(servoid.ServoidError, match="missing"):
