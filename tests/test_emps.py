@@ -92,6 +92,23 @@ def test_the_resimulation_barely_separates_the_published_form_from_idim_ls(emps,
     assert abs(force[1] - force[0]) < 0.1, force
 
 
+def test_on_a_twin_the_published_form_converges_within_seconds_and_matched_does_not_reach_1_percent(emps, idim):
+    """docs/emps.md: on a twin of the record (the IDIM-LS model in the same loop, the encoder's quantization)
+    the published form is within 1 % of a, b, c2 after about 3.5 s, while the matched variant ends with a
+    more than 1 % off, so its closeness to IDIM-LS on the record is no sign that it is exact there."""
+    from servoid.experiments.metrics import time_to_band
+    from servoid.simulation.twins import simulate_twins
+
+    cfg, log = emps
+    theta = np.array(idim.theta)
+    twin = simulate_twins(log, cfg, theta, 1, seed=1)[0]
+    res = servoid.identify(twin, cfg, "proposed")
+    t1 = time_to_band(res.t[::10], res.history.theta[::10], theta, 0.01)
+    assert np.all(t1[:3] < 4.0), t1
+    matched = servoid.identify(twin, cfg, "matched")
+    assert abs(matched.theta[0] / theta[0] - 1) > 0.01, matched.theta
+
+
 def test_validate_rejects_bad_parameters(emps):
     cfg, log = emps
     with pytest.raises(servoid.ServoidError, match="missing"):
