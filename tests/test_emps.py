@@ -109,6 +109,21 @@ def test_on_a_twin_the_published_form_converges_within_seconds_and_matched_does_
     assert abs(matched.theta[0] / theta[0] - 1) > 0.01, matched.theta
 
 
+def test_on_a_twin_the_smallest_acceleration_error_is_at_0_03_s_not_the_examples_window(emps, idim):
+    """docs/emps.md: the example's 0.02 s window was chosen on the record; on a twin the resetting estimators'
+    acceleration error is smallest at 0.03 s (about 7 % rms against 12 % at 0.02 s)."""
+    from servoid.derivatives.compare import compare_differentiators
+    from servoid.simulation.twins import simulate_twins
+
+    cfg, log = emps
+    twin = simulate_twins(log, cfg, np.array(idim.theta), 1, seed=1)[0]
+    windows = (0.012, 0.02, 0.03, 0.05)
+    table = compare_differentiators(twin, [{"kind": "algebraic", "window": w} for w in windows], settle=1.0)
+    a_rms = dict(zip(windows, (row[table.columns.index("a rms %")] for row in table.rows)))
+    assert min(a_rms, key=a_rms.get) == 0.03 and a_rms[0.02] > 1.4 * a_rms[0.03], a_rms
+    assert cfg.identifier.differentiator.window == pytest.approx(0.02)
+
+
 def test_validate_rejects_bad_parameters(emps):
     cfg, log = emps
     with pytest.raises(servoid.ServoidError, match="missing"):
