@@ -161,7 +161,9 @@ def test_emps_tables_deviation_and_band_times():
     study = EMPSStudy(names, ref, {"proposed": res, "batch-ls": SimpleNamespace(label="LS (off-line batch)")},
                       {"proposed": (t, phys)}, val)
     ident, valid = emps_tables(study)
-    assert ident.columns == ["method", "M", "Fv", "dev M %", "dev Fv %", "t1% M / Fv / Fc (s)", "t2% M / Fv / Fc (s)"]
+    # the band times of every parameter, headed by their names (it read "M / Fv / Fc" whatever the names, and
+    # left the fourth, the offset, out)
+    assert ident.columns == ["method", "M", "Fv", "dev M %", "dev Fv %", "t1% M / Fv (s)", "t2% M / Fv (s)"]
     assert ident.rows[0] == ["IDIM-LS (reference)", 100.0, 200.0, 0.0, 0.0, "", ""]
     row = ident.rows[1]
     assert row[0] == "Proposed"

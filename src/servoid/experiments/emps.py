@@ -65,11 +65,12 @@ def emps_tables(study: EMPSStudy) -> list[Table]:
         t1 = time_to_band(t, phys, ref, 0.01)
         t2 = time_to_band(t, phys, ref, 0.02)
         fmt_t = lambda v: "-" if np.isnan(v) else f"{v:.2f}"  # noqa: E731
-        rows.append([display_label(m, res.label), *final, *dev, " / ".join(fmt_t(v) for v in t1[:3]),
-                     " / ".join(fmt_t(v) for v in t2[:3])])
+        rows.append([display_label(m, res.label), *final, *dev, " / ".join(fmt_t(v) for v in t1),
+                     " / ".join(fmt_t(v) for v in t2)])
+    each = " / ".join(study.names)
     t_id = Table("emps-identification", "EMPS: on-line estimates from a start 50 % off, against IDIM-LS",
-                 ["method", *study.names, *[f"dev {n} %" for n in study.names], "t1% M / Fv / Fc (s)",
-                  "t2% M / Fv / Fc (s)"], rows,
+                 ["method", *study.names, *[f"dev {n} %" for n in study.names], f"t1% {each} (s)",
+                  f"t2% {each} (s)"], rows,
                  note="Deviation from the IDIM-LS estimate; t1%/t2%: time after which the estimate stays within "
                       "1 % / 2 % of it ('-' = not at the end of the 24.8 s record).")
     keys = list(PUBLISHED_VALIDATION)
