@@ -70,3 +70,36 @@ def test_an_input_logged_with_the_wrong_sign_is_named(record):
     v = validate(flipped, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
     assert any(w.startswith("the log's input is") for w in v.warnings), v.warnings
     assert v.filtered_percent["input"] == pytest.approx(200.0, rel=0.02)
+
+
+def test_a_log_of_other_gains_is_named_with_the_gains_it_fits():
+    """A log recorded with other PD gains than the configuration's: the warnings said "the model, the parameters or
+    the configured loop do not explain the log" without telling which; the record's check of the controller (as
+    identify runs it) names the gains the log fits, first, and no missing term is made up for the wrong loop."""
+    raw = copy.deepcopy(RAW)
+    raw["controller"].update(kp=3.0, kd=0.5)
+    log = servoid.simulate(parse_config(raw))
+    cfg = parse_config(copy.deepcopy(RAW))
+    v = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    assert "kp = 3, kd = 0.5" in v.warnings[0], v.warnings
+    assert any(w.startswith("the log's") for w in v.warnings[1:]), v.warnings
+    assert not any("missing a term" in w for w in v.warnings)
+
+
+def test_a_model_without_the_plants_coulomb_friction_is_told_the_term_it_lacks():
+    """The plant has Coulomb friction, the model has not: validate said the log is not explained, not why; the
+    lack-of-fit test at the parameters under validation names a friction term."""
+    raw = copy.deepcopy(RAW)
+    raw["plant"]["regressor"] = RAW["plant"]["regressor"] + ["-tanh(40*velocity)"]
+    raw["plant"]["parameters"] = RAW["plant"]["parameters"] + ["fc"]
+    raw["plant"]["theta"] = RAW["plant"]["theta"] + [3.0]
+    raw["identifier"]["theta0"] = RAW["identifier"]["theta0"] + [1.0]
+    log = servoid.simulate(parse_config(raw))
+    cfg = parse_config(copy.deepcopy(RAW))
+    v = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    assert any(w.startswith("the log's") for w in v.warnings), v.warnings
+    missing = [w for w in v.warnings if "missing a term" in w]
+    assert len(missing) == 1 and "tanh(" in missing[0] and "velocity)" in missing[0], v.warnings
+    # the model that has the term passes on the same log
+    full = parse_config(raw)
+    assert validate(log, full, dict(zip(full.plant.parameters, full.plant.theta))).warnings == []

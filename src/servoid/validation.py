@@ -18,6 +18,14 @@ same is done for a simulated record of the identified model
 (:func:`servoid.simulation.twins.simulate_twins`), which shows what an exact model leaves.  A warning
 names each of position, velocity and input (or force) whose low-passed error exceeds
 ``FLOOR_RATIO`` times the exact model's plus twice ``[identifier] tolerance``.
+
+Such a warning says that the log is not explained, not why.  Two of the reasons are told apart: a log from
+another loop than the configured one (other gains, the input's sign, another velocity source) is named by the
+record's checks that every identification runs (:func:`servoid.consistency.log_checks`, "the logged input fits
+kp = 6, kd = 0.3; the configuration has kp = 4, kd = 0.4"), whose warnings come first; and, where those pass but
+a signal is not explained, the lack-of-fit test (:func:`servoid.lack_of_fit.lack_of_fit`, at the parameters
+under validation) names a term the model seems to miss ("'tanh(32.3*velocity)' ... explains 99 % of the
+residual").
 """
 
 from __future__ import annotations
@@ -34,8 +42,10 @@ from .derivatives.offline import central_difference, zero_phase_lowpass
 from .errors import ConfigError, ServoidError
 from .estimators.batch import BatchLSConfig
 from .config import check_config
+from .consistency import log_checks
 from .io.config import Config
 from .io.readers import as_log
+from .lack_of_fit import lack_of_fit
 from .record import Log
 from .result import Identification
 from .models.kernels import acceleration as _acc
@@ -212,6 +222,15 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
                 "parameters or the configured loop (gains, sign, velocity source) do not explain the log"
                 for k in filtered if k in VERDICT_SIGNALS + (force_name,) and math.isfinite(twin[k])
                 and filtered[k] > FLOOR_RATIO * twin[k] + 2.0 * tol]
+    # why the log is not explained: the record against the configured loop (a log of other gains was told only
+    # "the model, the parameters or the configured loop do not explain the log"), and, in that loop, a term the
+    # model lacks (the table said so without naming it)
+    loop, _ = log_checks(log, config)
+    if warnings and not loop:
+        lof = lack_of_fit(log, config, theta)
+        if lof is not None and lof.missing:
+            warnings.append(lof.message())
+    warnings = loop + warnings
     return Validation(errors, log.t[:m], measured, simulated, dict(zip(names, map(float, theta))), filtered, twin,
                       warnings)
 
