@@ -112,3 +112,37 @@ def test_tune_relays_what_the_first_estimates_batch_ls_says_of_the_record(tmp_pa
     res = tune(servoid.simulate(servoid.io.config.parse_config(dict(raw, simulation={"duration": 8.0}))),
                servoid.io.config.parse_config(dict(raw, simulation={"duration": 8.0})), budget=1, twins=1, cores=1)
     assert not any("residual" in w for w in res.first_warnings), res.first_warnings
+
+
+@pytest.mark.parametrize("budget, source", [(4, "algebraic"), (1000, "algebraic"), (4, None)])
+def test_tunes_advice_on_a_poor_best_names_only_what_is_left_to_try(tmp_path, capsys, monkeypatch, budget, source):
+    """A best choice above the tolerance: the advice said "try a larger --budget, the default derivative source" to
+    a run that had scored the whole grid on a configuration already on the default source."""
+    import tomli_w
+
+    import servoid.experiments.tuning as tuning
+    from servoid.tables import Table
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("duffing")).raw)
+    raw["simulation"]["duration"] = 1.0
+    if source is None:
+        del raw["identifier"]["differentiator"]
+    conf = tmp_path / "c.toml"
+    conf.write_text(tomli_w.dumps(raw))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(conf), "-o", str(log)]) == 0
+    cfg = servoid.load_config(conf)
+
+    def poor(log_, cfg_, **kw):          # the scoring itself is tested above: here, what the command makes of it
+        return tuning.TuneResult(np.ones(cfg_.plant.size), {"configured": True, "score": 40.0, "given": 40.0},
+                                 Table("tune", "t", ["x"], [[1]]), cfg_.raw)
+
+    monkeypatch.setattr(tuning, "tune", poor)
+    capsys.readouterr()
+    assert main(["tune", str(log), "-c", str(conf), "--budget", str(budget)]) == 0
+    (warning,) = [ln for ln in capsys.readouterr().out.splitlines() if "no candidate identifies" in ln]
+    grid = len(candidate_grid(10 ** 9, 1e-3))
+    assert ("--budget" in warning) == (budget < grid), warning
+    if budget < grid:
+        assert f"scored {budget} of the grid's {grid} candidates" in warning
+    assert ("default derivative source" in warning) == (cfg.identifier.differentiator.kind != "auto"), warning

@@ -421,10 +421,21 @@ def _cmd_tune(args) -> int:
     tol = float(cfg.identifier.tolerance)
     if b["score"] > tol:
         # the best of the grid can still be far off (a user's joint: 36.6 % on the twins); "best" alone read as good
+        from .experiments.tuning import candidate_grid
+
+        # only what is left to try: "a larger --budget" where the whole grid already ran, "the default derivative
+        # source" to a configuration on it
+        tries = (["a larger --budget (this one scored "
+                  f"{len(candidate_grid(args.budget, log.sample_time, args.method))} of the grid's "
+                  f"{len(candidate_grid(sys.maxsize, log.sample_time, args.method))} candidates)"]
+                 if args.budget < len(candidate_grid(sys.maxsize, log.sample_time, args.method)) else [])
+        if cfg.identifier.differentiator.kind != "auto":
+            tries.append("the default derivative source (no [identifier.differentiator] kind)")
+        tries += ["another method", "a longer or more exciting record (a reference with more amplitudes and "
+                  "frequencies)"]
         print(f"warning: the best choice is still {b['score']:.3g} % off on the twins, above the tolerance of {tol:g} "
-              "% ([identifier] tolerance): no candidate identifies this loop well; try a larger --budget, the default "
-              "derivative source (no [identifier.differentiator] kind), another method, or a more exciting "
-              "reference")
+              "% ([identifier] tolerance): no candidate identifies this loop well; try " + ", ".join(tries[:-1])
+              + ", or " + tries[-1])
     if args.output:
         raw = copy.deepcopy(res.raw)
         if cfg.log.path:
