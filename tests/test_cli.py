@@ -258,6 +258,31 @@ def test_live_help_lists_only_the_methods_live_runs(capsys):
     assert names == online_methods() and "batch-ls" in METHODS and "batch-ls" not in names
 
 
+@pytest.mark.parametrize("argv, option", [
+    (["tune", "LOG", "-c", "CFG", "-o"], "-o"), (["identify", "LOG", "-c", "CFG", "--json"], "--json"),
+    (["identify", "LOG", "-c", "CFG", "--plot"], "--plot"), (["identify", "LOG", "-c", "CFG", "--checkpoint"], "--checkpoint"),
+    (["validate", "LOG", "-c", "CFG", "--parameters", "P", "--json"], "--json"), (["simulate", "CFG", "-o"], "-o")])
+def test_an_output_in_a_folder_that_cannot_be_written_is_refused_before_any_work(tmp_path, config, capsys, monkeypatch,
+                                                                                 argv, option):
+    """``servoid tune -o /proc/x/tuned.toml`` (or a file's name as the folder) scored every candidate, then failed
+    writing with "No such file or directory (/proc/x)"; identify and validate ran their whole identification."""
+    import servoid.cli as cli
+
+    def never(*a, **k):
+        raise AssertionError("the run started before its output's folder was checked")
+
+    for name in ("read_log", "simulate"):
+        monkeypatch.setattr(cli, name, never)
+    afile = tmp_path / "afile"
+    afile.write_text("precious")
+    subs = {"LOG": str(tmp_path / "log.csv"), "CFG": str(config), "P": str(tmp_path / "p.json")}
+    name = {"--plot": "out.png", "--checkpoint": "ck.npz"}.get(option, "out.x")
+    assert main([subs.get(a, a) for a in argv] + [str(afile / name)]) == 2
+    err = capsys.readouterr().err
+    assert f"{option}'s folder {str(afile)!r} is a file, not a folder" in err, err
+    assert afile.read_text() == "precious"
+
+
 @pytest.mark.parametrize("command", ["identify", "validate"])
 def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, config, capsys, command, monkeypatch):
     # --plot result.pdf wrote PNG bytes under that name (a PDF viewer does not open it), after the whole run

@@ -110,10 +110,14 @@ def _stderr(args):
     return None if getattr(args, "quiet", False) else sys.stderr
 
 
-def _check_new(path: str | None, force: bool) -> None:
-    """Refuse an output before any work: an existing file without ``--force``, a directory or a device always."""
+def _check_new(path: str | None, force: bool, option: str | None = None) -> None:
+    """Refuse an output before any work: an existing file without ``--force``, a directory or a device always; with
+    ``option`` (how the message names it, e.g. ``"-o"``) also one in a folder that cannot be written (``servoid tune
+    -o /proc/x/tuned.toml`` scored every candidate, then failed writing)."""
     if path:
         check_output(path, overwrite=force)
+        if option:
+            ensure_writable_dir(Path(path).parent, option=f"{option}'s folder")
 
 
 def _samples_every(text: str) -> int:
@@ -141,7 +145,7 @@ def _check_out(path: str | None) -> None:
 
 def _cmd_simulate(args) -> int:
     cfg = _config(_config_given(args))
-    _check_new(args.output, args.force)
+    _check_new(args.output, args.force, "-o")
     log = simulate(cfg)
     log.to_csv(args.output)
     print(f"wrote {args.output}: {len(log)} samples, sample time {log.sample_time:g} s")
@@ -215,19 +219,19 @@ def _check_plot(path: str | None) -> None:
 def _cmd_identify(args) -> int:
     cfg = _config_of(args)
     _check_plot(args.plot)
-    for p in (args.json, args.plot):
-        _check_new(p, args.force)
+    for p, option in ((args.json, "--json"), (args.plot, "--plot")):
+        _check_new(p, args.force, option)
     check_distinct_outputs((args.json, args.plot))
     # the checkpoint (and the one resumed from) is a file of its own: --checkpoint x --json x wrote the checkpoint, then
     # the JSON over it, without a word
     check_distinct_outputs((args.json, args.plot, args.checkpoint))
     check_distinct_outputs((args.json, args.plot, args.resume))
-    log = read_log(_log_path(args, cfg), cfg.log)
     if args.checkpoint_every and not args.checkpoint:
         raise ServoidError(f"--checkpoint-every {args.checkpoint_every}: give the file to write with --checkpoint "
                            "FILE.npz (without it nothing is written)")
     if args.checkpoint and args.checkpoint != args.resume:
-        _check_new(args.checkpoint, args.force)
+        _check_new(args.checkpoint, args.force, "--checkpoint")
+    log = read_log(_log_path(args, cfg), cfg.log)
     if args.checkpoint or args.resume:
         result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
@@ -242,8 +246,8 @@ def _cmd_identify(args) -> int:
 def _cmd_validate(args) -> int:
     cfg = _config_of(args)
     _check_plot(args.plot)
-    for p in (args.json, args.plot):
-        _check_new(p, args.force)
+    for p, option in ((args.json, "--json"), (args.plot, "--plot")):
+        _check_new(p, args.force, option)
     check_distinct_outputs((args.json, args.plot))
     log = read_log(_log_path(args, cfg), cfg.log)
     try:
@@ -394,7 +398,7 @@ def _cmd_tune(args) -> int:
     from .experiments.tuning import tune
 
     cfg = _config_of(args)
-    _check_new(args.output, args.force)
+    _check_new(args.output, args.force, "-o")
     log = read_log(_log_path(args, cfg), cfg.log)
     res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,
                progress=_stderr(args))
