@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -103,3 +104,19 @@ def test_a_model_without_the_plants_coulomb_friction_is_told_the_term_it_lacks()
     # the model that has the term passes on the same log
     full = parse_config(raw)
     assert validate(log, full, dict(zip(full.plant.parameters, full.plant.theta))).warnings == []
+
+
+def test_a_diverged_estimate_written_as_null_is_told_as_a_divergence(record, tmp_path):
+    """identify --json writes a NaN or inf estimate as null (strict JSON); validate read it back as "a = None is not a
+    number", and its message for a diverged identification was never reached from a file."""
+    from servoid.atomic import atomic_write_json
+
+    cfg, log = record
+    values = dict(zip(cfg.plant.parameters, cfg.plant.theta), a=float("nan"))
+    path = tmp_path / "r.json"
+    atomic_write_json(path, {"parameters": values})             # how identify --json writes it
+    assert '"a": null' in path.read_text()
+    with pytest.raises(servoid.ServoidError, match=r"parameters: a = null is not finite .*diverged"):
+        validate(log, cfg, json.loads(path.read_text())["parameters"])
+    with pytest.raises(servoid.ServoidError, match=r"parameters: a = nan is not finite"):
+        validate(log, cfg, values)

@@ -148,6 +148,11 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
             v = parameters[n]
             # a JSON true/false or a quoted number is not an identified value: float() read true as 1.0 and "2.0"
             # as 2.0 silently (a hand-edited or another tool's file)
+            if v is None:
+                # identify --json writes a diverged estimate (NaN, inf) as null: told as the divergence it is below
+                # ("fv = None is not a number" hid it)
+                theta[i] = math.nan
+                continue
             if isinstance(v, (bool, np.bool_, str, bytes)):
                 raise ServoidError(f"parameters: {n} = {v!r} is not a number; give its value as a JSON number "
                                    f"(servoid identify --json writes them so)")
@@ -167,9 +172,11 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
                            "fill them, or validate on a complete record")
     if not np.all(np.isfinite(theta)):
-        bad = [f"{n} = {v:g}" for n, v in zip(names, theta) if not np.isfinite(v)]
-        raise ServoidError(f"parameters: {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (a NaN or "
-                           "inf in servoid identify --json is an identification that diverged); give finite values "
+        given = parameters if isinstance(parameters, dict) else {}
+        bad = [f"{n} = {'null' if given.get(n, 0.0) is None else f'{v:g}'}" for n, v in zip(names, theta)
+               if not np.isfinite(v)]
+        raise ServoidError(f"parameters: {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (a null, NaN "
+                           "or inf in servoid identify --json is an identification that diverged); give finite values "
                            "for every parameter")
     why = uncontrolled(config.plant, theta, "parameters")
     if why is not None:
