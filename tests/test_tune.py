@@ -146,3 +146,21 @@ def test_tunes_advice_on_a_poor_best_names_only_what_is_left_to_try(tmp_path, ca
     if budget < grid:
         assert f"scored {budget} of the grid's {grid} candidates" in warning
     assert ("default derivative source" in warning) == (cfg.identifier.differentiator.kind != "auto"), warning
+
+
+@slow_without_jit
+def test_tune_is_reproducible_and_its_twins_follow_the_sensor_seed():
+    """What docs/tuning.md and --help say: the twins' noise comes from [sensor] seed; the same log and configuration
+    give the same table on one core or two, and another seed other twins (so other scores)."""
+    from servoid.io.config import parse_config
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("duffing")).raw)
+    raw["simulation"]["duration"] = 3.0
+    raw["sensor"]["noise_std"] = 1e-4
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    a = tune(log, cfg, budget=2, twins=1, cores=1)
+    assert tune(log, cfg, budget=2, twins=1, cores=2).table.rows == a.table.rows
+    raw["sensor"]["seed"] = cfg.sensor.seed + 1
+    other = tune(log, parse_config(raw), budget=2, twins=1, cores=1)
+    assert sorted(r[3] for r in other.table.rows) != sorted(r[3] for r in a.table.rows)

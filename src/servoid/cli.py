@@ -821,7 +821,8 @@ def build_parser() -> argparse.ArgumentParser:
     cfg_group.add_argument("-c", "--config", help="config file or example name")
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
     p.add_argument("--budget", type=int, default=24, help="number of candidates (default 24)")
-    p.add_argument("--twins", type=int, default=2, help="twins per candidate (sensor noise seeds, default 2)")
+    p.add_argument("--twins", type=int, default=2, help="twins per candidate (default 2); their sensor noise is drawn from [sensor] seed, so a rerun "
+                        "gives the same choice")
     p.add_argument("--method", default="proposed", choices=("proposed", "matched"),
                    help="whose gains to tune: proposed (default) or matched (the matched-weight variant)")
     p.add_argument("--cores", type=int, default=None, help="worker processes, at least 1 (default: all cores)")
