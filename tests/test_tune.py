@@ -164,3 +164,37 @@ def test_tune_is_reproducible_and_its_twins_follow_the_sensor_seed():
     raw["sensor"]["seed"] = cfg.sensor.seed + 1
     other = tune(log, parse_config(raw), budget=2, twins=1, cores=1)
     assert sorted(r[3] for r in other.table.rows) != sorted(r[3] for r in a.table.rows)
+
+
+def test_a_log_whose_first_estimate_does_not_settle_is_refused_before_any_candidate(tmp_path, capsys, monkeypatch):
+    """A 1 s record of the servo benchmark: the batch LS the twins are built from moves by 4.8 % at its last step (on
+    a user's joint held at a set point, by an infinite one: mgl = -4188 for a true 9); tune scored the candidates on
+    twins of that estimate and wrote the best over the user's configuration.  It is refused now, with the reason and
+    the fix, before a candidate runs and with nothing written; the same plant on 3 s settles and is tuned."""
+    import tomli_w
+
+    import servoid.experiments.tuning as tuning
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("servo-benchmark")).raw)
+    raw["simulation"]["duration"] = 1.0
+    conf = tmp_path / "c.toml"
+    conf.write_text(tomli_w.dumps(raw))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(conf), "-o", str(log)]) == 0
+
+    def never(*a, **k):
+        raise AssertionError("the candidates were scored")
+
+    monkeypatch.setattr(tuning, "parallel_map", never)
+    out = tmp_path / "tuned.toml"
+    capsys.readouterr()
+    assert main(["tune", str(log), "-c", str(conf), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the log cannot support tuning" in err and "had not settled" in err and "(last step 4.8" in err, err
+    assert "uncertain by more than 1 %" in err
+    assert "longer or richer record" in err and not out.exists()
+    # settled: the check lets it through (to the candidates, which are not run here)
+    raw["simulation"]["duration"] = 3.0
+    cfg = servoid.io.config.parse_config(raw)
+    with pytest.raises(AssertionError, match="the candidates were scored"):
+        tune(servoid.simulate(cfg), cfg, budget=1, twins=1, cores=1)

@@ -1,6 +1,7 @@
 """``servoid tune``: choose the differentiator window and the identifier's gains on twins.
 
-1. A first estimate from the log: the off-line batch LS (``[identifier.batch-ls]``).
+1. A first estimate from the log: the off-line batch LS (``[identifier.batch-ls]``); a record on which it has not
+   settled (its last step beyond :data:`UNSETTLED_PERCENT`) is refused: its twins would not be the machine.
 2. Twins: the first estimate simulated in the configured loop (controller, saturation,
    velocity source, sensor resolution and noise), driven by the log's own reference (and
    its additive command), from the log's first position.  Their truth is known.
@@ -122,6 +123,16 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     first = first_res.theta
     if not np.all(np.isfinite(first)):
         raise ServoidError("tune: the first estimate (batch LS) is not finite; check the log and the model")
+    unsettled = _unsettled(first_res)
+    if unsettled:
+        # a step response, a 1 s record: the twins were a plant of the batch LS's unsettled estimate (mgl = -4188 for
+        # a true 9), and the "best" candidate chosen on them replaced the user's configuration
+        raise ServoidError(f"tune: the log cannot support tuning: the first estimate (the batch LS the twins are built "
+                           f"from) {unsettled}: its estimates are uncertain by more than {UNSETTLED_PERCENT:g} %, so "
+                           "twins built from it are not the machine and a choice made on "
+                           "them cannot be trusted; use a longer or richer record (a reference with more amplitudes "
+                           "and frequencies), and check the model's terms and the [controller] against the log "
+                           "(servoid identify LOG -c CONFIG --method batch-ls shows what the batch LS says of it)")
     scales = loop_scales(config)
     if scales is None:
         raise ServoidError("tune: the regressor needs a term linear in 'input' for the weight rule")
@@ -176,6 +187,26 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
                        "given, on its own derivative source (the default one where it names none), written back "
                        "unchanged when no candidate beats it.")
     return TuneResult(first, best, table, best["raw"], tuple(first_res.warnings))
+
+
+#: ``tune`` refuses a record whose first estimate's last step (by which the model-corrected batch LS's estimates are
+#: uncertain) exceeds this many percent, or is not finite: twins of it are not the machine.  On 24 zoo plants (seed 2)
+#: the largest was 0.54 %; a 1 s record of the servo benchmark 4.8 %, a joint held at a set point not finite.
+UNSETTLED_PERCENT = 1.0
+
+
+def _unsettled(first_res) -> str | None:
+    """Why the model-corrected batch LS's estimate cannot build twins of the machine, or None: its iteration's last
+    step (:func:`servoid.identification._batch_corrected`) beyond :data:`UNSETTLED_PERCENT`, or not finite.  None
+    where the plain batch LS stands in (no iteration ran)."""
+    note = first_res.settings.get("corrected") or {}
+    if note.get("start") is None or "last_step_percent" not in note:
+        return None
+    step = note["last_step_percent"]            # None: not finite
+    if step is not None and step <= UNSETTLED_PERCENT:
+        return None
+    return (f"had not settled after {note.get('iterations')} iterations (last step "
+            f"{'not finite' if step is None else f'{step:.3g} %'})")
 
 
 def _without_faults(raw: dict) -> dict:
