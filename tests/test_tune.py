@@ -198,3 +198,28 @@ def test_a_log_whose_first_estimate_does_not_settle_is_refused_before_any_candid
     cfg = servoid.io.config.parse_config(raw)
     with pytest.raises(AssertionError, match="the candidates were scored"):
         tune(servoid.simulate(cfg), cfg, budget=1, twins=1, cores=1)
+
+
+@slow_without_jit
+def test_the_tuned_config_reads_the_log_it_was_tuned_on(tmp_path, monkeypatch):
+    """``servoid tune today.csv -c axis.toml -o tuned.toml`` with ``[log] path = "yesterday.csv"`` in axis.toml wrote
+    yesterday's path: ``servoid identify -c tuned.toml`` then identified another record than the one tuned on."""
+    import shutil
+
+    import tomli_w
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("duffing")).raw)
+    raw["simulation"]["duration"] = 3.0
+    raw["log"] = {"path": "yesterday.csv"}
+    conf = tmp_path / "axis.toml"
+    conf.write_text(tomli_w.dumps(raw))
+    assert main(["simulate", str(conf), "-o", str(tmp_path / "yesterday.csv")]) == 0
+    (tmp_path / "run").mkdir()
+    shutil.copy(tmp_path / "yesterday.csv", tmp_path / "run" / "today.csv")
+    monkeypatch.chdir(tmp_path / "run")                    # a relative LOG, resolved from where tune ran
+    assert main(["tune", "today.csv", "-c", str(conf), "--budget", "1", "--twins", "1", "--cores", "1", "--quiet",
+                 "-o", "tuned.toml"]) == 0
+    text = (tmp_path / "run" / "tuned.toml").read_text()
+    assert text.splitlines()[0].endswith(f" on {tmp_path / 'run' / 'today.csv'}")
+    monkeypatch.chdir(tmp_path)                            # found from any folder
+    assert servoid.load_config(tmp_path / "run" / "tuned.toml").log.path == str(tmp_path / "run" / "today.csv")

@@ -399,7 +399,8 @@ def _cmd_tune(args) -> int:
 
     cfg = _config_of(args)
     _check_new(args.output, args.force, "-o")
-    log = read_log(_log_path(args, cfg), cfg.log)
+    log_path = _log_path(args, cfg)
+    log = read_log(log_path, cfg.log)
     res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,
                progress=_stderr(args))
     print(res.table.to_text())
@@ -442,9 +443,10 @@ def _cmd_tune(args) -> int:
               + ", or " + tries[-1])
     if args.output:
         raw = copy.deepcopy(res.raw)
-        if cfg.log.path:
-            raw.setdefault("log", {})["path"] = str(Path(cfg.log.path).resolve())
-        text = "# written by servoid tune from " + str(cfg.source) + "\n" + tomli_w.dumps(raw)
+        # the log it was tuned on (a LOG given beside a config's [log] path wrote the config's path: identify -c
+        # tuned.toml then read another record than the one tuned on), resolved so that it is found from any folder
+        raw.setdefault("log", {})["path"] = str(Path(log_path).resolve())
+        text = f"# written by servoid tune from {cfg.source} on {Path(log_path).resolve()}\n" + tomli_w.dumps(raw)
         atomic_write_text(args.output, text)
         print(f"wrote {args.output}")
     return 0
