@@ -120,3 +120,20 @@ def test_a_diverged_estimate_written_as_null_is_told_as_a_divergence(record, tmp
         validate(log, cfg, json.loads(path.read_text())["parameters"])
     with pytest.raises(servoid.ServoidError, match=r"parameters: a = nan is not finite"):
         validate(log, cfg, values)
+
+
+def test_the_verdict_is_in_the_json_and_on_the_figure_not_only_in_the_table(record):
+    """validate --json held the errors and the warnings, not whether the model is good (a script had to know that no
+    warning means explained); the figure held neither.  Both carry the table's verdict now."""
+    cfg, log = record
+    good = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))
+    bad = validate(log, cfg, np.array(cfg.plant.theta) * np.array([1.0, 1.1, 1.0, 1.0]))
+    assert good.to_dict()["explained"] is True and good.to_dict()["unexplained"] == []
+    d = bad.to_dict()
+    assert d["explained"] is False and "input" in d["unexplained"] and "position" not in d["unexplained"]
+    assert d["verdict"].startswith("not explained: the log's input")
+    assert f"verdict: {d['verdict']}" in bad.table() and good.verdict() in good.table()
+    assert json.loads(json.dumps(d)) == d                  # plain values
+    for v in (good, bad):
+        title = v.plot()._suptitle.get_text().replace("\n", " ")
+        assert v.verdict() in title, title

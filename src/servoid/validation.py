@@ -69,6 +69,27 @@ class Validation:
     #: ``filtered_percent`` of a simulated record of the identified model: what an exact model shows.
     twin_percent: dict = dataclasses.field(default_factory=dict)
     warnings: list = dataclasses.field(default_factory=list)
+    #: The signals whose low-passed error is beyond what an exact model shows (each has its warning).
+    unexplained: list = dataclasses.field(default_factory=list)
+
+    @property
+    def explained(self) -> bool:
+        """Whether the log is explained: every verdict signal within what an exact model shows, and no warning (the
+        record's checks of the configured loop, a missing term)."""
+        return not self.warnings and not self.unexplained
+
+    def verdict(self) -> str:
+        """The verdict in one line: what the table ends with before its warnings, the JSON's ``verdict`` and the
+        figure's title."""
+        read = ", ".join(k for k in self.errors_percent if k != "acceleration")
+        if self.unexplained:
+            verb = "is" if len(self.unexplained) == 1 else "are"
+            return (f"not explained: the log's {', '.join(self.unexplained)} {verb} beyond what an exact model shows "
+                    "(twice it, plus twice the tolerance); the warnings say what to check")
+        if self.warnings:
+            return (f"{read}: the low-passed errors are within what an exact model shows, but the record disagrees "
+                    "with the configuration (the warnings)")
+        return f"{read}: the low-passed errors are within what an exact model shows (twice it, plus twice the tolerance)"
 
     def __repr__(self) -> str:
         # a notebook's echo: the errors and the verdict, not the signals' arrays
@@ -84,14 +105,15 @@ class Validation:
                  f"  {'signal':<14}{'error':>10}  {'low-passed':>11}  {'exact model':>12}"]
         lines += [f"  {k:<14}{v:>8.4g} %  {self.filtered_percent.get(k, math.nan):>9.4g} %  "
                   f"{self.twin_percent.get(k, math.nan):>10.4g} %" for k, v in self.errors_percent.items()]
-        read = ", ".join(k for k in self.errors_percent if k != "acceleration")
-        lines += [f"warning: {w}" for w in self.warnings] or [f"{read}: the low-passed errors are within what an exact "
-                                                               "model shows (twice it, plus twice the tolerance)"]
+        lines += [] if self.explained else [f"verdict: {self.verdict()}"]
+        lines += [f"warning: {w}" for w in self.warnings] or [self.verdict()]
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """The errors (raw, low-passed, of an exact model), the warnings and the parameters as plain Python values."""
-        return {"errors_percent": dict(self.errors_percent), "filtered_percent": dict(self.filtered_percent),
+        """The verdict (``explained``, ``verdict``, ``unexplained``), the errors (raw, low-passed, of an exact model),
+        the warnings and the parameters as plain Python values."""
+        return {"explained": self.explained, "verdict": self.verdict(), "unexplained": list(self.unexplained),
+                "errors_percent": dict(self.errors_percent), "filtered_percent": dict(self.filtered_percent),
                 "twin_percent": dict(self.twin_percent), "warnings": list(self.warnings),
                 "parameters": dict(self.parameters)}
 
@@ -223,12 +245,13 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     filtered = {k: _rel(v, smooth[k]) for k, v in _smooth(measured, h, lp).items()}
     twin = _twin_errors(log, config, theta, smooth, m, h, lp, gain, force_name)
     tol = float(config.identifier.tolerance)
+    flagged = [k for k in filtered if k in VERDICT_SIGNALS + (force_name,) and math.isfinite(twin[k])
+               and filtered[k] > FLOOR_RATIO * twin[k] + 2.0 * tol]
     warnings = [f"the log's {k} is {filtered[k]:.3g} % off the re-simulation (both low-passed), "
                 f"{filtered[k] / twin[k] if twin[k] > 0 else math.inf:.3g} "
                 f"times what a simulated record of the identified model shows ({twin[k]:.3g} %): the model, the "
                 "parameters or the configured loop (gains, sign, velocity source) do not explain the log"
-                for k in filtered if k in VERDICT_SIGNALS + (force_name,) and math.isfinite(twin[k])
-                and filtered[k] > FLOOR_RATIO * twin[k] + 2.0 * tol]
+                for k in flagged]
     # why the log is not explained: the record against the configured loop (a log of other gains was told only
     # "the model, the parameters or the configured loop do not explain the log"), and, in that loop, a term the
     # model lacks (the table said so without naming it)
@@ -239,7 +262,7 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
             warnings.append(lof.message())
     warnings = loop + warnings
     return Validation(errors, log.t[:m], measured, simulated, dict(zip(names, map(float, theta))), filtered, twin,
-                      warnings)
+                      warnings, flagged)
 
 
 #: A signal is reported when its low-passed error exceeds this multiple of the exact model's, plus twice the

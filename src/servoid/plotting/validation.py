@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from textwrap import fill
+
 from .figures import envelope, save_figure, subplots
 
 __all__ = ["plot_validation"]
@@ -18,7 +20,10 @@ def plot_validation(result, path=None):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle("Validation by re-simulation in the known loop")
+    verdict = getattr(result, "verdict", None)
+    # the figure alone said nothing of whether the model is good: the verdict the table prints is its second line
+    fig.suptitle("Validation by re-simulation in the known loop" + (f"\n{fill(verdict(), 120)}" if verdict else ""),
+                 fontsize=10 if verdict else None)
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)
