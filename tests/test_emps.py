@@ -151,3 +151,22 @@ def test_export_to_python_control(idim, emps):
     a, b, c2, beta = idim.theta
     assert dx[1] == pytest.approx(-a * 0.1 - c2 + beta + b, rel=1e-12)
     assert to_json_dict(idim, cfg)["model"]["regressor"][1] == "input"
+
+
+def test_to_control_takes_what_validate_takes_and_refuses_what_it_refuses(idim, emps):
+    """to_control read {name: value} for the plant's names and ignored the rest: another plant's result with one more
+    parameter (a name the plant has not) gave a system without it, a null (a diverged estimate in identify --json)
+    failed in float(None); an identification result was not taken.  It reads the parameters as validate does."""
+    control = pytest.importorskip("control")
+    cfg, _ = emps
+    values = dict(zip(cfg.plant.parameters, idim.theta))
+    with pytest.raises(servoid.ServoidError, match=r"\['k'\] is not a parameter of the config's plant"):
+        to_control(dict(values, k=3.0), cfg)
+    with pytest.raises(servoid.ServoidError, match=r"parameters: a = null is not finite .*diverged"):
+        to_control(dict(values, a=None), cfg)
+    x, u = np.array([0.0, 0.1]), np.array([1.0])
+    want = to_control(values, cfg)._rhs(0.0, x, u)
+    for given in (idim, list(idim.theta)):
+        sys = to_control(given, cfg)
+        assert isinstance(sys, control.NonlinearIOSystem)
+        np.testing.assert_array_equal(sys._rhs(0.0, x, u), want)

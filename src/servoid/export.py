@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._version import __version__
-from .errors import ServoidError
 from .extras import require
 from .models.kernels import acceleration
+from .validation import parameter_array
 
 __all__ = ["to_json_dict", "to_control"]
 
@@ -29,14 +29,24 @@ def to_json_dict(result, config) -> dict:
     return out
 
 
-def to_control(parameters: dict, config, *, name: str = "servoid_plant"):
-    """``control.NonlinearIOSystem`` of ``x'' = theta . phi(x, x', u)`` with the given parameters."""
+def to_control(parameters, config, *, name: str = "servoid_plant"):
+    """``control.NonlinearIOSystem`` of ``x'' = theta . phi(x, x', u)`` with the given parameters.
+
+    Parameters
+    ----------
+    parameters : dict or sequence or Identification
+        As :func:`servoid.validate` takes them (:func:`servoid.validation.parameter_array`): {name: value} with
+        exactly the plant's names (a name the plant has not, or a null, NaN or inf, is refused: the system ran
+        without the one and with the other), the values in the plant's order, or a result of
+        :func:`servoid.identify`.
+    config : Config
+        Its ``[plant]``.
+    name : str
+        The system's name.
+    """
     control = require("control", "control", "to_control")
     names = config.plant.parameters
-    missing = [n for n in names if n not in parameters]
-    if missing:
-        raise ServoidError(f"parameters: {missing} missing; the plant has {list(names)}")
-    theta = np.array([float(parameters[n]) for n in names])
+    theta = parameter_array(parameters, names, "to_control")
     codes, params = config.plant.phi.codes, config.plant.phi.params
     work = np.empty(len(names))
 

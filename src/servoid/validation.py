@@ -52,7 +52,7 @@ from .models.kernels import acceleration as _acc
 from .simulation.closed_loop import SimulationConfig, lost_track, simulate_closed_loop, uncontrolled
 from .simulation.twins import simulate_twins
 
-__all__ = ["Validation", "validate"]
+__all__ = ["Validation", "validate", "parameter_array"]
 
 
 @dataclass
@@ -130,25 +130,29 @@ def _rel(y, ys) -> float:
     return float(100.0 * np.linalg.norm(y - ys) / ref) if ref > 0 else float("nan")
 
 
-def validate(log: Log | str | os.PathLike | None, config: Config, parameters) -> Validation:
-    """Re-simulate ``parameters`` ({name: value} or a sequence) in the configured loop driven by ``log``.
+def parameter_array(parameters, names, who: str = "validate") -> np.ndarray:
+    """The values of ``names`` from ``parameters``, checked: what :func:`validate` and
+    :func:`servoid.export.to_control` take.
 
     Parameters
     ----------
-    log, config
-        The record or a log file's path, and the configuration, as for :func:`servoid.identify` (a path is read
-        as ``servoid validate LOG -c CONFIG`` reads it; another type is a TypeError).
     parameters : dict or sequence or Identification
-        {name: value} for every parameter of the plant, the values in the plant's order, or a result of
-        :func:`servoid.identify` (its :attr:`~servoid.result.Identification.parameter_values`).
+        {name: value} with exactly the plant's names (``servoid identify --json``'s ``parameters``, where a diverged
+        estimate is null), the values in the plant's order, or a result of :func:`servoid.identify`.
+    names : sequence of str
+        The plant's parameter names (``[plant] parameters``).
+    who : str
+        The function named in a TypeError.
 
     Returns
     -------
-    Validation
+    (len(names),) array of finite floats
+
+    Raises
+    ------
+    ServoidError
+        A name missing or unknown, a value that is not a number or not finite, a sequence of another length.
     """
-    config = check_config(config, "validate")
-    log = as_log(log, config, "validate")
-    names = config.plant.parameters
     if isinstance(parameters, Identification):
         parameters = parameters.parameter_values
     if isinstance(parameters, dict):
@@ -168,13 +172,13 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         theta = np.empty(len(names))
         for i, n in enumerate(names):
             v = parameters[n]
-            # a JSON true/false or a quoted number is not an identified value: float() read true as 1.0 and "2.0"
-            # as 2.0 silently (a hand-edited or another tool's file)
             if v is None:
                 # identify --json writes a diverged estimate (NaN, inf) as null: told as the divergence it is below
                 # ("fv = None is not a number" hid it)
                 theta[i] = math.nan
                 continue
+            # a JSON true/false or a quoted number is not an identified value: float() read true as 1.0 and "2.0"
+            # as 2.0 silently (a hand-edited or another tool's file)
             if isinstance(v, (bool, np.bool_, str, bytes)):
                 raise ServoidError(f"parameters: {n} = {v!r} is not a number; give its value as a JSON number "
                                    f"(servoid identify --json writes them so)")
@@ -186,13 +190,10 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         try:
             theta = np.asarray(parameters, dtype=float)
         except (TypeError, ValueError):
-            raise TypeError(f"validate: parameters must be {{name: value}}, {len(names)} values {list(names)} or a "
+            raise TypeError(f"{who}: parameters must be {{name: value}}, {len(names)} values {list(names)} or a "
                             f"result of servoid.identify, got {type(parameters).__name__}") from None
         if theta.shape != (len(names),):
             raise ServoidError(f"parameters: give {len(names)} values {list(names)}, got {theta.shape}")
-    if log.dropouts:
-        raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
-                           "fill them, or validate on a complete record")
     if not np.all(np.isfinite(theta)):
         given = parameters if isinstance(parameters, dict) else {}
         bad = [f"{n} = {'null' if given.get(n, 0.0) is None else f'{v:g}'}" for n, v in zip(names, theta)
@@ -200,6 +201,32 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         raise ServoidError(f"parameters: {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not finite (a null, NaN "
                            "or inf in servoid identify --json is an identification that diverged); give finite values "
                            "for every parameter")
+    return theta
+
+
+def validate(log: Log | str | os.PathLike | None, config: Config, parameters) -> Validation:
+    """Re-simulate ``parameters`` ({name: value} or a sequence) in the configured loop driven by ``log``.
+
+    Parameters
+    ----------
+    log, config
+        The record or a log file's path, and the configuration, as for :func:`servoid.identify` (a path is read
+        as ``servoid validate LOG -c CONFIG`` reads it; another type is a TypeError).
+    parameters : dict or sequence or Identification
+        {name: value} for every parameter of the plant, the values in the plant's order, or a result of
+        :func:`servoid.identify` (its :attr:`~servoid.result.Identification.parameter_values`).
+
+    Returns
+    -------
+    Validation
+    """
+    config = check_config(config, "validate")
+    log = as_log(log, config, "validate")
+    names = config.plant.parameters
+    theta = parameter_array(parameters, names)
+    if log.dropouts:
+        raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
+                           "fill them, or validate on a complete record")
     why = uncontrolled(config.plant, theta, "parameters")
     if why is not None:
         # b = 0 in the JSON: the re-simulation never moved, and the verdict divided by its zero errors (a traceback)
