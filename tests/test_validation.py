@@ -137,3 +137,18 @@ def test_the_verdict_is_in_the_json_and_on_the_figure_not_only_in_the_table(reco
     for v in (good, bad):
         title = v.plot()._suptitle.get_text().replace("\n", " ")
         assert v.verdict() in title, title
+
+
+def test_validate_help_says_what_its_json_holds(record, capsys):
+    """``--json`` was "write the validation errors as JSON": the file holds the verdict and the warnings too."""
+    from servoid.cli import main
+
+    cfg, log = record
+    keys = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta))).to_dict()
+    with pytest.raises(SystemExit):
+        main(["validate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    line = text.rsplit("--json JSON", 1)[1].split("--plot", 1)[0]          # the option's line, not the usage
+    for key in ("explained", "verdict", "unexplained"):
+        assert key in keys and key in line, line
+    assert "warnings" in line and "errors" in line

@@ -5,10 +5,10 @@
     servoid simulate CONFIG -o LOG.csv [--force]
     servoid identify LOG.csv -c CONFIG [--method M] [--json OUT.json] [--plot OUT.png] [--force]
     servoid identify --example emps [--method batch-ls]
-    servoid validate LOG -c CONFIG --parameters RESULT.json [--plot OUT.png]
+    servoid validate LOG -c CONFIG --parameters RESULT.json [--json OUT.json] [--plot OUT.png] [--force]
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
-    servoid tune LOG -c CONFIG [--budget N] [-o TUNED.toml]
+    servoid tune LOG -c CONFIG [--budget N] [--twins N] [--method proposed|matched] [-o TUNED.toml] [--force]
     servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--velocity-source V] [--cores K | --dask ADDRESS] [--out DIR]
     servoid load-change [--plants N] [--seed S] [--methods M,M] [--factor F] [--cores K] [--out DIR]
     servoid live -c CONFIG --listen udp://HOST:PORT|- [--http HOST:PORT] [--out DIR] [--samples N] [--resume]
@@ -778,7 +778,8 @@ def build_parser() -> argparse.ArgumentParser:
     cfg_group.add_argument("--example", help="a shipped example with its own log, e.g. emps")
     p.add_argument("--parameters", required=True,
                    help="JSON with {\"parameters\": {name: value}} (servoid identify --json), exactly the plant's names")
-    p.add_argument("--json", default=None, help="write the validation errors as JSON")
+    p.add_argument("--json", default=None, help="write the verdict (explained, verdict, unexplained), the errors, the "
+                   "warnings and the parameters as JSON")
     p.add_argument("--plot", default=None, help="write the log against the re-simulation as PNG")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_validate)
