@@ -87,14 +87,31 @@ def test_a_log_of_other_gains_is_named_with_the_gains_it_fits():
     assert not any("missing a term" in w for w in v.warnings)
 
 
-def test_a_model_without_the_plants_coulomb_friction_is_told_the_term_it_lacks():
-    """The plant has Coulomb friction, the model has not: validate said the log is not explained, not why; the
-    lack-of-fit test at the parameters under validation names a friction term."""
+def _coulomb_raw():
     raw = copy.deepcopy(RAW)
     raw["plant"]["regressor"] = RAW["plant"]["regressor"] + ["-tanh(40*velocity)"]
     raw["plant"]["parameters"] = RAW["plant"]["parameters"] + ["fc"]
     raw["plant"]["theta"] = RAW["plant"]["theta"] + [3.0]
     raw["identifier"]["theta0"] = RAW["identifier"]["theta0"] + [1.0]
+    return raw
+
+
+@pytest.mark.parametrize("factors", [[1.0, 1.25, 1.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0, 1e-4], [2.0, 0.8, 1.2, 1.0, 0.5]])
+def test_parameters_that_are_off_are_not_told_a_missing_term(factors):
+    """The model has every term of the plant, the parameters are off (b 25 %, fc near 0, another plant's): the signals
+    are warned, and no term is named as missing.  The lack-of-fit test ran at the parameters under validation, whose
+    model velocity and replay are another plant's: it named a cogging term ("sin(145*position)") for a correct model."""
+    cfg = parse_config(_coulomb_raw())
+    log = servoid.simulate(cfg)
+    v = validate(log, cfg, np.array(cfg.plant.theta) * np.array(factors))
+    assert v.unexplained, v.warnings
+    assert not any("missing a term" in w for w in v.warnings), v.warnings
+
+
+def test_a_model_without_the_plants_coulomb_friction_is_told_the_term_it_lacks():
+    """The plant has Coulomb friction, the model has not: validate said the log is not explained, not why; the
+    lack-of-fit test at the parameters under validation names a friction term."""
+    raw = _coulomb_raw()
     log = servoid.simulate(parse_config(raw))
     cfg = parse_config(copy.deepcopy(RAW))
     v = validate(log, cfg, dict(zip(cfg.plant.parameters, cfg.plant.theta)))

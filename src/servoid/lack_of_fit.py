@@ -101,6 +101,9 @@ class LackOfFit:
         ``terms`` (one or both of ``sin(k*position)``, ``cos(k*position)``), ``share``, ``relative``, ``k``,
         ``period`` (``2 pi / k``), ``periods`` (over the record's range) and ``grid`` (first and last ``k``, points);
         None when the record covers too few periods.
+    fit : the regression's own estimate of the model's parameters on the record (empty where it did not run): where
+        ``theta_gap`` is large the estimates given are not the record's (another plant's, or off), and the test is
+        better run again with these (:func:`servoid.validation.validate` does).
     """
 
     explained: dict
@@ -109,6 +112,7 @@ class LackOfFit:
     cutoff_hz: float
     theta_gap: float = 0.0
     periodic: dict | None = None
+    fit: tuple = ()
 
     @property
     def missing(self) -> bool:
@@ -450,7 +454,7 @@ def lack_of_fit(log, config, theta) -> LackOfFit | None:
     with np.errstate(divide="ignore", invalid="ignore"):
         gap = float(np.max(np.abs(record.theta - theta) / np.abs(theta))) if p else 0.0
     if not (record.rss0 > 0 and record.yy > 0):
-        return LackOfFit({}, {}, None, cutoff, gap)
+        return LackOfFit({}, {}, None, cutoff, gap, fit=tuple(map(float, record.theta)))
     explained, relative = {}, {}
     for text in candidates(phi, float(np.sqrt(np.mean(record.vf * record.vf)))):
         drop = max(record.drop(text) - twin.drop(text), 0.0)
@@ -461,4 +465,4 @@ def lack_of_fit(log, config, theta) -> LackOfFit | None:
         explained[periodic["label"]] = periodic["share"]
         relative[periodic["label"]] = periodic["relative"]
     best = max(explained, key=explained.get) if explained else None
-    return LackOfFit(explained, relative, best, cutoff, gap, periodic)
+    return LackOfFit(explained, relative, best, cutoff, gap, periodic, tuple(map(float, record.theta)))

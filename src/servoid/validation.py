@@ -23,9 +23,11 @@ Such a warning says that the log is not explained, not why.  Two of the reasons 
 another loop than the configured one (other gains, the input's sign, another velocity source) is named by the
 record's checks that every identification runs (:func:`servoid.consistency.log_checks`, "the logged input fits
 kp = 6, kd = 0.3; the configuration has kp = 4, kd = 0.4"), whose warnings come first; and, where those pass but
-a signal is not explained, the lack-of-fit test (:func:`servoid.lack_of_fit.lack_of_fit`, at the parameters
-under validation) names a term the model seems to miss ("'tanh(32.3*velocity)' ... explains 99 % of the
-residual").
+a signal is not explained, the lack-of-fit test (:func:`servoid.lack_of_fit.lack_of_fit`) names a term the model
+seems to miss ("'tanh(32.3*velocity)' ... explains 99 % of the residual").  It is a question about the model, not
+the parameters: where those under validation are not the record's (off by more than a hundredth of the tolerance
+from the test's own fit), it is asked at that fit (at parameters 25 % off it named a cogging term for a correct
+model).
 """
 
 from __future__ import annotations
@@ -285,6 +287,11 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     loop, _ = log_checks(log, config)
     if warnings and not loop:
         lof = lack_of_fit(log, config, theta)
+        if lof is not None and lof.theta_gap > tol / 100.0 and lof.fit and np.all(np.isfinite(lof.fit)):
+            # parameters that are not the record's (b 25 % off, another plant's): the test's model velocity and its
+            # replay are then another plant's, and a candidate explains the difference (a cogging term was named for a
+            # correct model); the question is the model's, so it is asked at the record's own fit of it
+            lof = lack_of_fit(log, config, np.asarray(lof.fit))
         if lof is not None and lof.missing:
             warnings.append(lof.message())
     warnings = loop + warnings
