@@ -14,7 +14,7 @@ Quick use::
 
 A recorded log is read with the configuration's ``[log]`` section: ``servoid.read_log("log.csv", cfg)``, or
 give ``servoid.identify`` the path itself, or build it from arrays in memory: ``servoid.Log(t=t, position=y,
-reference=r, reference_velocity=rv, input=u)`` (seconds; ``reference_velocity=None`` without the column,
+reference=r, input=u)`` (seconds; ``reference_velocity=rv`` where the logger has the column,
 ``nan_columns=("position",)`` for dropped samples).  ``servoid.load_config`` also takes a TOML text or a dict of its
 tables; ``servoid.validate(log, cfg, result)`` (or ``result.parameter_values``) re-simulates the
 identified model in the log's loop and says whether it explains the log.

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -280,10 +280,11 @@ _CSV_BLOCK = 65536
 class Log:
     """A sampled closed-loop record (all arrays of equal length N).
 
-    Built from arrays in memory: ``Log(t=t, position=y, reference=r, reference_velocity=rv, input=u)``, ``t`` in
-    seconds (uniformly sampled), each column one-dimensional and of real numbers (lists, ints and float32 are read
-    as float64; dates, durations, complex numbers and booleans are refused), ``reference_velocity=None`` without
-    the column.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
+    Built from arrays in memory: ``Log(t=t, position=y, reference=r, input=u)``, ``t`` in seconds (uniformly
+    sampled), each column one-dimensional and of real numbers (lists, ints and float32 are read as float64; dates,
+    durations, complex numbers and booleans are refused); ``reference_velocity=rv`` where the logger has the
+    column (a controller that feeds it forward needs it, ``controller.reference_velocity = true``).  Given by
+    position, the columns are ``Log(t, position, reference, reference_velocity, input)``.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
     (what ``[log] on_nan = "skip"`` gives a file), and ``time_tolerance`` is the relative spread of the sample
     intervals allowed (``[log] time_tolerance``).  ``true_*`` columns are present only for simulated logs.  The
     checked columns are in :attr:`columns`, the sample time in ``sample_time``.
@@ -292,8 +293,10 @@ class Log:
     t: np.ndarray
     position: np.ndarray
     reference: np.ndarray
-    reference_velocity: np.ndarray | None
-    input: np.ndarray
+    reference_velocity: np.ndarray | None = None
+    #: required: its default is only there for ``reference_velocity``'s (a log without it), and a Log without it
+    #: is refused naming the column
+    input: np.ndarray = None
     true_position: np.ndarray | None = None
     true_velocity: np.ndarray | None = None
     true_acceleration: np.ndarray | None = None
@@ -417,7 +420,7 @@ class Log:
         """
         log = cls.__new__(cls)
         for f in fields(cls):
-            if f.default is MISSING and f.name not in columns:
+            if f.name in REQUIRED_COLUMNS and f.name not in columns:
                 raise TypeError(f"Log.from_simulation: column '{f.name}' is required")
             setattr(log, f.name, columns.pop(f.name, f.default))
         if columns:
@@ -442,7 +445,12 @@ class Log:
             v = getattr(self, f.name)
             if v is None:
                 if f.name in REQUIRED_COLUMNS:
-                    raise LogError(f"column {self._label(f.name)} is missing; the log needs {list(REQUIRED_COLUMNS)}")
+                    # given by position, Log(t, y, r, u) puts the input in the reference velocity's place
+                    order = ("; given by position, the columns are Log(t, position, reference, reference_velocity, "
+                             "input): give it by name, input=u" if f.name == "input" and self.header_lines is None
+                             else "")
+                    raise LogError(f"column {self._label(f.name)} is missing; the log needs {list(REQUIRED_COLUMNS)}"
+                                   f"{order}")
                 continue
             a = _numbers(v, self._label(f.name))
             if a.ndim != 1:

@@ -679,4 +679,4 @@ def as_log(log, config, function: str) -> Log:
 
 #: How a table in memory becomes a log (the messages of a log or a path of another type).
 IN_MEMORY = ("a table in memory (a pandas DataFrame, a dict of arrays) is a servoid.Log(t=..., position=..., "
-             "reference=..., reference_velocity=..., input=...) of its columns, t in seconds")
+             "reference=..., input=...) of its columns, t in seconds (reference_velocity=... where it has the column)")
