@@ -52,3 +52,26 @@ def test_a_log_without_its_input_is_named_with_the_positional_order(log):
         servoid.Log(log.t, log.position, log.reference, log.input)
     with pytest.raises(servoid.LogError, match="column 'input' is missing"):
         servoid.Log(t=log.t, position=log.position, reference=log.reference)
+
+
+def test_results_and_logs_compare_by_value(cfg, log):
+    # before: any two that were not one object raised numpy's "truth value of an array ... is ambiguous"
+    import dataclasses
+    import pickle
+
+    res = servoid.identify(log, cfg, "proposed")
+    again = servoid.identify(log, cfg, "proposed")
+    assert res is not again and res == again and res == pickle.loads(pickle.dumps(res))
+    assert res.history == again.history
+    assert res != servoid.identify(log, cfg, "batch-ls")
+    moved = res.theta.copy()
+    moved[-1] = np.nextafter(moved[-1], np.inf)
+    assert res != dataclasses.replace(res, theta=moved)
+    assert log == pickle.loads(pickle.dumps(log))
+    x = log.position.copy()
+    x[5] = np.nan                                   # a dropout in both: equal; in one: not
+    lg = servoid.Log(**dict(log.columns, position=x), nan_columns=("position",))
+    assert lg == servoid.Log(**dict(log.columns, position=x.copy()), nan_columns=("position",))
+    assert lg != log and res != "proposed"
+    val = servoid.validate(log, cfg, res)
+    assert val == pickle.loads(pickle.dumps(val))

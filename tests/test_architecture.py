@@ -28,7 +28,7 @@ ALLOWED_FUNCTION_IMPORTS = (
 #: The concepts: they know nothing of files, pipelines or studies.
 CONCEPTS = ("models", "control", "sensing", "derivatives", "estimators", "simulation", "faults")
 #: What a concept may import.
-BELOW_CONCEPTS = {"errors", "validators", "_version", "_jit", "atomic", "record", "tables", "state", *CONCEPTS}
+BELOW_CONCEPTS = {"errors", "validators", "_version", "_jit", "atomic", "record", "tables", "state", "equality", *CONCEPTS}
 
 
 def _imports():

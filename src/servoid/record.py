@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
+from .equality import value_eq
 from .errors import LogError
 
 __all__ = ["Log", "delayed", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "check_time", "DEFAULT_TIME_TOLERANCE",
@@ -319,6 +320,9 @@ class Log:
     filled: dict | None = None
     #: (not a field) True for a log the simulator wrote (:meth:`from_simulation`): its clock is the simulation's
     simulated = False
+
+    #: value by value (the columns element by element, NaN equal to NaN: a dropout in both), the options included
+    __eq__ = value_eq
 
     def __post_init__(self):
         cols = self.nan_columns

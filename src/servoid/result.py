@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._version import __version__
+from .equality import value_eq
 from .estimators.base import EstimatorHistory
 
 __all__ = ["Identification"]
@@ -47,6 +48,9 @@ class Identification:
     history : per-sample estimates and diagnostics (constant for the off-line batch LS)
     std : standard deviations of the estimates, when the method gives them
     warnings : what the user must know about this result (divergence, poor excitation)
+
+    Two results are equal (``==``) when every field holds the same values, arrays element by element (NaN equal to
+    NaN): a result equals its pickled copy and another run on the same record and configuration.
     """
 
     method: str
@@ -62,6 +66,9 @@ class Identification:
     warnings: list = dataclasses.field(default_factory=list)
     physical: dict | None = None
     physical_std: dict | None = None
+
+    #: value by value (arrays element by element): a result equals its pickled copy and another run of one seed
+    __eq__ = value_eq
 
     def __repr__(self) -> str:
         # a notebook's echo: the estimates and what to read next, not the history's arrays and the settings' tables

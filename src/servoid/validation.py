@@ -41,6 +41,7 @@ import numpy as np
 
 from .control.reference import SampledReference
 from .derivatives.offline import central_difference, zero_phase_lowpass
+from .equality import value_eq
 from .errors import ConfigError, ServoidError
 from .estimators.batch import BatchLSConfig
 from .config import check_config
@@ -92,6 +93,9 @@ class Validation:
             return (f"{read}: the low-passed errors are within what an exact model shows, but the record disagrees "
                     "with the configuration (the warnings)")
         return f"{read}: the low-passed errors are within what an exact model shows (twice it, plus twice the tolerance)"
+
+    #: value by value (the signals' arrays element by element)
+    __eq__ = value_eq
 
     def __repr__(self) -> str:
         # a notebook's echo: the errors and the verdict, not the signals' arrays

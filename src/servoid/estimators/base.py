@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..equality import value_eq
 from .change import ROLLED_BACK, ChangeDetector
 from .kernels import NOT_RUN
 from .replay import ReplayBuffer
@@ -60,6 +61,9 @@ class EstimatorHistory:
     R_min: np.ndarray
     diverged: str = ""
     extras: dict = field(default_factory=dict)
+
+    #: value by value (arrays element by element, NaN equal to NaN)
+    __eq__ = value_eq
 
 
 class OnlineEstimator(ABC):
