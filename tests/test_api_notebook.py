@@ -75,3 +75,76 @@ def test_results_and_logs_compare_by_value(cfg, log):
     assert lg != log and res != "proposed"
     val = servoid.validate(log, cfg, res)
     assert val == pickle.loads(pickle.dumps(val))
+
+
+def _documented_parameters(doc: str) -> list:
+    """The names of a numpy-style docstring's ``Parameters`` section (``a, b : type`` gives both)."""
+    import re
+
+    lines = doc.splitlines()
+    names = []
+    for i, line in enumerate(lines[:-1]):
+        if line.strip() != "Parameters" or set(lines[i + 1].strip()) != {"-"}:
+            continue
+        for j in range(i + 2, len(lines)):
+            if j + 1 < len(lines) and lines[j].strip() and set(lines[j + 1].strip()) == {"-"}:
+                break                                   # the next section's heading
+            m = re.match(r"([*\w][\w, *]*?)\s*(:|$)", lines[j])
+            if m and not lines[j].startswith(" "):
+                names += [n.strip().lstrip("*") for n in m.group(1).split(",") if n.strip()]
+    return names
+
+
+def _public_modules() -> list:
+    import pkgutil
+
+    return ["servoid"] + [m.name for m in pkgutil.walk_packages(servoid.__path__, "servoid.")
+                          if not any(part.startswith("_") for part in m.name.split("."))]
+
+
+def test_the_docstrings_examples_run():
+    import doctest
+    import importlib
+
+    attempted = 0
+    for name in _public_modules():
+        out = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+        assert out.failed == 0, name
+        attempted += out.attempted
+    assert attempted >= 15                              # the differentiators' examples ran
+
+
+def test_every_documented_parameter_is_the_signatures():
+    # before: simulate_closed_loop, InformationForm, model_corrected_iv, ScaleProbe, MatchedWeightIdentifier and
+    # LiveSession documented some of their parameters and left others out
+    import importlib
+    import inspect
+
+    seen, wrong = set(), []
+    for name in _public_modules():
+        module = importlib.import_module(name)
+        for public in getattr(module, "__all__", ()):
+            obj = getattr(module, public)
+            members = [(public, obj)]
+            if inspect.isclass(obj):
+                members += [(f"{public}.{k}", getattr(v, "__func__", v)) for k, v in vars(obj).items()
+                            if not k.startswith("_")]
+            for label, member in members:
+                member = getattr(member, "py_func", member)     # a kernel: its Python function, JIT or not
+                if not (inspect.isfunction(member) or inspect.isclass(member)) or id(member) in seen:
+                    continue
+                seen.add(id(member))
+                documented = _documented_parameters(inspect.cleandoc(member.__doc__ or ""))
+                if not documented:
+                    continue
+                params = inspect.signature(member.__init__ if inspect.isclass(member) else member).parameters
+                kinds = {p.kind for p in params.values()}
+                given = [p for p, v in params.items() if p not in ("self", "cls")
+                         and v.kind not in (v.VAR_POSITIONAL, v.VAR_KEYWORD)]
+                unknown = [] if inspect.Parameter.VAR_KEYWORD in kinds else sorted(set(documented) - set(params))
+                left_out = [p for p in given if p not in documented]
+                if unknown or left_out:
+                    wrong.append(f"{name}.{label}: documented but not a parameter {unknown}, a parameter not "
+                                 f"documented {left_out}")
+    assert len(seen) > 300
+    assert wrong == [], "\n".join(wrong)

@@ -103,7 +103,7 @@ def corrected_step(cstate, csettings, buf, sbuf, ths, sphi, swork, smem, dbuf, d
         See the module docstring.
     ths, sphi, swork, smem
         The shadow's estimates ``theta_s``, regressor, RK4 scratch and PD memory.
-    state ... delay_line
+    state, controller_memory, X, F, theta, phi, phi1, S, L, work, codes, params, settings, controller_settings, delay_line
         :func:`servoid.estimators.kernels.proposed_step`'s arrays (``delay_line`` of one row: the
         comparison is not delayed inside the loop).
     position, input, reference, reference_velocity : float

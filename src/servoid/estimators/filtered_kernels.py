@@ -112,11 +112,13 @@ def filtered_step(state, controller_memory, fz, fin, X, F, theta, phi, ph, S, L,
     state : (8,) layout ``FS_*``: ``(w1, w2, u_e, eps1, e_f, swap, diverged, samples seen)``; ``swap`` is the
         swapping term ``y_f(form 1) - y_f(form 0) = H[theta_hat . phi2] - theta_hat . phi_f`` (F7).
     controller_memory : (2,) the estimation system's controller memory.
-    fz : (p + 2, 2) filter channel states; ``fin`` : (2,) the previous ``eps1`` and ``x``.
+    fz : (p + 2, 2) filter channel states.
+    fin : (2,) the previous ``eps1`` and ``x``.
     X, F, theta, S, L : the information form (``L`` the kept ``L D L^T`` factors of ``X``), see
         :func:`servoid.estimators.kernels.information_step`.
-    phi : (p,) receives ``phi_f``; ``ph`` : (2, p) scratch (``phi2`` at both ends of the
-        sample); ``work`` : (p,) scratch.
+    phi : (p,) receives ``phi_f``.
+    ph : (2, p) scratch (``phi2`` at both ends of the sample).
+    work : (p,) scratch.
     codes, params : the regressor (``servoid.models.kernels``).
     settings : layout ``FC_*`` (:func:`filtered_settings`): ``(mu1, mu2, mu3, d, c, h, substeps,
         diverge_limit, r1, r2, warmup_samples, form)``.

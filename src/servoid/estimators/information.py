@@ -65,6 +65,7 @@ class InformationForm:
     P0 : (p, p) initial covariance (SPD).
     lam, T : forgetting factor per ``T`` seconds.
     h : sample time.
+    method : the estimator's name, for the messages of a refused or non-finite update.
     """
 
     def __init__(self, P0: np.ndarray, lam: float, T: float, h: float, *, method: str):

@@ -173,12 +173,16 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         Cut-off of the operator that corrects the velocity of the nonlinear velocity terms
         (:math:`\tilde v_f`, module docstring): 0 evaluates them on the model's velocity, None (default)
         on :math:`\tilde v` like the linear terms.
+    order : int
+        Order of the operators' Butterworth low-passes (default 4).
     iterations : int
         At most this many solves; the iteration stops earlier once no parameter moves by more than
         ``rtol`` relative.  0: no solve, the regression's residual and covariance at ``theta_start`` itself
         (:func:`refine_through_sensor` reports the mean of its iterates so).
     skip : int
         Samples left out at each end (filter edges).
+    rtol : float
+        The relative step of every parameter below which the iteration stops (default 1e-9).
     input_lowpass : bool
         Evaluate the input terms on :math:`\tilde u = u_m + Z[L_0[u - u_m]]` (``Z`` the nested differences'
         average of a held input, :func:`servoid.estimators.batch.align_held_input`'s ``"zoh"``) instead of the

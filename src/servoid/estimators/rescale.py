@@ -64,6 +64,8 @@ class ScaleProbe:
     regressor : the plant's terms.
     sample_time : sampling period (s).
     theta0 : the initial estimates (the probe's own fit starts there, with the relative prior).
+    kp, kd : the PD gains of the loop, for the time the estimation system takes to converge after a restart
+        (:meth:`converge_time`).
     r1, r2 : the state-variable filter (RLS's default ``20, 400``: its 1 % settling time is 0.46 s).
     tau : seconds of the pre-change sums' exponential memory.
     window : seconds of post-change data in ``c_post``; ``None``: the filter's 1 % settling time.

@@ -110,7 +110,7 @@ class MatchedWeightIdentifier(ProposedIdentifier):
 
     Parameters
     ----------
-    regressor, sample_time, theta0, controller, initial_state
+    regressor, sample_time, theta0, controller, initial_state, delay_samples
         As for :class:`~servoid.estimators.proposed.ProposedIdentifier`.
     config : MatchedWeightConfig
 

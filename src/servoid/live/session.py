@@ -185,6 +185,11 @@ class LiveSession:
         The link's reordering window (samples).
     limit : int
         Stop after this many samples (0: no limit); :attr:`done` turns true.
+    recent : int, optional
+        Samples of the most recent regression kept for the std and the excitation; default
+        :data:`RECENT_SECONDS` of them, at least 100 and at most :data:`RECENT_MAX`.
+    history_points : int
+        Points of the dashboard's decimated history (halved in resolution whenever it fills).
     origin : str, optional
         Where ``sample_time`` came from, for the messages (``"--sample-time"``); default: the configuration's
         ``[log] sample_time`` or ``[simulation] sample_time`` when it is theirs.

@@ -99,10 +99,13 @@ def plant_substeps(plant: Plant, simulation: SimulationConfig, theta=None) -> in
 def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Reference, sensor: SensorConfig,
                          simulation: SimulationConfig, *, rng: np.random.Generator | None = None,
                          theta=None, initial_state=None, t0: float = 0.0, additive_input=None) -> Log:
-    """Simulate the loop and return its :class:`~servoid.io.log.Log`.
+    """Simulate the loop and return its :class:`~servoid.record.Log`.
 
     Parameters
     ----------
+    plant, controller, reference, sensor, simulation
+        The configuration's sections (``config.plant``, ``config.controller``, ...): the model ``x'' = theta .
+        phi``, the PD law, the reference, the encoder and noise, the duration and sample time.
     theta : array, optional
         True parameters (default: ``plant.theta``).
     rng : numpy.random.Generator, optional

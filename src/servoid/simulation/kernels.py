@@ -181,9 +181,10 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
         the sample time, the number of samples, the RK4 substeps, the controller, the sensor and its
         noise generator.
     kind, amp, freq, offset, rtab, rvtab : the reference (:func:`reference_at`).
-    source : the derivative source: 0 none (NaN), 1 the algebraic differentiator (53)-(56)
-        (``half, weights, sums, kernel_v, kernel_a``; estimates scaled by ``inv_dt, inv_dt2``),
-        2 the exact velocity and acceleration of the simulated plant.
+    source : the derivative source: 0 none (NaN), 1 the algebraic differentiator (53)-(56), 2 the exact
+        velocity and acceleration of the simulated plant.
+    half, weights, sums, kernel_v, kernel_a, inv_dt, inv_dt2 : the algebraic differentiator's state and kernels
+        (``source = 1``), its estimates scaled by ``inv_dt, inv_dt2``.
     method, settings, aux : the method's code ``M_*``; the step kernel's settings (layout ``PC_*`` for
         proposed, RMC, matched, whose weights are written into a copy every sample, ``FC_*`` for
         proposed-filtered, unused otherwise); the other constants (layout ``AX_*``).
