@@ -148,3 +148,14 @@ def test_every_documented_parameter_is_the_signatures():
                                  f"documented {left_out}")
     assert len(seen) > 300
     assert wrong == [], "\n".join(wrong)
+
+
+def test_a_logs_repr_is_a_notebooks_summary(log):
+    # before: the dataclass's repr, eight columns of array text (1165 characters for 5001 samples)
+    text = repr(log)
+    assert text.startswith(f"<Log: {len(log)} samples, sample time 0.001 s (1000 Hz), t = 0 to 2 s; columns t, "
+                           "position, reference, reference_velocity, input, true_position")
+    assert "array(" not in text and len(text) < 300
+    x = log.position.copy()
+    x[10:13] = np.nan
+    assert ", 3 dropped," in repr(servoid.Log(**dict(log.columns, position=x), nan_columns=("position",)))

@@ -503,6 +503,14 @@ class Log:
     def __len__(self) -> int:
         return self.t.size
 
+    def __repr__(self) -> str:
+        # a notebook's echo: the record's length, rate and columns, not eight columns of array text
+        n = len(self)
+        h = getattr(self, "sample_time", math.nan)
+        drop = f", {self.dropouts} dropped" if "position" in self.nan_columns and self.dropouts else ""
+        return (f"<Log: {n} samples{drop}, sample time {h:.6g} s ({1.0 / h:.6g} Hz), t = {float(self.t[0]):.6g} to "
+                f"{float(self.t[-1]):.6g} s; columns {', '.join(self.columns)}; .columns holds the arrays>")
+
     @property
     def has_truth(self) -> bool:
         """True for a log with the true position and velocity (a simulation's)."""
