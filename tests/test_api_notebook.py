@@ -159,3 +159,24 @@ def test_a_logs_repr_is_a_notebooks_summary(log):
     x = log.position.copy()
     x[10:13] = np.nan
     assert ", 3 dropped," in repr(servoid.Log(**dict(log.columns, position=x), nan_columns=("position",)))
+
+
+def test_a_log_from_arrays_is_told_the_logs_arguments_not_the_files_keys():
+    # before: "set [log] time_tolerance = 0.003" and "[log] on_nan = "skip"" to a Log built from arrays
+    import re
+
+    t = np.arange(30001) * 1e-3
+    x = 0.5 * np.sin(2 * np.pi * t)
+    stamps = t.astype(np.float32)                   # a logger's float32 clock: its stamps jitter by 0.14 % at 30 s
+    with pytest.raises(servoid.LogError, match="float32.*build the Log with time_tolerance=") as err:
+        servoid.Log(t=stamps, position=x, reference=x, input=x)
+    assert "[log]" not in str(err.value)
+    tolerance = float(re.search(r"time_tolerance=([0-9.e-]+)", str(err.value)).group(1))
+    lg = servoid.Log(t=stamps, position=x, reference=x, input=x, time_tolerance=tolerance)   # the fix, as given
+    assert abs(lg.sample_time - 1e-3) < 1e-9
+    dropped = np.r_[0:100, 103:300]                 # three rows the logger lost
+    with pytest.raises(servoid.LogError, match=r"3 samples are missing.*nan_columns=\(\"position\",\) in the Log"):
+        servoid.Log(t=t[dropped], position=x[dropped], reference=x[dropped], input=x[dropped])
+    lg = servoid.Log(t=t[dropped], position=x[dropped], reference=x[dropped], input=x[dropped],
+                     nan_columns=("position",))
+    assert len(lg) == 300 and lg.dropouts == 3

@@ -146,7 +146,8 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None) -> str:
 
 
 def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT_TIME_TOLERANCE,
-               header_lines: int | None = None, file_time_scale: float = 1.0, gaps: bool = False) -> float:
+               header_lines: int | None = None, file_time_scale: float = 1.0, gaps: bool = False,
+               in_memory: bool = False) -> float:
     """Check a time axis and return its sample time.
 
     Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
@@ -168,6 +169,9 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         is not 1, the messages give the times in the file's unit too (the file was written in it).
     gaps : bool
         Accept whole-number gaps (dropped rows, read as dropped samples with ``[log] on_nan = "skip"``).
+    in_memory : bool
+        The axis of a :class:`Log` built from arrays: the fixes name its arguments (``time_tolerance=``,
+        ``nan_columns=``), not the ``[log]`` keys that read a file.
     """
     t = np.asarray(t, dtype=float)
 
@@ -210,6 +214,7 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
     bad = np.flatnonzero(dev > tolerance)
     if bad.size and bad[0] + 1 in set(rows.tolist()):
         i = bad[0] + 1
+        skip = 'nan_columns=("position",) in the Log' if in_memory else '[log] on_nan = "skip"'
         k = int(ks[np.searchsorted(rows, i)])
         more = (f"; the log has {rows.size} such gaps, {int(np.sum(ks - 1))} missing samples in all"
                 if rows.size > 1 else "")
@@ -217,7 +222,7 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
             f"column {column}, {row_label(i, header_lines)}: sample interval {dt[i - 1]:.6g} s differs from the median "
             f"{h:.6g} s{raw(float(dt[i - 1]), h)}: it is {k} sample intervals, {k - 1} samples are missing between "
             f"{row_label(i - 1, header_lines)} (t = {float(t[i - 1]):.10g} s) and this row (t = {float(t[i]):.10g} s)"
-            f"{more}. Rows dropped by the logger are read as dropped samples with [log] on_nan = \"skip\" (rows "
+            f"{more}. Rows dropped by the logger are read as dropped samples with {skip} (rows "
             "inserted at the missing times with the position NaN, bridged or skipped by the on-line methods and "
             "counted; docs/hardening.md); do not resample the log (interpolating a closed-loop record invents the "
             "samples)"
@@ -226,8 +231,9 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         i = bad[0] + 1
         worst = float(dev.max())
         if worst < JITTER_HINT:
+            key = "build the Log with time_tolerance=" if in_memory else "set [log] time_tolerance = "
             fix = (f"if the samples are uniform and only the stamps jitter (a clock read late, times stored as "
-                   f"float32, a logger's time stamps), set [log] time_tolerance = {_round_up(1.5 * worst):g} (the "
+                   f"float32, a logger's time stamps), {key}{_round_up(1.5 * worst):g} (the "
                    f"largest deviation is {100 * worst:.3g} %), and the log is read on its mean step")
         else:
             fix = (f"the largest deviation is {100 * worst:.3g} %: check the logger (a decimated or event-triggered "
@@ -337,9 +343,15 @@ class Log:
         skip = "position" in self.nan_columns
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
-                                      file_time_scale=self.file_time_scale, column=self._label("t"), gaps=skip)
+                                      file_time_scale=self.file_time_scale, column=self._label("t"), gaps=skip,
+                                      in_memory=self._in_memory)
         if skip:
             self._fill_dropouts()
+
+    @property
+    def _in_memory(self) -> bool:
+        """Built from arrays (no file read it): its messages name the Log's arguments, not ``[log]``'s keys."""
+        return self.header_lines is None and self.file_columns is None
 
     def _fill_dropouts(self) -> None:
         """Dropped samples made whole, where NaN in ``position`` marks a dropout (``nan_columns``).
@@ -475,12 +487,12 @@ class Log:
                     fix = ("repair those samples; a row lost whole (every column empty or NaN, the position too) is a "
                            "dropped sample, filled and counted (docs/hardening.md)")
                 else:
+                    skip = "nan_columns=(\"position\",) in the Log" if self._in_memory else "[log] on_nan = \"skip\""
                     fix = ("repair those samples; rows lost whole (NaN in every column, or missing from the time "
-                           "column) are read as dropped samples with [log] on_nan = \"skip\" (docs/hardening.md)")
+                           f"column) are read as dropped samples with {skip} (docs/hardening.md)")
                 if f.name == "position" and math.isnan(a[bad[0]]):
                     # a Log built in memory (no file) takes the setting as its argument
-                    in_memory = self.header_lines is None and self.file_columns is None
-                    how = ("set [log] on_nan = \"skip\"" if not in_memory else
+                    how = ("set [log] on_nan = \"skip\"" if not self._in_memory else
                            "build the Log with nan_columns=(\"position\",) (what [log] on_nan = \"skip\" gives a "
                            "file)")
                     fix = (f"for dropped encoder samples {how} (they are bridged or held and "
