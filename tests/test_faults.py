@@ -182,16 +182,17 @@ def _small(n=40, h=1e-3):
 
 
 def test_rows_missing_from_the_time_column_are_named_and_read_as_dropped_samples():
-    """A gap of whole sample intervals: the error counts the missing samples and names on_nan = "skip", which inserts
-    them (the position NaN, the reference interpolated, the input held) and reports them."""
+    """A gap of whole sample intervals: the error counts the missing samples and names nan_columns=("position",) (a
+    Log from arrays; a file's [log] on_nan = "skip"), which inserts them (the position NaN, the reference
+    interpolated, the input held) and reports them."""
     cols = _small()
     keep = np.r_[0:10, 14:40]                                # data rows 10-13 dropped by the logger
     cut = {k: v[keep] for k, v in cols.items()}
     with pytest.raises(servoid.LogError, match=r"data row 10: sample interval 0\.005 s differs from the median "
                                                r"0\.001 s: it is 5 sample intervals, 4 samples are missing between "
                                                r"data row 9 \(t = 0\.009 s\) and this row \(t = 0\.014 s\)\. Rows "
-                                               r"dropped by the logger are read as dropped samples with \[log\] "
-                                               r"on_nan = \"skip\""):
+                                               r"dropped by the logger are read as dropped samples with "
+                                               r"nan_columns=\(\"position\",\) in the Log"):
         Log(**cut)
     log = Log(**cut, nan_columns=("position",))
     assert len(log) == 40 and log.dropouts == 4 and log.sample_time == pytest.approx(1e-3)
