@@ -180,3 +180,26 @@ def test_a_log_from_arrays_is_told_the_logs_arguments_not_the_files_keys():
     lg = servoid.Log(t=t[dropped], position=x[dropped], reference=x[dropped], input=x[dropped],
                      nan_columns=("position",))
     assert len(lg) == 300 and lg.dropouts == 3
+
+
+@pytest.mark.parametrize("make", ["OnlineIdentifier", "guarded_identifier"])
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_update_reads_a_loggers_number_types_as_floats(cfg, log, make, method):
+    # before: a 0-d array stopped the kernels with numba's TypingError, and float32 or int samples compiled the
+    # kernels once more for their types
+    from servoid import _jit
+
+    n = 300
+    samples = np.column_stack([log.position, log.input, log.reference, np.zeros(len(log))])[:n].astype(np.float32)
+    as_float = getattr(servoid, make)(cfg, log.sample_time, method)
+    want = [as_float.update(*map(float, row)) for row in samples]
+    compiled = sum(len(getattr(d, "signatures", ())) for d in _jit._DISPATCHERS)
+    for kind in ("float32", "0-d array", "int"):
+        ident = getattr(servoid, make)(cfg, log.sample_time, method)
+        for k, row in enumerate(samples):
+            values = {"float32": list(row), "0-d array": [np.array(v) for v in row],
+                      "int": [int(v) if v == int(v) else float(v) for v in row]}[kind]
+            np.testing.assert_array_equal(ident.update(*values), want[k], err_msg=kind)
+    assert sum(len(getattr(d, "signatures", ())) for d in _jit._DISPATCHERS) == compiled
+    with pytest.raises(TypeError, match=r"input = True: give one sample's value, a real number"):
+        ident.update(0.0, True, 0.0, 0.0)

@@ -25,7 +25,7 @@ from .estimators.regression import FilterConfig
 from .estimators.registry import METHODS as REGISTRY, change_methods, online_methods
 from .estimators.rescale import ScaleProbe
 from .record import Log, sample_time_tolerance
-from .validators import is_real, positive, sample_values
+from .validators import is_real, positive, sample_floats, sample_values
 
 __all__ = ["AUTO_SOURCE", "has_friction", "resolve_method", "source_config", "CENTRED_VELOCITY_WINDOW", "method_gains", "derived_defaults", "loop_scales", "corrected_cutoff_hz", "corrected_friction_cutoff_hz", "corrected_input_lowpass", "scale_free_weights", "build_estimator", "delay_samples",
            "derivatives_for", "inputs_for", "OnlineIdentifier", "source_use", "VELOCITY_ONLY"]
@@ -469,9 +469,15 @@ class OnlineIdentifier:
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
         """Take one sample (the measured position, the input applied, the reference and its velocity, all finite)
         and return a copy of the estimates after it; ``reference_velocity`` None where the controller does not feed
-        it forward (``controller.reference_velocity = false``)."""
+        it forward (``controller.reference_velocity = false``).  Each value is a real number: a float, an int, a
+        numpy scalar of any real type (a float32 logger's) or a 0-d array, read as a float."""
         if reference_velocity is None:
             reference_velocity = self.no_reference_velocity()
+        if not (isinstance(position, float) and isinstance(input, float) and isinstance(reference, float)
+                and isinstance(reference_velocity, float)):
+            position, input, reference, reference_velocity = sample_floats(
+                "OnlineIdentifier.update", position=position, input=input, reference=reference,
+                reference_velocity=reference_velocity)
         try:
             ok = math.isfinite(input + reference + reference_velocity + 0.0 * position)
         except TypeError:

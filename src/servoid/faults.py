@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConfigError
-from .validators import is_real, sample_values
+from .validators import is_real, sample_floats, sample_values
 
 __all__ = ["FaultConfig", "FaultGuard"]
 
@@ -164,6 +164,11 @@ class FaultGuard:
         return a copy of the estimates after it (``reference_velocity`` None: as for the identifier's ``update``)."""
         if reference_velocity is None:
             reference_velocity = self.online.no_reference_velocity()
+        if not (isinstance(position, float) and isinstance(input, float) and isinstance(reference, float)
+                and isinstance(reference_velocity, float)):
+            position, input, reference, reference_velocity = sample_floats(
+                "guarded_identifier update", position=position, input=input, reference=reference,
+                reference_velocity=reference_velocity)
         try:
             ok = math.isfinite(input + reference + reference_velocity + 0.0 * position)
         except TypeError:

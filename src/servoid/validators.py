@@ -16,7 +16,7 @@ import numpy as np
 from .errors import ConfigError, ServoidError
 
 __all__ = ["is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
-           "per_parameter", "parameter_count", "sample_values"]
+           "per_parameter", "parameter_count", "sample_values", "sample_floats"]
 
 
 def is_real(value) -> bool:
@@ -92,6 +92,32 @@ def readonly(a) -> np.ndarray:
     a = np.array(a, dtype=np.float64)
     a.setflags(write=False)
     return a
+
+
+def sample_floats(who: str, **values) -> tuple:
+    """One sample's values given to ``who``'s ``update`` as Python floats: numpy scalars of any real type (float32
+    from a logger, integer encoder counts), 0-d arrays and ints read as float (the kernels were compiled once more for
+    each other type they met, and a 0-d array stopped them with numba's typing error); ``None`` stays None.  Anything
+    else is :func:`sample_values`' error; finiteness is the caller's to check.
+
+    Parameters
+    ----------
+    who : str
+        The function, as messages name it (``"OnlineIdentifier.update"``).
+    **values
+        The sample's values by argument name.
+    """
+    out = []
+    for name, v in values.items():
+        if v is None or isinstance(v, float):
+            out.append(v)
+            continue
+        if isinstance(v, np.ndarray) and v.ndim == 0:
+            v = v[()]
+        if not is_real(v):
+            sample_values(who, **{name: v})
+        out.append(float(v))
+    return tuple(out)
 
 
 def sample_values(who: str, **values) -> None:
