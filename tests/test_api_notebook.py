@@ -203,3 +203,19 @@ def test_update_reads_a_loggers_number_types_as_floats(cfg, log, make, method):
     assert sum(len(getattr(d, "signatures", ())) for d in _jit._DISPATCHERS) == compiled
     with pytest.raises(TypeError, match=r"input = True: give one sample's value, a real number"):
         ident.update(0.0, True, 0.0, 0.0)
+
+
+def test_validate_takes_a_results_json_read_back(cfg, log, tmp_path):
+    # before: the dict of identify --json (or to_dict) was refused: "['method', 'label', ...] which the plant has
+    # not ... give the JSON that servoid identify --json wrote", though servoid validate --params reads that file
+    import json
+
+    from servoid.atomic import json_text
+
+    res = servoid.identify(log, cfg, "batch-ls")
+    path = tmp_path / "result.json"
+    path.write_text(json_text(res.to_dict()))
+    read = json.loads(path.read_text())
+    assert servoid.validate(log, cfg, read) == servoid.validate(log, cfg, res)
+    with pytest.raises(servoid.ServoidError, match=r"parameters: \['fv'\] missing"):
+        servoid.validate(log, cfg, {**read, "parameters": {k: v for k, v in read["parameters"].items() if k != "fv"}})

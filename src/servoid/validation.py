@@ -144,7 +144,8 @@ def parameter_array(parameters, names, who: str = "validate") -> np.ndarray:
     ----------
     parameters : dict or sequence or Identification
         {name: value} with exactly the plant's names (``servoid identify --json``'s ``parameters``, where a diverged
-        estimate is null), the values in the plant's order, or a result of :func:`servoid.identify`.
+        estimate is null), the values in the plant's order, a result of :func:`servoid.identify`, or that file
+        (or ``Identification.to_dict()``) read back whole: its ``parameters``.
     names : sequence of str
         The plant's parameter names (``[plant] parameters``).
     who : str
@@ -161,6 +162,10 @@ def parameter_array(parameters, names, who: str = "validate") -> np.ndarray:
     """
     if isinstance(parameters, Identification):
         parameters = parameters.parameter_values
+    if isinstance(parameters, dict) and isinstance(parameters.get("parameters"), dict) and "parameters" not in names:
+        # a result's JSON (identify --json, Identification.to_dict): its estimates, as servoid validate --params reads
+        # it (it was told its "method", "label", ... were not parameters and to give the JSON it gave)
+        parameters = parameters["parameters"]
     if isinstance(parameters, dict):
         missing = [n for n in names if n not in parameters]
         unknown = [n for n in parameters if n not in names]
@@ -219,8 +224,10 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
         The record or a log file's path, and the configuration, as for :func:`servoid.identify` (a path is read
         as ``servoid validate LOG -c CONFIG`` reads it; another type is a TypeError).
     parameters : dict or sequence or Identification
-        {name: value} for every parameter of the plant, the values in the plant's order, or a result of
-        :func:`servoid.identify` (its :attr:`~servoid.result.Identification.parameter_values`).
+        {name: value} for every parameter of the plant, the values in the plant's order, a result of
+        :func:`servoid.identify` (its :attr:`~servoid.result.Identification.parameter_values`), or what
+        ``servoid identify --json`` wrote (or ``Identification.to_dict()`` gives), read back with ``json.load``:
+        its ``parameters``, as ``servoid validate --params`` reads the file.
 
     Returns
     -------
