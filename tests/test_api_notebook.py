@@ -219,3 +219,19 @@ def test_validate_takes_a_results_json_read_back(cfg, log, tmp_path):
     assert servoid.validate(log, cfg, read) == servoid.validate(log, cfg, res)
     with pytest.raises(servoid.ServoidError, match=r"parameters: \['fv'\] missing"):
         servoid.validate(log, cfg, {**read, "parameters": {k: v for k, v in read["parameters"].items() if k != "fv"}})
+
+
+def test_a_log_from_arrays_in_encoder_counts_is_told_to_scale_its_arrays(cfg, log):
+    # before: "set [log] position_scale = 0.00153..." for a Log built from arrays, which [log] does not scale: set,
+    # it changed nothing and the warning came back
+    import math
+
+    step = 2 * math.pi / 4096
+    counts = np.rint(log.position / step)
+    lg = servoid.Log(t=log.t, position=counts, reference=log.reference, input=log.input)
+    grid = [w for w in servoid.identify(lg, cfg, "batch-ls").warnings if w.startswith("sensor:")]
+    assert len(grid) == 1 and "raw encoder counts" in grid[0] and "[log] position_scale" not in grid[0], grid
+    scale = float(grid[0].split("multiply the Log's position by ")[1].split(" ")[0])
+    assert scale == step
+    fixed = servoid.Log(t=log.t, position=counts * scale, reference=log.reference, input=log.input)
+    assert not [w for w in servoid.identify(fixed, cfg, "batch-ls").warnings if w.startswith("sensor:")]

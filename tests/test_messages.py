@@ -77,8 +77,8 @@ def test_a_position_logged_in_degrees_is_named_with_its_position_scale():
 
     from servoid.identification import _grid_warning
 
-    z = np.zeros(k.size)                      # identify passes the configuration's position_scale
-    log = Log(np.arange(k.size) * 1e-3, k * 360 / 4096, z, None, z)
+    z = np.zeros(k.size)                      # identify passes the configuration's position_scale (a file's log)
+    log = Log(np.arange(k.size) * 1e-3, k * 360 / 4096, z, None, z, header_lines=1)
     msg = _grid_warning(log, config_from("duffing", log={"position_scale": 2.0}), {"quantum": step})
     assert f"position_scale = {2 * math.pi / 180!r} (the present 2 times pi/180)" in msg, msg
 

@@ -498,8 +498,10 @@ def _grid_warning(log: Log, config: Config, gains: dict) -> str | None:
     quantum = float(gains.get("quantum") or 0.0) or float(config.sensor.step)
     position = np.asarray(log.position, dtype=float)
     ppr = config.sensor.encoder_ppr if quantum == float(config.sensor.step) else 0
+    memory = getattr(log, "in_memory", False)         # not read through [log]: its position_scale was not applied
     return (grid_mismatch(position[np.isfinite(position)], quantum, config.sensor.noise_std,
-                          position_scale=config.log.position_scale, encoder_ppr=ppr) if quantum > 0 else None)
+                          position_scale=1.0 if memory else config.log.position_scale, encoder_ppr=ppr,
+                          in_memory=memory) if quantum > 0 else None)
 
 
 #: A record whose position spans fewer sensor steps than this is named (its quantization is more than about 3 % of the

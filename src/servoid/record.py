@@ -291,7 +291,9 @@ class Log:
     sampled), each column one-dimensional and of real numbers (lists, ints and float32 are read as float64; dates,
     durations, complex numbers and booleans are refused); ``reference_velocity=rv`` where the logger has the
     column (a controller that feeds it forward needs it, ``controller.reference_velocity = true``).  Given by
-    position, the columns are ``Log(t, position, reference, reference_velocity, input)``.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
+    position, the columns are ``Log(t, position, reference, reference_velocity, input)``.  The columns are taken in
+    the configuration's units as given: ``[log]``'s mapping and scales (``position_scale``, ``input_scale``,
+    ``time_scale``) read files only, so encoder counts are multiplied by the step per count here.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
     (what ``[log] on_nan = "skip"`` gives a file), and ``time_tolerance`` is the relative spread of the sample
     intervals allowed (``[log] time_tolerance``).  ``true_*`` columns are present only for simulated logs.  The
     checked columns are in :attr:`columns`, the sample time in ``sample_time``.
@@ -344,13 +346,14 @@ class Log:
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
                                       file_time_scale=self.file_time_scale, column=self._label("t"), gaps=skip,
-                                      in_memory=self._in_memory)
+                                      in_memory=self.in_memory)
         if skip:
             self._fill_dropouts()
 
     @property
-    def _in_memory(self) -> bool:
-        """Built from arrays (no file read it): its messages name the Log's arguments, not ``[log]``'s keys."""
+    def in_memory(self) -> bool:
+        """Built from arrays (no file read it, so ``[log]``'s mapping and scales were not applied): its messages
+        name the Log's arguments and the columns' scaling, not ``[log]``'s keys."""
         return self.header_lines is None and self.file_columns is None
 
     def _fill_dropouts(self) -> None:
@@ -487,12 +490,12 @@ class Log:
                     fix = ("repair those samples; a row lost whole (every column empty or NaN, the position too) is a "
                            "dropped sample, filled and counted (docs/hardening.md)")
                 else:
-                    skip = "nan_columns=(\"position\",) in the Log" if self._in_memory else "[log] on_nan = \"skip\""
+                    skip = "nan_columns=(\"position\",) in the Log" if self.in_memory else "[log] on_nan = \"skip\""
                     fix = ("repair those samples; rows lost whole (NaN in every column, or missing from the time "
                            f"column) are read as dropped samples with {skip} (docs/hardening.md)")
                 if f.name == "position" and math.isnan(a[bad[0]]):
                     # a Log built in memory (no file) takes the setting as its argument
-                    how = ("set [log] on_nan = \"skip\"" if not self._in_memory else
+                    how = ("set [log] on_nan = \"skip\"" if not self.in_memory else
                            "build the Log with nan_columns=(\"position\",) (what [log] on_nan = \"skip\" gives a "
                            "file)")
                     fix = (f"for dropped encoder samples {how} (they are bridged or held and "

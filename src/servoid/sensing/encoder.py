@@ -23,8 +23,8 @@ import numpy as np
 from ..errors import ConfigError
 from .kernels import measure
 
-__all__ = ["grid_mismatch", "position_unit", "step_multiple", "DEGREES_TOLERANCE", "SensorConfig", "Sensor", "quantize",
-           "QUANTIZERS"]
+__all__ = ["grid_mismatch", "position_scale_fix", "position_unit", "step_multiple", "DEGREES_TOLERANCE", "SensorConfig",
+           "Sensor", "quantize", "QUANTIZERS"]
 
 #: ``[sensor] quantizer``: "round" (to the nearest count) or "floor" (a counter that truncates).
 QUANTIZERS = ("round", "floor")
@@ -230,8 +230,17 @@ def step_multiple(position, step: float, noise_std: float = 0.0) -> int:
     return 1
 
 
+def position_scale_fix(scale: float, why: str, in_memory: bool) -> str:
+    """The fix of a position read in other units: ``[log] position_scale`` for a file, the Log's columns scaled for a
+    Log built from arrays (``[log]`` reads files only: set there, it changed nothing and the warning came back)."""
+    if in_memory:
+        return (f"multiply the Log's position by {scale!r} ({why}), and its reference and reference velocity "
+                "likewise where they are in the position's unit (a Log built from arrays is not scaled by [log])")
+    return f"set [log] position_scale = {scale!r} ({why}), which converts the reference and the velocity columns too"
+
+
 def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0,
-                  encoder_ppr: int = 0) -> str | None:
+                  encoder_ppr: int = 0, in_memory: bool = False) -> str | None:
     """A warning when a record's positions do not sit on the configured sensor's grid, or None.
 
     With a noise-free quantizing sensor every change of the measured position is a whole multiple of the
@@ -256,6 +265,8 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     encoder_ppr : int
         The configured ``[sensor] encoder_ppr`` where ``step`` is its ``2 pi / encoder_ppr`` (0: a ``resolution``),
         for the fix of a sensor that is coarser than configured.
+    in_memory : bool
+        The record is a Log built from arrays, which ``[log]`` does not scale: the fix scales its columns.
 
     Notes
     -----
@@ -290,8 +301,7 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
                "the model's rounding to that grid is wrong; ")
     unit = position_unit(position, step, noise_std, position_scale=position_scale)
     if unit is not None:
-        return message + (f"{unit[1]}: set [log] position_scale = {unit[0]!r} ({unit[2]}), which converts the "
-                          "reference and the velocity columns too")
+        return message + f"{unit[1]}: " + position_scale_fix(unit[0], unit[2], in_memory)
     return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature); if the "
                       "sensor adds noise to its counts (an interpolated or analogue encoder, a filtered position), set "
                       "[sensor] noise_std to that noise's standard deviation instead (the grid is then not checked, "
