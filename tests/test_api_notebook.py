@@ -235,3 +235,12 @@ def test_a_log_from_arrays_in_encoder_counts_is_told_to_scale_its_arrays(cfg, lo
     assert scale == step
     fixed = servoid.Log(t=log.t, position=counts * scale, reference=log.reference, input=log.input)
     assert not [w for w in servoid.identify(fixed, cfg, "batch-ls").warnings if w.startswith("sensor:")]
+
+
+def test_a_results_history_repr_is_a_notebooks_summary(cfg, log):
+    # before: the dataclass's repr, six per-sample arrays and the extras' arrays
+    hist = servoid.identify(log, cfg, "proposed").history
+    text = repr(hist)
+    assert text.startswith(f"<EstimatorHistory: {len(log)} samples x 5 parameters (.theta), "
+                           f"{int(np.count_nonzero(hist.active))} updated (.active)")
+    assert "array(" not in text and "extras phi, target" in text

@@ -65,6 +65,15 @@ class EstimatorHistory:
     #: value by value (arrays element by element, NaN equal to NaN)
     __eq__ = value_eq
 
+    def __repr__(self) -> str:
+        # a notebook's echo: the shape and what is recorded, not six per-sample arrays
+        n, p = self.theta.shape if self.theta.ndim == 2 else (len(self.theta), 0)
+        active = int(np.count_nonzero(self.active))
+        extras = f"; extras {', '.join(self.extras)}" if self.extras else ""
+        stop = f"; diverged: {self.diverged}" if self.diverged else ""
+        return (f"<EstimatorHistory: {n} samples x {p} parameters (.theta), {active} updated (.active){stop}"
+                f"{extras}>")
+
 
 class OnlineEstimator(ABC):
     """Base of every on-line estimator.
