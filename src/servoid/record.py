@@ -293,7 +293,8 @@ class Log:
     column (a controller that feeds it forward needs it, ``controller.reference_velocity = true``).  Given by
     position, the columns are ``Log(t, position, reference, reference_velocity, input)``.  The columns are taken in
     the configuration's units as given: ``[log]``'s mapping and scales (``position_scale``, ``input_scale``,
-    ``time_scale``) read files only, so encoder counts are multiplied by the step per count here.  Every column must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
+    ``time_scale``) read files only, so encoder counts are multiplied by the step per count here.  Every column
+    must be finite; ``nan_columns=("position",)`` reads NaN positions as dropped samples
     (what ``[log] on_nan = "skip"`` gives a file), and ``time_tolerance`` is the relative spread of the sample
     intervals allowed (``[log] time_tolerance``).  ``true_*`` columns are present only for simulated logs.  The
     checked columns are in :attr:`columns`, the sample time in ``sample_time``.
@@ -466,7 +467,7 @@ class Log:
                 if f.name in REQUIRED_COLUMNS:
                     # given by position, Log(t, y, r, u) puts the input in the reference velocity's place
                     order = ("; given by position, the columns are Log(t, position, reference, reference_velocity, "
-                             "input): give it by name, input=u" if f.name == "input" and self.header_lines is None
+                             "input): give it by name, input=u" if f.name == "input" and self.in_memory
                              else "")
                     raise LogError(f"column {self._label(f.name)} is missing; the log needs {list(REQUIRED_COLUMNS)}"
                                    f"{order}")
