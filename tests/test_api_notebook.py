@@ -229,7 +229,8 @@ def test_a_log_from_arrays_in_encoder_counts_is_told_to_scale_its_arrays(cfg, lo
     step = 2 * math.pi / 4096
     counts = np.rint(log.position / step)
     lg = servoid.Log(t=log.t, position=counts, reference=log.reference, input=log.input)
-    grid = [w for w in servoid.identify(lg, cfg, "batch-ls").warnings if w.startswith("sensor:")]
+    with np.errstate(over="ignore", invalid="ignore"):   # velocity^3 of counts per second, pure-Python kernels
+        grid = [w for w in servoid.identify(lg, cfg, "batch-ls").warnings if w.startswith("sensor:")]
     assert len(grid) == 1 and "raw encoder counts" in grid[0] and "[log] position_scale" not in grid[0], grid
     scale = float(grid[0].split("multiply the Log's position by ")[1].split(" ")[0])
     assert scale == step
