@@ -283,6 +283,44 @@ def test_an_output_in_a_folder_that_cannot_be_written_is_refused_before_any_work
     assert afile.read_text() == "precious"
 
 
+@pytest.mark.parametrize("argv, option, what", [
+    (["identify", "LOG", "-c", "CFG", "--json", "LOG"], "--json", "log"),
+    (["identify", "LOG", "-c", "CFG", "--json", "CFGLINK"], "--json", "configuration"),
+    (["identify", "LOG", "-c", "CFG", "--checkpoint", "LOG"], "--checkpoint", "log"),
+    (["validate", "LOG", "-c", "CFG", "--parameters", "P", "--json", "P"], "--json", "--parameters file"),
+    (["validate", "LOG", "-c", "CFG", "--parameters", "P", "--json", "LOG"], "--json", "log"),
+    (["tune", "LOG", "-c", "CFG", "-o", "LOG"], "-o", "log"),
+    (["simulate", "CFG", "-o", "CFGLINK"], "-o", "configuration")])
+def test_an_output_that_is_one_of_the_commands_inputs_is_refused_even_with_force(tmp_path, config, capsys,
+                                                                                 monkeypatch, argv, option, what):
+    """``servoid identify log.csv --json log.csv --force`` replaced the log with its own result (and ``simulate -o``
+    the configuration with a CSV); the same file under another name (a symbolic link) is the same input."""
+    import servoid.cli as cli
+
+    def never(*a, **k):
+        raise AssertionError("the run started before its outputs were checked against its inputs")
+
+    for name in ("read_log", "simulate"):
+        monkeypatch.setattr(cli, name, never)
+    log, params = tmp_path / "log.csv", tmp_path / "p.json"
+    log.write_text("t,position\n0,0\n")
+    params.write_text('{"parameters": {}}')
+    (tmp_path / "cfg-link.toml").symlink_to(config)
+    subs = {"LOG": str(log), "CFG": str(config), "P": str(params), "CFGLINK": str(tmp_path / "cfg-link.toml")}
+    before = {p: p.read_bytes() for p in (log, params, config)}
+    assert main([subs.get(a, a) for a in argv] + ["--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"{option} " in err and f"is the {what} this command reads" in err, err
+    assert {p: p.read_bytes() for p in before} == before
+
+
+def test_tune_may_write_its_tuned_configuration_over_the_configuration_itself(tmp_path, config):
+    from servoid.atomic import check_outputs_spare_inputs
+
+    # the tuned file replaces the given one whole (atomically) when asked to: that is an update, not a lost input
+    check_outputs_spare_inputs([("-o", config)], [("log", tmp_path / "log.csv")])
+
+
 @pytest.mark.parametrize("command", ["identify", "validate"])
 def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, config, capsys, command, monkeypatch):
     # --plot result.pdf wrote PNG bytes under that name (a PDF viewer does not open it), after the whole run

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .errors import ServoidError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "atomic_paths",
+__all__ = ["check_outputs_spare_inputs", "atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path", "atomic_paths",
            "check_distinct_outputs", "check_output", "check_output_dir", "ensure_writable_dir", "signals_deferred",
            "json_safe", "json_text"]
 
@@ -185,6 +185,33 @@ def check_distinct_outputs(paths) -> None:
             raise ServoidError(f"output {str(p)!r} is given twice (also as {str(seen[key])!r}): one output would "
                                "replace the other; give each output its own file name")
         seen[key] = p
+
+
+def check_outputs_spare_inputs(outputs, inputs) -> None:
+    """Refuse an output that is one of the command's own inputs, before any work: with ``--force``
+    ``servoid identify log.csv --json log.csv`` replaced the log with its own result.
+
+    Parameters
+    ----------
+    outputs : iterable of (str, str or Path or None)
+        ``(option, path)`` of each output, e.g. ``("--json", args.json)``; None is ignored.
+    inputs : iterable of (str, str or Path or None)
+        ``(what, path)`` of each file read, e.g. ``("log", log_path)``; None and names that are no file
+        (``"<memory>"``) are ignored.
+
+    Raises
+    ------
+    ServoidError
+        Naming the option, the path, the input it would replace and the fix.
+    """
+    files = [(what, p) for what, p in inputs if p and os.path.isfile(p)]
+    for option, out in outputs:
+        if not out or not os.path.exists(out):
+            continue
+        for what, p in files:
+            if os.path.samefile(out, p):
+                raise ServoidError(f"{option} {str(out)!r} is the {what} this command reads ({str(p)!r}): writing "
+                                   f"it would replace the {what}; give {option} another file name")
 
 
 class atomic_paths:

@@ -39,7 +39,8 @@ from ._version import __version__
 from .api import example_path, examples, identify, load_config, simulate
 from .control.pd import VELOCITY_SOURCES
 from .atomic import (atomic_paths, atomic_write_bytes, atomic_write_json, atomic_write_text,
-                     check_distinct_outputs, check_output, check_output_dir, ensure_writable_dir)
+                     check_distinct_outputs, check_output, check_output_dir, check_outputs_spare_inputs,
+                     ensure_writable_dir)
 from .errors import ServoidError, did_you_mean
 from .estimators.registry import METHODS as REGISTRY, online_methods
 from .export import to_json_dict
@@ -146,6 +147,7 @@ def _check_out(path: str | None) -> None:
 def _cmd_simulate(args) -> int:
     cfg = _config(_config_given(args))
     _check_new(args.output, args.force, "-o")
+    check_outputs_spare_inputs([("-o", args.output)], [("configuration", cfg.source)])
     log = simulate(cfg)
     log.to_csv(args.output)
     print(f"wrote {args.output}: {len(log)} samples, sample time {log.sample_time:g} s")
@@ -231,7 +233,10 @@ def _cmd_identify(args) -> int:
                            "FILE.npz (without it nothing is written)")
     if args.checkpoint and args.checkpoint != args.resume:
         _check_new(args.checkpoint, args.force, "--checkpoint")
-    log = read_log(_log_path(args, cfg), cfg.log)
+    log_path = _log_path(args, cfg)
+    check_outputs_spare_inputs([("--json", args.json), ("--plot", args.plot), ("--checkpoint", args.checkpoint)],
+                               [("log", log_path), ("configuration", cfg.source)])
+    log = read_log(log_path, cfg.log)
     if args.checkpoint or args.resume:
         result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
@@ -249,7 +254,10 @@ def _cmd_validate(args) -> int:
     for p, option in ((args.json, "--json"), (args.plot, "--plot")):
         _check_new(p, args.force, option)
     check_distinct_outputs((args.json, args.plot))
-    log = read_log(_log_path(args, cfg), cfg.log)
+    log_path = _log_path(args, cfg)
+    check_outputs_spare_inputs([("--json", args.json), ("--plot", args.plot)],
+                               [("log", log_path), ("configuration", cfg.source), ("--parameters file", args.parameters)])
+    log = read_log(log_path, cfg.log)
     try:
         params = json.loads(Path(args.parameters).read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -400,6 +408,8 @@ def _cmd_tune(args) -> int:
     cfg = _config_of(args)
     _check_new(args.output, args.force, "-o")
     log_path = _log_path(args, cfg)
+    # (-o over the configuration itself is allowed: the tuned file, written whole and atomically, replaces it)
+    check_outputs_spare_inputs([("-o", args.output)], [("log", log_path)])
     log = read_log(log_path, cfg.log)
     res = tune(log, cfg, budget=args.budget, twins=args.twins, method=args.method, cores=args.cores,
                progress=_stderr(args))
