@@ -140,7 +140,10 @@ def test_tunes_advice_on_a_poor_best_names_only_what_is_left_to_try(tmp_path, ca
     monkeypatch.setattr(tuning, "tune", poor)
     capsys.readouterr()
     assert main(["tune", str(log), "-c", str(conf), "--budget", str(budget)]) == 0
-    (warning,) = [ln for ln in capsys.readouterr().out.splitlines() if "no candidate identifies" in ln]
+    out = capsys.readouterr().out
+    # without -o nothing is written: "so the written config is the given one" named a file that was not there
+    assert "the configuration as given stands" in out and "written config" not in out, out
+    (warning,) = [ln for ln in out.splitlines() if "no candidate identifies" in ln]
     grid = len(candidate_grid(10 ** 9, 1e-3))
     assert ("--budget" in warning) == (budget < grid), warning
     if budget < grid:

@@ -423,8 +423,10 @@ def _cmd_tune(args) -> int:
         print(f"note: the config's [identifier] method is {cfg.identifier.method!r}; tune scores 'as configured' and "
               f"writes the config with method = {args.method!r} (--method)")
     if b["configured"]:
+        # (without -o nothing is written: "the written config" named a file that was not there)
+        kept = "the written config is the given one" if args.output else "the configuration as given stands"
         print(f"best: the configuration as given (worst error on twins {b['score']:.3g} %); no candidate beats it, "
-              "so the written config is the given one" + (f" with method = {args.method!r}" if other else ""))
+              f"so {kept}" + (f" with method = {args.method!r}" if other else ""))
     else:
         k1, k2 = ("m1", "m2") if args.method == "proposed" else ("kappa1", "kappa2")
         print(f"best: window {b['window']:g} s, {k1} = {b['m1']:g}, {k2} = {b['m2']:g} (worst error on twins "
