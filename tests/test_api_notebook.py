@@ -245,3 +245,12 @@ def test_a_results_history_repr_is_a_notebooks_summary(cfg, log):
     assert text.startswith(f"<EstimatorHistory: {len(log)} samples x 5 parameters (.theta), "
                            f"{int(np.count_nonzero(hist.active))} updated (.active)")
     assert "array(" not in text and "extras phi, target" in text
+
+
+@pytest.mark.parametrize("run", [servoid.identify, servoid.identification.identify_streaming])
+def test_an_empty_method_name_is_refused_not_read_as_the_default(cfg, log, run):
+    # identify(log, cfg, method="") ran [identifier] method without a word (a notebook's unfilled variable)
+    with pytest.raises(servoid.ServoidError, match="method '' is unknown; use one of"):
+        run(log, cfg, "")
+    with pytest.raises(servoid.ServoidError, match="method 'rsl' is unknown \\(did you mean 'rls'\\?\\)"):
+        run(log, cfg, "rsl")

@@ -100,9 +100,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     """
     config = check_config(config, "identify")
     log = as_log(log, config, "identify")
-    method = method or config.identifier.method
-    if method not in REGISTRY:
-        raise ServoidError(f"method {method!r} is unknown{did_you_mean(method, REGISTRY)}; use one of {list(REGISTRY)}")
+    method = _method_of(config, method)
     if config.sensor.centre_shift:
         # a counter that truncates: the record read at its cells' centres, its sensor a rounding one on that grid
         res = identify(centred_log(log, config), centred_config(config), method, diagnostics=diagnostics)
@@ -753,6 +751,15 @@ def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):
     return least_squares(X, a[rows], names=config.plant.phi.texts, sigma_dof=cfg.sigma_dof)
 
 
+def _method_of(config: Config, method: str | None) -> str:
+    """``method``, or ``[identifier] method`` where it is None; refused when it is not registered (an empty string
+    ran the configured method without a word)."""
+    method = config.identifier.method if method is None else method
+    if method not in REGISTRY:
+        raise ServoidError(f"method {method!r} is unknown{did_you_mean(method, REGISTRY)}; use one of {list(REGISTRY)}")
+    return method
+
+
 def identify_streaming(log: Log, config: Config, method: str | None = None, *, checkpoint=None,
                        checkpoint_every: int = 0, resume=None) -> Identification:
     """:func:`identify`, one sample at a time, with periodic checkpoints and resumption.
@@ -761,7 +768,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     samples (and at the end), atomically; ``resume`` continues from a checkpoint of the same
     configuration and method.
     """
-    method = method or config.identifier.method
+    method = _method_of(config, method)
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
     kept = checkpoint_weights(resume) if resume is not None and applies(config, method) else {}
