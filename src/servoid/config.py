@@ -52,7 +52,14 @@ class IdentifierConfig:
 
 @dataclass(frozen=True)
 class Config:
-    """A whole configuration.  ``raw`` is the parsed TOML (for provenance in outputs)."""
+    """A whole configuration.  ``raw`` is the parsed TOML (for provenance in outputs).
+
+    ``raw`` is the tables as read: :func:`dataclasses.replace` on a ``Config`` (or on one of its sections) builds
+    a validated configuration but keeps ``raw`` as it was, and what reads the tables again sees the configuration
+    before the change: a checkpoint's fingerprint, ``servoid tune``, a sweep's trials and the ``config`` that
+    :func:`servoid.export.to_json_dict` records.  To change a configuration for those, change the tables and read
+    them again: ``servoid.load_config({**cfg.raw, "controller": {**cfg.raw["controller"], "kp": 8.0}})``.
+    """
 
     plant: Plant
     controller: PDConfig
