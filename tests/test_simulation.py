@@ -90,8 +90,9 @@ def test_a_simulated_log_passes_the_checks_it_skips():
     cols = dict(log.columns)
     with pytest.raises(servoid.LogError, match="column 'input' has shape"):
         Log.from_simulation(**{**cols, "input": cols["input"][:-1]})
-    with pytest.raises(TypeError, match="'reference_velocity' is required"):
-        Log.from_simulation(**{k: v for k, v in cols.items() if k != "reference_velocity"})
+    # (the reference velocity is optional in a Log, as a logger without the column has none: the input is not)
+    with pytest.raises(TypeError, match="'input' is required"):
+        Log.from_simulation(**{k: v for k, v in cols.items() if k != "input"})
     from servoid.control.reference import ConstantReference
     from servoid.simulation.closed_loop import simulate_closed_loop
     with pytest.raises(servoid.ConfigError, match="reference.offset or value.*must be finite"):
