@@ -136,6 +136,20 @@ def test_a_state_law_on_its_own_record_is_consistent_with_and_without_true_veloc
     assert c.consistent and c.mismatch > 0.05
 
 
+def test_a_state_law_without_the_logs_velocity_is_fitted_with_the_drives_gains():
+    # a drive on its state velocity (a tachometer's), logged without it, at kp = 12, kd = 1.1 against the configured
+    # 9, 0.7: fitted on every sample, the encoder's difference noise shrank kd to a tenth of the drive's ("kd =
+    # 0.0279" for 0.3 on a user's joint) or left no PD law at all
+    cfg = config(controller={"velocity_source": "state"})
+    log = dataclasses.replace(servoid.simulate(config(controller={"velocity_source": "state", "kp": 12.0, "kd": 1.1})),
+                              true_velocity=None)
+    c = check(log, cfg)
+    assert not c.consistent and c.explanation == "gains", c.warning
+    kp, kd = map(float, re.search(r"fits kp = ([\d.]+), kd = ([\d.]+)", c.warning).groups())
+    assert abs(kp / 12.0 - 1) < 0.01 and abs(kd / 1.1 - 1) < 0.05, c.warning
+    assert "below 20 Hz, where the position's difference stands in for the state's velocity" in c.warning
+
+
 def test_an_additive_input_is_accounted_for_as_the_simulator_adds_it():
     cfg = config()
     n = cfg.simulation.samples

@@ -69,7 +69,7 @@ import numpy as np
 
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
-from .sensing.encoder import position_unit
+from .sensing.encoder import position_unit, quantize
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
            "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
@@ -366,6 +366,28 @@ def velocity_noise_gain(source: str, sample_time: float, samples: int = 8192) ->
     return _GAIN_MEMO[key]
 
 
+def _requantized_difference(x, h: float, config, idx, slow) -> tuple[float, float]:
+    """``(gq, gq_slow)``: the rms of the error the sensor's grid puts into a central-difference velocity on this
+    record's motion, whole and slow (``slow`` as :func:`_laws` filters), over the samples ``idx``; ``(0, 0)``
+    without a grid or with too few samples.
+
+    The motion is the position smoothed well above the slow band (zero phase, 4 :func:`slow_cutoff_hz`); its
+    difference is compared with the difference of the same motion read on the sensor's grid
+    (:func:`servoid.sensing.encoder.quantize`).  A grid's error is white noise of ``step / sqrt(12)`` only where
+    the motion crosses many counts per sample; where it dwells, reverses or crawls the error is slow, and so is
+    much of its difference.
+    """
+    step = float(config.sensor.step)
+    if not step > 0 or idx.size <= 30:
+        return 0.0, 0.0
+    ok = np.isfinite(x)
+    k = np.arange(x.size)
+    xf = x if ok.all() else np.interp(k, k[ok], x[ok])
+    smooth = zero_phase_lowpass(xf, min(4.0 * slow_cutoff_hz(h), 0.4 / h), 1.0 / h, 4)
+    dq = np.gradient(quantize(smooth, step), h) - np.gradient(smooth, h)
+    return _rms(dq[idx]), _rms(slow(dq))
+
+
 def _laws(log, config, u, rv, vstate, keep, rms_u):
     """Every candidate law's mismatch (whole and slow), its slow negated mismatch, floors and best fit."""
     c = config.controller
@@ -384,6 +406,9 @@ def _laws(log, config, u, rv, vstate, keep, rms_u):
         return zero_phase_lowpass(d[idx], fc, 1.0 / h, 4) if idx.size > 30 else d[idx]
 
     structures = [(s, f) for s in VELOCITY_SOURCES for f in ((True, False) if rv is not None else (False,))]
+    # a "state" law without the log's velocity reads the position's central difference instead of the state's:
+    # what the encoder's grid puts into that difference, measured on this record's own motion
+    gq, gq_slow = (0.0, 0.0) if log.true_velocity is not None else _requantized_difference(x, h, config, idx, slow)
     out = []
     y = u if extra is None else u - extra
     for src, ff in structures:
@@ -398,10 +423,19 @@ def _laws(log, config, u, rv, vstate, keep, rms_u):
         # white position noise of the sensor's sigma through the law's velocity: whole and slow (per unit sigma)
         g, g_slow = (0.0, 0.0) if exact_state else velocity_noise_gain(src, h)
         kp_part = 0.0 if exact_state else c.kp * sigma
+        kd_part, kd_slow = c.kd * sigma * g, c.kd * sigma * g_slow
+        law_band = g_slow / g if g > 0 else band
+        if src == "state" and gq > 0:
+            # the grid's error is white only where the motion crosses many counts per sample; where it dwells or
+            # reverses it is slow, and its difference's slow part far above a white noise's (a correct state law
+            # was told "does not follow" on 40-50 % of a record's 2 s windows)
+            noise = config.sensor.noise_std
+            kd_part = max(kd_part, c.kd * math.hypot(noise * g, gq))
+            kd_slow = max(kd_slow, c.kd * math.hypot(noise * g_slow, gq_slow))
+            law_band = max(law_band, gq_slow / gq)
         item = _Law(src, ff, _rms(d[idx]) / rms_u, _rms(slow(d)) / rms_u, _rms(slow(u + ul)) / rms_u,
-                    math.hypot(kp_part, c.kd * sigma * g) / rms_u,
-                    math.hypot(kp_part * band, c.kd * sigma * g_slow) / rms_u,
-                    band=g_slow / g if g > 0 else band)
+                    math.hypot(kp_part, kd_part) / rms_u, math.hypot(kp_part * band, kd_slow) / rms_u,
+                    band=law_band)
         # kp and kd fitted to the input (the law is linear in them) on the samples the saturation does not clip
         e = pd_command(dataclasses.replace(law, kp=1.0, kd=0.0, saturation=None), h, x, r, None, velocity=vstate)
         vel = pd_command(dataclasses.replace(law, kp=1.0, kd=1.0, saturation=None), h, x, r, rv,
@@ -409,7 +443,14 @@ def _laws(log, config, u, rv, vstate, keep, rms_u):
         m = keep
         A = np.column_stack([e[m], vel[m]])
         if m.sum() > 4 and np.all(np.isfinite(A)):
-            coef, *_ = np.linalg.lstsq(A, y[m], rcond=None)
+            if src == "state" and not exact_state and idx.size > 30:
+                # the drive's velocity is the state, here the position's central difference with the sensor's
+                # noise on it (1.6 rad/s per sample for a 4000-pulse encoder at 1 kHz): fitted on every sample, kd
+                # shrinks to fit that noise away (errors in variables: a drive's kd = 0.3 fitted as 0.028); in the
+                # slow band the difference is the state's velocity, and the fit is the law's
+                coef, *_ = np.linalg.lstsq(np.column_stack([slow(e), slow(vel)]), slow(y), rcond=None)
+            else:
+                coef, *_ = np.linalg.lstsq(A, y[m], rcond=None)
             item.fit_kp, item.fit_kd = float(coef[0]), float(coef[1])
             if coef[0] > 0 and coef[1] >= 0:
                 # the fitted law on the samples the log does not show clipped
@@ -761,7 +802,11 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
             head = f"{head}; {units}"
         check.warning = (f"{head}; the logged input fits kp = {_num(item.fit_kp, 4)}, kd = {_num(item.fit_kd, 3)}"
                          + (f" with {other}" if other else "")
-                         + f" (mismatch {_pct(item.fit_mismatch)}); the configuration has " + ", ".join(wrong or
+                         + (f" (mismatch {_pct(item.fit_slow)} below {_num(slow_cutoff_hz(h))} Hz, where the "
+                            "position's difference stands in for the state's velocity)"
+                            if item.velocity_source == "state" and log.true_velocity is None
+                            else f" (mismatch {_pct(item.fit_mismatch)})")
+                         + "; the configuration has " + ", ".join(wrong or
                                                                                                     ["those"])
                          + ": set [controller] kp and kd" + (f" and {other}" if other else "") + " to the drive's"
                          + (" only if the log's units are right" if units else ""))
