@@ -1084,3 +1084,71 @@ def test_a_signal_during_the_warm_up_is_held_until_the_step_returns():
                 assert signals.pending()
                 done = True
         assert done
+
+
+def _page_server(state, history):
+    """A plain HTTP server on 127.0.0.1 (a free port) that serves the dashboard's page and assets and the given
+    ``/api/state`` and ``/api/history``: the page's drawing checked on chosen data, without a run."""
+    import http.server
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            name = self.path.split("?")[0]
+            if name == "/":
+                body, kind = (STATIC / "index.html").read_bytes(), "text/html"
+            elif name.startswith("/static/") and name[8:] in STATIC_FILES:
+                body, kind = (STATIC / name[8:]).read_bytes(), STATIC_FILES[name[8:]]
+            elif name in ("/api/state", "/api/history"):
+                body, kind = json.dumps(state if name == "/api/state" else history).encode(), "application/json"
+            else:
+                self.send_error(404)
+                return
+            self.send_response(200)
+            self.send_header("Content-Type", kind)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
+                                                 ".ci/run installs it)")
+def test_an_estimate_chart_is_scaled_to_the_estimate_not_to_the_start_up_band():
+    """A joint's viscous term, 1.2 settled with a std of 0.01, had a std of 30 over its first second (the data did
+    not identify it yet): the chart was scaled to that band, -60 to 60, and the estimate and its settled band were a
+    flat line at 0.  Now the y range is the estimate's history and its latest band; the start-up band is clipped."""
+    n = 200
+    t = [0.05 * k for k in range(n)]
+    p = [0.6 + 2.0 * math.exp(-k / 10) * math.sin(k) if k < 40 else 1.2 + 1e-4 * math.sin(k) for k in range(n)]
+    s = [None] * 10 + [30.0] * 20 + [0.01] * (n - 30)
+    names = ("visc", "grav")
+    state = {"running": True, "ended": "", "method": "proposed", "samples": 10000, "t": t[-1], "rate_hz": 1000.0,
+             "lag_ms": 0.5, "dropped": 0, "duplicates": 0, "reordered": 0, "malformed": 0, "late": 0, "stalls": 0,
+             "output_error_rms": 0.1, "excitation": 0.05, "warnings": [], "true": None,
+             "parameters": {m: p[-1] for m in names}, "std": {m: s[-1] for m in names}}
+    history = {"t": t, "parameters": {"visc": p, "grav": [30 * v for v in p]},
+               "std": {"visc": s, "grav": [None if v is None else 30 * v for v in s]},
+               "output_error_rms": [0.1] * n, "stride": 1}
+    server = _page_server(state, history)
+    try:
+        import re
+
+        dom = _browse(f"http://127.0.0.1:{server.server_address[1]}/", "--dump-dom")
+    finally:
+        server.shutdown()
+        server.server_close()
+    for name, scale in zip(names, (1.0, 30.0)):
+        found = re.search(rf'id="chart-{name}" data-ymin="([^"]+)" data-ymax="([^"]+)"', dom)
+        assert found, dom[:2000]
+        ymin, ymax = float(found[1]), float(found[2])
+        values = history["parameters"][name]
+        last_band = (values[-1] - 2 * 0.01 * scale, values[-1] + 2 * 0.01 * scale)
+        # every estimate and the latest band are in view, and the start-up band (+/-60 x scale) is not the scale
+        assert ymin <= min(values + [last_band[0]]) and ymax >= max(values + [last_band[1]])
+        assert ymax - ymin < 1.2 * (max(values) - min(values)), (name, ymin, ymax)

@@ -4,6 +4,7 @@ const $ = (id) => document.getElementById(id);
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"];
 let names = null;
 const charts = {};
+const ranges = {};   // each estimate chart's y range (estimateRange)
 
 function text(v, digits) {
   if (v === null || v === undefined) return "\u2013";
@@ -62,11 +63,30 @@ function render(state) {
   document.body.dataset.samples = String(state.samples);
 }
 
-function chart(key, title, series, bands) {
+// The y range of an estimate's chart: the estimate over the whole history and its latest +/-2 std band, padded by 5 %.
+// The band of the start-up (a std hundreds of times the value's, before the data identify anything) is clipped
+// to it: scaled to that band, the estimate and its settled band were a flat line at 0.
+function estimateRange(p, lo, hi) {
+  let min = Infinity, max = -Infinity;
+  for (const v of p) if (v !== null) { min = Math.min(min, v); max = Math.max(max, v); }
+  for (let k = p.length - 1; k >= 0; k--) {
+    if (p[k] === null) continue;
+    if (lo[k] !== null) { min = Math.min(min, lo[k]); max = Math.max(max, hi[k]); }
+    break;
+  }
+  if (!(min <= max)) return null;
+  const pad = max > min ? 0.05 * (max - min) : Math.max(0.01 * Math.abs(max), 1e-12);
+  return [min - pad, max + pad];
+}
+
+function chart(key, title, series, bands, yRange) {
   const width = Math.max(($("charts").clientWidth || 800) - 20, 400);
+  const scales = {x: {time: false}};
+  if (yRange) scales.y = {range: (u, dataMin, dataMax) => yRange() || [dataMin, dataMax]};
   const opts = {title: title, width: width, height: 170, series: [{label: "t (s)"}].concat(series),
-                bands: bands, scales: {x: {time: false}}, legend: {live: false}};
+                bands: bands, scales: scales, legend: {live: false}};
   const div = document.createElement("div");
+  div.id = "chart-" + key;
   $("charts").appendChild(div);
   charts[key] = new uPlot(opts, [[]].concat(series.map(() => [])), div);
   return charts[key];
@@ -83,9 +103,13 @@ function drawHistory(h) {
       chart(n, n + " (estimate \u00b12 std)",
             [{label: n, stroke: c, width: 1.5}, {label: "-2 std", stroke: c + "55", width: 0.5},
              {label: "+2 std", stroke: c + "55", width: 0.5}],
-            [{series: [3, 2], fill: c + "22"}]);
+            [{series: [3, 2], fill: c + "22"}], () => ranges[n]);
     }
+    ranges[n] = estimateRange(p, lo, hi);
     charts[n].setData([h.t, p, lo, hi]);
+    const div = $("chart-" + n), y = charts[n].scales.y;
+    div.dataset.ymin = String(y.min);
+    div.dataset.ymax = String(y.max);
   });
   if (!charts.error) chart("error", "output error (rms per history point)", [{label: "rms", stroke: "#444", width: 1}], []);
   charts.error.setData([h.t, h.output_error_rms]);
