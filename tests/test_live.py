@@ -857,6 +857,36 @@ def test_an_earlier_run_names_resume_first(bench, tmp_path, capsys):
     assert "--resume" in err and err.index("--resume") < err.index("--force"), err
 
 
+def test_a_refused_resume_names_the_way_to_start_afresh_that_is_accepted(bench, tmp_path, capsys):
+    """--out holds a run of the joint's first config; --resume with the config changed (kp) or another --method was
+    refused with "start afresh without --resume", and that was refused in turn ("... exists: pass --resume ..., --force
+    ..."), sending the engineer round in a circle.  Now the refusal names --force (or another --out)."""
+    import tomli_w
+
+    log = bench["log"]
+    out = tmp_path / "out"
+    out.mkdir()
+    s = LiveSession(bench["config"], "proposed", log.sample_time)
+    s.feed(decode(encode_binary(*_columns(log, np.arange(500)))))
+    s.save(out / "checkpoint.npz")
+    (out / "result.json").write_text(json.dumps(s.result()))
+    raw = copy.deepcopy(bench["config"].raw)
+    raw["controller"]["kp"] = 1.5 * raw["controller"]["kp"]
+    other = tmp_path / "kp.toml"
+    other.write_text(tomli_w.dumps(raw))
+    base = ["live", "--listen", "-", "--out", str(out)]
+    for argv in ([*base, "-c", str(other), "--resume"], [*base, "-c", bench["config_path"], "--method", "rls",
+                                                          "--resume"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "--force in place of --resume" in err and "another --out" in err, err
+        assert "start afresh without --resume" not in err, err
+    assert "resume with --method proposed" in err, err
+    # what the old message advised is refused: without --resume, --out's earlier run needs --force
+    assert main([*base, "-c", str(other)]) == 2
+    assert "--force" in capsys.readouterr().err
+
+
 def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
     log = bench["log"]
     text = "seq,t,position,input,reference,reference_velocity\n" + encode_csv(*_columns(log))

@@ -314,7 +314,8 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
         raise ServoidError(f"checkpoint {str(p)!r} was written with another configuration{where}; resume with the "
                            "same config file (and method) or start afresh without --resume")
     if method and meta.get("method") and meta["method"] != method:
-        raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}")
+        raise ServoidError(f"checkpoint {str(p)!r} is of method {meta['method']!r}, not {method!r}; resume with "
+                           f"--method {meta['method']} (or the config that ran it), or start afresh without --resume")
     saved = meta.get("record")
     mine = record(int(meta["sample"])) if record is not None and isinstance(saved, dict) else None
     differ = [k for k, v in (saved or {}).items() if mine is not None and k in mine and mine[k] != v]

@@ -582,7 +582,15 @@ def _cmd_live(args) -> int:
     session = LiveSession(cfg, method, h, window=args.window, limit=args.samples,
                           origin="--sample-time" if args.sample_time is not None else None)
     if args.resume:
-        nxt = session.load(ck)
+        try:
+            nxt = session.load(ck)
+        except ServoidError as exc:
+            # without --resume, --out's result.json and checkpoint.npz are refused unless --force: the refusal's
+            # "start afresh without --resume" led to "... exists: pass --resume ..., --force ..." (and back)
+            raise ServoidError(str(exc).replace(
+                "start afresh without --resume",
+                f"start afresh with --force in place of --resume (it overwrites the result.json and checkpoint.npz in "
+                f"--out {str(out)!r}), or give another --out")) from None
         print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})", flush=True)
     server = LiveServer(session, args.listen, out, http=args.http, publish=args.publish,
                         checkpoint_every=args.checkpoint_every, idle_timeout=args.idle_timeout, stall=args.stall,
