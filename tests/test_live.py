@@ -83,6 +83,19 @@ def test_every_wire_form_carries_the_samples_exactly(bench):
     assert one["seq"][0] == 3 and math.isnan(one["position"][0]) and one["reference_velocity"][0] == 0.0
 
 
+def test_a_json_datagram_sent_as_a_c_string_with_its_terminator_is_read():
+    """A sender in C that sends its string with the NUL (strlen + 1) or its whole buffer: before, every datagram was
+    malformed ("Extra data: line 1 column 72"), so nothing was identified.  Now the trailing NULs are not the JSON's;
+    a NUL inside it, or a binary datagram with a byte after its records, is still malformed."""
+    text = b'{"seq": 4, "t": 0.004, "position": 0.1, "input": 0.5, "reference": 0.125, "reference_velocity": 0.2}'
+    expected = decode(text)
+    for tail in (b"\0", b"\0" * 180):
+        np.testing.assert_array_equal(decode(text + tail), expected)
+    for data in (text[:20] + b"\0" + text[20:], encode_binary([1], [0.001], [0.1], [0.5], [0.125], [0.2]) + b"\0", b"\0" * 64):
+        with pytest.raises(WireError):
+            decode(data)
+
+
 @pytest.mark.parametrize("data", [b"", b"SVL1", b"SVL1" + b"\0" * 47, b"\xff\xfe garbage", b'{"seq": 1, "t": ',
                                   b"[]", b'{"seq": -1, "t": 0, "position": 0, "input": 0, "reference": 0}',
                                   b'{"seq": 1, "t": "now", "position": 0, "input": 0, "reference": 0}',

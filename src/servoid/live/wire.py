@@ -8,7 +8,8 @@ four signals of a log (:mod:`servoid.record`).  Three encodings:
   48-byte records ``<Q d d d d d`` (seq, t, position, input, reference, reference_velocity);
 * **JSON** (UTF-8): one object ``{"seq": 7, "t": 0.007, "position": ..., "input": ...,
   "reference": ..., "reference_velocity": ...}``, a list of such objects, or
-  ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0);
+  ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0); NUL bytes after it (a C string sent with its
+  terminator, or its whole buffer) are ignored;
 * **CSV lines** (``servoid live --listen -``): ``seq,t,position,input,reference[,reference_velocity]``, an empty
   (or ``null``) position a lost one;
   blank lines and lines starting with ``#`` are skipped; the first other line, when it does not
@@ -190,8 +191,11 @@ def _decode(data: bytes) -> tuple:
         if n == 0 or rest:
             raise WireError(f"binary datagram of {len(data)} bytes: expected 4 + 48 n bytes (n >= 1)")
         return np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)), []
+    # a C sender's string sent with its terminator (sendto(s, buf, strlen(buf) + 1, ...)) or its whole buffer: before,
+    # every such datagram was malformed, "Extra data: line 1 column 72 (char 71)"
+    text = data.rstrip(b"\0")
     try:
-        obj = json.loads(data.decode("utf-8"))
+        obj = json.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise WireError(f"datagram of {len(data)} bytes is neither binary ({MAGIC!r}...) nor JSON: {exc}") from None
     if isinstance(obj, dict):
