@@ -680,6 +680,31 @@ def test_an_overflowing_receive_buffer_is_counted_exactly_and_blamed_on_the_rece
         assert not any("corrupted" in w for w in res["warnings"])
 
 
+def test_a_machine_that_sends_nothing_is_said_once_and_the_run_goes_on(bench, tmp_path, monkeypatch):
+    """A joint's controller sending to another port: "listening on udp://..." and then nothing, for ever (the idle
+    time-out counts from the first datagram).  Now, after NO_DATA_SAY s without a datagram, the address it listens on
+    is said once, and the run goes on: a sample that arrives later is identified and the idle time-out ends it.  A
+    stream that starts in time is not told so."""
+    from servoid.live import server as srv
+
+    monkeypatch.setattr(srv, "NO_DATA_SAY", 0.3)
+    log = bench["log"]
+    for delay in (0.8, 0.0):
+        said = []
+        server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "udp://127.0.0.1:0",
+                                tmp_path / f"out{delay}", idle_timeout=0.3, stall=0, warn=said.append)
+        th, box, port = _serve(server)
+        time.sleep(delay)
+        replay(log, log.reference_velocity, ("127.0.0.1", port), speed=math.inf, batch=50, stop_after=100)
+        th.join(WAIT)
+        told = [w for w in said if w.startswith("nothing received on")]
+        if delay:
+            assert len(told) == 1 and f"udp://127.0.0.1:{port} in 0.3 s" in told[0], said
+        else:
+            assert not told, said
+        assert box["result"]["received"] == 100 and box["result"]["ended"] == "no data for 0.3 s"
+
+
 def test_a_growing_lag_is_warned(bench, tmp_path, monkeypatch):
     """A stream the processing trails by more than the bound: warned at once (before: a lag of 2.4 s at 30 kHz and of
     6 s at 50 kHz said nothing until the samples were lost)."""

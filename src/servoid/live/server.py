@@ -63,6 +63,9 @@ MALFORMED_SAY_EVERY = 10.0
 #: Lag (s) beyond which the receiver is warned to be falling behind: what it cannot process waits in the receive
 #: buffer, and is lost once the buffer is full (the 8 MiB buffer holds a few seconds of a stream at 1 ms per datagram).
 LAG_WARN = 1.0
+#: Seconds from the start without anything received (no sample, no malformed datagram) after which the run says so
+#: once: --idle-timeout counts from the first datagram, so a machine sending elsewhere left "listening on" unanswered.
+NO_DATA_SAY = 10.0
 
 
 def udp_drops(inode: int):
@@ -361,6 +364,7 @@ class LiveServer:
         std_t = pub_t = start
         pub_n = -1
         publish_failed = False
+        no_data_said = False
         sock = None
         if self.publish:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -385,6 +389,13 @@ class LiveServer:
                     pending = None
                 last = self._last_data
                 quiet = now - (last if last is not None else start)
+                if (not no_data_said and last is None and self._malformed_said == -math.inf
+                        and quiet >= NO_DATA_SAY):
+                    no_data_said = True
+                    self.warn(f"nothing received on {self._where} in {NO_DATA_SAY:g} s: check that the machine sends "
+                              "there (its destination address and port, a firewall between), in the wire format of "
+                              "docs/live.md; the run waits for it (--idle-timeout counts from the first datagram; "
+                              "SIGINT or SIGTERM ends the run)")
                 if self.stall and last is not None and not self._stalled and quiet >= self.stall:
                     self._stalled = True
                     s.stalls += 1
@@ -487,8 +498,10 @@ class LiveServer:
                 self._inode = os.fstat(sock.fileno()).st_ino
                 self._read_drops()
                 transport, _ = await loop.create_datagram_endpoint(lambda: _Receiver(self), sock=sock)
-                self.say(f"listening on udp://{self.udp[0]}:{sock.getsockname()[1]}")
+                self._where = f"udp://{self.udp[0]}:{sock.getsockname()[1]}"
+                self.say(f"listening on {self._where}")
             else:
+                self._where = "standard input"
                 threading.Thread(target=self._read_stdin, args=(loop,), daemon=True).start()
                 self.say("listening on standard input (CSV lines)")
             tick = asyncio.ensure_future(self._tick())
