@@ -925,6 +925,23 @@ def test_a_refused_resume_names_the_way_to_start_afresh_that_is_accepted(bench, 
     assert "--force" in capsys.readouterr().err
 
 
+def test_a_resume_whose_samples_limit_is_already_reached_is_refused(bench, tmp_path, capsys):
+    """--resume --samples 300 on a checkpoint of 500 received samples: before, the run waited for the machine and ended
+    at its first datagram with nothing processed.  Now it is refused at once, naming the count and the fix."""
+    log = bench["log"]
+    out = tmp_path / "out"
+    out.mkdir()
+    s = LiveSession(bench["config"], "proposed", log.sample_time)
+    s.feed(decode(encode_binary(*_columns(log, np.arange(500)))))
+    s.save(out / "checkpoint.npz")
+    for n in (300, 500):
+        argv = ["live", "-c", bench["config_path"], "--listen", "-", "--out", str(out), "--resume", "--samples", str(n)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"--samples {n}: the checkpoint" in err and "received 500 samples already" in err, err
+        assert "give more than 500, or 0 for no limit" in err, err
+
+
 def test_csv_on_standard_input_equals_identify(bench, tmp_path, live_processes):
     log = bench["log"]
     text = "seq,t,position,input,reference,reference_velocity\n" + encode_csv(*_columns(log))

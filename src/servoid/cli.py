@@ -591,6 +591,11 @@ def _cmd_live(args) -> int:
                 "start afresh without --resume",
                 f"start afresh with --force in place of --resume (it overwrites the result.json and checkpoint.npz in "
                 f"--out {str(out)!r}), or give another --out")) from None
+        if session.done:
+            # before: the run waited for the machine, then ended at its first datagram with nothing processed
+            raise ServoidError(f"--samples {args.samples}: the checkpoint {str(ck)!r} has received {session.received} "
+                               f"samples already (--samples counts a resumed run's earlier ones too); give more than "
+                               f"{session.received}, or 0 for no limit")
         print(f"resumed from {ck} at sample {session.samples} (next sequence number {nxt})", flush=True)
     server = LiveServer(session, args.listen, out, http=args.http, publish=args.publish,
                         checkpoint_every=args.checkpoint_every, idle_timeout=args.idle_timeout, stall=args.stall,
