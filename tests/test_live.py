@@ -895,18 +895,23 @@ def test_an_earlier_run_names_resume_first(bench, tmp_path, capsys):
     assert "--resume" in err and err.index("--resume") < err.index("--force"), err
 
 
+def _checkpointed(bench, tmp_path, n):
+    """``(out, session)``: a session that has processed the log's first ``n`` samples, checkpointed in ``out``."""
+    out = tmp_path / "out"
+    out.mkdir()
+    s = LiveSession(bench["config"], "proposed", bench["log"].sample_time)
+    s.feed(decode(encode_binary(*_columns(bench["log"], np.arange(n)))))
+    s.save(out / "checkpoint.npz")
+    return out, s
+
+
 def test_a_refused_resume_names_the_way_to_start_afresh_that_is_accepted(bench, tmp_path, capsys):
     """--out holds a run of the joint's first config; --resume with the config changed (kp) or another --method was
     refused with "start afresh without --resume", and that was refused in turn ("... exists: pass --resume ..., --force
     ..."), sending the engineer round in a circle.  Now the refusal names --force (or another --out)."""
     import tomli_w
 
-    log = bench["log"]
-    out = tmp_path / "out"
-    out.mkdir()
-    s = LiveSession(bench["config"], "proposed", log.sample_time)
-    s.feed(decode(encode_binary(*_columns(log, np.arange(500)))))
-    s.save(out / "checkpoint.npz")
+    out, s = _checkpointed(bench, tmp_path, 500)
     (out / "result.json").write_text(json.dumps(s.result()))
     raw = copy.deepcopy(bench["config"].raw)
     raw["controller"]["kp"] = 1.5 * raw["controller"]["kp"]
@@ -928,12 +933,7 @@ def test_a_refused_resume_names_the_way_to_start_afresh_that_is_accepted(bench, 
 def test_a_resume_whose_samples_limit_is_already_reached_is_refused(bench, tmp_path, capsys):
     """--resume --samples 300 on a checkpoint of 500 received samples: before, the run waited for the machine and ended
     at its first datagram with nothing processed.  Now it is refused at once, naming the count and the fix."""
-    log = bench["log"]
-    out = tmp_path / "out"
-    out.mkdir()
-    s = LiveSession(bench["config"], "proposed", log.sample_time)
-    s.feed(decode(encode_binary(*_columns(log, np.arange(500)))))
-    s.save(out / "checkpoint.npz")
+    out, _ = _checkpointed(bench, tmp_path, 500)
     for n in (300, 500):
         argv = ["live", "-c", bench["config_path"], "--listen", "-", "--out", str(out), "--resume", "--samples", str(n)]
         assert main(argv) == 2
