@@ -685,6 +685,8 @@ def test_a_machine_that_sends_nothing_is_said_once_and_the_run_goes_on(bench, tm
     time-out counts from the first datagram).  Now, after NO_DATA_SAY s without a datagram, the address it listens on
     is said once, and the run goes on: a sample that arrives later is identified and the idle time-out ends it.  A
     stream that starts in time is not told so."""
+    import asyncio
+
     from servoid.live import server as srv
 
     monkeypatch.setattr(srv, "NO_DATA_SAY", 0.3)
@@ -703,6 +705,20 @@ def test_a_machine_that_sends_nothing_is_said_once_and_the_run_goes_on(bench, tm
         else:
             assert not told, said
         assert box["result"]["received"] == 100 and box["result"]["ended"] == "no data for 0.3 s"
+    # a logger piping CSV lines that has written nothing yet: told of its pipe, not of ports and firewalls
+    read, write = os.pipe()
+    with open(read) as stdin, open(write, "w") as logger:
+        said = []
+        server = srv.LiveServer(LiveSession(bench["config"], "proposed", log.sample_time), "-", tmp_path / "stdin",
+                                idle_timeout=0.3, stall=0, stdin=stdin, warn=said.append, say=lambda text: None)
+        th = threading.Thread(target=lambda: asyncio.run(server.run()), daemon=True)
+        th.start()
+        time.sleep(0.8)
+        logger.write(encode_csv(*_columns(log, np.arange(100))))
+        logger.flush()
+        th.join(WAIT)
+    told = [w for w in said if w.startswith("nothing received on standard input")]
+    assert len(told) == 1 and "this pipe" in told[0] and "port" not in told[0], said
 
 
 def test_a_growing_lag_is_warned(bench, tmp_path, monkeypatch):

@@ -392,10 +392,12 @@ class LiveServer:
                 if (not no_data_said and last is None and self._malformed_said == -math.inf
                         and quiet >= NO_DATA_SAY):
                     no_data_said = True
-                    self.warn(f"nothing received on {self._where} in {NO_DATA_SAY:g} s: check that the machine sends "
-                              "there (its destination address and port, a firewall between), in the wire format of "
-                              "docs/live.md; the run waits for it (--idle-timeout counts from the first datagram; "
-                              "SIGINT or SIGTERM ends the run)")
+                    check = ("the machine sends there (its destination address and port, a firewall between), in "
+                             "the wire format of docs/live.md" if self.udp else "the logger writes its CSV lines to "
+                             "this pipe (logger | servoid live --listen -) and flushes them")
+                    self.warn(f"nothing received on {self._where} in {NO_DATA_SAY:g} s: check that {check}; the run "
+                              "waits for it (--idle-timeout counts from the first datagram; SIGINT or SIGTERM ends "
+                              "the run)")
                 if self.stall and last is not None and not self._stalled and quiet >= self.stall:
                     self._stalled = True
                     s.stalls += 1
