@@ -387,6 +387,36 @@ def test_a_time_jump_is_warned_and_moves_no_window(bench):
     assert clean.time_jumps == 0 and not any("time jump" in w for w in clean.all_warnings())
 
 
+def test_a_machine_on_a_unix_epoch_clock_is_told_its_times_to_the_sample(bench):
+    """A controller that stamps its samples with the Unix time (t = 1766636000 + k h): before, every time in the
+    warnings read 1.76664e+09 s (a time jump "from 1.76664e+09 s to 1.76664e+09 s", an outage "t 1.76664e+09 ->
+    1.76664e+09 s"), which says nothing of when.  Now each names its sample: the printed times are the machine's within
+    half a sample; a stream starting at 0 reads as before."""
+    import re
+
+    from servoid.live.link import clock_text
+
+    log, cfg = bench["log"], bench["config"]
+    h = log.sample_time
+    epoch = 1766636000.0
+    cols = list(_columns(log, np.r_[0:1200, 1230:1600]))       # 30 samples lost: an outage far beyond the window
+    cols[0] = cols[0].copy()
+    cols[0][1200:] += 2000                                      # ... the machine counted on while it sent nothing
+    cols[1] = epoch + cols[1] + np.where(np.arange(cols[1].size) >= 1200, 2000 * h, 0.0)
+    cols[1][1500:] += 5.0                                       # and its clock stepped by 5 s (NTP)
+    s = LiveSession(cfg, "proposed", h, recent=1000)
+    s.feed(decode(encode_binary(*cols)))
+    s.drain()
+    said = " ".join(s.all_warnings())
+    jump = re.search(r"time jump: t went from (\S+) s to (\S+) s", said)
+    assert jump and s.time_jumps == 1, said
+    assert abs(float(jump[1]) - cols[1][1499]) < h / 2 and abs(float(jump[2]) - cols[1][1500]) < h / 2, jump[0]
+    outage = re.search(r"t (\S+) -> (\S+) s", said)
+    assert outage and s.link.outages == 1, said
+    assert abs(float(outage[1]) - cols[1][1199]) < h / 2 and abs(float(outage[2]) - cols[1][1200]) < h / 2, outage[0]
+    assert clock_text(1.234, h) == f"{1.234:.6g}" and clock_text(0.5, h) == "0.5"
+
+
 def test_a_stream_at_another_rate_than_the_sample_time_is_an_error(bench):
     """A stream at 2 kHz identified with h = 1 ms: before, garbage estimates (a +1239 %) without a word."""
     from servoid.live.session import SampleRateError

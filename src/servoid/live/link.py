@@ -53,7 +53,16 @@ from __future__ import annotations
 import math
 from collections import deque
 
-__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE", "MAX_WINDOW_SECONDS", "on_clock"]
+__all__ = ["Link", "DEFAULT_WINDOW", "DEFAULT_BRIDGE", "MAX_WINDOW_SECONDS", "on_clock", "clock_text"]
+
+
+def clock_text(t: float, h: float) -> str:
+    """The machine time ``t`` in a message, with the digits that tell samples ``h`` apart (at least 6 significant):
+    a machine on a Unix-epoch clock reads 1766636014.123 where ``%.6g`` gave 1.76664e+09 for every event of a run."""
+    digits = 6
+    if h > 0 and math.isfinite(t) and t != 0:
+        digits = max(6, min(17, math.ceil(math.log10(abs(t) / h)) + 2))
+    return f"{t:.{digits}g}"
 
 #: Samples past a gap after which the gap is given up as loss.
 DEFAULT_WINDOW = 64
@@ -231,15 +240,16 @@ class Link:
             missing = max(int(round((t_new - t_old) / self.h)) - 1, 0) if self.h > 0 else 0
             kind = "the sequence numbers went back while the time went on (a wrapped counter?)"
         else:
-            self.restarted = (f"the stream restarted: seq {self.next - 1} -> {first} and t {t_old:.6g} -> "
-                              f"{t_new:.6g} s (a reboot of the machine?); the identification of the stream before "
-                              "it ends here (a new stream is not spliced into it): start a new run for the new one")
+            self.restarted = (f"the stream restarted: seq {self.next - 1} -> {first} and t {clock_text(t_old, self.h)} "
+                              f"-> {clock_text(t_new, self.h)} s (a reboot of the machine?); the identification of "
+                              "the stream before it ends here (a new stream is not spliced into it): start a new run "
+                              "for the new one")
             self._event("link: " + self.restarted)
             self.pending.clear()
             return
         made = min(missing, self.bridge)
-        when = f"seq {self.next} -> {first}, t {t_old:.6g} -> {t_new:.6g} s" if last is not None else \
-            f"seq {self.next} expected, {first} received, t {t_new:.6g} s"
+        when = f"seq {self.next} -> {first}, t {clock_text(t_old, self.h)} -> {clock_text(t_new, self.h)} s" \
+            if last is not None else f"seq {self.next} expected, {first} received, t {clock_text(t_new, self.h)} s"
         if missing:
             self.outages += 1
             self.outage_samples += missing

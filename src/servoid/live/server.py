@@ -43,6 +43,7 @@ import numpy as np
 from ..atomic import atomic_write_json, json_text
 from ..errors import ServoidError
 from ..extras import require
+from .link import clock_text
 from .session import LiveSession, SampleRateError, compute_std
 from .wire import WireError, csv_columns, decode_csv_line, decode_samples
 
@@ -326,9 +327,9 @@ class LiveServer:
             if self.lag > LAG_WARN and not self._lag_warned:
                 self._lag_warned = True
                 text = (f"the receiver is falling behind: lag {self.lag:.2f} s (beyond {LAG_WARN:g} s) at sample "
-                        f"{s.samples} (t = {s.t:.6g} s): the processing does not keep up with the stream, which waits "
-                        "in the receive buffer and is lost once the buffer is full; send fewer samples per second, "
-                        "run a cheaper method, or give servoid live a core of its own")
+                        f"{s.samples} (t = {clock_text(s.t, s.h)} s): the processing does not keep up with the "
+                        "stream, which waits in the receive buffer and is lost once the buffer is full; send fewer "
+                        "samples per second, run a cheaper method, or give servoid live a core of its own")
                 s.warnings.append(text)
                 del s.warnings[:-10]
                 self.warn(text)
@@ -402,7 +403,7 @@ class LiveServer:
                     self._stalled = True
                     s.stalls += 1
                     self._stall_warning = (f"link stalled: no data for {self.stall:g} s after sample {s.samples} "
-                                           f"(t = {s.t:.6g} s)")
+                                           f"(t = {clock_text(s.t, s.h)} s)")
                     s.warnings.append(self._stall_warning)
                     del s.warnings[:-10]
                 if self.idle_timeout and last is not None and quiet >= self.idle_timeout:

@@ -43,7 +43,7 @@ from ..estimators.base import EstimatorHistory
 from ..result import Identification
 from ..sensing.encoder import grid_mismatch, position_unit
 from ..streaming import guarded_identifier
-from .link import DEFAULT_WINDOW, Link
+from .link import DEFAULT_WINDOW, Link, clock_text
 
 __all__ = ["LiveSession", "ERROR_JUMP", "SampleRateError", "warm_up", "compute_std", "LINK_COUNTS", "RECENT_SECONDS",
            "HISTORY_POINTS", "RATE_SAMPLES", "RATE_TOLERANCE", "RATE_WARN_TOLERANCE", "rate_window", "jump_tolerance",
@@ -381,9 +381,9 @@ class LiveSession:
             self.time_jumps += 1
             self.clock_epoch += 1
             self._rate_from = self._clock_from = (seq, t)
-            self.warnings.append(f"time jump: t went from {prev[1]:.6g} s to {t:.6g} s between seq {prev[0]} and {seq} "
-                                 f"({step:+.6g} s beyond the {h:g} s per sample); the std, the drift and the "
-                                 "dashboard run on the sample count, not on t")
+            self.warnings.append(f"time jump: t went from {clock_text(prev[1], h)} s to {clock_text(t, h)} s "
+                                 f"between seq {prev[0]} and {seq} ({step:+.6g} s beyond the {h:g} s per sample); "
+                                 "the std, the drift and the dashboard run on the sample count, not on t")
             del self.warnings[:-10]
             return
         self._jump_run = 0
@@ -630,9 +630,9 @@ class LiveSession:
         if not (ref > 0 and last > ERROR_JUMP * ref):
             return None
         since = float(self.hist_t[n - recent])
-        return (f"the method's error since t = {since:.4g} s is {last / ref:.3g} times its level before (rms "
-                f"{last:.3g} against {ref:.3g}): the machine changed (a load picked up or put down, a new tool) or its "
-                "loop did, and the estimates may describe neither the old plant nor the new; enable "
+        return (f"the method's error since t = {clock_text(since, self.h)} s is {last / ref:.3g} times its level "
+                f"before (rms {last:.3g} against {ref:.3g}): the machine changed (a load picked up or put down, a new "
+                "tool) or its loop did, and the estimates may describe neither the old plant nor the new; enable "
                 "[identifier.change] (enabled = true) to detect a change and follow it, or restart the run")
 
     @property
