@@ -1248,32 +1248,46 @@ def _page_server(state, history):
     return server
 
 
+def _a_joints_state_and_history(t0):
+    """``(state, history)`` of a joint's run, its clock starting at ``t0``: 200 history points 50 ms apart; ``visc``
+    settles at 1.2 with a std of 0.01 after a std of 30 over its first second, ``grav`` the same times 30."""
+    n = 200
+    t = [t0 + 0.05 * k for k in range(n)]
+    p = [0.6 + 2.0 * math.exp(-k / 10) * math.sin(k) if k < 40 else 1.2 + 1e-4 * math.sin(k) for k in range(n)]
+    s = [None] * 10 + [30.0] * 20 + [0.01] * (n - 30)
+    names = ("visc", "grav")
+    state = {"running": True, "ended": "", "method": "proposed", "samples": 10000, "t": t[-1], "rate_hz": 1000.0,
+             "lag_ms": 0.5, "dropped": 0, "duplicates": 0, "reordered": 0, "malformed": 0, "late": 0, "stalls": 0,
+             "output_error_rms": 0.1, "excitation": 0.05, "warnings": [], "true": None, "sample_time": 0.001,
+             "parameters": {m: p[-1] for m in names}, "std": {m: s[-1] for m in names}}
+    history = {"t": t, "parameters": {"visc": p, "grav": [30 * v for v in p]},
+               "std": {"visc": s, "grav": [None if v is None else 30 * v for v in s]},
+               "output_error_rms": [0.1] * n, "stride": 1}
+    return state, history
+
+
+def _page_on(state, history):
+    """The page's DOM, loaded by a real browser, on the given ``/api/state`` and ``/api/history``."""
+    server = _page_server(state, history)
+    try:
+        return _browse(f"http://127.0.0.1:{server.server_address[1]}/", "--dump-dom")
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
 @pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
                                                  ".ci/run installs it)")
 def test_an_estimate_chart_is_scaled_to_the_estimate_not_to_the_start_up_band():
     """A joint's viscous term, 1.2 settled with a std of 0.01, had a std of 30 over its first second (the data did
     not identify it yet): the chart was scaled to that band, -60 to 60, and the estimate and its settled band were a
     flat line at 0.  Now the y range is the estimate's history and its latest band; the start-up band is clipped."""
-    n = 200
-    t = [0.05 * k for k in range(n)]
-    p = [0.6 + 2.0 * math.exp(-k / 10) * math.sin(k) if k < 40 else 1.2 + 1e-4 * math.sin(k) for k in range(n)]
-    s = [None] * 10 + [30.0] * 20 + [0.01] * (n - 30)
-    names = ("visc", "grav")
-    state = {"running": True, "ended": "", "method": "proposed", "samples": 10000, "t": t[-1], "rate_hz": 1000.0,
-             "lag_ms": 0.5, "dropped": 0, "duplicates": 0, "reordered": 0, "malformed": 0, "late": 0, "stalls": 0,
-             "output_error_rms": 0.1, "excitation": 0.05, "warnings": [], "true": None,
-             "parameters": {m: p[-1] for m in names}, "std": {m: s[-1] for m in names}}
-    history = {"t": t, "parameters": {"visc": p, "grav": [30 * v for v in p]},
-               "std": {"visc": s, "grav": [None if v is None else 30 * v for v in s]},
-               "output_error_rms": [0.1] * n, "stride": 1}
-    server = _page_server(state, history)
-    try:
-        import re
+    import re
 
-        dom = _browse(f"http://127.0.0.1:{server.server_address[1]}/", "--dump-dom")
-    finally:
-        server.shutdown()
-        server.server_close()
+    names = ("visc", "grav")
+    state, history = _a_joints_state_and_history(0.0)
+    dom = _page_on(state, history)
+    _check_time_axis(dom, state, history, 0.0)
     for name, scale in zip(names, (1.0, 30.0)):
         found = re.search(rf'id="chart-{name}" data-ymin="([^"]+)" data-ymax="([^"]+)"', dom)
         assert found, dom[:2000]
@@ -1283,3 +1297,31 @@ def test_an_estimate_chart_is_scaled_to_the_estimate_not_to_the_start_up_band():
         # every estimate and the latest band are in view, and the start-up band (+/-60 x scale) is not the scale
         assert ymin <= min(values + [last_band[0]]) and ymax >= max(values + [last_band[1]])
         assert ymax - ymin < 1.2 * (max(values) - min(values)), (name, ymin, ymax)
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
+                                                 ".ci/run installs it)")
+def test_a_machine_on_the_unix_epoch_clock_gets_a_readable_time_axis_and_t():
+    """A controller that stamps its samples with the Unix time: before, the header read "t 1.76664e+9 s" for the whole
+    run and the charts' tick labels (1,766,636,001.5 ...) ran into each other.  Now t is shown to the sample and the
+    charts run from the first point, the origin said above them (a stream whose clock starts at 0 is drawn as it is:
+    the test above)."""
+    state, history = _a_joints_state_and_history(1766636000.0)
+    _check_time_axis(_page_on(state, history), state, history, 1766636000.0)
+
+
+def _check_time_axis(dom, state, history, origin):
+    """The page's t is the state's to the sample, and its charts run from ``history["t"][0] - origin``."""
+    import re
+
+    shown = re.search(r'id="v-t" data-value="([^"]+)">([^<]+)<', dom)
+    assert shown and float(shown[1]) == state["t"] and abs(float(shown[2]) - state["t"]) < 0.0005, shown
+    told = re.search(r'id="time-origin" data-value="([^"]*)">([^<]*)<', dom)
+    assert told and float(told[1]) == origin, told
+    assert ("s since t = 1766636000 s" in told[2]) == bool(origin), told[2]
+    span = history["t"][-1] - history["t"][0]
+    for name in history["parameters"]:
+        x = re.search(rf'id="chart-{name}"[^>]*data-xmin="([^"]+)" data-xmax="([^"]+)"', dom)
+        assert x, dom[:2000]
+        start = history["t"][0] - origin
+        assert float(x[1]) == start and float(x[2]) == pytest.approx(start + span, abs=1e-6), (origin, x.groups())

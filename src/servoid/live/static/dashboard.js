@@ -12,6 +12,14 @@ function text(v, digits) {
   return Number.isInteger(v) && Math.abs(v) < 1e15 ? String(v) : v.toPrecision(digits || 6);
 }
 
+// the machine's time t: the digits that tell samples h apart, at least 6 (servoid.live.link.clock_text); on the
+// Unix-epoch clock 1766636008.059 where 6 significant digits read 1.76664e+9 for the whole run
+function clockText(v, h) {
+  if (typeof v !== "number" || !isFinite(v) || v === 0 || !(h > 0)) return text(v, 6);
+  const digits = Math.max(6, Math.min(17, Math.ceil(Math.log10(Math.abs(v) / h)) + 2));
+  return String(Number(v.toPrecision(digits)));
+}
+
 // one shown value: its exact JSON value in data-value, a rounded text for the eye
 function show(id, v, digits) {
   const el = $(id);
@@ -41,6 +49,8 @@ function render(state) {
                    "late", "stalls", "output_error_rms", "excitation"]) {
     show("v-" + k, state[k], k === "rate_hz" || k === "lag_ms" ? 4 : 6);
   }
+  sampleTime = state.sample_time;
+  $("v-t").textContent = clockText(state.t, sampleTime);
   for (const n of names) {
     const v = state.parameters[n], s = state.std[n];
     show("v-parameters-" + n, v, 7);
@@ -92,8 +102,21 @@ function chart(key, title, series, bands, yRange) {
   return charts[key];
 }
 
+// The charts' time axis: a stream whose clock is far from 0 (the Unix time, an uptime) is drawn from its first point
+// (its labels, 1,766,636,001.5 ..., ran into each other), the origin said above the charts; one from 0 as it is.
+let origin = null;
+let sampleTime = 0;   // the run's, from /api/state
+const ORIGIN_FROM = 1e4;
+
 function drawHistory(h) {
   if (names === null) return;
+  if (origin === null && h.t.length) {
+    origin = Math.abs(h.t[0]) >= ORIGIN_FROM ? h.t[0] : 0;
+    const el = $("time-origin");
+    el.dataset.value = String(origin);
+    el.textContent = origin ? "time axis: s since t = " + clockText(origin, sampleTime) + " s (the machine's clock)" : "";
+  }
+  const x = origin ? h.t.map((v) => v - origin) : h.t;
   names.forEach((n, i) => {
     const c = COLORS[i % COLORS.length];
     const p = h.parameters[n], s = h.std[n];
@@ -106,13 +129,15 @@ function drawHistory(h) {
             [{series: [3, 2], fill: c + "22"}], () => ranges[n]);
     }
     ranges[n] = estimateRange(p, lo, hi);
-    charts[n].setData([h.t, p, lo, hi]);
-    const div = $("chart-" + n), y = charts[n].scales.y;
+    charts[n].setData([x, p, lo, hi]);
+    const div = $("chart-" + n), y = charts[n].scales.y, xs = charts[n].scales.x;
     div.dataset.ymin = String(y.min);
     div.dataset.ymax = String(y.max);
+    div.dataset.xmin = String(xs.min);
+    div.dataset.xmax = String(xs.max);
   });
   if (!charts.error) chart("error", "output error (rms per history point)", [{label: "rms", stroke: "#444", width: 1}], []);
-  charts.error.setData([h.t, h.output_error_rms]);
+  charts.error.setData([x, h.output_error_rms]);
 }
 
 async function poll() {
