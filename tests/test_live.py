@@ -83,6 +83,26 @@ def test_every_wire_form_carries_the_samples_exactly(bench):
     assert one["seq"][0] == 3 and math.isnan(one["position"][0]) and one["reference_velocity"][0] == 0.0
 
 
+def test_binary_records_in_network_byte_order_are_refused_as_big_endian(bench):
+    """A sender in C that writes its records with htobe64 (network byte order): before, its samples were "strays"
+    ("corrupted sequence numbers?") and NaN fields, the identifier never started, and nothing named the byte order.
+    Now each such datagram is malformed as big-endian, naming the first record read byte-swapped; the same samples
+    little-endian are read exactly, and so are a first all-zero record and a counter beyond 2^40."""
+    import struct
+
+    log = bench["log"]
+    for k in (1, 7, 1500):
+        row = (k, float(log.t[k]), float(log.position[k]), float(log.input[k]), float(log.reference[k]),
+               float(log.reference_velocity[k]))
+        with pytest.raises(WireError, match=rf"big-endian \(network\) byte order: byte-swapped they read seq {k}, "
+                                            rf"t {float(log.t[k])!r}; send them little-endian"):
+            decode(b"SVL1" + struct.pack(">Qddddd", *row) + struct.pack(">Qddddd", k + 1, *row[1:]))
+        rec = decode(b"SVL1" + struct.pack("<Qddddd", *row))
+        assert rec["seq"][0] == k and tuple(rec[0].tolist())[1:] == row[1:]
+    for row in ((0, 0.0, 0.0, 0.0, 0.0, 0.0), (2 ** 40 + 3, 1766636000.125, 0.1, 0.5, 0.1, 0.0)):
+        assert decode(b"SVL1" + struct.pack("<Qddddd", *row))["seq"][0] == row[0]
+
+
 def test_a_json_datagram_sent_as_a_c_string_with_its_terminator_is_read():
     """A sender in C that sends its string with the NUL (strlen + 1) or its whole buffer: before, every datagram was
     malformed ("Extra data: line 1 column 72"), so nothing was identified.  Now the trailing NULs are not the JSON's;

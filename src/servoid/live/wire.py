@@ -5,7 +5,8 @@ A sample is ``(seq, t, position, input, reference, reference_velocity)``: a sequ
 four signals of a log (:mod:`servoid.record`).  Three encodings:
 
 * **binary** (compact, little-endian): the 4-byte magic ``b"SVL1"`` followed by one or more
-  48-byte records ``<Q d d d d d`` (seq, t, position, input, reference, reference_velocity);
+  48-byte records ``<Q d d d d d`` (seq, t, position, input, reference, reference_velocity); a datagram whose
+  records read as a machine's only byte-swapped is refused as big-endian (network byte order);
 * **JSON** (UTF-8): one object ``{"seq": 7, "t": 0.007, "position": ..., "input": ...,
   "reference": ..., "reference_velocity": ...}``, a list of such objects, or
   ``{"samples": [...]}``; ``reference_velocity`` may be omitted (0); NUL bytes after it (a C string sent with its
@@ -159,6 +160,24 @@ def _from_objects(rows) -> tuple:
     return rec[:k], reasons
 
 
+#: A sequence number at least this large reads as a counter that never ran that far (2^48 samples are 9 years at 1 MHz).
+_SEQ_PLAUSIBLE = 1 << 48
+
+
+def _plausible(seq, t) -> np.ndarray:
+    """Whether each ``(seq, t)`` reads as a machine's (a counter below 2^48, a finite t within 10^12 s)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        return (seq < _SEQ_PLAUSIBLE) & np.isfinite(t) & (np.abs(t) < 1e12) & ((t == 0) | (np.abs(t) > 1e-200))
+
+
+def _big_endian(rec: np.ndarray) -> bool:
+    """Whether binary records were written in big-endian byte order: every sequence number is one no counter reached
+    (2^48 or more), and byte-swapped every record reads as a machine's sample (before, such a sender's samples were
+    "strays" and NaN fields, and nothing named the byte order)."""
+    seq, t = rec["seq"], rec["t"]
+    return bool((seq >= _SEQ_PLAUSIBLE).all() and _plausible(seq.byteswap(), t.byteswap()).all())
+
+
 def decode(data: bytes) -> np.ndarray:
     """The samples of one datagram as a structured array of :data:`RECORD`; :class:`WireError` if malformed
     (any of its samples).
@@ -190,7 +209,12 @@ def _decode(data: bytes) -> tuple:
         n, rest = divmod(len(data) - len(MAGIC), RECORD_SIZE)
         if n == 0 or rest:
             raise WireError(f"binary datagram of {len(data)} bytes: expected 4 + 48 n bytes (n >= 1)")
-        return np.frombuffer(data, dtype=RECORD, offset=len(MAGIC)), []
+        rec = np.frombuffer(data, dtype=RECORD, offset=len(MAGIC))
+        if _big_endian(rec):
+            raise WireError(f"binary records in big-endian (network) byte order: byte-swapped they read seq "
+                            f"{int(rec['seq'][0].byteswap())}, t {float(rec['t'][0].byteswap())!r}; send them "
+                            "little-endian, <Q d d d d d (no htobe64)")
+        return rec, []
     # a C sender's string sent with its terminator (sendto(s, buf, strlen(buf) + 1, ...)) or its whole buffer: before,
     # every such datagram was malformed, "Extra data: line 1 column 72 (char 71)"
     text = data.rstrip(b"\0")
