@@ -452,6 +452,23 @@ def test_a_stream_at_another_rate_than_the_sample_time_is_an_error(bench):
     ok.feed(decode(encode_binary(*cols)))
 
 
+def test_a_stream_whose_t_does_not_advance_is_told_so_not_to_run_at_sample_time_0(bench):
+    """A C sender that prints t with %g (6 digits) on the Unix-epoch clock: every t read 1.76664e+09 and the run
+    stopped with "the stream's time step is 0 s (inf Hz) ...: restart with --sample-time 0", which is refused.  Now
+    the error says t did not advance and how to send it; a frozen clock (t always 0) says the same."""
+    from servoid.live.session import SampleRateError
+
+    log, cfg = bench["log"], bench["config"]
+    cols = list(_columns(log))
+    for t in (np.array([float(f"{1766636000.0 + v:g}") for v in cols[1]]), np.zeros_like(cols[1])):
+        s = LiveSession(cfg, "proposed", log.sample_time)
+        with pytest.raises(SampleRateError) as err:
+            s.feed(decode(encode_binary(cols[0], t, *cols[2:])))
+        text = str(err.value)
+        assert "t did not advance over seq 0 to 200" in text and "%.17g" in text, text
+        assert "--sample-time" not in text and "inf Hz" not in text, text
+
+
 def test_a_stream_a_little_off_the_sample_time_is_warned_and_measured(bench, tmp_path, capsys):
     """A machine whose loop runs at 985 Hz against the config's 1 kHz (1.5 % off, inside the 2 % refusal): before,
     identified with the configured step without a word (a 2-3 % bias, a tiny std).  Now warned, with the fix, and

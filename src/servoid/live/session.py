@@ -415,7 +415,13 @@ class LiveSession:
     def _rate_error(self, dt: float, seq0: int, seq: int) -> str:
         """The message of :class:`SampleRateError` for the stream's step ``dt`` over ``seq0 .. seq``."""
         h = self.h
-        head = (f"the stream's time step is {dt:.6g} s ({1 / dt if dt > 0 else math.inf:.6g} Hz) over seq {seq0} "
+        if not dt > 0:
+            # before: "the stream's time step is 0 s (inf Hz) ...: restart with --sample-time 0", which is refused
+            return (f"the stream's t did not advance over seq {seq0} to {seq} ({dt:.6g} s per sample, where the sample "
+                    f"time is {h:g} s, {self.origin}): the machine's t is frozen, or sent with too few digits (C's %g "
+                    "keeps 6: on the Unix-epoch clock, 1.76664e+09 for 10 s on end); send t in seconds with all its "
+                    "digits (%.17g in C, repr in Python; docs/live.md)")
+        head = (f"the stream's time step is {dt:.6g} s ({1 / dt:.6g} Hz) over seq {seq0} "
                 f"to {seq}, but the sample time is {h:g} s ({1 / h:g} Hz, {self.origin}): identifying with the wrong "
                 "sample time gives wrong estimates; ")
         for factor, unit in ((1e3, "milliseconds"), (1e6, "microseconds"), (1e9, "nanoseconds")):
