@@ -469,6 +469,32 @@ def test_a_stream_whose_t_does_not_advance_is_told_so_not_to_run_at_sample_time_
         assert "--sample-time" not in text and "inf Hz" not in text, text
 
 
+def test_a_t_sent_with_too_few_digits_is_named_before_any_sample_time_fix(bench):
+    """A C sender printing t with %g on a machine up for 3000 s (t to 10 ms): before, "the stream's sample interval
+    is 0.001004 s ... +0.4 %: restart with --sample-time 0.001004", which would have identified at a wrong step.  Now
+    the repeated t is said at once with the fix (all its digits), and a sample-time advice puts that first; a t with
+    all its digits repeats nothing and is told nothing of it."""
+    from servoid.live.session import SampleRateError, T_REPEATS_SAY
+
+    log, cfg = bench["log"], bench["config"]
+    cols = list(_columns(log))
+    for offset in (3000.0037, 30000.0037):
+        said = []
+        s = LiveSession(cfg, "proposed", log.sample_time)
+        s.notify = said.append
+        try:
+            s.feed(decode(encode_binary(cols[0], np.array([float(f"{offset + v:g}") for v in cols[1]]), *cols[2:])))
+        except SampleRateError as exc:                          # 200 samples measured to 10 or 100 ms: maybe 2 % off
+            said.append(str(exc))
+        told = [w for w in said if w.startswith("the machine's t repeats its value")]
+        assert len(told) == 1 and f"({T_REPEATS_SAY} samples so far)" in told[0] and "%.17g" in told[0], said
+        fixes = [w for w in said if "--sample-time" in w]
+        assert fixes and all("first send t with all its digits" in w for w in fixes), said
+    clean = LiveSession(cfg, "proposed", log.sample_time)
+    clean.feed(decode(encode_binary(*cols)))
+    assert clean.t_repeats == 0 and not any("repeats" in w for w in clean.all_warnings())
+
+
 def test_a_stream_a_little_off_the_sample_time_is_warned_and_measured(bench, tmp_path, capsys):
     """A machine whose loop runs at 985 Hz against the config's 1 kHz (1.5 % off, inside the 2 % refusal): before,
     identified with the configured step without a word (a 2-3 % bias, a tiny std).  Now warned, with the fix, and

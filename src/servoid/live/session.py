@@ -85,6 +85,8 @@ class SampleRateError(ServoidError):
 #: Time jumps in a row before the rate check has passed that make the stream's step wrong, not its clock jumpy (a
 #: clock in milliseconds against a sample time in seconds: every step a "time jump", and the rate never checked).
 JUMP_RUN = 5
+#: Received samples whose t repeats the one before's after which the stream is told its t lacks digits.
+T_REPEATS_SAY = 10
 #: Received positions over which the stream's position is checked against the configured sensor's grid, once.
 GRID_SAMPLES = 2000
 #: Seconds of the most recent regression kept for the std and the excitation (at most :data:`RECENT_MAX` samples).
@@ -255,6 +257,7 @@ class LiveSession:
         self.notify = None                      # called with a warning to say at once (the server: stderr)
         self._prev = None                       # (seq, t) of the last received sample processed
         self._jump_run = 0                      # time jumps in a row (every step one: t is not in seconds)
+        self.t_repeats = 0                      # received samples whose t is the one before's (t with too few digits)
         self._jump_from = None                  # (seq, t) where that run started
         self._rate_ok = False                   # the rate check over RATE_SAMPLES passed in this process
         # the first GRID_SAMPLES received samples in a row (t, x, u, r, rv), for the sensor's grid and the record's
@@ -387,6 +390,14 @@ class LiveSession:
             del self.warnings[:-10]
             return
         self._jump_run = 0
+        if t == prev[1]:
+            self.t_repeats += 1
+            if self.t_repeats == T_REPEATS_SAY:
+                self._say(f"the machine's t repeats its value: seq {seq} has the t of seq {prev[0]}, "
+                          f"{clock_text(t, h)} s ({T_REPEATS_SAY} samples so far): t is sent with too few digits "
+                          "(C's %g keeps 6: at 3000 s a step of 10 ms), or the machine's clock ticks more coarsely "
+                          "than its loop, and the stream's interval is measured only to that; send t in seconds with "
+                          "all its digits (%.17g in C, repr in Python)")
         cf = self._clock_from
         if cf is not None and seq > cf[0]:
             self.measured_h = dt = (t - cf[1]) / (seq - cf[0])
@@ -395,8 +406,8 @@ class LiveSession:
                 self._say(f"the stream's sample interval is {dt:.6g} s ({1 / dt:.6g} Hz) over seq {cf[0]} to {seq}, "
                           f"{100 * (dt / h - 1):+.2g} % from the sample time {h:g} s ({1 / h:g} Hz, {self.origin}): "
                           f"more than clock jitter explains ({100 * RATE_WARN_TOLERANCE:g} %), and the estimates are "
-                          f"biased by about as much; {self._fix(dt)} (servoid identify on the recorded log uses the "
-                          "log's own step)")
+                          f"biased by about as much; {self._repeats_first()}{self._fix(dt)} (servoid identify on the "
+                          "recorded log uses the log's own step)")
         rf = self._rate_from
         if rf is not None and seq - rf[0] >= RATE_SAMPLES:
             self._rate_from = None              # checked once per process
@@ -428,7 +439,16 @@ class LiveSession:
             if abs(dt / h / factor - 1.0) <= RATE_TOLERANCE:
                 return head + (f"the step is {factor:g} times the sample time: the machine's t looks like {unit}; "
                                f"send t in seconds (t / {factor:g}; the wire's t is in s, docs/live.md)")
-        return head + self._fix(dt)
+        return head + self._repeats_first() + self._fix(dt)
+
+    def _repeats_first(self) -> str:
+        """Before a sample-time fix: the digits of t, when it repeats (its measured step is then its resolution's)."""
+        if not self.t_repeats:
+            return ""
+        # before: a sender printing t with %g at 3000 s was told "restart with --sample-time 0.001004"
+        return (f"but t repeats its value on {self.t_repeats} samples, so the step is measured only to its "
+                "resolution: first send t with all its digits (%.17g in C, repr in Python), and only if the step "
+                "stays off, ")
 
     def _check_record(self) -> None:
         """The first :data:`GRID_SAMPLES` received samples in a row checked as ``identify`` checks a record: the
