@@ -70,6 +70,40 @@ def test_checkpoint_of_another_configuration_is_refused(tmp_path):
         load_checkpoint(tmp_path / "bad.npz", online)
 
 
+def test_a_tolerance_changed_between_runs_resumes_as_the_uninterrupted_run_with_it(tmp_path):
+    # [identifier] tolerance judges the finished estimates only: a resume with another one was refused as "another
+    # configuration (the [identifier] section(s) differ)"
+    cfg = config_from("servo-benchmark", simulation={"duration": 2.0})
+    strict = config_from("servo-benchmark", simulation={"duration": 2.0}, identifier={"tolerance": 0.01})
+    log = servoid.simulate(cfg)
+    ck = tmp_path / "ck.npz"
+    identify_streaming(Log(**{k: v[:1000] for k, v in log.columns.items()}), cfg, checkpoint=ck)
+    resumed = identify_streaming(log, strict, resume=ck)
+    whole = identify_streaming(log, strict)
+    np.testing.assert_array_equal(resumed.theta, whole.theta)
+    # (the assessment of a resumed run sees the resumed samples only) judged with the tolerance it was resumed with
+    assert any("wider than the tolerance of 0.01 %" in w for w in resumed.warnings), resumed.warnings
+    # what the state depends on still refuses it, and a checkpoint that recorded the tolerance (before it was left
+    # out) still resumes
+    with pytest.raises(servoid.ServoidError, match=r"another configuration \(the \[identifier\] section"):
+        identify_streaming(log, config_from("servo-benchmark", simulation={"duration": 2.0},
+                                            identifier={"tolerance": 0.01, "theta0": [1.0, 1.0, 1.0, 1.0]}),
+                           resume=ck)
+    import servoid.checkpoint as checkpoint
+
+    online = OnlineIdentifier(strict, 1e-3)
+    save_checkpoint(tmp_path / "old.npz", online, sample=0, config=strict, method="proposed")
+    with np.load(tmp_path / "old.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    import json
+
+    meta = json.loads(str(arrays["__meta__"]))
+    meta["config"] = checkpoint._hash(strict.raw)          # as a checkpoint before 2026-12-25 recorded it
+    arrays["__meta__"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "old.npz", **arrays)
+    assert load_checkpoint(tmp_path / "old.npz", OnlineIdentifier(strict, 1e-3), config=strict) == 0
+
+
 def test_cli_checkpoint_and_resume(tmp_path, capsys):
     cfg = short_example(tmp_path, "duffing", 4.0)
     log = tmp_path / "log.csv"

@@ -144,23 +144,47 @@ class RecordDigest:
         return {name: h.hexdigest()[:16] for name, h in self._hash.items()}
 
 
+#: ``[identifier]`` keys that only judge the finished estimates (the assessment's warnings), never the state a
+#: checkpoint holds: a run resumed with another value is the uninterrupted run with that value.
+ASSESSMENT_ONLY_KEYS = ("tolerance",)
+
+
+def _hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _state_raw(raw: dict) -> dict:
+    """``raw`` without :data:`ASSESSMENT_ONLY_KEYS` (a checkpoint refused for ``[identifier] tolerance`` alone
+    named a configuration that its state does not depend on)."""
+    ident = raw.get("identifier")
+    if isinstance(ident, dict) and any(k in ident for k in ASSESSMENT_ONLY_KEYS):
+        raw = {**raw, "identifier": {k: v for k, v in ident.items() if k not in ASSESSMENT_ONLY_KEYS}}
+    return raw
+
+
 def config_fingerprint(config) -> str:
-    return hashlib.sha256(json.dumps(config.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return _hash(_state_raw(config.raw))
 
 
-def _data_fingerprint(config) -> str:
+def _data_fingerprint(config, *, legacy: bool = False) -> str:
     """:func:`config_fingerprint` without ``[log] path``, where the log is (a checkpoint that holds its record's
-    digests knows the record by its samples: a log moved or renamed resumes, another one is refused by them)."""
-    raw = dict(config.raw)
+    digests knows the record by its samples: a log moved or renamed resumes, another one is refused by them);
+    ``legacy``: with :data:`ASSESSMENT_ONLY_KEYS`, as checkpoints before 2026-12-25 were written."""
+    raw = dict(config.raw if legacy else _state_raw(config.raw))
     if isinstance(raw.get("log"), dict):
         raw["log"] = {k: v for k, v in raw["log"].items() if k != "path"}
-    return hashlib.sha256(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return _hash(raw)
+
+
+def _same_config(meta: dict, config) -> bool:
+    """The checkpoint's configuration is ``config`` (its fingerprint now, or as a checkpoint written before
+    :data:`ASSESSMENT_ONLY_KEYS` were left out recorded it)."""
+    return meta.get("config") in (config_fingerprint(config), _hash(config.raw))
 
 
 def _section_fingerprints(config) -> dict:
     """A fingerprint per section of the configuration, to name the sections a refused checkpoint differs in."""
-    return {str(k): hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
-            for k, v in config.raw.items()}
+    return {str(k): _hash(v) for k, v in _state_raw(config.raw).items()}
 
 
 def _runs_as(obj) -> str:
@@ -306,8 +330,8 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
                            "--checkpoint wrote") from None
     # the same configuration; or, for a checkpoint that knows its record's samples, the same but for where the log is
     moved = (record is not None and isinstance(meta.get("record"), dict) and config is not None
-             and meta.get("config_data") == _data_fingerprint(config))
-    if config is not None and meta.get("config") != config_fingerprint(config) and not moved:
+             and meta.get("config_data") in (_data_fingerprint(config), _data_fingerprint(config, legacy=True)))
+    if config is not None and not _same_config(meta, config) and not moved:
         old, now = meta.get("sections") or {}, _section_fingerprints(config)
         differ = sorted(k for k in set(old) | set(now) if old.get(k) != now.get(k)) if old else []
         where = f" (the [{'], ['.join(differ)}] section(s) differ)" if differ else ""
