@@ -445,3 +445,18 @@ def test_one_column_for_two_of_the_loops_signals_is_refused(log, key, other):
         parse_config(raw)
     raw["log"] = {"position": "qm", "reference": "qg", "true_position": "qm"}   # a true_* column may repeat one
     assert parse_config(raw).log.columns["true_position"] == "qm"
+
+
+@pytest.mark.parametrize("kind", ["algebraic", "jacobi"])
+@pytest.mark.parametrize("key, value", [("alpha", "abc"), ("alpha", 0.5), ("beta", float("nan")), ("N", -1),
+                                        ("N", 1.5), ("delay", []), ("delay", -0.1), ("delay", "later"),
+                                        ("delay", 0.5)])
+def test_a_differentiator_value_that_cannot_be_right_is_refused_naming_the_key(kind, key, value):
+    # the Jacobi keys were not read under another kind (alpha = "abc" with kind = "algebraic" loaded), and under
+    # "jacobi" were refused only at the run, without the table's name
+    raw = _mutate("identifier.differentiator", {"kind": kind, "window": 0.2, key: value})
+    with pytest.raises(ConfigError, match=rf"identifier\.differentiator\.{key} = "):
+        servoid.load_config(raw)
+    good = {"alpha": 3, "beta": 1.5, "N": 2, "delay": 0.1}[key]
+    cfg = servoid.load_config(_mutate("identifier.differentiator", {"kind": kind, "window": 0.2, key: good}))
+    assert getattr(cfg.identifier.differentiator, key) == good

@@ -6,7 +6,9 @@ import dataclasses
 from dataclasses import dataclass
 
 from ..errors import ConfigError, ServoidError
-from ..validators import positive_seconds
+import math
+
+from ..validators import is_real, is_whole, positive_seconds
 from .algebraic import STENCIL
 from .registry import SOURCES, config_kinds
 
@@ -60,6 +62,25 @@ class DifferentiatorConfig:
             if k == "window" and self.window is None:
                 continue
             object.__setattr__(self, k, positive_seconds(f"identifier.differentiator.{k}", getattr(self, k)))
+        # the Jacobi keys are checked whatever the kind: a value that cannot be right was ignored under another kind
+        # and, under "jacobi", refused at the run as "alpha = 'abc': ..." without the table's name
+        for k in ("alpha", "beta"):
+            v = getattr(self, k)
+            if not is_real(v) or not (math.isfinite(v) and v > 1):
+                raise ConfigError(f"identifier.differentiator.{k}", v, "give a number > 1 (the Jacobi weight's "
+                                  "exponent; the acceleration kernel needs alpha, beta > 1, e.g. 2)")
+            object.__setattr__(self, k, float(v))
+        if not is_whole(self.N) or self.N < 0:
+            raise ConfigError("identifier.differentiator.N", self.N, "give the Jacobi truncation order as a whole "
+                              "number >= 0 (e.g. 0 or 1)")
+        d = self.delay
+        if isinstance(d, str):
+            if d not in ("zero", "minimal"):
+                raise ConfigError("identifier.differentiator.delay", d, "use \"zero\", \"minimal\" or a delay in "
+                                  "seconds between 0 and window")
+        elif not is_real(d) or not (math.isfinite(d) and d >= 0) or (self.window is not None and d > self.window):
+            raise ConfigError("identifier.differentiator.delay", d, "use \"zero\", \"minimal\" or a delay in "
+                              "seconds between 0 and window" + (f" = {self.window:g}" if self.window is not None else ""))
 
     def window_for(self, sample_time: float) -> float:
         """The window the source runs with at ``sample_time``: the given one as given (a window that does not fit
