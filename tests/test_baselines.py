@@ -85,6 +85,7 @@ def test_labels_mark_reconstructions_and_interpretations():
                                                   ("gradient", "gamma", -1.0), ("normalized-gradient", "gamma", 2.5),
                                                   ("rmc", "mu3", 0.0)])
 def test_bad_baseline_gains(method, gain, value):
-    cfg = config_from("servo-benchmark", simulation={"duration": 0.5}, **{f"identifier.{method}": {gain: value}})
+    # refused as the configuration is read (the table's values are checked there, whichever method runs)
     with pytest.raises(servoid.ConfigError, match=f"identifier.*{gain}"):
-        build_estimator(cfg, 1e-3, method)
+        build_estimator(config_from("servo-benchmark", simulation={"duration": 0.5},
+                                    **{f"identifier.{method}": {gain: value}}), 1e-3, method)

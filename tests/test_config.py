@@ -124,10 +124,8 @@ def test_encoder_ppr_and_resolution_exclusive():
 def test_bad_identifier_gains(gain, value):
     raw = example_raw("servo-benchmark")
     raw["identifier"]["proposed"][gain] = value
-    cfg = parse_config(raw)
-    log = servoid.simulate(parse_config({**raw, "simulation": {"duration": 0.05, "sample_time": 1e-3}}))
     with pytest.raises(ConfigError, match=f"identifier.proposed.{gain}"):
-        servoid.identify(log, cfg)
+        parse_config(raw)
 
 
 @pytest.mark.parametrize("value, fix", [(-1.0, r"positive definite \(every value must be > 0\)"),
@@ -460,3 +458,16 @@ def test_a_differentiator_value_that_cannot_be_right_is_refused_naming_the_key(k
     good = {"alpha": 3, "beta": 1.5, "N": 2, "delay": 0.1}[key]
     cfg = servoid.load_config(_mutate("identifier.differentiator", {"kind": kind, "window": 0.2, key: good}))
     assert getattr(cfg.identifier.differentiator, key) == good
+
+
+@pytest.mark.parametrize("method, key, value", [("proposed", "mu1", -1.0), ("proposed", "lam", float("nan")),
+                                                ("rls", "r1", "abc"), ("kalman", "R", 0.0), ("batch-ls", "iterations", 0),
+                                                ("normalized-gradient", "gamma", 2.5), ("matched", "kappa1", -1.0),
+                                                ("proposed-corrected", "window", []), ("rmc", "substeps", 1.5)])
+@pytest.mark.parametrize("run", ["proposed", "rls"])
+def test_a_method_gain_that_cannot_be_right_is_refused_as_the_file_is_read(method, key, value, run):
+    # the values of every method's table, the one run or not: they loaded and were refused only when that method ran
+    raw = _mutate(f"identifier.{method}.{key}", value)
+    raw["identifier"]["method"] = run
+    with pytest.raises(ConfigError, match=rf"identifier\.{method}\.{key} = "):
+        servoid.load_config(raw)

@@ -335,6 +335,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
             check_gain_keys(f"identifier.{name}", sec, _REGISTRY[name].config)
             # the lists of one value per parameter (P0, Q, gamma), against this plant, named by the table given
             check_per_parameter(f"identifier.{name}", sec, _REGISTRY[name].config, plant.parameters)
+            # and its values, as the run builds them (the keys given; the rest the run derives): mu1 = -1 or
+            # lam = nan loaded and was refused only when that method ran (a sweep's later cell, or never)
+            _build(_REGISTRY[name].config, f"identifier.{name}", sec)
     identifier = IdentifierConfig(method, theta0, w0, diff, gains, float(tol), unc, twins, change, weights)
 
     log = LogOptions.from_section(_section(raw, "log"), base)
