@@ -308,3 +308,16 @@ def test_the_derivative_free_variant_does_not_learn_from_a_held_position(clean):
     f = gap.settings["faults"]
     assert f["dropouts"] == 99 and f["skipped"] >= 99 + 150          # the gap and the filter's 1 % settling
     assert np.max(np.abs(gap.errors_percent - whole.errors_percent)) < 0.2
+
+
+@pytest.mark.parametrize("value", [2.5, 1.0 + 1e-9])
+def test_a_reset_factor_above_one_is_refused(value):
+    # a reset multiplies the information by it: above 1 it added information where a change was detected
+    from servoid.errors import ConfigError
+
+    raw = example_raw("servo-benchmark")
+    raw["faults"] = {"change_ratio": 10.0, "reset_factor": value}
+    with pytest.raises(ConfigError, match=r"faults\.reset_factor = .*in \(0, 1\]"):
+        parse_config(raw)
+    raw["faults"]["reset_factor"] = 1.0
+    assert parse_config(raw).faults.reset_factor == 1.0

@@ -74,6 +74,10 @@ class FaultConfig:
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"faults.{k}", v, "give a number > 0")
+        if self.reset_factor > 1:
+            # the information is multiplied by it: above 1 a reset made the estimates stiffer, not freer
+            raise ConfigError("faults.reset_factor", self.reset_factor, "give the fraction of the information a reset "
+                              "keeps, in (0, 1] (default 1e-3)")
         if isinstance(self.max_gap, bool) or not isinstance(self.max_gap, int) or self.max_gap < 0:
             raise ConfigError("faults.max_gap", self.max_gap, "give a whole number of samples >= 0")
         if self.change_ratio and self.change_ratio <= 1:
