@@ -471,3 +471,12 @@ def test_a_method_gain_that_cannot_be_right_is_refused_as_the_file_is_read(metho
     raw["identifier"]["method"] = run
     with pytest.raises(ConfigError, match=rf"identifier\.{method}\.{key} = "):
         servoid.load_config(raw)
+
+
+@pytest.mark.parametrize("key, value", [("amplitudes", [2.0]), ("frequencies", [1.0, 2.0]), ("offset", 0.5),
+                                        ("value", 1.0)])
+def test_a_preset_reference_refuses_the_keys_it_would_ignore(key, value):
+    raw = _mutate("reference", {"kind": "preset", "name": "xd2", key: value})
+    with pytest.raises(ConfigError, match=rf"reference\.{key} = .*kind = 'sines'"):
+        servoid.load_config(raw)
+    assert servoid.load_config(_mutate("reference", {"kind": "preset", "name": "xd2"})).reference is not None

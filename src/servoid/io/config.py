@@ -220,6 +220,12 @@ def _reference(sec: dict, base: Path | None = None) -> Reference | None:
             raise ConfigError("reference.offset", off, "give a finite number")
         return SinesReference(a, w, float(off))
     if kind == "preset":
+        extra = sorted(set(sec) - {"kind", "name"})
+        if extra:
+            # a preset is one of the paper's references as printed: amplitudes = [2.0] beside name = "xd2" was
+            # ignored without a word
+            raise ConfigError(f"reference.{extra[0]}", sec[extra[0]], "a preset reference takes only 'name' (the "
+                              "paper's xd0..xd4 as printed); for other amplitudes or frequencies use kind = 'sines'")
         name = sec.get("name")
         if not isinstance(name, str) or name not in {f"xd{i}" for i in range(5)}:
             raise ConfigError("reference.name", name, "use one of the paper's references xd0, xd1, xd2, xd3, xd4 (57)")
