@@ -480,3 +480,15 @@ def test_a_preset_reference_refuses_the_keys_it_would_ignore(key, value):
     with pytest.raises(ConfigError, match=rf"reference\.{key} = .*kind = 'sines'"):
         servoid.load_config(raw)
     assert servoid.load_config(_mutate("reference", {"kind": "preset", "name": "xd2"})).reference is not None
+
+
+@pytest.mark.parametrize("sim, key, fix", [
+    ({"duration": 20.0, "sample_time": 10.0}, "duration", r"sample_time = 10 s: give a duration >= 30 s"),
+    ({"duration": 5.0, "change_time": 7.5, "change_theta": [1.0, 1.0, 1.0, 1.0]}, "change_time",
+     r"between 0 and simulation\.duration = 5 s"),
+    ({"duration": 5.0, "change_time": -1.0, "change_theta": [1.0, 1.0, 1.0, 1.0]}, "change_time",
+     r"between 0 and simulation\.duration = 5 s")])
+def test_a_simulation_time_out_of_range_names_the_range(sim, key, fix):
+    # "simulation.duration = 20.0: must cover at least 3 samples" named neither the sample time nor what to give
+    with pytest.raises(ConfigError, match=rf"simulation\.{key} = .*{fix}"):
+        servoid.load_config(_mutate("simulation", sim))

@@ -57,7 +57,9 @@ class SimulationConfig:
                 raise ConfigError(f"simulation.{key}", v, "give a finite time in seconds > 0")
             object.__setattr__(self, key, float(v))
         if self.duration < 3 * self.sample_time:
-            raise ConfigError("simulation.duration", self.duration, "must cover at least 3 samples")
+            raise ConfigError("simulation.duration", self.duration,
+                              f"must cover at least 3 samples of simulation.sample_time = {self.sample_time:g} s: give a "
+                              f"duration >= {3 * self.sample_time:g} s, or a shorter sample_time")
         if self.substeps is not None and (isinstance(self.substeps, bool) or not isinstance(self.substeps, int)
                                           or self.substeps < 1):
             raise ConfigError("simulation.substeps", self.substeps, "give a whole number >= 1, or leave it out to "
@@ -66,7 +68,9 @@ class SimulationConfig:
             raise ConfigError("simulation.change_time", self.change_time,
                               "a parameter change needs both change_time (s) and change_theta (the new true values)")
         if self.change_time is not None and not (0 < self.change_time < self.duration):
-            raise ConfigError("simulation.change_time", self.change_time, "must lie inside the run")
+            raise ConfigError("simulation.change_time", self.change_time,
+                              f"must lie inside the run: give a time between 0 and simulation.duration = "
+                              f"{self.duration:g} s (exclusive)")
         if self.change_time is not None and self.change_time < self.sample_time:
             raise ConfigError("simulation.change_time", self.change_time,
                               f"must be at least one sample time ({self.sample_time:g} s) after the start; for a "
