@@ -14,7 +14,6 @@ from servoid.derivatives.config import DifferentiatorConfig
 from servoid.estimators.change import ChangeConfig
 from servoid.estimators.registry import METHODS
 from servoid.io import config as parser
-from servoid.io.readers import LOG_OPTION_KEYS
 
 PAGE = Path(__file__).parents[1] / "docs" / "configuration.md"
 
@@ -31,10 +30,10 @@ def _sections() -> dict[str, str]:
 
 
 def _accepted() -> dict[str, set]:
-    """The keys the parser accepts, per table."""
+    """The keys the parser accepts, per table (``[log]``: the fields it maps, named in the page's prose, and the
+    options of its table)."""
     out = {name: set(keys) for name, keys in parser._SECTIONS.items()}
     out["identifier"] -= {"differentiator"}  # a table of its own, below (as is change, also a row of [identifier])
-    out["log"] = set(LOG_OPTION_KEYS)  # the column names are the fields of the log, in the page's prose
     out["identifier.differentiator"] = {f.name for f in dataclasses.fields(DifferentiatorConfig)}
     out["identifier.change"] = {f.name for f in dataclasses.fields(ChangeConfig)}
     for method, entry in METHODS.items():
