@@ -147,10 +147,12 @@ def test_rls_and_kalman_with_their_friction_observer_take_the_fused_kernel(metho
     np.testing.assert_array_equal(hist, res.history.theta[::EVERY])
     np.testing.assert_array_equal(theta, res.theta)
     assert status == 0 and not np.array_equal(theta, res.theta0)
-    # with the derivative stage instead of the state-variable filter it stays on the Python path
+    # the observer with the derivative stage instead of the state-variable filter cannot run: refused as the file
+    # is read (it reached fused_reason, and the run, before every method table was checked on reading)
     raw["identifier"][method] = {"filter": "none", "velocity": "observer"}
     raw["identifier"]["differentiator"] = {"kind": "algebraic"}
-    assert "observer" in fused_reason(parse_config(raw), method)
+    with pytest.raises(servoid.ConfigError, match="the observer feeds the state-variable filter's friction terms"):
+        parse_config(raw)
 
 
 def test_the_default_method_on_the_auto_source_takes_the_fused_kernel_of_proposed_corrected():
