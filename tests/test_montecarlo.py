@@ -307,3 +307,29 @@ def test_a_sweep_of_a_loop_that_diverges_is_refused_before_its_trials():
     with pytest.raises(servoid.ConfigError, match=r"controller = \{kp = 50\.0, kd = 0\.1\}: the closed loop does not "
                                                   r"follow the reference"):
         run_sweep(SweepSpec(raw, trials=2, seed=0), cores=1, progress=None)
+
+
+def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path):
+    """trials.csv names each trial's cell (index and label), its index, the sweep's seed and its status in words,
+    and run_trial reruns that row alone to the same estimates (the file held the cell's index and a bare status,
+    and nothing reran one trial)."""
+    import csv
+
+    from servoid.experiments.montecarlo import run_trial, trial_results
+
+    spec = SweepSpec(_raw(1.0), trials=3, seed=4, noise_std=(0.0, 1e-4), perturb=0.05)
+    res = run_sweep(spec, cores=1, progress=None)
+    path = tmp_path / "trials.csv"
+    path.write_text(trial_results(res).to_csv())
+    rows = list(csv.DictReader(path.open()))
+    assert len(rows) == 6
+    row = rows[5]
+    assert row["cell label"] == cell_label(spec.cells()[1]) == "noise 0.0001, ppr cfg"
+    assert row["status text"] == "ok"
+    again = run_trial(SweepSpec(_raw(1.0), trials=3, seed=int(row["seed"]), noise_std=(0.0, 1e-4), perturb=0.05),
+                      int(row["cell"]), int(row["trial"]))
+    np.testing.assert_array_equal(again.theta, res.trials[5].theta)
+    np.testing.assert_array_equal(again.theta_true, res.trials[5].theta_true)
+    assert [float(row[f"est {n}"]) for n in res.parameters] == list(again.theta)
+    with pytest.raises(ServoidError, match="run_trial index = 3: give a whole number from 0 to 2"):
+        run_trial(spec, 1, 3)

@@ -39,9 +39,14 @@ from ..simulation.closed_loop import lost_track, simulate_closed_loop
 from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
 from ..tables import Table
+from ..validators import is_whole
 
-__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "summarize", "trial_results", "perturbed",
-           "cell_label", "sensor_label"]
+__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "run_trial", "summarize", "trial_results",
+           "perturbed", "cell_label", "sensor_label", "STATUS_TEXT"]
+
+#: a trial's ``status`` in words, as ``trials.csv`` gives it beside the number
+STATUS_TEXT = {0: "ok", 1: "failed: the loop diverged or lost the reference",
+               2: "ok, updates refused on some samples", 3: "failed: the estimates diverged or are not finite"}
 
 
 @dataclass(frozen=True)
@@ -301,12 +306,33 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend, loaded)
 
 
+def run_trial(spec: SweepSpec, cell: int, index: int) -> TrialResult:
+    """Trial ``index`` of cell ``cell`` of the sweep ``spec``, run alone: the same numbers as in the whole sweep
+    (its generator is child ``index`` of ``SeedSequence([spec.seed, cell])``), e.g. to rerun a row of
+    ``trials.csv`` (its ``cell``, ``trial`` and ``seed`` columns) and study it."""
+    cells = spec.cells()
+    for key, v, n in (("cell", cell, len(cells)), ("index", index, spec.trials)):
+        if not is_whole(v) or not 0 <= v < n:
+            raise ServoidError(f"run_trial {key} = {v!r}: give a whole number from 0 to {n - 1} (the sweep has "
+                               f"{len(cells)} cells of {spec.trials} trials)")
+    cfg = spec.cell_config(cells[cell])
+    kernel = prepare_trial(cfg, spec.method) if fused_reason(cfg, spec.method) is None else None
+    if kernel is not None:
+        kernel.load()
+    return _run_chunk((spec, int(cell), [int(index)], kernel))[0]
+
+
 def trial_results(result: SweepResult) -> Table:
-    """Every trial's final estimates, one row per trial."""
+    """Every trial's final estimates, one row per trial: its cell (index and label), trial index and the sweep's
+    seed (which :func:`run_trial` reruns it from), its status (number and words) and its true and estimated
+    parameters."""
     names = result.parameters
-    rows = [[r.cell, r.index, r.status, *r.theta_true, *r.theta] for r in result.trials]
-    return Table("trials", "Monte Carlo trials", ["cell", "trial", "status", *[f"true {n}" for n in names],
-                 *[f"est {n}" for n in names]], rows)
+    cells = result.spec.cells()
+    rows = [[r.cell, cell_label(cells[r.cell]), r.index, result.spec.seed, r.status, STATUS_TEXT[r.status],
+             *r.theta_true, *r.theta] for r in result.trials]
+    return Table("trials", "Monte Carlo trials",
+                 ["cell", "cell label", "trial", "seed", "status", "status text", *[f"true {n}" for n in names],
+                  *[f"est {n}" for n in names]], rows)
 
 
 def summarize(result: SweepResult) -> Table:
