@@ -67,3 +67,45 @@ def test_the_peak_memory_of_a_child_is_its_own_not_its_parents():
     child = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     assert 5 < child < 150
     del big
+
+
+def test_part_1_leaves_the_first_calls_one_off_cost_out_and_names_absent_peers(monkeypatch):
+    """update() called from Python is timed after an untimed run, as every other figure: a first call that compiles
+    its kernel (a fresh install) read 760309 ns per sample against 2556 warm.  Without padasip and filterpy their
+    rows are left out and each ratio says 'absent'."""
+    import sys
+    import time
+
+    from conftest import config_from
+
+    import servoid.experiments.bench as bench
+    from servoid.identification import derivatives_for
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 0.5})
+    log = servoid.simulate(cfg)
+    vel, acc = derivatives_for(log, cfg)
+    real = bench.build_estimator
+    first = []
+
+    def slow_first_call(*a, **k):
+        est = real(*a, **k)
+        update = est.update
+
+        def once_slow(*args):
+            if not first:
+                first.append(1)
+                time.sleep(0.5)          # a one-off cost: 1 ms per sample of this 501-sample record
+            return update(*args)
+        est.update = once_slow
+        return est
+
+    monkeypatch.setattr(bench, "build_estimator", slow_first_call)
+    monkeypatch.setitem(sys.modules, "padasip", None)             # import padasip raises ImportError
+    monkeypatch.setitem(sys.modules, "filterpy", None)
+    monkeypatch.setitem(sys.modules, "filterpy.kalman", None)
+    lines = []
+    out = bench._bench_update(cfg, log, vel, acc, lines.append)
+    assert out["ProposedIdentifier.update() called from Python"] < 0.5e9 / 501 / 2
+    assert "padasip FilterRLS.adapt" not in out and "filterpy KalmanFilter predict+update" not in out
+    text = "\n".join(lines)
+    assert "padasip absent, filterpy absent" in text

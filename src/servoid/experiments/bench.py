@@ -194,11 +194,13 @@ def _bench_update(cfg, log, vel, acc, echo) -> dict:
     except ImportError:
         t_kf = None
     xs, vs, as_, us, rs, rvs = (col.tolist() for col in (log.position, vel, acc, log.input, log.reference, rv))
-    est.reset()
-    t = time.perf_counter()
-    for k in range(n):
-        est.update(xs[k], vs[k], as_[k], us[k], rs[k], rvs[k])
-    t_call = (time.perf_counter() - t) / n
+    def run_calls():
+        est.reset()
+        for k in range(n):
+            est.update(xs[k], vs[k], as_[k], us[k], rs[k], rvs[k])
+    # best of 2 after an untimed run, as every other figure: the first call's compiling (or loading from the cache)
+    # of update()'s kernel read as a per-sample cost (760309 ns after a fresh install, 2556 warm)
+    t_call = _best(run_calls, repeat=2) / n
     rows.append(("ProposedIdentifier.update() called from Python", t_call))
     echo("1. on-line update alone (ns per sample; peers' time / this figure, measured in this run)")
     peers = {"numpy RLS": t_np, "padasip": t_pa, "filterpy": t_kf}
