@@ -333,3 +333,17 @@ def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path)
     assert [float(row[f"est {n}"]) for n in res.parameters] == list(again.theta)
     with pytest.raises(ServoidError, match="run_trial index = 3: give a whole number from 0 to 2"):
         run_trial(spec, 1, 3)
+
+
+def test_the_summary_note_defines_its_columns_and_the_cells_units():
+    """The note defines bias, std, RMS, max, the 2 % band columns and a cell's noise and step (in the position's
+    units, not rad or ppr): the table printed 'bias %' and 'noise 1e-06, step 1e-06' and said what neither was."""
+    spec = SweepSpec(_raw(1.0), trials=2, seed=1, noise_std=(1e-4,), resolution=(1e-5,))
+    t = summarize(run_sweep(spec, cores=1, progress=None))
+    assert t.rows[0][0] == "noise 0.0001, step 1e-05"
+    for term in ("100 (estimate - true) / true", "bias is its mean", "sample standard deviation (n - 1)",
+                 "RMS its root mean square", "max |error| its largest", "median t2% is the median",
+                 "in 2 % band at end the share", "sensor noise's standard deviation", "in the position's units",
+                 "pulses per revolution"):
+        assert term in t.note, term
+    assert t.note.count("sample standard deviation") == 1

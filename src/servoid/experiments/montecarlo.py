@@ -382,12 +382,24 @@ def summarize(result: SweepResult) -> Table:
                       + (f" ({result.load_seconds:.1f} s of it compiling or loading the kernels, once per process)"
                          if result.load_seconds >= 1.0 else "") + "; seed "
                       f"{result.spec.seed}, parameter perturbation {result.spec.perturb:g} (relative std, each "
-                      "factor drawn inside (0, 2)). std is the sample standard deviation (n - 1). The statistics are over "
+                      "factor drawn inside (0, 2)). " + _COLUMNS_NOTE + " The statistics are over "
                       "the trials that did not fail (failed: "
                       "the loop diverged or lost the reference, or the estimates diverged or are not finite)."
                       + ("" if online else f" {result.spec.method} is off-line (one estimate of the whole record): "
                          "no time to the 2 % band.")
                       + _note_zero(zero_names) + _note_same(result, same))
+
+
+#: the summary's columns and cells defined, in its note (the table printed "bias %" and "noise 1e-06, step 1e-06"
+#: and said what neither was)
+_COLUMNS_NOTE = ("A trial's error is 100 (estimate - true) / true per parameter at the end of the run: bias is its mean "
+                 "over the trials, std its sample standard deviation (n - 1), RMS its root mean square, max |error| "
+                 "its largest size; median t2% is the median, over the trials that end inside the band, of the time "
+                 "after which the estimate stays within 2 % of the true value (read every --every samples), and in "
+                 "2 % band at end the share of trials that end inside it. A cell's noise is the sensor noise's "
+                 "standard deviation and its step the sensor's step (--resolution), both in the position's units "
+                 "(m on a linear axis); ppr is an encoder's pulses per revolution, a step of 2 pi / ppr rad (cfg: the "
+                 "config's value).")
 
 
 def cell_label(cell: dict) -> str:
