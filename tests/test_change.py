@@ -584,3 +584,19 @@ def test_detections_that_reseed_nothing_are_reported_as_suspected_not_as_changes
         assert det.count == 1
         assert det.message().startswith(start), det.message()
         assert ("ran on unchanged" in det.message()) == math.isnan(scales[0])
+
+
+def test_load_change_given_a_config_says_how_to_study_ones_own_plant(capsys):
+    """load-change studies the benchmark and the zoo only: a user's config was refused as 'unrecognized arguments',
+    and its --help did not say so; both now name change_time, change_theta and [identifier.change]."""
+    from servoid.cli import main
+
+    assert main(["load-change", "--quiet", "my-stage.toml"]) == 2
+    err = capsys.readouterr().err
+    assert "load-change my-stage.toml: load-change takes no config" in err
+    for key in ("change_time", "change_theta", "[identifier.change]", "servoid sweep"):
+        assert key in err, key
+    with pytest.raises(SystemExit):
+        main(["load-change", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "not of a config" in out and "change_theta" in out

@@ -509,6 +509,13 @@ def _cmd_zoo(args) -> int:
 def _cmd_load_change(args) -> int:
     from .experiments.load_change import DEFAULT_METHODS, LOAD_CHANGE_FILES, run_load_change, write_load_change
 
+    if args.config is not None:
+        # a user's config was refused as 'unrecognized arguments', which named no other way
+        raise ServoidError(f"load-change {args.config}: load-change takes no config, it studies the servo benchmark "
+                           "and --plants zoo plants; for your own plant give its config [simulation] change_time and "
+                           "change_theta (the parameters after the change: theta / F for an inertia times F) and "
+                           "[identifier.change], then run 'servoid simulate' and 'servoid identify', or 'servoid "
+                           "sweep' (docs/load-change.md)")
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
     if args.plants < 0:
         raise ServoidError(f"--plants {args.plants}: give 0 or more zoo plants (the servo benchmark always runs)")
@@ -880,7 +887,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("load-change", help="inertia multiplied mid-run: how fast each method re-converges, "
                                            "with and without [identifier.change], and against an oracle re-seeded "
-                                           "with the true values (docs/load-change.md)")
+                                           "with the true values (docs/load-change.md)",
+                       description="A study of the servo benchmark and --plants random zoo plants, not of a config: "
+                                   "for your own plant, give its config [simulation] change_time and change_theta "
+                                   "(the parameters after the change: theta / F for an inertia times F) and "
+                                   "[identifier.change], then run simulate and identify, or sweep (judged against "
+                                   "change_theta).")
+    p.add_argument("config", nargs="?", default=None, help=argparse.SUPPRESS)
     p.add_argument("--plants", type=int, default=14, help="zoo plants besides the servo benchmark (default 14)")
     p.add_argument("--seed", type=int, default=7, help="seed of the zoo draw (default 7, the report's test seed; 5 tuned it)")
     p.add_argument("--methods", default=None, help="comma-separated methods the change detector runs on (default: proposed,rls)")
