@@ -347,3 +347,19 @@ def test_the_summary_note_defines_its_columns_and_the_cells_units():
                  "pulses per revolution"):
         assert term in t.note, term
     assert t.note.count("sample standard deviation") == 1
+
+
+def test_a_config_with_a_resolution_names_its_cells_by_that_step_not_ppr():
+    """A linear stage's config gives [sensor] resolution (metres): its cells read 'ppr cfg', an encoder's pulses
+    per revolution it does not have; they now read its step, and the cell's config is the config itself."""
+    raw = _raw(1.0, noise_std=1e-4)
+    raw["sensor"].pop("encoder_ppr")
+    raw["sensor"]["resolution"] = 1e-5
+    spec = SweepSpec(raw, trials=1)
+    assert spec.sensor_labels() == ["step 1e-05"] and cell_label(spec.cells()[0]) == "noise cfg, step 1e-05"
+    assert spec.cell_config(spec.cells()[0]).sensor == parse_config(copy.deepcopy(raw)).sensor
+    assert SweepSpec(_raw(1.0), trials=1).sensor_labels() == ["ppr cfg"]       # an encoder's config: as before
+    both = _raw(1.0)
+    both["sensor"]["resolution"] = 1e-5                  # both keys: still refused by the config, not hidden
+    with pytest.raises(ServoidError):
+        SweepSpec(both, trials=1).cell_config(SweepSpec(both, trials=1).cells()[0])

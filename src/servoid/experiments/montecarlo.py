@@ -39,7 +39,7 @@ from ..simulation.closed_loop import lost_track, simulate_closed_loop
 from .fused import fused_reason, prepare_trial
 from .metrics import time_to_band
 from ..tables import Table
-from ..validators import is_whole
+from ..validators import is_real, is_whole
 
 __all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "run_trial", "summarize", "trial_results",
            "perturbed", "cell_label", "sensor_label", "STATUS_TEXT"]
@@ -92,8 +92,16 @@ class SweepSpec:
                 raise ServoidError(f"--noise-std {n!r}: give standard deviations >= 0")
 
     def cells(self) -> list[dict]:
+        resolution = self.resolution
+        if all(p is None for p in self.encoder_ppr) and all(q is None for q in resolution):
+            # the config's sensor named as the config gives it: a step in the position's units ("step 1e-06" on a
+            # linear stage in metres), not "ppr cfg"; the cell's config is the same
+            sensor = self.raw.get("sensor") or {}
+            given = sensor.get("resolution")
+            if "encoder_ppr" not in sensor and is_real(given) and math.isfinite(given) and given > 0:
+                resolution = (float(given),)
         return [{"noise_std": n, "encoder_ppr": p, "resolution": q}
-                for n, p, q in itertools.product(self.noise_std, self.encoder_ppr, self.resolution)]
+                for n, p, q in itertools.product(self.noise_std, self.encoder_ppr, resolution)]
 
     def sensor_labels(self) -> list[str]:
         """Each cell's sensor as the table and the figure name it (:func:`sensor_label`)."""
