@@ -594,7 +594,7 @@ def test_load_change_given_a_config_says_how_to_study_ones_own_plant(capsys):
     assert main(["load-change", "--quiet", "my-stage.toml"]) == 2
     err = capsys.readouterr().err
     assert "load-change my-stage.toml: load-change takes no config" in err
-    for key in ("change_time", "change_theta", "[identifier.change]", "servoid sweep"):
+    for key in ("change_time", "change_theta", "[identifier.change] enabled = true", "servoid sweep"):
         assert key in err, key
     with pytest.raises(SystemExit):
         main(["load-change", "--help"])

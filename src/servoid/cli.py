@@ -514,7 +514,7 @@ def _cmd_load_change(args) -> int:
         raise ServoidError(f"load-change {args.config}: load-change takes no config, it studies the servo benchmark "
                            "and --plants zoo plants; for your own plant give its config [simulation] change_time and "
                            "change_theta (the parameters after the change: theta / F for an inertia times F) and "
-                           "[identifier.change], then run 'servoid simulate' and 'servoid identify', or 'servoid "
+                           "[identifier.change] enabled = true, then run 'servoid simulate' and 'servoid identify', or 'servoid "
                            "sweep' (docs/load-change.md)")
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else DEFAULT_METHODS
     if args.plants < 0:
@@ -891,7 +891,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="A study of the servo benchmark and --plants random zoo plants, not of a config: "
                                    "for your own plant, give its config [simulation] change_time and change_theta "
                                    "(the parameters after the change: theta / F for an inertia times F) and "
-                                   "[identifier.change], then run simulate and identify, or sweep (judged against "
+                                   "[identifier.change] enabled = true, then run simulate and identify, or sweep (judged against "
                                    "change_theta).")
     p.add_argument("config", nargs="?", default=None, help=argparse.SUPPRESS)
     p.add_argument("--plants", type=int, default=14, help="zoo plants besides the servo benchmark (default 14)")
