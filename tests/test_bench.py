@@ -109,3 +109,24 @@ def test_part_1_leaves_the_first_calls_one_off_cost_out_and_names_absent_peers(m
     assert "padasip FilterRLS.adapt" not in out and "filterpy KalmanFilter predict+update" not in out
     text = "\n".join(lines)
     assert "padasip absent, filterpy absent" in text
+
+
+def test_part_1_says_what_a_hold_step_and_its_peers_are():
+    """Part 1 printed 'exact hold step (RLS / proposed update)' and said nowhere what a hold step was: it prints
+    the update's equations and names the peers' work."""
+    from conftest import config_from
+
+    import servoid.experiments.bench as bench
+    from servoid.identification import derivatives_for
+
+    cfg = config_from("servo-benchmark", simulation={"duration": 0.5})
+    log = servoid.simulate(cfg)
+    lines = []
+    out = bench._bench_update(cfg, log, *derivatives_for(log, cfg), lines.append)
+    text = "\n".join(lines)
+    assert bench.UPDATE_LEGEND in lines and text.index(bench.UPDATE_LEGEND) < text.index("exact hold step (RLS")
+    for term in ("X <- d X + c phi phi^T", "theta = X^-1 F", "gradient step:", "padasip's FilterRLS",
+                 "filterpy's Kalman filter"):
+        assert term in bench.UPDATE_LEGEND, term
+    assert all(name.split(" (")[0] in bench.UPDATE_LEGEND for name in ("exact hold step", "gradient step"))
+    assert "exact hold step (RLS / proposed update)" in out

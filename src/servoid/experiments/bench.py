@@ -49,7 +49,13 @@ from .montecarlo import SweepSpec, run_sweep
 from .report import update_readme
 from ..tables import Table
 
-__all__ = ["run_bench", "bench_table", "peer_ratios", "REFERENCE_ROW"]
+__all__ = ["run_bench", "bench_table", "peer_ratios", "REFERENCE_ROW", "UPDATE_LEGEND"]
+
+#: Part 1's rows named (the output said "exact hold step" and what it was nowhere)
+UPDATE_LEGEND = ("   (exact hold step: one least-squares-with-forgetting update over a sample held, X <- d X + c phi phi^T,\n"
+                 "    F <- d F + c phi y, theta = X^-1 F (docs/method.md), the work of one RLS or proposed update;\n"
+                 "    gradient step: one on-line gradient update; the proposed identifier adds its estimation system;\n"
+                 "    the peers run the same regression: a numpy RLS loop, padasip's FilterRLS, filterpy's Kalman filter)")
 
 #: Part 2's row of the independent reference loop (:mod:`servoid.experiments.bench_reference`).
 REFERENCE_ROW = "independent reference: the loop hand-written for this plant (no checks, faults, refusals)"
@@ -203,6 +209,7 @@ def _bench_update(cfg, log, vel, acc, echo) -> dict:
     t_call = _best(run_calls, repeat=2) / n
     rows.append(("ProposedIdentifier.update() called from Python", t_call))
     echo("1. on-line update alone (ns per sample; peers' time / this figure, measured in this run)")
+    echo(UPDATE_LEGEND)
     peers = {"numpy RLS": t_np, "padasip": t_pa, "filterpy": t_kf}
     for name, v in rows:
         echo(f"   {name:<62}{v * 1e9:>12.0f}" + ("" if name in _PEER_ROWS else f"   {peer_ratios(v, peers)}"))
