@@ -94,7 +94,7 @@ def figure_accuracy(rows, path):
     for ppr, label, dlabel, final, rms, band in rows:
         lines.setdefault((label, dlabel), {}).setdefault(ppr, []).append(float(np.max(np.abs(final))))
     order = [0, 10000, 2000, 500]
-    fig, ax = subplots(figsize=(8.5, 4.0))
+    fig, ax = subplots(figsize=(8.5, 5.2))
     for (label, dlabel), byppr in lines.items():
         xs = [i for i, p in enumerate(order) if p in byppr]
         ys = [np.mean(byppr[order[i]]) for i in xs]
@@ -104,7 +104,8 @@ def figure_accuracy(rows, path):
     ax.set_ylabel("worst |final error| (%)")
     ax.axhline(0.5, color="k", ls=":", lw=0.8)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=6.5)
+    # below the axes, not on them: eight entries "best" placed inside hid the lowest lines (RLS at 0.3 %)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     ax.set_title("Accuracy study (servo benchmark, 50 % off; 0.5 % dotted)")
     fig.tight_layout()
     save_figure(fig, path)
