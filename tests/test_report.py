@@ -41,3 +41,68 @@ def test_the_accuracy_figures_legend_hides_no_point(monkeypatch):
     assert len(points) == 4 * len(worst)
     hidden = [p for p in points if box.contains(p[1], p[2])]
     assert not hidden, hidden
+
+
+def _result(method, t, truth, offset, pe=True):
+    """One method's result whose estimates move from ``truth * (1 + offset)`` to within 1 % of ``truth``."""
+    from servoid.experiments.metrics import final_error_percent, rms_error, time_to_band
+    from servoid.experiments.runner import MethodResult
+
+    k = np.exp(-t / 2.0)[:, None]
+    traj = truth * (1.0 + offset * k + 0.004)
+    theta = traj[-1]
+    series = {"s1": -1.2, "beta1": 0.11, "beta2": 13.2, "beta3": -0.27, "S": 1.0 + k[:, 0],
+              "theta_tilde_phi2": 2.0 * k[:, 0], "info_min": 1.0 + t, "R_min": 0.5 + t}
+    return MethodResult(method, method, theta, final_error_percent(theta, truth), rms_error(traj, truth),
+                        time_to_band(t, traj, truth), t, traj, [], pe, 0.1, "", series)
+
+
+def small_study(quick: bool):
+    """A :class:`~servoid.experiments.paper.PaperStudy` of one configuration from made-up 2 s trajectories."""
+    from servoid.experiments.paper import SECTION6_METHODS, PaperStudy, judge_claims
+    from servoid.experiments.runner import JobResult
+
+    t = np.linspace(0.0, 2.0, 201)
+    truth = np.array([0.35, 87.0, 13.2, 0.5])
+    names = ("a", "b", "c", "beta")
+
+    def job(name, methods, offset):
+        return JobResult(name, names, truth, {m: _result(m, t, truth, offset) for m in methods})
+
+    study = PaperStudy(quick, 2.0)
+    study.table1["benchmark"] = [job(f"xd{i}", ("proposed",), 0.5 / (i + 1)) for i in range(5)]
+    study.section6["benchmark"] = job("s6", SECTION6_METHODS, 0.5)
+    study.ideal["benchmark"] = job("ideal", ("proposed",), 0.5)
+    study.claims["benchmark"] = judge_claims(study.section6["benchmark"], study.ideal["benchmark"],
+                                             study.table1["benchmark"])
+    return study
+
+
+@pytest.mark.parametrize("quick", [True, False])
+def test_a_quick_runs_tables_say_so_in_every_file_they_go_to(tmp_path, quick):
+    # the quick run's tables were titled as the full run's ("final estimates after 8 s"): its CSV, JSON and the
+    # README section --update-readme wrote gave short-record numbers nothing marked as not the paper's
+    import html
+    import json
+
+    from servoid.experiments.report import QUICK_MARK, update_readme, write_report
+    from servoid.tables import Table
+
+    same = Table("emps-identification", "EMPS: on-line estimates", ["method", "M"], [["Proposed", 95.0]])
+    tables = write_report(small_study(quick), tmp_path, extra=[same])
+    md = (tmp_path / "report.md").read_text()
+    page = (tmp_path / "report.html").read_text()
+    readme = tmp_path / "README.md"
+    readme.write_text("<!-- reproduce:begin -->\n<!-- reproduce:end -->\n")
+    update_readme(readme, tables)
+    shortened = [t for t in tables if t.key != "emps-identification"]
+    assert {t.key for t in shortened} >= {"table1-benchmark", "table2-benchmark", "table3-benchmark", "claims"}
+    for t in shortened:
+        title = json.loads((tmp_path / f"{t.key}.json").read_text())["title"]
+        assert (QUICK_MARK in title) is quick, title
+        assert (f"**{title}**" in md) and (f"**{title}**" in readme.read_text()), title
+    # the EMPS record and the differentiator benchmark are the same in both runs: not marked
+    assert QUICK_MARK not in json.loads((tmp_path / "emps-identification.json").read_text())["title"]
+    assert ("**Quick run" in md) is quick and (html.escape(QUICK_MARK) in page.split("</title>")[0]) is quick
+    captions = [line for line in md.splitlines() if line.startswith("*Fig.")]
+    assert len(captions) == 3 and all((QUICK_MARK in c) is quick for c in captions), captions

@@ -12,6 +12,7 @@ import os
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -90,14 +91,28 @@ def paper_tables(study: PaperStudy) -> list[Table]:
     return tables
 
 
+#: What a quick run's tables, figures and page say of themselves: its short records are not the paper's.
+QUICK_MARK = "quick run, short records: not the paper's numbers"
+#: Tables whose study is the same in the quick and the full run (the real EMPS record, the full benchmark record).
+_SAME_WHEN_QUICK = ("emps-identification", "emps-validation", "differentiators-servo-benchmark")
+
+
+def _quick_marked(tables: list[Table]) -> list[Table]:
+    """``tables`` with the title of each one a quick run shortened marked :data:`QUICK_MARK`: the marks go with
+    a table into its CSV, its JSON and the README (``--update-readme``), where the page's header does not."""
+    return [t if t.key in _SAME_WHEN_QUICK else replace(t, title=f"{t.title} ({QUICK_MARK})") for t in tables]
+
+
 def _figures(study: PaperStudy, out: Path) -> list[tuple[str, str]]:
     figs = []
     for variant, job in study.section6.items():
         title = _VARIANT_TITLE[variant]
+        short = title + (", quick run" if study.quick else "")         # the figure's own title: one line
+        title += f" ({QUICK_MARK})" if study.quick else ""
         f2, f3, f4 = (out / f"fig{i}-{variant}.png" for i in (2, 3, 4))
-        figure_estimates(job, SECTION6_METHODS, f2, f"Fig. 2, {title}: estimates")
-        figure_omega1(job, f3, f"Fig. 3, {title}: region Omega1 (62)")
-        figure_eigenvalues(job, f4, f"Fig. 4, {title}: lambda_min(P^-1), lambda_min(R)")
+        figure_estimates(job, SECTION6_METHODS, f2, f"Fig. 2, {short}: estimates")
+        figure_omega1(job, f3, f"Fig. 3, {short}: region Omega1 (62)")
+        figure_eigenvalues(job, f4, f"Fig. 4, {short}: lambda_min(P^-1), lambda_min(R)")
         figs += [(f2.name, f"Fig. 2 ({title}): estimates of LS, RLS, RMC (reconstruction) and the proposed method; "
                            "nominal dashed"),
                  (f3.name, f"Fig. 3 ({title}): |theta_tilde^T phi2| against S(t)"),
@@ -157,6 +172,9 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
     tables = (paper_tables(study) + (emps_tables(emps) if emps is not None else [])
               + (accuracy_tables(accuracy) if accuracy is not None else []) + list(extra)
               + ([zoo.summary(), zoo.family_table()] if zoo is not None else []))
+    quick = f" ({QUICK_MARK})" if study.quick else ""
+    if quick:
+        tables = _quick_marked(tables)
     for t in tables:
         atomic_write_text(out / f"{t.key}.csv", t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
@@ -166,11 +184,11 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
         figs.append(("fig-emps.png", "EMPS: deviation of the on-line estimates from IDIM-LS over the record"))
     if accuracy is not None:
         figure_accuracy(accuracy, out / "fig-accuracy.png")
-        figs.append(("fig-accuracy.png", "Accuracy study: worst final error against encoder resolution"))
+        figs.append(("fig-accuracy.png", f"Accuracy study{quick}: worst final error against encoder resolution"))
     if zoo is not None:
         zoo.plot(out / "fig-zoo.png")
-        figs.append(("fig-zoo.png", f"Plant zoo (seed {zoo.seed}, docs/zoo.md): worst final error per plant and "
-                                    "method, every method with its defaults; crosses warned"))
+        figs.append(("fig-zoo.png", f"Plant zoo (seed {zoo.seed}, docs/zoo.md){quick}: worst final error per plant "
+                                    "and method, every method with its defaults; crosses warned"))
     if started is not None:
         elapsed = time.perf_counter() - started
     runs = runs or f"{'quick' if study.quick else 'full'} run, {study.duration:g} s per simulation"
@@ -183,12 +201,16 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
             "paper's ref. [25]; the RLS filter reading is an *interpretation*. The EMPS tables use the real record "
             "of A. Janot, M. Gautier and M. Brunot, \"Data Set and Reference Models of EMPS\", 2019 Workshop on "
             "Nonlinear System Identification Benchmarks (`examples/emps.toml`).", ""]
+    if quick:
+        head += [f"**Quick run ({QUICK_MARK}).** Every study but the EMPS and the differentiator ones ran on "
+                     f"shortened records (the paper studies {study.duration:g} s instead of 20 s); its tables and "
+                     "figures say so. `servoid reproduce` without `--quick` gives the numbers to quote.", ""]
     body = []
     for t in tables:
         body += [t.to_markdown(), ""]
     md = "\n".join(head + body + [_conclusions(study), ""] + [f"![{c}]({f})\n\n*{c}*\n" for f, c in figs])
     atomic_write_text(out / "report.md", md)
-    atomic_write_text(out / "report.html", _html(md, out))
+    atomic_write_text(out / "report.html", _html(md, out, title=f"servoid reproduction{quick}"))
     return tables
 
 
