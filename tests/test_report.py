@@ -106,3 +106,20 @@ def test_a_quick_runs_tables_say_so_in_every_file_they_go_to(tmp_path, quick):
     assert ("**Quick run" in md) is quick and (html.escape(QUICK_MARK) in page.split("</title>")[0]) is quick
     captions = [line for line in md.splitlines() if line.startswith("*Fig.")]
     assert len(captions) == 3 and all((QUICK_MARK in c) is quick for c in captions), captions
+
+
+def test_every_caption_naming_rls_or_rmc_says_interpretation_or_reconstruction(tmp_path):
+    # Fig. 2's caption read "estimates of LS, RLS, RMC (reconstruction) and the proposed method": the RLS
+    # state-variable filter, an interpretation of the paper, shown as the paper's RLS
+    import re
+
+    from servoid.experiments.report import write_report
+
+    write_report(small_study(False), tmp_path)
+    captions = [line for line in (tmp_path / "report.md").read_text().splitlines()
+                if line.startswith("*") and line.endswith("*") and not line.startswith("**")]
+    named = [c for c in captions if re.search(r"\b(RLS|RMC)\b", c)]
+    assert named
+    for c in named:
+        assert not re.search(r"\bRLS\b(?! \(interpretation\))", c), c
+        assert not re.search(r"\bRMC\b(?! \(reconstruction\))", c), c

@@ -113,8 +113,8 @@ def _figures(study: PaperStudy, out: Path) -> list[tuple[str, str]]:
         figure_estimates(job, SECTION6_METHODS, f2, f"Fig. 2, {short}: estimates")
         figure_omega1(job, f3, f"Fig. 3, {short}: region Omega1 (62)")
         figure_eigenvalues(job, f4, f"Fig. 4, {short}: lambda_min(P^-1), lambda_min(R)")
-        figs += [(f2.name, f"Fig. 2 ({title}): estimates of LS, RLS, RMC (reconstruction) and the proposed method; "
-                           "nominal dashed"),
+        figs += [(f2.name, f"Fig. 2 ({title}): estimates of LS, {display_label('rls', 'RLS')}, "
+                           f"{display_label('rmc', 'RMC')} and the proposed method; nominal dashed"),
                  (f3.name, f"Fig. 3 ({title}): |theta_tilde^T phi2| against S(t)"),
                  (f4.name, f"Fig. 4 ({title}): smallest eigenvalues of P^-1 and R")]
     return figs
