@@ -89,7 +89,7 @@ def test_faster_needs_lower_rms_and_earlier_band_for_every_parameter():
     v, ev = judge_claims(_s6(prop_rms=(9.0, 9.0), prop_band=(np.nan, np.nan)), _ideal((0.5, 0.0)), GOOD_T1)["faster"]
     assert v == "no"
     # said in words, as Table 3's '-': the report read "2 % band at inf s"
-    assert "inf" not in ev and "in the 2 % band from never vs rls" in ev and " s" in ev
+    assert "inf" not in ev and "in the 2 % band from never vs RLS (interpretation)" in ev and " s" in ev
     # a band time equal to RLS's is not faster
     v, ev = judge_claims(_s6(prop_band=(2.0, 1.0)), _ideal((0.5, 0.0)), GOOD_T1)["faster"]
     assert v == "partly" and "first into the 2 % band for 1/2" in ev

@@ -123,3 +123,25 @@ def test_every_caption_naming_rls_or_rmc_says_interpretation_or_reconstruction(t
     for c in named:
         assert not re.search(r"\bRLS\b(?! \(interpretation\))", c), c
         assert not re.search(r"\bRMC\b(?! \(reconstruction\))", c), c
+
+
+def test_the_claims_evidence_names_rls_and_rmc_with_what_they_are(tmp_path):
+    # the 'faster' evidence compared the proposed method with bare "rls 0.0776, rmc 1.59e+04" in the claims table
+    # and the conclusions: the interpretation and the reconstruction read as the paper's RLS and RMC
+    import re
+
+    from servoid.experiments.paper import CLAIMS
+    from servoid.experiments.report import paper_tables, write_report
+
+    study = small_study(False)
+    (claims,) = [t for t in paper_tables(study) if t.key == "claims"]
+    write_report(study, tmp_path)
+    conclusions = (tmp_path / "report.md").read_text().split("## Conclusions")[1]
+    for _, claim in CLAIMS:                      # the paper's own words, about the paper's methods
+        conclusions = conclusions.replace(claim, "")
+    texts = [r[3] for r in claims.rows] + [conclusions]
+    tags = {"rls": "interpretation", "rmc": "reconstruction"}
+    mentions = [(m.group(1), text[m.end():]) for text in texts for m in re.finditer(r"\b(rls|rmc)\b", text, re.I)]
+    assert len(mentions) >= 4
+    for name, after in mentions:
+        assert re.match(rf"\s*\([^)]*\b{tags[name.lower()]}\b", after), (name, after[:40])

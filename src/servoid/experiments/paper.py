@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..api import example_path, load_config
+from ..estimators.registry import display_label
 from .runner import Job, JobResult, run_jobs
 
 __all__ = ["PaperStudy", "run_paper_study", "SECTION6_METHODS", "EXTRA_METHODS", "CLAIMS"]
@@ -112,8 +113,11 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
         # outside the band at the end: "never", as Table 3's '-' (the report read "2 % band at inf s")
         return f"{band(r, i):.3g} s" if np.isfinite(band(r, i)) else "never"
 
-    ev = "; ".join(f"{name}: RMS {prop.rms[i]:.3g} vs " + ", ".join(f"{o.method} {o.rms[i]:.3g}" for o in online)
-                   + f", in the 2 % band from {at(prop, i)} vs " + ", ".join(f"{o.method} {at(o, i)}" for o in online)
+    # "RLS (interpretation)", "RMC (reconstruction)": the evidence read bare "rls", "rmc", as if the paper's
+    shown = {o.method: display_label(o.method) for o in online}
+    ev = "; ".join(f"{name}: RMS {prop.rms[i]:.3g} vs " + ", ".join(f"{shown[o.method]} {o.rms[i]:.3g}" for o in online)
+                   + f", in the 2 % band from {at(prop, i)} vs "
+                   + ", ".join(f"{shown[o.method]} {at(o, i)}" for o in online)
                    for i, name in enumerate(s6.parameters))
     out["faster"] = (verdict, f"lowest RMS error (60) for {sum(rms_wins)}/{p} parameters and first into the 2 % band "
                               f"for {sum(band_wins)}/{p} ({ev}); 'yes' means both for every parameter")
