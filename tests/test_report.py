@@ -145,3 +145,22 @@ def test_the_claims_evidence_names_rls_and_rmc_with_what_they_are(tmp_path):
     assert len(mentions) >= 4
     for name, after in mentions:
         assert re.match(rf"\s*\([^)]*\b{tags[name.lower()]}\b", after), (name, after[:40])
+
+
+def test_every_axis_of_the_papers_figures_is_named(tmp_path, monkeypatch):
+    # Figs 3 and 4 had a logarithmic y axis with no name: |theta_tilde^T phi2| and S(t) in what, eigenvalues of what
+    import servoid.experiments.report as report
+
+    drawn = []
+    monkeypatch.setattr(paper_plots, "save_figure", lambda fig, path: drawn.append((path.name, fig)))
+    study = small_study(False)
+    job = study.section6["benchmark"]
+    report.figure_estimates(job, ("rls", "proposed"), tmp_path / "fig2.png", "Fig. 2")
+    report.figure_omega1(job, tmp_path / "fig3.png", "Fig. 3")
+    report.figure_eigenvalues(job, tmp_path / "fig4.png", "Fig. 4")
+    assert [name for name, _ in drawn] == ["fig2.png", "fig3.png", "fig4.png"]
+    for name, fig in drawn:
+        for ax in fig.axes:
+            if ax.get_visible():
+                assert ax.get_ylabel().strip(), (name, ax.get_title())
+        assert any(ax.get_xlabel().startswith("t [s]") for ax in fig.axes), name

@@ -47,6 +47,7 @@ def figure_omega1(job, path, title: str):
     ax.semilogy(r.t, r.series["S"], color="tab:blue", lw=1.0, label="S(t) (62)")
     ax.semilogy(r.t, r.series["theta_tilde_phi2"], "--", color="tab:red", lw=1.0, label="|theta_tilde^T phi2|")
     ax.set_xlabel("t [s]")
+    ax.set_ylabel("acceleration [rad/s^2]")        # theta^T phi is the model's acceleration
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title(title)
@@ -61,6 +62,7 @@ def figure_eigenvalues(job, path, title: str):
     ax.semilogy(r.t, r.series["info_min"], lw=1.1, label="lambda_min(P^-1)")
     ax.semilogy(r.t, np.where(r.series["R_min"] > 0, r.series["R_min"], np.nan), lw=1.1, label="lambda_min(R) (where > 0)")
     ax.set_xlabel("t [s]")
+    ax.set_ylabel("smallest eigenvalue")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title(title)
