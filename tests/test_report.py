@@ -164,3 +164,27 @@ def test_every_axis_of_the_papers_figures_is_named(tmp_path, monkeypatch):
             if ax.get_visible():
                 assert ax.get_ylabel().strip(), (name, ax.get_title())
         assert any(ax.get_xlabel().startswith("t [s]") for ax in fig.axes), name
+
+
+def test_the_differentiator_tables_note_gives_its_scales_with_units():
+    # the note read "Errors in percent of the RMS of the true signal (v: 2.951, a: 5.739)": the scale of every
+    # percentage in the table with no unit
+    import re
+    from types import SimpleNamespace
+
+    from servoid.derivatives.compare import compare_differentiators
+
+    h = 1e-3
+    t = np.arange(3000) * h
+    w = 20.0                                     # eight periods after the settling time: RMS = amplitude / sqrt 2
+    log = SimpleNamespace(position=np.sin(w * t), true_velocity=w * np.cos(w * t),
+                          true_acceleration=-w * w * np.sin(w * t), sample_time=h, t=t)
+    specs = [{"kind": "dirty", "tau": 0.01}]
+    for unit, want in (("rad", ("rad/s", "rad/s^2")), ("mm", ("mm/s", "mm/s^2")),
+                       (None, ("position units/s", "position units/s^2"))):
+        note = compare_differentiators(log, specs, settle=0.5, unit=unit).note
+        scales = re.search(r"\(v: ([0-9.e+-]+) ([^,]+), a: ([0-9.e+-]+) ([^)]+)\)", note)
+        assert scales, note
+        assert (scales.group(2), scales.group(4)) == want, note
+        assert float(scales.group(1)) == pytest.approx(w / np.sqrt(2.0), rel=0.02)
+        assert float(scales.group(3)) == pytest.approx(w * w / np.sqrt(2.0), rel=0.02)

@@ -93,7 +93,7 @@ def _rel(e, scale):
 
 
 def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: float = 0.0,
-                            key: str = "differentiators", title: str | None = None):
+                            key: str = "differentiators", title: str | None = None, unit: str | None = None):
     """Errors of every differentiator in ``specs`` on the same log.
 
     Parameters
@@ -110,6 +110,9 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
         Seconds skipped at the end (edge effects of the off-line filters).
     key, title : str
         Of the returned :class:`~servoid.tables.Table`.
+    unit : str, optional
+        The position's unit (e.g. ``"rad"``): the note gives the true signals' RMS in it, per s and per s^2;
+        without it, in "position units".
 
     Returns
     -------
@@ -168,7 +171,8 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
     columns = ["differentiator", "delay v [ms]", "delay a [ms]",
                "v rms %", "v max %", "v rms % (delayed)", "v max % (delayed)",
                "a rms %", "a max %", "a rms % (delayed)", "a max % (delayed)"]
-    note = (f"Errors in percent of the RMS of the true signal (v: {rms_v:.4g}, a: {rms_a:.4g}) over "
+    u = unit or "position units"
+    note = (f"Errors in percent of the RMS of the true signal (v: {rms_v:.4g} {u}/s, a: {rms_a:.4g} {u}/s^2) over "
             f"{int(mask.sum())} samples (t in [{tm[0]:g}, {tm[-1]:g}] s, every estimate valid). "
             "'delayed': against the true signal at t - delay (cubic-spline interpolation).")
     return Table(key, title or "Differentiator errors against the true velocity and acceleration",

@@ -20,4 +20,4 @@ def run_benchmark(specs=BENCHMARK_SPECS, *, settle: float = 1.0, end_margin: flo
     log = simulate(cfg)
     return compare_differentiators(
         log, specs, settle=settle, end_margin=end_margin, key="differentiators-servo-benchmark",
-        title="Differentiators on the servo benchmark (1 kHz, 2000-pulse encoder)")
+        title="Differentiators on the servo benchmark (1 kHz, 2000-pulse encoder)", unit="rad")
