@@ -103,7 +103,7 @@ def test_a_quick_runs_tables_say_so_in_every_file_they_go_to(tmp_path, quick):
         assert (f"**{title}**" in md) and (f"**{title}**" in readme.read_text()), title
     # the EMPS record and the differentiator benchmark are the same in both runs: not marked
     assert QUICK_MARK not in json.loads((tmp_path / "emps-identification.json").read_text())["title"]
-    assert ("**Quick run" in md) is quick and (html.escape(QUICK_MARK) in page.split("</title>")[0]) is quick
+    assert ("**Quick run, short records" in md) is quick and "**Quick run (quick run" not in md and (html.escape(QUICK_MARK) in page.split("</title>")[0]) is quick
     captions = [line for line in md.splitlines() if line.startswith("*Fig.")]
     assert len(captions) == 3 and all((QUICK_MARK in c) is quick for c in captions), captions
 

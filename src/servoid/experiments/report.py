@@ -202,7 +202,7 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
             "of A. Janot, M. Gautier and M. Brunot, \"Data Set and Reference Models of EMPS\", 2019 Workshop on "
             "Nonlinear System Identification Benchmarks (`examples/emps.toml`).", ""]
     if quick:
-        head += [f"**Quick run ({QUICK_MARK}).** Every study but the EMPS and the differentiator ones ran on "
+        head += [f"**{QUICK_MARK[0].upper()}{QUICK_MARK[1:]}.** Every study but the EMPS and the differentiator ones ran on "
                      f"shortened records (the paper studies {study.duration:g} s instead of 20 s); its tables and "
                      "figures say so. `servoid reproduce` without `--quick` gives the numbers to quote.", ""]
     body = []
