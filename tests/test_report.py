@@ -188,3 +188,16 @@ def test_the_differentiator_tables_note_gives_its_scales_with_units():
         assert (scales.group(2), scales.group(4)) == want, note
         assert float(scales.group(1)) == pytest.approx(w / np.sqrt(2.0), rel=0.02)
         assert float(scales.group(3)) == pytest.approx(w * w / np.sqrt(2.0), rel=0.02)
+
+
+def test_table3_says_what_unit_its_rms_is_in():
+    # Table 3's "RMS a" beside the accuracy table's "RMS error (% of the true value)": Table 3's is in the
+    # parameter's units (0.0776 for a = 0.35 is 22 %), and nothing said so
+    from servoid.experiments.report import paper_tables
+
+    tables = [t for t in paper_tables(small_study(False)) if t.key.startswith("table3-")]
+    assert tables
+    for t in tables:
+        assert any(c.startswith("RMS ") for c in t.columns)
+        assert "each parameter's own units" in t.note and "not %" in t.note, t.note
+        assert "t2% 0 s" in t.note and "only once the record is in" in t.note, t.note

@@ -78,9 +78,10 @@ def paper_tables(study: PaperStudy) -> list[Table]:
         tables.append(Table(f"table3-{variant}", f"Table 3 ({_VARIANT_TITLE[variant]}): RMS parameter error (60) "
                             "over the run and time to stay within 2 % (s)",
                             ["method", *[f"RMS {n}" for n in names], *[f"t2% {n}" for n in names]], rows,
-                            note="RMS over every sample of the run, the initial estimates included, as (60); "
-                                 "'-' = not within 2 % at the end. The off-line LS has one estimate for the whole "
-                                 "record, so its RMS is its final error."))
+                            note="RMS over every sample of the run, the initial estimates included, as (60), in "
+                                 "each parameter's own units (not %, as Table 2's error); '-' = not within 2 % at "
+                                 "the end. The off-line LS has one estimate for the whole record, so its RMS is its "
+                                 "final error and its t2% 0 s, though the estimate exists only once the record is in."))
     rows = []
     for variant, claims in study.claims.items():
         for key, text in CLAIMS:
