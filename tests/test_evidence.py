@@ -95,6 +95,13 @@ def test_faster_needs_lower_rms_and_earlier_band_for_every_parameter():
     assert v == "partly" and "first into the 2 % band for 1/2" in ev
 
 
+def test_the_claims_evidence_rounds_a_small_error_as_the_tables_do():
+    # an off-line LS 0.0014 % off read "0.00 % (off-line LS)" beside Table 2's 0.001393: as if exact; the evidence now
+    # rounds as the tables do (servoid.tables.fmt, four significant digits)
+    ev = judge_claims(_s6(prop_err=(0.5468, 0.0), ls_err=(0.001393, 0.0)), _ideal((0.64, 0)), GOOD_T1)["offline"][1]
+    assert "largest final error 0.5468 % (proposed) vs 0.001393 % (off-line LS)" in ev, ev
+
+
 def test_offline_claim_is_within_one_point_of_the_batch_ls():
     assert judge_claims(_s6(prop_err=(1.1, 0.0), ls_err=(0.1, 0.0)), _ideal((0, 0)), GOOD_T1)["offline"][0] == "yes"
     assert judge_claims(_s6(prop_err=(1.2, 0.0), ls_err=(0.1, 0.0)), _ideal((0, 0)), GOOD_T1)["offline"][0] == "no"
@@ -111,7 +118,7 @@ def test_offline_claim_is_within_one_point_of_the_batch_ls():
 def test_quantization_claim_is_the_encoder_run_against_the_ideal_sensor_run(encoder, ideal, verdict):
     v, ev = judge_claims(_s6(prop_err=encoder), _ideal(ideal), GOOD_T1)["quantization"]
     assert v == verdict, ev
-    assert f"{encoder[0]:.2f} % with the 2000-pulse encoder vs {ideal[0]:.2f} % with an ideal sensor" in ev
+    assert f"{encoder[0]:.4g} % with the 2000-pulse encoder vs {ideal[0]:.4g} % with an ideal sensor" in ev
     assert f"costs {encoder[0] - ideal[0]:+.2f} points" in ev
 
 
@@ -124,7 +131,7 @@ def test_quantization_claim_is_the_encoder_run_against_the_ideal_sensor_run(enco
 def test_sines_claim_uses_x_d2_x_d3_and_x_d4(errs, verdict):
     v, ev = judge_claims(_s6(), _ideal((0.5, 0.0)), _t1(errs))["sines"]
     assert v == verdict, ev
-    assert ev.startswith("largest final error per reference: x_d0 500.00 %, x_d1 50.00 %")
+    assert ev.startswith("largest final error per reference: x_d0 500 %, x_d1 50 %")
 
 
 # -- tables --------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..api import example_path, load_config
 from ..estimators.registry import display_label
+from ..tables import fmt
 from .runner import Job, JobResult, run_jobs
 
 __all__ = ["PaperStudy", "run_paper_study", "SECTION6_METHODS", "EXTRA_METHODS", "CLAIMS"]
@@ -124,7 +125,7 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
     # offline: largest final error within 1 percentage point of the batch LS's
     ls, pe = _maxabs(m["batch-ls"].error_percent), _maxabs(prop.error_percent)
     out["offline"] = ("yes" if pe <= ls + OFFLINE_POINTS else "no",
-                      f"largest final error {pe:.2f} % (proposed) vs {ls:.2f} % (off-line LS); 'yes' means within "
+                      f"largest final error {fmt(pe)} % (proposed) vs {fmt(ls)} % (off-line LS); 'yes' means within "
                       f"{OFFLINE_POINTS:g} point")
     # quantization: what the encoder costs, i.e. the encoder run against the same run with an ideal sensor
     pq, pi = pe, _maxabs(ideal.methods["proposed"].error_percent)
@@ -134,7 +135,7 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
     else:
         verdict = "no"
     out["quantization"] = (verdict,
-                           f"largest final error {pq:.2f} % with the 2000-pulse encoder vs {pi:.2f} % with an ideal "
+                           f"largest final error {fmt(pq)} % with the 2000-pulse encoder vs {fmt(pi)} % with an ideal "
                            f"sensor: quantization costs {cost:+.2f} points; 'yes' means at most "
                            f"{QUANTIZATION_POINTS:g} point with an ideal-sensor run within {CONVERGED_PERCENT:g} %, "
                            "'partly' means the encoder costs nothing but the ideal-sensor run is itself off")
@@ -146,7 +147,7 @@ def judge_claims(s6: JobResult, ideal: JobResult, t1: list[JobResult]) -> dict:
     four_no_better = errs[4] >= best - SINES_POINTS
     verdict = "yes" if enough and four_no_better else ("partly" if enough else "no")
     out["sines"] = (verdict,
-                    "largest final error per reference: " + ", ".join(f"x_d{i} {e:.2f} %" for i, e in enumerate(errs))
+                    "largest final error per reference: " + ", ".join(f"x_d{i} {fmt(e)} %" for i, e in enumerate(errs))
                     + f"; 'yes' means x_d2 or x_d3 is within {CONVERGED_PERCENT:g} % and x_d4 (four sines) is not "
                       f"better than both by more than {SINES_POINTS:g} point; 'partly' means x_d4 is")
     return out
