@@ -325,6 +325,8 @@ def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path)
     assert len(rows) == 6
     row = rows[5]
     assert row["cell label"] == cell_label(spec.cells()[1]) == "noise 0.0001, ppr cfg"
+    # a noise of 0 as %g prints it, beside the other cells (it read "noise 0.0")
+    assert rows[0]["cell label"] == cell_label(spec.cells()[0]) == "noise 0, ppr cfg"
     assert row["status text"] == "ok"
     again = run_trial(SweepSpec(_raw(1.0), trials=3, seed=int(row["seed"]), noise_std=(0.0, 1e-4), perturb=0.05),
                       int(row["cell"]), int(row["trial"]))

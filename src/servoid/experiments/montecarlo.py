@@ -413,7 +413,8 @@ _COLUMNS_NOTE = ("A trial's error is 100 (estimate - true) / true per parameter 
 def cell_label(cell: dict) -> str:
     """A grid cell as the table names it: ``"noise 0.0001, ppr 4096"`` (``cfg`` for the config's value; the
     encoder's pulses a whole number, not ``4096.0`` as the comma-separated option was parsed)."""
-    noise = cell["noise_std"] if cell["noise_std"] is not None else "cfg"
+    # (as %g: a noise of 0 read "noise 0.0" beside "noise 1e-06")
+    noise = f"{cell['noise_std']:g}" if cell["noise_std"] is not None else "cfg"
     return f"noise {noise}, {sensor_label(cell)}"
 
 
