@@ -150,6 +150,34 @@ def test_a_state_law_without_the_logs_velocity_is_fitted_with_the_drives_gains()
     assert "below 20 Hz, where the position's difference stands in for the state's velocity" in c.warning
 
 
+def test_a_state_law_without_the_logs_velocity_is_not_told_wrong_on_short_windows_of_a_correct_record():
+    # the grid's error in the central difference is slow where the motion dwells or reverses: judged against a white
+    # noise's floor, a correct state law warned on 34 of 70 two-second windows of the servo benchmark (every live run
+    # checks its first 2000 samples); now the floor is measured on the record's own motion re-read on the grid
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    assert cfg.controller.velocity_source == "state"
+    log = dataclasses.replace(servoid.simulate(cfg), true_velocity=None)
+    warned = 0
+    for start in range(0, 18000, 2000):
+        window = servoid.Log(t=log.t[start:start + 2000], position=log.position[start:start + 2000],
+                             reference=log.reference[start:start + 2000], input=log.input[start:start + 2000],
+                             reference_velocity=log.reference_velocity[start:start + 2000])
+        warned += not check(window, cfg).consistent
+    assert warned <= 1, warned
+
+
+def test_a_state_law_without_the_logs_velocity_still_tells_gains_ten_percent_off():
+    # beneath the grid's floor, but the law with its gains fitted matches the input more than twice better
+    cfg = config(controller={"velocity_source": "state"})
+    log = dataclasses.replace(servoid.simulate(config(controller={"velocity_source": "state", "kp": 10.0})),
+                              true_velocity=None)
+    c = check(log, cfg)
+    assert not c.consistent and c.explanation == "gains", c.warning
+    kp = float(re.search(r"fits kp = ([\d.]+)", c.warning)[1])
+    assert abs(kp / 10.0 - 1) < 0.01 and "times better" in c.warning, c.warning
+    assert check(dataclasses.replace(servoid.simulate(cfg), true_velocity=None), cfg).consistent
+
+
 def test_an_additive_input_is_accounted_for_as_the_simulator_adds_it():
     cfg = config()
     n = cfg.simulation.samples

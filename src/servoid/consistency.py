@@ -366,6 +366,14 @@ def velocity_noise_gain(source: str, sample_time: float, samples: int = 8192) ->
     return _GAIN_MEMO[key]
 
 
+#: A "state" law read without the log's velocity is told its gains where the fitted ones match the input this many
+#: times better in the slow band, though within the grid's floor.
+FIT_BETTER = 2.0
+
+#: grid offsets averaged over by :func:`_requantized_difference`
+GRID_PHASES = 4
+
+
 def _requantized_difference(x, h: float, config, idx, slow) -> tuple[float, float]:
     """``(gq, gq_slow)``: the rms of the error the sensor's grid puts into a central-difference velocity on this
     record's motion, whole and slow (``slow`` as :func:`_laws` filters), over the samples ``idx``; ``(0, 0)``
@@ -384,8 +392,15 @@ def _requantized_difference(x, h: float, config, idx, slow) -> tuple[float, floa
     k = np.arange(x.size)
     xf = x if ok.all() else np.interp(k, k[ok], x[ok])
     smooth = zero_phase_lowpass(xf, min(4.0 * slow_cutoff_hz(h), 0.4 / h), 1.0 / h, 4)
-    dq = np.gradient(quantize(smooth, step), h) - np.gradient(smooth, h)
-    return _rms(dq[idx]), _rms(slow(dq))
+    v = np.gradient(smooth, h)
+    whole = slow_part = 0.0
+    for k in range(GRID_PHASES):
+        # the grid at GRID_PHASES offsets: where the true motion sits on it is not known (the smoothed record keeps
+        # the steps of the grid it was read on where it crawls, and re-read on that same grid shows no error there)
+        dq = np.gradient(quantize(smooth, step, cell=(k + 0.5) * step / GRID_PHASES), h) - v
+        whole += _rms(dq[idx]) ** 2 / GRID_PHASES
+        slow_part += _rms(slow(dq)) ** 2 / GRID_PHASES
+    return math.sqrt(whole), math.sqrt(slow_part)
 
 
 def _laws(log, config, u, rv, vstate, keep, rms_u):
@@ -740,6 +755,12 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                 and item.reference_velocity == (c.reference_velocity and rv is not None))
     details = [item.details() for item in laws]
     ok = conf.slow <= conf.threshold_slow
+    if (ok and c.velocity_source == "state" and log.true_velocity is None and conf.slow > MISMATCH_MIN
+            and conf.fit_kp > 0 and conf.fit_kd >= 0 and FIT_BETTER * conf.fit_slow < conf.slow):
+        # a state law without the log's velocity: its floor (the grid's error in the central difference) hides a
+        # gain 10 % off beneath it, but the same law with its gains fitted matches the input FIT_BETTER times better
+        # in the slow band (a correct law's fit only takes the noise's share of two parameters)
+        ok = False
     # another law that reproduces the input K times better: whole (a velocity source's fast part) or slow
     better = [item for item in laws if item is not conf and conf.mismatch > MISMATCH_MIN
               and ((item.mismatch <= item.threshold and FLOOR_MULTIPLE * item.mismatch < conf.mismatch)
@@ -765,7 +786,9 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     head = (f"the logged input {col} does not follow the configured [controller] (kp = {_num(c.kp, 4)}, "
             f"kd = {_num(c.kd, 4)}, velocity_source = \"{c.velocity_source}\", reference_velocity = "
             f"{str(c.reference_velocity).lower()}): rms mismatch {_pct(conf.mismatch)} of the input, "
-            f"{_pct(conf.slow)} below {_num(slow_cutoff_hz(h))} Hz (threshold {_pct(conf.threshold_slow)})")
+            f"{_pct(conf.slow)} below {_num(slow_cutoff_hz(h))} Hz (threshold {_pct(conf.threshold_slow)})"
+            + (f", within the encoder's error in the velocity the law reads, but the law with its gains fitted matches "
+               f"it {_num(conf.slow / conf.fit_slow, 3)} times better" if conf.slow <= conf.threshold_slow else ""))
     neg = min(laws, key=lambda item: item.negated_slow)
     if not ok and neg.negated_slow <= neg.threshold_slow and FLOOR_MULTIPLE * neg.negated_slow < conf.slow:
         other = _setting(neg, c)
