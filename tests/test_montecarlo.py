@@ -337,6 +337,49 @@ def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path)
         run_trial(spec, 1, 3)
 
 
+@pytest.mark.parametrize("method", ["proposed", "rls", "batch-ls"])
+def test_a_trials_record_and_configuration_identify_to_its_estimates(method):
+    """trial_record gives a trial's log and configuration (the true parameters of that trial): identified without
+    the assessment, as the sweep's trials are, the log gives the trial's estimates to the last bit, on the fused
+    path (proposed, rls) and the Python pipeline's (batch-ls).  Before, nothing gave a trial's record: a failed row
+    of trials.csv could only be rerun to the same numbers."""
+    from servoid.experiments.montecarlo import run_trial, trial_record
+
+    spec = SweepSpec(_raw(2.0), trials=3, seed=4, noise_std=(0.0, 1e-4), perturb=0.05, method=method)
+    trial = run_trial(spec, 1, 2)
+    log, raw = trial_record(spec, 1, 2)
+    assert raw["plant"]["theta"] == list(trial.theta_true) and raw["identifier"]["method"] == method
+    raw["identifier"].update(uncertainty="none", weights="rule")
+    res = servoid.identify(log, parse_config(raw))
+    np.testing.assert_array_equal(res.theta, trial.theta)
+    # another trial is another record
+    other, _ = trial_record(spec, 1, 1)
+    assert not np.array_equal(other.position, log.position)
+    with pytest.raises(ServoidError, match="trial cell = 2: give a whole number from 0 to 1"):
+        trial_record(spec, 2, 0)
+
+
+def test_sweep_trial_writes_a_record_that_identify_reads(tmp_path, capsys):
+    """servoid sweep ... --trial CELL:INDEX --out DIR writes trial-CELL-INDEX.csv and .toml (whose [log] names the
+    record, not the configuration's own columns) and prints the trial as the sweep ran it; identify -c reads them.
+    A malformed --trial, or none of --out, is refused naming the form."""
+    cfg = short_example(tmp_path, "servo-benchmark")
+    out = tmp_path / "trials"
+    base = ["sweep", cfg, "--trials", "3", "--noise-std", "0,1e-4", "--perturb", "0.05"]
+    assert main(base + ["--trial", "1:2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "sweep trial 2 of cell 1 (noise 0.0001, ppr cfg), seed 0, method proposed: ok" in text
+    assert (out / "trial-1-2.csv").stat().st_size > 0
+    assert main(["identify", "-c", str(out / "trial-1-2.toml")]) == 0
+    assert "true" in capsys.readouterr().out
+    assert main(base + ["--trial", "2"]) == 2
+    assert "give CELL:INDEX, e.g. 1:137" in capsys.readouterr().err
+    assert main(base + ["--trial", "1:2"]) == 2
+    assert "give --out DIR" in capsys.readouterr().err
+    # written once: again without --force is refused, as every output is
+    assert main(base + ["--trial", "1:2", "--out", str(out)]) == 2
+
+
 def test_the_summary_note_defines_its_columns_and_the_cells_units():
     """The note defines bias, std, RMS, max, the 2 % band columns and a cell's noise and step (in the position's
     units, not rad or ppr): the table printed 'bias %' and 'noise 1e-06, step 1e-06' and said what neither was."""

@@ -359,6 +359,8 @@ def _cmd_sweep(args) -> int:
                      encoder_ppr=ppr, resolution=floats(args.resolution, "resolution"), perturb=args.perturb, method=args.method or cfg.identifier.method,
                      every=args.every,
                      keep_history=bool(args.history))
+    if args.trial is not None:
+        return _sweep_trial(spec, args)
     # a folder that cannot be written is named before the trials run, not after them
     if args.out:
         ensure_writable_dir(args.out, option="--out")
@@ -397,6 +399,63 @@ def _cmd_sweep(args) -> int:
         print(f"wrote {Path(args.out)}/sweep.csv, sweep.json, trials.csv, sweep.png")
     if args.history:
         print(f"wrote {args.history}: estimates every {spec.every} samples for {len(res.trials)} trials")
+    return 0
+
+
+def _trial_index(text: str, cells: int) -> tuple[int, int]:
+    """``--trial [CELL:]INDEX``: the cell (0 where the grid has one) and the trial, as ``trials.csv`` numbers them."""
+    parts = text.split(":")
+    try:
+        if len(parts) > 2 or (len(parts) == 1 and cells > 1):
+            raise ValueError
+        cell, index = (int(v) for v in parts) if len(parts) == 2 else (0, int(parts[0]))
+    except ValueError:
+        form = "CELL:INDEX, e.g. 1:137" if cells > 1 else "INDEX (or 0:INDEX), e.g. 137"
+        raise ServoidError(f"--trial {text!r}: give {form}, the 'cell' and 'trial' columns of trials.csv (this grid "
+                           f"has {cells} cell{'s' if cells > 1 else ''})") from None
+    return cell, index
+
+
+def _sweep_trial(spec, args) -> int:
+    """``servoid sweep ... --trial [CELL:]INDEX --out DIR``: one trial again, its record and configuration written."""
+    import tomli_w
+
+    from .experiments.montecarlo import STATUS_TEXT, cell_label, run_trial, trial_record
+
+    cells = spec.cells()
+    cell, index = _trial_index(args.trial, len(cells))
+    if not args.out:
+        raise ServoidError(f"--trial {args.trial}: give --out DIR, the folder its record (trial-{cell}-{index}.csv) and "
+                           f"configuration (trial-{cell}-{index}.toml) are written to")
+    if args.history:
+        raise ServoidError(f"--history {args.history}: not with --trial (one trial writes its record and "
+                           "configuration; identify --json gives its estimates' history)")
+    stem = Path(args.out) / f"trial-{cell}-{index}"
+    outs = [f"{stem}.csv", f"{stem}.toml"]
+    for p in outs:
+        _check_new(p, args.force)
+    ensure_writable_dir(args.out, option="--out")
+    log, raw = trial_record(spec, cell, index)
+    res = run_trial(spec, cell, index)
+    names = list(raw["plant"]["parameters"])
+    label = cell_label(cells[cell])
+    print(f"sweep trial {index} of cell {cell} ({label}), seed {spec.seed}, method {spec.method}: "
+          f"{STATUS_TEXT[res.status]}")
+    for name, true, est in zip(names, res.theta_true, res.theta):
+        err = 100.0 * (est - true) / abs(true) if true != 0 else float("nan")
+        print(f"   {name:<12} true {true:<14.8g} estimate {est:<14.8g} error {err:+.4g} %")
+    header = (f"# sweep trial {index} of cell {cell} ({label}) of {spec.trials} trials, seed {spec.seed}, "
+              f"written by servoid sweep --trial from {_config_given(args)}\n"
+              f"# [plant] theta: the trial's true parameters; its record is {stem.name}.csv (simulating this file "
+              "draws other noise)\n"
+              "# the sweep's trials ran without the assessment: uncertainty = \"none\" and weights = \"rule\" under "
+              "[identifier] give its estimates to the last bit\n")
+    # the record as servoid writes it: the configuration's own [log] (a logger's column names) would not read it
+    raw["log"] = {"path": str(Path(outs[0]).resolve())}
+    with atomic_paths(outs, overwrite=args.force) as (csv_tmp, toml_tmp):
+        log.to_csv(csv_tmp)
+        atomic_write_text(toml_tmp, header + tomli_w.dumps(raw))
+    print(f"wrote {outs[0]} ({len(log)} samples) and {outs[1]}; study it with: servoid identify {outs[0]} -c {outs[1]}")
     return 0
 
 
@@ -846,6 +905,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="folder for sweep.csv/json, trials.csv, sweep.png")
     p.add_argument("--every", type=int, default=10, help="keep one estimate per N samples (default 10)")
     p.add_argument("--history", default=None, metavar="FILE.npz", help="write the decimated estimate histories")
+    p.add_argument("--trial", default=None, metavar="[CELL:]INDEX",
+                   help="run one trial again (the 'cell' and 'trial' columns of trials.csv, with the same grid and "
+                        "--seed) and write its record and configuration to --out as trial-CELL-INDEX.csv and .toml, "
+                        "to study it with identify")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_cmd_sweep)

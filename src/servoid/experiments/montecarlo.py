@@ -41,8 +41,8 @@ from .metrics import time_to_band
 from ..tables import Table
 from ..validators import is_real, is_whole
 
-__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "run_trial", "summarize", "trial_results",
-           "perturbed", "cell_label", "sensor_label", "STATUS_TEXT"]
+__all__ = ["SweepSpec", "TrialResult", "SweepResult", "run_sweep", "run_trial", "trial_record", "summarize",
+           "trial_results", "perturbed", "cell_label", "sensor_label", "STATUS_TEXT"]
 
 #: a trial's ``status`` in words, as ``trials.csv`` gives it beside the number
 STATUS_TEXT = {0: "ok", 1: "failed: the loop diverged or lost the reference",
@@ -181,8 +181,7 @@ def _run_chunk(args) -> list[TrialResult]:
         theta0 = np.asarray(cfg.theta0(), dtype=float)
 
     def draw(i):
-        rng = np.random.Generator(np.random.PCG64(children[i]))
-        return rng, (perturbed(theta_nom, spec.perturb, rng) if spec.perturb else theta_nom)
+        return _trial_draw(children[i], theta_nom, spec.perturb)
 
     for i in indices:
         rng, truth = draw(i)
@@ -207,6 +206,13 @@ def _run_chunk(args) -> list[TrialResult]:
             status = 3                          # the estimates left the finite numbers
         out.append(TrialResult(cell_index, i, end, th, band, status, history))
     return out
+
+
+def _trial_draw(child: np.random.SeedSequence, theta_nom: np.ndarray, perturb: float):
+    """A trial's generator and true parameters: the perturbation first, the sensor noise after it from the same
+    generator."""
+    rng = np.random.Generator(np.random.PCG64(child))
+    return rng, (perturbed(theta_nom, perturb, rng) if perturb else theta_nom)
 
 
 def perturbed(theta: np.ndarray, perturb: float, rng: np.random.Generator) -> np.ndarray:
@@ -314,20 +320,54 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
     return SweepResult(spec, cfg.plant.parameters, results, time.perf_counter() - t0, backend, loaded)
 
 
+def _check_trial(spec: SweepSpec, cell, index, what: str) -> list[dict]:
+    """The sweep's cells, once ``cell`` and ``index`` are known to name one of its trials."""
+    cells = spec.cells()
+    for key, v, n in (("cell", cell, len(cells)), ("index", index, spec.trials)):
+        if not is_whole(v) or not 0 <= v < n:
+            raise ServoidError(f"{what} {key} = {v!r}: give a whole number from 0 to {n - 1} (the sweep has "
+                               f"{len(cells)} cells of {spec.trials} trials)")
+    return cells
+
+
 def run_trial(spec: SweepSpec, cell: int, index: int) -> TrialResult:
     """Trial ``index`` of cell ``cell`` of the sweep ``spec``, run alone: the same numbers as in the whole sweep
     (its generator is child ``index`` of ``SeedSequence([spec.seed, cell])``), e.g. to rerun a row of
     ``trials.csv`` (its ``cell``, ``trial`` and ``seed`` columns) and study it."""
-    cells = spec.cells()
-    for key, v, n in (("cell", cell, len(cells)), ("index", index, spec.trials)):
-        if not is_whole(v) or not 0 <= v < n:
-            raise ServoidError(f"run_trial {key} = {v!r}: give a whole number from 0 to {n - 1} (the sweep has "
-                               f"{len(cells)} cells of {spec.trials} trials)")
+    cells = _check_trial(spec, cell, index, "run_trial")
     cfg = spec.cell_config(cells[cell])
     kernel = prepare_trial(cfg, spec.method) if fused_reason(cfg, spec.method) is None else None
     if kernel is not None:
         kernel.load()
     return _run_chunk((spec, int(cell), [int(index)], kernel))[0]
+
+
+def trial_record(spec: SweepSpec, cell: int, index: int):
+    """The record and the configuration of trial ``index`` of cell ``cell``, to study it as a log of one's own.
+
+    Returns ``(log, raw)``: the :class:`~servoid.io.log.Log` the trial identified (the same generator as in the
+    whole sweep: the perturbed parameters, then the sensor's noise) and the cell's configuration as a dict with
+    ``[plant] theta`` the trial's true parameters and ``[identifier] method`` the sweep's, so that ``servoid
+    identify`` judges its estimates against them.  The sweep's trials run without the assessment (``uncertainty =
+    "none"``, the rule's weights); with those two keys set under ``[identifier]`` an identification of the log
+    gives the trial's estimates of ``trials.csv`` to the last bit, without them it adds the std and the warnings
+    (and the weights chosen on twins, so its estimates can differ).  A trial whose loop diverged has no record:
+    :class:`~servoid.errors.ServoidError`.
+    """
+    cells = _check_trial(spec, cell, index, "trial")
+    cfg = spec.cell_config(cells[int(cell)])
+    child = np.random.SeedSequence([spec.seed, int(cell)]).spawn(int(index) + 1)[int(index)]
+    rng, truth = _trial_draw(child, np.array(cfg.plant.theta, dtype=float), spec.perturb)
+    try:
+        log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                                   rng=rng, theta=truth)
+    except ConfigError as exc:
+        raise ServoidError(f"trial {index} of cell {cell_label(cells[int(cell)])!r} (seed {spec.seed}): its loop "
+                           f"diverged, so it has no record to write ({exc})") from None
+    raw = copy.deepcopy(cfg.raw)
+    raw["plant"]["theta"] = [float(v) for v in truth]
+    raw.setdefault("identifier", {})["method"] = spec.method
+    return log, raw
 
 
 def trial_results(result: SweepResult) -> Table:
