@@ -1280,14 +1280,22 @@ def test_a_signal_during_the_warm_up_is_held_until_the_step_returns():
         assert done
 
 
-def _page_server(state, history):
+def _page_server(state, history, answers=None):
     """A plain HTTP server on 127.0.0.1 (a free port) that serves the dashboard's page and assets and the given
-    ``/api/state`` and ``/api/history``: the page's drawing checked on chosen data, without a run."""
+    ``/api/state`` and ``/api/history``: the page's drawing checked on chosen data, without a run.  With ``answers``
+    only the first that many ``/api/state`` requests are answered, the rest get 503 (a server that has gone)."""
     import http.server
+
+    asked = []
 
     class Handler(http.server.BaseHTTPRequestHandler):
         def do_GET(self):
             name = self.path.split("?")[0]
+            if name == "/api/state":
+                asked.append(name)
+                if answers is not None and len(asked) > answers:
+                    self.send_error(503)
+                    return
             if name == "/":
                 body, kind = (STATIC / "index.html").read_bytes(), "text/html"
             elif name.startswith("/static/") and name[8:] in STATIC_FILES:
@@ -1329,9 +1337,9 @@ def _a_joints_state_and_history(t0):
     return state, history
 
 
-def _page_on(state, history):
+def _page_on(state, history, answers=None):
     """The page's DOM, loaded by a real browser, on the given ``/api/state`` and ``/api/history``."""
-    server = _page_server(state, history)
+    server = _page_server(state, history, answers)
     try:
         return _browse(f"http://127.0.0.1:{server.server_address[1]}/", "--dump-dom")
     finally:
@@ -1360,6 +1368,29 @@ def test_an_estimate_chart_is_scaled_to_the_estimate_not_to_the_start_up_band():
         # every estimate and the latest band are in view, and the start-up band (+/-60 x scale) is not the scale
         assert ymin <= min(values + [last_band[0]]) and ymax >= max(values + [last_band[1]])
         assert ymax - ymin < 1.2 * (max(values) - min(values)), (name, ymin, ymax)
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
+                                                 ".ci/run installs it)")
+def test_the_page_says_the_run_ended_when_its_server_closes_after_the_end():
+    """servoid live closes its dashboard when the run ends: the page had shown "ended: --samples reached", then read
+    "no connection" at its next poll, as if the run had failed.  Now a page that saw the end keeps it and says the
+    server has closed; one that loses a running server says when it last heard from it and that the values are from
+    then."""
+    import re
+
+    state, history = _a_joints_state_and_history(0.0)
+    ended = dict(state, running=False, ended="--samples reached")
+    status = re.compile(r'id="status" class="([^"]*)">([^<]*)<')
+    found = status.search(_page_on(ended, history, answers=1))
+    assert found and found[1] == "status ended", found
+    assert found[2].startswith("ended: --samples reached (the server has closed"), found[2]
+    found = status.search(_page_on(state, history, answers=1))
+    assert found and found[2].startswith("no connection since ") and "the values shown are from that time" in found[2]
+    # values stay as last seen
+    assert _shown(_page_on(state, history, answers=1))["samples"] == "10000"
+    found = status.search(_page_on(state, history, answers=0))
+    assert found and found[2].startswith("no connection: is servoid live running"), found[2]
 
 
 @pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "

@@ -140,13 +140,35 @@ function drawHistory(h) {
   charts.error.setData([x, h.output_error_rms]);
 }
 
+let last = null;     // the last state the server sent, and when (the page's clock)
+let lastAt = null;
+
+// the server gone: servoid live closes its dashboard when the run ends, so a page that had seen the end says so
+// (it read "no connection" over the run's end), and one that had not says what it last saw and when
+function lostConnection() {
+  const st = $("status");
+  if (last && !last.running) {
+    st.textContent = "ended: " + last.ended + " (the server has closed; the run's result.json holds its estimates)";
+    st.className = "status ended";
+  } else {
+    st.textContent = last
+      ? "no connection since " + lastAt.toLocaleTimeString() + ": the run may have ended (servoid live closes its " +
+        "dashboard then and writes result.json) or the link to it failed; the values shown are from that time"
+      : "no connection: is servoid live running with this --http address?";
+    st.className = "status";
+  }
+}
+
 async function poll() {
   try {
     const r = await fetch("/api/state", {cache: "no-store"});
-    render(await r.json());
+    if (!r.ok) throw new Error("HTTP " + r.status);
+    const state = await r.json();
+    render(state);
+    last = state;
+    lastAt = new Date();
   } catch (e) {
-    $("status").textContent = "no connection";
-    $("status").className = "status";
+    lostConnection();
   }
 }
 
