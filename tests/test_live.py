@@ -1395,6 +1395,28 @@ def test_the_page_says_the_run_ended_when_its_server_closes_after_the_end():
 
 @pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
                                                  ".ci/run installs it)")
+def test_parameters_named_error_or_constructor_get_charts_of_their_own():
+    """A parameter may be called by any identifier: one called "error" took the output error's chart (drawn over
+    with the rms, the output error had none), and one called "constructor" found the charts object's own member and
+    got no chart at all.  Each now has its chart, scaled to its own estimate, beside the output error's."""
+    import re
+
+    state, history = _a_joints_state_and_history(0.0)
+    rename = {"visc": "error", "grav": "constructor"}
+    for key in ("parameters", "std"):
+        state[key] = {rename[k]: v for k, v in state[key].items()}
+        history[key] = {rename[k]: v for k, v in history[key].items()}
+    dom = _page_on(state, history)
+    for name in rename.values():
+        found = re.search(rf'id="chart-{name}" data-ymin="([^"]+)" data-ymax="([^"]+)"', dom)
+        assert found, (name, dom[:3000])
+        values = history["parameters"][name]
+        assert float(found[1]) <= min(values) and float(found[2]) >= max(values)
+    assert 'id="chart-output-error"' in dom and dom.count('class="uplot') == 3
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get install chromium; "
+                                                 ".ci/run installs it)")
 def test_a_machine_on_the_unix_epoch_clock_gets_a_readable_time_axis_and_t():
     """A controller that stamps its samples with the Unix time: before, the header read "t 1.76664e+9 s" for the whole
     run and the charts' tick labels (1,766,636,001.5 ...) ran into each other.  Now t is shown to the sample and the

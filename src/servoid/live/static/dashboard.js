@@ -3,8 +3,10 @@
 const $ = (id) => document.getElementById(id);
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"];
 let names = null;
-const charts = {};
-const ranges = {};   // each estimate chart's y range (estimateRange)
+// keyed by parameter name (any identifier: "constructor" or "toString" found an Object's own member and drew
+// nothing) and "output-error", which no parameter can be called (a parameter "error" took the output error's chart)
+const charts = Object.create(null);
+const ranges = Object.create(null);   // each estimate chart's y range (estimateRange)
 
 function text(v, digits) {
   if (v === null || v === undefined) return "\u2013";
@@ -136,8 +138,9 @@ function drawHistory(h) {
     div.dataset.xmin = String(xs.min);
     div.dataset.xmax = String(xs.max);
   });
-  if (!charts.error) chart("error", "output error (rms per history point)", [{label: "rms", stroke: "#444", width: 1}], []);
-  charts.error.setData([x, h.output_error_rms]);
+  const oe = "output-error";
+  if (!charts[oe]) chart(oe, "output error (rms per history point)", [{label: "rms", stroke: "#444", width: 1}], []);
+  charts[oe].setData([x, h.output_error_rms]);
 }
 
 let last = null;     // the last state the server sent, and when (the page's clock)
