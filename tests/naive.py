@@ -20,7 +20,8 @@ def regressor(codes, params, x, v, u):
         elif func == 0:
             out.append(coef * sig[s] ** power)
         else:
-            out.append(coef * FUNCS[func](scale * sig[s]))
+            # a product: the function times the signal's power - 1
+            out.append(coef * FUNCS[func](scale * sig[s]) * sig[s] ** (power - 1))
     return np.array(out, dtype=float)
 
 
@@ -59,11 +60,19 @@ def observer_substeps(theta, codes, params, x, v, wo, h, step_rho=1.0, most=64):
     """The observer's RK4 substeps for one sample: ceil(h rho / step_rho) in [1, most], rho a bound of the
     largest |eigenvalue| of the field's Jacobian [[-l1, 1], [a_x - l2, a_v]] from the terms' slope bounds."""
     slope = {0: 0.0, 1: 0.0}
+    sup = {1: 1.0, 2: 1.0, 3: 1.0, 4: 1.0, 6: np.pi / 2}       # sup |f| of sin, cos, tanh, sign, atan
     for (signal, power, func), (scale, coef), th in zip(codes, params, theta):
-        if signal not in (0, 1) or func == 4:            # input, constant, sign: no slope counted
+        if signal not in (0, 1) or (func == 4 and power == 1):   # input, constant, sign: no slope counted
             continue
         z = abs(x) if signal == 0 else abs(v)
-        slope[signal] += abs(th * coef) * (power * z ** (power - 1) if func == 0 else abs(scale))
+        if func == 0:
+            d = power * z ** (power - 1)
+        else:
+            # z^k f(scale z): k z^(k-1) sup|f| + z^k |scale| sup|f'| (sign: no slope of its own)
+            k = power - 1
+            top = abs(scale) * z if func == 5 else sup[func]
+            d = (k * z ** (k - 1) * top if k else 0.0) + z ** k * (0.0 if func == 4 else abs(scale))
+        slope[signal] += abs(th * coef) * d
     l1, l2 = 2 * wo, wo * wo
     tr, det = l1 + slope[1], l2 + slope[0] + l1 * slope[1]
     rho = tr / 2 + np.sqrt(tr * tr / 4 + det)

@@ -24,6 +24,11 @@ from servoid.models import Regressor, parse_term
         ("-atan(2*velocity)", 0.0, 1.0, 0.0, -math.atan(2.0)),
         ("-1e-3*position^2", 3.0, 0.0, 0.0, -9e-3),
         ("sign(velocity)", 0.0, 0.0, 0.0, 0.0),
+        ("-velocity*abs(velocity)", 0.0, -1.5, 0.0, 2.25),
+        ("-abs(velocity)*velocity", 0.0, 1.5, 0.0, -2.25),
+        ("0.5*velocity^2*sign(velocity)", 0.0, -2.0, 0.0, -2.0),
+        ("position*cos(2*position)", 0.3, 0.0, 0.0, 0.3 * math.cos(0.6)),
+        ("-tanh(10*velocity)*velocity^2", 0.0, 0.1, 0.0, -math.tanh(1.0) * 0.01),
     ],
 )
 def test_term_values(text, x, v, u, expected):
@@ -57,6 +62,44 @@ def test_regressor_kernel_matches_numpy_twin(rng):
         np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
 
 
+def test_a_product_of_a_power_and_a_function_of_one_signal_is_a_term(rng):
+    """A quadratic drag ``d v |v|`` (a fan, a propeller, a fluid damper) was refused ("a product of signals is not a
+    term"), so its plant could not be modelled.  A power of a signal times a function of the same signal, in either
+    order, is now a term: the kernel, its column twin and the written-out twin agree to the last bit (the column
+    twin and the kernel) and to rounding (the written-out one); a product of two signals is still refused and says
+    it cannot be written."""
+    reg = Regressor.parse(["-velocity*abs(velocity)", "-abs(velocity)*velocity^2", "-velocity^3*sign(velocity)",
+                           "position*cos(0.5*position)", "-tanh(10*velocity)*velocity", "atan(2*input)*input^2"])
+    assert [t.power for t in reg.terms] == [2, 3, 4, 2, 2, 3]
+    x, v, u = 3.0 * rng.normal(size=(3, 200))
+    cols = reg(x, v, u)
+    exact = [0, 1, 2]           # no transcendental function (numpy's vector tanh or cos may round otherwise)
+    for k in range(200):
+        assert np.array_equal(cols[k, exact], reg(x[k], v[k], u[k])[exact])
+        np.testing.assert_allclose(cols[k], reg(x[k], v[k], u[k]), rtol=1e-15, atol=1e-15)
+        np.testing.assert_allclose(cols[k], naive_regressor(reg.codes, reg.params, x[k], v[k], u[k]), rtol=1e-14,
+                                   atol=1e-14)
+    np.testing.assert_allclose(cols[:, 0], -v * np.abs(v), rtol=1e-15)
+    np.testing.assert_allclose(cols[:, 3], x * np.cos(0.5 * x), rtol=1e-15)
+    for bad in ("velocity*sign(position)", "-input*cos(position)"):
+        with pytest.raises(TermError, match="a product reads one signal in both factors.*cannot be written as a term"):
+            parse_term(bad)
+
+
+def test_proportional_products_are_refused_as_one_column():
+    """``velocity*abs(velocity)`` and ``velocity^2*sign(velocity)`` are the same column (v |v|): a model with both
+    can never separate their parameters, and is refused as two terms that are the same function are."""
+    from servoid.errors import ConfigError
+    from servoid.models.plant import Plant
+
+    for pair in (["-velocity*abs(velocity)", "-velocity^2*sign(velocity)"],
+                 ["-velocity*abs(velocity)", "-abs(2*velocity)*velocity"],
+                 ["abs(velocity)", "velocity*sign(velocity)"]):
+        with pytest.raises(ConfigError, match="the same function of the same signal"):
+            Plant(("p", "q"), tuple(pair))
+    Plant(("p", "q"), ("-abs(velocity)", "-velocity*abs(velocity)"))      # |v| and v |v|: two columns
+
+
 def test_columns_equal_scalar_evaluation(rng):
     reg = Regressor.parse(["-velocity", "input", "-sin(position)", "-tanh(20*velocity)", "1", "-position^3"])
     x, v, u = rng.normal(size=(3, 40))
@@ -85,7 +128,7 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
     ("x''", "the acceleration is the model's left side (x'' = theta . phi), not a term"),
     ("u", "write 'u' as 'input'"),
     ("-Position", "write 'Position' as 'position'"),
-    ("-velocity*abs(velocity)", "a term reads one signal once: a product of signals"),
+    ("velocity*abs(velocity)*velocity", "a product is a power of the signal times one function of it"),
     ("1+position", "a sum is several terms, one parameter each"),
     ("-sin(position + 0.1)", "a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not "
                              "a term; sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and "
@@ -97,3 +140,55 @@ def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
         parse_term(bad)
     assert f"is not understood: {hint}" in str(exc.value) or f"; {hint}" in str(exc.value)
     assert "Allowed:" in str(exc.value)
+
+
+def test_a_plant_with_quadratic_drag_is_identified_by_every_main_method():
+    """A pendulum in a fluid, ``x'' = -a v - d v |v| - c sin x + b u``: simulated and identified with the defaults,
+    every main method ends within 1 % of each parameter (the drag term could not be written before)."""
+    import copy
+
+    import servoid
+    from servoid.io.config import parse_config
+
+    raw = {"plant": {"parameters": ["a", "d", "c", "b"],
+                     "regressor": ["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input"],
+                     "theta": [0.4, 0.8, 6.0, 40.0]},
+           "controller": {"kp": 2.0, "kd": 0.15, "reference_velocity": True},
+           "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [0.7, 1.9, 4.1]},
+           "sensor": {"encoder_ppr": 4000, "seed": 3},
+           "simulation": {"duration": 12.0, "sample_time": 0.001},
+           "identifier": {"theta0": [0.6, 0.5, 8.0, 30.0], "uncertainty": "none"}}
+    cfg = parse_config(copy.deepcopy(raw))
+    log = servoid.simulate(cfg)
+    truth = np.array(raw["plant"]["theta"])
+    for method in ("proposed", "rls", "batch-ls"):
+        theta = servoid.identify(log, cfg, method).theta
+        assert np.max(np.abs(theta - truth) / truth) < 0.01, (method, theta)
+
+
+def test_the_bounds_of_a_products_slope_hold(rng):
+    """The observer's substep bound and the Lyapunov margin's Lipschitz constant of a product ``z^k f(s z)`` bound
+    its slope, measured by differences, and the compiled bound equals its written-out twin."""
+    from naive import observer_substeps as naive_observer_substeps
+
+    from servoid.diagnostics import lipschitz_constant
+    from servoid.estimators.observer_kernels import observer_substeps
+
+    texts = ["velocity*abs(velocity)", "velocity^2*sign(velocity)", "position*cos(3*position)",
+             "position^2*atan(2*position)", "velocity*tanh(5*velocity)"]
+    R = 1.7
+    z = np.linspace(-R, R, 20001)
+    for text in texts:
+        t = parse_term(text)
+        col = Regressor((t,))
+        zs = (z, 0 * z, 0 * z) if t.signal == 0 else (0 * z, z, 0 * z)
+        f = col(*zs)[:, 0]
+        slope = np.max(np.abs(np.diff(f) / np.diff(z)))
+        assert slope <= lipschitz_constant(t, R) * (1 + 1e-9), text
+    reg = Regressor.parse(texts)
+    for _ in range(200):
+        theta = rng.normal(size=len(texts)) * 10
+        x, v = rng.normal(scale=3.0, size=2)
+        h = float(rng.choice([1e-3, 5e-3]))
+        assert observer_substeps(theta, reg.codes, reg.params, x, v, 120.0, 3600.0, h) == \
+            naive_observer_substeps(theta, reg.codes, reg.params, x, v, 60.0, h)

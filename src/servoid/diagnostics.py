@@ -201,16 +201,21 @@ def record_gram(phi: np.ndarray, active: np.ndarray, chunk: int = 1 << 16) -> tu
 def lipschitz_constant(term, position_range: float = 1.0) -> float:
     """Lipschitz constant of a nonlinear term's function (``inf`` for ``sign``).
 
-    Powers ``x^n`` are only locally Lipschitz: ``n max|x|^(n-1)`` over ``|x| <= position_range``.
+    Powers ``x^n`` are only locally Lipschitz: ``n max|x|^(n-1)`` over ``|x| <= position_range``; so is a product
+    ``x^k f(s x)``: ``k R^(k-1) sup|f| + R^k sup|f'|`` over ``|x| <= R``.
     """
     if term.signal == CONSTANT:
         return 0.0
     if term.func == 0:
         return 0.0 if term.power == 1 else term.power * position_range ** (term.power - 1)
     name = FUNCTIONS[term.func - 1]
-    if name == "sign":
-        return math.inf
-    return abs(term.scale)
+    k, R, s = term.power - 1, position_range, abs(term.scale)
+    if k == 0:
+        return math.inf if name == "sign" else s
+    # sup |f| and sup |f'| over |x| <= R (sign: no slope off 0, and x^k sign(x) has none at 0 for k >= 1)
+    top = {"abs": s * R, "atan": math.pi / 2}.get(name, 1.0)
+    slope = 0.0 if name == "sign" else s
+    return k * R ** (k - 1) * top + R ** k * slope
 
 
 @dataclass(frozen=True)

@@ -163,16 +163,16 @@ def candidates(regressor: Regressor, velocity_rms: float) -> list[str]:
                "velocity^3"]
     # the model's friction terms' sharpness in units of 1 / rms velocity (sign: infinitely sharp)
     have_k = [math.inf if t.func == 1 + FUNCTIONS.index("sign") else abs(t.scale) * vr
-              for t in regressor.terms if t.signal == 1 and t.func in _FRICTION_FUNCS]
+              for t in regressor.terms if t.signal == 1 and t.func in _FRICTION_FUNCS and t.power == 1]
     for k in FRICTION_SHARPNESS:
         if not any(k / SHARPNESS_BAND <= kk <= k * SHARPNESS_BAND for kk in have_k):
             library.append(f"tanh({float(f'{k / vr:.3g}')!r}*velocity)")
     library.append("input")
-    have = {(t.signal, t.func, t.power if t.func == 0 else 0) for t in regressor.terms}
+    have = {(t.signal, t.func, t.power) for t in regressor.terms}
     out = []
     for text in library:
         t = parse_term(text)
-        if t.func not in _FRICTION_FUNCS and (t.signal, t.func, t.power if t.func == 0 else 0) in have:
+        if t.func not in _FRICTION_FUNCS and (t.signal, t.func, t.power) in have:
             continue
         out.append(text)
     return out
@@ -214,7 +214,7 @@ PERIODIC_ALONE = 0.9
 
 def _periodic_scales(regressor: Regressor) -> list[float]:
     """The scales ``k`` of the model's own ``sin(k x)`` and ``cos(k x)`` terms."""
-    return sorted({abs(t.scale) for t in regressor.terms if t.signal == 0 and t.func in (1, 2)})
+    return sorted({abs(t.scale) for t in regressor.terms if t.signal == 0 and t.func in (1, 2) and t.power == 1})
 
 
 def periodic_grid(position_range: float, slow_speed: float, cutoff_hz: float, regressor: Regressor,

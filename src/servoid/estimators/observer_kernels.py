@@ -65,7 +65,8 @@ def observer_substeps(theta, codes, params, x, v, l1, l2, h):
 
     ``s_v, s_x`` bounds of ``|d (theta . phi) / dv|`` and ``|d (theta . phi) / dx|``: ``|theta_i coef_i scale_i|`` for
     a term ``f(scale z)`` with ``|f'| <= 1`` (sin, cos, tanh, atan, abs), ``|theta_i coef_i| n |z|^(n-1)`` for
-    ``z^n``; ``sign`` (a jump, no slope) counts 0.  A sharp friction term ``fc tanh(k v)`` makes ``s_v = fc k``:
+    ``z^n``, ``|theta_i coef_i| (k |z|^(k-1) sup|f| + |z|^k |scale| sup|f'|)`` for a product ``z^k f(scale z)``
+    (``sup|f|`` 1, ``pi / 2`` for atan, ``|scale z|`` for abs); ``sign`` (a jump, no slope) counts 0.  A sharp friction term ``fc tanh(k v)`` makes ``s_v = fc k``:
     at a low sample rate one step of ``h`` would leave RK4's stability region (``h fc k > 2.785``; a zoo plant at
     200 Hz: ``h fc k = 3.2`` with the true parameters, 22 with early estimates).
     """
@@ -76,15 +77,21 @@ def observer_substeps(theta, codes, params, x, v, l1, l2, h):
         if s != 0 and s != 1:
             continue
         func = codes[i, 2]
-        if func == 4:
+        if func == 4 and codes[i, 1] == 1:
             continue
         c = abs(theta[i] * params[i, 1])
+        n = codes[i, 1]
+        z = abs(x) if s == 0 else abs(v)
         if func == 0:
-            n = codes[i, 1]
-            z = abs(x) if s == 0 else abs(v)
             slope = c * n * z ** (n - 1) if n > 1 else c
-        else:
+        elif n == 1:
             slope = c * abs(params[i, 0])
+        else:
+            # a product z^k f(scale z), k = n - 1: |d/dz| <= k |z|^(k-1) |f| + |z|^k |scale| sup|f'| at the state
+            k = n - 1
+            sc = abs(params[i, 0])
+            top = sc * z if func == 5 else (0.5 * math.pi if func == 6 else 1.0)
+            slope = c * (k * z ** (k - 1) * top + z ** k * (0.0 if func == 4 else sc))
         if s == 0:
             sx += slope
         else:

@@ -4,7 +4,8 @@ Plain functions of arrays and scalars, compiled lazily by numba on first call
 (``cache=True``: later processes load them from disk).  The regressor codes are those
 of :class:`servoid.models.terms.Regressor`: ``codes[i] = (signal, power, func)`` with
 signal -1 for the constant term, func 0 for none and ``1 + index`` into
-``("sin", "cos", "tanh", "sign", "abs", "atan")``; ``params[i] = (scale, coef)``.
+``("sin", "cos", "tanh", "sign", "abs", "atan")``; ``params[i] = (scale, coef)``.  A term with a function is
+``coef * z^(power - 1) * func(scale z)`` (power 1: the function alone; 2: ``velocity*abs(velocity)``).
 Both the plant and the estimation system (6) are advanced with :func:`rk4_hold`.
 """
 
@@ -38,20 +39,23 @@ def term_value(codes, params, i, position, velocity, input):
             f *= z
         return coef * f
     # coef * func(scale * z)
-    z = params[i, 0] * z
+    w = params[i, 0] * z
     # numpy's scalar functions: NaN (not an exception) for inf, compiled or not
     if func == 1:
-        f = np.sin(z)
+        f = np.sin(w)
     elif func == 2:
-        f = np.cos(z)
+        f = np.cos(w)
     elif func == 3:
-        f = np.tanh(z)
+        f = np.tanh(w)
     elif func == 4:
-        f = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+        f = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
     elif func == 5:
-        f = abs(z)
+        f = abs(w)
     else:
-        f = np.arctan(z)
+        f = np.arctan(w)
+    # a product, coef * z^(power - 1) * func(scale * z) (power 1: the function alone)
+    for _ in range(codes[i, 1] - 1):
+        f *= z
     return coef * f
 
 

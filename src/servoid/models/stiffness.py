@@ -35,11 +35,11 @@ _SLOPE_OF_SCALE = {"sin", "cos", "tanh", "atan", "abs"}
 def term_slope(term: Term) -> float:
     """``sup |d term / d signal|`` over every value of its signal: ``|coef|`` for ``coef * signal``,
     ``|coef scale|`` for ``sin, cos, tanh, atan, abs`` of ``scale * signal``, 0 for a constant; inf where it
-    is unbounded (``sign``, a power of 2 or more)."""
+    is unbounded (``sign``, a power of 2 or more, a product such as ``velocity*abs(velocity)``)."""
     if term.signal == CONSTANT:
         return 0.0
-    if term.func == 0:
-        return abs(term.coef) if term.power == 1 else math.inf
+    if term.func == 0 or term.power > 1:
+        return abs(term.coef) if term.func == 0 and term.power == 1 else math.inf
     return abs(term.coef * term.scale) if FUNCTIONS[term.func - 1] in _SLOPE_OF_SCALE else math.inf
 
 

@@ -7,13 +7,19 @@ regressor can be evaluated by plain functions of arrays and scalars.
 Grammar (whitespace is ignored)::
 
     term     := [sign] [coef "*"] factor | [sign] number
-    factor   := signal ["^" integer] | func "(" [scale "*"] signal ")"
+    factor   := power | call | power "*" call | call "*" power
+    power    := signal ["^" integer]
+    call     := func "(" [scale "*"] signal ")"
     signal   := "position" | "velocity" | "input"
     func     := "sin" | "cos" | "tanh" | "sign" | "abs" | "atan"
     sign     := "+" | "-"
 
+A product reads one signal in both of its factors: ``velocity*abs(velocity)`` (a quadratic drag,
+``v |v|``), ``velocity^2*sign(velocity)`` (the same), ``position*cos(position)``.  A product of two
+signals (``input*cos(position)``) is not a term.
+
 Examples: ``-velocity``, ``input``, ``-sin(position)``, ``-tanh(20*velocity)``,
-``-sign(velocity)``, ``-position^3``, ``0.5*input``, ``1``.
+``-sign(velocity)``, ``-position^3``, ``-velocity*abs(velocity)``, ``0.5*input``, ``1``.
 """
 
 from __future__ import annotations
@@ -53,11 +59,17 @@ _TERM_RE = re.compile(
     rf"(?:(?P<sig>{_SIGNAL})(?:\^(?P<pow>\d+))?"
     rf"|(?P<func>{_FUNC})\((?:(?P<scale>{_NUMBER})\*)?(?P<arg>{_SIGNAL})\))$)"
 )
+_CALL = rf"(?P<func>{_FUNC})\((?:(?P<scale>{_NUMBER})\*)?(?P<arg>{_SIGNAL})\)"
+_POWER = rf"(?P<sig>{_SIGNAL})(?:\^(?P<pow>\d+))?"
+#: A power of a signal times a function of a signal, in either order (the product form of the grammar).
+_PRODUCT_RES = tuple(re.compile(rf"^(?P<sign>[+-])?(?:(?P<coef>{_NUMBER})\*)?{a}\*{b}$")
+                     for a, b in ((_POWER, _CALL), (_CALL, _POWER)))
 
 
 @dataclass(frozen=True)
 class Term:
-    """One parsed regressor term ``coef * func(scale * signal)`` or ``coef * signal^power``.
+    """One parsed regressor term ``coef * signal^power``, ``coef * func(scale * signal)`` or the product
+    ``coef * signal^(power - 1) * func(scale * signal)``.
 
     Attributes
     ----------
@@ -66,7 +78,8 @@ class Term:
     signal : int
         Index into :data:`SIGNALS`, or ``-1`` for the constant term.
     power : int
-        Integer power of the signal (1 when a function is applied).
+        Integer power of the signal; with a function, one more than the power of the signal that multiplies
+        it (1: the function alone; 2: ``velocity*abs(velocity)``).
     func : int
         0 for none, else ``1 + index`` into :data:`FUNCTIONS`.
     scale : float
@@ -128,8 +141,11 @@ def _term_hint(src: str) -> str:
     outside = re.sub(r"\([^()]*\)", "()", src)
     if re.search(r"[^eE+-][+-]", outside):
         hints.append("a sum is several terms, one parameter each")
-    elif sum(n in SIGNALS or _ALIASES.get(n) in SIGNALS for n in names) > 1 or len(known) > 2:
-        hints.append("a term reads one signal once: a product of signals (velocity*abs(velocity)) is not a term")
+    elif len({n if n in SIGNALS else _ALIASES.get(n) for n in names} & set(SIGNALS)) > 1:
+        hints.append("a term reads one signal: a product of two signals (input*cos(position)) is not a term")
+    elif len(known) > 2:
+        hints.append("a product is a power of the signal times one function of it (velocity*abs(velocity), "
+                     "velocity^2*sign(velocity)), with the coefficient first")
     elif re.search(r"\([^()]*[+-][^()]*\)", src.lstrip("+-")) and not re.fullmatch(r"[+-]?[\d.eE+-]+", src):
         hints.append("a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not a term; "
                      "sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and -cos(position)")
@@ -151,10 +167,14 @@ def parse_term(text: str) -> Term:
     src = re.sub(r"\s+", "", text)
     m = _TERM_RE.match(src)
     if not m:
+        product = next((p.match(src) for p in _PRODUCT_RES if p.match(src)), None)
+        if product is not None:
+            return _product_term(text, product)
         raise TermError(
             f"regressor term {text!r} is not understood{_term_hint(src)}. Allowed: [sign][coef*]signal[^n] with signal in "
-            f"{', '.join(SIGNALS)}; [sign][coef*]func([scale*]signal) with func in {', '.join(FUNCTIONS)}; "
-            f"or a number such as 1. Examples: '-velocity', '-tanh(20*velocity)', '-position^3', '1'."
+            f"{', '.join(SIGNALS)}; [sign][coef*]func([scale*]signal) with func in {', '.join(FUNCTIONS)}; the product "
+            f"[sign][coef*]signal[^n]*func([scale*]signal) of one signal; or a number such as 1. Examples: '-velocity', "
+            f"'-tanh(20*velocity)', '-position^3', '-velocity*abs(velocity)', '1'."
         )
     sgn = -1.0 if m["sign"] == "-" else 1.0
     if m["const"] is not None:
@@ -174,6 +194,26 @@ def parse_term(text: str) -> Term:
     if scale == 0.0:
         raise TermError(f"regressor term {text!r}: scale 0 makes the term constant; use '1' instead")
     return Term(text, SIGNALS.index(m["arg"]), 1, 1 + FUNCTIONS.index(m["func"]), scale, coef)
+
+
+def _product_term(text: str, m) -> Term:
+    """The term of a match of :data:`_PRODUCT_RES`: ``coef * signal^n * func(scale * signal)``."""
+    if m["sig"] != m["arg"]:
+        raise TermError(f"regressor term {text!r}: a product reads one signal in both factors, and this one reads "
+                        f"{m['sig']} and {m['arg']}: a product of two signals (a gain that depends on the position, "
+                        "input*cos(position)) cannot be written as a term; the model's terms are functions of one "
+                        "signal each, such as velocity*abs(velocity)")
+    coef = (-1.0 if m["sign"] == "-" else 1.0) * (float(m["coef"]) if m["coef"] else 1.0)
+    if coef == 0.0:
+        raise TermError(f"regressor term {text!r} has a zero coefficient; its parameter could never be identified")
+    power = int(m["pow"]) if m["pow"] else 1
+    if power < 1 or power > 8:
+        raise TermError(f"regressor term {text!r}: power {power} of the product's signal is outside 1..8")
+    scale = float(m["scale"]) if m["scale"] else 1.0
+    if scale == 0.0:
+        raise TermError(f"regressor term {text!r}: scale 0 makes the function constant; write {m['sig']}^{power} "
+                        "times a number instead")
+    return Term(text, SIGNALS.index(m["sig"]), power + 1, 1 + FUNCTIONS.index(m["func"]), scale, coef)
 
 
 @dataclass(frozen=True)
@@ -243,5 +283,10 @@ def evaluate_regressor_columns(codes, params, position, velocity, input) -> np.n
                 f = f * z
             out[:, i] = coef * f
         else:
-            out[:, i] = coef * _VECTOR_FUNCS[func - 1](scale * sig[s])
+            z = np.asarray(sig[s], dtype=float)
+            f = _VECTOR_FUNCS[func - 1](scale * z)
+            # a product: the function times the signal's power - 1, in the kernel's order
+            for _ in range(int(power) - 1):
+                f = f * z
+            out[:, i] = coef * f
     return out
