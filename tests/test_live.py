@@ -695,7 +695,8 @@ def test_clean_replay_equals_identify_bitwise(bench, tmp_path, live_processes):
     finally:
         rx.close()
     assert isinstance(published["timestamp"], float)
-    assert {"a", "b", "c", "beta", "samples", "dropped"} <= set(published["servoid"])
+    assert {"estimate", "std", "samples", "dropped"} <= set(published["servoid"])
+    assert set(published["servoid"]["estimate"]) == {"a", "b", "c", "beta"}
     res = live.result()
     assert "--samples reached" in text and res["ended"] == "--samples reached"
     np.testing.assert_array_equal([res["parameters"][k] for k in bench["config"].plant.parameters], bench["theta"])
@@ -1074,9 +1075,19 @@ def test_publish_message_is_plotjuggler_json():
     state = {"t": 1.0, "parameters": {"a": 1.0}, "std": {"a": None}, "samples": 3, "lag_ms": 0.5}
     body = json.loads(publish_message(state))["servoid"]
     assert json.loads(publish_message(state))["timestamp"] == 1.0
-    assert list(body) == ["a", "a_std", *PUBLISHED] and (body["a"], body["a_std"], body["samples"]) == (1.0, None, 3)
+    assert list(body) == ["estimate", "std", *PUBLISHED]
+    assert (body["estimate"], body["std"], body["samples"]) == ({"a": 1.0}, {"a": None}, 3)
     later = dict(state, std={"a": 0.1}, dropped=2, rate_hz=1000.0, excitation=0.3, output_error_rms=0.01)
     assert list(json.loads(publish_message(later))["servoid"]) == list(body)
+
+
+def test_published_parameters_named_like_a_count_or_a_std_keep_their_values():
+    """A parameter called "samples" was overwritten by the count of samples, and one called "b_std" by the std of
+    "b", in the one object every value shared; each now keeps its own series."""
+    state = {"t": 1.0, "parameters": {"samples": 0.5, "b": 2.0, "b_std": 3.0},
+             "std": {"samples": 0.01, "b": 0.02, "b_std": 0.03}, "samples": 1000}
+    body = json.loads(publish_message(state))["servoid"]
+    assert body["estimate"] == state["parameters"] and body["std"] == state["std"] and body["samples"] == 1000
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -138,10 +138,11 @@ def publish_message(state: dict) -> bytes:
 
     ``timestamp`` is the machine time of the last sample (PlotJuggler's "use field as timestamp").  Every
     datagram carries the same keys, from the first on: a value not known yet (the std before it is computed) is
-    null.
+    null.  The estimates and their std are objects of their own (``/servoid/estimate/a``, ``/servoid/std/a``)
+    beside the link's counts (``/servoid/samples``): a parameter may be called by any identifier, and one called
+    ``samples`` (or ``b_std`` beside ``b``) was overwritten when all shared one object.
     """
-    body = dict(state["parameters"])
-    body.update({f"{name}_std": v for name, v in state["std"].items()})
+    body = {"estimate": dict(state["parameters"]), "std": dict(state["std"])}
     for key in PUBLISHED:
         body[key] = state.get(key)
     return json_text({"timestamp": state["t"], "servoid": body}).encode("utf-8")
