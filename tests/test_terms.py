@@ -134,6 +134,14 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
                              "a term; sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and "
                              "-cos(position)"),
     ("exp(position)", "'exp' is neither a signal nor a function"),
+    # a friction written with its sign inside was told of an offset inside the function, a coefficient without its
+    # '*' of a misspelt 'elocity'
+    ("-tanh(-50*velocity)", "a function's scale and signal are unsigned: the sign goes in front"),
+    ("cos(-position)", "a function's scale and signal are unsigned"),
+    ("-tanh(50 velocity)", "a coefficient or a scale multiplies with '*' (50*velocity)"),
+    ("-2sin(position)", "a coefficient or a scale multiplies with '*'"),
+    ("-tanh(velocity/0.02)", "a scale is a factor: write velocity/0.02 as 50*velocity"),
+    ("-2*-velocity", "a term has one sign, in front"),
 ])
 def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
     with pytest.raises(TermError) as exc:

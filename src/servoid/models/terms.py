@@ -130,8 +130,9 @@ def _term_hint(src: str) -> str:
     hints = []
     if "''" in src or any(n.lower() in _ACCELERATION for n in re.findall(r"[A-Za-z_]\w*", src)):
         hints.append("the acceleration is the model's left side (x'' = theta . phi), not a term")
-    names = [n for n in re.findall(r"(?<![\d.])[A-Za-z_]\w*'?", re.sub(r"[A-Za-z_]\w*''", "", src))
-             if n.lower() not in _ACCELERATION]
+    # the numbers out first (their exponent's e is no name; 50velocity is the signal velocity, not 'elocity')
+    bare = re.sub(rf"(?<![\w.]){_NUMBER}", " ", re.sub(r"[A-Za-z_]\w*''", "", src))
+    names = [n for n in re.findall(r"[A-Za-z_]\w*'?", bare) if n.lower() not in _ACCELERATION]
     known = [n for n in names if n in SIGNALS or n in FUNCTIONS]
     for n in names:
         if n in SIGNALS or n in FUNCTIONS:
@@ -139,16 +140,26 @@ def _term_hint(src: str) -> str:
         meant = _ALIASES.get(n) or _ALIASES.get(n.lower()) or (closest(n, SIGNALS + FUNCTIONS) if len(n) > 2 else None)
         hints.append(f"write {n!r} as {meant!r}" if meant else f"{n!r} is neither a signal nor a function")
     outside = re.sub(r"\([^()]*\)", "()", src)
-    if re.search(r"[^eE+-][+-]", outside):
+    if re.search(r"\*[+-]", outside):
+        hints.append("a term has one sign, in front: -2*-velocity is 2*velocity")
+    elif re.search(r"[^eE+-][+-]", outside):
         hints.append("a sum is several terms, one parameter each")
     elif len({n if n in SIGNALS else _ALIASES.get(n) for n in names} & set(SIGNALS)) > 1:
         hints.append("a term reads one signal: a product of two signals (input*cos(position)) is not a term")
     elif len(known) > 2:
         hints.append("a product is a power of the signal times one function of it (velocity*abs(velocity), "
                      "velocity^2*sign(velocity)), with the coefficient first")
+    elif re.search(r"\((?:[^()]*\*)?[+-][^()+-]*\)", src):
+        hints.append("a function's scale and signal are unsigned: the sign goes in front (sin, tanh, sign and atan are "
+                     "odd, -tanh(-50*velocity) is tanh(50*velocity); cos and abs are even, cos(-position) is "
+                     "cos(position))")
     elif re.search(r"\([^()]*[+-][^()]*\)", src.lstrip("+-")) and not re.fullmatch(r"[+-]?[\d.eE+-]+", src):
         hints.append("a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not a term; "
                      "sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and -cos(position)")
+    if re.search(rf"(?<![\w.]){_NUMBER}(?=[A-Za-z_(])", src.replace("e+", "").replace("e-", "")):
+        hints.append("a coefficient or a scale multiplies with '*' (50*velocity)")
+    if "/" in src:
+        hints.append("a scale is a factor: write velocity/0.02 as 50*velocity")
     if src.count("(") != src.count(")"):
         hints.append("its parentheses do not balance")
     return (": " + "; ".join(dict.fromkeys(hints))) if hints else ""
