@@ -3,7 +3,9 @@
 import math
 
 import numpy as np
+import pytest
 
+from servoid.estimators.batch import BATCH_DERIVATIVES
 from servoid.models.physical import PhysicalMap
 from servoid.models.terms import Regressor
 
@@ -98,3 +100,22 @@ def test_the_force_form_batch_ls_gives_the_model_parameters_their_std():
     i = list(res.parameters).index("a")
     # a = Fv / M: at least the larger of the two relative std (they are correlated, so not their root sum of squares)
     assert res.std[i] / res.theta[i] >= 0.5 * max(res.physical_std["Fv"] / res.physical["Fv"], sM / M)
+
+
+@pytest.mark.parametrize("derivatives", BATCH_DERIVATIVES)
+def test_every_batch_ls_source_reports_the_physical_parameters(derivatives):
+    """``[identifier.batch-ls] derivatives = "source"`` reported neither ``physical`` nor ``physical_std`` (the
+    other sources did): the same map of the same estimates, whichever source made them."""
+    import servoid
+    from conftest import example_raw
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 4.0
+    raw["physical"] = {"gain": 2.0, "inertia": "J", "names": {"a": "Fv", "c": "mgl", "beta": "offset"}}
+    raw["identifier"]["batch-ls"] = {"derivatives": derivatives}
+    cfg = servoid.load_config(raw)
+    res = servoid.identify(servoid.simulate(cfg), cfg, "batch-ls")
+    assert res.physical == cfg.physical.to_physical(res.theta, cfg.plant.parameters, cfg.plant.phi)
+    assert set(res.physical_std) == {"J", "Fv", "mgl", "offset"}
+    assert all(math.isfinite(v) and v > 0 for v in res.physical_std.values())
+    assert math.isclose(res.physical["J"], 2.0 / 87.0, rel_tol=0.05)

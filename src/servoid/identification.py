@@ -326,16 +326,15 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
             res, note = _batch_corrected(log, config, cfg)
             theta = np.asarray(res.theta, dtype=float)
             std = np.asarray(res.std, dtype=float).copy()
-            if config.physical:
-                physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
         else:
             res = batch_least_squares(log.position, log.input, log.sample_time, config.plant.phi, **cfg.kwargs())
             theta = np.asarray(res.theta, dtype=float)
             std = np.asarray(res.std, dtype=float).copy()
-            if config.physical:
-                physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
     except ServoidError as exc:
         raise _batch_failure(log, config, exc) from None
+    if config.physical and cfg.form != "force":
+        # every acceleration-form source (derivatives = "source" reported none, and no physical std either)
+        physical = config.physical.to_physical(theta, config.plant.parameters, config.plant.phi)
     n = len(log)
     nan = np.full(n, np.nan)
     hist = EstimatorHistory(np.tile(theta, (n, 1)), nan, np.ones(n, dtype=bool), nan, nan, nan)
