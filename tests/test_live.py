@@ -1452,3 +1452,20 @@ def _check_time_axis(dom, state, history, origin):
         assert x, dom[:2000]
         start = history["t"][0] - origin
         assert float(x[1]) == start and float(x[2]) == pytest.approx(start + span, abs=1e-6), (origin, x.groups())
+
+
+def test_a_session_gives_the_physical_parameters_their_std(bench):
+    """With ``[physical]`` the live result reported the physical values bare ("no std") beside the model parameters'
+    std; now their delta-method std, as identify's without a covariance."""
+    log = bench["log"]
+    raw = copy.deepcopy(bench["config"].raw)
+    raw["physical"] = {"gain": 2.0, "inertia": "J", "names": {"a": "Fv", "c": "mgl", "beta": "offset"}}
+    cfg = parse_config(raw)
+    s = LiveSession(cfg, "proposed", log.sample_time, history_points=64, recent=2000)
+    s.feed(decode(encode_binary(*_columns(log))))
+    s.drain()
+    res = s.identification()
+    assert res.std is not None and set(res.physical) == {"J", "Fv", "mgl", "offset"}
+    want = cfg.physical.to_physical_std(res.theta, res.std, cfg.plant.parameters, cfg.plant.phi)
+    assert res.physical_std == want and all(math.isfinite(v) and v > 0 for v in want.values())
+    assert "no std" not in res.table() and "(std " in res.table()

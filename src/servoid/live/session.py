@@ -736,6 +736,9 @@ class LiveSession:
         theta = self.guard.theta.copy()
         std = self.std.copy() if np.all(np.isfinite(self.std)) else None
         physical = cfg.physical.to_physical(theta, cfg.plant.parameters, cfg.plant.phi) if cfg.physical else None
+        # the live std as identify's (its table said "no std" beside the model parameters' std); no covariance here
+        physical_std = (cfg.physical.to_physical_std(theta, std, cfg.plant.parameters, cfg.plant.phi)
+                        if cfg.physical and std is not None else None)
         truth = cfg.truth_at(self.t) if self.samples else cfg.plant.theta
         truth = None if truth is None else np.array(truth)
         source = self.guard.online.estimator.source_config
@@ -752,7 +755,7 @@ class LiveSession:
         hist = EstimatorHistory(theta[None, :], nan, np.ones(1, dtype=bool), nan, nan, nan, est.diverged)
         return Identification(self.method, est.label, cfg.plant.parameters, theta, est.theta0.copy(), truth,
                               np.array([self.t]), hist, settings, std=std, warnings=self.all_warnings(final=True),
-                              physical=physical)
+                              physical=physical, physical_std=physical_std)
 
     def result_table(self) -> str:
         """The final table, as ``servoid identify`` prints it."""
