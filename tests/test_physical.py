@@ -119,3 +119,75 @@ def test_every_batch_ls_source_reports_the_physical_parameters(derivatives):
     assert set(res.physical_std) == {"J", "Fv", "mgl", "offset"}
     assert all(math.isfinite(v) and v > 0 for v in res.physical_std.values())
     assert math.isclose(res.physical["J"], 2.0 / 87.0, rel_tol=0.05)
+
+
+# a pendulum arm J x'' = K u - b x' - Fc tanh(50 x') - m g l sin(x) with J = 0.02, K = 0.1: theta = P / J
+ARM = Regressor.parse(["-velocity", "-tanh(50*velocity)", "-sin(position)", "input"])
+ARM_NAMES = ("a", "fc", "g", "k")
+ARM_THETA = np.array([0.25, 2.5, 15.0, 5.0])
+
+
+def test_a_known_inertia_gives_the_gain_and_the_forces():
+    """``[physical] inertia_value``: a user who knows J (CAD, a datasheet) and not the drive gain had no way to the
+    physical values (``gain`` was required); K = J theta_k, P_i = J theta_i, each linear in one parameter, so the
+    delta method is the sampled spread exactly."""
+    pm = PhysicalMap(inertia="J", names={"k": "K", "a": "b", "fc": "Fc", "g": "mgl"}, inertia_value=0.02)
+    got = pm.to_physical(ARM_THETA, ARM_NAMES, ARM)
+    want = {"K": 0.1, "b": 0.005, "Fc": 0.05, "mgl": 0.3}
+    assert list(got) == list(want) == pm.physical_names(ARM_NAMES, ARM)
+    assert all(math.isclose(got[k], want[k], rel_tol=1e-12) for k in want)
+    # the gain's map gives the same values where the gain is the known one
+    both = PhysicalMap(gain=0.1, inertia="J", names={"a": "b", "fc": "Fc", "g": "mgl"}).to_physical(ARM_THETA, ARM_NAMES, ARM)
+    assert math.isclose(both["J"], 0.02) and all(math.isclose(both[k], want[k]) for k in ("b", "Fc", "mgl"))
+    np.testing.assert_allclose(pm.to_model(np.array(list(got.values())), ARM), ARM_THETA, rtol=1e-12)
+    rng = np.random.default_rng(11)
+    s = np.array([0.01, 0.05, 0.2, 0.03])
+    cov = np.array([[1, 0.6, 0, 0.7], [0.6, 1, 0, 0], [0, 0, 1, -0.4], [0.7, 0, -0.4, 1]]) * np.outer(s, s)
+    std = pm.to_physical_std(ARM_THETA, None, ARM_NAMES, ARM, cov=cov)
+    draws = rng.multivariate_normal(ARM_THETA, cov, size=20000)
+    mapped = np.array([list(pm.to_physical(d, ARM_NAMES, ARM).values()) for d in draws])
+    for k, v in zip(std, mapped.std(axis=0)):
+        assert math.isclose(std[k], v, rel_tol=0.03), (k, std[k], v)
+    assert math.isclose(std["K"], 0.02 * s[3], rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("section, key", [
+    ({"inertia": "J"}, "physical.gain is missing"),
+    ({"gain": 0.1, "inertia_value": 0.02}, "exactly one of them"),
+    ({"inertia_value": 0.0}, "physical.inertia_value = 0.0: give the inertia"),
+    ({"inertia_value": 0.02, "inertia": "J", "names": {"b": "J"}}, "'J' names the inertia and b (the gain)"),
+])
+def test_physical_wants_the_gain_or_the_inertia(section, key):
+    import servoid
+    from conftest import example_raw
+
+    from servoid.errors import ConfigError
+
+    raw = example_raw("servo-benchmark")
+    raw["physical"] = section
+    with pytest.raises(ConfigError) as exc:
+        servoid.load_config(raw)
+    assert key in str(exc.value)
+
+
+def test_identify_with_a_known_inertia():
+    """End to end: the identified plant's gain and forces from a known inertia, with their std; the force-form
+    batch LS, which needs the gain, says so and what to use."""
+    import servoid
+    from conftest import example_raw
+
+    from servoid.errors import ConfigError
+
+    raw = example_raw("servo-benchmark")          # a = 0.35, b = 87, c = 13.2, beta = 0.5 (per unit inertia)
+    raw["simulation"]["duration"] = 4.0
+    raw["physical"] = {"inertia_value": 0.01, "inertia": "J", "names": {"b": "K", "a": "Fv", "c": "mgl"}}
+    cfg = servoid.load_config(raw)
+    log = servoid.simulate(cfg)
+    res = servoid.identify(log, cfg, "batch-ls")
+    assert list(res.physical) == ["K", "Fv", "mgl", "beta*J"]
+    assert math.isclose(res.physical["K"], 0.87, rel_tol=0.02) and math.isclose(res.physical["mgl"], 0.132, rel_tol=0.02)
+    b = list(res.parameters).index("b")
+    assert math.isclose(res.physical_std["K"], 0.01 * res.std[b], rel_tol=1e-9)
+    raw["identifier"]["batch-ls"] = {"form": "force"}
+    with pytest.raises(ConfigError, match="needs \\[physical\\] gain"):
+        servoid.identify(log, servoid.load_config(raw), "batch-ls")

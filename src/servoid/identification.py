@@ -304,6 +304,11 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
             if pm is None:
                 raise ConfigError("identifier.batch-ls.form", "force",
                                   "the force form (IDIM-LS) needs a [physical] section with the drive gain")
+            if pm.gain is None:
+                raise ConfigError("identifier.batch-ls.form", "force",
+                                  "the force form (IDIM-LS) regresses gain * u and needs [physical] gain; with the "
+                                  "inertia given (inertia_value), use form = \"acceleration\", whose physical values "
+                                  "are mapped from the model parameters")
             names = pm.physical_names(config.plant.parameters, config.plant.phi)
             res = inverse_dynamics_least_squares(log.position, log.input, log.sample_time, config.plant.phi,
                                                  gain=pm.gain, input_term=pm.input_index(config.plant.phi), names=names,

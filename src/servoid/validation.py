@@ -273,8 +273,10 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     codes, params = config.plant.phi.codes, config.plant.phi.params
     a_sim = np.array([_acc(theta, codes, params, out.true_position[k], out.true_velocity[k], out.input[k], work)
                       for k in range(m)])
-    gain = config.physical.gain if config.physical else 1.0
-    force_name = "force" if config.physical else "input"
+    # the force where the gain is known ([physical] inertia_value leaves it an estimate: the input is compared)
+    known = config.physical is not None and config.physical.gain is not None
+    gain = config.physical.gain if known else 1.0
+    force_name = "force" if known else "input"
     measured = _measured(log.position[:m], gain * log.input[:m], h, lp, force_name)
     simulated = {"position": out.true_position[:m], "velocity": out.true_velocity[:m], "acceleration": a_sim,
                  force_name: gain * out.input[:m]}

@@ -62,7 +62,7 @@ _SECTIONS = {
     "identifier": {"method", "theta0", "initial_state", "differentiator", "tolerance", "uncertainty", "twins",
                    "change", "weights"},
     "log": set(LOG_COLUMNS) | set(LOG_OPTION_KEYS),
-    "physical": {"gain", "inertia", "names"},
+    "physical": {"gain", "inertia", "names", "inertia_value"},
     "faults": {"spike", "max_gap", "frozen_time", "frozen_motion", "change_ratio", "change_time", "change_memory", "reset_factor",
                "bounds", "diverge"},
 }
@@ -350,8 +350,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     phys = _section(raw, "physical")
     physical = None
     if phys:
-        if "gain" not in phys:
-            raise ConfigError("physical.gain", None, "required: the drive gain (force or torque per unit input)")
+        if "gain" not in phys and "inertia_value" not in phys:
+            raise ConfigError("physical.gain", None, "required: the drive gain (force or torque per unit input), or "
+                              "inertia_value where the inertia is the number you know")
         physical = _build(PhysicalMap, "physical", phys)
         bad = sorted(set(physical.names) - set(plant.parameters))
         if bad:
