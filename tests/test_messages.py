@@ -335,6 +335,29 @@ def test_an_estimation_system_that_diverges_on_a_wrong_signed_input_gain_says_so
                for w in res.warnings)
 
 
+def test_an_estimation_system_that_survives_a_wrong_signed_input_gain_says_so_too():
+    """On the servo benchmark the flipped gain does not diverge: proposed ended at b = 380 for 87 (a = -15 for 0.35)
+    without a word (uncertainty "none"); the start's fault is named whatever the end, and only where it was made."""
+    from conftest import example_raw
+
+    from servoid.io.config import parse_config
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 4.0
+    raw["identifier"]["uncertainty"] = "none"
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    right = servoid.identify(log, cfg, "proposed")
+    raw["identifier"]["theta0"][1] = -raw["identifier"]["theta0"][1]
+    res = servoid.identify(log, parse_config(raw), "proposed")
+    assert not res.history.diverged
+    assert not any("opposite sign" in w for w in right.warnings)
+    assert any(w.startswith("identifier.theta0 gives the input gain -43.5, of the opposite sign to the controller's "
+                            "kp = 1:") and "may not have recovered" in w for w in res.warnings)
+    # a regression method's theta0 is its prior only: no loop to speak of
+    assert not any("opposite sign" in w for w in servoid.identify(log, parse_config(raw), "rls").warnings)
+
+
 def test_a_batch_ls_cutoff_that_falls_back_on_a_wrong_signed_theta0_says_so():
     """The model-corrected batch LS places its cut-off by the PD loop as theta0 sees it; an input gain of the wrong
     sign gives no loop, and the cut-off fell back to 30 Hz silently (a review: 0.17 % with theta0 right, 1.02 % so)."""

@@ -147,7 +147,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
         "user_gains": gains,
         "runs_as": est.method,
     }
-    warnings = [hist.diverged + _divergence_hint(config)] if hist.diverged else []
+    warnings = _start_warnings(config, method, hist.diverged)
     warnings += [w for w in (est.refusal_warning(len(log)),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
     warnings += _record_checks(log, config, settings["gains"], settings)
@@ -477,6 +477,16 @@ def _divergence_hint(config: Config) -> str:
                 f"{kp:.4g}: the estimation system's PD loop is positive feedback from the start; give theta0 the sign "
                 "of the plant's input gain")
     return ""
+
+
+def _start_warnings(config: Config, method: str, diverged: str | None) -> list[str]:
+    """The divergence's warning with :func:`_divergence_hint`; where the estimation system did not diverge, the hint
+    alone, the input gain of ``theta0`` against ``kp`` being the start's fault whatever the end (a user's arm with the
+    gain's sign flipped ended 16-33 % off, warned only that the residual was far above the noise floor)."""
+    if diverged:
+        return [diverged + _divergence_hint(config)]
+    hint = _divergence_hint(config) if not REGISTRY[method].regression else ""
+    return [hint[2:] + "; the estimates may not have recovered from it"] if hint else []
 
 
 @contextlib.contextmanager
@@ -819,7 +829,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
                 "runs_as": est.method, "faults": dict(online.counts), "fault_events": list(online.events)}
     if log.filled:
         settings["log_filled"] = log.filled
-    warnings = [est.diverged + _divergence_hint(config)] if est.diverged else []
+    warnings = _start_warnings(config, method, est.diverged)
     warnings += [w for w in (log.filled_message(),) if w]
     warnings += [w for w in (est.refusal_warning(n),) if w]
     settings["refused_updates"] = int(est.info.refused) if est.info is not None else 0
