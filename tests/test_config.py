@@ -40,6 +40,9 @@ _DELETE = object()
         ("plant.regressor", ["-velocity", "input"], "plant.regressor"),
         ("plant.parameters", ["a", "a", "c", "beta"], "plant.parameters"),
         ("plant.parameters", _DELETE, "plant.parameters"),
+        # a regressor written as one string was reported as plant.parameters, with the parameters' (correct) value
+        ("plant.regressor", "-velocity", "config: plant.regressor = '-velocity': parameters and regressor must be lists"),
+        ("plant.parameters", "a", "config: plant.parameters = 'a': parameters and regressor must be lists"),
         ("plant.theta", [0.35, 87.0], "plant.theta"),
         ("plant.theta", [0.35, 87.0, "x", 0.5], "plant.theta"),
         ("plant.initial_state", [0.0], "plant.initial_state"),

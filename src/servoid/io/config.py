@@ -280,8 +280,11 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     for k in ("parameters", "regressor"):
         if k not in p:
             raise ConfigError(f"plant.{k}", None, "required: the parameter names and one regressor term per parameter")
-    if not isinstance(p["parameters"], list) or not isinstance(p["regressor"], list):
-        raise ConfigError("plant.parameters", p["parameters"], "parameters and regressor must be lists of strings")
+    for k in ("parameters", "regressor"):
+        if not isinstance(p[k], list):
+            # the key that is not a list (a regressor written as one string was reported as plant.parameters)
+            raise ConfigError(f"plant.{k}", p[k], "parameters and regressor must be lists of strings, e.g. "
+                              "parameters = [\"a\", \"b\"], regressor = [\"-velocity\", \"input\"]")
     # theta's length is the Plant's to check, after the parameters and the regressor agree with each other
     theta = _number_list("plant.theta", p["theta"]) if "theta" in p else None
     x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2)
