@@ -153,6 +153,7 @@ def test_a_known_inertia_gives_the_gain_and_the_forces():
 
 @pytest.mark.parametrize("section, key", [
     ({"inertia": "J"}, "physical.gain is missing"),
+    ({}, "physical.gain is missing"),          # an empty [physical] gave no physical values and no word
     ({"gain": 0.1, "inertia_value": 0.02}, "exactly one of them"),
     ({"inertia_value": 0.0}, "physical.inertia_value = 0.0: give the inertia"),
     ({"inertia_value": 0.02, "inertia": "J", "names": {"b": "J"}}, "'J' names the inertia and b (the gain)"),

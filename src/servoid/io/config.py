@@ -352,7 +352,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     log = LogOptions.from_section(_section(raw, "log"), base)
     phys = _section(raw, "physical")
     physical = None
-    if phys:
+    if "physical" in raw:  # an empty [physical] (its keys forgotten, or commented out) was ignored without a word
         if "gain" not in phys and "inertia_value" not in phys:
             raise ConfigError("physical.gain", None, "required: the drive gain (force or torque per unit input), or "
                               "inertia_value where the inertia is the number you know")
