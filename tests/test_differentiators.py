@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import integrate, signal, special
 
+from servoid.derivatives.algebraic import AlgebraicDifferentiator
 from servoid.derivatives.base import Differentiator
 from servoid.derivatives.compare import (
     BENCHMARK_SPECS,
@@ -466,3 +467,24 @@ def test_benchmark_runs():
 
     tab = run_benchmark()
     assert len(tab.rows) == len(BENCHMARK_SPECS)
+
+
+@pytest.mark.parametrize("d", [
+    pytest.param(lambda: AlgebraicDifferentiator(window=0.2, sample_time=DT), id="algebraic"),
+    pytest.param(lambda: JacobiDifferentiator(window=0.05, sample_time=DT, N=1, delay=np.float64(0.01),
+                                              interpolation_degree=2), id="jacobi-degree-given"),
+    pytest.param(lambda: JacobiDifferentiator(window=0.05, sample_time=DT, alpha=1.5, beta=3), id="jacobi"),
+    pytest.param(lambda: DirtyDerivative(tau=0.01, sample_time=DT), id="dirty"),
+    pytest.param(lambda: CentralDifference(sample_time=DT, lowpass_hz=30.0), id="central"),
+])
+def test_repr_rebuilds_the_same_differentiator(d):
+    # before: AlgebraicDifferentiator printed as <... object at 0x...>, and a Jacobi filter built with
+    # interpolation_degree printed without it (its repr built a filter of other taps)
+    import servoid.derivatives as sd
+
+    d = d()
+    again = eval(repr(d), vars(sd))
+    assert type(again) is type(d) and repr(again) == repr(d)
+    x = np.sin(np.arange(400) * 0.02) + 0.3 * np.arange(400) * DT
+    for a, b in zip(d.run(x), again.run(x)):
+        np.testing.assert_array_equal(a, b)

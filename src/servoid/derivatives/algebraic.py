@@ -336,6 +336,9 @@ class AlgebraicDifferentiator(Differentiator):
         self._k = 0
         self.reset()
 
+    def __repr__(self):
+        return f"AlgebraicDifferentiator(window={self._window!r}, sample_time={self._sample_time!r})"
+
     @property
     def window(self) -> float:
         """Reset period of each estimator (seconds)."""

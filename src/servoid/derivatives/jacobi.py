@@ -427,7 +427,7 @@ class JacobiDifferentiator(Differentiator):
         else:
             raise ServoidError(f"delay = {delay!r}: use 'minimal', 'zero' or a delay in seconds "
                                f"between 0 and window = {self._window!r}")
-        self._delay_choice = delay
+        self._delay_choice = delay if isinstance(delay, str) else float(delay)
         self._theta = float(theta)
         gv = exactness_degree(1, self._N, self._theta, self._alpha, self._beta)
         ga = exactness_degree(2, self._N, self._theta, self._alpha, self._beta)
@@ -440,6 +440,7 @@ class JacobiDifferentiator(Differentiator):
         else:
             q = int(interpolation_degree)
         self._q = q
+        self._q_given = None if interpolation_degree is None else q
         self._M = _window_samples(self._window, self._sample_time, q + 1)
         self._exactness = (min(gv, q), min(ga, q))
         self._delay = 0.5 * self._window * (1.0 - self._theta)
@@ -453,8 +454,10 @@ class JacobiDifferentiator(Differentiator):
         self.reset()
 
     def __repr__(self):
+        # interpolation_degree only when it was given: without it the repr would build another filter
+        q = "" if self._q_given is None else f", interpolation_degree={self._q_given!r}"
         return (f"JacobiDifferentiator(window={self._window!r}, sample_time={self._sample_time!r}, "
-                f"alpha={self._alpha!r}, beta={self._beta!r}, N={self._N!r}, delay={self._delay_choice!r})")
+                f"alpha={self._alpha!r}, beta={self._beta!r}, N={self._N!r}, delay={self._delay_choice!r}{q})")
 
     # -- parameters ----------------------------------------------------------
     @property
