@@ -488,3 +488,17 @@ def test_repr_rebuilds_the_same_differentiator(d):
     x = np.sin(np.arange(400) * 0.02) + 0.3 * np.arange(400) * DT
     for a, b in zip(d.run(x), again.run(x)):
         np.testing.assert_array_equal(a, b)
+
+
+def test_central_difference_takes_numpy_numbers():
+    # before: lowpass_order = np.int64(4) (a value read from an array or a config) was refused as
+    # "lowpass_order = 4: give the Butterworth order as a whole number >= 1", and lowpass_hz = np.float32(10)
+    # as outside 0 - 500 Hz
+    x = np.sin(np.arange(2000) * 0.01)
+    want = CentralDifference(sample_time=DT, lowpass_hz=10.0, lowpass_order=4).run(x)
+    got = CentralDifference(sample_time=DT, lowpass_hz=np.float32(10.0), lowpass_order=np.int64(4)).run(x)
+    for a, b in zip(want, got):
+        np.testing.assert_array_equal(a, b)
+    for bad in (np.True_, 2.0, np.int64(0)):
+        with pytest.raises(ServoidError, match="lowpass_order"):
+            CentralDifference(sample_time=DT, lowpass_order=bad)

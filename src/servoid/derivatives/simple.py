@@ -65,7 +65,7 @@ from servoid.derivatives.base import Differentiator
 from servoid.derivatives.fir_kernels import dirty_step
 from servoid.derivatives.offline import central_difference, zero_phase_lowpass
 from servoid.errors import ServoidError
-from servoid.validators import seconds
+from servoid.validators import is_real, seconds, whole
 
 __all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients"]
 
@@ -196,16 +196,13 @@ class CentralDifference(Differentiator):
         self._set_sample_time(sample_time)
         nyquist = 0.5 / self._sample_time
         if lowpass_hz is not None:
-            if (isinstance(lowpass_hz, bool) or not isinstance(lowpass_hz, (int, float))
-                    or not math.isfinite(lowpass_hz) or not 0.0 < lowpass_hz < nyquist):
+            if not is_real(lowpass_hz) or not math.isfinite(lowpass_hz) or not 0.0 < lowpass_hz < nyquist:
                 raise ServoidError(f"lowpass_hz = {lowpass_hz!r}: give a cut-off in Hz between 0 and the "
                                    f"Nyquist frequency {nyquist:g} Hz, or None for no filtering")
             lowpass_hz = float(lowpass_hz)
-        if isinstance(lowpass_order, bool) or not isinstance(lowpass_order, int) or lowpass_order < 1:
-            raise ServoidError(f"lowpass_order = {lowpass_order!r}: give the Butterworth order as a whole "
-                               "number >= 1 (e.g. 4)")
         self._lowpass_hz = lowpass_hz
-        self._order = int(lowpass_order)
+        self._order = whole(lowpass_order, "lowpass_order", 1, "give the Butterworth order as a whole number >= 1 "
+                            "(e.g. 4)")
 
     def __repr__(self):
         return (f"CentralDifference(sample_time={self._sample_time!r}, lowpass_hz={self._lowpass_hz!r}, "
