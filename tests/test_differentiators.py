@@ -502,3 +502,22 @@ def test_central_difference_takes_numpy_numbers():
     for bad in (np.True_, 2.0, np.int64(0)):
         with pytest.raises(ServoidError, match="lowpass_order"):
             CentralDifference(sample_time=DT, lowpass_order=bad)
+
+
+@pytest.mark.parametrize("feed, name", [
+    (lambda d: d.run(["0.1", "x"]), "positions"),
+    (lambda d: d.run([[0.0, 1.0], [2.0, 3.0]]), "positions"),
+    (lambda d: d.run(None), "positions"),
+    (lambda d: d.update("x"), "position = 'x' at sample 0"),
+    (lambda d: d.update(None), "position = None at sample 0"),
+])
+@pytest.mark.parametrize("make", [
+    lambda: AlgebraicDifferentiator(window=0.02, sample_time=DT),
+    lambda: JacobiDifferentiator(window=0.02, sample_time=DT),
+    lambda: DirtyDerivative(tau=0.01, sample_time=DT),
+], ids=["algebraic", "jacobi", "dirty"])
+def test_input_that_is_not_numbers_is_named(make, feed, name):
+    # before: numpy's "could not convert string to float: 'x'" or float()'s TypeError, naming neither the
+    # argument nor the sample, and a 2-D record a plain ValueError
+    with pytest.raises(ServoidError, match=name):
+        feed(make())

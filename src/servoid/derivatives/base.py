@@ -52,7 +52,11 @@ class Differentiator(ABC):
 
     def _finite(self, position) -> float:
         """``position`` as a float, or a ServoidError that names the sample (a NaN would poison the state)."""
-        x = float(position)
+        try:
+            x = float(position)
+        except (TypeError, ValueError):
+            raise ServoidError(f"position = {position!r} at sample {self._k}: is not a number; pass the position "
+                               "sample as a float") from None
         if not math.isfinite(x):
             raise ServoidError(
                 f"position = {position!r} at sample {self._k}: must be finite; "
@@ -125,9 +129,13 @@ class Differentiator(ABC):
         velocity, acceleration : ndarray, shape (n,)
             Estimates for every sample; NaN for the first :attr:`valid_after`.
         """
-        x = np.asarray(positions, dtype=float)
+        try:
+            x = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ServoidError(f"positions: cannot be read as an array of numbers (got {type(positions).__name__}); "
+                               "pass a 1-D array of position samples") from None
         if x.ndim != 1:
-            raise ValueError(
+            raise ServoidError(
                 f"positions: expected a 1-D array, got shape {x.shape}; "
                 "pass one position signal (use np.ravel or a column of the log)"
             )
