@@ -352,6 +352,29 @@ def test_dirty_noise_gain(rng):
     assert np.nanstd(a[100:]) == pytest.approx(d.noise_gain[1], rel=0.05)
 
 
+@pytest.mark.parametrize("tau", [2e-4, 5e-4, 3e-3, 0.05])
+def test_dirty_noise_gain_is_the_norm_of_its_impulse_responses(tau):
+    # tau < h/2 too (a negative pole), where the responses alternate in sign
+    d = DirtyDerivative(tau=tau, sample_time=DT)
+    x = np.zeros(20000)
+    x[1] = 1.0                                     # the first sample only starts the filter, at rest
+    v, a = d.run(x)
+    assert d.noise_gain == pytest.approx((np.linalg.norm(v[1:]), np.linalg.norm(a[1:])), rel=1e-12)
+
+
+def test_dirty_noise_gain_of_a_long_time_constant_is_immediate():
+    # before: the acceleration's gain convolved two impulse responses truncated at 40 time constants, a cost
+    # that grows as (tau / h)^2: 40 s for tau = 5 s at 1 kHz (and hours at 10 kHz)
+    import time
+
+    d = DirtyDerivative(tau=5.0, sample_time=DT)
+    start = time.perf_counter()
+    gv, ga = d.noise_gain
+    assert time.perf_counter() - start < 1.0
+    # tau >> h: white noise passes at the filters' high-frequency gains, 1/tau and 1/tau^2
+    assert (gv, ga) == pytest.approx((1 / 5.0, 1 / 5.0**2), rel=1e-3)
+
+
 def test_central_difference():
     t = np.arange(500) * DT
     d = CentralDifference(sample_time=DT)

@@ -147,11 +147,11 @@ class DirtyDerivative(Differentiator):
         c, g = self._pole, self._gain
         # impulse response of (2): h_0 = g, h_k = g (c - 1) c^(k-1): sum h^2 = 2 g^2 / (1 + c)
         gv = math.sqrt(2.0 * g * g / (1.0 + c))
-        n = int(math.ceil(40.0 / max(-math.log(abs(c)), 1e-12))) + 2 if c != 0.0 else 4
-        k = np.arange(n)
-        hv = np.where(k == 0, g, g * (c - 1.0) * np.power(c, np.maximum(k - 1, 0)))
-        ha = np.convolve(hv, hv)[:n]
-        return gv * self._inv_dt, float(np.linalg.norm(ha)) * self._inv_dt2
+        # the acceleration's, h * h: h_0 = g^2, h_k = g^2 (c - 1) (2 c^(k-1) + (k - 1)(c - 1) c^(k-2)); summed in
+        # closed form, sum h^2 = g^4 (1 + (1 - c)(5 + 4 c + c^2) / (1 + c)^3)  (a truncated convolution of the two
+        # responses cost O((tau/h)^2): 40 s at tau = 5 s, 1 kHz)
+        ga = g * g * math.sqrt(1.0 + (1.0 - c) * (5.0 + 4.0 * c + c * c) / (1.0 + c) ** 3)
+        return gv * self._inv_dt, ga * self._inv_dt2
 
     def reset(self) -> None:
         """Forget every sample seen so far."""
