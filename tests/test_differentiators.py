@@ -375,6 +375,25 @@ def test_dirty_noise_gain_of_a_long_time_constant_is_immediate():
     assert (gv, ga) == pytest.approx((1 / 5.0, 1 / 5.0**2), rel=1e-3)
 
 
+@pytest.mark.parametrize("tau", [2e-4, 1e-3, 0.01, 0.05])
+def test_dirty_memory_is_the_reach_of_a_position_jump(tau):
+    # before: memory was valid_after = 1 sample, so a held position that resumed with a jump (docs/hardening.md)
+    # was skipped for one sample while the filter's velocity and acceleration carried it for ~5 tau
+    d = DirtyDerivative(tau=tau, sample_time=DT)
+    t = np.arange(4000) * DT
+    x = np.sin(3.0 * t)
+    j = 500
+    jumped = x.copy()
+    jumped[j:] += 0.1
+    m = d.memory
+    last = []
+    for clean, hit in zip(d.run(x), d.run(jumped)):
+        e = np.abs(hit - clean)[j:] / np.abs(hit - clean)[j:].max()
+        assert np.all(e[m:] <= 0.01 * (1 + 1e-9))               # forgotten from `memory` samples on ...
+        last.append(e[m - 1])
+    assert max(last) > 0.01                                      # ... and not before, in v or a
+
+
 def test_central_difference():
     t = np.arange(500) * DT
     d = CentralDifference(sample_time=DT)

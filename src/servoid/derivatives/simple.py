@@ -67,7 +67,11 @@ from servoid.derivatives.offline import central_difference, zero_phase_lowpass
 from servoid.errors import ServoidError
 from servoid.validators import is_real, seconds, whole
 
-__all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients"]
+__all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients", "MEMORY_FRACTION"]
+
+#: :attr:`DirtyDerivative.memory` ends where its step responses stay below this fraction of their peak (1 %, as the
+#: state-variable filter's settling time).
+MEMORY_FRACTION = 0.01
 
 
 def dirty_coefficients(tau_samples):
@@ -140,6 +144,27 @@ class DirtyDerivative(Differentiator):
     def valid_after(self) -> int:
         """1: the first sample only initialises the filter."""
         return 1
+
+    @property
+    def memory(self) -> int:
+        """Samples a corrupted position reaches: until the step responses of (2), velocity and acceleration, have
+        fallen below :data:`MEMORY_FRACTION` of their largest magnitude for good (a position that jumps, a held
+        value when the samples resume; an IIR filter forgets only gradually: about ``4.6 tau / h`` samples for
+        the velocity, ``6.3 tau / h`` for the acceleration)."""
+        c, g = self._pole, self._gain
+        # c^k and k c^k (the step responses' decay) are far below 1 % within 40 time constants
+        n = int(math.ceil(40.0 / max(-math.log(abs(c)), 1e-12))) + 4 if c != 0.0 else 4
+        k = np.arange(n, dtype=float)
+        cp = np.power(c, np.maximum(k - 1.0, 0.0))
+        cpp = np.power(c, np.maximum(k - 2.0, 0.0))
+        # h_v: g, g (c - 1) c^(k-1);  h_a = h_v * h_v: g^2, g^2 (c - 1) (2 c^(k-1) + (k - 1)(c - 1) c^(k-2))
+        hv = np.where(k == 0, g, g * (c - 1.0) * cp)
+        ha = np.where(k == 0, g * g, g * g * (c - 1.0) * (2.0 * cp + (k - 1.0) * (c - 1.0) * cpp))
+        reach = 0
+        for h in (hv, ha):
+            step = np.abs(np.cumsum(h))
+            reach = max(reach, int(np.flatnonzero(step > MEMORY_FRACTION * step.max())[-1]) + 1)
+        return reach
 
     @property
     def noise_gain(self) -> tuple[float, float]:
