@@ -441,6 +441,18 @@ def test_window_message_names_the_fix():
         JacobiDifferentiator(window=0.0505, sample_time=DT)
 
 
+@pytest.mark.parametrize("window, samples", [(0.0025, "2.5"), (0.0031, "3.1"), (0.002, "2")])
+def test_a_window_too_short_for_the_stencil_says_so(window, samples):
+    # before: 0.0025 s (2.5 samples, the stencil needs 4) read "must be a whole number of sample intervals; nearest
+    # valid windows are 0.004 s and 0.004 s"
+    with pytest.raises(ServoidError) as err:
+        JacobiDifferentiator(window=window, sample_time=DT)
+    msg = str(err.value)
+    assert msg.startswith(f"window = {window!r}: spans {samples} sample intervals, fewer than the 4") \
+        and "use window >= 0.004 s" in msg and "0.004 s and 0.004 s" not in msg
+    JacobiDifferentiator(window=0.004, sample_time=DT)           # the window it names is accepted
+
+
 @pytest.mark.parametrize("make,name", [
     (lambda: DirtyDerivative(tau=0.0, sample_time=DT), "tau"),
     (lambda: DirtyDerivative(tau=0.01, sample_time=-1), "sample_time"),

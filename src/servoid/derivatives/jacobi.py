@@ -153,19 +153,20 @@ def _real_above(name, value, lower, why):
 def _window_samples(window, sample_time, minimum):
     """Validate ``window`` against ``sample_time``; return ``M = window / sample_time``."""
     m_float = window / sample_time
+    # too short first: a window below the minimum has no valid window on its short side
+    if m_float < minimum * (1.0 - 1e-6):
+        raise ServoidError(
+            f"window = {window!r}: spans {m_float:.6g} sample intervals, fewer than the {minimum} the "
+            f"interpolation stencil needs; use window >= {minimum * sample_time:.6g} s "
+            f"({minimum} * sample_time) or a lower interpolation_degree"
+        )
     m = int(round(m_float))
     if abs(m_float - m) > 1e-6 * max(m_float, 1.0):
-        lo, hi = max(int(math.floor(m_float)), minimum), max(int(math.ceil(m_float)), minimum)
+        lo, hi = int(math.floor(m_float)), int(math.ceil(m_float))
         raise ServoidError(
             f"window = {window!r}: window / sample_time = {m_float:.6g} must be a whole number of "
             f"sample intervals (sample_time = {sample_time:.6g} s); nearest valid windows are "
             f"{lo * sample_time:.6g} s and {hi * sample_time:.6g} s"
-        )
-    if m < minimum:
-        raise ServoidError(
-            f"window = {window!r}: spans {m} sample intervals, fewer than the {minimum} the "
-            f"interpolation stencil needs; use window >= {minimum * sample_time!r} s "
-            f"({minimum} * sample_time) or a lower interpolation_degree"
         )
     return m
 
