@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -189,6 +190,37 @@ def test_norm_and_minimal_theta():
         th = minimal_delay_theta(a, b, N)
         assert abs(special.eval_jacobi(N + 1, a, b, th)) < 1e-12
         assert th == pytest.approx(np.max(special.roots_jacobi(N + 1, a, b)[0]), abs=1e-12)
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(order=3, alpha=2, beta=2), "alpha = 2: must be a finite number > 2; the order-3 kernel"),
+    (dict(order=2, alpha=3, beta=0.5), "beta = 0.5: must be a finite number > 1; the order-2 kernel"),
+    (dict(order=-1), "order = -1"),
+    (dict(order=1.5), "order = 1.5"),
+    (dict(N=-1), "N = -1"),
+    (dict(theta=1.5), "theta = 1.5"),
+    (dict(theta=float("nan")), "theta = nan"),
+])
+def test_kernel_and_weights_refuse_arguments_outside_their_range(kw, name):
+    # before: order 3 with alpha = beta = 2 gave NaN kernels and scipy's "alpha and beta must be greater than -1"
+    # for the weights; order -1 NaN weights; order 1.5 and beta = 0.5 at order 2 numbers with no meaning
+    args = {**dict(order=1, alpha=2.0, beta=2.0, N=0, theta=0.0), **kw}
+    with pytest.raises(ServoidError, match=re.escape(name)):
+        jacobi_kernel(np.linspace(0.0, 1.0, 5), window=1.0, **args)
+    with pytest.raises(ServoidError, match=re.escape(name)):
+        jacobi_weights(window_samples=20, degree=4, **args)
+
+
+def test_weights_of_a_higher_order_are_exact():
+    # the jerk (order 3, alpha = beta = 3 > 2): exact for quartics at the minimal delay
+    th = minimal_delay_theta(3.0, 3.0, 0)
+    c = jacobi_weights(order=3, window_samples=60, alpha=3.0, beta=3.0, N=0, theta=th, degree=4)
+    k = np.arange(200.0)
+    p = np.polynomial.Polynomial([0.3, -1.0, 0.7, 2.0, -1.5])
+    x = p(k / 50)
+    est = np.convolve(x, c, mode="valid")
+    true = p.deriv(3)((k[60:] - 60 * (1 - th) / 2) / 50) / 50**3
+    np.testing.assert_allclose(est, true, rtol=0, atol=1e-11 * np.max(np.abs(true)))
 
 
 def test_quadrature_is_converged():

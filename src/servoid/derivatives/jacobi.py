@@ -123,7 +123,7 @@ import numpy as np
 from servoid.derivatives.base import Differentiator
 from servoid.derivatives.fir_kernels import fir_run, fir_step
 from servoid.errors import ServoidError
-from servoid.validators import readonly, seconds
+from servoid.validators import is_real, readonly, seconds, whole
 
 __all__ = [
     "JacobiDifferentiator",
@@ -148,6 +148,21 @@ def _real_above(name, value, lower, why):
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= lower:
         raise ServoidError(f"{name} = {value!r}: must be a finite number > {lower:g}; {why}")
     return float(value)
+
+
+def _kernel_arguments(order, alpha, beta, N, theta):
+    """Validate the arguments of (4) for any derivative order; return them as ``int, float, float, int, float``."""
+    order = whole(order, "order", 0, "give the derivative order as a whole number >= 0 (0 the smoothed position, "
+                  "1 the velocity, 2 the acceleration, 3 the jerk)")
+    why = (f"the order-{order} kernel needs alpha, beta > order - 1 = {order - 1} (the boundary terms of the "
+           "integration by parts must vanish)")
+    alpha = _real_above("alpha", alpha, order - 1.0, why)
+    beta = _real_above("beta", beta, order - 1.0, why)
+    N = whole(N, "N", 0, "the truncation order must be a whole number >= 0 (e.g. 0 or 1)")
+    if not is_real(theta) or not (math.isfinite(theta) and -1.0 <= theta <= 1.0):
+        raise ServoidError(f"theta = {theta!r}: must be a number in [-1, 1] (1: the newest instant, -1: the "
+                           "oldest of the window)")
+    return order, alpha, beta, N, float(theta)
 
 
 def _window_samples(window, sample_time, minimum):
@@ -260,8 +275,9 @@ def jacobi_kernel(tau, *, order, window, alpha, beta, N, theta):
         :math:`g_n(\tau)`, so that
         :math:`\hat x^{(n)} = \int_0^T g_n(\tau) x(t - \tau) d\tau`.
     """
+    order, alpha, beta, N, theta = _kernel_arguments(order, alpha, beta, N, theta)
+    T = seconds("window", window)
     tau = np.asarray(tau, dtype=float)
-    T = float(window)
     inside = (tau > 0.0) & (tau < T)
     u = np.where(inside, 1.0 - 2.0 * tau / T, 0.0)
     coef = _kernel_series(order, alpha, beta, N, theta)
@@ -277,12 +293,17 @@ def _stencil_start(m, q, M):
 
 def jacobi_weights(*, order, window_samples, alpha, beta, N, theta, degree, nodes=QUADRATURE_NODES):
     r"""Discrete weights of (5): see :func:`_jacobi_weights` (memoised: every differentiator, shadow and
-    noise-gain estimate of one record asks for the same few; a fresh, writable copy each call)."""
-    args = (order, window_samples, alpha, beta, N, theta, degree, nodes)
-    try:
-        return _jacobi_weights(*args).copy()
-    except TypeError:                           # an argument that cannot be a key (e.g. a 0-d array): not memoised
-        return _jacobi_weights.__wrapped__(*args)
+    noise-gain estimate of one record asks for the same few; a fresh, writable copy each call).
+
+    Any derivative order ``n >= 0`` is computed (3: the jerk) when :math:`\alpha, \beta > n - 1`; an argument
+    outside its range is a ServoidError naming it."""
+    order, alpha, beta, N, theta = _kernel_arguments(order, alpha, beta, N, theta)
+    degree = whole(degree, "degree", 0, "give the interpolant's degree as a whole number >= 0")
+    window_samples = whole(window_samples, "window_samples", max(degree, 1), f"the window must span at least "
+                           f"degree = {degree} sample intervals (and 1) for the interpolation stencil")
+    nodes = whole(nodes, "nodes", 1, "give the Gauss nodes per interval as a whole number >= 1 (e.g. 32)")
+    # validated into Python numbers: every argument is a key
+    return _jacobi_weights(order, window_samples, alpha, beta, N, theta, degree, nodes).copy()
 
 
 @functools.lru_cache(maxsize=64, typed=True)
