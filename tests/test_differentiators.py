@@ -492,6 +492,9 @@ def test_a_window_too_short_for_the_stencil_says_so(window, samples):
     (lambda: CentralDifference(sample_time=DT, lowpass_order=0), "lowpass_order"),
     (lambda: CentralDifference(sample_time=DT).run(np.ones((3, 3))), "positions"),
     (lambda: CentralDifference(sample_time=DT).run([0.0, 1.0, np.nan, 2.0, 3.0]), "positions"),
+    # before: "x: has 10 samples but sosfiltfilt pads 12 samples ...", naming neither positions nor lowpass_order
+    (lambda: CentralDifference(sample_time=DT, lowpass_hz=10.0).run(np.zeros(12)), "positions: has 12 samples.*"
+                                                                                  "lowpass_order = 4"),
     (lambda: make_differentiator({"kind": "magic"}, DT), "kind"),
     (lambda: make_differentiator({"kind": "dirty", "window": 0.1}, DT), "window"),
     (lambda: make_differentiator("dirty", DT), "spec"),

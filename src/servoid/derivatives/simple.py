@@ -289,6 +289,11 @@ class CentralDifference(Differentiator):
             raise ServoidError(f"positions: sample {i} is {x[i]!r}; remove or interpolate invalid samples "
                                "before differentiating")
         if self._lowpass_hz is not None:
+            pad = 3 * self._order                  # sosfiltfilt_matlab's padding: 3 * the Butterworth order
+            if x.shape[0] <= pad:
+                raise ServoidError(f"positions: has {x.shape[0]} samples, but the zero-phase low-pass (lowpass_order = "
+                                   f"{self._order}) pads {pad} samples at each end and needs more than {pad}; pass "
+                                   "a longer record, a lower lowpass_order, or lowpass_hz=None")
             x = zero_phase_lowpass(x, self._lowpass_hz, 1.0 / self._sample_time, self._order, form="sos")
         v = central_difference(x, self._sample_time)
         a = central_difference(v, self._sample_time)
