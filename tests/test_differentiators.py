@@ -426,6 +426,25 @@ def test_dirty_memory_is_the_reach_of_a_position_jump(tau):
     assert max(last) > 0.01                                      # ... and not before, in v or a
 
 
+def test_dirty_memory_of_a_long_time_constant_is_its_continuous_limit_in_bounded_storage():
+    # before: four arrays of 40 tau / h samples each (80 MB at tau = 30 s, 1 kHz; 2.5 GB at tau = 100 s)
+    import tracemalloc
+
+    from scipy.optimize import brentq
+
+    d = DirtyDerivative(tau=30.0, sample_time=DT)
+    tracemalloc.start()
+    try:
+        m = d.memory
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6
+    # tau >> h: the acceleration's step response (1 - t/tau) e^(-t/tau) / tau^2 stays below 1 % from t = u tau on
+    u = brentq(lambda u: (u - 1.0) * math.exp(-u) - 0.01, 2.0, 20.0)
+    assert m * DT / 30.0 == pytest.approx(u, rel=1e-3)
+
+
 def test_central_difference():
     t = np.arange(500) * DT
     d = CentralDifference(sample_time=DT)

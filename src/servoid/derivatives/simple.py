@@ -72,6 +72,8 @@ __all__ = ["DirtyDerivative", "CentralDifference", "dirty_coefficients", "MEMORY
 #: :attr:`DirtyDerivative.memory` ends where its step responses stay below this fraction of their peak (1 %, as the
 #: state-variable filter's settling time).
 MEMORY_FRACTION = 0.01
+#: Samples of the step responses evaluated at once by :attr:`DirtyDerivative.memory`.
+_MEMORY_BLOCK = 1 << 16
 
 
 def dirty_coefficients(tau_samples):
@@ -152,18 +154,27 @@ class DirtyDerivative(Differentiator):
         value when the samples resume; an IIR filter forgets only gradually: about ``4.6 tau / h`` samples for
         the velocity, ``6.3 tau / h`` for the acceleration)."""
         c, g = self._pole, self._gain
-        # c^k and k c^k (the step responses' decay) are far below 1 % within 40 time constants
+        # step responses of (2) in closed form: s_v[k] = g c^k, s_a[k] = g^2 (c^k + (c - 1) k c^(k-1)); c^k and
+        # k c^k are far below 1 % within 40 time constants.  Two passes over blocks of k (the largest magnitude,
+        # then the last sample above the fraction of it): the cost grows as tau / h, the storage does not.
         n = int(math.ceil(40.0 / max(-math.log(abs(c)), 1e-12))) + 4 if c != 0.0 else 4
-        k = np.arange(n, dtype=float)
-        cp = np.power(c, np.maximum(k - 1.0, 0.0))
-        cpp = np.power(c, np.maximum(k - 2.0, 0.0))
-        # h_v: g, g (c - 1) c^(k-1);  h_a = h_v * h_v: g^2, g^2 (c - 1) (2 c^(k-1) + (k - 1)(c - 1) c^(k-2))
-        hv = np.where(k == 0, g, g * (c - 1.0) * cp)
-        ha = np.where(k == 0, g * g, g * g * (c - 1.0) * (2.0 * cp + (k - 1.0) * (c - 1.0) * cpp))
+
+        def steps(lo):
+            k = np.arange(lo, min(lo + _MEMORY_BLOCK, n), dtype=float)
+            ck = np.power(c, k)
+            ck1 = np.power(c, np.maximum(k - 1.0, 0.0))
+            return k, (np.abs(g * ck), np.abs(g * g * (ck + (c - 1.0) * k * ck1)))
+
+        peak = np.zeros(2)
+        for lo in range(0, n, _MEMORY_BLOCK):
+            peak = np.maximum(peak, [s.max() for s in steps(lo)[1]])
         reach = 0
-        for h in (hv, ha):
-            step = np.abs(np.cumsum(h))
-            reach = max(reach, int(np.flatnonzero(step > MEMORY_FRACTION * step.max())[-1]) + 1)
+        for lo in range(0, n, _MEMORY_BLOCK):
+            k, both = steps(lo)
+            for s, top in zip(both, peak):
+                above = np.flatnonzero(s > MEMORY_FRACTION * top)
+                if above.size:
+                    reach = max(reach, int(k[above[-1]]) + 1)
         return reach
 
     @property
