@@ -384,9 +384,9 @@ def test_dirty_noise_gain(rng):
     assert np.nanstd(a[100:]) == pytest.approx(d.noise_gain[1], rel=0.05)
 
 
-@pytest.mark.parametrize("tau", [2e-4, 5e-4, 3e-3, 0.05])
+@pytest.mark.parametrize("tau", [5e-4, 6e-4, 3e-3, 0.05])
 def test_dirty_noise_gain_is_the_norm_of_its_impulse_responses(tau):
-    # tau < h/2 too (a negative pole), where the responses alternate in sign
+    # tau = h/2 too (the pole is 0: a plain backward difference)
     d = DirtyDerivative(tau=tau, sample_time=DT)
     x = np.zeros(20000)
     x[1] = 1.0                                     # the first sample only starts the filter, at rest
@@ -407,7 +407,7 @@ def test_dirty_noise_gain_of_a_long_time_constant_is_immediate():
     assert (gv, ga) == pytest.approx((1 / 5.0, 1 / 5.0**2), rel=1e-3)
 
 
-@pytest.mark.parametrize("tau", [2e-4, 1e-3, 0.01, 0.05])
+@pytest.mark.parametrize("tau", [5e-4, 1e-3, 0.01, 0.05])
 def test_dirty_memory_is_the_reach_of_a_position_jump(tau):
     # before: memory was valid_after = 1 sample, so a held position that resumed with a jump (docs/hardening.md)
     # was skipped for one sample while the filter's velocity and acceleration carried it for ~5 tau
@@ -443,6 +443,18 @@ def test_dirty_memory_of_a_long_time_constant_is_its_continuous_limit_in_bounded
     # tau >> h: the acceleration's step response (1 - t/tau) e^(-t/tau) / tau^2 stays below 1 % from t = u tau on
     u = brentq(lambda u: (u - 1.0) * math.exp(-u) - 0.01, 2.0, 20.0)
     assert m * DT / 30.0 == pytest.approx(u, rel=1e-3)
+
+
+@pytest.mark.parametrize("tau", [1e-9, 2e-4, 4.99e-4])
+def test_dirty_time_constant_below_half_the_sample_time_is_refused(tau):
+    # before: accepted; the Tustin pole (2 tau - h)/(2 tau + h) < 0 rang at the Nyquist frequency (tau = 1e-9 s at
+    # 1 kHz: a pole of -0.999996, a velocity noise gain 1000 times that of tau = h/2)
+    with pytest.raises(ServoidError, match=rf"tau = {tau!r}: shorter than half the sample time .* use tau >= 0.0005 s"):
+        DirtyDerivative(tau=tau, sample_time=DT)
+    d = DirtyDerivative(tau=DT / 2, sample_time=DT)              # the plain backward difference, delay h/2
+    t = np.arange(50) * DT
+    v, _ = d.run(t**2)
+    np.testing.assert_allclose(v[1:], 2 * (t[1:] - DT / 2), rtol=1e-12)
 
 
 def test_central_difference():

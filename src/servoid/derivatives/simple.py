@@ -89,7 +89,8 @@ class DirtyDerivative(Differentiator):
     Parameters
     ----------
     tau : float
-        Filter time constant in seconds (> 0). Cut-off :math:`1/(2\pi\tau)` Hz.
+        Filter time constant in seconds, at least half the sample time (where the pole :math:`c` of (2) is 0: a
+        plain backward difference). Cut-off :math:`1/(2\pi\tau)` Hz.
     sample_time : float
         Sample period in seconds.
 
@@ -115,6 +116,12 @@ class DirtyDerivative(Differentiator):
         self._set_sample_time(sample_time)
         self._tau = seconds("tau", tau)
         self._pole, self._gain = dirty_coefficients(self._tau / self._sample_time)
+        if self._pole < 0.0:
+            half = 0.5 * self._sample_time
+            raise ServoidError(
+                f"tau = {tau!r}: shorter than half the sample time ({half:.6g} s), where the Tustin pole "
+                f"(2 tau - h)/(2 tau + h) = {self._pole:.3g} is negative: the estimates ring at the Nyquist frequency, "
+                f"with more noise than at tau = h/2 (a plain backward difference, delay h/2); use tau >= {half:.6g} s")
         self._state = np.zeros(4)
         self._k = 0
         self.reset()
