@@ -18,6 +18,7 @@ from servoid.derivatives.algebraic import (
     KERNEL_V,
     resetting_estimate,
 )
+from servoid.errors import ServoidError
 
 sp = pytest.importorskip("sympy")
 
@@ -314,6 +315,18 @@ def test_keyword_only_and_bad_inputs():
         d.run(np.zeros((3, 2)))
     with pytest.raises(ValueError, match="reset_index"):
         resetting_estimate(np.zeros(20), sample_time=1e-3, reset_index=3)
+
+
+@pytest.mark.parametrize("positions, reset_index, message", [
+    ([0.0, 1.0, math.nan] + [1.0] * 20, 5, "positions: sample 2 is nan"),
+    (["0.1", "a"], 5, "positions: cannot be read as an array of numbers"),
+    (np.zeros(20), None, "reset_index = None"),
+])
+def test_single_estimator_refuses_bad_input_by_name(positions, reset_index, message):
+    # before: a NaN sample (even before the reset: it is in the stencil) made every estimate NaN without a word;
+    # a string numpy's "could not convert string to float"; reset_index = None int()'s TypeError
+    with pytest.raises(ServoidError, match=message):
+        resetting_estimate(positions, sample_time=1e-3, reset_index=reset_index)
 
 
 # ---------------------------------------------------------------------------

@@ -112,7 +112,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from servoid.derivatives.base import Differentiator
+from servoid.derivatives.base import Differentiator, position_record
 from servoid.errors import ServoidError
 from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     _FIRST_RESET,
@@ -130,7 +130,7 @@ from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     _switched_step,
     switched_run,
 )
-from servoid.validators import readonly, seconds
+from servoid.validators import is_real, readonly, seconds
 
 __all__ = [
     "AlgebraicDifferentiator",
@@ -254,10 +254,13 @@ def resetting_estimate(positions, *, sample_time, reset_index=_FIRST_RESET):
         NaN up to and including ``reset_index`` (age 0 is singular).
     """
     dt = seconds("sample_time", sample_time)
-    x = np.asarray(positions, dtype=float)
-    if x.ndim != 1:
-        raise ServoidError(f"positions: expected a 1-D array, got shape {x.shape}")
-    if int(reset_index) != reset_index or reset_index < _FIRST_RESET:
+    x = position_record(positions)
+    if not np.all(np.isfinite(x)):
+        # a NaN in the stencil poisons the moments: every later estimate would be NaN
+        i = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise ServoidError(f"positions: sample {i} is {x[i]!r}; remove or interpolate invalid samples before "
+                           "differentiating")
+    if not is_real(reset_index) or int(reset_index) != reset_index or reset_index < _FIRST_RESET:
         raise ServoidError(
             f"reset_index = {reset_index!r}: must be an integer >= {_FIRST_RESET} "
             f"(the interpolation stencil needs {STENCIL} samples)"

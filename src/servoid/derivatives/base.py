@@ -19,7 +19,22 @@ import numpy as np
 from servoid.errors import ServoidError
 from servoid.validators import seconds
 
-__all__ = ["Differentiator"]
+__all__ = ["Differentiator", "position_record"]
+
+
+def position_record(positions) -> np.ndarray:
+    """``positions`` as a 1-D float array, or a ServoidError naming ``positions`` (not numbers, not 1-D)."""
+    try:
+        x = np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise ServoidError(f"positions: cannot be read as an array of numbers (got {type(positions).__name__}); "
+                           "pass a 1-D array of position samples") from None
+    if x.ndim != 1:
+        raise ServoidError(
+            f"positions: expected a 1-D array, got shape {x.shape}; "
+            "pass one position signal (use np.ravel or a column of the log)"
+        )
+    return x
 
 
 class Differentiator(ABC):
@@ -129,16 +144,7 @@ class Differentiator(ABC):
         velocity, acceleration : ndarray, shape (n,)
             Estimates for every sample; NaN for the first :attr:`valid_after`.
         """
-        try:
-            x = np.asarray(positions, dtype=float)
-        except (TypeError, ValueError):
-            raise ServoidError(f"positions: cannot be read as an array of numbers (got {type(positions).__name__}); "
-                               "pass a 1-D array of position samples") from None
-        if x.ndim != 1:
-            raise ServoidError(
-                f"positions: expected a 1-D array, got shape {x.shape}; "
-                "pass one position signal (use np.ravel or a column of the log)"
-            )
+        x = position_record(positions)
         self.reset()
         n = x.shape[0]
         velocity = np.empty(n)

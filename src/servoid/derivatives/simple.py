@@ -61,7 +61,7 @@ import math
 
 import numpy as np
 
-from servoid.derivatives.base import Differentiator
+from servoid.derivatives.base import Differentiator, position_record
 from servoid.derivatives.fir_kernels import dirty_step
 from servoid.derivatives.offline import central_difference, zero_phase_lowpass
 from servoid.errors import ServoidError
@@ -296,11 +296,8 @@ class CentralDifference(Differentiator):
         velocity, acceleration : ndarray, shape (n,)
             NaN where one-sided differences would be needed.
         """
-        try:
-            x = np.asarray(positions, dtype=float)
-        except (TypeError, ValueError):
-            raise ServoidError("positions: cannot be read as an array of numbers; pass a 1-D array") from None
-        if x.ndim != 1 or x.shape[0] < 5:
+        x = position_record(positions)
+        if x.shape[0] < 5:
             raise ServoidError(f"positions: has shape {x.shape}; pass a 1-D array of at least 5 samples")
         if not np.all(np.isfinite(x)):
             i = int(np.flatnonzero(~np.isfinite(x))[0])
