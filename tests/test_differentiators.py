@@ -568,6 +568,18 @@ def test_compare_rows_and_delayed_errors():
     assert "percent" in tab.note and tab.to_markdown().startswith("**")
 
 
+def test_compare_takes_numpy_numbers_and_any_sequence_of_specs():
+    # before: settle = np.float32(1.0) was refused as "settle = 1.0: give the seconds to skip at the start (>= 0)",
+    # end_margin = np.int64(0) likewise, and a generator of specs raised "object of type 'generator' has no len()"
+    specs = [{"kind": "jacobi", "window": 0.05, "N": 1}, {"kind": "dirty", "tau": 0.01}]
+    want = compare_differentiators(_log(), specs, settle=1.0, end_margin=0.0)
+    got = compare_differentiators(_log(), (s for s in specs), settle=np.float32(1.0), end_margin=np.int64(0))
+    assert got.rows == want.rows
+    for one in (specs[1], None):                 # one spec, not a list of them (its keys read as specs before)
+        with pytest.raises(ServoidError, match="specs = .*: give a list of differentiator specs"):
+            compare_differentiators(_log(), one)
+
+
 def test_compare_bad_input():
     with pytest.raises(ServoidError, match="true_velocity"):
         compare_differentiators(SimpleNamespace(position=np.zeros(10), sample_time=DT), [{"kind": "dirty", "tau": 1}])

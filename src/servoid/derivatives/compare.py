@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import ServoidError
 from ..tables import Table
+from ..validators import is_real
 from .base import Differentiator
 from .registry import SOURCES, spec_kinds
 
@@ -133,10 +134,17 @@ def compare_differentiators(log, specs, *, settle: float = 1.0, end_margin: floa
     a_true = np.asarray(log.true_acceleration, dtype=float)
     n = x.shape[0]
     t = np.asarray(log.t, dtype=float) if getattr(log, "t", None) is not None else np.arange(n) * h
-    if isinstance(settle, bool) or not isinstance(settle, (int, float)) or not settle >= 0:
+    if not is_real(settle) or not settle >= 0:
         raise ServoidError(f"settle = {settle!r}: give the seconds to skip at the start (>= 0)")
-    if isinstance(end_margin, bool) or not isinstance(end_margin, (int, float)) or not end_margin >= 0:
+    if not is_real(end_margin) or not end_margin >= 0:
         raise ServoidError(f"end_margin = {end_margin!r}: give the seconds to skip at the end (>= 0)")
+    try:
+        if isinstance(specs, (dict, str)):
+            raise TypeError
+        specs = list(specs)                     # a generator too
+    except TypeError:
+        raise ServoidError(f"specs = {specs!r}: give a list of differentiator specs, e.g. "
+                           "[{'kind': 'dirty', 'tau': 0.01}]") from None
     if len(specs) == 0:
         raise ServoidError("specs: is empty; give at least one differentiator spec")
 
