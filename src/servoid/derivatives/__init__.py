@@ -3,8 +3,12 @@
 On-line: :class:`Differentiator` is the common interface;
 :class:`AlgebraicDifferentiator` implements the switched resetting algebraic
 estimators of Miranda-Colorado (2018), eqs. (53)-(56), discretised so that they stay
-exact on polynomials of degree <= 5.  Off-line (:mod:`.offline`): zero-phase filters
-and decimation that reproduce MATLAB's ``filtfilt`` and ``decimate``, and central
+exact on polynomials of degree <= 5; :class:`JacobiDifferentiator` (sliding-window
+Jacobi FIR, a known delay) and :class:`DirtyDerivative` (Tustin ``s/(tau s + 1)``) are
+the alternatives, :class:`CentralDifference` an off-line reference, and
+:func:`compare_differentiators` measures them on one log (``docs/differentiator.md``,
+``docs/differentiators.md``).  Off-line (:mod:`.offline`): zero-phase filters and
+decimation that reproduce MATLAB's ``filtfilt`` and ``decimate``, and central
 differences.
 """
 
