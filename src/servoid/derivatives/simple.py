@@ -289,7 +289,8 @@ class CentralDifference(Differentiator):
         Parameters
         ----------
         positions : array_like, shape (n,), n >= 5
-            Uniformly sampled positions.
+            Uniformly sampled positions; with ``lowpass_hz``, more than ``3 * lowpass_order`` of them (the
+            zero-phase filter's padding at each end).
 
         Returns
         -------
