@@ -611,6 +611,38 @@ def test_lack_of_fit_leaves_out_what_the_model_has():
     assert "position" not in c
 
 
+def test_a_missing_quadratic_drag_is_named_as_such():
+    """A pendulum in a fluid (``-d v |v|``) identified with a model of viscous friction only: the test named a soft
+    friction, 'tanh(1.23*velocity)', as what the model lacked (the library had no drag); it now names
+    'velocity*abs(velocity)', which the model can have (a product of a signal and a function of it), and leaves the
+    candidate out where the model has it, in either of its two spellings."""
+    from servoid.lack_of_fit import candidates, lack_of_fit
+    from servoid.models.terms import Regressor
+
+    raw = {"plant": {"parameters": ["a", "d", "c", "b"],
+                     "regressor": ["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input"],
+                     "theta": [0.4, 0.8, 6.0, 40.0]},
+           "controller": {"kp": 2.0, "kd": 0.15, "reference_velocity": True},
+           "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [0.7, 1.9, 4.1]},
+           "sensor": {"encoder_ppr": 4000, "seed": 3},
+           "simulation": {"duration": 10.0, "sample_time": 0.001},
+           "identifier": {"theta0": [0.6, 0.5, 8.0, 30.0]}}
+    log = simulate(parse_config(copy.deepcopy(raw)))
+    lacking = copy.deepcopy(raw)
+    lacking["plant"] = {"parameters": ["a", "c", "b"], "regressor": ["-velocity", "-sin(position)", "input"],
+                        "theta": [0.4, 6.0, 40.0]}
+    lacking["identifier"]["theta0"] = [0.6, 8.0, 30.0]
+    cfg = parse_config(lacking)
+    fit = identify(log, parse_config({**lacking, "identifier": {**lacking["identifier"], "uncertainty": "none"}}),
+                   "batch-ls").theta
+    lof = lack_of_fit(log, cfg, fit)
+    assert lof.missing and lof.best == "velocity*abs(velocity)", lof.best
+    assert "a quadratic drag" in lof.message()
+    for drag in ("-velocity*abs(velocity)", "-velocity^2*sign(velocity)"):
+        assert "velocity*abs(velocity)" not in candidates(Regressor.parse(["-velocity", drag, "input"]), 1.0)
+    assert "velocity*abs(velocity)" in candidates(Regressor.parse(["-velocity", "-abs(velocity)", "input"]), 1.0)
+
+
 def test_lack_of_fit_subtracts_what_the_models_own_replay_shows():
     """A sharp friction switching inside a sample at 200 Hz leaves the regression an error that the position's
     candidates explain (review: 0.775 on a correct linear-stage model); the model's own replay shows the same

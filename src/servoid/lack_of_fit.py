@@ -34,7 +34,7 @@ the position's candidates then fit),
 the share of the residual the candidate explains and its size against the acceleration's.  The
 warning fires for the best candidate when ``f_c >= MIN_EXPLAINED`` and ``rho_c >= MIN_RELATIVE``
 (the second keeps a round-off residual of an exact record from counting).  The library
-(:func:`candidates`): a constant, ``x, x^2, x^3, sin x, cos x``, ``x', x'^3``, three frictions
+(:func:`candidates`): a constant, ``x, x^2, x^3, sin x, cos x``, ``x', x'^3``, a quadratic drag ``x' |x'|``, three frictions
 ``tanh(K x')`` with ``K rms(x') = 35, 7, 1.5`` (sharp, middle, soft), and the input; a candidate of
 the same signal and function as a model term (any scale) is left out, and a friction candidate within
 a factor 2.2 of the sharpness of a model's friction term (``tanh``, ``atan``, ``sign``; ``abs`` is even
@@ -122,8 +122,9 @@ class LackOfFit:
 
     def message(self) -> str:
         term = self.best
-        hint = " (Coulomb-like friction; sign(velocity) or a tanh of another sharpness may fit better)" \
-            if term.startswith("tanh(") else ""
+        hint = {"tanh(": " (Coulomb-like friction; sign(velocity) or a tanh of another sharpness may fit better)",
+                "velocity*abs(": " (a quadratic drag, as of a fan, a propeller or a fluid)"}.get(
+            next((k for k in ("tanh(", "velocity*abs(") if term.startswith(k)), None), "")
         names, verb, add = f"'{term}'", "explains", "the term, or one like it"
         per = self.periodic
         if per is not None and term == per["label"]:
@@ -160,7 +161,7 @@ def candidates(regressor: Regressor, velocity_rms: float) -> list[str]:
     """The library's terms that the model does not have (see the module docstring)."""
     vr = velocity_rms if velocity_rms > 0 and math.isfinite(velocity_rms) else 1.0
     library = ["1", "position", "position^2", "position^3", "sin(position)", "cos(position)", "velocity",
-               "velocity^3"]
+               "velocity^3", "velocity*abs(velocity)"]
     # the model's friction terms' sharpness in units of 1 / rms velocity (sign: infinitely sharp)
     have_k = [math.inf if t.func == 1 + FUNCTIONS.index("sign") else abs(t.scale) * vr
               for t in regressor.terms if t.signal == 1 and t.func in _FRICTION_FUNCS and t.power == 1]
@@ -168,11 +169,11 @@ def candidates(regressor: Regressor, velocity_rms: float) -> list[str]:
         if not any(k / SHARPNESS_BAND <= kk <= k * SHARPNESS_BAND for kk in have_k):
             library.append(f"tanh({float(f'{k / vr:.3g}')!r}*velocity)")
     library.append("input")
-    have = {(t.signal, t.func, t.power) for t in regressor.terms}
+    have = {t.shape for t in regressor.terms}
     out = []
     for text in library:
         t = parse_term(text)
-        if t.func not in _FRICTION_FUNCS and (t.signal, t.func, t.power) in have:
+        if t.func not in _FRICTION_FUNCS and t.shape in have:
             continue
         out.append(text)
     return out

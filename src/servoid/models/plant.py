@@ -70,9 +70,8 @@ class Plant:
         seen = {}
         for text, t in zip(terms, phi.terms):
             # sign(k z) and abs(k z) are proportional to sign(z) and abs(z) whatever the scale k, and z^n abs(z) is
-            # z^(n+1) sign(z) (velocity*abs(velocity) and velocity^2*sign(velocity) are one column)
-            func, power = (4, t.power + 1) if t.func == 5 else (t.func, t.power)
-            key = (t.signal, power, func, t.scale if func not in (0, 4) else 1.0)
+            # z^(n+1) sign(z) (velocity*abs(velocity) and velocity^2*sign(velocity) are one column: Term.shape)
+            key = (*t.shape, t.scale if t.shape[2] not in (0, 4) else 1.0)
             if key in seen:
                 raise ConfigError("plant.regressor", list(terms),
                                   f"terms {seen[key]!r} and {text!r} are the same function of the same signal (their "

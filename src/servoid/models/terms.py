@@ -96,6 +96,12 @@ class Term:
     coef: float
 
     @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(signal, power, func)`` with ``z^n abs(z)`` read as ``z^(n+1) sign(z)`` (the same column): two terms of
+        one shape are proportional where the function ignores its scale (``sign``, ``abs``, none)."""
+        return (self.signal, self.power + 1, 4) if self.func == 5 else (self.signal, self.power, self.func)
+
+    @property
     def signal_name(self) -> str:
         return "constant" if self.signal == CONSTANT else SIGNALS[self.signal]
 
