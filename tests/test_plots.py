@@ -91,3 +91,29 @@ def test_a_long_validation_plot_draws_each_line_as_its_envelope():
     # a short signal is drawn as it is
     short_t, short_y = envelope(t[:100], y[:100])
     assert short_y is not None and len(short_y) == 100
+
+
+def test_a_long_estimate_plot_draws_each_trajectory_as_its_envelope():
+    # a 10^6-sample estimate plot drew every sample: 8 to 16 s, half of it matplotlib's "best" legend place searching
+    # the lines (the validation plot had been thinned, the estimate plot not)
+    import warnings
+
+    from servoid.plotting.figures import ENVELOPE_BUCKETS
+
+    n = 400_003
+    t = np.arange(n) * 1e-3
+    theta = np.array([2.0, -5.0]) + 0.01 * np.sin(t)[:, None]
+    theta[:5000] = np.linspace(0.0, 40.0, 5000)[:, None]            # start-up transient: its peak kept
+    theta[234_567, 1] = -5.5                                         # one spike in the converged part: kept
+    res = SimpleNamespace(parameters=("a", "b"), t=t, history=SimpleNamespace(theta=theta), truth=None,
+                          label="Proposed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = plot_identification(res)
+    for i, ax in enumerate(fig.axes[:2]):
+        ty, yy = ax.get_lines()[0].get_data()
+        assert len(yy) <= 2 * ENVELOPE_BUCKETS + 2
+        assert ty[0] == t[0] and ty[-1] == t[-1] and np.all(np.diff(ty) > 0)
+        assert yy.max() == theta[:, i].max() and yy.min() == theta[:, i].min()
+        np.testing.assert_array_equal(yy, theta[np.round(ty / 1e-3).astype(int), i])
+    assert "start-up transients clipped" in fig._suptitle.get_text()  # read off the full trajectory, as before

@@ -127,7 +127,8 @@ def plot_identification(result, path=None):
     transients fall outside them the title says so.  The final 95 % interval is an error bar; a panel
     whose std is not finite (a twin that diverged, a method that gives none for it) says so instead,
     and one whose interval reaches beyond its y-limits gives the half-width.  The result's warnings
-    are listed under the panels, so the figure alone does not look like a clean result.
+    are listed under the panels, so the figure alone does not look like a clean result.  A long record's
+    trajectories are drawn through their envelopes (:func:`envelope`), the limits read off every sample.
     """
     p = len(result.parameters)
     cols = 2 if p > 1 else 1
@@ -137,7 +138,8 @@ def plot_identification(result, path=None):
     for i, name in enumerate(result.parameters):
         ax = axes.flat[i]
         est = result.history.theta[:, i]
-        ax.plot(result.t, est, lw=1.2, label=result.label)
+        # a long record's trajectory as its envelope (as the validation plot's lines): 10^6 samples took 8 s
+        ax.plot(*envelope(result.t, est), lw=1.2, label=result.label)
         std = getattr(result, "std", None)
         if std is not None and np.isfinite(std[i]):
             # the final estimate's 95 % interval, +/- 1.96 std, as an error bar at the end of the record
