@@ -117,3 +117,23 @@ def test_a_long_estimate_plot_draws_each_trajectory_as_its_envelope():
         assert yy.max() == theta[:, i].max() and yy.min() == theta[:, i].min()
         np.testing.assert_array_equal(yy, theta[np.round(ty / 1e-3).astype(int), i])
     assert "start-up transients clipped" in fig._suptitle.get_text()  # read off the full trajectory, as before
+
+
+def test_the_validation_plot_lists_the_warnings_its_verdict_points_to():
+    # the title read "not explained: ...; the warnings say what to check" above a figure without them
+    from servoid.plotting.validation import plot_validation
+
+    t = np.arange(500) * 1e-3
+    y = np.sin(t)
+    warned = ["the log's force is 5.28 % off the re-simulation (both low-passed): " + "x" * 300,
+              "the logged input fits kp = 6, kd = 0.3; the configuration has kp = 4, kd = 0.4"]
+    result = SimpleNamespace(t=t, measured={"position": y, "force": y}, simulated={"position": y, "force": 0.9 * y},
+                             errors_percent={"position": 0.0, "force": 10.0}, warnings=warned,
+                             verdict=lambda: "not explained: ...; the warnings say what to check")
+    fig = plot_validation(result)
+    texts = [t.get_text() for t in fig.texts if t is not fig._suptitle]
+    assert any(t.startswith("2 warnings") and "force is 5.28 % off" in t and "kp = 6" in t for t in texts)
+    assert all(len(line) < 200 for t in texts for line in t.splitlines())
+    result.warnings = []
+    fig = plot_validation(result)
+    assert [t for t in fig.texts if t is not fig._suptitle] == []        # no warning: nothing under the panels

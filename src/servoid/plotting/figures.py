@@ -10,7 +10,7 @@ import numpy as np
 from ..io.atomic import atomic_write_bytes
 
 __all__ = ["plot_identification", "save_figure", "pyplot", "subplots", "converged_limits", "envelope",
-           "ENVELOPE_BUCKETS"]
+           "ENVELOPE_BUCKETS", "add_warnings"]
 
 #: Fraction of the run, at its end, whose estimates set an estimate plot's y-limits.
 CONVERGED_TAIL = 0.5
@@ -106,6 +106,16 @@ def converged_limits(values, truth=None, *, tail: float = CONVERGED_TAIL, pad: f
 WARNING_CHARS = 150
 
 
+def add_warnings(fig, warnings) -> None:
+    """List ``warnings`` under the panels of ``fig`` (after its ``tight_layout``), each cut at :data:`WARNING_CHARS`
+    characters, so that the figure alone does not look like a clean result; nothing when there are none."""
+    warned = list(warnings or [])
+    if warned:
+        lines = [f"{len(warned)} warning{'s' if len(warned) > 1 else ''} (the table and --json give them in full):"]
+        lines += ["- " + (w if len(w) <= WARNING_CHARS else w[:WARNING_CHARS - 3] + "...") for w in warned]
+        fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="top", fontsize=7, color="C3")
+
+
 def _interval_note(theta, std, lim) -> str:
     """What a panel says about its final 95 % interval when the error bar cannot say it: ``""`` when it can."""
     if std is None:
@@ -171,11 +181,7 @@ def plot_identification(result, path=None):
             if clipped else "")
     fig.suptitle(f"{result.label}: parameter estimates{note}")
     fig.tight_layout()
-    warned = list(getattr(result, "warnings", None) or [])
-    if warned:
-        lines = [f"{len(warned)} warning{'s' if len(warned) > 1 else ''} (the table and --json give them in full):"]
-        lines += ["- " + (w if len(w) <= WARNING_CHARS else w[:WARNING_CHARS - 3] + "...") for w in warned]
-        fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="top", fontsize=7, color="C3")
+    add_warnings(fig, getattr(result, "warnings", None))
     if path is not None:
         save_figure(fig, path)
     return fig

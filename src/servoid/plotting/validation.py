@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from textwrap import fill
 
-from .figures import envelope, save_figure, subplots
+from .figures import add_warnings, envelope, save_figure, subplots
 
 __all__ = ["plot_validation"]
 
@@ -25,6 +25,8 @@ def plot_validation(result, path=None):
     fig.suptitle("Validation by re-simulation in the known loop" + (f"\n{fill(verdict(), 120)}" if verdict else ""),
                  fontsize=10 if verdict else None)
     fig.tight_layout()
+    # the verdict says "the warnings say what to check": they are under the panels, as in the estimate plot
+    add_warnings(fig, getattr(result, "warnings", None))
     if path is not None:
         save_figure(fig, path)
     return fig
