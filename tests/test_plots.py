@@ -137,3 +137,28 @@ def test_the_validation_plot_lists_the_warnings_its_verdict_points_to():
     result.warnings = []
     fig = plot_validation(result)
     assert [t for t in fig.texts if t is not fig._suptitle] == []        # no warning: nothing under the panels
+
+
+def _sweep_result(noise, p=2):
+    from servoid.experiments.montecarlo import SweepSpec
+
+    cells = [{"noise_std": n, "encoder_ppr": None, "resolution": None} for n in noise]
+    spec = SimpleNamespace(cells=lambda: cells)
+    spec.cell_labels = lambda: SweepSpec.cell_labels(spec)
+    spec.sensor_labels = lambda: SweepSpec.sensor_labels(spec)
+    truth = np.arange(1.0, p + 1.0)
+    trials = [SimpleNamespace(cell=c, theta=truth * (1 + 0.01 * k), theta_true=truth)
+              for c in range(len(cells)) for k in range(3)]
+    return SimpleNamespace(spec=spec, parameters=tuple(f"p{i}" for i in range(p)), trials=trials)
+
+
+def test_the_sweep_plot_names_its_cells_as_the_table_does():
+    # the table's 'noise 0' (%g) read '0.0' under the figure's box, beside '1e-06'
+    from servoid.experiments.montecarlo import cell_label
+    from servoid.plotting.sweep import plot_sweep
+
+    res = _sweep_result([0.0, 1e-6, None])
+    fig = plot_sweep(res)
+    ticks = [lab.get_text() for lab in fig.axes[0].get_xticklabels()]
+    assert ticks == [cell_label(c).replace(", ", "\n") for c in res.spec.cells()]
+    assert ticks[0].splitlines()[0] == "noise 0" and ticks[1].splitlines()[0] == "noise 1e-06"

@@ -107,6 +107,10 @@ class SweepSpec:
         """Each cell's sensor as the table and the figure name it (:func:`sensor_label`)."""
         return [sensor_label(c) for c in self.cells()]
 
+    def cell_labels(self) -> list[str]:
+        """Each cell as the table and the figure name it (:func:`cell_label`: ``"noise 0, ppr cfg"``)."""
+        return [cell_label(c) for c in self.cells()]
+
     def cell_config(self, cell: dict) -> Config:
         raw = copy.deepcopy(self.raw)
         sensor = raw.setdefault("sensor", {})

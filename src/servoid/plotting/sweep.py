@@ -20,13 +20,12 @@ def plot_sweep(result, path=None):
                  if r.cell == c and r.theta_true[i] != 0] for c in range(len(cells))]
         data = [[v for v in d if np.isfinite(v)] for d in data]
         ax.boxplot(data)
-        ax.set_xticks(range(1, len(cells) + 1),
-                      [f"{c['noise_std'] if c['noise_std'] is not None else 'cfg'}\n{q}"
-                       for c, q in zip(cells, result.spec.sensor_labels())], fontsize=7)
+        # each cell named as the table names it ("noise 0", not "0.0" beside "1e-06"), on two lines
+        ax.set_xticks(range(1, len(cells) + 1), [c.replace(", ", "\n") for c in result.spec.cell_labels()], fontsize=7)
         ax.axhline(0.0, color="k", lw=0.7)
         ax.set_title(f"{name}: final error (%)", fontsize=9)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Monte Carlo, {len(result.trials)} trials (cells: noise std / sensor)")
+    fig.suptitle(f"Monte Carlo, {len(result.trials)} trials (cells: sensor noise std / sensor step)")
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)
