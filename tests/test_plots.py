@@ -162,3 +162,17 @@ def test_the_sweep_plot_names_its_cells_as_the_table_does():
     ticks = [lab.get_text() for lab in fig.axes[0].get_xticklabels()]
     assert ticks == [cell_label(c).replace(", ", "\n") for c in res.spec.cells()]
     assert ticks[0].splitlines()[0] == "noise 0" and ticks[1].splitlines()[0] == "noise 1e-06"
+
+
+def test_the_sweep_plot_of_many_parameters_wraps_its_panels():
+    # eight parameters were one row of eight panels, a 25.6 x 3.2-inch strip whose labels a page shrinks to nothing
+    from servoid.plotting.sweep import SWEEP_COLUMNS, plot_sweep
+
+    fig = plot_sweep(_sweep_result([0.0, 1e-6], p=8))
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title().split(":")[0] for ax in shown] == [f"p{i}" for i in range(8)]
+    assert len({round(ax.get_position().x0, 3) for ax in shown}) == SWEEP_COLUMNS == 4
+    width, height = fig.get_size_inches()
+    assert width <= 3.2 * SWEEP_COLUMNS and height >= 2 * 3.2
+    fig = plot_sweep(_sweep_result([0.0], p=3))                      # fewer: one row, as before
+    assert len(fig.axes) == 3 and np.allclose(fig.get_size_inches(), (9.6, 3.2))

@@ -8,13 +8,22 @@ from .figures import save_figure, subplots
 
 __all__ = ["plot_sweep"]
 
+#: Panels (parameters) a row of the sweep figure holds at most.
+SWEEP_COLUMNS = 4
+
 
 def plot_sweep(result, path=None):
+    """Box plots of the final errors (%) per cell, one panel per parameter, at most :data:`SWEEP_COLUMNS` a row."""
     cells = result.spec.cells()
     p = len(result.parameters)
-    fig, axes = subplots(1, p, figsize=(3.2 * p, 3.2), squeeze=False)
+    # at most SWEEP_COLUMNS panels a row: eight parameters in one row made a 25.6-inch strip, unreadable in a report
+    cols = min(p, SWEEP_COLUMNS)
+    rows = -(-p // cols)
+    fig, axes = subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
+    for ax in axes.flat[p:]:
+        ax.set_visible(False)
     for i, name in enumerate(result.parameters):
-        ax = axes[0, i]
+        ax = axes.flat[i]
         # a true value of 0 has no relative error: left out (NaN), without a RuntimeWarning
         data = [[100.0 * (r.theta[i] - r.theta_true[i]) / r.theta_true[i] for r in result.trials
                  if r.cell == c and r.theta_true[i] != 0] for c in range(len(cells))]
