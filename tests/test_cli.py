@@ -44,6 +44,19 @@ def test_simulate_identify_roundtrip(tmp_path, config, capsys):
     assert "parameter" in text and "error %" in text
 
 
+def test_a_plot_is_written_in_the_format_its_suffix_names(tmp_path, config):
+    # --plot result.pdf was refused (PNG only), and a report wants vector figures; the figure goes through a
+    # temporary file, whose name ends in .tmp, so the format is the output's
+    log, params = tmp_path / "log.csv", tmp_path / "r.json"
+    assert main(["simulate", str(config), "-o", str(log)]) == 0
+    assert main(["identify", str(log), "-c", str(config), "--json", str(params), "--plot", str(tmp_path / "r.pdf")]) == 0
+    assert (tmp_path / "r.pdf").read_bytes()[:5] == b"%PDF-"
+    assert main(["validate", str(log), "-c", str(config), "--parameters", str(params), "--plot",
+                 str(tmp_path / "v.SVG")]) == 0
+    assert b"<svg" in (tmp_path / "v.SVG").read_bytes()[:1000]
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
 def test_existing_outputs_are_not_overwritten(tmp_path, config, capsys):
     log = tmp_path / "log.csv"
     log.write_text("precious")
@@ -323,7 +336,8 @@ def test_tune_may_write_its_tuned_configuration_over_the_configuration_itself(tm
 
 @pytest.mark.parametrize("command", ["identify", "validate"])
 def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, config, capsys, command, monkeypatch):
-    # --plot result.pdf wrote PNG bytes under that name (a PDF viewer does not open it), after the whole run
+    # --plot result.pdf wrote PNG bytes under that name (a PDF viewer does not open it), after the whole run; it is
+    # a PDF now (test_plots), and a format servoid does not write is refused before the log is read
     import servoid.cli as cli
 
     def never(*a, **k):
@@ -331,11 +345,12 @@ def test_a_plot_named_for_another_format_is_refused_before_any_work(tmp_path, co
 
     monkeypatch.setattr(cli, "read_log", never)
     extra = ["--parameters", str(tmp_path / "r.json")] if command == "validate" else []
-    assert main([command, str(tmp_path / "log.csv"), "-c", str(config), "--plot", str(tmp_path / "r.pdf"),
+    assert main([command, str(tmp_path / "log.csv"), "-c", str(config), "--plot", str(tmp_path / "r.jpg"),
                  *extra]) == 2
     err = capsys.readouterr().err
-    assert f"--plot '{tmp_path / 'r.pdf'}': the figure is written as PNG; give a .png file name (not .pdf)" in err
-    assert not (tmp_path / "r.pdf").exists()
+    assert f"--plot '{tmp_path / 'r.jpg'}': a figure is written as PNG, PDF or SVG" in err
+    assert "give a file name ending in one of .png, .pdf, .svg (not .jpg)" in err
+    assert not (tmp_path / "r.jpg").exists()
 
 
 def test_running_out_of_memory_is_an_error_line_not_a_traceback(tmp_path, config, capsys, monkeypatch):

@@ -176,3 +176,22 @@ def test_the_sweep_plot_of_many_parameters_wraps_its_panels():
     assert width <= 3.2 * SWEEP_COLUMNS and height >= 2 * 3.2
     fig = plot_sweep(_sweep_result([0.0], p=3))                      # fewer: one row, as before
     assert len(fig.axes) == 3 and np.allclose(fig.get_size_inches(), (9.6, 3.2))
+
+
+def test_a_figure_is_written_in_the_format_its_suffix_names(tmp_path):
+    # result.plot("report.pdf") wrote PNG bytes under that name, which a PDF viewer does not open
+    import pytest
+
+    from servoid.errors import ServoidError
+
+    res = _result(spike=None)
+    magic = {"r.pdf": b"%PDF-", "r.png": b"\x89PNG", "r.PNG": b"\x89PNG", "r": b"\x89PNG"}
+    for name, head in magic.items():
+        plot_identification(res, tmp_path / name)
+        assert (tmp_path / name).read_bytes()[:len(head)] == head, name
+    plot_identification(res, tmp_path / "r.svg")
+    assert b"<svg" in (tmp_path / "r.svg").read_bytes()[:1000]
+    with pytest.raises(ServoidError, match=r"'.*r\.jpg': a figure is written as PNG, PDF or SVG.*\.png, \.pdf, \.svg "
+                                           r"\(not \.jpg\)"):
+        plot_identification(res, tmp_path / "r.jpg")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*magic, "r.svg"])      # no file, no temporary

@@ -197,7 +197,7 @@ def _report(result, json_path=None, plot_path=None, config=None) -> None:
         if json_path:
             atomic_write_json(tmp[json_path], to_json_dict(result, config) if config is not None else result.to_dict())
         if plot_path:
-            result.plot(tmp[plot_path])
+            _save_plot(result.plot(), tmp[plot_path], plot_path)
     for p in outs:
         print(f"wrote {p}")
 
@@ -211,11 +211,19 @@ def _log_path(args, cfg) -> str:
 
 
 def _check_plot(path: str | None) -> None:
-    """Refuse a ``--plot`` file named for another format than PNG, before any work (``--plot result.pdf`` wrote PNG
-    bytes under that name, which a PDF viewer does not open)."""
-    suffix = Path(path).suffix if path else ""
-    if suffix and suffix.lower() != ".png":
-        raise ServoidError(f"--plot {path!r}: the figure is written as PNG; give a .png file name (not {suffix})")
+    """Refuse a ``--plot`` file named for another format than PNG, PDF or SVG, before any work (``--plot result.pdf``
+    wrote PNG bytes under that name, which a PDF viewer does not open; it is a PDF now)."""
+    if path:
+        from .plotting.figures import figure_format
+
+        figure_format(path, option="--plot")
+
+
+def _save_plot(fig, tmp, path) -> None:
+    """Write ``fig`` to ``tmp``, the temporary file of the output ``path``, in the format ``path``'s suffix names."""
+    from .plotting.figures import figure_format, save_figure
+
+    save_figure(fig, tmp, format=figure_format(path, option="--plot"))
 
 
 def _cmd_identify(args) -> int:
@@ -278,7 +286,7 @@ def _cmd_validate(args) -> int:
         if args.json:
             atomic_write_json(tmp[args.json], res.to_dict())
         if args.plot:
-            res.plot(tmp[args.plot])
+            _save_plot(res.plot(), tmp[args.plot], args.plot)
     for p in outs:
         print(f"wrote {p}")
     return 0
@@ -312,7 +320,7 @@ def _cmd_demo(args) -> int:
     print(result.table())
     with atomic_paths(paths, overwrite=args.force) as (tmp_json, tmp_png):      # both files or neither
         atomic_write_json(tmp_json, to_json_dict(result, cfg))
-        result.plot(tmp_png)
+        _save_plot(result.plot(), tmp_png, paths[1])
     print(f"wrote {paths[0]}")
     print(f"wrote {paths[1]}")
     return 0
@@ -382,7 +390,7 @@ def _cmd_sweep(args) -> int:
             atomic_write_text(trials_tmp, trial_results(res).to_csv())
             from .plotting.sweep import plot_sweep
 
-            plot_sweep(res, png_tmp)
+            _save_plot(plot_sweep(res), png_tmp, outs[4])
         if args.history:
             import io
 
@@ -854,7 +862,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="identification method (default: the config's [identifier] method, else proposed); "
                         "one of the methods listed below")
     p.add_argument("--json", default=None, help="write the result as JSON")
-    p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG")
+    p.add_argument("--plot", default=None, help="write the estimate trajectories as PNG, PDF or SVG (by the suffix)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--checkpoint", default=None, metavar="FILE.npz", help="write the identifier's state here")
     p.add_argument("--checkpoint-every", type=_samples_every, default=0, metavar="N",
@@ -871,7 +879,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="JSON with {\"parameters\": {name: value}} (servoid identify --json), exactly the plant's names")
     p.add_argument("--json", default=None, help="write the verdict (explained, verdict, unexplained), the errors, the "
                    "warnings and the parameters as JSON")
-    p.add_argument("--plot", default=None, help="write the log against the re-simulation as PNG")
+    p.add_argument("--plot", default=None, help="write the log against the re-simulation as PNG, PDF or SVG (by the "
+                   "suffix)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_validate)
 

@@ -166,7 +166,8 @@ class Identification:
 
     def plot(self, path=None):
         """Estimate trajectories (true values dashed), as a :class:`matplotlib.figure.Figure` (drawn by a notebook),
-        also saved as PNG at ``path`` when given; delegates to :mod:`servoid.plotting`."""
+        also saved at ``path`` when given, as PNG, PDF or SVG by its suffix (another is refused); delegates to
+        :mod:`servoid.plotting`."""
         from .plotting import plot_identification  # matplotlib: imported when a figure is asked for
 
         return plot_identification(self, path)

@@ -124,8 +124,8 @@ class Validation:
                 "parameters": dict(self.parameters)}
 
     def plot(self, path=None):
-        """The logged and the re-simulated signals, as a :class:`matplotlib.figure.Figure`, also saved as PNG at
-        ``path`` when given."""
+        """The logged and the re-simulated signals, as a :class:`matplotlib.figure.Figure`, also saved at ``path``
+        when given, as PNG, PDF or SVG by its suffix (another is refused)."""
         from .plotting.validation import plot_validation
 
         return plot_validation(self, path)

@@ -454,5 +454,7 @@ def write_zoo(result: ZooResult, out) -> list:
                           indent=1, newline=False, default=float)
         atomic_write_json(tmp["plants.json"], [{"name": p.name, "family": p.family, "wn": p.wn, "zeta": p.zeta,
                                                 "config": p.raw} for p in result.plants], indent=1, newline=False)
-        result.plot(tmp["zoo.png"])
+        from ..plotting.figures import save_figure
+
+        save_figure(result.plot(), tmp["zoo.png"], format="png")       # a temporary file: no suffix to read
     return [out / f for f in ZOO_FILES]

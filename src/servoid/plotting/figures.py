@@ -1,16 +1,18 @@
-"""Figures of identification runs, written atomically as PNG."""
+"""Figures of identification runs, written atomically as PNG, PDF or SVG."""
 
 from __future__ import annotations
 
 import io
 import sys
+from pathlib import Path
 
 import numpy as np
 
+from ..errors import ServoidError
 from ..io.atomic import atomic_write_bytes
 
 __all__ = ["plot_identification", "save_figure", "pyplot", "subplots", "converged_limits", "envelope",
-           "ENVELOPE_BUCKETS", "add_warnings"]
+           "ENVELOPE_BUCKETS", "add_warnings", "figure_format", "FIGURE_FORMATS"]
 
 #: Fraction of the run, at its end, whose estimates set an estimate plot's y-limits.
 CONVERGED_TAIL = 0.5
@@ -36,10 +38,41 @@ def subplots(*args, figsize=None, **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
-def save_figure(fig, path, *, dpi: int = 110) -> None:
-    """Save ``fig`` as PNG at ``path`` atomically (and close it where pyplot holds it)."""
+#: The formats a figure is written in, named by its file's suffix (a name without one: PNG).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def figure_format(path, *, option: str = "figure") -> str:
+    """The format of a figure file, from its suffix: ``"png"``, ``"pdf"`` or ``"svg"`` (no suffix: ``"png"``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file the figure is to be written to.
+    option : str
+        How an error names it (``"--plot"``).
+
+    Raises
+    ------
+    ServoidError
+        For another suffix, naming the file and the formats written (``result.pdf`` was written as PNG bytes under
+        that name, which a PDF viewer does not open).
+    """
+    suffix = Path(path).suffix
+    fmt = suffix[1:].lower() or "png"
+    if fmt not in FIGURE_FORMATS:
+        names = ", ".join(f".{f}" for f in FIGURE_FORMATS)
+        raise ServoidError(f"{option} {str(path)!r}: a figure is written as PNG, PDF or SVG, by the file's suffix; "
+                           f"give a file name ending in one of {names} (not {suffix})")
+    return fmt
+
+
+def save_figure(fig, path, *, dpi: int = 110, format: str | None = None) -> None:
+    """Save ``fig`` at ``path`` atomically (and close it where pyplot holds it), as PNG, PDF or SVG by the file's
+    suffix (:func:`figure_format`), or as ``format`` when given (a temporary file of a set written together)."""
+    fmt = format or figure_format(path)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
     plt = sys.modules.get("matplotlib.pyplot")
     if plt is not None:
         plt.close(fig)
