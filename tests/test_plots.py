@@ -195,3 +195,19 @@ def test_a_figure_is_written_in_the_format_its_suffix_names(tmp_path):
                                            r"\(not \.jpg\)"):
         plot_identification(res, tmp_path / "r.jpg")
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*magic, "r.svg"])      # no file, no temporary
+
+
+def test_the_validation_panels_name_their_errors_as_the_table_does():
+    # "acceleration\n(50.6 %)": a number without its name, and not the low-passed error the verdict reads
+    from servoid.plotting.validation import plot_validation
+
+    t = np.arange(500) * 1e-3
+    y = np.sin(t)
+    result = SimpleNamespace(t=t, measured={"position": y, "acceleration": y}, simulated={"position": y,
+                             "acceleration": y}, errors_percent={"position": 0.0512, "acceleration": 50.61},
+                             filtered_percent={"position": 0.0021, "acceleration": 4.072}, warnings=[])
+    fig = plot_validation(result)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["position\nerror 0.0512 %\nlow-passed 0.0021 %",
+                                                    "acceleration\nerror 50.6 %\nlow-passed 4.07 %"]
+    del result.filtered_percent                                      # a result without them: the raw error alone
+    assert plot_validation(result).axes[0].get_ylabel() == "position\nerror 0.0512 %"

@@ -16,7 +16,11 @@ def plot_validation(result, path=None):
         # a long record's lines as their envelopes: the same figure, drawn in a fraction of the time
         ax.plot(*envelope(result.t, result.measured[k]), lw=0.8, label="log")
         ax.plot(*envelope(result.t, result.simulated[k]), lw=0.8, ls="--", label="re-simulation")
-        ax.set_ylabel(f"{k}\n({result.errors_percent[k]:.3g} %)")
+        # the errors named as the table names them ("position (0.0512 %)" did not say what the number was), the
+        # low-passed one beside the raw: the verdict reads it (acceleration: 50.6 % raw, 4.07 % low-passed)
+        low = getattr(result, "filtered_percent", None) or {}
+        ax.set_ylabel(f"{k}\nerror {result.errors_percent[k]:.3g} %"
+                      + (f"\nlow-passed {low[k]:.3g} %" if k in low else ""), fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t [s]")
