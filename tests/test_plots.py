@@ -211,3 +211,17 @@ def test_the_validation_panels_name_their_errors_as_the_table_does():
                                                     "acceleration\nerror 50.6 %\nlow-passed 4.07 %"]
     del result.filtered_percent                                      # a result without them: the raw error alone
     assert plot_validation(result).axes[0].get_ylabel() == "position\nerror 0.0512 %"
+
+
+def test_the_zoo_plot_names_its_success_line():
+    # the dashed line at 1 % was in no legend: the figure did not say it is the success threshold
+    from servoid.plotting.zoo import plot_zoo
+
+    rows = [SimpleNamespace(worst_percent=w, warned=k) for w, k in ((0.1, False), (5.0, True), (np.inf, True))]
+    result = SimpleNamespace(by_method=lambda: {"proposed": rows, "rls": rows}, seed=2, plants=[0, 1, 2])
+    fig = plot_zoo(result)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["no warning", "warned", "success: worst error <= 1 %"]
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label() == labels[-1]]
+    assert np.all(np.asarray(line.get_xdata()) == 1.0)

@@ -24,7 +24,8 @@ def plot_zoo(result, path=None):
         warned = np.array([r.warned for r in rows])
         ax.scatter(w[~warned], y[~warned], s=14, color="C0", label="no warning" if i == 0 else None)
         ax.scatter(w[warned], y[warned], s=14, marker="x", color="C3", label="warned" if i == 0 else None)
-    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    # named in the legend: a dashed line at 1 % said nothing of what it marks
+    ax.axvline(1.0, color="k", lw=0.8, ls="--", label="success: worst error <= 1 %")
     ax.set_xscale("log")
     ax.set_yticks(range(len(methods)), [display_label(m, m) for m in methods])
     ax.invert_yaxis()
