@@ -225,3 +225,20 @@ def test_the_zoo_plot_names_its_success_line():
     assert labels == ["no warning", "warned", "success: worst error <= 1 %"]
     (line,) = [ln for ln in ax.get_lines() if ln.get_label() == labels[-1]]
     assert np.all(np.asarray(line.get_xdata()) == 1.0)
+
+
+def test_an_estimate_plot_of_a_result_that_was_not_assessed_says_so():
+    # uncertainty = "none": no error bar and no warning, a figure that passed for a checked result (its table said
+    # "not assessed")
+    from servoid.result import Identification
+
+    fake = _result(spike=None)
+    res = Identification(method="proposed", label="Proposed", parameters=fake.parameters, theta=np.array([2.0, -5.0]),
+                         theta0=np.array([1.0, -2.5]), truth=fake.truth, t=fake.t, history=fake.history,
+                         settings={"assessment": {"uncertainty": "none"}})
+    fig = plot_identification(res)
+    texts = [t.get_text() for t in fig.texts if t is not fig._suptitle]
+    assert texts == [res.table().splitlines()[-1]] and texts[0].startswith("not assessed: no std and no checks")
+    res.settings = {"assessment": {"uncertainty": "twins"}}
+    fig = plot_identification(res)
+    assert [t for t in fig.texts if t is not fig._suptitle] == []

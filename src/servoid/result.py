@@ -125,11 +125,19 @@ class Identification:
                 sd = (f"  (std {known[name]:.4g})" if name in known else "  (std not given)") if known else ""
                 lines.append(f"  {name:<10}{v:>14.6g}{sd}")
         lines += [f"warning: {w}" for w in self.warnings]
-        if self.std is None and (self.settings.get("assessment") or {}).get("uncertainty") == "none":
+        if self.unassessed_note:
             # a table (or a log of one) read later must not pass for a checked result
-            lines.append("not assessed: no std and no checks but the sensor's grid ([identifier] uncertainty = "
-                         "\"none\"); leave it out (\"auto\") for the std and the warnings")
+            lines.append(self.unassessed_note)
         return "\n".join(lines)
+
+    @property
+    def unassessed_note(self) -> str:
+        """What a result that was not assessed (``[identifier] uncertainty = "none"``) says of itself, the last line
+        of its table and of its figure's notes; ``""`` for an assessed one."""
+        if self.std is None and (self.settings.get("assessment") or {}).get("uncertainty") == "none":
+            return ("not assessed: no std and no checks but the sensor's grid ([identifier] uncertainty = "
+                    "\"none\"); leave it out (\"auto\") for the std and the warnings")
+        return ""
 
     def to_dict(self) -> dict:
         """The result as plain Python values: what ``identify --json`` writes, without its ``model`` and ``config``.

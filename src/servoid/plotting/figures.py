@@ -139,13 +139,17 @@ def converged_limits(values, truth=None, *, tail: float = CONVERGED_TAIL, pad: f
 WARNING_CHARS = 150
 
 
-def add_warnings(fig, warnings) -> None:
+def add_warnings(fig, warnings, note: str = "") -> None:
     """List ``warnings`` under the panels of ``fig`` (after its ``tight_layout``), each cut at :data:`WARNING_CHARS`
-    characters, so that the figure alone does not look like a clean result; nothing when there are none."""
+    characters, then ``note`` (a result that was not assessed says so), so that the figure alone does not look like
+    a clean result; nothing when there are neither."""
     warned = list(warnings or [])
+    lines = []
     if warned:
         lines = [f"{len(warned)} warning{'s' if len(warned) > 1 else ''} (the table and --json give them in full):"]
         lines += ["- " + (w if len(w) <= WARNING_CHARS else w[:WARNING_CHARS - 3] + "...") for w in warned]
+    lines += [note] if note else []
+    if lines:
         fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="top", fontsize=7, color="C3")
 
 
@@ -214,7 +218,8 @@ def plot_identification(result, path=None):
             if clipped else "")
     fig.suptitle(f"{result.label}: parameter estimates{note}")
     fig.tight_layout()
-    add_warnings(fig, getattr(result, "warnings", None))
+    # a result with no std and no checks ([identifier] uncertainty = "none") drew as a clean one: no bar, no warning
+    add_warnings(fig, getattr(result, "warnings", None), getattr(result, "unassessed_note", ""))
     if path is not None:
         save_figure(fig, path)
     return fig
