@@ -242,3 +242,20 @@ def test_an_estimate_plot_of_a_result_that_was_not_assessed_says_so():
     res.settings = {"assessment": {"uncertainty": "twins"}}
     fig = plot_identification(res)
     assert [t for t in fig.texts if t is not fig._suptitle] == []
+
+
+def test_a_one_parameter_estimate_plot_leaves_its_panel_most_of_the_figure():
+    # a 5.2 x 2.4-inch figure: the two-line title took the top, the panel was 1.3 inches high and the legend covered
+    # a third of it
+    t = np.arange(1000) * 0.01
+    theta = (2.0 + 0.01 * np.sin(t))[:, None]
+    theta[:50] = 1e4                                               # a clipped transient: the title's second line
+    res = SimpleNamespace(parameters=("inertia",), t=t, history=SimpleNamespace(theta=theta), truth=np.array([2.0]),
+                          label="RLS (state-variable filter, interpretation)")
+    fig = plot_identification(res)
+    fig.canvas.draw()
+    height = fig.axes[0].get_position().height * fig.get_size_inches()[1]
+    assert "clipped" in fig._suptitle.get_text() and height >= 2.0              # 1.1 inches before
+    box = fig.axes[0].get_legend().get_window_extent()
+    panel = fig.axes[0].get_window_extent()
+    assert box.height * box.width < 0.25 * panel.height * panel.width

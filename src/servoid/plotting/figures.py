@@ -180,7 +180,10 @@ def plot_identification(result, path=None):
     p = len(result.parameters)
     cols = 2 if p > 1 else 1
     rows = int(np.ceil(p / cols))
-    fig, axes = subplots(rows, cols, figsize=(5.2 * cols, 2.4 * rows), squeeze=False, sharex=True)
+    # one parameter: a panel of its own size, not a 5.2 x 2.4-inch figure whose two-line title and legend left the
+    # trajectory a third of it
+    size = (5.2 * cols, 2.4 * rows) if p > 1 else (7.0, 3.6)
+    fig, axes = subplots(rows, cols, figsize=size, squeeze=False, sharex=True)
     clipped = False
     for i, name in enumerate(result.parameters):
         ax = axes.flat[i]
