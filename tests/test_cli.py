@@ -49,7 +49,8 @@ def test_a_plot_is_written_in_the_format_its_suffix_names(tmp_path, config):
     # temporary file, whose name ends in .tmp, so the format is the output's
     log, params = tmp_path / "log.csv", tmp_path / "r.json"
     assert main(["simulate", str(config), "-o", str(log)]) == 0
-    assert main(["identify", str(log), "-c", str(config), "--json", str(params), "--plot", str(tmp_path / "r.pdf")]) == 0
+    assert main(["identify", str(log), "-c", str(config), "--json", str(params), "--plot",
+                 str(tmp_path / "r.pdf")]) == 0
     assert (tmp_path / "r.pdf").read_bytes()[:5] == b"%PDF-"
     assert main(["validate", str(log), "-c", str(config), "--parameters", str(params), "--plot",
                  str(tmp_path / "v.SVG")]) == 0
@@ -259,6 +260,15 @@ def test_zoo_help_names_the_methods_a_zoo_run_uses_by_default(capsys):
     text = " ".join(capsys.readouterr().out.split())
     default = re.search(r"comma-separated methods \(default: ([^;]*);", text).group(1)
     assert tuple(m.strip() for m in default.split(",")) == DEFAULT_METHODS
+
+
+def test_demo_help_says_what_it_writes(capsys):
+    # "--out OUT  output folder": the help did not say that the result and its figure go there, nor their names
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "NAME.json (the result, as identify --json) and NAME.png (the estimate plot)" in text
+    assert "--out OUT folder for NAME.json and NAME.png (default: servoid-out)" in text
 
 
 def test_live_help_lists_only_the_methods_live_runs(capsys):

@@ -840,9 +840,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("demo", help="simulate a shipped example and identify it")
-    p.add_argument("--example", default="servo-benchmark", help="example name (default: servo-benchmark)")
-    p.add_argument("--out", default="servoid-out", help="output folder (default: servoid-out)")
+    p = sub.add_parser("demo", help="simulate a shipped example and identify it",
+                       description="Simulate a shipped example (or a configuration with its true parameters and a "
+                                   "reference), identify it with its configured method, print the table and write "
+                                   "NAME.json (the result, as identify --json) and NAME.png (the estimate plot) "
+                                   "into --out, NAME being the example's (a configuration file's name without .toml).")
+    p.add_argument("--example", default="servo-benchmark", help="example name or configuration file (default: "
+                   "servo-benchmark)")
+    p.add_argument("--out", default="servoid-out", help="folder for NAME.json and NAME.png (default: servoid-out)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_demo)
 
