@@ -259,3 +259,18 @@ def test_a_one_parameter_estimate_plot_leaves_its_panel_most_of_the_figure():
     box = fig.axes[0].get_legend().get_window_extent()
     panel = fig.axes[0].get_window_extent()
     assert box.height * box.width < 0.25 * panel.height * panel.width
+
+
+def test_a_sweep_cell_whose_trials_all_failed_says_so_where_its_box_would_be():
+    # a cell whose trials all failed (NaN estimates) drew no box and nothing else: the figure read as if it were absent
+    from servoid.plotting.sweep import plot_sweep
+
+    res = _sweep_result([0.0, 1e-6, 1e-5])
+    for trial in res.trials:
+        if trial.cell == 1:
+            trial.theta = np.full(2, np.nan)
+    fig = plot_sweep(res)
+    for ax in fig.axes:
+        notes = [t for t in ax.texts if "no finite" in t.get_text()]
+        assert len(notes) == 1 and notes[0].get_position()[0] == 2          # at the second cell's box
+    assert not any(ax.texts for ax in plot_sweep(_sweep_result([0.0, 1e-6])).axes)
