@@ -66,6 +66,19 @@ def config_from(name: str, **sections):
     return parse_config(raw)
 
 
+def drag_pendulum_raw(duration: float) -> dict:
+    """A pendulum in a fluid, ``x'' = -a v - d v |v| - c sin x + b u``, in a loop with three sines: a quadratic
+    drag, which no example has."""
+    return {"plant": {"parameters": ["a", "d", "c", "b"],
+                      "regressor": ["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input"],
+                      "theta": [0.4, 0.8, 6.0, 40.0]},
+            "controller": {"kp": 2.0, "kd": 0.15, "reference_velocity": True},
+            "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [0.7, 1.9, 4.1]},
+            "sensor": {"encoder_ppr": 4000, "seed": 3},
+            "simulation": {"duration": duration, "sample_time": 0.001},
+            "identifier": {"theta0": [0.6, 0.5, 8.0, 30.0]}}
+
+
 def short_example(tmp_path, name: str, duration: float = 3.0):
     """A shipped example written to ``tmp_path`` with a shorter simulation (for CLI tests)."""
     import tomli_w

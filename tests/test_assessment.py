@@ -619,14 +619,9 @@ def test_a_missing_quadratic_drag_is_named_as_such():
     from servoid.lack_of_fit import candidates, lack_of_fit
     from servoid.models.terms import Regressor
 
-    raw = {"plant": {"parameters": ["a", "d", "c", "b"],
-                     "regressor": ["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input"],
-                     "theta": [0.4, 0.8, 6.0, 40.0]},
-           "controller": {"kp": 2.0, "kd": 0.15, "reference_velocity": True},
-           "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [0.7, 1.9, 4.1]},
-           "sensor": {"encoder_ppr": 4000, "seed": 3},
-           "simulation": {"duration": 10.0, "sample_time": 0.001},
-           "identifier": {"theta0": [0.6, 0.5, 8.0, 30.0]}}
+    from conftest import drag_pendulum_raw
+
+    raw = drag_pendulum_raw(10.0)
     log = simulate(parse_config(copy.deepcopy(raw)))
     lacking = copy.deepcopy(raw)
     lacking["plant"] = {"parameters": ["a", "c", "b"], "regressor": ["-velocity", "-sin(position)", "input"],

@@ -158,14 +158,10 @@ def test_a_plant_with_quadratic_drag_is_identified_by_every_main_method():
     import servoid
     from servoid.io.config import parse_config
 
-    raw = {"plant": {"parameters": ["a", "d", "c", "b"],
-                     "regressor": ["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input"],
-                     "theta": [0.4, 0.8, 6.0, 40.0]},
-           "controller": {"kp": 2.0, "kd": 0.15, "reference_velocity": True},
-           "reference": {"kind": "sines", "amplitudes": [0.8, 0.5, 0.3], "frequencies": [0.7, 1.9, 4.1]},
-           "sensor": {"encoder_ppr": 4000, "seed": 3},
-           "simulation": {"duration": 12.0, "sample_time": 0.001},
-           "identifier": {"theta0": [0.6, 0.5, 8.0, 30.0], "uncertainty": "none"}}
+    from conftest import drag_pendulum_raw
+
+    raw = drag_pendulum_raw(12.0)
+    raw["identifier"]["uncertainty"] = "none"
     cfg = parse_config(copy.deepcopy(raw))
     log = servoid.simulate(cfg)
     truth = np.array(raw["plant"]["theta"])
