@@ -653,3 +653,29 @@ def test_input_that_is_not_numbers_is_named(make, feed, name):
     # argument nor the sample, and a 2-D record a plain ValueError
     with pytest.raises(ServoidError, match=name):
         feed(make())
+
+
+@pytest.mark.parametrize("make", [
+    lambda: JacobiDifferentiator(window=0.05, sample_time=1e-3),
+    lambda: JacobiDifferentiator(window=0.05, sample_time=1e-3, delay="zero"),
+    lambda: JacobiDifferentiator(window=0.03, sample_time=1e-3, alpha=2.5, beta=3.0, N=1),
+    lambda: AlgebraicDifferentiator(window=0.05, sample_time=1e-3),
+    lambda: AlgebraicDifferentiator(window=0.2, sample_time=1e-3),
+])
+def test_memory_covers_every_estimate_a_corrupted_sample_reaches(make):
+    """``memory`` is how many estimates, from a sample on, can read it (the fault handling skips that many after a
+    held position).  A Jacobi filter reads ``M + 1`` samples and its memory said ``M``: one estimate whose window
+    still held the bad sample got through.  A spike placed anywhere changes no estimate from ``memory`` samples
+    after it on."""
+    d = make()
+    x = np.sin(np.linspace(0.0, 3.0, 1500))
+    d.reset()
+    base = d.run(x)
+    for j in (400, 611, 777):
+        y = x.copy()
+        y[j] += 1.0
+        d.reset()
+        out = d.run(y)
+        moved = [~((a == b) | (np.isnan(a) & np.isnan(b))) for a, b in zip(out, base)]
+        hit = np.flatnonzero(moved[0] | moved[1])
+        assert hit.min() >= j and hit.max() < j + d.memory, (j, hit.max() - j, d.memory)

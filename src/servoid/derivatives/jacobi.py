@@ -544,6 +544,13 @@ class JacobiDifferentiator(Differentiator):
         """``M``: samples returned as NaN before the window is full."""
         return self._M
 
+    @property
+    def memory(self) -> int:
+        """``M + 1``: the estimates that read a given sample (each reads the window's ``M + 1`` samples; the
+        default, :attr:`valid_after`, was one short: after a held position the fault handling let one estimate
+        through whose window still held it)."""
+        return self._M + 1
+
     # -- interface -----------------------------------------------------------
     def reset(self) -> None:
         """Forget every sample seen so far."""
