@@ -321,3 +321,19 @@ def test_a_reset_factor_above_one_is_refused(value):
         parse_config(raw)
     raw["faults"]["reset_factor"] = 1.0
     assert parse_config(raw).faults.reset_factor == 1.0
+
+
+def test_a_spike_threshold_does_not_reject_the_position_after_a_held_gap(clean):
+    # a 20-sample encoder dropout on a moving axis (beyond max_gap = 10, so the position is held): the first sample
+    # after it was compared with the held position, "jumped" by more than [faults] spike, and so did every later one
+    # until the axis came back to the held value (1480 clean samples counted as spikes and skipped)
+    cfg, log, _ = clean
+    x = log.position.copy()
+    x[3000:3020] = np.nan
+    assert abs(log.position[3020] - log.position[2999]) > 0.05      # the axis moves beyond the threshold meanwhile
+    res = servoid.identify(_with_position(log, x), _cfg(faults={"spike": 0.05}))
+    f = res.settings["faults"]
+    assert f["dropouts"] == 20 and f["spikes"] == 0
+    # the skipped samples: the gap's held part and one differentiator memory after it, not the rest of the record
+    assert f["skipped"] <= 20 + 1000
+    assert np.max(np.abs(res.errors_percent)) < 3.0

@@ -12,7 +12,9 @@ dropout (NaN)       a gap of up to ``max_gap`` samples is bridged by linear  ``d
                     until the differentiator's window no longer contains a
                     held sample ("skip and count")
 spike               a jump ``|y_k - y_{k-1}| > spike`` (position units) is   ``spikes``
-                    treated as a dropout (held, skipped)
+                    treated as a dropout (held, skipped); ``y_{k-1}``
+                    measured or bridged: the first position after a
+                    held gap is taken as it is
 frozen encoder      the position unchanged for ``frozen_time`` s while the    ``frozen``
                     reference moved by more than ``frozen_motion``: flagged;
                     the estimates and information learnt since the position
@@ -148,6 +150,7 @@ class FaultGuard:
         self.snap_F = np.zeros(est.p)
         self.gap = 0
         self.hold = 0
+        self.held = False           # whether the last position was held (a gap beyond max_gap)
         self.same = 0
         self.ms_short = self.ms_long = math.nan
         self.above = 0
@@ -193,9 +196,13 @@ class FaultGuard:
         bad = not math.isfinite(position)
         if bad:
             self.counts["dropouts"] += 1
-        elif cfg.spike and math.isfinite(self.last) and abs(position - self.last) > cfg.spike:
+        elif cfg.spike and math.isfinite(self.last) and not self.held and abs(position - self.last) > cfg.spike:
+            # a jump from the last position, measured or bridged; a held one predicts nothing (the axis moved on
+            # through the gap): the first position after a held gap is taken, else every later sample "jumped" from
+            # it until the axis came back there (a 20-sample dropout at 3 rad/s: 1480 clean samples skipped)
             self.counts["spikes"] += 1
             bad = True
+        self.held = False
         if bad:
             if math.isnan(self.last):
                 return est.theta.copy()  # nothing measured yet
@@ -206,6 +213,7 @@ class FaultGuard:
             else:
                 position = self.last
                 self.hold = self.window
+                self.held = True
         else:
             self.gap = 0
         was_frozen = self.frozen_n and self.same >= self.frozen_n
