@@ -431,3 +431,25 @@ def test_a_gzipped_log_without_its_gz_suffix_is_named_so(tmp_path):
         read_log_csv(p)
     p.rename(tmp_path / "log.csv.gz")
     assert read_log_csv(tmp_path / "log.csv.gz").t.size == 20
+
+
+@pytest.mark.parametrize("banner, delimiter", [
+    ("Device,AX5000\nSample rate,1000 Hz\n\n", ","),     # a drive's export: key, value lines and a blank line
+    ("Logger v1\nExported 2026-12-24\n", ","),           # free text (was told to set delimiter = " ")
+    ("Trace export;V2.1\n", ";"),
+])
+def test_metadata_lines_above_the_header_name_the_header_line_and_the_fix(tmp_path, banner, delimiter):
+    # "column 't' (for 't') is missing; header has ['Device', 'AX5000']" (or, for free text, a space delimiter)
+    # named the first metadata line as the header, with a fix that could not work
+    p = tmp_path / "log.csv"
+    lines = banner.count("\n")
+    p.write_text(banner + HEADER.replace(",", delimiter) + "\n"
+                 + "\n".join(delimiter.join(map(str, r)) for r in _rows()) + "\n")
+    with pytest.raises(LogError, match=rf"line {lines + 1} holds the header \(\['t', 'position', 'reference', "
+                                       rf".*'input'\]\); the {lines} line\(s\) above it, from line 1 .*"
+                                       rf"start each of them with '#'"):
+        read_log_csv(p, delimiter=delimiter)
+    # the fix works: the same lines as comments
+    p.write_text("".join("#" + line + "\n" for line in banner.splitlines()) + HEADER.replace(",", delimiter) + "\n"
+                 + "\n".join(delimiter.join(map(str, r)) for r in _rows()) + "\n")
+    assert len(read_log_csv(p, delimiter=delimiter).t) == 20

@@ -236,6 +236,8 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                                f"{_comment_note(comments)}rename or remove the copies")
             for field in REQUIRED_COLUMNS:
                 if mapping[field] not in header:
+                    _header_below(path, reader, header, [mapping[f] for f in REQUIRED_COLUMNS], comments + sep_line,
+                                  delimiter)
                     fix = _separator_fix(header, delimiter) or column_guess(field, mapping[field], header) or (
                         f"{_comment_note(comments)}rename the column or map it in the config's [log] section, e.g. "
                         f"{field} = \"<your column>\"")
@@ -374,6 +376,25 @@ def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
                     "export); set [log] encoding = \"cp1252\" (or the file's encoding), or save it as \"CSV UTF-8\"")
     return (f"log file {str(path)!r} is not {encoding} text ({where}); is it a binary file? Use .mat or .parquet for "
             "binary logs")
+
+
+#: The lines below a first line that lacks the log's columns searched for the header (a logger's metadata above it).
+HEADER_SEARCH_LINES = 200
+
+
+def _header_below(path, reader, first: list, names: list, above: int, delimiter: str) -> None:
+    """Raise :class:`LogError` where a line below the first one (read as the header, it lacks the log's columns)
+    holds all the required column ``names``: a logger's metadata lines above the header (``Device,AX5000``), which
+    were named as the header with the fix of a missing column or of a space delimiter.  ``above``: the file's lines
+    before ``first`` (comments, a ``sep=`` line); ``delimiter`` joins ``first`` again for the message."""
+    for row in itertools.islice(reader, HEADER_SEARCH_LINES):
+        if all(name in [cell.strip() for cell in row] for name in names):
+            line = above + reader.line_num
+            count = reader.line_num - 1
+            raise LogError(f"log {str(path)!r}: line {line} holds the header ({[c.strip() for c in row]}); the "
+                           f"{count} line(s) above it, from line {above + 1} ({delimiter.join(first)!r}), are neither "
+                           "the header nor comments (a logger's metadata): start each of them with '#' (lines "
+                           "starting with '#' above the header are skipped as comments) or delete them")
 
 
 def _separator_fix(header: list, delimiter: str) -> str | None:
