@@ -113,6 +113,22 @@ def test_rows_of_empty_cells_at_the_end_are_accepted(tmp_path, tail, delimiter):
     assert len(log) == 20 and log.t[-1] == pytest.approx(0.019)
 
 
+@pytest.mark.parametrize("extra", [",,", ",,,", ";;;"])
+def test_empty_columns_after_the_last_named_one_are_ignored(tmp_path, extra):
+    # a spreadsheet's export ends every line with a few delimiters (cells beyond the data once formatted): two of them
+    # were refused as "column(s) [''] appear more than once in the header", an unnamed column read as duplicated
+    delimiter = extra[0]
+    p = tmp_path / "log.csv"
+    p.write_text(HEADER.replace(",", delimiter) + extra + "\n"
+                 + "\n".join(delimiter.join(map(str, r)) + extra for r in _rows()) + "\n")
+    log = read_log_csv(p, delimiter=delimiter)
+    assert len(log) == 20 and np.array_equal(log.position, np.array(_rows(), float)[:, 1])
+    # a named column given twice is still refused
+    p.write_text(HEADER + ",input\n" + "\n".join(",".join(map(str, r + [0.5])) for r in _rows()) + "\n")
+    with pytest.raises(LogError, match=r"column\(s\) \['input'\] appear more than once"):
+        read_log_csv(p)
+
+
 def test_a_blank_line_between_data_rows_is_an_error_that_says_so(tmp_path):
     rows = [",".join(map(str, r)) for r in _rows()]
     p = tmp_path / "log.csv"

@@ -230,7 +230,8 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                                f"numbers only ({', '.join(header[:5])}{', ...' if len(header) > 5 else ''}): the file "
                                f"has no header row; {_comment_note(comments)}add one above the data naming its columns, e.g. "
                                f"{delimiter.join(REQUIRED_COLUMNS)} (or the names your [log] section maps)")
-            dups = sorted({h for h in header if header.count(h) > 1})
+            # unnamed columns (a spreadsheet's trailing ";;;" on every line) are not read, and never the same column
+            dups = sorted({h for h in header if h and header.count(h) > 1})
             if dups:
                 raise LogError(f"log {str(path)!r}: column(s) {dups} appear more than once in the header; "
                                f"{_comment_note(comments)}rename or remove the copies")
