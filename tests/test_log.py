@@ -245,6 +245,25 @@ def test_a_decimal_comma_with_a_comma_delimiter_reads_quoted_numbers_and_names_u
         read_csv_columns(p, decimal=",")
 
 
+@pytest.mark.parametrize("cell", ["12.345", "1.234,5"])
+def test_a_thousands_separator_with_a_decimal_comma_is_named_not_misread(tmp_path, cell):
+    # a spreadsheet's export with digit grouping: with [log] decimal = "," the position "12.345" (12345 counts) was
+    # read as 12.345, silently, and "1.234,5" was "not a number" with no fix
+    from servoid.io.log import read_csv_columns
+
+    p = tmp_path / "log.csv"
+    rows = [f"{k / 1000:g};{k};0;0,5".replace(".", ",") for k in range(20)]
+    rows[7] = rows[7].replace(";7;", f";{cell};")
+    p.write_text("date;t;position;reference;input\n" + "".join(f"24.12.2026;{r}\n" for r in rows))
+    with pytest.raises(LogError, match=rf"column 'position', data row 7, file line 9: '{re.escape(cell)}' .*"
+                                       r"thousands separator .*export the numbers without digit grouping"):
+        read_csv_columns(p, delimiter=";", decimal=",")
+    # a column not read may hold dots (a date)
+    p.write_text("date;t;position;reference;input\n" + "".join(f"24.12.2026;{r}\n" for r in rows).replace(cell, "7"))
+    cols, _ = read_csv_columns(p, delimiter=";", decimal=",")
+    assert cols["position"].tolist() == list(range(20)) and cols["input"][0] == 0.5
+
+
 @pytest.mark.parametrize("encoding", ["no-such-encoding", "rot13", "zlib"])
 def test_an_encoding_that_is_not_a_text_encoding_is_a_log_error(tmp_path, encoding):
     # an unknown name or a non-text codec escaped as LookupError (a traceback), and the config accepted "rot13"

@@ -159,6 +159,9 @@ def _fast_rows(fh, skip_rows: int, delimiter: str, comma: bool, width: int, usec
                 continue
             if blank or (len(line.split()) != width if spaced else line.count(delimiter) != separators):
                 raise _RowByRow
+            if comma and "." in line:
+                # a thousands separator, or a column not read that holds dots (a date): the row-by-row reader tells
+                raise _RowByRow
             yield line.replace(",", ".") if comma else line
 
     try:
@@ -271,6 +274,13 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                                    f"{width}; the row is truncated or has extra cells{both}")
                 for field, name, j in wanted:
                     text = row[j]
+                    if comma and "." in text:
+                        # "12.345" (12345 with digit grouping) was read as 12.345, silently
+                        raise LogError(f"log {str(path)!r}, column '{name}', {row_label(i, header_lines)}: {text!r} "
+                                       "holds a '.', but [log] decimal = \",\" makes ',' the decimal mark: the '.' "
+                                       "is a thousands separator (digit grouping), which servoid does not read; "
+                                       "export the numbers without digit grouping, or, if '.' is the file's "
+                                       "decimal mark, remove [log] decimal")
                     cell = text.replace(",", ".") if comma else text
                     try:
                         values[field].append(float(cell) if cell.strip() else math.nan)
