@@ -154,6 +154,23 @@ def test_a_logger_restart_is_named_with_the_row_to_split_at(tmp_path):
     assert "sort the log" not in str(exc.value)
 
 
+@pytest.mark.parametrize("bits, scale", [(32, 1e-6), (16, 1e-3)])
+def test_a_clock_counter_that_wraps_is_named_with_the_unwrap_not_as_a_restart(tmp_path, bits, scale):
+    """A drive's clock as a 32-bit microsecond counter (it wraps every 71.6 min) or a 16-bit millisecond one (every
+    65.5 s): the wrap, a jump back by the counter's period less one step, was named a logger restart, with the fix
+    of splitting one continuous record in two."""
+    period = 2 ** bits
+    ticks = np.arange(400) * round(1e-3 / scale) + period - 200 * round(1e-3 / scale)
+    p = _log_csv(tmp_path / "wrap.csv", ticks % period)
+    with pytest.raises(LogError, match=rf"data row 200, file line 202: .*a {bits}-bit counter that wraps .*"
+                                       rf"numpy\.unwrap\(t, period={period}\)") as exc:
+        read_log(p, LogOptions(time_scale=scale))
+    assert "restarted" not in str(exc.value) and "split the file" not in str(exc.value)
+    # the fix reads the record whole
+    unwrapped = _log_csv(tmp_path / "unwrapped.csv", np.unwrap(ticks % period, period=period))
+    assert len(read_log(unwrapped, LogOptions(time_scale=scale)).t) == 400
+
+
 def test_one_time_stamp_out_of_order_is_named_as_such(tmp_path):
     t = np.arange(400) * 1e-3
     t[100] = t[99] - 5e-4                                                    # one stamp half a step back

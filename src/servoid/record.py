@@ -124,10 +124,16 @@ def sample_time_tolerance(time_tolerance: float | None) -> float:
 JITTER_HINT = 0.25
 
 
-def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None) -> str:
-    """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a restart of
-    the logger (the time jumps back by many steps and increases from there: two records in one file), or a stamp out
-    of order."""
+#: The widths of the clock counters whose wrap a time axis that jumps back is checked for (a drive's 16-bit ms or
+#: 32-bit us counter, which wraps every 65.5 s or 71.6 min).
+CLOCK_COUNTER_BITS = (16, 32)
+
+
+def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_scale: float = 1.0) -> str:
+    """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a clock
+    counter that wraps (the time jumps back by a 16- or 32-bit counter's period, in the file's clock unit, less one
+    step), a restart of the logger (the time jumps back by many steps and increases from there: two records in one
+    file), or a stamp out of order."""
     dt = np.diff(t)
     pos = dt[dt > 0]
     h = float(np.median(pos)) if pos.size else math.nan
@@ -136,7 +142,16 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None) -> str:
     if back == 0.0:
         return ("a repeated time stamp: if the row repeats the previous one, remove it; if its values differ, its time "
                 "is wrong: repair it (do not sort: the rows' order is the record's)")
-    if math.isfinite(h) and back > 10.0 * h and after.size and np.all(after > 0):
+    increases = after.size and np.all(after > 0)
+    for bits in CLOCK_COUNTER_BITS:
+        period = 2.0 ** bits
+        if math.isfinite(h) and increases and abs((back + h) / file_time_scale - period) <= 0.5 * h / file_time_scale:
+            # a wrap read as a restart was offered the split of one continuous record in two
+            return (f"the time jumps back by {back:.6g} s, a {bits}-bit counter's period ({period:.0f} in the file's "
+                    f"clock unit) less one step, and increases from there: the clock is a {bits}-bit counter that wraps "
+                    f"(every {period * file_time_scale:.6g} s), not a restart; unwrap the time column before reading "
+                    f"it, in the file's unit (numpy.unwrap(t, period={period:.0f})), or log a wider clock")
+    if math.isfinite(h) and back > 10.0 * h and increases:
         return (f"the time jumps back by {back:.6g} s ({back / h:.4g} sample intervals) and increases from there: the "
                 "logger restarted, or two records are joined in one file; split the file before "
                 f"{row_label(i, header_lines)} and identify each part (sorting would interleave the two records)")
@@ -204,7 +219,7 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         raise LogError(
             f"column {column}, {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
             f"(previous {float(t[i - 1]):.10g}){raw(float(t[i]), float(t[i - 1]))}; "
-            + _backwards_fix(t, i, header_lines)
+            + _backwards_fix(t, i, header_lines, file_time_scale)
         )
     h = float(np.median(dt))
     dev = np.abs(dt - h) / h
