@@ -171,6 +171,22 @@ def test_a_clock_counter_that_wraps_is_named_with_the_unwrap_not_as_a_restart(tm
     assert len(read_log(unwrapped, LogOptions(time_scale=scale)).t) == 400
 
 
+@pytest.mark.parametrize("first", [1.0, 1e-3])
+def test_a_numeric_row_under_the_header_that_is_not_data_names_skip_rows(tmp_path, first):
+    """A logger's row of channel numbers (1, 2, 3, ...) or of resolutions (0.001, ...) under the header was read as
+    the first sample: the time then fell back at data row 1, named a logger restart ("split the file before data row
+    1") or a stamp out of order ("sort the log by time")."""
+    t = np.r_[first, np.arange(400) * 1e-3]
+    p = _log_csv(tmp_path / "chan.csv", t)
+    with pytest.raises(LogError, match=r"data row 1, file line 3: .*the first data row \(data row 0, file line 2\) "
+                                       r"is not the record's first sample: if the row under the header is not "
+                                       r"data \(channel numbers, scales, resolutions\), skip it with \[log\] "
+                                       r"skip_rows") as exc:
+        read_log(p)
+    assert "split the file" not in str(exc.value) and "sort the log" not in str(exc.value)
+    assert len(read_log(p, LogOptions(skip_rows=1)).t) == 400
+
+
 def test_one_time_stamp_out_of_order_is_named_as_such(tmp_path):
     t = np.arange(400) * 1e-3
     t[100] = t[99] - 5e-4                                                    # one stamp half a step back

@@ -130,8 +130,8 @@ CLOCK_COUNTER_BITS = (16, 32)
 
 
 def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_scale: float = 1.0) -> str:
-    """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a clock
-    counter that wraps (the time jumps back by a 16- or 32-bit counter's period, in the file's clock unit, less one
+    """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a file's first
+    data row that is not a sample (a row of channel numbers under the header), a clock counter that wraps (the time jumps back by a 16- or 32-bit counter's period, in the file's clock unit, less one
     step), a restart of the logger (the time jumps back by many steps and increases from there: two records in one
     file), or a stamp out of order."""
     dt = np.diff(t)
@@ -143,6 +143,12 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_sc
         return ("a repeated time stamp: if the row repeats the previous one, remove it; if its values differ, its time "
                 "is wrong: repair it (do not sort: the rows' order is the record's)")
     increases = after.size and np.all(after > 0)
+    if i == 1 and header_lines is not None and increases:
+        # a logger's row of channel numbers or resolutions under the header, read as a sample: it was named a restart
+        # ("split the file before data row 1") or a stamp out of order
+        return (f"the first data row ({row_label(0, header_lines)}) is not the record's first sample: if the row "
+                "under the header is not data (channel numbers, scales, resolutions), skip it with [log] skip_rows "
+                "(1 for that row, or one more than it is); if it is, repair its time")
     for bits in CLOCK_COUNTER_BITS:
         period = 2.0 ** bits
         if math.isfinite(h) and increases and abs((back + h) / file_time_scale - period) <= 0.5 * h / file_time_scale:
