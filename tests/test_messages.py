@@ -143,6 +143,16 @@ def test_time_stamps_coarser_than_the_step_are_named_as_such(tmp_path):
         read_log(_log_csv(tmp_path / "dup.csv", t))
 
 
+def test_repeated_time_stamps_are_counted_with_their_rows(tmp_path):
+    """A logger that writes a row twice at each buffer boundary: the message named the first repeat only, so a log
+    with a few of them was repaired and read again once per repeat."""
+    t = np.arange(1000) * 1e-3
+    idx = np.r_[0:300, 299, 300:600, 599, 600:900, 899, 900:1000]
+    with pytest.raises(LogError, match=r"data row 300, file line 302: .*a repeated time stamp, 3 in all \(data rows "
+                                       r"300, 601 and 902\): if a row repeats the previous one, remove it"):
+        read_log(_log_csv(tmp_path / "dups.csv", t[idx]))
+
+
 def test_a_logger_restart_is_named_with_the_row_to_split_at(tmp_path):
     """The time reset to 0 mid-file (a logger restarted): "sort the log by time" would interleave two records."""
     t = np.arange(400) * 1e-3

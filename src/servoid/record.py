@@ -140,6 +140,15 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_sc
     back = float(t[i - 1] - t[i])
     after = dt[i:i + 10]
     if back == 0.0:
+        same = np.flatnonzero(dt == 0) + 1
+        if same.size > 1:
+            # the rows of all of them (a logger writing a row twice at each buffer boundary): the message named the
+            # first only, and the log was repaired and read again once per repeat
+            shown = [str(int(k)) for k in same[:5]]
+            rows = (", ".join(shown[:-1]) + " and " + shown[-1]) if same.size <= 5 else ", ".join(shown) + ", ..."
+            return (f"a repeated time stamp, {same.size} in all (data rows {rows}): if a row repeats the previous one, "
+                    "remove it; if its values differ, its time is wrong: repair it (do not sort: the rows' order is "
+                    "the record's)")
         return ("a repeated time stamp: if the row repeats the previous one, remove it; if its values differ, its time "
                 "is wrong: repair it (do not sort: the rows' order is the record's)")
     increases = after.size and np.all(after > 0)
