@@ -362,6 +362,23 @@ def test_a_legacy_encoded_csv_is_named_and_read_with_encoding(tmp_path):
         read_log(b)
 
 
+@pytest.mark.parametrize("encoding, named", [("utf-16", "utf-16"), ("utf-16-le", "utf-16-le"),
+                                             ("utf-16-be", "utf-16-be")])
+def test_a_utf16_text_file_is_named_with_its_encoding(tmp_path, encoding, named):
+    # a spreadsheet's "Unicode Text" export (UTF-16 with a byte-order mark, tabs between the fields) was "not UTF-8
+    # text (byte 0); is it a binary file? Use .mat or .parquet", and without the mark its header was read with a NUL
+    # in every other character ("the file's column 't\x00' looks like it: map it ..., t = \"t \"")
+    t = np.arange(100) * 1e-3
+    text = "t\tposition\treference\tinput\r\n" + "".join(f"{float(a)!r}\t{float(np.sin(a))!r}\t0.0\t0.5\r\n" for a in t)
+    p = tmp_path / "unicode.txt"
+    p.write_bytes(text.encode(encoding))
+    with pytest.raises(LogError, match=rf"is UTF-16 text .*set \[log\] encoding = \"{named}\"") as exc:
+        read_log(p, LogOptions.from_section({"delimiter": "\t"}))
+    assert "binary" not in str(exc.value) and "map it" not in str(exc.value)
+    log = read_log(p, LogOptions.from_section({"delimiter": "\t", "encoding": named}))
+    np.testing.assert_array_equal(log.position, np.sin(t))
+
+
 def test_a_constant_position_column_is_refused_naming_it(tmp_path):
     # an encoder not read: batch-ls said "X: its 4 columns are linearly dependent ... the parameters -velocity,
     # input, -sin(position) cannot be separated", rls returned theta0's neighbourhood with a page of warnings

@@ -216,6 +216,11 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                 after = f" after {comments} comment line(s) starting with '#'" if comments else ""
                 raise LogError(f"log file {str(path)!r} is empty{after}; it needs a header row with "
                                f"{list(REQUIRED_COLUMNS)}") from None
+            if utf8 and any("\0" in h for h in header):
+                # UTF-16 without a byte-order mark decodes as UTF-8, a NUL beside each character ("t\x00")
+                utf16 = _utf16(_head_bytes(path))
+                if utf16:
+                    raise LogError(_utf16_message(path, utf16))
             if _empty(header):
                 # a blank line where the header belongs: "column 't' is missing; header has []" named no cause
                 line = comments + sep_line + 1
@@ -356,16 +361,46 @@ def _open_text(path, encoding: str):
     return Path(path).open(newline="", encoding=encoding)
 
 
+def _head_bytes(path) -> bytes:
+    """The first MB of ``path``'s bytes (decompressed where it ends in ``.gz``)."""
+    with (gzip.open(path, "rb") if _gzipped(path) else open(path, "rb")) as fh:
+        return fh.read(1 << 20)
+
+
+def _utf16(head: bytes) -> str | None:
+    """The UTF-16 encoding of a text file's first bytes ``head`` (a spreadsheet's "Unicode Text" export): ``"utf-16"``
+    after a byte-order mark, ``"utf-16-le"`` or ``"utf-16-be"`` for ASCII text with a NUL after or before each
+    character; None for other bytes."""
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        return "utf-16"
+    head = head[: len(head) // 2 * 2]
+    if len(head) < 4:
+        return None
+    even, odd = head[0::2], head[1::2]
+    for zeros, chars, name in ((odd, even, "utf-16-le"), (even, odd, "utf-16-be")):
+        if zeros.count(0) >= 0.9 * len(zeros) and chars.count(0) <= 0.1 * len(chars):
+            return name
+    return None
+
+
+def _utf16_message(path, encoding: str) -> str:
+    return (f"log file {str(path)!r} is UTF-16 text (a spreadsheet's \"Unicode Text\" export, tabs between its "
+            f"fields): set [log] encoding = \"{encoding}\" (and delimiter = \"\\t\" for tabs), or save it as "
+            "\"CSV UTF-8\"")
+
+
 def _not_text(path, exc: UnicodeDecodeError, encoding: str) -> str:
     """The message for a CSV file that does not decode: a text file in a legacy encoding (a spreadsheet's "CSV"
     export with a degree sign in its header) named with ``[log] encoding``, or a binary file."""
-    with (gzip.open(path, "rb") if _gzipped(path) else open(path, "rb")) as fh:
-        head = fh.read(1 << 20)
+    head = _head_bytes(path)
     if head[:2] == b"\x1f\x8b":
         # a rotated log renamed without its .gz: it read "not UTF-8 text (byte 1); is it a binary file?"
         p = Path(path)
         return (f"log file {str(path)!r} is gzip-compressed: name it {p.name + '.gz'!r} (a .gz text log is read "
                 "decompressed) or decompress it")
+    utf16 = _utf16(head)
+    if utf16:
+        return _utf16_message(path, utf16)
     where, start = "beyond the file's first MB", None
     try:
         head.decode(encoding)       # exc.start counts in the decoder's chunk: found again in the file's bytes
