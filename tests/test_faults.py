@@ -337,3 +337,14 @@ def test_a_spike_threshold_does_not_reject_the_position_after_a_held_gap(clean):
     # the skipped samples: the gap's held part and one differentiator memory after it, not the rest of the record
     assert f["skipped"] <= 20 + 1000
     assert np.max(np.abs(res.errors_percent)) < 3.0
+
+
+def test_a_spike_longer_than_max_gap_is_caught_against_the_last_measured_position(clean):
+    # with max_gap = 0 a three-sample spike holds the position at its first sample; its later samples are tested
+    # against the last measured position (the threshold times the samples since), not taken as the position after a
+    # gap (which took the spike's second and third samples and counted the clean one after them as a spike)
+    cfg, log, _ = clean
+    x = log.position.copy()
+    x[5000:5003] += 0.5
+    res = servoid.identify(_with_position(log, x), _cfg(faults={"spike": 0.05, "max_gap": 0}))
+    assert res.settings["faults"]["spikes"] == 3

@@ -13,8 +13,9 @@ dropout (NaN)       a gap of up to ``max_gap`` samples is bridged by linear  ``d
                     held sample ("skip and count")
 spike               a jump ``|y_k - y_{k-1}| > spike`` (position units) is   ``spikes``
                     treated as a dropout (held, skipped); ``y_{k-1}``
-                    measured or bridged: the first position after a
-                    held gap is taken as it is
+                    measured or bridged; after a held gap, the jump
+                    from the last measured position, ``spike`` allowed
+                    per sample since
 frozen encoder      the position unchanged for ``frozen_time`` s while the    ``frozen``
                     reference moved by more than ``frozen_motion``: flagged;
                     the estimates and information learnt since the position
@@ -151,6 +152,8 @@ class FaultGuard:
         self.gap = 0
         self.hold = 0
         self.held = False           # whether the last position was held (a gap beyond max_gap)
+        self.measured = math.nan    # the last measured position, and the sample count at it
+        self.measured_k = 0
         self.same = 0
         self.ms_short = self.ms_long = math.nan
         self.above = 0
@@ -196,13 +199,18 @@ class FaultGuard:
         bad = not math.isfinite(position)
         if bad:
             self.counts["dropouts"] += 1
-        elif cfg.spike and math.isfinite(self.last) and not self.held and abs(position - self.last) > cfg.spike:
+        elif cfg.spike and math.isfinite(self.last) and (
+                abs(position - self.measured) > cfg.spike * (self.k - self.measured_k) if self.held
+                else abs(position - self.last) > cfg.spike):
             # a jump from the last position, measured or bridged; a held one predicts nothing (the axis moved on
-            # through the gap): the first position after a held gap is taken, else every later sample "jumped" from
-            # it until the axis came back there (a 20-sample dropout at 3 rad/s: 1480 clean samples skipped)
+            # through the gap, and every later sample "jumped" from it until the axis came back there: a 20-sample
+            # dropout at 3 rad/s had 1480 clean samples skipped): after it, the jump from the last measured position,
+            # allowed the threshold per sample since
             self.counts["spikes"] += 1
             bad = True
         self.held = False
+        if not bad:
+            self.measured, self.measured_k = position, self.k
         if bad:
             if math.isnan(self.last):
                 return est.theta.copy()  # nothing measured yet
