@@ -264,6 +264,19 @@ def test_a_thousands_separator_with_a_decimal_comma_is_named_not_misread(tmp_pat
     assert cols["position"].tolist() == list(range(20)) and cols["input"][0] == 0.5
 
 
+@pytest.mark.parametrize("marker", ["#N/A", "NA", "null", "#NV", "n/a"])
+def test_a_missing_value_marker_is_named_with_the_cells_servoid_reads_as_missing(tmp_path, marker):
+    # a spreadsheet's #N/A (German #NV) or a database's null where an encoder sample was lost: "'#N/A' is not a
+    # number", with no word of the empty cell or NaN that [log] on_nan = "skip" reads as a dropout
+    rows = _rows()
+    rows[7][1] = marker
+    with pytest.raises(LogError, match=rf"column 'position', data row 7, file line 9: '{re.escape(marker)}' is not a "
+                                       r"number; it marks a missing value: write it as an empty cell or NaN"):
+        read_log_csv(_csv(tmp_path, rows))
+    rows[7][1] = "NaN"
+    assert np.isnan(read_log_csv(_csv(tmp_path, rows), nan_columns=("position",)).position[7])
+
+
 @pytest.mark.parametrize("encoding", ["no-such-encoding", "rot13", "zlib"])
 def test_an_encoding_that_is_not_a_text_encoding_is_a_log_error(tmp_path, encoding):
     # an unknown name or a non-text codec escaped as LookupError (a traceback), and the config accepted "rot13"

@@ -77,6 +77,9 @@ _SEP_LINE = re.compile(r'"?sep=(.)"?')
 #: A cell that holds a date (2026-12-24, 24.12.2026, 12/24/2026) or a time of day (10:00:00.001).
 _CLOCK_TEXT = re.compile(r"\d{4}-\d{1,2}-\d{1,2}|\d{1,2}[./]\d{1,2}[./]\d{2,4}\s|\d{1,2}:\d{2}:\d{2}")
 
+#: Cells that mark a missing value in a spreadsheet's or a database's export (lower case): named, not read.
+_MISSING_MARKERS = ("#n/a", "n/a", "na", "#nv", "null", "none", "nil", "missing", "-", "--")
+
 #: Separators a one-field header is checked for: a file separated by one of them read with another delimiter.
 _SEPARATORS = {",": '","', ";": '";"', "\t": '"\\t"', "|": '"|"', " ": '" "'}
 
@@ -305,6 +308,11 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                         if re.match(r"\s*np\.\w+\(", text):
                             units = ("; it is a numpy number's repr() (numpy 2 writes repr(x) so): write the log's "
                                      "numbers with str(x) or float(x)")
+                        if text.strip().lower() in _MISSING_MARKERS:
+                            # a spreadsheet's #N/A or a database's null: the cells servoid reads as missing were
+                            # not named
+                            units = ("; it marks a missing value: write it as an empty cell or NaN, which are read "
+                                     "as missing (in the position, a dropout with [log] on_nan = \"skip\")" + units)
                         if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", text):
                             units = ("; it is written with a decimal comma (a European spreadsheet's export): set "
                                      "[log] decimal = \",\"")
