@@ -228,6 +228,29 @@ def test_rows_lost_whole_are_filled_where_the_position_is_nan_and_nowhere_else()
         Log(**bad, nan_columns=("position",))
 
 
+def test_a_row_whose_time_is_lost_too_is_named_with_deleting_it_as_the_fix(tmp_path):
+    # a row of empty cells mid-file (",,,,", the time lost with the rest): "a row lost whole (every column empty or
+    # NaN, the position too) is a dropped sample" was the fix offered for the very row it refused
+    from servoid.io.readers import LogOptions, read_log
+
+    cols = _small()
+    names = list(cols)
+    lines = [",".join(names)] + [",".join("" if 20 <= i < 22 else repr(float(cols[k][i])) for k in names)
+                                 for i in range(40)]
+    p = tmp_path / "lost.csv"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(servoid.LogError, match=r"column 't', data row 20, file line 22: value nan is not finite \(2 "
+                                               r"such rows\); the row's time is lost too, and the time column is not "
+                                               r"filled: delete the row \(a row missing from the time column is read "
+                                               r"as a dropped sample\) or write its time") as exc:
+        read_log(p, LogOptions(on_nan="skip"))
+    assert "a row lost whole" not in str(exc.value)
+    # the fix: the rows deleted are read as dropped samples
+    p.write_text("\n".join(lines[:21] + lines[23:]) + "\n")
+    log = read_log(p, LogOptions(on_nan="skip"))
+    assert log.filled["samples"] == 2 and np.isnan(log.position[20:22]).all()
+
+
 def test_a_record_with_dropped_rows_is_identified_and_the_filling_reported(tmp_path, clean):
     cfg, log, _ = clean
     p = tmp_path / "gap.csv"

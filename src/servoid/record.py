@@ -518,12 +518,17 @@ class Log:
             bad = np.flatnonzero(~np.isfinite(a) & ~allowed)
             if bad.size:
                 if "position" in self.nan_columns:
-                    fix = ("repair those samples; a row lost whole (every column empty or NaN, the position too) is a "
-                           "dropped sample, filled and counted (docs/hardening.md)")
+                    fix = ("repair those samples; a row lost whole (every column but the time empty or NaN, the "
+                           "position too) is a dropped sample, filled and counted (docs/hardening.md)")
                 else:
                     skip = "nan_columns=(\"position\",) in the Log" if self.in_memory else "[log] on_nan = \"skip\""
-                    fix = ("repair those samples; rows lost whole (NaN in every column, or missing from the time "
-                           f"column) are read as dropped samples with {skip} (docs/hardening.md)")
+                    fix = ("repair those samples; rows lost whole (NaN in every column but the time, or missing from "
+                           f"the time column) are read as dropped samples with {skip} (docs/hardening.md)")
+                if f.name == "t":
+                    # a row of empty cells, its time lost too: the fix above offered the very row it refused
+                    fix = ("the row's time is lost too, and the time column is not filled: delete the row (a row "
+                           "missing from the time column is read as a dropped sample" +
+                           ("" if "position" in self.nan_columns else f" with {skip}") + ") or write its time")
                 if f.name == "position" and math.isnan(a[bad[0]]):
                     # a Log built in memory (no file) takes the setting as its argument
                     how = ("set [log] on_nan = \"skip\"" if not self.in_memory else
