@@ -75,6 +75,31 @@ def test_mat_struct_fields_by_dotted_name(tmp_path):
                                                    "reference": "drive_log.qd", "input": "drive_log.cmd"}))
 
 
+def test_mat_struct_array_elements_by_matlab_index(tmp_path):
+    # Simulink's "To Workspace" as a structure with time, one signal per element of a struct array
+    # (simout.signals(k).values): "variable 'simout.signals(1).values' is missing; the file has ['simout.signals',
+    # ...]", with the example position = "simout.time"
+    d = _data()
+    signals = np.empty((1, 3), dtype=[("values", object), ("label", object)])
+    for k, name in enumerate(("q", "qd", "u")):
+        signals[0, k] = (d[name][:, None], name)
+    scipy.io.savemat(tmp_path / "simout.mat", {"simout": {"time": d["time"][:, None], "signals": signals}})
+    cols = {"t": "simout.time", "position": "simout.signals(1).values", "reference": "simout.signals(2).values",
+            "input": "simout.signals(3).values"}
+    log = read_log(tmp_path / "simout.mat", LogOptions(cols))
+    np.testing.assert_array_equal(log.position, d["q"])
+    np.testing.assert_array_equal(log.input, d["u"])
+    with pytest.raises(LogError, match=r"variable 'simout.signals\(4\).values' \(for 'input'\) is missing; the file "
+                                       r"has \[.*'simout.signals\(3\).values'.*\]"):
+        read_log(tmp_path / "simout.mat", LogOptions(dict(cols, input="simout.signals(4).values")))
+    # one signal of width 2: a matrix column in an element
+    signals[0, 0] = (np.column_stack([d["q"], d["qd"]]), "q, qd")
+    scipy.io.savemat(tmp_path / "wide.mat", {"simout": {"time": d["time"][:, None], "signals": signals}})
+    log = read_log(tmp_path / "wide.mat", LogOptions(dict(cols, position="simout.signals(1).values(:,1)",
+                                                          reference="simout.signals(1).values(:,2)")))
+    np.testing.assert_array_equal(log.reference, d["qd"])
+
+
 def test_input_delay_reads_the_input_as_the_plant_received_it(tmp_path):
     d = _data()
     scipy.io.savemat(tmp_path / "log.mat", d)

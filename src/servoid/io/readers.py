@@ -295,8 +295,16 @@ def _check_time_precision(path: Path, name: str, kind: str, raw: np.ndarray, t: 
 
 def _mat_fields(value, prefix: str, out: dict, structs: dict) -> None:
     """Flatten a MATLAB variable into ``out`` ({dotted name: value}): a scalar struct's fields as ``name.field``
-    (nested structs ``name.sub.field``); ``structs`` gets each struct's name and its fields (for the messages)."""
+    (nested structs ``name.sub.field``), a struct array's elements as ``name(k)`` (MATLAB's linear index, from 1);
+    ``structs`` gets each struct's name and its fields (for the messages)."""
     fields = getattr(value, "_fieldnames", None)
+    if (fields is None and isinstance(value, np.ndarray) and value.dtype == object and value.size
+            and all(hasattr(v, "_fieldnames") for v in value.flat)):
+        # a struct array (Simulink's structure with time, simout.signals(k).values): each element by MATLAB's
+        # linear index, from 1 in column-major order
+        for k, element in enumerate(value.flatten(order="F"), 1):
+            _mat_fields(element, f"{prefix}({k})", out, structs)
+        return
     if fields is None:
         out[prefix] = value
         return
@@ -375,8 +383,9 @@ def _read_mat(path: Path, opts: LogOptions) -> dict:
     return _from_columns(path, opts, list(variables), variables.__getitem__, "variable")
 
 
-#: A column of a MATLAB matrix in ``[log]``: ``"data(:,2)"`` (numbered from 1).
-_MATRIX_COLUMN = re.compile(r"\s*([A-Za-z_][\w.]*)\s*\(\s*:\s*,\s*(\d+)\s*\)\s*")
+#: A column of a MATLAB matrix in ``[log]``: ``"data(:,2)"`` (numbered from 1; ``"simout.signals(1).values(:,2)"`` in
+#: a struct array's element).
+_MATRIX_COLUMN = re.compile(r"\s*([A-Za-z_](?:[\w.]|\(\d+\))*)\s*\(\s*:\s*,\s*(\d+)\s*\)\s*")
 
 
 def _example_field(structs: dict, name: str, fld: str) -> str:
