@@ -251,6 +251,22 @@ def test_a_row_whose_time_is_lost_too_is_named_with_deleting_it_as_the_fix(tmp_p
     assert log.filled["samples"] == 2 and np.isnan(log.position[20:22]).all()
 
 
+def test_the_methods_that_need_a_complete_record_name_where_its_dropouts_are():
+    # batch-ls and validate refused "the log has 21 dropped position samples ... (repair them)", not saying where
+    cols = _small(400)
+    x = cols["position"].copy()
+    x[100:120] = np.nan
+    x[300] = np.nan
+    log = Log(**dict(cols, position=x), nan_columns=("position",))
+    where = r"at t = 0\.1 to 0\.119 s \(20 samples\) and t = 0\.3 s \(1 sample\)"
+    with pytest.raises(servoid.ServoidError, match=rf"the log has 21 dropped position samples, {where}; the off-line "
+                                                   r"LS needs a complete record"):
+        servoid.identify(log, _cfg(), "batch-ls")
+    with pytest.raises(servoid.ServoidError, match=rf"the log has 21 dropped position samples, {where}; validation "
+                                                   r"compares every sample"):
+        servoid.validate(log, _cfg(), {"a": 0.35, "b": 87.0, "c": 13.2, "beta": 0.5})
+
+
 def test_a_record_with_dropped_rows_is_identified_and_the_filling_reported(tmp_path, clean):
     cfg, log, _ = clean
     p = tmp_path / "gap.csv"
@@ -266,7 +282,8 @@ def test_a_record_with_dropped_rows_is_identified_and_the_filling_reported(tmp_p
     assert any("50 samples missing from the time column" in w and "data row 9000" in w for w in res.warnings)
     assert np.max(np.abs(res.errors_percent)) < 3.0
     with pytest.raises(servoid.ServoidError, match=r"50 dropped position samples \(50 of them rows missing from "
-                                                   r"the time column\); the off-line LS needs a complete record"):
+                                                   r"the time column\), at t = 9 to 9\.049 s \(50 samples\); the "
+                                                   r"off-line LS needs a complete record"):
         servoid.identify(got, cfg, method="batch-ls")
 
 

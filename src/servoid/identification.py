@@ -113,6 +113,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
             inserted = (log.filled or {}).get("samples", 0)
             raise ServoidError(f"the log has {log.dropouts} dropped position samples"
                                + (f" ({inserted} of them rows missing from the time column)" if inserted else "")
+                               + f", {log.dropout_times()}"
                                + "; the off-line LS needs a complete record (repair them, or use an on-line method, "
                                "which bridges or skips them)")
         # one batch LS per record and configuration: the on-line methods' comparison (d) shares it (assessment)

@@ -578,6 +578,20 @@ class Log:
         """Number of NaN (dropped) position samples."""
         return int(np.count_nonzero(np.isnan(self.position)))
 
+    def dropout_times(self, shown: int = 3) -> str:
+        """Where the dropped (NaN) position samples are, for the messages of what needs a complete record: the first
+        ``shown`` runs by their times, ``"at t = 0.1 to 0.119 s (20 samples) and t = 0.3 s (1 sample)"``; ``""``
+        without dropouts."""
+        nan = np.isnan(np.asarray(self.position, dtype=float))
+        if not nan.any():
+            return ""
+        edges = np.flatnonzero(np.diff(np.r_[0, nan.astype(np.int8), 0]))
+        runs = list(zip(edges[0::2], edges[1::2]))
+        parts = [f"t = {self.t[a]:.6g}" + (f" to {self.t[b - 1]:.6g}" if b - a > 1 else "") +
+                 f" s ({b - a} sample{'s' if b - a > 1 else ''})" for a, b in runs[:shown]]
+        more = f", and {len(runs) - shown} more runs" if len(runs) > shown else ""
+        return "at " + (", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]) + more
+
     def filled_message(self) -> str | None:
         """What reading filled in for dropped samples (:attr:`filled`), for the result's warnings; None: nothing."""
         f = self.filled

@@ -238,8 +238,8 @@ def validate(log: Log | str | os.PathLike | None, config: Config, parameters) ->
     names = config.plant.parameters
     theta = parameter_array(parameters, names)
     if log.dropouts:
-        raise ServoidError(f"the log has {log.dropouts} dropped position samples; validation compares every sample: "
-                           "fill them, or validate on a complete record")
+        raise ServoidError(f"the log has {log.dropouts} dropped position samples, {log.dropout_times()}; validation "
+                           "compares every sample: fill them, or validate on a complete record")
     why = uncontrolled(config.plant, theta, "parameters")
     if why is not None:
         # b = 0 in the JSON: the re-simulation never moved, and the verdict divided by its zero errors (a traceback)

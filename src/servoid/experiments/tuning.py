@@ -116,9 +116,9 @@ def tune(log: Log, config: Config, *, budget: int = 24, twins: int = 2, method: 
     h = log.sample_time
     if log.dropouts:
         # named here: the batch LS's own message offers "an on-line method", which tune cannot take
-        raise ServoidError(f"tune: the log has {log.dropouts} dropped position samples; tune fits the batch LS on the "
-                           "whole record to build its twins and needs a complete record: repair them, or tune on a "
-                           "complete stretch of the record")
+        raise ServoidError(f"tune: the log has {log.dropouts} dropped position samples, {log.dropout_times()}; tune "
+                           "fits the batch LS on the whole record to build its twins and needs a complete record: "
+                           "repair them, or tune on a complete stretch of the record")
     first_res = identify(log, config, "batch-ls")
     first = first_res.theta
     if not np.all(np.isfinite(first)):
