@@ -3,6 +3,7 @@ safeguards (bounds, divergence) and long runs: documented behaviour, counted in 
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
@@ -388,3 +389,20 @@ def test_a_spike_longer_than_max_gap_is_caught_against_the_last_measured_positio
     x[5000:5003] += 0.5
     res = servoid.identify(_with_position(log, x), _cfg(faults={"spike": 0.05, "max_gap": 0}))
     assert res.settings["faults"]["spikes"] == 3
+
+
+def test_spikes_in_a_log_without_a_spike_threshold_are_named_with_one_that_catches_them(clean):
+    # three 0.5 rad encoder glitches and no [faults] spike: beta 4.4 % off, with warnings of a controller mismatch, a
+    # missing term and drifting estimates, none of them naming the glitches
+    cfg, log, ref = clean
+    assert not any("jumps out and back" in w for w in ref.warnings)          # a clean record: no such warning
+    x = log.position.copy()
+    x[[3000, 7000, 12000, 15000]] += 0.5
+    spiky = _with_position(log, x)
+    naive = servoid.identify(spiky, cfg)
+    named = [w for w in naive.warnings if "jumps out and back" in w]
+    assert len(named) == 1 and "4 times" in named[0] and "t = 3, 7, 12 and 15 s" in named[0]
+    spike = float(re.search(r"set \[faults\] spike = ([0-9.e+-]+)", named[0]).group(1))
+    guarded = servoid.identify(spiky, _cfg(faults={"spike": spike}))
+    assert guarded.settings["faults"]["spikes"] == 4
+    assert not any("jumps out and back" in w for w in guarded.warnings)

@@ -539,6 +539,55 @@ def _span_warning(log: Log, config: Config) -> str | None:
             f"amplitude, at least {MIN_SPAN_STEPS} steps) or use a finer sensor")
 
 
+#: A position step this many times the record's usual largest one (its 99.9th percentile, or one sensor count),
+#: out in one sample and back in the next, is an encoder glitch (:func:`_spike_warning`).
+SPIKE_RATIO = 10.0
+
+
+def _spike_warning(log: Log, config: Config) -> str | None:
+    """Single-sample glitches of the position that ``[faults] spike`` does not catch: a step out, beyond
+    :data:`SPIKE_RATIO` times the record's usual largest step, and one back of the other sign that returns to within
+    half of it (three 0.5 rad glitches biased beta by 4.4 %, with warnings of a controller mismatch, a missing term
+    and drift, none of them naming the glitches); a warning with a ``spike`` threshold that catches them."""
+    x = np.asarray(log.position, dtype=float)
+    d = np.diff(x)
+    a = np.abs(d)
+    finite = a[np.isfinite(a)]
+    if finite.size < 10:
+        return None
+    count = finite[finite > 0]
+    usual = max(float(np.quantile(finite, 0.999)), float(count.min()) if count.size else 0.0)
+    if not usual > 0:
+        return None
+    out, back = d[:-1], d[1:]
+    with np.errstate(invalid="ignore"):
+        glitch = ((np.abs(out) > SPIKE_RATIO * usual) & (np.abs(back) > SPIKE_RATIO * usual)
+                  & (np.sign(out) != np.sign(back)) & (np.abs(out + back) <= 0.5 * np.minimum(np.abs(out), np.abs(back))))
+    rows = np.flatnonzero(glitch) + 1
+    if not rows.size:
+        return None
+    jumps = np.abs(d[rows - 1])
+    spike = float(getattr(getattr(config, "faults", None), "spike", 0.0) or 0.0)
+    if spike and spike < float(jumps.min()):
+        return None                     # the guard treats each as a dropout
+    others = np.ones(a.size, dtype=bool)
+    others[rows - 1] = others[rows] = False
+    largest = float(np.nanmax(a[others])) if others.any() else usual
+    # three times the largest other step, below the smallest glitch (else between them, geometrically)
+    threshold = 3.0 * largest if 3.0 * largest < float(jumps.min()) else math.sqrt(largest * float(jumps.min()))
+    threshold = float(f"{threshold:.2g}")
+    times = [f"{float(log.t[k]):.6g}" for k in rows[:5]]
+    when = (", ".join(times[:-1]) + " and " + times[-1] if len(times) > 1 else times[0]) + \
+        (", ..." if rows.size > 5 else "")
+    return (f"the position jumps out and back in one sample {rows.size} times (t = {when} s; by up to "
+            f"{float(jumps.max()):.3g}, where the record's largest other step is {largest:.3g}): encoder glitches, "
+            f"which every method reads as motion; set [faults] spike = {threshold:g} to treat them as dropouts "
+            "(docs/hardening.md)" if rows.size > 1 else
+            f"the position jumps out and back in one sample at t = {when} s (by {float(jumps.max()):.3g}, where the "
+            f"record's largest other step is {largest:.3g}): an encoder glitch, which every method reads as motion; "
+            f"set [faults] spike = {threshold:g} to treat it as a dropout (docs/hardening.md)")
+
+
 #: A log whose sample time is this many times the configuration's stated controller period or more is named.
 DECIMATED_RATIO = 1.5
 
@@ -574,8 +623,8 @@ def _record_checks(log: Log, config: Config, gains: dict, settings: dict) -> lis
         # "none": no assessment and no warnings beyond the sensor's (the simulated twins' quiet runs)
         return warnings
     found, settings["record_checks"] = checks_memo(log, config, log_checks)
-    span, rate = _span_warning(log, config), _rate_warning(log, config)
-    return warnings + [w for w in (span, rate) if w] + found
+    span, rate, spikes = _span_warning(log, config), _rate_warning(log, config), _spike_warning(log, config)
+    return warnings + [w for w in (span, rate, spikes) if w] + found
 
 
 def _batch_corrected(log: Log, config: Config, cfg: BatchLSConfig):
