@@ -450,3 +450,35 @@ def test_sweep_runs_the_configured_method_unless_given_one(tmp_path, config, mon
     assert main(["sweep", str(rls), "--trials", "1", "--method", "kalman"]) == 130
     assert main(["sweep", str(config), "--trials", "1"]) == 130
     assert seen == ["rls", "kalman", "proposed"]
+
+
+def test_identify_of_a_long_record_names_its_stages_on_stderr(tmp_path, config, capsys, monkeypatch):
+    """A 25-minute record took minutes in identify with nothing on the terminal.  From PROGRESS_SAMPLES samples on
+    (lowered here to the test's short record) identify names each stage on stderr with the elapsed time: the
+    method's run, the record's checks, each twin of the assessment, the comparison's batch LS and its own twins
+    (prefixed), not the stages of each twin's own identification; --quiet writes none, and stdout is the same."""
+    import re
+
+    import servoid.cli as cli
+
+    config.write_text(SHORT.replace("duration = 1.0", "duration = 3.0"))
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(config), "-o", str(log)]) == 0
+    capsys.readouterr()
+    monkeypatch.setattr(cli, "PROGRESS_SAMPLES", 500)
+    assert main(["identify", str(log), "-c", str(config)]) == 0
+    out, err = capsys.readouterr()
+    lines = err.splitlines()
+    assert lines and all(re.fullmatch(r"identify: .+ \(\d+\.\d s\)", ln) for ln in lines), err
+    assert any(ln.startswith("identify: choosing the weights: candidate 1 of ") for ln in lines), err
+    assert sum(re.match(r"identify: twin \d+ ", ln) is not None for ln in lines) == 5
+    assert sum(ln.startswith("identify: comparison: twin ") for ln in lines) == 5
+    assert any(ln.startswith("identify: comparison: batch LS: 3001 samples") for ln in lines)
+    # the method's own run once: a twin's run is not a stage of this identification
+    assert sum(": 3001 samples" in ln and "batch LS" not in ln for ln in lines) == 1, err
+    assert main(["identify", str(log), "-c", str(config), "--quiet"]) == 0
+    quiet_out, quiet_err = capsys.readouterr()
+    assert quiet_err == "" and quiet_out == out
+    monkeypatch.setattr(cli, "PROGRESS_SAMPLES", 10**6)
+    assert main(["identify", str(log), "-c", str(config)]) == 0
+    assert capsys.readouterr().err == ""

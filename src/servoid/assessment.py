@@ -94,6 +94,7 @@ from .estimators.corrected import CorrectedConfig, centred_jacobi_weights
 from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
 from .lack_of_fit import lack_of_fit
+from .progress import quiet_stages, stage, substage
 from .simulation.twins import iter_twins, model_trajectory
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "twin_covariance",
@@ -478,6 +479,7 @@ def twin_deviations(log, config, method: str, theta, identify, *, residuals: lis
     """
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
+    stage(f"the assessment's twins: {n} at the estimates, then {second_round(n)} at the bias-corrected ones")
     first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass)
     if first is None:
         return np.full((n, theta.size), np.inf)
@@ -508,8 +510,10 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             return None
         if tw is None:
             break
+        stage(f"twin {start + len(rows) + 1}")
         try:
-            res = identify(tw, quiet, method)
+            with quiet_stages():
+                res = identify(tw, quiet, method)
             dev = res.theta - truth
             good = np.all(np.isfinite(dev)) and not res.history.diverged
             rows.append(dev if good else np.full(truth.size, np.inf))
@@ -647,6 +651,7 @@ def _lack_of_fit_memo(log, config, theta):
     key = (_record_digest(log), hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest(),
            tuple(float(v) for v in theta))
     if key not in _LACK_OF_FIT_MEMO:
+        stage("the lack-of-fit test")
         _LACK_OF_FIT_MEMO[key] = lack_of_fit(log, config, theta)
         while len(_LACK_OF_FIT_MEMO) > _COMPARISON_MEMO_SIZE:
             _LACK_OF_FIT_MEMO.popitem(last=False)
@@ -666,6 +671,7 @@ def checks_memo(log, config, compute):
     parts = (config.controller, config.sensor, getattr(config, "log", None))
     key = (_record_digest(log), hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest())
     if key not in _CHECKS_MEMO:
+        stage("the record's checks against the configuration")
         _CHECKS_MEMO[key] = compute(log, config)
         while len(_CHECKS_MEMO) > _COMPARISON_MEMO_SIZE:
             _CHECKS_MEMO.popitem(last=False)
@@ -681,7 +687,8 @@ def comparison_batch(log, config, identify):
     key = batch_memo_key(log, cfg)
     res = memo_get(key)
     if res is None:
-        res = identify(log, cfg, "batch-ls")
+        with substage("comparison"):
+            res = identify(log, cfg, "batch-ls")
         memo_put(key, res)
     return res
 

@@ -51,7 +51,11 @@ from .live.link import MAX_WINDOW_SECONDS
 from .live.server import LiveServer, parse_udp
 from .live.session import LiveSession, warm_up
 from .parallel import check_cores, one_blas_thread
-from .progress import Progress
+from .progress import Progress, StageLog, stages
+
+#: ``servoid identify`` names its stages on stderr (``--quiet``: not) for a record of at least this many samples
+#: (100 s at 1 kHz: about half a minute of work, most of it the assessment's).
+PROGRESS_SAMPLES = 100_000
 from .simulation.closed_loop import uncontrolled
 from .validation import validate
 
@@ -245,13 +249,16 @@ def _cmd_identify(args) -> int:
     check_outputs_spare_inputs([("--json", args.json), ("--plot", args.plot), ("--checkpoint", args.checkpoint)],
                                [("log", log_path), ("configuration", cfg.source)])
     log = read_log(log_path, cfg.log)
+    # a long record takes minutes (the assessment's twins, the comparison's batch LS): its stages on stderr
+    reporter = StageLog(_stderr(args), "identify") if len(log) >= PROGRESS_SAMPLES else None
     if args.checkpoint or args.resume:
         result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
         if args.checkpoint:
             print(f"checkpoint {args.checkpoint} at sample {len(log)}")
     else:
-        result = identify(log, cfg, args.method)
+        with stages(reporter):
+            result = identify(log, cfg, args.method)
     _report(result, args.json, args.plot, cfg)
     return 0
 
@@ -873,6 +880,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-every", type=_samples_every, default=0, metavar="N",
                    help="... every N samples (and at the end)")
     p.add_argument("--resume", default=None, metavar="FILE.npz", help="continue from a checkpoint of the same config")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (given for a record of 100000 samples "
+                                                        "or more: its stages, each with the elapsed time)")
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("validate", help="re-simulate identified parameters in the known loop, driven by a log")

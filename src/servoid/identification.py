@@ -55,6 +55,7 @@ from .io.readers import as_log
 from .sensing.encoder import grid_mismatch
 from .simulation.twins import model_trajectory
 from .record import Log
+from .progress import stage
 from .result import Identification
 from .streaming import stream
 from .checkpoint import checkpoint_weights, checkpoint_weights_samples
@@ -132,6 +133,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     if config.faults is not None or log.dropouts:
         return identify_streaming(log, config, method)
     est = build_estimator(config, log.sample_time, method)
+    stage(f"{method}: {len(log)} samples")
     vel, acc, rv = inputs_for(log, config, est)
     with _diverged_with_hint(config):
         hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
@@ -296,6 +298,7 @@ def _batch_failure(log: Log, config: Config, exc: ServoidError) -> ServoidError:
 
 def _identify_batch(log: Log, config: Config, truth) -> Identification:
     """The off-line batch LS baseline over the whole record (its history is constant)."""
+    stage(f"batch LS: {len(log)} samples")
     cfg = method_gains(config, "batch-ls", log.sample_time)
     physical = physical_std = None
     note = None

@@ -1,4 +1,4 @@
-"""Progress of long commands (``reproduce``, ``sweep``, ``tune``, ``bench``) on stderr.
+"""Progress of long commands (``reproduce``, ``sweep``, ``tune``, ``bench``, ``identify`` of a long record) on stderr.
 
 One implementation for every command: a `tqdm <https://tqdm.github.io/>`_ bar when the
 stream is a terminal, plain lines (one per stage and one per tenth of the work, each with
@@ -9,10 +9,12 @@ step ends.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import sys
 import time
 
-__all__ = ["Progress", "STDERR"]
+__all__ = ["Progress", "STDERR", "StageLog", "stages", "stage", "substage", "quiet_stages"]
 
 #: The default ``stream``: the ``sys.stderr`` of the moment the work starts, not the one of the moment servoid was
 #: imported (a default ``stream=sys.stderr`` was bound at import: under ``contextlib.redirect_stderr``, or a test
@@ -94,3 +96,67 @@ class Progress:
     def __exit__(self, *exc) -> bool:
         self.close()
         return False
+
+
+class StageLog:
+    """The stages of one piece of work as plain lines on ``stream``: ``desc: text (elapsed s)``, one per stage.
+
+    What :func:`stage` reports inside :func:`stages` (``servoid identify`` of a long record: the method's run,
+    each twin of the assessment, the comparison's batch LS and its twins, the lack-of-fit test), where the number
+    of steps is not known in advance.
+    """
+
+    def __init__(self, stream, desc: str):
+        self.stream = sys.stderr if isinstance(stream, str) and stream == STDERR else stream
+        self.desc = desc
+        self.t0 = time.perf_counter()
+
+    def stage(self, text: str) -> None:
+        if self.stream is not None:
+            self.stream.write(f"{self.desc}: {text} ({time.perf_counter() - self.t0:.1f} s)\n")
+            self.stream.flush()
+
+
+#: The reporter of the work in progress and the prefix of its current part (None: nothing reports).  A context
+#: variable, not an argument threaded through every call: the stages are reported from deep inside identify's
+#: assessment, whose nested identifications (twins, the comparison) report under a prefix or not at all.
+_REPORTER: contextvars.ContextVar = contextvars.ContextVar("servoid_stages", default=None)
+
+
+@contextlib.contextmanager
+def stages(reporter):
+    """Report what :func:`stage` names inside the block to ``reporter`` (a :class:`StageLog` or a
+    :class:`Progress`; None reports nothing)."""
+    token = _REPORTER.set(None if reporter is None else (reporter, ""))
+    try:
+        yield reporter
+    finally:
+        _REPORTER.reset(token)
+
+
+def stage(text: str) -> None:
+    """Name the part of the work that starts now, to the reporter of :func:`stages` (nothing outside one)."""
+    current = _REPORTER.get()
+    if current is not None:
+        current[0].stage(current[1] + text)
+
+
+@contextlib.contextmanager
+def substage(prefix: str):
+    """Inside the block, stages are reported as ``prefix: text`` (nested work: the comparison's batch LS)."""
+    current = _REPORTER.get()
+    token = _REPORTER.set(None if current is None else (current[0], f"{current[1]}{prefix}: "))
+    try:
+        yield
+    finally:
+        _REPORTER.reset(token)
+
+
+@contextlib.contextmanager
+def quiet_stages():
+    """Inside the block nothing reports (a twin's own identification, one line for it is enough)."""
+    token = _REPORTER.set(None)
+    try:
+        yield
+    finally:
+        _REPORTER.reset(token)

@@ -38,6 +38,7 @@ import numpy as np
 
 from .assembly import scale_free_weights
 from .assessment import comparison_batch
+from .progress import quiet_stages, stage
 from .estimators.registry import METHODS as REGISTRY
 from .simulation.twins import simulate_twins
 
@@ -126,12 +127,14 @@ def choose_weights(log, config, method: str, identify):
     except Exception as exc:  # noqa: BLE001 - the loop is unstable at the batch LS's estimate
         return keep_rule(f"no twin at the batch LS's estimate ({type(exc).__name__})")
     scores = []
-    for w in weights:
+    for k, w in enumerate(weights):
         cfg = _quiet(with_weights(config, method, w), theta_b)
         worst = []
+        stage(f"choosing the weights: candidate {k + 1} of {len(weights)} on {len(twins)} twins")
         for tw in twins:
             try:
-                res = identify(tw, cfg, method)
+                with quiet_stages():
+                    res = identify(tw, cfg, method)
                 err = np.abs(np.asarray(res.theta, dtype=float) - theta_b) / np.abs(theta_b)
                 worst.append(100.0 * float(np.max(err)) if np.all(np.isfinite(err)) and not res.history.diverged
                              else math.inf)
