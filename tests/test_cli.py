@@ -1,6 +1,7 @@
 import json
 
 import pytest
+from conftest import slow_without_jit
 
 from servoid.cli import main
 
@@ -452,6 +453,7 @@ def test_sweep_runs_the_configured_method_unless_given_one(tmp_path, config, mon
     assert seen == ["rls", "kalman", "proposed"]
 
 
+@slow_without_jit
 def test_identify_of_a_long_record_names_its_stages_on_stderr(tmp_path, config, capsys, monkeypatch):
     """A 25-minute record took minutes in identify with nothing on the terminal.  From PROGRESS_SAMPLES samples on
     (lowered here to the test's short record) identify names each stage on stderr with the elapsed time: the
