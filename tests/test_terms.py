@@ -142,6 +142,11 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
     ("-2sin(position)", "a coefficient or a scale multiplies with '*'"),
     ("-tanh(velocity/0.02)", "a scale is a factor: write velocity/0.02 as 50*velocity"),
     ("-2*-velocity", "a term has one sign, in front"),
+    # a product's function read the same way: a signed signal or an offset inside it was told to put the coefficient
+    # first; an exponent's sign is no offset
+    ("-velocity*abs(-velocity)", "a function's scale and signal are unsigned: the sign goes in front"),
+    ("-velocity*abs(velocity + 0.1)", "a function reads scale*signal only: an offset inside it"),
+    ("velocity*tanh(1e+3*velocity)*velocity", "a product is a power of the signal times one function of it"),
 ])
 def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
     with pytest.raises(TermError) as exc:

@@ -152,16 +152,19 @@ def _term_hint(src: str) -> str:
         hints.append("a sum is several terms, one parameter each")
     elif len({n if n in SIGNALS else _ALIASES.get(n) for n in names} & set(SIGNALS)) > 1:
         hints.append("a term reads one signal: a product of two signals (input*cos(position)) is not a term")
-    elif len(known) > 2:
-        hints.append("a product is a power of the signal times one function of it (velocity*abs(velocity), "
-                     "velocity^2*sign(velocity)), with the coefficient first")
     elif re.search(r"\((?:[^()]*\*)?[+-][^()+-]*\)", src):
         hints.append("a function's scale and signal are unsigned: the sign goes in front (sin, tanh, sign and atan are "
                      "odd, -tanh(-50*velocity) is tanh(50*velocity); cos and abs are even, cos(-position) is "
                      "cos(position))")
-    elif re.search(r"\([^()]*[+-][^()]*\)", src.lstrip("+-")) and not re.fullmatch(r"[+-]?[\d.eE+-]+", src):
+    elif (re.search(r"\([^()]*[+-][^()]*\)", re.sub(r"(?<=\d)[eE][+-](?=\d)", "e", src.lstrip("+-")))
+          and not re.fullmatch(r"[+-]?[\d.eE+-]+", src)):
+        # (an exponent's sign, tanh(1e+3*velocity), is no offset)
         hints.append("a function reads scale*signal only: an offset inside it (sin(position + 0.1)) is not a term; "
                      "sin(x + c) = cos(c) sin(x) + sin(c) cos(x) is two terms, -sin(position) and -cos(position)")
+    elif len(known) > 2:
+        # after the checks inside a function: velocity*abs(-velocity) is a well-formed product with a signed signal
+        hints.append("a product is a power of the signal times one function of it (velocity*abs(velocity), "
+                     "velocity^2*sign(velocity)), with the coefficient first")
     if re.search(rf"(?<![\w.]){_NUMBER}(?=[A-Za-z_(])", src.replace("e+", "").replace("e-", "")):
         hints.append("a coefficient or a scale multiplies with '*' (50*velocity)")
     if "/" in src:
