@@ -192,3 +192,34 @@ def test_identify_with_a_known_inertia():
     raw["identifier"]["batch-ls"] = {"form": "force"}
     with pytest.raises(ConfigError, match="needs \\[physical\\] gain"):
         servoid.identify(log, servoid.load_config(raw), "batch-ls")
+
+
+@pytest.mark.parametrize("regressor, has", [
+    # a propeller's thrust, quadratic in the command: the map has no gain to divide by
+    (["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input*abs(input)"],
+     "none among its input terms ['input*abs(input)']"),
+    (["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input", "input*abs(input)"], None),
+    (["-velocity", "-velocity*abs(velocity)", "-sin(position)", "input", "input^3"], None),
+])
+def test_a_drive_without_one_linear_input_term_is_refused_naming_its_input_terms_and_the_fix(regressor, has):
+    """A thrust stand's ``input*abs(input)`` with ``[physical]`` was refused as 'physical = 2.0: the physical map
+    needs exactly one linear 'input' term' (neither the terms it found nor what to do); a model with one linear input
+    term beside a nonlinear one is mapped through the linear one."""
+    import servoid
+    from conftest import drag_pendulum_raw
+
+    from servoid.errors import ConfigError
+
+    raw = drag_pendulum_raw(1.0)
+    raw["plant"].update(regressor=regressor, parameters=[f"p{i}" for i in range(len(regressor))],
+                        theta=[1.0] * len(regressor))
+    raw["identifier"]["theta0"] = [1.0] * len(regressor)
+    raw["physical"] = {"gain": 2.0}
+    if has is None:
+        cfg = servoid.load_config(raw)
+        assert cfg.physical.input_index(cfg.plant.phi) == regressor.index("input")
+        return
+    with pytest.raises(ConfigError) as exc:
+        servoid.load_config(raw)
+    msg = str(exc.value)
+    assert "physical = {gain = 2.0}" in msg and has in msg and "leave [physical] out" in msg

@@ -57,8 +57,16 @@ class PhysicalMap:
     def input_index(self, regressor: Regressor) -> int:
         idx = [i for i, t in enumerate(regressor.terms) if t.signal == 2 and t.func == 0 and t.power == 1]
         if len(idx) != 1:
-            raise ConfigError("physical", self.gain if self.gain is not None else self.inertia_value,
-                              "the physical map needs exactly one linear 'input' term in the regressor")
+            inputs = [t.text for t in regressor.terms if t.signal == 2]
+            has = (f"{len(idx)} linear ones among its input terms {inputs}" if idx else
+                   f"none among its input terms {inputs}" if inputs else "no input term")
+            given = {"gain": self.gain} if self.gain is not None else {"inertia_value": self.inertia_value}
+            raise ConfigError("physical", given,
+                              "the physical map reads the drive gain off exactly one linear 'input' term (gain u = "
+                              f"M x'' + sum_i P_i psi_i), and plant.regressor has {has}; write the actuator's term "
+                              "as 'input' with the gain in its parameter, or, for a force not proportional to the "
+                              "command (a propeller's thrust input*abs(input)), leave [physical] out: such a drive has "
+                              "no single gain to divide by")
         return idx[0]
 
     def check_names(self, parameters, regressor: Regressor) -> None:
