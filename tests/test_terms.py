@@ -147,6 +147,9 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
     ("-velocity*abs(-velocity)", "a function's scale and signal are unsigned: the sign goes in front"),
     ("-velocity*abs(velocity + 0.1)", "a function reads scale*signal only: an offset inside it"),
     ("velocity*tanh(1e+3*velocity)*velocity", "a product is a power of the signal times one function of it"),
+    # a drag written as on paper got the grammar alone
+    ("-velocity*|velocity|", "an absolute value is a function: write |velocity| as abs(velocity)"),
+    ("-0.5*v*|v|", "write 'v' as 'velocity'; an absolute value is a function: write |v| as abs(v)"),
 ])
 def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
     with pytest.raises(TermError) as exc:

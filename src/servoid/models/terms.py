@@ -169,6 +169,11 @@ def _term_hint(src: str) -> str:
         hints.append("a coefficient or a scale multiplies with '*' (50*velocity)")
     if "/" in src:
         hints.append("a scale is a factor: write velocity/0.02 as 50*velocity")
+    if "|" in src:
+        bars = re.search(r"\|([^|]*)\|", src)
+        inner = bars[1] if bars and bars[1] else "velocity"
+        hints.append(f"an absolute value is a function: write |{inner}| as abs({inner}) (a quadratic drag: "
+                     "-velocity*abs(velocity))")
     if src.count("(") != src.count(")"):
         hints.append("its parentheses do not balance")
     return (": " + "; ".join(dict.fromkeys(hints))) if hints else ""
