@@ -204,3 +204,16 @@ def test_the_bounds_of_a_products_slope_hold(rng):
         h = float(rng.choice([1e-3, 5e-3]))
         assert observer_substeps(theta, reg.codes, reg.params, x, v, 120.0, 3600.0, h) == \
             naive_observer_substeps(theta, reg.codes, reg.params, x, v, 60.0, h)
+
+
+@pytest.mark.parametrize("text, said", [
+    # 'scale 0 makes the function constant; write velocity^1 times a number': sin(0) is 0, the term is 0
+    ("velocity*sin(0*velocity)", "scale 0 makes the term identically zero (sin(0) = 0)"),
+    ("-velocity*abs(0*velocity)", "scale 0 makes the term identically zero (abs(0) = 0)"),
+    ("velocity*cos(0*velocity)", "cos(0) = 1; write velocity instead"),
+    ("position^2*cos(0*position)", "cos(0) = 1; write position^2 instead"),
+])
+def test_a_product_whose_function_has_scale_0_is_told_what_it_is(text, said):
+    with pytest.raises(TermError) as exc:
+        parse_term(text)
+    assert said in str(exc.value)

@@ -236,8 +236,12 @@ def _product_term(text: str, m) -> Term:
         raise TermError(f"regressor term {text!r}: power {power} of the product's signal is outside 1..8")
     scale = float(m["scale"]) if m["scale"] else 1.0
     if scale == 0.0:
-        raise TermError(f"regressor term {text!r}: scale 0 makes the function constant; write {m['sig']}^{power} "
-                        "times a number instead")
+        bare = m["sig"] if power == 1 else f"{m['sig']}^{power}"
+        if m["func"] == "cos":
+            raise TermError(f"regressor term {text!r}: scale 0 makes the function constant, cos(0) = 1; write {bare} "
+                            "instead")
+        raise TermError(f"regressor term {text!r}: scale 0 makes the term identically zero ({m['func']}(0) = 0); its "
+                        "parameter could never be identified: give the function's scale, or drop the term")
     return Term(text, SIGNALS.index(m["sig"]), power + 1, 1 + FUNCTIONS.index(m["func"]), scale, coef)
 
 
