@@ -77,7 +77,7 @@ def test_fused_trial_equals_simulate_then_identify(method):
     # the plant's exact derivatives
     ("servo-benchmark", "proposed", {"identifier.differentiator": {"kind": "exact"}}),
     ("servo-benchmark", "rls", {"identifier.differentiator": {"kind": "exact"}, "identifier.rls": {"filter": "none"}}),
-    # a parameter change (the loop restarts, with the difference velocity's memory anew)
+    # a parameter change (the drive's difference velocity runs on through it)
     ("servo-benchmark", "matched", {"simulation": {"change_time": 0.5, "change_theta": [0.4, 80.0, 13.0, 0.6]},
                                     "controller": {"velocity_source": "difference"}}),
     # the estimation system from a given state

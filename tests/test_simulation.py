@@ -116,6 +116,21 @@ def test_a_parameter_change_continues_the_same_columns():
         float(after @ base.plant.phi(b.true_position[k], b.true_velocity[k], b.input[k])), rel=1e-12)
 
 
+@pytest.mark.parametrize("source", ["difference", "difference2"])
+def test_a_change_to_the_same_parameters_leaves_a_differencing_drive_as_it_was(source):
+    """The drive's controller knows nothing of a load change: its difference velocity runs on through
+    ``change_time``.  A change to the parameters it had is then no change at all, to the rounding of the restarted
+    time axis (the controller's memory was emptied there, its velocity read 0 for a sample or two and the command
+    kicked by kd times the velocity: 0.3 on an input within +/-0.75)."""
+    sections = {"controller": {"velocity_source": source}, "sensor": {"noise_std": 1e-4}}
+    base = config_from("servo-benchmark", simulation={"duration": 1.0}, **sections)
+    same = config_from("servo-benchmark", simulation={"duration": 1.0, "change_time": 0.5,
+                                                      "change_theta": list(base.plant.theta)}, **sections)
+    a, b = servoid.simulate(base), servoid.simulate(same)
+    for name in ("position", "input", "true_position", "true_velocity"):
+        np.testing.assert_allclose(b.columns[name], a.columns[name], rtol=0, atol=1e-9, err_msg=name)
+
+
 def test_a_change_within_the_first_sample_is_refused():
     with pytest.raises(servoid.ConfigError, match="change_time.*at least one sample time"):
         config_from("servo-benchmark", simulation={"duration": 2.0, "change_time": 1e-4,

@@ -134,20 +134,21 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     # the log's columns, written by the kernel in place: t, y, r, r', u, x, v, x''
     cols = [np.empty(n) for _ in range(8)]
     ccfg = controller.kernel_array()
+    mem = np.full(2, np.nan)                    # the controller's past measured positions, kept through a change
     split = n if simulation.change_time is None else int(round(simulation.change_time / h))
     with interrupt_after():                     # a Ctrl-C inside the kernel's call: KeyboardInterrupt after it
-        bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg,
+        bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg, mem,
                           sensor.step, *sensor.kernel_offsets, sensor.noise_std, rng, kind, amp, freq, offset, rtab,
                           rvtab, extra,
                           *(c[:split] for c in cols))
     if bad < 0 and split < n:
-        # the same loop continues from the state reached, with the new true parameters
+        # the same loop continues from the state reached, with the new true parameters (its controller's memory kept)
         work = np.empty(plant.size)
         xs, vs = rk4_hold(theta, plant.phi.codes, plant.phi.params, cols[5][split - 1], cols[6][split - 1],
                           cols[4][split - 1], h, m, work)
         theta2 = np.asarray(simulation.change_theta, dtype=float)
         with interrupt_after():
-            tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg,
+            tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg, mem,
                                sensor.step, *sensor.kernel_offsets, sensor.noise_std, rng, kind, amp, freq, offset,
                                rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab,
                                extra[split:], *(c[split:] for c in cols))

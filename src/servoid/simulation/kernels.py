@@ -126,10 +126,14 @@ def reference_table(kind, amp, freq, offset, rtab, rvtab, t, r_out, rv_out):
 
 
 @njit(cache=True)
-def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, cell, shift, noise_std, rng,
+def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, mem, step, cell, shift, noise_std, rng,
                 kind, amp, freq, offset, rtab, rvtab, extra, t_out, y_out, r_out, rv_out, u_out, x_out, v_out, a_out):
     """Simulate ``t_out.shape[0]`` samples into eight columns: sample ``k``'s time ``t``, measured position ``y``,
     reference ``r`` and its velocity ``r'``, input ``u``, and the plant's ``x``, ``v`` and ``x''``.
+
+    ``mem`` is the controller's memory of its past measured positions (:func:`~servoid.control.kernels.pd_output`;
+    NaN at the law's start), updated in place: a run continued after a parameter change passes it on, as the drive's
+    controller knows nothing of the change.
 
     The sensor reads ``step * rint((x - cell) / step) + shift`` plus its noise
     (:attr:`servoid.sensing.encoder.SensorConfig.kernel_offsets`: 0 and 0 round to the nearest multiple of the step).
@@ -140,7 +144,6 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, step, cell,
     n = t_out.shape[0]
     p = theta.shape[0]
     work = np.empty(p)
-    mem = np.full(2, np.nan)
     x, v = x0, v0
     # the times and the reference first, in a loop of their own: read back from the columns, they cost the loop
     # below a quarter less than evaluated inside it (the same numbers, 45 ns a sample on a zoo plant)
@@ -176,7 +179,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     Parameters
     ----------
     theta, theta_after, change_at : the true parameters, and those from sample ``change_at`` on
-        (``change_at = n``: no change; the loop restarts there as ``simulate_closed_loop`` does).
+        (``change_at = n``: no change; the time axis restarts there as ``simulate_closed_loop``'s does).
     codes, params, x0, v0, h, n, substeps, ccfg, step, noise_std, rng : the plant, its initial state,
         the sample time, the number of samples, the RK4 substeps, the controller, the sensor and its
         noise generator.
@@ -256,9 +259,8 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
     tracked, tail = np.zeros(6), track_tail(n)
     for k in range(n):
         if k == change_at:
-            # the true parameters change; the loop restarts, its controller memory anew
+            # the true parameters change; the controller runs on, its memory kept (it knows nothing of the change)
             th_true = theta_after
-            mem[0], mem[1] = nan, nan
         t = k * h if k < change_at else change_at * h + (k - change_at) * h
         r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
         track_error(tracked, k, tail, x, r)
@@ -352,13 +354,11 @@ def corrected_trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, 
     x, v = x0, v0
     th_true = theta
     rows = history.shape[0]
-    nan = math.nan
     tracked, tail = np.zeros(6), track_tail(n)
     for k in range(n):
         if k == change_at:
-            # the true parameters change; the loop restarts, its controller memory anew
+            # the true parameters change; the controller runs on, its memory kept (it knows nothing of the change)
             th_true = theta_after
-            mem[0], mem[1] = nan, nan
         t = k * h if k < change_at else change_at * h + (k - change_at) * h
         r, rv = reference_at(kind, amp, freq, offset, rtab, rvtab, k, t)
         track_error(tracked, k, tail, x, r)
