@@ -446,3 +446,14 @@ def test_a_loop_that_diverges_at_its_first_sample_names_the_input():
     with pytest.raises(servoid.ConfigError, match=r"kp = 1e\+308.*diverged at t = 0\.001 s \(position 2\.287e-05, "
                                                   r"input 5\.2e\+305\)"):
         servoid.simulate(cfg)
+
+
+@pytest.mark.parametrize("duration, sample_time, samples", [(5.0, 0.003, 1667), (1.9, 0.4, 5), (1.0007, 0.001, 1001),
+                                                            (20.0, 0.001, 20001), (23.457, 0.001, 23458)])
+def test_the_run_ends_at_its_duration_or_the_last_sample_before_it(duration, sample_time, samples):
+    """A duration that is not a whole number of sample times was rounded to the nearest sample, and the run went on
+    past it (5.001 s of a 5 s run at 3 ms; a reference table ending at the duration was then held at its end value)."""
+    cfg = config_from("servo-benchmark", simulation={"duration": duration, "sample_time": sample_time})
+    log = servoid.simulate(cfg)
+    assert len(log) == cfg.simulation.samples == samples
+    assert duration - sample_time < log.t[-1] <= duration * (1 + 1e-12)

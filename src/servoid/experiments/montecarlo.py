@@ -285,7 +285,7 @@ def run_sweep(spec: SweepSpec, *, cores: int | None = None, dask: str | None = N
         raise ServoidError(f"--perturb {spec.perturb:g}: the config's plant changes at [simulation] change_time to "
                            "change_theta, which is not perturbed (every trial would end at the same plant); leave "
                            "--perturb out, or remove change_time and change_theta")
-    samples = int(round(cfg.simulation.duration / cfg.simulation.sample_time)) + 1
+    samples = cfg.simulation.samples
     if spec.every >= samples:
         # the decimated history is then the first sample alone (theta0): every trial read "outside the 2 % band at
         # the end" whatever its final estimate (a stage's 0.2 % final error: 0 % in the band)

@@ -78,7 +78,15 @@ class SimulationConfig:
 
     @property
     def samples(self) -> int:
-        return int(round(self.duration / self.sample_time)) + 1
+        """Samples of the run: at ``t = k sample_time`` for every ``k`` with ``t <= duration`` (to the division's
+        rounding), the last at the duration where it is a whole number of sample times and before it where it is not
+        (the nearest whole number was taken, and the run went on to half a sample past the duration: 5.001 s of a
+        5 s run at 3 ms)."""
+        q = self.duration / self.sample_time
+        k = round(q)
+        # the nearest whole number of sample times, less one where it is past the duration by more than the division's
+        # rounding
+        return int(k - (k - q > max(1e-6, 1e-15 * q))) + 1
 
 
 def plant_substeps(plant: Plant, simulation: SimulationConfig, theta=None) -> int:
