@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import config_from
+from conftest import config_from, example_raw
 from naive import rk4_hold as naive_rk4
 
 import servoid
@@ -367,6 +367,26 @@ def test_a_truncating_or_offset_grid_is_simulated_as_configured(quantizer, phase
     np.testing.assert_allclose([one.measure(x) for x in log.true_position[:200]], expected[:200], rtol=0, atol=1e-12)
     u = 1.0 * (log.reference - log.position) + 0.1 * (log.reference_velocity - log.true_velocity)
     np.testing.assert_allclose(log.input, u, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("phase", [0.0, 0.1])
+@pytest.mark.parametrize("counts", [1, 2, 3, 7])
+def test_a_truncating_counter_reads_a_position_on_a_count_as_that_count(counts, phase):
+    """``quantizer = "floor"`` reads ``s floor((x - p) / s) + p``: a plant at rest on a count reads that count.  It was
+    ``rint`` of half a count less, which at a tie rounds to the even count: a plant started on an odd count read one
+    count below (0 for a start at 0.25 on a 0.25 grid), and its PD law pushed it off the set point."""
+    s = 0.25
+    x0 = counts * s + phase * s
+    raw = example_raw("servo-benchmark")
+    raw["plant"]["initial_state"] = [x0, 0.0]
+    raw.update(reference={"kind": "constant", "value": x0}, simulation={"duration": 0.01},
+               sensor={"resolution": s, "quantizer": "floor", "phase": phase * s})
+    cfg = servoid.load_config(raw)
+    log = servoid.simulate(cfg)
+    assert log.true_position[0] == x0 and log.position[0] == pytest.approx(x0, abs=1e-12)
+    assert Sensor(cfg.sensor).measure(x0) == pytest.approx(x0, abs=1e-12)
+    # the set point read exactly: no command at the first sample (but the plant's own load, gravity, moves it on)
+    assert log.input[0] == pytest.approx(0.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("key, value, match", [("quantizer", "truncate", "sensor.quantizer = 'truncate'"),

@@ -90,7 +90,7 @@ def fused_reason(cfg: Config, method: str) -> str | None:
         return "[faults] runs on the streaming path"
     if cfg.identifier.change.enabled:
         return "[identifier.change] (change detection and roll-back) runs in the Python estimator"
-    if cfg.sensor.kernel_offsets != (0.0, 0.0):
+    if cfg.sensor.kernel_offsets != (0.0, 0.0) or cfg.sensor.truncates:
         return "a sensor that truncates or whose grid is offset ([sensor] quantizer, phase) runs on the Python path"
     if ran == CORRECTED:
         # it differentiates the measured position itself: no derivative source to cover

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from .kernels import measure
+from .kernels import measure, measure_floor
 
 __all__ = ["grid_mismatch", "position_scale_fix", "position_unit", "step_multiple", "DEGREES_TOLERANCE", "SensorConfig",
            "Sensor", "quantize", "QUANTIZERS"]
@@ -97,12 +97,17 @@ class SensorConfig:
 
     @property
     def kernel_offsets(self) -> tuple[float, float]:
-        """``(cell, shift)`` of the simulation kernel's quantizer ``step * rint((x - cell) / step) + shift``:
-        ``(phase, phase)`` for rounding, ``(phase + step / 2, phase)`` for truncation (``floor(z) = rint(z - 1/2)``
-        but at the ties, a set of measure zero); ``(0, 0)`` for an ideal sensor."""
+        """``(cell, shift)`` of the simulation kernel's quantizer ``step * q((x - cell) / step) + shift``, ``q`` the
+        rounding (``rint``) or, where :attr:`truncates`, ``floor``: ``(phase, phase)``; ``(0, 0)`` for an ideal
+        sensor."""
         if not self.step > 0:
             return 0.0, 0.0
-        return self.phase + (0.5 * self.step if self.quantizer == "floor" else 0.0), self.phase
+        return self.phase, self.phase
+
+    @property
+    def truncates(self) -> bool:
+        """Whether the readings truncate (``quantizer = "floor"`` on a sensor with a step): the kernel's ``floor``."""
+        return self.quantizer == "floor" and self.step > 0
 
     @property
     def centre_shift(self) -> float:
@@ -129,7 +134,8 @@ class Sensor:
 
     def measure(self, x: float) -> float:
         cell, shift = self.config.kernel_offsets
-        return float(measure(x - cell, self.step, self.config.noise_std, self.rng) + shift)
+        read = measure_floor if self.config.truncates else measure
+        return float(read(x - cell, self.step, self.config.noise_std, self.rng) + shift)
 
 
 #: Position changes within this relative distance of 180/pi configured steps are a position logged in degrees.

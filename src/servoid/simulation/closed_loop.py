@@ -146,7 +146,7 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     split = n if simulation.change_time is None else int(round(simulation.change_time / h))
     with interrupt_after():                     # a Ctrl-C inside the kernel's call: KeyboardInterrupt after it
         bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg, mem,
-                          sensor.step, *sensor.kernel_offsets, sensor.noise_std, rng, kind, amp, freq, offset, rtab,
+                          sensor.step, *sensor.kernel_offsets, sensor.truncates, sensor.noise_std, rng, kind, amp, freq, offset, rtab,
                           rvtab, extra,
                           *(c[:split] for c in cols))
     if bad < 0 and split < n:
@@ -157,7 +157,7 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
         theta2 = np.asarray(simulation.change_theta, dtype=float)
         with interrupt_after():
             tail = closed_loop(theta2, plant.phi.codes, plant.phi.params, xs, vs, float(t0) + split * h, h, m, ccfg, mem,
-                               sensor.step, *sensor.kernel_offsets, sensor.noise_std, rng, kind, amp, freq, offset,
+                               sensor.step, *sensor.kernel_offsets, sensor.truncates, sensor.noise_std, rng, kind, amp, freq, offset,
                                rtab[split:] if kind == 1 else rtab, rvtab[split:] if kind == 1 else rvtab,
                                extra[split:], *(c[split:] for c in cols))
         bad = -1 if tail < 0 else split + tail

@@ -49,7 +49,7 @@ from ..estimators.online_kernels import (
     regression_step,
 )
 from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
-from ..sensing.kernels import measure
+from ..sensing.kernels import measure, measure_floor
 
 __all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial", "LOST_TRACK_RATIO",
            "track_error", "lost_track_of", "track_tail", "TRACK_TAIL_MIN"]
@@ -126,7 +126,7 @@ def reference_table(kind, amp, freq, offset, rtab, rvtab, t, r_out, rv_out):
 
 
 @njit(cache=True)
-def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, mem, step, cell, shift, noise_std, rng,
+def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, mem, step, cell, shift, floor, noise_std, rng,
                 kind, amp, freq, offset, rtab, rvtab, extra, t_out, y_out, r_out, rv_out, u_out, x_out, v_out, a_out):
     """Simulate ``t_out.shape[0]`` samples into eight columns: sample ``k``'s time ``t``, measured position ``y``,
     reference ``r`` and its velocity ``r'``, input ``u``, and the plant's ``x``, ``v`` and ``x''``.
@@ -135,8 +135,9 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, mem, step, 
     NaN at the law's start), updated in place: a run continued after a parameter change passes it on, as the drive's
     controller knows nothing of the change.
 
-    The sensor reads ``step * rint((x - cell) / step) + shift`` plus its noise
-    (:attr:`servoid.sensing.encoder.SensorConfig.kernel_offsets`: 0 and 0 round to the nearest multiple of the step).
+    The sensor reads ``step * rint((x - cell) / step) + shift`` plus its noise, ``floor`` for ``rint`` where
+    ``floor`` is true (:attr:`servoid.sensing.encoder.SensorConfig.kernel_offsets` and ``truncates``: 0, 0 and false
+    round to the nearest multiple of the step).
 
     The columns are separate arrays, each written in order, so that a log holds them without a copy.
     Returns the index of the first non-finite state, or -1.
@@ -152,7 +153,7 @@ def closed_loop(theta, codes, params, x0, v0, t0, h, substeps, ccfg, mem, step, 
     reference_table(kind, amp, freq, offset, rtab, rvtab, t_out, r_out, rv_out)
     for k in range(n):
         r, rv = r_out[k], rv_out[k]
-        y = measure(x - cell, step, noise_std, rng) + shift
+        y = (measure_floor(x - cell, step, noise_std, rng) if floor else measure(x - cell, step, noise_std, rng)) + shift
         # (28): the plant's PD law on the measured position
         u = pd_output(ccfg, mem, y, v, r, rv, extra[k], h)
         y_out[k], u_out[k] = y, u
