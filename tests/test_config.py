@@ -366,6 +366,21 @@ def test_unknown_key_far_from_every_key_has_no_guess():
         parse_config(_mutate("controller.colour", "red"))
 
 
+@pytest.mark.parametrize("path, value, where", [
+    # the loop described section by section, a key in the section next to its own: named unknown, with this
+    # section's keys only, as if servoid had no such setting
+    ("simulation.initial_state", [0.1, 0.0], "[plant] or [identifier]"),
+    ("simulation.seed", 3, "[sensor]"),
+    ("plant.saturation", 2.0, "[controller]"),
+    ("controller.sample_time", 1e-3, "[simulation] or [log]"),
+])
+def test_a_key_of_another_section_names_the_section_it_belongs_in(path, value, where):
+    section, key = path.split(".")
+    with pytest.raises(ConfigError, match=re.escape(f"{path} = ") + r".*unknown key; " +
+                       re.escape(f"'{key}' belongs in {where}; [{section}] allows")):
+        parse_config(_mutate(path, value))
+
+
 @pytest.mark.parametrize("method", ["proposed", "kalman", "rmc", "batch-ls", "proposed-filtered"])
 def test_typo_in_a_method_table_is_refused_on_reading(method):
     # [identifier.kalman] QQ = 1 beside method = "proposed" was read without a word (only a run of kalman refused it);

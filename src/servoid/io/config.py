@@ -75,8 +75,13 @@ def _section(raw: dict, name: str) -> dict:
     allowed = _SECTIONS[name] | (set(_REGISTRY) if name == "identifier" else set())
     unknown = sorted(set(sec) - allowed)
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}", sec[unknown[0]],
-                          f"unknown key{did_you_mean(unknown[0], allowed)}; [{name}] allows {sorted(allowed)}")
+        key = unknown[0]
+        hint = did_you_mean(key, allowed)
+        # a key of another section, written in this one ([simulation] initial_state is [plant]'s): it was named
+        # unknown, with this section's keys only
+        elsewhere = [f"[{other}]" for other, keys in _SECTIONS.items() if other != name and key in keys]
+        moved = f"; {key!r} belongs in {' or '.join(elsewhere)}" if elsewhere and not hint else ""
+        raise ConfigError(f"{name}.{key}", sec[key], f"unknown key{hint}{moved}; [{name}] allows {sorted(allowed)}")
     return sec
 
 
