@@ -366,6 +366,18 @@ def test_unknown_key_far_from_every_key_has_no_guess():
         parse_config(_mutate("controller.colour", "red"))
 
 
+@pytest.mark.parametrize("path, value, guess", [
+    # a value misspelt: the allowed ones were listed, the one meant not named
+    ("controller.velocity_source", "diference", "difference"),
+    ("controller.velocity_source", "difference_2", "difference2"),
+    ("reference.kind", "sine", "sines"),
+])
+def test_a_misspelt_choice_names_the_one_meant(path, value, guess):
+    with pytest.raises(ConfigError, match=re.escape(f"{path} = {value!r}: unknown ") + r"\w+ " +
+                       re.escape(f"(did you mean {guess!r}?); use ")):
+        parse_config(_mutate(path, value))
+
+
 @pytest.mark.parametrize("path, value, where", [
     # the loop described section by section, a key in the section next to its own: named unknown, with this
     # section's keys only, as if servoid had no such setting

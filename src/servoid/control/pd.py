@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from .._jit import njit
 from .kernels import pd_output
 
@@ -66,7 +66,9 @@ class PDConfig:
                 raise ConfigError("controller.saturation", s, "give a limit > 0, or leave the key out for none")
             object.__setattr__(self, "saturation", float(s))
         if self.velocity_source not in VELOCITY_SOURCES:
-            raise ConfigError("controller.velocity_source", self.velocity_source, f"use one of {list(VELOCITY_SOURCES)}")
+            raise ConfigError("controller.velocity_source", self.velocity_source,
+                              f"unknown source{did_you_mean(self.velocity_source, VELOCITY_SOURCES)}; use one of "
+                              f"{list(VELOCITY_SOURCES)}")
 
     def kernel_array(self) -> np.ndarray:
         """``(kp, kd, reference_velocity, saturation or 0, velocity_source index)`` for the kernels."""

@@ -235,7 +235,8 @@ def _reference(sec: dict, base: Path | None = None) -> Reference | None:
         if not isinstance(name, str) or name not in {f"xd{i}" for i in range(5)}:
             raise ConfigError("reference.name", name, "use one of the paper's references xd0, xd1, xd2, xd3, xd4 (57)")
         return paper_reference(int(name[2]))
-    raise ConfigError("reference.kind", kind, "use 'constant' (with value), 'sines' (amplitudes, frequencies, offset), "
+    unknown = "" if kind is None else f"unknown kind{did_you_mean(kind, ('constant', 'sines', 'preset', 'table'))}; "
+    raise ConfigError("reference.kind", kind, f"{unknown}use 'constant' (with value), 'sines' (amplitudes, frequencies, offset), "
                       "'preset' (name = 'xd0'..'xd4') or 'table' (file = a CSV of the reference: moves, steps)")
 
 
