@@ -1,6 +1,7 @@
 """Review r1: the sweep, tune, validate and demo commands on a user's own plants (defects found and fixed)."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -400,3 +401,20 @@ def test_identify_interrupted_while_drawing_leaves_no_json(tmp_path, monkeypatch
     assert main(["identify", str(log), "-c", str(stage), "--method", "rls", "--json", str(tmp_path / "r.json"),
                  "--plot", str(tmp_path / "r.png")]) == 130
     assert not (tmp_path / "r.json").exists() and not (tmp_path / "r.png").exists()
+
+
+@pytest.mark.parametrize("sensor, given", [("encoder_ppr = 1", "sensor.encoder_ppr = 1"),
+                                           ("resolution = 1.0", "sensor.resolution = 1")])
+def test_simulate_warns_when_the_sensor_is_coarse_against_the_motion(tmp_path, capsys, sensor, given):
+    # a pulse count, or a count written for the step (resolution = 1), on a +/-1.2 rad reference: the loop read a
+    # staircase of a few counts and wandered, and "wrote log.csv: ... samples" was all simulate said
+    cfg = tmp_path / "coarse.toml"
+    cfg.write_text(SHORT.replace("encoder_ppr = 20000", sensor))
+    assert main(["simulate", str(cfg), "-o", str(tmp_path / "log.csv")]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"warning: the motion asked for \([0-9.]+: the reference's range and the initial error\) is "
+                     r"[0-9.]+ steps of the sensor's [0-9.]+ \(" + re.escape(given) + r"\)", out), out
+    # 2000 counts on it: no warning
+    cfg.write_text(SHORT.replace("encoder_ppr = 20000", "encoder_ppr = 2000"))
+    assert main(["simulate", str(cfg), "-o", str(tmp_path / "log2.csv")]) == 0
+    assert "warning" not in capsys.readouterr().out

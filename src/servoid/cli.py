@@ -155,9 +155,9 @@ def _cmd_simulate(args) -> int:
     log = simulate(cfg)
     log.to_csv(args.output)
     print(f"wrote {args.output}: {len(log)} samples, sample time {log.sample_time:g} s")
-    warning = _saturation_warning(cfg, log)
-    if warning:
-        print(warning)
+    for warning in (_saturation_warning(cfg, log), _sensor_step_warning(cfg, log)):
+        if warning:
+            print(warning)
     why = uncontrolled(cfg.plant, cfg.plant.theta_array())
     if why is not None:
         # a plant the loop cannot act on was simulated without a word (it is refused only where it diverges)
@@ -189,6 +189,34 @@ def _saturation_warning(cfg, log) -> str | None:
     return (f"warning: the command is at controller.saturation = {sat:g} on {100 * frac:.3g} % of the samples: the "
             "loop is held at its limit and does not follow the reference as the PD law asks; raise the limit, "
             "lower the reference's amplitudes, or check the gains")
+
+
+#: The fewest sensor steps across the motion asked for below which ``servoid simulate`` warns.
+SENSOR_STEPS_ACROSS = 4
+
+
+def _sensor_step_warning(cfg, log) -> str | None:
+    """A warning when the sensor's step is coarse against the motion asked for (the reference's range and the
+    initial error): fewer than :data:`SENSOR_STEPS_ACROSS` steps across it, or None.
+
+    ``encoder_ppr = 1`` (or ``resolution = 1``, a count written for the step) on a +/-1 rad reference: the loop read
+    three values, -2 pi, 0 and 2 pi, its PD law acted on that staircase, the position wandered over +/-3.2 rad, and
+    ``simulate`` wrote it without a word (the loop-loss test allows ten sensor steps of error).
+    """
+    step = cfg.sensor.step
+    if not step > 0 or len(log) == 0:
+        return None
+    import numpy as np
+
+    x0 = log.true_position[0] if log.true_position is not None else cfg.plant.initial_state[0]
+    scale = float(np.ptp(log.reference) + abs(x0 - log.reference[0]))
+    if not scale > 0 or scale / step >= SENSOR_STEPS_ACROSS:
+        return None
+    given = f"encoder_ppr = {cfg.sensor.encoder_ppr}" if cfg.sensor.encoder_ppr else f"resolution = {step:g}"
+    return (f"warning: the motion asked for ({scale:.4g}: the reference's range and the initial error) is "
+            f"{scale / step:.2g} steps of the sensor's {step:.4g} (sensor.{given}): the PD law sees a staircase of a "
+            "few counts, not the motion; give the encoder's counts per revolution after quadrature (encoder_ppr) or its "
+            "step in position units (resolution)")
 
 
 def _report(result, json_path=None, plot_path=None, config=None) -> None:
