@@ -477,3 +477,29 @@ def test_the_run_ends_at_its_duration_or_the_last_sample_before_it(duration, sam
     log = servoid.simulate(cfg)
     assert len(log) == cfg.simulation.samples == samples
     assert duration - sample_time < log.t[-1] <= duration * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("change_time, sample", [(0.5004, 501), (0.5006, 501), (0.5, 500)])
+def test_a_change_between_samples_runs_from_the_first_sample_after_it(change_time, sample):
+    """The changed plant runs from the first sample at or after ``change_time``, the first whose truth
+    (``Config.truth_at``) is ``change_theta``: the nearest sample was taken, and a change at 0.5004 s ran from
+    0.500 s, one sample before the record's truth changed."""
+    after = [0.4, 80.0, 13.0, 0.6]
+    cfg = config_from("servo-benchmark", simulation={"duration": 1.0, "change_time": change_time,
+                                                     "change_theta": after})
+    assert cfg.simulation.change_sample == sample
+    log = servoid.simulate(cfg)
+    phi = [cfg.plant.phi(log.true_position[k], log.true_velocity[k], log.input[k]) for k in (sample - 1, sample)]
+    # the acceleration of each sample is its truth's
+    for k, p in zip((sample - 1, sample), phi):
+        truth = np.array(cfg.truth_at(log.t[k]))
+        assert log.true_acceleration[k] == pytest.approx(float(truth @ p), rel=1e-12)
+    assert cfg.truth_at(log.t[sample - 1]) == tuple(cfg.plant.theta) and cfg.truth_at(log.t[sample]) == tuple(after)
+
+
+def test_a_change_after_the_last_sample_is_refused():
+    # 1 s at 0.3 s has samples up to 0.9 s: a change at 0.95 s would never run
+    with pytest.raises(servoid.ConfigError, match=r"simulation\.change_time = 0\.95: is after the run's last sample "
+                                                  r"\(t = 0\.9 s"):
+        config_from("servo-benchmark", simulation={"duration": 1.0, "sample_time": 0.3, "change_time": 0.95,
+                                                   "change_theta": [0.4, 80.0, 13.0, 0.6]})

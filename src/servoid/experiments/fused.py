@@ -167,7 +167,7 @@ def prepare_trial(cfg: Config, method: str) -> FusedTrial:
     h, n, p = sim.sample_time, sim.samples, plant.size
     # the time axis simulate_closed_loop writes (it restarts its loop at a parameter change), and the
     # sample time identify reads from it
-    split = n if sim.change_time is None else int(round(sim.change_time / h))
+    split = sim.change_sample
     t = np.arange(n) * h
     if split < n:
         t[split:] = split * h + np.arange(n - split) * h

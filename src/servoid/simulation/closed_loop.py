@@ -75,6 +75,12 @@ class SimulationConfig:
             raise ConfigError("simulation.change_time", self.change_time,
                               f"must be at least one sample time ({self.sample_time:g} s) after the start; for a "
                               "plant changed from the start simulate with change_theta as plant.theta")
+        if self.change_time is not None and self.change_sample >= self.samples:
+            last = (self.samples - 1) * self.sample_time
+            raise ConfigError("simulation.change_time", self.change_time,
+                              f"is after the run's last sample (t = {last:g} s, simulation.duration = "
+                              f"{self.duration:g} s at sample_time = {self.sample_time:g} s): the plant would never "
+                              f"run changed; give a time up to {last:g} s")
 
     @property
     def samples(self) -> int:
@@ -87,6 +93,16 @@ class SimulationConfig:
         # the nearest whole number of sample times, less one where it is past the duration by more than the division's
         # rounding
         return int(k - (k - q > max(1e-6, 1e-15 * q))) + 1
+
+    @property
+    def change_sample(self) -> int:
+        """The first sample the changed plant runs from: the first at or after ``change_time`` (to the division's
+        rounding; the nearest was taken, and a change at 1.0004 s at 1 ms ran from 1.000 s, a sample before the
+        record's truth, :meth:`servoid.config.Config.truth_at`, changed); :attr:`samples` without a change."""
+        if self.change_time is None:
+            return self.samples
+        q = self.change_time / self.sample_time
+        return int(math.ceil(q - max(1e-6, 1e-15 * q)))
 
 
 def plant_substeps(plant: Plant, simulation: SimulationConfig, theta=None) -> int:
@@ -143,7 +159,7 @@ def simulate_closed_loop(plant: Plant, controller: PDConfig, reference: Referenc
     cols = [np.empty(n) for _ in range(8)]
     ccfg = controller.kernel_array()
     mem = np.full(2, np.nan)                    # the controller's past measured positions, kept through a change
-    split = n if simulation.change_time is None else int(round(simulation.change_time / h))
+    split = simulation.change_sample
     with interrupt_after():                     # a Ctrl-C inside the kernel's call: KeyboardInterrupt after it
         bad = closed_loop(theta, plant.phi.codes, plant.phi.params, float(x0), float(v0), float(t0), h, m, ccfg, mem,
                           sensor.step, *sensor.kernel_offsets, sensor.truncates, sensor.noise_std, rng, kind, amp, freq, offset, rtab,
