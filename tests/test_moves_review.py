@@ -184,3 +184,26 @@ def test_a_set_point_on_the_encoder_grid_with_its_profile_velocity_is_not_warned
     for f, words in ((0.5, "is 0.50"), (1000.0, "is 100")):
         msg, det = reference_velocity_check(dataclasses.replace(log, reference_velocity=f * v), cfg)
         assert msg is not None and words in msg and det["ratio"] == pytest.approx(f, rel=1e-2)
+
+
+@pytest.mark.parametrize("scale, words", [(180 / np.pi, "57.3 times the rate of its position (its integral between "
+                                                        "rows against the position's change); it looks in deg/s"),
+                                          (-1.0, "-1 times the rate of its position (its integral between rows "
+                                                 "against the position's change); it looks of the opposite sign"),
+                                          (10.0, "10 times the rate of its position")])
+def test_a_table_velocity_in_another_unit_is_refused(tmp_path, scale, words):
+    # the profile's velocity in deg/s beside its position in rad: the law fed it forward 57.3 times too large, and
+    # simulate wrote the loop without a word
+    t = np.arange(1001) * 1e-3
+    p, v = trapezoid(t, 0.1, 0.01, 0.05, 1.0)
+    rows = [f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(t, p, scale * v)]
+    path, *_ = write_table(tmp_path, rows=rows)
+    with pytest.raises(servoid.errors.ConfigError) as exc:
+        servoid.load_config(path)
+    assert exc.value.key == "reference.velocity" and words in str(exc.value), str(exc.value)
+    # the same table's velocity in rad/s, and a sparse table of the profile's corners (and a step), load
+    write_table(tmp_path, rows=[f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(t, p, v)])
+    servoid.load_config(path)
+    corners = ["0.0,0.0,0.0", "0.2,0.0,0.0", "0.4,0.05,0.5", "0.6,0.15,0.5", "0.8,0.2,0.0", "0.8,0.25,0.0", "1.0,0.25,0.0"]
+    write_table(tmp_path, rows=corners)
+    servoid.load_config(path)

@@ -178,6 +178,8 @@ def _table_against_loop(ref: SampledReference, controller: PDConfig, sim: dict, 
         raise ConfigError("reference.velocity", None, "the controller feeds the reference velocity forward "
                           "(controller.reference_velocity = true): name the table's velocity column (the profile "
                           "generator's; 0 at a step), or set controller.reference_velocity = false")
+    if controller.reference_velocity:
+        _table_velocity_scale(ref, sec)
     t = ref.t
     if t[0] > 1e-9 * max(1.0, abs(t[-1])):
         raise ConfigError("reference.time", sec.get("time", "t"), f"the table starts at {t[0]:g} s and the "
@@ -189,6 +191,36 @@ def _table_against_loop(ref: SampledReference, controller: PDConfig, sim: dict, 
         if isinstance(d, (int, float)) and not isinstance(d, bool) and d > t[-1] * (1 + 1e-9) + 1e-12:
             raise ConfigError("simulation.duration", d, f"the reference table ends at {t[-1]:g} s: give a duration "
                               f"of at most {t[-1]:g} s (or leave it out: the table's), or extend the table")
+
+
+#: A table's velocity column between these times the rate of its position is taken as the position's velocity.
+_TABLE_VELOCITY_SCALE = (0.5, 2.0)
+
+
+def _table_velocity_scale(ref: SampledReference, sec: dict) -> None:
+    """The table's velocity column against the rate of its position, which the law feeds forward: its integral
+    between rows (the trapezoid) fitted to the position's change over them; a scale outside
+    :data:`_TABLE_VELOCITY_SCALE` is refused (a profile's velocity in deg/s beside a position in rad was fed forward
+    57.3 times too large, and ``simulate`` wrote the loop without a word).  A column of zeros (a set point's) is not
+    checked."""
+    dt = np.diff(ref.t)
+    move = dt > 0                                    # two rows at one time are a step: no rate between them
+    dp = np.diff(ref.values)[move]
+    area = 0.5 * (ref.velocities[1:] + ref.velocities[:-1])[move] * dt[move]
+    if not (dp @ dp > 0 and area @ area > 0):
+        return
+    k = float(area @ dp / (dp @ dp))
+    lo, hi = _TABLE_VELOCITY_SCALE
+    if lo <= k <= hi:
+        return
+    unit = next((f"; it looks {why}" for value, why in ((180 / math.pi, "in deg/s beside a position in rad"),
+                                                         (30 / math.pi, "in rpm beside a position in rad"),
+                                                         (-1.0, "of the opposite sign"))
+                 if abs(k / value - 1) < 0.05), "")
+    col = sec.get("velocity", "reference_velocity")
+    raise ConfigError("reference.velocity", col, f"the table's velocity is {k:.3g} times the rate of its position "
+                      f"(its integral between rows against the position's change){unit}; give it in position units "
+                      "per second (pos/s) of the position column, or set controller.reference_velocity = false")
 
 
 def _reference(sec: dict, base: Path | None = None) -> Reference | None:
