@@ -271,6 +271,14 @@ def test_reference_velocity_with_a_forgotten_rate_time_scale_is_named(record):
     assert len(warnings) == 1
 
 
+def test_a_reference_velocity_in_degrees_per_second_is_named_as_such(record):
+    """180/pi = 57.3 is within 5 % of 60: a column in deg/s beside a reference in rad was told 'set [log]
+    rate_time_scale = 60', which reads it per minute and leaves it 4.5 % off."""
+    bad = dataclasses.replace(record, reference_velocity=180 / np.pi * record.reference_velocity)
+    msg, _ = reference_velocity_check(bad, config())
+    assert "rate_time_scale" not in msg and "the column looks in deg/s beside a reference in rad" in msg, msg
+
+
 @pytest.mark.parametrize("ratio,unit", [(0.5, None), (2.0, None), (60.0, 60.0), (1e-3, 1e-3), (1020.0, 1000.0)])
 def test_rate_time_scale_is_advised_only_for_a_ratio_a_time_unit_gives(record, ratio, unit):
     """A column at half the reference's rate was told 'set [log] rate_time_scale = 0.5', which reads it in half

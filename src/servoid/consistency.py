@@ -69,7 +69,7 @@ import numpy as np
 
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
-from .sensing.encoder import position_unit, quantize
+from .sensing.encoder import DEGREES_TOLERANCE, position_unit, quantize
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
            "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
@@ -310,7 +310,11 @@ def reference_velocity_check(log, config) -> tuple[str | None, dict]:
     else:
         fix = "scale it by 1/ratio"
         unit = _time_unit(rate * ratio) if rate is not None and ratio > 0 else None
-        if unit is not None:
+        if abs(ratio * math.pi / 180.0 - 1.0) <= DEGREES_TOLERANCE:
+            # 180/pi: degrees per second beside a reference in rad, within 5 % of 60 (it read "rate_time_scale = 60")
+            fix = ("180/pi = 57.3: the column looks in deg/s beside a reference in rad; log the reference velocity in "
+                   "the reference's unit per second, or leave it out and set [controller] reference_velocity = false")
+        elif unit is not None:
             fix = (f"set [log] rate_time_scale = {unit:g} (the time unit of the rate columns in seconds; it is "
                    f"{rate:g} now{', the clock' + chr(39) + 's' if opts.rate_time_scale is None else ''})")
         elif ratio > 0:
