@@ -94,7 +94,7 @@ def test_inertia_doubling_mid_run_reconverges_after_a_covariance_reset():
     assert reset.settings["faults"]["resets"] == 1
     assert "covariance reset at t = 20." in reset.settings["fault_events"][0]
     assert np.all(np.isnan(t_plain) | (t_plain > 15.0))
-    assert np.all(t_reset < 5.0), t_reset
+    assert np.all(t_reset < 3.0), t_reset   # docs/hardening.md: inside the 2 % band 1.8-2.6 s after the change
 
 
 def test_no_false_reset_without_a_change():
