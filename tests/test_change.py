@@ -12,6 +12,7 @@ import servoid
 from servoid.checkpoint import load_checkpoint, save_checkpoint
 from servoid.errors import ConfigError
 from servoid.estimators.change import ChangeConfig, ChangeDetector, forget_along
+from servoid.experiments.metrics import time_to_band
 from servoid.identification import OnlineIdentifier
 
 TRUE = np.array([0.35, 87.0, 13.2, 0.5])
@@ -129,6 +130,9 @@ def test_rls_recovers_a_doubled_inertia_within_two_seconds_only_with_change_dete
         err[name] = np.abs(res.history.theta[k:] / (TRUE / 2) - 1).max()
         if name == "on":
             assert any("the plant changed at t = 5." in w for w in res.warnings)
+            k5 = np.searchsorted(log.t, 5.0)
+            back = time_to_band(log.t[k5:], res.history.theta[k5:], TRUE / 2) - 5.0
+            assert np.all(back < 1.0), f"README: back within 2 % in under a second ({back} s)"
     assert err["on"] < 0.02, f"every estimate within 2 % from 2 s after the change on (worst {100 * err['on']:.2f} %)"
     assert err["off"] > 0.2, "without the detector the old plant's information holds the estimates back"
 
