@@ -428,6 +428,26 @@ def test_the_second_round_of_twins_measures_the_bias_at_the_bias_corrected_value
     assert [second_round(n) for n in (2, 3, 4, 100)] == [1, 2, 2, 50]
 
 
+@slow_without_jit
+def test_on_the_servo_benchmark_the_second_round_brings_the_truth_inside_the_interval():
+    """docs/uncertainty.md: twins at the estimate see almost none of the benchmark's bias on ``beta`` (the record
+    ends 0.375 % off, they deviate 0.06 %); the second round, at the bias-corrected values, sees it, and with it the
+    95 % interval holds the truth on every parameter."""
+    import servoid
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("servo-benchmark")).raw)
+    raw["identifier"]["uncertainty"] = "twins"                      # the default, named: the suite's pure-Python run
+    cfg = parse_config(raw)                                         # sets the default to the sandwich
+    res = identify(simulate(cfg), cfg)
+    truth = np.array(cfg.plant.theta)
+    d = np.abs(np.array(res.settings["assessment"]["twin_deviation_percent"]))
+    err = np.abs(res.errors_percent)
+    assert d.shape[0] == 5
+    assert np.all(d[:3, 3] < err[3] / 3), "the first round misses most of beta's bias"
+    assert np.all(d[3:, 3] > err[3]), "the second round sees it"
+    assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std), res.table()
+
+
 def test_twin_std_formula():
     from servoid.assessment import twin_std
 
