@@ -384,3 +384,18 @@ def test_shared_interval_integrals_lose_nothing_to_a_large_position(offset):
             scale = sum(math.comb(j, m) * s ** (j - m) * qa[m] for m in range(j + 1))
             worst = max(worst, float(abs(Fraction(float(moments[j])) - exact) / scale))
     assert worst < 1e-14, worst
+
+
+def test_white_noise_reaches_the_estimates_as_sigma_over_the_window_and_its_square(rng):
+    """docs/differentiator.md, "Window vs noise": at 1 kHz with sigma = 1e-3 the std of v is about 0.43, 0.21, 0.11
+    and of a about 95, 23, 5.7 for windows of 0.1, 0.2, 0.4 s: sigma / window and sigma / window^2."""
+    x = 1e-3 * rng.standard_normal(20_000)
+    std = {}
+    for window in (0.1, 0.2, 0.4):
+        v, a = AlgebraicDifferentiator(window=window, sample_time=1e-3).run(x)
+        std[window] = (np.nanstd(v), np.nanstd(a))
+    for window, (sv, sa) in zip((0.1, 0.2, 0.4), ((0.43, 95.0), (0.21, 23.0), (0.11, 5.7))):
+        assert std[window][0] == pytest.approx(sv, rel=0.1) and std[window][1] == pytest.approx(sa, rel=0.1), std
+    for short, long in ((0.1, 0.2), (0.2, 0.4)):
+        assert std[short][0] / std[long][0] == pytest.approx(2.0, rel=0.1)
+        assert std[short][1] / std[long][1] == pytest.approx(4.0, rel=0.1)
