@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import JIT_DISABLED, config_from
+from conftest import JIT_DISABLED, config_from, slow_without_jit
 
 import servoid
 from servoid.control import PDConfig
@@ -73,6 +73,22 @@ def test_servo_benchmark_with_a_2000_pulse_encoder_is_within_3_percent():
     cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
     res = servoid.identify(servoid.simulate(cfg), cfg)
     assert np.max(np.abs(res.errors_percent)) < 3.0, res.table()
+
+
+@slow_without_jit
+def test_the_benchmark_window_is_where_truncation_meets_the_encoders_noise():
+    """docs/tuning.md's window table: with the 2000-pulse encoder 0.7 s beats 0.5 s (quantization noise) and 0.9 s
+    (truncation); without the encoder's noise the shorter 0.5 s is the better one."""
+    def worst(window, sensor=None):
+        extra = {"sensor": sensor} if sensor else {}
+        cfg = config_from("servo-benchmark", identifier={"uncertainty": "none"},
+                          **{"identifier.differentiator": {"kind": "algebraic", "window": window}}, **extra)
+        return np.max(np.abs(servoid.identify(servoid.simulate(cfg), cfg).errors_percent))
+
+    encoder = {w: worst(w) for w in (0.5, 0.7, 0.9)}
+    assert encoder[0.7] < 1.0 < min(encoder[0.5], encoder[0.9]), encoder
+    ideal = {w: worst(w, IDEAL) for w in (0.5, 0.7)}
+    assert ideal[0.5] < ideal[0.7] < 1.0, ideal
 
 
 def _synthetic_stream(n, rng):
