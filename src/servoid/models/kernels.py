@@ -38,25 +38,28 @@ def term_value(codes, params, i, position, velocity, input):
         for _ in range(codes[i, 1] - 1):
             f *= z
         return coef * f
-    # coef * func(scale * z)
-    w = params[i, 0] * z
+    # a product's power of the signal, z^(power - 1) by repeated multiplication (1 for the function alone),
+    # before z is scaled: computed after the function, it made every term slower (simulate of the servo
+    # benchmark 5 -> 16 ms, the term's function no longer compiled as tightly)
+    m = 1.0
+    for _ in range(codes[i, 1] - 1):
+        m *= z
+    # coef * func(scale * z) * z^(power - 1)
+    z = params[i, 0] * z
     # numpy's scalar functions: NaN (not an exception) for inf, compiled or not
     if func == 1:
-        f = np.sin(w)
+        f = np.sin(z)
     elif func == 2:
-        f = np.cos(w)
+        f = np.cos(z)
     elif func == 3:
-        f = np.tanh(w)
+        f = np.tanh(z)
     elif func == 4:
-        f = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+        f = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
     elif func == 5:
-        f = abs(w)
+        f = abs(z)
     else:
-        f = np.arctan(w)
-    # a product, coef * z^(power - 1) * func(scale * z) (power 1: the function alone)
-    for _ in range(codes[i, 1] - 1):
-        f *= z
-    return coef * f
+        f = np.arctan(z)
+    return coef * (f * m)
 
 
 @njit(cache=True)

@@ -314,8 +314,11 @@ def evaluate_regressor_columns(codes, params, position, velocity, input) -> np.n
         else:
             z = np.asarray(sig[s], dtype=float)
             f = _VECTOR_FUNCS[func - 1](scale * z)
-            # a product: the function times the signal's power - 1, in the kernel's order
-            for _ in range(int(power) - 1):
-                f = f * z
+            if power > 1:
+                # a product: the function times the signal's power - 1, in the kernel's order
+                m = z
+                for _ in range(int(power) - 2):
+                    m = m * z
+                f = f * m
             out[:, i] = coef * f
     return out
