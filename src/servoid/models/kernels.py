@@ -17,7 +17,7 @@ from .._jit import njit
 __all__ = ["term_value", "evaluate_regressor", "acceleration", "rk4_hold", "rk4_hold_from"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def term_value(codes, params, i, position, velocity, input):
     """Term ``i`` of ``phi(position, velocity, input)`` (see the module docstring for the codes)."""
     s = codes[i, 0]
@@ -73,7 +73,7 @@ def evaluate_regressor(codes, params, position, velocity, input, out):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def acceleration(theta, codes, params, x, v, u, work):
     """``theta . phi(x, v, u)``, term by term.
 
