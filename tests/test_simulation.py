@@ -8,6 +8,7 @@ import servoid
 from servoid.record import Log
 from servoid.control import PDConfig, PDController
 from servoid.models import Plant, rk4_hold
+from servoid.models.kernels import acceleration, rk4_hold_from, rk4_hold_given
 from servoid.sensing import Sensor, SensorConfig
 
 
@@ -20,6 +21,25 @@ def test_rk4_kernel_matches_numpy_twin(rng):
         got = rk4_hold(theta, plant.phi.codes, plant.phi.params, x, v, u, 1e-3, 4, work)
         want = naive_rk4(theta, plant.phi.codes, plant.phi.params, x, v, u, 1e-3, 4)
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+
+
+def test_rk4_variants_are_one_step_bit_for_bit(rng):
+    """rk4_hold_from (first stage given) and rk4_hold_given (either) are rk4_hold's step to the last bit, for one
+    substep and several; a given first stage that is not the model's is used (so the flag is honoured)."""
+    plant = Plant(("a", "b", "c", "d"), ("-velocity", "input", "-sin(position)", "-velocity*abs(velocity)"))
+    theta = np.array([0.35, 87.0, 13.2, 0.8])
+    codes, params, work = plant.phi.codes, plant.phi.params, np.empty(4)
+    for substeps in (1, 3):
+        for _ in range(10):
+            x, v, u = rng.normal(size=3)
+            want = rk4_hold(theta, codes, params, x, v, u, 1e-3, substeps, work)
+            np.testing.assert_allclose(want, naive_rk4(theta, codes, params, x, v, u, 1e-3, substeps), rtol=1e-13,
+                                       atol=1e-15)
+            a = acceleration(theta, codes, params, x, v, u, work)
+            assert rk4_hold_from(theta, codes, params, x, v, a, u, 1e-3, substeps, work) == want
+            assert rk4_hold_given(theta, codes, params, x, v, a, True, u, 1e-3, substeps, work) == want
+            assert rk4_hold_given(theta, codes, params, x, v, a + 1.0, False, u, 1e-3, substeps, work) == want
+            assert rk4_hold_given(theta, codes, params, x, v, a + 1.0, True, u, 1e-3, substeps, work) != want
 
 
 def _linear_loop_exact(kp, kd, a, k, b, h, n, x0):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from .._jit import njit
 
-__all__ = ["term_value", "evaluate_regressor", "acceleration", "rk4_hold", "rk4_hold_from"]
+__all__ = ["term_value", "evaluate_regressor", "acceleration", "rk4_hold", "rk4_hold_from", "rk4_hold_given"]
 
 
 @njit(cache=True, inline="always")
@@ -91,25 +91,49 @@ def acceleration(theta, codes, params, x, v, u, work):
 @njit(cache=True, inline="always")
 def rk4_hold(theta, codes, params, x, v, u, h, substeps, work):
     """Advance ``(x, v)`` by ``h`` with ``u`` held, ``substeps`` RK4 steps -> ``(x, v)``."""
-    return rk4_hold_from(theta, codes, params, x, v, acceleration(theta, codes, params, x, v, u, work), u, h,
-                         substeps, work)
+    return rk4_hold_given(theta, codes, params, x, v, 0.0, False, u, h, substeps, work)
 
 
 @njit(cache=True, inline="always")
 def rk4_hold_from(theta, codes, params, x, v, a, u, h, substeps, work):
     """:func:`rk4_hold` given ``a = acceleration(x, v, u)``, its first stage (a caller that records the
     acceleration at the sample evaluates the model once less)."""
+    return rk4_hold_given(theta, codes, params, x, v, a, True, u, h, substeps, work)
+
+
+@njit(cache=True, inline="always")
+def rk4_hold_given(theta, codes, params, x, v, a, known, u, h, substeps, work):
+    """:func:`rk4_hold` (``known`` false) or :func:`rk4_hold_from` (``known`` true: ``a`` is the first stage's
+    acceleration), as one function for a caller that does either.
+
+    The four stages are one loop around one evaluation of the model: numba inlines :func:`acceleration` once
+    per call site instead of four times (a quarter of the compiled code; the same operations in the same
+    order, so bit-identical results).
+    """
     dt = h / substeps
     for s in range(substeps):
-        k1x, k1v = v, (a if s == 0 else acceleration(theta, codes, params, x, v, u, work))
-        x2, v2 = x + 0.5 * dt * k1x, v + 0.5 * dt * k1v
-        k2x, k2v = v2, acceleration(theta, codes, params, x2, v2, u, work)
-        x3, v3 = x + 0.5 * dt * k2x, v + 0.5 * dt * k2v
-        k3x, k3v = v3, acceleration(theta, codes, params, x3, v3, u, work)
-        x4, v4 = x + dt * k3x, v + dt * k3v
-        k4x, k4v = v4, acceleration(theta, codes, params, x4, v4, u, work)
-        x = x + dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        v = v + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        x0, v0 = x, v
+        xs, vs = x, v
+        sx, sv = 0.0, 0.0
+        for stage in range(4):
+            # k_stage = (v_s, theta . phi(x_s, v_s, u)); stage 0 at the substep's start
+            if stage == 0 and s == 0 and known:
+                kv = a
+            else:
+                kv = acceleration(theta, codes, params, xs, vs, u, work)
+            kx = vs
+            # the RK4 sum k1 + 2 k2 + 2 k3 + k4, in that order
+            if stage == 0:
+                sx, sv = kx, kv
+            elif stage == 3:
+                sx, sv = sx + kx, sv + kv
+            else:
+                sx, sv = sx + 2.0 * kx, sv + 2.0 * kv
+            # the next stage's point: half steps from k1 and k2, a full step from k3
+            if stage < 2:
+                xs, vs = x0 + 0.5 * dt * kx, v0 + 0.5 * dt * kv
+            else:
+                xs, vs = x0 + dt * kx, v0 + dt * kv
+        x = x0 + dt / 6.0 * sx
+        v = v0 + dt / 6.0 * sv
     return x, v
-
-

@@ -48,7 +48,7 @@ from ..estimators.online_kernels import (
     new_filtered_state_jit,
     regression_step,
 )
-from ..models.kernels import acceleration, rk4_hold, rk4_hold_from
+from ..models.kernels import acceleration, rk4_hold, rk4_hold_from, rk4_hold_given
 from ..sensing.kernels import measure, measure_floor
 
 __all__ = ["reference_at", "reference_table", "closed_loop", "trial", "corrected_trial", "LOST_TRACK_RATIO",
@@ -308,10 +308,7 @@ def trial(theta, theta_after, change_at, codes, params, x0, v0, h, n, substeps, 
         if every > 0 and k % every == 0 and k // every < rows:
             history[k // every] = th
         # (4): the plant over the sample, u held (with the exact source, its first stage is the acceleration read)
-        if source == 2:
-            x, v = rk4_hold_from(th_true, codes, params, x, v, acc, u, h, substeps, work_plant)
-        else:
-            x, v = rk4_hold(th_true, codes, params, x, v, u, h, substeps, work_plant)
+        x, v = rk4_hold_given(th_true, codes, params, x, v, acc, source == 2, u, h, substeps, work_plant)
         if not (math.isfinite(x) and math.isfinite(v)):
             status = 1
             done = k + 1
