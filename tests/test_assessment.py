@@ -428,6 +428,49 @@ def test_the_second_round_of_twins_measures_the_bias_at_the_bias_corrected_value
     assert [second_round(n) for n in (2, 3, 4, 100)] == [1, 2, 2, 50]
 
 
+def test_a_twin_whose_estimate_went_beyond_the_divergence_limit_counts_as_diverged():
+    """A heavy joint's proposed run: one twin of the second round ended at fc = -1.3e44 (truth 1.53), finite, and
+    its deviation made the std 1.5e44 ("fc +/- 1.9e+46 %"), which the noise-floor check then blamed on a missing term.
+    An estimate beyond ``[faults] diverge`` (default 1e6) times ``1 + |truth|`` is a diverged twin: its row is inf,
+    the std infinite, and the twins' own warning says why.  A twin that is merely far off keeps its deviation."""
+    import types
+
+    import servoid
+    from servoid.assessment import twin_deviations, twin_std
+
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 1.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    theta = np.array([1.2, 40.0, 10.0, 0.8])
+
+    def twin_at(k_bad, value):
+        calls = []
+
+        def fake_identify(twin, config, method):
+            truth = np.array(config.plant.theta)
+            est = truth.copy()
+            if len(calls) == k_bad:
+                est[3] = value
+            calls.append(1)
+            return types.SimpleNamespace(theta=est, history=types.SimpleNamespace(diverged=False), settings={})
+        return fake_identify
+
+    # the fourth twin (the second round's first) far beyond the limit, and one just within it
+    beyond = twin_deviations(log, cfg, "proposed", theta, twin_at(3, -1.3e44))
+    assert np.all(np.isinf(beyond[3])) and np.all(np.isfinite(np.delete(beyond, 3, axis=0))), beyond
+    assert np.all(np.isinf(twin_std(beyond, 4)))
+    far = twin_deviations(log, cfg, "proposed", theta, twin_at(3, -0.9e6 * (1.0 + 0.8)))
+    assert np.all(np.isfinite(far)) and far[3, 3] < -1e6, far
+    # a first-round twin beyond it: no second round (its mean would be inf), every row it gives is inf
+    first = twin_deviations(log, cfg, "proposed", theta, twin_at(0, 3e7))
+    assert first.shape[0] == 3 and np.all(np.isinf(first[0])), first
+    # the limit is the configuration's [faults] diverge
+    raw["faults"] = {"diverge": 1e50}
+    wide = twin_deviations(log, parse_config(raw), "proposed", theta, twin_at(3, -1.3e44))
+    assert np.all(np.isfinite(wide)), wide
+
+
 @slow_without_jit
 def test_on_the_servo_benchmark_the_second_round_brings_the_truth_inside_the_interval():
     """docs/uncertainty.md: twins at the estimate see almost none of the benchmark's bias on ``beta`` (the record

@@ -93,6 +93,7 @@ from .models.terms import Regressor
 from .estimators.corrected import CorrectedConfig, centred_jacobi_weights
 from .estimators.defaults import loop_bandwidth
 from .estimators.instrumental import model_corrected_iv
+from .faults import FaultConfig
 from .lack_of_fit import lack_of_fit
 from .progress import quiet_stages, stage, substage
 from .simulation.twins import iter_twins, model_trajectory
@@ -502,6 +503,7 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
     # one twin at a time, simulated, identified and dropped (all n at once held n logs while each was identified); a
     # loop that cannot be simulated still gives no row at all, and no residual, whichever twin it fails on
     twins = iter_twins(log, config, truth, n, first=start)
+    limit = (config.faults or FaultConfig()).diverge * (1.0 + np.abs(truth))
     rows, rms_of = [], []
     while True:
         try:
@@ -515,7 +517,11 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             with quiet_stages():
                 res = identify(tw, quiet, method)
             dev = res.theta - truth
-            good = np.all(np.isfinite(dev)) and not res.history.diverged
+            # an estimate beyond [faults] diverge times 1 + |truth| has diverged, finite or not: a heavy joint's twin
+            # ended at fc = -1.3e44 for 1.53, and its deviation made a std of 1.5e44 ("fc +/- 1.9e+46 %") that the
+            # noise-floor check blamed on a missing term, where the twins' own warning says what happened
+            good = (np.all(np.isfinite(dev)) and not res.history.diverged
+                    and bool(np.all(np.abs(res.theta) <= limit)))
             rows.append(dev if good else np.full(truth.size, np.inf))
             if residuals is not None and good:
                 through = (res.settings.get("corrected") or {}).get("through_sensor") or {}
