@@ -469,3 +469,46 @@ def test_where_the_pd_law_differences_the_encoder_the_lowpassed_input_removes_th
     state = _coulomb_raw(2.0, ppr=1000)
     assert identify(servoid.simulate(parse_config(state)), parse_config(state),
                     "batch-ls").settings["corrected"]["input"] == "raw"
+
+
+def _no_delay_250hz_raw() -> dict:
+    """A user's joint with strong gravity and a weak input gain (b = 0.88), on a PD law that differences a 4804-count
+    encoder (kd = 23.8), at 250 Hz: the plant gets each command at once."""
+    return {
+        "plant": {"parameters": ["a", "c1", "c2", "b"],
+                  "regressor": ["-velocity", "-sin(position)", "-cos(position)", "input"],
+                  "theta": [0.476, 36.53, -7.947, 0.879]},
+        "controller": {"kp": 116.8, "kd": 23.82, "reference_velocity": True, "velocity_source": "difference"},
+        "reference": {"kind": "sines", "amplitudes": [0.116, 0.585, 0.068], "frequencies": [2.642, 3.430, 3.605]},
+        "sensor": {"encoder_ppr": 4804, "noise_std": 3.2e-4, "seed": 1946029164},
+        "simulation": {"duration": 8.0, "sample_time": 0.004},
+        "identifier": {"theta0": [0.238, 54.79, -11.92, 1.319], "uncertainty": "sandwich"},
+    }
+
+
+def test_a_residual_that_falls_on_beyond_the_delays_tried_names_no_delay():
+    """The input-delay check named the longest delay it tries wherever the residual fell all the way to it.  On the
+    joint above, without any delay, the residual falls through 0-3 samples and on to 4 (its minimum is at 5): the check
+    said "set [log] input_delay = 3", and that setting takes ``a`` from 0.6 % to 62 % off.  Now a best delay at the end
+    of the range is named only where the residual turns there; a command 3 samples ahead of the plant still is, one
+    5 samples ahead is said to be more than 3 and no delay is named."""
+    from servoid.record import delayed
+
+    cfg = parse_config(_no_delay_250hz_raw())
+    log = servoid.simulate(cfg)
+    truth = np.array(cfg.plant.theta)
+    res = identify(log, cfg, "batch-ls")
+    check = res.settings["corrected"]["input_delay"]
+    assert not any("input_delay = 3" in w and "do not set" not in w for w in res.warnings), res.warnings
+    assert check["best"] == 3 and check["beyond"]["4"] < check["relative_residual_percent"]["3"], check
+    # what the advice would have done: the input read 3 samples later, as [log] input_delay = 3 reads it
+    read = dataclasses.replace(log, input=delayed(log.input, 3), input_delay=3)
+    assert _worst(identify(read, cfg, "batch-ls").theta, truth) > 10 * _worst(res.theta, truth)
+    # a command logged 3 samples ahead of the plant: the residual turns at 3, which is named; 5 ahead: it does not
+    coulomb = parse_config(_coulomb_raw(DURATION))
+    clog = servoid.simulate(coulomb)
+    three = identify(dataclasses.replace(clog, input=delayed(clog.input, -3)), coulomb, "batch-ls")
+    assert any("set [log] input_delay = 3" in w for w in three.warnings), three.warnings
+    five = identify(dataclasses.replace(clog, input=delayed(clog.input, -5)), coulomb, "batch-ls")
+    text = [w for w in five.warnings if "input_delay" in w]
+    assert text and all("more than 3 samples" in w and "do not set [log] input_delay = 3" in w for w in text), text

@@ -753,6 +753,20 @@ def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, s
     by = {D: float(fit[D - d].relative_error_percent) for D in delays}
     best = min(by, key=by.get)
     out = {"configured": d, "best": best, "relative_residual_percent": {str(k): v for k, v in by.items()}}
+    # a best delay at the end of the range is a drive's only where the fit turns there: a residual that falls on
+    # beyond it has no minimum among the delays tried (a 250 Hz joint on a differenced 4804-count encoder, no delay:
+    # 5.79, 5.29, 4.84, 4.50 % at 0-3, 4.29 at 4, its minimum at 5; "set [log] input_delay = 3" took a from 0.56 to 61 %)
+    falling = None
+    if best == max(delays) and best != d:
+        try:
+            nxt = input_delay_residuals(log.position, log.input, log.sample_time, config.plant.phi, m, theta,
+                                        [best + 1 - d], cutoff_hz=cutoff, friction_cutoff_hz=friction, order=order,
+                                        skip=skip, input_lowpass=lowpass_input)[best + 1 - d]
+            after = float(nxt.relative_error_percent)
+        except ServoidError:
+            after = math.nan
+        out["beyond"] = {str(best + 1): after}
+        falling = after if after < by[best] else None
     if best != d and not by[best] <= INPUT_DELAY_FIT_PERCENT:
         out["not_judged"] = (f"the best delay leaves {by[best]:.3g} % of the acceleration (more than "
                              f"{INPUT_DELAY_FIT_PERCENT:g} %): the regression fits no delay")
@@ -763,7 +777,21 @@ def _input_delay_check(log: Log, config: Config, res, cutoff, friction, order, s
         tau = correlation_time(e)
         z = float(np.mean(e) / (np.std(e) * math.sqrt(tau / e.size))) if np.std(e) > 0 else math.inf
         out["z"] = z
-        if z > INPUT_DELAY_Z or INPUT_DELAY_RATIO * by[best] < by[d]:
+        if falling is not None and (z > INPUT_DELAY_Z or INPUT_DELAY_RATIO * by[best] < by[d]):
+            out["warning"] = (f"the model-corrected regression fits the record best with the logged input delayed by "
+                              f"{best} samples, the longest delay this check tries, and better still by {best + 1} ("
+                              + ", ".join(f"{k}: {v:.3g} %" for k, v in by.items())
+                              + f", {best + 1}: {falling:.3g} %; {z:.3g} standard errors between {d} and {best}): its "
+                              "residual has no minimum among the delays tried, so no delay is named; "
+                              f"either the drive applies each command more than {best} samples after logging it (its "
+                              "documentation or a logged step of the command shows how many: set [log] input_delay to "
+                              "that), or the residual is not a delay's (the input's noise through a PD law on a "
+                              "differenced encoder, a missing term): do not set [log] input_delay = "
+                              f"{best} from this alone (docs/configuration.md)")
+        elif falling is not None:
+            out["not_judged"] = (f"the residual falls on beyond the delays tried ({best + 1}: {falling:.3g} %): no "
+                                 "minimum to name")
+        elif z > INPUT_DELAY_Z or INPUT_DELAY_RATIO * by[best] < by[d]:
             out["warning"] = (f"the record's acceleration follows the logged input {best} sample(s) later: the model-"
                               f"corrected regression leaves {by[best]:.3g} % with the input delayed by {best} against "
                               f"{by[d]:.3g} % with [log] input_delay = {d} ("
