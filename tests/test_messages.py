@@ -273,6 +273,22 @@ def test_missing_pyarrow_and_control(monkeypatch, tmp_path):
         to_control(dict(zip(cfg.plant.parameters, cfg.plant.theta)), cfg)
 
 
+def test_missing_aiohttp_is_refused_before_the_live_warm_up(monkeypatch, capsys, tmp_path):
+    # before: `servoid live --http` without the extra compiled and warmed up the identifier first (40 s on a
+    # fresh install) and only then said that the dashboard needs aiohttp
+    monkeypatch.setitem(sys.modules, "aiohttp", None)
+    monkeypatch.setitem(sys.modules, "aiohttp.web", None)
+    warmed = []
+    monkeypatch.setattr("servoid.cli.warm_up", lambda *a, **k: warmed.append(a))
+    out = tmp_path / "live"
+    assert main(["live", "-c", "servo-benchmark", "--listen", "udp://127.0.0.1:0", "--http", "127.0.0.1:0",
+                 "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert 'pip install "servoid[live]"' in captured.err and "Traceback" not in captured.err
+    assert warmed == [] and "warming up" not in captured.out
+    assert not out.exists() or list(out.iterdir()) == []
+
+
 # -- --help ----------------------------------------------------------------------------------
 
 

@@ -191,6 +191,9 @@ class LiveServer:
         self.listen = listen
         self.udp = None if listen == "-" else parse_udp(listen, "--listen")
         self.http = parse_host_port(http, "--http", "http") if http else None
+        if self.http:
+            # refused here, before the warm-up (tens of seconds of compilation on a fresh install), not after it
+            require("aiohttp.web", "live", "servoid live --http")
         self.publish = parse_udp(publish, "--publish", destination=True) if publish else None
         self.out = Path(out)
         self.checkpoint_every = int(checkpoint_every)
