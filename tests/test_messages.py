@@ -451,6 +451,17 @@ def test_an_unknown_example_name_lists_the_examples(capsys):
     assert "config 'nonesuch' is neither a file nor a shipped example" in err and "servo-benchmark" in err
 
 
+@pytest.mark.parametrize("given", ["examples/emps.toml", "emps.toml"])
+def test_a_missing_example_path_outside_a_checkout_names_the_example(given, capsys, tmp_path, monkeypatch):
+    # a user's own directory, not the repository: its examples/ (the docs' paths) is not there
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", given, "-o", "never.csv"]) == 2
+    err = capsys.readouterr().err
+    assert f"config file {given!r} does not exist" in err and str(tmp_path) in err
+    assert "give its name, 'emps', in place of the path" in err and "load_config" not in err
+    assert not (tmp_path / "never.csv").exists()
+
+
 def test_a_log_too_short_for_a_time_axis_names_the_file(tmp_path):
     p = _log_csv(tmp_path / "one.csv", np.array([0.0]))
     with pytest.raises(LogError, match=r"^log '.*one\.csv': column 't': need at least 3 samples, got 1$"):

@@ -85,6 +85,13 @@ def _config(arg: str, option: str | None = None):
     if not arg.endswith(".toml") and p.name == arg:             # a bare name, not a path
         raise ServoidError(f"config {arg!r} is neither a file nor a shipped example{did_you_mean(arg, examples())}; "
                            f"give a config file's path or one of the examples: {names}")
+    stem = p.name.removesuffix(".toml")
+    if stem in examples():
+        # before: `-c examples/emps.toml` (the docs' path, a checkout's) in a user's own directory said only "does
+        # not exist", and `servo-benchmark.toml` was answered with the Python call load_config(example_path(...))
+        raise ServoidError(f"config file {arg!r} does not exist (paths are read from the current directory, "
+                           f"{str(Path.cwd())!r}); for the shipped example give its name, {stem!r}, in place of the "
+                           f"path (servoid examples lists the examples and their files; copy one to edit it)")
     return load_config(p)
 
 
