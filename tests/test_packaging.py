@@ -37,3 +37,34 @@ def test_the_build_requirement_admits_only_setuptools_that_read_this_pyproject()
         assert floor >= SETUPTOOLS_SPDX_LICENSE, (
             f"project.license is an SPDX string, which setuptools < {SETUPTOOLS_SPDX_LICENSE} refuses; "
             f"build-system requires setuptools>={floor}")
+
+
+
+#: caches that a run leaves beside the tests and tools (pytest's byte code, numba's index and data of a test kernel)
+CACHES = ("tests/__pycache__/conftest.cpython-311.pyc", "tests/__pycache__/test_fused.kernel-12.py311.nbi",
+          "tests/__pycache__/test_fused.kernel-12.py311.1.nbc", "tools/__pycache__/import_graph.cpython-311.pyc")
+
+
+def _is_cache(path: str) -> bool:
+    return "__pycache__" in path.split("/") or path.endswith((".pyc", ".pyo", ".pyd", ".nbi", ".nbc"))
+
+
+def test_the_sdist_holds_what_its_test_suite_reads_and_no_cache(monkeypatch):
+    # before: no MANIFEST.in; the sdist held tests/test_*.py (setuptools adds them) but not conftest.py or naive.py,
+    # which every test module imports, nor docs/ and tools/, which the tests read: its suite could not run
+    from setuptools.command.egg_info import FileList
+
+    manifest = ROOT / "MANIFEST.in"
+    assert manifest.is_file(), "no MANIFEST.in: the sdist holds tests/test*.py without their helpers"
+    monkeypatch.chdir(ROOT)                     # setuptools reads MANIFEST.in's commands from the project's root
+    files = FileList()
+    files.files = list(CACHES)                  # as if a graft had taken them in from a tree that has run
+    for line in manifest.read_text(encoding="utf-8").splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            files.process_template_line(line)
+    included = set(files.files)
+    needed = {"tests/conftest.py", "tests/naive.py", "tools/import_graph.py"}
+    needed |= {p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.md")}
+    assert needed - included == set(), f"the sdist lacks {sorted(needed - included)}"
+    shipped_caches = sorted(p for p in included if _is_cache(p))
+    assert shipped_caches == [], f"the sdist would ship caches: {shipped_caches}"
