@@ -201,3 +201,20 @@ def test_table3_says_what_unit_its_rms_is_in():
         assert any(c.startswith("RMS ") for c in t.columns)
         assert "each parameter's own units" in t.note and "not %" in t.note, t.note
         assert "t2% 0 s" in t.note and "only once the record is in" in t.note, t.note
+
+
+def test_the_report_names_its_configurations_as_an_installed_package_finds_them(tmp_path):
+    # before: "Configurations: `examples/paper-table1.toml`, ...", paths of a checkout that a user who installed
+    # servoid, running reproduce in their own folder, does not have
+    import re
+
+    from servoid import example_path
+    from servoid.experiments.report import write_report
+
+    write_report(small_study(False), tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    assert "examples/" not in md
+    head = next(line for line in md.splitlines() if line.startswith("Configurations:"))
+    named = re.findall(r"`([a-z0-9-]+)`", head.split("(`servoid examples`")[0]) + re.findall(r"the example `([a-z0-9-]+)`", md)
+    assert {"paper-table1", "benchmark-table1", "paper-section6", "servo-benchmark", "emps"} <= set(named), named
+    assert all(example_path(name).is_file() for name in named), named

@@ -197,11 +197,11 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
             f"servoid {__version__}; {runs}"
             + (f"; {elapsed:.1f} s wall time, the studies, tables and figures (all but writing this page)"
                if elapsed is not None else "") + ".",
-            "Configurations: `examples/paper-table1.toml`, `examples/benchmark-table1.toml`, "
-            "`examples/paper-section6.toml`, `examples/servo-benchmark.toml`. RMC is a *reconstruction* of the "
+            "Configurations: the shipped examples `paper-table1`, `benchmark-table1`, `paper-section6` and "
+            "`servo-benchmark` (`servoid examples` lists their files). RMC is a *reconstruction* of the "
             "paper's ref. [25]; the RLS filter reading is an *interpretation*. The EMPS tables use the real record "
             "of A. Janot, M. Gautier and M. Brunot, \"Data Set and Reference Models of EMPS\", 2019 Workshop on "
-            "Nonlinear System Identification Benchmarks (`examples/emps.toml`).", ""]
+            "Nonlinear System Identification Benchmarks (the example `emps`).", ""]
     if quick:
         head += [f"**{QUICK_MARK[0].upper()}{QUICK_MARK[1:]}.** Every study but the EMPS and the differentiator ones ran on "
                      f"shortened records (the paper studies {study.duration:g} s instead of 20 s); its tables and "
