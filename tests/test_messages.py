@@ -462,6 +462,27 @@ def test_a_missing_example_path_outside_a_checkout_names_the_example(given, caps
     assert not (tmp_path / "never.csv").exists()
 
 
+@pytest.mark.parametrize("command", ["reproduce", "bench"])
+@pytest.mark.parametrize("readme", ["absent", "no markers"])
+def test_update_readme_is_checked_before_the_run(command, readme, capsys, tmp_path, monkeypatch):
+    # before: in a user's own folder (not servoid's checkout) `--update-readme README.md` ran the whole study,
+    # minutes, then stopped on the missing file (an OSError) or on the markers its README does not have
+    started = []
+    monkeypatch.setattr("servoid.experiments.report.run_paper_study", lambda *a, **k: started.append(a) or 1 / 0)
+    monkeypatch.setattr("servoid.experiments.bench.simulate", lambda *a, **k: started.append(a) or 1 / 0)
+    monkeypatch.chdir(tmp_path)
+    if readme == "no markers":
+        (tmp_path / "README.md").write_text("# my motor rig\n")
+    argv = [command, "--update-readme", "README.md", "--quiet"] + (["--quick", "--out", "r"] if command == "reproduce"
+                                                                   else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert started == [] and "Traceback" not in err
+    assert ("no such file" if readme == "absent" else "not found; add them where the tables belong") in err, err
+    assert ("reproduce:begin" if command == "reproduce" else "bench:begin") in err, err
+    assert not (tmp_path / "r").exists()
+
+
 def test_a_log_too_short_for_a_time_axis_names_the_file(tmp_path):
     p = _log_csv(tmp_path / "one.csv", np.array([0.0]))
     with pytest.raises(LogError, match=r"^log '.*one\.csv': column 't': need at least 3 samples, got 1$"):

@@ -46,7 +46,7 @@ from ..progress import Progress
 from .bench_kernels import loop_gradient, loop_information, loop_proposed
 from .bench_reference import reference_run
 from .montecarlo import SweepSpec, run_sweep
-from .report import update_readme
+from .report import check_readme, update_readme
 from ..tables import Table
 
 __all__ = ["run_bench", "bench_table", "peer_ratios", "REFERENCE_ROW", "UPDATE_LEGEND"]
@@ -144,9 +144,15 @@ def bench_table(res: dict) -> Table:
                  "stated)", ["workload", "value"], rows)
 
 
+#: where ``--update-readme`` puts the speed table
+BENCH_MARKERS = ("<!-- bench:begin -->", "<!-- bench:end -->")
+
+
 def run_bench(*, trials: int = 40, cores: int | None = None, echo=print, json_path=None, readme=None,
               progress=None) -> dict:
     """Measure and print every speed; ``progress`` is a stream for progress lines (e.g. ``sys.stderr``) or None."""
+    if readme:
+        check_readme(readme, *BENCH_MARKERS)
     bar = Progress(4, "bench", unit="parts", stream=progress)
     try:
         return _run_bench(trials, cores, echo, json_path, readme, bar)
@@ -388,6 +394,6 @@ def _run_bench(trials, cores, echo, json_path, readme, bar) -> dict:
     if json_path:
         atomic_write_json(json_path, res)
     if readme:
-        update_readme(readme, [bench_table(res)], "<!-- bench:begin -->", "<!-- bench:end -->")
+        update_readme(readme, [bench_table(res)], *BENCH_MARKERS)
         echo(f"updated {readme}")
     return res

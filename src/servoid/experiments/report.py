@@ -39,7 +39,8 @@ from .paper import (
 from ..tables import Table
 from .zoo import run_zoo
 
-__all__ = ["paper_tables", "write_report", "reproduce", "report_outputs", "README_BEGIN", "README_END", "update_readme"]
+__all__ = ["paper_tables", "write_report", "reproduce", "report_outputs", "README_BEGIN", "README_END", "update_readme",
+           "check_readme"]
 
 README_BEGIN = "<!-- reproduce:begin -->"
 README_END = "<!-- reproduce:end -->"
@@ -258,12 +259,27 @@ def _html(md: str, out: Path, title: str = "servoid reproduction") -> str:
     return _HTML_TEMPLATE.format(title=html.escape(title), body=parser.render(md))
 
 
-def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: str = README_END) -> None:
-    """Replace the README's generated section (between ``begin`` and ``end``) with ``tables``."""
+def check_readme(readme, begin: str = README_BEGIN, end: str = README_END) -> str:
+    """The text of ``--update-readme``'s file, or a :class:`ServoidError` when it is no file or lacks a marker.
+
+    Run before the work as well as before the rewrite: a README without the markers (a user's own, in their
+    folder, not servoid's checkout) was refused only after the whole run.
+    """
     path = Path(readme)
+    if not path.is_file():
+        raise ServoidError(f"--update-readme {str(path)!r}: no such file; it rewrites the generated section of a "
+                           f"Markdown file, between the markers {begin} ... {end} (servoid's own README.md in a "
+                           "checkout); give such a file, or leave the option out")
     text = path.read_text(encoding="utf-8")
     if begin not in text or end not in text:
         raise ServoidError(f"{path}: markers {begin} ... {end} not found; add them where the tables belong")
+    return text
+
+
+def update_readme(readme, tables: list[Table], begin: str = README_BEGIN, end: str = README_END) -> None:
+    """Replace the README's generated section (between ``begin`` and ``end``) with ``tables``."""
+    path = Path(readme)
+    text = check_readme(path, begin, end)
     body = "\n\n".join(t.to_markdown() for t in tables)
     new = text.split(begin)[0] + begin + "\n" + body + "\n" + end + text.split(end)[1]
     atomic_write_text(path, new)
@@ -294,6 +310,8 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
     check_output_dir(out, option="--out")
     for p in report_outputs(out):
         check_output(p)                 # a directory or a device where a file goes: refused even with force
+    if readme is not None:
+        check_readme(readme)
     if not force:
         for p in report_outputs(out):
             if p.exists():
