@@ -483,6 +483,16 @@ def test_update_readme_is_checked_before_the_run(command, readme, capsys, tmp_pa
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("argv", [["identify", "log.csv"], ["validate", "log.csv", "--parameters", "p.json"],
+                                  ["tune", "log.csv"], ["live", "--listen", "-"], ["replay", "log.csv"]])
+def test_a_missing_configuration_says_where_to_get_one(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "-c/--config" in err and "servoid examples lists them with their files" in err, err
+
+
 def test_a_log_too_short_for_a_time_axis_names_the_file(tmp_path):
     p = _log_csv(tmp_path / "one.csv", np.array([0.0]))
     with pytest.raises(LogError, match=r"^log '.*one\.csv': column 't': need at least 3 samples, got 1$"):

@@ -847,6 +847,15 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
+    def error(self, message):
+        # before: "one of the arguments -c/--config --example is required", and nothing on where a user with a log of
+        # their own, not a checkout with its examples/ beside it, gets a configuration
+        if "-c/--config" in message and "required" in message:
+            message += (" (a TOML file: how the log is read, the plant's model and the loop; start from a shipped "
+                        "example: servoid examples lists them with their files, copy one and edit it, or give an "
+                        "example's name)")
+        super().error(message)
+
 
 def _config_arguments(p) -> None:
     """The configuration of ``simulate`` and ``sweep``: positional as ever, or ``-c/--config`` as every other command
