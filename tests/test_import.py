@@ -148,6 +148,40 @@ def test_an_edited_kernel_inlined_from_another_file_is_not_loaded_from_a_stale_c
     assert run()["from_cache"] == 1
 
 
+#: a process where numba finds no writable place for a cache: the installed package's folder and the per-user cache
+#: both read-only (a system or container install run by a service account), NUMBA_CACHE_DIR unset
+NO_CACHE_RUN = ("import json, warnings\nimport numba.core.caching as c\n\n\nclass Nowhere:\n"
+                "    @classmethod\n    def from_function(cls, py_func, source_path):\n        return None\n\n\n"
+                "(getattr(c, 'CacheImpl', None) or c._CacheImpl)._locator_classes = [Nowhere]\n"
+                "import servoid._jit as j\nfrom minikernels.b import g\n"
+                "with warnings.catch_warnings(record=True) as w:\n    warnings.simplefilter('always')\n"
+                "    values = [g(1.0), g(2.0)]\n"
+                "print(json.dumps({'g': values, **j.cache_counts(), 'stamped': j.digest_stamped(j._DISPATCHERS[-1]), "
+                "'warned': [str(x.message) for x in w if issubclass(x.category, RuntimeWarning)]}))")
+
+
+@pytest.mark.skipif(JIT_DISABLED, reason="no compiled kernels, no cache")
+def test_kernels_run_where_numba_finds_no_writable_cache(tmp_path):
+    """before: numba's "cannot cache function 'pd_output': no locator available" ended every command at its first
+    kernel; now the kernels compile in memory and one warning names NUMBA_CACHE_DIR."""
+    import json
+    import os
+
+    pkg = tmp_path / "minikernels"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text(MINI_A.format(v=1.0))
+    (pkg / "b.py").write_text(MINI_B)
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_CACHE_LOCATOR_CLASSES")}
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path)] + [p for p in sys.path if p])
+    done = subprocess.run([sys.executable, "-c", NO_CACHE_RUN], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["g"] == [2.0, 3.0] and out["from_cache"] == 0 and not out["stamped"]
+    assert len(out["warned"]) == 1 and "NUMBA_CACHE_DIR" in out["warned"][0], out["warned"]
+    assert list(pkg.rglob("*.nbi")) == []
+
+
 def test_the_kernel_source_digest_follows_kernel_modules_only(tmp_path):
     """The digest changes with a kernel module's bytes (on disk, or as imported), not with another module's,
     and skips hidden and unreadable files."""

@@ -30,6 +30,10 @@ to numba itself, which then compiles afresh and overwrites it.  Nothing is delet
 coordination.  This extends numba's private ``IndexDataCacheFile._source_stamp``; where a numba release no
 longer has it, the kernels keep numba's own stamp (:func:`digest_stamped` says which).  A kernel module
 first imported after the first kernel call, and edited between the two, is not covered.
+
+**No writable cache.**  Where numba finds no writable place for the cache (a read-only install and a read-only
+per-user cache, without ``NUMBA_CACHE_DIR``), the kernels are compiled without one, afresh in each process, and a
+``RuntimeWarning`` says so once and names ``NUMBA_CACHE_DIR``.
 """
 
 from __future__ import annotations
@@ -162,7 +166,7 @@ def _wrap(func, options):
         if _LOADED:
             import numba
 
-            d = numba.njit(**options)(func)
+            d = _dispatcher(numba, func, options)
             _stamp(d, func)
             _DISPATCHERS.append(d)
             return d
@@ -245,6 +249,35 @@ def _stamp(dispatcher, func) -> None:
     cache_file._source_stamp = (cache_file._source_stamp, "kernel sources " + digest)
 
 
+#: whether the missing on-disk cache has been said (once per process)
+_NO_CACHE_SAID = False
+
+
+def _dispatcher(numba, func, options):
+    """``numba.njit(**options)(func)``; without an on-disk cache where numba finds no writable place for one.
+
+    An installed package's folder may be read-only (a system or container install) and so may the per-user
+    cache (a service account, a read-only home): numba's ``cache=True`` then raises "cannot cache function ...:
+    no locator available" at the decoration, and every command ended in that traceback at its first kernel.
+    The kernels are then compiled in memory, each process afresh, and a warning says once how to keep them.
+    """
+    global _NO_CACHE_SAID
+    try:
+        return numba.njit(**options)(func)
+    except RuntimeError as exc:
+        if not options.get("cache") or "no locator available" not in str(exc):
+            raise
+    if not _NO_CACHE_SAID:
+        _NO_CACHE_SAID = True
+        import warnings
+
+        where = _module_path(func) or func.__module__
+        warnings.warn(f"numba finds no writable folder for servoid's compiled kernels (beside {where}, nor the "
+                      "per-user cache): they are compiled in every process, tens of seconds each time; set "
+                      "NUMBA_CACHE_DIR to a writable folder to keep them", RuntimeWarning, stacklevel=2)
+    return numba.njit(**{**options, "cache": False})(func)
+
+
 def digest_stamped(dispatcher) -> bool:
     """Whether ``dispatcher``'s on-disk cache carries the kernel-source digest in its stamp."""
     stamp = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None), "_source_stamp", None)
@@ -265,7 +298,7 @@ def load() -> None:
             return typeof_impl(val.dispatcher, c)
 
         for k in _PENDING:
-            k._dispatcher = numba.njit(**k._options)(k.py_func)
+            k._dispatcher = _dispatcher(numba, k.py_func, k._options)
             _stamp(k._dispatcher, k.py_func)
             _DISPATCHERS.append(k._dispatcher)
         # the placeholders in servoid's namespaces become their dispatchers (by identity)
