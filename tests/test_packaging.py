@@ -40,6 +40,18 @@ def test_the_build_requirement_admits_only_setuptools_that_read_this_pyproject()
 
 
 
+def test_the_declared_licence_ships_its_text():
+    # before: license = "MIT" with no licence file; neither the wheel nor the sdist held the text MIT asks to go with
+    # every copy
+    project = PYPROJECT["project"]
+    files = project.get("license-files")
+    assert files, "project.license-files names no file: the wheel and the sdist carry no licence text"
+    for name in files:
+        text = (ROOT / name).read_text(encoding="utf-8")
+        if project.get("license") == "MIT":
+            assert text.startswith("MIT License") and "Permission is hereby granted, free of charge" in text
+            assert re.search(r"Copyright \(c\) \d{4}", text), f"{name} names no copyright"
+
 #: caches that a run leaves beside the tests and tools (pytest's byte code, numba's index and data of a test kernel)
 CACHES = ("tests/__pycache__/conftest.cpython-311.pyc", "tests/__pycache__/test_fused.kernel-12.py311.nbi",
           "tests/__pycache__/test_fused.kernel-12.py311.1.nbc", "tools/__pycache__/import_graph.cpython-311.pyc")
