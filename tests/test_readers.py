@@ -1,5 +1,6 @@
 """Log formats and explicit unit options: .mat, Parquet, CSV; scales; a millisecond clock."""
 
+import csv
 import re
 
 import numpy as np
@@ -403,6 +404,32 @@ def test_a_utf16_text_file_is_named_with_its_encoding(tmp_path, encoding, named)
     log = read_log(p, LogOptions.from_section({"delimiter": "\t", "encoding": named}))
     np.testing.assert_array_equal(log.position, np.sin(t))
 
+
+
+@pytest.mark.parametrize("encoding", ["utf-16-le", "utf-16-be"])
+def test_a_utf16_text_file_is_named_where_csv_refuses_its_nul(tmp_path, monkeypatch, encoding):
+    # Python 3.10's csv (servoid supports 3.10) raises "line contains NUL" at the header of UTF-16 text without a
+    # byte-order mark read as UTF-8, where 3.11's reads it: there it was "is not valid CSV: line contains NUL"
+    real = csv.reader
+
+    def reader(lines, *args, **kwargs):
+        def refused():
+            for line in lines:
+                if "\0" in line:
+                    raise csv.Error("line contains NUL")
+                yield line
+        return real(refused(), *args, **kwargs)
+
+    monkeypatch.setattr(csv, "reader", reader)
+    p = tmp_path / "unicode.txt"
+    p.write_bytes("t\tposition\treference\tinput\r\n0.0\t0.0\t0.0\t0.5\r\n".encode(encoding))
+    with pytest.raises(LogError, match=rf"is UTF-16 text .*set \[log\] encoding = \"{encoding}\""):
+        read_log(p, LogOptions.from_section({"delimiter": "\t"}))
+    # a NUL in a UTF-8 file is still named as csv names it
+    q = tmp_path / "nul.csv"
+    q.write_bytes(b"t,position,reference,input\n0.0,0.0\x00,0.0,0.5\n")
+    with pytest.raises(LogError, match="is not valid CSV: line contains NUL"):
+        read_log(q)
 
 def test_a_constant_position_column_is_refused_naming_it(tmp_path):
     # an encoder not read: batch-ls said "X: its 4 columns are linearly dependent ... the parameters -velocity,

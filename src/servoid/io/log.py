@@ -334,6 +334,11 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
     except UnicodeDecodeError as exc:
         raise LogError(_not_text(path, exc, encoding)) from None
     except csv.Error as exc:
+        # Python 3.10's csv refuses a NUL ("line contains NUL") before the header is seen, where 3.11's reads it:
+        # UTF-16 text without a byte-order mark is named there too
+        utf16 = _utf16(_head_bytes(path)) if "NUL" in str(exc) else None
+        if utf16:
+            raise LogError(_utf16_message(path, utf16)) from None
         raise LogError(f"log file {str(path)!r} is not valid CSV: {exc}") from None
     except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
         raise LogError(f"log file {str(path)!r} is not a readable gzip file ({exc}); decompress it, or check the "
