@@ -130,3 +130,24 @@ def test_part_1_says_what_a_hold_step_and_its_peers_are():
         assert term in bench.UPDATE_LEGEND, term
     assert all(name.split(" (")[0] in bench.UPDATE_LEGEND for name in ("exact hold step", "gradient step"))
     assert "exact hold step (RLS / proposed update)" in out
+
+
+def test_bench_runs_where_there_is_no_resource_module_and_reports_no_peak():
+    # Windows has no ``resource`` module (nor /proc): imported at the top, it stopped ``servoid bench`` at its
+    # import with "No module named 'resource'"
+    import subprocess
+    import sys
+
+    code = ("import builtins, sys\n"
+            "sys.modules['resource'] = None\n"
+            "from servoid.experiments.bench import bench_table, own_peak_mib\n"
+            "real = builtins.open\n"
+            "def no_proc(file, *args, **kwargs):\n"
+            "    if str(file).startswith('/proc/'):\n"
+            "        raise FileNotFoundError(file)\n"
+            "    return real(file, *args, **kwargs)\n"
+            "builtins.open = no_proc\n"
+            "print(own_peak_mib())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-1500:]
+    assert out.stdout.split() == ["nan"]

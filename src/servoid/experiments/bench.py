@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import copy
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -293,7 +292,8 @@ def own_peak_mib() -> float:
     process has mapped since its ``execve``.  Not ``ru_maxrss``: Linux keeps that across ``execve``, so a child
     started by ``subprocess`` reports at least its parent's resident memory at the fork (``servoid bench``'s
     10- and 40-trial sweeps both read the bench process's 417.2 MiB, against 166.1 MiB run alone).  Elsewhere
-    ``ru_maxrss`` (kilobytes on Linux, bytes on macOS)."""
+    ``ru_maxrss`` (kilobytes on Linux, bytes on macOS); NaN where neither is there (Windows has no ``resource``
+    module: imported at the top, it stopped ``servoid bench`` before its first line)."""
     try:
         with open("/proc/self/status", encoding="ascii") as f:
             for line in f:
@@ -301,6 +301,10 @@ def own_peak_mib() -> float:
                     return int(line.split()[1]) / 1024
     except OSError:
         pass
+    try:
+        import resource
+    except ImportError:
+        return float("nan")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / 2**20 if sys.platform == "darwin" else peak / 1024
 
