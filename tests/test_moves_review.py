@@ -138,6 +138,20 @@ def test_a_bad_table_reference_names_its_key(tmp_path, extra, sim, rows, key, wo
     assert exc.value.key == key and words in str(exc.value)
 
 
+
+@pytest.mark.parametrize("content", [
+    "t,reference\n0.0,0\n0.001,0\n0.002,0\n".encode("utf-16"),      # a spreadsheet's "Unicode Text" export
+    b"PK\x03\x04\x14\x00\x06\x00\x08\x00\x00\x00!\x00\xa3\xbf\xc1",   # a workbook given as the table
+])
+def test_a_table_that_is_not_utf8_csv_text_names_its_key(tmp_path, content):
+    # it ended in Python's traceback, "UnicodeDecodeError: 'utf-8' codec can't decode byte 0xff in position 0"
+    path, *_ = write_table(tmp_path)
+    (tmp_path / "moves.csv").write_bytes(content)
+    with pytest.raises(servoid.errors.ConfigError) as exc:
+        servoid.load_config(path)
+    assert exc.value.key == "reference.file" and "is not UTF-8 CSV text" in str(exc.value)
+    assert 'save the table as "CSV UTF-8"' in str(exc.value)
+
 def test_an_infinite_velocity_at_a_step_says_what_to_write(steps):
     # a logger that writes a step's velocity as the derivative it is: before, only "repair those samples"
     _, log = steps

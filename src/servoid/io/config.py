@@ -128,12 +128,18 @@ def _table_reference(sec: dict, base: Path | None) -> SampledReference:
     if not path.is_file():
         raise ConfigError("reference.file", name, f"no such file ({str(path)!r}); give the path of the reference's "
                           "CSV, relative to the config file")
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        reader, rows, lines = csv.reader(fh), [], []
-        for r in reader:
-            if r and not r[0].lstrip().startswith("#"):
-                rows.append(r)
-                lines.append(reader.line_num)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader, rows, lines = csv.reader(fh), [], []
+            for r in reader:
+                if r and not r[0].lstrip().startswith("#"):
+                    rows.append(r)
+                    lines.append(reader.line_num)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        # a spreadsheet's "Unicode Text" (UTF-16) export, or a workbook given as the table: it ended in Python's
+        # UnicodeDecodeError traceback
+        raise ConfigError("reference.file", name, f"{str(path)!r} is not UTF-8 CSV text ({exc}); save the table as "
+                          "\"CSV UTF-8\" (comma-separated, a header row, then one row per sample)") from None
     if len(rows) < 3:
         raise ConfigError("reference.file", name, "the table needs a header row and at least two rows of samples")
     header = [h.strip() for h in rows[0]]
