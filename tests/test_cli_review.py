@@ -11,6 +11,7 @@ import pytest
 
 import servoid
 from servoid.cli import main
+from servoid.io.config import tomllib   # tomli on Python 3.10
 
 SRC = str(Path(servoid.__file__).resolve().parent.parent)
 
@@ -104,8 +105,6 @@ def test_sweep_unwritable_out_is_named_before_the_trials(tmp_path, stage, monkey
 
 
 def _sweep(raw_text, **kw):
-    import tomllib
-
     from servoid.experiments.montecarlo import SweepSpec, run_sweep
 
     return run_sweep(SweepSpec(tomllib.loads(raw_text), **kw), cores=1)

@@ -10,13 +10,13 @@
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 
 import pytest
 from conftest import example_raw
 
 import servoid
+from servoid.io.config import tomllib   # tomli on Python 3.10
 
 DOCS = Path(__file__).parents[1] / "docs"
 #: pages whose python blocks are run (each takes well under a second)

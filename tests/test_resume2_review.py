@@ -1,8 +1,6 @@
 """A review's own machines (2026-12-24): a stage logged in encoder counts, mV and ms, a pendulum at 2 ms with
 dropouts and ``[faults]``; checkpoints, resumption, validate, simulate and the CLI's numbers."""
 
-import tomllib
-
 import numpy as np
 import pytest
 
@@ -10,6 +8,7 @@ import servoid
 from servoid.cli import main
 from servoid.identification import identify_streaming
 from servoid.io.config import parse_config as _parse
+from servoid.io.config import tomllib   # tomli on Python 3.10
 
 
 def parse_config(text):

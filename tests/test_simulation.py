@@ -91,7 +91,8 @@ def test_log_columns_and_quantization():
     np.testing.assert_allclose(log.position / step, np.round(log.position / step), atol=1e-9)
     assert np.max(np.abs(log.position - log.true_position)) <= step / 2 + 1e-12
     ref = servoid.control.paper_reference(2)
-    np.testing.assert_allclose(log.reference, ref.value(log.t), rtol=1e-14)
+    # to rounding: numpy's sin and the kernel's differ by an ulp (8.9e-16 near the zero crossings with numpy 1.24)
+    np.testing.assert_allclose(log.reference, ref.value(log.t), rtol=1e-14, atol=4e-15)
     # the input is the PD law on the measured position and the true velocity (28)
     u = 1.0 * (log.reference - log.position) + 0.1 * (log.reference_velocity - log.true_velocity)
     np.testing.assert_allclose(log.input, u, rtol=1e-12, atol=1e-12)
