@@ -80,3 +80,11 @@ def test_the_sdist_holds_what_its_test_suite_reads_and_no_cache(monkeypatch):
     assert needed - included == set(), f"the sdist lacks {sorted(needed - included)}"
     shipped_caches = sorted(p for p in included if _is_cache(p))
     assert shipped_caches == [], f"the sdist would ship caches: {shipped_caches}"
+
+
+def test_the_test_extra_installs_what_this_file_imports():
+    # a Python 3.12+ virtual environment has no setuptools: after pip install -e ".[test]" the sdist test above
+    # failed there with "No module named 'setuptools'"
+    extra = PYPROJECT["project"]["optional-dependencies"]["test"]
+    names = {re.match(r"\s*([A-Za-z0-9_.-]+)", r).group(1).lower() for r in extra}
+    assert {"setuptools", "pytest"} <= names, f"the test extra lacks {sorted({'setuptools', 'pytest'} - names)}"
