@@ -12,6 +12,10 @@ from servoid.diagnostics import excitation, lyapunov_margin
 from servoid.experiments.paper import run_paper_study
 from servoid.experiments.report import README_BEGIN, README_END, paper_tables, report_outputs, update_readme, write_report
 
+# one worker runs the module (CI's "-n 2 --dist loadgroup"): the quick study below is computed once, where spread
+# over two workers each computed it (105 s apiece without the JIT)
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 
 @pytest.fixture(scope="module")
 def quick_study():
@@ -257,9 +261,12 @@ def test_every_table_and_legend_of_the_report_labels_rls_and_rmc(tmp_path, quick
 
     for mod in (paper_plots, zoo_plots):
         monkeypatch.setattr(mod, "save_figure", recording(mod.save_figure))
-    accuracy = run_accuracy_study(quick=True, cores=1, seeds=1)
+    # the studies' rls rows only (and the zoo's rmc): their labels are what is checked, the other methods' rows
+    # cost minutes without the JIT
+    from servoid.experiments.accuracy import METHODS as ACCURACY_METHODS
+    accuracy = run_accuracy_study(quick=True, cores=1, seeds=1, methods=[m for m in ACCURACY_METHODS if m[1] == "rls"])
     zoo = run_zoo(plants=1, seed=2, methods=("rls", "rmc", "proposed"), duration=(3.0, 3.0), cores=1)
-    tables = write_report(quick_study, tmp_path, emps=run_emps_study(), accuracy=accuracy, zoo=zoo)
+    tables = write_report(quick_study, tmp_path, emps=run_emps_study(methods=("rls",)), accuracy=accuracy, zoo=zoo)
     assert {t.key for t in tables} >= {"zoo", "zoo-families", "emps-identification", "emps-validation", "accuracy",
                                        "table2-paper", "table3-benchmark"}
     tags = {"rls": "interpretation", "rmc": "reconstruction"}
