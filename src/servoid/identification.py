@@ -38,7 +38,7 @@ from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, 
 from .config import Config, check_config
 from .consistency import log_checks
 from .diagnostics import excitation
-from .errors import ConfigError, ServoidError, did_you_mean
+from .errors import ConfigError, ServoidError, did_you_mean, toml_text
 from .estimators import (
     BatchLSConfig,
     batch_least_squares,
@@ -219,6 +219,16 @@ def _gains_used(config: Config, method: str, sample_time: float, est) -> dict:
 
 def _never_started(est, log: Log, method: str, config: Config | None = None) -> str:
     """Why an on-line identifier made no update on ``log``, and the fix."""
+    diverged = getattr(est, "diverged", "")
+    if diverged:
+        # the estimation system left the plant before its first update (a theta0 of 1e12 for a damping of 0.35 was
+        # told the record was shorter than the differentiator's warm-up)
+        theta0 = "" if config is None or config.identifier.theta0 is None else \
+            f" (identifier.theta0 = {toml_text(list(config.identifier.theta0))})"
+        hint = _divergence_hint(config) if config is not None else ""
+        return (f"the identifier never started: before its first update, {diverged}{hint}; the initial "
+                f"estimates{theta0} put the estimation system's loop far from the plant's: start them closer "
+                "(within a factor of about 10 of the values), or leave identifier.theta0 out for the default")
     info = getattr(est, "info", None)
     refused = int(getattr(info, "refused", 0) or 0)
     if refused:
@@ -895,7 +905,7 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     n, active, phi = len(log), hist.active, hist.extras["phi"]
     if start == 0 and not active.any():
         msg = _never_started(est, log, method, config)
-        if "state-variable filter" not in msg and "refused" not in msg:
+        if "state-variable filter" not in msg and "refused" not in msg and not getattr(est, "diverged", ""):
             msg = (f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
                    "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
         raise ServoidError(msg)
