@@ -1,6 +1,8 @@
 """Mutants of the shipped configurations and of a simulated log, as a systematic fuzz of the CLI found them: each
 fails with a message that names the key (or the column and row), the value and the fix, or is read as it says."""
 
+import re
+
 import pytest
 from conftest import example_raw
 
@@ -31,3 +33,25 @@ def test_theta0_far_off_names_the_divergence_not_the_warm_up(servo_log):
     assert "diverged" in msg and "before its first update" in msg and "identifier.theta0 = [1000000000000.0" in msg
     # the same start 50 % off the truth identifies
     assert servoid.identify(servo_log, parse_config(_servo()), "proposed").theta.size == 4
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("identifier", "theta0", [1e308, 43.5, 6.6, 0.25]),
+    ("identifier", "theta0", [0.175, -1e308, 6.6, 0.25]),
+    ("plant", "theta", [0.35, 87.0, 13.2, -1e308]),
+    ("simulation", "change_theta", [0.35, 87.0, 1e200, 0.5]),
+])
+def test_parameter_beyond_double_precision_names_the_key(section, key, value):
+    # theta0 = 1e308 overflowed the default prior P0 = 1e4 theta0^2 (numpy's RuntimeWarnings on stderr, then an
+    # error about the differentiator's warm-up); plant.theta = -1e308 was identified with an overflow in its error %
+    raw = _servo()
+    raw[section][key] = value
+    if key == "change_theta":
+        raw["simulation"]["change_time"] = 1.0
+    bad = next(v for v in value if abs(v) > 1e150)
+    pattern = rf"{section}\.{key} = .*entry {re.escape(repr(bad))} is beyond \+/-1e\+150"
+    with pytest.raises(servoid.ConfigError, match=pattern):
+        parse_config(raw)
+    # the largest value allowed is read as given
+    raw[section][key] = [1e150 if abs(v) > 1e150 else v for v in value]
+    assert 1e150 in parse_config(raw).raw[section][key]

@@ -85,13 +85,22 @@ def _section(raw: dict, name: str) -> dict:
     return sec
 
 
-def _number_list(key: str, value, *, length: int | None = None) -> tuple:
+#: The largest magnitude of a parameter value (``plant.theta``, ``identifier.theta0``, ``simulation.change_theta``):
+#: the default prior ``P0 = 1e4 theta0^2`` and the error's percent stay finite in double precision.  A theta0 of 1e308
+#: overflowed there (numpy's RuntimeWarnings, then a misleading error); no model's parameter in any units is near it.
+PARAMETER_LIMIT = 1e150
+
+
+def _number_list(key: str, value, *, length: int | None = None, limit: float | None = None) -> tuple:
     if not isinstance(value, (list, tuple)):
         raise ConfigError(key, value, "give a list of numbers")
     out = []
     for v in value:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ConfigError(key, value, f"every entry must be a finite number (bad entry {v!r})")
+        if limit is not None and abs(v) > limit:
+            raise ConfigError(key, value, f"entry {v!r} is beyond +/-{limit:g}, where its square overflows double "
+                                          "precision (the prior P0 = 1e4 theta0^2); give the value in the record's units")
         out.append(float(v))
     if length is not None and len(out) != length:
         raise ConfigError(key, value, f"give {length} values")
@@ -330,7 +339,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
             raise ConfigError(f"plant.{k}", p[k], "parameters and regressor must be lists of strings, e.g. "
                               "parameters = [\"a\", \"b\"], regressor = [\"-velocity\", \"input\"]")
     # theta's length is the Plant's to check, after the parameters and the regressor agree with each other
-    theta = _number_list("plant.theta", p["theta"]) if "theta" in p else None
+    theta = _number_list("plant.theta", p["theta"], limit=PARAMETER_LIMIT) if "theta" in p else None
     x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2)
     plant = Plant(tuple(p["parameters"]), tuple(p["regressor"]), theta, x0)
 
@@ -350,7 +359,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if isinstance(reference, SampledReference):
         _table_against_loop(reference, controller, sim, _section(raw, "reference"))
     if "change_theta" in sim:
-        sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size)
+        sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size, limit=PARAMETER_LIMIT)
     simulation = _build(SimulationConfig, "simulation", sim)
     if isinstance(reference, SinesReference) and reference.frequencies:
         _sines_below_nyquist(reference, simulation.sample_time, "sample_time" in sim)
@@ -360,7 +369,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if not isinstance(method, str) or method not in _REGISTRY:
         raise ConfigError("identifier.method", method, f"unknown method{did_you_mean(method, _REGISTRY)}; use one of "
                           f"{list(_REGISTRY)}")
-    theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size) if "theta0" in i else None
+    theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT) if "theta0" in i else None
     w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
     tol = i.pop("tolerance", 1.0)
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol > 0):
