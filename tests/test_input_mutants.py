@@ -55,3 +55,32 @@ def test_parameter_beyond_double_precision_names_the_key(section, key, value):
     # the largest value allowed is read as given
     raw[section][key] = [1e150 if abs(v) > 1e150 else v for v in value]
     assert 1e150 in parse_config(raw).raw[section][key]
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("controller", "kp", 10 ** 400),
+    ("simulation", "duration", -10 ** 400),
+    ("identifier.proposed", "mu1", 10 ** 400),
+    ("identifier", "theta0", [0.175, 10 ** 400, 6.6, 0.25]),
+    ("simulation", "substeps", 10 ** 400),
+])
+def test_integer_beyond_double_precision_names_the_key(section, key, value):
+    # TOML reads any integer: kp = 1 and 400 zeros ended in "OverflowError: int too large to convert to float", a
+    # traceback; substeps = 1e400 as an integer was accepted
+    raw = _servo()
+    node = raw
+    for name in section.split("."):
+        node = node[name]
+    node[key] = value
+    with pytest.raises(servoid.ConfigError, match=rf"{re.escape(section)}\.{key} = .*an integer of 401 digits"):
+        parse_config(raw)
+
+
+def test_integer_past_the_digit_limit_is_a_config_error(tmp_path):
+    # tomllib's ValueError (Python's 4300-digit limit for int()) escaped load_config as a traceback
+    path = tmp_path / "long.toml"
+    path.write_text("[controller]\nkp = " + "9" * 5000 + "\n")
+    with pytest.raises(servoid.ConfigError, match="an integer of more than 4300 digits"):
+        servoid.load_config(path)
+    with pytest.raises(servoid.ConfigError, match="an integer of more than 4300 digits"):
+        servoid.load_config(path.read_text())

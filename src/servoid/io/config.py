@@ -320,10 +320,34 @@ def _subtable(identifier: dict, name: str, cls, hint: str):
     return _build(cls, f"identifier.{name}", sec)
 
 
+#: The largest integer a key takes: a float's range (TOML reads any integer; ``kp = 1`` followed by 400 zeros ended in
+#: Python's ``OverflowError: int too large to convert to float``).
+_FLOAT_MAX = float.fromhex("0x1.fffffffffffffp+1023")
+#: tomllib's own ``ValueError`` (not a TOMLDecodeError) for an integer literal past Python's digit limit
+_LONG_INTEGER = "an integer of more than 4300 digits, beyond double precision (about 1.8e308), which no key takes"
+
+
+def _huge_integers(table: dict, where: str = "") -> None:
+    """Refuse an integer beyond the float range anywhere in ``table``, naming its key (nested tables, lists)."""
+    for key, value in table.items():
+        name = f"{where}{key}"
+        stack = [value]
+        while stack:
+            v = stack.pop()
+            if isinstance(v, dict):
+                _huge_integers(v, f"{name}.")
+            elif isinstance(v, (list, tuple)):
+                stack.extend(v)
+            elif isinstance(v, int) and not isinstance(v, bool) and abs(v) > _FLOAT_MAX:
+                raise ConfigError(name, value, f"an integer of {len(str(abs(v)))} digits, beyond double precision "
+                                               "(about 1.8e308), which no key takes: check the value")
+
+
 def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     """Build a :class:`Config` from a parsed TOML table."""
     if not isinstance(raw, dict):
         raise ConfigError("<root>", raw, "the configuration must be a TOML table")
+    _huge_integers(raw)
     unknown = sorted(set(raw) - set(_SECTIONS))
     if unknown:
         raise ConfigError(unknown[0], raw[unknown[0]],
@@ -439,6 +463,8 @@ def load_config(path) -> Config:
             raw = tomllib.loads(path)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError("<text>", "<text>", f"not valid TOML: {exc}") from None
+        except ValueError as exc:
+            raise ConfigError("<text>", "<text>", f"{_LONG_INTEGER} ({exc})") from None
         return parse_config(raw, source="<text>")
     path = Path(path)
     if path.is_dir():
@@ -459,4 +485,6 @@ def load_config(path) -> Config:
                  "and the log as the first argument (servoid identify LOG -c CONFIG)"
                  if set(suffixes) & {".csv", ".tsv", ".txt", ".dat", ".gz", ".mat", ".parquet", ".pq"} else "")
         raise ConfigError(str(path), "<file>", f"not valid TOML: {exc}{mixed}") from None
+    except ValueError as exc:
+        raise ConfigError(str(path), "<file>", f"{_LONG_INTEGER} ({exc})") from None
     return parse_config(raw, source=str(path))
