@@ -84,3 +84,19 @@ def test_integer_past_the_digit_limit_is_a_config_error(tmp_path):
         servoid.load_config(path)
     with pytest.raises(servoid.ConfigError, match="an integer of more than 4300 digits"):
         servoid.load_config(path.read_text())
+
+
+@pytest.mark.parametrize("section, value", [("simulation", 10 ** 18), ("simulation", 1001),
+                                            ("identifier.proposed", 10 ** 18), ("identifier.rmc", 5000)])
+def test_substeps_beyond_the_limit_names_the_key(section, value):
+    # simulation.substeps = 1e18 (an integer) was accepted, and servoid simulate ran without end
+    raw = _servo()
+    node = raw
+    for name in section.split("."):
+        node = node.setdefault(name, {})
+    node["substeps"] = value
+    with pytest.raises(servoid.ConfigError, match=rf"{re.escape(section)}\.substeps = {value}: give a whole number "
+                                                  "from 1 to 1000"):
+        parse_config(raw)
+    node["substeps"] = 1000
+    assert parse_config(raw).raw[section.split(".")[0]]

@@ -7,6 +7,7 @@ from dataclasses import fields
 import numpy as np
 
 from ..errors import ConfigError, did_you_mean
+from ..models.stiffness import MAX_SUBSTEPS
 from ..validators import is_whole, number, parameter_count, per_parameter
 
 __all__ = ["number", "check_gains", "check_gain_keys", "GAIN_NOTES", "covariance0", "check_per_parameter", "SYMMETRY_TOLERANCE"]
@@ -34,8 +35,9 @@ def check_gains(cfg, section: str, *, nonnegative=(), positive=(), forgetting: b
         put("T", number(section, "T", cfg.T))
     for k in whole:
         v = getattr(cfg, k)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ConfigError(f"{section}.{k}", v, "give a whole number >= 1")
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1 or (k == "substeps" and v > MAX_SUBSTEPS):
+            raise ConfigError(f"{section}.{k}", v, "give a whole number >= 1" if k != "substeps" else
+                              f"give a whole number from 1 to {MAX_SUBSTEPS} (RK4 steps per sample)")
     for k in covariance:
         v = getattr(cfg, k)
         if isinstance(v, (list, np.ndarray)):

@@ -24,7 +24,11 @@ import numpy as np
 
 from .terms import CONSTANT, FUNCTIONS, Regressor, Term
 
-__all__ = ["RK4_STEP", "term_slope", "rate_bound", "fastest_rate", "substeps_for"]
+__all__ = ["RK4_STEP", "MAX_SUBSTEPS", "term_slope", "rate_bound", "fastest_rate", "substeps_for"]
+
+#: The most RK4 steps per sample a configuration may give (``simulation.substeps``, a method's ``substeps``): a
+#: finer integration is a shorter sample time's job, and ``substeps = 1e18`` ran without end.
+MAX_SUBSTEPS = 1000
 
 #: The largest RK4 substep as a fraction of ``1 / lambda``: a local error of ``0.1^5 / 120 = 8e-8`` per substep.
 RK4_STEP = 0.1

@@ -24,7 +24,7 @@ from ..errors import ConfigError
 from ..models.kernels import rk4_hold
 from ..models.plant import Plant
 from ..models.terms import SIGNALS
-from ..models.stiffness import rate_bound, substeps_for
+from ..models.stiffness import MAX_SUBSTEPS, rate_bound, substeps_for
 from ..record import Log
 from ..sensing.encoder import SensorConfig
 from .kernels import LOST_TRACK_RATIO, closed_loop, track_tail
@@ -61,9 +61,10 @@ class SimulationConfig:
                               f"must cover at least 3 samples of simulation.sample_time = {self.sample_time:g} s: give a "
                               f"duration >= {3 * self.sample_time:g} s, or a shorter sample_time")
         if self.substeps is not None and (isinstance(self.substeps, bool) or not isinstance(self.substeps, int)
-                                          or self.substeps < 1):
-            raise ConfigError("simulation.substeps", self.substeps, "give a whole number >= 1, or leave it out to "
-                              "take it from the model")
+                                          or not 1 <= self.substeps <= MAX_SUBSTEPS):
+            raise ConfigError("simulation.substeps", self.substeps, f"give a whole number from 1 to {MAX_SUBSTEPS} "
+                              "(RK4 steps per sample; finer is a shorter sample_time), or leave it out to take it from "
+                              "the model")
         if (self.change_time is None) != (self.change_theta is None):
             raise ConfigError("simulation.change_time", self.change_time,
                               "a parameter change needs both change_time (s) and change_theta (the new true values)")
