@@ -100,3 +100,14 @@ def test_substeps_beyond_the_limit_names_the_key(section, value):
         parse_config(raw)
     node["substeps"] = 1000
     assert parse_config(raw).raw[section.split(".")[0]]
+
+
+@pytest.mark.parametrize("kind", ["algebraic", "jacobi"])
+@pytest.mark.parametrize("window", [1e20, 1e308])
+def test_window_beyond_any_record_names_the_key(servo_log, kind, window):
+    # window = 1e308 ended in "OverflowError: cannot convert float infinity to integer", 1e20 in numba's TypingError
+    raw = _servo()
+    raw["identifier"]["differentiator"] = {"kind": kind, "window": window}
+    with pytest.raises(servoid.ConfigError, match=rf"identifier\.differentiator\.window = {re.escape(repr(window))}: .* sample "
+                                                  "intervals at sample_time = 0.001 s, longer than any record"):
+        servoid.identify(servo_log, parse_config(raw), "proposed")

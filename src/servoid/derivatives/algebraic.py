@@ -112,7 +112,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from servoid.derivatives.base import Differentiator, position_record
+from servoid.derivatives.base import Differentiator, check_window_span, position_record
 from servoid.errors import ServoidError
 from servoid.derivatives.kernels import (  # noqa: F401  (re-exported constants)
     _FIRST_RESET,
@@ -211,6 +211,7 @@ INTERPOLATION_SUMS = readonly([float(sum(row)) for row in _interpolation_weights
 
 def _half_window_samples(window, sample_time):
     """Validate ``window`` against ``sample_time``; return ``h`` (samples)."""
+    check_window_span(window, sample_time)
     h_float = window / (2.0 * sample_time)
     min_window = 2 * STENCIL * sample_time
     if h_float < STENCIL * (1.0 - 1e-6):

@@ -19,7 +19,21 @@ import numpy as np
 from servoid.errors import ServoidError
 from servoid.validators import seconds
 
-__all__ = ["Differentiator", "position_record"]
+__all__ = ["Differentiator", "position_record", "MAX_WINDOW_SAMPLES", "check_window_span"]
+
+#: The most sample intervals a window may span: more than any record that fits in memory holds (2^31 samples of
+#: about 88 bytes each).  A window of 1e308 s overflowed the count (``OverflowError``), one of 1e20 s stopped the
+#: kernels in numba's typing error.
+MAX_WINDOW_SAMPLES = 2 ** 31
+
+
+def check_window_span(window, sample_time: float) -> None:
+    """Refuse a ``window`` (s) of more than :data:`MAX_WINDOW_SAMPLES` intervals of ``sample_time``."""
+    span = window / sample_time
+    if not span <= MAX_WINDOW_SAMPLES:
+        raise ServoidError(f"window = {window!r}: {span:.3g} sample intervals at sample_time = {sample_time:.6g} s, "
+                           "longer than any record that fits in memory; give a window of a few of the loop's time "
+                           "constants (0.1-1 s on a servo)")
 
 
 def position_record(positions) -> np.ndarray:

@@ -120,7 +120,7 @@ import numbers
 
 import numpy as np
 
-from servoid.derivatives.base import Differentiator
+from servoid.derivatives.base import Differentiator, check_window_span
 from servoid.derivatives.fir_kernels import fir_run, fir_step
 from servoid.errors import ServoidError
 from servoid.validators import is_real, readonly, seconds, whole
@@ -167,6 +167,7 @@ def _kernel_arguments(order, alpha, beta, N, theta):
 
 def _window_samples(window, sample_time, minimum):
     """Validate ``window`` against ``sample_time``; return ``M = window / sample_time``."""
+    check_window_span(window, sample_time)
     m_float = window / sample_time
     # too short first: a window below the minimum has no valid window on its short side
     if m_float < minimum * (1.0 - 1e-6):
