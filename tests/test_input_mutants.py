@@ -111,3 +111,33 @@ def test_window_beyond_any_record_names_the_key(servo_log, kind, window):
     with pytest.raises(servoid.ConfigError, match=rf"identifier\.differentiator\.window = {re.escape(repr(window))}: .* sample "
                                                   "intervals at sample_time = 0.001 s, longer than any record"):
         servoid.identify(servo_log, parse_config(raw), "proposed")
+
+
+def _short_csv(tmp_path, rows: int = 50):
+    t = [k * 0.001 for k in range(rows)]
+    lines = ["t,position,reference,reference_velocity,input,true_acceleration"]
+    lines += [f"{x!r},{0.001 * k!r},{0.0011 * k!r},1.1,{0.5 - 0.001 * k!r},45.7" for k, x in enumerate(t)]
+    path = tmp_path / "short.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("key, value, column, becomes", [
+    ("time_scale", 1e300, "true_acceleration", "0.0"),        # was Python's OverflowError (1e300 squared), a traceback
+    ("time_scale", 1e-300, "true_acceleration", "inf"),       # was numpy's divide-by-zero warning, then the column's inf
+    ("rate_time_scale", 1e-200, "true_acceleration", "inf"),
+    ("position_scale", 1e-322, "position", "0.0"),
+])
+def test_log_scale_out_of_double_precision_names_the_key(tmp_path, recwarn, key, value, column, becomes):
+    raw = _servo()
+    raw["log"] = {key: value}
+    with pytest.raises(servoid.ConfigError, match=rf"log\.{key} = {re.escape(repr(value))}: takes the column "
+                                                  rf"'{column}' out of double precision \(data row \d+: .* becomes "
+                                                  rf"{becomes}\)"):
+        servoid.read_log(_short_csv(tmp_path), parse_config(raw))
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+    # units' factors read the file as before
+    raw["log"] = {"position_scale": 0.017453292519943295, "input_scale": -1.0, "rate_time_scale": 0.001}
+    log = servoid.read_log(_short_csv(tmp_path), parse_config(raw))
+    assert log.position[1] == 0.001 * 0.017453292519943295 and log.input[0] == -0.5
+

@@ -171,25 +171,44 @@ def _nan_columns(opts: "LogOptions") -> tuple:
     return ("position",) if opts.on_nan == "skip" else ()
 
 
+def _within_range(before: np.ndarray, after: np.ndarray, column: str, key: str, scale: float) -> np.ndarray:
+    """``after``, a column scaled by ``[log] key``, where every value finite in the file stayed finite and every
+    nonzero one nonzero; else a ConfigError naming the key (``time_scale = 1e300`` ended in Python's OverflowError,
+    1e-300 in numpy's divide-by-zero warning and an error about the column's infinite values)."""
+    was = np.isfinite(before)
+    lost = (was & ~np.isfinite(after)) | (was & (before != 0) & (after == 0))
+    if lost.any():
+        i = int(np.argmax(lost))
+        raise ConfigError(f"log.{key}", scale, f"takes the column '{column}' out of double precision (data row {i}: "
+                                               f"{before[i]!r} becomes {after[i]!r}); give the factor from the "
+                                               "file's unit to the configuration's (0.001 for ms, pi/180 for degrees)")
+    return after
+
+
 def _scaled(cols: dict, opts: LogOptions) -> dict:
     """The file's columns ({field: array}) converted to seconds and the configured units with ``opts``' scales."""
     cols = dict(cols)
-    if opts.time_scale != 1.0:
-        cols["t"] = cols["t"] * opts.time_scale
-    # the rates per time unit of the clock, unless [log] rate_time_scale gives theirs
-    rate = opts.time_scale if opts.rate_time_scale is None else opts.rate_time_scale
-    if rate != 1.0:
-        for k, power in (("reference_velocity", 1), ("true_velocity", 1), ("true_acceleration", 2)):
-            if cols.get(k) is not None:
-                cols[k] = cols[k] / rate ** power
-    if opts.position_scale != 1.0:
-        for k in ("position", "reference", "reference_velocity", "true_position", "true_velocity", "true_acceleration"):
-            if cols.get(k) is not None:
-                cols[k] = cols[k] * opts.position_scale
-    if opts.input_scale != 1.0:
-        for k in ("input", "additive_input"):
-            if cols.get(k) is not None:
-                cols[k] = cols[k] * opts.input_scale
+    with np.errstate(over="ignore", divide="ignore", under="ignore", invalid="ignore"):
+        if opts.time_scale != 1.0:
+            cols["t"] = _within_range(cols["t"], cols["t"] * opts.time_scale, "t", "time_scale", opts.time_scale)
+        # the rates per time unit of the clock, unless [log] rate_time_scale gives theirs
+        rate = opts.time_scale if opts.rate_time_scale is None else opts.rate_time_scale
+        key = "time_scale" if opts.rate_time_scale is None else "rate_time_scale"
+        if rate != 1.0:
+            for k, power in (("reference_velocity", 1), ("true_velocity", 1), ("true_acceleration", 2)):
+                if cols.get(k) is not None:
+                    # numpy's power: a Python float's (time_scale = 1e300 squared) raises OverflowError
+                    cols[k] = _within_range(cols[k], cols[k] / np.float64(rate) ** power, k, key, rate)
+        if opts.position_scale != 1.0:
+            for k in ("position", "reference", "reference_velocity", "true_position", "true_velocity",
+                      "true_acceleration"):
+                if cols.get(k) is not None:
+                    cols[k] = _within_range(cols[k], cols[k] * opts.position_scale, k, "position_scale",
+                                            opts.position_scale)
+        if opts.input_scale != 1.0:
+            for k in ("input", "additive_input"):
+                if cols.get(k) is not None:
+                    cols[k] = _within_range(cols[k], cols[k] * opts.input_scale, k, "input_scale", opts.input_scale)
     return cols
 
 
