@@ -141,3 +141,15 @@ def test_log_scale_out_of_double_precision_names_the_key(tmp_path, recwarn, key,
     log = servoid.read_log(_short_csv(tmp_path), parse_config(raw))
     assert log.position[1] == 0.001 * 0.017453292519943295 and log.input[0] == -0.5
 
+
+def test_input_delay_not_shorter_than_the_record_names_the_key(tmp_path):
+    # input_delay = 1000000 on 2001 samples made every input the first logged command: identify ran, warned only that
+    # proposed does not read the key
+    raw = _servo()
+    raw["log"] = {"input_delay": 50}
+    with pytest.raises(servoid.ConfigError, match=r"log\.input_delay = 50: is not shorter than the record \(50 "
+                                                  "samples\\)"):
+        servoid.read_log(_short_csv(tmp_path), parse_config(raw))
+    raw["log"] = {"input_delay": 49}
+    log = servoid.read_log(_short_csv(tmp_path), parse_config(raw))
+    assert log.input[-1] == pytest.approx(0.5) and log.input[0] == pytest.approx(0.5)

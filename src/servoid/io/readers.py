@@ -549,6 +549,13 @@ def read_log(path, options=None) -> Log:
             raise
         _check_position_moves(log, opts)
         if opts.input_delay:
+            if opts.input_delay >= len(log):
+                # input_delay = 1000000 on 2001 samples made the input its first value throughout, warned of only
+                # as a key the default method does not read
+                raise ConfigError("log.input_delay", opts.input_delay,
+                                  f"is not shorter than the record ({len(log)} samples): every input would be the "
+                                  "first logged command; give the samples between the logged command and the input "
+                                  "the plant receives (1 for a drive that applies the command one sample later)")
             # the plant's input: the logged command input_delay samples later (on the log's samples, dropped rows
             # inserted: the checks above name the file's rows)
             log.input = delayed(log.input, opts.input_delay)
