@@ -153,3 +153,14 @@ def test_input_delay_not_shorter_than_the_record_names_the_key(tmp_path):
     raw["log"] = {"input_delay": 49}
     log = servoid.read_log(_short_csv(tmp_path), parse_config(raw))
     assert log.input[-1] == pytest.approx(0.5) and log.input[0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("key, value", [("noise_std", 1e308), ("resolution", 1e200)])
+def test_sensor_value_beyond_double_precision_names_the_key(servo_log, key, value):
+    # [sensor] noise_std = 1e308 ended identify in "OverflowError: (34, 'Numerical result out of range')" (its variance)
+    raw = _servo()
+    raw["sensor"] = {key: value}
+    with pytest.raises(servoid.ConfigError, match=rf"sensor\.{key} = {re.escape(repr(value))}: is beyond 1e\+150"):
+        parse_config(raw)
+    raw["sensor"] = {key: 1e150}
+    assert getattr(parse_config(raw).sensor, key) == 1e150

@@ -15,8 +15,14 @@ import numpy as np
 
 from .errors import ConfigError, ServoidError
 
-__all__ = ["is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
+__all__ = ["SQUARE_LIMIT", "is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
            "per_parameter", "parameter_count", "sample_values", "sample_floats"]
+
+
+#: The largest magnitude of a value whose square servoid forms (a parameter's prior ``1e4 theta0^2``, a sensor's
+#: variance ``step^2 / 12 + noise_std^2``): its square stays finite in double precision, and no physical value in any
+#: set of units is near it.
+SQUARE_LIMIT = 1e150
 
 
 def is_real(value) -> bool:

@@ -36,6 +36,7 @@ from ..models.physical import PhysicalMap
 from ..models.plant import Plant
 from ..sensing.encoder import SensorConfig
 from ..simulation.closed_loop import SimulationConfig
+from ..validators import SQUARE_LIMIT
 from .log import LOG_COLUMNS
 from .readers import LOG_OPTION_KEYS, LogOptions
 
@@ -88,7 +89,7 @@ def _section(raw: dict, name: str) -> dict:
 #: The largest magnitude of a parameter value (``plant.theta``, ``identifier.theta0``, ``simulation.change_theta``):
 #: the default prior ``P0 = 1e4 theta0^2`` and the error's percent stay finite in double precision.  A theta0 of 1e308
 #: overflowed there (numpy's RuntimeWarnings, then a misleading error); no model's parameter in any units is near it.
-PARAMETER_LIMIT = 1e150
+PARAMETER_LIMIT = SQUARE_LIMIT
 
 
 def _number_list(key: str, value, *, length: int | None = None, limit: float | None = None) -> tuple:

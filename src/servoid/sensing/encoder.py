@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..validators import SQUARE_LIMIT
 from .kernels import measure, measure_floor
 
 __all__ = ["grid_mismatch", "position_scale_fix", "position_unit", "step_multiple", "DEGREES_TOLERANCE", "SensorConfig",
@@ -76,6 +77,11 @@ class SensorConfig:
             raise ConfigError("sensor", {"resolution": r, "encoder_ppr": ppr}, "give either resolution or encoder_ppr, not both")
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not (math.isfinite(s) and s >= 0):
             raise ConfigError("sensor.noise_std", s, "give a standard deviation >= 0")
+        for key, v in (("resolution", r), ("noise_std", s)):
+            # noise_std = 1e308 ended identify in OverflowError: (34, 'Numerical result out of range'), a traceback
+            if v > SQUARE_LIMIT:
+                raise ConfigError(f"sensor.{key}", v, f"is beyond {SQUARE_LIMIT:g}, where its square (the sensor's "
+                                                      "variance) overflows double precision; give it in position units")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError("sensor.seed", self.seed, "give a non-negative integer seed")
         if self.quantizer not in QUANTIZERS:
