@@ -3,6 +3,7 @@ fails with a message that names the key (or the column and row), the value and t
 
 import re
 
+import numpy as np
 import pytest
 from conftest import example_raw
 
@@ -164,3 +165,19 @@ def test_sensor_value_beyond_double_precision_names_the_key(servo_log, key, valu
         parse_config(raw)
     raw["sensor"] = {key: 1e150}
     assert getattr(parse_config(raw).sensor, key) == 1e150
+
+
+def test_excitation_of_estimates_near_the_float_limit(recwarn):
+    # identifier.proposed.mu3 = 1e-300 drove the servo benchmark's estimates to 1e299: the excitation test's
+    # G * outer(d, d) overflowed and identify ended in numpy's "LinAlgError: Eigenvalues did not converge"
+    from servoid.diagnostics import excitation
+
+    rng = np.random.default_rng(7)
+    phi = rng.normal(size=(3000, 4)) * np.array([1.0, 0.5, 2.0, 1.0])
+    active = np.ones(3000, dtype=bool)
+    names = ("a", "b", "c", "beta")
+    theta = np.array([-1.6e299, 3.1e297, -2.6e298, 2.6e298])
+    huge = excitation(phi, active, 0.001, names, theta=theta)
+    # the weakest direction relative to the values does not depend on their common scale
+    assert huge.record_weak == excitation(phi, active, 0.001, names, theta=theta * 1e-297).record_weak
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]

@@ -147,10 +147,12 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
     scale_cos = rho = math.nan
     th = None if theta is None else np.asarray(theta, dtype=float)
     if th is not None and th.shape == (p,) and np.all(np.isfinite(th)):
-        m, q = scale_moments(phi, active, th)
+        with np.errstate(over="ignore"):            # the kernel's numpy twin warns where its sum overflows
+            m, q = scale_moments(phi, active, th)
         # theta . phi = sum_i theta_i sqrt(m_i) z_i: the common scale in the Gram's coordinates z = phi / sqrt(m)
         u = th * np.sqrt(m)
-        nu = float(np.linalg.norm(u))
+        with np.errstate(over="ignore"):
+            nu = float(np.linalg.norm(u))           # inf (no scale) for estimates near the float limit
         if nu > 0 and math.isfinite(nu):
             scale_cos = float(abs(u @ worst_vec) / nu)
             # rms(theta . phi) against the largest rms(theta_i phi_i) = |u_i|
@@ -159,7 +161,14 @@ def excitation(phi: np.ndarray, active: np.ndarray, sample_time: float, names, *
         # small term (an offset beside a large input term) is the worst identified though its regressor is exciting
         d = th * np.sqrt(m_rec)
         if np.all(np.isfinite(d)) and np.any(d != 0):
-            record_weak = _dominant(names, np.linalg.eigh(G * np.outer(d, d))[1][:, 0])
+            with np.errstate(over="ignore", invalid="ignore"):
+                W = G * np.outer(d, d)
+            if not np.all(np.isfinite(W)):
+                # estimates of 1e200 (identifier.proposed.mu3 = 1e-300) overflowed the product and stopped eigh in a
+                # LinAlgError; the eigenvectors do not depend on the scale of d
+                d = d / np.max(np.abs(d))
+                W = G * np.outer(d, d)
+            record_weak = _dominant(names, np.linalg.eigh(W)[1][:, 0])
     return Excitation(mins, worst, threshold, worst > threshold, weak, scale_cos, rho, span, record_min, record_weak,
                       excluded)
 
