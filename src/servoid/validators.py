@@ -15,8 +15,8 @@ import numpy as np
 
 from .errors import ConfigError, ServoidError
 
-__all__ = ["SQUARE_LIMIT", "is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds", "readonly",
-           "per_parameter", "parameter_count", "sample_values", "sample_floats"]
+__all__ = ["SQUARE_LIMIT", "is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds",
+           "readonly", "per_parameter", "parameter_count", "sample_values", "sample_floats"]
 
 
 #: The largest magnitude of a value whose square servoid forms (a parameter's prior ``1e4 theta0^2``, a sensor's

@@ -101,7 +101,8 @@ def _number_list(key: str, value, *, length: int | None = None, limit: float | N
             raise ConfigError(key, value, f"every entry must be a finite number (bad entry {v!r})")
         if limit is not None and abs(v) > limit:
             raise ConfigError(key, value, f"entry {v!r} is beyond +/-{limit:g}, where its square overflows double "
-                                          "precision (the prior P0 = 1e4 theta0^2); give the value in the record's units")
+                                          "precision (the prior P0 = 1e4 theta0^2); give the value in the record's "
+                                          "units")
         out.append(float(v))
     if length is not None and len(out) != length:
         raise ConfigError(key, value, f"give {length} values")
@@ -384,7 +385,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if isinstance(reference, SampledReference):
         _table_against_loop(reference, controller, sim, _section(raw, "reference"))
     if "change_theta" in sim:
-        sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size, limit=PARAMETER_LIMIT)
+        sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size,
+                                           limit=PARAMETER_LIMIT)
     simulation = _build(SimulationConfig, "simulation", sim)
     if isinstance(reference, SinesReference) and reference.frequencies:
         _sines_below_nyquist(reference, simulation.sample_time, "sample_time" in sim)
@@ -394,7 +396,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if not isinstance(method, str) or method not in _REGISTRY:
         raise ConfigError("identifier.method", method, f"unknown method{did_you_mean(method, _REGISTRY)}; use one of "
                           f"{list(_REGISTRY)}")
-    theta0 = _number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT) if "theta0" in i else None
+    theta0 = (_number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT)
+              if "theta0" in i else None)
     w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
     tol = i.pop("tolerance", 1.0)
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol > 0):
