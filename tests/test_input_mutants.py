@@ -181,3 +181,24 @@ def test_excitation_of_estimates_near_the_float_limit(recwarn):
     # the weakest direction relative to the values does not depend on their common scale
     assert huge.record_weak == excitation(phi, active, 0.001, names, theta=theta * 1e-297).record_weak
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+@pytest.mark.parametrize("cell", ["1_0", "0.00_1", "1e1_0"])
+def test_an_underscore_in_a_cell_is_not_read_as_a_digit_separator(tmp_path, cell):
+    # Python's float reads "1_0" as 10: a log cell holding one was read so, silently (the file's other rows parse)
+    path = _short_csv(tmp_path)
+    lines = path.read_text().splitlines()
+    cells = lines[7].split(",")
+    cells[1] = cell
+    lines[7] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(servoid.LogError, match=rf"column 'position', data row 6, file line 8: '{cell}' is not a number; "
+                                               "an underscore is not a digit separator"):
+        servoid.read_log(path, parse_config(_servo()))
+    # the same table as a [reference] file: refused, naming the line
+    ref = tmp_path / "ref.csv"
+    ref.write_text("t,reference\n0,0\n0.5," + cell + "\n1,0.2\n")
+    raw = _servo()
+    raw["reference"] = {"kind": "table", "file": str(ref)}
+    with pytest.raises(servoid.ConfigError, match=rf"line 3: '{cell}' is not a finite number"):
+        parse_config(raw)

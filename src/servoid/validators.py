@@ -16,13 +16,22 @@ import numpy as np
 from .errors import ConfigError, ServoidError
 
 __all__ = ["SQUARE_LIMIT", "is_real", "is_whole", "positive", "whole", "seconds", "number", "positive_seconds",
-           "readonly", "per_parameter", "parameter_count", "sample_values", "sample_floats"]
+           "readonly", "per_parameter", "parameter_count", "sample_values", "sample_floats", "cell_float"]
 
 
 #: The largest magnitude of a value whose square servoid forms (a parameter's prior ``1e4 theta0^2``, a sensor's
 #: variance ``step^2 / 12 + noise_std^2``): its square stays finite in double precision, and no physical value in any
 #: set of units is near it.
 SQUARE_LIMIT = 1e150
+
+
+def cell_float(text: str) -> float:
+    """A text file's cell as a number: ``float(text)`` without Python's literal underscores (``float("1_0")`` is 10,
+    a digit grouping that no logger or spreadsheet writes, so a cell holding one is corrupt); ``ValueError`` as
+    ``float``'s."""
+    if "_" in text:
+        raise ValueError(f"could not convert string to float: {text!r}")
+    return float(text)
 
 
 def is_real(value) -> bool:

@@ -36,7 +36,7 @@ from ..models.physical import PhysicalMap
 from ..models.plant import Plant
 from ..sensing.encoder import SensorConfig
 from ..simulation.closed_loop import SimulationConfig
-from ..validators import SQUARE_LIMIT
+from ..validators import SQUARE_LIMIT, cell_float
 from .log import LOG_COLUMNS
 from .readers import LOG_OPTION_KEYS, LogOptions
 
@@ -166,7 +166,7 @@ def _table_reference(sec: dict, base: Path | None) -> SampledReference:
         out = np.empty(len(rows) - 1)
         for i, r in enumerate(rows[1:]):
             try:
-                out[i] = float(r[j])
+                out[i] = cell_float(r[j])
             except (IndexError, ValueError):
                 out[i] = np.nan
             if not math.isfinite(out[i]):

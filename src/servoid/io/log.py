@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LogError, closest
+from ..validators import cell_float
 from ..record import (
     DEFAULT_TIME_TOLERANCE,
     LOG_COLUMNS,
@@ -291,7 +292,7 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                                        "decimal mark, remove [log] decimal")
                     cell = text.replace(",", ".") if comma else text
                     try:
-                        values[field].append(float(cell) if cell.strip() else math.nan)
+                        values[field].append(cell_float(cell) if cell.strip() else math.nan)
                     except ValueError:
                         if [h.strip() for h in row] == header:
                             raise LogError(f"log {str(path)!r}, {row_label(i, header_lines)}: the header again: the "
@@ -313,6 +314,9 @@ def _read_csv_columns(path, columns, delimiter, skip_rows, decimal, encoding, fa
                             # not named
                             units = ("; it marks a missing value: write it as an empty cell or NaN, which are read "
                                      "as missing (in the position, a dropout with [log] on_nan = \"skip\")" + units)
+                        if "_" in text and re.fullmatch(r"\s*[-+]?[\d_.,]+([eE][-+]?[\d_]+)?\s*", text):
+                            units = ("; an underscore is not a digit separator in a log (Python reads 1_0 as 10): "
+                                     "write the number without it, or check the cell for a corrupted write")
                         if not comma and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", text):
                             units = ("; it is written with a decimal comma (a European spreadsheet's export): set "
                                      "[log] decimal = \",\"")
