@@ -202,3 +202,19 @@ def test_an_underscore_in_a_cell_is_not_read_as_a_digit_separator(tmp_path, cell
     raw["reference"] = {"kind": "table", "file": str(ref)}
     with pytest.raises(servoid.ConfigError, match=rf"line 3: '{cell}' is not a finite number"):
         parse_config(raw)
+
+
+@pytest.mark.parametrize("section, key, value, name", [
+    ("plant", "initial_state", [1e308, 0.0], "plant.initial_state"),
+    ("identifier", "initial_state", [0.0, -1e200], "identifier.initial_state"),
+    ("sensor", "phase", 1e308, "sensor.phase"),
+])
+def test_a_start_or_grid_offset_beyond_double_precision_names_the_key(section, key, value, name):
+    # simulate said the closed loop diverged and to use gains that stabilise the plant
+    raw = _servo()
+    raw.setdefault(section, {})[key] = value
+    with pytest.raises(servoid.ConfigError, match=rf"{re.escape(name)} = .*beyond \+/-1e\+150") as exc:
+        servoid.simulate(parse_config(raw))
+    assert "gains" not in str(exc.value) and "P0" not in str(exc.value)
+    raw[section][key] = [0.1, 0.0] if key == "initial_state" else 0.5
+    assert np.isfinite(servoid.simulate(parse_config(raw)).position).all()

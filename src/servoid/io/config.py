@@ -92,7 +92,8 @@ def _section(raw: dict, name: str) -> dict:
 PARAMETER_LIMIT = SQUARE_LIMIT
 
 
-def _number_list(key: str, value, *, length: int | None = None, limit: float | None = None) -> tuple:
+def _number_list(key: str, value, *, length: int | None = None, limit: float | None = None,
+                 why: str = "the prior P0 = 1e4 theta0^2") -> tuple:
     if not isinstance(value, (list, tuple)):
         raise ConfigError(key, value, "give a list of numbers")
     out = []
@@ -101,8 +102,7 @@ def _number_list(key: str, value, *, length: int | None = None, limit: float | N
             raise ConfigError(key, value, f"every entry must be a finite number (bad entry {v!r})")
         if limit is not None and abs(v) > limit:
             raise ConfigError(key, value, f"entry {v!r} is beyond +/-{limit:g}, where its square overflows double "
-                                          "precision (the prior P0 = 1e4 theta0^2); give the value in the record's "
-                                          "units")
+                                          f"precision ({why}); give the value in the record's units")
         out.append(float(v))
     if length is not None and len(out) != length:
         raise ConfigError(key, value, f"give {length} values")
@@ -366,7 +366,9 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
                               "parameters = [\"a\", \"b\"], regressor = [\"-velocity\", \"input\"]")
     # theta's length is the Plant's to check, after the parameters and the regressor agree with each other
     theta = _number_list("plant.theta", p["theta"], limit=PARAMETER_LIMIT) if "theta" in p else None
-    x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2)
+    # a start of 1e308 rad made simulate say the loop diverged and to choose stabilising gains
+    x0 = _number_list("plant.initial_state", p.get("initial_state", [0.0, 0.0]), length=2, limit=SQUARE_LIMIT,
+                      why="the loop's energy and the RK4 stages")
     plant = Plant(tuple(p["parameters"]), tuple(p["regressor"]), theta, x0)
 
     c = _section(raw, "controller")
@@ -398,7 +400,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
                           f"{list(_REGISTRY)}")
     theta0 = (_number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT)
               if "theta0" in i else None)
-    w0 = _number_list("identifier.initial_state", i.pop("initial_state"), length=2) if "initial_state" in i else None
+    w0 = (_number_list("identifier.initial_state", i.pop("initial_state"), length=2, limit=SQUARE_LIMIT,
+                       why="the loop's energy and the RK4 stages") if "initial_state" in i else None)
     tol = i.pop("tolerance", 1.0)
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol > 0):
         raise ConfigError("identifier.tolerance", tol, "give the accuracy you need in percent of each value (> 0)")

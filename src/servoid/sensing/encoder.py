@@ -90,6 +90,11 @@ class SensorConfig:
         ph = self.phase
         if isinstance(ph, bool) or not isinstance(ph, (int, float)) or not math.isfinite(ph):
             raise ConfigError("sensor.phase", ph, "give the grid's offset as a finite number (position units)")
+        if abs(ph) > SQUARE_LIMIT:
+            # 1e308 made simulate say the loop diverged and to choose stabilising gains
+            raise ConfigError("sensor.phase", ph, f"is beyond +/-{SQUARE_LIMIT:g}, where the readings k step + phase "
+                                                  "leave double precision; give the grid's offset in position units "
+                                                  "(only its remainder modulo the step matters)")
         object.__setattr__(self, "resolution", float(r))
         object.__setattr__(self, "noise_std", float(s))
         object.__setattr__(self, "phase", float(ph))
