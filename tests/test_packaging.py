@@ -82,9 +82,58 @@ def test_the_sdist_holds_what_its_test_suite_reads_and_no_cache(monkeypatch):
     assert shipped_caches == [], f"the sdist would ship caches: {shipped_caches}"
 
 
-def test_the_test_extra_installs_what_this_file_imports():
-    # a Python 3.12+ virtual environment has no setuptools: after pip install -e ".[test]" the sdist test above
-    # failed there with "No module named 'setuptools'"
-    extra = PYPROJECT["project"]["optional-dependencies"]["test"]
-    names = {re.match(r"\s*([A-Za-z0-9_.-]+)", r).group(1).lower() for r in extra}
-    assert {"setuptools", "pytest"} <= names, f"the test extra lacks {sorted({'setuptools', 'pytest'} - names)}"
+def _requirement_names(requirements: list[str]) -> set[str]:
+    """The normalized distribution names (PEP 503) that a list of requirement strings declares."""
+    names = set()
+    for req in requirements:
+        m = re.match(r"\s*([A-Za-z0-9][A-Za-z0-9._-]*)", req)
+        if m:
+            names.add(re.sub(r"[-_.]+", "-", m.group(1)).lower())
+    return names
+
+
+def _third_party_imports(folders: list[Path], local: set[str]) -> dict[str, set[str]]:
+    """Top-level modules that the files under ``folders`` import (``import``, ``from``, ``pytest.importorskip``),
+    other than the standard library's and ``local``, each with the files that import it."""
+    import ast
+
+    found: dict[str, set[str]] = {}
+    for folder in folders:
+        for path in sorted(folder.rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    modules = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    modules = [node.module]
+                elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                      and node.func.attr == "importorskip" and node.args
+                      and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+                    modules = [node.args[0].value]
+                else:
+                    continue
+                for module in modules:
+                    top = module.split(".")[0]
+                    if top not in sys.stdlib_module_names and top not in local:
+                        found.setdefault(top, set()).add(path.relative_to(ROOT).as_posix())
+    return found
+
+
+def test_every_module_the_tests_import_is_declared_by_the_test_extra():
+    # before: tests/test_packaging.py imported setuptools, which no extra declared; a venv of Python 3.12 or later
+    # has none, and `pip install -e ".[test]" && python -m pytest` (the README's) ended in ModuleNotFoundError
+    from importlib.metadata import packages_distributions
+
+    project = PYPROJECT["project"]
+    declared = _requirement_names(project["dependencies"] + project["optional-dependencies"]["test"])
+    local = {p.stem for folder in ("tests", "tools") for p in (ROOT / folder).glob("*.py")}
+    local |= {"tests", "tools", "servoid"}
+    installed = packages_distributions()
+    undeclared = {}
+    for module, files in _third_party_imports([ROOT / "tests", ROOT / "tools"], local).items():
+        # a module installed: by its distribution's name (AlgDiff is algdiff's); one not installed (tomli on 3.11+):
+        # by its own name
+        names = _requirement_names(installed.get(module, [module]))
+        if not names & declared:
+            undeclared[module] = sorted(files)
+    assert undeclared == {}, (f"the tests import modules that neither project.dependencies nor the test extra "
+                              f"declares (a fresh `pip install -e \".[test]\"` lacks them): {undeclared}")
