@@ -466,6 +466,8 @@ def test_parquet_time_types_are_read_in_seconds(tmp_path):
         read_log(tmp_path / "s.parquet", LogOptions(cols))
 
 
+# numpy 2.5 (Python 3.12+) deprecates NaT of the generic unit, np.timedelta64("NaT"), which this test wrote
+@pytest.mark.filterwarnings("error::DeprecationWarning")
 def test_a_missing_parquet_time_stamp_is_named_not_called_a_restart(tmp_path):
     # NaT was read as -2^63 ns: "the time jumps back by 7.5e+09 s ... the logger restarted"
     pa = pytest.importorskip("pyarrow")
@@ -474,13 +476,13 @@ def test_a_missing_parquet_time_stamp_is_named_not_called_a_restart(tmp_path):
     stamps = (np.int64(1_700_000_000) * 1_000_000_000 + np.arange(50, dtype=np.int64) * 1_000_000).astype("datetime64[ns]")
     cols = {"t": "time", "position": "q", "reference": "qd", "input": "u"}
     for t in (stamps.copy(), (stamps - stamps[0]).copy()):
-        t[7] = np.datetime64("NaT") if t.dtype.kind == "M" else np.timedelta64("NaT")
+        t[7] = np.datetime64("NaT", "ns") if t.dtype.kind == "M" else np.timedelta64("NaT", "ns")
         pq.write_table(pa.table({"time": pa.array(t), "q": d["q"], "qd": d["qd"], "u": d["u"]}), tmp_path / "a.parquet")
         with pytest.raises(LogError, match=r"data row 7: value nan is not finite") as err:
             read_log(tmp_path / "a.parquet", LogOptions(cols))
         assert "restarted" not in str(err.value)
     t = stamps.copy()
-    t[0] = np.datetime64("NaT")               # the times count from the first stamp that is one
+    t[0] = np.datetime64("NaT", "ns")         # the times count from the first stamp that is one
     pq.write_table(pa.table({"time": pa.array(t), "q": d["q"], "qd": d["qd"], "u": d["u"]}), tmp_path / "a.parquet")
     with pytest.raises(LogError, match=r"data row 0: value nan is not finite"):
         read_log(tmp_path / "a.parquet", LogOptions(cols))
