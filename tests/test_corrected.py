@@ -337,3 +337,21 @@ def test_a_sensor_step_that_does_not_match_the_record_is_warned(method):
     assert len(msg) == 1 and "encoder_ppr" in msg[0] and "0.25 steps" in msg[0], wrong.warnings
     raw["sensor"] = {"encoder_ppr": 500, "noise_std": 1e-4}               # a noisy configured sensor: not checked
     assert grid_mismatch(log.position, 2 * math.pi / 500, 1e-4) is None
+
+
+def test_the_python_twins_add_floats_in_index_order_as_the_kernels_do():
+    # before: the shadow's w_s2' = theta_s . phi_s was sum(t * f ...), which Python 3.12 and later add with
+    # compensation: the twin then differed from the kernel's plain loop by 1e-12 (test_compiled_kernel_equals_...
+    # failed on 3.12 and 3.13 only).  No builtin sum() of products (a dot product) in the estimators' Python code
+    import ast
+    from pathlib import Path
+
+    import servoid.estimators
+
+    folder = Path(servoid.estimators.__file__).parent
+    calls = [f"{path.name}:{node.lineno}" for path in sorted(folder.glob("*.py"))
+             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "sum"
+             and node.args and isinstance(node.args[0], ast.GeneratorExp)
+             and isinstance(node.args[0].elt, ast.BinOp) and isinstance(node.args[0].elt.op, ast.Mult)]
+    assert calls == [], f"builtin sum() of products (compensated from Python 3.12 on, unlike the kernels' loops) at {calls}"

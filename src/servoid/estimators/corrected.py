@@ -214,8 +214,12 @@ class CorrectedProposedReference(ProposedIdentifier):
         slot = self.kk % (self.D + 1)
         self.sbuf[slot, 0] = w2
         self.sbuf[slot, 2] = w1
-        # w_s2' = theta_s . phi_s, summed in index order like the kernel
-        self.sbuf[slot, 1] = sum(float(t) * float(f) for t, f in zip(self.ths, self._sphi))
+        # w_s2' = theta_s . phi_s, summed in index order like the kernel (not by sum(), which from Python 3.12 adds
+        # floats with compensation and so differs from the kernel in the last bits)
+        sdot = 0.0
+        for t, f in zip(self.ths, self._sphi):
+            sdot += float(t) * float(f)
+        self.sbuf[slot, 1] = sdot
         # the shadow measured like the plant: rounded to the sensor's grid, whose offset delta follows y - w_s1
         q = float(self.config.quantum)
         wq = w1
