@@ -211,8 +211,17 @@ def _filtfilt_matlab_reference(b, a, x):
 def test_filtfilt_matlab_matches_transcription(rng):
     x = np.cumsum(rng.standard_normal(500))
     for b, a in (signal.butter(4, 0.2), signal.cheby1(8, 0.05, 0.08), signal.butter(2, 0.05), ([0.5, 0.5], [1.0])):
+        # the initial state solves (I - M) z = b[1:] - b[0] a[1:] (scipy's lfilter_zi, MATLAB's backslash): two solvers
+        # agree within cond(I - M) eps, which for the 8th-order Chebyshev in (b, a) form is 1.2e10 eps (scipy 1.18's
+        # lfilter_zi differs from the transcription's solve by 1.25e-7 there, 1.17's by 0; the Butterworths 1e-13)
+        n = max(len(a), len(b))
+        M = np.zeros((n - 1, n - 1))
+        if n > 1:
+            M[:, 0] = -np.r_[a, np.zeros(n - len(a))][1:] / a[0]
+            M[: n - 2, 1:] = np.eye(n - 2)
+        cond = np.linalg.cond(np.eye(n - 1) - M) if n > 1 else 1.0
         np.testing.assert_allclose(filtfilt_matlab(b, a, x), _filtfilt_matlab_reference(b, a, x),
-                                   rtol=1e-9, atol=1e-9)
+                                   rtol=1e-9, atol=max(1e-9, cond * np.finfo(float).eps * np.max(np.abs(x))))
     b, a = signal.butter(4, 0.2)
     # scipy's default padding (3 * max(len)) is different near the edges
     assert not np.allclose(signal.filtfilt(b, a, x)[:5], filtfilt_matlab(b, a, x)[:5], rtol=0, atol=1e-9)
