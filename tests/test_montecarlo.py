@@ -321,7 +321,8 @@ def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path)
     res = run_sweep(spec, cores=1, progress=None)
     path = tmp_path / "trials.csv"
     path.write_text(trial_results(res).to_csv())
-    rows = list(csv.DictReader(path.open()))
+    with path.open() as fh:
+        rows = list(csv.DictReader(fh))
     assert len(rows) == 6
     row = rows[5]
     assert row["cell label"] == cell_label(spec.cells()[1]) == "noise 0.0001, ppr cfg"

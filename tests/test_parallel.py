@@ -138,6 +138,7 @@ def test_a_caller_killed_outright_takes_its_workers_with_it():
         finally:
             p.kill()
             p.wait()
+            p.stdout.close()
             for w in workers:                   # no orphans left behind when the test fails
                 if _alive(w):
                     os.kill(w, signal.SIGKILL)
