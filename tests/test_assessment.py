@@ -619,6 +619,7 @@ def test_a_missing_term_is_named_by_the_residual_against_the_twins(method):
     assert not any("simulated twins (rms" in w for w in res.warnings)
 
 
+@slow_without_jit
 def test_the_batch_ls_finding_a_record_unlike_its_twins_is_passed_on_to_an_online_method(monkeypatch):
     """Where the batch LS's residual is far above its twins' and the on-line method's own check (e) passes (a user's
     review: a 2 ms actuator lag, the default method 9 std off, warned only by its interval), the on-line method says
@@ -839,6 +840,7 @@ def test_a_drift_to_zero_or_at_zero_std_is_said_in_numbers_without_a_numpy_warni
     assert np.isnan(percent[0]) and percent[1] == 50.0
 
 
+@slow_without_jit
 def test_twin_rounds_hold_one_twin_and_one_result_at_a_time(monkeypatch):
     """The twins of a round were all simulated before the first was identified, and each twin's result lived on while
     the next was identified: n logs and two results per sample at the peak (10^6 samples: about 64 MB a twin's log,

@@ -27,6 +27,7 @@ from servoid.experiments.fused import fused_reason
 from servoid.experiments.zoo import draw_plants
 from servoid.io.config import parse_config
 from servoid.models.terms import Regressor
+from conftest import slow_without_jit
 
 
 def _raw(family: str, duration: float = 3.0) -> dict:
@@ -118,6 +119,7 @@ def test_the_delayed_filter_stage_is_the_stage_on_the_delayed_record():
     assert FilterStage(Regressor.parse(["-velocity", "input"]), 1e-3, FilterConfig(20.0, 400.0), delay_samples=D).D == 0
 
 
+@slow_without_jit
 def test_rls_on_the_observer_identifies_a_stage_with_sharp_friction():
     raw = copy.deepcopy(draw_plants(7, 2)[6].raw)          # zoo seed 2's linear-stage-006: tanh(1000 v)
     raw["identifier"]["uncertainty"] = "none"

@@ -12,6 +12,7 @@ import pytest
 import servoid
 from servoid.cli import main
 from servoid.io.config import tomllib   # tomli on Python 3.10
+from conftest import slow_without_jit
 
 SRC = str(Path(servoid.__file__).resolve().parent.parent)
 
@@ -214,6 +215,7 @@ def test_progress_goes_to_the_current_stderr_not_the_one_at_import():
     assert "sweep: started, 2 trials" in buf.getvalue()
 
 
+@slow_without_jit
 def test_sweep_of_an_off_line_method_has_no_time_to_the_band():
     # batch-ls's estimate is held from t = 0: the table said "median t2% (s)" 0, instant convergence
     import math

@@ -10,6 +10,7 @@ from servoid.cli import main
 from servoid.export import to_control, to_json_dict
 from servoid.io.readers import read_log
 from servoid.validation import validate
+from conftest import slow_without_jit
 
 PUBLISHED = {"M": (95.1089, 0.1085), "Fv": (203.5034, 1.1460), "Fc": (20.3935, 0.1012), "offset": (-3.1648, 0.0444)}
 
@@ -50,6 +51,7 @@ def test_model_and_physical_parameters_agree(idim, emps):
     assert -beta * M == pytest.approx(idim.physical["offset"], rel=1e-12)
 
 
+@slow_without_jit
 def test_validation_by_resimulation_of_the_idim_parameters(emps, idim):
     """Published: about 0.014 % / 0.23 % / 8.6 % / 5.8 % (position, velocity, acceleration, force)."""
     cfg, log = emps
@@ -82,6 +84,7 @@ def test_the_published_forms_weights_are_the_rule_from_theta0_not_fitted_on_the_
     assert g["mu2"] / g["mu3"] == pytest.approx(5 * (a0 + b0 * cfg.controller.kd), rel=1e-4)
 
 
+@slow_without_jit
 def test_the_resimulation_barely_separates_the_published_form_from_idim_ls(emps, idim):
     """docs/emps.md: the published form's parameters (Fv several % off IDIM-LS) re-simulate with a force error
     within 0.1 point of IDIM-LS's, so the validation table does not rank the parameter sets."""
@@ -92,6 +95,7 @@ def test_the_resimulation_barely_separates_the_published_form_from_idim_ls(emps,
     assert abs(force[1] - force[0]) < 0.1, force
 
 
+@slow_without_jit
 def test_on_a_twin_the_published_form_converges_within_seconds_and_matched_does_not_reach_1_percent(emps, idim):
     """docs/emps.md: on a twin of the record (the IDIM-LS model in the same loop, the encoder's quantization)
     the published form is within 1 % of a, b, c2 after about 3.5 s, while the matched variant ends with a
@@ -132,6 +136,7 @@ def test_validate_rejects_bad_parameters(emps):
         validate(log, cfg, [np.nan, 1.0, 1.0, 1.0])
 
 
+@slow_without_jit
 def test_cli_identify_and_validate_the_example(tmp_path, capsys):
     out = tmp_path / "ls.json"
     assert main(["identify", "--example", "emps", "--method", "batch-ls", "--json", str(out)]) == 0

@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import JIT_DISABLED, example_raw
+from conftest import JIT_DISABLED, example_raw, slow_without_jit
 
 import servoid
 from servoid.experiments.metrics import time_to_band
@@ -80,6 +80,7 @@ def test_saturated_actuator_is_counted():
     assert res.settings["faults"]["saturated"] == int(np.sum(np.abs(log.input) >= 0.3 * (1 - 1e-12))) > 0
 
 
+@slow_without_jit
 def test_inertia_doubling_mid_run_reconverges_after_a_covariance_reset():
     """b halves at 20 s (the load's inertia doubles).  RLS's long memory never re-converges in 20 s
     without the reset; with the residual monitor it resets once and re-converges within a few seconds."""
@@ -97,6 +98,7 @@ def test_inertia_doubling_mid_run_reconverges_after_a_covariance_reset():
     assert np.all(t_reset < 3.0), t_reset   # docs/hardening.md: inside the 2 % band 1.8-2.6 s after the change
 
 
+@slow_without_jit
 def test_no_false_reset_without_a_change():
     cfg = _cfg(simulation={"duration": 30.0}, faults={"change_ratio": 10.0})
     res = servoid.identify(servoid.simulate(cfg), cfg, "rls")

@@ -214,6 +214,7 @@ def _joint_raw(duration: float) -> dict:
     }
 
 
+@slow_without_jit
 def test_a_record_whose_second_pass_is_not_kept_is_compared_with_its_twins_first_pass(monkeypatch):
     """A correct model whose record's second pass (through the sensor) is not kept reports its first pass, whose
     residual holds the encoder's staircase: it was compared with the twins' second pass and raised 'the residual
@@ -486,6 +487,7 @@ def _no_delay_250hz_raw() -> dict:
     }
 
 
+@slow_without_jit
 def test_a_residual_that_falls_on_beyond_the_delays_tried_names_no_delay():
     """The input-delay check named the longest delay it tries wherever the residual fell all the way to it.  On the
     joint above, without any delay, the residual falls through 0-3 samples and on to 4 (its minimum is at 5): the check

@@ -9,6 +9,7 @@ from servoid.cli import main
 from servoid.identification import identify_streaming
 from servoid.io.config import parse_config as _parse
 from servoid.io.config import tomllib   # tomli on Python 3.10
+from conftest import slow_without_jit
 
 
 def parse_config(text):
@@ -321,6 +322,7 @@ def test_a_cell_written_as_a_numpy_repr_is_quoted_as_the_file_holds_it(tmp_path)
     assert "x = 1.5" in str(servoid.ServoidError(f"x = {np.float64(1.5)!r}"))     # a message's own numbers stay plain
 
 
+@slow_without_jit
 def test_a_resume_on_a_grown_log_says_its_weights_were_chosen_on_the_shorter_record(tmp_path, monkeypatch):
     import servoid.weight_choice
 

@@ -6,6 +6,7 @@ from naive import regressor as naive_regressor
 
 from servoid.errors import TermError
 from servoid.models import Regressor, parse_term
+from conftest import slow_without_jit
 
 
 @pytest.mark.parametrize(
@@ -158,6 +159,7 @@ def test_a_malformed_term_says_what_is_wrong_in_it(bad, hint):
     assert "Allowed:" in str(exc.value)
 
 
+@slow_without_jit
 def test_a_plant_with_quadratic_drag_is_identified_by_every_main_method():
     """A pendulum in a fluid, ``x'' = -a v - d v |v| - c sin x + b u``: simulated and identified with the defaults,
     every main method ends within 1 % of each parameter (the drag term could not be written before)."""
