@@ -52,6 +52,21 @@ def test_the_declared_licence_ships_its_text():
             assert text.startswith("MIT License") and "Permission is hereby granted, free of charge" in text
             assert re.search(r"Copyright \(c\) \d{4}", text), f"{name} names no copyright"
 
+def test_the_version_is_written_once():
+    # before: version = "0.1.0" in pyproject.toml and __version__ = "0.1.0" in _version.py, two numbers to keep equal
+    # by hand; now the wheel's metadata reads the module (setuptools' attr:, parsed without importing the package)
+    project = PYPROJECT["project"]
+    assert "version" not in project and "version" in project.get("dynamic", []), (
+        "pyproject.toml writes the version itself; read it from servoid._version (dynamic = [\"version\"])")
+    attr = PYPROJECT["tool"]["setuptools"]["dynamic"]["version"]["attr"]
+    module, name = attr.rsplit(".", 1)
+    path = ROOT / "src" / Path(*module.split(".")).with_suffix(".py")
+    text = path.read_text(encoding="utf-8")
+    assert re.search(rf'^{name} = "\d+\.\d+\.\d+[^"]*"$', text, re.M), f"{path} assigns no literal {name}"
+    import servoid
+    assert getattr(servoid, name) == re.search(rf'^{name} = "([^"]+)"', text, re.M).group(1)
+
+
 #: caches that a run leaves beside the tests and tools (pytest's byte code, numba's index and data of a test kernel)
 CACHES = ("tests/__pycache__/conftest.cpython-311.pyc", "tests/__pycache__/test_fused.kernel-12.py311.nbi",
           "tests/__pycache__/test_fused.kernel-12.py311.1.nbc", "tools/__pycache__/import_graph.cpython-311.pyc")
