@@ -251,7 +251,10 @@ def test_wide_interval_against_the_tolerance():
     h = _hist(phi, y, np.tile(th, (len(y), 1)))
     tight = assess(h, _Log(len(y)), _cfg(identifier={"tolerance": 1.0}), "batch-ls")
     loose = assess(h, _Log(len(y)), _cfg(identifier={"tolerance": 80.0}), "batch-ls")
-    assert any("wider than the tolerance of 1 %" in w and "a +/-" in w for w in tight.warnings)
+    wide = [w for w in tight.warnings if "wider than the tolerance of 1 %" in w]
+    assert wide and "a +/-" in wide[0]
+    # and what to do about it (before: the numbers alone)
+    assert "a longer record" in wide[0] and "finer sensor" in wide[0] and "[identifier] tolerance" in wide[0]
     assert not any("wider than the tolerance" in w for w in loose.warnings)
 
 

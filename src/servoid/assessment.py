@@ -743,7 +743,13 @@ def interval_warning(rel, names, tol: float):
     if not wide:
         return None
     return ("the 95 % interval is wider than the tolerance of " + _num(tol) + " %: "
-            + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide))
+            + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide)
+            # what narrows it: the std falls as one over the root of the informative samples, and with the
+            # excitation of the parameter's own term and the sensor's resolution
+            + "; a longer record, a reference that drives " + ("this parameter's term" if len(wide) == 1 else
+                                                               "these parameters' terms")
+            + " harder (larger or more varied sines) or a finer sensor narrows it; [identifier] tolerance "
+            "sets the bound this check uses")
 
 
 def relative_std(theta, std) -> np.ndarray:
