@@ -11,6 +11,7 @@ import pytest
 
 import servoid
 import servoid.assessment
+from conftest import slow_without_jit
 from servoid.consistency import MISMATCH_MIN, controller_consistency, log_checks, reference_velocity_check
 from servoid.control.pd import PDConfig, PDController, pd_command
 from servoid.io.config import parse_config
@@ -190,6 +191,26 @@ def test_an_additive_input_is_accounted_for_as_the_simulator_adds_it():
     # the same command without its column: no PD law reproduces it
     c = check(dataclasses.replace(log, additive_input=None), cfg)
     assert c.explanation == "not a PD law" and "additive_input" in c.warning
+    # and which methods the unlogged command biases (before: "expect every method's estimates ... to be biased",
+    # while the plant regressions, which read the logged input, are not: test_a_law_not_in_the_configuration_...)
+    assert re.search(r"\(proposed, [^)]*\) are biased by it", c.warning), c.warning
+    assert re.search(r"\(rls, [^)]*kalman\) are not", c.warning) and "batch-ls" in c.warning, c.warning
+
+
+@slow_without_jit
+def test_a_law_not_in_the_configuration_biases_the_estimation_system_not_the_plant_regression():
+    # what the "not a PD law" warning tells the user to do, on a drive with a feed-forward the log does not hold
+    cfg = config(identifier={"uncertainty": "none"})
+    n = cfg.simulation.samples
+    t = np.arange(n) * cfg.simulation.sample_time
+    ff = 0.3 * np.tanh(30 * np.cos(0.7 * t))
+    log = simulate_closed_loop(cfg.plant, cfg.controller, cfg.reference, cfg.sensor, cfg.simulation,
+                               additive_input=ff)
+    truth = np.array(cfg.plant.theta)
+    worst = {m: float(np.max(np.abs(servoid.identify(log, cfg, m).theta / truth - 1)))
+             for m in ("rls", "batch-ls", "proposed")}
+    # measured: rls 0.5 %, batch-ls 5.3 % (its model runs the configured loop), proposed 215 %
+    assert worst["rls"] < 0.02 and worst["batch-ls"] > 2 * worst["rls"] and worst["proposed"] > 5 * worst["batch-ls"], worst
 
 
 def test_a_saturated_record_is_consistent():

@@ -69,6 +69,7 @@ import numpy as np
 
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
+from .estimators.registry import METHODS
 from .sensing.encoder import DEGREES_TOLERANCE, position_unit, quantize
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
@@ -865,9 +866,22 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
                      "PD law (an integrator, a filter, a feed-forward not in the log), the input or position "
                      "column is not the loop's, or the log keeps every n-th sample of a faster loop (whose velocity "
                      "difference spans the loop's period, not the log's: log every controller sample); log a "
-                     "feed-forward as [log] additive_input, and expect every method's estimates (they simulate the "
-                     "configured loop or read the input) to be biased")
+                     "feed-forward as [log] additive_input.  " + _law_consequence())
     return check
+
+
+def _law_consequence() -> str:
+    """What a law that is not the configured one does to each method: the estimation-system methods run the
+    configured law on their own states and are biased by it, the batch LS's default less (its model-corrected
+    instruments and derivative corrections come from a model run in the configured loop); the on-line plant
+    regressions read the logged input, the plant's whatever law made it (a 3 s record of a drive with an unlogged
+    feed-forward: rls 0.5 % off, batch-ls 5.3 %, proposed 215 %; ``tests/test_consistency.py``)."""
+    loop = [n for n, m in METHODS.items() if not m.regression]
+    plant = [n for n, m in METHODS.items() if m.regression and m.online]
+    return (f"With another law in the drive, the methods that run an estimation system under the configured law "
+            f"({', '.join(loop)}) are biased by it, and so, less, is batch-ls (its model-corrected default runs the "
+            f"model in the configured loop); the on-line plant regressions on the logged input ({', '.join(plant)}) "
+            "are not: identify with --method rls or kalman; a column that is not the loop's biases every method")
 
 
 #: The size of the position relative to the reference (or its inverse) beyond which a closed loop whose position
