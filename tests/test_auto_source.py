@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -171,3 +172,52 @@ def test_a_loop_much_faster_than_its_reference_keeps_the_filter_on_the_reference
     raw["identifier"]["rls"] = {"r1": 132.0, "r2": 66.0 ** 2}
     fast = parse_config(raw)
     assert np.max(np.abs(identify(simulate(fast), fast, "rls").errors_percent)) > 2.0
+
+
+def test_spectral_lines_are_the_sines_of_a_recorded_reference_and_nothing_else():
+    from servoid.control.reference import spectral_lines
+
+    t = np.arange(20000) * 1e-3
+    amps, freqs = (0.8, 0.3, 0.05), (1.7, 4.1, 9.3)
+    r = 0.4 + sum(a * np.sin(w * t + 0.7 * i) for i, (a, w) in enumerate(zip(amps, freqs)))
+    for logged in (r, 2 * np.pi / 4096 * np.round(r / (2 * np.pi / 4096)), r.astype(np.float32)):
+        got = spectral_lines(t, logged)
+        assert got is not None and len(got[0]) == 3
+        np.testing.assert_allclose(got[1], freqs, rtol=3e-3)
+        np.testing.assert_allclose(got[0], amps, rtol=0.02)
+    # no lines: a set-point step, a ramp, noise, a record of a few samples
+    assert spectral_lines(t, np.where(t > 5, 1.0, 0.0)) is None
+    assert spectral_lines(t, np.minimum(t, 12.0)) is None
+    assert spectral_lines(t, np.random.default_rng(3).standard_normal(t.size)) is None
+    assert spectral_lines(t[:10], r[:10]) is None
+
+
+def test_a_configuration_without_a_reference_takes_its_filter_and_prior_from_the_logged_sines():
+    # before: a log identified with no [reference] (every real log: the reference is a column) kept rls's fixed
+    # 20 rad/s filter and the prior's unit scale 1, while the same record with its sines named got both from them
+    # (zoo seed 1: rls 33 against 39 of 48 plants within 1 %)
+    from servoid.assembly import prior_scale
+    from servoid.identification import recorded_reference
+
+    raw = _raw("duffing", duration=20.0)
+    named = parse_config(raw)
+    log = simulate(named)
+    bare = {k: v for k, v in raw.items() if k != "reference"}
+    derived = recorded_reference(parse_config(bare), log)
+    for method in ("rls", "kalman"):
+        want, got = method_gains(named, method, 1e-3), method_gains(derived, method, 1e-3)
+        # the top sine's frequency to a few per cent (two sines a bin apart, 0.3 rad/s at 20 s, are one lobe)
+        assert (got.r1, got.r2) == pytest.approx((want.r1, want.r2), rel=0.05)
+        assert got.r1 != FilterConfig.r1
+    assert prior_scale(derived) == pytest.approx(prior_scale(named), rel=0.05)
+    # identify does it itself, and its result is the named configuration's within the filter's small difference
+    a, b = identify(log, named, "rls"), identify(log, parse_config(bare), "rls")
+    np.testing.assert_allclose(b.theta, a.theta, rtol=2e-3)
+    # and says where its defaults came from
+    sines = b.settings["reference"]["sines"]
+    assert b.settings["reference"]["from"] == "log" and "reference" not in a.settings
+    assert max(sines["frequencies"]) == pytest.approx(max(raw["reference"]["frequencies"]), rel=0.05)
+    # a configuration that names its reference keeps it; a log whose reference is a step keeps the fixed filter
+    assert recorded_reference(named, log) is named
+    step = dataclasses.replace(log, reference=np.where(log.t > 2.0, 0.5, 0.0))
+    assert method_gains(recorded_reference(parse_config(bare), step), "rls", 1e-3).r1 == FilterConfig.r1

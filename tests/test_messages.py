@@ -600,6 +600,15 @@ def test_an_estimate_held_at_theta0_by_its_prior_says_so(monkeypatch):
           .replace('uncertainty = "none"', 'uncertainty = "twins"\ntwins = 2'))
     log = servoid.simulate(servoid.load_config(km))
     recorded = re.sub(r"\[reference\]\n(.*\n){4}", "", km) + "theta0 = [2.5, 150e-6, 10.0, 25e-6, 1000e-6]\n"
+    # since the defaults read a logged reference's sines, this log's prior is weighed for its reference: the method
+    # leaves its start, and nothing of the kind is said
+    free = servoid.identify(log, servoid.load_config(recorded))
+    assert free.settings["reference"]["sines"] is not None
+    assert not any("tenth of the way" in w for w in free.warnings), free.warnings
+    # a logged reference without sines (a trajectory, a set-point move) leaves the prior unscaled, as before
+    import servoid.identification
+
+    monkeypatch.setattr(servoid.identification, "recorded_reference", lambda config, log, samples=None: config)
     res = servoid.identify(log, servoid.load_config(recorded))
     assert any("disagrees with the batch LS" in w for w in res.warnings)
     assert any(w.startswith("a, fc, k, off and b moved from theta0 less than a tenth of the way to the batch LS's "

@@ -13,6 +13,7 @@ from servoid.api import simulate
 from servoid.cli import main
 from servoid.io.config import parse_config
 from servoid.errors import ServoidError
+from conftest import slow_without_jit
 from servoid.experiments.zoo import (FAMILIES, ORACLE_EXACT, ORACLE_LS, SUCCESS_PERCENT, draw_plants, run_zoo)
 
 NO_JIT = os.environ.get("NUMBA_DISABLE_JIT") == "1"
@@ -146,3 +147,21 @@ def test_a_method_named_twice_runs_once(capsys):
     res = run_zoo(plants=1, seed=2, duration=(2.0, 2.0), methods=("batch-ls", "batch-ls"), cores=1)
     assert res.methods == ("batch-ls",)
     assert [r[1] for r in res.summary().rows if r[0] == "batch-ls"] == [1]
+
+
+@slow_without_jit
+def test_the_recorded_reference_mode_identifies_without_a_reference_section():
+    # a real log's reference is a column: `--reference recorded` identifies so, and the defaults read its sines
+    from servoid.cli import ZOO_REFERENCE_MODES
+    from servoid.experiments.zoo import REFERENCE_MODES
+
+    assert ZOO_REFERENCE_MODES == REFERENCE_MODES
+    kw = dict(plants=1, seed=7, duration=(6.0, 6.0), methods=("rls",), cores=1, families=("duffing",))
+    named, recorded = run_zoo(**kw), run_zoo(reference="recorded", **kw)
+    assert recorded.settings["reference"] == "recorded" and named.settings["reference"] == "named"
+    a, b = (next(r for r in z.rows if r.method == "rls") for z in (named, recorded))
+    # the same record, and the same defaults: the logged sines are the named ones, fitted to round-off (before,
+    # without a [reference] the fixed 20 rad/s filter and prior: 0.013 % against 0.044 % on this plant)
+    assert b.worst_percent == pytest.approx(a.worst_percent, rel=1e-3)
+    with pytest.raises(ServoidError, match="reference 'table' is unknown"):
+        run_zoo(reference="table", **kw)

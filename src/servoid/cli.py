@@ -9,7 +9,7 @@
     servoid bench [--trials N] [--cores K]
     servoid sweep CONFIG --trials N [--cores K | --dask ADDRESS | --dask local] [--out DIR]
     servoid tune LOG -c CONFIG [--budget N] [--twins N] [--method proposed|matched] [-o TUNED.toml] [--force]
-    servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--velocity-source V] [--cores K | --dask ADDRESS] [--out DIR]
+    servoid zoo [--plants N] [--seed S] [--methods M,M] [--damping LO,HI] [--velocity-source V] [--reference named|recorded] [--cores K | --dask ADDRESS] [--out DIR]
     servoid load-change [--plants N] [--seed S] [--methods M,M] [--factor F] [--cores K] [--out DIR]
     servoid live -c CONFIG --listen udp://HOST:PORT|- [--http HOST:PORT] [--out DIR] [--samples N] [--resume]
     servoid replay LOG -c CONFIG --to udp://HOST:PORT [--speed X|max] [--drop P] [--duplicate P] [--reorder P]
@@ -115,6 +115,8 @@ LIVE_METHODS_EPILOG = "methods (on-line):\n" + "\n".join(f"  {n:<21}{REGISTRY[n]
 #: ``proposed-corrected``, what ``proposed`` runs as there), not imported here to keep the studies out of start-up;
 #: tests/test_cli.py checks that the two agree
 ZOO_DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
+#: ``servoid zoo --reference`` choices: ``servoid.experiments.zoo.REFERENCE_MODES`` (tests/test_zoo.py checks them)
+ZOO_REFERENCE_MODES = ("named", "recorded")
 
 
 def _stderr(args):
@@ -601,7 +603,7 @@ def _cmd_zoo(args) -> int:
     try:
         res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
                       families=families or tuple(FAMILIES), duration=(lo, hi), damping=(zlo, zhi),
-                      velocity_source=args.velocity_source, progress=bar.advance)
+                      velocity_source=args.velocity_source, reference=args.reference, progress=bar.advance)
     finally:
         bar.close()
     print(res.summary().to_text())
@@ -1007,6 +1009,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--velocity-source", default=None, choices=list(VELOCITY_SOURCES),
                    help="the velocity the loops' PD law reads (default: the exact state; 'difference': the encoder "
                         "differentiated, as a drive does)")
+    p.add_argument("--reference", default="named", choices=list(ZOO_REFERENCE_MODES),
+                   help="how the identifications see the reference: 'named' (default), the drawn sines in "
+                        "[reference]; 'recorded', no [reference], as a real log's column (the defaults read its sines)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--cores", type=int, default=None, help="local worker processes, at least 1 (default: all cores)")
     where.add_argument("--dask", default=None, metavar="ADDRESS", help="a Dask scheduler address, or 'local'")

@@ -36,6 +36,7 @@ from .assembly import (
 from .assessment import (assess, batch_memo_key, checks_memo, correlation_time, memo_get, memo_put,
                          uncertainty_mode)
 from .config import Config, check_config
+from .control.reference import SampledReference
 from .consistency import log_checks
 from .diagnostics import excitation
 from .errors import ConfigError, ServoidError, did_you_mean, toml_text
@@ -61,7 +62,7 @@ from .streaming import stream
 from .checkpoint import checkpoint_weights, checkpoint_weights_samples
 from .weight_choice import applies, choose_weights, with_weights
 
-__all__ = ["identify", "identify_streaming", "build_estimator", "derivatives_for", "method_gains", "derived_defaults",
+__all__ = ["identify", "identify_streaming", "recorded_reference", "build_estimator", "derivatives_for", "method_gains", "derived_defaults",
            "delay_samples", "loop_scales", "scale_free_weights", "Identification", "OnlineIdentifier", "METHODS"]
 
 
@@ -102,6 +103,9 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     config = check_config(config, "identify")
     log = as_log(log, config, "identify")
     method = _method_of(config, method)
+    derived = recorded_reference(config, log)
+    if derived is not config:
+        return _with_reference_settings(identify(log, derived, method, diagnostics=diagnostics), derived)
     if config.sensor.centre_shift:
         # a counter that truncates: the record read at its cells' centres, its sensor a rounding one on that grid
         res = identify(centred_log(log, config), centred_config(config), method, diagnostics=diagnostics)
@@ -246,7 +250,8 @@ def _never_started(est, log: Log, method: str, config: Config | None = None) -> 
                            "describe what this record's loop is driven at: check [reference] against the record, "
                            "or " + fix)
         return head + ("The default prior is weighed against the data in the target's units (position per s^2) and "
-                       "follows them only through the reference's sines: without a [reference] of sines it assumes "
+                       "follows them only through the reference's sines: without a [reference] of sines (or a "
+                       "logged reference made of them) it assumes "
                        "an acceleration of 4 position units per s^2, far from a record in um, nm or encoder counts. "
                        "Give the reference's sines in [reference], read the log in base units (rad or m, s; [log] "
                        "position_scale and time_scale convert it) with the configuration in the same units, or " + fix)
@@ -856,6 +861,31 @@ def _batch_on_source(log: Log, config: Config, cfg: BatchLSConfig):
     return least_squares(X, a[rows], names=config.plant.phi.texts, sigma_dof=cfg.sigma_dof)
 
 
+def recorded_reference(config: Config, log: Log, samples: int | None = None) -> Config:
+    """``config`` with the log's reference as its ``[reference]`` where it has none: the defaults that the reference
+    places (rls's and kalman's state-variable filter, the prior's unit scale; ``servoid.estimators.defaults``) then
+    come from the sines the drive was driven with, as for a configuration that names them.  A log's reference is the
+    drive's command, known before the identifier sees the plant's response; its sines are its spectral lines
+    (:func:`servoid.control.reference.spectral_lines`; none in a step, a ramp or a recorded trajectory, which keep
+    the fixed defaults).  ``samples``: the first ones only (a resumed run: those of the record it started on, so that
+    its defaults are the start's).  Only the defaults read it: the identification reads the log's own columns.
+    """
+    if config.reference is not None or log.reference is None:
+        return config
+    m = len(log) if samples is None else max(0, min(int(samples), len(log)))
+    return dataclasses.replace(config, reference=SampledReference(log.t[:m], log.reference[:m]))
+
+
+def _with_reference_settings(res: Identification, config: Config) -> Identification:
+    """``res`` with ``settings["reference"]``: the logged reference's sines that placed the defaults
+    (:func:`recorded_reference`), or that it has none (the fixed defaults)."""
+    lines = config.reference.lines()
+    res.settings["reference"] = {"from": "log", "sines": None if lines is None else
+                                 {"amplitudes": [float(a) for a in lines[0]],
+                                  "frequencies": [float(w) for w in lines[1]]}}
+    return res
+
+
 def _method_of(config: Config, method: str | None) -> str:
     """``method``, or ``[identifier] method`` where it is None; refused when it is not registered (an empty string
     ran the configured method without a word)."""
@@ -876,6 +906,11 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     method = _method_of(config, method)
     if method == "batch-ls":
         raise ServoidError("checkpoints are for on-line methods; batch-ls sees the whole record at once")
+    # a resumed run's defaults from the reference of the record it started on (that of its weights)
+    derived = recorded_reference(config, log, None if resume is None else checkpoint_weights_samples(resume))
+    if derived is not config:
+        return _with_reference_settings(identify_streaming(log, derived, method, checkpoint=checkpoint,
+                                                           checkpoint_every=checkpoint_every, resume=resume), derived)
     kept = checkpoint_weights(resume) if resume is not None and applies(config, method) else {}
     if kept:
         # a resumed run keeps the weights its start chose on its own record (this record may be longer)

@@ -19,8 +19,9 @@ every identification has before it sees data: the regressor, the initial estimat
   (:func:`reference_acceleration`, from the reference's sines and the loop as ``theta0`` sees it),
   so that the prior's weight relative to the data is the same in any units; Kalman's
   measurement variance ``R`` is divided by it instead (its ``P0`` and ``Q`` stay relative).
-  Without known reference sines (a constant or a recorded reference) the scale is 1: the prior
-  then assumes a reference acceleration of ``Y_NORM`` position units per s^2.
+  Without known reference sines (a constant reference, or a logged one that is not a sum of sines:
+  :func:`reference_lines`) the scale is 1: the prior then assumes a reference acceleration of ``Y_NORM`` position
+  units per s^2.
 * :func:`loop_scales`, :func:`output_error_weights` -- the proposed method's default weights
   ``mu3 = 1``, ``mu1 = 9 b0 kp``, ``mu2 = 5 (a0 + b0 kd)`` (``docs/tuning.md``); ``proposed-filtered``
   takes ``(2, 2)`` for the multipliers, its filter from :func:`filtered_filter` (five times the loop's
@@ -36,8 +37,12 @@ every identification has before it sees data: the regressor, the initial estimat
   state-variable filter of continuous-time identification, its pole just above the signal's band).  The
   information is at the frequencies the loop is driven at; a filter placed by the loop's bandwidth instead
   was as good on the zoo and far worse on loops much faster than their reference (``docs/zoo.md``).  Without
-  known reference frequencies (a constant or a recorded reference) it is ``{}``: the fixed ``r1 = 20,
-  r2 = 400`` (the paper's printed settings) stays.
+  known reference frequencies (a constant reference, or a logged one that is not a sum of sines) it is ``{}``: the
+  fixed ``r1 = 20, r2 = 400`` (the paper's printed settings) stays.
+* :func:`reference_lines` -- the reference's sines: a ``[reference]``'s own, or a recorded reference's spectral
+  lines (:func:`servoid.control.reference.spectral_lines`); a configuration without a ``[reference]`` identifies
+  with its log's reference recorded (:func:`servoid.identification.recorded_reference`), so a real log, whose
+  reference is a column, gets the defaults of a configuration that names its sines.
 * :func:`estimation_substeps` -- the RK4 substeps per sample of an estimation system (the proposed family):
   the fewest that keep each substep within ``0.1 / lambda`` (:mod:`servoid.models.stiffness`), ``lambda``
   the terms' rate bound at twice ``|theta0|`` (the estimates move from ``theta0``), at most the gains' default
@@ -50,12 +55,13 @@ import math
 
 import numpy as np
 
+from ..control.reference import SampledReference
 from ..models.stiffness import rate_bound, substeps_for
 from ..models.terms import CONSTANT, Regressor
 
 __all__ = ["relative_covariance", "loop_frequency", "loop_bandwidth", "loop_scales", "output_error_weights",
            "state_variable_filter", "filtered_filter", "WEIGHT_DAMPING_FLOOR", "reference_frequency", "estimation_substeps", "KAPPA_P0",
-           "PAPER_WEIGHTS", "REFERENCE_MULTIPLE", "THETA0_MARGIN", "FILTERED_WEIGHTS", "FILTERED_LOOP_MULTIPLE",
+           "PAPER_WEIGHTS", "REFERENCE_MULTIPLE", "reference_lines", "THETA0_MARGIN", "FILTERED_WEIGHTS", "FILTERED_LOOP_MULTIPLE",
            "FILTERED_DAMPING", "FILTERED_KAPPA_P0", "Y_NORM", "reference_acceleration", "prior_scale"]
 
 #: The paper's output-error weights ``(mu1, mu2, mu3)``, for a model without a linear input term.
@@ -112,11 +118,12 @@ def reference_acceleration(regressor: Regressor, theta0, kp: float, kd: float, r
     """The rms acceleration (position units per s^2) the loop is driven at: ``sqrt(sum_i A_i^2 w_i'^4 / 2)`` over
     the reference's sines ``A_i sin(w_i t + ...)``, ``w_i' = min(w_i, wn)`` with ``wn`` the loop's natural
     frequency as ``theta0`` sees it (:func:`loop_frequency`; above it the plant's response rolls off as
-    ``(wn / w)^2``), at least ``w_i / 10``; None without known sines (a constant or a recorded reference, no
-    reference)."""
-    amps, freqs = getattr(reference, "amplitudes", None), getattr(reference, "frequencies", None)
-    if amps is None or freqs is None:
+    ``(wn / w)^2``), at least ``w_i / 10``; None without known sines (:func:`reference_lines`: a constant, no
+    reference, a recorded one that is not a sum of sines)."""
+    lines = reference_lines(reference)
+    if lines is None:
         return None
+    amps, freqs = lines
     loop = loop_frequency(regressor, theta0, kp, kd)
     wn = loop[0] if loop is not None else math.inf
     # each sine's acceleration A w'^2, w' = min(w, wn) but at least w / 10 (a loop that barely closes, wn near 0,
@@ -227,12 +234,27 @@ def filtered_filter(regressor: Regressor, theta0, kp: float, kd: float, sample_t
     return {"r1": float(2.0 * FILTERED_DAMPING * wf), "r2": float(wf * wf)}
 
 
-def reference_frequency(reference) -> float | None:
-    """The highest frequency (rad/s) of a reference's sines with a non-zero amplitude, or None (a constant, a
-    recorded reference, none)."""
+def reference_lines(reference):
+    """``(amplitudes, frequencies)`` of the sines a reference is made of, or None: a sines reference's own; a
+    recorded one's spectral lines (:meth:`~servoid.control.reference.SampledReference.lines`, None where it is not a
+    sum of sines); None for a constant reference or none.  A configuration without a ``[reference]`` identifies with
+    its log's reference recorded (:func:`servoid.identify`), so its defaults come from the sines the drive was
+    driven with as those of a configuration that names them do."""
+    if isinstance(reference, SampledReference):
+        return reference.lines()
     amps, freqs = getattr(reference, "amplitudes", None), getattr(reference, "frequencies", None)
     if amps is None or freqs is None:
         return None
+    return amps, freqs
+
+
+def reference_frequency(reference) -> float | None:
+    """The highest frequency (rad/s) of a reference's sines with a non-zero amplitude (:func:`reference_lines`), or
+    None (a constant reference, none, a recorded one that is not a sum of sines)."""
+    lines = reference_lines(reference)
+    if lines is None:
+        return None
+    amps, freqs = lines
     w = [float(f) for a, f in zip(amps, freqs) if a != 0 and f > 0 and math.isfinite(f)]
     return max(w) if w else None
 

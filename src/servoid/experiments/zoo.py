@@ -280,11 +280,22 @@ def _row(plant, method, truth, theta, std, warnings, seconds, raised=""):
                   None if std is None else [float(s) for s in std], covered, list(warnings), "", seconds)
 
 
+#: How the identifications of a zoo run see the reference (``servoid zoo --reference``): ``"named"``, the drawn
+#: sines in ``[reference]`` as the plant's configuration has them; ``"recorded"``, no ``[reference]``, as a user
+#: identifies a log whose reference is one of its columns (the defaults then read the logged sines,
+#: :func:`servoid.identification.recorded_reference`).
+REFERENCE_MODES = ("named", "recorded")
+
+
 def run_plant(args) -> list[ZooRow]:
-    """Simulate one plant and identify it with every method and both oracles."""
-    plant, methods = args
+    """Simulate one plant and identify it with every method and both oracles; ``args`` is ``(plant, methods)`` or
+    ``(plant, methods, reference)`` (:data:`REFERENCE_MODES`)."""
+    plant, methods, reference = (*args, "named")[:3]
     cfg = parse_config(copy.deepcopy(plant.raw))
     log = simulate(cfg)
+    if reference == "recorded":
+        # simulated with its sines, identified as a log whose reference is a column
+        cfg = parse_config({k: copy.deepcopy(v) for k, v in plant.raw.items() if k != "reference"})
     truth = np.array(cfg.plant.theta)
     rows = []
     # the batch LS first: the on-line methods' comparison reads it from the memo, and its row keeps its own time
@@ -298,7 +309,7 @@ def run_plant(args) -> list[ZooRow]:
             continue
         rows.append(_row(plant, method, truth, res.theta, res.std, res.warnings, time.perf_counter() - t0))
     rows.sort(key=lambda r: list(methods).index(r.method))
-    raw = copy.deepcopy(plant.raw)
+    raw = {k: copy.deepcopy(v) for k, v in plant.raw.items() if not (reference == "recorded" and k == "reference")}
     raw["identifier"]["differentiator"] = {"kind": "exact"}
     t0 = time.perf_counter()
     try:
@@ -393,8 +404,11 @@ DEFAULT_METHODS = tuple(m for m in METHODS if m != "proposed-corrected")
 
 def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None = None, dask: str | None = None,
             families=None, duration: tuple = (20.0, 30.0), damping: tuple = (0.4, 1.0),
-            velocity_source: str | None = None, progress=None) -> ZooResult:
-    """Draw ``plants`` plants from ``seed`` (:func:`draw_plants`) and run every method and both oracles on each."""
+            velocity_source: str | None = None, reference: str = "named", progress=None) -> ZooResult:
+    """Draw ``plants`` plants from ``seed`` (:func:`draw_plants`) and run every method and both oracles on each;
+    ``reference``: how the identifications see the reference (:data:`REFERENCE_MODES`)."""
+    if reference not in REFERENCE_MODES:
+        raise ServoidError(f"zoo reference {reference!r} is unknown; use one of {list(REFERENCE_MODES)}")
     # a method named twice ran twice, and the summary counted it on twice the plants ("plants 2" for a 1-plant zoo)
     methods = tuple(dict.fromkeys(methods or DEFAULT_METHODS))
     bad = [m for m in methods if m not in METHODS]
@@ -402,7 +416,7 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
         raise ServoidError(f"zoo method {bad[0]!r} is unknown; use some of {list(METHODS)}")
     drawn = draw_plants(plants, seed, families=families, duration=duration, damping=damping,
                         velocity_source=velocity_source)
-    jobs = [(p, methods) for p in drawn]
+    jobs = [(p, methods, reference) for p in drawn]
     t0 = time.perf_counter()
     rows = []
     with closing(parallel_map(run_plant, jobs, cores=cores, dask=dask, purpose="zoo --dask")) as results:
@@ -414,7 +428,7 @@ def run_zoo(*, plants: int = 48, seed: int = 2, methods=None, cores: int | None 
     rows.sort(key=lambda r: order[r.plant])
     return ZooResult(seed, drawn, methods, rows, time.perf_counter() - t0,
                      {"plants": plants, "duration": list(duration), "damping": list(damping),
-                      "velocity_source": velocity_source or "state",
+                      "velocity_source": velocity_source or "state", "reference": reference,
                       "families": list(families or FAMILIES)})
 
 
