@@ -81,7 +81,9 @@ def small_study(quick: bool):
 @pytest.mark.parametrize("quick", [True, False])
 def test_a_quick_runs_tables_say_so_in_every_file_they_go_to(tmp_path, quick):
     # the quick run's tables were titled as the full run's ("final estimates after 8 s"): its CSV, JSON and the
-    # README section --update-readme wrote gave short-record numbers nothing marked as not the paper's
+    # README section --update-readme wrote gave short-record numbers nothing marked as not the paper's (the CSV,
+    # which has no title, kept nothing of it until 2026-12-25)
+    import csv
     import html
     import json
 
@@ -100,9 +102,14 @@ def test_a_quick_runs_tables_say_so_in_every_file_they_go_to(tmp_path, quick):
     for t in shortened:
         title = json.loads((tmp_path / f"{t.key}.json").read_text())["title"]
         assert (QUICK_MARK in title) is quick, title
+        # the CSV has no title of its own: a quick one opens with it as a comment, then the columns and rows
+        lines = (tmp_path / f"{t.key}.csv").read_text().splitlines()
+        assert (lines[0] == f"# {title}") is quick, lines[0]
+        assert next(csv.reader(lines[quick:])) == list(t.columns), t.key
         assert (f"**{title}**" in md) and (f"**{title}**" in readme.read_text()), title
     # the EMPS record and the differentiator benchmark are the same in both runs: not marked
     assert QUICK_MARK not in json.loads((tmp_path / "emps-identification.json").read_text())["title"]
+    assert not (tmp_path / "emps-identification.csv").read_text().startswith("#")
     assert ("**Quick run, short records" in md) is quick and "**Quick run (quick run" not in md and (html.escape(QUICK_MARK) in page.split("</title>")[0]) is quick
     captions = [line for line in md.splitlines() if line.startswith("*Fig.")]
     assert len(captions) == 3 and all((QUICK_MARK in c) is quick for c in captions), captions

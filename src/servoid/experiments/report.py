@@ -101,7 +101,8 @@ _SAME_WHEN_QUICK = ("emps-identification", "emps-validation", "differentiators-s
 
 def _quick_marked(tables: list[Table]) -> list[Table]:
     """``tables`` with the title of each one a quick run shortened marked :data:`QUICK_MARK`: the marks go with
-    a table into its CSV, its JSON and the README (``--update-readme``), where the page's header does not."""
+    a table into its CSV (a first line ``# TITLE``), its JSON and the README (``--update-readme``), where the
+    page's header does not."""
     return [t if t.key in _SAME_WHEN_QUICK else replace(t, title=f"{t.title} ({QUICK_MARK})") for t in tables]
 
 
@@ -178,7 +179,9 @@ def _write_report(study, out: Path, *, elapsed, emps, accuracy, extra, zoo, runs
     if quick:
         tables = _quick_marked(tables)
     for t in tables:
-        atomic_write_text(out / f"{t.key}.csv", t.to_csv())
+        # a CSV has no title: a quick run's marked one opens with it as a comment line (pandas: comment="#")
+        mark = f"# {t.title}\n" if quick and QUICK_MARK in t.title else ""
+        atomic_write_text(out / f"{t.key}.csv", mark + t.to_csv())
         atomic_write_text(out / f"{t.key}.json", t.to_json())
     figs = _figures(study, out)
     if emps is not None:
