@@ -254,3 +254,18 @@ def test_an_empty_method_name_is_refused_not_read_as_the_default(cfg, log, run):
         run(log, cfg, "")
     with pytest.raises(servoid.ServoidError, match="method 'rsl' is unknown \\(did you mean 'rls'\\?\\)"):
         run(log, cfg, "rsl")
+
+
+def test_a_tables_repr_is_a_notebooks_summary():
+    # before: the dataclass's repr, every row's cells (run_benchmark(), docs/differentiators.md: 6103 characters)
+    from servoid.tables import Table
+
+    columns = ["differentiator", "delay v [ms]", "v rms %", "v max %", "a rms %"]
+    rows = [[f"jacobi T={i / 100:g}", 0.5 * i, 1.0 / (i + 1), 2.0, 3.0] for i in range(500)]
+    table = Table("differentiators", "Differentiator errors", columns, rows, note="percent of the RMS")
+    text = repr(table)
+    assert text.startswith("<Table differentiators: Differentiator errors; 500 rows x 5 columns (differentiator, "
+                           "delay v [ms], v rms %, v max %, ...)")
+    assert "jacobi" not in text and len(text) < 200 and ".to_text()" in text
+    assert table == Table("differentiators", "Differentiator errors", columns, rows, "percent of the RMS")
+    assert repr(Table("t", "one", ["a"], [[1]])) == "<Table t: one; 1 row x 1 column (a); .to_text() shows it>"

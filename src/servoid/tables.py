@@ -38,6 +38,14 @@ class Table:
     rows: list
     note: str = ""
 
+    def __repr__(self) -> str:
+        # a notebook's echo: which table, its size and how to read it, not every row's cells (the differentiator
+        # benchmark's, run_benchmark(), echoed 6103 characters of nested lists)
+        n, m = len(self.rows), len(self.columns)
+        head = ", ".join(map(str, self.columns[:4])) + (", ..." if m > 4 else "")
+        return (f"<Table {self.key}: {self.title}; {n} row{'' if n == 1 else 's'} x {m} column{'' if m == 1 else 's'} "
+                f"({head}); .to_text() shows it>")
+
     def _cells(self):
         return [[fmt(c) for c in r] for r in self.rows]
 
