@@ -188,6 +188,17 @@ def test_least_squares_exact_and_statistics(rng):
         r.theta[0] = 0.0                                          # read-only
 
 
+def test_a_batch_results_repr_is_a_notebooks_summary(rng):
+    # before: the dataclass's repr, the covariance's and the residual's arrays (idim_ls_emps(...) of
+    # docs/batch-ls.md echoed 861 characters, 10 lines, for 4 parameters)
+    X = rng.standard_normal((5000, 3))
+    r = least_squares(X, X @ np.array([1.5, -2.0, 0.25]) + 0.1 * rng.standard_normal(5000), names=["M", "Fv", "Fc"])
+    text = repr(r)
+    assert text.startswith(f"<BatchResult: M={r.theta[0]:.6g} (std {r.std[0]:.3g}), Fv={r.theta[1]:.6g} "
+                           f"(std {r.std[1]:.3g}), Fc={r.theta[2]:.6g} (std {r.std[2]:.3g}); 5000 rows, condition number ")
+    assert "array(" not in text and "\n" not in text and len(text) < 200 and text.endswith(".table() shows it all>")
+
+
 # ---------------------------------------------------------------------------
 # (c) MATLAB-compatible filtering, decimation and differences
 # ---------------------------------------------------------------------------

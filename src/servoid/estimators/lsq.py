@@ -103,6 +103,13 @@ class BatchResult:
     rows: np.ndarray = field(repr=False)
     instruments: np.ndarray | None = field(default=None, repr=False)
 
+    def __repr__(self) -> str:
+        # a notebook's echo (idim_ls_emps(...), docs/batch-ls.md): the estimates and what to read next, not the
+        # covariance's and the residual's arrays
+        est = ", ".join(f"{n}={float(v):.6g} (std {float(s):.3g})" for n, v, s in zip(self.names, self.theta, self.std))
+        return (f"<BatchResult: {est}; {self.samples} rows, condition number {self.condition_number:.4g}, relative "
+                f"error {self.relative_error_percent:.4g} %; .table() shows it all>")
+
     @property
     def params(self) -> dict[str, float]:
         """``{name: estimate}``."""
