@@ -338,6 +338,22 @@ def test_a_row_of_trials_csv_reruns_alone_from_its_cell_trial_and_seed(tmp_path)
         run_trial(spec, 1, 3)
 
 
+def test_a_spec_without_a_method_runs_the_configurations_as_the_command_line_does():
+    # the README's rerun of a trials.csv row, run_trial(SweepSpec(raw, seed=...), c, i), ran proposed on a config of
+    # rls (SweepSpec's method defaulted to "proposed"), where `servoid sweep` runs the config's method: other numbers
+    from servoid.experiments.montecarlo import run_trial
+
+    raw = _raw(2.0, noise_std=1e-4)                      # rls's filter starts up after 1.38 s
+    raw["identifier"]["method"] = "rls"
+    spec = SweepSpec(raw, trials=1, seed=2)
+    assert spec.method == "rls"
+    np.testing.assert_array_equal(run_trial(spec, 0, 0).theta,
+                                  run_trial(SweepSpec(raw, trials=1, seed=2, method="rls"), 0, 0).theta)
+    del raw["identifier"]["method"]                      # a config that names none runs the default, proposed
+    assert SweepSpec(raw, trials=1).method == "proposed"
+    assert SweepSpec(raw, trials=1, method="kalman").method == "kalman"
+
+
 @pytest.mark.parametrize("method", ["proposed", "rls", "batch-ls"])
 def test_a_trials_record_and_configuration_identify_to_its_estimates(method):
     """trial_record gives a trial's log and configuration (the true parameters of that trial): identified without

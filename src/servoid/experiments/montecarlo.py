@@ -58,7 +58,9 @@ class SweepSpec:
     value; give at most one of the two sensor lists);
     ``perturb`` is the relative standard deviation of the true parameters around the
     config's; ``every`` keeps one estimate per ``every`` samples for the time to the 2 % band
-    (and in :attr:`TrialResult.history` with ``keep_history``).
+    (and in :attr:`TrialResult.history` with ``keep_history``); ``method`` is the method every trial runs, None
+    (default) the configuration's ``[identifier] method`` (``proposed`` where it names none), as ``servoid sweep``
+    runs it without ``--method``.
     """
 
     raw: dict
@@ -68,11 +70,16 @@ class SweepSpec:
     encoder_ppr: tuple = (None,)
     resolution: tuple = (None,)
     perturb: float = 0.0
-    method: str = "proposed"
+    method: str | None = None
     every: int = 10
     keep_history: bool = False
 
     def __post_init__(self):
+        if self.method is None:
+            # the configuration's method, as the command line runs it (before 2026-12-25 a config of rls was swept,
+            # and its trials.csv rows rerun by run_trial, as proposed unless method= was given)
+            ident = self.raw.get("identifier") if isinstance(self.raw, dict) else None
+            object.__setattr__(self, "method", ident.get("method", "proposed") if isinstance(ident, dict) else "proposed")
         for key, v, lo in (("trials", self.trials, 1), ("seed", self.seed, 0), ("every", self.every, 1)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ServoidError(f"--{key} {v!r}: give a whole number >= {lo}")
