@@ -83,6 +83,19 @@ def test_summary_statistics(rng):
     assert t.rows[0][5] == pytest.approx(0.0, abs=1e-12)
 
 
+def test_a_sweep_results_repr_is_a_notebooks_summary():
+    # before: the dataclass's repr, the spec's whole configuration and every trial's arrays (about 220 characters a
+    # trial: a 1000-trial run_sweep(...) echoed some 200 000)
+    from servoid.experiments.montecarlo import SweepResult, TrialResult
+
+    spec = SweepSpec(_raw(1.0), trials=500, noise_std=(0.0, 1e-4))
+    ok = TrialResult(0, 0, np.array([0.35, 87.0, 13.2, 0.5]), np.array([0.351, 87.1, 13.2, 0.5]), np.full(4, 2.5), 0)
+    trials = [ok] * 999 + [TrialResult(1, 499, ok.theta_true, np.full(4, np.nan), np.full(4, np.nan), 1)]
+    text = repr(SweepResult(spec, ("a", "b", "c", "beta"), trials, 12.34, "2 processes, fused kernel"))
+    assert text == ("<SweepResult: method proposed, 1000 trials in 2 cells, 1 failed, 12.3 s on 2 processes, fused "
+                    "kernel; .table() shows it>")
+
+
 def test_sweep_cli_writes_outputs(tmp_path, capsys):
     cfg = short_example(tmp_path, "servo-benchmark")
     assert main(["sweep", cfg, "--trials", "2", "--cores", "1", "--out", str(tmp_path),

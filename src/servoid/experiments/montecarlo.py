@@ -264,6 +264,14 @@ class SweepResult:
     #: of ``seconds``, those spent compiling the kernels (a first run) or loading them from numba's disk cache
     load_seconds: float = 0.0
 
+    def __repr__(self) -> str:
+        # a notebook's echo (run_sweep(...)): what ran and how it went, not the spec's configuration and every trial
+        n, cells = len(self.trials), len(self.spec.cells())
+        failed = sum(r.status in (1, 3) for r in self.trials)
+        return (f"<SweepResult: method {self.spec.method}, {n} trial{'' if n == 1 else 's'} in {cells} "
+                f"cell{'' if cells == 1 else 's'}, {failed} failed, {self.seconds:.1f} s on {self.backend}; "
+                ".table() shows it>")
+
     def table(self) -> Table:
         return summarize(self)
 
