@@ -100,6 +100,18 @@ def test_small_zoo_runs_every_method_and_the_oracles():
         assert row[5] == pytest.approx(100.0 * sum(r.silent_failure for r in rows) / n)
 
 
+
+def test_a_zoo_results_repr_is_a_notebooks_summary():
+    # before: the dataclass's repr, every plant's configuration table and every row's lists (a 1-plant, 1-method
+    # run_zoo(...) echoed 2646 characters; the 48-plant zoo some 10^5)
+    from servoid.experiments.zoo import ZooResult, ZooRow
+
+    rows = [ZooRow(f"p{i}", "duffing", m, 0.5, [0.5], [0.1], [True], [], raised="boom" if i == 7 and m == "rls" else "")
+            for i in range(48) for m in ("proposed", "rls", ORACLE_EXACT, ORACLE_LS)]
+    res = ZooResult(2, [object()] * 48, ("proposed", "rls"), rows, 130.24)
+    assert repr(res) == ("<ZooResult: seed 2, 48 plants, methods proposed, rls and the oracles; 192 rows, 1 raised, "
+                         "130.2 s; .summary() shows it>")
+
 def test_zoo_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "zoo"
     argv = ["zoo", "--plants", "2", "--duration", "2,2", "--methods", "proposed,batch-ls", "--cores", "1",
