@@ -92,6 +92,24 @@ def test_tune_keeps_the_configuration_as_given_when_no_candidate_beats_it():
     assert res.raw == want
 
 
+
+def test_a_tune_results_repr_is_a_notebooks_summary():
+    # before: the dataclass's repr, the written configuration twice (raw and best["raw"]) and the table's rows:
+    # tune(...) of the EMPS record echoed 3558 characters
+    from servoid.experiments.tuning import TuneResult
+    from servoid.tables import Table
+
+    raw = copy.deepcopy(servoid.load_config(servoid.example_path("servo-benchmark")).raw)
+    rows = [[0.7, 9.0, 5.0, 0.279], ["as configured", "-", "-", 0.31]] + [[0.4, 3.0, 2.0, 1.5]] * 22
+    best = {"window": 0.7, "m1": 9.0, "m2": 5.0, "configured": False, "raw": raw, "score": 0.279, "given": 0.31}
+    res = TuneResult(np.array([0.35, 87.0, 13.2, 0.5]), best, Table("tune", "servoid tune", ["w", "m1", "m2", "e"],
+                     rows), raw, ("the residual is far above the sensor's noise floor",))
+    assert repr(res) == ("<TuneResult: best window 0.7 s, m1 9, m2 5 (worst error on twins 0.279 %) of 24 scored; "
+                         "1 warning of the first estimate; .table.to_text() shows it>")
+    given = TuneResult(res.first, dict(best, configured=True, window="-"), res.table, raw)
+    assert repr(given).startswith("<TuneResult: best the configuration as given (worst error on twins 0.279 %) of 24 "
+                                  "scored; 0 warnings")
+
 @slow_without_jit
 def test_tune_relays_what_the_first_estimates_batch_ls_says_of_the_record(tmp_path, capsys):
     """A record whose inertia doubled mid-way: the batch LS the twins are built from mixes the two plants and says so

@@ -59,6 +59,15 @@ class TuneResult:
     #: residual far above its twins', a missing term, a load that changed mid-record) holds for the choice too
     first_warnings: tuple = ()
 
+    def __repr__(self) -> str:
+        # a notebook's echo (tune(...)): the choice and its score, not the written configuration and the table's rows
+        b, n = self.best, len(self.first_warnings)
+        choice = ("the configuration as given" if b.get("configured") else
+                  f"window {b.get('window'):g} s, m1 {b.get('m1'):g}, m2 {b.get('m2'):g}")
+        return (f"<TuneResult: best {choice} (worst error on twins {b.get('score', float('nan')):.3g} %) of "
+                f"{len(self.table.rows)} scored; {n} warning{'' if n == 1 else 's'} of the first estimate; "
+                ".table.to_text() shows it>")
+
 
 def candidate_grid(budget: int, sample_time: float, method: str = "proposed"):
     """A deterministic grid of ``(window, (m1, m2))``, trimmed to ``budget`` spread-out entries.
