@@ -111,6 +111,7 @@ def test_a_zoo_results_repr_is_a_notebooks_summary():
     res = ZooResult(2, [object()] * 48, ("proposed", "rls"), rows, 130.24)
     assert repr(res) == ("<ZooResult: seed 2, 48 plants, methods proposed, rls and the oracles; 192 rows, 1 raised, "
                          "130.2 s; .summary() shows it>")
+    assert repr(ZooResult(2, [object()], ("rls",), rows[:4], 1.0)).startswith("<ZooResult: seed 2, 1 plant, methods rls")
 
 def test_zoo_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "zoo"

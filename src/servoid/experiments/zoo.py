@@ -338,8 +338,8 @@ class ZooResult:
 
     def __repr__(self) -> str:
         # a notebook's echo (run_zoo(...)): what ran, not every plant's configuration and every row's lists
-        raised = sum(bool(r.raised) for r in self.rows)
-        return (f"<ZooResult: seed {self.seed}, {len(self.plants)} plants, methods {', '.join(self.methods)} and the "
+        raised, n = sum(bool(r.raised) for r in self.rows), len(self.plants)
+        return (f"<ZooResult: seed {self.seed}, {n} plant{'' if n == 1 else 's'}, methods {', '.join(self.methods)} and the "
                 f"oracles; {len(self.rows)} rows, {raised} raised, {self.seconds:.1f} s; .summary() shows it>")
 
     def by_method(self) -> dict:
