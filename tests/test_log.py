@@ -442,6 +442,23 @@ def test_missing_column_names_the_column_meant(tmp_path, header, column, fix):
         read_log_csv(_csv(tmp_path, _rows(), header=header))
 
 
+@pytest.mark.parametrize("mapped", ["ActPos [counts]", "ActPos", "actpos"])
+def test_missing_column_of_a_multi_axis_log_names_every_axis(tmp_path, mapped):
+    # a drive tool's log of two joints: the mapped name without its axis number was answered with one axis's column
+    # ("the file's column 'ActPos2 [counts]' looks like it"), as if the file held no other
+    header = "t,ActPos1 [counts],Cmd1 [A],SetPos1 [counts],ActPos2 [counts],Cmd2 [A],SetPos2 [counts]"
+    rows = [[k * 1e-3, k, 0.5, 0, 2 * k, 0.25, 0] for k in range(20)]
+    columns = {"position": mapped, "reference": "SetPos2 [counts]", "input": "Cmd2 [A]"}
+    with pytest.raises(LogError, match=r"one such column per axis, \['ActPos1 \[counts\]', 'ActPos2 \[counts\]'\]: map "
+                                       r"the axis to identify .*position = \"ActPos1 \[counts\]\", with its reference "
+                                       r"and input columns of the same axis"):
+        read_log_csv(_csv(tmp_path, rows, header=header), columns)
+    # with the axis named, the file reads: that axis's columns, not the other's
+    log = read_log_csv(tmp_path / "log.csv", dict(columns, position="ActPos2 [counts]"))
+    np.testing.assert_array_equal(log.position, [2 * k for k in range(20)])
+    np.testing.assert_array_equal(log.input, np.full(20, 0.25))
+
+
 def test_missing_column_nothing_alike_keeps_the_generic_fix(tmp_path):
     with pytest.raises(LogError, match=r"rename the column or map it in the config's \[log\] section, e\.g\. "
                                        r"position = \"<your column>\""):

@@ -485,6 +485,14 @@ def column_guess(field: str, name: str, available) -> str | None:
     ``available``: the one that looks meant, in case (``Position``), with a unit after it (``position [mm]``,
     ``t (s)``) or misspelt, named with the ``[log]`` key that maps it; None where none is close."""
     available = [a for a in available if isinstance(a, str)]
+    # a drive tool's multi-axis log (ActPos1, ActPos2, ...): the column is one per axis, and the one guess named one
+    # axis's without a word of the others (axis 2's position beside axis 1's command was the likely result)
+    stem = _axis_stem(name)
+    axes = [a for a in available if stem and re.search(r"\d", a) and _axis_stem(a) == stem]
+    if len(axes) >= 2:
+        return (f"the file holds one such column per axis, {axes}: map the axis to identify in the config's [log] "
+                f"section, e.g. {field} = {_toml_string(axes[0])}, with its reference and input columns of the same "
+                "axis (one configuration identifies one axis: for another, a copy of it mapping that axis's columns)")
     unit = [a for a in available if re.split(r"[\s\[\(/]", a.strip(), maxsplit=1)[0].lower() == name.lower()]
     hint = unit[0] if len(unit) == 1 else None
     if hint is None:
@@ -493,6 +501,12 @@ def column_guess(field: str, name: str, available) -> str | None:
         return None
     return (f"the file's column {hint!r} looks like it: map it in the config's [log] section, {field} = "
             f"{_toml_string(hint)}, or rename the column")
+
+
+def _axis_stem(name: str) -> str:
+    """A column's name without its unit and its numbers, in lower case: ``ActPos2 [counts]`` and ``ActPos`` are both
+    ``actpos`` (the columns of one signal of several axes)."""
+    return re.sub(r"[\d_\s.:-]+", "", re.split(r"[\s\[\(/]", name.strip(), maxsplit=1)[0]).lower()
 
 
 def _toml_string(text: str) -> str:
