@@ -91,6 +91,27 @@ def test_a_position_in_raw_counts_names_position_scale_first(record):
     assert c.explanation == "units" and "input_scale = 2" in c.warning and "position_scale = 0.5" in c.warning, c.warning
 
 
+def test_gains_given_per_count_beside_position_scale_name_the_gains_per_position_unit(record):
+    """A drive's gains per encoder count copied into [controller] beside [log] position_scale = the step per count:
+    the fitted gains are 1 / position_scale times the configured ones.  The warning names the gains divided by the
+    scale, and not position_scale = 1 or input_scale with "set kp and kd to the drive's only if the log's units are
+    right" (a user's geared joint: the log's units were right, the gains were not)."""
+    step = 2 * math.pi / 4096
+    raw = copy.deepcopy(AXIS)
+    raw["controller"].update(kp=9.0 * step, kd=0.7 * step)
+    raw["log"] = {"position_scale": step}
+    c = check(record, parse_config(raw))
+    assert not c.consistent and c.explanation == "gains", c.warning
+    fix = re.search(r"divide them by position_scale, kp = ([0-9.e+-]+), kd = ([0-9.e+-]+);", c.warning)
+    assert fix is not None, c.warning
+    assert abs(float(fix[1]) / 9.0 - 1) < 1e-3 and abs(float(fix[2]) / 0.7 - 1) < 2e-2, c.warning
+    assert "input_scale" not in c.warning and "only if the log's units" not in c.warning, c.warning
+    # the same factor without a position_scale is still a column read in other units (the position or the input)
+    raw.pop("log")
+    c = check(record, parse_config(raw))
+    assert c.explanation == "units" and "input_scale" in c.warning, c.warning
+
+
 def test_an_input_read_with_input_delay_is_checked_as_the_logged_command(record):
     """[log] input_delay delays the input column to the plant's input; the controller check compares the command
     (the column advanced back) with the law: consistent, as the same record read without the delay."""

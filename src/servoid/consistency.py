@@ -501,18 +501,42 @@ def _setting(item: _Law, c) -> str:
 COMMON_FACTOR_TOLERANCE = 0.05
 
 
-def _unit_hint(log, config, item: _Law, common: str | None = None) -> str | None:
-    """Where both fitted gains are one common factor ``f`` times the configured ones, the likelier cause is a
-    column read in other units than the gains': the position (the grid check's counts or degrees,
-    :func:`servoid.sensing.encoder.position_unit`, named first where the record shows it) or the input.  The
-    message, or None."""
-    c = config.controller
+def _common_factor(c, item: _Law) -> float | None:
+    """The factor ``f`` (not 1) where both fitted gains are ``f`` times the configured ``c.kp`` and ``c.kd``, to
+    :data:`COMMON_FACTOR_TOLERANCE`, else None."""
     if not (c.kp > 0 and c.kd > 0 and item.fit_kp > 0 and item.fit_kd > 0):
         return None
     fp, fd = item.fit_kp / c.kp, item.fit_kd / c.kd
     if abs(fp / fd - 1.0) > COMMON_FACTOR_TOLERANCE or abs(math.log(fp)) < math.log(1.0 + COMMON_FACTOR_TOLERANCE):
         return None
-    f = math.sqrt(fp * fd)
+    return math.sqrt(fp * fd)
+
+
+def _gains_per_file_unit(config, item: _Law) -> str | None:
+    """Where both fitted gains are ``1 / |position_scale|`` times the configured ones (``[log] position_scale`` not
+    1), the gains were given per unit of the file's position column (a drive's gains per encoder count, beside
+    ``position_scale`` = the step per count), while ``[controller]`` reads them per position unit after the scale.
+    The message, or None.  (It was named as the position or the input read in other units, with ``position_scale =
+    1`` as a fix, and "set kp and kd to the drive's only if the log's units are right".)"""
+    c = config.controller
+    f = _common_factor(c, item)
+    ps = abs(float(getattr(getattr(config, "log", None), "position_scale", 1.0) or 1.0))
+    if f is None or ps == 1.0 or abs(f * ps - 1.0) > COMMON_FACTOR_TOLERANCE:
+        return None
+    return (f"both fitted gains are {_num(f, 4)} times the configured ones, 1 / [log] position_scale "
+            f"(position_scale = {ps:.6g}): the gains look given per unit of the file's position column (a drive's "
+            "gains per count), but [controller] kp and kd are per position unit after position_scale (input/pos): "
+            f"divide them by position_scale, kp = {c.kp / ps:.6g}, kd = {c.kd / ps:.6g}")
+
+
+def _unit_hint(log, config, item: _Law, common: str | None = None) -> str | None:
+    """Where both fitted gains are one common factor ``f`` times the configured ones, the likelier cause is a
+    column read in other units than the gains': the position (the grid check's counts or degrees,
+    :func:`servoid.sensing.encoder.position_unit`, named first where the record shows it) or the input.  The
+    message, or None."""
+    f = _common_factor(config.controller, item)
+    if f is None:
+        return None
     opts = getattr(config, "log", None)
     ps = float(getattr(opts, "position_scale", 1.0) or 1.0)
     us = float(getattr(opts, "input_scale", 1.0) or 1.0)
@@ -824,8 +848,11 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
             wrong.append(f'velocity_source = "{c.velocity_source}", reference_velocity = '
                          f"{str(c.reference_velocity).lower()}")
         check.explanation = "gains"
-        units = _unit_hint(log, config, item)
-        if units:
+        per_count = _gains_per_file_unit(config, item)
+        units = None if per_count else _unit_hint(log, config, item)
+        if per_count:
+            head = f"{head}; {per_count}"
+        elif units:
             check.explanation = "units"
             head = f"{head}; {units}"
         check.warning = (f"{head}; the logged input fits kp = {_num(item.fit_kp, 4)}, kd = {_num(item.fit_kd, 3)}"
