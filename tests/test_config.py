@@ -253,6 +253,20 @@ def test_parameters_and_regressor_of_different_lengths_blame_neither_theta():
         parse_config(raw)
 
 
+@pytest.mark.parametrize("section, key", [("identifier", "theta0"), ("simulation", "change_theta")])
+def test_a_parameter_list_one_short_names_the_parameters(section, key):
+    # a theta0 one entry short was "give 5 values" alone: not which value belongs to which parameter
+    raw = example_raw("paper-table1")
+    names = raw["plant"]["parameters"]
+    raw[section][key] = [1.0] * (len(names) - 1)
+    if key == "change_theta":
+        raw["simulation"]["change_time"] = 1.0
+    with pytest.raises(ConfigError, match=rf"{section}\.{key} = .*: give {len(names)} values, one per parameter "
+                                          rf"{re.escape(str(names))} in \[plant\] parameters' order "
+                                          rf"\(got {len(names) - 1}\)"):
+        parse_config(raw)
+
+
 def test_validate_refuses_a_parameter_the_plant_does_not_have():
     from servoid.validation import validate
 

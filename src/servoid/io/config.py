@@ -93,7 +93,7 @@ PARAMETER_LIMIT = SQUARE_LIMIT
 
 
 def _number_list(key: str, value, *, length: int | None = None, limit: float | None = None,
-                 why: str = "the prior P0 = 1e4 theta0^2") -> tuple:
+                 why: str = "the prior P0 = 1e4 theta0^2", names: tuple | None = None) -> tuple:
     if not isinstance(value, (list, tuple)):
         raise ConfigError(key, value, "give a list of numbers")
     out = []
@@ -105,7 +105,10 @@ def _number_list(key: str, value, *, length: int | None = None, limit: float | N
                                           f"precision ({why}); give the value in the record's units")
         out.append(float(v))
     if length is not None and len(out) != length:
-        raise ConfigError(key, value, f"give {length} values")
+        # a theta0 one entry short was told "give 5 values" only, not which parameter each value is
+        each = (f", one per parameter {list(names)} in [plant] parameters' order (got {len(out)})"
+                if names is not None else f" (got {len(out)})")
+        raise ConfigError(key, value, f"give {length} values{each}")
     return tuple(out)
 
 
@@ -388,7 +391,7 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
         _table_against_loop(reference, controller, sim, _section(raw, "reference"))
     if "change_theta" in sim:
         sim["change_theta"] = _number_list("simulation.change_theta", sim["change_theta"], length=plant.size,
-                                           limit=PARAMETER_LIMIT)
+                                           limit=PARAMETER_LIMIT, names=plant.parameters)
     simulation = _build(SimulationConfig, "simulation", sim)
     if isinstance(reference, SinesReference) and reference.frequencies:
         _sines_below_nyquist(reference, simulation.sample_time, "sample_time" in sim)
@@ -398,7 +401,8 @@ def parse_config(raw: dict, *, source: str = "<memory>") -> Config:
     if not isinstance(method, str) or method not in _REGISTRY:
         raise ConfigError("identifier.method", method, f"unknown method{did_you_mean(method, _REGISTRY)}; use one of "
                           f"{list(_REGISTRY)}")
-    theta0 = (_number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT)
+    theta0 = (_number_list("identifier.theta0", i.pop("theta0"), length=plant.size, limit=PARAMETER_LIMIT,
+                           names=plant.parameters)
               if "theta0" in i else None)
     w0 = (_number_list("identifier.initial_state", i.pop("initial_state"), length=2, limit=SQUARE_LIMIT,
                        why="the loop's energy and the RK4 stages") if "initial_state" in i else None)
