@@ -442,6 +442,31 @@ def test_a_configured_encoder_finer_than_the_record_is_named_with_its_ppr(record
     assert not any("times coarser" in w for w in servoid.identify(record, config(), "rls").warnings)
 
 
+def test_a_configured_encoder_coarser_than_the_record_is_named_with_its_counts():
+    """encoder_ppr = 1024 (a quadrature encoder's lines) on its 4096-count record: every change is a whole multiple
+    of a quarter step; the check names encoder_ppr = 4096 (it said "set encoder_ppr to the sensor's counts" without
+    the number: a user's geared joint), resolution = step / 4 without a ppr, and not a ratio it cannot tell."""
+    from servoid.sensing.encoder import grid_mismatch
+
+    step = 2 * math.pi / 4096
+    counts = np.rint(300 * np.sin(np.linspace(0, 20, 3000)) + 40 * np.sin(np.linspace(0, 170, 3000)))
+    x = step * counts
+    msg = grid_mismatch(x, 4 * step, encoder_ppr=1024)
+    assert "the sensor looks 4 times finer than configured; set [sensor] encoder_ppr = 4096 (4 x 1024" in msg, msg
+    assert f"set [sensor] resolution = {step:.10g} ({4 * step:.6g} / 4) or encoder_ppr = 4096" in grid_mismatch(
+        x, 4 * step)
+    assert grid_mismatch(counts * 1e-6, 4e-6).endswith("set [sensor] resolution = 1e-06 (4e-06 / 4)")    # a linear step
+    assert "encoder_ppr = 6144 (3 x 2048, the counts per revolution after quadrature)" in grid_mismatch(
+        x, 3 * step, encoder_ppr=2048)
+    # a sensor of 2 steps configured at 3: its changes sit on thirds of the step, but its own step is no whole
+    # fraction of the configured one; the generic fix
+    assert "times finer" not in grid_mismatch(2 * x, 3 * step, encoder_ppr=2048)
+    assert grid_mismatch(x, step, encoder_ppr=4096) is None
+    # changes that are no fraction of the step (a step of pi / 1000 on this encoder) keep the generic fix
+    other = grid_mismatch(x, math.pi / 1000)
+    assert "times finer" not in other and "resolution or encoder_ppr to the sensor's counts" in other, other
+
+
 def test_a_state_law_record_with_dropped_positions_is_consistent():
     # a review's record with 49 rows dropped by the logger (on_nan = "skip"): the central difference of the sample
     # before the gap read the dropped position as 0, and the check named velocity_source = "difference2" for a log

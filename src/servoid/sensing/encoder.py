@@ -256,6 +256,11 @@ def position_scale_fix(scale: float, why: str, in_memory: bool) -> str:
     return f"set [log] position_scale = {scale!r} ({why}), which converts the reference and the velocity columns too"
 
 
+#: The largest ratio of a configured step to a finer sensor's that :func:`grid_mismatch` names (a step given per
+#: line of a quadrature encoder is 4 counts; a ratio beyond this is more likely a position in other units).
+FINER_LIMIT = 16
+
+
 def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_scale: float = 1.0,
                   encoder_ppr: int = 0, in_memory: bool = False) -> str | None:
     """A warning when a record's positions do not sit on the configured sensor's grid, or None.
@@ -289,7 +294,10 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     -----
     A configured step finer than the sensor's (``encoder_ppr = 4096`` on a 1024-count encoder) puts every change on
     the grid: it is recognised by the changes being (nearly) all whole multiples of ``k > 1`` steps
-    (:func:`step_multiple`), and the warning names ``encoder_ppr = ppr / k`` (or ``resolution = k step``).
+    (:func:`step_multiple`), and the warning names ``encoder_ppr = ppr / k`` (or ``resolution = k step``).  A
+    configured step ``k`` (2 to :data:`FINER_LIMIT`) times coarser than the sensor's (``encoder_ppr = 1024``, a
+    quadrature encoder's lines, for its 4096 counts) is recognised by every change being a whole multiple of
+    ``step / k``, and named ``encoder_ppr = k ppr`` (or ``resolution = step / k``).
     """
     d = _steps(position, step, noise_std)
     if d is None:
@@ -319,6 +327,22 @@ def grid_mismatch(position, step: float, noise_std: float = 0.0, *, position_sca
     unit = position_unit(position, step, noise_std, position_scale=position_scale)
     if unit is not None:
         return message + f"{unit[1]}: " + position_scale_fix(unit[0], unit[2], in_memory)
+    # the step k times coarser than the sensor's: every change a whole multiple of step / k (a quadrature encoder's
+    # lines given as encoder_ppr, 1024 for its 4096 counts, k = 4); it was told to set encoder_ppr "to the sensor's
+    # counts" without the number
+    k = next((k for k in range(2, FINER_LIMIT + 1) if _whole_share(d * k / step) <= 0.01), None)
+    # ... and the sensor's step is step / k itself, not a multiple of it (changes of 2 steps on a configured 3 are on
+    # a 3/3 grid, but the sensor's is 2 steps: not a whole fraction of the configured one, so not named)
+    if k is not None and int(np.gcd.reduce(np.rint(d * k / step).astype(np.int64))) == 1:
+        if encoder_ppr:
+            fix = (f"set [sensor] encoder_ppr = {encoder_ppr * k} ({k} x {encoder_ppr}, the counts per revolution "
+                   "after quadrature" + (", four times a quadrature encoder's lines)" if k == 4 else ")"))
+        else:
+            ppr = 2 * math.pi * k / step        # a resolution of 2 pi / N: its encoder_ppr too
+            fix = (f"set [sensor] resolution = {step / k:.10g} ({step:.6g} / {k})"
+                   + (f" or encoder_ppr = {round(ppr)}" if abs(ppr - round(ppr)) < 1e-6 else ""))
+        return message + (f"every change is a whole multiple of 1/{k} of it: the sensor looks {k} times finer than "
+                          f"configured; {fix}")
     return message + ("set [sensor] resolution or encoder_ppr to the sensor's counts (after quadrature); if the "
                       "sensor adds noise to its counts (an interpolated or analogue encoder, a filtered position), set "
                       "[sensor] noise_std to that noise's standard deviation instead (the grid is then not checked, "
