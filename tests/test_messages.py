@@ -618,3 +618,21 @@ def test_an_estimate_held_at_theta0_by_its_prior_says_so(monkeypatch):
                           servoid.load_config(AXIS.replace("duration = 2.0", "duration = 5.0")
                                               .replace('uncertainty = "none"', 'uncertainty = "twins"\ntwins = 2')))
     assert not any("tenth of the way" in w for w in mm.warnings)
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_a_record_too_short_to_start_names_its_seconds_and_the_clock_unit(method):
+    # a 20 s ms-clock log read with time_scale = 1e-6 (taken for microseconds) is 0.02 s long: the run said only
+    # "the record (10001 samples) is shorter than the differentiator's warm-up; use ... a shorter window"
+    from conftest import example_raw
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 0.3
+    cfg = servoid.load_config(raw)
+    log = servoid.simulate(cfg)
+    fast = Log(t=log.t * 1e-3, position=log.position, reference=log.reference,
+               reference_velocity=log.reference_velocity * 1e3, input=log.input)
+    with pytest.raises(ServoidError, match=r"the identifier never started: the record \(301 samples, 0\.000301 s at a "
+                                           r"sample time of 1e-06 s\) is shorter .*; if the machine ran longer than "
+                                           r"that, the log's clock is read in another unit: check \[log\] time_scale"):
+        servoid.identify(fast, cfg, method)

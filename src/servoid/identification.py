@@ -259,13 +259,25 @@ def _never_started(est, log: Log, method: str, config: Config | None = None) -> 
     wait = getattr(stage, "warmup", 0) if isinstance(getattr(stage, "config", None), FilterConfig) else 0
     if wait and wait >= len(log):
         c = stage.config
-        return (f"the identifier never started: the record ({len(log)} samples, {len(log) * log.sample_time:.3g} s) "
+        return (f"the identifier never started: the record ({_span(log)}) "
                 f"is shorter than the start-up of {method}'s state-variable filter ({wait * log.sample_time:.3g} s "
                 f"for r1 = {c.r1:.4g}, r2 = {c.r2:.4g}); use a longer "
                 f"record, or a faster filter: give both identifier.{method}.r1 and r2 (r1 = 2 w, r2 = w^2 for "
-                f"a double pole at w rad/s; the start-up shrinks as 1 / w)")
-    return (f"the identifier never started: the record ({len(log)} samples) is shorter than the differentiator's "
-            f"warm-up; use a longer record or a shorter identifier.differentiator.window")
+                f"a double pole at w rad/s; the start-up shrinks as 1 / w)" + _CLOCK_HINT)
+    return (f"the identifier never started: the record ({_span(log)}) is shorter than the differentiator's "
+            f"warm-up; use a longer record or a shorter identifier.differentiator.window" + _CLOCK_HINT)
+
+
+#: The end of a "never started" message: a record far shorter than the machine ran is a clock read in another unit
+#: (a ms clock read with time_scale = 1e-6 made a 20 s record of 0.02 s, "shorter than the differentiator's
+#: warm-up" with a shorter window as the fix).
+_CLOCK_HINT = ("; if the machine ran longer than that, the log's clock is read in another unit: check [log] "
+               "time_scale (0.001 for a clock in ms, 1e-06 in us)")
+
+
+def _span(log) -> str:
+    """A record's length in a message: its samples, seconds and sample time."""
+    return f"{len(log)} samples, {len(log) * log.sample_time:.3g} s at a sample time of {log.sample_time:.3g} s"
 
 
 def _physical_std(config: Config, theta, std, covariance) -> dict | None:
@@ -941,8 +953,8 @@ def identify_streaming(log: Log, config: Config, method: str | None = None, *, c
     if start == 0 and not active.any():
         msg = _never_started(est, log, method, config)
         if "state-variable filter" not in msg and "refused" not in msg and not getattr(est, "diverged", ""):
-            msg = (f"the identifier never started: the record ({n} samples) is shorter than the differentiator's "
-                   "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]")
+            msg = (f"the identifier never started: the record ({_span(log)}) is shorter than the differentiator's "
+                   "warm-up, or every sample was skipped as faulty; use a longer record or check [faults]" + _CLOCK_HINT)
         raise ServoidError(msg)
     truth = config.truth_at(float(log.t[-1]))
     truth = None if truth is None else np.array(truth)
