@@ -355,3 +355,26 @@ def test_the_python_twins_add_floats_in_index_order_as_the_kernels_do():
              and node.args and isinstance(node.args[0], ast.GeneratorExp)
              and isinstance(node.args[0].elt, ast.BinOp) and isinstance(node.args[0].elt.op, ast.Mult)]
     assert calls == [], f"builtin sum() of products (compensated from Python 3.12 on, unlike the kernels' loops) at {calls}"
+
+
+@pytest.mark.parametrize("window, ok", [(0.004, False), (0.008, True)])
+def test_a_window_shorter_than_the_stencil_is_refused_naming_its_keys(window, ok):
+    # a 4-sample window (4 ms at 1 kHz, or the default 0.4 s at a 2 s sample time) failed inside the weights:
+    # "window_samples = 4: the window must span at least degree = 7 sample intervals", naming no key
+    from conftest import example_raw
+
+    from servoid.errors import ConfigError
+
+    raw = example_raw("servo-benchmark")
+    raw["simulation"]["duration"] = 0.3
+    raw["identifier"]["proposed-corrected"] = {"window": window}
+    cfg = parse_config(raw)
+    if ok:
+        est = build_estimator(cfg, cfg.simulation.sample_time, "proposed-corrected")
+        assert 2 * est.D == 8
+        return
+    with pytest.raises(ConfigError, match=r"identifier\.proposed-corrected\.window = 0\.004: the centred Jacobi window "
+                                          r"is 4 samples at the record's sample time 0\.001 s, fewer than the 7 .* at "
+                                          r"least 0\.008 s \(8 samples; for proposed on its default source, "
+                                          r"\[identifier\.differentiator\] window\)"):
+        build_estimator(cfg, cfg.simulation.sample_time, "proposed-corrected")

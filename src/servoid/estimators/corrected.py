@@ -127,8 +127,21 @@ class CorrectedConfig(ProposedConfig):
 
 
 def _half_window(config: CorrectedConfig, h: float) -> int:
-    """``D``: half the Jacobi window in whole samples (at least 2)."""
-    return max(int(round(config.window / (2.0 * h))), 2)
+    """``D``: half the Jacobi window in whole samples (at least 2), the window ``2 D`` samples at least the
+    interpolation stencil's degree (a ConfigError naming the window's keys where it is not: a 0.4 s window at a 2 s
+    sample time, or a 4 ms one at 1 kHz, failed inside the weights with "window_samples = 4: the window must span at
+    least degree = 7 sample intervals", naming no key)."""
+    half = max(int(round(config.window / (2.0 * h))), 2)
+    q = exactness_degree(2, config.N, 0.0, 2.0, 2.0)
+    if 2 * half < q:
+        need = 2 * math.ceil(q / 2)
+        raise ConfigError("identifier.proposed-corrected.window", config.window,
+                          f"the centred Jacobi window is {2 * half} samples at the record's sample time {h:.6g} s, "
+                          f"fewer than the {q} its interpolation (N = {config.N}) needs: give a window of at least "
+                          f"{need * h:.6g} s ({need} samples; for proposed on its default source, [identifier."
+                          f"differentiator] window), or a smaller [identifier.proposed-corrected] N; if the record's "
+                          "sample time is not the machine's, check [log] time_scale")
+    return half
 
 
 def _reseed_shadow(self, position: float = 0.0, velocity: float = 0.0) -> None:
