@@ -265,6 +265,14 @@ def test_a_parameter_list_one_short_names_the_parameters(section, key):
                                           rf"{re.escape(str(names))} in \[plant\] parameters' order "
                                           rf"\(got {len(names) - 1}\)"):
         parse_config(raw)
+    # none at all, and no true values (a recorded log): the same names
+    if section == "identifier":
+        raw[section].pop(key)
+        raw["plant"].pop("theta")
+        with pytest.raises(ConfigError, match=rf"identifier\.theta0 is missing: give initial estimates theta0 = "
+                                              rf"\[\.\.\.\], {len(names)} values, one per parameter "
+                                              rf"{re.escape(str(names))} in \[plant\] parameters' order"):
+            parse_config(raw).theta0()
 
 
 def test_validate_refuses_a_parameter_the_plant_does_not_have():

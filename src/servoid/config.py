@@ -88,7 +88,9 @@ class Config:
             return self.identifier.theta0
         if self.plant.theta is not None:
             return tuple(0.5 * v for v in self.plant.theta)
-        raise ConfigError("identifier.theta0", None, "give initial estimates theta0 = [...] (no true values to start from)")
+        names = list(self.plant.parameters)
+        raise ConfigError("identifier.theta0", None, f"give initial estimates theta0 = [...], {len(names)} values, one "
+                          f"per parameter {names} in [plant] parameters' order (no true values to start from)")
 
 
 def check_config(config, function: str) -> Config:
