@@ -112,6 +112,27 @@ def test_gains_given_per_count_beside_position_scale_name_the_gains_per_position
     assert c.explanation == "units" and "input_scale" in c.warning, c.warning
 
 
+def test_columns_of_different_axes_are_named_when_the_input_is_no_pd_law(record):
+    """A configuration copied for axis 2 of a drive tool's two-joint log with its reference and input left at axis 1:
+    the input is no PD law of the position, and the warning names the columns' axes (it named 'the input or position
+    column is not the loop's' among five causes)."""
+    other = dataclasses.replace(record, input=np.roll(record.input, 700))
+    raw = copy.deepcopy(AXIS)
+    cols = {"position": "ActPos2 [counts]", "reference": "SetPos1 [counts]", "input": "Cmd1 [A]",
+            "reference_velocity": "SetVel1"}
+    raw["log"] = cols
+    c = check(other, parse_config(raw))
+    assert not c.consistent and c.explanation == "not a PD law", c.warning
+    assert ("the [log] columns name different axes (position 'ActPos2 [counts]', reference 'SetPos1 [counts]', "
+            "reference_velocity 'SetVel1', input 'Cmd1 [A]'): map one axis's position, reference and input") in c.warning
+    # one axis's columns, or names without axis numbers: no such claim
+    for mapping in ({"position": "ActPos1 [counts]", "reference": "SetPos1 [counts]", "input": "Cmd1 [A]",
+                     "reference_velocity": "SetVel1"}, {"position": "qm", "reference": "qd", "input": "u"}):
+        raw["log"] = mapping
+        c = check(other, parse_config(raw))
+        assert c.explanation == "not a PD law" and "different axes" not in c.warning, c.warning
+
+
 def test_an_input_read_with_input_delay_is_checked_as_the_logged_command(record):
     """[log] input_delay delays the input column to the plant's input; the controller check compares the command
     (the column advanced back) with the law: consistent, as the same record read without the delay."""

@@ -70,6 +70,7 @@ import numpy as np
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
 from .derivatives.offline import zero_phase_lowpass
 from .estimators.registry import METHODS
+from .io.log import mixed_axes
 from .sensing.encoder import DEGREES_TOLERANCE, position_unit, quantize
 
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
@@ -886,6 +887,9 @@ def _controller_consistency(log, config, reference_velocity) -> ControllerCheck 
     item = min(laws, key=lambda i: i.fit_slow)
     item = item if FLOOR_MULTIPLE * item.fit_slow < conf.fit_slow else conf
     check.explanation = "not a PD law"
+    axes = mixed_axes(getattr(getattr(config, "log", None), "columns", None) or {})
+    if axes:
+        head = f"{head}; {axes}"
     check.warning = (f"{head}; no PD law of this form reproduces it: the best fit, kp = {_num(item.fit_kp, 4)}, "
                      f"kd = {_num(item.fit_kd, 3)} with velocity_source = \"{item.velocity_source}\", leaves "
                      f"{_pct(item.fit_slow)} below {_num(slow_cutoff_hz(h))} Hz (the position's uncertainty "

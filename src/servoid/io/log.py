@@ -34,7 +34,7 @@ from ..record import (
 )
 
 __all__ = ["Log", "LOG_COLUMNS", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "read_log_csv", "check_time", "DEFAULT_TIME_TOLERANCE",
-           "row_label", "check_log_file", "named_log", "read_csv_columns", "column_guess"]
+           "row_label", "check_log_file", "named_log", "read_csv_columns", "column_guess", "mixed_axes"]
 
 
 def check_log_file(path) -> Path:
@@ -507,6 +507,20 @@ def _axis_stem(name: str) -> str:
     """A column's name without its unit and its numbers, in lower case: ``ActPos2 [counts]`` and ``ActPos`` are both
     ``actpos`` (the columns of one signal of several axes)."""
     return re.sub(r"[\d_\s.:-]+", "", re.split(r"[\s\[\(/]", name.strip(), maxsplit=1)[0]).lower()
+
+
+def mixed_axes(columns: dict) -> str | None:
+    """Where the loop's mapped columns (``position``, ``reference``, ``input``, ``reference_velocity``) each carry one
+    number in their name and the numbers differ (``ActPos2`` beside ``Cmd1``: a configuration copied for another axis
+    with one column left), a message naming them; else None."""
+    named = {f: columns[f] for f in ("position", "reference", "reference_velocity", "input")
+             if isinstance(columns.get(f), str)}
+    numbers = {f: re.findall(r"\d+", re.split(r"[\s\[\(/]", name.strip(), maxsplit=1)[0]) for f, name in named.items()}
+    if len(named) < 2 or any(len(n) != 1 for n in numbers.values()) or len({n[0] for n in numbers.values()}) < 2:
+        return None
+    listed = ", ".join(f"{f} {name!r}" for f, name in named.items())
+    return (f"the [log] columns name different axes ({listed}): map one axis's position, reference and input "
+            "(a drive tool's log of several joints)")
 
 
 def _toml_string(text: str) -> str:
