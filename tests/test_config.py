@@ -123,6 +123,21 @@ def test_encoder_ppr_and_resolution_exclusive():
         parse_config(raw)
 
 
+def test_encoder_ppr_is_named_in_counts_after_quadrature():
+    # a quadrature encoder's data sheet gives 1024 ppr (lines) for its 4096 counts; the key, its error and the sweep's
+    # option said "pulses per revolution", which reads as the 1024
+    raw = example_raw("servo-benchmark")
+    raw["sensor"]["encoder_ppr"] = 1024.5
+    with pytest.raises(ConfigError, match=r"sensor\.encoder_ppr = 1024\.5: give a whole number of counts per revolution "
+                                          r"after quadrature \(>= 0, 0 = ideal; 4096 for an encoder of 1024 lines\)"):
+        parse_config(raw)
+    from servoid.cli import build_parser
+
+    sweep = next(a for a in build_parser()._subparsers._group_actions[0].choices["sweep"]._actions
+                 if "--encoder-ppr" in a.option_strings)
+    assert "counts per revolution after quadrature" in sweep.help and "pulses" not in sweep.help
+
+
 @pytest.mark.parametrize("gain, value", [("mu3", 0.0), ("lam", 1.5), ("lam", 0.0), ("T", -1.0)])
 def test_bad_identifier_gains(gain, value):
     raw = example_raw("servo-benchmark")

@@ -959,8 +959,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=100, help="trials per cell of the grid (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of every trial's random generator (default 0)")
     p.add_argument("--noise-std", default=None, help="comma-separated noise levels (default: the config's)")
-    p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions in pulses per revolution, "
-                   "a step of 2 pi / ppr rad (default: the config's)")
+    p.add_argument("--encoder-ppr", default=None, help="comma-separated encoder resolutions in counts per revolution "
+                   "after quadrature (4096 for 1024 lines), a step of 2 pi / ppr rad (default: the config's)")
     p.add_argument("--resolution", default=None, help="comma-separated sensor steps in the position's units, e.g. metres "
                    "for a linear axis (instead of --encoder-ppr)")
     p.add_argument("--perturb", type=float, default=0.0, help="relative std of the true parameters (default 0); each factor 1 + P z is drawn inside (0, 2), so "

@@ -72,7 +72,8 @@ class SensorConfig:
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not (math.isfinite(r) and r >= 0):
             raise ConfigError("sensor.resolution", r, "give the quantization step (>= 0, 0 = ideal)")
         if isinstance(ppr, bool) or not isinstance(ppr, int) or ppr < 0:
-            raise ConfigError("sensor.encoder_ppr", ppr, "give a whole number of pulses per revolution (>= 0, 0 = ideal)")
+            raise ConfigError("sensor.encoder_ppr", ppr, "give a whole number of counts per revolution after "
+                                                     "quadrature (>= 0, 0 = ideal; 4096 for an encoder of 1024 lines)")
         if r > 0 and ppr > 0:
             raise ConfigError("sensor", {"resolution": r, "encoder_ppr": ppr}, "give either resolution or encoder_ppr, not both")
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not (math.isfinite(s) and s >= 0):
