@@ -142,6 +142,10 @@ def test_columns_equal_the_kernel_to_the_last_bit_for_every_power(rng):
     ("-tanh(50 velocity)", "a coefficient or a scale multiplies with '*' (50*velocity)"),
     ("-2sin(position)", "a coefficient or a scale multiplies with '*'"),
     ("-tanh(velocity/0.02)", "a scale is a factor: write velocity/0.02 as 50*velocity"),
+    # a gear's scale written as a division was told the example above, not its own factor
+    ("-sin(position/50)", "a scale is a factor: write position/50 as 0.02*position"),
+    ("-tanh(velocity/4e-3)", "a scale is a factor: write velocity/4e-3 as 250*velocity"),
+    ("-sin(position/0)", "a scale is a factor: write velocity/0.02 as 50*velocity"),
     ("-2*-velocity", "a term has one sign, in front"),
     # a product's function read the same way: a signed signal or an offset inside it was told to put the coefficient
     # first; an exponent's sign is no offset

@@ -24,6 +24,7 @@ Examples: ``-velocity``, ``input``, ``-sin(position)``, ``-tanh(20*velocity)``,
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -168,7 +169,13 @@ def _term_hint(src: str) -> str:
     if re.search(rf"(?<![\w.]){_NUMBER}(?=[A-Za-z_(])", src.replace("e+", "").replace("e-", "")):
         hints.append("a coefficient or a scale multiplies with '*' (50*velocity)")
     if "/" in src:
-        hints.append("a scale is a factor: write velocity/0.02 as 50*velocity")
+        # the term's own division turned into its factor (a gear's scale, sin(position/50)): it was told the example
+        # velocity/0.02 whatever the term held
+        div = re.search(rf"(?<![\w.])({'|'.join(SIGNALS)})/({_NUMBER})(?![\w.])", src)
+        value = float(div[2]) if div else 0.0
+        mine = (f"write {div[1]}/{div[2]} as {1.0 / value:.12g}*{div[1]}"
+                if value != 0.0 and math.isfinite(1.0 / value) else "write velocity/0.02 as 50*velocity")
+        hints.append(f"a scale is a factor: {mine}")
     if "|" in src:
         bars = re.search(r"\|([^|]*)\|", src)
         inner = bars[1] if bars and bars[1] else "velocity"
