@@ -153,6 +153,25 @@ def test_repeated_time_stamps_are_counted_with_their_rows(tmp_path):
         read_log(_log_csv(tmp_path / "dups.csv", t[idx]))
 
 
+def test_rows_written_twice_are_named_as_copies_with_their_file_lines(tmp_path):
+    """A drive tool that writes whole rows twice: the message left the user to compare each repeat with the row above
+    it, and gave the file's lines of the first only.  Repeats whose values differ keep the repair message."""
+    t = np.arange(1000) * 1e-3
+    x = np.sin(np.arange(1000) * 0.01)
+    idx = np.r_[0:300, 299, 300:600, 599, 600:900, 899, 900:1000]
+    with pytest.raises(LogError, match=r"a repeated time stamp, 3 in all \(data rows 300, 601 and 902, file lines 302, "
+                                       r"603, 904\), each row an exact copy of the one above it \(a logger that wrote "
+                                       r"it twice\): delete those rows"):
+        read_log(_log_csv(tmp_path / "copies.csv", t[idx], x[idx]))
+    with pytest.raises(LogError, match=r"data row 300, file line 302: .*a repeated time stamp, the row an exact copy of "
+                                       r"the one above it .*: delete it"):
+        read_log(_log_csv(tmp_path / "copy.csv", t[idx[:400]], x[idx[:400]]))
+    moved = x[idx].copy()
+    moved[601] += 1e-3                                   # one of the three is no copy: its time is wrong
+    with pytest.raises(LogError, match=r"3 in all \(data rows 300, 601 and 902\): if a row repeats the previous one"):
+        read_log(_log_csv(tmp_path / "mixed.csv", t[idx], moved))
+
+
 def test_a_logger_restart_is_named_with_the_row_to_split_at(tmp_path):
     """The time reset to 0 mid-file (a logger restarted): "sort the log by time" would interleave two records."""
     t = np.arange(400) * 1e-3

@@ -129,7 +129,8 @@ JITTER_HINT = 0.25
 CLOCK_COUNTER_BITS = (16, 32)
 
 
-def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_scale: float = 1.0) -> str:
+def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_scale: float = 1.0,
+                   copies=None) -> str:
     """What a time axis that does not increase at row ``i`` looks like, and its fix: a repeated stamp, a file's first
     data row that is not a sample (a row of channel numbers under the header), a clock counter that wraps (the time jumps back by a 16- or 32-bit counter's period, in the file's clock unit, less one
     step), a restart of the logger (the time jumps back by many steps and increases from there: two records in one
@@ -146,9 +147,21 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_sc
             # first only, and the log was repaired and read again once per repeat
             shown = [str(int(k)) for k in same[:5]]
             rows = (", ".join(shown[:-1]) + " and " + shown[-1]) if same.size <= 5 else ", ".join(shown) + ", ..."
+            if copies is not None and bool(np.all(copies()[same])):
+                # every repeat a whole row written twice (a drive tool's buffer boundary): it was left to the user to
+                # compare them, and the file's lines to delete were not given
+                lines = ("" if header_lines is None else
+                         ", file lines " + ", ".join(str(int(k) + int(header_lines) + 1) for k in same[:5])
+                         + (", ..." if same.size > 5 else ""))
+                return (f"a repeated time stamp, {same.size} in all (data rows {rows}{lines}), each row an exact copy "
+                        "of the one above it (a logger that wrote it twice): delete those rows (no [log] key drops "
+                        "them)")
             return (f"a repeated time stamp, {same.size} in all (data rows {rows}): if a row repeats the previous one, "
                     "remove it; if its values differ, its time is wrong: repair it (do not sort: the rows' order is "
                     "the record's)")
+        if copies is not None and bool(np.all(copies()[same])):
+            return ("a repeated time stamp, the row an exact copy of the one above it (a logger that wrote it twice): "
+                    "delete it (no [log] key drops it)")
         return ("a repeated time stamp: if the row repeats the previous one, remove it; if its values differ, its time "
                 "is wrong: repair it (do not sort: the rows' order is the record's)")
     increases = after.size and np.all(after > 0)
@@ -177,7 +190,7 @@ def _backwards_fix(t: np.ndarray, i: int, header_lines: int | None, file_time_sc
 
 def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT_TIME_TOLERANCE,
                header_lines: int | None = None, file_time_scale: float = 1.0, gaps: bool = False,
-               in_memory: bool = False) -> float:
+               in_memory: bool = False, copies=None) -> float:
     """Check a time axis and return its sample time.
 
     Raises :class:`LogError` naming the first bad row (:func:`row_label`) when ``t`` is not
@@ -202,6 +215,9 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
     in_memory : bool
         The axis of a :class:`Log` built from arrays: the fixes name its arguments (``time_tolerance=``,
         ``nan_columns=``), not the ``[log]`` keys that read a file.
+    copies : callable, optional
+        ``copies()``: per row, whether it equals the row above in every column (a row written twice), asked for only
+        where stamps repeat: repeated stamps that are all copies are named so, with the file's lines to delete.
     """
     t = np.asarray(t, dtype=float)
 
@@ -234,7 +250,7 @@ def check_time(t: np.ndarray, *, column: str = "'t'", tolerance: float = DEFAULT
         raise LogError(
             f"column {column}, {row_label(i, header_lines)}: time {float(t[i]):.10g} does not increase "
             f"(previous {float(t[i - 1]):.10g}){raw(float(t[i]), float(t[i - 1]))}; "
-            + _backwards_fix(t, i, header_lines, file_time_scale)
+            + _backwards_fix(t, i, header_lines, file_time_scale, copies)
         )
     h = float(np.median(dt))
     dev = np.abs(dt - h) / h
@@ -377,9 +393,20 @@ class Log:
         self._check_columns()
         self.sample_time = check_time(self.t, tolerance=self.time_tolerance, header_lines=self.header_lines,
                                       file_time_scale=self.file_time_scale, column=self._label("t"), gaps=skip,
-                                      in_memory=self.in_memory)
+                                      in_memory=self.in_memory, copies=self._copies)
         if skip:
             self._fill_dropouts()
+
+    def _copies(self) -> np.ndarray:
+        """Per row, whether every column equals the row above's (row 0: False)."""
+        same = np.ones(len(self.t), dtype=bool)
+        same[:1] = False
+        for name in LOG_COLUMNS:
+            col = getattr(self, name)
+            if col is not None:
+                col = np.asarray(col)
+                same[1:] &= col[1:] == col[:-1]
+        return same
 
     @property
     def in_memory(self) -> bool:
