@@ -123,14 +123,14 @@ def test_columns_of_different_axes_are_named_when_the_input_is_no_pd_law(record)
     raw["log"] = cols
     c = check(other, parse_config(raw))
     assert not c.consistent and c.explanation == "not a PD law", c.warning
-    assert ("the [log] columns name different axes (position 'ActPos2 [counts]', reference 'SetPos1 [counts]', "
+    assert ("the [log] columns look like different axes' (position 'ActPos2 [counts]', reference 'SetPos1 [counts]', "
             "reference_velocity 'SetVel1', input 'Cmd1 [A]'): map one axis's position, reference and input") in c.warning
     # one axis's columns, or names without axis numbers: no such claim
     for mapping in ({"position": "ActPos1 [counts]", "reference": "SetPos1 [counts]", "input": "Cmd1 [A]",
                      "reference_velocity": "SetVel1"}, {"position": "qm", "reference": "qd", "input": "u"}):
         raw["log"] = mapping
         c = check(other, parse_config(raw))
-        assert c.explanation == "not a PD law" and "different axes" not in c.warning, c.warning
+        assert c.explanation == "not a PD law" and "different axes'" not in c.warning, c.warning
 
 
 def test_an_input_read_with_input_delay_is_checked_as_the_logged_command(record):

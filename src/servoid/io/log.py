@@ -519,7 +519,7 @@ def mixed_axes(columns: dict) -> str | None:
     if len(named) < 2 or any(len(n) != 1 for n in numbers.values()) or len({n[0] for n in numbers.values()}) < 2:
         return None
     listed = ", ".join(f"{f} {name!r}" for f, name in named.items())
-    return (f"the [log] columns name different axes ({listed}): map one axis's position, reference and input "
+    return (f"the [log] columns look like different axes' ({listed}): map one axis's position, reference and input "
             "(a drive tool's log of several joints)")
 
 
