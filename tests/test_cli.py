@@ -484,3 +484,23 @@ def test_identify_of_a_long_record_names_its_stages_on_stderr(tmp_path, config, 
     monkeypatch.setattr(cli, "PROGRESS_SAMPLES", 10**6)
     assert main(["identify", str(log), "-c", str(config)]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_simulate_onto_a_full_disk_names_the_output_and_leaves_no_file(tmp_path, config, capsys, monkeypatch):
+    import errno
+    import io
+
+    import servoid.record
+
+    class Full(io.TextIOWrapper):
+        def write(self, text):
+            super().write(text[: len(text) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")      # as the kernel's: no file name
+
+    monkeypatch.setattr(servoid.record, "open", lambda path, mode, **kw: Full(io.FileIO(path, mode), **kw),
+                        raising=False)
+    log = tmp_path / "log.csv"
+    assert main(["simulate", str(config), "-o", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert f"No space left on device ({log})" in err and "(output)" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.toml"]

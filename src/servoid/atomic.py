@@ -123,10 +123,16 @@ class atomic_path:
 
     The target is checked with :func:`check_output` on entry.  On failure (an exception in the
     block, or the rename itself) the temporary file is removed, and an :class:`OSError` names
-    ``path``, not the temporary file.
+    ``path``, not the temporary file.  So does one that names no file: a write to the temporary
+    file that failed (the disk full, a quota, an I/O error) raises an :class:`OSError` without a
+    file name, and ``servoid simulate -o`` on a full disk said "No space left on device (output)".
+    A member of :class:`atomic_paths` (``claim_unnamed=False``) leaves such an error as it is: its
+    block writes several files, and one without a name may be any of them (each member's own
+    writes go through :func:`atomic_write_bytes`, which names it).
     """
 
-    def __init__(self, path, *, overwrite: bool = True):
+    def __init__(self, path, *, overwrite: bool = True, claim_unnamed: bool = True):
+        self.claim_unnamed = claim_unnamed
         self.path = check_output(path, overwrite=overwrite)
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -158,7 +164,8 @@ class atomic_path:
                 raise
             return False
         self.tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) == str(self.tmp):
+        if isinstance(exc, OSError) and (str(exc.filename) == str(self.tmp) if exc.filename is not None
+                                         else self.claim_unnamed and exc.errno is not None):
             raise _named(exc, self.path) from None
         return False
 
@@ -237,7 +244,7 @@ class atomic_paths:
         # one target given twice got two temporary files, renamed in turn: the last, empty one replaced the written
         # one (servoid validate --json x --plot x left x empty)
         check_distinct_outputs(paths)
-        self._items = [atomic_path(p, overwrite=overwrite) for p in paths]
+        self._items = [atomic_path(p, overwrite=overwrite, claim_unnamed=False) for p in paths]
         self._stack = contextlib.ExitStack()
 
     def __enter__(self) -> list[Path]:
