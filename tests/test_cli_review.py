@@ -419,3 +419,25 @@ def test_simulate_warns_when_the_sensor_is_coarse_against_the_motion(tmp_path, c
     cfg.write_text(SHORT.replace("encoder_ppr = 20000", "encoder_ppr = 2000"))
     assert main(["simulate", str(cfg), "-o", str(tmp_path / "log2.csv")]) == 0
     assert "warning" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command, study", [
+    (["zoo", "--plants", "1", "--out", "OUT"], "servoid.experiments.zoo.run_zoo"),
+    (["load-change", "--plants", "0", "--out", "OUT"], "servoid.experiments.load_change.run_load_change"),
+    (["reproduce", "--quick", "--out", "OUT"], "servoid.experiments.report.run_paper_study"),
+    (["bench", "--trials", "1", "--json", "OUT/bench.json"], "servoid.experiments.bench.run_bench"),
+])
+def test_every_study_names_an_unwritable_output_folder_before_it_runs(tmp_path, monkeypatch, capsys, command, study):
+    # a read-only --out: zoo, load-change, reproduce (94 s --quick) and bench --json (190 s) ran the whole study,
+    # then failed writing, where sweep and tune refused at once
+    def never(*a, **k):
+        raise AssertionError("the study ran before its output folder was checked")
+
+    monkeypatch.setattr(study, never)
+    monkeypatch.setattr("servoid.atomic.tempfile.mkstemp", lambda *a, **k: (_ for _ in ()).throw(
+        OSError(30, "Read-only file system")))
+    out = tmp_path / "ro" / "x"
+    assert main([str(out) + a[3:] if a.startswith("OUT") else a for a in command]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be written (Read-only file system)" in err and str(out) in err
+    assert not (tmp_path / "ro").exists()

@@ -381,7 +381,7 @@ def _cmd_reproduce(args) -> int:
 def _cmd_bench(args) -> int:
     from .experiments.bench import run_bench
 
-    _check_new(args.json, args.force)
+    _check_new(args.json, args.force, "--json")
     run_bench(trials=args.trials, cores=args.cores, json_path=args.json, readme=args.update_readme,
               progress=_stderr(args))
     return 0
@@ -599,6 +599,8 @@ def _cmd_zoo(args) -> int:
     if args.out:
         for f in ZOO_FILES:
             _check_new(str(Path(args.out) / f), args.force)
+        # named before the plants run (a read-only --out ran the whole zoo, then failed writing)
+        ensure_writable_dir(args.out, option="--out")
     bar = Progress(args.plants, "zoo", unit="plants", stream=_stderr(args))
     try:
         res = run_zoo(plants=args.plants, seed=args.seed, methods=methods, cores=args.cores, dask=args.dask,
@@ -635,6 +637,7 @@ def _cmd_load_change(args) -> int:
     if args.out:
         for f in LOAD_CHANGE_FILES:
             _check_new(str(Path(args.out) / f), args.force)
+        ensure_writable_dir(args.out, option="--out")
     bar = Progress(args.plants + 1, "load-change", unit="plants", stream=_stderr(args))
     try:
         res = run_load_change(plants=args.plants, seed=args.seed, methods=methods, factor=args.factor,

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..atomic import atomic_paths, atomic_write_text, check_output, check_output_dir
+from ..atomic import atomic_paths, atomic_write_text, check_output, check_output_dir, ensure_writable_dir
 from ..errors import ServoidError
 from ..estimators.registry import display_label
 from ..plotting.paper import figure_accuracy, figure_eigenvalues, figure_emps, figure_estimates, figure_omega1
@@ -307,8 +307,8 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
               progress=None) -> PaperStudy:
     """Run every study and write the report into ``out``.
 
-    ``force=False`` refuses (before any work) when ``out`` already holds one of the report's files;
-    ``progress`` is a stream (e.g. ``sys.stderr``) for progress lines, or None.
+    ``force=False`` refuses (before any work) when ``out`` already holds one of the report's files, and a folder
+    ``out`` that cannot be written is refused before any work too; ``progress`` is a stream (e.g. ``sys.stderr``) for progress lines, or None.
     """
     check_output_dir(out, option="--out")
     for p in report_outputs(out):
@@ -320,6 +320,8 @@ def reproduce(out, *, quick: bool = False, cores: int | None = None, readme=None
             if p.exists():
                 raise ServoidError(f"output {str(p)!r} exists; pass --force to overwrite the report in {str(out)!r} "
                                    "or choose another --out")
+    # a folder that cannot be written is named before the studies run (a read-only --out ran them all, then failed)
+    ensure_writable_dir(out, option="--out")
     t0 = time.perf_counter()
     plants, span = (8, (10.0, 10.0)) if quick else (48, (20.0, 30.0))
     # one step per zoo plant: the zoo, the longest stage (about 130 of 200 s), was one step, silent to the end
