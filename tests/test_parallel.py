@@ -184,3 +184,37 @@ def test_a_worker_killed_mid_run_is_said_in_words_with_the_fix():
     # a traceback ending in "BrokenProcessPool: A process in the process pool was terminated abruptly"
     with pytest.raises(ServoidError, match=r"a worker process ended abruptly .* \(--cores 1\)"):
         list(parallel_map(_killed_at_two, range(4), cores=2))
+
+
+def test_a_ctrl_c_while_the_local_dask_cluster_starts_closes_the_cluster():
+    # raised inside LocalCluster(...), the interrupt left a half-built cluster to Dask's exit handler, whose close
+    # ended "servoid sweep --dask local" in a traceback (AssertionError: Status.init) after "servoid: interrupted"
+    import signal
+    import threading
+    import types
+
+    from servoid.parallel import _dask_map
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+    closed = []
+
+    class LocalCluster:
+        def __init__(self, **kwargs):
+            os.kill(os.getpid(), signal.SIGINT)         # Ctrl-C while the workers start
+            self.up = True                              # the rest of the start-up
+
+        def close(self):
+            closed.append(self.up)
+
+    def client(*a, **k):
+        raise AssertionError("the jobs were handed to the cluster after the interrupt")
+
+    fake = types.SimpleNamespace(LocalCluster=LocalCluster, Client=client)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            next(_dask_map(abs, [1, 2], 2, "local", fake))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert closed == [True]

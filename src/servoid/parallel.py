@@ -18,7 +18,9 @@ record 7-11 % faster with one BLAS thread than with two.
 Ending: an interrupt in the caller (Ctrl-C; SIGTERM, which the command line hands on as one), a job's error or a
 loop that stops consuming ends the local workers at once (the jobs they run included); workers ignore SIGINT (the
 caller decides), take SIGTERM's default action, and on Linux end with a caller killed outright.  A worker killed
-mid-run is a :class:`~servoid.errors.ServoidError` that says so and how to avoid it.
+mid-run is a :class:`~servoid.errors.ServoidError` that says so and how to avoid it.  A local Dask cluster
+(``--dask local``) interrupted while it starts is closed once it is up (a second or two), before the interrupt is
+raised.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import signal
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
+from .atomic import signals_deferred
 from .errors import ServoidError
 from .extras import require
 
@@ -176,9 +179,15 @@ def _pool_map(fn, jobs, cores):
 
 
 def _dask_map(fn, jobs, cores, dask, distributed):
-    cluster = distributed.LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
-                                       dashboard_address=None) if dask == "local" else None
+    cluster = None
     try:
+        if dask == "local":
+            # a Ctrl-C (or SIGTERM) while the cluster starts waits for it to be up, then ends it here: raised inside
+            # the constructor, it left a half-built cluster to Dask's exit handler, whose close failed in a traceback
+            # (AssertionError: Status.init) after "servoid: interrupted"
+            with signals_deferred():
+                cluster = distributed.LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
+                                                   dashboard_address=None)
         try:
             client = distributed.Client(cluster if cluster is not None else dask)
         except OSError as exc:
