@@ -245,3 +245,19 @@ def test_update_without_a_reference_velocity(cfg, log, make):
     ident = getattr(servoid, make)(c, lg.sample_time, "matched")
     theta = np.array([ident.update(lg.position[k], lg.input[k], lg.reference[k], None) for k in range(len(lg))])
     np.testing.assert_array_equal(theta, servoid.identify(lg, c, "matched").history.theta)
+
+
+@pytest.mark.parametrize("make", ["OnlineIdentifier", "guarded_identifier"])
+@pytest.mark.parametrize("method", ["rls", "proposed"])
+@pytest.mark.parametrize("name", ["position", "input", "reference"])
+def test_a_none_sample_value_is_named_and_leaves_the_identifier_as_it_was(cfg, log, make, method, name):
+    # before: a None input stopped the proposed kernel with numba's TypingError, a None position raised "must be real
+    # number, not NoneType", and rls took a None reference without a word
+    ident, clean = (getattr(servoid, make)(cfg, log.sample_time, method) for _ in range(2))
+    for k in range(300):
+        sample = (log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+        if k == 150:
+            bad = dict(zip(("position", "input", "reference", "reference_velocity"), sample), **{name: None})
+            with pytest.raises(TypeError, match=f"update: {name} = None: give one sample's value, a real number"):
+                ident.update(**bad)
+        np.testing.assert_array_equal(ident.update(*sample), clean.update(*sample))

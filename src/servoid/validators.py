@@ -112,8 +112,10 @@ def readonly(a) -> np.ndarray:
 def sample_floats(who: str, **values) -> tuple:
     """One sample's values given to ``who``'s ``update`` as Python floats: numpy scalars of any real type (float32
     from a logger, integer encoder counts), 0-d arrays and ints read as float (the kernels were compiled once more for
-    each other type they met, and a 0-d array stopped them with numba's typing error); ``None`` stays None.  Anything
-    else is :func:`sample_values`' error; finiteness is the caller's to check.
+    each other type they met, and a 0-d array stopped them with numba's typing error).  ``None`` is a TypeError naming
+    the argument (the caller has replaced a reference velocity of None before; a None input stopped the proposed
+    kernel with numba's typing error, and rls took a None reference without a word).  Anything else is
+    :func:`sample_values`' error; finiteness is the caller's to check.
 
     Parameters
     ----------
@@ -124,9 +126,13 @@ def sample_floats(who: str, **values) -> tuple:
     """
     out = []
     for name, v in values.items():
-        if v is None or isinstance(v, float):
+        if isinstance(v, float):
             out.append(v)
             continue
+        if v is None:
+            raise TypeError(f"{who}: {name} = None: give one sample's value, a real number (a dropped position: NaN, "
+                            "to servoid.guarded_identifier; only reference_velocity may be None, where the controller "
+                            "does not feed it forward)")
         if isinstance(v, np.ndarray) and v.ndim == 0:
             v = v[()]
         if not is_real(v):
