@@ -261,3 +261,28 @@ def test_a_none_sample_value_is_named_and_leaves_the_identifier_as_it_was(cfg, l
             with pytest.raises(TypeError, match=f"update: {name} = None: give one sample's value, a real number"):
                 ident.update(**bad)
         np.testing.assert_array_equal(ident.update(*sample), clean.update(*sample))
+
+
+@pytest.mark.parametrize("make", ["OnlineIdentifier", "guarded_identifier"])
+@pytest.mark.parametrize("method", ["proposed", "proposed-corrected", "rls", "kalman"])
+def test_warm_up_leaves_the_identifier_as_a_new_one(cfg, log, make, method):
+    # the documented way to load the compiled kernels before the machine starts (the first update compiled them:
+    # 9-38 s on a fresh install); a run after it is a new identifier's run, to the last bit
+    warm, fresh = (getattr(servoid, make)(cfg, log.sample_time, method) for _ in range(2))
+    est = (warm.online if make == "guarded_identifier" else warm).estimator
+    updated, step = [], est.update
+
+    def spy(*sample):
+        out = step(*sample)
+        updated.append(not np.isnan(est.error))
+        return out
+
+    est.update = spy
+    warm.warm_up()
+    del est.update
+    # it ran the estimator's own update, the kernel a real run calls (rls's waits out its filter: it compiled on the
+    # machine's first samples after a warm-up of the derivative source's memory)
+    assert sum(updated) >= 50
+    for k in range(1500):
+        sample = (log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+        np.testing.assert_array_equal(warm.update(*sample), fresh.update(*sample))

@@ -398,6 +398,11 @@ class _NoDerivatives:
         return float("nan"), float("nan")
 
 
+#: The synthetic samples :meth:`OnlineIdentifier.warm_up` runs at most past the start-up, waiting for its estimator's
+#: first updates (100 s at 1 kHz, half a second compiled).
+WARM_UP_LIMIT = 100_000
+
+
 class OnlineIdentifier:
     """Differentiator plus estimator, one sample at a time (O(1) memory).
 
@@ -465,6 +470,27 @@ class OnlineIdentifier:
         """Back to the start: the initial estimates, the derivative source's and the estimator's memory cleared."""
         self.differentiator.reset()
         self.estimator.reset()
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels before the machine starts, then :meth:`reset`.
+
+        The first :meth:`update` compiles (or loads from numba's cache) every kernel it calls: 9-38 s on a fresh
+        install (once: numba caches them on disk), 15-40 ms from the cache, where the next calls take a few
+        microseconds.  This runs the identifier over synthetic samples past its start-up (the derivative source's or
+        the estimator's own memory, plus 50 samples, and on until its estimator has updated on 50 samples, or its
+        estimation system has left the synthetic plant: rls's first update waits out its state-variable filter, 1.4 s
+        on the servo benchmark, and compiled then) and resets it: its state is then a new identifier's, and a run after it gives what a run without it gives, to
+        the last bit.
+        """
+        start = int(max(getattr(self.differentiator, "memory", 0), getattr(self.estimator, "memory", 0))) + 50
+        updates = 0
+        for k in range(start + WARM_UP_LIMIT):
+            s = math.sin(0.01 * k)
+            self.update(s, s, s, 0.0)
+            updates += not math.isnan(self.estimator.error)
+            if k >= start and (updates >= 50 or self.estimator.diverged):
+                break
+        self.reset()
 
     def update(self, position: float, input: float, reference: float, reference_velocity: float) -> np.ndarray:
         """Take one sample (the measured position, the input applied, the reference and its velocity, all finite)

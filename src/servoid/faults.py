@@ -164,6 +164,12 @@ class FaultGuard:
         self.events = []
         self.stopped = ""
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels before the machine starts (the identifier's
+        :meth:`~servoid.identification.OnlineIdentifier.warm_up`), then :meth:`reset`."""
+        self.online.warm_up()
+        self.reset()
+
     @property
     def theta(self):
         """The current estimates: the estimator's live array (copy it to keep it)."""
