@@ -1469,3 +1469,29 @@ def test_a_session_gives_the_physical_parameters_their_std(bench):
     want = cfg.physical.to_physical_std(res.theta, res.std, cfg.plant.parameters, cfg.plant.phi)
     assert res.physical_std == want and all(math.isfinite(v) and v > 0 for v in want.values())
     assert "no std" not in res.table() and "(std " in res.table()
+
+
+def test_the_warm_up_runs_the_estimators_first_updates(monkeypatch):
+    # rls waits out its state-variable filter before its first update (1.4 s on the servo benchmark): the warm-up of
+    # the derivative source's memory stopped before it, and the update's kernel compiled on the link's 1382nd sample
+    from servoid.live import session as live_session
+
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    updated = []
+
+    def spied(*args, **kw):
+        guard = servoid.guarded_identifier(*args, **kw)
+        est = guard.online.estimator
+        step = est.update
+
+        def spy(*sample):
+            out = step(*sample)
+            updated.append(not math.isnan(est.error))
+            return out
+
+        est.update = spy
+        return guard
+
+    monkeypatch.setattr(live_session, "guarded_identifier", spied)
+    live_session.warm_up(cfg, "rls", 0.001)
+    assert sum(updated) >= 50

@@ -132,12 +132,8 @@ def warm_up(config: Config, method: str, sample_time: float, *, stop=None) -> No
     by the caller)."""
     stop = stop or (lambda: False)
     guard = guarded_identifier(config, sample_time, method)
-    n = int(guard.online.differentiator.memory) + 50
-    for k in range(n):
-        s = math.sin(0.01 * k)
-        guard.update(s, s, s, 0.0)
-        if stop():
-            return
+    # past the estimator's first updates (rls's wait out its filter: they compiled on the link's 1382nd sample)
+    guard.warm_up()
     if stop():
         return
     # the record's checks (at the first GRID_SAMPLES samples) import their filters (a second): do it now too
