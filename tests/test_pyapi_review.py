@@ -286,3 +286,23 @@ def test_warm_up_leaves_the_identifier_as_a_new_one(cfg, log, make, method):
     for k in range(1500):
         sample = (log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
         np.testing.assert_array_equal(warm.update(*sample), fresh.update(*sample))
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_an_identifier_pickled_mid_run_or_fed_from_another_thread_goes_on_as_the_same(cfg, log, method):
+    # what docs/live.md tells a user embedding the identifier in a loop of their own: its state survives a restart
+    # as a pickle, and it may be built in one thread and fed in another (one thread at a time)
+    import pickle
+    import threading
+
+    rows = list(zip(log.position, log.input, log.reference, log.reference_velocity))[:1200]
+    ident = servoid.guarded_identifier(cfg, log.sample_time, method)
+    for row in rows[:600]:
+        ident.update(*row)
+    again = pickle.loads(pickle.dumps(ident))
+    ours, theirs = [ident.update(*row) for row in rows[600:]], []
+    worker = threading.Thread(target=lambda: theirs.extend(again.update(*row) for row in rows[600:]))
+    worker.start()
+    worker.join()
+    np.testing.assert_array_equal(theirs, ours)
+    assert again.counts == ident.counts
