@@ -306,3 +306,24 @@ def test_an_identifier_pickled_mid_run_or_fed_from_another_thread_goes_on_as_the
     worker.join()
     np.testing.assert_array_equal(theirs, ours)
     assert again.counts == ident.counts
+
+
+def test_warm_up_reaches_a_change_detectors_scale_probe(log):
+    # the probe's fit starts after its own filters' wait: on a fresh install its kernel compiled on the 500th real
+    # sample (1.3 s) after a warm-up that stopped at the estimator's first updates
+    c = servoid.load_config({**RAW, "identifier": {**RAW["identifier"], "change": {"enabled": True}}})
+    warm, fresh = (servoid.OnlineIdentifier(c, log.sample_time, "proposed-corrected") for _ in range(2))
+    probe = warm.estimator.change.probe
+    fitted, feed = [], probe.feed
+
+    def spy(*sample):
+        feed(*sample)
+        fitted.append(not np.isnan(probe.eps))
+
+    probe.feed = spy
+    warm.warm_up()
+    del probe.feed
+    assert any(fitted)
+    for k in range(1500):
+        sample = (log.position[k], log.input[k], log.reference[k], log.reference_velocity[k])
+        np.testing.assert_array_equal(warm.update(*sample), fresh.update(*sample))

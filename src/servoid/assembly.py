@@ -477,18 +477,22 @@ class OnlineIdentifier:
         The first :meth:`update` compiles (or loads from numba's cache) every kernel it calls: 9-38 s on a fresh
         install (once: numba caches them on disk), 15-40 ms from the cache, where the next calls take a few
         microseconds.  This runs the identifier over synthetic samples past its start-up (the derivative source's or
-        the estimator's own memory, plus 50 samples, and on until its estimator has updated on 50 samples, or its
-        estimation system has left the synthetic plant: rls's first update waits out its state-variable filter, 1.4 s
-        on the servo benchmark, and compiled then) and resets it: its state is then a new identifier's, and a run after it gives what a run without it gives, to
+        the estimator's own memory, plus 50 samples, and on until its estimator has updated on 50 samples and a
+        change detector's scale probe has fitted once, or its estimation system has left the synthetic plant: rls's
+        first update waits out its state-variable filter, 1.4 s on the servo benchmark, and compiled then) and resets
+        it: its state is then a new identifier's, and a run after it gives what a run without it gives, to
         the last bit.
         """
         start = int(max(getattr(self.differentiator, "memory", 0), getattr(self.estimator, "memory", 0))) + 50
-        updates = 0
+        # a re-seeding change detector's scale probe ([identifier.change]) fits from the end of its own filters' wait
+        probe = getattr(getattr(self.estimator, "change", None), "probe", None)
+        updates, probed = 0, probe is None
         for k in range(start + WARM_UP_LIMIT):
             s = math.sin(0.01 * k)
             self.update(s, s, s, 0.0)
             updates += not math.isnan(self.estimator.error)
-            if k >= start and (updates >= 50 or self.estimator.diverged):
+            probed = probed or not math.isnan(probe.eps)
+            if k >= start and ((updates >= 50 and probed) or self.estimator.diverged):
                 break
         self.reset()
 
