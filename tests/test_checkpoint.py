@@ -445,3 +445,27 @@ def test_a_kalman_checkpoint_of_another_derived_noise_variance_is_refused(tmp_pa
         load_checkpoint(tmp_path / "ck.npz", make(cfg, log.sample_time, "kalman"), config=cfg, method="kalman")
     assert load_checkpoint(tmp_path / "ck.npz", make(old, log.sample_time, "kalman"), config=cfg,
                            method="kalman") == 300
+
+
+def test_a_checkpoint_loaded_into_another_kind_of_identifier_is_refused(tmp_path):
+    # restore_state skips the keys an object lacks: a guarded identifier's checkpoint loaded into a bare identifier
+    # returned its sample count and restored nothing (the estimates stayed theta0)
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    ck = tmp_path / "ck.npz"
+    made = {"guarded": lambda: servoid.guarded_identifier(cfg, 0.001, "rls"),
+            "bare": lambda: OnlineIdentifier(cfg, 0.001, "rls")}
+    for kind, make in made.items():
+        ident = make()
+        for k in range(1500):
+            s = np.sin(0.003 * k)
+            ident.update(s, 0.5 * s, s, 0.0)
+        assert not np.array_equal(ident.theta, ident.online.estimator.theta0 if kind == "guarded" else
+                                  ident.estimator.theta0)
+        save_checkpoint(ck, ident, sample=1500, config=cfg)
+        other = made["bare" if kind == "guarded" else "guarded"]()
+        with pytest.raises(servoid.ServoidError, match=r"holds the state of a (guarded identifier|servoid.OnlineIdentifier)"
+                                                       r".*nothing of it would be restored"):
+            load_checkpoint(ck, other, config=cfg)
+        same = make()
+        assert load_checkpoint(ck, same, config=cfg) == 1500
+        np.testing.assert_array_equal(same.theta, ident.theta)

@@ -307,6 +307,22 @@ def checkpoint_weights(path) -> dict:
         return {}
 
 
+#: Where each object that checkpoints keeps its estimator's estimates (the state key), with what the object is, for a
+#: checkpoint loaded into another kind of object: ``restore_state`` skips keys the object lacks (attributes a newer
+#: servoid added), so a guarded identifier's checkpoint loaded into a bare identifier restored nothing, and said so
+#: nowhere.  Longest keys first: a live session also holds its guard's keys under ``guard.``.
+_LAYOUTS = (("guard.online.estimator.theta", "a servoid live session (its --out folder's checkpoint)"),
+            ("online.estimator.theta", "a guarded identifier (servoid.guarded_identifier, servoid identify "
+                                       "--checkpoint)"),
+            ("estimator.theta", "a servoid.OnlineIdentifier"),
+            ("theta", "an on-line estimator"))
+
+
+def _layout(state: dict) -> str:
+    """What kind of object ``state`` (of :func:`capture_state`) was captured from (:data:`_LAYOUTS`), "" unknown."""
+    return next((what for key, what in _LAYOUTS if key in state), "")
+
+
 def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) -> int:
     """Restore ``obj`` from ``path``; returns the index of the next sample to process.
 
@@ -358,8 +374,14 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
                            f"velocity, before at a centred Jacobi velocity): a run cannot move between estimators; "
                            f"finish it with the servoid commit that wrote it, or start afresh without --resume")
     state = migrate_state(state)
+    fresh = capture_state(obj)
+    was, now = _layout(state), _layout(fresh)
+    if was and now and was != now:
+        raise ServoidError(f"checkpoint {str(p)!r} holds the state of {was}, and it is loaded into {now}: nothing "
+                           f"of it would be restored; load it into {was.split(' (')[0]} built from the same "
+                           "configuration, or save the checkpoint from the kind of object you restore")
     extra = _checkpoint_settings(obj)
-    changed = _changed_settings(capture_state(obj), state, extra)
+    changed = _changed_settings(fresh, state, extra)
     if changed:
         raise ServoidError(f"checkpoint {str(p)!r} was written with other settings of the estimator than this "
                            f"configuration gives now ({', '.join(changed)} differ; servoid "
