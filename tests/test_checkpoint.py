@@ -469,3 +469,16 @@ def test_a_checkpoint_loaded_into_another_kind_of_identifier_is_refused(tmp_path
         same = make()
         assert load_checkpoint(ck, same, config=cfg) == 1500
         np.testing.assert_array_equal(same.theta, ident.theta)
+
+
+@pytest.mark.parametrize("method", ["proposed", "rls"])
+def test_a_checkpoint_loaded_into_an_identifier_of_another_sample_time_says_so(tmp_path, method):
+    # before: "written with other settings of the estimator ... servoid 0.1.0 derived them differently", the same
+    # servoid
+    cfg = servoid.load_config(servoid.example_path("servo-benchmark"))
+    ck = tmp_path / "ck.npz"
+    save_checkpoint(ck, servoid.guarded_identifier(cfg, 0.001, method), sample=0, config=cfg)
+    with pytest.raises(servoid.ServoidError, match=r"written by an identifier of sample time 0.001 s, and it is loaded "
+                                                   r"into one of 0.002 s; build it with sample_time = 0.001"):
+        load_checkpoint(ck, servoid.guarded_identifier(cfg, 0.002, method), config=cfg)
+    assert load_checkpoint(ck, servoid.guarded_identifier(cfg, 0.001, method), config=cfg) == 0

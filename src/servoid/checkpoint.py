@@ -382,6 +382,14 @@ def load_checkpoint(path, obj, *, config=None, method: str = "", record=None) ->
                            "configuration, or save the checkpoint from the kind of object you restore")
     extra = _checkpoint_settings(obj)
     changed = _changed_settings(fresh, state, extra)
+    # the estimator's sample time (an estimator's own "h"; a guard and a live session also hold theirs as "h"): where
+    # it differs, every setting derived from it differed, and the message blamed another servoid's derivation
+    step = next((k for k in fresh if (k == "h" and was == _LAYOUTS[-1][1]) or k.endswith("estimator.h")), None)
+    if changed and step in state and float(state[step]) != float(fresh[step]):
+        h_was, h_now = float(state[step]), float(fresh[step])
+        raise ServoidError(f"checkpoint {str(p)!r} was written by an identifier of sample time {h_was:.12g} s, and it "
+                           f"is loaded into one of {h_now:.12g} s; build it with sample_time = {h_was:.12g} to go on, "
+                           "or start afresh for a stream at another rate")
     if changed:
         raise ServoidError(f"checkpoint {str(p)!r} was written with other settings of the estimator than this "
                            f"configuration gives now ({', '.join(changed)} differ; servoid "
