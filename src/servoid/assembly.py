@@ -410,7 +410,10 @@ class OnlineIdentifier:
     estimates (kept in a list, each sample's stays its own; :attr:`theta` is the live array); over a record it gives
     exactly what :func:`identify` gives with the same weights (a configuration that gives the proposed method none has
     :func:`identify` choose them on twins of the whole record, which a sample-by-sample run cannot do: this runs the
-    rule's, as ``[identifier] weights = "rule"`` does).  :meth:`warm_up` loads the compiled kernels before the first
+    rule's, as ``[identifier] weights = "rule"`` does), and with the same reference (a configuration without a
+    ``[reference]`` has :func:`identify` place the defaults that the reference places by the logged reference's sines,
+    :func:`~servoid.identification.recorded_reference`, which this has not seen: give it the ``[reference]``, or the
+    configuration ``recorded_reference`` returns).  :meth:`warm_up` loads the compiled kernels before the first
     real sample (``docs/live.md``: the identifier inside one's own loop).  A counter that truncates
     (``[sensor] quantizer = "floor"``) is read at its cells' centres, as :func:`identify` reads it: the
     position and the reference moved up by half a step before the update
