@@ -221,3 +221,29 @@ def test_a_configuration_without_a_reference_takes_its_filter_and_prior_from_the
     assert recorded_reference(named, log) is named
     step = dataclasses.replace(log, reference=np.where(log.t > 2.0, 0.5, 0.0))
     assert method_gains(recorded_reference(parse_config(bare), step), "rls", 1e-3).r1 == FilterConfig.r1
+
+
+def test_spectral_lines_read_a_smooth_trajectory_or_an_unresolved_multisine_as_no_sines(monkeypatch):
+    # before: point-to-point moves with dwells and a filtered random command passed the window's gates (their power in
+    # the lowest lobe, a few bumps above the floor) as 10-14 "lines" up to 20 rad/s, which placed rls's filter and
+    # the prior; and a Schroeder multisine of 20 lines closer than the record resolves spent 2900 fits of sines, 3 s
+    import servoid.control.reference as reference
+
+    t = np.arange(20000) * 1e-3
+    u = np.clip(t % 4.0 / 1.5, 0.0, 1.0)
+    moves = np.array([0.0, 1.5, -1.0, 0.5, 2.0])[(t // 4.0).astype(int)] + np.array(
+        [1.5, -2.5, 1.5, 1.5, 0.0])[(t // 4.0).astype(int)] * (3 * u ** 2 - 2 * u ** 3)
+    rng = np.random.default_rng(3)
+    steps = np.sign(rng.standard_normal(t.size // 200)).repeat(200)
+    filtered = np.convolve(steps, np.exp(-np.arange(400) * 1e-3 * 4.0) * 4e-3, mode="same")
+    k = np.arange(20)
+    schroeder = sum(np.sin(w * t - np.pi * i * (i + 1) / 20) for i, w in zip(k, np.linspace(0.5, 6.0, 20)))
+    fits = []
+    fit = reference._sines_fit
+    monkeypatch.setattr(reference, "_sines_fit", lambda *a: fits.append(1) or fit(*a))
+    for x in (moves, filtered, schroeder):
+        assert reference.spectral_lines(t, x) is None
+    assert len(fits) <= reference._FIT_EVALUATIONS + 2 * reference.MAX_LINES
+    # a periodic trapezoid is still its harmonics (its fundamental the lowest), as a sum of sines is
+    lines = reference.spectral_lines(t, np.clip(1.5 * np.sin(0.5 * np.pi * t), -1, 1))
+    assert lines is not None and lines[1][0] == pytest.approx(0.5 * np.pi, rel=1e-3)

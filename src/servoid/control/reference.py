@@ -142,10 +142,12 @@ def _spectral_lines(t, values):
     its frequency and amplitude interpolated on the log amplitudes of the peak and its neighbours (a parabola:
     within a few hundredths of a bin and a per cent for a sine alone in its lobe).  The lines are
     the reference's sines where their lobes hold at least :data:`LINE_POWER_SHARE` of the power in at most
-    :data:`LINE_BINS_SHARE` of the bins and one of them lies
-    above the third bin (two periods over the record); otherwise (a step, a ramp or a trend, a recorded trajectory
-    without lines, a record shorter than 16 samples) None.  A periodic reference that is not a sine (a clipped one, a
-    trapezoid) is its harmonics down to the floor.
+    :data:`LINE_BINS_SHARE` of the bins, one of them lies
+    above the third bin (two periods over the record), there are at most :data:`CHECKED_LINES` of them and sines
+    fitted at their frequencies leave at most ``1 - LINE_POWER_SHARE`` of the record's power; otherwise (a step, a
+    ramp or a trend, a recorded trajectory without lines such as point-to-point moves or a filtered random command,
+    a multisine of more lines than the record resolves, a record shorter than 16 samples) None.  A periodic
+    reference that is not a sine (a clipped one, a trapezoid) is its harmonics down to the floor.
 
     Parameters
     ----------
@@ -202,8 +204,19 @@ def _spectral_lines(t, values):
         return None
     if len(freqs) > REFINED_LINES:
         # many lines (a periodic reference's harmonics): the window's, each apart from the others
-        return tuple(amps), tuple(freqs)
-    return _refined_lines(t, x, np.array(freqs), amps)
+        lines = tuple(amps), tuple(freqs)
+    else:
+        lines = _refined_lines(t, x, np.array(freqs), amps)
+    if len(lines[1]) > CHECKED_LINES:
+        return None
+    # the sines must be the record: a smooth trajectory (point-to-point moves, a filtered random command) has its
+    # power in the lowest bins, one "line"'s lobe, and bumps above the floor that pass the window's gates; sines
+    # fitted at their frequencies leave 55-60 % of such a record, under 1e-4 of a sum of sines'
+    tt, xx, _ = _fit_grid(t, x, np.array(lines[1]))
+    rest = float(np.sum(_sines_fit(tt, xx, np.array(lines[1]))[1] ** 2))
+    if not rest <= (1.0 - LINE_POWER_SHARE) * float(np.sum((xx - xx.mean()) ** 2)):
+        return None
+    return lines
 
 
 #: The most window lines :func:`spectral_lines` refines by fitting sines to the record (a sum of a few sines, as
@@ -212,8 +225,30 @@ def _spectral_lines(t, values):
 REFINED_LINES = 8
 MAX_LINES = 16
 
+#: The most lines :func:`spectral_lines` reads: their fit is checked against the record, and more (a filtered random
+#: command's bumps, 120 on 20 s; a periodic step's harmonics) are not a reference of sines.
+CHECKED_LINES = 128
+
 #: Samples the sines are fitted on (the record taken evenly at a stride that keeps its span, so its resolution).
 _FIT_SAMPLES = 2000
+
+#: The most fits of sines (the residual's evaluations, the Jacobian's by differences included) :func:`spectral_lines`
+#: spends refining the window's lines: a few sines resolved by the record take under 200, a Schroeder-phase multisine
+#: of 10 lines 560; one of more lines than the record resolves (20 lines 0.29 rad/s apart over 20 s) took 2900, 3 s,
+#: and stops here with the last fit that was a reference's (which the check of the fit against the record refuses).
+_FIT_EVALUATIONS = 800
+
+
+def _fit_grid(t, x, freqs):
+    """The record the sines are fitted on: ``(t - t[0], x)`` at a stride that keeps its span (so its resolution),
+    about :data:`_FIT_SAMPLES` samples where the lines ``freqs`` stay below half its Nyquist frequency;
+    ``(times, values, stride)``."""
+    n = x.size
+    h = (t[-1] - t[0]) / (n - 1)
+    stride = max(1, n // _FIT_SAMPLES)
+    while stride > 1 and float(np.max(freqs)) > 0.5 * math.pi / (stride * h):
+        stride //= 2
+    return t[::stride] - t[0], x[::stride], stride
 
 
 def _sines_fit(t, x, freqs):
@@ -236,22 +271,23 @@ def _refined_lines(t, x, freqs, amps):
     on them."""
     from scipy.optimize import least_squares
 
-    n = x.size
-    h = (t[-1] - t[0]) / (n - 1)
-    stride = max(1, n // _FIT_SAMPLES)
-    # the stride keeps the lines below half its Nyquist frequency
-    while stride > 1 and float(np.max(freqs)) > 0.5 * math.pi / (stride * h):
-        stride //= 2
-    tt, xx = t[::stride] - t[0], x[::stride]
+    tt, xx, stride = _fit_grid(t, x, freqs)
+    h = (t[-1] - t[0]) / (x.size - 1)
     top = math.pi / (stride * h)
     span = float(tt[-1])
     base = float(np.sum(_sines_fit(tt, xx, freqs)[1] ** 2))
     w = np.clip(freqs, 1e-6, 0.99 * top)
     size = float(np.max(np.abs(xx - xx.mean())))
     best = None
+    budget = _FIT_EVALUATIONS
     for _ in range(MAX_LINES):
+        # each evaluation of the residual costs w.size more for the Jacobian's differences
+        nfev = min(50 * (w.size + 1), budget // (w.size + 1))
+        if nfev < 1:
+            break
         fit = least_squares(lambda v: _sines_fit(tt, xx, v)[1], w, bounds=(1e-6, top), x_scale=1.0 / span,
-                            xtol=1e-10, ftol=1e-12, gtol=1e-12, max_nfev=50 * (w.size + 1))
+                            xtol=1e-10, ftol=1e-12, gtol=1e-12, max_nfev=nfev)
+        budget -= fit.nfev + w.size * fit.njev
         coef, res = _sines_fit(tt, xx, fit.x)
         a = np.hypot(coef[1::2], coef[2::2])
         gaps = np.diff(np.sort(fit.x))
