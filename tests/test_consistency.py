@@ -532,3 +532,23 @@ def test_a_reference_in_other_units_than_the_position_is_named(record, factor):
     assert "no PD law of this form" not in c.warning
     # the record as logged tracks its reference: no such factor
     assert servoid.consistency.tracking_factor(record) is None
+
+
+def test_a_reference_section_that_is_not_the_logged_reference_is_named():
+    # a [reference] copied from an example and left as it was: the identification reads the log's column, and the
+    # defaults the reference places (rls's filter, the prior's scale) followed the section's sines without a word
+    from servoid.consistency import reference_sines_check
+
+    ten = {"duration": 10.0}
+    log = servoid.simulate(config(simulation=ten))
+    msg, det = reference_sines_check(log, config(simulation=ten))
+    assert msg is None and det["checked"], det
+    copied = config(simulation=ten, reference={"amplitudes": [0.5, 0.2], "frequencies": [1.1, 9.0]})
+    msg, det = reference_sines_check(log, copied)
+    assert msg is not None and "[reference] names sines" in msg and "remove the section" in msg
+    assert det["logged"]["top"] == pytest.approx(4.3, rel=1e-6) and det["named"]["top"] == 9.0
+    assert any("[reference] names sines" in w for w in log_checks(log, copied)[0])
+    # nothing judged where the logged reference reads as no sines (a set-point step), or the section names none
+    step = dataclasses.replace(log, reference=np.where(log.t > 1.0, 0.5, 0.0))
+    assert reference_sines_check(step, copied)[0] is None
+    assert reference_sines_check(log, dataclasses.replace(copied, reference=None))[0] is None

@@ -68,6 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control.pd import VELOCITY_SOURCES, PDConfig, pd_command
+from .control.reference import LINE_FLOOR, SinesReference, spectral_lines
 from .derivatives.offline import zero_phase_lowpass
 from .estimators.registry import METHODS
 from .io.log import mixed_axes
@@ -76,7 +77,7 @@ from .sensing.encoder import DEGREES_TOLERANCE, position_unit, quantize
 __all__ = ["ControllerCheck", "controller_consistency", "reference_velocity_check", "log_checks", "flat_top",
            "MISMATCH_MIN", "FLOOR_MULTIPLE", "STARTUP_SAMPLES", "REFERENCE_RATE_TOLERANCE", "REFERENCE_RATE_RESIDUAL",
            "SLOW_SHARE", "slow_cutoff_hz", "velocity_noise_gain", "reference_jumps", "JUMP_FACTOR", "JUMP_SHARE",
-           "tracking_factor", "TRACKING_UNITS_FACTOR"]
+           "tracking_factor", "TRACKING_UNITS_FACTOR", "reference_sines_check", "REFERENCE_SINES_TOLERANCE"]
 
 #: The smallest relative rms mismatch of the logged input and the configured law that warns (1 %).
 MISMATCH_MIN = 0.01
@@ -258,6 +259,55 @@ def _on_grid(reference, velocity, h: float) -> tuple | None:
     spread = _rms(ic)
     residual = float(_rms(ic - ratio * rc) / spread) if spread > 0 else 1.0
     return q, fits, ratio, residual
+
+
+#: How far the logged reference's top frequency and rms may be from the ``[reference]`` sines' before
+#: :func:`reference_sines_check` warns (relative): a resolved logged sine is read to round-off, two that share a
+#: lobe to a few per cent.
+REFERENCE_SINES_TOLERANCE = 0.1
+
+
+def _sines_summary(amplitudes, frequencies) -> tuple[float, float] | None:
+    """``(top frequency, rms)`` of sines, the top over those above :data:`LINE_FLOOR` of the largest amplitude
+    (what a spectrum of the record shows), or None."""
+    pairs = [(abs(float(a)), float(w)) for a, w in zip(amplitudes, frequencies) if a and w > 0]
+    if not pairs:
+        return None
+    big = max(a for a, _ in pairs)
+    top = max(w for a, w in pairs if a >= LINE_FLOOR * big)
+    return top, math.sqrt(sum(a * a for a, _ in pairs) / 2.0)
+
+
+def reference_sines_check(log, config) -> tuple[str | None, dict]:
+    """The ``[reference]`` sines against the logged reference's (:func:`servoid.control.reference.spectral_lines`):
+    they place rls's and kalman's filter and the prior's unit scale (``servoid.estimators.defaults``), while the
+    identification reads the log's column, so a ``[reference]`` copied from an example and left unchanged placed
+    them for another motion without a word.
+
+    Returns
+    -------
+    (warning or None, details)
+        ``details``: ``checked``, and the named and logged ``top`` frequency (rad/s) and ``rms``.  Nothing is
+        judged where the configuration names no sines or the logged reference reads as none (a step, a trajectory,
+        sines of fewer than about two periods).
+    """
+    ref = config.reference
+    if not isinstance(ref, SinesReference) or getattr(log, "reference", None) is None:
+        return None, {"checked": False, "why": "no [reference] sines"}
+    named = _sines_summary(ref.amplitudes, ref.frequencies)
+    lines = spectral_lines(log.t, log.reference)
+    logged = None if lines is None else _sines_summary(*lines)
+    if named is None or logged is None:
+        return None, {"checked": False, "why": "the logged reference reads as no sines" if named else "no sines"}
+    det = {"checked": True, "named": {"top": named[0], "rms": named[1]}, "logged": {"top": logged[0], "rms": logged[1]}}
+    off = [abs(g / n - 1.0) for g, n in zip(logged, named)]
+    if max(off) <= REFERENCE_SINES_TOLERANCE:
+        return None, det
+    return (f"[reference] names sines (top frequency {_num(named[0], 4)} rad/s, rms {_num(named[1], 4)}) that are "
+            f"not the logged reference's (top {_num(logged[0], 4)} rad/s, rms {_num(logged[1], 4)}): the "
+            "identification reads the log's column, but the defaults the reference places (rls's and kalman's "
+            "state-variable filter, the prior's unit scale) follow [reference]; correct it to the sines the machine "
+            "ran, or remove the section to have them read from the log (settings.reference)"), det
 
 
 def reference_velocity_check(log, config) -> tuple[str | None, dict]:
@@ -940,12 +990,14 @@ def tracking_factor(log) -> float | None:
 
 def log_checks(log, config) -> tuple[list, dict]:
     """The checks of the record against the configuration that every method reports: the reference velocity
-    (:func:`reference_velocity_check`) and the controller (:func:`controller_consistency`).
+    (:func:`reference_velocity_check`), the controller (:func:`controller_consistency`) and the ``[reference]``
+    sines (:func:`reference_sines_check`).
 
     Returns
     -------
     (warnings, details)
-        ``details``: ``{"reference_velocity": ..., "controller": ...}`` for the result's settings.
+        ``details``: ``{"reference_velocity": ..., "controller": ..., "reference_sines": ...}`` for the result's
+        settings.
     """
     warnings, details = [], {}
     msg, det = reference_velocity_check(log, config)
@@ -962,4 +1014,8 @@ def log_checks(log, config) -> tuple[list, dict]:
     details["controller"] = None if check is None else check.details()
     if check is not None and check.warning:
         warnings.append(check.warning)
+    msg, det = reference_sines_check(log, config)
+    details["reference_sines"] = det
+    if msg:
+        warnings.append(msg)
     return warnings, details
