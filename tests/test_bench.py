@@ -17,8 +17,26 @@ def test_import_time_reports_the_heavy_modules_an_import_loads():
 
     seconds, heavy = _import_time("servoid", repeat=1)
     assert seconds > 0 and heavy == []
-    # the same probe names them when they are loaded
-    assert _import_time("scipy.signal", repeat=1)[1] == ["scipy", "scipy.signal"]
+    # the same probe names them when they are loaded (as the environment imports: no prefix to fill)
+    assert _import_time("scipy.signal", repeat=1, bytecode=False)[1] == ["scipy", "scipy.signal"]
+
+
+def test_import_time_reads_cached_bytecode_and_writes_none_into_the_package(monkeypatch, tmp_path):
+    # an installed package has its .pyc files; an environment that keeps none (PYTHONDONTWRITEBYTECODE) timed the
+    # compilation of every module instead.  The probe's processes keep their bytecode in a prefix of their own
+    import pathlib
+    import subprocess
+    import sys
+
+    from servoid.experiments.bench import _import_time, bytecode_env
+
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    package = pathlib.Path(servoid.__file__).parent
+    before = set(package.rglob("*.pyc"))
+    subprocess.run([sys.executable, "-c", "import servoid"], env=bytecode_env(tmp_path), check=True)
+    assert any(tmp_path.rglob("servoid/identification*.pyc"))
+    assert _import_time("servoid", repeat=1)[0] > 0
+    assert set(package.rglob("*.pyc")) == before
 
 
 @pytest.mark.skipif(JIT_DISABLED, reason="without the JIT nothing is compiled or cached")

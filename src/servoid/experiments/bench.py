@@ -15,7 +15,8 @@ numpy loop, padasip, filterpy: "absent" when not installed);
    (the workers' compiling or loading of the kernel is part 4's start-up, not throughput), and the peak memory
    of a one-process sweep of two numbers of trials, each in a fresh process that reports its own peak
    (:func:`own_peak_mib`; flat in the number of trials);
-4. start-up: ``import servoid`` and ``import servoid.cli`` (best of 5 fresh processes, with the
+4. start-up: ``import servoid`` and ``import servoid.cli`` (best of 5 fresh processes reading cached
+   bytecode, as an installed package does, and, where the environment keeps none, also as it imports; with the
    heavy dependencies they loaded: none is expected, numba and scipy come with the first kernel
    or filter); cold and warm start (first run compiling the kernels into a fresh cache, then
    loading it), for one sweep trial and for the first ``identify`` with the kernels compiled
@@ -98,14 +99,34 @@ HEAVY_MODULES = ("numba", "scipy", "scipy.signal", "matplotlib")
 SWEEP_TRIALS_FACTOR = 5
 
 
-def _import_time(module: str, repeat: int = 5) -> tuple[float, list]:
-    """Best of ``repeat`` fresh processes: seconds to ``import module``, and the heavy modules it loaded."""
+def bytecode_env(prefix: str) -> dict:
+    """This environment, with bytecode written to and read from ``prefix`` (``PYTHONPYCACHEPREFIX``) even where
+    ``PYTHONDONTWRITEBYTECODE`` is set."""
+    env = dict(os.environ, PYTHONPYCACHEPREFIX=str(prefix))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _import_time(module: str, repeat: int = 5, *, bytecode: bool = True) -> tuple[float, list]:
+    """Best of ``repeat`` fresh processes: seconds to ``import module``, and the heavy modules it loaded.
+
+    With ``bytecode`` (what a user's installed package has: pip writes the ``.pyc`` files when it installs),
+    the processes read their bytecode from a temporary ``PYTHONPYCACHEPREFIX`` that one untimed import fills
+    first, whatever this environment says (``PYTHONDONTWRITEBYTECODE`` made every timed import compile
+    servoid's 90 modules from source, 0.15 of 0.34 s); nothing is written into the installed package.  Without
+    it, the environment as it is.
+    """
     code = ("import sys, time; t = time.perf_counter(); import %s; t = time.perf_counter() - t; "
             "print(t, *[m for m in %r if m in sys.modules])") % (module, HEAVY_MODULES)
-    best, heavy = np.inf, []
-    for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-        best, heavy = min(best, float(out[0])), sorted(set(heavy) | set(out[1:]))
+    with tempfile.TemporaryDirectory() as prefix:
+        env = bytecode_env(prefix) if bytecode else dict(os.environ)
+        if bytecode:
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        best, heavy = np.inf, []
+        for _ in range(repeat):
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                 check=True).stdout.split()
+            best, heavy = min(best, float(out[0])), sorted(set(heavy) | set(out[1:]))
     return best, heavy
 
 
@@ -136,7 +157,7 @@ def bench_table(res: dict) -> Table:
     rows += [[f"peak memory, {k} trials (MiB)", v] for k, v in res["peak_rss_mib"].items()]
     rows += [["start-up, cold (s)", res["startup_s"]["cold"]], ["start-up, warm (s)", res["startup_s"]["warm"]]]
     if "import" in res["startup_s"]:
-        rows += [["import servoid (s, best of 5)", res["startup_s"]["import"]],
+        rows += [["import servoid (s, best of 5, bytecode cached)", res["startup_s"]["import"]],
                  ["first identify, cold (s)", res["startup_s"]["identify_cold"]],
                  ["first identify, warm (s)", res["startup_s"]["identify_warm"]]]
     return Table("bench", f"servoid bench on this machine ({res['machine']['cores']} cores; ns per sample unless "
@@ -358,7 +379,12 @@ def _bench_startup(echo) -> tuple[dict, dict, dict]:
     for module, key in (("servoid", "import"), ("servoid.cli", "import_cli")):
         out[key], loads[key] = _import_time(module)
         loaded = ", ".join(loads[key]) if loads[key] else "none of " + ", ".join(HEAVY_MODULES)
-        echo(f"   import {module:<12} {out[key]:6.3f} s (best of 5); loads {loaded}")
+        echo(f"   import {module:<12} {out[key]:6.3f} s (best of 5, bytecode cached); loads {loaded}")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        # this environment keeps no bytecode: what its own imports cost (every module compiled from source)
+        out["import_from_source"] = _import_time("servoid", bytecode=False)[0]
+        echo(f"   import servoid      {out['import_from_source']:6.3f} s (best of 5) as this environment imports it: "
+             "PYTHONDONTWRITEBYTECODE is set, so servoid's modules compile from source in every process")
     path = str(example_path("servo-benchmark"))
     with tempfile.TemporaryDirectory() as cache:
         out["cold"] = _startup(path, cache)
