@@ -45,6 +45,17 @@ if JIT_DISABLED:
     servoid.weight_choice.AUTO_WEIGHTS = "rule"
 
 
+def sigint_as(kind: str):
+    """A ``preexec_fn`` that gives a child process SIGINT as a terminal (``"default"``: Python's KeyboardInterrupt) or
+    as a script's background job (``"ignored"``) gives it, whatever this test run inherited: pytest started with
+    ``&`` from a script has SIGINT ignored, its children inherit that, and a Ctrl-C test of a child then waited for
+    a child that rightly ignored it."""
+    import signal
+
+    disposition = {"default": signal.SIG_DFL, "ignored": signal.SIG_IGN}[kind]
+    return lambda: signal.signal(signal.SIGINT, disposition)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)

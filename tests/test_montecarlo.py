@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import example_raw, short_example
+from conftest import example_raw, short_example, sigint_as
 from naive import regressor as naive_regressor
 from naive import rk4_hold as naive_rk4
 
@@ -187,7 +187,8 @@ def test_ctrl_c_in_a_one_core_sweep_ends_interrupted_with_130_and_no_output(tmp_
     cmd = [sys.executable, "-c", "import sys; from servoid.cli import main; sys.exit(main())", "sweep",
            "servo-benchmark", "--trials", "4000", "--method", method, "--cores", "1", "--out", str(tmp_path / "out"),
            "--history", str(tmp_path / "h.npz")]
-    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True)
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True,
+                         preexec_fn=sigint_as("default"))
     try:
         line = ""
         while "started" not in line:           # the kernels are compiled or loaded before the bar starts
@@ -221,8 +222,8 @@ def test_sigterm_in_a_sweep_ends_it_as_ctrl_c_does_with_its_workers_and_no_outpu
     cmd = [sys.executable, "-c", "import sys; from servoid.cli import main; sys.exit(main())", "sweep",
            "servo-benchmark", "--trials", "4000", "--noise-std", "1e-4", "--cores", str(cores), "--out",
            str(tmp_path / "out")]
-    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint == "ignored" else None
-    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True, preexec_fn=ignore)
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True,
+                         preexec_fn=sigint_as(sigint))
     workers = []
     try:
         line = ""
