@@ -474,6 +474,42 @@ def test_a_twin_whose_estimate_went_beyond_the_divergence_limit_counts_as_diverg
     assert np.all(np.isfinite(wide)), wide
 
 
+def test_a_second_round_whose_loop_is_unstable_but_finite_is_left_out_without_a_numpy_warning():
+    """The paper's Table 1 study (a one-sine reference): the batch LS's first round deviated so far that the
+    bias-corrected values made an unstable loop that stayed finite (a twin at [88, -709, 1372, -8.4, 1143] reached
+    1e160), its identification overflowed, and ``servoid reproduce`` printed numpy's RuntimeWarnings.  A twin whose
+    position leaves ten times the record's range is an unstable loop, as the model-corrected batch LS's own model
+    trajectory counts it: no twin of it, so its round is left out, and nothing is identified on it."""
+    import types
+    import warnings
+
+    import servoid
+    from servoid.assessment import twin_deviations
+    from servoid.simulation.twins import iter_twins
+
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 3.0
+    cfg = parse_config(raw)
+    log = servoid.simulate(cfg)
+    theta = np.array(cfg.plant.theta, dtype=float)
+    unstable = theta.copy()
+    unstable[0] = -theta[1] * cfg.controller.kd - 6.0               # the loop's net damping -6: it grows, finite
+    with pytest.raises(servoid.ServoidError, match="unstable"):
+        next(iter_twins(log, cfg, unstable, 1))
+    seen = []
+
+    def fake_identify(twin, config, method):
+        seen.append(np.array(config.plant.theta))
+        return types.SimpleNamespace(theta=np.array(config.plant.theta) + (theta - unstable) * (len(seen) <= 3),
+                                     history=types.SimpleNamespace(diverged=False), settings={})
+
+    # the first round deviates by theta - unstable, so the second round's truth is the unstable loop's
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = twin_deviations(log, cfg, "proposed", theta, fake_identify)
+    assert d.shape[0] == 3 and len(seen) == 3 and np.all(np.isfinite(d)), d
+
+
 @slow_without_jit
 def test_on_the_servo_benchmark_the_second_round_brings_the_truth_inside_the_interval():
     """docs/uncertainty.md: twins at the estimate see almost none of the benchmark's bias on ``beta`` (the record

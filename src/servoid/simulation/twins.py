@@ -20,12 +20,12 @@ import math
 import numpy as np
 
 from ..control.reference import SampledReference
-from ..errors import ConfigError
+from ..errors import ConfigError, ServoidError
 from ..models.stiffness import fastest_rate, substeps_for
 from ..sensing.encoder import SensorConfig
 from .closed_loop import DEFAULT_SUBSTEPS, SimulationConfig, simulate_closed_loop
 
-__all__ = ["simulate_twins", "iter_twins", "twin_rng", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
+__all__ = ["simulate_twins", "iter_twins", "beyond_range", "twin_rng", "twin_starts", "twin_sensor", "model_trajectory", "replay_substeps"]
 
 
 def twin_sensor(log, sensor: SensorConfig) -> SensorConfig:
@@ -111,9 +111,34 @@ def iter_twins(log, config, theta, n: int, *, seed: int | None = None, infer_sen
     x0 = float(log.position[0]) if math.isfinite(float(log.position[0])) else 0.0
     starts = twin_starts(x0, float(sensor.step), first + n, base)
     for i in range(first, first + n):
-        yield simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
-                                   rng=twin_rng(base, i), initial_state=(starts[i], 0.0),
-                                   t0=float(log.t[0]), additive_input=log.additive_input)
+        twin = simulate_closed_loop(config.plant, config.controller, ref, sensor, sim, theta=np.asarray(theta, float),
+                                    rng=twin_rng(base, i), initial_state=(starts[i], 0.0),
+                                    t0=float(log.t[0]), additive_input=log.additive_input)
+        far = beyond_range(log, twin.true_position)
+        if far is not None:
+            # an unstable loop that stayed finite (a bias-corrected estimate far off: a twin of the paper's Table 1
+            # at [88, -709, 1372, -8.4, 1143] reached 1e160 and its identification overflowed in numpy's warnings)
+            values = ", ".join(f"{v:.6g}" for v in np.asarray(theta, float))
+            raise ServoidError(f"no simulated twin of the record with the parameters [{values}]: twin {i}'s loop is "
+                               f"unstable (its position reached {far:.4g}, beyond ten times the record's range about "
+                               "its mean); these parameters do not describe a machine that tracked this record")
+        yield twin
+
+
+def beyond_range(log, x) -> float | None:
+    """The largest ``|x - centre|`` of a simulated position ``x`` where it leaves ten times the record's range about
+    its mean (an unstable model loop, finite or not), else None; None for a record without motion."""
+    y = np.asarray(log.position, dtype=float)
+    y = y[np.isfinite(y)]
+    centre, span = (float(np.mean(y)), float(np.ptp(y))) if y.size else (0.0, 0.0)
+    if not span > 0:
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        dev = np.abs(np.asarray(x, dtype=float) - centre)
+    worst = float(np.max(dev)) if dev.size else 0.0
+    if not np.all(np.isfinite(dev)):
+        return math.inf
+    return worst if worst > 10.0 * span else None
 
 
 def model_trajectory(log, config, theta, *, quantum: float = 0.0):
@@ -139,11 +164,6 @@ def model_trajectory(log, config, theta, *, quantum: float = 0.0):
     except ConfigError:
         return None
     out = (m.true_position, m.true_velocity, m.true_acceleration, m.input)
-    if not all(np.all(np.isfinite(s)) for s in out):
-        return None
-    x = np.asarray(log.position, dtype=float)
-    x = x[np.isfinite(x)]
-    centre, span = (float(np.mean(x)), float(np.ptp(x))) if x.size else (0.0, 0.0)
-    if span > 0 and np.max(np.abs(m.true_position - centre)) > 10.0 * span:
+    if not all(np.all(np.isfinite(s)) for s in out) or beyond_range(log, m.true_position) is not None:
         return None
     return out + (m.position,) if quantum > 0 else out
