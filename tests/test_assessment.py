@@ -530,6 +530,43 @@ def test_on_the_servo_benchmark_the_second_round_brings_the_truth_inside_the_int
     assert np.all(np.abs(res.theta - truth) <= 1.96 * res.std), res.table()
 
 
+def test_the_tolerance_check_reads_intervals_that_hold_for_every_parameter_together():
+    """Success is the worst parameter within the tolerance, so the check reads joint intervals (Bonferroni): four
+    parameters each at 0.45 % std have 1.96-std intervals of 0.88 % inside 1 %, but all four hold together only at
+    2.50 std, 1.12 %: warned.  One parameter keeps 1.96."""
+    from servoid.assessment import interval_warning, joint_interval_factor
+
+    assert joint_interval_factor(1) == pytest.approx(1.959964, abs=1e-6)
+    assert joint_interval_factor(4) == pytest.approx(2.497705, abs=1e-6)
+    w = interval_warning([0.45, 0.45, 0.1, 0.1], ["a", "b", "c", "d"], 1.0)
+    assert w is not None and "a +/- 1.1 %" in w and "b +/- 1.1 %" in w and "c +/-" not in w and "all 4 together" in w
+    assert interval_warning([0.35, 0.35, 0.1, 0.1], ["a", "b", "c", "d"], 1.0) is None
+    assert interval_warning([0.45], ["a"], 1.0) is None and interval_warning([0.52], ["a"], 1.0) is not None
+
+
+def test_a_regression_methods_sandwich_counts_only_the_residual_its_twins_do_not_leave():
+    """The twins replay the record with new noise, so their deviations already spread as the noise moves the estimate;
+    the sandwich of the record's residual measured it again (rls's std was 2-5 times its errors on the zoo).  Only
+    the share of the residual variance beyond the twins', 1 - 1/ratio^2, is the sandwich's to add."""
+    from servoid.assessment import twin_std, unexplained_share
+
+    assert unexplained_share(None) == 1.0 and unexplained_share(math.nan) == 1.0
+    assert unexplained_share(0.8) == 0.0 and unexplained_share(1.0) == 0.0
+    assert unexplained_share(2.0) == pytest.approx(0.75)
+    raw = copy.deepcopy(RAW)
+    raw["simulation"]["duration"] = 3.0
+    raw["identifier"]["uncertainty"] = "twins"
+    cfg = parse_config(raw)
+    res = identify(simulate(cfg), cfg, "rls")
+    a = res.settings["assessment"]
+    share = a["sandwich_share"]
+    assert share == unexplained_share(a["twin_residual_ratio"])
+    dev = np.array(a["twin_deviation_percent"]) / 100.0 * np.abs(res.theta)
+    expected = np.sqrt(share * np.array(a["sandwich_std"]) ** 2 + twin_std(dev, res.theta.size) ** 2)
+    np.testing.assert_allclose(res.std, expected, rtol=1e-9)
+    assert np.all(res.std < np.array(a["sandwich_std"])) or share > 0.5, (res.std, a["sandwich_std"], share)
+
+
 def test_twin_std_formula():
     from servoid.assessment import twin_std
 

@@ -558,7 +558,7 @@ def test_a_session_warns_like_identify_on_its_std(bench):
     # the drift's span starts at the first update (after the differentiator's warm-up), as identify's does
     assert log.t[0] < tight.first_update_t < log.t[-1]
     words = " ".join(tight.all_warnings())
-    assert "the 95 % interval is wider than the tolerance" in words
+    assert "is wider than the tolerance" in words
     assert all(name in words for name in tight.names)
     loose = run(1e6)
     assert not any("interval is wider" in w or "still moving" in w for w in loose.all_warnings())

@@ -76,6 +76,7 @@ import dataclasses
 import hashlib
 import math
 from collections import OrderedDict
+from statistics import NormalDist
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,8 +100,8 @@ from .progress import quiet_stages, stage, substage
 from .simulation.twins import iter_twins, model_trajectory
 
 __all__ = ["Assessment", "assess", "score_covariance", "correlation_time", "noise_gain", "twin_deviations", "twin_std", "twin_covariance",
-           "residual_rms", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
-           "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "relative_std",
+           "residual_rms", "unexplained_share", "clear_memo", "TWIN_RESIDUAL_RATIO", "uncertainty_mode", "FLOOR_RATIO",
+           "VIF_LIMIT", "MIN_BATCHES", "drift_warnings", "interval_warning", "joint_interval_factor", "relative_std",
            "tolerance_percent", "input_noise_floor", "svf_noise_target"]
 
 #: At least this many batches of the score (the std's own uncertainty is about 1 / sqrt(2 B)).
@@ -535,6 +536,22 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
     return np.array(rows)
 
 
+def unexplained_share(ratio) -> float:
+    r"""The share of the record's residual variance that its twins do not leave, :math:`\max(0, 1 - 1/\rho^2)` for the
+    residual ratio :math:`\rho` (the record's residual rms over its twins' median, ``twin_residual_ratio``); 1 where
+    there is no ratio (no twin residual to compare with).
+
+    A regression method's twins replay the record with new noise, so their deviations already spread as the noise
+    moves the estimate; the batch-means sandwich of the record's residual measures that noise again, and counted in
+    full beside them it made every regression method's std 2-5 times its errors (on the zoo's test seed, rls's
+    median ``|error| / std`` was 0.13 on its successes, against 0.67 for a calibrated one).  What the sandwich
+    alone can see is residual the twins lack (a term the model misses, a loop unlike the configuration's): the
+    variance the ratio says is beyond the twins'."""
+    if ratio is None or not math.isfinite(float(ratio)) or not float(ratio) > 0:
+        return 1.0
+    return float(max(0.0, 1.0 - 1.0 / float(ratio) ** 2))
+
+
 def residual_rms(history, theta) -> float:
     """rms of ``y - phi . theta`` over the samples where the method updated (its recorded regression), NaN without
     any."""
@@ -736,14 +753,27 @@ def drift_warnings(theta, then, std, names, tol: float, *, span: str = "record",
     return out, percent
 
 
+def joint_interval_factor(p: int) -> float:
+    """The std multiple of a 95 % interval that holds for ``p`` parameters at once (Bonferroni:
+    ``z_{1 - 0.025 / p}``; 1.96 for one, 2.50 for four, 2.64 for six)."""
+    return float(NormalDist().inv_cdf(1.0 - 0.025 / max(int(p), 1)))
+
+
 def interval_warning(rel, names, tol: float):
     """Warning (e), *interval wider than the tolerance*: the message for the parameters whose relative std
-    ``rel`` (%) gives a 95 % interval beyond ``tol`` (%), or None."""
-    wide = [i for i in range(len(rel)) if not (1.96 * rel[i] <= tol)]
+    ``rel`` (%) gives a joint 95 % interval beyond ``tol`` (%), or None.
+
+    A result is within the tolerance when its worst parameter is, so the check is on intervals that hold for all
+    ``p`` parameters together (:func:`joint_interval_factor`), not each on its own: with 1.96 std each, four
+    parameters' intervals all hold only about 80 % of the time, and a calibrated std left a worst error of 1.15 %
+    with every interval inside 1 % (a zoo plant of the tuning seed 5, batch LS), where the check is to warn."""
+    k = joint_interval_factor(len(rel))
+    wide = [i for i in range(len(rel)) if not (k * rel[i] <= tol)]
     if not wide:
         return None
-    return ("the 95 % interval is wider than the tolerance of " + _num(tol) + " %: "
-            + ", ".join(f"{names[i]} +/- {_num(1.96 * rel[i], 2)} %" for i in wide)
+    joint = "" if len(rel) == 1 else f" (each parameter +/- {_num(k, 3)} std, all {len(rel)} together)"
+    return (f"the 95 % interval{joint} is wider than the tolerance of " + _num(tol) + " %: "
+            + ", ".join(f"{names[i]} +/- {_num(k * rel[i], 2)} %" for i in wide)
             # what narrows it: the std falls as one over the root of the informative samples, and with the
             # excitation of the parameter's own term and the sensor's resolution
             + "; a longer record, a reference that drives " + ("this parameter's term" if len(wide) == 1 else
@@ -853,10 +883,13 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         details["sandwich_std"] = [float(v) for v in std]
         covariance = twin_covariance(tw, p)
         if METHODS[method].regression:
-            # the sandwich is the spread of the method's own regression (noise, model error); the twins add
-            # the bias of its signals (filters, derivatives), which no residual shows
-            std = np.sqrt(std * std + twin_std(tw, p) ** 2)
-            covariance = covariance + np.diag(np.asarray(details["sandwich_std"]) ** 2)
+            # the twins' deviations hold what their noise and the method's signals (filters, derivatives) do; the
+            # sandwich adds the spread of the part of the record's residual that the twins do not leave (a missing
+            # term, a machine unlike the model): counted whole, it counted the noise twice (below)
+            share = unexplained_share(details.get("twin_residual_ratio"))
+            details["sandwich_share"] = share
+            std = np.sqrt(share * std * std + twin_std(tw, p) ** 2)
+            covariance = covariance + np.diag(share * np.asarray(details["sandwich_std"]) ** 2)
         else:
             # the estimation-model methods' residual holds the estimation system's state errors, which react
             # to the estimates: its sandwich overstates their spread about 30 times (docs/uncertainty.md)
