@@ -203,6 +203,12 @@ class _Log:
         self.sample_time = h
         self.dropouts = 0
 
+    def _from(self, k):
+        """The same clock from sample ``k`` on."""
+        out = _Log(0, self.sample_time)
+        out.t = self.t[k:]
+        return out
+
 
 def _ls_path(phi, y, start=200):
     """Recursive LS estimates per sample (cumulative normal equations)."""
@@ -1005,3 +1011,39 @@ def test_batch_fit_matrices_are_let_go_before_its_assessment(monkeypatch):
     np.testing.assert_array_equal(res.theta, ref.theta)
     np.testing.assert_array_equal(res.std, ref.std)
     assert res.warnings == ref.warnings
+
+
+def test_the_updated_rows_are_read_in_place_and_a_gap_gives_the_same_as_its_copy(monkeypatch):
+    # a method updates on one run of samples (after its warm-up): its statistics read the history's own rows, not
+    # copies held through the twins ((2p + 1) x 8 B a sample); rows with a gap are selected as before
+    import servoid.assessment as am
+
+    cfg = _cfg(identifier={"tolerance": 50.0})
+    phi, y = _linear_case(4)
+    phi, y = phi.copy(), y.copy()
+    phi[:300] = np.nan
+    y[:300] = np.nan
+    path = _ls_path(np.nan_to_num(phi), np.nan_to_num(y))
+    seen = []
+    real = am.score_covariance
+
+    def spy(p, yy, *args, **kw):
+        seen.append((np.shares_memory(p, phi), np.shares_memory(yy, y)))
+        return real(p, yy, *args, **kw)
+
+    monkeypatch.setattr(am, "score_covariance", spy)
+    a = assess(_hist(phi, y, path), _Log(len(y)), cfg, "rls", compare=False)
+    assert seen and all(v == (True, True) for v in seen)
+    # the same rows with a gap: a mask (copies), and the numbers of copying the one run by hand
+    gap = phi.copy()
+    gap[2000] = np.nan
+    ref = assess(_hist(gap, y, path), _Log(len(y)), cfg, "rls", compare=False)
+    by_hand = assess(_hist(phi[300:].copy(), y[300:].copy(), path[300:]), _Log(len(y))._from(300), cfg, "rls",
+                     compare=False)
+    assert np.array_equal(a.std, by_hand.std)
+    assert a.details == by_hand.details
+    keep = np.isfinite(gap[:, 0])
+    clock = _Log(len(y))
+    clock.t = clock.t[keep]
+    gap_by_hand = assess(_hist(gap[keep], y[keep], path[keep]), clock, cfg, "rls", compare=False)
+    assert np.array_equal(ref.std, gap_by_hand.std) and ref.details == gap_by_hand.details

@@ -514,3 +514,40 @@ def test_a_residual_that_falls_on_beyond_the_delays_tried_names_no_delay():
     five = identify(dataclasses.replace(clog, input=delayed(clog.input, -5)), coulomb, "batch-ls")
     text = [w for w in five.warnings if "input_delay" in w]
     assert text and all("more than 3 samples" in w and "do not set [log] input_delay = 3" in w for w in text), text
+
+
+def _tracked(trajectory):
+    """``trajectory`` whose returned arrays are watched: each call first records which arrays of the calls before it
+    are still alive (``alive[k]``: how many of call ``k``'s)."""
+    import weakref
+
+    refs, alive = [], []
+
+    def run(theta):
+        alive.append([sum(r() is not None for r in call) for call in refs])
+        m = trajectory(theta)
+        refs.append([weakref.ref(a) for a in m] if m is not None else [])
+        return m
+
+    return run, alive
+
+
+def test_a_solve_and_the_second_pass_hold_no_earlier_trajectory_while_the_next_is_simulated():
+    # a long record: each trajectory is five arrays of its length; held through the next simulation (the solve's
+    # signals, the second pass's first trajectory), they were about 110 MB at 10^6 samples
+    cfg = parse_config(_coulomb_raw(2.0, ppr=2000))
+    log = servoid.simulate(cfg)
+    h = log.sample_time
+    kw = dict(cutoff_hz=3.0, iterations=4, skip=300, rtol=0.0)
+    traj, alive = _tracked(lambda th: model_trajectory(log, cfg, th))
+    first, info = model_corrected_iv(log.position, log.input, h, cfg.plant.phi, traj, cfg.theta0(), **kw)
+    assert info.iterations == 4 and len(alive) == 4
+    assert all(n == 0 for calls in alive for n in calls)
+    measured, alive = _tracked(lambda th: model_trajectory(log, cfg, th, quantum=cfg.sensor.step))
+    second, info2, note = refine_through_sensor(log.position, log.input, h, cfg.plant.phi, measured, first,
+                                                settle_percent=100.0, **kw)
+    assert len(alive) >= 3
+    assert all(n == 0 for calls in alive for n in calls)
+    # the first estimate's output error as before: from its own trajectory
+    y1 = model_trajectory(log, cfg, np.asarray(first.theta), quantum=cfg.sensor.step)[4]
+    assert note["output_error"][0] == float(np.sqrt(np.mean((log.position - y1) ** 2)))

@@ -223,6 +223,15 @@ def correlation_time(x: np.ndarray, c: float = 5.0) -> float:
     return float(tau[M])
 
 
+def _rows_of(ok: np.ndarray):
+    """The rows ``ok`` (a boolean mask) selects: a slice where they are one run, so that indexing gives views of the
+    same numbers; the mask itself otherwise."""
+    idx = np.flatnonzero(ok)
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return ok
+
+
 def _inverse_column_norms(A: np.ndarray) -> np.ndarray:
     """``1 / ||A[:, j]||`` per column (1 for a zero column): the equilibration of :func:`score_covariance`."""
     norms = np.sqrt(np.sum(A * A, axis=0))
@@ -846,6 +855,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         warnings.append(f"too few samples to assess the result ({int(ok.sum())} updates for {p} parameters): "
                         f"no uncertainty for {_names(names)}")
         return Assessment(std, warnings, details)
+    # the updated rows as views where they are one run (the usual case): copies of phi, y and the instruments were
+    # held through the twins and made again for every statistic below, (2p + 1) x 8 B a sample
+    ok = _rows_of(ok)
     tk = t[ok]
     w = np.exp(-rate * (tk[-1] - tk)) if rate > 0 else np.ones(tk.size)
     zk = None if z is None else z[ok]
@@ -913,7 +925,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
 
     # (a) still moving at the end
     if method != "batch-ls":
-        act = np.flatnonzero(ok)
+        act = np.arange(ok.start, ok.stop) if isinstance(ok, slice) else np.flatnonzero(ok)
         t0, t1 = tk[0], tk[-1]
         cut = t1 - DRIFT_SHARE * (t1 - t0)
         k0 = act[np.searchsorted(tk, cut, side="right") - 1]
@@ -947,7 +959,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     through_input = None
     if floor > 0 and math.isfinite(floor) and method == "batch-ls":
         try:
-            through_input = input_noise_floor(log, config, theta, np.flatnonzero(ok), phi[ok], w, zk)
+            through_input = input_noise_floor(log, config, theta, np.arange(len(t))[ok], phi[ok], w, zk)
         except Exception:  # noqa: BLE001 - the floor is advisory
             through_input = None
     details["noise_floor"] = float(floor)
@@ -993,7 +1005,7 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
                                 "record too short for the method")
     # whiteness where it matters to the std: the score summed over MIN_BATCHES long batches must not be
     # correlated from one batch to the next (a slow residual correlated with the regressor: model error)
-    long = score_covariance(phi[ok], y[ok], theta, w, batch=max(int(ok.sum()) // MIN_BATCHES, 1), instruments=zk)
+    long = score_covariance(phi[ok], y[ok], theta, w, batch=max(tk.size // MIN_BATCHES, 1), instruments=zk)
     nb = long["batches"]
     bound = 3.0 / math.sqrt(nb) if nb >= 4 else math.inf
     corr = [i for i in range(p) if long["batch_rho1"][i] > bound]

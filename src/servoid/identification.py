@@ -141,6 +141,7 @@ def identify(log: Log | str | os.PathLike | None, config: Config, method: str | 
     vel, acc, rv = inputs_for(log, config, est)
     with _diverged_with_hint(config):
         hist = est.run(log.position, vel, acc, log.input, log.reference, rv, diagnostics=diagnostics)
+    vel = acc = rv = None   # the derivative estimates, not held through the assessment (2 x 8 B a sample)
     if not hist.active.any():
         raise ServoidError(_never_started(est, log, method, config))
     # a copy: the result's settings are the user's to change, the configuration's table is not

@@ -285,6 +285,10 @@ def model_corrected_iv(position, input, sample_time: float, regressor: Regressor
         last = (X, Z, y, s)
         if step <= 100.0 * rtol:
             break
+        # this solve's signals go before the next trajectory is simulated: held through it, they were 14 arrays of
+        # the record's length beside the new ones (about 110 MB at 10^6 samples)
+        m = xm = vm = am = um = ym = Lm = xt = vt = at = ux = du = vf = X = Z = y = None
+    Lx = m = xm = vm = am = um = ym = Lm = xt = vt = at = ux = du = vf = None
     X, Z, y, s = last
     r = y - X @ theta
     dof = max(y.size - p, 1)
@@ -376,19 +380,20 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
         pass could not run or was not kept, ``reason``.
     """
     start = np.array(first.theta, dtype=float)
-    kept_start = []
+    start_error = []
     newest = {}
 
     def remembered(theta):
-        # the pass's first trajectory is the first estimate's: kept for its output error (one simulation less); the
-        # newest one too (the averaged iterates' mean is evaluated there and then compared with the record)
+        # the pass's first trajectory is the first estimate's: its output error is taken from it (one simulation
+        # less; the number, not the trajectory, is kept: five arrays of the record's length); the newest trajectory
+        # is kept (the averaged iterates' mean is evaluated there and then compared with the record)
         key = np.asarray(theta, dtype=float).tobytes()
         if key in newest:
             return newest[key]
-        m = measured(theta)
-        if not kept_start and np.array_equal(theta, start):
-            kept_start.append(m)
         newest.clear()
+        m = measured(theta)
+        if not start_error and np.array_equal(theta, start):
+            start_error.append(_output_error(position, m))
         newest[key] = m
         return m
 
@@ -403,7 +408,7 @@ def refine_through_sensor(position, input, sample_time: float, regressor: Regres
     if not info.step_percent <= settle_percent and math.isfinite(info.step_percent) and int(average) > 1:
         res, info, averaged = _averaged_iterates(position, input, sample_time, regressor, remembered, res, info,
                                                  int(average), iv)
-    e1 = _output_error(position, kept_start[0] if kept_start else measured(start))
+    e1 = start_error[0] if start_error else _output_error(position, measured(start))
     e2 = _output_error(position, remembered(np.asarray(res.theta, dtype=float)))
     # the averaged iterates are kept on their fit alone: their jitter is their step, and the std counts it
     settled = info.step_percent <= settle_percent or averaged is not None
