@@ -458,7 +458,10 @@ def test_identify_of_a_long_record_names_its_stages_on_stderr(tmp_path, config, 
     """A 25-minute record took minutes in identify with nothing on the terminal.  From PROGRESS_SAMPLES samples on
     (lowered here to the test's short record) identify names each stage on stderr with the elapsed time: the
     method's run, the record's checks, each twin of the assessment, the comparison's batch LS and its own twins
-    (prefixed), not the stages of each twin's own identification; --quiet writes none, and stdout is the same."""
+    (prefixed), not the stages of each twin's own identification; --quiet writes none, and stdout is the same.  The
+    elapsed time counts from the command's start (the reading of 10^6 rows took seconds before the first line, and
+    was not in it): the record's reading is the first line, each twin names how many there are, and the end is
+    said."""
     import re
 
     import servoid.cli as cli
@@ -475,6 +478,13 @@ def test_identify_of_a_long_record_names_its_stages_on_stderr(tmp_path, config, 
     assert any(ln.startswith("identify: choosing the weights: candidate 1 of ") for ln in lines), err
     assert sum(re.match(r"identify: twin \d+ ", ln) is not None for ln in lines) == 5
     assert sum(ln.startswith("identify: comparison: twin ") for ln in lines) == 5
+    for pre in ("", "comparison: "):
+        assert [ln.split(" (")[0] for ln in lines if re.match(f"identify: {pre}twin \\d", ln)] == \
+            [f"identify: {pre}twin {k} of 5" for k in range(1, 6)]
+    assert lines[0].startswith(f"identify: read {log}, 3001 rows (") and lines[-1].startswith("identify: done (")
+    # from the command's start: the reading of the record counted (the first line's time is not reset after it)
+    elapsed = [float(re.search(r"\((\d+\.\d) s\)$", ln).group(1)) for ln in lines]
+    assert elapsed == sorted(elapsed)
     assert any(ln.startswith("identify: comparison: batch LS: 3001 samples") for ln in lines)
     # the method's own run once: a twin's run is not a stage of this identification
     assert sum(": 3001 samples" in ln and "batch LS" not in ln for ln in lines) == 1, err

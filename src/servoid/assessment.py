@@ -491,12 +491,14 @@ def twin_deviations(log, config, method: str, theta, identify, *, residuals: lis
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
     stage(f"the assessment's twins: {n} at the estimates, then {second_round(n)} at the bias-corrected ones")
-    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass)
+    total = n + second_round(n)
+    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass, total=total)
     if first is None:
         return np.full((n, theta.size), np.inf)
     if not np.all(np.isfinite(first)):
         return first
-    second = _twin_round(log, config, method, theta - first.mean(axis=0), identify, second_round(n), n, None)
+    second = _twin_round(log, config, method, theta - first.mean(axis=0), identify, second_round(n), n, None,
+                         total=total)
     return first if second is None else np.vstack([first, second])
 
 
@@ -505,9 +507,10 @@ def second_round(n: int) -> int:
     return max(1, (n + 1) // 2)
 
 
-def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals, first_pass: bool = False):
-    """The deviations of ``n`` twins (numbered from ``start``) whose truth is ``truth``; None when they cannot be
-    simulated (an unstable loop)."""
+def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals, first_pass: bool = False, *,
+                total: int | None = None):
+    """The deviations of ``n`` twins (numbered from ``start``, of ``total`` in both rounds as the stages name them)
+    whose truth is ``truth``; None when they cannot be simulated (an unstable loop)."""
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
                                 plant=dataclasses.replace(config.plant, theta=tuple(float(v) for v in truth)))
     # one twin at a time, simulated, identified and dropped (all n at once held n logs while each was identified); a
@@ -522,7 +525,7 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
             return None
         if tw is None:
             break
-        stage(f"twin {start + len(rows) + 1}")
+        stage(f"twin {start + len(rows) + 1} of {start + n if total is None else total}")
         try:
             with quiet_stages():
                 res = identify(tw, quiet, method)

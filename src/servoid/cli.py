@@ -268,6 +268,7 @@ def _save_plot(fig, tmp, path) -> None:
 
 
 def _cmd_identify(args) -> int:
+    started = time.perf_counter()
     cfg = _config_of(args)
     _check_plot(args.plot)
     for p, option in ((args.json, "--json"), (args.plot, "--plot")):
@@ -286,8 +287,11 @@ def _cmd_identify(args) -> int:
     check_outputs_spare_inputs([("--json", args.json), ("--plot", args.plot), ("--checkpoint", args.checkpoint)],
                                [("log", log_path), ("configuration", cfg.source)])
     log = read_log(log_path, cfg.log)
-    # a long record takes minutes (the assessment's twins, the comparison's batch LS): its stages on stderr
-    reporter = StageLog(_stderr(args), "identify") if len(log) >= PROGRESS_SAMPLES else None
+    # a long record takes minutes (the assessment's twins, the comparison's batch LS): its stages on stderr, the
+    # elapsed time from the command's start (reading 10^6 rows takes seconds, and was not counted), and the end
+    reporter = StageLog(_stderr(args), "identify", t0=started) if len(log) >= PROGRESS_SAMPLES else None
+    if reporter is not None:
+        reporter.stage(f"read {log_path}, {len(log)} rows")
     if args.checkpoint or args.resume:
         result = identify_streaming(log, cfg, args.method, checkpoint=args.checkpoint,
                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
@@ -297,6 +301,8 @@ def _cmd_identify(args) -> int:
         with stages(reporter):
             result = identify(log, cfg, args.method)
     _report(result, args.json, args.plot, cfg)
+    if reporter is not None:
+        reporter.stage("done")
     return 0
 
 
@@ -930,7 +936,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="... every N samples (and at the end)")
     p.add_argument("--resume", default=None, metavar="FILE.npz", help="continue from a checkpoint of the same config")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (given for a record of 100000 samples "
-                                                        "or more: its stages, each with the elapsed time)")
+                                                        "or more: its stages, each with the time elapsed since "
+                                                        "the command started)")
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("validate", help="re-simulate identified parameters in the known loop, driven by a log")

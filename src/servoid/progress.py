@@ -106,10 +106,12 @@ class StageLog:
     of steps is not known in advance.
     """
 
-    def __init__(self, stream, desc: str):
+    def __init__(self, stream, desc: str, *, t0: float | None = None):
         self.stream = sys.stderr if isinstance(stream, str) and stream == STDERR else stream
         self.desc = desc
-        self.t0 = time.perf_counter()
+        # the elapsed time from t0 (a time.perf_counter() value: the command's start, so that the reading of the
+        # record it measured first is counted), else from now
+        self.t0 = time.perf_counter() if t0 is None else float(t0)
 
     def stage(self, text: str) -> None:
         if self.stream is not None:
