@@ -551,3 +551,37 @@ def test_a_solve_and_the_second_pass_hold_no_earlier_trajectory_while_the_next_i
     # the first estimate's output error as before: from its own trajectory
     y1 = model_trajectory(log, cfg, np.asarray(first.theta), quantum=cfg.sensor.step)[4]
     assert note["output_error"][0] == float(np.sqrt(np.mean((log.position - y1) ** 2)))
+
+
+@slow_without_jit
+def test_a_record_whose_second_pass_is_kept_is_compared_by_first_passes_with_twins_that_did_not_keep_theirs(
+        monkeypatch):
+    """The converse: the record keeps its second pass (through the sensor) and its twins do not keep theirs.  Their
+    residual is their first pass's, with the encoder's staircase the record's second pass removed; compared with the
+    record's second pass, a correct model's ratio was well below 1 (0.51 on a hardening spring of 1293 counts), which
+    left none of the sandwich in the std (``unexplained_share``).  The twins' passes are rejected here by hand."""
+    import servoid.assessment
+    import servoid.identification as pipeline
+
+    real = pipeline.refine_through_sensor
+    calls = []
+
+    def twins_rejected(*args, **kwargs):
+        second, info, note = real(*args, **kwargs)
+        calls.append(note)
+        if len(calls) == 1:                     # the record's own pass, kept as it is
+            return second, info, note
+        return None, None, {**note, "kept": False, "reason": "rejected by the test"}
+
+    monkeypatch.setattr(pipeline, "refine_through_sensor", twins_rejected)
+    servoid.assessment.clear_memo()
+    cfg = parse_config(_joint_raw(4.0))
+    res = identify(servoid.simulate(cfg), cfg, "batch-ls")
+    servoid.assessment.clear_memo()
+    a = res.settings["assessment"]
+    through = res.settings["corrected"]["through_sensor"]
+    assert through["kept"] is True
+    # the same pass on both sides: a correct model leaves on its record what it leaves on its twins
+    assert 0.8 < a["twin_residual_ratio"] < 1.25, a
+    assert a["twin_residual_pass"] == "first", a
+    assert a["compared_residual_rms"] == through["first_residual_rms"]

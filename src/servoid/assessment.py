@@ -468,7 +468,7 @@ def uncertainty_mode(config, method: str) -> str:
 
 
 def twin_deviations(log, config, method: str, theta, identify, *, residuals: list | None = None,
-                    first_pass: bool = False) -> np.ndarray:
+                    first_pass: bool = False, passes: list | None = None) -> np.ndarray:
     """``(n + m, p)``: what ``method`` makes of simulated twins of ``log`` whose truth is known, in two rounds.
 
     Each twin (:func:`servoid.simulation.twins.simulate_twins`) replays the record's loop with known
@@ -486,13 +486,14 @@ def twin_deviations(log, config, method: str, theta, identify, *, residuals: lis
     receives each identified first-round twin's residual rms (:func:`residual_rms` of its regression at its
     own estimate); with ``first_pass`` (a batch LS whose second pass through the sensor the record did not keep),
     each twin's first pass's (``through_sensor["first_residual_rms"]``), so that the record is compared with what
-    the same pass leaves on its twins.
+    the same pass leaves on its twins.  ``passes``, when given with ``residuals``, receives each of those twins'
+    ``(kept, first_residual_rms)`` of its batch LS's pass through the sensor (``(False, nan)`` without one).
     """
     n = int(getattr(config.identifier, "twins", 3))
     theta = np.asarray(theta, dtype=float)
     stage(f"the assessment's twins: {n} at the estimates, then {second_round(n)} at the bias-corrected ones")
     total = n + second_round(n)
-    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass, total=total)
+    first = _twin_round(log, config, method, theta, identify, n, 0, residuals, first_pass, total=total, passes=passes)
     if first is None:
         return np.full((n, theta.size), np.inf)
     if not np.all(np.isfinite(first)):
@@ -508,7 +509,7 @@ def second_round(n: int) -> int:
 
 
 def _twin_round(log, config, method, truth, identify, n: int, start: int, residuals, first_pass: bool = False, *,
-                total: int | None = None):
+                total: int | None = None, passes: list | None = None):
     """The deviations of ``n`` twins (numbered from ``start``, of ``total`` in both rounds as the stages name them)
     whose truth is ``truth``; None when they cannot be simulated (an unstable loop)."""
     quiet = dataclasses.replace(config, identifier=dataclasses.replace(config.identifier, uncertainty="none"),
@@ -540,6 +541,9 @@ def _twin_round(log, config, method, truth, identify, n: int, start: int, residu
                 through = (res.settings.get("corrected") or {}).get("through_sensor") or {}
                 rms = through.get("first_residual_rms") if first_pass else None
                 rms_of.append(float(rms) if rms is not None else residual_rms(res.history, res.theta))
+                if passes is not None:
+                    first_rms = through.get("first_residual_rms")
+                    passes.append((bool(through.get("kept")), float(first_rms) if first_rms is not None else math.nan))
         except Exception:  # noqa: BLE001
             rows.append(np.full(truth.size, np.inf))
         tw = res = None   # dropped before the next twin is simulated
@@ -806,7 +810,8 @@ def tolerance_percent(config) -> float:
 
 
 def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, compare: bool = True,
-           t=None, identify=None, through_sensor: bool = False, batch_settled: bool = True) -> Assessment:
+           t=None, identify=None, through_sensor: bool = False, batch_settled: bool = True,
+           first_residual: float | None = None) -> Assessment:
     """Standard deviations and warnings for one identification (see the module docstring).
 
     Parameters
@@ -835,6 +840,9 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     batch_settled : bool
         The batch LS (``method == "batch-ls"``) settled: its model-corrected iteration ended within its limit
         and did not fall back; the lack-of-fit check (f) leans on its estimates and is skipped otherwise.
+    first_residual : float, optional
+        The batch LS's first-pass residual rms (``through_sensor["first_residual_rms"]``): where the record kept its
+        second pass and a twin did not keep its own, the residual ratio compares the first passes.
     """
     if uncertainty_mode(config, method) == "none":
         return Assessment(None, [], {"uncertainty": "none"})
@@ -887,12 +895,24 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
         first_pass = (method == "batch-ls" and not through_sensor and g_batch.derivatives == "corrected"
                       and g_batch.form == "acceleration")
         details["twin_residual_pass"] = "first" if first_pass else "reported"
-        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms, first_pass=first_pass)
+        passes: list = []
+        tw = twin_deviations(log, config, method, theta, identify, residuals=twin_rms, first_pass=first_pass,
+                             passes=passes)
+        compared = details["residual_rms"]
+        if (method == "batch-ls" and through_sensor and first_residual is not None and math.isfinite(first_residual)
+                and not all(kept for kept, _ in passes)):
+            # the record kept its second pass and a twin did not: that twin's residual is its first pass's, with the
+            # staircase the second pass removes (twice the record's second pass on a plant of 1293 counts, whose
+            # ratio 0.51 then dropped the whole sandwich); the first passes are compared, as each twin has one
+            twin_rms = [v for _, v in passes]
+            compared = float(first_residual)
+            details["twin_residual_pass"] = "first"
+            details["compared_residual_rms"] = compared
         details["twin_residual_rms"] = [float(v) for v in twin_rms]
         finite = [v for v in twin_rms if math.isfinite(v) and v > 0]
         if finite:
             details["twin_residual_median"] = float(np.median(finite))
-            details["twin_residual_ratio"] = float(details["residual_rms"] / details["twin_residual_median"])
+            details["twin_residual_ratio"] = float(compared / details["twin_residual_median"])
         details["twin_deviation_percent"] = [[float(100.0 * d / abs(theta[i])) if theta[i] else float("nan")
                                               for i, d in enumerate(row)] for row in tw]
         details["sandwich_std"] = [float(v) for v in std]
@@ -919,7 +939,8 @@ def assess(history, log, config, method: str, *, theta=None, rate: float = 0.0, 
     kind = "batch-ls" if method == "batch-ls" else ("regression" if METHODS[method].regression else "estimation-model")
     if ratio is not None and ratio > TWIN_RESIDUAL_RATIO[kind]:
         warnings.append(f"the residual is {_num(ratio, 3)} times what the identified model leaves on its simulated "
-                        f"twins (rms {_num(details['residual_rms'])} against {_num(details['twin_residual_median'])}): "
+                        f"twins (rms {_num(details.get('compared_residual_rms', details['residual_rms']))} against "
+                        f"{_num(details['twin_residual_median'])}): "
                         "the model misses a term, the machine's loop or sensor differs from the configuration's, the "
                         "machine changed during the record (a load picked up: [identifier.change] follows it), or "
                         "the method has not converged on this record; every estimate may be biased beyond its std "

@@ -412,7 +412,9 @@ def _identify_batch(log: Log, config: Config, truth) -> Identification:
     # the fits' per-sample matrices are in the history now: dropped before the assessment re-identifies the twins and
     # runs the lack-of-fit test (they were held through it, (2p + 3) x 8 B a sample once more)
     res = rows_res = fitted = instruments = None
-    a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled)
+    first_rms = (settings.get("corrected", {}).get("through_sensor") or {}).get("first_residual_rms")
+    a = assess(hist, log, config, "batch-ls", identify=identify, through_sensor=kept, batch_settled=settled,
+               first_residual=first_rms)
     settings["assessment"] = a.details
     if cfg.form == "force":
         # IDIM-LS keeps its own std (its regression's, the residual taken as white: the EMPS benchmark's published
